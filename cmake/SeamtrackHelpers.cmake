@@ -1,0 +1,61 @@
+# Helpers every part of seamtrack uses, so that all targets share one set of
+# warnings, one layout and one way of registering tests.
+
+# Strict warnings, as errors, on the project's own code only (dependencies come
+# in as SYSTEM include directories through their imported targets).
+function(seamtrack_target_defaults target)
+  target_compile_options(${target} PRIVATE
+    -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Woverloaded-virtual
+    -Wcast-align -Wformat=2 -Wimplicit-fallthrough -Wmissing-declarations
+    -Werror)
+  if(SEAMTRACK_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# seamtrack_add_library(<part> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
+# Creates target seamtrack_<part> with alias seamtrack::<part>; public headers
+# live in <part>/include/seamtrack/<part>/, sources in <part>/src/.
+function(seamtrack_add_library part)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(seamtrack_${part} STATIC ${ARG_SOURCES})
+  add_library(seamtrack::${part} ALIAS seamtrack_${part})
+  target_include_directories(seamtrack_${part} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  target_link_libraries(seamtrack_${part} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  set_target_properties(seamtrack_${part} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  seamtrack_target_defaults(seamtrack_${part})
+endfunction()
+
+# seamtrack_add_executable(<name> SOURCES ... [DEPS ...])
+function(seamtrack_add_executable name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  seamtrack_target_defaults(${name})
+endfunction()
+
+# seamtrack_add_test(<name> LABELS ... SOURCES ... [DEPS ...] [NO_MAIN] [TIMEOUT s])
+# One GoogleTest executable per module; ctest discovers its tests and gives
+# each the labels, so `ctest -L vision` and `ctest -j` work.
+function(seamtrack_add_test name)
+  cmake_parse_arguments(ARG "NO_MAIN" "TIMEOUT" "LABELS;SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  if(ARG_NO_MAIN)
+    target_link_libraries(${name} PRIVATE GTest::gtest GTest::gmock ${ARG_DEPS})
+  else()
+    target_link_libraries(${name} PRIVATE GTest::gtest_main GTest::gmock ${ARG_DEPS})
+  endif()
+  target_compile_definitions(${name} PRIVATE
+    SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    SEAMTRACK_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  seamtrack_target_defaults(${name})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  include(GoogleTest)
+  gtest_discover_tests(${name}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
+endfunction()

@@ -1,0 +1,12 @@
+# One GoogleTest executable per module (seamtrack_add_test in
+# cmake/SeamtrackHelpers.cmake), each in tests/<module>/.
+# Labels: the module name, plus `slow`, `netns` (needs root to create network
+# namespaces; skips itself elsewhere), `hardware` (opt-in, never in CI).
+foreach(part core net vision firmware robot calib cli e2e)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
+    if(SEAMTRACK_SENSOR_ONLY AND part MATCHES "^(robot|calib|cli|e2e)$")
+      continue()
+    endif()
+    add_subdirectory(${part})
+  endif()
+endforeach()
