@@ -19,6 +19,14 @@ endfunction()
 # live in <part>/include/seamtrack/<part>/, sources in <part>/src/.
 function(seamtrack_add_library part)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  if(NOT ARG_SOURCES)
+    # A part with no sources yet is a header-only interface library.
+    add_library(seamtrack_${part} INTERFACE)
+    add_library(seamtrack::${part} ALIAS seamtrack_${part})
+    target_include_directories(seamtrack_${part} INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    target_link_libraries(seamtrack_${part} INTERFACE ${ARG_PUBLIC_DEPS})
+    return()
+  endif()
   add_library(seamtrack_${part} STATIC ${ARG_SOURCES})
   add_library(seamtrack::${part} ALIAS seamtrack_${part})
   target_include_directories(seamtrack_${part} PUBLIC

@@ -1,5 +1,7 @@
-# seamtrack::robot (DESIGN.md section 1). Filled in by its issue.
-add_library(seamtrack_robot INTERFACE)
-add_library(seamtrack::robot ALIAS seamtrack_robot)
-target_include_directories(seamtrack_robot INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(seamtrack_robot INTERFACE seamtrack::core)
+# seamtrack::robot: the robot-controller side (kinematics, joint history,
+# synchronisation, sensor client, trajectory-based control, robot simulator).
+# Sources are globbed: every src/*.cpp belongs to it.
+file(GLOB robot_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+seamtrack_add_library(robot
+  SOURCES ${robot_sources}
+  PUBLIC_DEPS seamtrack::core seamtrack::net nlohmann_json::nlohmann_json Threads::Threads)
