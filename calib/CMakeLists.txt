@@ -1,5 +1,7 @@
-# seamtrack::calib (DESIGN.md section 1). Filled in by its issue.
-add_library(seamtrack_calib INTERFACE)
-add_library(seamtrack::calib ALIAS seamtrack_calib)
-target_include_directories(seamtrack_calib INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(seamtrack_calib INTERFACE seamtrack::core)
+# seamtrack::calib: Ceres hand-eye calibration of T_N_S, camera intrinsics,
+# laser plane, time-delay estimation. Sources are globbed.
+file(GLOB calib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+seamtrack_add_library(calib
+  SOURCES ${calib_sources}
+  PUBLIC_DEPS seamtrack::core seamtrack::vision seamtrack::robot
+  PRIVATE_DEPS Ceres::ceres opencv_calib3d)

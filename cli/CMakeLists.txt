@@ -1,34 +1,24 @@
-# The `seamtrack` command-line tool. Each subcommand is one cmd_*.cpp file
-# that registers itself (command.hpp). Sensor-side subcommands build
-# everywhere; the others only in the full (host) build.
-set(cli_sources src/main.cpp src/cmd_sensor.cpp)
-set(cli_deps seamtrack::core nlohmann_json::nlohmann_json CLI11::CLI11)
-
-# Sensor-side subcommands (also in the aarch64 build): file -> module.
-foreach(cmd render process probe)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd_${cmd}.cpp)
-    list(APPEND cli_sources src/cmd_${cmd}.cpp)
+# The `seamtrack` command-line tool. Each subcommand is one cli/src/cmd_*.cpp
+# file that registers itself (command.hpp); all of them are built in. In the
+# sensor-only (aarch64) build only the sensor-side subcommands are.
+file(GLOB cli_commands CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd_*.cpp)
+set(sensor_side_commands cmd_sensor.cpp cmd_render.cpp cmd_process.cpp cmd_probe.cpp)
+set(cli_sources src/main.cpp)
+foreach(file IN LISTS cli_commands)
+  get_filename_component(name ${file} NAME)
+  if(SEAMTRACK_SENSOR_ONLY AND NOT name IN_LIST sensor_side_commands)
+    continue()
   endif()
+  list(APPEND cli_sources ${file})
 endforeach()
-if(TARGET seamtrack::vision)
-  list(APPEND cli_deps seamtrack::vision)
-endif()
-if(TARGET seamtrack::net)
-  list(APPEND cli_deps seamtrack::net)
-endif()
-if(TARGET seamtrack::firmware)
-  list(APPEND cli_deps seamtrack::firmware)
-endif()
 
+set(cli_deps seamtrack::core seamtrack::net seamtrack::vision seamtrack::firmware
+    nlohmann_json::nlohmann_json CLI11::CLI11)
 if(NOT SEAMTRACK_SENSOR_ONLY)
-  foreach(cmd calib demo)
-    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd_${cmd}.cpp)
-      list(APPEND cli_sources src/cmd_${cmd}.cpp)
-    endif()
-  endforeach()
   list(APPEND cli_deps seamtrack::robot seamtrack::calib)
 endif()
 
 seamtrack_add_executable(seamtrack SOURCES ${cli_sources} DEPS ${cli_deps})
+target_include_directories(seamtrack PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(seamtrack PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
 install(TARGETS seamtrack RUNTIME DESTINATION bin COMPONENT sensor)

@@ -46,8 +46,7 @@ nlohmann::json figures_json(const SensorModel& m, const SensorFigures& f) {
 }
 
 void setup_sensor(CLI::App& app) {
-  auto* sensor = app.add_subcommand("sensor", "Sensor model tools");
-  sensor->require_subcommand(1);
+  CLI::App* sensor = subcommand_group(app, "sensor", "Sensor model tools");
   auto* check = sensor->add_subcommand("check", "Validate a sensor model (sensor.yaml) and print its figures");
   static std::string file;
   static bool as_json = false;

@@ -13,6 +13,10 @@ using CommandSetup = void (*)(CLI::App& app);
 
 // Returns a dummy value so that it can initialise a namespace-scope constant.
 int register_command(CommandSetup setup);
+
+// A subcommand that several files add children to (e.g. `calib handeye` and
+// `calib delay`): returns the existing one or creates it.
+CLI::App* subcommand_group(CLI::App& app, const std::string& name, const std::string& description);
 void set_exit_code(int code);
 int exit_code();
 
