@@ -1,0 +1,151 @@
+// Workpieces for the synthetic stripe renderer: the cross-section of a joint
+// (butt, lap, fillet, V-groove) in a workpiece frame W, how W is placed, and
+// the seam a perfect sensor would report for it (DESIGN.md section 2).
+//
+// Frame W: x_W runs along the seam, z_W points INTO the material (away from
+// a sensor looking at the joint square on), y_W = z_W x x_W across the seam.
+// The joint is a prism: its cross-section in W's y-z plane is extruded along
+// x_W (straight seam) or swept along a SeamPath (curved seam). With
+// T_S_W = identity a flat butt joint has its seam point at p_S = 0, alpha = 0.
+//
+// Cross-sections per joint type (y, z in W, mm):
+//   butt      -y plate top at z = -mismatch/2 for y < -gap/2, +y plate top at
+//             z = +mismatch/2 for y > +gap/2; vertical edge faces; seam point
+//             (0, 0) = midpoint of the two top edges.
+//   lap       lower plate top at z = 0 everywhere; upper plate (thickness
+//             step_mm) on the -y side, top at z = -step_mm, edge face at y = 0;
+//             seam point (0, 0) = inner corner; mismatch = step_mm. (Rotate W
+//             by pi about z_W for an upper plate on +y.)
+//   fillet    base face from (0, 0) along +y; the upright's front face leaves
+//             (0, 0) at opening_angle from the base face, towards -z (the
+//             sensor side): direction (cos a, -sin a); seam point (0, 0) =
+//             the intersection of the face lines; seam normal = bisector of
+//             the face normals (for a = 90 deg: (y, z) = (0.707, -0.707), so
+//             alpha = 45 deg at T_S_W = identity). T joint: the base plate
+//             continues behind the upright; corner joint: it ends there.
+//   v_groove  top surface z = 0 for |y| >= width/2, walls down to the root
+//             (+-root_gap/2, depth_mm), root faces down to plate_thickness;
+//             width = root_gap + 2 depth tan(opening/2); seam point (0, depth).
+//
+// Units: mm and rad (YAML keys in degrees end in _deg). Plain values; thread
+// safe to read from several threads; no allocation except cross_section().
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <vector>
+
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/transform.hpp"
+
+namespace seamtrack::vision {
+
+// Optical surface of the plates (brightness of the stripe, not its position).
+struct SurfaceOptics {
+  double diffuse = 1.0;     // Lambertian factor on cos(incidence)
+  double specular = 0.0;    // Phong factor (0 = matte)
+  double shininess = 20.0;  // Phong exponent
+};
+
+struct Workpiece {
+  JointType joint = JointType::kButt;
+  // butt: gap between the edges and mismatch (see DESIGN.md: positive when
+  // the +y plate lies farther from the sensor). v_groove: root gap in gap_mm.
+  double gap_mm = 0.0;
+  double mismatch_mm = 0.0;
+  double plate_thickness_mm = 3.0;                // butt, lap (lower plate), fillet base, v_groove
+  double step_mm = 2.0;                           // lap: thickness of the upper plate (the step)
+  double opening_angle_rad = 1.5707963267948966;  // fillet: between faces; v_groove: full V angle
+  double depth_mm = 2.5;                          // v_groove: depth of the V below the top surface
+  double upright_thickness_mm = 3.0;              // fillet: thickness of the upright plate
+  double upright_height_mm = 15.0;                // fillet: length of the upright's front face
+  bool corner_joint = false;                      // fillet: corner joint instead of T joint
+  double half_width_mm = 30.0;                    // plates end this far from the seam in y_W
+  // A backing surface seen through a gap (butt gap, v_groove root gap) at
+  // z_W = plate_thickness_mm + backing_depth_mm; none when not set.
+  std::optional<double> backing_depth_mm;
+  SurfaceOptics optics;
+};
+
+// One face chain of a cross-section: points (y_W, z_W) in mm, in order, with
+// the material on the RIGHT when walking along the chain in the (y, z) plane
+// drawn with y to the right and z down (so a top surface runs towards +y and
+// its outward normal is -z_W).
+struct FaceChain {
+  std::vector<Eigen::Vector2d> points_yz;
+};
+
+struct CrossSection {
+  std::vector<FaceChain> chains;
+};
+
+// The seam of a workpiece as its definition says (DESIGN.md section 2), in W.
+struct SeamFeature2 {
+  Eigen::Vector2d point_yz = Eigen::Vector2d::Zero();  // seam point (y_W, z_W), mm
+  Eigen::Vector2d normal_yz{0.0, -1.0};                // unit seam normal n (out of the material)
+  // The two section lines the seam is defined by (fillet, v_groove: the
+  // faces; butt: the two top faces; lap: lower plate top and upper edge face).
+  double gap_mm = 0.0;
+  double mismatch_mm = 0.0;  // step along the seam normal (butt, lap)
+  double width_mm = 0.0;     // v_groove: width at the top surface
+};
+
+// Throws ConfigError(source, "workpiece.<key>", reason) for a bad parameter
+// (negative gap, opening angle outside (0, pi), ...).
+void validate_workpiece(const Workpiece& w, const std::string& source = "workpiece");
+
+CrossSection cross_section(const Workpiece& w);
+SeamFeature2 seam_feature_W(const Workpiece& w);
+
+// Places W so that its seam point lands on p_S with seam normal at alpha
+// (rotation about x_S, DESIGN.md section 2) and the seam direction x_W turned
+// by yaw_rad about the seam normal away from x_S: the T_S_W the scenario keys
+// `placement: {p_S_mm, alpha_deg, yaw_deg}` produce.
+Transform place_seam_T_S_W(const Workpiece& w, const Eigen::Vector3d& p_S_mm, double alpha_rad,
+                           double yaw_rad = 0.0);
+
+// ------------------------------------------------------------ seam paths ---
+// A planar seam path in B for moving (end-to-end) use. It lies in the x-y
+// plane of the path frame P (pose T_B_P), starts at P's origin heading along
+// +x_P, and is a chain of pieces: straight lines and circular arcs (signed
+// radius: positive turns towards +y_P). An S-curve is two arcs of opposite
+// sign. Arc length s in mm from the start. The workpiece frame at s is
+// T_B_W(s): origin on the path, x_W = tangent, z_W = z_P, y_W = z_W x x_W;
+// the cross-section is swept along it.
+struct PathPiece {
+  double length_mm = 0.0;
+  double radius_mm = 0.0;  // 0 = straight line; otherwise signed radius
+};
+
+class SeamPath {
+ public:
+  SeamPath() = default;
+  SeamPath(const Transform& T_B_P, std::vector<PathPiece> pieces);  // throws std::invalid_argument
+  static SeamPath straight(const Transform& T_B_P, double length_mm);
+  static SeamPath arc(const Transform& T_B_P, double radius_mm, double angle_rad);
+  // Two arcs of the given radius, each turning by angle_rad, first left then right.
+  static SeamPath s_curve(const Transform& T_B_P, double radius_mm, double angle_rad);
+
+  double length_mm() const { return length_mm_; }
+  // s is clamped to [0, length]; beyond the ends the path continues straight.
+  Transform T_B_W(double s_mm) const;
+  const Transform& T_B_P() const { return T_B_P_; }
+  const std::vector<PathPiece>& pieces() const { return pieces_; }
+  bool empty() const { return pieces_.empty(); }
+
+ private:
+  Transform T_B_P_ = Transform::Identity();
+  std::vector<PathPiece> pieces_;
+  std::vector<double> start_s_;         // arc length at the start of each piece
+  std::vector<Eigen::Vector3d> start_;  // (x, y, heading) in P at each piece start
+  double length_mm_ = 0.0;
+};
+
+// Where the workpiece is: a straight seam along x_W of T_B_W, or (when path
+// is set) swept along the path. For a static sensor use B = S (T_B_S = I).
+struct WorkpiecePlacement {
+  Transform T_B_W = Transform::Identity();
+  std::optional<SeamPath> path;
+};
+
+}  // namespace seamtrack::vision
