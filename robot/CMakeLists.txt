@@ -5,3 +5,5 @@ file(GLOB robot_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 seamtrack_add_library(robot
   SOURCES ${robot_sources}
   PUBLIC_DEPS seamtrack::core seamtrack::net nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(seamtrack_robot PRIVATE
+  SEAMTRACK_ROBOT_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models")
