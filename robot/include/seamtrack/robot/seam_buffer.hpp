@@ -1,0 +1,162 @@
+// The Seam Location Buffer of trajectory-based control: synchronised seam
+// locations in B, in the order they were measured, with
+//  - removal of unreliable measurements: status not ok, quality below a
+//    threshold, points out of order, and outliers (a gate against the
+//    prediction from the points before, then a robust test against the
+//    local fit of the points around);
+//  - filtering in the position domain: a weighted local quadratic fit in arc
+//    length s over +-filter_half_width_mm, so the filter is the same at any
+//    speed and at any measurement rate (the paper's argument: curvature is a
+//    property of the seam's geometry, not of time);
+//  - a prediction of the seam ahead of the last measurement, along the
+//    osculating circle of the fit at the end (radius clamped).
+// The filtered point of a measurement is produced once the measured seam
+// reaches filter_half_width_mm beyond it (a delay in position, not in time).
+//
+// Units: mm. Frames: everything in B. Arc length s in mm from the first
+// accepted measurement (along the accepted raw points).
+// Memory: capacity raw and capacity filtered points, allocated at
+// construction; add() never allocates. When full, the oldest raw points are
+// forgotten (the filtered list keeps growing up to capacity, then refuses
+// and counts). Not thread safe.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/transform.hpp"
+#include "seamtrack/robot/motion_buffer.hpp"
+
+namespace seamtrack::robot {
+
+// One synchronised seam location (T_B_C = T_B_S(t_s) * T_S_C, DESIGN.md 3.7).
+struct SeamLocation {
+  std::uint64_t seq = 0;                            // trigger seq (order)
+  Eigen::Vector3d p_B = Eigen::Vector3d::Zero();    // seam point, mm
+  Eigen::Vector3d n_B = -Eigen::Vector3d::UnitZ();  // seam normal (out of the material)
+  SeamStatus status = SeamStatus::kError;
+  double quality = 0.0;  // 0..1
+};
+
+// From the synchronised seam frame and the sensor's measurement.
+SeamLocation make_seam_location(std::uint64_t seq, const Transform& T_B_C,
+                                const SeamMeasurement& m);
+
+struct SeamBufferOptions {
+  std::size_t capacity = 8192;
+  double min_quality = 0.3;           // below: rejected as unreliable
+  double filter_half_width_mm = 2.5;  // local fit window +-h in arc length
+  double gate_mm = 0.25;              // causal gate: distance from the prediction
+  double gate_growth = 0.03;          // gate widening per mm of gap (mm/mm)
+  int restart_after_rejects = 10;     // consecutive gate rejections: start afresh
+  double robust_k = 4.0;              // local-fit test: k * robust sigma ...
+  double robust_floor_mm = 0.04;      // ... but never tighter than this
+  double prediction_window_mm = 6.0;  // fit window at the end, for the prediction
+  double min_radius_mm = 4.0;         // curvature clamp of the prediction
+  double max_prediction_mm = 40.0;    // estimate() refuses beyond end + this
+
+  std::string validate() const;  // empty when usable
+};
+
+enum class SeamAddResult : std::uint8_t {
+  kAccepted = 0,
+  kBadStatus = 1,
+  kLowQuality = 2,
+  kOutOfOrder = 3,  // seq not increasing, or the point lies behind the seam's end
+  kOutlier = 4,     // outside the gate around the prediction
+  kInvalid = 5,     // non-finite numbers
+};
+const char* to_string(SeamAddResult result);
+
+struct SeamBufferStats {
+  std::size_t added = 0;
+  std::size_t accepted = 0;
+  std::size_t bad_status = 0;
+  std::size_t low_quality = 0;
+  std::size_t out_of_order = 0;
+  std::size_t outlier_gate = 0;  // rejected by the causal gate
+  std::size_t outlier_fit = 0;   // accepted first, then removed by the local-fit test
+  std::size_t restarts = 0;
+  std::size_t filtered_dropped = 0;  // filtered list full
+};
+
+// A point of the seam estimate.
+struct SeamEstimate {
+  double s_mm = 0.0;
+  Eigen::Vector3d p_B = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tangent_B = Eigen::Vector3d::UnitX();  // unit, along increasing s
+  Eigen::Vector3d n_B = -Eigen::Vector3d::UnitZ();       // seam normal (from the measurements)
+  double curvature_per_mm = 0.0;
+  bool predicted = false;  // beyond the measured end
+};
+
+class SeamBuffer {
+ public:
+  explicit SeamBuffer(const SeamBufferOptions& options = {});  // throws std::invalid_argument
+
+  SeamAddResult add(const SeamLocation& location);
+  // Filters the remaining raw points (end of the seam: no more to come).
+  void flush();
+  void clear();
+
+  const SeamBufferOptions& options() const { return options_; }
+  const SeamBufferStats& stats() const { return stats_; }
+  bool empty() const { return raw_.empty(); }
+  // Arc length of the last accepted measurement (0 when empty).
+  double measured_end_s() const;
+  // Last accepted raw point.
+  std::optional<SeamEstimate> last_measured() const;
+
+  // Filtered seam points in order of s.
+  std::size_t filtered_count() const { return filtered_.size(); }
+  const SeamEstimate& filtered(std::size_t i) const { return filtered_[i]; }
+
+  // The seam at arc length s: from the local fit within the measured range,
+  // the prediction beyond its end (up to max_prediction_mm). nullopt when
+  // empty, before the oldest remembered point, or too far ahead.
+  std::optional<SeamEstimate> estimate(double s_mm) const;
+  // The prediction from the end: s_end + ahead_mm.
+  std::optional<SeamEstimate> predict(double ahead_mm) const;
+  // Arc length of the point of the estimate nearest to p_B, searched from
+  // s_hint_mm (within the measured range and the prediction).
+  std::optional<double> project(const Eigen::Vector3d& p_B, double s_hint_mm) const;
+
+ private:
+  struct Raw {
+    std::uint64_t seq = 0;
+    double s = 0.0;
+    Eigen::Vector3d p_B = Eigen::Vector3d::Zero();
+    Eigen::Vector3d n_B = -Eigen::Vector3d::UnitZ();
+    bool outlier = false;
+    bool filtered = false;
+  };
+  struct LocalFit {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();  // at s0
+    Eigen::Vector3d d1 = Eigen::Vector3d::UnitX();
+    Eigen::Vector3d d2 = Eigen::Vector3d::Zero();  // second derivative
+    Eigen::Vector3d n = -Eigen::Vector3d::UnitZ();
+    double s0 = 0.0;
+    int count = 0;
+  };
+  // Weighted quadratic fit over raw points with s in [s_lo, s_hi], centred
+  // at s0; skip_index excludes one point (-1 none).
+  std::optional<LocalFit> fit(double s0, double s_lo, double s_hi, long skip_index) const;
+  SeamEstimate from_fit(const LocalFit& f, double s) const;
+  SeamEstimate extrapolate(const LocalFit& end_fit, double s) const;
+  std::optional<LocalFit> end_fit() const;
+  void filter_ready(bool all);
+
+  SeamBufferOptions options_;
+  BoundedBuffer<Raw> raw_;
+  BoundedBuffer<SeamEstimate> filtered_;
+  SeamBufferStats stats_;
+  bool have_seq_ = false;
+  std::uint64_t last_seq_ = 0;
+  int consecutive_rejects_ = 0;
+  std::size_t next_to_filter_ = 0;  // index into raw_ (adjusted when raw_ drops)
+};
+
+}  // namespace seamtrack::robot
