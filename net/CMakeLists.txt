@@ -1,5 +1,5 @@
-# seamtrack::net (DESIGN.md section 1). Filled in by its issue.
-add_library(seamtrack_net INTERFACE)
-add_library(seamtrack::net ALIAS seamtrack_net)
-target_include_directories(seamtrack_net INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(seamtrack_net INTERFACE seamtrack::core)
+# seamtrack::net (DESIGN.md section 1): the wire protocol (PROTOCOL.md) and
+# the UDP endpoint. Used by the sensor (firmware/) and the robot side (robot/).
+seamtrack_add_library(net
+  SOURCES src/protocol.cpp src/udp.cpp
+  PUBLIC_DEPS seamtrack::core)
