@@ -83,6 +83,10 @@ struct Scenario {
   WorkpiecePlacement placement;             // the workpiece in B
   Transform T_B_S = Transform::Identity();  // the static sensor pose
   RenderOptions options;
+  // validate_scenario refuses a seam point that the static pose T_B_S does
+  // not see in the ROI; a simulator that moves the sensor onto the seam
+  // later turns this off.
+  bool check_field_of_view = true;
 };
 
 // T_B_S at t_start + t_offset_ns (fractional ns); must be cheap and pure.

@@ -32,7 +32,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "seamtrack/core/seam.hpp"
@@ -88,6 +90,16 @@ struct SeamFeature2 {
   double gap_mm = 0.0;
   double mismatch_mm = 0.0;  // step along the seam normal (butt, lap)
   double width_mm = 0.0;     // v_groove: width at the top surface
+  // The two edge points whose z_S difference is the literal mismatch in S
+  // (butt: top edges of the -y and +y plates; lap: lower corner and upper
+  // edge; v_groove: the two root corners); equal to point_yz for fillet.
+  Eigen::Vector2d edge_minus_yz = Eigen::Vector2d::Zero();
+  Eigen::Vector2d edge_plus_yz = Eigen::Vector2d::Zero();
+  // Outward unit normals (y, z in W) of the faces that define the seam
+  // normal: both the plates' normal (butt, lap) or the two faces (fillet,
+  // v_groove), whose normals projected into the laser plane are bisected.
+  Eigen::Vector2d face_normal_a_yz{0.0, -1.0};
+  Eigen::Vector2d face_normal_b_yz{0.0, -1.0};
 };
 
 // Throws ConfigError(source, "workpiece.<key>", reason) for a bad parameter
