@@ -173,7 +173,13 @@ std::unique_ptr<UdpEndpoint> UdpEndpoint::open(const UdpOptions& o, std::string*
       ep->ts_source_ = TimestampSource::kKernelSoftware;
     }
     if (setsockopt(ep->fd_, SOL_SOCKET, SO_TIMESTAMPING, &flags, sizeof flags) != 0) {
-      return fail(errno_text("setsockopt(SO_TIMESTAMPING)"));
+      if (errno != ENOPROTOOPT) return fail(errno_text("setsockopt(SO_TIMESTAMPING)"));
+      // No kernel receive stamps in this environment (qemu-user, the aarch64
+      // test run, does not emulate SO_TIMESTAMPING): the user-space clock read
+      // after the receive, said once, as for the hardware fallback.
+      ep->warnings_.push_back(errno_text("setsockopt(SO_TIMESTAMPING)") +
+                              "; using user-space receive stamps");
+      ep->ts_source_ = TimestampSource::kUser;
     }
   }
 

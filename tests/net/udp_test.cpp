@@ -60,7 +60,15 @@ TEST(Udp, KernelStampIsInTheSensorClockAndPrecedesTheReceive) {
   auto rx = open_or_die(loopback());
   auto tx = open_or_die(loopback());
   ASSERT_TRUE(rx && tx);
-  EXPECT_EQ(rx->timestamp_source(), TimestampSource::kKernelSoftware);
+  // Kernel software stamps, except where the environment has none (qemu-user
+  // runs the aarch64 tests without SO_TIMESTAMPING): then the endpoint says so
+  // and stamps in user space, and the same bounds hold.
+  TimestampSource expected_source = TimestampSource::kKernelSoftware;
+  if (rx->timestamp_source() == TimestampSource::kUser) {
+    ASSERT_FALSE(rx->warnings().empty()) << "fell back to user-space stamps without a warning";
+    expected_source = TimestampSource::kUser;
+  }
+  EXPECT_EQ(rx->timestamp_source(), expected_source);
   const std::vector<std::uint8_t> msg{1, 2, 3};
   const Nanos before = clock_now_ns(CLOCK_MONOTONIC);
   ASSERT_TRUE(tx->send_to(rx->local_address(), msg));
@@ -70,7 +78,7 @@ TEST(Udp, KernelStampIsInTheSensorClockAndPrecedesTheReceive) {
   const RxDatagram& d = batch[0];
   EXPECT_EQ(d.size, 3u);
   EXPECT_EQ(d.source, tx->local_address());
-  EXPECT_EQ(d.t_rx_source, TimestampSource::kKernelSoftware);
+  EXPECT_EQ(d.t_rx_source, expected_source);
   EXPECT_GE(d.t_rx_ns, before);
   EXPECT_LE(d.t_rx_ns, after);
   EXPECT_LT(after - d.t_rx_ns, kStampToUserMaxNs);
