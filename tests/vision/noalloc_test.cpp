@@ -1,0 +1,110 @@
+// Proof of issue 4's promise: Pipeline::process() does not touch the heap in
+// steady state. This executable replaces the global operator new/delete and
+// counts calls between two markers (ASan replaces them too: label no_asan).
+#include <gtest/gtest.h>
+
+// The replacement operators below pair malloc with free on purpose.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "seamtrack/vision/pipeline.hpp"
+#include "synthetic.hpp"
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_news{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  return ::operator new(n);
+}
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  return std::malloc(n ? n : 1);
+}
+void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept {
+  return ::operator new(n, t);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
+
+namespace seamtrack::vision {
+namespace {
+
+cv::Mat fillet_image(const SensorModel& model, const Roi& roi, int type) {
+  const auto ex = test::exact_stripe(
+      model, roi, [](double y) -> std::optional<double> { return 0.8 - std::abs(y - 0.4); });
+  std::vector<std::optional<double>> local(ex.row.size());
+  for (std::size_t i = 0; i < ex.row.size(); ++i)
+    if (ex.row[i]) local[i] = *ex.row[i] - roi.y;
+  test::StripeSpec spec;
+  spec.noise = 2.0;
+  spec.type = type;
+  if (type == CV_16UC1) {
+    spec.full_scale = 4095.0;
+    spec.peak = 3000.0;
+  }
+  return test::stripe_image(roi.width, roi.height, local, spec);
+}
+
+TEST(NoAllocation, SteadyStateProcessDoesNotAllocate) {
+  PipelineConfig cfg;
+  cfg.sensor = test::default_sensor();
+  cfg.seam.joint = JointType::kFillet;
+  for (StripeMethod method :
+       {StripeMethod::kCentroid, StripeMethod::kGaussian, StripeMethod::kSteger}) {
+    for (int type : {CV_8UC1, CV_16UC1}) {
+      cfg.stripe.method = method;
+      cfg.stripe.full_scale_16 = 4095.0;
+      Pipeline pipeline(cfg);
+      PipelineDetail detail(pipeline);
+      const Roi full{0, 0, 512, 256}, small{64, 32, 384, 192};
+      const cv::Mat a = fillet_image(cfg.sensor, full, type),
+                    b = fillet_image(cfg.sensor, small, type);
+      const cv::Mat wrong(10, 10, CV_8UC1, cv::Scalar(0));
+      // Warm-up call (first-touch effects are allowed), then count.
+      SeamMeasurement m = pipeline.process(a, full, &detail);
+      ASSERT_EQ(m.status, SeamStatus::kOk) << to_string(method);
+      g_news = 0;
+      g_counting = true;
+      for (int k = 0; k < 10; ++k) {
+        m = pipeline.process(a, full, &detail);
+        m = pipeline.process(b, small, &detail);
+        m = pipeline.process(b, small);
+        m = pipeline.process(wrong, full, &detail);  // the error path too
+      }
+      g_counting = false;
+      EXPECT_EQ(g_news.load(), 0) << "method " << to_string(method) << " type " << type;
+    }
+  }
+}
+
+TEST(NoAllocation, TheCounterWorks) {
+  g_news = 0;
+  g_counting = true;
+  auto* p = new int(3);
+  g_counting = false;
+  delete p;
+  EXPECT_EQ(g_news.load(), 1);
+}
+
+}  // namespace
+}  // namespace seamtrack::vision

@@ -1,0 +1,240 @@
+// Stripe extraction on synthetic Gaussian stripes with known centres.
+#include "seamtrack/vision/stripe.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+using test::stripe_image;
+using test::StripeSpec;
+
+constexpr double kNoiseFreeTolPx = 0.02;  // max error, noise-free, Gaussian and Steger
+constexpr double kNoisyRmsTolPx = 0.05;   // issue 4 target on noisy images
+constexpr double kCentroidTolPx = 0.06;   // centroid, noise-free (window truncation)
+constexpr double kSaturatedTolPx = 0.05;  // flat saturated tops, Gaussian
+constexpr double kSaturatedStegerTolPx =
+    0.07;                              // Steger keeps a known bias on clipped tops (README)
+constexpr double kWidthTolRel = 0.10;  // FWHM estimate, relative
+
+std::vector<std::optional<double>> wavy_centres(int w, double base, double amp, double period) {
+  std::vector<std::optional<double>> c(static_cast<std::size_t>(w));
+  for (int i = 0; i < w; ++i)
+    c[static_cast<std::size_t>(i)] = base + amp * std::sin(2.0 * M_PI * i / period) + 0.37 * i / w;
+  return c;
+}
+
+struct Errors {
+  double rms = 0.0, max = 0.0;
+  int valid = 0, missing = 0;
+};
+
+Errors compare(const StripeColumns& out, const std::vector<std::optional<double>>& truth,
+               int roi_y) {
+  Errors e;
+  double s2 = 0.0;
+  for (int i = 0; i < out.count; ++i) {
+    const auto& t = truth[static_cast<std::size_t>(i)];
+    if (!t) continue;
+    if (!out.valid[static_cast<std::size_t>(i)]) {
+      ++e.missing;
+      continue;
+    }
+    const double d = out.row_px[static_cast<std::size_t>(i)] - (*t + roi_y);
+    s2 += d * d;
+    e.max = std::max(e.max, std::abs(d));
+    ++e.valid;
+  }
+  e.rms = e.valid ? std::sqrt(s2 / e.valid) : 0.0;
+  return e;
+}
+
+class MethodTest : public ::testing::TestWithParam<StripeMethod> {};
+
+TEST_P(MethodTest, NoiseFreeCentresAreExactToAFewHundredthsOfAPixel) {
+  const int w = 512, h = 256;
+  const auto centres = wavy_centres(w, 120.0, 40.0, 173.0);
+  StripeParams p;
+  p.method = GetParam();
+  StripeExtractor ex(p, w, h);
+  StripeColumns out(w);
+  for (int type : {CV_8UC1, CV_16UC1}) {
+    StripeSpec spec;
+    spec.type = type;
+    if (type == CV_16UC1) {
+      spec.full_scale = 4095.0;
+      spec.peak = 3000.0;
+      spec.background = 100.0;
+    }
+    StripeParams p16 = p;
+    p16.full_scale_16 = 4095.0;
+    StripeExtractor ex16(p16, w, h);
+    const cv::Mat img = stripe_image(w, h, centres, spec);
+    const Roi roi{0, 0, w, h};
+    ASSERT_EQ((type == CV_8UC1 ? ex : ex16).extract(img, roi, out), FrameError::kNone);
+    const Errors e = compare(out, centres, 0);
+    std::printf("[stripe] %s %s noise-free: rms %.4f px max %.4f px valid %d missing %d\n",
+                std::string(to_string(p.method)).c_str(), type == CV_8UC1 ? "8-bit" : "16-bit",
+                e.rms, e.max, e.valid, e.missing);
+    EXPECT_EQ(e.missing, 0);
+    EXPECT_LT(e.max, p.method == StripeMethod::kCentroid ? kCentroidTolPx : kNoiseFreeTolPx);
+    // Width: FWHM of the pixel-integrated Gaussian ~ 2.355 * sqrt(sigma^2 + 1/12).
+    const double fwhm = 2.35482 * std::sqrt(1.3 * 1.3 + 1.0 / 12.0);
+    double wsum = 0.0;
+    for (int i = 0; i < w; ++i) wsum += out.width_px[static_cast<std::size_t>(i)];
+    EXPECT_NEAR(wsum / w, fwhm, kWidthTolRel * fwhm);
+  }
+}
+
+TEST_P(MethodTest, NoisyCentresMeetTheIssueTarget) {
+  if (GetParam() == StripeMethod::kCentroid)
+    GTEST_SKIP() << "the 0.05 px target is for Gaussian and Steger";
+  const int w = 512, h = 256;
+  const auto centres = wavy_centres(w, 100.0, 30.0, 211.0);
+  StripeSpec spec;
+  spec.noise = 2.0;  // DN rms at a 190 DN peak
+  spec.seed = 7;
+  StripeParams p;
+  p.method = GetParam();
+  StripeExtractor ex(p, w, h);
+  StripeColumns out(w);
+  const cv::Mat img = stripe_image(w, h, centres, spec);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+  const Errors e = compare(out, centres, 0);
+  std::printf("[stripe] %s noisy (2 DN): rms %.4f px max %.4f px\n",
+              std::string(to_string(p.method)).c_str(), e.rms, e.max);
+  EXPECT_EQ(e.missing, 0);
+  EXPECT_LT(e.rms, kNoisyRmsTolPx);
+  EXPECT_LT(e.max, 0.5);
+}
+
+TEST_P(MethodTest, SaturatedFlatTopsKeepTheCentre) {
+  const int w = 256, h = 128;
+  const auto centres = wavy_centres(w, 60.0, 10.0, 97.0);
+  StripeSpec spec;
+  spec.peak = 600.0;  // clips at 255 over ~3 rows
+  spec.sigma_px = 1.6;
+  StripeParams p;
+  p.method = GetParam();
+  p.max_width_px = 14.0;
+  StripeExtractor ex(p, w, h);
+  StripeColumns out(w);
+  const cv::Mat img = stripe_image(w, h, centres, spec);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+  const Errors e = compare(out, centres, 0);
+  std::printf("[stripe] %s saturated: rms %.4f px max %.4f px\n",
+              std::string(to_string(p.method)).c_str(), e.rms, e.max);
+  EXPECT_EQ(e.missing, 0);
+  EXPECT_LT(e.rms, p.method == StripeMethod::kCentroid ? kCentroidTolPx
+                   : p.method == StripeMethod::kSteger ? kSaturatedStegerTolPx
+                                                       : kSaturatedTolPx);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllMethods, MethodTest,
+                         ::testing::Values(StripeMethod::kCentroid, StripeMethod::kGaussian,
+                                           StripeMethod::kSteger),
+                         [](const ::testing::TestParamInfo<StripeMethod>& pinfo) {
+                           return std::string(to_string(pinfo.param));
+                         });
+
+TEST(Stripe, RowsAndColumnsAreFullFrameForAnRoi) {
+  const Roi roi{100, 60, 200, 64};
+  std::vector<std::optional<double>> centres(static_cast<std::size_t>(roi.width), 30.25);
+  const cv::Mat img = stripe_image(roi.width, roi.height, centres, StripeSpec{});
+  StripeExtractor ex(StripeParams{}, 512, 256);
+  StripeColumns out(512);
+  ASSERT_EQ(ex.extract(img, roi, out), FrameError::kNone);
+  ASSERT_EQ(out.count, roi.width);
+  EXPECT_EQ(out.full_column(0), 100);
+  EXPECT_NEAR(out.row_px[10], 90.25, kNoiseFreeTolPx);
+}
+
+TEST(Stripe, ChoosesTheContinuousLineOverABrighterShortReflection) {
+  const int w = 300, h = 128;
+  std::vector<std::optional<double>> line(static_cast<std::size_t>(w), 50.0),
+      ghost(static_cast<std::size_t>(w));
+  for (int i = 140; i < 152; ++i)
+    ghost[static_cast<std::size_t>(i)] = 90.0;  // 12 columns, brighter
+  StripeSpec spec;
+  spec.peak = 120.0;
+  cv::Mat img = stripe_image(w, h, line, spec);
+  test::add_stripe(img, ghost, 1.3, 200.0, 255.0);
+  StripeExtractor ex(StripeParams{}, w, h);
+  StripeColumns out(w);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+  for (int i = 135; i < 157; ++i) {
+    ASSERT_TRUE(out.valid[static_cast<std::size_t>(i)]) << i;
+    EXPECT_NEAR(out.row_px[static_cast<std::size_t>(i)], 50.0, kNoiseFreeTolPx) << i;
+  }
+}
+
+TEST(Stripe, RejectsWideSpatterBlobsAndReportsGaps) {
+  const int w = 200, h = 128;
+  std::vector<std::optional<double>> line(static_cast<std::size_t>(w), 64.0);
+  for (int i = 80; i < 100; ++i) line[static_cast<std::size_t>(i)].reset();  // a gap
+  cv::Mat img = stripe_image(w, h, line, StripeSpec{});
+  // A wide blob in the gap (spatter): sigma 6 px rows -> FWHM 14 px > max.
+  std::vector<std::optional<double>> blob(static_cast<std::size_t>(w));
+  for (int i = 85; i < 95; ++i) blob[static_cast<std::size_t>(i)] = 40.0;
+  test::add_stripe(img, blob, 6.0, 220.0, 255.0);
+  StripeExtractor ex(StripeParams{}, w, h);
+  StripeColumns out(w);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+  for (int i = 80; i < 100; ++i) EXPECT_FALSE(out.valid[static_cast<std::size_t>(i)]) << i;
+  EXPECT_TRUE(out.valid[70]);
+  EXPECT_TRUE(out.valid[110]);
+  EXPECT_EQ(out.valid_count, w - 20);
+}
+
+TEST(Stripe, SimdAndScalarCandidatePassesAreIdentical) {
+  for (int type : {CV_8UC1, CV_16UC1}) {
+    for (int w : {512, 131, 7}) {
+      cv::Mat img(37, w, type);
+      cv::randu(img, 0, type == CV_8UC1 ? 256 : 65536);
+      const int bands = (37 + 7) / 8;
+      std::vector<std::uint16_t> a(static_cast<std::size_t>(bands * w)), b(a.size());
+      column_band_max(img, 8, a.data(), true);
+      column_band_max(img, 8, b.data(), false);
+      EXPECT_EQ(a, b) << "type " << type << " width " << w;
+      // And both are the true band maxima.
+      for (int c = 0; c < w; c += 13) {
+        double mx = 0.0;
+        cv::minMaxLoc(img(cv::Rect(c, 32, 1, 5)), nullptr, &mx);
+        EXPECT_EQ(a[static_cast<std::size_t>(4 * w + c)], static_cast<std::uint16_t>(mx));
+      }
+    }
+  }
+}
+
+TEST(Stripe, BadInputIsReportedNotThrown) {
+  StripeExtractor ex(StripeParams{}, 64, 32);
+  StripeColumns out(64);
+  EXPECT_EQ(ex.extract(cv::Mat(32, 64, CV_32F, cv::Scalar(0)), Roi{0, 0, 64, 32}, out),
+            FrameError::kBadType);
+  EXPECT_EQ(ex.extract(cv::Mat(32, 64, CV_8UC3, cv::Scalar(0)), Roi{0, 0, 64, 32}, out),
+            FrameError::kBadType);
+  EXPECT_EQ(ex.extract(cv::Mat(32, 60, CV_8UC1, cv::Scalar(0)), Roi{0, 0, 64, 32}, out),
+            FrameError::kSizeMismatch);
+  EXPECT_EQ(ex.extract(cv::Mat(32, 80, CV_8UC1, cv::Scalar(0)), Roi{0, 0, 80, 32}, out),
+            FrameError::kRoiTooLarge);
+  EXPECT_EQ(ex.extract(cv::Mat(32, 64, CV_8UC1, cv::Scalar(0)), Roi{0, 0, 64, 32}, out),
+            FrameError::kNone);
+  EXPECT_EQ(out.valid_count, 0);
+}
+
+TEST(Stripe, InvalidParametersAreRefusedWithTheFieldName) {
+  StripeParams p;
+  p.window_half_px = 1;
+  EXPECT_NE(p.validate().find("window_half_px"), std::string::npos);
+  EXPECT_THROW(StripeExtractor(p, 10, 10), std::invalid_argument);
+  EXPECT_EQ(stripe_method_from_string("steger"), StripeMethod::kSteger);
+  EXPECT_FALSE(stripe_method_from_string("magic"));
+}
+
+}  // namespace
+}  // namespace seamtrack::vision

@@ -1,0 +1,115 @@
+// The 3D profile of one frame and its piecewise-linear segmentation.
+//
+// A Profile holds the valid stripe columns triangulated into S: p_S (mm) and
+// the full-frame column they came from, in column order. Segmentation works in
+// the laser plane's (y_S, z_S) coordinates (the plane is nominally x_S = 0):
+//  1. the points are cut into chains where columns are missing or where
+//     consecutive points jump farther than `max_jump_mm`;
+//  2. each chain is split recursively (split-and-merge: split at the point
+//     farthest from the chord while that distance exceeds `split_tol_mm`);
+//  3. pieces with fewer than `min_points` points are outliers (spatter, edge
+//     glints) and dropped; neighbours in one chain are merged while a single
+//     line fits both within tolerance;
+//  4. least-squares refinement: the boundary between two neighbouring
+//     segments moves to where the two total-least-squares lines explain the
+//     points best, and the lines are refitted.
+//
+// Memory: Profile, SegmentList and Segmenter allocate only when constructed;
+// build_profile() and Segmenter::segment() do not allocate or throw. Not
+// thread safe per object; no threads or clocks inside.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "seamtrack/vision/stripe.hpp"
+#include "seamtrack/vision/triangulation.hpp"
+
+namespace seamtrack::vision {
+
+struct Profile {
+  explicit Profile(int capacity = 0) { reserve(capacity); }
+  void reserve(int capacity);
+  int capacity() const { return static_cast<int>(y_mm.size()); }
+
+  int count = 0;             // valid points, in column order
+  std::vector<double> x_mm;  // p_S components
+  std::vector<double> y_mm;
+  std::vector<double> z_mm;
+  std::vector<float> column;  // full-frame column of each point
+  std::vector<float> row_px;  // full-frame sub-pixel row of each point
+  Eigen::Vector2d yz(int i) const {
+    return {y_mm[static_cast<std::size_t>(i)], z_mm[static_cast<std::size_t>(i)]};
+  }
+};
+
+// Triangulates every valid column of `stripe` (through `table`) into
+// `profile`. Columns outside the table are skipped. Returns profile.count.
+int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile);
+
+// A fitted line piece, in (y_S, z_S), mm.
+struct Segment {
+  int first = 0;  // profile indices, inclusive
+  int last = 0;
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  Eigen::Vector2d dir = Eigen::Vector2d::UnitX();  // unit, from the first towards the last point
+  double rms_mm = 0.0;                             // RMS perpendicular residual
+  double max_dev_mm = 0.0;
+  Eigen::Vector2d start = Eigen::Vector2d::Zero();  // first / last point projected onto the line
+  Eigen::Vector2d end = Eigen::Vector2d::Zero();
+  int chain = 0;  // segments of one chain are contiguous in the profile
+
+  int points() const { return last - first + 1; }
+  double length_mm() const { return (end - start).norm(); }
+  // Signed perpendicular distance of q from the line (positive to the left of dir).
+  double distance(const Eigen::Vector2d& q) const {
+    const Eigen::Vector2d r = q - centroid;
+    return dir.x() * r.y() - dir.y() * r.x();
+  }
+  Eigen::Vector2d project(const Eigen::Vector2d& q) const {
+    return centroid + dir * dir.dot(q - centroid);
+  }
+};
+
+inline constexpr int kMaxSegments = 48;
+
+struct SegmentList {
+  std::array<Segment, kMaxSegments> seg;
+  int count = 0;
+};
+
+struct SegmentParams {
+  double split_tol_mm = 0.035;  // split where a point lies farther than this from the chord
+  double merge_rms_mm = 0.012;  // neighbours merge when one line fits both this well...
+  double merge_max_mm = 0.035;  // ...and no point lies farther than this
+  int min_points = 6;           // shorter pieces are outliers
+  double max_jump_mm = 0.25;    // a larger step between consecutive points starts a new chain
+  int max_gap_columns = 3;      // more missing columns than this start a new chain
+  int refine_iterations = 2;
+
+  std::string validate() const;  // empty when valid, else the reason
+};
+
+// Total-least-squares line through profile points [first, last].
+Segment fit_segment(const Profile& profile, int first, int last);
+
+class Segmenter {
+ public:
+  Segmenter(const SegmentParams& params,
+            int capacity);  // throws std::invalid_argument on bad params
+  // Returns the number of segments (also out.count).
+  int segment(const Profile& profile, SegmentList& out);
+  const SegmentParams& params() const { return params_; }
+  // After segment(): 1 for the profile points kept, 0 for those dropped as
+  // outliers (short pieces and chains).
+  const std::uint8_t* inlier_mask() const { return mask_.data(); }
+
+ private:
+  SegmentParams params_;
+  std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
+  std::vector<std::uint8_t> mask_;
+};
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,76 @@
+// Seam features per joint type (DESIGN.md section 2) from a segmented
+// profile: the seam point p_S, alpha, gap, mismatch, width, a quality figure
+// and a status; also the full-frame sub-pixel column of the seam point (the
+// firmware turns it into the seam's sample time).
+//
+//  butt      two parallel plate lines; the seam is the joint between them with
+//            the largest gap or step: midpoint of the two plate edges; gap =
+//            edge distance along the plates, mismatch = z(+y plate) -
+//            z(-y plate) at the seam; alpha from the mean plate direction.
+//  lap       two parallel plate lines with a step; the inner corner where the
+//            upper plate's edge (nearer the sensor) meets the lower plate
+//            (edge projected along the plate normal onto the lower line);
+//            mismatch = step height (positive).
+//  fillet    two face lines meeting at a concave corner: their intersection;
+//            alpha from the bisector of the face normals.
+//  v_groove  a descending and an ascending face: their intersection (the
+//            root), or the middle of the root gap where the faces stop short
+//            of each other; gap = root gap, width = distance between the face
+//            / top-plate intersections.
+//
+// quality (0..1) = q_fit * q_support * q_geometry * q_unique:
+//   q_fit      1 / (1 + (rms / noise_ref)^2), rms the worst RMS residual of
+//              the feature lines used;
+//   q_support  (fraction of the columns within `support_columns` of the seam
+//              that hold an inlier point, the expected gap excluded)^2;
+//   q_geometry how well the lines match the joint's template (parallel
+//              plates, face angles);
+//   q_unique   how clearly the chosen joint beats the runner-up candidate.
+// Below `quality_threshold` (default 0.5) the status is low_quality and the
+// result must not be trusted; vision/README.md gives the measured basis.
+//
+// No allocation, no exceptions, no threads or clocks; thread safe (pure).
+#pragma once
+
+#include <string>
+
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/vision/profile.hpp"
+
+namespace seamtrack::vision {
+
+struct SeamParams {
+  JointType joint = JointType::kButt;
+  double min_length_mm = 0.25;       // feature lines shorter than this are ignored
+  double parallel_tol_deg = 10.0;    // butt / lap plates may differ this much in angle
+  double min_face_angle_deg = 15.0;  // fillet / v_groove faces differ at least this much
+  double min_step_mm = 0.03;         // butt / lap: smallest gap or step that counts as a joint
+  double root_gap_min_mm = 0.08;     // v_groove: face ends farther apart than this are a root gap
+  double max_corner_reach_mm =
+      1.5;                      // fillet / v_groove: corner at most this far beyond the face ends
+  double noise_ref_mm = 0.015;  // q_fit = 0.5 at this RMS residual
+  int support_columns = 40;     // q_support window, columns each side of the seam
+  double quality_threshold = 0.5;  // below: status low_quality
+  std::string validate() const;    // empty when valid, else the reason
+};
+
+// What the measurement was made from (for overlays, tests and diagnosis).
+struct SeamFeatures {
+  int seg[4] = {-1, -1, -1, -1};  // indices in the SegmentList: the feature lines used
+  int seg_count = 0;
+  Eigen::Vector2d point_yz = Eigen::Vector2d::Zero();  // seam point (y_S, z_S)
+  Eigen::Vector2d edge_a = Eigen::Vector2d::Zero();    // edges / face ends that define it
+  Eigen::Vector2d edge_b = Eigen::Vector2d::Zero();
+  double q_fit = 0.0, q_support = 0.0, q_geometry = 0.0, q_unique = 0.0;
+};
+
+// Full-frame column at which the profile passes y_S = y_mm (linear
+// interpolation between the neighbouring profile points, clamped at the ends).
+double column_at_y(const Profile& profile, double y_mm);
+
+SeamMeasurement measure_seam(const Profile& profile, const SegmentList& segments,
+                             const LaserPlane& plane, const SeamParams& params,
+                             SeamFeatures* features = nullptr);
+
+}  // namespace seamtrack::vision

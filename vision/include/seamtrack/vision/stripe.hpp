@@ -1,0 +1,160 @@
+// Laser-stripe extraction: for every column of an ROI image, the sub-pixel row
+// of the laser line, its peak value, its width and a validity flag.
+//
+// Input: a CV_8UC1 or CV_16UC1 image holding exactly the ROI (roi.width x
+// roi.height pixels, any row stride). Output rows are FULL-FRAME sensor rows
+// (roi.y added) and output index i is full-frame column roi.x + i, so what
+// leaves this module never depends on the ROI (DESIGN.md section 5).
+//
+// Method (vision/README.md gives the details and the choices made):
+//  1. one vectorised pass over the image takes the maximum of every column in
+//     bands of `band_rows` rows (reads each pixel once);
+//  2. per column, the bands that are local maxima above the thresholds are
+//     candidate peaks (several per column: reflections, spatter); each gets its
+//     peak row, contrast above the local background and half-maximum width;
+//  3. one candidate (or none) per column is chosen by dynamic programming over
+//     the columns: intensity scores each candidate (a width outside the
+//     accepted range rejects it: spatter blobs, hot pixels), row jumps between
+//     neighbouring columns cost (continuity);
+//  4. the chosen peak is refined with the selected method: centre of gravity
+//     in a window adapted to the measured width, Gaussian (weighted
+//     log-parabola least squares on the unsaturated pixels, so saturated flat
+//     tops are handled), or Steger (derivative-of-Gaussian zero crossing,
+//     width from the first-derivative extremes with the smoothing bias
+//     removed);
+//  5. short isolated runs of columns (spatter specks) are invalidated.
+//
+// Memory: StripeExtractor allocates all its scratch space in its constructor
+// for the largest ROI it is built for; extract() never allocates, never
+// throws and uses no threads or clocks. StripeColumns is caller-owned and
+// preallocated. One extractor must not be used by two threads at once;
+// separate extractors are independent.
+#pragma once
+
+#include <cstdint>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "seamtrack/core/sensor_model.hpp"
+
+namespace seamtrack::vision {
+
+enum class StripeMethod : std::uint8_t { kCentroid = 0, kGaussian = 1, kSteger = 2 };
+inline constexpr int kStripeMethodCount = 3;
+// Names on the command line and in files: centroid, gaussian, steger.
+std::string_view to_string(StripeMethod method);
+std::optional<StripeMethod> stripe_method_from_string(std::string_view name);
+
+// Why a frame could not be processed at all (bad input, not a bad image).
+enum class FrameError : std::uint8_t {
+  kNone = 0,
+  kBadType,       // not CV_8UC1 / CV_16UC1
+  kSizeMismatch,  // image size differs from the ROI's size
+  kRoiTooLarge,   // ROI larger than the extractor / pipeline was built for
+  kRoiOutside,    // ROI not inside the sensor image or the configured region
+};
+std::string_view to_string(FrameError error);
+
+struct StripeParams {
+  StripeMethod method = StripeMethod::kGaussian;
+  // Intensities are fractions of full scale: 255 for 8-bit images, and
+  // `full_scale_16` for 16-bit images (65535, or 4095 for 12-bit data).
+  double full_scale_16 = 65535.0;
+  double min_peak = 0.10;      // a candidate's peak must reach this
+  double min_contrast = 0.06;  // peak minus local background must reach this
+  double saturation = 0.995;   // pixels at or above this count as saturated
+  double min_width_px = 0.8;   // accepted half-maximum width (FWHM), rows
+  double max_width_px = 12.0;
+  int window_half_px = 8;        // rows each side of the peak used for the fit (2..30)
+  int band_rows = 8;             // rows per band of the candidate pass (2..64)
+  int max_candidates = 3;        // candidates kept per column (1..8)
+  double steger_sigma_px = 1.2;  // scale of the derivative-of-Gaussian kernels (0.5..6)
+  // Continuity (dynamic programming): cost of a row jump between neighbouring
+  // columns, per row of jump, up to a cap (a real step in the profile costs the
+  // cap once); cost of leaving a column without a stripe.
+  double jump_cost_per_px = 0.08;
+  double jump_cost_max = 1.5;
+  double none_cost = 0.9;
+  int min_run_columns = 3;  // shorter runs of valid columns are dropped
+  bool use_simd = true;     // false: the portable scalar candidate pass (same result)
+
+  // Empty string when valid, else the reason (names the field).
+  std::string validate() const;
+};
+
+// Per-column result, caller-owned. Construct with the largest ROI width; the
+// extractor fills `count` = roi.width entries.
+struct StripeColumns {
+  explicit StripeColumns(int capacity = 0) { reserve(capacity); }
+  void reserve(int capacity);
+  int capacity() const { return static_cast<int>(row_px.size()); }
+
+  Roi roi;        // the ROI this result belongs to (full-frame)
+  int count = 0;  // number of columns filled (= roi.width)
+  int valid_count = 0;
+  std::vector<float> row_px;        // full-frame sub-pixel row of the line centre
+  std::vector<float> peak;          // peak value above the local background, image units
+  std::vector<float> width_px;      // FWHM of the line across the column, rows
+  std::vector<std::uint8_t> valid;  // 1 = a line was found in this column
+  int full_column(int i) const { return roi.x + i; }
+};
+
+class StripeExtractor {
+ public:
+  // Allocates scratch space for ROIs up to max_width x max_height. Throws
+  // std::invalid_argument (naming the field) for invalid parameters.
+  StripeExtractor(const StripeParams& params, int max_width, int max_height);
+
+  // Fills `out` for this frame. Returns kNone on success (even if no column
+  // holds a line: see out.valid_count); on bad input returns the error and
+  // leaves out.count = 0. No allocation, no exceptions.
+  FrameError extract(const cv::Mat& roi_image, const Roi& roi, StripeColumns& out);
+
+  const StripeParams& params() const { return params_; }
+  int max_width() const { return max_width_; }
+  int max_height() const { return max_height_; }
+
+ private:
+  struct Candidate {
+    float peak_value;  // raw peak value
+    float contrast;    // peak - background
+    float width_px;    // FWHM
+    float background;
+    std::int16_t row;  // ROI row of the peak
+  };
+  template <typename T>
+  void run(const cv::Mat& img, StripeColumns& out);
+  template <typename T>
+  void find_candidates(const cv::Mat& img, int col, double scale);
+  template <typename T>
+  bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
+              float* width);
+  void select_by_continuity(int width);
+
+  StripeParams params_;
+  int max_width_ = 0;
+  int max_height_ = 0;
+  int max_bands_ = 0;
+  int kmax_ = 0;
+  std::vector<std::uint16_t> band_max_;  // bands x width
+  std::vector<Candidate> cand_;          // width x kmax
+  std::vector<std::uint8_t> cand_count_;
+  std::vector<float> dp_cost_;        // width x (kmax + 1)
+  std::vector<std::int8_t> dp_back_;  // width x (kmax + 1)
+  std::vector<std::int8_t> choice_;   // per column: candidate index or -1
+  std::vector<float> ln_lut_;         // ln(k) for 8-bit differences k = 0..255
+  std::vector<float> steger_k1_;      // derivative-of-Gaussian kernels
+  std::vector<float> steger_k2_;
+  int steger_radius_ = 0;
+};
+
+// The vectorised candidate pass on its own (exposed for tests and
+// benchmarks): out[b * roi_width + c] = max of column c over rows
+// [b * band_rows, min((b + 1) * band_rows, height)). `simd` false runs the
+// portable scalar loop; both give identical results.
+void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool simd);
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,66 @@
+// Fast triangulation: full-frame pixel (column u, sub-pixel row v) -> point
+// p_S on the laser plane, through per-column tables built once from the exact
+// SensorModel::triangulate (OpenCV camera model with distortion, ray-plane
+// intersection).
+//
+// Stripe extraction yields one sub-pixel row per integer column, so the
+// tables hold, for each full-frame column u of the region they cover, p_S at
+// every integer row v (plus two rows margin each side) and the interpolation is
+// a cubic (Catmull-Rom) along v. tests/vision checks the result against the
+// exact computation over the whole array (target: within 0.1 um).
+//
+// Units: mm, full-frame pixels. Frame: S. Memory: the tables (3 floats per
+// node, about 1.6 MB for 512 x 256) are allocated in the constructor; lookup()
+// does not allocate and is thread safe (const).
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "seamtrack/core/sensor_model.hpp"
+
+namespace seamtrack::vision {
+
+class TriangulationTable {
+ public:
+  TriangulationTable() = default;
+  // Covers full-frame columns [region.x, region.x + region.width) and rows
+  // [region.y, region.y + region.height). Throws std::invalid_argument if a
+  // pixel of the region has no ray-plane intersection.
+  TriangulationTable(const SensorModel& model, const Roi& region);
+
+  // p_S of full-frame column u (integer) at sub-pixel row v. Returns false
+  // outside the region (v may go half a pixel beyond its first/last row).
+  bool lookup(int u, double v, Eigen::Vector3d* p_S) const {
+    const int iu = u - region_.x;
+    const double fv = v - region_.y;
+    if (iu < 0 || iu >= region_.width || !(fv >= -0.5) || !(fv <= region_.height - 0.5))
+      return false;
+    // Node j holds row j - 2 (rows -2 .. height + 1); interpolate between
+    // nodes i and i + 1 with i - 1 and i + 2 as the outer support.
+    const double t = fv + 2.0;
+    const int i = static_cast<int>(t);  // 1 .. height + 1
+    const double f = t - i;
+    const float* n = nodes_.data() +
+                     (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 3;
+    // Catmull-Rom weights for nodes i-1, i, i+1, i+2.
+    const double f2 = f * f, f3 = f2 * f;
+    const double w0 = -0.5 * f3 + f2 - 0.5 * f;
+    const double w1 = 1.5 * f3 - 2.5 * f2 + 1.0;
+    const double w2 = -1.5 * f3 + 2.0 * f2 + 0.5 * f;
+    const double w3 = 0.5 * f3 - 0.5 * f2;
+    for (int k = 0; k < 3; ++k)
+      (*p_S)[k] = origin_[k] + w0 * n[k] + w1 * n[3 + k] + w2 * n[6 + k] + w3 * n[9 + k];
+    return true;
+  }
+
+  const Roi& region() const { return region_; }
+
+ private:
+  Roi region_;
+  int rows_ = 0;                                      // nodes per column: height + 4
+  Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();  // table values are relative to it
+  std::vector<float> nodes_;                          // [column][node][xyz], mm relative to origin_
+};
+
+}  // namespace seamtrack::vision

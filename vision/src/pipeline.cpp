@@ -1,0 +1,83 @@
+#include "seamtrack/vision/pipeline.hpp"
+
+#include <stdexcept>
+#include <string>
+
+namespace seamtrack::vision {
+
+namespace {
+
+PipelineConfig checked(PipelineConfig c) {
+  if (c.largest_roi.width == 0)
+    c.largest_roi = Roi{0, 0, c.sensor.image.width, c.sensor.image.height};
+  if (!c.largest_roi.inside(c.sensor.image)) {
+    throw std::invalid_argument("pipeline: largest ROI (x " + std::to_string(c.largest_roi.x) +
+                                ", y " + std::to_string(c.largest_roi.y) + ", " +
+                                std::to_string(c.largest_roi.width) + " x " +
+                                std::to_string(c.largest_roi.height) + ") is not inside the " +
+                                std::to_string(c.sensor.image.width) + " x " +
+                                std::to_string(c.sensor.image.height) + " sensor image");
+  }
+  if (std::string e = c.stripe.validate(); !e.empty())
+    throw std::invalid_argument("stripe parameters: " + e);
+  if (std::string e = c.segments.validate(); !e.empty())
+    throw std::invalid_argument("segment parameters: " + e);
+  if (std::string e = c.seam.validate(); !e.empty())
+    throw std::invalid_argument("seam parameters: " + e);
+  if (c.min_valid_columns < 2)
+    throw std::invalid_argument("pipeline: min_valid_columns must be at least 2");
+  return c;
+}
+
+}  // namespace
+
+PipelineDetail::PipelineDetail(const Pipeline& pipeline)
+    : stripe(pipeline.largest_roi().width), profile(pipeline.largest_roi().width) {}
+
+Pipeline::Pipeline(const PipelineConfig& config)
+    : config_(checked(config)),
+      table_(config_.sensor, config_.largest_roi),
+      extractor_(config_.stripe, config_.largest_roi.width, config_.largest_roi.height),
+      segmenter_(config_.segments, config_.largest_roi.width),
+      stripe_(config_.largest_roi.width),
+      profile_(config_.largest_roi.width) {}
+
+SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, PipelineDetail* detail) {
+  SeamMeasurement m;
+  m.joint = config_.seam.joint;
+  m.status = SeamStatus::kError;
+  StripeColumns& stripe = detail ? detail->stripe : stripe_;
+  Profile& profile = detail ? detail->profile : profile_;
+  SegmentList& segments = detail ? detail->segments : segments_;
+  if (detail) {
+    detail->error = FrameError::kNone;
+    detail->features = SeamFeatures{};
+    segments.count = 0;
+    profile.count = 0;
+  }
+  const Roi& big = config_.largest_roi;
+  FrameError err = FrameError::kNone;
+  if (roi.width <= 0 || roi.height <= 0 || roi.x < big.x || roi.y < big.y ||
+      roi.x + roi.width > big.x + big.width || roi.y + roi.height > big.y + big.height) {
+    err = FrameError::kRoiOutside;
+  } else if (stripe.capacity() < roi.width || profile.capacity() < roi.width) {
+    err = FrameError::kRoiTooLarge;  // a detail built for a smaller pipeline
+  } else {
+    err = extractor_.extract(image, roi, stripe);
+  }
+  if (err != FrameError::kNone) {
+    if (detail) detail->error = err;
+    stripe.count = 0;
+    return m;
+  }
+  if (stripe.valid_count < config_.min_valid_columns) {
+    m.status = SeamStatus::kNoLine;
+    return m;
+  }
+  build_profile(stripe, table_, profile);
+  segmenter_.segment(profile, segments);
+  return measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
+                      detail ? &detail->features : nullptr);
+}
+
+}  // namespace seamtrack::vision

@@ -1,0 +1,264 @@
+#include "seamtrack/vision/profile.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace seamtrack::vision {
+
+void Profile::reserve(int capacity) {
+  const auto n = static_cast<std::size_t>(std::max(capacity, 0));
+  x_mm.assign(n, 0.0);
+  y_mm.assign(n, 0.0);
+  z_mm.assign(n, 0.0);
+  column.assign(n, 0.0f);
+  row_px.assign(n, 0.0f);
+  count = 0;
+}
+
+int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile) {
+  int n = 0;
+  const int cap = profile.capacity();
+  for (int i = 0; i < stripe.count && n < cap; ++i) {
+    if (!stripe.valid[static_cast<std::size_t>(i)]) continue;
+    Eigen::Vector3d p;
+    const int u = stripe.full_column(i);
+    const float v = stripe.row_px[static_cast<std::size_t>(i)];
+    if (!table.lookup(u, v, &p)) continue;
+    const auto k = static_cast<std::size_t>(n++);
+    profile.x_mm[k] = p.x();
+    profile.y_mm[k] = p.y();
+    profile.z_mm[k] = p.z();
+    profile.column[k] = static_cast<float>(u);
+    profile.row_px[k] = v;
+  }
+  profile.count = n;
+  return n;
+}
+
+std::string SegmentParams::validate() const {
+  auto pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!pos(split_tol_mm)) return "split_tol_mm must be positive";
+  if (!pos(merge_rms_mm) || !pos(merge_max_mm))
+    return "merge_rms_mm and merge_max_mm must be positive";
+  if (min_points < 2) return "min_points must be at least 2";
+  if (!pos(max_jump_mm)) return "max_jump_mm must be positive";
+  if (max_gap_columns < 0) return "max_gap_columns must not be negative";
+  if (refine_iterations < 0 || refine_iterations > 20) return "refine_iterations must be in 0..20";
+  return {};
+}
+
+namespace {
+
+// TLS fit over the points of [first, last] whose mask is set (all if null).
+Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* mask) {
+  Segment s;
+  s.first = first;
+  s.last = last;
+  double sy = 0.0, sz = 0.0;
+  int n = 0;
+  for (int i = first; i <= last; ++i) {
+    if (mask && !mask[i]) continue;
+    sy += pr.y_mm[static_cast<std::size_t>(i)];
+    sz += pr.z_mm[static_cast<std::size_t>(i)];
+    ++n;
+  }
+  if (n == 0) return s;
+  const double my = sy / n, mz = sz / n;
+  double syy = 0.0, szz = 0.0, syz = 0.0;
+  for (int i = first; i <= last; ++i) {
+    if (mask && !mask[i]) continue;
+    const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
+                 dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
+    syy += dy * dy;
+    szz += dz * dz;
+    syz += dy * dz;
+  }
+  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
+  s.centroid = {my, mz};
+  s.dir = {std::cos(theta), std::sin(theta)};
+  if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
+  const double half_tr = 0.5 * (syy + szz);
+  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
+  s.rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / n);
+  double md = 0.0;
+  int lo = -1, hi = -1;
+  for (int i = first; i <= last; ++i) {
+    if (mask && !mask[i]) continue;
+    md = std::max(md, std::abs(s.distance(pr.yz(i))));
+    if (lo < 0) lo = i;
+    hi = i;
+  }
+  s.max_dev_mm = md;
+  s.start = s.project(pr.yz(lo));
+  s.end = s.project(pr.yz(hi));
+  return s;
+}
+
+int inliers(int first, int last, const std::uint8_t* mask) {
+  int n = 0;
+  for (int i = first; i <= last; ++i) n += mask[i] ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
+Segment fit_segment(const Profile& profile, int first, int last) {
+  return fit_masked(profile, first, last, nullptr);
+}
+
+Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params) {
+  if (const std::string e = params.validate(); !e.empty())
+    throw std::invalid_argument("segment parameters: " + e);
+  stack_.assign(static_cast<std::size_t>(std::max(capacity, 1)) * 2 + 8, {0, 0});
+  mask_.assign(static_cast<std::size_t>(std::max(capacity, 1)), 1);
+}
+
+int Segmenter::segment(const Profile& pr, SegmentList& out) {
+  out.count = 0;
+  const int n = pr.count;
+  if (n < params_.min_points) return 0;
+  std::uint8_t* mask = mask_.data();
+  std::fill(mask, mask + n, static_cast<std::uint8_t>(1));
+  const double tol = params_.split_tol_mm;
+
+  // 1-2. Chains, each split recursively at the point farthest from the chord.
+  int chain = 0;
+  int chain_start = 0;
+  for (int i = 1; i <= n; ++i) {
+    const bool breaks =
+        i == n ||
+        pr.column[static_cast<std::size_t>(i)] - pr.column[static_cast<std::size_t>(i - 1)] >
+            static_cast<float>(params_.max_gap_columns + 1) ||
+        (pr.yz(i) - pr.yz(i - 1)).norm() > params_.max_jump_mm;
+    if (!breaks) continue;
+    const int a0 = chain_start, b0 = i - 1;
+    chain_start = i;
+    if (b0 - a0 + 1 < params_.min_points) {
+      for (int k = a0; k <= b0; ++k) mask[k] = 0;
+      continue;
+    }
+    std::size_t top = 0;
+    stack_[top++] = {a0, b0};
+    int next_first = a0;
+    while (top > 0) {
+      const auto [a, b] = stack_[--top];
+      int split = -1;
+      if (b - a >= 2) {
+        const Eigen::Vector2d pa = pr.yz(a), pb = pr.yz(b);
+        const Eigen::Vector2d d = pb - pa;
+        const double len = d.norm();
+        double worst = tol;
+        for (int k = a + 1; k < b; ++k) {
+          const Eigen::Vector2d r = pr.yz(k) - pa;
+          const double dist = len > 0.0 ? std::abs(d.x() * r.y() - d.y() * r.x()) / len : r.norm();
+          if (dist > worst) {
+            worst = dist;
+            split = k;
+          }
+        }
+      }
+      if (split >= 0 && top + 2 <= stack_.size()) {
+        stack_[top++] = {split, b};
+        stack_[top++] = {a, split};
+        continue;
+      }
+      // A final piece: [next_first, b] (pieces share split points; the left one keeps it).
+      if (b >= next_first && out.count < kMaxSegments) {
+        Segment s;
+        s.first = next_first;
+        s.last = b;
+        s.chain = chain;
+        out.seg[static_cast<std::size_t>(out.count++)] = s;
+      }
+      next_first = b + 1;
+    }
+    ++chain;
+  }
+
+  // 3. Small pieces are outliers; then merge neighbours of one chain.
+  int m = 0;
+  for (int i = 0; i < out.count; ++i) {
+    Segment& s = out.seg[static_cast<std::size_t>(i)];
+    if (s.points() < params_.min_points) {
+      for (int k = s.first; k <= s.last; ++k) mask[k] = 0;
+      continue;
+    }
+    out.seg[static_cast<std::size_t>(m++)] = s;
+  }
+  out.count = m;
+  for (int i = 0; i < out.count; ++i) {
+    const int c = out.seg[static_cast<std::size_t>(i)].chain;
+    out.seg[static_cast<std::size_t>(i)] =
+        fit_masked(pr, out.seg[static_cast<std::size_t>(i)].first,
+                   out.seg[static_cast<std::size_t>(i)].last, mask);
+    out.seg[static_cast<std::size_t>(i)].chain = c;
+  }
+  bool merged = true;
+  while (merged) {
+    merged = false;
+    for (int i = 0; i + 1 < out.count; ++i) {
+      const Segment& a = out.seg[static_cast<std::size_t>(i)];
+      const Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
+      // Neighbours of one chain, or pieces that only an outlier or two
+      // (already dropped) separated.
+      const float col_gap = pr.column[static_cast<std::size_t>(b.first)] -
+                            pr.column[static_cast<std::size_t>(a.last)];
+      if (a.chain != b.chain && col_gap > static_cast<float>(params_.max_gap_columns + 3)) continue;
+      Segment u = fit_masked(pr, a.first, b.last, mask);
+      if (u.rms_mm > params_.merge_rms_mm || u.max_dev_mm > params_.merge_max_mm) continue;
+      u.chain = a.chain;
+      out.seg[static_cast<std::size_t>(i)] = u;
+      for (int k = i + 1; k + 1 < out.count; ++k)
+        out.seg[static_cast<std::size_t>(k)] = out.seg[static_cast<std::size_t>(k + 1)];
+      --out.count;
+      merged = true;
+    }
+  }
+
+  // 4. Move each boundary between neighbours of one chain to where the two
+  // lines explain the points best, refit, repeat.
+  const int reach = 2 * params_.min_points;
+  for (int it = 0; it < params_.refine_iterations; ++it) {
+    for (int i = 0; i + 1 < out.count; ++i) {
+      Segment& a = out.seg[static_cast<std::size_t>(i)];
+      Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
+      if (a.chain != b.chain) continue;
+      const int lo = std::max(a.first + params_.min_points - 1, a.last - reach);
+      const int hi = std::min(b.last - params_.min_points + 1, b.first + reach);
+      if (lo > hi) continue;
+      // cost(k): points lo..k to a, k+1..hi to b.
+      double best = 0.0;
+      int best_k = a.last;
+      double cost_b_all = 0.0;
+      for (int k = lo; k <= hi; ++k)
+        if (mask[k]) cost_b_all += b.distance(pr.yz(k)) * b.distance(pr.yz(k));
+      double ca = 0.0, cb = cost_b_all;
+      bool first_k = true;
+      for (int k = lo; k <= hi; ++k) {
+        if (mask[k]) {
+          const double da = a.distance(pr.yz(k)), db = b.distance(pr.yz(k));
+          ca += da * da;
+          cb -= db * db;
+        }
+        const double total = ca + cb;
+        if (first_k || total < best) {
+          best = total;
+          best_k = k;
+          first_k = false;
+        }
+      }
+      if (best_k >= b.last || best_k < a.first) continue;
+      const int chain_id = a.chain;
+      if (inliers(a.first, best_k, mask) < 2 || inliers(best_k + 1, b.last, mask) < 2) continue;
+      const int b_last = b.last;
+      a = fit_masked(pr, a.first, best_k, mask);
+      b = fit_masked(pr, best_k + 1, b_last, mask);
+      a.chain = chain_id;
+      b.chain = chain_id;
+    }
+  }
+  return out.count;
+}
+
+}  // namespace seamtrack::vision

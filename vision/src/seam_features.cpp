@@ -1,0 +1,332 @@
+#include "seamtrack/vision/seam_features.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace seamtrack::vision {
+
+std::string SeamParams::validate() const {
+  auto pos = [](double v) { return std::isfinite(v) && v > 0.0; };
+  if (!pos(min_length_mm)) return "min_length_mm must be positive";
+  if (!pos(parallel_tol_deg) || parallel_tol_deg >= 90.0)
+    return "parallel_tol_deg must be in (0, 90)";
+  if (!pos(min_face_angle_deg) || min_face_angle_deg >= 90.0)
+    return "min_face_angle_deg must be in (0, 90)";
+  if (!pos(min_step_mm)) return "min_step_mm must be positive";
+  if (!pos(root_gap_min_mm)) return "root_gap_min_mm must be positive";
+  if (!pos(max_corner_reach_mm)) return "max_corner_reach_mm must be positive";
+  if (!pos(noise_ref_mm)) return "noise_ref_mm must be positive";
+  if (support_columns < 1) return "support_columns must be at least 1";
+  if (!(quality_threshold >= 0.0 && quality_threshold <= 1.0))
+    return "quality_threshold must be in 0..1";
+  return {};
+}
+
+double column_at_y(const Profile& pr, double y) {
+  const int n = pr.count;
+  if (n == 0) return 0.0;
+  if (n == 1) return pr.column[0];
+  // Profiles run along +y_S with the column; find the bracketing pair nearest in column order.
+  for (int i = 0; i + 1 < n; ++i) {
+    const double y0 = pr.y_mm[static_cast<std::size_t>(i)],
+                 y1 = pr.y_mm[static_cast<std::size_t>(i + 1)];
+    if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
+      const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+      return pr.column[static_cast<std::size_t>(i)] +
+             f * (pr.column[static_cast<std::size_t>(i + 1)] -
+                  pr.column[static_cast<std::size_t>(i)]);
+    }
+  }
+  // Outside the profile: extrapolate from the nearer end.
+  const bool low_end =
+      std::abs(y - pr.y_mm[0]) < std::abs(y - pr.y_mm[static_cast<std::size_t>(n - 1)]);
+  const int i = low_end ? 0 : n - 2;
+  const double y0 = pr.y_mm[static_cast<std::size_t>(i)],
+               y1 = pr.y_mm[static_cast<std::size_t>(i + 1)];
+  const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+  return pr.column[static_cast<std::size_t>(i)] +
+         f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+}
+
+namespace {
+
+constexpr double kDegToRad = M_PI / 180.0;
+
+Eigen::Vector2d plus_y(const Eigen::Vector2d& d) {
+  return d.x() < 0.0 ? Eigen::Vector2d(-d) : d;
+}
+
+// Unit normal of a line direction, pointing towards the sensor (-z_S).
+Eigen::Vector2d normal_to_sensor(const Eigen::Vector2d& d) {
+  Eigen::Vector2d n(-d.y(), d.x());
+  if (n.y() > 0.0) n = -n;
+  return n;
+}
+
+double alpha_of(const Eigen::Vector2d& n_yz) {
+  return std::atan2(n_yz.x(), -n_yz.y());
+}
+
+double angle_between(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return std::acos(std::clamp(std::abs(a.dot(b)), 0.0, 1.0));
+}
+
+bool intersect(const Eigen::Vector2d& p1, const Eigen::Vector2d& d1, const Eigen::Vector2d& p2,
+               const Eigen::Vector2d& d2, Eigen::Vector2d* x) {
+  const double cross = d1.x() * d2.y() - d1.y() * d2.x();
+  if (std::abs(cross) < 1e-9) return false;
+  const Eigen::Vector2d r = p2 - p1;
+  const double s = (r.x() * d2.y() - r.y() * d2.x()) / cross;
+  *x = p1 + s * d1;
+  return true;
+}
+
+struct Choice {
+  bool found = false;
+  int a = -1, b = -1, c = -1, d = -1;  // segment indices (c, d: top plates of a V-groove)
+  double score = 0.0, runner_up = 0.0;
+};
+
+bool usable(const Segment& s, const SeamParams& p) {
+  return s.length_mm() >= p.min_length_mm;
+}
+
+// Consecutive usable segments (i before j, no usable segment between).
+template <typename F>
+void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
+  int prev = -1;
+  for (int i = 0; i < sl.count; ++i) {
+    if (!usable(sl.seg[static_cast<std::size_t>(i)], p)) continue;
+    if (prev >= 0) f(prev, i);
+    prev = i;
+  }
+}
+
+void keep_best(Choice& ch, double score, int a, int b) {
+  if (!ch.found || score > ch.score) {
+    if (ch.found) ch.runner_up = std::max(ch.runner_up, ch.score);
+    ch.found = true;
+    ch.score = score;
+    ch.a = a;
+    ch.b = b;
+  } else {
+    ch.runner_up = std::max(ch.runner_up, score);
+  }
+}
+
+}  // namespace
+
+SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
+                             const SeamParams& p, SeamFeatures* features) {
+  SeamMeasurement m;
+  m.joint = p.joint;
+  m.status = SeamStatus::kNoSeam;
+  SeamFeatures f;
+  const auto S = [&](int i) -> const Segment& { return sl.seg[static_cast<std::size_t>(i)]; };
+  const double parallel_tol = p.parallel_tol_deg * kDegToRad;
+  const double min_face = p.min_face_angle_deg * kDegToRad;
+
+  Choice ch;
+  Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
+  double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0;
+  bool exclude_gap = false;
+
+  switch (p.joint) {
+    case JointType::kButt:
+    case JointType::kLap: {
+      for_each_neighbour_pair(sl, p, [&](int i, int j) {
+        const Segment &a = S(i), &b = S(j);
+        if (angle_between(a.dir, b.dir) > parallel_tol) return;
+        const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+        const Eigen::Vector2d nrm = normal_to_sensor(t);
+        const Eigen::Vector2d g = b.start - a.end;
+        const double along = g.dot(t);
+        if (along < -0.1) return;  // overlapping pieces are not two plates
+        const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+        const double score = p.joint == JointType::kButt ? std::max(along, step) : step;
+        if (score < p.min_step_mm) return;
+        keep_best(ch, score, i, j);
+      });
+      if (!ch.found) break;
+      const Segment &a = S(ch.a), &b = S(ch.b);
+      const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+      n_yz = normal_to_sensor(t);
+      q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
+      // a is the -y plate when the profile runs along +y.
+      const bool a_is_minus = a.centroid.x() < b.centroid.x();
+      const Segment& minus = a_is_minus ? a : b;
+      const Segment& plus = a_is_minus ? b : a;
+      edge_a = a.end;
+      edge_b = b.start;
+      if (p.joint == JointType::kButt) {
+        point = 0.5 * (edge_a + edge_b);
+        gap = std::max(0.0, (edge_b - edge_a).dot(t));
+        // Along the seam normal, positive when the +y plate lies farther from the sensor.
+        mismatch = n_yz.dot(minus.centroid - plus.centroid);
+        exclude_gap = true;
+      } else {
+        // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
+        // sensor).
+        const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
+        const Segment& lower = a_upper ? b : a;
+        const Eigen::Vector2d edge = a_upper ? a.end : b.start;
+        if (!intersect(edge, n_yz, lower.centroid, lower.dir, &point)) {
+          ch.found = false;
+          break;
+        }
+        mismatch = std::abs(n_yz.dot(edge - point));
+        exclude_gap = true;
+      }
+      f.seg[0] = ch.a;
+      f.seg[1] = ch.b;
+      f.seg_count = 2;
+      break;
+    }
+    case JointType::kFillet: {
+      for_each_neighbour_pair(sl, p, [&](int i, int j) {
+        const Segment &a = S(i), &b = S(j);
+        const double ang = angle_between(a.dir, b.dir);
+        if (ang < min_face) return;
+        Eigen::Vector2d x;
+        if (!intersect(a.centroid, a.dir, b.centroid, b.dir, &x)) return;
+        if ((x - a.end).norm() > p.max_corner_reach_mm ||
+            (x - b.start).norm() > p.max_corner_reach_mm)
+          return;
+        // Concave corner: it lies farther from the sensor than both faces' centres.
+        const Eigen::Vector2d na = normal_to_sensor(a.dir), nb = normal_to_sensor(b.dir);
+        if (na.dot(x - a.centroid) > 0.02 || nb.dot(x - b.centroid) > 0.02) return;
+        keep_best(ch, ang * std::min(a.length_mm(), b.length_mm()), i, j);
+      });
+      if (!ch.found) break;
+      const Segment &a = S(ch.a), &b = S(ch.b);
+      intersect(a.centroid, a.dir, b.centroid, b.dir, &point);
+      n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
+      edge_a = a.end;
+      edge_b = b.start;
+      f.seg[0] = ch.a;
+      f.seg[1] = ch.b;
+      f.seg_count = 2;
+      break;
+    }
+    case JointType::kVGroove: {
+      // Faces: a descending line (z grows with y) before an ascending one,
+      // each steeper than min_face; the pair with the longest shorter face
+      // whose intersection lies near both face ends.
+      for (int i = 0; i < sl.count; ++i) {
+        const Segment& a = S(i);
+        if (!usable(a, p)) continue;
+        const Eigen::Vector2d da = plus_y(a.dir);
+        if (std::atan2(da.y(), da.x()) < min_face) continue;
+        for (int j = i + 1; j < sl.count; ++j) {
+          const Segment& b = S(j);
+          if (!usable(b, p)) continue;
+          const Eigen::Vector2d db = plus_y(b.dir);
+          if (std::atan2(db.y(), db.x()) > -min_face) continue;
+          Eigen::Vector2d x;
+          if (!intersect(a.centroid, a.dir, b.centroid, b.dir, &x)) continue;
+          if ((x - a.end).norm() > p.max_corner_reach_mm ||
+              (x - b.start).norm() > p.max_corner_reach_mm)
+            continue;
+          // The root lies farther from the sensor than both faces.
+          if (x.y() < a.centroid.y() || x.y() < b.centroid.y()) continue;
+          keep_best(ch, std::min(a.length_mm(), b.length_mm()), i, j);
+        }
+      }
+      if (!ch.found) break;
+      const Segment &a = S(ch.a), &b = S(ch.b);
+      Eigen::Vector2d x;
+      intersect(a.centroid, a.dir, b.centroid, b.dir, &x);
+      n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
+      edge_a = a.end;
+      edge_b = b.start;
+      const Eigen::Vector2d t(-n_yz.y(), n_yz.x());  // across the groove
+      gap = std::abs((edge_b - edge_a).dot(t));
+      if (gap > p.root_gap_min_mm) {
+        point = 0.5 * (edge_a + edge_b);
+        exclude_gap = true;
+      } else {
+        point = x;
+        gap = 0.0;
+      }
+      // Top plates: the nearest usable segments outside the faces.
+      int ta = -1, tb = -1;
+      for (int i = ch.a - 1; i >= 0 && ta < 0; --i)
+        if (usable(S(i), p) && angle_between(S(i).dir, a.dir) >= min_face) ta = i;
+      for (int j = ch.b + 1; j < sl.count && tb < 0; ++j)
+        if (usable(S(j), p) && angle_between(S(j).dir, b.dir) >= min_face) tb = j;
+      Eigen::Vector2d wa, wb;
+      if (ta >= 0 && tb >= 0 && intersect(S(ta).centroid, S(ta).dir, a.centroid, a.dir, &wa) &&
+          intersect(S(tb).centroid, S(tb).dir, b.centroid, b.dir, &wb)) {
+        width = (wb - wa).norm();
+      }
+      f.seg[0] = ch.a;
+      f.seg[1] = ch.b;
+      f.seg_count = 2;
+      if (ta >= 0) f.seg[f.seg_count++] = ta;
+      if (tb >= 0) f.seg[f.seg_count++] = tb;
+      // Template: the faces should be about symmetric about the bisector.
+      const double tilt_a = angle_between(a.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
+      const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
+      q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0);
+      break;
+    }
+  }
+
+  if (!ch.found) {
+    if (features) *features = f;
+    return m;
+  }
+
+  // Quality.
+  double rms = 0.0;
+  for (int k = 0; k < std::min(f.seg_count, 2); ++k) rms = std::max(rms, S(f.seg[k]).rms_mm);
+  f.q_fit = 1.0 / (1.0 + (rms / p.noise_ref_mm) * (rms / p.noise_ref_mm));
+  const double col = column_at_y(pr, point.x());
+  double ex_lo = col, ex_hi = col;
+  if (exclude_gap) {
+    const double ca = column_at_y(pr, edge_a.x()), cb = column_at_y(pr, edge_b.x());
+    ex_lo = std::min(ca, cb);
+    ex_hi = std::max(ca, cb);
+  }
+  const double lo = ex_lo - p.support_columns, hi = ex_hi + p.support_columns;
+  const double first_col = pr.count > 0 ? pr.column[0] : 0.0;
+  const double last_col = pr.count > 0 ? pr.column[static_cast<std::size_t>(pr.count - 1)] : 0.0;
+  const double span_lo = std::max(lo, first_col), span_hi = std::min(hi, last_col);
+  double expected = std::max(0.0, std::min(ex_lo, span_hi) - span_lo) +
+                    std::max(0.0, span_hi - std::max(ex_hi, span_lo));
+  int present = 0;
+  for (int k = 0; k < f.seg_count; ++k) {
+    const Segment& s = S(f.seg[k]);
+    for (int i = s.first; i <= s.last; ++i) {
+      const double c = pr.column[static_cast<std::size_t>(i)];
+      if (c < lo || c > hi || (c > ex_lo && c < ex_hi)) continue;
+      if (std::abs(s.distance(pr.yz(i))) <= 3.0 * p.noise_ref_mm) ++present;
+    }
+  }
+  const double frac = expected > 0.0 ? std::min(1.0, present / expected) : 0.0;
+  f.q_support = frac * frac;
+  f.q_geometry = q_geom;
+  f.q_unique =
+      ch.runner_up > 0.0 ? std::clamp(2.0 * (1.0 - ch.runner_up / ch.score), 0.0, 1.0) : 1.0;
+  f.point_yz = point;
+  f.edge_a = edge_a;
+  f.edge_b = edge_b;
+
+  m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique;
+  // x_S from the laser plane n . p = d (0 for the nominal plane x_S = 0).
+  const double x =
+      std::abs(plane.n_S.x()) > 1e-6
+          ? (plane.d_mm - plane.n_S.y() * point.x() - plane.n_S.z() * point.y()) / plane.n_S.x()
+          : 0.0;
+  m.p_S = Eigen::Vector3d(x, point.x(), point.y());
+  m.alpha_rad = alpha_of(n_yz);
+  m.gap_mm = gap;
+  m.mismatch_mm = mismatch;
+  m.width_mm = width;
+  m.column = col;
+  m.status = m.quality >= p.quality_threshold ? SeamStatus::kOk : SeamStatus::kLowQuality;
+  if (features) *features = f;
+  return m;
+}
+
+}  // namespace seamtrack::vision

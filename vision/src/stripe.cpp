@@ -1,0 +1,609 @@
+#include "seamtrack/vision/stripe.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+
+namespace seamtrack::vision {
+
+std::string_view to_string(StripeMethod method) {
+  switch (method) {
+    case StripeMethod::kCentroid:
+      return "centroid";
+    case StripeMethod::kGaussian:
+      return "gaussian";
+    case StripeMethod::kSteger:
+      return "steger";
+  }
+  return "unknown";
+}
+
+std::optional<StripeMethod> stripe_method_from_string(std::string_view name) {
+  for (int i = 0; i < kStripeMethodCount; ++i) {
+    const auto m = static_cast<StripeMethod>(i);
+    if (to_string(m) == name) return m;
+  }
+  return std::nullopt;
+}
+
+std::string_view to_string(FrameError error) {
+  switch (error) {
+    case FrameError::kNone:
+      return "no error";
+    case FrameError::kBadType:
+      return "image must be 8-bit or 16-bit single-channel (CV_8UC1 / CV_16UC1)";
+    case FrameError::kSizeMismatch:
+      return "image size differs from the ROI size";
+    case FrameError::kRoiTooLarge:
+      return "ROI larger than the largest ROI the pipeline was configured for";
+    case FrameError::kRoiOutside:
+      return "ROI not inside the sensor image / configured region";
+  }
+  return "unknown error";
+}
+
+std::string StripeParams::validate() const {
+  auto in = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  if (!in(full_scale_16, 1.0, 65535.0)) return "full_scale_16 must be in 1..65535";
+  if (!in(min_peak, 0.0, 1.0)) return "min_peak must be a fraction of full scale in 0..1";
+  if (!in(min_contrast, 0.0, 1.0)) return "min_contrast must be a fraction of full scale in 0..1";
+  if (!in(saturation, 0.0, 1.0)) return "saturation must be a fraction of full scale in 0..1";
+  if (!in(min_width_px, 0.0, 100.0) || !in(max_width_px, min_width_px, 100.0))
+    return "min_width_px/max_width_px must satisfy 0 <= min <= max <= 100";
+  if (window_half_px < 2 || window_half_px > 30) return "window_half_px must be in 2..30";
+  if (band_rows < 2 || band_rows > 64) return "band_rows must be in 2..64";
+  if (max_candidates < 1 || max_candidates > 8) return "max_candidates must be in 1..8";
+  if (!in(steger_sigma_px, 0.5, 6.0)) return "steger_sigma_px must be in 0.5..6";
+  if (!in(jump_cost_per_px, 0.0, 100.0) || !in(jump_cost_max, 0.0, 100.0) ||
+      !in(none_cost, 0.0, 100.0))
+    return "jump_cost_per_px, jump_cost_max and none_cost must be in 0..100";
+  if (min_run_columns < 1 || min_run_columns > 1000) return "min_run_columns must be in 1..1000";
+  if (method == StripeMethod::kSteger &&
+      window_half_px < static_cast<int>(std::ceil(3.0 * steger_sigma_px)) + 2)
+    return "window_half_px must be at least ceil(3 * steger_sigma_px) + 2 for the Steger method";
+  return {};
+}
+
+void StripeColumns::reserve(int capacity) {
+  const auto n = static_cast<std::size_t>(std::max(capacity, 0));
+  row_px.assign(n, 0.0f);
+  peak.assign(n, 0.0f);
+  width_px.assign(n, 0.0f);
+  valid.assign(n, 0);
+}
+
+// ------------------------------------------------------ candidate pass ----
+//
+// GCC/Clang vector extensions: the same source becomes SSE2 on x86-64 and
+// NEON on aarch64; the scalar loop below is the portable reference. Both do
+// exact integer maxima, so their results are identical (tested).
+
+namespace {
+
+using U8x16 = std::uint8_t __attribute__((vector_size(16)));
+using U16x8 = std::uint16_t __attribute__((vector_size(16)));
+using U16x16 = std::uint16_t __attribute__((vector_size(32)));
+
+template <typename V>
+inline V load(const void* p) {
+  V v;
+  std::memcpy(&v, p, sizeof(V));
+  return v;
+}
+
+template <typename V>
+inline V vmax(V a, V b) {
+  return a > b ? a : b;
+}
+
+template <typename T>
+void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
+  const int w = img.cols, h = img.rows;
+  for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
+    const int r1 = std::min(r0 + band_rows, h);
+    std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    const T* first = img.ptr<T>(r0);
+    for (int c = 0; c < w; ++c) o[c] = first[c];
+    for (int r = r0 + 1; r < r1; ++r) {
+      const T* p = img.ptr<T>(r);
+      for (int c = 0; c < w; ++c) o[c] = std::max<std::uint16_t>(o[c], p[c]);
+    }
+  }
+}
+
+void band_max_simd_u8(const cv::Mat& img, int band_rows, std::uint16_t* out) {
+  const int w = img.cols, h = img.rows;
+  const int w16 = w - w % 16;
+  for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
+    const int r1 = std::min(r0 + band_rows, h);
+    std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    for (int c = 0; c < w16; c += 16) {
+      U8x16 acc = load<U8x16>(img.ptr<std::uint8_t>(r0) + c);
+      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U8x16>(img.ptr<std::uint8_t>(r) + c));
+      const U16x16 wide = __builtin_convertvector(acc, U16x16);
+      std::memcpy(o + c, &wide, sizeof(wide));
+    }
+    for (int c = w16; c < w; ++c) {
+      std::uint8_t m = img.ptr<std::uint8_t>(r0)[c];
+      for (int r = r0 + 1; r < r1; ++r) m = std::max(m, img.ptr<std::uint8_t>(r)[c]);
+      o[c] = m;
+    }
+  }
+}
+
+void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
+  const int w = img.cols, h = img.rows;
+  const int w8 = w - w % 8;
+  for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
+    const int r1 = std::min(r0 + band_rows, h);
+    std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    for (int c = 0; c < w8; c += 8) {
+      U16x8 acc = load<U16x8>(img.ptr<std::uint16_t>(r0) + c);
+      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U16x8>(img.ptr<std::uint16_t>(r) + c));
+      std::memcpy(o + c, &acc, sizeof(acc));
+    }
+    for (int c = w8; c < w; ++c) {
+      std::uint16_t m = img.ptr<std::uint16_t>(r0)[c];
+      for (int r = r0 + 1; r < r1; ++r) m = std::max(m, img.ptr<std::uint16_t>(r)[c]);
+      o[c] = m;
+    }
+  }
+}
+
+template <typename T>
+inline float px(const cv::Mat& img, int row, int col) {
+  return static_cast<float>(*reinterpret_cast<const T*>(img.data +
+                                                        static_cast<std::size_t>(row) * img.step +
+                                                        static_cast<std::size_t>(col) * sizeof(T)));
+}
+
+constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
+
+double gaussian_pdf(double x, double sigma) {
+  return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * std::sqrt(2.0 * M_PI));
+}
+
+}  // namespace
+
+void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool simd) {
+  if (img.depth() == CV_8U) {
+    simd ? band_max_simd_u8(img, band_rows, out)
+         : band_max_scalar<std::uint8_t>(img, band_rows, out);
+  } else {
+    simd ? band_max_simd_u16(img, band_rows, out)
+         : band_max_scalar<std::uint16_t>(img, band_rows, out);
+  }
+}
+
+// ------------------------------------------------------------ extractor ----
+
+StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int max_height)
+    : params_(params), max_width_(max_width), max_height_(max_height) {
+  if (const std::string e = params.validate(); !e.empty())
+    throw std::invalid_argument("stripe parameters: " + e);
+  if (max_width < 1 || max_height < 2 || max_height > 32767)
+    throw std::invalid_argument(
+        "stripe extractor: the largest ROI must be at least 1 x 2 and at most 32767 rows");
+  max_bands_ = (max_height + params.band_rows - 1) / params.band_rows;
+  kmax_ = params.max_candidates;
+  const auto w = static_cast<std::size_t>(max_width);
+  band_max_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
+  cand_.assign(w * static_cast<std::size_t>(kmax_), Candidate{});
+  cand_count_.assign(w, 0);
+  dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
+  dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
+  choice_.assign(w, -1);
+  ln_lut_.assign(256, 0.0f);
+  for (int k = 1; k < 256; ++k)
+    ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
+  // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
+  // the pixel at offset k in the first / second derivative of the smoothed
+  // profile at offset 0.
+  const double s = params.steger_sigma_px;
+  steger_radius_ = static_cast<int>(std::ceil(3.0 * s));
+  steger_k1_.assign(static_cast<std::size_t>(2 * steger_radius_ + 1), 0.0f);
+  steger_k2_.assign(steger_k1_.size(), 0.0f);
+  auto dg = [s](double x) { return -x / (s * s) * gaussian_pdf(x, s); };
+  for (int k = -steger_radius_; k <= steger_radius_; ++k) {
+    steger_k1_[static_cast<std::size_t>(k + steger_radius_)] =
+        static_cast<float>(gaussian_pdf(k - 0.5, s) - gaussian_pdf(k + 0.5, s));
+    steger_k2_[static_cast<std::size_t>(k + steger_radius_)] =
+        static_cast<float>(dg(k + 0.5) - dg(k - 0.5));
+  }
+}
+
+FrameError StripeExtractor::extract(const cv::Mat& img, const Roi& roi, StripeColumns& out) {
+  out.count = 0;
+  out.valid_count = 0;
+  out.roi = roi;
+  if (img.type() != CV_8UC1 && img.type() != CV_16UC1) return FrameError::kBadType;
+  if (img.cols != roi.width || img.rows != roi.height) return FrameError::kSizeMismatch;
+  if (roi.width > max_width_ || roi.height > max_height_ || roi.width > out.capacity() ||
+      roi.height < 2)
+    return FrameError::kRoiTooLarge;
+  if (img.depth() == CV_8U) {
+    run<std::uint8_t>(img, out);
+  } else {
+    run<std::uint16_t>(img, out);
+  }
+  return FrameError::kNone;
+}
+
+template <typename T>
+void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
+  const int w = img.cols;
+  const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
+  column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
+  for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
+  select_by_continuity(w);
+
+  out.count = w;
+  for (int c = 0; c < w; ++c) {
+    out.valid[static_cast<std::size_t>(c)] = 0;
+    out.row_px[static_cast<std::size_t>(c)] = 0.0f;
+    out.peak[static_cast<std::size_t>(c)] = 0.0f;
+    out.width_px[static_cast<std::size_t>(c)] = 0.0f;
+    const int k = choice_[static_cast<std::size_t>(c)];
+    if (k < 0) continue;
+    const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
+    float row = 0.0f, width = 0.0f;
+    if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
+    out.valid[static_cast<std::size_t>(c)] = 1;
+    out.row_px[static_cast<std::size_t>(c)] = row + static_cast<float>(out.roi.y);
+    out.peak[static_cast<std::size_t>(c)] = cand.contrast;
+    out.width_px[static_cast<std::size_t>(c)] = width;
+  }
+  // Drop short isolated runs (spatter specks, hot pixels that got through).
+  int run_start = -1;
+  for (int c = 0; c <= w; ++c) {
+    const bool v = c < w && out.valid[static_cast<std::size_t>(c)] != 0;
+    if (v && run_start < 0) run_start = c;
+    if (!v && run_start >= 0) {
+      if (c - run_start < params_.min_run_columns)
+        for (int i = run_start; i < c; ++i) out.valid[static_cast<std::size_t>(i)] = 0;
+      run_start = -1;
+    }
+  }
+  int n = 0;
+  for (int c = 0; c < w; ++c) n += out.valid[static_cast<std::size_t>(c)];
+  out.valid_count = n;
+}
+
+template <typename T>
+void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale) {
+  const int w = img.cols, h = img.rows;
+  const int band = params_.band_rows;
+  const int nb = (h + band - 1) / band;
+  const std::uint16_t* bm = band_max_.data() + col;
+  const auto at = [&](int b) -> int { return bm[static_cast<std::size_t>(b) * w]; };
+  const float thr_peak = static_cast<float>(params_.min_peak * scale);
+  const float thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
+  const int hw = params_.window_half_px;
+  Candidate* cands = cand_.data() + static_cast<std::size_t>(col) * kmax_;
+  int count = 0;
+  // The column's floor: the darkest band's maximum (background plus noise).
+  int floor_i = at(0);
+  for (int b = 1; b < nb; ++b) floor_i = std::min(floor_i, at(b));
+  const auto column_floor = static_cast<float>(floor_i);
+
+  // Candidate bands, strongest first (insertion into a tiny sorted list).
+  int band_idx[8];
+  int band_val[8];
+  int nbands = 0;
+  for (int b = 0; b < nb; ++b) {
+    const int v = at(b);
+    if (v < thr_peak) continue;
+    const int left = b > 0 ? at(b - 1) : 0;
+    const int right = b + 1 < nb ? at(b + 1) : 0;
+    if (!(v >= left && v > right)) continue;
+    int pos = nbands < kmax_ ? nbands : kmax_;
+    while (pos > 0 && band_val[pos - 1] < v) --pos;
+    if (pos >= kmax_) continue;
+    const int last = std::min(nbands, kmax_ - 1);
+    for (int i = last; i > pos; --i) {
+      band_idx[i] = band_idx[i - 1];
+      band_val[i] = band_val[i - 1];
+    }
+    band_idx[pos] = b;
+    band_val[pos] = v;
+    nbands = std::min(nbands + 1, kmax_);
+  }
+
+  for (int i = 0; i < nbands; ++i) {
+    // Peak row within the band and half a band either side (a plateau of
+    // equal values, e.g. a saturated top, gives its middle).
+    const int r0 = std::max(0, band_idx[i] * band - band / 2);
+    const int r1 = std::min(h, (band_idx[i] + 1) * band + band / 2);
+    float best = -1.0f;
+    int first = r0;
+    for (int r = r0; r < r1; ++r) {
+      const float v = px<T>(img, r, col);
+      if (v > best) {
+        best = v;
+        first = r;
+      }
+    }
+    int last = first;
+    while (last + 1 < r1 && px<T>(img, last + 1, col) == best) ++last;
+    const int row = (first + last) / 2;
+    bool duplicate = false;
+    for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
+    if (duplicate) continue;
+
+    // Local background: the lower of the two window ends (mean of 2 pixels).
+    const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
+    const float bg_lo = 0.5f * (px<T>(img, lo, col) + px<T>(img, std::min(lo + 1, h - 1), col));
+    const float bg_hi = 0.5f * (px<T>(img, hi, col) + px<T>(img, std::max(hi - 1, 0), col));
+    float bg = std::min(bg_lo, bg_hi);
+    if (sizeof(T) == 1) bg = std::floor(bg);
+    const float contrast = best - bg;
+    if (contrast < thr_contrast) continue;
+
+    // Half-maximum crossings, linearly interpolated, against the lower of
+    // the local and the column's background: a wide blob fills the window
+    // and would otherwise look narrow.
+    const float half = 0.5f * (best + std::min(bg, column_floor));
+    int a = first;
+    while (a > lo && px<T>(img, a - 1, col) >= half) --a;
+    int b = last;
+    while (b < hi && px<T>(img, b + 1, col) >= half) ++b;
+    float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
+    if (a > 0) {
+      const float v0 = px<T>(img, a - 1, col), v1 = px<T>(img, a, col);
+      if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
+    }
+    if (b + 1 < h) {
+      const float v0 = px<T>(img, b, col), v1 = px<T>(img, b + 1, col);
+      if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
+    }
+    const float fwhm = x_hi - x_lo;
+    if (fwhm < params_.min_width_px || fwhm > params_.max_width_px) continue;
+    cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+  }
+  cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
+}
+
+void StripeExtractor::select_by_continuity(int w) {
+  // Reference contrast: the median over columns of the strongest candidate,
+  // so one blinding spatter blob does not set the scale.
+  float ref = 0.0f;
+  {
+    // Reuse dp_cost_ as scratch (it is overwritten below).
+    int n = 0;
+    for (int c = 0; c < w; ++c)
+      if (cand_count_[static_cast<std::size_t>(c)] > 0) {
+        float m = 0.0f;
+        for (int k = 0; k < cand_count_[static_cast<std::size_t>(c)]; ++k)
+          m = std::max(m, cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast);
+        dp_cost_[static_cast<std::size_t>(n++)] = m;
+      }
+    if (n == 0) {
+      std::fill(choice_.begin(), choice_.begin() + w, static_cast<std::int8_t>(-1));
+      return;
+    }
+    std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
+    ref = std::max(dp_cost_[static_cast<std::size_t>(n / 2)], 1.0f);
+  }
+  const int stride = kmax_ + 1;
+  const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
+  const float jump_max = static_cast<float>(params_.jump_cost_max);
+  const float none_cost = static_cast<float>(params_.none_cost);
+  auto unary = [&](int c, int k) -> float {
+    if (k == kmax_) return none_cost;
+    const float r = cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast / ref;
+    return std::max(0.0f, 1.0f - r);
+  };
+  auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
+
+  for (int c = 0; c < w; ++c) {
+    const int nc = cand_count_[static_cast<std::size_t>(c)];
+    float* cost = dp_cost_.data() + static_cast<std::size_t>(c) * stride;
+    std::int8_t* back = dp_back_.data() + static_cast<std::size_t>(c) * stride;
+    const int pnc = c > 0 ? cand_count_[static_cast<std::size_t>(c - 1)] : 0;
+    const float* pcost =
+        c > 0 ? dp_cost_.data() + static_cast<std::size_t>(c - 1) * stride : nullptr;
+    for (int s = 0; s <= kmax_; ++s) {
+      if (s < kmax_ && s >= nc) {
+        cost[s] = std::numeric_limits<float>::infinity();
+        continue;
+      }
+      float best = 0.0f;
+      int arg = kmax_;
+      if (c > 0) {
+        best = pcost[kmax_];  // from "no line": no continuity cost
+        for (int p = 0; p < pnc; ++p) {
+          float t = 0.0f;
+          if (s < kmax_)
+            t = std::min(jump_max, jump_per_px * static_cast<float>(
+                                                     std::abs(row_of(c, s) - row_of(c - 1, p))));
+          const float v = pcost[p] + t;
+          if (v < best) {
+            best = v;
+            arg = p;
+          }
+        }
+      }
+      cost[s] = best + unary(c, s);
+      back[s] = static_cast<std::int8_t>(arg);
+    }
+  }
+  // Backtrack from the cheapest final state.
+  const float* last = dp_cost_.data() + static_cast<std::size_t>(w - 1) * stride;
+  int s = kmax_;
+  for (int k = 0; k < kmax_; ++k)
+    if (last[k] < last[s]) s = k;
+  for (int c = w - 1; c >= 0; --c) {
+    choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
+    s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
+  }
+}
+
+template <typename T>
+bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand, double scale,
+                             float* row_out, float* width_out) {
+  const int h = img.rows;
+  const int hw = params_.window_half_px;
+  // Gather the window (replicating the image's edge rows) as floats.
+  float v[2 * 30 + 1];
+  const int n = 2 * hw + 1;
+  const int r0 = cand.row - hw;
+  for (int i = 0; i < n; ++i) v[i] = px<T>(img, std::clamp(r0 + i, 0, h - 1), col);
+  const int p = hw;  // index of the peak in v
+  const float bg = cand.background;
+  const float contrast = cand.contrast;
+  const int half_fit = std::clamp(static_cast<int>(std::lround(1.5f * cand.width_px)), 2, hw);
+
+  auto centroid = [&](float* x) {
+    double s0 = 0.0, s1 = 0.0;
+    for (int i = p - half_fit; i <= p + half_fit; ++i) {
+      const double wgt = std::max(0.0f, v[i] - bg);
+      s0 += wgt;
+      s1 += wgt * (i - p);
+    }
+    if (!(s0 > 0.0)) return false;
+    *x = static_cast<float>(s1 / s0);
+    return true;
+  };
+
+  float x = 0.0f;
+  float width = cand.width_px;
+  switch (params_.method) {
+    case StripeMethod::kCentroid:
+      if (!centroid(&x)) return false;
+      break;
+    case StripeMethod::kGaussian: {
+      // Weighted least squares of ln(I - bg) = a + b x + c x^2 over the
+      // unsaturated pixels above 15% of the contrast; weights (I - bg)^2
+      // make each term's variance about equal.
+      const float sat = static_cast<float>(params_.saturation * scale);
+      const float floor_v = std::max(0.15f * contrast, 1.0f);
+      double s[5] = {0, 0, 0, 0, 0}, t[3] = {0, 0, 0};
+      int used = 0;
+      bool saturated = false;
+      for (int i = p - half_fit; i <= p + half_fit; ++i) {
+        if (v[i] >= sat) {
+          saturated = true;
+          continue;
+        }
+        const float d = v[i] - bg;
+        if (d < floor_v) continue;
+        const float lnd =
+            sizeof(T) == 1 ? ln_lut_[static_cast<std::size_t>(static_cast<int>(d))] : std::log(d);
+        const double wgt = static_cast<double>(d) * d;
+        const double xi = i - p;
+        double xp = wgt;
+        for (int k = 0; k < 5; ++k) {
+          s[k] += xp;
+          if (k < 3) t[k] += xp * lnd;
+          xp *= xi;
+        }
+        ++used;
+      }
+      bool ok = false;
+      if (used >= 3) {
+        // Solve [s0 s1 s2; s1 s2 s3; s2 s3 s4] [a b c] = t by Cramer's rule.
+        const double m00 = s[0], m01 = s[1], m02 = s[2], m11 = s[2], m12 = s[3], m22 = s[4];
+        const double det = m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) +
+                           m02 * (m01 * m12 - m11 * m02);
+        if (std::abs(det) > 1e-12 * (std::abs(m00 * m11 * m22) + 1e-30)) {
+          const double db = m00 * (t[1] * m22 - m12 * t[2]) - t[0] * (m01 * m22 - m12 * m02) +
+                            m02 * (m01 * t[2] - t[1] * m02);
+          const double dc = m00 * (m11 * t[2] - t[1] * m12) - m01 * (m01 * t[2] - t[1] * m02) +
+                            t[0] * (m01 * m12 - m11 * m02);
+          const double b = db / det, c = dc / det;
+          if (c < 0.0) {
+            const double xc = -b / (2.0 * c);
+            if (std::abs(xc) <= half_fit) {
+              x = static_cast<float>(xc);
+              width = kFwhmPerSigma * static_cast<float>(std::sqrt(-0.5 / c));
+              ok = true;
+            }
+          }
+        }
+      }
+      if (!ok) {
+        // A flat saturated top with too few unsaturated flank pixels: the
+        // centroid of the plateau is the best estimate left.
+        if (!saturated || !centroid(&x)) return false;
+      }
+      break;
+    }
+    case StripeMethod::kSteger: {
+      const int rad = steger_radius_;
+      const float* k1 = steger_k1_.data() + rad;
+      const float* k2 = steger_k2_.data() + rad;
+      auto conv = [&](const float* k, int i) {
+        float acc = 0.0f;
+        for (int j = -rad; j <= rad; ++j) acc += k[j] * v[std::clamp(i + j, 0, n - 1)];
+        return acc;
+      };
+      // r' at the integer rows around the peak; its + to - zero crossing,
+      // located on the cubic through the four nearest samples (the plain
+      // Taylor step -r'/r'' is off by a few hundredths of a pixel once the
+      // crossing is more than a quarter pixel away).
+      const int reach = std::min(hw - 1, rad + 3);
+      float r1v[2 * 30 + 1];
+      for (int i = p - reach; i <= p + reach; ++i) r1v[i - (p - reach)] = conv(k1, i);
+      const int nr = 2 * reach + 1;
+      const int pc = reach;  // index of the peak in r1v
+      int j = -1;
+      for (int d = 0; d <= 1 && j < 0; ++d) {
+        for (int cand_j : {pc - d, pc + d - 1}) {
+          if (cand_j >= 1 && cand_j + 2 < nr && r1v[cand_j] >= 0.0f && r1v[cand_j + 1] < 0.0f) {
+            j = cand_j;
+            break;
+          }
+        }
+      }
+      if (j < 0 || !(conv(k2, p - reach + j) + conv(k2, p - reach + j + 1) < 0.0f)) return false;
+      // Lagrange cubic through (j-1, j, j+1, j+2), Newton from the linear root.
+      const double y0 = r1v[j - 1], y1 = r1v[j], y2 = r1v[j + 1], y3 = r1v[j + 2];
+      auto cubic = [&](double t, double* deriv) {
+        // t relative to j.
+        const double a = t + 1.0, b = t, c = t - 1.0, d = t - 2.0;
+        const double l0 = -b * c * d / 6.0, l1 = a * c * d / 2.0, l2 = -a * b * d / 2.0,
+                     l3 = a * b * c / 6.0;
+        const double dl0 = -(c * d + b * d + b * c) / 6.0, dl1 = (c * d + a * d + a * c) / 2.0,
+                     dl2 = -(b * d + a * d + a * b) / 2.0, dl3 = (b * c + a * c + a * b) / 6.0;
+        *deriv = y0 * dl0 + y1 * dl1 + y2 * dl2 + y3 * dl3;
+        return y0 * l0 + y1 * l1 + y2 * l2 + y3 * l3;
+      };
+      double t = y1 / (y1 - y2);
+      for (int it = 0; it < 4; ++it) {
+        double dv = 0.0;
+        const double fv = cubic(t, &dv);
+        if (dv == 0.0) break;
+        t = std::clamp(t - fv / dv, 0.0, 1.0);
+      }
+      const int ic = t < 0.5 ? j : j + 1;
+      x = static_cast<float>(j - pc + t);
+      // Width: the first derivative's extremes lie at +-sqrt(s^2 + sigma^2)
+      // for a Gaussian line of standard deviation s; remove the smoothing.
+      int imax = 0, imin = nr - 1;
+      for (int i = 0; i <= ic; ++i)
+        if (r1v[i] > r1v[imax]) imax = i;
+      for (int i = ic; i < nr; ++i)
+        if (r1v[i] < r1v[imin]) imin = i;
+      auto vertex = [&](int i) {
+        if (i <= 0 || i >= nr - 1) return static_cast<float>(i);
+        const float a = r1v[i - 1], b = r1v[i], c = r1v[i + 1];
+        const float den = a - 2.0f * b + c;
+        return den != 0.0f ? static_cast<float>(i) + 0.5f * (a - c) / den : static_cast<float>(i);
+      };
+      const float e = 0.5f * (vertex(imin) - vertex(imax));
+      const float sig = static_cast<float>(params_.steger_sigma_px);
+      const float s2 = e * e - sig * sig;
+      width = kFwhmPerSigma * std::sqrt(std::max(s2, 0.0f));
+      break;
+    }
+  }
+  const float row = static_cast<float>(cand.row) + x;
+  if (!(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) return false;
+  *row_out = row;
+  *width_out = width;
+  return true;
+}
+
+}  // namespace seamtrack::vision
