@@ -86,6 +86,11 @@ struct ProcedureOptions {
   // Seam lost: no accepted measurement over this length -> stop appending
   // (the buffer runs empty and the motion ends in a controlled stop).
   double lost_after_mm = 6.0;
+  // Joint servo of the robot (q'' = w^2 (r - q) + 2 zeta w (r' - q')): when
+  // servo_natural_hz > 0 the joint setpoints are shaped with the servo's
+  // acceleration lag, r = q_d + q_d'' / w^2 (one cycle of look-ahead), so
+  // the arm does not cut curves. 0: plain setpoints.
+  double servo_natural_hz = 0.0;
 
   std::string validate() const;  // empty when usable
 };
@@ -150,7 +155,18 @@ class ProcedureController {
   bool seam_started_ = false;
   bool seam_lost_ = false;
   bool done_appending_ = false;
-  double last_accept_end_s_ = 0.0;  // generator s when the last accepted point came
+  bool flushed_ = false;
+  double last_accept_gen_s_ = 0.0;  // generator s when the last accepted point came
+  double weld_start_s_ = -1.0;      // generator s range of the weld (tracking)
+  double weld_end_s_ = -1.0;
+  Eigen::Vector3d prior_p_B_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d prior_dir_B_ = Eigen::Vector3d::UnitX();
+  Eigen::Vector3d z_tool_B_ = -Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d last_x_dir_B_ = Eigen::Vector3d::UnitX();
+  std::vector<double> approx_s_;  // arc length at each approx_path_B point
+  // Setpoint shaping (servo_natural_hz > 0): the last two joint setpoints.
+  JointVector q_d1_ = JointVector::Zero(), q_d2_ = JointVector::Zero();
+  int shaped_count_ = 0;
 };
 
 // ------------------------------------------------------------ simulation ---
@@ -159,9 +175,9 @@ struct ProcedureIo {
   // The joint controller runs one 4 ms cycle towards q_d (with velocity
   // qd_d); returns the joints measured at the end of the cycle.
   std::function<JointVector(const JointVector& q_d, const JointVector& qd_d)> robot_step;
-  // Trigger the sensor for this cycle; append to `arrived` the synchronised
-  // seam locations whose results came back since the last call, in seq
-  // order (lost packets simply never come).
+  // Called after robot_step. Trigger the sensor for this cycle; append to `arrived` the
+  // synchronised seam locations whose results came back since the last call, in seq order (lost
+  // packets simply never come).
   std::function<void(std::vector<SeamLocation>& arrived)> sensor_cycle;
   // Ground truth for the evaluation: the true flange pose now.
   std::function<Transform()> true_T_B_N;

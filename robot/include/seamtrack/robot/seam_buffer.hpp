@@ -10,8 +10,10 @@
 //    property of the seam's geometry, not of time);
 //  - a prediction of the seam ahead of the last measurement, along the
 //    osculating circle of the fit at the end (radius clamped).
-// The filtered point of a measurement is produced once the measured seam
-// reaches filter_half_width_mm beyond it (a delay in position, not in time).
+// A measurement is tested against the fit of its neighbours once the
+// measured seam reaches filter_half_width_mm (h) beyond it, and filtered
+// once every neighbour within h is tested (a delay of 2 h in position, not
+// in time).
 //
 // Units: mm. Frames: everything in B. Arc length s in mm from the first
 // accepted measurement (along the accepted raw points).
@@ -48,11 +50,11 @@ SeamLocation make_seam_location(std::uint64_t seq, const Transform& T_B_C,
 struct SeamBufferOptions {
   std::size_t capacity = 8192;
   double min_quality = 0.3;           // below: rejected as unreliable
-  double filter_half_width_mm = 2.5;  // local fit window +-h in arc length
+  double filter_half_width_mm = 4.0;  // local fit window +-h in arc length
   double gate_mm = 0.25;              // causal gate: distance from the prediction
   double gate_growth = 0.03;          // gate widening per mm of gap (mm/mm)
   int restart_after_rejects = 10;     // consecutive gate rejections: start afresh
-  double robust_k = 4.0;              // local-fit test: k * robust sigma ...
+  double robust_k = 5.0;              // local-fit test: k * running noise sigma ...
   double robust_floor_mm = 0.04;      // ... but never tighter than this
   double prediction_window_mm = 6.0;  // fit window at the end, for the prediction
   double min_radius_mm = 4.0;         // curvature clamp of the prediction
@@ -73,6 +75,7 @@ const char* to_string(SeamAddResult result);
 
 struct SeamBufferStats {
   std::size_t added = 0;
+  std::size_t invalid = 0;
   std::size_t accepted = 0;
   std::size_t bad_status = 0;
   std::size_t low_quality = 0;
@@ -107,6 +110,8 @@ class SeamBuffer {
   bool empty() const { return raw_.empty(); }
   // Arc length of the last accepted measurement (0 when empty).
   double measured_end_s() const;
+  // Arc length of the oldest point still held (0 when empty).
+  double measured_start_s() const { return raw_.empty() ? 0.0 : raw_.front().s; }
   // Last accepted raw point.
   std::optional<SeamEstimate> last_measured() const;
 
@@ -156,7 +161,10 @@ class SeamBuffer {
   bool have_seq_ = false;
   std::uint64_t last_seq_ = 0;
   int consecutive_rejects_ = 0;
-  std::size_t next_to_filter_ = 0;  // index into raw_ (adjusted when raw_ drops)
+  std::size_t next_to_test_ = 0;    // index into raw_ of the next local-fit test
+  std::size_t next_to_filter_ = 0;  // index into raw_ (both adjusted when raw_ drops)
+  double noise_mean_mm_ = 0.0;      // running mean of the leave-one-out residuals
+  std::size_t noise_count_ = 0;
 };
 
 }  // namespace seamtrack::robot
