@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Builds vision_bench (RelWithDebInfo = -O2, the shipping build) and runs it
+# pinned to one core with repetitions; prints issue 4's table at the end.
+# Usage: bench/run-vision.sh [build-dir] [extra benchmark flags...]
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+build="${1:-$here/build/bench-vision}"
+shift || true
+if [ ! -f "$build/build.ninja" ]; then
+  cmake --preset default -B "$build" >/dev/null
+fi
+cmake --build "$build" --target vision_bench -j2 >/dev/null
+pin=()
+if command -v taskset >/dev/null; then pin=(taskset -c "${SEAMTRACK_BENCH_CPU:-1}"); fi
+"${pin[@]}" "$build/bench/vision_bench" --benchmark_repetitions=7 --benchmark_report_aggregates_only=true \
+  --benchmark_min_time=0.2 "$@"
