@@ -23,7 +23,9 @@ constexpr double kPointTolMm = 1e-6;     // seam point vs analytic (issue 3)
 constexpr double kAlphaTolRad = 1e-6;    // alpha vs analytic (issue 3)
 constexpr double kCentroidTolPx = 0.02;  // intensity centroid vs GT row (issue 3)
 constexpr double kOnPlaneTolMm = 1e-7;   // triangulated GT row lies on the surface
-constexpr double kJsonTolPx = 1e-6;      // after the JSON round trip (rounded to 1e-7)
+constexpr double kJsonTolPx = 1e-6;
+constexpr double kMinPeak8BitFs = 0.5;   // centroid check: well exposed at 8 bit
+constexpr double kMinPeak12BitFs = 0.1;  // after the JSON round trip (rounded to 1e-7)
 
 const std::string kSensorFile = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml";
 
@@ -261,27 +263,32 @@ TEST(RenderImage, CentroidAgreesWithTruth) {
       sc.options.stripe.sigma_px = 1.2;
       sc.options.stripe.peak_fs = 0.8;
       const RenderResult r = render(m, sc);
-      const double half = 6.0 * sc.options.stripe.sigma_px;
+      // The window: 6 sigma of the stripe along the column (sigma_px is across
+      // the stripe; along a column of slope s it is sigma_px sqrt(1 + s^2)).
+      const double half_flat = 6.0 * sc.options.stripe.sigma_px;
       int checked = 0;
       double worst = 0.0;
       for (int c = 0; c < m.image.width; ++c) {
         const auto& row = r.truth.row[static_cast<std::size_t>(c)];
-        if (!row) continue;
-        // Skip columns with a second stripe in the window (e.g. at steps) and
-        // columns whose stripe is too dim for 8-bit quantisation.
+        if (!row || c == 0 || c + 1 == m.image.width) continue;
+        // Skip columns with a second stripe in the window (e.g. at steps).
         bool crowded = false;
         for (const ExtraHit& e : r.truth.extra_hits) {
-          if (std::abs(e.column - c) <= 1 && std::abs(e.row - *row) < 2 * half) crowded = true;
+          if (std::abs(e.column - c) <= 1 && std::abs(e.row - *row) < 4 * half_flat) crowded = true;
         }
-        if (c > 0 && c + 1 < m.image.width) {
-          for (int dc : {-1, 1}) {
-            const auto& nb = r.truth.row[static_cast<std::size_t>(c + dc)];
-            if (!nb || std::abs(*nb - *row) > 3.0) crowded = true;  // stripe ends or jumps
-          }
+        for (int dc : {-1, 1}) {
+          const auto& nb = r.truth.row[static_cast<std::size_t>(c + dc)];
+          if (!nb || std::abs(*nb - *row) > 8.0) crowded = true;  // stripe ends or jumps
         }
-        // Also skip stripes whose window the image edge cuts.
-        if (*row - half < -0.5 || *row + half > m.image.height - 0.5) crowded = true;
-        if (crowded || r.truth.peak_fs[static_cast<std::size_t>(c)] < 0.3) continue;
+        // 8-bit rounding of a dim, wide stripe (a wall lit at a grazing
+        // angle) moves its centroid by up to ~0.03 px: 8-bit columns are
+        // checked where the stripe is well exposed; 12-bit ones down to dim.
+        const double min_peak = bits == 8 ? kMinPeak8BitFs : kMinPeak12BitFs;
+        if (crowded || r.truth.peak_fs[static_cast<std::size_t>(c)] < min_peak) continue;
+        const double slope = 0.5 * (*r.truth.row[static_cast<std::size_t>(c + 1)] -
+                                    *r.truth.row[static_cast<std::size_t>(c - 1)]);
+        const double half = half_flat * std::sqrt(1.0 + slope * slope);
+        if (*row - half < -0.5 || *row + half > m.image.height - 0.5) continue;
         const auto cen = centroid(r.image, c, *row, half);
         ASSERT_TRUE(cen.has_value());
         worst = std::max(worst, std::abs(*cen - *row));
@@ -289,6 +296,8 @@ TEST(RenderImage, CentroidAgreesWithTruth) {
         ++checked;
       }
       EXPECT_GT(checked, m.image.width / 2) << jc.name;
+      RecordProperty(std::string(jc.name) + "_" + std::to_string(bits) + "bit_worst_px",
+                     std::to_string(worst));
     }
   }
 }

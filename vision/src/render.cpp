@@ -49,7 +49,7 @@ constexpr int kMaxHitsPerColumn = 6;
 constexpr double kRootTolPx = 1e-10;  // |u - c| at a root
 constexpr int kRootMaxIterations = 80;
 constexpr double kPieceMaxPx = 16.0;   // longest projected piece searched at once
-constexpr double kWindowSigmas = 6.0;  // stripe rows rendered each side of the centre
+constexpr double kWindowSigmas = 5.0;  // stripe rows rendered each side of the centre
 constexpr double kMaxSigmaPx = 40.0;
 constexpr double kSlopeStepMm = 1e-3;      // for the local image slope and sigma
 constexpr double kCurvedFaceStepMm = 0.5;  // subdivision of faces swept along a curved path
@@ -69,15 +69,30 @@ enum Stream : std::uint64_t {
   kStreamDropout
 };
 
-inline double phi_cdf(double x) {
-  return 0.5 * std::erfc(-x / kSqrt2);
+// The standard normal CDF Phi and its antiderivative x Phi(x) + phi(x),
+// sharing one exp: Phi from Abramowitz & Stegun 7.1.26 for erf (absolute
+// error below 1.5e-7, far below one grey level at 12 bit).
+struct PhiPair {
+  double cdf;
+  double pdf;
+};
+inline PhiPair phi_pair(double x) {
+  const double ax = std::abs(x) / kSqrt2;
+  const double e = std::exp(-ax * ax);  // exp(-x^2 / 2)
+  const double t = 1.0 / (1.0 + 0.3275911 * ax);
+  const double poly =
+      t *
+      (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+  const double erf_ax = 1.0 - poly * e;
+  return {x >= 0.0 ? 0.5 * (1.0 + erf_ax) : 0.5 * (1.0 - erf_ax), e / kSqrt2Pi};
 }
-inline double phi_pdf(double x) {
-  return std::exp(-0.5 * x * x) / kSqrt2Pi;
+inline double phi_cdf(double x) {
+  return phi_pair(x).cdf;
 }
 // Antiderivative of Phi.
 inline double phi_int(double x) {
-  return x * phi_cdf(x) + phi_pdf(x);
+  const PhiPair p = phi_pair(x);
+  return x * p.cdf + p.pdf;
 }
 
 struct SectionPoint {
@@ -400,7 +415,13 @@ struct Renderer::Impl {
     const Eigen::Vector2d j1 = (uv1 - uv) / kSlopeStepMm;
     if (std::abs(j1.x()) > 1e-9) hit.slope = std::clamp(j1.y() / j1.x(), -50.0, 50.0);
     const double w = sc.options.stripe.laser_sigma_mm;
-    if (!(w > 0.0)) return;
+    if (!(w > 0.0)) {
+      // sigma_px is across the stripe; along the column it is wider on a
+      // sloped stripe.
+      hit.sigma_px = std::min(kMaxSigmaPx,
+                              sc.options.stripe.sigma_px * std::sqrt(1.0 + hit.slope * hit.slope));
+      return;
+    }
     const Eigen::Vector3d t2 = seg.n_S.cross(t1).normalized();
     Eigen::Vector2d uv2;
     if (!project(p_S + kSlopeStepMm * t2, uv2)) return;
@@ -434,6 +455,12 @@ struct Renderer::Impl {
       const SectionPoint& pb = s.points[static_cast<std::size_t>(seg.b)];
       Eigen::Vector2d uva, uvb;
       if (!project(pa.p_S, uva) || !project(pb.p_S, uvb)) continue;
+      if (c_lo == c_hi) {
+        // One column (rolling readout): skip segments that cannot reach it.
+        const double pad = 2.0 + 0.05 * std::abs(uvb.x() - uva.x());
+        if (c_lo < std::min(uva.x(), uvb.x()) - pad || c_lo > std::max(uva.x(), uvb.x()) + pad)
+          continue;
+      }
       const double len_px = (uvb - uva).norm();
       const int n = std::clamp(static_cast<int>(std::ceil(len_px / kPieceMaxPx)), 1, 4096);
       double a0 = 0.0;
@@ -840,7 +867,7 @@ struct Renderer::Impl {
         }
         if (read) v += read_sigma * tab[(h_read >> (16 * lane)) & 0xFFFFu];
         v = std::clamp(v, 0.0f, 1.0f) * maxv;
-        out[c] = static_cast<T>(std::lround(v));
+        out[c] = static_cast<T>(v + 0.5f);  // v >= 0: round half up
       }
     }
   }

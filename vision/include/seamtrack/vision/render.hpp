@@ -52,8 +52,9 @@
 namespace seamtrack::vision {
 
 struct StripeOptions {
-  // Gaussian sigma of the stripe along the image column, px (used when
-  // laser_sigma_mm is 0).
+  // Gaussian sigma of the stripe across the stripe in the image, px (used
+  // when laser_sigma_mm is 0); along a column it is sigma_px sqrt(1 + s^2)
+  // for a stripe of image slope s = dv/du.
   double sigma_px = 1.3;
   // When > 0: the laser sheet's Gaussian sigma (mm, across the laser plane);
   // the stripe's sigma along the column then follows from the local surface

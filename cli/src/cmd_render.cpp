@@ -1,0 +1,192 @@
+// seamtrack render: synthetic stripe images with exact ground truth.
+//
+//   seamtrack render --scenario FILE --sensor FILE --out DIR [--name STEM] [--frames N]
+//   seamtrack render --joint butt --y-mm 0.5 --alpha-deg 5 --preset noisy --out DIR ...
+//
+// Writes DIR/STEM.png and DIR/STEM.json (frames > 1: STEM_000.png, ...).
+// Without --scenario the common-case flags describe the scenario; with it,
+// the flags --preset, --seed, --bit-depth and --frames still apply.
+// Scenario keys: vision/RENDERER.md.
+#include <cstdio>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include "command.hpp"
+#include "seamtrack/core/config.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/vision/render.hpp"
+
+namespace seamtrack::cli {
+namespace {
+
+struct RenderArgs {
+  std::string scenario_file;
+  std::string sensor_file = "testdata/sensor.yaml";
+  std::string out_dir;
+  std::string name;
+  int frames = 1;
+  // Common cases without a scenario file.
+  std::string joint;
+  double y_mm = 0.0, z_mm = 0.0, alpha_deg = 0.0, yaw_deg = 0.0;
+  std::optional<double> gap_mm, mismatch_mm, step_mm, opening_deg, depth_mm, thickness_mm;
+  std::optional<double> sigma_px, peak_fs;
+  std::string preset;
+  std::optional<std::uint64_t> seed;
+  std::optional<int> bit_depth;
+  bool dropout_at_seam = false;
+  bool quiet = false;
+};
+
+// The artefact presets the test sets use (testdata/README.md).
+void apply_preset(vision::Scenario& sc, const std::string& preset) {
+  vision::Artefacts& a = sc.options.artefacts;
+  if (preset.empty() || preset == "clean") return;
+  if (preset != "noisy" && preset != "hard") {
+    throw ConfigError("--preset", "preset", "unknown preset '" + preset + "' (clean, noisy, hard)");
+  }
+  a.read_noise.enabled = true;
+  a.read_noise.sigma_fs = 0.008;
+  a.shot_noise.enabled = true;
+  a.shot_noise.full_well_e = 6000.0;
+  a.speckle.enabled = true;
+  a.speckle.contrast = 0.25;
+  a.speckle.grain_px = 2.0;
+  a.background.enabled = true;
+  a.background.level_fs = 0.035;
+  a.background.gradient_u_fs = 0.02;
+  a.background.gradient_v_fs = 0.015;
+  if (preset == "hard") {
+    a.speckle.contrast = 0.35;
+    a.background.glow_fs = 0.08;
+    a.background.glow_count = 2;
+    a.saturation.enabled = true;
+    a.saturation.overexposure = 1.8;
+    a.ghost.enabled = true;
+    a.spatter.enabled = true;
+    a.dropouts.enabled = true;
+    a.dropouts.random_count = 2;
+  }
+}
+
+void set_seeds(vision::Scenario& sc, std::uint64_t seed) {
+  vision::Artefacts& a = sc.options.artefacts;
+  a.read_noise.seed = seed * 16 + 1;
+  a.shot_noise.seed = seed * 16 + 2;
+  a.speckle.seed = seed * 16 + 3;
+  a.background.seed = seed * 16 + 4;
+  a.ghost.seed = seed * 16 + 5;
+  a.spatter.seed = seed * 16 + 6;
+  a.dropouts.seed = seed * 16 + 7;
+}
+
+std::string scenario_yaml_from_flags(const RenderArgs& r) {
+  std::ostringstream y;
+  y.precision(17);
+  y << "name: " << (r.name.empty() ? "render" : r.name) << "\n";
+  y << "workpiece:\n  joint: " << r.joint << "\n";
+  if (r.gap_mm) y << "  gap_mm: " << *r.gap_mm << "\n";
+  if (r.mismatch_mm) y << "  mismatch_mm: " << *r.mismatch_mm << "\n";
+  if (r.step_mm) y << "  step_mm: " << *r.step_mm << "\n";
+  if (r.opening_deg) y << "  opening_angle_deg: " << *r.opening_deg << "\n";
+  if (r.depth_mm) y << "  depth_mm: " << *r.depth_mm << "\n";
+  if (r.thickness_mm) y << "  plate_thickness_mm: " << *r.thickness_mm << "\n";
+  y << "placement: {p_S_mm: [0, " << r.y_mm << ", " << r.z_mm << "], alpha_deg: " << r.alpha_deg
+    << ", yaw_deg: " << r.yaw_deg << "}\n";
+  if (r.sigma_px || r.peak_fs) {
+    y << "stripe:\n";
+    if (r.sigma_px) y << "  sigma_px: " << *r.sigma_px << "\n";
+    if (r.peak_fs) y << "  peak_fs: " << *r.peak_fs << "\n";
+  }
+  return y.str();
+}
+
+int run_render(const RenderArgs& r) {
+  const SensorModel sensor = load_sensor_model(r.sensor_file);
+  vision::Scenario sc;
+  if (!r.scenario_file.empty()) {
+    sc = vision::load_scenario(r.scenario_file);
+  } else {
+    if (r.joint.empty()) {
+      std::fprintf(
+          stderr,
+          "seamtrack render: give --scenario FILE or --joint TYPE (butt, lap, fillet, v_groove)\n");
+      return 2;
+    }
+    sc = vision::parse_scenario(ConfigNode::parse(scenario_yaml_from_flags(r), "command line"));
+  }
+  apply_preset(sc, r.preset);
+  if (r.seed) set_seeds(sc, *r.seed);
+  if (r.dropout_at_seam) {
+    sc.options.artefacts.dropouts.enabled = true;
+    sc.options.artefacts.dropouts.at_seam = true;
+  }
+  if (r.bit_depth) sc.options.bit_depth = *r.bit_depth;
+  const std::string stem = !r.name.empty() ? r.name : (sc.name.empty() ? "render" : sc.name);
+  vision::Renderer renderer(sensor, sc);
+  for (int k = 0; k < r.frames; ++k) {
+    renderer.set_frame_index(sc.options.frame_index + static_cast<std::uint64_t>(k));
+    vision::RenderResult res;
+    renderer.render_into(res.image, &res.truth);
+    char suffix[32] = "";
+    if (r.frames > 1) std::snprintf(suffix, sizeof suffix, "_%03d", k);
+    vision::save_rendered(res, r.out_dir, stem + suffix);
+    if (!r.quiet) {
+      const auto& s = res.truth.seam;
+      std::printf(
+          "%s/%s%s.png joint=%s seam column=%.3f row=%.3f p_S=(%.4f, %.4f, %.4f) mm alpha=%.4f "
+          "deg%s%s\n",
+          r.out_dir.c_str(), stem.c_str(), suffix, std::string(to_string(res.truth.joint)).c_str(),
+          s.column, s.row, s.p_S_mm.x(), s.p_S_mm.y(), s.p_S_mm.z(),
+          s.alpha_rad * 180.0 / 3.14159265358979323846,
+          res.truth.expect_flag ? " expect-flag: " : "", res.truth.expect_reason.c_str());
+    }
+  }
+  return 0;
+}
+
+void setup_render(CLI::App& app) {
+  auto* cmd = app.add_subcommand(
+      "render", "Render synthetic stripe images with exact ground truth (PNG + JSON)");
+  static RenderArgs args;
+  cmd->add_option("--scenario", args.scenario_file, "scenario YAML (keys: vision/RENDERER.md)");
+  cmd->add_option("--sensor", args.sensor_file, "sensor model (default testdata/sensor.yaml)");
+  cmd->add_option("--out", args.out_dir, "output directory")->required();
+  cmd->add_option("--name", args.name, "file stem (default: the scenario name)");
+  cmd->add_option("--frames", args.frames, "render N frames (frame index k: fresh noise), STEM_NNN")
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--joint", args.joint, "without --scenario: butt, lap, fillet or v_groove");
+  cmd->add_option("--y-mm", args.y_mm, "seam point y_S (mm)");
+  cmd->add_option("--z-mm", args.z_mm, "seam point z_S (mm)");
+  cmd->add_option("--alpha-deg", args.alpha_deg, "seam angle alpha (deg)");
+  cmd->add_option("--yaw-deg", args.yaw_deg, "seam direction turned about the seam normal (deg)");
+  cmd->add_option("--gap-mm", args.gap_mm, "butt gap / v_groove root gap (mm)");
+  cmd->add_option("--mismatch-mm", args.mismatch_mm, "butt mismatch (mm)");
+  cmd->add_option("--step-mm", args.step_mm, "lap step (mm)");
+  cmd->add_option("--opening-deg", args.opening_deg, "fillet / v_groove opening angle (deg)");
+  cmd->add_option("--depth-mm", args.depth_mm, "v_groove depth (mm)");
+  cmd->add_option("--thickness-mm", args.thickness_mm, "plate thickness (mm)");
+  cmd->add_option("--sigma-px", args.sigma_px, "stripe sigma along the column (px)");
+  cmd->add_option("--peak-fs", args.peak_fs, "stripe peak (fraction of full scale)");
+  cmd->add_option("--preset", args.preset, "artefacts: clean, noisy or hard");
+  cmd->add_option("--seed", args.seed, "seed for every artefact");
+  cmd->add_option("--bit-depth", args.bit_depth, "8, 10 or 12");
+  cmd->add_flag("--dropout-at-seam", args.dropout_at_seam, "hide the stripe at the seam");
+  cmd->add_flag("--quiet", args.quiet, "print nothing on success");
+  cmd->callback([] {
+    try {
+      set_exit_code(run_render(args));
+    } catch (const ConfigError& e) {
+      std::fprintf(stderr, "seamtrack render: %s\n", e.what());
+      set_exit_code(2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "seamtrack render: %s\n", e.what());
+      set_exit_code(1);
+    }
+  });
+}
+
+}  // namespace
+}  // namespace seamtrack::cli
+
+SEAMTRACK_COMMAND(seamtrack::cli::setup_render)
