@@ -4,12 +4,14 @@
 #
 #   /usr/bin/seamtrackd                     the sensor daemon (firmware/)
 #   /usr/bin/seamtrack                      the CLI (sensor-side subcommands)
-#   /lib/systemd/system/seamtrackd.service  the unit (firmware/deploy/)
+#   <prefix>/lib/systemd/system/seamtrackd.service  the unit (firmware/deploy/)
 #   /etc/seamtrack/seamtrackd.yaml          default config, a dpkg conffile
 #   /usr/share/seamtrack/sensor.yaml        the default sensor model
-#   /usr/share/doc/seamtrack-sensor/        the example config, as shipped
+#   (+ the firmware's example config, see firmware/CMakeLists.txt)
 #
-# postinst makes the system user `seamtrack`; the daemon is NOT enabled or
+# postinst makes the system user `seamtrack` (for a unit with User=seamtrack;
+# the config stays world-readable, 0644, so that a DynamicUser= unit reads it
+# too: it holds no secrets); the daemon is NOT enabled or
 # started by the package: the integrator edits the config, then runs
 # `systemctl enable --now seamtrackd`. An upgrade restarts it if it was
 # enabled; prerm stops it on removal. toolchain/package-test.sh round-trips it.
@@ -27,29 +29,26 @@ endif()
 
 set(seamtrack_deploy_dir ${PROJECT_SOURCE_DIR}/firmware/deploy)
 
-# ---- install rules of the sensor component (binaries: their own folders) ----
-# The daemon, into the package's component whatever firmware/ says (a second
-# rule to the same place is harmless).
-if(TARGET seamtrackd)
-  install(TARGETS seamtrackd RUNTIME DESTINATION bin COMPONENT sensor)
-endif()
-
-# The systemd unit and the default config, from firmware/deploy/. Absolute
-# destinations: systemd and dpkg look there whatever the prefix. For a staged
-# `cmake --install`, use DESTDIR.
-file(GLOB seamtrack_units ${seamtrack_deploy_dir}/*.service)
-if(seamtrack_units)
-  install(FILES ${seamtrack_units} DESTINATION /lib/systemd/system COMPONENT sensor)
-endif()
-set(seamtrack_default_config ${seamtrack_deploy_dir}/seamtrackd.yaml)
+# ---- install rules of the sensor component ----
+# firmware/CMakeLists.txt installs seamtrackd, its unit and the example config
+# (component `sensor`); cli/ installs seamtrack. Added here: the default
+# config (a conffile) and the sensor model. The default config is the
+# firmware's example with `sensor_model:` pointing at the packaged model.
+set(seamtrack_model_path /usr/share/seamtrack/sensor.yaml)
+install(FILES ${PROJECT_SOURCE_DIR}/testdata/sensor.yaml DESTINATION share/seamtrack COMPONENT sensor)
+set(seamtrack_example_config ${seamtrack_deploy_dir}/seamtrackd.yaml)
 set(seamtrack_conffiles "")
-if(EXISTS ${seamtrack_default_config})
-  install(FILES ${seamtrack_default_config} DESTINATION /etc/seamtrack COMPONENT sensor)
-  install(FILES ${seamtrack_default_config} DESTINATION share/doc/seamtrack-sensor
-          RENAME seamtrackd.example.yaml COMPONENT sensor)
+if(EXISTS ${seamtrack_example_config})
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${seamtrack_example_config})
+  file(READ ${seamtrack_example_config} seamtrack_config_text)
+  string(REGEX REPLACE "(^|\n)sensor_model:[^\n]*" "\\1sensor_model: ${seamtrack_model_path}"
+         seamtrack_config_text "${seamtrack_config_text}")
+  file(WRITE ${PROJECT_BINARY_DIR}/deb/seamtrackd.yaml "${seamtrack_config_text}")
+  # Absolute: dpkg and the unit look in /etc whatever the prefix (for a staged
+  # `cmake --install`, use DESTDIR).
+  install(FILES ${PROJECT_BINARY_DIR}/deb/seamtrackd.yaml DESTINATION /etc/seamtrack COMPONENT sensor)
   string(APPEND seamtrack_conffiles "/etc/seamtrack/seamtrackd.yaml\n")
 endif()
-install(FILES ${PROJECT_SOURCE_DIR}/testdata/sensor.yaml DESTINATION share/seamtrack COMPONENT sensor)
 
 # ---- the Debian package ----
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64|ARM64)$")
@@ -72,10 +71,6 @@ if [ "$1" = configure ]; then
   if ! getent passwd seamtrack >/dev/null; then
     useradd --system --user-group --no-create-home --home-dir /nonexistent \
       --shell /usr/sbin/nologin --comment "seamtrack sensor daemon" seamtrack
-  fi
-  if [ -f /etc/seamtrack/seamtrackd.yaml ]; then
-    chown root:seamtrack /etc/seamtrack/seamtrackd.yaml
-    chmod 0640 /etc/seamtrack/seamtrackd.yaml
   fi
   if [ -d /run/systemd/system ]; then
     systemctl daemon-reload || true
@@ -120,7 +115,7 @@ file(CHMOD ${seamtrack_deb_dir}/postinst ${seamtrack_deb_dir}/prerm ${seamtrack_
 # Bookworm's runtime packages for what seamtrackd and seamtrack link (the same
 # names on amd64 and arm64). Used where dpkg-shlibdeps cannot run (cross).
 set(SEAMTRACK_DEB_BOOKWORM_DEPENDS
-    "libc6, libgcc-s1, libstdc++6, libyaml-cpp0.7, libopencv-core406, libopencv-imgproc406, libopencv-imgcodecs406, libopencv-calib3d406, libaravis-0.8-0, libglib2.0-0, libspdlog1.10, libfmt9"
+    "libc6, libgcc-s1, libstdc++6, libyaml-cpp0.7, libopencv-core406, libopencv-imgproc406, libopencv-imgcodecs406, libaravis-0.8-0, libglib2.0-0"
     CACHE STRING "Depends of seamtrack-sensor when dpkg-shlibdeps cannot compute them")
 
 set(CPACK_PACKAGE_NAME seamtrack)
