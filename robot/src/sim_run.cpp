@@ -219,7 +219,8 @@ RunReport run_in_process(const SimScenario& sc, const SensorModel& sensor, const
     }
   }
   // After the run: whatever is still outstanding is lost.
-  tracker.on_cycle(measured.back().t_ns + to_robot + 2 * options.tracker.result_timeout_ns + tm.send_latency_ns);
+  tracker.on_cycle(measured.back().t_ns + to_robot + 2 * options.tracker.result_timeout_ns +
+                   tm.send_latency_ns);
   rep.stats = tracker.stats();
   rep.latency_p50_ns = tracker.latency_percentile(50.0);
   rep.latency_p99_ns = tracker.latency_percentile(99.0);
@@ -241,6 +242,26 @@ RunReport run_in_process(const SimScenario& sc, const SensorModel& sensor, const
     out.summary = summarise(out.errors);
   }
   return rep;
+}
+
+LateralRecording record_lateral(const SimScenario& sc, const RobotSim& robot,
+                                const RunReport& rep) {
+  LateralRecording rec;
+  const TeachMotion motion(sc);
+  const Eigen::Vector3d y_dir = motion.T_B_S(0).linear().col(1);
+  for (const JointSample& s : robot.measured()) {
+    const Transform T_B_S = robot.kinematics().forward(s.q) * sc.T_N_S;
+    rec.robot_t_ns.push_back(s.t_ns + sc.timing.robot_clock_offset_ns);
+    rec.robot_lateral_mm.push_back(T_B_S.translation().dot(y_dir));
+  }
+  for (const FrameRecord& f : rep.frames) {
+    if (f.trigger_lost || f.result_lost) continue;
+    if (f.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+    rec.t_send_ns.push_back(f.result.t_send_ns);
+    rec.seam_offset_ns.push_back(f.result.seam_offset_ns);
+    rec.y_mm.push_back(f.result.p_S_mm[1]);
+  }
+  return rec;
 }
 
 }  // namespace seamtrack::robot

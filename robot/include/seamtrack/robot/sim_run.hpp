@@ -99,6 +99,20 @@ struct RunOptions {
 RunReport run_in_process(const SimScenario& scenario, const SensorModel& sensor,
                          const RobotSim& robot, SimCamera& camera, const RunOptions& options);
 
+// The section 5 experiment's raw data from a run: the robot's lateral sensor
+// position across the seam (y_S of the commanded frame, from the MEASURED
+// joints, robot clock) and, per ok result that arrived, t_send, t_seam - t_rx
+// and p_S.y. calib::DelayRecording holds the same columns.
+struct LateralRecording {
+  std::vector<Nanos> robot_t_ns;
+  std::vector<double> robot_lateral_mm;
+  std::vector<Nanos> t_send_ns;
+  std::vector<Nanos> seam_offset_ns;
+  std::vector<double> y_mm;
+};
+LateralRecording record_lateral(const SimScenario& scenario, const RobotSim& robot,
+                                const RunReport& report);
+
 // Simulates the scenario's robot (motion, IK, dynamics): the common first step.
 RobotSim simulate_robot(const SimScenario& scenario, const Kinematics& kinematics);
 

@@ -1,0 +1,111 @@
+// The robot controller's sensor client (runtime): the real-time trigger loop.
+//
+// Every period (4 ms) on ABSOLUTE time (clock_nanosleep TIMER_ABSTIME, so
+// the loop does not drift): read the joints (robot clock), push them into the
+// joint history, send TRIGGER seq = k with t_send, take every result that is
+// already there (non-blocking, kernel receive stamps), match it by seq
+// (TriggerTracker), synchronise ok results in both modes into the Seam
+// Location Buffers, and expire triggers whose result is later than the
+// timeout (counted lost, never waited for). After N consecutive misses the
+// watchdog state is set (the caller stops the motion).
+//
+// The robot clock is clock_id (CLOCK_MONOTONIC) plus robot_clock_offset_ns:
+// a simulation sets a deliberate offset so that nothing can compare it with
+// the sensor's clock by accident.
+//
+// Threads: run() runs on the calling thread (give it SCHED_FIFO); it owns
+// everything; stop() may be called from any thread. No allocation in the
+// loop after construction (buffers are preallocated), except the tracker's
+// latency record which is reserved up front.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "seamtrack/net/udp.hpp"
+#include "seamtrack/robot/joint_history.hpp"
+#include "seamtrack/robot/sync.hpp"
+#include "seamtrack/robot/trigger_tracker.hpp"
+
+namespace seamtrack::robot {
+
+struct SensorClientOptions {
+  net::SocketAddress sensor;  // where triggers go
+  std::string bind_address = "127.0.0.1";
+  Nanos period_ns = kRobotCycleNs;
+  int trigger_every_cycles = 1;
+  int clock_id = 1;                 // CLOCK_MONOTONIC
+  Nanos robot_clock_offset_ns = 0;  // robot clock = clock_id + this
+  TrackerOptions tracker;
+  SyncParams sync;
+  std::size_t buffer_capacity = 1 << 15;
+};
+
+struct ClientLoopStats {
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;  // cycles that started more than one period late
+  Nanos max_lateness_ns = 0;   // how late a cycle woke, worst case
+  std::uint64_t send_errors = 0;
+  std::uint64_t bad_datagrams = 0;             // not a valid RESULT
+  std::uint64_t pending_overflow = 0;          // results waiting for a joint sample: queue full
+  std::array<std::uint64_t, 6> sync_status{};  // per SyncStatus, per-frame mode
+};
+
+class SensorClient {
+ public:
+  static std::unique_ptr<SensorClient> open(const SensorClientOptions& options,
+                                            const Kinematics& kinematics, std::string* error);
+  // Runs cycles until `cycles` have passed or stop() is called. read_joints
+  // gets the robot-clock time of the cycle and returns the measured joints.
+  void run(std::uint64_t cycles, const std::function<JointVector(Nanos t_robot_ns)>& read_joints);
+  void stop() { stop_.store(true); }
+
+  const TriggerTracker& tracker() const { return tracker_; }
+  const ClientLoopStats& loop_stats() const { return loop_; }
+  const SeamLocationBuffer& buffer(SyncMode mode) const {
+    return buffers_[static_cast<std::size_t>(mode)];
+  }
+  Nanos robot_now_ns() const;
+  std::uint16_t local_port() const { return endpoint_->port(); }
+
+ private:
+  SensorClient(const SensorClientOptions& options, const Kinematics& kinematics);
+  void drain_results();
+  void try_pending();
+
+  SensorClientOptions options_;
+  Kinematics kinematics_;
+  std::unique_ptr<net::UdpEndpoint> endpoint_;
+  TriggerTracker tracker_;
+  JointHistory<> history_;
+  std::array<SeamLocationBuffer, kSyncModeCount> buffers_;
+  static constexpr std::size_t kPending = 64;
+  struct PendingResult {
+    std::uint32_t seq = 0;
+    net::Result result;
+  };
+  struct PendingFifo {  // fixed-size FIFO, no allocation
+    std::array<PendingResult, kPending> items{};
+    std::size_t head = 0, count = 0;
+    bool push(const PendingResult& r) {
+      if (count == kPending) return false;
+      items[(head + count) % kPending] = r;
+      ++count;
+      return true;
+    }
+    const PendingResult& front() const { return items[head]; }
+    void pop() {
+      head = (head + 1) % kPending;
+      --count;
+    }
+  };
+  std::array<PendingFifo, kSyncModeCount> pending_;
+  std::array<net::RxDatagram, 8> rx_{};
+  ClientLoopStats loop_;
+  std::uint32_t seq_ = 0;
+  std::atomic_bool stop_{false};
+};
+
+}  // namespace seamtrack::robot
