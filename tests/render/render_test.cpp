@@ -23,9 +23,9 @@ constexpr double kPointTolMm = 1e-6;     // seam point vs analytic (issue 3)
 constexpr double kAlphaTolRad = 1e-6;    // alpha vs analytic (issue 3)
 constexpr double kCentroidTolPx = 0.02;  // intensity centroid vs GT row (issue 3)
 constexpr double kOnPlaneTolMm = 1e-7;   // triangulated GT row lies on the surface
-constexpr double kJsonTolPx = 1e-6;
+constexpr double kJsonTolPx = 1e-6;      // after the JSON round trip (rounded to 1e-7)
 constexpr double kMinPeak8BitFs = 0.5;   // centroid check: well exposed at 8 bit
-constexpr double kMinPeak12BitFs = 0.1;  // after the JSON round trip (rounded to 1e-7)
+constexpr double kMinPeak12BitFs = 0.1;  // centroid check: dim stripes too at 12 bit
 
 const std::string kSensorFile = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml";
 

@@ -16,13 +16,18 @@ using nlohmann::json;
 constexpr char kFormat[] = "seamtrack.ground_truth/1";
 // Values are written rounded to these steps (far below any tolerance the
 // tests use; keeps the committed files small).
-constexpr double kPxStep = 1e-7;  // px
-constexpr double kMmStep = 1e-8;  // mm
-constexpr double kFsStep = 1e-6;  // fraction of full scale
-constexpr double kNsStep = 1e-3;  // ns
+// Values are written rounded to these decimals (far below any tolerance
+// the tests use; keeps the committed files small). Rounding as
+// round(v * 10^d) / 10^d gives the double nearest the decimal, which the
+// JSON writer prints in its short form.
+constexpr double kPxScale = 1e7;  // px: 1e-7
+constexpr double kMmScale = 1e7;  // mm: 1e-7 (0.1 nm)
+constexpr double kFsScale = 1e5;  // fraction of full scale
+constexpr double kNsScale = 1e3;  // ns
+constexpr double kRadScale = 1e12;
 
-double round_to(double v, double step) {
-  return std::round(v / step) * step;
+double round_to(double v, double scale) {
+  return std::round(v * scale) / scale;
 }
 
 json vec3(const Eigen::Vector3d& p, double step) {
@@ -32,10 +37,10 @@ json vec3(const Eigen::Vector3d& p, double step) {
 json transform_json(const Transform& T) {
   const auto t = translation_mm(T);
   const auto q = quaternion_wxyz(T);
-  return {{"t_mm", {round_to(t[0], 1e-9), round_to(t[1], 1e-9), round_to(t[2], 1e-9)}},
-          {"q_wxyz",
-           {round_to(q[0], 1e-12), round_to(q[1], 1e-12), round_to(q[2], 1e-12),
-            round_to(q[3], 1e-12)}}};
+  return {
+      {"t_mm", {round_to(t[0], 1e9), round_to(t[1], 1e9), round_to(t[2], 1e9)}},
+      {"q_wxyz",
+       {round_to(q[0], 1e12), round_to(q[1], 1e12), round_to(q[2], 1e12), round_to(q[3], 1e12)}}};
 }
 
 json num_or_null(double v, double step) {
@@ -87,29 +92,29 @@ std::string ground_truth_to_json(const GroundTruth& gt) {
   const SeamTruth& s = gt.seam;
   j["seam"] = {
       {"visible", s.visible},
-      {"p_S_mm", vec3(s.p_S_mm, kMmStep)},
-      {"alpha_rad", round_to(s.alpha_rad, 1e-12)},
-      {"gap_mm", round_to(s.gap_mm, kMmStep)},
-      {"mismatch_mm", round_to(s.mismatch_mm, kMmStep)},
-      {"mismatch_z_S_mm", round_to(s.mismatch_z_S_mm, kMmStep)},
-      {"width_mm", round_to(s.width_mm, kMmStep)},
-      {"column", num_or_null(s.column, kPxStep)},
-      {"row", num_or_null(s.row, kPxStep)},
-      {"t_offset_ns", s.t_offset_ns ? json(round_to(*s.t_offset_ns, kNsStep)) : json(nullptr)},
+      {"p_S_mm", vec3(s.p_S_mm, kMmScale)},
+      {"alpha_rad", round_to(s.alpha_rad, kRadScale)},
+      {"gap_mm", round_to(s.gap_mm, kMmScale)},
+      {"mismatch_mm", round_to(s.mismatch_mm, kMmScale)},
+      {"mismatch_z_S_mm", round_to(s.mismatch_z_S_mm, kMmScale)},
+      {"width_mm", round_to(s.width_mm, kMmScale)},
+      {"column", num_or_null(s.column, kPxScale)},
+      {"row", num_or_null(s.row, kPxScale)},
+      {"t_offset_ns", s.t_offset_ns ? json(round_to(*s.t_offset_ns, kNsScale)) : json(nullptr)},
       {"T_B_S", s.T_B_S ? transform_json(*s.T_B_S) : json(nullptr)}};
   j["expect"] = {{"flag", gt.expect_flag}, {"reason", gt.expect_reason}};
   json rows = json::array(), pts = json::array(), peaks = json::array(), drops = json::array();
   for (std::size_t c = 0; c < gt.row.size(); ++c) {
-    rows.push_back(gt.row[c] ? json(round_to(*gt.row[c], kPxStep)) : json(nullptr));
-    pts.push_back(c < gt.p_S_mm.size() && gt.p_S_mm[c] ? vec3(*gt.p_S_mm[c], kMmStep)
+    rows.push_back(gt.row[c] ? json(round_to(*gt.row[c], kPxScale)) : json(nullptr));
+    pts.push_back(c < gt.p_S_mm.size() && gt.p_S_mm[c] ? vec3(*gt.p_S_mm[c], kMmScale)
                                                        : json(nullptr));
-    peaks.push_back(c < gt.peak_fs.size() ? round_to(gt.peak_fs[c], kFsStep) : 0.0);
+    peaks.push_back(c < gt.peak_fs.size() ? round_to(gt.peak_fs[c], kFsScale) : 0.0);
     drops.push_back(c < gt.dropout.size() && gt.dropout[c] ? 1 : 0);
   }
   json cols = {{"row", rows}, {"p_S_mm", pts}, {"peak_fs", peaks}, {"dropout", drops}};
   if (!gt.t_offset_ns.empty()) {
     json t = json::array(), poses = json::array();
-    for (double v : gt.t_offset_ns) t.push_back(round_to(v, kNsStep));
+    for (double v : gt.t_offset_ns) t.push_back(round_to(v, kNsScale));
     for (const Transform& T : gt.T_B_S) poses.push_back(transform_json(T));
     cols["t_offset_ns"] = t;
     cols["T_B_S"] = poses;
@@ -121,14 +126,14 @@ std::string ground_truth_to_json(const GroundTruth& gt) {
   json extra = json::array();
   for (const ExtraHit& e : gt.extra_hits) {
     extra.push_back({{"column", e.column},
-                     {"row", round_to(e.row, kPxStep)},
-                     {"p_S_mm", vec3(e.p_S, kMmStep)}});
+                     {"row", round_to(e.row, kPxScale)},
+                     {"p_S_mm", vec3(e.p_S, kMmScale)}});
   }
   j["extra_hits"] = extra;
   json prof = json::array();
   for (const auto& poly : gt.profile_S_mm) {
     json p = json::array();
-    for (const auto& q : poly) p.push_back(vec3(q, kMmStep));
+    for (const auto& q : poly) p.push_back(vec3(q, kMmScale));
     prof.push_back(p);
   }
   j["profile_S_mm"] = prof;
