@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "seamtrack/robot/sim_run.hpp"
+#include "seamtrack/robot/sim_step.hpp"
 
 namespace seamtrack::robot {
 namespace {
@@ -124,12 +125,54 @@ TEST(InProcess, TenPercentLossThinsTheBufferButKeepsTheAccuracy) {
   EXPECT_EQ(lossy.cycles, clean.cycles);  // the loop never waited
   EXPECT_GT(lossy.stats.lost, lossy.stats.triggers_sent / 20);
   EXPECT_EQ(lossy.stats.results + lossy.stats.lost, lossy.stats.triggers_sent)
-      << "late " << lossy.stats.late << " unknown " << lossy.stats.unknown << " dup " << lossy.stats.duplicates;
+      << "late " << lossy.stats.late << " unknown " << lossy.stats.unknown << " dup "
+      << lossy.stats.duplicates;
   const ErrorSummary& frame = lossy.modes[1].summary;
   EXPECT_LT(frame.points, clean.modes[1].summary.points);
   EXPECT_GT(frame.points, clean.modes[1].summary.points * 8 / 10);
   EXPECT_LT(frame.perp_rms_mm, kPerFramePerpRmsMm);
   EXPECT_LT(frame.along_rms_mm, kPerFrameAlongRmsMm);
+}
+
+}  // namespace
+}  // namespace seamtrack::robot
+
+namespace seamtrack::robot {
+namespace {
+
+TEST(StepSimulator, ClosedLoopStepsDeliverSynchronisedSeamLocations) {
+  // Drive the stepwise simulator with the open-loop teach setpoints: the
+  // seam locations it hands over lie on the true seam.
+  const SimScenario sc = load_sim_scenario(scenario_dir() / "teach_s_curve.yaml");
+  const Kinematics k(load_robot_model(sc.robot_model));
+  SensorModel sensor = load_sensor_model(sc.sensor_model);
+  sensor.roi = *sc.roi;
+  const TeachMotion motion(sc);
+  IdealCamera cam(sensor, sc.seam, sc.measurement_noise_mm, 3);
+  SyncParams sync;
+  sync.T_N_S = sc.T_N_S;
+  sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
+  const Transform T_S_N = sc.T_N_S.inverse();
+  JointVector q = *k.inverse_nearest(motion.T_B_S(0) * T_S_N, k.model().q_home);
+  StepSimulator sim(sc, sensor, k, cam, sync, q);
+  std::vector<SeamLocation> arrived;
+  for (Nanos t = kRobotCycleNs; t <= motion.duration_ns(); t += kRobotCycleNs) {
+    q = *k.inverse_nearest(motion.T_B_S(t) * T_S_N, q);
+    sim.robot_step(q);
+    sim.sensor_cycle(arrived);
+  }
+  ASSERT_GT(arrived.size(), 100u);
+  double sum2 = 0.0;
+  int n = 0;
+  for (const SeamLocation& l : arrived) {
+    const double s = sc.seam.project(l.p_B, 0.5 * sc.seam.length_mm());
+    if (s < 0.0 || s > sc.seam.length_mm()) continue;
+    sum2 += (l.p_B - sc.seam.point_B(s)).squaredNorm();
+    ++n;
+  }
+  ASSERT_GT(n, 100);
+  EXPECT_LT(std::sqrt(sum2 / n), kPerFramePerpRmsMm);
+  for (std::size_t i = 1; i < arrived.size(); ++i) EXPECT_GT(arrived[i].seq, arrived[i - 1].seq);
 }
 
 }  // namespace
