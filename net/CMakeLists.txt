@@ -1,5 +1,6 @@
 # seamtrack::net (DESIGN.md section 1): the wire protocol (PROTOCOL.md) and
 # the UDP endpoint. Used by the sensor (firmware/) and the robot side (robot/).
 seamtrack_add_library(net
-  SOURCES src/protocol.cpp src/udp.cpp
-  PUBLIC_DEPS seamtrack::core)
+  SOURCES src/protocol.cpp src/udp.cpp src/probe.cpp
+  PUBLIC_DEPS seamtrack::core
+  PRIVATE_DEPS Threads::Threads)

@@ -1,0 +1,80 @@
+// seamtrackd's core: trigger -> acquisition -> vision -> result
+// (DESIGN.md sections 3, 4 and 6), as a class so that tests and benchmarks
+// run the real daemon in-process over loopback.
+//
+// Threads (each created by start(), joined by stop()):
+//  - trigger (SCHED_FIFO trigger_priority, trigger_cpu): blocks in one
+//    recvmmsg; validates and counts every datagram; starts the acquisition of
+//    a valid TRIGGER at once when the camera is idle and a frame buffer is
+//    free, else answers BUSY at once; hands CONFIG to the readout thread and
+//    STATUS / HELLO to the service thread.
+//  - readout (SCHED_FIFO worker_priority, worker_cpu): waits for the frame,
+//    applies CONFIG and presets between frames (and sends CONFIG_ACK naming
+//    the first frame they apply to), frees the camera for the next trigger.
+//  - vision (SCHED_FIFO worker_priority, worker_cpu): runs the vision
+//    pipeline, turns the seam column into t_seam, sends the RESULT.
+//  - service (normal priority): STATUS_REPLY with the latency summary,
+//    CAPABILITIES.
+// Hand-offs are bounded SPSC queues of frame-buffer indices; frame buffers
+// and pipelines for every joint type and stripe method are allocated before
+// start() returns. On the trigger -> result path nothing allocates, no
+// thread waits for a lock another thread holds, and nothing logs.
+//
+// Every valid TRIGGER gets exactly one RESULT; every dropped datagram raises
+// exactly one counter (net::Counter). Thread safety: start(), stop() and the
+// destructor from one controlling thread; counters() from any thread.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "seamtrack/firmware/camera.hpp"
+#include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/net/protocol.hpp"
+#include "seamtrack/net/udp.hpp"
+
+namespace seamtrack::firmware {
+
+inline constexpr std::uint8_t kFirmwareMajor = 0;
+inline constexpr std::uint8_t kFirmwareMinor = 1;
+inline constexpr std::uint8_t kFirmwarePatch = 0;
+
+// The camera the config asks for (sim, replay or aravis). Throws
+// std::runtime_error or ConfigError naming what is wrong.
+std::unique_ptr<Camera> make_camera(const DaemonConfig& config);
+
+using CounterArray = std::array<std::uint64_t, net::kCounterSlots>;
+
+class Daemon {
+ public:
+  // Opens the socket and builds everything; throws std::runtime_error with
+  // the reason (socket, camera, pipeline). `camera` null: make_camera(config).
+  explicit Daemon(const DaemonConfig& config, std::unique_ptr<Camera> camera = nullptr);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Starts the threads. A real-time set-up failure is a warning (see
+  // warnings()) or, with realtime.policy fatal, std::runtime_error.
+  void start();
+  // Stops receiving, answers every trigger already accepted, joins. Idempotent.
+  void stop();
+
+  net::SocketAddress local_address() const;
+  CounterArray counters() const;
+  // One "name value" line per counter.
+  std::string counters_report() const;
+  std::vector<std::string> warnings() const;
+  const DaemonConfig& config() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace seamtrack::firmware

@@ -1,0 +1,88 @@
+// seamtrackd's configuration file (YAML; firmware/deploy/seamtrackd.yaml is
+// the annotated example, firmware/README.md lists every key).
+//
+// load_daemon_config() reads and validates the whole file before anything
+// starts: an unknown key, a missing file, a value out of range or a bad
+// combination throws ConfigError whose message names the file, the key and
+// the reason, so the daemon never starts half-configured. Paths in the file
+// are relative to the file's folder. Start-up only (allocates, throws).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "seamtrack/core/config.hpp"
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/firmware/camera.hpp"
+#include "seamtrack/firmware/realtime.hpp"
+#include "seamtrack/firmware/sim_camera.hpp"
+#include "seamtrack/net/protocol.hpp"
+#include "seamtrack/net/udp.hpp"
+#include "seamtrack/vision/stripe.hpp"
+
+namespace seamtrack::firmware {
+
+struct RealtimeConfig {
+  RealtimePolicy policy = RealtimePolicy::kWarn;
+  int trigger_priority = 80;  // SCHED_FIFO, trigger thread
+  int worker_priority = 70;   // readout and vision threads
+  int trigger_cpu = -1;       // -1: not pinned
+  int worker_cpu = -1;
+  bool lock_memory = true;    // mlockall
+};
+
+struct AravisConfig {
+  std::string device;                 // Aravis device id ("Fake_1", a serial, an IP address)
+  bool enable_fake_interface = false; // arv_enable_interface("Fake")
+  std::string trigger_source = "Software";  // or a hardware line ("Line1")
+  Nanos frame_timeout_ns = 200 * kNanosPerMilli;
+  Nanos start_latency_ns = 0;         // the camera's trigger-to-exposure delay (datasheet)
+  int stream_buffers = 4;
+  double fake_trigger_frequency_hz = 0.0;  // > 0: raise the fake camera's trigger polling
+  bool fake_fill_render = true;        // fake cameras: frames rendered from the sim scenario
+};
+
+struct Preset {
+  std::uint16_t id = 0;
+  std::optional<Roi> roi;
+  std::optional<Nanos> exposure_ns;
+  std::optional<JointType> joint;
+  std::optional<vision::StripeMethod> method;
+};
+
+struct VisionConfig {
+  JointType joint = JointType::kButt;
+  vision::StripeMethod method = vision::StripeMethod::kGaussian;
+  double quality_threshold = 0.5;
+};
+
+struct DaemonConfig {
+  std::string source;  // the file, for messages
+  std::string sensor_id = "seamtrack";
+  SensorModel sensor;
+  net::UdpOptions udp;
+  net::ClockState clock = net::ClockState::kMonotonic;
+  RealtimeConfig realtime;
+  net::CameraBackend backend = net::CameraBackend::kSim;
+  CameraSettings camera;  // initial ROI and exposure
+  SimCameraOptions sim;
+  ReplayCameraOptions replay;
+  AravisConfig aravis;
+  VisionConfig vision;
+  std::vector<Preset> presets;
+  int frame_buffers = 4;  // preallocated frames between readout and vision (2..16)
+};
+
+DaemonConfig load_daemon_config(const std::filesystem::path& file);
+// `base_dir` resolves relative paths.
+DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::path& base_dir);
+
+// The vision StripeMethod for a wire code (0 = the configured default).
+std::optional<vision::StripeMethod> stripe_method_from_wire(std::uint8_t code,
+                                                            vision::StripeMethod fallback);
+
+}  // namespace seamtrack::firmware

@@ -1,0 +1,65 @@
+// The simulated cameras: `sim` renders stripe images of a scenario with the
+// vision renderer (rolling readout: every ROI column with the sensor pose at
+// its own sample time), `replay` plays a folder of images back, one per
+// trigger. Both follow the timing model of camera.hpp, in real or virtual
+// time.
+//
+// Sim motion: the workpiece is fixed in B; the sensor starts at the
+// scenario's T_B_S and moves along +x_S at speed_mm_s while weaving along y_S
+// with amplitude a and period P: T_B_S(t) = T_B_S0 * Trans(v t, a sin(2 pi t / P), 0),
+// t on the sensor clock (ns since its epoch, so that tests can compute the
+// ground truth at any t_seam). A weave of +d along y_S moves the seam to
+// y_S = y0 - d.
+//
+// Frames: S sensor, B base. Units mm, s, ns. Not thread safe beyond the
+// Camera contract.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "seamtrack/firmware/camera.hpp"
+#include "seamtrack/vision/render.hpp"
+
+namespace seamtrack::firmware {
+
+struct SimMotion {
+  double speed_mm_s = 0.0;
+  double weave_amplitude_mm = 0.0;
+  double weave_period_s = 1.0;
+};
+
+struct SimCameraOptions {
+  TimingModel timing;
+  vision::Scenario scenario;
+  SimMotion motion;
+  // Render once per configuration and copy that image for every frame
+  // (benchmarks at kHz rates); otherwise every frame is rendered with the
+  // pose at each column's sample time.
+  bool static_content = false;
+  CameraSettings initial;
+};
+
+// T_B_S of the sim camera at sensor time t_ns.
+Transform sim_T_B_S(const SimCameraOptions& options, double t_ns);
+
+// Throws ConfigError (from the renderer's scenario validation) when the
+// scenario does not fit the sensor.
+std::unique_ptr<Camera> make_sim_camera(const SensorModel& sensor, const SimCameraOptions& options);
+
+struct ReplayCameraOptions {
+  TimingModel timing;
+  std::filesystem::path folder;  // *.png, played in file-name order
+  bool loop = true;              // after the last image start again; else camera_error
+  CameraSettings initial;
+};
+
+// Loads every image at once (bounded: at most kMaxReplayImages); each must be
+// full-frame (the sensor model's image size), 8 or 16 bit grey. Throws
+// std::runtime_error naming the file and what is wrong.
+inline constexpr std::size_t kMaxReplayImages = 4096;
+std::unique_ptr<Camera> make_replay_camera(const SensorModel& sensor,
+                                           const ReplayCameraOptions& options);
+
+}  // namespace seamtrack::firmware

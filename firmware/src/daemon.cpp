@@ -1,0 +1,819 @@
+// seamtrackd: the threads, their hand-offs and the per-datagram logic.
+#include "seamtrack/firmware/daemon.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <future>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+#include "seamtrack/firmware/realtime.hpp"
+#include "seamtrack/firmware/spsc_queue.hpp"
+#include "seamtrack/vision/pipeline.hpp"
+
+#ifdef SEAMTRACK_HAVE_ARAVIS
+#include "seamtrack/firmware/aravis_camera.hpp"
+#endif
+
+namespace seamtrack::firmware {
+
+using net::Counter;
+using net::DecodeStatus;
+using net::ResultStatus;
+
+namespace {
+
+constexpr std::size_t kQueueSize = 16;        // >= the largest frame_buffers
+constexpr std::size_t kConfigQueueSize = 16;  // CONFIGs waiting for the next gap between frames
+constexpr std::size_t kServiceQueueSize = 64;
+constexpr std::size_t kLatencyWindow = 1024;  // frames in the STATUS latency summary
+constexpr std::uint8_t kCamIdle = 0;
+constexpr std::uint8_t kCamBusy = 1;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+struct Job {
+  std::uint32_t seq = 0;
+  std::int64_t t_send_ns = 0;
+  Nanos t_rx_ns = 0;
+  net::TimestampSource ts_source = net::TimestampSource::kUser;
+  net::SocketAddress reply_to;
+  std::uint64_t frame = 0;
+  Nanos t_start_ns = 0;
+  CameraStatus start_status = CameraStatus::kOk;
+  std::uint8_t slot = 0;
+  std::int16_t apply_preset = -1;  // index into the presets, applied before the start
+};
+
+struct ConfigJob {
+  std::uint32_t seq = 0;
+  net::SocketAddress reply_to;
+  net::Config config;
+};
+
+struct ServiceJob {
+  net::MsgType type = net::MsgType::kStatusRequest;
+  std::uint32_t seq = 0;
+  std::int64_t t_send_ns = 0;
+  net::SocketAddress reply_to;
+};
+
+struct FrameSlot {
+  std::vector<std::uint8_t> storage;  // full-frame capacity, allocated once
+  cv::Mat image;                      // ROI-sized header over storage
+  Job job;
+  CameraStatus status = CameraStatus::kOk;
+  Nanos t_ready_ns = 0;
+  Roi roi;
+  JointType joint = JointType::kButt;
+  vision::StripeMethod method = vision::StripeMethod::kGaussian;
+  std::uint16_t preset_id = 0;
+};
+
+Counter drop_counter(DecodeStatus s) {
+  switch (s) {
+    case DecodeStatus::kTruncated: return Counter::kDropTruncated;
+    case DecodeStatus::kOversized: return Counter::kDropOversized;
+    case DecodeStatus::kBadMagic: return Counter::kDropBadMagic;
+    case DecodeStatus::kBadMajor: return Counter::kDropBadMajor;
+    case DecodeStatus::kUnknownType: return Counter::kDropUnknownType;
+    case DecodeStatus::kBadLength: return Counter::kDropBadLength;
+    case DecodeStatus::kBadField:
+    case DecodeStatus::kWrongType:
+    case DecodeStatus::kOk: break;
+  }
+  return Counter::kDropBadField;
+}
+
+Counter result_counter(ResultStatus s) {
+  switch (s) {
+    case ResultStatus::kOk: return Counter::kResultsOk;
+    case ResultStatus::kNoLine:
+    case ResultStatus::kNoSeam:
+    case ResultStatus::kLowQuality: return Counter::kResultsNoMeasurement;
+    case ResultStatus::kBusy: return Counter::kResultsBusy;
+    default: break;
+  }
+  return Counter::kResultsError;
+}
+
+int pipeline_index(JointType j, vision::StripeMethod m) {
+  return static_cast<int>(j) * vision::kStripeMethodCount + static_cast<int>(m);
+}
+
+}  // namespace
+
+std::unique_ptr<Camera> make_camera(const DaemonConfig& c) {
+  switch (c.backend) {
+    case net::CameraBackend::kSim: return make_sim_camera(c.sensor, c.sim);
+    case net::CameraBackend::kReplay: return make_replay_camera(c.sensor, c.replay);
+    case net::CameraBackend::kAravis:
+#ifdef SEAMTRACK_HAVE_ARAVIS
+      return make_aravis_camera(c);
+#else
+      throw std::runtime_error("camera.backend: aravis is not built in");
+#endif
+  }
+  throw std::runtime_error("camera.backend: unknown");
+}
+
+struct Daemon::Impl {
+  DaemonConfig cfg;
+  std::unique_ptr<Camera> camera;
+  std::unique_ptr<net::UdpEndpoint> ep;
+  ReadoutModel readout;  // for t_seam (zero in zero-readout mode)
+  int clock_id = CLOCK_MONOTONIC;
+  Nanos t_boot_ns = 0;
+
+  std::vector<FrameSlot> slots;
+  std::vector<std::unique_ptr<vision::Pipeline>> pipelines;
+
+  // Hand-offs.
+  SpscQueue<std::uint8_t, kQueueSize> free_slots;  // vision -> trigger
+  SpscQueue<Job, kQueueSize> jobs;                 // trigger -> readout
+  SpscQueue<std::uint8_t, kQueueSize> frames;      // readout -> vision
+  SpscQueue<ConfigJob, kConfigQueueSize> configs;  // trigger -> readout
+  SpscQueue<ServiceJob, kServiceQueueSize> service_jobs;  // trigger -> service
+  Doorbell readout_bell, vision_bell, service_bell;
+
+  std::atomic<std::uint8_t> cam_state{kCamIdle};
+  std::atomic<std::uint64_t> frames_started{0};
+  std::array<std::atomic<std::uint64_t>, net::kCounterSlots> counters{};
+  std::atomic<bool> stop_readout{false}, stop_vision{false}, stop_service{false};
+  std::atomic<bool> running{false};
+  std::atomic<std::uint8_t> last_ts_source{0};
+
+  // Latency ring (vision thread writes, service thread reads).
+  std::array<std::atomic<std::int64_t>, kLatencyWindow> lat_start{};
+  std::array<std::atomic<std::int64_t>, kLatencyWindow> lat_tx{};
+  std::atomic<std::uint64_t> lat_count{0};
+
+  // Trigger-thread state.
+  bool have_seq = false;
+  std::uint32_t last_seq = 0;
+  std::uint16_t requested_preset = 0;
+  std::vector<net::RxDatagram> rx_batch;
+
+  // Readout-thread state (what the next frame uses).
+  JointType joint;
+  vision::StripeMethod method;
+  std::uint16_t preset_in_force = 0;
+  struct PendingAck {
+    std::uint32_t seq = 0;
+    net::SocketAddress reply_to;
+    net::ConfigStatus status = net::ConfigStatus::kApplied;
+    std::uint64_t first_frame = 0;
+    std::uint32_t mask = 0;
+    std::array<char, net::kReasonSize> reason{};
+  };
+  std::array<PendingAck, kConfigQueueSize> pending_acks{};
+  std::size_t pending_ack_count = 0;
+
+  std::thread trigger_thread, readout_thread, vision_thread, service_thread;
+  mutable std::mutex warn_mutex;  // start-up and stop only
+  std::vector<std::string> warns;
+
+  void count(Counter c, std::uint64_t n = 1) {
+    counters[static_cast<std::size_t>(c)].fetch_add(n, std::memory_order_relaxed);
+  }
+  std::uint64_t counter(Counter c) const {
+    return counters[static_cast<std::size_t>(c)].load(std::memory_order_relaxed);
+  }
+  Nanos now() const { return net::clock_now_ns(clock_id); }
+  std::uint32_t missed() const {
+    return static_cast<std::uint32_t>(counter(Counter::kResultsBusy) + counter(Counter::kSeqGaps));
+  }
+  void warn(std::string w) {
+    std::lock_guard<std::mutex> lock(warn_mutex);
+    warns.push_back(std::move(w));
+  }
+
+  // ---- set-up ----
+
+  explicit Impl(const DaemonConfig& c, std::unique_ptr<Camera> cam)
+      : cfg(c), camera(std::move(cam)), joint(c.vision.joint), method(c.vision.method) {
+    if (!camera) camera = make_camera(cfg);
+    clock_id = cfg.udp.sensor_clock;
+    readout = cfg.sensor.readout;
+    const bool zero = (cfg.backend == net::CameraBackend::kSim && cfg.sim.timing.zero_readout) ||
+                      (cfg.backend == net::CameraBackend::kReplay && cfg.replay.timing.zero_readout);
+    if (zero) readout.full_frame_ms = 0.0;
+
+    std::string err;
+    ep = net::UdpEndpoint::open(cfg.udp, &err);
+    if (!ep) throw std::runtime_error("network: " + err);
+    for (const std::string& w : ep->warnings()) warns.push_back("network: " + w);
+    rx_batch.resize(net::kMaxBatch);
+
+    // Frame buffers at full-frame capacity.
+    const CameraInfo& info = camera->info();
+    const std::size_t bytes = static_cast<std::size_t>(info.image.width) *
+                              static_cast<std::size_t>(info.image.height) *
+                              (info.cv_type == CV_16UC1 ? 2u : 1u);
+    slots.resize(static_cast<std::size_t>(cfg.frame_buffers));
+    for (std::size_t i = 0; i < slots.size(); ++i) {
+      slots[i].storage.assign(bytes, 0);
+      free_slots.try_push(static_cast<std::uint8_t>(i));
+    }
+
+    // One pipeline per joint type and stripe method, so that CONFIG never
+    // allocates on the frame path.
+    pipelines.resize(static_cast<std::size_t>(kJointTypeCount * vision::kStripeMethodCount));
+    for (int j = 0; j < kJointTypeCount; ++j) {
+      for (int m = 0; m < vision::kStripeMethodCount; ++m) {
+        vision::PipelineConfig pc;
+        pc.sensor = cfg.sensor;
+        pc.largest_roi = Roi{0, 0, info.image.width, info.image.height};
+        pc.stripe.method = static_cast<vision::StripeMethod>(m);
+        if (info.cv_type == CV_16UC1) pc.stripe.full_scale_16 = 65535.0;
+        pc.seam.joint = static_cast<JointType>(j);
+        pc.seam.quality_threshold = cfg.vision.quality_threshold;
+        try {
+          pipelines[static_cast<std::size_t>(pipeline_index(pc.seam.joint, pc.stripe.method))] =
+              std::make_unique<vision::Pipeline>(pc);
+        } catch (const std::exception& e) {
+          throw std::runtime_error(std::string("vision pipeline: ") + e.what());
+        }
+      }
+    }
+    t_boot_ns = now();
+  }
+
+  // Applies the real-time settings to the calling thread; returns the
+  // failures (empty when all applied).
+  std::string realtime_setup(const char* name, int priority, int cpu) {
+    set_thread_name(name);
+    if (cfg.realtime.policy == RealtimePolicy::kOff) return {};
+    std::string out, err;
+    if (!set_thread_fifo(priority, &err)) out += std::string(name) + ": " + err + "; ";
+    if (!set_thread_cpu(cpu, &err)) out += std::string(name) + ": " + err + "; ";
+    return out;
+  }
+
+  // ---- results ----
+
+  net::Result base_result(std::uint32_t, std::int64_t t_send, Nanos t_rx, net::TimestampSource src) const {
+    net::Result r;
+    r.t_send_ns = t_send;
+    r.t_rx_ns = t_rx;
+    r.clock_state = static_cast<std::uint8_t>(cfg.clock);
+    r.timestamp_source = static_cast<std::uint8_t>(src);
+    r.p_S_mm = {kNaN, kNaN, kNaN};
+    r.alpha_rad = kNaN;
+    r.gap_mm = kNaN;
+    r.mismatch_mm = kNaN;
+    r.width_mm = kNaN;
+    r.quality = 0.0;
+    r.column_px = kNaN;
+    return r;
+  }
+
+  void send_result(std::uint32_t seq, net::Result& r, const net::SocketAddress& to) {
+    std::array<std::uint8_t, net::kHeaderSize + net::Result::kWireSize> buf;
+    r.missed_triggers = missed();
+    r.t_tx_ns = now();
+    const std::size_t n = net::encode(seq, r, buf);
+    if (ep->send_to(to, std::span<const std::uint8_t>(buf.data(), n))) {
+      count(Counter::kResultsTx);
+      count(result_counter(static_cast<ResultStatus>(r.status)));
+    } else {
+      count(Counter::kTxErrors);
+    }
+  }
+
+  void answer_now(std::uint32_t seq, const net::Trigger& t, const net::RxDatagram& d, ResultStatus s) {
+    net::Result r = base_result(seq, t.t_send_ns, d.t_rx_ns, d.t_rx_source);
+    r.status = static_cast<std::uint8_t>(s);
+    r.preset_id = t.preset_id;
+    if (s == ResultStatus::kBusy) count(Counter::kResultsBusy);  // counted before missed() is read
+    std::array<std::uint8_t, net::kHeaderSize + net::Result::kWireSize> buf;
+    r.missed_triggers = missed();
+    r.t_tx_ns = now();
+    const std::size_t n = net::encode(seq, r, buf);
+    if (ep->send_to(d.source, std::span<const std::uint8_t>(buf.data(), n))) {
+      count(Counter::kResultsTx);
+      if (s != ResultStatus::kBusy) count(result_counter(s));
+    } else {
+      count(Counter::kTxErrors);
+    }
+  }
+
+  void send_ack(std::uint32_t seq, const net::SocketAddress& to, net::ConfigStatus status,
+                std::uint64_t first_frame, std::uint32_t mask, std::string_view reason) {
+    net::ConfigAck a;
+    a.status = static_cast<std::uint8_t>(status);
+    a.first_frame = first_frame;
+    a.applied_mask = mask;
+    net::set_text(a.reason, reason);
+    std::array<std::uint8_t, net::kHeaderSize + net::ConfigAck::kWireSize> buf;
+    const std::size_t n = net::encode(seq, a, buf);
+    if (status != net::ConfigStatus::kApplied) count(Counter::kConfigRefused);
+    if (!ep->send_to(to, std::span<const std::uint8_t>(buf.data(), n))) count(Counter::kTxErrors);
+  }
+
+  // ---- trigger thread ----
+
+  void trigger_loop() {
+    for (;;) {
+      const int n = ep->receive(rx_batch);
+      if (n <= 0) {
+        if (ep->is_shut_down()) return;
+        continue;  // socket error: counted by the kernel; go on
+      }
+      for (int i = 0; i < n; ++i) handle_datagram(rx_batch[static_cast<std::size_t>(i)]);
+    }
+  }
+
+  void handle_datagram(const net::RxDatagram& d) {
+    count(Counter::kDatagramsRx);
+    if (!d.allowed) return count(Counter::kDropNotAllowed);
+    if (!d.on_interface) return count(Counter::kDropWrongInterface);
+    if (d.truncated) return count(Counter::kDropOversized);
+    net::Packet p;
+    const DecodeStatus s = net::parse_packet(d.bytes(), &p);
+    if (s != DecodeStatus::kOk) return count(drop_counter(s));
+    switch (p.type()) {
+      case net::MsgType::kTrigger: {
+        net::Trigger t;
+        const DecodeStatus ds = net::decode_payload(p, &t);
+        if (ds != DecodeStatus::kOk) return count(drop_counter(ds));
+        return handle_trigger(p.header.seq, t, d);
+      }
+      case net::MsgType::kConfig: {
+        net::Config c;
+        const DecodeStatus ds = net::decode_payload(p, &c);
+        if (ds != DecodeStatus::kOk) return count(drop_counter(ds));
+        return handle_config(p.header.seq, c, d);
+      }
+      case net::MsgType::kStatusRequest:
+      case net::MsgType::kHello: {
+        ServiceJob j;
+        j.type = p.type();
+        j.seq = p.header.seq;
+        j.reply_to = d.source;
+        if (p.type() == net::MsgType::kHello) {
+          net::Hello h;
+          const DecodeStatus ds = net::decode_payload(p, &h);
+          if (ds != DecodeStatus::kOk) return count(drop_counter(ds));
+          j.t_send_ns = h.t_send_ns;
+          count(Counter::kHelloRx);
+        } else {
+          net::StatusRequest r;
+          const DecodeStatus ds = net::decode_payload(p, &r);
+          if (ds != DecodeStatus::kOk) return count(drop_counter(ds));
+          j.t_send_ns = r.t_send_ns;
+          count(Counter::kStatusRx);
+        }
+        if (!service_jobs.try_push(j)) return count(Counter::kQueueOverflow);
+        service_bell.ring();
+        return;
+      }
+      default: return count(Counter::kDropWrongDirection);
+    }
+  }
+
+  int find_preset(std::uint16_t id) const {
+    for (std::size_t i = 0; i < cfg.presets.size(); ++i) {
+      if (cfg.presets[i].id == id) return static_cast<int>(i);
+    }
+    return -1;
+  }
+
+  void handle_trigger(std::uint32_t seq, const net::Trigger& t, const net::RxDatagram& d) {
+    count(Counter::kTriggersRx);
+    last_ts_source.store(static_cast<std::uint8_t>(d.t_rx_source), std::memory_order_relaxed);
+    if (d.t_rx_source == net::TimestampSource::kUser) count(Counter::kNoKernelTimestamp);
+    if (have_seq) {
+      const std::int32_t dist = net::seq_distance(seq, last_seq);
+      if (dist > 1) count(Counter::kSeqGaps, static_cast<std::uint64_t>(dist - 1));
+      if (dist <= 0) count(Counter::kSeqStale);
+      if (dist > 0) last_seq = seq;
+    } else {
+      have_seq = true;
+      last_seq = seq;
+    }
+    int preset = -1;
+    if (t.preset_id != 0) {
+      preset = find_preset(t.preset_id);
+      if (preset < 0) return answer_now(seq, t, d, ResultStatus::kBadPreset);
+    }
+    std::uint8_t expected = kCamIdle;
+    if (!cam_state.compare_exchange_strong(expected, kCamBusy, std::memory_order_acq_rel)) {
+      return answer_now(seq, t, d, ResultStatus::kBusy);
+    }
+    std::uint8_t slot = 0;
+    if (!free_slots.try_pop(&slot)) {  // the vision thread is behind
+      cam_state.store(kCamIdle, std::memory_order_release);
+      return answer_now(seq, t, d, ResultStatus::kBusy);
+    }
+    Job j;
+    j.seq = seq;
+    j.t_send_ns = t.t_send_ns;
+    j.t_rx_ns = d.t_rx_ns;
+    j.ts_source = d.t_rx_source;
+    j.reply_to = d.source;
+    j.slot = slot;
+    j.frame = frames_started.load(std::memory_order_relaxed) + 1;
+    frames_started.store(j.frame, std::memory_order_release);
+    if (preset >= 0 && t.preset_id != requested_preset) {
+      j.apply_preset = static_cast<std::int16_t>(preset);  // the readout thread configures, then starts
+      requested_preset = t.preset_id;
+    } else {
+      j.start_status = camera->start(j.frame, d.t_rx_ns, &j.t_start_ns);
+    }
+    if (!jobs.try_push(j)) {  // cannot happen while cam_state guards it; counted if it does
+      count(Counter::kQueueOverflow);
+      free_slots.try_push(slot);
+      cam_state.store(kCamIdle, std::memory_order_release);
+      return answer_now(seq, t, d, ResultStatus::kBusy);
+    }
+    readout_bell.ring();
+  }
+
+  void handle_config(std::uint32_t seq, const net::Config& c, const net::RxDatagram& d) {
+    count(Counter::kConfigRx);
+    using net::ConfigStatus;
+    const CameraInfo& info = camera->info();
+    auto refuse = [&](ConfigStatus s, std::string_view why) { send_ack(seq, d.source, s, 0, 0, why); };
+    if (c.mask == 0) return refuse(ConfigStatus::kEmpty, "mask is 0: nothing to change");
+    if ((c.mask & ~net::kConfigKnownMask) != 0) return refuse(ConfigStatus::kUnsupported, "unknown mask bits");
+    if ((c.mask & net::kConfigRoi) != 0) {
+      const Roi r{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
+      // check_roi builds its message only on failure (start-up style, rare).
+      const std::string why = check_roi(r, info);
+      if (!why.empty()) return refuse(ConfigStatus::kBadRoi, why);
+    }
+    if ((c.mask & net::kConfigExposure) != 0 &&
+        (c.exposure_ns < info.exposure_min_ns || c.exposure_ns > info.exposure_max_ns)) {
+      return refuse(ConfigStatus::kBadExposure, "exposure_ns outside the camera's range");
+    }
+    if ((c.mask & net::kConfigJoint) != 0 && c.joint >= kJointTypeCount) {
+      return refuse(ConfigStatus::kBadJoint, "joint must be 0..3");
+    }
+    if ((c.mask & net::kConfigStripeMethod) != 0 &&
+        !stripe_method_from_wire(c.stripe_method, cfg.vision.method)) {
+      return refuse(ConfigStatus::kBadStripeMethod, "stripe_method must be 0..3");
+    }
+    ConfigJob j;
+    j.seq = seq;
+    j.reply_to = d.source;
+    j.config = c;
+    if (!configs.try_push(j)) {
+      count(Counter::kQueueOverflow);
+      return refuse(ConfigStatus::kCameraError, "too many CONFIGs pending");
+    }
+    requested_preset = 0;  // a CONFIG overrides the preset in force
+    readout_bell.ring();
+  }
+
+  // ---- readout thread ----
+
+  void readout_loop() {
+    for (;;) {
+      const std::uint32_t seen = readout_bell.armed();
+      Job j;
+      if (jobs.try_pop(&j)) {
+        run_job(j);
+        continue;
+      }
+      if (!configs.empty()) {
+        std::uint8_t expected = kCamIdle;
+        if (cam_state.compare_exchange_strong(expected, kCamBusy, std::memory_order_acq_rel)) {
+          apply_configs();
+          cam_state.store(kCamIdle, std::memory_order_release);
+          send_acks();
+        }
+        continue;  // else a frame was just started: its job is on its way
+      }
+      if (stop_readout.load(std::memory_order_acquire)) return;
+      readout_bell.wait(seen);
+    }
+  }
+
+  void run_job(const Job& j) {
+    FrameSlot& s = slots[j.slot];
+    s.job = j;
+    s.status = j.start_status;
+    if (j.apply_preset >= 0) {
+      const Preset& p = cfg.presets[static_cast<std::size_t>(j.apply_preset)];
+      CameraSettings ns = camera->settings();
+      if (p.roi) ns.roi = *p.roi;
+      if (p.exposure_ns) ns.exposure_ns = *p.exposure_ns;
+      const bool ok = ns == camera->settings() || camera->configure(ns).empty();
+      if (p.joint) joint = *p.joint;
+      if (p.method) method = *p.method;
+      preset_in_force = p.id;
+      s.status = ok ? camera->start(j.frame, j.t_rx_ns, &s.job.t_start_ns) : CameraStatus::kError;
+    }
+    const Roi roi = camera->settings().roi;
+    s.roi = roi;
+    s.joint = joint;
+    s.method = method;
+    s.preset_id = preset_in_force;
+    s.t_ready_ns = 0;
+    if (s.status == CameraStatus::kOk) {
+      s.image = cv::Mat(roi.height, roi.width, camera->info().cv_type, s.storage.data());
+      s.status = camera->wait_frame(s.image, &s.t_ready_ns);
+    }
+    // The camera is free once the frame is read out: CONFIGs waiting for a
+    // gap between frames are applied now (no frame can start while the
+    // camera is marked busy), then the next trigger may start, and only then
+    // does the frame go to vision, so that its RESULT can never reach the
+    // robot before the camera is ready for the next trigger.
+    apply_configs();
+    cam_state.store(kCamIdle, std::memory_order_release);
+    frames.try_push(j.slot);  // capacity >= frame buffers: never full
+    vision_bell.ring();
+    send_acks();
+  }
+
+  // CONFIG_ACKs go out after the camera is free again, so that a robot that
+  // triggers as soon as it has the ACK never meets a busy camera.
+  void send_acks() {
+    for (std::size_t i = 0; i < pending_ack_count; ++i) {
+      const PendingAck& a = pending_acks[i];
+      send_ack(a.seq, a.reply_to, a.status, a.first_frame, a.mask, net::get_text(a.reason));
+    }
+    pending_ack_count = 0;
+  }
+
+  void apply_configs() {
+    ConfigJob cj;
+    while (pending_ack_count < pending_acks.size() && configs.try_pop(&cj)) {
+      const net::Config& c = cj.config;
+      CameraSettings ns = camera->settings();
+      if ((c.mask & net::kConfigRoi) != 0) ns.roi = Roi{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
+      if ((c.mask & net::kConfigExposure) != 0) ns.exposure_ns = c.exposure_ns;
+      if (!(ns == camera->settings())) {
+        const std::string why = camera->configure(ns);
+        if (!why.empty()) {
+          queue_ack(cj, net::ConfigStatus::kCameraError, 0, 0, why);
+          continue;
+        }
+      }
+      if ((c.mask & net::kConfigJoint) != 0) joint = static_cast<JointType>(c.joint);
+      if ((c.mask & net::kConfigStripeMethod) != 0) {
+        method = *stripe_method_from_wire(c.stripe_method, cfg.vision.method);
+      }
+      preset_in_force = 0;
+      // No frame starts while the camera is marked busy, so the next one is
+      // the first with the new values.
+      const std::uint64_t first = frames_started.load(std::memory_order_acquire) + 1;
+      queue_ack(cj, net::ConfigStatus::kApplied, first, c.mask, "");
+    }
+  }
+
+  void queue_ack(const ConfigJob& cj, net::ConfigStatus st, std::uint64_t first, std::uint32_t mask,
+                 std::string_view why) {
+    PendingAck& a = pending_acks[pending_ack_count++];  // at most one per queued CONFIG
+    a.seq = cj.seq;
+    a.reply_to = cj.reply_to;
+    a.status = st;
+    a.first_frame = first;
+    a.mask = mask;
+    net::set_text(a.reason, why);
+  }
+
+  // ---- vision thread ----
+
+  void vision_loop() {
+    for (;;) {
+      const std::uint32_t seen = vision_bell.armed();
+      std::uint8_t idx = 0;
+      if (frames.try_pop(&idx)) {
+        process_slot(slots[idx]);
+        free_slots.try_push(idx);
+        continue;
+      }
+      if (stop_vision.load(std::memory_order_acquire)) return;
+      vision_bell.wait(seen);
+    }
+  }
+
+  void process_slot(FrameSlot& s) {
+    const Job& j = s.job;
+    net::Result r = base_result(j.seq, j.t_send_ns, j.t_rx_ns, j.ts_source);
+    r.frame = j.frame;
+    r.joint = static_cast<std::uint8_t>(s.joint);
+    r.roi_x = static_cast<std::uint16_t>(s.roi.x);
+    r.roi_y = static_cast<std::uint16_t>(s.roi.y);
+    r.roi_width = static_cast<std::uint16_t>(s.roi.width);
+    r.roi_height = static_cast<std::uint16_t>(s.roi.height);
+    r.preset_id = s.preset_id;
+    if (s.status != CameraStatus::kOk) {
+      r.status = static_cast<std::uint8_t>(s.status == CameraStatus::kTimeout ? ResultStatus::kCameraTimeout
+                                                                               : ResultStatus::kCameraError);
+      send_result(j.seq, r, j.reply_to);
+      return;
+    }
+    r.start_offset_ns = j.t_start_ns - j.t_rx_ns;
+    vision::Pipeline& p = *pipelines[static_cast<std::size_t>(pipeline_index(s.joint, s.method))];
+    const SeamMeasurement m = p.process(s.image, s.roi);
+    r.status = static_cast<std::uint8_t>(m.status);
+    r.quality = m.quality;
+    if (m.status == SeamStatus::kOk) {
+      r.p_S_mm = {m.p_S.x(), m.p_S.y(), m.p_S.z()};
+      r.alpha_rad = m.alpha_rad;
+      r.gap_mm = m.gap_mm;
+      r.mismatch_mm = m.mismatch_mm;
+      r.width_mm = m.width_mm;
+      r.column_px = m.column;
+      // t_seam: the seam's own column (full-frame -> ROI-relative).
+      const double off = readout.column_offset_ns(m.column - s.roi.x, s.roi);
+      r.seam_offset_ns = r.start_offset_ns + static_cast<std::int64_t>(std::llround(off));
+    }
+    send_result(j.seq, r, j.reply_to);
+    const std::uint64_t k = lat_count.load(std::memory_order_relaxed);
+    lat_start[k % kLatencyWindow].store(r.start_offset_ns, std::memory_order_relaxed);
+    lat_tx[k % kLatencyWindow].store(r.t_tx_ns - r.t_rx_ns, std::memory_order_relaxed);
+    lat_count.store(k + 1, std::memory_order_release);
+  }
+
+  // ---- service thread ----
+
+  void service_loop() {
+    std::vector<std::int64_t> a(kLatencyWindow), b(kLatencyWindow);
+    for (;;) {
+      const std::uint32_t seen = service_bell.armed();
+      ServiceJob j;
+      if (service_jobs.try_pop(&j)) {
+        if (j.type == net::MsgType::kHello) {
+          send_capabilities(j);
+        } else {
+          send_status(j, a, b);
+        }
+        continue;
+      }
+      if (stop_service.load(std::memory_order_acquire)) return;
+      service_bell.wait(seen);
+    }
+  }
+
+  void send_status(const ServiceJob& j, std::vector<std::int64_t>& a, std::vector<std::int64_t>& b) {
+    net::StatusReply s;
+    s.t_send_ns = j.t_send_ns;
+    s.uptime_ns = now() - t_boot_ns;
+    s.frames = frames_started.load();
+    s.firmware_major = kFirmwareMajor;
+    s.firmware_minor = kFirmwareMinor;
+    s.firmware_patch = kFirmwarePatch;
+    s.clock_state = static_cast<std::uint8_t>(cfg.clock);
+    s.timestamp_source = last_ts_source.load();
+    s.camera_backend = static_cast<std::uint8_t>(camera->info().backend);
+    for (std::size_t i = 0; i < net::kCounterSlots; ++i) s.counters[i] = counters[i].load();
+    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(lat_count.load(), kLatencyWindow));
+    for (std::size_t i = 0; i < n; ++i) {
+      a[i] = lat_start[i].load(std::memory_order_relaxed);
+      b[i] = lat_tx[i].load(std::memory_order_relaxed);
+    }
+    if (n > 0) {
+      std::sort(a.begin(), a.begin() + static_cast<std::ptrdiff_t>(n));
+      std::sort(b.begin(), b.begin() + static_cast<std::ptrdiff_t>(n));
+      const std::size_t i50 = (n - 1) / 2;
+      const std::size_t i99 = std::min(n - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1);
+      s.rx_to_start_p50_ns = a[i50];
+      s.rx_to_start_p99_ns = a[i99];
+      s.rx_to_start_max_ns = a[n - 1];
+      s.rx_to_tx_p50_ns = b[i50];
+      s.rx_to_tx_p99_ns = b[i99];
+      s.rx_to_tx_max_ns = b[n - 1];
+    }
+    s.latency_window = static_cast<std::uint32_t>(n);
+    std::array<std::uint8_t, net::kHeaderSize + net::StatusReply::kWireSize> buf;
+    const std::size_t len = net::encode(j.seq, s, buf);
+    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len))) count(Counter::kTxErrors);
+  }
+
+  void send_capabilities(const ServiceJob& j) {
+    const CameraInfo& info = camera->info();
+    net::Capabilities c;
+    c.t_send_ns = j.t_send_ns;
+    c.readout_full_frame_ns = static_cast<std::int64_t>(std::llround(readout.full_frame_ms * 1e6));
+    c.firmware_major = kFirmwareMajor;
+    c.firmware_minor = kFirmwareMinor;
+    c.firmware_patch = kFirmwarePatch;
+    c.camera_backend = static_cast<std::uint8_t>(info.backend);
+    c.timestamp_source = static_cast<std::uint8_t>(ep->timestamp_source());
+    c.clock_state = static_cast<std::uint8_t>(cfg.clock);
+    c.image_width = static_cast<std::uint16_t>(info.image.width);
+    c.image_height = static_cast<std::uint16_t>(info.image.height);
+    // The camera's settings belong to the readout thread; the last ROI a
+    // client asked for is what CAPABILITIES reports (read without a lock is
+    // not allowed, so report the configured start ROI).
+    c.roi_x = static_cast<std::uint16_t>(cfg.camera.roi.x);
+    c.roi_y = static_cast<std::uint16_t>(cfg.camera.roi.y);
+    c.roi_width = static_cast<std::uint16_t>(cfg.camera.roi.width);
+    c.roi_height = static_cast<std::uint16_t>(cfg.camera.roi.height);
+    c.min_roi_width = static_cast<std::uint16_t>(info.min_roi_width);
+    c.min_roi_height = static_cast<std::uint16_t>(info.min_roi_height);
+    c.joint_mask = 0x0F;
+    c.method_mask = 0x0F;
+    c.exposure_min_ns = info.exposure_min_ns;
+    c.exposure_max_ns = info.exposure_max_ns;
+    c.exposure_ns = cfg.camera.exposure_ns;
+    const Nanos ro = readout.readout_ns(cfg.camera.roi);
+    c.max_trigger_rate_hz = ro > 0 ? static_cast<std::uint32_t>(kNanosPerSecond / ro) : 0;
+    net::set_text(c.sensor_id, cfg.sensor_id);
+    std::array<std::uint8_t, net::kHeaderSize + net::Capabilities::kWireSize> buf;
+    const std::size_t len = net::encode(j.seq, c, buf);
+    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len))) count(Counter::kTxErrors);
+  }
+};
+
+// ---- Daemon ----
+
+Daemon::Daemon(const DaemonConfig& config, std::unique_ptr<Camera> camera)
+    : impl_(std::make_unique<Impl>(config, std::move(camera))) {}
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+  Impl& d = *impl_;
+  if (d.running.exchange(true)) return;
+  const RealtimeConfig& rt = d.cfg.realtime;
+  if (rt.policy != RealtimePolicy::kOff && rt.lock_memory) {
+    std::string err;
+    if (!lock_all_memory(&err)) {
+      if (rt.policy == RealtimePolicy::kFatal) {
+        d.running = false;
+        throw std::runtime_error("realtime: " + err);
+      }
+      d.warn("realtime: " + err);
+    }
+  }
+  std::promise<std::string> p_trig, p_read, p_vis;
+  auto f_trig = p_trig.get_future();
+  auto f_read = p_read.get_future();
+  auto f_vis = p_vis.get_future();
+  d.readout_thread = std::thread([&d, p = std::move(p_read), &rt]() mutable {
+    p.set_value(d.realtime_setup("st-readout", rt.worker_priority, rt.worker_cpu));
+    d.readout_loop();
+  });
+  d.vision_thread = std::thread([&d, p = std::move(p_vis), &rt]() mutable {
+    p.set_value(d.realtime_setup("st-vision", rt.worker_priority, rt.worker_cpu));
+    d.vision_loop();
+  });
+  d.service_thread = std::thread([&d] {
+    set_thread_name("st-service");
+    d.service_loop();
+  });
+  d.trigger_thread = std::thread([&d, p = std::move(p_trig), &rt]() mutable {
+    p.set_value(d.realtime_setup("st-trigger", rt.trigger_priority, rt.trigger_cpu));
+    d.trigger_loop();
+  });
+  std::string failures = f_trig.get() + f_read.get() + f_vis.get();
+  if (!failures.empty()) {
+    if (rt.policy == RealtimePolicy::kFatal) {
+      stop();
+      throw std::runtime_error("realtime: " + failures);
+    }
+    d.warn("realtime: " + failures + "running without it");
+  }
+}
+
+void Daemon::stop() {
+  Impl& d = *impl_;
+  if (!d.running.exchange(false)) return;
+  d.ep->shutdown();
+  if (d.trigger_thread.joinable()) d.trigger_thread.join();
+  d.stop_readout = true;
+  d.readout_bell.ring();
+  if (d.readout_thread.joinable()) d.readout_thread.join();
+  d.stop_vision = true;
+  d.vision_bell.ring();
+  if (d.vision_thread.joinable()) d.vision_thread.join();
+  d.stop_service = true;
+  d.service_bell.ring();
+  if (d.service_thread.joinable()) d.service_thread.join();
+  d.camera->abort();
+}
+
+net::SocketAddress Daemon::local_address() const { return impl_->ep->local_address(); }
+
+CounterArray Daemon::counters() const {
+  CounterArray out{};
+  for (std::size_t i = 0; i < net::kCounterSlots; ++i) out[i] = impl_->counters[i].load();
+  return out;
+}
+
+std::string Daemon::counters_report() const {
+  const CounterArray c = counters();
+  std::string out;
+  for (std::size_t i = 0; i < static_cast<std::size_t>(Counter::kCount); ++i) {
+    out += std::string(net::to_string(static_cast<Counter>(i))) + " " + std::to_string(c[i]) + "\n";
+  }
+  out += "frames " + std::to_string(impl_->frames_started.load()) + "\n";
+  return out;
+}
+
+std::vector<std::string> Daemon::warnings() const {
+  std::lock_guard<std::mutex> lock(impl_->warn_mutex);
+  return impl_->warns;
+}
+
+const DaemonConfig& Daemon::config() const { return impl_->cfg; }
+
+}  // namespace seamtrack::firmware

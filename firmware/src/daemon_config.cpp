@@ -1,0 +1,327 @@
+#include "seamtrack/firmware/daemon_config.hpp"
+
+#include <time.h>
+
+#include <cmath>
+
+#include "seamtrack/vision/workpiece.hpp"
+
+namespace seamtrack::firmware {
+
+namespace {
+
+Roi parse_roi(const ConfigNode& n) {
+  n.reject_unknown_keys({"x", "y", "width", "height"});
+  Roi r;
+  r.x = static_cast<int>(n.get_int("x", 0));
+  r.y = static_cast<int>(n.get_int("y", 0));
+  r.width = static_cast<int>(n.get_int("width"));
+  r.height = static_cast<int>(n.get_int("height"));
+  return r;
+}
+
+void check_roi_in(const ConfigNode& n, const Roi& r, const SensorModel& sensor) {
+  if (r.width <= 0 || r.height <= 0 || r.x < 0 || r.y < 0) n.fail("x, y must be >= 0 and width, height > 0");
+  if (!r.inside(sensor.image)) {
+    n.fail("ROI " + std::to_string(r.width) + " x " + std::to_string(r.height) + " at (" +
+           std::to_string(r.x) + ", " + std::to_string(r.y) + ") is not inside the " +
+           std::to_string(sensor.image.width) + " x " + std::to_string(sensor.image.height) +
+           " image");
+  }
+}
+
+Nanos exposure_from(const ConfigNode& n) {
+  const double us = n.as_double();
+  if (!(us > 0.0) || us > 1e6) n.fail("exposure must be in (0, 1e6] us");
+  return static_cast<Nanos>(std::llround(us * 1e3));
+}
+
+JointType joint_from(const ConfigNode& n) {
+  const auto j = joint_type_from_string(n.as_string());
+  if (!j) n.fail("unknown joint type '" + n.as_string() + "' (butt, lap, fillet, v_groove)");
+  return *j;
+}
+
+vision::StripeMethod method_from(const ConfigNode& n) {
+  const auto m = vision::stripe_method_from_string(n.as_string());
+  if (!m) n.fail("unknown stripe method '" + n.as_string() + "' (centroid, gaussian, steger)");
+  return *m;
+}
+
+std::filesystem::path path_from(const ConfigNode& n, const std::filesystem::path& base) {
+  std::filesystem::path p = n.as_string();
+  if (p.is_relative()) p = base / p;
+  return p;
+}
+
+Nanos us_from(const ConfigNode& parent, const std::string& key, Nanos fallback, double max_us) {
+  const auto n = parent.find(key);
+  if (!n) return fallback;
+  const double us = n->as_double();
+  if (us < 0.0 || us > max_us) n->fail("must be in [0, " + std::to_string(max_us) + "] us");
+  return static_cast<Nanos>(std::llround(us * 1e3));
+}
+
+TimingModel parse_timing(const ConfigNode& n, const SensorModel& sensor) {
+  TimingModel t;
+  t.readout = sensor.readout;
+  const std::string pace = n.get_string("pace", "real");
+  if (pace == "real") {
+    t.pace = Pace::kRealTime;
+  } else if (pace == "virtual") {
+    t.pace = Pace::kVirtual;
+  } else {
+    n.at("pace").fail("expected real or virtual, got '" + pace + "'");
+  }
+  t.start_latency_ns = us_from(n, "start_latency_us", t.start_latency_ns, 1e6);
+  t.start_jitter_ns = us_from(n, "start_jitter_us", t.start_jitter_ns, 1e6);
+  t.zero_readout = n.get_bool("zero_readout", false);
+  const std::int64_t seed = n.get_int("seed", 1);
+  t.seed = static_cast<std::uint64_t>(seed);
+  return t;
+}
+
+// A butt joint with a small gap at the centre of the field of view: the
+// default content of the sim camera when no scenario file is given.
+vision::Scenario default_scenario(JointType joint) {
+  vision::Scenario sc;
+  sc.name = "default_" + std::string(to_string(joint));
+  sc.workpiece.joint = joint;
+  if (joint == JointType::kButt) sc.workpiece.gap_mm = 0.2;
+  if (joint == JointType::kVGroove) sc.workpiece.gap_mm = 0.3;
+  const double alpha = joint == JointType::kFillet ? 0.7853981633974483 : 0.0;
+  sc.placement.T_B_W = vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d::Zero(), alpha);
+  return sc;
+}
+
+}  // namespace
+
+std::optional<vision::StripeMethod> stripe_method_from_wire(std::uint8_t code,
+                                                            vision::StripeMethod fallback) {
+  switch (static_cast<net::StripeMethod>(code)) {
+    case net::StripeMethod::kDefault: return fallback;
+    case net::StripeMethod::kSteger: return vision::StripeMethod::kSteger;
+    case net::StripeMethod::kGaussian: return vision::StripeMethod::kGaussian;
+    case net::StripeMethod::kCentroid: return vision::StripeMethod::kCentroid;
+  }
+  return std::nullopt;
+}
+
+DaemonConfig load_daemon_config(const std::filesystem::path& file) {
+  const ConfigNode root = ConfigNode::load_file(file);
+  return parse_daemon_config(root, file.parent_path());
+}
+
+DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::path& base) {
+  if (!root.is_map()) root.fail("expected a map of sections");
+  root.reject_unknown_keys(
+      {"sensor_id", "sensor_model", "network", "clock", "realtime", "camera", "vision", "presets", "frame_buffers"});
+  DaemonConfig c;
+  c.source = root.source();
+  c.sensor_id = root.get_string("sensor_id", c.sensor_id);
+  if (c.sensor_id.size() >= net::kSensorIdSize) {
+    root.at("sensor_id").fail("at most " + std::to_string(net::kSensorIdSize - 1) + " characters");
+  }
+  {
+    const ConfigNode n = root.at("sensor_model");
+    const std::filesystem::path p = path_from(n, base);
+    if (!std::filesystem::exists(p)) n.fail("file '" + p.string() + "' does not exist");
+    c.sensor = load_sensor_model(p);
+  }
+
+  // ---- network ----
+  const ConfigNode net_node = root.at("network");
+  net_node.reject_unknown_keys({"interface", "bind_address", "port", "allowlist", "timestamps",
+                                "receive_buffer_bytes", "allow_unbound_device"});
+  c.udp.interface = net_node.get_string("interface", "");
+  c.udp.bind_address = net_node.get_string("bind_address", "0.0.0.0");
+  if (!net::parse_ipv4(c.udp.bind_address)) net_node.at("bind_address").fail("not an IPv4 address");
+  const std::int64_t port = net_node.get_int("port");
+  if (port < 0 || port > 65535) net_node.at("port").fail("must be in 0..65535");
+  c.udp.port = static_cast<std::uint16_t>(port);
+  if (const auto al = net_node.find("allowlist")) {
+    if (!al->is_sequence()) al->fail("expected a list of IPv4 addresses");
+    for (const ConfigNode& e : al->elements()) {
+      const auto ip = net::parse_ipv4(e.as_string());
+      if (!ip) e.fail("'" + e.as_string() + "' is not an IPv4 address");
+      c.udp.allowlist.push_back(*ip);
+    }
+  }
+  const std::string ts = net_node.get_string("timestamps", "software");
+  if (ts == "none") {
+    c.udp.timestamps = net::TimestampMode::kNone;
+  } else if (ts == "software") {
+    c.udp.timestamps = net::TimestampMode::kSoftware;
+  } else if (ts == "hardware") {
+    c.udp.timestamps = net::TimestampMode::kHardware;
+  } else {
+    net_node.at("timestamps").fail("expected none, software or hardware, got '" + ts + "'");
+  }
+  const std::int64_t rcvbuf = net_node.get_int("receive_buffer_bytes", 0);
+  if (rcvbuf < 0 || rcvbuf > (64 << 20)) net_node.at("receive_buffer_bytes").fail("must be in 0..64 MiB");
+  c.udp.receive_buffer_bytes = static_cast<int>(rcvbuf);
+  c.udp.allow_unbound_device = net_node.get_bool("allow_unbound_device", false);
+
+  // ---- clock ----
+  const std::string clock = root.get_string("clock", "monotonic");
+  if (clock == "monotonic") {
+    c.clock = net::ClockState::kMonotonic;
+    c.udp.sensor_clock = CLOCK_MONOTONIC;
+  } else if (clock == "ptp") {
+    c.clock = net::ClockState::kPtpLocked;
+    c.udp.sensor_clock = CLOCK_TAI;
+  } else {
+    root.at("clock").fail("expected monotonic or ptp, got '" + clock + "'");
+  }
+  if (c.udp.timestamps == net::TimestampMode::kHardware && clock != "ptp") {
+    net_node.at("timestamps").fail("hardware stamps are in the NIC's PTP time base: set clock: ptp");
+  }
+
+  // ---- realtime ----
+  if (const auto rt = root.find("realtime")) {
+    rt->reject_unknown_keys({"policy", "trigger_priority", "worker_priority", "trigger_cpu", "worker_cpu", "lock_memory"});
+    const std::string pol = rt->get_string("policy", "warn");
+    if (pol == "off") {
+      c.realtime.policy = RealtimePolicy::kOff;
+    } else if (pol == "warn") {
+      c.realtime.policy = RealtimePolicy::kWarn;
+    } else if (pol == "fatal") {
+      c.realtime.policy = RealtimePolicy::kFatal;
+    } else {
+      rt->at("policy").fail("expected off, warn or fatal, got '" + pol + "'");
+    }
+    auto prio = [&](const char* key, int fallback) {
+      const std::int64_t v = rt->get_int(key, fallback);
+      if (v < 1 || v > 99) rt->at(key).fail("SCHED_FIFO priority must be in 1..99");
+      return static_cast<int>(v);
+    };
+    c.realtime.trigger_priority = prio("trigger_priority", c.realtime.trigger_priority);
+    c.realtime.worker_priority = prio("worker_priority", c.realtime.worker_priority);
+    auto cpu = [&](const char* key) {
+      const std::int64_t v = rt->get_int(key, -1);
+      if (v < -1 || v > 1023) rt->at(key).fail("CPU must be -1 (not pinned) or 0..1023");
+      return static_cast<int>(v);
+    };
+    c.realtime.trigger_cpu = cpu("trigger_cpu");
+    c.realtime.worker_cpu = cpu("worker_cpu");
+    c.realtime.lock_memory = rt->get_bool("lock_memory", true);
+  }
+
+  // ---- vision ----
+  if (const auto v = root.find("vision")) {
+    v->reject_unknown_keys({"joint", "stripe_method", "quality_threshold"});
+    if (const auto j = v->find("joint")) c.vision.joint = joint_from(*j);
+    if (const auto m = v->find("stripe_method")) c.vision.method = method_from(*m);
+    c.vision.quality_threshold = v->get_double("quality_threshold", c.vision.quality_threshold);
+    if (c.vision.quality_threshold < 0.0 || c.vision.quality_threshold > 1.0) {
+      v->at("quality_threshold").fail("must be in 0..1");
+    }
+  }
+
+  // ---- camera ----
+  const ConfigNode cam = root.at("camera");
+  cam.reject_unknown_keys({"backend", "roi", "exposure_us", "sim", "replay", "aravis"});
+  const std::string backend = cam.get_string("backend");
+  c.camera.roi = c.sensor.roi;
+  if (const auto r = cam.find("roi")) {
+    c.camera.roi = parse_roi(*r);
+    check_roi_in(*r, c.camera.roi, c.sensor);
+  }
+  if (const auto e = cam.find("exposure_us")) c.camera.exposure_ns = exposure_from(*e);
+
+  c.sim.initial = c.camera;
+  c.sim.timing.readout = c.sensor.readout;
+  c.sim.scenario = default_scenario(c.vision.joint);
+  if (const auto s = cam.find("sim")) {
+    s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us", "zero_readout",
+                            "seed", "static_content", "motion"});
+    c.sim.timing = parse_timing(*s, c.sensor);
+    if (const auto sc = s->find("scenario")) {
+      const std::filesystem::path p = path_from(*sc, base);
+      if (!std::filesystem::exists(p)) sc->fail("file '" + p.string() + "' does not exist");
+      c.sim.scenario = vision::load_scenario(p);
+    }
+    c.sim.static_content = s->get_bool("static_content", false);
+    if (const auto m = s->find("motion")) {
+      m->reject_unknown_keys({"speed_mm_s", "weave_amplitude_mm", "weave_period_s"});
+      c.sim.motion.speed_mm_s = m->get_double("speed_mm_s", 0.0);
+      c.sim.motion.weave_amplitude_mm = m->get_double("weave_amplitude_mm", 0.0);
+      c.sim.motion.weave_period_s = m->get_double("weave_period_s", 1.0);
+      if (!(c.sim.motion.weave_period_s > 0.0)) m->at("weave_period_s").fail("must be > 0");
+      if (std::abs(c.sim.motion.weave_amplitude_mm) > 6.0) {
+        m->at("weave_amplitude_mm").fail("the seam would leave the 13 mm field of view");
+      }
+    }
+  }
+  c.replay.initial = c.camera;
+  c.replay.timing = c.sim.timing;
+  if (const auto r = cam.find("replay")) {
+    r->reject_unknown_keys({"folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"});
+    c.replay.timing = parse_timing(*r, c.sensor);
+    c.replay.folder = path_from(r->at("folder"), base);
+    if (!std::filesystem::is_directory(c.replay.folder)) {
+      r->at("folder").fail("'" + c.replay.folder.string() + "' is not a folder");
+    }
+    c.replay.loop = r->get_bool("loop", true);
+  }
+  if (const auto a = cam.find("aravis")) {
+    a->reject_unknown_keys({"device", "enable_fake_interface", "trigger_source", "frame_timeout_ms",
+                            "start_latency_us", "stream_buffers", "fake_trigger_frequency_hz",
+                            "fake_fill_render"});
+    c.aravis.device = a->get_string("device");
+    c.aravis.enable_fake_interface = a->get_bool("enable_fake_interface", false);
+    c.aravis.trigger_source = a->get_string("trigger_source", "Software");
+    const double to_ms = a->get_double("frame_timeout_ms", 200.0);
+    if (!(to_ms > 0.0) || to_ms > 10000.0) a->at("frame_timeout_ms").fail("must be in (0, 10000] ms");
+    c.aravis.frame_timeout_ns = static_cast<Nanos>(to_ms * 1e6);
+    c.aravis.start_latency_ns = us_from(*a, "start_latency_us", 0, 1e6);
+    const std::int64_t nb = a->get_int("stream_buffers", 4);
+    if (nb < 2 || nb > 64) a->at("stream_buffers").fail("must be in 2..64");
+    c.aravis.stream_buffers = static_cast<int>(nb);
+    c.aravis.fake_trigger_frequency_hz = a->get_double("fake_trigger_frequency_hz", 0.0);
+    c.aravis.fake_fill_render = a->get_bool("fake_fill_render", true);
+  }
+  if (backend == "sim") {
+    c.backend = net::CameraBackend::kSim;
+  } else if (backend == "replay") {
+    c.backend = net::CameraBackend::kReplay;
+    if (!cam.find("replay")) cam.fail("backend replay needs a replay: {folder: ...} section");
+  } else if (backend == "aravis") {
+    c.backend = net::CameraBackend::kAravis;
+    if (!cam.find("aravis")) cam.fail("backend aravis needs an aravis: {device: ...} section");
+#ifndef SEAMTRACK_HAVE_ARAVIS
+    cam.at("backend").fail("this build has no Aravis support (SEAMTRACK_WITH_ARAVIS=OFF)");
+#endif
+  } else {
+    cam.at("backend").fail("expected sim, replay or aravis, got '" + backend + "'");
+  }
+
+  // ---- presets ----
+  if (const auto ps = root.find("presets")) {
+    if (!ps->is_sequence()) ps->fail("expected a list of presets");
+    for (const ConfigNode& p : ps->elements()) {
+      p.reject_unknown_keys({"id", "roi", "exposure_us", "joint", "stripe_method"});
+      Preset pr;
+      const std::int64_t id = p.get_int("id");
+      if (id < 1 || id > 65535) p.at("id").fail("preset ids are 1..65535 (0 means none)");
+      pr.id = static_cast<std::uint16_t>(id);
+      for (const Preset& other : c.presets) {
+        if (other.id == pr.id) p.at("id").fail("preset id " + std::to_string(id) + " given twice");
+      }
+      if (const auto r = p.find("roi")) {
+        pr.roi = parse_roi(*r);
+        check_roi_in(*r, *pr.roi, c.sensor);
+      }
+      if (const auto e = p.find("exposure_us")) pr.exposure_ns = exposure_from(*e);
+      if (const auto j = p.find("joint")) pr.joint = joint_from(*j);
+      if (const auto m = p.find("stripe_method")) pr.method = method_from(*m);
+      c.presets.push_back(pr);
+    }
+  }
+  const std::int64_t fb = root.get_int("frame_buffers", 4);
+  if (fb < 2 || fb > 16) root.at("frame_buffers").fail("must be in 2..16");
+  c.frame_buffers = static_cast<int>(fb);
+  return c;
+}
+
+}  // namespace seamtrack::firmware

@@ -1,0 +1,213 @@
+#include "seamtrack/firmware/sim_camera.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
+#include <vector>
+
+namespace seamtrack::firmware {
+
+Transform sim_T_B_S(const SimCameraOptions& o, double t_ns) {
+  const double t_s = t_ns * 1e-9;
+  const double x = o.motion.speed_mm_s * t_s;
+  double y = 0.0;
+  if (o.motion.weave_amplitude_mm != 0.0 && o.motion.weave_period_s > 0.0) {
+    // fmod keeps the phase exact for the large t of CLOCK_MONOTONIC.
+    const double phase = std::fmod(t_s, o.motion.weave_period_s) / o.motion.weave_period_s;
+    y = o.motion.weave_amplitude_mm * std::sin(2.0 * std::numbers::pi * phase);
+  }
+  Transform move = Transform::Identity();
+  move.translation() = Eigen::Vector3d(x, y, 0.0);
+  return o.scenario.T_B_S * move;
+}
+
+namespace {
+
+CameraInfo sim_info(const SensorModel& sensor, int cv_type, net::CameraBackend backend,
+                    std::string id) {
+  CameraInfo info;
+  info.backend = backend;
+  info.id = std::move(id);
+  info.image = sensor.image;
+  info.cv_type = cv_type;
+  return info;
+}
+
+class SimCamera final : public Camera {
+ public:
+  SimCamera(const SensorModel& sensor, const SimCameraOptions& options)
+      : sensor_(sensor),
+        options_(options),
+        timing_(options.timing),
+        renderer_(make_renderer(options.initial.roi)),
+        info_(sim_info(sensor, renderer_->image_type(), net::CameraBackend::kSim,
+                       "sim:" + options.scenario.name)),
+        settings_(options.initial) {
+    if (const std::string why = check_roi(settings_.roi, info_); !why.empty()) {
+      throw std::runtime_error("camera: " + why);
+    }
+    refresh_static();
+  }
+
+  const CameraInfo& info() const override { return info_; }
+  const CameraSettings& settings() const override { return settings_; }
+
+  std::string configure(const CameraSettings& s) override {
+    if (std::string why = check_roi(s.roi, info_); !why.empty()) return why;
+    if (s.exposure_ns < info_.exposure_min_ns || s.exposure_ns > info_.exposure_max_ns) {
+      return "exposure out of range";
+    }
+    if (!(s.roi == settings_.roi)) {
+      try {
+        renderer_ = make_renderer(s.roi);
+      } catch (const std::exception& e) {
+        return e.what();
+      }
+    }
+    settings_ = s;
+    refresh_static();
+    return {};
+  }
+
+  CameraStatus start(std::uint64_t frame, Nanos t_rx_ns, Nanos* t_start_ns) override {
+    frame_ = frame;
+    t_start_ = timing_.start(t_rx_ns, settings_.exposure_ns);
+    *t_start_ns = t_start_;
+    return CameraStatus::kOk;
+  }
+
+  CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
+    if (options_.static_content) {
+      static_image_.copyTo(image);
+    } else {
+      renderer_->set_frame_index(frame_);
+      const double t_start = static_cast<double>(t_start_);
+      const bool zero = options_.timing.zero_readout;
+      // The renderer passes each column's offset from t_start; in zero-readout
+      // mode every column is sampled at t_start.
+      renderer_->render_into(
+          [this, t_start, zero](double col_offset_ns) {
+            return sim_T_B_S(options_, t_start + (zero ? 0.0 : col_offset_ns));
+          },
+          image);
+    }
+    const Nanos t_ready = timing_.readout_end(t_start_, settings_.roi);
+    timing_.sleep_until(t_ready);
+    *t_ready_ns = t_ready;
+    return CameraStatus::kOk;
+  }
+
+ private:
+  std::unique_ptr<vision::Renderer> make_renderer(const Roi& roi) const {
+    vision::Scenario sc = options_.scenario;
+    sc.options.roi = roi;
+    return std::make_unique<vision::Renderer>(sensor_, sc);
+  }
+
+  void refresh_static() {
+    if (!options_.static_content) return;
+    renderer_->set_sensor_pose(options_.scenario.T_B_S);
+    renderer_->render_into(static_image_);
+  }
+
+  SensorModel sensor_;
+  SimCameraOptions options_;
+  SimTiming timing_;
+  std::unique_ptr<vision::Renderer> renderer_;
+  CameraInfo info_;
+  CameraSettings settings_;
+  cv::Mat static_image_;
+  std::uint64_t frame_ = 0;
+  Nanos t_start_ = 0;
+};
+
+class ReplayCamera final : public Camera {
+ public:
+  ReplayCamera(const SensorModel& sensor, const ReplayCameraOptions& options)
+      : options_(options), timing_(options.timing), settings_(options.initial) {
+    std::vector<std::filesystem::path> files;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(options.folder, ec)) {
+      if (e.path().extension() == ".png") files.push_back(e.path());
+    }
+    if (ec) throw std::runtime_error(options.folder.string() + ": " + ec.message());
+    if (files.empty()) throw std::runtime_error(options.folder.string() + ": no .png images");
+    if (files.size() > kMaxReplayImages) {
+      throw std::runtime_error(options.folder.string() + ": more than " +
+                               std::to_string(kMaxReplayImages) + " images");
+    }
+    std::sort(files.begin(), files.end());
+    int type = -1;
+    for (const auto& f : files) {
+      cv::Mat m = cv::imread(f.string(), cv::IMREAD_UNCHANGED);
+      if (m.empty()) throw std::runtime_error(f.string() + ": cannot be read as an image");
+      if (m.channels() != 1 || (m.depth() != CV_8U && m.depth() != CV_16U)) {
+        throw std::runtime_error(f.string() + ": not an 8 or 16 bit grey image");
+      }
+      if (m.cols != sensor.image.width || m.rows != sensor.image.height) {
+        throw std::runtime_error(f.string() + ": " + std::to_string(m.cols) + " x " +
+                                 std::to_string(m.rows) + " px, the sensor is " +
+                                 std::to_string(sensor.image.width) + " x " +
+                                 std::to_string(sensor.image.height) + " (full frame expected)");
+      }
+      if (type >= 0 && m.type() != type) {
+        throw std::runtime_error(f.string() + ": bit depth differs from the first image");
+      }
+      type = m.type();
+      images_.push_back(std::move(m));
+    }
+    info_ = sim_info(sensor, type, net::CameraBackend::kReplay, options.folder.string());
+    if (const std::string why = check_roi(settings_.roi, info_); !why.empty()) {
+      throw std::runtime_error("camera: " + why);
+    }
+  }
+
+  const CameraInfo& info() const override { return info_; }
+  const CameraSettings& settings() const override { return settings_; }
+  std::string configure(const CameraSettings& s) override {
+    if (std::string why = check_roi(s.roi, info_); !why.empty()) return why;
+    settings_ = s;
+    return {};
+  }
+  CameraStatus start(std::uint64_t, Nanos t_rx_ns, Nanos* t_start_ns) override {
+    t_start_ = timing_.start(t_rx_ns, settings_.exposure_ns);
+    *t_start_ns = t_start_;
+    return CameraStatus::kOk;
+  }
+  CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
+    if (next_ >= images_.size()) {
+      if (!options_.loop) return CameraStatus::kError;
+      next_ = 0;
+    }
+    const Roi& r = settings_.roi;
+    images_[next_++](cv::Rect(r.x, r.y, r.width, r.height)).copyTo(image);
+    const Nanos t_ready = timing_.readout_end(t_start_, r);
+    timing_.sleep_until(t_ready);
+    *t_ready_ns = t_ready;
+    return CameraStatus::kOk;
+  }
+
+ private:
+  ReplayCameraOptions options_;
+  SimTiming timing_;
+  CameraInfo info_;
+  CameraSettings settings_;
+  std::vector<cv::Mat> images_;
+  std::size_t next_ = 0;
+  Nanos t_start_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Camera> make_sim_camera(const SensorModel& sensor, const SimCameraOptions& options) {
+  return std::make_unique<SimCamera>(sensor, options);
+}
+
+std::unique_ptr<Camera> make_replay_camera(const SensorModel& sensor,
+                                           const ReplayCameraOptions& options) {
+  return std::make_unique<ReplayCamera>(sensor, options);
+}
+
+}  // namespace seamtrack::firmware

@@ -1,0 +1,144 @@
+#include "seamtrack/net/probe.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <thread>
+
+namespace seamtrack::net {
+
+Percentiles percentiles(std::vector<std::int64_t> v) {
+  Percentiles p;
+  p.n = v.size();
+  if (v.empty()) return p;
+  std::sort(v.begin(), v.end());
+  auto rank = [&](double q) {
+    const auto k = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
+    return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
+  };
+  p.p50 = rank(0.50);
+  p.p99 = rank(0.99);
+  p.p999 = rank(0.999);
+  p.max = v.back();
+  return p;
+}
+
+namespace {
+template <class F>
+Percentiles collect(const std::vector<ProbeSample>& s, bool ok_only, F field) {
+  std::vector<std::int64_t> v;
+  v.reserve(s.size());
+  for (const ProbeSample& x : s) {
+    if (!x.answered) continue;
+    if (ok_only && x.frame == 0) continue;
+    v.push_back(field(x));
+  }
+  return percentiles(std::move(v));
+}
+}  // namespace
+
+Percentiles ProbeReport::start_offset() const {
+  return collect(samples, true, [](const ProbeSample& x) { return x.start_offset_ns; });
+}
+Percentiles ProbeReport::seam_offset() const {
+  std::vector<std::int64_t> v;
+  for (const ProbeSample& x : samples) {
+    if (x.answered && x.status == static_cast<std::uint8_t>(ResultStatus::kOk)) v.push_back(x.seam_offset_ns);
+  }
+  return percentiles(std::move(v));
+}
+Percentiles ProbeReport::rx_to_tx() const {
+  return collect(samples, false, [](const ProbeSample& x) { return x.rx_to_tx_ns; });
+}
+Percentiles ProbeReport::round_trip() const {
+  return collect(samples, false, [](const ProbeSample& x) { return x.round_trip_ns; });
+}
+
+bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
+  UdpOptions uo;
+  uo.bind_address = o.bind_address;
+  uo.timestamps = TimestampMode::kSoftware;
+  uo.receive_buffer_bytes = 4 << 20;
+  auto ep = UdpEndpoint::open(uo, error);
+  if (!ep) return false;
+  ProbeReport& r = *report;
+  r = ProbeReport{};
+  r.samples.assign(o.count, ProbeSample{});
+  const auto robot_now = [&] { return clock_now_ns(CLOCK_MONOTONIC) + o.robot_clock_offset_ns; };
+  std::atomic<std::uint64_t> answered{0};
+
+  std::thread receiver([&] {
+    std::vector<RxDatagram> batch(kMaxBatch);
+    for (;;) {
+      const int n = ep->receive(batch);
+      if (n <= 0) {
+        if (ep->is_shut_down()) return;
+        continue;
+      }
+      const Nanos t_robot = robot_now();
+      for (int i = 0; i < n; ++i) {
+        Header h;
+        Result res;
+        if (decode(batch[static_cast<std::size_t>(i)].bytes(), &h, &res) != DecodeStatus::kOk) {
+          ++r.unexpected;
+          continue;
+        }
+        const std::uint32_t k = h.seq - o.first_seq;
+        if (k >= o.count) {
+          ++r.unexpected;
+          continue;
+        }
+        ProbeSample& s = r.samples[k];
+        if (s.answered) {
+          ++r.duplicates;
+          continue;
+        }
+        s.answered = true;
+        s.status = res.status;
+        s.frame = res.frame;
+        s.start_offset_ns = res.start_offset_ns;
+        s.seam_offset_ns = res.seam_offset_ns;
+        s.rx_to_tx_ns = res.t_tx_ns - res.t_rx_ns;
+        s.round_trip_ns = t_robot - res.t_send_ns;
+        s.t_rx_ns = res.t_rx_ns;
+        ++r.by_status[res.status];
+        answered.fetch_add(1, std::memory_order_release);
+      }
+    }
+  });
+
+  const Nanos period = static_cast<Nanos>(std::llround(1e9 / o.rate_hz));
+  const Nanos t0 = clock_now_ns(CLOCK_MONOTONIC) + 10 * kNanosPerMilli;
+  std::array<std::uint8_t, kHeaderSize + Trigger::kWireSize> buf;
+  for (std::uint64_t k = 0; k < o.count; ++k) {
+    const Nanos due = t0 + static_cast<Nanos>(k) * period;
+    timespec ts{static_cast<time_t>(due / kNanosPerSecond), static_cast<long>(due % kNanosPerSecond)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+    Trigger t;
+    t.t_send_ns = robot_now();
+    t.preset_id = o.preset_id;
+    const std::size_t len = encode(o.first_seq + static_cast<std::uint32_t>(k), t, buf);
+    if (ep->send_to(o.target, std::span<const std::uint8_t>(buf.data(), len))) {
+      ++r.sent;
+    } else {
+      ++r.send_errors;
+    }
+  }
+  // Wait for the stragglers: until all are in or the drain timeout passes.
+  const Nanos drain_end = clock_now_ns(CLOCK_MONOTONIC) + o.drain_timeout_ns;
+  while (answered.load(std::memory_order_acquire) < r.sent && clock_now_ns(CLOCK_MONOTONIC) < drain_end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  r.duration_ns = clock_now_ns(CLOCK_MONOTONIC) - t0;
+  ep->shutdown();
+  receiver.join();
+  r.answered = answered.load();
+  r.lost = r.sent - std::min(r.sent, r.answered);
+  return true;
+}
+
+}  // namespace seamtrack::net
