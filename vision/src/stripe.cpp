@@ -177,6 +177,69 @@ void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool
   }
 }
 
+namespace {
+
+using I16x8 = std::int16_t __attribute__((vector_size(16)));
+
+// Per column: the darkest band's maximum (the column's floor) and the K
+// strongest bands, each pick at least two bands away from the earlier picks
+// (a line straddling two bands is one candidate). Vectorised over 8 columns;
+// the scalar loop handles the remainder and is the reference.
+void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t* floor_out, std::int16_t* band_out,
+               std::uint16_t* val_out, bool simd) {
+  const int w8 = simd ? w - w % 8 : 0;
+  for (int c = 0; c < w8; c += 8) {
+    U16x8 fl = load<U16x8>(bm + c);
+    for (int b = 1; b < nb; ++b) {
+      const U16x8 v = load<U16x8>(bm + static_cast<std::size_t>(b) * w + c);
+      fl = v < fl ? v : fl;
+    }
+    std::memcpy(floor_out + c, &fl, sizeof fl);
+    I16x8 picks[8];
+    for (int k = 0; k < k_count; ++k) {
+      U16x8 best = {};
+      I16x8 arg = {-100, -100, -100, -100, -100, -100, -100, -100};
+      for (int b = 0; b < nb; ++b) {
+        const U16x8 v = load<U16x8>(bm + static_cast<std::size_t>(b) * w + c);
+        const auto bs = static_cast<std::int16_t>(b);
+        const I16x8 bi = {bs, bs, bs, bs, bs, bs, bs, bs};
+        const I16x8 one = {1, 1, 1, 1, 1, 1, 1, 1};
+        I16x8 ok = v > best;
+        for (int j = 0; j < k; ++j) ok &= (bi > picks[j] + one) | (bi + one < picks[j]);
+        best = ok ? v : best;
+        arg = ok ? bi : arg;
+      }
+      picks[k] = arg;
+      std::memcpy(band_out + static_cast<std::size_t>(k) * w + c, &arg, sizeof arg);
+      std::memcpy(val_out + static_cast<std::size_t>(k) * w + c, &best, sizeof best);
+    }
+  }
+  for (int c = w8; c < w; ++c) {
+    std::uint16_t fl = bm[c];
+    for (int b = 1; b < nb; ++b) fl = std::min(fl, bm[static_cast<std::size_t>(b) * w + c]);
+    floor_out[c] = fl;
+    std::int16_t picks[8];
+    for (int k = 0; k < k_count; ++k) {
+      std::uint16_t best = 0;
+      std::int16_t arg = -100;
+      for (int b = 0; b < nb; ++b) {
+        const std::uint16_t v = bm[static_cast<std::size_t>(b) * w + c];
+        bool ok = v > best;
+        for (int j = 0; j < k; ++j) ok = ok && (b > picks[j] + 1 || b + 1 < picks[j]);
+        if (ok) {
+          best = v;
+          arg = static_cast<std::int16_t>(b);
+        }
+      }
+      picks[k] = arg;
+      band_out[static_cast<std::size_t>(k) * w + c] = arg;
+      val_out[static_cast<std::size_t>(k) * w + c] = best;
+    }
+  }
+}
+
+}  // namespace
+
 // ------------------------------------------------------------ extractor ----
 
 StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int max_height)
@@ -192,6 +255,9 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   band_max_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
   cand_.assign(w * static_cast<std::size_t>(kmax_), Candidate{});
   cand_count_.assign(w, 0);
+  floor_.assign(w, 0);
+  top_band_.assign(w * static_cast<std::size_t>(kmax_), 0);
+  top_val_.assign(w * static_cast<std::size_t>(kmax_), 0);
   dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   choice_.assign(w, -1);
@@ -236,6 +302,8 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
   const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
   column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
+  top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_, floor_.data(),
+            top_band_.data(), top_val_.data(), params_.use_simd);
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
   select_by_continuity(w);
 
@@ -275,40 +343,18 @@ template <typename T>
 void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale) {
   const int w = img.cols, h = img.rows;
   const int band = params_.band_rows;
-  const int nb = (h + band - 1) / band;
-  const std::uint16_t* bm = band_max_.data() + col;
-  const auto at = [&](int b) -> int { return bm[static_cast<std::size_t>(b) * w]; };
   const float thr_peak = static_cast<float>(params_.min_peak * scale);
   const float thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
   const int hw = params_.window_half_px;
   Candidate* cands = cand_.data() + static_cast<std::size_t>(col) * kmax_;
   int count = 0;
-  // The column's floor: the darkest band's maximum (background plus noise).
-  int floor_i = at(0);
-  for (int b = 1; b < nb; ++b) floor_i = std::min(floor_i, at(b));
-  const auto column_floor = static_cast<float>(floor_i);
-
-  // Candidate bands, strongest first (insertion into a tiny sorted list).
+  const auto column_floor = static_cast<float>(floor_[static_cast<std::size_t>(col)]);
   int band_idx[8];
-  int band_val[8];
   int nbands = 0;
-  for (int b = 0; b < nb; ++b) {
-    const int v = at(b);
-    if (v < thr_peak) continue;
-    const int left = b > 0 ? at(b - 1) : 0;
-    const int right = b + 1 < nb ? at(b + 1) : 0;
-    if (!(v >= left && v > right)) continue;
-    int pos = nbands < kmax_ ? nbands : kmax_;
-    while (pos > 0 && band_val[pos - 1] < v) --pos;
-    if (pos >= kmax_) continue;
-    const int last = std::min(nbands, kmax_ - 1);
-    for (int i = last; i > pos; --i) {
-      band_idx[i] = band_idx[i - 1];
-      band_val[i] = band_val[i - 1];
-    }
-    band_idx[pos] = b;
-    band_val[pos] = v;
-    nbands = std::min(nbands + 1, kmax_);
+  for (int k = 0; k < kmax_; ++k) {
+    const auto idx = static_cast<std::size_t>(k) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
+    if (top_val_[idx] < thr_peak || top_band_[idx] < 0) break;
+    band_idx[nbands++] = top_band_[idx];
   }
 
   for (int i = 0; i < nbands; ++i) {

@@ -1,0 +1,253 @@
+// Issue 4's accuracy figures, per joint type and per set (clean, noisy,
+// hard), measured against the renderer's exact ground truth: the committed
+// testdata/images/<joint>_<set>/ images plus frames rendered here on the fly
+// with the same artefact presets (more frames, other seeds and geometries).
+// Every figure is printed ([accuracy] lines) so it can be quoted.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+#include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/render.hpp"
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Issue 4 targets.
+constexpr double kStripeRmsTolPx = 0.05;      // clean and noisy, Gaussian and Steger
+constexpr double kStripeMaxTolPx = 0.5;       // no valid column farther off (clean, noisy)
+constexpr double kSeamRmsTolMm = 0.010;       // y and z, clean and noisy
+constexpr double kSeamRmsHardTolMm = 0.025;   // hard set
+constexpr double kAlphaRmsTolDeg = 0.1;       // clean and noisy
+constexpr double kAlphaRmsHardTolDeg = 0.3;   // hard set
+constexpr double kWrongMm = 0.1;              // "wrong": seam point farther off than this
+constexpr int kOnTheFlyFrames = 12;           // rendered per joint and set, besides testdata
+constexpr double kMinOkFraction = 0.8;        // clean/noisy frames the pipeline must measure
+
+const char* kSets[] = {"clean", "noisy", "hard"};
+
+void apply_preset(Scenario& sc, int set) {
+  Artefacts& a = sc.options.artefacts;
+  if (set == 0) return;
+  a.read_noise.enabled = true;
+  a.read_noise.sigma_fs = 0.008;
+  a.shot_noise.enabled = true;
+  a.shot_noise.full_well_e = 6000.0;
+  a.speckle.enabled = true;
+  a.speckle.contrast = 0.25;
+  a.speckle.grain_px = 2.0;
+  a.background.enabled = true;
+  a.background.level_fs = 0.035;
+  a.background.gradient_u_fs = 0.02;
+  a.background.gradient_v_fs = 0.015;
+  if (set == 2) {
+    a.speckle.contrast = 0.35;
+    a.background.glow_fs = 0.08;
+    a.background.glow_count = 2;
+    a.saturation.enabled = true;
+    a.saturation.overexposure = 1.8;
+    a.ghost.enabled = true;
+    a.spatter.enabled = true;
+    a.dropouts.enabled = true;
+    a.dropouts.random_count = 2;
+  }
+}
+
+double frac(double x) { return x - std::floor(x); }
+double seq(int k, double a, double b, double lo, double hi) { return lo + (hi - lo) * frac(k * a + b); }
+
+// A frame like testdata/generate.sh makes, for index k (other k than the files use).
+RenderResult render_frame(const SensorModel& sensor, JointType joint, int set, int k) {
+  Scenario sc;
+  sc.name = "accuracy";
+  Workpiece& w = sc.workpiece;
+  w.joint = joint;
+  double zlo = -1.0, zhi = 3.0;
+  switch (joint) {
+    case JointType::kButt:
+      w.gap_mm = seq(k, 0.3027756377, 0.05, 0.0, 0.4);
+      w.mismatch_mm = seq(k, 0.1622776602, 0.43, -0.3, 0.3);
+      zlo = -3.0, zhi = 3.5;
+      break;
+    case JointType::kLap:
+      w.step_mm = seq(k, 0.3027756377, 0.21, 1.0, 2.5);
+      zlo = -1.5, zhi = 3.5;
+      break;
+    case JointType::kFillet:
+      w.opening_angle_rad = seq(k, 0.3027756377, 0.29, 75.0, 110.0) * M_PI / 180.0;
+      zlo = -1.0, zhi = 3.5;
+      break;
+    case JointType::kVGroove:
+      w.opening_angle_rad = seq(k, 0.3027756377, 0.33, 50.0, 90.0) * M_PI / 180.0;
+      w.gap_mm = seq(k, 0.1622776602, 0.71, 0.0, 0.6);
+      w.depth_mm = seq(k, 0.6457513111, 0.17, 1.5, 2.5);
+      w.plate_thickness_mm = w.depth_mm + 1.0;
+      zlo = -0.5, zhi = 3.8;
+      break;
+  }
+  const Eigen::Vector3d p_S(0.0, seq(k, 0.6180339887, 0.11, -4.5, 4.5), seq(k, 0.4142135624, 0.37, zlo, zhi));
+  const double alpha = seq(k, 0.7320508076, 0.53, -15.0, 15.0) * M_PI / 180.0;
+  sc.placement.T_B_W = place_seam_T_S_W(w, p_S, alpha);
+  sc.options.stripe.sigma_px = seq(k, 0.2360679775, 0.19, 1.0, 2.0);
+  sc.options.stripe.peak_fs = seq(k, 0.8284271247, 0.61, 0.60, 0.95);
+  apply_preset(sc, set);
+  Artefacts& a = sc.options.artefacts;
+  const std::uint64_t seed = 50000u + 1000u * static_cast<unsigned>(joint) + 100u * static_cast<unsigned>(set) +
+                             static_cast<unsigned>(k);
+  a.read_noise.seed = seed * 16 + 1;
+  a.shot_noise.seed = seed * 16 + 2;
+  a.speckle.seed = seed * 16 + 3;
+  a.background.seed = seed * 16 + 4;
+  a.ghost.seed = seed * 16 + 5;
+  a.spatter.seed = seed * 16 + 6;
+  a.dropouts.seed = seed * 16 + 7;
+  if (set == 2 && k % 4 == 2) {
+    a.dropouts.enabled = true;
+    a.dropouts.at_seam = true;
+  }
+  return render(sensor, sc);
+}
+
+struct Stats {
+  int frames = 0, measurable = 0, ok = 0, missed = 0, wrong = 0, flagged_ok = 0, expect_flag = 0;
+  double s2_y = 0, s2_z = 0, s2_alpha = 0;
+  int n_seam = 0;
+  double stripe_s2 = 0, stripe_max = 0;
+  long stripe_n = 0, stripe_far = 0;
+  double rms_y() const { return n_seam ? std::sqrt(s2_y / n_seam) : 0.0; }
+  double rms_z() const { return n_seam ? std::sqrt(s2_z / n_seam) : 0.0; }
+  double rms_alpha_deg() const { return n_seam ? std::sqrt(s2_alpha / n_seam) * 180.0 / M_PI : 0.0; }
+  double stripe_rms() const { return stripe_n ? std::sqrt(stripe_s2 / static_cast<double>(stripe_n)) : 0.0; }
+};
+
+void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, Stats& st, bool verbose,
+              const std::string& name) {
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(image, gt.roi, &d);
+  ++st.frames;
+  // Stripe centres (valid columns against the exact centre line, where the
+  // column shows one lit point only).
+  std::vector<bool> multi(static_cast<std::size_t>(gt.image.width), false);
+  for (const auto& e : gt.extra_hits) multi[static_cast<std::size_t>(e.column)] = true;
+  for (int i = 0; i < d.stripe.count; ++i) {
+    const int c = d.stripe.full_column(i);
+    if (!d.stripe.valid[static_cast<std::size_t>(i)] || !gt.row[static_cast<std::size_t>(c)] ||
+        multi[static_cast<std::size_t>(c)])
+      continue;
+    const double e = d.stripe.row_px[static_cast<std::size_t>(i)] - *gt.row[static_cast<std::size_t>(c)];
+    st.stripe_s2 += e * e;
+    st.stripe_max = std::max(st.stripe_max, std::abs(e));
+    ++st.stripe_n;
+    if (std::abs(e) > kStripeMaxTolPx) ++st.stripe_far;
+  }
+  const bool trusted = m.status == SeamStatus::kOk;
+  if (gt.expect_flag) {
+    ++st.expect_flag;
+    if (trusted) {
+      const double err = (m.p_S - gt.seam.p_S_mm).norm();
+      if (!gt.seam.visible || err > kWrongMm) ++st.flagged_ok;
+    }
+  }
+  if (!gt.seam.visible) return;
+  const double err = (m.p_S - gt.seam.p_S_mm).norm();
+  if (!gt.expect_flag) {
+    ++st.measurable;
+    if (!trusted) ++st.missed;
+  }
+  if (trusted && err > kWrongMm) ++st.wrong;
+  if (trusted) {
+    ++st.ok;
+    if (err <= kWrongMm) {
+      st.s2_y += std::pow(m.p_S.y() - gt.seam.p_S_mm.y(), 2);
+      st.s2_z += std::pow(m.p_S.z() - gt.seam.p_S_mm.z(), 2);
+      st.s2_alpha += std::pow(m.alpha_rad - gt.seam.alpha_rad, 2);
+      ++st.n_seam;
+    }
+  }
+  if (verbose) {
+    std::printf("[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f%s\n",
+                name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
+                m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
+                (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
+                gt.seam.mismatch_mm, gt.expect_flag ? " (expect flag)" : "");
+  }
+}
+
+class Accuracy : public ::testing::TestWithParam<std::tuple<JointType, StripeMethod>> {};
+
+TEST_P(Accuracy, MeetsTheIssueTargets) {
+  const auto [joint, method] = GetParam();
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.method = method;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = joint;
+  Pipeline pipeline(cfg);
+  const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
+  for (int set = 0; set < 3; ++set) {
+    Stats st;
+    int files = 0;
+    const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR) / "testdata/images" /
+                         (std::string(to_string(joint)) + "_" + kSets[set]);
+    std::error_code ec;
+    if (fs::is_directory(dir, ec)) {
+      std::vector<fs::path> pngs;
+      for (const auto& e : fs::directory_iterator(dir)) {
+        if (e.path().extension() == ".png") pngs.push_back(e.path());
+      }
+      std::sort(pngs.begin(), pngs.end());
+      for (const auto& png : pngs) {
+        fs::path json = png;
+        json.replace_extension(".json");
+        const GroundTruth gt = load_ground_truth_json(json);
+        const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
+        ASSERT_FALSE(img.empty()) << png;
+        evaluate(pipeline, img, gt, st, verbose, png.filename().string());
+        ++files;
+      }
+    }
+    for (int k = 0; k < kOnTheFlyFrames; ++k) {
+      const RenderResult r = render_frame(sensor, joint, set, 40 + k);
+      evaluate(pipeline, r.image, r.truth, st, verbose, "rendered-" + std::to_string(k));
+    }
+    std::printf(
+        "[accuracy] %-8s %-5s %-8s frames %2d (files %d) | stripe rms %.4f px max %.3f px >0.5px %ld | seam rms y "
+        "%.2f z %.2f um alpha %.3f deg | ok %d/%d missed %d wrong %d | flag-expected %d reported ok %d\n",
+        std::string(to_string(joint)).c_str(), kSets[set], std::string(to_string(method)).c_str(), st.frames, files,
+        st.stripe_rms(), st.stripe_max, st.stripe_far, st.rms_y() * 1e3, st.rms_z() * 1e3, st.rms_alpha_deg(), st.ok,
+        st.measurable, st.missed, st.wrong, st.expect_flag, st.flagged_ok);
+    const bool hard = set == 2;
+    if (!hard && method != StripeMethod::kCentroid) {
+      EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx) << kSets[set];
+      EXPECT_EQ(st.stripe_far, 0) << kSets[set];
+    }
+    if (method == StripeMethod::kCentroid) continue;  // seam targets are for the default and Steger
+    EXPECT_LT(st.rms_y(), hard ? kSeamRmsHardTolMm : kSeamRmsTolMm) << kSets[set];
+    EXPECT_LT(st.rms_z(), hard ? kSeamRmsHardTolMm : kSeamRmsTolMm) << kSets[set];
+    EXPECT_LT(st.rms_alpha_deg(), hard ? kAlphaRmsHardTolDeg : kAlphaRmsTolDeg) << kSets[set];
+    EXPECT_EQ(st.wrong, 0) << kSets[set] << ": silent wrong answers";
+    EXPECT_EQ(st.flagged_ok, 0) << kSets[set] << ": frames the ground truth says to flag were reported ok";
+    if (!hard) {
+      EXPECT_GE(st.ok, kMinOkFraction * st.measurable) << kSets[set];
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    JointsAndMethods, Accuracy,
+    ::testing::Combine(::testing::Values(JointType::kButt, JointType::kLap, JointType::kFillet, JointType::kVGroove),
+                       ::testing::Values(StripeMethod::kGaussian, StripeMethod::kSteger)),
+    [](const ::testing::TestParamInfo<std::tuple<JointType, StripeMethod>>& pinfo) {
+      return std::string(to_string(std::get<0>(pinfo.param))) + "_" +
+             std::string(to_string(std::get<1>(pinfo.param)));
+    });
+
+}  // namespace
+}  // namespace seamtrack::vision
