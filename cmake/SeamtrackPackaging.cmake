@@ -113,10 +113,14 @@ file(CHMOD ${seamtrack_deb_dir}/postinst ${seamtrack_deb_dir}/prerm ${seamtrack_
      PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
 
 # Bookworm's runtime packages for what seamtrackd and seamtrack link (the same
-# names on amd64 and arm64). Used where dpkg-shlibdeps cannot run (cross).
-set(SEAMTRACK_DEB_BOOKWORM_DEPENDS
-    "libc6, libgcc-s1, libstdc++6, libyaml-cpp0.7, libopencv-core406, libopencv-imgproc406, libopencv-imgcodecs406, libaravis-0.8-0, libglib2.0-0"
-    CACHE STRING "Depends of seamtrack-sensor when dpkg-shlibdeps cannot compute them")
+# names on amd64 and arm64). Used where dpkg-shlibdeps cannot run (cross);
+# -DSEAMTRACK_DEB_BOOKWORM_DEPENDS=... overrides it. Written to the build
+# tree for package-test.sh, which checks it against dpkg-shlibdeps.
+if(NOT DEFINED SEAMTRACK_DEB_BOOKWORM_DEPENDS)
+  set(SEAMTRACK_DEB_BOOKWORM_DEPENDS
+      "libc6, libgcc-s1, libstdc++6, libyaml-cpp0.7, libopencv-core406, libopencv-imgproc406, libopencv-imgcodecs406, libaravis-0.8-0, libglib2.0-0")
+endif()
+file(WRITE ${seamtrack_deb_dir}/bookworm-depends "${SEAMTRACK_DEB_BOOKWORM_DEPENDS}\n")
 
 set(CPACK_PACKAGE_NAME seamtrack)
 set(CPACK_PACKAGE_VENDOR "seamtrack")

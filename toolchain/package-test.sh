@@ -68,7 +68,7 @@ dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles 2>/dev/null | grep -qx /etc
 # The fixed Depends used for arm64 (no dpkg-shlibdeps there) must cover what
 # dpkg-shlibdeps found for amd64.
 shlib_depends=$(dpkg-deb -f "$deb" Depends | tr ',' '\n' | sed 's/(.*//; s/ //g' | grep -v '^$' | sort -u)
-fixed_depends=$(sed -n 's/^SEAMTRACK_DEB_BOOKWORM_DEPENDS:STRING=//p' "$dir/CMakeCache.txt" |
+fixed_depends=$(cat "$dir/deb/bookworm-depends" |
   tr ',' '\n' | sed 's/(.*//; s/ //g' | grep -v '^$' | sort -u)
 missing=$(comm -23 <(echo "$shlib_depends") <(printf '%s\npasswd\n' "$fixed_depends" | sort -u) | tr '\n' ' ')
 [ -z "$missing" ] || fail "SEAMTRACK_DEB_BOOKWORM_DEPENDS (the arm64 Depends) lacks: $missing"
