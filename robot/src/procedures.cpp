@@ -18,11 +18,28 @@ namespace seamtrack::robot {
 namespace {
 
 constexpr double kMinPlanarNorm = 1e-9;
-constexpr int kChordIterations = 12;
-constexpr double kChordTolMm = 1e-4;
 
 Eigen::Vector3d planar(const Eigen::Vector3d& v, const Eigen::Vector3d& z) {
   return v - v.dot(z) * z;
+}
+
+constexpr int kChordIterations = 12;
+constexpr double kChordTolMm = 1e-4;
+// Teach-unknown: the appended path turns no tighter than kPathRadiusMargin
+// times what the lateral limit and the arc-step limit allow at full speed,
+// and the tool turns at most kAngularShare of its angular limit.
+constexpr double kPathRadiusMargin = 1.3;
+constexpr double kArcStepsPerRadian = 4.0;  // setpoint_generator.cpp: 0.25 rad per cycle
+constexpr double kAngularShare = 0.9;
+// Tracking: position-domain smoothing length of the tool's rotation about z_L.
+constexpr double kRotationSmoothingMm = 4.0;
+
+Eigen::Vector3d turn_towards(const Eigen::Vector3d& from, const Eigen::Vector3d& to,
+                             double max_turn_rad, const Eigen::Vector3d& z) {
+  const Eigen::Vector3d a = planar(from, z).normalized();
+  const Eigen::Vector3d b = planar(to, z).normalized();
+  const double turn = std::atan2(a.cross(b).dot(z), a.dot(b));
+  return Eigen::AngleAxisd(std::clamp(turn, -max_turn_rad, max_turn_rad), z) * a;
 }
 
 }  // namespace
@@ -182,6 +199,7 @@ void ProcedureController::start(const JointVector& q_now) {
   last_accept_gen_s_ = 0.0;
   weld_start_s_ = weld_end_s_ = -1.0;
   last_x_dir_B_ = prior_dir_B_;
+  path_dir_B_ = prior_dir_B_;
   // Seam coordinate of the first location to append.
   sigma_next_ = tracking(options_.procedure) ? -(lead_mm_ + options_.run_in_mm) : 0.0;
   sigma_next_ += options_.location_spacing_mm;
@@ -268,14 +286,42 @@ void ProcedureController::append_locations() {
           sigma_here = *s_proj + seam_offset_;
           auto aim = seam_at(sigma_here + options_.pursuit_mm);
           auto ahead = seam_at(sigma_here + spacing);
-          if (!aim || !ahead) return;  // beyond the prediction horizon: wait
+          if (!aim || !ahead) {
+            // Too little measured for a prediction yet: the prior direction
+            // through the last measured point.
+            auto lm = seam_.last_measured();
+            if (!lm || seam_.measured_end_s() - seam_.measured_start_s() >=
+                           options_.seam.max_prediction_mm)
+              return;
+            SeamEstimate e;
+            e.tangent_B = prior_dir_B_;
+            const double u = (P - lm->p_B).dot(prior_dir_B_);
+            e.p_B = lm->p_B + (u + options_.pursuit_mm) * prior_dir_B_;
+            aim = e;
+            e.p_B = lm->p_B + (u + spacing) * prior_dir_B_;
+            ahead = e;
+          }
           Eigen::Vector3d d = planar(aim->p_B - P, z_tool_B_);
           if (d.norm() < kMinPlanarNorm) return;
           d.normalize();
+          // Turn by at most spacing / r_min per location, so the path stays
+          // smooth enough for full speed through its corner arcs.
+          const MotionDescriptor& m = options_.motion;
+          const double r_min = kPathRadiusMargin *
+                               std::max(m.velocity_mm_s * m.velocity_mm_s / m.lateral_accel_mm_s2,
+                                        kArcStepsPerRadian * m.velocity_mm_s * 1e-9 *
+                                            static_cast<double>(m.cycle_ns));
+          d = turn_towards(path_dir_B_, d, spacing / r_min, z_tool_B_);
           // The height follows the estimate (the seam may not be planar).
           next = P + spacing * d;
           next += z_tool_B_ * (ahead->p_B - next).dot(z_tool_B_);
-          x_dir = ahead->tangent_B;
+          // Orientation towards the seam's direction, turning no faster than
+          // a fraction of the angular limit allows at full speed (so the
+          // generator's angular cap does not slow the motion down).
+          path_dir_B_ = d;
+          x_dir = turn_towards(last_x_dir_B_, ahead->tangent_B,
+                               kAngularShare * m.angular_velocity_rad_s * spacing / m.velocity_mm_s,
+                               z_tool_B_);
         }
         if (sigma_here >= options_.seam_length_mm) {
           done_appending_ = true;
@@ -299,7 +345,9 @@ void ProcedureController::append_locations() {
         if (sigma_next_ >= 0.0) {
           if (!seam_started_) return;
           const double s_needed = sigma_next_ - seam_offset_ + options_.seam.filter_half_width_mm;
-          if (s_needed > seam_.measured_end_s()) return;  // wait for the sensor
+          if (s_needed > seam_.measured_end_s()) {
+            return;  // wait for the sensor
+          }
         }
         auto eL = seam_at(sigma_next_);
         if (!eL) return;
@@ -320,9 +368,13 @@ void ProcedureController::append_locations() {
             qt = (path[k] - path[k - 1]).normalized();
             qp = path[k - 1] + (sigma_q - approx_s_[k - 1]) * qt;
           } else {
-            auto e = seam_at(sigma_q);
+            // Beyond the measured end: the straight continuation of the
+            // measured seam (a curvature extrapolated 10 mm and more, then
+            // amplified by the lever lead_mm, makes the loop unstable).
+            const double sigma_end = seam_.measured_end_s() + seam_offset_;
+            auto e = seam_at(std::min(sigma_q, sigma_end));
             if (!e) break;
-            qp = e->p_B;
+            qp = e->p_B + std::max(0.0, sigma_q - sigma_end) * e->tangent_B;
             qt = e->tangent_B;
           }
           const Eigen::Vector3d d = planar(qp - pL, z_tool_B_);
@@ -337,7 +389,17 @@ void ProcedureController::append_locations() {
         }
         if (have_q) {
           const Eigen::Vector3d d = planar(q - pL, z_tool_B_).normalized();
-          x_dir = Eigen::AngleAxisd(-phi, z_tool_B_) * d;
+          const Eigen::Vector3d want = Eigen::AngleAxisd(-phi, z_tool_B_) * d;
+          // The sensor sits lead_mm from the rotation axis: a small error of
+          // the direction moves it a lot. Low-pass the rotation in the
+          // position domain (time constant kRotationSmoothingMm of seam)
+          // and turn no faster than the angular limit allows at full speed.
+          const MotionDescriptor& m = options_.motion;
+          const double alpha = std::min(1.0, spacing / kRotationSmoothingMm);
+          const Eigen::Vector3d blended = last_x_dir_B_ + alpha * (want - last_x_dir_B_);
+          x_dir = turn_towards(last_x_dir_B_, blended,
+                               kAngularShare * m.angular_velocity_rad_s * spacing / m.velocity_mm_s,
+                               z_tool_B_);
         }
         if (!append_tool(pL, x_dir)) {
           sigma_next_ += options_.location_spacing_mm;

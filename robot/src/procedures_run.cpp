@@ -95,7 +95,11 @@ ProcedureReport run_procedure(const ProcedureOptions& options, const Kinematics&
         sum_speed += v1;
         ++moving_cycles;
       }
-      if (started && prev_ahead > 0) min_cruise = std::min(min_cruise, v1);
+      // While locations remain ahead (before and after this setpoint; the
+      // arrival at the last one is the end, not a stop).
+      if (started && prev_ahead > 0 && cmd.tool.locations_ahead > 0) {
+        min_cruise = std::min(min_cruise, v1);
+      }
       if (tool.size() == 3) {
         const Eigen::Vector3d d0 = tool[1].translation() - tool[0].translation();
         const double v0 = d0.norm() / T;

@@ -18,7 +18,8 @@ namespace seamtrack::robot {
 namespace {
 
 constexpr double kSpreadEps = 1e-6;        // mm: window narrower than this -> constant
-constexpr double kBehindMm = 0.2;          // a new point this far behind the end is out of order
+constexpr double kMinEndSpanMm = 1.5;      // measured length needed for a prediction
+constexpr double kMinAdvanceMm = 0.02;     // a new point must lie this far beyond the end
 constexpr double kRayleighMean = 1.2533;   // mean of |2D Gaussian| / sigma
 constexpr std::size_t kNoiseMemory = 200;  // points in the running noise mean
 constexpr int kMinSideSupport = 2;         // neighbours needed on each side for the test
@@ -199,6 +200,8 @@ SeamEstimate SeamBuffer::from_fit(const LocalFit& f, double s) const {
 std::optional<SeamBuffer::LocalFit> SeamBuffer::end_fit() const {
   if (raw_.empty()) return std::nullopt;
   const double s_end = measured_end_s();
+  // A direction from points closer together than this is mostly noise.
+  if (s_end - measured_start_s() < kMinEndSpanMm) return std::nullopt;
   return fit(s_end, s_end - options_.prediction_window_mm, s_end, -1);
 }
 
@@ -311,11 +314,15 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
       }
       Eigen::Vector3d r = loc.p_B - e.p_B;
       r -= r.dot(e.tangent_B) * e.tangent_B;
-      if (u < -kBehindMm) {
+      if (u < kMinAdvanceMm) {
+        // Behind or at the seam's end: no new information along the seam.
         ++stats_.out_of_order;
         return SeamAddResult::kOutOfOrder;
       }
-      const double gate = options_.gate_mm + options_.gate_growth * std::max(0.0, u);
+      u_last_ = u;
+      // The gate widens with the square of the distance from the end: a
+      // change of curvature dk moves the seam dk u^2 / 2 off the prediction.
+      const double gate = options_.gate_mm + options_.gate_growth * u * u;
       if (r.norm() > gate) {
         ++stats_.outlier_gate;
         if (++consecutive_rejects_ < options_.restart_after_rejects) {
@@ -341,7 +348,9 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
         return SeamAddResult::kAccepted;
       }
     }
-    s_new = last->s + gap;
+    // Arc length: along the predicted seam (the chord overestimates it when
+    // the points scatter across the seam).
+    s_new = (f && f->count >= 2) ? f->s0 + std::max(u_last_, kMinAdvanceMm) : last->s + gap;
   }
   consecutive_rejects_ = 0;
   if (raw_.full()) {
@@ -402,7 +411,10 @@ void SeamBuffer::filter_ready(bool all) {
     }
     ++noise_count_;
     const double w = 1.0 / static_cast<double>(std::min<std::size_t>(noise_count_, kNoiseMemory));
-    noise_mean_mm_ += w * (res - noise_mean_mm_);
+    // Winsorised, so that neighbours of an outlier do not inflate the noise.
+    const double cap =
+        2.0 * std::max(sigma * kRayleighMean, options_.robust_floor_mm / options_.robust_k);
+    noise_mean_mm_ += w * (std::min(res, cap) - noise_mean_mm_);
   }
   // 2. Filter each point whose neighbours within h are all tested.
   while (next_to_filter_ < next_to_test_) {

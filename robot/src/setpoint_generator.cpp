@@ -140,12 +140,9 @@ AppendResult SetpointGenerator::append(const Transform& T_B_T_location) {
     e.q0 = rest_q_;
   } else {
     Entry& last = entries_.back();
-    // Orientation now, before the last segment's knot moves.
-    const Eigen::Quaterniond q_now = orientation_at(s_mm_);
     const double s_corner = last.line_s0 + last.line_len;  // == path_end_s_
     const double cos_th = std::clamp(last.line_u.dot(u_out), -1.0, 1.0);
     const double th = std::acos(cos_th);
-    double knot = s_corner;
     if (th > kMinCornerRad) {
       const double available_in = s_corner - std::max(last.line_s0, s_mm_);
       d = std::min({motion_.max_blend_mm, std::max(available_in, 0.0), 0.5 * len_out});
@@ -172,18 +169,14 @@ AppendResult SetpointGenerator::append(const Transform& T_B_T_location) {
         last.arc_s0 = last.line_s0 + last.line_len;
         last.arc_cap_mm_s =
             std::min(std::sqrt(motion_.lateral_accel_mm_s2 * r), kMaxArcStepRad * r / T_s_);
-        knot = last.arc_s0 + 0.5 * r * th;
       } else {
         last.stop_cap_s = s_corner;  // sharp corner: through it at rest
       }
     }
-    if (s_mm_ > last.ori_s0 + kEpsS) {
-      // Re-base the running orientation segment on the current orientation
-      // so the moved knot changes nothing already output.
-      last.q0 = q_now;
-      last.ori_s0 = s_mm_;
-    }
-    last.ori_s1 = std::max(knot, last.ori_s0);
+    // The orientation knot stays where the location was (s_corner): it is
+    // ahead of the current setpoint, so nothing already output changes,
+    // and the running orientation segment keeps its length.
+    last.ori_s1 = std::max(s_corner, last.ori_s0);
     last.ori_cap_mm_s = orientation_cap(last);
     e.line_a = last.has_arc ? Eigen::Vector3d(p_last + u_out * d) : p_last;
     e.line_s0 = last.end_s();

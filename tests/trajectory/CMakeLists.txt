@@ -10,6 +10,7 @@ if(trajectory_sim_sources)
   add_library(trajectory_sim_support STATIC ${trajectory_sim_sources})
   target_include_directories(trajectory_sim_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(trajectory_sim_support PUBLIC seamtrack::robot)
+  target_compile_definitions(trajectory_sim_support PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   seamtrack_target_defaults(trajectory_sim_support)
   list(APPEND trajectory_test_deps trajectory_sim_support)
   seamtrack_add_executable(trajectory_sim

@@ -137,10 +137,11 @@ TEST(SeamBuffer, SpatterOutliersAreRemoved) {
     b.add(at(static_cast<std::uint64_t>(i), p));
   }
   b.flush();
-  EXPECT_EQ(b.stats().outlier_gate, static_cast<std::size_t>(gross));
+  EXPECT_GE(b.stats().outlier_gate, static_cast<std::size_t>(gross));
   // Every medium outlier goes; a few good neighbours may go with them.
-  EXPECT_GE(b.stats().outlier_fit, static_cast<std::size_t>(medium));
-  EXPECT_LE(b.stats().outlier_fit, static_cast<std::size_t>(3 * medium));
+  const std::size_t removed = b.stats().outlier_gate + b.stats().outlier_fit;
+  EXPECT_GE(removed, static_cast<std::size_t>(gross + medium));
+  EXPECT_LE(removed, static_cast<std::size_t>(3 * (gross + medium)));
   for (std::size_t i = 0; i < b.filtered_count(); ++i) {
     const auto& p = b.filtered(i).p_B;
     EXPECT_LT(std::hypot(p.y(), p.z()), 0.03) << "at x = " << p.x();

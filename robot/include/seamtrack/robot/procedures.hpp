@@ -162,7 +162,8 @@ class ProcedureController {
   Eigen::Vector3d prior_p_B_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d prior_dir_B_ = Eigen::Vector3d::UnitX();
   Eigen::Vector3d z_tool_B_ = -Eigen::Vector3d::UnitZ();
-  Eigen::Vector3d last_x_dir_B_ = Eigen::Vector3d::UnitX();
+  Eigen::Vector3d last_x_dir_B_ = Eigen::Vector3d::UnitX();  // tool x of the last location
+  Eigen::Vector3d path_dir_B_ = Eigen::Vector3d::UnitX();    // direction of the last segment
   std::vector<double> approx_s_;  // arc length at each approx_path_B point
   // Setpoint shaping (servo_natural_hz > 0): the last two joint setpoints.
   JointVector q_d1_ = JointVector::Zero(), q_d2_ = JointVector::Zero();

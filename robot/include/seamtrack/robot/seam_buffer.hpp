@@ -52,11 +52,11 @@ struct SeamBufferOptions {
   double min_quality = 0.3;           // below: rejected as unreliable
   double filter_half_width_mm = 4.0;  // local fit window +-h in arc length
   double gate_mm = 0.25;              // causal gate: distance from the prediction
-  double gate_growth = 0.03;          // gate widening per mm of gap (mm/mm)
+  double gate_growth = 0.1;           // gate widening: + gate_growth * u^2 (u: mm beyond the end)
   int restart_after_rejects = 10;     // consecutive gate rejections: start afresh
   double robust_k = 5.0;              // local-fit test: k * running noise sigma ...
   double robust_floor_mm = 0.04;      // ... but never tighter than this
-  double prediction_window_mm = 6.0;  // fit window at the end, for the prediction
+  double prediction_window_mm = 4.0;  // fit window at the end, for the prediction
   double min_radius_mm = 4.0;         // curvature clamp of the prediction
   double max_prediction_mm = 40.0;    // estimate() refuses beyond end + this
 
@@ -163,6 +163,7 @@ class SeamBuffer {
   int consecutive_rejects_ = 0;
   std::size_t next_to_test_ = 0;    // index into raw_ of the next local-fit test
   std::size_t next_to_filter_ = 0;  // index into raw_ (both adjusted when raw_ drops)
+  double u_last_ = 0.0;             // advance of the last point along the prediction
   double noise_mean_mm_ = 0.0;      // running mean of the leave-one-out residuals
   std::size_t noise_count_ = 0;
 };

@@ -9,8 +9,9 @@
 // MotionDescriptor::max_blend_mm and at most half of the outgoing line), so
 // the path is tangent continuous and the robot does not stop at corners.
 // Orientation: slerp on the rotation manifold between the locations'
-// orientations as a function of arc length (knots at the corners' arc
-// middles), so it is continuous everywhere.
+// orientations as a function of arc length (each location's knot at its arc
+// length along the path as it was appended, a point inside the corner arc
+// that later rounds it), so it is continuous everywhere.
 // Speed along the path: the largest that respects, at every setpoint,
 //   speed <= velocity_mm_s, the arc's lateral limit sqrt(lateral * r), the
 //   angular limit, and a stop at the end of the buffered path;

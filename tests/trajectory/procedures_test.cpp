@@ -1,0 +1,102 @@
+// The four procedures closed loop in the in-process simulation (SimWorld:
+// robot dynamics, encoder noise, the paper's sensor timing, per-frame sync,
+// the geometric camera), checked against the ground truth.
+#include <gtest/gtest.h>
+
+#include "seamtrack/core/sensor_model.hpp"
+#include "sim_scenes.hpp"
+
+namespace seamtrack::robot {
+namespace {
+
+using testing::default_sensor_path;
+using testing::default_world;
+using testing::make_scene;
+using testing::run_scene;
+using testing::SeamShape;
+
+constexpr double kTaughtRmsTargetMm = 0.030;  // issue 8: 30 um RMS perpendicular
+constexpr double kLaserTargetMm = 0.100;      // the paper's 0.1 mm
+constexpr double kSpatter = 0.05, kLoss = 0.05;
+constexpr double kLimitTol = 1.01;  // finite differences at the 4 ms cycle
+constexpr double kAccelAbsTolMmS2 = 60.0;
+
+class Procedures : public ::testing::Test {
+ protected:
+  Procedures()
+      : kin_(load_robot_model(default_robot_model_path())),
+        sensor_(load_sensor_model(default_sensor_path())) {}
+  void expect_limits(const ProcedureReport& r, const MotionDescriptor& m) {
+    EXPECT_LE(r.max_speed_mm_s, m.velocity_mm_s * kLimitTol);
+    EXPECT_LE(r.max_tangential_accel_mm_s2, m.accel_mm_s2 * kLimitTol + kAccelAbsTolMmS2);
+    EXPECT_LE(r.max_tangential_decel_mm_s2, m.decel_mm_s2 * kLimitTol + kAccelAbsTolMmS2);
+    EXPECT_LE(r.max_lateral_accel_mm_s2, m.lateral_accel_mm_s2 * kLimitTol + kAccelAbsTolMmS2);
+  }
+  Kinematics kin_;
+  SensorModel sensor_;
+};
+
+TEST(ProcedureNames, RoundTripAndRefuseUnknown) {
+  for (Procedure p : {Procedure::kTeachKnown, Procedure::kTeachUnknown, Procedure::kTrackKnown,
+                      Procedure::kTrackUnknown}) {
+    EXPECT_EQ(procedure_from_string(to_string(p)), p);
+  }
+  EXPECT_FALSE(procedure_from_string("weld-everything"));
+  ProcedureOptions o;
+  o.procedure = Procedure::kTeachKnown;  // needs approx_path_B
+  EXPECT_NE(o.validate().find("approx_path_B"), std::string::npos);
+}
+
+TEST_F(Procedures, TeachKnownRecordsTheSeamWithinTarget) {
+  auto scene = make_scene(Procedure::kTeachKnown, SeamShape::kSCurve10, kin_);
+  auto run = run_scene(scene, kin_, sensor_, default_world(kSpatter, kLoss, 3));
+  const ProcedureReport& r = run.report;
+  ASSERT_TRUE(r.completed) << r.error;
+  expect_limits(r, scene.options.motion);
+  EXPECT_FALSE(r.stopped_with_locations);
+  EXPECT_GT(r.taught_length_mm, 0.9 * scene.seam.length_mm());
+  EXPECT_LT(r.taught_perp_rms_mm, kTaughtRmsTargetMm);
+}
+
+TEST_F(Procedures, TrackKnownKeepsTheLaserOnTheSeamWithSpatterAndLoss) {
+  auto scene = make_scene(Procedure::kTrackKnown, SeamShape::kGentleS, kin_);
+  auto world = default_world(kSpatter, kLoss, 5);
+  scene.options.servo_natural_hz = world.dynamics.natural_hz;
+  auto run = run_scene(scene, kin_, sensor_, world);
+  const ProcedureReport& r = run.report;
+  ASSERT_TRUE(r.completed) << r.error;
+  EXPECT_GT(run.lost, 0u);
+  EXPECT_GT(run.spatter, 0u);
+  expect_limits(r, scene.options.motion);
+  EXPECT_GT(r.welded_length_mm, 0.9 * scene.seam.length_mm());
+  EXPECT_LT(r.laser_perp_max_mm, kLaserTargetMm);
+}
+
+// At 100 mm/s the unknown S-curve (10 mm bends) is taught end to end; at
+// 250 mm/s it is not (see robot/TRAJECTORY.md).
+TEST_F(Procedures, TeachUnknownSCurveAtReducedSpeed) {
+  auto scene = make_scene(Procedure::kTeachUnknown, SeamShape::kSCurve10, kin_, 100.0);
+  auto run = run_scene(scene, kin_, sensor_, default_world(kSpatter, kLoss, 1));
+  const ProcedureReport& r = run.report;
+  ASSERT_TRUE(r.completed) << r.error;
+  expect_limits(r, scene.options.motion);
+  EXPECT_GT(r.taught_length_mm, 0.9 * scene.seam.length_mm());
+  EXPECT_LT(r.taught_perp_rms_mm, kTaughtRmsTargetMm);
+}
+
+// The sensor stops answering half way: the buffer runs empty and the motion
+// ends in a controlled stop within the deceleration limit, no jump.
+TEST_F(Procedures, SensorSilenceEndsInAControlledStop) {
+  auto scene = make_scene(Procedure::kTrackKnown, SeamShape::kGentleS, kin_);
+  auto world = default_world(0.0, 0.0, 7);
+  world.answer_triggers = 150;
+  auto run = run_scene(scene, kin_, sensor_, world);
+  const ProcedureReport& r = run.report;
+  ASSERT_TRUE(r.completed) << r.error;
+  expect_limits(r, scene.options.motion);
+  EXPECT_LT(r.welded_length_mm, 0.8 * scene.seam.length_mm());  // it did stop early
+  EXPECT_LT(r.laser_perp_max_mm, kLaserTargetMm);               // on the seam up to there
+}
+
+}  // namespace
+}  // namespace seamtrack::robot
