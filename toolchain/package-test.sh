@@ -165,11 +165,15 @@ daemon_pid=""
 grep -q 'SIGTERM, stopping' "$log" || { cat "$log" >&2; fail "seamtrackd did not stop on SIGTERM cleanly"; }
 tail -n 5 "$log" | sed 's/^/   | /'
 
-echo "== remove"
-dpkg --purge "$pkg" >/dev/null || fail "dpkg --purge $pkg"
-for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack; do
-  [ ! -e "$path" ] || fail "$path is still there after purge"
-done
+if [ "${SEAMTRACK_KEEP_INSTALLED:-0}" = 1 ]; then
+  echo "== remove: skipped (SEAMTRACK_KEEP_INSTALLED=1; dpkg --purge $pkg removes it)"
+else
+  echo "== remove"
+  dpkg --purge "$pkg" >/dev/null || fail "dpkg --purge $pkg"
+  for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack; do
+    [ ! -e "$path" ] || fail "$path is still there after purge"
+  done
+fi
 t_end=$(now)
 echo "package-test: OK ($deb: built in $((t_build - start)) s, packaged and installed in" \
   "$((t_install - t_build)) s, daemon up in $((t_start - t_install)) s, whole round trip $((t_end - start)) s)"
