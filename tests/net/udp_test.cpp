@@ -69,21 +69,36 @@ TEST(Udp, KernelStampIsInTheSensorClockAndPrecedesTheReceive) {
     expected_source = TimestampSource::kUser;
   }
   EXPECT_EQ(rx->timestamp_source(), expected_source);
+  // The kernel switches its receive stamping on lazily (a deferred static
+  // key), so the first datagrams after the first timestamping socket of a
+  // process may arrive unstamped; the endpoint then says so per datagram
+  // (t_rx_source kUser). Send until one is stamped, at most kWarmupDatagrams.
+  constexpr int kWarmupDatagrams = 50;
+  constexpr auto kWarmupPause = std::chrono::milliseconds(5);
   const std::vector<std::uint8_t> msg{1, 2, 3};
-  const Nanos before = clock_now_ns(CLOCK_MONOTONIC);
-  ASSERT_TRUE(tx->send_to(rx->local_address(), msg));
-  std::vector<RxDatagram> batch(4);
-  ASSERT_EQ(rx->receive_for(batch, kReceiveTimeoutNs), 1);
-  const Nanos after = clock_now_ns(CLOCK_MONOTONIC);
-  const RxDatagram& d = batch[0];
-  EXPECT_EQ(d.size, 3u);
-  EXPECT_EQ(d.source, tx->local_address());
-  EXPECT_EQ(d.t_rx_source, expected_source);
-  EXPECT_GE(d.t_rx_ns, before);
-  EXPECT_LE(d.t_rx_ns, after);
-  EXPECT_LT(after - d.t_rx_ns, kStampToUserMaxNs);
-  EXPECT_GT(d.ifindex, 0);
-  EXPECT_TRUE(d.allowed);
+  bool stamped = false;
+  for (int attempt = 0; attempt < kWarmupDatagrams && !stamped; ++attempt) {
+    const Nanos before = clock_now_ns(CLOCK_MONOTONIC);
+    ASSERT_TRUE(tx->send_to(rx->local_address(), msg));
+    std::vector<RxDatagram> batch(4);
+    ASSERT_EQ(rx->receive_for(batch, kReceiveTimeoutNs), 1);
+    const Nanos after = clock_now_ns(CLOCK_MONOTONIC);
+    const RxDatagram& d = batch[0];
+    EXPECT_EQ(d.size, 3u);
+    EXPECT_EQ(d.source, tx->local_address());
+    EXPECT_GE(d.t_rx_ns, before);
+    EXPECT_LE(d.t_rx_ns, after);
+    EXPECT_GT(d.ifindex, 0);
+    EXPECT_TRUE(d.allowed);
+    if (d.t_rx_source != expected_source) {
+      EXPECT_EQ(d.t_rx_source, TimestampSource::kUser) << "an unstamped datagram must say so";
+      std::this_thread::sleep_for(kWarmupPause);  // let the kernel's deferred work run
+      continue;
+    }
+    stamped = true;
+    EXPECT_LT(after - d.t_rx_ns, kStampToUserMaxNs);
+  }
+  EXPECT_TRUE(stamped) << "no datagram of " << kWarmupDatagrams << " carried a receive stamp";
 }
 
 TEST(Udp, BatchReceiveReturnsEveryQueuedDatagramInOrder) {
