@@ -354,6 +354,17 @@ TEST(RenderImage, RoiIsACutOfTheFullFrame) {
   EXPECT_FALSE(part.truth.row[10].has_value());
   EXPECT_TRUE(part.truth.row[200].has_value());
   EXPECT_NEAR(*part.truth.row[200], *full.truth.row[200], 1e-12);
+  // The same through set_roi on a full-frame renderer (a simulated camera).
+  Renderer rr(m, [&] {
+    Scenario s2 = sc;
+    s2.options.roi.reset();
+    return s2;
+  }());
+  cv::Mat im;
+  rr.set_roi(Roi{96, 40, 256, 160});
+  rr.render_into(im);
+  EXPECT_EQ(cv::norm(im, part.image, cv::NORM_INF), 0.0);
+  EXPECT_THROW(rr.set_roi(Roi{400, 0, 200, 10}), std::invalid_argument);
 }
 
 TEST(RenderImage, BitDepths) {
@@ -399,6 +410,73 @@ TEST(RenderImage, DropoutAtSeamIsFlagged) {
   double mx = 0;
   cv::minMaxLoc(r.image.col(cs), nullptr, &mx);
   EXPECT_EQ(mx, 0.0);
+}
+
+// ---------------------------------------------------------- artefacts ---
+
+constexpr double kNoiseSigmaRelTol = 0.05;  // measured vs asked read-noise sigma
+
+// Given read noise of a known sigma on a uniform background, then the
+// measured standard deviation away from the stripe is that sigma.
+TEST(RenderArtefacts, ReadNoiseHasTheAskedSigma) {
+  const SensorModel m = sensor();
+  Workpiece w;
+  Scenario sc = static_scenario(w, pose({0.0, 0.0, 0.0}, 0.0));
+  sc.options.bit_depth = 12;
+  Artefacts& a = sc.options.artefacts;
+  a.background.enabled = true;
+  a.background.level_fs = 0.2;
+  a.background.gradient_u_fs = a.background.gradient_v_fs = 0.0;
+  a.read_noise.enabled = true;
+  a.read_noise.sigma_fs = 0.01;
+  const RenderResult r = render(m, sc);
+  double s = 0, s2 = 0;
+  int n = 0;
+  for (int c = 0; c < r.image.cols; ++c) {
+    const double row = r.truth.row[static_cast<std::size_t>(c)].value_or(-1000.0);
+    for (int y = 0; y < r.image.rows; ++y) {
+      if (std::abs(y - row) < 15) continue;
+      const double v = r.image.at<std::uint16_t>(y, c) / 4095.0;
+      s += v;
+      s2 += v * v;
+      ++n;
+    }
+  }
+  const double mean = s / n, sd = std::sqrt(s2 / n - mean * mean);
+  EXPECT_NEAR(mean, 0.2, 1e-3);
+  EXPECT_NEAR(sd, 0.01, 0.01 * kNoiseSigmaRelTol);
+}
+
+// Each artefact switch changes the image; a disabled artefact's seed does not.
+TEST(RenderArtefacts, EachSwitchActsAlone) {
+  const SensorModel m = sensor();
+  Workpiece w;
+  w.joint = JointType::kVGroove;
+  const Scenario base = static_scenario(w, pose({0.0, 0.3, 0.5}, 4.0 * kDeg));
+  const RenderResult clean = render(m, base);
+  const std::vector<std::pair<const char*, void (*)(Artefacts&)>> switches = {
+      {"read_noise", [](Artefacts& a) { a.read_noise.enabled = true; }},
+      {"shot_noise", [](Artefacts& a) { a.shot_noise.enabled = true; }},
+      {"speckle", [](Artefacts& a) { a.speckle.enabled = true; }},
+      {"background", [](Artefacts& a) { a.background.enabled = true; }},
+      {"saturation", [](Artefacts& a) { a.saturation.enabled = true; }},
+      {"ghost", [](Artefacts& a) { a.ghost.enabled = true; }},
+      {"spatter", [](Artefacts& a) { a.spatter.enabled = true; }},
+      {"dropouts",
+       [](Artefacts& a) {
+         a.dropouts.enabled = true;
+         a.dropouts.random_count = 2;
+       }},
+  };
+  for (const auto& [name, on] : switches) {
+    Scenario sc = base;
+    on(sc.options.artefacts);
+    const RenderResult r = render(m, sc);
+    EXPECT_GT(cv::norm(r.image, clean.image, cv::NORM_L1), 0.0) << name;
+  }
+  Scenario other = base;
+  other.options.artefacts.spatter.seed = 999;  // spatter off: its seed changes nothing
+  EXPECT_EQ(cv::norm(render(m, other).image, clean.image, cv::NORM_INF), 0.0);
 }
 
 // ------------------------------------------------------ rolling readout ---

@@ -21,14 +21,24 @@ const std::array<float, 65536>& normal_table() {
     std::array<float, 65536> t{};
     for (std::size_t k = 0; k < t.size(); ++k) {
       const double p = (static_cast<double>(k) + 0.5) / 65536.0;
-      // Newton on Phi(x) = p, from a logistic first guess.
-      double x = std::log(p / (1.0 - p)) / 1.702;
-      for (int it = 0; it < 40; ++it) {
+      // Safeguarded Newton on Phi(x) = p: a Newton step that leaves the
+      // bracket [lo, hi] is replaced by bisection (plain Newton diverges in
+      // the tails, where the density is tiny).
+      double lo = -10.0, hi = 10.0;
+      double x = std::log(p / (1.0 - p)) / 1.702;  // logistic first guess
+      for (int it = 0; it < 200; ++it) {
         const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
         const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2.0 * 3.14159265358979323846);
-        const double step = (cdf - p) / pdf;
-        x -= step;
-        if (std::abs(step) < 1e-13) break;
+        if (cdf < p) {
+          lo = x;
+        } else {
+          hi = x;
+        }
+        double next = x - (cdf - p) / pdf;
+        if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+        const double step = std::abs(next - x);
+        x = next;
+        if (step < 1e-13 || hi - lo < 1e-13) break;
       }
       t[k] = static_cast<float>(x);
     }
@@ -157,13 +167,17 @@ struct Renderer::Impl {
   Eigen::Vector3d camera_S;
 
   // Per-frame scratch, sized once.
-  std::vector<ColumnHits> columns;                 // per ROI column
-  std::vector<float> signal;                       // ROI, row-major, fs, laser light + spatter
-  std::vector<float> bg_col, bg_row;               // background gradients per column / row
-  std::vector<std::vector<float>> glow_u, glow_v;  // separable glows
-  std::vector<double> dropout_factor;              // per ROI column
-  Section section;                                 // scratch for one pose
-  std::vector<Transform> column_T_B_S;             // moving: pose per ROI column
+  std::vector<ColumnHits> columns;    // per ROI column
+  std::vector<float> signal;          // ROI, row-major, fs, laser light + spatter
+  std::vector<float> bg_col, bg_row;  // background gradients per column / row
+  std::vector<std::vector<float>> glow_u, glow_v;
+  std::size_t glow_count_ = 0;            // glows in use this frame
+  std::vector<float> bloom_col;           // one column, for blooming
+  Section moving_seam_section;            // moving: section at the seam's pose
+  const SensorPoseFn* pose_fn = nullptr;  // moving: during render_moving only  // separable glows
+  std::vector<double> dropout_factor;     // per ROI column
+  Section section;                        // scratch for one pose
+  std::vector<Transform> column_T_B_S;    // moving: pose per ROI column
   std::vector<double> column_t_ns;
 
   Impl(const SensorModel& s, const Scenario& scenario) : sensor(s), sc(scenario) {
@@ -178,14 +192,20 @@ struct Renderer::Impl {
     const Eigen::Vector3d o = sc.options.stripe.laser_origin_S_mm;
     laser_origin_S = o - (lp.n_S.dot(o) - lp.d_mm) * lp.n_S;
     camera_S = sensor.camera_centre_S();
+    size_buffers();
+    (void)detail::normal_table();  // build the table now, not in the first frame
+  }
+
+  void size_buffers() {
     columns.resize(static_cast<std::size_t>(roi.width));
     signal.assign(static_cast<std::size_t>(roi.width) * static_cast<std::size_t>(roi.height), 0.0f);
+    glow_u.clear();
+    glow_v.clear();
     bg_col.assign(static_cast<std::size_t>(roi.width), 0.0f);
     bg_row.assign(static_cast<std::size_t>(roi.height), 0.0f);
     dropout_factor.assign(static_cast<std::size_t>(roi.width), 1.0);
     column_T_B_S.resize(static_cast<std::size_t>(roi.width));
     column_t_ns.resize(static_cast<std::size_t>(roi.width));
-    (void)detail::normal_table();  // build the table now, not in the first frame
   }
 
   // ---------------------------------------------------------- geometry ---
@@ -616,8 +636,7 @@ struct Renderer::Impl {
     const Background& b = sc.options.artefacts.background;
     std::fill(bg_col.begin(), bg_col.end(), 0.0f);
     std::fill(bg_row.begin(), bg_row.end(), 0.0f);
-    glow_u.clear();
-    glow_v.clear();
+    glow_count_ = 0;
     if (!b.enabled) return;
     const double wu = std::max(1, sensor.image.width - 1),
                  wv = std::max(1, sensor.image.height - 1);
@@ -635,8 +654,13 @@ struct Renderer::Impl {
                      cv = rng.uniform(0.0, sensor.image.height);
         const double rad = b.glow_radius_px * rng.uniform(0.6, 1.4);
         const double amp = b.glow_fs * rng.uniform(0.5, 1.0);
-        std::vector<float> gu(static_cast<std::size_t>(roi.width)),
-            gv(static_cast<std::size_t>(roi.height));
+        // Reused rows: no allocation after the first frame.
+        if (glow_u.size() <= static_cast<std::size_t>(g)) {
+          glow_u.emplace_back(static_cast<std::size_t>(roi.width));
+          glow_v.emplace_back(static_cast<std::size_t>(roi.height));
+        }
+        std::vector<float>& gu = glow_u[static_cast<std::size_t>(g)];
+        std::vector<float>& gv = glow_v[static_cast<std::size_t>(g)];
         for (int c = 0; c < roi.width; ++c) {
           const double x = (roi.x + c - cu) / rad;
           gu[static_cast<std::size_t>(c)] = static_cast<float>(amp * std::exp(-0.5 * x * x));
@@ -645,15 +669,14 @@ struct Renderer::Impl {
           const double y = (roi.y + r - cv) / rad;
           gv[static_cast<std::size_t>(r)] = static_cast<float>(std::exp(-0.5 * y * y));
         }
-        glow_u.push_back(std::move(gu));
-        glow_v.push_back(std::move(gv));
+        ++glow_count_;
       }
     }
   }
 
   float background_at(int c, int r) const {
     float v = bg_col[static_cast<std::size_t>(c)] + bg_row[static_cast<std::size_t>(r)];
-    for (std::size_t g = 0; g < glow_u.size(); ++g) {
+    for (std::size_t g = 0; g < glow_count_; ++g) {
       v += glow_u[g][static_cast<std::size_t>(c)] * glow_v[g][static_cast<std::size_t>(r)];
     }
     return v;
@@ -754,7 +777,8 @@ struct Renderer::Impl {
     const Saturation& s = sc.options.artefacts.saturation;
     const double L = std::max(0.1, s.bloom_length_px);
     const int reach = static_cast<int>(std::ceil(4.0 * L));
-    std::vector<float> col(static_cast<std::size_t>(roi.height));
+    std::vector<float>& col = bloom_col;
+    col.resize(static_cast<std::size_t>(roi.height));
     for (int cc = 0; cc < roi.width; ++cc) {
       if (columns[static_cast<std::size_t>(cc)].count == 0) continue;
       bool any = false;
@@ -838,7 +862,7 @@ struct Renderer::Impl {
     const float inv_fw = shot ? static_cast<float>(1.0 / art.shot_noise.full_well_e) : 0.0f;
     const float read_sigma = static_cast<float>(art.read_noise.sigma_fs);
     const float maxv = static_cast<float>(max_value);
-    const bool glows = !glow_u.empty();
+    const bool glows = glow_count_ > 0;
     const std::uint64_t full_w = static_cast<std::uint64_t>(sensor.image.width);
     for (int r = 0; r < roi.height; ++r) {
       T* out = image.ptr<T>(r);
@@ -848,7 +872,7 @@ struct Renderer::Impl {
       for (int c = 0; c < roi.width; ++c) {
         float v = sig[c] + bg_col[static_cast<std::size_t>(c)] + bgr;
         if (glows) {
-          for (std::size_t g = 0; g < glow_u.size(); ++g) {
+          for (std::size_t g = 0; g < glow_count_; ++g) {
             v += glow_u[g][static_cast<std::size_t>(c)] * glow_v[g][static_cast<std::size_t>(r)];
           }
         }
@@ -922,8 +946,11 @@ struct Renderer::Impl {
       for (std::size_t c = 0; c < W; ++c) {
         const double roi_c = static_cast<double>(c) - roi.x;
         gt.t_offset_ns[c] = sensor.readout.column_offset_ns(roi_c, roi);
-        if (roi_c >= 0 && roi_c < roi.width)
+        if (roi_c >= 0 && roi_c < roi.width) {
           gt.T_B_S[c] = column_T_B_S[static_cast<std::size_t>(roi_c)];
+        } else {
+          gt.T_B_S[c] = (*pose_fn)(gt.t_offset_ns[c]);  // not imaged; the pose then
+        }
       }
     }
     gt.profile_S_mm.clear();
@@ -1014,9 +1041,10 @@ struct Renderer::Impl {
     seam_at_pose(T_B_S, seam, section);
     seam.t_offset_ns = sensor.readout.column_offset_ns(c, roi);
     seam.T_B_S = T_B_S;
-    Section seam_section;
-    build_section(T_B_S, seam_section);
-    finish(image, gt, seam, seam_section, true);
+    build_section(T_B_S, moving_seam_section);
+    pose_fn = &pose_at;
+    finish(image, gt, seam, moving_seam_section, true);
+    pose_fn = nullptr;
   }
 
   void finish(cv::Mat& image, GroundTruth* gt, const SeamTruth& seam, const Section& seam_section,
@@ -1063,6 +1091,18 @@ void Renderer::render_into(const SensorPoseFn& T_B_S_at, cv::Mat& image, GroundT
 
 void Renderer::set_frame_index(std::uint64_t frame_index) {
   impl_->sc.options.frame_index = frame_index;
+}
+
+void Renderer::set_roi(const Roi& roi) {
+  if (!roi.inside(impl_->sensor.image)) {
+    throw std::invalid_argument("Renderer::set_roi: the ROI x=" + std::to_string(roi.x) +
+                                " y=" + std::to_string(roi.y) + " " + std::to_string(roi.width) +
+                                "x" + std::to_string(roi.height) + " does not fit in the image");
+  }
+  if (roi == impl_->roi) return;
+  impl_->roi = roi;
+  impl_->sc.options.roi = roi;
+  impl_->size_buffers();
 }
 
 void Renderer::set_sensor_pose(const Transform& T_B_S) {

@@ -129,6 +129,9 @@ class Renderer {
   // static pose between frames without re-validating.
   void set_frame_index(std::uint64_t frame_index);
   void set_sensor_pose(const Transform& T_B_S);
+  // A new ROI (full-frame; must lie inside the image, else
+  // std::invalid_argument). Buffers grow at most once to the largest ROI.
+  void set_roi(const Roi& roi);
 
  private:
   struct Impl;
