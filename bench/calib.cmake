@@ -1,0 +1,8 @@
+# calib_accuracy: the accuracy figures of issue 7 over seeded trials
+# (`calib_accuracy --trials 100`); a runner, not a timing benchmark.
+if(NOT SEAMTRACK_SENSOR_ONLY)
+  seamtrack_add_executable(calib_accuracy
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/calib_accuracy.cpp
+    DEPS seamtrack::calib)
+  target_compile_definitions(calib_accuracy PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

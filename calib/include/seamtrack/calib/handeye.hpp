@@ -1,0 +1,161 @@
+// Hand-eye calibration of the sensor tool frame T_N_S (flange N -> sensor S).
+//
+// Two methods, one result type:
+//  * point-based: at M robot poses the sensor measures one fixed feature (a
+//    sphere centre, a corner, a seam point) at p_S; unknowns T_N_S and the
+//    feature's p_B; residual T_N_S^-1 * T_B_N^-1 * p_B - p_S.
+//  * pose-based: the sensor's camera sees a chessboard fixed in the cell;
+//    closed-form start with OpenCV calibrateHandEye (PARK and ANDREFF only:
+//    TSAI/HORAUD/DANIILIDIS are wrong on some motion sets in OpenCV 4.6), then
+//    a refinement on pixel reprojection error jointly over T_N_S and T_B_T.
+// Both are solved with Ceres (rotation on EigenQuaternionManifold) as an
+// errors-in-variables problem: each flange pose has a 6-dof correction with a
+// prior from its stated uncertainty, so noise of the robot enters the
+// covariance honestly. Outliers are found with a Cauchy loss, flagged per
+// observation (chi-square test) and left out of the final least-squares
+// solve; the covariance of that solve is scaled by the residual variance
+// sigma^2 = SSR / (m - n) and reported as 1-sigma in mm and degrees.
+// An observability check (singular values of the whitened Jacobian, parameter
+// correlations) refuses degenerate sets with a message naming the missing
+// motion.
+//
+// Units: mm, rad (degrees only in the *_deg fields). Frames in every name.
+// Pure functions: no threads, clocks or I/O; thread safe; they allocate.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/core/transform.hpp"
+
+namespace seamtrack::calib {
+
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+// Uncertainty of a flange pose T_B_N: the true pose is T_B_N * P(xi) with the
+// body twist xi = [omega (rad); v (mm)] in N, xi = L * e, e ~ N(0, I).
+// pose_sqrt_cov is L (any square root of the twist covariance works).
+Matrix6d flange_pose_sqrt_cov(double sigma_rot_rad, double sigma_trans_mm);
+
+struct PointObservation {
+  Transform T_B_N = Transform::Identity();
+  Matrix6d pose_sqrt_cov = Matrix6d::Zero();
+  Eigen::Vector3d p_S = Eigen::Vector3d::Zero();  // measured feature, mm
+  double sigma_mm = 0.02;                         // 1-sigma of each coordinate of p_S
+  std::string label;  // names it in messages ("data.yaml: observations[3]")
+};
+
+// A chessboard (or any planar target) seen by the sensor's camera.
+struct BoardObservation {
+  Transform T_B_N = Transform::Identity();
+  Matrix6d pose_sqrt_cov = Matrix6d::Zero();
+  std::vector<Eigen::Vector3d> p_T;  // corners in the board frame T (z_T = 0), mm
+  std::vector<Eigen::Vector2d> uv;   // their full-frame pixels, same order
+  double sigma_px = 0.1;             // 1-sigma of each pixel coordinate
+  std::string label;
+};
+
+struct HandEyeOptions {
+  bool robust = true;                  // Cauchy loss + outlier rejection
+  double outlier_probability = 0.999;  // chi-square quantile of the outlier test
+  int min_observations = 6;            // fewer inliers: refused
+  double max_outlier_fraction = 0.3;   // more outliers: refused
+  // Observability: a direction whose 1-sigma exceeds refuse_* is refused,
+  // one above warn_* warns. Rotations are compared through lever_mm.
+  double lever_mm = 50.0;
+  double warn_sigma_mm = 0.5;
+  double refuse_sigma_mm = 5.0;
+  double warn_correlation = 0.98;
+  std::optional<Transform> T_N_S_guess;  // skips the closed-form start
+  int max_iterations = 100;
+};
+
+struct ObservationResidual {
+  std::string label;
+  // Measurement residual with the nominal flange pose (no correction): what a
+  // classic hand-eye reports; mm (point) or px (board).
+  double rms = 0.0;
+  double max = 0.0;                  // largest residual component magnitude, mm or px
+  double rms_fitted = 0.0;           // the same with the fitted flange-pose correction
+  double chi2 = 0.0;                 // whitened squared residual incl. the pose correction
+  double pose_correction_mm = 0.0;   // size of the flange-pose correction (translation)
+  double pose_correction_deg = 0.0;  // and rotation
+  bool outlier = false;
+  int outlier_corners = 0;  // board: corners flagged within an inlier image
+};
+
+struct Observability {
+  std::vector<std::string> parameter_names;  // e.g. "T_N_S.t_x_S"
+  std::vector<double> singular_values;       // of the column-scaled whitened Jacobian, descending
+  double weakest_sigma_mm = 0.0;          // 1-sigma along the weakest direction (rotations * lever)
+  std::vector<double> weakest_direction;  // unit vector over parameter_names
+  Eigen::MatrixXd correlation;            // of parameter_names
+  bool degenerate = false;
+  std::string diagnosis;  // the missing motion, in words
+};
+
+struct ClosedFormEstimate {
+  std::string method;  // "PARK", "ANDREFF", "linear"
+  Transform T_N_S = Transform::Identity();
+  bool ok = false;
+};
+
+struct HandEyeResult {
+  bool ok = false;
+  std::string error;   // why it failed or was refused (names the observation where it can)
+  std::string method;  // "point" or "board"
+
+  Transform T_N_S = Transform::Identity();
+  // 1-sigma of T_N_S along the S axes: position of the S origin (mm) and
+  // rotation about x_S, y_S, z_S (deg); covariance [rot (rad); t (mm)] in S,
+  // for the perturbation T_N_S_true = T_N_S * [exp(rot), t].
+  Eigen::Vector3d sigma_t_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sigma_rot_deg = Eigen::Vector3d::Zero();
+  Matrix6d covariance_S = Matrix6d::Zero();
+
+  Eigen::Vector3d p_B = Eigen::Vector3d::Zero();  // point-based: the feature
+  Eigen::Vector3d sigma_p_B_mm = Eigen::Vector3d::Zero();
+  Transform T_B_T = Transform::Identity();  // pose-based: the board
+
+  double ssr = 0.0;                // whitened sum of squared residuals (inliers, final solve)
+  int residual_count = 0;          // m
+  int parameter_count = 0;         // n (incl. pose corrections)
+  double residual_variance = 0.0;  // sigma^2 = SSR / (m - n), the covariance scale
+  double rms = 0.0;                // measurement residual RMS of the inliers, mm or px
+  double max_residual = 0.0;
+  std::vector<ObservationResidual> observations;
+  int outlier_count = 0;
+  Observability observability;
+  std::vector<ClosedFormEstimate> closed_form;
+  std::vector<std::string> warnings;
+  std::vector<std::string> guidance;  // advice on poses to add
+};
+
+HandEyeResult calibrate_point_based(const std::vector<PointObservation>& observations,
+                                    const HandEyeOptions& options = {});
+
+HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& observations,
+                                   const SensorModel& sensor, const HandEyeOptions& options = {});
+
+// Closed-form T_N_S from board observations through solvePnP and OpenCV's
+// calibrateHandEye (method "PARK" or "ANDREFF"). Returns ok = false with no
+// throw if OpenCV cannot solve.
+ClosedFormEstimate closed_form_pose_based(const std::vector<BoardObservation>& observations,
+                                          const SensorModel& sensor, const std::string& method);
+
+// Error of an estimate against the truth, in S axes: translation (mm) and the
+// rotation vector (rad) of T_N_S_est^-1 * T_N_S_true.
+struct PoseError {
+  Eigen::Vector3d t_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rot_rad = Eigen::Vector3d::Zero();
+};
+PoseError pose_error_S(const Transform& T_N_S_est, const Transform& T_N_S_true);
+
+// The upper chi-square quantile (Wilson-Hilferty; within ~2 % for k >= 2 at p <= 0.999).
+double chi2_quantile(int dof, double probability);
+
+}  // namespace seamtrack::calib

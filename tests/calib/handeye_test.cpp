@@ -1,0 +1,339 @@
+// Hand-eye calibration: gradient checks of every cost functor, recovery of
+// synthetic ground truth, honest sigmas, outlier flags and the refusal of
+// degenerate sets.
+#include "seamtrack/calib/handeye.hpp"
+
+#include <ceres/ceres.h>
+#include <ceres/gradient_checker.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#include "cost_functions.hpp"
+#include "seamtrack/calib/synthetic.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/robot/kinematics.hpp"
+
+namespace seamtrack::calib {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr double kGradientRelativePrecision = 1e-6;
+constexpr double kNumericRelativeStep = 1e-8;
+constexpr double kNoiseFreeTranslationMm = 1e-6;
+constexpr double kNoiseFreeRotationDeg = 1e-6;
+// Accuracy with the issue's noise (0.01 deg joints, 0.02 mm points, 0.1 px):
+// bounds about 1.5x the RMS measured by calib_accuracy over 100 trials.
+constexpr double kPointTranslationRmsMm = 0.15;
+constexpr double kPointRotationRmsDeg = 1.5;
+constexpr double kBoardTranslationMedianMm = 0.2;
+constexpr double kBoardRotationMedianDeg = 0.07;
+// The refinement must beat the closed form by this factor where the data
+// carry the information (no robot noise), and never be worse with it.
+constexpr double kRefinementGain = 2.0;
+constexpr double kMinCoverage = 0.9;  // fraction of trials within 3 sigma (small sample)
+constexpr int kPointTrials = 12;
+constexpr int kBoardTrials = 6;
+constexpr int kPoses = 20;
+
+SensorModel default_sensor() {
+  return load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
+}
+
+bool within_3_sigma(const HandEyeResult& r, const Transform& truth) {
+  const PoseError e = pose_error_S(r.T_N_S, truth);
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(e.t_mm[i]) > 3.0 * r.sigma_t_mm[i]) return false;
+    if (std::abs(e.rot_rad[i]) * kRadToDeg > 3.0 * r.sigma_rot_deg[i]) return false;
+  }
+  return true;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// ------------------------------------------------------- gradient checks ---
+
+void expect_gradients_ok(const ceres::CostFunction& cost,
+                         const std::vector<const ceres::Manifold*>& manifolds,
+                         const std::vector<const double*>& params) {
+  // Ceres' default relative step (1e-6) gives a numeric derivative 14 % off
+  // on the board's 700 mm coordinate (an independent central difference at
+  // 1e-1..1e-4 mm agrees with the automatic one); 1e-8 agrees as well.
+  ceres::NumericDiffOptions nd;
+  nd.relative_step_size = kNumericRelativeStep;
+  ceres::GradientChecker checker(&cost, &manifolds, nd);
+  ceres::GradientChecker::ProbeResults results;
+  EXPECT_TRUE(checker.Probe(params.data(), kGradientRelativePrecision, &results))
+      << results.error_log;
+}
+
+TEST(CostFunctionGradients, PointHandEye) {
+  const Transform T_B_N =
+      make_transform(Eigen::Vector3d(700, 100, 500), Eigen::Quaterniond(0.2, 0.9, -0.3, 0.1));
+  Matrix6d L = flange_pose_sqrt_cov(2e-4, 0.1);
+  L(3, 0) = 0.03;  // a full (non-diagonal) square root
+  auto* functor = new detail::PointHandEyeCost(T_B_N, L, Eigen::Vector3d(0.0, 1.5, -2.0), 0.02);
+  ceres::AutoDiffCostFunction<detail::PointHandEyeCost, 3, 4, 3, 3, 6> cost(functor);
+  const Eigen::Quaterniond q = Eigen::Quaterniond(0.7, 0.1, -0.2, 0.6).normalized();
+  const double q_N_S[4] = {q.x(), q.y(), q.z(), q.w()};
+  const double t_N_S[3] = {55, -8, 185};
+  const double p_B[3] = {750, 120, 250};
+  const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
+  ceres::EigenQuaternionManifold quat;
+  expect_gradients_ok(cost, {&quat, nullptr, nullptr, nullptr}, {q_N_S, t_N_S, p_B, e});
+}
+
+TEST(CostFunctionGradients, PosePrior) {
+  ceres::AutoDiffCostFunction<detail::PosePriorCost, 6, 6> cost(new detail::PosePriorCost);
+  const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
+  expect_gradients_ok(cost, {nullptr}, {e});
+}
+
+TEST(CostFunctionGradients, BoardReprojection) {
+  const SensorModel sensor = default_sensor();
+  const auto set = make_board_set(1, 7, sensor);
+  ASSERT_EQ(set.observations.size(), 1u);
+  const auto& o = set.observations[0];
+  auto* functor = new detail::BoardReprojectionCost(
+      o.T_B_N, o.pose_sqrt_cov, sensor.T_S_K.inverse(), detail::CameraParams::from(sensor.camera),
+      o.p_T[5], o.uv[5], o.sigma_px);
+  ceres::AutoDiffCostFunction<detail::BoardReprojectionCost, 2, 4, 3, 4, 3, 6> cost(functor);
+  const Eigen::Quaterniond q(set.T_N_S_true.linear());
+  const Eigen::Quaterniond qb(set.T_B_T_true.linear());
+  const double q_N_S[4] = {q.x(), q.y(), q.z(), q.w()};
+  const double q_B_T[4] = {qb.x(), qb.y(), qb.z(), qb.w()};
+  const Eigen::Vector3d t = set.T_N_S_true.translation(), tb = set.T_B_T_true.translation();
+  const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
+  ceres::EigenQuaternionManifold quat;
+  expect_gradients_ok(cost, {&quat, nullptr, &quat, nullptr, nullptr},
+                      {q_N_S, t.data(), q_B_T, tb.data(), e});
+}
+
+TEST(CameraModel, TemplatedProjectionEqualsSensorModel) {
+  constexpr double kPixelTolerance = 1e-9;
+  const SensorModel sensor = default_sensor();
+  const detail::CameraParams cam = detail::CameraParams::from(sensor.camera);
+  for (const Eigen::Vector3d& p_K :
+       {Eigen::Vector3d(0.5, -0.3, 100.0), Eigen::Vector3d(-4.0, 2.0, 95.0),
+        Eigen::Vector3d(6.0, 3.0, 110.0)}) {
+    const auto expected = sensor.project_K(p_K);
+    ASSERT_TRUE(expected);
+    EXPECT_NEAR((cam.project<double>(p_K) - *expected).norm(), 0.0, kPixelTolerance);
+  }
+}
+
+TEST(Chi2Quantile, MatchesTables) {
+  constexpr double kRelative = 0.025;  // Wilson-Hilferty at p = 0.999
+  EXPECT_NEAR(chi2_quantile(3, 0.999), 16.266, 16.266 * kRelative);
+  EXPECT_NEAR(chi2_quantile(6, 0.999), 22.458, 22.458 * kRelative);
+  EXPECT_NEAR(chi2_quantile(2, 0.99), 9.210, 9.210 * kRelative);
+}
+
+// ---------------------------------------------------------- point-based ---
+
+TEST(PointBased, RecoversTruthWithoutNoise) {
+  SyntheticOptions o;
+  o.joint_sigma_deg = 0.0;
+  o.point_sigma_mm = 0.0;
+  o.outliers = 0;
+  auto set = make_point_set(kPoses, 11, o);
+  for (auto& ob : set.observations) ob.sigma_mm = 0.02;  // stated noise must stay positive
+  const HandEyeResult r = calibrate_point_based(set.observations);
+  ASSERT_TRUE(r.ok) << r.error;
+  const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
+  EXPECT_LT(e.t_mm.norm(), kNoiseFreeTranslationMm);
+  EXPECT_LT(e.rot_rad.norm() * kRadToDeg, kNoiseFreeRotationDeg);
+  EXPECT_LT((r.p_B - set.p_B_true).norm(), kNoiseFreeTranslationMm);
+}
+
+TEST(PointBased, AccuracyHonestSigmaAndOutlierFlags) {
+  std::vector<double> et, er;
+  int covered = 0;
+  for (int k = 0; k < kPointTrials; ++k) {
+    const auto set = make_point_set(kPoses, 1000 + k);
+    const HandEyeResult r = calibrate_point_based(set.observations);
+    ASSERT_TRUE(r.ok) << r.error;
+    const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
+    et.push_back(e.t_mm.squaredNorm());
+    er.push_back(std::pow(e.rot_rad.norm() * kRadToDeg, 2));
+    covered += within_3_sigma(r, set.T_N_S_true) ? 1 : 0;
+    for (std::size_t j = 0; j < set.is_outlier.size(); ++j) {
+      EXPECT_EQ(r.observations[j].outlier, set.is_outlier[j])
+          << "trial " << k << " " << r.observations[j].label;
+    }
+    EXPECT_EQ(r.outlier_count, 2);
+  }
+  const double rms_t = std::sqrt(std::accumulate(et.begin(), et.end(), 0.0) / et.size());
+  const double rms_r = std::sqrt(std::accumulate(er.begin(), er.end(), 0.0) / er.size());
+  EXPECT_LT(rms_t, kPointTranslationRmsMm);
+  EXPECT_LT(rms_r, kPointRotationRmsDeg);
+  EXPECT_GE(covered, kMinCoverage * kPointTrials);
+}
+
+TEST(PointBased, SphereCentresFromProfiles) {
+  SyntheticOptions o;
+  o.sphere = true;
+  const auto set = make_point_set(kPoses, 21, o);
+  ASSERT_EQ(static_cast<int>(set.observations.size()), kPoses);
+  const HandEyeResult r = calibrate_point_based(set.observations);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_TRUE(within_3_sigma(r, set.T_N_S_true));
+}
+
+TEST(PointBased, JointAnglesThroughTheRobotModel) {
+  const robot::Kinematics kin(robot::load_robot_model(robot::default_robot_model_path()));
+  SyntheticOptions o;
+  o.fk = [&](const Vector6d& q) { return kin.forward(q); };
+  o.ik = [&](const Transform& T, const Vector6d& seed) -> std::optional<Vector6d> {
+    const auto q = kin.inverse_nearest(T, seed);
+    if (!q) return std::nullopt;
+    return Vector6d(*q);
+  };
+  o.q_seed = kin.model().q_home;
+  const auto set = make_point_set(kPoses, 31, o);
+  ASSERT_EQ(static_cast<int>(set.observations.size()), kPoses);
+  const HandEyeResult r = calibrate_point_based(set.observations);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_TRUE(within_3_sigma(r, set.T_N_S_true));
+}
+
+TEST(PointBased, RefusesRotationsAboutOneAxis) {
+  SyntheticOptions o;
+  o.rotate_about_one_axis = true;
+  o.outliers = 0;
+  const HandEyeResult r = calibrate_point_based(make_point_set(kPoses, 41, o).observations);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("degenerate"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("about one axis"), std::string::npos) << r.error;
+}
+
+TEST(PointBased, RefusesPureTranslations) {
+  SyntheticOptions o;
+  o.no_rotation = true;
+  o.outliers = 0;
+  const HandEyeResult r = calibrate_point_based(make_point_set(kPoses, 42, o).observations);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("hardly rotates"), std::string::npos) << r.error;
+}
+
+TEST(PointBased, RefusesFeatureOnOneLine) {
+  SyntheticOptions o;
+  o.feature_on_a_line = true;
+  o.outliers = 0;
+  o.point_sigma_mm = 0.0;
+  auto obs = make_point_set(kPoses, 43, o).observations;
+  for (auto& ob : obs) ob.sigma_mm = 0.02;
+  const HandEyeResult r = calibrate_point_based(obs);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("one line"), std::string::npos) << r.error;
+}
+
+TEST(PointBased, RefusesTooFewAndNamesBadObservation) {
+  auto set = make_point_set(4, 44);
+  HandEyeResult r = calibrate_point_based(set.observations);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("too few"), std::string::npos) << r.error;
+
+  set = make_point_set(kPoses, 45);
+  set.observations[7].p_S.y() = std::nan("");
+  r = calibrate_point_based(set.observations);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("pose 7"), std::string::npos) << r.error;
+}
+
+// ----------------------------------------------------------- pose-based ---
+
+struct BoardTrial {
+  double refined_t, refined_r, closed_t, closed_r;
+  bool covered;
+};
+
+BoardTrial board_trial(const SensorModel& sensor, std::uint64_t seed, const SyntheticOptions& o) {
+  const auto set = make_board_set(kPoses, seed, sensor, ChessboardSpec{}, o);
+  const HandEyeResult r = calibrate_pose_based(set.observations, sensor);
+  EXPECT_TRUE(r.ok) << r.error;
+  BoardTrial t{};
+  const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
+  t.refined_t = e.t_mm.norm();
+  t.refined_r = e.rot_rad.norm() * kRadToDeg;
+  t.closed_t = t.closed_r = INFINITY;
+  for (const auto& cf : r.closed_form) {
+    if (!cf.ok) continue;
+    const PoseError c = pose_error_S(cf.T_N_S, set.T_N_S_true);
+    t.closed_t = std::min(t.closed_t, c.t_mm.norm());
+    t.closed_r = std::min(t.closed_r, c.rot_rad.norm() * kRadToDeg);
+  }
+  t.covered = within_3_sigma(r, set.T_N_S_true);
+  for (std::size_t j = 0; j < set.is_outlier.size(); ++j) {
+    if (set.is_outlier[j]) {
+      EXPECT_TRUE(r.observations[j].outlier) << "seed " << seed << " pose " << j;
+    }
+  }
+  return t;
+}
+
+TEST(PoseBased, RefinementBeatsClosedFormWhereTheDataAllow) {
+  const SensorModel sensor = default_sensor();
+  SyntheticOptions o;
+  o.joint_sigma_deg = 0.0;  // the camera limits: the refinement uses all pixels jointly
+  o.outliers = 0;
+  std::vector<double> rt, rr, ct, cr;
+  for (int k = 0; k < kBoardTrials; ++k) {
+    const BoardTrial t = board_trial(sensor, 5000 + k, o);
+    rt.push_back(t.refined_t);
+    rr.push_back(t.refined_r);
+    ct.push_back(t.closed_t);
+    cr.push_back(t.closed_r);
+  }
+  EXPECT_GE(median(ct) / median(rt), kRefinementGain);
+  EXPECT_GE(median(cr) / median(rr), kRefinementGain);
+}
+
+TEST(PoseBased, IssueNoiseAccuracyHonestSigmaAndOutliers) {
+  const SensorModel sensor = default_sensor();
+  std::vector<double> rt, rr, ct, cr;
+  int covered = 0;
+  for (int k = 0; k < kBoardTrials; ++k) {
+    const BoardTrial t = board_trial(sensor, 6000 + k, SyntheticOptions{});
+    rt.push_back(t.refined_t);
+    rr.push_back(t.refined_r);
+    ct.push_back(t.closed_t);
+    cr.push_back(t.closed_r);
+    covered += t.covered ? 1 : 0;
+  }
+  EXPECT_LT(median(rt), kBoardTranslationMedianMm);
+  EXPECT_LT(median(rr), kBoardRotationMedianDeg);
+  EXPECT_LE(median(rt), median(ct));
+  EXPECT_LE(median(rr), median(cr));
+  EXPECT_GE(covered, kMinCoverage * kBoardTrials);
+}
+
+TEST(PoseBased, RefusesRotationsAboutOneAxis) {
+  const SensorModel sensor = default_sensor();
+  SyntheticOptions o;
+  o.rotate_about_one_axis = true;
+  o.outliers = 0;
+  const HandEyeResult r =
+      calibrate_pose_based(make_board_set(kPoses, 51, sensor, {}, o).observations, sensor);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("about one axis"), std::string::npos) << r.error;
+}
+
+TEST(PoseBased, RefusesMismatchedCorners) {
+  const SensorModel sensor = default_sensor();
+  auto set = make_board_set(kPoses, 52, sensor);
+  set.observations[3].uv.pop_back();
+  const HandEyeResult r = calibrate_pose_based(set.observations, sensor);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("pose 3"), std::string::npos) << r.error;
+}
+
+}  // namespace
+}  // namespace seamtrack::calib
