@@ -1,16 +1,17 @@
 // The whole pipeline on exact synthetic images (no renderer involved): seam
 // point per joint type, ROI handling in full-frame coordinates, bad input.
+#include "seamtrack/vision/pipeline.hpp"
+
 #include <gtest/gtest.h>
 
-#include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
 namespace {
 
-constexpr double kSeamTolMm = 0.010;      // issue 4 target, noisy images
+constexpr double kSeamTolMm = 0.010;  // issue 4 target, noisy images
 constexpr double kAlphaTolRad = 0.1 * M_PI / 180.0;
-constexpr double kColumnTolPx = 1.0;      // seam column vs the exact one
+constexpr double kColumnTolPx = 1.0;  // seam column vs the exact one
 
 struct Case {
   JointType joint;
@@ -19,8 +20,8 @@ struct Case {
   double alpha;
 };
 
-cv::Mat image_of(const SensorModel& model, const Roi& roi, const test::SurfaceFn& z, double noise, unsigned seed,
-                 test::ExactStripe* ex_out = nullptr) {
+cv::Mat image_of(const SensorModel& model, const Roi& roi, const test::SurfaceFn& z, double noise,
+                 unsigned seed, test::ExactStripe* ex_out = nullptr) {
   const test::ExactStripe ex = test::exact_stripe(model, roi, z);
   std::vector<std::optional<double>> local(ex.row.size());
   for (std::size_t i = 0; i < ex.row.size(); ++i)
@@ -43,7 +44,10 @@ std::vector<Case> cases() {
        },
        {-0.45, 0.30},
        0.0},
-      {JointType::kFillet, [](double y) -> std::optional<double> { return 1.0 - std::abs(y - 0.7); }, {0.7, 1.0}, 0.0},
+      {JointType::kFillet,
+       [](double y) -> std::optional<double> { return 1.0 - std::abs(y - 0.7); },
+       {0.7, 1.0},
+       0.0},
       {JointType::kVGroove,
        [t30](double y) -> std::optional<double> {
          const double r = std::abs(y + 0.2);
@@ -88,7 +92,8 @@ TEST(Pipeline, AnRoiGivesTheSameFullFrameAnswer) {
   const Roi full{0, 0, 512, 256}, roi{160, 40, 256, 160};
   const cv::Mat a = image_of(model, full, c.z, 0.0, 1);
   const SeamMeasurement ma = pipeline.process(a, full);
-  const SeamMeasurement mb = pipeline.process(a(cv::Rect(roi.x, roi.y, roi.width, roi.height)), roi, &detail);
+  const SeamMeasurement mb =
+      pipeline.process(a(cv::Rect(roi.x, roi.y, roi.width, roi.height)), roi, &detail);
   ASSERT_EQ(ma.status, SeamStatus::kOk);
   ASSERT_EQ(mb.status, SeamStatus::kOk);
   EXPECT_NEAR(ma.column, mb.column, 1e-6 + 0.05);
@@ -103,12 +108,16 @@ TEST(Pipeline, DarkImageIsNoLineAndBadInputIsError) {
   Pipeline pipeline(cfg);
   PipelineDetail detail(pipeline);
   const Roi full{0, 0, 512, 256};
-  EXPECT_EQ(pipeline.process(cv::Mat(256, 512, CV_8UC1, cv::Scalar(5)), full).status, SeamStatus::kNoLine);
-  EXPECT_EQ(pipeline.process(cv::Mat(256, 512, CV_8UC3, cv::Scalar(5)), full, &detail).status, SeamStatus::kError);
+  EXPECT_EQ(pipeline.process(cv::Mat(256, 512, CV_8UC1, cv::Scalar(5)), full).status,
+            SeamStatus::kNoLine);
+  EXPECT_EQ(pipeline.process(cv::Mat(256, 512, CV_8UC3, cv::Scalar(5)), full, &detail).status,
+            SeamStatus::kError);
   EXPECT_EQ(detail.error, FrameError::kBadType);
-  EXPECT_EQ(pipeline.process(cv::Mat(200, 512, CV_8UC1, cv::Scalar(5)), full, &detail).status, SeamStatus::kError);
+  EXPECT_EQ(pipeline.process(cv::Mat(200, 512, CV_8UC1, cv::Scalar(5)), full, &detail).status,
+            SeamStatus::kError);
   EXPECT_EQ(detail.error, FrameError::kSizeMismatch);
-  EXPECT_EQ(pipeline.process(cv::Mat(10, 10, CV_8UC1, cv::Scalar(5)), Roi{510, 0, 10, 10}, &detail).status,
+  EXPECT_EQ(pipeline.process(cv::Mat(10, 10, CV_8UC1, cv::Scalar(5)), Roi{510, 0, 10, 10}, &detail)
+                .status,
             SeamStatus::kError);
   EXPECT_EQ(detail.error, FrameError::kRoiOutside);
 }

@@ -200,11 +200,14 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     for (int i = 0; i + 1 < out.count; ++i) {
       const Segment& a = out.seg[static_cast<std::size_t>(i)];
       const Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
-      // Neighbours of one chain, or pieces that only an outlier or two
-      // (already dropped) separated.
-      const float col_gap = pr.column[static_cast<std::size_t>(b.first)] -
-                            pr.column[static_cast<std::size_t>(a.last)];
-      if (a.chain != b.chain && col_gap > static_cast<float>(params_.max_gap_columns + 3)) continue;
+      // Neighbours of one chain, or pieces that only a few dropped outlier
+      // points separate (not a gap of missing columns: that may be the seam).
+      if (a.chain != b.chain) {
+        const float col_gap = pr.column[static_cast<std::size_t>(b.first)] -
+                              pr.column[static_cast<std::size_t>(a.last)];
+        if (b.first - a.last < 2 || col_gap > static_cast<float>(params_.max_gap_columns + 3))
+          continue;
+      }
       Segment u = fit_masked(pr, a.first, b.last, mask);
       if (u.rms_mm > params_.merge_rms_mm || u.max_dev_mm > params_.merge_max_mm) continue;
       u.chain = a.chain;

@@ -91,6 +91,21 @@ bool usable(const Segment& s, const SeamParams& p) {
   return s.length_mm() >= p.min_length_mm;
 }
 
+// A line's true end lies between its last sampled column and the next one:
+// half a column beyond the last point on average (the first / last point
+// alone would bias every edge half a column into the material).
+double column_pitch_mm(const Profile& pr, const Segment& s) {
+  const double cols =
+      pr.column[static_cast<std::size_t>(s.last)] - pr.column[static_cast<std::size_t>(s.first)];
+  return cols > 0.0 ? s.length_mm() / cols : 0.0;
+}
+Eigen::Vector2d end_edge(const Profile& pr, const Segment& s) {
+  return s.end + 0.5 * column_pitch_mm(pr, s) * s.dir;
+}
+Eigen::Vector2d start_edge(const Profile& pr, const Segment& s) {
+  return s.start - 0.5 * column_pitch_mm(pr, s) * s.dir;
+}
+
 // Consecutive usable segments (i before j, no usable segment between).
 template <typename F>
 void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
@@ -139,7 +154,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         if (angle_between(a.dir, b.dir) > parallel_tol) return;
         const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
         const Eigen::Vector2d nrm = normal_to_sensor(t);
-        const Eigen::Vector2d g = b.start - a.end;
+        const Eigen::Vector2d g = start_edge(pr, b) - end_edge(pr, a);
         const double along = g.dot(t);
         if (along < -0.1) return;  // overlapping pieces are not two plates
         const double step = std::abs(nrm.dot(b.centroid - a.centroid));
@@ -156,8 +171,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const bool a_is_minus = a.centroid.x() < b.centroid.x();
       const Segment& minus = a_is_minus ? a : b;
       const Segment& plus = a_is_minus ? b : a;
-      edge_a = a.end;
-      edge_b = b.start;
+      edge_a = end_edge(pr, a);
+      edge_b = start_edge(pr, b);
       if (p.joint == JointType::kButt) {
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
@@ -169,7 +184,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // sensor).
         const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
         const Segment& lower = a_upper ? b : a;
-        const Eigen::Vector2d edge = a_upper ? a.end : b.start;
+        const Eigen::Vector2d edge = a_upper ? edge_a : edge_b;
         if (!intersect(edge, n_yz, lower.centroid, lower.dir, &point)) {
           ch.found = false;
           break;
@@ -237,8 +252,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       Eigen::Vector2d x;
       intersect(a.centroid, a.dir, b.centroid, b.dir, &x);
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
-      edge_a = a.end;
-      edge_b = b.start;
+      edge_a = end_edge(pr, a);
+      edge_b = start_edge(pr, b);
       const Eigen::Vector2d t(-n_yz.y(), n_yz.x());  // across the groove
       gap = std::abs((edge_b - edge_a).dot(t));
       if (gap > p.root_gap_min_mm) {

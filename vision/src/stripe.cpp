@@ -185,8 +185,8 @@ using I16x8 = std::int16_t __attribute__((vector_size(16)));
 // strongest bands, each pick at least two bands away from the earlier picks
 // (a line straddling two bands is one candidate). Vectorised over 8 columns;
 // the scalar loop handles the remainder and is the reference.
-void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t* floor_out, std::int16_t* band_out,
-               std::uint16_t* val_out, bool simd) {
+void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t* floor_out,
+               std::int16_t* band_out, std::uint16_t* val_out, bool simd) {
   const int w8 = simd ? w - w % 8 : 0;
   for (int c = 0; c < w8; c += 8) {
     U16x8 fl = load<U16x8>(bm + c);
@@ -302,8 +302,8 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
   const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
   column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
-  top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_, floor_.data(),
-            top_band_.data(), top_val_.data(), params_.use_simd);
+  top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_,
+            floor_.data(), top_band_.data(), top_val_.data(), params_.use_simd);
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
   select_by_continuity(w);
 
@@ -352,7 +352,8 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   int band_idx[8];
   int nbands = 0;
   for (int k = 0; k < kmax_; ++k) {
-    const auto idx = static_cast<std::size_t>(k) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
+    const auto idx =
+        static_cast<std::size_t>(k) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
     if (top_val_[idx] < thr_peak || top_band_[idx] < 0) break;
     band_idx[nbands++] = top_band_[idx];
   }

@@ -81,9 +81,9 @@ struct SegmentList {
 };
 
 struct SegmentParams {
-  double split_tol_mm = 0.035;  // split where a point lies farther than this from the chord
-  double merge_rms_mm = 0.012;  // neighbours merge when one line fits both this well...
-  double merge_max_mm = 0.035;  // ...and no point lies farther than this
+  double split_tol_mm = 0.06;   // split where a point lies farther than this from the chord
+  double merge_rms_mm = 0.025;  // neighbours merge when one line fits both this well...
+  double merge_max_mm = 0.08;   // ...and no point lies farther than this
   int min_points = 6;           // shorter pieces are outliers
   double max_jump_mm = 0.25;    // a larger step between consecutive points starts a new chain
   int max_gap_columns = 3;      // more missing columns than this start a new chain

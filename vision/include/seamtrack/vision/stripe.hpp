@@ -142,8 +142,8 @@ class StripeExtractor {
   std::vector<std::uint16_t> band_max_;  // bands x width
   std::vector<Candidate> cand_;          // width x kmax
   std::vector<std::uint8_t> cand_count_;
-  std::vector<std::uint16_t> floor_;     // per column: darkest band's maximum
-  std::vector<std::int16_t> top_band_;   // kmax x width: strongest bands
+  std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
+  std::vector<std::int16_t> top_band_;  // kmax x width: strongest bands
   std::vector<std::uint16_t> top_val_;
   std::vector<float> dp_cost_;        // width x (kmax + 1)
   std::vector<std::int8_t> dp_back_;  // width x (kmax + 1)
