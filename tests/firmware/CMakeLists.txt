@@ -4,7 +4,19 @@ seamtrack_add_test(firmware_tests
   DEPS seamtrack::firmware seamtrack::net seamtrack::vision
   TIMEOUT 600)
 add_dependencies(firmware_tests seamtrackd)
-target_compile_definitions(firmware_tests PRIVATE SEAMTRACKD_PATH="$<TARGET_FILE:seamtrackd>")
+# In a cross build ctest runs the tests through CMAKE_CROSSCOMPILING_EMULATOR,
+# but a daemon they exec() would not run (qemu-user without binfmt): the tests
+# then start it through a wrapper that calls the emulator (issue 9).
+if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
+  list(JOIN CMAKE_CROSSCOMPILING_EMULATOR "\" \"" emulator_words)
+  file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/seamtrackd-emulated
+       CONTENT "#!/bin/sh\nexec \"${emulator_words}\" \"$<TARGET_FILE:seamtrackd>\" \"$@\"\n"
+       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+  set(seamtrackd_for_tests ${CMAKE_CURRENT_BINARY_DIR}/seamtrackd-emulated)
+else()
+  set(seamtrackd_for_tests $<TARGET_FILE:seamtrackd>)
+endif()
+target_compile_definitions(firmware_tests PRIVATE SEAMTRACKD_PATH="${seamtrackd_for_tests}")
 
 seamtrack_add_test(firmware_netns_tests
   LABELS firmware netns
