@@ -209,14 +209,20 @@ void bm_floor_cvsum(benchmark::State& state) {
 // Captures the medians for the table while printing the usual console output.
 class TableReporter : public benchmark::ConsoleReporter {
  public:
-  std::map<std::string, double> median_us;
+  std::map<std::string, double> median_us;  // wall clock
+  std::map<std::string, double>
+      median_cpu_us;  // CPU time of the thread (the figure on a busy machine)
   void ReportRuns(const std::vector<Run>& runs) override {
-    for (const Run& r : runs)
-      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median")
+    for (const Run& r : runs) {
+      if (r.run_type == Run::RT_Aggregate && r.aggregate_name == "median") {
         median_us[r.run_name.str()] = r.GetAdjustedRealTime();
-      else if (r.run_type == Run::RT_Iteration && r.repetitions <= 1 &&
-               !median_us.count(r.run_name.str()))
+        median_cpu_us[r.run_name.str()] = r.GetAdjustedCPUTime();
+      } else if (r.run_type == Run::RT_Iteration && r.repetitions <= 1 &&
+                 !median_us.count(r.run_name.str())) {
         median_us[r.run_name.str()] = r.GetAdjustedRealTime();
+        median_cpu_us[r.run_name.str()] = r.GetAdjustedCPUTime();
+      }
+    }
     ConsoleReporter::ReportRuns(runs);
   }
 };
@@ -278,7 +284,12 @@ int main(int argc, char** argv) {
   seamtrack::vision::register_all();
   seamtrack::vision::TableReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
+  std::printf("\n-- wall-clock medians --");
   seamtrack::vision::print_table(reporter.median_us);
+  std::printf(
+      "\n-- CPU-time medians (equal to wall clock on an idle core; use these on a shared machine) "
+      "--");
+  seamtrack::vision::print_table(reporter.median_cpu_us);
   benchmark::Shutdown();
   return 0;
 }

@@ -356,7 +356,11 @@ int run(const Options& o) {
       }
     }
     if (detail_ptr && !o.overlay.empty()) {
-      const fs::path out = fs::path(o.overlay) / (fs::path(file).stem().string() + "_overlay.png");
+      // <parent dir>_<stem>_overlay.png: images of several directories do not collide.
+      const fs::path src(file);
+      const std::string parent = src.parent_path().filename().string();
+      const fs::path out = fs::path(o.overlay) / ((parent.empty() ? "" : parent + "_") +
+                                                  src.stem().string() + "_overlay.png");
       const cv::Mat ov = overlay(img, roi, sensor, *detail, m, full_scale);
       bool ok = false;
       try {
