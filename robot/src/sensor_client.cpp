@@ -60,6 +60,8 @@ void SensorClient::drain_results() {
       }
       const Nanos t_arrival = d.t_rx_ns + options_.robot_clock_offset_ns;  // robot clock
       if (tracker_.on_result(h.seq, r, t_arrival) != MatchResult::kMatched) continue;
+      if (result_log_.size() < result_log_.capacity())
+        result_log_.push_back(LoggedResult{h.seq, r});
       if (r.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
       for (auto& p : pending_) {
         if (!p.push(PendingResult{h.seq, r})) ++loop_.pending_overflow;

@@ -23,6 +23,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "seamtrack/net/udp.hpp"
 #include "seamtrack/robot/joint_history.hpp"
@@ -41,6 +42,9 @@ struct SensorClientOptions {
   TrackerOptions tracker;
   SyncParams sync;
   std::size_t buffer_capacity = 1 << 15;
+  // Keep every matched result (seq, result) for diagnostics and ground-truth
+  // evaluation in simulation; reserved up front, full = not recorded.
+  std::size_t result_log_capacity = 0;
 };
 
 struct ClientLoopStats {
@@ -69,6 +73,11 @@ class SensorClient {
   }
   Nanos robot_now_ns() const;
   std::uint16_t local_port() const { return endpoint_->port(); }
+  struct LoggedResult {
+    std::uint32_t seq = 0;
+    net::Result result;
+  };
+  const std::vector<LoggedResult>& result_log() const { return result_log_; }
 
  private:
   SensorClient(const SensorClientOptions& options, const Kinematics& kinematics);
@@ -104,6 +113,7 @@ class SensorClient {
   std::array<PendingFifo, kSyncModeCount> pending_;
   std::array<net::RxDatagram, 8> rx_{};
   ClientLoopStats loop_;
+  std::vector<LoggedResult> result_log_;
   std::uint32_t seq_ = 0;
   std::atomic_bool stop_{false};
 };
