@@ -481,15 +481,36 @@ struct Renderer::Impl {
         if (c_lo < std::min(uva.x(), uvb.x()) - pad || c_lo > std::max(uva.x(), uvb.x()) + pad)
           continue;
       }
-      const double len_px = (uvb - uva).norm();
+      // The stretch [A0, A1] of the segment to search, in pieces.
+      double A0 = 0.0, A1 = 1.0;
+      Eigen::Vector2d uvA0 = uva, uvA1 = uvb;
+      if (c_lo == c_hi && (uva.x() - c_lo) * (uvb.x() - c_lo) < 0.0) {
+        // One column: the projection is nearly linear, so a short stretch
+        // around the linear estimate brackets the root (checked; else the
+        // whole segment is searched).
+        const double du = uvb.x() - uva.x();
+        const double a_est = (c_lo - uva.x()) / du;
+        const double half = std::min(0.5, kPieceMaxPx / 4.0 / std::abs(du));
+        const double b0 = std::max(0.0, a_est - half), b1 = std::min(1.0, a_est + half);
+        Eigen::Vector2d uvb0, uvb1;
+        if (project(pa.p_S + b0 * (pb.p_S - pa.p_S), uvb0) &&
+            project(pa.p_S + b1 * (pb.p_S - pa.p_S), uvb1) &&
+            (uvb0.x() - c_lo) * (uvb1.x() - c_lo) < 0.0) {
+          A0 = b0;
+          A1 = b1;
+          uvA0 = uvb0;
+          uvA1 = uvb1;
+        }
+      }
+      const double len_px = (uvA1 - uvA0).norm();
       const int n = std::clamp(static_cast<int>(std::ceil(len_px / kPieceMaxPx)), 1, 4096);
-      double a0 = 0.0;
-      Eigen::Vector2d uv0 = uva;
+      double a0 = A0;
+      Eigen::Vector2d uv0 = uvA0;
       for (int k = 1; k <= n; ++k) {
-        const double a1 = static_cast<double>(k) / n;
+        const double a1 = A0 + (A1 - A0) * static_cast<double>(k) / n;
         Eigen::Vector2d uv1;
         if (k == n) {
-          uv1 = uvb;
+          uv1 = uvA1;
         } else if (!project(pa.p_S + a1 * (pb.p_S - pa.p_S), uv1)) {
           a0 = a1;
           continue;
