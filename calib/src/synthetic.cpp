@@ -228,7 +228,11 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed, const SyntheticO
   set.is_outlier.assign(set.observations.size(), false);
   for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
     const double a = rng.uniform(-M_PI, M_PI);
-    set.observations[j].p_S += o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+    const Eigen::Vector3d shift = o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+    set.observations[j].p_S += shift;
+    if (o.sphere) {
+      for (auto& p : set.profiles_S[j]) p += shift;  // the profile as saved carries the outlier too
+    }
     set.is_outlier[j] = true;
   }
   return set;
