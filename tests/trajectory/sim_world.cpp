@@ -93,7 +93,9 @@ JointVector SimWorld::q_measured_at(double tau_ns) const {
     if (tau_ns <= t1) {
       const double t0 = static_cast<double>(measured_[i - 1].first);
       const double u = (tau_ns - t0) / (t1 - t0);
-      return (1.0 - u) * measured_[i - 1].second + u * measured_[i].second;
+      const JointVector& q0 = measured_[i - 1].second;
+      const JointVector& q1 = measured_[i].second;
+      return (1.0 - u) * q0 + u * q1;
     }
   }
   return measured_.back().second;
@@ -143,7 +145,8 @@ void SimWorld::sensor_cycle(std::vector<SeamLocation>& arrived) {
   const double d_net_cal =
       static_cast<double>(tm.wire_delay_ns) + 0.5 * static_cast<double>(tm.wire_jitter_ns);
   const double t_s_robot = t_send_robot + d_net_cal + (t_seam_sensor - t_rx_sensor);
-  const JointVector q_s = q_measured_at(t_s_robot - off_r);
+  JointVector q_s = cfg_.ideal_sync ? q_true_at(tau_start + frame.seam_offset_ns)
+                                    : q_measured_at(t_s_robot - off_r);
   const Transform T_B_S = kin_.forward(q_s) * T_N_S;
   const Transform T_B_C = T_B_S * seam_frame_T_S_C(m.p_S, m.alpha_rad);
   arrived.push_back(make_seam_location(static_cast<std::uint64_t>(j), T_B_C, m));

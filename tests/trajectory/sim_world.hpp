@@ -31,6 +31,9 @@ struct SimWorldConfig {
   double result_loss = 0.0;          // probability that a result packet is lost
   // After this many triggers the sensor stops answering (-1: never).
   long answer_triggers = -1;
+  // Diagnostic: synchronise with the true joints at the true seam time
+  // (no interpolation, no encoder noise, no timing error).
+  bool ideal_sync = false;
   std::uint64_t seed = 1;
 };
 

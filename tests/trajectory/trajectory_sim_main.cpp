@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   double pursuit = -1.0, accel = -1.0, window = -1.0, omega = -1.0, spacing = -1.0;
   long stop_answering = -1;
+  bool ideal_sync = false;
   app.add_option("--procedure", procedure_name,
                  "teach-known, teach-unknown, track-known, track-unknown");
   app.add_option("--seam", shape_name,
@@ -34,6 +35,8 @@ int main(int argc, char** argv) {
                  "the sensor stops answering after N triggers");
   app.add_option("--sensor", sensor_path, "sensor model");
   app.add_option("--seed", seed);
+  app.add_flag("--ideal-sync", ideal_sync,
+               "diagnostic: synchronise with the true joints at the true time");
   app.add_option("--pursuit", pursuit, "teach-unknown: aim this far ahead on the estimate (mm)");
   app.add_option("--accel", accel, "accel = decel (mm/s^2)");
   app.add_option("--prediction-window", window, "seam buffer end-fit window (mm)");
@@ -64,6 +67,7 @@ int main(int argc, char** argv) {
     Scene scene = make_scene(*procedure, shape, kin, speed);
     SimWorldConfig world = default_world(unreliable, loss, seed);
     world.answer_triggers = stop_answering;
+    world.ideal_sync = ideal_sync;
     if (pursuit > 0) scene.options.pursuit_mm = pursuit;
     if (accel > 0) scene.options.motion.accel_mm_s2 = scene.options.motion.decel_mm_s2 = accel;
     if (window > 0) scene.options.seam.prediction_window_mm = window;
