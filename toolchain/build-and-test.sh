@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
-# Installs the dependencies, builds, and runs the whole test suite: the
-# shipping build (RelWithDebInfo) and the ASan+UBSan build. This is what CI
-# runs (.ci/run). Exits non-zero if anything fails.
+# Installs the dependencies, builds, and runs the whole test suite. This is
+# what CI runs (.ci/run). Exits non-zero if anything fails.
 #
-#   toolchain/build-and-test.sh            everything
-#   SEAMTRACK_SKIP_ASAN=1 toolchain/...    only the shipping build's tests
+#  1. the shipping build (RelWithDebInfo, preset `default`): every test;
+#  2. the ASan+UBSan build (preset `asan`) of the sensor-side parts, the code
+#     that takes untrusted packets, images and config files (core, net,
+#     vision with the renderer, firmware): their tests under the sanitizers.
+#     SEAMTRACK_ASAN_SCOPE=all sanitizes every part (about twice as long);
+#     SEAMTRACK_SKIP_ASAN=1 skips step 2.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
+start=$(date +%s)
 
 toolchain/install-deps.sh
 
@@ -20,7 +24,18 @@ ctest --preset default -j "$jobs" --label-exclude hardware
 if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
   echo "== build: asan (ASan+UBSan)"
   cmake --preset asan >/dev/null
-  cmake --build --preset asan -j "$jobs"
+  if [ "${SEAMTRACK_ASAN_SCOPE:-sensor}" = all ]; then
+    cmake --build --preset asan -j "$jobs"
+    labels='.'
+  else
+    targets=(core_tests net_tests render_tests vision_tests firmware_tests seamtrackd seamtrack)
+    for t in firmware_netns_tests firmware_aravis_tests; do
+      if cmake --build --preset asan --target help | grep -q "^$t:"; then targets+=("$t"); fi
+    done
+    cmake --build --preset asan -j "$jobs" --target "${targets[@]}"
+    labels='core|net|vision|render|firmware'
+  fi
   echo "== test: asan"
-  ctest --preset asan -j "$jobs" --label-exclude "hardware|no_asan"
+  ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan"
 fi
+echo "== all tests passed in $(( ($(date +%s) - start) / 60 )) min"
