@@ -218,6 +218,12 @@ RunReport run_in_process(const SimScenario& sc, const SensorModel& sensor, const
       ++next_frame;
     }
   }
+  // Results still on their way after the last cycle are taken (counted, not
+  // synchronised: no joint sample follows them); then what is outstanding is lost.
+  while (next_arrival < arrivals.size()) {
+    const FrameRecord& f = rep.frames[arrivals[next_arrival++]];
+    tracker.on_result(f.seq, f.result, f.truth.tau_arrival_ns + to_robot);
+  }
   // After the run: whatever is still outstanding is lost.
   tracker.on_cycle(measured.back().t_ns + to_robot + 2 * options.tracker.result_timeout_ns +
                    tm.send_latency_ns);

@@ -1,0 +1,835 @@
+// seamtrack demo: the whole system in simulation (DESIGN.md section 7).
+//
+// Default procedure (teach-known, the paper's figure 3): a delay calibration
+// run (1 Hz sine across a straight seam, same timing) gives DeltaT and d_net;
+// then the sensor is moved along L1 -> L2 at 250 mm/s over a curved seam, the
+// results are synchronised in both modes side by side, and the reconstructed
+// seam is compared with the truth. The camera is the renderer + vision
+// pipeline (--camera render, default) or the geometric ideal camera
+// (--camera ideal). Writes seam.csv, errors.csv and seam.png into --out.
+//
+// This build runs the simulation in one process (robot simulator, sensor
+// timing model, renderer + vision, and the robot side's tracker and sync);
+// the separate-process UDP demo with seamtrackd is the goal (robot/README.md
+// says what is missing).
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <numbers>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <string>
+
+#include "command.hpp"
+#include "seamtrack/calib/delay.hpp"
+#include "seamtrack/robot/procedures.hpp"
+#include "seamtrack/robot/sensor_client.hpp"
+#include "seamtrack/robot/sim_run.hpp"
+#include "seamtrack/robot/sim_step.hpp"
+#include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/render.hpp"
+
+namespace seamtrack::cli {
+namespace {
+
+constexpr double kCalibrationSeconds = 6.0;
+constexpr double kCalibrationAmplitudeMm = 2.0;
+
+// The renderer + vision pipeline as the simulated camera: each ROI column is
+// rendered with the true pose at its own sample time, then processed exactly
+// as the daemon would. The ground truth comes from the exact geometry.
+class RenderCamera : public robot::SimCamera {
+ public:
+  RenderCamera(const SensorModel& sensor, const robot::SimScenario& sc, const Transform& T_B_S_mid)
+      : sensor_(sensor), seam_(sc.seam) {
+    vision::Scenario vs;
+    vs.name = sc.name;
+    vs.workpiece.joint = sc.joint;
+    vs.workpiece.gap_mm = sc.gap_mm;
+    std::vector<vision::PathPiece> pieces;
+    for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
+    vs.placement.path = vision::SeamPath(sc.seam.T_B_P(), pieces);
+    vs.T_B_S = T_B_S_mid;
+    vs.options.roi = sensor.roi;
+    vs.options.artefacts.read_noise.enabled = true;
+    renderer_ = std::make_unique<vision::Renderer>(sensor, vs);
+    vision::PipelineConfig pc;
+    pc.sensor = sensor;
+    pc.largest_roi = sensor.roi;
+    pc.seam.joint = sc.joint;
+    pipeline_ = std::make_unique<vision::Pipeline>(pc);
+  }
+  robot::CameraFrame capture(const std::function<Transform(double)>& T_B_S_at,
+                             std::uint64_t frame) override {
+    robot::CameraFrame f;
+    renderer_->set_frame_index(frame);
+    renderer_->render_into(T_B_S_at, image_, nullptr);
+    f.measurement = pipeline_->process(image_, sensor_.roi);
+    const auto hit = robot::find_seam_hit(sensor_, seam_, T_B_S_at, s_hint_);
+    if (hit) {
+      s_hint_ = hit->s_mm;
+      f.s_true_mm = hit->s_mm;
+      f.p_true_B = seam_.point_B(hit->s_mm);
+    }
+    if (!hit)
+      f.measurement.status = f.measurement.valid() ? SeamStatus::kNoSeam : f.measurement.status;
+    if (f.measurement.valid()) {
+      f.seam_offset_ns =
+          sensor_.readout.column_offset_ns(f.measurement.column - sensor_.roi.x, sensor_.roi);
+    }
+    return f;
+  }
+
+ private:
+  SensorModel sensor_;
+  robot::SeamCurve seam_;
+  std::unique_ptr<vision::Renderer> renderer_;
+  std::unique_ptr<vision::Pipeline> pipeline_;
+  cv::Mat image_;
+  double s_hint_ = 0.0;
+};
+
+struct DemoArgs {
+  std::string procedure = "teach-known";
+  std::string scenario;
+  std::string camera = "render";
+  std::string out = "demo_out";
+  double loss = 0.0;  // split evenly between triggers and results
+  bool skip_calibration = false;
+  bool udp = false;
+  std::string seamtrackd;
+};
+
+std::unique_ptr<robot::SimCamera> make_camera(const std::string& kind, const SensorModel& sensor,
+                                              const robot::SimScenario& sc,
+                                              const robot::RobotSim& rsim) {
+  if (kind == "ideal") {
+    return std::make_unique<robot::IdealCamera>(sensor, sc.seam, sc.measurement_noise_mm,
+                                                sc.seed + 17);
+  }
+  return std::make_unique<RenderCamera>(sensor, sc,
+                                        rsim.T_B_S_true(0.5 * static_cast<double>(rsim.end_ns())));
+}
+
+// The calibration experiment with the teach scenario's timing, ROI and tool.
+robot::SimScenario calibration_scenario(const robot::SimScenario& teach) {
+  robot::SimScenario c = teach;
+  c.name = teach.name + "_delay";
+  const Eigen::Vector3d mid = teach.seam.point_B(0.5 * teach.seam.length_mm());
+  Transform T_B_P = teach.seam.T_B_P();
+  T_B_P.translation() = mid - 30.0 * (T_B_P.linear().col(0));
+  c.seam = robot::SeamCurve(T_B_P, {{60.0, 0.0}});
+  c.motion = robot::MotionSpec{};
+  c.motion.speed_mm_s = 0.0;
+  c.motion.lateral_amplitude_mm = kCalibrationAmplitudeMm;
+  c.motion.lateral_frequency_hz = 1.0;
+  c.motion.duration_s = kCalibrationSeconds;
+  c.timing.trigger_loss = 0.0;
+  c.timing.result_loss = 0.0;
+  c.seed = teach.seed + 1000;
+  return c;
+}
+
+// ---- the plot ----
+struct Panel {
+  cv::Rect r;
+  double x0, x1, y0, y1;
+  cv::Point map(double x, double y) const {
+    const double u = (x - x0) / (x1 - x0), v = (y - y0) / (y1 - y0);
+    return {r.x + static_cast<int>(std::lround(u * r.width)),
+            r.y + r.height - static_cast<int>(std::lround(v * r.height))};
+  }
+};
+
+void frame_panel(cv::Mat& img, const Panel& p, const std::string& title, const std::string& xl,
+                 const std::string& yl) {
+  cv::rectangle(img, p.r, cv::Scalar(0, 0, 0), 1);
+  cv::putText(img, title, {p.r.x + 5, p.r.y - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.55,
+              cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.3g", p.x0);
+  cv::putText(img, buf, {p.r.x, p.r.y + p.r.height + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0},
+              1, cv::LINE_AA);
+  std::snprintf(buf, sizeof buf, "%.3g %s", p.x1, xl.c_str());
+  cv::putText(img, buf, {p.r.x + p.r.width - 120, p.r.y + p.r.height + 16},
+              cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+  std::snprintf(buf, sizeof buf, "%.3g", p.y1);
+  cv::putText(img, buf, {p.r.x - 48, p.r.y + 10}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1,
+              cv::LINE_AA);
+  std::snprintf(buf, sizeof buf, "%.3g", p.y0);
+  cv::putText(img, buf, {p.r.x - 48, p.r.y + p.r.height}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0},
+              1, cv::LINE_AA);
+  cv::putText(img, yl, {p.r.x - 48, p.r.y + p.r.height / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+              {0, 0, 0}, 1, cv::LINE_AA);
+  if (p.y0 < 0 && p.y1 > 0)
+    cv::line(img, p.map(p.x0, 0), p.map(p.x1, 0), cv::Scalar(180, 180, 180), 1);
+}
+
+bool write_png(const std::filesystem::path& file, const robot::SimScenario& sc,
+               const robot::TeachMotion& motion, const robot::RunReport& rep) {
+  const int W = 1400, H = 1000;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar kTruth(60, 60, 60), kFixed(40, 40, 220), kFrame(40, 160, 40), kLine(200, 140, 0);
+  // Seam in the line frame: u along L1 -> L2, v across (mm).
+  const Eigen::Vector3d L1 = motion.L1(), d = (motion.L2() - motion.L1()).normalized();
+  const Eigen::Vector3d n = motion.T_B_S(0).linear().col(1);
+  auto uv = [&](const Eigen::Vector3d& p) {
+    return Eigen::Vector2d((p - L1).dot(d), (p - L1).dot(n));
+  };
+  double vmin = 1e9, vmax = -1e9;
+  std::vector<Eigen::Vector2d> truth;
+  for (double s = 0; s <= sc.seam.length_mm(); s += 0.1) {
+    truth.push_back(uv(sc.seam.point_B(s)));
+    vmin = std::min(vmin, truth.back().y());
+    vmax = std::max(vmax, truth.back().y());
+  }
+  const double umax = (motion.L2() - motion.L1()).norm();
+  const double pad = 0.15 * (vmax - vmin + 1.0);
+  Panel top{cv::Rect(80, 40, W - 120, 380), 0.0, umax, vmin - pad, vmax + pad};
+  frame_panel(img, top,
+              "seam in B (line frame L1->L2; across exaggerated): true (grey), fixed-delay (red), "
+              "per-frame (green)",
+              "mm along L1->L2", "mm");
+  cv::line(img, top.map(0, 0), top.map(umax, 0), kLine, 1, cv::LINE_AA);
+  for (std::size_t i = 1; i < truth.size(); ++i) {
+    cv::line(img, top.map(truth[i - 1].x(), truth[i - 1].y()), top.map(truth[i].x(), truth[i].y()),
+             kTruth, 2, cv::LINE_AA);
+  }
+  for (int m = 0; m < robot::kSyncModeCount; ++m) {
+    for (const auto& e : rep.modes[static_cast<std::size_t>(m)].errors) {
+      const Eigen::Vector2d q = uv(e.p_meas_B);
+      cv::circle(img, top.map(q.x(), q.y()), m == 0 ? 4 : 2, m == 0 ? kFixed : kFrame,
+                 m == 0 ? 1 : -1, cv::LINE_AA);
+    }
+  }
+  // Error panels.
+  double emax_p = 1e-3, emax_a = 1e-3;
+  for (const auto& mo : rep.modes) {
+    for (const auto& e : mo.errors) {
+      emax_p = std::max(emax_p, std::abs(e.perp_mm) * 1e3);
+      emax_a = std::max(emax_a, std::abs(e.along_mm) * 1e3);
+    }
+  }
+  const double L = sc.seam.length_mm();
+  Panel pp{cv::Rect(80, 480, W - 120, 200), 0.0, L, -1.1 * emax_p, 1.1 * emax_p};
+  Panel pa{cv::Rect(80, 750, W - 120, 200), 0.0, L, -1.1 * emax_a, 1.1 * emax_a};
+  frame_panel(img, pp,
+              "perpendicular error (um) along the seam: fixed-delay (red), per-frame (green)",
+              "mm of seam", "um");
+  frame_panel(img, pa, "along-seam error (um): fixed-delay (red), per-frame (green)", "mm of seam",
+              "um");
+  for (int m = 0; m < robot::kSyncModeCount; ++m) {
+    const auto& errs = rep.modes[static_cast<std::size_t>(m)].errors;
+    const cv::Scalar c = m == 0 ? kFixed : kFrame;
+    for (std::size_t i = 0; i < errs.size(); ++i) {
+      const auto& e = errs[i];
+      cv::circle(img, pp.map(e.s_true_mm, e.perp_mm * 1e3), 2, c, -1, cv::LINE_AA);
+      cv::circle(img, pa.map(e.s_true_mm, e.along_mm * 1e3), 2, c, -1, cv::LINE_AA);
+      if (i > 0) {
+        cv::line(img, pp.map(errs[i - 1].s_true_mm, errs[i - 1].perp_mm * 1e3),
+                 pp.map(e.s_true_mm, e.perp_mm * 1e3), c, 1, cv::LINE_AA);
+        cv::line(img, pa.map(errs[i - 1].s_true_mm, errs[i - 1].along_mm * 1e3),
+                 pa.map(e.s_true_mm, e.along_mm * 1e3), c, 1, cv::LINE_AA);
+      }
+    }
+  }
+  return cv::imwrite(file.string(), img);
+}
+
+void write_csv(const std::filesystem::path& file, const robot::RunReport& rep) {
+  std::ofstream out(file);
+  out << "mode,seq,s_true_mm,x_B_mm,y_B_mm,z_B_mm,x_true_mm,y_true_mm,z_true_mm,perp_mm,along_mm\n";
+  out.precision(10);
+  for (const auto& mo : rep.modes) {
+    for (const auto& e : mo.errors) {
+      out << robot::to_string(mo.mode) << ',' << e.seq << ',' << e.s_true_mm << ','
+          << e.p_meas_B.x() << ',' << e.p_meas_B.y() << ',' << e.p_meas_B.z() << ','
+          << e.p_true_B.x() << ',' << e.p_true_B.y() << ',' << e.p_true_B.z() << ',' << e.perp_mm
+          << ',' << e.along_mm << '\n';
+    }
+  }
+}
+
+int run_teach_known(const DemoArgs& a) {
+  const std::filesystem::path file = a.scenario.empty()
+                                         ? robot::scenario_dir() / "teach_s_curve.yaml"
+                                         : std::filesystem::path(a.scenario);
+  robot::SimScenario sc = robot::load_sim_scenario(file);
+  if (a.loss > 0.0) {
+    sc.timing.trigger_loss = 0.5 * a.loss;
+    sc.timing.result_loss = 0.5 * a.loss;
+  }
+  if (a.camera != "render" && a.camera != "ideal") {
+    std::fprintf(stderr, "seamtrack demo: --camera must be render or ideal, got '%s'\n",
+                 a.camera.c_str());
+    return 2;
+  }
+  const robot::Kinematics kin(robot::load_robot_model(sc.robot_model));
+  SensorModel sensor = load_sensor_model(sc.sensor_model);
+  if (sc.roi) sensor.roi = *sc.roi;
+  std::printf("seamtrack demo (procedure teach-known): %s\n", file.string().c_str());
+  std::printf(
+      "  mode: IN-PROCESS simulation (robot simulator, sensor timing model, %s camera, robot-side "
+      "tracker\n"
+      "        and sync in one process; the UDP demo with seamtrackd is not wired yet: "
+      "robot/README.md)\n",
+      a.camera == "render" ? "renderer + vision pipeline" : "ideal geometric");
+  std::printf("  clocks: robot = true %+.6f s, sensor = true %+.6f s\n",
+              ns_to_s(sc.timing.robot_clock_offset_ns), ns_to_s(sc.timing.sensor_clock_offset_ns));
+  std::printf(
+      "  timing: wire %.0f us + [0,%.0f) us, start latency %.0f us + [0,%.0f) us, readout %.3f ms "
+      "(ROI %dx%d)\n",
+      ns_to_us(sc.timing.wire_delay_ns), ns_to_us(sc.timing.wire_jitter_ns),
+      ns_to_us(sc.timing.camera_start_latency_ns), ns_to_us(sc.timing.sensor_jitter_ns),
+      ns_to_ms(sensor.readout.readout_ns(sensor.roi)), sensor.roi.width, sensor.roi.height);
+
+  robot::RunOptions opt;
+  opt.sync.T_N_S = sc.T_N_S;
+  // 1. Delay calibration (paper section 5) with the same timing.
+  if (!a.skip_calibration) {
+    const robot::SimScenario cs = calibration_scenario(sc);
+    const robot::RobotSim crobot = robot::simulate_robot(cs, kin);
+    auto ccam = make_camera(a.camera, sensor, cs, crobot);
+    const robot::RunReport crep = robot::run_in_process(cs, sensor, crobot, *ccam, opt);
+    const robot::LateralRecording lr = robot::record_lateral(cs, crobot, crep);
+    calib::DelayRecording rec;
+    rec.robot.t_ns = lr.robot_t_ns;
+    rec.robot.value = lr.robot_lateral_mm;
+    rec.t_send_ns = lr.t_send_ns;
+    rec.seam_offset_ns = lr.seam_offset_ns;
+    rec.y_mm = lr.y_mm;
+    const calib::DelayCalibration cal = calib::calibrate_delays(rec);
+    if (!cal.delta_T.ok || !cal.d_net.ok) {
+      std::fprintf(stderr, "seamtrack demo: delay calibration failed: %s %s\n",
+                   cal.delta_T.error.c_str(), cal.d_net.error.c_str());
+      return 1;
+    }
+    opt.sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
+    opt.sync.d_net_ns = std::llround(cal.d_net.delay_ns);
+    std::printf(
+        "  delay calibration (1 Hz sine, %.0f s, %zu results): DeltaT %.3f us (true mean %.3f), "
+        "d_net %.3f us "
+        "(true mean %.3f)\n",
+        kCalibrationSeconds, rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3,
+        crep.true_delta_T_ns * 1e-3, cal.d_net.delay_ns * 1e-3, crep.true_d_net_ns * 1e-3);
+  }
+  // 2. Teach the seam.
+  const robot::TeachMotion motion(sc);
+  const robot::RobotSim rsim = robot::simulate_robot(sc, kin);
+  auto cam = make_camera(a.camera, sensor, sc, rsim);
+  const robot::RunReport rep = robot::run_in_process(sc, sensor, rsim, *cam, opt);
+  const auto& st = rep.stats;
+  std::printf("  seam: %.1f mm (%s), taught along L1->L2 = %.1f mm at %.0f mm/s\n",
+              sc.seam.length_mm(), std::string(to_string(sc.joint)).c_str(),
+              (motion.L2() - motion.L1()).norm(), sc.motion.speed_mm_s);
+  std::printf(
+      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
+      "%llu, late %llu\n",
+      static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
+      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
+      static_cast<unsigned long long>(st.late));
+  std::printf("  round trip t_send -> result: p50 %.3f ms, p99 %.3f ms (simulated timing model)\n",
+              ns_to_ms(rep.latency_p50_ns), ns_to_ms(rep.latency_p99_ns));
+  std::printf("  reconstruction error against the true seam (%s):\n", a.camera.c_str());
+  std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
+              "along RMS um", "along max um");
+  for (const auto& mo : rep.modes) {
+    const auto& s = mo.summary;
+    std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
+                s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
+                s.along_max_mm * 1e3);
+  }
+  const double ratio = rep.modes[1].summary.along_rms_mm > 0
+                           ? rep.modes[0].summary.along_rms_mm / rep.modes[1].summary.along_rms_mm
+                           : 0.0;
+  std::printf("    along-seam RMS, fixed-delay / per-frame: %.1fx\n", ratio);
+  std::filesystem::create_directories(a.out);
+  const auto dir = std::filesystem::path(a.out);
+  write_csv(dir / "seam.csv", rep);
+  const bool png = write_png(dir / "seam.png", sc, motion, rep);
+  std::printf("  wrote %s%s\n", (dir / "seam.csv").c_str(),
+              png ? (", " + (dir / "seam.png").string()).c_str() : "");
+  return 0;
+}
+
+// ------------------------------------------------------------- UDP demo ---
+// seamtrackd (sim camera) and this process talk real UDP on loopback. The
+// meeting point with the daemon's sim camera (firmware/sim_camera.hpp): it
+// moves the sensor by T_B_S(t) = T_B_S0 * Trans(v t, a sin(2 pi t / P), 0)
+// with t the SENSOR clock (CLOCK_MONOTONIC here); the demo writes the vision
+// scenario (same seam, T_B_S0 chosen so that S passes L1 at a chosen t0)
+// and the daemon config, and this process's simulated robot reports joints
+// for that same true pose (IK + encoder noise) on its own clock
+// (CLOCK_MONOTONIC + a deliberate offset). The robot side sees only its
+// clock, t_send and the results' offsets; the ground truth below uses the
+// daemon's clock because the simulator knows both.
+
+
+struct Daemon {
+  pid_t pid = -1;
+  int out_fd = -1;
+  ~Daemon() {
+    if (pid > 0) {
+      kill(pid, SIGTERM);
+      int st = 0;
+      waitpid(pid, &st, 0);
+    }
+    if (out_fd >= 0) close(out_fd);
+  }
+};
+
+std::filesystem::path find_seamtrackd(const std::string& given) {
+  if (!given.empty()) return given;
+  std::error_code ec;
+  const auto self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const auto p = self.parent_path().parent_path() / "firmware" / "seamtrackd";
+    if (std::filesystem::exists(p)) return p;
+  }
+  return {};
+}
+
+bool start_daemon(const std::filesystem::path& exe, const std::filesystem::path& config, Daemon& d,
+                  std::string* why) {
+  int fds[2];
+  if (pipe(fds) != 0) {
+    *why = "pipe failed";
+    return false;
+  }
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
+  posix_spawn_file_actions_addclose(&fa, fds[0]);
+  const std::string exe_s = exe.string(), cfg_s = config.string();
+  char* argv[] = {const_cast<char*>(exe_s.c_str()), const_cast<char*>("--config"),
+                  const_cast<char*>(cfg_s.c_str()), nullptr};
+  const int rc = posix_spawn(&d.pid, exe_s.c_str(), &fa, nullptr, argv, ::environ);
+  posix_spawn_file_actions_destroy(&fa);
+  close(fds[1]);
+  d.out_fd = fds[0];
+  if (rc != 0) {
+    d.pid = -1;
+    *why = "cannot start " + exe_s;
+    return false;
+  }
+  // Wait (bounded) for "listening".
+  std::string text;
+  const Nanos deadline = net::clock_now_ns(CLOCK_MONOTONIC) + 20 * kNanosPerSecond;
+  while (net::clock_now_ns(CLOCK_MONOTONIC) < deadline) {
+    pollfd p{d.out_fd, POLLIN, 0};
+    if (poll(&p, 1, 200) > 0) {
+      char buf[512];
+      const ssize_t n = read(d.out_fd, buf, sizeof buf);
+      if (n <= 0) break;
+      text.append(buf, static_cast<std::size_t>(n));
+      if (text.find("listening") != std::string::npos) return true;
+    }
+  }
+  *why = "seamtrackd did not report 'listening' within 20 s; its output: " + text;
+  return false;
+}
+
+std::string yaml_transform(const Transform& T) {
+  YAML::Emitter e;
+  e << YAML::Flow;
+  emit_transform(e, T);
+  return e.c_str();
+}
+
+struct UdpRun {
+  std::unique_ptr<robot::SensorClient> client;
+  Transform T_B_S0;
+};
+
+// The daemon's sim motion, reproduced for the robot (and the truth).
+Transform daemon_pose(const Transform& T_B_S0, double v_mm_s, double amp_mm, double period_s,
+                      double t_sensor_ns) {
+  const double t = t_sensor_ns * 1e-9;
+  double y = 0.0;
+  if (amp_mm != 0.0)
+    y = amp_mm * std::sin(2.0 * std::numbers::pi * std::fmod(t, period_s) / period_s);
+  Transform T = T_B_S0;
+  T.translation() += T_B_S0.linear() * Eigen::Vector3d(v_mm_s * t, y, 0.0);
+  return T;
+}
+
+int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
+                 const robot::Kinematics& kin, const std::filesystem::path& exe,
+                 const std::filesystem::path& dir, const std::string& tag,
+                 const robot::SeamCurve& seam, const Transform& T_line, double v, double amp,
+                 double period, double duration_s, const robot::SyncParams& sync,
+                 std::unique_ptr<robot::SensorClient>* out_client, Transform* out_T0) {
+  // Free port: bind port 0, read it, close (the daemon binds it next).
+  std::uint16_t port = 0;
+  {
+    net::UdpOptions o;
+    o.bind_address = "127.0.0.1";
+    o.allow_unbound_device = true;
+    std::string e;
+    auto ep = net::UdpEndpoint::open(o, &e);
+    if (!ep) throw std::runtime_error("no UDP port: " + e);
+    port = ep->port();
+  }
+  const double lead_s = 2.0;  // daemon start-up margin before S reaches L1
+  const Nanos t0 = net::clock_now_ns(CLOCK_MONOTONIC) + static_cast<Nanos>(lead_s * 1e9);
+  Transform T0 = T_line;
+  T0.translation() -= T_line.linear() * Eigen::Vector3d(v * ns_to_s(t0), 0.0, 0.0);
+  *out_T0 = T0;
+  std::string pieces;
+  for (const auto& p : seam.pieces()) {
+    pieces += "  - {length_mm: " + std::to_string(p.length_mm) +
+              ", radius_mm: " + std::to_string(p.radius_mm) + "}\n";
+  }
+  const auto scen = dir / (tag + "_scenario.yaml");
+  {
+    std::ofstream f(scen);
+    f.precision(17);
+    f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(sc.joint)
+      << ", gap_mm: " << sc.gap_mm << "}\npath:\n  T_B_P: " << yaml_transform(seam.T_B_P())
+      << "\n  pieces:\n"
+      << pieces << "T_B_S: " << yaml_transform(T0) << "\ncheck_field_of_view: false\n"
+      << "image: {roi: {x: " << sensor.roi.x << ", y: " << sensor.roi.y
+      << ", width: " << sensor.roi.width << ", height: " << sensor.roi.height << "}}\n";
+  }
+  const auto cfg = dir / (tag + "_seamtrackd.yaml");
+  {
+    std::ofstream f(cfg);
+    f << "sensor_id: demo\nsensor_model: " << std::filesystem::absolute(sc.sensor_model).string()
+      << "\nnetwork: {bind_address: 127.0.0.1, port: " << port
+      << ", allowlist: [127.0.0.1], timestamps: software}\n"
+      << "clock: monotonic\nrealtime: {policy: off}\ncamera:\n  backend: sim\n  roi: {x: "
+      << sensor.roi.x << ", y: " << sensor.roi.y << ", width: " << sensor.roi.width
+      << ", height: " << sensor.roi.height
+      << "}\n  exposure_us: 100\n  sim:\n    pace: real\n    start_latency_us: "
+      << ns_to_us(sc.timing.camera_start_latency_ns)
+      << "\n    start_jitter_us: " << ns_to_us(sc.timing.sensor_jitter_ns)
+      << "\n    scenario: " << scen.filename().string() << "\n    motion: {speed_mm_s: " << v
+      << ", weave_amplitude_mm: " << amp << ", weave_period_s: " << period << "}\n"
+      << "vision: {joint: " << to_string(sc.joint) << "}\n";
+  }
+  Daemon d;
+  std::string why;
+  if (!start_daemon(exe, cfg, d, &why)) throw std::runtime_error(why);
+  robot::SensorClientOptions co;
+  co.sensor = net::SocketAddress{0x7F000001u, port};
+  co.robot_clock_offset_ns = sc.timing.robot_clock_offset_ns;
+  co.trigger_every_cycles = sc.trigger_every_cycles;
+  co.sync = sync;
+  co.result_log_capacity = 1 << 14;
+  std::string e;
+  auto client = robot::SensorClient::open(co, kin, &e);
+  if (!client) throw std::runtime_error("sensor client: " + e);
+  std::mt19937_64 rng(sc.seed);
+  std::normal_distribution<double> noise(0.0, sc.dynamics.encoder_noise_rad);
+  robot::JointVector q_prev = kin.model().q_home;
+  const Transform T_S_N = sc.T_N_S.inverse();
+  const Nanos t_end = t0 + static_cast<Nanos>(duration_s * 1e9);
+  // Start triggering 0.2 s before t0.
+  while (net::clock_now_ns(CLOCK_MONOTONIC) < t0 - 200 * kNanosPerMilli) usleep(10000);
+  const auto cycles =
+      static_cast<std::uint64_t>((t_end - net::clock_now_ns(CLOCK_MONOTONIC)) / kRobotCycleNs);
+  client->run(cycles, [&](Nanos t_robot) {
+    const double t_true =
+        static_cast<double>(t_robot - co.robot_clock_offset_ns);  // the simulator's knowledge
+    const auto q = kin.inverse_nearest(daemon_pose(T0, v, amp, period, t_true) * T_S_N, q_prev);
+    if (q) q_prev = *q;
+    robot::JointVector qm = q_prev;
+    for (int j = 0; j < robot::kJointCount; ++j) qm[j] += noise(rng);
+    return qm;
+  });
+  *out_client = std::move(client);
+  return 0;
+}
+
+int run_teach_udp(const DemoArgs& a) {
+  const std::filesystem::path file = a.scenario.empty()
+                                         ? robot::scenario_dir() / "teach_s_curve.yaml"
+                                         : std::filesystem::path(a.scenario);
+  const robot::SimScenario sc = robot::load_sim_scenario(file);
+  const robot::Kinematics kin(robot::load_robot_model(sc.robot_model));
+  SensorModel sensor = load_sensor_model(sc.sensor_model);
+  if (sc.roi) sensor.roi = *sc.roi;
+  const auto exe = find_seamtrackd(a.seamtrackd);
+  if (exe.empty()) {
+    std::fprintf(
+        stderr,
+        "seamtrack demo --udp: seamtrackd not found (build it, or give --seamtrackd PATH)\n");
+    return 2;
+  }
+  std::filesystem::create_directories(a.out);
+  const auto dir = std::filesystem::absolute(a.out);
+  const robot::TeachMotion motion(sc);
+  Transform T_line = motion.T_B_S(0);
+  T_line.translation() = motion.L1();
+  const double v = sc.motion.speed_mm_s;
+  std::printf("seamtrack demo (procedure teach-known) over UDP with %s: %s\n", exe.c_str(),
+              file.string().c_str());
+  std::printf(
+      "  robot clock = CLOCK_MONOTONIC %+.6f s; sensor clock = CLOCK_MONOTONIC (seamtrackd)\n",
+      ns_to_s(sc.timing.robot_clock_offset_ns));
+  robot::SyncParams sync;
+  sync.T_N_S = sc.T_N_S;
+  // 1. Delay calibration: the daemon weaves 2 mm at 1 Hz across a straight seam.
+  {
+    Transform T_P = sc.seam.T_B_P();
+    T_P.linear() =
+        T_line.linear() * Eigen::AngleAxisd(0.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T_P.translation() = T_line.translation() - 30.0 * T_line.linear().col(0);
+    const robot::SeamCurve line(T_P, {{60.0, 0.0}});
+    std::unique_ptr<robot::SensorClient> c;
+    Transform T0;
+    run_udp_once(sc, sensor, kin, exe, dir, "delay", line, T_line, 0.0, 2.0, 1.0, 4.0, sync, &c,
+                 &T0);
+    calib::DelayRecording rec;
+    // Robot lateral from the joints the client pushed is not kept; recompute it from the same
+    // model.
+    const Eigen::Vector3d y_dir = T_line.linear().col(1);
+    for (const auto& lr : c->result_log()) {
+      if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+      rec.t_send_ns.push_back(lr.result.t_send_ns);
+      rec.seam_offset_ns.push_back(lr.result.seam_offset_ns);
+      rec.y_mm.push_back(lr.result.p_S_mm[1]);
+    }
+    if (rec.t_send_ns.empty()) throw std::runtime_error("delay run: no ok results from seamtrackd");
+    const Nanos t_first = rec.t_send_ns.front() - 100 * kNanosPerMilli,
+                t_last = rec.t_send_ns.back() + 100 * kNanosPerMilli;
+    for (Nanos t = t_first; t <= t_last; t += kRobotCycleNs) {
+      const double t_true = static_cast<double>(t - sc.timing.robot_clock_offset_ns);
+      rec.robot.t_ns.push_back(t);
+      rec.robot.value.push_back(daemon_pose(T0, 0.0, 2.0, 1.0, t_true).translation().dot(y_dir));
+    }
+    const calib::DelayCalibration cal = calib::calibrate_delays(rec);
+    if (!cal.delta_T.ok || !cal.d_net.ok) {
+      throw std::runtime_error("delay calibration over UDP failed: " + cal.delta_T.error + " " +
+                               cal.d_net.error);
+    }
+    sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
+    sync.d_net_ns = std::llround(cal.d_net.delay_ns);
+    std::printf(
+        "  delay calibration over UDP (1 Hz, 2 mm weave, 4 s, %zu results): DeltaT %.3f us, d_net "
+        "%.3f us\n",
+        rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3, cal.d_net.delay_ns * 1e-3);
+  }
+  // 2. Teach.
+  std::unique_ptr<robot::SensorClient> c;
+  Transform T0;
+  const double duration = (motion.L2() - motion.L1()).norm() / v;
+  run_udp_once(sc, sensor, kin, exe, dir, "teach", sc.seam, T_line, v, 0.0, 1.0, duration, sync, &c,
+               &T0);
+  // Ground truth per seq from the daemon's clock (simulator knowledge).
+  std::map<std::uint32_t, double> s_true;
+  double hint = 0.0;
+  for (const auto& lr : c->result_log()) {
+    if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+    const double tau_start = static_cast<double>(lr.result.t_rx_ns + lr.result.start_offset_ns);
+    const auto hit = robot::find_seam_hit(
+        sensor, sc.seam, [&](double off) { return daemon_pose(T0, v, 0.0, 1.0, tau_start + off); },
+        hint);
+    if (hit) {
+      hint = hit->s_mm;
+      s_true[lr.seq] = hit->s_mm;
+    }
+  }
+  robot::RunReport rep;
+  for (int m = 0; m < robot::kSyncModeCount; ++m) {
+    robot::ModeOutcome& mo = rep.modes[static_cast<std::size_t>(m)];
+    mo.mode = static_cast<robot::SyncMode>(m);
+    const auto& buf = c->buffer(mo.mode);
+    for (std::size_t i = 0; i < buf.size(); ++i) {
+      const auto it = s_true.find(buf[i].seq);
+      if (it == s_true.end() || it->second < 0.0 || it->second > sc.seam.length_mm()) continue;
+      mo.errors.push_back(
+          robot::point_error(sc.seam, buf[i].seq, buf[i].T_B_C.translation(), it->second));
+    }
+    mo.summary = robot::summarise(mo.errors);
+  }
+  const auto& st = c->tracker().stats();
+  std::printf(
+      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
+      "%llu, late %llu\n",
+      static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
+      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
+      static_cast<unsigned long long>(st.late));
+  std::printf(
+      "  round trip t_send -> result (kernel stamps): p50 %.3f ms, p99 %.3f ms; loop overruns "
+      "%llu, worst wake-up %.3f ms\n",
+      ns_to_ms(c->tracker().latency_percentile(50)), ns_to_ms(c->tracker().latency_percentile(99)),
+      static_cast<unsigned long long>(c->loop_stats().overruns),
+      ns_to_ms(c->loop_stats().max_lateness_ns));
+  std::printf("  reconstruction error against the true seam (renderer + vision in seamtrackd):\n");
+  std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
+              "along RMS um", "along max um");
+  for (const auto& mo : rep.modes) {
+    const auto& s = mo.summary;
+    std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
+                s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
+                s.along_max_mm * 1e3);
+  }
+  write_csv(dir / "seam_udp.csv", rep);
+  const bool png = write_png(dir / "seam_udp.png", sc, motion, rep);
+  std::printf("  wrote %s%s\n", (dir / "seam_udp.csv").c_str(),
+              png ? (", " + (dir / "seam_udp.png").string()).c_str() : "");
+  return 0;
+}
+
+// The trajectory engineer's closed-loop procedures (procedures.hpp), wired to
+// the stepwise simulator: robot servo, sensor timing, camera, per-frame sync.
+int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
+  const std::filesystem::path file = a.scenario.empty()
+                                         ? robot::scenario_dir() / "teach_s_curve.yaml"
+                                         : std::filesystem::path(a.scenario);
+  robot::SimScenario sc = robot::load_sim_scenario(file);
+  if (a.loss > 0.0) {
+    sc.timing.trigger_loss = 0.5 * a.loss;
+    sc.timing.result_loss = 0.5 * a.loss;
+  }
+  const robot::Kinematics kin(robot::load_robot_model(sc.robot_model));
+  SensorModel sensor = load_sensor_model(sc.sensor_model);
+  if (sc.roi) sensor.roi = *sc.roi;
+  robot::ProcedureOptions po;
+  po.procedure = proc;
+  po.motion.velocity_mm_s = sc.motion.speed_mm_s > 0.0 ? sc.motion.speed_mm_s : 250.0;
+  po.tool = robot::default_tool_geometry();
+  sc.T_N_S = po.tool.T_N_S;  // the simulated sensor sits where the controller thinks it does
+  po.start_p_B = sc.seam.point_B(0.0);
+  po.start_dir_B = sc.seam.tangent_B(0.0);
+  po.surface_normal_B = -sc.seam.T_B_P().linear().col(2);
+  po.seam_length_mm = sc.seam.length_mm();
+  po.servo_natural_hz = sc.dynamics.natural_hz;
+  const robot::TeachMotion motion(sc);
+  po.approx_path_B = {motion.L1(), motion.L2()};
+  if (proc == robot::Procedure::kTrackKnown || proc == robot::Procedure::kTeachKnown) {
+    po.start_p_B = motion.L1();
+    po.start_dir_B = (motion.L2() - motion.L1()).normalized();
+  }
+  const std::string why = po.validate();
+  if (!why.empty()) {
+    std::fprintf(stderr, "seamtrack demo: procedure options: %s\n", why.c_str());
+    return 2;
+  }
+  robot::ProcedureController probe(po, kin);
+  const auto q_start = kin.inverse_nearest(probe.start_T_B_N(), kin.model().q_home);
+  if (!q_start) {
+    std::fprintf(stderr, "seamtrack demo: the start pose of '%s' is out of reach\n",
+                 std::string(to_string(proc)).c_str());
+    return 1;
+  }
+  robot::SyncParams sync;
+  sync.T_N_S = sc.T_N_S;
+  // d_net: the scenario's wire delay plus half its jitter (what `seamtrack calib delay` measures).
+  sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
+  std::unique_ptr<robot::SimCamera> cam;
+  if (a.camera == "ideal") {
+    cam = std::make_unique<robot::IdealCamera>(sensor, sc.seam, sc.measurement_noise_mm,
+                                               sc.seed + 17);
+  } else {
+    Transform T_mid = Transform::Identity();
+    T_mid.linear().col(0) = (motion.L2() - motion.L1()).normalized();
+    T_mid.linear().col(2) = sc.seam.T_B_P().linear().col(2);
+    T_mid.linear().col(1) = T_mid.linear().col(2).cross(T_mid.linear().col(0));
+    T_mid.translation() = sc.seam.point_B(0.5 * sc.seam.length_mm());
+    cam = std::make_unique<RenderCamera>(sensor, sc, T_mid);
+  }
+  robot::StepSimulator sim(sc, sensor, kin, *cam, sync, *q_start);
+  robot::ProcedureIo io;
+  io.robot_step = [&](const robot::JointVector& q_d, const robot::JointVector&) {
+    return sim.robot_step(q_d);
+  };
+  io.sensor_cycle = [&](std::vector<robot::SeamLocation>& arrived) { sim.sensor_cycle(arrived); };
+  io.true_T_B_N = [&]() { return sim.true_T_B_N(); };
+  std::vector<Eigen::Vector3d> truth;
+  for (double s = -20.0; s <= sc.seam.length_mm() + 20.0; s += 0.25)
+    truth.push_back(sc.seam.point_B(s));
+  std::printf("seamtrack demo (procedure %s): %s\n", std::string(to_string(proc)).c_str(),
+              file.string().c_str());
+  std::printf(
+      "  mode: IN-PROCESS closed loop (stepwise robot simulator, %s camera, per-frame sync)\n",
+      a.camera.c_str());
+  const robot::ProcedureReport rep = robot::run_procedure(po, kin, *q_start, io, truth);
+  const auto& st = sim.tracker().stats();
+  std::printf(
+      "  triggers sent %llu, results %llu (ok %llu), lost %llu, latency p50 %.3f ms, p99 %.3f ms\n",
+      static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.lost), ns_to_ms(sim.tracker().latency_percentile(50)),
+      ns_to_ms(sim.tracker().latency_percentile(99)));
+  std::printf("%s\n", robot::format_report(rep).c_str());
+  std::filesystem::create_directories(a.out);
+  const std::string png =
+      (std::filesystem::path(a.out) / (std::string(to_string(proc)) + ".png")).string();
+  std::string err;
+  if (robot::write_procedure_png(rep, png, &err)) {
+    std::printf("  wrote %s\n", png.c_str());
+  } else {
+    std::fprintf(stderr, "seamtrack demo: %s\n", err.c_str());
+  }
+  return rep.completed ? 0 : 1;
+}
+
+void setup_demo(CLI::App& app) {
+  auto* d = app.add_subcommand(
+      "demo", "The whole system in simulation: teach a curved seam at 250 mm/s, both sync modes");
+  static DemoArgs args;
+  d->add_option("--procedure", args.procedure,
+                "teach-known (default: teaching an approximately known seam), teach-unknown, "
+                "track-known, track-unknown");
+  d->add_option("--scenario", args.scenario,
+                "robot simulator scenario (default robot/scenarios/teach_s_curve.yaml)");
+  d->add_option("--camera", args.camera,
+                "render (renderer + vision pipeline, default) or ideal (geometric)");
+  d->add_option("--loss", args.loss,
+                "fraction of packets lost, half triggers and half results (e.g. 0.1)");
+  d->add_option("--out", args.out, "output folder for seam.csv and seam.png");
+  d->add_flag("--udp", args.udp,
+              "run seamtrackd (sim camera) as a separate process over loopback UDP");
+  d->add_option("--seamtrackd", args.seamtrackd,
+                "path of seamtrackd (default: beside this build's seamtrack)");
+  d->add_flag("--skip-calibration", args.skip_calibration,
+              "use the default DeltaT/d_net instead of calibrating");
+  d->callback([] {
+    try {
+      if (args.procedure == "teach-known") {
+        set_exit_code(args.udp ? run_teach_udp(args) : run_teach_known(args));
+        return;
+      }
+      const auto proc = robot::procedure_from_string(args.procedure);
+      if (!proc) {
+        std::fprintf(stderr,
+                     "seamtrack demo: unknown procedure '%s' (teach-known, teach-unknown, "
+                     "track-known, track-unknown)\n",
+                     args.procedure.c_str());
+        set_exit_code(2);
+        return;
+      }
+      set_exit_code(run_closed_loop(args, *proc));
+    } catch (const ConfigError& e) {
+      std::fprintf(stderr, "seamtrack demo: %s\n", e.what());
+      set_exit_code(2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "seamtrack demo: %s\n", e.what());
+      set_exit_code(1);
+    }
+  });
+}
+
+}  // namespace
+}  // namespace seamtrack::cli
+
+SEAMTRACK_COMMAND(seamtrack::cli::setup_demo)
