@@ -33,16 +33,22 @@ std::string take_error(GError*& err, const char* what) {
 
 class FakeFill {
  public:
-  FakeFill(const SensorModel& sensor, const vision::Scenario& scenario)
-      : sensor_(sensor), scenario_(scenario) {}
+  FakeFill(ArvFakeCamera* fake, const SensorModel& sensor, const vision::Scenario& scenario)
+      : fake_(fake), sensor_(sensor), scenario_(scenario) {}
 
   // Runs in the fake camera's own thread.
   void fill(ArvBuffer* buffer) {
     std::lock_guard<std::mutex> lock(mutex_);
-    const Roi roi{arv_buffer_get_image_x(buffer), arv_buffer_get_image_y(buffer),
-                  arv_buffer_get_image_width(buffer), arv_buffer_get_image_height(buffer)};
+    // The region comes from the fake camera's registers: the buffer's image
+    // parts are described only after the fill.
+    guint32 x = 0, y = 0, w = 0, h = 0;
+    arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_X_OFFSET, &x);
+    arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_Y_OFFSET, &y);
+    arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_WIDTH, &w);
+    arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_HEIGHT, &h);
+    const Roi roi{static_cast<int>(x), static_cast<int>(y), static_cast<int>(w), static_cast<int>(h)};
     size_t size = 0;
-    auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_image_data(buffer, &size)));
+    auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
     if (data == nullptr) return;
     const std::size_t need = static_cast<std::size_t>(roi.width) * static_cast<std::size_t>(roi.height);
     if (roi.width <= 0 || roi.height <= 0 || size < need) return;
@@ -75,6 +81,7 @@ class FakeFill {
 
  private:
   std::mutex mutex_;  // the fake camera's thread only; never on the daemon's path
+  ArvFakeCamera* fake_;
   SensorModel sensor_;
   vision::Scenario scenario_;
   std::unique_ptr<vision::Renderer> renderer_;
@@ -256,7 +263,7 @@ class AravisCamera final : public Camera {
 
 std::shared_ptr<FakeFill> install_render_fill(_ArvFakeCamera* fake, const SensorModel& sensor,
                                               const vision::Scenario& scenario) {
-  auto fill = std::make_shared<FakeFill>(sensor, scenario);
+  auto fill = std::make_shared<FakeFill>(fake, sensor, scenario);
   arv_fake_camera_set_fill_pattern(fake, &fill_trampoline, fill.get());
   return fill;
 }

@@ -30,7 +30,8 @@ namespace {
 constexpr std::size_t kQueueSize = 16;        // >= the largest frame_buffers
 constexpr std::size_t kConfigQueueSize = 16;  // CONFIGs waiting for the next gap between frames
 constexpr std::size_t kServiceQueueSize = 64;
-constexpr std::size_t kLatencyWindow = 1024;  // frames in the STATUS latency summary
+constexpr std::size_t kLatencyWindow = 1024;
+constexpr int kVisionPriorityBelow = 10;  // vision thread: worker_priority - 10  // frames in the STATUS latency summary
 constexpr std::uint8_t kCamIdle = 0;
 constexpr std::uint8_t kCamBusy = 1;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -406,6 +407,7 @@ struct Daemon::Impl {
     }
     std::uint8_t slot = 0;
     if (!free_slots.try_pop(&slot)) {  // the vision thread is behind
+      count(Counter::kQueueOverflow);
       cam_state.store(kCamIdle, std::memory_order_release);
       return answer_now(seq, t, d, ResultStatus::kBusy);
     }
@@ -753,7 +755,10 @@ void Daemon::start() {
     d.readout_loop();
   });
   d.vision_thread = std::thread([&d, p = std::move(p_vis), &rt]() mutable {
-    p.set_value(d.realtime_setup("st-vision", rt.worker_priority, rt.worker_cpu));
+    // Below the readout thread: with SCHED_FIFO at equal priority on one CPU
+    // a long vision frame would keep the readout thread (and so the camera)
+    // from the next trigger.
+    p.set_value(d.realtime_setup("st-vision", std::max(1, rt.worker_priority - kVisionPriorityBelow), rt.worker_cpu));
     d.vision_loop();
   });
   d.service_thread = std::thread([&d] {

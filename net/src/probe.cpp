@@ -1,5 +1,7 @@
 #include "seamtrack/net/probe.hpp"
 
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -27,6 +29,17 @@ Percentiles percentiles(std::vector<std::int64_t> v) {
 }
 
 namespace {
+bool set_fifo(int priority) {
+  if (priority <= 0) return true;
+  sched_param p{};
+  p.sched_priority = priority;
+  return pthread_setschedparam(pthread_self(), SCHED_FIFO, &p) == 0;
+}
+void set_other() {
+  sched_param p{};
+  pthread_setschedparam(pthread_self(), SCHED_OTHER, &p);
+}
+
 template <class F>
 Percentiles collect(const std::vector<ProbeSample>& s, bool ok_only, F field) {
   std::vector<std::int64_t> v;
@@ -70,7 +83,12 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
   const auto robot_now = [&] { return clock_now_ns(CLOCK_MONOTONIC) + o.robot_clock_offset_ns; };
   std::atomic<std::uint64_t> answered{0};
 
+  if (!set_fifo(o.realtime_priority)) {
+    if (error != nullptr) *error = "SCHED_FIFO for the probe refused (needs CAP_SYS_NICE)";
+    return false;
+  }
   std::thread receiver([&] {
+    set_fifo(o.realtime_priority);
     std::vector<RxDatagram> batch(kMaxBatch);
     for (;;) {
       const int n = ep->receive(batch);
@@ -136,6 +154,7 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
   r.duration_ns = clock_now_ns(CLOCK_MONOTONIC) - t0;
   ep->shutdown();
   receiver.join();
+  if (o.realtime_priority > 0) set_other();
   r.answered = answered.load();
   r.lost = r.sent - std::min(r.sent, r.answered);
   return true;

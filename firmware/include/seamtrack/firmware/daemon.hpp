@@ -11,7 +11,7 @@
 //  - readout (SCHED_FIFO worker_priority, worker_cpu): waits for the frame,
 //    applies CONFIG and presets between frames (and sends CONFIG_ACK naming
 //    the first frame they apply to), frees the camera for the next trigger.
-//  - vision (SCHED_FIFO worker_priority, worker_cpu): runs the vision
+//  - vision (SCHED_FIFO worker_priority - 10, worker_cpu): runs the vision
 //    pipeline, turns the seam column into t_seam, sends the RESULT.
 //  - service (normal priority): STATUS_REPLY with the latency summary,
 //    CAPABILITIES.

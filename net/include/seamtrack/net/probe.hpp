@@ -33,6 +33,10 @@ struct ProbeOptions {
   Nanos drain_timeout_ns = kNanosPerSecond;  // wait this long for the last results
   Nanos robot_clock_offset_ns = 1'000'000 * kNanosPerSecond;
   std::uint16_t preset_id = 0;
+  // > 0: sender and receiver run SCHED_FIFO at this priority, as a robot
+  // controller's cycle would (a late SCHED_OTHER sender catches up in bursts,
+  // and a burst meets a busy camera). Fails the probe when refused.
+  int realtime_priority = 0;
 };
 
 struct ProbeSample {

@@ -1,0 +1,6 @@
+# firmware_latency: issue 5's latency figures (a runner over the real daemon
+# on loopback, not a timed test): bench/run-firmware.sh builds and runs it.
+seamtrack_add_executable(firmware_latency
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_latency.cpp
+  DEPS seamtrack::firmware seamtrack::net CLI11::CLI11)
+target_compile_definitions(firmware_latency PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
