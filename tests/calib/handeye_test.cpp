@@ -24,6 +24,7 @@ namespace {
 constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr double kGradientRelativePrecision = 1e-6;
 constexpr double kNumericRelativeStep = 1e-8;
+constexpr double kRiddersInitialStep = 1e-3;
 constexpr double kNoiseFreeTranslationMm = 1e-6;
 constexpr double kNoiseFreeRotationDeg = 1e-6;
 // Accuracy with the noise (0.01 deg joints, 0.02 mm points, 0.1 px):
@@ -63,11 +64,12 @@ double median(std::vector<double> v) {
 void expect_gradients_ok(const ceres::CostFunction& cost,
                          const std::vector<const ceres::Manifold*>& manifolds,
                          const std::vector<const double*>& params) {
-  // Ceres' default relative step (1e-6) gives a numeric derivative 14 % off
-  // on the board's 700 mm coordinate (an independent central difference at
-  // 1e-1..1e-4 mm agrees with the automatic one); 1e-8 agrees as well.
+  // Ceres' default numeric-diff options give a derivative 14 % off on the
+  // board's 700 mm coordinate (an independent central difference at
+  // 1e-1..1e-4 mm agrees with the automatic one); these options agree too.
   ceres::NumericDiffOptions nd;
   nd.relative_step_size = kNumericRelativeStep;
+  nd.ridders_relative_initial_step_size = kRiddersInitialStep;
   ceres::GradientChecker checker(&cost, &manifolds, nd);
   ceres::GradientChecker::ProbeResults results;
   EXPECT_TRUE(checker.Probe(params.data(), kGradientRelativePrecision, &results))
