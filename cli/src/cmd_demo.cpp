@@ -284,7 +284,7 @@ int run_teach_known(const DemoArgs& a) {
   std::printf(
       "  mode: IN-PROCESS simulation (robot simulator, sensor timing model, %s camera, robot-side "
       "tracker\n"
-      "        and sync in one process; the UDP demo with seamtrackd is not wired yet: "
+      "        and sync in one process; --udp runs seamtrackd as a separate process, not yet verified: "
       "robot/README.md)\n",
       a.camera == "render" ? "renderer + vision pipeline" : "ideal geometric");
   std::printf("  clocks: robot = true %+.6f s, sensor = true %+.6f s\n",
