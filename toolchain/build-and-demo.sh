@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the dependencies, builds the shipping configuration and runs the
-# main job: for now, validating the default sensor model and printing its
-# figures (seamtrack sensor check). Extra arguments replace the job's.
+# main job: `seamtrack demo`, teaching an S-curved seam at 250 mm/s in
+# simulation with both synchronisation modes side by side (demo_out/seam.csv,
+# demo_out/seam.png). Extra arguments replace the job's: they go to seamtrack.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
@@ -11,4 +12,5 @@ cmake --build --preset default -j "$jobs"
 if [ $# -gt 0 ]; then
   exec build/default/cli/seamtrack "$@"
 fi
-exec build/default/cli/seamtrack sensor check testdata/sensor.yaml
+build/default/cli/seamtrack sensor check testdata/sensor.yaml
+exec build/default/cli/seamtrack demo --camera ideal --out demo_out
