@@ -43,6 +43,10 @@ MatchResult TriggerTracker::on_result(std::uint32_t seq, const net::Result& resu
   s.pending = false;
   s.answered = true;
   ++stats_.results;
+  if (!have_answered_ || net::seq_newer(seq, newest_answered_)) {
+    have_answered_ = true;
+    newest_answered_ = seq;
+  }
   if (latencies_.size() < latencies_.capacity()) {
     latencies_.push_back(t_arrival_ns - s.t_send_ns);
   } else {
@@ -81,7 +85,7 @@ void TriggerTracker::on_cycle(Nanos now_ns) {
       if (now_ns - s.t_send_ns <= options_.result_timeout_ns) break;
       s.pending = false;
       ++stats_.lost;
-      miss();
+      if (!have_answered_ || !net::seq_newer(newest_answered_, s.seq)) miss();
     }
     if (oldest_pending_ == last_sent_) break;
     ++oldest_pending_;

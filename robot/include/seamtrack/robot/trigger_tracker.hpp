@@ -84,6 +84,11 @@ class TriggerTracker {
   TrackerStats stats_;
   std::vector<Nanos> latencies_;
   int consecutive_misses_ = 0;
+  // Newest seq the sensor answered: a trigger found lost later than that
+  // answer is not part of a run of misses (loss is only detected after the
+  // timeout, so detection order is not trigger order).
+  bool have_answered_ = false;
+  std::uint32_t newest_answered_ = 0;
   bool watchdog_ = false;
   std::uint32_t oldest_pending_ = 0;
   bool have_sent_ = false;
