@@ -75,7 +75,12 @@ class DedicatedNic : public ::testing::Test {
         "ip -n " + robot_ + " link set lo up",
         "ip -n " + sensor_ + " link set lo up",
     };
-    for (const std::string& c : cmds) ASSERT_EQ(sh(c), 0) << c;
+    for (const std::string& c : cmds) {
+      // A root without a usable /run/netns (a chroot, some containers) can
+      // add a namespace but not configure it: that is this environment, not
+      // the daemon, so the test skips and says which step failed.
+      if (sh(c) != 0) GTEST_SKIP() << "network namespaces cannot be set up here (`" << c << "` failed); skipped";
+    }
   }
   void TearDown() override {
     if (!made_) return;
