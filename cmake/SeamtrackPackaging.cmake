@@ -4,14 +4,14 @@
 #
 #   /usr/bin/seamtrackd                     the sensor daemon (firmware/)
 #   /usr/bin/seamtrack                      the CLI (sensor-side subcommands)
-#   <prefix>/lib/systemd/system/seamtrackd.service  the unit (firmware/deploy/)
+#   /lib/systemd/system/seamtrackd.service  the unit (firmware/deploy/)
 #   /etc/seamtrack/seamtrackd.yaml          default config, a dpkg conffile
 #   /usr/share/seamtrack/sensor.yaml        the default sensor model
-#   (+ the firmware's example config, see firmware/CMakeLists.txt)
+#   /usr/share/seamtrack/examples/seamtrackd.yaml  the annotated example
+#   /usr/share/doc/seamtrack-sensor/        firmware README, PROTOCOL.md
 #
-# postinst makes the system user `seamtrack` (for a unit with User=seamtrack;
-# the config stays world-readable, 0644, so that a DynamicUser= unit reads it
-# too: it holds no secrets); the daemon is NOT enabled or
+# postinst makes the system user `seamtrack` that the unit runs as
+# (User=seamtrack; the config is 0644: it holds no secrets); the daemon is NOT enabled or
 # started by the package: the integrator edits the config, then runs
 # `systemctl enable --now seamtrackd`. An upgrade restarts it if it was
 # enabled; prerm stops it on removal. toolchain/package-test.sh round-trips it.

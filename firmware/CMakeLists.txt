@@ -21,7 +21,11 @@ target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSI
 
 # The sensor package (issue 9): the daemon, its systemd unit, an example config.
 install(TARGETS seamtrackd RUNTIME DESTINATION bin COMPONENT sensor)
-install(FILES deploy/seamtrackd.service DESTINATION lib/systemd/system COMPONENT sensor)
+# The unit goes where bookworm's packages put theirs (/lib/systemd/system,
+# absolute: whatever the prefix); the annotated example stays readable under
+# /usr/share beside the docs. /etc gets only the conffile
+# (cmake/SeamtrackPackaging.cmake).
+install(FILES deploy/seamtrackd.service DESTINATION /lib/systemd/system COMPONENT sensor)
 install(FILES deploy/seamtrackd.yaml DESTINATION share/seamtrack/examples COMPONENT sensor)
-install(FILES deploy/seamtrackd.yaml DESTINATION /etc/seamtrack COMPONENT sensor
-  RENAME seamtrackd.yaml.example)
+install(FILES README.md ${PROJECT_SOURCE_DIR}/net/PROTOCOL.md DESTINATION share/doc/seamtrack-sensor
+  COMPONENT sensor)

@@ -57,11 +57,14 @@ deb=$(ls "$dir"/packages/${pkg}_*_amd64.deb 2>/dev/null | head -n1)
 echo "   $deb ($(du -h "$deb" | cut -f1))"
 dpkg-deb --contents "$deb" | awk '{print $NF}' | sed 's|^\./|/|' >"$work/contents"
 for path in /usr/bin/seamtrackd /usr/bin/seamtrack /etc/seamtrack/seamtrackd.yaml \
-            /usr/share/seamtrack/sensor.yaml; do
+            /usr/share/seamtrack/sensor.yaml /usr/share/seamtrack/examples/seamtrackd.yaml \
+            /usr/share/doc/seamtrack-sensor/README.md /usr/share/doc/seamtrack-sensor/PROTOCOL.md \
+            /lib/systemd/system/seamtrackd.service; do
   grep -qx "$path" "$work/contents" || fail "the package does not hold $path"
 done
-unit=$(grep -E '^(/usr)?/lib/systemd/system/seamtrackd\.service$' "$work/contents" | head -n1)
-[ -n "$unit" ] || fail "the package holds no seamtrackd.service under /lib/systemd/system or /usr/lib/systemd/system"
+unit=/lib/systemd/system/seamtrackd.service
+etc_files=$(grep '^/etc/seamtrack/.' "$work/contents" | grep -vx /etc/seamtrack/seamtrackd.yaml | tr '\n' ' ' || true)
+[ -z "$etc_files" ] || fail "the package puts more than its conffile in /etc/seamtrack: $etc_files"
 [ "$(dpkg-deb -f "$deb" Architecture)" = amd64 ] || fail "Architecture is not amd64"
 dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles 2>/dev/null | grep -qx /etc/seamtrack/seamtrackd.yaml ||
   fail "/etc/seamtrack/seamtrackd.yaml is not a conffile"
@@ -170,7 +173,7 @@ if [ "${SEAMTRACK_KEEP_INSTALLED:-0}" = 1 ]; then
 else
   echo "== remove"
   dpkg --purge "$pkg" >/dev/null || fail "dpkg --purge $pkg"
-  for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack; do
+  for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack /usr/share/doc/seamtrack-sensor; do
     [ ! -e "$path" ] || fail "$path is still there after purge"
   done
 fi

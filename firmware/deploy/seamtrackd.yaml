@@ -1,7 +1,7 @@
 # seamtrackd example configuration (firmware/README.md lists every key).
 # Paths are relative to this file's folder.
 sensor_id: sensor-0001
-sensor_model: /etc/seamtrack/sensor.yaml
+sensor_model: /usr/share/seamtrack/sensor.yaml   # the packaged default model
 
 network:
   interface: ""              # the dedicated NIC to the robot, e.g. enp2s0 (SO_BINDTODEVICE)

@@ -30,8 +30,8 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
 }
 
 TEST(DaemonConfig, ExampleDeployConfigIsValidApartFromItsSensorPath) {
-  // The shipped example points at /etc/seamtrack/sensor.yaml; everything
-  // else in it must parse.
+  // The shipped example points at the packaged /usr/share/seamtrack/sensor.yaml;
+  // everything else in it must parse.
   ConfigNode root = ConfigNode::load_file(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/deploy/seamtrackd.yaml");
   YAML::Node y = YAML::Clone(root.yaml());
   y["sensor_model"] = sensor_yaml_path();
