@@ -1,6 +1,7 @@
 // Accuracy of the hand-eye calibration over seeded synthetic trials: the
-// figures issue 7 asks for. Usage: calib_accuracy [--trials N] [--poses M]
-//   [--joint-deg S] [--outliers K] [--sphere] [--fk]
+// figures issue 7 asks for, beside the Cramer-Rao lower bound of the same
+// pose sets. Usage: calib_accuracy --help
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -25,6 +26,11 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
 }
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / v.size();
+}
 double rms(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x * x;
@@ -48,35 +54,108 @@ bool within_3_sigma(const HandEyeResult& r, const Transform& truth) {
   return true;
 }
 
+constexpr const char* kUsage =
+    "usage: calib_accuracy [--trials N] [--poses M] [--joint-deg S] [--point-mm S] [--outliers K]\n"
+    "         [--sphere] [--fk] [--point-only | --board-only] [--bound-only] [--exact-poses]\n"
+    "         [--tilt-min DEG] [--tilt-max DEG] [--turn-max DEG]\n"
+    "         [--fov-half-width MM] [--depth-min MM] [--depth-max MM] [--fov-corners]\n"
+    "         [--board-spread X,Y,Z]   (board centre half-ranges about the S origin, K axes, mm)\n"
+    "  --bound-only   the Cramer-Rao bound of the pose sets only (no solving)\n"
+    "  --exact-poses  the estimators are told the flange poses are exact (ablation of the\n"
+    "                 errors-in-variables pose corrections)\n";
+
+// Mean of the bound's traces over the trials: sqrt of it is the smallest RMS
+// error any unbiased estimator can have over the same sets.
+struct BoundAccumulator {
+  double sum_t = 0.0, sum_r = 0.0;
+  Eigen::Vector3d sum_axis_t = Eigen::Vector3d::Zero(), sum_axis_r = Eigen::Vector3d::Zero();
+  int n = 0;
+  void add(const CramerRaoBound& b) {
+    if (!b.ok) return;
+    sum_t += b.rms_t_mm * b.rms_t_mm;
+    sum_r += b.rms_rot_deg * b.rms_rot_deg;
+    sum_axis_t += b.sigma_t_mm.cwiseAbs2();
+    sum_axis_r += b.sigma_rot_deg.cwiseAbs2();
+    ++n;
+  }
+  double rms_t() const { return std::sqrt(sum_t / std::max(n, 1)); }
+  double rms_r() const { return std::sqrt(sum_r / std::max(n, 1)); }
+  void print(double achieved_t, double achieved_r) const {
+    const Eigen::Vector3d at = (sum_axis_t / std::max(n, 1)).cwiseSqrt();
+    const Eigen::Vector3d ar = (sum_axis_r / std::max(n, 1)).cwiseSqrt();
+    std::printf(
+        "  Cramer-Rao    bound on the RMS error over these sets: translation %.4f mm, rotation "
+        "%.4f deg (%d sets)\n",
+        rms_t(), rms_r(), n);
+    std::printf(
+        "                per axis (x_S, y_S, z_S): t [%.4f %.4f %.4f] mm, rot [%.4f %.4f %.4f] "
+        "deg\n",
+        at.x(), at.y(), at.z(), ar.x(), ar.y(), ar.z());
+    if (std::isfinite(achieved_t)) {
+      std::printf("                achieved RMS / bound: translation %.2f, rotation %.2f\n",
+                  achieved_t / rms_t(), achieved_r / rms_r());
+    }
+  }
+};
+
+bool parse_triple(const char* s, Eigen::Vector3d* v) {
+  return std::sscanf(s, "%lf,%lf,%lf", &(*v)[0], &(*v)[1], &(*v)[2]) == 3;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   int trials = 100, poses = 20, outliers = 2;
   double joint_deg = 0.01;
-  bool sphere = false;
-  bool fk = false;
+  bool sphere = false, fk = false, run_point = true, run_board = true, bound_only = false,
+       exact_poses = false;
+  SyntheticOptions opt;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--trials" && i + 1 < argc)
+    const bool has_value = i + 1 < argc;
+    if (a == "--trials" && has_value)
       trials = std::atoi(argv[++i]);
-    else if (a == "--poses" && i + 1 < argc)
+    else if (a == "--poses" && has_value)
       poses = std::atoi(argv[++i]);
-    else if (a == "--outliers" && i + 1 < argc)
+    else if (a == "--outliers" && has_value)
       outliers = std::atoi(argv[++i]);
-    else if (a == "--joint-deg" && i + 1 < argc)
+    else if (a == "--joint-deg" && has_value)
       joint_deg = std::atof(argv[++i]);
+    else if (a == "--point-mm" && has_value)
+      opt.point_sigma_mm = std::atof(argv[++i]);
+    else if (a == "--tilt-min" && has_value)
+      opt.tilt_min_deg = std::atof(argv[++i]);
+    else if (a == "--tilt-max" && has_value)
+      opt.tilt_max_deg = std::atof(argv[++i]);
+    else if (a == "--turn-max" && has_value)
+      opt.turn_max_deg = std::atof(argv[++i]);
+    else if (a == "--fov-half-width" && has_value)
+      opt.fov_half_width_mm = std::atof(argv[++i]);
+    else if (a == "--depth-min" && has_value)
+      opt.fov_depth_min_mm = std::atof(argv[++i]);
+    else if (a == "--depth-max" && has_value)
+      opt.fov_depth_max_mm = std::atof(argv[++i]);
+    else if (a == "--board-spread" && has_value && parse_triple(argv[i + 1], &opt.board_spread_mm))
+      ++i;
+    else if (a == "--fov-corners")
+      opt.fov_corners = true;
     else if (a == "--sphere")
       sphere = true;
     else if (a == "--fk")
       fk = true;
+    else if (a == "--point-only")
+      run_board = false;
+    else if (a == "--board-only")
+      run_point = false;
+    else if (a == "--bound-only")
+      bound_only = true;
+    else if (a == "--exact-poses")
+      exact_poses = true;
     else {
-      std::fprintf(stderr,
-                   "usage: calib_accuracy [--trials N] [--poses M] [--joint-deg S] [--outliers K] "
-                   "[--sphere] [--fk]\n");
-      return 2;
+      std::fprintf(stderr, "%s", kUsage);
+      return a == "--help" ? 0 : 2;
     }
   }
-  SyntheticOptions opt;
   opt.joint_sigma_deg = joint_deg;
   opt.outliers = outliers;
   opt.sphere = sphere;
@@ -97,13 +176,35 @@ int main(int argc, char** argv) {
                  : "equivalent flange-pose noise (sqrt(2) sigma_q, sigma_q x 650 mm)");
 
   // ---- point-based
-  {
+  if (run_point) {
     g_z.clear();
-    std::vector<double> et, er, st, sr;
+    std::vector<double> et, er, st, sr, rv;
+    BoundAccumulator bound;
     int ok = 0, covered = 0, outliers_found = 0, outliers_true = 0, false_flags = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_point_set(poses, 1000 + k, opt);
-      const HandEyeResult r = calibrate_point_based(set.observations);
+      // The bound of the observations an estimator keeps (the true inliers),
+      // with the generator's noise: a corner's p_S is on the laser plane
+      // (noise in y_S and z_S only); a sphere centre has the fit's sigma.
+      std::vector<PointObservation> inliers;
+      std::vector<Eigen::Matrix3d> cov;
+      for (std::size_t j = 0; j < set.observations.size(); ++j) {
+        if (set.is_outlier[j]) continue;
+        const auto& o = set.observations[j];
+        inliers.push_back(o);
+        const double s2 = o.sigma_mm * o.sigma_mm;
+        // Without robot noise an exact x_S = 0 would be an exact constraint
+        // (infinite information): then the estimator's model, s^2 on all three.
+        const bool in_plane = !sphere && joint_deg > 0.0;
+        cov.push_back(in_plane ? Eigen::Matrix3d(Eigen::Vector3d(0.0, s2, s2).asDiagonal())
+                               : Eigen::Matrix3d(s2 * Eigen::Matrix3d::Identity()));
+      }
+      bound.add(point_based_crlb(inliers, set.T_N_S_true, set.p_B_true, cov));
+      if (bound_only) continue;
+      std::vector<PointObservation> given = set.observations;
+      if (exact_poses)
+        for (auto& o : given) o.pose_sqrt_cov.setZero();
+      const HandEyeResult r = calibrate_point_based(given);
       if (!r.ok) {
         std::printf("point trial %d failed: %s\n", k, r.error.c_str());
         continue;
@@ -114,6 +215,7 @@ int main(int argc, char** argv) {
       er.push_back(e.rot_rad.norm() * kRadToDeg);
       st.push_back(r.sigma_t_mm.norm());
       sr.push_back(r.sigma_rot_deg.norm());
+      rv.push_back(r.residual_variance);
       covered += within_3_sigma(r, set.T_N_S_true) ? 1 : 0;
       for (std::size_t j = 0; j < set.is_outlier.size(); ++j) {
         outliers_true += set.is_outlier[j];
@@ -122,34 +224,52 @@ int main(int argc, char** argv) {
       }
     }
     std::printf(
-        "point-based (%s), %d poses, joint noise %.3f deg, point noise %.3f mm, %d outliers: %d/%d "
-        "trials solved\n",
+        "point-based (%s), %d poses, joint noise %.3f deg, point noise %.3f mm, %d outliers, "
+        "tilt %.0f-%.0f deg, turn +-%.0f deg, feature %s in y_S +-%.1f, z_S %.1f..%.1f mm%s: "
+        "%d/%d trials solved\n",
         sphere ? "sphere centres" : "corner points", poses, joint_deg, opt.point_sigma_mm, outliers,
-        ok, trials);
-    std::printf(
-        "  T_N_S error   translation RMS %.4f mm (median %.4f), rotation RMS %.4f deg (median "
-        "%.4f)\n",
-        rms(et), median(et), rms(er), median(er));
-    std::printf("  reported      sigma |t| median %.4f mm, sigma |rot| median %.4f deg\n",
-                median(st), median(sr));
-    std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
-                100.0 * covered / std::max(ok, 1));
-    std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
-                rms(g_z));
-    std::printf("  outliers flagged %d/%d, inliers wrongly flagged %d\n", outliers_found,
-                outliers_true, false_flags);
+        opt.tilt_min_deg, opt.tilt_max_deg, opt.turn_max_deg,
+        opt.fov_corners ? "at the corners" : "uniform", opt.fov_half_width_mm, opt.fov_depth_min_mm,
+        opt.fov_depth_max_mm, exact_poses ? ", estimator told the poses are exact" : "", ok,
+        trials);
+    if (!bound_only) {
+      std::printf(
+          "  T_N_S error   translation RMS %.4f mm (median %.4f), rotation RMS %.4f deg (median "
+          "%.4f)   [target 0.05 mm / 0.01 deg]\n",
+          rms(et), median(et), rms(er), median(er));
+      std::printf(
+          "  reported      sigma |t| median %.4f mm, sigma |rot| median %.4f deg; residual "
+          "variance mean %.3f (1 = stated noise right)\n",
+          median(st), median(sr), mean(rv));
+      std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
+                  100.0 * covered / std::max(ok, 1));
+      std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
+                  rms(g_z));
+      std::printf("  outliers flagged %d/%d, inliers wrongly flagged %d\n", outliers_found,
+                  outliers_true, false_flags);
+    }
+    bound.print(bound_only ? NAN : rms(et), rms(er));
   }
 
   // ---- pose-based
-  {
+  if (run_board) {
     g_z.clear();
     const SensorModel sensor =
         load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
     std::vector<double> et, er, pt, pr, at, ar, bt, br;
+    BoundAccumulator bound;
     int ok = 0, covered = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_board_set(poses, 5000 + k, sensor, ChessboardSpec{}, opt);
-      const HandEyeResult r = calibrate_pose_based(set.observations, sensor);
+      std::vector<BoardObservation> inliers;
+      for (std::size_t j = 0; j < set.observations.size(); ++j)
+        if (!set.is_outlier[j]) inliers.push_back(set.observations[j]);
+      bound.add(pose_based_crlb(inliers, sensor, set.T_N_S_true, set.T_B_T_true));
+      if (bound_only) continue;
+      std::vector<BoardObservation> given = set.observations;
+      if (exact_poses)
+        for (auto& o : given) o.pose_sqrt_cov.setZero();
+      const HandEyeResult r = calibrate_pose_based(given, sensor);
       if (!r.ok) {
         std::printf("board trial %d failed: %s\n", k, r.error.c_str());
         continue;
@@ -159,36 +279,40 @@ int main(int argc, char** argv) {
       et.push_back(e.t_mm.norm());
       er.push_back(e.rot_rad.norm() * kRadToDeg);
       covered += within_3_sigma(r, set.T_N_S_true) ? 1 : 0;
-      double best_t = INFINITY, best_r = INFINITY;
       for (const auto& cf : r.closed_form) {
         if (!cf.ok) continue;
         const PoseError c = pose_error_S(cf.T_N_S, set.T_N_S_true);
         (cf.method == "PARK" ? pt : at).push_back(c.t_mm.norm());
         (cf.method == "PARK" ? pr : ar).push_back(c.rot_rad.norm() * kRadToDeg);
-        best_t = std::min(best_t, c.t_mm.norm());
-        best_r = std::min(best_r, c.rot_rad.norm() * kRadToDeg);
       }
-      bt.push_back(best_t);
-      br.push_back(best_r);
     }
     std::printf(
         "pose-based (chessboard 7x4 x 1 mm), %d poses, joint noise %.3f deg, pixel noise %.2f px, "
-        "%d outlier poses: %d/%d solved\n",
-        poses, joint_deg, opt.pixel_sigma_px, outliers, ok, trials);
-    std::printf(
-        "  refined       median translation %.4f mm, rotation %.4f deg (RMS %.4f mm, %.4f deg)\n",
-        median(et), median(er), rms(et), rms(er));
-    std::printf("  PARK          median translation %.4f mm, rotation %.4f deg\n", median(pt),
-                median(pr));
-    std::printf("  ANDREFF       median translation %.4f mm, rotation %.4f deg\n", median(at),
-                median(ar));
-    const double bpt = std::min(median(pt), median(at)), bpr = std::min(median(pr), median(ar));
-    std::printf("  improvement over the better closed form: translation x%.1f, rotation x%.1f\n",
-                bpt / median(et), bpr / median(er));
-    std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
-                100.0 * covered / std::max(ok, 1));
-    std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
-                rms(g_z));
+        "%d outlier poses, tilt %.0f-%.0f deg, board spread +-[%.1f %.1f %.1f] mm%s: %d/%d "
+        "solved\n",
+        poses, joint_deg, opt.pixel_sigma_px, outliers, opt.tilt_min_deg, opt.tilt_max_deg,
+        opt.board_spread_mm.x(), opt.board_spread_mm.y(), opt.board_spread_mm.z(),
+        exact_poses ? ", estimator told the poses are exact" : "", ok, trials);
+    if (!bound_only) {
+      std::printf(
+          "  refined       median translation %.4f mm, rotation %.4f deg (RMS %.4f mm, %.4f "
+          "deg)\n",
+          median(et), median(er), rms(et), rms(er));
+      std::printf("  PARK          median translation %.4f mm, rotation %.4f deg\n", median(pt),
+                  median(pr));
+      std::printf("  ANDREFF       median translation %.4f mm, rotation %.4f deg\n", median(at),
+                  median(ar));
+      const double bpt = std::min(median(pt), median(at)), bpr = std::min(median(pr), median(ar));
+      std::printf(
+          "  improvement over the better closed form: translation x%.2f, rotation x%.2f   [target "
+          "x2 on both]\n",
+          bpt / median(et), bpr / median(er));
+      std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
+                  100.0 * covered / std::max(ok, 1));
+      std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
+                  rms(g_z));
+    }
+    bound.print(bound_only ? NAN : rms(et), rms(er));
   }
   return 0;
 }

@@ -1072,4 +1072,109 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& obs,
   return r;
 }
 
+// -------------------------------------------------- Cramer-Rao bounds ---
+
+namespace {
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& a) {
+  Eigen::Matrix3d m;
+  m << 0.0, -a.z(), a.y(), a.z(), 0.0, -a.x(), -a.y(), a.x(), 0.0;
+  return m;
+}
+
+// The T_N_S block of the inverse of a Fisher information (first 6 rows).
+bool bound_from_information(const Eigen::MatrixXd& F, CramerRaoBound* b) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(F);
+  const double lmax = es.eigenvalues().maxCoeff();
+  if (!(es.eigenvalues().minCoeff() > kRelativeNullSingularValue * lmax)) {
+    b->error = "the Fisher information is singular: some parameter is unobservable on these poses";
+    return false;
+  }
+  const Eigen::MatrixXd C = es.eigenvectors() * es.eigenvalues().cwiseInverse().asDiagonal() *
+                            es.eigenvectors().transpose();
+  b->covariance_S = C.topLeftCorner<6, 6>();
+  for (int i = 0; i < 3; ++i) {
+    b->sigma_rot_deg[i] = std::sqrt(b->covariance_S(i, i)) * kRadToDeg;
+    b->sigma_t_mm[i] = std::sqrt(b->covariance_S(3 + i, 3 + i));
+  }
+  b->rms_rot_deg = std::sqrt(b->covariance_S.topLeftCorner<3, 3>().trace()) * kRadToDeg;
+  b->rms_t_mm = std::sqrt(b->covariance_S.bottomRightCorner<3, 3>().trace());
+  b->ok = true;
+  return true;
+}
+
+}  // namespace
+
+CramerRaoBound point_based_crlb(const std::vector<PointObservation>& obs, const Transform& T_N_S,
+                                const Eigen::Vector3d& p_B,
+                                const std::vector<Eigen::Matrix3d>& sensor_cov_S) {
+  CramerRaoBound b;
+  if (!sensor_cov_S.empty() && sensor_cov_S.size() != obs.size()) {
+    b.error = "sensor_cov_S has " + std::to_string(sensor_cov_S.size()) + " entries for " +
+              std::to_string(obs.size()) + " observations";
+    return b;
+  }
+  // Unknowns theta = [omega_S, v_S, p_B] with T_N_S_true = T_N_S * [exp(omega), v].
+  // Predicted p_S = exp(-omega) (T_N_S^-1 P(xi)^-1 T_N_B p_B - v): to first order
+  //   d p_S = [p_S]x omega - v + R_S_B dp_B + R_S_N ([p_N]x w - u),  xi = [w; u] = L e,
+  // so each pose measures A theta with covariance S + G G^T, G = R_S_N [[p_N]x, -I] L.
+  const Eigen::Matrix3d R_S_N = T_N_S.linear().transpose();
+  Eigen::Matrix<double, 9, 9> F = Eigen::Matrix<double, 9, 9>::Zero();
+  for (std::size_t j = 0; j < obs.size(); ++j) {
+    const auto& o = obs[j];
+    const Transform T_N_B = o.T_B_N.inverse();
+    const Eigen::Vector3d p_N = T_N_B * p_B;
+    const Eigen::Vector3d p_S = T_N_S.inverse() * p_N;
+    Eigen::Matrix<double, 3, 9> A;
+    A << skew(p_S), -Eigen::Matrix3d::Identity(), R_S_N * T_N_B.linear();
+    Eigen::Matrix<double, 3, 6> D;
+    D << skew(p_N), -Eigen::Matrix3d::Identity();
+    const Eigen::Matrix<double, 3, 6> G = R_S_N * D * o.pose_sqrt_cov;
+    const Eigen::Matrix3d S =
+        sensor_cov_S.empty()
+            ? Eigen::Matrix3d(o.sigma_mm * o.sigma_mm * Eigen::Matrix3d::Identity())
+            : sensor_cov_S[j];
+    const Eigen::Matrix3d Sigma = S + G * G.transpose();
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(Sigma);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0)) {
+      b.error = name_of(o.label, j) + ": the measurement covariance is singular";
+      return b;
+    }
+    F += A.transpose() * ldlt.solve(A);
+  }
+  bound_from_information(F, &b);
+  return b;
+}
+
+CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& obs, const SensorModel& sensor,
+                               const Transform& T_N_S, const Transform& T_B_T) {
+  CramerRaoBound b;
+  // The estimator's own whitened problem evaluated at the truth: J^T J is the
+  // Fisher information of [T_N_S, T_B_T, pose corrections]; the corrections are
+  // marginalised (Schur complement), which is the pixel noise plus the
+  // propagated flange-pose noise.
+  BoardState s;
+  s.q.set(T_N_S.linear());
+  s.q_B_T.set(T_B_T.linear());
+  for (int i = 0; i < 3; ++i) {
+    s.t[i] = T_N_S.translation()[i];
+    s.t_B_T[i] = T_B_T.translation()[i];
+  }
+  s.e.assign(obs.size(), std::array<double, 6>{});
+  const std::vector<bool> inlier(obs.size(), true);
+  std::vector<std::vector<bool>> corner_ok(obs.size());
+  for (std::size_t j = 0; j < obs.size(); ++j) corner_ok[j].assign(obs[j].uv.size(), true);
+  ceres::Problem problem;
+  build_board_problem(&problem, obs, sensor, inlier, corner_ok, &s, false, 0.999);
+  std::vector<double*> blocks = {s.q.v, s.t, s.q_B_T.v, s.t_B_T};
+  for (auto& e : s.e) blocks.push_back(e.data());
+  const Eigen::MatrixXd J = dense_jacobian(problem, blocks);
+  Eigen::MatrixXd A = Eigen::MatrixXd::Identity(12, 12);
+  A.block<3, 3>(0, 0) = 0.5 * T_N_S.linear();
+  A.block<3, 3>(3, 3) = T_N_S.linear();
+  A.block<3, 3>(6, 6) = 0.5 * Eigen::Matrix3d::Identity();
+  bound_from_information(main_information(J, 12, A), &b);
+  return b;
+}
+
 }  // namespace seamtrack::calib

@@ -16,11 +16,6 @@ constexpr double kDegToRad = M_PI / 180.0;
 constexpr double kJacobianStepRad = 1e-6;
 constexpr int kIkIterations = 200;
 constexpr double kIkTolerance = 1e-9;
-// Field of view of the default sensor in the laser plane (mm): y_S across,
-// z_S in depth; features are placed inside it with a margin.
-constexpr double kFovHalfWidthMm = 5.0;
-constexpr double kFovDepthMinMm = -4.0;
-constexpr double kFovDepthMaxMm = 4.0;
 constexpr double kImageMarginPx = 5.0;
 constexpr int kMaxResamples = 1000;
 constexpr double kOutlierPoseDeg = 0.2;
@@ -184,9 +179,16 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed, const SyntheticO
       h = rng.uniform(0.4, 0.8) * o.sphere_radius_mm;
       p_S = Eigen::Vector3d(side * h, rng.uniform(-2.0, 2.0), rng.uniform(-0.5, 3.0));
     } else {
-      p_S =
-          Eigen::Vector3d(0.0, rng.uniform(-kFovHalfWidthMm, kFovHalfWidthMm),
-                          o.feature_on_a_line ? 0.0 : rng.uniform(kFovDepthMinMm, kFovDepthMaxMm));
+      // z before y: the draw order of the committed sets.
+      const int corner = static_cast<int>(set.observations.size()) % 4;
+      double z = 0.0;
+      if (o.fov_corners)
+        z = corner < 2 ? o.fov_depth_min_mm : o.fov_depth_max_mm;
+      else if (!o.feature_on_a_line)
+        z = rng.uniform(o.fov_depth_min_mm, o.fov_depth_max_mm);
+      const double y = o.fov_corners ? (corner % 2 == 0 ? -1.0 : 1.0) * o.fov_half_width_mm
+                                     : rng.uniform(-o.fov_half_width_mm, o.fov_half_width_mm);
+      p_S = Eigen::Vector3d(0.0, y, o.feature_on_a_line ? 0.0 : z);
     }
     Transform T_B_S = Transform::Identity();
     T_B_S.linear() = R_B_S;
@@ -263,8 +265,9 @@ SyntheticBoardSet make_board_set(int poses, std::uint64_t seed, const SensorMode
     Transform T_K_T = Transform::Identity();
     T_K_T.linear() = R_rel;
     const Eigen::Vector3d where =
-        p_K0 +
-        Eigen::Vector3d(rng.uniform(-1.0, 1.0), rng.uniform(-0.5, 0.5), rng.uniform(-2.0, 2.0));
+        p_K0 + Eigen::Vector3d(rng.uniform(-o.board_spread_mm.x(), o.board_spread_mm.x()),
+                               rng.uniform(-o.board_spread_mm.y(), o.board_spread_mm.y()),
+                               rng.uniform(-o.board_spread_mm.z(), o.board_spread_mm.z()));
     T_K_T.translation() = where - R_rel * centre_T;
     BoardObservation ob;
     bool visible = true;

@@ -250,6 +250,161 @@ TEST(PointBased, RefusesTooFewAndNamesBadObservation) {
   EXPECT_NE(r.error.find("pose 7"), std::string::npos) << r.error;
 }
 
+// ------------------------------------------------- Cramer-Rao bound ---
+
+// The inliers of a synthetic set and the generator's sensor covariance (a
+// corner on the laser line: noise in y_S and z_S only).
+std::vector<PointObservation> point_inliers(const SyntheticPointSet& set,
+                                            std::vector<Eigen::Matrix3d>* cov) {
+  std::vector<PointObservation> out;
+  for (std::size_t j = 0; j < set.observations.size(); ++j) {
+    if (set.is_outlier[j]) continue;
+    out.push_back(set.observations[j]);
+    const double s2 = std::pow(set.observations[j].sigma_mm, 2);
+    cov->push_back(Eigen::Vector3d(0.0, s2, s2).asDiagonal());
+  }
+  return out;
+}
+
+// Monte-Carlo RMS of the estimator against the bound's sqrt(mean trace): an
+// efficient estimator is at ratio 1; the sample of trials allows this much.
+constexpr double kBoundRatioMin = 0.75;
+constexpr double kBoundRatioMax = 1.3;
+constexpr double kBoardBoundRatioMin = 0.6;
+constexpr double kBoardBoundRatioMax = 1.5;
+constexpr int kBoundPointTrials = 30;
+constexpr int kBoundBoardTrials = 8;
+
+TEST(CramerRao, PointBasedEstimatorReachesTheBound) {
+  double sum_bt = 0, sum_br = 0, sum_et = 0, sum_er = 0;
+  for (int k = 0; k < kBoundPointTrials; ++k) {
+    const auto set = make_point_set(kPoses, 2000 + k);
+    std::vector<Eigen::Matrix3d> cov;
+    const CramerRaoBound b =
+        point_based_crlb(point_inliers(set, &cov), set.T_N_S_true, set.p_B_true, cov);
+    ASSERT_TRUE(b.ok) << b.error;
+    const HandEyeResult r = calibrate_point_based(set.observations);
+    ASSERT_TRUE(r.ok) << r.error;
+    const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
+    sum_bt += b.rms_t_mm * b.rms_t_mm;
+    sum_br += std::pow(b.rms_rot_deg, 2);
+    sum_et += e.t_mm.squaredNorm();
+    sum_er += std::pow(e.rot_rad.norm() * kRadToDeg, 2);
+  }
+  const double ratio_t = std::sqrt(sum_et / sum_bt), ratio_r = std::sqrt(sum_er / sum_br);
+  EXPECT_GT(ratio_t, kBoundRatioMin);
+  EXPECT_LT(ratio_t, kBoundRatioMax);
+  EXPECT_GT(ratio_r, kBoundRatioMin);
+  EXPECT_LT(ratio_r, kBoundRatioMax);
+}
+
+// A point set without noise that states the noise (0.02 mm points,
+// 0.01 deg joints as the equivalent flange-pose noise).
+std::vector<PointObservation> noise_free_points(std::uint64_t seed, SyntheticOptions o,
+                                                SyntheticPointSet* set) {
+  constexpr double kJointSigmaRad = 0.01 / kRadToDeg;
+  constexpr double kLeverMm = 650.0;
+  o.joint_sigma_deg = 0.0;
+  o.point_sigma_mm = 0.0;
+  o.outliers = 0;
+  *set = make_point_set(kPoses, seed, o);
+  auto obs = set->observations;
+  for (auto& ob : obs) {
+    ob.sigma_mm = 0.02;
+    ob.pose_sqrt_cov =
+        flange_pose_sqrt_cov(std::sqrt(2.0) * kJointSigmaRad, kJointSigmaRad * kLeverMm);
+  }
+  return obs;
+}
+
+TEST(CramerRao, PointBasedBoundEqualsTheEstimatorsCovarianceModel) {
+  // With the estimator's own noise model (sigma on all three coordinates) the
+  // bound is the inverse information the estimator computes at its solution:
+  // its reported covariance divided by the residual variance. Noise-free data
+  // put the solution at the truth (the bound's point).
+  constexpr double kRelative = 1e-4;
+  SyntheticPointSet set;
+  const auto obs = noise_free_points(2100, SyntheticOptions{}, &set);
+  const HandEyeResult r = calibrate_point_based(obs);
+  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_GT(r.residual_variance, 0.0);
+  const CramerRaoBound b = point_based_crlb(obs, set.T_N_S_true, set.p_B_true);
+  ASSERT_TRUE(b.ok) << b.error;
+  const Matrix6d model = r.covariance_S / r.residual_variance;
+  for (int i = 0; i < 6; ++i) {
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_NEAR(b.covariance_S(i, j), model(i, j),
+                  kRelative * std::sqrt(model(i, i) * model(j, j)))
+          << "component " << i << ", " << j;
+    }
+  }
+}
+
+TEST(CramerRao, CornersOfTheFieldOfViewLowerTheRotationBound) {
+  // The rotation of T_N_S is seen through the feature's lever arm in the
+  // view: the corners of the field of view beat a uniform spread.
+  constexpr double kMinGain = 1.5;
+  constexpr int kSets = 10;
+  SyntheticOptions corners;
+  corners.fov_corners = true;
+  double uniform_r = 0, corner_r = 0, uniform_t = 0, corner_t = 0;
+  for (int k = 0; k < kSets; ++k) {
+    for (const bool at_corners : {false, true}) {
+      const auto set = make_point_set(kPoses, 2200 + k, at_corners ? corners : SyntheticOptions{});
+      std::vector<Eigen::Matrix3d> cov;
+      const CramerRaoBound b =
+          point_based_crlb(point_inliers(set, &cov), set.T_N_S_true, set.p_B_true, cov);
+      ASSERT_TRUE(b.ok) << b.error;
+      (at_corners ? corner_r : uniform_r) += std::pow(b.rms_rot_deg, 2);
+      (at_corners ? corner_t : uniform_t) += std::pow(b.rms_t_mm, 2);
+    }
+  }
+  EXPECT_GT(std::sqrt(uniform_r / corner_r), kMinGain);
+  EXPECT_LE(corner_t, uniform_t * 1.05);  // and the translation does not suffer
+}
+
+TEST(CramerRao, SingularWhereTheSetIsDegenerate) {
+  // The feature exactly on one line of the view: the rotation about it is
+  // unobservable, whatever the noise.
+  SyntheticOptions o;
+  o.feature_on_a_line = true;
+  SyntheticPointSet set;
+  const auto obs = noise_free_points(2300, o, &set);
+  const CramerRaoBound b = point_based_crlb(obs, set.T_N_S_true, set.p_B_true);
+  EXPECT_FALSE(b.ok);
+  EXPECT_NE(b.error.find("singular"), std::string::npos) << b.error;
+
+  const CramerRaoBound c =
+      point_based_crlb(obs, set.T_N_S_true, set.p_B_true, {Eigen::Matrix3d::Identity()});
+  EXPECT_FALSE(c.ok);
+  EXPECT_NE(c.error.find("entries"), std::string::npos) << c.error;
+}
+
+TEST(CramerRao, PoseBasedEstimatorReachesTheBound) {
+  const SensorModel sensor = default_sensor();
+  double sum_bt = 0, sum_br = 0, sum_et = 0, sum_er = 0;
+  for (int k = 0; k < kBoundBoardTrials; ++k) {
+    const auto set = make_board_set(kPoses, 7000 + k, sensor);
+    std::vector<BoardObservation> inliers;
+    for (std::size_t j = 0; j < set.observations.size(); ++j)
+      if (!set.is_outlier[j]) inliers.push_back(set.observations[j]);
+    const CramerRaoBound b = pose_based_crlb(inliers, sensor, set.T_N_S_true, set.T_B_T_true);
+    ASSERT_TRUE(b.ok) << b.error;
+    const HandEyeResult r = calibrate_pose_based(set.observations, sensor);
+    ASSERT_TRUE(r.ok) << r.error;
+    const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
+    sum_bt += b.rms_t_mm * b.rms_t_mm;
+    sum_br += std::pow(b.rms_rot_deg, 2);
+    sum_et += e.t_mm.squaredNorm();
+    sum_er += std::pow(e.rot_rad.norm() * kRadToDeg, 2);
+  }
+  const double ratio_t = std::sqrt(sum_et / sum_bt), ratio_r = std::sqrt(sum_er / sum_br);
+  EXPECT_GT(ratio_t, kBoardBoundRatioMin);
+  EXPECT_LT(ratio_t, kBoardBoundRatioMax);
+  EXPECT_GT(ratio_r, kBoardBoundRatioMin);
+  EXPECT_LT(ratio_r, kBoardBoundRatioMax);
+}
+
 // ----------------------------------------------------------- pose-based ---
 
 struct BoardTrial {

@@ -147,6 +147,34 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& observat
 ClosedFormEstimate closed_form_pose_based(const std::vector<BoardObservation>& observations,
                                           const SensorModel& sensor, const std::string& method);
 
+// Cramer-Rao lower bound of T_N_S at the truth: the inverse Fisher information
+// of the unknowns ([rot_S, t_S] of T_N_S and p_B or T_B_T) with the stated
+// noise of every observation (sensor points or pixels, and the flange-pose
+// noise pose_sqrt_cov propagated to the measurement), marginalised over the
+// other unknowns. No unbiased estimator can have a smaller covariance on these
+// poses; sqrt(trace) of each 3x3 block bounds the RMS of |error|. Pass only
+// the observations an estimator would keep (the inliers).
+struct CramerRaoBound {
+  bool ok = false;
+  std::string error;
+  Matrix6d covariance_S = Matrix6d::Zero();  // [rot (rad); t (mm)], as HandEyeResult
+  Eigen::Vector3d sigma_t_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sigma_rot_deg = Eigen::Vector3d::Zero();
+  double rms_t_mm = 0.0;     // sqrt(trace) of the translation block
+  double rms_rot_deg = 0.0;  // sqrt(trace) of the rotation block
+};
+
+// Point-based bound with the measurement covariance of each p_S (mm^2, S axes):
+// sensor_cov_S[j] if given (same length as observations), else sigma_mm^2 * I.
+// A corner on the laser line has no noise across the plane: diag(0, s^2, s^2).
+CramerRaoBound point_based_crlb(const std::vector<PointObservation>& observations,
+                                const Transform& T_N_S, const Eigen::Vector3d& p_B,
+                                const std::vector<Eigen::Matrix3d>& sensor_cov_S = {});
+
+CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& observations,
+                               const SensorModel& sensor, const Transform& T_N_S,
+                               const Transform& T_B_T);
+
 // Error of an estimate against the truth, in S axes: translation (mm) and the
 // rotation vector (rad) of T_N_S_est^-1 * T_N_S_true.
 struct PoseError {

@@ -46,6 +46,18 @@ struct SyntheticOptions {
   double tilt_min_deg = 10.0;  // tool tilt away from the nominal orientation
   double tilt_max_deg = 35.0;
   double turn_max_deg = 60.0;  // turn about z_S
+  // Where the point feature appears in the sensor's view (laser plane, mm):
+  // y_S within +-fov_half_width_mm, z_S within [fov_depth_min_mm,
+  // fov_depth_max_mm]; uniformly, or (fov_corners) at the four corners of
+  // that rectangle in turn, which is the design that determines the rotation
+  // of T_N_S best (the largest lever arms).
+  double fov_half_width_mm = 5.0;
+  double fov_depth_min_mm = -4.0;
+  double fov_depth_max_mm = 4.0;
+  bool fov_corners = false;
+  // Board sets: the board centre's spread about the S origin seen from the
+  // camera (K axes, half-ranges, mm).
+  Eigen::Vector3d board_spread_mm = Eigen::Vector3d(1.0, 0.5, 2.0);
   // Without kinematics: flange-pose noise equivalent to joint_sigma_deg on an
   // RX-class arm (rotation sqrt(2) * sigma_q, translation sigma_q * 650 mm).
   double equivalent_lever_mm = 650.0;
