@@ -239,6 +239,14 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     }
     for (int k = 0; k < kOnTheFlyFrames; ++k) {
       const RenderResult r = render_frame(sensor, joint, set, 40 + k);
+      if (const char* dump = std::getenv("SEAMTRACK_VISION_DUMP")) {
+        // Diagnosis: the rendered frames as files `seamtrack process` reads.
+        const fs::path base = fs::path(dump) / (std::string(to_string(joint)) + "_" + kSets[set] +
+                                                "_rendered-" + std::to_string(k));
+        fs::create_directories(base.parent_path());
+        cv::imwrite(base.string() + ".png", r.image);
+        save_ground_truth_json(r.truth, base.string() + ".json");
+      }
       evaluate(pipeline, r.image, r.truth, st, verbose, "rendered-" + std::to_string(k));
     }
     std::printf(

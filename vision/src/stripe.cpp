@@ -182,59 +182,121 @@ namespace {
 using I16x8 = std::int16_t __attribute__((vector_size(16)));
 
 // Per column: the darkest band's maximum (the column's floor) and the K
-// strongest bands, each pick at least two bands away from the earlier picks
-// (a line straddling two bands is one candidate). Vectorised over 8 columns;
-// the scalar loop handles the remainder and is the reference.
-void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t* floor_out,
-               std::int16_t* band_out, std::uint16_t* val_out, bool simd) {
+// strongest bands that are local maxima of the band profile (greater than the
+// band before, at least equal to the band after: a line straddling two bands,
+// or a plateau of equal bands, is one candidate), strongest first, ties to the
+// earlier band. One pass over the bands with a sorted insertion; vectorised
+// over 8 columns, the scalar loop handles the remainder and is the reference
+// (same rule, so both give identical results).
+inline bool any(const I16x8& m) {
+  std::uint64_t q[2];
+  std::memcpy(q, &m, sizeof q);
+  return (q[0] | q[1]) != 0;
+}
+
+template <int K>
+void top_bands_k(const std::uint16_t* bm, int nb, int w, std::uint16_t min_value,
+                 std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
+                 bool simd) {
   const int w8 = simd ? w - w % 8 : 0;
+  const auto row = [&](int b) { return bm + static_cast<std::size_t>(b) * w; };
   for (int c = 0; c < w8; c += 8) {
     U16x8 fl = load<U16x8>(bm + c);
-    for (int b = 1; b < nb; ++b) {
-      const U16x8 v = load<U16x8>(bm + static_cast<std::size_t>(b) * w + c);
-      fl = v < fl ? v : fl;
+    U16x8 tv[K];
+    I16x8 tb[K];
+    for (int k = 0; k < K; ++k) {
+      tv[k] = U16x8{};
+      tb[k] = I16x8{} - 1;
+    }
+    U16x8 prev = {};
+    U16x8 cur = fl;
+    const U16x8 min_v = U16x8{} + min_value;
+    for (int b = 0; b < nb; ++b) {
+      const U16x8 next = b + 1 < nb ? load<U16x8>(row(b + 1) + c) : U16x8{};
+      fl = cur < fl ? cur : fl;
+      const I16x8 peak = (cur > prev) & (cur >= next) & (cur >= min_v);
+      if (!any(peak & (cur > tv[K - 1]))) {
+        prev = cur;
+        cur = next;
+        continue;
+      }
+      const auto bs = static_cast<std::int16_t>(b);
+      const I16x8 bi = I16x8{} + bs;
+      // Insert (cur, b) where it is a peak: from the last slot up.
+      I16x8 above = peak & (cur > tv[0]);
+      for (int k = K - 1; k > 0; --k) {
+        const I16x8 gt_k = peak & (cur > tv[k]);
+        const I16x8 gt_km1 = peak & (cur > tv[k - 1]);
+        tv[k] = gt_km1 ? tv[k - 1] : (gt_k ? cur : tv[k]);
+        tb[k] = gt_km1 ? tb[k - 1] : (gt_k ? bi : tb[k]);
+      }
+      tv[0] = above ? cur : tv[0];
+      tb[0] = above ? bi : tb[0];
+      prev = cur;
+      cur = next;
     }
     std::memcpy(floor_out + c, &fl, sizeof fl);
-    I16x8 picks[8];
-    for (int k = 0; k < k_count; ++k) {
-      U16x8 best = {};
-      I16x8 arg = {-100, -100, -100, -100, -100, -100, -100, -100};
-      for (int b = 0; b < nb; ++b) {
-        const U16x8 v = load<U16x8>(bm + static_cast<std::size_t>(b) * w + c);
-        const auto bs = static_cast<std::int16_t>(b);
-        const I16x8 bi = {bs, bs, bs, bs, bs, bs, bs, bs};
-        const I16x8 one = {1, 1, 1, 1, 1, 1, 1, 1};
-        I16x8 ok = v > best;
-        for (int j = 0; j < k; ++j) ok &= (bi > picks[j] + one) | (bi + one < picks[j]);
-        best = ok ? v : best;
-        arg = ok ? bi : arg;
-      }
-      picks[k] = arg;
-      std::memcpy(band_out + static_cast<std::size_t>(k) * w + c, &arg, sizeof arg);
-      std::memcpy(val_out + static_cast<std::size_t>(k) * w + c, &best, sizeof best);
+    for (int k = 0; k < K; ++k) {
+      std::memcpy(band_out + static_cast<std::size_t>(k) * w + c, &tb[k], sizeof tb[k]);
+      std::memcpy(val_out + static_cast<std::size_t>(k) * w + c, &tv[k], sizeof tv[k]);
     }
   }
   for (int c = w8; c < w; ++c) {
     std::uint16_t fl = bm[c];
-    for (int b = 1; b < nb; ++b) fl = std::min(fl, bm[static_cast<std::size_t>(b) * w + c]);
-    floor_out[c] = fl;
-    std::int16_t picks[8];
-    for (int k = 0; k < k_count; ++k) {
-      std::uint16_t best = 0;
-      std::int16_t arg = -100;
-      for (int b = 0; b < nb; ++b) {
-        const std::uint16_t v = bm[static_cast<std::size_t>(b) * w + c];
-        bool ok = v > best;
-        for (int j = 0; j < k; ++j) ok = ok && (b > picks[j] + 1 || b + 1 < picks[j]);
-        if (ok) {
-          best = v;
-          arg = static_cast<std::int16_t>(b);
+    std::uint16_t tv[K];
+    std::int16_t tb[K];
+    for (int k = 0; k < K; ++k) {
+      tv[k] = 0;
+      tb[k] = -1;
+    }
+    std::uint16_t prev = 0;
+    for (int b = 0; b < nb; ++b) {
+      const std::uint16_t cur = row(b)[c];
+      const std::uint16_t next = b + 1 < nb ? row(b + 1)[c] : 0;
+      fl = std::min(fl, cur);
+      if (cur > prev && cur >= next && cur >= min_value) {
+        int k = K;
+        while (k > 0 && cur > tv[k - 1]) --k;  // insertion slot
+        for (int j = K - 1; j > k; --j) {
+          tv[j] = tv[j - 1];
+          tb[j] = tb[j - 1];
+        }
+        if (k < K) {
+          tv[k] = cur;
+          tb[k] = static_cast<std::int16_t>(b);
         }
       }
-      picks[k] = arg;
-      band_out[static_cast<std::size_t>(k) * w + c] = arg;
-      val_out[static_cast<std::size_t>(k) * w + c] = best;
+      prev = cur;
     }
+    floor_out[c] = fl;
+    for (int k = 0; k < K; ++k) {
+      band_out[static_cast<std::size_t>(k) * w + c] = tb[k];
+      val_out[static_cast<std::size_t>(k) * w + c] = tv[k];
+    }
+  }
+}
+
+// Bands below min_value are never candidates (they fail the peak threshold).
+void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t min_value,
+               std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
+               bool simd) {
+  switch (k_count) {
+    case 1:
+      return top_bands_k<1>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 2:
+      return top_bands_k<2>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 3:
+      return top_bands_k<3>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 4:
+      return top_bands_k<4>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 5:
+      return top_bands_k<5>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 6:
+      return top_bands_k<6>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 7:
+      return top_bands_k<7>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    default:
+      return top_bands_k<8>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
   }
 }
 
@@ -302,8 +364,11 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
   const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
   column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
+  // Same threshold as find_candidates' peak test (integer values: >= ceil).
+  const auto min_band = static_cast<std::uint16_t>(std::min(
+      65535.0, std::ceil(static_cast<double>(static_cast<float>(params_.min_peak * scale)))));
   top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_,
-            floor_.data(), top_band_.data(), top_val_.data(), params_.use_simd);
+            min_band, floor_.data(), top_band_.data(), top_val_.data(), params_.use_simd);
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
   select_by_continuity(w);
 
@@ -358,22 +423,31 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
     band_idx[nbands++] = top_band_[idx];
   }
 
+  const T* colp = reinterpret_cast<const T*>(img.data) + col;
+  const std::size_t stride = img.step[0] / sizeof(T);
+  const auto at = [&](int r) {
+    return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
+  };
   for (int i = 0; i < nbands; ++i) {
     // Peak row within the band and half a band either side (a plateau of
     // equal values, e.g. a saturated top, gives its middle).
     const int r0 = std::max(0, band_idx[i] * band - band / 2);
     const int r1 = std::min(h, (band_idx[i] + 1) * band + band / 2);
-    float best = -1.0f;
+    T best_t = 0;
     int first = r0;
-    for (int r = r0; r < r1; ++r) {
-      const float v = px<T>(img, r, col);
-      if (v > best) {
-        best = v;
-        first = r;
+    {
+      const T* q = colp + static_cast<std::size_t>(r0) * stride;
+      best_t = *q;
+      for (int r = r0 + 1; r < r1; ++r) {
+        q += stride;
+        const T vr = *q;
+        first = vr > best_t ? r : first;
+        best_t = vr > best_t ? vr : best_t;
       }
     }
+    const float best = static_cast<float>(best_t);
     int last = first;
-    while (last + 1 < r1 && px<T>(img, last + 1, col) == best) ++last;
+    while (last + 1 < r1 && at(last + 1) == best) ++last;
     const int row = (first + last) / 2;
     bool duplicate = false;
     for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
@@ -381,8 +455,8 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
 
     // Local background: the lower of the two window ends (mean of 2 pixels).
     const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-    const float bg_lo = 0.5f * (px<T>(img, lo, col) + px<T>(img, std::min(lo + 1, h - 1), col));
-    const float bg_hi = 0.5f * (px<T>(img, hi, col) + px<T>(img, std::max(hi - 1, 0), col));
+    const float bg_lo = 0.5f * (at(lo) + at(std::min(lo + 1, h - 1)));
+    const float bg_hi = 0.5f * (at(hi) + at(std::max(hi - 1, 0)));
     float bg = std::min(bg_lo, bg_hi);
     if (sizeof(T) == 1) bg = std::floor(bg);
     const float contrast = best - bg;
@@ -393,16 +467,16 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
     // and would otherwise look narrow.
     const float half = 0.5f * (best + std::min(bg, column_floor));
     int a = first;
-    while (a > lo && px<T>(img, a - 1, col) >= half) --a;
+    while (a > lo && at(a - 1) >= half) --a;
     int b = last;
-    while (b < hi && px<T>(img, b + 1, col) >= half) ++b;
+    while (b < hi && at(b + 1) >= half) ++b;
     float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
     if (a > 0) {
-      const float v0 = px<T>(img, a - 1, col), v1 = px<T>(img, a, col);
+      const float v0 = at(a - 1), v1 = at(a);
       if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
     }
     if (b + 1 < h) {
-      const float v0 = px<T>(img, b, col), v1 = px<T>(img, b + 1, col);
+      const float v0 = at(b), v1 = at(b + 1);
       if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
     }
     const float fwhm = x_hi - x_lo;
@@ -451,25 +525,34 @@ void StripeExtractor::select_by_continuity(int w) {
     const int pnc = c > 0 ? cand_count_[static_cast<std::size_t>(c - 1)] : 0;
     const float* pcost =
         c > 0 ? dp_cost_.data() + static_cast<std::size_t>(c - 1) * stride : nullptr;
-    for (int s = 0; s <= kmax_; ++s) {
-      if (s < kmax_ && s >= nc) {
+    const float from_none = c > 0 ? pcost[kmax_] : 0.0f;  // from "no line": no continuity cost
+    // State "no line here": from any previous state without continuity cost.
+    {
+      float best = from_none;
+      int arg = kmax_;
+      for (int p = 0; p < pnc; ++p)
+        if (pcost[p] < best) {
+          best = pcost[p];
+          arg = p;
+        }
+      cost[kmax_] = best + none_cost;
+      back[kmax_] = static_cast<std::int8_t>(arg);
+    }
+    for (int s = 0; s < kmax_; ++s) {
+      if (s >= nc) {
         cost[s] = std::numeric_limits<float>::infinity();
         continue;
       }
-      float best = 0.0f;
+      float best = from_none;
       int arg = kmax_;
-      if (c > 0) {
-        best = pcost[kmax_];  // from "no line": no continuity cost
-        for (int p = 0; p < pnc; ++p) {
-          float t = 0.0f;
-          if (s < kmax_)
-            t = std::min(jump_max, jump_per_px * static_cast<float>(
-                                                     std::abs(row_of(c, s) - row_of(c - 1, p))));
-          const float v = pcost[p] + t;
-          if (v < best) {
-            best = v;
-            arg = p;
-          }
+      const int row_s = row_of(c, s);
+      for (int p = 0; p < pnc; ++p) {
+        const float t = std::min(
+            jump_max, jump_per_px * static_cast<float>(std::abs(row_s - row_of(c - 1, p))));
+        const float v = pcost[p] + t;
+        if (v < best) {
+          best = v;
+          arg = p;
         }
       }
       cost[s] = best + unary(c, s);
@@ -492,25 +575,40 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
                              float* row_out, float* width_out) {
   const int h = img.rows;
   const int hw = params_.window_half_px;
-  // Gather the window (replicating the image's edge rows) as floats.
+  const T* colp = reinterpret_cast<const T*>(img.data) + col;
+  const std::size_t stride = img.step[0] / sizeof(T);
+  const int half_fit =
+      std::clamp(static_cast<int>(1.5f * cand.width_px + 0.5f), 2, hw);  // rounded, >= 0
+  // Gather the window (replicating the image's edge rows) as floats: +-hw
+  // rows for Steger, +-half_fit for the others.
   float v[2 * 30 + 1];
   const int n = 2 * hw + 1;
-  const int r0 = cand.row - hw;
-  for (int i = 0; i < n; ++i) v[i] = px<T>(img, std::clamp(r0 + i, 0, h - 1), col);
   const int p = hw;  // index of the peak in v
+  const int r0 = cand.row - hw;
+  {
+    const int g0 = params_.method == StripeMethod::kSteger ? 0 : p - half_fit;
+    const int g1 = params_.method == StripeMethod::kSteger ? n - 1 : p + half_fit;
+    if (r0 + g0 >= 0 && r0 + g1 < h) {
+      const T* q = colp + static_cast<std::size_t>(r0 + g0) * stride;
+      for (int i = g0; i <= g1; ++i, q += stride) v[i] = static_cast<float>(*q);
+    } else {
+      for (int i = g0; i <= g1; ++i)
+        v[i] = static_cast<float>(
+            colp[static_cast<std::size_t>(std::clamp(r0 + i, 0, h - 1)) * stride]);
+    }
+  }
   const float bg = cand.background;
   const float contrast = cand.contrast;
-  const int half_fit = std::clamp(static_cast<int>(std::lround(1.5f * cand.width_px)), 2, hw);
 
   auto centroid = [&](float* x) {
-    double s0 = 0.0, s1 = 0.0;
+    float s0 = 0.0f, s1 = 0.0f;
     for (int i = p - half_fit; i <= p + half_fit; ++i) {
-      const double wgt = std::max(0.0f, v[i] - bg);
+      const float wgt = std::max(0.0f, v[i] - bg);
       s0 += wgt;
-      s1 += wgt * (i - p);
+      s1 += wgt * static_cast<float>(i - p);
     }
-    if (!(s0 > 0.0)) return false;
-    *x = static_cast<float>(s1 / s0);
+    if (!(s0 > 0.0f)) return false;
+    *x = s1 / s0;
     return true;
   };
 
@@ -523,42 +621,44 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
     case StripeMethod::kGaussian: {
       // Weighted least squares of ln(I - bg) = a + b x + c x^2 over the
       // unsaturated pixels above 15% of the contrast; weights (I - bg)^2
-      // make each term's variance about equal.
+      // make each term's variance about equal. Sums in float (window of at
+      // most 61 rows, x relative to the peak), the 3 x 3 solve in double.
       const float sat = static_cast<float>(params_.saturation * scale);
       const float floor_v = std::max(0.15f * contrast, 1.0f);
-      double s[5] = {0, 0, 0, 0, 0}, t[3] = {0, 0, 0};
+      float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
       int used = 0;
       bool saturated = false;
       for (int i = p - half_fit; i <= p + half_fit; ++i) {
-        if (v[i] >= sat) {
-          saturated = true;
-          continue;
-        }
         const float d = v[i] - bg;
-        if (d < floor_v) continue;
+        const bool sat_i = v[i] >= sat;
+        saturated = saturated || sat_i;
+        if (sat_i || d < floor_v) continue;
         const float lnd =
             sizeof(T) == 1 ? ln_lut_[static_cast<std::size_t>(static_cast<int>(d))] : std::log(d);
-        const double wgt = static_cast<double>(d) * d;
-        const double xi = i - p;
-        double xp = wgt;
-        for (int k = 0; k < 5; ++k) {
-          s[k] += xp;
-          if (k < 3) t[k] += xp * lnd;
-          xp *= xi;
-        }
+        const float xi = static_cast<float>(i - p);
+        const float w0 = d * d, w1 = w0 * xi, w2 = w1 * xi;
+        s0 += w0;
+        s1 += w1;
+        s2 += w2;
+        s3 += w2 * xi;
+        s4 += w2 * xi * xi;
+        t0 += w0 * lnd;
+        t1 += w1 * lnd;
+        t2 += w2 * lnd;
         ++used;
       }
       bool ok = false;
       if (used >= 3) {
         // Solve [s0 s1 s2; s1 s2 s3; s2 s3 s4] [a b c] = t by Cramer's rule.
-        const double m00 = s[0], m01 = s[1], m02 = s[2], m11 = s[2], m12 = s[3], m22 = s[4];
+        const double m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
+        const double T0 = t0, T1 = t1, T2 = t2;
         const double det = m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) +
                            m02 * (m01 * m12 - m11 * m02);
         if (std::abs(det) > 1e-12 * (std::abs(m00 * m11 * m22) + 1e-30)) {
-          const double db = m00 * (t[1] * m22 - m12 * t[2]) - t[0] * (m01 * m22 - m12 * m02) +
-                            m02 * (m01 * t[2] - t[1] * m02);
-          const double dc = m00 * (m11 * t[2] - t[1] * m12) - m01 * (m01 * t[2] - t[1] * m02) +
-                            t[0] * (m01 * m12 - m11 * m02);
+          const double db = m00 * (T1 * m22 - m12 * T2) - T0 * (m01 * m22 - m12 * m02) +
+                            m02 * (m01 * T2 - T1 * m02);
+          const double dc = m00 * (m11 * T2 - T1 * m12) - m01 * (m01 * T2 - T1 * m02) +
+                            T0 * (m01 * m12 - m11 * m02);
           const double b = db / det, c = dc / det;
           if (c < 0.0) {
             const double xc = -b / (2.0 * c);
