@@ -61,6 +61,16 @@ void setup_probe(CLI::App& app) {
       set_exit_code(2);
       return;
     }
+    if (r.version_refused > 0) {
+      std::fprintf(stderr,
+                   "seamtrack probe: the sensor at %s refused protocol %u.%u: it speaks %u.%u "
+                   "(%llu VERSION_REFUSED answers); use a seamtrack of major version %u\n",
+                   o.target.to_string().c_str(), unsigned{net::kVersionMajor},
+                   unsigned{net::kVersionMinor}, unsigned{r.sensor_major}, unsigned{r.sensor_minor},
+                   static_cast<unsigned long long>(r.version_refused), unsigned{r.sensor_major});
+      set_exit_code(2);
+      return;
+    }
     const auto busy = r.by_status[static_cast<int>(net::ResultStatus::kBusy)];
     const auto ok = r.by_status[static_cast<int>(net::ResultStatus::kOk)];
     if (as_json) {

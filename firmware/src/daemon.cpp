@@ -335,6 +335,7 @@ struct Daemon::Impl {
     if (d.truncated) return count(Counter::kDropOversized);
     net::Packet p;
     const DecodeStatus s = net::parse_packet(d.bytes(), &p);
+    if (s == DecodeStatus::kBadMajor) return refuse_version(d);
     if (s != DecodeStatus::kOk) return count(drop_counter(s));
     switch (p.type()) {
       case net::MsgType::kTrigger: {
@@ -374,6 +375,19 @@ struct Daemon::Impl {
       }
       default: return count(Counter::kDropWrongDirection);
     }
+  }
+
+  // A datagram of another major version is not served, but answered with
+  // VERSION_REFUSED (no larger than what it answers, to allowlisted sources
+  // only), so that a client of another version learns why at once.
+  void refuse_version(const net::RxDatagram& d) {
+    count(Counter::kDropBadMajor);
+    std::uint32_t seq = 0;
+    net::VersionRefused v;
+    if (!net::version_refusal_for(d.bytes(), &seq, &v)) return;
+    std::array<std::uint8_t, net::kHeaderSize + net::VersionRefused::kWireSize> buf;
+    const std::size_t n = net::encode(seq, v, buf);
+    if (!ep->send_to(d.source, std::span<const std::uint8_t>(buf.data(), n))) count(Counter::kTxErrors);
   }
 
   int find_preset(std::uint16_t id) const {

@@ -100,8 +100,17 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
       for (int i = 0; i < n; ++i) {
         Header h;
         Result res;
-        if (decode(batch[static_cast<std::size_t>(i)].bytes(), &h, &res) != DecodeStatus::kOk) {
-          ++r.unexpected;
+        const auto bytes = batch[static_cast<std::size_t>(i)].bytes();
+        if (decode(bytes, &h, &res) != DecodeStatus::kOk) {
+          std::uint32_t refused_seq = 0;
+          VersionRefused v;
+          if (decode_version_refusal(bytes, &refused_seq, &v)) {
+            ++r.version_refused;
+            r.sensor_major = v.sensor_major;
+            r.sensor_minor = v.sensor_minor;
+          } else {
+            ++r.unexpected;
+          }
           continue;
         }
         const std::uint32_t k = h.seq - o.first_seq;

@@ -165,6 +165,12 @@ constexpr void visit(M& m, F& f) requires std::is_same_v<std::remove_const_t<M>,
   }
 }
 
+template <class M, class F>
+constexpr void visit(M& m, F& f) requires std::is_same_v<std::remove_const_t<M>, VersionRefused> {
+  f(m.received_major), f(m.received_minor), f(m.received_type), f(m.sensor_major),
+      f(m.sensor_minor), f(m.reserved0), f(m.reserved1);
+}
+
 template <class M>
 constexpr std::size_t visited_size() {
   M m{};
@@ -192,6 +198,7 @@ bool valid(const Hello&) { return true; }
 bool valid(const Capabilities& m) {
   return m.clock_state <= 2 && m.timestamp_source <= 2 && m.camera_backend <= 2;
 }
+bool valid(const VersionRefused&) { return true; }
 
 }  // namespace
 
@@ -207,11 +214,12 @@ std::string_view to_string(MsgType type) {
     case MsgType::kStatusReply: return "STATUS_REPLY";
     case MsgType::kHello: return "HELLO";
     case MsgType::kCapabilities: return "CAPABILITIES";
+    case MsgType::kVersionRefused: return "VERSION_REFUSED";
   }
   return "unknown";
 }
 
-bool is_known_type(std::uint8_t type) { return type >= 1 && type <= 8; }
+bool is_known_type(std::uint8_t type) { return type >= 1 && type <= 9; }
 
 std::string_view to_string(ResultStatus status) {
   switch (status) {
@@ -355,6 +363,39 @@ DecodeStatus parse_packet(std::span<const std::uint8_t> d, Packet* out) {
   return DecodeStatus::kOk;
 }
 
+bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, VersionRefused* out) {
+  if (d.size() < kHeaderSize || d.size() > kMaxDatagramSize) return false;
+  Header h;
+  Reader r(d.data());
+  visit(h, r);
+  if (h.magic != kMagic || h.version_major == kVersionMajor) return false;
+  *seq = h.seq;
+  *out = VersionRefused{};
+  out->received_major = h.version_major;
+  out->received_minor = h.version_minor;
+  out->received_type = h.type;
+  return true;
+}
+
+bool decode_version_refusal(std::span<const std::uint8_t> d, std::uint32_t* seq,
+                            VersionRefused* out) {
+  if (d.size() < kHeaderSize || d.size() > kMaxDatagramSize) return false;
+  Header h;
+  Reader r(d.data());
+  visit(h, r);
+  if (h.magic != kMagic || h.type != static_cast<std::uint8_t>(MsgType::kVersionRefused)) return false;
+  if (h.header_len < kHeaderSize ||
+      std::size_t{h.header_len} + VersionRefused::kWireSize > d.size()) {
+    return false;
+  }
+  VersionRefused v;
+  Reader pr(d.data() + h.header_len);
+  visit(v, pr);
+  *seq = h.seq;
+  *out = v;
+  return true;
+}
+
 // ---- payloads ----
 
 template <class Msg>
@@ -398,6 +439,7 @@ SEAMTRACK_NET_INSTANTIATE(StatusRequest)
 SEAMTRACK_NET_INSTANTIATE(StatusReply)
 SEAMTRACK_NET_INSTANTIATE(Hello)
 SEAMTRACK_NET_INSTANTIATE(Capabilities)
+SEAMTRACK_NET_INSTANTIATE(VersionRefused)
 #undef SEAMTRACK_NET_INSTANTIATE
 
 std::size_t wire_size_by_visit(MsgType type) {
@@ -410,6 +452,7 @@ std::size_t wire_size_by_visit(MsgType type) {
     case MsgType::kStatusReply: return visited_size<StatusReply>();
     case MsgType::kHello: return visited_size<Hello>();
     case MsgType::kCapabilities: return visited_size<Capabilities>();
+    case MsgType::kVersionRefused: return visited_size<VersionRefused>();
   }
   return 0;
 }

@@ -169,10 +169,20 @@ TEST(Daemon, BadInputIsCountedAndNeverDelaysAValidTrigger) {
     std::vector<std::uint8_t> b = good;
     b[1] = 'X';
     ASSERT_TRUE(robot.send_bytes(b));
-    // wrong major
+    // wrong major: refused, and told so at once with the sensor's version
     b = good;
     b[4] = 2;
     ASSERT_TRUE(robot.send_bytes(b));
+    {
+      net::Header vh;
+      const auto v = robot.receive<net::VersionRefused>(&vh);
+      ASSERT_TRUE(v) << "round " << k << ": no VERSION_REFUSED for a major-2 datagram";
+      EXPECT_EQ(vh.seq, static_cast<std::uint32_t>(k));
+      EXPECT_EQ(vh.version_major, net::kVersionMajor);
+      EXPECT_EQ(v->received_major, 2);
+      EXPECT_EQ(v->received_type, static_cast<std::uint8_t>(net::MsgType::kTrigger));
+      EXPECT_EQ(v->sensor_major, net::kVersionMajor);
+    }
     // unknown type
     b = good;
     b[6] = 42;

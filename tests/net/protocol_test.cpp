@@ -45,6 +45,7 @@ TEST(Protocol, VisitedSizesAreTheDocumentedSizes) {
   EXPECT_EQ(wire_size_by_visit(MsgType::kStatusReply), StatusReply::kWireSize);
   EXPECT_EQ(wire_size_by_visit(MsgType::kHello), Hello::kWireSize);
   EXPECT_EQ(wire_size_by_visit(MsgType::kCapabilities), Capabilities::kWireSize);
+  EXPECT_EQ(wire_size_by_visit(MsgType::kVersionRefused), VersionRefused::kWireSize);
 }
 
 TEST(Protocol, TriggerMatchesFixtureBytes) {
@@ -64,6 +65,34 @@ TEST(Protocol, TriggerMatchesFixtureBytes) {
   EXPECT_EQ(h.seq, 0x01020304u);
   EXPECT_EQ(back.t_send_ns, 0x1122334455667788);
   EXPECT_EQ(back.preset_id, 7);
+}
+
+TEST(Protocol, VersionRefusalAnswersAnotherMajorWithFixtureBytes) {
+  // Given a major-2 datagram (its header is all a 1.x sensor may read) ...
+  Bytes v2{'S', 'T', 'R', 'K', 2, 3, 1, 0, 20, 0, 4, 0, 0xFE, 0xFF, 0xFF, 0xFF,
+           0, 0, 0, 0, 9, 9, 9, 9};
+  Packet p;
+  ASSERT_EQ(parse_packet(v2, &p), DecodeStatus::kBadMajor);
+  std::uint32_t seq = 0;
+  VersionRefused v;
+  ASSERT_TRUE(version_refusal_for(v2, &seq, &v));
+  // ... the refusal echoes its seq, names its version and type and the
+  // sensor's version, in the bytes PROTOCOL.md gives.
+  Bytes want = header_bytes(9, 8, 0xFFFFFFFE);
+  const Bytes payload{2, 3, 1, kVersionMajor, kVersionMinor, 0, 0, 0};
+  want.insert(want.end(), payload.begin(), payload.end());
+  EXPECT_EQ(encoded(seq, v), want);
+  VersionRefused back;
+  ASSERT_EQ(decode(want, nullptr, &back), DecodeStatus::kOk);
+  EXPECT_EQ(back.received_major, 2);
+  EXPECT_EQ(back.received_minor, 3);
+  EXPECT_EQ(back.sensor_major, kVersionMajor);
+  // Not a refusal case: our own major, no magic, shorter than a header.
+  EXPECT_FALSE(version_refusal_for(header_bytes(1, 0, 1), &seq, &v));
+  Bytes nomagic = v2;
+  nomagic[0] = 'X';
+  EXPECT_FALSE(version_refusal_for(nomagic, &seq, &v));
+  EXPECT_FALSE(version_refusal_for(Bytes(v2.begin(), v2.begin() + 15), &seq, &v));
 }
 
 TEST(Protocol, ResultFieldOffsetsMatchFixture) {
@@ -231,7 +260,7 @@ TEST(ProtocolValidation, WrongMagicMajorType) {
   b = valid_trigger();
   b[6] = 0;
   EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kUnknownType);
-  b[6] = 9;
+  b[6] = 10;
   EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kUnknownType);
 }
 

@@ -64,6 +64,11 @@ struct ProbeReport {
   std::uint64_t duplicates = 0;   // more than one RESULT for a seq
   std::uint64_t unexpected = 0;   // RESULTs for a seq never sent, undecodable datagrams
   std::uint64_t send_errors = 0;
+  // VERSION_REFUSED answers: the sensor speaks another major version
+  // (sensor_major.sensor_minor); nothing else will be answered.
+  std::uint64_t version_refused = 0;
+  std::uint8_t sensor_major = 0;
+  std::uint8_t sensor_minor = 0;
   std::uint64_t by_status[256] = {};
   std::vector<ProbeSample> samples;  // index = trigger number (0..count-1)
   Nanos duration_ns = 0;

@@ -10,7 +10,9 @@
 // Versions: within one major version fields are only appended. A receiver
 // reads the prefix it knows and ignores what follows; a payload shorter than
 // the version 1.0 layout is refused (kBadLength); another major version is
-// refused (kBadMajor).
+// refused (kBadMajor), and the sensor answers it with VERSION_REFUSED, whose
+// layout (and the header's magic, version, type and seq) every major version
+// keeps, so that a client of any version can read why it got no answer.
 //
 // Units: times int64 ns (t_send: robot clock; t_rx, t_tx and the offsets:
 // sensor clock), lengths mm, angles rad, pixel coordinates full-frame.
@@ -47,6 +49,7 @@ enum class MsgType : std::uint8_t {
   kStatusReply = 6,    // sensor -> robot
   kHello = 7,          // robot -> sensor
   kCapabilities = 8,   // sensor -> robot
+  kVersionRefused = 9, // sensor -> robot: answer to a datagram of another major version
 };
 std::string_view to_string(MsgType type);
 bool is_known_type(std::uint8_t type);
@@ -311,6 +314,35 @@ struct Capabilities {
   std::array<char, kSensorIdSize> sensor_id{};  // ASCII, NUL-padded
 };
 static_assert(sizeof(Capabilities) == Capabilities::kWireSize);
+
+// The answer to a datagram with the right magic but another major version.
+// Frozen across major versions: type 9, this 8-byte layout, the header's
+// magic (bytes 0-3), version (4-5), type (6) and seq (12-15). Its header
+// carries the sensor's own version and the seq of the refused datagram.
+struct VersionRefused {
+  static constexpr MsgType kType = MsgType::kVersionRefused;
+  static constexpr std::size_t kWireSize = 8;
+  std::uint8_t received_major = 0;  // of the refused datagram
+  std::uint8_t received_minor = 0;
+  std::uint8_t received_type = 0;
+  std::uint8_t sensor_major = kVersionMajor;  // the major version the sensor speaks
+  std::uint8_t sensor_minor = kVersionMinor;
+  std::uint8_t reserved0 = 0;
+  std::uint16_t reserved1 = 0;
+};
+static_assert(sizeof(VersionRefused) == VersionRefused::kWireSize);
+
+// Fills *out from the header of a datagram that parse_packet() refused with
+// kBadMajor (the frozen header bytes: version, type, seq). False when the
+// datagram is not such a datagram (no magic, or shorter than a header).
+bool version_refusal_for(std::span<const std::uint8_t> datagram, std::uint32_t* seq,
+                         VersionRefused* out);
+
+// A client's side: true when the datagram is a VERSION_REFUSED from a sensor
+// of ANY major version (read through the frozen bytes only); fills *seq with
+// the refused datagram's seq and *out.
+bool decode_version_refusal(std::span<const std::uint8_t> datagram, std::uint32_t* seq,
+                            VersionRefused* out);
 
 // ---- decoding ----------------------------------------------------------------
 
