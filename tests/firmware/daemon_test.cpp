@@ -243,11 +243,14 @@ TEST(Daemon, BadInputIsCountedAndNeverDelaysAValidTrigger) {
 }
 
 TEST(Daemon, TriggerWhileBusyIsAnsweredBusyAtOnce) {
-  // Real-time pacing with the full-frame readout of 3.5 ms.
+  // Real-time pacing, a camera that takes 300 ms to start and then 3.5 ms
+  // to read the full frame: trigger 2 arrives while trigger 1 is in flight
+  // even when this machine is loaded (a shorter window made it flaky).
+  constexpr Nanos kStartLatencyNs = 300 * kNanosPerMilli;
   DaemonConfig cfg = config_from_yaml(
       "network: {bind_address: 127.0.0.1, port: 0}\n"
       "realtime: {policy: off}\n"
-      "camera: {backend: sim, sim: {pace: real, start_latency_us: 0, start_jitter_us: 0}}\n");
+      "camera: {backend: sim, sim: {pace: real, start_latency_us: 300000, start_jitter_us: 0}}\n");
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
@@ -261,12 +264,12 @@ TEST(Daemon, TriggerWhileBusyIsAnsweredBusyAtOnce) {
   EXPECT_EQ(first->status, static_cast<std::uint8_t>(ResultStatus::kBusy));
   EXPECT_EQ(first->frame, 0u);
   EXPECT_EQ(first->missed_triggers, 1u);
-  EXPECT_LT(first->t_tx_ns - first->t_rx_ns, cfg.sensor.readout.readout_ns(cfg.camera.roi));
+  EXPECT_LT(first->t_tx_ns - first->t_rx_ns, kStartLatencyNs);
   const auto second = robot.receive<net::Result>(&h);
   ASSERT_TRUE(second);
   EXPECT_EQ(h.seq, 1u);
   EXPECT_EQ(second->frame, 1u);
-  EXPECT_GE(second->t_tx_ns - second->t_rx_ns, cfg.sensor.readout.readout_ns(cfg.camera.roi));
+  EXPECT_GE(second->t_tx_ns - second->t_rx_ns, kStartLatencyNs + cfg.sensor.readout.readout_ns(cfg.camera.roi));
   d.stop();
   EXPECT_EQ(counter(d.counters(), Counter::kResultsBusy), 1u);
 }
