@@ -23,15 +23,23 @@ namespace fs = std::filesystem;
 // which are met).
 constexpr double kStripeMaxTolPx = 0.5;  // "no valid column farther off"
 constexpr double kWrongMm = 0.1;         // "wrong": seam point farther off than this
-// What the pipeline measurably holds today, per set (clean, noisy, hard).
-// Where these are looser than issue 4's targets (0.05 px stripe RMS on clean
-// and noisy; 10 um / 25 um seam RMS; 0.1 / 0.3 deg alpha; no silent wrong
-// answer on the hard set) the README says so and why (speckle, edge
-// quantisation); they guard against regressions, they do not claim the target.
+// Issue 4's seam targets: 10 um RMS on clean and noisy, 25 um on hard.
+constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
+// What the pipeline measurably holds today, per joint (butt, lap, fillet,
+// v_groove) and set (clean, noisy, hard). Where an entry is looser than the
+// target above (stripe 0.05 px RMS on clean and noisy; 10 um seam RMS) the
+// README says so and why (speckle; column quantisation of plate edges and
+// of the root-gap depth on steep V-groove faces); these guard against
+// regressions, they do not claim the target. Entries equal to the target
+// mean the target is met and held.
 constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
-constexpr double kSeamRmsTolMm[3] = {0.012, 0.035, 0.070};
+constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], 0.020, 0.070},
+                                        {0.012, 0.025, kSeamTargetMm[2]},
+                                        {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+                                        {0.016, 0.032, kSeamTargetMm[2]}};
 constexpr double kAlphaRmsTolDeg[3] = {0.1, 0.2, 0.3};
-constexpr int kWrongTol[3] = {0, 3, 2};
+// No silent wrong answer (issue 4: on the hard set; held on every set).
+constexpr int kWrongTol[3] = {0, 0, 0};
 constexpr double kMinOkFraction[3] = {0.65, 0.6, 0.0};  // gaussian (default)
 constexpr double kMinOkFractionSteger[3] = {0.65, 0.3,
                                             0.0};  // steger: noisier lines, more low_quality
@@ -195,11 +203,13 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
   }
   if (verbose) {
     std::printf(
-        "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f%s\n",
+        "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f "
+        "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f)%s\n",
         name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
         m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
         (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
-        gt.seam.mismatch_mm, gt.expect_flag ? " (expect flag)" : "");
+        gt.seam.mismatch_mm, d.features.q_fit, d.features.q_support, d.features.q_geometry,
+        d.features.q_unique, d.features.q_coverage, gt.expect_flag ? " (expect flag)" : "");
   }
 }
 
@@ -261,8 +271,9 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
-    EXPECT_LT(st.rms_y(), kSeamRmsTolMm[set]) << kSets[set];
-    EXPECT_LT(st.rms_z(), kSeamRmsTolMm[set]) << kSets[set];
+    const double seam_tol = kSeamRmsTolMm[static_cast<int>(joint)][set];
+    EXPECT_LE(st.rms_y(), seam_tol) << kSets[set];
+    EXPECT_LE(st.rms_z(), seam_tol) << kSets[set];
     EXPECT_LT(st.rms_alpha_deg(), kAlphaRmsTolDeg[set]) << kSets[set];
     EXPECT_LE(st.wrong, kWrongTol[set]) << kSets[set] << ": silent wrong answers";
     const double min_ok =

@@ -17,6 +17,10 @@ std::string SeamParams::validate() const {
   if (!pos(max_corner_reach_mm)) return "max_corner_reach_mm must be positive";
   if (!pos(noise_ref_mm)) return "noise_ref_mm must be positive";
   if (support_columns < 1) return "support_columns must be at least 1";
+  if (!pos(max_end_asymmetry_mm) || !pos(end_depth_tol_mm))
+    return "max_end_asymmetry_mm and end_depth_tol_mm must be positive";
+  if (!(min_coverage >= 0.0 && min_coverage < full_coverage && full_coverage <= 1.0))
+    return "coverage limits must satisfy 0 <= min_coverage < full_coverage <= 1";
   if (!(quality_threshold >= 0.0 && quality_threshold <= 1.0))
     return "quality_threshold must be in 0..1";
   return {};
@@ -143,7 +147,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
 
   Choice ch;
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
-  double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0;
+  double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0, end_asymmetry = 0.0;
   bool exclude_gap = false;
 
   switch (p.joint) {
@@ -255,10 +259,23 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       edge_a = end_edge(pr, a);
       edge_b = start_edge(pr, b);
       const Eigen::Vector2d t(-n_yz.y(), n_yz.x());  // across the groove
-      gap = std::abs((edge_b - edge_a).dot(t));
+      // The root gap's edges lie at one depth (the faces are cut by one
+      // bottom plane). A face end much higher than the other is a face that
+      // lost its last points (a dim, steep face; a dropout), not a gap edge:
+      // both ends are taken at the depth of the deeper one, along their
+      // faces, and the asymmetry lowers q_geometry below.
+      const double ha = n_yz.dot(edge_a - x), hb = n_yz.dot(edge_b - x);  // height above x
+      // Ends at about one depth (column quantisation): their mean depth.
+      const double h_root = std::max(
+          0.0, std::abs(ha - hb) <= p.end_depth_tol_mm ? 0.5 * (ha + hb) : std::min(ha, hb));
+      const Eigen::Vector2d ea = ha > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
+      const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
+      gap = std::abs((eb - ea).dot(t));
       if (gap > p.root_gap_min_mm) {
-        point = 0.5 * (edge_a + edge_b);
+        point = 0.5 * (ea + eb);
         exclude_gap = true;
+        // (the intersection alone needs no symmetric ends)
+        end_asymmetry = std::max(0.0, std::abs(ha - hb) - p.end_depth_tol_mm);
       } else {
         point = x;
         gap = 0.0;
@@ -282,7 +299,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // Template: the faces should be about symmetric about the bisector.
       const double tilt_a = angle_between(a.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
-      q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0);
+      q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
+               std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0);
       break;
     }
   }
@@ -321,13 +339,31 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double frac = expected > 0.0 ? std::min(1.0, present / expected) : 0.0;
   f.q_support = frac * frac;
   f.q_geometry = q_geom;
+  // Coverage: the joint's template lines must explain the profile (a butt
+  // or lap section is two plates, a fillet two faces, a V-groove two faces
+  // and two top plates): points farther than 3 noise_ref from every feature
+  // line are clutter or another joint the template did not take (a dropout's
+  // gap chosen over the real, broken-up seam).
+  {
+    int covered = 0;
+    const double tol = 3.0 * p.noise_ref_mm;
+    for (int i = 0; i < pr.count; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      bool on = false;
+      for (int k = 0; k < f.seg_count && !on; ++k) on = std::abs(S(f.seg[k]).distance(q)) <= tol;
+      covered += on ? 1 : 0;
+    }
+    f.coverage = pr.count > 0 ? static_cast<double>(covered) / pr.count : 0.0;
+    f.q_coverage =
+        std::clamp((f.coverage - p.min_coverage) / (p.full_coverage - p.min_coverage), 0.0, 1.0);
+  }
   f.q_unique =
       ch.runner_up > 0.0 ? std::clamp(2.0 * (1.0 - ch.runner_up / ch.score), 0.0, 1.0) : 1.0;
   f.point_yz = point;
   f.edge_a = edge_a;
   f.edge_b = edge_b;
 
-  m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique;
+  m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique * f.q_coverage;
   // x_S from the laser plane n . p = d (0 for the nominal plane x_S = 0).
   const double x =
       std::abs(plane.n_S.x()) > 1e-6

@@ -56,6 +56,7 @@ std::string StripeParams::validate() const {
   if (band_rows < 2 || band_rows > 64) return "band_rows must be in 2..64";
   if (max_candidates < 1 || max_candidates > 8) return "max_candidates must be in 1..8";
   if (!in(steger_sigma_px, 0.5, 6.0)) return "steger_sigma_px must be in 0.5..6";
+  if (!in(jump_free_px, 0.0, 100.0)) return "jump_free_px must be in 0..100";
   if (!in(jump_cost_per_px, 0.0, 100.0) || !in(jump_cost_max, 0.0, 100.0) ||
       !in(none_cost, 0.0, 100.0))
     return "jump_cost_per_px, jump_cost_max and none_cost must be in 0..100";
@@ -511,6 +512,7 @@ void StripeExtractor::select_by_continuity(int w) {
   const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
   const float jump_max = static_cast<float>(params_.jump_cost_max);
   const float none_cost = static_cast<float>(params_.none_cost);
+  const float jump_free = static_cast<float>(params_.jump_free_px);
   auto unary = [&](int c, int k) -> float {
     if (k == kmax_) return none_cost;
     const float r = cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast / ref;
@@ -548,7 +550,9 @@ void StripeExtractor::select_by_continuity(int w) {
       const int row_s = row_of(c, s);
       for (int p = 0; p < pnc; ++p) {
         const float t = std::min(
-            jump_max, jump_per_px * static_cast<float>(std::abs(row_s - row_of(c - 1, p))));
+            jump_max,
+            jump_per_px *
+                std::max(0.0f, static_cast<float>(std::abs(row_s - row_of(c - 1, p))) - jump_free));
         const float v = pcost[p] + t;
         if (v < best) {
           best = v;

@@ -18,14 +18,17 @@
 //            of each other; gap = root gap, width = distance between the face
 //            / top-plate intersections.
 //
-// quality (0..1) = q_fit * q_support * q_geometry * q_unique:
+// quality (0..1) = q_fit * q_support * q_geometry * q_unique * q_coverage:
 //   q_fit      1 / (1 + (rms / noise_ref)^2), rms the worst RMS residual of
 //              the feature lines used;
 //   q_support  (fraction of the columns within `support_columns` of the seam
 //              that hold an inlier point, the expected gap excluded)^2;
 //   q_geometry how well the lines match the joint's template (parallel
 //              plates, face angles);
-//   q_unique   how clearly the chosen joint beats the runner-up candidate.
+//   q_unique   how clearly the chosen joint beats the runner-up candidate;
+//   q_coverage how much of the profile the joint's lines explain (fraction
+//              of points within 3 noise_ref of a feature line, mapped
+//              linearly from min_coverage (0) to full_coverage (1)).
 // Below `quality_threshold` (default 0.5) the status is low_quality and the
 // result must not be trusted; vision/README.md gives the measured basis.
 //
@@ -48,11 +51,15 @@ struct SeamParams {
   double min_step_mm = 0.03;         // butt / lap: smallest gap or step that counts as a joint
   double root_gap_min_mm = 0.08;     // v_groove: face ends farther apart than this are a root gap
   double max_corner_reach_mm =
-      1.5;                      // fillet / v_groove: corner at most this far beyond the face ends
-  double noise_ref_mm = 0.015;  // q_fit = 0.5 at this RMS residual
-  int support_columns = 40;     // q_support window, columns each side of the seam
-  double quality_threshold = 0.5;  // below: status low_quality
-  std::string validate() const;    // empty when valid, else the reason
+      1.5;                        // fillet / v_groove: corner at most this far beyond the face ends
+  double noise_ref_mm = 0.015;    // q_fit = 0.5 at this RMS residual
+  int support_columns = 40;       // q_support window, columns each side of the seam
+  double end_depth_tol_mm = 0.1;  // v_groove: root-gap face ends this close in depth agree
+  double max_end_asymmetry_mm = 1.0;  // ...beyond the tolerance by this much: q_geometry 0
+  double min_coverage = 0.6;          // q_coverage 0 at or below this fraction of explained points
+  double full_coverage = 0.85;        // q_coverage 1 at or above
+  double quality_threshold = 0.5;     // below: status low_quality
+  std::string validate() const;       // empty when valid, else the reason
 };
 
 // What the measurement was made from (for overlays, tests and diagnosis).
@@ -62,7 +69,8 @@ struct SeamFeatures {
   Eigen::Vector2d point_yz = Eigen::Vector2d::Zero();  // seam point (y_S, z_S)
   Eigen::Vector2d edge_a = Eigen::Vector2d::Zero();    // edges / face ends that define it
   Eigen::Vector2d edge_b = Eigen::Vector2d::Zero();
-  double q_fit = 0.0, q_support = 0.0, q_geometry = 0.0, q_unique = 0.0;
+  double q_fit = 0.0, q_support = 0.0, q_geometry = 0.0, q_unique = 0.0, q_coverage = 0.0;
+  double coverage = 0.0;  // fraction of the profile's points on a feature line
 };
 
 // Full-frame column at which the profile passes y_S = y_mm (linear

@@ -75,6 +75,9 @@ struct StripeParams {
   // Continuity (dynamic programming): cost of a row jump between neighbouring
   // columns, per row of jump, up to a cap (a real step in the profile costs the
   // cap once); cost of leaving a column without a stripe.
+  // The first jump_free_px rows of a jump are free: a steep face (a V-groove
+  // wall, slope up to a few rows per column) is continuous too.
+  double jump_free_px = 1.5;
   double jump_cost_per_px = 0.08;
   double jump_cost_max = 1.5;
   double none_cost = 0.9;
