@@ -29,6 +29,26 @@ std::string take_error(GError*& err, const char* what) {
   return msg;
 }
 
+// The capacity of the stream buffers this backend allocates, attached to
+// each as its user data. Aravis 0.8.26's in-process fake stream reports a
+// size of 0 for its buffers (arv_buffer_get_data and the image part alike),
+// both to the fill pattern and to the consumer; the tag says how much the
+// buffer really holds. The magic keeps a foreign user data pointer (the GigE
+// fake camera's own buffers) from being read as a tag.
+struct BufferTag {
+  static constexpr std::uint32_t kMagic = 0x53544247;  // "GBTS"
+  std::uint32_t magic = kMagic;
+  std::size_t capacity = 0;
+};
+
+// The usable size of a buffer: what Aravis says, or the tag's capacity
+// when Aravis says 0.
+std::size_t buffer_size(ArvBuffer* buffer, std::size_t reported) {
+  if (reported != 0) return reported;
+  const auto* tag = static_cast<const BufferTag*>(arv_buffer_get_user_data(buffer));
+  return tag != nullptr && tag->magic == BufferTag::kMagic ? tag->capacity : 0;
+}
+
 }  // namespace
 
 class FakeFill {
@@ -50,6 +70,10 @@ class FakeFill {
     size_t size = 0;
     auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
     if (data == nullptr) return;
+    size = buffer_size(buffer, size);
+    // A buffer of the GigE Vision fake camera itself (no tag): it allocates
+    // them with the fake camera's payload size.
+    if (size == 0) size = arv_fake_camera_get_payload(fake_);
     const std::size_t need = static_cast<std::size_t>(roi.width) * static_cast<std::size_t>(roi.height);
     if (roi.width <= 0 || roi.height <= 0 || size < need) return;
     if (!renderer_ || !(roi == roi_)) {
@@ -191,13 +215,19 @@ class AravisCamera final : public Camera {
       return CameraStatus::kTimeout;
     }
     *t_ready_ns = net::clock_now_ns(CLOCK_MONOTONIC);
+    // An incomplete buffer (missing packets, size mismatch, ...) has no image
+    // part to ask about: look at its status first.
+    if (arv_buffer_get_status(b) != ARV_BUFFER_STATUS_SUCCESS || arv_buffer_get_n_parts(b) == 0) {
+      arv_stream_push_buffer(stream_, b);
+      return CameraStatus::kError;
+    }
     CameraStatus status = CameraStatus::kOk;
     size_t size = 0;
     const auto* data = static_cast<const std::uint8_t*>(arv_buffer_get_image_data(b, &size));
+    size = buffer_size(b, size);
     const int w = arv_buffer_get_image_width(b);
     const int h = arv_buffer_get_image_height(b);
-    if (arv_buffer_get_status(b) != ARV_BUFFER_STATUS_SUCCESS || data == nullptr ||
-        w != settings_.roi.width || h != settings_.roi.height ||
+    if (data == nullptr || w != settings_.roi.width || h != settings_.roi.height ||
         size < static_cast<size_t>(w) * static_cast<size_t>(h) || image.rows != h || image.cols != w) {
       status = CameraStatus::kError;
     } else {
@@ -230,7 +260,10 @@ class AravisCamera final : public Camera {
     if (err != nullptr || stream_ == nullptr) return take_error(err, "create stream");
     const guint payload = arv_camera_get_payload(cam_, &err);
     if (err != nullptr) return take_error(err, "PayloadSize");
-    for (int i = 0; i < cfg_.stream_buffers; ++i) arv_stream_push_buffer(stream_, arv_buffer_new(payload, nullptr));
+    tag_.capacity = payload;
+    for (int i = 0; i < cfg_.stream_buffers; ++i) {
+      arv_stream_push_buffer(stream_, arv_buffer_new_full(payload, nullptr, &tag_, nullptr));
+    }
     arv_camera_start_acquisition(cam_, &err);
     if (err != nullptr) return take_error(err, "AcquisitionStart");
     return {};
@@ -255,6 +288,7 @@ class AravisCamera final : public Camera {
   ArvStream* stream_ = nullptr;
   ArvFakeCamera* fake_ = nullptr;
   std::shared_ptr<FakeFill> fill_;
+  BufferTag tag_;  // user data of every stream buffer (outlives them: they go with the stream)
   bool software_trigger_ = true;
   std::uint64_t last_frame_id_ = 0;
 };

@@ -29,18 +29,14 @@ void run_and_check(Daemon& d, const Roi& expect_roi, int n, std::uint32_t seq0) 
     const auto r = robot.receive<net::Result>(&h);
     ASSERT_TRUE(r) << "trigger " << k;
     EXPECT_EQ(h.seq, seq);
-    // A frame arrived and went through the pipeline (no camera error or
-    // timeout). KNOWN GAP: on Aravis 0.8.26 the replaced fill pattern is not
-    // called for these cameras, so the frames hold no stripe and the
-    // pipeline answers no_line; when it is, the seam must be at p_S = 0.
-    ASSERT_LE(r->status, static_cast<std::uint8_t>(net::ResultStatus::kError))
+    // A frame arrived, held the rendered stripe (the fake camera's fill
+    // pattern is the renderer) and the pipeline measured the seam.
+    ASSERT_EQ(r->status, static_cast<std::uint8_t>(net::ResultStatus::kOk))
         << "trigger " << k << " status " << net::to_string(static_cast<net::ResultStatus>(r->status));
     EXPECT_GT(r->frame, 0u);
     EXPECT_EQ((Roi{r->roi_x, r->roi_y, r->roi_width, r->roi_height}), expect_roi);
-    if (r->status == static_cast<std::uint8_t>(net::ResultStatus::kOk)) {
-      EXPECT_NEAR(r->p_S_mm[1], 0.0, kSeamToleranceMm);
-      EXPECT_NEAR(r->p_S_mm[2], 0.0, kSeamToleranceMm);
-    }
+    EXPECT_NEAR(r->p_S_mm[1], 0.0, kSeamToleranceMm) << "trigger " << k;
+    EXPECT_NEAR(r->p_S_mm[2], 0.0, kSeamToleranceMm) << "trigger " << k;
   }
 }
 
@@ -70,8 +66,6 @@ std::string aravis_yaml(const std::string& device, bool fake_interface) {
 }
 
 TEST(AravisFake, FakeInterfaceCameraServesTriggersAndChangesRoi) {
-  GTEST_SKIP() << "KNOWN GAP: frames of the Fake-interface camera Fake_1 come back as camera_error "
-                  "on Aravis 0.8.26 (not yet diagnosed; the GigE Vision fake camera test below passes)";
   const DaemonConfig cfg = config_from_yaml(aravis_yaml("Fake_1", true));
   Daemon d(cfg);
   d.start();
