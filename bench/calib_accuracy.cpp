@@ -20,6 +20,7 @@ namespace {
 using namespace seamtrack;
 using namespace seamtrack::calib;
 constexpr double kRadToDeg = 180.0 / M_PI;
+constexpr int kMaxFailurePrints = 3;
 
 double median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -31,6 +32,11 @@ double mean(const std::vector<double>& v) {
   for (double x : v) s += x;
   return v.empty() ? NAN : s / v.size();
 }
+double within_3(const std::vector<double>& z) {
+  int n = 0;
+  for (double v : z) n += std::abs(v) <= 3.0 ? 1 : 0;
+  return z.empty() ? NAN : static_cast<double>(n) / z.size();
+}
 double rms(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x * x;
@@ -41,11 +47,26 @@ double rms(const std::vector<double>& v) {
 // RMS is 1 when the reported sigmas are right).
 std::vector<double> g_z;
 
-bool within_3_sigma(const HandEyeResult& r, const Transform& truth) {
+bool g_verbose = false;
+
+bool within_3_sigma(const HandEyeResult& r, const Transform& truth, int trial) {
   const PoseError e = pose_error_S(r.T_N_S, truth);
+  double z[6];
   for (int i = 0; i < 3; ++i) {
-    g_z.push_back(e.t_mm[i] / r.sigma_t_mm[i]);
-    g_z.push_back(e.rot_rad[i] * kRadToDeg / r.sigma_rot_deg[i]);
+    z[i] = e.t_mm[i] / r.sigma_t_mm[i];
+    z[3 + i] = e.rot_rad[i] * kRadToDeg / r.sigma_rot_deg[i];
+    g_z.push_back(z[i]);
+    g_z.push_back(z[3 + i]);
+  }
+  if (g_verbose) {
+    double zmax = 0.0;
+    for (double v : z) zmax = std::max(zmax, std::abs(v));
+    if (zmax > 3.0) {
+      std::printf(
+          "  trial %d outside 3 sigma: error/sigma t [%.2f %.2f %.2f] rot [%.2f %.2f %.2f], "
+          "residual variance %.3f, %d outliers\n",
+          trial, z[0], z[1], z[2], z[3], z[4], z[5], r.residual_variance, r.outlier_count);
+    }
   }
   for (int i = 0; i < 3; ++i) {
     if (std::abs(e.t_mm[i]) > 3.0 * r.sigma_t_mm[i]) return false;
@@ -61,6 +82,10 @@ constexpr const char* kUsage =
     "         [--fov-half-width MM] [--depth-min MM] [--depth-max MM] [--fov-corners]\n"
     "         [--board-spread X,Y,Z]   (board centre half-ranges about the S origin, K axes, mm)\n"
     "  --bound-only   the Cramer-Rao bound of the pose sets only (no solving)\n"
+    "         [--no-robust] [--verbose] [--scale-floor F]\n"
+    "  --scale-floor F  covariance scaled by max(residual variance, F) (default 0)\n"
+    "  --no-robust    plain least squares (no Cauchy loss, no outlier rejection)\n"
+    "  --verbose      name every trial whose error is outside 3 sigma\n"
     "  --exact-poses  the estimators are told the flange poses are exact (ablation of the\n"
     "                 errors-in-variables pose corrections)\n";
 
@@ -110,6 +135,7 @@ int main(int argc, char** argv) {
   bool sphere = false, fk = false, run_point = true, run_board = true, bound_only = false,
        exact_poses = false;
   SyntheticOptions opt;
+  HandEyeOptions he_options;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has_value = i + 1 < argc;
@@ -151,6 +177,12 @@ int main(int argc, char** argv) {
       bound_only = true;
     else if (a == "--exact-poses")
       exact_poses = true;
+    else if (a == "--scale-floor" && has_value)
+      he_options.min_covariance_scale = std::atof(argv[++i]);
+    else if (a == "--no-robust")
+      he_options.robust = false;
+    else if (a == "--verbose")
+      g_verbose = true;
     else {
       std::fprintf(stderr, "%s", kUsage);
       return a == "--help" ? 0 : 2;
@@ -180,7 +212,7 @@ int main(int argc, char** argv) {
     g_z.clear();
     std::vector<double> et, er, st, sr, rv;
     BoundAccumulator bound;
-    int ok = 0, covered = 0, outliers_found = 0, outliers_true = 0, false_flags = 0;
+    int ok = 0, covered = 0, failures = 0, outliers_found = 0, outliers_true = 0, false_flags = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_point_set(poses, 1000 + k, opt);
       // The bound of the observations an estimator keeps (the true inliers),
@@ -204,9 +236,10 @@ int main(int argc, char** argv) {
       std::vector<PointObservation> given = set.observations;
       if (exact_poses)
         for (auto& o : given) o.pose_sqrt_cov.setZero();
-      const HandEyeResult r = calibrate_point_based(given);
+      const HandEyeResult r = calibrate_point_based(given, he_options);
       if (!r.ok) {
-        std::printf("point trial %d failed: %s\n", k, r.error.c_str());
+        if (++failures <= kMaxFailurePrints)
+          std::printf("point trial %d failed: %s\n", k, r.error.c_str());
         continue;
       }
       ++ok;
@@ -216,7 +249,7 @@ int main(int argc, char** argv) {
       st.push_back(r.sigma_t_mm.norm());
       sr.push_back(r.sigma_rot_deg.norm());
       rv.push_back(r.residual_variance);
-      covered += within_3_sigma(r, set.T_N_S_true) ? 1 : 0;
+      covered += within_3_sigma(r, set.T_N_S_true, k) ? 1 : 0;
       for (std::size_t j = 0; j < set.is_outlier.size(); ++j) {
         outliers_true += set.is_outlier[j];
         outliers_found += set.is_outlier[j] && r.observations[j].outlier;
@@ -243,8 +276,10 @@ int main(int argc, char** argv) {
           median(st), median(sr), mean(rv));
       std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
                   100.0 * covered / std::max(ok, 1));
-      std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
-                  rms(g_z));
+      std::printf(
+          "  RMS of error / reported sigma over all components: %.2f (1 = honest); components "
+          "within 3 sigma %.1f %%\n",
+          rms(g_z), 100.0 * within_3(g_z));
       std::printf("  outliers flagged %d/%d, inliers wrongly flagged %d\n", outliers_found,
                   outliers_true, false_flags);
     }
@@ -258,7 +293,7 @@ int main(int argc, char** argv) {
         load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
     std::vector<double> et, er, pt, pr, at, ar, bt, br;
     BoundAccumulator bound;
-    int ok = 0, covered = 0;
+    int ok = 0, covered = 0, failures = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_board_set(poses, 5000 + k, sensor, ChessboardSpec{}, opt);
       std::vector<BoardObservation> inliers;
@@ -269,16 +304,17 @@ int main(int argc, char** argv) {
       std::vector<BoardObservation> given = set.observations;
       if (exact_poses)
         for (auto& o : given) o.pose_sqrt_cov.setZero();
-      const HandEyeResult r = calibrate_pose_based(given, sensor);
+      const HandEyeResult r = calibrate_pose_based(given, sensor, he_options);
       if (!r.ok) {
-        std::printf("board trial %d failed: %s\n", k, r.error.c_str());
+        if (++failures <= kMaxFailurePrints)
+          std::printf("board trial %d failed: %s\n", k, r.error.c_str());
         continue;
       }
       ++ok;
       const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
       et.push_back(e.t_mm.norm());
       er.push_back(e.rot_rad.norm() * kRadToDeg);
-      covered += within_3_sigma(r, set.T_N_S_true) ? 1 : 0;
+      covered += within_3_sigma(r, set.T_N_S_true, k) ? 1 : 0;
       for (const auto& cf : r.closed_form) {
         if (!cf.ok) continue;
         const PoseError c = pose_error_S(cf.T_N_S, set.T_N_S_true);
@@ -309,8 +345,10 @@ int main(int argc, char** argv) {
           bpt / median(et), bpr / median(er));
       std::printf("  within 3-sigma (all 6 components): %d/%d = %.1f %%\n", covered, ok,
                   100.0 * covered / std::max(ok, 1));
-      std::printf("  RMS of error / reported sigma over all components: %.2f (1 = honest)\n",
-                  rms(g_z));
+      std::printf(
+          "  RMS of error / reported sigma over all components: %.2f (1 = honest); components "
+          "within 3 sigma %.1f %%\n",
+          rms(g_z), 100.0 * within_3(g_z));
     }
     bound.print(bound_only ? NAN : rms(et), rms(er));
   }

@@ -630,8 +630,9 @@ HandEyeResult calibrate_point_based(const std::vector<PointObservation>& obs,
   correlation_warnings(r.observability, 6, options, &r.warnings);
 
   Eigen::Matrix3d cov_p;
-  if (!ceres_covariance(problem, s.q, s.t, s.p_B, r.residual_variance, &r.covariance_S, &cov_p,
-                        &r.error)) {
+  if (!ceres_covariance(problem, s.q, s.t, s.p_B,
+                        std::max(r.residual_variance, options.min_covariance_scale),
+                        &r.covariance_S, &cov_p, &r.error)) {
     return r;
   }
   fill_sigmas(&r);
@@ -1056,8 +1057,9 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& obs,
   }
   correlation_warnings(r.observability, 6, options, &r.warnings);
 
-  if (!ceres_covariance(problem, s.q, s.t, nullptr, r.residual_variance, &r.covariance_S, nullptr,
-                        &r.error)) {
+  if (!ceres_covariance(problem, s.q, s.t, nullptr,
+                        std::max(r.residual_variance, options.min_covariance_scale),
+                        &r.covariance_S, nullptr, &r.error)) {
     return r;
   }
   fill_sigmas(&r);

@@ -340,6 +340,28 @@ TEST(CramerRao, PointBasedBoundEqualsTheEstimatorsCovarianceModel) {
   }
 }
 
+TEST(CramerRao, CovarianceScaleFloorKeepsTheStatedNoise) {
+  // Noise-free data: the residual variance is ~0, so the literal scaling
+  // reports ~0 sigmas; with the floor at 1 the sigmas are those the stated
+  // noise implies, i.e. the bound's.
+  constexpr double kRelative = 1e-4;
+  SyntheticPointSet set;
+  const auto obs = noise_free_points(2150, SyntheticOptions{}, &set);
+  HandEyeOptions floor;
+  floor.min_covariance_scale = 1.0;
+  const HandEyeResult literal = calibrate_point_based(obs);
+  const HandEyeResult floored = calibrate_point_based(obs, floor);
+  ASSERT_TRUE(literal.ok) << literal.error;
+  ASSERT_TRUE(floored.ok) << floored.error;
+  const CramerRaoBound b = point_based_crlb(obs, set.T_N_S_true, set.p_B_true);
+  ASSERT_TRUE(b.ok) << b.error;
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(floored.sigma_rot_deg[i], b.sigma_rot_deg[i], kRelative * b.sigma_rot_deg[i]);
+    EXPECT_NEAR(floored.sigma_t_mm[i], b.sigma_t_mm[i], kRelative * b.sigma_t_mm[i]);
+    EXPECT_LT(literal.sigma_t_mm[i], kRelative * b.sigma_t_mm[i]);
+  }
+}
+
 TEST(CramerRao, CornersOfTheFieldOfViewLowerTheRotationBound) {
   // The rotation of T_N_S is seen through the feature's lever arm in the
   // view: the corners of the field of view beat a uniform spread.
