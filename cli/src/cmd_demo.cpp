@@ -47,6 +47,18 @@ namespace {
 
 constexpr double kCalibrationSeconds = 6.0;
 constexpr double kCalibrationAmplitudeMm = 2.0;
+// UDP demo's delay stage (renderer + vision, ~7 um of noise on y_S): the
+// lag's standard error is about sigma_y / (2 pi f A sqrt(N / 2)), 26 us with
+// 2 mm for 4 s, about 8 us with 4 mm for 10 s at 250 Hz.
+constexpr double kUdpCalibrationSeconds = 10.0;
+constexpr double kUdpCalibrationAmplitudeMm = 4.0;
+// UDP demo: plate half width in the daemon's scenario (field of view 13 mm,
+// the seam wanders up to 5 mm from L1 -> L2).
+constexpr double kDemoPlateHalfWidthMm = 14.0;
+// UDP demo: a result later than this after its trigger is counted lost. The
+// joint history covers about 1 s, so a result that comes late because the
+// sim camera renders slower than the real readout is still placed exactly.
+constexpr Nanos kDemoResultTimeoutNs = 200 * kNanosPerMilli;
 
 // The renderer + vision pipeline as the simulated camera: each ROI column is
 // rendered with the true pose at its own sample time, then processed exactly
@@ -284,8 +296,8 @@ int run_teach_known(const DemoArgs& a) {
   std::printf(
       "  mode: IN-PROCESS simulation (robot simulator, sensor timing model, %s camera, robot-side "
       "tracker\n"
-      "        and sync in one process; --udp runs seamtrackd as a separate process, not yet verified: "
-      "robot/README.md)\n",
+      "        and sync in one process; --udp runs seamtrackd as a separate process over "
+      "loopback UDP)\n",
       a.camera == "render" ? "renderer + vision pipeline" : "ideal geometric");
   std::printf("  clocks: robot = true %+.6f s, sensor = true %+.6f s\n",
               ns_to_s(sc.timing.robot_clock_offset_ns), ns_to_s(sc.timing.sensor_clock_offset_ns));
@@ -379,7 +391,6 @@ int run_teach_known(const DemoArgs& a) {
 // clock, t_send and the results' offsets; the ground truth below uses the
 // daemon's clock because the simulator knows both.
 
-
 struct Daemon {
   pid_t pid = -1;
   int out_fd = -1;
@@ -472,7 +483,7 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
                  const robot::Kinematics& kin, const std::filesystem::path& exe,
                  const std::filesystem::path& dir, const std::string& tag,
                  const robot::SeamCurve& seam, const Transform& T_line, double v, double amp,
-                 double period, double duration_s, const robot::SyncParams& sync,
+                 double period, double duration_s, const robot::SyncParams& sync, double loss,
                  std::unique_ptr<robot::SensorClient>* out_client, Transform* out_T0) {
   // Free port: bind port 0, read it, close (the daemon binds it next).
   std::uint16_t port = 0;
@@ -490,19 +501,30 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   Transform T0 = T_line;
   T0.translation() -= T_line.linear() * Eigen::Vector3d(v * ns_to_s(t0), 0.0, 0.0);
   *out_T0 = T0;
-  std::string pieces;
-  for (const auto& p : seam.pieces()) {
-    pieces += "  - {length_mm: " + std::to_string(p.length_mm) +
-              ", radius_mm: " + std::to_string(p.radius_mm) + "}\n";
+  // A seam of one straight piece is placed as a straight seam (T_B_W: the
+  // renderer's fast exact section); a curved one as a path. The plates end
+  // kDemoPlateHalfWidthMm from the seam: wider than the 13 mm field of view
+  // plus the seam's excursion, and far fewer swept face points per column.
+  const bool straight = seam.pieces().size() == 1 && seam.pieces()[0].radius_mm == 0.0;
+  std::string placement;
+  if (straight) {
+    placement = "T_B_W: " + yaml_transform(seam.T_B_P()) + "\n";
+  } else {
+    placement = "path:\n  T_B_P: " + yaml_transform(seam.T_B_P()) + "\n  pieces:\n";
+    for (const auto& p : seam.pieces()) {
+      char line[160];
+      std::snprintf(line, sizeof line, "  - {length_mm: %.17g, radius_mm: %.17g}\n", p.length_mm,
+                    p.radius_mm);
+      placement += line;
+    }
   }
   const auto scen = dir / (tag + "_scenario.yaml");
   {
     std::ofstream f(scen);
     f.precision(17);
     f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(sc.joint)
-      << ", gap_mm: " << sc.gap_mm << "}\npath:\n  T_B_P: " << yaml_transform(seam.T_B_P())
-      << "\n  pieces:\n"
-      << pieces << "T_B_S: " << yaml_transform(T0) << "\ncheck_field_of_view: false\n"
+      << ", gap_mm: " << sc.gap_mm << ", half_width_mm: " << kDemoPlateHalfWidthMm << "}\n"
+      << placement << "T_B_S: " << yaml_transform(T0) << "\ncheck_field_of_view: false\n"
       << "image: {roi: {x: " << sensor.roi.x << ", y: " << sensor.roi.y
       << ", width: " << sensor.roi.width << ", height: " << sensor.roi.height << "}}\n";
   }
@@ -531,6 +553,20 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   co.trigger_every_cycles = sc.trigger_every_cycles;
   co.sync = sync;
   co.result_log_capacity = 1 << 14;
+  co.tracker.result_timeout_ns = kDemoResultTimeoutNs;
+  if (loss > 0.0) {
+    // Half the loss on triggers, half on results; a hash of (seed, seq,
+    // direction) so that the two are independent and the run repeatable.
+    auto lost = [seed = sc.seed, p = 0.5 * loss](std::uint32_t seq, std::uint64_t way) {
+      std::uint64_t x = seed * 0x9E3779B97F4A7C15ull + seq * 0xBF58476D1CE4E5B9ull + way;
+      x ^= x >> 31;
+      x *= 0x94D049BB133111EBull;
+      x ^= x >> 29;
+      return static_cast<double>(x >> 11) * 0x1.0p-53 < p;
+    };
+    co.drop_trigger = [lost](std::uint32_t seq) { return lost(seq, 1); };
+    co.drop_result = [lost](std::uint32_t seq) { return lost(seq, 2); };
+  }
   std::string e;
   auto client = robot::SensorClient::open(co, kin, &e);
   if (!client) throw std::runtime_error("sensor client: " + e);
@@ -593,8 +629,8 @@ int run_teach_udp(const DemoArgs& a) {
     const robot::SeamCurve line(T_P, {{60.0, 0.0}});
     std::unique_ptr<robot::SensorClient> c;
     Transform T0;
-    run_udp_once(sc, sensor, kin, exe, dir, "delay", line, T_line, 0.0, 2.0, 1.0, 4.0, sync, &c,
-                 &T0);
+    run_udp_once(sc, sensor, kin, exe, dir, "delay", line, T_line, 0.0, kUdpCalibrationAmplitudeMm,
+                 1.0, kUdpCalibrationSeconds, sync, a.loss, &c, &T0);
     calib::DelayRecording rec;
     // Robot lateral from the joints the client pushed is not kept; recompute it from the same
     // model.
@@ -605,32 +641,63 @@ int run_teach_udp(const DemoArgs& a) {
       rec.seam_offset_ns.push_back(lr.result.seam_offset_ns);
       rec.y_mm.push_back(lr.result.p_S_mm[1]);
     }
+    {
+      const auto& st = c->tracker().stats();
+      std::printf(
+          "  delay run: triggers %llu, results %llu (ok %llu, no seam %llu, busy %llu, error "
+          "%llu), "
+          "lost %llu, late %llu\n",
+          static_cast<unsigned long long>(st.triggers_sent),
+          static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+          static_cast<unsigned long long>(st.no_measurement),
+          static_cast<unsigned long long>(st.busy), static_cast<unsigned long long>(st.errors),
+          static_cast<unsigned long long>(st.lost), static_cast<unsigned long long>(st.late));
+    }
     if (rec.t_send_ns.empty()) throw std::runtime_error("delay run: no ok results from seamtrackd");
     const Nanos t_first = rec.t_send_ns.front() - 100 * kNanosPerMilli,
                 t_last = rec.t_send_ns.back() + 100 * kNanosPerMilli;
     for (Nanos t = t_first; t <= t_last; t += kRobotCycleNs) {
       const double t_true = static_cast<double>(t - sc.timing.robot_clock_offset_ns);
       rec.robot.t_ns.push_back(t);
-      rec.robot.value.push_back(daemon_pose(T0, 0.0, 2.0, 1.0, t_true).translation().dot(y_dir));
+      rec.robot.value.push_back(
+          daemon_pose(T0, 0.0, kUdpCalibrationAmplitudeMm, 1.0, t_true).translation().dot(y_dir));
     }
+    calib::write_delay_csv(rec, dir / "delay_udp_robot.csv", dir / "delay_udp_sensor.csv");
     const calib::DelayCalibration cal = calib::calibrate_delays(rec);
     if (!cal.delta_T.ok || !cal.d_net.ok) {
       throw std::runtime_error("delay calibration over UDP failed: " + cal.delta_T.error + " " +
                                cal.d_net.error);
     }
+    // The truth (simulator knowledge: both clocks are this machine's
+    // CLOCK_MONOTONIC, the robot's shifted by its offset): the mean of
+    // t_seam - t_send and of t_rx - t_send over the same results.
+    double true_dT = 0.0, true_dnet = 0.0;
+    std::size_t n_true = 0;
+    for (const auto& lr : c->result_log()) {
+      if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+      const double t_send_true =
+          static_cast<double>(lr.result.t_send_ns - sc.timing.robot_clock_offset_ns);
+      true_dT += static_cast<double>(lr.result.t_rx_ns + lr.result.seam_offset_ns) - t_send_true;
+      true_dnet += static_cast<double>(lr.result.t_rx_ns) - t_send_true;
+      ++n_true;
+    }
+    true_dT /= static_cast<double>(n_true);
+    true_dnet /= static_cast<double>(n_true);
     sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
     sync.d_net_ns = std::llround(cal.d_net.delay_ns);
     std::printf(
-        "  delay calibration over UDP (1 Hz, 2 mm weave, 4 s, %zu results): DeltaT %.3f us, d_net "
-        "%.3f us\n",
-        rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3, cal.d_net.delay_ns * 1e-3);
+        "  delay calibration over UDP (1 Hz, %.0f mm weave, %.0f s, %zu results): DeltaT %.3f us "
+        "(true mean %.3f, error %+.3f us), d_net %.3f us (true mean %.3f, error %+.3f us)\n",
+        kUdpCalibrationAmplitudeMm, kUdpCalibrationSeconds, rec.t_send_ns.size(),
+        cal.delta_T.delay_ns * 1e-3, true_dT * 1e-3, (cal.delta_T.delay_ns - true_dT) * 1e-3,
+        cal.d_net.delay_ns * 1e-3, true_dnet * 1e-3, (cal.d_net.delay_ns - true_dnet) * 1e-3);
   }
   // 2. Teach.
   std::unique_ptr<robot::SensorClient> c;
   Transform T0;
   const double duration = (motion.L2() - motion.L1()).norm() / v;
-  run_udp_once(sc, sensor, kin, exe, dir, "teach", sc.seam, T_line, v, 0.0, 1.0, duration, sync, &c,
-               &T0);
+  run_udp_once(sc, sensor, kin, exe, dir, "teach", sc.seam, T_line, v, 0.0, 1.0, duration, sync,
+               a.loss, &c, &T0);
   // Ground truth per seq from the daemon's clock (simulator knowledge).
   std::map<std::uint32_t, double> s_true;
   double hint = 0.0;
@@ -681,6 +748,12 @@ int run_teach_udp(const DemoArgs& a) {
     std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
                 s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
                 s.along_max_mm * 1e3);
+  }
+  {
+    const double r = rep.modes[1].summary.along_rms_mm > 0
+                         ? rep.modes[0].summary.along_rms_mm / rep.modes[1].summary.along_rms_mm
+                         : 0.0;
+    std::printf("    along-seam RMS, fixed-delay / per-frame: %.1fx\n", r);
   }
   write_csv(dir / "seam_udp.csv", rep);
   const bool png = write_png(dir / "seam_udp.png", sc, motion, rep);

@@ -21,7 +21,9 @@ SensorClient::SensorClient(const SensorClientOptions& options, const Kinematics&
       kinematics_(kinematics),
       tracker_(options.tracker),
       buffers_{SeamLocationBuffer(options.buffer_capacity),
-               SeamLocationBuffer(options.buffer_capacity)} {}
+               SeamLocationBuffer(options.buffer_capacity)} {
+  result_log_.reserve(options.result_log_capacity);
+}
 
 std::unique_ptr<SensorClient> SensorClient::open(const SensorClientOptions& options,
                                                  const Kinematics& kinematics, std::string* error) {
@@ -58,6 +60,7 @@ void SensorClient::drain_results() {
         ++loop_.bad_datagrams;
         continue;
       }
+      if (options_.drop_result && options_.drop_result(h.seq)) continue;
       const Nanos t_arrival = d.t_rx_ns + options_.robot_clock_offset_ns;  // robot clock
       if (tracker_.on_result(h.seq, r, t_arrival) != MatchResult::kMatched) continue;
       if (result_log_.size() < result_log_.capacity())
@@ -110,7 +113,9 @@ void SensorClient::run(std::uint64_t cycles, const std::function<JointVector(Nan
       const std::uint32_t seq = ++seq_;
       t.t_send_ns = robot_now_ns();
       const std::size_t n = net::encode(seq, t, tx);
-      if (n == 0 || !endpoint_->send_to(options_.sensor, {tx.data(), n})) ++loop_.send_errors;
+      const bool dropped = options_.drop_trigger && options_.drop_trigger(seq);
+      if (!dropped && (n == 0 || !endpoint_->send_to(options_.sensor, {tx.data(), n})))
+        ++loop_.send_errors;
       tracker_.on_sent(seq, t.t_send_ns);
     }
     next += options_.period_ns;

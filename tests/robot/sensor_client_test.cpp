@@ -97,6 +97,40 @@ TEST(SensorClient, MatchesResultsCountsLossesAndNeverStalls) {
   for (std::size_t i = 1; i < b.size(); ++i) EXPECT_TRUE(net::seq_newer(b[i].seq, b[i - 1].seq));
 }
 
+// The result log keeps every matched result up to its capacity; injected
+// faults: a dropped trigger never reaches the sensor, a dropped result is
+// discarded on arrival, and both end counted lost, never waited for.
+TEST(SensorClient, LogsResultsAndInjectedLossesAreCountedLost) {
+  constexpr std::uint32_t kInjectTriggerEvery = 7;  // seq % 7 == 3: trigger not sent
+  constexpr std::uint32_t kInjectResultEvery = 11;  // seq % 11 == 5: result discarded
+  FakeSensor sensor(false);
+  const Kinematics k(load_robot_model(default_robot_model_path()));
+  SensorClientOptions o = options_for(sensor);
+  o.result_log_capacity = 2 * kCycles;
+  o.drop_trigger = [](std::uint32_t seq) { return seq % kInjectTriggerEvery == 3; };
+  o.drop_result = [](std::uint32_t seq) { return seq % kInjectResultEvery == 5; };
+  std::string error;
+  auto client = SensorClient::open(o, k, &error);
+  ASSERT_TRUE(client) << error;
+  const JointVector q = k.model().q_home;
+  client->run(kCycles, [&](Nanos) { return q; });
+  std::uint64_t expect_lost = 0;
+  for (std::uint32_t seq = 1; seq <= kCycles; ++seq) {
+    if (seq % kDropEvery == 0 || seq % kInjectTriggerEvery == 3 || seq % kInjectResultEvery == 5)
+      ++expect_lost;
+  }
+  const TrackerStats& st = client->tracker().stats();
+  EXPECT_EQ(st.triggers_sent, kCycles);
+  EXPECT_EQ(st.lost, expect_lost);
+  EXPECT_EQ(st.results, kCycles - expect_lost);
+  ASSERT_EQ(client->result_log().size(), st.results);
+  for (const auto& lr : client->result_log()) {
+    EXPECT_NE(lr.seq % kInjectTriggerEvery, 3u);
+    EXPECT_NE(lr.seq % kInjectResultEvery, 5u);
+    EXPECT_NE(lr.seq % kDropEvery, 0u);
+  }
+}
+
 TEST(SensorClient, WatchdogTripsWhenTheSensorIsSilentAndTheLoopGoesOn) {
   FakeSensor sensor(true);
   const Kinematics k(load_robot_model(default_robot_model_path()));

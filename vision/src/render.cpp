@@ -63,7 +63,15 @@ constexpr double kWindowSigmas = 5.0;  // stripe rows rendered each side of the 
 constexpr double kMaxSigmaPx = 40.0;
 constexpr double kSlopeStepMm = 1e-3;      // for the local image slope and sigma
 constexpr double kCurvedFaceStepMm = 0.5;  // subdivision of faces swept along a curved path
-constexpr double kOcclusionEps = 1e-9;     // relative, along an occlusion test segment
+// Rolling readout on a curved path: the section is solved exactly at every
+// kCurvedKnotColumns-th column (and the last) and interpolated linearly in
+// time between (same structure only; else solved exactly). The section moves
+// smoothly with the pose, so the error is second order: over 32 columns of a
+// 1.75 ms readout at 250 mm/s (28 um of travel) across a 5 mm bend at 60 deg
+// it is below 0.2 um; a solved section costs ~0.15 ms, an interpolated one
+// ~1 us.
+constexpr int kCurvedKnotColumns = 32;
+constexpr double kOcclusionEps = 1e-9;  // relative, along an occlusion test segment
 constexpr double kSqrt2 = 1.41421356237309504880;
 constexpr double kSqrt2Pi = 2.50662827463100050242;
 
@@ -177,6 +185,7 @@ struct Renderer::Impl {
   const SensorPoseFn* pose_fn = nullptr;  // moving: during render_moving only  // separable glows
   std::vector<double> dropout_factor;     // per ROI column
   Section section;                        // scratch for one pose
+  Section knot_a, knot_b;                 // moving, curved path: solved sections
   std::vector<Transform> column_T_B_S;    // moving: pose per ROI column
   std::vector<double> column_t_ns;
 
@@ -1034,6 +1043,34 @@ struct Renderer::Impl {
     finish(image, gt, seam, section, false);
   }
 
+  static bool same_structure(const Section& a, const Section& b) {
+    if (a.points.size() != b.points.size() || a.segs.size() != b.segs.size() ||
+        a.chain_start != b.chain_start)
+      return false;
+    for (std::size_t i = 0; i < a.segs.size(); ++i) {
+      if (a.segs[i].a != b.segs[i].a || a.segs[i].b != b.segs[i].b) return false;
+    }
+    return true;
+  }
+
+  // out = (1 - w) a + w b, for sections of the same structure.
+  static void lerp_section(const Section& a, const Section& b, double w, Section& out) {
+    out.points.resize(a.points.size());
+    out.segs.resize(a.segs.size());
+    out.chain_start = a.chain_start;
+    for (std::size_t i = 0; i < a.points.size(); ++i) {
+      out.points[i].p_S = (1.0 - w) * a.points[i].p_S + w * b.points[i].p_S;
+      out.points[i].yz = a.points[i].yz;
+    }
+    for (std::size_t i = 0; i < a.segs.size(); ++i) {
+      SectionSeg& o = out.segs[i];
+      o = a.segs[i];
+      o.n_S = ((1.0 - w) * a.segs[i].n_S + w * b.segs[i].n_S).normalized();
+      o.laser_yz = (1.0 - w) * a.segs[i].laser_yz + w * b.segs[i].laser_yz;
+      o.camera_yz = (1.0 - w) * a.segs[i].camera_yz + w * b.segs[i].camera_yz;
+    }
+  }
+
   void render_moving(const SensorPoseFn& pose_at, cv::Mat& image, GroundTruth* gt) {
     prepare_image(image);
     clear_frame();
@@ -1041,8 +1078,42 @@ struct Renderer::Impl {
       const double t = sensor.readout.column_offset_ns(cc, roi);
       column_t_ns[static_cast<std::size_t>(cc)] = t;
       column_T_B_S[static_cast<std::size_t>(cc)] = pose_at(t);
-      build_section(column_T_B_S[static_cast<std::size_t>(cc)], section);
-      find_hits(section, roi.x + cc, roi.x + cc);
+    }
+    if (!sc.placement.path) {
+      for (int cc = 0; cc < roi.width; ++cc) {
+        build_section(column_T_B_S[static_cast<std::size_t>(cc)], section);
+        find_hits(section, roi.x + cc, roi.x + cc);
+      }
+    } else {
+      // Knots every kCurvedKnotColumns columns, interpolated between.
+      int k0 = 0;
+      build_section(column_T_B_S[0], knot_a);
+      while (k0 < roi.width) {
+        const int k1 = std::min(k0 + kCurvedKnotColumns, roi.width - 1);
+        if (k1 > k0) build_section(column_T_B_S[static_cast<std::size_t>(k1)], knot_b);
+        const bool lerp = k1 > k0 && same_structure(knot_a, knot_b);
+        const int last = (k1 == roi.width - 1) ? k1 : k1 - 1;
+        for (int cc = k0; cc <= last; ++cc) {
+          if (cc == k0) {
+            find_hits(knot_a, roi.x + cc, roi.x + cc);
+          } else if (cc == k1) {
+            find_hits(knot_b, roi.x + cc, roi.x + cc);
+          } else if (lerp) {
+            const double w = (column_t_ns[static_cast<std::size_t>(cc)] -
+                              column_t_ns[static_cast<std::size_t>(k0)]) /
+                             (column_t_ns[static_cast<std::size_t>(k1)] -
+                              column_t_ns[static_cast<std::size_t>(k0)]);
+            lerp_section(knot_a, knot_b, w, section);
+            find_hits(section, roi.x + cc, roi.x + cc);
+          } else {
+            build_section(column_T_B_S[static_cast<std::size_t>(cc)], section);
+            find_hits(section, roi.x + cc, roi.x + cc);
+          }
+        }
+        if (k1 == roi.width - 1 || k1 == k0) break;
+        std::swap(knot_a, knot_b);
+        k0 = k1;
+      }
     }
     // The seam's own column: the fixed point c = u_seam(pose(t(c))).
     SeamTruth seam;

@@ -45,6 +45,12 @@ struct SensorClientOptions {
   // Keep every matched result (seq, result) for diagnostics and ground-truth
   // evaluation in simulation; reserved up front, full = not recorded.
   std::size_t result_log_capacity = 0;
+  // Fault injection for simulation; empty in a controller. A trigger with
+  // drop_trigger(seq) true is not put on the wire (it is counted sent, so it
+  // ends lost); a result with drop_result(seq) true is discarded on arrival,
+  // as if the wire had lost it. Called from the loop: must not block.
+  std::function<bool(std::uint32_t seq)> drop_trigger;
+  std::function<bool(std::uint32_t seq)> drop_result;
 };
 
 struct ClientLoopStats {
