@@ -412,6 +412,8 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   const float thr_peak = static_cast<float>(params_.min_peak * scale);
   const float thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
   const int hw = params_.window_half_px;
+  const auto min_width = static_cast<float>(params_.min_width_px);
+  const auto max_width = static_cast<float>(params_.max_width_px);
   Candidate* cands = cand_.data() + static_cast<std::size_t>(col) * kmax_;
   int count = 0;
   const auto column_floor = static_cast<float>(floor_[static_cast<std::size_t>(col)]);
@@ -430,16 +432,19 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
     return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
   };
   for (int i = 0; i < nbands; ++i) {
-    // Peak row within the band and half a band either side (a plateau of
-    // equal values, e.g. a saturated top, gives its middle).
-    const int r0 = std::max(0, band_idx[i] * band - band / 2);
-    const int r1 = std::min(h, (band_idx[i] + 1) * band + band / 2);
+    // Peak row: the first maximum of the band (the band is a local maximum
+    // of the band profile, so neither neighbour band holds an earlier or a
+    // higher pixel); a plateau of equal values (a saturated top) may run on
+    // into the next half band and gives its middle.
+    const int r0 = band_idx[i] * band;
+    const int r_end = std::min(h, r0 + band);
+    const int r1 = std::min(h, r0 + band + band / 2);
     T best_t = 0;
     int first = r0;
     {
       const T* q = colp + static_cast<std::size_t>(r0) * stride;
       best_t = *q;
-      for (int r = r0 + 1; r < r1; ++r) {
+      for (int r = r0 + 1; r < r_end; ++r) {
         q += stride;
         const T vr = *q;
         first = vr > best_t ? r : first;
@@ -456,10 +461,15 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
 
     // Local background: the lower of the two window ends (mean of 2 pixels).
     const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-    const float bg_lo = 0.5f * (at(lo) + at(std::min(lo + 1, h - 1)));
-    const float bg_hi = 0.5f * (at(hi) + at(std::max(hi - 1, 0)));
-    float bg = std::min(bg_lo, bg_hi);
-    if (sizeof(T) == 1) bg = std::floor(bg);
+    // Integer sums (exact); 8-bit: the mean rounded down.
+    const auto raw = [&](int r) {
+      return static_cast<int>(colp[static_cast<std::size_t>(r) * stride]);
+    };
+    const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
+    const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
+    const int sum_bg = std::min(sum_lo, sum_hi);
+    const float bg =
+        sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
     const float contrast = best - bg;
     if (contrast < thr_contrast) continue;
 
@@ -481,7 +491,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
       if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
     }
     const float fwhm = x_hi - x_lo;
-    if (fwhm < params_.min_width_px || fwhm > params_.max_width_px) continue;
+    if (fwhm < min_width || fwhm > max_width) continue;
     cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
   }
   cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
@@ -581,8 +591,12 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
   const int hw = params_.window_half_px;
   const T* colp = reinterpret_cast<const T*>(img.data) + col;
   const std::size_t stride = img.step[0] / sizeof(T);
-  const int half_fit =
-      std::clamp(static_cast<int>(1.5f * cand.width_px + 0.5f), 2, hw);  // rounded, >= 0
+  // Rows each side used by the fit: +-1.5 FWHM for the centroid; for the
+  // Gaussian fit 0.9 FWHM + 1 (its pixels below 15 % of the contrast, beyond
+  // 0.83 FWHM on a Gaussian line, are left out anyway).
+  const float fit_reach = params_.method == StripeMethod::kGaussian ? 1.2f * cand.width_px + 1.0f
+                                                                    : 1.5f * cand.width_px + 0.5f;
+  const int half_fit = std::clamp(static_cast<int>(fit_reach), 2, hw);
   // Gather the window (replicating the image's edge rows) as floats: +-hw
   // rows for Steger, +-half_fit for the others.
   float v[2 * 30 + 1];
@@ -632,15 +646,19 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
       float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
       int used = 0;
       bool saturated = false;
+      // Branch-free: every pixel of the window is accumulated with weight 0
+      // when it is saturated or below the floor (no mispredicted branches at
+      // the flanks).
       for (int i = p - half_fit; i <= p + half_fit; ++i) {
         const float d = v[i] - bg;
         const bool sat_i = v[i] >= sat;
+        const bool use = !sat_i && d >= floor_v;
         saturated = saturated || sat_i;
-        if (sat_i || d < floor_v) continue;
-        const float lnd =
-            sizeof(T) == 1 ? ln_lut_[static_cast<std::size_t>(static_cast<int>(d))] : std::log(d);
+        const float lnd = sizeof(T) == 1
+                              ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
+                              : std::log(use ? d : 1.0f);
         const float xi = static_cast<float>(i - p);
-        const float w0 = d * d, w1 = w0 * xi, w2 = w1 * xi;
+        const float w0 = use ? d * d : 0.0f, w1 = w0 * xi, w2 = w1 * xi;
         s0 += w0;
         s1 += w1;
         s2 += w2;
@@ -649,7 +667,7 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         t0 += w0 * lnd;
         t1 += w1 * lnd;
         t2 += w2 * lnd;
-        ++used;
+        used += use ? 1 : 0;
       }
       bool ok = false;
       if (used >= 3) {
@@ -663,12 +681,14 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
                             m02 * (m01 * T2 - T1 * m02);
           const double dc = m00 * (m11 * T2 - T1 * m12) - m01 * (m01 * T2 - T1 * m02) +
                             T0 * (m01 * m12 - m11 * m02);
-          const double b = db / det, c = dc / det;
-          if (c < 0.0) {
-            const double xc = -b / (2.0 * c);
+          // c = dc / det < 0; centre -b / 2c = -db / 2dc and sigma^2 =
+          // -1 / 2c = -det / 2dc: one division.
+          if (dc * det < 0.0) {
+            const double inv = 1.0 / dc;
+            const double xc = -0.5 * db * inv;
             if (std::abs(xc) <= half_fit) {
               x = static_cast<float>(xc);
-              width = kFwhmPerSigma * static_cast<float>(std::sqrt(-0.5 / c));
+              width = kFwhmPerSigma * std::sqrt(static_cast<float>(-0.5 * det * inv));
               ok = true;
             }
           }

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <vector>
 
 #include "seamtrack/core/sensor_model.hpp"
@@ -37,20 +38,23 @@ class TriangulationTable {
     if (iu < 0 || iu >= region_.width || !(fv >= -0.5) || !(fv <= region_.height - 0.5))
       return false;
     // Node j holds row j - 2 (rows -2 .. height + 1); interpolate between
-    // nodes i and i + 1 with i - 1 and i + 2 as the outer support.
-    const double t = fv + 2.0;
-    const int i = static_cast<int>(t);  // 1 .. height + 1
-    const double f = t - i;
+    // nodes i and i + 1 with i - 1 and i + 2 as the outer support. In float
+    // (the nodes are float offsets of a few mm from origin_: ~1 nm
+    // resolution), the origin added in double.
+    const float t = static_cast<float>(fv) + 2.0f;
+    const int i = std::min(static_cast<int>(t), region_.height + 1);  // 1 .. height + 1
+    const float f = t - static_cast<float>(i);
     const float* n = nodes_.data() +
                      (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 3;
     // Catmull-Rom weights for nodes i-1, i, i+1, i+2.
-    const double f2 = f * f, f3 = f2 * f;
-    const double w0 = -0.5 * f3 + f2 - 0.5 * f;
-    const double w1 = 1.5 * f3 - 2.5 * f2 + 1.0;
-    const double w2 = -1.5 * f3 + 2.0 * f2 + 0.5 * f;
-    const double w3 = 0.5 * f3 - 0.5 * f2;
+    const float f2 = f * f, f3 = f2 * f;
+    const float w0 = -0.5f * f3 + f2 - 0.5f * f;
+    const float w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
+    const float w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
+    const float w3 = 0.5f * f3 - 0.5f * f2;
     for (int k = 0; k < 3; ++k)
-      (*p_S)[k] = origin_[k] + w0 * n[k] + w1 * n[3 + k] + w2 * n[6 + k] + w3 * n[9 + k];
+      (*p_S)[k] = origin_[k] +
+                  static_cast<double>(w0 * n[k] + w1 * n[3 + k] + w2 * n[6 + k] + w3 * n[9 + k]);
     return true;
   }
 
