@@ -80,6 +80,8 @@ constexpr const char* kUsage =
     "         [--sphere] [--fk] [--point-only | --board-only] [--bound-only] [--exact-poses]\n"
     "         [--tilt-min DEG] [--tilt-max DEG] [--turn-max DEG]\n"
     "         [--fov-half-width MM] [--depth-min MM] [--depth-max MM] [--fov-corners]\n"
+    "         [--wide]   (= --fov-corners --fov-half-width 6 --depth-min -4.5 --depth-max 4.8\n"
+    "                     --tilt-min 20 --tilt-max 45 --turn-max 90: the best realistic set)\n"
     "         [--board-spread X,Y,Z]   (board centre half-ranges about the S origin, K axes, mm)\n"
     "  --bound-only   the Cramer-Rao bound of the pose sets only (no solving)\n"
     "         [--no-robust] [--verbose] [--scale-floor F]\n"
@@ -165,7 +167,18 @@ int main(int argc, char** argv) {
       ++i;
     else if (a == "--fov-corners")
       opt.fov_corners = true;
-    else if (a == "--sphere")
+    else if (a == "--wide") {
+      // The best realistic pose set found with the bound (calib/README.md):
+      // the feature at the corners of the field of view (0.3-0.5 mm inside
+      // the sensor's edges), tilts of 20-45 deg, turns of up to 90 deg.
+      opt.fov_corners = true;
+      opt.fov_half_width_mm = 6.0;
+      opt.fov_depth_min_mm = -4.5;
+      opt.fov_depth_max_mm = 4.8;
+      opt.tilt_min_deg = 20.0;
+      opt.tilt_max_deg = 45.0;
+      opt.turn_max_deg = 90.0;
+    } else if (a == "--sphere")
       sphere = true;
     else if (a == "--fk")
       fk = true;
