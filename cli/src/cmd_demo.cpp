@@ -45,8 +45,8 @@
 namespace seamtrack::cli {
 namespace {
 
-constexpr double kCalibrationSeconds = 6.0;
-constexpr double kCalibrationAmplitudeMm = 2.0;
+constexpr double kCalibrationSeconds = 10.0;
+constexpr double kCalibrationAmplitudeMm = 4.0;
 // UDP demo's delay stage (renderer + vision, ~7 um of noise on y_S): the
 // lag's standard error is about sigma_y / (2 pi f A sqrt(N / 2)), 26 us with
 // 2 mm for 4 s, about 8 us with 4 mm for 10 s at 250 Hz.
