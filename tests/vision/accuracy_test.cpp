@@ -82,8 +82,10 @@ double seq(int k, double a, double b, double lo, double hi) {
 }
 
 // A frame like testdata/generate.sh makes, for index k (other k than the files use).
+enum class Variant { kPreset, kNoSpeckle, kSpeckleOnly };
+
 RenderResult render_frame(const SensorModel& sensor, JointType joint, int set, int k,
-                          bool speckle = true) {
+                          Variant variant = Variant::kPreset, std::uint64_t seed_offset = 0) {
   Scenario sc;
   sc.name = "accuracy";
   Workpiece& w = sc.workpiece;
@@ -119,9 +121,15 @@ RenderResult render_frame(const SensorModel& sensor, JointType joint, int set, i
   sc.options.stripe.peak_fs = seq(k, 0.8284271247, 0.61, 0.60, 0.95);
   apply_preset(sc, set);
   Artefacts& a = sc.options.artefacts;
-  if (!speckle) a.speckle.enabled = false;
+  if (variant == Variant::kNoSpeckle) a.speckle.enabled = false;
+  if (variant == Variant::kSpeckleOnly) {
+    a.read_noise.enabled = false;
+    a.shot_noise.enabled = false;
+    a.background.enabled = false;
+  }
   const std::uint64_t seed = 50000u + 1000u * static_cast<unsigned>(joint) +
-                             100u * static_cast<unsigned>(set) + static_cast<unsigned>(k);
+                             100u * static_cast<unsigned>(set) + static_cast<unsigned>(k) +
+                             seed_offset;
   a.read_noise.seed = seed * 16 + 1;
   a.shot_noise.seed = seed * 16 + 2;
   a.speckle.seed = seed * 16 + 3;
@@ -137,7 +145,7 @@ RenderResult render_frame(const SensorModel& sensor, JointType joint, int set, i
 }
 
 RenderResult render_frame_no_speckle(const SensorModel& sensor, JointType joint, int k) {
-  return render_frame(sensor, joint, 1, k, false);
+  return render_frame(sensor, joint, 1, k, Variant::kNoSpeckle);
 }
 
 struct Stats {
@@ -328,6 +336,101 @@ TEST(AccuracyNoSpeckle, StripeCentreMeetsTheIssueTarget) {
     EXPECT_LT(st.stripe_rms(),
               method == StripeMethod::kGaussian ? kGaussianRmsTolPx : kStegerRmsTolPx)
         << to_string(method);
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// What the noisy preset's laser speckle alone does to the stripe centre: the
+// same geometry rendered with speckle only (no read or shot noise, no
+// ambient light) under several speckle seeds. The per-column error is then
+// the speckle's own shift of the apparent centre (the exact centre line is
+// the truth); no per-column estimator can remove it. Along the stripe the
+// speckle decorrelates within a few columns while the true line is smooth,
+// so a local line fit over neighbouring columns (profile-level smoothing, as
+// the segment fits do) averages it down: both figures are printed.
+TEST(AccuracySpeckleOnly, SpeckleAloneMovesTheCentreBeyondThePerColumnTarget) {
+  constexpr double kIssueStripeRmsPx = 0.05;  // issue 4's per-column target
+  constexpr double kSpeckleFactor = 5.0;      // speckle alone: more than 5x the target
+  constexpr double kSmoothedTolPx = 0.06;     // after +-40 columns: about the target
+  constexpr int kSeeds = 4;
+  constexpr int kSpans = 2;
+  constexpr int kHalfSpan[kSpans] = {8, 40};  // means along the stripe over +-8 and +-40 columns
+  constexpr double kStraightTruthPx = 0.02;   // truth locally straight to this (second difference)
+  const SensorModel sensor = test::default_sensor();
+  for (StripeMethod method : {StripeMethod::kGaussian, StripeMethod::kSteger}) {
+    double s2 = 0.0, s2_smooth[kSpans] = {0.0, 0.0};
+    long n = 0, n_smooth[kSpans] = {0, 0};
+    for (int j = 0; j < kJointTypeCount; ++j) {
+      PipelineConfig cfg;
+      cfg.sensor = sensor;
+      cfg.stripe.method = method;
+      cfg.seam.joint = static_cast<JointType>(j);
+      Pipeline pipeline(cfg);
+      PipelineDetail d(pipeline);
+      for (int k = 0; k < 2; ++k) {
+        for (int seed = 0; seed < kSeeds; ++seed) {
+          const RenderResult r = render_frame(sensor, static_cast<JointType>(j), 1, 60 + k,
+                                              Variant::kSpeckleOnly, 7919u * (seed + 1));
+          pipeline.process(r.image, r.truth.roi, &d);
+          const auto& gt = r.truth;
+          std::vector<bool> multi(static_cast<std::size_t>(gt.image.width), false);
+          for (const auto& e : gt.extra_hits) multi[static_cast<std::size_t>(e.column)] = true;
+          auto usable = [&](int i) {
+            if (i < 0 || i >= d.stripe.count || !d.stripe.valid[static_cast<std::size_t>(i)])
+              return false;
+            const auto c = static_cast<std::size_t>(d.stripe.full_column(i));
+            return gt.row[c].has_value() && !multi[c];
+          };
+          for (int i = 0; i < d.stripe.count; ++i) {
+            if (!usable(i)) continue;
+            const auto c = static_cast<std::size_t>(d.stripe.full_column(i));
+            const double e = d.stripe.row_px[static_cast<std::size_t>(i)] - *gt.row[c];
+            s2 += e * e;
+            ++n;
+            // Local line through the measured rows of +-h columns, where all
+            // are usable and the truth is straight there (on a straight truth
+            // and a symmetric window the line's value at the centre is the
+            // mean of the rows).
+            for (int sp = 0; sp < kSpans; ++sp) {
+              const int hs = kHalfSpan[sp];
+              bool ok = true;
+              for (int o = -hs; o <= hs && ok; ++o) ok = usable(i + o);
+              if (!ok) continue;
+              const double t0 = *gt.row[c - hs], t1 = *gt.row[c], t2 = *gt.row[c + hs];
+              if (std::abs(t0 - 2.0 * t1 + t2) > kStraightTruthPx) continue;
+              double sy = 0.0;
+              for (int o = -hs; o <= hs; ++o)
+                sy += d.stripe.row_px[static_cast<std::size_t>(i + o)];
+              const double es = sy / (2 * hs + 1) - t1;
+              s2_smooth[sp] += es * es;
+              ++n_smooth[sp];
+            }
+          }
+        }
+      }
+    }
+    const double rms = std::sqrt(s2 / static_cast<double>(n));
+    double rms_smooth[kSpans];
+    for (int sp = 0; sp < kSpans; ++sp)
+      rms_smooth[sp] = std::sqrt(s2_smooth[sp] / static_cast<double>(std::max(n_smooth[sp], 1L)));
+    std::printf(
+        "[accuracy] speckle only (noisy preset's speckle, %d seeds), %s: per-column rms %.4f px "
+        "(%ld columns); mean along the stripe over +-%d columns %.4f px (%ld), over +-%d "
+        "columns %.4f px (%ld)\n",
+        kSeeds, std::string(to_string(method)).c_str(), rms, n, kHalfSpan[0], rms_smooth[0],
+        n_smooth[0], kHalfSpan[1], rms_smooth[1], n_smooth[1]);
+    // The claims README makes: speckle alone puts the per-column centre
+    // far beyond the issue's 0.05 px; averaging along the stripe falls
+    // about as 1 / sqrt(columns / 3) and reaches the target's order only
+    // over about 80 columns (what a segment fit spans).
+    EXPECT_GT(rms, kSpeckleFactor * kIssueStripeRmsPx) << to_string(method);
+    EXPECT_GT(n_smooth[1], 1000) << to_string(method);
+    EXPECT_LT(rms_smooth[1], kSmoothedTolPx) << to_string(method);
   }
 }
 
