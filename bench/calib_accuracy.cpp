@@ -269,15 +269,23 @@ int main(int argc, char** argv) {
         false_flags += !set.is_outlier[j] && r.observations[j].outlier;
       }
     }
+    char placement[160];
+    if (sphere) {
+      std::snprintf(placement, sizeof placement,
+                    "sphere centre at x_S +-(0.4-0.8) R, y_S +-2, z_S -0.5..3 mm (R %.1f mm)",
+                    opt.sphere_radius_mm);
+    } else {
+      std::snprintf(placement, sizeof placement, "feature %s in y_S +-%.1f, z_S %.1f..%.1f mm",
+                    opt.fov_corners ? "at the corners" : "uniform", opt.fov_half_width_mm,
+                    opt.fov_depth_min_mm, opt.fov_depth_max_mm);
+    }
     std::printf(
         "point-based (%s), %d poses, joint noise %.3f deg, point noise %.3f mm, %d outliers, "
-        "tilt %.0f-%.0f deg, turn +-%.0f deg, feature %s in y_S +-%.1f, z_S %.1f..%.1f mm%s: "
-        "%d/%d trials solved\n",
+        "tilt %.0f-%.0f deg, turn +-%.0f deg, %s%s: %d/%d trials solved%s\n",
         sphere ? "sphere centres" : "corner points", poses, joint_deg, opt.point_sigma_mm, outliers,
-        opt.tilt_min_deg, opt.tilt_max_deg, opt.turn_max_deg,
-        opt.fov_corners ? "at the corners" : "uniform", opt.fov_half_width_mm, opt.fov_depth_min_mm,
-        opt.fov_depth_max_mm, exact_poses ? ", estimator told the poses are exact" : "", ok,
-        trials);
+        opt.tilt_min_deg, opt.tilt_max_deg, opt.turn_max_deg, placement,
+        exact_poses ? ", estimator told the poses are exact" : "", ok, trials,
+        bound_only ? " (bound only: nothing solved)" : "");
     if (!bound_only) {
       std::printf(
           "  T_N_S error   translation RMS %.4f mm (median %.4f), rotation RMS %.4f deg (median "
@@ -297,6 +305,11 @@ int main(int argc, char** argv) {
                   outliers_true, false_flags);
     }
     bound.print(bound_only ? NAN : rms(et), rms(er));
+    if (!sphere && !(joint_deg > 0.0)) {
+      std::printf(
+          "                (no robot noise: bound with the point noise on x_S too; the corners "
+          "have none across the laser plane, so it does not bound this estimator)\n");
+    }
   }
 
   // ---- pose-based
@@ -338,10 +351,11 @@ int main(int argc, char** argv) {
     std::printf(
         "pose-based (chessboard 7x4 x 1 mm), %d poses, joint noise %.3f deg, pixel noise %.2f px, "
         "%d outlier poses, tilt %.0f-%.0f deg, board spread +-[%.1f %.1f %.1f] mm%s: %d/%d "
-        "solved\n",
+        "solved%s\n",
         poses, joint_deg, opt.pixel_sigma_px, outliers, opt.tilt_min_deg, opt.tilt_max_deg,
         opt.board_spread_mm.x(), opt.board_spread_mm.y(), opt.board_spread_mm.z(),
-        exact_poses ? ", estimator told the poses are exact" : "", ok, trials);
+        exact_poses ? ", estimator told the poses are exact" : "", ok, trials,
+        bound_only ? " (bound only: nothing solved)" : "");
     if (!bound_only) {
       std::printf(
           "  refined       median translation %.4f mm, rotation %.4f deg (RMS %.4f mm, %.4f "
