@@ -170,3 +170,44 @@ TEST(SeamFeatures, FlatPlateHasNoButtSeamAndEmptyProfileNoSeam) {
 
 }  // namespace
 }  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// A dropout (missing columns on one straight plate) looks like a butt gap
+// on its own. When the real seam elsewhere is broken up (here: a 0.12 mm
+// step that the butt template would take, but with a stretch of clutter
+// beside it), the dropout's "joint" must not come out ok: its two lines do
+// not explain the profile's other plate (q_coverage).
+TEST(SeamQuality, ADropoutGapThatLeavesHalfTheProfileUnexplainedIsNotOk) {
+  constexpr double kStepMm = 0.12;  // the real seam's mismatch at y = -1
+  auto z = [](double y) -> std::optional<double> {
+    if (y > 2.6 && y < 3.0) return std::nullopt;                     // dropout on the +y plate
+    if (y > -1.4 && y < -0.6) return 0.6 + 0.3 * std::sin(9.0 * y);  // clutter at the seam
+    return y < -1.0 ? 0.0 : kStepMm;
+  };
+  const Built b = build(z);
+  SeamFeatures f;
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f);
+  // Whichever joint it took, a result far from the real seam is not ok.
+  if (m.status == SeamStatus::kOk) {
+    EXPECT_NEAR(m.p_S.y(), -1.0, 0.1);
+  } else {
+    EXPECT_LT(m.quality, p.quality_threshold);
+  }
+  // The dropout alone on a clean straight plate is explained by its lines.
+  auto plate = [](double y) -> std::optional<double> {
+    if (y > 2.6 && y < 3.0) return std::nullopt;
+    return 0.0;
+  };
+  const Built c = build(plate);
+  SeamFeatures fc;
+  measure_seam(c.profile, c.segments, LaserPlane{}, p, &fc);
+  EXPECT_GT(fc.coverage, 0.99);
+  EXPECT_LT(f.coverage, p.full_coverage);
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
