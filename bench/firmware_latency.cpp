@@ -68,15 +68,19 @@ int main(int argc, char** argv) {
   std::uint64_t count = 30000;
   double rate = 1000.0;
   std::uint64_t sweep_count = 2000;
-  int trigger_cpu = 1, worker_cpu = 0;
+  // Unpinned by default: on a small VM without isolated CPUs, pinning the
+  // SCHED_FIFO trigger thread to a CPU the sender is not on costs an
+  // inter-processor wake-up per trigger (measured: p50 41 us pinned vs 26 us
+  // unpinned). On a sensor computer with isolcpus, pin it (--trigger-cpu).
+  int trigger_cpu = -1, worker_cpu = -1;
   std::vector<double> sweep = {1000, 1250, 1500, 1750, 2000, 2100, 2200};
   app.add_option("--count", count, "triggers per latency run");
   app.add_option("--rate", rate, "trigger rate of the latency runs (Hz)");
   app.add_option("--sweep-count", sweep_count, "triggers per rate in the no-BUSY sweep");
   app.add_option("--sweep", sweep, "rates (Hz) tried in the no-BUSY sweep");
   app.add_option("--robot-priority", g_robot_priority, "SCHED_FIFO priority of the robot-side probe (0: none)");
-  app.add_option("--trigger-cpu", trigger_cpu);
-  app.add_option("--worker-cpu", worker_cpu);
+  app.add_option("--trigger-cpu", trigger_cpu, "CPU of the trigger thread (-1: not pinned)");
+  app.add_option("--worker-cpu", worker_cpu, "CPU of the vision worker (-1: not pinned)");
   CLI11_PARSE(app, argc, argv);
 
   std::printf("## receive -> start, zero-readout sim camera, loopback, %llu triggers at %.0f Hz\n\n",
