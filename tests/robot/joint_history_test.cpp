@@ -42,6 +42,38 @@ TEST(JointHistory, InterpolationWeightsAreTheRightWayRound) {
   EXPECT_EQ(q, ramp(4.0));
 }
 
+// Samples with velocities: the Hermite reproduces a cubic motion exactly
+// (a straight line cannot), and a hand-worked midpoint value.
+TEST(JointHistory, HermiteWithVelocitiesIsExactForACubicMotion) {
+  constexpr double kCubicTol = 1e-12;  // rad, rounding only
+  // q(t) = 0.3 + 2 t - 40 t^2 + 900 t^3 per joint (scaled), t in s.
+  auto q_at = [](double t) { return ramp(0.3 + 2 * t - 40 * t * t + 900 * t * t * t); };
+  auto qd_at = [](double t) { return ramp(2 - 80 * t + 2700 * t * t); };
+  JointHistory<8> h;
+  for (int k = 0; k < 4; ++k) {
+    const double t = 0.004 * k;
+    ASSERT_TRUE(h.push(4'000'000LL * k, q_at(t), qd_at(t)));
+  }
+  JointVector q;
+  for (Nanos t_ns : {1'000'000LL, 5'300'000LL, 11'999'000LL}) {
+    ASSERT_EQ(h.interpolate(t_ns, &q), InterpolationStatus::kOk);
+    EXPECT_NEAR((q - q_at(static_cast<double>(t_ns) * 1e-9)).cwiseAbs().maxCoeff(), 0.0, kCubicTol)
+        << t_ns;
+  }
+  // Midpoint by hand: (q_k + q_{k+1}) / 2 + h (qd_k - qd_{k+1}) / 8.
+  JointHistory<8> m;
+  ASSERT_TRUE(m.push(0, ramp(0.0), ramp(100.0)));
+  ASSERT_TRUE(m.push(4'000'000, ramp(1.0), ramp(0.0)));
+  ASSERT_EQ(m.interpolate(2'000'000, &q), InterpolationStatus::kOk);
+  EXPECT_NEAR(q[0], 0.5 + 0.004 * 100.0 / 8.0, kCubicTol);
+  // Without velocities on one side: the straight line.
+  JointHistory<8> l;
+  ASSERT_TRUE(l.push(0, ramp(0.0), ramp(100.0)));
+  ASSERT_TRUE(l.push(4'000'000, ramp(1.0)));
+  ASSERT_EQ(l.interpolate(2'000'000, &q), InterpolationStatus::kOk);
+  EXPECT_NEAR(q[0], 0.5, kCubicTol);
+}
+
 TEST(JointHistory, FindsTheRightPairAcrossTheRing) {
   JointHistory<8> h;
   // 20 samples of q = t (ms) + t^2/100 (not linear, so each pair differs).

@@ -20,12 +20,13 @@ SimWorld::SimWorld(const Kinematics& kinematics, const SensorModel& sensor,
       tool_(tool),
       camera_(camera),
       cfg_(config),
-      rng_(config.seed) {
+      rng_(config.seed),
+      qd_rng_(config.seed + 0x5EED) {
   now_.tau_ns = 0.0;
   now_.q = q0;
   now_.qd.setZero();
   states_.push_back(now_);
-  measured_.emplace_back(0, q0);
+  measured_.push_back(JointSample{0, q0, JointVector::Zero(), config.joint_velocities});
   r_prev_ = q0;
 }
 
@@ -64,7 +65,13 @@ JointVector SimWorld::robot_step(const JointVector& q_d, const JointVector& /*qd
   std::normal_distribution<double> noise(0.0, cfg_.dynamics.encoder_noise_rad);
   JointVector q_m = now_.q;
   for (int i = 0; i < kJointCount; ++i) q_m[i] += noise(rng_);
-  measured_.emplace_back(cycle_ * kRobotCycleNs, q_m);
+  JointVector qd_m = now_.qd * 1e9;  // rad/s
+  // Velocity noise from its own stream, so that switching velocities on or
+  // off leaves every other random draw of the world unchanged.
+  std::normal_distribution<double> qd_noise(
+      0.0, std::sqrt(2.0) * cfg_.dynamics.encoder_noise_rad / (kRobotCycleNs * 1e-9));
+  for (int i = 0; i < kJointCount; ++i) qd_m[i] += qd_noise(qd_rng_);
+  measured_.push_back(JointSample{cycle_ * kRobotCycleNs, q_m, qd_m, cfg_.joint_velocities});
   while (measured_.size() > kKeepMeasured) measured_.pop_front();
   return q_m;
 }
@@ -85,20 +92,19 @@ JointVector SimWorld::q_true_at(double tau_ns) const {
 }
 
 JointVector SimWorld::q_measured_at(double tau_ns) const {
-  // Linear interpolation between the two measured samples around tau
-  // (robot/joint_history.hpp's rule).
-  if (tau_ns <= static_cast<double>(measured_.front().first)) return measured_.front().second;
+  // The two measured samples around tau, interpolated by robot/joint_history.hpp's
+  // rules (Hermite with velocities, else the straight line).
+  if (tau_ns <= static_cast<double>(measured_.front().t_ns)) return measured_.front().q;
+  const Nanos t = std::llround(tau_ns);
   for (std::size_t i = 1; i < measured_.size(); ++i) {
-    const double t1 = static_cast<double>(measured_[i].first);
-    if (tau_ns <= t1) {
-      const double t0 = static_cast<double>(measured_[i - 1].first);
-      const double u = (tau_ns - t0) / (t1 - t0);
-      const JointVector& q0 = measured_[i - 1].second;
-      const JointVector& q1 = measured_[i].second;
-      return (1.0 - u) * q0 + u * q1;
+    if (t <= measured_[i].t_ns) {
+      const JointSample& a = measured_[i - 1];
+      const JointSample& b = measured_[i];
+      if (a.has_velocity && b.has_velocity) return JointHistory<>::interpolate_hermite(a, b, t);
+      return JointHistory<>::interpolate_linear(a, b, t);
     }
   }
-  return measured_.back().second;
+  return measured_.back().q;
 }
 
 void SimWorld::sensor_cycle(std::vector<SeamLocation>& arrived) {

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/robot/joint_history.hpp"
 #include "seamtrack/robot/procedures.hpp"
 #include "seamtrack/robot/sim.hpp"
 
@@ -34,6 +35,11 @@ struct SimWorldConfig {
   // Diagnostic: synchronise with the true joints at the true seam time
   // (no interpolation, no encoder noise, no timing error).
   bool ideal_sync = false;
+  // The robot reports its servo's joint velocities with every sample (noise
+  // sqrt(2) * encoder noise / 4 ms, as a differentiated encoder) and the sync
+  // interpolates by cubic Hermite (joint_history.hpp); false: positions only,
+  // straight-line interpolation (the paper's eq. (1), corrected).
+  bool joint_velocities = true;
   std::uint64_t seed = 1;
 };
 
@@ -70,8 +76,9 @@ class SimWorld {
   SimCamera& camera_;
   SimWorldConfig cfg_;
   std::mt19937_64 rng_;
-  std::deque<State> states_;                            // the last few cycles, every step
-  std::deque<std::pair<Nanos, JointVector>> measured_;  // tau, q_m every cycle
+  std::mt19937_64 qd_rng_;            // joint velocity noise only
+  std::deque<State> states_;          // the last few cycles, every step
+  std::deque<JointSample> measured_;  // tau (as t_ns), q_m and qd_m every cycle
   std::deque<Pending> pending_;
   JointVector r_prev_ = JointVector::Zero();
   State now_;

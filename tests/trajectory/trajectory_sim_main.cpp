@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   double pursuit = -1.0, accel = -1.0, window = -1.0, omega = -1.0, spacing = -1.0;
   long stop_answering = -1;
   bool ideal_sync = false;
+  bool linear_sync = false;
   app.add_option("--procedure", procedure_name,
                  "teach-known, teach-unknown, track-known, track-unknown");
   app.add_option("--seam", shape_name,
@@ -37,6 +38,9 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed);
   app.add_flag("--ideal-sync", ideal_sync,
                "diagnostic: synchronise with the true joints at the true time");
+  app.add_flag("--linear-sync", linear_sync,
+               "the robot reports positions only: straight-line joint interpolation "
+               "(default: Hermite with the reported joint velocities)");
   app.add_option("--pursuit", pursuit, "teach-unknown: aim this far ahead on the estimate (mm)");
   app.add_option("--accel", accel, "accel = decel (mm/s^2)");
   app.add_option("--prediction-window", window, "seam buffer end-fit window (mm)");
@@ -68,6 +72,7 @@ int main(int argc, char** argv) {
     SimWorldConfig world = default_world(unreliable, loss, seed);
     world.answer_triggers = stop_answering;
     world.ideal_sync = ideal_sync;
+    world.joint_velocities = !linear_sync;
     if (pursuit > 0) scene.options.pursuit_mm = pursuit;
     if (accel > 0) scene.options.motion.accel_mm_s2 = scene.options.motion.decel_mm_s2 = accel;
     if (window > 0) scene.options.seam.prediction_window_mm = window;

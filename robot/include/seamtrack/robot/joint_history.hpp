@@ -1,7 +1,7 @@
 // Joint history: the robot's joint measurements q_m(k), 4 ms apart and
 // time-stamped on the ROBOT clock, in a fixed-capacity ring buffer, and their
 // linear interpolation at any time between two samples (DESIGN.md section 3,
-// step 7).
+// step 7), or a cubic Hermite where the samples carry joint velocities.
 //
 // Interpolation (derived in robot/README.md): for t_k <= t <= t_{k+1},
 //   q(t) = ((t_{k+1} - t) q_k + (t - t_k) q_{k+1}) / (t_{k+1} - t_k),
@@ -67,6 +67,10 @@ class RingBuffer {
 struct JointSample {
   Nanos t_ns = 0;  // robot clock
   JointVector q = JointVector::Zero();
+  // Joint velocities at t_ns (rad/s), where the controller has them (its
+  // servo's measured or commanded velocities); else has_velocity = false.
+  JointVector qd = JointVector::Zero();
+  bool has_velocity = false;
 };
 
 enum class InterpolationStatus : std::uint8_t {
@@ -91,6 +95,13 @@ class JointHistory {
   bool push(Nanos t_ns, const JointVector& q) {
     if (!samples_.empty() && t_ns <= samples_.newest().t_ns) return false;
     samples_.push(JointSample{t_ns, q});
+    return true;
+  }
+  // With velocities (rad/s): samples that both carry them are interpolated
+  // by the cubic Hermite below instead of the straight line.
+  bool push(Nanos t_ns, const JointVector& q, const JointVector& qd_rad_s) {
+    if (!samples_.empty() && t_ns <= samples_.newest().t_ns) return false;
+    samples_.push(JointSample{t_ns, q, qd_rad_s, true});
     return true;
   }
   std::size_t size() const { return samples_.size(); }
@@ -121,6 +132,8 @@ class JointHistory {
       *q = a.q;
     } else if (t_ns == b.t_ns) {
       *q = b.q;
+    } else if (a.has_velocity && b.has_velocity) {
+      *q = interpolate_hermite(a, b, t_ns);
     } else {
       *q = interpolate_linear(a, b, t_ns);
     }
@@ -133,6 +146,21 @@ class JointHistory {
     const double w_a = static_cast<double>(b.t_ns - t_ns) / span;  // weight of q_k
     const double w_b = static_cast<double>(t_ns - a.t_ns) / span;  // weight of q_{k+1}
     return w_a * a.q + w_b * b.q;
+  }
+
+  // Cubic Hermite through both samples with their velocities: with
+  // u = (t - t_k) / h, h = t_{k+1} - t_k (s),
+  //   q(t) = (2u^3 - 3u^2 + 1) q_k + (u^3 - 2u^2 + u) h qd_k
+  //        + (3u^2 - 2u^3) q_{k+1} + (u^3 - u^2) h qd_{k+1},
+  // the cubic with q(t_k) = q_k, q'(t_k) = qd_k, q(t_{k+1}) = q_{k+1},
+  // q'(t_{k+1}) = qd_{k+1} (exact for any cubic motion). The straight line
+  // misses the curvature of fast tool rotation by up to h^2 |q''| / 8.
+  static JointVector interpolate_hermite(const JointSample& a, const JointSample& b, Nanos t_ns) {
+    const double h_s = static_cast<double>(b.t_ns - a.t_ns) * 1e-9;
+    const double u = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(b.t_ns - a.t_ns);
+    const double u2 = u * u, u3 = u2 * u;
+    return (2.0 * u3 - 3.0 * u2 + 1.0) * a.q + (u3 - 2.0 * u2 + u) * h_s * a.qd +
+           (3.0 * u2 - 2.0 * u3) * b.q + (u3 - u2) * h_s * b.qd;
   }
 
  private:
