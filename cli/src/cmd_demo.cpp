@@ -52,6 +52,14 @@ constexpr double kCalibrationAmplitudeMm = 4.0;
 // 2 mm for 4 s, about 8 us with 4 mm for 10 s at 250 Hz.
 constexpr double kUdpCalibrationSeconds = 10.0;
 constexpr double kUdpCalibrationAmplitudeMm = 4.0;
+// Closed-loop procedures: the approximately known seam of track-known, and
+// teach-unknown's motion (as robot/TRAJECTORY.md's figures).
+const Eigen::Vector3d kApproxShiftMm(0.3, -0.4, 0.2);
+constexpr double kApproxTurnDeg = 0.3;
+constexpr double kApproxStepMm = 5.0;
+constexpr double kTeachUnknownAccelMmS2 = 20000.0;
+constexpr double kTeachUnknownSpacingMm = 0.5;
+constexpr double kTeachUnknownPursuitMm = 4.0;
 // UDP demo: plate half width in the daemon's scenario (field of view 13 mm,
 // the seam wanders up to 5 mm from L1 -> L2).
 constexpr double kDemoPlateHalfWidthMm = 14.0;
@@ -765,9 +773,13 @@ int run_teach_udp(const DemoArgs& a) {
 // The trajectory engineer's closed-loop procedures (procedures.hpp), wired to
 // the stepwise simulator: robot servo, sensor timing, camera, per-frame sync.
 int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
-  const std::filesystem::path file = a.scenario.empty()
-                                         ? robot::scenario_dir() / "teach_s_curve.yaml"
-                                         : std::filesystem::path(a.scenario);
+  // Defaults: the seams of robot/TRAJECTORY.md (10 mm bends to teach, the
+  // gentle S to track).
+  const bool track =
+      proc == robot::Procedure::kTrackKnown || proc == robot::Procedure::kTrackUnknown;
+  const std::filesystem::path file =
+      a.scenario.empty() ? robot::scenario_dir() / (track ? "gentle_s.yaml" : "s_curve_10.yaml")
+                         : std::filesystem::path(a.scenario);
   robot::SimScenario sc = robot::load_sim_scenario(file);
   if (a.loss > 0.0) {
     sc.timing.trigger_loss = 0.5 * a.loss;
@@ -788,9 +800,29 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
   po.servo_natural_hz = sc.dynamics.natural_hz;
   const robot::TeachMotion motion(sc);
   po.approx_path_B = {motion.L1(), motion.L2()};
-  if (proc == robot::Procedure::kTrackKnown || proc == robot::Procedure::kTeachKnown) {
+  if (proc == robot::Procedure::kTeachKnown) {
     po.start_p_B = motion.L1();
     po.start_dir_B = (motion.L2() - motion.L1()).normalized();
+  }
+  if (proc == robot::Procedure::kTrackKnown) {
+    // Approximately known: the true seam shifted by kApproxShiftMm and turned
+    // by kApproxTurnDeg about z_B (a fixture error), sampled every kApproxStepMm.
+    po.approx_path_B.clear();
+    const Eigen::Matrix3d R =
+        Eigen::AngleAxisd(kApproxTurnDeg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ())
+            .toRotationMatrix();
+    const Eigen::Vector3d p0 = sc.seam.point_B(0.0);
+    for (double s = 0.0; s <= sc.seam.length_mm() + 1e-9; s += kApproxStepMm) {
+      po.approx_path_B.push_back(p0 + R * (sc.seam.point_B(s) - p0) + kApproxShiftMm);
+    }
+  }
+  if (proc == robot::Procedure::kTeachUnknown) {
+    // Teaching moves only the sensor head: a shorter committed path (stopping
+    // distance) and denser locations keep the prediction short
+    // (robot/TRAJECTORY.md).
+    po.motion.accel_mm_s2 = po.motion.decel_mm_s2 = kTeachUnknownAccelMmS2;
+    po.location_spacing_mm = kTeachUnknownSpacingMm;
+    po.pursuit_mm = kTeachUnknownPursuitMm;
   }
   const std::string why = po.validate();
   if (!why.empty()) {

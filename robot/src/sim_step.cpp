@@ -18,7 +18,8 @@ StepSimulator::StepSimulator(const SimScenario& scenario, const SensorModel& sen
       kin_(kinematics),
       camera_(camera),
       sync_(sync),
-      rng_(scenario.seed) {
+      rng_(scenario.seed),
+      qd_rng_(scenario.seed + 0x5EED) {
   q_.push_back(q_start);
   qd_.push_back(JointVector::Zero());
   q_d_prev_ = q_start;
@@ -72,7 +73,13 @@ JointVector StepSimulator::robot_step(const JointVector& q_d) {
   std::normal_distribution<double> n(0.0, sc_.dynamics.encoder_noise_rad);
   JointVector q_m = q;
   for (int j = 0; j < kJointCount; ++j) q_m[j] += n(rng_);
-  history_.push(now_ + sc_.timing.robot_clock_offset_ns, q_m);
+  // The servo's joint velocities go with the sample (noise as a
+  // differentiated encoder: sqrt(2) * encoder noise / 4 ms), so the sync
+  // interpolates by Hermite (joint_history.hpp).
+  std::normal_distribution<double> nd(0.0, std::sqrt(2.0) * sc_.dynamics.encoder_noise_rad / T);
+  JointVector qd_m = v;
+  for (int j = 0; j < kJointCount; ++j) qd_m[j] += nd(qd_rng_);
+  history_.push(now_ + sc_.timing.robot_clock_offset_ns, q_m, qd_m);
   tracker_.on_cycle(now_ + sc_.timing.robot_clock_offset_ns);
   return q_m;
 }

@@ -59,6 +59,7 @@ class StepSimulator {
   TriggerTracker tracker_;
   JointHistory<> history_;
   std::mt19937_64 rng_;
+  std::mt19937_64 qd_rng_;           // joint velocity noise only (own stream)
   std::vector<JointVector> q_, qd_;  // dense true trajectory, one per integration step
   JointVector q_d_prev_;
   Nanos now_ = 0;
