@@ -238,3 +238,57 @@ TEST(Stripe, InvalidParametersAreRefusedWithTheFieldName) {
 
 }  // namespace
 }  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// The whole extraction (band maxima and the vectorised band selection) gives
+// identical columns on the SIMD and the scalar path: random images (many
+// local maxima per column) and a line with a brighter short reflection, at
+// widths that leave a scalar remainder, 8 and 16 bit.
+TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
+  for (int type : {CV_8UC1, CV_16UC1}) {
+    for (int w : {512, 131, 7}) {
+      const int h = 61;
+      cv::Mat noise(h, w, type);
+      cv::randu(noise, 0, type == CV_8UC1 ? 256 : 4096);
+      std::vector<std::optional<double>> line(static_cast<std::size_t>(w)),
+          reflection(static_cast<std::size_t>(w));
+      for (int c = 0; c < w; ++c) {
+        line[static_cast<std::size_t>(c)] = 20.0 + 0.13 * c - 0.0004 * c * c;
+        if (c % 50 < 9) reflection[static_cast<std::size_t>(c)] = 45.0 - 0.05 * c;
+      }
+      StripeSpec spec;
+      spec.type = type;
+      spec.full_scale = type == CV_8UC1 ? 255.0 : 4095.0;
+      spec.peak = 0.6 * spec.full_scale;
+      spec.noise = 0.01 * spec.full_scale;
+      cv::Mat lined = stripe_image(w, h, line, spec);
+      test::add_stripe(lined, reflection, 1.1, 0.8 * spec.full_scale, spec.full_scale);
+      for (const cv::Mat* img : {&noise, &lined}) {
+        StripeColumns a(w), b(w);
+        for (int k : {1, 3, 5}) {
+          StripeParams p;
+          p.full_scale_16 = 4095.0;
+          p.max_candidates = k;
+          p.use_simd = true;
+          StripeExtractor ea(p, w, h);
+          p.use_simd = false;
+          StripeExtractor eb(p, w, h);
+          ASSERT_EQ(ea.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
+          ASSERT_EQ(eb.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+          EXPECT_EQ(a.valid, b.valid) << "type " << type << " width " << w << " k " << k;
+          EXPECT_EQ(a.row_px, b.row_px) << "type " << type << " width " << w << " k " << k;
+          EXPECT_EQ(a.width_px, b.width_px);
+          EXPECT_EQ(a.peak, b.peak);
+        }
+        if (img == &lined && w == 512) {
+          EXPECT_GT(a.valid_count, w / 2);  // the line is found
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
