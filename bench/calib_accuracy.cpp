@@ -85,7 +85,7 @@ constexpr const char* kUsage =
     "         [--board-spread X,Y,Z]   (board centre half-ranges about the S origin, K axes, mm)\n"
     "  --bound-only   the Cramer-Rao bound of the pose sets only (no solving)\n"
     "         [--no-robust] [--verbose] [--scale-floor F]\n"
-    "  --scale-floor F  covariance scaled by max(residual variance, F) (default 0)\n"
+    "  --scale-floor F  covariance scaled by max(residual variance, F) (default 1; 0: literal)\n"
     "  --no-robust    plain least squares (no Cauchy loss, no outlier rejection)\n"
     "  --verbose      name every trial whose error is outside 3 sigma\n"
     "  --exact-poses  the estimators are told the flange poses are exact (ablation of the\n"

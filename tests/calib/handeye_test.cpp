@@ -325,7 +325,9 @@ TEST(CramerRao, PointBasedBoundEqualsTheEstimatorsCovarianceModel) {
   constexpr double kRelative = 1e-4;
   SyntheticPointSet set;
   const auto obs = noise_free_points(2100, SyntheticOptions{}, &set);
-  const HandEyeResult r = calibrate_point_based(obs);
+  HandEyeOptions literal;  // the covariance scaled by the residual variance alone
+  literal.min_covariance_scale = 0.0;
+  const HandEyeResult r = calibrate_point_based(obs, literal);
   ASSERT_TRUE(r.ok) << r.error;
   ASSERT_GT(r.residual_variance, 0.0);
   const CramerRaoBound b = point_based_crlb(obs, set.T_N_S_true, set.p_B_true);
@@ -349,7 +351,9 @@ TEST(CramerRao, CovarianceScaleFloorKeepsTheStatedNoise) {
   const auto obs = noise_free_points(2150, SyntheticOptions{}, &set);
   HandEyeOptions floor;
   floor.min_covariance_scale = 1.0;
-  const HandEyeResult literal = calibrate_point_based(obs);
+  HandEyeOptions no_floor;
+  no_floor.min_covariance_scale = 0.0;
+  const HandEyeResult literal = calibrate_point_based(obs, no_floor);
   const HandEyeResult floored = calibrate_point_based(obs, floor);
   ASSERT_TRUE(literal.ok) << literal.error;
   ASSERT_TRUE(floored.ok) << floored.error;
