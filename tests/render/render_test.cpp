@@ -548,6 +548,41 @@ TEST(RenderCurved, ArcSeamPointOnThePath) {
   EXPECT_GT(rows, m.image.width / 2);
 }
 
+// Given a sensor moving at 250 mm/s along a seam with a 5 mm bend (rolling
+// readout on a curved path: sections solved every few columns and
+// interpolated in time), then every column's stripe row equals a static
+// render at that column's own pose, between the solved columns too.
+TEST(RenderCurved, RollingReadoutOnABendMatchesPerColumnStaticRenders) {
+  constexpr double kInterpolatedRowTolPx = 0.01;  // measured 3.4e-3 px (0.3 px unsolved)
+  const SensorModel m = sensor();
+  Workpiece w;
+  w.joint = JointType::kVGroove;  // sloped faces: the row moves with the seam
+  w.depth_mm = 2.0;
+  Scenario sc;
+  sc.workpiece = w;
+  // The bend starts 1 mm ahead of the laser line and turns across it.
+  sc.placement.path = SeamPath(pose({-10.0, 0.0, 0.0}, 0.0),
+                               {PathPiece{11.0, 0.0}, PathPiece{5.0, 5.0}, PathPiece{10.0, 0.0}});
+  sc.check_field_of_view = false;
+  constexpr double kSpeedMmPerNs = 250.0 * 1e-9;  // along x_S
+  const SensorPoseFn fn = [&](double t_ns) {
+    return pose({kSpeedMmPerNs * t_ns + 1.6, 0.0, 0.0}, 0.0);
+  };
+  const RenderResult moving = render(m, sc, fn);
+  int compared = 0;
+  for (int c = 0; c < m.image.width; c += 7) {
+    const auto& row = moving.truth.row[static_cast<std::size_t>(c)];
+    if (!row) continue;
+    Scenario st = sc;
+    st.T_B_S = fn(m.readout.column_offset_ns(c, m.roi));
+    const RenderResult still = render(m, st);
+    ASSERT_TRUE(still.truth.row[static_cast<std::size_t>(c)].has_value()) << c;
+    EXPECT_NEAR(*row, *still.truth.row[static_cast<std::size_t>(c)], kInterpolatedRowTolPx) << c;
+    ++compared;
+  }
+  EXPECT_GT(compared, m.image.width / 7 / 2);
+}
+
 // ------------------------------------------------------------- files ---
 
 TEST(RenderFiles, GroundTruthJsonRoundTrip) {

@@ -66,10 +66,11 @@ constexpr double kCurvedFaceStepMm = 0.5;  // subdivision of faces swept along a
 // Rolling readout on a curved path: the section is solved exactly at every
 // kCurvedKnotColumns-th column (and the last) and interpolated linearly in
 // time between (same structure only; else solved exactly). The section moves
-// smoothly with the pose, so the error is second order: over 32 columns of a
-// 1.75 ms readout at 250 mm/s (28 um of travel) across a 5 mm bend at 60 deg
-// it is below 0.2 um; a solved section costs ~0.15 ms, an interpolated one
-// ~1 us.
+// smoothly with the pose, so the error is second order: 3.4e-3 px at most
+// for a V-groove in a 5 mm bend at 250 mm/s, full-frame readout
+// (RenderCurved.RollingReadoutOnABendMatchesPerColumnStaticRenders; 0.3 px
+// with one interval over the whole frame). A solved section costs ~0.15 ms,
+// an interpolated one ~1 us.
 constexpr int kCurvedKnotColumns = 32;
 constexpr double kOcclusionEps = 1e-9;  // relative, along an occlusion test segment
 constexpr double kSqrt2 = 1.41421356237309504880;
