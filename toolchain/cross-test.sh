@@ -12,13 +12,15 @@
 #
 # Build directories: build/aarch64 (the `aarch64` preset) and build/deploy
 # (native, sensor-only, the same one toolchain/package-test.sh packages from).
-# Tests labelled `hardware` (opt-in) and `deploy` (the packaging round trip)
-# are left out of both runs. Exits non-zero on any failure or mismatch.
+# Tests labelled `hardware` (opt-in), `deploy` (the packaging round trip) and
+# `aravis` (the Aravis fake cameras: under qemu-user the GigE Vision fake
+# camera's frames time out; they run natively with `ctest -L aravis`) are left
+# out of both runs. Exits non-zero on any failure or mismatch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${SEAMTRACK_JOBS:-2}
 native_dir=build/deploy
-exclude='hardware|deploy'
+exclude='hardware|deploy|aravis'
 logdir=build/cross-test
 mkdir -p "$logdir"
 

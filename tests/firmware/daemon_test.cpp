@@ -59,6 +59,11 @@ double expected_seam_y(const DaemonConfig& c, double t_ns) {
 TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   // Given a daemon with the virtual-time sim camera, ROI 512 x 64,
   const DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(96, 64));
+  // Kernel receive stamps where the platform has them (not under qemu-user:
+  // there every trigger must say that its stamp is the user-space clock's).
+  const net::TimestampSource kExpectedStamp = kernel_rx_stamps_on_loopback()
+                                                  ? net::TimestampSource::kKernelSoftware
+                                                  : net::TimestampSource::kUser;
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
@@ -101,7 +106,7 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
     EXPECT_GT(r->t_rx_ns, prev_t_rx);
     EXPECT_GT(r->t_tx_ns, prev_t_tx);
     EXPECT_GE(r->t_tx_ns, r->t_rx_ns);
-    EXPECT_EQ(r->timestamp_source, static_cast<std::uint8_t>(net::TimestampSource::kKernelSoftware));
+    EXPECT_EQ(r->timestamp_source, static_cast<std::uint8_t>(kExpectedStamp));
     prev_frame = r->frame;
     prev_t_rx = r->t_rx_ns;
     prev_t_tx = r->t_tx_ns;

@@ -23,6 +23,23 @@ Client::Client(std::uint32_t ip, std::uint32_t target_ip, std::uint16_t target_p
   if (!ep_) throw std::runtime_error("test client: " + err);
 }
 
+bool kernel_rx_stamps_on_loopback() {
+  static const bool available = [] {
+    constexpr int kTries = 20;  // the kernel enables rx stamping lazily
+    Client rx;
+    Client tx(kLoopback, kLoopback, rx.local().port);
+    for (int i = 0; i < kTries; ++i) {
+      if (!tx.send(static_cast<std::uint32_t>(i), net::StatusRequest{})) return false;
+      if (rx.receive<net::StatusRequest>(nullptr, kReplyTimeoutNs) &&
+          rx.last_rx_source() == net::TimestampSource::kKernelSoftware) {
+        return true;
+      }
+    }
+    return false;
+  }();
+  return available;
+}
+
 bool Client::send_bytes(const std::vector<std::uint8_t>& b) { return ep_->send_to(target_, b); }
 
 bool Client::trigger(std::uint32_t seq, std::int64_t t_send_ns, std::uint16_t preset) {

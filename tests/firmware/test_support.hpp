@@ -43,18 +43,26 @@ class Client {
     Msg m;
     if (net::decode(batch_[0].bytes(), h, &m) != net::DecodeStatus::kOk) return std::nullopt;
     last_rx_ns_ = batch_[0].t_rx_ns;
+    last_rx_source_ = batch_[0].t_rx_source;
     return m;
   }
   // True when nothing arrives within the timeout.
   bool silent(Nanos timeout);
   Nanos last_rx_ns() const { return last_rx_ns_; }
+  net::TimestampSource last_rx_source() const { return last_rx_source_; }
 
  private:
   std::unique_ptr<net::UdpEndpoint> ep_;
   std::vector<net::RxDatagram> batch_;
   net::SocketAddress target_;
   Nanos last_rx_ns_ = 0;
+  net::TimestampSource last_rx_source_ = net::TimestampSource::kUser;
 };
+
+// Whether this platform gives kernel software receive stamps on loopback
+// (Linux does; qemu-user does not pass SO_TIMESTAMPING's control messages
+// through). Found once, by sending a few datagrams to ourselves.
+bool kernel_rx_stamps_on_loopback();
 
 std::uint64_t counter(const CounterArray& c, net::Counter which);
 
