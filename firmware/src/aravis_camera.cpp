@@ -192,6 +192,14 @@ class AravisCamera final : public Camera {
   }
 
   CameraStatus start(std::uint64_t, Nanos t_rx_ns, Nanos* t_start_ns) override {
+    // A frame already waiting predates this trigger (a frame the camera made
+    // before its trigger mode took hold, or one that came after a timeout):
+    // it must not be taken for this trigger's.
+    if (stream_ == nullptr) return CameraStatus::kError;  // a restart failed: no stream
+    while (ArvBuffer* stale = arv_stream_try_pop_buffer(stream_)) {
+      arv_stream_push_buffer(stream_, stale);
+      ++stale_frames_;
+    }
     Nanos t0 = t_rx_ns;
     if (software_trigger_) {
       t0 = net::clock_now_ns(CLOCK_MONOTONIC);
@@ -208,6 +216,7 @@ class AravisCamera final : public Camera {
 
   CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
     const guint64 timeout_us = static_cast<guint64>(cfg_.frame_timeout_ns / kNanosPerMicro);
+    if (stream_ == nullptr) return CameraStatus::kError;
     ArvBuffer* b = arv_stream_timeout_pop_buffer(stream_, timeout_us);
     if (b == nullptr) {
       // A late frame would be taken for the next trigger's: start afresh.
@@ -290,6 +299,7 @@ class AravisCamera final : public Camera {
   std::shared_ptr<FakeFill> fill_;
   BufferTag tag_;  // user data of every stream buffer (outlives them: they go with the stream)
   bool software_trigger_ = true;
+  std::uint64_t stale_frames_ = 0;  // frames dropped because they predate their trigger
   std::uint64_t last_frame_id_ = 0;
 };
 
