@@ -3,6 +3,6 @@
 if(NOT SEAMTRACK_SENSOR_ONLY)
   seamtrack_add_executable(calib_accuracy
     SOURCES ${CMAKE_CURRENT_LIST_DIR}/calib_accuracy.cpp
-    DEPS seamtrack::calib)
+    DEPS seamtrack::calib CLI11::CLI11)
   target_compile_definitions(calib_accuracy PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()

@@ -1,6 +1,7 @@
 // Accuracy of the hand-eye calibration over seeded synthetic trials: the
 // figures issue 7 asks for, beside the Cramer-Rao lower bound of the same
 // pose sets. Usage: calib_accuracy --help
+#include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -75,22 +76,6 @@ bool within_3_sigma(const HandEyeResult& r, const Transform& truth, int trial) {
   return true;
 }
 
-constexpr const char* kUsage =
-    "usage: calib_accuracy [--trials N] [--poses M] [--joint-deg S] [--point-mm S] [--outliers K]\n"
-    "         [--sphere] [--fk] [--point-only | --board-only] [--bound-only] [--exact-poses]\n"
-    "         [--tilt-min DEG] [--tilt-max DEG] [--turn-max DEG]\n"
-    "         [--fov-half-width MM] [--depth-min MM] [--depth-max MM] [--fov-corners]\n"
-    "         [--wide]   (= --fov-corners --fov-half-width 6 --depth-min -4.5 --depth-max 4.8\n"
-    "                     --tilt-min 20 --tilt-max 45 --turn-max 90: the best realistic set)\n"
-    "         [--board-spread X,Y,Z]   (board centre half-ranges about the S origin, K axes, mm)\n"
-    "  --bound-only   the Cramer-Rao bound of the pose sets only (no solving)\n"
-    "         [--no-robust] [--verbose] [--scale-floor F]\n"
-    "  --scale-floor F  covariance scaled by max(residual variance, F) (default 1; 0: literal)\n"
-    "  --no-robust    plain least squares (no Cauchy loss, no outlier rejection)\n"
-    "  --verbose      name every trial whose error is outside 3 sigma\n"
-    "  --exact-poses  the estimators are told the flange poses are exact (ablation of the\n"
-    "                 errors-in-variables pose corrections)\n";
-
 // Mean of the bound's traces over the trials: sqrt of it is the smallest RMS
 // error any unbiased estimator can have over the same sets.
 struct BoundAccumulator {
@@ -125,9 +110,6 @@ struct BoundAccumulator {
   }
 };
 
-bool parse_triple(const char* s, Eigen::Vector3d* v) {
-  return std::sscanf(s, "%lf,%lf,%lf", &(*v)[0], &(*v)[1], &(*v)[2]) == 3;
-}
 
 }  // namespace
 
@@ -138,68 +120,63 @@ int main(int argc, char** argv) {
        exact_poses = false;
   SyntheticOptions opt;
   HandEyeOptions he_options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    const bool has_value = i + 1 < argc;
-    if (a == "--trials" && has_value)
-      trials = std::atoi(argv[++i]);
-    else if (a == "--poses" && has_value)
-      poses = std::atoi(argv[++i]);
-    else if (a == "--outliers" && has_value)
-      outliers = std::atoi(argv[++i]);
-    else if (a == "--joint-deg" && has_value)
-      joint_deg = std::atof(argv[++i]);
-    else if (a == "--point-mm" && has_value)
-      opt.point_sigma_mm = std::atof(argv[++i]);
-    else if (a == "--tilt-min" && has_value)
-      opt.tilt_min_deg = std::atof(argv[++i]);
-    else if (a == "--tilt-max" && has_value)
-      opt.tilt_max_deg = std::atof(argv[++i]);
-    else if (a == "--turn-max" && has_value)
-      opt.turn_max_deg = std::atof(argv[++i]);
-    else if (a == "--fov-half-width" && has_value)
-      opt.fov_half_width_mm = std::atof(argv[++i]);
-    else if (a == "--depth-min" && has_value)
-      opt.fov_depth_min_mm = std::atof(argv[++i]);
-    else if (a == "--depth-max" && has_value)
-      opt.fov_depth_max_mm = std::atof(argv[++i]);
-    else if (a == "--board-spread" && has_value && parse_triple(argv[i + 1], &opt.board_spread_mm))
-      ++i;
-    else if (a == "--fov-corners")
-      opt.fov_corners = true;
-    else if (a == "--wide") {
-      // The best realistic pose set found with the bound (calib/README.md):
-      // the feature at the corners of the field of view (0.3-0.5 mm inside
-      // the sensor's edges), tilts of 20-45 deg, turns of up to 90 deg.
-      opt.fov_corners = true;
-      opt.fov_half_width_mm = 6.0;
-      opt.fov_depth_min_mm = -4.5;
-      opt.fov_depth_max_mm = 4.8;
-      opt.tilt_min_deg = 20.0;
-      opt.tilt_max_deg = 45.0;
-      opt.turn_max_deg = 90.0;
-    } else if (a == "--sphere")
-      sphere = true;
-    else if (a == "--fk")
-      fk = true;
-    else if (a == "--point-only")
-      run_board = false;
-    else if (a == "--board-only")
-      run_point = false;
-    else if (a == "--bound-only")
-      bound_only = true;
-    else if (a == "--exact-poses")
-      exact_poses = true;
-    else if (a == "--scale-floor" && has_value)
-      he_options.min_covariance_scale = std::atof(argv[++i]);
-    else if (a == "--no-robust")
-      he_options.robust = false;
-    else if (a == "--verbose")
-      g_verbose = true;
-    else {
-      std::fprintf(stderr, "%s", kUsage);
-      return a == "--help" ? 0 : 2;
-    }
+  bool wide = false;
+  std::vector<double> board_spread;
+  CLI::App app("calib_accuracy: issue 7's accuracy figures over seeded synthetic trials");
+  app.add_option("--trials", trials, "seeded trials");
+  app.add_option("--poses", poses, "robot poses per set");
+  app.add_option("--outliers", outliers, "outlier observations per set");
+  app.add_option("--joint-deg", joint_deg, "joint noise, 1 sigma (deg)");
+  app.add_option("--point-mm", opt.point_sigma_mm, "sensor point noise, 1 sigma (mm)");
+  app.add_option("--tilt-min", opt.tilt_min_deg, "smallest sensor tilt about the feature (deg)");
+  app.add_option("--tilt-max", opt.tilt_max_deg, "largest sensor tilt about the feature (deg)");
+  app.add_option("--turn-max", opt.turn_max_deg, "largest turn about the sensor axis (deg)");
+  app.add_option("--fov-half-width", opt.fov_half_width_mm, "feature within +-W across (mm)");
+  app.add_option("--depth-min", opt.fov_depth_min_mm, "feature depth range, z_S min (mm)");
+  app.add_option("--depth-max", opt.fov_depth_max_mm, "feature depth range, z_S max (mm)");
+  app.add_option("--board-spread", board_spread,
+                 "board centre half-ranges about the S origin, K axes (mm): X Y Z")
+      ->expected(3)
+      ->delimiter(',');
+  app.add_flag("--fov-corners", opt.fov_corners, "the feature at the corners of the field of view");
+  app.add_flag("--wide", wide,
+               "the best realistic set: --fov-corners --fov-half-width 6 --depth-min -4.5 "
+               "--depth-max 4.8 --tilt-min 20 --tilt-max 45 --turn-max 90");
+  app.add_flag("--sphere", sphere, "the feature is a sphere's centre (else a corner)");
+  app.add_flag("--fk", fk, "joint noise through the RX160 kinematics (else flange-pose noise)");
+  bool point_only = false, board_only = false;
+  app.add_flag("--point-only", point_only, "point-based only")
+      ->excludes(app.add_flag("--board-only", board_only, "pose-based (board) only"));
+  app.add_flag("--bound-only", bound_only, "the Cramer-Rao bound of the pose sets only (no solving)");
+  app.add_flag("--exact-poses", exact_poses,
+               "the estimators are told the flange poses are exact (ablation of the "
+               "errors-in-variables pose corrections)");
+  app.add_option("--scale-floor", he_options.min_covariance_scale,
+                 "covariance scaled by max(residual variance, F) (default 1; 0: literal)");
+  app.add_flag("!--no-robust", he_options.robust, "plain least squares (no Cauchy loss, no outlier rejection)");
+  app.add_flag("--verbose", g_verbose, "name every trial whose error is outside 3 sigma");
+  CLI11_PARSE(app, argc, argv);
+  if (trials < 1 || poses < 3 || outliers < 0 || joint_deg < 0.0 || opt.point_sigma_mm < 0.0 ||
+      opt.fov_half_width_mm <= 0.0 || he_options.min_covariance_scale < 0.0) {
+    std::fprintf(stderr,
+                 "calib_accuracy: --trials must be >= 1, --poses >= 3, --outliers, --joint-deg, "
+                 "--point-mm and --scale-floor >= 0, --fov-half-width > 0\n");
+    return 2;
+  }
+  if (point_only) run_board = false;
+  if (board_only) run_point = false;
+  if (board_spread.size() == 3) opt.board_spread_mm = Eigen::Vector3d(board_spread[0], board_spread[1], board_spread[2]);
+  if (wide) {
+    // The best realistic pose set found with the bound (calib/README.md):
+    // the feature at the corners of the field of view (0.3-0.5 mm inside
+    // the sensor's edges), tilts of 20-45 deg, turns of up to 90 deg.
+    opt.fov_corners = true;
+    opt.fov_half_width_mm = 6.0;
+    opt.fov_depth_min_mm = -4.5;
+    opt.fov_depth_max_mm = 4.8;
+    opt.tilt_min_deg = 20.0;
+    opt.tilt_max_deg = 45.0;
+    opt.turn_max_deg = 90.0;
   }
   opt.joint_sigma_deg = joint_deg;
   opt.outliers = outliers;
