@@ -62,6 +62,11 @@ function(seamtrack_add_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    # Under qemu-user the tests run about 7 times slower (more on a loaded
+    # machine): the 10,000-trigger daemon test took more than 300 s there.
+    math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * 10")
+  endif()
   include(GoogleTest)
   gtest_discover_tests(${name}
     DISCOVERY_TIMEOUT 60
