@@ -22,7 +22,6 @@ using net::ResultStatus;
 // Robot clock = sensor clock + this (they must never be mixed).
 constexpr Nanos kRobotClockOffsetNs = 3'600 * kNanosPerSecond + 123'456;
 constexpr Nanos kRobotCycleNs = 4 * kNanosPerMilli;  // 250 Hz
-constexpr std::uint32_t kSeqNearWrap = 0xFFFFFFFFu - 4'000u;
 // Weave of the simulated sensor across the seam: fast enough that a timing
 // error of a quarter of the readout shows in p_S (peak speed 2 pi A / P =
 // 251 mm/s, i.e. 0.22 mm per 0.875 ms).
@@ -67,8 +66,18 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
+  // The 10,000 triggers; 1,000 under AddressSanitizer, where every
+  // frame (rendered, processed, sent) is several times slower and the full
+  // run outlasted the 600 s limit on a 2-core machine (the sanitizer run is
+  // there for memory errors on the same path, not for the count).
+#if defined(__SANITIZE_ADDRESS__)
+  constexpr int kTriggers = 1'000;
+#else
   constexpr int kTriggers = 10'000;
+#endif
   constexpr int kConfigAt = kTriggers / 2;
+  // Seq starts near the wrap and crosses it 40 % of the way through.
+  constexpr std::uint32_t kSeqNearWrap = 0xFFFFFFFFu - static_cast<std::uint32_t>(kTriggers * 2 / 5);
   const Roi kNewRoi{0, 112, 512, 32};
   std::uint64_t ack_first_frame = 0;
   std::uint64_t prev_frame = 0;

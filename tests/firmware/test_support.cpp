@@ -1,6 +1,8 @@
 #include "test_support.hpp"
 
+#include <chrono>
 #include <stdexcept>
+#include <thread>
 
 namespace seamtrack::firmware::test {
 
@@ -25,10 +27,14 @@ Client::Client(std::uint32_t ip, std::uint32_t target_ip, std::uint16_t target_p
 
 bool kernel_rx_stamps_on_loopback() {
   static const bool available = [] {
-    constexpr int kTries = 20;  // the kernel enables rx stamping lazily
+    // The kernel turns receive stamping on lazily (deferred work after the
+    // first stamping socket): keep asking for up to a second.
+    constexpr int kTries = 100;
+    constexpr auto kPause = std::chrono::milliseconds(10);
     Client rx;
     Client tx(kLoopback, kLoopback, rx.local().port);
     for (int i = 0; i < kTries; ++i) {
+      if (i > 0) std::this_thread::sleep_for(kPause);
       if (!tx.send(static_cast<std::uint32_t>(i), net::StatusRequest{})) return false;
       if (rx.receive<net::StatusRequest>(nullptr, kReplyTimeoutNs) &&
           rx.last_rx_source() == net::TimestampSource::kKernelSoftware) {
