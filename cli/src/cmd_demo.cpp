@@ -269,6 +269,24 @@ bool write_png(const std::filesystem::path& file, const robot::SimScenario& sc,
   return cv::imwrite(file.string(), img);
 }
 
+// The reconstruction error of both synchronisation modes side by side, and
+// the along-seam ratio (fixed delay / per frame).
+void print_error_table(const robot::RunReport& rep, const std::string& source) {
+  std::printf("  reconstruction error against the true seam (%s):\n", source.c_str());
+  std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
+              "along RMS um", "along max um");
+  for (const auto& mo : rep.modes) {
+    const auto& s = mo.summary;
+    std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
+                s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
+                s.along_max_mm * 1e3);
+  }
+  const double ratio = rep.modes[1].summary.along_rms_mm > 0
+                           ? rep.modes[0].summary.along_rms_mm / rep.modes[1].summary.along_rms_mm
+                           : 0.0;
+  std::printf("    along-seam RMS, fixed-delay / per-frame: %.1fx\n", ratio);
+}
+
 void write_csv(const std::filesystem::path& file, const robot::RunReport& rep) {
   std::ofstream out(file);
   out << "mode,seq,s_true_mm,x_B_mm,y_B_mm,z_B_mm,x_true_mm,y_true_mm,z_true_mm,perp_mm,along_mm\n";
@@ -365,19 +383,7 @@ int run_teach_known(const DemoArgs& a) {
       static_cast<unsigned long long>(st.late));
   std::printf("  round trip t_send -> result: p50 %.3f ms, p99 %.3f ms (simulated timing model)\n",
               ns_to_ms(rep.latency_p50_ns), ns_to_ms(rep.latency_p99_ns));
-  std::printf("  reconstruction error against the true seam (%s):\n", a.camera.c_str());
-  std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
-              "along RMS um", "along max um");
-  for (const auto& mo : rep.modes) {
-    const auto& s = mo.summary;
-    std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
-                s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
-                s.along_max_mm * 1e3);
-  }
-  const double ratio = rep.modes[1].summary.along_rms_mm > 0
-                           ? rep.modes[0].summary.along_rms_mm / rep.modes[1].summary.along_rms_mm
-                           : 0.0;
-  std::printf("    along-seam RMS, fixed-delay / per-frame: %.1fx\n", ratio);
+  print_error_table(rep, a.camera);
   std::filesystem::create_directories(a.out);
   const auto dir = std::filesystem::path(a.out);
   write_csv(dir / "seam.csv", rep);
@@ -748,21 +754,7 @@ int run_teach_udp(const DemoArgs& a) {
       ns_to_ms(c->tracker().latency_percentile(50)), ns_to_ms(c->tracker().latency_percentile(99)),
       static_cast<unsigned long long>(c->loop_stats().overruns),
       ns_to_ms(c->loop_stats().max_lateness_ns));
-  std::printf("  reconstruction error against the true seam (renderer + vision in seamtrackd):\n");
-  std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
-              "along RMS um", "along max um");
-  for (const auto& mo : rep.modes) {
-    const auto& s = mo.summary;
-    std::printf("    %-12s %7zu %14.2f %14.2f %14.2f %14.2f\n", robot::to_string(mo.mode), s.points,
-                s.perp_rms_mm * 1e3, s.perp_max_mm * 1e3, s.along_rms_mm * 1e3,
-                s.along_max_mm * 1e3);
-  }
-  {
-    const double r = rep.modes[1].summary.along_rms_mm > 0
-                         ? rep.modes[0].summary.along_rms_mm / rep.modes[1].summary.along_rms_mm
-                         : 0.0;
-    std::printf("    along-seam RMS, fixed-delay / per-frame: %.1fx\n", r);
-  }
+  print_error_table(rep, "renderer + vision in seamtrackd");
   write_csv(dir / "seam_udp.csv", rep);
   const bool png = write_png(dir / "seam_udp.png", sc, motion, rep);
   std::printf("  wrote %s%s\n", (dir / "seam_udp.csv").c_str(),
