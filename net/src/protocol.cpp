@@ -363,12 +363,21 @@ DecodeStatus parse_packet(std::span<const std::uint8_t> d, Packet* out) {
   return DecodeStatus::kOk;
 }
 
-bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, VersionRefused* out) {
+namespace {
+// The header of a datagram of any version, read through the bytes every
+// major version keeps (magic, version, type, seq); false without the magic
+// or when it is not a datagram's size.
+bool read_any_version_header(std::span<const std::uint8_t> d, Header* h) {
   if (d.size() < kHeaderSize || d.size() > kMaxDatagramSize) return false;
-  Header h;
   Reader r(d.data());
-  visit(h, r);
-  if (h.magic != kMagic || h.version_major == kVersionMajor) return false;
+  visit(*h, r);
+  return h->magic == kMagic;
+}
+}  // namespace
+
+bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, VersionRefused* out) {
+  Header h;
+  if (!read_any_version_header(d, &h) || h.version_major == kVersionMajor) return false;
   *seq = h.seq;
   *out = VersionRefused{};
   out->received_major = h.version_major;
@@ -379,11 +388,10 @@ bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, Ve
 
 bool decode_version_refusal(std::span<const std::uint8_t> d, std::uint32_t* seq,
                             VersionRefused* out) {
-  if (d.size() < kHeaderSize || d.size() > kMaxDatagramSize) return false;
   Header h;
-  Reader r(d.data());
-  visit(h, r);
-  if (h.magic != kMagic || h.type != static_cast<std::uint8_t>(MsgType::kVersionRefused)) return false;
+  if (!read_any_version_header(d, &h) || h.type != static_cast<std::uint8_t>(MsgType::kVersionRefused)) {
+    return false;
+  }
   if (h.header_len < kHeaderSize ||
       std::size_t{h.header_len} + VersionRefused::kWireSize > d.size()) {
     return false;
