@@ -110,7 +110,6 @@ struct BoundAccumulator {
   }
 };
 
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -147,13 +146,15 @@ int main(int argc, char** argv) {
   bool point_only = false, board_only = false;
   app.add_flag("--point-only", point_only, "point-based only")
       ->excludes(app.add_flag("--board-only", board_only, "pose-based (board) only"));
-  app.add_flag("--bound-only", bound_only, "the Cramer-Rao bound of the pose sets only (no solving)");
+  app.add_flag("--bound-only", bound_only,
+               "the Cramer-Rao bound of the pose sets only (no solving)");
   app.add_flag("--exact-poses", exact_poses,
                "the estimators are told the flange poses are exact (ablation of the "
                "errors-in-variables pose corrections)");
   app.add_option("--scale-floor", he_options.min_covariance_scale,
                  "covariance scaled by max(residual variance, F) (default 1; 0: literal)");
-  app.add_flag("!--no-robust", he_options.robust, "plain least squares (no Cauchy loss, no outlier rejection)");
+  app.add_flag("!--no-robust", he_options.robust,
+               "plain least squares (no Cauchy loss, no outlier rejection)");
   app.add_flag("--verbose", g_verbose, "name every trial whose error is outside 3 sigma");
   CLI11_PARSE(app, argc, argv);
   if (trials < 1 || poses < 3 || outliers < 0 || joint_deg < 0.0 || opt.point_sigma_mm < 0.0 ||
@@ -165,7 +166,8 @@ int main(int argc, char** argv) {
   }
   if (point_only) run_board = false;
   if (board_only) run_point = false;
-  if (board_spread.size() == 3) opt.board_spread_mm = Eigen::Vector3d(board_spread[0], board_spread[1], board_spread[2]);
+  if (board_spread.size() == 3)
+    opt.board_spread_mm = Eigen::Vector3d(board_spread[0], board_spread[1], board_spread[2]);
   if (wide) {
     // The best realistic pose set found with the bound (calib/README.md):
     // the feature at the corners of the field of view (0.3-0.5 mm inside

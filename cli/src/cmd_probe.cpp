@@ -25,7 +25,8 @@ nlohmann::json pct_json(const net::Percentiles& p) {
 }
 
 void setup_probe(CLI::App& app) {
-  auto* cmd = app.add_subcommand("probe", "Trigger a sensor as a robot would; print loss and latency");
+  auto* cmd =
+      app.add_subcommand("probe", "Trigger a sensor as a robot would; print loss and latency");
   static std::string target;
   static double rate_hz = 250.0;
   static std::uint64_t count = 1000;
@@ -33,18 +34,21 @@ void setup_probe(CLI::App& app) {
   static double drain_s = 1.0;
   static std::uint16_t preset = 0;
   static bool as_json = false;
-  cmd->add_option("HOST:PORT", target, "the sensor's trigger address, e.g. 192.168.50.2:50200")->required();
+  cmd->add_option("HOST:PORT", target, "the sensor's trigger address, e.g. 192.168.50.2:50200")
+      ->required();
   cmd->add_option("--rate", rate_hz, "triggers per second")->check(CLI::Range(0.1, 100000.0));
   cmd->add_option("--count", count, "number of triggers")->check(CLI::Range(1, 100000000));
   cmd->add_option("--bind", bind, "local IPv4 address to send from");
-  cmd->add_option("--drain", drain_s, "seconds to wait for the last results")->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--drain", drain_s, "seconds to wait for the last results")
+      ->check(CLI::Range(0.0, 60.0));
   cmd->add_option("--preset", preset, "preset id carried by every trigger (0: none)");
   cmd->add_flag("--json", as_json, "print one JSON object");
   cmd->callback([] {
     net::ProbeOptions o;
     const auto addr = net::parse_socket_address(target);
     if (!addr) {
-      std::fprintf(stderr, "seamtrack probe: '%s' is not HOST:PORT (IPv4 address or localhost)\n", target.c_str());
+      std::fprintf(stderr, "seamtrack probe: '%s' is not HOST:PORT (IPv4 address or localhost)\n",
+                   target.c_str());
       set_exit_code(2);
       return;
     }
@@ -74,22 +78,30 @@ void setup_probe(CLI::App& app) {
     const auto busy = r.by_status[static_cast<int>(net::ResultStatus::kBusy)];
     const auto ok = r.by_status[static_cast<int>(net::ResultStatus::kOk)];
     if (as_json) {
-      nlohmann::json j = {{"target", o.target.to_string()}, {"rate_hz", rate_hz}, {"sent", r.sent},
-                          {"answered", r.answered}, {"lost", r.lost}, {"duplicates", r.duplicates},
-                          {"ok", ok}, {"busy", busy},
+      nlohmann::json j = {{"target", o.target.to_string()},
+                          {"rate_hz", rate_hz},
+                          {"sent", r.sent},
+                          {"answered", r.answered},
+                          {"lost", r.lost},
+                          {"duplicates", r.duplicates},
+                          {"ok", ok},
+                          {"busy", busy},
                           {"start_offset", pct_json(r.start_offset())},
                           {"seam_offset", pct_json(r.seam_offset())},
                           {"rx_to_tx", pct_json(r.rx_to_tx())},
                           {"round_trip", pct_json(r.round_trip())}};
       std::printf("%s\n", j.dump().c_str());
     } else {
-      std::printf("probe %s: %llu sent at %.1f Hz, %llu answered, %llu lost (%.3f %%), %llu ok, %llu busy, %llu duplicate\n",
-                  o.target.to_string().c_str(), static_cast<unsigned long long>(r.sent), rate_hz,
-                  static_cast<unsigned long long>(r.answered), static_cast<unsigned long long>(r.lost),
-                  r.sent ? 100.0 * static_cast<double>(r.lost) / static_cast<double>(r.sent) : 0.0,
-                  static_cast<unsigned long long>(ok), static_cast<unsigned long long>(busy),
-                  static_cast<unsigned long long>(r.duplicates));
-      std::printf("  %-28s %9s %9s %9s %9s %8s\n", "latency (us)", "p50", "p99", "p99.9", "max", "n");
+      std::printf(
+          "probe %s: %llu sent at %.1f Hz, %llu answered, %llu lost (%.3f %%), %llu ok, %llu busy, "
+          "%llu duplicate\n",
+          o.target.to_string().c_str(), static_cast<unsigned long long>(r.sent), rate_hz,
+          static_cast<unsigned long long>(r.answered), static_cast<unsigned long long>(r.lost),
+          r.sent ? 100.0 * static_cast<double>(r.lost) / static_cast<double>(r.sent) : 0.0,
+          static_cast<unsigned long long>(ok), static_cast<unsigned long long>(busy),
+          static_cast<unsigned long long>(r.duplicates));
+      std::printf("  %-28s %9s %9s %9s %9s %8s\n", "latency (us)", "p50", "p99", "p99.9", "max",
+                  "n");
       print_row("receive -> start (sensor)", r.start_offset());
       print_row("receive -> seam (sensor)", r.seam_offset());
       print_row("receive -> send (sensor)", r.rx_to_tx());

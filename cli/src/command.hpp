@@ -24,8 +24,8 @@ int exit_code();
 
 #define SEAMTRACK_CONCAT_INNER(a, b) a##b
 #define SEAMTRACK_CONCAT(a, b) SEAMTRACK_CONCAT_INNER(a, b)
-#define SEAMTRACK_COMMAND(setup_fn)                                      \
-  namespace {                                                            \
-  [[maybe_unused]] const int SEAMTRACK_CONCAT(registered_, __LINE__) =  \
-      ::seamtrack::cli::register_command(&(setup_fn));                   \
+#define SEAMTRACK_COMMAND(setup_fn)                                    \
+  namespace {                                                          \
+  [[maybe_unused]] const int SEAMTRACK_CONCAT(registered_, __LINE__) = \
+      ::seamtrack::cli::register_command(&(setup_fn));                 \
   }

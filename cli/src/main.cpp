@@ -29,8 +29,12 @@ CLI::App* subcommand_group(CLI::App& app, const std::string& name, const std::st
   return sub;
 }
 
-void set_exit_code(int code) { g_exit_code = code; }
-int exit_code() { return g_exit_code; }
+void set_exit_code(int code) {
+  g_exit_code = code;
+}
+int exit_code() {
+  return g_exit_code;
+}
 
 }  // namespace seamtrack::cli
 

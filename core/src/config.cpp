@@ -20,11 +20,16 @@ std::string describe_error(const std::string& source, const std::string& key,
 
 const char* type_name(const YAML::Node& n) {
   switch (n.Type()) {
-    case YAML::NodeType::Null: return "null";
-    case YAML::NodeType::Scalar: return "a scalar";
-    case YAML::NodeType::Sequence: return "a sequence";
-    case YAML::NodeType::Map: return "a map";
-    default: return "nothing";
+    case YAML::NodeType::Null:
+      return "null";
+    case YAML::NodeType::Scalar:
+      return "a scalar";
+    case YAML::NodeType::Sequence:
+      return "a sequence";
+    case YAML::NodeType::Map:
+      return "a map";
+    default:
+      return "nothing";
   }
 }
 
@@ -58,8 +63,8 @@ ConfigNode ConfigNode::parse(const std::string& text, const std::string& source)
   try {
     YAML::Node root = YAML::Load(text);
     if (!root.IsMap()) {
-      throw ConfigError(source, "", std::string("expected a YAML map at the top level, got ") +
-                                        type_name(root));
+      throw ConfigError(
+          source, "", std::string("expected a YAML map at the top level, got ") + type_name(root));
     }
     return ConfigNode(root, source, "");
   } catch (const YAML::Exception& e) {
@@ -113,9 +118,8 @@ double ConfigNode::as_double() const {
   errno = 0;
   double v = std::strtod(begin, &end);
   std::string lower = s;
-  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) {
-    return static_cast<char>(std::tolower(c));
-  });
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (lower == ".nan" || lower == ".inf" || lower == "-.inf" || lower == "+.inf") {
     fail("expected a finite number, got '" + s + "'");
   }
@@ -141,7 +145,9 @@ bool ConfigNode::as_bool() const {
   fail("expected true or false, got '" + s + "'");
 }
 
-std::string ConfigNode::as_string() const { return scalar_text(); }
+std::string ConfigNode::as_string() const {
+  return scalar_text();
+}
 
 std::vector<double> ConfigNode::as_doubles() const {
   std::vector<double> out;
@@ -193,7 +199,8 @@ std::vector<std::string> ConfigNode::unknown_keys(
   if (!node_.IsMap()) return out;
   for (const auto& kv : node_) {
     const std::string k = kv.first.as<std::string>();
-    if (std::find(known.begin(), known.end(), k) == known.end()) out.push_back(child_path(path_, k));
+    if (std::find(known.begin(), known.end(), k) == known.end())
+      out.push_back(child_path(path_, k));
   }
   return out;
 }

@@ -6,10 +6,14 @@ namespace seamtrack {
 
 std::string_view to_string(JointType type) {
   switch (type) {
-    case JointType::kButt: return "butt";
-    case JointType::kLap: return "lap";
-    case JointType::kFillet: return "fillet";
-    case JointType::kVGroove: return "v_groove";
+    case JointType::kButt:
+      return "butt";
+    case JointType::kLap:
+      return "lap";
+    case JointType::kFillet:
+      return "fillet";
+    case JointType::kVGroove:
+      return "v_groove";
   }
   return "unknown";
 }
@@ -24,11 +28,16 @@ std::optional<JointType> joint_type_from_string(std::string_view name) {
 
 std::string_view to_string(SeamStatus status) {
   switch (status) {
-    case SeamStatus::kOk: return "ok";
-    case SeamStatus::kNoLine: return "no_line";
-    case SeamStatus::kNoSeam: return "no_seam";
-    case SeamStatus::kLowQuality: return "low_quality";
-    case SeamStatus::kError: return "error";
+    case SeamStatus::kOk:
+      return "ok";
+    case SeamStatus::kNoLine:
+      return "no_line";
+    case SeamStatus::kNoSeam:
+      return "no_seam";
+    case SeamStatus::kLowQuality:
+      return "low_quality";
+    case SeamStatus::kError:
+      return "error";
   }
   return "error";
 }
@@ -45,13 +54,16 @@ Eigen::Vector3d seam_normal_S(double alpha_rad) {
   return {0.0, std::sin(alpha_rad), -std::cos(alpha_rad)};
 }
 
-double seam_alpha_from_normal(const Eigen::Vector3d& n_S) { return std::atan2(n_S.y(), -n_S.z()); }
+double seam_alpha_from_normal(const Eigen::Vector3d& n_S) {
+  return std::atan2(n_S.y(), -n_S.z());
+}
 
 Transform seam_frame_T_S_C(const Eigen::Vector3d& p_S, double alpha_rad) {
   const Eigen::Vector3d n = seam_normal_S(alpha_rad);
   const Eigen::Vector3d z_C = -n;
   // n lies in S's y-z plane, so x_S is already perpendicular to it.
-  const Eigen::Vector3d x_C = (Eigen::Vector3d::UnitX() - Eigen::Vector3d::UnitX().dot(n) * n).normalized();
+  const Eigen::Vector3d x_C =
+      (Eigen::Vector3d::UnitX() - Eigen::Vector3d::UnitX().dot(n) * n).normalized();
   const Eigen::Vector3d y_C = z_C.cross(x_C);
   Transform T = Transform::Identity();
   T.linear().col(0) = x_C;

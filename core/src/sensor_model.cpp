@@ -24,8 +24,8 @@ double ReadoutModel::column_offset_ns(double roi_column, const Roi& roi) const {
 namespace {
 
 struct Radial {
-  double value;       // radial factor
-  double d_value_dr2; // its derivative with respect to r^2
+  double value;        // radial factor
+  double d_value_dr2;  // its derivative with respect to r^2
 };
 
 Radial radial_factor(const std::array<double, 8>& k, double r2) {
@@ -83,8 +83,8 @@ std::optional<Eigen::Vector2d> SensorModel::project_S(const Eigen::Vector3d& p_S
 }
 
 std::optional<Eigen::Vector3d> SensorModel::ray_K(const Eigen::Vector2d& uv) const {
-  const auto xy = undistort(Eigen::Vector2d((uv.x() - camera.cx) / camera.fx,
-                                            (uv.y() - camera.cy) / camera.fy));
+  const auto xy = undistort(
+      Eigen::Vector2d((uv.x() - camera.cx) / camera.fx, (uv.y() - camera.cy) / camera.fy));
   if (!xy) return std::nullopt;
   return Eigen::Vector3d(xy->x(), xy->y(), 1.0).normalized();
 }
@@ -108,7 +108,8 @@ namespace {
 int read_positive_int(const ConfigNode& parent, const std::string& key) {
   const ConfigNode n = parent.at(key);
   const std::int64_t v = n.as_int();
-  if (v <= 0 || v > 65535) n.fail("must be a positive number of pixels (1..65535), got " + std::to_string(v));
+  if (v <= 0 || v > 65535)
+    n.fail("must be a positive number of pixels (1..65535), got " + std::to_string(v));
   return static_cast<int>(v);
 }
 
@@ -197,18 +198,22 @@ void validate_sensor_model(const SensorModel& m) {
     throw ConfigError(src, key, reason);
   };
   if (m.image.width <= 0 || m.image.height <= 0) fail("image", "width and height must be positive");
-  if (!(m.camera.fx > 0.0) || !(m.camera.fy > 0.0)) fail("camera.fx", "focal lengths must be positive");
+  if (!(m.camera.fx > 0.0) || !(m.camera.fy > 0.0))
+    fail("camera.fx", "focal lengths must be positive");
   if (!std::isfinite(m.camera.cx) || m.camera.cx < 0.0 || m.camera.cx > m.image.width) {
-    fail("camera.cx", "principal point must lie inside the image (0.." + std::to_string(m.image.width) + ")");
+    fail("camera.cx",
+         "principal point must lie inside the image (0.." + std::to_string(m.image.width) + ")");
   }
   if (!std::isfinite(m.camera.cy) || m.camera.cy < 0.0 || m.camera.cy > m.image.height) {
-    fail("camera.cy", "principal point must lie inside the image (0.." + std::to_string(m.image.height) + ")");
+    fail("camera.cy",
+         "principal point must lie inside the image (0.." + std::to_string(m.image.height) + ")");
   }
   for (double k : m.camera.dist) {
     if (!std::isfinite(k)) fail("camera.dist", "coefficients must be finite");
   }
   if (!is_valid_rigid(m.T_S_K, 1e-9)) fail("camera.T_S_K", "not a rigid transform");
-  if (std::abs(m.laser_plane_S.n_S.norm() - 1.0) > 1e-6) fail("laser_plane_S.n", "the plane normal must be a unit vector");
+  if (std::abs(m.laser_plane_S.n_S.norm() - 1.0) > 1e-6)
+    fail("laser_plane_S.n", "the plane normal must be a unit vector");
   if (!std::isfinite(m.laser_plane_S.d_mm)) fail("laser_plane_S.d_mm", "must be finite");
   if (!(m.readout.full_frame_ms > 0.0) || m.readout.columns <= 0 || m.readout.rows <= 0) {
     fail("readout", "full_frame_ms, columns and rows must be positive");
@@ -226,10 +231,11 @@ void validate_sensor_model(const SensorModel& m) {
   if (std::abs(camera_to_plane) < 1.0) {
     fail("camera.T_S_K", "the camera centre lies within 1 mm of the laser plane: no triangulation");
   }
-  const Eigen::Vector2d corners[] = {
-      {0.0, 0.0}, {m.image.width - 1.0, 0.0}, {0.0, m.image.height - 1.0},
-      {m.image.width - 1.0, m.image.height - 1.0},
-      {0.5 * (m.image.width - 1.0), 0.5 * (m.image.height - 1.0)}};
+  const Eigen::Vector2d corners[] = {{0.0, 0.0},
+                                     {m.image.width - 1.0, 0.0},
+                                     {0.0, m.image.height - 1.0},
+                                     {m.image.width - 1.0, m.image.height - 1.0},
+                                     {0.5 * (m.image.width - 1.0), 0.5 * (m.image.height - 1.0)}};
   for (const auto& uv : corners) {
     if (!m.triangulate(uv)) {
       std::ostringstream os;
@@ -245,9 +251,9 @@ std::string sensor_model_to_yaml(const SensorModel& m) {
   YAML::Emitter out;
   out.SetDoublePrecision(17);
   out << YAML::BeginMap;
-  out << YAML::Key << "image" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
-      << "width" << YAML::Value << m.image.width << YAML::Key << "height" << YAML::Value
-      << m.image.height << YAML::EndMap;
+  out << YAML::Key << "image" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "width"
+      << YAML::Value << m.image.width << YAML::Key << "height" << YAML::Value << m.image.height
+      << YAML::EndMap;
   out << YAML::Key << "camera" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "fx" << YAML::Value << m.camera.fx;
   out << YAML::Key << "fy" << YAML::Value << m.camera.fy;
@@ -289,30 +295,36 @@ SensorFigures compute_sensor_figures(const SensorModel& m) {
   const Eigen::Vector3d c_S = m.camera_centre_S();
   f.standoff_mm = c_S.norm();
   const Eigen::Vector3d z_K_S = m.T_S_K.linear().col(2);
-  f.triangulation_angle_deg = std::acos(std::clamp(z_K_S.dot(Eigen::Vector3d::UnitZ()), -1.0, 1.0)) * 180.0 / M_PI;
+  f.triangulation_angle_deg =
+      std::acos(std::clamp(z_K_S.dot(Eigen::Vector3d::UnitZ()), -1.0, 1.0)) * 180.0 / M_PI;
 
   const double u_last = m.image.width - 1.0, v_last = m.image.height - 1.0;
   const double u_mid = 0.5 * u_last, v_mid = 0.5 * v_last;
-  auto tri = [&](double u, double v) { return m.triangulate({u, v}).value_or(Eigen::Vector3d::Constant(NAN)); };
+  auto tri = [&](double u, double v) {
+    return m.triangulate({u, v}).value_or(Eigen::Vector3d::Constant(NAN));
+  };
   f.depth_near_mm = tri(u_mid, 0.0).z();
   f.depth_far_mm = tri(u_mid, v_last).z();
   if (f.depth_near_mm > f.depth_far_mm) std::swap(f.depth_near_mm, f.depth_far_mm);
-  auto width_at = [&](double v) { return std::abs(tri(u_last, v).y() - tri(0.0, v).y()) * m.image.width / u_last; };
+  auto width_at = [&](double v) {
+    return std::abs(tri(u_last, v).y() - tri(0.0, v).y()) * m.image.width / u_last;
+  };
   const double w_top = width_at(0.0), w_bottom = width_at(v_last);
   const bool top_is_near = tri(u_mid, 0.0).z() <= tri(u_mid, v_last).z();
   f.width_near_mm = top_is_near ? w_top : w_bottom;
   f.width_far_mm = top_is_near ? w_bottom : w_top;
   f.width_centre_mm = width_at(v_mid);
 
-  const std::array<Eigen::Vector2d, 5> at = {Eigen::Vector2d(u_mid, v_mid), Eigen::Vector2d(0.5, 0.5),
-                                             Eigen::Vector2d(u_last - 0.5, 0.5), Eigen::Vector2d(0.5, v_last - 0.5),
-                                             Eigen::Vector2d(u_last - 0.5, v_last - 0.5)};
+  const std::array<Eigen::Vector2d, 5> at = {
+      Eigen::Vector2d(u_mid, v_mid), Eigen::Vector2d(0.5, 0.5), Eigen::Vector2d(u_last - 0.5, 0.5),
+      Eigen::Vector2d(0.5, v_last - 0.5), Eigen::Vector2d(u_last - 0.5, v_last - 0.5)};
   for (std::size_t i = 0; i < at.size(); ++i) {
     const double u = at[i].x(), v = at[i].y();
     f.mm_per_px_across[i] = (tri(u + 0.5, v) - tri(u - 0.5, v)).norm();
     f.mm_per_px_depth[i] = (tri(u, v + 0.5) - tri(u, v - 0.5)).norm();
   }
-  f.readout_full_ms = m.readout.full_frame_ms * (static_cast<double>(m.image.width) / m.readout.columns) *
+  f.readout_full_ms = m.readout.full_frame_ms *
+                      (static_cast<double>(m.image.width) / m.readout.columns) *
                       (static_cast<double>(m.image.height) / m.readout.rows);
   f.readout_roi_ms = ns_to_ms(m.readout.readout_ns(m.roi));
   return f;

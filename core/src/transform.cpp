@@ -12,7 +12,8 @@ Transform make_transform(const Eigen::Vector3d& t_mm, const Eigen::Quaterniond& 
   return T;
 }
 
-Transform make_transform_wxyz(const std::array<double, 3>& t_mm, const std::array<double, 4>& q_wxyz) {
+Transform make_transform_wxyz(const std::array<double, 3>& t_mm,
+                              const std::array<double, 4>& q_wxyz) {
   // Eigen's constructor takes (w, x, y, z); its storage order is x, y, z, w.
   const Eigen::Quaterniond q(q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]);
   return make_transform(Eigen::Vector3d(t_mm[0], t_mm[1], t_mm[2]), q);

@@ -66,7 +66,8 @@ class FakeFill {
     arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_Y_OFFSET, &y);
     arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_WIDTH, &w);
     arv_fake_camera_read_register(fake_, ARV_FAKE_CAMERA_REGISTER_HEIGHT, &h);
-    const Roi roi{static_cast<int>(x), static_cast<int>(y), static_cast<int>(w), static_cast<int>(h)};
+    const Roi roi{static_cast<int>(x), static_cast<int>(y), static_cast<int>(w),
+                  static_cast<int>(h)};
     size_t size = 0;
     auto* data = static_cast<std::uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, &size)));
     if (data == nullptr) return;
@@ -74,7 +75,8 @@ class FakeFill {
     // A buffer of the GigE Vision fake camera itself (no tag): it allocates
     // them with the fake camera's payload size.
     if (size == 0) size = arv_fake_camera_get_payload(fake_);
-    const std::size_t need = static_cast<std::size_t>(roi.width) * static_cast<std::size_t>(roi.height);
+    const std::size_t need =
+        static_cast<std::size_t>(roi.width) * static_cast<std::size_t>(roi.height);
     if (roi.width <= 0 || roi.height <= 0 || size < need) return;
     if (!renderer_ || !(roi == roi_)) {
       roi_ = roi;
@@ -96,8 +98,8 @@ class FakeFill {
       return;
     }
     for (int r = 0; r < roi.height; ++r) {
-      std::memcpy(data + static_cast<std::size_t>(r) * static_cast<std::size_t>(roi.width), image_.ptr(r),
-                  static_cast<std::size_t>(roi.width));
+      std::memcpy(data + static_cast<std::size_t>(r) * static_cast<std::size_t>(roi.width),
+                  image_.ptr(r), static_cast<std::size_t>(roi.width));
     }
     ++filled_;
   }
@@ -139,15 +141,19 @@ class AravisCamera final : public Camera {
     arv_camera_get_sensor_size(cam_, &sw, &sh, &err);
     check(err, "SensorWidth/SensorHeight");
     if (sw < c.sensor.image.width || sh < c.sensor.image.height) {
-      throw std::runtime_error("aravis: camera sensor " + std::to_string(sw) + " x " + std::to_string(sh) +
-                               " is smaller than the sensor model's image " +
+      throw std::runtime_error("aravis: camera sensor " + std::to_string(sw) + " x " +
+                               std::to_string(sh) + " is smaller than the sensor model's image " +
                                std::to_string(c.sensor.image.width) + " x " +
                                std::to_string(c.sensor.image.height));
     }
     info_.backend = net::CameraBackend::kAravis;
-    info_.id = std::string(arv_camera_get_vendor_name(cam_, nullptr) ? arv_camera_get_vendor_name(cam_, nullptr) : "") +
-               " " + (arv_camera_get_model_name(cam_, nullptr) ? arv_camera_get_model_name(cam_, nullptr) : "") +
-               " (" + cfg_.device + ")";
+    info_.id =
+        std::string(arv_camera_get_vendor_name(cam_, nullptr)
+                        ? arv_camera_get_vendor_name(cam_, nullptr)
+                        : "") +
+        " " +
+        (arv_camera_get_model_name(cam_, nullptr) ? arv_camera_get_model_name(cam_, nullptr) : "") +
+        " (" + cfg_.device + ")";
     info_.image = c.sensor.image;
     info_.cv_type = CV_8UC1;
     double emin = 0, emax = 0;
@@ -237,11 +243,13 @@ class AravisCamera final : public Camera {
     const int w = arv_buffer_get_image_width(b);
     const int h = arv_buffer_get_image_height(b);
     if (data == nullptr || w != settings_.roi.width || h != settings_.roi.height ||
-        size < static_cast<size_t>(w) * static_cast<size_t>(h) || image.rows != h || image.cols != w) {
+        size < static_cast<size_t>(w) * static_cast<size_t>(h) || image.rows != h ||
+        image.cols != w) {
       status = CameraStatus::kError;
     } else {
       for (int r = 0; r < h; ++r) {
-        std::memcpy(image.ptr(r), data + static_cast<size_t>(r) * static_cast<size_t>(w), static_cast<size_t>(w));
+        std::memcpy(image.ptr(r), data + static_cast<size_t>(r) * static_cast<size_t>(w),
+                    static_cast<size_t>(w));
       }
       last_frame_id_ = arv_buffer_get_frame_id(b);
     }

@@ -31,7 +31,8 @@ constexpr std::size_t kQueueSize = 16;        // >= the largest frame_buffers
 constexpr std::size_t kConfigQueueSize = 16;  // CONFIGs waiting for the next gap between frames
 constexpr std::size_t kServiceQueueSize = 64;
 constexpr std::size_t kLatencyWindow = 1024;
-constexpr int kVisionPriorityBelow = 10;  // vision thread: worker_priority - 10  // frames in the STATUS latency summary
+constexpr int kVisionPriorityBelow =
+    10;  // vision thread: worker_priority - 10  // frames in the STATUS latency summary
 constexpr std::uint8_t kCamIdle = 0;
 constexpr std::uint8_t kCamBusy = 1;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -76,27 +77,38 @@ struct FrameSlot {
 
 Counter drop_counter(DecodeStatus s) {
   switch (s) {
-    case DecodeStatus::kTruncated: return Counter::kDropTruncated;
-    case DecodeStatus::kOversized: return Counter::kDropOversized;
-    case DecodeStatus::kBadMagic: return Counter::kDropBadMagic;
-    case DecodeStatus::kBadMajor: return Counter::kDropBadMajor;
-    case DecodeStatus::kUnknownType: return Counter::kDropUnknownType;
-    case DecodeStatus::kBadLength: return Counter::kDropBadLength;
+    case DecodeStatus::kTruncated:
+      return Counter::kDropTruncated;
+    case DecodeStatus::kOversized:
+      return Counter::kDropOversized;
+    case DecodeStatus::kBadMagic:
+      return Counter::kDropBadMagic;
+    case DecodeStatus::kBadMajor:
+      return Counter::kDropBadMajor;
+    case DecodeStatus::kUnknownType:
+      return Counter::kDropUnknownType;
+    case DecodeStatus::kBadLength:
+      return Counter::kDropBadLength;
     case DecodeStatus::kBadField:
     case DecodeStatus::kWrongType:
-    case DecodeStatus::kOk: break;
+    case DecodeStatus::kOk:
+      break;
   }
   return Counter::kDropBadField;
 }
 
 Counter result_counter(ResultStatus s) {
   switch (s) {
-    case ResultStatus::kOk: return Counter::kResultsOk;
+    case ResultStatus::kOk:
+      return Counter::kResultsOk;
     case ResultStatus::kNoLine:
     case ResultStatus::kNoSeam:
-    case ResultStatus::kLowQuality: return Counter::kResultsNoMeasurement;
-    case ResultStatus::kBusy: return Counter::kResultsBusy;
-    default: break;
+    case ResultStatus::kLowQuality:
+      return Counter::kResultsNoMeasurement;
+    case ResultStatus::kBusy:
+      return Counter::kResultsBusy;
+    default:
+      break;
   }
   return Counter::kResultsError;
 }
@@ -109,8 +121,10 @@ int pipeline_index(JointType j, vision::StripeMethod m) {
 
 std::unique_ptr<Camera> make_camera(const DaemonConfig& c) {
   switch (c.backend) {
-    case net::CameraBackend::kSim: return make_sim_camera(c.sensor, c.sim);
-    case net::CameraBackend::kReplay: return make_replay_camera(c.sensor, c.replay);
+    case net::CameraBackend::kSim:
+      return make_sim_camera(c.sensor, c.sim);
+    case net::CameraBackend::kReplay:
+      return make_replay_camera(c.sensor, c.replay);
     case net::CameraBackend::kAravis:
 #ifdef SEAMTRACK_HAVE_ARAVIS
       return make_aravis_camera(c);
@@ -133,10 +147,10 @@ struct Daemon::Impl {
   std::vector<std::unique_ptr<vision::Pipeline>> pipelines;
 
   // Hand-offs.
-  SpscQueue<std::uint8_t, kQueueSize> free_slots;  // vision -> trigger
-  SpscQueue<Job, kQueueSize> jobs;                 // trigger -> readout
-  SpscQueue<std::uint8_t, kQueueSize> frames;      // readout -> vision
-  SpscQueue<ConfigJob, kConfigQueueSize> configs;  // trigger -> readout
+  SpscQueue<std::uint8_t, kQueueSize> free_slots;         // vision -> trigger
+  SpscQueue<Job, kQueueSize> jobs;                        // trigger -> readout
+  SpscQueue<std::uint8_t, kQueueSize> frames;             // readout -> vision
+  SpscQueue<ConfigJob, kConfigQueueSize> configs;         // trigger -> readout
   SpscQueue<ServiceJob, kServiceQueueSize> service_jobs;  // trigger -> service
   Doorbell readout_bell, vision_bell, service_bell;
 
@@ -199,8 +213,9 @@ struct Daemon::Impl {
     if (!camera) camera = make_camera(cfg);
     clock_id = cfg.udp.sensor_clock;
     readout = cfg.sensor.readout;
-    const bool zero = (cfg.backend == net::CameraBackend::kSim && cfg.sim.timing.zero_readout) ||
-                      (cfg.backend == net::CameraBackend::kReplay && cfg.replay.timing.zero_readout);
+    const bool zero =
+        (cfg.backend == net::CameraBackend::kSim && cfg.sim.timing.zero_readout) ||
+        (cfg.backend == net::CameraBackend::kReplay && cfg.replay.timing.zero_readout);
     if (zero) readout.full_frame_ms = 0.0;
 
     std::string err;
@@ -256,7 +271,8 @@ struct Daemon::Impl {
 
   // ---- results ----
 
-  net::Result base_result(std::uint32_t, std::int64_t t_send, Nanos t_rx, net::TimestampSource src) const {
+  net::Result base_result(std::uint32_t, std::int64_t t_send, Nanos t_rx,
+                          net::TimestampSource src) const {
     net::Result r;
     r.t_send_ns = t_send;
     r.t_rx_ns = t_rx;
@@ -285,7 +301,8 @@ struct Daemon::Impl {
     }
   }
 
-  void answer_now(std::uint32_t seq, const net::Trigger& t, const net::RxDatagram& d, ResultStatus s) {
+  void answer_now(std::uint32_t seq, const net::Trigger& t, const net::RxDatagram& d,
+                  ResultStatus s) {
     net::Result r = base_result(seq, t.t_send_ns, d.t_rx_ns, d.t_rx_source);
     r.status = static_cast<std::uint8_t>(s);
     r.preset_id = t.preset_id;
@@ -373,7 +390,8 @@ struct Daemon::Impl {
         service_bell.ring();
         return;
       }
-      default: return count(Counter::kDropWrongDirection);
+      default:
+        return count(Counter::kDropWrongDirection);
     }
   }
 
@@ -387,7 +405,8 @@ struct Daemon::Impl {
     if (!net::version_refusal_for(d.bytes(), &seq, &v)) return;
     std::array<std::uint8_t, net::kHeaderSize + net::VersionRefused::kWireSize> buf;
     const std::size_t n = net::encode(seq, v, buf);
-    if (!ep->send_to(d.source, std::span<const std::uint8_t>(buf.data(), n))) count(Counter::kTxErrors);
+    if (!ep->send_to(d.source, std::span<const std::uint8_t>(buf.data(), n)))
+      count(Counter::kTxErrors);
   }
 
   int find_preset(std::uint16_t id) const {
@@ -435,7 +454,8 @@ struct Daemon::Impl {
     j.frame = frames_started.load(std::memory_order_relaxed) + 1;
     frames_started.store(j.frame, std::memory_order_release);
     if (preset >= 0 && t.preset_id != requested_preset) {
-      j.apply_preset = static_cast<std::int16_t>(preset);  // the readout thread configures, then starts
+      j.apply_preset =
+          static_cast<std::int16_t>(preset);  // the readout thread configures, then starts
       requested_preset = t.preset_id;
     } else {
       j.start_status = camera->start(j.frame, d.t_rx_ns, &j.t_start_ns);
@@ -453,9 +473,12 @@ struct Daemon::Impl {
     count(Counter::kConfigRx);
     using net::ConfigStatus;
     const CameraInfo& info = camera->info();
-    auto refuse = [&](ConfigStatus s, std::string_view why) { send_ack(seq, d.source, s, 0, 0, why); };
+    auto refuse = [&](ConfigStatus s, std::string_view why) {
+      send_ack(seq, d.source, s, 0, 0, why);
+    };
     if (c.mask == 0) return refuse(ConfigStatus::kEmpty, "mask is 0: nothing to change");
-    if ((c.mask & ~net::kConfigKnownMask) != 0) return refuse(ConfigStatus::kUnsupported, "unknown mask bits");
+    if ((c.mask & ~net::kConfigKnownMask) != 0)
+      return refuse(ConfigStatus::kUnsupported, "unknown mask bits");
     if ((c.mask & net::kConfigRoi) != 0) {
       const Roi r{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
       // check_roi builds its message only on failure (start-up style, rare).
@@ -561,7 +584,8 @@ struct Daemon::Impl {
     while (pending_ack_count < pending_acks.size() && configs.try_pop(&cj)) {
       const net::Config& c = cj.config;
       CameraSettings ns = camera->settings();
-      if ((c.mask & net::kConfigRoi) != 0) ns.roi = Roi{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
+      if ((c.mask & net::kConfigRoi) != 0)
+        ns.roi = Roi{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
       if ((c.mask & net::kConfigExposure) != 0) ns.exposure_ns = c.exposure_ns;
       if (!(ns == camera->settings())) {
         const std::string why = camera->configure(ns);
@@ -620,8 +644,9 @@ struct Daemon::Impl {
     r.roi_height = static_cast<std::uint16_t>(s.roi.height);
     r.preset_id = s.preset_id;
     if (s.status != CameraStatus::kOk) {
-      r.status = static_cast<std::uint8_t>(s.status == CameraStatus::kTimeout ? ResultStatus::kCameraTimeout
-                                                                               : ResultStatus::kCameraError);
+      r.status = static_cast<std::uint8_t>(s.status == CameraStatus::kTimeout
+                                               ? ResultStatus::kCameraTimeout
+                                               : ResultStatus::kCameraError);
       send_result(j.seq, r, j.reply_to);
       return;
     }
@@ -668,7 +693,8 @@ struct Daemon::Impl {
     }
   }
 
-  void send_status(const ServiceJob& j, std::vector<std::int64_t>& a, std::vector<std::int64_t>& b) {
+  void send_status(const ServiceJob& j, std::vector<std::int64_t>& a,
+                   std::vector<std::int64_t>& b) {
     net::StatusReply s;
     s.t_send_ns = j.t_send_ns;
     s.uptime_ns = now() - t_boot_ns;
@@ -680,7 +706,8 @@ struct Daemon::Impl {
     s.timestamp_source = last_ts_source.load();
     s.camera_backend = static_cast<std::uint8_t>(camera->info().backend);
     for (std::size_t i = 0; i < net::kCounterSlots; ++i) s.counters[i] = counters[i].load();
-    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(lat_count.load(), kLatencyWindow));
+    const std::size_t n =
+        static_cast<std::size_t>(std::min<std::uint64_t>(lat_count.load(), kLatencyWindow));
     for (std::size_t i = 0; i < n; ++i) {
       a[i] = lat_start[i].load(std::memory_order_relaxed);
       b[i] = lat_tx[i].load(std::memory_order_relaxed);
@@ -689,7 +716,8 @@ struct Daemon::Impl {
       std::sort(a.begin(), a.begin() + static_cast<std::ptrdiff_t>(n));
       std::sort(b.begin(), b.begin() + static_cast<std::ptrdiff_t>(n));
       const std::size_t i50 = (n - 1) / 2;
-      const std::size_t i99 = std::min(n - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1);
+      const std::size_t i99 =
+          std::min(n - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1);
       s.rx_to_start_p50_ns = a[i50];
       s.rx_to_start_p99_ns = a[i99];
       s.rx_to_start_max_ns = a[n - 1];
@@ -700,7 +728,8 @@ struct Daemon::Impl {
     s.latency_window = static_cast<std::uint32_t>(n);
     std::array<std::uint8_t, net::kHeaderSize + net::StatusReply::kWireSize> buf;
     const std::size_t len = net::encode(j.seq, s, buf);
-    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len))) count(Counter::kTxErrors);
+    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len)))
+      count(Counter::kTxErrors);
   }
 
   void send_capabilities(const ServiceJob& j) {
@@ -735,7 +764,8 @@ struct Daemon::Impl {
     net::set_text(c.sensor_id, cfg.sensor_id);
     std::array<std::uint8_t, net::kHeaderSize + net::Capabilities::kWireSize> buf;
     const std::size_t len = net::encode(j.seq, c, buf);
-    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len))) count(Counter::kTxErrors);
+    if (!ep->send_to(j.reply_to, std::span<const std::uint8_t>(buf.data(), len)))
+      count(Counter::kTxErrors);
   }
 };
 
@@ -744,7 +774,9 @@ struct Daemon::Impl {
 Daemon::Daemon(const DaemonConfig& config, std::unique_ptr<Camera> camera)
     : impl_(std::make_unique<Impl>(config, std::move(camera))) {}
 
-Daemon::~Daemon() { stop(); }
+Daemon::~Daemon() {
+  stop();
+}
 
 void Daemon::start() {
   Impl& d = *impl_;
@@ -772,7 +804,8 @@ void Daemon::start() {
     // Below the readout thread: with SCHED_FIFO at equal priority on one CPU
     // a long vision frame would keep the readout thread (and so the camera)
     // from the next trigger.
-    p.set_value(d.realtime_setup("st-vision", std::max(1, rt.worker_priority - kVisionPriorityBelow), rt.worker_cpu));
+    p.set_value(d.realtime_setup(
+        "st-vision", std::max(1, rt.worker_priority - kVisionPriorityBelow), rt.worker_cpu));
     d.vision_loop();
   });
   d.service_thread = std::thread([&d] {
@@ -810,7 +843,9 @@ void Daemon::stop() {
   d.camera->abort();
 }
 
-net::SocketAddress Daemon::local_address() const { return impl_->ep->local_address(); }
+net::SocketAddress Daemon::local_address() const {
+  return impl_->ep->local_address();
+}
 
 CounterArray Daemon::counters() const {
   CounterArray out{};
@@ -833,6 +868,8 @@ std::vector<std::string> Daemon::warnings() const {
   return impl_->warns;
 }
 
-const DaemonConfig& Daemon::config() const { return impl_->cfg; }
+const DaemonConfig& Daemon::config() const {
+  return impl_->cfg;
+}
 
 }  // namespace seamtrack::firmware

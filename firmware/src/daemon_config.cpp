@@ -21,7 +21,8 @@ Roi parse_roi(const ConfigNode& n) {
 }
 
 void check_roi_in(const ConfigNode& n, const Roi& r, const SensorModel& sensor) {
-  if (r.width <= 0 || r.height <= 0 || r.x < 0 || r.y < 0) n.fail("x, y must be >= 0 and width, height > 0");
+  if (r.width <= 0 || r.height <= 0 || r.x < 0 || r.y < 0)
+    n.fail("x, y must be >= 0 and width, height > 0");
   if (!r.inside(sensor.image)) {
     n.fail("ROI " + std::to_string(r.width) + " x " + std::to_string(r.height) + " at (" +
            std::to_string(r.x) + ", " + std::to_string(r.y) + ") is not inside the " +
@@ -99,10 +100,14 @@ vision::Scenario default_scenario(JointType joint) {
 std::optional<vision::StripeMethod> stripe_method_from_wire(std::uint8_t code,
                                                             vision::StripeMethod fallback) {
   switch (static_cast<net::StripeMethod>(code)) {
-    case net::StripeMethod::kDefault: return fallback;
-    case net::StripeMethod::kSteger: return vision::StripeMethod::kSteger;
-    case net::StripeMethod::kGaussian: return vision::StripeMethod::kGaussian;
-    case net::StripeMethod::kCentroid: return vision::StripeMethod::kCentroid;
+    case net::StripeMethod::kDefault:
+      return fallback;
+    case net::StripeMethod::kSteger:
+      return vision::StripeMethod::kSteger;
+    case net::StripeMethod::kGaussian:
+      return vision::StripeMethod::kGaussian;
+    case net::StripeMethod::kCentroid:
+      return vision::StripeMethod::kCentroid;
   }
   return std::nullopt;
 }
@@ -114,8 +119,8 @@ DaemonConfig load_daemon_config(const std::filesystem::path& file) {
 
 DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::path& base) {
   if (!root.is_map()) root.fail("expected a map of sections");
-  root.reject_unknown_keys(
-      {"sensor_id", "sensor_model", "network", "clock", "realtime", "camera", "vision", "presets", "frame_buffers"});
+  root.reject_unknown_keys({"sensor_id", "sensor_model", "network", "clock", "realtime", "camera",
+                            "vision", "presets", "frame_buffers"});
   DaemonConfig c;
   c.source = root.source();
   c.sensor_id = root.get_string("sensor_id", c.sensor_id);
@@ -158,7 +163,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     net_node.at("timestamps").fail("expected none, software or hardware, got '" + ts + "'");
   }
   const std::int64_t rcvbuf = net_node.get_int("receive_buffer_bytes", 0);
-  if (rcvbuf < 0 || rcvbuf > (64 << 20)) net_node.at("receive_buffer_bytes").fail("must be in 0..64 MiB");
+  if (rcvbuf < 0 || rcvbuf > (64 << 20))
+    net_node.at("receive_buffer_bytes").fail("must be in 0..64 MiB");
   c.udp.receive_buffer_bytes = static_cast<int>(rcvbuf);
   c.udp.allow_unbound_device = net_node.get_bool("allow_unbound_device", false);
 
@@ -174,12 +180,14 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     root.at("clock").fail("expected monotonic or ptp, got '" + clock + "'");
   }
   if (c.udp.timestamps == net::TimestampMode::kHardware && clock != "ptp") {
-    net_node.at("timestamps").fail("hardware stamps are in the NIC's PTP time base: set clock: ptp");
+    net_node.at("timestamps")
+        .fail("hardware stamps are in the NIC's PTP time base: set clock: ptp");
   }
 
   // ---- realtime ----
   if (const auto rt = root.find("realtime")) {
-    rt->reject_unknown_keys({"policy", "trigger_priority", "worker_priority", "trigger_cpu", "worker_cpu", "lock_memory"});
+    rt->reject_unknown_keys({"policy", "trigger_priority", "worker_priority", "trigger_cpu",
+                             "worker_cpu", "lock_memory"});
     const std::string pol = rt->get_string("policy", "warn");
     if (pol == "off") {
       c.realtime.policy = RealtimePolicy::kOff;
@@ -233,8 +241,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   c.sim.timing.readout = c.sensor.readout;
   c.sim.scenario = default_scenario(c.vision.joint);
   if (const auto s = cam.find("sim")) {
-    s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us", "zero_readout",
-                            "seed", "static_content", "motion"});
+    s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us",
+                            "zero_readout", "seed", "static_content", "motion"});
     c.sim.timing = parse_timing(*s, c.sensor);
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
@@ -256,7 +264,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   c.replay.initial = c.camera;
   c.replay.timing = c.sim.timing;
   if (const auto r = cam.find("replay")) {
-    r->reject_unknown_keys({"folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"});
+    r->reject_unknown_keys(
+        {"folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"});
     c.replay.timing = parse_timing(*r, c.sensor);
     c.replay.folder = path_from(r->at("folder"), base);
     if (!std::filesystem::is_directory(c.replay.folder)) {
@@ -272,7 +281,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     c.aravis.enable_fake_interface = a->get_bool("enable_fake_interface", false);
     c.aravis.trigger_source = a->get_string("trigger_source", "Software");
     const double to_ms = a->get_double("frame_timeout_ms", 200.0);
-    if (!(to_ms > 0.0) || to_ms > 10000.0) a->at("frame_timeout_ms").fail("must be in (0, 10000] ms");
+    if (!(to_ms > 0.0) || to_ms > 10000.0)
+      a->at("frame_timeout_ms").fail("must be in (0, 10000] ms");
     c.aravis.frame_timeout_ns = static_cast<Nanos>(to_ms * 1e6);
     c.aravis.start_latency_ns = us_from(*a, "start_latency_us", 0, 1e6);
     const std::int64_t nb = a->get_int("stream_buffers", 4);

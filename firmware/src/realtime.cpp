@@ -47,6 +47,8 @@ bool lock_all_memory(std::string* error) {
   return true;
 }
 
-void set_thread_name(const char* name) { pthread_setname_np(pthread_self(), name); }
+void set_thread_name(const char* name) {
+  pthread_setname_np(pthread_self(), name);
+}
 
 }  // namespace seamtrack::firmware

@@ -27,15 +27,18 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   try {
-    const seamtrack::firmware::DaemonConfig cfg = seamtrack::firmware::load_daemon_config(config_file);
+    const seamtrack::firmware::DaemonConfig cfg =
+        seamtrack::firmware::load_daemon_config(config_file);
     if (check_only) {
       std::printf("seamtrackd: %s: OK\n", config_file.c_str());
       return 0;
     }
     seamtrack::firmware::Daemon daemon(cfg);
     daemon.start();
-    for (const std::string& w : daemon.warnings()) std::fprintf(stderr, "seamtrackd: warning: %s\n", w.c_str());
-    std::printf("seamtrackd: listening on %s (camera %s)\n", daemon.local_address().to_string().c_str(),
+    for (const std::string& w : daemon.warnings())
+      std::fprintf(stderr, "seamtrackd: warning: %s\n", w.c_str());
+    std::printf("seamtrackd: listening on %s (camera %s)\n",
+                daemon.local_address().to_string().c_str(),
                 std::string(seamtrack::net::to_string(cfg.backend)).c_str());
     std::fflush(stdout);
     int sig = 0;

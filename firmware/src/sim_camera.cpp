@@ -201,7 +201,8 @@ class ReplayCamera final : public Camera {
 
 }  // namespace
 
-std::unique_ptr<Camera> make_sim_camera(const SensorModel& sensor, const SimCameraOptions& options) {
+std::unique_ptr<Camera> make_sim_camera(const SensorModel& sensor,
+                                        const SimCameraOptions& options) {
   return std::make_unique<SimCamera>(sensor, options);
 }
 

@@ -59,7 +59,8 @@ Percentiles ProbeReport::start_offset() const {
 Percentiles ProbeReport::seam_offset() const {
   std::vector<std::int64_t> v;
   for (const ProbeSample& x : samples) {
-    if (x.answered && x.status == static_cast<std::uint8_t>(ResultStatus::kOk)) v.push_back(x.seam_offset_ns);
+    if (x.answered && x.status == static_cast<std::uint8_t>(ResultStatus::kOk))
+      v.push_back(x.seam_offset_ns);
   }
   return percentiles(std::move(v));
 }
@@ -142,7 +143,8 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
   std::array<std::uint8_t, kHeaderSize + Trigger::kWireSize> buf;
   for (std::uint64_t k = 0; k < o.count; ++k) {
     const Nanos due = t0 + static_cast<Nanos>(k) * period;
-    timespec ts{static_cast<time_t>(due / kNanosPerSecond), static_cast<long>(due % kNanosPerSecond)};
+    timespec ts{static_cast<time_t>(due / kNanosPerSecond),
+                static_cast<long>(due % kNanosPerSecond)};
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
     Trigger t;
@@ -157,7 +159,8 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
   }
   // Wait for the stragglers: until all are in or the drain timeout passes.
   const Nanos drain_end = clock_now_ns(CLOCK_MONOTONIC) + o.drain_timeout_ns;
-  while (answered.load(std::memory_order_acquire) < r.sent && clock_now_ns(CLOCK_MONOTONIC) < drain_end) {
+  while (answered.load(std::memory_order_acquire) < r.sent &&
+         clock_now_ns(CLOCK_MONOTONIC) < drain_end) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   r.duration_ns = clock_now_ns(CLOCK_MONOTONIC) - t0;

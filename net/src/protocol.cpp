@@ -181,24 +181,36 @@ constexpr std::size_t visited_size() {
 
 // ---- per-message range checks (decode) ----
 
-bool valid(const Trigger&) { return true; }
+bool valid(const Trigger&) {
+  return true;
+}
 bool valid(const Result& m) {
   return is_known_result_status(m.status) && m.joint < kJointTypeCount && m.clock_state <= 2 &&
          m.timestamp_source <= 2;
 }
 // CONFIG values are checked by the sensor, which answers a bad one with a
 // CONFIG_ACK that names it (a silent drop would leave the robot guessing).
-bool valid(const Config&) { return true; }
-bool valid(const ConfigAck& m) { return m.status <= static_cast<std::uint8_t>(ConfigStatus::kEmpty); }
-bool valid(const StatusRequest&) { return true; }
+bool valid(const Config&) {
+  return true;
+}
+bool valid(const ConfigAck& m) {
+  return m.status <= static_cast<std::uint8_t>(ConfigStatus::kEmpty);
+}
+bool valid(const StatusRequest&) {
+  return true;
+}
 bool valid(const StatusReply& m) {
   return m.clock_state <= 2 && m.timestamp_source <= 2 && m.camera_backend <= 2;
 }
-bool valid(const Hello&) { return true; }
+bool valid(const Hello&) {
+  return true;
+}
 bool valid(const Capabilities& m) {
   return m.clock_state <= 2 && m.timestamp_source <= 2 && m.camera_backend <= 2;
 }
-bool valid(const VersionRefused&) { return true; }
+bool valid(const VersionRefused&) {
+  return true;
+}
 
 }  // namespace
 
@@ -206,134 +218,214 @@ bool valid(const VersionRefused&) { return true; }
 
 std::string_view to_string(MsgType type) {
   switch (type) {
-    case MsgType::kTrigger: return "TRIGGER";
-    case MsgType::kResult: return "RESULT";
-    case MsgType::kConfig: return "CONFIG";
-    case MsgType::kConfigAck: return "CONFIG_ACK";
-    case MsgType::kStatusRequest: return "STATUS_REQUEST";
-    case MsgType::kStatusReply: return "STATUS_REPLY";
-    case MsgType::kHello: return "HELLO";
-    case MsgType::kCapabilities: return "CAPABILITIES";
-    case MsgType::kVersionRefused: return "VERSION_REFUSED";
+    case MsgType::kTrigger:
+      return "TRIGGER";
+    case MsgType::kResult:
+      return "RESULT";
+    case MsgType::kConfig:
+      return "CONFIG";
+    case MsgType::kConfigAck:
+      return "CONFIG_ACK";
+    case MsgType::kStatusRequest:
+      return "STATUS_REQUEST";
+    case MsgType::kStatusReply:
+      return "STATUS_REPLY";
+    case MsgType::kHello:
+      return "HELLO";
+    case MsgType::kCapabilities:
+      return "CAPABILITIES";
+    case MsgType::kVersionRefused:
+      return "VERSION_REFUSED";
   }
   return "unknown";
 }
 
-bool is_known_type(std::uint8_t type) { return type >= 1 && type <= 9; }
+bool is_known_type(std::uint8_t type) {
+  return type >= 1 && type <= 9;
+}
 
 std::string_view to_string(ResultStatus status) {
   switch (status) {
-    case ResultStatus::kOk: return "ok";
-    case ResultStatus::kNoLine: return "no_line";
-    case ResultStatus::kNoSeam: return "no_seam";
-    case ResultStatus::kLowQuality: return "low_quality";
-    case ResultStatus::kError: return "error";
-    case ResultStatus::kBusy: return "busy";
-    case ResultStatus::kCameraError: return "camera_error";
-    case ResultStatus::kCameraTimeout: return "camera_timeout";
-    case ResultStatus::kBadPreset: return "bad_preset";
-    case ResultStatus::kShuttingDown: return "shutting_down";
+    case ResultStatus::kOk:
+      return "ok";
+    case ResultStatus::kNoLine:
+      return "no_line";
+    case ResultStatus::kNoSeam:
+      return "no_seam";
+    case ResultStatus::kLowQuality:
+      return "low_quality";
+    case ResultStatus::kError:
+      return "error";
+    case ResultStatus::kBusy:
+      return "busy";
+    case ResultStatus::kCameraError:
+      return "camera_error";
+    case ResultStatus::kCameraTimeout:
+      return "camera_timeout";
+    case ResultStatus::kBadPreset:
+      return "bad_preset";
+    case ResultStatus::kShuttingDown:
+      return "shutting_down";
   }
   return "unknown";
 }
 
-bool is_known_result_status(std::uint8_t s) { return s <= 4 || (s >= 16 && s <= 20); }
+bool is_known_result_status(std::uint8_t s) {
+  return s <= 4 || (s >= 16 && s <= 20);
+}
 
 std::string_view to_string(StripeMethod method) {
   switch (method) {
-    case StripeMethod::kDefault: return "default";
-    case StripeMethod::kSteger: return "steger";
-    case StripeMethod::kGaussian: return "gaussian";
-    case StripeMethod::kCentroid: return "centroid";
+    case StripeMethod::kDefault:
+      return "default";
+    case StripeMethod::kSteger:
+      return "steger";
+    case StripeMethod::kGaussian:
+      return "gaussian";
+    case StripeMethod::kCentroid:
+      return "centroid";
   }
   return "unknown";
 }
 
 std::string_view to_string(ClockState state) {
   switch (state) {
-    case ClockState::kMonotonic: return "monotonic";
-    case ClockState::kPtpLocked: return "ptp_locked";
-    case ClockState::kPtpHoldover: return "ptp_holdover";
+    case ClockState::kMonotonic:
+      return "monotonic";
+    case ClockState::kPtpLocked:
+      return "ptp_locked";
+    case ClockState::kPtpHoldover:
+      return "ptp_holdover";
   }
   return "unknown";
 }
 
 std::string_view to_string(TimestampSource source) {
   switch (source) {
-    case TimestampSource::kUser: return "user";
-    case TimestampSource::kKernelSoftware: return "kernel_software";
-    case TimestampSource::kHardware: return "hardware";
+    case TimestampSource::kUser:
+      return "user";
+    case TimestampSource::kKernelSoftware:
+      return "kernel_software";
+    case TimestampSource::kHardware:
+      return "hardware";
   }
   return "unknown";
 }
 
 std::string_view to_string(CameraBackend backend) {
   switch (backend) {
-    case CameraBackend::kSim: return "sim";
-    case CameraBackend::kReplay: return "replay";
-    case CameraBackend::kAravis: return "aravis";
+    case CameraBackend::kSim:
+      return "sim";
+    case CameraBackend::kReplay:
+      return "replay";
+    case CameraBackend::kAravis:
+      return "aravis";
   }
   return "unknown";
 }
 
 std::string_view to_string(ConfigStatus status) {
   switch (status) {
-    case ConfigStatus::kApplied: return "applied";
-    case ConfigStatus::kBadRoi: return "bad_roi";
-    case ConfigStatus::kBadExposure: return "bad_exposure";
-    case ConfigStatus::kBadJoint: return "bad_joint";
-    case ConfigStatus::kBadStripeMethod: return "bad_stripe_method";
-    case ConfigStatus::kUnsupported: return "unsupported";
-    case ConfigStatus::kCameraError: return "camera_error";
-    case ConfigStatus::kEmpty: return "empty";
+    case ConfigStatus::kApplied:
+      return "applied";
+    case ConfigStatus::kBadRoi:
+      return "bad_roi";
+    case ConfigStatus::kBadExposure:
+      return "bad_exposure";
+    case ConfigStatus::kBadJoint:
+      return "bad_joint";
+    case ConfigStatus::kBadStripeMethod:
+      return "bad_stripe_method";
+    case ConfigStatus::kUnsupported:
+      return "unsupported";
+    case ConfigStatus::kCameraError:
+      return "camera_error";
+    case ConfigStatus::kEmpty:
+      return "empty";
   }
   return "unknown";
 }
 
 std::string_view to_string(Counter counter) {
   switch (counter) {
-    case Counter::kDatagramsRx: return "datagrams_rx";
-    case Counter::kTriggersRx: return "triggers_rx";
-    case Counter::kResultsTx: return "results_tx";
-    case Counter::kResultsOk: return "results_ok";
-    case Counter::kResultsNoMeasurement: return "results_no_measurement";
-    case Counter::kResultsError: return "results_error";
-    case Counter::kResultsBusy: return "results_busy";
-    case Counter::kDropTruncated: return "drop_truncated";
-    case Counter::kDropOversized: return "drop_oversized";
-    case Counter::kDropBadMagic: return "drop_bad_magic";
-    case Counter::kDropBadMajor: return "drop_bad_major";
-    case Counter::kDropUnknownType: return "drop_unknown_type";
-    case Counter::kDropBadLength: return "drop_bad_length";
-    case Counter::kDropBadField: return "drop_bad_field";
-    case Counter::kDropNotAllowed: return "drop_not_allowed";
-    case Counter::kDropWrongInterface: return "drop_wrong_interface";
-    case Counter::kDropWrongDirection: return "drop_wrong_direction";
-    case Counter::kSeqGaps: return "seq_gaps";
-    case Counter::kSeqStale: return "seq_stale";
-    case Counter::kConfigRx: return "config_rx";
-    case Counter::kConfigRefused: return "config_refused";
-    case Counter::kTxErrors: return "tx_errors";
-    case Counter::kNoKernelTimestamp: return "no_kernel_timestamp";
-    case Counter::kStatusRx: return "status_rx";
-    case Counter::kHelloRx: return "hello_rx";
-    case Counter::kQueueOverflow: return "queue_overflow";
-    case Counter::kCount: break;
+    case Counter::kDatagramsRx:
+      return "datagrams_rx";
+    case Counter::kTriggersRx:
+      return "triggers_rx";
+    case Counter::kResultsTx:
+      return "results_tx";
+    case Counter::kResultsOk:
+      return "results_ok";
+    case Counter::kResultsNoMeasurement:
+      return "results_no_measurement";
+    case Counter::kResultsError:
+      return "results_error";
+    case Counter::kResultsBusy:
+      return "results_busy";
+    case Counter::kDropTruncated:
+      return "drop_truncated";
+    case Counter::kDropOversized:
+      return "drop_oversized";
+    case Counter::kDropBadMagic:
+      return "drop_bad_magic";
+    case Counter::kDropBadMajor:
+      return "drop_bad_major";
+    case Counter::kDropUnknownType:
+      return "drop_unknown_type";
+    case Counter::kDropBadLength:
+      return "drop_bad_length";
+    case Counter::kDropBadField:
+      return "drop_bad_field";
+    case Counter::kDropNotAllowed:
+      return "drop_not_allowed";
+    case Counter::kDropWrongInterface:
+      return "drop_wrong_interface";
+    case Counter::kDropWrongDirection:
+      return "drop_wrong_direction";
+    case Counter::kSeqGaps:
+      return "seq_gaps";
+    case Counter::kSeqStale:
+      return "seq_stale";
+    case Counter::kConfigRx:
+      return "config_rx";
+    case Counter::kConfigRefused:
+      return "config_refused";
+    case Counter::kTxErrors:
+      return "tx_errors";
+    case Counter::kNoKernelTimestamp:
+      return "no_kernel_timestamp";
+    case Counter::kStatusRx:
+      return "status_rx";
+    case Counter::kHelloRx:
+      return "hello_rx";
+    case Counter::kQueueOverflow:
+      return "queue_overflow";
+    case Counter::kCount:
+      break;
   }
   return "unknown";
 }
 
 std::string_view to_string(DecodeStatus status) {
   switch (status) {
-    case DecodeStatus::kOk: return "ok";
-    case DecodeStatus::kTruncated: return "truncated";
-    case DecodeStatus::kOversized: return "oversized";
-    case DecodeStatus::kBadMagic: return "bad magic";
-    case DecodeStatus::kBadMajor: return "unsupported major version";
-    case DecodeStatus::kUnknownType: return "unknown message type";
-    case DecodeStatus::kBadLength: return "bad length";
-    case DecodeStatus::kBadField: return "field out of range";
-    case DecodeStatus::kWrongType: return "wrong message type";
+    case DecodeStatus::kOk:
+      return "ok";
+    case DecodeStatus::kTruncated:
+      return "truncated";
+    case DecodeStatus::kOversized:
+      return "oversized";
+    case DecodeStatus::kBadMagic:
+      return "bad magic";
+    case DecodeStatus::kBadMajor:
+      return "unsupported major version";
+    case DecodeStatus::kUnknownType:
+      return "unknown message type";
+    case DecodeStatus::kBadLength:
+      return "bad length";
+    case DecodeStatus::kBadField:
+      return "field out of range";
+    case DecodeStatus::kWrongType:
+      return "wrong message type";
   }
   return "unknown";
 }
@@ -389,7 +481,8 @@ bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, Ve
 bool decode_version_refusal(std::span<const std::uint8_t> d, std::uint32_t* seq,
                             VersionRefused* out) {
   Header h;
-  if (!read_any_version_header(d, &h) || h.type != static_cast<std::uint8_t>(MsgType::kVersionRefused)) {
+  if (!read_any_version_header(d, &h) ||
+      h.type != static_cast<std::uint8_t>(MsgType::kVersionRefused)) {
     return false;
   }
   if (h.header_len < kHeaderSize ||
@@ -434,9 +527,9 @@ std::size_t encode(std::uint32_t seq, const Msg& msg, std::span<std::uint8_t> ou
 
 // The documented wire sizes are the visited sizes (checked at compile time
 // here; the struct sizes are checked in the header).
-#define SEAMTRACK_NET_INSTANTIATE(Msg)                                                           \
-  template DecodeStatus decode_payload<Msg>(const Packet&, Msg*);                               \
-  template std::size_t encode<Msg>(std::uint32_t, const Msg&, std::span<std::uint8_t>);         \
+#define SEAMTRACK_NET_INSTANTIATE(Msg)                                                         \
+  template DecodeStatus decode_payload<Msg>(const Packet&, Msg*);                              \
+  template std::size_t encode<Msg>(std::uint32_t, const Msg&, std::span<std::uint8_t>);        \
   static_assert(Msg::kWireSize + kHeaderSize <= kMaxDatagramSize, #Msg " must fit one frame"); \
   static_assert(visited_size<Msg>() == Msg::kWireSize, #Msg ": field list != wire size");
 SEAMTRACK_NET_INSTANTIATE(Trigger)
@@ -452,15 +545,24 @@ SEAMTRACK_NET_INSTANTIATE(VersionRefused)
 
 std::size_t wire_size_by_visit(MsgType type) {
   switch (type) {
-    case MsgType::kTrigger: return visited_size<Trigger>();
-    case MsgType::kResult: return visited_size<Result>();
-    case MsgType::kConfig: return visited_size<Config>();
-    case MsgType::kConfigAck: return visited_size<ConfigAck>();
-    case MsgType::kStatusRequest: return visited_size<StatusRequest>();
-    case MsgType::kStatusReply: return visited_size<StatusReply>();
-    case MsgType::kHello: return visited_size<Hello>();
-    case MsgType::kCapabilities: return visited_size<Capabilities>();
-    case MsgType::kVersionRefused: return visited_size<VersionRefused>();
+    case MsgType::kTrigger:
+      return visited_size<Trigger>();
+    case MsgType::kResult:
+      return visited_size<Result>();
+    case MsgType::kConfig:
+      return visited_size<Config>();
+    case MsgType::kConfigAck:
+      return visited_size<ConfigAck>();
+    case MsgType::kStatusRequest:
+      return visited_size<StatusRequest>();
+    case MsgType::kStatusReply:
+      return visited_size<StatusReply>();
+    case MsgType::kHello:
+      return visited_size<Hello>();
+    case MsgType::kCapabilities:
+      return visited_size<Capabilities>();
+    case MsgType::kVersionRefused:
+      return visited_size<VersionRefused>();
   }
   return 0;
 }

@@ -215,9 +215,13 @@ void UdpEndpoint::shutdown() {
   ::shutdown(fd_, SHUT_RD);
 }
 
-bool UdpEndpoint::is_shut_down() const { return shut_.load(); }
+bool UdpEndpoint::is_shut_down() const {
+  return shut_.load();
+}
 
-int UdpEndpoint::receive(std::span<RxDatagram> batch) { return receive_impl(batch, MSG_WAITFORONE); }
+int UdpEndpoint::receive(std::span<RxDatagram> batch) {
+  return receive_impl(batch, MSG_WAITFORONE);
+}
 
 int UdpEndpoint::receive_for(std::span<RxDatagram> batch, Nanos timeout_ns) {
   pollfd p{fd_, POLLIN, 0};
@@ -266,7 +270,8 @@ int UdpEndpoint::receive_impl(std::span<RxDatagram> batch, int flags) {
     d.t_rx_ns = sensor_now;
     d.t_rx_source = TimestampSource::kUser;
     d.t_rx_hw_raw_ns = 0;
-    for (cmsghdr* c = CMSG_FIRSTHDR(&h); c != nullptr; c = CMSG_NXTHDR(const_cast<msghdr*>(&h), c)) {
+    for (cmsghdr* c = CMSG_FIRSTHDR(&h); c != nullptr;
+         c = CMSG_NXTHDR(const_cast<msghdr*>(&h), c)) {
       if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPING) {
         scm_timestamping ts{};
         std::memcpy(&ts, CMSG_DATA(c), sizeof ts);

@@ -22,8 +22,9 @@ void expect_config_error(Fn fn, const std::string& key, const std::string& reaso
 }
 
 TEST(Config, TransformRoundTripsExactly) {
-  const Transform T = make_transform(Eigen::Vector3d(1.0 / 3.0, -2e-7, 1234.5678901234567),
-                                     Eigen::Quaterniond(Eigen::AngleAxisd(0.123456789, Eigen::Vector3d(1, 2, 3).normalized())));
+  const Transform T = make_transform(
+      Eigen::Vector3d(1.0 / 3.0, -2e-7, 1234.5678901234567),
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.123456789, Eigen::Vector3d(1, 2, 3).normalized())));
   YAML::Emitter out;
   out.SetDoublePrecision(17);
   out << YAML::BeginMap << YAML::Key << "T_N_S" << YAML::Value;
@@ -67,18 +68,21 @@ TEST(Config, NonFiniteNumbersAreRefused) {
 }
 
 TEST(Config, NonUnitQuaternionIsRefused) {
-  const ConfigNode root = ConfigNode::parse("T: {t_mm: [0, 0, 0], q_wxyz: [1, 0, 0, 0.2]}\n", "test.yaml");
+  const ConfigNode root =
+      ConfigNode::parse("T: {t_mm: [0, 0, 0], q_wxyz: [1, 0, 0, 0.2]}\n", "test.yaml");
   expect_config_error([&] { (void)root.at("T").as_transform(); }, "T.q_wxyz", "unit quaternion");
 }
 
 TEST(Config, HandTypedQuaternionIsNormalised) {
-  const ConfigNode root = ConfigNode::parse("T: {t_mm: [0, 0, 0], q_wxyz: [0.7071, 0.7071, 0, 0]}\n", "test.yaml");
+  const ConfigNode root =
+      ConfigNode::parse("T: {t_mm: [0, 0, 0], q_wxyz: [0.7071, 0.7071, 0, 0]}\n", "test.yaml");
   const Transform T = root.at("T").as_transform();
   EXPECT_TRUE(is_valid_rigid(T, 1e-12));
 }
 
 TEST(Config, UnknownKeyInClosedSchemaIsNamed) {
-  const ConfigNode root = ConfigNode::parse("T: {t_mm: [0, 0, 0], q_xyzw: [1, 0, 0, 0]}\n", "test.yaml");
+  const ConfigNode root =
+      ConfigNode::parse("T: {t_mm: [0, 0, 0], q_xyzw: [1, 0, 0, 0]}\n", "test.yaml");
   expect_config_error([&] { (void)root.at("T").as_transform(); }, "T.q_xyzw", "unknown key");
 }
 

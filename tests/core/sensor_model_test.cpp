@@ -11,9 +11,9 @@
 namespace seamtrack {
 namespace {
 
-constexpr double kProjectionTolPx = 1e-9;     // ours vs OpenCV's projectPoints
-constexpr double kRoundTripTolMm = 1e-9;      // project then triangulate
-constexpr double kUndistortTol = 1e-13;       // normalised units
+constexpr double kProjectionTolPx = 1e-9;  // ours vs OpenCV's projectPoints
+constexpr double kRoundTripTolMm = 1e-9;   // project then triangulate
+constexpr double kUndistortTol = 1e-13;    // normalised units
 
 const std::string kDefaultSensor = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml";
 
@@ -33,7 +33,8 @@ std::string with_replaced(const std::string& from, const std::string& to) {
   return text;
 }
 
-void expect_refused(const std::string& text, const std::string& key, const std::string& reason_part) {
+void expect_refused(const std::string& text, const std::string& key,
+                    const std::string& reason_part) {
   try {
     (void)parse_sensor_model(ConfigNode::parse(text, "bad_sensor.yaml"));
     FAIL() << "expected the model to be refused at key " << key;
@@ -141,7 +142,8 @@ TEST(SensorModel, ReadoutScalesWithTheRoi) {
 
 TEST(SensorModel, SaveLoadRoundTrip) {
   const SensorModel m = load_sensor_model(kDefaultSensor);
-  const auto dir = std::filesystem::temp_directory_path() / ("seamtrack_core_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("seamtrack_core_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const auto file = dir / "sensor.yaml";
   save_sensor_model(m, file);
@@ -160,15 +162,17 @@ TEST(SensorModel, SaveLoadRoundTrip) {
 TEST(SensorModelValidation, MissingKeys) {
   expect_refused(with_replaced("  fx: 3937.0\n", ""), "camera.fx", "missing key");
   expect_refused(with_replaced("image: {width: 512, height: 256}\n", ""), "image", "missing key");
-  expect_refused(with_replaced("laser_plane_S: {n: [1, 0, 0], d_mm: 0}", "laser_plane_S: {n: [1, 0, 0]}"),
-                 "laser_plane_S.d_mm", "missing key");
+  expect_refused(
+      with_replaced("laser_plane_S: {n: [1, 0, 0], d_mm: 0}", "laser_plane_S: {n: [1, 0, 0]}"),
+      "laser_plane_S.d_mm", "missing key");
 }
 
 TEST(SensorModelValidation, WrongTypes) {
   expect_refused(with_replaced("fy: 3937.0", "fy: [3937.0]"), "camera.fy", "expected a scalar");
   expect_refused(with_replaced("cx: 255.5", "cx: centre"), "camera.cx", "expected a number");
-  expect_refused(with_replaced("width: 512, height: 256}\ncamera", "width: 512.5, height: 256}\ncamera"),
-                 "image.width", "expected an integer");
+  expect_refused(
+      with_replaced("width: 512, height: 256}\ncamera", "width: 512.5, height: 256}\ncamera"),
+      "image.width", "expected an integer");
 }
 
 TEST(SensorModelValidation, NonFiniteNumbers) {
@@ -195,8 +199,9 @@ TEST(SensorModelValidation, RoiInconsistentWithImage) {
 TEST(SensorModelValidation, BadCamera) {
   expect_refused(with_replaced("fx: 3937.0", "fx: -3937.0"), "camera.fx", "positive");
   expect_refused(with_replaced("cx: 255.5", "cx: 900"), "camera.cx", "inside the image");
-  expect_refused(with_replaced("dist: [-0.12, 0.35, 0.0002, -0.0001, 0.0]", "dist: [-0.12, 0.35, 0.0]"),
-                 "camera.dist", "expected 4, 5 or 8");
+  expect_refused(
+      with_replaced("dist: [-0.12, 0.35, 0.0002, -0.0001, 0.0]", "dist: [-0.12, 0.35, 0.0]"),
+      "camera.dist", "expected 4, 5 or 8");
   expect_refused(with_replaced("q_wxyz: [0.6644630243886747", "q_wxyz: [0.9644630243886747"),
                  "camera.T_S_K.q_wxyz", "unit quaternion");
   expect_refused(with_replaced("readout: {full_frame_ms: 3.5", "readout: {full_frame_ms: 0"),

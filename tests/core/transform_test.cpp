@@ -11,8 +11,9 @@ constexpr double kExactTol = 1e-12;  // hand-computed values, double arithmetic
 
 TEST(Transform, ComposesLikeHandComputedMatrices) {
   // T_a_b: rotate 90 deg about z, then translate (1, 2, 3).
-  const Transform T_a_b = make_transform(Eigen::Vector3d(1, 2, 3),
-                                         Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())));
+  const Transform T_a_b =
+      make_transform(Eigen::Vector3d(1, 2, 3),
+                     Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())));
   // T_b_c: translate (10, 0, 0).
   const Transform T_b_c = make_transform(Eigen::Vector3d(10, 0, 0), Eigen::Quaterniond::Identity());
   const Transform T_a_c = T_a_b * T_b_c;

@@ -21,7 +21,8 @@ constexpr double kSeamToleranceMm = 0.05;
 constexpr int kTriggers = 30;
 
 void run_and_check(Daemon& d, const Roi& expect_roi, int n, std::uint32_t seq0) {
-  Client robot(kLoopback, d.local_address().ip == 0 ? kLoopback : d.local_address().ip, d.local_address().port);
+  Client robot(kLoopback, d.local_address().ip == 0 ? kLoopback : d.local_address().ip,
+               d.local_address().port);
   for (int k = 0; k < n; ++k) {
     const std::uint32_t seq = seq0 + static_cast<std::uint32_t>(k);
     ASSERT_TRUE(robot.trigger(seq, k));
@@ -32,7 +33,8 @@ void run_and_check(Daemon& d, const Roi& expect_roi, int n, std::uint32_t seq0) 
     // A frame arrived, held the rendered stripe (the fake camera's fill
     // pattern is the renderer) and the pipeline measured the seam.
     ASSERT_EQ(r->status, static_cast<std::uint8_t>(net::ResultStatus::kOk))
-        << "trigger " << k << " status " << net::to_string(static_cast<net::ResultStatus>(r->status));
+        << "trigger " << k << " status "
+        << net::to_string(static_cast<net::ResultStatus>(r->status));
     EXPECT_GT(r->frame, 0u);
     EXPECT_EQ((Roi{r->roi_x, r->roi_y, r->roi_width, r->roi_height}), expect_roi);
     EXPECT_NEAR(r->p_S_mm[1], 0.0, kSeamToleranceMm) << "trigger " << k;
@@ -51,7 +53,8 @@ void change_roi(Daemon& d, const Roi& roi) {
   ASSERT_TRUE(robot.send(1u, c));
   const auto ack = robot.receive<net::ConfigAck>();
   ASSERT_TRUE(ack);
-  ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied)) << net::get_text(ack->reason);
+  ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied))
+      << net::get_text(ack->reason);
 }
 
 std::string aravis_yaml(const std::string& device, bool fake_interface) {
@@ -61,7 +64,8 @@ std::string aravis_yaml(const std::string& device, bool fake_interface) {
          "  backend: aravis\n"
          "  roi: {x: 0, y: 96, width: 512, height: 64}\n"
          "  exposure_us: 100\n"
-         "  aravis: {device: '" + device + "', enable_fake_interface: " + (fake_interface ? "true" : "false") +
+         "  aravis: {device: '" +
+         device + "', enable_fake_interface: " + (fake_interface ? "true" : "false") +
          ", fake_trigger_frequency_hz: 1000, frame_timeout_ms: 2000}\n";
 }
 

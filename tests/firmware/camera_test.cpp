@@ -1,11 +1,12 @@
 // Camera timing model, sim and replay cameras, the SPSC hand-off queue.
+#include "seamtrack/firmware/camera.hpp"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
-#include "seamtrack/firmware/camera.hpp"
 #include "seamtrack/firmware/sim_camera.hpp"
 #include "seamtrack/firmware/spsc_queue.hpp"
 #include "seamtrack/net/udp.hpp"
@@ -60,7 +61,9 @@ TEST(SimTiming, RealPaceSleepsUntilTheReadoutEnds) {
 }
 
 TEST(SimCamera, RendersAStripeInTheRoiAndFollowsConfigure) {
-  const DaemonConfig cfg = config_from_yaml("network: {port: 0}\ncamera: {backend: sim, roi: {x: 0, y: 96, width: 512, height: 64}, sim: {pace: virtual}}\n");
+  const DaemonConfig cfg = config_from_yaml(
+      "network: {port: 0}\ncamera: {backend: sim, roi: {x: 0, y: 96, width: 512, height: 64}, sim: "
+      "{pace: virtual}}\n");
   auto cam = make_sim_camera(cfg.sensor, cfg.sim);
   cv::Mat img(64, 512, cam->info().cv_type);
   Nanos t_start = 0, t_ready = 0;
@@ -70,7 +73,8 @@ TEST(SimCamera, RendersAStripeInTheRoiAndFollowsConfigure) {
   double max_v = 0;
   cv::minMaxLoc(img, nullptr, &max_v);
   EXPECT_GT(max_v, 100.0);  // a stripe is there (peak 0.75 of full scale)
-  EXPECT_EQ(cam->configure(CameraSettings{Roi{0, 0, 600, 10}, kExposureNs}), "roi: x + width = 600 > image width 512");
+  EXPECT_EQ(cam->configure(CameraSettings{Roi{0, 0, 600, 10}, kExposureNs}),
+            "roi: x + width = 600 > image width 512");
   EXPECT_EQ(cam->configure(CameraSettings{Roi{0, 112, 512, 32}, kExposureNs}), "");
   EXPECT_EQ(cam->settings().roi.height, 32);
 }
@@ -83,8 +87,10 @@ TEST(ReplayCamera, PlaysImagesInOrderCroppedToTheRoi) {
     m.at<std::uint8_t>(100, 7) = 200;
     cv::imwrite((dir / ("img" + std::to_string(i) + ".png")).string(), m);
   }
-  DaemonConfig cfg = config_from_yaml("network: {port: 0}\ncamera: {backend: replay, roi: {x: 5, y: 90, width: 64, height: 20}, replay: {folder: " +
-                                      dir.string() + ", pace: virtual, loop: false}}\n");
+  DaemonConfig cfg = config_from_yaml(
+      "network: {port: 0}\ncamera: {backend: replay, roi: {x: 5, y: 90, width: 64, height: 20}, "
+      "replay: {folder: " +
+      dir.string() + ", pace: virtual, loop: false}}\n");
   auto cam = make_replay_camera(cfg.sensor, cfg.replay);
   cv::Mat img(20, 64, CV_8UC1);
   Nanos t_start = 0, t_ready = 0;
@@ -95,7 +101,8 @@ TEST(ReplayCamera, PlaysImagesInOrderCroppedToTheRoi) {
     EXPECT_EQ(img.at<std::uint8_t>(10, 2), 200);  // full-frame (row 100, col 7)
   }
   ASSERT_EQ(cam->start(1, 0, &t_start), CameraStatus::kOk);
-  EXPECT_EQ(cam->wait_frame(img, &t_ready), CameraStatus::kError);  // no loop: the folder is used up
+  EXPECT_EQ(cam->wait_frame(img, &t_ready),
+            CameraStatus::kError);  // no loop: the folder is used up
 }
 
 TEST(ReplayCamera, RefusesAnImageOfTheWrongSizeNamingIt) {

@@ -32,10 +32,12 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
 TEST(DaemonConfig, ExampleDeployConfigIsValidApartFromItsSensorPath) {
   // The shipped example points at the packaged /usr/share/seamtrack/sensor.yaml;
   // everything else in it must parse.
-  ConfigNode root = ConfigNode::load_file(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/deploy/seamtrackd.yaml");
+  ConfigNode root =
+      ConfigNode::load_file(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/deploy/seamtrackd.yaml");
   YAML::Node y = YAML::Clone(root.yaml());
   y["sensor_model"] = sensor_yaml_path();
-  const DaemonConfig c = parse_daemon_config(ConfigNode(y, "seamtrackd.yaml", ""), SEAMTRACK_SOURCE_DIR);
+  const DaemonConfig c =
+      parse_daemon_config(ConfigNode(y, "seamtrackd.yaml", ""), SEAMTRACK_SOURCE_DIR);
   EXPECT_EQ(c.udp.port, 50200);
   EXPECT_EQ(c.camera.roi, (Roi{0, 112, 512, 32}));
   ASSERT_EQ(c.presets.size(), 1u);
@@ -51,31 +53,39 @@ struct BadCase {
 TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
   const BadCase cases[] = {
       {"network: {port: 70000}\ncamera: {backend: sim}\n", "network.port", "0..65535"},
-      {"network: {port: 1, bind_address: 1.2.3}\ncamera: {backend: sim}\n", "network.bind_address", "IPv4"},
-      {"network: {port: 1, allowlist: [10.0.0.300]}\ncamera: {backend: sim}\n", "network.allowlist[0]", "IPv4"},
-      {"network: {port: 1, timestamps: hardware}\ncamera: {backend: sim}\n", "network.timestamps", "clock: ptp"},
+      {"network: {port: 1, bind_address: 1.2.3}\ncamera: {backend: sim}\n", "network.bind_address",
+       "IPv4"},
+      {"network: {port: 1, allowlist: [10.0.0.300]}\ncamera: {backend: sim}\n",
+       "network.allowlist[0]", "IPv4"},
+      {"network: {port: 1, timestamps: hardware}\ncamera: {backend: sim}\n", "network.timestamps",
+       "clock: ptp"},
       {"network: {port: 1, prot: 2}\ncamera: {backend: sim}\n", "network", "prot"},
       {"network: {port: 1}\ncamera: {backend: gige}\n", "camera.backend", "sim, replay or aravis"},
-      {"network: {port: 1}\ncamera: {backend: sim, roi: {x: 10, width: 512, height: 32}}\n", "camera.roi",
-       "not inside"},
-      {"network: {port: 1}\ncamera: {backend: sim, exposure_us: -1}\n", "camera.exposure_us", "(0, 1e6]"},
-      {"network: {port: 1}\ncamera: {backend: sim, sim: {pace: fast}}\n", "camera.sim.pace", "real or virtual"},
+      {"network: {port: 1}\ncamera: {backend: sim, roi: {x: 10, width: 512, height: 32}}\n",
+       "camera.roi", "not inside"},
+      {"network: {port: 1}\ncamera: {backend: sim, exposure_us: -1}\n", "camera.exposure_us",
+       "(0, 1e6]"},
+      {"network: {port: 1}\ncamera: {backend: sim, sim: {pace: fast}}\n", "camera.sim.pace",
+       "real or virtual"},
       {"network: {port: 1}\ncamera: {backend: replay}\n", "camera", "replay"},
-      {"network: {port: 1}\ncamera: {backend: replay, replay: {folder: no/such/dir}}\n", "camera.replay.folder",
-       "not a folder"},
-      {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {policy: strict}\n", "realtime.policy",
-       "off, warn or fatal"},
+      {"network: {port: 1}\ncamera: {backend: replay, replay: {folder: no/such/dir}}\n",
+       "camera.replay.folder", "not a folder"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {policy: strict}\n",
+       "realtime.policy", "off, warn or fatal"},
       {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {trigger_priority: 120}\n",
        "realtime.trigger_priority", "1..99"},
-      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {joint: corner}\n", "vision.joint", "butt"},
-      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {stripe_method: magic}\n", "vision.stripe_method",
-       "steger"},
-      {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 0}]\n", "presets[0].id", "1..65535"},
-      {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 2}, {id: 2}]\n", "presets[1].id", "twice"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {joint: corner}\n", "vision.joint",
+       "butt"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {stripe_method: magic}\n",
+       "vision.stripe_method", "steger"},
+      {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 0}]\n", "presets[0].id",
+       "1..65535"},
+      {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 2}, {id: 2}]\n", "presets[1].id",
+       "twice"},
       {"network: {port: 1}\ncamera: {backend: sim}\nframe_buffers: 1\n", "frame_buffers", "2..16"},
       {"camera: {backend: sim}\n", "network", "missing"},
-      {"network: {port: 1}\ncamera: {backend: sim}\nsensor_model: /no/such/sensor.yaml\n", "sensor_model",
-       "does not exist"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nsensor_model: /no/such/sensor.yaml\n",
+       "sensor_model", "does not exist"},
   };
   for (const BadCase& c : cases) {
     const std::string msg = error_of(c.yaml);

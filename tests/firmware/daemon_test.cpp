@@ -1,6 +1,8 @@
 // seamtrackd over loopback, in-process: every valid trigger answered once,
 // seq and t_send echoed, timestamps monotonic, the seam measured at its own
 // column's time, CONFIG applied at the acknowledged frame, bad input counted.
+#include "seamtrack/firmware/daemon.hpp"
+
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -9,7 +11,6 @@
 #include <cmath>
 #include <numbers>
 
-#include "seamtrack/firmware/daemon.hpp"
 #include "seamtrack/firmware/sim_camera.hpp"
 #include "test_support.hpp"
 
@@ -35,18 +36,22 @@ constexpr double kSeamYToleranceMm = 0.05;
 constexpr double kMinOkFraction = 0.99;
 
 std::string virtual_sim_yaml(int roi_y, int roi_h) {
-  return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], receive_buffer_bytes: 4194304}\n"
+  return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], "
+         "receive_buffer_bytes: 4194304}\n"
          "realtime: {policy: off}\n"
          "camera:\n"
          "  backend: sim\n"
-         "  roi: {x: 0, y: " + std::to_string(roi_y) + ", width: 512, height: " + std::to_string(roi_h) + "}\n"
+         "  roi: {x: 0, y: " +
+         std::to_string(roi_y) + ", width: 512, height: " + std::to_string(roi_h) +
+         "}\n"
          "  exposure_us: 100\n"
          "  sim:\n"
          "    pace: virtual\n"
          "    start_latency_us: 30\n"
          "    start_jitter_us: 10\n"
-         "    motion: {weave_amplitude_mm: " + std::to_string(kWeaveAmplitudeMm) +
-         ", weave_period_s: " + std::to_string(kWeavePeriodS) + "}\n";
+         "    motion: {weave_amplitude_mm: " +
+         std::to_string(kWeaveAmplitudeMm) + ", weave_period_s: " + std::to_string(kWeavePeriodS) +
+         "}\n";
 }
 
 // y_S of the seam at sensor time t: the sensor weaves by +d, the seam moves by -d.
@@ -77,7 +82,8 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
 #endif
   constexpr int kConfigAt = kTriggers / 2;
   // Seq starts near the wrap and crosses it 40 % of the way through.
-  constexpr std::uint32_t kSeqNearWrap = 0xFFFFFFFFu - static_cast<std::uint32_t>(kTriggers * 2 / 5);
+  constexpr std::uint32_t kSeqNearWrap =
+      0xFFFFFFFFu - static_cast<std::uint32_t>(kTriggers * 2 / 5);
   const Roi kNewRoi{0, 112, 512, 32};
   std::uint64_t ack_first_frame = 0;
   std::uint64_t prev_frame = 0;
@@ -98,7 +104,8 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
       const auto ack = robot.receive<net::ConfigAck>(&h);
       ASSERT_TRUE(ack);
       EXPECT_EQ(h.seq, 777u);
-      ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied)) << net::get_text(ack->reason);
+      ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied))
+          << net::get_text(ack->reason);
       ack_first_frame = ack->first_frame;
       EXPECT_EQ(ack_first_frame, prev_frame + 1);
     }
@@ -131,7 +138,8 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
     // and the measurement is where the seam was at t_seam (its own column).
     if (r->status == static_cast<std::uint8_t>(ResultStatus::kOk)) {
       ++ok;
-      EXPECT_GE(r->start_offset_ns, 30 * kNanosPerMicro + 50 * kNanosPerMicro);  // latency + exposure / 2
+      EXPECT_GE(r->start_offset_ns,
+                30 * kNanosPerMicro + 50 * kNanosPerMicro);  // latency + exposure / 2
       const double t_seam = static_cast<double>(r->t_rx_ns + r->seam_offset_ns);
       const double err = std::abs(r->p_S_mm[1] - expected_seam_y(cfg, t_seam));
       worst_y_err = std::max(worst_y_err, err);
@@ -283,7 +291,8 @@ TEST(Daemon, TriggerWhileBusyIsAnsweredBusyAtOnce) {
   ASSERT_TRUE(second);
   EXPECT_EQ(h.seq, 1u);
   EXPECT_EQ(second->frame, 1u);
-  EXPECT_GE(second->t_tx_ns - second->t_rx_ns, kStartLatencyNs + cfg.sensor.readout.readout_ns(cfg.camera.roi));
+  EXPECT_GE(second->t_tx_ns - second->t_rx_ns,
+            kStartLatencyNs + cfg.sensor.readout.readout_ns(cfg.camera.roi));
   d.stop();
   EXPECT_EQ(counter(d.counters(), Counter::kResultsBusy), 1u);
 }
@@ -292,7 +301,8 @@ TEST(Daemon, SeqGapsAndStaleSeqsAreCountedAndStillAnswered) {
   Daemon d(config_from_yaml(virtual_sim_yaml(112, 32)));
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
-  for (std::uint32_t seq : {0xFFFFFFFEu, 0xFFFFFFFFu, 3u /* 3 missing: 0, 1, 2 */, 2u /* stale */, 4u}) {
+  for (std::uint32_t seq :
+       {0xFFFFFFFEu, 0xFFFFFFFFu, 3u /* 3 missing: 0, 1, 2 */, 2u /* stale */, 4u}) {
     ASSERT_TRUE(robot.trigger(seq, 1));
     net::Header h;
     ASSERT_TRUE(robot.receive<net::Result>(&h));
@@ -347,8 +357,9 @@ TEST(Daemon, BadConfigIsRefusedWithTheReasonAndChangesNothing) {
 }
 
 TEST(Daemon, PresetAppliesToItsFrameAndUnknownPresetIsAnswered) {
-  DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(112, 32) +
-                                      "presets:\n  - {id: 3, roi: {x: 0, y: 64, width: 512, height: 128}}\n");
+  DaemonConfig cfg =
+      config_from_yaml(virtual_sim_yaml(112, 32) +
+                       "presets:\n  - {id: 3, roi: {x: 0, y: 64, width: 512, height: 128}}\n");
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
@@ -371,7 +382,8 @@ TEST(Seamtrackd, RefusesABadConfigNamingTheKey) {
   const std::string file = ::testing::TempDir() + "/bad_seamtrackd.yaml";
   FILE* f = std::fopen(file.c_str(), "w");
   ASSERT_NE(f, nullptr);
-  std::fprintf(f, "sensor_model: %s\nnetwork: {port: 70000}\ncamera: {backend: sim}\n", sensor_yaml_path().c_str());
+  std::fprintf(f, "sensor_model: %s\nnetwork: {port: 70000}\ncamera: {backend: sim}\n",
+               sensor_yaml_path().c_str());
   std::fclose(f);
   const std::string cmd = std::string(SEAMTRACKD_PATH) + " --config " + file + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
@@ -389,7 +401,8 @@ TEST(Seamtrackd, SigtermStopsCleanlyAndPrintsCounters) {
   const std::string file = ::testing::TempDir() + "/seamtrackd.yaml";
   FILE* f = std::fopen(file.c_str(), "w");
   ASSERT_NE(f, nullptr);
-  std::fprintf(f, "%s", ("sensor_model: " + sensor_yaml_path() + "\n" + virtual_sim_yaml(112, 32)).c_str());
+  std::fprintf(f, "%s",
+               ("sensor_model: " + sensor_yaml_path() + "\n" + virtual_sim_yaml(112, 32)).c_str());
   std::fclose(f);
   int out_pipe[2];
   ASSERT_EQ(pipe(out_pipe), 0);
@@ -408,7 +421,8 @@ TEST(Seamtrackd, SigtermStopsCleanlyAndPrintsCounters) {
   const std::string first = line;
   const auto at = first.find("listening on ");
   ASSERT_NE(at, std::string::npos) << first;
-  const auto addr = net::parse_socket_address(first.substr(at + 13, first.find(' ', at + 13) - at - 13));
+  const auto addr =
+      net::parse_socket_address(first.substr(at + 13, first.find(' ', at + 13) - at - 13));
   ASSERT_TRUE(addr) << first;
   Client robot(kLoopback, addr->ip, addr->port);
   constexpr int kSent = 20;

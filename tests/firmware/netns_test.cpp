@@ -19,13 +19,15 @@
 namespace seamtrack::firmware::test {
 namespace {
 
-constexpr std::uint32_t kRobotIp = 0x0AD50701;     // 10.213.7.1, in the robot namespace
-constexpr std::uint32_t kSensorIp = 0x0AD50702;    // 10.213.7.2, sensor end of the dedicated link
-constexpr std::uint32_t kRobotIp2 = 0x0AD50801;    // 10.213.8.1, the other link
-constexpr std::uint32_t kSensorIp2 = 0x0AD50802;   // 10.213.8.2
+constexpr std::uint32_t kRobotIp = 0x0AD50701;    // 10.213.7.1, in the robot namespace
+constexpr std::uint32_t kSensorIp = 0x0AD50702;   // 10.213.7.2, sensor end of the dedicated link
+constexpr std::uint32_t kRobotIp2 = 0x0AD50801;   // 10.213.8.1, the other link
+constexpr std::uint32_t kSensorIp2 = 0x0AD50802;  // 10.213.8.2
 constexpr Nanos kNoAnswerWaitNs = 300 * kNanosPerMilli;
 
-int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
+int sh(const std::string& cmd) {
+  return std::system((cmd + " >/dev/null 2>&1").c_str());
+}
 
 // Runs f on a thread that has entered network namespace `ns` (sockets
 // created there stay in it).
@@ -52,13 +54,15 @@ void in_netns(const std::string& ns, const std::function<void()>& f) {
 class DedicatedNic : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (geteuid() != 0) GTEST_SKIP() << "netns test needs root to create network namespaces; skipped";
+    if (geteuid() != 0)
+      GTEST_SKIP() << "netns test needs root to create network namespaces; skipped";
     if (sh("ip -V") != 0) GTEST_SKIP() << "netns test needs the ip command (iproute2); skipped";
     const std::string id = std::to_string(getpid());
     robot_ = "st-robot-" + id;
     sensor_ = "st-sensor-" + id;
     if (sh("ip netns add " + robot_) != 0 || sh("ip netns add " + sensor_) != 0) {
-      GTEST_SKIP() << "cannot create network namespaces here (container without CAP_SYS_ADMIN?); skipped";
+      GTEST_SKIP()
+          << "cannot create network namespaces here (container without CAP_SYS_ADMIN?); skipped";
     }
     made_ = true;
     const std::vector<std::string> cmds = {
@@ -79,7 +83,8 @@ class DedicatedNic : public ::testing::Test {
       // A root without a usable /run/netns (a chroot, some containers) can
       // add a namespace but not configure it: that is this environment, not
       // the daemon, so the test skips and says which step failed.
-      if (sh(c) != 0) GTEST_SKIP() << "network namespaces cannot be set up here (`" << c << "` failed); skipped";
+      if (sh(c) != 0)
+        GTEST_SKIP() << "network namespaces cannot be set up here (`" << c << "` failed); skipped";
     }
   }
   void TearDown() override {
@@ -94,9 +99,11 @@ class DedicatedNic : public ::testing::Test {
 
 TEST_F(DedicatedNic, TriggersOverTheBoundLinkAreServedOthersAreNot) {
   DaemonConfig cfg = config_from_yaml(
-      "network: {interface: sts0, bind_address: 0.0.0.0, port: 0, allowlist: [10.213.7.1, 10.213.8.1]}\n"
+      "network: {interface: sts0, bind_address: 0.0.0.0, port: 0, allowlist: [10.213.7.1, "
+      "10.213.8.1]}\n"
       "realtime: {policy: off}\n"
-      "camera: {backend: sim, roi: {x: 0, y: 112, width: 512, height: 32}, sim: {pace: virtual}}\n");
+      "camera: {backend: sim, roi: {x: 0, y: 112, width: 512, height: 32}, sim: {pace: "
+      "virtual}}\n");
   std::unique_ptr<Daemon> d;
   in_netns(sensor_, [&] { d = std::make_unique<Daemon>(cfg); });
   d->start();

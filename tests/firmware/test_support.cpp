@@ -6,11 +6,14 @@
 
 namespace seamtrack::firmware::test {
 
-std::string sensor_yaml_path() { return std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml"; }
+std::string sensor_yaml_path() {
+  return std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml";
+}
 
 DaemonConfig config_from_yaml(const std::string& yaml) {
   std::string text = yaml;
-  if (text.find("sensor_model:") == std::string::npos) text = "sensor_model: " + sensor_yaml_path() + "\n" + text;
+  if (text.find("sensor_model:") == std::string::npos)
+    text = "sensor_model: " + sensor_yaml_path() + "\n" + text;
   return parse_daemon_config(ConfigNode::parse(text, "test.yaml"), SEAMTRACK_SOURCE_DIR);
 }
 
@@ -46,7 +49,9 @@ bool kernel_rx_stamps_on_loopback() {
   return available;
 }
 
-bool Client::send_bytes(const std::vector<std::uint8_t>& b) { return ep_->send_to(target_, b); }
+bool Client::send_bytes(const std::vector<std::uint8_t>& b) {
+  return ep_->send_to(target_, b);
+}
 
 bool Client::trigger(std::uint32_t seq, std::int64_t t_send_ns, std::uint16_t preset) {
   net::Trigger t;
@@ -59,6 +64,8 @@ bool Client::silent(Nanos timeout) {
   return ep_->receive_for(std::span<net::RxDatagram>(batch_.data(), 1), timeout) == 0;
 }
 
-std::uint64_t counter(const CounterArray& c, net::Counter which) { return c[static_cast<std::size_t>(which)]; }
+std::uint64_t counter(const CounterArray& c, net::Counter which) {
+  return c[static_cast<std::size_t>(which)];
+}
 
 }  // namespace seamtrack::firmware::test

@@ -22,11 +22,22 @@ void le(Bytes& b, T v) {
 }
 
 Bytes header_bytes(std::uint8_t type, std::uint16_t payload_len, std::uint32_t seq) {
-  return Bytes{'S', 'T', 'R', 'K', 1, 0, type, 0, 16, 0,
+  return Bytes{'S',
+               'T',
+               'R',
+               'K',
+               1,
+               0,
+               type,
+               0,
+               16,
+               0,
                static_cast<std::uint8_t>(payload_len & 0xFF),
                static_cast<std::uint8_t>(payload_len >> 8),
-               static_cast<std::uint8_t>(seq), static_cast<std::uint8_t>(seq >> 8),
-               static_cast<std::uint8_t>(seq >> 16), static_cast<std::uint8_t>(seq >> 24)};
+               static_cast<std::uint8_t>(seq),
+               static_cast<std::uint8_t>(seq >> 8),
+               static_cast<std::uint8_t>(seq >> 16),
+               static_cast<std::uint8_t>(seq >> 24)};
 }
 
 Bytes encoded(std::uint32_t seq, const auto& msg) {
@@ -69,8 +80,8 @@ TEST(Protocol, TriggerMatchesFixtureBytes) {
 
 TEST(Protocol, VersionRefusalAnswersAnotherMajorWithFixtureBytes) {
   // Given a major-2 datagram (its header is all a 1.x sensor may read) ...
-  Bytes v2{'S', 'T', 'R', 'K', 2, 3, 1, 0, 20, 0, 4, 0, 0xFE, 0xFF, 0xFF, 0xFF,
-           0, 0, 0, 0, 9, 9, 9, 9};
+  Bytes v2{'S',  'T',  'R',  'K',  2, 3, 1, 0, 20, 0, 4, 0,
+           0xFE, 0xFF, 0xFF, 0xFF, 0, 0, 0, 0, 9,  9, 9, 9};
   Packet p;
   ASSERT_EQ(parse_packet(v2, &p), DecodeStatus::kBadMajor);
   std::uint32_t seq = 0;

@@ -13,8 +13,8 @@
 namespace seamtrack::net {
 namespace {
 
-constexpr std::uint32_t kLoopback = 0x7F000001;   // 127.0.0.1
-constexpr std::uint32_t kForeign = 0x7F000002;    // 127.0.0.2
+constexpr std::uint32_t kLoopback = 0x7F000001;  // 127.0.0.1
+constexpr std::uint32_t kForeign = 0x7F000002;   // 127.0.0.2
 // A kernel stamp is taken before the user-space clock read that follows the
 // receive, and not long before it on an idle machine.
 constexpr Nanos kStampToUserMaxNs = 500 * kNanosPerMilli;

@@ -68,7 +68,8 @@ class ConfigNode {
   template <std::size_t N>
   std::array<double, N> as_array() const {
     const std::vector<double> v = as_doubles();
-    if (v.size() != N) fail("expected " + std::to_string(N) + " numbers, got " + std::to_string(v.size()));
+    if (v.size() != N)
+      fail("expected " + std::to_string(N) + " numbers, got " + std::to_string(v.size()));
     std::array<double, N> a{};
     for (std::size_t i = 0; i < N; ++i) a[i] = v[i];
     return a;

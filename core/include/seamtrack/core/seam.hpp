@@ -25,7 +25,13 @@ std::optional<JointType> joint_type_from_string(std::string_view name);
 
 // Status of one frame's measurement; the names are those of DESIGN.md
 // section 5 (ok, no_line, no_seam, low_quality, error).
-enum class SeamStatus : std::uint8_t { kOk = 0, kNoLine = 1, kNoSeam = 2, kLowQuality = 3, kError = 4 };
+enum class SeamStatus : std::uint8_t {
+  kOk = 0,
+  kNoLine = 1,
+  kNoSeam = 2,
+  kLowQuality = 3,
+  kError = 4
+};
 std::string_view to_string(SeamStatus status);
 std::optional<SeamStatus> seam_status_from_string(std::string_view name);
 

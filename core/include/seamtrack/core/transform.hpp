@@ -21,7 +21,8 @@ using Transform = Eigen::Isometry3d;
 Transform make_transform(const Eigen::Vector3d& t_mm, const Eigen::Quaterniond& q);
 
 // Same, from the file order: q_wxyz = {w, x, y, z}.
-Transform make_transform_wxyz(const std::array<double, 3>& t_mm, const std::array<double, 4>& q_wxyz);
+Transform make_transform_wxyz(const std::array<double, 3>& t_mm,
+                              const std::array<double, 4>& q_wxyz);
 
 // The rotation of T as {w, x, y, z}, with w >= 0 (q and -q are the same
 // rotation; the sign is fixed so that files compare byte for byte).

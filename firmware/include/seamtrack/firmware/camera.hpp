@@ -37,9 +37,9 @@ struct CameraSettings {
 
 struct CameraInfo {
   net::CameraBackend backend = net::CameraBackend::kSim;
-  std::string id;           // model / serial / folder, for CAPABILITIES and logs
+  std::string id;  // model / serial / folder, for CAPABILITIES and logs
   ImageSize image{512, 256};
-  int cv_type = CV_8UC1;    // CV_8UC1 or CV_16UC1
+  int cv_type = CV_8UC1;  // CV_8UC1 or CV_16UC1
   Nanos exposure_min_ns = 1 * kNanosPerMicro;
   Nanos exposure_max_ns = 100 * kNanosPerMilli;
   int min_roi_width = 16;

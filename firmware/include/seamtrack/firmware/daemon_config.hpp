@@ -32,18 +32,18 @@ struct RealtimeConfig {
   int worker_priority = 70;   // readout and vision threads
   int trigger_cpu = -1;       // -1: not pinned
   int worker_cpu = -1;
-  bool lock_memory = true;    // mlockall
+  bool lock_memory = true;  // mlockall
 };
 
 struct AravisConfig {
-  std::string device;                 // Aravis device id ("Fake_1", a serial, an IP address)
-  bool enable_fake_interface = false; // arv_enable_interface("Fake")
+  std::string device;                       // Aravis device id ("Fake_1", a serial, an IP address)
+  bool enable_fake_interface = false;       // arv_enable_interface("Fake")
   std::string trigger_source = "Software";  // or a hardware line ("Line1")
   Nanos frame_timeout_ns = 200 * kNanosPerMilli;
-  Nanos start_latency_ns = 0;         // the camera's trigger-to-exposure delay (datasheet)
+  Nanos start_latency_ns = 0;  // the camera's trigger-to-exposure delay (datasheet)
   int stream_buffers = 4;
   double fake_trigger_frequency_hz = 0.0;  // > 0: raise the fake camera's trigger polling
-  bool fake_fill_render = true;        // fake cameras: frames rendered from the sim scenario
+  bool fake_fill_render = true;            // fake cameras: frames rendered from the sim scenario
 };
 
 struct Preset {

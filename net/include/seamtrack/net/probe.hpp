@@ -29,7 +29,7 @@ struct ProbeOptions {
   std::string bind_address = "0.0.0.0";
   double rate_hz = 250.0;
   std::uint64_t count = 1000;
-  std::uint32_t first_seq = 0xFFFFFF00u;  // near the wrap on purpose
+  std::uint32_t first_seq = 0xFFFFFF00u;     // near the wrap on purpose
   Nanos drain_timeout_ns = kNanosPerSecond;  // wait this long for the last results
   Nanos robot_clock_offset_ns = 1'000'000 * kNanosPerSecond;
   std::uint16_t preset_id = 0;
@@ -60,9 +60,9 @@ Percentiles percentiles(std::vector<std::int64_t> values);
 struct ProbeReport {
   std::uint64_t sent = 0;
   std::uint64_t answered = 0;
-  std::uint64_t lost = 0;         // sent and never answered
-  std::uint64_t duplicates = 0;   // more than one RESULT for a seq
-  std::uint64_t unexpected = 0;   // RESULTs for a seq never sent, undecodable datagrams
+  std::uint64_t lost = 0;        // sent and never answered
+  std::uint64_t duplicates = 0;  // more than one RESULT for a seq
+  std::uint64_t unexpected = 0;  // RESULTs for a seq never sent, undecodable datagrams
   std::uint64_t send_errors = 0;
   // VERSION_REFUSED answers: the sensor speaks another major version
   // (sensor_major.sensor_minor); nothing else will be answered.

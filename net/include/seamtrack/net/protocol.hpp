@@ -41,15 +41,15 @@ inline constexpr std::size_t kHeaderSize = 16;
 inline constexpr std::size_t kMaxDatagramSize = 1472;
 
 enum class MsgType : std::uint8_t {
-  kTrigger = 1,        // robot -> sensor
-  kResult = 2,         // sensor -> robot
-  kConfig = 3,         // robot -> sensor
-  kConfigAck = 4,      // sensor -> robot
-  kStatusRequest = 5,  // robot -> sensor
-  kStatusReply = 6,    // sensor -> robot
-  kHello = 7,          // robot -> sensor
-  kCapabilities = 8,   // sensor -> robot
-  kVersionRefused = 9, // sensor -> robot: answer to a datagram of another major version
+  kTrigger = 1,         // robot -> sensor
+  kResult = 2,          // sensor -> robot
+  kConfig = 3,          // robot -> sensor
+  kConfigAck = 4,       // sensor -> robot
+  kStatusRequest = 5,   // robot -> sensor
+  kStatusReply = 6,     // sensor -> robot
+  kHello = 7,           // robot -> sensor
+  kCapabilities = 8,    // sensor -> robot
+  kVersionRefused = 9,  // sensor -> robot: answer to a datagram of another major version
 };
 std::string_view to_string(MsgType type);
 bool is_known_type(std::uint8_t type);
@@ -79,12 +79,12 @@ enum class ResultStatus : std::uint8_t {
   kNoLine = 1,
   kNoSeam = 2,
   kLowQuality = 3,
-  kError = 4,          // the pipeline failed on this frame
-  kBusy = 16,          // camera still busy with the previous frame; no acquisition
-  kCameraError = 17,   // the backend failed to acquire
-  kCameraTimeout = 18, // no frame within the backend's timeout
-  kBadPreset = 19,     // TRIGGER named a preset the sensor does not have
-  kShuttingDown = 20,  // trigger received while the daemon stops
+  kError = 4,           // the pipeline failed on this frame
+  kBusy = 16,           // camera still busy with the previous frame; no acquisition
+  kCameraError = 17,    // the backend failed to acquire
+  kCameraTimeout = 18,  // no frame within the backend's timeout
+  kBadPreset = 19,      // TRIGGER named a preset the sensor does not have
+  kShuttingDown = 20,   // trigger received while the daemon stops
 };
 std::string_view to_string(ResultStatus status);
 bool is_known_result_status(std::uint8_t status);
@@ -110,13 +110,13 @@ std::string_view to_string(CameraBackend backend);
 // STATUS_REPLY counter slots. Indices are part of the protocol: new counters
 // are appended, none is ever renumbered.
 enum class Counter : std::uint8_t {
-  kDatagramsRx = 0,        // every datagram read from the socket
-  kTriggersRx = 1,         // valid TRIGGERs (each gets exactly one RESULT)
-  kResultsTx = 2,          // RESULTs sent
-  kResultsOk = 3,          // ... with status ok
+  kDatagramsRx = 0,           // every datagram read from the socket
+  kTriggersRx = 1,            // valid TRIGGERs (each gets exactly one RESULT)
+  kResultsTx = 2,             // RESULTs sent
+  kResultsOk = 3,             // ... with status ok
   kResultsNoMeasurement = 4,  // ... no_line, no_seam, low_quality
-  kResultsError = 5,       // ... error, camera_error, camera_timeout, bad_preset, shutting_down
-  kResultsBusy = 6,        // ... busy
+  kResultsError = 5,          // ... error, camera_error, camera_timeout, bad_preset, shutting_down
+  kResultsBusy = 6,           // ... busy
   kDropTruncated = 7,
   kDropOversized = 8,
   kDropBadMagic = 9,
@@ -124,18 +124,18 @@ enum class Counter : std::uint8_t {
   kDropUnknownType = 11,
   kDropBadLength = 12,
   kDropBadField = 13,
-  kDropNotAllowed = 14,    // source address not on the allowlist
+  kDropNotAllowed = 14,  // source address not on the allowlist
   kDropWrongInterface = 15,
   kDropWrongDirection = 16,  // a sensor -> robot message sent to the sensor
-  kSeqGaps = 17,           // triggers the robot sent that never arrived (seq jumps)
-  kSeqStale = 18,          // triggers whose seq is not newer than the last (duplicates, reordering)
+  kSeqGaps = 17,             // triggers the robot sent that never arrived (seq jumps)
+  kSeqStale = 18,  // triggers whose seq is not newer than the last (duplicates, reordering)
   kConfigRx = 19,
   kConfigRefused = 20,
   kTxErrors = 21,
   kNoKernelTimestamp = 22,
   kStatusRx = 23,
   kHelloRx = 24,
-  kQueueOverflow = 25,     // an internal queue was full (the datagram is answered BUSY or dropped)
+  kQueueOverflow = 25,  // an internal queue was full (the datagram is answered BUSY or dropped)
   kCount = 26,
 };
 inline constexpr std::size_t kCounterSlots = 32;  // wire array size; unused slots are 0
@@ -157,10 +157,10 @@ static_assert(sizeof(Trigger) == Trigger::kWireSize);
 struct Result {
   static constexpr MsgType kType = MsgType::kResult;
   static constexpr std::size_t kWireSize = 144;
-  std::int64_t t_send_ns = 0;         // echoed from the TRIGGER (robot clock)
-  std::int64_t t_rx_ns = 0;           // trigger arrival, sensor clock
-  std::int64_t t_tx_ns = 0;           // just before this RESULT was sent, sensor clock
-  std::uint64_t frame = 0;            // sensor frame counter (1, 2, ...); 0 when nothing was acquired
+  std::int64_t t_send_ns = 0;  // echoed from the TRIGGER (robot clock)
+  std::int64_t t_rx_ns = 0;    // trigger arrival, sensor clock
+  std::int64_t t_tx_ns = 0;    // just before this RESULT was sent, sensor clock
+  std::uint64_t frame = 0;     // sensor frame counter (1, 2, ...); 0 when nothing was acquired
   std::int64_t start_offset_ns = 0;   // t_start - t_rx (0 when nothing was acquired)
   std::int64_t seam_offset_ns = 0;    // t_seam - t_rx (0 without a seam)
   std::uint32_t missed_triggers = 0;  // running count: BUSY answers + seq gaps seen
@@ -247,15 +247,15 @@ struct StatusReply {
   static constexpr std::size_t kWireSize = 344;
   std::int64_t t_send_ns = 0;  // echoed
   std::int64_t uptime_ns = 0;
-  std::uint64_t frames = 0;    // frames acquired so far
+  std::uint64_t frames = 0;  // frames acquired so far
   std::uint8_t protocol_major = kVersionMajor;
   std::uint8_t protocol_minor = kVersionMinor;
   std::uint8_t firmware_major = 0;
   std::uint8_t firmware_minor = 0;
   std::uint8_t firmware_patch = 0;
-  std::uint8_t clock_state = 0;       // ClockState
-  std::uint8_t timestamp_source = 0;  // TimestampSource of the last trigger
-  std::uint8_t camera_backend = 0;    // CameraBackend
+  std::uint8_t clock_state = 0;                         // ClockState
+  std::uint8_t timestamp_source = 0;                    // TimestampSource of the last trigger
+  std::uint8_t camera_backend = 0;                      // CameraBackend
   std::array<std::uint64_t, kCounterSlots> counters{};  // indexed by Counter
   // Latency summary over the last `latency_window` frames (ns).
   std::int64_t rx_to_start_p50_ns = 0;
@@ -308,7 +308,7 @@ struct Capabilities {
   std::uint32_t reserved2 = 0;
   std::int64_t exposure_min_ns = 0;
   std::int64_t exposure_max_ns = 0;
-  std::int64_t exposure_ns = 0;  // current
+  std::int64_t exposure_ns = 0;           // current
   std::uint32_t max_trigger_rate_hz = 0;  // at the current ROI, from the readout model
   std::uint32_t reserved1 = 0;
   std::array<char, kSensorIdSize> sensor_id{};  // ASCII, NUL-padded
@@ -348,14 +348,14 @@ bool decode_version_refusal(std::span<const std::uint8_t> datagram, std::uint32_
 
 enum class DecodeStatus : std::uint8_t {
   kOk = 0,
-  kTruncated,         // shorter than a header, or than header_len + payload_len
-  kOversized,         // longer than kMaxDatagramSize
+  kTruncated,  // shorter than a header, or than header_len + payload_len
+  kOversized,  // longer than kMaxDatagramSize
   kBadMagic,
-  kBadMajor,          // another major version
+  kBadMajor,  // another major version
   kUnknownType,
-  kBadLength,         // header_len < 16, payload shorter than the type's 1.0 layout, trailing bytes
-  kBadField,          // a field out of its range (e.g. an unknown status)
-  kWrongType,         // decode_payload<T> called on a packet of another type
+  kBadLength,  // header_len < 16, payload shorter than the type's 1.0 layout, trailing bytes
+  kBadField,   // a field out of its range (e.g. an unknown status)
+  kWrongType,  // decode_payload<T> called on a packet of another type
 };
 std::string_view to_string(DecodeStatus status);
 
@@ -420,6 +420,8 @@ constexpr std::int32_t seq_distance(std::uint32_t a, std::uint32_t b) {
   return static_cast<std::int32_t>(a - b);
 }
 // True when a comes after b (within 2^31 of it).
-constexpr bool seq_newer(std::uint32_t a, std::uint32_t b) { return seq_distance(a, b) > 0; }
+constexpr bool seq_newer(std::uint32_t a, std::uint32_t b) {
+  return seq_distance(a, b) > 0;
+}
 
 }  // namespace seamtrack::net

@@ -56,13 +56,13 @@ enum class TimestampMode : std::uint8_t {
 };
 
 struct UdpOptions {
-  std::string interface;                // SO_BINDTODEVICE when not empty
+  std::string interface;  // SO_BINDTODEVICE when not empty
   std::string bind_address = "0.0.0.0";
   std::uint16_t port = 0;
   TimestampMode timestamps = TimestampMode::kSoftware;
-  int sensor_clock = 1;                 // clockid_t: CLOCK_MONOTONIC (1) or CLOCK_TAI (11)
-  int receive_buffer_bytes = 0;         // SO_RCVBUF when > 0
-  std::vector<std::uint32_t> allowlist; // source addresses accepted; empty: all
+  int sensor_clock = 1;                  // clockid_t: CLOCK_MONOTONIC (1) or CLOCK_TAI (11)
+  int receive_buffer_bytes = 0;          // SO_RCVBUF when > 0
+  std::vector<std::uint32_t> allowlist;  // source addresses accepted; empty: all
   // When SO_BINDTODEVICE is refused (no CAP_NET_RAW), open() fails unless
   // this is set; the endpoint then filters on the arrival interface itself.
   bool allow_unbound_device = false;
@@ -73,15 +73,15 @@ inline constexpr std::size_t kMaxBatch = 32;
 
 struct RxDatagram {
   std::array<std::uint8_t, kRxBufferSize> data{};
-  std::size_t size = 0;         // bytes received (at most kRxBufferSize)
-  bool truncated = false;       // the datagram was larger than the buffer
+  std::size_t size = 0;    // bytes received (at most kRxBufferSize)
+  bool truncated = false;  // the datagram was larger than the buffer
   SocketAddress source;
-  int ifindex = 0;              // arrival interface (0 if unknown)
-  bool allowed = true;          // source on the allowlist
-  bool on_interface = true;     // arrived on the configured interface (or none configured)
-  Nanos t_rx_ns = 0;            // sensor clock
+  int ifindex = 0;           // arrival interface (0 if unknown)
+  bool allowed = true;       // source on the allowlist
+  bool on_interface = true;  // arrived on the configured interface (or none configured)
+  Nanos t_rx_ns = 0;         // sensor clock
   TimestampSource t_rx_source = TimestampSource::kUser;
-  Nanos t_rx_hw_raw_ns = 0;     // raw NIC stamp (0 if none)
+  Nanos t_rx_hw_raw_ns = 0;  // raw NIC stamp (0 if none)
   std::span<const std::uint8_t> bytes() const { return {data.data(), size}; }
 };
 
