@@ -34,7 +34,7 @@ constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
 // mean the target is met and held.
 constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], 0.020, 0.070},
-                                        {0.012, 0.025, kSeamTargetMm[2]},
+                                        {kSeamTargetMm[0], 0.025, kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {0.016, 0.032, kSeamTargetMm[2]}};
 constexpr double kAlphaRmsTolDeg[3] = {0.1, 0.2, 0.3};

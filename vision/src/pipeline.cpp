@@ -76,8 +76,14 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   }
   build_profile(stripe, table_, profile);
   segmenter_.segment(profile, segments);
-  return measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
-                      detail ? &detail->features : nullptr);
+  SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
+                                      detail ? &detail->features : nullptr);
+  // The seam's column is where the camera sees p_S (exact projection): the
+  // profile's own columns need not run monotonically in y_S near a step.
+  if (seam.status == SeamStatus::kOk || seam.status == SeamStatus::kLowQuality) {
+    if (const auto uv = config_.sensor.project_S(seam.p_S)) seam.column = uv->x();
+  }
+  return seam;
 }
 
 }  // namespace seamtrack::vision

@@ -21,6 +21,7 @@ std::string SeamParams::validate() const {
     return "max_end_asymmetry_mm and end_depth_tol_mm must be positive";
   if (!(min_coverage >= 0.0 && min_coverage < full_coverage && full_coverage <= 1.0))
     return "coverage limits must satisfy 0 <= min_coverage < full_coverage <= 1";
+  if (!laser_origin_yz_mm.allFinite()) return "laser_origin_yz_mm must be finite";
   if (!(quality_threshold >= 0.0 && quality_threshold <= 1.0))
     return "quality_threshold must be in 0..1";
   return {};
@@ -187,8 +188,40 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
         const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
+        const Segment& upper = a_upper ? a : b;
         const Segment& lower = a_upper ? b : a;
-        const Eigen::Vector2d edge = a_upper ? edge_a : edge_b;
+        // Where along the plates (coordinate s = t . p) the edge lies. The
+        // upper plate's edge is always lit and seen: it lies between the
+        // plate's last column and the next one. The inner corner lies
+        // between the lower plate's first column and the one before, if the
+        // step face is lit (no laser shadow hides the corner: the face turns
+        // towards the laser origin); then both intervals hold the seam and
+        // their intersection is the sharper one.
+        const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
+        const double a_end = t.dot(a.end), b_start = t.dot(b.start);
+        double e_lo = a_upper ? a_end : b_start - pb, e_hi = a_upper ? a_end + pa : b_start;
+        const double c_lo = a_upper ? b_start - pb : a_end, c_hi = a_upper ? b_start : a_end + pa;
+        const Eigen::Vector2d e_mid = a_upper ? Eigen::Vector2d(a.end + 0.5 * pa * a.dir)
+                                              : Eigen::Vector2d(b.start - 0.5 * pb * b.dir);
+        const Eigen::Vector2d out_of_face =
+            a_upper ? t : Eigen::Vector2d(-t);  // towards the lower plate
+        const bool face_lit = out_of_face.dot(p.laser_origin_yz_mm - e_mid) > 0.0;
+        if (face_lit && std::max(e_lo, c_lo) < std::min(e_hi, c_hi)) {
+          e_lo = std::max(e_lo, c_lo);
+          e_hi = std::min(e_hi, c_hi);
+        }
+        const double s_edge = 0.5 * (e_lo + e_hi);
+        const double td = t.dot(upper.dir);
+        const Eigen::Vector2d edge =
+            std::abs(td) > 1e-9
+                ? Eigen::Vector2d(upper.centroid +
+                                  upper.dir * ((s_edge - t.dot(upper.centroid)) / td))
+                : Eigen::Vector2d(a_upper ? edge_a : edge_b);
+        if (a_upper) {
+          edge_a = edge;
+        } else {
+          edge_b = edge;
+        }
         if (!intersect(edge, n_yz, lower.centroid, lower.dir, &point)) {
           ch.found = false;
           break;

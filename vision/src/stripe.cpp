@@ -582,6 +582,57 @@ void StripeExtractor::select_by_continuity(int w) {
     choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
     s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
   }
+  constexpr float kFillMinContrastRatio = 0.6f;
+  constexpr float kFillMaxWidthRatio = 1.4f;
+  constexpr int kFillRun = 4;
+  // A step in the profile (a lap or butt plate edge): the DP pays the
+  // capped jump or, cheaper, leaves the column at the step empty ("none"
+  // restarts without continuity cost), so the last column of one plate was
+  // always lost, and with it the plate edge's position. A one-column hole
+  // between two chosen columns that differ by more than the free jump gets
+  // back its candidate that continues one of them (within jump_free_px,
+  // the nearer one when both do).
+  for (int c = 1; params_.fill_step_holes && c + 1 < w; ++c) {
+    if (choice_[static_cast<std::size_t>(c)] >= 0) continue;
+    const int kl = choice_[static_cast<std::size_t>(c - 1)];
+    const int kr = choice_[static_cast<std::size_t>(c + 1)];
+    if (kl < 0 || kr < 0) continue;
+    const int row_l = row_of(c - 1, kl), row_r = row_of(c + 1, kr);
+    if (static_cast<float>(std::abs(row_l - row_r)) <= jump_free) continue;
+    // Both sides must be lines: kFillRun continuous chosen columns each.
+    const auto run_ok = [&](int from, int step) {
+      for (int i = 0; i + 1 < kFillRun; ++i) {
+        const int c0 = from + i * step, c1 = c0 + step;
+        if (c1 < 0 || c1 >= w) return false;
+        const int k0 = choice_[static_cast<std::size_t>(c0)],
+                  k1 = choice_[static_cast<std::size_t>(c1)];
+        if (k0 < 0 || k1 < 0 ||
+            static_cast<float>(std::abs(row_of(c0, k0) - row_of(c1, k1))) > jump_free)
+          return false;
+      }
+      return true;
+    };
+    if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) continue;
+    int best = -1;
+    float best_d = jump_free;
+    for (int k = 0; k < cand_count_[static_cast<std::size_t>(c)]; ++k) {
+      const int dl = std::abs(row_of(c, k) - row_l), dr = std::abs(row_of(c, k) - row_r);
+      // Only a candidate as strong and as narrow as the line it continues
+      // (a dim, wide one is a steep face or noise, never a plate's end).
+      const Candidate& q = cand_[static_cast<std::size_t>(c * kmax_ + k)];
+      const Candidate& nb =
+          cand_[static_cast<std::size_t>(dl <= dr ? (c - 1) * kmax_ + kl : (c + 1) * kmax_ + kr)];
+      if (q.contrast < kFillMinContrastRatio * nb.contrast ||
+          q.width_px > kFillMaxWidthRatio * nb.width_px)
+        continue;
+      const auto d = static_cast<float>(std::min(dl, dr));
+      if (d <= best_d) {
+        best_d = d;
+        best = k;
+      }
+    }
+    if (best >= 0) choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(best);
+  }
 }
 
 template <typename T>

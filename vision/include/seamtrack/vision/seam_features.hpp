@@ -59,7 +59,11 @@ struct SeamParams {
   double min_coverage = 0.6;          // q_coverage 0 at or below this fraction of explained points
   double full_coverage = 0.85;        // q_coverage 1 at or above
   double quality_threshold = 0.5;     // below: status low_quality
-  std::string validate() const;       // empty when valid, else the reason
+  // lap: the laser fan's origin in the laser plane (y_S, z_S), mm; tells a
+  // lit step face (the lower plate visible up to the inner corner) from one
+  // in the laser's shadow. The simulated sensor's fan starts 100 mm before S.
+  Eigen::Vector2d laser_origin_yz_mm{0.0, -100.0};
+  std::string validate() const;  // empty when valid, else the reason
 };
 
 // What the measurement was made from (for overlays, tests and diagnosis).

@@ -82,7 +82,11 @@ struct StripeParams {
   double jump_cost_max = 1.5;
   double none_cost = 0.9;
   int min_run_columns = 3;  // shorter runs of valid columns are dropped
-  bool use_simd = true;     // false: the portable scalar candidate pass (same result)
+  // A one-column hole at a row step (the DP leaves the step column empty as
+  // the cheaper path) gets back a candidate that continues one side, as
+  // strong and narrow as that side's line: the plate edge's last column.
+  bool fill_step_holes = true;
+  bool use_simd = true;  // false: the portable scalar candidate pass (same result)
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
