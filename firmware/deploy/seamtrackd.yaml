@@ -17,8 +17,10 @@ realtime:
   policy: warn               # off | warn | fatal
   trigger_priority: 80       # SCHED_FIFO
   worker_priority: 70
-  trigger_cpu: 1             # isolate this CPU for the trigger thread (isolcpus / systemd)
-  worker_cpu: 0
+  trigger_cpu: 1             # isolate this CPU for the trigger thread (isolcpus / systemd),
+                             # and steer the robot NIC's interrupt to it (firmware/README.md)
+  readout_cpu: 1             # the readout thread; absent: worker_cpu
+  worker_cpu: 0              # the vision thread
   lock_memory: true
 
 camera:

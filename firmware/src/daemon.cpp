@@ -797,7 +797,7 @@ void Daemon::start() {
   auto f_read = p_read.get_future();
   auto f_vis = p_vis.get_future();
   d.readout_thread = std::thread([&d, p = std::move(p_read), &rt]() mutable {
-    p.set_value(d.realtime_setup("st-readout", rt.worker_priority, rt.worker_cpu));
+    p.set_value(d.realtime_setup("st-readout", rt.worker_priority, rt.readout_cpu));
     d.readout_loop();
   });
   d.vision_thread = std::thread([&d, p = std::move(p_vis), &rt]() mutable {

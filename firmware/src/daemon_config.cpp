@@ -187,7 +187,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   // ---- realtime ----
   if (const auto rt = root.find("realtime")) {
     rt->reject_unknown_keys({"policy", "trigger_priority", "worker_priority", "trigger_cpu",
-                             "worker_cpu", "lock_memory"});
+                             "worker_cpu", "readout_cpu", "lock_memory"});
     const std::string pol = rt->get_string("policy", "warn");
     if (pol == "off") {
       c.realtime.policy = RealtimePolicy::kOff;
@@ -212,6 +212,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     };
     c.realtime.trigger_cpu = cpu("trigger_cpu");
     c.realtime.worker_cpu = cpu("worker_cpu");
+    c.realtime.readout_cpu = rt->find("readout_cpu") ? cpu("readout_cpu") : c.realtime.worker_cpu;
     c.realtime.lock_memory = rt->get_bool("lock_memory", true);
   }
 

@@ -39,6 +39,14 @@ void set_other() {
   sched_param p{};
   pthread_setschedparam(pthread_self(), SCHED_OTHER, &p);
 }
+// Pins the calling thread to one CPU; the previous mask goes to *previous.
+bool pin_to(int cpu, cpu_set_t* previous) {
+  if (pthread_getaffinity_np(pthread_self(), sizeof *previous, previous) != 0) return false;
+  cpu_set_t one;
+  CPU_ZERO(&one);
+  CPU_SET(cpu, &one);
+  return pthread_setaffinity_np(pthread_self(), sizeof one, &one) == 0;
+}
 
 template <class F>
 Percentiles collect(const std::vector<ProbeSample>& s, bool ok_only, F field) {
@@ -138,10 +146,16 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
     }
   });
 
+  // Only the sender is pinned (after the receiver started, which keeps the
+  // caller's mask). A refused pin is reported after the receiver is joined.
+  cpu_set_t previous_mask;
+  CPU_ZERO(&previous_mask);
+  const bool pinned = o.sender_cpu >= 0 && pin_to(o.sender_cpu, &previous_mask);
+  const bool pin_failed = o.sender_cpu >= 0 && !pinned;
   const Nanos period = static_cast<Nanos>(std::llround(1e9 / o.rate_hz));
   const Nanos t0 = clock_now_ns(CLOCK_MONOTONIC) + 10 * kNanosPerMilli;
   std::array<std::uint8_t, kHeaderSize + Trigger::kWireSize> buf;
-  for (std::uint64_t k = 0; k < o.count; ++k) {
+  for (std::uint64_t k = 0; k < o.count && !pin_failed; ++k) {
     const Nanos due = t0 + static_cast<Nanos>(k) * period;
     timespec ts{static_cast<time_t>(due / kNanosPerSecond),
                 static_cast<long>(due % kNanosPerSecond)};
@@ -167,6 +181,12 @@ bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
   ep->shutdown();
   receiver.join();
   if (o.realtime_priority > 0) set_other();
+  if (pinned) pthread_setaffinity_np(pthread_self(), sizeof previous_mask, &previous_mask);
+  if (pin_failed) {
+    if (error != nullptr)
+      *error = "cannot pin the probe's sender to CPU " + std::to_string(o.sender_cpu);
+    return false;
+  }
   r.answered = answered.load();
   r.lost = r.sent - std::min(r.sent, r.answered);
   return true;

@@ -44,6 +44,18 @@ TEST(DaemonConfig, ExampleDeployConfigIsValidApartFromItsSensorPath) {
   EXPECT_EQ(c.presets[0].joint, JointType::kFillet);
 }
 
+TEST(DaemonConfig, ReadoutThreadFollowsTheVisionCpuUnlessGivenItsOwn) {
+  const DaemonConfig follows =
+      config_from_yaml(std::string(kGood) + "realtime: {trigger_cpu: 1, worker_cpu: 0}\n");
+  EXPECT_EQ(follows.realtime.trigger_cpu, 1);
+  EXPECT_EQ(follows.realtime.worker_cpu, 0);
+  EXPECT_EQ(follows.realtime.readout_cpu, 0);
+  const DaemonConfig own = config_from_yaml(
+      std::string(kGood) + "realtime: {trigger_cpu: 1, readout_cpu: 1, worker_cpu: 0}\n");
+  EXPECT_EQ(own.realtime.readout_cpu, 1);
+  EXPECT_EQ(config_from_yaml(kGood).realtime.readout_cpu, -1);
+}
+
 struct BadCase {
   const char* yaml;
   const char* key;
@@ -74,6 +86,8 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
        "realtime.policy", "off, warn or fatal"},
       {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {trigger_priority: 120}\n",
        "realtime.trigger_priority", "1..99"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {readout_cpu: -3}\n",
+       "realtime.readout_cpu", "-1 (not pinned) or 0..1023"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {joint: corner}\n", "vision.joint",
        "butt"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {stripe_method: magic}\n",

@@ -31,8 +31,9 @@ struct RealtimeConfig {
   int trigger_priority = 80;  // SCHED_FIFO, trigger thread
   int worker_priority = 70;   // readout and vision threads
   int trigger_cpu = -1;       // -1: not pinned
-  int worker_cpu = -1;
-  bool lock_memory = true;  // mlockall
+  int worker_cpu = -1;        // vision thread
+  int readout_cpu = -1;       // readout thread; the config's default is worker_cpu
+  bool lock_memory = true;    // mlockall
 };
 
 struct AravisConfig {

@@ -37,6 +37,13 @@ struct ProbeOptions {
   // controller's cycle would (a late SCHED_OTHER sender catches up in bursts,
   // and a burst meets a busy camera). Fails the probe when refused.
   int realtime_priority = 0;
+  // >= 0: the sender thread runs on this CPU only. On loopback the sender's
+  // CPU also runs the kernel's receive path for the trigger (where the
+  // receive timestamp is taken and the daemon's trigger thread is woken),
+  // the part a NIC interrupt plays on a sensor computer: pinning the sender
+  // to the trigger thread's CPU measures the daemon as it runs with the
+  // NIC's interrupt steered to that CPU (firmware/README.md).
+  int sender_cpu = -1;
 };
 
 struct ProbeSample {
