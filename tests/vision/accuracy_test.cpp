@@ -36,7 +36,7 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], 0.020, 0.070},
                                         {kSeamTargetMm[0], 0.025, kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-                                        {0.016, 0.032, kSeamTargetMm[2]}};
+                                        {kSeamTargetMm[0], 0.016, kSeamTargetMm[2]}};
 constexpr double kAlphaRmsTolDeg[3] = {0.1, 0.2, 0.3};
 // No silent wrong answer (issue 4: on the hard set; held on every set).
 constexpr int kWrongTol[3] = {0, 0, 0};

@@ -261,6 +261,32 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       b.chain = chain_id;
     }
   }
+  // 5. Ends: a segment's first or last points that leave its line (a steep
+  // face's first points merged into a plate or wall within split_tol_mm:
+  // the land below a V-groove wall, a step face) are dropped while they lie
+  // farther than kTrimSigmas times the RMS of the rest, and farther than
+  // kTrimFloorMm, from the line through the rest; at most kMaxTrim per end.
+  constexpr double kTrimSigmas = 3.0;
+  constexpr double kTrimFloorMm = 0.003;
+  constexpr int kMaxTrim = 3;
+  for (int i = 0; i < out.count; ++i) {
+    Segment& s = out.seg[static_cast<std::size_t>(i)];
+    const int chain_id = s.chain;
+    for (int end = 0; end < 2; ++end) {
+      for (int t = 0; t < kMaxTrim; ++t) {
+        if (inliers(s.first, s.last, mask) <= params_.min_points) break;
+        int k = end == 0 ? s.first : s.last;
+        while (!mask[k]) k += end == 0 ? 1 : -1;
+        const Segment rest =
+            end == 0 ? fit_masked(pr, k + 1, s.last, mask) : fit_masked(pr, s.first, k - 1, mask);
+        const double r = std::abs(rest.distance(pr.yz(k)));
+        if (r <= std::max(kTrimSigmas * rest.rms_mm, kTrimFloorMm)) break;
+        mask[k] = 0;
+        s = rest;
+        s.chain = chain_id;
+      }
+    }
+  }
   return out.count;
 }
 

@@ -299,8 +299,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // faces, and the asymmetry lowers q_geometry below.
       const double ha = n_yz.dot(edge_a - x), hb = n_yz.dot(edge_b - x);  // height above x
       // Ends at about one depth (column quantisation): their mean depth.
-      const double h_root = std::max(
-          0.0, std::abs(ha - hb) <= p.end_depth_tol_mm ? 0.5 * (ha + hb) : std::min(ha, hb));
+      // Each face's end lies between its last sampled column and the next
+      // one: a height interval per face (of its own width: the faces differ
+      // in slope). Where the two overlap, the root's height lies in both:
+      // the middle of their intersection.
+      const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
+      const double ha0 = n_yz.dot(a.end - x), ha1 = n_yz.dot(a.end + pa * a.dir - x);
+      const double hb0 = n_yz.dot(b.start - x), hb1 = n_yz.dot(b.start - pb * b.dir - x);
+      const double lo = std::max(std::min(ha0, ha1), std::min(hb0, hb1));
+      const double hi = std::min(std::max(ha0, ha1), std::max(hb0, hb1));
+      const double h_root =
+          std::max(0.0, lo <= hi ? 0.5 * (lo + hi)
+                                 : (std::abs(ha - hb) <= p.end_depth_tol_mm ? 0.5 * (ha + hb)
+                                                                            : std::min(ha, hb)));
       const Eigen::Vector2d ea = ha > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
       const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
       gap = std::abs((eb - ea).dot(t));
