@@ -277,6 +277,10 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (inliers(s.first, s.last, mask) <= params_.min_points) break;
         int k = end == 0 ? s.first : s.last;
         while (!mask[k]) k += end == 0 ? 1 : -1;
+        // Cheap screen against the line through all points (the end point
+        // pulls that line towards itself, so this never trims more); the
+        // refit without it decides.
+        if (std::abs(s.distance(pr.yz(k))) <= std::max(kTrimSigmas * s.rms_mm, kTrimFloorMm)) break;
         const Segment rest =
             end == 0 ? fit_masked(pr, k + 1, s.last, mask) : fit_masked(pr, s.first, k - 1, mask);
         const double r = std::abs(rest.distance(pr.yz(k)));
@@ -286,6 +290,43 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         s.chain = chain_id;
       }
     }
+  }
+  // 6. Ends, the other way: points just beyond a segment's end that step 3
+  // dropped with a short piece (a plate's last columns cut off together
+  // with a few points of a steep face, under speckle) come back while they
+  // lie within kGrowSigmas times the segment's RMS (at least kTrimFloorMm)
+  // of its line; never past a missing column run that starts a new chain
+  // or into a neighbour's points; only on lines within kGrowMaxTiltDeg of
+  // the y_S axis.
+  constexpr double kGrowSigmas = 3.0;
+  constexpr double kGrowMaxTiltDeg = 20.0;
+  for (int i = 0; i < out.count; ++i) {
+    Segment& s = out.seg[static_cast<std::size_t>(i)];
+    // Only plates facing the sensor: a steep wall's end meets its land or
+    // root face at a shallow angle, whose first points lie within noise of
+    // the wall's line.
+    if (std::abs(s.dir.y()) > std::sin(kGrowMaxTiltDeg * M_PI / 180.0)) continue;
+    const int chain_id = s.chain;
+    const int limit_hi = i + 1 < out.count ? out.seg[static_cast<std::size_t>(i + 1)].first : n;
+    const int limit_lo = i > 0 ? out.seg[static_cast<std::size_t>(i - 1)].last : -1;
+    const double grow_tol = std::max(kGrowSigmas * s.rms_mm, kTrimFloorMm);
+    int last = s.last, first = s.first;
+    while (last + 1 < limit_hi && !mask[last + 1] &&
+           pr.column[static_cast<std::size_t>(last + 1)] -
+                   pr.column[static_cast<std::size_t>(last)] <=
+               static_cast<float>(params_.max_gap_columns + 1) &&
+           std::abs(s.distance(pr.yz(last + 1))) <= grow_tol)
+      ++last;
+    while (first - 1 > limit_lo && !mask[first - 1] &&
+           pr.column[static_cast<std::size_t>(first)] -
+                   pr.column[static_cast<std::size_t>(first - 1)] <=
+               static_cast<float>(params_.max_gap_columns + 1) &&
+           std::abs(s.distance(pr.yz(first - 1))) <= grow_tol)
+      --first;
+    if (last == s.last && first == s.first) continue;
+    for (int k = first; k <= last; ++k) mask[k] = 1;
+    s = fit_masked(pr, first, last, mask);
+    s.chain = chain_id;
   }
   return out.count;
 }
