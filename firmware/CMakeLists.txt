@@ -1,7 +1,8 @@
 # seamtrack::firmware (DESIGN.md section 1): camera backends, real-time
 # set-up, configuration and the daemon core; `seamtrackd` is its executable.
 set(firmware_sources
-  src/camera.cpp src/sim_camera.cpp src/realtime.cpp src/daemon_config.cpp src/daemon.cpp)
+  src/camera.cpp src/sim_camera.cpp src/sim_pose_channel.cpp src/realtime.cpp src/daemon_config.cpp
+  src/daemon.cpp)
 set(firmware_private_deps Threads::Threads)
 if(SEAMTRACK_WITH_ARAVIS)
   list(APPEND firmware_sources src/aravis_camera.cpp)

@@ -26,15 +26,18 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include "command.hpp"
 #include "seamtrack/calib/delay.hpp"
+#include "seamtrack/firmware/sim_pose_channel.hpp"
 #include "seamtrack/robot/procedures.hpp"
 #include "seamtrack/robot/sensor_client.hpp"
 #include "seamtrack/robot/sim_run.hpp"
@@ -123,7 +126,7 @@ class RenderCamera : public robot::SimCamera {
 };
 
 struct DemoArgs {
-  std::string procedure = "teach-known";
+  std::string procedure;  // empty: teach-known with both sync modes (the main job)
   std::string scenario;
   std::string camera = "render";
   std::string out = "demo_out";
@@ -493,28 +496,25 @@ Transform daemon_pose(const Transform& T_B_S0, double v_mm_s, double amp_mm, dou
   return T;
 }
 
-int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
-                 const robot::Kinematics& kin, const std::filesystem::path& exe,
-                 const std::filesystem::path& dir, const std::string& tag,
-                 const robot::SeamCurve& seam, const Transform& T_line, double v, double amp,
-                 double period, double duration_s, const robot::SyncParams& sync, double loss,
-                 std::unique_ptr<robot::SensorClient>* out_client, Transform* out_T0) {
-  // Free port: bind port 0, read it, close (the daemon binds it next).
-  std::uint16_t port = 0;
-  {
-    net::UdpOptions o;
-    o.bind_address = "127.0.0.1";
-    o.allow_unbound_device = true;
-    std::string e;
-    auto ep = net::UdpEndpoint::open(o, &e);
-    if (!ep) throw std::runtime_error("no UDP port: " + e);
-    port = ep->port();
-  }
-  const double lead_s = 2.0;  // daemon start-up margin before S reaches L1
-  const Nanos t0 = net::clock_now_ns(CLOCK_MONOTONIC) + static_cast<Nanos>(lead_s * 1e9);
-  Transform T0 = T_line;
-  T0.translation() -= T_line.linear() * Eigen::Vector3d(v * ns_to_s(t0), 0.0, 0.0);
-  *out_T0 = T0;
+// A free loopback UDP port: bind port 0, read it, close (the daemon binds it next).
+std::uint16_t free_udp_port() {
+  net::UdpOptions o;
+  o.bind_address = "127.0.0.1";
+  o.allow_unbound_device = true;
+  std::string e;
+  auto ep = net::UdpEndpoint::open(o, &e);
+  if (!ep) throw std::runtime_error("no UDP port: " + e);
+  return ep->port();
+}
+
+// The daemon's vision scenario (the seam fixed in B, T_B_S_ref its reference
+// pose) and config (sim camera, real pace, the scenario's camera timing);
+// sim_motion: the YAML lines of the sim camera's motion (the formula, or the
+// pose channel). Returns the config file.
+std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const std::string& tag,
+                                         const robot::SimScenario& sc, const SensorModel& sensor,
+                                         const robot::SeamCurve& seam, const Transform& T_B_S_ref,
+                                         std::uint16_t port, const std::string& sim_motion) {
   // A seam of one straight piece is placed as a straight seam (T_B_W: the
   // renderer's fast exact section); a curved one as a path. The plates end
   // kDemoPlateHalfWidthMm from the seam: wider than the 13 mm field of view
@@ -538,7 +538,7 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
     f.precision(17);
     f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(sc.joint)
       << ", gap_mm: " << sc.gap_mm << ", half_width_mm: " << kDemoPlateHalfWidthMm << "}\n"
-      << placement << "T_B_S: " << yaml_transform(T0) << "\ncheck_field_of_view: false\n"
+      << placement << "T_B_S: " << yaml_transform(T_B_S_ref) << "\ncheck_field_of_view: false\n"
       << "image: {roi: {x: " << sensor.roi.x << ", y: " << sensor.roi.y
       << ", width: " << sensor.roi.width << ", height: " << sensor.roi.height << "}}\n";
   }
@@ -554,10 +554,44 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
       << "}\n  exposure_us: 100\n  sim:\n    pace: real\n    start_latency_us: "
       << ns_to_us(sc.timing.camera_start_latency_ns)
       << "\n    start_jitter_us: " << ns_to_us(sc.timing.sensor_jitter_ns)
-      << "\n    scenario: " << scen.filename().string() << "\n    motion: {speed_mm_s: " << v
-      << ", weave_amplitude_mm: " << amp << ", weave_period_s: " << period << "}\n"
-      << "vision: {joint: " << to_string(sc.joint) << "}\n";
+      << "\n    scenario: " << scen.filename().string() << "\n"
+      << sim_motion << "vision: {joint: " << to_string(sc.joint) << "}\n";
   }
+  return cfg;
+}
+
+// --loss F: half on triggers, half on results; a hash of (seed, seq,
+// direction) so that the two are independent and the run repeatable.
+void install_loss(robot::SensorClientOptions& co, std::uint64_t seed, double loss) {
+  if (!(loss > 0.0)) return;
+  auto lost = [seed, p = 0.5 * loss](std::uint32_t seq, std::uint64_t way) {
+    std::uint64_t x = seed * 0x9E3779B97F4A7C15ull + seq * 0xBF58476D1CE4E5B9ull + way;
+    x ^= x >> 31;
+    x *= 0x94D049BB133111EBull;
+    x ^= x >> 29;
+    return static_cast<double>(x >> 11) * 0x1.0p-53 < p;
+  };
+  co.drop_trigger = [lost](std::uint32_t seq) { return lost(seq, 1); };
+  co.drop_result = [lost](std::uint32_t seq) { return lost(seq, 2); };
+}
+
+int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
+                 const robot::Kinematics& kin, const std::filesystem::path& exe,
+                 const std::filesystem::path& dir, const std::string& tag,
+                 const robot::SeamCurve& seam, const Transform& T_line, double v, double amp,
+                 double period, double duration_s, const robot::SyncParams& sync, double loss,
+                 std::unique_ptr<robot::SensorClient>* out_client, Transform* out_T0) {
+  const std::uint16_t port = free_udp_port();
+  const double lead_s = 2.0;  // daemon start-up margin before S reaches L1
+  const Nanos t0 = net::clock_now_ns(CLOCK_MONOTONIC) + static_cast<Nanos>(lead_s * 1e9);
+  Transform T0 = T_line;
+  T0.translation() -= T_line.linear() * Eigen::Vector3d(v * ns_to_s(t0), 0.0, 0.0);
+  *out_T0 = T0;
+  std::ostringstream motion;
+  motion.precision(17);
+  motion << "    motion: {speed_mm_s: " << v << ", weave_amplitude_mm: " << amp
+         << ", weave_period_s: " << period << "}\n";
+  const auto cfg = write_daemon_files(dir, tag, sc, sensor, seam, T0, port, motion.str());
   Daemon d;
   std::string why;
   if (!start_daemon(exe, cfg, d, &why)) throw std::runtime_error(why);
@@ -568,19 +602,7 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   co.sync = sync;
   co.result_log_capacity = 1 << 14;
   co.tracker.result_timeout_ns = kDemoResultTimeoutNs;
-  if (loss > 0.0) {
-    // Half the loss on triggers, half on results; a hash of (seed, seq,
-    // direction) so that the two are independent and the run repeatable.
-    auto lost = [seed = sc.seed, p = 0.5 * loss](std::uint32_t seq, std::uint64_t way) {
-      std::uint64_t x = seed * 0x9E3779B97F4A7C15ull + seq * 0xBF58476D1CE4E5B9ull + way;
-      x ^= x >> 31;
-      x *= 0x94D049BB133111EBull;
-      x ^= x >> 29;
-      return static_cast<double>(x >> 11) * 0x1.0p-53 < p;
-    };
-    co.drop_trigger = [lost](std::uint32_t seq) { return lost(seq, 1); };
-    co.drop_result = [lost](std::uint32_t seq) { return lost(seq, 2); };
-  }
+  install_loss(co, sc.seed, loss);
   std::string e;
   auto client = robot::SensorClient::open(co, kin, &e);
   if (!client) throw std::runtime_error("sensor client: " + e);
@@ -762,25 +784,44 @@ int run_teach_udp(const DemoArgs& a) {
   return 0;
 }
 
-// The trajectory engineer's closed-loop procedures (procedures.hpp), wired to
-// the stepwise simulator: robot servo, sensor timing, camera, per-frame sync.
-int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
+// What a closed-loop procedure run needs, in process or over UDP.
+struct ProcedureSetup {
+  std::filesystem::path file;
+  robot::SimScenario sc;
+  std::unique_ptr<robot::Kinematics> kin;  // the controller keeps a reference
+  SensorModel sensor;
+  robot::ProcedureOptions po;
+  robot::JointVector q_start = robot::JointVector::Zero();
+  std::vector<Eigen::Vector3d> truth;       // the true seam, 0.25 mm apart, 20 mm beyond both ends
+  Transform T_mid = Transform::Identity();  // a reference pose over the middle of the seam
+};
+
+// Returns 0, or the exit code after printing why.
+int procedure_setup(const DemoArgs& a, robot::Procedure proc, ProcedureSetup* out) {
+  ProcedureSetup& ps = *out;
   // Defaults: the seams of robot/TRAJECTORY.md (10 mm bends to teach, the
   // gentle S to track).
   const bool track =
       proc == robot::Procedure::kTrackKnown || proc == robot::Procedure::kTrackUnknown;
-  const std::filesystem::path file =
-      a.scenario.empty() ? robot::scenario_dir() / (track ? "gentle_s.yaml" : "s_curve_10.yaml")
-                         : std::filesystem::path(a.scenario);
-  robot::SimScenario sc = robot::load_sim_scenario(file);
+  ps.file = a.scenario.empty()
+                ? robot::scenario_dir() / (track ? "gentle_s.yaml" : "s_curve_10.yaml")
+                : std::filesystem::path(a.scenario);
+  ps.sc = robot::load_sim_scenario(ps.file);
+  robot::SimScenario& sc = ps.sc;
   if (a.loss > 0.0) {
     sc.timing.trigger_loss = 0.5 * a.loss;
     sc.timing.result_loss = 0.5 * a.loss;
   }
-  const robot::Kinematics kin(robot::load_robot_model(sc.robot_model));
-  SensorModel sensor = load_sensor_model(sc.sensor_model);
-  if (sc.roi) sensor.roi = *sc.roi;
-  robot::ProcedureOptions po;
+  if (a.camera != "render" && a.camera != "ideal") {
+    std::fprintf(stderr, "seamtrack demo: --camera must be render or ideal, got '%s'\n",
+                 a.camera.c_str());
+    return 2;
+  }
+  ps.kin = std::make_unique<robot::Kinematics>(robot::load_robot_model(sc.robot_model));
+  const robot::Kinematics& kin = *ps.kin;
+  ps.sensor = load_sensor_model(sc.sensor_model);
+  if (sc.roi) ps.sensor.roi = *sc.roi;
+  robot::ProcedureOptions& po = ps.po;
   po.procedure = proc;
   po.motion.velocity_mm_s = sc.motion.speed_mm_s > 0.0 ? sc.motion.speed_mm_s : 250.0;
   po.tool = robot::default_tool_geometry();
@@ -828,49 +869,22 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
                  std::string(to_string(proc)).c_str());
     return 1;
   }
-  robot::SyncParams sync;
-  sync.T_N_S = sc.T_N_S;
-  // d_net: the scenario's wire delay plus half its jitter (what `seamtrack calib delay` measures).
-  sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
-  std::unique_ptr<robot::SimCamera> cam;
-  if (a.camera == "ideal") {
-    cam = std::make_unique<robot::IdealCamera>(sensor, sc.seam, sc.measurement_noise_mm,
-                                               sc.seed + 17);
-  } else {
-    Transform T_mid = Transform::Identity();
-    T_mid.linear().col(0) = (motion.L2() - motion.L1()).normalized();
-    T_mid.linear().col(2) = sc.seam.T_B_P().linear().col(2);
-    T_mid.linear().col(1) = T_mid.linear().col(2).cross(T_mid.linear().col(0));
-    T_mid.translation() = sc.seam.point_B(0.5 * sc.seam.length_mm());
-    cam = std::make_unique<RenderCamera>(sensor, sc, T_mid);
-  }
-  robot::StepSimulator sim(sc, sensor, kin, *cam, sync, *q_start);
-  robot::ProcedureIo io;
-  io.robot_step = [&](const robot::JointVector& q_d, const robot::JointVector&) {
-    return sim.robot_step(q_d);
-  };
-  io.sensor_cycle = [&](std::vector<robot::SeamLocation>& arrived) { sim.sensor_cycle(arrived); };
-  io.true_T_B_N = [&]() { return sim.true_T_B_N(); };
-  std::vector<Eigen::Vector3d> truth;
+  ps.q_start = *q_start;
   for (double s = -20.0; s <= sc.seam.length_mm() + 20.0; s += 0.25)
-    truth.push_back(sc.seam.point_B(s));
-  std::printf("seamtrack demo (procedure %s): %s\n", std::string(to_string(proc)).c_str(),
-              file.string().c_str());
-  std::printf(
-      "  mode: IN-PROCESS closed loop (stepwise robot simulator, %s camera, per-frame sync)\n",
-      a.camera.c_str());
-  const robot::ProcedureReport rep = robot::run_procedure(po, kin, *q_start, io, truth);
-  const auto& st = sim.tracker().stats();
-  std::printf(
-      "  triggers sent %llu, results %llu (ok %llu), lost %llu, latency p50 %.3f ms, p99 %.3f ms\n",
-      static_cast<unsigned long long>(st.triggers_sent),
-      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
-      static_cast<unsigned long long>(st.lost), ns_to_ms(sim.tracker().latency_percentile(50)),
-      ns_to_ms(sim.tracker().latency_percentile(99)));
+    ps.truth.push_back(sc.seam.point_B(s));
+  ps.T_mid.linear().col(0) = (motion.L2() - motion.L1()).normalized();
+  ps.T_mid.linear().col(2) = sc.seam.T_B_P().linear().col(2);
+  ps.T_mid.linear().col(1) = ps.T_mid.linear().col(2).cross(ps.T_mid.linear().col(0));
+  ps.T_mid.translation() = sc.seam.point_B(0.5 * sc.seam.length_mm());
+  return 0;
+}
+
+// The report's PNG into --out, and the exit code.
+int finish_procedure(const DemoArgs& a, const robot::ProcedureReport& rep,
+                     const std::string& png_name) {
   std::printf("%s\n", robot::format_report(rep).c_str());
   std::filesystem::create_directories(a.out);
-  const std::string png =
-      (std::filesystem::path(a.out) / (std::string(to_string(proc)) + ".png")).string();
+  const std::string png = (std::filesystem::path(a.out) / png_name).string();
   std::string err;
   if (robot::write_procedure_png(rep, png, &err)) {
     std::printf("  wrote %s\n", png.c_str());
@@ -880,13 +894,233 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
   return rep.completed ? 0 : 1;
 }
 
+// The trajectory engineer's closed-loop procedures (procedures.hpp), wired to
+// the stepwise simulator: robot servo, sensor timing, camera, per-frame sync.
+int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
+  ProcedureSetup ps;
+  if (const int rc = procedure_setup(a, proc, &ps); rc != 0) return rc;
+  const robot::SimScenario& sc = ps.sc;
+  const robot::Kinematics& kin = *ps.kin;
+  robot::SyncParams sync;
+  sync.T_N_S = sc.T_N_S;
+  // d_net: the scenario's wire delay plus half its jitter (what `seamtrack calib delay` measures).
+  sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
+  std::unique_ptr<robot::SimCamera> cam;
+  if (a.camera == "ideal") {
+    cam = std::make_unique<robot::IdealCamera>(ps.sensor, sc.seam, sc.measurement_noise_mm,
+                                               sc.seed + 17);
+  } else {
+    cam = std::make_unique<RenderCamera>(ps.sensor, sc, ps.T_mid);
+  }
+  robot::StepSimulator sim(sc, ps.sensor, kin, *cam, sync, ps.q_start);
+  robot::ProcedureIo io;
+  io.robot_step = [&](const robot::JointVector& q_d, const robot::JointVector&) {
+    return sim.robot_step(q_d);
+  };
+  io.sensor_cycle = [&](std::vector<robot::SeamLocation>& arrived) { sim.sensor_cycle(arrived); };
+  io.true_T_B_N = [&]() { return sim.true_T_B_N(); };
+  std::printf("seamtrack demo (procedure %s): %s\n", std::string(to_string(proc)).c_str(),
+              ps.file.string().c_str());
+  std::printf(
+      "  mode: IN-PROCESS closed loop (stepwise robot simulator, %s camera, per-frame sync)\n",
+      a.camera.c_str());
+  const robot::ProcedureReport rep = robot::run_procedure(ps.po, kin, ps.q_start, io, ps.truth);
+  const auto& st = sim.tracker().stats();
+  std::printf(
+      "  triggers sent %llu, results %llu (ok %llu), lost %llu, latency p50 %.3f ms, p99 %.3f ms\n",
+      static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.lost), ns_to_ms(sim.tracker().latency_percentile(50)),
+      ns_to_ms(sim.tracker().latency_percentile(99)));
+  return finish_procedure(a, rep, std::string(to_string(proc)) + ".png");
+}
+
+// The closed-loop procedures over UDP with seamtrackd as a separate process
+// (issue 8 item 5). The robot simulator (StepSimulator: servo, encoder noise,
+// joint velocities) is stepped once per real 4 ms cycle by the
+// ProcedureController; after each step it writes the true T_B_S of the cycle
+// it has just integrated (every kPoseSampleNs, stamped on the SENSOR clock)
+// into the pose channel, before the cycle's trigger goes out, so the daemon's
+// sim camera renders every column with the robot's true pose at that
+// column's sample time. The robot side sees only its clock, t_send and the
+// results' offsets; d_net comes from the round trips of a warm-up (robot
+// clock: arrival - t_send - (t_tx - t_rx), halved), the truth beside it.
+constexpr Nanos kPoseSampleNs = 100 * kNanosPerMicro;
+constexpr std::size_t kPoseChannelCapacity = 1u << 15;  // 3.3 s of samples
+constexpr int kWarmUpCycles = 50;                       // robot at rest, d_net from round trips
+constexpr double kPoseWaitMs = 20.0;
+
+int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
+  ProcedureSetup ps;
+  if (const int rc = procedure_setup(a, proc, &ps); rc != 0) return rc;
+  const robot::SimScenario& sc = ps.sc;
+  const robot::Kinematics& kin = *ps.kin;
+  if (a.camera != "render") {
+    std::fprintf(stderr,
+                 "seamtrack demo --udp: the daemon's camera is the renderer (--camera "
+                 "render)\n");
+    return 2;
+  }
+  const auto exe = find_seamtrackd(a.seamtrackd);
+  if (exe.empty()) {
+    std::fprintf(
+        stderr,
+        "seamtrack demo --udp: seamtrackd not found (build it, or give --seamtrackd PATH)\n");
+    return 2;
+  }
+  std::filesystem::create_directories(a.out);
+  const auto dir = std::filesystem::absolute(a.out);
+  const std::string tag = std::string(to_string(proc));
+  const auto chan_file = dir / (tag + "_poses.shm");
+  std::string err;
+  auto chan = firmware::PoseChannelWriter::create(chan_file, kPoseChannelCapacity, &err);
+  if (!chan) throw std::runtime_error("pose channel: " + err);
+  const std::uint16_t port = free_udp_port();
+  char motion[256];
+  std::snprintf(motion, sizeof motion, "    pose_channel: %s\n    pose_wait_ms: %g\n",
+                chan_file.filename().c_str(), kPoseWaitMs);
+  const Transform T_S_start = kin.forward(ps.q_start) * sc.T_N_S;
+  const auto cfg = write_daemon_files(dir, tag, sc, ps.sensor, sc.seam, T_S_start, port, motion);
+  std::printf("seamtrack demo (procedure %s) over UDP with %s: %s\n", tag.c_str(), exe.c_str(),
+              ps.file.string().c_str());
+  std::printf(
+      "  mode: CLOSED LOOP over loopback UDP: seamtrackd (renderer + vision) renders the robot "
+      "simulator's\n        true T_B_S from the pose channel %s; robot clock = CLOCK_MONOTONIC "
+      "%+.6f s, sensor clock = CLOCK_MONOTONIC\n",
+      chan_file.filename().c_str(), ns_to_s(sc.timing.robot_clock_offset_ns));
+  Daemon d;
+  if (!start_daemon(exe, cfg, d, &err)) throw std::runtime_error(err);
+
+  robot::SensorClientOptions co;
+  co.sensor = net::SocketAddress{0x7F000001u, port};
+  co.robot_clock_offset_ns = sc.timing.robot_clock_offset_ns;
+  co.sync.T_N_S = sc.T_N_S;
+  co.result_log_capacity = 1 << 16;
+  co.tracker.result_timeout_ns = kDemoResultTimeoutNs;
+  install_loss(co, sc.seed, a.loss);
+  auto client = robot::SensorClient::open(co, kin, &err);
+  if (!client) throw std::runtime_error("sensor client: " + err);
+
+  robot::StepSimulator sim(sc, kin, ps.q_start);
+  client->begin();
+  // tau (the simulator's time, 0 at the start) = CLOCK_MONOTONIC - t0_ns.
+  const Nanos t0_ns = client->wait_cycle() - sc.timing.robot_clock_offset_ns;
+  chan->write(t0_ns, T_S_start);
+  client->push_joints(t0_ns + sc.timing.robot_clock_offset_ns, ps.q_start);
+  Nanos tau_ns = 0;
+  std::uint64_t pose_refused = 0;
+  robot::JointVector q_m = ps.q_start;
+  std::vector<robot::SyncedSeam> synced;
+  synced.reserve(16);
+  // One real 4 ms cycle: the servo over [tau, tau + 4 ms] towards q_d, its
+  // true poses into the channel, the trigger, then sleep to the next slot,
+  // the joints measured there, and the results that have come in.
+  auto tick = [&](const robot::JointVector& q_d) {
+    q_m = sim.robot_step(q_d);
+    for (Nanos t = tau_ns + kPoseSampleNs; t <= tau_ns + kRobotCycleNs; t += kPoseSampleNs) {
+      if (!chan->write(t0_ns + t, sim.true_T_B_S(static_cast<double>(t)))) ++pose_refused;
+    }
+    tau_ns += kRobotCycleNs;
+    client->send_trigger();
+    const Nanos t_robot = client->wait_cycle();
+    (void)t_robot;  // = t0 + tau + offset: the slot grid is the simulator's time
+    const robot::JointVector qd = sim.measured_qd();
+    client->push_joints(t0_ns + tau_ns + sc.timing.robot_clock_offset_ns, q_m, &qd);
+    synced.clear();
+    client->poll(&synced);
+  };
+  // Warm-up at rest: d_net from the round trips (robot clock and sensor offsets only).
+  for (int k = 0; k < kWarmUpCycles; ++k) tick(ps.q_start);
+  std::vector<double> half_rtt, true_dnet;
+  for (const auto& lr : client->result_log()) {
+    if (lr.result.t_tx_ns == 0) continue;
+    half_rtt.push_back(0.5 * static_cast<double>(lr.t_arrival_ns - lr.result.t_send_ns -
+                                                 (lr.result.t_tx_ns - lr.result.t_rx_ns)));
+    true_dnet.push_back(static_cast<double>(lr.result.t_rx_ns) -
+                        static_cast<double>(lr.result.t_send_ns - sc.timing.robot_clock_offset_ns));
+  }
+  if (half_rtt.empty()) throw std::runtime_error("warm-up: seamtrackd did not answer");
+  std::sort(half_rtt.begin(), half_rtt.end());
+  double true_mean = 0.0;
+  for (double x : true_dnet) true_mean += x / static_cast<double>(true_dnet.size());
+  const double d_net = half_rtt[half_rtt.size() / 2];
+  client->set_d_net(std::llround(d_net));
+  std::printf(
+      "  warm-up (%d cycles at rest): d_net %.1f us from the round trips (median of %zu), true "
+      "mean t_rx - t_send %.1f us\n",
+      kWarmUpCycles, d_net * 1e-3, half_rtt.size(), true_mean * 1e-3);
+
+  robot::ProcedureIo io;
+  io.robot_step = [&](const robot::JointVector& q_d, const robot::JointVector&) {
+    tick(q_d);
+    return q_m;
+  };
+  io.sensor_cycle = [&](std::vector<robot::SeamLocation>& arrived) {
+    for (const auto& s : synced)
+      arrived.push_back(robot::make_seam_location(s.seq, s.T_B_C, s.measurement));
+  };
+  io.true_T_B_N = [&]() { return sim.true_T_B_N(); };
+  const robot::ProcedureReport rep = robot::run_procedure(ps.po, kin, ps.q_start, io, ps.truth);
+  const auto& st = client->tracker().stats();
+  std::printf(
+      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
+      "%llu, late %llu\n",
+      static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
+      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
+      static_cast<unsigned long long>(st.late));
+  std::uint64_t cam_err = 0, cam_timeout = 0;
+  for (const auto& lr : client->result_log()) {
+    cam_err += lr.result.status == static_cast<std::uint8_t>(net::ResultStatus::kCameraError);
+    cam_timeout += lr.result.status == static_cast<std::uint8_t>(net::ResultStatus::kCameraTimeout);
+  }
+  std::printf(
+      "  round trip t_send -> result (kernel stamps): p50 %.3f ms, p99 %.3f ms; loop overruns "
+      "%llu, worst wake-up %.3f ms; camera_error %llu, camera_timeout %llu (pose channel: %llu "
+      "samples, %llu refused)\n",
+      ns_to_ms(client->tracker().latency_percentile(50)),
+      ns_to_ms(client->tracker().latency_percentile(99)),
+      static_cast<unsigned long long>(client->loop_stats().overruns),
+      ns_to_ms(client->loop_stats().max_lateness_ns), static_cast<unsigned long long>(cam_err),
+      static_cast<unsigned long long>(cam_timeout),
+      static_cast<unsigned long long>(chan->written()),
+      static_cast<unsigned long long>(pose_refused));
+  // A machine-readable summary (the e2e test reads it).
+  {
+    nlohmann::json j;
+    j["procedure"] = tag;
+    j["completed"] = rep.completed;
+    j["error"] = rep.error;
+    j["taught_points"] = rep.taught_points;
+    j["taught_length_mm"] = rep.taught_length_mm;
+    j["taught_perp_rms_mm"] = rep.taught_perp_rms_mm;
+    j["taught_perp_max_mm"] = rep.taught_perp_max_mm;
+    j["welded_length_mm"] = rep.welded_length_mm;
+    j["laser_perp_rms_mm"] = rep.laser_perp_rms_mm;
+    j["laser_perp_max_mm"] = rep.laser_perp_max_mm;
+    j["seam_length_mm"] = sc.seam.length_mm();
+    j["triggers_sent"] = st.triggers_sent;
+    j["results_ok"] = st.ok;
+    j["lost"] = st.lost;
+    j["camera_errors"] = cam_err + cam_timeout;
+    j["d_net_us"] = d_net * 1e-3;
+    j["true_d_net_us"] = true_mean * 1e-3;
+    std::ofstream(dir / (tag + "_udp.json")) << j.dump(2) << "\n";
+  }
+  std::error_code ec;
+  std::filesystem::remove(chan_file, ec);  // the mappings stay valid until both sides unmap
+  return finish_procedure(a, rep, tag + "_udp.png");
+}
+
 void setup_demo(CLI::App& app) {
   auto* d = app.add_subcommand(
       "demo", "The whole system in simulation: teach a curved seam at 250 mm/s, both sync modes");
   static DemoArgs args;
   d->add_option("--procedure", args.procedure,
-                "teach-known (default: teaching an approximately known seam), teach-unknown, "
-                "track-known, track-unknown");
+                "teach-known, teach-unknown, track-known, track-unknown (default: teach-known "
+                "with both sync modes side by side; with --udp and a NAME: that procedure closed "
+                "loop over UDP)");
   d->add_option("--scenario", args.scenario,
                 "robot simulator scenario (default robot/scenarios/teach_s_curve.yaml)");
   d->add_option("--camera", args.camera,
@@ -902,7 +1136,10 @@ void setup_demo(CLI::App& app) {
               "use the default DeltaT/d_net instead of calibrating");
   d->callback([] {
     try {
-      if (args.procedure == "teach-known") {
+      // Without --procedure (and in process with teach-known): the paper's
+      // teach run with both synchronisation modes side by side (issue 6);
+      // --udp --procedure NAME: the ProcedureController closed loop over UDP.
+      if (args.procedure.empty() || (args.procedure == "teach-known" && !args.udp)) {
         set_exit_code(args.udp ? run_teach_udp(args) : run_teach_known(args));
         return;
       }
@@ -915,7 +1152,7 @@ void setup_demo(CLI::App& app) {
         set_exit_code(2);
         return;
       }
-      set_exit_code(run_closed_loop(args, *proc));
+      set_exit_code(args.udp ? run_closed_loop_udp(args, *proc) : run_closed_loop(args, *proc));
     } catch (const ConfigError& e) {
       std::fprintf(stderr, "seamtrack demo: %s\n", e.what());
       set_exit_code(2);

@@ -243,7 +243,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   c.sim.scenario = default_scenario(c.vision.joint);
   if (const auto s = cam.find("sim")) {
     s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us",
-                            "zero_readout", "seed", "static_content", "motion"});
+                            "zero_readout", "seed", "static_content", "motion", "pose_channel",
+                            "pose_wait_ms"});
     c.sim.timing = parse_timing(*s, c.sensor);
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
@@ -260,6 +261,22 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       if (std::abs(c.sim.motion.weave_amplitude_mm) > 6.0) {
         m->at("weave_amplitude_mm").fail("the seam would leave the 13 mm field of view");
       }
+    }
+    // Simulation of a closed loop: the robot simulator's true poses
+    // (sim_pose_channel.hpp) instead of the motion formula.
+    if (const auto pc = s->find("pose_channel")) {
+      if (s->find("motion")) pc->fail("give either motion or pose_channel, not both");
+      if (c.sim.static_content) pc->fail("static_content renders one pose; drop one of the two");
+      c.sim.pose_channel = path_from(*pc, base);
+      if (!std::filesystem::is_regular_file(c.sim.pose_channel)) {
+        pc->fail("file '" + c.sim.pose_channel.string() +
+                 "' does not exist (the robot simulator creates it before starting seamtrackd)");
+      }
+    }
+    if (const auto pw = s->find("pose_wait_ms")) {
+      const double ms = pw->as_double();
+      if (!(ms > 0.0) || ms > 1000.0) pw->fail("must be in (0, 1000] ms");
+      c.sim.pose_wait_ns = static_cast<Nanos>(ms * 1e6);
     }
   }
   c.replay.initial = c.camera;

@@ -1,11 +1,19 @@
 #include "seamtrack/firmware/sim_camera.hpp"
 
+#include <time.h>
+
 #include <algorithm>
+#include <array>
+#include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 #include <vector>
+
+#include "seamtrack/firmware/sim_pose_channel.hpp"
+#include "seamtrack/net/udp.hpp"
 
 namespace seamtrack::firmware {
 
@@ -24,6 +32,9 @@ Transform sim_T_B_S(const SimCameraOptions& o, double t_ns) {
 }
 
 namespace {
+
+// How often the camera looks again while it waits for the simulator's poses.
+constexpr Nanos kPosePollNs = 100 * kNanosPerMicro;
 
 CameraInfo sim_info(const SensorModel& sensor, int cv_type, net::CameraBackend backend,
                     std::string id) {
@@ -48,7 +59,27 @@ class SimCamera final : public Camera {
     if (const std::string why = check_roi(settings_.roi, info_); !why.empty()) {
       throw std::runtime_error("camera: " + why);
     }
+    if (!options_.pose_channel.empty()) {
+      std::string why;
+      poses_ = PoseChannelReader::open(options_.pose_channel, &why);
+      if (!poses_) throw std::runtime_error("camera.sim.pose_channel: " + why);
+    }
     refresh_static();
+  }
+  ~SimCamera() override {
+    std::uint64_t total = 0;
+    for (const auto& c : pose_failures_) total += c.load(std::memory_order_relaxed);
+    if (total == 0) return;
+    std::fprintf(stderr, "sim camera: %llu frames without the simulator's pose:",
+                 static_cast<unsigned long long>(total));
+    for (std::size_t i = 1; i < pose_failures_.size(); ++i) {
+      const auto n = pose_failures_[i].load(std::memory_order_relaxed);
+      if (n > 0) {
+        std::fprintf(stderr, " %llu %s;", static_cast<unsigned long long>(n),
+                     std::string(to_string(static_cast<PoseLookup>(i))).c_str());
+      }
+    }
+    std::fprintf(stderr, "\n");
   }
 
   const CameraInfo& info() const override { return info_; }
@@ -81,6 +112,12 @@ class SimCamera final : public Camera {
   CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
     if (options_.static_content) {
       static_image_.copyTo(image);
+    } else if (poses_) {
+      const CameraStatus st = render_from_channel(image);
+      if (st != CameraStatus::kOk) {
+        *t_ready_ns = net::clock_now_ns(CLOCK_MONOTONIC);
+        return st;
+      }
     } else {
       renderer_->set_frame_index(frame_);
       const double t_start = static_cast<double>(t_start_);
@@ -100,6 +137,44 @@ class SimCamera final : public Camera {
   }
 
  private:
+  // The frame's poses from the simulator's channel: wait (bounded) until it
+  // covers the last column, then every column's pose by interpolation.
+  CameraStatus render_from_channel(cv::Mat& image) {
+    const bool zero = options_.timing.zero_readout;
+    const Nanos t_last = zero ? t_start_ : timing_.readout_end(t_start_, settings_.roi);
+    const Nanos deadline = net::clock_now_ns(CLOCK_MONOTONIC) + options_.pose_wait_ns;
+    for (;;) {
+      Nanos t_newest = 0;
+      const PoseLookup r = poses_->newest(&t_newest);
+      if (r == PoseLookup::kOk && t_newest >= t_last) break;
+      if (net::clock_now_ns(CLOCK_MONOTONIC) >= deadline) {
+        const PoseLookup why = r == PoseLookup::kOk ? PoseLookup::kNotYet : r;
+        pose_failures_[static_cast<std::size_t>(why)].fetch_add(1, std::memory_order_relaxed);
+        return why == PoseLookup::kNotYet ? CameraStatus::kTimeout : CameraStatus::kError;
+      }
+      const timespec ts{0, static_cast<long>(kPosePollNs)};
+      nanosleep(&ts, nullptr);
+    }
+    frame_lookup_ = PoseLookup::kOk;
+    renderer_->set_frame_index(frame_);
+    // Captures only `this` (fits std::function's local storage: no allocation).
+    renderer_->render_into(
+        [this](double col_offset_ns) {
+          const double t =
+              static_cast<double>(t_start_) + (options_.timing.zero_readout ? 0.0 : col_offset_ns);
+          const PoseLookup r = poses_->at(t, &last_pose_);
+          if (r != PoseLookup::kOk && frame_lookup_ == PoseLookup::kOk) frame_lookup_ = r;
+          return last_pose_;
+        },
+        image);
+    if (frame_lookup_ != PoseLookup::kOk) {
+      pose_failures_[static_cast<std::size_t>(frame_lookup_)].fetch_add(1,
+                                                                        std::memory_order_relaxed);
+      return frame_lookup_ == PoseLookup::kNotYet ? CameraStatus::kTimeout : CameraStatus::kError;
+    }
+    return CameraStatus::kOk;
+  }
+
   std::unique_ptr<vision::Renderer> make_renderer(const Roi& roi) const {
     vision::Scenario sc = options_.scenario;
     sc.options.roi = roi;
@@ -121,6 +196,10 @@ class SimCamera final : public Camera {
   cv::Mat static_image_;
   std::uint64_t frame_ = 0;
   Nanos t_start_ = 0;
+  std::unique_ptr<PoseChannelReader> poses_;
+  Transform last_pose_ = Transform::Identity();
+  PoseLookup frame_lookup_ = PoseLookup::kOk;
+  std::array<std::atomic<std::uint64_t>, 5> pose_failures_{};  // per PoseLookup
 };
 
 class ReplayCamera final : public Camera {

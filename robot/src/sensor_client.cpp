@@ -64,7 +64,7 @@ void SensorClient::drain_results() {
       const Nanos t_arrival = d.t_rx_ns + options_.robot_clock_offset_ns;  // robot clock
       if (tracker_.on_result(h.seq, r, t_arrival) != MatchResult::kMatched) continue;
       if (result_log_.size() < result_log_.capacity())
-        result_log_.push_back(LoggedResult{h.seq, r});
+        result_log_.push_back(LoggedResult{h.seq, r, t_arrival});
       if (r.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
       for (auto& p : pending_) {
         if (!p.push(PendingResult{h.seq, r})) ++loop_.pending_overflow;
@@ -74,7 +74,7 @@ void SensorClient::drain_results() {
   }
 }
 
-void SensorClient::try_pending() {
+void SensorClient::try_pending(std::vector<SyncedSeam>* per_frame) {
   for (int m = 0; m < kSyncModeCount; ++m) {
     PendingFifo& p = pending_[static_cast<std::size_t>(m)];
     while (p.count > 0) {
@@ -84,7 +84,10 @@ void SensorClient::try_pending() {
       if (st == SyncStatus::kNotYet) break;
       if (m == static_cast<int>(SyncMode::kPerFrame))
         ++loop_.sync_status[static_cast<std::size_t>(st)];
-      if (st == SyncStatus::kOk) buffers_[static_cast<std::size_t>(m)].add(s);
+      if (st == SyncStatus::kOk) {
+        buffers_[static_cast<std::size_t>(m)].add(s);
+        if (per_frame && m == static_cast<int>(SyncMode::kPerFrame)) per_frame->push_back(s);
+      }
       p.pop();
     }
   }
@@ -136,6 +139,58 @@ void SensorClient::run(std::uint64_t cycles, const std::function<JointVector(Nan
     tracker_.on_cycle(robot_now_ns());
     try_pending();
     next += options_.period_ns;
+  }
+  tracker_.on_cycle(robot_now_ns() + options_.tracker.result_timeout_ns + 1);
+}
+
+void SensorClient::begin() {
+  next_slot_ = net::clock_now_ns(options_.clock_id) + options_.period_ns;
+}
+
+Nanos SensorClient::wait_cycle() {
+  const timespec ts = to_timespec(next_slot_);
+  while (clock_nanosleep(options_.clock_id, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+  const Nanos late = net::clock_now_ns(options_.clock_id) - next_slot_;
+  if (late > loop_.max_lateness_ns) loop_.max_lateness_ns = late;
+  if (late > options_.period_ns) ++loop_.overruns;
+  ++loop_.cycles;
+  const Nanos slot = next_slot_;
+  next_slot_ += options_.period_ns;
+  return slot + options_.robot_clock_offset_ns;
+}
+
+void SensorClient::push_joints(Nanos t_robot_ns, const JointVector& q, const JointVector* qd) {
+  if (qd) {
+    history_.push(t_robot_ns, q, *qd);
+  } else {
+    history_.push(t_robot_ns, q);
+  }
+}
+
+void SensorClient::poll(std::vector<SyncedSeam>* per_frame) {
+  drain_results();
+  tracker_.on_cycle(robot_now_ns());
+  try_pending(per_frame);
+}
+
+void SensorClient::send_trigger() {
+  net::Trigger t;
+  const std::uint32_t seq = ++seq_;
+  t.t_send_ns = robot_now_ns();
+  const std::size_t n = net::encode(seq, t, tx_);
+  const bool dropped = options_.drop_trigger && options_.drop_trigger(seq);
+  if (!dropped && (n == 0 || !endpoint_->send_to(options_.sensor, {tx_.data(), n})))
+    ++loop_.send_errors;
+  tracker_.on_sent(seq, t.t_send_ns);
+}
+
+void SensorClient::finish(const std::function<JointVector(Nanos)>& read_joints) {
+  const Nanos until = robot_now_ns() + options_.tracker.result_timeout_ns + options_.period_ns;
+  while (robot_now_ns() < until && !stop_.load()) {
+    const Nanos t = wait_cycle();
+    history_.push(t, read_joints(t));
+    poll(nullptr);
   }
   tracker_.on_cycle(robot_now_ns() + options_.tracker.result_timeout_ns + 1);
 }

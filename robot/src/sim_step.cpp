@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 
 namespace seamtrack::robot {
 
@@ -16,10 +17,19 @@ StepSimulator::StepSimulator(const SimScenario& scenario, const SensorModel& sen
     : sc_(scenario),
       sensor_(sensor),
       kin_(kinematics),
-      camera_(camera),
+      camera_(&camera),
       sync_(sync),
       rng_(scenario.seed),
       qd_rng_(scenario.seed + 0x5EED) {
+  q_.push_back(q_start);
+  qd_.push_back(JointVector::Zero());
+  q_d_prev_ = q_start;
+  history_.push(sc_.timing.robot_clock_offset_ns, q_start);
+}
+
+StepSimulator::StepSimulator(const SimScenario& scenario, const Kinematics& kinematics,
+                             const JointVector& q_start)
+    : sc_(scenario), kin_(kinematics), rng_(scenario.seed), qd_rng_(scenario.seed + 0x5EED) {
   q_.push_back(q_start);
   qd_.push_back(JointVector::Zero());
   q_d_prev_ = q_start;
@@ -79,6 +89,7 @@ JointVector StepSimulator::robot_step(const JointVector& q_d) {
   std::normal_distribution<double> nd(0.0, std::sqrt(2.0) * sc_.dynamics.encoder_noise_rad / T);
   JointVector qd_m = v;
   for (int j = 0; j < kJointCount; ++j) qd_m[j] += nd(qd_rng_);
+  qd_measured_ = qd_m;
   history_.push(now_ + sc_.timing.robot_clock_offset_ns, q_m, qd_m);
   tracker_.on_cycle(now_ + sc_.timing.robot_clock_offset_ns);
   return q_m;
@@ -105,7 +116,7 @@ void StepSimulator::acquire_ready() {
       break;  // the trajectory does not reach the end of this frame yet
     busy_until_ = f.tau_start + readout;
     const Nanos tau_start = f.tau_start;
-    const CameraFrame cf = camera_.capture(
+    const CameraFrame cf = camera_->capture(
         [&](double off) { return true_T_B_S(static_cast<double>(tau_start) + off); }, ++frame_no_);
     net::Result& r = f.result;
     r.t_rx_ns = f.tau_rx + tm.sensor_clock_offset_ns;
@@ -129,6 +140,7 @@ void StepSimulator::acquire_ready() {
 }
 
 void StepSimulator::sensor_cycle(std::vector<SeamLocation>& arrived) {
+  if (!camera_) throw std::logic_error("StepSimulator::sensor_cycle: built without a camera");
   const TimingModel& tm = sc_.timing;
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   // Trigger for this cycle.

@@ -11,6 +11,15 @@
 // ground truth at any t_seam). A weave of +d along y_S moves the seam to
 // y_S = y0 - d.
 //
+// Pose-channel motion (simulation of a closed loop, sim_pose_channel.hpp):
+// with `pose_channel` set, the pose of every column comes from the robot
+// simulator's samples of its true T_B_S on the sensor clock instead of the
+// formula. Before rendering, the camera waits (at most pose_wait_ns) until
+// the channel covers the frame's last column; a frame it cannot cover is
+// answered camera_timeout (the simulator is behind) or camera_error (the pose
+// is older than the ring, or the channel is empty); the camera counts each
+// reason and prints the counts when it is destroyed (daemon shutdown).
+//
 // Frames: S sensor, B base. Units mm, s, ns. Not thread safe beyond the
 // Camera contract.
 #pragma once
@@ -34,6 +43,8 @@ struct SimCameraOptions {
   TimingModel timing;
   vision::Scenario scenario;
   SimMotion motion;
+  std::filesystem::path pose_channel;        // empty: the motion formula above
+  Nanos pose_wait_ns = 20 * kNanosPerMilli;  // longest wait for the simulator's poses
   // Render once per configuration and copy that image for every frame
   // (benchmarks at kHz rates); otherwise every frame is rendered with the
   // pose at each column's sample time.
@@ -45,7 +56,8 @@ struct SimCameraOptions {
 Transform sim_T_B_S(const SimCameraOptions& options, double t_ns);
 
 // Throws ConfigError (from the renderer's scenario validation) when the
-// scenario does not fit the sensor.
+// scenario does not fit the sensor, std::runtime_error naming the file when
+// the pose channel cannot be opened.
 std::unique_ptr<Camera> make_sim_camera(const SensorModel& sensor, const SimCameraOptions& options);
 
 struct ReplayCameraOptions {

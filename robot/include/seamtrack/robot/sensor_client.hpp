@@ -13,6 +13,13 @@
 // a simulation sets a deliberate offset so that nothing can compare it with
 // the sensor's clock by accident.
 //
+// Stepwise use, for a loop that owns the control cycle (a closed-loop
+// procedure decides the motion from the measurements): begin() once, then
+// each cycle wait_cycle() (sleeps until the next slot, absolute time),
+// push_joints(), poll() (results in, synchronised, the per-frame mode's new
+// seam locations handed out), the caller's control step, send_trigger();
+// finish() lets the last results come in. Same bookkeeping as run().
+//
 // Threads: run() runs on the calling thread (give it SCHED_FIFO); it owns
 // everything; stop() may be called from any thread. No allocation in the
 // loop after construction (buffers are preallocated), except the tracker's
@@ -72,6 +79,28 @@ class SensorClient {
   void run(std::uint64_t cycles, const std::function<JointVector(Nanos t_robot_ns)>& read_joints);
   void stop() { stop_.store(true); }
 
+  // ---- stepwise use (see the top of this file) ----
+  // The first slot is one period from now.
+  void begin();
+  // Sleeps until the next slot and returns the slot's robot-clock time. A
+  // late wake is counted (max_lateness_ns, overruns) but no slot is skipped,
+  // so a simulator stepped once per call stays on the 4 ms grid.
+  Nanos wait_cycle();
+  // Joints measured at robot time t (qd: the servo's joint velocities, rad/s,
+  // when the controller has them; the history then interpolates by Hermite).
+  void push_joints(Nanos t_robot_ns, const JointVector& q, const JointVector* qd = nullptr);
+  // Takes every result that has arrived, expires late triggers, and
+  // synchronises what the joint history now covers; the per-frame mode's
+  // newly synchronised seams are appended to *per_frame (seq order).
+  void poll(std::vector<SyncedSeam>* per_frame);
+  // A new d_net (e.g. calibrated after the client was opened).
+  void set_d_net(Nanos d_net_ns) { options_.sync.d_net_ns = d_net_ns; }
+  // Sends the next trigger now (t_send = the robot clock now).
+  void send_trigger();
+  // After the last trigger: joints keep coming from read_joints every cycle
+  // until every result is in or timed out; nothing is waited for longer.
+  void finish(const std::function<JointVector(Nanos t_robot_ns)>& read_joints);
+
   const TriggerTracker& tracker() const { return tracker_; }
   const ClientLoopStats& loop_stats() const { return loop_; }
   const SeamLocationBuffer& buffer(SyncMode mode) const {
@@ -82,13 +111,14 @@ class SensorClient {
   struct LoggedResult {
     std::uint32_t seq = 0;
     net::Result result;
+    Nanos t_arrival_ns = 0;  // robot clock: kernel receive stamp of the RESULT
   };
   const std::vector<LoggedResult>& result_log() const { return result_log_; }
 
  private:
   SensorClient(const SensorClientOptions& options, const Kinematics& kinematics);
   void drain_results();
-  void try_pending();
+  void try_pending(std::vector<SyncedSeam>* per_frame = nullptr);
 
   SensorClientOptions options_;
   Kinematics kinematics_;
@@ -121,6 +151,8 @@ class SensorClient {
   ClientLoopStats loop_;
   std::vector<LoggedResult> result_log_;
   std::uint32_t seq_ = 0;
+  Nanos next_slot_ = 0;  // stepwise use: the next slot on clock_id
+  std::array<std::uint8_t, net::kMaxDatagramSize> tx_{};
   std::atomic_bool stop_{false};
 };
 

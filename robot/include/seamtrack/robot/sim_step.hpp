@@ -11,6 +11,10 @@
 // whose results arrived and could be synchronised (seq order). Clocks as in
 // sim.hpp (robot and sensor offsets); only the simulator converts.
 //
+// Without a camera (the second constructor) it is the robot alone: a UDP
+// closed loop steps robot_step() and takes true_T_B_S() for the sensor
+// daemon's pose channel; sensor_cycle() must not be called then.
+//
 // Memory: the dense trajectory grows with the run (simulation only). Not
 // thread safe.
 #pragma once
@@ -31,8 +35,13 @@ class StepSimulator {
   StepSimulator(const SimScenario& scenario, const SensorModel& sensor,
                 const Kinematics& kinematics, SimCamera& camera, const SyncParams& sync,
                 const JointVector& q_start);
+  // The robot only (no sensor): robot_step(), true_T_B_S(), measured_qd().
+  StepSimulator(const SimScenario& scenario, const Kinematics& kinematics,
+                const JointVector& q_start);
 
   JointVector robot_step(const JointVector& q_d);
+  // The joint velocities measured with the last robot_step() (rad/s, noisy).
+  const JointVector& measured_qd() const { return qd_measured_; }
   void sensor_cycle(std::vector<SeamLocation>& arrived);
   Transform true_T_B_N() const;
   Transform true_T_B_S(double tau_ns) const;
@@ -54,7 +63,7 @@ class StepSimulator {
   SimScenario sc_;
   SensorModel sensor_;
   Kinematics kin_;
-  SimCamera& camera_;
+  SimCamera* camera_ = nullptr;
   SyncParams sync_;
   TriggerTracker tracker_;
   JointHistory<> history_;
@@ -62,6 +71,7 @@ class StepSimulator {
   std::mt19937_64 qd_rng_;           // joint velocity noise only (own stream)
   std::vector<JointVector> q_, qd_;  // dense true trajectory, one per integration step
   JointVector q_d_prev_;
+  JointVector qd_measured_ = JointVector::Zero();
   Nanos now_ = 0;
   Nanos busy_until_ = -1;
   std::uint32_t seq_ = 0;
