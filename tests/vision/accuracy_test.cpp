@@ -33,8 +33,8 @@ constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
 // regressions, they do not claim the target. Entries equal to the target
 // mean the target is met and held.
 constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
-constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], 0.015, 0.070},
-                                        {kSeamTargetMm[0], 0.015, kSeamTargetMm[2]},
+constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], 0.070},
+                                        {kSeamTargetMm[0], 0.012, kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], 0.016, kSeamTargetMm[2]}};
 constexpr double kAlphaRmsTolDeg[3] = {0.1, 0.2, 0.3};

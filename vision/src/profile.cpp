@@ -13,6 +13,8 @@ void Profile::reserve(int capacity) {
   z_mm.assign(n, 0.0);
   column.assign(n, 0.0f);
   row_px.assign(n, 0.0f);
+  peak.assign(n, 0.0f);
+  width_px.assign(n, 0.0f);
   count = 0;
 }
 
@@ -31,6 +33,8 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
     profile.z_mm[k] = p.z();
     profile.column[k] = static_cast<float>(u);
     profile.row_px[k] = v;
+    profile.peak[k] = stripe.peak[static_cast<std::size_t>(i)];
+    profile.width_px[k] = stripe.width_px[static_cast<std::size_t>(i)];
   }
   profile.count = n;
   return n;
@@ -93,6 +97,26 @@ Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* m
   s.start = s.project(pr.yz(lo));
   s.end = s.project(pr.yz(hi));
   return s;
+}
+
+// Whether point k (an end of s) looks like the first point of a steep face
+// rather than of s's line: its stripe much dimmer and wider than the mean
+// over s's inliers (unknown peak / width, 0, never does).
+bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* mask, int k) {
+  constexpr float kFacePeakRatio = 0.5f;   // dimmer than half the line's mean contrast...
+  constexpr float kFaceWidthRatio = 1.6f;  // ...and wider than 1.6 times its mean width
+  double sp = 0.0, sw = 0.0;
+  int n = 0;
+  for (int i = s.first; i <= s.last; ++i) {
+    if (!mask[i] || i == k) continue;
+    sp += pr.peak[static_cast<std::size_t>(i)];
+    sw += pr.width_px[static_cast<std::size_t>(i)];
+    ++n;
+  }
+  if (n == 0 || !(sp > 0.0) || !(sw > 0.0)) return false;
+  const auto mean_peak = static_cast<float>(sp / n), mean_width = static_cast<float>(sw / n);
+  return pr.peak[static_cast<std::size_t>(k)] < kFacePeakRatio * mean_peak &&
+         pr.width_px[static_cast<std::size_t>(k)] > kFaceWidthRatio * mean_width;
 }
 
 int inliers(int first, int last, const std::uint8_t* mask) {
@@ -277,14 +301,19 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (inliers(s.first, s.last, mask) <= params_.min_points) break;
         int k = end == 0 ? s.first : s.last;
         while (!mask[k]) k += end == 0 ? 1 : -1;
+        // A dim, wide end point is the first of a steep face (its stripe
+        // spreads over rows), whatever its residual.
+        const bool faint = stripe_like_face(pr, s, mask, k);
         // Cheap screen against the line through all points (the end point
         // pulls that line towards itself, so this never trims more); the
         // refit without it decides.
-        if (std::abs(s.distance(pr.yz(k))) <= std::max(kTrimSigmas * s.rms_mm, kTrimFloorMm)) break;
+        if (!faint &&
+            std::abs(s.distance(pr.yz(k))) <= std::max(kTrimSigmas * s.rms_mm, kTrimFloorMm))
+          break;
         const Segment rest =
             end == 0 ? fit_masked(pr, k + 1, s.last, mask) : fit_masked(pr, s.first, k - 1, mask);
         const double r = std::abs(rest.distance(pr.yz(k)));
-        if (r <= std::max(kTrimSigmas * rest.rms_mm, kTrimFloorMm)) break;
+        if (!faint && r <= std::max(kTrimSigmas * rest.rms_mm, kTrimFloorMm)) break;
         mask[k] = 0;
         s = rest;
         s.chain = chain_id;
@@ -307,24 +336,36 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     // the wall's line.
     if (std::abs(s.dir.y()) > std::sin(kGrowMaxTiltDeg * M_PI / 180.0)) continue;
     const int chain_id = s.chain;
-    const int limit_hi = i + 1 < out.count ? out.seg[static_cast<std::size_t>(i + 1)].first : n;
-    const int limit_lo = i > 0 ? out.seg[static_cast<std::size_t>(i - 1)].last : -1;
+    // Up to the neighbours' first / last inlier (their ranges may hold
+    // points step 5 left out).
+    int limit_hi = i + 1 < out.count ? out.seg[static_cast<std::size_t>(i + 1)].first : n;
+    while (limit_hi < n && !mask[limit_hi]) ++limit_hi;
+    int limit_lo = i > 0 ? out.seg[static_cast<std::size_t>(i - 1)].last : -1;
+    while (limit_lo >= 0 && !mask[limit_lo]) --limit_lo;
     const double grow_tol = std::max(kGrowSigmas * s.rms_mm, kTrimFloorMm);
-    int last = s.last, first = s.first;
+    // From the first / last inlier (step 5 may have left the range's ends out).
+    // A neighbour grown before may own the start of this range now.
+    int last = std::min(s.last, limit_hi - 1), first = std::max(s.first, limit_lo + 1);
+    while (last > first && !mask[last]) --last;
+    while (first < last && !mask[first]) ++first;
+    const int inlier_first = first, inlier_last = last;
     while (last + 1 < limit_hi && !mask[last + 1] &&
            pr.column[static_cast<std::size_t>(last + 1)] -
                    pr.column[static_cast<std::size_t>(last)] <=
                static_cast<float>(params_.max_gap_columns + 1) &&
-           std::abs(s.distance(pr.yz(last + 1))) <= grow_tol)
+           std::abs(s.distance(pr.yz(last + 1))) <= grow_tol &&
+           !stripe_like_face(pr, s, mask, last + 1))
       ++last;
     while (first - 1 > limit_lo && !mask[first - 1] &&
            pr.column[static_cast<std::size_t>(first)] -
                    pr.column[static_cast<std::size_t>(first - 1)] <=
                static_cast<float>(params_.max_gap_columns + 1) &&
-           std::abs(s.distance(pr.yz(first - 1))) <= grow_tol)
+           std::abs(s.distance(pr.yz(first - 1))) <= grow_tol &&
+           !stripe_like_face(pr, s, mask, first - 1))
       --first;
-    if (last == s.last && first == s.first) continue;
-    for (int k = first; k <= last; ++k) mask[k] = 1;
+    if (last == inlier_last && first == inlier_first) continue;
+    for (int k = first; k < inlier_first; ++k) mask[k] = 1;
+    for (int k = inlier_last + 1; k <= last; ++k) mask[k] = 1;
     s = fit_masked(pr, first, last, mask);
     s.chain = chain_id;
   }

@@ -206,9 +206,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const Eigen::Vector2d out_of_face =
             a_upper ? t : Eigen::Vector2d(-t);  // towards the lower plate
         const bool face_lit = out_of_face.dot(p.laser_origin_yz_mm - e_mid) > 0.0;
-        if (face_lit && std::max(e_lo, c_lo) < std::min(e_hi, c_hi)) {
-          e_lo = std::max(e_lo, c_lo);
-          e_hi = std::min(e_hi, c_hi);
+        if (face_lit) {
+          // Overlapping: their intersection. Disjoint: a column between the
+          // two went missing (noise, speckle) and either side may have lost
+          // it; the middle of the gap between them.
+          const double lo = std::max(e_lo, c_lo), hi = std::min(e_hi, c_hi);
+          e_lo = std::min(lo, hi);
+          e_hi = std::max(lo, hi);
         }
         const double s_edge = 0.5 * (e_lo + e_hi);
         const double td = t.dot(upper.dir);

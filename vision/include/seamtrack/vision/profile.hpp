@@ -38,8 +38,10 @@ struct Profile {
   std::vector<double> x_mm;  // p_S components
   std::vector<double> y_mm;
   std::vector<double> z_mm;
-  std::vector<float> column;  // full-frame column of each point
-  std::vector<float> row_px;  // full-frame sub-pixel row of each point
+  std::vector<float> column;    // full-frame column of each point
+  std::vector<float> row_px;    // full-frame sub-pixel row of each point
+  std::vector<float> peak;      // the stripe's contrast there (image units; 0: unknown)
+  std::vector<float> width_px;  // the stripe's FWHM there, rows (0: unknown)
   Eigen::Vector2d yz(int i) const {
     return {y_mm[static_cast<std::size_t>(i)], z_mm[static_cast<std::size_t>(i)]};
   }
