@@ -33,6 +33,14 @@ constexpr double kArcStepsPerRadian = 4.0;  // setpoint_generator.cpp: 0.25 rad 
 constexpr double kAngularShare = 0.9;
 // Tracking: position-domain smoothing length of the tool's rotation about z_L.
 constexpr double kRotationSmoothingMm = 4.0;
+// Tracking run-in: the laser path converges onto the measured seam over this
+// length before the seam's first measured point, once this much seam is
+// measured (see seam_at).
+constexpr double kRunInBlendMm = 10.0;
+// Tracking unknown: the sensor is steered from the measured seam once this
+// much of it is measured (until then the tool keeps its rotation).
+constexpr double kSteerMinMeasuredMm = 4.0;
+constexpr double kRunInBaseMm = 8.0;
 
 Eigen::Vector3d turn_towards(const Eigen::Vector3d& from, const Eigen::Vector3d& to,
                              double max_turn_rad, const Eigen::Vector3d& z) {
@@ -211,24 +219,52 @@ void ProcedureController::abort() {
   done_appending_ = true;
 }
 
-std::optional<SeamEstimate> ProcedureController::seam_at(double sigma) const {
-  if (!seam_started_) {
-    SeamEstimate e;
+std::optional<SeamEstimate> ProcedureController::seam_at(double sigma,
+                                                         double curvature_share) const {
+  SeamEstimate prior;
+  prior.s_mm = sigma;
+  prior.p_B = prior_p_B_ + sigma * prior_dir_B_;
+  prior.tangent_B = prior_dir_B_;
+  if (!seam_started_) return prior;
+  const double s = sigma - seam_offset_;
+  if (s < 0.0) {
+    // Before the first measured point (the run-in): the prior, converging
+    // onto the backward continuation of the measured seam over the last
+    // kRunInBlendMm. The continuation's direction is the chord over the
+    // first kRunInBaseMm (or more) of measured seam: a tangent from the
+    // first few points, a few hundredths of a millimetre apart while the
+    // robot accelerates, swings by tenths of a radian, and 35 mm of run-in
+    // turn that into millimetres (the hook of session 2, TRAJECTORY.md).
+    const double measured = seam_.measured_end_s() - seam_.measured_start_s();
+    const double w_base = std::clamp((measured - kRunInBaseMm) / kRunInBaseMm, 0.0, 1.0);
+    const double u = std::clamp(1.0 + s / kRunInBlendMm, 0.0, 1.0);
+    const double w = w_base * u * u * (3.0 - 2.0 * u);  // smoothstep
+    if (w <= 0.0) return prior;
+    const double s0 = seam_.measured_start_s();
+    auto e0 = seam_.estimate(s0);
+    auto e1 = seam_.estimate(std::min(seam_.measured_end_s(), s0 + 2.0 * kRunInBaseMm));
+    if (!e0 || !e1) return prior;
+    Eigen::Vector3d t = e1->p_B - e0->p_B;
+    if (t.norm() < kMinPlanarNorm) return prior;
+    t.normalize();
+    SeamEstimate e = *e0;
     e.s_mm = sigma;
-    e.p_B = prior_p_B_ + sigma * prior_dir_B_;
-    e.tangent_B = prior_dir_B_;
+    e.p_B = prior.p_B + w * (e0->p_B + (s - s0) * t - prior.p_B);
+    e.tangent_B = (prior_dir_B_ + w * (t - prior_dir_B_)).normalized();
+    e.curvature_per_mm = 0.0;
     return e;
   }
-  const double s = sigma - seam_offset_;
   const double s0 = seam_.measured_start_s();
   if (s < s0) {
+    // Before the oldest point still held (after a restart of the fit): the
+    // straight backward continuation.
     auto e0 = seam_.estimate(s0);
     if (!e0) return std::nullopt;
     e0->p_B += (s - s0) * e0->tangent_B;
     e0->s_mm = sigma;
     return e0;
   }
-  auto e = seam_.estimate(s);
+  auto e = seam_.estimate(s, curvature_share);
   if (e) e->s_mm = sigma;
   return e;
 }
@@ -344,7 +380,10 @@ void ProcedureController::append_locations() {
         // L only on seam that is measured and filtered (or the run-in).
         if (sigma_next_ >= 0.0) {
           if (!seam_started_) return;
-          const double s_needed = sigma_next_ - seam_offset_ + options_.seam.filter_half_width_mm;
+          // Measured 2 h beyond: every point within h of it has then had
+          // its local-fit test (the filter's own delay).
+          const double s_needed =
+              sigma_next_ - seam_offset_ + 2.0 * options_.seam.filter_half_width_mm;
           if (s_needed > seam_.measured_end_s()) {
             return;  // wait for the sensor
           }
@@ -358,7 +397,14 @@ void ProcedureController::append_locations() {
         double sigma_q = sigma_next_ + lead_mm_;
         bool have_q = false;
         Eigen::Vector3d q;
-        for (int it = 0; it < kChordIterations; ++it) {
+        // Steer only from a measured seam long enough for a direction (the
+        // first points, or the first after a restart of the fit, may still
+        // hold an outlier that tilts the end's tangent).
+        const bool can_steer =
+            options_.procedure == Procedure::kTrackKnown ||
+            (seam_started_ &&
+             seam_.measured_end_s() - seam_.measured_start_s() >= kSteerMinMeasuredMm);
+        for (int it = 0; can_steer && it < kChordIterations; ++it) {
           Eigen::Vector3d qp, qt;
           if (options_.procedure == Procedure::kTrackKnown) {
             // Point of the approximate polyline at its arc length sigma_q.
@@ -419,7 +465,8 @@ CycleCommand ProcedureController::cycle(const std::vector<SeamLocation>& arrived
                                         const JointVector& q_measured) {
   for (const SeamLocation& loc : arrived) {
     const bool was_empty = seam_.empty();
-    if (seam_.add(loc) != SeamAddResult::kAccepted) continue;
+    const SeamAddResult added = seam_.add(loc);
+    if (added != SeamAddResult::kAccepted) continue;
     last_accept_gen_s_ = generator_.current().s_mm;
     if (was_empty && !seam_started_) {
       seam_started_ = true;

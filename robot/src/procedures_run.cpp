@@ -191,9 +191,11 @@ std::string format_report(const ProcedureReport& r) {
   o << line;
   std::snprintf(
       line, sizeof line,
-      "  rejected: status %zu, low quality %zu, order %zu, gate %zu, local fit %zu, restarts %zu\n",
+      "  rejected: status %zu, low quality %zu, order %zu, gate %zu, local fit %zu, replaced %zu, "
+      "restarts %zu\n",
       r.seam_stats.bad_status, r.seam_stats.low_quality, r.seam_stats.out_of_order,
-      r.seam_stats.outlier_gate, r.seam_stats.outlier_fit, r.seam_stats.restarts);
+      r.seam_stats.outlier_gate, r.seam_stats.outlier_fit, r.seam_stats.outlier_replaced,
+      r.seam_stats.restarts);
   o << line;
   std::snprintf(line, sizeof line,
                 "  setpoints: max speed %.2f mm/s, mean %.2f, min while locations ahead %.2f%s\n",

@@ -18,8 +18,16 @@ namespace seamtrack::robot {
 namespace {
 
 constexpr double kSpreadEps = 1e-6;        // mm: window narrower than this -> constant
-constexpr double kMinEndSpanMm = 1.5;      // measured length needed for a prediction
-constexpr double kMinAdvanceMm = 0.02;     // a new point must lie this far beyond the end
+constexpr double kMinEndSpanMm = 1.0;      // measured length needed for a prediction
+constexpr double kMinReplaceSpanMm = 0.5;  // ... and for the fit that tests an end point
+// End fit: a curvature only when larger than this many standard errors,
+// with the noise never taken below kMinNoiseSigmaMm.
+constexpr double kCurvatureSignificance = 3.0;
+constexpr double kMinNoiseSigmaMm = 0.005;
+constexpr double kReplaceRatio = 2.0;
+constexpr int kMaxNeighbourFlags = 2;   // local-fit test: neighbours flagged before the point // an
+                                        // end point replaced lies this much farther off
+constexpr double kMinAdvanceMm = 0.02;  // a new point must lie this far beyond the end
 constexpr double kRayleighMean = 1.2533;   // mean of |2D Gaussian| / sigma
 constexpr std::size_t kNoiseMemory = 200;  // points in the running noise mean
 constexpr int kMinSideSupport = 2;         // neighbours needed on each side for the test
@@ -48,6 +56,9 @@ std::string SeamBufferOptions::validate() const {
   if (!(gate_mm > 0.0)) return "gate_mm must be > 0";
   if (!(gate_growth >= 0.0)) return "gate_growth must be >= 0";
   if (restart_after_rejects < 1) return "restart_after_rejects must be >= 1";
+  if (restart_consistent < 2 || restart_consistent > static_cast<int>(kMaxRestartConsistent)) {
+    return "restart_consistent must be in [2, " + std::to_string(kMaxRestartConsistent) + "]";
+  }
   if (!(robust_k > 0.0)) return "robust_k must be > 0";
   if (!(robust_floor_mm > 0.0)) return "robust_floor_mm must be > 0";
   if (!(prediction_window_mm > 0.0)) return "prediction_window_mm must be > 0";
@@ -89,6 +100,7 @@ void SeamBuffer::clear() {
   have_seq_ = false;
   last_seq_ = 0;
   consecutive_rejects_ = 0;
+  candidate_count_ = 0;
   next_to_test_ = 0;
   next_to_filter_ = 0;
   noise_mean_mm_ = 0.0;
@@ -116,7 +128,7 @@ std::optional<SeamEstimate> SeamBuffer::last_measured() const {
 }
 
 std::optional<SeamBuffer::LocalFit> SeamBuffer::fit(double s0, double s_lo, double s_hi,
-                                                    long skip_index) const {
+                                                    long skip_index, bool linear_only) const {
   // Tricube weights about s0 over the larger half-width; a one-sided window
   // (s_hi == s0, the end) uses uniform weights for the curvature.
   const double half = std::max(s0 - s_lo, s_hi - s0) * 1.0001 + 1e-9;
@@ -152,15 +164,26 @@ std::optional<SeamBuffer::LocalFit> SeamBuffer::fit(double s0, double s_lo, doub
   f.n = n_sum.norm() > 0.0 ? Eigen::Vector3d(n_sum.normalized())
                            : Eigen::Vector3d(-Eigen::Vector3d::UnitZ());
   const double spread = s_max - s_min;
-  if (count >= 3 && spread > 2.0 * kSpreadEps) {
+  if (!linear_only && count >= 3 && spread > 2.0 * kSpreadEps) {
     Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
     if (ldlt.info() == Eigen::Success && ldlt.isPositive()) {
       const Eigen::Matrix3d coef = ldlt.solve(rhs);  // rows a, b, c
-      if (coef.allFinite()) {
+      // One-sided (the end, uniform weights): the curvature only where it
+      // is significant against the noise. From a few points, or from the
+      // first ones that lie hundredths of a millimetre apart while the
+      // robot accelerates, c is mostly noise, and the prediction ahead
+      // amplifies it; a straight line is then the better estimate.
+      bool significant = true;
+      if (one_sided) {
+        const double sigma = std::max(noise_sigma_mm(), kMinNoiseSigmaMm);
+        const double se_c =
+            sigma * std::sqrt(std::max(0.0, ldlt.solve(Eigen::Vector3d::UnitZ())(2)));
+        significant = coef.row(2).norm() > kCurvatureSignificance * se_c;
+      }
+      if (coef.allFinite() && significant) {
         f.p = coef.row(0).transpose();
         f.d1 = coef.row(1).transpose();
         f.d2 = 2.0 * coef.row(2).transpose();
-        // A quadratic from a narrow one-sided window is mostly noise in c.
         return f;
       }
     }
@@ -199,13 +222,20 @@ SeamEstimate SeamBuffer::from_fit(const LocalFit& f, double s) const {
 
 std::optional<SeamBuffer::LocalFit> SeamBuffer::end_fit() const {
   if (raw_.empty()) return std::nullopt;
-  const double s_end = measured_end_s();
-  // A direction from points closer together than this is mostly noise.
-  if (s_end - measured_start_s() < kMinEndSpanMm) return std::nullopt;
-  return fit(s_end, s_end - options_.prediction_window_mm, s_end, -1);
+  return end_fit_at(measured_end_s(), -1, kMinEndSpanMm);
 }
 
-SeamEstimate SeamBuffer::extrapolate(const LocalFit& f, double s) const {
+std::optional<SeamBuffer::LocalFit> SeamBuffer::end_fit_at(double s_end, long skip_index,
+                                                           double min_span_mm) const {
+  // A direction from points closer together than min_span_mm is mostly
+  // noise.
+  const double span = s_end - measured_start_s();
+  if (span < min_span_mm) return std::nullopt;
+  const double window = options_.prediction_window_mm;
+  return fit(s_end, s_end - window, s_end, skip_index);
+}
+
+SeamEstimate SeamBuffer::extrapolate(const LocalFit& f, double s, double curvature_share) const {
   const SeamEstimate at_end = from_fit(f, f.s0);
   const Eigen::Vector3d t = at_end.tangent_B;
   const double speed = (f.d1).norm();
@@ -224,7 +254,13 @@ SeamEstimate SeamBuffer::extrapolate(const LocalFit& f, double s) const {
     return e;
   }
   const Eigen::Vector3d n = k / kappa;
-  kappa = std::min(kappa, kappa_max);
+  kappa = std::min(kappa, kappa_max) * std::clamp(curvature_share, 0.0, 1.0);
+  if (kappa < 1e-9) {
+    e.p_B = at_end.p_B + t * u;
+    e.tangent_B = t;
+    e.curvature_per_mm = 0.0;
+    return e;
+  }
   const double R = 1.0 / kappa;
   const double phi = u / R;
   e.p_B = at_end.p_B + R * std::sin(phi) * t + R * (1.0 - std::cos(phi)) * n;
@@ -233,18 +269,18 @@ SeamEstimate SeamBuffer::extrapolate(const LocalFit& f, double s) const {
   return e;
 }
 
-std::optional<SeamEstimate> SeamBuffer::predict(double ahead_mm) const {
+std::optional<SeamEstimate> SeamBuffer::predict(double ahead_mm, double curvature_share) const {
   if (ahead_mm > options_.max_prediction_mm) return std::nullopt;
   auto f = end_fit();
   if (!f || f->count < 2) return std::nullopt;
-  return extrapolate(*f, f->s0 + std::max(0.0, ahead_mm));
+  return extrapolate(*f, f->s0 + std::max(0.0, ahead_mm), curvature_share);
 }
 
-std::optional<SeamEstimate> SeamBuffer::estimate(double s_mm) const {
+std::optional<SeamEstimate> SeamBuffer::estimate(double s_mm, double curvature_share) const {
   if (raw_.empty() || !std::isfinite(s_mm)) return std::nullopt;
   const double s_end = measured_end_s();
   if (s_mm < raw_.front().s - 1e-9) return std::nullopt;
-  if (s_mm > s_end) return predict(s_mm - s_end);
+  if (s_mm > s_end) return predict(s_mm - s_end, curvature_share);
   const double h = options_.filter_half_width_mm;
   auto f = fit(s_mm, s_mm - h, s_mm + h, -1);
   if (!f || f->count < 2) {
@@ -294,65 +330,62 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
   }
 
   double s_new = 0.0;
-  const Raw* last = nullptr;
-  for (std::size_t i = raw_.size(); i-- > 0;) {
-    if (!raw_[i].outlier) {
-      last = &raw_[i];
-      break;
-    }
-  }
+  const Raw* last = last_kept();
   if (last != nullptr) {
     const double gap = (loc.p_B - last->p_B).norm();
     auto f = end_fit();
     if (f && f->count >= 2) {
-      // Distance from the predicted seam, at the new point's own place.
-      double u = (loc.p_B - f->p).dot(from_fit(*f, f->s0).tangent_B);
-      SeamEstimate e = extrapolate(*f, f->s0 + u);
-      for (int it = 0; it < 2; ++it) {
-        u += (loc.p_B - e.p_B).dot(e.tangent_B);
-        e = extrapolate(*f, f->s0 + u);
-      }
-      Eigen::Vector3d r = loc.p_B - e.p_B;
-      r -= r.dot(e.tangent_B) * e.tangent_B;
-      if (u < kMinAdvanceMm) {
-        // Behind or at the seam's end: no new information along the seam.
-        ++stats_.out_of_order;
-        return SeamAddResult::kOutOfOrder;
-      }
-      u_last_ = u;
-      // The gate widens with the square of the distance from the end: a
-      // change of curvature dk moves the seam dk u^2 / 2 off the prediction.
-      const double gate = options_.gate_mm + options_.gate_growth * u * u;
-      if (r.norm() > gate) {
-        ++stats_.outlier_gate;
-        if (++consecutive_rejects_ < options_.restart_after_rejects) {
-          return SeamAddResult::kOutlier;
+      GateTest g = gate_test(*f, loc.p_B);
+      if ((!g.pass || g.u < kMinAdvanceMm) && replace_end_outlier(loc.p_B)) {
+        // An untested point near the end was the outlier (it tilted the
+        // prediction); it is removed and the new point judged again.
+        f = end_fit();
+        if (f && f->count >= 2) {
+          g = gate_test(*f, loc.p_B);
+        } else {
+          g.pass = true;
+          g.u = kMinAdvanceMm;
         }
-        // The seam really is elsewhere (a step, a lost track): start afresh
-        // from this point, keeping what was filtered so far.
-        ++stats_.restarts;
-        filter_ready(true);
-        const double s_end = measured_end_s();
-        raw_.clear();
-        next_to_test_ = 0;
-        next_to_filter_ = 0;
-        consecutive_rejects_ = 0;
-        s_new = s_end + gap;
-        Raw fresh;
-        fresh.seq = loc.seq;
-        fresh.s = s_new;
-        fresh.p_B = loc.p_B;
-        fresh.n_B = loc.n_B;
-        raw_.push_back(fresh);
-        ++stats_.accepted;
-        return SeamAddResult::kAccepted;
       }
+      if (g.u < kMinAdvanceMm || !g.pass) {
+        const bool behind = g.u < kMinAdvanceMm;
+        if (behind) {
+          // Behind or at the seam's end: no new information along the seam.
+          ++stats_.out_of_order;
+          if (g.pass) return SeamAddResult::kOutOfOrder;  // on the seam, just not ahead
+        } else {
+          ++stats_.outlier_gate;
+        }
+        // Consecutive rejected points that agree with one another: the
+        // buffer's end is what is wrong (an outlier among the first points,
+        // a step in the seam). Start afresh from them.
+        const bool consistent = push_candidate(loc);
+        if (consistent || ++consecutive_rejects_ >= options_.restart_after_rejects) {
+          if (!consistent) {
+            candidates_[0] = candidates_[candidate_count_ - 1];  // only the newest point
+            candidate_count_ = 1;
+          }
+          restart_from_candidates();
+          ++stats_.accepted;
+          return SeamAddResult::kAccepted;
+        }
+        return behind ? SeamAddResult::kOutOfOrder : SeamAddResult::kOutlier;
+      }
+      u_last_ = g.u;
+      // Arc length: along the predicted seam (the chord overestimates it
+      // when the points scatter across the seam).
+      if (f && f->count >= 2) {
+        s_new = f->s0 + std::max(u_last_, kMinAdvanceMm);
+      } else {
+        const Raw* kept = last_kept();
+        s_new = kept != nullptr ? kept->s + (loc.p_B - kept->p_B).norm() : 0.0;
+      }
+    } else {
+      s_new = last->s + gap;
     }
-    // Arc length: along the predicted seam (the chord overestimates it when
-    // the points scatter across the seam).
-    s_new = (f && f->count >= 2) ? f->s0 + std::max(u_last_, kMinAdvanceMm) : last->s + gap;
   }
   consecutive_rejects_ = 0;
+  candidate_count_ = 0;
   if (raw_.full()) {
     if (next_to_filter_ == 0) filter_ready(true);
     raw_.pop_front();
@@ -368,6 +401,160 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
   ++stats_.accepted;
   filter_ready(false);
   return SeamAddResult::kAccepted;
+}
+
+double SeamBuffer::loo_residual(std::size_t i) const {
+  const Raw& c = raw_[i];
+  const double h = options_.filter_half_width_mm;
+  auto f = fit(c.s, c.s - h, c.s + h, static_cast<long>(i));
+  if (!f || f->count < 3) return -1.0;
+  const SeamEstimate e = from_fit(*f, c.s);
+  Eigen::Vector3d d = c.p_B - e.p_B;
+  d -= d.dot(e.tangent_B) * e.tangent_B;
+  return d.norm();
+}
+
+double SeamBuffer::noise_sigma_mm() const {
+  // A 2D residual norm of Gaussian noise sigma has mean 1.25 sigma.
+  return noise_count_ > 0 ? noise_mean_mm_ / kRayleighMean : 0.0;
+}
+
+double SeamBuffer::robust_threshold_mm() const {
+  return std::max(options_.robust_floor_mm, options_.robust_k * noise_sigma_mm());
+}
+
+bool SeamBuffer::push_candidate(const SeamLocation& loc) {
+  Raw c;
+  c.seq = loc.seq;
+  c.p_B = loc.p_B;
+  c.n_B = loc.n_B;
+  if (candidate_count_ == kMaxCandidates) {
+    std::copy(candidates_.begin() + 1, candidates_.end(), candidates_.begin());
+    --candidate_count_;
+  }
+  candidates_[candidate_count_++] = c;
+  const std::size_t need = static_cast<std::size_t>(options_.restart_consistent);
+  if (candidate_count_ < need) return false;
+  // The last `need` candidates: advancing, and each within gate_mm of the
+  // line through the first and the last of them.
+  const std::size_t first = candidate_count_ - need;
+  const Eigen::Vector3d a = candidates_[first].p_B;
+  const Eigen::Vector3d b = candidates_[candidate_count_ - 1].p_B;
+  const Eigen::Vector3d ab = b - a;
+  const double len = ab.norm();
+  if (len < kMinAdvanceMm * static_cast<double>(need)) return false;
+  const Eigen::Vector3d t = ab / len;
+  double along_prev = -1e300;
+  for (std::size_t i = first; i < candidate_count_; ++i) {
+    const Eigen::Vector3d d = candidates_[i].p_B - a;
+    const double along = d.dot(t);
+    if (along < along_prev + kMinAdvanceMm * 0.5) return false;
+    along_prev = along;
+    if ((d - along * t).norm() > options_.gate_mm) return false;
+  }
+  // Keep only the consistent ones for the restart.
+  std::copy(candidates_.begin() + static_cast<long>(first),
+            candidates_.begin() + static_cast<long>(candidate_count_), candidates_.begin());
+  candidate_count_ = need;
+  return true;
+}
+
+void SeamBuffer::restart_from_candidates() {
+  ++stats_.restarts;
+  filter_ready(true);
+  const double s_end = measured_end_s();
+  const Raw* kept = last_kept();
+  const Eigen::Vector3d p_end = kept != nullptr ? kept->p_B : candidates_[0].p_B;
+  raw_.clear();
+  next_to_test_ = 0;
+  next_to_filter_ = 0;
+  consecutive_rejects_ = 0;
+  double s = s_end + (candidates_[0].p_B - p_end).norm();
+  for (std::size_t i = 0; i < candidate_count_; ++i) {
+    if (i > 0) s += (candidates_[i].p_B - candidates_[i - 1].p_B).norm();
+    Raw r = candidates_[i];
+    r.s = s;
+    r.outlier = r.filtered = false;
+    raw_.push_back(r);
+  }
+  candidate_count_ = 0;
+}
+
+const SeamBuffer::Raw* SeamBuffer::last_kept() const {
+  for (std::size_t i = raw_.size(); i-- > 0;) {
+    if (!raw_[i].outlier) return &raw_[i];
+  }
+  return nullptr;
+}
+
+SeamBuffer::GateTest SeamBuffer::gate_test(const LocalFit& f, const Eigen::Vector3d& p_B) const {
+  // Distance from the predicted seam, at the new point's own place.
+  GateTest g;
+  double u = (p_B - f.p).dot(from_fit(f, f.s0).tangent_B);
+  SeamEstimate e = extrapolate(f, f.s0 + u);
+  for (int it = 0; it < 2; ++it) {
+    u += (p_B - e.p_B).dot(e.tangent_B);
+    e = extrapolate(f, f.s0 + u);
+  }
+  Eigen::Vector3d r = p_B - e.p_B;
+  r -= r.dot(e.tangent_B) * e.tangent_B;
+  g.u = u;
+  g.residual_mm = r.norm();
+  // The gate widens with the square of the distance from the end: a change
+  // of curvature dk moves the seam dk u^2 / 2 off the prediction.
+  g.pass = g.residual_mm <= options_.gate_mm + options_.gate_growth * u * u;
+  return g;
+}
+
+bool SeamBuffer::replace_end_outlier(const Eigen::Vector3d& p_B) {
+  // Leave each untested point of the end window out in turn; if without one
+  // of them the new point lies within gate_mm of the fit of the others and
+  // that point itself lies off it by more than the local-fit test's
+  // threshold (the noise) and twice as far as the new point, it was the
+  // outlier. Without
+  // this, one silent outlier at the end tilts the prediction and the gate
+  // then refuses every true point after it.
+  const double s_end = measured_end_s();
+  const double window = options_.prediction_window_mm;
+  long best = -1;
+  double best_residual = 1e300;
+  for (std::size_t j = raw_.size(); j-- > next_to_test_;) {
+    const Raw& c = raw_[j];
+    if (c.outlier) continue;
+    if (c.s < s_end - window) break;
+    // The end without point j.
+    double s_end_j = s_end;
+    if (c.s >= s_end) {
+      s_end_j = -1e300;
+      for (std::size_t i = j; i-- > 0;) {
+        if (!raw_[i].outlier) {
+          s_end_j = raw_[i].s;
+          break;
+        }
+      }
+      if (s_end_j < measured_start_s()) continue;
+    }
+    auto f = end_fit_at(s_end_j, static_cast<long>(j), kMinReplaceSpanMm);
+    if (!f || f->count < 2) continue;
+    // The new point must fit the others within the gate without its growth
+    // (the widened gate would let a far outlier replace a good point).
+    const GateTest g = gate_test(*f, p_B);
+    if (g.residual_mm > options_.gate_mm || g.u < kMinAdvanceMm || g.residual_mm >= best_residual) {
+      continue;
+    }
+    // Point j against the same fit (it lies within or just beyond its end):
+    // clearly farther off than the new point and than the noise.
+    const GateTest gj = gate_test(*f, c.p_B);
+    if (gj.residual_mm <= std::max(robust_threshold_mm(), kReplaceRatio * g.residual_mm)) {
+      continue;
+    }
+    best = static_cast<long>(j);
+    best_residual = g.residual_mm;
+  }
+  if (best < 0) return false;
+  raw_[static_cast<std::size_t>(best)].outlier = true;
+  ++stats_.outlier_replaced;
+  return true;
 }
 
 void SeamBuffer::flush() {
@@ -395,15 +582,31 @@ void SeamBuffer::filter_ready(bool all) {
       if (r.s > c.s) ++after;
     }
     if (before < kMinSideSupport || after < kMinSideSupport) continue;
-    auto f = fit(c.s, c.s - h, c.s + h, ci);
-    if (!f || f->count < 3) continue;
-    const SeamEstimate e = from_fit(*f, c.s);
-    Eigen::Vector3d d = c.p_B - e.p_B;
-    d -= d.dot(e.tangent_B) * e.tangent_B;
-    const double res = d.norm();
-    // A 2D residual norm of Gaussian noise sigma has mean 1.25 sigma.
-    const double sigma = noise_count_ > 0 ? noise_mean_mm_ / kRayleighMean : 0.0;
-    const double thr = std::max(options_.robust_floor_mm, options_.robust_k * sigma);
+    const double sigma = noise_sigma_mm();
+    const double thr = robust_threshold_mm();
+    double res = loo_residual(next_to_test_ - 1);
+    if (res < 0.0) continue;
+    // A good point next to an outlier fails too (the outlier pulls the fit
+    // of its neighbours): the worst of the window goes first, then c again.
+    for (int k = 0; res > thr && k < kMaxNeighbourFlags; ++k) {
+      long worst = -1;
+      double worst_res = res;
+      for (std::size_t i = 0; i < raw_.size(); ++i) {
+        const Raw& r = raw_[i];
+        if (r.outlier || static_cast<long>(i) == ci || r.s < c.s - h || r.s > c.s + h) continue;
+        const double ri = loo_residual(i);
+        if (ri > worst_res) {
+          worst_res = ri;
+          worst = static_cast<long>(i);
+        }
+      }
+      if (worst < 0) break;
+      raw_[static_cast<std::size_t>(worst)].outlier = true;
+      ++stats_.outlier_fit;
+      res = loo_residual(next_to_test_ - 1);
+      if (res < 0.0) break;
+    }
+    if (res < 0.0) continue;
     if (res > thr) {
       c.outlier = true;
       ++stats_.outlier_fit;

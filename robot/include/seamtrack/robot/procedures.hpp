@@ -135,7 +135,7 @@ class ProcedureController {
   bool append_tool(const Eigen::Vector3d& p_B, const Eigen::Vector3d& x_dir_B);
   Eigen::Matrix3d tool_rotation(const Eigen::Vector3d& x_dir_B) const;
   // Seam estimate (arc length sigma from the prior start; < 0 before it).
-  std::optional<SeamEstimate> seam_at(double sigma) const;
+  std::optional<SeamEstimate> seam_at(double sigma, double curvature_share = 1.0) const;
   double lookahead() const;
 
   ProcedureOptions options_;

@@ -24,9 +24,11 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
+#include <string>
 
 #include "seamtrack/core/seam.hpp"
 #include "seamtrack/core/transform.hpp"
@@ -47,6 +49,8 @@ struct SeamLocation {
 SeamLocation make_seam_location(std::uint64_t seq, const Transform& T_B_C,
                                 const SeamMeasurement& m);
 
+inline constexpr std::size_t kMaxRestartConsistent = 8;
+
 struct SeamBufferOptions {
   std::size_t capacity = 8192;
   double min_quality = 0.3;           // below: rejected as unreliable
@@ -54,6 +58,10 @@ struct SeamBufferOptions {
   double gate_mm = 0.25;              // causal gate: distance from the prediction
   double gate_growth = 0.1;           // gate widening: + gate_growth * u^2 (u: mm beyond the end)
   int restart_after_rejects = 10;     // consecutive gate rejections: start afresh
+  // ... or as soon as this many consecutive rejected points agree with one
+  // another (advancing, within gate_mm of their chord): then the buffer's
+  // end is what is wrong (an unflagged outlier, a step in the seam).
+  int restart_consistent = 3;
   double robust_k = 5.0;              // local-fit test: k * running noise sigma ...
   double robust_floor_mm = 0.04;      // ... but never tighter than this
   double prediction_window_mm = 4.0;  // fit window at the end, for the prediction
@@ -80,8 +88,9 @@ struct SeamBufferStats {
   std::size_t bad_status = 0;
   std::size_t low_quality = 0;
   std::size_t out_of_order = 0;
-  std::size_t outlier_gate = 0;  // rejected by the causal gate
-  std::size_t outlier_fit = 0;   // accepted first, then removed by the local-fit test
+  std::size_t outlier_gate = 0;      // rejected by the causal gate
+  std::size_t outlier_fit = 0;       // accepted first, then removed by the local-fit test
+  std::size_t outlier_replaced = 0;  // accepted first, removed when the next point showed it off
   std::size_t restarts = 0;
   std::size_t filtered_dropped = 0;  // filtered list full
 };
@@ -122,9 +131,11 @@ class SeamBuffer {
   // The seam at arc length s: from the local fit within the measured range,
   // the prediction beyond its end (up to max_prediction_mm). nullopt when
   // empty, before the oldest remembered point, or too far ahead.
-  std::optional<SeamEstimate> estimate(double s_mm) const;
+  // curvature_share in [0, 1] scales the curvature the prediction follows
+  // beyond the end (1: the osculating circle, 0: the straight tangent).
+  std::optional<SeamEstimate> estimate(double s_mm, double curvature_share = 1.0) const;
   // The prediction from the end: s_end + ahead_mm.
-  std::optional<SeamEstimate> predict(double ahead_mm) const;
+  std::optional<SeamEstimate> predict(double ahead_mm, double curvature_share = 1.0) const;
   // Arc length of the point of the estimate nearest to p_B, searched from
   // s_hint_mm (within the measured range and the prediction).
   std::optional<double> project(const Eigen::Vector3d& p_B, double s_hint_mm) const;
@@ -148,10 +159,29 @@ class SeamBuffer {
   };
   // Weighted quadratic fit over raw points with s in [s_lo, s_hi], centred
   // at s0; skip_index excludes one point (-1 none).
-  std::optional<LocalFit> fit(double s0, double s_lo, double s_hi, long skip_index) const;
+  // linear_only: a straight line (no curvature).
+  std::optional<LocalFit> fit(double s0, double s_lo, double s_hi, long skip_index,
+                              bool linear_only = false) const;
   SeamEstimate from_fit(const LocalFit& f, double s) const;
-  SeamEstimate extrapolate(const LocalFit& end_fit, double s) const;
+  SeamEstimate extrapolate(const LocalFit& end_fit, double s, double curvature_share = 1.0) const;
   std::optional<LocalFit> end_fit() const;
+  std::optional<LocalFit> end_fit_at(double s_end, long skip_index, double min_span_mm) const;
+  struct GateTest {
+    double u = 0.0;            // advance beyond the fit's end, mm
+    double residual_mm = 0.0;  // distance across the predicted seam
+    bool pass = false;
+  };
+  GateTest gate_test(const LocalFit& f, const Eigen::Vector3d& p_B) const;
+  bool replace_end_outlier(const Eigen::Vector3d& p_B);
+  const Raw* last_kept() const;  // last point not flagged an outlier
+  // Rejected points since the last acceptance; true when they call for a restart.
+  bool push_candidate(const SeamLocation& loc);
+  void restart_from_candidates();
+  double noise_sigma_mm() const;  // running noise estimate
+  // Distance of raw point i from the local fit of its neighbours within h
+  // (< 0 when too few).
+  double loo_residual(std::size_t i) const;
+  double robust_threshold_mm() const;  // max(robust_floor_mm, robust_k * sigma)
   void filter_ready(bool all);
 
   SeamBufferOptions options_;
@@ -161,6 +191,9 @@ class SeamBuffer {
   bool have_seq_ = false;
   std::uint64_t last_seq_ = 0;
   int consecutive_rejects_ = 0;
+  static constexpr std::size_t kMaxCandidates = kMaxRestartConsistent;
+  std::array<Raw, kMaxCandidates> candidates_{};
+  std::size_t candidate_count_ = 0;
   std::size_t next_to_test_ = 0;    // index into raw_ of the next local-fit test
   std::size_t next_to_filter_ = 0;  // index into raw_ (both adjusted when raw_ drops)
   double u_last_ = 0.0;             // advance of the last point along the prediction
