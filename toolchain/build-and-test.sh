@@ -19,10 +19,13 @@ echo "== build: default (RelWithDebInfo)"
 cmake --preset default >/dev/null
 cmake --build --preset default -j "$jobs"
 echo "== test: default"
-# The Aravis fake-camera tests (label aravis) are opt-in, `ctest -L aravis`,
-# until the GigE Vision fake camera's intermittent camera_error on its first
-# frames is understood (issue 5).
 ctest --preset default -j "$jobs" --label-exclude "hardware|aravis"
+# The Aravis fake-camera tests, one at a time (the GigE Vision fake camera
+# listens on the fixed GVCP port 3956). One retry: the GigE fake answered
+# camera_error on its first frame once in about 45 runs under load, not
+# understood yet (firmware/README.md); a second failure fails CI.
+echo "== test: default, Aravis fake cameras"
+ctest --preset default -L aravis --repeat until-pass:2
 
 if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
   echo "== build: asan (ASan+UBSan)"
