@@ -68,6 +68,25 @@ TEST(Segmentation, SplitsAVIntoItsLinesAndDropsOutliers) {
   EXPECT_LT(std::abs(s.segments.seg[0].centroid.y()), 1e-9);
 }
 
+// A plate whose last points bend away within the split tolerance (the
+// first points of a steep face merged into the plate): they leave the
+// plate's line, so its end is the true edge.
+TEST(Segmentation, SegmentEndsLeaveBentPoints) {
+  constexpr double kEdgeY = 0.0;      // the plate ends here
+  constexpr double kBendSlope = 0.5;  // the face's first points: 12.5 um per column
+  auto bent = [&](double y) -> std::optional<double> {
+    if (y <= kEdgeY) return 0.0;
+    if (y <= kEdgeY + 2.5 * kPitchMm) return kBendSlope * (y - kEdgeY);  // 2 points, < 0.06 mm
+    if (y < 1.0) return std::nullopt;                                    // the gap
+    return 0.5;                                                          // the other plate
+  };
+  Built b = build(bent);
+  ASSERT_GE(b.segments.count, 2);
+  const Segment& plate = b.segments.seg[0];
+  EXPECT_LT(plate.rms_mm, 1e-6) << "the bent points are not in the plate's fit";
+  EXPECT_NEAR(plate.end.x(), kEdgeY, 1e-9);
+}
+
 TEST(SeamFeatures, ButtWithGapAndMismatch) {
   const double gap = 0.30, mis = 0.12;
   // Edges at the sample points so the exact answer is representable.

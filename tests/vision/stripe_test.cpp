@@ -191,6 +191,37 @@ TEST(Stripe, RejectsWideSpatterBlobsAndReportsGaps) {
   EXPECT_EQ(out.valid_count, w - 20);
 }
 
+// A plate edge: the line steps by 40 rows between two columns (a lap or
+// butt joint). The continuity DP alone left the first column after the step
+// empty (cheaper than paying the capped jump), losing the plate edge's last
+// column; both columns at the step must be measured.
+TEST(Stripe, KeepsBothColumnsAtARowStep) {
+  const int w = 200, h = 128;
+  constexpr int kStep = 100;  // first column of the lower plate
+  std::vector<std::optional<double>> line(static_cast<std::size_t>(w));
+  for (int i = 0; i < w; ++i) line[static_cast<std::size_t>(i)] = i < kStep ? 40.3 : 80.6;
+  const cv::Mat img = stripe_image(w, h, line, StripeSpec{});
+  for (const bool fill : {true, false}) {
+    StripeParams params;
+    params.fill_step_holes = fill;
+    StripeExtractor ex(params, w, h);
+    StripeColumns out(w);
+    ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+    if (!fill) {
+      // What the DP alone does (guards that this test sees the case).
+      EXPECT_EQ(out.valid_count, w - 1);
+      continue;
+    }
+    EXPECT_EQ(out.valid_count, w);
+    for (int i = kStep - 1; i <= kStep; ++i) {
+      ASSERT_TRUE(out.valid[static_cast<std::size_t>(i)]) << i;
+      EXPECT_NEAR(out.row_px[static_cast<std::size_t>(i)], *line[static_cast<std::size_t>(i)],
+                  kNoiseFreeTolPx)
+          << i;
+    }
+  }
+}
+
 TEST(Stripe, SimdAndScalarCandidatePassesAreIdentical) {
   for (int type : {CV_8UC1, CV_16UC1}) {
     for (int w : {512, 131, 7}) {
