@@ -694,13 +694,12 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
       // most 61 rows, x relative to the peak), the 3 x 3 solve in double.
       const float sat = static_cast<float>(params_.saturation * scale);
       const float floor_v = std::max(0.15f * contrast, 1.0f);
-      float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
       int used = 0;
       bool saturated = false;
       // Branch-free: every pixel of the window is accumulated with weight 0
       // when it is saturated or below the floor (no mispredicted branches at
-      // the flanks).
-      for (int i = p - half_fit; i <= p + half_fit; ++i) {
+      // the flanks). Per pixel the weight w = (I - bg)^2 and w ln(I - bg).
+      const auto weigh = [&](int i, float* w, float* wl) {
         const float d = v[i] - bg;
         const bool sat_i = v[i] >= sat;
         const bool use = !sat_i && d >= floor_v;
@@ -708,17 +707,30 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         const float lnd = sizeof(T) == 1
                               ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
                               : std::log(use ? d : 1.0f);
-        const float xi = static_cast<float>(i - p);
-        const float w0 = use ? d * d : 0.0f, w1 = w0 * xi, w2 = w1 * xi;
-        s0 += w0;
-        s1 += w1;
-        s2 += w2;
-        s3 += w2 * xi;
-        s4 += w2 * xi * xi;
-        t0 += w0 * lnd;
-        t1 += w1 * lnd;
-        t2 += w2 * lnd;
+        *w = use ? d * d : 0.0f;
+        *wl = *w * lnd;
         used += use ? 1 : 0;
+      };
+      // The window is symmetric about the peak: the pixels at +-x enter the
+      // even moments as a sum and the odd ones as a difference (half the
+      // multiplications of a pixel-by-pixel sum).
+      float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
+      weigh(p, &s0, &t0);
+      for (int k = 1; k <= half_fit; ++k) {
+        float wp = 0, lp = 0, wm = 0, lm = 0;
+        weigh(p + k, &wp, &lp);
+        weigh(p - k, &wm, &lm);
+        const auto xk = static_cast<float>(k);
+        const float xk2 = xk * xk;
+        const float sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+        s0 += sum_w;
+        s1 += xk * dif_w;
+        s2 += xk2 * sum_w;
+        s3 += xk2 * xk * dif_w;
+        s4 += xk2 * xk2 * sum_w;
+        t0 += sum_l;
+        t1 += xk * dif_l;
+        t2 += xk2 * sum_l;
       }
       bool ok = false;
       if (used >= 3) {
