@@ -22,6 +22,7 @@ std::string SeamParams::validate() const {
   if (!(min_coverage >= 0.0 && min_coverage < full_coverage && full_coverage <= 1.0))
     return "coverage limits must satisfy 0 <= min_coverage < full_coverage <= 1";
   if (!laser_origin_yz_mm.allFinite()) return "laser_origin_yz_mm must be finite";
+  if (!pos(max_face_mm)) return "max_face_mm must be positive";
   if (!(quality_threshold >= 0.0 && quality_threshold <= 1.0))
     return "quality_threshold must be in 0..1";
   return {};
@@ -122,6 +123,31 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
   }
 }
 
+// Butt / lap: the plate pairs, neighbours, and for lap also with one step
+// face between them (a lit step face seen as its own line: steeper than the
+// plates by more than parallel_tol and shorter than max_face_mm). Not for
+// butt: there a line between two plates may be a reflection or spatter
+// across the gap (it gave a silent wrong answer on the hard set).
+template <typename F>
+void for_each_plate_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
+  const double parallel_tol = p.parallel_tol_deg * M_PI / 180.0;
+  int prev2 = -1, prev = -1;
+  for (int i = 0; i < sl.count; ++i) {
+    const Segment& s = sl.seg[static_cast<std::size_t>(i)];
+    if (!usable(s, p)) continue;
+    if (prev >= 0) f(prev, i);
+    if (prev2 >= 0 && p.joint == JointType::kLap) {
+      const Segment &a = sl.seg[static_cast<std::size_t>(prev2)],
+                    &face = sl.seg[static_cast<std::size_t>(prev)];
+      if (angle_between(a.dir, s.dir) <= parallel_tol &&
+          angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm)
+        f(prev2, i);
+    }
+    prev2 = prev;
+    prev = i;
+  }
+}
+
 void keep_best(Choice& ch, double score, int a, int b) {
   if (!ch.found || score > ch.score) {
     if (ch.found) ch.runner_up = std::max(ch.runner_up, ch.score);
@@ -154,7 +180,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   switch (p.joint) {
     case JointType::kButt:
     case JointType::kLap: {
-      for_each_neighbour_pair(sl, p, [&](int i, int j) {
+      for_each_plate_pair(sl, p, [&](int i, int j) {
         const Segment &a = S(i), &b = S(j);
         if (angle_between(a.dir, b.dir) > parallel_tol) return;
         const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();

@@ -63,6 +63,9 @@ struct SeamParams {
   // lit step face (the lower plate visible up to the inner corner) from one
   // in the laser's shadow. The simulated sensor's fan starts 100 mm before S.
   Eigen::Vector2d laser_origin_yz_mm{0.0, -100.0};
+  // lap: a line between two parallel plates, steeper than them and at most
+  // this long, is the step face (lit and seen); the plates pair across it.
+  double max_face_mm = 3.0;
   std::string validate() const;  // empty when valid, else the reason
 };
 
