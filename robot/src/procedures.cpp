@@ -31,16 +31,17 @@ constexpr double kChordTolMm = 1e-4;
 constexpr double kPathRadiusMargin = 1.3;
 constexpr double kArcStepsPerRadian = 4.0;  // setpoint_generator.cpp: 0.25 rad per cycle
 constexpr double kAngularShare = 0.9;
+constexpr double kHeightSmoothingMm = 4.0;  // teach-unknown: height low-pass length
 // Tracking: position-domain smoothing length of the tool's rotation about z_L.
 constexpr double kRotationSmoothingMm = 4.0;
 // Tracking run-in: the laser path converges onto the measured seam over this
 // length before the seam's first measured point, once this much seam is
 // measured (see seam_at).
 constexpr double kRunInBlendMm = 10.0;
+constexpr double kRunInBaseMm = 8.0;
 // Tracking unknown: the sensor is steered from the measured seam once this
 // much of it is measured (until then the tool keeps its rotation).
 constexpr double kSteerMinMeasuredMm = 4.0;
-constexpr double kRunInBaseMm = 8.0;
 
 Eigen::Vector3d turn_towards(const Eigen::Vector3d& from, const Eigen::Vector3d& to,
                              double max_turn_rad, const Eigen::Vector3d& z) {
@@ -107,6 +108,9 @@ std::string ProcedureOptions::validate() const {
   if (!(location_spacing_mm > 0.05)) return "location_spacing_mm must be > 0.05";
   if (!(lookahead_mm >= 0.0)) return "lookahead_mm must be >= 0";
   if (!(pursuit_mm > 0.0)) return "pursuit_mm must be > 0";
+  if (!(prediction_curvature_share >= 0.0 && prediction_curvature_share <= 1.0)) {
+    return "prediction_curvature_share must be in [0, 1]";
+  }
   if (!(run_in_mm >= 0.0)) return "run_in_mm must be >= 0";
   if (!(lost_after_mm > 0.0)) return "lost_after_mm must be > 0";
   if (!(servo_natural_hz >= 0.0)) return "servo_natural_hz must be >= 0";
@@ -320,8 +324,9 @@ void ProcedureController::append_locations() {
           auto s_proj = seam_.project(P, seam_.measured_end_s());
           if (!s_proj) return;
           sigma_here = *s_proj + seam_offset_;
-          auto aim = seam_at(sigma_here + options_.pursuit_mm);
-          auto ahead = seam_at(sigma_here + spacing);
+          const double share = options_.prediction_curvature_share;
+          auto aim = seam_at(sigma_here + options_.pursuit_mm, share);
+          auto ahead = seam_at(sigma_here + spacing, share);
           if (!aim || !ahead) {
             // Too little measured for a prediction yet: the prior direction
             // through the last measured point.
@@ -348,9 +353,16 @@ void ProcedureController::append_locations() {
                                         kArcStepsPerRadian * m.velocity_mm_s * 1e-9 *
                                             static_cast<double>(m.cycle_ns));
           d = turn_towards(path_dir_B_, d, spacing / r_min, z_tool_B_);
-          // The height follows the estimate (the seam may not be planar).
+          // The height follows the measured seam (it may not be planar),
+          // low-passed over kHeightSmoothingMm: the height of the estimate
+          // ahead, a tangent's small vertical error times the distance
+          // beyond the measured end, zigzags from one location to the next
+          // and makes every corner a sharp one in 3D.
           next = P + spacing * d;
-          next += z_tool_B_ * (ahead->p_B - next).dot(z_tool_B_);
+          const auto at_end = seam_.last_measured();
+          const Eigen::Vector3d h_ref = at_end ? at_end->p_B : ahead->p_B;
+          next += std::min(1.0, spacing / kHeightSmoothingMm) * z_tool_B_ *
+                  (h_ref - next).dot(z_tool_B_);
           // Orientation towards the seam's direction, turning no faster than
           // a fraction of the angular limit allows at full speed (so the
           // generator's angular cap does not slow the motion down).

@@ -24,6 +24,7 @@ constexpr double kMinReplaceSpanMm = 0.5;  // ... and for the fit that tests an 
 // with the noise never taken below kMinNoiseSigmaMm.
 constexpr double kCurvatureSignificance = 3.0;
 constexpr double kMinNoiseSigmaMm = 0.005;
+constexpr int kMinEndPoints = 3;  // the end fit reaches back to this many points
 constexpr double kReplaceRatio = 2.0;
 constexpr int kMaxNeighbourFlags = 2;   // local-fit test: neighbours flagged before the point // an
                                         // end point replaced lies this much farther off
@@ -231,8 +232,20 @@ std::optional<SeamBuffer::LocalFit> SeamBuffer::end_fit_at(double s_end, long sk
   // noise.
   const double span = s_end - measured_start_s();
   if (span < min_span_mm) return std::nullopt;
-  const double window = options_.prediction_window_mm;
-  return fit(s_end, s_end - window, s_end, skip_index);
+  // The window reaches back to at least kMinEndPoints points: after a gap
+  // (lost packets, rejections) a lone point at the end would leave no
+  // prediction, and the next point, whatever it is, would pass unjudged.
+  double s_lo = s_end - options_.prediction_window_mm;
+  int kept = 0;
+  for (std::size_t i = raw_.size(); i-- > 0;) {
+    const Raw& r = raw_[i];
+    if (r.outlier || static_cast<long>(i) == skip_index || r.s > s_end) continue;
+    if (++kept == kMinEndPoints) {
+      s_lo = std::min(s_lo, r.s);
+      break;
+    }
+  }
+  return fit(s_end, s_lo, s_end, skip_index);
 }
 
 SeamEstimate SeamBuffer::extrapolate(const LocalFit& f, double s, double curvature_share) const {
@@ -349,18 +362,16 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
       }
       if (g.u < kMinAdvanceMm || !g.pass) {
         const bool behind = g.u < kMinAdvanceMm;
-        if (behind) {
-          // Behind or at the seam's end: no new information along the seam.
+        if (behind && g.pass) {
+          // On the seam but not ahead of its end: no new information.
           ++stats_.out_of_order;
-          if (g.pass) return SeamAddResult::kOutOfOrder;  // on the seam, just not ahead
-        } else {
-          ++stats_.outlier_gate;
+          return SeamAddResult::kOutOfOrder;
         }
         // Consecutive rejected points that agree with one another: the
         // buffer's end is what is wrong (an outlier among the first points,
         // a step in the seam). Start afresh from them.
         const bool consistent = push_candidate(loc);
-        if (consistent || ++consecutive_rejects_ >= options_.restart_after_rejects) {
+        if (consistent || consecutive_rejects_ + 1 >= options_.restart_after_rejects) {
           if (!consistent) {
             candidates_[0] = candidates_[candidate_count_ - 1];  // only the newest point
             candidate_count_ = 1;
@@ -368,6 +379,12 @@ SeamAddResult SeamBuffer::add(const SeamLocation& loc) {
           restart_from_candidates();
           ++stats_.accepted;
           return SeamAddResult::kAccepted;
+        }
+        ++consecutive_rejects_;
+        if (behind) {
+          ++stats_.out_of_order;
+        } else {
+          ++stats_.outlier_gate;
         }
         return behind ? SeamAddResult::kOutOfOrder : SeamAddResult::kOutlier;
       }
@@ -461,6 +478,12 @@ bool SeamBuffer::push_candidate(const SeamLocation& loc) {
 
 void SeamBuffer::restart_from_candidates() {
   ++stats_.restarts;
+  // The points not yet tested lie where the fit went wrong (the outlier
+  // that tilted it, the approach to the step): dropped, not filtered.
+  for (std::size_t i = next_to_test_; i < raw_.size(); ++i) {
+    if (!raw_[i].outlier) ++stats_.outlier_fit;
+    raw_[i].outlier = true;
+  }
   filter_ready(true);
   const double s_end = measured_end_s();
   const Raw* kept = last_kept();

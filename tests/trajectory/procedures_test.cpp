@@ -3,6 +3,8 @@
 // the geometric camera), checked against the ground truth.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "seamtrack/core/sensor_model.hpp"
 #include "sim_scenes.hpp"
 
@@ -20,6 +22,12 @@ constexpr double kLaserTargetMm = 0.100;      // the paper's 0.1 mm
 constexpr double kSpatter = 0.05, kLoss = 0.05;
 constexpr double kLimitTol = 1.01;  // finite differences at the 4 ms cycle
 constexpr double kAccelAbsTolMmS2 = 60.0;
+constexpr std::uint64_t kSeeds = 10;      // world seeds 1..kSeeds
+constexpr double kWholeSeamShare = 0.95;  // "the whole seam": its ends lie in the margins
+// The path's mean speed (start and stop included) at least this share of
+// the velocity: the bends are passed at speed, not crawled through.
+constexpr double kMinMeanSpeedShare = 0.85;
+constexpr double kFieldHalfWidthMm = 6.5;  // 13 mm field of view across the seam
 
 class Procedures : public ::testing::Test {
  protected:
@@ -75,25 +83,52 @@ TEST_F(Procedures, TrackKnownKeepsTheLaserOnTheSeamWithSpatterAndLoss) {
 // Track-unknown at 250 mm/s with spatter and loss: the laser stays within
 // 0.1 mm along the whole gentle S when the robot reports joint velocities and
 // the sync interpolates by Hermite; with straight-line interpolation the
-// sensor drifts off in the first bend (robot/TRAJECTORY.md). Seed 1 of the
-// world; seeds 2 and 4 of 1..6 still lose the seam in the run-in (listed
-// there as a known failure).
-TEST_F(Procedures, TrackUnknownKeepsTheLaserOnTheSeamWithJointVelocities) {
-  auto scene = make_scene(Procedure::kTrackUnknown, SeamShape::kGentleS, kin_);
-  auto world = default_world(kSpatter, kLoss, 1);
-  scene.options.servo_natural_hz = world.dynamics.natural_hz;
-  auto run = run_scene(scene, kin_, sensor_, world);
-  const ProcedureReport& r = run.report;
-  ASSERT_TRUE(r.completed) << r.error;
-  EXPECT_GT(run.lost, 0u);
-  EXPECT_GT(run.spatter, 0u);
-  expect_limits(r, scene.options.motion);
-  EXPECT_GT(r.welded_length_mm, 0.9 * scene.seam.length_mm());
-  EXPECT_LT(r.laser_perp_max_mm, kLaserTargetMm);
+// sensor drifts off in the first bend (robot/TRAJECTORY.md). Every world seed
+// of 1..10: seeds 2 and 4 used to hook round in the run-in (the run-in
+// locations were a 35 mm backward continuation of the tangent of the first
+// two or three measured points), others lost the seam behind one unflagged
+// spatter point at the end of the measured seam.
+TEST_F(Procedures, TrackUnknownKeepsTheLaserOnTheSeamForEverySeed) {
+  for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto scene = make_scene(Procedure::kTrackUnknown, SeamShape::kGentleS, kin_);
+    auto world = default_world(kSpatter, kLoss, seed);
+    scene.options.servo_natural_hz = world.dynamics.natural_hz;
+    auto run = run_scene(scene, kin_, sensor_, world);
+    const ProcedureReport& r = run.report;
+    ASSERT_TRUE(r.completed) << r.error;
+    EXPECT_GT(run.lost + run.spatter, 0u);
+    expect_limits(r, scene.options.motion);
+    EXPECT_FALSE(r.stopped_with_locations);
+    EXPECT_GT(r.welded_length_mm, kWholeSeamShare * scene.seam.length_mm());
+    EXPECT_LT(r.laser_perp_max_mm, kLaserTargetMm);
+  }
 }
 
-// At 100 mm/s the unknown S-curve (10 mm bends) is taught end to end; at
-// 250 mm/s it is not (see robot/TRAJECTORY.md).
+// Teach-unknown at 250 mm/s through the whole S-curve (10 mm bends) from its
+// start point and initial direction only, with spatter and loss, for every
+// world seed of 1..10: the seam stays in the field of view and the taught
+// seam is within 30 um RMS perpendicular. Missed in session 2 (the
+// prediction followed the osculating circle, off by d^2 / R at the
+// inflection; the height of the estimate ahead zigzagged the path).
+TEST_F(Procedures, TeachUnknownSCurveAtFullSpeedForEverySeed) {
+  for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto scene = make_scene(Procedure::kTeachUnknown, SeamShape::kSCurve10, kin_);
+    auto run = run_scene(scene, kin_, sensor_, default_world(kSpatter, kLoss, seed));
+    const ProcedureReport& r = run.report;
+    ASSERT_TRUE(r.completed) << r.error;
+    EXPECT_GT(run.lost + run.spatter, 0u);
+    expect_limits(r, scene.options.motion);
+    EXPECT_FALSE(r.stopped_with_locations);
+    EXPECT_GT(r.mean_speed_mm_s, kMinMeanSpeedShare * scene.options.motion.velocity_mm_s);
+    EXPECT_LT(r.sensor_offset_max_mm, kFieldHalfWidthMm);
+    EXPECT_GT(r.taught_length_mm, kWholeSeamShare * scene.seam.length_mm());
+    EXPECT_LT(r.taught_perp_rms_mm, kTaughtRmsTargetMm);
+  }
+}
+
+// At 100 mm/s the unknown S-curve is taught end to end as well.
 TEST_F(Procedures, TeachUnknownSCurveAtReducedSpeed) {
   auto scene = make_scene(Procedure::kTeachUnknown, SeamShape::kSCurve10, kin_, 100.0);
   auto run = run_scene(scene, kin_, sensor_, default_world(kSpatter, kLoss, 1));

@@ -161,6 +161,97 @@ TEST(SeamBuffer, RestartsWhenTheSeamReallyMoved) {
   EXPECT_NEAR(last->p_B.y(), 3.0, 1e-9);
 }
 
+// Points along y = 0, 1 mm apart from x0 on, with noise_mm of noise across;
+// returns how many were accepted.
+int add_line(SeamBuffer& b, std::uint64_t& seq, double x0, int n, double noise_mm,
+             std::mt19937& rng) {
+  std::normal_distribution<double> noise(0.0, noise_mm);
+  int accepted = 0;
+  for (int i = 0; i < n; ++i) {
+    if (b.add(at(seq++, {x0 + 1.0 * i, noise(rng), 0.0})) == SeamAddResult::kAccepted) ++accepted;
+  }
+  return accepted;
+}
+
+double max_filtered_offset(const SeamBuffer& b) {
+  double m = 0.0;
+  for (std::size_t i = 0; i < b.filtered_count(); ++i) {
+    m = std::max(m, std::abs(b.filtered(i).p_B.y()));
+  }
+  return m;
+}
+
+constexpr double kSmallNoiseMm = 0.005;
+constexpr double kFilteredTolMm = 0.010;  // filtered line off y = 0 (5 um noise)
+
+// A spatter point that passes the gate widened by a gap (two points lost)
+// tilts the prediction: without removing it, the gate refused every true
+// point after it until a restart (the session-2 failure of track-unknown).
+TEST(SeamBuffer, AnOutlierAtTheEndDoesNotLockOutTheSeam) {
+  std::mt19937 rng(3);
+  SeamBuffer b;
+  std::uint64_t seq = 0;
+  add_line(b, seq, 0.0, 20, kSmallNoiseMm, rng);
+  seq += 2;                                                                 // two lost
+  ASSERT_EQ(b.add(at(seq++, {22.0, 0.8, 0.0})), SeamAddResult::kAccepted);  // u = 3 mm: in the gate
+  const int kMore = 20;
+  EXPECT_EQ(add_line(b, seq, 23.0, kMore, kSmallNoiseMm, rng), kMore);
+  EXPECT_EQ(b.stats().restarts, 0u);
+  EXPECT_GE(b.stats().outlier_replaced + b.stats().outlier_fit, 1u);
+  b.flush();
+  EXPECT_LT(max_filtered_offset(b), kFilteredTolMm);
+}
+
+// An outlier among the first few points (no prediction to gate it yet):
+// the true points after it are not lost, and the taught seam holds no trace
+// of it.
+TEST(SeamBuffer, AnOutlierAmongTheFirstPointsIsRemoved) {
+  std::mt19937 rng(5);
+  SeamBuffer b;
+  std::uint64_t seq = 0;
+  // The robot accelerating from rest: the first points close together.
+  for (double x : {0.0, 0.03, 0.25}) b.add(at(seq++, {x, 0.0, 0.0}));
+  ASSERT_EQ(b.add(at(seq++, {0.85, 1.1, 0.0})), SeamAddResult::kAccepted);
+  const int kMore = 30;
+  EXPECT_GE(add_line(b, seq, 1.5, kMore, kSmallNoiseMm, rng), kMore - 3);
+  b.flush();
+  ASSERT_GT(b.filtered_count(), static_cast<std::size_t>(kMore - 6));
+  EXPECT_LT(max_filtered_offset(b), kFilteredTolMm);
+  EXPECT_GT(b.measured_end_s(), 25.0);
+}
+
+// Three consecutive rejected points that agree with one another: the seam
+// really is there (a step), so the fit restarts at once, not after
+// restart_after_rejects points.
+TEST(SeamBuffer, ConsistentRejectedPointsRestartTheFit) {
+  std::mt19937 rng(9);
+  SeamBuffer b;
+  std::uint64_t seq = 0;
+  add_line(b, seq, 0.0, 20, 0.0, rng);
+  for (int i = 20; i < 30; ++i) b.add(at(seq++, {1.0 * i, 2.0, 0.0}));  // a 2 mm step
+  EXPECT_EQ(b.stats().restarts, 1u);
+  EXPECT_EQ(b.stats().outlier_gate, 2u);  // the first two, the third restarts
+  auto last = b.last_measured();
+  ASSERT_TRUE(last);
+  EXPECT_NEAR(last->p_B.y(), 2.0, 1e-9);
+}
+
+// The prediction with a share of the curvature: 0 follows the end tangent.
+TEST(SeamBuffer, PredictionCurvatureShareZeroIsTheTangent) {
+  const double R = 20.0;
+  SeamBuffer b;
+  for (int i = 0; i <= 30; ++i) b.add(at(static_cast<std::uint64_t>(i), circle(R, 1.0 * i)));
+  auto full = b.predict(5.0, 1.0);
+  auto line = b.predict(5.0, 0.0);
+  auto end = b.predict(0.0, 0.0);
+  ASSERT_TRUE(full && line && end);
+  EXPECT_LT(circle_error(R, full->p_B), kPredictTolMm);
+  const Eigen::Vector3d expected = end->p_B + 5.0 * end->tangent_B;
+  EXPECT_LT((line->p_B - expected).norm(), 1e-9);
+  // The straight continuation leaves the circle by about d^2 / 2R.
+  EXPECT_NEAR(circle_error(R, line->p_B), 25.0 / (2.0 * R), kPredictTolMm);
+}
+
 TEST(SeamBuffer, PredictsAlongTheOsculatingCircle) {
   const double R = 20.0;
   SeamBuffer b;

@@ -58,6 +58,7 @@ Scene make_scene(Procedure procedure, SeamShape shape, const Kinematics& kin, do
     o.motion.accel_mm_s2 = o.motion.decel_mm_s2 = 20000.0;
     o.location_spacing_mm = 0.5;
     o.pursuit_mm = 4.0;
+    o.prediction_curvature_share = 0.0;  // the straight tangent ahead (procedures.hpp)
   }
   if (procedure == Procedure::kTeachKnown || procedure == Procedure::kTrackKnown) {
     const Eigen::Vector3d shift(0.3, -0.4, 0.2);

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
               sensor_path = default_sensor_path();
   double speed = 250.0, unreliable = 0.05, loss = 0.05, noise_mm = 0.005, servo_hz = -1.0;
   std::uint64_t seed = 1;
-  double pursuit = -1.0, accel = -1.0, window = -1.0, omega = -1.0, spacing = -1.0;
+  double pursuit = -1.0, share = -1.0, accel = -1.0, window = -1.0, omega = -1.0, spacing = -1.0;
   long stop_answering = -1;
   bool ideal_sync = false;
   bool linear_sync = false;
@@ -42,6 +42,8 @@ int main(int argc, char** argv) {
                "the robot reports positions only: straight-line joint interpolation "
                "(default: Hermite with the reported joint velocities)");
   app.add_option("--pursuit", pursuit, "teach-unknown: aim this far ahead on the estimate (mm)");
+  app.add_option("--curvature-share", share,
+                 "teach-unknown: share of the measured curvature followed ahead (0..1)");
   app.add_option("--accel", accel, "accel = decel (mm/s^2)");
   app.add_option("--prediction-window", window, "seam buffer end-fit window (mm)");
   app.add_option("--omega", omega, "angular velocity limit (rad/s)");
@@ -74,6 +76,7 @@ int main(int argc, char** argv) {
     world.ideal_sync = ideal_sync;
     world.joint_velocities = !linear_sync;
     if (pursuit > 0) scene.options.pursuit_mm = pursuit;
+    if (share >= 0) scene.options.prediction_curvature_share = share;
     if (accel > 0) scene.options.motion.accel_mm_s2 = scene.options.motion.decel_mm_s2 = accel;
     if (window > 0) scene.options.seam.prediction_window_mm = window;
     if (omega > 0) scene.options.motion.angular_velocity_rad_s = omega;

@@ -82,7 +82,15 @@ struct ProcedureOptions {
   double location_spacing_mm = 1.0;  // spacing of appended locations
   double lookahead_mm = 0.0;         // buffered path kept ahead; 0 = automatic
   double pursuit_mm = 4.0;           // teach-unknown: aim this far ahead on the estimate
-  double run_in_mm = 5.0;            // tracking: S starts this far before the seam start
+  // teach-unknown: share of the measured curvature the prediction ahead of
+  // the measured end follows (1: the osculating circle, 0: the tangent).
+  // 0, the straight tangent, is the minimax choice for a seam whose
+  // curvature changes unannounced: off by d^2 / 2R entering, inside or
+  // leaving a bend of radius R (d: distance beyond the measured end), where
+  // the osculating circle is off by d^2 / R at an S-curve's inflection
+  // (robot/TRAJECTORY.md).
+  double prediction_curvature_share = 0.0;
+  double run_in_mm = 5.0;  // tracking: S starts this far before the seam start
   // Seam lost: no accepted measurement over this length -> stop appending
   // (the buffer runs empty and the motion ends in a controlled stop).
   double lost_after_mm = 6.0;
