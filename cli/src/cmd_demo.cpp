@@ -37,6 +37,7 @@
 
 #include "command.hpp"
 #include "seamtrack/calib/delay.hpp"
+#include "seamtrack/firmware/realtime.hpp"
 #include "seamtrack/firmware/sim_pose_channel.hpp"
 #include "seamtrack/robot/procedures.hpp"
 #include "seamtrack/robot/sensor_client.hpp"
@@ -55,6 +56,17 @@ constexpr double kCalibrationAmplitudeMm = 4.0;
 // 2 mm for 4 s, about 8 us with 4 mm for 10 s at 250 Hz.
 constexpr double kUdpCalibrationSeconds = 10.0;
 constexpr double kUdpCalibrationAmplitudeMm = 4.0;
+// The weave's period: 1 Hz nominal, but NOT a whole number of 4 ms trigger
+// cycles (1 s is exactly 250). The vision's error is mostly a deterministic
+// function of the seam's sub-pixel position (pixel locking, ~7 um RMS); with
+// a period of exactly 250 cycles every period resamples the same 250 weave
+// phases, the error does not average out and aliases into a lag error that
+// depends on where the trigger grid falls on the weave: +17..+33 us in
+// process (same phase every run), -21..+32 us over UDP (random phase). A
+// period of 250 + 0.618 cycles (golden fraction) spreads the samples over
+// all phases: the renderer + vision then recover the weave's timing to
+// about +-4 us (robot/README.md, delay calibration).
+constexpr double kCalibrationPeriodS = (250.0 + 0.6180339887) * 4e-3;
 // Closed-loop procedures: the approximately known seam of track-known, and
 // teach-unknown's motion (as robot/TRAJECTORY.md's figures).
 const Eigen::Vector3d kApproxShiftMm(0.3, -0.4, 0.2);
@@ -158,7 +170,7 @@ robot::SimScenario calibration_scenario(const robot::SimScenario& teach) {
   c.motion = robot::MotionSpec{};
   c.motion.speed_mm_s = 0.0;
   c.motion.lateral_amplitude_mm = kCalibrationAmplitudeMm;
-  c.motion.lateral_frequency_hz = 1.0;
+  c.motion.lateral_frequency_hz = 1.0 / kCalibrationPeriodS;
   c.motion.duration_s = kCalibrationSeconds;
   c.timing.trigger_loss = 0.0;
   c.timing.result_loss = 0.0;
@@ -361,11 +373,12 @@ int run_teach_known(const DemoArgs& a) {
     opt.sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
     opt.sync.d_net_ns = std::llround(cal.d_net.delay_ns);
     std::printf(
-        "  delay calibration (1 Hz sine, %.0f s, %zu results): DeltaT %.3f us (true mean %.3f), "
+        "  delay calibration (%.4f Hz sine, %.0f s, %zu results): DeltaT %.3f us (true mean %.3f), "
         "d_net %.3f us "
         "(true mean %.3f)\n",
-        kCalibrationSeconds, rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3,
-        crep.true_delta_T_ns * 1e-3, cal.d_net.delay_ns * 1e-3, crep.true_d_net_ns * 1e-3);
+        1.0 / kCalibrationPeriodS, kCalibrationSeconds, rec.t_send_ns.size(),
+        cal.delta_T.delay_ns * 1e-3, crep.true_delta_T_ns * 1e-3, cal.d_net.delay_ns * 1e-3,
+        crep.true_d_net_ns * 1e-3);
   }
   // 2. Teach the seam.
   const robot::TeachMotion motion(sc);
@@ -510,11 +523,12 @@ std::uint16_t free_udp_port() {
 // The daemon's vision scenario (the seam fixed in B, T_B_S_ref its reference
 // pose) and config (sim camera, real pace, the scenario's camera timing);
 // sim_motion: the YAML lines of the sim camera's motion (the formula, or the
-// pose channel). Returns the config file.
+// pose channel); realtime_policy: the daemon's (off, warn). Returns the config file.
 std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const std::string& tag,
                                          const robot::SimScenario& sc, const SensorModel& sensor,
                                          const robot::SeamCurve& seam, const Transform& T_B_S_ref,
-                                         std::uint16_t port, const std::string& sim_motion) {
+                                         std::uint16_t port, const std::string& sim_motion,
+                                         const std::string& realtime_policy = "off") {
   // A seam of one straight piece is placed as a straight seam (T_B_W: the
   // renderer's fast exact section); a curved one as a path. The plates end
   // kDemoPlateHalfWidthMm from the seam: wider than the 13 mm field of view
@@ -548,8 +562,9 @@ std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const
     f << "sensor_id: demo\nsensor_model: " << std::filesystem::absolute(sc.sensor_model).string()
       << "\nnetwork: {bind_address: 127.0.0.1, port: " << port
       << ", allowlist: [127.0.0.1], timestamps: software}\n"
-      << "clock: monotonic\nrealtime: {policy: off}\ncamera:\n  backend: sim\n  roi: {x: "
-      << sensor.roi.x << ", y: " << sensor.roi.y << ", width: " << sensor.roi.width
+      << "clock: monotonic\nrealtime: {policy: " << realtime_policy
+      << ", lock_memory: false}\ncamera:\n  backend: sim\n  roi: {x: " << sensor.roi.x
+      << ", y: " << sensor.roi.y << ", width: " << sensor.roi.width
       << ", height: " << sensor.roi.height
       << "}\n  exposure_us: 100\n  sim:\n    pace: real\n    start_latency_us: "
       << ns_to_us(sc.timing.camera_start_latency_ns)
@@ -656,7 +671,8 @@ int run_teach_udp(const DemoArgs& a) {
       ns_to_s(sc.timing.robot_clock_offset_ns));
   robot::SyncParams sync;
   sync.T_N_S = sc.T_N_S;
-  // 1. Delay calibration: the daemon weaves 2 mm at 1 Hz across a straight seam.
+  // 1. Delay calibration: the daemon weaves across a straight seam (1 Hz
+  // nominal, kCalibrationPeriodS).
   {
     Transform T_P = sc.seam.T_B_P();
     T_P.linear() =
@@ -666,7 +682,7 @@ int run_teach_udp(const DemoArgs& a) {
     std::unique_ptr<robot::SensorClient> c;
     Transform T0;
     run_udp_once(sc, sensor, kin, exe, dir, "delay", line, T_line, 0.0, kUdpCalibrationAmplitudeMm,
-                 1.0, kUdpCalibrationSeconds, sync, a.loss, &c, &T0);
+                 kCalibrationPeriodS, kUdpCalibrationSeconds, sync, a.loss, &c, &T0);
     calib::DelayRecording rec;
     // Robot lateral from the joints the client pushed is not kept; recompute it from the same
     // model.
@@ -696,9 +712,37 @@ int run_teach_udp(const DemoArgs& a) {
       const double t_true = static_cast<double>(t - sc.timing.robot_clock_offset_ns);
       rec.robot.t_ns.push_back(t);
       rec.robot.value.push_back(
-          daemon_pose(T0, 0.0, kUdpCalibrationAmplitudeMm, 1.0, t_true).translation().dot(y_dir));
+          daemon_pose(T0, 0.0, kUdpCalibrationAmplitudeMm, kCalibrationPeriodS, t_true)
+              .translation()
+              .dot(y_dir));
     }
     calib::write_delay_csv(rec, dir / "delay_udp_robot.csv", dir / "delay_udp_sensor.csv");
+    // Per-frame truth (simulator knowledge, the daemon's clock): the seam's
+    // y_S at the frame's t_seam against the measured one, and the weave's
+    // velocity there (a lag shows as an error proportional to it).
+    {
+      std::ofstream f(dir / "delay_udp_truth.csv");
+      f << "t_seam_sensor_ns,column_px,y_meas_mm,y_true_mm,vy_true_mm_s,z_meas_mm,z_true_mm,"
+           "column_true_px,start_offset_ns,seam_offset_ns\n";
+      f.precision(12);
+      auto seam_S = [&](double tau) {
+        const Transform T_S_B =
+            daemon_pose(T0, 0.0, kUdpCalibrationAmplitudeMm, kCalibrationPeriodS, tau).inverse();
+        const Eigen::Vector3d a0 = T_S_B * line.T_B_P().translation();
+        const Eigen::Vector3d b = T_S_B.linear() * line.T_B_P().linear().col(0);
+        return Eigen::Vector3d(a0 + (-a0.x() / b.x()) * b);
+      };
+      for (const auto& lr : c->result_log()) {
+        if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+        const double tau = static_cast<double>(lr.result.t_rx_ns + lr.result.seam_offset_ns);
+        const Eigen::Vector3d p = seam_S(tau);
+        const double vy = (seam_S(tau + 1e5).y() - seam_S(tau - 1e5).y()) / 2e-4;
+        f << static_cast<Nanos>(tau) << ',' << lr.result.column_px << ',' << lr.result.p_S_mm[1]
+          << ',' << p.y() << ',' << vy << ',' << lr.result.p_S_mm[2] << ',' << p.z() << ','
+          << (sensor.project_S(p) ? sensor.project_S(p)->x() : -1.0) << ','
+          << lr.result.start_offset_ns << ',' << lr.result.seam_offset_ns << '\n';
+      }
+    }
     const calib::DelayCalibration cal = calib::calibrate_delays(rec);
     if (!cal.delta_T.ok || !cal.d_net.ok) {
       throw std::runtime_error("delay calibration over UDP failed: " + cal.delta_T.error + " " +
@@ -722,11 +766,13 @@ int run_teach_udp(const DemoArgs& a) {
     sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
     sync.d_net_ns = std::llround(cal.d_net.delay_ns);
     std::printf(
-        "  delay calibration over UDP (1 Hz, %.0f mm weave, %.0f s, %zu results): DeltaT %.3f us "
+        "  delay calibration over UDP (%.4f Hz, %.0f mm weave, %.0f s, %zu results): DeltaT %.3f "
+        "us "
         "(true mean %.3f, error %+.3f us), d_net %.3f us (true mean %.3f, error %+.3f us)\n",
-        kUdpCalibrationAmplitudeMm, kUdpCalibrationSeconds, rec.t_send_ns.size(),
-        cal.delta_T.delay_ns * 1e-3, true_dT * 1e-3, (cal.delta_T.delay_ns - true_dT) * 1e-3,
-        cal.d_net.delay_ns * 1e-3, true_dnet * 1e-3, (cal.d_net.delay_ns - true_dnet) * 1e-3);
+        1.0 / kCalibrationPeriodS, kUdpCalibrationAmplitudeMm, kUdpCalibrationSeconds,
+        rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3, true_dT * 1e-3,
+        (cal.delta_T.delay_ns - true_dT) * 1e-3, cal.d_net.delay_ns * 1e-3, true_dnet * 1e-3,
+        (cal.d_net.delay_ns - true_dnet) * 1e-3);
   }
   // 2. Teach.
   std::unique_ptr<robot::SensorClient> c;
@@ -949,6 +995,7 @@ constexpr Nanos kPoseSampleNs = 100 * kNanosPerMicro;
 constexpr std::size_t kPoseChannelCapacity = 1u << 15;  // 3.3 s of samples
 constexpr int kWarmUpCycles = 50;                       // robot at rest, d_net from round trips
 constexpr double kPoseWaitMs = 20.0;
+constexpr int kRobotLoopPriority = 85;  // SCHED_FIFO, above the daemon's threads (80, 70)
 
 int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   ProcedureSetup ps;
@@ -980,7 +1027,16 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   std::snprintf(motion, sizeof motion, "    pose_channel: %s\n    pose_wait_ms: %g\n",
                 chan_file.filename().c_str(), kPoseWaitMs);
   const Transform T_S_start = kin.forward(ps.q_start) * sc.T_N_S;
-  const auto cfg = write_daemon_files(dir, tag, sc, ps.sensor, sc.seam, T_S_start, port, motion);
+  // Real-time priorities where the machine grants them (root, CAP_SYS_NICE):
+  // the closed loop needs a result every cycle, and a loaded machine (a
+  // parallel build) otherwise starves the daemon's renderer into BUSY storms.
+  const auto cfg =
+      write_daemon_files(dir, tag, sc, ps.sensor, sc.seam, T_S_start, port, motion, "warn");
+  {
+    std::string rt_why;
+    if (!firmware::set_thread_fifo(kRobotLoopPriority, &rt_why))
+      std::printf("  robot loop: no SCHED_FIFO (%s); running at normal priority\n", rt_why.c_str());
+  }
   std::printf("seamtrack demo (procedure %s) over UDP with %s: %s\n", tag.c_str(), exe.c_str(),
               ps.file.string().c_str());
   std::printf(
