@@ -209,6 +209,7 @@ void ProcedureController::start(const JointVector& q_now) {
   seam_offset_ = 0.0;
   seam_started_ = seam_lost_ = done_appending_ = flushed_ = false;
   last_accept_gen_s_ = 0.0;
+  restarts_seen_ = 0;
   weld_start_s_ = weld_end_s_ = -1.0;
   last_x_dir_B_ = prior_dir_B_;
   path_dir_B_ = prior_dir_B_;
@@ -487,12 +488,18 @@ CycleCommand ProcedureController::cycle(const std::vector<SeamLocation>& arrived
   }
   // Seam lost: nothing accepted over lost_after_mm of travel (after the
   // run-in for tracking) -> no more locations; the buffer runs empty and the
-  // motion ends in a controlled stop.
+  // motion ends in a controlled stop. Tracking also stops when the seam
+  // buffer restarts its fit once welding has begun: the seam it measures
+  // jumped (a step, or measurements that no longer line up, e.g. a broken
+  // synchronisation), and the laser must not follow a jump.
+  const bool restarted = seam_.stats().restarts > restarts_seen_;
+  restarts_seen_ = seam_.stats().restarts;
   if (!done_appending_ && options_.procedure != Procedure::kTeachKnown) {
     const double s = generator_.current().s_mm;
     const double grace = tracking(options_.procedure) ? options_.run_in_mm : 0.0;
     const double since = seam_started_ ? s - last_accept_gen_s_ : s - grace;
-    if (since > options_.lost_after_mm) {
+    const bool jumped = restarted && tracking(options_.procedure) && weld_start_s_ >= 0.0;
+    if (since > options_.lost_after_mm || jumped) {
       seam_lost_ = true;
       done_appending_ = true;
       if (tracking(options_.procedure) && weld_start_s_ >= 0.0) {

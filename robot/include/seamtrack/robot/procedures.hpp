@@ -165,6 +165,7 @@ class ProcedureController {
   bool done_appending_ = false;
   bool flushed_ = false;
   double last_accept_gen_s_ = 0.0;  // generator s when the last accepted point came
+  std::size_t restarts_seen_ = 0;   // seam buffer restarts already acted on
   double weld_start_s_ = -1.0;      // generator s range of the weld (tracking)
   double weld_end_s_ = -1.0;
   Eigen::Vector3d prior_p_B_ = Eigen::Vector3d::Zero();
