@@ -114,6 +114,7 @@ std::string ProcedureOptions::validate() const {
   if (!(run_in_mm >= 0.0)) return "run_in_mm must be >= 0";
   if (!(lost_after_mm > 0.0)) return "lost_after_mm must be > 0";
   if (!(servo_natural_hz >= 0.0)) return "servo_natural_hz must be >= 0";
+  if (!(servo_damping >= 0.0)) return "servo_damping must be >= 0";
   return {};
 }
 
@@ -203,6 +204,7 @@ void ProcedureController::start(const JointVector& q_now) {
   q_prev_ = q_now;
   have_prev_ = true;
   q_d1_ = q_d2_ = q_now;
+  lag_.setZero();
   shaped_count_ = 0;
   appended_ = append_refused_ = 0;
   approx_index_ = 0;
@@ -524,10 +526,20 @@ CycleCommand ProcedureController::cycle(const std::vector<SeamLocation>& arrived
   const double T = static_cast<double>(options_.motion.cycle_ns) * 1e-9;
   if (options_.servo_natural_hz > 0.0) {
     // One cycle of look-ahead: command the previous setpoint plus its
-    // acceleration lag q'' / w^2.
+    // servo lag e. For q to follow q_d exactly through
+    // q'' = w^2 (r - q) + 2 zeta w (r' - q'), r = q_d + e needs
+    // w^2 e + 2 zeta w e' = q_d'': e is q_d'' / w^2 low-passed with the time
+    // constant 2 zeta / w (10 ms at 25 Hz, zeta 0.8). Session 2 commanded
+    // e = q_d'' / w^2, which leaves the damping term 2 zeta q_d''' / w: the
+    // laser's 45-50 um at the gentle S's curvature steps.
     const double w = 2.0 * M_PI * options_.servo_natural_hz;
     const JointVector acc = (cmd.q_d - 2.0 * q_d1_ + q_d2_) / (T * T);
-    const JointVector r = shaped_count_ >= 2 ? JointVector(q_d1_ + acc / (w * w)) : q_d1_;
+    if (shaped_count_ >= 2) {
+      const double tau = 2.0 * options_.servo_damping / w;
+      const double alpha = tau > 0.0 ? 1.0 - std::exp(-T / tau) : 1.0;
+      lag_ += alpha * (JointVector(acc / (w * w)) - lag_);
+    }
+    const JointVector r = shaped_count_ >= 2 ? JointVector(q_d1_ + lag_) : q_d1_;
     const JointVector rd = (cmd.q_d - q_d2_) / (2.0 * T);
     q_d2_ = q_d1_;
     q_d1_ = cmd.q_d;

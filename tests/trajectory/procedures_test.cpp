@@ -70,6 +70,7 @@ TEST_F(Procedures, TrackKnownKeepsTheLaserOnTheSeamWithSpatterAndLoss) {
   auto scene = make_scene(Procedure::kTrackKnown, SeamShape::kGentleS, kin_);
   auto world = default_world(kSpatter, kLoss, 5);
   scene.options.servo_natural_hz = world.dynamics.natural_hz;
+  scene.options.servo_damping = world.dynamics.damping;
   auto run = run_scene(scene, kin_, sensor_, world);
   const ProcedureReport& r = run.report;
   ASSERT_TRUE(r.completed) << r.error;
@@ -94,6 +95,7 @@ TEST_F(Procedures, TrackUnknownKeepsTheLaserOnTheSeamForEverySeed) {
     auto scene = make_scene(Procedure::kTrackUnknown, SeamShape::kGentleS, kin_);
     auto world = default_world(kSpatter, kLoss, seed);
     scene.options.servo_natural_hz = world.dynamics.natural_hz;
+    scene.options.servo_damping = world.dynamics.damping;
     auto run = run_scene(scene, kin_, sensor_, world);
     const ProcedureReport& r = run.report;
     ASSERT_TRUE(r.completed) << r.error;

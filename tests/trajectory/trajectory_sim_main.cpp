@@ -82,6 +82,7 @@ int main(int argc, char** argv) {
     if (omega > 0) scene.options.motion.angular_velocity_rad_s = omega;
     if (spacing > 0) scene.options.location_spacing_mm = spacing;
     scene.options.servo_natural_hz = servo_hz < 0.0 ? world.dynamics.natural_hz : servo_hz;
+    scene.options.servo_damping = world.dynamics.damping;
     const SceneRun run = run_scene(scene, kin, sensor, world, nullptr, noise_mm);
     std::printf("seam %s, %.1f mm long, speed %.0f mm/s, spatter %.0f %%, loss %.0f %%\n",
                 shape == SeamShape::kSCurve10 ? "s-curve-10" : "gentle-s", scene.seam.length_mm(),

@@ -96,9 +96,12 @@ struct ProcedureOptions {
   double lost_after_mm = 6.0;
   // Joint servo of the robot (q'' = w^2 (r - q) + 2 zeta w (r' - q')): when
   // servo_natural_hz > 0 the joint setpoints are shaped with the servo's
-  // acceleration lag, r = q_d + q_d'' / w^2 (one cycle of look-ahead), so
-  // the arm does not cut curves. 0: plain setpoints.
+  // lag, r = q_d + e with w^2 e + 2 zeta w e' = q_d'' (one cycle of
+  // look-ahead), so the arm does not cut curves. 0: plain setpoints.
   double servo_natural_hz = 0.0;
+  // ... and its damping ratio zeta: the lag q_d'' / w^2 is low-passed with
+  // 2 zeta / w (the servo's exact inverse; 0: no low-pass).
+  double servo_damping = 0.8;
 
   std::string validate() const;  // empty when usable
 };
@@ -177,6 +180,7 @@ class ProcedureController {
   // Setpoint shaping (servo_natural_hz > 0): the last two joint setpoints.
   JointVector q_d1_ = JointVector::Zero(), q_d2_ = JointVector::Zero();
   int shaped_count_ = 0;
+  JointVector lag_ = JointVector::Zero();  // shaping: the servo lag e (rad)
 };
 
 // ------------------------------------------------------------ simulation ---
