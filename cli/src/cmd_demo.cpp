@@ -51,11 +51,12 @@ namespace {
 
 constexpr double kCalibrationSeconds = 10.0;
 constexpr double kCalibrationAmplitudeMm = 4.0;
-// UDP demo's delay stage (renderer + vision, ~7 um of noise on y_S): the
+// UDP demo's delay stage (renderer + vision, ~7 um of error on y_S): the
 // lag's standard error is about sigma_y / (2 pi f A sqrt(N / 2)), 26 us with
-// 2 mm for 4 s, about 8 us with 4 mm for 10 s at 250 Hz.
-constexpr double kUdpCalibrationSeconds = 10.0;
-constexpr double kUdpCalibrationAmplitudeMm = 4.0;
+// 2 mm for 4 s, 8 us with 4 mm for 10 s, 5 us with 5 mm for 16 s at 250 Hz
+// (the weave stays 1.5 mm inside the 13 mm field of view).
+constexpr double kUdpCalibrationSeconds = 16.0;
+constexpr double kUdpCalibrationAmplitudeMm = 5.0;
 // The weave's period: 1 Hz nominal, but NOT a whole number of 4 ms trigger
 // cycles (1 s is exactly 250). The vision's error is mostly a deterministic
 // function of the seam's sub-pixel position (pixel locking, ~7 um RMS); with
@@ -82,6 +83,8 @@ constexpr double kDemoPlateHalfWidthMm = 14.0;
 // joint history covers about 1 s, so a result that comes late because the
 // sim camera renders slower than the real readout is still placed exactly.
 constexpr Nanos kDemoResultTimeoutNs = 200 * kNanosPerMilli;
+// UDP demo: SCHED_FIFO of the robot loop, above the daemon's threads (80, 70).
+constexpr int kRobotLoopPriority = 85;
 
 // The renderer + vision pipeline as the simulated camera: each ROI column is
 // rendered with the true pose at its own sample time, then processed exactly
@@ -606,7 +609,13 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   motion.precision(17);
   motion << "    motion: {speed_mm_s: " << v << ", weave_amplitude_mm: " << amp
          << ", weave_period_s: " << period << "}\n";
-  const auto cfg = write_daemon_files(dir, tag, sc, sensor, seam, T0, port, motion.str());
+  // Real-time priorities where granted (as the closed loop; see there).
+  const auto cfg = write_daemon_files(dir, tag, sc, sensor, seam, T0, port, motion.str(), "warn");
+  {
+    std::string rt_why;
+    if (!firmware::set_thread_fifo(kRobotLoopPriority, &rt_why))
+      std::printf("  robot loop: no SCHED_FIFO (%s); running at normal priority\n", rt_why.c_str());
+  }
   Daemon d;
   std::string why;
   if (!start_daemon(exe, cfg, d, &why)) throw std::runtime_error(why);
@@ -995,7 +1004,6 @@ constexpr Nanos kPoseSampleNs = 100 * kNanosPerMicro;
 constexpr std::size_t kPoseChannelCapacity = 1u << 15;  // 3.3 s of samples
 constexpr int kWarmUpCycles = 50;                       // robot at rest, d_net from round trips
 constexpr double kPoseWaitMs = 20.0;
-constexpr int kRobotLoopPriority = 85;  // SCHED_FIFO, above the daemon's threads (80, 70)
 
 int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   ProcedureSetup ps;
