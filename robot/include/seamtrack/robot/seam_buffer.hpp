@@ -3,7 +3,10 @@
 //  - removal of unreliable measurements: status not ok, quality below a
 //    threshold, points out of order, and outliers (a gate against the
 //    prediction from the points before, then a robust test against the
-//    local fit of the points around);
+//    local fit of the points around); an untested point at the end that
+//    makes the next one fail the gate is removed instead of it, and a few
+//    consecutive rejected points that agree with one another restart the
+//    fit (robot/TRAJECTORY.md);
 //  - filtering in the position domain: a weighted local quadratic fit in arc
 //    length s over +-filter_half_width_mm, so the filter is the same at any
 //    speed and at any measurement rate (the paper's argument: curvature is a
