@@ -145,7 +145,8 @@ struct DemoArgs {
   std::string scenario;
   std::string camera = "render";
   std::string out = "demo_out";
-  double loss = 0.0;  // split evenly between triggers and results
+  double loss = 0.0;     // split evenly between triggers and results
+  double spatter = 0.0;  // --udp procedures: fraction of frames the daemon renders with spatter
   bool skip_calibration = false;
   bool udp = false;
   std::string seamtrackd;
@@ -1032,8 +1033,9 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   if (!chan) throw std::runtime_error("pose channel: " + err);
   const std::uint16_t port = free_udp_port();
   char motion[256];
-  std::snprintf(motion, sizeof motion, "    pose_channel: %s\n    pose_wait_ms: %g\n",
-                chan_file.filename().c_str(), kPoseWaitMs);
+  std::snprintf(motion, sizeof motion,
+                "    pose_channel: %s\n    pose_wait_ms: %g\n    spatter_fraction: %.17g\n",
+                chan_file.filename().c_str(), kPoseWaitMs, a.spatter);
   const Transform T_S_start = kin.forward(ps.q_start) * sc.T_N_S;
   // Real-time priorities where the machine grants them (root, CAP_SYS_NICE):
   // the closed loop needs a result every cycle, and a loaded machine (a
@@ -1168,6 +1170,9 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
     j["results_ok"] = st.ok;
     j["lost"] = st.lost;
     j["camera_errors"] = cam_err + cam_timeout;
+    j["spatter_fraction"] = a.spatter;
+    j["seam_rejected"] = rep.seam_stats.bad_status + rep.seam_stats.low_quality +
+                         rep.seam_stats.outlier_gate + rep.seam_stats.outlier_fit;
     j["d_net_us"] = d_net * 1e-3;
     j["true_d_net_us"] = true_mean * 1e-3;
     std::ofstream(dir / (tag + "_udp.json")) << j.dump(2) << "\n";
@@ -1192,6 +1197,10 @@ void setup_demo(CLI::App& app) {
   d->add_option("--loss", args.loss,
                 "fraction of packets lost, half triggers and half results (e.g. 0.1)");
   d->add_option("--out", args.out, "output folder for seam.csv and seam.png");
+  d->add_option("--spatter", args.spatter,
+                "--udp --procedure: fraction of the frames seamtrackd renders with weld spatter "
+                "(e.g. 0.05)")
+      ->check(CLI::Range(0.0, 1.0));
   d->add_flag("--udp", args.udp,
               "run seamtrackd (sim camera) as a separate process over loopback UDP");
   d->add_option("--seamtrackd", args.seamtrackd,

@@ -244,7 +244,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   if (const auto s = cam.find("sim")) {
     s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us",
                             "zero_readout", "seed", "static_content", "motion", "pose_channel",
-                            "pose_wait_ms"});
+                            "pose_wait_ms", "spatter_fraction"});
     c.sim.timing = parse_timing(*s, c.sensor);
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
@@ -278,6 +278,9 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       if (!(ms > 0.0) || ms > 1000.0) pw->fail("must be in (0, 1000] ms");
       c.sim.pose_wait_ns = static_cast<Nanos>(ms * 1e6);
     }
+    c.sim.spatter_fraction = s->get_double("spatter_fraction", 0.0);
+    if (c.sim.spatter_fraction < 0.0 || c.sim.spatter_fraction > 1.0)
+      s->at("spatter_fraction").fail("must be in 0..1");
   }
   c.replay.initial = c.camera;
   c.replay.timing = c.sim.timing;

@@ -59,6 +59,7 @@ class SimCamera final : public Camera {
     if (const std::string why = check_roi(settings_.roi, info_); !why.empty()) {
       throw std::runtime_error("camera: " + why);
     }
+    if (options_.spatter_fraction > 0.0) spatter_renderer_ = make_renderer(settings_.roi, true);
     if (!options_.pose_channel.empty()) {
       std::string why;
       poses_ = PoseChannelReader::open(options_.pose_channel, &why);
@@ -93,6 +94,7 @@ class SimCamera final : public Camera {
     if (!(s.roi == settings_.roi)) {
       try {
         renderer_ = make_renderer(s.roi);
+        if (options_.spatter_fraction > 0.0) spatter_renderer_ = make_renderer(s.roi, true);
       } catch (const std::exception& e) {
         return e.what();
       }
@@ -119,12 +121,13 @@ class SimCamera final : public Camera {
         return st;
       }
     } else {
-      renderer_->set_frame_index(frame_);
+      vision::Renderer& r = frame_renderer();
+      r.set_frame_index(frame_);
       const double t_start = static_cast<double>(t_start_);
       const bool zero = options_.timing.zero_readout;
       // The renderer passes each column's offset from t_start; in zero-readout
       // mode every column is sampled at t_start.
-      renderer_->render_into(
+      r.render_into(
           [this, t_start, zero](double col_offset_ns) {
             return sim_T_B_S(options_, t_start + (zero ? 0.0 : col_offset_ns));
           },
@@ -156,9 +159,10 @@ class SimCamera final : public Camera {
       nanosleep(&ts, nullptr);
     }
     frame_lookup_ = PoseLookup::kOk;
-    renderer_->set_frame_index(frame_);
+    vision::Renderer& rend = frame_renderer();
+    rend.set_frame_index(frame_);
     // Captures only `this` (fits std::function's local storage: no allocation).
-    renderer_->render_into(
+    rend.render_into(
         [this](double col_offset_ns) {
           const double t =
               static_cast<double>(t_start_) + (options_.timing.zero_readout ? 0.0 : col_offset_ns);
@@ -175,9 +179,24 @@ class SimCamera final : public Camera {
     return CameraStatus::kOk;
   }
 
-  std::unique_ptr<vision::Renderer> make_renderer(const Roi& roi) const {
+  // spatter: the same scene with the renderer's weld spatter (the frames
+  // chosen by spatter_fraction).
+  // The renderer of this frame: with spatter for a seeded fraction of the
+  // frames (a hash of the frame number, repeatable).
+  vision::Renderer& frame_renderer() {
+    if (!spatter_renderer_) return *renderer_;
+    std::uint64_t x = (frame_ + 0x5BA77E5ull) * 0x9E3779B97F4A7C15ull;
+    x ^= x >> 31;
+    x *= 0xBF58476D1CE4E5B9ull;
+    x ^= x >> 29;
+    const double u = static_cast<double>(x >> 11) * 0x1.0p-53;
+    return u < options_.spatter_fraction ? *spatter_renderer_ : *renderer_;
+  }
+
+  std::unique_ptr<vision::Renderer> make_renderer(const Roi& roi, bool spatter = false) const {
     vision::Scenario sc = options_.scenario;
     sc.options.roi = roi;
+    if (spatter) sc.options.artefacts.spatter.enabled = true;
     return std::make_unique<vision::Renderer>(sensor_, sc);
   }
 
@@ -191,6 +210,7 @@ class SimCamera final : public Camera {
   SimCameraOptions options_;
   SimTiming timing_;
   std::unique_ptr<vision::Renderer> renderer_;
+  std::unique_ptr<vision::Renderer> spatter_renderer_;  // spatter_fraction > 0 only
   CameraInfo info_;
   CameraSettings settings_;
   cv::Mat static_image_;

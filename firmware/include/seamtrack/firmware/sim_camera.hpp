@@ -45,6 +45,10 @@ struct SimCameraOptions {
   SimMotion motion;
   std::filesystem::path pose_channel;        // empty: the motion formula above
   Nanos pose_wait_ns = 20 * kNanosPerMilli;  // longest wait for the simulator's poses
+  // Fraction of the frames (chosen by a hash of the frame number) rendered
+  // with the renderer's weld spatter (artefacts.hpp), as unreliable frames
+  // for the robot side's filtering; 0: none.
+  double spatter_fraction = 0.0;
   // Render once per configuration and copy that image for every frame
   // (benchmarks at kHz rates); otherwise every frame is rendered with the
   // pose at each column's sample time.
