@@ -8,10 +8,12 @@
 // pipeline (--camera render, default) or the geometric ideal camera
 // (--camera ideal). Writes seam.csv, errors.csv and seam.png into --out.
 //
-// This build runs the simulation in one process (robot simulator, sensor
-// timing model, renderer + vision, and the robot side's tracker and sync);
-// the separate-process UDP demo with seamtrackd is the goal (robot/README.md
-// says what is missing).
+// Without --udp everything runs in one process (robot simulator, sensor
+// timing model, renderer + vision, the robot side's tracker and sync). With
+// --udp seamtrackd runs as a separate process over loopback UDP: the
+// two-mode teach (its sim camera moves by the deterministic formula), or,
+// with --procedure NAME, the closed-loop procedure, the daemon rendering the
+// robot simulator's true pose from the pose channel (robot/README.md).
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
