@@ -30,6 +30,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <numeric>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -762,29 +763,40 @@ int run_teach_udp(const DemoArgs& a) {
     }
     // The truth (simulator knowledge: both clocks are this machine's
     // CLOCK_MONOTONIC, the robot's shifted by its offset): the mean of
-    // t_seam - t_send and of t_rx - t_send over the same results.
-    double true_dT = 0.0, true_dnet = 0.0;
-    std::size_t n_true = 0;
+    // t_seam - t_send and of t_rx - t_send over the same results, and their
+    // medians (a loaded machine's rare acquisition stalls, 100 ms late, move
+    // the mean by tens of us but not the delay of the typical frame).
+    std::vector<double> dT_true, dnet_true;
     for (const auto& lr : c->result_log()) {
       if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
       const double t_send_true =
           static_cast<double>(lr.result.t_send_ns - sc.timing.robot_clock_offset_ns);
-      true_dT += static_cast<double>(lr.result.t_rx_ns + lr.result.seam_offset_ns) - t_send_true;
-      true_dnet += static_cast<double>(lr.result.t_rx_ns) - t_send_true;
-      ++n_true;
+      dT_true.push_back(static_cast<double>(lr.result.t_rx_ns + lr.result.seam_offset_ns) -
+                        t_send_true);
+      dnet_true.push_back(static_cast<double>(lr.result.t_rx_ns) - t_send_true);
     }
-    true_dT /= static_cast<double>(n_true);
-    true_dnet /= static_cast<double>(n_true);
+    const auto mean_of = [](const std::vector<double>& xs) {
+      return std::accumulate(xs.begin(), xs.end(), 0.0) / static_cast<double>(xs.size());
+    };
+    const auto median_of = [](std::vector<double> xs) {
+      const auto mid = xs.begin() + static_cast<std::ptrdiff_t>(xs.size() / 2);
+      std::nth_element(xs.begin(), mid, xs.end());
+      return *mid;
+    };
+    const double true_dT = mean_of(dT_true), true_dnet = mean_of(dnet_true);
+    const double med_dT = median_of(dT_true), med_dnet = median_of(dnet_true);
     sync.delta_T_ns = std::llround(cal.delta_T.delay_ns);
     sync.d_net_ns = std::llround(cal.d_net.delay_ns);
     std::printf(
         "  delay calibration over UDP (%.4f Hz, %.0f mm weave, %.0f s, %zu results): DeltaT %.3f "
-        "us "
-        "(true mean %.3f, error %+.3f us), d_net %.3f us (true mean %.3f, error %+.3f us)\n",
+        "us (true mean %.3f, error %+.3f us; true median %.3f, error %+.3f us), d_net %.3f us "
+        "(true mean %.3f, error %+.3f us; true median %.3f, error %+.3f us)\n",
         1.0 / kCalibrationPeriodS, kUdpCalibrationAmplitudeMm, kUdpCalibrationSeconds,
         rec.t_send_ns.size(), cal.delta_T.delay_ns * 1e-3, true_dT * 1e-3,
-        (cal.delta_T.delay_ns - true_dT) * 1e-3, cal.d_net.delay_ns * 1e-3, true_dnet * 1e-3,
-        (cal.d_net.delay_ns - true_dnet) * 1e-3);
+        (cal.delta_T.delay_ns - true_dT) * 1e-3, med_dT * 1e-3,
+        (cal.delta_T.delay_ns - med_dT) * 1e-3, cal.d_net.delay_ns * 1e-3, true_dnet * 1e-3,
+        (cal.d_net.delay_ns - true_dnet) * 1e-3, med_dnet * 1e-3,
+        (cal.d_net.delay_ns - med_dnet) * 1e-3);
   }
   // 2. Teach.
   std::unique_ptr<robot::SensorClient> c;
