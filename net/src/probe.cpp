@@ -41,6 +41,7 @@ void set_other() {
 }
 // Pins the calling thread to one CPU; the previous mask goes to *previous.
 bool pin_to(int cpu, cpu_set_t* previous) {
+  if (cpu < 0 || cpu >= CPU_SETSIZE) return false;
   if (pthread_getaffinity_np(pthread_self(), sizeof *previous, previous) != 0) return false;
   cpu_set_t one;
   CPU_ZERO(&one);
