@@ -80,26 +80,31 @@ void latency_row(const char* name, const st::net::ProbeReport& r) {
 // 32 rows (437.5 us).
 constexpr double kFrameTimeUs = 20.0 + 5.0 + 100.0 + 437.5;
 
-// BUSY answers split by the interval since the trigger before (sensor receive
-// stamps): after less than a frame time the camera was rightly busy (the
-// sender was late and caught up: a burst); after a frame time or more the
-// daemon refused a trigger it could have served.
+// BUSY answers split by the interval since the last trigger that started a
+// frame (sensor receive stamps): after less than a frame time the camera was
+// rightly busy (the sender was late and caught up: a burst); after a frame
+// time or more the daemon refused a trigger it could have served.
 struct BusySplit {
   std::uint64_t after_burst = 0, unjustified = 0;
   double min_gap_us = -1.0;
 };
 BusySplit split_busy(const st::net::ProbeReport& r) {
+  const auto busy = static_cast<std::uint8_t>(st::net::ResultStatus::kBusy);
   BusySplit b;
-  for (std::size_t k = 1; k < r.samples.size(); ++k) {
-    const auto& prev = r.samples[k - 1];
-    const auto& cur = r.samples[k];
-    if (!cur.answered || cur.status != static_cast<std::uint8_t>(st::net::ResultStatus::kBusy))
+  bool have_start = false;
+  st::Nanos last_start_rx = 0;
+  for (const auto& cur : r.samples) {
+    if (!cur.answered) continue;
+    if (cur.status != busy) {
+      have_start = true;
+      last_start_rx = cur.t_rx_ns;
       continue;
-    if (!prev.answered) {
+    }
+    if (!have_start) {
       ++b.unjustified;
       continue;
     }
-    const double gap = st::ns_to_us(cur.t_rx_ns - prev.t_rx_ns);
+    const double gap = st::ns_to_us(cur.t_rx_ns - last_start_rx);
     if (b.min_gap_us < 0.0 || gap < b.min_gap_us) b.min_gap_us = gap;
     if (gap < kFrameTimeUs) {
       ++b.after_burst;
@@ -169,7 +174,7 @@ int main(int argc, char** argv) {
       "triggers each\n\n",
       static_cast<unsigned long long>(sweep_count));
   std::printf(
-      "| rate Hz | sent | lost | busy | ok | busy < frame time after the previous | other busy | "
+      "| rate Hz | sent | lost | busy | ok | busy < frame time after the last start | other busy | "
       "shortest gap before a BUSY, us |\n"
       "|---------|------|------|------|----|------|------|------|\n");
   double best = 0.0, best_daemon = 0.0;
@@ -193,7 +198,7 @@ int main(int argc, char** argv) {
   std::printf("\nhighest rate with no BUSY: %.0f Hz\n", best);
   std::printf(
       "highest rate (at most the camera's limit, %.0f Hz) with no BUSY but after a trigger less "
-      "than a frame time (%.1f us) after the one before: %.0f Hz\n",
+      "than a frame time (%.1f us) after the last frame start: %.0f Hz\n",
       1e6 / kFrameTimeUs, kFrameTimeUs, best_daemon);
   return rc;
 }
