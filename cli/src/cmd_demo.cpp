@@ -293,6 +293,18 @@ bool write_png(const std::filesystem::path& file, const robot::SimScenario& sc,
 
 // The reconstruction error of both synchronisation modes side by side, and
 // the along-seam ratio (fixed delay / per frame).
+// One line of trigger and result counts (every demo path prints it).
+void print_trigger_counts(const char* lead, const robot::TrackerStats& st) {
+  std::printf(
+      "  %s %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost %llu, late "
+      "%llu\n",
+      lead, static_cast<unsigned long long>(st.triggers_sent),
+      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
+      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
+      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
+      static_cast<unsigned long long>(st.late));
+}
+
 void print_error_table(const robot::RunReport& rep, const std::string& source) {
   std::printf("  reconstruction error against the true seam (%s):\n", source.c_str());
   std::printf("    %-12s %7s %14s %14s %14s %14s\n", "mode", "points", "perp RMS um", "perp max um",
@@ -396,14 +408,7 @@ int run_teach_known(const DemoArgs& a) {
   std::printf("  seam: %.1f mm (%s), taught along L1->L2 = %.1f mm at %.0f mm/s\n",
               sc.seam.length_mm(), std::string(to_string(sc.joint)).c_str(),
               (motion.L2() - motion.L1()).norm(), sc.motion.speed_mm_s);
-  std::printf(
-      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
-      "%llu, late %llu\n",
-      static_cast<unsigned long long>(st.triggers_sent),
-      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
-      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
-      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
-      static_cast<unsigned long long>(st.late));
+  print_trigger_counts("triggers sent", st);
   std::printf("  round trip t_send -> result: p50 %.3f ms, p99 %.3f ms (simulated timing model)\n",
               ns_to_ms(rep.latency_p50_ns), ns_to_ms(rep.latency_p99_ns));
   print_error_table(rep, a.camera);
@@ -706,18 +711,7 @@ int run_teach_udp(const DemoArgs& a) {
       rec.seam_offset_ns.push_back(lr.result.seam_offset_ns);
       rec.y_mm.push_back(lr.result.p_S_mm[1]);
     }
-    {
-      const auto& st = c->tracker().stats();
-      std::printf(
-          "  delay run: triggers %llu, results %llu (ok %llu, no seam %llu, busy %llu, error "
-          "%llu), "
-          "lost %llu, late %llu\n",
-          static_cast<unsigned long long>(st.triggers_sent),
-          static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
-          static_cast<unsigned long long>(st.no_measurement),
-          static_cast<unsigned long long>(st.busy), static_cast<unsigned long long>(st.errors),
-          static_cast<unsigned long long>(st.lost), static_cast<unsigned long long>(st.late));
-    }
+    print_trigger_counts("delay run: triggers", c->tracker().stats());
     if (rec.t_send_ns.empty()) throw std::runtime_error("delay run: no ok results from seamtrackd");
     const Nanos t_first = rec.t_send_ns.front() - 100 * kNanosPerMilli,
                 t_last = rec.t_send_ns.back() + 100 * kNanosPerMilli;
@@ -832,14 +826,7 @@ int run_teach_udp(const DemoArgs& a) {
     mo.summary = robot::summarise(mo.errors);
   }
   const auto& st = c->tracker().stats();
-  std::printf(
-      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
-      "%llu, late %llu\n",
-      static_cast<unsigned long long>(st.triggers_sent),
-      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
-      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
-      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
-      static_cast<unsigned long long>(st.late));
+  print_trigger_counts("triggers sent", st);
   std::printf(
       "  round trip t_send -> result (kernel stamps): p50 %.3f ms, p99 %.3f ms; loop overruns "
       "%llu, worst wake-up %.3f ms\n",
@@ -1142,14 +1129,7 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   io.true_T_B_N = [&]() { return sim.true_T_B_N(); };
   const robot::ProcedureReport rep = robot::run_procedure(ps.po, kin, ps.q_start, io, ps.truth);
   const auto& st = client->tracker().stats();
-  std::printf(
-      "  triggers sent %llu, results %llu (ok %llu, no seam %llu, busy %llu, error %llu), lost "
-      "%llu, late %llu\n",
-      static_cast<unsigned long long>(st.triggers_sent),
-      static_cast<unsigned long long>(st.results), static_cast<unsigned long long>(st.ok),
-      static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
-      static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
-      static_cast<unsigned long long>(st.late));
+  print_trigger_counts("triggers sent", st);
   std::uint64_t cam_err = 0, cam_timeout = 0;
   for (const auto& lr : client->result_log()) {
     cam_err += lr.result.status == static_cast<std::uint8_t>(net::ResultStatus::kCameraError);
