@@ -94,7 +94,6 @@ void SensorClient::try_pending(std::vector<SyncedSeam>* per_frame) {
 }
 
 void SensorClient::run(std::uint64_t cycles, const std::function<JointVector(Nanos)>& read_joints) {
-  std::array<std::uint8_t, net::kMaxDatagramSize> tx{};
   Nanos next = net::clock_now_ns(options_.clock_id) + options_.period_ns;
   for (std::uint64_t k = 0; k < cycles && !stop_.load(); ++k) {
     const timespec ts = to_timespec(next);
@@ -111,16 +110,7 @@ void SensorClient::run(std::uint64_t cycles, const std::function<JointVector(Nan
     drain_results();
     tracker_.on_cycle(robot_now_ns());
     try_pending();
-    if (k % static_cast<std::uint64_t>(options_.trigger_every_cycles) == 0) {
-      net::Trigger t;
-      const std::uint32_t seq = ++seq_;
-      t.t_send_ns = robot_now_ns();
-      const std::size_t n = net::encode(seq, t, tx);
-      const bool dropped = options_.drop_trigger && options_.drop_trigger(seq);
-      if (!dropped && (n == 0 || !endpoint_->send_to(options_.sensor, {tx.data(), n})))
-        ++loop_.send_errors;
-      tracker_.on_sent(seq, t.t_send_ns);
-    }
+    if (k % static_cast<std::uint64_t>(options_.trigger_every_cycles) == 0) send_trigger();
     next += options_.period_ns;
     // A cycle that overran is not made up for by a burst: skip to the next slot.
     const Nanos now = net::clock_now_ns(options_.clock_id);
