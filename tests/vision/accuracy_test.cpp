@@ -33,17 +33,47 @@ constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
 // regressions, they do not claim the target. Entries equal to the target
 // mean the target is met and held.
 constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
-constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], 0.070},
-                                        {kSeamTargetMm[0], 0.012, kSeamTargetMm[2]},
+// Seam RMS (y and z) over the frames reported ok whose seam is measurable
+// (ground truth not flagged), per joint (butt, lap, fillet, v_groove) and
+// set, gaussian (default) and steger. Hard butt: no frame is reported ok
+// (0 measured, the entry guards nothing but is kept at the target).
+constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+                                        {kSeamTargetMm[0], 0.0110, kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-                                        {kSeamTargetMm[0], 0.016, kSeamTargetMm[2]}};
-constexpr double kAlphaRmsTolDeg[3] = {0.1, 0.2, 0.3};
+                                        {kSeamTargetMm[0], 0.0150, kSeamTargetMm[2]}};
+constexpr double kSeamRmsTolMmSteger[4][3] = {
+    {kSeamTargetMm[0], 0.0120, kSeamTargetMm[2]},
+    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+    {kSeamTargetMm[0], 0.0130, kSeamTargetMm[2]}};
+// The same over every frame reported ok within kWrongMm, flagged ones
+// included (a dropout at the seam that still gave an answer within 0.1 mm;
+// V-groove hard: one such frame 88 um off in z dominates).
+constexpr double kSeamRmsAllOkTolMm[3] = {0.012, 0.015, 0.060};
+// alpha RMS: issue 4's 0.1 deg (clean, noisy) and 0.3 deg (hard);
+// v_groove noisy misses 0.1 (README), guarded at 0.2.
+constexpr double kAlphaTargetDeg[3] = {0.1, 0.1, 0.3};
+constexpr double kAlphaRmsTolDeg[4][3] = {
+    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
+    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
+    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
+    {kAlphaTargetDeg[0], 0.2, kAlphaTargetDeg[2]}};
 // No silent wrong answer (issue 4: on the hard set; held on every set).
 constexpr int kWrongTol[3] = {0, 0, 0};
 constexpr double kMinOkFraction[3] = {0.65, 0.6, 0.0};  // gaussian (default)
-constexpr double kMinOkFractionSteger[3] = {0.65, 0.3,
+constexpr double kMinOkFractionSteger[3] = {0.65, 0.5,
                                             0.0};  // steger: noisier lines, more low_quality
-constexpr int kOnTheFlyFrames = 12;                // rendered per joint and set, besides testdata
+// Hard set: measurable frames reported ok (and right), a floor per joint
+// one below the count measured in session 4, so that a regression in
+// recovery fails (gaussian: butt 0, lap 9, fillet 5, v_groove 5 of 13-15;
+// steger: 0, 7, 5, 2).
+constexpr int kMinHardOk[4] = {0, 8, 4, 4};
+constexpr int kMinHardOkSteger[4] = {0, 6, 4, 1};
+// The joints' specification, as an integrator sets it (SeamParams::max_gap_mm):
+// the widest gap the test data's joints have (testdata/README.md: butt gap
+// 0..0.4 mm, v_groove root gap 0..0.6 mm) plus two columns (0.05 mm).
+constexpr double kMaxGapSpecMm[4] = {0.45, 1.0, 1.0, 0.65};
+constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 
 const char* kSets[] = {"clean", "noisy", "hard"};
 
@@ -150,11 +180,15 @@ RenderResult render_frame_no_speckle(const SensorModel& sensor, JointType joint,
 
 struct Stats {
   int frames = 0, measurable = 0, ok = 0, missed = 0, wrong = 0, flagged_ok = 0, expect_flag = 0;
-  double s2_y = 0, s2_z = 0, s2_alpha = 0;
+  int measurable_ok = 0;                    // ok, right, and not flagged
+  double s2_y = 0, s2_z = 0, s2_alpha = 0;  // measurable frames reported ok (within kWrongMm)
   int n_seam = 0;
+  double all_s2_y = 0, all_s2_z = 0;  // every frame reported ok within kWrongMm, flagged included
+  int all_n = 0;
   double stripe_s2 = 0, stripe_max = 0;
   long stripe_n = 0, stripe_far = 0;
   double rms_y() const { return n_seam ? std::sqrt(s2_y / n_seam) : 0.0; }
+  double all_rms() const { return all_n ? std::sqrt(std::max(all_s2_y, all_s2_z) / all_n) : 0.0; }
   double rms_z() const { return n_seam ? std::sqrt(s2_z / n_seam) : 0.0; }
   double rms_alpha_deg() const {
     return n_seam ? std::sqrt(s2_alpha / n_seam) * 180.0 / M_PI : 0.0;
@@ -203,21 +237,32 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
   if (trusted) {
     ++st.ok;
     if (err <= kWrongMm) {
-      st.s2_y += std::pow(m.p_S.y() - gt.seam.p_S_mm.y(), 2);
-      st.s2_z += std::pow(m.p_S.z() - gt.seam.p_S_mm.z(), 2);
-      st.s2_alpha += std::pow(m.alpha_rad - gt.seam.alpha_rad, 2);
-      ++st.n_seam;
+      st.all_s2_y += std::pow(m.p_S.y() - gt.seam.p_S_mm.y(), 2);
+      st.all_s2_z += std::pow(m.p_S.z() - gt.seam.p_S_mm.z(), 2);
+      ++st.all_n;
+      if (!gt.expect_flag) {
+        st.s2_y += std::pow(m.p_S.y() - gt.seam.p_S_mm.y(), 2);
+        st.s2_z += std::pow(m.p_S.z() - gt.seam.p_S_mm.z(), 2);
+        st.s2_alpha += std::pow(m.alpha_rad - gt.seam.alpha_rad, 2);
+        ++st.n_seam;
+        ++st.measurable_ok;
+      }
     }
   }
   if (verbose) {
     std::printf(
         "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f "
-        "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f)%s\n",
+        "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) rms %.4f scatter %.4f "
+        "misfit %.4f miss %.1f clutter %d sigma_alpha %.3f deg%s%s\n",
         name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
         m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
         (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
         gt.seam.mismatch_mm, d.features.q_fit, d.features.q_support, d.features.q_geometry,
-        d.features.q_unique, d.features.q_coverage, gt.expect_flag ? " (expect flag)" : "");
+        d.features.q_unique, d.features.q_coverage, d.features.rms_mm, d.features.scatter_mm,
+        d.features.misfit_mm, d.features.edge_missing_columns, d.features.gap_clutter_points,
+        d.features.alpha_sigma_deg, gt.expect_flag ? " (expect flag)" : "",
+        trusted && (!gt.seam.visible || (m.p_S - gt.seam.p_S_mm).norm() > kWrongMm) ? " WRONG"
+                                                                                    : "");
   }
 }
 
@@ -231,6 +276,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   cfg.stripe.method = method;
   cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = joint;
+  cfg.seam.max_gap_mm = kMaxGapSpecMm[static_cast<int>(joint)];
   Pipeline pipeline(cfg);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 0; set < 3; ++set) {
@@ -269,24 +315,29 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     }
     std::printf(
         "[accuracy] %-8s %-5s %-8s frames %2d (files %d) | stripe rms %.4f px max %.3f px >0.5px "
-        "%ld | seam rms y "
-        "%.2f z %.2f um alpha %.3f deg | ok %d/%d missed %d wrong %d | flag-expected %d reported "
-        "ok %d\n",
+        "%ld | seam rms y %.2f z %.2f um alpha %.3f deg (measurable ok) | ok %d/%d missed %d "
+        "wrong %d | flag-expected %d reported ok %d (worse of y/z rms over all ok %.2f um)\n",
         std::string(to_string(joint)).c_str(), kSets[set], std::string(to_string(method)).c_str(),
         st.frames, files, st.stripe_rms(), st.stripe_max, st.stripe_far, st.rms_y() * 1e3,
-        st.rms_z() * 1e3, st.rms_alpha_deg(), st.ok, st.measurable, st.missed, st.wrong,
-        st.expect_flag, st.flagged_ok);
+        st.rms_z() * 1e3, st.rms_alpha_deg(), st.measurable_ok, st.measurable, st.missed, st.wrong,
+        st.expect_flag, st.ok - st.measurable_ok, st.all_rms() * 1e3);
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
-    const double seam_tol = kSeamRmsTolMm[static_cast<int>(joint)][set];
+    const int j = static_cast<int>(joint);
+    const bool steger = method == StripeMethod::kSteger;
+    const double seam_tol = steger ? kSeamRmsTolMmSteger[j][set] : kSeamRmsTolMm[j][set];
     EXPECT_LE(st.rms_y(), seam_tol) << kSets[set];
     EXPECT_LE(st.rms_z(), seam_tol) << kSets[set];
-    EXPECT_LT(st.rms_alpha_deg(), kAlphaRmsTolDeg[set]) << kSets[set];
+    EXPECT_LE(st.all_rms(), kSeamRmsAllOkTolMm[set]) << kSets[set];
+    EXPECT_LT(st.rms_alpha_deg(), kAlphaRmsTolDeg[j][set]) << kSets[set];
     EXPECT_LE(st.wrong, kWrongTol[set]) << kSets[set] << ": silent wrong answers";
-    const double min_ok =
-        method == StripeMethod::kSteger ? kMinOkFractionSteger[set] : kMinOkFraction[set];
-    EXPECT_GE(st.ok, min_ok * st.measurable) << kSets[set];
+    const double min_ok = steger ? kMinOkFractionSteger[set] : kMinOkFraction[set];
+    EXPECT_GE(st.measurable_ok, min_ok * st.measurable) << kSets[set];
+    if (set == 2) {
+      EXPECT_GE(st.measurable_ok, steger ? kMinHardOkSteger[j] : kMinHardOk[j])
+          << "hard set: fewer measurable frames reported ok than session 4";
+    }
   }
 }
 

@@ -16,6 +16,8 @@ std::string SeamParams::validate() const {
   if (!pos(root_gap_min_mm)) return "root_gap_min_mm must be positive";
   if (!pos(max_corner_reach_mm)) return "max_corner_reach_mm must be positive";
   if (!pos(noise_ref_mm)) return "noise_ref_mm must be positive";
+  if (!(std::isfinite(fit_scatter_factor) && fit_scatter_factor >= 0.0))
+    return "fit_scatter_factor must not be negative";
   if (support_columns < 1) return "support_columns must be at least 1";
   if (!pos(max_end_asymmetry_mm) || !pos(end_depth_tol_mm))
     return "max_end_asymmetry_mm and end_depth_tol_mm must be positive";
@@ -23,6 +25,12 @@ std::string SeamParams::validate() const {
     return "coverage limits must satisfy 0 <= min_coverage < full_coverage <= 1";
   if (!laser_origin_yz_mm.allFinite()) return "laser_origin_yz_mm must be finite";
   if (!pos(max_face_mm)) return "max_face_mm must be positive";
+  if (!pos(max_gap_mm)) return "max_gap_mm must be positive";
+  if (!pos(alpha_noise_ref_deg)) return "alpha_noise_ref_deg must be positive";
+  if (!(std::isfinite(collinear_tol_deg) && collinear_tol_deg >= 0.0 && collinear_tol_deg < 45.0))
+    return "collinear_tol_deg must be in 0..45";
+  if (!pos(max_edge_missing_columns)) return "max_edge_missing_columns must be positive";
+  if (max_gap_clutter_points < 0) return "max_gap_clutter_points must not be negative";
   if (!(quality_threshold >= 0.0 && quality_threshold <= 1.0))
     return "quality_threshold must be in 0..1";
   return {};
@@ -112,6 +120,134 @@ Eigen::Vector2d start_edge(const Profile& pr, const Segment& s) {
   return s.start - 0.5 * column_pitch_mm(pr, s) * s.dir;
 }
 
+// Scatter of a line's points from point to point: sqrt(mean((r_i -
+// r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
+// both lie within `clip_mm` of the line (a stray outlier does not count as
+// scatter). Equals the residual RMS for independent noise; less for noise
+// correlated over neighbouring columns; near 0 for a smooth misfit.
+double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
+  double sum = 0.0;
+  int n = 0;
+  double prev = 0.0;
+  bool have_prev = false;
+  for (int i = s.first; i <= s.last; ++i) {
+    const double r = s.distance(pr.yz(i));
+    if (std::abs(r) > clip_mm) {
+      have_prev = false;
+      continue;
+    }
+    if (have_prev) {
+      sum += (r - prev) * (r - prev);
+      ++n;
+    }
+    prev = r;
+    have_prev = true;
+  }
+  return n > 0 ? std::sqrt(0.5 * sum / n) : 0.0;
+}
+
+// TLS line through the points of the index ranges [first[k], last[k]]
+// that lie within tol_mm of `ref` (all of them when tol_mm <= 0). Returns
+// false when fewer than 2 points qualify.
+bool fit_ranges(const Profile& pr, const int* first, const int* last, int ranges,
+                const Segment& ref, double tol_mm, Eigen::Vector2d* centroid, Eigen::Vector2d* dir,
+                double* rms_mm) {
+  double sy = 0.0, sz = 0.0;
+  int n = 0;
+  auto keep = [&](int i) { return tol_mm <= 0.0 || std::abs(ref.distance(pr.yz(i))) <= tol_mm; };
+  for (int k = 0; k < ranges; ++k)
+    for (int i = first[k]; i <= last[k]; ++i)
+      if (keep(i)) {
+        sy += pr.y_mm[static_cast<std::size_t>(i)];
+        sz += pr.z_mm[static_cast<std::size_t>(i)];
+        ++n;
+      }
+  if (n < 2) return false;
+  const double my = sy / n, mz = sz / n;
+  double syy = 0.0, szz = 0.0, syz = 0.0;
+  for (int k = 0; k < ranges; ++k)
+    for (int i = first[k]; i <= last[k]; ++i)
+      if (keep(i)) {
+        const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
+                     dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
+        syy += dy * dy;
+        szz += dz * dz;
+        syz += dy * dz;
+      }
+  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
+  *centroid = {my, mz};
+  *dir = {std::cos(theta), std::sin(theta)};
+  if (dir->dot(ref.dir) < 0.0) *dir = -*dir;
+  const double half_tr = 0.5 * (syy + szz);
+  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
+  *rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / n);
+  return true;
+}
+
+// A feature line with the other pieces of the same straight face or plate
+// farther from the seam (side -1: before it in the list, +1: after): a
+// dropout, a ghost or spatter on a face cuts it into collinear pieces, and
+// the piece at the seam alone gives a poor direction (alpha) and corner. A
+// piece joins when it is nearly parallel (within collinear_tol_deg) and the
+// line through both fits it about as well as each alone. The returned line
+// keeps the seam-side piece's ends (projected onto the new line), index
+// range and RMS; its centroid and direction come from all pieces.
+Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int side,
+                         const SeamParams& p, double* sigma_dir_rad) {
+  const Segment& s0 = sl.seg[static_cast<std::size_t>(idx)];
+  constexpr int kMaxPieces = 6;
+  int first[kMaxPieces] = {s0.first}, last[kMaxPieces] = {s0.last};
+  int pieces = 1;
+  Segment line = s0;
+  const double tol = 3.0 * p.noise_ref_mm;
+  const double max_angle = p.collinear_tol_deg * M_PI / 180.0;
+  for (int j = idx + side;
+       p.collinear_tol_deg > 0.0 && j >= 0 && j < sl.count && pieces < kMaxPieces; j += side) {
+    const Segment& o = sl.seg[static_cast<std::size_t>(j)];
+    if (o.length_mm() < p.min_length_mm) continue;
+    if (std::acos(std::clamp(std::abs(o.dir.dot(line.dir)), 0.0, 1.0)) > max_angle) continue;
+    if (std::abs(line.distance(o.start)) > tol || std::abs(line.distance(o.end)) > tol) continue;
+    first[pieces] = o.first;
+    last[pieces] = o.last;
+    Eigen::Vector2d c, d;
+    double rms = 0.0;
+    if (!fit_ranges(pr, first, last, pieces + 1, line, tol, &c, &d, &rms) ||
+        rms > 1.25 * std::max(line.rms_mm, o.rms_mm) + 0.002)
+      continue;
+    ++pieces;
+    line.centroid = c;
+    line.dir = d;
+  }
+  Segment out = s0;
+  out.centroid = line.centroid;
+  out.dir = line.dir;
+  out.start = out.project(s0.start);
+  out.end = out.project(s0.end);
+  // Direction uncertainty of the line (rad): a TLS line through n evenly
+  // spread points of RMS r over a length L has sigma = r / (L sqrt(n / 12));
+  // speckle moves about kCorrelatedColumns neighbouring points together,
+  // so n counts them once.
+  constexpr double kCorrelatedColumns = 3.0;
+  int n = 0;
+  double lo = 0.0, hi = 0.0;
+  for (int k = 0; k < pieces; ++k) {
+    for (int i = first[k]; i <= last[k]; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      if (std::abs(out.distance(q)) > tol) continue;
+      const double t = out.dir.dot(q - out.centroid);
+      lo = n == 0 ? t : std::min(lo, t);
+      hi = n == 0 ? t : std::max(hi, t);
+      ++n;
+    }
+  }
+  const double length = hi - lo, n_eff = n / kCorrelatedColumns;
+  if (sigma_dir_rad)
+    *sigma_dir_rad = length > 0.0 && n_eff > 0.0 ? std::max(s0.rms_mm, p.noise_ref_mm / 3.0) /
+                                                       (length * std::sqrt(n_eff / 12.0))
+                                                 : M_PI;
+  return out;
+}
+
 // Consecutive usable segments (i before j, no usable segment between).
 template <typename F>
 void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
@@ -175,6 +311,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   Choice ch;
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
   double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0, end_asymmetry = 0.0;
+  double edge_missing_columns = 0.0;
+  int gap_clutter = 0;
+  double sigma_a = 0.0, sigma_b = 0.0;  // direction uncertainty of the two feature lines, rad
   bool exclude_gap = false;
 
   switch (p.joint) {
@@ -194,7 +333,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, score, i, j);
       });
       if (!ch.found) break;
-      const Segment &a = S(ch.a), &b = S(ch.b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
@@ -210,6 +350,34 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Along the seam normal, positive when the +y plate lies farther from the sensor.
         mismatch = n_yz.dot(minus.centroid - plus.centroid);
         exclude_gap = true;
+        // The joint's specification: a gap wider than the widest the joint
+        // may have is a dropout (or spatter shadow) beside the gap, not the
+        // gap; its midpoint would be off by half the excess.
+        if (gap > p.max_gap_mm) q_geom = 0.0;
+        // What the gap shows must be physically possible: a point between
+        // the two plates' last columns lies in the gap's slot (between the
+        // edges along the plates, below their surface: a side face, a
+        // backing) or at a plate's level next to an edge. A point in front
+        // of the plates, behind a plate's surface where that plate's
+        // material is, or at the plates' level well inside the gap cannot
+        // be there: the "gap" is a dropout (with a reflection in it) or a
+        // stretch of plate that lost columns and points (speckle).
+        {
+          const double s_a = t.dot(edge_a), s_b = t.dot(edge_b);
+          const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
+          const double tol_h = 3.0 * p.noise_ref_mm;
+          for (int i = a.last + 1; i < b.first; ++i) {
+            const Eigen::Vector2d q = pr.yz(i);
+            const double si = t.dot(q);
+            // Depth below the plates' surface (n points to the sensor).
+            const double h = -n_yz.dot(q - (si < 0.5 * (s_a + s_b) ? a.centroid : b.centroid));
+            const bool in_slot = si >= s_a - tol_s && si <= s_b + tol_s;
+            const bool inside_edges = si > s_a + tol_s && si < s_b - tol_s;
+            const bool possible = std::abs(h) <= tol_h ? !inside_edges : (h > 0.0 && in_slot);
+            if (!possible) ++gap_clutter;
+          }
+          if (gap_clutter > p.max_gap_clutter_points) q_geom = 0.0;
+        }
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
@@ -232,6 +400,26 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const Eigen::Vector2d out_of_face =
             a_upper ? t : Eigen::Vector2d(-t);  // towards the lower plate
         const bool face_lit = out_of_face.dot(p.laser_origin_yz_mm - e_mid) > 0.0;
+        // Where the lower plate's light should begin: at the inner corner
+        // (below the edge) when the face is lit, else where the laser ray
+        // past the edge meets the lower plate (the shadow's end). Columns
+        // missing beyond that are a dropout or an occlusion at the edge:
+        // the upper plate may have lost its last columns with them, and
+        // nothing in the profile tells how many (q_geometry falls).
+        {
+          const double s_lower = a_upper ? b_start : a_end;
+          const double p_lower = a_upper ? pb : pa;
+          double s_expect = t.dot(e_mid);
+          Eigen::Vector2d shadow_end;
+          if (!face_lit && intersect(p.laser_origin_yz_mm, e_mid - p.laser_origin_yz_mm,
+                                     lower.centroid, lower.dir, &shadow_end))
+            s_expect = t.dot(shadow_end);
+          const double missing_mm = std::abs(s_lower - s_expect) - 0.5 * p_lower;
+          edge_missing_columns = p_lower > 0.0 ? std::max(0.0, missing_mm / p_lower) : 0.0;
+          // 1 up to half the limit (a column or so lost to speckle), 0 at the limit.
+          const double lim = p.max_edge_missing_columns;
+          q_geom *= std::clamp((lim - edge_missing_columns) / (0.5 * lim), 0.0, 1.0);
+        }
         if (face_lit) {
           // Overlapping: their intersection. Disjoint: a column between the
           // two went missing (noise, speckle) and either side may have lost
@@ -280,7 +468,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, ang * std::min(a.length_mm(), b.length_mm()), i, j);
       });
       if (!ch.found) break;
-      const Segment &a = S(ch.a), &b = S(ch.b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
       intersect(a.centroid, a.dir, b.centroid, b.dir, &point);
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       edge_a = a.end;
@@ -315,7 +504,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
       }
       if (!ch.found) break;
-      const Segment &a = S(ch.a), &b = S(ch.b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
       Eigen::Vector2d x;
       intersect(a.centroid, a.dir, b.centroid, b.dir, &x);
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
@@ -354,6 +544,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         point = x;
         gap = 0.0;
       }
+      const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
       // Top plates: the nearest usable segments outside the faces.
       int ta = -1, tb = -1;
       for (int i = ch.a - 1; i >= 0 && ta < 0; --i)
@@ -374,7 +565,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const double tilt_a = angle_between(a.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
-               std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0);
+               std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
+               (gap_beyond_spec ? 0.0 : 1.0);
       break;
     }
   }
@@ -384,10 +576,23 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     return m;
   }
 
-  // Quality.
-  double rms = 0.0;
-  for (int k = 0; k < std::min(f.seg_count, 2); ++k) rms = std::max(rms, S(f.seg[k]).rms_mm);
-  f.q_fit = 1.0 / (1.0 + (rms / p.noise_ref_mm) * (rms / p.noise_ref_mm));
+  // Quality. q_fit: the part of a feature line's RMS residual that the
+  // point-to-point scatter along the line does not explain (misfit: a bent
+  // or two-piece "line" leaves long runs of residuals of one sign, which
+  // the scatter of neighbouring points does not show; speckle moves each
+  // few columns independently and is explained).
+  double misfit = 0.0;
+  for (int k = 0; k < std::min(f.seg_count, 2); ++k) {
+    const Segment& s = S(f.seg[k]);
+    const double local = local_scatter_mm(pr, s, 3.0 * p.noise_ref_mm);
+    const double explained = p.fit_scatter_factor * local;
+    misfit =
+        std::max(misfit, std::sqrt(std::max(0.0, s.rms_mm * s.rms_mm - explained * explained)));
+    f.rms_mm = std::max(f.rms_mm, s.rms_mm);
+    f.scatter_mm = std::max(f.scatter_mm, local);
+  }
+  f.misfit_mm = misfit;
+  f.q_fit = 1.0 / (1.0 + (misfit / p.noise_ref_mm) * (misfit / p.noise_ref_mm));
   const double col = column_at_y(pr, point.x());
   double ex_lo = col, ex_hi = col;
   if (exclude_gap) {
@@ -412,6 +617,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   }
   const double frac = expected > 0.0 ? std::min(1.0, present / expected) : 0.0;
   f.q_support = frac * frac;
+  // alpha comes from the two lines' directions (their mean or bisector):
+  // its uncertainty is half their combined one. A short face (the rest of
+  // it lost in a dropout) gives a poor alpha even where the point is right.
+  f.alpha_sigma_deg = 0.5 * std::hypot(sigma_a, sigma_b) * 180.0 / M_PI;
+  {
+    const double r = f.alpha_sigma_deg / p.alpha_noise_ref_deg;
+    f.q_direction = 1.0 / (1.0 + r * r * r * r);
+  }
   f.q_geometry = q_geom;
   // Coverage: the joint's template lines must explain the profile (a butt
   // or lap section is two plates, a fillet two faces, a V-groove two faces
@@ -433,11 +646,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   }
   f.q_unique =
       ch.runner_up > 0.0 ? std::clamp(2.0 * (1.0 - ch.runner_up / ch.score), 0.0, 1.0) : 1.0;
+  f.edge_missing_columns = edge_missing_columns;
+  f.gap_clutter_points = gap_clutter;
   f.point_yz = point;
   f.edge_a = edge_a;
   f.edge_b = edge_b;
 
-  m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique * f.q_coverage;
+  m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique * f.q_coverage * f.q_direction;
   // x_S from the laser plane n . p = d (0 for the nominal plane x_S = 0).
   const double x =
       std::abs(plane.n_S.x()) > 1e-6

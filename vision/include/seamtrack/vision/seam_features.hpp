@@ -51,10 +51,13 @@ struct SeamParams {
   double min_step_mm = 0.03;         // butt / lap: smallest gap or step that counts as a joint
   double root_gap_min_mm = 0.08;     // v_groove: face ends farther apart than this are a root gap
   double max_corner_reach_mm =
-      1.5;                        // fillet / v_groove: corner at most this far beyond the face ends
-  double noise_ref_mm = 0.015;    // q_fit = 0.5 at this RMS residual
-  int support_columns = 40;       // q_support window, columns each side of the seam
-  double end_depth_tol_mm = 0.1;  // v_groove: root-gap face ends this close in depth agree
+      1.5;                      // fillet / v_groove: corner at most this far beyond the face ends
+  double noise_ref_mm = 0.015;  // q_fit = 0.5 at this misfit (RMS residual beyond the scatter)
+  // q_fit: a line's RMS residual up to this many times its point-to-point
+  // scatter is noise (speckle), not misfit; 0 counts the whole RMS.
+  double fit_scatter_factor = 2.0;
+  int support_columns = 40;           // q_support window, columns each side of the seam
+  double end_depth_tol_mm = 0.1;      // v_groove: root-gap face ends this close in depth agree
   double max_end_asymmetry_mm = 1.0;  // ...beyond the tolerance by this much: q_geometry 0
   double min_coverage = 0.6;          // q_coverage 0 at or below this fraction of explained points
   double full_coverage = 0.85;        // q_coverage 1 at or above
@@ -66,6 +69,25 @@ struct SeamParams {
   // lap: a line between two parallel plates, steeper than them and at most
   // this long, is the step face (lit and seen); the plates pair across it.
   double max_face_mm = 3.0;
+  // butt gap / v_groove root gap: the widest the joint may have (its
+  // specification, which the integrator sets for the part). A wider
+  // measured gap is a dropout beside the gap, not the gap: q_geometry 0.
+  double max_gap_mm = 1.0;
+  // lap: columns missing between the upper plate's edge and where the lower
+  // plate's light begins (the inner corner, or the shadow's end): q_geometry
+  // 1 up to half this, 0 at this (a dropout at the edge hides where it is).
+  double max_edge_missing_columns = 3.0;
+  // butt: profile points between the plates' last columns that no gap can
+  // show (in front of the plates, or behind a plate's surface where its
+  // material is: a reflection in a dropout). More than this: q_geometry 0.
+  int max_gap_clutter_points = 2;
+  // Pieces of one straight face or plate cut apart (dropout, ghost,
+  // spatter) and nearly parallel within this: the feature line is fitted
+  // through all of them (direction, corner); 0 disables.
+  double collinear_tol_deg = 3.0;
+  // q_direction = 1 / (1 + (sigma_alpha / this)^4), sigma_alpha the
+  // uncertainty of alpha from the feature lines' lengths, points and RMS.
+  double alpha_noise_ref_deg = 0.5;
   std::string validate() const;  // empty when valid, else the reason
 };
 
@@ -77,7 +99,14 @@ struct SeamFeatures {
   Eigen::Vector2d edge_a = Eigen::Vector2d::Zero();    // edges / face ends that define it
   Eigen::Vector2d edge_b = Eigen::Vector2d::Zero();
   double q_fit = 0.0, q_support = 0.0, q_geometry = 0.0, q_unique = 0.0, q_coverage = 0.0;
-  double coverage = 0.0;  // fraction of the profile's points on a feature line
+  double q_direction = 0.0;
+  double alpha_sigma_deg = 0.0;       // uncertainty of alpha from the feature lines' directions
+  double coverage = 0.0;              // fraction of the profile's points on a feature line
+  double rms_mm = 0.0;                // worst RMS residual of the two main feature lines
+  double scatter_mm = 0.0;            // their worst point-to-point scatter
+  double edge_missing_columns = 0.0;  // lap: columns missing between the edge and the lower plate
+  int gap_clutter_points = 0;         // butt: points in the gap that no gap can show
+  double misfit_mm = 0.0;  // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
 };
 
 // Full-frame column at which the profile passes y_S = y_mm (linear
