@@ -230,3 +230,253 @@ TEST(SeamQuality, ADropoutGapThatLeavesHalfTheProfileUnexplainedIsNotOk) {
 
 }  // namespace
 }  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// Session 4's quality terms and joint specification, each against a profile
+// it must tell apart, and with its parameter set so that it no longer acts
+// (so each test fails without the term).
+
+// Noise correlated over about 3 columns (as laser speckle moves the stripe
+// centre), RMS `rms_mm`, one value per sample of build().
+std::vector<double> correlated_noise(double rms_mm, unsigned seed) {
+  constexpr int kSamples = 480;
+  constexpr int kHalfWindow = 1;  // 3-point moving sum of white noise
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::vector<double> white(kSamples + 2 * kHalfWindow), out(kSamples);
+  for (double& w : white) w = n(rng);
+  for (int i = 0; i < kSamples; ++i) {
+    double sum = 0.0;
+    for (int k = -kHalfWindow; k <= kHalfWindow; ++k) sum += white[i + kHalfWindow + k];
+    out[static_cast<std::size_t>(i)] = rms_mm * sum / std::sqrt(2.0 * kHalfWindow + 1.0);
+  }
+  return out;
+}
+
+int sample_index(double y, double y0 = -6.0) {
+  return static_cast<int>(std::lround((y - y0) / kPitchMm));
+}
+
+SeamMeasurement measure_with(const Built& b, const SeamParams& p, SeamFeatures* f = nullptr) {
+  return measure_seam(b.profile, b.segments, LaserPlane{}, p, f);
+}
+
+TEST(SeamQuality, SpeckleLevelLineNoiseIsNotAMisfit) {
+  // A butt joint under speckle-like noise of 0.02 mm RMS (the hard preset's
+  // line RMS): the lines fit as well as the noise allows.
+  constexpr double kSpeckleRmsMm = 0.02;
+  constexpr double kGapMm = 0.3;
+  const std::vector<double> noise = correlated_noise(kSpeckleRmsMm, 7);
+  auto z = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < kGapMm / 2) return std::nullopt;
+    return noise[static_cast<std::size_t>(sample_index(y))];
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_with(b, p, &f);
+  EXPECT_GT(f.rms_mm, 0.8 * kSpeckleRmsMm);
+  EXPECT_GT(f.q_fit, 0.9) << "rms " << f.rms_mm << " scatter " << f.scatter_mm;
+  EXPECT_EQ(m.status, SeamStatus::kOk);
+  EXPECT_NEAR(m.p_S.y(), 0.0, kPitchMm);
+  // Counting the whole RMS as misfit (session 3's q_fit) refuses it.
+  p.fit_scatter_factor = 0.0;
+  SeamFeatures f0;
+  const SeamMeasurement m0 = measure_with(b, p, &f0);
+  EXPECT_LT(f0.q_fit, 0.5);
+  EXPECT_EQ(m0.status, SeamStatus::kLowQuality);
+}
+
+TEST(SeamQuality, ASmoothMisfitStillLowersQFit) {
+  // One plate bowed by 0.05 mm over its length (within the 0.06 mm split
+  // tolerance: one line), noise-free: its residuals are smooth, so the
+  // point-to-point scatter explains none of them.
+  constexpr double kBowMm = 0.05;
+  auto z = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < 0.15) return std::nullopt;
+    if (y < 0.0) return 0.0;
+    const double u = (y - 0.15) / (6.0 - 0.15);  // 0..1 along the +y plate
+    return 4.0 * kBowMm * u * (1.0 - u);
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  measure_with(b, p, &f);
+  EXPECT_GT(f.misfit_mm, 0.9 * f.rms_mm);
+  EXPECT_LT(f.q_fit, 0.6);
+}
+
+TEST(SeamQuality, AGapWiderThanTheJointSpecificationIsNotOk) {
+  // A butt gap of 0.6 mm: fine for the default specification (1 mm), not
+  // for a joint specified up to 0.4 mm (a dropout beside the gap widens it).
+  constexpr double kGapMm = 0.6;
+  auto z = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < kGapMm / 2) return std::nullopt;
+    return 0.0;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  EXPECT_EQ(measure_with(b, p).status, SeamStatus::kOk);
+  p.max_gap_mm = 0.4;
+  const SeamMeasurement m = measure_with(b, p);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality);
+  EXPECT_NEAR(m.gap_mm, kGapMm, 2.0 * kPitchMm) << "the values stay reported";
+  // The same for a V-groove's root gap.
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.5;
+  const double half_top = depth * std::tan(half_open);
+  auto vg = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < g / 2) return std::nullopt;
+    if (std::abs(y) >= half_top + g / 2) return 0.0;
+    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
+  };
+  const Built v = build(vg, 0.0, 1, -6.0 + 0.0125);
+  SeamParams pv;
+  pv.joint = JointType::kVGroove;
+  EXPECT_EQ(measure_with(v, pv).status, SeamStatus::kOk);
+  pv.max_gap_mm = 0.4;
+  EXPECT_EQ(measure_with(v, pv).status, SeamStatus::kLowQuality);
+}
+
+TEST(SeamQuality, ALapEdgeInADropoutIsNotOk) {
+  // Lap, upper plate on -y (z = -1), lit step face at y = 0: the lower plate
+  // is seen up to the inner corner. A dropout of 10 columns hides the upper
+  // plate's last columns: its edge seems 0.25 mm early, the corner with it.
+  constexpr double kStepMm = 1.0;
+  constexpr int kDropoutColumns = 10;
+  auto lap = [&](double dropout_mm) {
+    return [=](double y) -> std::optional<double> {
+      if (y < 0.0) {
+        if (y > -dropout_mm) return std::nullopt;
+        return -kStepMm;
+      }
+      return 0.0;
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kLap;
+  SeamFeatures f;
+  const SeamMeasurement clean = measure_with(build(lap(0.0), 0.0, 1, -6.0 + 0.0125), p, &f);
+  ASSERT_EQ(clean.status, SeamStatus::kOk) << clean.quality;
+  EXPECT_LT(f.edge_missing_columns, 1.0);
+  const Built d = build(lap(kDropoutColumns * kPitchMm), 0.0, 1, -6.0 + 0.0125);
+  const SeamMeasurement m = measure_with(d, p, &f);
+  EXPECT_GT(f.edge_missing_columns, kDropoutColumns - 2.0);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality);
+  EXPECT_GT(std::abs(m.p_S.y()), 0.1) << "the edge it would report is wrong";
+  p.max_edge_missing_columns = 4.0 * kDropoutColumns;  // term off: a silent wrong answer
+  EXPECT_EQ(measure_with(d, p).status, SeamStatus::kOk);
+}
+
+TEST(SeamQuality, PlatePointsInsideAButtGapMeanItIsNoGap) {
+  // A straight plate that lost two stretches of columns with a short piece
+  // of plate between them (speckle, a dropout): "plates" on both sides and
+  // a 0.5 mm "gap" that has the plate's own surface in its middle.
+  auto z = [](double y) -> std::optional<double> {
+    if (y > -0.25 && y < -0.1) return std::nullopt;
+    if (y > 0.05 && y < 0.25) return std::nullopt;
+    return 0.0;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_with(b, p, &f);
+  EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality);
+  p.max_gap_clutter_points = 1000;  // term off
+  EXPECT_EQ(measure_with(b, p).status, SeamStatus::kOk);
+  // A real gap whose lit side face shows points below the plates is fine.
+  auto gap = [](double y) -> std::optional<double> {
+    if (y > -0.2 && y < 0.2)
+      return y < -0.12 ? std::optional<double>(0.4 * (y + 0.2) / 0.08 + 0.1) : std::nullopt;
+    return 0.0;
+  };
+  SeamFeatures fg;
+  p.max_gap_clutter_points = SeamParams{}.max_gap_clutter_points;
+  measure_with(build(gap), p, &fg);
+  EXPECT_LE(fg.gap_clutter_points, p.max_gap_clutter_points);
+}
+
+TEST(SeamQuality, CollinearPiecesOfAFaceGiveItsDirection) {
+  // Fillet faces at +-45 deg; the -y face is cut 0.5 mm before the corner by
+  // a reflection 0.3 mm off the face (12 columns): the piece at the corner
+  // alone is short. With noise, alpha from that piece alone is worse.
+  constexpr double kNoiseMm = 0.01;
+  constexpr int kTrials = 16;
+  auto z = [](double y) -> std::optional<double> {
+    const double face = 0.5 - std::abs(y - 0.3);
+    if (y > -0.5 && y < -0.2) return face + 0.3;  // the reflection
+    return face;
+  };
+  SeamParams p;
+  p.joint = JointType::kFillet;
+  double s2 = 0.0, s2_off = 0.0;
+  for (int k = 0; k < kTrials; ++k) {
+    const Built b = build(z, kNoiseMm, 300 + k);
+    p.collinear_tol_deg = SeamParams{}.collinear_tol_deg;
+    s2 += std::pow(measure_with(b, p).alpha_rad, 2);
+    p.collinear_tol_deg = 0.0;
+    s2_off += std::pow(measure_with(b, p).alpha_rad, 2);
+  }
+  const double rms_deg = std::sqrt(s2 / kTrials) * 180.0 / M_PI;
+  const double rms_off_deg = std::sqrt(s2_off / kTrials) * 180.0 / M_PI;
+  EXPECT_LT(rms_deg, 0.6 * rms_off_deg) << rms_deg << " vs " << rms_off_deg;
+}
+
+TEST(SeamQuality, AShortFaceGivesAnUncertainAlpha) {
+  // A fillet whose +y face shows only 8 columns (the rest in a dropout),
+  // under noise: alpha is uncertain (q_direction), the point is not.
+  constexpr double kNoiseMm = 0.012;
+  auto z = [](double y) -> std::optional<double> {
+    if (y > 0.3 + 8 * kPitchMm) return std::nullopt;
+    return 0.5 - std::abs(y - 0.3);
+  };
+  const Built b = build(z, kNoiseMm, 11);
+  SeamParams p;
+  p.joint = JointType::kFillet;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_with(b, p, &f);
+  EXPECT_GT(f.alpha_sigma_deg, 2.0 * p.alpha_noise_ref_deg);
+  EXPECT_LT(f.q_direction, 0.1);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality);
+  // Both faces long: certain.
+  const Built full = build(
+      [](double y) -> std::optional<double> { return 0.5 - std::abs(y - 0.3); }, kNoiseMm, 11);
+  SeamFeatures ff;
+  EXPECT_EQ(measure_with(full, p, &ff).status, SeamStatus::kOk);
+  EXPECT_GT(ff.q_direction, 0.9);
+  p.alpha_noise_ref_deg = 10.0;  // term off
+  EXPECT_EQ(measure_with(b, p).status, SeamStatus::kOk);
+}
+
+TEST(SeamQuality, NewParametersAreValidatedByName) {
+  const auto reason = [](auto set) {
+    SeamParams p;
+    set(p);
+    return p.validate();
+  };
+  EXPECT_NE(reason([](SeamParams& p) { p.max_gap_mm = 0.0; }).find("max_gap_mm"),
+            std::string::npos);
+  EXPECT_NE(reason([](SeamParams& p) {
+              p.max_edge_missing_columns = -1.0;
+            }).find("max_edge_missing_columns"),
+            std::string::npos);
+  EXPECT_NE(
+      reason([](SeamParams& p) { p.max_gap_clutter_points = -1; }).find("max_gap_clutter_points"),
+      std::string::npos);
+  EXPECT_NE(reason([](SeamParams& p) { p.fit_scatter_factor = -0.5; }).find("fit_scatter_factor"),
+            std::string::npos);
+  EXPECT_NE(reason([](SeamParams& p) { p.collinear_tol_deg = 60.0; }).find("collinear_tol_deg"),
+            std::string::npos);
+  EXPECT_NE(reason([](SeamParams& p) { p.alpha_noise_ref_deg = 0.0; }).find("alpha_noise_ref_deg"),
+            std::string::npos);
+  EXPECT_TRUE(SeamParams{}.validate().empty());
+}
+
+}  // namespace
+}  // namespace seamtrack::vision

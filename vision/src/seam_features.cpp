@@ -206,13 +206,19 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
     const Segment& o = sl.seg[static_cast<std::size_t>(j)];
     if (o.length_mm() < p.min_length_mm) continue;
     if (std::acos(std::clamp(std::abs(o.dir.dot(line.dir)), 0.0, 1.0)) > max_angle) continue;
-    if (std::abs(line.distance(o.start)) > tol || std::abs(line.distance(o.end)) > tol) continue;
     first[pieces] = o.first;
     last[pieces] = o.last;
     Eigen::Vector2d c, d;
     double rms = 0.0;
-    if (!fit_ranges(pr, first, last, pieces + 1, line, tol, &c, &d, &rms) ||
+    // One line through all pieces (every point of their ranges) must fit
+    // about as well as each piece alone, and pass through both.
+    if (!fit_ranges(pr, first, last, pieces + 1, line, 0.0, &c, &d, &rms) ||
         rms > 1.25 * std::max(line.rms_mm, o.rms_mm) + 0.002)
+      continue;
+    Segment joined = line;
+    joined.centroid = c;
+    joined.dir = d;
+    if (std::abs(joined.distance(o.centroid)) > tol || std::abs(joined.distance(s0.centroid)) > tol)
       continue;
     ++pieces;
     line.centroid = c;
