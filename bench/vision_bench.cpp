@@ -76,6 +76,47 @@ void bm_pipeline(benchmark::State& state, StripeMethod method, int roi_index) {
   }
 }
 
+// ---- the pipeline's stages on the 512 x 256 frame (where the time goes) ----
+enum class Stage { kExtract, kProfile, kSegment, kSeam };
+
+void bm_stage(benchmark::State& state, Stage stage, StripeMethod method) {
+  PipelineConfig cfg;
+  cfg.sensor = sensor();
+  cfg.stripe.method = method;
+  cfg.seam.joint = JointType::kButt;
+  const Roi roi{0, 0, 512, 256};
+  const cv::Mat& img = full_frame();
+  StripeExtractor extractor(cfg.stripe, roi.width, roi.height);
+  const TriangulationTable table(cfg.sensor, roi);
+  Segmenter segmenter(cfg.segments, roi.width);
+  StripeColumns stripe(roi.width);
+  Profile profile(roi.width);
+  SegmentList segments;
+  extractor.extract(img, roi, stripe);
+  build_profile(stripe, table, profile);
+  segmenter.segment(profile, segments);
+  for (auto _ : state) {
+    switch (stage) {
+      case Stage::kExtract:
+        benchmark::DoNotOptimize(extractor.extract(img, roi, stripe));
+        break;
+      case Stage::kProfile:
+        benchmark::DoNotOptimize(build_profile(stripe, table, profile));
+        break;
+      case Stage::kSegment:
+        segmenter.segment(profile, segments);
+        benchmark::DoNotOptimize(segments.count);
+        break;
+      case Stage::kSeam: {
+        SeamMeasurement m = measure_seam(profile, segments, cfg.sensor.laser_plane_S, cfg.seam);
+        benchmark::DoNotOptimize(m);
+        break;
+      }
+    }
+    benchmark::ClobberMemory();
+  }
+}
+
 // ---- the baseline a user would write with OpenCV ----
 struct Baseline {
   cv::Mat K, dist, R_S_K;
@@ -236,6 +277,21 @@ void register_all() {
           ->Unit(benchmark::kMicrosecond);
     }
   }
+  for (int m = 0; m < kStripeMethodCount; ++m) {
+    const auto method = static_cast<StripeMethod>(m);
+    const std::string name = "stage/extract_" + std::string(to_string(method)) + "/512x256";
+    benchmark::RegisterBenchmark(name.c_str(), bm_stage, Stage::kExtract, method)
+        ->Unit(benchmark::kMicrosecond);
+  }
+  benchmark::RegisterBenchmark("stage/triangulate/512x256", bm_stage, Stage::kProfile,
+                               StripeMethod::kGaussian)
+      ->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("stage/segment/512x256", bm_stage, Stage::kSegment,
+                               StripeMethod::kGaussian)
+      ->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("stage/seam/512x256", bm_stage, Stage::kSeam,
+                               StripeMethod::kGaussian)
+      ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("baseline_opencv/512x256", bm_baseline)
       ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("floor_sum_vectorised/512x256", bm_floor_vectorised)
