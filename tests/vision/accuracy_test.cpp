@@ -50,14 +50,9 @@ constexpr double kSeamRmsTolMmSteger[4][3] = {
 // included (a dropout at the seam that still gave an answer within 0.1 mm;
 // V-groove hard: one such frame 88 um off in z dominates).
 constexpr double kSeamRmsAllOkTolMm[3] = {0.012, 0.015, 0.060};
-// alpha RMS: issue 4's 0.1 deg (clean, noisy) and 0.3 deg (hard);
-// v_groove noisy misses 0.1 (README), guarded at 0.2.
+// alpha RMS: issue 4's 0.1 deg (clean, noisy) and 0.3 deg (hard), met
+// and held for every joint.
 constexpr double kAlphaTargetDeg[3] = {0.1, 0.1, 0.3};
-constexpr double kAlphaRmsTolDeg[4][3] = {
-    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
-    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
-    {kAlphaTargetDeg[0], kAlphaTargetDeg[1], kAlphaTargetDeg[2]},
-    {kAlphaTargetDeg[0], 0.2, kAlphaTargetDeg[2]}};
 // No silent wrong answer (issue 4: on the hard set; held on every set).
 constexpr int kWrongTol[3] = {0, 0, 0};
 constexpr double kMinOkFraction[3] = {0.65, 0.6, 0.0};  // gaussian (default)
@@ -330,7 +325,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     EXPECT_LE(st.rms_y(), seam_tol) << kSets[set];
     EXPECT_LE(st.rms_z(), seam_tol) << kSets[set];
     EXPECT_LE(st.all_rms(), kSeamRmsAllOkTolMm[set]) << kSets[set];
-    EXPECT_LT(st.rms_alpha_deg(), kAlphaRmsTolDeg[j][set]) << kSets[set];
+    EXPECT_LT(st.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set];
     EXPECT_LE(st.wrong, kWrongTol[set]) << kSets[set] << ": silent wrong answers";
     const double min_ok = steger ? kMinOkFractionSteger[set] : kMinOkFraction[set];
     EXPECT_GE(st.measurable_ok, min_ok * st.measurable) << kSets[set];

@@ -454,6 +454,46 @@ TEST(SeamQuality, AShortFaceGivesAnUncertainAlpha) {
   EXPECT_EQ(measure_with(b, p).status, SeamStatus::kOk);
 }
 
+TEST(SeamFeatures, SymmetricVGrooveAlphaUsesItsTopPlates) {
+  // A symmetric V (60 deg opening, 0.3 mm root gap) under noise: the steep
+  // faces' directions are noisier than the long top plates'; with the
+  // symmetry the plates carry alpha.
+  constexpr double kNoiseMm = 0.012;
+  constexpr int kTrials = 16;
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.3;
+  auto groove = [&](double asym_deg) {
+    const double ha = half_open + asym_deg * M_PI / 180.0, hb = half_open;
+    return [=](double y) -> std::optional<double> {
+      if (std::abs(y) < g / 2) return std::nullopt;
+      const double h = y < 0 ? ha : hb;
+      if (std::abs(y) >= depth * std::tan(h) + g / 2) return 0.0;
+      return depth - (std::abs(y) - g / 2) / std::tan(h);
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  double s2_on = 0.0, s2_off = 0.0;
+  const Built clean = build(groove(0.0));
+  p.v_groove_symmetric = false;
+  const double alpha_true = measure_with(clean, p).alpha_rad;
+  for (int k = 0; k < kTrials; ++k) {
+    const Built b = build(groove(0.0), kNoiseMm, 500 + k);
+    p.v_groove_symmetric = true;
+    s2_on += std::pow(measure_with(b, p).alpha_rad - alpha_true, 2);
+    p.v_groove_symmetric = false;
+    s2_off += std::pow(measure_with(b, p).alpha_rad - alpha_true, 2);
+  }
+  EXPECT_LT(std::sqrt(s2_on / kTrials), 0.6 * std::sqrt(s2_off / kTrials));
+  // An asymmetric groove (one face 6 deg steeper): plates and faces
+  // disagree beyond their uncertainty, the faces' bisector stands.
+  const Built asym = build(groove(6.0));
+  p.v_groove_symmetric = false;
+  const double bisector = measure_with(asym, p).alpha_rad;
+  p.v_groove_symmetric = true;
+  EXPECT_NEAR(measure_with(asym, p).alpha_rad, bisector, 1e-9);
+  EXPECT_GT(std::abs(bisector - alpha_true), 1.0 * M_PI / 180.0);
+}
+
 TEST(SeamQuality, NewParametersAreValidatedByName) {
   const auto reason = [](auto set) {
     SeamParams p;

@@ -320,6 +320,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   double edge_missing_columns = 0.0;
   int gap_clutter = 0;
   double sigma_a = 0.0, sigma_b = 0.0;  // direction uncertainty of the two feature lines, rad
+  double plates_alpha = 0.0, plates_sigma = -1.0;  // v_groove: from the top plates (rad; < 0: none)
   bool exclude_gap = false;
 
   switch (p.joint) {
@@ -562,6 +563,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           intersect(S(tb).centroid, S(tb).dir, b.centroid, b.dir, &wb)) {
         width = (wb - wa).norm();
       }
+      // A symmetric groove's bisector is its top plates' normal: long, bright
+      // lines whose direction is far better known than a steep, dim face's.
+      if (p.v_groove_symmetric && ta >= 0 && tb >= 0 &&
+          angle_between(S(ta).dir, S(tb).dir) <= parallel_tol) {
+        double sig_ta = 0.0, sig_tb = 0.0;
+        const Segment pa_line = extend_collinear(pr, sl, ta, -1, p, &sig_ta);
+        const Segment pb_line = extend_collinear(pr, sl, tb, +1, p, &sig_tb);
+        plates_alpha = alpha_of(
+            normal_to_sensor(plus_y(plus_y(pa_line.dir) + plus_y(pb_line.dir)).normalized()));
+        plates_sigma = 0.5 * std::hypot(sig_ta, sig_tb);
+      }
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
       f.seg_count = 2;
@@ -627,6 +639,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   // its uncertainty is half their combined one. A short face (the rest of
   // it lost in a dropout) gives a poor alpha even where the point is right.
   f.alpha_sigma_deg = 0.5 * std::hypot(sigma_a, sigma_b) * 180.0 / M_PI;
+  double alpha = alpha_of(n_yz);
+  // v_groove: combine the faces' bisector with the top plates' normal by
+  // their uncertainties when the two agree (within 3 sigma); when they do
+  // not, the groove is not symmetric and the faces' bisector (the
+  // definition) stands.
+  if (plates_sigma > 0.0) {
+    const double face_sigma = f.alpha_sigma_deg * M_PI / 180.0;
+    const double sf2 = face_sigma * face_sigma, sp2 = plates_sigma * plates_sigma;
+    if (std::abs(plates_alpha - alpha) <= 3.0 * std::sqrt(sf2 + sp2)) {
+      alpha = (alpha * sp2 + plates_alpha * sf2) / (sf2 + sp2);
+      f.alpha_sigma_deg = std::sqrt(sf2 * sp2 / (sf2 + sp2)) * 180.0 / M_PI;
+    }
+  }
   {
     const double r = f.alpha_sigma_deg / p.alpha_noise_ref_deg;
     f.q_direction = 1.0 / (1.0 + r * r * r * r);
@@ -665,7 +690,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           ? (plane.d_mm - plane.n_S.y() * point.x() - plane.n_S.z() * point.y()) / plane.n_S.x()
           : 0.0;
   m.p_S = Eigen::Vector3d(x, point.x(), point.y());
-  m.alpha_rad = alpha_of(n_yz);
+  m.alpha_rad = alpha;
+
   m.gap_mm = gap;
   m.mismatch_mm = mismatch;
   m.width_mm = width;

@@ -88,6 +88,11 @@ struct SeamParams {
   // q_direction = 1 / (1 + (sigma_alpha / this)^4), sigma_alpha the
   // uncertainty of alpha from the feature lines' lengths, points and RMS.
   double alpha_noise_ref_deg = 0.5;
+  // v_groove: the groove is symmetric about its top plates' normal (a
+  // standard V preparation): alpha combines the faces' bisector with the
+  // plates' normal by their uncertainties where the two agree within 3
+  // sigma. false: the faces' bisector alone.
+  bool v_groove_symmetric = true;
   std::string validate() const;  // empty when valid, else the reason
 };
 
