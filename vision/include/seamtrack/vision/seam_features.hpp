@@ -18,19 +18,27 @@
 //            of each other; gap = root gap, width = distance between the face
 //            / top-plate intersections.
 //
-// quality (0..1) = q_fit * q_support * q_geometry * q_unique * q_coverage:
-//   q_fit      1 / (1 + (rms / noise_ref)^2), rms the worst RMS residual of
-//              the feature lines used;
+// quality (0..1) = q_fit * q_support * q_geometry * q_unique * q_coverage
+//                  * q_direction:
+//   q_fit      1 / (1 + (misfit / noise_ref)^2), misfit the worse feature
+//              line's RMS residual beyond fit_scatter_factor times its
+//              point-to-point scatter (speckle-level noise is not misfit);
 //   q_support  (fraction of the columns within `support_columns` of the seam
 //              that hold an inlier point, the expected gap excluded)^2;
 //   q_geometry how well the lines match the joint's template (parallel
-//              plates, face angles);
+//              plates, face angles) times the joint checks: gap within
+//              max_gap_mm (butt, v_groove), lap edge not beside missing
+//              columns, butt gap free of impossible points;
 //   q_unique   how clearly the chosen joint beats the runner-up candidate;
 //   q_coverage how much of the profile the joint's lines explain (fraction
 //              of points within 3 noise_ref of a feature line, mapped
-//              linearly from min_coverage (0) to full_coverage (1)).
+//              linearly from min_coverage (0) to full_coverage (1));
+//   q_direction how well the feature lines' directions fix alpha.
+// Feature lines are fitted through the collinear pieces of their face or
+// plate (a dropout or reflection cuts them); a symmetric V-groove's alpha
+// also uses its top plates. vision/README.md gives the measured basis.
 // Below `quality_threshold` (default 0.5) the status is low_quality and the
-// result must not be trusted; vision/README.md gives the measured basis.
+// result must not be trusted.
 //
 // No allocation, no exceptions, no threads or clocks; thread safe (pure).
 #pragma once
