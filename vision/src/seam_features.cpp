@@ -196,7 +196,7 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
                          const SeamParams& p, double* sigma_dir_rad) {
   const Segment& s0 = sl.seg[static_cast<std::size_t>(idx)];
   constexpr int kMaxPieces = 6;
-  int first[kMaxPieces] = {s0.first}, last[kMaxPieces] = {s0.last};
+  int first[kMaxPieces] = {s0.first}, last[kMaxPieces] = {s0.last}, piece_index[kMaxPieces] = {idx};
   int pieces = 1;
   Segment line = s0;
   const double tol = 3.0 * p.noise_ref_mm;
@@ -208,6 +208,7 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
     if (std::acos(std::clamp(std::abs(o.dir.dot(line.dir)), 0.0, 1.0)) > max_angle) continue;
     first[pieces] = o.first;
     last[pieces] = o.last;
+    piece_index[pieces] = j;
     Eigen::Vector2d c, d;
     double rms = 0.0;
     // One line through all pieces (every point of their ranges) must fit
@@ -237,14 +238,13 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
   int n = 0;
   double lo = 0.0, hi = 0.0;
   for (int k = 0; k < pieces; ++k) {
-    for (int i = first[k]; i <= last[k]; ++i) {
-      const Eigen::Vector2d q = pr.yz(i);
-      if (std::abs(out.distance(q)) > tol) continue;
-      const double t = out.dir.dot(q - out.centroid);
-      lo = n == 0 ? t : std::min(lo, t);
-      hi = n == 0 ? t : std::max(hi, t);
-      ++n;
-    }
+    // The pieces' end points, projected: their extent along the line.
+    const Segment& piece = k == 0 ? s0 : sl.seg[static_cast<std::size_t>(piece_index[k])];
+    const double t0 = out.dir.dot(piece.start - out.centroid),
+                 t1 = out.dir.dot(piece.end - out.centroid);
+    lo = k == 0 ? std::min(t0, t1) : std::min({lo, t0, t1});
+    hi = k == 0 ? std::max(t0, t1) : std::max({hi, t0, t1});
+    n += last[k] - first[k] + 1;
   }
   const double length = hi - lo, n_eff = n / kCorrelatedColumns;
   if (sigma_dir_rad)
