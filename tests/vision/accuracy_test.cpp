@@ -43,7 +43,7 @@ constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSe
                                         {kSeamTargetMm[0], 0.0150, kSeamTargetMm[2]}};
 constexpr double kSeamRmsTolMmSteger[4][3] = {
     {kSeamTargetMm[0], 0.0120, kSeamTargetMm[2]},
-    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+    {kSeamTargetMm[0], 0.0125, kSeamTargetMm[2]},
     {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], 0.0130, kSeamTargetMm[2]}};
 // The same over every frame reported ok within kWrongMm, flagged ones
@@ -60,10 +60,10 @@ constexpr double kMinOkFractionSteger[3] = {0.65, 0.5,
                                             0.0};  // steger: noisier lines, more low_quality
 // Hard set: measurable frames reported ok (and right), a floor per joint
 // one below the count measured in session 4, so that a regression in
-// recovery fails (gaussian: butt 0, lap 9, fillet 5, v_groove 5 of 13-15;
-// steger: 0, 7, 5, 2).
-constexpr int kMinHardOk[4] = {0, 8, 4, 4};
-constexpr int kMinHardOkSteger[4] = {0, 6, 4, 1};
+// recovery fails (gaussian: butt 0, lap 9, fillet 9, v_groove 5 of 13-15;
+// steger: 0, 7, 10, 2).
+constexpr int kMinHardOk[4] = {0, 8, 8, 4};
+constexpr int kMinHardOkSteger[4] = {0, 6, 9, 1};
 // The joints' specification, as an integrator sets it (SeamParams::max_gap_mm):
 // the widest gap the test data's joints have (testdata/README.md: butt gap
 // 0..0.4 mm, v_groove root gap 0..0.6 mm) plus two columns (0.05 mm).

@@ -184,6 +184,13 @@ bool fit_ranges(const Profile& pr, const int* first, const int* last, int ranges
   return true;
 }
 
+// The profile index ranges of a feature line's pieces (the seam-side one first).
+struct PieceRanges {
+  static constexpr int kMax = 6;
+  int count = 0;
+  int first[kMax] = {0}, last[kMax] = {0};
+};
+
 // A feature line with the other pieces of the same straight face or plate
 // farther from the seam (side -1: before it in the list, +1: after): a
 // dropout, a ghost or spatter on a face cuts it into collinear pieces, and
@@ -193,9 +200,10 @@ bool fit_ranges(const Profile& pr, const int* first, const int* last, int ranges
 // keeps the seam-side piece's ends (projected onto the new line), index
 // range and RMS; its centroid and direction come from all pieces.
 Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int side,
-                         const SeamParams& p, double* sigma_dir_rad) {
+                         const SeamParams& p, double* sigma_dir_rad,
+                         PieceRanges* ranges = nullptr) {
   const Segment& s0 = sl.seg[static_cast<std::size_t>(idx)];
-  constexpr int kMaxPieces = 6;
+  constexpr int kMaxPieces = PieceRanges::kMax;
   int first[kMaxPieces] = {s0.first}, last[kMaxPieces] = {s0.last}, piece_index[kMaxPieces] = {idx};
   int pieces = 1;
   Segment line = s0;
@@ -245,6 +253,13 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
     lo = k == 0 ? std::min(t0, t1) : std::min({lo, t0, t1});
     hi = k == 0 ? std::max(t0, t1) : std::max({hi, t0, t1});
     n += last[k] - first[k] + 1;
+  }
+  if (ranges) {
+    ranges->count = pieces;
+    for (int k = 0; k < pieces; ++k) {
+      ranges->first[k] = first[k];
+      ranges->last[k] = last[k];
+    }
   }
   const double length = hi - lo, n_eff = n / kCorrelatedColumns;
   if (sigma_dir_rad)
@@ -320,6 +335,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   double edge_missing_columns = 0.0;
   int gap_clutter = 0;
   double sigma_a = 0.0, sigma_b = 0.0;  // direction uncertainty of the two feature lines, rad
+  Segment line_a, line_b;          // the two main feature lines, through their collinear pieces
+  PieceRanges ranges_a, ranges_b;  // ...and those pieces' index ranges
   double plates_alpha = 0.0, plates_sigma = -1.0;  // v_groove: from the top plates (rad; < 0: none)
   bool exclude_gap = false;
 
@@ -340,8 +357,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, score, i, j);
       });
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      line_a = a;
+      line_b = b;
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
@@ -475,8 +494,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, ang * std::min(a.length_mm(), b.length_mm()), i, j);
       });
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      line_a = a;
+      line_b = b;
       intersect(a.centroid, a.dir, b.centroid, b.dir, &point);
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       edge_a = a.end;
@@ -511,8 +532,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
       }
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b);
+      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      line_a = a;
+      line_b = b;
       Eigen::Vector2d x;
       intersect(a.centroid, a.dir, b.centroid, b.dir, &x);
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
@@ -624,13 +647,22 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double span_lo = std::max(lo, first_col), span_hi = std::min(hi, last_col);
   double expected = std::max(0.0, std::min(ex_lo, span_hi) - span_lo) +
                     std::max(0.0, span_hi - std::max(ex_hi, span_lo));
+  // The main feature lines count with all their pieces (a dropout or a
+  // reflection between the pieces still lowers the count by its columns).
+  const auto line_of = [&](int k) -> const Segment& {
+    return k == 0 ? line_a : k == 1 ? line_b : S(f.seg[k]);
+  };
   int present = 0;
   for (int k = 0; k < f.seg_count; ++k) {
-    const Segment& s = S(f.seg[k]);
-    for (int i = s.first; i <= s.last; ++i) {
-      const double c = pr.column[static_cast<std::size_t>(i)];
-      if (c < lo || c > hi || (c > ex_lo && c < ex_hi)) continue;
-      if (std::abs(s.distance(pr.yz(i))) <= 3.0 * p.noise_ref_mm) ++present;
+    const Segment& s = line_of(k);
+    const PieceRanges single{1, {S(f.seg[k]).first}, {S(f.seg[k]).last}};
+    const PieceRanges& r = k == 0 ? ranges_a : k == 1 ? ranges_b : single;
+    for (int piece = 0; piece < r.count; ++piece) {
+      for (int i = r.first[piece]; i <= r.last[piece]; ++i) {
+        const double c = pr.column[static_cast<std::size_t>(i)];
+        if (c < lo || c > hi || (c > ex_lo && c < ex_hi)) continue;
+        if (std::abs(s.distance(pr.yz(i))) <= 3.0 * p.noise_ref_mm) ++present;
+      }
     }
   }
   const double frac = expected > 0.0 ? std::min(1.0, present / expected) : 0.0;
@@ -668,7 +700,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     for (int i = 0; i < pr.count; ++i) {
       const Eigen::Vector2d q = pr.yz(i);
       bool on = false;
-      for (int k = 0; k < f.seg_count && !on; ++k) on = std::abs(S(f.seg[k]).distance(q)) <= tol;
+      for (int k = 0; k < f.seg_count && !on; ++k) on = std::abs(line_of(k).distance(q)) <= tol;
       covered += on ? 1 : 0;
     }
     f.coverage = pr.count > 0 ? static_cast<double>(covered) / pr.count : 0.0;
