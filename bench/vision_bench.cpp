@@ -7,6 +7,8 @@
 //                             intersection, cv::fitLine split segmentation
 //   floor_sum/512x256         one pass that reads every pixel (sum); the
 //                             faster of a hand-vectorised loop and cv::sum
+//   stage/<stage>/512x256     each stage of the pipeline alone (extraction per
+//                             method, triangulation, segmentation, seam)
 // The frame: a butt joint (0.2 mm gap, 0.05 mm mismatch) with read noise,
 // 8-bit, rendered from the exact sensor model (tests/vision/synthetic.hpp).
 // At the end the table of medians, ratios and multiples is printed.
@@ -317,6 +319,14 @@ void print_table(const std::map<std::string, double>& t) {
   std::printf("%-34s %10.2f us   (vectorised %.2f, cv::sum %.2f)\n", "memory floor (sum) 512x256",
               floor, get("floor_sum_vectorised/512x256"), get("floor_sum_cvsum/512x256"));
   std::printf("%-34s %10.1f x   <= 5 x (aim)\n", "pipeline / memory floor", pipe / floor);
+  std::printf(
+      "\nwhere the time goes (512x256, gaussian): extract %.2f + triangulate %.2f + "
+      "segment %.2f + seam %.2f = %.2f us (extract with centroid %.2f, steger %.2f)\n",
+      get("stage/extract_gaussian/512x256"), get("stage/triangulate/512x256"),
+      get("stage/segment/512x256"), get("stage/seam/512x256"),
+      get("stage/extract_gaussian/512x256") + get("stage/triangulate/512x256") +
+          get("stage/segment/512x256") + get("stage/seam/512x256"),
+      get("stage/extract_centroid/512x256"), get("stage/extract_steger/512x256"));
   std::printf("\n%-10s", "ROI");
   for (int m = 0; m < kStripeMethodCount; ++m)
     std::printf(" %12s", std::string(to_string(static_cast<StripeMethod>(m))).c_str());
