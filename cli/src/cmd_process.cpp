@@ -2,6 +2,7 @@
 //
 //   seamtrack process --sensor FILE [--joint TYPE] [--method M] IMAGE...|DIR
 //                     [--stripe-csv FILE] [--overlay DIR] [--roi X,Y,W,H] [--bit-depth N]
+//                     [--max-gap MM]
 //
 // Prints one JSON object per image and line (DESIGN.md section 5): file,
 // status, p_S_mm, alpha_rad, gap_mm, mismatch_mm, quality, column (full-frame
@@ -53,6 +54,7 @@ struct Options {
   std::string overlay;
   std::string roi;
   int bit_depth = 0;
+  double max_gap_mm = vision::SeamParams{}.max_gap_mm;
 };
 
 bool is_image(const fs::path& p) {
@@ -232,6 +234,11 @@ int run(const Options& o) {
       return 2;
     }
   }
+  if (!(o.max_gap_mm > 0.0 && o.max_gap_mm <= 50.0)) {
+    std::fprintf(stderr, "seamtrack process: --max-gap must be in (0, 50] mm, got %g\n",
+                 o.max_gap_mm);
+    return 2;
+  }
   if (o.bit_depth != 0 && (o.bit_depth < 8 || o.bit_depth > 16)) {
     std::fprintf(stderr, "seamtrack process: --bit-depth must be 8..16, got %d\n", o.bit_depth);
     return 2;
@@ -266,6 +273,7 @@ int run(const Options& o) {
       cfg.stripe.method = *method;
       cfg.stripe.full_scale_16 = full_scale;
       cfg.seam.joint = *joint;
+      cfg.seam.max_gap_mm = o.max_gap_mm;
       p = std::make_unique<Pipeline>(cfg);
     }
     return *p;
@@ -402,6 +410,9 @@ void setup_process(CLI::App& app) {
   cmd->add_option(
       "--roi", o.roi,
       "ROI of the images, X,Y,W,H full-frame (default: sidecar JSON, else the sensor's)");
+  cmd->add_option("--max-gap", o.max_gap_mm,
+                  "the joint's widest butt / root gap, mm: a wider one is low_quality")
+      ->capture_default_str();
   cmd->add_option("--bit-depth", o.bit_depth,
                   "bits of 16-bit images (default: sidecar JSON, else 12 or 16)");
   cmd->add_option("IMAGES", o.inputs, "image files or directories of images")->required();

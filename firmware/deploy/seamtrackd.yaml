@@ -47,6 +47,7 @@ vision:
   joint: butt                # butt | lap | fillet | v_groove
   stripe_method: gaussian    # centroid | gaussian | steger
   quality_threshold: 0.5
+  max_gap_mm: 1.0            # the joint specification's widest gap: wider is low_quality
 
 presets:
   - {id: 1, roi: {x: 0, y: 64, width: 512, height: 128}, joint: fillet}

@@ -247,6 +247,7 @@ struct Daemon::Impl {
         if (info.cv_type == CV_16UC1) pc.stripe.full_scale_16 = 65535.0;
         pc.seam.joint = static_cast<JointType>(j);
         pc.seam.quality_threshold = cfg.vision.quality_threshold;
+        pc.seam.max_gap_mm = cfg.vision.max_gap_mm;
         try {
           pipelines[static_cast<std::size_t>(pipeline_index(pc.seam.joint, pc.stripe.method))] =
               std::make_unique<vision::Pipeline>(pc);

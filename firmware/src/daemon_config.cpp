@@ -218,12 +218,16 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
 
   // ---- vision ----
   if (const auto v = root.find("vision")) {
-    v->reject_unknown_keys({"joint", "stripe_method", "quality_threshold"});
+    v->reject_unknown_keys({"joint", "stripe_method", "quality_threshold", "max_gap_mm"});
     if (const auto j = v->find("joint")) c.vision.joint = joint_from(*j);
     if (const auto m = v->find("stripe_method")) c.vision.method = method_from(*m);
     c.vision.quality_threshold = v->get_double("quality_threshold", c.vision.quality_threshold);
     if (c.vision.quality_threshold < 0.0 || c.vision.quality_threshold > 1.0) {
       v->at("quality_threshold").fail("must be in 0..1");
+    }
+    c.vision.max_gap_mm = v->get_double("max_gap_mm", c.vision.max_gap_mm);
+    if (!(c.vision.max_gap_mm > 0.0 && c.vision.max_gap_mm <= 50.0)) {
+      v->at("max_gap_mm").fail("must be in (0, 50] mm (the joint's widest gap)");
     }
   }
 

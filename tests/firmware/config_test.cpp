@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/vision/seam_features.hpp"
 #include "test_support.hpp"
 
 namespace seamtrack::firmware::test {
@@ -27,6 +28,12 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
   EXPECT_EQ(c.backend, net::CameraBackend::kSim);
   EXPECT_EQ(c.camera.roi, c.sensor.roi);
   EXPECT_EQ(c.frame_buffers, 4);
+  EXPECT_EQ(c.vision.max_gap_mm, vision::SeamParams{}.max_gap_mm);
+}
+
+TEST(DaemonConfig, JointSpecificationReachesTheVision) {
+  const DaemonConfig c = config_from_yaml(std::string(kGood) + "vision: {max_gap_mm: 0.45}\n");
+  EXPECT_EQ(c.vision.max_gap_mm, 0.45);
 }
 
 TEST(DaemonConfig, ExampleDeployConfigIsValidApartFromItsSensorPath) {
@@ -92,6 +99,8 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
        "butt"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {stripe_method: magic}\n",
        "vision.stripe_method", "steger"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {max_gap_mm: 0}\n", "vision.max_gap_mm",
+       "(0, 50]"},
       {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 0}]\n", "presets[0].id",
        "1..65535"},
       {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 2}, {id: 2}]\n", "presets[1].id",

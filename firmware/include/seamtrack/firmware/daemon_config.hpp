@@ -59,6 +59,10 @@ struct VisionConfig {
   JointType joint = JointType::kButt;
   vision::StripeMethod method = vision::StripeMethod::kGaussian;
   double quality_threshold = 0.5;
+  // The joint specification's widest butt gap / V-groove root gap, mm: a
+  // wider measured gap is taken for a dropout beside the gap and reported
+  // low_quality (vision::SeamParams::max_gap_mm).
+  double max_gap_mm = 1.0;
 };
 
 struct DaemonConfig {
