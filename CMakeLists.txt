@@ -10,6 +10,12 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 # RelWithDebInfo is the shipping build: full optimisation, asserts off, symbols kept.
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG" CACHE STRING "" FORCE)
+# No fused multiply-add contraction: GCC contracts a * b + c on aarch64 by
+# default (x86-64's baseline has no FMA), and the one-rounding difference
+# changed seam decisions near a threshold between the two (measured with
+# toolchain/cross-test.sh). The same arithmetic on both keeps their results
+# the same.
+add_compile_options(-ffp-contract=off)
 
 option(SEAMTRACK_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(SEAMTRACK_BUILD_BENCH "Build the Google Benchmark executables" ON)
