@@ -6,6 +6,3 @@ seamtrack_add_library(vision
   SOURCES ${vision_sources}
   PUBLIC_DEPS seamtrack::core opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
   PRIVATE_DEPS opencv_calib3d)
-# The math in the hot loops never reads errno: without -fno-math-errno every
-# std::sqrt carries a compare and a call to libm for negative arguments.
-target_compile_options(seamtrack_vision PRIVATE -fno-math-errno)

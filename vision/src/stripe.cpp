@@ -166,34 +166,6 @@ double gaussian_pdf(double x, double sigma) {
   return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * std::sqrt(2.0 * M_PI));
 }
 
-// Rows [first_row, first_row + n) of one column as floats, the image's edge
-// rows replicated beyond it.
-template <typename T, typename V>
-inline void gather_rows(const T* colp, std::size_t stride, int h, int first_row, int n, V* v) {
-  if (first_row >= 0 && first_row + n <= h) {
-    const T* q = colp + static_cast<std::size_t>(first_row) * stride;
-    for (int i = 0; i < n; ++i, q += stride) v[i] = static_cast<V>(*q);
-  } else {
-    for (int i = 0; i < n; ++i)
-      v[i] = static_cast<V>(
-          colp[static_cast<std::size_t>(std::clamp(first_row + i, 0, h - 1)) * stride]);
-  }
-}
-
-// Centre of gravity above the background of v[p - half .. p + half],
-// relative to p.
-bool window_centroid(const float* v, int p, int half, float bg, float* x) {
-  float s0 = 0.0f, s1 = 0.0f;
-  for (int i = p - half; i <= p + half; ++i) {
-    const float wgt = std::max(0.0f, v[i] - bg);
-    s0 += wgt;
-    s1 += wgt * static_cast<float>(i - p);
-  }
-  if (!(s0 > 0.0f)) return false;
-  *x = s1 / s0;
-  return true;
-}
-
 }  // namespace
 
 void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool simd) {
@@ -352,14 +324,9 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   choice_.assign(w, -1);
-  gauss_.assign(w, GaussSums{});
-  sq_lut_.assign(256, 0.0f);
-  sq_ln_lut_.assign(256, 0.0f);
-  for (int k = 1; k < 256; ++k) {
-    sq_lut_[static_cast<std::size_t>(k)] = static_cast<float>(k * k);
-    sq_ln_lut_[static_cast<std::size_t>(k)] =
-        static_cast<float>(k) * static_cast<float>(k) * static_cast<float>(std::log(k));
-  }
+  ln_lut_.assign(256, 0.0f);
+  for (int k = 1; k < 256; ++k)
+    ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -404,20 +371,9 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_,
             min_band, floor_.data(), top_band_.data(), top_val_.data(), params_.use_simd);
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
-  select_by_continuity(w, sizeof(T) == 1);
+  select_by_continuity(w);
 
   out.count = w;
-  const bool gaussian = params_.method == StripeMethod::kGaussian;
-  if (gaussian) {
-    for (int c = 0; c < w; ++c) {
-      const int k = choice_[static_cast<std::size_t>(c)];
-      if (k >= 0)
-        gauss_sums<T>(img, c, cand_[static_cast<std::size_t>(c * kmax_ + k)], scale,
-                      &gauss_[static_cast<std::size_t>(c)]);
-    }
-  }
-  const T* data = reinterpret_cast<const T*>(img.data);
-  const std::size_t stride = img.step[0] / sizeof(T);
   for (int c = 0; c < w; ++c) {
     out.valid[static_cast<std::size_t>(c)] = 0;
     out.row_px[static_cast<std::size_t>(c)] = 0.0f;
@@ -426,22 +382,8 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
-    float x = 0.0f, width = cand.width_px;
-    if (gaussian) {
-      const GaussSums& g = gauss_[static_cast<std::size_t>(c)];
-      if (!(g.used >= 3 && gauss_solve(g, &x, &width))) {
-        // A flat saturated top with too few unsaturated flank pixels: the
-        // centroid of the plateau is the best estimate left.
-        if (!g.saturated) continue;
-        float v[2 * 30 + 1];
-        gather_rows(data + c, stride, img.rows, cand.row - g.half_fit, 2 * g.half_fit + 1, v);
-        if (!window_centroid(v, g.half_fit, g.half_fit, cand.background, &x)) continue;
-      }
-    } else if (!refine<T>(img, c, cand, &x, &width)) {
-      continue;
-    }
-    const float row = static_cast<float>(cand.row) + x;
-    if (!(row >= -0.5f && row <= static_cast<float>(img.rows) - 0.5f)) continue;
+    float row = 0.0f, width = 0.0f;
+    if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
     out.valid[static_cast<std::size_t>(c)] = 1;
     out.row_px[static_cast<std::size_t>(c)] = row + static_cast<float>(out.roi.y);
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
@@ -555,7 +497,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
 }
 
-void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
+void StripeExtractor::select_by_continuity(int w) {
   // Reference contrast: the median over columns of the strongest candidate,
   // so one blinding spatter blob does not set the scale.
   float ref = 0.0f;
@@ -573,22 +515,8 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       std::fill(choice_.begin(), choice_.begin() + w, static_cast<std::int8_t>(-1));
       return;
     }
-    float median = 0.0f;
-    if (integer_contrast) {
-      // 8-bit images: contrasts are whole numbers 0..255, so the same
-      // (n/2)-th smallest value comes from a histogram in one pass (a
-      // quarter of nth_element's time on 512 columns).
-      int hist[256] = {};
-      for (int i = 0; i < n; ++i)
-        ++hist[static_cast<std::uint8_t>(dp_cost_[static_cast<std::size_t>(i)])];
-      int below = 0, v = 0;
-      while (below + hist[v] <= n / 2) below += hist[v++];
-      median = static_cast<float>(v);
-    } else {
-      std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
-      median = dp_cost_[static_cast<std::size_t>(n / 2)];
-    }
-    ref = std::max(median, 1.0f);
+    std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
+    ref = std::max(dp_cost_[static_cast<std::size_t>(n / 2)], 1.0f);
   }
   const int stride = kmax_ + 1;
   const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
@@ -708,34 +636,134 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
 }
 
 template <typename T>
-bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand, float* x_out,
-                             float* width_out) {
+bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand, double scale,
+                             float* row_out, float* width_out) {
   const int h = img.rows;
   const int hw = params_.window_half_px;
   const T* colp = reinterpret_cast<const T*>(img.data) + col;
   const std::size_t stride = img.step[0] / sizeof(T);
-  // Rows each side used by the centroid: +-1.5 FWHM; Steger uses +-hw.
-  const int half_fit = std::clamp(static_cast<int>(1.5f * cand.width_px + 0.5f), 2, hw);
+  // Rows each side used by the fit: +-1.5 FWHM for the centroid; for the
+  // Gaussian fit 0.9 FWHM + 1 (its pixels below 15 % of the contrast, beyond
+  // 0.83 FWHM on a Gaussian line, are left out anyway).
+  const float fit_reach = params_.method == StripeMethod::kGaussian ? 1.2f * cand.width_px + 1.0f
+                                                                    : 1.5f * cand.width_px + 0.5f;
+  const int half_fit = std::clamp(static_cast<int>(fit_reach), 2, hw);
   // Gather the window (replicating the image's edge rows) as floats: +-hw
-  // rows for Steger, +-half_fit for the centroid.
+  // rows for Steger, +-half_fit for the others.
   float v[2 * 30 + 1];
   const int n = 2 * hw + 1;
   const int p = hw;  // index of the peak in v
+  const int r0 = cand.row - hw;
   {
     const int g0 = params_.method == StripeMethod::kSteger ? 0 : p - half_fit;
     const int g1 = params_.method == StripeMethod::kSteger ? n - 1 : p + half_fit;
-    gather_rows(colp, stride, h, cand.row - hw + g0, g1 - g0 + 1, v + g0);
+    if (r0 + g0 >= 0 && r0 + g1 < h) {
+      const T* q = colp + static_cast<std::size_t>(r0 + g0) * stride;
+      for (int i = g0; i <= g1; ++i, q += stride) v[i] = static_cast<float>(*q);
+    } else {
+      for (int i = g0; i <= g1; ++i)
+        v[i] = static_cast<float>(
+            colp[static_cast<std::size_t>(std::clamp(r0 + i, 0, h - 1)) * stride]);
+    }
   }
   const float bg = cand.background;
+  const float contrast = cand.contrast;
+
+  auto centroid = [&](float* x) {
+    float s0 = 0.0f, s1 = 0.0f;
+    for (int i = p - half_fit; i <= p + half_fit; ++i) {
+      const float wgt = std::max(0.0f, v[i] - bg);
+      s0 += wgt;
+      s1 += wgt * static_cast<float>(i - p);
+    }
+    if (!(s0 > 0.0f)) return false;
+    *x = s1 / s0;
+    return true;
+  };
 
   float x = 0.0f;
   float width = cand.width_px;
   switch (params_.method) {
     case StripeMethod::kCentroid:
-      if (!window_centroid(v, p, half_fit, bg, &x)) return false;
+      if (!centroid(&x)) return false;
       break;
-    case StripeMethod::kGaussian:  // run() fits in two passes: gauss_sums, gauss_solve
-      return false;
+    case StripeMethod::kGaussian: {
+      // Weighted least squares of ln(I - bg) = a + b x + c x^2 over the
+      // unsaturated pixels above 15% of the contrast; weights (I - bg)^2
+      // make each term's variance about equal. Sums in float (window of at
+      // most 61 rows, x relative to the peak), the 3 x 3 solve in double.
+      const float sat = static_cast<float>(params_.saturation * scale);
+      const float floor_v = std::max(0.15f * contrast, 1.0f);
+      int used = 0;
+      bool saturated = false;
+      // Branch-free: every pixel of the window is accumulated with weight 0
+      // when it is saturated or below the floor (no mispredicted branches at
+      // the flanks). Per pixel the weight w = (I - bg)^2 and w ln(I - bg).
+      const auto weigh = [&](int i, float* w, float* wl) {
+        const float d = v[i] - bg;
+        const bool sat_i = v[i] >= sat;
+        const bool use = !sat_i && d >= floor_v;
+        saturated = saturated || sat_i;
+        const float lnd = sizeof(T) == 1
+                              ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
+                              : std::log(use ? d : 1.0f);
+        *w = use ? d * d : 0.0f;
+        *wl = *w * lnd;
+        used += use ? 1 : 0;
+      };
+      // The window is symmetric about the peak: the pixels at +-x enter the
+      // even moments as a sum and the odd ones as a difference (half the
+      // multiplications of a pixel-by-pixel sum).
+      float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
+      weigh(p, &s0, &t0);
+      for (int k = 1; k <= half_fit; ++k) {
+        float wp = 0, lp = 0, wm = 0, lm = 0;
+        weigh(p + k, &wp, &lp);
+        weigh(p - k, &wm, &lm);
+        const auto xk = static_cast<float>(k);
+        const float xk2 = xk * xk;
+        const float sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+        s0 += sum_w;
+        s1 += xk * dif_w;
+        s2 += xk2 * sum_w;
+        s3 += xk2 * xk * dif_w;
+        s4 += xk2 * xk2 * sum_w;
+        t0 += sum_l;
+        t1 += xk * dif_l;
+        t2 += xk2 * sum_l;
+      }
+      bool ok = false;
+      if (used >= 3) {
+        // Solve [s0 s1 s2; s1 s2 s3; s2 s3 s4] [a b c] = t by Cramer's rule.
+        const double m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
+        const double T0 = t0, T1 = t1, T2 = t2;
+        const double det = m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) +
+                           m02 * (m01 * m12 - m11 * m02);
+        if (std::abs(det) > 1e-12 * (std::abs(m00 * m11 * m22) + 1e-30)) {
+          const double db = m00 * (T1 * m22 - m12 * T2) - T0 * (m01 * m22 - m12 * m02) +
+                            m02 * (m01 * T2 - T1 * m02);
+          const double dc = m00 * (m11 * T2 - T1 * m12) - m01 * (m01 * T2 - T1 * m02) +
+                            T0 * (m01 * m12 - m11 * m02);
+          // c = dc / det < 0; centre -b / 2c = -db / 2dc and sigma^2 =
+          // -1 / 2c = -det / 2dc: one division.
+          if (dc * det < 0.0) {
+            const double inv = 1.0 / dc;
+            const double xc = -0.5 * db * inv;
+            if (std::abs(xc) <= half_fit) {
+              x = static_cast<float>(xc);
+              width = kFwhmPerSigma * std::sqrt(static_cast<float>(-0.5 * det * inv));
+              ok = true;
+            }
+          }
+        }
+      }
+      if (!ok) {
+        // A flat saturated top with too few unsaturated flank pixels: the
+        // centroid of the plateau is the best estimate left.
+        if (!saturated || !centroid(&x)) return false;
+      }
+      break;
+    }
     case StripeMethod::kSteger: {
       const int rad = steger_radius_;
       const float* k1 = steger_k1_.data() + rad;
@@ -805,131 +833,11 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
       break;
     }
   }
-  *x_out = x;
+  const float row = static_cast<float>(cand.row) + x;
+  if (!(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) return false;
+  *row_out = row;
   *width_out = width;
   return true;
-}
-
-// Pass 1 of the Gaussian method: the weighted least-squares sums of
-// ln(I - bg) = a + b x + c x^2 over the unsaturated pixels above 15% of the
-// contrast; weights (I - bg)^2 make each term's variance about equal. Sums
-// in float (window of at most 61 rows, x relative to the peak); pass 2
-// (gauss_solve) solves the 3 x 3 system in double. The passes are split so
-// that the solves of neighbouring columns, each a long chain of dependent
-// double operations, overlap in the CPU instead of waiting for each other.
-template <typename T>
-void StripeExtractor::gauss_sums(const cv::Mat& img, int col, const Candidate& cand, double scale,
-                                 GaussSums* out) const {
-  const int half_fit = gauss_half_fit(cand);
-  const int p = half_fit;  // index of the peak in v
-  // Every pixel of the window is accumulated, with weight 0 when it is
-  // saturated or below the floor, and the tests are turned into arithmetic
-  // (0/1 factors), never into branches: which flank pixels pass varies from
-  // column to column and a branch per pixel mispredicts in most columns.
-  // Per pixel the weight w = (I - bg)^2 and w ln(I - bg).
-  const float sat = static_cast<float>(params_.saturation * scale);
-  const float floor_v = std::max(0.15f * cand.contrast, 1.0f);
-  int used = 0;
-  int saturated = 0;
-  // (Filled for indices 0 .. 2 half_fit below; GCC cannot see that.)
-  float wv[2 * 30 + 1], lv[2 * 30 + 1];
-  const T* colp = reinterpret_cast<const T*>(img.data) + col;
-  const std::size_t stride = img.step[0] / sizeof(T);
-  const int n = 2 * half_fit + 1;
-  if constexpr (sizeof(T) == 1) {
-    // 8-bit: pixel, background and thresholds are whole numbers: integer
-    // compares, and w, w ln(I - bg) from tables indexed by I - bg (index 0
-    // holds the zero weight).
-    std::int32_t raw[2 * 30 + 1];
-    gather_rows(colp, stride, img.rows, cand.row - half_fit, n, raw);
-    const int sat_i = static_cast<int>(std::ceil(sat));
-    const int floor_i = static_cast<int>(std::ceil(floor_v));
-    const int bg_i = static_cast<int>(cand.background);
-    for (int i = 0; i < n; ++i) {
-      const int d = raw[i] - bg_i;
-      const int is_sat = raw[i] >= sat_i;
-      const int use = (1 - is_sat) & (d >= floor_i);
-      saturated |= is_sat;
-      used += use;
-      const auto idx = static_cast<std::size_t>(d & -use);
-      wv[i] = sq_lut_[idx];
-      lv[i] = sq_ln_lut_[idx];
-    }
-  } else {
-    float v[2 * 30 + 1];
-    gather_rows(colp, stride, img.rows, cand.row - half_fit, n, v);
-    for (int i = 0; i < n; ++i) {
-      const float d = v[i] - cand.background;
-      const int is_sat = v[i] >= sat;
-      const int use = (1 - is_sat) & (d >= floor_v);
-      saturated |= is_sat;
-      used += use;
-      const float dd = use ? d : 1.0f;
-      wv[i] = static_cast<float>(use) * dd * dd;
-      lv[i] = wv[i] * std::log(dd);
-    }
-  }
-  // The window is symmetric about the peak: the pixels at +-x enter the
-  // even moments as a sum and the odd ones as a difference (half the
-  // multiplications of a pixel-by-pixel sum).
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-  float s0 = wv[p], s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = lv[p], t1 = 0, t2 = 0;
-  for (int k = 1; k <= half_fit; ++k) {
-    const auto xk = static_cast<float>(k);
-    const float xk2 = xk * xk;
-    const float sum_w = wv[p + k] + wv[p - k], dif_w = wv[p + k] - wv[p - k];
-    const float sum_l = lv[p + k] + lv[p - k], dif_l = lv[p + k] - lv[p - k];
-    s0 += sum_w;
-    s1 += xk * dif_w;
-    s2 += xk2 * sum_w;
-    s3 += xk2 * xk * dif_w;
-    s4 += xk2 * xk2 * sum_w;
-    t0 += sum_l;
-    t1 += xk * dif_l;
-    t2 += xk2 * sum_l;
-  }
-#pragma GCC diagnostic pop
-  *out = GaussSums{{s0, s1, s2, s3, s4},
-                   {t0, t1, t2},
-                   static_cast<std::int16_t>(half_fit),
-                   static_cast<std::int16_t>(used),
-                   saturated != 0};
-}
-
-inline int StripeExtractor::gauss_half_fit(const Candidate& cand) const {
-  // Rows each side: 1.2 FWHM + 1 (pixels below 15 % of the contrast, beyond
-  // 0.83 FWHM on a Gaussian line, get weight 0 anyway).
-  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
-}
-
-// The weighted log-parabola fit from its sums: centre (rows from the peak)
-// and FWHM. False when the sums define no downward parabola with its vertex
-// inside the window.
-bool StripeExtractor::gauss_solve(const GaussSums& g, float* x, float* width) {
-  // Solve [s0 s1 s2; s1 s2 s3; s2 s3 s4] [a b c] = t by Cramer's rule.
-  const double m00 = g.s[0], m01 = g.s[1], m02 = g.s[2], m11 = g.s[2], m12 = g.s[3], m22 = g.s[4];
-  const double T0 = g.t[0], T1 = g.t[1], T2 = g.t[2];
-  const double det =
-      m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
-  if (std::abs(det) > 1e-12 * (std::abs(m00 * m11 * m22) + 1e-30)) {
-    const double db =
-        m00 * (T1 * m22 - m12 * T2) - T0 * (m01 * m22 - m12 * m02) + m02 * (m01 * T2 - T1 * m02);
-    const double dc =
-        m00 * (m11 * T2 - T1 * m12) - m01 * (m01 * T2 - T1 * m02) + T0 * (m01 * m12 - m11 * m02);
-    // c = dc / det < 0; centre -b / 2c = -db / 2dc and sigma^2 =
-    // -1 / 2c = -det / 2dc: one division.
-    if (dc * det < 0.0) {
-      const double inv = 1.0 / dc;
-      const double xc = -0.5 * db * inv;
-      if (std::abs(xc) <= g.half_fit) {
-        *x = static_cast<float>(xc);
-        *width = kFwhmPerSigma * std::sqrt(static_cast<float>(-0.5 * det * inv));
-        return true;
-      }
-    }
-  }
-  return false;
 }
 
 }  // namespace seamtrack::vision

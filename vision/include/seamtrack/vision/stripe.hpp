@@ -136,25 +136,10 @@ class StripeExtractor {
   void run(const cv::Mat& img, StripeColumns& out);
   template <typename T>
   void find_candidates(const cv::Mat& img, int col, double scale);
-  // The Gaussian fit's sums of one column (pass 1) and their solve (pass 2).
-  struct GaussSums {
-    float s[5];  // sum of w x^k, k = 0..4 (w = (I - bg)^2, x rows from the peak)
-    float t[3];  // sum of w ln(I - bg) x^k, k = 0..2
-    std::int16_t half_fit;
-    std::int16_t used;  // pixels with non-zero weight
-    bool saturated;
-  };
-  // Centroid and Steger refinement of one candidate: sub-pixel offset from
-  // its row and the FWHM.
   template <typename T>
-  bool refine(const cv::Mat& img, int col, const Candidate& cand, float* x, float* width);
-  template <typename T>
-  void gauss_sums(const cv::Mat& img, int col, const Candidate& cand, double scale,
-                  GaussSums* out) const;
-  int gauss_half_fit(const Candidate& cand) const;
-  static bool gauss_solve(const GaussSums& g, float* x, float* width);
-  // integer_contrast: every contrast is a whole number in 0..255 (8-bit).
-  void select_by_continuity(int width, bool integer_contrast);
+  bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
+              float* width);
+  void select_by_continuity(int width);
 
   StripeParams params_;
   int max_width_ = 0;
@@ -170,9 +155,7 @@ class StripeExtractor {
   std::vector<float> dp_cost_;        // width x (kmax + 1)
   std::vector<std::int8_t> dp_back_;  // width x (kmax + 1)
   std::vector<std::int8_t> choice_;   // per column: candidate index or -1
-  std::vector<GaussSums> gauss_;      // per column (Gaussian method)
-  std::vector<float> sq_lut_;         // k^2 for 8-bit differences k = 0..255
-  std::vector<float> sq_ln_lut_;      // k^2 ln(k), the same rounding as w * ln(d) in float
+  std::vector<float> ln_lut_;         // ln(k) for 8-bit differences k = 0..255
   std::vector<float> steger_k1_;      // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
   int steger_radius_ = 0;
