@@ -31,7 +31,7 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
   EXPECT_EQ(c.vision.max_gap_mm, vision::SeamParams{}.max_gap_mm);
 }
 
-TEST(DaemonConfig, JointSpecificationReachesTheVision) {
+TEST(DaemonConfig, ReadsTheJointSpecificationsWidestGap) {
   const DaemonConfig c = config_from_yaml(std::string(kGood) + "vision: {max_gap_mm: 0.45}\n");
   EXPECT_EQ(c.vision.max_gap_mm, 0.45);
 }
