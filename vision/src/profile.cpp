@@ -59,32 +59,15 @@ Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* m
   Segment s;
   s.first = first;
   s.last = last;
-  double sy = 0.0, sz = 0.0;
-  int n = 0;
-  for (int i = first; i <= last; ++i) {
-    if (mask && !mask[i]) continue;
-    sy += pr.y_mm[static_cast<std::size_t>(i)];
-    sz += pr.z_mm[static_cast<std::size_t>(i)];
-    ++n;
-  }
-  if (n == 0) return s;
-  const double my = sy / n, mz = sz / n;
-  double syy = 0.0, szz = 0.0, syz = 0.0;
-  for (int i = first; i <= last; ++i) {
-    if (mask && !mask[i]) continue;
-    const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
-                 dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
-    syy += dy * dy;
-    szz += dz * dz;
-    syz += dy * dz;
-  }
-  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
-  s.centroid = {my, mz};
-  s.dir = {std::cos(theta), std::sin(theta)};
+  const TlsFit f = tls_fit(pr, [&](auto&& visit) {
+    for (int i = first; i <= last; ++i)
+      if (!mask || mask[i]) visit(i);
+  });
+  if (f.n == 0) return s;
+  s.centroid = f.centroid;
+  s.dir = f.dir;
   if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
-  const double half_tr = 0.5 * (syy + szz);
-  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
-  s.rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / n);
+  s.rms_mm = f.rms_mm;
   double md = 0.0;
   int lo = -1, hi = -1;
   for (int i = first; i <= last; ++i) {

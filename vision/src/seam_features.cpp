@@ -146,41 +146,19 @@ double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
   return n > 0 ? std::sqrt(0.5 * sum / n) : 0.0;
 }
 
-// TLS line through the points of the index ranges [first[k], last[k]]
-// that lie within tol_mm of `ref` (all of them when tol_mm <= 0). Returns
-// false when fewer than 2 points qualify.
+// TLS line through every point of the index ranges [first[k], last[k]],
+// its direction on the side of `ref`'s. False when fewer than 2 points.
 bool fit_ranges(const Profile& pr, const int* first, const int* last, int ranges,
-                const Segment& ref, double tol_mm, Eigen::Vector2d* centroid, Eigen::Vector2d* dir,
+                const Segment& ref, Eigen::Vector2d* centroid, Eigen::Vector2d* dir,
                 double* rms_mm) {
-  double sy = 0.0, sz = 0.0;
-  int n = 0;
-  auto keep = [&](int i) { return tol_mm <= 0.0 || std::abs(ref.distance(pr.yz(i))) <= tol_mm; };
-  for (int k = 0; k < ranges; ++k)
-    for (int i = first[k]; i <= last[k]; ++i)
-      if (keep(i)) {
-        sy += pr.y_mm[static_cast<std::size_t>(i)];
-        sz += pr.z_mm[static_cast<std::size_t>(i)];
-        ++n;
-      }
-  if (n < 2) return false;
-  const double my = sy / n, mz = sz / n;
-  double syy = 0.0, szz = 0.0, syz = 0.0;
-  for (int k = 0; k < ranges; ++k)
-    for (int i = first[k]; i <= last[k]; ++i)
-      if (keep(i)) {
-        const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
-                     dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
-        syy += dy * dy;
-        szz += dz * dz;
-        syz += dy * dz;
-      }
-  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
-  *centroid = {my, mz};
-  *dir = {std::cos(theta), std::sin(theta)};
-  if (dir->dot(ref.dir) < 0.0) *dir = -*dir;
-  const double half_tr = 0.5 * (syy + szz);
-  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
-  *rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / n);
+  const TlsFit f = tls_fit(pr, [&](auto&& visit) {
+    for (int k = 0; k < ranges; ++k)
+      for (int i = first[k]; i <= last[k]; ++i) visit(i);
+  });
+  if (f.n < 2) return false;
+  *centroid = f.centroid;
+  *dir = f.dir.dot(ref.dir) < 0.0 ? Eigen::Vector2d(-f.dir) : f.dir;
+  *rms_mm = f.rms_mm;
   return true;
 }
 
@@ -221,7 +199,7 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
     double rms = 0.0;
     // One line through all pieces (every point of their ranges) must fit
     // about as well as each piece alone, and pass through both.
-    if (!fit_ranges(pr, first, last, pieces + 1, line, 0.0, &c, &d, &rms) ||
+    if (!fit_ranges(pr, first, last, pieces + 1, line, &c, &d, &rms) ||
         rms > 1.25 * std::max(line.rms_mm, o.rms_mm) + 0.002)
       continue;
     Segment joined = line;

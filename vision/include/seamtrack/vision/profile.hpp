@@ -21,6 +21,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -50,6 +51,44 @@ struct Profile {
 // Triangulates every valid column of `stripe` (through `table`) into
 // `profile`. Columns outside the table are skipped. Returns profile.count.
 int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile);
+
+// Total-least-squares line through the profile points that
+// `for_each_point` visits: it is called twice with a callback that takes a
+// profile index, and must visit the same indices in the same order both
+// times. Direction's sign arbitrary; n = 0 leaves the defaults.
+struct TlsFit {
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  Eigen::Vector2d dir{1.0, 0.0};
+  double rms_mm = 0.0;  // RMS perpendicular distance
+  int n = 0;            // points visited
+};
+template <typename ForEachPoint>
+TlsFit tls_fit(const Profile& pr, ForEachPoint&& for_each_point) {
+  TlsFit f;
+  double sy = 0.0, sz = 0.0;
+  for_each_point([&](int i) {
+    sy += pr.y_mm[static_cast<std::size_t>(i)];
+    sz += pr.z_mm[static_cast<std::size_t>(i)];
+    ++f.n;
+  });
+  if (f.n == 0) return f;
+  const double my = sy / f.n, mz = sz / f.n;
+  double syy = 0.0, szz = 0.0, syz = 0.0;
+  for_each_point([&](int i) {
+    const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
+                 dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
+    syy += dy * dy;
+    szz += dz * dz;
+    syz += dy * dz;
+  });
+  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
+  f.centroid = {my, mz};
+  f.dir = {std::cos(theta), std::sin(theta)};
+  const double half_tr = 0.5 * (syy + szz);
+  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
+  f.rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / f.n);
+  return f;
+}
 
 // A fitted line piece, in (y_S, z_S), mm.
 struct Segment {
