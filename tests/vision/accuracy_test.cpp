@@ -59,11 +59,18 @@ constexpr double kMinOkFraction[3] = {0.65, 0.6, 0.0};  // gaussian (default)
 constexpr double kMinOkFractionSteger[3] = {0.65, 0.5,
                                             0.0};  // steger: noisier lines, more low_quality
 // Hard set: measurable frames reported ok (and right), a floor per joint
-// one below the count measured in session 4, so that a regression in
-// recovery fails (gaussian: butt 0, lap 9, fillet 9, v_groove 5 of 13-15;
-// steger: 0, 7, 10, 2).
-constexpr int kMinHardOk[4] = {0, 8, 8, 4};
-constexpr int kMinHardOkSteger[4] = {0, 6, 9, 1};
+// one below the count measured on x86-64, so that a regression in recovery
+// fails (session 5, gaussian: butt 0, lap 9, fillet 9, v_groove 7 of 13-15;
+// steger: 0, 7, 10, 4). Under qemu-aarch64 the hard frames render a little
+// differently: steger lap 6 and fillet 9, at the floor.
+constexpr int kMinHardOk[4] = {0, 8, 8, 6};        // session 4: v_groove 5
+constexpr int kMinHardOkSteger[4] = {0, 6, 9, 3};  // session 4: v_groove 2
+// Trust with a margin: every frame that must not be trusted (ground truth
+// flags it, or its seam point is more than kWrongMm off) has a quality at
+// most this, well below SeamParams::quality_threshold (0.5), so that last-bit
+// differences between platforms cannot lift one over it. Measured (session
+// 5): at most 0.147 on x86-64, 0.165 under qemu-aarch64.
+constexpr double kMaxUntrustedQuality = 0.3;
 // The joints' specification, as an integrator sets it (SeamParams::max_gap_mm):
 // the widest gap the test data's joints have (testdata/README.md: butt gap
 // 0..0.4 mm, v_groove root gap 0..0.6 mm) plus two columns (0.05 mm).
@@ -175,7 +182,8 @@ RenderResult render_frame_no_speckle(const SensorModel& sensor, JointType joint,
 
 struct Stats {
   int frames = 0, measurable = 0, ok = 0, missed = 0, wrong = 0, flagged_ok = 0, expect_flag = 0;
-  int measurable_ok = 0;                    // ok, right, and not flagged
+  int measurable_ok = 0;         // ok, right, and not flagged
+  double max_untrusted_q = 0.0;  // highest quality of a flagged frame or one > kWrongMm off
   double s2_y = 0, s2_z = 0, s2_alpha = 0;  // measurable frames reported ok (within kWrongMm)
   int n_seam = 0;
   double all_s2_y = 0, all_s2_z = 0;  // every frame reported ok within kWrongMm, flagged included
@@ -222,8 +230,10 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
       if (!gt.seam.visible || err > kWrongMm) ++st.flagged_ok;
     }
   }
-  if (!gt.seam.visible) return;
   const double err = (m.p_S - gt.seam.p_S_mm).norm();
+  if (gt.expect_flag || !gt.seam.visible || err > kWrongMm)
+    st.max_untrusted_q = std::max(st.max_untrusted_q, m.quality);
+  if (!gt.seam.visible) return;
   if (!gt.expect_flag) {
     ++st.measurable;
     if (!trusted) ++st.missed;
@@ -248,7 +258,7 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
     std::printf(
         "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f "
         "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) rms %.4f scatter %.4f "
-        "misfit %.4f miss %.1f clutter %d sigma_alpha %.3f deg%s%s\n",
+        "misfit %.4f miss %.1f clutter %.2f sigma_alpha %.3f deg%s%s\n",
         name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
         m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
         (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
@@ -258,6 +268,23 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
         d.features.alpha_sigma_deg, gt.expect_flag ? " (expect flag)" : "",
         trusted && (!gt.seam.visible || (m.p_S - gt.seam.p_S_mm).norm() > kWrongMm) ? " WRONG"
                                                                                     : "");
+    // Diagnosis: the segments of the frames whose name contains this.
+    const char* seg_filter = std::getenv("SEAMTRACK_VISION_SEGMENTS");
+    if (seg_filter && name.find(seg_filter) != std::string::npos) {
+      std::printf("  truth p_S (%.4f %.4f) features %d %d %d %d coverage %.3f\n",
+                  gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), d.features.seg[0], d.features.seg[1],
+                  d.features.seg[2], d.features.seg[3], d.features.coverage);
+      for (int s = 0; s < d.segments.count; ++s) {
+        const Segment& g = d.segments.seg[static_cast<std::size_t>(s)];
+        std::printf(
+            "  seg %2d chain %d idx %3d..%3d col %6.1f..%6.1f start (%.4f %.4f) end (%.4f %.4f) "
+            "len %.3f rms %.4f dir (%.4f %.4f)\n",
+            s, g.chain, g.first, g.last, d.profile.column[static_cast<std::size_t>(g.first)],
+            d.profile.column[static_cast<std::size_t>(g.last)], g.start.x(), g.start.y(), g.end.x(),
+            g.end.y(), g.length_mm(), g.rms_mm, g.dir.x(), g.dir.y());
+      }
+      std::printf("  profile points %d\n", d.profile.count);
+    }
   }
 }
 
@@ -292,7 +319,8 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         const GroundTruth gt = load_ground_truth_json(json);
         const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
         ASSERT_FALSE(img.empty()) << png;
-        evaluate(pipeline, img, gt, st, verbose, png.filename().string());
+        evaluate(pipeline, img, gt, st, verbose,
+                 std::string(kSets[set]) + "/" + png.filename().string());
         ++files;
       }
     }
@@ -306,16 +334,18 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         cv::imwrite(base.string() + ".png", r.image);
         save_ground_truth_json(r.truth, base.string() + ".json");
       }
-      evaluate(pipeline, r.image, r.truth, st, verbose, "rendered-" + std::to_string(k));
+      evaluate(pipeline, r.image, r.truth, st, verbose,
+               std::string(kSets[set]) + "/rendered-" + std::to_string(k));
     }
     std::printf(
         "[accuracy] %-8s %-5s %-8s frames %2d (files %d) | stripe rms %.4f px max %.3f px >0.5px "
         "%ld | seam rms y %.2f z %.2f um alpha %.3f deg (measurable ok) | ok %d/%d missed %d "
-        "wrong %d | flag-expected %d reported ok %d (worse of y/z rms over all ok %.2f um)\n",
+        "wrong %d | flag-expected %d reported ok %d (worse of y/z rms over all ok %.2f um) | "
+        "untrusted max q %.3f\n",
         std::string(to_string(joint)).c_str(), kSets[set], std::string(to_string(method)).c_str(),
         st.frames, files, st.stripe_rms(), st.stripe_max, st.stripe_far, st.rms_y() * 1e3,
         st.rms_z() * 1e3, st.rms_alpha_deg(), st.measurable_ok, st.measurable, st.missed, st.wrong,
-        st.expect_flag, st.ok - st.measurable_ok, st.all_rms() * 1e3);
+        st.expect_flag, st.ok - st.measurable_ok, st.all_rms() * 1e3, st.max_untrusted_q);
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
@@ -327,6 +357,8 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     EXPECT_LE(st.all_rms(), kSeamRmsAllOkTolMm[set]) << kSets[set];
     EXPECT_LT(st.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set];
     EXPECT_LE(st.wrong, kWrongTol[set]) << kSets[set] << ": silent wrong answers";
+    EXPECT_LE(st.max_untrusted_q, kMaxUntrustedQuality)
+        << kSets[set] << ": a frame that must not be trusted sits near the threshold";
     const double min_ok = steger ? kMinOkFractionSteger[set] : kMinOkFraction[set];
     EXPECT_GE(st.measurable_ok, min_ok * st.measurable) << kSets[set];
     if (set == 2) {

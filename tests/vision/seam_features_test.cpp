@@ -402,6 +402,122 @@ TEST(SeamQuality, PlatePointsInsideAButtGapMeanItIsNoGap) {
   EXPECT_LE(fg.gap_clutter_points, p.max_gap_clutter_points);
 }
 
+// The clutter count is continuous in the points' positions: a piece of
+// plate inside a butt gap (impossible: the plate's surface where the gap
+// is) sinking below the plates' level (possible: a backing or side face
+// seen through the gap) must not flip the quality from 0 to 1 between two
+// positions a few micrometres apart (the hard count did: x86-64 and
+// aarch64 differ in the last bits of the rendered pixels).
+TEST(SeamQuality, GapClutterChangesTheQualityContinuously) {
+  constexpr double kStepMm = 0.005;        // the piece sinks in steps of 5 um
+  constexpr double kMaxQualityStep = 0.3;  // the most quality may change per step
+  constexpr int kSteps = 24;               // 0 .. 0.12 mm below the plates
+  SeamParams p;
+  p.joint = JointType::kButt;
+  double prev_q = -1.0, max_jump = 0.0;
+  SeamStatus first = SeamStatus::kOk, last = SeamStatus::kLowQuality;
+  for (int k = 0; k <= kSteps; ++k) {
+    const double depth = k * kStepMm;
+    auto z = [&](double y) -> std::optional<double> {
+      if (y > -0.2 && y < 0.2) {
+        if (y > -0.075 && y < 0.075) return depth;  // 6 points inside the gap
+        return std::nullopt;
+      }
+      return 0.0;
+    };
+    // The piece is shorter than a segment (dropped as an outlier), so it is
+    // a gap between two plates whatever its depth.
+    const SeamMeasurement m = measure_with(build(z), p);
+    if (k == 0) first = m.status;
+    if (k == kSteps) last = m.status;
+    if (prev_q >= 0.0) max_jump = std::max(max_jump, std::abs(m.quality - prev_q));
+    prev_q = m.quality;
+  }
+  EXPECT_EQ(first, SeamStatus::kLowQuality) << "plate surface inside the gap";
+  EXPECT_EQ(last, SeamStatus::kOk) << "points well below the plates: seen through the gap";
+  EXPECT_LE(max_jump, kMaxQualityStep);
+}
+
+// A dropout over a V-groove's root (hard set, rendered frame 6: 24 columns
+// dark around the seam) cuts both faces short at one depth: alone it looks
+// like a wider root gap higher up (the test data's specification is the
+// only cue then). The ghost reflection that shows in the dropout is the
+// cue: points in the groove's open space (in front of both faces), or
+// behind a face beyond the gap, cannot be there. The root it gave was
+// 0.35 mm off, reported ok under qemu-aarch64.
+TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.1;
+  const double cut = 0.3;  // the dropout: both faces end 0.3 mm above the root
+  const double half_top = depth * std::tan(half_open) + g / 2;
+  const double y_cut = g / 2 + cut * std::tan(half_open);
+  auto groove = [&](int clutter) {
+    return [=](double y) -> std::optional<double> {
+      const double ay = std::abs(y);
+      if (ay < y_cut) {
+        // In the dropout: nothing, or a ghost piece 8 columns long.
+        if (clutter == 1 && y > -0.1 && y < 0.1) return depth - 0.9;  // in front of both faces
+        if (clutter == 2 && y > -0.2 && y < 0.0)
+          return depth + 0.5 - ay / std::tan(half_open);  // 0.5 mm behind the -y face
+        return std::nullopt;
+      }
+      if (ay >= half_top) return 0.0;
+      return depth - (ay - g / 2) / std::tan(half_open);
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  SeamFeatures f0, f1, f2;
+  const SeamMeasurement m0 = measure_with(build(groove(0)), p, &f0);
+  EXPECT_NEAR(f0.gap_clutter_points, 0.0, 1e-9);
+  const SeamMeasurement m1 = measure_with(build(groove(1)), p, &f1);
+  const SeamMeasurement m2 = measure_with(build(groove(2)), p, &f2);
+  EXPECT_GT(f1.gap_clutter_points, p.max_gap_clutter_points + 1.0);
+  EXPECT_GT(f2.gap_clutter_points, p.max_gap_clutter_points + 1.0);
+  EXPECT_EQ(m1.status, SeamStatus::kLowQuality);
+  EXPECT_EQ(m2.status, SeamStatus::kLowQuality);
+  // Without the clutter term the ghost frames come out as the clean one:
+  // ok, the root 0.3 mm too high (what the check stops).
+  p.max_gap_clutter_points = 1000;
+  for (int c : {1, 2}) {
+    const SeamMeasurement m = measure_with(build(groove(c)), p);
+    EXPECT_EQ(m.status, SeamStatus::kOk) << c;
+    EXPECT_GT(std::abs(m.p_S.z() - depth), 0.2) << c;
+  }
+  EXPECT_EQ(m0.status, SeamStatus::kOk);
+}
+
+// A V-groove's top plate is the long plate beyond the face, not a short
+// piece (a ghost) nearer the face: with the piece taken, the plate's
+// points were unexplained (q_coverage 0) on one platform and not on the
+// other, depending on whether the piece was long enough to count.
+TEST(SeamQuality, VGrooveTopPlatesAreTheLongPlatesNotAPieceBesideTheFace) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.3;
+  const double w2 = depth * std::tan(half_open) + g / 2;
+  auto z = [&](double y) -> std::optional<double> {
+    const double ay = std::abs(y);
+    if (ay < g / 2) return std::nullopt;
+    if (y > w2 && y < w2 + 0.6) {
+      // The +y plate's first 0.6 mm: a piece 0.3 mm in front of it, 27 deg
+      // off, then a hole.
+      if (y < w2 + 0.1 || y > w2 + 0.5) return std::nullopt;
+      return -0.3 - 0.5 * (y - w2 - 0.1);
+    }
+    if (ay >= w2) return 0.0;
+    return depth - (ay - g / 2) / std::tan(half_open);
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_with(b, p, &f);
+  ASSERT_EQ(f.seg_count, 4);
+  const Segment& plate = b.segments.seg[static_cast<std::size_t>(f.seg[3])];
+  EXPECT_GT(plate.length_mm(), 4.0) << "the long +y plate";
+  EXPECT_GT(f.coverage, 0.95);
+  EXPECT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  EXPECT_NEAR(m.p_S.z(), depth, 0.05);
+}
+
 TEST(SeamQuality, CollinearPiecesOfAFaceGiveItsDirection) {
   // Fillet faces at +-45 deg; the -y face is cut 0.5 mm before the corner by
   // a reflection 0.3 mm off the face (12 columns): the piece at the corner

@@ -178,8 +178,8 @@ struct PieceRanges {
 // keeps the seam-side piece's ends (projected onto the new line), index
 // range and RMS; its centroid and direction come from all pieces.
 Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int side,
-                         const SeamParams& p, double* sigma_dir_rad,
-                         PieceRanges* ranges = nullptr) {
+                         const SeamParams& p, double* sigma_dir_rad, PieceRanges* ranges = nullptr,
+                         bool both_sides = false) {
   const Segment& s0 = sl.seg[static_cast<std::size_t>(idx)];
   constexpr int kMaxPieces = PieceRanges::kMax;
   int first[kMaxPieces] = {s0.first}, last[kMaxPieces] = {s0.last}, piece_index[kMaxPieces] = {idx};
@@ -187,29 +187,33 @@ Segment extend_collinear(const Profile& pr, const SegmentList& sl, int idx, int 
   Segment line = s0;
   const double tol = 3.0 * p.noise_ref_mm;
   const double max_angle = p.collinear_tol_deg * M_PI / 180.0;
-  for (int j = idx + side;
-       p.collinear_tol_deg > 0.0 && j >= 0 && j < sl.count && pieces < kMaxPieces; j += side) {
-    const Segment& o = sl.seg[static_cast<std::size_t>(j)];
-    if (o.length_mm() < p.min_length_mm) continue;
-    if (std::acos(std::clamp(std::abs(o.dir.dot(line.dir)), 0.0, 1.0)) > max_angle) continue;
-    first[pieces] = o.first;
-    last[pieces] = o.last;
-    piece_index[pieces] = j;
-    Eigen::Vector2d c, d;
-    double rms = 0.0;
-    // One line through all pieces (every point of their ranges) must fit
-    // about as well as each piece alone, and pass through both.
-    if (!fit_ranges(pr, first, last, pieces + 1, line, &c, &d, &rms) ||
-        rms > 1.25 * std::max(line.rms_mm, o.rms_mm) + 0.002)
-      continue;
-    Segment joined = line;
-    joined.centroid = c;
-    joined.dir = d;
-    if (std::abs(joined.distance(o.centroid)) > tol || std::abs(joined.distance(s0.centroid)) > tol)
-      continue;
-    ++pieces;
-    line.centroid = c;
-    line.dir = d;
+  for (int pass = 0; pass < (both_sides ? 2 : 1); ++pass) {
+    if (pass == 1) side = -side;  // both_sides: then the pieces on the other side
+    for (int j = idx + side;
+         p.collinear_tol_deg > 0.0 && j >= 0 && j < sl.count && pieces < kMaxPieces; j += side) {
+      const Segment& o = sl.seg[static_cast<std::size_t>(j)];
+      if (o.length_mm() < p.min_length_mm) continue;
+      if (std::acos(std::clamp(std::abs(o.dir.dot(line.dir)), 0.0, 1.0)) > max_angle) continue;
+      first[pieces] = o.first;
+      last[pieces] = o.last;
+      piece_index[pieces] = j;
+      Eigen::Vector2d c, d;
+      double rms = 0.0;
+      // One line through all pieces (every point of their ranges) must fit
+      // about as well as each piece alone, and pass through both.
+      if (!fit_ranges(pr, first, last, pieces + 1, line, &c, &d, &rms) ||
+          rms > 1.25 * std::max(line.rms_mm, o.rms_mm) + 0.002)
+        continue;
+      Segment joined = line;
+      joined.centroid = c;
+      joined.dir = d;
+      if (std::abs(joined.distance(o.centroid)) > tol ||
+          std::abs(joined.distance(s0.centroid)) > tol)
+        continue;
+      ++pieces;
+      line.centroid = c;
+      line.dir = d;
+    }
   }
   Segment out = s0;
   out.centroid = line.centroid;
@@ -283,6 +287,20 @@ void for_each_plate_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
   }
 }
 
+// A point's clutter weight from its score (how many tolerances deep it lies
+// in an impossible region): the hard rule "counts beyond 1 tolerance" made
+// continuous, 0 up to 0.5 tolerances, 1 from 1.5 on, linear in between (a
+// point at a tolerance's edge must not flip the decision with the last bits
+// of its position).
+double impossible_weight(double score) {
+  return std::clamp(score - 0.5, 0.0, 1.0);
+}
+// q_geometry's clutter factor: 1 without clutter, 0 from
+// max_gap_clutter_points + 1 points on (linear in between).
+double clutter_factor(double clutter, const SeamParams& p) {
+  return std::clamp(1.0 - clutter / (p.max_gap_clutter_points + 1.0), 0.0, 1.0);
+}
+
 void keep_best(Choice& ch, double score, int a, int b) {
   if (!ch.found || score > ch.score) {
     if (ch.found) ch.runner_up = std::max(ch.runner_up, ch.score);
@@ -311,10 +329,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
   double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0, end_asymmetry = 0.0;
   double edge_missing_columns = 0.0;
-  int gap_clutter = 0;
+  double gap_clutter = 0.0;  // butt, v_groove: points in the gap that no gap can show
+  double q_clutter = 1.0;
   double sigma_a = 0.0, sigma_b = 0.0;  // direction uncertainty of the two feature lines, rad
   Segment line_a, line_b;          // the two main feature lines, through their collinear pieces
   PieceRanges ranges_a, ranges_b;  // ...and those pieces' index ranges
+  Segment plate_a, plate_b;        // v_groove: the top plates, through their collinear pieces
+  PieceRanges ranges_pa, ranges_pb;
   double plates_alpha = 0.0, plates_sigma = -1.0;  // v_groove: from the top plates (rad; < 0: none)
   bool exclude_gap = false;
 
@@ -370,17 +391,22 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double s_a = t.dot(edge_a), s_b = t.dot(edge_b);
           const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
           const double tol_h = 3.0 * p.noise_ref_mm;
+          // Each point's score: how far (in tolerances) it lies inside a
+          // region no gap can show (impossible_weight).
           for (int i = a.last + 1; i < b.first; ++i) {
             const Eigen::Vector2d q = pr.yz(i);
             const double si = t.dot(q);
             // Depth below the plates' surface (n points to the sensor).
             const double h = -n_yz.dot(q - (si < 0.5 * (s_a + s_b) ? a.centroid : b.centroid));
-            const bool in_slot = si >= s_a - tol_s && si <= s_b + tol_s;
-            const bool inside_edges = si > s_a + tol_s && si < s_b - tol_s;
-            const bool possible = std::abs(h) <= tol_h ? !inside_edges : (h > 0.0 && in_slot);
-            if (!possible) ++gap_clutter;
+            const double in_front = -h / tol_h;
+            const double level_inside =
+                std::min({(si - s_a) / tol_s, (s_b - si) / tol_s, 2.0 - h / tol_h});
+            const double behind_material =
+                std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
+            gap_clutter += impossible_weight(std::max({in_front, level_inside, behind_material}));
           }
-          if (gap_clutter > p.max_gap_clutter_points) q_geom = 0.0;
+          q_clutter = clutter_factor(gap_clutter, p);
+          q_geom *= q_clutter;
         }
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
@@ -553,27 +579,69 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      // Top plates: the nearest usable segments outside the faces.
+      // What lies between the faces' ends must be possible: a root gap shows
+      // its lands' side walls (at the gap's edges, below the root) or nothing.
+      // A point in the groove's open space (in front of both faces), behind a
+      // face beyond the gap where that face's material is, or deep inside the
+      // gap away from its walls cannot be there: the "root" is a dropout (a
+      // ghost reflection or spatter in it) and the faces' ends are where the
+      // light stopped, not the root (a 0.35 mm wrong root on the hard set).
+      {
+        const double s_a = t.dot(ea), s_b = t.dot(eb);
+        const double s_lo = std::min(s_a, s_b), s_hi = std::max(s_a, s_b);
+        const double tol_s = 2.0 * std::max(pa, pb), tol_h = 3.0 * p.noise_ref_mm;
+        const Eigen::Vector2d na = normal_to_sensor(a.dir), nb = normal_to_sensor(b.dir);
+        for (int i = a.last + 1; i < b.first; ++i) {
+          const Eigen::Vector2d q = pr.yz(i);
+          const double si = t.dot(q);
+          const double da = na.dot(q - a.centroid), db = nb.dot(q - b.centroid);  // > 0: in front
+          const double below_root = h_root - n_yz.dot(q - x);
+          const double in_front = std::min(da, db) / tol_h;
+          const double behind = std::max(std::min(-da / tol_h, (s_lo - si) / tol_s),
+                                         std::min(-db / tol_h, (si - s_hi) / tol_s));
+          const double inside =
+              std::min({(si - s_lo) / tol_s, (s_hi - si) / tol_s, below_root / tol_h});
+          gap_clutter += impossible_weight(std::max({in_front, behind, inside}));
+        }
+        q_clutter = clutter_factor(gap_clutter, p);
+      }
+      // Top plates: the longest usable segment outside each face that is not
+      // parallel to it. (The nearest one was a ghost's piece beside the face
+      // on some frames, and which piece was nearest, or usable, changed with
+      // the last bits of the pixels: x86-64 and aarch64 differed.)
       int ta = -1, tb = -1;
-      for (int i = ch.a - 1; i >= 0 && ta < 0; --i)
-        if (usable(S(i), p) && angle_between(S(i).dir, a.dir) >= min_face) ta = i;
-      for (int j = ch.b + 1; j < sl.count && tb < 0; ++j)
-        if (usable(S(j), p) && angle_between(S(j).dir, b.dir) >= min_face) tb = j;
+      const auto plate_candidate = [&](int i, const Segment& face, int best) {
+        return usable(S(i), p) && angle_between(S(i).dir, face.dir) >= min_face &&
+               (best < 0 || S(i).length_mm() > S(best).length_mm());
+      };
+      for (int i = ch.a - 1; i >= 0; --i)
+        if (plate_candidate(i, a, ta)) ta = i;
+      for (int j = ch.b + 1; j < sl.count; ++j)
+        if (plate_candidate(j, b, tb)) tb = j;
+      // Each top plate's line runs through all its collinear pieces, on both
+      // sides of the longest (a dropout or a ghost cuts a plate too).
+      double sig_ta = 0.0, sig_tb = 0.0;
+      if (ta >= 0) plate_a = extend_collinear(pr, sl, ta, -1, p, &sig_ta, &ranges_pa, true);
+      if (tb >= 0) plate_b = extend_collinear(pr, sl, tb, +1, p, &sig_tb, &ranges_pb, true);
       Eigen::Vector2d wa, wb;
-      if (ta >= 0 && tb >= 0 && intersect(S(ta).centroid, S(ta).dir, a.centroid, a.dir, &wa) &&
-          intersect(S(tb).centroid, S(tb).dir, b.centroid, b.dir, &wb)) {
+      if (ta >= 0 && tb >= 0 && intersect(plate_a.centroid, plate_a.dir, a.centroid, a.dir, &wa) &&
+          intersect(plate_b.centroid, plate_b.dir, b.centroid, b.dir, &wb)) {
         width = (wb - wa).norm();
       }
       // A symmetric groove's bisector is its top plates' normal: long, bright
       // lines whose direction is far better known than a steep, dim face's.
+      // The plates are one plane: their directions are combined by their
+      // uncertainties (a plate cut short by the field of view's end counts
+      // less).
       if (p.v_groove_symmetric && ta >= 0 && tb >= 0 &&
-          angle_between(S(ta).dir, S(tb).dir) <= parallel_tol) {
-        double sig_ta = 0.0, sig_tb = 0.0;
-        const Segment pa_line = extend_collinear(pr, sl, ta, -1, p, &sig_ta);
-        const Segment pb_line = extend_collinear(pr, sl, tb, +1, p, &sig_tb);
-        plates_alpha = alpha_of(
-            normal_to_sensor(plus_y(plus_y(pa_line.dir) + plus_y(pb_line.dir)).normalized()));
-        plates_sigma = 0.5 * std::hypot(sig_ta, sig_tb);
+          angle_between(plate_a.dir, plate_b.dir) <= parallel_tol) {
+        const Eigen::Vector2d da = plus_y(plate_a.dir), db = plus_y(plate_b.dir);
+        const double th_a = std::atan2(da.y(), da.x()), th_b = std::atan2(db.y(), db.x());
+        const double wa2 = 1.0 / std::max(sig_ta * sig_ta, 1e-12),
+                     wb2 = 1.0 / std::max(sig_tb * sig_tb, 1e-12);
+        const double th = (th_a * wa2 + th_b * wb2) / (wa2 + wb2);
+        plates_alpha = alpha_of(normal_to_sensor(Eigen::Vector2d(std::cos(th), std::sin(th))));
+        plates_sigma = 1.0 / std::sqrt(wa2 + wb2);
       }
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
@@ -585,7 +653,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
                std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
-               (gap_beyond_spec ? 0.0 : 1.0);
+               (gap_beyond_spec ? 0.0 : 1.0) * q_clutter;
       break;
     }
   }
@@ -628,13 +696,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   // The main feature lines count with all their pieces (a dropout or a
   // reflection between the pieces still lowers the count by its columns).
   const auto line_of = [&](int k) -> const Segment& {
-    return k == 0 ? line_a : k == 1 ? line_b : S(f.seg[k]);
+    return k == 0 ? line_a : k == 1 ? line_b : k == 2 ? plate_a : plate_b;
   };
+  // f.seg[2] and f.seg[3] are a V-groove's top plates a and b; with only
+  // one of them found, it sits in f.seg[2].
+  if (f.seg_count == 3 && f.seg[2] > ch.b) {
+    plate_a = plate_b;
+    ranges_pa = ranges_pb;
+  }
   int present = 0;
   for (int k = 0; k < f.seg_count; ++k) {
     const Segment& s = line_of(k);
-    const PieceRanges single{1, {S(f.seg[k]).first}, {S(f.seg[k]).last}};
-    const PieceRanges& r = k == 0 ? ranges_a : k == 1 ? ranges_b : single;
+    const PieceRanges& r = k == 0 ? ranges_a : k == 1 ? ranges_b : k == 2 ? ranges_pa : ranges_pb;
     for (int piece = 0; piece < r.count; ++piece) {
       for (int i = r.first[piece]; i <= r.last[piece]; ++i) {
         const double c = pr.column[static_cast<std::size_t>(i)];

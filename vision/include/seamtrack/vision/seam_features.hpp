@@ -28,7 +28,8 @@
 //   q_geometry how well the lines match the joint's template (parallel
 //              plates, face angles) times the joint checks: gap within
 //              max_gap_mm (butt, v_groove), lap edge not beside missing
-//              columns, butt gap free of impossible points;
+//              columns, butt gap and v_groove root free of points no gap can
+//              show (counted continuously, see max_gap_clutter_points);
 //   q_unique   how clearly the chosen joint beats the runner-up candidate;
 //   q_coverage how much of the profile the joint's lines explain (fraction
 //              of points within 3 noise_ref of a feature line, mapped
@@ -36,7 +37,8 @@
 //   q_direction how well the feature lines' directions fix alpha.
 // Feature lines are fitted through the collinear pieces of their face or
 // plate (a dropout or reflection cuts them); a symmetric V-groove's alpha
-// also uses its top plates. vision/README.md gives the measured basis.
+// also uses its top plates (each the longest plate line beyond its face,
+// combined by their direction uncertainties). vision/README.md gives the measured basis.
 // Below `quality_threshold` (default 0.5) the status is low_quality and the
 // result must not be trusted.
 //
@@ -85,9 +87,13 @@ struct SeamParams {
   // plate's light begins (the inner corner, or the shadow's end): q_geometry
   // 1 up to half this, 0 at this (a dropout at the edge hides where it is).
   double max_edge_missing_columns = 3.0;
-  // butt: profile points between the plates' last columns that no gap can
-  // show (in front of the plates, or behind a plate's surface where its
-  // material is: a reflection in a dropout). More than this: q_geometry 0.
+  // butt, v_groove: profile points between the two lines' ends that no gap
+  // can show (butt: in front of the plates, behind a plate's surface where
+  // its material is, at the plates' level inside the gap; v_groove: in front
+  // of both faces, behind a face beyond the gap, deep inside the root gap
+  // away from its walls): a reflection in a dropout. Each point counts 0..1
+  // by how far inside such a region it lies; q_geometry falls linearly to 0
+  // at this many + 1.
   int max_gap_clutter_points = 2;
   // Pieces of one straight face or plate cut apart (dropout, ghost,
   // spatter) and nearly parallel within this: the feature line is fitted
@@ -118,7 +124,9 @@ struct SeamFeatures {
   double rms_mm = 0.0;                // worst RMS residual of the two main feature lines
   double scatter_mm = 0.0;            // their worst point-to-point scatter
   double edge_missing_columns = 0.0;  // lap: columns missing between the edge and the lower plate
-  int gap_clutter_points = 0;         // butt: points in the gap that no gap can show
+  // butt, v_groove: points between the two lines' ends that no gap can show,
+  // each weighted 0..1 by how far inside an impossible region it lies.
+  double gap_clutter_points = 0.0;
   double misfit_mm = 0.0;  // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
 };
 
