@@ -38,18 +38,20 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 // set, gaussian (default) and steger. Hard butt: no frame is reported ok
 // (0 measured, the entry guards nothing but is kept at the target).
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-                                        {kSeamTargetMm[0], 0.0110, kSeamTargetMm[2]},
+                                        {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], 0.0150, kSeamTargetMm[2]}};
 constexpr double kSeamRmsTolMmSteger[4][3] = {
     {kSeamTargetMm[0], 0.0120, kSeamTargetMm[2]},
-    {kSeamTargetMm[0], 0.0125, kSeamTargetMm[2]},
+    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], 0.0130, kSeamTargetMm[2]}};
 // The same over every frame reported ok within kWrongMm, flagged ones
-// included (a dropout at the seam that still gave an answer within 0.1 mm;
-// V-groove hard: one such frame 88 um off in z dominates).
-constexpr double kSeamRmsAllOkTolMm[3] = {0.012, 0.015, 0.060};
+// included (a dropout at the seam that still gave an answer within 0.1 mm).
+// Session 4 needed 0.060 on the hard set (a flagged V-groove frame 88 um
+// off in z reported ok); since session 5 no flagged frame is reported ok:
+// the hard target.
+constexpr double kSeamRmsAllOkTolMm[3] = {0.012, 0.015, kSeamTargetMm[2]};
 // alpha RMS: issue 4's 0.1 deg (clean, noisy) and 0.3 deg (hard), met
 // and held for every joint.
 constexpr double kAlphaTargetDeg[3] = {0.1, 0.1, 0.3};
