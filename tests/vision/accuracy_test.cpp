@@ -286,6 +286,19 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
             g.end.y(), g.length_mm(), g.rms_mm, g.dir.x(), g.dir.y());
       }
       std::printf("  profile points %d\n", d.profile.count);
+      if (d.features.seg_count >= 2) {
+        // The points around the seam: the first line's last 5, the second's first 5.
+        const Segment& fa = d.segments.seg[static_cast<std::size_t>(d.features.seg[0])];
+        const Segment& fb = d.segments.seg[static_cast<std::size_t>(d.features.seg[1])];
+        for (int i = std::max(0, fa.last - 4); i <= std::min(d.profile.count - 1, fb.first + 4);
+             ++i) {
+          const auto k = static_cast<std::size_t>(i);
+          std::printf(
+              "  pt %3d col %5.1f yz (%.4f %.4f) peak %6.1f width %5.2f da %+.4f db %+.4f\n", i,
+              d.profile.column[k], d.profile.y_mm[k], d.profile.z_mm[k], d.profile.peak[k],
+              d.profile.width_px[k], fa.distance(d.profile.yz(i)), fb.distance(d.profile.yz(i)));
+        }
+      }
     }
   }
 }
