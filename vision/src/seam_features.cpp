@@ -450,34 +450,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double lim = p.max_edge_missing_columns;
           q_geom *= std::clamp((lim - edge_missing_columns) / (0.5 * lim), 0.0, 1.0);
         }
-        // The second interval for the edge: the inner corner's (lit face),
-        // or, for a face in the laser's shadow, the edge that casts the
-        // shadow: the shadow ends between the lower plate's first column and
-        // the one before, and the laser rays through those two points pass
-        // the upper plate's line on either side of the edge (lap noisy y RMS
-        // 10.28 -> 8.10 um, clean 5.92 -> 5.23 um).
-        double k_lo = c_lo, k_hi = c_hi;
-        bool second = face_lit;
-        if (!face_lit) {
-          const Eigen::Vector2d l0 = lower.centroid + lower.dir * ((c_lo - t.dot(lower.centroid)) /
-                                                                   t.dot(lower.dir)),
-                                l1 = lower.centroid + lower.dir * ((c_hi - t.dot(lower.centroid)) /
-                                                                   t.dot(lower.dir));
-          Eigen::Vector2d x0, x1;
-          if (intersect(p.laser_origin_yz_mm, l0 - p.laser_origin_yz_mm, upper.centroid, upper.dir,
-                        &x0) &&
-              intersect(p.laser_origin_yz_mm, l1 - p.laser_origin_yz_mm, upper.centroid, upper.dir,
-                        &x1)) {
-            k_lo = std::min(t.dot(x0), t.dot(x1));
-            k_hi = std::max(t.dot(x0), t.dot(x1));
-            second = true;
-          }
-        }
-        if (second) {
+        if (face_lit) {
           // Overlapping: their intersection. Disjoint: a column between the
           // two went missing (noise, speckle) and either side may have lost
           // it; the middle of the gap between them.
-          const double lo = std::max(e_lo, k_lo), hi = std::min(e_hi, k_hi);
+          const double lo = std::max(e_lo, c_lo), hi = std::min(e_hi, c_hi);
           e_lo = std::min(lo, hi);
           e_hi = std::max(lo, hi);
         }
