@@ -269,7 +269,7 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
     std::printf(
         "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f "
         "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) rms %.4f scatter %.4f "
-        "misfit %.4f miss %.1f clutter %.2f sigma_alpha %.3f deg%s%s\n",
+        "misfit %.4f miss %.1f clutter %.2f sigma_alpha %.3f deg runner-up %.3f%s%s\n",
         name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
         m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
         (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
@@ -277,7 +277,7 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
         d.features.q_unique, d.features.q_coverage, d.features.rms_mm, d.features.scatter_mm,
         d.features.misfit_mm, d.features.edge_missing_columns,
         static_cast<double>(d.features.gap_clutter_points), d.features.alpha_sigma_deg,
-        gt.expect_flag ? " (expect flag)" : "",
+        d.features.runner_up_ratio, gt.expect_flag ? " (expect flag)" : "",
         trusted && (!gt.seam.visible || (m.p_S - gt.seam.p_S_mm).norm() > kWrongMm) ? " WRONG"
                                                                                     : "");
     // Diagnosis: the segments of the frames whose name contains this.

@@ -758,6 +758,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     f.q_coverage =
         std::clamp((f.coverage - p.min_coverage) / (p.full_coverage - p.min_coverage), 0.0, 1.0);
   }
+  f.runner_up_ratio = ch.score > 0.0 ? ch.runner_up / ch.score : 0.0;
   f.q_unique =
       ch.runner_up > 0.0 ? std::clamp(2.0 * (1.0 - ch.runner_up / ch.score), 0.0, 1.0) : 1.0;
   f.edge_missing_columns = edge_missing_columns;

@@ -127,7 +127,8 @@ struct SeamFeatures {
   // butt, v_groove: points between the two lines' ends that no gap can show,
   // each weighted 0..1 by how far inside an impossible region it lies.
   double gap_clutter_points = 0.0;
-  double misfit_mm = 0.0;  // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
+  double misfit_mm = 0.0;        // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
+  double runner_up_ratio = 0.0;  // the runner-up candidate's score / the chosen one's (q_unique)
 };
 
 // Full-frame column at which the profile passes y_S = y_mm (linear
