@@ -518,6 +518,33 @@ TEST(SeamQuality, VGrooveTopPlatesAreTheLongPlatesNotAPieceBesideTheFace) {
   EXPECT_NEAR(m.p_S.z(), depth, 0.05);
 }
 
+// Two holes between collinear plate pieces: the seam's 0.18 mm gap and a
+// dropout's 0.36 mm hole on a plate (out-of-sample hard butt frame 216:
+// the hole was taken for the seam, 1.65 mm off at q 0.96). One image does
+// not tell them apart: a butt joint with a second junction that could be
+// the seam is ambiguous, not ok.
+TEST(SeamQuality, AButtWithASecondCandidateGapIsAmbiguous) {
+  constexpr double kSeamGapMm = 0.18, kHoleMm = 0.36;
+  auto two_holes = [](double y) -> std::optional<double> {
+    if (std::abs(y - 1.0) < 0.5 * kSeamGapMm) return std::nullopt;  // the seam
+    if (std::abs(y + 1.5) < 0.5 * kHoleMm) return std::nullopt;     // a dropout
+    return 0.0;
+  };
+  auto one_gap = [](double y) -> std::optional<double> {
+    if (std::abs(y - 1.0) < 0.5 * kSeamGapMm) return std::nullopt;
+    return 0.0;
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_with(build(two_holes), p, &f);
+  EXPECT_NEAR(f.runner_up_ratio, kSeamGapMm / kHoleMm, 0.1);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality) << m.quality;
+  const SeamMeasurement m1 = measure_with(build(one_gap), p);
+  EXPECT_EQ(m1.status, SeamStatus::kOk) << m1.quality;
+  EXPECT_NEAR(m1.p_S.y(), 1.0, kPitchMm);
+}
+
 TEST(SeamQuality, CollinearPiecesOfAFaceGiveItsDirection) {
   // Fillet faces at +-45 deg; the -y face is cut 0.5 mm before the corner by
   // a reflection 0.3 mm off the face (12 columns): the piece at the corner

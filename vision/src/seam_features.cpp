@@ -759,8 +759,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         std::clamp((f.coverage - p.min_coverage) / (p.full_coverage - p.min_coverage), 0.0, 1.0);
   }
   f.runner_up_ratio = ch.score > 0.0 ? ch.runner_up / ch.score : 0.0;
-  f.q_unique =
-      ch.runner_up > 0.0 ? std::clamp(2.0 * (1.0 - ch.runner_up / ch.score), 0.0, 1.0) : 1.0;
+  // A butt joint has one gap; every other junction between parallel plates
+  // could be it (a dropout's hole on a plate is a gap with no mismatch: a
+  // hole twice the seam's width was taken for it, 1.6-6 mm off at q
+  // 0.7-0.96 out of sample): q_unique falls from the first competitor on,
+  // to 0 at half the best. Other joints: a runner-up up to half the best
+  // costs nothing.
+  const double r_unique =
+      p.joint == JointType::kButt ? f.runner_up_ratio / 0.5 : 2.0 * f.runner_up_ratio - 1.0;
+  f.q_unique = ch.runner_up > 0.0 ? std::clamp(1.0 - r_unique, 0.0, 1.0) : 1.0;
   f.edge_missing_columns = edge_missing_columns;
   f.gap_clutter_points = gap_clutter;
   f.point_yz = point;
