@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <utility>
 
 #include "synthetic.hpp"
 
@@ -277,17 +278,24 @@ namespace {
 // identical columns on the SIMD and the scalar path: random images (many
 // local maxima per column) and a line with a brighter short reflection, at
 // widths that leave a scalar remainder, 8 and 16 bit.
+// use_simd switches the vectorised candidate pass (8-bit band maxima up to
+// 127 bands, 16-bit ones beyond and for 16-bit images) and the Gaussian fit
+// of 4 columns at once against the column-by-column reference: the same
+// result to the last bit, on noise, a line with reflections, and a
+// saturated line (the fit's plateau fallback), near the image's edge rows.
 TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
   for (int type : {CV_8UC1, CV_16UC1}) {
-    for (int w : {512, 131, 7}) {
-      const int h = 61;
+    for (const cv::Size size :
+         {cv::Size(512, 61), cv::Size(131, 61), cv::Size(7, 61), cv::Size(97, 1100)}) {
+      const int w = size.width, h = size.height;
       cv::Mat noise(h, w, type);
       cv::randu(noise, 0, type == CV_8UC1 ? 256 : 4096);
       std::vector<std::optional<double>> line(static_cast<std::size_t>(w)),
-          reflection(static_cast<std::size_t>(w));
+          reflection(static_cast<std::size_t>(w)), edge(static_cast<std::size_t>(w));
       for (int c = 0; c < w; ++c) {
         line[static_cast<std::size_t>(c)] = 20.0 + 0.13 * c - 0.0004 * c * c;
         if (c % 50 < 9) reflection[static_cast<std::size_t>(c)] = 45.0 - 0.05 * c;
+        edge[static_cast<std::size_t>(c)] = c % 2 ? 1.2 : h - 2.3;  // fit windows past the edge
       }
       StripeSpec spec;
       spec.type = type;
@@ -296,7 +304,12 @@ TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
       spec.noise = 0.01 * spec.full_scale;
       cv::Mat lined = stripe_image(w, h, line, spec);
       test::add_stripe(lined, reflection, 1.1, 0.8 * spec.full_scale, spec.full_scale);
-      for (const cv::Mat* img : {&noise, &lined}) {
+      StripeSpec clipped = spec;
+      clipped.peak = 1.8 * spec.full_scale;
+      const cv::Mat saturated = stripe_image(w, h, line, clipped);
+      const cv::Mat at_edge = stripe_image(w, h, edge, spec);
+      for (const cv::Mat* img :
+           {&std::as_const(noise), &std::as_const(lined), &saturated, &at_edge}) {
         StripeColumns a(w), b(w);
         for (int k : {1, 3, 5}) {
           StripeParams p;
@@ -313,7 +326,7 @@ TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
           EXPECT_EQ(a.width_px, b.width_px);
           EXPECT_EQ(a.peak, b.peak);
         }
-        if (img == &lined && w == 512) {
+        if ((img == &lined || img == &saturated) && w == 512) {
           EXPECT_GT(a.valid_count, w / 2);  // the line is found
         }
       }

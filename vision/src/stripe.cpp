@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 namespace seamtrack::vision {
 
@@ -114,17 +115,24 @@ void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   }
 }
 
-void band_max_simd_u8(const cv::Mat& img, int band_rows, std::uint16_t* out) {
+// O = std::uint8_t keeps the maxima 8-bit (the 8-bit candidate pass),
+// std::uint16_t widens them.
+template <typename O>
+void band_max_simd_u8(const cv::Mat& img, int band_rows, O* out) {
   const int w = img.cols, h = img.rows;
   const int w16 = w - w % 16;
   for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
     const int r1 = std::min(r0 + band_rows, h);
-    std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    O* o = out + static_cast<std::size_t>(b) * w;
     for (int c = 0; c < w16; c += 16) {
       U8x16 acc = load<U8x16>(img.ptr<std::uint8_t>(r0) + c);
       for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U8x16>(img.ptr<std::uint8_t>(r) + c));
-      const U16x16 wide = __builtin_convertvector(acc, U16x16);
-      std::memcpy(o + c, &wide, sizeof(wide));
+      if constexpr (sizeof(O) == 1) {
+        std::memcpy(o + c, &acc, sizeof(acc));
+      } else {
+        const U16x16 wide = __builtin_convertvector(acc, U16x16);
+        std::memcpy(o + c, &wide, sizeof(wide));
+      }
     }
     for (int c = w16; c < w; ++c) {
       std::uint8_t m = img.ptr<std::uint8_t>(r0)[c];
@@ -153,6 +161,8 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   }
 }
 
+constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
+
 template <typename T>
 inline float px(const cv::Mat& img, int row, int col) {
   return static_cast<float>(*reinterpret_cast<const T*>(img.data +
@@ -160,17 +170,58 @@ inline float px(const cv::Mat& img, int row, int col) {
                                                         static_cast<std::size_t>(col) * sizeof(T)));
 }
 
-constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
-
 double gaussian_pdf(double x, double sigma) {
   return std::exp(-0.5 * x * x / (sigma * sigma)) / (sigma * std::sqrt(2.0 * M_PI));
 }
+
+// The Gaussian (log-parabola) fit's normal equations, solved: the moments
+// s_j = sum w x^j (j = 0..4) and t_j = sum w x^j ln(I - bg) (j = 0..2) of the
+// weighted least squares ln(I - bg) = a + b x + c x^2, x relative to the
+// peak row. Cramer's rule in double; c = dc / det < 0, the centre
+// -b / 2c = -db / 2dc and sigma^2 = -1 / 2c = -det / 2dc: one division.
+// False when the system is singular, not a maximum, or the centre lies
+// beyond the fit's half window.
+template <typename D>
+inline void log_parabola_determinants(D s0, D s1, D s2, D s3, D s4, D t0, D t1, D t2, D* det, D* db,
+                                      D* dc) {
+  const D m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
+  *det =
+      m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
+  *db = m00 * (t1 * m22 - m12 * t2) - t0 * (m01 * m22 - m12 * m02) + m02 * (m01 * t2 - t1 * m02);
+  *dc = m00 * (m11 * t2 - t1 * m12) - m01 * (m01 * t2 - t1 * m02) + t0 * (m01 * m12 - m11 * m02);
+}
+
+// The centre and width from the determinants (s0, s2, s4 the even moments).
+bool log_parabola_centre(double s0, double s2, double s4, double det, double db, double dc,
+                         int half_fit, float* x, float* width) {
+  if (!(std::abs(det) > 1e-12 * (std::abs(s0 * s2 * s4) + 1e-30))) return false;
+  if (!(dc * det < 0.0)) return false;
+  const double inv = 1.0 / dc;
+  const double xc = -0.5 * db * inv;
+  if (!(std::abs(xc) <= half_fit)) return false;
+  *x = static_cast<float>(xc);
+  *width = kFwhmPerSigma * std::sqrt(static_cast<float>(-0.5 * det * inv));
+  return true;
+}
+
+bool solve_log_parabola(float s0, float s1, float s2, float s3, float s4, float t0, float t1,
+                        float t2, int half_fit, float* x, float* width) {
+  double det = 0.0, db = 0.0, dc = 0.0;
+  log_parabola_determinants<double>(s0, s1, s2, s3, s4, t0, t1, t2, &det, &db, &dc);
+  return log_parabola_centre(s0, s2, s4, det, db, dc, half_fit, x, width);
+}
+
+// Eight columns' Gaussian fits side by side (GCC/Clang vector extensions:
+// SSE2 / AVX / NEON from the same source).
+constexpr int kLanes = 4;
+using F32xL = float __attribute__((vector_size(4 * kLanes)));
+using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
 
 }  // namespace
 
 void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool simd) {
   if (img.depth() == CV_8U) {
-    simd ? band_max_simd_u8(img, band_rows, out)
+    simd ? band_max_simd_u8<std::uint16_t>(img, band_rows, out)
          : band_max_scalar<std::uint8_t>(img, band_rows, out);
   } else {
     simd ? band_max_simd_u16(img, band_rows, out)
@@ -180,54 +231,104 @@ void column_band_max(const cv::Mat& img, int band_rows, std::uint16_t* out, bool
 
 namespace {
 
+using I8x16 = std::int8_t __attribute__((vector_size(16)));
 using I16x8 = std::int16_t __attribute__((vector_size(16)));
+using I16x16 = std::int16_t __attribute__((vector_size(32)));
+
+// The candidate pass's vectors per band-maximum type: 8-bit images keep 8-bit
+// band maxima and 8-bit band numbers (16 columns a vector, up to 127 bands);
+// 16-bit images (and taller 8-bit ROIs) 16-bit ones (8 columns a vector).
+template <typename U>
+struct BandLanes;
+template <>
+struct BandLanes<std::uint8_t> {
+  using Value = U8x16;
+  using Index = I8x16;
+  static constexpr int kCount = 16;
+  static constexpr int kMaxBands = 127;
+};
+template <>
+struct BandLanes<std::uint16_t> {
+  using Value = U16x8;
+  using Index = I16x8;
+  static constexpr int kCount = 8;
+  static constexpr int kMaxBands = 32767;
+};
+
+// A vector with every lane e.
+template <typename V, typename E>
+inline V splat(E e) {
+  V v{};
+  for (std::size_t i = 0; i < sizeof(V) / sizeof(v[0]); ++i) v[i] = e;
+  return v;
+}
+
+template <typename M>
+inline bool any(const M& m) {
+  std::uint64_t q[2];
+  static_assert(sizeof q == sizeof m);
+  std::memcpy(q, &m, sizeof q);
+  return (q[0] | q[1]) != 0;
+}
+
+// Stores lanes widened to 16 bits.
+template <typename V>
+inline void store16(const V& v, void* out) {
+  if constexpr (sizeof(v[0]) == 2) {
+    std::memcpy(out, &v, sizeof v);
+  } else if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
+    const I16x16 wide = __builtin_convertvector(v, I16x16);
+    std::memcpy(out, &wide, sizeof wide);
+  } else {
+    const U16x16 wide = __builtin_convertvector(v, U16x16);
+    std::memcpy(out, &wide, sizeof wide);
+  }
+}
 
 // Per column: the darkest band's maximum (the column's floor) and the K
 // strongest bands that are local maxima of the band profile (greater than the
 // band before, at least equal to the band after: a line straddling two bands,
 // or a plateau of equal bands, is one candidate), strongest first, ties to the
 // earlier band. One pass over the bands with a sorted insertion; vectorised
-// over 8 columns, the scalar loop handles the remainder and is the reference
-// (same rule, so both give identical results).
-inline bool any(const I16x8& m) {
-  std::uint64_t q[2];
-  std::memcpy(q, &m, sizeof q);
-  return (q[0] | q[1]) != 0;
-}
-
-template <int K>
-void top_bands_k(const std::uint16_t* bm, int nb, int w, std::uint16_t min_value,
-                 std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
-                 bool simd) {
-  const int w8 = simd ? w - w % 8 : 0;
+// over 16 or 8 columns, the scalar loop handles the remainder and is the
+// reference (same rule, so both give identical results).
+template <int K, typename U>
+void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value, std::uint16_t* floor_out,
+                 std::int16_t* band_out, std::uint16_t* val_out, bool simd) {
+  using L = BandLanes<U>;
+  using V = typename L::Value;
+  using I = typename L::Index;
+  using Elem = std::remove_cvref_t<decltype(I{}[0])>;
+  const int wv = simd && nb <= L::kMaxBands ? w - w % L::kCount : 0;
   const auto row = [&](int b) { return bm + static_cast<std::size_t>(b) * w; };
-  for (int c = 0; c < w8; c += 8) {
-    U16x8 fl = load<U16x8>(bm + c);
-    U16x8 tv[K];
-    I16x8 tb[K];
+  // min_value above the type's range: no band is a candidate.
+  const bool none = min_value > std::numeric_limits<U>::max();
+  for (int c = 0; c < wv; c += L::kCount) {
+    V fl = load<V>(bm + c);
+    V tv[K];
+    I tb[K];
     for (int k = 0; k < K; ++k) {
-      tv[k] = U16x8{};
-      tb[k] = I16x8{} - 1;
+      tv[k] = V{};
+      tb[k] = I{} - 1;
     }
-    U16x8 prev = {};
-    U16x8 cur = fl;
-    const U16x8 min_v = U16x8{} + min_value;
+    V prev = {};
+    V cur = fl;
+    const V min_v = splat<V>(static_cast<U>(none ? 0 : min_value));
     for (int b = 0; b < nb; ++b) {
-      const U16x8 next = b + 1 < nb ? load<U16x8>(row(b + 1) + c) : U16x8{};
+      const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
       fl = cur < fl ? cur : fl;
-      const I16x8 peak = (cur > prev) & (cur >= next) & (cur >= min_v);
-      if (!any(peak & (cur > tv[K - 1]))) {
+      const I peak = (cur > prev) & (cur >= next) & (cur >= min_v);
+      if (none || !any(peak & (cur > tv[K - 1]))) {
         prev = cur;
         cur = next;
         continue;
       }
-      const auto bs = static_cast<std::int16_t>(b);
-      const I16x8 bi = I16x8{} + bs;
+      const I bi = splat<I>(static_cast<Elem>(b));
       // Insert (cur, b) where it is a peak: from the last slot up.
-      I16x8 above = peak & (cur > tv[0]);
+      const I above = peak & (cur > tv[0]);
       for (int k = K - 1; k > 0; --k) {
-        const I16x8 gt_k = peak & (cur > tv[k]);
-        const I16x8 gt_km1 = peak & (cur > tv[k - 1]);
+        const I gt_k = peak & (cur > tv[k]);
+        const I gt_km1 = peak & (cur > tv[k - 1]);
         tv[k] = gt_km1 ? tv[k - 1] : (gt_k ? cur : tv[k]);
         tb[k] = gt_km1 ? tb[k - 1] : (gt_k ? bi : tb[k]);
       }
@@ -236,13 +337,13 @@ void top_bands_k(const std::uint16_t* bm, int nb, int w, std::uint16_t min_value
       prev = cur;
       cur = next;
     }
-    std::memcpy(floor_out + c, &fl, sizeof fl);
+    store16(fl, floor_out + c);
     for (int k = 0; k < K; ++k) {
-      std::memcpy(band_out + static_cast<std::size_t>(k) * w + c, &tb[k], sizeof tb[k]);
-      std::memcpy(val_out + static_cast<std::size_t>(k) * w + c, &tv[k], sizeof tv[k]);
+      store16(tb[k], band_out + static_cast<std::size_t>(k) * w + c);
+      store16(tv[k], val_out + static_cast<std::size_t>(k) * w + c);
     }
   }
-  for (int c = w8; c < w; ++c) {
+  for (int c = wv; c < w; ++c) {
     std::uint16_t fl = bm[c];
     std::uint16_t tv[K];
     std::int16_t tb[K];
@@ -278,7 +379,8 @@ void top_bands_k(const std::uint16_t* bm, int nb, int w, std::uint16_t min_value
 }
 
 // Bands below min_value are never candidates (they fail the peak threshold).
-void top_bands(const std::uint16_t* bm, int nb, int w, int k_count, std::uint16_t min_value,
+template <typename U>
+void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
                std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
                bool simd) {
   switch (k_count) {
@@ -316,6 +418,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   kmax_ = params.max_candidates;
   const auto w = static_cast<std::size_t>(max_width);
   band_max_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
+  band_max8_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
   cand_.assign(w * static_cast<std::size_t>(kmax_), Candidate{});
   cand_count_.assign(w, 0);
   floor_.assign(w, 0);
@@ -364,16 +467,26 @@ template <typename T>
 void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
   const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
-  column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
   // Same threshold as find_candidates' peak test (integer values: >= ceil).
   const auto min_band = static_cast<std::uint16_t>(std::min(
       65535.0, std::ceil(static_cast<double>(static_cast<float>(params_.min_peak * scale)))));
-  top_bands(band_max_.data(), (img.rows + params_.band_rows - 1) / params_.band_rows, w, kmax_,
-            min_band, floor_.data(), top_band_.data(), top_val_.data(), params_.use_simd);
+  const int nb = (img.rows + params_.band_rows - 1) / params_.band_rows;
+  if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
+    band_max_simd_u8<std::uint8_t>(img, params_.band_rows, band_max8_.data());
+    top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
+              top_val_.data(), true);
+  } else {
+    column_band_max(img, params_.band_rows, band_max_.data(), params_.use_simd);
+    top_bands(band_max_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
+              top_val_.data(), params_.use_simd);
+  }
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
   select_by_continuity(w);
 
   out.count = w;
+  const bool lanes = params_.use_simd && params_.method == StripeMethod::kGaussian;
+  int lane_cols[kLanes];
+  int n_lanes = 0;
   for (int c = 0; c < w; ++c) {
     out.valid[static_cast<std::size_t>(c)] = 0;
     out.row_px[static_cast<std::size_t>(c)] = 0.0f;
@@ -381,6 +494,14 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.width_px[static_cast<std::size_t>(c)] = 0.0f;
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
+    if (lanes) {
+      lane_cols[n_lanes++] = c;
+      if (n_lanes == kLanes) {
+        refine_gaussian_lanes<T>(img, lane_cols, n_lanes, scale, out);
+        n_lanes = 0;
+      }
+      continue;
+    }
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
@@ -389,6 +510,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
+  if (n_lanes > 0) refine_gaussian_lanes<T>(img, lane_cols, n_lanes, scale, out);
   // Drop short isolated runs (spatter specks, hot pixels that got through).
   int run_start = -1;
   for (int c = 0; c <= w; ++c) {
@@ -635,6 +757,145 @@ void StripeExtractor::select_by_continuity(int w) {
   }
 }
 
+int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
+  // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
+  // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
+  // 0.9 FWHM + 1 measured v_groove noisy 13.2 -> 17.9 um in z.
+  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
+}
+
+template <typename T>
+void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
+                                            double scale, StripeColumns& out) {
+  // Per lane (column): its candidate, half window and gathered window of
+  // rows row - hmax .. row + hmax (edge rows replicated), hmax the largest
+  // half window of the lanes. A lane's pixels beyond its own half window,
+  // and unused lanes (half window -1), enter with weight 0: adding 0 leaves
+  // each sum as the column-by-column fit computes it.
+  const int h = img.rows;
+  const std::size_t stride = img.step[0] / sizeof(T);
+  const T* base = reinterpret_cast<const T*>(img.data);
+  const Candidate* cand[kLanes];
+  int col[kLanes];
+  I32xL half_fit;
+  F32xL bg, floor_v;
+  int hmax = 0;
+  for (int l = 0; l < kLanes; ++l) {
+    col[l] = cols[l < lanes ? l : 0];
+    cand[l] = &cand_[static_cast<std::size_t>(col[l] * kmax_ +
+                                              choice_[static_cast<std::size_t>(col[l])])];
+    const int hf = gaussian_half_fit(*cand[l]);
+    half_fit[l] = l < lanes ? hf : -1;
+    hmax = std::max(hmax, hf);
+    bg[l] = cand[l]->background;
+    floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
+  }
+  F32xL g[2 * 30 + 1];  // g[hmax + k][l]: row cand.row + k of lane l
+  const T* at[kLanes];
+  bool inside = true;
+  for (int l = 0; l < kLanes; ++l) {
+    at[l] =
+        base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
+    inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
+  }
+  for (int k = -hmax; k <= hmax; ++k) {
+    I32xL iv;
+    if (inside) {
+      const std::ptrdiff_t off =
+          static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+      for (int l = 0; l < kLanes; ++l) iv[l] = at[l][off];
+    } else {
+      for (int l = 0; l < kLanes; ++l)
+        iv[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
+                     static_cast<std::size_t>(col[l])];
+    }
+    g[hmax + k] = __builtin_convertvector(iv, F32xL);
+  }
+
+  const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
+  I32xL used = {}, saturated = {};
+  const auto weigh = [&](int k, F32xL* w, F32xL* wl) {
+    const F32xL v = g[hmax + k];
+    const F32xL d = v - bg;
+    const I32xL in = (I32xL{} + std::abs(k)) <= half_fit;
+    const I32xL sat_k = v >= sat;
+    const I32xL use = in & ~sat_k & (d >= floor_v);
+    saturated |= in & sat_k;
+    used -= use;  // a true mask is -1
+    F32xL lnd;
+    if constexpr (sizeof(T) == 1) {
+      alignas(16) std::int32_t idx[kLanes];
+      const I32xL iv = use ? __builtin_convertvector(d, I32xL) : I32xL{} + 1;
+      std::memcpy(idx, &iv, sizeof idx);
+      alignas(16) float ln[kLanes];
+      for (int l = 0; l < kLanes; ++l) ln[l] = ln_lut_[static_cast<std::size_t>(idx[l])];
+      std::memcpy(&lnd, ln, sizeof ln);
+    } else {
+      for (int l = 0; l < kLanes; ++l) lnd[l] = std::log(use[l] ? d[l] : 1.0f);
+    }
+    *w = use ? d * d : F32xL{};
+    *wl = *w * lnd;
+  };
+  F32xL s0, t0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t1 = {}, t2 = {};
+  weigh(0, &s0, &t0);
+  for (int k = 1; k <= hmax; ++k) {
+    F32xL wp, lp, wm, lm;
+    weigh(k, &wp, &lp);
+    weigh(-k, &wm, &lm);
+    const auto xk = static_cast<float>(k);
+    const float xk2 = xk * xk;
+    const F32xL sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += xk * dif_w;
+    s2 += xk2 * sum_w;
+    s3 += xk2 * xk * dif_w;
+    s4 += xk2 * xk2 * sum_w;
+    t0 += sum_l;
+    t1 += xk * dif_l;
+    t2 += xk2 * sum_l;
+  }
+  // The 3 x 3 solves two lanes at a time in double.
+  using F64x2 = double __attribute__((vector_size(16)));
+  double det[kLanes], db[kLanes], dc[kLanes];
+  for (int l = 0; l < kLanes; l += 2) {
+    const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
+    F64x2 de, b, c;
+    log_parabola_determinants<F64x2>(d2(s0), d2(s1), d2(s2), d2(s3), d2(s4), d2(t0), d2(t1), d2(t2),
+                                     &de, &b, &c);
+    for (int j = 0; j < 2; ++j) {
+      det[l + j] = de[j];
+      db[l + j] = b[j];
+      dc[l + j] = c[j];
+    }
+  }
+  for (int l = 0; l < lanes; ++l) {
+    float x = 0.0f, width = cand[l]->width_px;
+    const int hf = half_fit[l];
+    bool ok = used[l] >= 3 &&
+              log_parabola_centre(s0[l], s2[l], s4[l], det[l], db[l], dc[l], hf, &x, &width);
+    if (!ok && saturated[l]) {
+      // The plateau's centroid, as refine() falls back to.
+      float c0 = 0.0f, c1 = 0.0f;
+      for (int k = -hf; k <= hf; ++k) {
+        const float wgt = std::max(0.0f, g[hmax + k][l] - bg[l]);
+        c0 += wgt;
+        c1 += wgt * static_cast<float>(k);
+      }
+      if (c0 > 0.0f) {
+        x = c1 / c0;
+        ok = true;
+      }
+    }
+    const float row = static_cast<float>(cand[l]->row) + x;
+    if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
+    const auto c = static_cast<std::size_t>(col[l]);
+    out.valid[c] = 1;
+    out.row_px[c] = row + static_cast<float>(out.roi.y);
+    out.peak[c] = cand[l]->contrast;
+    out.width_px[c] = width;
+  }
+}
+
 template <typename T>
 bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand, double scale,
                              float* row_out, float* width_out) {
@@ -642,12 +903,11 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
   const int hw = params_.window_half_px;
   const T* colp = reinterpret_cast<const T*>(img.data) + col;
   const std::size_t stride = img.step[0] / sizeof(T);
-  // Rows each side used by the fit: +-1.5 FWHM for the centroid; for the
-  // Gaussian fit 0.9 FWHM + 1 (its pixels below 15 % of the contrast, beyond
-  // 0.83 FWHM on a Gaussian line, are left out anyway).
-  const float fit_reach = params_.method == StripeMethod::kGaussian ? 1.2f * cand.width_px + 1.0f
-                                                                    : 1.5f * cand.width_px + 0.5f;
-  const int half_fit = std::clamp(static_cast<int>(fit_reach), 2, hw);
+  // Rows each side used by the fit: +-1.5 FWHM for the centroid, and for
+  // the Gaussian fit gaussian_half_fit().
+  const int half_fit = params_.method == StripeMethod::kGaussian
+                           ? gaussian_half_fit(cand)
+                           : std::clamp(static_cast<int>(1.5f * cand.width_px + 0.5f), 2, hw);
   // Gather the window (replicating the image's edge rows) as floats: +-hw
   // rows for Steger, +-half_fit for the others.
   float v[2 * 30 + 1];
@@ -732,31 +992,8 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         t1 += xk * dif_l;
         t2 += xk2 * sum_l;
       }
-      bool ok = false;
-      if (used >= 3) {
-        // Solve [s0 s1 s2; s1 s2 s3; s2 s3 s4] [a b c] = t by Cramer's rule.
-        const double m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
-        const double T0 = t0, T1 = t1, T2 = t2;
-        const double det = m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) +
-                           m02 * (m01 * m12 - m11 * m02);
-        if (std::abs(det) > 1e-12 * (std::abs(m00 * m11 * m22) + 1e-30)) {
-          const double db = m00 * (T1 * m22 - m12 * T2) - T0 * (m01 * m22 - m12 * m02) +
-                            m02 * (m01 * T2 - T1 * m02);
-          const double dc = m00 * (m11 * T2 - T1 * m12) - m01 * (m01 * T2 - T1 * m02) +
-                            T0 * (m01 * m12 - m11 * m02);
-          // c = dc / det < 0; centre -b / 2c = -db / 2dc and sigma^2 =
-          // -1 / 2c = -det / 2dc: one division.
-          if (dc * det < 0.0) {
-            const double inv = 1.0 / dc;
-            const double xc = -0.5 * db * inv;
-            if (std::abs(xc) <= half_fit) {
-              x = static_cast<float>(xc);
-              width = kFwhmPerSigma * std::sqrt(static_cast<float>(-0.5 * det * inv));
-              ok = true;
-            }
-          }
-        }
-      }
+      const bool ok =
+          used >= 3 && solve_log_parabola(s0, s1, s2, s3, s4, t0, t1, t2, half_fit, &x, &width);
       if (!ok) {
         // A flat saturated top with too few unsaturated flank pixels: the
         // centroid of the plateau is the best estimate left.

@@ -86,7 +86,9 @@ struct StripeParams {
   // the cheaper path) gets back a candidate that continues one side, as
   // strong and narrow as that side's line: the plate edge's last column.
   bool fill_step_holes = true;
-  bool use_simd = true;  // false: the portable scalar candidate pass (same result)
+  // false: the portable scalar candidate pass and Gaussian fit, one column at
+  // a time (the same result to the last bit, tested)
+  bool use_simd = true;
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
@@ -139,6 +141,13 @@ class StripeExtractor {
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
+  // The Gaussian fit of up to kLanes chosen columns at once, vectorised
+  // across the columns; the same arithmetic in the same order per column as
+  // refine(), so the same result.
+  int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
+  template <typename T>
+  void refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, double scale,
+                             StripeColumns& out);
   void select_by_continuity(int width);
 
   StripeParams params_;
@@ -147,6 +156,7 @@ class StripeExtractor {
   int max_bands_ = 0;
   int kmax_ = 0;
   std::vector<std::uint16_t> band_max_;  // bands x width
+  std::vector<std::uint8_t> band_max8_;  // the same for 8-bit images
   std::vector<Candidate> cand_;          // width x kmax
   std::vector<std::uint8_t> cand_count_;
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
