@@ -213,7 +213,7 @@ bool solve_log_parabola(float s0, float s1, float s2, float s3, float s4, float 
 
 // Eight columns' Gaussian fits side by side (GCC/Clang vector extensions:
 // SSE2 / AVX / NEON from the same source).
-constexpr int kLanes = 4;
+constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
 using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
 
@@ -427,6 +427,8 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   choice_.assign(w, -1);
+  half_fit_.assign(w, 0);
+  lane_order_.assign(w, 0);
   ln_lut_.assign(256, 0.0f);
   for (int k = 1; k < 256; ++k)
     ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
@@ -481,12 +483,13 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
               top_val_.data(), params_.use_simd);
   }
   for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
-  select_by_continuity(w);
+  select_by_continuity(w, sizeof(T) == 1);
 
   out.count = w;
   const bool lanes = params_.use_simd && params_.method == StripeMethod::kGaussian;
-  int lane_cols[kLanes];
-  int n_lanes = 0;
+  // Gaussian fits in lanes: the chosen columns grouped by their fit's half
+  // window (a counting sort), then kLanes columns of a group at a time.
+  int group_count[31] = {};
   for (int c = 0; c < w; ++c) {
     out.valid[static_cast<std::size_t>(c)] = 0;
     out.row_px[static_cast<std::size_t>(c)] = 0.0f;
@@ -494,15 +497,13 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.width_px[static_cast<std::size_t>(c)] = 0.0f;
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
+    const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
     if (lanes) {
-      lane_cols[n_lanes++] = c;
-      if (n_lanes == kLanes) {
-        refine_gaussian_lanes<T>(img, lane_cols, n_lanes, scale, out);
-        n_lanes = 0;
-      }
+      const int hf = gaussian_half_fit(cand);
+      half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
+      ++group_count[hf];
       continue;
     }
-    const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
     out.valid[static_cast<std::size_t>(c)] = 1;
@@ -510,7 +511,20 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
-  if (n_lanes > 0) refine_gaussian_lanes<T>(img, lane_cols, n_lanes, scale, out);
+  if (lanes) {
+    int group_start[32];
+    group_start[0] = 0;
+    for (int g = 0; g < 31; ++g) group_start[g + 1] = group_start[g] + group_count[g];
+    int fill[31];
+    std::copy(group_start, group_start + 31, fill);
+    for (int c = 0; c < w; ++c)
+      if (choice_[static_cast<std::size_t>(c)] >= 0)
+        lane_order_[static_cast<std::size_t>(fill[half_fit_[static_cast<std::size_t>(c)]]++)] = c;
+    for (int g = 0; g < 31; ++g)
+      for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
+        refine_gaussian_lanes<T>(img, lane_order_.data() + i,
+                                 std::min(kLanes, group_start[g + 1] - i), g, scale, out);
+  }
   // Drop short isolated runs (spatter specks, hot pixels that got through).
   int run_start = -1;
   for (int c = 0; c <= w; ++c) {
@@ -619,7 +633,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
 }
 
-void StripeExtractor::select_by_continuity(int w) {
+void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // Reference contrast: the median over columns of the strongest candidate,
   // so one blinding spatter blob does not set the scale.
   float ref = 0.0f;
@@ -637,8 +651,21 @@ void StripeExtractor::select_by_continuity(int w) {
       std::fill(choice_.begin(), choice_.begin() + w, static_cast<std::int8_t>(-1));
       return;
     }
-    std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
-    ref = std::max(dp_cost_[static_cast<std::size_t>(n / 2)], 1.0f);
+    float median = 0.0f;
+    if (integer_contrast) {
+      // 8-bit contrasts are whole numbers 0..255: the median by counting
+      // (std::nth_element's partitioning mispredicts a branch per element).
+      int count[256] = {};
+      for (int i = 0; i < n; ++i) ++count[static_cast<int>(dp_cost_[static_cast<std::size_t>(i)])];
+      int v = 0;
+      for (int below = count[0]; below <= n / 2; below += count[++v]) {
+      }
+      median = static_cast<float>(v);
+    } else {
+      std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
+      median = dp_cost_[static_cast<std::size_t>(n / 2)];
+    }
+    ref = std::max(median, 1.0f);
   }
   const int stride = kmax_ + 1;
   const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
@@ -766,27 +793,24 @@ int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
 
 template <typename T>
 void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
-                                            double scale, StripeColumns& out) {
-  // Per lane (column): its candidate, half window and gathered window of
-  // rows row - hmax .. row + hmax (edge rows replicated), hmax the largest
-  // half window of the lanes. A lane's pixels beyond its own half window,
-  // and unused lanes (half window -1), enter with weight 0: adding 0 leaves
-  // each sum as the column-by-column fit computes it.
+                                            int half_fit, double scale, StripeColumns& out) {
+  // Per lane (column): its candidate and gathered window of rows
+  // row - half_fit .. row + half_fit (edge rows replicated); every lane has
+  // this half window (the caller groups the columns by it: the loops have
+  // one trip count per group, which the branch predictor learns). Unused
+  // lanes repeat lane 0; their results are dropped.
+  static_assert(kLanes == 4);
   const int h = img.rows;
+  const int hmax = half_fit;
   const std::size_t stride = img.step[0] / sizeof(T);
   const T* base = reinterpret_cast<const T*>(img.data);
   const Candidate* cand[kLanes];
   int col[kLanes];
-  I32xL half_fit;
   F32xL bg, floor_v;
-  int hmax = 0;
   for (int l = 0; l < kLanes; ++l) {
     col[l] = cols[l < lanes ? l : 0];
     cand[l] = &cand_[static_cast<std::size_t>(col[l] * kmax_ +
                                               choice_[static_cast<std::size_t>(col[l])])];
-    const int hf = gaussian_half_fit(*cand[l]);
-    half_fit[l] = l < lanes ? hf : -1;
-    hmax = std::max(hmax, hf);
     bg[l] = cand[l]->background;
     floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
   }
@@ -803,7 +827,9 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     if (inside) {
       const std::ptrdiff_t off =
           static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-      for (int l = 0; l < kLanes; ++l) iv[l] = at[l][off];
+      // Built in registers (element stores then a vector load would stall on
+      // store forwarding).
+      iv = I32xL{at[0][off], at[1][off], at[2][off], at[3][off]};
     } else {
       for (int l = 0; l < kLanes; ++l)
         iv[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
@@ -817,19 +843,17 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   const auto weigh = [&](int k, F32xL* w, F32xL* wl) {
     const F32xL v = g[hmax + k];
     const F32xL d = v - bg;
-    const I32xL in = (I32xL{} + std::abs(k)) <= half_fit;
     const I32xL sat_k = v >= sat;
-    const I32xL use = in & ~sat_k & (d >= floor_v);
-    saturated |= in & sat_k;
+    const I32xL use = ~sat_k & (d >= floor_v);
+    saturated |= sat_k;
     used -= use;  // a true mask is -1
     F32xL lnd;
     if constexpr (sizeof(T) == 1) {
       alignas(16) std::int32_t idx[kLanes];
       const I32xL iv = use ? __builtin_convertvector(d, I32xL) : I32xL{} + 1;
       std::memcpy(idx, &iv, sizeof idx);
-      alignas(16) float ln[kLanes];
-      for (int l = 0; l < kLanes; ++l) ln[l] = ln_lut_[static_cast<std::size_t>(idx[l])];
-      std::memcpy(&lnd, ln, sizeof ln);
+      const float* lut = ln_lut_.data();
+      lnd = F32xL{lut[idx[0]], lut[idx[1]], lut[idx[2]], lut[idx[3]]};
     } else {
       for (int l = 0; l < kLanes; ++l) lnd[l] = std::log(use[l] ? d[l] : 1.0f);
     }
@@ -870,7 +894,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   }
   for (int l = 0; l < lanes; ++l) {
     float x = 0.0f, width = cand[l]->width_px;
-    const int hf = half_fit[l];
+    const int hf = half_fit;
     bool ok = used[l] >= 3 &&
               log_parabola_centre(s0[l], s2[l], s4[l], det[l], db[l], dc[l], hf, &x, &width);
     if (!ok && saturated[l]) {

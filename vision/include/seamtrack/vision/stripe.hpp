@@ -146,9 +146,11 @@ class StripeExtractor {
   // refine(), so the same result.
   int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
   template <typename T>
-  void refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, double scale,
-                             StripeColumns& out);
-  void select_by_continuity(int width);
+  void refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
+                             double scale, StripeColumns& out);
+  // integer_contrast: every candidate's contrast is a whole number 0..255
+  // (8-bit images).
+  void select_by_continuity(int width, bool integer_contrast);
 
   StripeParams params_;
   int max_width_ = 0;
@@ -162,11 +164,13 @@ class StripeExtractor {
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
   std::vector<std::int16_t> top_band_;  // kmax x width: strongest bands
   std::vector<std::uint16_t> top_val_;
-  std::vector<float> dp_cost_;        // width x (kmax + 1)
-  std::vector<std::int8_t> dp_back_;  // width x (kmax + 1)
-  std::vector<std::int8_t> choice_;   // per column: candidate index or -1
-  std::vector<float> ln_lut_;         // ln(k) for 8-bit differences k = 0..255
-  std::vector<float> steger_k1_;      // derivative-of-Gaussian kernels
+  std::vector<float> dp_cost_;         // width x (kmax + 1)
+  std::vector<std::int8_t> dp_back_;   // width x (kmax + 1)
+  std::vector<std::int8_t> choice_;    // per column: candidate index or -1
+  std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
+  std::vector<int> lane_order_;        // chosen columns grouped by half window
+  std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = 0..255
+  std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
   int steger_radius_ = 0;
 };
