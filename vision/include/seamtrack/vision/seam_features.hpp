@@ -30,7 +30,8 @@
 //              max_gap_mm (butt, v_groove), lap edge not beside missing
 //              columns, butt gap and v_groove root free of points no gap can
 //              show (counted continuously, see max_gap_clutter_points);
-//   q_unique   how clearly the chosen joint beats the runner-up candidate;
+//   q_unique   how clearly the chosen joint beats the runner-up candidate
+//              (butt: any second candidate gap lowers it, one gap per joint);
 //   q_coverage how much of the profile the joint's lines explain (fraction
 //              of points within 3 noise_ref of a feature line, mapped
 //              linearly from min_coverage (0) to full_coverage (1));
