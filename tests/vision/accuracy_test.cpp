@@ -72,7 +72,7 @@ constexpr int kMinHardOkSteger[4] = {0, 6, 9, 3};  // session 4: v_groove 2
 // flags it, or its seam point is more than kWrongMm off) has a quality at
 // most this, well below SeamParams::quality_threshold (0.5), so that last-bit
 // differences between platforms cannot lift one over it. Measured (session
-// 5): at most 0.147 on x86-64, 0.165 under qemu-aarch64.
+// 5): at most 0.099 on x86-64, 0.106 under qemu-aarch64.
 constexpr double kMaxUntrustedQuality = 0.3;
 // The joints' specification, as an integrator sets it (SeamParams::max_gap_mm):
 // the widest gap the test data's joints have (testdata/README.md: butt gap
