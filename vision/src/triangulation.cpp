@@ -17,7 +17,7 @@ TriangulationTable::TriangulationTable(const SensorModel& model, const Roi& regi
     throw std::invalid_argument(
         "triangulation table: the region's centre pixel does not see the laser plane");
   origin_ = *centre;
-  nodes_.assign(static_cast<std::size_t>(region.width) * static_cast<std::size_t>(rows_) * 3, 0.0f);
+  nodes_.assign(static_cast<std::size_t>(region.width) * static_cast<std::size_t>(rows_) * 4, 0.0f);
   for (int iu = 0; iu < region.width; ++iu) {
     for (int j = 0; j < rows_; ++j) {
       const Eigen::Vector2d uv(region.x + iu, region.y + j - 2);
@@ -28,7 +28,7 @@ TriangulationTable::TriangulationTable(const SensorModel& model, const Roi& regi
                                     ") has no intersection with the laser plane");
       }
       float* n =
-          nodes_.data() + (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(j)) * 3;
+          nodes_.data() + (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(j)) * 4;
       for (int k = 0; k < 3; ++k) n[k] = static_cast<float>((*p)[k] - origin_[k]);
     }
   }

@@ -9,8 +9,9 @@
 // a cubic (Catmull-Rom) along v. tests/vision checks the result against the
 // exact computation over the whole array (target: within 0.1 um).
 //
-// Units: mm, full-frame pixels. Frame: S. Memory: the tables (3 floats per
-// node, about 1.6 MB for 512 x 256) are allocated in the constructor; lookup()
+// Units: mm, full-frame pixels. Frame: S. Memory: the tables (4 floats per
+// node: x, y, z and a zero that makes a node one SIMD vector; about 2.1 MB
+// for 512 x 256) are allocated in the constructor; lookup()
 // does not allocate and is thread safe (const).
 #pragma once
 
@@ -45,16 +46,17 @@ class TriangulationTable {
     const int i = std::min(static_cast<int>(t), region_.height + 1);  // 1 .. height + 1
     const float f = t - static_cast<float>(i);
     const float* n = nodes_.data() +
-                     (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 3;
+                     (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 4;
     // Catmull-Rom weights for nodes i-1, i, i+1, i+2.
     const float f2 = f * f, f3 = f2 * f;
     const float w0 = -0.5f * f3 + f2 - 0.5f * f;
     const float w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
     const float w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
     const float w3 = 0.5f * f3 - 0.5f * f2;
-    for (int k = 0; k < 3; ++k)
-      (*p_S)[k] = origin_[k] +
-                  static_cast<double>(w0 * n[k] + w1 * n[3 + k] + w2 * n[6 + k] + w3 * n[9 + k]);
+    // x, y, z at once (one 4-float vector per node).
+    using Node = Eigen::Map<const Eigen::Array4f>;
+    const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + 4) + w2 * Node(n + 8) + w3 * Node(n + 12);
+    for (int k = 0; k < 3; ++k) (*p_S)[k] = origin_[k] + static_cast<double>(r[k]);
     return true;
   }
 
@@ -64,7 +66,7 @@ class TriangulationTable {
   Roi region_;
   int rows_ = 0;                                      // nodes per column: height + 4
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();  // table values are relative to it
-  std::vector<float> nodes_;                          // [column][node][xyz], mm relative to origin_
+  std::vector<float> nodes_;  // [column][node][xyz0], mm relative to origin_
 };
 
 }  // namespace seamtrack::vision
