@@ -1,6 +1,7 @@
 // Issue 4's speed figures in one Google Benchmark run:
 //   pipeline/<method>/<roi>   the whole pipeline (extraction + triangulation +
 //                             segmentation + seam) per method and ROI size
+//   pipeline16/<method>/512x256  the same on a 16-bit frame of 12-bit data
 //   baseline_opencv/512x256   a straightforward OpenCV implementation a user
 //                             would write: per-column minMaxLoc and centroid,
 //                             cv::undistortPoints, per-point plane
@@ -35,19 +36,35 @@ const SensorModel& sensor() {
   return m;
 }
 
+// The frame as 8-bit, or as 16-bit holding 12-bit data (a Mono12 camera:
+// the same stripe and noise, 16 times the 8-bit values).
+cv::Mat render_frame(bool twelve_bit) {
+  const Roi full{0, 0, 512, 256};
+  const auto ex = test::exact_stripe(sensor(), full, [](double y) -> std::optional<double> {
+    if (y < -0.1) return -0.025;
+    if (y > 0.1) return 0.025;
+    return std::nullopt;
+  });
+  test::StripeSpec spec;
+  spec.noise = 2.0;
+  spec.seed = 11;
+  if (twelve_bit) {
+    spec.type = CV_16UC1;
+    spec.full_scale = 4095.0;
+    spec.peak *= 16.0;
+    spec.background *= 16.0;
+    spec.noise *= 16.0;
+  }
+  return test::stripe_image(512, 256, ex.row, spec);
+}
+
+const cv::Mat& full_frame_12bit() {
+  static const cv::Mat img = render_frame(true);
+  return img;
+}
+
 const cv::Mat& full_frame() {
-  static const cv::Mat img = [] {
-    const Roi full{0, 0, 512, 256};
-    const auto ex = test::exact_stripe(sensor(), full, [](double y) -> std::optional<double> {
-      if (y < -0.1) return -0.025;
-      if (y > 0.1) return 0.025;
-      return std::nullopt;
-    });
-    test::StripeSpec spec;
-    spec.noise = 2.0;
-    spec.seed = 11;
-    return test::stripe_image(512, 256, ex.row, spec);
-  }();
+  static const cv::Mat img = render_frame(false);
   return img;
 }
 
@@ -61,14 +78,16 @@ const RoiCase kRois[] = {{"512x256", {0, 0, 512, 256}},
                          {"256x256", {128, 0, 256, 256}},
                          {"128x32", {192, 112, 128, 32}}};
 
-void bm_pipeline(benchmark::State& state, StripeMethod method, int roi_index) {
+void bm_pipeline(benchmark::State& state, StripeMethod method, int roi_index, bool twelve_bit) {
   PipelineConfig cfg;
   cfg.sensor = sensor();
   cfg.stripe.method = method;
+  cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = JointType::kButt;
   Pipeline pipeline(cfg);
   const Roi roi = kRois[roi_index].roi;
-  const cv::Mat img = full_frame()(cv::Rect(roi.x, roi.y, roi.width, roi.height)).clone();
+  const cv::Mat& frame = twelve_bit ? full_frame_12bit() : full_frame();
+  const cv::Mat img = frame(cv::Rect(roi.x, roi.y, roi.width, roi.height)).clone();
   SeamMeasurement m = pipeline.process(img, roi);
   if (m.status != SeamStatus::kOk)
     state.SkipWithError("the pipeline did not measure the benchmark frame");
@@ -275,9 +294,12 @@ void register_all() {
     const auto method = static_cast<StripeMethod>(m);
     for (int r = 0; r < 4; ++r) {
       const std::string name = "pipeline/" + std::string(to_string(method)) + "/" + kRois[r].name;
-      benchmark::RegisterBenchmark(name.c_str(), bm_pipeline, method, r)
+      benchmark::RegisterBenchmark(name.c_str(), bm_pipeline, method, r, false)
           ->Unit(benchmark::kMicrosecond);
     }
+    const std::string name16 = "pipeline16/" + std::string(to_string(method)) + "/512x256";
+    benchmark::RegisterBenchmark(name16.c_str(), bm_pipeline, method, 0, true)
+        ->Unit(benchmark::kMicrosecond);
   }
   for (int m = 0; m < kStripeMethodCount; ++m) {
     const auto method = static_cast<StripeMethod>(m);
@@ -339,6 +361,11 @@ void print_table(const std::map<std::string, double>& t) {
           get("pipeline/" + std::string(to_string(static_cast<StripeMethod>(m))) + "/" + rc.name));
     std::printf("\n");
   }
+  std::printf("%-10s", "512x256 16-bit (12-bit data)");
+  for (int m = 0; m < kStripeMethodCount; ++m)
+    std::printf(" %12.2f", get("pipeline16/" +
+                               std::string(to_string(static_cast<StripeMethod>(m))) + "/512x256"));
+  std::printf("\n");
 }
 
 }  // namespace

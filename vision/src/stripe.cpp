@@ -429,6 +429,14 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
   lane_order_.assign(w, 0);
+  // 16-bit images: I - bg is a multiple of 0.5 (bg is the mean of two
+  // pixels); up to 14-bit full scale a table of ln(k / 2) replaces the
+  // logarithm (128 KB at most).
+  if (params.full_scale_16 <= 16383.0) {
+    ln_half_lut_.assign(static_cast<std::size_t>(2.0 * params.full_scale_16) + 1, 0.0f);
+    for (std::size_t k = 1; k < ln_half_lut_.size(); ++k)
+      ln_half_lut_[k] = static_cast<float>(std::log(0.5 * static_cast<double>(k)));
+  }
   ln_lut_.assign(256, 0.0f);
   for (int k = 1; k < 256; ++k)
     ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
@@ -784,6 +792,15 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   }
 }
 
+float StripeExtractor::ln_diff16(float d) const {
+  // d >= 1 (the fit's floor); beyond the table (data above the configured
+  // full scale) the logarithm itself.
+  const float twice = 2.0f * d;
+  if (twice < static_cast<float>(ln_half_lut_.size()))
+    return ln_half_lut_[static_cast<std::size_t>(twice)];
+  return std::log(d);
+}
+
 int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
   // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
   // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
@@ -855,7 +872,8 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
       const float* lut = ln_lut_.data();
       lnd = F32xL{lut[idx[0]], lut[idx[1]], lut[idx[2]], lut[idx[3]]};
     } else {
-      for (int l = 0; l < kLanes; ++l) lnd[l] = std::log(use[l] ? d[l] : 1.0f);
+      lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
+                  ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
     }
     *w = use ? d * d : F32xL{};
     *wl = *w * lnd;
@@ -990,7 +1008,7 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         saturated = saturated || sat_i;
         const float lnd = sizeof(T) == 1
                               ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
-                              : std::log(use ? d : 1.0f);
+                              : ln_diff16(use ? d : 1.0f);
         *w = use ? d * d : 0.0f;
         *wl = *w * lnd;
         used += use ? 1 : 0;

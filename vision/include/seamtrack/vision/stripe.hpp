@@ -145,6 +145,7 @@ class StripeExtractor {
   // across the columns; the same arithmetic in the same order per column as
   // refine(), so the same result.
   int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
+  float ln_diff16(float d) const;                      // ln(d) for a 16-bit difference d >= 1
   template <typename T>
   void refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                              double scale, StripeColumns& out);
@@ -170,6 +171,7 @@ class StripeExtractor {
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
   std::vector<int> lane_order_;        // chosen columns grouped by half window
   std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = 0..255
+  std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
   std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
   int steger_radius_ = 0;
