@@ -211,7 +211,7 @@ bool solve_log_parabola(float s0, float s1, float s2, float s3, float s4, float 
   return log_parabola_centre(s0, s2, s4, det, db, dc, half_fit, x, width);
 }
 
-// Eight columns' Gaussian fits side by side (GCC/Clang vector extensions:
+// Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
 // SSE2 / AVX / NEON from the same source).
 constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
