@@ -211,6 +211,30 @@ bool solve_log_parabola(float s0, float s1, float s2, float s3, float s4, float 
   return log_parabola_centre(s0, s2, s4, det, db, dc, half_fit, x, width);
 }
 
+// The fit's moments (see log_parabola_determinants), one column (V = float)
+// or one per vector lane. The window is symmetric about the peak: the pixels
+// at +-k enter the even moments as a sum and the odd ones as a difference
+// (half the multiplications of a pixel-by-pixel sum). s0 and t0 start with
+// the peak pixel's weight and weighted logarithm.
+template <typename V>
+struct FitMoments {
+  V s0{}, s1{}, s2{}, s3{}, s4{}, t0{}, t1{}, t2{};
+  // wp, lp: weight and weighted logarithm at +k; wm, lm: at -k.
+  void add_pair(int k, V wp, V lp, V wm, V lm) {
+    const auto xk = static_cast<float>(k);
+    const float xk2 = xk * xk;
+    const V sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += xk * dif_w;
+    s2 += xk2 * sum_w;
+    s3 += xk2 * xk * dif_w;
+    s4 += xk2 * xk2 * sum_w;
+    t0 += sum_l;
+    t1 += xk * dif_l;
+    t2 += xk2 * sum_l;
+  }
+};
+
 // Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
 // SSE2 / AVX / NEON from the same source).
 constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
@@ -878,23 +902,13 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     *w = use ? d * d : F32xL{};
     *wl = *w * lnd;
   };
-  F32xL s0, t0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t1 = {}, t2 = {};
-  weigh(0, &s0, &t0);
+  FitMoments<F32xL> m;
+  weigh(0, &m.s0, &m.t0);
   for (int k = 1; k <= hmax; ++k) {
     F32xL wp, lp, wm, lm;
     weigh(k, &wp, &lp);
     weigh(-k, &wm, &lm);
-    const auto xk = static_cast<float>(k);
-    const float xk2 = xk * xk;
-    const F32xL sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
-    s0 += sum_w;
-    s1 += xk * dif_w;
-    s2 += xk2 * sum_w;
-    s3 += xk2 * xk * dif_w;
-    s4 += xk2 * xk2 * sum_w;
-    t0 += sum_l;
-    t1 += xk * dif_l;
-    t2 += xk2 * sum_l;
+    m.add_pair(k, wp, lp, wm, lm);
   }
   // The 3 x 3 solves two lanes at a time in double.
   using F64x2 = double __attribute__((vector_size(16)));
@@ -902,8 +916,8 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   for (int l = 0; l < kLanes; l += 2) {
     const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
     F64x2 de, b, c;
-    log_parabola_determinants<F64x2>(d2(s0), d2(s1), d2(s2), d2(s3), d2(s4), d2(t0), d2(t1), d2(t2),
-                                     &de, &b, &c);
+    log_parabola_determinants<F64x2>(d2(m.s0), d2(m.s1), d2(m.s2), d2(m.s3), d2(m.s4), d2(m.t0),
+                                     d2(m.t1), d2(m.t2), &de, &b, &c);
     for (int j = 0; j < 2; ++j) {
       det[l + j] = de[j];
       db[l + j] = b[j];
@@ -914,7 +928,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     float x = 0.0f, width = cand[l]->width_px;
     const int hf = half_fit;
     bool ok = used[l] >= 3 &&
-              log_parabola_centre(s0[l], s2[l], s4[l], det[l], db[l], dc[l], hf, &x, &width);
+              log_parabola_centre(m.s0[l], m.s2[l], m.s4[l], det[l], db[l], dc[l], hf, &x, &width);
     if (!ok && saturated[l]) {
       // The plateau's centroid, as refine() falls back to.
       float c0 = 0.0f, c1 = 0.0f;
@@ -1013,29 +1027,16 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         *wl = *w * lnd;
         used += use ? 1 : 0;
       };
-      // The window is symmetric about the peak: the pixels at +-x enter the
-      // even moments as a sum and the odd ones as a difference (half the
-      // multiplications of a pixel-by-pixel sum).
-      float s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0, t0 = 0, t1 = 0, t2 = 0;
-      weigh(p, &s0, &t0);
+      FitMoments<float> m;
+      weigh(p, &m.s0, &m.t0);
       for (int k = 1; k <= half_fit; ++k) {
         float wp = 0, lp = 0, wm = 0, lm = 0;
         weigh(p + k, &wp, &lp);
         weigh(p - k, &wm, &lm);
-        const auto xk = static_cast<float>(k);
-        const float xk2 = xk * xk;
-        const float sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
-        s0 += sum_w;
-        s1 += xk * dif_w;
-        s2 += xk2 * sum_w;
-        s3 += xk2 * xk * dif_w;
-        s4 += xk2 * xk2 * sum_w;
-        t0 += sum_l;
-        t1 += xk * dif_l;
-        t2 += xk2 * sum_l;
+        m.add_pair(k, wp, lp, wm, lm);
       }
-      const bool ok =
-          used >= 3 && solve_log_parabola(s0, s1, s2, s3, s4, t0, t1, t2, half_fit, &x, &width);
+      const bool ok = used >= 3 && solve_log_parabola(m.s0, m.s1, m.s2, m.s3, m.s4, m.t0, m.t1,
+                                                      m.t2, half_fit, &x, &width);
       if (!ok) {
         // A flat saturated top with too few unsaturated flank pixels: the
         // centroid of the plateau is the best estimate left.
