@@ -78,6 +78,30 @@ constexpr double kMaxUntrustedQuality = 0.3;
 // the widest gap the test data's joints have (testdata/README.md: butt gap
 // 0..0.4 mm, v_groove root gap 0..0.6 mm) plus two columns (0.05 mm).
 constexpr double kMaxGapSpecMm[4] = {0.45, 1.0, 1.0, 0.65};
+// With a search window (what tracking passes): centred on the truth's y_S
+// plus a deterministic per-frame offset of up to +-kWindowOffsetMm (the
+// frame-to-frame motion tracking leaves), half width kWindowHalfWidthMm.
+constexpr double kWindowOffsetMm = 0.3;
+constexpr double kWindowHalfWidthMm = 1.0;
+// Measurable frames reported ok (and right) with the window, per joint
+// (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
+// below the counts measured on x86-64 (session 6: gaussian butt 16/18/2,
+// lap 20/20/9, fillet 20/20/9, v_groove 19/18/7; steger 16/18/3, 20/19/7,
+// 20/20/10, 19/14/4), so that a regression in what the window recovers fails.
+constexpr int kMinWindowOk[4][3] = {{15, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
+constexpr int kMinWindowOkSteger[4][3] = {{15, 17, 2}, {19, 18, 6}, {19, 19, 9}, {18, 13, 3}};
+// Silent wrong answers with the window: 0, except on the hard butt set,
+// where one frame per method is wrong (testdata hard/001.png: its seam, a
+// 0.068 mm gap with 0.04 mm mismatch, is inside one fitted line, not a
+// candidate, and the window holds a kink (gaussian, 1.0 mm off) or a
+// dropout's hole (steger, 0.47 mm off) that stands alone there; the
+// whole-profile search had competitors for it). vision/README.md.
+constexpr int kMaxWindowWrong[4][3] = {{0, 0, 1}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+// Hard butt seam RMS with the window (the frames it recovers): gaussian
+// 38.4 um over 2 frames (one 54 um off: the gap widened by a dropout beside
+// it, within the joint's specification), steger 7.8 um: the 25 um target is
+// missed there; this guards the measured state.
+constexpr double kWindowHardButtRmsTolMm = 0.040;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 constexpr int kFirstFrame = 40;      // their frame indices: 40..51
 // Diagnosis: SEAMTRACK_VISION_FRAMES=N and SEAMTRACK_VISION_FIRST_FRAME=K
@@ -213,9 +237,9 @@ struct Stats {
 };
 
 void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, Stats& st,
-              bool verbose, const std::string& name) {
+              bool verbose, const std::string& name, const SeamWindow* window = nullptr) {
   PipelineDetail d(pipeline);
-  const SeamMeasurement m = pipeline.process(image, gt.roi, &d);
+  const SeamMeasurement m = pipeline.process(image, gt.roi, &d, window);
   ++st.frames;
   // Stripe centres (valid columns against the exact centre line, where the
   // column shows one lit point only).
@@ -327,8 +351,16 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   Pipeline pipeline(cfg);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 0; set < 3; ++set) {
-    Stats st;
+    Stats st, stw;  // without / with the search window
     int files = 0;
+    int index = 0;  // frame index in this set: the window's offset
+    const auto both = [&](const cv::Mat& img, const GroundTruth& gt, const std::string& name) {
+      evaluate(pipeline, img, gt, st, verbose, name);
+      const SeamWindow w{
+          gt.seam.p_S_mm.y() + seq(index++, 0.5772156649, 0.25, -kWindowOffsetMm, kWindowOffsetMm),
+          kWindowHalfWidthMm};
+      evaluate(pipeline, img, gt, stw, verbose, "window/" + name, &w);
+    };
     const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR) / "testdata/images" /
                          (std::string(to_string(joint)) + "_" + kSets[set]);
     std::error_code ec;
@@ -344,8 +376,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         const GroundTruth gt = load_ground_truth_json(json);
         const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
         ASSERT_FALSE(img.empty()) << png;
-        evaluate(pipeline, img, gt, st, verbose,
-                 std::string(kSets[set]) + "/" + png.filename().string());
+        both(img, gt, std::string(kSets[set]) + "/" + png.filename().string());
         ++files;
       }
     }
@@ -361,8 +392,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         cv::imwrite(base.string() + ".png", r.image);
         save_ground_truth_json(r.truth, base.string() + ".json");
       }
-      evaluate(pipeline, r.image, r.truth, st, verbose,
-               std::string(kSets[set]) + "/rendered-" + std::to_string(k));
+      both(r.image, r.truth, std::string(kSets[set]) + "/rendered-" + std::to_string(k));
     }
     std::printf(
         "[accuracy] %-8s %-5s %-8s frames %2d (files %d) | stripe rms %.4f px max %.3f px >0.5px "
@@ -373,6 +403,14 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         st.frames, files, st.stripe_rms(), st.stripe_max, st.stripe_far, st.rms_y() * 1e3,
         st.rms_z() * 1e3, st.rms_alpha_deg(), st.measurable_ok, st.measurable, st.missed, st.wrong,
         st.expect_flag, st.ok - st.measurable_ok, st.all_rms() * 1e3, st.max_untrusted_q);
+    std::printf(
+        "[accuracy-window] %-8s %-5s %-8s frames %2d | window truth %+.1f..%+.1f mm, half width "
+        "%.1f mm | seam rms y %.2f z %.2f um alpha %.3f deg (measurable ok) | ok %d/%d missed %d "
+        "wrong %d | flag-expected %d reported ok %d | untrusted max q %.3f\n",
+        std::string(to_string(joint)).c_str(), kSets[set], std::string(to_string(method)).c_str(),
+        stw.frames, -kWindowOffsetMm, kWindowOffsetMm, kWindowHalfWidthMm, stw.rms_y() * 1e3,
+        stw.rms_z() * 1e3, stw.rms_alpha_deg(), stw.measurable_ok, stw.measurable, stw.missed,
+        stw.wrong, stw.expect_flag, stw.ok - stw.measurable_ok, stw.max_untrusted_q);
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
@@ -392,6 +430,19 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
       EXPECT_GE(st.measurable_ok, steger ? kMinHardOkSteger[j] : kMinHardOk[j])
           << "hard set: fewer measurable frames reported ok than session 4";
     }
+    // With the window: no silent wrong answer (hard butt: the measured one),
+    // the seam targets, and at least as many frames ok as measured.
+    EXPECT_LE(stw.wrong, kMaxWindowWrong[j][set])
+        << kSets[set] << ": silent wrong answers with the window";
+    const double window_tol =
+        joint == JointType::kButt && set == 2 ? kWindowHardButtRmsTolMm : seam_tol;
+    EXPECT_LE(stw.rms_y(), window_tol) << kSets[set] << " with the window";
+    EXPECT_LE(stw.rms_z(), window_tol) << kSets[set] << " with the window";
+    EXPECT_LT(stw.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set] << " with the window";
+    EXPECT_GE(stw.measurable_ok, steger ? kMinWindowOkSteger[j][set] : kMinWindowOk[j][set])
+        << kSets[set] << ": fewer measurable frames ok with the window than measured";
+    EXPECT_GE(stw.measurable_ok, st.measurable_ok)
+        << kSets[set] << ": the window lost frames the whole-profile search had";
   }
 }
 

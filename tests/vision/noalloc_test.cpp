@@ -83,6 +83,8 @@ TEST(NoAllocation, SteadyStateProcessDoesNotAllocate) {
       // Warm-up call (first-touch effects are allowed), then count.
       SeamMeasurement m = pipeline.process(a, full, &detail);
       ASSERT_EQ(m.status, SeamStatus::kOk) << to_string(method);
+      // A search window around the seam (tracking), and a bad one (error path).
+      const SeamWindow window{m.p_S.y(), 1.0}, bad_window{0.0, 0.0};
       g_news = 0;
       g_counting = true;
       for (int k = 0; k < 10; ++k) {
@@ -90,6 +92,8 @@ TEST(NoAllocation, SteadyStateProcessDoesNotAllocate) {
         m = pipeline.process(b, small, &detail);
         m = pipeline.process(b, small);
         m = pipeline.process(wrong, full, &detail);  // the error path too
+        m = pipeline.process(a, full, &detail, &window);
+        m = pipeline.process(a, full, nullptr, &bad_window);
       }
       g_counting = false;
       EXPECT_EQ(g_news.load(), 0) << "method " << to_string(method) << " type " << type;

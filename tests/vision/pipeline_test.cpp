@@ -120,6 +120,12 @@ TEST(Pipeline, DarkImageIsNoLineAndBadInputIsError) {
                 .status,
             SeamStatus::kError);
   EXPECT_EQ(detail.error, FrameError::kRoiOutside);
+  // A bad search window: error, with its reason, whatever the image.
+  const SeamWindow bad{0.0, 0.0};
+  EXPECT_EQ(pipeline.process(cv::Mat(256, 512, CV_8UC1, cv::Scalar(5)), full, &detail, &bad).status,
+            SeamStatus::kError);
+  EXPECT_EQ(detail.error, FrameError::kBadWindow);
+  EXPECT_NE(std::string(to_string(detail.error)).find("window"), std::string::npos);
 }
 
 TEST(Pipeline, BadConfigurationIsRefusedWithTheReason) {

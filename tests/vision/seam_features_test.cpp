@@ -545,6 +545,80 @@ TEST(SeamQuality, AButtWithASecondCandidateGapIsAmbiguous) {
   EXPECT_NEAR(m1.p_S.y(), 1.0, kPitchMm);
 }
 
+// The same two holes under a search window (tracking's cue): centred near
+// either one, the window takes that one as the seam, alone (the other is no
+// competitor, q_unique 1); a window over neither finds no seam; a bad
+// window is an error with a reason. Fails without the window (the first
+// assertion: the pair is ambiguous there).
+TEST(SeamWindow, PicksEachOfTwoButtJunctions) {
+  constexpr double kSeamGapMm = 0.18, kHoleMm = 0.36;
+  constexpr double kSeamYMm = 1.0, kHoleYMm = -1.5;
+  constexpr double kHalfWidthMm = 1.0;
+  constexpr double kCentreOffsetMm = 0.3;  // the window need not be centred on the junction
+  auto two_holes = [](double y) -> std::optional<double> {
+    if (std::abs(y - kSeamYMm) < 0.5 * kSeamGapMm) return std::nullopt;
+    if (std::abs(y - kHoleYMm) < 0.5 * kHoleMm) return std::nullopt;
+    return 0.0;
+  };
+  const Built b = build(two_holes);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  ASSERT_EQ(measure_with(b, p).status, SeamStatus::kLowQuality);
+  for (const double y : {kSeamYMm, kHoleYMm}) {
+    for (const double off : {-kCentreOffsetMm, kCentreOffsetMm}) {
+      const SeamWindow w{y + off, kHalfWidthMm};
+      SeamFeatures f;
+      const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &w);
+      ASSERT_EQ(m.status, SeamStatus::kOk) << "window at " << w.center_y_mm << " q " << m.quality;
+      EXPECT_NEAR(m.p_S.y(), y, kPitchMm);
+      EXPECT_NEAR(m.gap_mm, y == kSeamYMm ? kSeamGapMm : kHoleMm, 2.0 * kPitchMm);
+      EXPECT_EQ(f.q_unique, 1.0) << "the junction outside the window is no competitor";
+    }
+  }
+  const SeamWindow empty{4.0, kHalfWidthMm};
+  EXPECT_EQ(measure_seam(b.profile, b.segments, LaserPlane{}, p, nullptr, &empty).status,
+            SeamStatus::kNoSeam);
+  for (const SeamWindow bad : {SeamWindow{0.0, 0.0}, SeamWindow{0.0, -1.0},
+                               SeamWindow{std::nan(""), 1.0}, SeamWindow{0.0, INFINITY}}) {
+    EXPECT_FALSE(bad.valid());
+    EXPECT_NE(bad.validate().find("search window"), std::string::npos);
+    EXPECT_EQ(measure_seam(b.profile, b.segments, LaserPlane{}, p, nullptr, &bad).status,
+              SeamStatus::kError);
+  }
+  EXPECT_TRUE(SeamWindow{}.validate().empty());
+}
+
+// Fillet: two concave corners (a W), the window picks each; the other
+// corner would otherwise tie with it. (Two of the W's four faces explain
+// half its points: q_coverage keeps either corner from being ok, so only
+// the choice is checked here.)
+TEST(SeamWindow, PicksEachOfTwoFilletCorners) {
+  constexpr double kCornerYMm = 2.0, kCornerZMm = 1.0;
+  constexpr double kHalfWidthMm = 1.0;
+  auto w_shape = [](double y) -> std::optional<double> {
+    return kCornerZMm - std::abs(std::abs(y) - kCornerYMm);
+  };
+  const Built b = build(w_shape);
+  SeamParams p;
+  p.joint = JointType::kFillet;
+  for (const double y : {-kCornerYMm, kCornerYMm}) {
+    const SeamWindow w{y + 0.2, kHalfWidthMm};
+    SeamFeatures f;
+    const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &w);
+    ASSERT_TRUE(m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality)
+        << "window at " << w.center_y_mm << ": " << to_string(m.status);
+    EXPECT_NEAR(m.p_S.y(), y, kExactTolMm);
+    EXPECT_NEAR(m.p_S.z(), kCornerZMm, kExactTolMm);
+    EXPECT_EQ(f.runner_up_ratio, 0.0) << "no competitor inside the window";
+  }
+  // Without the window the two corners compete (equal scores, but for the
+  // faces' sampled lengths: a column or two).
+  constexpr double kTieTol = 0.05;
+  SeamFeatures f;
+  measure_with(b, p, &f);
+  EXPECT_NEAR(f.runner_up_ratio, 1.0, kTieTol);
+}
+
 TEST(SeamQuality, CollinearPiecesOfAFaceGiveItsDirection) {
   // Fillet faces at +-45 deg; the -y face is cut 0.5 mm before the corner by
   // a reflection 0.3 mm off the face (12 columns): the piece at the corner

@@ -42,7 +42,8 @@ Pipeline::Pipeline(const PipelineConfig& config)
       stripe_(config_.largest_roi.width),
       profile_(config_.largest_roi.width) {}
 
-SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, PipelineDetail* detail) {
+SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, PipelineDetail* detail,
+                                  const SeamWindow* window) {
   SeamMeasurement m;
   m.joint = config_.seam.joint;
   m.status = SeamStatus::kError;
@@ -57,8 +58,10 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   }
   const Roi& big = config_.largest_roi;
   FrameError err = FrameError::kNone;
-  if (roi.width <= 0 || roi.height <= 0 || roi.x < big.x || roi.y < big.y ||
-      roi.x + roi.width > big.x + big.width || roi.y + roi.height > big.y + big.height) {
+  if (window && !window->valid()) {
+    err = FrameError::kBadWindow;
+  } else if (roi.width <= 0 || roi.height <= 0 || roi.x < big.x || roi.y < big.y ||
+             roi.x + roi.width > big.x + big.width || roi.y + roi.height > big.y + big.height) {
     err = FrameError::kRoiOutside;
   } else if (stripe.capacity() < roi.width || profile.capacity() < roi.width) {
     err = FrameError::kRoiTooLarge;  // a detail built for a smaller pipeline
@@ -77,7 +80,7 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   build_profile(stripe, table_, profile);
   segmenter_.segment(profile, segments);
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
-                                      detail ? &detail->features : nullptr);
+                                      detail ? &detail->features : nullptr, window);
   // The seam's column is where the camera sees p_S (exact projection): the
   // profile's own columns need not run monotonically in y_S near a step.
   if (seam.status == SeamStatus::kOk || seam.status == SeamStatus::kLowQuality) {

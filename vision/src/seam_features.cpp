@@ -36,6 +36,13 @@ std::string SeamParams::validate() const {
   return {};
 }
 
+std::string SeamWindow::validate() const {
+  if (!std::isfinite(center_y_mm)) return "search window centre y_S must be finite";
+  if (!(std::isfinite(half_width_mm) && half_width_mm > 0.0))
+    return "search window half width must be finite and positive (mm)";
+  return {};
+}
+
 double column_at_y(const Profile& pr, double y) {
   const int n = pr.count;
   if (n == 0) return 0.0;
@@ -316,11 +323,20 @@ void keep_best(Choice& ch, double score, int a, int b) {
 }  // namespace
 
 SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
-                             const SeamParams& p, SeamFeatures* features) {
+                             const SeamParams& p, SeamFeatures* features,
+                             const SeamWindow* window) {
   SeamMeasurement m;
   m.joint = p.joint;
   m.status = SeamStatus::kNoSeam;
   SeamFeatures f;
+  if (window && !window->valid()) {
+    m.status = SeamStatus::kError;
+    if (features) *features = f;
+    return m;
+  }
+  // The search window: a candidate whose seam point lies outside is neither
+  // the seam nor a competitor (no window: every candidate counts).
+  const auto in_window = [&](double y_mm) { return !window || window->contains(y_mm); };
   const auto S = [&](int i) -> const Segment& { return sl.seg[static_cast<std::size_t>(i)]; };
   const double parallel_tol = p.parallel_tol_deg * kDegToRad;
   const double min_face = p.min_face_angle_deg * kDegToRad;
@@ -353,6 +369,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const double step = std::abs(nrm.dot(b.centroid - a.centroid));
         const double score = p.joint == JointType::kButt ? std::max(along, step) : step;
         if (score < p.min_step_mm) return;
+        if (window) {
+          // Butt: the edges' midpoint; lap: the upper plate's edge (the
+          // inner corner lies below it along the plates' normal).
+          const Eigen::Vector2d ea = end_edge(pr, a), eb = start_edge(pr, b);
+          const double y = p.joint == JointType::kButt              ? 0.5 * (ea.x() + eb.x())
+                           : nrm.dot(a.centroid - b.centroid) > 0.0 ? ea.x()
+                                                                    : eb.x();
+          if (!in_window(y)) return;
+        }
         keep_best(ch, score, i, j);
       });
       if (!ch.found) break;
@@ -495,6 +520,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Concave corner: it lies farther from the sensor than both faces' centres.
         const Eigen::Vector2d na = normal_to_sensor(a.dir), nb = normal_to_sensor(b.dir);
         if (na.dot(x - a.centroid) > 0.02 || nb.dot(x - b.centroid) > 0.02) return;
+        if (!in_window(x.x())) return;
         keep_best(ch, ang * std::min(a.length_mm(), b.length_mm()), i, j);
       });
       if (!ch.found) break;
@@ -532,6 +558,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             continue;
           // The root lies farther from the sensor than both faces.
           if (x.y() < a.centroid.y() || x.y() < b.centroid.y()) continue;
+          if (!in_window(x.x())) continue;
           keep_best(ch, std::min(a.length_mm(), b.length_mm()), i, j);
         }
       }

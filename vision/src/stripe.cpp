@@ -41,6 +41,8 @@ std::string_view to_string(FrameError error) {
       return "ROI larger than the largest ROI the pipeline was configured for";
     case FrameError::kRoiOutside:
       return "ROI not inside the sensor image / configured region";
+    case FrameError::kBadWindow:
+      return "seam search window must be finite with a positive half width (mm)";
   }
   return "unknown error";
 }

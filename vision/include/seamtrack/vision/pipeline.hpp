@@ -14,6 +14,11 @@
 // `column` is the FULL-FRAME sub-pixel column of the seam point and whose
 // status is ok / no_line / no_seam / low_quality, or error for bad input
 // (with the reason in PipelineDetail::error when a detail is given).
+// An optional SeamWindow (y_S, mm; caller-owned, read during the call only)
+// restricts the seam search to candidates near where the seam is expected
+// (seam_features.hpp); a non-finite window or one whose half width is not
+// positive gives status error (FrameError::kBadWindow). Without a window
+// the result is exactly the windowless search's.
 //
 // Thread safety: one Pipeline per thread (it owns scratch space); the
 // caller-owned PipelineDetail must not be shared while process() runs.
@@ -61,7 +66,7 @@ class Pipeline {
   Pipeline& operator=(const Pipeline&) = delete;
 
   SeamMeasurement process(const cv::Mat& roi_image, const Roi& roi,
-                          PipelineDetail* detail = nullptr);
+                          PipelineDetail* detail = nullptr, const SeamWindow* window = nullptr);
 
   const PipelineConfig& config() const { return config_; }
   const Roi& largest_roi() const { return config_.largest_roi; }

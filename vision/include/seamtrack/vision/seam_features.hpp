@@ -42,10 +42,14 @@
 // combined by their direction uncertainties). vision/README.md gives the measured basis.
 // Below `quality_threshold` (default 0.5) the status is low_quality and the
 // result must not be trusted.
+// An optional SeamWindow (y_S, mm; the tracking prior) limits the candidates
+// to those whose seam point lies inside it; competitors outside it do not
+// lower q_unique. Without a window nothing changes.
 //
 // No allocation, no exceptions, no threads or clocks; thread safe (pure).
 #pragma once
 
+#include <cmath>
 #include <string>
 
 #include "seamtrack/core/seam.hpp"
@@ -132,12 +136,31 @@ struct SeamFeatures {
   double runner_up_ratio = 0.0;  // the runner-up candidate's score / the chosen one's (q_unique)
 };
 
+// An optional search window across the profile, in y_S (mm): while
+// tracking, the seam is looked for only near where it was (the last ok
+// frames, or the taught path). A candidate joint whose seam point (as the
+// candidate search estimates it: butt the plate edges' midpoint, lap the
+// upper plate's edge, fillet / v_groove the face lines' intersection) lies
+// farther than half_width_mm from center_y_mm is not considered, neither as
+// the seam nor as a competitor for q_unique; with no candidate inside the
+// status is no_seam. Validate with valid() (no allocation) or validate()
+// (the reason) before use.
+struct SeamWindow {
+  double center_y_mm = 0.0;    // y_S of the window's centre
+  double half_width_mm = 1.0;  // the window spans center +- this along y_S
+  bool valid() const {
+    return std::isfinite(center_y_mm) && std::isfinite(half_width_mm) && half_width_mm > 0.0;
+  }
+  bool contains(double y_mm) const { return std::abs(y_mm - center_y_mm) <= half_width_mm; }
+  std::string validate() const;  // empty when valid, else the reason
+};
+
 // Full-frame column at which the profile passes y_S = y_mm (linear
 // interpolation between the neighbouring profile points, clamped at the ends).
 double column_at_y(const Profile& profile, double y_mm);
 
 SeamMeasurement measure_seam(const Profile& profile, const SegmentList& segments,
                              const LaserPlane& plane, const SeamParams& params,
-                             SeamFeatures* features = nullptr);
+                             SeamFeatures* features = nullptr, const SeamWindow* window = nullptr);
 
 }  // namespace seamtrack::vision

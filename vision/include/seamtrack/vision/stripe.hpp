@@ -55,6 +55,7 @@ enum class FrameError : std::uint8_t {
   kSizeMismatch,  // image size differs from the ROI's size
   kRoiTooLarge,   // ROI larger than the extractor / pipeline was built for
   kRoiOutside,    // ROI not inside the sensor image or the configured region
+  kBadWindow,     // seam search window not finite or its half width not positive
 };
 std::string_view to_string(FrameError error);
 
