@@ -48,6 +48,9 @@ vision:
   stripe_method: gaussian    # centroid | gaussian | steger
   quality_threshold: 0.5
   max_gap_mm: 1.0            # the joint specification's widest gap: wider is low_quality
+  tracking:                  # search window around the last ok seam (firmware/README.md)
+    half_width_mm: 1.0       # +- mm along y_S; 0 = off (every frame searches the whole ROI)
+    max_age_frames: 25       # frames after its ok frame a window is used; then re-acquire
 
 presets:
   - {id: 1, roi: {x: 0, y: 64, width: 512, height: 128}, joint: fillet}

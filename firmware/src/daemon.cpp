@@ -187,6 +187,34 @@ struct Daemon::Impl {
   std::array<PendingAck, kConfigQueueSize> pending_acks{};
   std::size_t pending_ack_count = 0;
 
+  // Vision-thread state: tracking (config vision.tracking), per pipeline.
+  // The last ok seam's y_S, the frame it came from and the preset and ROI
+  // it was measured with.
+  struct Track {
+    bool valid = false;
+    double y_mm = 0.0;
+    std::uint64_t frame = 0;
+    std::uint16_t preset_id = 0;
+    Roi roi;
+  };
+  std::array<Track, static_cast<std::size_t>(kJointTypeCount* vision::kStripeMethodCount)> tracks{};
+
+  // The search window for a frame from its pipeline's track, or null (no
+  // track, tracking off, or the track dropped: preset or ROI changed, or
+  // older than max_age_frames: re-acquire over the whole ROI).
+  const vision::SeamWindow* tracking_window(Track& t, const FrameSlot& s,
+                                            vision::SeamWindow* window) const {
+    const TrackingConfig& tc = cfg.vision.tracking;
+    if (!tc.enabled() || !t.valid) return nullptr;
+    if (t.preset_id != s.preset_id || !(t.roi == s.roi) || s.job.frame < t.frame ||
+        s.job.frame - t.frame > static_cast<std::uint64_t>(tc.max_age_frames)) {
+      t.valid = false;
+      return nullptr;
+    }
+    *window = vision::SeamWindow{t.y_mm, tc.half_width_mm};
+    return window;
+  }
+
   std::thread trigger_thread, readout_thread, vision_thread, service_thread;
   mutable std::mutex warn_mutex;  // start-up and stop only
   std::vector<std::string> warns;
@@ -652,8 +680,14 @@ struct Daemon::Impl {
       return;
     }
     r.start_offset_ns = j.t_start_ns - j.t_rx_ns;
-    vision::Pipeline& p = *pipelines[static_cast<std::size_t>(pipeline_index(s.joint, s.method))];
-    const SeamMeasurement m = p.process(s.image, s.roi);
+    const auto pi = static_cast<std::size_t>(pipeline_index(s.joint, s.method));
+    vision::Pipeline& p = *pipelines[pi];
+    Track& track = tracks[pi];
+    vision::SeamWindow window;
+    const SeamMeasurement m =
+        p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
+    if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled())
+      track = Track{true, m.p_S.y(), j.frame, s.preset_id, s.roi};  // only ok results feed it
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

@@ -10,6 +10,9 @@ namespace seamtrack::firmware {
 
 namespace {
 
+constexpr double kMaxTrackingHalfWidthMm = 10.0;         // vision.tracking.half_width_mm
+constexpr std::int64_t kMaxTrackingAgeFrames = 100'000;  // vision.tracking.max_age_frames
+
 Roi parse_roi(const ConfigNode& n) {
   n.reject_unknown_keys({"x", "y", "width", "height"});
   Roi r;
@@ -218,7 +221,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
 
   // ---- vision ----
   if (const auto v = root.find("vision")) {
-    v->reject_unknown_keys({"joint", "stripe_method", "quality_threshold", "max_gap_mm"});
+    v->reject_unknown_keys(
+        {"joint", "stripe_method", "quality_threshold", "max_gap_mm", "tracking"});
     if (const auto j = v->find("joint")) c.vision.joint = joint_from(*j);
     if (const auto m = v->find("stripe_method")) c.vision.method = method_from(*m);
     c.vision.quality_threshold = v->get_double("quality_threshold", c.vision.quality_threshold);
@@ -228,6 +232,22 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     c.vision.max_gap_mm = v->get_double("max_gap_mm", c.vision.max_gap_mm);
     if (!(c.vision.max_gap_mm > 0.0 && c.vision.max_gap_mm <= 50.0)) {
       v->at("max_gap_mm").fail("must be in (0, 50] mm (the joint's widest gap)");
+    }
+    if (const auto t = v->find("tracking")) {
+      if (!t->is_map()) t->fail("expected a map {half_width_mm, max_age_frames}");
+      t->reject_unknown_keys({"half_width_mm", "max_age_frames"});
+      TrackingConfig& tr = c.vision.tracking;
+      tr.half_width_mm = t->get_double("half_width_mm", tr.half_width_mm);
+      if (!(std::isfinite(tr.half_width_mm) && tr.half_width_mm >= 0.0 &&
+            tr.half_width_mm <= kMaxTrackingHalfWidthMm)) {
+        t->at("half_width_mm")
+            .fail("must be in [0, 10] mm (0: tracking off; the field of view is 13 mm wide)");
+      }
+      const std::int64_t age = t->get_int("max_age_frames", tr.max_age_frames);
+      if (age < 1 || age > kMaxTrackingAgeFrames) {
+        t->at("max_age_frames").fail("must be in 1..100000 frames");
+      }
+      tr.max_age_frames = static_cast<int>(age);
     }
   }
 

@@ -29,6 +29,14 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
   EXPECT_EQ(c.camera.roi, c.sensor.roi);
   EXPECT_EQ(c.frame_buffers, 4);
   EXPECT_EQ(c.vision.max_gap_mm, vision::SeamParams{}.max_gap_mm);
+  EXPECT_EQ(c.vision.tracking.half_width_mm, 1.0);  // tracking on by default
+  EXPECT_EQ(c.vision.tracking.max_age_frames, 25);
+  const DaemonConfig t = config_from_yaml(
+      std::string(kGood) + "vision: {tracking: {half_width_mm: 0.6, max_age_frames: 50}}\n");
+  EXPECT_EQ(t.vision.tracking.half_width_mm, 0.6);
+  EXPECT_EQ(t.vision.tracking.max_age_frames, 50);
+  EXPECT_FALSE(config_from_yaml(std::string(kGood) + "vision: {tracking: {half_width_mm: 0}}\n")
+                   .vision.tracking.enabled());
 }
 
 TEST(DaemonConfig, ReadsTheJointSpecificationsWidestGap) {
@@ -101,6 +109,16 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
        "vision.stripe_method", "steger"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {max_gap_mm: 0}\n", "vision.max_gap_mm",
        "(0, 50]"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {half_width_mm: -1}}\n",
+       "vision.tracking.half_width_mm", "[0, 10] mm"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {half_width_mm: .nan}}\n",
+       "vision.tracking.half_width_mm", "finite"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {max_age_frames: 0}}\n",
+       "vision.tracking.max_age_frames", "1..100000"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {window: 1}}\n",
+       "vision.tracking", "window"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: 1.0}\n", "vision.tracking",
+       "expected a map"},
       {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 0}]\n", "presets[0].id",
        "1..65535"},
       {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 2}, {id: 2}]\n", "presets[1].id",

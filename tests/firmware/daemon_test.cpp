@@ -35,10 +35,14 @@ constexpr double kWeavePeriodS = 0.05;
 constexpr double kSeamYToleranceMm = 0.05;
 constexpr double kMinOkFraction = 0.99;
 
+// Tracking off: this weave moves the seam up to 1.0 mm per 4 ms frame,
+// as far as the default search window reaches (vision.tracking; the
+// Tracking tests below cover it).
 std::string virtual_sim_yaml(int roi_y, int roi_h) {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], "
          "receive_buffer_bytes: 4194304}\n"
          "realtime: {policy: off}\n"
+         "vision: {tracking: {half_width_mm: 0}}\n"
          "camera:\n"
          "  backend: sim\n"
          "  roi: {x: 0, y: " +

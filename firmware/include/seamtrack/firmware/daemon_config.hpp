@@ -55,6 +55,18 @@ struct Preset {
   std::optional<vision::StripeMethod> method;
 };
 
+// Tracking mode (vision.tracking): per pipeline (joint type, stripe method)
+// the last ok seam's y_S is kept; while it is at most max_age_frames frames
+// old (camera frames, whatever their results) the seam is looked for only
+// within +- half_width_mm of it (vision::SeamWindow). Only ok results feed
+// it; a preset or ROI change drops it, and so does its age: the next frame
+// searches the whole ROI again (re-acquisition). half_width_mm 0: off.
+struct TrackingConfig {
+  double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
+  int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
+  bool enabled() const { return half_width_mm > 0.0; }
+};
+
 struct VisionConfig {
   JointType joint = JointType::kButt;
   vision::StripeMethod method = vision::StripeMethod::kGaussian;
@@ -63,6 +75,7 @@ struct VisionConfig {
   // wider measured gap is taken for a dropout beside the gap and reported
   // low_quality (vision::SeamParams::max_gap_mm).
   double max_gap_mm = 1.0;
+  TrackingConfig tracking;
 };
 
 struct DaemonConfig {

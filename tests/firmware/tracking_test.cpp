@@ -1,0 +1,148 @@
+// The daemon's tracking mode (vision.tracking): after an ok frame the seam is
+// looked for only near the last ok seam's y_S, so a second junction elsewhere
+// (a dropout's hole on a plate) no longer makes the frame ambiguous; the
+// window is dropped when it is older than max_age_frames (re-acquisition over
+// the whole ROI) and on a preset change. Replayed images, rendered here.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+#include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/vision/render.hpp"
+#include "seamtrack/vision/workpiece.hpp"
+#include "test_support.hpp"
+
+namespace seamtrack::firmware::test {
+namespace {
+
+using net::ResultStatus;
+
+constexpr double kSeamYMm = -1.5;       // y_S of the seam at first
+constexpr double kMovedSeamYMm = 2.5;   // ... after it jumps (4 mm: outside the window)
+constexpr double kHoleOffsetMm = 3.0;   // a dropout's hole this far from the seam, on a plate
+constexpr double kHoleWidthMm = 0.5;    // wider than the seam's gap: it wins without a window
+constexpr double kSeamGapMm = 0.2;      // the butt joint's gap
+constexpr double kSeamZMm = 0.0;        // depth of the plates' surface at the seam
+constexpr double kSeamYTolMm = 0.05;    // vision's accuracy on these clean frames, with margin
+constexpr int kMaxAgeFrames = 2;        // the test's vision.tracking.max_age_frames
+constexpr std::uint16_t kPresetId = 5;  // a preset with the default ROI
+
+cv::Mat render_butt(const SensorModel& sensor, double seam_y_mm) {
+  vision::Scenario sc;
+  sc.name = "tracking";
+  sc.workpiece.joint = JointType::kButt;
+  sc.workpiece.gap_mm = kSeamGapMm;
+  sc.placement.T_B_W =
+      vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, seam_y_mm, kSeamZMm), 0.0);
+  return vision::render(sensor, sc).image;
+}
+
+// Blanks the stripe's columns over y_S in hole_y_mm +- kHoleWidthMm / 2 (a dropout).
+cv::Mat with_hole(const SensorModel& sensor, cv::Mat image, double hole_y_mm) {
+  const auto a = sensor.project_S(Eigen::Vector3d(0.0, hole_y_mm - 0.5 * kHoleWidthMm, kSeamZMm));
+  const auto b = sensor.project_S(Eigen::Vector3d(0.0, hole_y_mm + 0.5 * kHoleWidthMm, kSeamZMm));
+  if (!a || !b) throw std::runtime_error("hole outside the image");
+  const int c0 = static_cast<int>(std::floor(std::min(a->x(), b->x())));
+  const int c1 = static_cast<int>(std::ceil(std::max(a->x(), b->x())));
+  image.colRange(std::max(0, c0), std::min(image.cols, c1 + 1)).setTo(cv::Scalar(0));
+  return image;
+}
+
+struct Frame {
+  const char* file;
+  std::uint16_t preset;
+};
+
+// Writes the replay folder: one frame per trigger, in this order.
+//   0 seam            the seam alone: ok, starts the track
+//   1 seam + hole     two junctions: ok at the seam with the window only
+//   2..4 moved seam   outside the window: no seam while the track is young,
+//                     then (age > max_age) re-acquired over the whole ROI
+//   5 moved + hole    tracked at the moved seam
+//   6 moved + hole    the same with a preset: the track is dropped
+std::filesystem::path write_frames(const SensorModel& sensor) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / "tracking_frames";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const cv::Mat seam = render_butt(sensor, kSeamYMm);
+  const cv::Mat moved = render_butt(sensor, kMovedSeamYMm);
+  const cv::Mat two = with_hole(sensor, seam.clone(), kSeamYMm + kHoleOffsetMm);
+  const cv::Mat moved_two = with_hole(sensor, moved.clone(), kMovedSeamYMm - kHoleOffsetMm);
+  const cv::Mat* order[] = {&seam, &two, &moved, &moved, &moved, &moved_two, &moved_two};
+  for (int i = 0; i < 7; ++i)
+    cv::imwrite((dir / ("frame" + std::to_string(i) + ".png")).string(), *order[i]);
+  return dir;
+}
+
+std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm) {
+  return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
+         "realtime: {policy: off}\n"
+         "camera:\n"
+         "  backend: replay\n"
+         "  replay: {folder: " +
+         dir.string() +
+         ", pace: virtual, loop: false}\n"
+         "vision: {tracking: {half_width_mm: " +
+         std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(kMaxAgeFrames) +
+         "}}\n"
+         "presets: [{id: " +
+         std::to_string(kPresetId) + ", roi: {x: 0, y: 0, width: 512, height: 256}}]\n";
+}
+
+std::vector<net::Result> run(const DaemonConfig& cfg) {
+  Daemon d(cfg);
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  std::vector<net::Result> out;
+  for (int k = 0; k < 7; ++k) {
+    const std::uint16_t preset = k == 6 ? kPresetId : 0;
+    if (!robot.trigger(static_cast<std::uint32_t>(k + 1), k, preset)) break;
+    const auto r = robot.receive<net::Result>();
+    if (!r) break;
+    out.push_back(*r);
+  }
+  d.stop();
+  return out;
+}
+
+bool ok_at(const net::Result& r, double y_mm) {
+  return r.status == static_cast<std::uint8_t>(ResultStatus::kOk) &&
+         std::abs(r.p_S_mm[1] - y_mm) < kSeamYTolMm;
+}
+
+TEST(Tracking, TheWindowPicksTheSeamDropsWhenOldAndOnAPresetChange) {
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = write_frames(probe.sensor);
+
+  // Given tracking on (window +- 1 mm, max age 2 frames),
+  const std::vector<net::Result> on = run(config_from_yaml(replay_yaml(dir, 1.0)));
+  ASSERT_EQ(on.size(), 7u);
+  // the lone seam is found and starts the track,
+  EXPECT_TRUE(ok_at(on[0], kSeamYMm)) << "status " << int(on[0].status) << " y " << on[0].p_S_mm[1];
+  // then with a wider hole elsewhere the window takes the seam, ok,
+  EXPECT_TRUE(ok_at(on[1], kSeamYMm)) << "status " << int(on[1].status) << " y " << on[1].p_S_mm[1];
+  // a seam that jumped out of the window is not found while the track is young,
+  EXPECT_EQ(on[2].status, static_cast<std::uint8_t>(ResultStatus::kNoSeam));
+  EXPECT_EQ(on[3].status, static_cast<std::uint8_t>(ResultStatus::kNoSeam));
+  // and is re-acquired over the whole ROI once the track is older than max_age,
+  EXPECT_TRUE(ok_at(on[4], kMovedSeamYMm)) << "status " << int(on[4].status);
+  // the new track then picks the moved seam beside another hole,
+  EXPECT_TRUE(ok_at(on[5], kMovedSeamYMm)) << "status " << int(on[5].status);
+  // and a preset change drops it: the same frame is ambiguous again.
+  EXPECT_EQ(on[6].preset_id, kPresetId);
+  EXPECT_NE(on[6].status, static_cast<std::uint8_t>(ResultStatus::kOk));
+
+  // Without tracking the frames with two junctions are not ok (the hole,
+  // wider than the seam's gap, makes them ambiguous), and the moved seam is
+  // found at once.
+  const std::vector<net::Result> off = run(config_from_yaml(replay_yaml(dir, 0.0)));
+  ASSERT_EQ(off.size(), 7u);
+  EXPECT_TRUE(ok_at(off[0], kSeamYMm));
+  EXPECT_NE(off[1].status, static_cast<std::uint8_t>(ResultStatus::kOk));
+  EXPECT_TRUE(ok_at(off[2], kMovedSeamYMm));
+  EXPECT_NE(off[5].status, static_cast<std::uint8_t>(ResultStatus::kOk));
+}
+
+}  // namespace
+}  // namespace seamtrack::firmware::test
