@@ -45,8 +45,13 @@ std::string fmt(double v, int precision = 3) {
 }
 
 std::string fmt_vec(const Eigen::Vector3d& v, int precision = 3) {
-  return "[" + fmt(v.x(), precision) + ", " + fmt(v.y(), precision) + ", " + fmt(v.z(), precision) +
-         "]";
+  // One stream, not "[" + std::string&&: GCC 12 at -O3 warns a false
+  // -Wrestrict on that operator+ (and warnings are errors here).
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(precision);
+  os << '[' << v.x() << ", " << v.y() << ", " << v.z() << ']';
+  return os.str();
 }
 
 std::string name_of(const std::string& label, std::size_t index) {
