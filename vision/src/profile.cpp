@@ -45,6 +45,10 @@ std::string SegmentParams::validate() const {
   if (!pos(split_tol_mm)) return "split_tol_mm must be positive";
   if (!pos(merge_rms_mm) || !pos(merge_max_mm))
     return "merge_rms_mm and merge_max_mm must be positive";
+  if (!(std::isfinite(merge_rms_ratio) && merge_rms_ratio >= 1.0))
+    return "merge_rms_ratio must be at least 1";
+  if (!(std::isfinite(merge_rms_floor_mm) && merge_rms_floor_mm >= 0.0))
+    return "merge_rms_floor_mm must not be negative";
   if (min_points < 2) return "min_points must be at least 2";
   if (!pos(max_jump_mm)) return "max_jump_mm must be positive";
   if (max_gap_columns < 0) return "max_gap_columns must not be negative";
@@ -217,6 +221,12 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       }
       Segment u = fit_masked(pr, a.first, b.last, mask);
       if (u.rms_mm > params_.merge_rms_mm || u.max_dev_mm > params_.merge_max_mm) continue;
+      // One line must fit about as well as the two pieces do alone.
+      const double na = a.points(), nb = b.points();
+      const double pooled =
+          std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
+      if (u.rms_mm > std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
+        continue;
       u.chain = a.chain;
       out.seg[static_cast<std::size_t>(i)] = u;
       for (int k = i + 1; k + 1 < out.count; ++k)
@@ -224,6 +234,41 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       --out.count;
       merged = true;
     }
+  }
+
+  // 3b. A hole of missing columns inside one segment (kept in its chain:
+  // speckle darkens a few columns of a plate) may be a narrow butt gap
+  // whose mismatch is below split_tol_mm: split there when the two sides,
+  // each at least min_points long, fit far better apart (the merge test
+  // above, the other way round).
+  for (int i = 0; i < out.count && out.count < kMaxSegments; ++i) {
+    const Segment s = out.seg[static_cast<std::size_t>(i)];
+    int best_k = -1;
+    float widest = 0.0f;
+    for (int k = s.first + params_.min_points - 1; k + params_.min_points <= s.last; ++k) {
+      const float hole = pr.column[static_cast<std::size_t>(k + 1)] -
+                         pr.column[static_cast<std::size_t>(k)] - 1.0f;
+      if (hole >= 1.0f && hole > widest && mask[k] && mask[k + 1]) {
+        widest = hole;
+        best_k = k;
+      }
+    }
+    if (best_k < 0) continue;
+    Segment a = fit_masked(pr, s.first, best_k, mask);
+    Segment b = fit_masked(pr, best_k + 1, s.last, mask);
+    const double na = a.points(), nb = b.points();
+    const double pooled =
+        std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
+    if (s.rms_mm <= std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
+      continue;
+    a.chain = s.chain;
+    b.chain = s.chain;
+    for (int k = out.count; k > i + 1; --k)
+      out.seg[static_cast<std::size_t>(k)] = out.seg[static_cast<std::size_t>(k - 1)];
+    out.seg[static_cast<std::size_t>(i)] = a;
+    out.seg[static_cast<std::size_t>(i + 1)] = b;
+    ++out.count;
+    --i;  // the left part may hold another hole
   }
 
   // 4. Move each boundary between neighbours of one chain to where the two

@@ -9,7 +9,7 @@
 //     farthest from the chord while that distance exceeds `split_tol_mm`);
 //  3. pieces with fewer than `min_points` points are outliers (spatter, edge
 //     glints) and dropped; neighbours in one chain are merged while a single
-//     line fits both within tolerance;
+//     line fits both within tolerance and about as well as each alone;
 //  4. least-squares refinement: the boundary between two neighbouring
 //     segments moves to where the two total-least-squares lines explain the
 //     points best, and the lines are refitted.
@@ -125,10 +125,17 @@ struct SegmentList {
 struct SegmentParams {
   double split_tol_mm = 0.06;   // split where a point lies farther than this from the chord
   double merge_rms_mm = 0.025;  // neighbours merge when one line fits both this well...
-  double merge_max_mm = 0.08;   // ...and no point lies farther than this
-  int min_points = 6;           // shorter pieces are outliers
-  double max_jump_mm = 0.25;    // a larger step between consecutive points starts a new chain
-  int max_gap_columns = 3;      // more missing columns than this start a new chain
+  double merge_max_mm = 0.08;   // ...and no point lies farther than this...
+  // ...and the merged line's RMS is at most merge_rms_ratio times the two
+  // pieces' pooled RMS, or at most merge_rms_floor_mm: a step or kink
+  // smaller than merge_max_mm (a butt joint's 0.04 mm mismatch across a gap
+  // of a few columns) stays two lines where the pieces themselves are
+  // straight far beyond it, while pieces of one noisy line still merge.
+  double merge_rms_ratio = 2.0;
+  double merge_rms_floor_mm = 0.004;
+  int min_points = 6;         // shorter pieces are outliers
+  double max_jump_mm = 0.25;  // a larger step between consecutive points starts a new chain
+  int max_gap_columns = 3;    // more missing columns than this start a new chain
   int refine_iterations = 2;
 
   std::string validate() const;  // empty when valid, else the reason

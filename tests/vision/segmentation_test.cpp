@@ -1,0 +1,99 @@
+// Segmentation at holes and steps smaller than the split tolerance: a
+// narrow butt gap with a small mismatch stays two plates, one noisy plate
+// with speckle holes stays one line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <optional>
+#include <random>
+
+#include "seamtrack/vision/profile.hpp"
+#include "seamtrack/vision/seam_features.hpp"
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+constexpr double kPitchMm = 0.025;    // one column, y
+constexpr double kStepMm = 0.04;      // below split_tol_mm (0.06) and merge_max_mm (0.08)
+constexpr double kNoiseMm = 0.010;    // the noisy set's plate scatter
+constexpr double kEdgeTolMm = 0.02;   // a plate edge within one column
+constexpr double kStepTolMm = 0.005;  // mismatch from two exact plates
+
+// z(y) sampled every column for y in [-6, 6); nullopt leaves a hole.
+Profile sample(double (*z)(double), bool (*hole)(double), double noise, unsigned seed) {
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int i = 0; i < 480; ++i) {
+    const double y = -6.0 + i * kPitchMm;
+    if (hole(y)) continue;
+    pts.emplace_back(y, z(y) + noise * n(rng));
+    cols.push_back(static_cast<float>(i + 16));
+  }
+  return test::make_profile(pts, cols);
+}
+
+// Three missing columns around y = 0 (y = -0.025, 0, 0.025): a gap of about
+// 0.08 mm between the plates' last and first samples at -0.05 and 0.05.
+bool gap_at_zero(double y) {
+  return y > -0.03 && y < 0.03;
+}
+double stepped(double y) {
+  return y < 0.0 ? 0.0 : kStepMm;
+}
+double flat(double) {
+  return 0.0;
+}
+
+TEST(Segmentation, HoleWithASmallStepSplitsIntoTwoPlates) {
+  const Profile pr = sample(stepped, gap_at_zero, 0.0, 1);
+  Segmenter seg(SegmentParams{}, 512);
+  SegmentList sl;
+  ASSERT_EQ(seg.segment(pr, sl), 2);
+  EXPECT_NEAR(sl.seg[0].end.x(), -0.05, kEdgeTolMm);
+  EXPECT_NEAR(sl.seg[1].start.x(), 0.05, kEdgeTolMm);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement m = measure_seam(pr, sl, LaserPlane{}, p);
+  ASSERT_EQ(m.status, SeamStatus::kOk);
+  EXPECT_NEAR(m.p_S.y(), 0.0, kEdgeTolMm);
+  EXPECT_NEAR(std::abs(m.mismatch_mm), kStepMm, kStepTolMm);
+}
+
+TEST(Segmentation, SpeckleHolesInOneNoisyPlateDoNotSplitIt) {
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    const Profile pr = sample(flat, gap_at_zero, kNoiseMm, seed);  // hole: 3 columns
+    Segmenter seg(SegmentParams{}, 512);
+    SegmentList sl;
+    EXPECT_EQ(seg.segment(pr, sl), 1) << "seed " << seed;
+  }
+}
+
+TEST(Segmentation, MergeNeedsOneLineToFitAboutAsWellAsTheTwoPieces) {
+  // The same step with no hole: the chord test alone keeps it one line (the
+  // step is below split_tol_mm), the merge test cannot see it; with the
+  // ratio check off (a huge floor) the hole split is off too.
+  SegmentParams loose;
+  loose.merge_rms_floor_mm = 1.0;
+  const Profile pr = sample(stepped, gap_at_zero, 0.0, 1);
+  Segmenter seg(loose, 512);
+  SegmentList sl;
+  EXPECT_EQ(seg.segment(pr, sl), 1);
+}
+
+TEST(Segmentation, RejectsBadMergeRatioAndFloor) {
+  SegmentParams p;
+  p.merge_rms_ratio = 0.5;
+  EXPECT_NE(p.validate().find("merge_rms_ratio"), std::string::npos);
+  p = SegmentParams{};
+  p.merge_rms_floor_mm = -1.0;
+  EXPECT_NE(p.validate().find("merge_rms_floor_mm"), std::string::npos);
+  p = SegmentParams{};
+  p.merge_rms_ratio = std::nan("");
+  EXPECT_FALSE(p.validate().empty());
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
