@@ -568,7 +568,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
-      intersect(a.centroid, a.dir, b.centroid, b.dir, &x);
+      // The faces differ by at least min_face_angle_deg, so they do cross;
+      // a pair that does not is no groove.
+      if (!intersect(a.centroid, a.dir, b.centroid, b.dir, &x)) break;
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       edge_a = end_edge(pr, a);
       edge_b = start_edge(pr, b);
