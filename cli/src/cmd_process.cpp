@@ -2,7 +2,7 @@
 //
 //   seamtrack process --sensor FILE [--joint TYPE] [--method M] IMAGE...|DIR
 //                     [--stripe-csv FILE] [--overlay DIR] [--roi X,Y,W,H] [--bit-depth N]
-//                     [--max-gap MM]
+//                     [--max-gap MM] [--window Y,HALF]
 //
 // Prints one JSON object per image and line (DESIGN.md section 5): file,
 // status, p_S_mm, alpha_rad, gap_mm, mismatch_mm, quality, column (full-frame
@@ -15,8 +15,9 @@
 // (NNN.json next to NNN.png, as the renderer writes), else the sensor
 // model's roi. The full scale of a 16-bit image: --bit-depth, else the
 // sidecar's "bit_depth", else 12 bit when no pixel exceeds 4095 and 16 bit
-// otherwise. A missing, unreadable or wrong-sized image gives status error
-// for that file; the others are still processed; the exit status is 1 when
+// otherwise. --window Y,HALF: look for the seam only within y_S = Y +- HALF
+// mm (vision::SeamWindow, what the daemon's tracking passes). A missing, unreadable or wrong-sized
+// image gives status error for that file; the others are still processed; the exit status is 1 when
 // any file failed, 2 for bad usage (sensor model, options), else 0.
 #include <algorithm>
 #include <cstdio>
@@ -55,6 +56,7 @@ struct Options {
   std::string roi;
   int bit_depth = 0;
   double max_gap_mm = vision::SeamParams{}.max_gap_mm;
+  std::string window;  // "Y,HALF" (mm), empty: none
 };
 
 bool is_image(const fs::path& p) {
@@ -234,6 +236,22 @@ int run(const Options& o) {
       return 2;
     }
   }
+  std::optional<vision::SeamWindow> window;
+  if (!o.window.empty()) {
+    vision::SeamWindow w;
+    char comma = 0;
+    std::istringstream is(o.window);
+    std::string rest;
+    const bool parsed =
+        (is >> w.center_y_mm >> comma >> w.half_width_mm) && comma == ',' && !(is >> rest);
+    const std::string why = parsed ? w.validate() : "expected Y,HALF in mm";
+    if (!why.empty()) {
+      std::fprintf(stderr, "seamtrack process: --window: '%s': %s\n", o.window.c_str(),
+                   why.c_str());
+      return 2;
+    }
+    window = w;
+  }
   if (!(o.max_gap_mm > 0.0 && o.max_gap_mm <= 50.0)) {
     std::fprintf(stderr, "seamtrack process: --max-gap must be in (0, 50] mm, got %g\n",
                  o.max_gap_mm);
@@ -338,7 +356,7 @@ int run(const Options& o) {
       Pipeline& p = pipeline_for(full_scale);
       detail = std::make_unique<PipelineDetail>(p);
       detail_ptr = detail.get();
-      m = p.process(img, roi, detail_ptr);
+      m = p.process(img, roi, detail_ptr, window ? &*window : nullptr);
       if (m.status == SeamStatus::kError) error = std::string(vision::to_string(detail->error));
       valid_columns = detail->stripe.valid_count;
     }
@@ -413,6 +431,8 @@ void setup_process(CLI::App& app) {
   cmd->add_option("--max-gap", o.max_gap_mm,
                   "the joint's widest butt / root gap, mm: a wider one is low_quality")
       ->capture_default_str();
+  cmd->add_option("--window", o.window,
+                  "search window Y,HALF (mm, y_S): the seam only within Y +- HALF (tracking)");
   cmd->add_option("--bit-depth", o.bit_depth,
                   "bits of 16-bit images (default: sidecar JSON, else 12 or 16)");
   cmd->add_option("IMAGES", o.inputs, "image files or directories of images")->required();
