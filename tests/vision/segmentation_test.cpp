@@ -62,6 +62,23 @@ TEST(Segmentation, HoleWithASmallStepSplitsIntoTwoPlates) {
   EXPECT_NEAR(std::abs(m.mismatch_mm), kStepMm, kStepTolMm);
 }
 
+bool no_hole(double) {
+  return false;
+}
+double bowed(double y) {
+  return kStepMm * (1.0 - (y / 6.0) * (y / 6.0));
+}  // 0.04 mm bow
+
+TEST(Segmentation, AStepWithoutAHoleSplitsABowDoesNot) {
+  Segmenter seg(SegmentParams{}, 512);
+  SegmentList sl;
+  // A zero-gap butt with a mismatch below split_tol_mm: two plates.
+  ASSERT_EQ(seg.segment(sample(stepped, no_hole, 0.0, 1), sl), 2);
+  EXPECT_NEAR(sl.seg[0].end.x(), -0.025, kEdgeTolMm);
+  // A plate bowed as much: its halves meet, one line (q_fit sees the bow).
+  EXPECT_EQ(seg.segment(sample(bowed, no_hole, 0.0, 1), sl), 1);
+}
+
 TEST(Segmentation, SpeckleHolesInOneNoisyPlateDoNotSplitIt) {
   for (unsigned seed = 1; seed <= 20; ++seed) {
     const Profile pr = sample(flat, gap_at_zero, kNoiseMm, seed);  // hole: 3 columns

@@ -56,6 +56,28 @@ std::string SegmentParams::validate() const {
   return {};
 }
 
+// Running sums of points for a total-least-squares fit of any range.
+void Segmenter::Moments::add(const Eigen::Vector2d& q) {
+  ++n;
+  sy += q.x();
+  sz += q.y();
+  syy += q.x() * q.x();
+  szz += q.y() * q.y();
+  syz += q.x() * q.y();
+}
+Segmenter::Moments Segmenter::Moments::minus(const Moments& o) const {
+  return {n - o.n, sy - o.sy, sz - o.sz, syy - o.syy, szz - o.szz, syz - o.syz};
+}
+// Sum of squared perpendicular residuals of the TLS line: the scatter
+// matrix's smaller eigenvalue.
+double Segmenter::Moments::sse() const {
+  if (n < 2) return 0.0;
+  const double cyy = syy - sy * sy / n, czz = szz - sz * sz / n, cyz = syz - sy * sz / n;
+  const double half_tr = 0.5 * (cyy + czz);
+  const double disc = std::sqrt(0.25 * (cyy - czz) * (cyy - czz) + cyz * cyz);
+  return std::max(0.0, half_tr - disc);
+}
+
 namespace {
 
 // TLS fit over the points of [first, last] whose mask is set (all if null).
@@ -122,6 +144,7 @@ Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params
   if (const std::string e = params.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
   stack_.assign(static_cast<std::size_t>(std::max(capacity, 1)) * 2 + 8, {0, 0});
+  prefix_.assign(static_cast<std::size_t>(std::max(capacity, 1)) + 1, Moments{});
   mask_.assign(static_cast<std::size_t>(std::max(capacity, 1)), 1);
 }
 
@@ -236,31 +259,45 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     }
   }
 
-  // 3b. A hole of missing columns inside one segment (kept in its chain:
-  // speckle darkens a few columns of a plate) may be a narrow butt gap
-  // whose mismatch is below split_tol_mm: split there when the two sides,
-  // each at least min_points long, fit far better apart (the merge test
+  // 3b. A step below split_tol_mm (a narrow butt gap's mismatch of 0.04 mm;
+  // the chord test cannot see it under a few columns of hole):
+  // split a segment at its best two-line split where the two sides, each
+  // at least min_points inliers, fit far better apart (the merge test
   // above, the other way round).
   for (int i = 0; i < out.count && out.count < kMaxSegments; ++i) {
     const Segment s = out.seg[static_cast<std::size_t>(i)];
+    const int len = s.last - s.first + 1;
+    if (len < 2 * params_.min_points) continue;
+    Moments* pre = prefix_.data();
+    pre[0] = Moments{};
+    for (int k = 0; k < len; ++k) {
+      pre[k + 1] = pre[k];
+      if (mask[s.first + k]) pre[k + 1].add(pr.yz(s.first + k));
+    }
+    const Moments& all = pre[len];
     int best_k = -1;
-    float widest = 0.0f;
-    for (int k = s.first + params_.min_points - 1; k + params_.min_points <= s.last; ++k) {
-      const float hole = pr.column[static_cast<std::size_t>(k + 1)] -
-                         pr.column[static_cast<std::size_t>(k)] - 1.0f;
-      if (hole >= 1.0f && hole > widest && mask[k] && mask[k + 1]) {
-        widest = hole;
-        best_k = k;
+    double best = 0.0;
+    for (int k = 1; k < len; ++k) {
+      const Moments right = all.minus(pre[k]);
+      if (pre[k].n < params_.min_points || right.n < params_.min_points) continue;
+      const double cost = pre[k].sse() + right.sse();
+      if (best_k < 0 || cost < best) {
+        best = cost;
+        best_k = s.first + k - 1;
       }
     }
     if (best_k < 0) continue;
+    const double whole_rms = std::sqrt(all.sse() / all.n);
+    const double pooled = std::sqrt(best / all.n);
+    if (whole_rms <= std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
+      continue;
     Segment a = fit_masked(pr, s.first, best_k, mask);
     Segment b = fit_masked(pr, best_k + 1, s.last, mask);
-    const double na = a.points(), nb = b.points();
-    const double pooled =
-        std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
-    if (s.rms_mm <= std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
-      continue;
+    // A step, not a bend: where they meet, the two lines stand apart by more
+    // than the whole line's RMS (a bowed plate's halves meet; its bow is for
+    // q_fit to see).
+    const double offset = 0.5 * (std::abs(b.distance(a.end)) + std::abs(a.distance(b.start)));
+    if (offset < whole_rms) continue;
     a.chain = s.chain;
     b.chain = s.chain;
     for (int k = out.count; k > i + 1; --k)
@@ -268,7 +305,7 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     out.seg[static_cast<std::size_t>(i)] = a;
     out.seg[static_cast<std::size_t>(i + 1)] = b;
     ++out.count;
-    --i;  // the left part may hold another hole
+    --i;  // either part may hold another step
   }
 
   // 4. Move each boundary between neighbours of one chain to where the two

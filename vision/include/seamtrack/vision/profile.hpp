@@ -157,7 +157,15 @@ class Segmenter {
 
  private:
   SegmentParams params_;
+  struct Moments {
+    int n = 0;
+    double sy = 0.0, sz = 0.0, syy = 0.0, szz = 0.0, syz = 0.0;
+    void add(const Eigen::Vector2d& q);
+    Moments minus(const Moments& o) const;
+    double sse() const;
+  };
   std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
+  std::vector<Moments> prefix_;            // step 3b's running sums
   std::vector<std::uint8_t> mask_;
 };
 
