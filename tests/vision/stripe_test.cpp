@@ -155,6 +155,46 @@ TEST(Stripe, RowsAndColumnsAreFullFrameForAnRoi) {
   EXPECT_NEAR(out.row_px[10], 90.25, kNoiseFreeTolPx);
 }
 
+// A line running off the ROI's last row: where the edge cuts it, its
+// centre would be pulled inwards, so those columns are invalid; every
+// column kept is exact. With the margin off they are kept, biased.
+TEST(Stripe, ALineTheRoiEdgeCutsIsInvalidNotBiased) {
+  constexpr int kW = 200, kH = 64;
+  constexpr double kSlopePxPerCol = 0.065;  // from row 50 to row 63 over the ROI
+  std::vector<std::optional<double>> centres;
+  for (int c = 0; c < kW; ++c) centres.emplace_back(50.0 + kSlopePxPerCol * c);
+  StripeSpec spec;
+  spec.sigma_px = 1.3;  // FWHM 3.06 rows
+  const cv::Mat img = stripe_image(kW, kH, centres, spec);
+  for (const StripeMethod method : {StripeMethod::kGaussian, StripeMethod::kSteger}) {
+    StripeParams params;
+    params.method = method;
+    StripeExtractor ex(params, kW, kH);
+    StripeColumns out(kW);
+    ASSERT_EQ(ex.extract(img, Roi{0, 0, kW, kH}, out), FrameError::kNone);
+    int kept = 0;
+    for (int c = 0; c < kW; ++c) {
+      if (!out.valid[static_cast<std::size_t>(c)]) continue;
+      ++kept;
+      EXPECT_NEAR(out.row_px[static_cast<std::size_t>(c)], *centres[static_cast<std::size_t>(c)],
+                  kNoiseFreeTolPx)
+          << "column " << c;
+      // Within one FWHM of the last row: never kept.
+      EXPECT_GE(kH - 1 - *centres[static_cast<std::size_t>(c)], 3.0) << "column " << c;
+    }
+    EXPECT_GT(kept, kW / 2);
+    params.edge_margin_fwhm = 0.0;
+    StripeExtractor all(params, kW, kH);
+    ASSERT_EQ(all.extract(img, Roi{0, 0, kW, kH}, out), FrameError::kNone);
+    double worst = 0.0;
+    for (int c = 0; c < kW; ++c)
+      if (out.valid[static_cast<std::size_t>(c)])
+        worst = std::max(worst, std::abs(out.row_px[static_cast<std::size_t>(c)] -
+                                         *centres[static_cast<std::size_t>(c)]));
+    EXPECT_GT(worst, 5.0 * kNoiseFreeTolPx) << "the cut line is biased without the margin";
+  }
+}
+
 TEST(Stripe, ChoosesTheContinuousLineOverABrighterShortReflection) {
   const int w = 300, h = 128;
   std::vector<std::optional<double>> line(static_cast<std::size_t>(w), 50.0),

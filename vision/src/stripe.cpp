@@ -56,6 +56,8 @@ std::string StripeParams::validate() const {
   if (!in(min_width_px, 0.0, 100.0) || !in(max_width_px, min_width_px, 100.0))
     return "min_width_px/max_width_px must satisfy 0 <= min <= max <= 100";
   if (window_half_px < 2 || window_half_px > 30) return "window_half_px must be in 2..30";
+  if (!(std::isfinite(edge_margin_fwhm) && edge_margin_fwhm >= 0.0 && edge_margin_fwhm <= 5.0))
+    return "edge_margin_fwhm must be in 0..5";
   if (band_rows < 2 || band_rows > 64) return "band_rows must be in 2..64";
   if (max_candidates < 1 || max_candidates > 8) return "max_candidates must be in 1..8";
   if (!in(steger_sigma_px, 0.5, 6.0)) return "steger_sigma_px must be in 0.5..6";
@@ -558,6 +560,18 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
         refine_gaussian_lanes<T>(img, lane_order_.data() + i,
                                  std::min(kLanes, group_start[g + 1] - i), g, scale, out);
+  }
+  // Drop lines the ROI's edge rows cut (their centre is pulled inwards).
+  if (params_.edge_margin_fwhm > 0.0) {
+    const auto margin = static_cast<float>(params_.edge_margin_fwhm);
+    const auto top = static_cast<float>(out.roi.y);
+    const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
+    for (int c = 0; c < w; ++c) {
+      const auto k = static_cast<std::size_t>(c);
+      if (!out.valid[k]) continue;
+      const float m = margin * out.width_px[k];
+      if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) out.valid[k] = 0;
+    }
   }
   // Drop short isolated runs (spatter specks, hot pixels that got through).
   int run_start = -1;

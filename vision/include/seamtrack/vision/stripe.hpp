@@ -22,7 +22,8 @@
 //     tops are handled), or Steger (derivative-of-Gaussian zero crossing,
 //     width from the first-derivative extremes with the smoothing bias
 //     removed);
-//  5. short isolated runs of columns (spatter specks) are invalidated.
+//  5. columns whose line the ROI's first or last row cuts (biased centre) and
+//     short isolated runs of columns (spatter specks) are invalidated.
 //
 // Memory: StripeExtractor allocates all its scratch space in its constructor
 // for the largest ROI it is built for; extract() never allocates, never
@@ -83,6 +84,11 @@ struct StripeParams {
   double jump_cost_max = 1.5;
   double none_cost = 0.9;
   int min_run_columns = 3;  // shorter runs of valid columns are dropped
+  // A line whose centre lies closer than this many of its FWHM to the ROI's
+  // first or last row is cut by the ROI's edge: its centre is biased (1.3 px
+  // at 1.6 rows from the last row, FWHM 3.1) and the column is invalid.
+  // 0 keeps such columns.
+  double edge_margin_fwhm = 1.0;
   // A one-column hole at a row step (the DP leaves the step column empty as
   // the cheaper path) gets back a candidate that continues one side, as
   // strong and narrow as that side's line: the plate edge's last column.
