@@ -56,26 +56,17 @@ std::string SegmentParams::validate() const {
   return {};
 }
 
-// Running sums of points for a total-least-squares fit of any range.
-void Segmenter::Moments::add(const Eigen::Vector2d& q) {
+// Running sums of residuals along one normal, for their variance over any range.
+void Segmenter::Moments::add(double d) {
   ++n;
-  sy += q.x();
-  sz += q.y();
-  syy += q.x() * q.x();
-  szz += q.y() * q.y();
-  syz += q.x() * q.y();
+  s += d;
+  ss += d * d;
 }
 Segmenter::Moments Segmenter::Moments::minus(const Moments& o) const {
-  return {n - o.n, sy - o.sy, sz - o.sz, syy - o.syy, szz - o.szz, syz - o.syz};
+  return {n - o.n, s - o.s, ss - o.ss};
 }
-// Sum of squared perpendicular residuals of the TLS line: the scatter
-// matrix's smaller eigenvalue.
 double Segmenter::Moments::sse() const {
-  if (n < 2) return 0.0;
-  const double cyy = syy - sy * sy / n, czz = szz - sz * sz / n, cyz = syz - sy * sz / n;
-  const double half_tr = 0.5 * (cyy + czz);
-  const double disc = std::sqrt(0.25 * (cyy - czz) * (cyy - czz) + cyz * cyz);
-  return std::max(0.0, half_tr - disc);
+  return n > 0 ? std::max(0.0, ss - s * s / n) : 0.0;
 }
 
 namespace {
@@ -267,12 +258,16 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   for (int i = 0; i < out.count && out.count < kMaxSegments; ++i) {
     const Segment s = out.seg[static_cast<std::size_t>(i)];
     const int len = s.last - s.first + 1;
-    if (len < 2 * params_.min_points) continue;
+    // A line fitting within the floor is never split.
+    if (len < 2 * params_.min_points || s.rms_mm <= params_.merge_rms_floor_mm) continue;
+    // The split is found with the line's own normal for both sides (a
+    // step's two sides are parallel): the residuals' variance on each side,
+    // from running sums; the two sides' own lines then decide.
     Moments* pre = prefix_.data();
     pre[0] = Moments{};
     for (int k = 0; k < len; ++k) {
       pre[k + 1] = pre[k];
-      if (mask[s.first + k]) pre[k + 1].add(pr.yz(s.first + k));
+      if (mask[s.first + k]) pre[k + 1].add(s.distance(pr.yz(s.first + k)));
     }
     const Moments& all = pre[len];
     int best_k = -1;
@@ -287,12 +282,13 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       }
     }
     if (best_k < 0) continue;
-    const double whole_rms = std::sqrt(all.sse() / all.n);
-    const double pooled = std::sqrt(best / all.n);
-    if (whole_rms <= std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
-      continue;
     Segment a = fit_masked(pr, s.first, best_k, mask);
     Segment b = fit_masked(pr, best_k + 1, s.last, mask);
+    const double whole_rms = s.rms_mm;
+    const double na = a.points(), nb = b.points();
+    const double pooled =
+        std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
+    if (whole_rms <= params_.merge_rms_ratio * pooled) continue;
     // A step, not a bend: where they meet, the two lines stand apart by more
     // than the whole line's RMS (a bowed plate's halves meet; its bow is for
     // q_fit to see).

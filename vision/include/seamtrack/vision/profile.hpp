@@ -159,8 +159,8 @@ class Segmenter {
   SegmentParams params_;
   struct Moments {
     int n = 0;
-    double sy = 0.0, sz = 0.0, syy = 0.0, szz = 0.0, syz = 0.0;
-    void add(const Eigen::Vector2d& q);
+    double s = 0.0, ss = 0.0;
+    void add(double d);
     Moments minus(const Moments& o) const;
     double sse() const;
   };
