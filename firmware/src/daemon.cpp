@@ -189,10 +189,13 @@ struct Daemon::Impl {
 
   // Vision-thread state: tracking (config vision.tracking), per pipeline.
   // The last ok seam's y_S, the frame it came from and the preset and ROI
-  // it was measured with.
+  // it was measured with; its lateral velocity from the ok result before it
+  // (when both belong to the same track): the window's centre is predicted
+  // along it, so a seam that curves across the field of view is followed.
   struct Track {
     bool valid = false;
     double y_mm = 0.0;
+    double v_mm_per_frame = 0.0;  // 0 until two ok results of one track
     std::uint64_t frame = 0;
     std::uint16_t preset_id = 0;
     Roi roi;
@@ -211,8 +214,17 @@ struct Daemon::Impl {
       t.valid = false;
       return nullptr;
     }
-    *window = vision::SeamWindow{t.y_mm, tc.half_width_mm};
+    const double age = static_cast<double>(s.job.frame - t.frame);  // frames
+    *window = vision::SeamWindow{t.y_mm + t.v_mm_per_frame * age, tc.half_width_mm};
     return window;
+  }
+
+  // An ok result feeds the track (only ok results do).
+  void feed_track(Track& t, const FrameSlot& s, double y_mm) const {
+    const bool same_track = t.valid && s.job.frame > t.frame;  // not dropped for this frame
+    const double v =
+        same_track ? (y_mm - t.y_mm) / static_cast<double>(s.job.frame - t.frame) : 0.0;
+    t = Track{true, y_mm, v, s.job.frame, s.preset_id, s.roi};
   }
 
   std::thread trigger_thread, readout_thread, vision_thread, service_thread;
@@ -687,7 +699,7 @@ struct Daemon::Impl {
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled())
-      track = Track{true, m.p_S.y(), j.frame, s.preset_id, s.roi};  // only ok results feed it
+      feed_track(track, s, m.p_S.y());
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

@@ -75,7 +75,8 @@ std::filesystem::path write_frames(const SensorModel& sensor) {
   return dir;
 }
 
-std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm) {
+std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
+                        int max_age_frames = kMaxAgeFrames) {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
          "realtime: {policy: off}\n"
          "camera:\n"
@@ -84,19 +85,19 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm) 
          dir.string() +
          ", pace: virtual, loop: false}\n"
          "vision: {tracking: {half_width_mm: " +
-         std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(kMaxAgeFrames) +
+         std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(max_age_frames) +
          "}}\n"
          "presets: [{id: " +
          std::to_string(kPresetId) + ", roi: {x: 0, y: 0, width: 512, height: 256}}]\n";
 }
 
-std::vector<net::Result> run(const DaemonConfig& cfg) {
+std::vector<net::Result> run(const DaemonConfig& cfg, int frames = 7, int preset_at = 6) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
   std::vector<net::Result> out;
-  for (int k = 0; k < 7; ++k) {
-    const std::uint16_t preset = k == 6 ? kPresetId : 0;
+  for (int k = 0; k < frames; ++k) {
+    const std::uint16_t preset = k == preset_at ? kPresetId : 0;
     if (!robot.trigger(static_cast<std::uint32_t>(k + 1), k, preset)) break;
     const auto r = robot.receive<net::Result>();
     if (!r) break;
@@ -142,6 +143,40 @@ TEST(Tracking, TheWindowPicksTheSeamDropsWhenOldAndOnAPresetChange) {
   EXPECT_NE(off[1].status, static_cast<std::uint8_t>(ResultStatus::kOk));
   EXPECT_TRUE(ok_at(off[2], kMovedSeamYMm));
   EXPECT_NE(off[5].status, static_cast<std::uint8_t>(ResultStatus::kOk));
+}
+
+// A seam that speeds up across the field of view (a curve), a hole 3 mm
+// behind it on every frame but the first: the window's centre is predicted
+// from the last two ok results, so the 0.8 mm steps stay inside a 0.5 mm
+// window (around the last position alone the third frame would lose it).
+TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
+  constexpr double kHalfWidthMm = 0.5;
+  constexpr double kSeamYsMm[] = {-3.0, -2.6, -1.8, -1.0, -0.2};  // steps 0.4, then 0.8 mm
+  constexpr int kFrames = 5;
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "tracking_curve_frames";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  for (int k = 0; k < kFrames; ++k) {
+    cv::Mat img = render_butt(probe.sensor, kSeamYsMm[k]);
+    if (k > 0) img = with_hole(probe.sensor, img, kSeamYsMm[k] - kHoleOffsetMm);
+    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(), img);
+  }
+  const std::vector<net::Result> on =
+      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1);
+  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
+  for (int k = 0; k < kFrames; ++k) {
+    EXPECT_TRUE(ok_at(on[static_cast<std::size_t>(k)], kSeamYsMm[k]))
+        << "frame " << k << " status " << int(on[static_cast<std::size_t>(k)].status) << " y "
+        << on[static_cast<std::size_t>(k)].p_S_mm[1];
+  }
+  // Without tracking the frames with the hole are not ok.
+  const std::vector<net::Result> off = run(config_from_yaml(replay_yaml(dir, 0.0)), kFrames, -1);
+  ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
+  for (int k = 1; k < kFrames; ++k)
+    EXPECT_NE(off[static_cast<std::size_t>(k)].status, static_cast<std::uint8_t>(ResultStatus::kOk))
+        << "frame " << k;
 }
 
 }  // namespace

@@ -56,9 +56,10 @@ struct Preset {
 };
 
 // Tracking mode (vision.tracking): per pipeline (joint type, stripe method)
-// the last ok seam's y_S is kept; while it is at most max_age_frames frames
-// old (camera frames, whatever their results) the seam is looked for only
-// within +- half_width_mm of it (vision::SeamWindow). Only ok results feed
+// the last ok seam's y_S is kept, with its velocity from the ok result
+// before it; while it is at most max_age_frames frames old (camera frames,
+// whatever their results) the seam is looked for only within
+// +- half_width_mm of its predicted y_S (vision::SeamWindow). Only ok results feed
 // it; a preset or ROI change drops it, and so does its age: the next frame
 // searches the whole ROI again (re-acquisition). half_width_mm 0: off.
 struct TrackingConfig {
