@@ -85,11 +85,12 @@ constexpr double kWindowOffsetMm = 0.3;
 constexpr double kWindowHalfWidthMm = 1.0;
 // Measurable frames reported ok (and right) with the window, per joint
 // (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
-// below the counts measured on x86-64 (session 6: gaussian butt 16/18/2,
-// lap 20/20/9, fillet 20/20/9, v_groove 19/18/7; steger 16/18/3, 20/19/7,
-// 20/20/10, 19/14/4), so that a regression in what the window recovers fails.
-constexpr int kMinWindowOk[4][3] = {{15, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
-constexpr int kMinWindowOkSteger[4][3] = {{15, 17, 2}, {19, 18, 6}, {19, 19, 9}, {18, 13, 3}};
+// below the counts measured on x86-64 (session 6, main at 5108844: gaussian
+// butt 20/18/2, lap 20/20/9, fillet 20/20/9, v_groove 19/18/7; steger
+// 20/18/3, 20/20/7, 20/20/10, 19/14/4), so that a regression in what the
+// window recovers fails.
+constexpr int kMinWindowOk[4][3] = {{19, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
+constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 6}, {19, 19, 9}, {18, 13, 3}};
 // Silent wrong answers with the window: 0, except on the hard butt set,
 // where one frame per method is wrong (testdata hard/001.png: its seam, a
 // 0.068 mm gap with 0.04 mm mismatch, is inside one fitted line, not a
