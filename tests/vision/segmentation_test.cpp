@@ -100,6 +100,36 @@ TEST(Segmentation, MergeNeedsOneLineToFitAboutAsWellAsTheTwoPieces) {
   EXPECT_EQ(seg.segment(pr, sl), 1);
 }
 
+// A steep face (a V-groove wall at 45 deg) whose last two points are a
+// third as bright as the face: the next surface (a root gap's wall lit at
+// grazing incidence, measured onto the face's line by a method whose width
+// stays narrow there). They leave the face; a plate's dim end does not.
+TEST(Segmentation, ASteepFacesFarDimmerEndPointsLeaveIt) {
+  constexpr float kFacePeak = 150.0f, kWallPeak = 50.0f, kWidthPx = 3.7f;
+  constexpr int kPoints = 80;
+  for (const double slope : {1.0, 0.0}) {  // face at 45 deg, plate
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<float> cols;
+    for (int i = 0; i < kPoints; ++i) {
+      pts.emplace_back(i * kPitchMm, slope * i * kPitchMm);
+      cols.push_back(static_cast<float>(i + 100));
+    }
+    Profile pr = test::make_profile(pts, cols);
+    for (int i = 0; i < kPoints; ++i) {
+      pr.peak[static_cast<std::size_t>(i)] = i >= kPoints - 2 ? kWallPeak : kFacePeak;
+      pr.width_px[static_cast<std::size_t>(i)] = kWidthPx;
+    }
+    Segmenter seg(SegmentParams{}, 512);
+    SegmentList sl;
+    ASSERT_EQ(seg.segment(pr, sl), 1);
+    const int expected_last = slope > 0.0 ? kPoints - 3 : kPoints - 1;
+    const int last = sl.seg[0].last;
+    int inlier_last = last;
+    while (inlier_last > 0 && !seg.inlier_mask()[inlier_last]) --inlier_last;
+    EXPECT_EQ(inlier_last, expected_last) << "slope " << slope;
+  }
+}
+
 TEST(Segmentation, RejectsBadMergeRatioAndFloor) {
   SegmentParams p;
   p.merge_rms_ratio = 0.5;

@@ -195,6 +195,30 @@ TEST(Stripe, ALineTheRoiEdgeCutsIsInvalidNotBiased) {
   }
 }
 
+// Speckle can make a pixel two rows off the line's centre the brightest of
+// its column: Steger looks for the zero crossing that far from it, so the
+// column keeps its line (a run of such columns was a 4-column hole that a
+// butt joint took for its gap, out of sample).
+TEST(Stripe, StegerKeepsAColumnWhoseBrightestPixelIsTwoRowsOff) {
+  constexpr int kW = 64, kH = 64;
+  constexpr double kCentre = 30.0;
+  constexpr double kOffCentreTolPx = 1.0;  // on the line (the raised pixel moves its centre)
+  std::vector<std::optional<double>> centres(kW, kCentre);
+  StripeSpec spec;
+  spec.sigma_px = 1.6;
+  cv::Mat img = stripe_image(kW, kH, centres, spec);
+  for (int c = 20; c < 24; ++c) img.at<std::uint8_t>(32, c) = 240;  // brighter than the centre
+  StripeParams params;
+  params.method = StripeMethod::kSteger;
+  StripeExtractor ex(params, kW, kH);
+  StripeColumns out(kW);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, kW, kH}, out), FrameError::kNone);
+  for (int c = 20; c < 24; ++c) {
+    ASSERT_TRUE(out.valid[static_cast<std::size_t>(c)]) << "column " << c;
+    EXPECT_NEAR(out.row_px[static_cast<std::size_t>(c)], kCentre, kOffCentreTolPx) << c;
+  }
+}
+
 TEST(Stripe, ChoosesTheContinuousLineOverABrighterShortReflection) {
   const int w = 300, h = 128;
   std::vector<std::optional<double>> line(static_cast<std::size_t>(w), 50.0),

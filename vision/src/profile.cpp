@@ -115,7 +115,14 @@ bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* m
   }
   if (n == 0 || !(sp > 0.0) || !(sw > 0.0)) return false;
   const auto mean_peak = static_cast<float>(sp / n), mean_width = static_cast<float>(sw / n);
-  return pr.peak[static_cast<std::size_t>(k)] < kFacePeakRatio * mean_peak &&
+  const float peak = pr.peak[static_cast<std::size_t>(k)];
+  // A steep face's end far dimmer still is the next surface (a root gap's
+  // wall lit at grazing incidence), whatever width the method measures
+  // there (Steger's stays narrow on a wall's smeared stripe).
+  constexpr float kWallPeakRatio = 0.5f;
+  constexpr double kSteepSin = 0.342;  // sin 20 deg: lines steeper than this are faces
+  if (std::abs(s.dir.y()) > kSteepSin && peak < kWallPeakRatio * mean_peak) return true;
+  return peak < kFacePeakRatio * mean_peak &&
          pr.width_px[static_cast<std::size_t>(k)] > kFaceWidthRatio * mean_width;
 }
 

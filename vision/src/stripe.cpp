@@ -166,6 +166,8 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
 }
 
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
+// Steger: rows each side of the brightest pixel searched for the zero crossing.
+constexpr int kStegerReach = 3;
 
 template <typename T>
 inline float px(const cv::Mat& img, int row, int col) {
@@ -1078,9 +1080,12 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
       for (int i = p - reach; i <= p + reach; ++i) r1v[i - (p - reach)] = conv(k1, i);
       const int nr = 2 * reach + 1;
       const int pc = reach;  // index of the peak in r1v
+      // The nearest crossing to the brightest pixel, up to kStegerReach rows
+      // away (speckle or a saturated flat top puts the brightest pixel a row
+      // or two off the smoothed line's centre).
       int j = -1;
-      for (int d = 0; d <= 1 && j < 0; ++d) {
-        for (int cand_j : {pc - d, pc + d - 1}) {
+      for (int d = 0; d < kStegerReach && j < 0; ++d) {
+        for (int cand_j : {pc - 1 - d, pc + d}) {
           if (cand_j >= 1 && cand_j + 2 < nr && r1v[cand_j] >= 0.0f && r1v[cand_j + 1] < 0.0f) {
             j = cand_j;
             break;
