@@ -27,7 +27,9 @@ using net::ResultStatus;
 
 namespace {
 
-constexpr std::size_t kQueueSize = 16;        // >= the largest frame_buffers
+constexpr std::size_t kQueueSize = 16;  // >= the largest frame_buffers
+constexpr std::size_t kPipelineCount =  // one per joint type and stripe method
+    static_cast<std::size_t>(kJointTypeCount) * vision::kStripeMethodCount;
 constexpr std::size_t kConfigQueueSize = 16;  // CONFIGs waiting for the next gap between frames
 constexpr std::size_t kServiceQueueSize = 64;
 constexpr std::size_t kLatencyWindow = 1024;
@@ -200,7 +202,7 @@ struct Daemon::Impl {
     std::uint16_t preset_id = 0;
     Roi roi;
   };
-  std::array<Track, static_cast<std::size_t>(kJointTypeCount* vision::kStripeMethodCount)> tracks{};
+  std::array<Track, kPipelineCount> tracks{};
 
   // The search window for a frame from its pipeline's track, or null (no
   // track, tracking off, or the track dropped: preset or ROI changed, or
