@@ -85,21 +85,16 @@ constexpr double kWindowOffsetMm = 0.3;
 constexpr double kWindowHalfWidthMm = 1.0;
 // Measurable frames reported ok (and right) with the window, per joint
 // (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
-// below the counts measured on x86-64 (session 6, main at 5108844: gaussian
+// below the counts measured on x86-64 (session 6, main at 9566bfe: gaussian
 // butt 20/18/2, lap 20/20/9, fillet 20/20/9, v_groove 19/18/7; steger
-// 20/18/3, 20/20/7, 20/20/10, 19/14/4), so that a regression in what the
+// 20/18/3, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the
 // window recovers fails.
 constexpr int kMinWindowOk[4][3] = {{19, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
-constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 6}, {19, 19, 9}, {18, 13, 3}};
-// Silent wrong answers with the window: 0, except steger on the hard butt
-// set, where one frame is wrong (testdata hard/001.png: its seam, a 0.068 mm
-// gap with 0.04 mm mismatch, is inside one fitted line, not a candidate,
-// and the window holds a dropout's 5-column hole 0.47 mm off that stands
-// alone there; the whole-profile search had competitors for it; gaussian
-// took a kink there, 1.0 mm off, until a windowed candidate's lines had to
-// be disjoint). vision/README.md.
-constexpr int kMaxWindowWrong[4][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-constexpr int kMaxWindowWrongSteger[4][3] = {{0, 0, 1}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 8}, {19, 19, 9}, {18, 14, 4}};
+// No silent wrong answer with the window either (testdata hard/001.png,
+// whose seam is inside one fitted line, gave one per method: gaussian a
+// kink 1.0 mm off until a windowed candidate's lines had to be disjoint,
+// steger a hole of dropped bright columns 0.47 mm off until 2b863b6).
 // Hard butt seam RMS with the window (the frames it recovers): gaussian
 // 38.4 um over 2 frames (one 54 um off: the gap widened by a dropout beside
 // it, within the joint's specification), steger 7.8 um: the 25 um target is
@@ -433,10 +428,9 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
       EXPECT_GE(st.measurable_ok, steger ? kMinHardOkSteger[j] : kMinHardOk[j])
           << "hard set: fewer measurable frames reported ok than session 4";
     }
-    // With the window: no silent wrong answer (hard butt steger: the measured one),
+    // With the window: no silent wrong answer,
     // the seam targets, and at least as many frames ok as measured.
-    EXPECT_LE(stw.wrong, steger ? kMaxWindowWrongSteger[j][set] : kMaxWindowWrong[j][set])
-        << kSets[set] << ": silent wrong answers with the window";
+    EXPECT_EQ(stw.wrong, 0) << kSets[set] << ": silent wrong answers with the window";
     const double window_tol =
         joint == JointType::kButt && set == 2 ? kWindowHardButtRmsTolMm : seam_tol;
     EXPECT_LE(stw.rms_y(), window_tol) << kSets[set] << " with the window";
