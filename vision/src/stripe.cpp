@@ -812,6 +812,17 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       return true;
     };
     if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) continue;
+    // The line each side as its run's mean contrast and width (one
+    // column's width varies by a third under speckle).
+    const auto run_mean = [&](int from, int step, float Candidate::*field) {
+      float sum = 0.0f;
+      for (int i = 0; i < kFillRun; ++i) {
+        const int ci = from + i * step;
+        sum += cand_[static_cast<std::size_t>(ci * kmax_ + choice_[static_cast<std::size_t>(ci)])].*
+               field;
+      }
+      return sum / static_cast<float>(kFillRun);
+    };
     int best = -1;
     float best_d = jump_free;
     for (int k = 0; k < cand_count_[static_cast<std::size_t>(c)]; ++k) {
@@ -819,10 +830,9 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       // Only a candidate as strong and as narrow as the line it continues
       // (a dim, wide one is a steep face or noise, never a plate's end).
       const Candidate& q = cand_[static_cast<std::size_t>(c * kmax_ + k)];
-      const Candidate& nb =
-          cand_[static_cast<std::size_t>(dl <= dr ? (c - 1) * kmax_ + kl : (c + 1) * kmax_ + kr)];
-      if (q.contrast < kFillMinContrastRatio * nb.contrast ||
-          q.width_px > kFillMaxWidthRatio * nb.width_px)
+      const int from = dl <= dr ? c - 1 : c + 1, step = dl <= dr ? -1 : 1;
+      if (q.contrast < kFillMinContrastRatio * run_mean(from, step, &Candidate::contrast) ||
+          q.width_px > kFillMaxWidthRatio * run_mean(from, step, &Candidate::width_px))
         continue;
       const auto d = static_cast<float>(std::min(dl, dr));
       if (d <= best_d) {
