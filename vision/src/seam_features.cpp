@@ -379,11 +379,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           if (!in_window(y)) return;
           // Inside a window a candidate stands alone (no competitor lowers
           // q_unique), so it must be a junction between two surfaces: lines
-          // that share profile points are one bent surface the segmenter
-          // split (a kink, 1.0 mm off, was taken on hard butt 001). The
-          // windowless search keeps them as they were (its competitor rule
-          // covers them; its results stay as they were).
-          if (a.last >= b.first) return;
+          // that share profile points beyond the one breakpoint a split
+          // leaves in both are one bent surface the segmenter split (a
+          // kink, 1.0 mm off, was taken on hard butt 001). The windowless
+          // search keeps them as they were (its competitor rule covers them;
+          // its results stay as they were).
+          if (a.last > b.first) return;
         }
         keep_best(ch, score, i, j);
       });
