@@ -39,12 +39,12 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 // set, gaussian (default) and steger. Hard butt: no frame is reported ok
 // (0 measured, the entry guards nothing but is kept at the target).
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-                                        {kSeamTargetMm[0], 0.0110, kSeamTargetMm[2]},
+                                        {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], 0.0150, kSeamTargetMm[2]}};
 constexpr double kSeamRmsTolMmSteger[4][3] = {
     {kSeamTargetMm[0], 0.0120, kSeamTargetMm[2]},
-    {kSeamTargetMm[0], 0.0125, kSeamTargetMm[2]},
+    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], 0.0130, kSeamTargetMm[2]}};
 // The same over every frame reported ok within kWrongMm, flagged ones
@@ -463,10 +463,11 @@ namespace {
 // light kept): the per-column centre error the methods reach when speckle,
 // which moves the apparent centre itself, is absent.
 TEST(AccuracyNoSpeckle, StripeCentreMeetsTheIssueTarget) {
-  // Issue 4's target is 0.05 px; measured: gaussian 0.051, steger 0.12 (the
-  // steep fillet faces and corners dominate); these guard the measured state.
-  constexpr double kGaussianRmsTolPx = 0.06;
-  constexpr double kStegerRmsTolPx = 0.13;
+  // Issue 4's target is 0.05 px, met since session 6 (the ROI edge margin:
+  // lines the first or last row cut were the largest errors): measured
+  // gaussian 0.025, steger 0.029 px.
+  constexpr double kGaussianRmsTolPx = 0.05;
+  constexpr double kStegerRmsTolPx = 0.05;
   const SensorModel sensor = test::default_sensor();
   for (StripeMethod method : {StripeMethod::kGaussian, StripeMethod::kSteger}) {
     Stats st;
