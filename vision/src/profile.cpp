@@ -99,6 +99,12 @@ Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* m
   return s;
 }
 
+// The RMS residual of two lines together (each weighted by its points).
+double pooled_rms(const Segment& a, const Segment& b) {
+  const double na = a.points(), nb = b.points();
+  return std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
+}
+
 // Whether point k (an end of s) looks like the first point of a steep face
 // rather than of s's line: its stripe much dimmer and wider than the mean
 // over s's inliers (unknown peak / width, 0, never does).
@@ -243,10 +249,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       Segment u = fit_masked(pr, a.first, b.last, mask);
       if (u.rms_mm > params_.merge_rms_mm || u.max_dev_mm > params_.merge_max_mm) continue;
       // One line must fit about as well as the two pieces do alone.
-      const double na = a.points(), nb = b.points();
-      const double pooled =
-          std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
-      if (u.rms_mm > std::max(params_.merge_rms_ratio * pooled, params_.merge_rms_floor_mm))
+      if (u.rms_mm >
+          std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
         continue;
       u.chain = a.chain;
       out.seg[static_cast<std::size_t>(i)] = u;
@@ -292,10 +296,7 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     Segment a = fit_masked(pr, s.first, best_k, mask);
     Segment b = fit_masked(pr, best_k + 1, s.last, mask);
     const double whole_rms = s.rms_mm;
-    const double na = a.points(), nb = b.points();
-    const double pooled =
-        std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
-    if (whole_rms <= params_.merge_rms_ratio * pooled) continue;
+    if (whole_rms <= params_.merge_rms_ratio * pooled_rms(a, b)) continue;
     // A step, not a bend: where they meet, the two lines stand apart by more
     // than the whole line's RMS (a bowed plate's halves meet; its bow is for
     // q_fit to see).

@@ -9,7 +9,9 @@
 //     farthest from the chord while that distance exceeds `split_tol_mm`);
 //  3. pieces with fewer than `min_points` points are outliers (spatter, edge
 //     glints) and dropped; neighbours in one chain are merged while a single
-//     line fits both within tolerance and about as well as each alone;
+//     line fits both within tolerance and about as well as each alone; a
+//     line is split at a step below the split tolerance where two lines fit
+//     it far better and stand apart where they meet (a narrow butt gap);
 //  4. least-squares refinement: the boundary between two neighbouring
 //     segments moves to where the two total-least-squares lines explain the
 //     points best, and the lines are refitted.
