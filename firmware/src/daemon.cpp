@@ -190,15 +190,20 @@ struct Daemon::Impl {
   std::size_t pending_ack_count = 0;
 
   // Vision-thread state: tracking (config vision.tracking), per pipeline.
-  // The last ok seam's y_S, the frame it came from and the preset and ROI
-  // it was measured with; its lateral velocity from the ok result before it
-  // (when both belong to the same track): the window's centre is predicted
-  // along it, so a seam that curves across the field of view is followed.
+  // The last ok seam's y_S, the frame it came from, its acquisition start
+  // and the preset and ROI it was measured with; its lateral velocity from
+  // the ok result before it (when both belong to the same track): the
+  // window's centre is predicted along it, so a seam that curves across the
+  // field of view is followed. The velocity is per time, not per frame:
+  // triggers answered busy start no frame, so frames are not evenly spaced
+  // (under load 90 busy of 187 left 55 frames no_seam with a per-frame
+  // velocity).
   struct Track {
     bool valid = false;
     double y_mm = 0.0;
-    double v_mm_per_frame = 0.0;  // 0 until two ok results of one track
+    double v_mm_per_ns = 0.0;  // 0 until two ok results of one track
     std::uint64_t frame = 0;
+    Nanos t_start_ns = 0;  // sensor clock
     std::uint16_t preset_id = 0;
     Roi roi;
   };
@@ -216,17 +221,18 @@ struct Daemon::Impl {
       t.valid = false;
       return nullptr;
     }
-    const double age = static_cast<double>(s.job.frame - t.frame);  // frames
-    *window = vision::SeamWindow{t.y_mm + t.v_mm_per_frame * age, tc.half_width_mm};
+    const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
+    *window = vision::SeamWindow{t.y_mm + t.v_mm_per_ns * dt_ns, tc.half_width_mm};
     return window;
   }
 
   // An ok result feeds the track (only ok results do).
   void feed_track(Track& t, const FrameSlot& s, double y_mm) const {
-    const bool same_track = t.valid && s.job.frame > t.frame;  // not dropped for this frame
+    // Not dropped for this frame, and later on the sensor clock.
+    const bool same_track = t.valid && s.job.frame > t.frame && s.job.t_start_ns > t.t_start_ns;
     const double v =
-        same_track ? (y_mm - t.y_mm) / static_cast<double>(s.job.frame - t.frame) : 0.0;
-    t = Track{true, y_mm, v, s.job.frame, s.preset_id, s.roi};
+        same_track ? (y_mm - t.y_mm) / static_cast<double>(s.job.t_start_ns - t.t_start_ns) : 0.0;
+    t = Track{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
   }
 
   std::thread trigger_thread, readout_thread, vision_thread, service_thread;

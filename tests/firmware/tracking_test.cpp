@@ -5,8 +5,10 @@
 // the whole ROI) and on a preset change. Replayed images, rendered here.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "seamtrack/firmware/daemon.hpp"
 #include "seamtrack/vision/render.hpp"
@@ -27,6 +29,10 @@ constexpr double kSeamZMm = 0.0;        // depth of the plates' surface at the s
 constexpr double kSeamYTolMm = 0.05;    // vision's accuracy on these clean frames, with margin
 constexpr int kMaxAgeFrames = 2;        // the test's vision.tracking.max_age_frames
 constexpr std::uint16_t kPresetId = 5;  // a preset with the default ROI
+// The robot triggers at a fixed period, as a controller does: the daemon
+// predicts the seam along its velocity per time (frames answered busy start
+// no frame), so the frames' motion per trigger is the motion per period.
+constexpr std::chrono::milliseconds kTriggerPeriod{50};
 
 cv::Mat render_butt(const SensorModel& sensor, double seam_y_mm) {
   vision::Scenario sc;
@@ -91,12 +97,17 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
          std::to_string(kPresetId) + ", roi: {x: 0, y: 0, width: 512, height: 256}}]\n";
 }
 
-std::vector<net::Result> run(const DaemonConfig& cfg, int frames = 7, int preset_at = 6) {
+// Trigger k goes out at slot slots[k] of the period (k when none given).
+std::vector<net::Result> run(const DaemonConfig& cfg, int frames = 7, int preset_at = 6,
+                             const std::vector<int>& slots = {}) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
   std::vector<net::Result> out;
+  const auto t0 = std::chrono::steady_clock::now();
   for (int k = 0; k < frames; ++k) {
+    const int slot = slots.empty() ? k : slots[static_cast<std::size_t>(k)];
+    std::this_thread::sleep_until(t0 + slot * kTriggerPeriod);
     const std::uint16_t preset = k == preset_at ? kPresetId : 0;
     if (!robot.trigger(static_cast<std::uint32_t>(k + 1), k, preset)) break;
     const auto r = robot.receive<net::Result>();
@@ -147,11 +158,16 @@ TEST(Tracking, TheWindowPicksTheSeamDropsWhenOldAndOnAPresetChange) {
 
 // A seam that speeds up across the field of view (a curve), a hole 3 mm
 // behind it on every frame but the first: the window's centre is predicted
-// from the last two ok results, so the 0.8 mm steps stay inside a 0.5 mm
-// window (around the last position alone the third frame would lose it).
+// from the last two ok results, so the 0.8 mm steps per period stay inside
+// a 0.5 mm window (around the last position alone the third frame would
+// lose it). One trigger slot is left out (a trigger answered busy starts no
+// frame): the next frame's seam moved two periods' worth, 1.6 mm, and the
+// prediction per time follows it (one per frame would put it 0.8 mm short).
 TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
   constexpr double kHalfWidthMm = 0.5;
-  constexpr double kSeamYsMm[] = {-3.0, -2.6, -1.8, -1.0, -0.2};  // steps 0.4, then 0.8 mm
+  // Per trigger slot 0, 1, 2, 4, 5 (slot 3 skipped): steps 0.4, then 0.8 mm per period.
+  constexpr double kSeamYsMm[] = {-3.0, -2.6, -1.8, -0.2, 0.6};
+  const std::vector<int> kSlots = {0, 1, 2, 4, 5};
   constexpr int kFrames = 5;
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
   const std::filesystem::path dir =
@@ -164,7 +180,7 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
     cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(), img);
   }
   const std::vector<net::Result> on =
-      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1);
+      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1, kSlots);
   ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
   for (int k = 0; k < kFrames; ++k) {
     EXPECT_TRUE(ok_at(on[static_cast<std::size_t>(k)], kSeamYsMm[k]))
@@ -172,7 +188,8 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
         << on[static_cast<std::size_t>(k)].p_S_mm[1];
   }
   // Without tracking the frames with the hole are not ok.
-  const std::vector<net::Result> off = run(config_from_yaml(replay_yaml(dir, 0.0)), kFrames, -1);
+  const std::vector<net::Result> off =
+      run(config_from_yaml(replay_yaml(dir, 0.0)), kFrames, -1, kSlots);
   ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
   for (int k = 1; k < kFrames; ++k)
     EXPECT_NE(off[static_cast<std::size_t>(k)].status, static_cast<std::uint8_t>(ResultStatus::kOk))
