@@ -94,6 +94,17 @@ std::optional<Roi> parse_roi(const std::string& text) {
   return r;
 }
 
+// "Y,HALF" (mm) as a search window, unchecked (validate() says what is wrong).
+std::optional<vision::SeamWindow> parse_window(const std::string& text) {
+  vision::SeamWindow w;
+  char comma = 0;
+  std::istringstream is(text);
+  std::string rest;
+  if (!(is >> w.center_y_mm >> comma >> w.half_width_mm) || comma != ',' || (is >> rest))
+    return std::nullopt;
+  return w;
+}
+
 struct Sidecar {
   std::optional<Roi> roi;
   std::optional<int> bit_depth;
@@ -238,19 +249,13 @@ int run(const Options& o) {
   }
   std::optional<vision::SeamWindow> window;
   if (!o.window.empty()) {
-    vision::SeamWindow w;
-    char comma = 0;
-    std::istringstream is(o.window);
-    std::string rest;
-    const bool parsed =
-        (is >> w.center_y_mm >> comma >> w.half_width_mm) && comma == ',' && !(is >> rest);
-    const std::string why = parsed ? w.validate() : "expected Y,HALF in mm";
+    window = parse_window(o.window);
+    const std::string why = window ? window->validate() : "expected Y,HALF in mm";
     if (!why.empty()) {
       std::fprintf(stderr, "seamtrack process: --window: '%s': %s\n", o.window.c_str(),
                    why.c_str());
       return 2;
     }
-    window = w;
   }
   if (!(o.max_gap_mm > 0.0 && o.max_gap_mm <= 50.0)) {
     std::fprintf(stderr, "seamtrack process: --max-gap must be in (0, 50] mm, got %g\n",
