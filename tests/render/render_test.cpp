@@ -216,7 +216,9 @@ TEST(RenderGeometry, TiltedLaserPlane) {
   const CrossSection xs = cross_section(w);
   for (int c = 0; c < m.image.width; ++c) {
     const auto& row = r.truth.row[static_cast<std::size_t>(c)];
-    if (!row) continue;
+    // A column that a face covers in part shows that part's centre row: not
+    // on the surface at the column's centre.
+    if (!row || r.truth.coverage[static_cast<std::size_t>(c)] < 1.0) continue;
     const Eigen::Vector3d p = *m.triangulate({static_cast<double>(c), *row});
     const Eigen::Vector3d p_W = T_S_W.inverse() * p;
     // Distance to the nearest cross-section segment in W's y-z plane.
@@ -298,6 +300,55 @@ TEST(RenderImage, CentroidAgreesWithTruth) {
       EXPECT_GT(checked, m.image.width / 2) << jc.name;
       RecordProperty(std::string(jc.name) + "_" + std::to_string(bits) + "bit_worst_px",
                      std::to_string(worst));
+    }
+  }
+}
+
+// Given a flat butt joint with a gap, seen square, when rendered, then each
+// gap edge's column shows the covered part of its width only: its truth
+// coverage is the part of the column on the plate's side of the edge
+// (the edges at the analytic gap width, through the coverages) and its
+// noise-free peak is the coverage times the full column's beside it.
+TEST(RenderImage, EdgeColumnsIntegrateTheCoveredPartOfThePixel) {
+  constexpr double kPeakRatioTol = 0.01;  // brightness varies little over a column
+  constexpr double kGapTolMm = 0.002;     // a tenth of a column
+  const SensorModel m = sensor();
+  for (const double gap_mm : {0.1, 0.137, 0.21, 0.3}) {
+    for (const double y_mm : {-0.4, 0.013, 0.52}) {
+      Workpiece w;
+      w.joint = JointType::kButt;
+      w.gap_mm = gap_mm;
+      w.mismatch_mm = 0.0;
+      const RenderResult r = render(m, static_scenario(w, pose({0.0, y_mm, 0.0}, 0.0)));
+      const GroundTruth& gt = r.truth;
+      const int c_seam = static_cast<int>(std::lround(gt.seam.column));
+      // The last full column left of the gap and the first right of it.
+      int cl = c_seam, cr = c_seam;
+      while (cl > 0 && !(gt.row[static_cast<std::size_t>(cl)] &&
+                         gt.coverage[static_cast<std::size_t>(cl)] == 1.0))
+        --cl;
+      while (cr + 1 < m.image.width && !(gt.row[static_cast<std::size_t>(cr)] &&
+                                         gt.coverage[static_cast<std::size_t>(cr)] == 1.0))
+        ++cr;
+      const auto partial = [&](int c) {
+        return gt.row[static_cast<std::size_t>(c)] ? gt.coverage[static_cast<std::size_t>(c)] : 0.0;
+      };
+      const double fl = partial(cl + 1), fr = partial(cr - 1);
+      for (const auto& [c, full] : {std::pair{cl + 1, cl}, std::pair{cr - 1, cr}}) {
+        const double f = partial(c);
+        if (f <= 0.0) continue;
+        EXPECT_NEAR(
+            gt.peak_fs[static_cast<std::size_t>(c)] / gt.peak_fs[static_cast<std::size_t>(full)], f,
+            kPeakRatioTol)
+            << "gap " << gap_mm << " y " << y_mm << " column " << c;
+      }
+      // Edges at cl + 0.5 + fl and cr - 0.5 - fr (columns); mm per column
+      // from the two full columns' points.
+      const double pitch_mm = (gt.p_S_mm[static_cast<std::size_t>(cr)]->y() -
+                               gt.p_S_mm[static_cast<std::size_t>(cl)]->y()) /
+                              (cr - cl);
+      const double gap_cols = (cr - 0.5 - fr) - (cl + 0.5 + fl);
+      EXPECT_NEAR(gap_cols * pitch_mm, gap_mm, kGapTolMm) << "gap " << gap_mm << " y " << y_mm;
     }
   }
 }

@@ -30,7 +30,7 @@ constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
 // v_groove) and set (clean, noisy, hard). Where an entry is looser than the
 // target above (stripe 0.05 px RMS on clean and noisy; 10 um seam RMS) the
 // README says so and why (speckle; column quantisation of plate edges and
-// of the root-gap depth on steep V-groove faces); these guard against
+// of the root-gap depth on steep V-groove faces under speckle); these guard against
 // regressions, they do not claim the target. Entries equal to the target
 // mean the target is met and held.
 constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
@@ -38,15 +38,17 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 // (ground truth not flagged), per joint (butt, lap, fillet, v_groove) and
 // set, gaussian (default) and steger. Hard butt: no frame is reported ok
 // (0 measured, the entry guards nothing but is kept at the target).
+// Noisy V-groove (session 7, the renderer integrating each pixel's width):
+// gaussian z 10.47 um, steger z 13.42 um: the 10 um target is missed.
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-                                        {kSeamTargetMm[0], 0.0150, kSeamTargetMm[2]}};
+                                        {kSeamTargetMm[0], 0.0110, kSeamTargetMm[2]}};
 constexpr double kSeamRmsTolMmSteger[4][3] = {
-    {kSeamTargetMm[0], 0.0120, kSeamTargetMm[2]},
     {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
     {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
-    {kSeamTargetMm[0], 0.0130, kSeamTargetMm[2]}};
+    {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
+    {kSeamTargetMm[0], 0.0140, kSeamTargetMm[2]}};
 // The same over every frame reported ok within kWrongMm, flagged ones
 // included (a dropout at the seam that still gave an answer within 0.1 mm).
 // Session 4 needed 0.060 on the hard set (a flagged V-groove frame 88 um
@@ -96,10 +98,11 @@ constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 8}, {19, 19, 9},
 // kink 1.0 mm off until a windowed candidate's lines had to be disjoint,
 // steger a hole of dropped bright columns 0.47 mm off until 2b863b6).
 // Hard butt seam RMS with the window (the frames it recovers): gaussian
-// 38.4 um over 2 frames (one 54 um off: the gap widened by a dropout beside
-// it, within the joint's specification), steger 7.8 um: the 25 um target is
-// missed there; this guards the measured state.
-constexpr double kWindowHardButtRmsTolMm = 0.040;
+// 45.6 um over 2 frames (one ~64 um off: the gap widened by a dropout beside
+// it, within the joint's specification; 38.4 um before the renderer
+// integrated pixel widths), steger 7.8 um: the 25 um target is missed there;
+// this guards the measured state.
+constexpr double kWindowHardButtRmsTolMm = 0.048;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 constexpr int kFirstFrame = 40;      // their frame indices: 40..51
 // Diagnosis: SEAMTRACK_VISION_FRAMES=N and SEAMTRACK_VISION_FIRST_FRAME=K
@@ -253,7 +256,16 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
     st.stripe_s2 += e * e;
     st.stripe_max = std::max(st.stripe_max, std::abs(e));
     ++st.stripe_n;
-    if (std::abs(e) > kStripeMaxTolPx) ++st.stripe_far;
+    if (std::abs(e) > kStripeMaxTolPx) {
+      ++st.stripe_far;
+      if (std::getenv("SEAMTRACK_VISION_STRIPE_FAR") != nullptr) {
+        std::printf(
+            "[stripe-far] column %d error %+.3f px truth row %.2f coverage %.3f peak %.3f\n", c, e,
+            *gt.row[static_cast<std::size_t>(c)],
+            gt.coverage.empty() ? 1.0 : gt.coverage[static_cast<std::size_t>(c)],
+            gt.peak_fs[static_cast<std::size_t>(c)]);
+      }
+    }
   }
   const bool trusted = m.status == SeamStatus::kOk;
   if (gt.expect_flag) {

@@ -35,11 +35,15 @@ Profile sample(double (*z)(double), bool (*hole)(double), double noise, unsigned
   return test::make_profile(pts, cols);
 }
 
-// Three missing columns around y = 0 (y = -0.025, 0, 0.025): a gap of about
-// 0.08 mm between the plates' last and first samples at -0.05 and 0.05.
+// Two missing columns (y = -0.025, 0): a gap of about 0.05 mm between the
+// plates' last and first samples at -0.05 and 0.025. Three missing columns
+// start a new chain (SegmentParams::max_gap_columns 2: a 0.1 mm butt gap is
+// 3.9 columns, of which a pixel-integrating camera may see 2 or 3 entirely
+// dark beside two dimmed partial columns).
 bool gap_at_zero(double y) {
-  return y > -0.03 && y < 0.03;
+  return y > -0.03 && y < 0.01;
 }
+constexpr double kGapMidMm = -0.0125;  // the middle of the two plates' edges
 double stepped(double y) {
   return y < 0.0 ? 0.0 : kStepMm;
 }
@@ -53,12 +57,12 @@ TEST(Segmentation, HoleWithASmallStepSplitsIntoTwoPlates) {
   SegmentList sl;
   ASSERT_EQ(seg.segment(pr, sl), 2);
   EXPECT_NEAR(sl.seg[0].end.x(), -0.05, kEdgeTolMm);
-  EXPECT_NEAR(sl.seg[1].start.x(), 0.05, kEdgeTolMm);
+  EXPECT_NEAR(sl.seg[1].start.x(), 0.025, kEdgeTolMm);
   SeamParams p;
   p.joint = JointType::kButt;
   const SeamMeasurement m = measure_seam(pr, sl, LaserPlane{}, p);
   ASSERT_EQ(m.status, SeamStatus::kOk);
-  EXPECT_NEAR(m.p_S.y(), 0.0, kEdgeTolMm);
+  EXPECT_NEAR(m.p_S.y(), kGapMidMm, kEdgeTolMm);
   EXPECT_NEAR(std::abs(m.mismatch_mm), kStepMm, kStepTolMm);
 }
 
@@ -81,7 +85,7 @@ TEST(Segmentation, AStepWithoutAHoleSplitsABowDoesNot) {
 
 TEST(Segmentation, SpeckleHolesInOneNoisyPlateDoNotSplitIt) {
   for (unsigned seed = 1; seed <= 20; ++seed) {
-    const Profile pr = sample(flat, gap_at_zero, kNoiseMm, seed);  // hole: 3 columns
+    const Profile pr = sample(flat, gap_at_zero, kNoiseMm, seed);  // hole: 2 columns
     Segmenter seg(SegmentParams{}, 512);
     SegmentList sl;
     EXPECT_EQ(seg.segment(pr, sl), 1) << "seed " << seed;

@@ -103,15 +103,18 @@ std::string ground_truth_to_json(const GroundTruth& gt) {
       {"t_offset_ns", s.t_offset_ns ? json(round_to(*s.t_offset_ns, kNsScale)) : json(nullptr)},
       {"T_B_S", s.T_B_S ? transform_json(*s.T_B_S) : json(nullptr)}};
   j["expect"] = {{"flag", gt.expect_flag}, {"reason", gt.expect_reason}};
-  json rows = json::array(), pts = json::array(), peaks = json::array(), drops = json::array();
+  json rows = json::array(), pts = json::array(), peaks = json::array(), drops = json::array(),
+       covs = json::array();
   for (std::size_t c = 0; c < gt.row.size(); ++c) {
     rows.push_back(gt.row[c] ? json(round_to(*gt.row[c], kPxScale)) : json(nullptr));
     pts.push_back(c < gt.p_S_mm.size() && gt.p_S_mm[c] ? vec3(*gt.p_S_mm[c], kMmScale)
                                                        : json(nullptr));
     peaks.push_back(c < gt.peak_fs.size() ? round_to(gt.peak_fs[c], kFsScale) : 0.0);
     drops.push_back(c < gt.dropout.size() && gt.dropout[c] ? 1 : 0);
+    covs.push_back(c < gt.coverage.size() ? round_to(gt.coverage[c], kFsScale) : 1.0);
   }
-  json cols = {{"row", rows}, {"p_S_mm", pts}, {"peak_fs", peaks}, {"dropout", drops}};
+  json cols = {
+      {"row", rows}, {"p_S_mm", pts}, {"peak_fs", peaks}, {"dropout", drops}, {"coverage", covs}};
   if (!gt.t_offset_ns.empty()) {
     json t = json::array(), poses = json::array();
     for (double v : gt.t_offset_ns) t.push_back(round_to(v, kNsScale));
@@ -200,12 +203,19 @@ GroundTruth ground_truth_from_json(const std::string& text, const std::string& s
   gt.p_S_mm.resize(W);
   gt.peak_fs.resize(W);
   gt.dropout.resize(W);
+  // Optional (files before the renderer integrated across columns): 1.
+  const auto cov_it = cols.find("coverage");
+  const json* covs = cov_it != cols.end() && !cov_it->is_null() ? &*cov_it : nullptr;
+  if (covs && (!covs->is_array() || covs->size() != W))
+    rd.fail("columns.coverage", "needs image.width entries");
+  gt.coverage.assign(W, 1.0);
   for (std::size_t c = 0; c < W; ++c) {
     const std::string key = "columns[" + std::to_string(c) + "]";
     gt.row[c] = rd.number_or_null(rows[c], key + ".row");
     if (!pts[c].is_null()) gt.p_S_mm[c] = rd.vec3(pts[c], key + ".p_S_mm");
     gt.peak_fs[c] = rd.number(peaks[c], key + ".peak_fs");
     gt.dropout[c] = rd.number(drops[c], key + ".dropout") != 0.0;
+    if (covs) gt.coverage[c] = rd.number((*covs)[c], key + ".coverage");
   }
   const json& tt = rd.at(cols, "t_offset_ns", "columns.");
   if (!tt.is_null()) {

@@ -58,7 +58,14 @@ using detail::SplitMix;
 constexpr int kMaxHitsPerColumn = 6;
 constexpr double kRootTolPx = 1e-10;  // |u - c| at a root
 constexpr int kRootMaxIterations = 80;
-constexpr double kPieceMaxPx = 16.0;   // longest projected piece searched at once
+constexpr double kPieceMaxPx = 16.0;  // longest projected piece searched at once
+constexpr int kEdgeBisections = 16;   // a face's end within a column: to 1/65536 px
+// Two hits of one column closer than this many sigmas, of about one width,
+// are one stripe in the truth (two faces meeting inside the column); a
+// narrow peak on a wide smear (a plate's edge beside a wall seen at a
+// grazing angle) is two.
+constexpr double kOverlapSigmas = 1.0;
+constexpr double kOverlapSigmaRatio = 2.0;
 constexpr double kWindowSigmas = 5.0;  // stripe rows rendered each side of the centre
 constexpr double kMaxSigmaPx = 40.0;
 constexpr double kSlopeStepMm = 1e-3;      // for the local image slope and sigma
@@ -138,6 +145,7 @@ struct Hit {
   double slope = 0.0;      // dv/du of the stripe, px/px
   double sigma_px = 1.0;   // along the column
   double amplitude = 0.0;  // continuous peak, fs, before dropouts
+  double coverage = 1.0;   // fraction of the column's width the face covers
   Eigen::Vector3d p_S = Eigen::Vector3d::Zero();
 };
 
@@ -476,10 +484,186 @@ struct Renderer::Impl {
     if (ch.count < kMaxHitsPerColumn) ch.hits[static_cast<std::size_t>(ch.count++)] = h;
   }
 
-  // Finds the hits of the section in the ROI columns [c_lo, c_hi].
-  void find_hits(const Section& s, int c_lo, int c_hi) {
+  // Calls on_root(c, alpha, uv) for every root u(alpha) = c of segment
+  // [pa, pb] (projected to uva, uvb) in the full-frame columns [c_lo, c_hi].
+  template <class OnRoot>
+  void segment_roots(const SectionPoint& pa, const SectionPoint& pb, const Eigen::Vector2d& uva,
+                     const Eigen::Vector2d& uvb, int c_lo, int c_hi, OnRoot&& on_root) const {
+    // The stretch [A0, A1] of the segment to search, in pieces.
+    double A0 = 0.0, A1 = 1.0;
+    Eigen::Vector2d uvA0 = uva, uvA1 = uvb;
+    if (c_lo == c_hi && (uva.x() - c_lo) * (uvb.x() - c_lo) < 0.0) {
+      // One column (rolling readout): the projection is nearly linear, so a
+      // short stretch around the linear estimate brackets the root (checked;
+      // else the whole segment is searched).
+      const double du = uvb.x() - uva.x();
+      const double a_est = (c_lo - uva.x()) / du;
+      const double half = std::min(0.5, kPieceMaxPx / 4.0 / std::abs(du));
+      const double b0 = std::max(0.0, a_est - half), b1 = std::min(1.0, a_est + half);
+      Eigen::Vector2d uvb0, uvb1;
+      if (project(pa.p_S + b0 * (pb.p_S - pa.p_S), uvb0) &&
+          project(pa.p_S + b1 * (pb.p_S - pa.p_S), uvb1) &&
+          (uvb0.x() - c_lo) * (uvb1.x() - c_lo) < 0.0) {
+        A0 = b0;
+        A1 = b1;
+        uvA0 = uvb0;
+        uvA1 = uvb1;
+      }
+    }
+    const double len_px = (uvA1 - uvA0).norm();
+    const int n = std::clamp(static_cast<int>(std::ceil(len_px / kPieceMaxPx)), 1, 4096);
+    double a0 = A0;
+    Eigen::Vector2d uv0 = uvA0;
+    for (int k = 1; k <= n; ++k) {
+      const double a1 = A0 + (A1 - A0) * static_cast<double>(k) / n;
+      Eigen::Vector2d uv1;
+      if (k == n) {
+        uv1 = uvA1;
+      } else if (!project(pa.p_S + a1 * (pb.p_S - pa.p_S), uv1)) {
+        a0 = a1;
+        continue;
+      }
+      const double u_min = std::min(uv0.x(), uv1.x()), u_max = std::max(uv0.x(), uv1.x());
+      const int c_first = std::max(c_lo, static_cast<int>(std::ceil(u_min)));
+      const int c_last = std::min(c_hi, static_cast<int>(std::ceil(u_max)) - 1);
+      for (int c = c_first; c <= c_last; ++c) {
+        // Root of u(alpha) = c on [a0, a1] (Illinois false position).
+        double lo = a0, hi = a1;
+        double f_lo = uv0.x() - c, f_hi = uv1.x() - c;
+        if (f_lo == 0.0 && f_hi == 0.0) continue;
+        double alpha = lo;
+        Eigen::Vector2d uv = uv0;
+        int side = 0;
+        bool ok = false;
+        for (int it = 0; it < kRootMaxIterations; ++it) {
+          alpha = (f_hi == f_lo) ? 0.5 * (lo + hi) : (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+          if (!project(pa.p_S + alpha * (pb.p_S - pa.p_S), uv)) break;
+          const double f = uv.x() - c;
+          if (std::abs(f) < kRootTolPx) {
+            ok = true;
+            break;
+          }
+          if ((f < 0) == (f_lo < 0)) {
+            lo = alpha;
+            f_lo = f;
+            if (side == -1) f_hi *= 0.5;
+            side = -1;
+          } else {
+            hi = alpha;
+            f_hi = f;
+            if (side == 1) f_lo *= 0.5;
+            side = 1;
+          }
+          if (hi - lo < 1e-16) {
+            ok = std::abs(f) < 1e-7;
+            break;
+          }
+        }
+        if (ok) on_root(c, alpha, uv);
+      }
+      a0 = a1;
+      uv0 = uv1;
+    }
+  }
+
+  // The stripe of the part of face seg around alpha (a point lit and seen)
+  // that covers `coverage` (0..1) of column c's width: added to c's hits.
+  void add_face_hit(const Section& s, const SectionSeg& seg, int c, double alpha,
+                    const Eigen::Vector2d* uv_known, double coverage) {
+    const SectionPoint& pa = s.points[static_cast<std::size_t>(seg.a)];
+    const SectionPoint& pb = s.points[static_cast<std::size_t>(seg.b)];
+    const Eigen::Vector3d p_S = pa.p_S + alpha * (pb.p_S - pa.p_S);
+    Eigen::Vector2d uv;
+    if (uv_known) {
+      uv = *uv_known;
+    } else if (!project(p_S, uv)) {
+      return;
+    }
     const double v_min = roi.y - 0.5 - kWindowSigmas * kMaxSigmaPx;
     const double v_max = roi.y + roi.height - 0.5 + kWindowSigmas * kMaxSigmaPx;
+    if (uv.y() < v_min || uv.y() > v_max) return;
+    Hit h;
+    h.row = uv.y();
+    h.p_S = p_S;
+    h.amplitude = coverage * sc.options.stripe.peak_fs * brightness(seg, p_S);
+    h.coverage = coverage;
+    if (!(h.amplitude > 0.0)) return;
+    local_shape(pa, pb, seg, p_S, uv, h);
+    add_hit(c - roi.x, h);
+  }
+
+  // A pixel integrates its whole width. Face seg is lit and seen at column
+  // c's centre (alpha_c): find where its lit and seen part ends on each side
+  // within one column (bisection; u is linear in alpha over a column to far
+  // below 1e-3 px), then add column c's hit for the part of its width that
+  // the face covers (at that part's middle, amplitude scaled by its
+  // fraction) if c lies in [c_lo, c_hi], and the part of a neighbour's width
+  // that the face covers where the neighbour's centre does not see it.
+  void add_column_hits(const Section& s, const SectionSeg& seg, int c, double alpha_c,
+                       const Eigen::Vector2d& uv_c, int c_lo, int c_hi) {
+    const SectionPoint& pa = s.points[static_cast<std::size_t>(seg.a)];
+    const SectionPoint& pb = s.points[static_cast<std::size_t>(seg.b)];
+    // du/dalpha at the root.
+    Eigen::Vector2d uv_d;
+    const Eigen::Vector2d uva_b = project_or(pa.p_S, uv_c), uvb_b = project_or(pb.p_S, uv_c);
+    const double du_est = uvb_b.x() - uva_b.x();
+    double du_dalpha = du_est;
+    if (std::abs(du_est) > 1e-12) {
+      const double h = 0.01 / std::abs(du_est);  // about 0.01 px
+      const double a2 = alpha_c + (alpha_c + h <= 1.0 ? h : -h);
+      if (project(pa.p_S + a2 * (pb.p_S - pa.p_S), uv_d) && std::abs(uv_d.x() - uv_c.x()) > 1e-9)
+        du_dalpha = (uv_d.x() - uv_c.x()) / (a2 - alpha_c);
+    }
+    const bool in_range = c >= c_lo && c <= c_hi;
+    if (!(std::abs(du_dalpha) > 1e-9)) {
+      if (in_range) add_face_hit(s, seg, c, alpha_c, &uv_c, 1.0);
+      return;
+    }
+    const auto alpha_at = [&](double u) { return alpha_c + (u - uv_c.x()) / du_dalpha; };
+    const auto visible = [&](double u) {
+      const double a = alpha_at(u);
+      if (a < 0.0 || a > 1.0) return false;
+      return lit_and_seen(s, seg, pa.yz + a * (pb.yz - pa.yz));
+    };
+    // reach[0]: columns the face reaches towards c - 1, reach[1]: towards
+    // c + 1; 1 means it is still seen at the neighbour's centre.
+    double reach[2] = {1.0, 1.0};
+    for (int side = 0; side < 2; ++side) {
+      const double d = side == 0 ? -1.0 : 1.0;
+      if (visible(c + d)) continue;
+      double lo = 0.0, hi = 1.0;
+      for (int it = 0; it < kEdgeBisections; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (visible(c + d * mid) ? lo : hi) = mid;
+      }
+      reach[side] = lo;
+    }
+    if (in_range) {
+      const double left = std::min(reach[0], 0.5), right = std::min(reach[1], 0.5);
+      if (left == 0.5 && right == 0.5) {
+        add_face_hit(s, seg, c, alpha_c, &uv_c, 1.0);
+      } else if (left + right > 0.0) {
+        add_face_hit(s, seg, c, alpha_at(c + 0.5 * (right - left)), nullptr, left + right);
+      }
+    }
+    for (int side = 0; side < 2; ++side) {
+      const int nb = c + (side == 0 ? -1 : 1);
+      if (reach[side] >= 1.0 || reach[side] <= 0.5 || nb < c_lo || nb > c_hi) continue;
+      const double d = side == 0 ? -1.0 : 1.0;
+      const double spill = reach[side] - 0.5;
+      add_face_hit(s, seg, nb, alpha_at(c + d * (0.5 + 0.5 * spill)), nullptr, spill);
+    }
+  }
+
+  Eigen::Vector2d project_or(const Eigen::Vector3d& p_S, const Eigen::Vector2d& fallback) const {
+    Eigen::Vector2d uv;
+    return project(p_S, uv) ? uv : fallback;
+  }
+
+  // Finds the hits of the section in the ROI columns [c_lo, c_hi]: per
+  // face, the columns whose centre sees it lit, and the columns it covers
+  // in part at the ends of its lit and seen stretches (add_column_hits).
+  void find_hits(const Section& s, int c_lo, int c_hi) {
     for (const SectionSeg& seg : s.segs) {
       const SectionPoint& pa = s.points[static_cast<std::size_t>(seg.a)];
       const SectionPoint& pb = s.points[static_cast<std::size_t>(seg.b)];
@@ -491,90 +675,24 @@ struct Renderer::Impl {
         if (c_lo < std::min(uva.x(), uvb.x()) - pad || c_lo > std::max(uva.x(), uvb.x()) + pad)
           continue;
       }
-      // The stretch [A0, A1] of the segment to search, in pieces.
-      double A0 = 0.0, A1 = 1.0;
-      Eigen::Vector2d uvA0 = uva, uvA1 = uvb;
-      if (c_lo == c_hi && (uva.x() - c_lo) * (uvb.x() - c_lo) < 0.0) {
-        // One column: the projection is nearly linear, so a short stretch
-        // around the linear estimate brackets the root (checked; else the
-        // whole segment is searched).
-        const double du = uvb.x() - uva.x();
-        const double a_est = (c_lo - uva.x()) / du;
-        const double half = std::min(0.5, kPieceMaxPx / 4.0 / std::abs(du));
-        const double b0 = std::max(0.0, a_est - half), b1 = std::min(1.0, a_est + half);
-        Eigen::Vector2d uvb0, uvb1;
-        if (project(pa.p_S + b0 * (pb.p_S - pa.p_S), uvb0) &&
-            project(pa.p_S + b1 * (pb.p_S - pa.p_S), uvb1) &&
-            (uvb0.x() - c_lo) * (uvb1.x() - c_lo) < 0.0) {
-          A0 = b0;
-          A1 = b1;
-          uvA0 = uvb0;
-          uvA1 = uvb1;
+      bool seen_at_centre = false;
+      const auto on_root = [&](int c, double alpha, const Eigen::Vector2d& uv) {
+        if (!lit_and_seen(s, seg, pa.yz + alpha * (pb.yz - pa.yz))) return;
+        if (c >= c_lo && c <= c_hi) seen_at_centre = true;
+        add_column_hits(s, seg, c, alpha, uv, c_lo, c_hi);
+      };
+      if (c_lo < c_hi) {
+        // One column more each side: a face seen at the centre of column
+        // c_lo - 1 may cover part of column c_lo.
+        segment_roots(pa, pb, uva, uvb, c_lo - 1, c_hi + 1, on_root);
+      } else {
+        segment_roots(pa, pb, uva, uvb, c_lo, c_lo, on_root);
+        // Column c_lo's centre does not see this face: it may still cover
+        // part of the column, from a neighbour's centre on.
+        if (!seen_at_centre) {
+          segment_roots(pa, pb, uva, uvb, c_lo - 1, c_lo - 1, on_root);
+          segment_roots(pa, pb, uva, uvb, c_lo + 1, c_lo + 1, on_root);
         }
-      }
-      const double len_px = (uvA1 - uvA0).norm();
-      const int n = std::clamp(static_cast<int>(std::ceil(len_px / kPieceMaxPx)), 1, 4096);
-      double a0 = A0;
-      Eigen::Vector2d uv0 = uvA0;
-      for (int k = 1; k <= n; ++k) {
-        const double a1 = A0 + (A1 - A0) * static_cast<double>(k) / n;
-        Eigen::Vector2d uv1;
-        if (k == n) {
-          uv1 = uvA1;
-        } else if (!project(pa.p_S + a1 * (pb.p_S - pa.p_S), uv1)) {
-          a0 = a1;
-          continue;
-        }
-        const double u_min = std::min(uv0.x(), uv1.x()), u_max = std::max(uv0.x(), uv1.x());
-        const int c_first = std::max(c_lo, static_cast<int>(std::ceil(u_min)));
-        const int c_last = std::min(c_hi, static_cast<int>(std::ceil(u_max)) - 1);
-        for (int c = c_first; c <= c_last; ++c) {
-          // Root of u(alpha) = c on [a0, a1] (Illinois false position).
-          double lo = a0, hi = a1;
-          double f_lo = uv0.x() - c, f_hi = uv1.x() - c;
-          if (f_lo == 0.0 && f_hi == 0.0) continue;
-          double alpha = lo;
-          Eigen::Vector2d uv = uv0;
-          int side = 0;
-          bool ok = false;
-          for (int it = 0; it < kRootMaxIterations; ++it) {
-            alpha = (f_hi == f_lo) ? 0.5 * (lo + hi) : (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
-            if (!project(pa.p_S + alpha * (pb.p_S - pa.p_S), uv)) break;
-            const double f = uv.x() - c;
-            if (std::abs(f) < kRootTolPx) {
-              ok = true;
-              break;
-            }
-            if ((f < 0) == (f_lo < 0)) {
-              lo = alpha;
-              f_lo = f;
-              if (side == -1) f_hi *= 0.5;
-              side = -1;
-            } else {
-              hi = alpha;
-              f_hi = f;
-              if (side == 1) f_lo *= 0.5;
-              side = 1;
-            }
-            if (hi - lo < 1e-16) {
-              ok = std::abs(f) < 1e-7;
-              break;
-            }
-          }
-          if (!ok || uv.y() < v_min || uv.y() > v_max) continue;
-          const Eigen::Vector2d yz = pa.yz + alpha * (pb.yz - pa.yz);
-          if (!lit_and_seen(s, seg, yz)) continue;
-          const Eigen::Vector3d p_S = pa.p_S + alpha * (pb.p_S - pa.p_S);
-          Hit h;
-          h.row = uv.y();
-          h.p_S = p_S;
-          h.amplitude = sc.options.stripe.peak_fs * brightness(seg, p_S);
-          if (!(h.amplitude > 0.0)) continue;
-          local_shape(pa, pb, seg, p_S, uv, h);
-          add_hit(c - roi.x, h);
-        }
-        a0 = a1;
-        uv0 = uv1;
       }
     }
   }
@@ -933,6 +1051,11 @@ struct Renderer::Impl {
     }
   }
 
+  static bool overlaps(const Hit& a, const Hit& b) {
+    const double lo = std::min(a.sigma_px, b.sigma_px), hi = std::max(a.sigma_px, b.sigma_px);
+    return std::abs(a.row - b.row) < kOverlapSigmas * lo && hi <= kOverlapSigmaRatio * lo;
+  }
+
   void fill_truth(GroundTruth& gt, const SeamTruth& seam, const Section& seam_section,
                   bool moving) {
     gt.image = sensor.image;
@@ -945,6 +1068,7 @@ struct Renderer::Impl {
     gt.p_S_mm.assign(W, std::nullopt);
     gt.peak_fs.assign(W, 0.0);
     gt.dropout.assign(W, false);
+    gt.coverage.assign(W, 0.0);
     gt.extra_hits.clear();
     gt.t_offset_ns.clear();
     gt.T_B_S.clear();
@@ -962,12 +1086,23 @@ struct Renderer::Impl {
       }
       if (best < 0) continue;
       const Hit& hb = ch.hits[static_cast<std::size_t>(best)];
-      gt.row[c] = hb.row;
-      gt.p_S_mm[c] = hb.p_S;
-      gt.peak_fs[c] = hb.amplitude * f;
+      // Hits that overlap the brightest one (two faces meeting inside the
+      // column, each covering part of its width) make one stripe: its centre
+      // is their mean row weighted by their light (amplitude x sigma).
+      double w_sum = 0.0, row_sum = 0.0;
       for (int i = 0; i < ch.count; ++i) {
         const Hit& h = ch.hits[static_cast<std::size_t>(i)];
-        if (i == best || h.row < row_lo || h.row > row_hi) continue;
+        if (i != best && !overlaps(h, hb)) continue;
+        w_sum += h.amplitude * h.sigma_px;  // the light of each in the column
+        row_sum += h.amplitude * h.sigma_px * h.row;
+      }
+      gt.row[c] = row_sum / w_sum;
+      gt.p_S_mm[c] = hb.p_S;
+      gt.peak_fs[c] = hb.amplitude * f;
+      gt.coverage[c] = hb.coverage;
+      for (int i = 0; i < ch.count; ++i) {
+        const Hit& h = ch.hits[static_cast<std::size_t>(i)];
+        if (i == best || overlaps(h, hb) || h.row < row_lo || h.row > row_hi) continue;
         gt.extra_hits.push_back({static_cast<int>(c), h.row, h.p_S});
       }
     }

@@ -120,11 +120,112 @@ double column_pitch_mm(const Profile& pr, const Segment& s) {
       pr.column[static_cast<std::size_t>(s.last)] - pr.column[static_cast<std::size_t>(s.first)];
   return cols > 0.0 ? s.length_mm() / cols : 0.0;
 }
+
+// Where a line ends, along it, and how far either way the true end may lie.
+// A pixel integrates its whole width, so the column in which a face ends
+// shows the covered part of its width, dimmed by that fraction f (its peak
+// against the mean of the kEndRefPoints columns before it). The end then
+// lies f columns beyond the column's start: 0.5 + f beyond the full column
+// before it (that point's projection onto the line: the end column's own
+// point lies at the covered part's row, off the line on a sloped stripe).
+// A full end column (f near 1, or no peaks) leaves the end anywhere in the
+// next column, half a column beyond the last point on average.
+struct LineEnd {
+  Eigen::Vector2d point = Eigen::Vector2d::Zero();
+  double spread_mm = 0.0;  // the true end within +- this along the line
+};
+LineEnd line_end(const Profile& pr, const Segment& s, int side /* +1: end, -1: start */) {
+  constexpr int kEndRefPoints = 4;
+  constexpr double kFullCoverage = 0.85;   // brighter: a full column (speckle varies the peak)
+  constexpr double kCoverageSpread = 0.2;  // columns: speckle on the ratio
+  const double pitch = column_pitch_mm(pr, s);
+  const Eigen::Vector2d dir = side > 0 ? s.dir : Eigen::Vector2d(-s.dir);
+  const Eigen::Vector2d last = side > 0 ? s.end : s.start;
+  LineEnd e{last + 0.5 * pitch * dir, 0.5 * pitch};
+  const int k = side > 0 ? s.last : s.first;
+  if (s.points() < kEndRefPoints + 2 || !(pitch > 0.0)) return e;
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  // The stripe's light in a column (peak x width: speckle averages over its
+  // rows, less than in the peak alone).
+  const auto light = [&](int i) {
+    return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
+           static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
+  };
+  double ref = 0.0;
+  for (int j = 1; j <= kEndRefPoints; ++j) {
+    const int i = k - side * j;
+    if (std::abs(col(i) - col(k)) != static_cast<float>(j)) return e;  // not adjacent columns
+    ref += light(i);
+  }
+  ref /= kEndRefPoints;
+  const double peak = light(k);
+  if (!(ref > 0.0) || !(peak > 0.0)) return e;
+  const double f = peak / ref;
+  if (f < kFullCoverage) {
+    const Eigen::Vector2d prev = s.project(pr.yz(k - side));
+    return {prev + (0.5 + f) * pitch * dir, kCoverageSpread * pitch};
+  }
+  // The last point is a full column. The next profile point may be the
+  // face's partial end column that the segmentation left out (a dim end of
+  // a steep line: see profile.cpp, stripe_like_face): it is, if it lies in
+  // the next column, dimmer, at the row the line reaches at the covered
+  // part's middle (a root gap's wall beyond the end smears its stripe over
+  // many rows below it).
+  constexpr float kPartialRowTolPx = 0.75f;
+  const int kn = k + side;
+  if (kn < 0 || kn >= pr.count || pr.column[static_cast<std::size_t>(kn)] != col(k) + side)
+    return e;
+  const double fn = light(kn) / ref;
+  if (!(fn > 0.0) || fn >= kFullCoverage) return e;
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const float slope = row(k) - row(k - side);  // rows per column, towards the end
+  const float expect = row(k) + slope * static_cast<float>(0.5 + 0.5 * fn);
+  if (std::abs(row(kn) - expect) > kPartialRowTolPx) return e;
+  return {s.project(pr.yz(k)) + (0.5 + fn) * pitch * dir, kCoverageSpread * pitch};
+}
 Eigen::Vector2d end_edge(const Profile& pr, const Segment& s) {
-  return s.end + 0.5 * column_pitch_mm(pr, s) * s.dir;
+  return line_end(pr, s, +1).point;
 }
 Eigen::Vector2d start_edge(const Profile& pr, const Segment& s) {
-  return s.start - 0.5 * column_pitch_mm(pr, s) * s.dir;
+  return line_end(pr, s, -1).point;
+}
+
+// A face's seam-side end may lie in a short piece of its own line that the
+// segmentation split off (a dim or partly covered column at the end bent that
+// piece's fit): the points beyond the end, in consecutive columns up to the
+// first that leaves the face's line (kGrowSigmas times its RMS), join it,
+// never past `limit` (the other face's first point beyond it). side +1 grows
+// the end, -1 the start.
+Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
+  constexpr double kGrowSigmas = 3.0, kGrowFloorMm = 0.004;
+  // A point with less than this fraction of the end's light is the face's
+  // partly covered last column, or speckle: it may join only as the last.
+  constexpr double kDimRatio = 0.5;
+  constexpr int kRefPoints = 4;
+  const double tol = std::max(kGrowSigmas * s.rms_mm, kGrowFloorMm);
+  const auto light = [&](int i) {
+    return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
+           static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
+  };
+  const int end = side > 0 ? s.last : s.first;
+  const int n_ref = std::min(kRefPoints, s.points());
+  double ref = 0.0;
+  for (int j = 0; j < n_ref; ++j) ref += light(end - side * j);
+  ref /= n_ref;
+  for (int k = end + side; side > 0 ? k < limit : k > limit; k += side) {
+    const float dc =
+        pr.column[static_cast<std::size_t>(k)] - pr.column[static_cast<std::size_t>(k - side)];
+    if (std::abs(dc) != 1.0f || std::abs(s.distance(pr.yz(k))) > tol) break;
+    if (side > 0) {
+      s.last = k;
+      s.end = s.project(pr.yz(k));
+    } else {
+      s.first = k;
+      s.start = s.project(pr.yz(k));
+    }
+    if (light(k) < kDimRatio * ref) break;
+  }
+  return s;
 }
 
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
@@ -454,12 +555,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // step face is lit (no laser shadow hides the corner: the face turns
         // towards the laser origin); then both intervals hold the seam and
         // their intersection is the sharper one.
+        // Each interval from the line's end column (line_end: its covered
+        // fraction where the end column is dim, else the whole next column).
         const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
         const double a_end = t.dot(a.end), b_start = t.dot(b.start);
-        double e_lo = a_upper ? a_end : b_start - pb, e_hi = a_upper ? a_end + pa : b_start;
-        const double c_lo = a_upper ? b_start - pb : a_end, c_hi = a_upper ? b_start : a_end + pa;
-        const Eigen::Vector2d e_mid = a_upper ? Eigen::Vector2d(a.end + 0.5 * pa * a.dir)
-                                              : Eigen::Vector2d(b.start - 0.5 * pb * b.dir);
+        const LineEnd end_a = line_end(pr, a, +1), start_b = line_end(pr, b, -1);
+        const double sa = t.dot(end_a.point), ra = end_a.spread_mm * std::abs(t.dot(a.dir));
+        const double sb = t.dot(start_b.point), rb = start_b.spread_mm * std::abs(t.dot(b.dir));
+        double e_lo = a_upper ? sa - ra : sb - rb, e_hi = a_upper ? sa + ra : sb + rb;
+        const double c_lo = a_upper ? sb - rb : sa - ra, c_hi = a_upper ? sb + rb : sa + ra;
+        const Eigen::Vector2d e_mid = a_upper ? end_a.point : start_b.point;
         const Eigen::Vector2d out_of_face =
             a_upper ? t : Eigen::Vector2d(-t);  // towards the lower plate
         const bool face_lit = out_of_face.dot(p.laser_origin_yz_mm - e_mid) > 0.0;
@@ -571,8 +676,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
       }
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      const Segment a0 = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+                    b0 = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      const Segment a = grow_to_seam(pr, a0, +1, b0.first);
+      const Segment b = grow_to_seam(pr, b0, -1, a.last);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
@@ -595,8 +702,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // in slope). Where the two overlap, the root's height lies in both:
       // the middle of their intersection.
       const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
-      const double ha0 = n_yz.dot(a.end - x), ha1 = n_yz.dot(a.end + pa * a.dir - x);
-      const double hb0 = n_yz.dot(b.start - x), hb1 = n_yz.dot(b.start - pb * b.dir - x);
+      const LineEnd la = line_end(pr, a, +1), lb = line_end(pr, b, -1);
+      const double ha0 = n_yz.dot(la.point - la.spread_mm * a.dir - x),
+                   ha1 = n_yz.dot(la.point + la.spread_mm * a.dir - x);
+      const double hb0 = n_yz.dot(lb.point + lb.spread_mm * b.dir - x),
+                   hb1 = n_yz.dot(lb.point - lb.spread_mm * b.dir - x);
       const double lo = std::max(std::min(ha0, ha1), std::min(hb0, hb1));
       const double hi = std::min(std::max(ha0, ha1), std::max(hb0, hb1));
       const double h_root =

@@ -14,6 +14,13 @@
 // shows more than one lit surface point, row[] holds the brightest and
 // `extra_hits` lists the others. `peak_fs[c]` is the noise-free peak of the
 // stripe in that column (0 in a dropout); `dropout[c]` marks dropout columns.
+// A pixel integrates its whole width: where a face's lit and seen part ends
+// inside column c (a plate edge, a shadow's end), the column shows the
+// stripe of the part it covers, dimmed by `coverage[c]` (the covered
+// fraction of the column's width, 0..1; 1 inside a face), and row[c] is that
+// part's centre row (where two faces meet inside the column: the mean of
+// both parts' rows weighted by their light), so (c, row[c]) lies on the surface only where
+// coverage[c] is 1.
 //
 // The JSON file (keys; null for a missing value):
 //   {"format": "seamtrack.ground_truth/1", "image": {width, height},
@@ -23,7 +30,8 @@
 //             "t_offset_ns", "T_B_S"},
 //    "expect": {"flag", "reason"},
 //    "columns": {"row": [...], "p_S_mm": [[x,y,z]|null, ...], "peak_fs": [...],
-//                "dropout": [...], "t_offset_ns": [...]|null,
+//                "dropout": [...], "coverage": [...] (optional: 1),
+//                "t_offset_ns": [...]|null,
 //                "T_B_S": [{t_mm, q_wxyz}, ...]|null},
 //    "extra_hits": [{"column", "row", "p_S_mm"}],
 //    "profile_S_mm": [[[x,y,z], ...], ...],
@@ -81,6 +89,7 @@ struct GroundTruth {
   std::vector<std::optional<Eigen::Vector3d>> p_S_mm;
   std::vector<double> peak_fs;
   std::vector<bool> dropout;
+  std::vector<double> coverage;  // 0..1, see above
   std::vector<ExtraHit> extra_hits;
   // Moving sensor only (empty otherwise): per full-frame column the sample
   // time offset from t_start (ns, extrapolated outside the ROI) and T_B_S.

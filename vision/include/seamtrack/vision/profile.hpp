@@ -137,7 +137,7 @@ struct SegmentParams {
   double merge_rms_floor_mm = 0.004;
   int min_points = 6;         // shorter pieces are outliers
   double max_jump_mm = 0.25;  // a larger step between consecutive points starts a new chain
-  int max_gap_columns = 3;    // more missing columns than this start a new chain
+  int max_gap_columns = 2;    // more missing columns than this start a new chain
   int refine_iterations = 2;
 
   std::string validate() const;  // empty when valid, else the reason

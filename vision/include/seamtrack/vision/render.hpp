@@ -7,6 +7,11 @@
 // the surface points of the section that project into that column's centre,
 // keeps those lit by the laser (a fan from laser_origin_S, no face in
 // between) and seen by the camera (facing it, no face in between).
+// A pixel integrates its whole width: where a face's lit and seen part ends
+// inside a column (a vertex, a shadow's or an occlusion's end, found by
+// bisection to 1/65536 px), that column shows the stripe of the covered part
+// only, at its middle, its amplitude times the covered fraction (a face
+// narrower than a column that covers no column centre is not drawn).
 // Image formation: a Gaussian cross-section along the column (sigma_px, or
 // from the laser sheet's physical 1/e^2 half width and the local surface
 // angle), integrated analytically over each pixel's area, brightness from

@@ -64,7 +64,7 @@ struct SeamParams {
   double parallel_tol_deg = 10.0;    // butt / lap plates may differ this much in angle
   double min_face_angle_deg = 15.0;  // fillet / v_groove faces differ at least this much
   double min_step_mm = 0.03;         // butt / lap: smallest gap or step that counts as a joint
-  double root_gap_min_mm = 0.08;     // v_groove: face ends farther apart than this are a root gap
+  double root_gap_min_mm = 0.03;     // v_groove: face ends farther apart than this are a root gap
   double max_corner_reach_mm =
       1.5;                      // fillet / v_groove: corner at most this far beyond the face ends
   double noise_ref_mm = 0.015;  // q_fit = 0.5 at this misfit (RMS residual beyond the scatter)
