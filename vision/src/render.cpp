@@ -58,8 +58,9 @@ using detail::SplitMix;
 constexpr int kMaxHitsPerColumn = 6;
 constexpr double kRootTolPx = 1e-10;  // |u - c| at a root
 constexpr int kRootMaxIterations = 80;
-constexpr double kPieceMaxPx = 16.0;  // longest projected piece searched at once
-constexpr int kEdgeBisections = 16;   // a face's end within a column: to 1/65536 px
+constexpr double kPieceMaxPx = 16.0;   // longest projected piece searched at once
+constexpr int kEdgeBisections = 16;    // a face's end within a column: to 1/65536 px
+constexpr double kSpillReachPx = 1.5;  // a face's end this near a column may cover part of it
 // Two hits of one column closer than this many sigmas, of about one width,
 // are one stripe in the truth (two faces meeting inside the column); a
 // narrow peak on a wide smear (a plate's edge beside a wall seen at a
@@ -599,14 +600,14 @@ struct Renderer::Impl {
   // the face covers (at that part's middle, amplitude scaled by its
   // fraction) if c lies in [c_lo, c_hi], and the part of a neighbour's width
   // that the face covers where the neighbour's centre does not see it.
-  void add_column_hits(const Section& s, const SectionSeg& seg, int c, double alpha_c,
+  void add_column_hits(const Section& s, const SectionSeg& seg, const Eigen::Vector2d& uva,
+                       const Eigen::Vector2d& uvb, int c, double alpha_c,
                        const Eigen::Vector2d& uv_c, int c_lo, int c_hi) {
     const SectionPoint& pa = s.points[static_cast<std::size_t>(seg.a)];
     const SectionPoint& pb = s.points[static_cast<std::size_t>(seg.b)];
     // du/dalpha at the root.
     Eigen::Vector2d uv_d;
-    const Eigen::Vector2d uva_b = project_or(pa.p_S, uv_c), uvb_b = project_or(pb.p_S, uv_c);
-    const double du_est = uvb_b.x() - uva_b.x();
+    const double du_est = uvb.x() - uva.x();
     double du_dalpha = du_est;
     if (std::abs(du_est) > 1e-12) {
       const double h = 0.01 / std::abs(du_est);  // about 0.01 px
@@ -655,9 +656,14 @@ struct Renderer::Impl {
     }
   }
 
-  Eigen::Vector2d project_or(const Eigen::Vector3d& p_S, const Eigen::Vector2d& fallback) const {
-    Eigen::Vector2d uv;
-    return project(p_S, uv) ? uv : fallback;
+  // Whether some point of face seg faces both the laser and the camera
+  // (false: a face turned away, e.g. a plate's underside, shows nowhere).
+  static bool may_face_light_and_camera(const SectionSeg& seg, const SectionPoint& pa,
+                                        const SectionPoint& pb) {
+    const auto faces = [&](const Eigen::Vector2d& src) {
+      return seg.n_yz.dot(src - pa.yz) > 0.0 || seg.n_yz.dot(src - pb.yz) > 0.0;
+    };
+    return faces(seg.laser_yz) && faces(seg.camera_yz);
   }
 
   // Finds the hits of the section in the ROI columns [c_lo, c_hi]: per
@@ -676,10 +682,16 @@ struct Renderer::Impl {
           continue;
       }
       bool seen_at_centre = false;
+      double hidden_alpha = -1.0;  // a root at c_lo that is not lit and seen
+      Eigen::Vector2d hidden_uv;
       const auto on_root = [&](int c, double alpha, const Eigen::Vector2d& uv) {
-        if (!lit_and_seen(s, seg, pa.yz + alpha * (pb.yz - pa.yz))) return;
+        if (!lit_and_seen(s, seg, pa.yz + alpha * (pb.yz - pa.yz))) {
+          hidden_alpha = alpha;
+          hidden_uv = uv;
+          return;
+        }
         if (c >= c_lo && c <= c_hi) seen_at_centre = true;
-        add_column_hits(s, seg, c, alpha, uv, c_lo, c_hi);
+        add_column_hits(s, seg, uva, uvb, c, alpha, uv, c_lo, c_hi);
       };
       if (c_lo < c_hi) {
         // One column more each side: a face seen at the centre of column
@@ -689,9 +701,23 @@ struct Renderer::Impl {
         segment_roots(pa, pb, uva, uvb, c_lo, c_lo, on_root);
         // Column c_lo's centre does not see this face: it may still cover
         // part of the column, from a neighbour's centre on.
-        if (!seen_at_centre) {
-          segment_roots(pa, pb, uva, uvb, c_lo - 1, c_lo - 1, on_root);
-          segment_roots(pa, pb, uva, uvb, c_lo + 1, c_lo + 1, on_root);
+        if (!seen_at_centre && may_face_light_and_camera(seg, pa, pb)) {
+          for (const int nb : {c_lo - 1, c_lo + 1}) {
+            if (hidden_alpha >= 0.0) {
+              // The face spans the column but is hidden at its centre: only
+              // a neighbour whose centre sees it (linear in alpha over a
+              // column) can cover part of the column.
+              const double du = uvb.x() - uva.x();
+              if (!(std::abs(du) > 1e-12)) continue;
+              const double a = hidden_alpha + (nb - hidden_uv.x()) / du;
+              if (a < 0.0 || a > 1.0 || !lit_and_seen(s, seg, pa.yz + a * (pb.yz - pa.yz)))
+                continue;
+            } else if (std::min(std::abs(uva.x() - c_lo), std::abs(uvb.x() - c_lo)) >
+                       kSpillReachPx) {
+              continue;  // no root here and no end near: nothing to spill
+            }
+            segment_roots(pa, pb, uva, uvb, nb, nb, on_root);
+          }
         }
       }
     }
