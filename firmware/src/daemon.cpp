@@ -284,13 +284,23 @@ struct Daemon::Impl {
     }
 
     // One pipeline per joint type and stripe method, so that CONFIG never
-    // allocates on the frame path.
-    pipelines.resize(static_cast<std::size_t>(kJointTypeCount * vision::kStripeMethodCount));
+    // allocates on the frame path. They share one triangulation table (same
+    // sensor, same largest ROI): building it is most of the start-up (133,120
+    // exact triangulations; one per pipeline, 12, took 0.5 s natively and
+    // 32 s under ASan).
+    const Roi full_frame{0, 0, info.image.width, info.image.height};
+    std::shared_ptr<const vision::TriangulationTable> table;
+    try {
+      table = std::make_shared<const vision::TriangulationTable>(cfg.sensor, full_frame);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(std::string("vision pipeline: ") + e.what());
+    }
+    pipelines.resize(kPipelineCount);
     for (int j = 0; j < kJointTypeCount; ++j) {
       for (int m = 0; m < vision::kStripeMethodCount; ++m) {
         vision::PipelineConfig pc;
         pc.sensor = cfg.sensor;
-        pc.largest_roi = Roi{0, 0, info.image.width, info.image.height};
+        pc.largest_roi = full_frame;
         pc.stripe.method = static_cast<vision::StripeMethod>(m);
         if (info.cv_type == CV_16UC1) pc.stripe.full_scale_16 = 65535.0;
         pc.seam.joint = static_cast<JointType>(j);
@@ -298,7 +308,7 @@ struct Daemon::Impl {
         pc.seam.max_gap_mm = cfg.vision.max_gap_mm;
         try {
           pipelines[static_cast<std::size_t>(pipeline_index(pc.seam.joint, pc.stripe.method))] =
-              std::make_unique<vision::Pipeline>(pc);
+              std::make_unique<vision::Pipeline>(pc, table);
         } catch (const std::exception& e) {
           throw std::runtime_error(std::string("vision pipeline: ") + e.what());
         }
@@ -925,6 +935,18 @@ std::vector<std::string> Daemon::warnings() const {
 
 const DaemonConfig& Daemon::config() const {
   return impl_->cfg;
+}
+
+std::size_t Daemon::pipeline_count() const {
+  return impl_->pipelines.size();
+}
+
+std::size_t Daemon::triangulation_table_count() const {
+  std::vector<const vision::TriangulationTable*> seen;
+  for (const auto& p : impl_->pipelines) {
+    if (std::find(seen.begin(), seen.end(), &p->table()) == seen.end()) seen.push_back(&p->table());
+  }
+  return seen.size();
 }
 
 }  // namespace seamtrack::firmware

@@ -35,10 +35,22 @@ constexpr double kWeavePeriodS = 0.05;
 constexpr double kSeamYToleranceMm = 0.05;
 constexpr double kMinOkFraction = 0.99;
 
+// The sim camera's scene: the weaving sensor below, rendered anew for every
+// frame (each column at its own pose), or one still image rendered once per
+// ROI and copied into every frame, for the tests that check the trigger
+// path, not the measurement's timing (a render is most of a frame's cost:
+// about 0.1 s under ASan's debug build for 512 x 32).
+enum class Scene { kWeaving, kStill };
+
 // Tracking off: this weave moves the seam up to 1.0 mm per 4 ms frame,
 // as far as the default search window reaches (vision.tracking; the
 // Tracking tests below cover it).
-std::string virtual_sim_yaml(int roi_y, int roi_h) {
+std::string virtual_sim_yaml(int roi_y, int roi_h, Scene scene) {
+  const std::string scene_yaml =
+      scene == Scene::kStill
+          ? std::string("    static_content: true\n")
+          : "    motion: {weave_amplitude_mm: " + std::to_string(kWeaveAmplitudeMm) +
+                ", weave_period_s: " + std::to_string(kWeavePeriodS) + "}\n";
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], "
          "receive_buffer_bytes: 4194304}\n"
          "realtime: {policy: off}\n"
@@ -52,10 +64,8 @@ std::string virtual_sim_yaml(int roi_y, int roi_h) {
          "  sim:\n"
          "    pace: virtual\n"
          "    start_latency_us: 30\n"
-         "    start_jitter_us: 10\n"
-         "    motion: {weave_amplitude_mm: " +
-         std::to_string(kWeaveAmplitudeMm) + ", weave_period_s: " + std::to_string(kWeavePeriodS) +
-         "}\n";
+         "    start_jitter_us: 10\n" +
+         scene_yaml;
 }
 
 // y_S of the seam at sensor time t: the sensor weaves by +d, the seam moves by -d.
@@ -66,7 +76,7 @@ double expected_seam_y(const DaemonConfig& c, double t_ns) {
 
 TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   // Given a daemon with the virtual-time sim camera, ROI 512 x 64,
-  const DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(96, 64));
+  const DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(96, 64, Scene::kWeaving));
   // Kernel receive stamps where the platform has them (not under qemu-user:
   // there every trigger must say that its stamp is the user-space clock's).
   const net::TimestampSource kExpectedStamp = kernel_rx_stamps_on_loopback()
@@ -170,7 +180,7 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
 // Bad datagrams of every kind between valid triggers; a flood from a source
 // that is not on the allowlist. Every counter must match what was sent.
 TEST(Daemon, BadInputIsCountedAndNeverDelaysAValidTrigger) {
-  const DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(112, 32));
+  const DaemonConfig cfg = config_from_yaml(virtual_sim_yaml(112, 32, Scene::kStill));
   Daemon d(cfg);
   d.start();
   const std::uint16_t port = d.local_address().port;
@@ -302,7 +312,7 @@ TEST(Daemon, TriggerWhileBusyIsAnsweredBusyAtOnce) {
 }
 
 TEST(Daemon, SeqGapsAndStaleSeqsAreCountedAndStillAnswered) {
-  Daemon d(config_from_yaml(virtual_sim_yaml(112, 32)));
+  Daemon d(config_from_yaml(virtual_sim_yaml(112, 32, Scene::kStill)));
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
   for (std::uint32_t seq :
@@ -319,7 +329,7 @@ TEST(Daemon, SeqGapsAndStaleSeqsAreCountedAndStillAnswered) {
 }
 
 TEST(Daemon, BadConfigIsRefusedWithTheReasonAndChangesNothing) {
-  Daemon d(config_from_yaml(virtual_sim_yaml(112, 32)));
+  Daemon d(config_from_yaml(virtual_sim_yaml(112, 32, Scene::kStill)));
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
   auto ack_for = [&](const net::Config& c) {
@@ -362,7 +372,7 @@ TEST(Daemon, BadConfigIsRefusedWithTheReasonAndChangesNothing) {
 
 TEST(Daemon, PresetAppliesToItsFrameAndUnknownPresetIsAnswered) {
   DaemonConfig cfg =
-      config_from_yaml(virtual_sim_yaml(112, 32) +
+      config_from_yaml(virtual_sim_yaml(112, 32, Scene::kStill) +
                        "presets:\n  - {id: 3, roi: {x: 0, y: 64, width: 512, height: 128}}\n");
   Daemon d(cfg);
   d.start();
@@ -405,8 +415,10 @@ TEST(Seamtrackd, SigtermStopsCleanlyAndPrintsCounters) {
   const std::string file = ::testing::TempDir() + "/seamtrackd.yaml";
   FILE* f = std::fopen(file.c_str(), "w");
   ASSERT_NE(f, nullptr);
-  std::fprintf(f, "%s",
-               ("sensor_model: " + sensor_yaml_path() + "\n" + virtual_sim_yaml(112, 32)).c_str());
+  std::fprintf(
+      f, "%s",
+      ("sensor_model: " + sensor_yaml_path() + "\n" + virtual_sim_yaml(112, 32, Scene::kStill))
+          .c_str());
   std::fclose(f);
   int out_pipe[2];
   ASSERT_EQ(pipe(out_pipe), 0);

@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace seamtrack::vision {
 
@@ -29,14 +30,52 @@ PipelineConfig checked(PipelineConfig c) {
   return c;
 }
 
+// A table built elsewhere must cover the largest ROI and agree with the
+// sensor model at the ROI's corners and centre (integer pixels: table nodes).
+std::shared_ptr<const TriangulationTable> checked_table(
+    std::shared_ptr<const TriangulationTable> table, const PipelineConfig& c) {
+  if (!table) throw std::invalid_argument("pipeline: the shared triangulation table is null");
+  const Roi& r = table->region();
+  const Roi& big = c.largest_roi;
+  if (big.x < r.x || big.y < r.y || big.x + big.width > r.x + r.width ||
+      big.y + big.height > r.y + r.height) {
+    throw std::invalid_argument("pipeline: the shared triangulation table (x " +
+                                std::to_string(r.x) + ", y " + std::to_string(r.y) + ", " +
+                                std::to_string(r.width) + " x " + std::to_string(r.height) +
+                                ") does not cover the largest ROI");
+  }
+  const int u0 = big.x, u1 = big.x + big.width - 1, v0 = big.y, v1 = big.y + big.height - 1;
+  const int at[5][2] = {{u0, v0}, {u1, v0}, {u0, v1}, {u1, v1}, {(u0 + u1) / 2, (v0 + v1) / 2}};
+  for (const auto& uv : at) {
+    const auto exact = c.sensor.triangulate(Eigen::Vector2d(uv[0], uv[1]));
+    Eigen::Vector3d p_S;
+    if (!exact || !table->lookup(uv[0], uv[1], &p_S) ||
+        !((p_S - *exact).norm() <= Pipeline::kSharedTableToleranceMm)) {
+      throw std::invalid_argument(
+          "pipeline: the shared triangulation table disagrees with the "
+          "sensor model at pixel (" +
+          std::to_string(uv[0]) + ", " + std::to_string(uv[1]) + "): built for another sensor?");
+    }
+  }
+  return table;
+}
+
 }  // namespace
 
 PipelineDetail::PipelineDetail(const Pipeline& pipeline)
     : stripe(pipeline.largest_roi().width), profile(pipeline.largest_roi().width) {}
 
-Pipeline::Pipeline(const PipelineConfig& config)
+Pipeline::Pipeline(const PipelineConfig& config) : Pipeline(config, nullptr, TableSource::kOwn) {}
+
+Pipeline::Pipeline(const PipelineConfig& config, std::shared_ptr<const TriangulationTable> table)
+    : Pipeline(config, std::move(table), TableSource::kShared) {}
+
+Pipeline::Pipeline(const PipelineConfig& config, std::shared_ptr<const TriangulationTable> table,
+                   TableSource source)
     : config_(checked(config)),
-      table_(config_.sensor, config_.largest_roi),
+      table_(source == TableSource::kOwn
+                 ? std::make_shared<const TriangulationTable>(config_.sensor, config_.largest_roi)
+                 : checked_table(std::move(table), config_)),
       extractor_(config_.stripe, config_.largest_roi.width, config_.largest_roi.height),
       segmenter_(config_.segments, config_.largest_roi.width),
       stripe_(config_.largest_roi.width),
@@ -77,7 +116,7 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
     m.status = SeamStatus::kNoLine;
     return m;
   }
-  build_profile(stripe, table_, profile);
+  build_profile(stripe, *table_, profile);
   segmenter_.segment(profile, segments);
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
                                       detail ? &detail->features : nullptr, window);

@@ -17,7 +17,8 @@
 //    CAPABILITIES.
 // Hand-offs are bounded SPSC queues of frame-buffer indices; frame buffers
 // and pipelines for every joint type and stripe method are allocated before
-// start() returns. On the trigger -> result path nothing allocates, no
+// start() returns; the pipelines share one triangulation table (the sensor's
+// full frame), built once in the constructor. On the trigger -> result path nothing allocates, no
 // thread waits for a lock another thread holds, and nothing logs.
 //
 // Every valid TRIGGER gets exactly one RESULT; every dropped datagram raises
@@ -70,6 +71,10 @@ class Daemon {
   std::string counters_report() const;
   std::vector<std::string> warnings() const;
   const DaemonConfig& config() const;
+  // Pipelines (one per joint type and stripe method) and the distinct
+  // triangulation tables they hold (1: all share one).
+  std::size_t pipeline_count() const;
+  std::size_t triangulation_table_count() const;
 
   struct Impl;
 

@@ -4,8 +4,10 @@
 // Configure once (sensor model, largest ROI, method, joint type, thresholds):
 // the constructor validates everything, allocates every buffer and builds the
 // triangulation tables, and throws std::invalid_argument with the reason if
-// the configuration is bad. process() then runs a frame with no heap
-// allocation, no exceptions, no threads and no clocks (tests/vision proves the
+// the configuration is bad. Building the table is the slow part (133,120
+// exact triangulations for 512 x 256): pipelines of one sensor may share one
+// table, built once (the second constructor; the table is const). process() then runs a frame with
+// no heap allocation, no exceptions, no threads and no clocks (tests/vision proves the
 // no-allocation promise with a replaced global operator new).
 //
 // process() takes the ROI image (CV_8UC1 or CV_16UC1, exactly roi.width x
@@ -21,9 +23,12 @@
 // the result is exactly the windowless search's.
 //
 // Thread safety: one Pipeline per thread (it owns scratch space); the
-// caller-owned PipelineDetail must not be shared while process() runs.
+// caller-owned PipelineDetail must not be shared while process() runs. A
+// shared TriangulationTable is only read (lookup() is const), so pipelines
+// in different threads may share it.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <string_view>
 
@@ -61,7 +66,13 @@ struct PipelineDetail {
 
 class Pipeline {
  public:
+  // Builds its own triangulation table for config.sensor over the largest ROI.
   explicit Pipeline(const PipelineConfig& config);
+  // Uses `table` (shared ownership; not copied), which must have been built
+  // from config.sensor and cover the largest ROI: checked at the ROI's
+  // corners and centre against the exact SensorModel::triangulate (within
+  // kSharedTableToleranceMm), std::invalid_argument naming the pixel if not.
+  Pipeline(const PipelineConfig& config, std::shared_ptr<const TriangulationTable> table);
   Pipeline(const Pipeline&) = delete;
   Pipeline& operator=(const Pipeline&) = delete;
 
@@ -70,11 +81,20 @@ class Pipeline {
 
   const PipelineConfig& config() const { return config_; }
   const Roi& largest_roi() const { return config_.largest_roi; }
-  const TriangulationTable& table() const { return table_; }
+  const TriangulationTable& table() const { return *table_; }
+  const std::shared_ptr<const TriangulationTable>& shared_table() const { return table_; }
+
+  // How far a shared table may be from the exact model at the pixels that
+  // are checked (a node of the table: float rounding only, about 1 nm).
+  static constexpr double kSharedTableToleranceMm = 1e-4;
 
  private:
+  enum class TableSource { kOwn, kShared };
+  Pipeline(const PipelineConfig& config, std::shared_ptr<const TriangulationTable> table,
+           TableSource source);
+
   PipelineConfig config_;
-  TriangulationTable table_;
+  std::shared_ptr<const TriangulationTable> table_;  // never null
   StripeExtractor extractor_;
   Segmenter segmenter_;
   // Used when the caller gives no detail.
