@@ -39,7 +39,7 @@ constexpr double kMinOkFraction = 0.99;
 // frame (each column at its own pose), or one still image rendered once per
 // ROI and copied into every frame, for the tests that check the trigger
 // path, not the measurement's timing (a render is most of a frame's cost:
-// about 0.1 s under ASan's debug build for 512 x 32).
+// about 0.15 s for 512 columns in the ASan build, session 7).
 enum class Scene { kWeaving, kStill };
 
 // Tracking off: this weave moves the seam up to 1.0 mm per 4 ms frame,
@@ -85,11 +85,12 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
-  // The 10,000 triggers; 1,000 under AddressSanitizer, where every
-  // frame (rendered, processed, sent) is several times slower and the full
-  // run outlasted the 600 s limit on a 2-core machine (the sanitizer run is
-  // there for memory errors on the same path, not for the count).
-#if defined(__SANITIZE_ADDRESS__)
+  // The 10,000 triggers; 1,000 in an unoptimised (-O0) AddressSanitizer
+  // build, where rendering a frame takes about 0.15 s and the full run would
+  // outlast the 600 s limit on a 2-core machine (the sanitizer run is there
+  // for memory errors on the same path, not for the count). An optimised
+  // ASan build (-O1, the asan preset since session 7) runs all 10,000: 101.7 s.
+#if defined(__SANITIZE_ADDRESS__) && !defined(__OPTIMIZE__)
   constexpr int kTriggers = 1'000;
 #else
   constexpr int kTriggers = 10'000;
