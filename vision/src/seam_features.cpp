@@ -121,9 +121,16 @@ double column_pitch_mm(const Profile& pr, const Segment& s) {
   return cols > 0.0 ? s.length_mm() / cols : 0.0;
 }
 
+// The stripe's light in profile point i's column: peak x width (speckle
+// averages over its rows, less than in the peak alone).
+double stripe_light(const Profile& pr, int i) {
+  return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
+         static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
+}
+
 // Where a line ends, along it, and how far either way the true end may lie.
 // A pixel integrates its whole width, so the column in which a face ends
-// shows the covered part of its width, dimmed by that fraction f (its peak
+// shows the covered part of its width, dimmed by that fraction f (its light
 // against the mean of the kEndRefPoints columns before it). The end then
 // lies f columns beyond the column's start: 0.5 + f beyond the full column
 // before it (that point's projection onto the line: the end column's own
@@ -145,12 +152,7 @@ LineEnd line_end(const Profile& pr, const Segment& s, int side /* +1: end, -1: s
   const int k = side > 0 ? s.last : s.first;
   if (s.points() < kEndRefPoints + 2 || !(pitch > 0.0)) return e;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
-  // The stripe's light in a column (peak x width: speckle averages over its
-  // rows, less than in the peak alone).
-  const auto light = [&](int i) {
-    return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
-           static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
-  };
+  const auto light = [&](int i) { return stripe_light(pr, i); };
   double ref = 0.0;
   for (int j = 1; j <= kEndRefPoints; ++j) {
     const int i = k - side * j;
@@ -203,10 +205,7 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
   constexpr double kDimRatio = 0.5;
   constexpr int kRefPoints = 4;
   const double tol = std::max(kGrowSigmas * s.rms_mm, kGrowFloorMm);
-  const auto light = [&](int i) {
-    return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
-           static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
-  };
+  const auto light = [&](int i) { return stripe_light(pr, i); };
   const int end = side > 0 ? s.last : s.first;
   const int n_ref = std::min(kRefPoints, s.points());
   double ref = 0.0;
