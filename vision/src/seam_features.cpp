@@ -500,8 +500,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const bool a_is_minus = a.centroid.x() < b.centroid.x();
       const Segment& minus = a_is_minus ? a : b;
       const Segment& plus = a_is_minus ? b : a;
-      edge_a = end_edge(pr, a);
-      edge_b = start_edge(pr, b);
+      const LineEnd end_a = line_end(pr, a, +1), start_b = line_end(pr, b, -1);
+      edge_a = end_a.point;
+      edge_b = start_b.point;
       if (p.joint == JointType::kButt) {
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
@@ -558,7 +559,6 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // fraction where the end column is dim, else the whole next column).
         const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
         const double a_end = t.dot(a.end), b_start = t.dot(b.start);
-        const LineEnd end_a = line_end(pr, a, +1), start_b = line_end(pr, b, -1);
         const double sa = t.dot(end_a.point), ra = end_a.spread_mm * std::abs(t.dot(a.dir));
         const double sb = t.dot(start_b.point), rb = start_b.spread_mm * std::abs(t.dot(b.dir));
         double e_lo = a_upper ? sa - ra : sb - rb, e_hi = a_upper ? sa + ra : sb + rb;
@@ -686,8 +686,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // a pair that does not is no groove.
       if (!intersect(a.centroid, a.dir, b.centroid, b.dir, &x)) break;
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
-      edge_a = end_edge(pr, a);
-      edge_b = start_edge(pr, b);
+      const LineEnd la = line_end(pr, a, +1), lb = line_end(pr, b, -1);
+      edge_a = la.point;
+      edge_b = lb.point;
       const Eigen::Vector2d t(-n_yz.y(), n_yz.x());  // across the groove
       // The root gap's edges lie at one depth (the faces are cut by one
       // bottom plane). A face end much higher than the other is a face that
@@ -695,13 +696,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // both ends are taken at the depth of the deeper one, along their
       // faces, and the asymmetry lowers q_geometry below.
       const double ha = n_yz.dot(edge_a - x), hb = n_yz.dot(edge_b - x);  // height above x
-      // Ends at about one depth (column quantisation): their mean depth.
-      // Each face's end lies between its last sampled column and the next
-      // one: a height interval per face (of its own width: the faces differ
-      // in slope). Where the two overlap, the root's height lies in both:
-      // the middle of their intersection.
+      // Ends at about one depth: their mean depth. Each face's end lies
+      // within line_end's spread of its estimate: a height interval per face
+      // (of its own width: the faces differ in slope). Where the two
+      // overlap, the root's height lies in both: the middle of their
+      // intersection.
       const double pa = column_pitch_mm(pr, a), pb = column_pitch_mm(pr, b);
-      const LineEnd la = line_end(pr, a, +1), lb = line_end(pr, b, -1);
       const double ha0 = n_yz.dot(la.point - la.spread_mm * a.dir - x),
                    ha1 = n_yz.dot(la.point + la.spread_mm * a.dir - x);
       const double hb0 = n_yz.dot(lb.point + lb.spread_mm * b.dir - x),
