@@ -85,12 +85,13 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
-  // The 10,000 triggers; 1,000 in an unoptimised (-O0) AddressSanitizer
-  // build, where rendering a frame takes about 0.15 s and the full run would
-  // outlast the 600 s limit on a 2-core machine (the sanitizer run is there
-  // for memory errors on the same path, not for the count). An optimised
-  // ASan build (-O1, the asan preset since session 7) runs all 10,000: 101.7 s.
-#if defined(__SANITIZE_ADDRESS__) && !defined(__OPTIMIZE__)
+  // The 10,000 triggers in the shipping build; 1,000 under
+  // AddressSanitizer. The sanitizer run is there for memory errors on the same
+  // path (the ROI change and the seq wrap come at the same fractions of the
+  // count), not for the count: at -O1 all 10,000 took 118 s of the CI's
+  // 152 s sanitized test pass on the 2-core machine (session 7), at -O0 they
+  // outlast the 600 s limit.
+#if defined(__SANITIZE_ADDRESS__)
   constexpr int kTriggers = 1'000;
 #else
   constexpr int kTriggers = 10'000;
