@@ -1,5 +1,6 @@
 #include "seamtrack/vision/pipeline.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -117,6 +118,11 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
     return m;
   }
   build_profile(stripe, *table_, profile);
+  {
+    const StripeParams& sp = config_.stripe;
+    const double full_scale = image.depth() == CV_8U ? 255.0 : sp.full_scale_16;
+    profile.detect_peak = std::max(sp.min_peak, sp.min_contrast) * full_scale;
+  }
   segmenter_.segment(profile, segments);
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
                                       detail ? &detail->features : nullptr, window);

@@ -135,16 +135,23 @@ double stripe_light(const Profile& pr, int i) {
 // lies f columns beyond the column's start: 0.5 + f beyond the full column
 // before it (that point's projection onto the line: the end column's own
 // point lies at the covered part's row, off the line on a sloped stripe).
-// A full end column (f near 1, or no peaks) leaves the end anywhere in the
-// next column, half a column beyond the last point on average.
+// After a full end column, the next column holds less of the face than the
+// extractor can see (Profile::detect_peak against the line's peak): the end
+// lies within that fraction beyond the full column's edge. The reference
+// columns' scatter of light (speckle) sets how well f is known: what counts
+// as a full column and how far the end may lie either way.
 struct LineEnd {
   Eigen::Vector2d point = Eigen::Vector2d::Zero();
   double spread_mm = 0.0;  // the true end within +- this along the line
 };
 LineEnd line_end(const Profile& pr, const Segment& s, int side /* +1: end, -1: start */) {
   constexpr int kEndRefPoints = 4;
-  constexpr double kFullCoverage = 0.85;   // brighter: a full column (speckle varies the peak)
-  constexpr double kCoverageSpread = 0.2;  // columns: speckle on the ratio
+  // A column at least this bright is full: 1 - kFullSigmas sigma of the
+  // light's scatter, within [kFullCoverageMin, kFullCoverageMax].
+  constexpr double kFullSigmas = 2.5, kFullCoverageMin = 0.85, kFullCoverageMax = 0.97;
+  // The covered fraction's uncertainty: kSpreadSigmas times the scatter,
+  // within [kSpreadMin, kSpreadMax] columns.
+  constexpr double kSpreadSigmas = 1.5, kSpreadMin = 0.05, kSpreadMax = 0.3;
   const double pitch = column_pitch_mm(pr, s);
   const Eigen::Vector2d dir = side > 0 ? s.dir : Eigen::Vector2d(-s.dir);
   const Eigen::Vector2d last = side > 0 ? s.end : s.start;
@@ -153,19 +160,46 @@ LineEnd line_end(const Profile& pr, const Segment& s, int side /* +1: end, -1: s
   if (s.points() < kEndRefPoints + 2 || !(pitch > 0.0)) return e;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto light = [&](int i) { return stripe_light(pr, i); };
-  double ref = 0.0;
+  double ref = 0.0, ref2 = 0.0, ref_peak = 0.0, ref_width = 0.0, ref_width2 = 0.0;
   for (int j = 1; j <= kEndRefPoints; ++j) {
     const int i = k - side * j;
     if (std::abs(col(i) - col(k)) != static_cast<float>(j)) return e;  // not adjacent columns
+    const double w = pr.width_px[static_cast<std::size_t>(i)];
     ref += light(i);
+    ref2 += light(i) * light(i);
+    ref_peak += pr.peak[static_cast<std::size_t>(i)];
+    ref_width += w;
+    ref_width2 += w * w;
   }
-  ref /= kEndRefPoints;
-  const double peak = light(k);
-  if (!(ref > 0.0) || !(peak > 0.0)) return e;
-  const double f = peak / ref;
-  if (f < kFullCoverage) {
+  // Mean, and the sample standard deviation relative to it, from the sums.
+  const auto mean_and_relative_sd = [](double* sum, double sum2) {
+    const double n = kEndRefPoints, mean = *sum / n;
+    *sum = mean;
+    return mean > 0.0 ? std::sqrt(std::max(0.0, (sum2 - n * mean * mean) / (n - 1.0))) / mean : 0.0;
+  };
+  const double sigma_f = mean_and_relative_sd(&ref, ref2);
+  const double sigma_w = mean_and_relative_sd(&ref_width, ref_width2);
+  ref_peak /= kEndRefPoints;
+  if (!(ref > 0.0) || !(ref_peak > 0.0) || !(ref_width > 0.0)) return e;
+  // A column wider than the line holds light of another surface too (a root
+  // gap's wall seen beyond the end smears its stripe below the face's): its
+  // light overstates the face's part, and the peak alone, less so, is taken
+  // where it is lower. Wider means beyond kSmearWidthRatio and beyond the
+  // reference widths' own scatter (speckle varies them).
+  constexpr double kSmearWidthRatio = 1.15, kSmearWidthSigmas = 4.0;
+  const double smear_ratio = std::max(kSmearWidthRatio, 1.0 + kSmearWidthSigmas * sigma_w);
+  const double full = std::clamp(1.0 - kFullSigmas * sigma_f, kFullCoverageMin, kFullCoverageMax);
+  const double spread = std::clamp(kSpreadSigmas * sigma_f, kSpreadMin, kSpreadMax) * pitch;
+  // The covered fraction of point i's column.
+  const auto covered = [&](int i) {
+    const double fl = light(i) / ref;
+    if (pr.width_px[static_cast<std::size_t>(i)] <= smear_ratio * ref_width) return fl;
+    return std::min(fl, pr.peak[static_cast<std::size_t>(i)] / ref_peak);
+  };
+  const double f = covered(k);
+  if (f < full) {
     const Eigen::Vector2d prev = s.project(pr.yz(k - side));
-    return {prev + (0.5 + f) * pitch * dir, kCoverageSpread * pitch};
+    return {prev + (0.5 + f) * pitch * dir, spread};
   }
   // The last point is a full column. The next profile point may be the
   // face's partial end column that the segmentation left out (a dim end of
@@ -175,15 +209,21 @@ LineEnd line_end(const Profile& pr, const Segment& s, int side /* +1: end, -1: s
   // many rows below it).
   constexpr float kPartialRowTolPx = 0.75f;
   const int kn = k + side;
-  if (kn < 0 || kn >= pr.count || pr.column[static_cast<std::size_t>(kn)] != col(k) + side)
-    return e;
-  const double fn = light(kn) / ref;
-  if (!(fn > 0.0) || fn >= kFullCoverage) return e;
+  const bool next_column = kn >= 0 && kn < pr.count && col(kn) == col(k) + side;
+  if (!next_column) {
+    // Nothing seen in the next column: it held less than the extractor's
+    // threshold of this line.
+    if (!(pr.detect_peak > 0.0)) return e;
+    const double f_max = std::min(1.0, pr.detect_peak / ref_peak);
+    return {last + (0.5 + 0.5 * f_max) * pitch * dir, 0.5 * f_max * pitch + spread};
+  }
+  const double fn = covered(kn);
+  if (!(fn > 0.0) || fn >= full) return e;
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const float slope = row(k) - row(k - side);  // rows per column, towards the end
   const float expect = row(k) + slope * static_cast<float>(0.5 + 0.5 * fn);
   if (std::abs(row(kn) - expect) > kPartialRowTolPx) return e;
-  return {s.project(pr.yz(k)) + (0.5 + fn) * pitch * dir, kCoverageSpread * pitch};
+  return {s.project(pr.yz(k)) + (0.5 + fn) * pitch * dir, spread};
 }
 Eigen::Vector2d end_edge(const Profile& pr, const Segment& s) {
   return line_end(pr, s, +1).point;

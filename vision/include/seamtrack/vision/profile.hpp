@@ -46,6 +46,10 @@ struct Profile {
   std::vector<float> row_px;    // full-frame sub-pixel row of each point
   std::vector<float> peak;      // the stripe's contrast there (image units; 0: unknown)
   std::vector<float> width_px;  // the stripe's FWHM there, rows (0: unknown)
+  // The weakest stripe contrast the extractor accepts (image units; 0:
+  // unknown): a column without a point held at most this much line. The
+  // pipeline sets it per frame (it depends on the image's bit depth).
+  double detect_peak = 0.0;
   Eigen::Vector2d yz(int i) const {
     return {y_mm[static_cast<std::size_t>(i)], z_mm[static_cast<std::size_t>(i)]};
   }
