@@ -8,6 +8,7 @@
 // the flags --preset, --seed, --bit-depth and --frames still apply.
 // Scenario keys: vision/RENDERER.md.
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -20,9 +21,11 @@
 namespace seamtrack::cli {
 namespace {
 
+constexpr const char* kDefaultSensorFile = "testdata/sensor.yaml";
+
 struct RenderArgs {
   std::string scenario_file;
-  std::string sensor_file = "testdata/sensor.yaml";
+  std::string sensor_file = kDefaultSensorFile;
   std::string out_dir;
   std::string name;
   int frames = 1;
@@ -102,6 +105,14 @@ std::string scenario_yaml_from_flags(const RenderArgs& r) {
 }
 
 int run_render(const RenderArgs& r) {
+  if (r.sensor_file == kDefaultSensorFile && !std::filesystem::exists(r.sensor_file)) {
+    // The default is relative to the working directory (the repository's root).
+    std::fprintf(stderr,
+                 "render: no --sensor given, and the default %s is not in the working directory "
+                 "(run from the repository's root, or pass --sensor FILE)\n",
+                 kDefaultSensorFile);
+    return 2;
+  }
   const SensorModel sensor = load_sensor_model(r.sensor_file);
   vision::Scenario sc;
   if (!r.scenario_file.empty()) {
