@@ -103,6 +103,21 @@ constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 8}, {19, 19, 9},
 // integrated pixel widths), steger 7.8 um: the 25 um target is missed there;
 // this guards the measured state.
 constexpr double kWindowHardButtRmsTolMm = 0.048;
+// With a tracker's prior as well (SeamWindow::expected_gap_mm and
+// center_sigma_mm: what the daemon's track knows after a few ok frames):
+// the window centred within +-kTrackOffsetMm of the truth's y_S (a
+// deterministic per-frame offset), its sigma kTrackSigmaMm, and the track's
+// gap within +-kTrackGapErr of the truth's (relative).
+constexpr double kTrackOffsetMm = 0.02;
+constexpr double kTrackSigmaMm = 0.03;
+constexpr double kTrackGapErr = 0.05;
+// Hard butt with the prior: measurable frames reported ok (and right), a
+// floor one below the count measured on x86-64 (session 8: gaussian 3,
+// steger 6 of 15, at 6.9 / 5.4 um RMS y; without the prior 2 and 4, the
+// gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 16-21 and 23-28
+// of 54-58, 4.9-16.5 um.
+constexpr int kMinTrackHardButtOk = 2;
+constexpr int kMinTrackHardButtOkSteger = 5;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 constexpr int kFirstFrame = 40;      // their frame indices: 40..51
 // Diagnosis: SEAMTRACK_VISION_FRAMES=N and SEAMTRACK_VISION_FIRST_FRAME=K
@@ -361,7 +376,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   Pipeline pipeline(cfg);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 0; set < 3; ++set) {
-    Stats st, stw;  // without / with the search window
+    Stats st, stw, stt;  // without / with the search window / with the track's prior too
     int files = 0;
     int index = 0;  // frame index in this set: the window's offset
     const auto both = [&](const cv::Mat& img, const GroundTruth& gt, const std::string& name) {
@@ -370,6 +385,13 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
           gt.seam.p_S_mm.y() + seq(index++, 0.5772156649, 0.25, -kWindowOffsetMm, kWindowOffsetMm),
           kWindowHalfWidthMm};
       evaluate(pipeline, img, gt, stw, verbose, "window/" + name, &w);
+      SeamWindow tw{
+          gt.seam.p_S_mm.y() + seq(index, 0.3819660113, 0.41, -kTrackOffsetMm, kTrackOffsetMm),
+          kWindowHalfWidthMm};
+      tw.expected_gap_mm =
+          gt.seam.gap_mm * (1.0 + seq(index, 0.1415926536, 0.29, -kTrackGapErr, kTrackGapErr));
+      tw.center_sigma_mm = kTrackSigmaMm;
+      evaluate(pipeline, img, gt, stt, verbose, "track/" + name, &tw);
     };
     const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR) / "testdata/images" /
                          (std::string(to_string(joint)) + "_" + kSets[set]);
@@ -421,6 +443,15 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         stw.frames, -kWindowOffsetMm, kWindowOffsetMm, kWindowHalfWidthMm, stw.rms_y() * 1e3,
         stw.rms_z() * 1e3, stw.rms_alpha_deg(), stw.measurable_ok, stw.measurable, stw.missed,
         stw.wrong, stw.expect_flag, stw.ok - stw.measurable_ok, stw.max_untrusted_q);
+    std::printf(
+        "[accuracy-track] %-8s %-5s %-8s frames %2d | window truth %+.2f..%+.2f mm, sigma %.2f "
+        "mm, gap +-%.0f %% | seam rms y %.2f z %.2f um alpha %.3f deg (measurable ok) | ok %d/%d "
+        "missed %d wrong %d | flag-expected %d reported ok %d | untrusted max q %.3f\n",
+        std::string(to_string(joint)).c_str(), kSets[set], std::string(to_string(method)).c_str(),
+        stt.frames, -kTrackOffsetMm, kTrackOffsetMm, kTrackSigmaMm, 100.0 * kTrackGapErr,
+        stt.rms_y() * 1e3, stt.rms_z() * 1e3, stt.rms_alpha_deg(), stt.measurable_ok,
+        stt.measurable, stt.missed, stt.wrong, stt.expect_flag, stt.ok - stt.measurable_ok,
+        stt.max_untrusted_q);
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
@@ -452,6 +483,19 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         << kSets[set] << ": fewer measurable frames ok with the window than measured";
     EXPECT_GE(stw.measurable_ok, st.measurable_ok)
         << kSets[set] << ": the window lost frames the whole-profile search had";
+    // With the track's prior as well: no silent wrong answer, no untrusted
+    // frame near the threshold, and the hard butt frames it recovers within
+    // the hard target.
+    EXPECT_EQ(stt.wrong, 0) << kSets[set] << ": silent wrong answers with the track's prior";
+    EXPECT_LE(stt.max_untrusted_q, kMaxUntrustedQuality) << kSets[set] << " with the prior";
+    const double track_tol = joint == JointType::kButt && set == 2 ? kSeamTargetMm[2] : seam_tol;
+    EXPECT_LE(stt.rms_y(), track_tol) << kSets[set] << " with the track's prior";
+    EXPECT_LE(stt.rms_z(), track_tol) << kSets[set] << " with the track's prior";
+    EXPECT_LT(stt.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set] << " with the prior";
+    if (joint == JointType::kButt && set == 2) {
+      EXPECT_GE(stt.measurable_ok, steger ? kMinTrackHardButtOkSteger : kMinTrackHardButtOk)
+          << "hard butt: fewer frames ok with the track's prior than measured";
+    }
   }
 }
 

@@ -588,6 +588,88 @@ TEST(SeamWindow, PicksEachOfTwoButtJunctions) {
   EXPECT_TRUE(SeamWindow{}.validate().empty());
 }
 
+// A tracker's prior (SeamWindow::expected_gap_mm, center_sigma_mm): a
+// dropout beside a butt gap widens the dark stretch; the prior tells which
+// end is the gap's edge, on either side; a prediction that cannot tell, or
+// a stretch whose midpoint fits, gives low_quality.
+TEST(SeamWindow, TheTracksGapTellsTheGapFromADropoutBesideIt) {
+  constexpr double kSeamYMm = 0.4, kGapMm = 0.2, kDropoutMm = 0.5;
+  constexpr double kSigmaMm = 0.02;     // the track's prediction
+  constexpr double kMismatchMm = 0.05;  // the +y plate lies deeper
+  for (const int side : {-1, +1}) {
+    // The dropout lies on the -y (side -1) or +y plate, next to the gap.
+    auto z = [&](double y) -> std::optional<double> {
+      const double d = y - kSeamYMm;
+      if (std::abs(d) < 0.5 * kGapMm) return std::nullopt;
+      const double near = side * d;  // > 0 on the dropout's side
+      if (near >= 0.5 * kGapMm && near < 0.5 * kGapMm + kDropoutMm) return std::nullopt;
+      return d > 0.0 ? kMismatchMm : 0.0;
+    };
+    const Built b = build(z);
+    SeamParams p;
+    p.joint = JointType::kButt;
+    p.max_gap_mm = 1.0;
+    // Without the prior the stretch's midpoint is the seam (within the
+    // joint's specification): off by half the dropout.
+    const SeamMeasurement plain = measure_with(b, p);
+    ASSERT_EQ(plain.status, SeamStatus::kOk);
+    EXPECT_NEAR(plain.p_S.y(), kSeamYMm + side * 0.5 * kDropoutMm, kPitchMm);
+    // With it, the seam and its gap come back, the mismatch kept.
+    SeamWindow w{kSeamYMm + 0.5 * kSigmaMm, 1.0};
+    w.expected_gap_mm = kGapMm;
+    w.center_sigma_mm = kSigmaMm;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &w);
+    ASSERT_EQ(m.status, SeamStatus::kOk) << "side " << side << " q " << m.quality;
+    EXPECT_TRUE(f.gap_from_track);
+    EXPECT_NEAR(m.p_S.y(), kSeamYMm, kPitchMm) << "side " << side;
+    EXPECT_NEAR(m.p_S.z(), 0.5 * kMismatchMm, kExactTolMm) << "side " << side;
+    EXPECT_DOUBLE_EQ(m.gap_mm, kGapMm);
+    EXPECT_NEAR(m.mismatch_mm, kMismatchMm, kExactTolMm);
+    EXPECT_NEAR(f.q_geometry, SeamWindow::kPriorQuality, 1e-9);
+    // A prediction too loose to tell the readings apart: low_quality.
+    SeamWindow loose = w;
+    loose.center_sigma_mm = kDropoutMm;
+    const SeamMeasurement l = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &loose);
+    EXPECT_EQ(l.status, SeamStatus::kLowQuality);
+    EXPECT_FALSE(f.gap_from_track);
+    // A prediction at the stretch's midpoint (the gap itself widened): the
+    // stretch is not the track's gap either way: low_quality.
+    SeamWindow mid = w;
+    mid.center_y_mm = plain.p_S.y();
+    EXPECT_EQ(measure_seam(b.profile, b.segments, LaserPlane{}, p, nullptr, &mid).status,
+              SeamStatus::kLowQuality);
+  }
+  // The gap as the track knows it: measured as without the prior.
+  auto plain_gap = [&](double y) -> std::optional<double> {
+    if (std::abs(y - kSeamYMm) < 0.5 * kGapMm) return std::nullopt;
+    return 0.0;
+  };
+  const Built g = build(plain_gap);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamWindow w{kSeamYMm, 1.0};
+  w.expected_gap_mm = kGapMm;
+  w.center_sigma_mm = kSigmaMm;
+  SeamFeatures f;
+  const SeamMeasurement with = measure_seam(g.profile, g.segments, LaserPlane{}, p, &f, &w);
+  const SeamMeasurement without = measure_with(g, p);
+  EXPECT_FALSE(f.gap_from_track);
+  EXPECT_EQ(with.status, SeamStatus::kOk);
+  EXPECT_EQ(with.p_S, without.p_S);
+  EXPECT_EQ(with.gap_mm, without.gap_mm);
+  // Bad priors are errors that say which field.
+  SeamWindow bad = w;
+  bad.center_sigma_mm = -1.0;
+  EXPECT_NE(bad.validate().find("sigma"), std::string::npos);
+  EXPECT_EQ(measure_seam(g.profile, g.segments, LaserPlane{}, p, nullptr, &bad).status,
+            SeamStatus::kError);
+  bad = w;
+  bad.expected_gap_mm = std::nan("");
+  EXPECT_NE(bad.validate().find("expected gap"), std::string::npos);
+  EXPECT_FALSE(bad.valid());
+}
+
 // Fillet: two concave corners (a W), the window picks each; the other
 // corner would otherwise tie with it. (Two of the W's four faces explain
 // half its points: q_coverage keeps either corner from being ok, so only

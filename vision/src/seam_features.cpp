@@ -40,6 +40,9 @@ std::string SeamWindow::validate() const {
   if (!std::isfinite(center_y_mm)) return "search window centre y_S must be finite";
   if (!(std::isfinite(half_width_mm) && half_width_mm > 0.0))
     return "search window half width must be finite and positive (mm)";
+  if (!std::isfinite(expected_gap_mm)) return "search window's expected gap must be finite (mm)";
+  if (!(std::isfinite(center_sigma_mm) && center_sigma_mm >= 0.0))
+    return "search window's centre sigma must be finite and not negative (mm)";
   return {};
 }
 
@@ -549,6 +552,57 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Along the seam normal, positive when the +y plate lies farther from the sensor.
         mismatch = n_yz.dot(minus.centroid - plus.centroid);
         exclude_gap = true;
+        // A tracker's prior: a dark stretch wider than the track's gap is
+        // the gap beside a dropout, if the prediction tells which end is
+        // the gap's edge (SeamWindow). The other edge is where the other
+        // plate's line lies the track's gap beyond it (a mismatch keeps its
+        // depth). edge_a / edge_b stay the stretch's ends (the dropout's
+        // columns are not missing support); what the gap may show is judged
+        // between the gap's own edges.
+        Eigen::Vector2d gap_a = edge_a, gap_b = edge_b;
+        int dropout_side = 0;  // +1: beyond gap_b (on b), -1: before gap_a (on a)
+        if (window && window->has_prior()) {
+          const double g = window->expected_gap_mm;
+          // Where along the plates (s = t . p) a plate's line reaches s.
+          const auto on_line = [&](const Segment& l, double s_at) {
+            const double td = t.dot(l.dir);
+            return std::abs(td) > 1e-9
+                       ? Eigen::Vector2d(l.centroid + l.dir * ((s_at - t.dot(l.centroid)) / td))
+                       : Eigen::Vector2d(l.centroid);
+          };
+          if (gap > g + SeamWindow::kPriorGapTolMm + 0.1 * g) {
+            const Eigen::Vector2d b_from_a = on_line(b, t.dot(edge_a) + g);
+            const Eigen::Vector2d a_from_b = on_line(a, t.dot(edge_b) - g);
+            const Eigen::Vector2d at_a = 0.5 * (edge_a + b_from_a),
+                                  at_b = 0.5 * (a_from_b + edge_b);
+            // Three readings: the gap at a's edge, at b's, or the whole
+            // stretch (both edges moved: the gap itself widened, or
+            // dropouts on both sides). One edge's reading is taken if it
+            // alone puts the seam within kPriorSigmas of the prediction.
+            const double k = SeamWindow::kPriorSigmas * window->center_sigma_mm;
+            const auto off = [&](const Eigen::Vector2d& q) {
+              return std::abs(q.x() - window->center_y_mm);
+            };
+            const double d_a = off(at_a), d_b = off(at_b), d_mid = off(point);
+            const bool a_fits = d_a <= k && d_b > k && d_mid > k;
+            const bool b_fits = d_b <= k && d_a > k && d_mid > k;
+            if (a_fits || b_fits) {
+              point = a_fits ? at_a : at_b;
+              gap_a = a_fits ? edge_a : a_from_b;
+              gap_b = a_fits ? b_from_a : edge_b;
+              gap = g;
+              dropout_side = a_fits ? +1 : -1;
+              q_geom *= SeamWindow::kPriorQuality;
+              f.gap_from_track = true;
+            } else {
+              // The gap jumped wider than the track's and the prediction
+              // cannot tell which edge is the gap's: a dropout beside it
+              // that could be on either side (a real change of the gap
+              // comes back once the track ages out).
+              q_geom = 0.0;
+            }
+          }
+        }
         // The joint's specification: a gap wider than the widest the joint
         // may have is a dropout (or spatter shadow) beside the gap, not the
         // gap; its midpoint would be off by half the excess.
@@ -562,7 +616,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // be there: the "gap" is a dropout (with a reflection in it) or a
         // stretch of plate that lost columns and points (speckle).
         {
-          const double s_a = t.dot(edge_a), s_b = t.dot(edge_b);
+          const double s_a = t.dot(gap_a), s_b = t.dot(gap_b);
           const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
           const double tol_h = 3.0 * p.noise_ref_mm;
           // Each point's score: how far (in tolerances) it lies inside a
@@ -570,6 +624,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           for (int i = a.last + 1; i < b.first; ++i) {
             const Eigen::Vector2d q = pr.yz(i);
             const double si = t.dot(q);
+            // In the dropout beside the gap (the track's prior) the plate
+            // gave no light: a ghost or spatter there says nothing about
+            // the gap.
+            if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
             // Depth below the plates' surface (n points to the sensor).
             const double h = -n_yz.dot(q - (si < 0.5 * (s_a + s_b) ? a.centroid : b.centroid));
             const double in_front = -h / tol_h;

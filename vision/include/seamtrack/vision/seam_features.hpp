@@ -134,6 +134,9 @@ struct SeamFeatures {
   double gap_clutter_points = 0.0;
   double misfit_mm = 0.0;        // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
   double runner_up_ratio = 0.0;  // the runner-up candidate's score / the chosen one's (q_unique)
+  // butt: the dark stretch between the plates was wider than the track's
+  // gap, and the track's prior told which edge is the gap's (SeamWindow).
+  bool gap_from_track = false;
 };
 
 // An optional search window across the profile, in y_S (mm): while
@@ -145,11 +148,32 @@ struct SeamFeatures {
 // the seam nor as a competitor for q_unique; with no candidate inside the
 // status is no_seam. Validate with valid() (no allocation) or validate()
 // (the reason) before use.
+//
+// A tracker may also give its prior (butt joints use it): the gap the last
+// ok frames measured and how well it predicts the seam's y_S (center_y_mm
+// +- center_sigma_mm, 1 sigma). A dark stretch between the plates wider than
+// that gap (beyond kPriorGapTolMm and a tenth of it) is the gap beside a
+// dropout: if exactly one of its two ends, taken as a gap edge, puts the
+// seam within kPriorSigmas sigma of the prediction, the seam is that edge
+// plus half the track's gap, reported with that gap and q_geometry times
+// kPriorQuality (SeamFeatures::gap_from_track). If the whole stretch's
+// midpoint, or both ends, or neither fit the prediction, it cannot tell
+// which side the dropout is on: q_geometry 0 (low_quality). A real change of
+// the gap is measured again once the track ages out (the caller drops the
+// prior after frames that are not ok).
 struct SeamWindow {
-  double center_y_mm = 0.0;    // y_S of the window's centre
-  double half_width_mm = 1.0;  // the window spans center +- this along y_S
+  static constexpr double kPriorGapTolMm = 0.03;
+  static constexpr double kPriorSigmas = 3.0;
+  static constexpr double kPriorQuality = 0.75;
+  double center_y_mm = 0.0;       // y_S of the window's centre
+  double half_width_mm = 1.0;     // the window spans center +- this along y_S
+  double expected_gap_mm = -1.0;  // the track's gap (mm); negative: no prior
+  double center_sigma_mm = 0.0;   // the prediction's 1 sigma (mm); 0: no prior
+  bool has_prior() const { return expected_gap_mm >= 0.0 && center_sigma_mm > 0.0; }
   bool valid() const {
-    return std::isfinite(center_y_mm) && std::isfinite(half_width_mm) && half_width_mm > 0.0;
+    return std::isfinite(center_y_mm) && std::isfinite(half_width_mm) && half_width_mm > 0.0 &&
+           std::isfinite(expected_gap_mm) && std::isfinite(center_sigma_mm) &&
+           center_sigma_mm >= 0.0;
   }
   bool contains(double y_mm) const { return std::abs(y_mm - center_y_mm) <= half_width_mm; }
   std::string validate() const;  // empty when valid, else the reason
