@@ -198,6 +198,8 @@ struct Daemon::Impl {
   // triggers answered busy start no frame, so frames are not evenly spaced
   // (under load 90 busy of 187 left 55 frames no_seam with a per-frame
   // velocity).
+  // The prior (TrackingConfig, gap_prior): the ok results' gap and the
+  // prediction's residuals.
   struct Track {
     bool valid = false;
     double y_mm = 0.0;
@@ -206,6 +208,10 @@ struct Daemon::Impl {
     Nanos t_start_ns = 0;  // sensor clock
     std::uint16_t preset_id = 0;
     Roi roi;
+    int ok_count = 0;        // ok results in this track
+    double gap_mm = 0.0;     // their gap, exponential mean
+    int residuals = 0;       // ok results that had a prediction with a velocity
+    double residual2 = 0.0;  // exponential mean of the squared prediction residual, mm^2
   };
   std::array<Track, kPipelineCount> tracks{};
 
@@ -223,16 +229,36 @@ struct Daemon::Impl {
     }
     const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
     *window = vision::SeamWindow{t.y_mm + t.v_mm_per_ns * dt_ns, tc.half_width_mm};
+    if (tc.gap_prior && t.residuals >= TrackingConfig::kMinResiduals) {
+      const double since_ok =
+          static_cast<double>(std::max<std::uint64_t>(1, s.job.frame - t.frame));
+      window->expected_gap_mm = t.gap_mm;
+      window->center_sigma_mm =
+          std::max(tc.min_sigma_mm, std::sqrt(t.residual2)) * std::sqrt(since_ok);
+    }
     return window;
   }
 
   // An ok result feeds the track (only ok results do).
-  void feed_track(Track& t, const FrameSlot& s, double y_mm) const {
+  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm) const {
     // Not dropped for this frame, and later on the sensor clock.
     const bool same_track = t.valid && s.job.frame > t.frame && s.job.t_start_ns > t.t_start_ns;
-    const double v =
-        same_track ? (y_mm - t.y_mm) / static_cast<double>(s.job.t_start_ns - t.t_start_ns) : 0.0;
-    t = Track{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
+    const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
+    const double v = same_track ? (y_mm - t.y_mm) / dt_ns : 0.0;
+    Track n{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
+    n.ok_count = same_track ? t.ok_count + 1 : 1;
+    n.gap_mm = same_track ? t.gap_mm + TrackingConfig::kGapWeight * (gap_mm - t.gap_mm) : gap_mm;
+    if (same_track && t.ok_count >= 2) {  // the prediction had a velocity
+      const double r = y_mm - (t.y_mm + t.v_mm_per_ns * dt_ns);
+      n.residuals = t.residuals + 1;
+      n.residual2 = t.residuals == 0
+                        ? r * r
+                        : t.residual2 + TrackingConfig::kResidualWeight * (r * r - t.residual2);
+    } else if (same_track) {
+      n.residuals = t.residuals;
+      n.residual2 = t.residual2;
+    }
+    t = n;
   }
 
   std::thread trigger_thread, readout_thread, vision_thread, service_thread;
@@ -717,7 +743,7 @@ struct Daemon::Impl {
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled())
-      feed_track(track, s, m.p_S.y());
+      feed_track(track, s, m.p_S.y(), m.gap_mm);
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

@@ -12,6 +12,7 @@ namespace {
 
 constexpr double kMaxTrackingHalfWidthMm = 10.0;         // vision.tracking.half_width_mm
 constexpr std::int64_t kMaxTrackingAgeFrames = 100'000;  // vision.tracking.max_age_frames
+constexpr double kMaxTrackingMinSigmaMm = 1.0;           // vision.tracking.min_sigma_mm
 
 Roi parse_roi(const ConfigNode& n) {
   n.reject_unknown_keys({"x", "y", "width", "height"});
@@ -234,8 +235,9 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       v->at("max_gap_mm").fail("must be in (0, 50] mm (the joint's widest gap)");
     }
     if (const auto t = v->find("tracking")) {
-      if (!t->is_map()) t->fail("expected a map {half_width_mm, max_age_frames}");
-      t->reject_unknown_keys({"half_width_mm", "max_age_frames"});
+      if (!t->is_map())
+        t->fail("expected a map {half_width_mm, max_age_frames, gap_prior, min_sigma_mm}");
+      t->reject_unknown_keys({"half_width_mm", "max_age_frames", "gap_prior", "min_sigma_mm"});
       TrackingConfig& tr = c.vision.tracking;
       tr.half_width_mm = t->get_double("half_width_mm", tr.half_width_mm);
       if (!(std::isfinite(tr.half_width_mm) && tr.half_width_mm >= 0.0 &&
@@ -248,6 +250,12 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
         t->at("max_age_frames").fail("must be in 1..100000 frames");
       }
       tr.max_age_frames = static_cast<int>(age);
+      tr.gap_prior = t->get_bool("gap_prior", tr.gap_prior);
+      tr.min_sigma_mm = t->get_double("min_sigma_mm", tr.min_sigma_mm);
+      if (!(std::isfinite(tr.min_sigma_mm) && tr.min_sigma_mm > 0.0 &&
+            tr.min_sigma_mm <= kMaxTrackingMinSigmaMm)) {
+        t->at("min_sigma_mm").fail("must be in (0, 1] mm (the track's smallest prediction sigma)");
+      }
     }
   }
 

@@ -31,10 +31,16 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
   EXPECT_EQ(c.vision.max_gap_mm, vision::SeamParams{}.max_gap_mm);
   EXPECT_EQ(c.vision.tracking.half_width_mm, 1.0);  // tracking on by default
   EXPECT_EQ(c.vision.tracking.max_age_frames, 25);
-  const DaemonConfig t = config_from_yaml(
-      std::string(kGood) + "vision: {tracking: {half_width_mm: 0.6, max_age_frames: 50}}\n");
+  EXPECT_TRUE(c.vision.tracking.gap_prior);
+  EXPECT_EQ(c.vision.tracking.min_sigma_mm, 0.01);
+  const DaemonConfig t = config_from_yaml(std::string(kGood) +
+                                          "vision: {tracking: {half_width_mm: 0.6, "
+                                          "max_age_frames: 50, gap_prior: false, "
+                                          "min_sigma_mm: 0.02}}\n");
   EXPECT_EQ(t.vision.tracking.half_width_mm, 0.6);
   EXPECT_EQ(t.vision.tracking.max_age_frames, 50);
+  EXPECT_FALSE(t.vision.tracking.gap_prior);
+  EXPECT_EQ(t.vision.tracking.min_sigma_mm, 0.02);
   EXPECT_FALSE(config_from_yaml(std::string(kGood) + "vision: {tracking: {half_width_mm: 0}}\n")
                    .vision.tracking.enabled());
 }
@@ -115,6 +121,10 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
        "vision.tracking.half_width_mm", "finite"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {max_age_frames: 0}}\n",
        "vision.tracking.max_age_frames", "1..100000"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {min_sigma_mm: 0}}\n",
+       "vision.tracking.min_sigma_mm", "(0, 1] mm"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {gap_prior: maybe}}\n",
+       "vision.tracking.gap_prior", ""},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: {window: 1}}\n",
        "vision.tracking", "window"},
       {"network: {port: 1}\ncamera: {backend: sim}\nvision: {tracking: 1.0}\n", "vision.tracking",

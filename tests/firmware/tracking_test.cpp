@@ -82,7 +82,8 @@ std::filesystem::path write_frames(const SensorModel& sensor) {
 }
 
 std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
-                        int max_age_frames = kMaxAgeFrames) {
+                        int max_age_frames = kMaxAgeFrames,
+                        const std::string& tracking_extra = "") {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
          "realtime: {policy: off}\n"
          "camera:\n"
@@ -92,6 +93,7 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
          ", pace: virtual, loop: false}\n"
          "vision: {tracking: {half_width_mm: " +
          std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(max_age_frames) +
+         tracking_extra +
          "}}\n"
          "presets: [{id: " +
          std::to_string(kPresetId) + ", roi: {x: 0, y: 0, width: 512, height: 256}}]\n";
@@ -194,6 +196,42 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
   for (int k = 1; k < kFrames; ++k)
     EXPECT_NE(off[static_cast<std::size_t>(k)].status, static_cast<std::uint8_t>(ResultStatus::kOk))
         << "frame " << k;
+}
+
+// The track's prior (vision.tracking.gap_prior): after five ok frames of a
+// still seam, a dropout on the +y plate right beside the gap makes the dark
+// stretch 0.7 mm wide. With the prior the seam and its 0.2 mm gap come back
+// (the -y edge puts the seam where the track predicts it); without it the
+// stretch's midpoint is reported ok, a quarter of a millimetre off.
+TEST(Tracking, TheTracksGapTellsTheSeamFromADropoutBesideIt) {
+  constexpr int kFrames = 7, kBeside = 5;
+  constexpr double kGapTolMm = 0.03;  // the gap reported on the dropout frame
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "tracking_beside_frames";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const cv::Mat seam = render_butt(probe.sensor, kSeamYMm);
+  const double beside_y = kSeamYMm + 0.5 * kSeamGapMm + 0.5 * kHoleWidthMm;
+  const cv::Mat beside = with_hole(probe.sensor, seam.clone(), beside_y);
+  for (int k = 0; k < kFrames; ++k) {
+    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
+                k == kBeside ? beside : seam);
+  }
+  const std::vector<net::Result> on = run(config_from_yaml(replay_yaml(dir, 1.0, 25)), kFrames, -1);
+  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
+  for (int k = 0; k < kFrames; ++k) {
+    const net::Result& r = on[static_cast<std::size_t>(k)];
+    EXPECT_TRUE(ok_at(r, kSeamYMm))
+        << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
+  }
+  EXPECT_NEAR(on[kBeside].gap_mm, kSeamGapMm, kGapTolMm);
+  // Without the prior: ok at the stretch's midpoint.
+  const std::vector<net::Result> off =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, ", gap_prior: false")), kFrames, -1);
+  ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
+  EXPECT_TRUE(ok_at(off[kBeside], kSeamYMm + 0.5 * kHoleWidthMm))
+      << "status " << int(off[kBeside].status) << " y " << off[kBeside].p_S_mm[1];
 }
 
 }  // namespace

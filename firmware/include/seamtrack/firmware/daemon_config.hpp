@@ -62,9 +62,22 @@ struct Preset {
 // +- half_width_mm of its predicted y_S (vision::SeamWindow). Only ok results feed
 // it; a preset or ROI change drops it, and so does its age: the next frame
 // searches the whole ROI again (re-acquisition). half_width_mm 0: off.
+//
+// With gap_prior (butt joints), once the track has three prediction
+// residuals it also passes its prior (vision::SeamWindow::expected_gap_mm,
+// center_sigma_mm): the ok results' gap (exponential mean, weight
+// kGapWeight) and the RMS of its prediction residuals (exponential mean of
+// their squares, at least min_sigma_mm) times sqrt(frames since the last ok
+// one). A dark stretch wider than the gap is then read as the gap beside a
+// dropout where the prediction tells the side, and low_quality where not.
 struct TrackingConfig {
-  double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
+  static constexpr double kGapWeight = 0.2;       // per ok result
+  static constexpr double kResidualWeight = 0.2;  // per ok result with a prediction
+  static constexpr int kMinResiduals = 3;         // before the prior is passed
+  double half_width_mm = 1.0;                     // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
+  bool gap_prior = true;       // pass the track's gap and prediction sigma (butt)
+  double min_sigma_mm = 0.01;  // floor of the prediction's sigma, mm
   bool enabled() const { return half_width_mm > 0.0; }
 };
 
