@@ -104,6 +104,23 @@ inline V vmax(V a, V b) {
   return a > b ? a : b;
 }
 
+// The maximum over `rows` rows `step` bytes apart, from p (one vector of
+// columns). A full band of 8 rows (the default) as a tree of maxima, one
+// instruction a row; exact, so any order gives the same result.
+template <typename V>
+inline V band_vmax(const std::uint8_t* p, std::size_t step, int rows) {
+  if (rows == 8) {
+    const V m01 = vmax(load<V>(p), load<V>(p + step));
+    const V m23 = vmax(load<V>(p + 2 * step), load<V>(p + 3 * step));
+    const V m45 = vmax(load<V>(p + 4 * step), load<V>(p + 5 * step));
+    const V m67 = vmax(load<V>(p + 6 * step), load<V>(p + 7 * step));
+    return vmax(vmax(m01, m23), vmax(m45, m67));
+  }
+  V acc = load<V>(p);
+  for (int r = 1; r < rows; ++r) acc = vmax(acc, load<V>(p + static_cast<std::size_t>(r) * step));
+  return acc;
+}
+
 template <typename T>
 void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   const int w = img.cols, h = img.rows;
@@ -128,9 +145,9 @@ void band_max_simd_u8(const cv::Mat& img, int band_rows, O* out) {
   for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
     const int r1 = std::min(r0 + band_rows, h);
     O* o = out + static_cast<std::size_t>(b) * w;
+    const std::uint8_t* row0 = img.ptr<std::uint8_t>(r0);
     for (int c = 0; c < w16; c += 16) {
-      U8x16 acc = load<U8x16>(img.ptr<std::uint8_t>(r0) + c);
-      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U8x16>(img.ptr<std::uint8_t>(r) + c));
+      const U8x16 acc = band_vmax<U8x16>(row0 + c, img.step[0], r1 - r0);
       if constexpr (sizeof(O) == 1) {
         std::memcpy(o + c, &acc, sizeof(acc));
       } else {
@@ -152,9 +169,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
     const int r1 = std::min(r0 + band_rows, h);
     std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    const auto* row0 = reinterpret_cast<const std::uint8_t*>(img.ptr<std::uint16_t>(r0));
     for (int c = 0; c < w8; c += 8) {
-      U16x8 acc = load<U16x8>(img.ptr<std::uint16_t>(r0) + c);
-      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U16x8>(img.ptr<std::uint16_t>(r) + c));
+      const U16x8 acc = band_vmax<U16x8>(row0 + c * sizeof(std::uint16_t), img.step[0], r1 - r0);
       std::memcpy(o + c, &acc, sizeof(acc));
     }
     for (int c = w8; c < w; ++c) {
@@ -520,7 +537,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     top_bands(band_max_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), params_.use_simd);
   }
-  for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
+  find_candidates<T>(img, scale);
   select_by_continuity(w, sizeof(T) == 1);
 
   out.count = w;
@@ -592,7 +609,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
 }
 
 template <typename T>
-void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale) {
+void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
   const int w = img.cols, h = img.rows;
   const int band = params_.band_rows;
   const float thr_peak = static_cast<float>(params_.min_peak * scale);
@@ -600,87 +617,84 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   const int hw = params_.window_half_px;
   const auto min_width = static_cast<float>(params_.min_width_px);
   const auto max_width = static_cast<float>(params_.max_width_px);
-  Candidate* cands = cand_.data() + static_cast<std::size_t>(col) * kmax_;
-  int count = 0;
-  const auto column_floor = static_cast<float>(floor_[static_cast<std::size_t>(col)]);
-  int band_idx[8];
-  int nbands = 0;
-  for (int k = 0; k < kmax_; ++k) {
-    const auto idx =
-        static_cast<std::size_t>(k) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
-    if (top_val_[idx] < thr_peak || top_band_[idx] < 0) break;
-    band_idx[nbands++] = top_band_[idx];
-  }
-
-  const T* colp = reinterpret_cast<const T*>(img.data) + col;
   const std::size_t stride = img.step[0] / sizeof(T);
-  const auto at = [&](int r) {
-    return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
-  };
-  for (int i = 0; i < nbands; ++i) {
-    // Peak row: the first maximum of the band (the band is a local maximum
-    // of the band profile, so neither neighbour band holds an earlier or a
-    // higher pixel); a plateau of equal values (a saturated top) may run on
-    // into the next half band and gives its middle.
-    const int r0 = band_idx[i] * band;
-    const int r_end = std::min(h, r0 + band);
-    const int r1 = std::min(h, r0 + band + band / 2);
-    T best_t = 0;
-    int first = r0;
-    {
-      const T* q = colp + static_cast<std::size_t>(r0) * stride;
-      best_t = *q;
-      for (int r = r0 + 1; r < r_end; ++r) {
-        q += stride;
-        const T vr = *q;
-        first = vr > best_t ? r : first;
-        best_t = vr > best_t ? vr : best_t;
-      }
-    }
-    const float best = static_cast<float>(best_t);
-    int last = first;
-    while (last + 1 < r1 && at(last + 1) == best) ++last;
-    const int row = (first + last) / 2;
-    bool duplicate = false;
-    for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
-    if (duplicate) continue;
-
-    // Local background: the lower of the two window ends (mean of 2 pixels).
-    const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-    // Integer sums (exact); 8-bit: the mean rounded down.
+  const auto uw = static_cast<std::size_t>(w);
+  for (int col = 0; col < w; ++col) {
+    const auto ucol = static_cast<std::size_t>(col);
+    Candidate* cands = cand_.data() + ucol * static_cast<std::size_t>(kmax_);
+    int count = 0;
+    const auto column_floor = static_cast<float>(floor_[ucol]);
+    const T* colp = reinterpret_cast<const T*>(img.data) + col;
+    const auto at = [&](int r) {
+      return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
+    };
     const auto raw = [&](int r) {
       return static_cast<int>(colp[static_cast<std::size_t>(r) * stride]);
     };
-    const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
-    const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
-    const int sum_bg = std::min(sum_lo, sum_hi);
-    const float bg =
-        sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
-    const float contrast = best - bg;
-    if (contrast < thr_contrast) continue;
+    // The strongest bands first; they stop at the first one below the peak
+    // threshold (or an empty slot).
+    for (int k = 0; k < kmax_; ++k) {
+      const std::size_t idx = static_cast<std::size_t>(k) * uw + ucol;
+      const std::uint16_t band_value = top_val_[idx];
+      const int band_index = top_band_[idx];
+      if (band_value < thr_peak || band_index < 0) break;
+      // Peak row: the first maximum of the band (the band is a local maximum
+      // of the band profile, so neither neighbour band holds an earlier or a
+      // higher pixel); a plateau of equal values (a saturated top) may run on
+      // into the next half band and gives its middle. The band's maximum is
+      // known (band_value, exact): the first row holding it, scanned from
+      // the band's end without branches.
+      const int r0 = band_index * band;
+      const int r_end = std::min(h, r0 + band);
+      const int r1 = std::min(h, r0 + band + band / 2);
+      const auto best_t = static_cast<T>(band_value);
+      int first = r0;
+      {
+        const T* q = colp + static_cast<std::size_t>(r_end - 1) * stride;
+        for (int r = r_end - 1; r >= r0; --r, q -= stride) first = *q == best_t ? r : first;
+      }
+      const float best = static_cast<float>(best_t);
+      int last = first;
+      while (last + 1 < r1 && at(last + 1) == best) ++last;
+      const int row = (first + last) / 2;
+      bool duplicate = false;
+      for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
+      if (duplicate) continue;
 
-    // Half-maximum crossings, linearly interpolated, against the lower of
-    // the local and the column's background: a wide blob fills the window
-    // and would otherwise look narrow.
-    const float half = 0.5f * (best + std::min(bg, column_floor));
-    int a = first;
-    while (a > lo && at(a - 1) >= half) --a;
-    int b = last;
-    while (b < hi && at(b + 1) >= half) ++b;
-    float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
-    if (a > 0) {
-      const float v0 = at(a - 1), v1 = at(a);
-      if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
+      // Local background: the lower of the two window ends (mean of 2 pixels).
+      const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
+      // Integer sums (exact); 8-bit: the mean rounded down.
+      const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
+      const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
+      const int sum_bg = std::min(sum_lo, sum_hi);
+      const float bg =
+          sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
+      const float contrast = best - bg;
+      if (contrast < thr_contrast) continue;
+
+      // Half-maximum crossings, linearly interpolated, against the lower of
+      // the local and the column's background: a wide blob fills the window
+      // and would otherwise look narrow.
+      const float half = 0.5f * (best + std::min(bg, column_floor));
+      int a = first;
+      while (a > lo && at(a - 1) >= half) --a;
+      int b = last;
+      while (b < hi && at(b + 1) >= half) ++b;
+      float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
+      if (a > 0) {
+        const float v0 = at(a - 1), v1 = at(a);
+        if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
+      }
+      if (b + 1 < h) {
+        const float v0 = at(b), v1 = at(b + 1);
+        if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
+      }
+      const float fwhm = x_hi - x_lo;
+      if (fwhm < min_width || fwhm > max_width) continue;
+      cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
     }
-    if (b + 1 < h) {
-      const float v0 = at(b), v1 = at(b + 1);
-      if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
-    }
-    const float fwhm = x_hi - x_lo;
-    if (fwhm < min_width || fwhm > max_width) continue;
-    cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+    cand_count_[ucol] = static_cast<std::uint8_t>(count);
   }
-  cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
 }
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {

@@ -144,7 +144,7 @@ class StripeExtractor {
   template <typename T>
   void run(const cv::Mat& img, StripeColumns& out);
   template <typename T>
-  void find_candidates(const cv::Mat& img, int col, double scale);
+  void find_candidates(const cv::Mat& img, double scale);  // every column
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
