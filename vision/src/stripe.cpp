@@ -183,6 +183,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
 }
 
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
+// Index of ln(1)'s neighbour 0 in the 8-bit logarithm table (differences
+// -255..255).
+constexpr int kLnLutZero = 255;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
 
@@ -364,12 +367,19 @@ void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value, std::uint1
     for (int b = 0; b < nb; ++b) {
       const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
       fl = cur < fl ? cur : fl;
-      const I peak = (cur > prev) & (cur >= next) & (cur >= min_v);
-      if (none || !any(peak & (cur > tv[K - 1]))) {
+      // Most bands change nothing: the test "a peak above the weakest kept
+      // band" as cur > max(prev, weakest) and cur >= max(next, min_v), in
+      // maxima and equalities (unsigned order tests cost several
+      // instructions each on SSE2).
+      const V lower = vmax(prev, tv[K - 1]);
+      const V upper = vmax(next, min_v);
+      const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
+      if (none || !any(enters)) {
         prev = cur;
         cur = next;
         continue;
       }
+      const I peak = (cur > prev) & (cur >= next) & (cur >= min_v);
       const I bi = splat<I>(static_cast<Elem>(b));
       // Insert (cur, b) where it is a peak: from the last slot up.
       const I above = peak & (cur > tv[0]);
@@ -450,6 +460,72 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
   }
 }
 
+// The continuity DP's costs (see StripeParams), and the reference contrast
+// that scales the unary cost.
+struct ContinuityCosts {
+  float jump_per_px, jump_max, none_cost, jump_free, ref;
+};
+
+// The DP's forward pass (Viterbi) over the columns, up to K candidate states
+// and the "no line" state K per column: back[c * (K + 1) + s] is the best
+// previous state of state s at column c, last[] the last column's costs
+// (+inf past its candidate count). Two small cost buffers swap roles per
+// column (no per-column index arithmetic into a w x (K + 1) table).
+template <int K, typename Cand>
+void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
+                        const ContinuityCosts& k, std::int8_t* back, float* last) {
+  float buf_a[K + 1], buf_b[K + 1];
+  int rows_a[K], rows_b[K];
+  float* prev = buf_a;
+  float* cur = buf_b;
+  int* prev_row = rows_a;
+  int* cur_row = rows_b;
+  prev[K] = 0.0f;  // the first column starts from "no line" at no cost
+  int pnc = 0;
+  for (int c = 0; c < w; ++c) {
+    const int nc = count[c];
+    const Cand* cc = cand + static_cast<std::size_t>(c) * K;
+    std::int8_t* bk = back + static_cast<std::size_t>(c) * (K + 1);
+    const float from_none = prev[K];  // from "no line": no continuity cost
+    {
+      // State "no line here": from any previous state without continuity cost.
+      float best = from_none;
+      int arg = K;
+      for (int p = 0; p < pnc; ++p)
+        if (prev[p] < best) {
+          best = prev[p];
+          arg = p;
+        }
+      cur[K] = best + k.none_cost;
+      bk[K] = static_cast<std::int8_t>(arg);
+    }
+    for (int s = 0; s < nc; ++s) {
+      const int row_s = cc[s].row;
+      float best = from_none;
+      int arg = K;
+      for (int p = 0; p < pnc; ++p) {
+        const float t = std::min(
+            k.jump_max,
+            k.jump_per_px *
+                std::max(0.0f, static_cast<float>(std::abs(row_s - prev_row[p])) - k.jump_free));
+        const float v = prev[p] + t;
+        if (v < best) {
+          best = v;
+          arg = p;
+        }
+      }
+      cur[s] = best + std::max(0.0f, 1.0f - cc[s].contrast / k.ref);
+      cur_row[s] = row_s;
+      bk[s] = static_cast<std::int8_t>(arg);
+    }
+    std::swap(prev, cur);
+    std::swap(prev_row, cur_row);
+    pnc = nc;
+  }
+  for (int s = 0; s < K; ++s) last[s] = s < pnc ? prev[s] : std::numeric_limits<float>::infinity();
+  last[K] = prev[K];
+}
+
 }  // namespace
 
 // ------------------------------------------------------------ extractor ----
@@ -484,9 +560,11 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
     for (std::size_t k = 1; k < ln_half_lut_.size(); ++k)
       ln_half_lut_[k] = static_cast<float>(std::log(0.5 * static_cast<double>(k)));
   }
-  ln_lut_.assign(256, 0.0f);
-  for (int k = 1; k < 256; ++k)
-    ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
+  // ln(k) for k = 1..255 at index 255 + k; 0 (= ln 1) for k = -255..0, the
+  // differences of pixels below the background (their weight is 0).
+  ln_lut_.assign(2 * kLnLutZero + 1, 0.0f);
+  for (int k = 1; k <= 255; ++k)
+    ln_lut_[static_cast<std::size_t>(kLnLutZero + k)] = static_cast<float>(std::log(k));
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -732,62 +810,39 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
     ref = std::max(median, 1.0f);
   }
   const int stride = kmax_ + 1;
-  const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
-  const float jump_max = static_cast<float>(params_.jump_cost_max);
-  const float none_cost = static_cast<float>(params_.none_cost);
   const float jump_free = static_cast<float>(params_.jump_free_px);
-  auto unary = [&](int c, int k) -> float {
-    if (k == kmax_) return none_cost;
-    const float r = cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast / ref;
-    return std::max(0.0f, 1.0f - r);
-  };
-  auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
-
-  for (int c = 0; c < w; ++c) {
-    const int nc = cand_count_[static_cast<std::size_t>(c)];
-    float* cost = dp_cost_.data() + static_cast<std::size_t>(c) * stride;
-    std::int8_t* back = dp_back_.data() + static_cast<std::size_t>(c) * stride;
-    const int pnc = c > 0 ? cand_count_[static_cast<std::size_t>(c - 1)] : 0;
-    const float* pcost =
-        c > 0 ? dp_cost_.data() + static_cast<std::size_t>(c - 1) * stride : nullptr;
-    const float from_none = c > 0 ? pcost[kmax_] : 0.0f;  // from "no line": no continuity cost
-    // State "no line here": from any previous state without continuity cost.
-    {
-      float best = from_none;
-      int arg = kmax_;
-      for (int p = 0; p < pnc; ++p)
-        if (pcost[p] < best) {
-          best = pcost[p];
-          arg = p;
-        }
-      cost[kmax_] = best + none_cost;
-      back[kmax_] = static_cast<std::int8_t>(arg);
-    }
-    for (int s = 0; s < kmax_; ++s) {
-      if (s >= nc) {
-        cost[s] = std::numeric_limits<float>::infinity();
-        continue;
-      }
-      float best = from_none;
-      int arg = kmax_;
-      const int row_s = row_of(c, s);
-      for (int p = 0; p < pnc; ++p) {
-        const float t = std::min(
-            jump_max,
-            jump_per_px *
-                std::max(0.0f, static_cast<float>(std::abs(row_s - row_of(c - 1, p))) - jump_free));
-        const float v = pcost[p] + t;
-        if (v < best) {
-          best = v;
-          arg = p;
-        }
-      }
-      cost[s] = best + unary(c, s);
-      back[s] = static_cast<std::int8_t>(arg);
-    }
+  const ContinuityCosts costs{static_cast<float>(params_.jump_cost_per_px),
+                              static_cast<float>(params_.jump_cost_max),
+                              static_cast<float>(params_.none_cost), jump_free, ref};
+  float last[9];  // the last column's state costs
+  switch (kmax_) {
+    case 1:
+      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 2:
+      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 3:
+      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 4:
+      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 5:
+      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 6:
+      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 7:
+      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    default:
+      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
   }
+  auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
   // Backtrack from the cheapest final state.
-  const float* last = dp_cost_.data() + static_cast<std::size_t>(w - 1) * stride;
   int s = kmax_;
   for (int k = 0; k < kmax_; ++k)
     if (last[k] < last[s]) s = k;
@@ -898,27 +953,42 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
   }
   F32xL g[2 * 30 + 1];  // g[hmax + k][l]: row cand.row + k of lane l
+  // 8-bit: gl[hmax + k][l] = ln(pixel - background) from the table, looked
+  // up while the pixels are gathered (the background is a whole number
+  // there, so the difference is the table's index).
+  F32xL gl[2 * 30 + 1];
   const T* at[kLanes];
+  int bg_int[kLanes];
   bool inside = true;
   for (int l = 0; l < kLanes; ++l) {
     at[l] =
         base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
     inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
+    bg_int[l] = static_cast<int>(cand[l]->background);
   }
-  for (int k = -hmax; k <= hmax; ++k) {
-    I32xL iv;
-    if (inside) {
+  const float* lut = ln_lut_.data() + kLnLutZero;
+  // Built in registers (element stores then a vector load would stall on
+  // store forwarding).
+  const auto put = [&](int k, int p0, int p1, int p2, int p3) {
+    g[hmax + k] = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
+    if constexpr (sizeof(T) == 1)
+      gl[hmax + k] =
+          F32xL{lut[p0 - bg_int[0]], lut[p1 - bg_int[1]], lut[p2 - bg_int[2]], lut[p3 - bg_int[3]]};
+  };
+  if (inside) {
+    for (int k = -hmax; k <= hmax; ++k) {
       const std::ptrdiff_t off =
           static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-      // Built in registers (element stores then a vector load would stall on
-      // store forwarding).
-      iv = I32xL{at[0][off], at[1][off], at[2][off], at[3][off]};
-    } else {
-      for (int l = 0; l < kLanes; ++l)
-        iv[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
-                     static_cast<std::size_t>(col[l])];
+      put(k, at[0][off], at[1][off], at[2][off], at[3][off]);
     }
-    g[hmax + k] = __builtin_convertvector(iv, F32xL);
+  } else {
+    for (int k = -hmax; k <= hmax; ++k) {
+      int px[kLanes];
+      for (int l = 0; l < kLanes; ++l)
+        px[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
+                     static_cast<std::size_t>(col[l])];
+      put(k, px[0], px[1], px[2], px[3]);
+    }
   }
 
   const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
@@ -932,11 +1002,10 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     used -= use;  // a true mask is -1
     F32xL lnd;
     if constexpr (sizeof(T) == 1) {
-      alignas(16) std::int32_t idx[kLanes];
-      const I32xL iv = use ? __builtin_convertvector(d, I32xL) : I32xL{} + 1;
-      std::memcpy(idx, &iv, sizeof idx);
-      const float* lut = ln_lut_.data();
-      lnd = F32xL{lut[idx[0]], lut[idx[1]], lut[idx[2]], lut[idx[3]]};
+      // ln(d) for every lane's whole-number d in -255..255 (0 at d <= 0): an
+      // unused lane's weight is +0, and +0 * ln(d) = +0 as with the ln(1)
+      // the column-by-column fit looks up there.
+      lnd = gl[hmax + k];
     } else {
       lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
                   ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
@@ -952,25 +1021,45 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     weigh(-k, &wm, &lm);
     m.add_pair(k, wp, lp, wm, lm);
   }
-  // The 3 x 3 solves two lanes at a time in double.
+  // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
+  // double: the same operations per lane, every test as a mask; the float
+  // square root per lane below, for the lanes that pass.
   using F64x2 = double __attribute__((vector_size(16)));
-  double det[kLanes], db[kLanes], dc[kLanes];
+  using I64x2 = std::int64_t __attribute__((vector_size(16)));
+  const auto fabs2 = [](F64x2 v) {
+    I64x2 bits;
+    std::memcpy(&bits, &v, sizeof v);
+    bits &= I64x2{} + std::numeric_limits<std::int64_t>::max();
+    std::memcpy(&v, &bits, sizeof v);
+    return v;
+  };
+  alignas(16) std::int64_t centre_ok[kLanes];
+  alignas(16) double xc[kLanes], sig2[kLanes];
   for (int l = 0; l < kLanes; l += 2) {
     const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
+    const F64x2 s0 = d2(m.s0), s2 = d2(m.s2), s4 = d2(m.s4);
     F64x2 de, b, c;
-    log_parabola_determinants<F64x2>(d2(m.s0), d2(m.s1), d2(m.s2), d2(m.s3), d2(m.s4), d2(m.t0),
-                                     d2(m.t1), d2(m.t2), &de, &b, &c);
-    for (int j = 0; j < 2; ++j) {
-      det[l + j] = de[j];
-      db[l + j] = b[j];
-      dc[l + j] = c[j];
-    }
+    log_parabola_determinants<F64x2>(s0, d2(m.s1), s2, d2(m.s3), s4, d2(m.t0), d2(m.t1), d2(m.t2),
+                                     &de, &b, &c);
+    const I64x2 regular = fabs2(de) > 1e-12 * (fabs2(s0 * s2 * s4) + 1e-30);
+    const I64x2 maximum = c * de < 0.0;
+    const F64x2 inv = 1.0 / c;
+    const F64x2 x = -0.5 * b * inv;
+    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(half_fit);
+    const I64x2 ok = regular & maximum & inside_fit;
+    const F64x2 s2_sigma = -0.5 * de * inv;
+    std::memcpy(centre_ok + l, &ok, sizeof ok);
+    std::memcpy(xc + l, &x, sizeof x);
+    std::memcpy(sig2 + l, &s2_sigma, sizeof s2_sigma);
   }
   for (int l = 0; l < lanes; ++l) {
     float x = 0.0f, width = cand[l]->width_px;
     const int hf = half_fit;
-    bool ok = used[l] >= 3 &&
-              log_parabola_centre(m.s0[l], m.s2[l], m.s4[l], det[l], db[l], dc[l], hf, &x, &width);
+    bool ok = used[l] >= 3 && centre_ok[l] != 0;
+    if (ok) {
+      x = static_cast<float>(xc[l]);
+      width = kFwhmPerSigma * std::sqrt(static_cast<float>(sig2[l]));
+    }
     if (!ok && saturated[l]) {
       // The plateau's centroid, as refine() falls back to.
       float c0 = 0.0f, c1 = 0.0f;
@@ -1062,9 +1151,10 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         const bool sat_i = v[i] >= sat;
         const bool use = !sat_i && d >= floor_v;
         saturated = saturated || sat_i;
-        const float lnd = sizeof(T) == 1
-                              ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
-                              : ln_diff16(use ? d : 1.0f);
+        const float lnd =
+            sizeof(T) == 1
+                ? ln_lut_[static_cast<std::size_t>(kLnLutZero + (use ? static_cast<int>(d) : 1))]
+                : ln_diff16(use ? d : 1.0f);
         *w = use ? d * d : 0.0f;
         *wl = *w * lnd;
         used += use ? 1 : 0;
