@@ -623,11 +623,11 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   // Gaussian fits in lanes: the chosen columns grouped by their fit's half
   // window (a counting sort), then kLanes columns of a group at a time.
   int group_count[31] = {};
+  std::fill_n(out.valid.begin(), w, std::uint8_t{0});
+  std::fill_n(out.row_px.begin(), w, 0.0f);
+  std::fill_n(out.peak.begin(), w, 0.0f);
+  std::fill_n(out.width_px.begin(), w, 0.0f);
   for (int c = 0; c < w; ++c) {
-    out.valid[static_cast<std::size_t>(c)] = 0;
-    out.row_px[static_cast<std::size_t>(c)] = 0.0f;
-    out.peak[static_cast<std::size_t>(c)] = 0.0f;
-    out.width_px[static_cast<std::size_t>(c)] = 0.0f;
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
@@ -658,31 +658,38 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
         refine_gaussian_lanes<T>(img, lane_order_.data() + i,
                                  std::min(kLanes, group_start[g + 1] - i), g, scale, out);
   }
-  // Drop lines the ROI's edge rows cut (their centre is pulled inwards).
-  if (params_.edge_margin_fwhm > 0.0) {
-    const auto margin = static_cast<float>(params_.edge_margin_fwhm);
-    const auto top = static_cast<float>(out.roi.y);
-    const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
-    for (int c = 0; c < w; ++c) {
-      const auto k = static_cast<std::size_t>(c);
-      if (!out.valid[k]) continue;
-      const float m = margin * out.width_px[k];
-      if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) out.valid[k] = 0;
-    }
-  }
-  // Drop short isolated runs (spatter specks, hot pixels that got through).
+  // Drop lines the ROI's edge rows cut (their centre is pulled inwards),
+  // then short isolated runs (spatter specks, hot pixels that got through),
+  // in one pass; the valid columns are counted run by run.
+  const bool edge_test = params_.edge_margin_fwhm > 0.0;
+  const auto margin = static_cast<float>(params_.edge_margin_fwhm);
+  const auto top = static_cast<float>(out.roi.y);
+  const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
+  int n = 0;
   int run_start = -1;
   for (int c = 0; c <= w; ++c) {
-    const bool v = c < w && out.valid[static_cast<std::size_t>(c)] != 0;
+    bool v = false;
+    if (c < w) {
+      const auto k = static_cast<std::size_t>(c);
+      v = out.valid[k] != 0;
+      if (v && edge_test) {
+        const float m = margin * out.width_px[k];
+        if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) {
+          out.valid[k] = 0;
+          v = false;
+        }
+      }
+    }
     if (v && run_start < 0) run_start = c;
     if (!v && run_start >= 0) {
-      if (c - run_start < params_.min_run_columns)
+      if (c - run_start < params_.min_run_columns) {
         for (int i = run_start; i < c; ++i) out.valid[static_cast<std::size_t>(i)] = 0;
+      } else {
+        n += c - run_start;
+      }
       run_start = -1;
     }
   }
-  int n = 0;
-  for (int c = 0; c < w; ++c) n += out.valid[static_cast<std::size_t>(c)];
   out.valid_count = n;
 }
 
@@ -728,8 +735,17 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       const auto best_t = static_cast<T>(band_value);
       int first = r0;
       {
-        const T* q = colp + static_cast<std::size_t>(r_end - 1) * stride;
-        for (int r = r_end - 1; r >= r0; --r, q -= stride) first = *q == best_t ? r : first;
+        const T* q = colp + static_cast<std::size_t>(r0) * stride;
+        if (r_end - r0 == 8) {
+          // The default band, unrolled.
+          first = q[7 * stride] == best_t ? r0 + 7 : r0;
+          for (int i = 6; i > 0; --i)
+            first = q[static_cast<std::size_t>(i) * stride] == best_t ? r0 + i : first;
+          first = q[0] == best_t ? r0 : first;
+        } else {
+          for (int r = r_end - 1; r >= r0; --r)
+            first = q[static_cast<std::size_t>(r - r0) * stride] == best_t ? r : first;
+        }
       }
       const float best = static_cast<float>(best_t);
       int last = first;
