@@ -547,7 +547,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   floor_.assign(w, 0);
   top_band_.assign(w * static_cast<std::size_t>(kmax_), 0);
   top_val_.assign(w * static_cast<std::size_t>(kmax_), 0);
-  dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
+  strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
@@ -704,10 +704,12 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
   const auto max_width = static_cast<float>(params_.max_width_px);
   const std::size_t stride = img.step[0] / sizeof(T);
   const auto uw = static_cast<std::size_t>(w);
+  int strongest_count = 0;
   for (int col = 0; col < w; ++col) {
     const auto ucol = static_cast<std::size_t>(col);
     Candidate* cands = cand_.data() + ucol * static_cast<std::size_t>(kmax_);
     int count = 0;
+    float strongest = 0.0f;  // the strongest candidate's contrast
     const auto column_floor = static_cast<float>(floor_[ucol]);
     const T* colp = reinterpret_cast<const T*>(img.data) + col;
     const auto at = [&](int r) {
@@ -738,9 +740,15 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
         const T* q = colp + static_cast<std::size_t>(r0) * stride;
         if (r_end - r0 == 8) {
           // The default band, unrolled.
-          first = q[7 * stride] == best_t ? r0 + 7 : r0;
-          for (int i = 6; i > 0; --i)
-            first = q[static_cast<std::size_t>(i) * stride] == best_t ? r0 + i : first;
+          const std::size_t s1 = stride, s2 = 2 * stride;
+          const T* q4 = q + 4 * stride;
+          first = q4[s2 + s1] == best_t ? r0 + 7 : r0;
+          first = q4[s2] == best_t ? r0 + 6 : first;
+          first = q4[s1] == best_t ? r0 + 5 : first;
+          first = q4[0] == best_t ? r0 + 4 : first;
+          first = q[s2 + s1] == best_t ? r0 + 3 : first;
+          first = q[s2] == best_t ? r0 + 2 : first;
+          first = q[s1] == best_t ? r0 + 1 : first;
           first = q[0] == best_t ? r0 : first;
         } else {
           for (int r = r_end - 1; r >= r0; --r)
@@ -749,7 +757,9 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       }
       const float best = static_cast<float>(best_t);
       int last = first;
-      while (last + 1 < r1 && at(last + 1) == best) ++last;
+      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
+           last + 1 < r1 && q[stride] == best_t; q += stride)
+        ++last;
       const int row = (first + last) / 2;
       bool duplicate = false;
       for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
@@ -770,10 +780,17 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       // the local and the column's background: a wide blob fills the window
       // and would otherwise look narrow.
       const float half = 0.5f * (best + std::min(bg, column_floor));
+      // A pixel (a whole number) reaches half (a multiple of 1/4, >= 0)
+      // exactly when it reaches ceil(half): the walks compare integers.
+      const int half_ceil = (static_cast<int>(4.0f * half) + 3) >> 2;
       int a = first;
-      while (a > lo && at(a - 1) >= half) --a;
+      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
+           a > lo && static_cast<int>(*(q - stride)) >= half_ceil; q -= stride)
+        --a;
       int b = last;
-      while (b < hi && at(b + 1) >= half) ++b;
+      for (const T* q = colp + static_cast<std::size_t>(last) * stride;
+           b < hi && static_cast<int>(*(q + stride)) >= half_ceil; q += stride)
+        ++b;
       float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
       if (a > 0) {
         const float v0 = at(a - 1), v1 = at(a);
@@ -786,9 +803,12 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       const float fwhm = x_hi - x_lo;
       if (fwhm < min_width || fwhm > max_width) continue;
       cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+      strongest = std::max(strongest, contrast);
     }
     cand_count_[ucol] = static_cast<std::uint8_t>(count);
+    if (count > 0) strongest_[static_cast<std::size_t>(strongest_count++)] = strongest;
   }
+  strongest_count_ = strongest_count;
 }
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
@@ -796,15 +816,8 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // so one blinding spatter blob does not set the scale.
   float ref = 0.0f;
   {
-    // Reuse dp_cost_ as scratch (it is overwritten below).
-    int n = 0;
-    for (int c = 0; c < w; ++c)
-      if (cand_count_[static_cast<std::size_t>(c)] > 0) {
-        float m = 0.0f;
-        for (int k = 0; k < cand_count_[static_cast<std::size_t>(c)]; ++k)
-          m = std::max(m, cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast);
-        dp_cost_[static_cast<std::size_t>(n++)] = m;
-      }
+    // strongest_[0..n): each column's strongest candidate, from find_candidates.
+    const int n = strongest_count_;
     if (n == 0) {
       std::fill(choice_.begin(), choice_.begin() + w, static_cast<std::int8_t>(-1));
       return;
@@ -814,14 +827,15 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       // 8-bit contrasts are whole numbers 0..255: the median by counting
       // (std::nth_element's partitioning mispredicts a branch per element).
       int count[256] = {};
-      for (int i = 0; i < n; ++i) ++count[static_cast<int>(dp_cost_[static_cast<std::size_t>(i)])];
+      for (int i = 0; i < n; ++i)
+        ++count[static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
       int v = 0;
       for (int below = count[0]; below <= n / 2; below += count[++v]) {
       }
       median = static_cast<float>(v);
     } else {
-      std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
-      median = dp_cost_[static_cast<std::size_t>(n / 2)];
+      std::nth_element(strongest_.begin(), strongest_.begin() + n / 2, strongest_.begin() + n);
+      median = strongest_[static_cast<std::size_t>(n / 2)];
     }
     ref = std::max(median, 1.0f);
   }

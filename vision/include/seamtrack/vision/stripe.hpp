@@ -172,7 +172,8 @@ class StripeExtractor {
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
   std::vector<std::int16_t> top_band_;  // kmax x width: strongest bands
   std::vector<std::uint16_t> top_val_;
-  std::vector<float> dp_cost_;         // width x (kmax + 1)
+  std::vector<float> strongest_;       // per column with a candidate: its strongest contrast
+  int strongest_count_ = 0;            // entries of strongest_ filled this frame
   std::vector<std::int8_t> dp_back_;   // width x (kmax + 1)
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
