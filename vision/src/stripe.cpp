@@ -259,6 +259,20 @@ struct FitMoments {
     t1 += xk * dif_l;
     t2 += xk2 * sum_l;
   }
+  // The same sums with k's powers from a table (PowerLanes below): k, k^2,
+  // k^2 k and k^2 k^2 are whole numbers below 2^24, exact either way.
+  template <typename P>
+  void add_pair(const P& pw, V wp, V lp, V wm, V lm) {
+    const V sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += pw.k * dif_w;
+    s2 += pw.k2 * sum_w;
+    s3 += pw.k3 * dif_w;
+    s4 += pw.k4 * sum_w;
+    t0 += sum_l;
+    t1 += pw.k * dif_l;
+    t2 += pw.k2 * sum_l;
+  }
 };
 
 // Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
@@ -266,6 +280,23 @@ struct FitMoments {
 constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
 using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
+
+// k, k^2, k^2 k, k^2 k^2 in every lane, k = 0..30 (the largest half window).
+struct PowerLanes {
+  F32xL k, k2, k3, k4;
+};
+struct PowerTable {
+  PowerLanes p[31];
+  PowerTable() {
+    for (int i = 0; i <= 30; ++i) {
+      const auto xk = static_cast<float>(i);
+      const float xk2 = xk * xk;
+      p[i] = PowerLanes{F32xL{} + xk, F32xL{} + xk2, F32xL{} + xk2 * xk, F32xL{} + xk2 * xk2};
+    }
+  }
+  const PowerLanes& operator[](int i) const { return p[i]; }
+};
+const PowerTable kPowers;
 
 }  // namespace
 
@@ -982,11 +1013,12 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     bg[l] = cand[l]->background;
     floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
   }
-  F32xL g[2 * 30 + 1];  // g[hmax + k][l]: row cand.row + k of lane l
-  // 8-bit: gl[hmax + k][l] = ln(pixel - background) from the table, looked
-  // up while the pixels are gathered (the background is a whole number
-  // there, so the difference is the table's index).
-  F32xL gl[2 * 30 + 1];
+  // Per row k of the window (index hmax + k), all lanes: the pixel g, and
+  // the fit's weight gw = (I - bg)^2 and weighted logarithm gwl (0 for a
+  // saturated pixel or one below the floor), computed as the pixels are
+  // gathered; the moments are summed from them afterwards (fewer live
+  // vectors in either loop: no spills on SSE2's 16 registers).
+  F32xL g[2 * 30 + 1], gw[2 * 30 + 1], gwl[2 * 30 + 1];
   const T* at[kLanes];
   int bg_int[kLanes];
   bool inside = true;
@@ -997,13 +1029,33 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     bg_int[l] = static_cast<int>(cand[l]->background);
   }
   const float* lut = ln_lut_.data() + kLnLutZero;
-  // Built in registers (element stores then a vector load would stall on
-  // store forwarding).
+  const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
+  I32xL used = {}, saturated = {};
+  // Vectors built in registers (element stores then a vector load would
+  // stall on store forwarding).
   const auto put = [&](int k, int p0, int p1, int p2, int p3) {
-    g[hmax + k] = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
-    if constexpr (sizeof(T) == 1)
-      gl[hmax + k] =
+    const F32xL v = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
+    g[hmax + k] = v;
+    const F32xL d = v - bg;
+    const I32xL sat_k = v >= sat;
+    const I32xL use = ~sat_k & (d >= floor_v);
+    saturated |= sat_k;
+    used -= use;  // a true mask is -1
+    F32xL lnd;
+    if constexpr (sizeof(T) == 1) {
+      // 8-bit: the background is a whole number, so pixel - background is
+      // the table's index (-255..255, ln 0 at or below 0): an unused lane's
+      // weight is +0, and +0 * ln(d) = +0 as with the ln(1) the
+      // column-by-column fit looks up there.
+      lnd =
           F32xL{lut[p0 - bg_int[0]], lut[p1 - bg_int[1]], lut[p2 - bg_int[2]], lut[p3 - bg_int[3]]};
+    } else {
+      lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
+                  ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+    }
+    const F32xL w = use ? d * d : F32xL{};
+    gw[hmax + k] = w;
+    gwl[hmax + k] = w * lnd;
   };
   if (inside) {
     for (int k = -hmax; k <= hmax; ++k) {
@@ -1021,36 +1073,11 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     }
   }
 
-  const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
-  I32xL used = {}, saturated = {};
-  const auto weigh = [&](int k, F32xL* w, F32xL* wl) {
-    const F32xL v = g[hmax + k];
-    const F32xL d = v - bg;
-    const I32xL sat_k = v >= sat;
-    const I32xL use = ~sat_k & (d >= floor_v);
-    saturated |= sat_k;
-    used -= use;  // a true mask is -1
-    F32xL lnd;
-    if constexpr (sizeof(T) == 1) {
-      // ln(d) for every lane's whole-number d in -255..255 (0 at d <= 0): an
-      // unused lane's weight is +0, and +0 * ln(d) = +0 as with the ln(1)
-      // the column-by-column fit looks up there.
-      lnd = gl[hmax + k];
-    } else {
-      lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
-                  ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
-    }
-    *w = use ? d * d : F32xL{};
-    *wl = *w * lnd;
-  };
   FitMoments<F32xL> m;
-  weigh(0, &m.s0, &m.t0);
-  for (int k = 1; k <= hmax; ++k) {
-    F32xL wp, lp, wm, lm;
-    weigh(k, &wp, &lp);
-    weigh(-k, &wm, &lm);
-    m.add_pair(k, wp, lp, wm, lm);
-  }
+  m.s0 = gw[hmax];
+  m.t0 = gwl[hmax];
+  for (int k = 1; k <= hmax; ++k)
+    m.add_pair(kPowers[k], gw[hmax + k], gwl[hmax + k], gw[hmax - k], gwl[hmax - k]);
   // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
   // double: the same operations per lane, every test as a mask; the float
   // square root per lane below, for the lanes that pass.
