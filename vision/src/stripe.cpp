@@ -1049,7 +1049,19 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
     bg_int[l] = static_cast<int>(cand[l]->background);
   }
-  const float* lut = ln_lut_.data() + kLnLutZero;
+  // 8-bit: per lane the table shifted by its background (0..255), so
+  // lut_l[pixel] = ln(pixel - bg).
+  const float* lut0 = nullptr;
+  const float* lut1 = nullptr;
+  const float* lut2 = nullptr;
+  const float* lut3 = nullptr;
+  if constexpr (sizeof(T) == 1) {
+    const float* lut = ln_lut_.data() + kLnLutZero;
+    lut0 = lut - bg_int[0];
+    lut1 = lut - bg_int[1];
+    lut2 = lut - bg_int[2];
+    lut3 = lut - bg_int[3];
+  }
   const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
   I32xL used = {}, saturated = {};
   // Vectors built in registers (element stores then a vector load would
@@ -1068,8 +1080,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
       // the table's index (-255..255, ln 0 at or below 0): an unused lane's
       // weight is +0, and +0 * ln(d) = +0 as with the ln(1) the
       // column-by-column fit looks up there.
-      lnd =
-          F32xL{lut[p0 - bg_int[0]], lut[p1 - bg_int[1]], lut[p2 - bg_int[2]], lut[p3 - bg_int[3]]};
+      lnd = F32xL{lut0[p0], lut1[p1], lut2[p2], lut3[p3]};
     } else {
       lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
                   ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
