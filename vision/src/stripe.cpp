@@ -519,24 +519,34 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
     std::int8_t* bk = back + static_cast<std::size_t>(c) * (K + 1);
     const float from_none = prev[K];  // from "no line": no continuity cost
     if (nc == 1 && pnc == 1) {
-      // The common case (one candidate here and in the previous column): the
-      // loops below with one trip each, written out.
-      const float p0 = prev[0];
-      const bool none_from_0 = p0 < from_none;
-      cur[K] = (none_from_0 ? p0 : from_none) + k.none_cost;
-      bk[K] = static_cast<std::int8_t>(none_from_0 ? 0 : K);
-      const int row_s = cc[0].row;
-      const float t = std::min(
-          k.jump_max,
-          k.jump_per_px *
-              std::max(0.0f, static_cast<float>(std::abs(row_s - prev_row[0])) - k.jump_free));
-      const float v = p0 + t;
-      const bool from_0 = v < from_none;
-      cur[0] = (from_0 ? v : from_none) + std::max(0.0f, 1.0f - cc[0].contrast / k.ref);
-      cur_row[0] = row_s;
-      bk[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
-      std::swap(prev, cur);
-      std::swap(prev_row, cur_row);
+      // The common case, a run of columns with one candidate each after one
+      // with one: the loops below with one trip each, written out, the two
+      // state costs and the row carried in registers from column to column
+      // (no store-to-load round trip on the DP's dependency chain).
+      float p0 = prev[0], pn = from_none;
+      int r0 = prev_row[0];
+      do {
+        const Cand& q = cand[static_cast<std::size_t>(c) * K];
+        std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
+        const bool none_from_0 = p0 < pn;
+        const float next_none = (none_from_0 ? p0 : pn) + k.none_cost;
+        b[K] = static_cast<std::int8_t>(none_from_0 ? 0 : K);
+        const int row_s = q.row;
+        const float t = std::min(
+            k.jump_max,
+            k.jump_per_px * std::max(0.0f, static_cast<float>(std::abs(row_s - r0)) - k.jump_free));
+        const float v = p0 + t;
+        const bool from_0 = v < pn;
+        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.contrast / k.ref);
+        b[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
+        pn = next_none;
+        r0 = row_s;
+        ++c;
+      } while (c < w && count[c] == 1);
+      prev[0] = p0;
+      prev[K] = pn;
+      prev_row[0] = r0;
+      --c;  // the for loop's ++c
       continue;
     }
     {
