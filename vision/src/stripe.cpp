@@ -660,6 +660,13 @@ FrameError StripeExtractor::extract(const cv::Mat& img, const Roi& roi, StripeCo
   return FrameError::kNone;
 }
 
+inline int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
+  // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
+  // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
+  // 0.9 FWHM + 1 measured v_groove noisy 13.2 -> 17.9 um in z.
+  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
+}
+
 template <typename T>
 void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
@@ -1012,13 +1019,6 @@ float StripeExtractor::ln_diff16(float d) const {
   if (twice < static_cast<float>(ln_half_lut_.size()))
     return ln_half_lut_[static_cast<std::size_t>(twice)];
   return std::log(d);
-}
-
-int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
-  // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
-  // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
-  // 0.9 FWHM + 1 measured v_groove noisy 13.2 -> 17.9 um in z.
-  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
 }
 
 template <typename T>
