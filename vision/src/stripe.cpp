@@ -1036,29 +1036,35 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   const T* base = reinterpret_cast<const T*>(img.data);
   const Candidate* cand[kLanes];
   int col[kLanes];
-  F32xL bg, floor_v;
-  for (int l = 0; l < kLanes; ++l) {
+  float bg_l[kLanes], floor_l[kLanes];
+  const T* at[kLanes];
+  int bg_int[kLanes];
+  bool inside = true;
+  // Written out per lane (constant indices: the compiler keeps the lanes'
+  // values in registers).
+  const auto setup = [&](int l) {
     col[l] = cols[l < lanes ? l : 0];
     cand[l] = &cand_[static_cast<std::size_t>(col[l] * kmax_ +
                                               choice_[static_cast<std::size_t>(col[l])])];
-    bg[l] = cand[l]->background;
-    floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
-  }
+    bg_l[l] = cand[l]->background;
+    floor_l[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
+    at[l] =
+        base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
+    inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
+    bg_int[l] = static_cast<int>(cand[l]->background);
+  };
+  setup(0);
+  setup(1);
+  setup(2);
+  setup(3);
+  const F32xL bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3]};
+  const F32xL floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3]};
   // Per row k of the window (index hmax + k), all lanes: the pixel g, and
   // the fit's weight gw = (I - bg)^2 and weighted logarithm gwl (0 for a
   // saturated pixel or one below the floor), computed as the pixels are
   // gathered; the moments are summed from them afterwards (fewer live
   // vectors in either loop: no spills on SSE2's 16 registers).
   F32xL g[2 * 30 + 1], gw[2 * 30 + 1], gwl[2 * 30 + 1];
-  const T* at[kLanes];
-  int bg_int[kLanes];
-  bool inside = true;
-  for (int l = 0; l < kLanes; ++l) {
-    at[l] =
-        base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
-    inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
-    bg_int[l] = static_cast<int>(cand[l]->background);
-  }
   // 8-bit: per lane the table shifted by its background (0..255), so
   // lut_l[pixel] = ln(pixel - bg).
   const float* lut0 = nullptr;
