@@ -6,3 +6,10 @@ seamtrack_add_executable(vision_bench
   DEPS seamtrack::vision opencv_calib3d opencv_imgproc benchmark::benchmark)
 target_include_directories(vision_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/vision)
 target_compile_definitions(vision_bench PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# vision_stripe_digest: per-configuration digests of the stripe extractor's
+# output bits, to show that a speed change computes the same (run the builds
+# before and after on the same images and compare).
+seamtrack_add_executable(vision_stripe_digest
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/vision_stripe_digest.cpp
+  DEPS seamtrack::vision opencv_imgcodecs)
