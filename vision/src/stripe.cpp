@@ -183,8 +183,8 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
 }
 
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
-// Index of ln(1)'s neighbour 0 in the 8-bit logarithm table (differences
-// -255..255).
+// Index of the difference 0 in the 8-bit logarithm table, which covers the
+// differences -255..255.
 constexpr int kLnLutZero = 255;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
