@@ -104,6 +104,23 @@ inline V vmax(V a, V b) {
   return a > b ? a : b;
 }
 
+// The maximum over `rows` rows `step` bytes apart, from p (one vector of
+// columns). A full band of 8 rows (the default) as a tree of maxima, one
+// instruction a row; exact, so any order gives the same result.
+template <typename V>
+inline V band_vmax(const std::uint8_t* p, std::size_t step, int rows) {
+  if (rows == 8) {
+    const V m01 = vmax(load<V>(p), load<V>(p + step));
+    const V m23 = vmax(load<V>(p + 2 * step), load<V>(p + 3 * step));
+    const V m45 = vmax(load<V>(p + 4 * step), load<V>(p + 5 * step));
+    const V m67 = vmax(load<V>(p + 6 * step), load<V>(p + 7 * step));
+    return vmax(vmax(m01, m23), vmax(m45, m67));
+  }
+  V acc = load<V>(p);
+  for (int r = 1; r < rows; ++r) acc = vmax(acc, load<V>(p + static_cast<std::size_t>(r) * step));
+  return acc;
+}
+
 template <typename T>
 void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   const int w = img.cols, h = img.rows;
@@ -128,9 +145,9 @@ void band_max_simd_u8(const cv::Mat& img, int band_rows, O* out) {
   for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
     const int r1 = std::min(r0 + band_rows, h);
     O* o = out + static_cast<std::size_t>(b) * w;
+    const std::uint8_t* row0 = img.ptr<std::uint8_t>(r0);
     for (int c = 0; c < w16; c += 16) {
-      U8x16 acc = load<U8x16>(img.ptr<std::uint8_t>(r0) + c);
-      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U8x16>(img.ptr<std::uint8_t>(r) + c));
+      const U8x16 acc = band_vmax<U8x16>(row0 + c, img.step[0], r1 - r0);
       if constexpr (sizeof(O) == 1) {
         std::memcpy(o + c, &acc, sizeof(acc));
       } else {
@@ -152,9 +169,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   for (int b = 0, r0 = 0; r0 < h; ++b, r0 += band_rows) {
     const int r1 = std::min(r0 + band_rows, h);
     std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
+    const auto* row0 = reinterpret_cast<const std::uint8_t*>(img.ptr<std::uint16_t>(r0));
     for (int c = 0; c < w8; c += 8) {
-      U16x8 acc = load<U16x8>(img.ptr<std::uint16_t>(r0) + c);
-      for (int r = r0 + 1; r < r1; ++r) acc = vmax(acc, load<U16x8>(img.ptr<std::uint16_t>(r) + c));
+      const U16x8 acc = band_vmax<U16x8>(row0 + c * sizeof(std::uint16_t), img.step[0], r1 - r0);
       std::memcpy(o + c, &acc, sizeof(acc));
     }
     for (int c = w8; c < w; ++c) {
@@ -166,6 +183,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
 }
 
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
+// Index of the difference 0 in the 8-bit logarithm table, which covers the
+// differences -255..255.
+constexpr int kLnLutZero = 255;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
 
@@ -239,6 +259,20 @@ struct FitMoments {
     t1 += xk * dif_l;
     t2 += xk2 * sum_l;
   }
+  // The same sums with k's powers from a table (PowerLanes below): k, k^2,
+  // k^2 k and k^2 k^2 are whole numbers below 2^24, exact either way.
+  template <typename P>
+  void add_pair(const P& pw, V wp, V lp, V wm, V lm) {
+    const V sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += pw.k * dif_w;
+    s2 += pw.k2 * sum_w;
+    s3 += pw.k3 * dif_w;
+    s4 += pw.k4 * sum_w;
+    t0 += sum_l;
+    t1 += pw.k * dif_l;
+    t2 += pw.k2 * sum_l;
+  }
 };
 
 // Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
@@ -246,6 +280,23 @@ struct FitMoments {
 constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
 using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
+
+// k, k^2, k^2 k, k^2 k^2 in every lane, k = 0..30 (the largest half window).
+struct PowerLanes {
+  F32xL k, k2, k3, k4;
+};
+struct PowerTable {
+  PowerLanes p[31];
+  PowerTable() {
+    for (int i = 0; i <= 30; ++i) {
+      const auto xk = static_cast<float>(i);
+      const float xk2 = xk * xk;
+      p[i] = PowerLanes{F32xL{} + xk, F32xL{} + xk2, F32xL{} + xk2 * xk, F32xL{} + xk2 * xk2};
+    }
+  }
+  const PowerLanes& operator[](int i) const { return p[i]; }
+};
+const PowerTable kPowers;
 
 }  // namespace
 
@@ -347,12 +398,19 @@ void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value, std::uint1
     for (int b = 0; b < nb; ++b) {
       const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
       fl = cur < fl ? cur : fl;
-      const I peak = (cur > prev) & (cur >= next) & (cur >= min_v);
-      if (none || !any(peak & (cur > tv[K - 1]))) {
+      // Most bands change nothing: the test "a peak above the weakest kept
+      // band" as cur > max(prev, weakest) and cur >= max(next, min_v), in
+      // maxima and equalities (unsigned order tests cost several
+      // instructions each on SSE2).
+      const V lower = vmax(prev, tv[K - 1]);
+      const V upper = vmax(next, min_v);
+      const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
+      if (none || !any(enters)) {
         prev = cur;
         cur = next;
         continue;
       }
+      const I peak = (cur > prev) & (cur >= next) & (cur >= min_v);
       const I bi = splat<I>(static_cast<Elem>(b));
       // Insert (cur, b) where it is a peak: from the last slot up.
       const I above = peak & (cur > tv[0]);
@@ -433,6 +491,103 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
   }
 }
 
+// The continuity DP's costs (see StripeParams), and the reference contrast
+// that scales the unary cost.
+struct ContinuityCosts {
+  float jump_per_px, jump_max, none_cost, jump_free, ref;
+};
+
+// The DP's forward pass (Viterbi) over the columns, up to K candidate states
+// and the "no line" state K per column: back[c * (K + 1) + s] is the best
+// previous state of state s at column c, last[] the last column's costs
+// (+inf past its candidate count). Two small cost buffers swap roles per
+// column (no per-column index arithmetic into a w x (K + 1) table).
+template <int K, typename Cand>
+void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
+                        const ContinuityCosts& k, std::int8_t* back, float* last) {
+  float buf_a[K + 1], buf_b[K + 1];
+  int rows_a[K], rows_b[K];
+  float* prev = buf_a;
+  float* cur = buf_b;
+  int* prev_row = rows_a;
+  int* cur_row = rows_b;
+  prev[K] = 0.0f;  // the first column starts from "no line" at no cost
+  int pnc = 0;
+  for (int c = 0; c < w; ++c) {
+    const int nc = count[c];
+    const Cand* cc = cand + static_cast<std::size_t>(c) * K;
+    std::int8_t* bk = back + static_cast<std::size_t>(c) * (K + 1);
+    const float from_none = prev[K];  // from "no line": no continuity cost
+    if (nc == 1 && pnc == 1) {
+      // The common case, a run of columns with one candidate each after one
+      // with one: the loops below with one trip each, written out, the two
+      // state costs and the row carried in registers from column to column
+      // (no store-to-load round trip on the DP's dependency chain).
+      float p0 = prev[0], pn = from_none;
+      int r0 = prev_row[0];
+      do {
+        const Cand& q = cand[static_cast<std::size_t>(c) * K];
+        std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
+        const bool none_from_0 = p0 < pn;
+        const float next_none = (none_from_0 ? p0 : pn) + k.none_cost;
+        b[K] = static_cast<std::int8_t>(none_from_0 ? 0 : K);
+        const int row_s = q.row;
+        const float t = std::min(
+            k.jump_max,
+            k.jump_per_px * std::max(0.0f, static_cast<float>(std::abs(row_s - r0)) - k.jump_free));
+        const float v = p0 + t;
+        const bool from_0 = v < pn;
+        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.contrast / k.ref);
+        b[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
+        pn = next_none;
+        r0 = row_s;
+        ++c;
+      } while (c < w && count[c] == 1);
+      prev[0] = p0;
+      prev[K] = pn;
+      prev_row[0] = r0;
+      --c;  // the for loop's ++c
+      continue;
+    }
+    {
+      // State "no line here": from any previous state without continuity cost.
+      float best = from_none;
+      int arg = K;
+      for (int p = 0; p < pnc; ++p)
+        if (prev[p] < best) {
+          best = prev[p];
+          arg = p;
+        }
+      cur[K] = best + k.none_cost;
+      bk[K] = static_cast<std::int8_t>(arg);
+    }
+    for (int s = 0; s < nc; ++s) {
+      const int row_s = cc[s].row;
+      float best = from_none;
+      int arg = K;
+      for (int p = 0; p < pnc; ++p) {
+        const float t = std::min(
+            k.jump_max,
+            k.jump_per_px *
+                std::max(0.0f, static_cast<float>(std::abs(row_s - prev_row[p])) - k.jump_free));
+        const float v = prev[p] + t;
+        if (v < best) {
+          best = v;
+          arg = p;
+        }
+      }
+      cur[s] = best + std::max(0.0f, 1.0f - cc[s].contrast / k.ref);
+      cur_row[s] = row_s;
+      bk[s] = static_cast<std::int8_t>(arg);
+    }
+    std::swap(prev, cur);
+    std::swap(prev_row, cur_row);
+    pnc = nc;
+  }
+  for (int s = 0; s < K; ++s) last[s] = s < pnc ? prev[s] : std::numeric_limits<float>::infinity();
+  last[K] = prev[K];
+}
+
 }  // namespace
 
 // ------------------------------------------------------------ extractor ----
@@ -454,7 +609,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   floor_.assign(w, 0);
   top_band_.assign(w * static_cast<std::size_t>(kmax_), 0);
   top_val_.assign(w * static_cast<std::size_t>(kmax_), 0);
-  dp_cost_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0.0f);
+  strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
@@ -467,9 +622,11 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
     for (std::size_t k = 1; k < ln_half_lut_.size(); ++k)
       ln_half_lut_[k] = static_cast<float>(std::log(0.5 * static_cast<double>(k)));
   }
-  ln_lut_.assign(256, 0.0f);
-  for (int k = 1; k < 256; ++k)
-    ln_lut_[static_cast<std::size_t>(k)] = static_cast<float>(std::log(k));
+  // ln(k) for k = 1..255 at index 255 + k; 0 (= ln 1) for k = -255..0, the
+  // differences of pixels below the background (their weight is 0).
+  ln_lut_.assign(2 * kLnLutZero + 1, 0.0f);
+  for (int k = 1; k <= 255; ++k)
+    ln_lut_[static_cast<std::size_t>(kLnLutZero + k)] = static_cast<float>(std::log(k));
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -503,6 +660,13 @@ FrameError StripeExtractor::extract(const cv::Mat& img, const Roi& roi, StripeCo
   return FrameError::kNone;
 }
 
+inline int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
+  // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
+  // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
+  // 0.9 FWHM + 1 measured v_groove noisy 13.2 -> 17.9 um in z.
+  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
+}
+
 template <typename T>
 void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
@@ -520,7 +684,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     top_bands(band_max_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), params_.use_simd);
   }
-  for (int c = 0; c < w; ++c) find_candidates<T>(img, c, scale);
+  find_candidates<T>(img, scale);
   select_by_continuity(w, sizeof(T) == 1);
 
   out.count = w;
@@ -528,11 +692,11 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   // Gaussian fits in lanes: the chosen columns grouped by their fit's half
   // window (a counting sort), then kLanes columns of a group at a time.
   int group_count[31] = {};
+  std::fill_n(out.valid.begin(), w, std::uint8_t{0});
+  std::fill_n(out.row_px.begin(), w, 0.0f);
+  std::fill_n(out.peak.begin(), w, 0.0f);
+  std::fill_n(out.width_px.begin(), w, 0.0f);
   for (int c = 0; c < w; ++c) {
-    out.valid[static_cast<std::size_t>(c)] = 0;
-    out.row_px[static_cast<std::size_t>(c)] = 0.0f;
-    out.peak[static_cast<std::size_t>(c)] = 0.0f;
-    out.width_px[static_cast<std::size_t>(c)] = 0.0f;
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
@@ -563,36 +727,43 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
         refine_gaussian_lanes<T>(img, lane_order_.data() + i,
                                  std::min(kLanes, group_start[g + 1] - i), g, scale, out);
   }
-  // Drop lines the ROI's edge rows cut (their centre is pulled inwards).
-  if (params_.edge_margin_fwhm > 0.0) {
-    const auto margin = static_cast<float>(params_.edge_margin_fwhm);
-    const auto top = static_cast<float>(out.roi.y);
-    const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
-    for (int c = 0; c < w; ++c) {
-      const auto k = static_cast<std::size_t>(c);
-      if (!out.valid[k]) continue;
-      const float m = margin * out.width_px[k];
-      if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) out.valid[k] = 0;
-    }
-  }
-  // Drop short isolated runs (spatter specks, hot pixels that got through).
+  // Drop lines the ROI's edge rows cut (their centre is pulled inwards),
+  // then short isolated runs (spatter specks, hot pixels that got through),
+  // in one pass; the valid columns are counted run by run.
+  const bool edge_test = params_.edge_margin_fwhm > 0.0;
+  const auto margin = static_cast<float>(params_.edge_margin_fwhm);
+  const auto top = static_cast<float>(out.roi.y);
+  const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
+  int n = 0;
   int run_start = -1;
   for (int c = 0; c <= w; ++c) {
-    const bool v = c < w && out.valid[static_cast<std::size_t>(c)] != 0;
+    bool v = false;
+    if (c < w) {
+      const auto k = static_cast<std::size_t>(c);
+      v = out.valid[k] != 0;
+      if (v && edge_test) {
+        const float m = margin * out.width_px[k];
+        if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) {
+          out.valid[k] = 0;
+          v = false;
+        }
+      }
+    }
     if (v && run_start < 0) run_start = c;
     if (!v && run_start >= 0) {
-      if (c - run_start < params_.min_run_columns)
+      if (c - run_start < params_.min_run_columns) {
         for (int i = run_start; i < c; ++i) out.valid[static_cast<std::size_t>(i)] = 0;
+      } else {
+        n += c - run_start;
+      }
       run_start = -1;
     }
   }
-  int n = 0;
-  for (int c = 0; c < w; ++c) n += out.valid[static_cast<std::size_t>(c)];
   out.valid_count = n;
 }
 
 template <typename T>
-void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale) {
+void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
   const int w = img.cols, h = img.rows;
   const int band = params_.band_rows;
   const float thr_peak = static_cast<float>(params_.min_peak * scale);
@@ -600,87 +771,113 @@ void StripeExtractor::find_candidates(const cv::Mat& img, int col, double scale)
   const int hw = params_.window_half_px;
   const auto min_width = static_cast<float>(params_.min_width_px);
   const auto max_width = static_cast<float>(params_.max_width_px);
-  Candidate* cands = cand_.data() + static_cast<std::size_t>(col) * kmax_;
-  int count = 0;
-  const auto column_floor = static_cast<float>(floor_[static_cast<std::size_t>(col)]);
-  int band_idx[8];
-  int nbands = 0;
-  for (int k = 0; k < kmax_; ++k) {
-    const auto idx =
-        static_cast<std::size_t>(k) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col);
-    if (top_val_[idx] < thr_peak || top_band_[idx] < 0) break;
-    band_idx[nbands++] = top_band_[idx];
-  }
-
-  const T* colp = reinterpret_cast<const T*>(img.data) + col;
   const std::size_t stride = img.step[0] / sizeof(T);
-  const auto at = [&](int r) {
-    return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
-  };
-  for (int i = 0; i < nbands; ++i) {
-    // Peak row: the first maximum of the band (the band is a local maximum
-    // of the band profile, so neither neighbour band holds an earlier or a
-    // higher pixel); a plateau of equal values (a saturated top) may run on
-    // into the next half band and gives its middle.
-    const int r0 = band_idx[i] * band;
-    const int r_end = std::min(h, r0 + band);
-    const int r1 = std::min(h, r0 + band + band / 2);
-    T best_t = 0;
-    int first = r0;
-    {
-      const T* q = colp + static_cast<std::size_t>(r0) * stride;
-      best_t = *q;
-      for (int r = r0 + 1; r < r_end; ++r) {
-        q += stride;
-        const T vr = *q;
-        first = vr > best_t ? r : first;
-        best_t = vr > best_t ? vr : best_t;
-      }
-    }
-    const float best = static_cast<float>(best_t);
-    int last = first;
-    while (last + 1 < r1 && at(last + 1) == best) ++last;
-    const int row = (first + last) / 2;
-    bool duplicate = false;
-    for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
-    if (duplicate) continue;
-
-    // Local background: the lower of the two window ends (mean of 2 pixels).
-    const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-    // Integer sums (exact); 8-bit: the mean rounded down.
+  const auto uw = static_cast<std::size_t>(w);
+  int strongest_count = 0;
+  for (int col = 0; col < w; ++col) {
+    const auto ucol = static_cast<std::size_t>(col);
+    Candidate* cands = cand_.data() + ucol * static_cast<std::size_t>(kmax_);
+    int count = 0;
+    float strongest = 0.0f;  // the strongest candidate's contrast
+    const auto column_floor = static_cast<float>(floor_[ucol]);
+    const T* colp = reinterpret_cast<const T*>(img.data) + col;
+    const auto at = [&](int r) {
+      return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
+    };
     const auto raw = [&](int r) {
       return static_cast<int>(colp[static_cast<std::size_t>(r) * stride]);
     };
-    const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
-    const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
-    const int sum_bg = std::min(sum_lo, sum_hi);
-    const float bg =
-        sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
-    const float contrast = best - bg;
-    if (contrast < thr_contrast) continue;
+    // The strongest bands first; they stop at the first one below the peak
+    // threshold (or an empty slot).
+    for (int k = 0; k < kmax_; ++k) {
+      const std::size_t idx = static_cast<std::size_t>(k) * uw + ucol;
+      const std::uint16_t band_value = top_val_[idx];
+      const int band_index = top_band_[idx];
+      if (band_value < thr_peak || band_index < 0) break;
+      // Peak row: the first maximum of the band (the band is a local maximum
+      // of the band profile, so neither neighbour band holds an earlier or a
+      // higher pixel); a plateau of equal values (a saturated top) may run on
+      // into the next half band and gives its middle. The band's maximum is
+      // known (band_value, exact): the first row holding it, scanned from
+      // the band's end without branches.
+      const int r0 = band_index * band;
+      const int r_end = std::min(h, r0 + band);
+      const int r1 = std::min(h, r0 + band + band / 2);
+      const auto best_t = static_cast<T>(band_value);
+      int first = r0;
+      {
+        const T* q = colp + static_cast<std::size_t>(r0) * stride;
+        if (r_end - r0 == 8) {
+          // The default band, unrolled.
+          const std::size_t s1 = stride, s2 = 2 * stride;
+          const T* q4 = q + 4 * stride;
+          first = q4[s2 + s1] == best_t ? r0 + 7 : r0;
+          first = q4[s2] == best_t ? r0 + 6 : first;
+          first = q4[s1] == best_t ? r0 + 5 : first;
+          first = q4[0] == best_t ? r0 + 4 : first;
+          first = q[s2 + s1] == best_t ? r0 + 3 : first;
+          first = q[s2] == best_t ? r0 + 2 : first;
+          first = q[s1] == best_t ? r0 + 1 : first;
+          first = q[0] == best_t ? r0 : first;
+        } else {
+          for (int r = r_end - 1; r >= r0; --r)
+            first = q[static_cast<std::size_t>(r - r0) * stride] == best_t ? r : first;
+        }
+      }
+      const float best = static_cast<float>(best_t);
+      int last = first;
+      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
+           last + 1 < r1 && q[stride] == best_t; q += stride)
+        ++last;
+      const int row = (first + last) / 2;
+      bool duplicate = false;
+      for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
+      if (duplicate) continue;
 
-    // Half-maximum crossings, linearly interpolated, against the lower of
-    // the local and the column's background: a wide blob fills the window
-    // and would otherwise look narrow.
-    const float half = 0.5f * (best + std::min(bg, column_floor));
-    int a = first;
-    while (a > lo && at(a - 1) >= half) --a;
-    int b = last;
-    while (b < hi && at(b + 1) >= half) ++b;
-    float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
-    if (a > 0) {
-      const float v0 = at(a - 1), v1 = at(a);
-      if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
+      // Local background: the lower of the two window ends (mean of 2 pixels).
+      const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
+      // Integer sums (exact); 8-bit: the mean rounded down.
+      const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
+      const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
+      const int sum_bg = std::min(sum_lo, sum_hi);
+      const float bg =
+          sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
+      const float contrast = best - bg;
+      if (contrast < thr_contrast) continue;
+
+      // Half-maximum crossings, linearly interpolated, against the lower of
+      // the local and the column's background: a wide blob fills the window
+      // and would otherwise look narrow.
+      const float half = 0.5f * (best + std::min(bg, column_floor));
+      // A pixel (a whole number) reaches half (a multiple of 1/4, >= 0)
+      // exactly when it reaches ceil(half): the walks compare integers.
+      const int half_ceil = (static_cast<int>(4.0f * half) + 3) >> 2;
+      int a = first;
+      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
+           a > lo && static_cast<int>(*(q - stride)) >= half_ceil; q -= stride)
+        --a;
+      int b = last;
+      for (const T* q = colp + static_cast<std::size_t>(last) * stride;
+           b < hi && static_cast<int>(*(q + stride)) >= half_ceil; q += stride)
+        ++b;
+      float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
+      if (a > 0) {
+        const float v0 = at(a - 1), v1 = at(a);
+        if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
+      }
+      if (b + 1 < h) {
+        const float v0 = at(b), v1 = at(b + 1);
+        if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
+      }
+      const float fwhm = x_hi - x_lo;
+      if (fwhm < min_width || fwhm > max_width) continue;
+      cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+      strongest = std::max(strongest, contrast);
     }
-    if (b + 1 < h) {
-      const float v0 = at(b), v1 = at(b + 1);
-      if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
-    }
-    const float fwhm = x_hi - x_lo;
-    if (fwhm < min_width || fwhm > max_width) continue;
-    cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+    cand_count_[ucol] = static_cast<std::uint8_t>(count);
+    if (count > 0) strongest_[static_cast<std::size_t>(strongest_count++)] = strongest;
   }
-  cand_count_[static_cast<std::size_t>(col)] = static_cast<std::uint8_t>(count);
+  strongest_count_ = strongest_count;
 }
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
@@ -688,15 +885,8 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // so one blinding spatter blob does not set the scale.
   float ref = 0.0f;
   {
-    // Reuse dp_cost_ as scratch (it is overwritten below).
-    int n = 0;
-    for (int c = 0; c < w; ++c)
-      if (cand_count_[static_cast<std::size_t>(c)] > 0) {
-        float m = 0.0f;
-        for (int k = 0; k < cand_count_[static_cast<std::size_t>(c)]; ++k)
-          m = std::max(m, cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast);
-        dp_cost_[static_cast<std::size_t>(n++)] = m;
-      }
+    // strongest_[0..n): each column's strongest candidate, from find_candidates.
+    const int n = strongest_count_;
     if (n == 0) {
       std::fill(choice_.begin(), choice_.begin() + w, static_cast<std::int8_t>(-1));
       return;
@@ -706,74 +896,52 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       // 8-bit contrasts are whole numbers 0..255: the median by counting
       // (std::nth_element's partitioning mispredicts a branch per element).
       int count[256] = {};
-      for (int i = 0; i < n; ++i) ++count[static_cast<int>(dp_cost_[static_cast<std::size_t>(i)])];
+      for (int i = 0; i < n; ++i)
+        ++count[static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
       int v = 0;
       for (int below = count[0]; below <= n / 2; below += count[++v]) {
       }
       median = static_cast<float>(v);
     } else {
-      std::nth_element(dp_cost_.begin(), dp_cost_.begin() + n / 2, dp_cost_.begin() + n);
-      median = dp_cost_[static_cast<std::size_t>(n / 2)];
+      std::nth_element(strongest_.begin(), strongest_.begin() + n / 2, strongest_.begin() + n);
+      median = strongest_[static_cast<std::size_t>(n / 2)];
     }
     ref = std::max(median, 1.0f);
   }
   const int stride = kmax_ + 1;
-  const float jump_per_px = static_cast<float>(params_.jump_cost_per_px);
-  const float jump_max = static_cast<float>(params_.jump_cost_max);
-  const float none_cost = static_cast<float>(params_.none_cost);
   const float jump_free = static_cast<float>(params_.jump_free_px);
-  auto unary = [&](int c, int k) -> float {
-    if (k == kmax_) return none_cost;
-    const float r = cand_[static_cast<std::size_t>(c * kmax_ + k)].contrast / ref;
-    return std::max(0.0f, 1.0f - r);
-  };
-  auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
-
-  for (int c = 0; c < w; ++c) {
-    const int nc = cand_count_[static_cast<std::size_t>(c)];
-    float* cost = dp_cost_.data() + static_cast<std::size_t>(c) * stride;
-    std::int8_t* back = dp_back_.data() + static_cast<std::size_t>(c) * stride;
-    const int pnc = c > 0 ? cand_count_[static_cast<std::size_t>(c - 1)] : 0;
-    const float* pcost =
-        c > 0 ? dp_cost_.data() + static_cast<std::size_t>(c - 1) * stride : nullptr;
-    const float from_none = c > 0 ? pcost[kmax_] : 0.0f;  // from "no line": no continuity cost
-    // State "no line here": from any previous state without continuity cost.
-    {
-      float best = from_none;
-      int arg = kmax_;
-      for (int p = 0; p < pnc; ++p)
-        if (pcost[p] < best) {
-          best = pcost[p];
-          arg = p;
-        }
-      cost[kmax_] = best + none_cost;
-      back[kmax_] = static_cast<std::int8_t>(arg);
-    }
-    for (int s = 0; s < kmax_; ++s) {
-      if (s >= nc) {
-        cost[s] = std::numeric_limits<float>::infinity();
-        continue;
-      }
-      float best = from_none;
-      int arg = kmax_;
-      const int row_s = row_of(c, s);
-      for (int p = 0; p < pnc; ++p) {
-        const float t = std::min(
-            jump_max,
-            jump_per_px *
-                std::max(0.0f, static_cast<float>(std::abs(row_s - row_of(c - 1, p))) - jump_free));
-        const float v = pcost[p] + t;
-        if (v < best) {
-          best = v;
-          arg = p;
-        }
-      }
-      cost[s] = best + unary(c, s);
-      back[s] = static_cast<std::int8_t>(arg);
-    }
+  const ContinuityCosts costs{static_cast<float>(params_.jump_cost_per_px),
+                              static_cast<float>(params_.jump_cost_max),
+                              static_cast<float>(params_.none_cost), jump_free, ref};
+  float last[9];  // the last column's state costs
+  switch (kmax_) {
+    case 1:
+      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 2:
+      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 3:
+      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 4:
+      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 5:
+      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 6:
+      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    case 7:
+      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
+    default:
+      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      break;
   }
+  auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
   // Backtrack from the cheapest final state.
-  const float* last = dp_cost_.data() + static_cast<std::size_t>(w - 1) * stride;
   int s = kmax_;
   for (int k = 0; k < kmax_; ++k)
     if (last[k] < last[s]) s = k;
@@ -853,13 +1021,6 @@ float StripeExtractor::ln_diff16(float d) const {
   return std::log(d);
 }
 
-int StripeExtractor::gaussian_half_fit(const Candidate& cand) const {
-  // 1.2 FWHM + 1. On an ideal Gaussian line every pixel above the fit's 15 %
-  // floor lies within 0.83 FWHM, but speckle makes the measured FWHM short:
-  // 0.9 FWHM + 1 measured v_groove noisy 13.2 -> 17.9 um in z.
-  return std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, params_.window_half_px);
-}
-
 template <typename T>
 void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
                                             int half_fit, double scale, StripeColumns& out) {
@@ -875,42 +1036,55 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   const T* base = reinterpret_cast<const T*>(img.data);
   const Candidate* cand[kLanes];
   int col[kLanes];
-  F32xL bg, floor_v;
-  for (int l = 0; l < kLanes; ++l) {
+  float bg_l[kLanes], floor_l[kLanes];
+  const T* at[kLanes];
+  int bg_int[kLanes];
+  bool inside = true;
+  // Written out per lane (constant indices: the compiler keeps the lanes'
+  // values in registers).
+  const auto setup = [&](int l) {
     col[l] = cols[l < lanes ? l : 0];
     cand[l] = &cand_[static_cast<std::size_t>(col[l] * kmax_ +
                                               choice_[static_cast<std::size_t>(col[l])])];
-    bg[l] = cand[l]->background;
-    floor_v[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
-  }
-  F32xL g[2 * 30 + 1];  // g[hmax + k][l]: row cand.row + k of lane l
-  const T* at[kLanes];
-  bool inside = true;
-  for (int l = 0; l < kLanes; ++l) {
+    bg_l[l] = cand[l]->background;
+    floor_l[l] = std::max(0.15f * cand[l]->contrast, 1.0f);
     at[l] =
         base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
     inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
+    bg_int[l] = static_cast<int>(cand[l]->background);
+  };
+  setup(0);
+  setup(1);
+  setup(2);
+  setup(3);
+  const F32xL bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3]};
+  const F32xL floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3]};
+  // Per row k of the window (index hmax + k), all lanes: the pixel g, and
+  // the fit's weight gw = (I - bg)^2 and weighted logarithm gwl (0 for a
+  // saturated pixel or one below the floor), computed as the pixels are
+  // gathered; the moments are summed from them afterwards (fewer live
+  // vectors in either loop: no spills on SSE2's 16 registers).
+  F32xL g[2 * 30 + 1], gw[2 * 30 + 1], gwl[2 * 30 + 1];
+  // 8-bit: per lane the table shifted by its background (0..255), so
+  // lut_l[pixel] = ln(pixel - bg).
+  const float* lut0 = nullptr;
+  const float* lut1 = nullptr;
+  const float* lut2 = nullptr;
+  const float* lut3 = nullptr;
+  if constexpr (sizeof(T) == 1) {
+    const float* lut = ln_lut_.data() + kLnLutZero;
+    lut0 = lut - bg_int[0];
+    lut1 = lut - bg_int[1];
+    lut2 = lut - bg_int[2];
+    lut3 = lut - bg_int[3];
   }
-  for (int k = -hmax; k <= hmax; ++k) {
-    I32xL iv;
-    if (inside) {
-      const std::ptrdiff_t off =
-          static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-      // Built in registers (element stores then a vector load would stall on
-      // store forwarding).
-      iv = I32xL{at[0][off], at[1][off], at[2][off], at[3][off]};
-    } else {
-      for (int l = 0; l < kLanes; ++l)
-        iv[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
-                     static_cast<std::size_t>(col[l])];
-    }
-    g[hmax + k] = __builtin_convertvector(iv, F32xL);
-  }
-
   const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
   I32xL used = {}, saturated = {};
-  const auto weigh = [&](int k, F32xL* w, F32xL* wl) {
-    const F32xL v = g[hmax + k];
+  // Vectors built in registers (element stores then a vector load would
+  // stall on store forwarding).
+  const auto put = [&](int k, int p0, int p1, int p2, int p3) {
+    const F32xL v = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
+    g[hmax + k] = v;
     const F32xL d = v - bg;
     const I32xL sat_k = v >= sat;
     const I32xL use = ~sat_k & (d >= floor_v);
@@ -918,45 +1092,79 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     used -= use;  // a true mask is -1
     F32xL lnd;
     if constexpr (sizeof(T) == 1) {
-      alignas(16) std::int32_t idx[kLanes];
-      const I32xL iv = use ? __builtin_convertvector(d, I32xL) : I32xL{} + 1;
-      std::memcpy(idx, &iv, sizeof idx);
-      const float* lut = ln_lut_.data();
-      lnd = F32xL{lut[idx[0]], lut[idx[1]], lut[idx[2]], lut[idx[3]]};
+      // 8-bit: the background is a whole number, so pixel - background is
+      // the table's index (-255..255, ln 0 at or below 0): an unused lane's
+      // weight is +0, and +0 * ln(d) = +0 as with the ln(1) the
+      // column-by-column fit looks up there.
+      lnd = F32xL{lut0[p0], lut1[p1], lut2[p2], lut3[p3]};
     } else {
       lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
                   ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
     }
-    *w = use ? d * d : F32xL{};
-    *wl = *w * lnd;
+    const F32xL w = use ? d * d : F32xL{};
+    gw[hmax + k] = w;
+    gwl[hmax + k] = w * lnd;
   };
-  FitMoments<F32xL> m;
-  weigh(0, &m.s0, &m.t0);
-  for (int k = 1; k <= hmax; ++k) {
-    F32xL wp, lp, wm, lm;
-    weigh(k, &wp, &lp);
-    weigh(-k, &wm, &lm);
-    m.add_pair(k, wp, lp, wm, lm);
+  if (inside) {
+    for (int k = -hmax; k <= hmax; ++k) {
+      const std::ptrdiff_t off =
+          static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+      put(k, at[0][off], at[1][off], at[2][off], at[3][off]);
+    }
+  } else {
+    for (int k = -hmax; k <= hmax; ++k) {
+      int px[kLanes];
+      for (int l = 0; l < kLanes; ++l)
+        px[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
+                     static_cast<std::size_t>(col[l])];
+      put(k, px[0], px[1], px[2], px[3]);
+    }
   }
-  // The 3 x 3 solves two lanes at a time in double.
+
+  FitMoments<F32xL> m;
+  m.s0 = gw[hmax];
+  m.t0 = gwl[hmax];
+  for (int k = 1; k <= hmax; ++k)
+    m.add_pair(kPowers[k], gw[hmax + k], gwl[hmax + k], gw[hmax - k], gwl[hmax - k]);
+  // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
+  // double: the same operations per lane, every test as a mask; the float
+  // square root per lane below, for the lanes that pass.
   using F64x2 = double __attribute__((vector_size(16)));
-  double det[kLanes], db[kLanes], dc[kLanes];
+  using I64x2 = std::int64_t __attribute__((vector_size(16)));
+  const auto fabs2 = [](F64x2 v) {
+    I64x2 bits;
+    std::memcpy(&bits, &v, sizeof v);
+    bits &= I64x2{} + std::numeric_limits<std::int64_t>::max();
+    std::memcpy(&v, &bits, sizeof v);
+    return v;
+  };
+  alignas(16) std::int64_t centre_ok[kLanes];
+  alignas(16) double xc[kLanes], sig2[kLanes];
   for (int l = 0; l < kLanes; l += 2) {
     const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
+    const F64x2 s0 = d2(m.s0), s2 = d2(m.s2), s4 = d2(m.s4);
     F64x2 de, b, c;
-    log_parabola_determinants<F64x2>(d2(m.s0), d2(m.s1), d2(m.s2), d2(m.s3), d2(m.s4), d2(m.t0),
-                                     d2(m.t1), d2(m.t2), &de, &b, &c);
-    for (int j = 0; j < 2; ++j) {
-      det[l + j] = de[j];
-      db[l + j] = b[j];
-      dc[l + j] = c[j];
-    }
+    log_parabola_determinants<F64x2>(s0, d2(m.s1), s2, d2(m.s3), s4, d2(m.t0), d2(m.t1), d2(m.t2),
+                                     &de, &b, &c);
+    const I64x2 regular = fabs2(de) > 1e-12 * (fabs2(s0 * s2 * s4) + 1e-30);
+    const I64x2 maximum = c * de < 0.0;
+    const F64x2 inv = 1.0 / c;
+    const F64x2 x = -0.5 * b * inv;
+    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(half_fit);
+    const I64x2 ok = regular & maximum & inside_fit;
+    const F64x2 s2_sigma = -0.5 * de * inv;
+    std::memcpy(centre_ok + l, &ok, sizeof ok);
+    std::memcpy(xc + l, &x, sizeof x);
+    std::memcpy(sig2 + l, &s2_sigma, sizeof s2_sigma);
   }
   for (int l = 0; l < lanes; ++l) {
     float x = 0.0f, width = cand[l]->width_px;
     const int hf = half_fit;
-    bool ok = used[l] >= 3 &&
-              log_parabola_centre(m.s0[l], m.s2[l], m.s4[l], det[l], db[l], dc[l], hf, &x, &width);
+    bool ok = used[l] >= 3 && centre_ok[l] != 0;
+    if (ok) {
+      x = static_cast<float>(xc[l]);
+      width = kFwhmPerSigma * std::sqrt(static_cast<float>(sig2[l]));
+    }
     if (!ok && saturated[l]) {
       // The plateau's centroid, as refine() falls back to.
       float c0 = 0.0f, c1 = 0.0f;
@@ -1048,9 +1256,10 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         const bool sat_i = v[i] >= sat;
         const bool use = !sat_i && d >= floor_v;
         saturated = saturated || sat_i;
-        const float lnd = sizeof(T) == 1
-                              ? ln_lut_[static_cast<std::size_t>(use ? static_cast<int>(d) : 1)]
-                              : ln_diff16(use ? d : 1.0f);
+        const float lnd =
+            sizeof(T) == 1
+                ? ln_lut_[static_cast<std::size_t>(kLnLutZero + (use ? static_cast<int>(d) : 1))]
+                : ln_diff16(use ? d : 1.0f);
         *w = use ? d * d : 0.0f;
         *wl = *w * lnd;
         used += use ? 1 : 0;

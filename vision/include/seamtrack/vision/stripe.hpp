@@ -144,7 +144,7 @@ class StripeExtractor {
   template <typename T>
   void run(const cv::Mat& img, StripeColumns& out);
   template <typename T>
-  void find_candidates(const cv::Mat& img, int col, double scale);
+  void find_candidates(const cv::Mat& img, double scale);  // every column
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
@@ -172,12 +172,13 @@ class StripeExtractor {
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
   std::vector<std::int16_t> top_band_;  // kmax x width: strongest bands
   std::vector<std::uint16_t> top_val_;
-  std::vector<float> dp_cost_;         // width x (kmax + 1)
+  std::vector<float> strongest_;       // per column with a candidate: its strongest contrast
+  int strongest_count_ = 0;            // entries of strongest_ filled this frame
   std::vector<std::int8_t> dp_back_;   // width x (kmax + 1)
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
   std::vector<int> lane_order_;        // chosen columns grouped by half window
-  std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = 0..255
+  std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
   std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
   std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
