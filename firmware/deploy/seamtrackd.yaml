@@ -51,7 +51,7 @@ vision:
   tracking:                  # search window around the last ok seam (firmware/README.md)
     half_width_mm: 1.0       # +- mm along y_S; 0 = off (every frame searches the whole ROI)
     max_age_frames: 25       # frames after its ok frame a window is used; then re-acquire
-    gap_prior: true          # butt: the track's gap tells the gap from a dropout beside it
+    gap_prior: false         # butt, opt-in: the track's gap tells the gap from a dropout beside it
     min_sigma_mm: 0.01       # floor of the track's prediction sigma
 
 presets:

@@ -228,7 +228,22 @@ struct Daemon::Impl {
       return nullptr;
     }
     const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
-    *window = vision::SeamWindow{t.y_mm + t.v_mm_per_ns * dt_ns, tc.half_width_mm};
+    // After a frame since the last ok one that was not ok, the prediction
+    // failed once: the window spans from the last ok position to the
+    // prediction, and each such frame widens it by its half width. A seam
+    // that accelerated out of it (a bend entered between sparse frames), or
+    // stopped where the velocity would have carried it on (a bend left), is
+    // found again at the next frames, not after max_age_frames.
+    const double predicted = t.y_mm + t.v_mm_per_ns * dt_ns;
+    const auto misses = static_cast<double>(s.job.frame > t.frame ? s.job.frame - t.frame - 1 : 0);
+    if (misses == 0.0) {
+      *window = vision::SeamWindow{predicted, tc.half_width_mm};
+    } else {
+      *window =
+          vision::SeamWindow{0.5 * (predicted + t.y_mm),
+                             0.5 * std::abs(predicted - t.y_mm) +
+                                 tc.half_width_mm * (1.0 + TrackingConfig::kMissGrowth * misses)};
+    }
     if (tc.gap_prior && t.residuals >= TrackingConfig::kMinResiduals) {
       const double since_ok =
           static_cast<double>(std::max<std::uint64_t>(1, s.job.frame - t.frame));

@@ -31,15 +31,15 @@ TEST(DaemonConfig, MinimalConfigHasTheDocumentedDefaults) {
   EXPECT_EQ(c.vision.max_gap_mm, vision::SeamParams{}.max_gap_mm);
   EXPECT_EQ(c.vision.tracking.half_width_mm, 1.0);  // tracking on by default
   EXPECT_EQ(c.vision.tracking.max_age_frames, 25);
-  EXPECT_TRUE(c.vision.tracking.gap_prior);
+  EXPECT_FALSE(c.vision.tracking.gap_prior);  // opt-in (firmware/README.md, "Tracking")
   EXPECT_EQ(c.vision.tracking.min_sigma_mm, 0.01);
   const DaemonConfig t = config_from_yaml(std::string(kGood) +
                                           "vision: {tracking: {half_width_mm: 0.6, "
-                                          "max_age_frames: 50, gap_prior: false, "
+                                          "max_age_frames: 50, gap_prior: true, "
                                           "min_sigma_mm: 0.02}}\n");
   EXPECT_EQ(t.vision.tracking.half_width_mm, 0.6);
   EXPECT_EQ(t.vision.tracking.max_age_frames, 50);
-  EXPECT_FALSE(t.vision.tracking.gap_prior);
+  EXPECT_TRUE(t.vision.tracking.gap_prior);
   EXPECT_EQ(t.vision.tracking.min_sigma_mm, 0.02);
   EXPECT_FALSE(config_from_yaml(std::string(kGood) + "vision: {tracking: {half_width_mm: 0}}\n")
                    .vision.tracking.enabled());

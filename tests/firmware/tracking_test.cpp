@@ -198,7 +198,7 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
         << "frame " << k;
 }
 
-// The track's prior (vision.tracking.gap_prior): after five ok frames of a
+// The track's prior (vision.tracking.gap_prior: true): after five ok frames of a
 // still seam, a dropout on the +y plate right beside the gap makes the dark
 // stretch 0.7 mm wide. With the prior the seam and its 0.2 mm gap come back
 // (the -y edge puts the seam where the track predicts it); without it the
@@ -218,7 +218,8 @@ TEST(Tracking, TheTracksGapTellsTheSeamFromADropoutBesideIt) {
     cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
                 k == kBeside ? beside : seam);
   }
-  const std::vector<net::Result> on = run(config_from_yaml(replay_yaml(dir, 1.0, 25)), kFrames, -1);
+  const std::vector<net::Result> on =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, ", gap_prior: true")), kFrames, -1);
   ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
   for (int k = 0; k < kFrames; ++k) {
     const net::Result& r = on[static_cast<std::size_t>(k)];
@@ -226,12 +227,46 @@ TEST(Tracking, TheTracksGapTellsTheSeamFromADropoutBesideIt) {
         << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
   }
   EXPECT_NEAR(on[kBeside].gap_mm, kSeamGapMm, kGapTolMm);
-  // Without the prior: ok at the stretch's midpoint.
+  // Without the prior (the default): ok at the stretch's midpoint.
   const std::vector<net::Result> off =
-      run(config_from_yaml(replay_yaml(dir, 1.0, 25, ", gap_prior: false")), kFrames, -1);
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25)), kFrames, -1);
   ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
   EXPECT_TRUE(ok_at(off[kBeside], kSeamYMm + 0.5 * kHoleWidthMm))
       << "status " << int(off[kBeside].status) << " y " << off[kBeside].p_S_mm[1];
+}
+
+// A seam that accelerates out of the window (a bend entered between sparse
+// frames): the frame after the miss looks in a window widened by its half
+// width, around the same prediction, and finds it; the fixed window would
+// have missed it until the track aged out (25 frames here).
+TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
+  constexpr double kHalfWidthMm = 1.0;
+  // Per trigger period: 0.2 mm, then 1.6 (out of the +-1 mm window around
+  // the prediction -2.6), then 0.6 and 0.4.
+  constexpr double kSeamYsMm[] = {-3.0, -2.8, -1.2, -0.6, -0.2};
+  constexpr int kFrames = 5, kMissed = 2;
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "tracking_accelerating_frames";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  for (int k = 0; k < kFrames; ++k) {
+    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
+                render_butt(probe.sensor, kSeamYsMm[k]));
+  }
+  const std::vector<net::Result> on =
+      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1);
+  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
+  for (int k = 0; k < kFrames; ++k) {
+    const net::Result& r = on[static_cast<std::size_t>(k)];
+    if (k == kMissed) {
+      EXPECT_EQ(r.status, static_cast<std::uint8_t>(ResultStatus::kNoSeam))
+          << "outside the window: y " << r.p_S_mm[1];
+    } else {
+      EXPECT_TRUE(ok_at(r, kSeamYsMm[k]))
+          << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
+    }
+  }
 }
 
 }  // namespace

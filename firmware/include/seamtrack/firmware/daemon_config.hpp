@@ -74,9 +74,13 @@ struct TrackingConfig {
   static constexpr double kGapWeight = 0.2;       // per ok result
   static constexpr double kResidualWeight = 0.2;  // per ok result with a prediction
   static constexpr int kMinResiduals = 3;         // before the prior is passed
-  double half_width_mm = 1.0;                     // mm along y_S each side; 0 = tracking off
+  // After a frame that was not ok the window spans from the last ok
+  // position to the prediction, widened by this many half widths per such
+  // frame (a seam that accelerated out of it, or stopped).
+  static constexpr double kMissGrowth = 1.0;
+  double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
-  bool gap_prior = true;       // pass the track's gap and prediction sigma (butt)
+  bool gap_prior = false;      // pass the track's gap and prediction sigma (butt); opt-in
   double min_sigma_mm = 0.01;  // floor of the prediction's sigma, mm
   bool enabled() const { return half_width_mm > 0.0; }
 };

@@ -162,7 +162,7 @@ struct SeamFeatures {
 // the gap is measured again once the track ages out (the caller drops the
 // prior after frames that are not ok).
 struct SeamWindow {
-  static constexpr double kPriorGapTolMm = 0.03;
+  static constexpr double kPriorGapTolMm = 0.075;
   static constexpr double kPriorSigmas = 3.0;
   static constexpr double kPriorQuality = 0.75;
   double center_y_mm = 0.0;       // y_S of the window's centre
