@@ -114,8 +114,8 @@ constexpr double kTrackGapErr = 0.05;
 // Hard butt with the prior: measurable frames reported ok (and right), a
 // floor one below the count measured on x86-64 (session 8: gaussian 3,
 // steger 6 of 15, at 6.9 / 5.4 um RMS y; without the prior 2 and 4, the
-// gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 16-21 and 23-28
-// of 54-58, 4.9-16.5 um.
+// gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 17-22 and 23-29
+// of 54-58, 5.8-16.5 um.
 constexpr int kMinTrackHardButtOk = 2;
 constexpr int kMinTrackHardButtOkSteger = 5;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
