@@ -55,6 +55,14 @@ cv::Mat with_hole(const SensorModel& sensor, cv::Mat image, double hole_y_mm) {
   return image;
 }
 
+// An empty replay folder under the test's temporary directory.
+std::filesystem::path replay_dir(const std::string& name) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
 struct Frame {
   const char* file;
   std::uint16_t preset;
@@ -68,9 +76,7 @@ struct Frame {
 //   5 moved + hole    tracked at the moved seam
 //   6 moved + hole    the same with a preset: the track is dropped
 std::filesystem::path write_frames(const SensorModel& sensor) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / "tracking_frames";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = replay_dir("tracking_frames");
   const cv::Mat seam = render_butt(sensor, kSeamYMm);
   const cv::Mat moved = render_butt(sensor, kMovedSeamYMm);
   const cv::Mat two = with_hole(sensor, seam.clone(), kSeamYMm + kHoleOffsetMm);
@@ -172,10 +178,7 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
   const std::vector<int> kSlots = {0, 1, 2, 4, 5};
   constexpr int kFrames = 5;
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
-  const std::filesystem::path dir =
-      std::filesystem::path(::testing::TempDir()) / "tracking_curve_frames";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = replay_dir("tracking_curve_frames");
   for (int k = 0; k < kFrames; ++k) {
     cv::Mat img = render_butt(probe.sensor, kSeamYsMm[k]);
     if (k > 0) img = with_hole(probe.sensor, img, kSeamYsMm[k] - kHoleOffsetMm);
@@ -207,10 +210,7 @@ TEST(Tracking, TheTracksGapTellsTheSeamFromADropoutBesideIt) {
   constexpr int kFrames = 7, kBeside = 5;
   constexpr double kGapTolMm = 0.03;  // the gap reported on the dropout frame
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
-  const std::filesystem::path dir =
-      std::filesystem::path(::testing::TempDir()) / "tracking_beside_frames";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = replay_dir("tracking_beside_frames");
   const cv::Mat seam = render_butt(probe.sensor, kSeamYMm);
   const double beside_y = kSeamYMm + 0.5 * kSeamGapMm + 0.5 * kHoleWidthMm;
   const cv::Mat beside = with_hole(probe.sensor, seam.clone(), beside_y);
@@ -246,10 +246,7 @@ TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
   constexpr double kSeamYsMm[] = {-3.0, -2.8, -1.2, -0.6, -0.2};
   constexpr int kFrames = 5, kMissed = 2;
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
-  const std::filesystem::path dir =
-      std::filesystem::path(::testing::TempDir()) / "tracking_accelerating_frames";
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = replay_dir("tracking_accelerating_frames");
   for (int k = 0; k < kFrames; ++k) {
     cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
                 render_butt(probe.sensor, kSeamYsMm[k]));
