@@ -3,23 +3,22 @@
 // status (0 all measured, 1 some file failed, 2 bad usage), the stripe CSV
 // and the overlays.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 #include <vector>
+
+#include "cli_support.hpp"
 
 namespace seamtrack::cli::test {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kExe = std::string(SEAMTRACK_BINARY_DIR) + "/cli/seamtrack";
 const std::string kSensor = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml";
 const std::string kImages = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/images";
 
@@ -41,15 +40,11 @@ CliRun run(const std::string& args, const fs::path& dir) {
   const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
   const std::string cmd = kExe + " process " + args + " >" + out.string() + " 2>" + err.string();
   CliRun r;
-  const int rc = std::system(cmd.c_str());
-  r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  r.status = run_status(cmd);
   std::ifstream o(out);
   for (std::string line; std::getline(o, line);)
     if (!line.empty()) r.lines.push_back(nlohmann::json::parse(line));
-  std::ifstream e(err);
-  std::stringstream ss;
-  ss << e.rdbuf();
-  r.err = ss.str();
+  r.err = read_text(err);
   return r;
 }
 

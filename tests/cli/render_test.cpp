@@ -2,21 +2,17 @@
 // relative to the working directory, and outside the repository a missing
 // --sensor is a usage error that says what to do.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
+
+#include "cli_support.hpp"
 
 namespace seamtrack::cli::test {
 namespace {
 
 namespace fs = std::filesystem;
-
-const std::string kExe = std::string(SEAMTRACK_BINARY_DIR) + "/cli/seamtrack";
 
 struct RenderRun {
   int status = -1;
@@ -28,14 +24,7 @@ RenderRun render_in(const fs::path& cwd, const std::string& args, const fs::path
   const fs::path err = scratch / "stderr.txt";
   const std::string cmd =
       "cd '" + cwd.string() + "' && " + kExe + " render " + args + " 2>'" + err.string() + "'";
-  RenderRun r;
-  const int rc = std::system(cmd.c_str());
-  r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  std::ifstream e(err);
-  std::stringstream ss;
-  ss << e.rdbuf();
-  r.err = ss.str();
-  return r;
+  return {run_status(cmd), read_text(err)};
 }
 
 TEST(Render, TheDefaultSensorIsTheRepositorysAndOutsideItTheErrorNamesSensor) {
