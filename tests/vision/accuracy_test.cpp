@@ -39,7 +39,10 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 // set, gaussian (default) and steger. Hard butt: no frame is reported ok
 // (0 measured, the entry guards nothing but is kept at the target).
 // Noisy V-groove (session 7, the renderer integrating each pixel's width):
-// gaussian z 10.47 um, steger z 13.42 um: the 10 um target is missed.
+// gaussian z 10.47 um, steger z 13.42 um: the 10 um target is missed from
+// one frame alone (session 8: 9.75 / 13.09; out of sample 13-17). With the
+// track's root height (session 9, [accuracy-track]) it is met and asserted
+// at the target: 4.6 / 5.0 um, out of sample 6.3-7.4 / 7.8-9.5 um.
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
@@ -111,6 +114,14 @@ constexpr double kWindowHardButtRmsTolMm = 0.048;
 constexpr double kTrackOffsetMm = 0.02;
 constexpr double kTrackSigmaMm = 0.03;
 constexpr double kTrackGapErr = 0.05;
+// V-groove: the track's root height (SeamWindow::expected_root_height_mm),
+// as the daemon's track gives it: single frames scatter by
+// kFrameRootSigmaMm[set] (about what they do: clean 3 um, noisy 10 um RMS of
+// z), its exponential mean (weight 0.2) has a sigma a third of that, and the
+// prior is off the truth by a deterministic amount of that RMS (uniform
+// within +-sqrt(3) sigma).
+constexpr double kFrameRootSigmaMm[3] = {0.003, 0.010, 0.010};
+constexpr double kTrackRootSigmaRatio = 1.0 / 3.0;
 // Hard butt with the prior: measurable frames reported ok (and right), a
 // floor one below the count measured on x86-64 (session 8: gaussian 3,
 // steger 6 of 15, at 6.9 / 5.4 um RMS y; without the prior 2 and 4, the
@@ -252,6 +263,31 @@ struct Stats {
   }
 };
 
+// A V-groove's true root height above its faces' intersection, along the
+// groove's normal (SeamFeatures::root_height_mm); negative if the truth has
+// no such two faces.
+double true_root_height_mm(const GroundTruth& gt) {
+  const auto& P = gt.profile_S_mm;
+  if (gt.joint != JointType::kVGroove || P.size() != 2 || P[0].size() < 3 || P[1].size() < 3)
+    return -1.0;
+  const auto yz = [](const Eigen::Vector3d& q) { return Eigen::Vector2d(q.y(), q.z()); };
+  const Eigen::Vector2d a0 = yz(P[0][1]), a1 = yz(P[0][2]), b0 = yz(P[1][1]), b1 = yz(P[1][2]);
+  const Eigen::Vector2d da = (a1 - a0).normalized(), db = (b1 - b0).normalized();
+  // The faces' normals towards the sensor (-z_S), summed: the groove's normal.
+  const auto to_sensor = [](const Eigen::Vector2d& d) {
+    const Eigen::Vector2d n(-d.y(), d.x());
+    return n.y() < 0.0 ? n : Eigen::Vector2d(-n);
+  };
+  const Eigen::Vector2d n = (to_sensor(da) + to_sensor(db)).normalized();
+  // a0 + s da = b0 + t db
+  Eigen::Matrix2d m;
+  m << da, -db;
+  if (std::abs(m.determinant()) < 1e-12) return -1.0;
+  const Eigen::Vector2d st = m.inverse() * (b0 - a0);
+  const Eigen::Vector2d x = a0 + st.x() * da;
+  return std::max(0.0, n.dot(0.5 * (a1 + b0) - x));
+}
+
 void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, Stats& st,
               bool verbose, const std::string& name, const SeamWindow* window = nullptr) {
   PipelineDetail d(pipeline);
@@ -391,6 +427,13 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
       tw.expected_gap_mm =
           gt.seam.gap_mm * (1.0 + seq(index, 0.1415926536, 0.29, -kTrackGapErr, kTrackGapErr));
       tw.center_sigma_mm = kTrackSigmaMm;
+      if (const double h = true_root_height_mm(gt); h >= 0.0) {
+        const double sp = kTrackRootSigmaRatio * kFrameRootSigmaMm[set];
+        const double err = std::sqrt(3.0) * sp;
+        tw.expected_root_height_mm = std::max(0.0, h + seq(index, 0.2679491924, 0.37, -err, err));
+        tw.root_height_sigma_mm = sp;
+        tw.frame_root_sigma_mm = kFrameRootSigmaMm[set];
+      }
       evaluate(pipeline, img, gt, stt, verbose, "track/" + name, &tw);
     };
     const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR) / "testdata/images" /
@@ -488,10 +531,18 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     // the hard target.
     EXPECT_EQ(stt.wrong, 0) << kSets[set] << ": silent wrong answers with the track's prior";
     EXPECT_LE(stt.max_untrusted_q, kMaxUntrustedQuality) << kSets[set] << " with the prior";
-    const double track_tol = joint == JointType::kButt && set == 2 ? kSeamTargetMm[2] : seam_tol;
+    const double track_tol =
+        (joint == JointType::kButt && set == 2) || joint == JointType::kVGroove
+            ? kSeamTargetMm[set]
+            : seam_tol;
     EXPECT_LE(stt.rms_y(), track_tol) << kSets[set] << " with the track's prior";
     EXPECT_LE(stt.rms_z(), track_tol) << kSets[set] << " with the track's prior";
     EXPECT_LT(stt.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set] << " with the prior";
+    // The root prior flags frames that contradict it: the V-groove sets keep
+    // the floor of frames ok that holds without it.
+    if (joint == JointType::kVGroove) {
+      EXPECT_GE(stt.measurable_ok, min_ok * stt.measurable) << kSets[set] << " with the prior";
+    }
     if (joint == JointType::kButt && set == 2) {
       EXPECT_GE(stt.measurable_ok, steger ? kMinTrackHardButtOkSteger : kMinTrackHardButtOk)
           << "hard butt: fewer frames ok with the track's prior than measured";

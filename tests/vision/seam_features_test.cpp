@@ -817,5 +817,65 @@ TEST(SeamQuality, NewParametersAreValidatedByName) {
   EXPECT_TRUE(SeamParams{}.validate().empty());
 }
 
+TEST(SeamWindow, TheTracksRootHeightSetsTheVGroovesRootDepth) {
+  // A 60 deg V with a 0.21 mm root gap whose edges lie between two samples:
+  // the faces' last points stop 0.0025 mm short of the edges, and with no
+  // light to read (peak and width unknown) the ends are taken half a column
+  // beyond them: the root 0.0075 mm too far out on each side, too high.
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.21;
+  const double half_top = depth * std::tan(half_open);
+  auto vg = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < g / 2) return std::nullopt;
+    if (std::abs(y) >= half_top + g / 2) return 0.0;
+    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
+  };
+  const Built b = build(vg);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  // The root's true height above the faces' intersection.
+  const double h_true = 0.5 * g / std::tan(half_open);
+  SeamFeatures f;
+  const SeamMeasurement plain = measure_with(b, p, &f);
+  ASSERT_EQ(plain.status, SeamStatus::kOk);
+  const double plain_err = std::abs(plain.p_S.z() - depth);
+  EXPECT_GT(plain_err, 0.008);  // the half column's bias along the face
+  EXPECT_NEAR(f.root_height_mm, h_true + plain_err, kExactTolMm);
+  EXPECT_FALSE(f.root_from_track);
+  // The track's height (its sigma a third of a frame's): the root comes back
+  // to within its error.
+  constexpr double kFrameSigmaMm = 0.010, kTrackSigmaMm = 0.0033;
+  SeamWindow w{0.0, 1.0};
+  w.expected_root_height_mm = h_true;
+  w.root_height_sigma_mm = kTrackSigmaMm;
+  w.frame_root_sigma_mm = kFrameSigmaMm;
+  ASSERT_TRUE(w.validate().empty());
+  const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &w);
+  ASSERT_EQ(m.status, SeamStatus::kOk);
+  EXPECT_TRUE(f.root_from_track);
+  EXPECT_NEAR(f.root_height_mm, h_true + plain_err, kExactTolMm);  // the frame's own, reported
+  const double weight = 1.0 / (1.0 + std::pow(kFrameSigmaMm / kTrackSigmaMm, 2));
+  EXPECT_NEAR(std::abs(m.p_S.z() - depth), weight * plain_err, kExactTolMm);
+  EXPECT_LT(std::abs(m.p_S.z() - depth), 0.15 * plain_err);
+  EXPECT_NEAR(m.p_S.y(), 0.0, kExactTolMm);
+  // A track whose root lies farther than kPriorSigmas of the combined sigma
+  // from the frame's: one frame cannot tell which is right: low_quality.
+  SeamWindow off = w;
+  off.expected_root_height_mm =
+      f.root_height_mm - 1.2 * SeamWindow::kPriorSigmas * std::hypot(kFrameSigmaMm, kTrackSigmaMm);
+  const SeamMeasurement o = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &off);
+  EXPECT_EQ(o.status, SeamStatus::kLowQuality);
+  EXPECT_TRUE(f.root_against_track);
+  EXPECT_FALSE(f.root_from_track);
+  EXPECT_DOUBLE_EQ(f.q_geometry, 0.0);
+  // Bad priors are refused by name.
+  SeamWindow bad = w;
+  bad.frame_root_sigma_mm = -0.01;
+  EXPECT_NE(bad.validate().find("frame root height sigma"), std::string::npos) << bad.validate();
+  bad = w;
+  bad.expected_root_height_mm = std::nan("");
+  EXPECT_FALSE(bad.valid());
+  EXPECT_NE(bad.validate().find("expected root height"), std::string::npos) << bad.validate();
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

@@ -43,6 +43,12 @@ std::string SeamWindow::validate() const {
   if (!std::isfinite(expected_gap_mm)) return "search window's expected gap must be finite (mm)";
   if (!(std::isfinite(center_sigma_mm) && center_sigma_mm >= 0.0))
     return "search window's centre sigma must be finite and not negative (mm)";
+  if (!std::isfinite(expected_root_height_mm))
+    return "search window's expected root height must be finite (mm)";
+  if (!(std::isfinite(root_height_sigma_mm) && root_height_sigma_mm >= 0.0))
+    return "search window's root height sigma must be finite and not negative (mm)";
+  if (!(std::isfinite(frame_root_sigma_mm) && frame_root_sigma_mm >= 0.0))
+    return "search window's frame root height sigma must be finite and not negative (mm)";
   return {};
 }
 
@@ -806,10 +812,25 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                    hb1 = n_yz.dot(lb.point - lb.spread_mm * b.dir - x);
       const double lo = std::max(std::min(ha0, ha1), std::min(hb0, hb1));
       const double hi = std::min(std::max(ha0, ha1), std::max(hb0, hb1));
-      const double h_root =
+      double h_root =
           std::max(0.0, lo <= hi ? 0.5 * (lo + hi)
                                  : (std::abs(ha - hb) <= p.end_depth_tol_mm ? 0.5 * (ha + hb)
                                                                             : std::min(ha, hb)));
+      f.root_height_mm = h_root;
+      if (window && window->has_root_prior()) {
+        const double hp = window->expected_root_height_mm, sp = window->root_height_sigma_mm,
+                     sf = window->frame_root_sigma_mm;
+        if (std::abs(h_root - hp) <= SeamWindow::kPriorSigmas * std::hypot(sf, sp)) {
+          const double wf = 1.0 / (sf * sf), wp = 1.0 / (sp * sp);
+          h_root = std::max(0.0, (h_root * wf + hp * wp) / (wf + wp));
+          f.root_from_track = true;
+        } else {
+          // The frame's root contradicts the track's: a face end read into
+          // the gap or short of it (out of sample, roots 40-75 um off at
+          // q 0.74-0.98), or the gap changed. Which, one frame cannot tell.
+          f.root_against_track = true;
+        }
+      }
       const Eigen::Vector2d ea = ha > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
       const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
       gap = std::abs((eb - ea).dot(t));
@@ -897,7 +918,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
                std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
-               (gap_beyond_spec ? 0.0 : 1.0) * q_clutter;
+               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter;
       break;
     }
   }

@@ -137,6 +137,15 @@ struct SeamFeatures {
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
+  // v_groove: the root's height above the faces' intersection, along the
+  // groove's normal (mm; 0 without a root gap), from this frame's face ends
+  // alone. A tracker averages it over frames
+  // (SeamWindow::expected_root_height_mm).
+  double root_height_mm = 0.0;
+  // v_groove: the track's root height was combined with this frame's; or
+  // the two disagreed (q_geometry 0: low_quality).
+  bool root_from_track = false;
+  bool root_against_track = false;
 };
 
 // An optional search window across the profile, in y_S (mm): while
@@ -161,6 +170,23 @@ struct SeamFeatures {
 // which side the dropout is on: q_geometry 0 (low_quality). A real change of
 // the gap is measured again once the track ages out (the caller drops the
 // prior after frames that are not ok).
+//
+// V-groove joints use a second prior: the root's height above the faces'
+// intersection (SeamFeatures::root_height_mm), averaged by the track. The
+// faces' lines are fitted to many points and move with the seam; the root's
+// height is read from the two end columns alone, each known to a fraction
+// of a column under speckle (about 10 um of depth per frame), but a root gap
+// changes slowly along a seam and the height does not change with the angle
+// at which the laser line crosses it. The track gives its mean height
+// (expected_root_height_mm, sigma root_height_sigma_mm) and how far single
+// frames scatter about it (frame_root_sigma_mm: its own measure of this
+// frame's error; the end columns' light scatter understates it 3-5 times).
+// Where the frame's height and the track's agree within kPriorSigmas of
+// their combined sigma, the root lies at their mean weighted by inverse
+// variance (SeamFeatures::root_from_track); where not (a face end read
+// into the gap or short of it, or the gap changed: one frame cannot tell),
+// the frame is low_quality (SeamFeatures::root_against_track) and, as with
+// the gap, a real change is measured again once the track ages out.
 struct SeamWindow {
   static constexpr double kPriorGapTolMm = 0.075;
   static constexpr double kPriorSigmas = 3.0;
@@ -169,11 +195,22 @@ struct SeamWindow {
   double half_width_mm = 1.0;     // the window spans center +- this along y_S
   double expected_gap_mm = -1.0;  // the track's gap (mm); negative: no prior
   double center_sigma_mm = 0.0;   // the prediction's 1 sigma (mm); 0: no prior
+  // v_groove: the track's root height (mm; negative: none), its 1 sigma and
+  // a single frame's 1 sigma (mm; 0: none).
+  double expected_root_height_mm = -1.0;
+  double root_height_sigma_mm = 0.0;
+  double frame_root_sigma_mm = 0.0;
   bool has_prior() const { return expected_gap_mm >= 0.0 && center_sigma_mm > 0.0; }
+  bool has_root_prior() const {
+    return expected_root_height_mm >= 0.0 && root_height_sigma_mm > 0.0 &&
+           frame_root_sigma_mm > 0.0;
+  }
   bool valid() const {
     return std::isfinite(center_y_mm) && std::isfinite(half_width_mm) && half_width_mm > 0.0 &&
            std::isfinite(expected_gap_mm) && std::isfinite(center_sigma_mm) &&
-           center_sigma_mm >= 0.0;
+           center_sigma_mm >= 0.0 && std::isfinite(expected_root_height_mm) &&
+           std::isfinite(root_height_sigma_mm) && root_height_sigma_mm >= 0.0 &&
+           std::isfinite(frame_root_sigma_mm) && frame_root_sigma_mm >= 0.0;
   }
   bool contains(double y_mm) const { return std::abs(y_mm - center_y_mm) <= half_width_mm; }
   std::string validate() const;  // empty when valid, else the reason
