@@ -52,6 +52,7 @@ vision:
     half_width_mm: 1.0       # +- mm along y_S; 0 = off (every frame searches the whole ROI)
     max_age_frames: 25       # frames after its ok frame a window is used; then re-acquire
     gap_prior: false         # butt, opt-in: the track's gap tells the gap from a dropout beside it
+    root_prior: true         # v_groove: the track's root height sets the root depth (firmware/README.md)
     min_sigma_mm: 0.01       # floor of the track's prediction sigma
 
 presets:

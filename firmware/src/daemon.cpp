@@ -198,8 +198,9 @@ struct Daemon::Impl {
   // triggers answered busy start no frame, so frames are not evenly spaced
   // (under load 90 busy of 187 left 55 frames no_seam with a per-frame
   // velocity).
-  // The prior (TrackingConfig, gap_prior): the ok results' gap and the
-  // prediction's residuals.
+  // The priors (TrackingConfig, gap_prior and root_prior): the ok results'
+  // gap, the prediction's residuals, and (V-groove) the ok results' root
+  // height with the scatter of single frames about it.
   struct Track {
     bool valid = false;
     double y_mm = 0.0;
@@ -212,6 +213,8 @@ struct Daemon::Impl {
     double gap_mm = 0.0;     // their gap, exponential mean
     int residuals = 0;       // ok results that had a prediction with a velocity
     double residual2 = 0.0;  // exponential mean of the squared prediction residual, mm^2
+    double root_mm = 0.0;    // their root height above the faces' intersection, exponential mean
+    double root_dev2 = 0.0;  // exponential mean of a frame's squared deviation from it, mm^2
   };
   std::array<Track, kPipelineCount> tracks{};
 
@@ -251,11 +254,21 @@ struct Daemon::Impl {
       window->center_sigma_mm =
           std::max(tc.min_sigma_mm, std::sqrt(t.residual2)) * std::sqrt(since_ok);
     }
+    if (tc.root_prior && s.joint == JointType::kVGroove &&
+        t.ok_count >= TrackingConfig::kMinRootFrames) {
+      const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
+      window->expected_root_height_mm = t.root_mm;
+      window->frame_root_sigma_mm = frame_sigma;
+      window->root_height_sigma_mm =
+          frame_sigma *
+          std::sqrt(TrackingConfig::kGapWeight / (2.0 - TrackingConfig::kGapWeight));
+    }
     return window;
   }
 
   // An ok result feeds the track (only ok results do).
-  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm) const {
+  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm,
+                  double root_mm) const {
     // Not dropped for this frame, and later on the sensor clock.
     const bool same_track = t.valid && s.job.frame > t.frame && s.job.t_start_ns > t.t_start_ns;
     const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
@@ -263,6 +276,16 @@ struct Daemon::Impl {
     Track n{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
     n.ok_count = same_track ? t.ok_count + 1 : 1;
     n.gap_mm = same_track ? t.gap_mm + TrackingConfig::kGapWeight * (gap_mm - t.gap_mm) : gap_mm;
+    if (same_track) {
+      // The deviation from the mean before this frame: the frames' scatter
+      // (slightly more: the mean's own error adds a ninth).
+      const double d = root_mm - t.root_mm;
+      n.root_mm = t.root_mm + TrackingConfig::kGapWeight * d;
+      n.root_dev2 = t.ok_count == 1 ? d * d
+                                    : t.root_dev2 + TrackingConfig::kGapWeight * (d * d - t.root_dev2);
+    } else {
+      n.root_mm = root_mm;
+    }
     if (same_track && t.ok_count >= 2) {  // the prediction had a velocity
       const double r = y_mm - (t.y_mm + t.v_mm_per_ns * dt_ns);
       n.residuals = t.residuals + 1;
@@ -758,7 +781,7 @@ struct Daemon::Impl {
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled())
-      feed_track(track, s, m.p_S.y(), m.gap_mm);
+      feed_track(track, s, m.p_S.y(), m.gap_mm, p.last_features().root_height_mm);
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

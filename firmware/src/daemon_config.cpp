@@ -236,8 +236,11 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     }
     if (const auto t = v->find("tracking")) {
       if (!t->is_map())
-        t->fail("expected a map {half_width_mm, max_age_frames, gap_prior, min_sigma_mm}");
-      t->reject_unknown_keys({"half_width_mm", "max_age_frames", "gap_prior", "min_sigma_mm"});
+        t->fail(
+            "expected a map {half_width_mm, max_age_frames, gap_prior, min_sigma_mm, "
+            "root_prior}");
+      t->reject_unknown_keys(
+          {"half_width_mm", "max_age_frames", "gap_prior", "min_sigma_mm", "root_prior"});
       TrackingConfig& tr = c.vision.tracking;
       tr.half_width_mm = t->get_double("half_width_mm", tr.half_width_mm);
       if (!(std::isfinite(tr.half_width_mm) && tr.half_width_mm >= 0.0 &&
@@ -251,6 +254,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       }
       tr.max_age_frames = static_cast<int>(age);
       tr.gap_prior = t->get_bool("gap_prior", tr.gap_prior);
+      tr.root_prior = t->get_bool("root_prior", tr.root_prior);
       tr.min_sigma_mm = t->get_double("min_sigma_mm", tr.min_sigma_mm);
       if (!(std::isfinite(tr.min_sigma_mm) && tr.min_sigma_mm > 0.0 &&
             tr.min_sigma_mm <= kMaxTrackingMinSigmaMm)) {

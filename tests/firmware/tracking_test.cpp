@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
@@ -27,6 +29,8 @@ constexpr double kHoleWidthMm = 0.5;    // wider than the seam's gap: it wins wi
 constexpr double kSeamGapMm = 0.2;      // the butt joint's gap
 constexpr double kSeamZMm = 0.0;        // depth of the plates' surface at the seam
 constexpr double kSeamYTolMm = 0.05;    // vision's accuracy on these clean frames, with margin
+constexpr double kRootTargetMm = 0.010;  // issue 4's seam target on the noisy set
+constexpr double kRootGainRatio = 0.7;   // the root prior's gain on noisy frames, at least
 constexpr int kMaxAgeFrames = 2;        // the test's vision.tracking.max_age_frames
 constexpr std::uint16_t kPresetId = 5;  // a preset with the default ROI
 // The robot triggers at a fixed period, as a controller does: the daemon
@@ -89,7 +93,8 @@ std::filesystem::path write_frames(const SensorModel& sensor) {
 
 std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
                         int max_age_frames = kMaxAgeFrames,
-                        const std::string& tracking_extra = "") {
+                        const std::string& tracking_extra = "",
+                        const std::string& vision_extra = "") {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
          "realtime: {policy: off}\n"
          "camera:\n"
@@ -97,7 +102,8 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
          "  replay: {folder: " +
          dir.string() +
          ", pace: virtual, loop: false}\n"
-         "vision: {tracking: {half_width_mm: " +
+         "vision: {" +
+         vision_extra + "tracking: {half_width_mm: " +
          std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(max_age_frames) +
          tracking_extra +
          "}}\n"
@@ -264,6 +270,73 @@ TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
           << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
     }
   }
+}
+
+// The track's root height (vision.tracking.root_prior, on by default): a
+// still V-groove seam under the noisy preset's speckle, a new speckle and
+// noise pattern each frame. One frame reads the root's depth from its two
+// face ends alone (about 10 um RMS here); once the track has
+// kMinRootFrames ok frames, it passes their mean root height and their
+// scatter, and the frames after that are set by both.
+TEST(Tracking, TheTracksRootHeightSetsTheVGroovesRootDepth) {
+  constexpr int kFrames = 16;
+  constexpr double kSeamYVMm = 0.6, kSeamZVMm = 1.2;
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = replay_dir("tracking_v_groove_frames");
+  for (int k = 0; k < kFrames; ++k) {
+    vision::Scenario sc;
+    sc.name = "tracking_v";
+    sc.workpiece.joint = JointType::kVGroove;
+    sc.workpiece.gap_mm = 0.3;
+    sc.workpiece.depth_mm = 2.0;
+    sc.workpiece.plate_thickness_mm = 3.0;
+    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+    sc.placement.T_B_W = vision::place_seam_T_S_W(
+        sc.workpiece, Eigen::Vector3d(0.0, kSeamYVMm, kSeamZVMm), 4.0 * M_PI / 180.0);
+    vision::Artefacts& a = sc.options.artefacts;  // the noisy preset (testdata/README.md)
+    a.read_noise.enabled = true;
+    a.read_noise.sigma_fs = 0.008;
+    a.shot_noise.enabled = true;
+    a.shot_noise.full_well_e = 6000.0;
+    a.speckle.enabled = true;
+    a.speckle.contrast = 0.25;
+    a.speckle.grain_px = 2.0;
+    sc.options.frame_index = static_cast<std::uint64_t>(k);
+    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
+                vision::render(probe.sensor, sc).image);
+  }
+  const std::string joint = "joint: v_groove, ";
+  const auto rms_z_after = [&](const std::vector<net::Result>& rs, int first, int* ok) {
+    double s2 = 0.0;
+    *ok = 0;
+    for (int k = first; k < static_cast<int>(rs.size()); ++k) {
+      const net::Result& r = rs[static_cast<std::size_t>(k)];
+      if (!ok_at(r, kSeamYVMm)) continue;
+      s2 += std::pow(r.p_S_mm[2] - kSeamZVMm, 2);
+      ++*ok;
+    }
+    return *ok > 0 ? std::sqrt(s2 / *ok) : 1.0;
+  };
+  const std::vector<net::Result> on =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, "", joint)), kFrames, -1);
+  const std::vector<net::Result> off =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, ", root_prior: false", joint)), kFrames, -1);
+  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
+  ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
+  // The frames before the prior are the same either way.
+  const int first = TrackingConfig::kMinRootFrames;
+  for (int k = 0; k < first; ++k) {
+    EXPECT_EQ(on[static_cast<std::size_t>(k)].p_S_mm[2], off[static_cast<std::size_t>(k)].p_S_mm[2])
+        << "frame " << k;
+  }
+  int ok_on = 0, ok_off = 0;
+  const double rms_on = rms_z_after(on, first, &ok_on), rms_off = rms_z_after(off, first, &ok_off);
+  std::printf("[tracking-root] z rms over frames %d..%d: with the prior %.2f um (%d ok), without "
+              "%.2f um (%d ok)\n",
+              first, kFrames - 1, rms_on * 1e3, ok_on, rms_off * 1e3, ok_off);
+  EXPECT_GE(ok_on, ok_off - 2);
+  EXPECT_LT(rms_on, kRootTargetMm);
+  EXPECT_LT(rms_on, kRootGainRatio * rms_off);
 }
 
 }  // namespace

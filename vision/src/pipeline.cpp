@@ -90,9 +90,10 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   StripeColumns& stripe = detail ? detail->stripe : stripe_;
   Profile& profile = detail ? detail->profile : profile_;
   SegmentList& segments = detail ? detail->segments : segments_;
+  SeamFeatures& features = detail ? detail->features : features_;
+  features = SeamFeatures{};
   if (detail) {
     detail->error = FrameError::kNone;
-    detail->features = SeamFeatures{};
     segments.count = 0;
     profile.count = 0;
   }
@@ -125,7 +126,7 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   }
   segmenter_.segment(profile, segments);
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
-                                      detail ? &detail->features : nullptr, window);
+                                      &features, window);
   // The seam's column is where the camera sees p_S (exact projection): the
   // profile's own columns need not run monotonically in y_S near a step.
   if (seam.status == SeamStatus::kOk || seam.status == SeamStatus::kLowQuality) {

@@ -70,10 +70,24 @@ struct Preset {
 // their squares, at least min_sigma_mm) times sqrt(frames since the last ok
 // one). A dark stretch wider than the gap is then read as the gap beside a
 // dropout where the prediction tells the side, and low_quality where not.
+//
+// With root_prior (V-groove pipelines; on by default), once the track has
+// kMinRootFrames ok results it passes their root height
+// (vision::SeamWindow::expected_root_height_mm: the root above the faces'
+// intersection; exponential mean, weight kGapWeight), the frames' scatter
+// about it (frame_root_sigma_mm: the root mean square of each frame's
+// deviation from the mean before it, exponential mean of weight kGapWeight,
+// at least kMinRootSigmaMm) and the mean's own sigma (that scatter times
+// sqrt(kGapWeight / (2 - kGapWeight)), a third of it). A frame whose root
+// agrees within 3 sigma is set by both; one that does not is low_quality.
+// Unlike the gap, the root height does not change where the laser line
+// crosses the seam obliquely (bends), so this prior is on by default.
 struct TrackingConfig {
   static constexpr double kGapWeight = 0.2;       // per ok result
   static constexpr double kResidualWeight = 0.2;  // per ok result with a prediction
   static constexpr int kMinResiduals = 3;         // before the prior is passed
+  static constexpr int kMinRootFrames = 5;        // ok results before the root prior is passed
+  static constexpr double kMinRootSigmaMm = 0.002;  // floor of a frame's root sigma
   // After a frame that was not ok the window spans from the last ok
   // position to the prediction, widened by this many half widths per such
   // frame (a seam that accelerated out of it, or stopped).
@@ -82,6 +96,7 @@ struct TrackingConfig {
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
   bool gap_prior = false;      // pass the track's gap and prediction sigma (butt); opt-in
   double min_sigma_mm = 0.01;  // floor of the prediction's sigma, mm
+  bool root_prior = true;      // pass the track's root height (v_groove)
   bool enabled() const { return half_width_mm > 0.0; }
 };
 

@@ -79,6 +79,11 @@ class Pipeline {
   SeamMeasurement process(const cv::Mat& roi_image, const Roi& roi,
                           PipelineDetail* detail = nullptr, const SeamWindow* window = nullptr);
 
+  // The features of the last process() call without a detail (with one,
+  // they are in detail->features): a tracker reads
+  // SeamFeatures::root_height_mm from here.
+  const SeamFeatures& last_features() const { return features_; }
+
   const PipelineConfig& config() const { return config_; }
   const Roi& largest_roi() const { return config_.largest_roi; }
   const TriangulationTable& table() const { return *table_; }
@@ -101,6 +106,7 @@ class Pipeline {
   StripeColumns stripe_;
   Profile profile_;
   SegmentList segments_;
+  SeamFeatures features_;
 };
 
 }  // namespace seamtrack::vision
