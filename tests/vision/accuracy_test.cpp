@@ -550,6 +550,46 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   }
 }
 
+// The V-groove root prior rests on this (SeamWindow): the root's height
+// above the faces' intersection is a property of the seam, not of the angle
+// at which the laser line crosses it, while the gap seen along the line
+// grows as 1 / cos of that angle. A clean 60 deg V with a 0.3 mm root gap,
+// turned about the sensor's z axis through its root by 0, 15 and 30 deg.
+TEST(VGrooveRoot, ItsHeightDoesNotChangeWithTheAngleAtWhichTheLaserCrossesIt) {
+  constexpr double kGapMm = 0.3;
+  constexpr double kHeightTolMm = 0.001;  // measured: 0.2606, 0.2605, 0.2603 mm
+  constexpr double kGapTolMm = 0.003;     // measured: 0.3009, 0.3115, 0.3471 mm
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kVGroove;
+  Pipeline pipeline(cfg);
+  PipelineDetail d(pipeline);
+  double h0 = -1.0;
+  for (const double yaw_deg : {0.0, 15.0, 30.0}) {
+    Scenario sc;
+    sc.name = "v_yaw";
+    sc.workpiece.joint = JointType::kVGroove;
+    sc.workpiece.gap_mm = kGapMm;
+    sc.workpiece.depth_mm = 2.0;
+    sc.workpiece.plate_thickness_mm = 3.0;
+    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+    const Eigen::Vector3d root(0.0, 0.3, 1.0);
+    Transform turn = Transform::Identity();
+    turn.translate(root);
+    turn.rotate(Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()));
+    turn.translate(-root);
+    sc.placement.T_B_W = turn * place_seam_T_S_W(sc.workpiece, root, 0.0);
+    const RenderResult r = render(sensor, sc);
+    const SeamMeasurement m = pipeline.process(r.image, sensor.roi, &d);
+    ASSERT_EQ(m.status, SeamStatus::kOk) << "yaw " << yaw_deg;
+    EXPECT_NEAR(m.gap_mm, kGapMm / std::cos(yaw_deg * M_PI / 180.0), kGapTolMm) << yaw_deg;
+    if (h0 < 0.0) h0 = d.features.root_height_mm;
+    EXPECT_NEAR(d.features.root_height_mm, h0, kHeightTolMm) << "yaw " << yaw_deg;
+  }
+  EXPECT_GT(h0, 0.2);  // 0.15 mm / tan(30 deg) = 0.26 mm
+}
+
 INSTANTIATE_TEST_SUITE_P(
     JointsAndMethods, Accuracy,
     ::testing::Combine(::testing::Values(JointType::kButt, JointType::kLap, JointType::kFillet,
