@@ -213,8 +213,14 @@ struct Daemon::Impl {
     double gap_mm = 0.0;     // their gap, exponential mean
     int residuals = 0;       // ok results that had a prediction with a velocity
     double residual2 = 0.0;  // exponential mean of the squared prediction residual, mm^2
-    double root_mm = 0.0;    // their root height above the faces' intersection, exponential mean
-    double root_dev2 = 0.0;  // exponential mean of a frame's squared deviation from it, mm^2
+    // V-groove: the ok results' root height above the faces' intersection
+    // (exponential mean) since root_count results ago, and the exponential
+    // mean of a frame's squared deviation from it (mm^2); frames since the
+    // last ok one that contradicted it (low_quality, root_against_track).
+    int root_count = 0;
+    double root_mm = 0.0;
+    double root_dev2 = 0.0;
+    int root_mismatches = 0;
   };
   std::array<Track, kPipelineCount> tracks{};
 
@@ -254,9 +260,10 @@ struct Daemon::Impl {
       window->center_sigma_mm =
           std::max(tc.min_sigma_mm, std::sqrt(t.residual2)) * std::sqrt(since_ok);
     }
+    const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
     if (tc.root_prior && s.joint == JointType::kVGroove &&
-        t.ok_count >= TrackingConfig::kMinRootFrames) {
-      const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
+        t.root_count >= TrackingConfig::kMinRootFrames &&
+        frame_sigma <= TrackingConfig::kMaxRootSigmaMm) {
       window->expected_root_height_mm = t.root_mm;
       window->frame_root_sigma_mm = frame_sigma;
       window->root_height_sigma_mm =
@@ -276,14 +283,17 @@ struct Daemon::Impl {
     Track n{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
     n.ok_count = same_track ? t.ok_count + 1 : 1;
     n.gap_mm = same_track ? t.gap_mm + TrackingConfig::kGapWeight * (gap_mm - t.gap_mm) : gap_mm;
-    if (same_track) {
+    if (same_track && t.root_count > 0) {
       // The deviation from the mean before this frame: the frames' scatter
       // (slightly more: the mean's own error adds a ninth).
       const double d = root_mm - t.root_mm;
+      n.root_count = t.root_count + 1;
       n.root_mm = t.root_mm + TrackingConfig::kGapWeight * d;
-      n.root_dev2 = t.ok_count == 1 ? d * d
-                                    : t.root_dev2 + TrackingConfig::kGapWeight * (d * d - t.root_dev2);
+      n.root_dev2 = t.root_count == 1
+                        ? d * d
+                        : t.root_dev2 + TrackingConfig::kGapWeight * (d * d - t.root_dev2);
     } else {
+      n.root_count = 1;
       n.root_mm = root_mm;
     }
     if (same_track && t.ok_count >= 2) {  // the prediction had a velocity
@@ -780,8 +790,15 @@ struct Daemon::Impl {
     vision::SeamWindow window;
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
-    if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled())
+    if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled()) {
       feed_track(track, s, m.p_S.y(), m.gap_mm, p.last_features().root_height_mm);
+    } else if (p.last_features().root_against_track &&
+               ++track.root_mismatches >= TrackingConfig::kMaxRootMismatches) {
+      // The root height changed for good (a step in the root gap): measure
+      // it anew, without the prior, from the next frame on.
+      track.root_count = 0;
+      track.root_mismatches = 0;
+    }
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

@@ -29,6 +29,9 @@ constexpr double kHoleWidthMm = 0.5;    // wider than the seam's gap: it wins wi
 constexpr double kSeamGapMm = 0.2;      // the butt joint's gap
 constexpr double kSeamZMm = 0.0;        // depth of the plates' surface at the seam
 constexpr double kSeamYTolMm = 0.05;    // vision's accuracy on these clean frames, with margin
+constexpr double kSeamYVMm = 0.6;        // the V-groove frames' root in S
+constexpr double kSeamZVMm = 1.2;
+constexpr double kRootGapMm = 0.3;       // ... and their root gap
 constexpr double kRootTargetMm = 0.010;  // issue 4's seam target on the noisy set
 constexpr double kRootGainRatio = 0.7;   // the root prior's gain on noisy frames, at least
 constexpr int kMaxAgeFrames = 2;        // the test's vision.tracking.max_age_frames
@@ -272,6 +275,38 @@ TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
   }
 }
 
+// Replay file k: the replay camera plays a folder's files in name order.
+std::string frame_file(int k) {
+  char name[32];
+  std::snprintf(name, sizeof name, "frame%03d.png", k);
+  return name;
+}
+
+// A noisy V-groove frame (the noisy preset's read and shot noise and
+// speckle, a new pattern per frame index) with its root at (0, y, z) in S.
+cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_mm, double z_mm,
+                        int frame) {
+  vision::Scenario sc;
+  sc.name = "tracking_v";
+  sc.workpiece.joint = JointType::kVGroove;
+  sc.workpiece.gap_mm = root_gap_mm;
+  sc.workpiece.depth_mm = 2.0;
+  sc.workpiece.plate_thickness_mm = 3.0;
+  sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+  sc.placement.T_B_W = vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm),
+                                                4.0 * M_PI / 180.0);
+  vision::Artefacts& a = sc.options.artefacts;  // the noisy preset (testdata/README.md)
+  a.read_noise.enabled = true;
+  a.read_noise.sigma_fs = 0.008;
+  a.shot_noise.enabled = true;
+  a.shot_noise.full_well_e = 6000.0;
+  a.speckle.enabled = true;
+  a.speckle.contrast = 0.25;
+  a.speckle.grain_px = 2.0;
+  sc.options.frame_index = static_cast<std::uint64_t>(frame);
+  return vision::render(sensor, sc).image;
+}
+
 // The track's root height (vision.tracking.root_prior, on by default): a
 // still V-groove seam under the noisy preset's speckle, a new speckle and
 // noise pattern each frame. One frame reads the root's depth from its two
@@ -280,30 +315,11 @@ TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
 // scatter, and the frames after that are set by both.
 TEST(Tracking, TheTracksRootHeightSetsTheVGroovesRootDepth) {
   constexpr int kFrames = 16;
-  constexpr double kSeamYVMm = 0.6, kSeamZVMm = 1.2;
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
   const std::filesystem::path dir = replay_dir("tracking_v_groove_frames");
   for (int k = 0; k < kFrames; ++k) {
-    vision::Scenario sc;
-    sc.name = "tracking_v";
-    sc.workpiece.joint = JointType::kVGroove;
-    sc.workpiece.gap_mm = 0.3;
-    sc.workpiece.depth_mm = 2.0;
-    sc.workpiece.plate_thickness_mm = 3.0;
-    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
-    sc.placement.T_B_W = vision::place_seam_T_S_W(
-        sc.workpiece, Eigen::Vector3d(0.0, kSeamYVMm, kSeamZVMm), 4.0 * M_PI / 180.0);
-    vision::Artefacts& a = sc.options.artefacts;  // the noisy preset (testdata/README.md)
-    a.read_noise.enabled = true;
-    a.read_noise.sigma_fs = 0.008;
-    a.shot_noise.enabled = true;
-    a.shot_noise.full_well_e = 6000.0;
-    a.speckle.enabled = true;
-    a.speckle.contrast = 0.25;
-    a.speckle.grain_px = 2.0;
-    sc.options.frame_index = static_cast<std::uint64_t>(k);
-    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
-                vision::render(probe.sensor, sc).image);
+    cv::imwrite((dir / frame_file(k)).string(),
+                render_v_groove(probe.sensor, kRootGapMm, kSeamYVMm, kSeamZVMm, k));
   }
   const std::string joint = "joint: v_groove, ";
   const auto rms_z_after = [&](const std::vector<net::Result>& rs, int first, int* ok) {
@@ -337,6 +353,75 @@ TEST(Tracking, TheTracksRootHeightSetsTheVGroovesRootDepth) {
   EXPECT_GE(ok_on, ok_off - 2);
   EXPECT_LT(rms_on, kRootTargetMm);
   EXPECT_LT(rms_on, kRootGainRatio * rms_off);
+}
+
+// A step in the root gap (0.3 -> 0.45 mm: the root 0.13 mm higher above
+// the faces' intersection) after 8 frames: the frames after it contradict
+// the track's root height and are low_quality, kMaxRootMismatches of them;
+// then the track measures its root anew and the frames are ok again, at the
+// root. (Without the re-measurement they would stay low_quality until the
+// track aged out, 25 frames.)
+TEST(Tracking, AfterAStepInTheRootGapTheTrackMeasuresItsRootAnew) {
+  constexpr int kFrames = 20, kStep = 8;
+  constexpr double kWideGapMm = 0.45;
+  constexpr double kRootZTolMm = 0.03;  // one noisy frame alone, with margin
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = replay_dir("tracking_v_groove_step_frames");
+  for (int k = 0; k < kFrames; ++k) {
+    cv::imwrite((dir / frame_file(k)).string(),
+                render_v_groove(probe.sensor, k < kStep ? kRootGapMm : kWideGapMm, kSeamYVMm,
+                                kSeamZVMm, k));
+  }
+  const std::vector<net::Result> rs =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, "", "joint: v_groove, ")), kFrames, -1);
+  ASSERT_EQ(rs.size(), static_cast<std::size_t>(kFrames));
+  const auto status = [&](int k) { return rs[static_cast<std::size_t>(k)].status; };
+  const auto ok = static_cast<std::uint8_t>(ResultStatus::kOk);
+  const auto low = static_cast<std::uint8_t>(ResultStatus::kLowQuality);
+  int ok_before = 0;
+  for (int k = 0; k < kStep; ++k) ok_before += status(k) == ok ? 1 : 0;
+  EXPECT_GE(ok_before, kStep - 1);
+  for (int k = kStep; k < kStep + TrackingConfig::kMaxRootMismatches; ++k) {
+    EXPECT_EQ(status(k), low) << "frame " << k << " against the track's root";
+  }
+  int ok_after = 0;
+  for (int k = kStep + TrackingConfig::kMaxRootMismatches; k < kFrames; ++k) {
+    const net::Result& r = rs[static_cast<std::size_t>(k)];
+    if (!ok_at(r, kSeamYVMm)) continue;
+    ++ok_after;
+    EXPECT_NEAR(r.p_S_mm[2], kSeamZVMm, kRootZTolMm) << "frame " << k;
+    EXPECT_NEAR(r.gap_mm, kWideGapMm, 2.0 * kRootZTolMm) << "frame " << k;
+  }
+  EXPECT_GE(ok_after, kFrames - kStep - TrackingConfig::kMaxRootMismatches - 2);
+}
+
+// Frames that disagree about the root (the root gap alternating between 0.3
+// and 0.45 mm): their scatter about the track's mean exceeds
+// kMaxRootSigmaMm, so the track passes no root prior, and each frame is
+// measured alone. (With the prior, its wide sigma would let the mean pull
+// every frame about 60 um off its root, reported ok.)
+TEST(Tracking, ATrackWhoseFramesDisagreeAboutTheRootPassesNoRootPrior) {
+  constexpr int kFrames = 12;
+  constexpr double kWideGapMm = 0.45;
+  constexpr double kRootZTolMm = 0.04;  // one noisy frame alone: about 2.5 sigma
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = replay_dir("tracking_v_groove_alternating_frames");
+  for (int k = 0; k < kFrames; ++k) {
+    cv::imwrite((dir / frame_file(k)).string(),
+                render_v_groove(probe.sensor, k % 2 == 0 ? kRootGapMm : kWideGapMm, kSeamYVMm,
+                                kSeamZVMm, k));
+  }
+  const std::vector<net::Result> rs =
+      run(config_from_yaml(replay_yaml(dir, 1.0, 25, "", "joint: v_groove, ")), kFrames, -1);
+  ASSERT_EQ(rs.size(), static_cast<std::size_t>(kFrames));
+  int ok = 0;
+  for (int k = 0; k < kFrames; ++k) {
+    const net::Result& r = rs[static_cast<std::size_t>(k)];
+    if (!ok_at(r, kSeamYVMm)) continue;
+    ++ok;
+    EXPECT_NEAR(r.p_S_mm[2], kSeamZVMm, kRootZTolMm) << "frame " << k;
+  }
+  EXPECT_GE(ok, kFrames - 2);
 }
 
 }  // namespace

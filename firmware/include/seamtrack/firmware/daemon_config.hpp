@@ -77,9 +77,13 @@ struct Preset {
 // intersection; exponential mean, weight kGapWeight), the frames' scatter
 // about it (frame_root_sigma_mm: the root mean square of each frame's
 // deviation from the mean before it, exponential mean of weight kGapWeight,
-// at least kMinRootSigmaMm) and the mean's own sigma (that scatter times
+// at least kMinRootSigmaMm, at most kMaxRootSigmaMm or no prior) and the
+// mean's own sigma (that scatter times
 // sqrt(kGapWeight / (2 - kGapWeight)), a third of it). A frame whose root
-// agrees within 3 sigma is set by both; one that does not is low_quality.
+// agrees within 3 sigma is set by both; one that does not is low_quality,
+// and after kMaxRootMismatches such frames in a row (a step in the root
+// gap) the track measures its root height anew: the next frame goes without
+// the prior, and the prior returns after kMinRootFrames ok results.
 // Unlike the gap, the root height does not change where the laser line
 // crosses the seam obliquely (bends), so this prior is on by default.
 struct TrackingConfig {
@@ -88,6 +92,11 @@ struct TrackingConfig {
   static constexpr int kMinResiduals = 3;         // before the prior is passed
   static constexpr int kMinRootFrames = 5;        // ok results before the root prior is passed
   static constexpr double kMinRootSigmaMm = 0.002;  // floor of a frame's root sigma
+  static constexpr int kMaxRootMismatches = 3;      // frames against the root, then re-measure
+  // A track whose frames scatter more than this about their mean root
+  // height does not pass it (the height is changing: its mean lags, and a
+  // wide scatter would let it pull frames off by tens of um).
+  static constexpr double kMaxRootSigmaMm = 0.025;
   // After a frame that was not ok the window spans from the last ok
   // position to the prediction, widened by this many half widths per such
   // frame (a seam that accelerated out of it, or stopped).
