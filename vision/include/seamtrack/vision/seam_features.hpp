@@ -185,8 +185,9 @@ struct SeamFeatures {
 // their combined sigma, the root lies at their mean weighted by inverse
 // variance (SeamFeatures::root_from_track); where not (a face end read
 // into the gap or short of it, or the gap changed: one frame cannot tell),
-// the frame is low_quality (SeamFeatures::root_against_track) and, as with
-// the gap, a real change is measured again once the track ages out.
+// the frame is low_quality (SeamFeatures::root_against_track); a real
+// change is for the caller to measure anew (the daemon's track does after 3
+// such frames in a row, firmware/README.md).
 struct SeamWindow {
   static constexpr double kPriorGapTolMm = 0.075;
   static constexpr double kPriorSigmas = 3.0;
