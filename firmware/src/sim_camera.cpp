@@ -222,6 +222,36 @@ class SimCamera final : public Camera {
   std::array<std::atomic<std::uint64_t>, 5> pose_failures_{};  // per PoseLookup
 };
 
+// File names in natural order: runs of digits compare as numbers, so
+// frame2.png plays before frame10.png (as `ls -v` lists them); equal numbers
+// with more leading zeros, and then the plain character order, break ties.
+bool natural_less(const std::string& a, const std::string& b) {
+  std::size_t i = 0, j = 0;
+  const auto digit = [](char c) { return c >= '0' && c <= '9'; };
+  while (i < a.size() && j < b.size()) {
+    if (digit(a[i]) && digit(b[j])) {
+      std::size_t i0 = i, j0 = j;
+      while (i0 < a.size() && a[i0] == '0') ++i0;
+      while (j0 < b.size() && b[j0] == '0') ++j0;
+      std::size_t i1 = i0, j1 = j0;
+      while (i1 < a.size() && digit(a[i1])) ++i1;
+      while (j1 < b.size() && digit(b[j1])) ++j1;
+      // The longer run of significant digits is the larger number.
+      if (i1 - i0 != j1 - j0) return i1 - i0 < j1 - j0;
+      const int c = a.compare(i0, i1 - i0, b, j0, j1 - j0);
+      if (c != 0) return c < 0;
+      if (i1 - i != j1 - j) return i1 - i < j1 - j;  // fewer leading zeros first
+      i = i1;
+      j = j1;
+      continue;
+    }
+    if (a[i] != b[j]) return static_cast<unsigned char>(a[i]) < static_cast<unsigned char>(b[j]);
+    ++i;
+    ++j;
+  }
+  return a.size() - i < b.size() - j;
+}
+
 class ReplayCamera final : public Camera {
  public:
   ReplayCamera(const SensorModel& sensor, const ReplayCameraOptions& options)
@@ -237,7 +267,10 @@ class ReplayCamera final : public Camera {
       throw std::runtime_error(options.folder.string() + ": more than " +
                                std::to_string(kMaxReplayImages) + " images");
     }
-    std::sort(files.begin(), files.end());
+    std::sort(files.begin(), files.end(),
+              [](const std::filesystem::path& x, const std::filesystem::path& y) {
+                return natural_less(x.filename().string(), y.filename().string());
+              });
     int type = -1;
     for (const auto& f : files) {
       cv::Mat m = cv::imread(f.string(), cv::IMREAD_UNCHANGED);

@@ -5,7 +5,10 @@
 
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "seamtrack/firmware/sim_camera.hpp"
 #include "seamtrack/firmware/spsc_queue.hpp"
@@ -103,6 +106,32 @@ TEST(ReplayCamera, PlaysImagesInOrderCroppedToTheRoi) {
   ASSERT_EQ(cam->start(1, 0, &t_start), CameraStatus::kOk);
   EXPECT_EQ(cam->wait_frame(img, &t_ready),
             CameraStatus::kError);  // no loop: the folder is used up
+}
+
+// Frames dumped as frame1.png .. frame12.png play in that order (natural
+// order: digit runs compare as numbers), not frame1, frame10, frame11, ...
+TEST(ReplayCamera, PlaysFilesInNaturalOrder) {
+  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / "replay_natural";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  // Written shuffled; the grey level tells each file's place: "b" sorts after
+  // every "a<n>", "a007" equals 7 (with zeros, after "a7").
+  const std::vector<std::pair<std::string, int>> files = {
+      {"a10", 6}, {"a2", 2}, {"b1", 8}, {"a1", 1}, {"a007", 5}, {"a7", 4}, {"a3x", 3}, {"a12", 7}};
+  for (const auto& [name, place] : files) {
+    cv::imwrite((dir / (name + ".png")).string(), cv::Mat(256, 512, CV_8UC1, cv::Scalar(place)));
+  }
+  DaemonConfig cfg = config_from_yaml(
+      "network: {port: 0}\ncamera: {backend: replay, replay: {folder: " + dir.string() +
+      ", pace: virtual, loop: false}}\n");
+  auto cam = make_replay_camera(cfg.sensor, cfg.replay);
+  cv::Mat img(256, 512, CV_8UC1);
+  Nanos t_start = 0, t_ready = 0;
+  for (int place = 1; place <= static_cast<int>(files.size()); ++place) {
+    ASSERT_EQ(cam->start(1, 0, &t_start), CameraStatus::kOk);
+    ASSERT_EQ(cam->wait_frame(img, &t_ready), CameraStatus::kOk);
+    EXPECT_EQ(img.at<std::uint8_t>(0, 0), place);
+  }
 }
 
 TEST(ReplayCamera, RefusesAnImageOfTheWrongSizeNamingIt) {

@@ -40,6 +40,7 @@ constexpr std::uint16_t kPresetId = 5;  // a preset with the default ROI
 // predicts the seam along its velocity per time (frames answered busy start
 // no frame), so the frames' motion per trigger is the motion per period.
 constexpr std::chrono::milliseconds kTriggerPeriod{50};
+constexpr std::chrono::milliseconds kSlowTriggerPeriod{150};
 
 cv::Mat render_butt(const SensorModel& sensor, double seam_y_mm) {
   vision::Scenario sc;
@@ -116,7 +117,8 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
 
 // Trigger k goes out at slot slots[k] of the period (k when none given).
 std::vector<net::Result> run(const DaemonConfig& cfg, int frames = 7, int preset_at = 6,
-                             const std::vector<int>& slots = {}) {
+                             const std::vector<int>& slots = {},
+                             std::chrono::milliseconds period = kTriggerPeriod) {
   Daemon d(cfg);
   d.start();
   Client robot(kLoopback, kLoopback, d.local_address().port);
@@ -124,7 +126,7 @@ std::vector<net::Result> run(const DaemonConfig& cfg, int frames = 7, int preset
   const auto t0 = std::chrono::steady_clock::now();
   for (int k = 0; k < frames; ++k) {
     const int slot = slots.empty() ? k : slots[static_cast<std::size_t>(k)];
-    std::this_thread::sleep_until(t0 + slot * kTriggerPeriod);
+    std::this_thread::sleep_until(t0 + slot * period);
     const std::uint16_t preset = k == preset_at ? kPresetId : 0;
     if (!robot.trigger(static_cast<std::uint32_t>(k + 1), k, preset)) break;
     const auto r = robot.receive<net::Result>();
@@ -193,8 +195,11 @@ TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
     if (k > 0) img = with_hole(probe.sensor, img, kSeamYsMm[k] - kHoleOffsetMm);
     cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(), img);
   }
-  const std::vector<net::Result> on =
-      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1, kSlots);
+  // A slower trigger period than the other tests': the prediction is per
+  // time, and a trigger sent late by a loaded host (once, at load 3.6, with
+  // 50 ms) moves it by the seam's speed times the delay.
+  const std::vector<net::Result> on = run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)),
+                                          kFrames, -1, kSlots, kSlowTriggerPeriod);
   ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
   for (int k = 0; k < kFrames; ++k) {
     EXPECT_TRUE(ok_at(on[static_cast<std::size_t>(k)], kSeamYsMm[k]))
@@ -275,7 +280,7 @@ TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
   }
 }
 
-// Replay file k: the replay camera plays a folder's files in name order.
+// Replay file k (zero-padded: the order reads the same in any listing).
 std::string frame_file(int k) {
   char name[32];
   std::snprintf(name, sizeof name, "frame%03d.png", k);
