@@ -186,6 +186,8 @@ constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
 // Index of the difference 0 in the 8-bit logarithm table, which covers the
 // differences -255..255.
 constexpr int kLnLutZero = 255;
+// Floats per entry of the lanes' 8-bit fit table (one vector: d, d^2, d^2 ln d, 0).
+constexpr int kFitEntry = 4;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
 
@@ -627,6 +629,18 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   ln_lut_.assign(2 * kLnLutZero + 1, 0.0f);
   for (int k = 1; k <= 255; ++k)
     ln_lut_[static_cast<std::size_t>(kLnLutZero + k)] = static_cast<float>(std::log(k));
+  // The lanes' fit (8-bit): per difference k = -255..255 the entry {k, k^2,
+  // k^2 ln k, 0}, the same float operations the column-by-column fit does
+  // per pixel (k^2 is exact; k^2 ln k one float multiplication of the two).
+  fit_lut8_.assign(static_cast<std::size_t>(kFitEntry * (2 * kLnLutZero + 1)), 0.0f);
+  for (int k = -kLnLutZero; k <= kLnLutZero; ++k) {
+    float* e = fit_lut8_.data() + static_cast<std::size_t>(kFitEntry * (kLnLutZero + k));
+    const auto d = static_cast<float>(k);
+    const float d2 = d * d;
+    e[0] = d;
+    e[1] = d2;
+    e[2] = d2 * ln_lut_[static_cast<std::size_t>(kLnLutZero + k)];
+  }
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -1059,51 +1073,76 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   setup(3);
   const F32xL bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3]};
   const F32xL floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3]};
-  // Per row k of the window (index hmax + k), all lanes: the pixel g, and
-  // the fit's weight gw = (I - bg)^2 and weighted logarithm gwl (0 for a
-  // saturated pixel or one below the floor), computed as the pixels are
-  // gathered; the moments are summed from them afterwards (fewer live
-  // vectors in either loop: no spills on SSE2's 16 registers).
-  F32xL g[2 * 30 + 1], gw[2 * 30 + 1], gwl[2 * 30 + 1];
-  // 8-bit: per lane the table shifted by its background (0..255), so
-  // lut_l[pixel] = ln(pixel - bg).
-  const float* lut0 = nullptr;
-  const float* lut1 = nullptr;
-  const float* lut2 = nullptr;
-  const float* lut3 = nullptr;
+  // Per row k of the window (index hmax + k), all lanes: the difference
+  // gd = I - bg, and the fit's weight gw = (I - bg)^2 and weighted
+  // logarithm gwl (0 for a saturated pixel or one below the floor),
+  // computed as the pixels are gathered; the moments are summed from them
+  // afterwards (fewer live vectors in either loop: no spills on SSE2's 16
+  // registers).
+  // (One array of the three per row: one base register for the stores.)
+  struct RowLanes {
+    F32xL d, w, wl;
+  };
+  RowLanes g[2 * 30 + 1];
+  // 8-bit: per lane the entry table (fit_lut8_) shifted by its background
+  // (0..255), so fit_l + kFitEntry * pixel holds {d, d^2, d^2 ln d, 0} of
+  // d = pixel - bg: one vector load per lane and a 4 x 4 transpose replace
+  // building the pixel vector, its conversion, a scalar table load per lane
+  // and two multiplications.
+  const float* fit0 = nullptr;
+  const float* fit1 = nullptr;
+  const float* fit2 = nullptr;
+  const float* fit3 = nullptr;
   if constexpr (sizeof(T) == 1) {
-    const float* lut = ln_lut_.data() + kLnLutZero;
-    lut0 = lut - bg_int[0];
-    lut1 = lut - bg_int[1];
-    lut2 = lut - bg_int[2];
-    lut3 = lut - bg_int[3];
+    const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+    fit0 = lut - kFitEntry * bg_int[0];
+    fit1 = lut - kFitEntry * bg_int[1];
+    fit2 = lut - kFitEntry * bg_int[2];
+    fit3 = lut - kFitEntry * bg_int[3];
   }
   const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
   I32xL used = {}, saturated = {};
   // Vectors built in registers (element stores then a vector load would
   // stall on store forwarding).
-  const auto put = [&](int k, int p0, int p1, int p2, int p3) {
-    const F32xL v = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
-    g[hmax + k] = v;
-    const F32xL d = v - bg;
-    const I32xL sat_k = v >= sat;
-    const I32xL use = ~sat_k & (d >= floor_v);
-    saturated |= sat_k;
-    used -= use;  // a true mask is -1
-    F32xL lnd;
+  const auto put = [&](int k, unsigned p0, unsigned p1, unsigned p2, unsigned p3) {
+    F32xL v, d, w, wl;
+    I32xL use;
     if constexpr (sizeof(T) == 1) {
-      // 8-bit: the background is a whole number, so pixel - background is
-      // the table's index (-255..255, ln 0 at or below 0): an unused lane's
-      // weight is +0, and +0 * ln(d) = +0 as with the ln(1) the
-      // column-by-column fit looks up there.
-      lnd = F32xL{lut0[p0], lut1[p1], lut2[p2], lut3[p3]};
+      // 8-bit: the background is a whole number, so d = pixel - background
+      // (-255..255) is exact and picks the entry; v = d + bg is the pixel,
+      // exact too. An unused lane's weight and weighted logarithm are +0,
+      // as the column-by-column fit's w = +0 and +0 * ln(1).
+      const F32xL e0 = load<F32xL>(fit0 + kFitEntry * std::size_t{p0});
+      const F32xL e1 = load<F32xL>(fit1 + kFitEntry * std::size_t{p1});
+      const F32xL e2 = load<F32xL>(fit2 + kFitEntry * std::size_t{p2});
+      const F32xL e3 = load<F32xL>(fit3 + kFitEntry * std::size_t{p3});
+      const F32xL lo01 = __builtin_shufflevector(e0, e1, 0, 4, 1, 5);  // d0 d1 q0 q1
+      const F32xL lo23 = __builtin_shufflevector(e2, e3, 0, 4, 1, 5);  // d2 d3 q2 q3
+      const F32xL hi01 = __builtin_shufflevector(e0, e1, 2, 6, 3, 7);  // l0 l1 0 0
+      const F32xL hi23 = __builtin_shufflevector(e2, e3, 2, 6, 3, 7);  // l2 l3 0 0
+      d = __builtin_shufflevector(lo01, lo23, 0, 1, 4, 5);
+      v = d + bg;
+      const I32xL sat_k = v >= sat;
+      use = ~sat_k & (d >= floor_v);
+      saturated |= sat_k;
+      w = use ? __builtin_shufflevector(lo01, lo23, 2, 3, 6, 7) : F32xL{};
+      wl = use ? __builtin_shufflevector(hi01, hi23, 0, 1, 4, 5) : F32xL{};
     } else {
-      lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
-                  ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+      v = __builtin_convertvector((I32xL{static_cast<std::int32_t>(p0), static_cast<std::int32_t>(p1),
+                                          static_cast<std::int32_t>(p2), static_cast<std::int32_t>(p3)}),
+                                  F32xL);
+      d = v - bg;
+      const I32xL sat_k = v >= sat;
+      use = ~sat_k & (d >= floor_v);
+      saturated |= sat_k;
+      const F32xL lnd =
+          F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
+                ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+      w = use ? d * d : F32xL{};
+      wl = w * lnd;
     }
-    const F32xL w = use ? d * d : F32xL{};
-    gw[hmax + k] = w;
-    gwl[hmax + k] = w * lnd;
+    used -= use;  // a true mask is -1
+    g[hmax + k] = RowLanes{d, w, wl};
   };
   if (inside) {
     for (int k = -hmax; k <= hmax; ++k) {
@@ -1113,7 +1152,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     }
   } else {
     for (int k = -hmax; k <= hmax; ++k) {
-      int px[kLanes];
+      unsigned px[kLanes];
       for (int l = 0; l < kLanes; ++l)
         px[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
                      static_cast<std::size_t>(col[l])];
@@ -1122,10 +1161,10 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   }
 
   FitMoments<F32xL> m;
-  m.s0 = gw[hmax];
-  m.t0 = gwl[hmax];
+  m.s0 = g[hmax].w;
+  m.t0 = g[hmax].wl;
   for (int k = 1; k <= hmax; ++k)
-    m.add_pair(kPowers[k], gw[hmax + k], gwl[hmax + k], gw[hmax - k], gwl[hmax - k]);
+    m.add_pair(kPowers[k], g[hmax + k].w, g[hmax + k].wl, g[hmax - k].w, g[hmax - k].wl);
   // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
   // double: the same operations per lane, every test as a mask; the float
   // square root per lane below, for the lanes that pass.
@@ -1169,7 +1208,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
       // The plateau's centroid, as refine() falls back to.
       float c0 = 0.0f, c1 = 0.0f;
       for (int k = -hf; k <= hf; ++k) {
-        const float wgt = std::max(0.0f, g[hmax + k][l] - bg[l]);
+        const float wgt = std::max(0.0f, g[hmax + k].d[l]);
         c0 += wgt;
         c1 += wgt * static_cast<float>(k);
       }
