@@ -795,12 +795,8 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
     float strongest = 0.0f;  // the strongest candidate's contrast
     const auto column_floor = static_cast<float>(floor_[ucol]);
     const T* colp = reinterpret_cast<const T*>(img.data) + col;
-    const auto at = [&](int r) {
-      return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
-    };
-    const auto raw = [&](int r) {
-      return static_cast<int>(colp[static_cast<std::size_t>(r) * stride]);
-    };
+    // The column's pixel at row r (pointers below walk the column instead).
+    const auto row_ptr = [&](int r) { return colp + static_cast<std::size_t>(r) * stride; };
     // The strongest bands first; they stop at the first one below the peak
     // threshold (or an empty slot).
     for (int k = 0; k < kmax_; ++k) {
@@ -839,10 +835,10 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
         }
       }
       const float best = static_cast<float>(best_t);
+      const T* q_first = row_ptr(first);
       int last = first;
-      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
-           last + 1 < r1 && q[stride] == best_t; q += stride)
-        ++last;
+      const T* q_last = q_first;
+      for (; last + 1 < r1 && q_last[stride] == best_t; q_last += stride) ++last;
       const int row = (first + last) / 2;
       bool duplicate = false;
       for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
@@ -850,9 +846,13 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
 
       // Local background: the lower of the two window ends (mean of 2 pixels).
       const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-      // Integer sums (exact); 8-bit: the mean rounded down.
-      const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
-      const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
+      // Integer sums (exact); 8-bit: the mean rounded down. Rows lo + 1 and
+      // hi - 1 lie inside the image: h >= 2 and hw >= 2 (lo < row - 1 or
+      // lo = 0; hi > row + 1 or hi = h - 1).
+      const T* q_lo = row_ptr(lo);
+      const T* q_hi = row_ptr(hi);
+      const int sum_lo = static_cast<int>(q_lo[0]) + static_cast<int>(q_lo[stride]);
+      const int sum_hi = static_cast<int>(q_hi[0]) + static_cast<int>(*(q_hi - stride));
       const int sum_bg = std::min(sum_lo, sum_hi);
       const float bg =
           sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
@@ -867,20 +867,18 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       // exactly when it reaches ceil(half): the walks compare integers.
       const int half_ceil = (static_cast<int>(4.0f * half) + 3) >> 2;
       int a = first;
-      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
-           a > lo && static_cast<int>(*(q - stride)) >= half_ceil; q -= stride)
-        --a;
+      const T* q_a = q_first;
+      for (; a > lo && static_cast<int>(*(q_a - stride)) >= half_ceil; q_a -= stride) --a;
       int b = last;
-      for (const T* q = colp + static_cast<std::size_t>(last) * stride;
-           b < hi && static_cast<int>(*(q + stride)) >= half_ceil; q += stride)
-        ++b;
+      const T* q_b = q_last;
+      for (; b < hi && static_cast<int>(q_b[stride]) >= half_ceil; q_b += stride) ++b;
       float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
       if (a > 0) {
-        const float v0 = at(a - 1), v1 = at(a);
+        const auto v0 = static_cast<float>(*(q_a - stride)), v1 = static_cast<float>(*q_a);
         if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
       }
       if (b + 1 < h) {
-        const float v0 = at(b), v1 = at(b + 1);
+        const auto v0 = static_cast<float>(*q_b), v1 = static_cast<float>(q_b[stride]);
         if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
       }
       const float fwhm = x_hi - x_lo;
