@@ -279,7 +279,7 @@ struct FitMoments {
 
 // Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
 // SSE2 / AVX / NEON from the same source).
-constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
+constexpr int kLanes = 4;  // gather_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
 using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
 
@@ -616,6 +616,8 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
   lane_order_.assign(w, 0);
+  // Groups of lanes: at most one partly filled group per half window.
+  lane_fit_.assign(w / kLanes + 31, LaneFit{});
   // 16-bit images: I - bg is a multiple of 0.5 (bg is the mean of two
   // pixels); up to 14-bit full scale a table of ln(k / 2) replaces the
   // logarithm (128 KB at most).
@@ -736,10 +738,15 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     for (int c = 0; c < w; ++c)
       if (choice_[static_cast<std::size_t>(c)] >= 0)
         lane_order_[static_cast<std::size_t>(fill[half_fit_[static_cast<std::size_t>(c)]]++)] = c;
+    int n = 0;
     for (int g = 0; g < 31; ++g)
       for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
-        refine_gaussian_lanes<T>(img, lane_order_.data() + i,
-                                 std::min(kLanes, group_start[g + 1] - i), g, scale, out);
+        gather_gaussian_lanes<T>(img, lane_order_.data() + i,
+                                 std::min(kLanes, group_start[g + 1] - i), g, scale,
+                                 lane_fit_[static_cast<std::size_t>(n++)]);
+    for (int i = 0; i < n; ++i) solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
+    for (int i = 0; i < n; ++i)
+      finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
   }
   // Drop lines the ROI's edge rows cut (their centre is pulled inwards),
   // then short isolated runs (spatter specks, hot pixels that got through),
@@ -1033,15 +1040,21 @@ float StripeExtractor::ln_diff16(float d) const {
   return std::log(d);
 }
 
+// The lanes' Gaussian fits run in three passes over all groups of lanes
+// (run() below): gather and moments, the solves, the results. One group's
+// fit is a long chain of dependent steps (pixels -> moments -> 3 x 3 solve
+// -> centre -> square root -> store), too long for the processor to
+// overlap with the next group's when one call did all of it; each pass's
+// groups are independent of each other.
 template <typename T>
-void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
-                                            int half_fit, double scale, StripeColumns& out) {
+void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
+                                            int half_fit, double scale, LaneFit& fit) const {
   // Per lane (column): its candidate and gathered window of rows
   // row - half_fit .. row + half_fit (edge rows replicated); every lane has
   // this half window (the caller groups the columns by it: the loops have
   // one trip count per group, which the branch predictor learns). Unused
   // lanes repeat lane 0; their results are dropped.
-  static_assert(kLanes == 4);
+  static_assert(kLanes == 4 && sizeof(fit.used) == sizeof(I32xL));
   const int h = img.rows;
   const int hmax = half_fit;
   const std::size_t stride = img.step[0] / sizeof(T);
@@ -1052,6 +1065,9 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   const T* at[kLanes];
   int bg_int[kLanes];
   bool inside = true;
+  fit.cols = cols;
+  fit.lanes = lanes;
+  fit.half_fit = half_fit;
   // Written out per lane (constant indices: the compiler keeps the lanes'
   // values in registers).
   const auto setup = [&](int l) {
@@ -1071,15 +1087,14 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   setup(3);
   const F32xL bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3]};
   const F32xL floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3]};
-  // Per row k of the window (index hmax + k), all lanes: the difference
-  // gd = I - bg, and the fit's weight gw = (I - bg)^2 and weighted
-  // logarithm gwl (0 for a saturated pixel or one below the floor),
-  // computed as the pixels are gathered; the moments are summed from them
-  // afterwards (fewer live vectors in either loop: no spills on SSE2's 16
-  // registers).
-  // (One array of the three per row: one base register for the stores.)
+  // Per row k of the window (index hmax + k), all lanes: the fit's weight
+  // w = (I - bg)^2 and weighted logarithm wl (0 for a saturated pixel or
+  // one below the floor), computed as the pixels are gathered; the moments
+  // are summed from them afterwards (fewer live vectors in either loop: no
+  // spills on SSE2's 16 registers). One array of both: one base register
+  // for the stores.
   struct RowLanes {
-    F32xL d, w, wl;
+    F32xL w, wl;
   };
   RowLanes g[2 * 30 + 1];
   // 8-bit: per lane the entry table (fit_lut8_) shifted by its background
@@ -1140,7 +1155,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
       wl = w * lnd;
     }
     used -= use;  // a true mask is -1
-    g[hmax + k] = RowLanes{d, w, wl};
+    g[hmax + k] = RowLanes{w, wl};
   };
   if (inside) {
     for (int k = -hmax; k <= hmax; ++k) {
@@ -1163,9 +1178,17 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   m.t0 = g[hmax].wl;
   for (int k = 1; k <= hmax; ++k)
     m.add_pair(kPowers[k], g[hmax + k].w, g[hmax + k].wl, g[hmax - k].w, g[hmax - k].wl);
-  // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
-  // double: the same operations per lane, every test as a mask; the float
-  // square root per lane below, for the lanes that pass.
+  const F32xL moments[8] = {m.s0, m.s1, m.s2, m.s3, m.s4, m.t0, m.t1, m.t2};
+  static_assert(sizeof moments == sizeof fit.moments);
+  std::memcpy(fit.moments, moments, sizeof moments);
+  std::memcpy(fit.used, &used, sizeof used);
+  std::memcpy(fit.saturated, &saturated, sizeof saturated);
+}
+
+// The 3 x 3 solves and log_parabola_centre() two lanes at a time in double:
+// the same operations per lane, every test as a mask; the float square root
+// per lane in finish_gaussian_lanes(), for the lanes that pass.
+void StripeExtractor::solve_gaussian_lanes(LaneFit& fit) {
   using F64x2 = double __attribute__((vector_size(16)));
   using I64x2 = std::int64_t __attribute__((vector_size(16)));
   const auto fabs2 = [](F64x2 v) {
@@ -1175,38 +1198,49 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     std::memcpy(&v, &bits, sizeof v);
     return v;
   };
-  alignas(16) std::int64_t centre_ok[kLanes];
-  alignas(16) double xc[kLanes], sig2[kLanes];
   for (int l = 0; l < kLanes; l += 2) {
-    const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
-    const F64x2 s0 = d2(m.s0), s2 = d2(m.s2), s4 = d2(m.s4);
+    const auto d2 = [&fit, l](int j) { return F64x2{fit.moments[j][l], fit.moments[j][l + 1]}; };
+    const F64x2 s0 = d2(0), s2 = d2(2), s4 = d2(4);
     F64x2 de, b, c;
-    log_parabola_determinants<F64x2>(s0, d2(m.s1), s2, d2(m.s3), s4, d2(m.t0), d2(m.t1), d2(m.t2),
-                                     &de, &b, &c);
+    log_parabola_determinants<F64x2>(s0, d2(1), s2, d2(3), s4, d2(5), d2(6), d2(7), &de, &b, &c);
     const I64x2 regular = fabs2(de) > 1e-12 * (fabs2(s0 * s2 * s4) + 1e-30);
     const I64x2 maximum = c * de < 0.0;
     const F64x2 inv = 1.0 / c;
     const F64x2 x = -0.5 * b * inv;
-    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(half_fit);
+    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(fit.half_fit);
     const I64x2 ok = regular & maximum & inside_fit;
     const F64x2 s2_sigma = -0.5 * de * inv;
-    std::memcpy(centre_ok + l, &ok, sizeof ok);
-    std::memcpy(xc + l, &x, sizeof x);
-    std::memcpy(sig2 + l, &s2_sigma, sizeof s2_sigma);
+    std::memcpy(fit.centre_ok + l, &ok, sizeof ok);
+    std::memcpy(fit.xc + l, &x, sizeof x);
+    std::memcpy(fit.sig2 + l, &s2_sigma, sizeof s2_sigma);
   }
-  for (int l = 0; l < lanes; ++l) {
-    float x = 0.0f, width = cand[l]->width_px;
-    const int hf = half_fit;
-    bool ok = used[l] >= 3 && centre_ok[l] != 0;
+}
+
+template <typename T>
+void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit,
+                                            StripeColumns& out) const {
+  const int h = img.rows;
+  const int hf = fit.half_fit;
+  for (int l = 0; l < fit.lanes; ++l) {
+    const int col = fit.cols[l];
+    const Candidate& cand =
+        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    float x = 0.0f, width = cand.width_px;
+    bool ok = fit.used[l] >= 3 && fit.centre_ok[l] != 0;
     if (ok) {
-      x = static_cast<float>(xc[l]);
-      width = kFwhmPerSigma * std::sqrt(static_cast<float>(sig2[l]));
+      x = static_cast<float>(fit.xc[l]);
+      width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (!ok && saturated[l]) {
-      // The plateau's centroid, as refine() falls back to.
+    if (!ok && fit.saturated[l]) {
+      // The plateau's centroid, as refine() falls back to (the window's
+      // pixels read again: rare).
+      const std::size_t stride = img.step[0] / sizeof(T);
+      const T* colp = reinterpret_cast<const T*>(img.data) + col;
       float c0 = 0.0f, c1 = 0.0f;
       for (int k = -hf; k <= hf; ++k) {
-        const float wgt = std::max(0.0f, g[hmax + k].d[l]);
+        const auto v = static_cast<float>(
+            colp[static_cast<std::size_t>(std::clamp(cand.row + k, 0, h - 1)) * stride]);
+        const float wgt = std::max(0.0f, v - cand.background);
         c0 += wgt;
         c1 += wgt * static_cast<float>(k);
       }
@@ -1215,12 +1249,12 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
         ok = true;
       }
     }
-    const float row = static_cast<float>(cand[l]->row) + x;
+    const float row = static_cast<float>(cand.row) + x;
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
-    const auto c = static_cast<std::size_t>(col[l]);
+    const auto c = static_cast<std::size_t>(col);
     out.valid[c] = 1;
     out.row_px[c] = row + static_cast<float>(out.roi.y);
-    out.peak[c] = cand[l]->contrast;
+    out.peak[c] = cand.contrast;
     out.width_px[c] = width;
   }
 }

@@ -148,14 +148,29 @@ class StripeExtractor {
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
-  // The Gaussian fit of up to kLanes chosen columns at once, vectorised
-  // across the columns; the same arithmetic in the same order per column as
-  // refine(), so the same result.
+  // The Gaussian fit of up to 4 chosen columns at once, vectorised across
+  // the columns; the same arithmetic in the same order per column as
+  // refine(), so the same result. In three passes over all groups (gather
+  // and moments, solve, results); LaneFit carries a group between them.
+  struct LaneFit {
+    alignas(16) float moments[8][4];  // s0, s1, s2, s3, s4, t0, t1, t2 per lane
+    alignas(16) std::int32_t used[4];       // pixels in the fit
+    alignas(16) std::int32_t saturated[4];  // nonzero: a saturated pixel in the window
+    alignas(16) std::int64_t centre_ok[4];  // the solve's tests (nonzero: passed)
+    alignas(16) double xc[4];               // centre, rows from the peak row
+    alignas(16) double sig2[4];             // sigma^2, rows^2
+    const int* cols = nullptr;              // the group's columns (lane_order_)
+    int lanes = 0;
+    int half_fit = 0;
+  };
   int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
   float ln_diff16(float d) const;                      // ln(d) for a 16-bit difference d >= 1
   template <typename T>
-  void refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
-                             double scale, StripeColumns& out);
+  void gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
+                             double scale, LaneFit& fit) const;
+  static void solve_gaussian_lanes(LaneFit& fit);
+  template <typename T>
+  void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
   // integer_contrast: every candidate's contrast is a whole number 0..255
   // (8-bit images).
   void select_by_continuity(int width, bool integer_contrast);
@@ -178,6 +193,7 @@ class StripeExtractor {
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
   std::vector<int> lane_order_;        // chosen columns grouped by half window
+  std::vector<LaneFit> lane_fit_;      // the lanes' fits between their passes
   std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
   std::vector<float> fit_lut8_;        // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
   std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
