@@ -19,22 +19,36 @@ void Profile::reserve(int capacity) {
 }
 
 int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile) {
+  // The arrays' data pointers held in locals: the loop's stores then need
+  // no reload of them, and lookup() is inlined.
+  const std::uint8_t* valid = stripe.valid.data();
+  const float* row_px = stripe.row_px.data();
+  const float* peak = stripe.peak.data();
+  const float* width = stripe.width_px.data();
+  double* x_mm = profile.x_mm.data();
+  double* y_mm = profile.y_mm.data();
+  double* z_mm = profile.z_mm.data();
+  float* column = profile.column.data();
+  float* out_row = profile.row_px.data();
+  float* out_peak = profile.peak.data();
+  float* out_width = profile.width_px.data();
   int n = 0;
   const int cap = profile.capacity();
   for (int i = 0; i < stripe.count && n < cap; ++i) {
-    if (!stripe.valid[static_cast<std::size_t>(i)]) continue;
+    const auto s = static_cast<std::size_t>(i);
+    if (!valid[s]) continue;
     Eigen::Vector3d p;
     const int u = stripe.full_column(i);
-    const float v = stripe.row_px[static_cast<std::size_t>(i)];
+    const float v = row_px[s];
     if (!table.lookup(u, v, &p)) continue;
     const auto k = static_cast<std::size_t>(n++);
-    profile.x_mm[k] = p.x();
-    profile.y_mm[k] = p.y();
-    profile.z_mm[k] = p.z();
-    profile.column[k] = static_cast<float>(u);
-    profile.row_px[k] = v;
-    profile.peak[k] = stripe.peak[static_cast<std::size_t>(i)];
-    profile.width_px[k] = stripe.width_px[static_cast<std::size_t>(i)];
+    x_mm[k] = p.x();
+    y_mm[k] = p.y();
+    z_mm[k] = p.z();
+    column[k] = static_cast<float>(u);
+    out_row[k] = v;
+    out_peak[k] = peak[s];
+    out_width[k] = width[s];
   }
   profile.count = n;
   return n;

@@ -33,7 +33,9 @@ class TriangulationTable {
 
   // p_S of full-frame column u (integer) at sub-pixel row v. Returns false
   // outside the region (v may go half a pixel beyond its first/last row).
-  bool lookup(int u, double v, Eigen::Vector3d* p_S) const {
+  // Always inlined (GCC/Clang attribute): build_profile() calls it once a
+  // column, and as a call it cost a third more (spills around the call).
+  [[gnu::always_inline]] bool lookup(int u, double v, Eigen::Vector3d* p_S) const {
     const int iu = u - region_.x;
     const double fv = v - region_.y;
     if (iu < 0 || iu >= region_.width || !(fv >= -0.5) || !(fv <= region_.height - 0.5))
@@ -56,7 +58,10 @@ class TriangulationTable {
     // x, y, z at once (one 4-float vector per node).
     using Node = Eigen::Map<const Eigen::Array4f>;
     const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + 4) + w2 * Node(n + 8) + w3 * Node(n + 12);
-    for (int k = 0; k < 3; ++k) (*p_S)[k] = origin_[k] + static_cast<double>(r[k]);
+    // Written out (the loop was kept, with r stored and reloaded per pass).
+    *p_S = Eigen::Vector3d(origin_[0] + static_cast<double>(r[0]),
+                           origin_[1] + static_cast<double>(r[1]),
+                           origin_[2] + static_cast<double>(r[2]));
     return true;
   }
 
