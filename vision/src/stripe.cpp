@@ -493,6 +493,19 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
   }
 }
 
+// StripeParams::edge_margin_fwhm: a line whose centre (full-frame row)
+// lies closer than margin FWHM to the ROI's first or last row (top,
+// bottom) is cut by the ROI's edge. Tested where each column's result is
+// written (the columns stay with their row, peak and width, invalid).
+struct EdgeTest {
+  bool on;
+  float margin, top, bottom;
+  bool cuts(float row, float width) const {
+    const float m = margin * width;
+    return on && (row - top < m || bottom - row < m);
+  }
+};
+
 // The continuity DP's costs (see StripeParams), and the reference contrast
 // that scales the unary cost.
 struct ContinuityCosts {
@@ -712,6 +725,8 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   std::fill_n(out.row_px.begin(), w, 0.0f);
   std::fill_n(out.peak.begin(), w, 0.0f);
   std::fill_n(out.width_px.begin(), w, 0.0f);
+  const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
+                      static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
   for (int c = 0; c < w; ++c) {
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
@@ -724,8 +739,9 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     }
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
-    out.valid[static_cast<std::size_t>(c)] = 1;
-    out.row_px[static_cast<std::size_t>(c)] = row + static_cast<float>(out.roi.y);
+    const float row_full = row + static_cast<float>(out.roi.y);
+    out.valid[static_cast<std::size_t>(c)] = edge.cuts(row_full, width) ? 0 : 1;
+    out.row_px[static_cast<std::size_t>(c)] = row_full;
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
@@ -748,36 +764,25 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     for (int i = 0; i < n; ++i)
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
   }
-  // Drop lines the ROI's edge rows cut (their centre is pulled inwards),
-  // then short isolated runs (spatter specks, hot pixels that got through),
-  // in one pass; the valid columns are counted run by run.
-  const bool edge_test = params_.edge_margin_fwhm > 0.0;
-  const auto margin = static_cast<float>(params_.edge_margin_fwhm);
-  const auto top = static_cast<float>(out.roi.y);
-  const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
+  // Drop short isolated runs (spatter specks, hot pixels that got through;
+  // the lines the ROI's edge rows cut are already invalid), counting the
+  // valid columns run by run. Inside a run, 16 columns a step while all are
+  // valid (valid is 0 or 1).
+  constexpr int kRunStep = 16;
+  std::uint8_t* valid = out.valid.data();
   int n = 0;
-  int run_start = -1;
-  for (int c = 0; c <= w; ++c) {
-    bool v = false;
-    if (c < w) {
-      const auto k = static_cast<std::size_t>(c);
-      v = out.valid[k] != 0;
-      if (v && edge_test) {
-        const float m = margin * out.width_px[k];
-        if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) {
-          out.valid[k] = 0;
-          v = false;
-        }
-      }
+  for (int c = 0; c < w;) {
+    if (!valid[c]) {
+      ++c;
+      continue;
     }
-    if (v && run_start < 0) run_start = c;
-    if (!v && run_start >= 0) {
-      if (c - run_start < params_.min_run_columns) {
-        for (int i = run_start; i < c; ++i) out.valid[static_cast<std::size_t>(i)] = 0;
-      } else {
-        n += c - run_start;
-      }
-      run_start = -1;
+    const int run_start = c;
+    while (c + kRunStep <= w && !any(load<U8x16>(valid + c) != 1)) c += kRunStep;
+    while (c < w && valid[c]) ++c;
+    if (c - run_start < params_.min_run_columns) {
+      std::fill(valid + run_start, valid + c, std::uint8_t{0});
+    } else {
+      n += c - run_start;
     }
   }
   out.valid_count = n;
@@ -1220,6 +1225,8 @@ template <typename T>
 void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit,
                                             StripeColumns& out) const {
   const int h = img.rows;
+  const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
+                      static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + h - 1)};
   const int hf = fit.half_fit;
   for (int l = 0; l < fit.lanes; ++l) {
     const int col = fit.cols[l];
@@ -1252,8 +1259,9 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
     const float row = static_cast<float>(cand.row) + x;
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
     const auto c = static_cast<std::size_t>(col);
-    out.valid[c] = 1;
-    out.row_px[c] = row + static_cast<float>(out.roi.y);
+    const float row_full = row + static_cast<float>(out.roi.y);
+    out.valid[c] = edge.cuts(row_full, width) ? 0 : 1;
+    out.row_px[c] = row_full;
     out.peak[c] = cand.contrast;
     out.width_px[c] = width;
   }
