@@ -983,7 +983,12 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // between two chosen columns that differ by more than the free jump gets
   // back its candidate that continues one of them (within jump_free_px,
   // the nearer one when both do).
-  for (int c = 1; params_.fill_step_holes && c + 1 < w; ++c) {
+  // Holes are rare: 16 columns a step while none is one.
+  constexpr int kHoleStep = 16;
+  const bool fill = params_.fill_step_holes;
+  for (int c = 1; fill && c + 1 < w; ++c) {
+    while (c + kHoleStep <= w && !any(load<I8x16>(choice_.data() + c) < 0)) c += kHoleStep;
+    if (c + 1 >= w) break;
     if (choice_[static_cast<std::size_t>(c)] >= 0) continue;
     const int kl = choice_[static_cast<std::size_t>(c - 1)];
     const int kr = choice_[static_cast<std::size_t>(c + 1)];
