@@ -720,7 +720,12 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const bool lanes = params_.use_simd && params_.method == StripeMethod::kGaussian;
   // Gaussian fits in lanes: the chosen columns grouped by their fit's half
   // window (a counting sort), then kLanes columns of a group at a time.
+  // Neighbouring columns mostly share their half window: the sort's counts
+  // and positions are kept in registers over such a run of columns (one
+  // increment of group_count[hf] per column was a chain of store-to-load
+  // round trips through memory, about a microsecond a frame).
   int group_count[31] = {};
+  int run_hf = -1, run_count = 0;
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
   std::fill_n(out.peak.begin(), w, 0.0f);
@@ -734,7 +739,12 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     if (lanes) {
       const int hf = gaussian_half_fit(cand);
       half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
-      ++group_count[hf];
+      if (hf != run_hf) {
+        if (run_hf >= 0) group_count[run_hf] += run_count;
+        run_hf = hf;
+        run_count = 0;
+      }
+      ++run_count;
       continue;
     }
     float row = 0.0f, width = 0.0f;
@@ -746,14 +756,24 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
   if (lanes) {
+    if (run_hf >= 0) group_count[run_hf] += run_count;
     int group_start[32];
     group_start[0] = 0;
     for (int g = 0; g < 31; ++g) group_start[g + 1] = group_start[g] + group_count[g];
     int fill[31];
     std::copy(group_start, group_start + 31, fill);
-    for (int c = 0; c < w; ++c)
-      if (choice_[static_cast<std::size_t>(c)] >= 0)
-        lane_order_[static_cast<std::size_t>(fill[half_fit_[static_cast<std::size_t>(c)]]++)] = c;
+    int pos = 0;
+    run_hf = -1;
+    for (int c = 0; c < w; ++c) {
+      if (choice_[static_cast<std::size_t>(c)] < 0) continue;
+      const int hf = half_fit_[static_cast<std::size_t>(c)];
+      if (hf != run_hf) {
+        if (run_hf >= 0) fill[run_hf] = pos;
+        run_hf = hf;
+        pos = fill[hf];
+      }
+      lane_order_[static_cast<std::size_t>(pos++)] = c;
+    }
     int n = 0;
     for (int g = 0; g < 31; ++g)
       for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
