@@ -939,11 +939,19 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
     if (integer_contrast) {
       // 8-bit contrasts are whole numbers 0..255: the median by counting
       // (std::nth_element's partitioning mispredicts a branch per element).
-      int count[256] = {};
-      for (int i = 0; i < n; ++i)
-        ++count[static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
+      // Neighbouring columns often have the same contrast: two tables,
+      // one per column modulo 2, so that equal values in a row do not make
+      // one chain of increments through memory (store-to-load forwarding).
+      constexpr int kTables = 2;
+      int count[kTables][256] = {};
+      int i = 0;
+      for (; i + kTables <= n; i += kTables)
+        for (int t = 0; t < kTables; ++t)
+          ++count[t][static_cast<int>(strongest_[static_cast<std::size_t>(i + t)])];
+      for (; i < n; ++i) ++count[0][static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
+      const auto at = [&](int v) { return count[0][v] + count[1][v]; };
       int v = 0;
-      for (int below = count[0]; below <= n / 2; below += count[++v]) {
+      for (int below = at(0); below <= n / 2; below += at(++v)) {
       }
       median = static_cast<float>(v);
     } else {
