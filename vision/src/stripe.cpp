@@ -997,9 +997,20 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   int s = kmax_;
   for (int k = 0; k < kmax_; ++k)
     if (last[k] < last[s]) s = k;
-  for (int c = w - 1; c >= 0; --c) {
+  // Each step's state is loaded from the one before: a chain of dependent
+  // loads. Along a line the state stays 0 (the strongest candidate) from
+  // column to column: there the inner loop only tests that the back
+  // pointer is 0 again, so the next column's load need not wait for this
+  // one (the branch predicts the test).
+  for (int c = w - 1; c >= 0;) {
+    if (s == 0) {
+      while (c >= 0 && dp_back_[static_cast<std::size_t>(c) * stride] == 0)
+        choice_[static_cast<std::size_t>(c--)] = 0;
+      if (c < 0) break;
+    }
     choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
     s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
+    --c;
   }
   constexpr float kFillMinContrastRatio = 0.6f;
   constexpr float kFillMaxWidthRatio = 1.4f;
