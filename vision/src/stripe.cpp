@@ -780,9 +780,10 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
         gather_gaussian_lanes<T>(img, lane_order_.data() + i,
                                  std::min(kLanes, group_start[g + 1] - i), g, scale,
                                  lane_fit_[static_cast<std::size_t>(n++)]);
-    for (int i = 0; i < n; ++i) solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
-    for (int i = 0; i < n; ++i)
+    for (int i = 0; i < n; ++i) {
+      solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
+    }
   }
   // Drop short isolated runs (spatter specks, hot pixels that got through;
   // the lines the ROI's edge rows cut are already invalid), counting the
@@ -1089,12 +1090,13 @@ float StripeExtractor::ln_diff16(float d) const {
   return std::log(d);
 }
 
-// The lanes' Gaussian fits run in three passes over all groups of lanes
-// (run() below): gather and moments, the solves, the results. One group's
+// The lanes' Gaussian fits run in two passes over all groups of lanes
+// (run() below): gather and moments; then solve and results. One group's
 // fit is a long chain of dependent steps (pixels -> moments -> 3 x 3 solve
 // -> centre -> square root -> store), too long for the processor to
 // overlap with the next group's when one call did all of it; each pass's
-// groups are independent of each other.
+// groups are independent of each other. (Three passes, the solves apart
+// from the results, measured 0.4 us a frame slower.)
 template <typename T>
 void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
                                             int half_fit, double scale, LaneFit& fit) const {

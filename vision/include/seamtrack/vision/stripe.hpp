@@ -150,8 +150,8 @@ class StripeExtractor {
               float* width);
   // The Gaussian fit of up to 4 chosen columns at once, vectorised across
   // the columns; the same arithmetic in the same order per column as
-  // refine(), so the same result. In three passes over all groups (gather
-  // and moments, solve, results); LaneFit carries a group between them.
+  // refine(), so the same result. In two passes over all groups (gather
+  // and moments; solve and results); LaneFit carries a group between them.
   struct LaneFit {
     alignas(16) float moments[8][4];  // s0, s1, s2, s3, s4, t0, t1, t2 per lane
     alignas(16) std::int32_t used[4];       // pixels in the fit
