@@ -1192,16 +1192,16 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
       w = use ? __builtin_shufflevector(lo01, lo23, 2, 3, 6, 7) : F32xL{};
       wl = use ? __builtin_shufflevector(hi01, hi23, 0, 1, 4, 5) : F32xL{};
     } else {
-      v = __builtin_convertvector((I32xL{static_cast<std::int32_t>(p0), static_cast<std::int32_t>(p1),
-                                          static_cast<std::int32_t>(p2), static_cast<std::int32_t>(p3)}),
-                                  F32xL);
+      v = __builtin_convertvector(
+          (I32xL{static_cast<std::int32_t>(p0), static_cast<std::int32_t>(p1),
+                 static_cast<std::int32_t>(p2), static_cast<std::int32_t>(p3)}),
+          F32xL);
       d = v - bg;
       const I32xL sat_k = v >= sat;
       use = ~sat_k & (d >= floor_v);
       saturated |= sat_k;
-      const F32xL lnd =
-          F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
-                ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+      const F32xL lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
+                              ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
       w = use ? d * d : F32xL{};
       wl = w * lnd;
     }

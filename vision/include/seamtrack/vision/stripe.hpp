@@ -153,7 +153,7 @@ class StripeExtractor {
   // refine(), so the same result. In two passes over all groups (gather
   // and moments; solve and results); LaneFit carries a group between them.
   struct LaneFit {
-    alignas(16) float moments[8][4];  // s0, s1, s2, s3, s4, t0, t1, t2 per lane
+    alignas(16) float moments[8][4];        // s0, s1, s2, s3, s4, t0, t1, t2 per lane
     alignas(16) std::int32_t used[4];       // pixels in the fit
     alignas(16) std::int32_t saturated[4];  // nonzero: a saturated pixel in the window
     alignas(16) std::int64_t centre_ok[4];  // the solve's tests (nonzero: passed)
