@@ -828,7 +828,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
     float strongest = 0.0f;  // the strongest candidate's contrast
     const auto column_floor = static_cast<float>(floor_[ucol]);
     const T* colp = reinterpret_cast<const T*>(img.data) + col;
-    // The column's pixel at row r (pointers below walk the column instead).
+    // A pointer to the column's pixel at row r (the walks below step it).
     const auto row_ptr = [&](int r) { return colp + static_cast<std::size_t>(r) * stride; };
     // The strongest bands first; they stop at the first one below the peak
     // threshold (or an empty slot).
