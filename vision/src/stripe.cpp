@@ -186,6 +186,8 @@ constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
 // Index of the difference 0 in the 8-bit logarithm table, which covers the
 // differences -255..255.
 constexpr int kLnLutZero = 255;
+// Floats per entry of the lanes' 8-bit fit table (one vector: d, d^2, d^2 ln d, 0).
+constexpr int kFitEntry = 4;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
 
@@ -277,7 +279,7 @@ struct FitMoments {
 
 // Four columns' Gaussian fits side by side (GCC/Clang vector extensions:
 // SSE2 / AVX / NEON from the same source).
-constexpr int kLanes = 4;  // refine_gaussian_lanes builds its vectors lane by lane
+constexpr int kLanes = 4;  // gather_gaussian_lanes builds its vectors lane by lane
 using F32xL = float __attribute__((vector_size(4 * kLanes)));
 using I32xL = std::int32_t __attribute__((vector_size(4 * kLanes)));
 
@@ -491,6 +493,19 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
   }
 }
 
+// StripeParams::edge_margin_fwhm: a line whose centre (full-frame row)
+// lies closer than margin FWHM to the ROI's first or last row (top,
+// bottom) is cut by the ROI's edge. Tested where each column's result is
+// written (the columns stay with their row, peak and width, invalid).
+struct EdgeTest {
+  bool on;
+  float margin, top, bottom;
+  bool cuts(float row, float width) const {
+    const float m = margin * width;
+    return on && (row - top < m || bottom - row < m);
+  }
+};
+
 // The continuity DP's costs (see StripeParams), and the reference contrast
 // that scales the unary cost.
 struct ContinuityCosts {
@@ -614,6 +629,8 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
   lane_order_.assign(w, 0);
+  // Groups of lanes: at most one partly filled group per half window.
+  lane_fit_.assign(w / kLanes + 31, LaneFit{});
   // 16-bit images: I - bg is a multiple of 0.5 (bg is the mean of two
   // pixels); up to 14-bit full scale a table of ln(k / 2) replaces the
   // logarithm (128 KB at most).
@@ -627,6 +644,18 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   ln_lut_.assign(2 * kLnLutZero + 1, 0.0f);
   for (int k = 1; k <= 255; ++k)
     ln_lut_[static_cast<std::size_t>(kLnLutZero + k)] = static_cast<float>(std::log(k));
+  // The lanes' fit (8-bit): per difference k = -255..255 the entry {k, k^2,
+  // k^2 ln k, 0}, the same float operations the column-by-column fit does
+  // per pixel (k^2 is exact; k^2 ln k one float multiplication of the two).
+  fit_lut8_.assign(static_cast<std::size_t>(kFitEntry * (2 * kLnLutZero + 1)), 0.0f);
+  for (int k = -kLnLutZero; k <= kLnLutZero; ++k) {
+    float* e = fit_lut8_.data() + static_cast<std::size_t>(kFitEntry * (kLnLutZero + k));
+    const auto d = static_cast<float>(k);
+    const float d2 = d * d;
+    e[0] = d;
+    e[1] = d2;
+    e[2] = d2 * ln_lut_[static_cast<std::size_t>(kLnLutZero + k)];
+  }
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -691,11 +720,18 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const bool lanes = params_.use_simd && params_.method == StripeMethod::kGaussian;
   // Gaussian fits in lanes: the chosen columns grouped by their fit's half
   // window (a counting sort), then kLanes columns of a group at a time.
+  // Neighbouring columns mostly share their half window: the sort's counts
+  // and positions are kept in registers over such a run of columns (one
+  // increment of group_count[hf] per column was a chain of store-to-load
+  // round trips through memory, about a microsecond a frame).
   int group_count[31] = {};
+  int run_hf = -1, run_count = 0;
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
   std::fill_n(out.peak.begin(), w, 0.0f);
   std::fill_n(out.width_px.begin(), w, 0.0f);
+  const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
+                      static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
   for (int c = 0; c < w; ++c) {
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
@@ -703,60 +739,71 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     if (lanes) {
       const int hf = gaussian_half_fit(cand);
       half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
-      ++group_count[hf];
+      if (hf != run_hf) {
+        if (run_hf >= 0) group_count[run_hf] += run_count;
+        run_hf = hf;
+        run_count = 0;
+      }
+      ++run_count;
       continue;
     }
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
-    out.valid[static_cast<std::size_t>(c)] = 1;
-    out.row_px[static_cast<std::size_t>(c)] = row + static_cast<float>(out.roi.y);
+    const float row_full = row + static_cast<float>(out.roi.y);
+    out.valid[static_cast<std::size_t>(c)] = edge.cuts(row_full, width) ? 0 : 1;
+    out.row_px[static_cast<std::size_t>(c)] = row_full;
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
   if (lanes) {
+    if (run_hf >= 0) group_count[run_hf] += run_count;
     int group_start[32];
     group_start[0] = 0;
     for (int g = 0; g < 31; ++g) group_start[g + 1] = group_start[g] + group_count[g];
     int fill[31];
     std::copy(group_start, group_start + 31, fill);
-    for (int c = 0; c < w; ++c)
-      if (choice_[static_cast<std::size_t>(c)] >= 0)
-        lane_order_[static_cast<std::size_t>(fill[half_fit_[static_cast<std::size_t>(c)]]++)] = c;
+    int pos = 0;
+    run_hf = -1;
+    for (int c = 0; c < w; ++c) {
+      if (choice_[static_cast<std::size_t>(c)] < 0) continue;
+      const int hf = half_fit_[static_cast<std::size_t>(c)];
+      if (hf != run_hf) {
+        if (run_hf >= 0) fill[run_hf] = pos;
+        run_hf = hf;
+        pos = fill[hf];
+      }
+      lane_order_[static_cast<std::size_t>(pos++)] = c;
+    }
+    int n = 0;
     for (int g = 0; g < 31; ++g)
       for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
-        refine_gaussian_lanes<T>(img, lane_order_.data() + i,
-                                 std::min(kLanes, group_start[g + 1] - i), g, scale, out);
-  }
-  // Drop lines the ROI's edge rows cut (their centre is pulled inwards),
-  // then short isolated runs (spatter specks, hot pixels that got through),
-  // in one pass; the valid columns are counted run by run.
-  const bool edge_test = params_.edge_margin_fwhm > 0.0;
-  const auto margin = static_cast<float>(params_.edge_margin_fwhm);
-  const auto top = static_cast<float>(out.roi.y);
-  const auto bottom = static_cast<float>(out.roi.y + img.rows - 1);
-  int n = 0;
-  int run_start = -1;
-  for (int c = 0; c <= w; ++c) {
-    bool v = false;
-    if (c < w) {
-      const auto k = static_cast<std::size_t>(c);
-      v = out.valid[k] != 0;
-      if (v && edge_test) {
-        const float m = margin * out.width_px[k];
-        if (out.row_px[k] - top < m || bottom - out.row_px[k] < m) {
-          out.valid[k] = 0;
-          v = false;
-        }
-      }
+        gather_gaussian_lanes<T>(img, lane_order_.data() + i,
+                                 std::min(kLanes, group_start[g + 1] - i), g, scale,
+                                 lane_fit_[static_cast<std::size_t>(n++)]);
+    for (int i = 0; i < n; ++i) {
+      solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
+      finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
     }
-    if (v && run_start < 0) run_start = c;
-    if (!v && run_start >= 0) {
-      if (c - run_start < params_.min_run_columns) {
-        for (int i = run_start; i < c; ++i) out.valid[static_cast<std::size_t>(i)] = 0;
-      } else {
-        n += c - run_start;
-      }
-      run_start = -1;
+  }
+  // Drop short isolated runs (spatter specks, hot pixels that got through;
+  // the lines the ROI's edge rows cut are already invalid), counting the
+  // valid columns run by run. Inside a run, 16 columns a step while all are
+  // valid (valid is 0 or 1).
+  constexpr int kRunStep = 16;
+  std::uint8_t* valid = out.valid.data();
+  int n = 0;
+  for (int c = 0; c < w;) {
+    if (!valid[c]) {
+      ++c;
+      continue;
+    }
+    const int run_start = c;
+    while (c + kRunStep <= w && !any(load<U8x16>(valid + c) != 1)) c += kRunStep;
+    while (c < w && valid[c]) ++c;
+    if (c - run_start < params_.min_run_columns) {
+      std::fill(valid + run_start, valid + c, std::uint8_t{0});
+    } else {
+      n += c - run_start;
     }
   }
   out.valid_count = n;
@@ -781,12 +828,8 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
     float strongest = 0.0f;  // the strongest candidate's contrast
     const auto column_floor = static_cast<float>(floor_[ucol]);
     const T* colp = reinterpret_cast<const T*>(img.data) + col;
-    const auto at = [&](int r) {
-      return static_cast<float>(colp[static_cast<std::size_t>(r) * stride]);
-    };
-    const auto raw = [&](int r) {
-      return static_cast<int>(colp[static_cast<std::size_t>(r) * stride]);
-    };
+    // A pointer to the column's pixel at row r (the walks below step it).
+    const auto row_ptr = [&](int r) { return colp + static_cast<std::size_t>(r) * stride; };
     // The strongest bands first; they stop at the first one below the peak
     // threshold (or an empty slot).
     for (int k = 0; k < kmax_; ++k) {
@@ -825,10 +868,10 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
         }
       }
       const float best = static_cast<float>(best_t);
+      const T* q_first = row_ptr(first);
       int last = first;
-      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
-           last + 1 < r1 && q[stride] == best_t; q += stride)
-        ++last;
+      const T* q_last = q_first;
+      for (; last + 1 < r1 && q_last[stride] == best_t; q_last += stride) ++last;
       const int row = (first + last) / 2;
       bool duplicate = false;
       for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
@@ -836,9 +879,13 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
 
       // Local background: the lower of the two window ends (mean of 2 pixels).
       const int lo = std::max(0, row - hw), hi = std::min(h - 1, row + hw);
-      // Integer sums (exact); 8-bit: the mean rounded down.
-      const int sum_lo = raw(lo) + raw(std::min(lo + 1, h - 1));
-      const int sum_hi = raw(hi) + raw(std::max(hi - 1, 0));
+      // Integer sums (exact); 8-bit: the mean rounded down. Rows lo + 1 and
+      // hi - 1 lie inside the image: h >= 2 and hw >= 2 (lo < row - 1 or
+      // lo = 0; hi > row + 1 or hi = h - 1).
+      const T* q_lo = row_ptr(lo);
+      const T* q_hi = row_ptr(hi);
+      const int sum_lo = static_cast<int>(q_lo[0]) + static_cast<int>(q_lo[stride]);
+      const int sum_hi = static_cast<int>(q_hi[0]) + static_cast<int>(*(q_hi - stride));
       const int sum_bg = std::min(sum_lo, sum_hi);
       const float bg =
           sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
@@ -853,20 +900,18 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       // exactly when it reaches ceil(half): the walks compare integers.
       const int half_ceil = (static_cast<int>(4.0f * half) + 3) >> 2;
       int a = first;
-      for (const T* q = colp + static_cast<std::size_t>(first) * stride;
-           a > lo && static_cast<int>(*(q - stride)) >= half_ceil; q -= stride)
-        --a;
+      const T* q_a = q_first;
+      for (; a > lo && static_cast<int>(*(q_a - stride)) >= half_ceil; q_a -= stride) --a;
       int b = last;
-      for (const T* q = colp + static_cast<std::size_t>(last) * stride;
-           b < hi && static_cast<int>(*(q + stride)) >= half_ceil; q += stride)
-        ++b;
+      const T* q_b = q_last;
+      for (; b < hi && static_cast<int>(q_b[stride]) >= half_ceil; q_b += stride) ++b;
       float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
       if (a > 0) {
-        const float v0 = at(a - 1), v1 = at(a);
+        const auto v0 = static_cast<float>(*(q_a - stride)), v1 = static_cast<float>(*q_a);
         if (v1 > v0) x_lo = static_cast<float>(a - 1) + (half - v0) / (v1 - v0);
       }
       if (b + 1 < h) {
-        const float v0 = at(b), v1 = at(b + 1);
+        const auto v0 = static_cast<float>(*q_b), v1 = static_cast<float>(q_b[stride]);
         if (v0 > v1) x_hi = static_cast<float>(b) + (v0 - half) / (v0 - v1);
       }
       const float fwhm = x_hi - x_lo;
@@ -895,11 +940,19 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
     if (integer_contrast) {
       // 8-bit contrasts are whole numbers 0..255: the median by counting
       // (std::nth_element's partitioning mispredicts a branch per element).
-      int count[256] = {};
-      for (int i = 0; i < n; ++i)
-        ++count[static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
+      // Neighbouring columns often have the same contrast: two tables,
+      // one per column modulo 2, so that equal values in a row do not make
+      // one chain of increments through memory (store-to-load forwarding).
+      constexpr int kTables = 2;
+      int count[kTables][256] = {};
+      int i = 0;
+      for (; i + kTables <= n; i += kTables)
+        for (int t = 0; t < kTables; ++t)
+          ++count[t][static_cast<int>(strongest_[static_cast<std::size_t>(i + t)])];
+      for (; i < n; ++i) ++count[0][static_cast<int>(strongest_[static_cast<std::size_t>(i)])];
+      const auto at = [&](int v) { return count[0][v] + count[1][v]; };
       int v = 0;
-      for (int below = count[0]; below <= n / 2; below += count[++v]) {
+      for (int below = at(0); below <= n / 2; below += at(++v)) {
       }
       median = static_cast<float>(v);
     } else {
@@ -945,9 +998,20 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   int s = kmax_;
   for (int k = 0; k < kmax_; ++k)
     if (last[k] < last[s]) s = k;
-  for (int c = w - 1; c >= 0; --c) {
+  // Each step's state is loaded from the one before: a chain of dependent
+  // loads. Along a line the state stays 0 (the strongest candidate) from
+  // column to column: there the inner loop only tests that the back
+  // pointer is 0 again, so the next column's load need not wait for this
+  // one (the branch predicts the test).
+  for (int c = w - 1; c >= 0;) {
+    if (s == 0) {
+      while (c >= 0 && dp_back_[static_cast<std::size_t>(c) * stride] == 0)
+        choice_[static_cast<std::size_t>(c--)] = 0;
+      if (c < 0) break;
+    }
     choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
     s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
+    --c;
   }
   constexpr float kFillMinContrastRatio = 0.6f;
   constexpr float kFillMaxWidthRatio = 1.4f;
@@ -959,7 +1023,12 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // between two chosen columns that differ by more than the free jump gets
   // back its candidate that continues one of them (within jump_free_px,
   // the nearer one when both do).
-  for (int c = 1; params_.fill_step_holes && c + 1 < w; ++c) {
+  // Holes are rare: 16 columns a step while none is one.
+  constexpr int kHoleStep = 16;
+  const bool fill = params_.fill_step_holes;
+  for (int c = 1; fill && c + 1 < w; ++c) {
+    while (c + kHoleStep <= w && !any(load<I8x16>(choice_.data() + c) < 0)) c += kHoleStep;
+    if (c + 1 >= w) break;
     if (choice_[static_cast<std::size_t>(c)] >= 0) continue;
     const int kl = choice_[static_cast<std::size_t>(c - 1)];
     const int kr = choice_[static_cast<std::size_t>(c + 1)];
@@ -1021,15 +1090,22 @@ float StripeExtractor::ln_diff16(float d) const {
   return std::log(d);
 }
 
+// The lanes' Gaussian fits run in two passes over all groups of lanes
+// (run() below): gather and moments; then solve and results. One group's
+// fit is a long chain of dependent steps (pixels -> moments -> 3 x 3 solve
+// -> centre -> square root -> store), too long for the processor to
+// overlap with the next group's when one call did all of it; each pass's
+// groups are independent of each other. (Three passes, the solves apart
+// from the results, measured 0.4 us a frame slower.)
 template <typename T>
-void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
-                                            int half_fit, double scale, StripeColumns& out) {
+void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes,
+                                            int half_fit, double scale, LaneFit& fit) const {
   // Per lane (column): its candidate and gathered window of rows
   // row - half_fit .. row + half_fit (edge rows replicated); every lane has
   // this half window (the caller groups the columns by it: the loops have
   // one trip count per group, which the branch predictor learns). Unused
   // lanes repeat lane 0; their results are dropped.
-  static_assert(kLanes == 4);
+  static_assert(kLanes == 4 && sizeof(fit.used) == sizeof(I32xL));
   const int h = img.rows;
   const int hmax = half_fit;
   const std::size_t stride = img.step[0] / sizeof(T);
@@ -1040,6 +1116,9 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   const T* at[kLanes];
   int bg_int[kLanes];
   bool inside = true;
+  fit.cols = cols;
+  fit.lanes = lanes;
+  fit.half_fit = half_fit;
   // Written out per lane (constant indices: the compiler keeps the lanes'
   // values in registers).
   const auto setup = [&](int l) {
@@ -1059,51 +1138,75 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   setup(3);
   const F32xL bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3]};
   const F32xL floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3]};
-  // Per row k of the window (index hmax + k), all lanes: the pixel g, and
-  // the fit's weight gw = (I - bg)^2 and weighted logarithm gwl (0 for a
-  // saturated pixel or one below the floor), computed as the pixels are
-  // gathered; the moments are summed from them afterwards (fewer live
-  // vectors in either loop: no spills on SSE2's 16 registers).
-  F32xL g[2 * 30 + 1], gw[2 * 30 + 1], gwl[2 * 30 + 1];
-  // 8-bit: per lane the table shifted by its background (0..255), so
-  // lut_l[pixel] = ln(pixel - bg).
-  const float* lut0 = nullptr;
-  const float* lut1 = nullptr;
-  const float* lut2 = nullptr;
-  const float* lut3 = nullptr;
+  // Per row k of the window (index hmax + k), all lanes: the fit's weight
+  // w = (I - bg)^2 and weighted logarithm wl (0 for a saturated pixel or
+  // one below the floor), computed as the pixels are gathered; the moments
+  // are summed from them afterwards (fewer live vectors in either loop: no
+  // spills on SSE2's 16 registers). One array of both: one base register
+  // for the stores.
+  struct RowLanes {
+    F32xL w, wl;
+  };
+  RowLanes g[2 * 30 + 1];
+  // 8-bit: per lane the entry table (fit_lut8_) shifted by its background
+  // (0..255), so fit_l + kFitEntry * pixel holds {d, d^2, d^2 ln d, 0} of
+  // d = pixel - bg: one vector load per lane and a 4 x 4 transpose replace
+  // building the pixel vector, its conversion, a scalar table load per lane
+  // and two multiplications.
+  const float* fit0 = nullptr;
+  const float* fit1 = nullptr;
+  const float* fit2 = nullptr;
+  const float* fit3 = nullptr;
   if constexpr (sizeof(T) == 1) {
-    const float* lut = ln_lut_.data() + kLnLutZero;
-    lut0 = lut - bg_int[0];
-    lut1 = lut - bg_int[1];
-    lut2 = lut - bg_int[2];
-    lut3 = lut - bg_int[3];
+    const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+    fit0 = lut - kFitEntry * bg_int[0];
+    fit1 = lut - kFitEntry * bg_int[1];
+    fit2 = lut - kFitEntry * bg_int[2];
+    fit3 = lut - kFitEntry * bg_int[3];
   }
   const F32xL sat = F32xL{} + static_cast<float>(params_.saturation * scale);
   I32xL used = {}, saturated = {};
   // Vectors built in registers (element stores then a vector load would
   // stall on store forwarding).
-  const auto put = [&](int k, int p0, int p1, int p2, int p3) {
-    const F32xL v = __builtin_convertvector((I32xL{p0, p1, p2, p3}), F32xL);
-    g[hmax + k] = v;
-    const F32xL d = v - bg;
-    const I32xL sat_k = v >= sat;
-    const I32xL use = ~sat_k & (d >= floor_v);
-    saturated |= sat_k;
-    used -= use;  // a true mask is -1
-    F32xL lnd;
+  const auto put = [&](int k, unsigned p0, unsigned p1, unsigned p2, unsigned p3) {
+    F32xL v, d, w, wl;
+    I32xL use;
     if constexpr (sizeof(T) == 1) {
-      // 8-bit: the background is a whole number, so pixel - background is
-      // the table's index (-255..255, ln 0 at or below 0): an unused lane's
-      // weight is +0, and +0 * ln(d) = +0 as with the ln(1) the
-      // column-by-column fit looks up there.
-      lnd = F32xL{lut0[p0], lut1[p1], lut2[p2], lut3[p3]};
+      // 8-bit: the background is a whole number, so d = pixel - background
+      // (-255..255) is exact and picks the entry; v = d + bg is the pixel,
+      // exact too. An unused lane's weight and weighted logarithm are +0,
+      // as the column-by-column fit's w = +0 and +0 * ln(1).
+      const F32xL e0 = load<F32xL>(fit0 + kFitEntry * std::size_t{p0});
+      const F32xL e1 = load<F32xL>(fit1 + kFitEntry * std::size_t{p1});
+      const F32xL e2 = load<F32xL>(fit2 + kFitEntry * std::size_t{p2});
+      const F32xL e3 = load<F32xL>(fit3 + kFitEntry * std::size_t{p3});
+      const F32xL lo01 = __builtin_shufflevector(e0, e1, 0, 4, 1, 5);  // d0 d1 q0 q1
+      const F32xL lo23 = __builtin_shufflevector(e2, e3, 0, 4, 1, 5);  // d2 d3 q2 q3
+      const F32xL hi01 = __builtin_shufflevector(e0, e1, 2, 6, 3, 7);  // l0 l1 0 0
+      const F32xL hi23 = __builtin_shufflevector(e2, e3, 2, 6, 3, 7);  // l2 l3 0 0
+      d = __builtin_shufflevector(lo01, lo23, 0, 1, 4, 5);
+      v = d + bg;
+      const I32xL sat_k = v >= sat;
+      use = ~sat_k & (d >= floor_v);
+      saturated |= sat_k;
+      w = use ? __builtin_shufflevector(lo01, lo23, 2, 3, 6, 7) : F32xL{};
+      wl = use ? __builtin_shufflevector(hi01, hi23, 0, 1, 4, 5) : F32xL{};
     } else {
-      lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
-                  ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+      v = __builtin_convertvector(
+          (I32xL{static_cast<std::int32_t>(p0), static_cast<std::int32_t>(p1),
+                 static_cast<std::int32_t>(p2), static_cast<std::int32_t>(p3)}),
+          F32xL);
+      d = v - bg;
+      const I32xL sat_k = v >= sat;
+      use = ~sat_k & (d >= floor_v);
+      saturated |= sat_k;
+      const F32xL lnd = F32xL{ln_diff16(use[0] ? d[0] : 1.0f), ln_diff16(use[1] ? d[1] : 1.0f),
+                              ln_diff16(use[2] ? d[2] : 1.0f), ln_diff16(use[3] ? d[3] : 1.0f)};
+      w = use ? d * d : F32xL{};
+      wl = w * lnd;
     }
-    const F32xL w = use ? d * d : F32xL{};
-    gw[hmax + k] = w;
-    gwl[hmax + k] = w * lnd;
+    used -= use;  // a true mask is -1
+    g[hmax + k] = RowLanes{w, wl};
   };
   if (inside) {
     for (int k = -hmax; k <= hmax; ++k) {
@@ -1113,7 +1216,7 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     }
   } else {
     for (int k = -hmax; k <= hmax; ++k) {
-      int px[kLanes];
+      unsigned px[kLanes];
       for (int l = 0; l < kLanes; ++l)
         px[l] = base[static_cast<std::size_t>(std::clamp(cand[l]->row + k, 0, h - 1)) * stride +
                      static_cast<std::size_t>(col[l])];
@@ -1122,13 +1225,21 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
   }
 
   FitMoments<F32xL> m;
-  m.s0 = gw[hmax];
-  m.t0 = gwl[hmax];
+  m.s0 = g[hmax].w;
+  m.t0 = g[hmax].wl;
   for (int k = 1; k <= hmax; ++k)
-    m.add_pair(kPowers[k], gw[hmax + k], gwl[hmax + k], gw[hmax - k], gwl[hmax - k]);
-  // The 3 x 3 solves and log_parabola_centre() two lanes at a time in
-  // double: the same operations per lane, every test as a mask; the float
-  // square root per lane below, for the lanes that pass.
+    m.add_pair(kPowers[k], g[hmax + k].w, g[hmax + k].wl, g[hmax - k].w, g[hmax - k].wl);
+  const F32xL moments[8] = {m.s0, m.s1, m.s2, m.s3, m.s4, m.t0, m.t1, m.t2};
+  static_assert(sizeof moments == sizeof fit.moments);
+  std::memcpy(fit.moments, moments, sizeof moments);
+  std::memcpy(fit.used, &used, sizeof used);
+  std::memcpy(fit.saturated, &saturated, sizeof saturated);
+}
+
+// The 3 x 3 solves and log_parabola_centre() two lanes at a time in double:
+// the same operations per lane, every test as a mask; the float square root
+// per lane in finish_gaussian_lanes(), for the lanes that pass.
+void StripeExtractor::solve_gaussian_lanes(LaneFit& fit) {
   using F64x2 = double __attribute__((vector_size(16)));
   using I64x2 = std::int64_t __attribute__((vector_size(16)));
   const auto fabs2 = [](F64x2 v) {
@@ -1138,38 +1249,51 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
     std::memcpy(&v, &bits, sizeof v);
     return v;
   };
-  alignas(16) std::int64_t centre_ok[kLanes];
-  alignas(16) double xc[kLanes], sig2[kLanes];
   for (int l = 0; l < kLanes; l += 2) {
-    const auto d2 = [l](const F32xL& v) { return F64x2{v[l], v[l + 1]}; };
-    const F64x2 s0 = d2(m.s0), s2 = d2(m.s2), s4 = d2(m.s4);
+    const auto d2 = [&fit, l](int j) { return F64x2{fit.moments[j][l], fit.moments[j][l + 1]}; };
+    const F64x2 s0 = d2(0), s2 = d2(2), s4 = d2(4);
     F64x2 de, b, c;
-    log_parabola_determinants<F64x2>(s0, d2(m.s1), s2, d2(m.s3), s4, d2(m.t0), d2(m.t1), d2(m.t2),
-                                     &de, &b, &c);
+    log_parabola_determinants<F64x2>(s0, d2(1), s2, d2(3), s4, d2(5), d2(6), d2(7), &de, &b, &c);
     const I64x2 regular = fabs2(de) > 1e-12 * (fabs2(s0 * s2 * s4) + 1e-30);
     const I64x2 maximum = c * de < 0.0;
     const F64x2 inv = 1.0 / c;
     const F64x2 x = -0.5 * b * inv;
-    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(half_fit);
+    const I64x2 inside_fit = fabs2(x) <= static_cast<double>(fit.half_fit);
     const I64x2 ok = regular & maximum & inside_fit;
     const F64x2 s2_sigma = -0.5 * de * inv;
-    std::memcpy(centre_ok + l, &ok, sizeof ok);
-    std::memcpy(xc + l, &x, sizeof x);
-    std::memcpy(sig2 + l, &s2_sigma, sizeof s2_sigma);
+    std::memcpy(fit.centre_ok + l, &ok, sizeof ok);
+    std::memcpy(fit.xc + l, &x, sizeof x);
+    std::memcpy(fit.sig2 + l, &s2_sigma, sizeof s2_sigma);
   }
-  for (int l = 0; l < lanes; ++l) {
-    float x = 0.0f, width = cand[l]->width_px;
-    const int hf = half_fit;
-    bool ok = used[l] >= 3 && centre_ok[l] != 0;
+}
+
+template <typename T>
+void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit,
+                                            StripeColumns& out) const {
+  const int h = img.rows;
+  const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
+                      static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + h - 1)};
+  const int hf = fit.half_fit;
+  for (int l = 0; l < fit.lanes; ++l) {
+    const int col = fit.cols[l];
+    const Candidate& cand =
+        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    float x = 0.0f, width = cand.width_px;
+    bool ok = fit.used[l] >= 3 && fit.centre_ok[l] != 0;
     if (ok) {
-      x = static_cast<float>(xc[l]);
-      width = kFwhmPerSigma * std::sqrt(static_cast<float>(sig2[l]));
+      x = static_cast<float>(fit.xc[l]);
+      width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (!ok && saturated[l]) {
-      // The plateau's centroid, as refine() falls back to.
+    if (!ok && fit.saturated[l]) {
+      // The plateau's centroid, as refine() falls back to (the window's
+      // pixels read again: rare).
+      const std::size_t stride = img.step[0] / sizeof(T);
+      const T* colp = reinterpret_cast<const T*>(img.data) + col;
       float c0 = 0.0f, c1 = 0.0f;
       for (int k = -hf; k <= hf; ++k) {
-        const float wgt = std::max(0.0f, g[hmax + k][l] - bg[l]);
+        const auto v = static_cast<float>(
+            colp[static_cast<std::size_t>(std::clamp(cand.row + k, 0, h - 1)) * stride]);
+        const float wgt = std::max(0.0f, v - cand.background);
         c0 += wgt;
         c1 += wgt * static_cast<float>(k);
       }
@@ -1178,12 +1302,13 @@ void StripeExtractor::refine_gaussian_lanes(const cv::Mat& img, const int* cols,
         ok = true;
       }
     }
-    const float row = static_cast<float>(cand[l]->row) + x;
+    const float row = static_cast<float>(cand.row) + x;
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
-    const auto c = static_cast<std::size_t>(col[l]);
-    out.valid[c] = 1;
-    out.row_px[c] = row + static_cast<float>(out.roi.y);
-    out.peak[c] = cand[l]->contrast;
+    const auto c = static_cast<std::size_t>(col);
+    const float row_full = row + static_cast<float>(out.roi.y);
+    out.valid[c] = edge.cuts(row_full, width) ? 0 : 1;
+    out.row_px[c] = row_full;
+    out.peak[c] = cand.contrast;
     out.width_px[c] = width;
   }
 }
