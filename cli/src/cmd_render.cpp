@@ -43,33 +43,12 @@ struct RenderArgs {
 
 // The artefact presets the test sets use (testdata/README.md).
 void apply_preset(vision::Scenario& sc, const std::string& preset) {
-  vision::Artefacts& a = sc.options.artefacts;
-  if (preset.empty() || preset == "clean") return;
-  if (preset != "noisy" && preset != "hard") {
+  if (preset.empty()) return;
+  const auto p = vision::artefact_preset_from_string(preset);
+  if (!p) {
     throw ConfigError("--preset", "preset", "unknown preset '" + preset + "' (clean, noisy, hard)");
   }
-  a.read_noise.enabled = true;
-  a.read_noise.sigma_fs = 0.008;
-  a.shot_noise.enabled = true;
-  a.shot_noise.full_well_e = 6000.0;
-  a.speckle.enabled = true;
-  a.speckle.contrast = 0.25;
-  a.speckle.grain_px = 2.0;
-  a.background.enabled = true;
-  a.background.level_fs = 0.035;
-  a.background.gradient_u_fs = 0.02;
-  a.background.gradient_v_fs = 0.015;
-  if (preset == "hard") {
-    a.speckle.contrast = 0.35;
-    a.background.glow_fs = 0.08;
-    a.background.glow_count = 2;
-    a.saturation.enabled = true;
-    a.saturation.overexposure = 1.8;
-    a.ghost.enabled = true;
-    a.spatter.enabled = true;
-    a.dropouts.enabled = true;
-    a.dropouts.random_count = 2;
-  }
+  vision::apply_preset(sc.options.artefacts, *p);
 }
 
 void set_seeds(vision::Scenario& sc, std::uint64_t seed) {

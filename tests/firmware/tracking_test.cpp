@@ -287,8 +287,8 @@ std::string frame_file(int k) {
   return name;
 }
 
-// A noisy V-groove frame (the noisy preset's read and shot noise and
-// speckle, a new pattern per frame index) with its root at (0, y, z) in S.
+// A V-groove frame under the noisy preset (a new pattern per frame index)
+// with its root at (0, y, z) in S.
 cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_mm, double z_mm,
                         int frame) {
   vision::Scenario sc;
@@ -300,14 +300,7 @@ cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_
   sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
   sc.placement.T_B_W = vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm),
                                                 4.0 * M_PI / 180.0);
-  vision::Artefacts& a = sc.options.artefacts;  // the noisy preset (testdata/README.md)
-  a.read_noise.enabled = true;
-  a.read_noise.sigma_fs = 0.008;
-  a.shot_noise.enabled = true;
-  a.shot_noise.full_well_e = 6000.0;
-  a.speckle.enabled = true;
-  a.speckle.contrast = 0.25;
-  a.speckle.grain_px = 2.0;
+  vision::apply_preset(sc.options.artefacts, vision::ArtefactPreset::kNoisy);
   sc.options.frame_index = static_cast<std::uint64_t>(frame);
   return vision::render(sensor, sc).image;
 }

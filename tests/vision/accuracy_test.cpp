@@ -142,30 +142,9 @@ int env_int(const char* name, int fallback) {
 const char* kSets[] = {"clean", "noisy", "hard"};
 
 void apply_preset(Scenario& sc, int set) {
-  Artefacts& a = sc.options.artefacts;
-  if (set == 0) return;
-  a.read_noise.enabled = true;
-  a.read_noise.sigma_fs = 0.008;
-  a.shot_noise.enabled = true;
-  a.shot_noise.full_well_e = 6000.0;
-  a.speckle.enabled = true;
-  a.speckle.contrast = 0.25;
-  a.speckle.grain_px = 2.0;
-  a.background.enabled = true;
-  a.background.level_fs = 0.035;
-  a.background.gradient_u_fs = 0.02;
-  a.background.gradient_v_fs = 0.015;
-  if (set == 2) {
-    a.speckle.contrast = 0.35;
-    a.background.glow_fs = 0.08;
-    a.background.glow_count = 2;
-    a.saturation.enabled = true;
-    a.saturation.overexposure = 1.8;
-    a.ghost.enabled = true;
-    a.spatter.enabled = true;
-    a.dropouts.enabled = true;
-    a.dropouts.random_count = 2;
-  }
+  constexpr ArtefactPreset kPresets[] = {ArtefactPreset::kClean, ArtefactPreset::kNoisy,
+                                         ArtefactPreset::kHard};
+  vision::apply_preset(sc.options.artefacts, kPresets[set]);
 }
 
 double frac(double x) {

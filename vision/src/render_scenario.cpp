@@ -41,6 +41,39 @@ struct Checker {
 
 }  // namespace
 
+void apply_preset(Artefacts& a, ArtefactPreset preset) {
+  if (preset == ArtefactPreset::kClean) return;
+  a.read_noise.enabled = true;
+  a.read_noise.sigma_fs = 0.008;
+  a.shot_noise.enabled = true;
+  a.shot_noise.full_well_e = 6000.0;
+  a.speckle.enabled = true;
+  a.speckle.contrast = 0.25;
+  a.speckle.grain_px = 2.0;
+  a.background.enabled = true;
+  a.background.level_fs = 0.035;
+  a.background.gradient_u_fs = 0.02;
+  a.background.gradient_v_fs = 0.015;
+  if (preset == ArtefactPreset::kHard) {
+    a.speckle.contrast = 0.35;
+    a.background.glow_fs = 0.08;
+    a.background.glow_count = 2;
+    a.saturation.enabled = true;
+    a.saturation.overexposure = 1.8;
+    a.ghost.enabled = true;
+    a.spatter.enabled = true;
+    a.dropouts.enabled = true;
+    a.dropouts.random_count = 2;
+  }
+}
+
+std::optional<ArtefactPreset> artefact_preset_from_string(std::string_view name) {
+  if (name == "clean") return ArtefactPreset::kClean;
+  if (name == "noisy") return ArtefactPreset::kNoisy;
+  if (name == "hard") return ArtefactPreset::kHard;
+  return std::nullopt;
+}
+
 void validate_scenario(const SensorModel& sensor, const Scenario& sc, const std::string& source) {
   const Checker ck{source};
   validate_workpiece(sc.workpiece, source);

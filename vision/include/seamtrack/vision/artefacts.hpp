@@ -10,6 +10,8 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
+#include <string_view>
 #include <vector>
 
 namespace seamtrack::vision {
@@ -122,5 +124,15 @@ struct Artefacts {
   Spatter spatter;
   Dropouts dropouts;
 };
+
+// The test sets' artefact presets (testdata/README.md): clean (none), noisy
+// (read and shot noise, speckle, background with gradients) and hard (noisy
+// with stronger speckle, glows, saturation, a ghost, spatter and 2 random
+// dropouts). apply_preset switches on and sets the preset's artefacts and
+// leaves the seeds and everything else as they are.
+enum class ArtefactPreset { kClean, kNoisy, kHard };
+void apply_preset(Artefacts& a, ArtefactPreset preset);
+// Names on the command line: clean, noisy, hard; nullopt for another.
+std::optional<ArtefactPreset> artefact_preset_from_string(std::string_view name);
 
 }  // namespace seamtrack::vision
