@@ -267,15 +267,13 @@ struct Daemon::Impl {
       window->expected_root_height_mm = t.root_mm;
       window->frame_root_sigma_mm = frame_sigma;
       window->root_height_sigma_mm =
-          frame_sigma *
-          std::sqrt(TrackingConfig::kGapWeight / (2.0 - TrackingConfig::kGapWeight));
+          frame_sigma * std::sqrt(TrackingConfig::kGapWeight / (2.0 - TrackingConfig::kGapWeight));
     }
     return window;
   }
 
   // An ok result feeds the track (only ok results do).
-  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm,
-                  double root_mm) const {
+  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm, double root_mm) const {
     // Not dropped for this frame, and later on the sensor clock.
     const bool same_track = t.valid && s.job.frame > t.frame && s.job.t_start_ns > t.t_start_ns;
     const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);

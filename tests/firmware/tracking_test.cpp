@@ -22,20 +22,20 @@ namespace {
 
 using net::ResultStatus;
 
-constexpr double kSeamYMm = -1.5;       // y_S of the seam at first
-constexpr double kMovedSeamYMm = 2.5;   // ... after it jumps (4 mm: outside the window)
-constexpr double kHoleOffsetMm = 3.0;   // a dropout's hole this far from the seam, on a plate
-constexpr double kHoleWidthMm = 0.5;    // wider than the seam's gap: it wins without a window
-constexpr double kSeamGapMm = 0.2;      // the butt joint's gap
-constexpr double kSeamZMm = 0.0;        // depth of the plates' surface at the seam
-constexpr double kSeamYTolMm = 0.05;    // vision's accuracy on these clean frames, with margin
-constexpr double kSeamYVMm = 0.6;        // the V-groove frames' root in S
+constexpr double kSeamYMm = -1.5;      // y_S of the seam at first
+constexpr double kMovedSeamYMm = 2.5;  // ... after it jumps (4 mm: outside the window)
+constexpr double kHoleOffsetMm = 3.0;  // a dropout's hole this far from the seam, on a plate
+constexpr double kHoleWidthMm = 0.5;   // wider than the seam's gap: it wins without a window
+constexpr double kSeamGapMm = 0.2;     // the butt joint's gap
+constexpr double kSeamZMm = 0.0;       // depth of the plates' surface at the seam
+constexpr double kSeamYTolMm = 0.05;   // vision's accuracy on these clean frames, with margin
+constexpr double kSeamYVMm = 0.6;      // the V-groove frames' root in S
 constexpr double kSeamZVMm = 1.2;
 constexpr double kRootGapMm = 0.3;       // ... and their root gap
 constexpr double kRootTargetMm = 0.010;  // issue 4's seam target on the noisy set
 constexpr double kRootGainRatio = 0.7;   // the root prior's gain on noisy frames, at least
-constexpr int kMaxAgeFrames = 2;        // the test's vision.tracking.max_age_frames
-constexpr std::uint16_t kPresetId = 5;  // a preset with the default ROI
+constexpr int kMaxAgeFrames = 2;         // the test's vision.tracking.max_age_frames
+constexpr std::uint16_t kPresetId = 5;   // a preset with the default ROI
 // The robot triggers at a fixed period, as a controller does: the daemon
 // predicts the seam along its velocity per time (frames answered busy start
 // no frame), so the frames' motion per trigger is the motion per period.
@@ -96,8 +96,7 @@ std::filesystem::path write_frames(const SensorModel& sensor) {
 }
 
 std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
-                        int max_age_frames = kMaxAgeFrames,
-                        const std::string& tracking_extra = "",
+                        int max_age_frames = kMaxAgeFrames, const std::string& tracking_extra = "",
                         const std::string& vision_extra = "") {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
          "realtime: {policy: off}\n"
@@ -107,9 +106,8 @@ std::string replay_yaml(const std::filesystem::path& dir, double half_width_mm,
          dir.string() +
          ", pace: virtual, loop: false}\n"
          "vision: {" +
-         vision_extra + "tracking: {half_width_mm: " +
-         std::to_string(half_width_mm) + ", max_age_frames: " + std::to_string(max_age_frames) +
-         tracking_extra +
+         vision_extra + "tracking: {half_width_mm: " + std::to_string(half_width_mm) +
+         ", max_age_frames: " + std::to_string(max_age_frames) + tracking_extra +
          "}}\n"
          "presets: [{id: " +
          std::to_string(kPresetId) + ", roi: {x: 0, y: 0, width: 512, height: 256}}]\n";
@@ -298,8 +296,8 @@ cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_
   sc.workpiece.depth_mm = 2.0;
   sc.workpiece.plate_thickness_mm = 3.0;
   sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
-  sc.placement.T_B_W = vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm),
-                                                4.0 * M_PI / 180.0);
+  sc.placement.T_B_W =
+      vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm), 4.0 * M_PI / 180.0);
   vision::apply_preset(sc.options.artefacts, vision::ArtefactPreset::kNoisy);
   sc.options.frame_index = static_cast<std::uint64_t>(frame);
   return vision::render(sensor, sc).image;
@@ -345,9 +343,10 @@ TEST(Tracking, TheTracksRootHeightSetsTheVGroovesRootDepth) {
   }
   int ok_on = 0, ok_off = 0;
   const double rms_on = rms_z_after(on, first, &ok_on), rms_off = rms_z_after(off, first, &ok_off);
-  std::printf("[tracking-root] z rms over frames %d..%d: with the prior %.2f um (%d ok), without "
-              "%.2f um (%d ok)\n",
-              first, kFrames - 1, rms_on * 1e3, ok_on, rms_off * 1e3, ok_off);
+  std::printf(
+      "[tracking-root] z rms over frames %d..%d: with the prior %.2f um (%d ok), without "
+      "%.2f um (%d ok)\n",
+      first, kFrames - 1, rms_on * 1e3, ok_on, rms_off * 1e3, ok_off);
   EXPECT_GE(ok_on, ok_off - 2);
   EXPECT_LT(rms_on, kRootTargetMm);
   EXPECT_LT(rms_on, kRootGainRatio * rms_off);

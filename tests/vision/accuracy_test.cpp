@@ -510,10 +510,9 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     // the hard target.
     EXPECT_EQ(stt.wrong, 0) << kSets[set] << ": silent wrong answers with the track's prior";
     EXPECT_LE(stt.max_untrusted_q, kMaxUntrustedQuality) << kSets[set] << " with the prior";
-    const double track_tol =
-        (joint == JointType::kButt && set == 2) || joint == JointType::kVGroove
-            ? kSeamTargetMm[set]
-            : seam_tol;
+    const double track_tol = (joint == JointType::kButt && set == 2) || joint == JointType::kVGroove
+                                 ? kSeamTargetMm[set]
+                                 : seam_tol;
     EXPECT_LE(stt.rms_y(), track_tol) << kSets[set] << " with the track's prior";
     EXPECT_LE(stt.rms_z(), track_tol) << kSets[set] << " with the track's prior";
     EXPECT_LT(stt.rms_alpha_deg(), kAlphaTargetDeg[set]) << kSets[set] << " with the prior";

@@ -87,10 +87,10 @@ struct Preset {
 // Unlike the gap, the root height does not change where the laser line
 // crosses the seam obliquely (bends), so this prior is on by default.
 struct TrackingConfig {
-  static constexpr double kGapWeight = 0.2;       // per ok result
-  static constexpr double kResidualWeight = 0.2;  // per ok result with a prediction
-  static constexpr int kMinResiduals = 3;         // before the prior is passed
-  static constexpr int kMinRootFrames = 5;        // ok results before the root prior is passed
+  static constexpr double kGapWeight = 0.2;         // per ok result
+  static constexpr double kResidualWeight = 0.2;    // per ok result with a prediction
+  static constexpr int kMinResiduals = 3;           // before the prior is passed
+  static constexpr int kMinRootFrames = 5;          // ok results before the root prior is passed
   static constexpr double kMinRootSigmaMm = 0.002;  // floor of a frame's root sigma
   static constexpr int kMaxRootMismatches = 3;      // frames against the root, then re-measure
   // A track whose frames scatter more than this about their mean root
