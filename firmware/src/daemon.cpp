@@ -260,14 +260,15 @@ struct Daemon::Impl {
       window->center_sigma_mm =
           std::max(tc.min_sigma_mm, std::sqrt(t.residual2)) * std::sqrt(since_ok);
     }
-    const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
     if (tc.root_prior && s.joint == JointType::kVGroove &&
-        t.root_count >= TrackingConfig::kMinRootFrames &&
-        frame_sigma <= TrackingConfig::kMaxRootSigmaMm) {
-      window->expected_root_height_mm = t.root_mm;
-      window->frame_root_sigma_mm = frame_sigma;
-      window->root_height_sigma_mm =
-          frame_sigma * std::sqrt(TrackingConfig::kGapWeight / (2.0 - TrackingConfig::kGapWeight));
+        t.root_count >= TrackingConfig::kMinRootFrames) {
+      const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
+      if (frame_sigma <= TrackingConfig::kMaxRootSigmaMm) {
+        window->expected_root_height_mm = t.root_mm;
+        window->frame_root_sigma_mm = frame_sigma;
+        window->root_height_sigma_mm = frame_sigma * std::sqrt(TrackingConfig::kGapWeight /
+                                                               (2.0 - TrackingConfig::kGapWeight));
+      }
     }
     return window;
   }
