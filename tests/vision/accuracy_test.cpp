@@ -477,6 +477,13 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
+    // Issue 4: no valid column more than 0.5 px off, held on the clean set
+    // (session 10: Steger's wide-line row; before it one V-groove column was
+    // 0.512 px off). Under the noisy preset's speckle thousands are.
+    if (set == 0) {
+      EXPECT_EQ(st.stripe_far, 0) << "clean: valid columns more than " << kStripeMaxTolPx
+                                  << " px off (SEAMTRACK_VISION_STRIPE_FAR=1 lists them)";
+    }
     const int j = static_cast<int>(joint);
     const bool steger = method == StripeMethod::kSteger;
     const double seam_tol = steger ? kSeamRmsTolMmSteger[j][set] : kSeamRmsTolMm[j][set];

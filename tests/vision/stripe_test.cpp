@@ -219,6 +219,54 @@ TEST(Stripe, StegerKeepsAColumnWhoseBrightestPixelIsTwoRowsOff) {
   }
 }
 
+// A column that holds a face's end and, below it, the dimmer smeared stripe
+// of the surface beyond (a V root gap's wall seen end-on) shows one wide,
+// skewed line. Its centre is the light-weighted row (the ground truth's
+// definition); Steger at the fixed small scale finds the mode instead. The
+// skewed columns here carry the pixels of testdata
+// images/v_groove_clean/002.png column 201 (rows 129..145), which was 0.51 px
+// off its true row at the fixed scale; at the line's own scale the row is
+// within kSkewedTolPx of the pixels' light-weighted row.
+TEST(Stripe, StegerTakesTheCentreOfAWideSkewedLine) {
+  constexpr int kW = 64, kH = 64;
+  constexpr int kTop = 23;  // row of the first pixel below
+  constexpr std::uint8_t kSkewed[] = {6,  10, 14, 21, 29, 38, 46, 51, 51,
+                                      48, 42, 35, 28, 22, 17, 12, 9};
+  constexpr double kFaceRow = 30.0, kFaceSigma = 2.6, kFacePeak = 86.0;
+  constexpr double kSkewedTolPx = 0.30;  // 0.25 measured; 0.38 at the fixed scale
+  constexpr int kC0 = 28, kC1 = 36;      // the skewed columns
+  cv::Mat img(kH, kW, CV_8UC1, cv::Scalar(0));
+  for (int c = 0; c < kW; ++c) {
+    for (int r = 0; r < kH; ++r) {
+      const double d = (r - kFaceRow) / kFaceSigma;
+      img.at<std::uint8_t>(r, c) =
+          cv::saturate_cast<std::uint8_t>(kFacePeak * std::exp(-0.5 * d * d));
+    }
+    if (c < kC0 || c > kC1) continue;
+    for (int r = 0; r < kH; ++r) img.at<std::uint8_t>(r, c) = 0;
+    for (std::size_t k = 0; k < std::size(kSkewed); ++k)
+      img.at<std::uint8_t>(kTop + static_cast<int>(k), c) = kSkewed[k];
+  }
+  double s0 = 0.0, s1 = 0.0;
+  for (std::size_t k = 0; k < std::size(kSkewed); ++k) {
+    s0 += kSkewed[k];
+    s1 += kSkewed[k] * static_cast<double>(kTop + static_cast<int>(k));
+  }
+  const double centre = s1 / s0;
+  StripeParams params;
+  params.method = StripeMethod::kSteger;
+  StripeExtractor ex(params, kW, kH);
+  StripeColumns out(kW);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, kW, kH}, out), FrameError::kNone);
+  for (int c = kC0; c <= kC1; ++c) {
+    const auto i = static_cast<std::size_t>(c);
+    ASSERT_TRUE(out.valid[i]) << "column " << c;
+    EXPECT_NEAR(out.row_px[i], centre, kSkewedTolPx) << "column " << c;
+  }
+  // The plain line's columns keep the fixed scale's row.
+  EXPECT_NEAR(out.row_px[10], kFaceRow, kNoiseFreeTolPx);
+}
+
 TEST(Stripe, ChoosesTheContinuousLineOverABrighterShortReflection) {
   const int w = 300, h = 128;
   std::vector<std::optional<double>> line(static_cast<std::size_t>(w), 50.0),

@@ -190,6 +190,50 @@ constexpr int kLnLutZero = 255;
 constexpr int kFitEntry = 4;
 // Steger: rows each side of the brightest pixel searched for the zero crossing.
 constexpr int kStegerReach = 3;
+// Steger on a wide line. A column whose line is wider than kWideLinePx (FWHM,
+// rows; the faces' lines are 4-6) holds the light of more than one surface:
+// a face's end and the smeared stripe of a root gap's wall beyond it, or a
+// corner. Its light is skewed, and the zero crossing at the fixed small
+// scale finds its mode, up to half a pixel from its centre (the column's
+// light-weighted row). Its row is taken again at the scale of the line,
+// sigma = FWHM / (2 sqrt 3): the more the profile is smoothed, the nearer its
+// maximum moves to the light's centre (testdata v_groove_clean/002 column
+// 201: 0.51 -> 0.38 px off). Only the row: the width (and the peak) stay
+// those of the fixed scale, which the line-end logic downstream reads (the
+// whole computation at the wide scale cost the V-groove root: session 9).
+// The centroid there, nearer still on clean frames (0.21 px), cost a wrong
+// V root out of sample under speckle.
+constexpr float kWideLinePx = 7.0f;
+constexpr float kWideSigmaPerFwhm = 0.288675f;  // 1 / (2 sqrt 3)
+constexpr double kWideSigma0 = 2.0, kWideSigmaStep = 0.1;
+constexpr int kWideKernels = 16;    // sigma 2.0 .. 3.5
+constexpr int kWideRadiusMax = 11;  // ceil(3 * 3.5)
+constexpr int kWideKernelStride = 2 * kWideRadiusMax + 1;
+
+// The + to - zero crossing of samples y[j] >= 0 > y[j + 1] on the cubic
+// through (j - 1, j, j + 1, j + 2), as an offset in [0, 1] from j: Newton
+// from the linear root (the linear root alone is off by a few hundredths of
+// a pixel once the crossing is more than a quarter pixel away).
+double cubic_zero_crossing(double y0, double y1, double y2, double y3) {
+  auto cubic = [&](double t, double* deriv) {
+    // t relative to j.
+    const double a = t + 1.0, b = t, c = t - 1.0, d = t - 2.0;
+    const double l0 = -b * c * d / 6.0, l1 = a * c * d / 2.0, l2 = -a * b * d / 2.0,
+                 l3 = a * b * c / 6.0;
+    const double dl0 = -(c * d + b * d + b * c) / 6.0, dl1 = (c * d + a * d + a * c) / 2.0,
+                 dl2 = -(b * d + a * d + a * b) / 2.0, dl3 = (b * c + a * c + a * b) / 6.0;
+    *deriv = y0 * dl0 + y1 * dl1 + y2 * dl2 + y3 * dl3;
+    return y0 * l0 + y1 * l1 + y2 * l2 + y3 * l3;
+  };
+  double t = y1 / (y1 - y2);
+  for (int it = 0; it < 4; ++it) {
+    double dv = 0.0;
+    const double fv = cubic(t, &dv);
+    if (dv == 0.0) break;
+    t = std::clamp(t - fv / dv, 0.0, 1.0);
+  }
+  return t;
+}
 
 template <typename T>
 inline float px(const cv::Mat& img, int row, int col) {
@@ -669,6 +713,14 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
         static_cast<float>(gaussian_pdf(k - 0.5, s) - gaussian_pdf(k + 0.5, s));
     steger_k2_[static_cast<std::size_t>(k + steger_radius_)] =
         static_cast<float>(dg(k + 0.5) - dg(k - 0.5));
+  }
+  wide_k1_.assign(static_cast<std::size_t>(kWideKernels * kWideKernelStride), 0.0f);
+  for (int i = 0; i < kWideKernels; ++i) {
+    const double sw = kWideSigma0 + i * kWideSigmaStep;
+    const int rad = static_cast<int>(std::ceil(3.0 * sw - 1e-9));
+    float* k1 = wide_k1_.data() + static_cast<std::size_t>(i * kWideKernelStride + kWideRadiusMax);
+    for (int k = -rad; k <= rad; ++k)
+      k1[k] = static_cast<float>(gaussian_pdf(k - 0.5, sw) - gaussian_pdf(k + 0.5, sw));
   }
 }
 
@@ -1314,6 +1366,60 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
 }
 
 template <typename T>
+bool StripeExtractor::wide_line_row(const cv::Mat& img, int col, int row0, float x0, float fwhm,
+                                    double scale, float* x) const {
+  // A crossing farther than this from the fixed scale's is another line's.
+  constexpr float kMaxShiftPx = 1.5f;
+  const int i = std::clamp(
+      static_cast<int>(std::lround((fwhm * kWideSigmaPerFwhm - kWideSigma0) / kWideSigmaStep)), 0,
+      kWideKernels - 1);
+  const double sw = kWideSigma0 + i * kWideSigmaStep;
+  const int rad = static_cast<int>(std::ceil(3.0 * sw - 1e-9));
+  const float* k1 =
+      wide_k1_.data() + static_cast<std::size_t>(i * kWideKernelStride + kWideRadiusMax);
+  const int h = img.rows;
+  const T* colp = reinterpret_cast<const T*>(img.data) + col;
+  const std::size_t stride = img.step[0] / sizeof(T);
+  const int c = row0 + static_cast<int>(std::lround(x0));
+  // Rows c - reach - 1 - rad .. c + reach + 2 + rad (edge rows replicated).
+  constexpr int reach = kStegerReach;
+  constexpr int kRows = 2 * (reach + kWideRadiusMax) + 4;
+  float v[kRows];
+  const int first = c - reach - 1 - rad, n = 2 * (reach + rad) + 4;
+  const float sat = static_cast<float>(params_.saturation * scale);
+  for (int r = 0; r < n; ++r) {
+    v[r] = static_cast<float>(
+        colp[static_cast<std::size_t>(std::clamp(first + r, 0, h - 1)) * stride]);
+    if (v[r] >= sat) return false;
+  }
+  // r' at offsets d = -reach - 1 .. reach + 2 from c: index d + reach + 1.
+  constexpr int kSamples = 2 * reach + 4;
+  float r1[kSamples];
+  for (int s = 0; s < kSamples; ++s) {
+    float acc = 0.0f;
+    for (int k = -rad; k <= rad; ++k) acc += k1[k] * v[s + rad + k];
+    r1[s] = acc;
+  }
+  // The + to - crossing nearest to x0.
+  const float rel = x0 - static_cast<float>(c - row0);
+  float best = 0.0f, best_dist = kMaxShiftPx;
+  bool found = false;
+  for (int s = 1; s + 2 < kSamples; ++s) {
+    if (!(r1[s] >= 0.0f && r1[s + 1] < 0.0f)) continue;
+    const auto t = static_cast<float>(cubic_zero_crossing(r1[s - 1], r1[s], r1[s + 1], r1[s + 2]));
+    const float at = static_cast<float>(s - reach - 1) + t;
+    if (std::abs(at - rel) <= best_dist) {
+      best_dist = std::abs(at - rel);
+      best = at;
+      found = true;
+    }
+  }
+  if (!found) return false;
+  *x = static_cast<float>(c - row0) + best;
+  return true;
+}
+
+template <typename T>
 bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand, double scale,
                              float* row_out, float* width_out) {
   const int h = img.rows;
@@ -1437,25 +1543,7 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         }
       }
       if (j < 0 || !(conv(k2, p - reach + j) + conv(k2, p - reach + j + 1) < 0.0f)) return false;
-      // Lagrange cubic through (j-1, j, j+1, j+2), Newton from the linear root.
-      const double y0 = r1v[j - 1], y1 = r1v[j], y2 = r1v[j + 1], y3 = r1v[j + 2];
-      auto cubic = [&](double t, double* deriv) {
-        // t relative to j.
-        const double a = t + 1.0, b = t, c = t - 1.0, d = t - 2.0;
-        const double l0 = -b * c * d / 6.0, l1 = a * c * d / 2.0, l2 = -a * b * d / 2.0,
-                     l3 = a * b * c / 6.0;
-        const double dl0 = -(c * d + b * d + b * c) / 6.0, dl1 = (c * d + a * d + a * c) / 2.0,
-                     dl2 = -(b * d + a * d + a * b) / 2.0, dl3 = (b * c + a * c + a * b) / 6.0;
-        *deriv = y0 * dl0 + y1 * dl1 + y2 * dl2 + y3 * dl3;
-        return y0 * l0 + y1 * l1 + y2 * l2 + y3 * l3;
-      };
-      double t = y1 / (y1 - y2);
-      for (int it = 0; it < 4; ++it) {
-        double dv = 0.0;
-        const double fv = cubic(t, &dv);
-        if (dv == 0.0) break;
-        t = std::clamp(t - fv / dv, 0.0, 1.0);
-      }
+      const double t = cubic_zero_crossing(r1v[j - 1], r1v[j], r1v[j + 1], r1v[j + 2]);
       const int ic = t < 0.5 ? j : j + 1;
       x = static_cast<float>(j - pc + t);
       // Width: the first derivative's extremes lie at +-sqrt(s^2 + sigma^2)
@@ -1475,6 +1563,10 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
       const float sig = static_cast<float>(params_.steger_sigma_px);
       const float s2 = e * e - sig * sig;
       width = kFwhmPerSigma * std::sqrt(std::max(s2, 0.0f));
+      if (width > kWideLinePx) {
+        float wide_x = 0.0f;
+        if (wide_line_row<T>(img, col, cand.row, x, width, scale, &wide_x)) x = wide_x;
+      }
       break;
     }
   }

@@ -148,6 +148,12 @@ class StripeExtractor {
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
+  // Steger's row of a wide line at the line's own scale (refine): offset
+  // from `row0` into *x; false (keep the fixed scale's) where a pixel near
+  // it is saturated or no crossing lies within reach of `x0`.
+  template <typename T>
+  bool wide_line_row(const cv::Mat& img, int col, int row0, float x0, float fwhm, double scale,
+                     float* x) const;
   // The Gaussian fit of up to 4 chosen columns at once, vectorised across
   // the columns; the same arithmetic in the same order per column as
   // refine(), so the same result. In two passes over all groups (gather
@@ -200,6 +206,10 @@ class StripeExtractor {
   std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
   int steger_radius_ = 0;
+  // First-derivative kernels of the wide-line scales (see refine): kernel i
+  // has sigma kWideSigma0 + i * kWideSigmaStep and radius ceil(3 sigma),
+  // stored at wide_k1_[i * kWideKernelStride + radius + k].
+  std::vector<float> wide_k1_;
 };
 
 // The vectorised candidate pass on its own (exposed for tests and
