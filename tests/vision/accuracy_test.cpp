@@ -575,6 +575,38 @@ TEST(VGrooveRoot, ItsHeightDoesNotChangeWithTheAngleAtWhichTheLaserCrossesIt) {
   EXPECT_GT(h0, 0.2);  // 0.15 mm / tan(30 deg) = 0.26 mm
 }
 
+// Below root_gap_min_mm (0.03 mm) a root gap is not reported, but its root
+// still lies above the faces' intersection, by half the gap over tan(half
+// the opening): 17 um for 0.02 mm on a 60 deg V. Until session 10 the root
+// was the intersection there (out of sample a 0.036 mm gap read as 0.025 put
+// its root 37 um deep). Clean 60 deg V-grooves with small root gaps.
+TEST(VGrooveRoot, ASmallRootGapsRootLiesAboveTheFacesIntersection) {
+  constexpr double kRootTolMm = 0.005;  // measured 1.0-1.3 um; 17-24 um as the intersection
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kVGroove;
+  Pipeline pipeline(cfg);
+  for (const double gap : {0.02, 0.025, 0.028}) {
+    Scenario sc;
+    sc.name = "v_small_gap";
+    sc.workpiece.joint = JointType::kVGroove;
+    sc.workpiece.gap_mm = gap;
+    sc.workpiece.depth_mm = 2.0;
+    sc.workpiece.plate_thickness_mm = 3.0;
+    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+    sc.placement.T_B_W = place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, 0.3, 1.0), 0.0);
+    const RenderResult r = render(sensor, sc);
+    const SeamMeasurement m = pipeline.process(r.image, sensor.roi);
+    ASSERT_EQ(m.status, SeamStatus::kOk) << "gap " << gap;
+    const Eigen::Vector3d e = m.p_S - r.truth.seam.p_S_mm;
+    std::printf("[small-gap] gap %.3f mm: root off y %+.4f z %+.4f mm, gap read %.3f\n", gap, e.y(),
+                e.z(), m.gap_mm);
+    EXPECT_NEAR(e.y(), 0.0, kRootTolMm) << "gap " << gap;
+    EXPECT_NEAR(e.z(), 0.0, kRootTolMm) << "gap " << gap;
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(
     JointsAndMethods, Accuracy,
     ::testing::Combine(::testing::Values(JointType::kButt, JointType::kLap, JointType::kFillet,

@@ -166,6 +166,48 @@ TEST(SeamFeatures, VGrooveRootWidthAndRootGap) {
   EXPECT_NEAR(mg.gap_mm, g, 2.0 * kPitchMm);
 }
 
+// The segmentation may leave a face's last columns at the start of the
+// other face's range, as outliers its line does not fit (out of sample: a
+// V root 48 um off, the face kept from growing to its end). They leave that
+// range and join their own face again.
+TEST(SeamFeatures, AVFacesEndInTheOtherFacesRangeStillEndsTheFace) {
+  constexpr int kMoved = 2;  // face a's last points put into face b's range
+  constexpr double kSameRootTolMm = 0.001;
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.2;
+  const double half_top = depth * std::tan(half_open);
+  auto vg = [&](double y) -> std::optional<double> {
+    if (std::abs(y) < g / 2) return std::nullopt;
+    if (std::abs(y) >= half_top + g / 2) return 0.0;
+    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
+  };
+  const Built b = build(vg, 0.0, 1, -6.0 + 0.0125);
+  const SeamMeasurement ref = measure(b, JointType::kVGroove);
+  ASSERT_EQ(ref.status, SeamStatus::kOk);
+  // The faces: the steep segments, a descending before b ascending.
+  int ia = -1, ib = -1;
+  for (int i = 0; i < b.segments.count; ++i) {
+    const Segment& s = b.segments.seg[static_cast<std::size_t>(i)];
+    if (std::abs(s.dir.y()) < 0.5) continue;
+    (ia < 0 ? ia : ib) = i;
+  }
+  ASSERT_GE(ia, 0);
+  ASSERT_EQ(ib, ia + 1);
+  SegmentList moved = b.segments;
+  Segment& fa = moved.seg[static_cast<std::size_t>(ia)];
+  Segment& fb = moved.seg[static_cast<std::size_t>(ib)];
+  const int a_last = fa.last - kMoved;
+  fa = fit_segment(b.profile, fa.first, a_last);
+  const Segment fb_fit = fb;  // b's line, fitted to its own points only
+  fb.first = a_last + 1;
+  fb.start = fb_fit.project(b.profile.yz(fb.first));
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  const SeamMeasurement m = measure_seam(b.profile, moved, LaserPlane{}, p);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  EXPECT_NEAR(m.p_S.y(), ref.p_S.y(), kSameRootTolMm);
+  EXPECT_NEAR(m.p_S.z(), ref.p_S.z(), kSameRootTolMm);
+}
+
 TEST(SeamFeatures, NoisyFilletStaysWithinTenMicrometres) {
   auto z = [](double y) -> std::optional<double> { return 0.5 - std::abs(y - 0.3); };
   double s2 = 0.0;

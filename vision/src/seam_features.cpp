@@ -244,16 +244,19 @@ Eigen::Vector2d start_edge(const Profile& pr, const Segment& s) {
 // A face's seam-side end may lie in a short piece of its own line that the
 // segmentation split off (a dim or partly covered column at the end bent that
 // piece's fit): the points beyond the end, in consecutive columns up to the
-// first that leaves the face's line (kGrowSigmas times its RMS), join it,
+// first that leaves the face's line (kOnLineSigmas times its RMS), join it,
 // never past `limit` (the other face's first point beyond it). side +1 grows
 // the end, -1 the start.
+// A point lies on a face's line within this many times the line's RMS
+// residual (at least kOnLineFloorMm): grow_to_seam, trim_outliers.
+constexpr double kOnLineSigmas = 3.0, kOnLineFloorMm = 0.004;
+
 Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
-  constexpr double kGrowSigmas = 3.0, kGrowFloorMm = 0.004;
   // A point with less than this fraction of the end's light is the face's
   // partly covered last column, or speckle: it may join only as the last.
   constexpr double kDimRatio = 0.5;
   constexpr int kRefPoints = 4;
-  const double tol = std::max(kGrowSigmas * s.rms_mm, kGrowFloorMm);
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
   const auto light = [&](int i) { return stripe_light(pr, i); };
   const int end = side > 0 ? s.last : s.first;
   const int n_ref = std::min(kRefPoints, s.points());
@@ -272,6 +275,29 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
       s.start = s.project(pr.yz(k));
     }
     if (light(k) < kDimRatio * ref) break;
+  }
+  return s;
+}
+
+// A segment's range may begin or end with points that its line does not fit
+// (the segmentation's outliers: another face's last columns that the split
+// put at its end, out of sample a V face's two end columns in the other
+// face's range, which kept the face from growing to its end: root 48 um
+// off). Up to kMaxTrim such points beyond kOnLineSigmas times its RMS leave the
+// range at that end (side +1: the end, -1: the start).
+Segment trim_outliers(const Profile& pr, Segment s, int side) {
+  constexpr int kMaxTrim = 3, kMinKept = 4;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  for (int n = 0; n < kMaxTrim && s.points() > kMinKept; ++n) {
+    const int k = side > 0 ? s.last : s.first;
+    if (std::abs(s.distance(pr.yz(k))) <= tol) break;
+    if (side > 0) {
+      s.last = k - 1;
+      s.end = s.project(pr.yz(s.last));
+    } else {
+      s.first = k + 1;
+      s.start = s.project(pr.yz(s.first));
+    }
   }
   return s;
 }
@@ -781,8 +807,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (!ch.found) break;
       const Segment a0 = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
                     b0 = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
-      const Segment a = grow_to_seam(pr, a0, +1, b0.first);
-      const Segment b = grow_to_seam(pr, b0, -1, a.last);
+      const Segment a1 = trim_outliers(pr, a0, +1), b1 = trim_outliers(pr, b0, -1);
+      const Segment a = grow_to_seam(pr, a1, +1, b1.first);
+      const Segment b = grow_to_seam(pr, b1, -1, a.last);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
@@ -834,13 +861,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const Eigen::Vector2d ea = ha > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
       const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
       gap = std::abs((eb - ea).dot(t));
+      // The root lies h_root above the intersection, also below
+      // root_gap_min_mm (session 10: it was the intersection there, which
+      // put a 0.036 mm gap's root 37 um too deep; a gap of 0 gives ea = eb =
+      // x). Only from root_gap_min_mm on is the gap reported and left out of
+      // the support count.
+      point = 0.5 * (ea + eb);
+      end_asymmetry = std::max(0.0, std::abs(ha - hb) - p.end_depth_tol_mm);
       if (gap > p.root_gap_min_mm) {
-        point = 0.5 * (ea + eb);
         exclude_gap = true;
-        // (the intersection alone needs no symmetric ends)
-        end_asymmetry = std::max(0.0, std::abs(ha - hb) - p.end_depth_tol_mm);
       } else {
-        point = x;
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
