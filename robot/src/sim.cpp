@@ -20,6 +20,9 @@ constexpr int kHitIterations = 12;                 // column <-> time fixed poin
 constexpr double kHitConvergedNs = 0.01;
 constexpr int kNewtonIterations = 30;
 constexpr double kNewtonTolMm = 1e-12;
+// V opening angles the renderer accepts (vision/workpiece.cpp).
+constexpr double kMinOpeningDeg = 10.0;
+constexpr double kMaxOpeningDeg = 170.0;
 
 Nanos us_key(const ConfigNode& n, const std::string& key, Nanos fallback) {
   if (!n.has(key)) return fallback;
@@ -137,12 +140,26 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
   s.T_N_S = root.at("T_N_S").as_transform();
 
   const ConfigNode seam = root.at("seam");
-  seam.reject_unknown_keys({"joint", "gap_mm", "T_B_P", "pieces", "shape"});
+  seam.reject_unknown_keys({"joint", "gap_mm", "depth_mm", "opening_angle_deg",
+                            "plate_thickness_mm", "T_B_P", "pieces", "shape"});
   const std::string joint = seam.get_string("joint", "butt");
   const auto jt = joint_type_from_string(joint);
   if (!jt) seam.at("joint").fail("expected butt, lap, fillet or v_groove, got '" + joint + "'");
   s.joint = *jt;
   s.gap_mm = non_negative(seam, "gap_mm", 0.0);
+  s.plate_thickness_mm = positive(seam, "plate_thickness_mm", s.plate_thickness_mm);
+  if (s.joint != JointType::kVGroove) {
+    for (const char* k : {"depth_mm", "opening_angle_deg"}) {
+      if (seam.has(k)) seam.at(k).fail("only for joint: v_groove");
+    }
+  } else {
+    s.depth_mm = positive(seam, "depth_mm", s.depth_mm);
+    if (s.depth_mm > s.plate_thickness_mm)
+      seam.at("depth_mm").fail("must not exceed plate_thickness_mm");
+    s.opening_angle_deg = seam.get_double("opening_angle_deg", s.opening_angle_deg);
+    if (!(s.opening_angle_deg >= kMinOpeningDeg && s.opening_angle_deg <= kMaxOpeningDeg))
+      seam.at("opening_angle_deg").fail("must be within 10..170 deg");
+  }
   try {
     s.seam = SeamCurve(seam.at("T_B_P").as_transform(), parse_pieces(seam));
   } catch (const std::invalid_argument& e) {
@@ -207,10 +224,33 @@ SimScenario load_sim_scenario(const std::filesystem::path& file) {
   return parse_sim_scenario(ConfigNode::load_file(file), file.parent_path());
 }
 
+Eigen::Vector2d seam_point_W(const SimScenario& sc) {
+  switch (sc.joint) {
+    case JointType::kVGroove:
+      return {0.0, sc.depth_mm};  // the root: depth below the surface, middle of the root gap
+    case JointType::kButt:        // midpoint of the top edges (no mismatch in the simulator)
+    case JointType::kLap:         // the inner corner, on the lower plate's top
+    case JointType::kFillet:      // the face lines' intersection
+      break;
+  }
+  return {0.0, 0.0};
+}
+
+SeamCurve seam_point_curve(const SimScenario& sc, const SeamCurve& path) {
+  const Eigen::Vector2d p = seam_point_W(sc);
+  Transform T_B_P = path.T_B_P();
+  T_B_P.translation() += p.y() * T_B_P.linear().col(2);  // y_W = 0 for every joint (above)
+  return SeamCurve(T_B_P, path.pieces());
+}
+
+SeamCurve true_seam(const SimScenario& sc) {
+  return seam_point_curve(sc, sc.seam);
+}
+
 // ------------------------------------------------------------ TeachMotion ---
 
 TeachMotion::TeachMotion(const SimScenario& sc) {
-  const SeamCurve& c = sc.seam;
+  const SeamCurve c = true_seam(sc);
   std::vector<Eigen::Vector3d> pts;
   for (double s = 0.0; s <= c.length_mm() + 1e-9; s += kCurveSampleMm) pts.push_back(c.point_B(s));
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();

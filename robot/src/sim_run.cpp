@@ -231,7 +231,8 @@ RunReport run_in_process(const SimScenario& sc, const SensorModel& sensor, const
   rep.latency_p50_ns = tracker.latency_percentile(50.0);
   rep.latency_p99_ns = tracker.latency_percentile(99.0);
 
-  // ---- ground truth evaluation ----
+  // ---- ground truth evaluation (against the seam points: the root of a V) ----
+  const SeamCurve truth = true_seam(sc);
   std::vector<const FrameRecord*> by_seq(rep.frames.size() + 2, nullptr);
   for (const FrameRecord& f : rep.frames) {
     if (f.seq < by_seq.size()) by_seq[f.seq] = &f;
@@ -243,7 +244,7 @@ RunReport run_in_process(const SimScenario& sc, const SensorModel& sensor, const
       const FrameRecord* f = s.seq < by_seq.size() ? by_seq[s.seq] : nullptr;
       if (f == nullptr || !f->truth.seam_seen) continue;
       if (f->truth.s_true_mm < 0.0 || f->truth.s_true_mm > sc.seam.length_mm()) continue;
-      out.errors.push_back(point_error(sc.seam, s.seq, s.T_B_C.translation(), f->truth.s_true_mm));
+      out.errors.push_back(point_error(truth, s.seq, s.T_B_C.translation(), f->truth.s_true_mm));
     }
     out.summary = summarise(out.errors);
   }

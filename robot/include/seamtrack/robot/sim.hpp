@@ -80,7 +80,14 @@ struct SimScenario {
   Transform T_N_S = Transform::Identity();
   SeamCurve seam;
   JointType joint = JointType::kButt;
-  double gap_mm = 0.0;  // butt gap, for the renderer
+  double gap_mm = 0.0;  // butt gap / V-groove root gap, for the renderer
+  // V-groove cross-section (seam keys depth_mm, opening_angle_deg,
+  // plate_thickness_mm; the demo hands the same values to the renderer's
+  // workpiece, vision/workpiece.hpp): the V's depth below the plate surface,
+  // its full opening angle, and the plates' thickness.
+  double depth_mm = 2.5;
+  double opening_angle_deg = 60.0;
+  double plate_thickness_mm = 3.0;
   MotionSpec motion;
   RobotDynamics dynamics;
   TimingModel timing;
@@ -96,8 +103,28 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
 // The scenarios shipped in robot/scenarios/.
 std::filesystem::path scenario_dir();
 
+// The seam point of the scenario's joint in the workpiece frame W of the
+// seam path (x_W along the path, z_W = z_P into the material, origin on the
+// path, which is the plate surface: vision/workpiece.hpp), as DESIGN.md
+// section 2 defines it: (y_W, z_W) = (0, 0) for butt (midpoint of the top
+// edges), lap (the inner corner) and fillet (the face lines' intersection);
+// (0, depth_mm) for a V-groove (the root, the middle of the root gap).
+Eigen::Vector2d seam_point_W(const SimScenario& scenario);
+
+// The curve the seam point sweeps when the joint's cross-section is swept
+// along `path` (a path on the plate surface, like scenario.seam): the path
+// moved by seam_point_W along z_P (every seam point above lies at y_W = 0,
+// so the move is exact for curved paths too).
+SeamCurve seam_point_curve(const SimScenario& scenario, const SeamCurve& path);
+
+// The TRUE seam: seam_point_curve(scenario, scenario.seam). The cameras'
+// ground truth, the errors, and the taught motion's L1 -> L2 use it; the
+// renderer's workpiece is placed by scenario.seam itself.
+SeamCurve true_seam(const SimScenario& scenario);
+
 // The taught motion: the sensor frame S moves along the straight line L1 -> L2
-// (the least-squares line through the seam, extended by lead_mm at both ends)
+// (the least-squares line through the TRUE seam, true_seam(): for a V-groove
+// the root line, as an integrator teaches it; extended by lead_mm at both ends)
 // with a trapezoidal speed profile and constant orientation (x_S along the
 // line, z_S = z_P into the material), plus the lateral sine along y_S.
 class TeachMotion {
@@ -174,7 +201,8 @@ class SimCamera {
 // The seam point found exactly: the laser plane at the seam column's sample
 // time cut with the seam path (fixed-point iteration on the column), plus
 // Gaussian noise of measurement_noise_mm on p_S's y and z (a vision error
-// model). Butt joint geometry (the seam point lies on the path).
+// model). `seam` is the curve of the seam points (true_seam(): for a
+// V-groove the root line), not the plate-surface path.
 class IdealCamera : public SimCamera {
  public:
   IdealCamera(const SensorModel& sensor, const SeamCurve& seam, double noise_mm,
