@@ -34,6 +34,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -89,17 +90,33 @@ constexpr Nanos kDemoResultTimeoutNs = 200 * kNanosPerMilli;
 // UDP demo: SCHED_FIFO of the robot loop, above the daemon's threads (80, 70).
 constexpr int kRobotLoopPriority = 85;
 
+// The renderer's workpiece for a robot scenario: the joint's cross-section
+// from the scenario's own keys, so that the renderer (in process, and the
+// daemon's scenario file below) and the ground truth (robot::true_seam: the
+// V's root at depth_mm) read the same numbers.
+vision::Workpiece demo_workpiece(const robot::SimScenario& sc) {
+  vision::Workpiece w;
+  w.joint = sc.joint;
+  w.gap_mm = sc.gap_mm;
+  w.plate_thickness_mm = sc.plate_thickness_mm;
+  if (sc.joint == JointType::kVGroove) {
+    w.depth_mm = sc.depth_mm;
+    w.opening_angle_rad = sc.opening_angle_deg * std::numbers::pi / 180.0;
+  }
+  return w;
+}
+
 // The renderer + vision pipeline as the simulated camera: each ROI column is
 // rendered with the true pose at its own sample time, then processed exactly
-// as the daemon would. The ground truth comes from the exact geometry.
+// as the daemon would. The ground truth comes from the exact geometry (the
+// seam points' curve, robot::true_seam).
 class RenderCamera : public robot::SimCamera {
  public:
   RenderCamera(const SensorModel& sensor, const robot::SimScenario& sc, const Transform& T_B_S_mid)
-      : sensor_(sensor), seam_(sc.seam) {
+      : sensor_(sensor), seam_(robot::true_seam(sc)) {
     vision::Scenario vs;
     vs.name = sc.name;
-    vs.workpiece.joint = sc.joint;
-    vs.workpiece.gap_mm = sc.gap_mm;
+    vs.workpiece = demo_workpiece(sc);
     std::vector<vision::PathPiece> pieces;
     for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
     vs.placement.path = vision::SeamPath(sc.seam.T_B_P(), pieces);
@@ -150,6 +167,8 @@ struct DemoArgs {
   std::string out = "demo_out";
   double loss = 0.0;     // split evenly between triggers and results
   double spatter = 0.0;  // --udp procedures: fraction of frames the daemon renders with spatter
+  std::optional<bool>
+      root_prior;  // --udp: the daemon's vision.tracking.root_prior (unset: default)
   bool skip_calibration = false;
   bool udp = false;
   std::string seamtrackd;
@@ -159,8 +178,8 @@ std::unique_ptr<robot::SimCamera> make_camera(const std::string& kind, const Sen
                                               const robot::SimScenario& sc,
                                               const robot::RobotSim& rsim) {
   if (kind == "ideal") {
-    return std::make_unique<robot::IdealCamera>(sensor, sc.seam, sc.measurement_noise_mm,
-                                                sc.seed + 17);
+    return std::make_unique<robot::IdealCamera>(sensor, robot::true_seam(sc),
+                                                sc.measurement_noise_mm, sc.seed + 17);
   }
   return std::make_unique<RenderCamera>(sensor, sc,
                                         rsim.T_B_S_true(0.5 * static_cast<double>(rsim.end_ns())));
@@ -233,8 +252,9 @@ bool write_png(const std::filesystem::path& file, const robot::SimScenario& sc,
   };
   double vmin = 1e9, vmax = -1e9;
   std::vector<Eigen::Vector2d> truth;
+  const robot::SeamCurve seam_true = robot::true_seam(sc);
   for (double s = 0; s <= sc.seam.length_mm(); s += 0.1) {
-    truth.push_back(uv(sc.seam.point_B(s)));
+    truth.push_back(uv(seam_true.point_B(s)));
     vmin = std::min(vmin, truth.back().y());
     vmax = std::max(vmax, truth.back().y());
   }
@@ -303,6 +323,32 @@ void print_trigger_counts(const char* lead, const robot::TrackerStats& st) {
       static_cast<unsigned long long>(st.no_measurement), static_cast<unsigned long long>(st.busy),
       static_cast<unsigned long long>(st.errors), static_cast<unsigned long long>(st.lost),
       static_cast<unsigned long long>(st.late));
+}
+
+// The results' statuses one by one (the tracker's `no seam` above counts
+// no_line, no_seam and low_quality together).
+void print_status_counts(const std::vector<std::uint8_t>& statuses) {
+  using RS = net::ResultStatus;
+  std::map<std::uint8_t, std::uint64_t> n;
+  for (const std::uint8_t st : statuses) ++n[st];
+  const auto count = [&](RS st) {
+    const auto it = n.find(static_cast<std::uint8_t>(st));
+    return static_cast<unsigned long long>(it == n.end() ? 0 : it->second);
+  };
+  std::uint64_t other = statuses.size();
+  for (const RS st : {RS::kOk, RS::kNoLine, RS::kNoSeam, RS::kLowQuality, RS::kBusy})
+    other -= count(st);
+  std::printf(
+      "  result statuses: ok %llu, no_line %llu, no_seam %llu, low_quality %llu, busy %llu, "
+      "other %llu\n",
+      count(RS::kOk), count(RS::kNoLine), count(RS::kNoSeam), count(RS::kLowQuality),
+      count(RS::kBusy), static_cast<unsigned long long>(other));
+}
+
+void print_status_counts(const robot::SensorClient& c) {
+  std::vector<std::uint8_t> st;
+  for (const auto& lr : c.result_log()) st.push_back(lr.result.status);
+  print_status_counts(st);
 }
 
 void print_error_table(const robot::RunReport& rep, const std::string& source) {
@@ -409,6 +455,14 @@ int run_teach_known(const DemoArgs& a) {
               sc.seam.length_mm(), std::string(to_string(sc.joint)).c_str(),
               (motion.L2() - motion.L1()).norm(), sc.motion.speed_mm_s);
   print_trigger_counts("triggers sent", st);
+  {
+    std::vector<std::uint8_t> statuses;
+    for (const auto& f : rep.frames) {
+      if (f.trigger_lost || f.result_lost) continue;
+      statuses.push_back(f.result.status);  // kBusy for a busy frame
+    }
+    print_status_counts(statuses);
+  }
   std::printf("  round trip t_send -> result: p50 %.3f ms, p99 %.3f ms (simulated timing model)\n",
               ns_to_ms(rep.latency_p50_ns), ns_to_ms(rep.latency_p99_ns));
   print_error_table(rep, a.camera);
@@ -535,12 +589,15 @@ std::uint16_t free_udp_port() {
 // The daemon's vision scenario (the seam fixed in B, T_B_S_ref its reference
 // pose) and config (sim camera, real pace, the scenario's camera timing);
 // sim_motion: the YAML lines of the sim camera's motion (the formula, or the
-// pose channel); realtime_policy: the daemon's (off, warn). Returns the config file.
+// pose channel); realtime_policy: the daemon's (off, warn); root_prior: the
+// daemon's vision.tracking.root_prior when set (else its default). `seam` is
+// the plate-surface path the workpiece is swept along. Returns the config file.
 std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const std::string& tag,
                                          const robot::SimScenario& sc, const SensorModel& sensor,
                                          const robot::SeamCurve& seam, const Transform& T_B_S_ref,
                                          std::uint16_t port, const std::string& sim_motion,
-                                         const std::string& realtime_policy = "off") {
+                                         const std::string& realtime_policy,
+                                         std::optional<bool> root_prior) {
   // A seam of one straight piece is placed as a straight seam (T_B_W: the
   // renderer's fast exact section); a curved one as a path. The plates end
   // kDemoPlateHalfWidthMm from the seam: wider than the 13 mm field of view
@@ -562,8 +619,14 @@ std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const
   {
     std::ofstream f(scen);
     f.precision(17);
-    f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(sc.joint)
-      << ", gap_mm: " << sc.gap_mm << ", half_width_mm: " << kDemoPlateHalfWidthMm << "}\n"
+    const vision::Workpiece w = demo_workpiece(sc);
+    f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(w.joint)
+      << ", gap_mm: " << w.gap_mm << ", plate_thickness_mm: " << w.plate_thickness_mm;
+    if (w.joint == JointType::kVGroove) {
+      f << ", depth_mm: " << w.depth_mm
+        << ", opening_angle_deg: " << w.opening_angle_rad * 180.0 / std::numbers::pi;
+    }
+    f << ", half_width_mm: " << kDemoPlateHalfWidthMm << "}\n"
       << placement << "T_B_S: " << yaml_transform(T_B_S_ref) << "\ncheck_field_of_view: false\n"
       << "image: {roi: {x: " << sensor.roi.x << ", y: " << sensor.roi.y
       << ", width: " << sensor.roi.width << ", height: " << sensor.roi.height << "}}\n";
@@ -582,7 +645,9 @@ std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const
       << ns_to_us(sc.timing.camera_start_latency_ns)
       << "\n    start_jitter_us: " << ns_to_us(sc.timing.sensor_jitter_ns)
       << "\n    scenario: " << scen.filename().string() << "\n"
-      << sim_motion << "vision: {joint: " << to_string(sc.joint) << "}\n";
+      << sim_motion << "vision: {joint: " << to_string(sc.joint);
+    if (root_prior) f << ", tracking: {root_prior: " << (*root_prior ? "true" : "false") << "}";
+    f << "}\n";
   }
   return cfg;
 }
@@ -607,7 +672,8 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
                  const std::filesystem::path& dir, const std::string& tag,
                  const robot::SeamCurve& seam, const Transform& T_line, double v, double amp,
                  double period, double duration_s, const robot::SyncParams& sync, double loss,
-                 std::unique_ptr<robot::SensorClient>* out_client, Transform* out_T0) {
+                 std::optional<bool> root_prior, std::unique_ptr<robot::SensorClient>* out_client,
+                 Transform* out_T0) {
   const std::uint16_t port = free_udp_port();
   const double lead_s = 2.0;  // daemon start-up margin before S reaches L1
   const Nanos t0 = net::clock_now_ns(CLOCK_MONOTONIC) + static_cast<Nanos>(lead_s * 1e9);
@@ -619,7 +685,8 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   motion << "    motion: {speed_mm_s: " << v << ", weave_amplitude_mm: " << amp
          << ", weave_period_s: " << period << "}\n";
   // Real-time priorities where granted (as the closed loop; see there).
-  const auto cfg = write_daemon_files(dir, tag, sc, sensor, seam, T0, port, motion.str(), "warn");
+  const auto cfg =
+      write_daemon_files(dir, tag, sc, sensor, seam, T0, port, motion.str(), "warn", root_prior);
   {
     std::string rt_why;
     if (!firmware::set_thread_fifo(kRobotLoopPriority, &rt_why))
@@ -690,17 +757,22 @@ int run_teach_udp(const DemoArgs& a) {
   robot::SyncParams sync;
   sync.T_N_S = sc.T_N_S;
   // 1. Delay calibration: the daemon weaves across a straight seam (1 Hz
-  // nominal, kCalibrationPeriodS).
+  // nominal, kCalibrationPeriodS). T_line passes through the seam points
+  // (TeachMotion: a V's root); the workpiece is placed by its plate surface,
+  // `line` (the truth is `line_true`, seam_point_W above it).
   {
+    const Eigen::Vector2d seam_W = robot::seam_point_W(sc);
     Transform T_P = sc.seam.T_B_P();
     T_P.linear() =
         T_line.linear() * Eigen::AngleAxisd(0.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    T_P.translation() = T_line.translation() - 30.0 * T_line.linear().col(0);
+    T_P.translation() =
+        T_line.translation() - 30.0 * T_line.linear().col(0) - seam_W.y() * T_line.linear().col(2);
     const robot::SeamCurve line(T_P, {{60.0, 0.0}});
+    const robot::SeamCurve line_true = robot::seam_point_curve(sc, line);
     std::unique_ptr<robot::SensorClient> c;
     Transform T0;
     run_udp_once(sc, sensor, kin, exe, dir, "delay", line, T_line, 0.0, kUdpCalibrationAmplitudeMm,
-                 kCalibrationPeriodS, kUdpCalibrationSeconds, sync, a.loss, &c, &T0);
+                 kCalibrationPeriodS, kUdpCalibrationSeconds, sync, a.loss, a.root_prior, &c, &T0);
     calib::DelayRecording rec;
     // Robot lateral from the joints the client pushed is not kept; recompute it from the same
     // model.
@@ -735,8 +807,8 @@ int run_teach_udp(const DemoArgs& a) {
       auto seam_S = [&](double tau) {
         const Transform T_S_B =
             daemon_pose(T0, 0.0, kUdpCalibrationAmplitudeMm, kCalibrationPeriodS, tau).inverse();
-        const Eigen::Vector3d a0 = T_S_B * line.T_B_P().translation();
-        const Eigen::Vector3d b = T_S_B.linear() * line.T_B_P().linear().col(0);
+        const Eigen::Vector3d a0 = T_S_B * line_true.T_B_P().translation();
+        const Eigen::Vector3d b = T_S_B.linear() * line_true.T_B_P().linear().col(0);
         return Eigen::Vector3d(a0 + (-a0.x() / b.x()) * b);
       };
       for (const auto& lr : c->result_log()) {
@@ -797,19 +869,39 @@ int run_teach_udp(const DemoArgs& a) {
   Transform T0;
   const double duration = (motion.L2() - motion.L1()).norm() / v;
   run_udp_once(sc, sensor, kin, exe, dir, "teach", sc.seam, T_line, v, 0.0, 1.0, duration, sync,
-               a.loss, &c, &T0);
-  // Ground truth per seq from the daemon's clock (simulator knowledge).
+               a.loss, a.root_prior, &c, &T0);
+  // Ground truth per seq from the daemon's clock (simulator knowledge): the
+  // seam points' curve (a V's root line), not the surface path.
+  const robot::SeamCurve seam_true = robot::true_seam(sc);
   std::map<std::uint32_t, double> s_true;
   double hint = 0.0;
   for (const auto& lr : c->result_log()) {
-    if (lr.result.status != static_cast<std::uint8_t>(net::ResultStatus::kOk)) continue;
+    // Every acquired frame (the errors below use the ok ones; the results CSV all).
+    using RS = net::ResultStatus;
+    const auto st = static_cast<RS>(lr.result.status);
+    if (st != RS::kOk && st != RS::kNoLine && st != RS::kNoSeam && st != RS::kLowQuality) continue;
     const double tau_start = static_cast<double>(lr.result.t_rx_ns + lr.result.start_offset_ns);
     const auto hit = robot::find_seam_hit(
-        sensor, sc.seam, [&](double off) { return daemon_pose(T0, v, 0.0, 1.0, tau_start + off); },
-        hint);
+        sensor, seam_true,
+        [&](double off) { return daemon_pose(T0, v, 0.0, 1.0, tau_start + off); }, hint);
     if (hit) {
       hint = hit->s_mm;
       s_true[lr.seq] = hit->s_mm;
+    }
+  }
+  // Every result of the teach run with its status and the true arc length
+  // under the laser (empty when the truth is not in the image).
+  {
+    std::ofstream f(dir / "teach_udp_results.csv");
+    f << "seq,status,quality,column_px,y_S_mm,z_S_mm,s_true_mm\n";
+    f.precision(10);
+    for (const auto& lr : c->result_log()) {
+      const auto it = s_true.find(lr.seq);
+      f << lr.seq << ',' << net::to_string(static_cast<net::ResultStatus>(lr.result.status)) << ','
+        << lr.result.quality << ',' << lr.result.column_px << ',' << lr.result.p_S_mm[1] << ','
+        << lr.result.p_S_mm[2] << ',';
+      if (it != s_true.end()) f << it->second;
+      f << '\n';
     }
   }
   robot::RunReport rep;
@@ -821,12 +913,13 @@ int run_teach_udp(const DemoArgs& a) {
       const auto it = s_true.find(buf[i].seq);
       if (it == s_true.end() || it->second < 0.0 || it->second > sc.seam.length_mm()) continue;
       mo.errors.push_back(
-          robot::point_error(sc.seam, buf[i].seq, buf[i].T_B_C.translation(), it->second));
+          robot::point_error(seam_true, buf[i].seq, buf[i].T_B_C.translation(), it->second));
     }
     mo.summary = robot::summarise(mo.errors);
   }
   const auto& st = c->tracker().stats();
   print_trigger_counts("triggers sent", st);
+  print_status_counts(*c);
   std::printf(
       "  round trip t_send -> result (kernel stamps): p50 %.3f ms, p99 %.3f ms; loop overruns "
       "%llu, worst wake-up %.3f ms\n",
@@ -883,8 +976,11 @@ int procedure_setup(const DemoArgs& a, robot::Procedure proc, ProcedureSetup* ou
   po.motion.velocity_mm_s = sc.motion.speed_mm_s > 0.0 ? sc.motion.speed_mm_s : 250.0;
   po.tool = robot::default_tool_geometry();
   sc.T_N_S = po.tool.T_N_S;  // the simulated sensor sits where the controller thinks it does
-  po.start_p_B = sc.seam.point_B(0.0);
-  po.start_dir_B = sc.seam.tangent_B(0.0);
+  // The controller's seam is the seam points' curve (a V's root line); the
+  // renderer's workpiece stays on sc.seam, the plate surface.
+  const robot::SeamCurve seam_true = robot::true_seam(sc);
+  po.start_p_B = seam_true.point_B(0.0);
+  po.start_dir_B = seam_true.tangent_B(0.0);
   po.surface_normal_B = -sc.seam.T_B_P().linear().col(2);
   po.seam_length_mm = sc.seam.length_mm();
   po.servo_natural_hz = sc.dynamics.natural_hz;
@@ -901,9 +997,9 @@ int procedure_setup(const DemoArgs& a, robot::Procedure proc, ProcedureSetup* ou
     const Eigen::Matrix3d R =
         Eigen::AngleAxisd(kApproxTurnDeg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ())
             .toRotationMatrix();
-    const Eigen::Vector3d p0 = sc.seam.point_B(0.0);
+    const Eigen::Vector3d p0 = seam_true.point_B(0.0);
     for (double s = 0.0; s <= sc.seam.length_mm() + 1e-9; s += kApproxStepMm) {
-      po.approx_path_B.push_back(p0 + R * (sc.seam.point_B(s) - p0) + kApproxShiftMm);
+      po.approx_path_B.push_back(p0 + R * (seam_true.point_B(s) - p0) + kApproxShiftMm);
     }
   }
   if (proc == robot::Procedure::kTeachUnknown) {
@@ -928,11 +1024,11 @@ int procedure_setup(const DemoArgs& a, robot::Procedure proc, ProcedureSetup* ou
   }
   ps.q_start = *q_start;
   for (double s = -20.0; s <= sc.seam.length_mm() + 20.0; s += 0.25)
-    ps.truth.push_back(sc.seam.point_B(s));
+    ps.truth.push_back(seam_true.point_B(s));
   ps.T_mid.linear().col(0) = (motion.L2() - motion.L1()).normalized();
   ps.T_mid.linear().col(2) = sc.seam.T_B_P().linear().col(2);
   ps.T_mid.linear().col(1) = ps.T_mid.linear().col(2).cross(ps.T_mid.linear().col(0));
-  ps.T_mid.translation() = sc.seam.point_B(0.5 * sc.seam.length_mm());
+  ps.T_mid.translation() = seam_true.point_B(0.5 * sc.seam.length_mm());
   return 0;
 }
 
@@ -964,8 +1060,8 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
   sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
   std::unique_ptr<robot::SimCamera> cam;
   if (a.camera == "ideal") {
-    cam = std::make_unique<robot::IdealCamera>(ps.sensor, sc.seam, sc.measurement_noise_mm,
-                                               sc.seed + 17);
+    cam = std::make_unique<robot::IdealCamera>(ps.sensor, robot::true_seam(sc),
+                                               sc.measurement_noise_mm, sc.seed + 17);
   } else {
     cam = std::make_unique<RenderCamera>(ps.sensor, sc, ps.T_mid);
   }
@@ -1041,8 +1137,8 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   // Real-time priorities where the machine grants them (root, CAP_SYS_NICE):
   // the closed loop needs a result every cycle, and a loaded machine (a
   // parallel build) otherwise starves the daemon's renderer into BUSY storms.
-  const auto cfg =
-      write_daemon_files(dir, tag, sc, ps.sensor, sc.seam, T_S_start, port, motion, "warn");
+  const auto cfg = write_daemon_files(dir, tag, sc, ps.sensor, sc.seam, T_S_start, port, motion,
+                                      "warn", a.root_prior);
   {
     std::string rt_why;
     if (!firmware::set_thread_fifo(kRobotLoopPriority, &rt_why))
@@ -1195,6 +1291,14 @@ void setup_demo(CLI::App& app) {
                 "--udp --procedure: fraction of the frames seamtrackd renders with weld spatter "
                 "(e.g. 0.05)")
       ->check(CLI::Range(0.0, 1.0));
+  d->add_option_function<std::string>(
+      "--root-prior",
+      [](const std::string& v) {
+        if (v != "on" && v != "off") throw CLI::ValidationError("--root-prior", "on or off");
+        args.root_prior = v == "on";
+      },
+      "--udp: seamtrackd's V-groove root prior (vision.tracking.root_prior), on or off (default: "
+      "the daemon's default, on)");
   d->add_flag("--udp", args.udp,
               "run seamtrackd (sim camera) as a separate process over loopback UDP");
   d->add_option("--seamtrackd", args.seamtrackd,
