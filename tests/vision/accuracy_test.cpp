@@ -607,6 +607,54 @@ TEST(VGrooveRoot, ASmallRootGapsRootLiesAboveTheFacesIntersection) {
   }
 }
 
+// A V-groove whose root lies near the ROI's first or last row: the faces'
+// last columns there are cut by the ROI's edge (the extractor drops lines
+// within edge_margin_fwhm of it), and where the faces stop is the ROI's
+// edge, not the root. Found by the V-groove demo (session 10): with the root
+// 2 rows inside the last row, every frame was ok with its root 0.12 mm high.
+// No frame may be ok farther than kSeamTargetMm[0] off.
+TEST(VGrooveRoot, AFaceEndCutByTheRoiEdgeIsNotTheRoot) {
+  constexpr double kOkTolMm = kSeamTargetMm[0];
+  constexpr int kClearRows = 6;  // a root this far above the last row is seen whole
+  constexpr int kCutRows = 2;    // ... this close is not
+  SensorModel sensor = test::default_sensor();
+  Scenario sc;
+  sc.name = "v_roi_edge";
+  sc.workpiece.joint = JointType::kVGroove;
+  sc.workpiece.gap_mm = 0.3;
+  sc.workpiece.depth_mm = 2.0;
+  sc.workpiece.plate_thickness_mm = 3.0;
+  sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+  sc.placement.T_B_W = place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, 0.3, 1.0), 0.0);
+  const Roi full = sensor.roi;
+  const double root_row = render(sensor, sc).truth.seam.row;
+  for (const int below : {12, 8, 6, 5, 4, 3, 2, 1, 0}) {
+    // The ROI's last row `below` rows under the root's row (negative: above it).
+    const int last = static_cast<int>(std::lround(root_row)) + below;
+    const int first = std::max(full.y, last - 127);
+    sensor.roi = Roi{full.x, first, full.width, last - first + 1};
+    PipelineConfig cfg;
+    cfg.sensor = sensor;
+    cfg.seam.joint = JointType::kVGroove;
+    Pipeline pipeline(cfg);
+    const RenderResult r = render(sensor, sc);
+    const SeamMeasurement m = pipeline.process(r.image, sensor.roi);
+    const double err = m.status == SeamStatus::kOk ? (m.p_S - r.truth.seam.p_S_mm).norm() : -1.0;
+    std::printf("[roi-edge] last row %+d from the root: %s q %.3f error %.4f mm\n", below,
+                std::string(to_string(m.status)).c_str(), m.quality, err);
+    if (m.status == SeamStatus::kOk) {
+      EXPECT_LE(err, kOkTolMm) << "last row " << below << " below the root";
+    }
+    // Measured: ok and within 1 um from 5 rows on; low_quality from 4
+    // (edge_margin_fwhm cuts the faces' last columns).
+    if (below >= kClearRows) {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "last row " << below << " below the root";
+    } else if (below <= kCutRows) {
+      EXPECT_NE(m.status, SeamStatus::kOk) << "last row " << below << " below the root";
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(
     JointsAndMethods, Accuracy,
     ::testing::Combine(::testing::Values(JointType::kButt, JointType::kLap, JointType::kFillet,

@@ -15,6 +15,7 @@ void Profile::reserve(int capacity) {
   row_px.assign(n, 0.0f);
   peak.assign(n, 0.0f);
   width_px.assign(n, 0.0f);
+  roi_cut.assign(n, 0);
   count = 0;
 }
 
@@ -22,6 +23,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   // The arrays' data pointers held in locals: the loop's stores then need
   // no reload of them, and lookup() is inlined.
   const std::uint8_t* valid = stripe.valid.data();
+  const std::uint8_t* cut = stripe.cut.data();
   const float* row_px = stripe.row_px.data();
   const float* peak = stripe.peak.data();
   const float* width = stripe.width_px.data();
@@ -32,6 +34,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   float* out_row = profile.row_px.data();
   float* out_peak = profile.peak.data();
   float* out_width = profile.width_px.data();
+  std::uint8_t* out_cut = profile.roi_cut.data();
   int n = 0;
   const int cap = profile.capacity();
   for (int i = 0; i < stripe.count && n < cap; ++i) {
@@ -49,6 +52,18 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
     out_row[k] = v;
     out_peak[k] = peak[s];
     out_width[k] = width[s];
+    // A cut line in a neighbouring column continues this point's line if its
+    // row lies within Profile::kCutRowsPerColumn per column of this one (a
+    // line seen through a gap, far below, is another surface's).
+    std::uint8_t cut_bits = 0;
+    for (int d = 1; d <= Profile::kCutReach; ++d) {
+      const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
+      const auto near = [&](std::size_t j) { return cut[j] && std::abs(row_px[j] - v) <= reach; };
+      if (i - d >= 0 && near(s - static_cast<std::size_t>(d))) cut_bits |= Profile::kCutBefore;
+      if (i + d < stripe.count && near(s + static_cast<std::size_t>(d)))
+        cut_bits |= Profile::kCutAfter;
+    }
+    out_cut[k] = cut_bits;
   }
   profile.count = n;
   return n;

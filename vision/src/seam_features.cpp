@@ -241,6 +241,14 @@ Eigen::Vector2d start_edge(const Profile& pr, const Segment& s) {
   return line_end(pr, s, -1).point;
 }
 
+// Whether the line whose end (side +1) or start (-1) is profile point k
+// stops where the ROI's edge cut the stripe (Profile::roi_cut).
+bool ends_at_roi_edge(const Profile& pr, int k, int side) {
+  if (k < 0 || static_cast<std::size_t>(k) >= pr.roi_cut.size()) return false;
+  return (pr.roi_cut[static_cast<std::size_t>(k)] &
+          (side > 0 ? Profile::kCutAfter : Profile::kCutBefore)) != 0;
+}
+
 // A face's seam-side end may lie in a short piece of its own line that the
 // segmentation split off (a dim or partly covered column at the end bent that
 // piece's fit): the points beyond the end, in consecutive columns up to the
@@ -578,6 +586,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const LineEnd end_a = line_end(pr, a, +1), start_b = line_end(pr, b, -1);
       edge_a = end_a.point;
       edge_b = start_b.point;
+      f.end_cut_by_roi = ends_at_roi_edge(pr, a.last, +1) || ends_at_roi_edge(pr, b.first, -1);
       if (p.joint == JointType::kButt) {
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
@@ -818,6 +827,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (!intersect(a.centroid, a.dir, b.centroid, b.dir, &x)) break;
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       const LineEnd la = line_end(pr, a, +1), lb = line_end(pr, b, -1);
+      f.end_cut_by_roi = ends_at_roi_edge(pr, a.last, +1) || ends_at_roi_edge(pr, b.first, -1);
       edge_a = la.point;
       edge_b = lb.point;
       const Eigen::Vector2d t(-n_yz.y(), n_yz.x());  // across the groove
@@ -957,6 +967,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     if (features) *features = f;
     return m;
   }
+  if (f.end_cut_by_roi) q_geom = 0.0;
 
   // Quality. q_fit: the part of a feature line's RMS residual that the
   // point-to-point scatter along the line does not explain (misfit: a bent

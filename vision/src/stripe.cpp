@@ -78,6 +78,7 @@ void StripeColumns::reserve(int capacity) {
   peak.assign(n, 0.0f);
   width_px.assign(n, 0.0f);
   valid.assign(n, 0);
+  cut.assign(n, 0);
 }
 
 // ------------------------------------------------------ candidate pass ----
@@ -779,6 +780,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   int group_count[31] = {};
   int run_hf = -1, run_count = 0;
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
+  std::fill_n(out.cut.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
   std::fill_n(out.peak.begin(), w, 0.0f);
   std::fill_n(out.width_px.begin(), w, 0.0f);
@@ -802,7 +804,9 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
     const float row_full = row + static_cast<float>(out.roi.y);
-    out.valid[static_cast<std::size_t>(c)] = edge.cuts(row_full, width) ? 0 : 1;
+    const bool cut = edge.cuts(row_full, width);
+    out.valid[static_cast<std::size_t>(c)] = cut ? 0 : 1;
+    out.cut[static_cast<std::size_t>(c)] = cut ? 1 : 0;
     out.row_px[static_cast<std::size_t>(c)] = row_full;
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
@@ -1358,7 +1362,9 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
     const auto c = static_cast<std::size_t>(col);
     const float row_full = row + static_cast<float>(out.roi.y);
-    out.valid[c] = edge.cuts(row_full, width) ? 0 : 1;
+    const bool cut = edge.cuts(row_full, width);
+    out.valid[c] = cut ? 0 : 1;
+    out.cut[c] = cut ? 1 : 0;
     out.row_px[c] = row_full;
     out.peak[c] = cand.contrast;
     out.width_px[c] = width;

@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,16 @@ struct Profile {
   std::vector<float> row_px;    // full-frame sub-pixel row of each point
   std::vector<float> peak;      // the stripe's contrast there (image units; 0: unknown)
   std::vector<float> width_px;  // the stripe's FWHM there, rows (0: unknown)
+  // Where the ROI's edge hides what follows a point: bit 0 (kCutBefore) set
+  // when one of the kCutReach columns before it, bit 1 (kCutAfter) one of
+  // those after it, showed a line the ROI's first or last rows cut
+  // (StripeColumns::cut) within kCutRowsPerColumn rows per column of this
+  // point's row (steep V faces run 1-2 rows a column). A line ending there
+  // ends at the ROI, not at an edge of the workpiece.
+  static constexpr std::uint8_t kCutBefore = 1, kCutAfter = 2;
+  static constexpr int kCutReach = 2;
+  static constexpr float kCutRowsPerColumn = 3.0f;
+  std::vector<std::uint8_t> roi_cut;
   // The weakest stripe contrast the extractor accepts (image units; 0:
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).

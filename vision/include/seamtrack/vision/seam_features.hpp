@@ -146,6 +146,10 @@ struct SeamFeatures {
   // the two disagreed (q_geometry 0: low_quality).
   bool root_from_track = false;
   bool root_against_track = false;
+  // butt, lap, v_groove: a line that defines the seam ends where the ROI's
+  // first or last rows cut the stripe (Profile::roi_cut), so its end is the
+  // ROI's edge, not the workpiece's: q_geometry 0 (low_quality).
+  bool end_cut_by_roi = false;
 };
 
 // An optional search window across the profile, in y_S (mm): while

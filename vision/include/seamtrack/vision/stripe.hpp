@@ -115,6 +115,9 @@ struct StripeColumns {
   std::vector<float> peak;          // peak value above the local background, image units
   std::vector<float> width_px;      // FWHM of the line across the column, rows
   std::vector<std::uint8_t> valid;  // 1 = a line was found in this column
+  // 1 = a line was found but the ROI's first or last rows cut it
+  // (StripeParams::edge_margin_fwhm; valid is 0, row, peak and width are kept)
+  std::vector<std::uint8_t> cut;
   int full_column(int i) const { return roi.x + i; }
 };
 
