@@ -54,7 +54,7 @@ int run_delay(const DelayArgs& a) {
     SensorModel sensor = load_sensor_model(sc.sensor_model);
     if (sc.roi) sensor.roi = *sc.roi;
     const robot::RobotSim rsim = robot::simulate_robot(sc, k);
-    robot::IdealCamera cam(sensor, sc.seam, sc.measurement_noise_mm, sc.seed + 17);
+    robot::IdealCamera cam(sensor, robot::true_seam(sc), sc.measurement_noise_mm, sc.seed + 17);
     robot::RunOptions opt;
     opt.sync.T_N_S = sc.T_N_S;
     const robot::RunReport rep = robot::run_in_process(sc, sensor, rsim, cam, opt);
