@@ -24,6 +24,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   // no reload of them, and lookup() is inlined.
   const std::uint8_t* valid = stripe.valid.data();
   const std::uint8_t* cut = stripe.cut.data();
+  const bool any_cut = stripe.cut_count > 0;  // most frames: none
   const float* row_px = stripe.row_px.data();
   const float* peak = stripe.peak.data();
   const float* width = stripe.width_px.data();
@@ -56,7 +57,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
     // row lies within Profile::kCutRowsPerColumn per column of this one (a
     // line seen through a gap, far below, is another surface's).
     std::uint8_t cut_bits = 0;
-    for (int d = 1; d <= Profile::kCutReach; ++d) {
+    for (int d = 1; any_cut && d <= Profile::kCutReach; ++d) {
       const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
       const auto near = [&](std::size_t j) { return cut[j] && std::abs(row_px[j] - v) <= reach; };
       if (i - d >= 0 && near(s - static_cast<std::size_t>(d))) cut_bits |= Profile::kCutBefore;

@@ -728,6 +728,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
 FrameError StripeExtractor::extract(const cv::Mat& img, const Roi& roi, StripeColumns& out) {
   out.count = 0;
   out.valid_count = 0;
+  out.cut_count = 0;
   out.roi = roi;
   if (img.type() != CV_8UC1 && img.type() != CV_16UC1) return FrameError::kBadType;
   if (img.cols != roi.width || img.rows != roi.height) return FrameError::kSizeMismatch;
@@ -807,6 +808,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     const bool cut = edge.cuts(row_full, width);
     out.valid[static_cast<std::size_t>(c)] = cut ? 0 : 1;
     out.cut[static_cast<std::size_t>(c)] = cut ? 1 : 0;
+    out.cut_count += cut ? 1 : 0;
     out.row_px[static_cast<std::size_t>(c)] = row_full;
     out.peak[static_cast<std::size_t>(c)] = cand.contrast;
     out.width_px[static_cast<std::size_t>(c)] = width;
@@ -1365,6 +1367,7 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
     const bool cut = edge.cuts(row_full, width);
     out.valid[c] = cut ? 0 : 1;
     out.cut[c] = cut ? 1 : 0;
+    out.cut_count += cut ? 1 : 0;
     out.row_px[c] = row_full;
     out.peak[c] = cand.contrast;
     out.width_px[c] = width;

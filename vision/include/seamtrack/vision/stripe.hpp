@@ -118,6 +118,7 @@ struct StripeColumns {
   // 1 = a line was found but the ROI's first or last rows cut it
   // (StripeParams::edge_margin_fwhm; valid is 0, row, peak and width are kept)
   std::vector<std::uint8_t> cut;
+  int cut_count = 0;  // columns with cut set
   int full_column(int i) const { return roi.x + i; }
 };
 
