@@ -249,16 +249,16 @@ bool ends_at_roi_edge(const Profile& pr, int k, int side) {
           (side > 0 ? Profile::kCutAfter : Profile::kCutBefore)) != 0;
 }
 
+// A point lies on a face's line within this many times the line's RMS
+// residual (at least kOnLineFloorMm): grow_to_seam, trim_outliers.
+constexpr double kOnLineSigmas = 3.0, kOnLineFloorMm = 0.004;
+
 // A face's seam-side end may lie in a short piece of its own line that the
 // segmentation split off (a dim or partly covered column at the end bent that
 // piece's fit): the points beyond the end, in consecutive columns up to the
 // first that leaves the face's line (kOnLineSigmas times its RMS), join it,
 // never past `limit` (the other face's first point beyond it). side +1 grows
 // the end, -1 the start.
-// A point lies on a face's line within this many times the line's RMS
-// residual (at least kOnLineFloorMm): grow_to_seam, trim_outliers.
-constexpr double kOnLineSigmas = 3.0, kOnLineFloorMm = 0.004;
-
 Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
   // A point with less than this fraction of the end's light is the face's
   // partly covered last column, or speckle: it may join only as the last.
