@@ -24,7 +24,6 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   // no reload of them, and lookup() is inlined.
   const std::uint8_t* valid = stripe.valid.data();
   const std::uint8_t* cut = stripe.cut.data();
-  const bool any_cut = stripe.cut_count > 0;  // most frames: none
   const float* row_px = stripe.row_px.data();
   const float* peak = stripe.peak.data();
   const float* width = stripe.width_px.data();
@@ -53,20 +52,28 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
     out_row[k] = v;
     out_peak[k] = peak[s];
     out_width[k] = width[s];
-    // A cut line in a neighbouring column continues this point's line if its
-    // row lies within Profile::kCutRowsPerColumn per column of this one (a
-    // line seen through a gap, far below, is another surface's).
+  }
+  profile.count = n;
+  std::fill(out_cut, out_cut + n, std::uint8_t{0});
+  if (stripe.cut_count == 0) return n;  // most frames
+  // A cut line in a neighbouring column continues a point's line if its row
+  // lies within Profile::kCutRowsPerColumn per column of the point's (a line
+  // seen through a gap, far below, is another surface's).
+  for (int k = 0; k < n; ++k) {
+    const int i = static_cast<int>(column[k]) - stripe.roi.x;  // the point's stripe index
+    const float v = out_row[k];
     std::uint8_t cut_bits = 0;
-    for (int d = 1; any_cut && d <= Profile::kCutReach; ++d) {
+    for (int d = 1; d <= Profile::kCutReach; ++d) {
       const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
-      const auto near = [&](std::size_t j) { return cut[j] && std::abs(row_px[j] - v) <= reach; };
-      if (i - d >= 0 && near(s - static_cast<std::size_t>(d))) cut_bits |= Profile::kCutBefore;
-      if (i + d < stripe.count && near(s + static_cast<std::size_t>(d)))
-        cut_bits |= Profile::kCutAfter;
+      const auto near = [&](int j) {
+        const auto sj = static_cast<std::size_t>(j);
+        return cut[sj] && std::abs(row_px[sj] - v) <= reach;
+      };
+      if (i - d >= 0 && near(i - d)) cut_bits |= Profile::kCutBefore;
+      if (i + d < stripe.count && near(i + d)) cut_bits |= Profile::kCutAfter;
     }
     out_cut[k] = cut_bits;
   }
-  profile.count = n;
   return n;
 }
 
