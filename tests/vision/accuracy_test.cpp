@@ -629,7 +629,7 @@ TEST(VGrooveRoot, AFaceEndCutByTheRoiEdgeIsNotTheRoot) {
   const Roi full = sensor.roi;
   const double root_row = render(sensor, sc).truth.seam.row;
   for (const int below : {12, 8, 6, 5, 4, 3, 2, 1, 0}) {
-    // The ROI's last row `below` rows under the root's row (negative: above it).
+    // The ROI's last row `below` rows under the root's row.
     const int last = static_cast<int>(std::lround(root_row)) + below;
     const int first = std::max(full.y, last - 127);
     sensor.roi = Roi{full.x, first, full.width, last - first + 1};
