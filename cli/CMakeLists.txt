@@ -15,7 +15,13 @@ endforeach()
 set(cli_deps seamtrack::core seamtrack::net seamtrack::vision seamtrack::firmware
     nlohmann_json::nlohmann_json CLI11::CLI11)
 if(NOT SEAMTRACK_SENSOR_ONLY)
-  list(APPEND cli_deps seamtrack::robot seamtrack::calib)
+  # seamtrack::cli_demo: cli/include/seamtrack/cli/demo_scene.hpp, header-only,
+  # what `seamtrack demo` renders for a robot scenario; its tests use it too.
+  add_library(seamtrack_cli_demo INTERFACE)
+  add_library(seamtrack::cli_demo ALIAS seamtrack_cli_demo)
+  target_include_directories(seamtrack_cli_demo INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(seamtrack_cli_demo INTERFACE seamtrack::robot seamtrack::vision)
+  list(APPEND cli_deps seamtrack::robot seamtrack::calib seamtrack::cli_demo)
 endif()
 
 seamtrack_add_executable(seamtrack SOURCES ${cli_sources} DEPS ${cli_deps})

@@ -41,6 +41,7 @@
 
 #include "command.hpp"
 #include "seamtrack/calib/delay.hpp"
+#include "seamtrack/cli/demo_scene.hpp"
 #include "seamtrack/firmware/realtime.hpp"
 #include "seamtrack/firmware/sim_pose_channel.hpp"
 #include "seamtrack/robot/procedures.hpp"
@@ -90,22 +91,6 @@ constexpr Nanos kDemoResultTimeoutNs = 200 * kNanosPerMilli;
 // UDP demo: SCHED_FIFO of the robot loop, above the daemon's threads (80, 70).
 constexpr int kRobotLoopPriority = 85;
 
-// The renderer's workpiece for a robot scenario: the joint's cross-section
-// from the scenario's own keys, so that the renderer (in process, and the
-// daemon's scenario file below) and the ground truth (robot::true_seam: the
-// V's root at depth_mm) read the same numbers.
-vision::Workpiece demo_workpiece(const robot::SimScenario& sc) {
-  vision::Workpiece w;
-  w.joint = sc.joint;
-  w.gap_mm = sc.gap_mm;
-  w.plate_thickness_mm = sc.plate_thickness_mm;
-  if (sc.joint == JointType::kVGroove) {
-    w.depth_mm = sc.depth_mm;
-    w.opening_angle_rad = sc.opening_angle_deg * std::numbers::pi / 180.0;
-  }
-  return w;
-}
-
 // The renderer + vision pipeline as the simulated camera: each ROI column is
 // rendered with the true pose at its own sample time, then processed exactly
 // as the daemon would. The ground truth comes from the exact geometry (the
@@ -114,14 +99,7 @@ class RenderCamera : public robot::SimCamera {
  public:
   RenderCamera(const SensorModel& sensor, const robot::SimScenario& sc, const Transform& T_B_S_mid)
       : sensor_(sensor), seam_(robot::true_seam(sc)) {
-    vision::Scenario vs;
-    vs.name = sc.name;
-    vs.workpiece = demo_workpiece(sc);
-    std::vector<vision::PathPiece> pieces;
-    for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
-    vs.placement.path = vision::SeamPath(sc.seam.T_B_P(), pieces);
-    vs.T_B_S = T_B_S_mid;
-    vs.options.roi = sensor.roi;
+    vision::Scenario vs = demo_scene(sc, T_B_S_mid, sensor.roi);
     vs.options.artefacts.read_noise.enabled = true;
     renderer_ = std::make_unique<vision::Renderer>(sensor, vs);
     vision::PipelineConfig pc;

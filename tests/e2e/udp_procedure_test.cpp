@@ -12,6 +12,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "e2e_support.hpp"
+
 namespace {
 
 // The paper's requirement for the laser spot (mm).
@@ -22,14 +24,6 @@ constexpr double kMinWeldedFraction = 0.9;
 // The UDP loop sees few camera errors (pose channel behind on a loaded
 // machine): at most this fraction of the triggers.
 constexpr double kMaxCameraErrorFraction = 0.05;
-
-std::filesystem::path out_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() /
-                 ("seamtrack_e2e_" + name + "_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
 
 nlohmann::json run_demo(const std::string& procedure, const std::filesystem::path& out) {
   const std::string exe = std::string(SEAMTRACK_BINARY_DIR) + "/cli/seamtrack";
@@ -48,7 +42,7 @@ nlohmann::json run_demo(const std::string& procedure, const std::filesystem::pat
 }
 
 TEST(UdpProcedure, TrackKnownKeepsTheLaserWithinTenthOfAMillimetre) {
-  const auto out = out_dir("track_known");
+  const auto out = seamtrack::test::e2e_out_dir("track_known");
   const nlohmann::json j = run_demo("track-known", out);
   ASSERT_FALSE(j.is_null());
   EXPECT_TRUE(j.at("completed").get<bool>()) << j.dump(2);

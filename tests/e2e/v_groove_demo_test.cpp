@@ -8,7 +8,6 @@
 // above the root (where the truth lay before).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -17,6 +16,8 @@
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include "e2e_support.hpp"
 
 namespace {
 
@@ -32,14 +33,6 @@ constexpr double kPerpMaxMm = 0.5;
 // At least this many per-frame points on the seam (about 120 of the ~160
 // triggers along the seam's extent measure it in the reference runs).
 constexpr std::size_t kMinPoints = 80;
-
-std::filesystem::path out_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() /
-                 ("seamtrack_e2e_" + name + "_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
 
 struct Errors {
   std::vector<double> perp_mm, along_mm;
@@ -69,7 +62,7 @@ double rms(const std::vector<double>& xs) {
 }
 
 TEST(VGrooveDemo, TheTaughtSeamIsTheRootWithinTheTeachTarget) {
-  const auto out = out_dir("v_groove");
+  const auto out = seamtrack::test::e2e_out_dir("v_groove");
   const std::string exe = std::string(SEAMTRACK_BINARY_DIR) + "/cli/seamtrack";
   const std::string scenario =
       std::string(SEAMTRACK_SOURCE_DIR) + "/robot/scenarios/teach_v_groove.yaml";

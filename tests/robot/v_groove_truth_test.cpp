@@ -9,8 +9,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <numbers>
 
+#include "seamtrack/cli/demo_scene.hpp"
 #include "seamtrack/robot/sim.hpp"
 #include "seamtrack/vision/render.hpp"
 
@@ -31,19 +31,6 @@ constexpr double kProfileHalfWidthMm = 5.0;
 
 SimScenario v_scenario() {
   return load_sim_scenario(scenario_dir() / "teach_v_groove.yaml");
-}
-
-// The renderer's workpiece for the same scenario keys (as the demo builds it).
-vision::Workpiece workpiece_of(const SimScenario& sc) {
-  vision::Workpiece w;
-  w.joint = sc.joint;
-  w.gap_mm = sc.gap_mm;
-  w.plate_thickness_mm = sc.plate_thickness_mm;
-  if (sc.joint == JointType::kVGroove) {
-    w.depth_mm = sc.depth_mm;
-    w.opening_angle_rad = sc.opening_angle_deg * std::numbers::pi / 180.0;
-  }
-  return w;
 }
 
 TEST(VGrooveTruth, TheTrueSeamIsTheRootDepthBelowThePlateSurface) {
@@ -73,7 +60,7 @@ TEST(VGrooveTruth, EveryJointsSeamPointIsTheRenderersSeamPoint) {
       SimScenario sc = v_scenario();
       sc.joint = j;
       sc.gap_mm = j == JointType::kButt || j == JointType::kVGroove ? gap : 0.0;
-      const vision::SeamFeature2 f = vision::seam_feature_W(workpiece_of(sc));
+      const vision::SeamFeature2 f = vision::seam_feature_W(cli::demo_workpiece(sc));
       const Eigen::Vector2d p = seam_point_W(sc);
       EXPECT_NEAR(p.x(), f.point_yz.x(), kGeometryTolMm) << to_string(j) << " gap " << gap;
       EXPECT_NEAR(p.y(), f.point_yz.y(), kGeometryTolMm) << to_string(j) << " gap " << gap;
@@ -89,15 +76,7 @@ TEST(VGrooveTruth, ARenderedFramesTruthIsTheRobotsTrueSeamAndTheROIHoldsTheProfi
   const TeachMotion motion(sc);
   // Half way along L1 -> L2: a static pose over the seam.
   const Transform T_B_S = motion.T_B_S(motion.duration_ns() / 2);
-  vision::Scenario vs;
-  vs.name = sc.name;
-  vs.workpiece = workpiece_of(sc);
-  std::vector<vision::PathPiece> pieces;
-  for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
-  vs.placement.path = vision::SeamPath(sc.seam.T_B_P(), pieces);
-  vs.T_B_S = T_B_S;
-  vs.options.roi = sensor.roi;
-  const vision::RenderResult r = vision::render(sensor, vs);
+  const vision::RenderResult r = vision::render(sensor, cli::demo_scene(sc, T_B_S, sensor.roi));
   ASSERT_TRUE(r.truth.seam.visible);
 
   const auto hit = find_seam_hit(

@@ -535,6 +535,21 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   }
 }
 
+// The clean V-groove of the VGrooveRoot tests: 60 deg, 2 mm deep, 3 mm
+// plates, root gap `gap_mm`, its root at kVRootS in S (facing the sensor).
+const Eigen::Vector3d kVRootS(0.0, 0.3, 1.0);
+Scenario v_groove_scene(const std::string& name, double gap_mm) {
+  Scenario sc;
+  sc.name = name;
+  sc.workpiece.joint = JointType::kVGroove;
+  sc.workpiece.gap_mm = gap_mm;
+  sc.workpiece.depth_mm = 2.0;
+  sc.workpiece.plate_thickness_mm = 3.0;
+  sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+  sc.placement.T_B_W = place_seam_T_S_W(sc.workpiece, kVRootS, 0.0);
+  return sc;
+}
+
 // The V-groove root prior rests on this (SeamWindow): the root's height
 // above the faces' intersection is a property of the seam, not of the angle
 // at which the laser line crosses it, while the gap seen along the line
@@ -552,19 +567,12 @@ TEST(VGrooveRoot, ItsHeightDoesNotChangeWithTheAngleAtWhichTheLaserCrossesIt) {
   PipelineDetail d(pipeline);
   double h0 = -1.0;
   for (const double yaw_deg : {0.0, 15.0, 30.0}) {
-    Scenario sc;
-    sc.name = "v_yaw";
-    sc.workpiece.joint = JointType::kVGroove;
-    sc.workpiece.gap_mm = kGapMm;
-    sc.workpiece.depth_mm = 2.0;
-    sc.workpiece.plate_thickness_mm = 3.0;
-    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
-    const Eigen::Vector3d root(0.0, 0.3, 1.0);
+    Scenario sc = v_groove_scene("v_yaw", kGapMm);
     Transform turn = Transform::Identity();
-    turn.translate(root);
+    turn.translate(kVRootS);
     turn.rotate(Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()));
-    turn.translate(-root);
-    sc.placement.T_B_W = turn * place_seam_T_S_W(sc.workpiece, root, 0.0);
+    turn.translate(-kVRootS);
+    sc.placement.T_B_W = turn * sc.placement.T_B_W;
     const RenderResult r = render(sensor, sc);
     const SeamMeasurement m = pipeline.process(r.image, sensor.roi, &d);
     ASSERT_EQ(m.status, SeamStatus::kOk) << "yaw " << yaw_deg;
@@ -588,14 +596,7 @@ TEST(VGrooveRoot, ASmallRootGapsRootLiesAboveTheFacesIntersection) {
   cfg.seam.joint = JointType::kVGroove;
   Pipeline pipeline(cfg);
   for (const double gap : {0.02, 0.025, 0.028}) {
-    Scenario sc;
-    sc.name = "v_small_gap";
-    sc.workpiece.joint = JointType::kVGroove;
-    sc.workpiece.gap_mm = gap;
-    sc.workpiece.depth_mm = 2.0;
-    sc.workpiece.plate_thickness_mm = 3.0;
-    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
-    sc.placement.T_B_W = place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, 0.3, 1.0), 0.0);
+    const Scenario sc = v_groove_scene("v_small_gap", gap);
     const RenderResult r = render(sensor, sc);
     const SeamMeasurement m = pipeline.process(r.image, sensor.roi);
     ASSERT_EQ(m.status, SeamStatus::kOk) << "gap " << gap;
@@ -618,14 +619,7 @@ TEST(VGrooveRoot, AFaceEndCutByTheRoiEdgeIsNotTheRoot) {
   constexpr int kClearRows = 6;  // a root this far above the last row is seen whole
   constexpr int kCutRows = 2;    // ... this close is not
   SensorModel sensor = test::default_sensor();
-  Scenario sc;
-  sc.name = "v_roi_edge";
-  sc.workpiece.joint = JointType::kVGroove;
-  sc.workpiece.gap_mm = 0.3;
-  sc.workpiece.depth_mm = 2.0;
-  sc.workpiece.plate_thickness_mm = 3.0;
-  sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
-  sc.placement.T_B_W = place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, 0.3, 1.0), 0.0);
+  const Scenario sc = v_groove_scene("v_roi_edge", 0.3);
   const Roi full = sensor.roi;
   const double root_row = render(sensor, sc).truth.seam.row;
   for (const int below : {12, 8, 6, 5, 4, 3, 2, 1, 0}) {

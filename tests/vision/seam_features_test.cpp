@@ -42,6 +42,19 @@ Built build(const std::function<std::optional<double>(double)>& z, double noise 
   return b;
 }
 
+// z(y) of a V-groove of `depth` whose faces make `half_open` with the
+// normal, with a root gap `gap` (no points there) centred on y = 0, between
+// plates at z = 0.
+std::function<std::optional<double>(double)> v_groove_z(double depth, double half_open,
+                                                        double gap) {
+  const double half_top = depth * std::tan(half_open);
+  return [=](double y) -> std::optional<double> {
+    if (std::abs(y) < gap / 2) return std::nullopt;
+    if (std::abs(y) >= half_top + gap / 2) return 0.0;
+    return depth - (std::abs(y) - gap / 2) / std::tan(half_open);
+  };
+}
+
 SeamMeasurement measure(const Built& b, JointType joint) {
   SeamParams p;
   p.joint = joint;
@@ -141,11 +154,7 @@ TEST(SeamFeatures, FilletCornerIsTheFaceIntersection) {
 TEST(SeamFeatures, VGrooveRootWidthAndRootGap) {
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0;
   const double half_top = depth * std::tan(half_open);
-  auto v = [&](double y) -> std::optional<double> {
-    if (std::abs(y) >= half_top) return 0.0;
-    return depth - std::abs(y) / std::tan(half_open);
-  };
-  const SeamMeasurement m = measure(build(v), JointType::kVGroove);
+  const SeamMeasurement m = measure(build(v_groove_z(depth, half_open, 0.0)), JointType::kVGroove);
   ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
   EXPECT_NEAR(m.p_S.y(), 0.0, kExactTolMm);
   EXPECT_NEAR(m.p_S.z(), depth, kExactTolMm);
@@ -154,11 +163,7 @@ TEST(SeamFeatures, VGrooveRootWidthAndRootGap) {
   // With a 0.4 mm root gap the faces stop at z = depth - 0.2 / tan(30 deg)... the root is the gap's
   // middle.
   const double g = 0.4;
-  auto vg = [&](double y) -> std::optional<double> {
-    if (std::abs(y) < g / 2) return std::nullopt;
-    if (std::abs(y) >= half_top + g / 2) return 0.0;
-    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
-  };
+  const auto vg = v_groove_z(depth, half_open, g);
   const SeamMeasurement mg = measure(build(vg, 0.0, 1, -6.0 + 0.0125), JointType::kVGroove);
   ASSERT_EQ(mg.status, SeamStatus::kOk) << mg.quality;
   EXPECT_NEAR(mg.p_S.y(), 0.0, kPitchMm);
@@ -174,12 +179,7 @@ TEST(SeamFeatures, AVFacesEndInTheOtherFacesRangeStillEndsTheFace) {
   constexpr int kMoved = 2;  // face a's last points put into face b's range
   constexpr double kSameRootTolMm = 0.001;
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.2;
-  const double half_top = depth * std::tan(half_open);
-  auto vg = [&](double y) -> std::optional<double> {
-    if (std::abs(y) < g / 2) return std::nullopt;
-    if (std::abs(y) >= half_top + g / 2) return 0.0;
-    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
-  };
+  const auto vg = v_groove_z(depth, half_open, g);
   const Built b = build(vg, 0.0, 1, -6.0 + 0.0125);
   const SeamMeasurement ref = measure(b, JointType::kVGroove);
   ASSERT_EQ(ref.status, SeamStatus::kOk);
@@ -370,12 +370,7 @@ TEST(SeamQuality, AGapWiderThanTheJointSpecificationIsNotOk) {
   EXPECT_NEAR(m.gap_mm, kGapMm, 2.0 * kPitchMm) << "the values stay reported";
   // The same for a V-groove's root gap.
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.5;
-  const double half_top = depth * std::tan(half_open);
-  auto vg = [&](double y) -> std::optional<double> {
-    if (std::abs(y) < g / 2) return std::nullopt;
-    if (std::abs(y) >= half_top + g / 2) return 0.0;
-    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
-  };
+  const auto vg = v_groove_z(depth, half_open, g);
   const Built v = build(vg, 0.0, 1, -6.0 + 0.0125);
   SeamParams pv;
   pv.joint = JointType::kVGroove;
@@ -865,12 +860,7 @@ TEST(SeamWindow, TheTracksRootHeightSetsTheVGroovesRootDepth) {
   // light to read (peak and width unknown) the ends are taken half a column
   // beyond them: the root 0.0075 mm too far out on each side, too high.
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.21;
-  const double half_top = depth * std::tan(half_open);
-  auto vg = [&](double y) -> std::optional<double> {
-    if (std::abs(y) < g / 2) return std::nullopt;
-    if (std::abs(y) >= half_top + g / 2) return 0.0;
-    return depth - (std::abs(y) - g / 2) / std::tan(half_open);
-  };
+  const auto vg = v_groove_z(depth, half_open, g);
   const Built b = build(vg);
   SeamParams p;
   p.joint = JointType::kVGroove;
