@@ -25,10 +25,11 @@ void Capture::link(std::size_t request, std::size_t reply,
   }
 }
 
-void Capture::check(const std::string& tshark, const std::string& pcap) const {
+void Capture::check(const std::string& tshark, const std::string& pcap,
+                    const std::string& options) const {
   write_pcap(pcap, datagrams_);
-  const nlohmann::json packets = dissect(tshark, pcap);
-  const std::vector<std::string> texts = dissect_text(tshark, pcap);
+  const nlohmann::json packets = dissect(tshark, pcap, options);
+  const std::vector<std::string> texts = dissect_text(tshark, pcap, options);
   ASSERT_EQ(packets.size(), datagrams_.size());
   ASSERT_EQ(texts.size(), datagrams_.size());
   for (std::size_t i = 0; i < datagrams_.size(); ++i) {
@@ -76,6 +77,35 @@ Expected expected_header_prefix(const net::Header& h, std::size_t n) {
       {"seamtrack.payload_len", 12}, {"seamtrack.seq", 16}};
   for (const auto& [name, end] : ends) {
     if (n >= end) e[name] = all[name];
+  }
+  return e;
+}
+
+Expectation malformed_datagram(const std::string& what, const std::vector<std::uint8_t>& b,
+                               const std::string& drop) {
+  Expectation e;
+  e.what = what;
+  e.drop = drop;
+  e.malformed = true;
+  const auto le16 = [&b](std::size_t i) {
+    return static_cast<std::uint16_t>(b[i] | (b[i + 1] << 8));
+  };
+  net::Header h;
+  if (b.size() > 4) h.version_major = b[4];
+  if (b.size() > 5) h.version_minor = b[5];
+  if (b.size() > 6) h.type = b[6];
+  if (b.size() > 7) h.flags = b[7];
+  if (b.size() >= 12) {
+    h.header_len = le16(8);
+    h.payload_len = le16(10);
+  }
+  if (b.size() >= 16) h.seq = static_cast<std::uint32_t>(le16(12) | (le16(14) << 16));
+  if (b.size() >= 4 && b[0] == 'S' && b[1] == 'T' && b[2] == 'R' && b[3] == 'K') {
+    e.fields = expected_header_prefix(h, b.size());
+    if (b.size() > net::kHeaderSize) e.fields["seamtrack.payload"] = bytes_text(b, 16, b.size());
+  } else {
+    e.fields = {{"seamtrack", ""}, {"seamtrack.magic", bytes_text(b, 0, 4)}};
+    if (b.size() > 4) e.fields["seamtrack.payload"] = bytes_text(b, 4, b.size());
   }
   return e;
 }

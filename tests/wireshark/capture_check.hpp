@@ -34,8 +34,10 @@ class Capture {
   // Links a reply to its request: the tracking fields both must show (the
   // round trip on the wire for a RESULT, with its t_tx - t_rx).
   void link(std::size_t request, std::size_t reply, std::optional<std::int64_t> rx_to_tx_ns);
-  // Writes `pcap`, dissects it and checks every packet (GoogleTest EXPECTs).
-  void check(const std::string& tshark, const std::string& pcap) const;
+  // Writes `pcap`, dissects it (with tshark's `options`, e.g. "-o
+  // seamtrack.sensor_port:N") and checks every packet (GoogleTest EXPECTs).
+  void check(const std::string& tshark, const std::string& pcap,
+             const std::string& options = "") const;
   std::size_t size() const { return datagrams_.size(); }
 
  private:
@@ -49,6 +51,12 @@ std::string bytes_text(const std::vector<std::uint8_t>& b, std::size_t from, std
 // Header fields of a datagram whose magic is right, as far as its bytes go
 // (a datagram shorter than the header shows the fields it has).
 Expected expected_header_prefix(const net::Header& h, std::size_t datagram_size);
+
+// What a malformed datagram shows: with the magic, its header fields as far
+// as its bytes go and the rest as payload bytes; without it, the four bytes
+// that are not the magic and the rest as bytes. Never a decoded value.
+Expectation malformed_datagram(const std::string& what, const std::vector<std::uint8_t>& b,
+                               const std::string& drop);
 
 // The expected fields of a valid message.
 template <class Msg>

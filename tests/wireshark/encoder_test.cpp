@@ -257,30 +257,7 @@ TEST(Dissector, EveryFieldOfEveryMessageFromNetsEncoder) {
   // header and its payload as bytes, never a decoded value.
   const auto malformed = [&](const std::string& what, const std::vector<std::uint8_t>& b,
                              const std::string& drop, std::uint16_t port = kSensorPort) {
-    Expectation e;
-    e.what = what;
-    e.drop = drop;
-    e.malformed = true;
-    net::Header h;
-    h.type = b.size() > 6 ? b[6] : 0;
-    h.flags = b.size() > 7 ? b[7] : 0;
-    h.version_major = b.size() > 4 ? b[4] : 0;
-    h.version_minor = b.size() > 5 ? b[5] : 0;
-    if (b.size() >= 12) {
-      h.header_len = static_cast<std::uint16_t>(b[8] | (b[9] << 8));
-      h.payload_len = static_cast<std::uint16_t>(b[10] | (b[11] << 8));
-    }
-    if (b.size() >= 16)
-      h.seq = static_cast<std::uint32_t>(b[12] | (b[13] << 8) | (b[14] << 16) | (b[15] << 24));
-    if (b.size() >= 4 && b[0] == 'S' && b[1] == 'T' && b[2] == 'R' && b[3] == 'K') {
-      e.fields = expected_header_prefix(h, b.size());
-      if (b.size() > net::kHeaderSize) e.fields["seamtrack.payload"] = bytes_text(b, 16, b.size());
-    } else {
-      e.fields = {{"seamtrack", ""},
-                  {"seamtrack.magic", bytes_text(b, 0, 4)},
-                  {"seamtrack.payload", bytes_text(b, 4, b.size())}};
-    }
-    cap.add(to_sensor(step(1'000'000), b, port), e);
+    cap.add(to_sensor(step(1'000'000), b, port), malformed_datagram(what, b, drop));
   };
   const std::vector<std::uint8_t> good = encoded(13u, trig);
   {

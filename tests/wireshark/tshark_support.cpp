@@ -186,10 +186,11 @@ bool in_ci() {
   return ci != nullptr && std::string(ci) == "true";
 }
 
-nlohmann::json dissect(const std::string& tshark, const std::string& pcap) {
+nlohmann::json dissect(const std::string& tshark, const std::string& pcap,
+                       const std::string& options) {
   std::string err;
   const std::string out =
-      run(tshark_command(tshark, pcap) + " -T json -x --no-duplicate-keys", &err);
+      run(tshark_command(tshark, pcap) + " " + options + " -T json -x --no-duplicate-keys", &err);
   auto j = nlohmann::json::parse(out, nullptr, false);
   if (j.is_discarded() || !j.is_array()) {
     throw std::runtime_error("tshark printed no JSON array: " + out.substr(0, 400) + err);
@@ -198,9 +199,11 @@ nlohmann::json dissect(const std::string& tshark, const std::string& pcap) {
   return j;
 }
 
-std::vector<std::string> dissect_text(const std::string& tshark, const std::string& pcap) {
+std::vector<std::string> dissect_text(const std::string& tshark, const std::string& pcap,
+                                      const std::string& options) {
   std::string err;
-  const std::string out = run(tshark_command(tshark, pcap) + " -V -O seamtrack", &err);
+  const std::string out =
+      run(tshark_command(tshark, pcap) + " " + options + " -V -O seamtrack", &err);
   std::vector<std::string> packets;
   std::stringstream lines(out);
   std::string line;

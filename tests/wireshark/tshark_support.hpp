@@ -40,10 +40,12 @@ bool in_ci();
 // tshark -X lua_script:<the dissector> -r <pcap> -2 -T json: the array of
 // packets. Throws std::runtime_error when tshark fails or prints no JSON
 // (its stderr is in the message).
-nlohmann::json dissect(const std::string& tshark, const std::string& pcap);
+nlohmann::json dissect(const std::string& tshark, const std::string& pcap,
+                       const std::string& options = "");
 // The same capture as tshark's text tree of the seamtrack layer (-V -O
 // seamtrack), one string per packet: for checking the names shown.
-std::vector<std::string> dissect_text(const std::string& tshark, const std::string& pcap);
+std::vector<std::string> dissect_text(const std::string& tshark, const std::string& pcap,
+                                      const std::string& options = "");
 
 // Every field of one packet's seamtrack layer, by abbreviation (seamtrack.*,
 // and the expert info's _ws.* fields), in tree order; a name that occurs more
