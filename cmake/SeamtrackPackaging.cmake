@@ -9,6 +9,8 @@
 #   /usr/share/seamtrack/sensor.yaml        the default sensor model
 #   /usr/share/seamtrack/examples/seamtrackd.yaml  the annotated example
 #   /usr/share/doc/seamtrack-sensor/        firmware README, PROTOCOL.md
+#   /usr/lib/<multiarch>/wireshark/plugins/seamtrack.lua
+#                                           the Wireshark dissector (net/wireshark/)
 #
 # postinst makes the system user `seamtrack` that the unit runs as
 # (User=seamtrack; the config is 0644: it holds no secrets); the daemon is NOT enabled or
@@ -36,6 +38,16 @@ set(seamtrack_deploy_dir ${PROJECT_SOURCE_DIR}/firmware/deploy)
 # firmware's example with `sensor_model:` pointing at the packaged model.
 set(seamtrack_model_path /usr/share/seamtrack/sensor.yaml)
 install(FILES ${PROJECT_SOURCE_DIR}/testdata/sensor.yaml DESTINATION share/seamtrack COMPONENT sensor)
+# The Wireshark dissector, in the folder Debian's wireshark-common loads Lua
+# plugins from (`tshark -G folders`: "Global Lua Plugins",
+# /usr/lib/x86_64-linux-gnu/wireshark/plugins on bookworm amd64).
+if(CMAKE_LIBRARY_ARCHITECTURE)
+  set(seamtrack_wireshark_plugins lib/${CMAKE_LIBRARY_ARCHITECTURE}/wireshark/plugins)
+else()
+  set(seamtrack_wireshark_plugins lib/wireshark/plugins)
+endif()
+install(FILES ${PROJECT_SOURCE_DIR}/net/wireshark/seamtrack.lua
+        DESTINATION ${seamtrack_wireshark_plugins} COMPONENT sensor)
 set(seamtrack_example_config ${seamtrack_deploy_dir}/seamtrackd.yaml)
 set(seamtrack_conffiles "")
 if(EXISTS ${seamtrack_example_config})

@@ -39,6 +39,7 @@ native=(
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libaravis-dev libusb-1.0-0-dev
   iproute2 procps
+  tshark
 )
 # Libraries the sensor-side code (core, net, vision, firmware, the cli) links,
 # for arm64, into the sysroot. libopencv-dev, not only the -core/-imgproc/...

@@ -59,6 +59,7 @@ dpkg-deb --contents "$deb" | awk '{print $NF}' | sed 's|^\./|/|' >"$work/content
 for path in /usr/bin/seamtrackd /usr/bin/seamtrack /etc/seamtrack/seamtrackd.yaml \
             /usr/share/seamtrack/sensor.yaml /usr/share/seamtrack/examples/seamtrackd.yaml \
             /usr/share/doc/seamtrack-sensor/README.md /usr/share/doc/seamtrack-sensor/PROTOCOL.md \
+            /usr/lib/x86_64-linux-gnu/wireshark/plugins/seamtrack.lua \
             /lib/systemd/system/seamtrackd.service; do
   grep -qx "$path" "$work/contents" || fail "the package does not hold $path"
 done

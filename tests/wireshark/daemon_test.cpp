@@ -212,7 +212,8 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
     f << "sensor_model: " << SEAMTRACK_SOURCE_DIR << "/testdata/sensor.yaml\n"
       << "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
       << "realtime: {policy: off}\n"
-      << "camera: {backend: sim, sim: {pace: real, start_latency_us: " << kStartLatencyUs
+      << "camera: {backend: sim, roi: {x: 0, y: 112, width: 512, height: 32}, exposure_us: 100,\n"
+      << "         sim: {pace: real, start_latency_us: " << kStartLatencyUs
       << ", start_jitter_us: 0}}\n";
   }
   Seamtrackd daemon(config);
@@ -240,9 +241,10 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
 
   // CONFIG applied, CONFIG refused
   net::Config cfg;
-  cfg.mask = net::kConfigJoint;
-  cfg.joint = 1;  // lap
-  const std::size_t f_c1 = robot.send(102u, cfg, "CONFIG joint lap");
+  cfg.mask = net::kConfigJoint | net::kConfigStripeMethod;
+  cfg.joint = 0;          // butt: the sim camera's scene
+  cfg.stripe_method = 2;  // gaussian
+  const std::size_t f_c1 = robot.send(102u, cfg, "CONFIG joint butt, gaussian");
   const std::size_t f_a1 = robot.receive();
   ASSERT_NE(f_a1, 0u) << "no CONFIG_ACK";
   EXPECT_EQ(robot.last_ack.status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied));
@@ -276,7 +278,9 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
   }
   ASSERT_EQ(result_frame.size(), 2u);
   EXPECT_EQ(results[2].status, static_cast<std::uint8_t>(net::ResultStatus::kBusy));
-  EXPECT_NE(results[1].status, static_cast<std::uint8_t>(net::ResultStatus::kBusy));
+  // ok: the sim camera's butt seam is found, so the measurement's fields and
+  // t_seam are on the wire
+  EXPECT_EQ(results[1].status, static_cast<std::uint8_t>(net::ResultStatus::kOk));
   cap.link(f_t1, result_frame[1], results[1].t_tx_ns - results[1].t_rx_ns);
   cap.link(f_t2, result_frame[2], results[2].t_tx_ns - results[2].t_rx_ns);
 
