@@ -448,15 +448,21 @@ local checks = {
   { "drop_unknown_type", function(h)
     if h.type ~= nil and TYPE_NAMES[h.type] == nil then return "type " .. h.type end
   end },
+  -- the table's row of drop_bad_length is three entries, as above
   { "drop_bad_length", function(h)
-    if h.header_len == nil or h.payload_len == nil then return nil end
-    if h.header_len < HEADER_SIZE then return "header_len " .. h.header_len .. " < 16" end
-    if h.len > h.header_len + h.payload_len then
+    if h.header_len ~= nil and h.header_len < HEADER_SIZE then
+      return "header_len " .. h.header_len .. " < 16"
+    end
+  end },
+  { "drop_bad_length", function(h)
+    if h.header_len ~= nil and h.payload_len ~= nil and h.len > h.header_len + h.payload_len then
       return string.format("%d trailing bytes after the payload",
         h.len - h.header_len - h.payload_len)
     end
-    local need = WIRE_SIZE[h.type]
-    if need ~= nil and h.payload_len < need then
+  end },
+  { "drop_bad_length", function(h)
+    local need = h.type ~= nil and WIRE_SIZE[h.type] or nil
+    if need ~= nil and h.payload_len ~= nil and h.payload_len < need then
       return string.format("payload_len %d < %d of the 1.0 %s", h.payload_len, need,
         TYPE_NAMES[h.type])
     end
@@ -633,16 +639,22 @@ local function dissect(tvb, pinfo, root)
   local usable = failed == nil or other_major
   if usable and h.seq ~= nil then
     if first_pass then
-      if (REQUEST_TYPES[type_id] and not other_major) or other_major then
+      -- requests: the robot -> sensor types, and any datagram of another
+      -- major version but a VERSION_REFUSED (answered with VERSION_REFUSED)
+      if (REQUEST_TYPES[type_id] and not other_major) or (other_major and type_id ~= 9) then
         if not other_major then sensors[h.dst] = true end
         local key = src .. ">" .. h.dst .. "|" .. (other_major and "v" or "") ..
             tostring(type_id) .. "|" .. h.seq
         requests[key] = { frame = pinfo.number, time = capture_ns(pinfo) }
       end
-      local answers = ANSWERS[type_id]
+      local answers = not other_major and ANSWERS[type_id] or nil
       local prefix = ""
       if type_id == 9 and values ~= nil then
-        answers, prefix = values.received_type, "v"
+        -- the refused datagram: of another major version than 1 (a 1.x
+        -- sensor's answer), or a 1.x request refused by a sensor of another
+        -- major version
+        answers = values.received_type
+        prefix = values.received_major ~= VERSION_MAJOR and "v" or ""
       end
       if answers ~= nil and not REQUEST_TYPES[type_id] then
         if not other_major then sensors[src] = true end

@@ -231,6 +231,34 @@ TEST(Dissector, EveryFieldOfEveryMessageFromNetsEncoder) {
     cap.link(f_v2, f_vr, std::nullopt);
   }
 
+  // A sensor of major version 2 refusing a 1.0 HELLO: its VERSION_REFUSED
+  // (type and layout frozen across major versions) is decoded and linked.
+  {
+    const std::size_t f_h = cap.add(to_sensor(step(1'000'000), encoded(0x12345678u, hello)),
+                                    valid_message("HELLO to a 2.x sensor", 0x12345678u, hello));
+    net::VersionRefused vr;
+    vr.received_major = 1;
+    vr.received_minor = 0;
+    vr.received_type = 7;
+    vr.sensor_major = 2;
+    vr.sensor_minor = 4;
+    std::vector<std::uint8_t> b = encoded(0x12345678u, vr);
+    b[4] = 2;
+    b[5] = 4;
+    Expectation e;
+    e.what = "VERSION_REFUSED of a 2.4 sensor";
+    e.fields = expected_payload(vr);
+    e.fields.merge(Expected{{"seamtrack", ""},
+                            {"seamtrack.magic", bytes_text(b, 0, 4)},
+                            {"seamtrack.version_major", "2"},
+                            {"seamtrack.version_minor", "4"},
+                            {"seamtrack.other_major.type", "9"},
+                            {"seamtrack.seq", std::to_string(0x12345678u)}});
+    e.drop = "drop_bad_major";
+    const std::size_t f_vr = cap.add(to_robot(step(25'000), b), e);
+    cap.link(f_h, f_vr, std::nullopt);
+  }
+
   // A newer minor version: a longer header and payload are read by their
   // 1.0 prefix, the rest shown as bytes; not an error.
   {
