@@ -615,6 +615,8 @@ local function dissect(tvb, pinfo, root)
     -- VERSION_REFUSED keeps its type and layout in every major version
     local _
     _, values = add_payload(tree, tvb, h, 9)
+  elseif h.magic == nil and h.captured > 0 then
+    tree:add(F["seamtrack.payload"], tvb(0))
   elseif h.magic ~= MAGIC and h.captured > 4 then
     tree:add(F["seamtrack.payload"], tvb(4))
   elseif h.captured > HEADER_SIZE then

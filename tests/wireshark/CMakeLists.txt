@@ -5,6 +5,7 @@
 seamtrack_add_test(wireshark_tests
   LABELS wireshark
   SOURCES tshark_support.cpp capture_check.cpp encoder_test.cpp daemon_test.cpp
+          mutation_test.cpp
   DEPS seamtrack::net nlohmann_json::nlohmann_json)
 add_dependencies(wireshark_tests seamtrackd)
 # As in tests/firmware: a cross build starts the daemon through the emulator.

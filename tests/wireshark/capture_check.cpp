@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <set>
 
 namespace seamtrack::wireshark::test {
 
@@ -38,16 +39,34 @@ void Capture::check(const std::string& tshark, const std::string& pcap,
     const FieldList found = seamtrack_fields(packets[i]);
     ASSERT_FALSE(found.empty()) << what << ": not dissected as seamtrack";
     Expected expected = e.fields;
+    // the expert infos: the drop reason, the note of a reply without request
+    std::multiset<std::string> groups;
     if (e.drop) {
       expected["seamtrack." + *e.drop] = "";
-      EXPECT_EQ(single(found, "_ws.expert.group"), e.malformed ? kGroupMalformed : kGroupProtocol)
-          << what;
-      EXPECT_EQ(found.count("_ws.expert.message"), 1u) << what;
-    } else {
-      EXPECT_EQ(found.count("_ws.expert.message"), 0u)
-          << what << ": unexpected expert info: " << found.find("_ws.expert.message")->second;
+      EXPECT_EQ(found.count("seamtrack." + *e.drop), 1u) << what << ": no expert info " << *e.drop;
+      groups.insert(e.malformed ? kGroupMalformed : kGroupProtocol);
     }
+    if (e.no_request) {
+      expected["seamtrack.no_request"] = "";
+      EXPECT_EQ(found.count("seamtrack.no_request"), 1u) << what << ": no note no_request";
+      groups.insert(kGroupSequence);
+    }
+    std::multiset<std::string> found_groups;
+    for (auto [it, end] = found.equal_range("_ws.expert.group"); it != end; ++it) {
+      found_groups.insert(it->second);
+    }
+    EXPECT_EQ(found_groups, groups) << what << ": expert info groups";
+    EXPECT_EQ(found.count("_ws.expert.message"), groups.size()) << what << ": expert infos";
     EXPECT_EQ(found.count("_ws.malformed"), e.malformed ? 1u : 0u) << what << ": malformed?";
+    if (!e.check_fields) {
+      // only the verdict: no other drop_* expert info
+      for (const auto& [name, value] : found) {
+        if (name.rfind("seamtrack.drop_", 0) == 0 && expected.count(name) == 0) {
+          ADD_FAILURE() << what << ": expert info " << name << " not expected";
+        }
+      }
+      continue;
+    }
     expect_fields(found, expected, {"seamtrack"}, what);
     for (const std::string& line : e.names) {
       EXPECT_NE(texts[i].find(line), std::string::npos)
@@ -81,6 +100,12 @@ Expected expected_header_prefix(const net::Header& h, std::size_t n) {
   return e;
 }
 
+void drop_generated_result_fields(Expected& e) {
+  for (const char* g : {"rx_to_tx_ns", "rx_to_tx_ns.duration", "t_start_ns", "t_seam_ns"}) {
+    e.erase(std::string("seamtrack.result.") + g);
+  }
+}
+
 Expectation malformed_datagram(const std::string& what, const std::vector<std::uint8_t>& b,
                                const std::string& drop) {
   Expectation e;
@@ -104,8 +129,10 @@ Expectation malformed_datagram(const std::string& what, const std::vector<std::u
     e.fields = expected_header_prefix(h, b.size());
     if (b.size() > net::kHeaderSize) e.fields["seamtrack.payload"] = bytes_text(b, 16, b.size());
   } else {
-    e.fields = {{"seamtrack", ""}, {"seamtrack.magic", bytes_text(b, 0, 4)}};
+    e.fields = {{"seamtrack", ""}};
+    if (b.size() >= 4) e.fields["seamtrack.magic"] = bytes_text(b, 0, 4);
     if (b.size() > 4) e.fields["seamtrack.payload"] = bytes_text(b, 4, b.size());
+    if (!b.empty() && b.size() < 4) e.fields["seamtrack.payload"] = bytes_text(b, 0, b.size());
   }
   return e;
 }

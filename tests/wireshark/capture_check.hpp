@@ -14,6 +14,7 @@ namespace seamtrack::wireshark::test {
 // Expert info groups as tshark's JSON prints them (epan/proto.h PI_*).
 inline const std::string kGroupMalformed = "117440512";  // PI_MALFORMED 0x07000000
 inline const std::string kGroupProtocol = "150994944";   // PI_PROTOCOL 0x09000000
+inline const std::string kGroupSequence = "33554432";    // PI_SEQUENCE 0x02000000
 
 struct Expectation {
   std::string what;                 // names the packet in failure messages
@@ -23,6 +24,8 @@ struct Expectation {
   bool malformed = false;           // shown as malformed (_ws.malformed)
   std::size_t reply_to = 0;         // frame number of the request this replies to (1-based)
   std::size_t replied_by = 0;       // frame number of its reply
+  bool no_request = false;          // a reply whose request is not in the capture (a note)
+  bool check_fields = true;         // false: only the verdict (expert info, malformed) is checked
 };
 
 class Capture {
@@ -57,6 +60,9 @@ Expected expected_header_prefix(const net::Header& h, std::size_t datagram_size)
 // that are not the magic and the rest as bytes. Never a decoded value.
 Expectation malformed_datagram(const std::string& what, const std::vector<std::uint8_t>& b,
                                const std::string& drop);
+
+// Removes the fields the dissector generates for a valid RESULT only.
+void drop_generated_result_fields(Expected& e);
 
 // The expected fields of a valid message.
 template <class Msg>

@@ -332,9 +332,7 @@ TEST(Dissector, EveryFieldOfEveryMessageFromNetsEncoder) {
     net::Result r = a_result(net::ResultStatus::kOk);
     r.status = 5;
     Expectation e = valid_message("RESULT status 5", 14u, r);
-    for (const char* g : {"rx_to_tx_ns", "rx_to_tx_ns.duration", "t_start_ns", "t_seam_ns"}) {
-      e.fields.erase(std::string("seamtrack.result.") + g);
-    }
+    drop_generated_result_fields(e.fields);
     e.names = {"status: Unknown (5)"};
     e.drop = "drop_bad_field";
     e.malformed = true;

@@ -114,9 +114,19 @@ const std::vector<std::pair<std::string, std::uint32_t>> kConfigBits = {
     {"stripe_method", net::kConfigStripeMethod},
     {"unknown", ~net::kConfigKnownMask}};
 
+// A char[N] field as Wireshark shows an ASCII string: up to the first NUL, a
+// byte that is not ASCII as U+FFFD (the replacement character, in UTF-8).
 template <std::size_t N>
 std::string text_of(const std::array<char, N>& a) {
-  return std::string(net::get_text(a));
+  std::string s;
+  for (char c : net::get_text(a)) {
+    if (static_cast<unsigned char>(c) < 0x80) {
+      s += c;
+    } else {
+      s += "\xEF\xBF\xBD";
+    }
+  }
+  return s;
 }
 
 std::string named(const std::string& label, std::string_view name, unsigned v) {
