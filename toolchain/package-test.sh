@@ -88,6 +88,10 @@ getent passwd seamtrack >/dev/null || fail "postinst made no user 'seamtrack'"
 for path in /usr/bin/seamtrackd /usr/bin/seamtrack; do [ -x "$path" ] || fail "$path not installed"; done
 /usr/bin/seamtrack sensor check /usr/share/seamtrack/sensor.yaml >/dev/null ||
   fail "the packaged sensor model does not pass 'seamtrack sensor check'"
+if command -v tshark >/dev/null; then
+  tshark -G plugins 2>/dev/null | grep -q "/wireshark/plugins/seamtrack.lua" ||
+    fail "tshark does not load the packaged dissector (tshark -G plugins)"
+fi
 if [ -d /run/systemd/system ] && systemctl --quiet is-active seamtrackd.service; then
   fail "installing started the daemon (it must wait for the integrator)"
 fi
@@ -174,7 +178,8 @@ if [ "${SEAMTRACK_KEEP_INSTALLED:-0}" = 1 ]; then
 else
   echo "== remove"
   dpkg --purge "$pkg" >/dev/null || fail "dpkg --purge $pkg"
-  for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack /usr/share/doc/seamtrack-sensor; do
+  for path in /usr/bin/seamtrackd /usr/bin/seamtrack "$unit" /etc/seamtrack /usr/share/seamtrack /usr/share/doc/seamtrack-sensor \
+              /usr/lib/x86_64-linux-gnu/wireshark/plugins/seamtrack.lua; do
     [ ! -e "$path" ] || fail "$path is still there after purge"
   done
 fi

@@ -15,9 +15,11 @@
 -- Validation: a datagram is checked like the sensor checks it (PROTOCOL.md
 -- "Validation", table `checks` below, in the table's order; the first failure
 -- decides) and the failure is shown as expert info named after the sensor's
--- counter (seamtrack.drop_truncated, ...). A malformed datagram is never
--- decoded past its header: its payload is shown as bytes, and the expert info
--- is in the "Malformed" group.
+-- counter (seamtrack.drop_truncated, ...). A malformed datagram (expert
+-- info in the "Malformed" group) is not decoded past its header: its payload
+-- is shown as bytes; one with a field out of range is decoded, the value
+-- shown as it is, without a name. A datagram without the magic shows no
+-- header field at all.
 --
 -- Request/response tracking (same UDP conversation, same seq): TRIGGER and
 -- RESULT, CONFIG and CONFIG_ACK, STATUS_REQUEST and STATUS_REPLY, HELLO and
@@ -687,16 +689,15 @@ local function dissect(tvb, pinfo, root)
 
   -- generated RESULT fields: sensor-clock times from the offsets
   if type_id == 2 and values ~= nil and (failed == nil or failed == "drop_wrong_direction") then
-    local sub = tree
     local rx_to_tx = values.t_tx_ns - values.t_rx_ns
     tree:add(F["seamtrack.result.rx_to_tx_ns"], rx_to_tx):set_generated()
     tree:add(F["seamtrack.result.rx_to_tx_ns.duration"], ns_to_nstime(rx_to_tx)):set_generated()
     if values.frame ~= UInt64(0) then
-      sub:add(F["seamtrack.result.t_start_ns"], values.t_rx_ns + values.start_offset_ns)
+      tree:add(F["seamtrack.result.t_start_ns"], values.t_rx_ns + values.start_offset_ns)
           :set_generated()
     end
     if values.status == 0 then
-      sub:add(F["seamtrack.result.t_seam_ns"], values.t_rx_ns + values.seam_offset_ns)
+      tree:add(F["seamtrack.result.t_seam_ns"], values.t_rx_ns + values.seam_offset_ns)
           :set_generated()
     end
     if state.response_time ~= nil then

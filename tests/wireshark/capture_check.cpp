@@ -74,6 +74,11 @@ void Capture::check(const std::string& tshark, const std::string& pcap,
           << texts[i];
     }
   }
+  if (::testing::Test::HasFailure()) {
+    std::printf("the capture is kept: %s\n", pcap.c_str());
+  } else {
+    std::remove(pcap.c_str());
+  }
 }
 
 std::string bytes_text(const std::vector<std::uint8_t>& b, std::size_t from, std::size_t to) {

@@ -206,7 +206,7 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
       FAIL() << "tshark is not installed (CI=true): toolchain/install-deps.sh installs it";
     GTEST_SKIP() << "tshark is not installed (apt-get install tshark); skipped outside CI";
   }
-  const std::string config = ::testing::TempDir() + "/seamtrackd_wireshark.yaml";
+  const std::string config = temp_path("seamtrackd.yaml");
   {
     std::ofstream f(config);
     f << "sensor_model: " << SEAMTRACK_SOURCE_DIR << "/testdata/sensor.yaml\n"
@@ -217,6 +217,7 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
       << ", start_jitter_us: 0}}\n";
   }
   Seamtrackd daemon(config);
+  std::remove(config.c_str());  // read at the start
   ASSERT_NE(daemon.port(), 0) << "seamtrackd did not say where it listens: " << daemon.first_line();
   Capture cap;
   Robot robot(daemon.port(), &cap);
@@ -349,7 +350,7 @@ TEST(Dissector, RealExchangeWithSeamtrackdOnLoopback) {
                                    << ", the dissector names it " << dropped[name] << " times";
   }
 
-  cap.check(*tshark, ::testing::TempDir() + "/seamtrack_daemon.pcap",
+  cap.check(*tshark, temp_path("daemon.pcap"),
             "-o seamtrack.sensor_port:" + std::to_string(daemon.port()));
 }
 

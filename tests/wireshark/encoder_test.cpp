@@ -345,7 +345,7 @@ TEST(Dissector, EveryFieldOfEveryMessageFromNetsEncoder) {
     e.drop = "drop_wrong_direction";
     cap.add(to_sensor(step(1'000'000), encoded(15u, r)), e);
   }
-  cap.check(*tshark, ::testing::TempDir() + "/seamtrack_encoder.pcap");
+  cap.check(*tshark, temp_path("encoder.pcap"));
 }
 
 }  // namespace

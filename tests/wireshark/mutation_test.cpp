@@ -200,7 +200,7 @@ TEST(Dissector, VerdictAndFieldsAgreeWithNetOnMutatedDatagrams) {
   }
   // Decode As on the port: datagrams without the magic are dissected too.
   cap.check(
-      *tshark, ::testing::TempDir() + "/seamtrack_mutations.pcap",
+      *tshark, temp_path("mutations.pcap"),
       "-o seamtrack.sensor_port:0 -d udp.port==" + std::to_string(kDecodeAsPort) + ",seamtrack");
 }
 

@@ -45,7 +45,7 @@ std::string dissector_path() {
 
 // Runs a shell command; its stdout, and its stderr in *err.
 std::string run(const std::string& cmd, std::string* err) {
-  const std::string err_file = ::testing::TempDir() + "/tshark_stderr.txt";
+  const std::string err_file = temp_path("tshark_stderr.txt");
   FILE* p = popen((cmd + " 2>" + shell_quote(err_file)).c_str(), "r");
   if (p == nullptr) throw std::runtime_error("popen failed: " + cmd);
   std::string out;
@@ -57,6 +57,8 @@ std::string run(const std::string& cmd, std::string* err) {
   std::stringstream ss;
   ss << e.rdbuf();
   *err = ss.str();
+  e.close();
+  std::remove(err_file.c_str());
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
     throw std::runtime_error("'" + cmd + "' failed (status " + std::to_string(status) +
                              "): " + *err);
@@ -178,6 +180,10 @@ void write_pcap(const std::string& path, const std::vector<Datagram>& datagrams)
   std::ofstream out(path, std::ios::binary);
   out.write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
   if (!out) throw std::runtime_error("cannot write " + path);
+}
+
+std::string temp_path(const std::string& name) {
+  return ::testing::TempDir() + "/seamtrack_wireshark_" + std::to_string(getpid()) + "_" + name;
 }
 
 std::optional<std::string> find_tshark() {

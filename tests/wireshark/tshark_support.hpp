@@ -31,6 +31,10 @@ struct Datagram {
 // packet with a UDP datagram). Throws std::runtime_error on I/O failure.
 void write_pcap(const std::string& path, const std::vector<Datagram>& datagrams);
 
+// A file of this test process in the temporary folder (its name holds the
+// process id: ctest -j and other build trees run these tests at once).
+std::string temp_path(const std::string& name);
+
 // The path of tshark, or nothing when it is not installed.
 std::optional<std::string> find_tshark();
 // True when the environment says this is CI (CI=true), where a missing
