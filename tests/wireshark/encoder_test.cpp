@@ -184,6 +184,22 @@ TEST(Dissector, EveryFieldOfEveryMessageFromNetsEncoder) {
   const std::size_t f_ok =
       cap.add(to_robot(step(812'345), encoded(9u, ok)), valid_message("RESULT ok", 9u, ok));
   cap.link(f_trig, f_ok, ok.t_tx_ns - ok.t_rx_ns);
+  // Units and durations as shown (the labels are the dissector's).
+  cap.at(f_ok).names.insert(
+      cap.at(f_ok).names.end(),
+      {"t_rx (sensor clock, trigger received): 5000000001000 ns",
+       "[t_rx (sensor clock, trigger received) as a duration: "
+       "5000.000001000 seconds]",
+       "start offset (t_start - t_rx): 45678 ns", "p_S x [mm]: 0.125",
+       "alpha [rad]: -0.785398163397448", "column [px]: 255.5", "roi_width: 480 px",
+       "Header length: 16 bytes", "Payload length: 144 bytes"});
+  cap.at(f_srep).names.insert(
+      cap.at(f_srep).names.end(),
+      {"[3] results_ok: 1051", "[25] queue_overflow: 1425", "[31] unused slot: 1527",
+       "latency_window: 1024 frames", "uptime: 86400000000123 ns"});
+  cap.at(f_caps).names.insert(cap.at(f_caps).names.end(),
+                              {"max trigger rate: 2285 Hz", "image_width: 512 px",
+                               "joint_mask: 0x0d", "sensor_id: sensor-0042 cell 7"});
   net::Trigger trig2;
   trig2.t_send_ns = 42;
   const std::size_t f_trig2 = cap.add(to_sensor(step(100'000), encoded(10u, trig2)),
