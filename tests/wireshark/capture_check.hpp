@@ -19,7 +19,7 @@ inline const std::string kGroupSequence = "33554432";    // PI_SEQUENCE 0x020000
 struct Expectation {
   std::string what;                 // names the packet in failure messages
   Expected fields;                  // every seamtrack field the packet must show, and only those
-  std::vector<std::string> names;   // lines of the text tree (enum names)
+  std::vector<std::string> names;   // lines of the text tree (enum names, units)
   std::optional<std::string> drop;  // the expert info's counter name, e.g. "drop_truncated"
   bool malformed = false;           // shown as malformed (_ws.malformed)
   std::size_t reply_to = 0;         // frame number of the request this replies to (1-based)
