@@ -2,5 +2,5 @@
 # and with rolling readout) on one core: `taskset -c 0 build/<dir>/bench/render_bench`.
 seamtrack_add_executable(render_bench
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/render_bench.cpp
-  DEPS seamtrack::vision seamtrack::core benchmark::benchmark)
+  DEPS seamtrack::sim seamtrack::core benchmark::benchmark)
 target_compile_definitions(render_bench PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

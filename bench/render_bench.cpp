@@ -6,7 +6,7 @@
 #include <cmath>
 
 #include "seamtrack/core/sensor_model.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace {
 

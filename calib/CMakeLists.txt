@@ -4,4 +4,4 @@ file(GLOB calib_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 seamtrack_add_library(calib
   SOURCES ${calib_sources}
   PUBLIC_DEPS seamtrack::core seamtrack::vision seamtrack::robot
-  PRIVATE_DEPS Ceres::ceres opencv_calib3d)
+  PRIVATE_DEPS seamtrack::sim Ceres::ceres opencv_calib3d)

@@ -12,7 +12,7 @@ foreach(file IN LISTS cli_commands)
   list(APPEND cli_sources ${file})
 endforeach()
 
-set(cli_deps seamtrack::core seamtrack::net seamtrack::vision seamtrack::firmware
+set(cli_deps seamtrack::core seamtrack::net seamtrack::vision seamtrack::sim seamtrack::firmware
     nlohmann_json::nlohmann_json CLI11::CLI11)
 if(NOT SEAMTRACK_SENSOR_ONLY)
   # seamtrack::cli_demo: cli/include/seamtrack/cli/demo_scene.hpp, header-only,
@@ -20,7 +20,7 @@ if(NOT SEAMTRACK_SENSOR_ONLY)
   add_library(seamtrack_cli_demo INTERFACE)
   add_library(seamtrack::cli_demo ALIAS seamtrack_cli_demo)
   target_include_directories(seamtrack_cli_demo INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-  target_link_libraries(seamtrack_cli_demo INTERFACE seamtrack::robot seamtrack::vision)
+  target_link_libraries(seamtrack_cli_demo INTERFACE seamtrack::robot seamtrack::sim)
   list(APPEND cli_deps seamtrack::robot seamtrack::calib seamtrack::cli_demo)
 endif()
 

@@ -10,7 +10,7 @@ if(SEAMTRACK_WITH_ARAVIS)
 endif()
 seamtrack_add_library(firmware
   SOURCES ${firmware_sources}
-  PUBLIC_DEPS seamtrack::core seamtrack::net seamtrack::vision
+  PUBLIC_DEPS seamtrack::core seamtrack::net seamtrack::vision seamtrack::sim
   PRIVATE_DEPS ${firmware_private_deps})
 if(SEAMTRACK_WITH_ARAVIS)
   target_compile_definitions(seamtrack_firmware PUBLIC SEAMTRACK_HAVE_ARAVIS=1)

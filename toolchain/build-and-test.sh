@@ -5,7 +5,7 @@
 #  1. the shipping build (RelWithDebInfo, preset `default`): every test;
 #  2. the ASan+UBSan build (preset `asan`) of the sensor-side parts, the code
 #     that takes untrusted packets, images and config files (core, net,
-#     vision with the renderer, firmware): their tests under the sanitizers.
+#     vision, sim (the renderer), firmware): their tests under the sanitizers.
 #     SEAMTRACK_ASAN_SCOPE=all sanitizes every part (about twice as long);
 #     SEAMTRACK_SKIP_ASAN=1 skips step 2.
 set -euo pipefail

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The aarch64 check, in one command: cross-builds the sensor-side parts (core,
-# net, vision, firmware, the sensor-side `seamtrack` subcommands, seamtrackd
+# net, vision, sim, firmware, the sensor-side `seamtrack` subcommands, seamtrackd
 # and their tests) with toolchain/aarch64-linux-gnu.cmake, runs the tests under
 # qemu-user (ctest, CMAKE_CROSSCOMPILING_EMULATOR), then builds and runs the
 # same tests natively and checks that both runs have the same tests, by name,

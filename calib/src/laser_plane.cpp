@@ -7,7 +7,7 @@
 #include <random>
 
 #include "seamtrack/core/config.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/stripe.hpp"
 
 namespace seamtrack::calib {
@@ -100,7 +100,7 @@ SyntheticLaserPlaneSet make_laser_plane_set(const SensorModel& truth, int views,
   SyntheticLaserPlaneSet set;
   std::mt19937_64 gen(seed);
   std::uniform_real_distribution<double> height(-3.0, 3.0), tilt(-15.0, 15.0), across(-2.0, 2.0);
-  vision::Scenario sc;
+  sim::Scenario sc;
   sc.name = "laser-plane target";
   sc.workpiece.joint = JointType::kButt;  // a butt joint without gap or mismatch is a flat plate
   sc.check_field_of_view = false;
@@ -113,7 +113,7 @@ SyntheticLaserPlaneSet make_laser_plane_set(const SensorModel& truth, int views,
         make_transform(Eigen::Vector3d(0.0, across(gen), height(gen)), Eigen::Quaterniond(R));
     sc.placement.T_B_W = T_S_P;
     sc.options.frame_index = set.images.size();
-    const vision::RenderResult rr = vision::render(truth, sc);
+    const sim::RenderResult rr = sim::render(truth, sc);
     set.images.push_back(rr.image);
     set.T_S_P.push_back(T_S_P);
   }

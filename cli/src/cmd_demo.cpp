@@ -48,8 +48,8 @@
 #include "seamtrack/robot/sensor_client.hpp"
 #include "seamtrack/robot/sim_run.hpp"
 #include "seamtrack/robot/sim_step.hpp"
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
-#include "seamtrack/vision/render.hpp"
 
 namespace seamtrack::cli {
 namespace {
@@ -99,9 +99,9 @@ class RenderCamera : public robot::SimCamera {
  public:
   RenderCamera(const SensorModel& sensor, const robot::SimScenario& sc, const Transform& T_B_S_mid)
       : sensor_(sensor), seam_(robot::true_seam(sc)) {
-    vision::Scenario vs = demo_scene(sc, T_B_S_mid, sensor.roi);
+    sim::Scenario vs = demo_scene(sc, T_B_S_mid, sensor.roi);
     vs.options.artefacts.read_noise.enabled = true;
-    renderer_ = std::make_unique<vision::Renderer>(sensor, vs);
+    renderer_ = std::make_unique<sim::Renderer>(sensor, vs);
     vision::PipelineConfig pc;
     pc.sensor = sensor;
     pc.largest_roi = sensor.roi;
@@ -132,7 +132,7 @@ class RenderCamera : public robot::SimCamera {
  private:
   SensorModel sensor_;
   robot::SeamCurve seam_;
-  std::unique_ptr<vision::Renderer> renderer_;
+  std::unique_ptr<sim::Renderer> renderer_;
   std::unique_ptr<vision::Pipeline> pipeline_;
   cv::Mat image_;
   double s_hint_ = 0.0;
@@ -597,7 +597,7 @@ std::filesystem::path write_daemon_files(const std::filesystem::path& dir, const
   {
     std::ofstream f(scen);
     f.precision(17);
-    const vision::Workpiece w = demo_workpiece(sc);
+    const sim::Workpiece w = demo_workpiece(sc);
     f << "name: demo_" << tag << "\nworkpiece: {joint: " << to_string(w.joint)
       << ", gap_mm: " << w.gap_mm << ", plate_thickness_mm: " << w.plate_thickness_mm;
     if (w.joint == JointType::kVGroove) {

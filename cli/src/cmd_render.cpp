@@ -6,7 +6,7 @@
 // Writes DIR/STEM.png and DIR/STEM.json (frames > 1: STEM_000.png, ...).
 // Without --scenario the common-case flags describe the scenario; with it,
 // the flags --preset, --seed, --bit-depth and --frames still apply.
-// Scenario keys: vision/RENDERER.md.
+// Scenario keys: sim/README.md.
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -16,7 +16,7 @@
 #include "command.hpp"
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace seamtrack::cli {
 namespace {
@@ -42,17 +42,17 @@ struct RenderArgs {
 };
 
 // The artefact presets the test sets use (testdata/README.md).
-void apply_preset(vision::Scenario& sc, const std::string& preset) {
+void apply_preset(sim::Scenario& sc, const std::string& preset) {
   if (preset.empty()) return;
-  const auto p = vision::artefact_preset_from_string(preset);
+  const auto p = sim::artefact_preset_from_string(preset);
   if (!p) {
     throw ConfigError("--preset", "preset", "unknown preset '" + preset + "' (clean, noisy, hard)");
   }
-  vision::apply_preset(sc.options.artefacts, *p);
+  sim::apply_preset(sc.options.artefacts, *p);
 }
 
-void set_seeds(vision::Scenario& sc, std::uint64_t seed) {
-  vision::Artefacts& a = sc.options.artefacts;
+void set_seeds(sim::Scenario& sc, std::uint64_t seed) {
+  sim::Artefacts& a = sc.options.artefacts;
   a.read_noise.seed = seed * 16 + 1;
   a.shot_noise.seed = seed * 16 + 2;
   a.speckle.seed = seed * 16 + 3;
@@ -93,9 +93,9 @@ int run_render(const RenderArgs& r) {
     return 2;
   }
   const SensorModel sensor = load_sensor_model(r.sensor_file);
-  vision::Scenario sc;
+  sim::Scenario sc;
   if (!r.scenario_file.empty()) {
-    sc = vision::load_scenario(r.scenario_file);
+    sc = sim::load_scenario(r.scenario_file);
   } else {
     if (r.joint.empty()) {
       std::fprintf(
@@ -103,7 +103,7 @@ int run_render(const RenderArgs& r) {
           "seamtrack render: give --scenario FILE or --joint TYPE (butt, lap, fillet, v_groove)\n");
       return 2;
     }
-    sc = vision::parse_scenario(ConfigNode::parse(scenario_yaml_from_flags(r), "command line"));
+    sc = sim::parse_scenario(ConfigNode::parse(scenario_yaml_from_flags(r), "command line"));
   }
   apply_preset(sc, r.preset);
   if (r.seed) set_seeds(sc, *r.seed);
@@ -113,14 +113,14 @@ int run_render(const RenderArgs& r) {
   }
   if (r.bit_depth) sc.options.bit_depth = *r.bit_depth;
   const std::string stem = !r.name.empty() ? r.name : (sc.name.empty() ? "render" : sc.name);
-  vision::Renderer renderer(sensor, sc);
+  sim::Renderer renderer(sensor, sc);
   for (int k = 0; k < r.frames; ++k) {
     renderer.set_frame_index(sc.options.frame_index + static_cast<std::uint64_t>(k));
-    vision::RenderResult res;
+    sim::RenderResult res;
     renderer.render_into(res.image, &res.truth);
     char suffix[32] = "";
     if (r.frames > 1) std::snprintf(suffix, sizeof suffix, "_%03d", k);
-    vision::save_rendered(res, r.out_dir, stem + suffix);
+    sim::save_rendered(res, r.out_dir, stem + suffix);
     if (!r.quiet) {
       const auto& s = res.truth.seam;
       std::printf(
@@ -139,7 +139,7 @@ void setup_render(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "render", "Render synthetic stripe images with exact ground truth (PNG + JSON)");
   static RenderArgs args;
-  cmd->add_option("--scenario", args.scenario_file, "scenario YAML (keys: vision/RENDERER.md)");
+  cmd->add_option("--scenario", args.scenario_file, "scenario YAML (keys: sim/README.md)");
   cmd->add_option("--sensor", args.sensor_file, "sensor model (default testdata/sensor.yaml)");
   cmd->add_option("--out", args.out_dir, "output directory")->required();
   cmd->add_option("--name", args.name, "file stem (default: the scenario name)");

@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "seamtrack/net/udp.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace seamtrack::firmware {
 
@@ -53,7 +53,7 @@ std::size_t buffer_size(ArvBuffer* buffer, std::size_t reported) {
 
 class FakeFill {
  public:
-  FakeFill(ArvFakeCamera* fake, const SensorModel& sensor, const vision::Scenario& scenario)
+  FakeFill(ArvFakeCamera* fake, const SensorModel& sensor, const sim::Scenario& scenario)
       : fake_(fake), sensor_(sensor), scenario_(scenario) {}
 
   // Runs in the fake camera's own thread.
@@ -84,9 +84,9 @@ class FakeFill {
       image_.release();
       if (roi.inside(sensor_.image)) {
         try {
-          vision::Scenario sc = scenario_;
+          sim::Scenario sc = scenario_;
           sc.options.roi = roi;
-          renderer_ = std::make_unique<vision::Renderer>(sensor_, sc);
+          renderer_ = std::make_unique<sim::Renderer>(sensor_, sc);
           renderer_->render_into(image_);
         } catch (const std::exception&) {
           renderer_.reset();
@@ -109,8 +109,8 @@ class FakeFill {
   std::mutex mutex_;  // the fake camera's thread only; never on the daemon's path
   ArvFakeCamera* fake_;
   SensorModel sensor_;
-  vision::Scenario scenario_;
-  std::unique_ptr<vision::Renderer> renderer_;
+  sim::Scenario scenario_;
+  std::unique_ptr<sim::Renderer> renderer_;
   Roi roi_;
   cv::Mat image_;
   std::uint64_t filled_ = 0;
@@ -314,7 +314,7 @@ class AravisCamera final : public Camera {
 }  // namespace
 
 std::shared_ptr<FakeFill> install_render_fill(_ArvFakeCamera* fake, const SensorModel& sensor,
-                                              const vision::Scenario& scenario) {
+                                              const sim::Scenario& scenario) {
   auto fill = std::make_shared<FakeFill>(fake, sensor, scenario);
   arv_fake_camera_set_fill_pattern(fake, &fill_trampoline, fill.get());
   return fill;

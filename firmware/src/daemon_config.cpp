@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "seamtrack/vision/workpiece.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 
 namespace seamtrack::firmware {
 
@@ -88,14 +88,14 @@ TimingModel parse_timing(const ConfigNode& n, const SensorModel& sensor) {
 
 // A butt joint with a small gap at the centre of the field of view: the
 // default content of the sim camera when no scenario file is given.
-vision::Scenario default_scenario(JointType joint) {
-  vision::Scenario sc;
+sim::Scenario default_scenario(JointType joint) {
+  sim::Scenario sc;
   sc.name = "default_" + std::string(to_string(joint));
   sc.workpiece.joint = joint;
   if (joint == JointType::kButt) sc.workpiece.gap_mm = 0.2;
   if (joint == JointType::kVGroove) sc.workpiece.gap_mm = 0.3;
   const double alpha = joint == JointType::kFillet ? 0.7853981633974483 : 0.0;
-  sc.placement.T_B_W = vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d::Zero(), alpha);
+  sc.placement.T_B_W = sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d::Zero(), alpha);
   return sc;
 }
 
@@ -285,7 +285,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
       if (!std::filesystem::exists(p)) sc->fail("file '" + p.string() + "' does not exist");
-      c.sim.scenario = vision::load_scenario(p);
+      c.sim.scenario = sim::load_scenario(p);
     }
     c.sim.static_content = s->get_bool("static_content", false);
     if (const auto m = s->find("motion")) {

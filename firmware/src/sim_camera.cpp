@@ -121,7 +121,7 @@ class SimCamera final : public Camera {
         return st;
       }
     } else {
-      vision::Renderer& r = frame_renderer();
+      sim::Renderer& r = frame_renderer();
       r.set_frame_index(frame_);
       const double t_start = static_cast<double>(t_start_);
       const bool zero = options_.timing.zero_readout;
@@ -159,7 +159,7 @@ class SimCamera final : public Camera {
       nanosleep(&ts, nullptr);
     }
     frame_lookup_ = PoseLookup::kOk;
-    vision::Renderer& rend = frame_renderer();
+    sim::Renderer& rend = frame_renderer();
     rend.set_frame_index(frame_);
     // Captures only `this` (fits std::function's local storage: no allocation).
     rend.render_into(
@@ -183,7 +183,7 @@ class SimCamera final : public Camera {
   // chosen by spatter_fraction).
   // The renderer of this frame: with spatter for a seeded fraction of the
   // frames (a hash of the frame number, repeatable).
-  vision::Renderer& frame_renderer() {
+  sim::Renderer& frame_renderer() {
     if (!spatter_renderer_) return *renderer_;
     std::uint64_t x = (frame_ + 0x5BA77E5ull) * 0x9E3779B97F4A7C15ull;
     x ^= x >> 31;
@@ -193,11 +193,11 @@ class SimCamera final : public Camera {
     return u < options_.spatter_fraction ? *spatter_renderer_ : *renderer_;
   }
 
-  std::unique_ptr<vision::Renderer> make_renderer(const Roi& roi, bool spatter = false) const {
-    vision::Scenario sc = options_.scenario;
+  std::unique_ptr<sim::Renderer> make_renderer(const Roi& roi, bool spatter = false) const {
+    sim::Scenario sc = options_.scenario;
     sc.options.roi = roi;
     if (spatter) sc.options.artefacts.spatter.enabled = true;
-    return std::make_unique<vision::Renderer>(sensor_, sc);
+    return std::make_unique<sim::Renderer>(sensor_, sc);
   }
 
   void refresh_static() {
@@ -209,8 +209,8 @@ class SimCamera final : public Camera {
   SensorModel sensor_;
   SimCameraOptions options_;
   SimTiming timing_;
-  std::unique_ptr<vision::Renderer> renderer_;
-  std::unique_ptr<vision::Renderer> spatter_renderer_;  // spatter_fraction > 0 only
+  std::unique_ptr<sim::Renderer> renderer_;
+  std::unique_ptr<sim::Renderer> spatter_renderer_;  // spatter_fraction > 0 only
   CameraInfo info_;
   CameraSettings settings_;
   cv::Mat static_image_;

@@ -20,7 +20,7 @@ constexpr int kHitIterations = 12;                 // column <-> time fixed poin
 constexpr double kHitConvergedNs = 0.01;
 constexpr int kNewtonIterations = 30;
 constexpr double kNewtonTolMm = 1e-12;
-// V opening angles the renderer accepts (vision/workpiece.cpp).
+// V opening angles the renderer accepts (sim/workpiece.cpp).
 constexpr double kMinOpeningDeg = 10.0;
 constexpr double kMaxOpeningDeg = 170.0;
 

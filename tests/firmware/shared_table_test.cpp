@@ -7,9 +7,9 @@
 #include <memory>
 
 #include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/sim/render.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 #include "seamtrack/vision/pipeline.hpp"
-#include "seamtrack/vision/render.hpp"
-#include "seamtrack/vision/workpiece.hpp"
 #include "test_support.hpp"
 
 namespace seamtrack::firmware::test {
@@ -27,13 +27,13 @@ SensorModel test_sensor() {
 }
 
 cv::Mat render_butt(const SensorModel& sensor) {
-  vision::Scenario sc;
+  sim::Scenario sc;
   sc.name = "shared_table";
   sc.workpiece.joint = JointType::kButt;
   sc.workpiece.gap_mm = kSeamGapMm;
   sc.placement.T_B_W =
-      vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, kSeamYMm, 0.0), 0.0);
-  return vision::render(sensor, sc).image;
+      sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, kSeamYMm, 0.0), 0.0);
+  return sim::render(sensor, sc).image;
 }
 
 vision::PipelineConfig butt_config(const SensorModel& sensor, vision::StripeMethod method) {

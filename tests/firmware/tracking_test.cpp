@@ -13,8 +13,8 @@
 #include <thread>
 
 #include "seamtrack/firmware/daemon.hpp"
-#include "seamtrack/vision/render.hpp"
-#include "seamtrack/vision/workpiece.hpp"
+#include "seamtrack/sim/render.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 #include "test_support.hpp"
 
 namespace seamtrack::firmware::test {
@@ -43,13 +43,13 @@ constexpr std::chrono::milliseconds kTriggerPeriod{50};
 constexpr std::chrono::milliseconds kSlowTriggerPeriod{150};
 
 cv::Mat render_butt(const SensorModel& sensor, double seam_y_mm) {
-  vision::Scenario sc;
+  sim::Scenario sc;
   sc.name = "tracking";
   sc.workpiece.joint = JointType::kButt;
   sc.workpiece.gap_mm = kSeamGapMm;
   sc.placement.T_B_W =
-      vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, seam_y_mm, kSeamZMm), 0.0);
-  return vision::render(sensor, sc).image;
+      sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, seam_y_mm, kSeamZMm), 0.0);
+  return sim::render(sensor, sc).image;
 }
 
 // Blanks the stripe's columns over y_S in hole_y_mm +- kHoleWidthMm / 2 (a dropout).
@@ -289,7 +289,7 @@ std::string frame_file(int k) {
 // with its root at (0, y, z) in S.
 cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_mm, double z_mm,
                         int frame) {
-  vision::Scenario sc;
+  sim::Scenario sc;
   sc.name = "tracking_v";
   sc.workpiece.joint = JointType::kVGroove;
   sc.workpiece.gap_mm = root_gap_mm;
@@ -297,10 +297,10 @@ cv::Mat render_v_groove(const SensorModel& sensor, double root_gap_mm, double y_
   sc.workpiece.plate_thickness_mm = 3.0;
   sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
   sc.placement.T_B_W =
-      vision::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm), 4.0 * M_PI / 180.0);
-  vision::apply_preset(sc.options.artefacts, vision::ArtefactPreset::kNoisy);
+      sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, y_mm, z_mm), 4.0 * M_PI / 180.0);
+  sim::apply_preset(sc.options.artefacts, sim::ArtefactPreset::kNoisy);
   sc.options.frame_index = static_cast<std::uint64_t>(frame);
-  return vision::render(sensor, sc).image;
+  return sim::render(sensor, sc).image;
 }
 
 // The track's root height (vision.tracking.root_prior, on by default): a

@@ -1,4 +1,4 @@
 seamtrack_add_test(render_tests
   LABELS render vision
   SOURCES render_test.cpp
-  DEPS seamtrack::vision seamtrack::core opencv_imgcodecs)
+  DEPS seamtrack::sim seamtrack::core opencv_imgcodecs)

@@ -1,6 +1,6 @@
 // Tests of the synthetic stripe renderer (issue 3): exact ground truth,
 // image/truth agreement, determinism, rolling readout, refusal of bad input.
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,10 +10,10 @@
 
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
-#include "seamtrack/vision/ground_truth.hpp"
-#include "seamtrack/vision/workpiece.hpp"
+#include "seamtrack/sim/ground_truth.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -717,4 +717,4 @@ TEST(RenderScenario, PlacementFromYamlMatchesTruth) {
 }
 
 }  // namespace
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

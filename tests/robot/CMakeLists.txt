@@ -4,4 +4,4 @@ file(GLOB robot_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_tes
 seamtrack_add_test(robot_tests
   LABELS robot
   SOURCES ${robot_test_sources}
-  DEPS seamtrack::robot seamtrack::firmware seamtrack::cli_demo)
+  DEPS seamtrack::robot seamtrack::firmware seamtrack::sim seamtrack::cli_demo)

@@ -3,7 +3,7 @@
 // surface, the middle of the root gap), not the plate surface the path is
 // drawn on. Checked three ways: the true seam against the path, the robot
 // side's seam point against the renderer's definition of the same
-// cross-section (vision::seam_feature_W), and a rendered frame's ground
+// cross-section (sim::seam_feature_W), and a rendered frame's ground
 // truth against the robot side's exact seam hit; plus the V scenario's ROI
 // holding the whole profile, root and plate surface.
 #include <gtest/gtest.h>
@@ -12,7 +12,7 @@
 
 #include "seamtrack/cli/demo_scene.hpp"
 #include "seamtrack/robot/sim.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace seamtrack::robot {
 namespace {
@@ -51,7 +51,7 @@ TEST(VGrooveTruth, TheTrueSeamIsTheRootDepthBelowThePlateSurface) {
 }
 
 TEST(VGrooveTruth, EveryJointsSeamPointIsTheRenderersSeamPoint) {
-  // DESIGN.md section 2, the renderer's cross-sections (vision/workpiece.hpp):
+  // DESIGN.md section 2, the renderer's cross-sections (sim/workpiece.hpp):
   // butt midpoint of the top edges, lap inner corner, fillet face lines'
   // intersection, V-groove root; with and without a root gap.
   for (const JointType j :
@@ -60,7 +60,7 @@ TEST(VGrooveTruth, EveryJointsSeamPointIsTheRenderersSeamPoint) {
       SimScenario sc = v_scenario();
       sc.joint = j;
       sc.gap_mm = j == JointType::kButt || j == JointType::kVGroove ? gap : 0.0;
-      const vision::SeamFeature2 f = vision::seam_feature_W(cli::demo_workpiece(sc));
+      const sim::SeamFeature2 f = sim::seam_feature_W(cli::demo_workpiece(sc));
       const Eigen::Vector2d p = seam_point_W(sc);
       EXPECT_NEAR(p.x(), f.point_yz.x(), kGeometryTolMm) << to_string(j) << " gap " << gap;
       EXPECT_NEAR(p.y(), f.point_yz.y(), kGeometryTolMm) << to_string(j) << " gap " << gap;
@@ -76,7 +76,7 @@ TEST(VGrooveTruth, ARenderedFramesTruthIsTheRobotsTrueSeamAndTheROIHoldsTheProfi
   const TeachMotion motion(sc);
   // Half way along L1 -> L2: a static pose over the seam.
   const Transform T_B_S = motion.T_B_S(motion.duration_ns() / 2);
-  const vision::RenderResult r = vision::render(sensor, cli::demo_scene(sc, T_B_S, sensor.roi));
+  const sim::RenderResult r = sim::render(sensor, cli::demo_scene(sc, T_B_S, sensor.roi));
   ASSERT_TRUE(r.truth.seam.visible);
 
   const auto hit = find_seam_hit(

@@ -7,7 +7,7 @@ list(FILTER vision_test_sources EXCLUDE REGEX "noalloc_test\\.cpp$")
 seamtrack_add_test(vision_tests
   LABELS vision
   SOURCES ${vision_test_sources} synthetic.cpp
-  DEPS seamtrack::vision opencv_imgcodecs
+  DEPS seamtrack::vision seamtrack::sim opencv_imgcodecs
   TIMEOUT 600)
 
 seamtrack_add_test(vision_noalloc_tests

@@ -11,14 +11,23 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
-#include "seamtrack/vision/render.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
 namespace {
 
 namespace fs = std::filesystem;
+using sim::ArtefactPreset;
+using sim::Artefacts;
+using sim::GroundTruth;
+using sim::load_ground_truth_json;
+using sim::place_seam_T_S_W;
+using sim::render;
+using sim::RenderResult;
+using sim::Scenario;
+using sim::Workpiece;
 
 // Issue 4 targets (printed next to every figure; vision/README.md lists
 // which are met).
@@ -144,7 +153,7 @@ const char* kSets[] = {"clean", "noisy", "hard"};
 void apply_preset(Scenario& sc, int set) {
   constexpr ArtefactPreset kPresets[] = {ArtefactPreset::kClean, ArtefactPreset::kNoisy,
                                          ArtefactPreset::kHard};
-  vision::apply_preset(sc.options.artefacts, kPresets[set]);
+  sim::apply_preset(sc.options.artefacts, kPresets[set]);
 }
 
 double frac(double x) {

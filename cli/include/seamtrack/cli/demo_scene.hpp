@@ -13,12 +13,12 @@
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/core/transform.hpp"
 #include "seamtrack/robot/sim.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace seamtrack::cli {
 
-inline vision::Workpiece demo_workpiece(const robot::SimScenario& sc) {
-  vision::Workpiece w;
+inline sim::Workpiece demo_workpiece(const robot::SimScenario& sc) {
+  sim::Workpiece w;
   w.joint = sc.joint;
   w.gap_mm = sc.gap_mm;
   w.plate_thickness_mm = sc.plate_thickness_mm;
@@ -31,14 +31,14 @@ inline vision::Workpiece demo_workpiece(const robot::SimScenario& sc) {
 
 // The scene: demo_workpiece along the scenario's seam path, seen from T_B_S
 // through `roi` (no artefacts).
-inline vision::Scenario demo_scene(const robot::SimScenario& sc, const Transform& T_B_S,
-                                   const Roi& roi) {
-  vision::Scenario vs;
+inline sim::Scenario demo_scene(const robot::SimScenario& sc, const Transform& T_B_S,
+                                const Roi& roi) {
+  sim::Scenario vs;
   vs.name = sc.name;
   vs.workpiece = demo_workpiece(sc);
-  std::vector<vision::PathPiece> pieces;
+  std::vector<sim::PathPiece> pieces;
   for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
-  vs.placement.path = vision::SeamPath(sc.seam.T_B_P(), pieces);
+  vs.placement.path = sim::SeamPath(sc.seam.T_B_P(), pieces);
   vs.T_B_S = T_B_S;
   vs.options.roi = roi;
   return vs;

@@ -41,6 +41,6 @@ std::unique_ptr<Camera> make_aravis_camera(const DaemonConfig& config);
 // the renderer; keep it alive while the fake camera runs.
 class FakeFill;
 std::shared_ptr<FakeFill> install_render_fill(_ArvFakeCamera* fake, const SensorModel& sensor,
-                                              const vision::Scenario& scenario);
+                                              const sim::Scenario& scenario);
 
 }  // namespace seamtrack::firmware

@@ -29,7 +29,7 @@
 #include <string>
 
 #include "seamtrack/firmware/camera.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 namespace seamtrack::firmware {
 
@@ -41,7 +41,7 @@ struct SimMotion {
 
 struct SimCameraOptions {
   TimingModel timing;
-  vision::Scenario scenario;
+  sim::Scenario scenario;
   SimMotion motion;
   std::filesystem::path pose_channel;        // empty: the motion formula above
   Nanos pose_wait_ns = 20 * kNanosPerMilli;  // longest wait for the simulator's poses

@@ -1,7 +1,7 @@
 // A planar seam path in B for the robot simulator's scenarios: straight
 // lines and circular arcs chained in the x-y plane of a path frame P (pose
 // T_B_P), starting at P's origin heading along +x_P; a positive radius turns
-// towards +y_P. The same definition as vision::SeamPath (vision/workpiece.hpp),
+// towards +y_P. The same definition as sim::SeamPath (sim/workpiece.hpp),
 // so that a scenario gives the renderer and the robot one seam; the robot
 // side keeps its own copy because robot/ does not depend on vision/.
 //

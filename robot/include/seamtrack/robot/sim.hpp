@@ -14,7 +14,7 @@
 //
 // Units: mm, rad, ns. Frames: B, N, S (DESIGN.md section 2); the seam path's
 // plane frame P has z_P into the material (the workpiece frame W of
-// vision/workpiece.hpp), so a plate lying on a table has z_P = -z_B.
+// sim/workpiece.hpp), so a plate lying on a table has z_P = -z_B.
 //
 // Memory: RobotSim::run() allocates the dense trajectory once (one state per
 // integration step); queries do not allocate. Plain values, no threads,
@@ -83,7 +83,7 @@ struct SimScenario {
   double gap_mm = 0.0;  // butt gap / V-groove root gap, for the renderer
   // V-groove cross-section (seam keys depth_mm, opening_angle_deg,
   // plate_thickness_mm; the demo hands the same values to the renderer's
-  // workpiece, vision/workpiece.hpp): the V's depth below the plate surface,
+  // workpiece, sim/workpiece.hpp): the V's depth below the plate surface,
   // its full opening angle, and the plates' thickness.
   double depth_mm = 2.5;
   double opening_angle_deg = 60.0;
@@ -105,7 +105,7 @@ std::filesystem::path scenario_dir();
 
 // The seam point of the scenario's joint in the workpiece frame W of the
 // seam path (x_W along the path, z_W = z_P into the material, origin on the
-// path, which is the plate surface: vision/workpiece.hpp), as DESIGN.md
+// path, which is the plate surface: sim/workpiece.hpp), as DESIGN.md
 // section 2 defines it: (y_W, z_W) = (0, 0) for butt (midpoint of the top
 // edges), lap (the inner corner) and fillet (the face lines' intersection);
 // (0, depth_mm) for a V-groove (the root, the middle of the root gap).

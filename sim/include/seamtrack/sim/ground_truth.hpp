@@ -49,7 +49,7 @@
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/core/transform.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 struct ExtraHit {
   int column = 0;
@@ -112,4 +112,4 @@ GroundTruth load_ground_truth_json(const std::filesystem::path& file);
 std::string ground_truth_to_json(const GroundTruth& gt);
 GroundTruth ground_truth_from_json(const std::string& text, const std::string& source);
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

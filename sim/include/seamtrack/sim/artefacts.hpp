@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 // Gaussian read noise of the sensor and ADC, added to every pixel.
 struct ReadNoise {
@@ -135,4 +135,4 @@ void apply_preset(Artefacts& a, ArtefactPreset preset);
 // Names on the command line: clean, noisy, hard; nullopt for another.
 std::optional<ArtefactPreset> artefact_preset_from_string(std::string_view name);
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

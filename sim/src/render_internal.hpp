@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstdint>
 
-namespace seamtrack::vision::detail {
+namespace seamtrack::sim::detail {
 
 // splitmix64 finaliser: a good 64-bit mixing function (counter-based noise).
 inline std::uint64_t mix64(std::uint64_t x) {
@@ -45,4 +45,4 @@ class SplitMix {
   std::uint64_t state_;
 };
 
-}  // namespace seamtrack::vision::detail
+}  // namespace seamtrack::sim::detail

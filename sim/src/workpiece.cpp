@@ -1,4 +1,4 @@
-#include "seamtrack/vision/workpiece.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -6,7 +6,7 @@
 
 #include "seamtrack/core/config.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 namespace {
 
@@ -306,4 +306,4 @@ Transform SeamPath::T_B_W(double s_mm) const {
   return T_B_P_ * T_P_W;
 }
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

@@ -1,7 +1,7 @@
 // The renderer: exact section of the workpiece by the laser plane, per-column
 // root finding on the camera model, analytic pixel-area integration of the
 // stripe, artefacts, quantisation. See render.hpp for the contract.
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -12,7 +12,7 @@
 
 #include "render_internal.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 namespace detail {
 
@@ -1380,4 +1380,4 @@ RenderResult render(const SensorModel& sensor, const Scenario& scenario,
   return out;
 }
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

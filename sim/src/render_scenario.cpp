@@ -7,9 +7,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 namespace {
 
@@ -532,4 +532,4 @@ void save_rendered(const RenderResult& result, const std::filesystem::path& dir,
   save_ground_truth_json(result.truth, dir / (stem + ".json"));
 }
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

@@ -36,7 +36,7 @@
 //
 // Test images: testdata/images/<joint>_<set>/NNN.png + NNN.json, <joint> in
 // butt, lap, fillet, v_groove and <set> in clean, noisy, hard; see
-// testdata/README.md and vision/RENDERER.md (scenario keys).
+// testdata/README.md and sim/README.md (scenario keys).
 #pragma once
 
 #include <cstdint>
@@ -50,11 +50,11 @@
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/core/transform.hpp"
-#include "seamtrack/vision/artefacts.hpp"
-#include "seamtrack/vision/ground_truth.hpp"
-#include "seamtrack/vision/workpiece.hpp"
+#include "seamtrack/sim/artefacts.hpp"
+#include "seamtrack/sim/ground_truth.hpp"
+#include "seamtrack/sim/workpiece.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 struct StripeOptions {
   // Gaussian sigma of the stripe across the stripe in the image, px (used
@@ -147,7 +147,7 @@ RenderResult render(const SensorModel& sensor, const Scenario& scenario);
 RenderResult render(const SensorModel& sensor, const Scenario& scenario,
                     const SensorPoseFn& T_B_S_at);
 
-// Scenario files (YAML, keys in vision/RENDERER.md). Unknown keys are
+// Scenario files (YAML, keys in sim/README.md). Unknown keys are
 // refused; every error names the file and the key.
 Scenario parse_scenario(const ConfigNode& root);
 Scenario load_scenario(const std::filesystem::path& file);
@@ -159,4 +159,4 @@ std::string scenario_to_json(const Scenario& scenario);
 void save_rendered(const RenderResult& result, const std::filesystem::path& dir,
                    const std::string& stem);
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

@@ -1,5 +1,5 @@
 // Ground-truth files: JSON form of GroundTruth (ground_truth.hpp).
-#include "seamtrack/vision/ground_truth.hpp"
+#include "seamtrack/sim/ground_truth.hpp"
 
 #include <cmath>
 #include <fstream>
@@ -7,7 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 namespace {
 
@@ -259,4 +259,4 @@ GroundTruth load_ground_truth_json(const std::filesystem::path& file) {
   return ground_truth_from_json(ss.str(), file.string());
 }
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim

@@ -40,7 +40,7 @@
 #include "seamtrack/core/seam.hpp"
 #include "seamtrack/core/transform.hpp"
 
-namespace seamtrack::vision {
+namespace seamtrack::sim {
 
 // Optical surface of the plates (brightness of the stripe, not its position).
 struct SurfaceOptics {
@@ -160,4 +160,4 @@ struct WorkpiecePlacement {
   std::optional<SeamPath> path;
 };
 
-}  // namespace seamtrack::vision
+}  // namespace seamtrack::sim
