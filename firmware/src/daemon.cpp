@@ -91,6 +91,8 @@ Counter drop_counter(DecodeStatus s) {
       return Counter::kDropUnknownType;
     case DecodeStatus::kBadLength:
       return Counter::kDropBadLength;
+    case DecodeStatus::kWrongDirection:
+      return Counter::kDropWrongDirection;
     case DecodeStatus::kBadField:
     case DecodeStatus::kWrongType:
     case DecodeStatus::kOk:
@@ -482,8 +484,8 @@ struct Daemon::Impl {
     if (!d.allowed) return count(Counter::kDropNotAllowed);
     if (!d.on_interface) return count(Counter::kDropWrongInterface);
     if (d.truncated) return count(Counter::kDropOversized);
-    net::Packet p;
-    const DecodeStatus s = net::parse_packet(d.bytes(), &p);
+    net::Packet p;  // the rest of PROTOCOL.md's validation order: net::parse_request
+    const DecodeStatus s = net::parse_request(d.bytes(), &p);
     if (s == DecodeStatus::kBadMajor) return refuse_version(d);
     if (s != DecodeStatus::kOk) return count(drop_counter(s));
     switch (p.type()) {

@@ -426,6 +426,8 @@ std::string_view to_string(DecodeStatus status) {
       return "field out of range";
     case DecodeStatus::kWrongType:
       return "wrong message type";
+    case DecodeStatus::kWrongDirection:
+      return "wrong direction";
   }
   return "unknown";
 }
@@ -438,6 +440,7 @@ void encode_header(const Header& header, std::span<std::uint8_t, kHeaderSize> ou
 }
 
 DecodeStatus parse_packet(std::span<const std::uint8_t> d, Packet* out) {
+  // Frozen across major versions: the 16-byte prefix, magic, version.
   if (d.size() > kMaxDatagramSize) return DecodeStatus::kOversized;
   if (d.size() < kHeaderSize) return DecodeStatus::kTruncated;
   Header h;
@@ -445,14 +448,64 @@ DecodeStatus parse_packet(std::span<const std::uint8_t> d, Packet* out) {
   visit(h, r);
   if (h.magic != kMagic) return DecodeStatus::kBadMagic;
   if (h.version_major != kVersionMajor) return DecodeStatus::kBadMajor;
-  if (!is_known_type(h.type)) return DecodeStatus::kUnknownType;
+  // The 1.x header: bytes 8-11 mean header_len and payload_len only here.
   if (h.header_len < kHeaderSize) return DecodeStatus::kBadLength;
   const std::size_t total = std::size_t{h.header_len} + h.payload_len;
   if (d.size() < total) return DecodeStatus::kTruncated;
   if (d.size() > total) return DecodeStatus::kBadLength;
+  if (!is_known_type(h.type)) return DecodeStatus::kUnknownType;
   out->header = h;
   out->payload = d.subspan(h.header_len, h.payload_len);
   return DecodeStatus::kOk;
+}
+
+bool is_request_type(MsgType type) {
+  return type == MsgType::kTrigger || type == MsgType::kConfig || type == MsgType::kStatusRequest ||
+         type == MsgType::kHello;
+}
+
+std::size_t min_payload_size(MsgType type) {
+  switch (type) {
+    case MsgType::kTrigger:
+      return Trigger::kWireSize;
+    case MsgType::kResult:
+      return Result::kWireSize;
+    case MsgType::kConfig:
+      return Config::kWireSize;
+    case MsgType::kConfigAck:
+      return ConfigAck::kWireSize;
+    case MsgType::kStatusRequest:
+      return StatusRequest::kWireSize;
+    case MsgType::kStatusReply:
+      return StatusReply::kWireSize;
+    case MsgType::kHello:
+      return Hello::kWireSize;
+    case MsgType::kCapabilities:
+      return Capabilities::kWireSize;
+    case MsgType::kVersionRefused:
+      return VersionRefused::kWireSize;
+  }
+  return 0;
+}
+
+namespace {
+DecodeStatus parse_directed(std::span<const std::uint8_t> d, bool want_request, Packet* out) {
+  Packet p;
+  const DecodeStatus s = parse_packet(d, &p);
+  if (s != DecodeStatus::kOk) return s;
+  if (is_request_type(p.type()) != want_request) return DecodeStatus::kWrongDirection;
+  if (p.payload.size() < min_payload_size(p.type())) return DecodeStatus::kBadLength;
+  *out = p;
+  return DecodeStatus::kOk;
+}
+}  // namespace
+
+DecodeStatus parse_request(std::span<const std::uint8_t> d, Packet* out) {
+  return parse_directed(d, true, out);
+}
+
+DecodeStatus parse_reply(std::span<const std::uint8_t> d, Packet* out) {
+  return parse_directed(d, false, out);
 }
 
 namespace {
@@ -470,6 +523,7 @@ bool read_any_version_header(std::span<const std::uint8_t> d, Header* h) {
 bool version_refusal_for(std::span<const std::uint8_t> d, std::uint32_t* seq, VersionRefused* out) {
   Header h;
   if (!read_any_version_header(d, &h) || h.version_major == kVersionMajor) return false;
+  if (d.size() < kHeaderSize + VersionRefused::kWireSize) return false;  // never larger
   *seq = h.seq;
   *out = VersionRefused{};
   out->received_major = h.version_major;

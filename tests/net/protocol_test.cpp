@@ -340,6 +340,90 @@ TEST(ProtocolValidation, RandomBytesNeverDecodeAsTrigger) {
   EXPECT_EQ(accepted, 0);
 }
 
+// PROTOCOL.md's order: frozen bytes first (prefix, magic, major), then the
+// 1.x lengths, then the type, then direction and the type's layout.
+TEST(ProtocolValidation, FrozenBytesAreCheckedBeforeTheLengthFields) {
+  Packet p;
+  // No magic, payload_len far past the end: bad magic, not truncated.
+  Bytes b = header_bytes(1, 1000, 1);
+  b[0] = 'X';
+  EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kBadMagic);
+  // Another major with header_len 4 (bytes 8-11 mean nothing there): bad major.
+  b = header_bytes(1, 16, 1);
+  b[4] = 2;
+  b[8] = 4;
+  EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kBadMajor);
+  // Lengths before the type: an unknown type that is also truncated is truncated.
+  b = header_bytes(42, 100, 1);
+  EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kTruncated);
+  b = header_bytes(42, 0, 1);
+  b[8] = 0;  // header_len 0
+  EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kBadLength);
+  b = header_bytes(42, 0, 1);
+  b.push_back(0);
+  EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kBadLength);
+  EXPECT_EQ(parse_packet(header_bytes(42, 0, 1), &p), DecodeStatus::kUnknownType);
+}
+
+TEST(ProtocolValidation, DirectionComesBeforeThePayloadLayout) {
+  Packet p;
+  // A RESULT with an 8-byte payload sent to the sensor: wrong direction.
+  Bytes b = header_bytes(2, 8, 1);
+  b.resize(b.size() + 8, 0);
+  EXPECT_EQ(parse_request(b, &p), DecodeStatus::kWrongDirection);
+  // ... and bad length to a client.
+  EXPECT_EQ(parse_reply(b, &p), DecodeStatus::kBadLength);
+  // A TRIGGER with an 8-byte payload: bad length to the sensor, wrong
+  // direction to a client.
+  b = header_bytes(1, 8, 1);
+  b.resize(b.size() + 8, 0);
+  EXPECT_EQ(parse_request(b, &p), DecodeStatus::kBadLength);
+  EXPECT_EQ(parse_reply(b, &p), DecodeStatus::kWrongDirection);
+  for (std::uint8_t t = 1; t <= 9; ++t) {
+    const bool request = t == 1 || t == 3 || t == 5 || t == 7;
+    EXPECT_EQ(is_request_type(static_cast<MsgType>(t)), request) << int{t};
+    Bytes full = header_bytes(t, static_cast<std::uint16_t>(min_payload_size(MsgType{t})), 1);
+    full.resize(full.size() + min_payload_size(MsgType{t}), 0);
+    EXPECT_EQ(parse_request(full, &p), request ? DecodeStatus::kOk : DecodeStatus::kWrongDirection)
+        << int{t};
+  }
+  // Earlier failures come through unchanged.
+  EXPECT_EQ(parse_request(Bytes(15, 0), &p), DecodeStatus::kTruncated);
+  EXPECT_EQ(parse_reply(Bytes(16, 0), &p), DecodeStatus::kBadMagic);
+}
+
+TEST(ProtocolValidation, AClientRefusesAnUnknownEnumAsBadField) {
+  Result r;
+  Bytes b = encoded(1, r);
+  b[kHeaderSize + 53] = 4;  // joint 4: not a joint type
+  Packet p;
+  ASSERT_EQ(parse_reply(b, &p), DecodeStatus::kOk);
+  EXPECT_EQ(decode_payload(p, &r), DecodeStatus::kBadField);
+}
+
+TEST(Protocol, VersionRefusedIsNeverLargerThanTheDatagramItAnswers) {
+  // 16..23-byte datagrams of another major: refused, not answered.
+  std::uint32_t seq = 0;
+  VersionRefused v;
+  for (std::size_t n = kHeaderSize; n < kHeaderSize + VersionRefused::kWireSize; ++n) {
+    Bytes b = header_bytes(1, static_cast<std::uint16_t>(n - kHeaderSize), 5);
+    b[4] = 2;
+    b.resize(n, 0);
+    Packet p;
+    EXPECT_EQ(parse_packet(b, &p), DecodeStatus::kBadMajor) << n;
+    EXPECT_FALSE(version_refusal_for(b, &seq, &v)) << n;
+  }
+  Bytes b = header_bytes(1, 8, 5);
+  b[4] = 0;
+  b.resize(kHeaderSize + 8, 0);
+  ASSERT_TRUE(version_refusal_for(b, &seq, &v));
+  EXPECT_EQ(encoded(seq, v).size(), b.size());
+  EXPECT_EQ(v.received_major, 0);
+  // Longer than any datagram: no answer either.
+  b.resize(kMaxDatagramSize + 1, 0);
+  EXPECT_FALSE(version_refusal_for(b, &seq, &v));
+}
+
 // ---- sequence numbers ----
 
 TEST(Seq, DistanceAndOrderAcrossTheWrap) {

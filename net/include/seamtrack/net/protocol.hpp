@@ -334,7 +334,11 @@ static_assert(sizeof(VersionRefused) == VersionRefused::kWireSize);
 
 // Fills *out from the header of a datagram that parse_packet() refused with
 // kBadMajor (the frozen header bytes: version, type, seq). False when the
-// datagram is not such a datagram (no magic, or shorter than a header).
+// datagram is not such a datagram (no magic, shorter than a header, longer
+// than kMaxDatagramSize) and when it is shorter than the answer
+// (kHeaderSize + VersionRefused::kWireSize = 24 bytes): VERSION_REFUSED is
+// never larger than the datagram it answers, so 16..23-byte datagrams of
+// another major version are counted but not answered.
 bool version_refusal_for(std::span<const std::uint8_t> datagram, std::uint32_t* seq,
                          VersionRefused* out);
 
@@ -353,9 +357,10 @@ enum class DecodeStatus : std::uint8_t {
   kBadMagic,
   kBadMajor,  // another major version
   kUnknownType,
-  kBadLength,  // header_len < 16, payload shorter than the type's 1.0 layout, trailing bytes
-  kBadField,   // a field out of its range (e.g. an unknown status)
-  kWrongType,  // decode_payload<T> called on a packet of another type
+  kBadLength,       // header_len < 16, payload shorter than the type's 1.0 layout, trailing bytes
+  kBadField,        // a field out of its range (e.g. an unknown status)
+  kWrongType,       // decode_payload<T> called on a packet of another type
+  kWrongDirection,  // parse_request: a sensor -> robot type; parse_reply: robot -> sensor
 };
 std::string_view to_string(DecodeStatus status);
 
@@ -367,8 +372,35 @@ struct Packet {
   MsgType type() const { return static_cast<MsgType>(header.type); }
 };
 
-// Checks size, magic, major version, type and lengths. On kOk fills *out.
+// The checks every receiver makes, in PROTOCOL.md's validation order: what
+// is frozen across major versions first (size of the frozen 16-byte prefix,
+// magic, major version), then the 1.x header (header_len, the datagram's
+// length against header_len + payload_len), then the type:
+//   kOversized    more than kMaxDatagramSize bytes
+//   kTruncated    fewer than kHeaderSize bytes
+//   kBadMagic     bytes 0-3 are not 'S' 'T' 'R' 'K'
+//   kBadMajor     version_major != kVersionMajor
+//   kBadLength    header_len < kHeaderSize
+//   kTruncated    fewer bytes than header_len + payload_len
+//   kBadLength    more bytes than header_len + payload_len (trailing bytes)
+//   kUnknownType  type not in 1..9
+// On kOk fills *out (any known type, either direction).
 DecodeStatus parse_packet(std::span<const std::uint8_t> datagram, Packet* out);
+
+// True for the types a robot sends to a sensor: TRIGGER, CONFIG,
+// STATUS_REQUEST, HELLO.
+bool is_request_type(MsgType type);
+// The minimum (1.0) payload size of a type; 0 for an unknown one.
+std::size_t min_payload_size(MsgType type);
+
+// The sensor's validation of a datagram (after its own allowlist and
+// interface checks): parse_packet, then
+//   kWrongDirection  a sensor -> robot type (RESULT, CONFIG_ACK, ...)
+//   kBadLength       payload shorter than the type's 1.0 layout
+// The last step, a field out of range (kBadField), is decode_payload's.
+DecodeStatus parse_request(std::span<const std::uint8_t> datagram, Packet* out);
+// The same for a client: a robot -> sensor type is kWrongDirection.
+DecodeStatus parse_reply(std::span<const std::uint8_t> datagram, Packet* out);
 
 // Decodes the payload of a parsed packet (the known prefix; a longer payload
 // from a newer minor version is accepted). Checks enum ranges.
