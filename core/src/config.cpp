@@ -198,6 +198,10 @@ std::vector<std::string> ConfigNode::unknown_keys(
   std::vector<std::string> out;
   if (!node_.IsMap()) return out;
   for (const auto& kv : node_) {
+    // A key that is a map or a sequence ({[a]: 1}) is valid YAML but never
+    // one of ours (found by fuzz_render_scenario).
+    if (!kv.first.IsScalar())
+      fail(std::string("a key must be a scalar, got ") + type_name(kv.first));
     const std::string k = kv.first.as<std::string>();
     if (std::find(known.begin(), known.end(), k) == known.end())
       out.push_back(child_path(path_, k));

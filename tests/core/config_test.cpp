@@ -86,6 +86,19 @@ TEST(Config, UnknownKeyInClosedSchemaIsNamed) {
   expect_config_error([&] { (void)root.at("T").as_transform(); }, "T.q_xyzw", "unknown key");
 }
 
+TEST(Config, ANonScalarKeyIsRefusedAsAConfigError) {
+  // fuzz_render_scenario's finding: a flow sequence as a key made
+  // reject_unknown_keys throw YAML::BadConversion instead of a ConfigError.
+  const ConfigNode root =
+      ConfigNode::parse("T: {[t_mm, 1]: 0.5, q_wxyz: [1, 0, 0, 0]}\n", "test.yaml");
+  expect_config_error(
+      [&] {
+        root.at("T").reject_unknown_keys({"t_mm", "q_wxyz"});
+      },
+      "T", "a key must be a scalar, got a sequence");
+  expect_config_error([&] { (void)root.at("T").as_transform(); }, "T", "a key must be a scalar");
+}
+
 TEST(Config, SyntaxErrorNamesTheLine) {
   try {
     (void)ConfigNode::parse("a: 1\nb: [1, 2\n", "test.yaml");
