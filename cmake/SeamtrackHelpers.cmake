@@ -6,8 +6,11 @@
 function(seamtrack_target_defaults target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Woverloaded-virtual
-    -Wcast-align -Wformat=2 -Wimplicit-fallthrough -Wmissing-declarations
-    -Werror)
+    -Wcast-align -Wformat=2 -Wimplicit-fallthrough -Wmissing-declarations)
+  # Warnings are errors in the gcc builds; the fuzz build (clang) warns only.
+  if(NOT SEAMTRACK_FUZZ)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
   if(SEAMTRACK_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)

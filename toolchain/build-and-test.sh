@@ -7,7 +7,10 @@
 #     that takes untrusted packets, images and config files (core, net,
 #     vision with the renderer, firmware): their tests under the sanitizers.
 #     SEAMTRACK_ASAN_SCOPE=all sanitizes every part (about twice as long);
-#     SEAMTRACK_SKIP_ASAN=1 skips step 2.
+#     SEAMTRACK_SKIP_ASAN=1 skips step 2;
+#  3. the libFuzzer targets (preset `fuzz`, clang, fuzz/README.md), each for
+#     SEAMTRACK_FUZZ_SECONDS (default 30) from its seed corpus; a crash or a
+#     sanitizer report fails CI. SEAMTRACK_SKIP_FUZZ=1 skips step 3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc 2>/dev/null || echo 2)
@@ -43,5 +46,9 @@ if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
   fi
   echo "== test: asan"
   ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan|aravis"
+fi
+if [ "${SEAMTRACK_SKIP_FUZZ:-0}" != 1 ]; then
+  echo "== fuzz: every target ${SEAMTRACK_FUZZ_SECONDS:-30} s"
+  fuzz/run.sh --seconds "${SEAMTRACK_FUZZ_SECONDS:-30}"
 fi
 echo "== all tests passed in $(( ($(date +%s) - start) / 60 )) min"

@@ -31,7 +31,8 @@ for arg in "$@"; do
   esac
 done
 
-# Build tools and libraries for the host architecture.
+# Build tools and libraries for the host architecture (clang-14 and its
+# runtime libraries: the libFuzzer targets, fuzz/README.md).
 native=(
   build-essential cmake ninja-build pkgconf git ca-certificates
   libeigen3-dev libceres-dev libopencv-dev
@@ -39,6 +40,7 @@ native=(
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libaravis-dev libusb-1.0-0-dev
   iproute2 procps
+  clang-14 libclang-rt-14-dev
 )
 # Libraries the sensor-side code (core, net, vision, firmware, the cli) links,
 # for arm64, into the sysroot. libopencv-dev, not only the -core/-imgproc/...

@@ -1247,8 +1247,10 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
       const I32xL sat_k = v >= sat;
       use = ~sat_k & (d >= floor_v);
       saturated |= sat_k;
-      w = use ? __builtin_shufflevector(lo01, lo23, 2, 3, 6, 7) : F32xL{};
-      wl = use ? __builtin_shufflevector(hi01, hi23, 0, 1, 4, 5) : F32xL{};
+      // (F32xL(...): clang types a shuffle of const vectors const, and its
+      // vector conditional wants both operands of one type.)
+      w = use ? F32xL(__builtin_shufflevector(lo01, lo23, 2, 3, 6, 7)) : F32xL{};
+      wl = use ? F32xL(__builtin_shufflevector(hi01, hi23, 0, 1, 4, 5)) : F32xL{};
     } else {
       v = __builtin_convertvector(
           (I32xL{static_cast<std::int32_t>(p0), static_cast<std::int32_t>(p1),

@@ -1,0 +1,3 @@
+sensor_model: sensor.yaml
+network: {port: 0}
+camera: {backend: sim}
