@@ -1,10 +1,10 @@
-// libFuzzer target: any bytes as a render scenario file (vision's scenario
+// libFuzzer target: any bytes as a render scenario file (sim's scenario
 // reader, parse + validate against testdata/sensor.yaml). A ConfigError is
 // the only acceptable refusal.
 #include <string>
 
 #include "fuzz_config_common.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const seamtrack::SensorModel sensor = seamtrack::load_sensor_model(
@@ -12,9 +12,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string text(reinterpret_cast<const char*>(data), size);
   seamtrack::fuzz::expect_config_error_only("fuzz_render_scenario", [&] {
     const auto root = seamtrack::ConfigNode::parse(text, "fuzz-scenario.yaml");
-    const seamtrack::vision::Scenario s = seamtrack::vision::parse_scenario(root);
-    seamtrack::vision::validate_scenario(sensor, s, "fuzz-scenario.yaml");
-    (void)seamtrack::vision::scenario_to_json(s);
+    const seamtrack::sim::Scenario s = seamtrack::sim::parse_scenario(root);
+    seamtrack::sim::validate_scenario(sensor, s, "fuzz-scenario.yaml");
+    (void)seamtrack::sim::scenario_to_json(s);
   });
   return 0;
 }

@@ -428,16 +428,8 @@ local checks = {
   { "drop_oversized", function(h)
     if h.len > MAX_DATAGRAM then return h.len .. " bytes > " .. MAX_DATAGRAM end
   end },
-  -- the table's row "shorter than 16 bytes, or than header_len + payload_len"
-  -- is two entries here, so that each can move on its own
   { "drop_truncated", function(h)
     if h.len < HEADER_SIZE then return h.len .. " bytes < the 16-byte header" end
-  end },
-  { "drop_truncated", function(h)
-    if h.header_len ~= nil and h.payload_len ~= nil and h.len < h.header_len + h.payload_len then
-      return string.format("%d bytes < header_len %d + payload_len %d", h.len, h.header_len,
-        h.payload_len)
-    end
   end },
   { "drop_bad_magic", function(h)
     if h.magic ~= nil and h.magic ~= MAGIC then return "magic is not 'STRK'" end
@@ -447,13 +439,17 @@ local checks = {
       return "version_major " .. h.major .. " (this dissector speaks 1.x)"
     end
   end },
-  { "drop_unknown_type", function(h)
-    if h.type ~= nil and TYPE_NAMES[h.type] == nil then return "type " .. h.type end
-  end },
-  -- the table's row of drop_bad_length is three entries, as above
+  -- from here on the 1.x header fields (bytes 8-11), which a newer major may
+  -- change: the table's steps 7-13
   { "drop_bad_length", function(h)
     if h.header_len ~= nil and h.header_len < HEADER_SIZE then
       return "header_len " .. h.header_len .. " < 16"
+    end
+  end },
+  { "drop_truncated", function(h)
+    if h.header_len ~= nil and h.payload_len ~= nil and h.len < h.header_len + h.payload_len then
+      return string.format("%d bytes < header_len %d + payload_len %d", h.len, h.header_len,
+        h.payload_len)
     end
   end },
   { "drop_bad_length", function(h)
@@ -461,6 +457,13 @@ local checks = {
       return string.format("%d trailing bytes after the payload",
         h.len - h.header_len - h.payload_len)
     end
+  end },
+  { "drop_unknown_type", function(h)
+    if h.type ~= nil and TYPE_NAMES[h.type] == nil then return "type " .. h.type end
+  end },
+  { "drop_wrong_direction", function(h)
+    if h.type == nil or TYPE_NAMES[h.type] == nil or REQUEST_TYPES[h.type] then return nil end
+    if h.to_sensor then return TYPE_NAMES[h.type] .. " sent to the sensor " .. h.dst end
   end },
   { "drop_bad_length", function(h)
     local need = h.type ~= nil and WIRE_SIZE[h.type] or nil
@@ -474,10 +477,6 @@ local checks = {
     if h.captured < h.header_len + WIRE_SIZE[h.type] then return nil end
     local bad = bad_fields(tvb, h)
     if #bad > 0 then return table.concat(bad, ", ") end
-  end },
-  { "drop_wrong_direction", function(h)
-    if h.type == nil or TYPE_NAMES[h.type] == nil or REQUEST_TYPES[h.type] then return nil end
-    if h.to_sensor then return TYPE_NAMES[h.type] .. " sent to the sensor " .. h.dst end
   end },
 }
 
