@@ -49,19 +49,48 @@ ConfigError::ConfigError(const std::string& source, const std::string& key,
 ConfigNode::ConfigNode(YAML::Node node, std::string source, std::string path)
     : node_(std::move(node)), source_(std::move(source)), path_(std::move(path)) {}
 
+std::string input_file_problem(const std::filesystem::path& file, bool allow_empty) {
+  std::error_code ec;
+  const auto st = std::filesystem::status(file, ec);
+  if (ec || !std::filesystem::exists(st)) {
+    if (ec && ec != std::errc::no_such_file_or_directory) return "cannot read it: " + ec.message();
+    return "no such file";
+  }
+  if (std::filesystem::is_directory(st)) return "is a directory, not a file";
+  if (!std::filesystem::is_regular_file(st) && !std::filesystem::is_character_file(st) &&
+      !std::filesystem::is_fifo(st))
+    return "is not a regular file";
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return std::string("cannot read it: ") + std::strerror(errno);
+  if (!allow_empty && std::filesystem::is_regular_file(st) &&
+      std::filesystem::file_size(file, ec) == 0 && !ec)
+    return "is empty";
+  return {};
+}
+
+void require_input_file(const std::filesystem::path& file, bool allow_empty) {
+  const std::string why = input_file_problem(file, allow_empty);
+  if (!why.empty()) throw ConfigError(file.string(), "", why);
+}
+
 ConfigNode ConfigNode::load_file(const std::filesystem::path& file) {
+  require_input_file(file);
   std::ifstream in(file);
   if (!in) {
-    throw ConfigError(file.string(), "", std::string("cannot open file: ") + std::strerror(errno));
+    throw ConfigError(file.string(), "", std::string("cannot read it: ") + std::strerror(errno));
   }
   std::stringstream ss;
   ss << in.rdbuf();
+  if (ss.str().find_first_not_of(" \t\r\n") == std::string::npos)
+    throw ConfigError(file.string(), "", "is empty (only white space)");
   return parse(ss.str(), file.string());
 }
 
 ConfigNode ConfigNode::parse(const std::string& text, const std::string& source) {
   try {
     YAML::Node root = YAML::Load(text);
+    if (root.IsNull())
+      throw ConfigError(source, "", "holds no YAML document (empty or comments only)");
     if (!root.IsMap()) {
       throw ConfigError(
           source, "", std::string("expected a YAML map at the top level, got ") + type_name(root));

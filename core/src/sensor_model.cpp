@@ -129,7 +129,62 @@ double read_positive(const ConfigNode& parent, const std::string& key) {
 
 }  // namespace
 
+// Ranges: wide enough for every industrial triangulation sensor, narrow
+// enough that a typo (a missing decimal point, 1e300) is refused. A focal
+// length in pixels is the lens's focal length over the pixel pitch: 4..200 mm
+// on 2..20 um pixels gives 200..100000 px.
+constexpr double kMaxFocalPx = 1e6;
+constexpr double kMinFocalPx = 10.0;
+constexpr double kMaxPixels = 65535.0;
+constexpr double kMaxDistortion = 1000.0;  // OpenCV's rational terms reach tens
+constexpr double kMaxSensorSizeMm = 10000.0;
+constexpr double kMaxReadoutMs = 1000.0;
+constexpr double kMinReadoutMs = 1e-3;
+
+const FileSchema& sensor_model_schema() {
+  static const FileSchema schema(
+      "sensor model (sensor.yaml)",
+      {
+          map_key("image", Need::kRequired, "size of the full sensor array"),
+          integer_key("image.width", Need::kRequired, 1, kMaxPixels, "px", "columns"),
+          integer_key("image.height", Need::kRequired, 1, kMaxPixels, "px", "rows"),
+          map_key("camera", Need::kRequired, "OpenCV camera model, full-frame pixels"),
+          number_key("camera.fx", Need::kRequired, kMinFocalPx, kMaxFocalPx, "px",
+                     "focal length along columns (lens focal length / pixel pitch)"),
+          number_key("camera.fy", Need::kRequired, kMinFocalPx, kMaxFocalPx, "px",
+                     "focal length along rows"),
+          number_key("camera.cx", Need::kRequired, 0.0, kMaxPixels, "px",
+                     "principal point column (inside the image)"),
+          number_key("camera.cy", Need::kRequired, 0.0, kMaxPixels, "px",
+                     "principal point row (inside the image)"),
+          numbers_key("camera.dist", Need::kRequired, 4, 8, -kMaxDistortion, kMaxDistortion, "",
+                      "OpenCV distortion k1, k2, p1, p2[, k3[, k4, k5, k6]]: 4, 5 or 8"),
+          transform_key("camera.T_S_K", Need::kRequired, kMaxSensorSizeMm,
+                        "pose of the camera frame K in the sensor frame S"),
+          map_key("laser_plane_S", Need::kRequired, "the laser plane in S: n . p = d_mm"),
+          numbers_key("laser_plane_S.n", Need::kRequired, 3, 3, -1.0 - 1e-6, 1.0 + 1e-6, "",
+                      "unit normal of the plane"),
+          number_key("laser_plane_S.d_mm", Need::kRequired, -kMaxSensorSizeMm, kMaxSensorSizeMm,
+                     "mm", "distance of the plane from the origin of S"),
+          map_key("readout", Need::kOptional,
+                  "column-wise rolling readout (default: 3.5 ms, the image's size)"),
+          number_key("readout.full_frame_ms", Need::kRequired, kMinReadoutMs, kMaxReadoutMs, "ms",
+                     "readout time of columns x rows"),
+          integer_key("readout.columns", Need::kRequired, 1, kMaxPixels, "px",
+                      "columns that full_frame_ms refers to"),
+          integer_key("readout.rows", Need::kOptional, 1, kMaxPixels, "px",
+                      "rows that full_frame_ms refers to (default: image.height)"),
+          map_key("roi", Need::kOptional, "region of interest (default: the whole image)"),
+          integer_key("roi.x", Need::kRequired, 0, kMaxPixels, "px", "first column"),
+          integer_key("roi.y", Need::kRequired, 0, kMaxPixels, "px", "first row"),
+          integer_key("roi.width", Need::kRequired, 1, kMaxPixels, "px", "columns"),
+          integer_key("roi.height", Need::kRequired, 1, kMaxPixels, "px", "rows"),
+      });
+  return schema;
+}
+
 SensorModel parse_sensor_model(const ConfigNode& root) {
+  sensor_model_schema().check(root);
   SensorModel m;
   m.source = root.source();
 

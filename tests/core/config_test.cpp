@@ -101,7 +101,7 @@ TEST(Config, MissingFileIsNamed) {
     FAIL();
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/test.yaml"), std::string::npos);
-    EXPECT_NE(e.reason().find("cannot open"), std::string::npos);
+    EXPECT_EQ(e.reason(), "no such file");
   }
 }
 

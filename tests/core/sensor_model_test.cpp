@@ -1,6 +1,7 @@
 #include "seamtrack/core/sensor_model.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -190,22 +191,25 @@ TEST(SensorModelValidation, RoiInconsistentWithImage) {
                  "roi", "does not fit");
   expect_refused(with_replaced("roi: {x: 0, y: 0, width: 512, height: 256}",
                                "roi: {x: 0, y: 0, width: 0, height: 256}"),
-                 "roi.width", "positive");
+                 "roi.width", "out of range");
   expect_refused(with_replaced("roi: {x: 0, y: 0, width: 512, height: 256}",
                                "roi: {x: -1, y: 0, width: 512, height: 256}"),
-                 "roi.x", "offset");
+                 "roi.x", "out of range");
 }
 
 TEST(SensorModelValidation, BadCamera) {
-  expect_refused(with_replaced("fx: 3937.0", "fx: -3937.0"), "camera.fx", "positive");
+  expect_refused(with_replaced("fx: 3937.0", "fx: -3937.0"), "camera.fx", "out of range");
   expect_refused(with_replaced("cx: 255.5", "cx: 900"), "camera.cx", "inside the image");
   expect_refused(
       with_replaced("dist: [-0.12, 0.35, 0.0002, -0.0001, 0.0]", "dist: [-0.12, 0.35, 0.0]"),
-      "camera.dist", "expected 4, 5 or 8");
+      "camera.dist", "expected 4..8 numbers");
+  expect_refused(with_replaced("dist: [-0.12, 0.35, 0.0002, -0.0001, 0.0]",
+                               "dist: [-0.12, 0.35, 0.0002, -0.0001, 0.0, 0.1]"),
+                 "camera.dist", "expected 4, 5 or 8");
   expect_refused(with_replaced("q_wxyz: [0.6644630243886747", "q_wxyz: [0.9644630243886747"),
                  "camera.T_S_K.q_wxyz", "unit quaternion");
   expect_refused(with_replaced("readout: {full_frame_ms: 3.5", "readout: {full_frame_ms: 0"),
-                 "readout.full_frame_ms", "positive");
+                 "readout.full_frame_ms", "out of range");
 }
 
 TEST(SensorModelValidation, CameraThatCannotSeeThePlane) {
@@ -214,6 +218,76 @@ TEST(SensorModelValidation, CameraThatCannotSeeThePlane) {
                  "within 1 mm of the laser plane");
   // Plane moved behind the camera.
   expect_refused(with_replaced("d_mm: 0", "d_mm: -200"), "camera", "does not see the laser plane");
+}
+
+// --- the schema: unknown keys and physical ranges --------------------------
+
+TEST(SensorModelSchema, UnknownKeysAreRefusedNamingTheKnownOnes) {
+  // A misspelt optional section must not fall back to its default silently.
+  expect_refused(with_replaced("readout: {full_frame_ms: 3.5, columns: 512, rows: 256}",
+                               "readot: {full_frame_ms: 10}"),
+                 "readot", "unknown key (known here: image, camera, laser_plane_S, readout, roi)");
+  expect_refused(with_replaced("  fx: 3937.0\n", "  fx: 3937.0\n  fz: 1.0\n"), "camera.fz",
+                 "unknown key (known here: fx, fy, cx, cy, dist, T_S_K)");
+  expect_refused(with_replaced("readout: {full_frame_ms: 3.5,", "readout: {ful_frame_ms: 3.5,"),
+                 "readout.ful_frame_ms", "unknown key");
+}
+
+TEST(SensorModelSchema, NumbersOutsideTheirPhysicalRangeAreRefused) {
+  expect_refused(with_replaced("fx: 3937.0", "fx: 1e300"), "camera.fx", "out of range");
+  expect_refused(with_replaced("fy: 3937.0", "fy: 1e-3"), "camera.fy", "out of range");
+  expect_refused(with_replaced("full_frame_ms: 3.5", "full_frame_ms: 1e9"), "readout.full_frame_ms",
+                 "out of range");
+  expect_refused(with_replaced("dist: [-0.12,", "dist: [-1e9,"), "camera.dist[0]", "out of range");
+  expect_refused(with_replaced("t_mm: [-64.27876096865393", "t_mm: [-1e12"), "camera.T_S_K.t_mm[0]",
+                 "out of range");
+  expect_refused(with_replaced("d_mm: 0", "d_mm: 1e7"), "laser_plane_S.d_mm", "out of range");
+  expect_refused(with_replaced("  fx: 3937.0\n", "  fx:\n"), "camera.fx", "has no value");
+}
+
+TEST(SensorModelSchema, EveryKeyOfTheDefaultModelIsInTheSchema) {
+  // The schema is complete for what the repository ships: the default model
+  // passes, and the model the writer emits passes.
+  const SensorModel m = load_sensor_model(kDefaultSensor);
+  EXPECT_NO_THROW(
+      (void)parse_sensor_model(ConfigNode::parse(sensor_model_to_yaml(m), "written.yaml")));
+  const std::string table = sensor_model_schema().markdown_table();
+  for (const KeySpec& k : sensor_model_schema().keys())
+    EXPECT_NE(table.find("`" + k.path + "`"), std::string::npos) << k.path;
+}
+
+TEST(SensorModelSchema, TheReadmePrintsTheSchema) {
+  // README.md's sensor-model table is the schema's own (`seamtrack schema
+  // sensor` prints it): every key, kind and range as the reader enforces them.
+  const std::string readme = read_text(std::string(SEAMTRACK_SOURCE_DIR) + "/README.md");
+  const std::string table = sensor_model_schema().markdown_table();
+  EXPECT_NE(readme.find(table), std::string::npos)
+      << "README.md does not hold the sensor.yaml table; it is:\n"
+      << table;
+}
+
+TEST(SensorModelSchema, FilesThatAreNotSensorModelsAreNamedAsSuch) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("seamtrack_schema_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  auto reason_of = [](const std::filesystem::path& p) {
+    try {
+      (void)load_sensor_model(p);
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+      return e.reason();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(reason_of(dir), "is a directory, not a file");
+  EXPECT_EQ(reason_of(dir / "missing.yaml"), "no such file");
+  std::ofstream(dir / "empty.yaml").close();
+  EXPECT_EQ(reason_of(dir / "empty.yaml"), "is empty");
+  std::ofstream(dir / "comments.yaml") << "# nothing here\n";
+  EXPECT_NE(reason_of(dir / "comments.yaml").find("no YAML document"), std::string::npos);
+  std::ofstream(dir / "list.yaml") << "- 1\n- 2\n";
+  EXPECT_NE(reason_of(dir / "list.yaml").find("expected a YAML map"), std::string::npos);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

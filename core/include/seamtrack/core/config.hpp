@@ -41,8 +41,9 @@ class ConfigNode {
  public:
   ConfigNode(YAML::Node node, std::string source, std::string path);
 
-  // Loads a YAML file; throws ConfigError (key "<file>") if it cannot be read
-  // or parsed, with the line and column of a syntax error.
+  // Loads a YAML file; throws ConfigError naming the file if it is missing,
+  // a directory, unreadable or empty, or cannot be parsed (with the line and
+  // column of a syntax error).
   static ConfigNode load_file(const std::filesystem::path& file);
   // Parses YAML text; `source` names it in messages.
   static ConfigNode parse(const std::string& text, const std::string& source);
@@ -101,6 +102,14 @@ class ConfigNode {
   std::string source_;
   std::string path_;
 };
+
+// Why `file` cannot be read as an input file: "no such file", "is a
+// directory, not a file", "cannot read it: Permission denied", "is empty"
+// (when `allow_empty` is false); empty when it can. For every input a tool
+// takes (YAML, CSV, images), so that each is named the same way.
+std::string input_file_problem(const std::filesystem::path& file, bool allow_empty = false);
+// Throws ConfigError(file, "", reason) when input_file_problem() finds one.
+void require_input_file(const std::filesystem::path& file, bool allow_empty = false);
 
 // Emits T in the file form {t_mm: [...], q_wxyz: [...]} (flow style) with
 // enough digits to round-trip doubles exactly.

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "seamtrack/core/config.hpp"
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/core/time.hpp"
 #include "seamtrack/core/transform.hpp"
 
@@ -100,7 +101,12 @@ struct SensorModel {
   Eigen::Vector3d camera_centre_S() const { return T_S_K.translation(); }
 };
 
-// Loads and validates; throws ConfigError naming the file, key and reason.
+// The keys of sensor.yaml with their physical ranges (the reader enforces
+// them; `seamtrack schema sensor` prints them; README.md lists them).
+const FileSchema& sensor_model_schema();
+
+// Loads and validates against sensor_model_schema() and the checks below;
+// throws ConfigError naming the file, key and reason.
 SensorModel load_sensor_model(const std::filesystem::path& file);
 SensorModel parse_sensor_model(const ConfigNode& root);
 
