@@ -2,7 +2,7 @@
 # file that registers itself (command.hpp); all of them are built in. In the
 # sensor-only (aarch64) build only the sensor-side subcommands are.
 file(GLOB cli_commands CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd_*.cpp)
-set(sensor_side_commands cmd_sensor.cpp cmd_render.cpp cmd_process.cpp cmd_probe.cpp)
+set(sensor_side_commands cmd_sensor.cpp cmd_render.cpp cmd_process.cpp cmd_probe.cpp cmd_schema.cpp)
 set(cli_sources src/main.cpp)
 foreach(file IN LISTS cli_commands)
   get_filename_component(name ${file} NAME)
@@ -27,4 +27,7 @@ endif()
 seamtrack_add_executable(seamtrack SOURCES ${cli_sources} DEPS ${cli_deps})
 target_include_directories(seamtrack PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(seamtrack PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
+if(NOT SEAMTRACK_SENSOR_ONLY)
+  target_compile_definitions(seamtrack PRIVATE SEAMTRACK_CLI_ROBOT=1)
+endif()
 install(TARGETS seamtrack RUNTIME DESTINATION bin COMPONENT sensor)

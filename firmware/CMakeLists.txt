@@ -16,7 +16,7 @@ if(SEAMTRACK_WITH_ARAVIS)
   target_compile_definitions(seamtrack_firmware PUBLIC SEAMTRACK_HAVE_ARAVIS=1)
 endif()
 
-seamtrack_add_executable(seamtrackd SOURCES src/seamtrackd_main.cpp
+seamtrack_add_executable(seamtrackd SOURCES src/seamtrackd_main.cpp src/startup_check.cpp
   DEPS seamtrack::firmware CLI11::CLI11 Threads::Threads)
 target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
 

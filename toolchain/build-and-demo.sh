@@ -15,4 +15,5 @@ if [ $# -gt 0 ]; then
   exec build/default/cli/seamtrack "$@"
 fi
 build/default/cli/seamtrack sensor check testdata/sensor.yaml
-exec build/default/cli/seamtrack demo --udp --out demo_out
+# demo_out is the main job's own folder: each run replaces it (--force).
+exec build/default/cli/seamtrack demo --udp --out demo_out --force

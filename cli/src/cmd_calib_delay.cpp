@@ -1,16 +1,22 @@
 // seamtrack calib delay: the paper's section 5 delay calibration, on recorded
 // CSV data (robot/README.md, "Delay calibration") or on the robot simulator.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "command.hpp"
+#include "output.hpp"
 #include "seamtrack/calib/delay.hpp"
 #include "seamtrack/robot/sim_run.hpp"
 
 namespace seamtrack::cli {
 namespace {
+
+// The widest lag searched: a robot-sensor delay is milliseconds; a second is
+// a wrong unit.
+constexpr double kMaxLagMs = 1000.0;
 
 struct DelayArgs {
   std::string robot_csv;
@@ -21,6 +27,7 @@ struct DelayArgs {
   double min_lag_ms = 0.0;
   double max_lag_ms = 20.0;
   bool json = false;
+  bool force = false;
 };
 
 void print_estimate(const char* what, const calib::DelayEstimate& e) {
@@ -41,7 +48,31 @@ nlohmann::json estimate_json(const calib::DelayEstimate& e) {
           {"lag_step_ns", e.lag_step_ns}};
 }
 
+// Options that contradict each other or are out of range; empty when none.
+std::string check_options(const DelayArgs& a) {
+  const bool sim = a.simulate_flag || !a.simulate.empty();
+  if (sim && !a.robot_csv.empty())
+    return "--robot conflicts with --simulate: the simulator records its own CSVs (drop one)";
+  if (sim && !a.sensor_csv.empty())
+    return "--sensor conflicts with --simulate: the simulator records its own CSVs (drop one)";
+  if (!a.simulate.empty() && !a.simulate_flag)
+    return "--scenario needs --simulate (it names the simulator's scenario)";
+  if (!a.write_csv.empty() && !sim)
+    return "--write-csv needs --simulate (it writes the simulated recording)";
+  if (!sim && (a.robot_csv.empty() || a.sensor_csv.empty()))
+    return "give --robot and --sensor CSV files, or --simulate";
+  if (!(std::isfinite(a.min_lag_ms) && a.min_lag_ms >= 0.0 && a.min_lag_ms <= kMaxLagMs))
+    return "--min-lag-ms must be in [0, 1000] ms";
+  if (!(std::isfinite(a.max_lag_ms) && a.max_lag_ms > a.min_lag_ms && a.max_lag_ms <= kMaxLagMs))
+    return "--max-lag-ms must be above --min-lag-ms and at most 1000 ms";
+  return {};
+}
+
 int run_delay(const DelayArgs& a) {
+  if (const std::string why = check_options(a); !why.empty()) {
+    std::fprintf(stderr, "seamtrack calib delay: %s\n", why.c_str());
+    return 2;
+  }
   calib::DelayRecording rec;
   double true_delta = 0.0, true_net = 0.0;
   const bool sim = a.simulate_flag || !a.simulate.empty();
@@ -49,6 +80,7 @@ int run_delay(const DelayArgs& a) {
     const std::filesystem::path file = a.simulate.empty()
                                            ? robot::scenario_dir() / "delay_sine.yaml"
                                            : std::filesystem::path(a.simulate);
+    require_input_file(file);
     const robot::SimScenario sc = robot::load_sim_scenario(file);
     const robot::Kinematics k(robot::load_robot_model(sc.robot_model));
     SensorModel sensor = load_sensor_model(sc.sensor_model);
@@ -74,19 +106,26 @@ int run_delay(const DelayArgs& a) {
           ns_to_s(sc.timing.robot_clock_offset_ns), ns_to_s(sc.timing.sensor_clock_offset_ns));
     }
     if (!a.write_csv.empty()) {
-      std::filesystem::create_directories(a.write_csv);
+      std::string why;
+      auto staged = StagedDir::prepare(a.write_csv, a.force, "--write-csv", &why);
+      if (!staged) {
+        std::fprintf(stderr, "seamtrack calib delay: %s\n", why.c_str());
+        return 2;
+      }
+      calib::write_delay_csv(rec, staged->work() / "delay_robot.csv",
+                             staged->work() / "delay_sensor.csv");
+      if (!staged->commit(&why)) {
+        std::fprintf(stderr, "seamtrack calib delay: %s\n", why.c_str());
+        return 1;
+      }
       const auto dir = std::filesystem::path(a.write_csv);
-      calib::write_delay_csv(rec, dir / "delay_robot.csv", dir / "delay_sensor.csv");
       if (!a.json)
         std::printf("wrote %s and %s\n", (dir / "delay_robot.csv").c_str(),
                     (dir / "delay_sensor.csv").c_str());
     }
   } else {
-    if (a.robot_csv.empty() || a.sensor_csv.empty()) {
-      std::fprintf(stderr,
-                   "seamtrack calib delay: give --robot and --sensor CSV files, or --simulate\n");
-      return 2;
-    }
+    require_input_file(a.robot_csv);
+    require_input_file(a.sensor_csv);
     try {
       rec = calib::read_delay_csv(a.robot_csv, a.sensor_csv);
     } catch (const std::runtime_error& e) {
@@ -143,6 +182,7 @@ void setup_calib_delay(CLI::App& app) {
   d->add_option("--min-lag-ms", args.min_lag_ms, "smallest DeltaT searched (ms)");
   d->add_option("--max-lag-ms", args.max_lag_ms, "largest DeltaT searched (ms)");
   d->add_flag("--json", args.json, "print one JSON object");
+  d->add_flag("--force", args.force, "replace an existing --write-csv folder");
   d->callback([] {
     try {
       set_exit_code(run_delay(args));

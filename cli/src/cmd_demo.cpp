@@ -17,11 +17,12 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -38,8 +39,11 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "command.hpp"
+#include "output.hpp"
+#include "progress.hpp"
 #include "seamtrack/calib/delay.hpp"
 #include "seamtrack/cli/demo_scene.hpp"
 #include "seamtrack/firmware/realtime.hpp"
@@ -138,6 +142,39 @@ class RenderCamera : public robot::SimCamera {
   double s_hint_ = 0.0;
 };
 
+// The run's progress line (stderr), set by the subcommand's callback.
+Progress* g_progress = nullptr;
+void progress_phase(const std::string& name, std::uint64_t total) {
+  if (g_progress != nullptr) g_progress->phase(name, total);
+}
+void progress_step() {
+  if (g_progress != nullptr) g_progress->step();
+}
+void progress_done() {
+  if (g_progress != nullptr) g_progress->finish();
+}
+
+// A camera that counts its frames on the progress line.
+class CountingCamera : public robot::SimCamera {
+ public:
+  explicit CountingCamera(std::unique_ptr<robot::SimCamera> inner) : inner_(std::move(inner)) {}
+  robot::CameraFrame capture(const std::function<Transform(double)>& T_B_S_at,
+                             std::uint64_t frame) override {
+    robot::CameraFrame f = inner_->capture(T_B_S_at, frame);
+    progress_step();
+    return f;
+  }
+
+ private:
+  std::unique_ptr<robot::SimCamera> inner_;
+};
+
+// Frames a scenario's trigger grid gives over a simulated run.
+std::uint64_t expected_frames(const robot::SimScenario& sc, const robot::RobotSim& rsim) {
+  const double period = static_cast<double>(kRobotCycleNs) * std::max(1, sc.trigger_every_cycles);
+  return static_cast<std::uint64_t>(static_cast<double>(rsim.end_ns()) / period);
+}
+
 struct DemoArgs {
   std::string procedure;  // empty: teach-known with both sync modes (the main job)
   std::string scenario;
@@ -150,17 +187,20 @@ struct DemoArgs {
   bool skip_calibration = false;
   bool udp = false;
   std::string seamtrackd;
+  bool force = false;
+  bool quiet = false;
+  std::string shown_out;  // --out as the user gave it; `out` is the staging folder while running
 };
 
 std::unique_ptr<robot::SimCamera> make_camera(const std::string& kind, const SensorModel& sensor,
                                               const robot::SimScenario& sc,
                                               const robot::RobotSim& rsim) {
   if (kind == "ideal") {
-    return std::make_unique<robot::IdealCamera>(sensor, robot::true_seam(sc),
-                                                sc.measurement_noise_mm, sc.seed + 17);
+    return std::make_unique<CountingCamera>(std::make_unique<robot::IdealCamera>(
+        sensor, robot::true_seam(sc), sc.measurement_noise_mm, sc.seed + 17));
   }
-  return std::make_unique<RenderCamera>(sensor, sc,
-                                        rsim.T_B_S_true(0.5 * static_cast<double>(rsim.end_ns())));
+  return std::make_unique<CountingCamera>(std::make_unique<RenderCamera>(
+      sensor, sc, rsim.T_B_S_true(0.5 * static_cast<double>(rsim.end_ns()))));
 }
 
 // The calibration experiment with the teach scenario's timing, ROI and tool.
@@ -399,7 +439,9 @@ int run_teach_known(const DemoArgs& a) {
     const robot::SimScenario cs = calibration_scenario(sc);
     const robot::RobotSim crobot = robot::simulate_robot(cs, kin);
     auto ccam = make_camera(a.camera, sensor, cs, crobot);
+    progress_phase("delay calibration, frames", expected_frames(cs, crobot));
     const robot::RunReport crep = robot::run_in_process(cs, sensor, crobot, *ccam, opt);
+    progress_done();
     const robot::LateralRecording lr = robot::record_lateral(cs, crobot, crep);
     calib::DelayRecording rec;
     rec.robot.t_ns = lr.robot_t_ns;
@@ -427,7 +469,9 @@ int run_teach_known(const DemoArgs& a) {
   const robot::TeachMotion motion(sc);
   const robot::RobotSim rsim = robot::simulate_robot(sc, kin);
   auto cam = make_camera(a.camera, sensor, sc, rsim);
+  progress_phase("teach, frames", expected_frames(sc, rsim));
   const robot::RunReport rep = robot::run_in_process(sc, sensor, rsim, *cam, opt);
+  progress_done();
   const auto& st = rep.stats;
   std::printf("  seam: %.1f mm (%s), taught along L1->L2 = %.1f mm at %.0f mm/s\n",
               sc.seam.length_mm(), std::string(to_string(sc.joint)).c_str(),
@@ -448,8 +492,9 @@ int run_teach_known(const DemoArgs& a) {
   const auto dir = std::filesystem::path(a.out);
   write_csv(dir / "seam.csv", rep);
   const bool png = write_png(dir / "seam.png", sc, motion, rep);
-  std::printf("  wrote %s%s\n", (dir / "seam.csv").c_str(),
-              png ? (", " + (dir / "seam.png").string()).c_str() : "");
+  const auto shown = std::filesystem::path(a.shown_out);
+  std::printf("  wrote %s%s\n", (shown / "seam.csv").c_str(),
+              png ? (", " + (shown / "seam.png").string()).c_str() : "");
   return 0;
 }
 
@@ -496,22 +541,34 @@ bool start_daemon(const std::filesystem::path& exe, const std::filesystem::path&
     *why = "pipe failed";
     return false;
   }
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, fds[1], 1);
-  posix_spawn_file_actions_addclose(&fa, fds[0]);
   const std::string exe_s = exe.string(), cfg_s = config.string();
   char* argv[] = {const_cast<char*>(exe_s.c_str()), const_cast<char*>("--config"),
                   const_cast<char*>(cfg_s.c_str()), nullptr};
-  const int rc = posix_spawn(&d.pid, exe_s.c_str(), &fa, nullptr, argv, ::environ);
-  posix_spawn_file_actions_destroy(&fa);
+  // fork + exec rather than posix_spawn: the child asks the kernel for
+  // SIGKILL when this thread dies (PR_SET_PDEATHSIG), so the daemon never
+  // outlives the demo, whatever signal ends it. Only async-signal-safe calls
+  // between fork and exec.
+  const pid_t parent = getpid();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || getppid() != parent) _exit(127);
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, nullptr);
+    dup2(fds[1], 1);
+    close(fds[0]);
+    close(fds[1]);
+    execv(argv[0], argv);
+    _exit(127);
+  }
   close(fds[1]);
   d.out_fd = fds[0];
-  if (rc != 0) {
+  if (pid < 0) {
     d.pid = -1;
-    *why = "cannot start " + exe_s;
+    *why = "cannot start " + exe_s + ": fork failed";
     return false;
   }
+  d.pid = pid;
   // Wait (bounded) for "listening".
   std::string text;
   const Nanos deadline = net::clock_now_ns(CLOCK_MONOTONIC) + 20 * kNanosPerSecond;
@@ -693,7 +750,9 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
   while (net::clock_now_ns(CLOCK_MONOTONIC) < t0 - 200 * kNanosPerMilli) usleep(10000);
   const auto cycles =
       static_cast<std::uint64_t>((t_end - net::clock_now_ns(CLOCK_MONOTONIC)) / kRobotCycleNs);
+  progress_phase(tag + " over UDP, cycles", cycles);
   client->run(cycles, [&](Nanos t_robot) {
+    progress_step();
     const double t_true =
         static_cast<double>(t_robot - co.robot_clock_offset_ns);  // the simulator's knowledge
     const auto q = kin.inverse_nearest(daemon_pose(T0, v, amp, period, t_true) * T_S_N, q_prev);
@@ -702,6 +761,7 @@ int run_udp_once(const robot::SimScenario& sc, const SensorModel& sensor,
     for (int j = 0; j < robot::kJointCount; ++j) qm[j] += noise(rng);
     return qm;
   });
+  progress_done();
   *out_client = std::move(client);
   return 0;
 }
@@ -907,8 +967,9 @@ int run_teach_udp(const DemoArgs& a) {
   print_error_table(rep, "renderer + vision in seamtrackd");
   write_csv(dir / "seam_udp.csv", rep);
   const bool png = write_png(dir / "seam_udp.png", sc, motion, rep);
-  std::printf("  wrote %s%s\n", (dir / "seam_udp.csv").c_str(),
-              png ? (", " + (dir / "seam_udp.png").string()).c_str() : "");
+  const auto shown = std::filesystem::path(a.shown_out);
+  std::printf("  wrote %s%s\n", (shown / "seam_udp.csv").c_str(),
+              png ? (", " + (shown / "seam_udp.png").string()).c_str() : "");
   return 0;
 }
 
@@ -1013,12 +1074,13 @@ int procedure_setup(const DemoArgs& a, robot::Procedure proc, ProcedureSetup* ou
 // The report's PNG into --out, and the exit code.
 int finish_procedure(const DemoArgs& a, const robot::ProcedureReport& rep,
                      const std::string& png_name) {
+  progress_done();
   std::printf("%s\n", robot::format_report(rep).c_str());
   std::filesystem::create_directories(a.out);
   const std::string png = (std::filesystem::path(a.out) / png_name).string();
   std::string err;
   if (robot::write_procedure_png(rep, png, &err)) {
-    std::printf("  wrote %s\n", png.c_str());
+    std::printf("  wrote %s\n", (std::filesystem::path(a.shown_out) / png_name).c_str());
   } else {
     std::fprintf(stderr, "seamtrack demo: %s\n", err.c_str());
   }
@@ -1038,11 +1100,12 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
   sync.d_net_ns = sc.timing.wire_delay_ns + sc.timing.wire_jitter_ns / 2;
   std::unique_ptr<robot::SimCamera> cam;
   if (a.camera == "ideal") {
-    cam = std::make_unique<robot::IdealCamera>(ps.sensor, robot::true_seam(sc),
-                                               sc.measurement_noise_mm, sc.seed + 17);
+    cam = std::make_unique<CountingCamera>(std::make_unique<robot::IdealCamera>(
+        ps.sensor, robot::true_seam(sc), sc.measurement_noise_mm, sc.seed + 17));
   } else {
-    cam = std::make_unique<RenderCamera>(ps.sensor, sc, ps.T_mid);
+    cam = std::make_unique<CountingCamera>(std::make_unique<RenderCamera>(ps.sensor, sc, ps.T_mid));
   }
+  progress_phase(std::string(to_string(proc)) + ", frames", 0);
   robot::StepSimulator sim(sc, ps.sensor, kin, *cam, sync, ps.q_start);
   robot::ProcedureIo io;
   io.robot_step = [&](const robot::JointVector& q_d, const robot::JointVector&) {
@@ -1156,7 +1219,9 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   // One real 4 ms cycle: the servo over [tau, tau + 4 ms] towards q_d, its
   // true poses into the channel, the trigger, then sleep to the next slot,
   // the joints measured there, and the results that have come in.
+  progress_phase(tag + " over UDP, cycles", 0);
   auto tick = [&](const robot::JointVector& q_d) {
+    progress_step();
     q_m = sim.robot_step(q_d);
     for (Nanos t = tau_ns + kPoseSampleNs; t <= tau_ns + kRobotCycleNs; t += kPoseSampleNs) {
       if (!chan->write(t0_ns + t, sim.true_T_B_S(static_cast<double>(t)))) ++pose_refused;
@@ -1250,6 +1315,86 @@ int run_closed_loop_udp(const DemoArgs& a, robot::Procedure proc) {
   return finish_procedure(a, rep, tag + "_udp.png");
 }
 
+// Conflicting or out-of-range options, named with the reason; empty when
+// the options make sense together.
+std::string check_options(const DemoArgs& a, bool spatter_given, bool camera_given,
+                          bool seamtrackd_given) {
+  char buf[256];
+  if (!(std::isfinite(a.loss) && a.loss >= 0.0 && a.loss < 1.0)) {
+    std::snprintf(buf, sizeof buf, "--loss: %g is not a fraction in [0, 1) (e.g. 0.1)", a.loss);
+    return buf;
+  }
+  if (!(std::isfinite(a.spatter) && a.spatter >= 0.0 && a.spatter <= 1.0)) {
+    std::snprintf(buf, sizeof buf, "--spatter: %g is not a fraction in [0, 1]", a.spatter);
+    return buf;
+  }
+  if (a.camera != "render" && a.camera != "ideal")
+    return "--camera: '" + a.camera + "' is neither render nor ideal";
+  if (!a.procedure.empty() && !robot::procedure_from_string(a.procedure)) {
+    return "--procedure: unknown procedure '" + a.procedure +
+           "' (teach-known, teach-unknown, track-known, track-unknown)";
+  }
+  if (a.udp && camera_given && a.camera != "render") {
+    return "--camera " + a.camera +
+           " conflicts with --udp: over UDP the camera is seamtrackd's sim camera (the renderer)";
+  }
+  if (a.root_prior && !a.udp) {
+    return "--root-prior needs --udp: it sets seamtrackd's vision.tracking.root_prior, and the "
+           "in-process demo runs no seamtrackd";
+  }
+  if (spatter_given && !(a.udp && !a.procedure.empty())) {
+    return "--spatter needs --udp --procedure NAME: only the daemon's closed-loop sim camera "
+           "renders spatter";
+  }
+  if (seamtrackd_given && !a.udp) return "--seamtrackd needs --udp (the in-process demo runs none)";
+  if (a.skip_calibration && (a.udp || (!a.procedure.empty() && a.procedure != "teach-known"))) {
+    return "--skip-calibration applies to the in-process teach-known run only; with --udp or "
+           "--procedure " +
+           (a.procedure.empty() ? std::string("NAME") : a.procedure) + " there is no delay run";
+  }
+  return {};
+}
+
+int run_demo(const DemoArgs& a) {
+  // Without --procedure (and in process with teach-known): the paper's
+  // teach run with both synchronisation modes side by side;
+  // --udp --procedure NAME: the ProcedureController closed loop over UDP.
+  if (a.procedure.empty() || (a.procedure == "teach-known" && !a.udp))
+    return a.udp ? run_teach_udp(a) : run_teach_known(a);
+  const auto proc = robot::procedure_from_string(a.procedure);
+  return a.udp ? run_closed_loop_udp(a, *proc) : run_closed_loop(a, *proc);
+}
+
+// The staging folder a signal must not leave behind (the signal thread
+// removes it), and whether the run has moved it into place.
+std::string g_staging;
+std::atomic<bool> g_committed{false};
+
+// SIGTERM, SIGINT and SIGHUP are blocked in every thread of the demo and
+// taken by one thread: it removes the staging folder and exits with 128 +
+// the signal; seamtrackd dies with the demo (PR_SET_PDEATHSIG).
+void start_signal_thread() {
+  static sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  std::thread([] {
+    int sig = 0;
+    if (sigwait(&set, &sig) != 0) return;
+    if (!g_committed.load()) {
+      std::error_code ec;
+      std::filesystem::remove_all(g_staging, ec);
+    }
+    std::fprintf(stderr, "\nseamtrack demo: %s: stopped, nothing written\n",
+                 sig == SIGTERM  ? "SIGTERM"
+                 : sig == SIGINT ? "SIGINT"
+                                 : "SIGHUP");
+    _exit(128 + sig);
+  }).detach();
+}
+
 void setup_demo(CLI::App& app) {
   auto* d = app.add_subcommand(
       "demo", "The whole system in simulation: teach a curved seam at 250 mm/s, both sync modes");
@@ -1260,15 +1405,17 @@ void setup_demo(CLI::App& app) {
                 "loop over UDP)");
   d->add_option("--scenario", args.scenario,
                 "robot simulator scenario (default robot/scenarios/teach_s_curve.yaml)");
-  d->add_option("--camera", args.camera,
-                "render (renderer + vision pipeline, default) or ideal (geometric)");
+  static CLI::Option* camera_opt = d->add_option(
+      "--camera", args.camera, "render (renderer + vision pipeline, default) or ideal (geometric)");
   d->add_option("--loss", args.loss,
-                "fraction of packets lost, half triggers and half results (e.g. 0.1)");
-  d->add_option("--out", args.out, "output folder for seam.csv and seam.png");
-  d->add_option("--spatter", args.spatter,
-                "--udp --procedure: fraction of the frames seamtrackd renders with weld spatter "
-                "(e.g. 0.05)")
-      ->check(CLI::Range(0.0, 1.0));
+                "fraction of packets lost, half triggers and half results, in [0, 1) (e.g. 0.1)");
+  d->add_option("--out", args.out,
+                "output folder (default demo_out); an existing one is refused unless --force");
+  d->add_flag("--force", args.force, "replace an existing --out folder");
+  static CLI::Option* spatter_opt = d->add_option(
+      "--spatter", args.spatter,
+      "--udp --procedure: fraction of the frames seamtrackd renders with weld spatter "
+      "(e.g. 0.05)");
   d->add_option_function<std::string>(
       "--root-prior",
       [](const std::string& v) {
@@ -1279,36 +1426,67 @@ void setup_demo(CLI::App& app) {
       "the daemon's default, on)");
   d->add_flag("--udp", args.udp,
               "run seamtrackd (sim camera) as a separate process over loopback UDP");
-  d->add_option("--seamtrackd", args.seamtrackd,
-                "path of seamtrackd (default: beside this build's seamtrack)");
+  static CLI::Option* seamtrackd_opt =
+      d->add_option("--seamtrackd", args.seamtrackd,
+                    "--udp: path of seamtrackd (default: beside this build's seamtrack)");
   d->add_flag("--skip-calibration", args.skip_calibration,
-              "use the default DeltaT/d_net instead of calibrating");
+              "in-process teach-known: use the default DeltaT/d_net instead of calibrating");
+  d->add_flag("--quiet", args.quiet, "no progress line on stderr");
   d->callback([] {
+    const std::string why = check_options(args, spatter_opt->count() > 0, camera_opt->count() > 0,
+                                          seamtrackd_opt->count() > 0);
+    if (!why.empty()) {
+      std::fprintf(stderr, "seamtrack demo: %s\n", why.c_str());
+      set_exit_code(kExitBadInput);
+      return;
+    }
+    if (args.udp && find_seamtrackd(args.seamtrackd).empty()) {
+      std::fprintf(stderr,
+                   "seamtrack demo --udp: seamtrackd not found beside this seamtrack (build it, "
+                   "or give --seamtrackd PATH)\n");
+      set_exit_code(kExitBadInput);
+      return;
+    }
+    std::string err;
+    auto staged = StagedDir::prepare(args.out, args.force, "--out", &err);
+    if (!staged) {
+      std::fprintf(stderr, "seamtrack demo: %s\n", err.c_str());
+      set_exit_code(kExitBadInput);
+      return;
+    }
+    g_staging = staged->work().string();
+    start_signal_thread();
+    DemoArgs run_args = args;
+    run_args.shown_out = args.out;
+    run_args.out = staged->work().string();
+    Progress progress(args.quiet);
+    g_progress = &progress;
+    int rc = kExitProblem;
+    bool broke_off = false;
     try {
-      // Without --procedure (and in process with teach-known): the paper's
-      // teach run with both synchronisation modes side by side (issue 6);
-      // --udp --procedure NAME: the ProcedureController closed loop over UDP.
-      if (args.procedure.empty() || (args.procedure == "teach-known" && !args.udp)) {
-        set_exit_code(args.udp ? run_teach_udp(args) : run_teach_known(args));
-        return;
-      }
-      const auto proc = robot::procedure_from_string(args.procedure);
-      if (!proc) {
-        std::fprintf(stderr,
-                     "seamtrack demo: unknown procedure '%s' (teach-known, teach-unknown, "
-                     "track-known, track-unknown)\n",
-                     args.procedure.c_str());
-        set_exit_code(2);
-        return;
-      }
-      set_exit_code(args.udp ? run_closed_loop_udp(args, *proc) : run_closed_loop(args, *proc));
+      rc = run_demo(run_args);
     } catch (const ConfigError& e) {
       std::fprintf(stderr, "seamtrack demo: %s\n", e.what());
-      set_exit_code(2);
+      rc = kExitBadInput;
+      broke_off = true;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "seamtrack demo: %s\n", e.what());
-      set_exit_code(1);
+      rc = kExitProblem;
+      broke_off = true;
     }
+    progress.finish();
+    g_progress = nullptr;
+    // The outputs describe a run that happened (0, or 1: it found a
+    // problem); after bad input or a run that broke off nothing is kept.
+    if (!broke_off && (rc == kExitOk || rc == kExitProblem)) {
+      if (!staged->commit(&err)) {
+        std::fprintf(stderr, "seamtrack demo: %s\n", err.c_str());
+        rc = kExitProblem;
+      } else {
+        g_committed = true;
+      }
+    }
+    set_exit_code(rc);
   });
 }
 

@@ -1,6 +1,8 @@
 // seamtrack probe HOST:PORT --rate HZ --count N: trigger a sensor as a robot
-// would and print loss and latency from the results' own timestamps. Exits 1
-// when any trigger went unanswered, 2 on bad usage.
+// would and print loss, the answers by status and latency from the results'
+// own timestamps. Exits 1 when any trigger went unanswered or any answer was
+// an error RESULT (net::is_error_status), 2 on bad usage.
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -52,6 +54,23 @@ void setup_probe(CLI::App& app) {
       set_exit_code(2);
       return;
     }
+    if (addr->port == 0) {
+      std::fprintf(stderr,
+                   "seamtrack probe: HOST:PORT: port 0 is no sensor's trigger port (give the "
+                   "sensor's network.port, 1..65535)\n");
+      set_exit_code(2);
+      return;
+    }
+    if (!std::isfinite(drain_s)) {
+      std::fprintf(stderr, "seamtrack probe: --drain: must be a number of seconds in [0, 60]\n");
+      set_exit_code(2);
+      return;
+    }
+    if (!std::isfinite(rate_hz)) {
+      std::fprintf(stderr, "seamtrack probe: --rate: must be a number of Hz in [0.1, 100000]\n");
+      set_exit_code(2);
+      return;
+    }
     o.target = *addr;
     o.rate_hz = rate_hz;
     o.count = count;
@@ -77,6 +96,22 @@ void setup_probe(CLI::App& app) {
     }
     const auto busy = r.by_status[static_cast<int>(net::ResultStatus::kBusy)];
     const auto ok = r.by_status[static_cast<int>(net::ResultStatus::kOk)];
+    const std::uint64_t errors = r.errors();
+    // Every status that was answered, by name (an unknown code as "status_N").
+    nlohmann::json by_status = nlohmann::json::object();
+    std::string by_status_text;
+    for (int st = 0; st < 256; ++st) {
+      if (r.by_status[st] == 0) continue;
+      const auto code = static_cast<std::uint8_t>(st);
+      const std::string name =
+          net::is_known_result_status(code)
+              ? std::string(net::to_string(static_cast<net::ResultStatus>(code)))
+              : "status_" + std::to_string(st);
+      by_status[name] = r.by_status[st];
+      by_status_text += (by_status_text.empty() ? "" : ", ") + name + " " +
+                        std::to_string(r.by_status[st]) +
+                        (net::is_error_status(code) ? " (error)" : "");
+    }
     if (as_json) {
       nlohmann::json j = {{"target", o.target.to_string()},
                           {"rate_hz", rate_hz},
@@ -86,6 +121,8 @@ void setup_probe(CLI::App& app) {
                           {"duplicates", r.duplicates},
                           {"ok", ok},
                           {"busy", busy},
+                          {"errors", errors},
+                          {"by_status", by_status},
                           {"start_offset", pct_json(r.start_offset())},
                           {"seam_offset", pct_json(r.seam_offset())},
                           {"rx_to_tx", pct_json(r.rx_to_tx())},
@@ -100,6 +137,13 @@ void setup_probe(CLI::App& app) {
           r.sent ? 100.0 * static_cast<double>(r.lost) / static_cast<double>(r.sent) : 0.0,
           static_cast<unsigned long long>(ok), static_cast<unsigned long long>(busy),
           static_cast<unsigned long long>(r.duplicates));
+      std::printf("  answers by status: %s\n",
+                  by_status_text.empty() ? "none" : by_status_text.c_str());
+      if (errors > 0) {
+        std::printf("  FAILED: %llu error RESULT%s of %llu answered\n",
+                    static_cast<unsigned long long>(errors), errors == 1 ? "" : "s",
+                    static_cast<unsigned long long>(r.answered));
+      }
       std::printf("  %-28s %9s %9s %9s %9s %8s\n", "latency (us)", "p50", "p99", "p99.9", "max",
                   "n");
       print_row("receive -> start (sensor)", r.start_offset());
@@ -107,7 +151,7 @@ void setup_probe(CLI::App& app) {
       print_row("receive -> send (sensor)", r.rx_to_tx());
       print_row("send -> result (round trip)", r.round_trip());
     }
-    set_exit_code(r.lost > 0 || r.sent < count ? 1 : 0);
+    set_exit_code(r.lost > 0 || r.sent < count || errors > 0 ? 1 : 0);
   });
 }
 

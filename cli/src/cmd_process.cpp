@@ -19,6 +19,9 @@
 // mm (vision::SeamWindow, what the daemon's tracking passes). A missing, unreadable or wrong-sized
 // image gives status error for that file; the others are still processed; the exit status is 1 when
 // any file failed, 2 for bad usage (sensor model, options), else 0.
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -34,6 +37,8 @@
 #include <vector>
 
 #include "command.hpp"
+#include "output.hpp"
+#include "progress.hpp"
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/vision/pipeline.hpp"
@@ -54,10 +59,34 @@ struct Options {
   std::string stripe_csv;
   std::string overlay;
   std::string roi;
-  int bit_depth = 0;
+  std::optional<int> bit_depth;  // unset: sidecar, else 12 or 16
+  bool force = false;
+  bool quiet = false;
   double max_gap_mm = vision::SeamParams{}.max_gap_mm;
   std::string window;  // "Y,HALF" (mm), empty: none
 };
+
+// Reads an image with libpng's and OpenCV's own warnings held back (they
+// would print before, and unlike, the tool's one line about the file): fd 2
+// points at /dev/null for the duration. The tool is single-threaded here.
+cv::Mat read_image_quietly(const std::string& file) {
+  std::fflush(stderr);
+  const int saved = ::dup(STDERR_FILENO);
+  const int null_fd = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+  if (saved >= 0 && null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
+  cv::Mat img;
+  try {
+    img = cv::imread(file, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    img = cv::Mat();
+  }
+  if (saved >= 0) {
+    ::dup2(saved, STDERR_FILENO);
+    ::close(saved);
+  }
+  if (null_fd >= 0) ::close(null_fd);
+  return img;
+}
 
 bool is_image(const fs::path& p) {
   std::string ext = p.extension().string();
@@ -262,22 +291,34 @@ int run(const Options& o) {
                  o.max_gap_mm);
     return 2;
   }
-  if (o.bit_depth != 0 && (o.bit_depth < 8 || o.bit_depth > 16)) {
-    std::fprintf(stderr, "seamtrack process: --bit-depth must be 8..16, got %d\n", o.bit_depth);
+  if (o.bit_depth && (*o.bit_depth < 8 || *o.bit_depth > 16)) {
+    std::fprintf(stderr, "seamtrack process: --bit-depth must be 8..16, got %d\n", *o.bit_depth);
     return 2;
   }
+  const std::vector<std::string> files = expand(o.inputs);
+  if (files.empty()) {
+    std::fprintf(stderr, "seamtrack process: no images given (or the directories hold none)\n");
+    return 2;
+  }
+  // Outputs: staged, and moved into place once every image is processed.
+  std::string why;
+  std::optional<StagedDir> overlay_dir;
   if (!o.overlay.empty()) {
-    std::error_code ec;
-    fs::create_directories(o.overlay, ec);
-    if (ec) {
-      std::fprintf(stderr, "seamtrack process: --overlay: cannot create directory %s: %s\n",
-                   o.overlay.c_str(), ec.message().c_str());
+    overlay_dir = StagedDir::prepare(o.overlay, o.force, "--overlay", &why);
+    if (!overlay_dir) {
+      std::fprintf(stderr, "seamtrack process: %s\n", why.c_str());
       return 2;
     }
   }
+  std::optional<StagedFile> csv_file;
   std::ofstream csv;
   if (!o.stripe_csv.empty()) {
-    csv.open(o.stripe_csv);
+    csv_file = StagedFile::prepare(o.stripe_csv, o.force, "--stripe-csv", &why);
+    if (!csv_file) {
+      std::fprintf(stderr, "seamtrack process: %s\n", why.c_str());
+      return 2;
+    }
+    csv.open(csv_file->work());
     if (!csv) {
       std::fprintf(stderr, "seamtrack process: --stripe-csv: cannot write %s\n",
                    o.stripe_csv.c_str());
@@ -302,13 +343,11 @@ int run(const Options& o) {
     return *p;
   };
 
-  const std::vector<std::string> files = expand(o.inputs);
-  if (files.empty()) {
-    std::fprintf(stderr, "seamtrack process: no images given (or the directories hold none)\n");
-    return 2;
-  }
   int failed = 0;
+  Progress progress(o.quiet);
+  progress.phase("process, images", files.size());
   for (const std::string& file : files) {
+    progress.step();
     SeamMeasurement m;
     m.joint = *joint;
     std::string error;
@@ -316,10 +355,10 @@ int run(const Options& o) {
     std::error_code ec;
     cv::Mat img;
     Roi roi = sensor.roi;
-    if (!fs::exists(file, ec)) {
-      error = "no such file";
+    if (const std::string problem = input_file_problem(file); !problem.empty()) {
+      error = problem;
     } else {
-      img = cv::imread(file, cv::IMREAD_UNCHANGED);
+      img = read_image_quietly(file);
       if (img.empty()) error = "cannot read the image (not an image file, or corrupt)";
     }
     Sidecar side;
@@ -347,7 +386,7 @@ int run(const Options& o) {
     }
     int full_scale = 255;
     if (error.empty() && img.depth() == CV_16U) {
-      int bits = o.bit_depth ? o.bit_depth : side.bit_depth.value_or(0);
+      int bits = o.bit_depth ? *o.bit_depth : side.bit_depth.value_or(0);
       if (bits < 9 || bits > 16) {
         double mx = 0.0;
         cv::minMaxLoc(img, nullptr, &mx);
@@ -390,7 +429,7 @@ int run(const Options& o) {
       // <parent dir>_<stem>_overlay.png: images of several directories do not collide.
       const fs::path src(file);
       const std::string parent = src.parent_path().filename().string();
-      const fs::path out = fs::path(o.overlay) / ((parent.empty() ? "" : parent + "_") +
+      const fs::path out = overlay_dir->work() / ((parent.empty() ? "" : parent + "_") +
                                                   src.stem().string() + "_overlay.png");
       const cv::Mat ov = overlay(img, roi, sensor, *detail, m, full_scale);
       bool ok = false;
@@ -401,18 +440,27 @@ int run(const Options& o) {
       }
       if (!ok) {
         std::fprintf(stderr, "seamtrack process: %s: cannot write overlay %s\n", file.c_str(),
-                     out.string().c_str());
+                     overlay_dir->shown(out).string().c_str());
         ++failed;
       }
     }
   }
-  if (csv) {
-    csv.flush();
+  progress.finish();
+  if (csv_file) {
+    csv.close();
     if (!csv) {
       std::fprintf(stderr, "seamtrack process: --stripe-csv: write error on %s\n",
                    o.stripe_csv.c_str());
       return 1;
     }
+    if (!csv_file->commit(&why)) {
+      std::fprintf(stderr, "seamtrack process: --stripe-csv: %s\n", why.c_str());
+      return 1;
+    }
+  }
+  if (overlay_dir && !overlay_dir->commit(&why)) {
+    std::fprintf(stderr, "seamtrack process: --overlay: %s\n", why.c_str());
+    return 1;
   }
   return failed > 0 ? 1 : 0;
 }
@@ -439,7 +487,9 @@ void setup_process(CLI::App& app) {
   cmd->add_option("--window", o.window,
                   "search window Y,HALF (mm, y_S): the seam only within Y +- HALF (tracking)");
   cmd->add_option("--bit-depth", o.bit_depth,
-                  "bits of 16-bit images (default: sidecar JSON, else 12 or 16)");
+                  "bits of 16-bit images, 8..16 (default: sidecar JSON, else 12 or 16)");
+  cmd->add_flag("--force", o.force, "replace an existing --overlay folder or --stripe-csv file");
+  cmd->add_flag("--quiet", o.quiet, "no progress line on stderr");
   cmd->add_option("IMAGES", o.inputs, "image files or directories of images")->required();
   cmd->callback([] { set_exit_code(run(o)); });
 }

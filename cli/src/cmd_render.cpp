@@ -5,15 +5,21 @@
 //
 // Writes DIR/STEM.png and DIR/STEM.json (frames > 1: STEM_000.png, ...).
 // Without --scenario the common-case flags describe the scenario; with it,
-// the flags --preset, --seed, --bit-depth and --frames still apply.
+// only --preset, --seed, --bit-depth, --dropout-at-seam and --frames apply
+// and a scene flag (--joint, --y-mm, ...) is refused naming both. Files that
+// exist are refused unless --force; the frames are rendered into a hidden
+// folder beside DIR and moved into DIR only when all are written.
 // Scenario keys: vision/RENDERER.md.
 #include <cstdio>
 #include <filesystem>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "command.hpp"
+#include "output.hpp"
+#include "progress.hpp"
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/vision/render.hpp"
@@ -39,6 +45,8 @@ struct RenderArgs {
   std::optional<int> bit_depth;
   bool dropout_at_seam = false;
   bool quiet = false;
+  bool force = false;
+  std::string scene_flag;  // the first scene flag given (refused with --scenario)
 };
 
 // The artefact presets the test sets use (testdata/README.md).
@@ -84,6 +92,26 @@ std::string scenario_yaml_from_flags(const RenderArgs& r) {
 }
 
 int run_render(const RenderArgs& r) {
+  if (!r.scenario_file.empty() && !r.scene_flag.empty()) {
+    std::fprintf(stderr,
+                 "seamtrack render: %s conflicts with --scenario: the scenario file describes the "
+                 "scene (drop one of the two)\n",
+                 r.scene_flag.c_str());
+    return 2;
+  }
+  if (r.bit_depth && *r.bit_depth != 8 && *r.bit_depth != 10 && *r.bit_depth != 12) {
+    std::fprintf(stderr, "seamtrack render: --bit-depth must be 8, 10 or 12, got %d\n",
+                 *r.bit_depth);
+    return 2;
+  }
+  {
+    std::error_code ec;
+    if (std::filesystem::exists(r.out_dir, ec) && !std::filesystem::is_directory(r.out_dir, ec)) {
+      std::fprintf(stderr, "seamtrack render: --out: '%s' exists and is not a folder\n",
+                   r.out_dir.c_str());
+      return 2;
+    }
+  }
   if (r.sensor_file == kDefaultSensorFile && !std::filesystem::exists(r.sensor_file)) {
     // The default is relative to the working directory (the repository's root).
     std::fprintf(stderr,
@@ -95,6 +123,7 @@ int run_render(const RenderArgs& r) {
   const SensorModel sensor = load_sensor_model(r.sensor_file);
   vision::Scenario sc;
   if (!r.scenario_file.empty()) {
+    require_input_file(r.scenario_file);
     sc = vision::load_scenario(r.scenario_file);
   } else {
     if (r.joint.empty()) {
@@ -113,23 +142,75 @@ int run_render(const RenderArgs& r) {
   }
   if (r.bit_depth) sc.options.bit_depth = *r.bit_depth;
   const std::string stem = !r.name.empty() ? r.name : (sc.name.empty() ? "render" : sc.name);
+  if (stem.find('/') != std::string::npos || stem == "." || stem == "..") {
+    std::fprintf(stderr, "seamtrack render: --name: '%s' is not a file stem\n", stem.c_str());
+    return 2;
+  }
+  auto suffix_of = [&](int k) {
+    char suffix[32] = "";
+    if (r.frames > 1) std::snprintf(suffix, sizeof suffix, "_%03d", k);
+    return std::string(suffix);
+  };
+  const std::filesystem::path out_dir(r.out_dir);
+  if (!r.force) {
+    for (int k = 0; k < r.frames; ++k) {
+      for (const char* ext : {".png", ".json"}) {
+        const auto f = out_dir / (stem + suffix_of(k) + ext);
+        std::error_code ec;
+        if (std::filesystem::exists(f, ec)) {
+          std::fprintf(stderr,
+                       "seamtrack render: --out: %s already exists (give --force to replace it, "
+                       "or another --name or --out)\n",
+                       f.c_str());
+          return 2;
+        }
+      }
+    }
+  }
+  std::string why;
+  const std::filesystem::path abs_out = std::filesystem::absolute(out_dir);
+  auto staged = StagedDir::prepare(
+      abs_out.parent_path() / (abs_out.filename().string() + ".render"), false, "--out", &why);
+  if (!staged) {
+    std::fprintf(stderr, "seamtrack render: %s\n", why.c_str());
+    return 2;
+  }
   vision::Renderer renderer(sensor, sc);
+  Progress progress(r.quiet);
+  progress.phase("render, frames", static_cast<std::uint64_t>(r.frames));
   for (int k = 0; k < r.frames; ++k) {
     renderer.set_frame_index(sc.options.frame_index + static_cast<std::uint64_t>(k));
     vision::RenderResult res;
     renderer.render_into(res.image, &res.truth);
-    char suffix[32] = "";
-    if (r.frames > 1) std::snprintf(suffix, sizeof suffix, "_%03d", k);
-    vision::save_rendered(res, r.out_dir, stem + suffix);
+    const std::string suffix = suffix_of(k);
+    vision::save_rendered(res, staged->work(), stem + suffix);
+    progress.step();
     if (!r.quiet) {
       const auto& s = res.truth.seam;
       std::printf(
           "%s/%s%s.png joint=%s seam column=%.3f row=%.3f p_S=(%.4f, %.4f, %.4f) mm alpha=%.4f "
           "deg%s%s\n",
-          r.out_dir.c_str(), stem.c_str(), suffix, std::string(to_string(res.truth.joint)).c_str(),
-          s.column, s.row, s.p_S_mm.x(), s.p_S_mm.y(), s.p_S_mm.z(),
-          s.alpha_rad * 180.0 / 3.14159265358979323846,
+          r.out_dir.c_str(), stem.c_str(), suffix.c_str(),
+          std::string(to_string(res.truth.joint)).c_str(), s.column, s.row, s.p_S_mm.x(),
+          s.p_S_mm.y(), s.p_S_mm.z(), s.alpha_rad * 180.0 / 3.14159265358979323846,
           res.truth.expect_flag ? " expect-flag: " : "", res.truth.expect_reason.c_str());
+    }
+  }
+  progress.finish();
+  // All frames written: move them into DIR (made now if it is new).
+  std::error_code ec;
+  std::filesystem::create_directories(out_dir, ec);
+  if (ec) {
+    std::fprintf(stderr, "seamtrack render: --out: cannot create %s: %s\n", out_dir.c_str(),
+                 ec.message().c_str());
+    return 1;
+  }
+  for (const auto& e : std::filesystem::directory_iterator(staged->work())) {
+    std::filesystem::rename(e.path(), out_dir / e.path().filename(), ec);
+    if (ec) {
+      std::fprintf(stderr, "seamtrack render: cannot move %s into %s: %s\n",
+                   e.path().filename().c_str(), out_dir.c_str(), ec.message().c_str());
+      return 1;
     }
   }
   return 0;
@@ -145,25 +226,49 @@ void setup_render(CLI::App& app) {
   cmd->add_option("--name", args.name, "file stem (default: the scenario name)");
   cmd->add_option("--frames", args.frames, "render N frames (frame index k: fresh noise), STEM_NNN")
       ->check(CLI::Range(1, 100000));
-  cmd->add_option("--joint", args.joint, "without --scenario: butt, lap, fillet or v_groove");
-  cmd->add_option("--y-mm", args.y_mm, "seam point y_S (mm)");
-  cmd->add_option("--z-mm", args.z_mm, "seam point z_S (mm)");
-  cmd->add_option("--alpha-deg", args.alpha_deg, "seam angle alpha (deg)");
-  cmd->add_option("--yaw-deg", args.yaw_deg, "seam direction turned about the seam normal (deg)");
-  cmd->add_option("--gap-mm", args.gap_mm, "butt gap / v_groove root gap (mm)");
-  cmd->add_option("--mismatch-mm", args.mismatch_mm, "butt mismatch (mm)");
-  cmd->add_option("--step-mm", args.step_mm, "lap step (mm)");
-  cmd->add_option("--opening-deg", args.opening_deg, "fillet / v_groove opening angle (deg)");
-  cmd->add_option("--depth-mm", args.depth_mm, "v_groove depth (mm)");
-  cmd->add_option("--thickness-mm", args.thickness_mm, "plate thickness (mm)");
-  cmd->add_option("--sigma-px", args.sigma_px, "stripe sigma along the column (px)");
-  cmd->add_option("--peak-fs", args.peak_fs, "stripe peak (fraction of full scale)");
+  static std::vector<CLI::Option*> scene_opts;
+  scene_opts.push_back(
+      cmd->add_option("--joint", args.joint, "without --scenario: butt, lap, fillet or v_groove"));
+  scene_opts.push_back(cmd->add_option("--y-mm", args.y_mm, "seam point y_S (mm)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--z-mm", args.z_mm, "seam point z_S (mm)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--alpha-deg", args.alpha_deg, "seam angle alpha (deg)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--yaw-deg", args.yaw_deg,
+                                       "seam direction turned about the seam normal (deg)"));
+  ;
+  scene_opts.push_back(
+      cmd->add_option("--gap-mm", args.gap_mm, "butt gap / v_groove root gap (mm)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--mismatch-mm", args.mismatch_mm, "butt mismatch (mm)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--step-mm", args.step_mm, "lap step (mm)"));
+  ;
+  scene_opts.push_back(
+      cmd->add_option("--opening-deg", args.opening_deg, "fillet / v_groove opening angle (deg)"));
+  ;
+  scene_opts.push_back(cmd->add_option("--depth-mm", args.depth_mm, "v_groove depth (mm)"));
+  ;
+  scene_opts.push_back(
+      cmd->add_option("--thickness-mm", args.thickness_mm, "plate thickness (mm)"));
+  ;
+  scene_opts.push_back(
+      cmd->add_option("--sigma-px", args.sigma_px, "stripe sigma along the column (px)"));
+  ;
+  scene_opts.push_back(
+      cmd->add_option("--peak-fs", args.peak_fs, "stripe peak (fraction of full scale)"));
+  ;
   cmd->add_option("--preset", args.preset, "artefacts: clean, noisy or hard");
   cmd->add_option("--seed", args.seed, "seed for every artefact");
   cmd->add_option("--bit-depth", args.bit_depth, "8, 10 or 12");
   cmd->add_flag("--dropout-at-seam", args.dropout_at_seam, "hide the stripe at the seam");
-  cmd->add_flag("--quiet", args.quiet, "print nothing on success");
+  cmd->add_flag("--quiet", args.quiet, "print nothing on success (and no progress line)");
+  cmd->add_flag("--force", args.force, "replace output files that exist");
   cmd->callback([] {
+    for (const CLI::Option* o : scene_opts) {
+      if (o->count() > 0 && args.scene_flag.empty()) args.scene_flag = o->get_name();
+    }
     try {
       set_exit_code(run_render(args));
     } catch (const ConfigError& e) {

@@ -1,13 +1,28 @@
 // How `seamtrack` subcommands plug in. Each cmd_*.cpp file defines one
 // function that adds its subcommand to the app and registers it with
 // SEAMTRACK_COMMAND; main() calls every registered function. A subcommand's
-// callback stores its exit status with set_exit_code() (0 ok, 1 the work
-// failed, 2 bad usage or input).
+// callback stores its exit status with set_exit_code() (kExitCodeHelp: the
+// one table for every subcommand). A ConfigError that escapes a callback
+// exits 2, any other exception 1, a usage error of the parser 2.
 #pragma once
 
 #include <CLI/CLI.hpp>
 
 namespace seamtrack::cli {
+
+// The exit codes of every subcommand (`seamtrack --help`, README.md).
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitProblem = 1;   // the work ran and found a problem
+inline constexpr int kExitBadInput = 2;  // bad usage or bad input, nothing done
+inline constexpr const char* kExitCodeHelp =
+    "Exit codes (every subcommand):\n"
+    "  0  success\n"
+    "  1  the work ran and found a problem (an image that failed, lost triggers or an error\n"
+    "     RESULT, a calibration that did not converge, a procedure that did not complete)\n"
+    "  2  bad usage or bad input (an unknown or conflicting option, a value out of range, a\n"
+    "     missing, empty, unreadable or invalid file); one line names the option or the file,\n"
+    "     key and reason, and nothing is written\n"
+    "Progress goes to stderr on anything over about 2 s (--quiet turns it off).";
 
 using CommandSetup = void (*)(CLI::App& app);
 

@@ -1,6 +1,7 @@
 // seamtrack: the one command-line tool (DESIGN.md section 7).
 #include <cstdio>
 #include <exception>
+#include <opencv2/core/utils/logger.hpp>
 #include <vector>
 
 #include "command.hpp"
@@ -38,23 +39,56 @@ int exit_code() {
 
 }  // namespace seamtrack::cli
 
+namespace {
+
+// The subcommand path that was being parsed ("calib handeye"), for messages.
+std::string command_path(const CLI::App& app) {
+  std::string path = "seamtrack";
+  const CLI::App* at = &app;
+  for (;;) {
+    const auto subs = at->get_subcommands();
+    if (subs.empty()) break;
+    at = subs.front();
+    path += " " + at->get_name();
+  }
+  return path;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  // Line-buffered whether on a terminal or piped, so progress and results
+  // appear as they happen.
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  // The tools say what went wrong in their own one line; OpenCV's log
+  // would print its own first.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   CLI::App app{
       "seamtrack: laser-line seam-tracking sensor tools (sensor model, rendering, processing,\n"
       "probing a sensor, calibration and the end-to-end demo)"};
   app.set_version_flag("--version", std::string("seamtrack ") + SEAMTRACK_VERSION);
   app.require_subcommand(1);
+  app.footer(seamtrack::cli::kExitCodeHelp);
   for (auto setup : seamtrack::cli::registry()) setup(app);
   try {
     app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
+  } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    // Every usage error exits 2 with one line (not CLI11's own codes).
+    std::fprintf(stderr, "%s: bad usage: %s (see %s --help)\n", command_path(app).c_str(), e.what(),
+                 command_path(app).c_str());
+    return seamtrack::cli::kExitBadInput;
   } catch (const seamtrack::ConfigError& e) {
-    std::fprintf(stderr, "seamtrack: %s\n", e.what());
-    return 2;
+    std::fprintf(stderr, "%s: %s\n", command_path(app).c_str(), e.what());
+    return seamtrack::cli::kExitBadInput;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "seamtrack: error: %s\n", e.what());
-    return 1;
+    std::fprintf(stderr, "%s: error: %s\n", command_path(app).c_str(), e.what());
+    return seamtrack::cli::kExitProblem;
   }
   return seamtrack::cli::exit_code();
 }

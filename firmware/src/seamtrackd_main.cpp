@@ -9,15 +9,27 @@
 
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/firmware/daemon.hpp"
+#include "startup_check.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app("seamtrackd: the seamtrack sensor daemon");
   std::string config_file;
   bool check_only = false;
   app.add_option("--config,-c", config_file, "daemon configuration (YAML)")->required();
-  app.add_flag("--check", check_only, "validate the configuration and exit");
+  app.add_flag("--check", check_only,
+               "validate the configuration, open what start-up opens (interface, port, camera, "
+               "CPUs), report and exit");
   app.set_version_flag("--version", SEAMTRACK_VERSION);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "seamtrackd: bad usage: %s (see seamtrackd --help)\n", e.what());
+    return 2;
+  }
 
   // Block the stop signals in every thread; the main thread waits for them.
   sigset_t stop_signals;
@@ -30,7 +42,19 @@ int main(int argc, char** argv) {
     const seamtrack::firmware::DaemonConfig cfg =
         seamtrack::firmware::load_daemon_config(config_file);
     if (check_only) {
-      std::printf("seamtrackd: %s: OK\n", config_file.c_str());
+      const seamtrack::firmware::StartupCheck chk = seamtrack::firmware::check_startup(cfg);
+      for (const std::string& w : chk.warnings)
+        std::fprintf(stderr, "seamtrackd: warning: %s\n", w.c_str());
+      if (!chk.ok()) {
+        // One line: the first failure (start-up stops there too), and how many more.
+        const std::size_t more = chk.errors.size() - 1;
+        std::fprintf(stderr, "seamtrackd: start-up would fail: %s%s\n", chk.errors.front().c_str(),
+                     more == 0 ? "" : (" (and " + std::to_string(more) + " more)").c_str());
+        return 2;
+      }
+      std::string opened;
+      for (const std::string& o : chk.opened) opened += (opened.empty() ? "" : ", ") + o;
+      std::printf("seamtrackd: %s: OK (%s)\n", config_file.c_str(), opened.c_str());
       return 0;
     }
     seamtrack::firmware::Daemon daemon(cfg);
@@ -51,7 +75,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "seamtrackd: bad configuration: %s\n", e.what());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "seamtrackd: %s\n", e.what());
+    // Start-up failed on the outside world (the message names the config
+    // section: network, camera, realtime; --check finds these beforehand).
+    std::fprintf(stderr, "seamtrackd: %s: start-up failed: %s\n", config_file.c_str(), e.what());
     return 1;
   }
 }

@@ -29,6 +29,10 @@ Percentiles percentiles(std::vector<std::int64_t> v) {
 }
 
 namespace {
+constexpr double kMinProbeRateHz = 0.01;               // 100 s between triggers
+constexpr double kMaxProbeRateHz = 1e6;                // 1 us between triggers
+constexpr std::uint64_t kMaxProbeCount = 100'000'000;  // the sample table: 100 M x 56 bytes
+constexpr double kMaxProbeDurationS = 1e6;             // count / rate: due times stay in int64 ns
 bool set_fifo(int priority) {
   if (priority <= 0) return true;
   sched_param p{};
@@ -80,7 +84,43 @@ Percentiles ProbeReport::round_trip() const {
   return collect(samples, false, [](const ProbeSample& x) { return x.round_trip_ns; });
 }
 
+bool is_error_status(std::uint8_t status) {
+  switch (static_cast<ResultStatus>(status)) {
+    case ResultStatus::kOk:
+    case ResultStatus::kNoLine:
+    case ResultStatus::kNoSeam:
+    case ResultStatus::kLowQuality:
+    case ResultStatus::kBusy:
+      return false;
+    default:
+      return true;
+  }
+}
+
+std::uint64_t ProbeReport::errors() const {
+  std::uint64_t n = 0;
+  for (int s = 0; s < 256; ++s)
+    if (is_error_status(static_cast<std::uint8_t>(s))) n += by_status[s];
+  return n;
+}
+
+std::string validate(const ProbeOptions& o) {
+  if (!(std::isfinite(o.rate_hz) && o.rate_hz >= kMinProbeRateHz && o.rate_hz <= kMaxProbeRateHz))
+    return "the rate must be a number in [0.01, 1e6] Hz";
+  if (o.count == 0) return "the count must be at least 1";
+  if (o.count > kMaxProbeCount) return "the count must be at most 1e8";
+  if (static_cast<double>(o.count) / o.rate_hz > kMaxProbeDurationS)
+    return "count / rate must be at most 1e6 s";
+  if (o.target.port == 0) return "port 0 is no sensor's trigger port (give its network.port)";
+  if (o.drain_timeout_ns < 0) return "the drain timeout must not be negative";
+  return {};
+}
+
 bool run_probe(const ProbeOptions& o, ProbeReport* report, std::string* error) {
+  if (const std::string why = validate(o); !why.empty()) {
+    if (error != nullptr) *error = why;
+    return false;
+  }
   UdpOptions uo;
   uo.bind_address = o.bind_address;
   uo.timestamps = TimestampMode::kSoftware;

@@ -109,7 +109,104 @@ std::filesystem::path scenario_dir() {
   return std::filesystem::path(SEAMTRACK_ROBOT_MODELS_DIR) / ".." / "scenarios";
 }
 
+// Ranges: what a welding cell can hold, so that a typo (a missing decimal
+// point, 1e300) is refused before a simulation runs forever.
+constexpr double kMaxCellMm = 10000.0;      // a pose or length inside a robot cell
+constexpr double kMaxSimDurationS = 600.0;  // a simulated run of at most 10 minutes
+constexpr double kMaxDelayUs = 1e6;         // any simulated latency or jitter: below 1 s
+constexpr double kMaxClockOffsetNs = 1e18;  // clock offsets: 30 years either way
+
+const FileSchema& sim_scenario_schema() {
+  static const FileSchema schema(
+      "robot simulator scenario (robot/scenarios/*.yaml)",
+      {
+          string_key("name", Need::kOptional, "name in messages"),
+          string_key("robot_model", Need::kOptional,
+                     "robot model file, relative to this file (default: the RX160)"),
+          string_key("sensor_model", Need::kOptional,
+                     "sensor model file, relative to this file (default: testdata/sensor.yaml)"),
+          map_key("roi", Need::kOptional, "overrides the sensor model's ROI"),
+          integer_key("roi.x", Need::kRequired, 0, 65535, "px", "first column"),
+          integer_key("roi.y", Need::kRequired, 0, 65535, "px", "first row"),
+          integer_key("roi.width", Need::kRequired, 1, 65535, "px", "columns"),
+          integer_key("roi.height", Need::kRequired, 1, 65535, "px", "rows"),
+          transform_key("T_N_S", Need::kRequired, kMaxCellMm, "the sensor tool on the flange"),
+          map_key("seam", Need::kRequired, "the workpiece's seam"),
+          string_key("seam.joint", Need::kOptional, "butt, lap, fillet or v_groove (butt)"),
+          number_key("seam.gap_mm", Need::kOptional, 0.0, 10.0, "mm", "butt gap / V root gap"),
+          number_key("seam.depth_mm", Need::kOptional, 0.0, 100.0, "mm", "v_groove depth"),
+          number_key("seam.opening_angle_deg", Need::kOptional, kMinOpeningDeg, kMaxOpeningDeg,
+                     "deg", "v_groove full opening angle"),
+          number_key("seam.plate_thickness_mm", Need::kOptional, 0.1, 100.0, "mm",
+                     "plate thickness"),
+          transform_key("seam.T_B_P", Need::kRequired, kMaxCellMm,
+                        "path plane in B; z_P into the material"),
+          list_key("seam.pieces", Need::kOptional, "the path as pieces (or shape)"),
+          map_key("seam.pieces[]", Need::kOptional, "one piece: straight or an arc"),
+          number_key("seam.pieces[].length_mm", Need::kOptional, 0.0, kMaxCellMm, "mm",
+                     "piece length"),
+          number_key("seam.pieces[].radius_mm", Need::kOptional, -1e6, 1e6, "mm",
+                     "arc radius, signed (0: straight)"),
+          number_key("seam.pieces[].angle_deg", Need::kOptional, -3600.0, 3600.0, "deg",
+                     "arc angle instead of length_mm"),
+          map_key("seam.shape", Need::kOptional, "the path as a shape (or pieces)"),
+          string_key("seam.shape.type", Need::kRequired, "line, arc or s_curve"),
+          number_key("seam.shape.length_mm", Need::kOptional, 0.0, kMaxCellMm, "mm", "line length"),
+          number_key("seam.shape.radius_mm", Need::kOptional, -1e6, 1e6, "mm", "arc radius"),
+          number_key("seam.shape.angle_deg", Need::kOptional, 0.0, 360.0, "deg", "arc angle"),
+          number_key("seam.shape.straight_mm", Need::kOptional, 0.0, kMaxCellMm, "mm",
+                     "straight before, between and after the arcs"),
+          integer_key("seam.shape.repeat", Need::kOptional, 1, 100, "", "s_curve repetitions"),
+          map_key("motion", Need::kOptional, "how the robot moves the sensor"),
+          number_key("motion.speed_mm_s", Need::kOptional, 0.0, 2000.0, "mm/s", "path speed"),
+          number_key("motion.accel_mm_s2", Need::kOptional, 0.0, 1e6, "mm/s^2", "acceleration"),
+          number_key("motion.lead_mm", Need::kOptional, 0.0, 1000.0, "mm",
+                     "run-in before the seam"),
+          number_key("motion.lateral_amplitude_mm", Need::kOptional, 0.0, 100.0, "mm",
+                     "sine across the seam"),
+          number_key("motion.lateral_frequency_hz", Need::kOptional, 0.0, 100.0, "Hz",
+                     "frequency of the sine"),
+          number_key("motion.duration_s", Need::kOptional, 0.0, kMaxSimDurationS, "s",
+                     "run time (needed with speed 0)"),
+          map_key("robot", Need::kOptional, "servo dynamics"),
+          number_key("robot.natural_hz", Need::kOptional, 0.0, 1000.0, "Hz",
+                     "servo natural frequency"),
+          number_key("robot.damping", Need::kOptional, 0.0, 10.0, "", "servo damping ratio"),
+          number_key("robot.encoder_noise_rad", Need::kOptional, 0.0, 0.1, "rad",
+                     "1-sigma joint encoder noise"),
+          number_key("robot.integration_step_us", Need::kOptional, 1.0, 4000.0, "us",
+                     "integration step (divides 4 ms)"),
+          map_key("timing", Need::kOptional, "network and camera timing"),
+          number_key("timing.send_latency_us", Need::kOptional, 0.0, kMaxDelayUs, "us",
+                     "robot send latency"),
+          number_key("timing.wire_delay_us", Need::kOptional, 0.0, kMaxDelayUs, "us", "wire delay"),
+          number_key("timing.wire_jitter_us", Need::kOptional, 0.0, kMaxDelayUs, "us",
+                     "wire jitter"),
+          number_key("timing.camera_start_latency_us", Need::kOptional, 0.0, kMaxDelayUs, "us",
+                     "trigger to acquisition start"),
+          number_key("timing.sensor_jitter_us", Need::kOptional, 0.0, kMaxDelayUs, "us",
+                     "start jitter"),
+          number_key("timing.processing_us", Need::kOptional, 0.0, kMaxDelayUs, "us",
+                     "vision time"),
+          integer_key("timing.robot_clock_offset_ns", Need::kOptional, -kMaxClockOffsetNs,
+                      kMaxClockOffsetNs, "ns", "robot clock - true time"),
+          integer_key("timing.sensor_clock_offset_ns", Need::kOptional, -kMaxClockOffsetNs,
+                      kMaxClockOffsetNs, "ns", "sensor clock - true time"),
+          number_key("timing.trigger_loss", Need::kOptional, 0.0, 1.0, "",
+                     "fraction of triggers lost (below 1)"),
+          number_key("timing.result_loss", Need::kOptional, 0.0, 1.0, "",
+                     "fraction of results lost (below 1)"),
+          integer_key("trigger_every_cycles", Need::kOptional, 1, 250, "",
+                      "a trigger every N 4 ms cycles"),
+          number_key("measurement_noise_mm", Need::kOptional, 0.0, 10.0, "mm",
+                     "ideal camera's 1-sigma noise"),
+          integer_key("seed", Need::kOptional, 0, 9.2e18, "", "random seed"),
+      });
+  return schema;
+}
+
 SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::path& base_dir) {
+  sim_scenario_schema().check(root);
   root.reject_unknown_keys({"name", "robot_model", "sensor_model", "roi", "T_N_S", "seam", "motion",
                             "robot", "timing", "trigger_every_cycles", "measurement_noise_mm",
                             "seed"});

@@ -27,13 +27,13 @@ constexpr double kMaxCameraErrorFraction = 0.05;
 
 nlohmann::json run_demo(const std::string& procedure, const std::filesystem::path& out) {
   const std::string exe = std::string(SEAMTRACK_BINARY_DIR) + "/cli/seamtrack";
-  const std::string cmd = exe + " demo --udp --procedure " + procedure + " --out " + out.string() +
-                          " > " + (out / "stdout.txt").string() + " 2>&1";
+  const std::string cmd = exe + " demo --udp --procedure " + procedure + " --out " +
+                          (out / "demo").string() + " > " + (out / "stdout.txt").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream log(out / "stdout.txt");
   const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0) << cmd << "\n" << text;
-  std::ifstream f(out / (procedure + "_udp.json"));
+  std::ifstream f(out / "demo" / (procedure + "_udp.json"));
   if (!f) {
     ADD_FAILURE() << "no summary written; output:\n" << text;
     return {};
@@ -53,7 +53,7 @@ TEST(UdpProcedure, TrackKnownKeepsTheLaserWithinTenthOfAMillimetre) {
   EXPECT_LE(j.at("camera_errors").get<double>(),
             kMaxCameraErrorFraction * j.at("triggers_sent").get<double>())
       << j.dump(2);
-  EXPECT_TRUE(std::filesystem::exists(out / "track-known_udp.png"));
+  EXPECT_TRUE(std::filesystem::exists(out / "demo" / "track-known_udp.png"));
   std::filesystem::remove_all(out);
 }
 

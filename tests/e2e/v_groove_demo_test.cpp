@@ -67,14 +67,14 @@ TEST(VGrooveDemo, TheTaughtSeamIsTheRootWithinTheTeachTarget) {
   const std::string scenario =
       std::string(SEAMTRACK_SOURCE_DIR) + "/robot/scenarios/teach_v_groove.yaml";
   const std::string cmd = exe + " demo --camera render --skip-calibration --scenario " + scenario +
-                          " --out " + out.string() + " > " + (out / "stdout.txt").string() +
-                          " 2>&1";
+                          " --out " + (out / "demo").string() + " > " +
+                          (out / "stdout.txt").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream log(out / "stdout.txt");
   const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   ASSERT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0) << cmd << "\n" << text;
 
-  const Errors e = read_per_frame(out / "seam.csv");
+  const Errors e = read_per_frame(out / "demo" / "seam.csv");
   ASSERT_GE(e.perp_mm.size(), kMinPoints) << text;
   double perp_max = 0.0;
   for (double p : e.perp_mm) perp_max = std::max(perp_max, std::abs(p));

@@ -85,9 +85,21 @@ struct ProbeReport {
   Percentiles seam_offset() const;
   Percentiles rx_to_tx() const;
   Percentiles round_trip() const;
+  // Answers whose status is an error (is_error_status): the sensor ran and failed.
+  std::uint64_t errors() const;
 };
 
-// Returns false with *error when the socket cannot be opened.
+// An error RESULT: error, camera_error, camera_timeout, bad_preset,
+// shutting_down or a status this build does not know. Not errors: ok,
+// no_line, no_seam, low_quality (what the frame showed) and busy (the rate).
+bool is_error_status(std::uint8_t status);
+
+// Why the options cannot run (a rate that is not a finite number in
+// (0, 1e6] Hz, no triggers, port 0); empty when they can.
+std::string validate(const ProbeOptions& options);
+
+// Returns false with *error when the options are invalid (validate()) or the
+// socket cannot be opened.
 bool run_probe(const ProbeOptions& options, ProbeReport* report, std::string* error);
 
 }  // namespace seamtrack::net

@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "seamtrack/core/config.hpp"
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/core/seam.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/core/time.hpp"
@@ -99,6 +100,9 @@ struct SimScenario {
 // Reads a scenario file (keys in robot/README.md); paths in it are relative
 // to the file. Throws ConfigError naming the file, the key and the reason.
 SimScenario load_sim_scenario(const std::filesystem::path& file);
+// The keys of a robot scenario with their ranges (parse_sim_scenario checks
+// the whole file against it first; `seamtrack schema robot-scenario` prints it).
+const FileSchema& sim_scenario_schema();
 SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::path& base_dir);
 // The scenarios shipped in robot/scenarios/.
 std::filesystem::path scenario_dir();

@@ -48,6 +48,7 @@
 #include <string>
 
 #include "seamtrack/core/config.hpp"
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/core/transform.hpp"
 #include "seamtrack/vision/artefacts.hpp"
@@ -149,6 +150,9 @@ RenderResult render(const SensorModel& sensor, const Scenario& scenario,
 
 // Scenario files (YAML, keys in vision/RENDERER.md). Unknown keys are
 // refused; every error names the file and the key.
+// The keys of a render scenario with their ranges (parse_scenario checks the
+// whole file against it first; `seamtrack schema scenario` prints it).
+const FileSchema& scenario_schema();
 Scenario parse_scenario(const ConfigNode& root);
 Scenario load_scenario(const std::filesystem::path& file);
 // The scenario as JSON text (for ground-truth files), deterministic.

@@ -1,0 +1,262 @@
+#!/bin/bash
+# The bad-input sweep (ctest cli_bad_input_sweep, label cli): every entry
+# point of `seamtrack` and `seamtrackd` given a missing, empty, folder,
+# corrupt, unknown-key, NaN or out-of-range file and conflicting or
+# nonsense options. Every case must
+#   - exit with the code the table promises (2: bad usage or bad input),
+#   - print one line on stderr that names what was wrong (a given word),
+#   - leave nothing behind (the case runs in an empty folder that must stay
+#     empty, and the input folder must be unchanged),
+#   - not crash, hang (a timeout per case) or trip a sanitizer.
+# Usage: bad_input_sweep.sh SEAMTRACK SEAMTRACKD SOURCE_DIR
+set -u
+seamtrack=$1
+seamtrackd=$2
+src=$3
+case_timeout=${SEAMTRACK_SWEEP_TIMEOUT:-120}
+
+root=$(mktemp -d "${TMPDIR:-/tmp}/seamtrack_sweep.XXXXXX")
+trap 'rm -rf "$root"' EXIT
+in=$root/inputs
+mkdir -p "$in/a_folder"
+
+# ---- the bad files ----
+good_sensor=$src/testdata/sensor.yaml
+: >"$in/empty.yaml"
+printf '# only a comment\n' >"$in/comments.yaml"
+printf 'camera: [unclosed\n  fx: {\n' >"$in/corrupt.yaml"
+head -c 512 /dev/urandom >"$in/binary.yaml" 2>/dev/null || printf '\x00\x01\xff' >"$in/binary.yaml"
+sed 's/^readout: {full_frame_ms: 3.5, columns: 512, rows: 256}/readot: {full_frame_ms: 10}/' \
+  "$good_sensor" >"$in/sensor_unknown_key.yaml"
+sed 's/^  fx: 3937.0/  fx: .nan/' "$good_sensor" >"$in/sensor_nan.yaml"
+sed 's/^  fx: 3937.0/  fx: 1e300/' "$good_sensor" >"$in/sensor_range.yaml"
+sed 's/readout: {full_frame_ms: 3.5/readout: {full_frame_ms: -1/' "$good_sensor" >"$in/sensor_negative.yaml"
+sed 's/^  dist: .*/  dist: [0.1, 0.2]/' "$good_sensor" >"$in/sensor_dist.yaml"
+printf 'name: s\nworkpiece: {joint: butt, gap_mm: 0.2}\nplacement: {p_S_mm: [0, 0, 0]}\nshine: 3\n' \
+  >"$in/scenario_unknown_key.yaml"
+printf 'name: s\nworkpiece: {joint: butt, gap_mm: .nan}\nplacement: {p_S_mm: [0, 0, 0]}\n' \
+  >"$in/scenario_nan.yaml"
+printf 'name: s\nworkpiece: {joint: butt, gap_mm: 0.2}\nplacement: {p_S_mm: [0, 0, 0], alpha_deg: 500}\n' \
+  >"$in/scenario_range.yaml"
+# Robot scenarios with their relative paths made absolute.
+robot_scenario() {
+  sed -e "s|\.\./\.\./testdata/|$src/testdata/|" -e "s|\.\./models/|$src/robot/models/|" \
+    "$src/robot/scenarios/delay_sine.yaml"
+}
+robot_scenario | sed 's/^seed: 2/seed: 2\nsede: 3/' >"$in/robot_unknown_key.yaml"
+robot_scenario | sed 's/^measurement_noise_mm: 0.003/measurement_noise_mm: .nan/' >"$in/robot_nan.yaml"
+robot_scenario | sed "s|^sensor_model: .*|sensor_model: $in/sensor_range.yaml|" >"$in/robot_bad_sensor.yaml"
+printf 't_ns,lateral_mm\n1,0.5\n2,nan\n' >"$in/robot.csv"
+printf 't_send_ns,seam_offset_ns,y_mm\n1,2,0.1\n' >"$in/sensor.csv"
+printf 'wrong,header\n1,2\n' >"$in/wrong_header.csv"
+# Daemon configs: one bad key each, the rest as the test configs.
+daemon_config() {
+  cat <<EOF
+sensor_model: $good_sensor
+network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], timestamps: software}
+realtime: {policy: off, lock_memory: false}
+camera:
+  backend: sim
+  sim: {pace: virtual}
+EOF
+}
+daemon_config | sed 's/^realtime: .*/realtime: {policy: fatal, lock_memory: false, worker_cpu: 999}/' \
+  >"$in/daemon_cpu.yaml"
+daemon_config | sed 's/^network: {/network: {interface: seamtrack_no_such_nic0, /' \
+  >"$in/daemon_interface.yaml"
+daemon_config | sed "s|^sensor_model: .*|sensor_model: $in/sensor_unknown_key.yaml|" \
+  >"$in/daemon_sensor.yaml"
+mkdir -p "$in/replay_rgb"
+daemon_config | sed -e 's/^  backend: sim/  backend: replay/' \
+  -e "s|^  sim: {pace: virtual}|  replay: {folder: $in/replay_rgb}|" >"$in/daemon_replay.yaml"
+printf 'not a png' >"$in/replay_rgb/000.png"
+daemon_config | sed 's/^camera:/camera:\n  exposur_us: 100/' >"$in/daemon_unknown_key.yaml"
+
+snapshot() { (cd "$in" && find . | LC_ALL=C sort); }
+before=$(snapshot)
+
+cases=0
+failed=0
+sweep() {
+  # sweep NAME CODE WORD -- COMMAND...
+  local name=$1 want=$2 word=$3
+  shift 4
+  cases=$((cases + 1))
+  local dir=$root/run_$cases
+  mkdir -p "$dir"
+  local rc
+  (cd "$dir" && timeout -s KILL "$case_timeout" "$@" >"$root/out.txt" 2>"$root/err.txt" </dev/null)
+  rc=$?
+  local problem=""
+  if [ "$rc" -eq 137 ]; then problem="hung (killed after ${case_timeout} s)"; fi
+  if [ -z "$problem" ] && [ "$rc" -ne "$want" ]; then problem="exit $rc, expected $want"; fi
+  local lines
+  lines=$(grep -c . "$root/err.txt")
+  if [ -z "$problem" ] && [ "$want" -eq 2 ] && [ "$lines" -ne 1 ]; then
+    problem="$lines lines on stderr, expected one"
+  fi
+  if [ -z "$problem" ] && ! grep -qiF -- "$word" "$root/err.txt"; then
+    problem="stderr does not name '$word'"
+  fi
+  if grep -qE 'AddressSanitizer|LeakSanitizer|runtime error:|Segmentation|terminate called' \
+    "$root/err.txt"; then
+    problem="crash or sanitizer report"
+  fi
+  local left
+  left=$(cd "$dir" && find . -mindepth 1 | head -5 | tr '\n' ' ')
+  if [ -z "$problem" ] && [ -n "$left" ]; then problem="left behind: $left"; fi
+  if [ -z "$problem" ] && [ "$(snapshot)" != "$before" ]; then problem="changed the input folder"; fi
+  if [ -n "$problem" ]; then
+    failed=$((failed + 1))
+    echo "FAIL $name: $problem"
+    echo "     command: $*"
+    sed 's/^/     stderr: /' "$root/err.txt" | head -5
+  else
+    echo "ok   $name (exit $rc): $(head -1 "$root/err.txt" | cut -c1-160)"
+  fi
+  rm -rf "$dir"
+}
+
+st=$seamtrack
+images=$src/testdata/images/butt_clean
+
+# ---- files given to every subcommand that reads a sensor model ----
+for f in missing.yaml empty.yaml comments.yaml a_folder corrupt.yaml binary.yaml \
+  sensor_unknown_key.yaml sensor_nan.yaml sensor_range.yaml sensor_negative.yaml sensor_dist.yaml; do
+  case $f in
+    missing.yaml | empty.yaml | comments.yaml | a_folder | corrupt.yaml | binary.yaml) word=$f ;;
+    sensor_unknown_key.yaml) word=readot ;;
+    sensor_dist.yaml) word=camera.dist ;;
+    sensor_negative.yaml) word=full_frame_ms ;;
+    *) word=camera.fx ;;
+  esac
+  sweep "sensor check $f" 2 "$word" -- "$st" sensor check "$in/$f"
+  sweep "process --sensor $f" 2 "$word" -- "$st" process --sensor "$in/$f" --overlay ov \
+    --stripe-csv s.csv "$images"
+  sweep "render --sensor $f" 2 "$word" -- "$st" render --sensor "$in/$f" --joint butt --out out
+done
+
+# ---- render scenarios ----
+for f in missing.yaml empty.yaml a_folder corrupt.yaml scenario_unknown_key.yaml scenario_nan.yaml \
+  scenario_range.yaml; do
+  case $f in
+    scenario_unknown_key.yaml) word=shine ;;
+    scenario_nan.yaml) word=gap_mm ;;
+    scenario_range.yaml) word=alpha_deg ;;
+    *) word=$f ;;
+  esac
+  sweep "render --scenario $f" 2 "$word" -- "$st" render --sensor "$good_sensor" \
+    --scenario "$in/$f" --out out
+done
+
+# ---- robot scenarios ----
+for f in missing.yaml empty.yaml a_folder corrupt.yaml robot_unknown_key.yaml robot_nan.yaml \
+  robot_bad_sensor.yaml; do
+  case $f in
+    robot_unknown_key.yaml) word=sede ;;
+    robot_nan.yaml) word=measurement_noise_mm ;;
+    robot_bad_sensor.yaml) word=camera.fx ;;
+    *) word=$f ;;
+  esac
+  sweep "calib delay --simulate --scenario $f" 2 "$word" -- "$st" calib delay --simulate \
+    --scenario "$in/$f" --write-csv csv
+  sweep "demo --scenario $f" 2 "$word" -- "$st" demo --camera ideal --scenario "$in/$f" --out out
+done
+
+# ---- CSVs ----
+for f in missing.yaml empty.yaml a_folder robot.csv wrong_header.csv; do
+  case $f in
+    robot.csv) word=nan ;;
+    wrong_header.csv) word=header ;;
+    *) word=$f ;;
+  esac
+  sweep "calib delay --robot $f" 2 "$word" -- "$st" calib delay --robot "$in/$f" \
+    --sensor "$in/sensor.csv"
+done
+
+# ---- daemon configs ----
+for f in missing.yaml empty.yaml a_folder corrupt.yaml daemon_unknown_key.yaml daemon_sensor.yaml \
+  daemon_cpu.yaml daemon_interface.yaml daemon_replay.yaml; do
+  case $f in
+    daemon_unknown_key.yaml) word=exposur_us ;;
+    daemon_sensor.yaml) word=readot ;;
+    daemon_cpu.yaml) word=realtime.worker_cpu ;;
+    daemon_interface.yaml) word=network.interface ;;
+    daemon_replay.yaml) word=camera.replay.folder ;;
+    *) word=$f ;;
+  esac
+  sweep "seamtrackd --check --config $f" 2 "$word" -- "$seamtrackd" --check --config "$in/$f"
+done
+
+# ---- options: usage, conflicts, nonsense values ----
+sweep "no subcommand" 2 "subcommand" -- "$st"
+sweep "unknown subcommand" 2 "frobnicate" -- "$st" frobnicate
+sweep "unknown option" 2 "--frob" -- "$st" sensor check --frob "$good_sensor"
+sweep "sensor check without FILE" 2 "FILE" -- "$st" sensor check
+sweep "schema unknown" 2 "nosuch" -- "$st" schema nosuch
+sweep "seamtrackd unknown option" 2 "--frob" -- "$seamtrackd" --frob
+sweep "seamtrackd no config" 2 "config" -- "$seamtrackd"
+sweep "probe --rate nan" 2 "rate" -- "$st" probe 127.0.0.1:50200 --rate nan --count 1
+sweep "probe --rate -1" 2 "rate" -- "$st" probe 127.0.0.1:50200 --rate -1 --count 1
+sweep "probe --count 0" 2 "count" -- "$st" probe 127.0.0.1:50200 --count 0
+sweep "probe port 0" 2 "port 0" -- "$st" probe 127.0.0.1:0 --count 1
+sweep "probe bad host" 2 "HOST:PORT" -- "$st" probe nosuchhost:50200 --count 1
+sweep "probe --drain nan" 2 "drain" -- "$st" probe 127.0.0.1:50200 --count 1 --drain nan
+for v in 2 nan -1 inf; do
+  sweep "demo --loss $v" 2 "--loss" -- "$st" demo --camera ideal --loss "$v" --out out
+done
+sweep "demo --udp --camera ideal" 2 "--camera ideal conflicts with --udp" -- "$st" demo --udp \
+  --camera ideal --out out
+sweep "demo --root-prior without --udp" 2 "--root-prior needs --udp" -- "$st" demo \
+  --root-prior off --out out
+sweep "demo --spatter without --udp" 2 "--spatter needs --udp" -- "$st" demo --spatter 0.1 \
+  --out out
+sweep "demo --spatter nan" 2 "--spatter" -- "$st" demo --udp --procedure track-known \
+  --spatter nan --out out
+sweep "demo --camera foo" 2 "--camera" -- "$st" demo --camera foo --out out
+sweep "demo --procedure foo" 2 "--procedure" -- "$st" demo --procedure foo --out out
+sweep "demo --skip-calibration --udp" 2 "--skip-calibration" -- "$st" demo --udp \
+  --skip-calibration --out out
+sweep "demo --root-prior maybe" 2 "--root-prior" -- "$st" demo --udp --root-prior maybe --out out
+sweep "demo --out a file" 2 "--out" -- "$st" demo --camera ideal --out "$in/empty.yaml"
+sweep "render --joint with --scenario" 2 "--joint conflicts with --scenario" -- "$st" render \
+  --sensor "$good_sensor" --scenario "$in/scenario_nan.yaml" --joint butt --out out
+sweep "render --y-mm with --scenario" 2 "--y-mm conflicts with --scenario" -- "$st" render \
+  --sensor "$good_sensor" --scenario "$in/scenario_nan.yaml" --y-mm 1 --out out
+sweep "render --bit-depth 9" 2 "--bit-depth" -- "$st" render --sensor "$good_sensor" \
+  --joint butt --bit-depth 9 --out out
+sweep "render --frames 0" 2 "--frames" -- "$st" render --sensor "$good_sensor" --joint butt \
+  --frames 0 --out out
+sweep "render --joint foo" 2 "foo" -- "$st" render --sensor "$good_sensor" --joint foo --out out
+sweep "render --y-mm nan" 2 "p_S_mm" -- "$st" render --sensor "$good_sensor" --joint butt --y-mm nan \
+  --out out
+sweep "render without --out" 2 "--out" -- "$st" render --sensor "$good_sensor" --joint butt
+sweep "process --bit-depth 0" 2 "--bit-depth" -- "$st" process --sensor "$good_sensor" \
+  --bit-depth 0 --overlay ov "$images"
+sweep "process --bit-depth 17" 2 "--bit-depth" -- "$st" process --sensor "$good_sensor" \
+  --bit-depth 17 "$images"
+sweep "process --roi 1,2" 2 "--roi" -- "$st" process --sensor "$good_sensor" --roi 1,2 "$images"
+sweep "process --window nan,1" 2 "--window" -- "$st" process --sensor "$good_sensor" \
+  --window nan,1 "$images"
+sweep "process --max-gap nan" 2 "--max-gap" -- "$st" process --sensor "$good_sensor" \
+  --max-gap nan "$images"
+sweep "process --joint foo" 2 "--joint" -- "$st" process --sensor "$good_sensor" --joint foo \
+  "$images"
+sweep "process empty folder" 2 "no images" -- "$st" process --sensor "$good_sensor" \
+  --overlay ov "$in/a_folder"
+sweep "process --overlay is a file" 2 "--overlay" -- "$st" process --sensor "$good_sensor" \
+  --overlay "$in/empty.yaml" "$images"
+sweep "calib delay --simulate with CSVs" 2 "--robot conflicts with --simulate" -- "$st" calib \
+  delay --simulate --robot "$in/robot.csv" --sensor "$in/sensor.csv"
+sweep "calib delay --scenario without --simulate" 2 "--scenario needs --simulate" -- "$st" \
+  calib delay --scenario "$src/robot/scenarios/delay_sine.yaml"
+sweep "calib delay --write-csv without --simulate" 2 "--write-csv needs --simulate" -- "$st" \
+  calib delay --robot "$in/robot.csv" --sensor "$in/sensor.csv" --write-csv csv
+sweep "calib delay nothing" 2 "--simulate" -- "$st" calib delay
+sweep "calib delay --max-lag-ms nan" 2 "--max-lag-ms" -- "$st" calib delay --simulate \
+  --max-lag-ms nan
+sweep "calib handeye missing" 2 "missing.yaml" -- "$st" calib handeye "$in/missing.yaml" -o r.yaml
+sweep "calib handeye folder" 2 "a_folder" -- "$st" calib handeye "$in/a_folder" -o r.yaml
+
+echo "bad-input sweep: $cases cases, $((cases - failed)) as promised, $failed failed"
+[ "$failed" -eq 0 ]

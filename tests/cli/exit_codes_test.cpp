@@ -1,0 +1,268 @@
+// The exit-code table (0 success, 1 the work found a problem, 2 bad usage
+// or input) held by each subcommand as a user runs it, the staged outputs
+// (no overwrite without --force, nothing left behind), the schema tables the
+// docs print, and the demo's daemon dying with the demo. The bad-input side
+// (every exit 2) is the sweep, cli_bad_input_sweep.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <string>
+#include <thread>
+
+#include "cli_support.hpp"
+
+namespace seamtrack::cli::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kSource = SEAMTRACK_SOURCE_DIR;
+const std::string kSensor = kSource + "/testdata/sensor.yaml";
+const std::string kDaemonExe = std::string(SEAMTRACK_BINARY_DIR) + "/firmware/seamtrackd";
+// A daemon's start-up (config, scenario, pipelines) and the demo's set-up
+// before it spawns seamtrackd take well under this on a loaded CI machine.
+constexpr auto kStartTimeout = std::chrono::seconds(60);
+
+fs::path scratch(const std::string& name) {
+  const fs::path d =
+      fs::temp_directory_path() / ("seamtrack_exit_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+struct Run {
+  int status = -1;
+  std::string out, err;
+};
+
+Run run(const std::string& args, const fs::path& dir) {
+  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
+  Run r;
+  r.status = run_status("cd '" + dir.string() + "' && " + args + " >'" + out.string() + "' 2>'" +
+                        err.string() + "' </dev/null");
+  r.out = read_text(out);
+  r.err = read_text(err);
+  fs::remove(out);
+  fs::remove(err);
+  return r;
+}
+
+// A running seamtrackd (sim camera, virtual pace) on a loopback port of its
+// choosing, stopped with SIGTERM at the end.
+class SimDaemon {
+ public:
+  explicit SimDaemon(const fs::path& dir) {
+    const fs::path cfg = dir / "seamtrackd.yaml";
+    std::ofstream(cfg) << "sensor_model: " << kSensor
+                       << "\nnetwork: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
+                          "realtime: {policy: off, lock_memory: false}\n"
+                          "camera: {backend: sim, sim: {pace: virtual}}\n"
+                          "presets:\n  - {id: 1, joint: butt}\n";
+    int fds[2];
+    if (pipe(fds) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(fds[1], 1);
+      close(fds[0]);
+      execl(kDaemonExe.c_str(), kDaemonExe.c_str(), "--config", cfg.c_str(), nullptr);
+      _exit(127);
+    }
+    close(fds[1]);
+    FILE* f = fdopen(fds[0], "r");
+    char line[512];
+    const std::regex listening("listening on 127\\.0\\.0\\.1:([0-9]+)");
+    while (f != nullptr && std::fgets(line, sizeof line, f) != nullptr) {
+      std::cmatch m;
+      if (std::regex_search(line, m, listening)) {
+        port_ = std::stoi(m[1]);
+        break;
+      }
+    }
+    out_ = f;
+  }
+  ~SimDaemon() {
+    if (pid_ > 0) {
+      kill(pid_, SIGTERM);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (out_ != nullptr) std::fclose(out_);
+  }
+  int port() const { return port_; }
+
+ private:
+  pid_t pid_ = -1;
+  int port_ = 0;
+  FILE* out_ = nullptr;
+};
+
+TEST(ExitCodes, HelpPrintsTheTable) {
+  const fs::path dir = scratch("help");
+  const Run r = run(kExe + " --help", dir);
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.out.find("Exit codes (every subcommand)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2  bad usage or bad input"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, TheSchemaTablesAreTheOnesTheDocsPrint) {
+  const fs::path dir = scratch("schema");
+  const Run sensor = run(kExe + " schema sensor", dir);
+  ASSERT_EQ(sensor.status, 0) << sensor.err;
+  const std::string table = sensor.out.substr(sensor.out.find("| key |"));
+  EXPECT_NE(read_text(kSource + "/README.md").find(table), std::string::npos)
+      << "README.md does not print `seamtrack schema sensor`:\n"
+      << table;
+  const Run robot = run(kExe + " schema robot-scenario", dir);
+  EXPECT_EQ(robot.status, 0) << robot.err;
+  EXPECT_NE(robot.out.find("`motion.duration_s`"), std::string::npos) << robot.out;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, SensorCheckAndTheDaemonCheckPassTheCommittedFiles) {
+  const fs::path dir = scratch("check");
+  EXPECT_EQ(run(kExe + " sensor check " + kSensor, dir).status, 0);
+  // The annotated example, pointed at the checkout's model (README.md).
+  const Run sed = run("sed 's|/usr/share/seamtrack/sensor.yaml|" + kSensor + "|' " + kSource +
+                          "/firmware/deploy/seamtrackd.yaml > seamtrackd.yaml",
+                      dir);
+  ASSERT_EQ(sed.status, 0);
+  const Run chk = run(kDaemonExe + " --check --config seamtrackd.yaml", dir);
+  EXPECT_EQ(chk.status, 0) << chk.err;
+  EXPECT_NE(chk.out.find("OK (UDP 0.0.0.0:50200, camera sim)"), std::string::npos) << chk.out;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, RenderRefusesToOverwriteUnlessForced) {
+  const fs::path dir = scratch("render");
+  const std::string args = kExe + " render --quiet --sensor " + kSensor +
+                           " --joint butt --gap-mm 0.2 --name one --out out";
+  EXPECT_EQ(run(args, dir).status, 0);
+  ASSERT_TRUE(fs::exists(dir / "out" / "one.png"));
+  const auto written = fs::last_write_time(dir / "out" / "one.png");
+  const Run again = run(args, dir);
+  EXPECT_EQ(again.status, 2);
+  EXPECT_NE(again.err.find("already exists"), std::string::npos) << again.err;
+  EXPECT_EQ(fs::last_write_time(dir / "out" / "one.png"), written);
+  EXPECT_EQ(run(args + " --force", dir).status, 0);
+  // Only the outputs: no staging folder left beside them.
+  std::size_t entries = 0;
+  for (const auto& e : fs::directory_iterator(dir)) entries += e.path().filename() != "out";
+  EXPECT_EQ(entries, 0u);
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, ProbeFailsOnErrorResultsAndReportsThemByStatus) {
+  const fs::path dir = scratch("probe");
+  SimDaemon daemon(dir);
+  ASSERT_GT(daemon.port(), 0) << "seamtrackd did not start";
+  const std::string target = " 127.0.0.1:" + std::to_string(daemon.port());
+  const Run ok = run(kExe + " probe" + target + " --rate 100 --count 20 --json", dir);
+  EXPECT_EQ(ok.status, 0) << ok.out << ok.err;
+  // Preset 99 is not in the config: every answer is bad_preset, an error.
+  const Run bad = run(kExe + " probe" + target + " --rate 100 --count 20 --preset 99 --json", dir);
+  EXPECT_EQ(bad.status, 1) << bad.out << bad.err;
+  const nlohmann::json j = nlohmann::json::parse(bad.out);
+  EXPECT_EQ(j["lost"], 0);
+  EXPECT_EQ(j["errors"], 20);
+  EXPECT_EQ(j["by_status"]["bad_preset"], 20) << bad.out;
+  const Run text = run(kExe + " probe" + target + " --rate 100 --count 5 --preset 99", dir);
+  EXPECT_EQ(text.status, 1);
+  EXPECT_NE(text.out.find("bad_preset 5 (error)"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("FAILED: 5 error RESULTs"), std::string::npos) << text.out;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, ProbeFailsOnLostTriggers) {
+  const fs::path dir = scratch("probe_lost");
+  // A port nobody answers on (a bound, silent socket would do; an unbound
+  // loopback port drops the triggers just the same).
+  const Run r = run(kExe + " probe 127.0.0.1:9 --rate 200 --count 10 --drain 0.1", dir);
+  EXPECT_EQ(r.status, 1) << r.out << r.err;
+  EXPECT_NE(r.out.find("0 answered"), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, CalibDelaySimulatesAndWritesItsCsvsOnlyOnce) {
+  const fs::path dir = scratch("delay");
+  const Run r = run(kExe + " calib delay --simulate --write-csv rec --json", dir);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "rec" / "delay_robot.csv"));
+  const Run again = run(kExe + " calib delay --simulate --write-csv rec", dir);
+  EXPECT_EQ(again.status, 2);
+  EXPECT_NE(again.err.find("--write-csv"), std::string::npos) << again.err;
+  const Run csv =
+      run(kExe + " calib delay --robot rec/delay_robot.csv --sensor rec/delay_sensor.csv", dir);
+  EXPECT_EQ(csv.status, 0) << csv.err;
+  fs::remove_all(dir);
+}
+
+TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
+  const fs::path dir = scratch("demo");
+  // In process with the ideal camera: the quick one.
+  const std::string demo = kExe + " demo --camera ideal --skip-calibration --quiet --out out";
+  const Run r = run(demo, dir);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "out" / "seam.csv"));
+  const Run again = run(demo, dir);
+  EXPECT_EQ(again.status, 2);
+  EXPECT_NE(again.err.find("already exists"), std::string::npos) << again.err;
+
+  // Over UDP: SIGTERM to the demo once its seamtrackd runs; the daemon must
+  // go with it and the demo's folder must not appear.
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const std::string out = (dir / "udp").string();
+    if (chdir(dir.c_str()) != 0) _exit(127);
+    freopen("/dev/null", "w", stdout);
+    freopen((dir / "udp_stderr.txt").c_str(), "w", stderr);
+    execl(kExe.c_str(), kExe.c_str(), "demo", "--udp", "--quiet", "--out", out.c_str(), nullptr);
+    _exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  // Find the child seamtrackd in /proc.
+  pid_t daemon = -1;
+  const auto deadline = std::chrono::steady_clock::now() + kStartTimeout;
+  while (daemon < 0 && std::chrono::steady_clock::now() < deadline) {
+    for (const auto& e : fs::directory_iterator("/proc")) {
+      const std::string stat = read_text(e.path() / "stat");
+      const auto close_paren = stat.rfind(')');
+      if (close_paren == std::string::npos) continue;
+      int ppid = 0;
+      char state = 0;
+      if (std::sscanf(stat.c_str() + close_paren + 1, " %c %d", &state, &ppid) != 2) continue;
+      if (ppid == pid && stat.find("(seamtrackd)") != std::string::npos)
+        daemon = std::stoi(e.path().filename().string());
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_GT(daemon, 0) << "the demo did not start seamtrackd";
+  kill(pid, SIGTERM);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 128 + SIGTERM) << st;
+  // The daemon is gone (reaped by init once the kernel's SIGKILL landed).
+  bool gone = false;
+  for (int i = 0; i < 200 && !gone; ++i) {
+    const std::string stat = read_text("/proc/" + std::to_string(daemon) + "/stat");
+    gone = stat.empty() || stat.find(") Z") != std::string::npos;
+    if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(gone) << "seamtrackd " << daemon << " outlived the demo";
+  EXPECT_FALSE(fs::exists(dir / "udp"));
+  for (const auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".udp.partial"), std::string::npos)
+        << "left behind: " << e.path();
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace seamtrack::cli::test
