@@ -24,6 +24,10 @@ PipelineConfig checked(PipelineConfig c) {
     throw std::invalid_argument("stripe parameters: " + e);
   if (std::string e = c.segments.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
+  // The camera's centre in the laser plane (butt: where the nearer plate
+  // hides the lower one) comes from the sensor model.
+  const Eigen::Vector3d camera = c.sensor.camera_centre_S();
+  c.seam.camera_yz_mm = Eigen::Vector2d(camera.y(), camera.z());
   if (std::string e = c.seam.validate(); !e.empty())
     throw std::invalid_argument("seam parameters: " + e);
   if (c.min_valid_columns < 2)

@@ -452,24 +452,80 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
   }
 }
 
-// Butt / lap: the plate pairs, neighbours, and for lap also with one step
-// face between them (a lit step face seen as its own line: steeper than the
-// plates by more than parallel_tol and shorter than max_face_mm). Not for
-// butt: there a line between two plates may be a reflection or spatter
-// across the gap (it gave a silent wrong answer on the hard set).
+// Butt: a line between two parallel plates is the gap's lit wall (a plate's
+// edge face, which the laser lights and the camera sees once the seam
+// normal is tilted) when it runs across the plates (a square edge; at least
+// kWallMinAngleDeg off them: a sheared edge leans a few degrees), lies in
+// the gap (along the plates between the two plates' ends, within two
+// columns) and behind the plates' surface (deeper than the nearer plate,
+// within 3 noise_ref), and one of its ends meets a plate's line at that
+// plate's end (within 3 noise_ref across and two columns along): a wall
+// starts at its plate's top edge. A reflection or spatter across a gap
+// (the silent wrong answer on the hard set that kept butt plates from
+// pairing across any line) lies in front of the plates or along them.
+constexpr double kWallMinAngleDeg = 60.0;
+// Whether wall w starts at plate's end (plate_end): one of w's ends lies
+// within 3 noise_ref plus two of the wall's column steps (a steep wall's
+// last column lies up to a column's stretch of wall below the edge) of the
+// plate's line, and within two columns of the plate's end along it.
+bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
+                const Eigen::Vector2d& plate_end, const SeamParams& p,
+                Eigen::Vector2d* edge = nullptr) {
+  const double step = w.length_mm() / std::max(1, w.points() - 1);
+  const double tol_h = 3.0 * p.noise_ref_mm + 2.0 * step;
+  const double tol_s = 2.0 * column_pitch_mm(pr, plate);
+  for (const Eigen::Vector2d& e : {w.start, w.end}) {
+    if (std::abs(plate.distance(e)) > tol_h || std::abs(plate.dir.dot(e - plate_end)) > tol_s)
+      continue;
+    Eigen::Vector2d x;
+    if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) continue;
+    if (std::abs(plate.dir.dot(x - plate_end)) > tol_s) continue;
+    if (edge) *edge = x;
+    return true;
+  }
+  return false;
+}
+// The largest seam error a hidden lower butt edge may cause in a result
+// that is not refused (see measure_seam).
+constexpr double kHiddenSeamMaxMm = 0.1;
+bool is_gap_wall(const Profile& pr, const Segment& a, const Segment& w, const Segment& b,
+                 const SeamParams& p) {
+  if (angle_between(a.dir, w.dir) < kWallMinAngleDeg * M_PI / 180.0) return false;
+  if (w.length_mm() > p.max_face_mm) return false;
+  const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+  const Eigen::Vector2d n = normal_to_sensor(t);
+  const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
+  const double tol_h = 3.0 * p.noise_ref_mm;
+  const double s_a = t.dot(a.end), s_b = t.dot(b.start);
+  // The nearer plate's surface (n points to the sensor).
+  const double top = std::max(n.dot(a.centroid), n.dot(b.centroid));
+  for (int i = w.first; i <= w.last; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double si = t.dot(q);
+    if (si < s_a - tol_s || si > s_b + tol_s) return false;
+    if (n.dot(q) > top + tol_h) return false;
+  }
+  return wall_meets(pr, a, w, a.end, p) || wall_meets(pr, b, w, b.start, p);
+}
+
+// Butt / lap: the plate pairs, neighbours, and also with one line between
+// them: for lap a lit step face seen as its own line (steeper than the
+// plates by more than parallel_tol and shorter than max_face_mm), for butt
+// a lit gap wall (is_gap_wall).
 template <typename F>
-void for_each_plate_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
+void for_each_plate_pair(const Profile& pr, const SegmentList& sl, const SeamParams& p, F&& f) {
   const double parallel_tol = p.parallel_tol_deg * M_PI / 180.0;
   int prev2 = -1, prev = -1;
   for (int i = 0; i < sl.count; ++i) {
     const Segment& s = sl.seg[static_cast<std::size_t>(i)];
     if (!usable(s, p)) continue;
     if (prev >= 0) f(prev, i);
-    if (prev2 >= 0 && p.joint == JointType::kLap) {
+    if (prev2 >= 0) {
       const Segment &a = sl.seg[static_cast<std::size_t>(prev2)],
                     &face = sl.seg[static_cast<std::size_t>(prev)];
       if (angle_between(a.dir, s.dir) <= parallel_tol &&
-          angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm)
+          angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm &&
+          (p.joint == JointType::kLap || is_gap_wall(pr, a, face, s, p)))
         f(prev2, i);
     }
     prev2 = prev;
@@ -541,7 +597,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   switch (p.joint) {
     case JointType::kButt:
     case JointType::kLap: {
-      for_each_plate_pair(sl, p, [&](int i, int j) {
+      for_each_plate_pair(pr, sl, p, [&](int i, int j) {
         const Segment &a = S(i), &b = S(j);
         if (angle_between(a.dir, b.dir) > parallel_tol) return;
         const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
@@ -588,6 +644,52 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       edge_b = start_b.point;
       f.end_cut_by_roi = ends_at_roi_edge(pr, a.last, +1) || ends_at_roi_edge(pr, b.first, -1);
       if (p.joint == JointType::kButt) {
+        // A lit gap wall between the plates (is_gap_wall) starts at its
+        // plate's top edge: that edge is where the wall's line meets the
+        // plate's, not the plate's last column, whose light the wall's
+        // stripe in the next column smears.
+        for (int w = ch.a + 1; w < ch.b; ++w) {
+          const Segment& wall = S(w);
+          if (!is_gap_wall(pr, a, wall, b, p)) continue;
+          Eigen::Vector2d x;
+          if (wall_meets(pr, a, wall, a.end, p, &x)) edge_a = x;
+          if (wall_meets(pr, b, wall, b.start, p, &x)) edge_b = x;
+          f.gap_wall = true;
+        }
+        // The lower plate's edge may be hidden: the nearer plate's edge
+        // shadows it from the laser or hides it from the camera (a ray past
+        // that edge meets the lower plate short of the lower edge). Then the
+        // lower plate's last lit and seen column ends where that ray meets
+        // it, and the frame cannot tell the gap: anything from 0 to the
+        // hidden stretch. The edge is taken at gap 0 (a pure step: the
+        // nearer edge's foot on the lower plate, DESIGN.md section 2's
+        // midpoint then lies at the step), so the seam point is off by at
+        // most half the hidden stretch (SeamFeatures::hidden_gap_mm).
+        {
+          const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
+          const Segment& lower = a_upper ? b : a;
+          const Eigen::Vector2d upper_edge = a_upper ? edge_a : edge_b;
+          Eigen::Vector2d& lower_edge = a_upper ? edge_b : edge_a;
+          // Along t, from the foot towards the lower plate's side.
+          const double towards_lower = a_upper ? 1.0 : -1.0;
+          const Eigen::Vector2d foot = lower.project(upper_edge);
+          double hidden = 0.0;  // the stretch of the lower plate the rays past the edge miss
+          for (const Eigen::Vector2d& origin : {p.laser_origin_yz_mm, p.camera_yz_mm}) {
+            Eigen::Vector2d x;
+            if (intersect(origin, upper_edge - origin, lower.centroid, lower.dir, &x))
+              hidden = std::max(hidden, towards_lower * t.dot(x - foot));
+          }
+          const double seen = towards_lower * t.dot(lower_edge - foot);
+          const LineEnd& le = a_upper ? start_b : end_a;
+          const double pitch = column_pitch_mm(pr, lower);
+          // The lower plate's end is where the rays stop it (within its
+          // end's spread, line_end) and that lies short of the foot by more
+          // than half a column: hidden. An edge seen beyond it is the edge.
+          if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+            f.hidden_gap_mm = std::max(0.0, seen);
+            lower_edge = foot;
+          }
+        }
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
         // Along the seam normal, positive when the +y plate lies farther from the sensor.
@@ -648,6 +750,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // may have is a dropout (or spatter shadow) beside the gap, not the
         // gap; its midpoint would be off by half the excess.
         if (gap > p.max_gap_mm) q_geom = 0.0;
+        // A hidden lower edge (above): the seam point may be off by half
+        // the hidden stretch. A result farther off than 0.1 mm is a wrong
+        // one (the accuracy suites' definition): q_geometry falls from 1
+        // at half that bound to 0 at it, so that an ok frame (q >= 0.5)
+        // is at most 0.075 mm off from this cause.
+        if (f.hidden_gap_mm > 0.0)
+          q_geom *= std::clamp(
+              (kHiddenSeamMaxMm - 0.5 * f.hidden_gap_mm) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
         // What the gap shows must be physically possible: a point between
         // the two plates' last columns lies in the gap's slot (between the
         // edges along the plates, below their surface: a side face, a

@@ -81,6 +81,11 @@ struct SeamParams {
   // lit step face (the lower plate visible up to the inner corner) from one
   // in the laser's shadow. The simulated sensor's fan starts 100 mm before S.
   Eigen::Vector2d laser_origin_yz_mm{0.0, -100.0};
+  // butt: the camera's projection centre in the laser plane (y_S, z_S), mm:
+  // with the laser's origin it tells where the nearer plate's edge hides
+  // the lower plate (a hidden lower edge). The pipeline sets it from the
+  // sensor model's T_S_K; the default is the simulated sensor's.
+  Eigen::Vector2d camera_yz_mm{0.0, -76.60444431189781};
   // lap: a line between two parallel plates, steeper than them and at most
   // this long, is the step face (lit and seen); the plates pair across it.
   double max_face_mm = 3.0;
@@ -137,6 +142,13 @@ struct SeamFeatures {
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
+  // butt: a lit gap wall between the plates gave a plate's edge (where the
+  // wall's line meets the plate's).
+  bool gap_wall = false;
+  // butt: the nearer plate's edge hides the lower plate's edge from the
+  // laser or the camera; the gap is taken as 0 (a pure step) and may be up
+  // to this (mm; 0: both edges seen), the seam point off by half of it.
+  double hidden_gap_mm = 0.0;
   // v_groove: the root's height above the faces' intersection, along the
   // groove's normal (mm; 0 without a root gap), from this frame's face ends
   // alone. A tracker averages it over frames

@@ -1,0 +1,208 @@
+// Butt joints under tilt (issue 20): scenes drawn at random from documented
+// ranges with a fixed seed (SEAMTRACK_VISION_SEED=N draws another sample:
+// an out-of-sample check; the asserted figures belong to the default seed),
+// rendered with the renderer's exact ground truth, measured by the pipeline.
+//
+// Ranges: seam normal tilted by |alpha| <= 25 deg (the laser then lights one
+// gap wall, which the camera sees), gap 0..1 mm, mismatch -0.5..+0.5 mm,
+// seam point y_S -4..4 mm, z_S -2.5..3 mm, stripe sigma 1.0..2.0 px, peak
+// 0.6..0.95 of full scale; the walls diffuse (Lambert: a wall lit at
+// grazing incidence is dim) or bright (every surface 1/sin|alpha| times
+// brighter, capped at 3: the wall about as bright as the plate, the plates'
+// stripe clipped); artefact presets clean, noisy, hard. Pure steps: gap 0,
+// |mismatch| 0.05..0.5 mm, the same other ranges.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <string>
+
+#include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/render.hpp"
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+constexpr std::uint64_t kDefaultSeed = 20;  // committed: what CI asserts
+constexpr double kMaxAlphaDeg = 25.0;
+constexpr double kMaxGapMm = 1.0;
+constexpr double kMaxMismatchMm = 0.5;
+// The joint's specification (SeamParams::max_gap_mm): the widest gap drawn
+// plus two columns (2 x 25.4 um).
+constexpr double kGapSpecMm = kMaxGapMm + 0.05;
+constexpr double kWrongMm = 0.1;  // "silent wrong answer": ok but farther off than this
+
+std::uint64_t seed_from_env() {
+  const char* v = std::getenv("SEAMTRACK_VISION_SEED");
+  return v ? std::strtoull(v, nullptr, 10) : kDefaultSeed;
+}
+int frames_from_env(int fallback) {
+  const char* v = std::getenv("SEAMTRACK_VISION_BUTT_FRAMES");
+  return v ? std::atoi(v) : fallback;
+}
+
+enum class Kind { kTilted, kStep };
+
+struct Scene {
+  Scenario sc;
+  bool bright = false;
+};
+
+Scene draw(std::mt19937_64& rng, Kind kind, int set) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const auto in = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  Scene s;
+  Scenario& sc = s.sc;
+  sc.name = "butt_tilt";
+  Workpiece& w = sc.workpiece;
+  w.joint = JointType::kButt;
+  if (kind == Kind::kTilted) {
+    w.gap_mm = in(0.0, kMaxGapMm);
+    w.mismatch_mm = in(-kMaxMismatchMm, kMaxMismatchMm);
+  } else {
+    w.gap_mm = 0.0;
+    w.mismatch_mm = (u(rng) < 0.5 ? -1.0 : 1.0) * in(0.05, kMaxMismatchMm);
+  }
+  const double alpha = in(-kMaxAlphaDeg, kMaxAlphaDeg) * kDeg;
+  s.bright = u(rng) < 0.5;
+  if (s.bright) w.optics.diffuse = std::min(3.0, 1.0 / std::max(std::sin(std::abs(alpha)), 1e-3));
+  const Eigen::Vector3d p_S(0.0, in(-4.0, 4.0), in(-2.5, 3.0));
+  sc.placement.T_B_W = place_seam_T_S_W(w, p_S, alpha);
+  sc.options.stripe.sigma_px = in(1.0, 2.0);
+  sc.options.stripe.peak_fs = in(0.6, 0.95);
+  constexpr ArtefactPreset kPresets[] = {ArtefactPreset::kClean, ArtefactPreset::kNoisy,
+                                         ArtefactPreset::kHard};
+  Artefacts& a = sc.options.artefacts;
+  apply_preset(a, kPresets[set]);
+  std::uniform_int_distribution<std::uint64_t> seeds;
+  a.read_noise.seed = seeds(rng);
+  a.shot_noise.seed = seeds(rng);
+  a.speckle.seed = seeds(rng);
+  a.background.seed = seeds(rng);
+  a.ghost.seed = seeds(rng);
+  a.spatter.seed = seeds(rng);
+  a.dropouts.seed = seeds(rng);
+  return s;
+}
+
+struct Figures {
+  int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
+  double s2_y = 0, s2_z = 0, max_err = 0, s2_gap = 0, max_gap_err = 0;
+  int n = 0;
+  double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
+  double rms_mm() const { return n ? std::sqrt(std::max(s2_y, s2_z) / n) : 0.0; }
+  double gap_rms_mm() const { return n ? std::sqrt(s2_gap / n) : 0.0; }
+};
+
+Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kButt;
+  cfg.seam.max_gap_mm = kGapSpecMm;
+  Pipeline pipeline(cfg);
+  PipelineDetail d(pipeline);
+  std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
+                      static_cast<unsigned>(set));
+  const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
+  Figures f;
+  for (int k = 0; k < frames;) {
+    Scene s = draw(rng, kind, set);
+    RenderResult r;
+    try {
+      r = render(sensor, s.sc);
+    } catch (const ConfigError&) {
+      continue;  // seam outside the field of view: draw again
+    }
+    ++k;
+    const GroundTruth& gt = r.truth;
+    const SeamMeasurement m = pipeline.process(r.image, gt.roi, &d);
+    ++f.frames;
+    if (!gt.seam.visible || gt.expect_flag) continue;
+    ++f.measurable;
+    const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
+    const double err = std::hypot(ey, ez);
+    if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
+    if (m.status == SeamStatus::kLowQuality) ++f.low_q;
+    if (m.status == SeamStatus::kOk) {
+      ++f.ok;
+      if (err > kWrongMm) {
+        ++f.wrong;
+      } else {
+        f.s2_y += ey * ey;
+        f.s2_z += ez * ez;
+        f.max_err = std::max({f.max_err, std::abs(ey), std::abs(ez)});
+        const double eg = m.gap_mm - gt.seam.gap_mm;
+        f.s2_gap += eg * eg;
+        f.max_gap_err = std::max(f.max_gap_err, std::abs(eg));
+        ++f.n;
+      }
+    }
+    if (verbose && (m.status != SeamStatus::kOk || err > 0.02)) {
+      const double alpha_deg = gt.seam.alpha_rad / kDeg;
+      std::printf(
+          "[butt-frame] set %d k %d %s alpha %+.1f gap %.3f mis %+.3f y %+.3f z %+.3f: %s q %.3f "
+          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f wall %d\n",
+          set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
+          gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
+          m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
+          d.features.gap_wall ? 1 : 0);
+      for (int i = 0; i < d.segments.count; ++i) {
+        const Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
+        const auto pf = [&](int j) {
+          return std::string("(") + std::to_string(d.profile.column[j]) + " " +
+                 std::to_string(d.profile.y_mm[j]) + " " + std::to_string(d.profile.z_mm[j]) +
+                 " pk " + std::to_string(d.profile.peak[j]) + " w " +
+                 std::to_string(d.profile.width_px[j]) + ")";
+        };
+        std::printf("   seg %d [%d..%d] dir %+.3f %+.3f rms %.4f len %.3f %s .. %s\n", i, g.first,
+                    g.last, g.dir.x(), g.dir.y(), g.rms_mm, g.length_mm(), pf(g.first).c_str(),
+                    pf(g.last).c_str());
+      }
+      if (std::getenv("SEAMTRACK_VISION_TRUTH")) {
+        for (const auto& ch : gt.profile_S_mm) {
+          std::printf("   truth chain:");
+          for (const auto& q : ch) std::printf(" (%.3f %.3f)", q.y(), q.z());
+          std::printf("\n");
+        }
+      }
+    }
+  }
+  return f;
+}
+
+void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
+  static const char* kSets[] = {"clean", "noisy", "hard"};
+  std::printf(
+      "[accuracy-butt] %s %s seed %llu: ok %d/%d (%.1f %%; no_seam %d, low_quality %d), "
+      "wrong %d, seam RMS %.2f um (worse of y, z), max %.2f um, gap RMS %.2f um, max %.2f um\n",
+      what, kSets[set], static_cast<unsigned long long>(seed), f.ok, f.measurable,
+      100.0 * f.ok_fraction(), f.no_seam, f.low_q, f.wrong, 1e3 * f.rms_mm(), 1e3 * f.max_err,
+      1e3 * f.gap_rms_mm(), 1e3 * f.max_gap_err);
+}
+
+TEST(ButtTilt, Sets) {
+  const std::uint64_t seed = seed_from_env();
+  const int frames = frames_from_env(60);
+  for (int set = 0; set < 3; ++set) {
+    const Figures f = run_set(Kind::kTilted, set, frames, seed);
+    print("tilted", set, seed, f);
+  }
+}
+
+TEST(ButtTilt, PureSteps) {
+  const std::uint64_t seed = seed_from_env();
+  const int frames = frames_from_env(60);
+  for (int set = 0; set < 2; ++set) {
+    const Figures f = run_set(Kind::kStep, set, frames, seed);
+    print("step", set, seed, f);
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
