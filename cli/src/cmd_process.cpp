@@ -20,6 +20,7 @@
 // image gives status error for that file; the others are still processed; the exit status is 1 when
 // any file failed, 2 for bad usage (sensor model, options), else 0.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -144,7 +145,9 @@ nlohmann::json result_json(const std::string& file, const SeamMeasurement& m, co
     j["mismatch_mm"] = m.mismatch_mm;
     j["quality"] = m.quality;
     j["column"] = m.column;
-    j["width_mm"] = m.width_mm;
+    // Unknown (NaN: a V-groove's width with a top plate out of view) is null.
+    j["width_mm"] =
+        std::isfinite(m.width_mm) ? nlohmann::json(m.width_mm) : nlohmann::json(nullptr);
   } else {
     for (const char* k :
          {"p_S_mm", "alpha_rad", "gap_mm", "mismatch_mm", "quality", "column", "width_mm"})

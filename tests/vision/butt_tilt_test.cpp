@@ -147,11 +147,15 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
       const double alpha_deg = gt.seam.alpha_rad / kDeg;
       std::printf(
           "[butt-frame] set %d k %d %s alpha %+.1f gap %.3f mis %+.3f y %+.3f z %+.3f: %s q %.3f "
-          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f wall %d\n",
+          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f wall %d (fit %.2f support "
+          "%.2f "
+          "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f)\n",
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
-          d.features.gap_wall ? 1 : 0);
+          d.features.gap_wall ? 1 : 0, d.features.q_fit, d.features.q_support,
+          d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
+          d.features.gap_clutter_points);
       for (int i = 0; i < d.segments.count; ++i) {
         const Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
         const auto pf = [&](int j) {

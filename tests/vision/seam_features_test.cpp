@@ -175,6 +175,19 @@ TEST(SeamFeatures, VGrooveRootWidthAndRootGap) {
 // other face's range, as outliers its line does not fit (out of sample: a
 // V root 48 um off, the face kept from growing to its end). They leave that
 // range and join their own face again.
+TEST(SeamFeatures, AVGrooveWidthWithATopPlateOutOfViewIsUnknown) {
+  // The groove's +y face runs to the profile's last point (y = 5.975): no
+  // +y top plate, so no width; the root is still measured.
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, centre = 5.2;
+  const auto vg = v_groove_z(depth, half_open, 0.0);
+  const SeamMeasurement m =
+      measure(build([&](double y) { return vg(y - centre); }), JointType::kVGroove);
+  ASSERT_TRUE(m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) << m.quality;
+  EXPECT_NEAR(m.p_S.y(), centre, kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), depth, kExactTolMm);
+  EXPECT_TRUE(std::isnan(m.width_mm)) << m.width_mm;
+}
+
 TEST(SeamFeatures, AVFacesEndInTheOtherFacesRangeStillEndsTheFace) {
   constexpr int kMoved = 2;  // face a's last points put into face b's range
   constexpr double kSameRootTolMm = 0.001;

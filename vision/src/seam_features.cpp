@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace seamtrack::vision {
 
@@ -452,44 +453,41 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
   }
 }
 
-// Butt: a line between two parallel plates is the gap's lit wall (a plate's
-// edge face, which the laser lights and the camera sees once the seam
-// normal is tilted) when it runs across the plates (a square edge; at least
+// Butt: lines between two parallel plates are the gap's lit wall (a
+// plate's edge face, which the laser lights and the camera sees once the
+// seam normal is tilted; speckle may cut it into up to kMaxWallPieces
+// pieces) when each runs across the plates (a square edge; at least
 // kWallMinAngleDeg off them: a sheared edge leans a few degrees), lies in
 // the gap (along the plates between the two plates' ends, within two
 // columns) and behind the plates' surface (deeper than the nearer plate,
-// within 3 noise_ref), and one of its ends meets a plate's line at that
-// plate's end (within 3 noise_ref across and two columns along): a wall
-// starts at its plate's top edge. A reflection or spatter across a gap
-// (the silent wrong answer on the hard set that kept butt plates from
-// pairing across any line) lies in front of the plates or along them.
+// within 3 noise_ref), and one of them, extended, meets a plate's line at
+// that plate's end (wall_meets): a wall starts at its plate's top edge. A
+// reflection or spatter across a gap (the silent wrong answer on the hard
+// set that kept butt plates from pairing across any line) lies in front of
+// the plates or along them.
 constexpr double kWallMinAngleDeg = 60.0;
-// Whether wall w starts at plate's end (plate_end): one of w's ends lies
-// within 3 noise_ref plus two of the wall's column steps (a steep wall's
-// last column lies up to a column's stretch of wall below the edge) of the
-// plate's line, and within two columns of the plate's end along it.
-bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
-                const Eigen::Vector2d& plate_end, const SeamParams& p,
-                Eigen::Vector2d* edge = nullptr) {
-  const double step = w.length_mm() / std::max(1, w.points() - 1);
-  const double tol_h = 3.0 * p.noise_ref_mm + 2.0 * step;
-  const double tol_s = 2.0 * column_pitch_mm(pr, plate);
-  for (const Eigen::Vector2d& e : {w.start, w.end}) {
-    if (std::abs(plate.distance(e)) > tol_h || std::abs(plate.dir.dot(e - plate_end)) > tol_s)
-      continue;
-    Eigen::Vector2d x;
-    if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) continue;
-    if (std::abs(plate.dir.dot(x - plate_end)) > tol_s) continue;
-    if (edge) *edge = x;
-    return true;
-  }
-  return false;
-}
+constexpr int kMaxWallPieces = 3;
 // The largest seam error a hidden lower butt edge may cause in a result
 // that is not refused (see measure_seam).
 constexpr double kHiddenSeamMaxMm = 0.1;
-bool is_gap_wall(const Profile& pr, const Segment& a, const Segment& w, const Segment& b,
-                 const SeamParams& p) {
+// Whether wall piece w, extended, meets plate's line within two columns of
+// the plate's end (plate_end, along the plate), with the wall's nearer end
+// at most the wall's own length from there (at least half of the wall's
+// lit part seen: its top columns next to the corner are faint under
+// speckle and may be lost); edge: the meeting point.
+bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
+                const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
+  const double tol_s = 2.0 * column_pitch_mm(pr, plate);
+  Eigen::Vector2d x;
+  if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) return false;
+  if (std::abs(plate.dir.dot(x - plate_end)) > tol_s) return false;
+  if (std::min((w.start - x).norm(), (w.end - x).norm()) > std::max(w.length_mm(), tol_s))
+    return false;
+  if (edge) *edge = x;
+  return true;
+}
+bool wall_piece_in_gap(const Profile& pr, const Segment& a, const Segment& w, const Segment& b,
+                       const SeamParams& p) {
   if (angle_between(a.dir, w.dir) < kWallMinAngleDeg * M_PI / 180.0) return false;
   if (w.length_mm() > p.max_face_mm) return false;
   const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
@@ -505,31 +503,42 @@ bool is_gap_wall(const Profile& pr, const Segment& a, const Segment& w, const Se
     if (si < s_a - tol_s || si > s_b + tol_s) return false;
     if (n.dot(q) > top + tol_h) return false;
   }
-  return wall_meets(pr, a, w, a.end, p) || wall_meets(pr, b, w, b.start, p);
+  return true;
 }
 
-// Butt / lap: the plate pairs, neighbours, and also with one line between
-// them: for lap a lit step face seen as its own line (steeper than the
+// Butt / lap: the plate pairs, neighbours, and also across lines between
+// them: for lap one lit step face seen as its own line (steeper than the
 // plates by more than parallel_tol and shorter than max_face_mm), for butt
-// a lit gap wall (is_gap_wall).
+// a lit gap wall (wall_piece_in_gap, wall_meets).
 template <typename F>
 void for_each_plate_pair(const Profile& pr, const SegmentList& sl, const SeamParams& p, F&& f) {
   const double parallel_tol = p.parallel_tol_deg * M_PI / 180.0;
-  int prev2 = -1, prev = -1;
+  const int max_between = p.joint == JointType::kLap ? 1 : kMaxWallPieces;
+  int recent[kMaxWallPieces + 1];  // the last usable segments, newest first
+  int n_recent = 0;
   for (int i = 0; i < sl.count; ++i) {
     const Segment& s = sl.seg[static_cast<std::size_t>(i)];
     if (!usable(s, p)) continue;
-    if (prev >= 0) f(prev, i);
-    if (prev2 >= 0) {
-      const Segment &a = sl.seg[static_cast<std::size_t>(prev2)],
-                    &face = sl.seg[static_cast<std::size_t>(prev)];
-      if (angle_between(a.dir, s.dir) <= parallel_tol &&
-          angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm &&
-          (p.joint == JointType::kLap || is_gap_wall(pr, a, face, s, p)))
-        f(prev2, i);
+    if (n_recent > 0) f(recent[0], i);
+    for (int k = 1; k <= max_between && k < n_recent; ++k) {
+      const int ai = recent[k];
+      const Segment& a = sl.seg[static_cast<std::size_t>(ai)];
+      if (angle_between(a.dir, s.dir) > parallel_tol) continue;
+      bool across = true, meets = false;
+      for (int m = 0; m < k && across; ++m) {
+        const Segment& face = sl.seg[static_cast<std::size_t>(recent[m])];
+        across = angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm;
+        if (p.joint == JointType::kButt) {
+          across = across && wall_piece_in_gap(pr, a, face, s, p);
+          meets = meets || wall_meets(pr, a, face, a.end) || wall_meets(pr, s, face, s.start);
+        }
+      }
+      if (across && (p.joint == JointType::kLap || meets)) f(ai, i);
+      break;  // only the nearest plate before the wall
     }
-    prev2 = prev;
-    prev = i;
+    for (int k = std::min(n_recent, kMaxWallPieces); k > 0; --k) recent[k] = recent[k - 1];
+    recent[0] = i;
+    n_recent = std::min(n_recent + 1, kMaxWallPieces + 1);
   }
 }
 
@@ -650,11 +659,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // stripe in the next column smears.
         for (int w = ch.a + 1; w < ch.b; ++w) {
           const Segment& wall = S(w);
-          if (!is_gap_wall(pr, a, wall, b, p)) continue;
+          if (!usable(wall, p) || !wall_piece_in_gap(pr, a, wall, b, p)) continue;
           Eigen::Vector2d x;
-          if (wall_meets(pr, a, wall, a.end, p, &x)) edge_a = x;
-          if (wall_meets(pr, b, wall, b.start, p, &x)) edge_b = x;
-          f.gap_wall = true;
+          if (wall_meets(pr, a, wall, a.end, &x)) {
+            edge_a = x;
+            f.gap_wall = true;
+          }
+          if (wall_meets(pr, b, wall, b.start, &x)) {
+            edge_b = x;
+            f.gap_wall = true;
+          }
         }
         // The lower plate's edge may be hidden: the nearer plate's edge
         // shadows it from the laser or hides it from the camera (a ray past
@@ -1038,6 +1052,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       double sig_ta = 0.0, sig_tb = 0.0;
       if (ta >= 0) plate_a = extend_collinear(pr, sl, ta, -1, p, &sig_ta, &ranges_pa, true);
       if (tb >= 0) plate_b = extend_collinear(pr, sl, tb, +1, p, &sig_tb, &ranges_pb, true);
+      // The width needs both top plates: where one lies outside the view
+      // (a face runs to the profile's end) the frame cannot give it, and
+      // it is unknown (NaN: null in JSON, NaN on the wire), never 0.
+      width = std::numeric_limits<double>::quiet_NaN();
       Eigen::Vector2d wa, wb;
       if (ta >= 0 && tb >= 0 && intersect(plate_a.centroid, plate_a.dir, a.centroid, a.dir, &wa) &&
           intersect(plate_b.centroid, plate_b.dir, b.centroid, b.dir, &wb)) {
