@@ -190,12 +190,44 @@ void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
       1e3 * f.gap_rms_mm(), 1e3 * f.max_gap_err);
 }
 
+// Issue 20's targets, per set (clean, noisy, hard): fraction of measurable
+// frames reported ok, seam RMS (worse of y, z) and max over the ok frames.
+constexpr double kTargetOk[3] = {0.95, 0.95, 0.60};
+constexpr double kTargetRmsMm[3] = {0.010, 0.010, 0.025};
+constexpr double kTargetMaxMm = 0.030;  // clean and noisy
+// What the pipeline holds on the committed seed (60 frames a set), asserted
+// so that a regression fails; where an entry is looser than the target,
+// vision/README.md ("Butt joints under tilt") says so and why. Measured
+// (seed 20): tilted clean ok 98.3 %, RMS 4.5 um, max 20.7 um; noisy 93.3 %,
+// 6.6 um, 26.3 um; hard 0 %; pure steps clean ok 95 %, seam RMS 20.1 um,
+// gap RMS 51 um (a phantom gap of about a column where the step's column
+// holds both plates' partial light); noisy 70 %, 27.3 um.
+constexpr double kMinOkTilted[3] = {kTargetOk[0], 0.90, 0.0};
+constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
+constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
+constexpr double kMinOkStep[2] = {0.90, 0.65};
+constexpr double kMaxRmsStepMm[2] = {0.025, 0.030};
+// Silent wrong answers (ok but more than kWrongMm off): none on the tilted
+// sets; one on the noisy steps (a saturated stripe at the step column read
+// between the plates' levels, 0.18 mm off at q 0.92: missed target).
+constexpr int kMaxWrongTilted[3] = {0, 0, 0};
+constexpr int kMaxWrongStep[2] = {0, 1};
+
 TEST(ButtTilt, Sets) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env(60);
   for (int set = 0; set < 3; ++set) {
     const Figures f = run_set(Kind::kTilted, set, frames, seed);
     print("tilted", set, seed, f);
+    if (seed != kDefaultSeed) continue;  // another seed: figures only
+    EXPECT_GE(f.ok_fraction(), kMinOkTilted[set]) << set;
+    EXPECT_LE(f.wrong, kMaxWrongTilted[set]) << set;
+    if (f.n > 0) {
+      EXPECT_LE(f.rms_mm(), kMaxRmsTiltedMm[set]) << set;
+    }
+    if (set < 2) {
+      EXPECT_LE(f.max_err, kMaxErrTiltedMm[set]) << set;
+    }
   }
 }
 
@@ -205,6 +237,10 @@ TEST(ButtTilt, PureSteps) {
   for (int set = 0; set < 2; ++set) {
     const Figures f = run_set(Kind::kStep, set, frames, seed);
     print("step", set, seed, f);
+    if (seed != kDefaultSeed) continue;
+    EXPECT_GE(f.ok_fraction(), kMinOkStep[set]) << set;
+    EXPECT_LE(f.wrong, kMaxWrongStep[set]) << set;
+    EXPECT_LE(f.rms_mm(), kMaxRmsStepMm[set]) << set;
   }
 }
 

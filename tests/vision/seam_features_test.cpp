@@ -175,6 +175,32 @@ TEST(SeamFeatures, VGrooveRootWidthAndRootGap) {
 // other face's range, as outliers its line does not fit (out of sample: a
 // V root 48 um off, the face kept from growing to its end). They leave that
 // range and join their own face again.
+TEST(SeamFeatures, ATiltedPureStepWithTheLowerEdgeHiddenHasGapZero) {
+  // Plates tilted by -20 deg, the +y plate 0.2 mm nearer the sensor, no
+  // gap: the nearer plate's edge E (at y = 0) hides the lower plate's edge
+  // F (E's foot on the lower plate, at y > 0) from the laser and the
+  // camera (both near y = 0, 76-100 mm away: their rays are vertical
+  // there), so the lower plate is seen up to y = 0 only. The seam is the
+  // midpoint of E and F (gap 0); the lower plate's end would give a
+  // phantom gap of its along-plate offset from F (0.07 mm).
+  const double a = -20.0 * M_PI / 180.0, step = 0.2;
+  const Eigen::Vector2d t(std::cos(a), std::sin(a));
+  const Eigen::Vector2d n = Eigen::Vector2d(std::sin(a), -std::cos(a));  // towards the sensor
+  const Eigen::Vector2d e(0.0, 0.0), foot = e - step * n;
+  ASSERT_GT(foot.x(), 0.0);  // hidden under the nearer plate
+  const auto z = [&](double y) -> std::optional<double> {
+    if (y >= e.x()) return e.y() + (y - e.x()) * t.y() / t.x();
+    return foot.y() + (y - foot.x()) * t.y() / t.x();
+  };
+  const SeamMeasurement m = measure(build(z, 0.0, 1, -6.0 + 0.0125), JointType::kButt);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  const Eigen::Vector2d seam = 0.5 * (e + foot);
+  EXPECT_NEAR(m.p_S.y(), seam.x(), kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), seam.y(), kExactTolMm);
+  EXPECT_NEAR(m.gap_mm, 0.0, kExactTolMm);
+  EXPECT_NEAR(m.mismatch_mm, -step, kExactTolMm);
+}
+
 TEST(SeamFeatures, AVGrooveWidthWithATopPlateOutOfViewIsUnknown) {
   // The groove's +y face runs to the profile's last point (y = 5.975): no
   // +y top plate, so no width; the root is still measured.
