@@ -1,6 +1,7 @@
 #include "seamtrack/vision/seam_features.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -474,15 +475,27 @@ constexpr double kHiddenSeamMaxMm = 0.1;
 // the plate's end (plate_end, along the plate), with the wall's nearer end
 // at most the wall's own length from there (at least half of the wall's
 // lit part seen: its top columns next to the corner are faint under
-// speckle and may be lost); edge: the meeting point.
+// speckle and may be lost); edge: the meeting point. Where the wall itself
+// reaches the plate's line (its end within two columns of the meeting
+// point), the plate may have lost up to kMaxLostPlateColumns columns next
+// to the corner (each holds the plate's light and the steep wall's, spread
+// over many rows, and a saturated stripe merges the two): the meeting
+// point may lie that far short of the plate's end, towards the gap.
+constexpr double kMaxLostPlateColumns = 8.0;
 bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
                 const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
-  const double tol_s = 2.0 * column_pitch_mm(pr, plate);
+  const double pitch = column_pitch_mm(pr, plate), tol_s = 2.0 * pitch;
   Eigen::Vector2d x;
   if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) return false;
-  if (std::abs(plate.dir.dot(x - plate_end)) > tol_s) return false;
-  if (std::min((w.start - x).norm(), (w.end - x).norm()) > std::max(w.length_mm(), tol_s))
-    return false;
+  const double near = std::min((w.start - x).norm(), (w.end - x).norm());
+  if (near > std::max(w.length_mm(), tol_s)) return false;
+  // Along the plate, positive into the plate's material side of its end
+  // (the plate runs away from the gap from plate_end).
+  const Eigen::Vector2d into =
+      plate.dir * (plate.dir.dot(plate.centroid - plate_end) >= 0.0 ? 1.0 : -1.0);
+  const double along = into.dot(x - plate_end);
+  const double lost = near <= tol_s ? kMaxLostPlateColumns * pitch : tol_s;
+  if (along > tol_s || along < -lost) return false;
   if (edge) *edge = x;
   return true;
 }
@@ -606,7 +619,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   switch (p.joint) {
     case JointType::kButt:
     case JointType::kLap: {
+      // Butt: the pieces of a lit gap wall between two plates are neither
+      // plates nor a junction (two pieces of one wall are parallel: they
+      // would compete with the joint).
+      std::array<bool, kMaxSegments> wall_piece{};
+      if (p.joint == JointType::kButt) {
+        for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+          for (int k = i + 1; k < j; ++k)
+            if (usable(S(k), p)) wall_piece[static_cast<std::size_t>(k)] = true;
+        });
+      }
       for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+        if (wall_piece[static_cast<std::size_t>(i)] || wall_piece[static_cast<std::size_t>(j)])
+          return;
         const Segment &a = S(i), &b = S(j);
         if (angle_between(a.dir, b.dir) > parallel_tol) return;
         const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
