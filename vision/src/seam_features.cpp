@@ -471,31 +471,40 @@ constexpr int kMaxWallPieces = 3;
 // The largest seam error a hidden lower butt edge may cause in a result
 // that is not refused (see measure_seam).
 constexpr double kHiddenSeamMaxMm = 0.1;
-// Whether wall piece w, extended, meets plate's line within two columns of
-// the plate's end (plate_end, along the plate), with the wall's nearer end
-// at most the wall's own length from there (at least half of the wall's
-// lit part seen: its top columns next to the corner are faint under
-// speckle and may be lost); edge: the meeting point. Where the wall itself
-// reaches the plate's line (its end within two columns of the meeting
-// point), the plate may have lost up to kMaxLostPlateColumns columns next
-// to the corner (each holds the plate's light and the steep wall's, spread
-// over many rows, and a saturated stripe merges the two): the meeting
-// point may lie that far short of the plate's end, towards the gap.
-constexpr double kMaxLostPlateColumns = 8.0;
+// Whether wall piece w, extended, meets plate's line at the plate's end
+// (plate_end); edge: the meeting point. The corner's columns hold two
+// stripes (the plate's, and the steep wall's spread over many rows; a
+// saturated stripe merges them), so the wall's top columns or the plate's
+// first ones may be lost there: the meeting point lies within two columns
+// of the plate's end along the plate with the wall's end next to the
+// plate at most the wall's own length from it (its top lost), or the hole
+// at the corner (the plate's lost columns before its end plus the wall's
+// after that end) spans at most kMaxCornerHoleColumns columns (measured: up to
+// 6 on the noisy tilted butt frames).
+constexpr double kMaxCornerHoleColumns = 8.0;
 bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
                 const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
   const double pitch = column_pitch_mm(pr, plate), tol_s = 2.0 * pitch;
+  if (!(pitch > 0.0)) return false;
   Eigen::Vector2d x;
   if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) return false;
-  const double near = std::min((w.start - x).norm(), (w.end - x).norm());
-  if (near > std::max(w.length_mm(), tol_s)) return false;
-  // Along the plate, positive into the plate's material side of its end
-  // (the plate runs away from the gap from plate_end).
+  // The wall's end next to the plate in the profile (its top: a wall runs
+  // from its plate's edge into the gap); the other end, deep in the gap,
+  // may lie next to the other plate's end when the gap is narrow.
+  const Eigen::Vector2d& adjacent = plate.last < w.first ? w.start : w.end;
+  const Eigen::Vector2d& other = plate.last < w.first ? w.end : w.start;
+  const Eigen::Vector2d n = normal_to_sensor(plate.dir);
+  if (n.dot(adjacent) < n.dot(other)) return false;  // that end is the wall's bottom
+  const double near = (adjacent - x).norm();
+  // Along the plate, positive into the plate from its end.
   const Eigen::Vector2d into =
       plate.dir * (plate.dir.dot(plate.centroid - plate_end) >= 0.0 ? 1.0 : -1.0);
   const double along = into.dot(x - plate_end);
-  const double lost = near <= tol_s ? kMaxLostPlateColumns * pitch : tol_s;
-  if (along > tol_s || along < -lost) return false;
+  if (along > tol_s) return false;
+  const bool at_end = along >= -tol_s && near <= std::max(w.length_mm(), tol_s);
+  const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
+  const double hole_columns = -along / pitch + near * std::abs(w.dir.x()) / pitch_y;
+  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns)) return false;
   if (edge) *edge = x;
   return true;
 }
@@ -514,7 +523,9 @@ bool wall_piece_in_gap(const Profile& pr, const Segment& a, const Segment& w, co
     const Eigen::Vector2d q = pr.yz(i);
     const double si = t.dot(q);
     if (si < s_a - tol_s || si > s_b + tol_s) return false;
-    if (n.dot(q) > top + tol_h) return false;
+    // A line's end columns carry the neighbour's light too (the corner's
+    // column holds the plate's stripe and the wall's): twice the tolerance.
+    if (n.dot(q) > top + (i == w.first || i == w.last ? 2.0 : 1.0) * tol_h) return false;
   }
   return true;
 }
