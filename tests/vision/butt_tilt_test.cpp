@@ -198,20 +198,19 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // What the pipeline holds on the committed seed (60 frames a set), asserted
 // so that a regression fails; where an entry is looser than the target,
 // vision/README.md ("Butt joints under tilt") says so and why. Measured
-// (seed 20): tilted clean ok 98.3 %, RMS 4.5 um, max 20.7 um; noisy 93.3 %,
-// 6.6 um, 26.3 um; hard 0 %; pure steps clean ok 95 %, seam RMS 20.1 um,
+// (seed 20): tilted clean ok 98.3 %, RMS 4.5 um, max 20.7 um; noisy 96.7 %,
+// 6.7 um, 26.3 um; hard 0 %; pure steps clean ok 93.3 %, seam RMS 20.4 um,
 // gap RMS 51 um (a phantom gap of about a column where the step's column
-// holds both plates' partial light); noisy 70 %, 27.3 um.
-constexpr double kMinOkTilted[3] = {kTargetOk[0], 0.90, 0.0};
+// holds both plates' partial light); noisy 70 %, 28.8 um.
+constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.90, 0.65};
 constexpr double kMaxRmsStepMm[2] = {0.025, 0.030};
-// Silent wrong answers (ok but more than kWrongMm off): none on the tilted
-// sets; one on the noisy steps (a saturated stripe at the step column read
-// between the plates' levels, 0.18 mm off at q 0.92: missed target).
+// Silent wrong answers (ok but more than kWrongMm off): none (issue 20's
+// target on every set; the hard set's out-of-sample ones are in the README).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
-constexpr int kMaxWrongStep[2] = {0, 1};
+constexpr int kMaxWrongStep[2] = {0, 0};
 
 TEST(ButtTilt, Sets) {
   const std::uint64_t seed = seed_from_env();

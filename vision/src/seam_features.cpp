@@ -673,8 +673,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, score, i, j);
       });
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+              b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      // Butt: a plate's seam-side end points off its line are not its
+      // (a saturated stripe at a step reads the two plates' light as one
+      // point between their levels; its projection moved the edge by a
+      // tenth of a millimetre on a noisy pure step).
+      if (p.joint == JointType::kButt) {
+        a = trim_outliers(pr, a, +1);
+        b = trim_outliers(pr, b, -1);
+      }
       line_a = a;
       line_b = b;
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
