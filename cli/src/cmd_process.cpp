@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -173,7 +174,9 @@ nlohmann::json result_json(const std::string& file, const SeamMeasurement& m, co
     j["mismatch_mm"] = m.mismatch_mm;
     j["quality"] = m.quality;
     j["column"] = m.column;
-    j["width_mm"] = m.width_mm;
+    // Unknown (NaN: a V-groove's width with a top plate out of view) is null.
+    j["width_mm"] =
+        std::isfinite(m.width_mm) ? nlohmann::json(m.width_mm) : nlohmann::json(nullptr);
   } else {
     for (const char* k :
          {"p_S_mm", "alpha_rad", "gap_mm", "mismatch_mm", "quality", "column", "width_mm"})

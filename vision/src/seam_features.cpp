@@ -1,7 +1,9 @@
 #include "seamtrack/vision/seam_features.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 
 namespace seamtrack::vision {
 
@@ -452,28 +454,115 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
   }
 }
 
-// Butt / lap: the plate pairs, neighbours, and for lap also with one step
-// face between them (a lit step face seen as its own line: steeper than the
-// plates by more than parallel_tol and shorter than max_face_mm). Not for
-// butt: there a line between two plates may be a reflection or spatter
-// across the gap (it gave a silent wrong answer on the hard set).
+// Butt: lines between two parallel plates are the gap's lit wall (a
+// plate's edge face, which the laser lights and the camera sees once the
+// seam normal is tilted; speckle may cut it into up to kMaxWallPieces
+// pieces) when each runs across the plates (a square edge; at least
+// kWallMinAngleDeg off them: a sheared edge leans a few degrees), lies in
+// the gap (along the plates between the two plates' ends, within two
+// columns) and behind the plates' surface (deeper than the nearer plate,
+// within 3 noise_ref), and one of them, extended, meets a plate's line at
+// that plate's end (wall_meets): a wall starts at its plate's top edge. A
+// reflection or spatter across a gap (the silent wrong answer on the hard
+// set that kept butt plates from pairing across any line) lies in front of
+// the plates or along them.
+constexpr double kWallMinAngleDeg = 60.0;
+constexpr int kMaxWallPieces = 3;
+// The largest seam error a hidden lower butt edge may cause in a result
+// that is not refused (see measure_seam).
+constexpr double kHiddenSeamMaxMm = 0.1;
+// Whether wall piece w, extended, meets plate's line at the plate's end
+// (plate_end); edge: the meeting point. The corner's columns hold two
+// stripes (the plate's, and the steep wall's spread over many rows; a
+// saturated stripe merges them), so the wall's top columns or the plate's
+// first ones may be lost there: the meeting point lies within two columns
+// of the plate's end along the plate with the wall's end next to the
+// plate at most the wall's own length from it (its top lost), or the hole
+// at the corner (the plate's lost columns before its end plus the wall's
+// after that end) spans at most kMaxCornerHoleColumns columns (measured: up to
+// 6 on the noisy tilted butt frames).
+constexpr double kMaxCornerHoleColumns = 8.0;
+bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
+                const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
+  const double pitch = column_pitch_mm(pr, plate), tol_s = 2.0 * pitch;
+  if (!(pitch > 0.0)) return false;
+  Eigen::Vector2d x;
+  if (!intersect(w.centroid, w.dir, plate.centroid, plate.dir, &x)) return false;
+  // The wall's end next to the plate in the profile (its top: a wall runs
+  // from its plate's edge into the gap); the other end, deep in the gap,
+  // may lie next to the other plate's end when the gap is narrow.
+  const Eigen::Vector2d& adjacent = plate.last < w.first ? w.start : w.end;
+  const Eigen::Vector2d& other = plate.last < w.first ? w.end : w.start;
+  const Eigen::Vector2d n = normal_to_sensor(plate.dir);
+  if (n.dot(adjacent) < n.dot(other)) return false;  // that end is the wall's bottom
+  const double near = (adjacent - x).norm();
+  // Along the plate, positive into the plate from its end.
+  const Eigen::Vector2d into =
+      plate.dir * (plate.dir.dot(plate.centroid - plate_end) >= 0.0 ? 1.0 : -1.0);
+  const double along = into.dot(x - plate_end);
+  if (along > tol_s) return false;
+  const bool at_end = along >= -tol_s && near <= std::max(w.length_mm(), tol_s);
+  const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
+  const double hole_columns = -along / pitch + near * std::abs(w.dir.x()) / pitch_y;
+  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns)) return false;
+  if (edge) *edge = x;
+  return true;
+}
+bool wall_piece_in_gap(const Profile& pr, const Segment& a, const Segment& w, const Segment& b,
+                       const SeamParams& p) {
+  if (angle_between(a.dir, w.dir) < kWallMinAngleDeg * M_PI / 180.0) return false;
+  if (w.length_mm() > p.max_face_mm) return false;
+  const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+  const Eigen::Vector2d n = normal_to_sensor(t);
+  const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
+  const double tol_h = 3.0 * p.noise_ref_mm;
+  const double s_a = t.dot(a.end), s_b = t.dot(b.start);
+  // The nearer plate's surface (n points to the sensor).
+  const double top = std::max(n.dot(a.centroid), n.dot(b.centroid));
+  for (int i = w.first; i <= w.last; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double si = t.dot(q);
+    if (si < s_a - tol_s || si > s_b + tol_s) return false;
+    // A line's end columns carry the neighbour's light too (the corner's
+    // column holds the plate's stripe and the wall's): twice the tolerance.
+    if (n.dot(q) > top + (i == w.first || i == w.last ? 2.0 : 1.0) * tol_h) return false;
+  }
+  return true;
+}
+
+// Butt / lap: the plate pairs, neighbours, and also across lines between
+// them: for lap one lit step face seen as its own line (steeper than the
+// plates by more than parallel_tol and shorter than max_face_mm), for butt
+// a lit gap wall (wall_piece_in_gap, wall_meets).
 template <typename F>
-void for_each_plate_pair(const SegmentList& sl, const SeamParams& p, F&& f) {
+void for_each_plate_pair(const Profile& pr, const SegmentList& sl, const SeamParams& p, F&& f) {
   const double parallel_tol = p.parallel_tol_deg * M_PI / 180.0;
-  int prev2 = -1, prev = -1;
+  const int max_between = p.joint == JointType::kLap ? 1 : kMaxWallPieces;
+  int recent[kMaxWallPieces + 1];  // the last usable segments, newest first
+  int n_recent = 0;
   for (int i = 0; i < sl.count; ++i) {
     const Segment& s = sl.seg[static_cast<std::size_t>(i)];
     if (!usable(s, p)) continue;
-    if (prev >= 0) f(prev, i);
-    if (prev2 >= 0 && p.joint == JointType::kLap) {
-      const Segment &a = sl.seg[static_cast<std::size_t>(prev2)],
-                    &face = sl.seg[static_cast<std::size_t>(prev)];
-      if (angle_between(a.dir, s.dir) <= parallel_tol &&
-          angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm)
-        f(prev2, i);
+    if (n_recent > 0) f(recent[0], i);
+    for (int k = 1; k <= max_between && k < n_recent; ++k) {
+      const int ai = recent[k];
+      const Segment& a = sl.seg[static_cast<std::size_t>(ai)];
+      if (angle_between(a.dir, s.dir) > parallel_tol) continue;
+      bool across = true, meets = false;
+      for (int m = 0; m < k && across; ++m) {
+        const Segment& face = sl.seg[static_cast<std::size_t>(recent[m])];
+        across = angle_between(a.dir, face.dir) > parallel_tol && face.length_mm() <= p.max_face_mm;
+        if (p.joint == JointType::kButt) {
+          across = across && wall_piece_in_gap(pr, a, face, s, p);
+          meets = meets || wall_meets(pr, a, face, a.end) || wall_meets(pr, s, face, s.start);
+        }
+      }
+      if (across && (p.joint == JointType::kLap || meets)) f(ai, i);
+      break;  // only the nearest plate before the wall
     }
-    prev2 = prev;
-    prev = i;
+    for (int k = std::min(n_recent, kMaxWallPieces); k > 0; --k) recent[k] = recent[k - 1];
+    recent[0] = i;
+    n_recent = std::min(n_recent + 1, kMaxWallPieces + 1);
   }
 }
 
@@ -541,7 +630,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   switch (p.joint) {
     case JointType::kButt:
     case JointType::kLap: {
-      for_each_plate_pair(sl, p, [&](int i, int j) {
+      // Butt: the pieces of a lit gap wall between two plates are neither
+      // plates nor a junction (two pieces of one wall are parallel: they
+      // would compete with the joint).
+      std::array<bool, kMaxSegments> wall_piece{};
+      if (p.joint == JointType::kButt) {
+        for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+          for (int k = i + 1; k < j; ++k)
+            if (usable(S(k), p)) wall_piece[static_cast<std::size_t>(k)] = true;
+        });
+      }
+      for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+        if (wall_piece[static_cast<std::size_t>(i)] || wall_piece[static_cast<std::size_t>(j)])
+          return;
         const Segment &a = S(i), &b = S(j);
         if (angle_between(a.dir, b.dir) > parallel_tol) return;
         const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
@@ -572,8 +673,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         keep_best(ch, score, i, j);
       });
       if (!ch.found) break;
-      const Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
-                    b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
+              b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
+      // Butt: a plate's seam-side end points off its line are not its
+      // (a saturated stripe at a step reads the two plates' light as one
+      // point between their levels; its projection moved the edge by a
+      // tenth of a millimetre on a noisy pure step).
+      if (p.joint == JointType::kButt) {
+        a = trim_outliers(pr, a, +1);
+        b = trim_outliers(pr, b, -1);
+      }
       line_a = a;
       line_b = b;
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
@@ -588,6 +697,57 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       edge_b = start_b.point;
       f.end_cut_by_roi = ends_at_roi_edge(pr, a.last, +1) || ends_at_roi_edge(pr, b.first, -1);
       if (p.joint == JointType::kButt) {
+        // A lit gap wall between the plates (is_gap_wall) starts at its
+        // plate's top edge: that edge is where the wall's line meets the
+        // plate's, not the plate's last column, whose light the wall's
+        // stripe in the next column smears.
+        for (int w = ch.a + 1; w < ch.b; ++w) {
+          const Segment& wall = S(w);
+          if (!usable(wall, p) || !wall_piece_in_gap(pr, a, wall, b, p)) continue;
+          Eigen::Vector2d x;
+          if (wall_meets(pr, a, wall, a.end, &x)) {
+            edge_a = x;
+            f.gap_wall = true;
+          }
+          if (wall_meets(pr, b, wall, b.start, &x)) {
+            edge_b = x;
+            f.gap_wall = true;
+          }
+        }
+        // The lower plate's edge may be hidden: the nearer plate's edge
+        // shadows it from the laser or hides it from the camera (a ray past
+        // that edge meets the lower plate short of the lower edge). Then the
+        // lower plate's last lit and seen column ends where that ray meets
+        // it, and the frame cannot tell the gap: anything from 0 to the
+        // hidden stretch. The edge is taken at gap 0 (a pure step: the
+        // nearer edge's foot on the lower plate, DESIGN.md section 2's
+        // midpoint then lies at the step), so the seam point is off by at
+        // most half the hidden stretch (SeamFeatures::hidden_gap_mm).
+        {
+          const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
+          const Segment& lower = a_upper ? b : a;
+          const Eigen::Vector2d upper_edge = a_upper ? edge_a : edge_b;
+          Eigen::Vector2d& lower_edge = a_upper ? edge_b : edge_a;
+          // Along t, from the foot towards the lower plate's side.
+          const double towards_lower = a_upper ? 1.0 : -1.0;
+          const Eigen::Vector2d foot = lower.project(upper_edge);
+          double hidden = 0.0;  // the stretch of the lower plate the rays past the edge miss
+          for (const Eigen::Vector2d& origin : {p.laser_origin_yz_mm, p.camera_yz_mm}) {
+            Eigen::Vector2d x;
+            if (intersect(origin, upper_edge - origin, lower.centroid, lower.dir, &x))
+              hidden = std::max(hidden, towards_lower * t.dot(x - foot));
+          }
+          const double seen = towards_lower * t.dot(lower_edge - foot);
+          const LineEnd& le = a_upper ? start_b : end_a;
+          const double pitch = column_pitch_mm(pr, lower);
+          // The lower plate's end is where the rays stop it (within its
+          // end's spread, line_end) and that lies short of the foot by more
+          // than half a column: hidden. An edge seen beyond it is the edge.
+          if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+            f.hidden_gap_mm = std::max(0.0, seen);
+            lower_edge = foot;
+          }
+        }
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
         // Along the seam normal, positive when the +y plate lies farther from the sensor.
@@ -648,6 +808,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // may have is a dropout (or spatter shadow) beside the gap, not the
         // gap; its midpoint would be off by half the excess.
         if (gap > p.max_gap_mm) q_geom = 0.0;
+        // A hidden lower edge (above): the seam point may be off by half
+        // the hidden stretch. A result farther off than 0.1 mm is a wrong
+        // one (the accuracy suites' definition): q_geometry falls from 1
+        // at half that bound to 0 at it, so that an ok frame (q >= 0.5)
+        // is at most 0.075 mm off from this cause.
+        if (f.hidden_gap_mm > 0.0)
+          q_geom *= std::clamp(
+              (kHiddenSeamMaxMm - 0.5 * f.hidden_gap_mm) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
         // What the gap shows must be physically possible: a point between
         // the two plates' last columns lies in the gap's slot (between the
         // edges along the plates, below their surface: a side face, a
@@ -928,6 +1096,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       double sig_ta = 0.0, sig_tb = 0.0;
       if (ta >= 0) plate_a = extend_collinear(pr, sl, ta, -1, p, &sig_ta, &ranges_pa, true);
       if (tb >= 0) plate_b = extend_collinear(pr, sl, tb, +1, p, &sig_tb, &ranges_pb, true);
+      // The width needs both top plates: where one lies outside the view
+      // (a face runs to the profile's end) the frame cannot give it, and
+      // it is unknown (NaN: null in JSON, NaN on the wire), never 0.
+      width = std::numeric_limits<double>::quiet_NaN();
       Eigen::Vector2d wa, wb;
       if (ta >= 0 && tb >= 0 && intersect(plate_a.centroid, plate_a.dir, a.centroid, a.dir, &wa) &&
           intersect(plate_b.centroid, plate_b.dir, b.centroid, b.dir, &wb)) {
