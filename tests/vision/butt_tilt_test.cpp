@@ -21,11 +21,18 @@
 #include <string>
 
 #include "seamtrack/vision/pipeline.hpp"
-#include "seamtrack/vision/render.hpp"
+#include "seamtrack/sim/render.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
 namespace {
+
+using sim::apply_preset;
+using sim::ArtefactPreset;
+using sim::Artefacts;
+using sim::render;
+using sim::Scenario;
+using sim::Workpiece;
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr std::uint64_t kDefaultSeed = 20;  // committed: what CI asserts
