@@ -28,6 +28,9 @@ namespace seamtrack::vision {
 namespace {
 
 using sim::apply_preset;
+using sim::GroundTruth;
+using sim::place_seam_T_S_W;
+using sim::RenderResult;
 using sim::ArtefactPreset;
 using sim::Artefacts;
 using sim::render;
