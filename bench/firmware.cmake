@@ -4,3 +4,10 @@ seamtrack_add_executable(firmware_latency
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_latency.cpp
   DEPS seamtrack::firmware seamtrack::net CLI11::CLI11)
 target_compile_definitions(firmware_latency PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# firmware_load: the result path at 250 Hz under a competing stress-ng load:
+# bench/run-firmware-load.sh builds and runs it.
+seamtrack_add_executable(firmware_load
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_load.cpp
+  DEPS seamtrack::firmware seamtrack::net CLI11::CLI11)
+target_compile_definitions(firmware_load PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -38,7 +38,7 @@ native=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libaravis-dev libusb-1.0-0-dev
-  iproute2 procps
+  iproute2 procps stress-ng
 )
 # Libraries the sensor-side code (core, net, vision, firmware, the cli) links,
 # for arm64, into the sysroot. libopencv-dev, not only the -core/-imgproc/...

@@ -1,14 +1,17 @@
 // seamtrackd: the threads, their hand-offs and the per-datagram logic.
 #include "seamtrack/firmware/daemon.hpp"
 
+#include <pthread.h>
 #include <time.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <future>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
+#include <string_view>
 #include <thread>
 
 #include "seamtrack/firmware/realtime.hpp"
@@ -32,9 +35,17 @@ constexpr std::size_t kPipelineCount =  // one per joint type and stripe method
     static_cast<std::size_t>(kJointTypeCount) * vision::kStripeMethodCount;
 constexpr std::size_t kConfigQueueSize = 16;  // CONFIGs waiting for the next gap between frames
 constexpr std::size_t kServiceQueueSize = 64;
-constexpr std::size_t kLatencyWindow = 1024;
-constexpr int kVisionPriorityBelow =
-    10;  // vision thread: worker_priority - 10  // frames in the STATUS latency summary
+constexpr std::size_t kLatencyWindow = 1024;  // frames in the STATUS latency summary
+constexpr int kVisionPriorityBelow = 10;      // vision thread: worker_priority - 10
+constexpr std::size_t kSlowLogSize = 64;      // slow RESULTs waiting for their log line
+// The libraries the frame path runs in (besides the executable, which holds
+// all of seamtrack): the C and C++ runtimes, OpenCV's core (cv::Mat), Aravis
+// and the GLib it runs on (the aravis backend's stream), the sanitizer
+// runtimes of a sanitized build. Their file mappings are locked whole.
+constexpr std::array<std::string_view, 15> kHotLibraries = {
+    "ld-linux",          "libc.so",    "libm.so",       "libstdc++.so", "libgcc_s.so",
+    "libopencv_core.so", "libaravis-", "libglib-",      "libgobject-",  "libgio-",
+    "libgmodule-",       "libusb-",    "libpthread.so", "libasan.so",   "libubsan.so"};
 constexpr std::uint8_t kCamIdle = 0;
 constexpr std::uint8_t kCamBusy = 1;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -71,10 +82,36 @@ struct FrameSlot {
   Job job;
   CameraStatus status = CameraStatus::kOk;
   Nanos t_ready_ns = 0;
+  // Stage stamps on the sensor clock: the frame was in memory (the readout
+  // thread's wait returned), the vision thread began and finished it.
+  Nanos t_acquired_ns = 0;
+  Nanos t_vision_start_ns = 0;
+  Nanos t_vision_end_ns = 0;
   Roi roi;
   JointType joint = JointType::kButt;
   vision::StripeMethod method = vision::StripeMethod::kGaussian;
   std::uint16_t preset_id = 0;
+};
+
+// The stages of one frame, ns: receive -> acquisition start, start ->
+// frame in memory, -> vision start (queue), vision, -> RESULT sent, and the
+// whole acquisition start -> RESULT sent.
+enum Stage : std::size_t {
+  kStageRxStart,
+  kStageAcquire,
+  kStageQueue,
+  kStageVision,
+  kStageSend,
+  kStageTotal,
+  kStageCount
+};
+constexpr std::array<const char*, kStageCount> kStageNames = {
+    "rx->start", "start->acquired", "acquired->vision", "vision", "vision->sent", "start->sent"};
+
+struct SlowRecord {
+  std::uint64_t frame = 0;
+  std::uint32_t seq = 0;
+  std::array<std::int64_t, kStageCount> stages{};
 };
 
 Counter drop_counter(DecodeStatus s) {
@@ -144,6 +181,7 @@ struct Daemon::Impl {
   ReadoutModel readout;  // for t_seam (zero in zero-readout mode)
   int clock_id = CLOCK_MONOTONIC;
   Nanos t_boot_ns = 0;
+  bool zero_readout = false;  // sim / replay without modelled latency, exposure, readout
 
   std::vector<FrameSlot> slots;
   std::vector<std::unique_ptr<vision::Pipeline>> pipelines;
@@ -167,6 +205,29 @@ struct Daemon::Impl {
   std::array<std::atomic<std::int64_t>, kLatencyWindow> lat_start{};
   std::array<std::atomic<std::int64_t>, kLatencyWindow> lat_tx{};
   std::atomic<std::uint64_t> lat_count{0};
+  // Per-stage durations of the same frames (vision thread writes), and the
+  // time the camera was held per frame, receive -> free for the next trigger
+  // (readout thread writes): what the highest trigger rate is made of.
+  std::array<std::array<std::atomic<std::int64_t>, kStageCount>, kLatencyWindow> stage_ring{};
+  std::array<std::atomic<std::int64_t>, kLatencyWindow> busy_ring{};
+  std::atomic<std::uint64_t> busy_count{0};
+  // The vision pipeline's time per frame since the ROI last changed (vision
+  // thread writes).
+  std::array<std::atomic<std::int64_t>, kLatencyWindow> vision_ring{};
+  std::atomic<std::uint64_t> vision_count{0};
+  Roi vision_ring_roi;  // vision thread
+  // Slow RESULTs (realtime.slow_result_ms): vision -> service, which logs them.
+  SpscQueue<SlowRecord, kSlowLogSize> slow_log;
+  std::atomic<std::uint64_t> slow_log_lost{0};
+  Nanos slow_logged_ns = 0;           // service thread: the last slow line
+  std::uint64_t slow_suppressed = 0;  // service thread: slow results not logged
+  // The camera's settings as the readout thread last applied them (read by
+  // the service thread for CAPABILITIES): ROI packed x, y, width, height.
+  std::atomic<std::uint64_t> current_roi{0};
+  std::atomic<std::int64_t> current_exposure_ns{0};
+  // The camera's modelled time per frame beyond exposure and readout
+  // (trigger latency and its jitter), ns.
+  Nanos camera_overhead_ns = 0;
 
   // Trigger-thread state.
   bool have_seq = false;
@@ -319,6 +380,33 @@ struct Daemon::Impl {
     return counters[static_cast<std::size_t>(c)].load(std::memory_order_relaxed);
   }
   Nanos now() const { return net::clock_now_ns(clock_id); }
+
+  // Readout thread (and the constructor): what CAPABILITIES reports.
+  // A change restarts the measured camera times (they belong to the old ROI).
+  void publish_settings() {
+    const CameraSettings& cs = camera->settings();
+    const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint16_t>(v)); };
+    const std::uint64_t packed =
+        u(cs.roi.x) | u(cs.roi.y) << 16 | u(cs.roi.width) << 32 | u(cs.roi.height) << 48;
+    if (packed == current_roi.load(std::memory_order_relaxed) &&
+        cs.exposure_ns == current_exposure_ns.load(std::memory_order_relaxed)) {
+      return;
+    }
+    current_roi.store(packed, std::memory_order_relaxed);
+    current_exposure_ns.store(cs.exposure_ns, std::memory_order_relaxed);
+    busy_count.store(0, std::memory_order_release);
+  }
+  Roi published_roi() const {
+    const std::uint64_t v = current_roi.load(std::memory_order_relaxed);
+    const auto f = [v](int shift) { return static_cast<int>((v >> shift) & 0xFFFF); };
+    return Roi{f(0), f(16), f(32), f(48)};
+  }
+  // The camera's modelled busy time per frame at these settings: trigger
+  // latency and jitter, exposure, readout of the ROI (0 in zero-readout mode).
+  Nanos model_frame_ns(const Roi& roi, Nanos exposure_ns) const {
+    if (zero_readout) return 0;
+    return camera_overhead_ns + exposure_ns + readout.readout_ns(roi);
+  }
   std::uint32_t missed() const {
     return static_cast<std::uint32_t>(counter(Counter::kResultsBusy) + counter(Counter::kSeqGaps));
   }
@@ -338,6 +426,17 @@ struct Daemon::Impl {
         (cfg.backend == net::CameraBackend::kSim && cfg.sim.timing.zero_readout) ||
         (cfg.backend == net::CameraBackend::kReplay && cfg.replay.timing.zero_readout);
     if (zero) readout.full_frame_ms = 0.0;
+    if (!zero) {
+      if (cfg.backend == net::CameraBackend::kSim) {
+        camera_overhead_ns = cfg.sim.timing.start_latency_ns + cfg.sim.timing.start_jitter_ns;
+      } else if (cfg.backend == net::CameraBackend::kReplay) {
+        camera_overhead_ns = cfg.replay.timing.start_latency_ns + cfg.replay.timing.start_jitter_ns;
+      } else {
+        camera_overhead_ns = cfg.aravis.start_latency_ns;
+      }
+    }
+    zero_readout = zero;
+    publish_settings();
 
     std::string err;
     ep = net::UdpEndpoint::open(cfg.udp, &err);
@@ -387,6 +486,13 @@ struct Daemon::Impl {
         }
       }
     }
+    // Every pipeline once over a blank full frame, so that its buffers are
+    // touched (and, with lock_memory, locked) before the first trigger.
+    {
+      FrameSlot& w = slots.front();
+      const cv::Mat blank(info.image.height, info.image.width, info.cv_type, w.storage.data());
+      for (auto& p : pipelines) p->process(blank, full_frame, nullptr, nullptr);
+    }
     t_boot_ns = now();
   }
 
@@ -398,6 +504,8 @@ struct Daemon::Impl {
     std::string out, err;
     if (!set_thread_fifo(priority, &err)) out += std::string(name) + ": " + err + "; ";
     if (!set_thread_cpu(cpu, &err)) out += std::string(name) + ": " + err + "; ";
+    if (cfg.realtime.lock_memory && !lock_thread_stack(&err))
+      out += std::string(name) + ": " + err + "; ";
     return out;
   }
 
@@ -674,6 +782,7 @@ struct Daemon::Impl {
       if (p.roi) ns.roi = *p.roi;
       if (p.exposure_ns) ns.exposure_ns = *p.exposure_ns;
       const bool ok = ns == camera->settings() || camera->configure(ns).empty();
+      publish_settings();
       if (p.joint) joint = *p.joint;
       if (p.method) method = *p.method;
       preset_in_force = p.id;
@@ -689,12 +798,16 @@ struct Daemon::Impl {
       s.image = cv::Mat(roi.height, roi.width, camera->info().cv_type, s.storage.data());
       s.status = camera->wait_frame(s.image, &s.t_ready_ns);
     }
+    s.t_acquired_ns = now();
     // The camera is free once the frame is read out: CONFIGs waiting for a
     // gap between frames are applied now (no frame can start while the
     // camera is marked busy), then the next trigger may start, and only then
     // does the frame go to vision, so that its RESULT can never reach the
     // robot before the camera is ready for the next trigger.
     apply_configs();
+    const std::uint64_t b = busy_count.load(std::memory_order_relaxed);
+    busy_ring[b % kLatencyWindow].store(now() - j.t_rx_ns, std::memory_order_relaxed);
+    busy_count.store(b + 1, std::memory_order_release);
     cam_state.store(kCamIdle, std::memory_order_release);
     frames.try_push(j.slot);  // capacity >= frame buffers: never full
     vision_bell.ring();
@@ -725,6 +838,7 @@ struct Daemon::Impl {
           queue_ack(cj, net::ConfigStatus::kCameraError, 0, 0, why);
           continue;
         }
+        publish_settings();
       }
       if ((c.mask & net::kConfigJoint) != 0) joint = static_cast<JointType>(c.joint);
       if ((c.mask & net::kConfigStripeMethod) != 0) {
@@ -766,6 +880,7 @@ struct Daemon::Impl {
   }
 
   void process_slot(FrameSlot& s) {
+    s.t_vision_start_ns = now();
     const Job& j = s.job;
     net::Result r = base_result(j.seq, j.t_send_ns, j.t_rx_ns, j.ts_source);
     r.frame = j.frame;
@@ -789,6 +904,7 @@ struct Daemon::Impl {
     vision::SeamWindow window;
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
+    s.t_vision_end_ns = now();
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled()) {
       feed_track(track, s, m.p_S.y(), m.gap_mm, p.last_features().root_height_mm);
     } else if (p.last_features().root_against_track &&
@@ -812,10 +928,45 @@ struct Daemon::Impl {
       r.seam_offset_ns = r.start_offset_ns + static_cast<std::int64_t>(std::llround(off));
     }
     send_result(j.seq, r, j.reply_to);
+    record_stages(s, r.t_tx_ns);
+  }
+
+  // The frame's stage durations into the rings; a slow one is counted and
+  // handed to the service thread for its log line (never logged here).
+  void record_stages(const FrameSlot& s, Nanos t_tx_ns) {
+    const Job& j = s.job;
+    std::array<std::int64_t, kStageCount> st{};
+    st[kStageRxStart] = j.t_start_ns - j.t_rx_ns;
+    st[kStageAcquire] = s.t_acquired_ns - j.t_start_ns;
+    st[kStageQueue] = s.t_vision_start_ns - s.t_acquired_ns;
+    st[kStageVision] = s.t_vision_end_ns - s.t_vision_start_ns;
+    st[kStageSend] = t_tx_ns - s.t_vision_end_ns;
+    st[kStageTotal] = t_tx_ns - j.t_start_ns;
     const std::uint64_t k = lat_count.load(std::memory_order_relaxed);
-    lat_start[k % kLatencyWindow].store(r.start_offset_ns, std::memory_order_relaxed);
-    lat_tx[k % kLatencyWindow].store(r.t_tx_ns - r.t_rx_ns, std::memory_order_relaxed);
+    lat_start[k % kLatencyWindow].store(st[kStageRxStart], std::memory_order_relaxed);
+    lat_tx[k % kLatencyWindow].store(t_tx_ns - j.t_rx_ns, std::memory_order_relaxed);
+    for (std::size_t i = 0; i < kStageCount; ++i)
+      stage_ring[k % kLatencyWindow][i].store(st[i], std::memory_order_relaxed);
     lat_count.store(k + 1, std::memory_order_release);
+    if (!(s.roi == vision_ring_roi)) {
+      vision_ring_roi = s.roi;
+      vision_count.store(0, std::memory_order_release);
+    }
+    const std::uint64_t v = vision_count.load(std::memory_order_relaxed);
+    vision_ring[v % kLatencyWindow].store(st[kStageVision], std::memory_order_relaxed);
+    vision_count.store(v + 1, std::memory_order_release);
+    if (st[kStageTotal] > cfg.realtime.slow_result_ns) {
+      count(Counter::kSlowResults);
+      SlowRecord rec;
+      rec.frame = j.frame;
+      rec.seq = j.seq;
+      rec.stages = st;
+      if (slow_log.try_push(rec)) {
+        service_bell.ring();
+      } else {
+        slow_log_lost.fetch_add(1, std::memory_order_relaxed);
+      }
+    }
   }
 
   // ---- service thread ----
@@ -824,10 +975,15 @@ struct Daemon::Impl {
     std::vector<std::int64_t> a(kLatencyWindow), b(kLatencyWindow);
     for (;;) {
       const std::uint32_t seen = service_bell.armed();
+      SlowRecord rec;
+      if (slow_log.try_pop(&rec)) {
+        log_slow(rec);
+        continue;
+      }
       ServiceJob j;
       if (service_jobs.try_pop(&j)) {
         if (j.type == net::MsgType::kHello) {
-          send_capabilities(j);
+          send_capabilities(j, a, b);
         } else {
           send_status(j, a, b);
         }
@@ -836,6 +992,32 @@ struct Daemon::Impl {
       if (stop_service.load(std::memory_order_acquire)) return;
       service_bell.wait(seen);
     }
+  }
+
+  // At most one line a second; the ones in between are summed into the next.
+  void log_slow(const SlowRecord& rec) {
+    const Nanos t = now();
+    if (slow_logged_ns != 0 && t - slow_logged_ns < kNanosPerSecond) {
+      ++slow_suppressed;
+      return;
+    }
+    slow_logged_ns = t;
+    std::string line = "seamtrackd: slow result: frame " + std::to_string(rec.frame) + " seq " +
+                       std::to_string(rec.seq) + ":";
+    for (std::size_t i = 0; i < kStageCount; ++i) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, " %s %.1f us", kStageNames[i],
+                    static_cast<double>(rec.stages[i]) * 1e-3);
+      line += buf;
+    }
+    char tail[128];
+    std::snprintf(tail, sizeof tail, " (bound %.1f ms; %llu slow so far, %llu not logged)\n",
+                  static_cast<double>(cfg.realtime.slow_result_ns) * 1e-6,
+                  static_cast<unsigned long long>(counter(Counter::kSlowResults)),
+                  static_cast<unsigned long long>(slow_suppressed +
+                                                  slow_log_lost.load(std::memory_order_relaxed)));
+    line += tail;
+    std::fputs(line.c_str(), stderr);
   }
 
   void send_status(const ServiceJob& j, std::vector<std::int64_t>& a,
@@ -877,7 +1059,35 @@ struct Daemon::Impl {
       count(Counter::kTxErrors);
   }
 
-  void send_capabilities(const ServiceJob& j) {
+  // The shortest trigger period the daemon serves without BUSY at these
+  // settings: the longest of the camera's modelled frame time (latency,
+  // jitter, exposure, readout), the measured time the camera was held per
+  // frame (receive -> free for the next trigger; p99 of the last 1024 frames
+  // since the settings changed) and the vision pipeline's measured time per
+  // frame (p99 since the ROI changed; triggers faster than that fill the
+  // frame buffers: BUSY with queue_overflow).
+  Nanos frame_period_ns(const Roi& roi, Nanos exposure_ns, std::vector<std::int64_t>& a,
+                        std::vector<std::int64_t>& b) const {
+    Nanos period = model_frame_ns(roi, exposure_ns);
+    const auto p99 = [](std::vector<std::int64_t>& v, std::size_t n) -> std::int64_t {
+      if (n == 0) return 0;
+      std::sort(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(n));
+      return v[std::min(n - 1,
+                        static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1)];
+    };
+    const std::size_t nb =
+        static_cast<std::size_t>(std::min<std::uint64_t>(busy_count.load(), kLatencyWindow));
+    for (std::size_t i = 0; i < nb; ++i) a[i] = busy_ring[i].load(std::memory_order_relaxed);
+    period = std::max(period, p99(a, nb));
+    const std::size_t nv =
+        static_cast<std::size_t>(std::min<std::uint64_t>(vision_count.load(), kLatencyWindow));
+    for (std::size_t i = 0; i < nv; ++i) b[i] = vision_ring[i].load(std::memory_order_relaxed);
+    period = std::max(period, p99(b, nv));
+    return period;
+  }
+
+  void send_capabilities(const ServiceJob& j, std::vector<std::int64_t>& a,
+                         std::vector<std::int64_t>& b) {
     const CameraInfo& info = camera->info();
     net::Capabilities c;
     c.t_send_ns = j.t_send_ns;
@@ -890,22 +1100,25 @@ struct Daemon::Impl {
     c.clock_state = static_cast<std::uint8_t>(cfg.clock);
     c.image_width = static_cast<std::uint16_t>(info.image.width);
     c.image_height = static_cast<std::uint16_t>(info.image.height);
-    // The camera's settings belong to the readout thread; the last ROI a
-    // client asked for is what CAPABILITIES reports (read without a lock is
-    // not allowed, so report the configured start ROI).
-    c.roi_x = static_cast<std::uint16_t>(cfg.camera.roi.x);
-    c.roi_y = static_cast<std::uint16_t>(cfg.camera.roi.y);
-    c.roi_width = static_cast<std::uint16_t>(cfg.camera.roi.width);
-    c.roi_height = static_cast<std::uint16_t>(cfg.camera.roi.height);
+    // The settings the readout thread applied last (a CONFIG or a preset).
+    const Roi roi = published_roi();
+    const Nanos exposure = current_exposure_ns.load(std::memory_order_relaxed);
+    c.roi_x = static_cast<std::uint16_t>(roi.x);
+    c.roi_y = static_cast<std::uint16_t>(roi.y);
+    c.roi_width = static_cast<std::uint16_t>(roi.width);
+    c.roi_height = static_cast<std::uint16_t>(roi.height);
     c.min_roi_width = static_cast<std::uint16_t>(info.min_roi_width);
     c.min_roi_height = static_cast<std::uint16_t>(info.min_roi_height);
     c.joint_mask = 0x0F;
     c.method_mask = 0x0F;
     c.exposure_min_ns = info.exposure_min_ns;
     c.exposure_max_ns = info.exposure_max_ns;
-    c.exposure_ns = cfg.camera.exposure_ns;
-    const Nanos ro = readout.readout_ns(cfg.camera.roi);
-    c.max_trigger_rate_hz = ro > 0 ? static_cast<std::uint32_t>(kNanosPerSecond / ro) : 0;
+    c.exposure_ns = exposure;
+    const Nanos period = frame_period_ns(roi, exposure, a, b);
+    c.max_trigger_rate_hz =
+        period > 0 ? static_cast<std::uint32_t>(std::min<Nanos>(
+                         kNanosPerSecond / period, std::numeric_limits<std::uint32_t>::max()))
+                   : 0;
     net::set_text(c.sensor_id, cfg.sensor_id);
     std::array<std::uint8_t, net::kHeaderSize + net::Capabilities::kWireSize> buf;
     const std::size_t len = net::encode(j.seq, c, buf);
@@ -928,14 +1141,27 @@ void Daemon::start() {
   if (d.running.exchange(true)) return;
   const RealtimeConfig& rt = d.cfg.realtime;
   if (rt.policy != RealtimePolicy::kOff && rt.lock_memory) {
+    // Every buffer exists now (constructor): lock them and the code of the
+    // frame path, not every library loaded (firmware/README.md, "Memory").
     std::string err;
-    if (!lock_all_memory(&err)) {
+    if (!lock_hot_memory(kHotLibraries, &err)) {
       if (rt.policy == RealtimePolicy::kFatal) {
         d.running = false;
         throw std::runtime_error("realtime: " + err);
       }
       d.warn("realtime: " + err);
     }
+  }
+  // The threads get a bounded stack (kThreadStackBytes, locked by each
+  // real-time thread) instead of the process default (8 MiB).
+  pthread_attr_t saved_attr;
+  const bool have_default = pthread_getattr_default_np(&saved_attr) == 0;
+  if (have_default) {
+    pthread_attr_t bounded;
+    pthread_attr_init(&bounded);
+    pthread_attr_setstacksize(&bounded, kThreadStackBytes);
+    pthread_setattr_default_np(&bounded);
+    pthread_attr_destroy(&bounded);
   }
   std::promise<std::string> p_trig, p_read, p_vis;
   auto f_trig = p_trig.get_future();
@@ -961,6 +1187,10 @@ void Daemon::start() {
     p.set_value(d.realtime_setup("st-trigger", rt.trigger_priority, rt.trigger_cpu));
     d.trigger_loop();
   });
+  if (have_default) {
+    pthread_setattr_default_np(&saved_attr);
+    pthread_attr_destroy(&saved_attr);
+  }
   std::string failures = f_trig.get() + f_read.get() + f_vis.get();
   if (!failures.empty()) {
     if (rt.policy == RealtimePolicy::kFatal) {
@@ -969,6 +1199,20 @@ void Daemon::start() {
     }
     d.warn("realtime: " + failures + "running without it");
   }
+  std::size_t locked = 0, resident = 0;
+  if (memory_usage(&locked, &resident)) {
+    d.counters[static_cast<std::size_t>(Counter::kMemoryLockedKib)].store(locked / 1024);
+    d.counters[static_cast<std::size_t>(Counter::kMemoryResidentKib)].store(resident / 1024);
+  }
+}
+
+std::string Daemon::memory_report() const {
+  const auto kib = [this](Counter c) { return impl_->counter(c); };
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "memory at start: locked %.1f MiB, resident %.1f MiB",
+                static_cast<double>(kib(Counter::kMemoryLockedKib)) / 1024.0,
+                static_cast<double>(kib(Counter::kMemoryResidentKib)) / 1024.0);
+  return buf;
 }
 
 void Daemon::stop() {
@@ -1005,6 +1249,30 @@ std::string Daemon::counters_report() const {
     out += std::string(net::to_string(static_cast<Counter>(i))) + " " + std::to_string(c[i]) + "\n";
   }
   out += "frames " + std::to_string(impl_->frames_started.load()) + "\n";
+  return out;
+}
+
+std::string Daemon::stage_report() const {
+  const Impl& d = *impl_;
+  const std::size_t n =
+      static_cast<std::size_t>(std::min<std::uint64_t>(d.lat_count.load(), kLatencyWindow));
+  std::string out;
+  std::vector<std::int64_t> v(n);
+  for (std::size_t st = 0; st < kStageCount; ++st) {
+    for (std::size_t i = 0; i < n; ++i) v[i] = d.stage_ring[i][st].load(std::memory_order_relaxed);
+    std::sort(v.begin(), v.end());
+    char buf[160];
+    if (n == 0) {
+      std::snprintf(buf, sizeof buf, "%-17s no frames\n", kStageNames[st]);
+    } else {
+      const std::size_t i99 =
+          std::min(n - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1);
+      std::snprintf(buf, sizeof buf, "%-17s p50 %9.1f  p99 %9.1f  max %9.1f us (%zu frames)\n",
+                    kStageNames[st], static_cast<double>(v[(n - 1) / 2]) * 1e-3,
+                    static_cast<double>(v[i99]) * 1e-3, static_cast<double>(v[n - 1]) * 1e-3, n);
+    }
+    out += buf;
+  }
   return out;
 }
 

@@ -2,7 +2,11 @@
 
 #include <time.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <initializer_list>
+#include <string_view>
 
 #include "seamtrack/vision/workpiece.hpp"
 
@@ -14,8 +18,66 @@ constexpr double kMaxTrackingHalfWidthMm = 10.0;         // vision.tracking.half
 constexpr std::int64_t kMaxTrackingAgeFrames = 100'000;  // vision.tracking.max_age_frames
 constexpr double kMaxTrackingMinSigmaMm = 1.0;           // vision.tracking.min_sigma_mm
 
+// The keys the parser accepts, per map (known_config_keys() lists them all;
+// a test checks that firmware/README.md describes each one).
+const std::initializer_list<std::string_view> kRootKeys = {
+    "sensor_id", "sensor_model", "network", "clock",        "realtime",
+    "camera",    "vision",       "presets", "frame_buffers"};
+const std::initializer_list<std::string_view> kNetworkKeys = {
+    "interface",           "bind_address", "port",
+    "allowlist",           "timestamps",   "receive_buffer_bytes",
+    "allow_unbound_device"};
+const std::initializer_list<std::string_view> kRealtimeKeys = {
+    "policy",     "trigger_priority", "worker_priority", "trigger_cpu",
+    "worker_cpu", "readout_cpu",      "lock_memory",     "slow_result_ms"};
+const std::initializer_list<std::string_view> kVisionKeys = {
+    "joint", "stripe_method", "quality_threshold", "max_gap_mm", "tracking"};
+const std::initializer_list<std::string_view> kTrackingKeys = {
+    "half_width_mm", "max_age_frames", "gap_prior", "min_sigma_mm", "root_prior"};
+const std::initializer_list<std::string_view> kCameraKeys = {"backend", "roi",    "exposure_us",
+                                                             "sim",     "replay", "aravis"};
+const std::initializer_list<std::string_view> kRoiKeys = {"x", "y", "width", "height"};
+const std::initializer_list<std::string_view> kSimKeys = {
+    "scenario",       "pace",   "start_latency_us", "start_jitter_us", "zero_readout",    "seed",
+    "static_content", "motion", "pose_channel",     "pose_wait_ms",    "spatter_fraction"};
+const std::initializer_list<std::string_view> kMotionKeys = {"speed_mm_s", "weave_amplitude_mm",
+                                                             "weave_period_s"};
+const std::initializer_list<std::string_view> kReplayKeys = {
+    "folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"};
+const std::initializer_list<std::string_view> kAravisKeys = {"device",
+                                                             "enable_fake_interface",
+                                                             "trigger_source",
+                                                             "frame_timeout_ms",
+                                                             "start_latency_us",
+                                                             "stream_buffers",
+                                                             "fake_trigger_frequency_hz",
+                                                             "fake_fill_render"};
+const std::initializer_list<std::string_view> kPresetKeys = {"id", "roi", "exposure_us", "joint",
+                                                             "stripe_method"};
+
+// Maps within maps: their own keys are listed under their path.
+struct KeySection {
+  std::string_view path;  // "" for the file's top level; "[]" marks a list's element
+  std::initializer_list<std::string_view> keys;
+};
+const std::array<KeySection, 13> kKeySections = {{
+    {"", kRootKeys},
+    {"network", kNetworkKeys},
+    {"realtime", kRealtimeKeys},
+    {"vision", kVisionKeys},
+    {"vision.tracking", kTrackingKeys},
+    {"camera", kCameraKeys},
+    {"camera.roi", kRoiKeys},
+    {"camera.sim", kSimKeys},
+    {"camera.sim.motion", kMotionKeys},
+    {"camera.replay", kReplayKeys},
+    {"camera.aravis", kAravisKeys},
+    {"presets[]", kPresetKeys},
+    {"presets[].roi", kRoiKeys},
+}};
+
 Roi parse_roi(const ConfigNode& n) {
-  n.reject_unknown_keys({"x", "y", "width", "height"});
+  n.reject_unknown_keys(kRoiKeys);
   Roi r;
   r.x = static_cast<int>(n.get_int("x", 0));
   r.y = static_cast<int>(n.get_int("y", 0));
@@ -101,6 +163,22 @@ vision::Scenario default_scenario(JointType joint) {
 
 }  // namespace
 
+std::vector<std::string> known_config_keys() {
+  std::vector<std::string> out;
+  for (const KeySection& sec : kKeySections) {
+    for (std::string_view k : sec.keys) {
+      const std::string full =
+          sec.path.empty() ? std::string(k) : std::string(sec.path) + "." + std::string(k);
+      // A key whose value is a map of its own is listed through its keys.
+      const bool is_section =
+          std::any_of(kKeySections.begin(), kKeySections.end(),
+                      [&](const KeySection& other) { return other.path == full; });
+      if (!is_section) out.push_back(full);
+    }
+  }
+  return out;
+}
+
 std::optional<vision::StripeMethod> stripe_method_from_wire(std::uint8_t code,
                                                             vision::StripeMethod fallback) {
   switch (static_cast<net::StripeMethod>(code)) {
@@ -123,8 +201,7 @@ DaemonConfig load_daemon_config(const std::filesystem::path& file) {
 
 DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::path& base) {
   if (!root.is_map()) root.fail("expected a map of sections");
-  root.reject_unknown_keys({"sensor_id", "sensor_model", "network", "clock", "realtime", "camera",
-                            "vision", "presets", "frame_buffers"});
+  root.reject_unknown_keys(kRootKeys);
   DaemonConfig c;
   c.source = root.source();
   c.sensor_id = root.get_string("sensor_id", c.sensor_id);
@@ -140,8 +217,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
 
   // ---- network ----
   const ConfigNode net_node = root.at("network");
-  net_node.reject_unknown_keys({"interface", "bind_address", "port", "allowlist", "timestamps",
-                                "receive_buffer_bytes", "allow_unbound_device"});
+  net_node.reject_unknown_keys(kNetworkKeys);
   c.udp.interface = net_node.get_string("interface", "");
   c.udp.bind_address = net_node.get_string("bind_address", "0.0.0.0");
   if (!net::parse_ipv4(c.udp.bind_address)) net_node.at("bind_address").fail("not an IPv4 address");
@@ -190,8 +266,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
 
   // ---- realtime ----
   if (const auto rt = root.find("realtime")) {
-    rt->reject_unknown_keys({"policy", "trigger_priority", "worker_priority", "trigger_cpu",
-                             "worker_cpu", "readout_cpu", "lock_memory"});
+    rt->reject_unknown_keys(kRealtimeKeys);
     const std::string pol = rt->get_string("policy", "warn");
     if (pol == "off") {
       c.realtime.policy = RealtimePolicy::kOff;
@@ -218,12 +293,16 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     c.realtime.worker_cpu = cpu("worker_cpu");
     c.realtime.readout_cpu = rt->find("readout_cpu") ? cpu("readout_cpu") : c.realtime.worker_cpu;
     c.realtime.lock_memory = rt->get_bool("lock_memory", true);
+    if (const auto sr = rt->find("slow_result_ms")) {
+      const double ms = sr->as_double();
+      if (!(ms > 0.0) || ms > 10000.0) sr->fail("must be in (0, 10000] ms");
+      c.realtime.slow_result_ns = static_cast<Nanos>(std::llround(ms * 1e6));
+    }
   }
 
   // ---- vision ----
   if (const auto v = root.find("vision")) {
-    v->reject_unknown_keys(
-        {"joint", "stripe_method", "quality_threshold", "max_gap_mm", "tracking"});
+    v->reject_unknown_keys(kVisionKeys);
     if (const auto j = v->find("joint")) c.vision.joint = joint_from(*j);
     if (const auto m = v->find("stripe_method")) c.vision.method = method_from(*m);
     c.vision.quality_threshold = v->get_double("quality_threshold", c.vision.quality_threshold);
@@ -239,8 +318,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
         t->fail(
             "expected a map {half_width_mm, max_age_frames, gap_prior, min_sigma_mm, "
             "root_prior}");
-      t->reject_unknown_keys(
-          {"half_width_mm", "max_age_frames", "gap_prior", "min_sigma_mm", "root_prior"});
+      t->reject_unknown_keys(kTrackingKeys);
       TrackingConfig& tr = c.vision.tracking;
       tr.half_width_mm = t->get_double("half_width_mm", tr.half_width_mm);
       if (!(std::isfinite(tr.half_width_mm) && tr.half_width_mm >= 0.0 &&
@@ -265,7 +343,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
 
   // ---- camera ----
   const ConfigNode cam = root.at("camera");
-  cam.reject_unknown_keys({"backend", "roi", "exposure_us", "sim", "replay", "aravis"});
+  cam.reject_unknown_keys(kCameraKeys);
   const std::string backend = cam.get_string("backend");
   c.camera.roi = c.sensor.roi;
   if (const auto r = cam.find("roi")) {
@@ -278,9 +356,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   c.sim.timing.readout = c.sensor.readout;
   c.sim.scenario = default_scenario(c.vision.joint);
   if (const auto s = cam.find("sim")) {
-    s->reject_unknown_keys({"scenario", "pace", "start_latency_us", "start_jitter_us",
-                            "zero_readout", "seed", "static_content", "motion", "pose_channel",
-                            "pose_wait_ms", "spatter_fraction"});
+    s->reject_unknown_keys(kSimKeys);
     c.sim.timing = parse_timing(*s, c.sensor);
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
@@ -289,7 +365,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     }
     c.sim.static_content = s->get_bool("static_content", false);
     if (const auto m = s->find("motion")) {
-      m->reject_unknown_keys({"speed_mm_s", "weave_amplitude_mm", "weave_period_s"});
+      m->reject_unknown_keys(kMotionKeys);
       c.sim.motion.speed_mm_s = m->get_double("speed_mm_s", 0.0);
       c.sim.motion.weave_amplitude_mm = m->get_double("weave_amplitude_mm", 0.0);
       c.sim.motion.weave_period_s = m->get_double("weave_period_s", 1.0);
@@ -321,8 +397,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   c.replay.initial = c.camera;
   c.replay.timing = c.sim.timing;
   if (const auto r = cam.find("replay")) {
-    r->reject_unknown_keys(
-        {"folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"});
+    r->reject_unknown_keys(kReplayKeys);
     c.replay.timing = parse_timing(*r, c.sensor);
     c.replay.folder = path_from(r->at("folder"), base);
     if (!std::filesystem::is_directory(c.replay.folder)) {
@@ -331,9 +406,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     c.replay.loop = r->get_bool("loop", true);
   }
   if (const auto a = cam.find("aravis")) {
-    a->reject_unknown_keys({"device", "enable_fake_interface", "trigger_source", "frame_timeout_ms",
-                            "start_latency_us", "stream_buffers", "fake_trigger_frequency_hz",
-                            "fake_fill_render"});
+    a->reject_unknown_keys(kAravisKeys);
     c.aravis.device = a->get_string("device");
     c.aravis.enable_fake_interface = a->get_bool("enable_fake_interface", false);
     c.aravis.trigger_source = a->get_string("trigger_source", "Software");
@@ -367,7 +440,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   if (const auto ps = root.find("presets")) {
     if (!ps->is_sequence()) ps->fail("expected a list of presets");
     for (const ConfigNode& p : ps->elements()) {
-      p.reject_unknown_keys({"id", "roi", "exposure_us", "joint", "stripe_method"});
+      p.reject_unknown_keys(kPresetKeys);
       Preset pr;
       const std::int64_t id = p.get_int("id");
       if (id < 1 || id > 65535) p.at("id").fail("preset ids are 1..65535 (0 means none)");

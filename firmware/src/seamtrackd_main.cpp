@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
     std::printf("seamtrackd: listening on %s (camera %s)\n",
                 daemon.local_address().to_string().c_str(),
                 std::string(seamtrack::net::to_string(cfg.backend)).c_str());
+    std::printf("seamtrackd: %s\n", daemon.memory_report().c_str());
     std::fflush(stdout);
     int sig = 0;
     sigwait(&stop_signals, &sig);

@@ -400,6 +400,12 @@ std::string_view to_string(Counter counter) {
       return "hello_rx";
     case Counter::kQueueOverflow:
       return "queue_overflow";
+    case Counter::kSlowResults:
+      return "slow_results";
+    case Counter::kMemoryLockedKib:
+      return "memory_locked_kib";
+    case Counter::kMemoryResidentKib:
+      return "memory_resident_kib";
     case Counter::kCount:
       break;
   }

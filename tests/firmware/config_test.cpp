@@ -1,6 +1,11 @@
 // seamtrackd's config: every bad value refused naming its key and reason.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <fstream>
+#include <set>
+#include <sstream>
+
 #include "seamtrack/firmware/daemon_config.hpp"
 #include "seamtrack/vision/seam_features.hpp"
 #include "test_support.hpp"
@@ -134,6 +139,8 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
       {"network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 2}, {id: 2}]\n", "presets[1].id",
        "twice"},
       {"network: {port: 1}\ncamera: {backend: sim}\nframe_buffers: 1\n", "frame_buffers", "2..16"},
+      {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {slow_result_ms: 0}\n",
+       "realtime.slow_result_ms", "(0, 10000]"},
       {"camera: {backend: sim}\n", "network", "missing"},
       {"network: {port: 1}\ncamera: {backend: sim}\nsensor_model: /no/such/sensor.yaml\n",
        "sensor_model", "does not exist"},
@@ -142,6 +149,41 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
     const std::string msg = error_of(c.yaml);
     EXPECT_NE(msg.find(c.key), std::string::npos) << c.yaml << " -> " << msg;
     EXPECT_NE(msg.find(c.reason), std::string::npos) << c.yaml << " -> " << msg;
+  }
+}
+
+// The README is the manual of the config file: every key the parser accepts
+// must be described there, as its full path in backticks.
+TEST(DaemonConfig, ReadmeDescribesEveryKeyTheParserAccepts) {
+  std::ifstream in(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/README.md");
+  ASSERT_TRUE(in) << "firmware/README.md not readable";
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string readme = text.str();
+  const std::vector<std::string> keys = known_config_keys();
+  // The list is the parser's own (daemon_config.cpp refuses everything else):
+  // a few keys the issue named must be in it, and none twice.
+  for (const char* k :
+       {"frame_buffers", "network.receive_buffer_bytes", "realtime.lock_memory",
+        "vision.quality_threshold", "network.bind_address", "sensor_id", "camera.exposure_us",
+        "camera.sim.motion.weave_period_s", "presets[].roi.width", "realtime.slow_result_ms"}) {
+    EXPECT_NE(std::find(keys.begin(), keys.end(), k), keys.end()) << k;
+  }
+  std::set<std::string> unique(keys.begin(), keys.end());
+  EXPECT_EQ(unique.size(), keys.size());
+  for (const std::string& k : keys) {
+    EXPECT_NE(readme.find("`" + k + "`"), std::string::npos)
+        << "firmware/README.md does not describe the config key `" << k << "`";
+  }
+}
+
+TEST(DaemonConfig, AKeyOutsideTheKnownListIsRefusedWithItsPath) {
+  for (const char* yaml :
+       {"network: {port: 1}\ncamera: {backend: sim}\nrealtime: {stack_kib: 64}\n",
+        "network: {port: 1}\ncamera: {backend: sim, sim: {motion: {speed: 1}}}\n",
+        "network: {port: 1}\ncamera: {backend: sim}\npresets: [{id: 1, name: a}]\n"}) {
+    const std::string msg = error_of(yaml);
+    EXPECT_NE(msg.find("unknown key"), std::string::npos) << yaml << " -> " << msg;
   }
 }
 

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -389,6 +390,110 @@ TEST(Daemon, PresetAppliesToItsFrameAndUnknownPresetIsAnswered) {
   r = robot.receive<net::Result>();
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, static_cast<std::uint8_t>(ResultStatus::kBadPreset));
+  d.stop();
+}
+
+// CAPABILITIES tells the settings in force and the highest trigger rate they
+// allow: the camera's modelled frame time (trigger latency + jitter +
+// exposure + readout of the current ROI) until frames have been measured,
+// then also the measured time the camera was held and the pipeline's time.
+TEST(Daemon, CapabilitiesReportTheCurrentRoiExposureAndHighestRate) {
+  DaemonConfig cfg = config_from_yaml(
+      "network: {bind_address: 127.0.0.1, port: 0}\n"
+      "realtime: {policy: off}\n"
+      "camera:\n  backend: sim\n  roi: {x: 0, y: 96, width: 512, height: 64}\n"
+      "  exposure_us: 100\n"
+      "  sim: {pace: real, start_latency_us: 20, start_jitter_us: 5, static_content: true}\n");
+  Daemon d(cfg);
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  const auto rate_of = [&](const Roi& roi, Nanos exposure_ns) {
+    const Nanos frame = 25 * kNanosPerMicro + exposure_ns + cfg.sensor.readout.readout_ns(roi);
+    return static_cast<std::uint32_t>(kNanosPerSecond / frame);
+  };
+  const auto hello = [&]() {
+    EXPECT_TRUE(robot.send(1u, net::Hello{}));
+    return robot.receive<net::Capabilities>();
+  };
+  // At start: the start ROI and exposure, the rate from the model alone.
+  const Roi start_roi{0, 96, 512, 64};
+  auto caps = hello();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->roi_y, 96);
+  EXPECT_EQ(caps->roi_height, 64);
+  EXPECT_EQ(caps->exposure_ns, 100 * kNanosPerMicro);
+  EXPECT_EQ(caps->max_trigger_rate_hz, rate_of(start_roi, 100 * kNanosPerMicro));
+  // After a CONFIG: its ROI and exposure, and the rate they allow (the old
+  // ROI's measured frames no longer count).
+  ASSERT_TRUE(robot.trigger(1, 1));
+  ASSERT_TRUE(robot.receive<net::Result>());
+  net::Config c;
+  c.mask = net::kConfigRoi | net::kConfigExposure;
+  c.roi_y = 112;
+  c.roi_width = 512;
+  c.roi_height = 32;
+  c.exposure_ns = 300 * kNanosPerMicro;
+  ASSERT_TRUE(robot.send(2u, c));
+  const auto ack = robot.receive<net::ConfigAck>();
+  ASSERT_TRUE(ack);
+  ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied));
+  const Roi new_roi{0, 112, 512, 32};
+  caps = hello();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->roi_y, 112);
+  EXPECT_EQ(caps->roi_height, 32);
+  EXPECT_EQ(caps->exposure_ns, 300 * kNanosPerMicro);
+  EXPECT_EQ(caps->max_trigger_rate_hz, rate_of(new_roi, 300 * kNanosPerMicro));
+  EXPECT_GT(caps->max_trigger_rate_hz, rate_of(start_roi, 100 * kNanosPerMicro));
+  d.stop();
+}
+
+// A camera that holds every frame kHoldNs longer than the sim camera's model.
+class SlowCamera final : public Camera {
+ public:
+  static constexpr Nanos kHoldNs = 5 * kNanosPerMilli;
+  explicit SlowCamera(std::unique_ptr<Camera> inner) : inner_(std::move(inner)) {}
+  const CameraInfo& info() const override { return inner_->info(); }
+  const CameraSettings& settings() const override { return inner_->settings(); }
+  std::string configure(const CameraSettings& s) override { return inner_->configure(s); }
+  CameraStatus start(std::uint64_t frame, Nanos t_rx_ns, Nanos* t_start_ns) override {
+    return inner_->start(frame, t_rx_ns, t_start_ns);
+  }
+  CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
+    const timespec ts{0, static_cast<long>(kHoldNs)};
+    nanosleep(&ts, nullptr);
+    return inner_->wait_frame(image, t_ready_ns);
+  }
+
+ private:
+  std::unique_ptr<Camera> inner_;
+};
+
+TEST(Daemon, CapabilitiesRateFollowsTheMeasuredTimeTheCameraIsHeld) {
+  // The model alone allows 1,000 Hz at 512 x 64; a camera held 5 ms more per
+  // frame allows at most 200 Hz once frames were measured.
+  const DaemonConfig cfg = config_from_yaml(
+      "network: {bind_address: 127.0.0.1, port: 0}\n"
+      "realtime: {policy: off}\n"
+      "camera:\n  backend: sim\n  roi: {x: 0, y: 96, width: 512, height: 64}\n"
+      "  sim: {pace: real, static_content: true}\n");
+  Daemon d(cfg, std::make_unique<SlowCamera>(make_camera(cfg)));
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  ASSERT_TRUE(robot.send(1u, net::Hello{}));
+  auto caps = robot.receive<net::Capabilities>();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->max_trigger_rate_hz, 1000u);
+  for (std::uint32_t k = 0; k < 10; ++k) {
+    ASSERT_TRUE(robot.trigger(10 + k, 1));
+    ASSERT_TRUE(robot.receive<net::Result>());
+  }
+  ASSERT_TRUE(robot.send(2u, net::Hello{}));
+  caps = robot.receive<net::Capabilities>();
+  ASSERT_TRUE(caps);
+  EXPECT_LE(caps->max_trigger_rate_hz,
+            static_cast<std::uint32_t>(kNanosPerSecond / SlowCamera::kHoldNs));
+  EXPECT_GT(caps->max_trigger_rate_hz, 0u);
   d.stop();
 }
 

@@ -70,6 +70,13 @@ class Daemon {
   // One "name value" line per counter.
   std::string counters_report() const;
   std::vector<std::string> warnings() const;
+  // "memory at start: locked X MiB, resident Y MiB" (after start(); STATUS
+  // carries the same figures in KiB as memory_locked_kib / memory_resident_kib).
+  std::string memory_report() const;
+  // Per-stage durations (receive -> start, start -> acquired, -> vision,
+  // vision, -> sent, start -> sent) over the last 1024 frames: p50 / p99 /
+  // max in us, one line per stage.
+  std::string stage_report() const;
   const DaemonConfig& config() const;
   // Pipelines (one per joint type and stripe method) and the distinct
   // triangulation tables they hold (1: all share one).

@@ -33,7 +33,10 @@ struct RealtimeConfig {
   int trigger_cpu = -1;       // -1: not pinned
   int worker_cpu = -1;        // vision thread
   int readout_cpu = -1;       // readout thread; the config's default is worker_cpu
-  bool lock_memory = true;    // mlockall
+  bool lock_memory = true;    // lock the daemon's memory (firmware/README.md, "Memory")
+  // A frame whose acquisition start -> RESULT sent takes longer is counted
+  // (slow_results) and logged by the service thread.
+  Nanos slow_result_ns = 10 * kNanosPerMilli;
 };
 
 struct AravisConfig {
@@ -136,6 +139,11 @@ struct DaemonConfig {
   std::vector<Preset> presets;
   int frame_buffers = 4;  // preallocated frames between readout and vision (2..16)
 };
+
+// Every key the parser accepts, as its path in the file ("network.port",
+// "camera.sim.motion.speed_mm_s", "presets[].roi.x"); keys whose value is a
+// map are given through their own keys. firmware/README.md describes each.
+std::vector<std::string> known_config_keys();
 
 DaemonConfig load_daemon_config(const std::filesystem::path& file);
 // `base_dir` resolves relative paths.

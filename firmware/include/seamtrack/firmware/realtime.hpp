@@ -5,7 +5,10 @@
 // Call at start-up, never on the frame path. Thread safe.
 #pragma once
 
+#include <cstddef>
+#include <span>
 #include <string>
+#include <string_view>
 
 namespace seamtrack::firmware {
 
@@ -17,6 +20,25 @@ bool set_thread_fifo(int priority, std::string* error);
 bool set_thread_cpu(int cpu, std::string* error);
 // mlockall(MCL_CURRENT | MCL_FUTURE).
 bool lock_all_memory(std::string* error);
+// Locks what the frame path touches, not everything mapped (mlockall would
+// also lock every library the process loads, most never touched): every
+// private writable anonymous mapping up to kMaxPrefaultBytes (the heap and
+// the large allocations made so far: frame buffers, pipelines, tables), and
+// the file mappings of the executable and of the libraries whose file name
+// starts with one of `libraries` ("libc.so", "libopencv_core", ...). mlock
+// faults them in now rather than on the frame path. Memory allocated later
+// is not locked. Call once the buffers exist, before the threads start.
+inline constexpr std::size_t kMaxPrefaultBytes = std::size_t{256} << 20;
+bool lock_hot_memory(std::span<const std::string_view> libraries, std::string* error);
+// Locks the calling thread's stack (call from the thread; with a bounded
+// stack size, see kThreadStackBytes).
+bool lock_thread_stack(std::string* error);
+// Stack size of the daemon's threads: what they use is a few tens of KiB
+// (no recursion, no large locals); a bound keeps a locked stack small.
+inline constexpr std::size_t kThreadStackBytes = std::size_t{1} << 20;
+// The process's locked (VmLck) and resident (VmRSS) memory, bytes; false
+// when /proc/self/status cannot be read.
+bool memory_usage(std::size_t* locked_bytes, std::size_t* resident_bytes);
 // Names the calling thread (for top -H, ps; at most 15 characters).
 void set_thread_name(const char* name);
 

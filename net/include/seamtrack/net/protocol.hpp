@@ -135,8 +135,11 @@ enum class Counter : std::uint8_t {
   kNoKernelTimestamp = 22,
   kStatusRx = 23,
   kHelloRx = 24,
-  kQueueOverflow = 25,  // an internal queue was full (the datagram is answered BUSY or dropped)
-  kCount = 26,
+  kQueueOverflow = 25,      // an internal queue was full (the datagram is answered BUSY or dropped)
+  kSlowResults = 26,        // RESULTs sent later after acquisition start than the daemon's bound
+  kMemoryLockedKib = 27,    // not a count: memory locked at start, KiB (VmLck)
+  kMemoryResidentKib = 28,  // not a count: resident memory at start, KiB (VmRSS)
+  kCount = 29,
 };
 inline constexpr std::size_t kCounterSlots = 32;  // wire array size; unused slots are 0
 static_assert(static_cast<std::size_t>(Counter::kCount) <= kCounterSlots);

@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# Soak of the sanitized daemon (issue 21): the ASan + UBSan seamtrackd (asan
+# preset) with the sim camera at ROI 512 x 32, `seamtrack probe` (the shipping
+# build) sending 1,000,000 triggers at 1 kHz over loopback. Prints lost, BUSY,
+# the latency distribution (the probe's), the daemon's RSS at start (after
+# the first 1,000 triggers) and at the end with its samples every 60 s, and
+# the daemon's counters; exits 1 on loss, a sanitizer report or RSS growth
+# above 1 MiB.
+#
+#   bench/firmware-soak.sh                    1,000,000 triggers (17 min)
+#   bench/firmware-soak.sh --count 60000      a shorter run (1 min)
+#
+# Run it in the background, niced, as it loads one CPU for the whole run:
+#   nice bench/firmware-soak.sh > soak.log 2>&1 &
+# Builds build/asan (seamtrackd) and build/default (seamtrack) when needed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+count=1000000
+rate=1000
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --count) count=$2; shift 2 ;;
+    --rate) rate=$2; shift 2 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    *) echo "firmware-soak.sh: unknown option '$1'" >&2; exit 2 ;;
+  esac
+done
+max_growth_kib=1024  # the issue's target: RSS growth <= 1 MiB over the run
+warmup=1000          # triggers before the start RSS is read (first-frame allocations done)
+
+[ -f build/asan/build.ninja ] || cmake --preset asan >/dev/null
+cmake --build --preset asan --target seamtrackd -j2 >/dev/null
+[ -f build/default/build.ninja ] || cmake --preset default >/dev/null
+cmake --build --preset default --target seamtrack -j2 >/dev/null
+daemon=build/asan/firmware/seamtrackd
+probe=build/default/cli/seamtrack
+
+work=$(mktemp -d)
+trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
+cat > "$work/soak.yaml" <<EOF
+sensor_id: soak
+sensor_model: $PWD/testdata/sensor.yaml
+network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], receive_buffer_bytes: 4194304}
+realtime: {policy: warn, trigger_cpu: 1, readout_cpu: 1, worker_cpu: 0, lock_memory: false}
+camera:
+  backend: sim
+  roi: {x: 0, y: 112, width: 512, height: 32}
+  exposure_us: 100
+  sim: {pace: real, start_latency_us: 20, start_jitter_us: 5, static_content: true}
+vision: {joint: butt, stripe_method: gaussian}
+EOF
+
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:log_path=$work/asan
+export UBSAN_OPTIONS=print_stacktrace=1:log_path=$work/ubsan
+"$daemon" --config "$work/soak.yaml" > "$work/daemon.out" 2> "$work/daemon.err" &
+pid=$!
+for _ in $(seq 1 300); do
+  grep -q "listening on" "$work/daemon.out" 2>/dev/null && break
+  sleep 0.1
+done
+addr=$(sed -n 's/^seamtrackd: listening on \([0-9.:]*\).*/\1/p' "$work/daemon.out")
+[ -n "$addr" ] || { echo "soak: the daemon did not start" >&2; cat "$work/daemon.err" >&2; exit 2; }
+rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$pid/status"; }
+
+echo "soak: $count triggers at $rate Hz to $daemon at $addr"
+"$probe" probe "$addr" --rate "$rate" --count "$warmup" > /dev/null || true
+rss_start=$(rss_kib)
+echo "soak: RSS at start (after $warmup triggers): $rss_start KiB"
+( while kill -0 "$pid" 2>/dev/null; do sleep 60; echo "soak: RSS $(rss_kib) KiB at $(date -u +%T)"; done ) &
+sampler=$!
+probe_rc=0
+"$probe" probe "$addr" --rate "$rate" --count "$count" || probe_rc=$?
+rss_end=$(rss_kib)
+kill "$sampler" 2>/dev/null || true
+kill -TERM "$pid"
+wait "$pid" || true
+echo "soak: RSS at end: $rss_end KiB (growth $((rss_end - rss_start)) KiB)"
+echo "soak: the daemon's counters:"
+cat "$work/daemon.out"
+reports=$(cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null | wc -l)
+if [ "$reports" -gt 0 ]; then
+  echo "soak: sanitizer reports:"
+  cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null
+fi
+grep -v "slow result" "$work/daemon.err" | head -20 || true
+echo "soak: slow-result log lines: $(grep -c "slow result" "$work/daemon.err" || true)"
+rc=0
+[ "$probe_rc" -eq 0 ] || { echo "soak: FAIL: the probe reported loss (exit $probe_rc)"; rc=1; }
+[ "$reports" -eq 0 ] || { echo "soak: FAIL: sanitizer reports"; rc=1; }
+[ $((rss_end - rss_start)) -le "$max_growth_kib" ] || { echo "soak: FAIL: RSS grew by more than $max_growth_kib KiB"; rc=1; }
+exit $rc
