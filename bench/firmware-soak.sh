@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Soak of the sanitized daemon (issue 21): the ASan + UBSan seamtrackd (asan
-# preset) with the sim camera at ROI 512 x 32, `seamtrack probe` (the shipping
-# build) sending 1,000,000 triggers at 1 kHz over loopback. Prints lost, BUSY,
+# preset) with the sim camera at ROI 512 x 32, the robot-side probe
+# (bench/firmware_probe, the shipping build) sending 1,000,000 triggers at
+# 1 kHz over loopback. Prints lost, BUSY,
 # the latency distribution (the probe's), the daemon's RSS at start (after
 # the first 1,000 triggers) and at the end with its samples every 60 s, and
 # the daemon's counters; exits 1 on loss, a sanitizer report or RSS growth
@@ -12,7 +13,9 @@
 #
 # Run it in the background, niced, as it loads one CPU for the whole run:
 #   nice bench/firmware-soak.sh > soak.log 2>&1 &
-# Builds build/asan (seamtrackd) and build/default (seamtrack) when needed.
+# Builds build/asan (seamtrackd) and build/default (firmware_probe) when needed.
+# The daemon's threads and the probe's sender run on CPU 0 (SOAK_CPU), so
+# that a benchmark on CPU 1 can run beside it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 count=1000000
@@ -31,17 +34,19 @@ warmup=1000          # triggers before the start RSS is read (first-frame alloca
 [ -f build/asan/build.ninja ] || cmake --preset asan >/dev/null
 cmake --build --preset asan --target seamtrackd -j2 >/dev/null
 [ -f build/default/build.ninja ] || cmake --preset default >/dev/null
-cmake --build --preset default --target seamtrack -j2 >/dev/null
+cmake --build --preset default --target firmware_probe -j2 >/dev/null
 daemon=build/asan/firmware/seamtrackd
-probe=build/default/cli/seamtrack
+probe=build/default/bench/firmware_probe
+cpu=${SOAK_CPU:-0}
 
 work=$(mktemp -d)
+pid=""
 trap 'kill "$pid" 2>/dev/null || true; rm -rf "$work"' EXIT
 cat > "$work/soak.yaml" <<EOF
 sensor_id: soak
 sensor_model: $PWD/testdata/sensor.yaml
 network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], receive_buffer_bytes: 4194304}
-realtime: {policy: warn, trigger_cpu: 1, readout_cpu: 1, worker_cpu: 0, lock_memory: false}
+realtime: {policy: warn, trigger_cpu: $cpu, readout_cpu: $cpu, worker_cpu: $cpu, lock_memory: false}
 camera:
   backend: sim
   roi: {x: 0, y: 112, width: 512, height: 32}
@@ -63,13 +68,13 @@ addr=$(sed -n 's/^seamtrackd: listening on \([0-9.:]*\).*/\1/p' "$work/daemon.ou
 rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$pid/status"; }
 
 echo "soak: $count triggers at $rate Hz to $daemon at $addr"
-"$probe" probe "$addr" --rate "$rate" --count "$warmup" > /dev/null || true
+"$probe" "$addr" --rate "$rate" --count "$warmup" --priority 50 --cpu "$cpu" > /dev/null || true
 rss_start=$(rss_kib)
 echo "soak: RSS at start (after $warmup triggers): $rss_start KiB"
 ( while kill -0 "$pid" 2>/dev/null; do sleep 60; echo "soak: RSS $(rss_kib) KiB at $(date -u +%T)"; done ) &
 sampler=$!
 probe_rc=0
-"$probe" probe "$addr" --rate "$rate" --count "$count" || probe_rc=$?
+"$probe" "$addr" --rate "$rate" --count "$count" --priority 50 --cpu "$cpu" || probe_rc=$?
 rss_end=$(rss_kib)
 kill "$sampler" 2>/dev/null || true
 kill -TERM "$pid"

@@ -11,3 +11,9 @@ seamtrack_add_executable(firmware_load
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_load.cpp
   DEPS seamtrack::firmware seamtrack::net CLI11::CLI11)
 target_compile_definitions(firmware_load PRIVATE SEAMTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# firmware_probe: the probe against a running seamtrackd, with percentiles:
+# bench/firmware-soak.sh runs it against the sanitized daemon.
+seamtrack_add_executable(firmware_probe
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_probe.cpp
+  DEPS seamtrack::net CLI11::CLI11)

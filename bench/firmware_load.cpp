@@ -1,20 +1,31 @@
 // firmware_load: the daemon's result path under a competing load (issue 21).
 // The real daemon in-process on loopback, configured as the example config
 // runs it (sim camera in real time, every frame rendered with the sensor
-// weaving, ROI 512 x 32, SCHED_FIFO threads, trigger and readout on CPU 1,
-// vision on CPU 0, memory locked), the robot-side probe at 250 Hz, and
-// `stress-ng --cpu N` (Debian's, normal priority) loading every CPU for the
-// whole run. Prints the acquisition start -> RESULT sent distribution
-// (p50 / p99 / p99.9 / max), receive -> start p99, BUSY, queue_overflow,
-// lost and slow_results, and the daemon's per-stage summary of the last
-// 1024 frames. Speed is measured here, never asserted.
+// moving, ROI 512 x 32, SCHED_FIFO threads, trigger and readout on CPU 1,
+// vision on CPU 1 too, memory locked), the robot-side probe at 250 Hz
+// (SCHED_FIFO 50, on CPU 1), `stress-ng --cpu N` (Debian's, normal priority) loading every
+// CPU for the whole run and, with --flood, garbage and foreign triggers
+// beside the valid ones. Prints the acquisition start -> RESULT sent
+// distribution (p50 / p99 / p99.9 / max), BUSY, queue_overflow, lost and
+// slow_results, the daemon's per-stage summary of the last 1024 frames, and
+// from a second run with the zero-readout camera (t_start is the instant the
+// trigger thread starts the camera) receive -> start. Speed is measured
+// here, never asserted.
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <array>
+#include <atomic>
 #include <cstdio>
+#include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "seamtrack/firmware/daemon.hpp"
@@ -24,7 +35,9 @@ namespace st = seamtrack;
 
 namespace {
 
-st::firmware::DaemonConfig make_config(bool fifo, bool lock, bool still) {
+int g_vision_cpu = 1;
+
+st::firmware::DaemonConfig make_config(bool fifo, bool lock, bool still, bool zero_readout) {
   const std::string scene =
       still ? std::string("static_content: true")
             : std::string("motion: {speed_mm_s: 20, weave_amplitude_mm: 0.5, weave_period_s: 1.0}");
@@ -33,11 +46,11 @@ st::firmware::DaemonConfig make_config(bool fifo, bool lock, bool still) {
       "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1], receive_buffer_bytes: "
       "4194304}\n" +
       "realtime: {policy: " + (fifo ? "fatal" : "off") +
-      ", slow_result_ms: 5, trigger_cpu: 1, readout_cpu: 1, worker_cpu: 0, lock_memory: " +
-      (lock ? "true" : "false") + "}\n" +
+      ", slow_result_ms: 5, trigger_cpu: 1, readout_cpu: 1, worker_cpu: " +
+      std::to_string(g_vision_cpu) + ", lock_memory: " + (lock ? "true" : "false") + "}\n" +
       "camera:\n  backend: sim\n  roi: {x: 0, y: 112, width: 512, height: 32}\n  exposure_us: 100\n"
-      "  sim: {pace: real, start_latency_us: 20, start_jitter_us: 5, " +
-      scene + "}\n";
+      "  sim: {pace: real, start_latency_us: 20, start_jitter_us: 5, zero_readout: " +
+      (zero_readout ? "true" : "false") + ", " + scene + "}\n";
   return st::firmware::parse_daemon_config(st::ConfigNode::parse(yaml, "bench"),
                                            SEAMTRACK_SOURCE_DIR);
 }
@@ -63,6 +76,71 @@ void stop_load(pid_t pid) {
   waitpid(pid, &status, 0);
 }
 
+// The issue's flood beside the triggers: `rate` datagrams a second, half of
+// them random bytes from the robot's own address (dropped as bad magic,
+// truncated, ...), half valid TRIGGERs from a foreign address (dropped as
+// not allowed), sent in bursts every millisecond at normal priority.
+class Flood {
+ public:
+  Flood(const st::net::SocketAddress& target, double rate) {
+    if (rate <= 0.0) return;
+    thread_ = std::thread([this, target, rate] { run(target, rate); });
+  }
+  ~Flood() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  std::uint64_t sent() const { return sent_; }
+
+ private:
+  static int socket_on(const char* ip) {
+    const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    inet_pton(AF_INET, ip, &a.sin_addr);
+    bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    return fd;
+  }
+  void run(const st::net::SocketAddress& target, double rate) {
+    const int own = socket_on("127.0.0.1");
+    const int foreign = socket_on("127.0.0.2");
+    sockaddr_in to{};
+    to.sin_family = AF_INET;
+    to.sin_port = htons(target.port);
+    to.sin_addr.s_addr = htonl(target.ip);
+    std::mt19937_64 rng(21);
+    std::array<std::uint8_t, st::net::kHeaderSize + st::net::Trigger::kWireSize> trig{};
+    st::net::encode(7u, st::net::Trigger{}, trig);
+    std::array<std::uint8_t, 200> junk{};
+    const int per_ms = std::max(1, static_cast<int>(rate / 1000.0));
+    timespec next{};
+    clock_gettime(CLOCK_MONOTONIC, &next);
+    while (!stop_) {
+      for (int i = 0; i < per_ms; ++i) {
+        if (i % 2 == 0) {
+          const std::size_t n = 1 + rng() % junk.size();
+          for (std::size_t k = 0; k < n; ++k) junk[k] = static_cast<std::uint8_t>(rng());
+          sendto(own, junk.data(), n, 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+        } else {
+          sendto(foreign, trig.data(), trig.size(), 0, reinterpret_cast<sockaddr*>(&to), sizeof to);
+        }
+        ++sent_;
+      }
+      next.tv_nsec += 1'000'000;
+      if (next.tv_nsec >= 1'000'000'000) {
+        next.tv_nsec -= 1'000'000'000;
+        ++next.tv_sec;
+      }
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+    }
+    close(own);
+    close(foreign);
+  }
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> sent_{0};
+};
+
 std::uint64_t counter(const st::firmware::CounterArray& c, st::net::Counter which) {
   return c[static_cast<std::size_t>(which)];
 }
@@ -76,7 +154,12 @@ int main(int argc, char** argv) {
   int load_cpus = 2;
   std::string stress_extra;
   bool no_fifo = false, no_lock = false, still = false;
-  int robot_priority = 60;
+  // Below the vision thread's 60: the probe's sender shares CPU 1 with the
+  // daemon (it stands in for the NIC interrupt there) and must not hold the
+  // vision thread off at an equal SCHED_FIFO priority.
+  int robot_priority = 50;
+  double flood_rate = 0.0;
+  std::uint64_t rx_count = 10000;
   app.add_option("--count", count, "triggers (100000 at 250 Hz: 400 s)");
   app.add_option("--rate", rate, "trigger rate, Hz");
   app.add_option("--load-cpus", load_cpus, "stress-ng --cpu workers (0: no load)");
@@ -85,65 +168,100 @@ int main(int argc, char** argv) {
   app.add_flag("--no-lock", no_lock, "realtime.lock_memory false");
   app.add_flag("--still", still, "sim camera renders once (static_content) instead of every frame");
   app.add_option("--robot-priority", robot_priority, "SCHED_FIFO priority of the probe (0: none)");
+  app.add_option("--vision-cpu", g_vision_cpu,
+                 "CPU of the vision thread (realtime.worker_cpu; the trigger and readout threads "
+                 "run on CPU 1)");
+  app.add_option("--flood", flood_rate,
+                 "datagrams/s of garbage and foreign triggers beside the triggers (0: none)");
+  app.add_option("--rx-count", rx_count,
+                 "triggers of the second run (zero-readout camera: receive -> start alone; 0: "
+                 "skip)");
   CLI11_PARSE(app, argc, argv);
 
-  st::firmware::Daemon d(make_config(!no_fifo, !no_lock, still));
-  d.start();
-  for (const std::string& w : d.warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
-  std::printf("%s\n", d.memory_report().c_str());
   const pid_t load = load_cpus > 0 ? start_load(load_cpus, stress_extra) : 0;
-  std::printf("load: %s\n",
-              load_cpus > 0
-                  ? ("stress-ng --cpu " + std::to_string(load_cpus) + " " + stress_extra).c_str()
-                  : "none");
+  std::printf(
+      "load: %s%s\n",
+      load_cpus > 0 ? ("stress-ng --cpu " + std::to_string(load_cpus) + " " + stress_extra).c_str()
+                    : "none",
+      flood_rate > 0.0
+          ? (", flood " + std::to_string(static_cast<int>(flood_rate)) + " datagrams/s").c_str()
+          : "");
   std::fflush(stdout);
   sleep(1);  // the load is running before the first trigger
 
-  st::net::ProbeOptions o;
-  o.target = d.local_address();
-  o.bind_address = "127.0.0.1";
-  o.rate_hz = rate;
-  o.count = count;
-  o.realtime_priority = robot_priority;
-  o.sender_cpu = 1;  // the trigger CPU (the NIC interrupt's, firmware/README.md)
-  st::net::ProbeReport r;
-  std::string err;
-  const bool ok = st::net::run_probe(o, &r, &err);
+  // One daemon, `n` triggers; the report, its counters and its stage summary.
+  struct Run {
+    st::net::ProbeReport r;
+    st::firmware::CounterArray c{};
+    std::string stages, memory;
+    std::uint64_t flooded = 0;
+  };
+  const auto run = [&](bool zero, std::uint64_t n, Run* out) {
+    st::firmware::Daemon d(make_config(!no_fifo, !no_lock, still, zero));
+    d.start();
+    for (const std::string& w : d.warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    out->memory = d.memory_report();
+    st::net::ProbeOptions o;
+    o.target = d.local_address();
+    o.bind_address = "127.0.0.1";
+    o.rate_hz = rate;
+    o.count = n;
+    o.realtime_priority = robot_priority;
+    o.sender_cpu = 1;  // the trigger CPU (the NIC interrupt's, firmware/README.md)
+    std::string err;
+    bool ok = false;
+    {
+      Flood flood(d.local_address(), flood_rate);
+      ok = st::net::run_probe(o, &out->r, &err);
+      out->flooded = flood.sent();
+    }
+    out->stages = d.stage_report();
+    d.stop();
+    out->c = d.counters();
+    if (!ok) std::fprintf(stderr, "probe: %s\n", err.c_str());
+    return ok;
+  };
+  Run main_run, rx_run;
+  const bool ok = run(false, count, &main_run) && (rx_count == 0 || run(true, rx_count, &rx_run));
   stop_load(load);
-  const std::string stages = d.stage_report();
-  d.stop();
-  if (!ok) {
-    std::fprintf(stderr, "probe: %s\n", err.c_str());
-    return 2;
-  }
-  const st::firmware::CounterArray c = d.counters();
+  if (!ok) return 2;
+  const st::net::ProbeReport& r = main_run.r;
+  const st::firmware::CounterArray& c = main_run.c;
+  std::printf("%s\n", main_run.memory.c_str());
 
   // acquisition start -> RESULT sent: t_tx - t_start of every frame-bearing
   // RESULT (statuses below busy: the camera delivered a frame).
   std::vector<std::int64_t> acq;
-  std::vector<std::int64_t> rx_start;
   for (const auto& s : r.samples) {
     if (!s.answered || s.status >= static_cast<std::uint8_t>(st::net::ResultStatus::kBusy))
       continue;
     acq.push_back(s.rx_to_tx_ns - s.start_offset_ns);
-    rx_start.push_back(s.start_offset_ns);
   }
   const st::net::Percentiles a = st::net::percentiles(acq);
-  const st::net::Percentiles b = st::net::percentiles(rx_start);
   const auto busy = r.by_status[static_cast<int>(st::net::ResultStatus::kBusy)];
-  std::printf("\n%llu triggers at %.0f Hz, threads %s, memory %s, scene %s\n",
+  std::printf("\n%llu triggers at %.0f Hz, threads %s, memory %s, scene %s, %llu flood datagrams\n",
               static_cast<unsigned long long>(r.sent), rate, no_fifo ? "SCHED_OTHER" : "SCHED_FIFO",
-              no_lock ? "unlocked" : "locked", still ? "still" : "rendered per frame");
+              no_lock ? "unlocked" : "locked", still ? "still" : "rendered per frame",
+              static_cast<unsigned long long>(main_run.flooded));
   std::printf("acquisition -> RESULT: p50 %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us (%zu)\n",
               st::ns_to_us(a.p50), st::ns_to_us(a.p99), st::ns_to_us(a.p999), st::ns_to_us(a.max),
               a.n);
-  std::printf("rx -> start: p50 %.1f us, p99 %.1f us, max %.1f us\n", st::ns_to_us(b.p50),
-              st::ns_to_us(b.p99), st::ns_to_us(b.max));
   std::printf("lost %llu, busy %llu, queue_overflow %llu, slow_results %llu, duplicates %llu\n",
               static_cast<unsigned long long>(r.lost), static_cast<unsigned long long>(busy),
               static_cast<unsigned long long>(counter(c, st::net::Counter::kQueueOverflow)),
               static_cast<unsigned long long>(counter(c, st::net::Counter::kSlowResults)),
               static_cast<unsigned long long>(r.duplicates));
-  std::printf("\nper stage, last 1024 frames:\n%s", stages.c_str());
-  return r.lost > 0 ? 1 : 0;
+  std::printf("\nper stage, last 1024 frames:\n%s", main_run.stages.c_str());
+  if (rx_count > 0) {
+    const st::net::Percentiles b = rx_run.r.start_offset();
+    std::printf(
+        "\nreceive -> start, zero-readout camera (t_start = the instant the trigger thread starts "
+        "it), %llu triggers, same load: p50 %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us; lost "
+        "%llu, busy %llu\n",
+        static_cast<unsigned long long>(rx_run.r.sent), st::ns_to_us(b.p50), st::ns_to_us(b.p99),
+        st::ns_to_us(b.p999), st::ns_to_us(b.max), static_cast<unsigned long long>(rx_run.r.lost),
+        static_cast<unsigned long long>(
+            rx_run.r.by_status[static_cast<int>(st::net::ResultStatus::kBusy)]));
+  }
+  return r.lost > 0 || (rx_count > 0 && rx_run.r.lost > 0) ? 1 : 0;
 }

@@ -20,7 +20,8 @@ realtime:
   trigger_cpu: 1             # isolate this CPU for the trigger thread (isolcpus / systemd),
                              # and steer the robot NIC's interrupt to it (firmware/README.md)
   readout_cpu: 1             # the readout thread; absent: worker_cpu
-  worker_cpu: 0              # the vision thread
+  worker_cpu: 1              # the vision thread: with the readout thread (firmware/README.md)
+  slow_result_ms: 10         # acquisition -> RESULT above this: counted (slow_results) and logged
   lock_memory: true
 
 camera:

@@ -891,9 +891,10 @@ struct Daemon::Impl {
     r.roi_height = static_cast<std::uint16_t>(s.roi.height);
     r.preset_id = s.preset_id;
     if (s.status != CameraStatus::kOk) {
-      r.status = static_cast<std::uint8_t>(s.status == CameraStatus::kTimeout
-                                               ? ResultStatus::kCameraTimeout
-                                               : ResultStatus::kCameraError);
+      const bool timeout = s.status == CameraStatus::kTimeout;
+      count(timeout ? Counter::kCameraTimeouts : Counter::kCameraErrors);
+      r.status = static_cast<std::uint8_t>(timeout ? ResultStatus::kCameraTimeout
+                                                   : ResultStatus::kCameraError);
       send_result(j.seq, r, j.reply_to);
       return;
     }

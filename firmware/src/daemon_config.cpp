@@ -38,8 +38,12 @@ const std::initializer_list<std::string_view> kCameraKeys = {"backend", "roi",  
                                                              "sim",     "replay", "aravis"};
 const std::initializer_list<std::string_view> kRoiKeys = {"x", "y", "width", "height"};
 const std::initializer_list<std::string_view> kSimKeys = {
-    "scenario",       "pace",   "start_latency_us", "start_jitter_us", "zero_readout",    "seed",
-    "static_content", "motion", "pose_channel",     "pose_wait_ms",    "spatter_fraction"};
+    "scenario",     "pace",         "start_latency_us", "start_jitter_us",
+    "zero_readout", "seed",         "static_content",   "motion",
+    "pose_channel", "pose_wait_ms", "spatter_fraction", "faults"};
+const std::initializer_list<std::string_view> kFaultKeys = {
+    "missing_every",    "late_every",    "late_ms",     "corrupt_every",
+    "wrong_size_every", "gone_at_frame", "gone_for_ms", "frame_timeout_ms"};
 const std::initializer_list<std::string_view> kMotionKeys = {"speed_mm_s", "weave_amplitude_mm",
                                                              "weave_period_s"};
 const std::initializer_list<std::string_view> kReplayKeys = {
@@ -60,7 +64,7 @@ struct KeySection {
   std::string_view path;  // "" for the file's top level; "[]" marks a list's element
   std::initializer_list<std::string_view> keys;
 };
-const std::array<KeySection, 13> kKeySections = {{
+const std::array<KeySection, 14> kKeySections = {{
     {"", kRootKeys},
     {"network", kNetworkKeys},
     {"realtime", kRealtimeKeys},
@@ -70,6 +74,7 @@ const std::array<KeySection, 13> kKeySections = {{
     {"camera.roi", kRoiKeys},
     {"camera.sim", kSimKeys},
     {"camera.sim.motion", kMotionKeys},
+    {"camera.sim.faults", kFaultKeys},
     {"camera.replay", kReplayKeys},
     {"camera.aravis", kAravisKeys},
     {"presets[]", kPresetKeys},
@@ -389,6 +394,30 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       const double ms = pw->as_double();
       if (!(ms > 0.0) || ms > 1000.0) pw->fail("must be in (0, 1000] ms");
       c.sim.pose_wait_ns = static_cast<Nanos>(ms * 1e6);
+    }
+    if (const auto f = s->find("faults")) {
+      f->reject_unknown_keys(kFaultKeys);
+      SimFaults& sf = c.sim.faults;
+      auto every = [&](const char* key) {
+        const std::int64_t v = f->get_int(key, 0);
+        if (v < 0) f->at(key).fail("must be >= 0 (0: never)");
+        return static_cast<std::uint64_t>(v);
+      };
+      auto ms = [&](const char* key, Nanos fallback) {
+        const auto n = f->find(key);
+        if (!n) return fallback;
+        const double v = n->as_double();
+        if (!(v >= 0.0) || v > 60000.0) n->fail("must be in [0, 60000] ms");
+        return static_cast<Nanos>(std::llround(v * 1e6));
+      };
+      sf.missing_every = every("missing_every");
+      sf.late_every = every("late_every");
+      sf.late_ns = ms("late_ms", 0);
+      sf.corrupt_every = every("corrupt_every");
+      sf.wrong_size_every = every("wrong_size_every");
+      sf.gone_at_frame = every("gone_at_frame");
+      sf.gone_for_ns = ms("gone_for_ms", 0);
+      sf.frame_timeout_ns = ms("frame_timeout_ms", sf.frame_timeout_ns);
     }
     c.sim.spatter_fraction = s->get_double("spatter_fraction", 0.0);
     if (c.sim.spatter_fraction < 0.0 || c.sim.spatter_fraction > 1.0)

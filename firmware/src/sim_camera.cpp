@@ -68,6 +68,16 @@ class SimCamera final : public Camera {
     refresh_static();
   }
   ~SimCamera() override {
+    if (options_.faults.any()) {
+      static constexpr std::array<const char*, kFaultKinds> kNames = {"missing", "late", "corrupt",
+                                                                      "wrong_size", "camera_gone"};
+      std::fprintf(stderr, "sim camera: injected faults:");
+      for (std::size_t i = 0; i < kFaultKinds; ++i) {
+        std::fprintf(stderr, " %s %llu", kNames[i],
+                     static_cast<unsigned long long>(faults_[i].load(std::memory_order_relaxed)));
+      }
+      std::fprintf(stderr, "\n");
+    }
     std::uint64_t total = 0;
     for (const auto& c : pose_failures_) total += c.load(std::memory_order_relaxed);
     if (total == 0) return;
@@ -106,12 +116,61 @@ class SimCamera final : public Camera {
 
   CameraStatus start(std::uint64_t frame, Nanos t_rx_ns, Nanos* t_start_ns) override {
     frame_ = frame;
+    const SimFaults& f = options_.faults;
+    if (f.gone_at_frame > 0) {
+      const Nanos t =
+          options_.timing.pace == Pace::kVirtual ? t_rx_ns : net::clock_now_ns(CLOCK_MONOTONIC);
+      if (frame >= f.gone_at_frame && gone_since_ < 0) gone_since_ = t;
+      if (gone_since_ >= 0 && t < gone_since_ + f.gone_for_ns) {
+        count_fault(kFaultGone);
+        *t_start_ns = 0;
+        return CameraStatus::kError;
+      }
+    }
     t_start_ = timing_.start(t_rx_ns, settings_.exposure_ns);
     *t_start_ns = t_start_;
     return CameraStatus::kOk;
   }
 
   CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
+    const SimFaults& f = options_.faults;
+    const auto hit = [this](std::uint64_t every) { return every > 0 && frame_ % every == 0; };
+    if (hit(f.missing_every) || (hit(f.late_every) && f.late_ns > f.frame_timeout_ns)) {
+      count_fault(hit(f.missing_every) ? kFaultMissing : kFaultLate);
+      const Nanos given_up = timing_.readout_end(t_start_, settings_.roi) + f.frame_timeout_ns;
+      timing_.sleep_until(given_up);
+      *t_ready_ns = given_up;
+      return CameraStatus::kTimeout;
+    }
+    if (hit(f.wrong_size_every)) {
+      count_fault(kFaultWrongSize);
+      const Nanos t_ready = timing_.readout_end(t_start_, settings_.roi);
+      timing_.sleep_until(t_ready);
+      *t_ready_ns = t_ready;
+      return CameraStatus::kError;
+    }
+    const CameraStatus st = deliver(image, t_ready_ns, hit(f.late_every) ? f.late_ns : 0);
+    if (st == CameraStatus::kOk && hit(f.corrupt_every)) {
+      count_fault(kFaultCorrupt);
+      image.setTo(cv::Scalar(255));
+      return CameraStatus::kError;
+    }
+    if (st == CameraStatus::kOk && hit(f.late_every)) count_fault(kFaultLate);
+    return st;
+  }
+
+ private:
+  enum Fault : std::size_t {
+    kFaultMissing,
+    kFaultLate,
+    kFaultCorrupt,
+    kFaultWrongSize,
+    kFaultGone,
+    kFaultKinds
+  };
+  void count_fault(Fault f) { faults_[f].fetch_add(1, std::memory_order_relaxed); }
+
+  CameraStatus deliver(cv::Mat& image, Nanos* t_ready_ns, Nanos late_ns) {
     if (options_.static_content) {
       static_image_.copyTo(image);
     } else if (poses_) {
@@ -133,13 +192,12 @@ class SimCamera final : public Camera {
           },
           image);
     }
-    const Nanos t_ready = timing_.readout_end(t_start_, settings_.roi);
+    const Nanos t_ready = timing_.readout_end(t_start_, settings_.roi) + late_ns;
     timing_.sleep_until(t_ready);
     *t_ready_ns = t_ready;
     return CameraStatus::kOk;
   }
 
- private:
   // The frame's poses from the simulator's channel: wait (bounded) until it
   // covers the last column, then every column's pose by interpolation.
   CameraStatus render_from_channel(cv::Mat& image) {
@@ -220,6 +278,8 @@ class SimCamera final : public Camera {
   Transform last_pose_ = Transform::Identity();
   PoseLookup frame_lookup_ = PoseLookup::kOk;
   std::array<std::atomic<std::uint64_t>, 5> pose_failures_{};  // per PoseLookup
+  std::array<std::atomic<std::uint64_t>, kFaultKinds> faults_{};
+  Nanos gone_since_ = -1;  // start of the camera's absence (faults.gone_at_frame)
 };
 
 // File names in natural order: runs of digits compare as numbers, so

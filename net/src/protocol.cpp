@@ -406,6 +406,10 @@ std::string_view to_string(Counter counter) {
       return "memory_locked_kib";
     case Counter::kMemoryResidentKib:
       return "memory_resident_kib";
+    case Counter::kCameraTimeouts:
+      return "camera_timeouts";
+    case Counter::kCameraErrors:
+      return "camera_errors";
     case Counter::kCount:
       break;
   }

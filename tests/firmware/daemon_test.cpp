@@ -9,8 +9,10 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <numbers>
+#include <thread>
 
 #include "seamtrack/firmware/sim_camera.hpp"
 #include "test_support.hpp"
@@ -495,6 +497,76 @@ TEST(Daemon, CapabilitiesRateFollowsTheMeasuredTimeTheCameraIsHeld) {
             static_cast<std::uint32_t>(kNanosPerSecond / SlowCamera::kHoldNs));
   EXPECT_GT(caps->max_trigger_rate_hz, 0u);
   d.stop();
+}
+
+// Injected camera faults (camera.sim.faults): every affected trigger gets
+// exactly one RESULT with the fault's status, the others are measured, the
+// counters say which fault was seen how often, and a camera that was gone
+// is used again at the first trigger after its return.
+TEST(Daemon, CameraFaultsGiveOneResultEachAndTheCameraIsUsedAgainWhenBack) {
+  // Frame k: missing if k % 7 == 0, 30 ms late (beyond the 20 ms timeout) if
+  // k % 11 == 0, corrupt if k % 5 == 0, wrong size if k % 9 == 0 (the first
+  // that applies); the camera gone from frame 60 on for 300 ms.
+  constexpr Nanos kGoneForNs = 300 * kNanosPerMilli;
+  // A robot answering within a cycle triggers again after 4 ms (real time:
+  // the virtual camera's clock is the receive stamps).
+  constexpr auto kCycle = std::chrono::milliseconds(4);
+  // Recovery bound of the issue: the camera is used within 1 s of its return.
+  constexpr Nanos kRecoveryNs = kNanosPerSecond;
+  const DaemonConfig cfg = config_from_yaml(
+      virtual_sim_yaml(112, 32, Scene::kStill) +
+      "    faults: {missing_every: 7, late_every: 11, late_ms: 30, corrupt_every: 5, "
+      "wrong_size_every: 9, gone_at_frame: 60, gone_for_ms: 300}\n");
+  Daemon d(cfg);
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  std::uint64_t timeouts = 0, errors = 0, ok = 0, gone = 0;
+  Nanos gone_since = -1, back_at = -1;
+  constexpr std::uint32_t kTriggers = 200;
+  for (std::uint32_t k = 0; k < kTriggers; ++k) {
+    ASSERT_TRUE(robot.trigger(k, 1));
+    net::Header h;
+    const auto r = robot.receive<net::Result>(&h);
+    ASSERT_TRUE(r) << "no result for trigger " << k;
+    ASSERT_EQ(h.seq, k);
+    const std::uint64_t f = r->frame;
+    ASSERT_EQ(f, k + 1u);
+    const auto status = static_cast<ResultStatus>(r->status);
+    const bool in_gone = gone_since >= 0 && r->t_rx_ns < gone_since + kGoneForNs;
+    if (f >= 60 && gone_since < 0) gone_since = r->t_rx_ns;
+    const bool absent = f >= 60 && (gone_since == r->t_rx_ns || in_gone);
+    if (absent) {
+      EXPECT_EQ(status, ResultStatus::kCameraError) << "frame " << f;
+      ++errors;
+      ++gone;
+    } else if (f % 7 == 0 || f % 11 == 0) {
+      EXPECT_EQ(status, ResultStatus::kCameraTimeout) << "frame " << f;
+      ++timeouts;
+    } else if (f % 5 == 0 || f % 9 == 0) {
+      EXPECT_EQ(status, ResultStatus::kCameraError) << "frame " << f;
+      ++errors;
+    } else {
+      EXPECT_EQ(status, ResultStatus::kOk) << "frame " << f;
+      ++ok;
+      if (f > 60 && back_at < 0) back_at = r->t_rx_ns;
+    }
+    if (status != ResultStatus::kOk) {  // frame-less: no measurement, ROI of the frame
+      EXPECT_TRUE(std::isnan(r->p_S_mm[1]));
+    }
+    std::this_thread::sleep_for(kCycle);
+  }
+  d.stop();
+  const CounterArray c = d.counters();
+  EXPECT_GT(gone, 0u);
+  EXPECT_GT(ok, 0u);
+  EXPECT_EQ(counter(c, Counter::kTriggersRx), kTriggers);
+  EXPECT_EQ(counter(c, Counter::kResultsTx), kTriggers);
+  EXPECT_EQ(counter(c, Counter::kCameraTimeouts), timeouts);
+  EXPECT_EQ(counter(c, Counter::kCameraErrors), errors);
+  EXPECT_EQ(counter(c, Counter::kResultsOk), ok);
+  // Back: the first trigger after the camera's return was measured.
+  ASSERT_GE(back_at, 0);
+  EXPECT_LE(back_at - (gone_since + kGoneForNs), kRecoveryNs);
 }
 
 // The real executable: config validated at start, SIGTERM stops it cleanly

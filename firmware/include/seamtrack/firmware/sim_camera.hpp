@@ -24,6 +24,7 @@
 // Camera contract.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -37,6 +38,33 @@ struct SimMotion {
   double speed_mm_s = 0.0;
   double weave_amplitude_mm = 0.0;
   double weave_period_s = 1.0;
+};
+
+// Camera faults the sim camera injects (camera.sim.faults), by the daemon's
+// frame number (1, 2, ...; 0 in a field: never) or, for an absent camera,
+// from the start of a given frame on for a time:
+//  - missing: the frame never arrives; wait_frame gives up after
+//    frame_timeout_ns (camera_timeout);
+//  - late: the frame arrives late_ns after its readout ends; later than
+//    frame_timeout_ns it is given up as missing (camera_timeout), else used;
+//  - corrupt: the frame arrives with a damaged payload, which the camera
+//    reports (as an incomplete GigE Vision buffer would be): camera_error;
+//  - wrong_size: the frame arrives with a payload of another size than the
+//    ROI's: camera_error;
+//  - gone: from frame gone_at_frame on, for gone_for_ns, the camera answers
+//    no trigger (start() fails: camera_error); then it is back.
+struct SimFaults {
+  std::uint64_t missing_every = 0;
+  std::uint64_t late_every = 0;
+  Nanos late_ns = 0;
+  std::uint64_t corrupt_every = 0;
+  std::uint64_t wrong_size_every = 0;
+  std::uint64_t gone_at_frame = 0;
+  Nanos gone_for_ns = 0;
+  Nanos frame_timeout_ns = 20 * kNanosPerMilli;
+  bool any() const {
+    return missing_every + late_every + corrupt_every + wrong_size_every + gone_at_frame > 0;
+  }
 };
 
 struct SimCameraOptions {
@@ -53,6 +81,7 @@ struct SimCameraOptions {
   // (benchmarks at kHz rates); otherwise every frame is rendered with the
   // pose at each column's sample time.
   bool static_content = false;
+  SimFaults faults;
   CameraSettings initial;
 };
 

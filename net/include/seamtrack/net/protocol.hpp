@@ -139,7 +139,9 @@ enum class Counter : std::uint8_t {
   kSlowResults = 26,        // RESULTs sent later after acquisition start than the daemon's bound
   kMemoryLockedKib = 27,    // not a count: memory locked at start, KiB (VmLck)
   kMemoryResidentKib = 28,  // not a count: resident memory at start, KiB (VmRSS)
-  kCount = 29,
+  kCameraTimeouts = 29,     // RESULTs camera_timeout (a frame that never came, or came too late)
+  kCameraErrors = 30,       // RESULTs camera_error (a failed start, a corrupt or wrong-size frame)
+  kCount = 31,
 };
 inline constexpr std::size_t kCounterSlots = 32;  // wire array size; unused slots are 0
 static_assert(static_cast<std::size_t>(Counter::kCount) <= kCounterSlots);
