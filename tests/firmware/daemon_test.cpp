@@ -450,6 +450,33 @@ TEST(Daemon, CapabilitiesReportTheCurrentRoiExposureAndHighestRate) {
   d.stop();
 }
 
+// The locked and resident sizes at start travel in STATUS (counter slots 27,
+// 28) and in the log line; locked memory is resident, so it is at most the
+// resident size.
+TEST(Daemon, StatusCarriesTheLockedAndResidentSizeAtStart) {
+  std::string yaml = virtual_sim_yaml(112, 32, Scene::kStill);
+  const std::string off = "realtime: {policy: off}";
+  yaml.replace(yaml.find(off), off.size(), "realtime: {policy: warn, lock_memory: true}");
+  Daemon d(config_from_yaml(yaml));
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  ASSERT_TRUE(robot.send(1u, net::StatusRequest{}));
+  const auto st = robot.receive<net::StatusReply>();
+  ASSERT_TRUE(st);
+  const std::uint64_t locked = st->counters[static_cast<std::size_t>(Counter::kMemoryLockedKib)];
+  const std::uint64_t resident =
+      st->counters[static_cast<std::size_t>(Counter::kMemoryResidentKib)];
+  EXPECT_GT(resident, 0u);
+  EXPECT_LE(locked, resident);
+  bool lock_refused = false;
+  for (const std::string& w : d.warnings()) lock_refused |= w.find("mlock") != std::string::npos;
+  if (!lock_refused) {  // without CAP_IPC_LOCK the daemon warns instead
+    EXPECT_GT(locked, 0u);
+  }
+  EXPECT_NE(d.memory_report().find("locked"), std::string::npos);
+  d.stop();
+}
+
 // A camera that holds every frame kHoldNs longer than the sim camera's model.
 class SlowCamera final : public Camera {
  public:
