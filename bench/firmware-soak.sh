@@ -78,11 +78,12 @@ probe_rc=0
 rss_end=$(rss_kib)
 kill "$sampler" 2>/dev/null || true
 kill -TERM "$pid"
-wait "$pid" || true
+daemon_rc=0
+wait "$pid" || daemon_rc=$?
 echo "soak: RSS at end: $rss_end KiB (growth $((rss_end - rss_start)) KiB)"
-echo "soak: the daemon's counters:"
+echo "soak: the daemon's counters (exit $daemon_rc):"
 cat "$work/daemon.out"
-reports=$(cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null | wc -l)
+reports=$( (cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null || true) | wc -l)
 if [ "$reports" -gt 0 ]; then
   echo "soak: sanitizer reports:"
   cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null
@@ -92,5 +93,6 @@ echo "soak: slow-result log lines: $(grep -c "slow result" "$work/daemon.err" ||
 rc=0
 [ "$probe_rc" -eq 0 ] || { echo "soak: FAIL: the probe reported loss (exit $probe_rc)"; rc=1; }
 [ "$reports" -eq 0 ] || { echo "soak: FAIL: sanitizer reports"; rc=1; }
+[ "$daemon_rc" -eq 0 ] || { echo "soak: FAIL: the daemon exited with $daemon_rc"; rc=1; }
 [ $((rss_end - rss_start)) -le "$max_growth_kib" ] || { echo "soak: FAIL: RSS grew by more than $max_growth_kib KiB"; rc=1; }
 exit $rc
