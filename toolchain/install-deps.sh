@@ -39,7 +39,7 @@ native=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libaravis-dev libusb-1.0-0-dev
-  iproute2 procps
+  iproute2 procps stress-ng
   tshark
   clang-14 libclang-rt-14-dev
 )

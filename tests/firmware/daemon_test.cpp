@@ -6,10 +6,13 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <numbers>
+#include <thread>
 
 #include "seamtrack/firmware/sim_camera.hpp"
 #include "test_support.hpp"
@@ -390,6 +393,207 @@ TEST(Daemon, PresetAppliesToItsFrameAndUnknownPresetIsAnswered) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, static_cast<std::uint8_t>(ResultStatus::kBadPreset));
   d.stop();
+}
+
+// CAPABILITIES tells the settings in force and the highest trigger rate they
+// allow: the camera's modelled frame time (trigger latency + jitter +
+// exposure + readout of the current ROI) until frames have been measured,
+// then also the measured time the camera was held and the pipeline's time.
+TEST(Daemon, CapabilitiesReportTheCurrentRoiExposureAndHighestRate) {
+  DaemonConfig cfg = config_from_yaml(
+      "network: {bind_address: 127.0.0.1, port: 0}\n"
+      "realtime: {policy: off}\n"
+      "camera:\n  backend: sim\n  roi: {x: 0, y: 96, width: 512, height: 64}\n"
+      "  exposure_us: 100\n"
+      "  sim: {pace: real, start_latency_us: 20, start_jitter_us: 5, static_content: true}\n");
+  Daemon d(cfg);
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  const auto rate_of = [&](const Roi& roi, Nanos exposure_ns) {
+    const Nanos frame = 25 * kNanosPerMicro + exposure_ns + cfg.sensor.readout.readout_ns(roi);
+    return static_cast<std::uint32_t>(kNanosPerSecond / frame);
+  };
+  const auto hello = [&]() {
+    EXPECT_TRUE(robot.send(1u, net::Hello{}));
+    return robot.receive<net::Capabilities>();
+  };
+  // At start: the start ROI and exposure, the rate from the model alone.
+  const Roi start_roi{0, 96, 512, 64};
+  auto caps = hello();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->roi_y, 96);
+  EXPECT_EQ(caps->roi_height, 64);
+  EXPECT_EQ(caps->exposure_ns, 100 * kNanosPerMicro);
+  EXPECT_EQ(caps->max_trigger_rate_hz, rate_of(start_roi, 100 * kNanosPerMicro));
+  // After a CONFIG: its ROI and exposure, and the rate they allow (the old
+  // ROI's measured frames no longer count).
+  ASSERT_TRUE(robot.trigger(1, 1));
+  ASSERT_TRUE(robot.receive<net::Result>());
+  net::Config c;
+  c.mask = net::kConfigRoi | net::kConfigExposure;
+  c.roi_y = 112;
+  c.roi_width = 512;
+  c.roi_height = 32;
+  c.exposure_ns = 300 * kNanosPerMicro;
+  ASSERT_TRUE(robot.send(2u, c));
+  const auto ack = robot.receive<net::ConfigAck>();
+  ASSERT_TRUE(ack);
+  ASSERT_EQ(ack->status, static_cast<std::uint8_t>(net::ConfigStatus::kApplied));
+  const Roi new_roi{0, 112, 512, 32};
+  caps = hello();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->roi_y, 112);
+  EXPECT_EQ(caps->roi_height, 32);
+  EXPECT_EQ(caps->exposure_ns, 300 * kNanosPerMicro);
+  EXPECT_EQ(caps->max_trigger_rate_hz, rate_of(new_roi, 300 * kNanosPerMicro));
+  EXPECT_GT(caps->max_trigger_rate_hz, rate_of(start_roi, 100 * kNanosPerMicro));
+  d.stop();
+}
+
+// The locked and resident sizes at start travel in STATUS (counter slots 27,
+// 28) and in the log line; locked memory is resident, so it is at most the
+// resident size.
+TEST(Daemon, StatusCarriesTheLockedAndResidentSizeAtStart) {
+  std::string yaml = virtual_sim_yaml(112, 32, Scene::kStill);
+  const std::string off = "realtime: {policy: off}";
+  yaml.replace(yaml.find(off), off.size(), "realtime: {policy: warn, lock_memory: true}");
+  Daemon d(config_from_yaml(yaml));
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  ASSERT_TRUE(robot.send(1u, net::StatusRequest{}));
+  const auto st = robot.receive<net::StatusReply>();
+  ASSERT_TRUE(st);
+  const std::uint64_t locked = st->counters[static_cast<std::size_t>(Counter::kMemoryLockedKib)];
+  const std::uint64_t resident =
+      st->counters[static_cast<std::size_t>(Counter::kMemoryResidentKib)];
+  EXPECT_GT(resident, 0u);
+  EXPECT_LE(locked, resident);
+  bool lock_refused = false;
+  for (const std::string& w : d.warnings()) lock_refused |= w.find("mlock") != std::string::npos;
+  if (!lock_refused) {  // without CAP_IPC_LOCK the daemon warns instead
+    EXPECT_GT(locked, 0u);
+  }
+  EXPECT_NE(d.memory_report().find("locked"), std::string::npos);
+  d.stop();
+}
+
+// A camera that holds every frame kHoldNs longer than the sim camera's model.
+class SlowCamera final : public Camera {
+ public:
+  static constexpr Nanos kHoldNs = 5 * kNanosPerMilli;
+  explicit SlowCamera(std::unique_ptr<Camera> inner) : inner_(std::move(inner)) {}
+  const CameraInfo& info() const override { return inner_->info(); }
+  const CameraSettings& settings() const override { return inner_->settings(); }
+  std::string configure(const CameraSettings& s) override { return inner_->configure(s); }
+  CameraStatus start(std::uint64_t frame, Nanos t_rx_ns, Nanos* t_start_ns) override {
+    return inner_->start(frame, t_rx_ns, t_start_ns);
+  }
+  CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) override {
+    const timespec ts{0, static_cast<long>(kHoldNs)};
+    nanosleep(&ts, nullptr);
+    return inner_->wait_frame(image, t_ready_ns);
+  }
+
+ private:
+  std::unique_ptr<Camera> inner_;
+};
+
+TEST(Daemon, CapabilitiesRateFollowsTheMeasuredTimeTheCameraIsHeld) {
+  // The model alone allows 1,000 Hz at 512 x 64; a camera held 5 ms more per
+  // frame allows at most 200 Hz once frames were measured.
+  const DaemonConfig cfg = config_from_yaml(
+      "network: {bind_address: 127.0.0.1, port: 0}\n"
+      "realtime: {policy: off}\n"
+      "camera:\n  backend: sim\n  roi: {x: 0, y: 96, width: 512, height: 64}\n"
+      "  sim: {pace: real, static_content: true}\n");
+  Daemon d(cfg, std::make_unique<SlowCamera>(make_camera(cfg)));
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  ASSERT_TRUE(robot.send(1u, net::Hello{}));
+  auto caps = robot.receive<net::Capabilities>();
+  ASSERT_TRUE(caps);
+  EXPECT_EQ(caps->max_trigger_rate_hz, 1000u);
+  for (std::uint32_t k = 0; k < 10; ++k) {
+    ASSERT_TRUE(robot.trigger(10 + k, 1));
+    ASSERT_TRUE(robot.receive<net::Result>());
+  }
+  ASSERT_TRUE(robot.send(2u, net::Hello{}));
+  caps = robot.receive<net::Capabilities>();
+  ASSERT_TRUE(caps);
+  EXPECT_LE(caps->max_trigger_rate_hz,
+            static_cast<std::uint32_t>(kNanosPerSecond / SlowCamera::kHoldNs));
+  EXPECT_GT(caps->max_trigger_rate_hz, 0u);
+  d.stop();
+}
+
+// Injected camera faults (camera.sim.faults): every affected trigger gets
+// exactly one RESULT with the fault's status, the others are measured, the
+// counters say which fault was seen how often, and a camera that was gone
+// is used again at the first trigger after its return.
+TEST(Daemon, CameraFaultsGiveOneResultEachAndTheCameraIsUsedAgainWhenBack) {
+  // Frame k: missing if k % 7 == 0, 30 ms late (beyond the 20 ms timeout) if
+  // k % 11 == 0, corrupt if k % 5 == 0, wrong size if k % 9 == 0 (the first
+  // that applies); the camera gone from frame 60 on for 300 ms.
+  constexpr Nanos kGoneForNs = 300 * kNanosPerMilli;
+  // A robot answering within a cycle triggers again after 4 ms (real time:
+  // the virtual camera's clock is the receive stamps).
+  constexpr auto kCycle = std::chrono::milliseconds(4);
+  // Recovery bound of the issue: the camera is used within 1 s of its return.
+  constexpr Nanos kRecoveryNs = kNanosPerSecond;
+  const DaemonConfig cfg = config_from_yaml(
+      virtual_sim_yaml(112, 32, Scene::kStill) +
+      "    faults: {missing_every: 7, late_every: 11, late_ms: 30, corrupt_every: 5, "
+      "wrong_size_every: 9, gone_at_frame: 60, gone_for_ms: 300}\n");
+  Daemon d(cfg);
+  d.start();
+  Client robot(kLoopback, kLoopback, d.local_address().port);
+  std::uint64_t timeouts = 0, errors = 0, ok = 0, gone = 0;
+  Nanos gone_since = -1, back_at = -1;
+  constexpr std::uint32_t kTriggers = 200;
+  for (std::uint32_t k = 0; k < kTriggers; ++k) {
+    ASSERT_TRUE(robot.trigger(k, 1));
+    net::Header h;
+    const auto r = robot.receive<net::Result>(&h);
+    ASSERT_TRUE(r) << "no result for trigger " << k;
+    ASSERT_EQ(h.seq, k);
+    const std::uint64_t f = r->frame;
+    ASSERT_EQ(f, k + 1u);
+    const auto status = static_cast<ResultStatus>(r->status);
+    const bool in_gone = gone_since >= 0 && r->t_rx_ns < gone_since + kGoneForNs;
+    if (f >= 60 && gone_since < 0) gone_since = r->t_rx_ns;
+    const bool absent = f >= 60 && (gone_since == r->t_rx_ns || in_gone);
+    if (absent) {
+      EXPECT_EQ(status, ResultStatus::kCameraError) << "frame " << f;
+      ++errors;
+      ++gone;
+    } else if (f % 7 == 0 || f % 11 == 0) {
+      EXPECT_EQ(status, ResultStatus::kCameraTimeout) << "frame " << f;
+      ++timeouts;
+    } else if (f % 5 == 0 || f % 9 == 0) {
+      EXPECT_EQ(status, ResultStatus::kCameraError) << "frame " << f;
+      ++errors;
+    } else {
+      EXPECT_EQ(status, ResultStatus::kOk) << "frame " << f;
+      ++ok;
+      if (f > 60 && back_at < 0) back_at = r->t_rx_ns;
+    }
+    if (status != ResultStatus::kOk) {  // frame-less: no measurement, ROI of the frame
+      EXPECT_TRUE(std::isnan(r->p_S_mm[1]));
+    }
+    std::this_thread::sleep_for(kCycle);
+  }
+  d.stop();
+  const CounterArray c = d.counters();
+  EXPECT_GT(gone, 0u);
+  EXPECT_GT(ok, 0u);
+  EXPECT_EQ(counter(c, Counter::kTriggersRx), kTriggers);
+  EXPECT_EQ(counter(c, Counter::kResultsTx), kTriggers);
+  EXPECT_EQ(counter(c, Counter::kCameraTimeouts), timeouts);
+  EXPECT_EQ(counter(c, Counter::kCameraErrors), errors);
+  EXPECT_EQ(counter(c, Counter::kResultsOk), ok);
+  // Back: the first trigger after the camera's return was measured.
+  ASSERT_GE(back_at, 0);
+  EXPECT_LE(back_at - (gone_since + kGoneForNs), kRecoveryNs);
 }
 
 // The real executable: config validated at start, SIGTERM stops it cleanly
