@@ -75,7 +75,8 @@ local COUNTERS = {
   "drop_bad_major", "drop_unknown_type", "drop_bad_length", "drop_bad_field",
   "drop_not_allowed", "drop_wrong_interface", "drop_wrong_direction", "seq_gaps", "seq_stale",
   "config_rx", "config_refused", "tx_errors", "no_kernel_timestamp", "status_rx", "hello_rx",
-  "queue_overflow",
+  "queue_overflow", "slow_results", "memory_locked_kib", "memory_resident_kib",
+  "camera_timeouts", "camera_errors",
 }
 local COUNTER_SLOTS = 32
 local COUNTER_HELP = {
@@ -89,6 +90,10 @@ local COUNTER_HELP = {
   no_kernel_timestamp = "triggers without a kernel stamp (user-space clock used)",
   status_rx = "STATUS_REQUESTs", hello_rx = "HELLOs",
   queue_overflow = "an internal queue was full",
+  slow_results = "RESULTs later after acquisition start than the daemon's bound",
+  memory_locked_kib = "not a count: memory locked at start, KiB",
+  memory_resident_kib = "not a count: resident memory at start, KiB",
+  camera_timeouts = "RESULTs camera_timeout", camera_errors = "RESULTs camera_error",
 }
 
 -- ---- fields -------------------------------------------------------------------
