@@ -53,6 +53,14 @@ vision::StripeMethod method_from(const ConfigNode& n) {
   return *m;
 }
 
+// False also for a name the file system refuses (too long, ...), which the
+// throwing std::filesystem::exists reports as filesystem_error (found by
+// fuzz_daemon_config).
+bool path_exists(const std::filesystem::path& p) {
+  std::error_code ec;
+  return std::filesystem::exists(p, ec);
+}
+
 std::filesystem::path path_from(const ConfigNode& n, const std::filesystem::path& base) {
   std::filesystem::path p = n.as_string();
   if (p.is_relative()) p = base / p;
@@ -134,7 +142,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   {
     const ConfigNode n = root.at("sensor_model");
     const std::filesystem::path p = path_from(n, base);
-    if (!std::filesystem::exists(p)) n.fail("file '" + p.string() + "' does not exist");
+    if (!path_exists(p)) n.fail("file '" + p.string() + "' does not exist");
     c.sensor = load_sensor_model(p);
   }
 
@@ -284,7 +292,7 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
     c.sim.timing = parse_timing(*s, c.sensor);
     if (const auto sc = s->find("scenario")) {
       const std::filesystem::path p = path_from(*sc, base);
-      if (!std::filesystem::exists(p)) sc->fail("file '" + p.string() + "' does not exist");
+      if (!path_exists(p)) sc->fail("file '" + p.string() + "' does not exist");
       c.sim.scenario = vision::load_scenario(p);
     }
     c.sim.static_content = s->get_bool("static_content", false);
@@ -304,7 +312,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
       if (s->find("motion")) pc->fail("give either motion or pose_channel, not both");
       if (c.sim.static_content) pc->fail("static_content renders one pose; drop one of the two");
       c.sim.pose_channel = path_from(*pc, base);
-      if (!std::filesystem::is_regular_file(c.sim.pose_channel)) {
+      std::error_code ec;  // a name the file system refuses (too long, ...): not a file
+      if (!std::filesystem::is_regular_file(c.sim.pose_channel, ec)) {
         pc->fail("file '" + c.sim.pose_channel.string() +
                  "' does not exist (the robot simulator creates it before starting seamtrackd)");
       }
@@ -325,7 +334,8 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
         {"folder", "loop", "pace", "start_latency_us", "start_jitter_us", "zero_readout", "seed"});
     c.replay.timing = parse_timing(*r, c.sensor);
     c.replay.folder = path_from(r->at("folder"), base);
-    if (!std::filesystem::is_directory(c.replay.folder)) {
+    std::error_code ec;  // a name the file system refuses (too long, ...): not a folder
+    if (!std::filesystem::is_directory(c.replay.folder, ec)) {
       r->at("folder").fail("'" + c.replay.folder.string() + "' is not a folder");
     }
     c.replay.loop = r->get_bool("loop", true);

@@ -83,6 +83,23 @@ struct BadCase {
   const char* reason;
 };
 
+TEST(DaemonConfig, APathTheFileSystemRefusesIsAConfigError) {
+  // fuzz_daemon_config's finding: a file name longer than NAME_MAX made
+  // std::filesystem::exists throw filesystem_error past the parser.
+  const std::string long_name(300, 'x');
+  for (const std::string& yaml :
+       {"sensor_model: " + long_name + "\n" + kGood,
+        "network: {port: 1}\ncamera: {backend: sim, sim: {scenario: " + long_name + "}}\n",
+        "network: {port: 1}\ncamera: {backend: sim, sim: {pose_channel: " + long_name + "}}\n",
+        "network: {port: 1}\ncamera: {backend: replay, replay: {folder: " + long_name + "}}\n"}) {
+    const std::string e = error_of(yaml);
+    EXPECT_NE(e.find(long_name), std::string::npos) << e;
+    EXPECT_TRUE(e.find("does not exist") != std::string::npos ||
+                e.find("not a folder") != std::string::npos)
+        << e;
+  }
+}
+
 TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
   const BadCase cases[] = {
       {"network: {port: 70000}\ncamera: {backend: sim}\n", "network.port", "0..65535"},
