@@ -703,6 +703,24 @@ TEST(RenderScenario, BadInputIsRefusedNamingTheKey) {
   }
 }
 
+TEST(RenderScenario, ANameThatIsNotUtf8IsWrittenToJsonWithReplacements) {
+  // fuzz_render_scenario's finding: scenario_to_json threw
+  // nlohmann::json's type_error 316 on a name with the byte 0xFF.
+  const Scenario sc = parse_scenario(
+      ConfigNode::parse("name: a\xFF"
+                        "b\nworkpiece: {joint: butt}\nplacement: {p_S_mm: [0, 0, 0]}\n",
+                        "s.yaml"));
+  ASSERT_EQ(sc.name,
+            "a\xFF"
+            "b");
+  std::string text;
+  ASSERT_NO_THROW(text = scenario_to_json(sc));
+  EXPECT_NE(text.find("\"a\xEF\xBF\xBD"
+                      "b\""),
+            std::string::npos)
+      << text;  // U+FFFD
+}
+
 TEST(RenderScenario, PlacementFromYamlMatchesTruth) {
   const SensorModel m = sensor();
   const Scenario sc =

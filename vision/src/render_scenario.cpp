@@ -510,7 +510,10 @@ std::string scenario_to_json(const Scenario& sc) {
       pieces.push_back({{"length_mm", p.length_mm}, {"radius_mm", p.radius_mm}});
     j["path"] = {{"T_B_P", transform_json(sc.placement.path->T_B_P())}, {"pieces", pieces}};
   }
-  return j.dump();
+  // A name that is not UTF-8 (scenario files may hold any bytes) is written
+  // with U+FFFD for the bad bytes instead of throwing (found by
+  // fuzz_render_scenario).
+  return j.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
 void save_rendered(const RenderResult& result, const std::filesystem::path& dir,
