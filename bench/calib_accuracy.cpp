@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "seamtrack/calib/handeye.hpp"
+#include "seamtrack/calib/planner.hpp"
 #include "seamtrack/calib/synthetic.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/robot/kinematics.hpp"
@@ -110,6 +111,132 @@ struct BoundAccumulator {
   }
 };
 
+// Scales the noise an observation states (the truth unchanged): factor 2
+// states twice the true noise.
+void state_noise(double factor, std::vector<PointObservation>* obs) {
+  for (auto& o : *obs) {
+    o.sigma_mm *= factor;
+    if (o.sigma_across_mm > 0.0) o.sigma_across_mm *= factor;
+    o.pose_sqrt_cov *= factor;
+  }
+}
+void state_noise(double factor, std::vector<BoardObservation>* obs) {
+  for (auto& o : *obs) {
+    o.sigma_px *= factor;
+    o.pose_sqrt_cov *= factor;
+  }
+}
+
+// Accumulates one design's trials.
+struct DesignStats {
+  std::vector<double> et, er;  // |t| mm, |rot| deg
+  Eigen::Vector3d sum_t2 = Eigen::Vector3d::Zero(), sum_r2 = Eigen::Vector3d::Zero();
+  BoundAccumulator bound;
+  int ok = 0, covered = 0, failed = 0, warned = 0;
+  void add(const HandEyeResult& r, const Transform& truth, int trial) {
+    if (!r.ok) {
+      ++failed;
+      return;
+    }
+    ++ok;
+    const PoseError e = pose_error_S(r.T_N_S, truth);
+    et.push_back(e.t_mm.norm());
+    er.push_back(e.rot_rad.norm() * kRadToDeg);
+    sum_t2 += e.t_mm.cwiseAbs2();
+    sum_r2 += (e.rot_rad * kRadToDeg).cwiseAbs2();
+    covered += within_3_sigma(r, truth, trial) ? 1 : 0;
+    warned += r.noise_verdict != "consistent" ? 1 : 0;
+  }
+  void print(const char* name) const {
+    const Eigen::Vector3d at = (sum_t2 / std::max(ok, 1)).cwiseSqrt();
+    const Eigen::Vector3d ar = (sum_r2 / std::max(ok, 1)).cwiseSqrt();
+    std::printf(
+        "  %-8s solved %d (%d refused/failed): T_N_S error RMS |t| %.4f mm, |rot| %.4f deg; per "
+        "axis t [%.4f %.4f %.4f] mm, rot [%.4f %.4f %.4f] deg; within 3 sigma %.1f %%; noise "
+        "warnings %d\n",
+        name, ok, failed, rms(et), rms(er), at.x(), at.y(), at.z(), ar.x(), ar.y(), ar.z(),
+        100.0 * covered / std::max(ok, 1), warned);
+    std::printf("           predicted (Cramer-Rao) RMS |t| %.4f mm, |rot| %.4f deg\n",
+                bound.rms_t(), bound.rms_r());
+  }
+};
+
+// --plan: the planner's poses against random poses within the same limits,
+// each driven through the simulator and solved.
+int run_plan(int trials, int poses, int outliers, const PlanOptions& base, SyntheticOptions opt,
+             const HandEyeOptions& he, bool run_point, bool run_board, double stated) {
+  const SensorModel sensor =
+      load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
+  opt.outliers = outliers;
+  opt.flange_rot_sigma_deg = base.flange_rot_sigma_deg;
+  opt.flange_trans_sigma_mm = base.flange_trans_sigma_mm;
+  opt.point_sigma_mm = base.sensor_sigma_mm;
+  opt.pixel_sigma_px = base.pixel_sigma_px;
+  const Transform T_N_S = synthetic_T_N_S();
+  const Eigen::Vector3d p_B(750.0, 120.0, 250.0);
+  const Transform T_B_T = make_transform(
+      Eigen::Vector3d(700.0, -50.0, 200.0),
+      Eigen::Quaterniond(Eigen::Matrix3d(Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal())));
+  std::printf(
+      "plan: %d poses from %d candidates (seed = trial), criterion %s, tilt %.0f-%.0f deg, turn "
+      "+-%.0f deg, flange noise %.3f deg / %.3f mm, sensor %.3f mm, pixels %.2f px, %d outliers, "
+      "stated noise x%.2f\n",
+      poses, base.candidates, base.criterion.c_str(), base.tilt_min_deg, base.tilt_max_deg,
+      base.turn_max_deg, base.flange_rot_sigma_deg, base.flange_trans_sigma_mm,
+      base.sensor_sigma_mm, base.pixel_sigma_px, outliers, stated);
+  for (const char* method : {"point", "board"}) {
+    const bool board = std::string(method) == "board";
+    if ((board && !run_board) || (!board && !run_point)) continue;
+    g_z.clear();
+    DesignStats planned, naive;
+    int plan_failures = 0;
+    for (int k = 0; k < trials; ++k) {
+      PlanOptions po = base;
+      po.method = method;
+      po.poses = poses;
+      po.seed = static_cast<std::uint64_t>(k + 1);
+      const PosePlan plan = plan_poses(po, sensor, T_N_S, p_B, T_B_T);
+      if (!plan.ok) {
+        if (++plan_failures <= kMaxFailurePrints)
+          std::printf("plan %d: %s\n", k, plan.error.c_str());
+        continue;
+      }
+      for (int design = 0; design < 2; ++design) {
+        std::vector<Transform> T;
+        for (const auto& p : design == 0 ? plan.poses : plan.naive) T.push_back(p.T_B_N);
+        DesignStats& st = design == 0 ? planned : naive;
+        const std::uint64_t seed = 7000 + static_cast<std::uint64_t>(k);
+        if (!board) {
+          const auto set = observe_point_poses(T, T_N_S, p_B, seed, opt);
+          std::vector<PointObservation> in;
+          for (std::size_t j = 0; j < set.observations.size(); ++j)
+            if (!set.is_outlier[j]) in.push_back(set.observations[j]);
+          st.bound.add(point_based_crlb(in, T_N_S, p_B));
+          auto given = set.observations;
+          state_noise(stated, &given);
+          st.add(calibrate_point_based(given, he), T_N_S, k);
+        } else {
+          const auto set =
+              observe_board_poses(T, T_N_S, T_B_T, sensor, seed, ChessboardSpec{}, opt);
+          std::vector<BoardObservation> in;
+          for (std::size_t j = 0; j < set.observations.size(); ++j)
+            if (!set.is_outlier[j]) in.push_back(set.observations[j]);
+          st.bound.add(pose_based_crlb(in, sensor, T_N_S, T_B_T));
+          auto given = set.observations;
+          state_noise(stated, &given);
+          st.add(calibrate_pose_based(given, sensor, he), T_N_S, k);
+        }
+      }
+    }
+    std::printf("%s-based, %d trials (%d plans failed):\n", method, trials, plan_failures);
+    planned.print("planned");
+    naive.print("random");
+    std::printf("  gain of the plan over random poses: translation x%.2f, rotation x%.2f\n",
+                rms(naive.et) / rms(planned.et), rms(naive.er) / rms(planned.er));
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -156,7 +283,34 @@ int main(int argc, char** argv) {
   app.add_flag("!--no-robust", he_options.robust,
                "plain least squares (no Cauchy loss, no outlier rejection)");
   app.add_flag("--verbose", g_verbose, "name every trial whose error is outside 3 sigma");
+  bool plan_mode = false;
+  double stated = 1.0;
+  PlanOptions plan_options;
+  plan_options.flange_rot_sigma_deg = 0.007;
+  plan_options.flange_trans_sigma_mm = 0.03;
+  app.add_flag("--plan", plan_mode,
+               "planned poses (seamtrack calib plan) against random poses within the same limits, "
+               "flange-pose noise --flange-deg / --flange-mm (outliers default 0)");
+  app.add_option("--flange-deg", plan_options.flange_rot_sigma_deg,
+                 "--plan: flange rotation noise per axis, 1 sigma (default 0.007 deg)");
+  app.add_option("--flange-mm", plan_options.flange_trans_sigma_mm,
+                 "--plan: flange translation noise per axis, 1 sigma (default 0.03 mm)");
+  app.add_option("--candidates", plan_options.candidates, "--plan: random candidates per plan");
+  app.add_option("--criterion", plan_options.criterion, "--plan: A or D");
+  app.add_option("--plan-tilt-max", plan_options.tilt_max_deg, "--plan: largest tilt (deg)");
+  app.add_option("--plan-turn-max", plan_options.turn_max_deg, "--plan: largest turn (deg)");
+  auto* outliers_opt = app.get_option("--outliers");
+  app.add_option("--stated-noise", stated,
+                 "the noise the estimator is told, as a multiple of the true noise (default 1)");
   CLI11_PARSE(app, argc, argv);
+  if (plan_mode) {
+    if (point_only) run_board = false;
+    if (board_only) run_point = false;
+    plan_options.sensor_sigma_mm = opt.point_sigma_mm;
+    plan_options.pixel_sigma_px = opt.pixel_sigma_px;
+    return run_plan(trials, poses, outliers_opt->count() > 0 ? outliers : 0, plan_options, opt,
+                    he_options, run_point, run_board, stated);
+  }
   if (trials < 1 || poses < 3 || outliers < 0 || joint_deg < 0.0 || opt.point_sigma_mm < 0.0 ||
       opt.fov_half_width_mm <= 0.0 || he_options.min_covariance_scale < 0.0) {
     std::fprintf(stderr,
@@ -204,7 +358,8 @@ int main(int argc, char** argv) {
     g_z.clear();
     std::vector<double> et, er, st, sr, rv;
     BoundAccumulator bound;
-    int ok = 0, covered = 0, failures = 0, outliers_found = 0, outliers_true = 0, false_flags = 0;
+    int ok = 0, covered = 0, failures = 0, outliers_found = 0, outliers_true = 0, false_flags = 0,
+        noise_warnings = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_point_set(poses, 1000 + k, opt);
       // The bound of the observations an estimator keeps (the true inliers),
@@ -228,6 +383,7 @@ int main(int argc, char** argv) {
       std::vector<PointObservation> given = set.observations;
       if (exact_poses)
         for (auto& o : given) o.pose_sqrt_cov.setZero();
+      state_noise(stated, &given);
       const HandEyeResult r = calibrate_point_based(given, he_options);
       if (!r.ok) {
         if (++failures <= kMaxFailurePrints)
@@ -241,6 +397,7 @@ int main(int argc, char** argv) {
       st.push_back(r.sigma_t_mm.norm());
       sr.push_back(r.sigma_rot_deg.norm());
       rv.push_back(r.residual_variance);
+      noise_warnings += r.noise_verdict != "consistent" ? 1 : 0;
       covered += within_3_sigma(r, set.T_N_S_true, k) ? 1 : 0;
       for (std::size_t j = 0; j < set.is_outlier.size(); ++j) {
         outliers_true += set.is_outlier[j];
@@ -282,6 +439,8 @@ int main(int argc, char** argv) {
           rms(g_z), 100.0 * within_3(g_z));
       std::printf("  outliers flagged %d/%d, inliers wrongly flagged %d\n", outliers_found,
                   outliers_true, false_flags);
+      std::printf("  noise check: warned in %d/%d solved sets (stated noise x%.2f the true)\n",
+                  noise_warnings, ok, stated);
     }
     bound.print(bound_only ? NAN : rms(et), rms(er));
     if (!sphere && !(joint_deg > 0.0)) {
@@ -298,7 +457,7 @@ int main(int argc, char** argv) {
         load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
     std::vector<double> et, er, pt, pr, at, ar, bt, br;
     BoundAccumulator bound;
-    int ok = 0, covered = 0, failures = 0;
+    int ok = 0, covered = 0, failures = 0, noise_warnings = 0;
     for (int k = 0; k < trials; ++k) {
       const auto set = make_board_set(poses, 5000 + k, sensor, ChessboardSpec{}, opt);
       std::vector<BoardObservation> inliers;
@@ -309,6 +468,7 @@ int main(int argc, char** argv) {
       std::vector<BoardObservation> given = set.observations;
       if (exact_poses)
         for (auto& o : given) o.pose_sqrt_cov.setZero();
+      state_noise(stated, &given);
       const HandEyeResult r = calibrate_pose_based(given, sensor, he_options);
       if (!r.ok) {
         if (++failures <= kMaxFailurePrints)
@@ -319,6 +479,7 @@ int main(int argc, char** argv) {
       const PoseError e = pose_error_S(r.T_N_S, set.T_N_S_true);
       et.push_back(e.t_mm.norm());
       er.push_back(e.rot_rad.norm() * kRadToDeg);
+      noise_warnings += r.noise_verdict != "consistent" ? 1 : 0;
       covered += within_3_sigma(r, set.T_N_S_true, k) ? 1 : 0;
       for (const auto& cf : r.closed_form) {
         if (!cf.ok) continue;
@@ -355,6 +516,8 @@ int main(int argc, char** argv) {
           "  RMS of error / reported sigma over all components: %.2f (1 = honest); components "
           "within 3 sigma %.1f %%\n",
           rms(g_z), 100.0 * within_3(g_z));
+      std::printf("  noise check: warned in %d/%d solved sets (stated noise x%.2f the true)\n",
+                  noise_warnings, ok, stated);
     }
     bound.print(bound_only ? NAN : rms(et), rms(er));
   }

@@ -5,7 +5,8 @@
 #  1. the shipping build (RelWithDebInfo, preset `default`): every test;
 #  2. the ASan+UBSan build (preset `asan`) of the sensor-side parts, the code
 #     that takes untrusted packets, images and config files (core, net,
-#     vision with the renderer, firmware): their tests under the sanitizers.
+#     vision with the renderer, firmware) and the calibration (calib, which
+#     reads user files): their tests under the sanitizers.
 #     SEAMTRACK_ASAN_SCOPE=all sanitizes every part (about twice as long);
 #     SEAMTRACK_SKIP_ASAN=1 skips step 2.
 set -euo pipefail
@@ -34,12 +35,12 @@ if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
     cmake --build --preset asan -j "$jobs"
     labels='.'
   else
-    targets=(core_tests net_tests render_tests vision_tests firmware_tests seamtrackd seamtrack)
+    targets=(core_tests net_tests render_tests vision_tests firmware_tests calib_tests seamtrackd seamtrack)
     for t in firmware_netns_tests firmware_aravis_tests; do
       if cmake --build --preset asan --target help | grep -q "^$t:"; then targets+=("$t"); fi
     done
     cmake --build --preset asan -j "$jobs" --target "${targets[@]}"
-    labels='core|net|vision|render|firmware'
+    labels='core|net|vision|render|firmware|calib'
   fi
   echo "== test: asan"
   ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan|aravis"

@@ -54,25 +54,28 @@ Eigen::Matrix<T, 3, 1> flange_to_sensor(const T* q_N_S, const T* t_N_S,
 }
 
 // Point-based hand-eye: the sensor measures p_S of the fixed feature p_B.
-// Residual (3) = (predicted p_S - measured p_S) / sigma_mm.
+// Residual (3) = W (predicted p_S - measured p_S), W the inverse square root
+// of the measurement covariance (PointObservation::whitening_S).
 struct PointHandEyeCost {
   PointHandEyeCost(const Transform& T_B_N, const Matrix6d& L, const Eigen::Vector3d& p_S,
-                   double sigma_mm)
-      : T_N_B_(T_B_N.inverse()), L_(L), p_S_(p_S), inv_sigma_(1.0 / sigma_mm) {}
+                   const Eigen::Matrix3d& W)
+      : T_N_B_(T_B_N.inverse()), L_(L), p_S_(p_S), W_(W) {}
 
   template <typename T>
   bool operator()(const T* q_N_S, const T* t_N_S, const T* p_B, const T* e, T* residual) const {
     const Eigen::Matrix<T, 3, 1> p_B_vec(p_B[0], p_B[1], p_B[2]);
     const Eigen::Matrix<T, 3, 1> p_N = base_to_perturbed_flange(T_N_B_, L_, e, p_B_vec);
     const Eigen::Matrix<T, 3, 1> predicted = flange_to_sensor(q_N_S, t_N_S, p_N);
-    for (int i = 0; i < 3; ++i) residual[i] = (predicted[i] - p_S_[i]) * inv_sigma_;
+    const Eigen::Matrix<T, 3, 1> d = predicted - p_S_.cast<T>();
+    const Eigen::Matrix<T, 3, 1> w = W_.cast<T>() * d;
+    for (int i = 0; i < 3; ++i) residual[i] = w[i];
     return true;
   }
 
   Transform T_N_B_;
   Matrix6d L_;
   Eigen::Vector3d p_S_;
-  double inv_sigma_;
+  Eigen::Matrix3d W_;
 };
 
 // Prior of one flange pose's standardised error: residual (6) = e.

@@ -67,6 +67,37 @@ void read_pose(const ConfigNode& ob, const PoseInput& in, Transform* T_B_N, Matr
   *L = joint_noise_sqrt_cov(fk, q_rad, in.joint_sigma_rad);
 }
 
+// Numbers in metres where millimetres belong: every flange position within
+// kMetreLikeFlangeMm of the base origin (a robot's flange is hundreds of mm
+// away), every sensor point within kMetreLikePointMm of the S origin (the
+// field of view is about 13 x 10 mm).
+constexpr double kMetreLikeFlangeMm = 5.0;
+constexpr double kMetreLikePointMm = 0.05;
+
+void check_units(const ConfigNode& root, const std::filesystem::path& file,
+                 const HandEyeDataset& ds) {
+  double t_max = 0.0, p_max = 0.0;
+  bool any_T = false;
+  for (const auto& ob : root.at("observations").elements()) any_T = any_T || ob.has("T_B_N");
+  for (const auto& p : ds.points) {
+    t_max = std::max(t_max, p.T_B_N.translation().norm());
+    p_max = std::max(p_max, p.p_S.norm());
+  }
+  for (const auto& b : ds.boards) t_max = std::max(t_max, b.T_B_N.translation().norm());
+  if (any_T && t_max < kMetreLikeFlangeMm) {
+    throw ConfigError(file.string(), "observations",
+                      "every T_B_N.t_mm is within " + std::to_string(kMetreLikeFlangeMm) +
+                          " mm of the base origin: the flange positions look like metres; the "
+                          "file takes millimetres (multiply by 1000)");
+  }
+  if (!ds.points.empty() && p_max < kMetreLikePointMm) {
+    throw ConfigError(file.string(), "observations",
+                      "every p_S_mm is within " + std::to_string(kMetreLikePointMm) +
+                          " mm of the sensor origin: the sensor points look like metres; the "
+                          "file takes millimetres (multiply by 1000)");
+  }
+}
+
 }  // namespace
 
 HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
@@ -76,6 +107,16 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
   ds.kind = root.get_string("kind");
   if (ds.kind != "point" && ds.kind != "board")
     root.at("kind").fail("must be 'point' or 'board', got '" + ds.kind + "'");
+  // The known keys of each file type (a misspelt noise key must not fall
+  // back to a default silently).
+  if (ds.kind == "point") {
+    root.reject_unknown_keys({"kind", "pose_noise", "robot_model", "joint_noise_deg", "sensor",
+                              "sensor_noise_mm", "sensor_noise_across_mm", "sphere_radius_mm",
+                              "observations", "truth"});
+  } else {
+    root.reject_unknown_keys({"kind", "pose_noise", "robot_model", "joint_noise_deg", "sensor",
+                              "board", "pixel_noise_px", "observations", "truth"});
+  }
 
   PoseInput in;
   if (const auto pn = root.find("pose_noise")) {
@@ -98,6 +139,13 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
 
   if (ds.kind == "point") {
     const double sigma = positive(root.at("sensor_noise_mm"));
+    // Corners on the laser line have no noise across the plane (0, the
+    // default); a point measured otherwise states its across-plane sigma.
+    double across = 0.0;
+    if (const auto an = root.find("sensor_noise_across_mm")) {
+      across = an->as_double();
+      if (!(across >= 0.0) || !std::isfinite(across)) an->fail("must be >= 0 mm");
+    }
     const LaserPlane plane = ds.sensor ? ds.sensor->laser_plane_S : LaserPlane{};
     const double radius =
         root.has("sphere_radius_mm") ? positive(root.at("sphere_radius_mm")) : 0.0;
@@ -111,6 +159,8 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
         ob.fail("give exactly one of p_S_mm and profile_S_mm");
       if (ob.has("p_S_mm")) {
         p.p_S = vec3(ob.at("p_S_mm"));
+        p.sigma_across_mm = across;
+        p.plane_normal_S = plane.n_S;
       } else {
         const ConfigNode prof = ob.at("profile_S_mm");
         if (!(radius > 0.0))
@@ -127,11 +177,13 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
       }
       ds.points.push_back(p);
     }
+    check_units(root, file, ds);
     return ds;
   }
 
   // Board set.
   if (!ds.sensor) root.fail("board sets need sensor: FILE (the camera model)");
+  check_units(root, file, ds);
   const ConfigNode bn = root.at("board");
   bn.reject_unknown_keys({"cols", "rows", "square_mm"});
   ds.board.cols = static_cast<int>(bn.get_int("cols"));
@@ -190,6 +242,12 @@ void emit_vec(YAML::Emitter& out, const Eigen::VectorXd& v) {
 }
 
 void emit_noise_header(YAML::Emitter& out, const SyntheticOptions& o) {
+  if (o.flange_rot_sigma_deg >= 0.0 && o.flange_trans_sigma_mm >= 0.0) {
+    out << YAML::Key << "pose_noise" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+        << "rot_deg" << YAML::Value << std::max(o.flange_rot_sigma_deg, 1e-6) << YAML::Key
+        << "trans_mm" << YAML::Value << std::max(o.flange_trans_sigma_mm, 1e-6) << YAML::EndMap;
+    return;
+  }
   const double sq = o.joint_sigma_deg * kDegToRad;
   out << YAML::Key << "pose_noise" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
       << "rot_deg" << YAML::Value << std::max(std::sqrt(2.0) * sq * kRadToDeg, 1e-6) << YAML::Key
@@ -212,6 +270,7 @@ void save_point_dataset(const SyntheticPointSet& set, const SyntheticOptions& o,
   out << YAML::BeginMap;
   out << YAML::Key << "kind" << YAML::Value << "point";
   out << YAML::Key << "sensor_noise_mm" << YAML::Value << std::max(o.point_sigma_mm, 1e-4);
+  if (!o.sphere) out << YAML::Key << "sensor_noise_across_mm" << YAML::Value << 0.0;
   emit_noise_header(out, o);
   if (o.sphere) out << YAML::Key << "sphere_radius_mm" << YAML::Value << o.sphere_radius_mm;
   out << YAML::Key << "truth" << YAML::Value << YAML::BeginMap << YAML::Key << "T_N_S"
@@ -319,8 +378,18 @@ std::string handeye_result_yaml(const HandEyeResult& r, const std::string& sourc
   out << YAML::Key << "ssr" << YAML::Value << r.ssr;
   out << YAML::Key << "residual_count" << YAML::Value << r.residual_count;
   out << YAML::Key << "parameter_count" << YAML::Value << r.parameter_count;
-  out << YAML::Key << "sigma_scale" << YAML::Value << std::sqrt(r.residual_variance);
+  out << YAML::Key << "sigma_scale" << YAML::Value << std::sqrt(r.covariance_scale);
   out << YAML::Key << "outliers" << YAML::Value << r.outlier_count;
+  out << YAML::EndMap;
+  out << YAML::Key << "noise" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "stated_scale" << YAML::Value << 1.0;
+  out << YAML::Key << "estimated_scale" << YAML::Value << r.noise_scale;
+  out << YAML::Key << "degrees_of_freedom" << YAML::Value << r.noise_dof;
+  out << YAML::Key << "consistent_range" << YAML::Value << YAML::Flow << YAML::BeginSeq
+      << r.noise_scale_low << r.noise_scale_high << YAML::EndSeq;
+  out << YAML::Key << "robust_scale" << YAML::Value << r.robust_scale;
+  out << YAML::Key << "verdict" << YAML::Value << r.noise_verdict;
+  out << YAML::Key << "covariance_scale" << YAML::Value << r.covariance_scale;
   out << YAML::EndMap;
   out << YAML::Key << "observations" << YAML::Value << YAML::BeginSeq;
   for (const auto& o : r.observations) {
@@ -382,8 +451,13 @@ std::string handeye_report(const HandEyeResult& r, const std::string& source) {
     os << "  feature p_B [" << r.p_B.x() << ", " << r.p_B.y() << ", " << r.p_B.z() << "] mm\n";
   }
   os << "  residuals (inliers, nominal poses): RMS " << r.rms << " " << unit << ", max "
-     << r.max_residual << " " << unit << "; sigma scale " << std::sqrt(r.residual_variance)
-     << " (1 = as stated noise)\n";
+     << r.max_residual << " " << unit << "\n";
+  os.precision(3);
+  os << "  noise check: residuals " << r.noise_scale << " x the stated noise (" << r.noise_dof
+     << " degrees of freedom; a right stated noise gives " << r.noise_scale_low << "-"
+     << r.noise_scale_high << "; robust scale " << r.robust_scale << "): " << r.noise_verdict
+     << "; sigmas scaled by " << std::sqrt(r.covariance_scale) << "\n";
+  os.precision(4);
   os << "  " << r.observations.size() << " observations, " << r.outlier_count << " outlier(s)\n";
   os << "  per pose (" << unit << "):  residual   fitted   pose corr. mm / deg   chi2\n";
   for (const auto& o : r.observations) {
@@ -453,8 +527,8 @@ bool write_residual_png(const HandEyeResult& r, const std::filesystem::path& fil
   cv::putText(img, title, {10, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
               cv::LINE_AA);
   char sub[160];
-  std::snprintf(sub, sizeof sub, "inlier RMS %.4f %s, %d outlier(s), sigma scale %.2f", r.rms, unit,
-                r.outlier_count, std::sqrt(r.residual_variance));
+  std::snprintf(sub, sizeof sub, "inlier RMS %.4f %s, %d outlier(s), noise %.2f x stated", r.rms,
+                unit, r.outlier_count, r.noise_scale);
   cv::putText(img, sub, {10, 38}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
               cv::LINE_AA);
   cv::putText(img, "pose", {width / 2, height - 15}, cv::FONT_HERSHEY_SIMPLEX, 0.45,

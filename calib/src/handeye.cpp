@@ -207,7 +207,7 @@ Eigen::MatrixXd main_information(const Eigen::MatrixXd& J, int main, const Eigen
 
 Observability check_observability(const Eigen::MatrixXd& H_theta,
                                   const std::vector<std::string>& names,
-                                  const std::vector<bool>& is_rotation, double residual_variance,
+                                  const std::vector<bool>& is_rotation, double covariance_scale,
                                   const HandEyeOptions& options) {
   Observability o;
   o.parameter_names = names;
@@ -218,7 +218,7 @@ Observability check_observability(const Eigen::MatrixXd& H_theta,
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Hs);
   const Eigen::VectorXd ev = es.eigenvalues();
   for (int i = n - 1; i >= 0; --i) o.singular_values.push_back(std::sqrt(std::max(ev[i], 0.0)));
-  const double scale = std::max(residual_variance, 1.0);
+  const double scale = covariance_scale;
   const double lmin = ev[0];
   const double lmax = std::max(ev[n - 1], 1e-300);
   o.weakest_sigma_mm = lmin > kRelativeNullSingularValue * kRelativeNullSingularValue * lmax
@@ -262,39 +262,72 @@ void correlation_warnings(const Observability& o, int first_nuisance, const Hand
   }
 }
 
-// Covariance of T_N_S in S axes [rot (rad); t (mm)] and of an extra 3-block,
-// from ceres::Covariance, scaled by sigma^2.
-bool ceres_covariance(ceres::Problem& problem, QuatBlock& q, double* t, double* extra,
-                      double sigma2, Matrix6d* cov_S, Eigen::Matrix3d* cov_extra,
-                      std::string* error) {
-  ceres::Covariance::Options co;
-  co.algorithm_type = ceres::DENSE_SVD;
-  co.null_space_rank = 0;
-  ceres::Covariance cov(co);
-  std::vector<std::pair<const double*, const double*>> blocks = {{q.v, q.v}, {q.v, t}, {t, t}};
-  if (extra != nullptr) blocks.emplace_back(extra, extra);
-  if (!cov.Compute(blocks, &problem)) {
+// Covariance of T_N_S in S axes [rot (rad); t (mm)] and of the 3-block after
+// it (p_B; nullptr: none) from the marginal information H of the main
+// parameters (main_information: the pose corrections and the other unknowns
+// marginalised), scaled by sigma^2. The inverse is taken here rather than by
+// ceres::Covariance: the same numbers (the pseudo-inverse of J^T J, blocks),
+// and no Eigen code of Debian's libceres runs on our allocations (its
+// BDCSVD frees with other alignment assumptions than a sanitized build's).
+bool covariance_from_information(const Eigen::MatrixXd& H, double sigma2, Matrix6d* cov_S,
+                                 Eigen::Matrix3d* cov_extra, std::string* error) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(H);
+  const Eigen::VectorXd ev = es.eigenvalues();
+  if (es.info() != Eigen::Success ||
+      !(ev.minCoeff() > kRelativeNullSingularValue * std::max(ev.maxCoeff(), 1e-300))) {
     *error = "the covariance cannot be computed (the problem is rank deficient)";
     return false;
   }
-  Eigen::Matrix<double, 3, 3, Eigen::RowMajor> qq, qt, tt, ee;
-  cov.GetCovarianceBlockInTangentSpace(q.v, q.v, qq.data());
-  cov.GetCovarianceBlockInTangentSpace(q.v, t, qt.data());
-  cov.GetCovarianceBlock(t, t, tt.data());
-  Matrix6d C;
-  C << qq, qt, qt.transpose(), tt;
-  // Ceres' quaternion tangent is half the rotation vector, applied on the
-  // left (in N): omega_S = 2 R^T delta; the translation in S: R^T delta_t.
-  const Eigen::Matrix3d Rt = q.matrix().transpose();
-  Matrix6d Ainv = Matrix6d::Zero();
-  Ainv.topLeftCorner<3, 3>() = 2.0 * Rt;
-  Ainv.bottomRightCorner<3, 3>() = Rt;
-  *cov_S = sigma2 * Ainv * C * Ainv.transpose();
-  if (extra != nullptr) {
-    cov.GetCovarianceBlock(extra, extra, ee.data());
-    *cov_extra = sigma2 * ee;
-  }
+  const Eigen::MatrixXd C =
+      es.eigenvectors() * ev.cwiseInverse().asDiagonal() * es.eigenvectors().transpose();
+  *cov_S = sigma2 * C.topLeftCorner<6, 6>();
+  if (cov_extra != nullptr) *cov_extra = sigma2 * C.block<3, 3>(6, 6);
   return true;
+}
+
+// The noise check (see HandEyeResult::noise_scale): the residual variance of
+// the final solve against the stated noise, and the covariance scale.
+void check_noise(const HandEyeOptions& options, const char* what, HandEyeResult* r) {
+  const int dof = r->residual_count - r->parameter_count;
+  r->noise_dof = dof;
+  r->noise_scale = std::sqrt(r->residual_variance);
+  const double tail = 0.5 * (1.0 - options.noise_check_probability);
+  r->noise_scale_low = std::sqrt(std::max(chi2_quantile(dof, tail), 0.0) / dof);
+  r->noise_scale_high = std::sqrt(chi2_quantile(dof, 1.0 - tail) / dof);
+  const std::string range = "[" + fmt(r->noise_scale_low, 2) + ", " + fmt(r->noise_scale_high, 2) +
+                            "] with " + std::to_string(dof) + " degrees of freedom";
+  if (r->noise_scale > r->noise_scale_high) {
+    r->noise_verdict = "stated noise too small";
+    r->covariance_scale = r->residual_variance;
+    r->warnings.push_back(
+        std::string("the stated noise is too small: the residuals are ") + fmt(r->noise_scale, 2) +
+        " times the stated noise (a right stated noise gives " + range +
+        "); the sigmas are scaled up by that factor; correct the noise figures (" + what + ")");
+  } else if (r->noise_scale < r->noise_scale_low) {
+    r->noise_verdict = "stated noise too large";
+    r->covariance_scale = r->residual_variance;
+    r->warnings.push_back(
+        std::string("the stated noise is too large: the residuals are ") + fmt(r->noise_scale, 2) +
+        " times the stated noise (a right stated noise gives " + range +
+        "); the sigmas are scaled down by that factor, and outliers smaller than the stated "
+        "noise implies go unnoticed; correct the noise figures (" +
+        what + ")");
+  } else {
+    r->noise_verdict = "consistent";
+    r->covariance_scale = std::max(r->residual_variance, options.min_covariance_scale);
+  }
+}
+
+// Median-based scale of per-observation chi-squares whose expected
+// distribution is chi-square with k_eff degrees of freedom (Wilson-Hilferty
+// median k (1 - 2 / (9k))^3): the residuals' scale that outliers cannot
+// inflate.
+double robust_variance(std::vector<double> chi2, double k_eff) {
+  if (chi2.empty() || !(k_eff > 0.0)) return 1.0;
+  std::nth_element(chi2.begin(), chi2.begin() + chi2.size() / 2, chi2.end());
+  const double med = chi2[chi2.size() / 2];
+  const double expected = k_eff * std::pow(1.0 - 2.0 / (9.0 * k_eff), 3);
+  return expected > 0.0 ? med / expected : 1.0;
 }
 
 void fill_sigmas(HandEyeResult* r) {
@@ -343,6 +376,11 @@ bool validate_points(const std::vector<PointObservation>& obs, const HandEyeOpti
     }
     if (!(o.sigma_mm > 0.0) || !std::isfinite(o.sigma_mm)) {
       *error = who + ": the measurement sigma must be a positive number of mm";
+      return false;
+    }
+    if (!std::isfinite(o.sigma_across_mm) || !o.plane_normal_S.allFinite() ||
+        !(o.plane_normal_S.norm() > 0.5)) {
+      *error = who + ": the across-plane sigma or the plane normal is not finite";
       return false;
     }
     if (!finite_matrix(o.pose_sqrt_cov)) {
@@ -415,17 +453,17 @@ struct PointState {
 
 void build_point_problem(ceres::Problem* problem, const std::vector<PointObservation>& obs,
                          const std::vector<bool>& inlier, PointState* s, bool robust,
-                         double outlier_p) {
+                         double outlier_p, double loss_scale = 1.0) {
   problem->AddParameterBlock(s->q.v, 4, new ceres::EigenQuaternionManifold);
   problem->AddParameterBlock(s->t, 3);
   problem->AddParameterBlock(s->p_B, 3);
-  const double a_meas = std::sqrt(chi2_quantile(3, outlier_p));
-  const double a_prior = std::sqrt(chi2_quantile(6, outlier_p));
+  const double a_meas = loss_scale * std::sqrt(chi2_quantile(3, outlier_p));
+  const double a_prior = loss_scale * std::sqrt(chi2_quantile(6, outlier_p));
   for (std::size_t j = 0; j < obs.size(); ++j) {
     if (!inlier[j]) continue;
     const auto& o = obs[j];
     auto* cost = new ceres::AutoDiffCostFunction<PointHandEyeCost, 3, 4, 3, 3, 6>(
-        new PointHandEyeCost(o.T_B_N, o.pose_sqrt_cov, o.p_S, o.sigma_mm));
+        new PointHandEyeCost(o.T_B_N, o.pose_sqrt_cov, o.p_S, o.whitening_S()));
     problem->AddResidualBlock(cost, robust ? new ceres::CauchyLoss(a_meas) : nullptr, s->q.v, s->t,
                               s->p_B, s->e[j].data());
     auto* prior = new ceres::AutoDiffCostFunction<PosePriorCost, 6, 6>(new PosePriorCost);
@@ -454,6 +492,22 @@ bool run_solver(ceres::Problem* problem, int max_iterations, std::string* error)
 }  // namespace
 
 // ------------------------------------------------------------- utilities ---
+
+Eigen::Matrix3d PointObservation::covariance_S() const {
+  if (sigma_across_mm < 0.0) return sigma_mm * sigma_mm * Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d n = plane_normal_S.normalized();
+  const double sa = std::max(sigma_across_mm, kMinAcrossSigmaMm);
+  const Eigen::Matrix3d P = n * n.transpose();
+  return sigma_mm * sigma_mm * (Eigen::Matrix3d::Identity() - P) + sa * sa * P;
+}
+
+Eigen::Matrix3d PointObservation::whitening_S() const {
+  if (sigma_across_mm < 0.0) return Eigen::Matrix3d::Identity() / sigma_mm;
+  const Eigen::Vector3d n = plane_normal_S.normalized();
+  const double sa = std::max(sigma_across_mm, kMinAcrossSigmaMm);
+  const Eigen::Matrix3d P = n * n.transpose();
+  return (Eigen::Matrix3d::Identity() - P) / sigma_mm + P / sa;
+}
 
 Matrix6d flange_pose_sqrt_cov(double sigma_rot_rad, double sigma_trans_mm) {
   Matrix6d L = Matrix6d::Zero();
@@ -529,24 +583,36 @@ HandEyeResult calibrate_point_based(const std::vector<PointObservation>& obs,
   s.e.assign(obs.size(), std::array<double, 6>{});
   std::vector<bool> inlier(obs.size(), true);
 
-  // Stage 1: robust solve and outlier test.
+  // Stage 1: robust solve and outlier test, judged against the robust scale
+  // of the residuals (a stated noise that is wrong must not turn good poses
+  // into outliers); solved again with the loss scaled when the scale is off.
   if (options.robust) {
-    ceres::Problem problem;
-    build_point_problem(&problem, obs, inlier, &s, true, options.outlier_probability);
-    if (!run_solver(&problem, options.max_iterations, &r.error)) return r;
     const double limit = chi2_quantile(3, options.outlier_probability);
-    for (std::size_t j = 0; j < obs.size(); ++j) {
-      PointHandEyeCost c(obs[j].T_B_N, obs[j].pose_sqrt_cov, obs[j].p_S, obs[j].sigma_mm);
-      double res[3];
-      c(s.q.v, s.t, s.p_B, s.e[j].data(), res);
-      double chi2 = 0.0;
-      for (double v : res) chi2 += v * v;
-      for (double v : s.e[j]) chi2 += v * v;
-      inlier[j] = chi2 <= limit;
+    const double k_eff = 3.0 - 9.0 / static_cast<double>(obs.size());
+    double loss_scale = 1.0;
+    const PointState start = s;
+    for (int pass = 0; pass < 2; ++pass) {
+      s = start;
+      std::fill(inlier.begin(), inlier.end(), true);
+      ceres::Problem problem;
+      build_point_problem(&problem, obs, inlier, &s, true, options.outlier_probability, loss_scale);
+      if (!run_solver(&problem, options.max_iterations, &r.error)) return r;
+      std::vector<double> chi2(obs.size());
+      for (std::size_t j = 0; j < obs.size(); ++j) {
+        PointHandEyeCost c(obs[j].T_B_N, obs[j].pose_sqrt_cov, obs[j].p_S, obs[j].whitening_S());
+        double res[3];
+        c(s.q.v, s.t, s.p_B, s.e[j].data(), res);
+        chi2[j] = 0.0;
+        for (double v : res) chi2[j] += v * v;
+        for (double v : s.e[j]) chi2[j] += v * v;
+      }
+      r.robust_scale = std::sqrt(robust_variance(chi2, k_eff));
+      for (std::size_t j = 0; j < obs.size(); ++j)
+        inlier[j] = chi2[j] <= limit * r.robust_scale * r.robust_scale;
+      if (std::abs(std::log(r.robust_scale / loss_scale)) < std::log(1.5)) break;
+      loss_scale = r.robust_scale;
     }
   }
-  for (auto& e : s.e) e.fill(0.0);
-
   // Stage 2: plain least squares on the inliers.
   const int inliers = static_cast<int>(std::count(inlier.begin(), inlier.end(), true));
   r.outlier_count = static_cast<int>(obs.size()) - inliers;
@@ -584,11 +650,12 @@ HandEyeResult calibrate_point_based(const std::vector<PointObservation>& obs,
     const Eigen::Vector3d nominal = r.T_N_S.inverse() * (o.T_B_N.inverse() * r.p_B) - o.p_S;
     orr.rms = nominal.norm() / std::sqrt(3.0);
     orr.max = nominal.cwiseAbs().maxCoeff();
-    PointHandEyeCost c(o.T_B_N, o.pose_sqrt_cov, o.p_S, o.sigma_mm);
+    PointHandEyeCost c(o.T_B_N, o.pose_sqrt_cov, o.p_S, o.whitening_S());
     double res[3];
     c(s.q.v, s.t, s.p_B, s.e[j].data(), res);
-    orr.rms_fitted =
-        o.sigma_mm * std::sqrt((res[0] * res[0] + res[1] * res[1] + res[2] * res[2]) / 3.0);
+    const Eigen::Vector3d fitted =
+        o.covariance_S().llt().matrixL() * Eigen::Vector3d(res[0], res[1], res[2]);
+    orr.rms_fitted = fitted.norm() / std::sqrt(3.0);
     orr.chi2 = res[0] * res[0] + res[1] * res[1] + res[2] * res[2];
     for (double v : s.e[j]) orr.chi2 += v * v;
     const Vector6d xi = twist_of(o.pose_sqrt_cov, s.e[j].data());
@@ -620,7 +687,9 @@ HandEyeResult calibrate_point_based(const std::vector<PointObservation>& obs,
                                           "T_N_S.t_x_S",   "T_N_S.t_y_S",   "T_N_S.t_z_S",
                                           "p_B.x",         "p_B.y",         "p_B.z"};
   const std::vector<bool> is_rot = {true, true, true, false, false, false, false, false, false};
-  r.observability = check_observability(H, names, is_rot, r.residual_variance, options);
+  check_noise(options, "sensor_noise_mm, pose_noise or joint_noise_deg", &r);
+  r.observability =
+      check_observability(H, names, is_rot, std::max(r.covariance_scale, 1.0), options);
   if (r.observability.degenerate) {
     std::string why = r.observability.diagnosis;
     const std::string m = describe_rotation_problem(motion, false);
@@ -635,19 +704,10 @@ HandEyeResult calibrate_point_based(const std::vector<PointObservation>& obs,
   correlation_warnings(r.observability, 6, options, &r.warnings);
 
   Eigen::Matrix3d cov_p;
-  if (!ceres_covariance(problem, s.q, s.t, s.p_B,
-                        std::max(r.residual_variance, options.min_covariance_scale),
-                        &r.covariance_S, &cov_p, &r.error)) {
+  if (!covariance_from_information(H, r.covariance_scale, &r.covariance_S, &cov_p, &r.error))
     return r;
-  }
   fill_sigmas(&r);
   for (int i = 0; i < 3; ++i) r.sigma_p_B_mm[i] = std::sqrt(std::max(cov_p(i, i), 0.0));
-  if (r.residual_variance > 4.0) {
-    r.warnings.push_back(
-        "the residuals are " + fmt(std::sqrt(r.residual_variance), 1) +
-        " times larger than the stated noise: the sigmas are scaled up accordingly; "
-        "check the noise figures and the feature extraction");
-  }
   common_guidance(inliers, motion, &r);
   if (spread.sigma_mm[1] < 2.0) {
     r.guidance.push_back("the feature covers little of the field of view (spread " +
@@ -764,15 +824,15 @@ struct BoardState {
 void build_board_problem(ceres::Problem* problem, const std::vector<BoardObservation>& obs,
                          const SensorModel& sensor, const std::vector<bool>& inlier,
                          const std::vector<std::vector<bool>>& corner_ok, BoardState* s,
-                         bool robust, double outlier_p) {
+                         bool robust, double outlier_p, double loss_scale = 1.0) {
   problem->AddParameterBlock(s->q.v, 4, new ceres::EigenQuaternionManifold);
   problem->AddParameterBlock(s->t, 3);
   problem->AddParameterBlock(s->q_B_T.v, 4, new ceres::EigenQuaternionManifold);
   problem->AddParameterBlock(s->t_B_T, 3);
   const Transform T_K_S = sensor.T_S_K.inverse();
   const CameraParams cam = CameraParams::from(sensor.camera);
-  const double a_meas = std::sqrt(chi2_quantile(2, outlier_p));
-  const double a_prior = std::sqrt(chi2_quantile(6, outlier_p));
+  const double a_meas = loss_scale * std::sqrt(chi2_quantile(2, outlier_p));
+  const double a_prior = loss_scale * std::sqrt(chi2_quantile(6, outlier_p));
   for (std::size_t j = 0; j < obs.size(); ++j) {
     if (!inlier[j]) continue;
     const auto& o = obs[j];
@@ -938,22 +998,43 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& obs,
   set_state(T0);
 
   if (options.robust) {
-    ceres::Problem problem;
-    build_board_problem(&problem, obs, sensor, inlier, corner_ok, &s, true,
-                        options.outlier_probability);
-    if (!run_solver(&problem, options.max_iterations, &r.error)) return r;
+    // Judged against the robust scale of the corner residuals (see the
+    // point-based stage 1).
     const double corner_limit = chi2_quantile(2, options.outlier_probability);
     const double prior_limit = chi2_quantile(6, options.outlier_probability);
-    for (std::size_t j = 0; j < obs.size(); ++j) {
-      const auto c = corner_chi2(obs[j], sensor, s, s.e[j].data());
-      int bad = 0;
-      for (std::size_t k = 0; k < c.size(); ++k) {
-        corner_ok[j][k] = c[k] <= corner_limit;
-        bad += corner_ok[j][k] ? 0 : 1;
+    std::size_t corners_total = 0;
+    for (const auto& o : obs) corners_total += o.uv.size();
+    const double k_eff = 2.0 - 12.0 / static_cast<double>(corners_total);
+    double loss_scale = 1.0;
+    const BoardState start = s;
+    for (int pass = 0; pass < 2; ++pass) {
+      s = start;
+      std::fill(inlier.begin(), inlier.end(), true);
+      for (std::size_t j = 0; j < obs.size(); ++j) corner_ok[j].assign(obs[j].uv.size(), true);
+      ceres::Problem problem;
+      build_board_problem(&problem, obs, sensor, inlier, corner_ok, &s, true,
+                          options.outlier_probability, loss_scale);
+      if (!run_solver(&problem, options.max_iterations, &r.error)) return r;
+      std::vector<std::vector<double>> c(obs.size());
+      std::vector<double> all;
+      for (std::size_t j = 0; j < obs.size(); ++j) {
+        c[j] = corner_chi2(obs[j], sensor, s, s.e[j].data());
+        all.insert(all.end(), c[j].begin(), c[j].end());
       }
-      double prior = 0.0;
-      for (double v : s.e[j]) prior += v * v;
-      inlier[j] = prior <= prior_limit && bad <= 0.3 * static_cast<double>(c.size());
+      r.robust_scale = std::sqrt(robust_variance(all, k_eff));
+      const double s2 = r.robust_scale * r.robust_scale;
+      for (std::size_t j = 0; j < obs.size(); ++j) {
+        int bad = 0;
+        for (std::size_t k = 0; k < c[j].size(); ++k) {
+          corner_ok[j][k] = c[j][k] <= corner_limit * s2;
+          bad += corner_ok[j][k] ? 0 : 1;
+        }
+        double prior = 0.0;
+        for (double v : s.e[j]) prior += v * v;
+        inlier[j] = prior <= prior_limit * s2 && bad <= 0.3 * static_cast<double>(c[j].size());
+      }
+      if (std::abs(std::log(r.robust_scale / loss_scale)) < std::log(1.5)) break;
+      loss_scale = r.robust_scale;
     }
   }
   for (auto& e : s.e) e.fill(0.0);
@@ -1050,7 +1131,9 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& obs,
                                           "T_B_T.t_x",     "T_B_T.t_y",     "T_B_T.t_z"};
   std::vector<bool> is_rot(12, false);
   for (int i : {0, 1, 2, 6, 7, 8}) is_rot[i] = true;
-  r.observability = check_observability(H, names, is_rot, r.residual_variance, options);
+  check_noise(options, "pixel_noise_px, pose_noise or joint_noise_deg", &r);
+  r.observability =
+      check_observability(H, names, is_rot, std::max(r.covariance_scale, 1.0), options);
   if (r.observability.degenerate) {
     std::string why = r.observability.diagnosis;
     const std::string m = describe_rotation_problem(motion, true);
@@ -1062,18 +1145,9 @@ HandEyeResult calibrate_pose_based(const std::vector<BoardObservation>& obs,
   }
   correlation_warnings(r.observability, 6, options, &r.warnings);
 
-  if (!ceres_covariance(problem, s.q, s.t, nullptr,
-                        std::max(r.residual_variance, options.min_covariance_scale),
-                        &r.covariance_S, nullptr, &r.error)) {
+  if (!covariance_from_information(H, r.covariance_scale, &r.covariance_S, nullptr, &r.error))
     return r;
-  }
   fill_sigmas(&r);
-  if (r.residual_variance > 4.0) {
-    r.warnings.push_back(
-        "the residuals are " + fmt(std::sqrt(r.residual_variance), 1) +
-        " times larger than the stated noise: the sigmas are scaled up accordingly; "
-        "check the pixel noise, the intrinsics and the robot pose accuracy");
-  }
   common_guidance(inliers, motion, &r);
   r.ok = true;
   return r;
@@ -1090,7 +1164,7 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& a) {
 }
 
 // The T_N_S block of the inverse of a Fisher information (first 6 rows).
-bool bound_from_information(const Eigen::MatrixXd& F, CramerRaoBound* b) {
+bool bound_into(const Eigen::MatrixXd& F, CramerRaoBound* b) {
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(F);
   const double lmax = es.eigenvalues().maxCoeff();
   if (!(es.eigenvalues().minCoeff() > kRelativeNullSingularValue * lmax)) {
@@ -1112,6 +1186,35 @@ bool bound_from_information(const Eigen::MatrixXd& F, CramerRaoBound* b) {
 
 }  // namespace
 
+CramerRaoBound bound_from_information(const Eigen::MatrixXd& information) {
+  CramerRaoBound b;
+  bound_into(information, &b);
+  return b;
+}
+
+Eigen::MatrixXd point_information(const PointObservation& o, const Transform& T_N_S,
+                                  const Eigen::Vector3d& p_B, const Eigen::Matrix3d* sensor_cov_S) {
+  // Unknowns theta = [omega_S, v_S, p_B] with T_N_S_true = T_N_S * [exp(omega), v].
+  // Predicted p_S = exp(-omega) (T_N_S^-1 P(xi)^-1 T_N_B p_B - v): to first order
+  //   d p_S = [p_S]x omega - v + R_S_B dp_B + R_S_N ([p_N]x w - u),  xi = [w; u] = L e,
+  // so each pose measures A theta with covariance S + G G^T, G = R_S_N [[p_N]x, -I] L.
+  const Eigen::Matrix3d R_S_N = T_N_S.linear().transpose();
+  const Transform T_N_B = o.T_B_N.inverse();
+  const Eigen::Vector3d p_N = T_N_B * p_B;
+  const Eigen::Vector3d p_S = T_N_S.inverse() * p_N;
+  Eigen::Matrix<double, 3, 9> A;
+  A << skew(p_S), -Eigen::Matrix3d::Identity(), R_S_N * T_N_B.linear();
+  Eigen::Matrix<double, 3, 6> D;
+  D << skew(p_N), -Eigen::Matrix3d::Identity();
+  const Eigen::Matrix<double, 3, 6> G = R_S_N * D * o.pose_sqrt_cov;
+  const Eigen::Matrix3d S = sensor_cov_S ? *sensor_cov_S : o.covariance_S();
+  const Eigen::Matrix3d Sigma = S + G * G.transpose();
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(Sigma);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0))
+    return Eigen::MatrixXd::Constant(9, 9, std::numeric_limits<double>::quiet_NaN());
+  return A.transpose() * ldlt.solve(A);
+}
+
 CramerRaoBound point_based_crlb(const std::vector<PointObservation>& obs, const Transform& T_N_S,
                                 const Eigen::Vector3d& p_B,
                                 const std::vector<Eigen::Matrix3d>& sensor_cov_S) {
@@ -1121,45 +1224,27 @@ CramerRaoBound point_based_crlb(const std::vector<PointObservation>& obs, const 
               std::to_string(obs.size()) + " observations";
     return b;
   }
-  // Unknowns theta = [omega_S, v_S, p_B] with T_N_S_true = T_N_S * [exp(omega), v].
-  // Predicted p_S = exp(-omega) (T_N_S^-1 P(xi)^-1 T_N_B p_B - v): to first order
-  //   d p_S = [p_S]x omega - v + R_S_B dp_B + R_S_N ([p_N]x w - u),  xi = [w; u] = L e,
-  // so each pose measures A theta with covariance S + G G^T, G = R_S_N [[p_N]x, -I] L.
-  const Eigen::Matrix3d R_S_N = T_N_S.linear().transpose();
-  Eigen::Matrix<double, 9, 9> F = Eigen::Matrix<double, 9, 9>::Zero();
+  Eigen::MatrixXd F = Eigen::MatrixXd::Zero(9, 9);
   for (std::size_t j = 0; j < obs.size(); ++j) {
-    const auto& o = obs[j];
-    const Transform T_N_B = o.T_B_N.inverse();
-    const Eigen::Vector3d p_N = T_N_B * p_B;
-    const Eigen::Vector3d p_S = T_N_S.inverse() * p_N;
-    Eigen::Matrix<double, 3, 9> A;
-    A << skew(p_S), -Eigen::Matrix3d::Identity(), R_S_N * T_N_B.linear();
-    Eigen::Matrix<double, 3, 6> D;
-    D << skew(p_N), -Eigen::Matrix3d::Identity();
-    const Eigen::Matrix<double, 3, 6> G = R_S_N * D * o.pose_sqrt_cov;
-    const Eigen::Matrix3d S =
-        sensor_cov_S.empty()
-            ? Eigen::Matrix3d(o.sigma_mm * o.sigma_mm * Eigen::Matrix3d::Identity())
-            : sensor_cov_S[j];
-    const Eigen::Matrix3d Sigma = S + G * G.transpose();
-    const Eigen::LDLT<Eigen::Matrix3d> ldlt(Sigma);
-    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0)) {
-      b.error = name_of(o.label, j) + ": the measurement covariance is singular";
+    const Eigen::MatrixXd Fj =
+        point_information(obs[j], T_N_S, p_B, sensor_cov_S.empty() ? nullptr : &sensor_cov_S[j]);
+    if (!Fj.allFinite()) {
+      b.error = name_of(obs[j].label, j) + ": the measurement covariance is singular";
       return b;
     }
-    F += A.transpose() * ldlt.solve(A);
+    F += Fj;
   }
-  bound_from_information(F, &b);
+  bound_into(F, &b);
   return b;
 }
 
-CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& obs, const SensorModel& sensor,
-                               const Transform& T_N_S, const Transform& T_B_T) {
-  CramerRaoBound b;
-  // The estimator's own whitened problem evaluated at the truth: J^T J is the
-  // Fisher information of [T_N_S, T_B_T, pose corrections]; the corrections are
-  // marginalised (Schur complement), which is the pixel noise plus the
-  // propagated flange-pose noise.
+Eigen::MatrixXd pose_based_information(const std::vector<BoardObservation>& obs,
+                                       const SensorModel& sensor, const Transform& T_N_S,
+                                       const Transform& T_B_T) {
+  // The estimator's own whitened problem evaluated at the given poses: J^T J
+  // is the Fisher information of [T_N_S, T_B_T, pose corrections]; the
+  // corrections are marginalised (Schur complement), which is the pixel
+  // noise plus the propagated flange-pose noise.
   BoardState s;
   s.q.set(T_N_S.linear());
   s.q_B_T.set(T_B_T.linear());
@@ -1180,7 +1265,13 @@ CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& obs, const S
   A.block<3, 3>(0, 0) = 0.5 * T_N_S.linear();
   A.block<3, 3>(3, 3) = T_N_S.linear();
   A.block<3, 3>(6, 6) = 0.5 * Eigen::Matrix3d::Identity();
-  bound_from_information(main_information(J, 12, A), &b);
+  return main_information(J, 12, A);
+}
+
+CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& obs, const SensorModel& sensor,
+                               const Transform& T_N_S, const Transform& T_B_T) {
+  CramerRaoBound b;
+  bound_into(pose_based_information(obs, sensor, T_N_S, T_B_T), &b);
   return b;
 }
 

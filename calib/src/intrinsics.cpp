@@ -15,6 +15,11 @@ constexpr int kSubPixWindow = 6;
 // reported.
 constexpr double kBadImageFactor = 3.0;
 constexpr double kGoodRmsPx = 0.5;
+// A reprojection RMS above this is no camera model of these images: refused.
+constexpr double kRefuseRmsPx = 2.0;
+// Images beyond kBadImageFactor x the median that may be left out, as a
+// share of the images (more: the set is refused as inconsistent).
+constexpr double kMaxBadImageFraction = 0.3;
 
 }  // namespace
 
@@ -140,20 +145,72 @@ IntrinsicsResult calibrate_intrinsics(const std::vector<std::pair<std::string, c
               " needed (15-30 with the board tilted 20-40 deg in varied directions)";
     return r;
   }
-  cv::Matx33d K(base.camera.fx, 0, base.camera.cx, 0, base.camera.fy, base.camera.cy, 0, 0, 1);
-  cv::Mat dist = cv::Mat::zeros(5, 1, CV_64F);
+  if (!(board.square_mm > 0.0) || !std::isfinite(board.square_mm) || board.cols < 2 ||
+      board.rows < 2) {
+    r.error = "impossible board: square size " + std::to_string(board.square_mm) + " mm, " +
+              std::to_string(board.cols) + " x " + std::to_string(board.rows) +
+              " inner corners (the square size must be > 0, at least 2 x 2 corners)";
+    return r;
+  }
   int flags = cv::CALIB_USE_INTRINSIC_GUESS;
   if (options.fix_k3) flags |= cv::CALIB_FIX_K3;
   if (options.fix_k2) flags |= cv::CALIB_FIX_K2;
+  if (options.fix_k1) flags |= cv::CALIB_FIX_K1;
   if (options.fix_tangential) flags |= cv::CALIB_ZERO_TANGENT_DIST;
   if (options.fix_principal_point) flags |= cv::CALIB_FIX_PRINCIPAL_POINT;
-  std::vector<cv::Mat> rvecs, tvecs;
-  cv::Mat std_intr, std_extr, per_view;
-  try {
-    r.rms_px = cv::calibrateCamera(
-        object, image, cv::Size(base.image.width, base.image.height), K, dist, rvecs, tvecs,
-        std_intr, std_extr, per_view, flags,
+  // One solve; the start (and the value of every fixed parameter) is the
+  // input model's.
+  cv::Mat std_intr, per_view;
+  cv::Matx33d K;
+  cv::Mat dist;
+  auto solve = [&](const std::vector<std::size_t>& idx) {
+    std::vector<std::vector<cv::Point3f>> ob;
+    std::vector<std::vector<cv::Point2f>> im;
+    for (std::size_t i : idx) {
+      ob.push_back(object[i]);
+      im.push_back(image[i]);
+    }
+    K = cv::Matx33d(base.camera.fx, 0, base.camera.cx, 0, base.camera.fy, base.camera.cy, 0, 0, 1);
+    dist = cv::Mat::zeros(5, 1, CV_64F);
+    for (int i = 0; i < 5 && i < base.camera.dist_count; ++i)
+      dist.at<double>(i) = base.camera.dist[static_cast<std::size_t>(i)];
+    std::vector<cv::Mat> rvecs, tvecs;
+    cv::Mat std_extr;
+    return cv::calibrateCamera(
+        ob, im, cv::Size(base.image.width, base.image.height), K, dist, rvecs, tvecs, std_intr,
+        std_extr, per_view, flags,
         cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12));
+  };
+  std::vector<std::size_t> idx(r.used.size());
+  for (std::size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  try {
+    r.rms_px = solve(idx);
+    // An image far off the rest (another board, a blurred or moved one) is
+    // left out and named, the worst first, while the others stay enough.
+    std::vector<std::string> left_out;
+    for (;;) {
+      std::vector<double> e;
+      for (int i = 0; i < per_view.rows; ++i) e.push_back(per_view.at<double>(i));
+      std::vector<double> sorted = e;
+      std::sort(sorted.begin(), sorted.end());
+      const double med = sorted[sorted.size() / 2];
+      const std::size_t worst =
+          static_cast<std::size_t>(std::max_element(e.begin(), e.end()) - e.begin());
+      if (!(e[worst] > kBadImageFactor * med && e[worst] > kGoodRmsPx)) break;
+      if (static_cast<int>(idx.size()) - 1 < options.min_images ||
+          static_cast<double>(left_out.size() + 1) > kMaxBadImageFraction * r.used.size())
+        break;
+      left_out.push_back(r.used[idx[worst]]);
+      r.warnings.push_back(r.used[idx[worst]] + ": reprojection RMS " + std::to_string(e[worst]) +
+                           " px, far above the other images' median " + std::to_string(med) +
+                           " px: left out; check this image");
+      idx.erase(idx.begin() + static_cast<std::ptrdiff_t>(worst));
+      r.rms_px = solve(idx);
+    }
+    std::vector<std::string> used;
+    for (std::size_t i : idx) used.push_back(r.used[i]);
+    for (const auto& n : left_out) r.rejected.push_back(n);
+    r.used = used;
   } catch (const cv::Exception& e) {
     r.error = std::string("OpenCV calibrateCamera failed: ") + e.what();
     return r;
@@ -173,15 +230,10 @@ IntrinsicsResult calibrate_intrinsics(const std::vector<std::pair<std::string, c
   for (int i = 0; i < 5; ++i)
     r.sigma.dist[static_cast<std::size_t>(i)] = std_intr.at<double>(4 + i);
   for (int i = 0; i < per_view.rows; ++i) r.per_image_rms_px.push_back(per_view.at<double>(i));
-  std::vector<double> sorted = r.per_image_rms_px;
-  std::sort(sorted.begin(), sorted.end());
-  const double med = sorted[sorted.size() / 2];
-  for (std::size_t i = 0; i < r.per_image_rms_px.size(); ++i) {
-    if (r.per_image_rms_px[i] > kBadImageFactor * med) {
-      r.warnings.push_back(r.used[i] + ": reprojection RMS " +
-                           std::to_string(r.per_image_rms_px[i]) + " px, far above the median " +
-                           std::to_string(med) + " px: check this image");
-    }
+  if (!(r.rms_px <= kRefuseRmsPx)) {
+    r.error = "reprojection RMS " + std::to_string(r.rms_px) + " px: the model does not fit the " +
+              "images (the board size, the corner count or the start model is wrong), refused";
+    return r;
   }
   if (r.rms_px > kGoodRmsPx) {
     r.warnings.push_back(
@@ -190,6 +242,43 @@ IntrinsicsResult calibrate_intrinsics(const std::vector<std::pair<std::string, c
   }
   if (!(r.camera.fx > 0.0) || !std::isfinite(r.camera.fx)) {
     r.error = "calibrateCamera returned an invalid focal length";
+    return r;
+  }
+  // Observability: a free parameter whose 1-sigma exceeds its magnitude is
+  // not determined by these images; the model is refused (fix it instead).
+  // The tangential terms are left out of the test: near zero on any good
+  // lens, their sigma exceeds their value without the model being wrong.
+  struct Free {
+    const char* name;
+    double value, sigma;
+    bool free;
+    const char* advice;
+  };
+  const Free params[] = {
+      {"fx", r.camera.fx, r.sigma.fx, true, "more images at varied distances and tilts"},
+      {"fy", r.camera.fy, r.sigma.fy, true, "more images at varied distances and tilts"},
+      {"cx", r.camera.cx, r.sigma.cx, !options.fix_principal_point,
+       "keep the principal point from the model (drop --free-principal-point)"},
+      {"cy", r.camera.cy, r.sigma.cy, !options.fix_principal_point,
+       "keep the principal point from the model (drop --free-principal-point)"},
+      {"k1", r.camera.dist[0], r.sigma.dist[0], !options.fix_k1,
+       "images with the board in the corners of the view, or fix k1 at the model's value "
+       "(--fix-k1)"},
+      {"k2", r.camera.dist[1], r.sigma.dist[1], !options.fix_k2,
+       "fix k2 at the model's value (--fix-k2) unless the images fill the corners at strong tilts"},
+  };
+  std::string unobservable;
+  for (const auto& p : params) {
+    if (!p.free) continue;
+    if (!(p.sigma <= std::abs(p.value)) || !std::isfinite(p.sigma)) {
+      unobservable += std::string(unobservable.empty() ? "" : "; ") + p.name + " = " +
+                      std::to_string(p.value) + " +- " + std::to_string(p.sigma) + " (" + p.advice +
+                      ")";
+    }
+  }
+  if (!unobservable.empty()) {
+    r.error = "not observable from these images, refused (1-sigma larger than the value): " +
+              unobservable;
     return r;
   }
   r.ok = true;

@@ -15,6 +15,13 @@ namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr int kRejectIterations = 5;
+// A view disagrees with the rest when its points' RMS distance from the plane
+// of the other views exceeds kBadViewFactor times the median of that figure
+// over all views and kBadViewFloorMm (a fifth of a pixel at the standoff,
+// 25.4 um/px: below it a view is as good as the stripe extraction).
+constexpr double kBadViewFactor = 5.0;
+constexpr double kBadViewFloorMm = 0.005;
+constexpr double kMaxBadViewFraction = 0.3;
 
 struct PlaneFit {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
@@ -167,28 +174,89 @@ LaserPlaneResult calibrate_laser_plane(const std::vector<LaserPlaneView>& views,
       return r;
     }
   }
-  std::vector<bool> use(pts.size(), true);
-  PlaneFit f;
-  double rms = 0.0;
-  for (int it = 0; it < kRejectIterations; ++it) {
-    f = fit_plane(pts, use);
-    double ss = 0.0;
-    int n = 0;
+  // Total least squares with iterative rejection over the points of the
+  // views in `in_view`.
+  auto robust_fit = [&](const std::vector<bool>& in_view, std::vector<bool>* use_out,
+                        double* rms_out) {
+    std::vector<bool> use(pts.size());
     for (std::size_t i = 0; i < pts.size(); ++i)
-      if (use[i]) {
-        ss += std::pow(f.normal.dot(pts[i] - f.centroid), 2);
-        ++n;
+      use[i] = in_view[static_cast<std::size_t>(view_of[i])];
+    PlaneFit fit;
+    double rms = 0.0;
+    for (int it = 0; it < kRejectIterations; ++it) {
+      fit = fit_plane(pts, use);
+      double ss = 0.0;
+      int n = 0;
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        if (use[i]) {
+          ss += std::pow(fit.normal.dot(pts[i] - fit.centroid), 2);
+          ++n;
+        }
+      rms = std::sqrt(ss / std::max(n, 1));
+      bool changed = false;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        if (!in_view[static_cast<std::size_t>(view_of[i])]) continue;
+        const bool keep = std::abs(fit.normal.dot(pts[i] - fit.centroid)) <=
+                          options.reject_sigma * std::max(rms, 1e-6);
+        if (keep != use[i]) changed = true;
+        use[i] = keep;
       }
-    rms = std::sqrt(ss / std::max(n, 1));
-    bool changed = false;
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const bool keep =
-          std::abs(f.normal.dot(pts[i] - f.centroid)) <= options.reject_sigma * std::max(rms, 1e-6);
-      if (keep != use[i]) changed = true;
-      use[i] = keep;
+      if (!changed) break;
     }
-    if (!changed) break;
+    if (use_out) *use_out = use;
+    if (rms_out) *rms_out = rms;
+    return fit;
+  };
+  // One view that disagrees with the rest (an image of another scene, a
+  // wrong target pose) is found by leaving each view out in turn: its points
+  // against the plane of the others. The worst is left out while one is bad.
+  std::vector<bool> in_view(views.size(), true);
+  auto name_of_view = [&](std::size_t v) {
+    return views[v].label.empty() ? "view " + std::to_string(v) : views[v].label;
+  };
+  for (;;) {
+    const int remaining = static_cast<int>(std::count(in_view.begin(), in_view.end(), true));
+    if (remaining <= options.min_views) break;
+    std::vector<double> out_rms(views.size(), 0.0);
+    std::vector<double> active;
+    for (std::size_t v = 0; v < views.size(); ++v) {
+      if (!in_view[v]) continue;
+      std::vector<bool> others = in_view;
+      others[v] = false;
+      const PlaneFit g = robust_fit(others, nullptr, nullptr);
+      double ss = 0.0;
+      int n = 0;
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        if (static_cast<std::size_t>(view_of[i]) == v) {
+          ss += std::pow(g.normal.dot(pts[i] - g.centroid), 2);
+          ++n;
+        }
+      out_rms[v] = std::sqrt(ss / std::max(n, 1));
+      active.push_back(out_rms[v]);
+    }
+    std::nth_element(active.begin(), active.begin() + active.size() / 2, active.end());
+    const double med = active[active.size() / 2];
+    std::size_t worst = 0;
+    for (std::size_t v = 0; v < views.size(); ++v)
+      if (in_view[v] && (!in_view[worst] || out_rms[v] > out_rms[worst])) worst = v;
+    const double limit = std::max(kBadViewFactor * med, kBadViewFloorMm);
+    if (!(out_rms[worst] > limit)) break;
+    in_view[worst] = false;
+    r.rejected_views.push_back(name_of_view(worst));
+    r.warnings.push_back(name_of_view(worst) + ": disagrees with the other views (its points " +
+                         std::to_string(out_rms[worst]) + " mm RMS from their plane, the views' " +
+                         "median " + std::to_string(med) +
+                         " mm), left out: check its image (the right scene?) and its target pose");
   }
+  if (static_cast<double>(r.rejected_views.size()) > kMaxBadViewFraction * views.size()) {
+    r.error = std::to_string(r.rejected_views.size()) + " of " + std::to_string(views.size()) +
+              " views disagree with the rest: the set is inconsistent, refused (check the "
+              "target poses and the images)";
+    return r;
+  }
+  std::vector<bool> use;
+  double rms = 0.0;
+  const PlaneFit f = robust_fit(in_view, &use, &rms);
   const double mid_spread = std::sqrt(std::max(f.spread[1], 0.0));
   if (mid_spread < options.min_spread_mm) {
     r.error =
@@ -204,7 +272,10 @@ LaserPlaneResult calibrate_laser_plane(const std::vector<LaserPlaneView>& views,
   r.plane.d_mm = r.plane.n_S.dot(f.centroid);
   r.rms_mm = rms;
   r.points_used = static_cast<int>(std::count(use.begin(), use.end(), true));
-  r.points_rejected = static_cast<int>(pts.size()) - r.points_used;
+  int in_view_points = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    in_view_points += in_view[static_cast<std::size_t>(view_of[i])] ? 1 : 0;
+  r.points_rejected = in_view_points - r.points_used;
   const int dof = std::max(r.points_used - 3, 1);
   const double s2 = rms * rms * r.points_used / dof;
   r.sigma_d_mm = std::sqrt(s2 / r.points_used);
@@ -224,6 +295,7 @@ LaserPlaneResult calibrate_laser_plane(const std::vector<LaserPlaneView>& views,
   }
   for (std::size_t v = 0; v < views.size(); ++v) {
     r.view_offset_mm[v] /= std::max(counts[v], 1);
+    if (!in_view[v]) continue;
     if (std::abs(r.view_offset_mm[v]) > 3.0 * std::max(rms, 1e-3) && counts[v] > 0) {
       r.warnings.push_back((views[v].label.empty() ? "view " + std::to_string(v) : views[v].label) +
                            ": its points sit " + std::to_string(r.view_offset_mm[v]) +

@@ -95,7 +95,9 @@ NoisyPose observe_pose(const Transform& T_B_N_true, Rng& rng, const SyntheticOpt
     p.L = joint_noise_sqrt_cov(o.fk, p.q, sq);
     return p;
   }
-  p.L = flange_pose_sqrt_cov(std::sqrt(2.0) * sq, sq * o.equivalent_lever_mm);
+  p.L = o.flange_rot_sigma_deg >= 0.0 && o.flange_trans_sigma_mm >= 0.0
+            ? flange_pose_sqrt_cov(o.flange_rot_sigma_deg * kDegToRad, o.flange_trans_sigma_mm)
+            : flange_pose_sqrt_cov(std::sqrt(2.0) * sq, sq * o.equivalent_lever_mm);
   p.T_B_N = T_B_N_true * twist_transform(p.L * rng.normal6()).inverse();
   return p;
 }
@@ -222,6 +224,7 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed, const SyntheticO
     } else {
       ob.p_S = p_S + Eigen::Vector3d(0.0, o.point_sigma_mm * rng.normal(),
                                      o.point_sigma_mm * rng.normal());
+      ob.sigma_across_mm = 0.0;  // on the laser line: no noise across the plane x_S = 0
     }
     ob.label = "pose " + std::to_string(set.observations.size());
     set.observations.push_back(ob);
@@ -284,6 +287,87 @@ SyntheticBoardSet make_board_set(int poses, std::uint64_t seed, const SensorMode
     if (!visible) continue;
     const Transform T_B_N_true = set.T_B_T_true * T_K_T.inverse() * T_N_K.inverse();
     const NoisyPose pose = observe_pose(T_B_N_true, rng, o, &q_seed);
+    if (!pose.ok) continue;
+    ob.T_B_N = pose.T_B_N;
+    ob.pose_sqrt_cov = pose.L;
+    ob.p_T = corners;
+    ob.sigma_px = o.pixel_sigma_px;
+    ob.label = "pose " + std::to_string(set.observations.size());
+    set.observations.push_back(ob);
+    set.T_K_T_true.push_back(T_K_T);
+    set.q_rad.push_back(pose.q);
+  }
+  set.is_outlier.assign(set.observations.size(), false);
+  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
+    Vector6d xi;
+    const Eigen::Vector3d axis =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const Eigen::Vector3d dir =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    xi << kOutlierPoseDeg * kDegToRad * axis, o.outlier_mm * dir;
+    set.observations[j].T_B_N = set.observations[j].T_B_N * twist_transform(xi);
+    set.is_outlier[j] = true;
+  }
+  return set;
+}
+
+SyntheticPointSet observe_point_poses(const std::vector<Transform>& T_B_N_true,
+                                      const Transform& T_N_S_true, const Eigen::Vector3d& p_B_true,
+                                      std::uint64_t seed, const SyntheticOptions& o) {
+  Rng rng(seed);
+  SyntheticPointSet set;
+  set.T_N_S_true = T_N_S_true;
+  set.p_B_true = p_B_true;
+  Vector6d q_seed = o.q_seed;
+  for (const auto& T : T_B_N_true) {
+    const NoisyPose pose = observe_pose(T, rng, o, &q_seed);
+    if (!pose.ok) continue;
+    PointObservation ob;
+    ob.T_B_N = pose.T_B_N;
+    ob.pose_sqrt_cov = pose.L;
+    ob.sigma_mm = o.point_sigma_mm;
+    ob.sigma_across_mm = 0.0;
+    const Eigen::Vector3d p_S = T_N_S_true.inverse() * (T.inverse() * p_B_true);
+    ob.p_S = p_S +
+             Eigen::Vector3d(0.0, o.point_sigma_mm * rng.normal(), o.point_sigma_mm * rng.normal());
+    ob.label = "pose " + std::to_string(set.observations.size());
+    set.observations.push_back(ob);
+    set.q_rad.push_back(pose.q);
+  }
+  set.is_outlier.assign(set.observations.size(), false);
+  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
+    const double a = rng.uniform(-M_PI, M_PI);
+    set.observations[j].p_S += o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+    set.is_outlier[j] = true;
+  }
+  return set;
+}
+
+SyntheticBoardSet observe_board_poses(const std::vector<Transform>& T_B_N_true,
+                                      const Transform& T_N_S_true, const Transform& T_B_T_true,
+                                      const SensorModel& sensor, std::uint64_t seed,
+                                      const ChessboardSpec& board, const SyntheticOptions& o) {
+  Rng rng(seed);
+  SyntheticBoardSet set;
+  set.T_N_S_true = T_N_S_true;
+  set.T_B_T_true = T_B_T_true;
+  const std::vector<Eigen::Vector3d> corners = board.corners_T();
+  const Transform T_K_N = (T_N_S_true * sensor.T_S_K).inverse();
+  Vector6d q_seed = o.q_seed;
+  for (const auto& T : T_B_N_true) {
+    const Transform T_K_T = T_K_N * T.inverse() * T_B_T_true;
+    BoardObservation ob;
+    bool visible = true;
+    for (const auto& c : corners) {
+      const auto uv = sensor.project_K(T_K_T * c);
+      if (!uv) {
+        visible = false;
+        break;
+      }
+      ob.uv.push_back(*uv + o.pixel_sigma_px * Eigen::Vector2d(rng.normal(), rng.normal()));
+    }
+    if (!visible) continue;
+    const NoisyPose pose = observe_pose(T, rng, o, &q_seed);
     if (!pose.ok) continue;
     ob.T_B_N = pose.T_B_N;
     ob.pose_sqrt_cov = pose.L;

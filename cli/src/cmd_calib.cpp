@@ -14,15 +14,26 @@
 #include "seamtrack/calib/handeye.hpp"
 #include "seamtrack/calib/intrinsics.hpp"
 #include "seamtrack/calib/laser_plane.hpp"
+#include "seamtrack/calib/planner.hpp"
 #include "seamtrack/calib/synthetic.hpp"
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/robot/kinematics.hpp"
 
 namespace seamtrack::cli {
 namespace {
 
 namespace fs = std::filesystem;
 using namespace seamtrack::calib;
+
+// An input file that must exist: a missing file or a directory is named and
+// exits 2 (bad input), like every other unreadable input.
+void require_file(const std::string& file, const char* what) {
+  std::error_code ec;
+  if (fs::is_directory(file, ec))
+    throw ConfigError(file, "", std::string(what) + " is a directory, not a file");
+  if (!fs::exists(file, ec)) throw ConfigError(file, "", std::string(what) + ": no such file");
+}
 
 bool write_file(const fs::path& file, const std::string& text, const char* who) {
   std::ofstream out(file);
@@ -45,6 +56,7 @@ struct HandEyeArgs {
 };
 
 void run_handeye(const HandEyeArgs& a) {
+  require_file(a.data, "the data set");
   const HandEyeDataset ds = load_handeye_dataset(a.data);
   HandEyeOptions options;
   options.robust = !a.no_robust;
@@ -83,10 +95,21 @@ struct IntrinsicsArgs {
   double square_mm = 1.0;
   std::string output;
   bool fix_k2 = false;
+  bool fix_k1 = false;
   bool free_principal_point = false;
 };
 
 void run_intrinsics(const IntrinsicsArgs& a) {
+  if (!(a.square_mm > 0.0) || !std::isfinite(a.square_mm) || a.cols < 2 || a.rows < 2) {
+    std::fprintf(stderr,
+                 "seamtrack calib intrinsics: impossible board: --square-mm %g, --cols %d, --rows "
+                 "%d (the square size must be > 0 mm, at least 2 x 2 inner corners)\n",
+                 a.square_mm, a.cols, a.rows);
+    set_exit_code(2);
+    return;
+  }
+  require_file(a.sensor, "the sensor model");
+  for (const auto& f : a.images) require_file(f, "the image");
   SensorModel base = load_sensor_model(a.sensor);
   std::vector<std::pair<std::string, cv::Mat>> images;
   for (const auto& f : a.images) {
@@ -101,6 +124,7 @@ void run_intrinsics(const IntrinsicsArgs& a) {
   ChessboardSpec board{a.cols, a.rows, a.square_mm};
   IntrinsicsOptions options;
   options.fix_k2 = a.fix_k2;
+  options.fix_k1 = a.fix_k1;
   options.fix_principal_point = !a.free_principal_point;
   const IntrinsicsResult r = calibrate_intrinsics(images, board, base, options);
   for (const auto& w : r.warnings)
@@ -142,6 +166,8 @@ struct LaserPlaneArgs {
 };
 
 void run_laser_plane(const LaserPlaneArgs& a) {
+  require_file(a.sensor, "the sensor model");
+  require_file(a.views, "the views file");
   SensorModel sensor = load_sensor_model(a.sensor);
   const std::vector<LaserPlaneView> views = load_laser_plane_views(a.views, sensor);
   const LaserPlaneResult r = calibrate_laser_plane(views, sensor);
@@ -170,6 +196,154 @@ void run_laser_plane(const LaserPlaneArgs& a) {
   set_exit_code(0);
 }
 
+// ------------------------------------------------------------------- plan ---
+
+struct PlanArgs {
+  std::string sensor;
+  std::string tool;
+  std::string robot_model;
+  std::string output = "pose_plan.yaml";
+  std::vector<double> feature_mm, board_mm, board_q, flange_box, part_normal;
+  double joint_noise_deg = 0.01;
+  double flange_noise_deg = 0.014, flange_noise_mm = 0.113;
+  PlanOptions o;
+};
+
+constexpr double kDegToRadCli = M_PI / 180.0;
+
+void print_sigmas(const char* name, const CramerRaoBound& b) {
+  std::printf(
+      "  %-8s t_mm [%.4f %.4f %.4f]  rot_deg [%.4f %.4f %.4f]   RMS |t| %.4f mm, |rot| %.4f "
+      "deg\n",
+      name, b.sigma_t_mm.x(), b.sigma_t_mm.y(), b.sigma_t_mm.z(), b.sigma_rot_deg.x(),
+      b.sigma_rot_deg.y(), b.sigma_rot_deg.z(), b.rms_t_mm, b.rms_rot_deg);
+}
+
+void emit_sigmas(YAML::Emitter& out, const char* key, const CramerRaoBound& b) {
+  out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "t_mm"
+      << YAML::Value << YAML::Flow << YAML::BeginSeq << b.sigma_t_mm.x() << b.sigma_t_mm.y()
+      << b.sigma_t_mm.z() << YAML::EndSeq << YAML::Key << "rot_deg" << YAML::Value << YAML::Flow
+      << YAML::BeginSeq << b.sigma_rot_deg.x() << b.sigma_rot_deg.y() << b.sigma_rot_deg.z()
+      << YAML::EndSeq << YAML::Key << "rms_t_mm" << YAML::Value << b.rms_t_mm << YAML::Key
+      << "rms_rot_deg" << YAML::Value << b.rms_rot_deg << YAML::EndMap;
+}
+
+void run_plan(PlanArgs a) {
+  require_file(a.sensor, "the sensor model");
+  require_file(a.tool, "the tool file");
+  if (!a.robot_model.empty()) require_file(a.robot_model, "the robot model");
+  const SensorModel sensor = load_sensor_model(a.sensor);
+  const ConfigNode tool = ConfigNode::load_file(a.tool);
+  const Transform T_N_S = tool.at("T_N_S").as_transform();
+  const bool board = a.o.method == "board";
+  Eigen::Vector3d p_B = Eigen::Vector3d::Zero();
+  Transform T_B_T = Transform::Identity();
+  auto usage = [](const std::string& why) {
+    std::fprintf(stderr, "seamtrack calib plan: %s\n", why.c_str());
+    set_exit_code(2);
+  };
+  if (!board) {
+    if (a.feature_mm.size() != 3) return usage("point plans need --feature-mm X,Y,Z (in B)");
+    p_B = Eigen::Vector3d(a.feature_mm[0], a.feature_mm[1], a.feature_mm[2]);
+  } else {
+    if (a.board_mm.size() != 3 || a.board_q.size() != 4)
+      return usage("board plans need --board-mm X,Y,Z and --board-q W,X,Y,Z (T_B_T)");
+    T_B_T = make_transform(
+        Eigen::Vector3d(a.board_mm[0], a.board_mm[1], a.board_mm[2]),
+        Eigen::Quaterniond(a.board_q[0], a.board_q[1], a.board_q[2], a.board_q[3]).normalized());
+  }
+  if (!a.flange_box.empty()) {
+    if (a.flange_box.size() != 6) return usage("--flange-box takes X0,Y0,Z0,X1,Y1,Z1 (mm, in B)");
+    a.o.flange_box_B =
+        Eigen::AlignedBox3d(Eigen::Vector3d(a.flange_box[0], a.flange_box[1], a.flange_box[2]),
+                            Eigen::Vector3d(a.flange_box[3], a.flange_box[4], a.flange_box[5]));
+    if (a.o.flange_box_B->isEmpty()) return usage("--flange-box: the minimum exceeds the maximum");
+  }
+  if (!a.part_normal.empty()) {
+    if (a.part_normal.size() != 3) return usage("--part-normal takes X,Y,Z");
+    a.o.part_normal_B = Eigen::Vector3d(a.part_normal[0], a.part_normal[1], a.part_normal[2]);
+    if (!(a.o.part_normal_B.norm() > 0.0)) return usage("--part-normal must not be zero");
+  }
+  std::optional<robot::Kinematics> kin;
+  if (!a.robot_model.empty()) kin.emplace(robot::load_robot_model(a.robot_model));
+  a.o.joint_sigma_deg = a.joint_noise_deg;
+  a.o.flange_rot_sigma_deg = a.flange_noise_deg;
+  a.o.flange_trans_sigma_mm = a.flange_noise_mm;
+  const PosePlan plan = plan_poses(a.o, sensor, T_N_S, p_B, T_B_T, kin ? &*kin : nullptr);
+  if (!plan.ok) {
+    std::fprintf(stderr, "seamtrack calib plan: %s\n", plan.error.c_str());
+    set_exit_code(1);
+    return;
+  }
+  std::printf(
+      "pose plan (%s-based): %zu poses chosen from %d candidates within the limits (%d drawn), "
+      "criterion %s\n",
+      a.o.method.c_str(), plan.poses.size(), plan.candidates_valid, plan.candidates_tried,
+      a.o.criterion.c_str());
+  std::printf("predicted 1-sigma of T_N_S (Cramer-Rao bound with the stated noise), S axes:\n");
+  print_sigmas("planned", plan.predicted);
+  print_sigmas("naive", plan.naive_predicted);
+  std::printf("  (naive: the first %zu random poses within the same limits)\n", plan.naive.size());
+
+  YAML::Emitter out;
+  out.SetDoublePrecision(12);
+  out << YAML::BeginMap;
+  out << YAML::Key << "kind" << YAML::Value << "pose_plan";
+  out << YAML::Key << "method" << YAML::Value << a.o.method;
+  out << YAML::Key << "criterion" << YAML::Value << a.o.criterion;
+  out << YAML::Key << "T_N_S_assumed" << YAML::Value;
+  emit_transform(out, T_N_S);
+  if (!board) {
+    out << YAML::Key << "feature_B_mm" << YAML::Value << YAML::Flow << YAML::BeginSeq << p_B.x()
+        << p_B.y() << p_B.z() << YAML::EndSeq;
+  } else {
+    out << YAML::Key << "T_B_T_assumed" << YAML::Value;
+    emit_transform(out, T_B_T);
+  }
+  out << YAML::Key << "noise" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  if (kin) {
+    out << YAML::Key << "joint_noise_deg" << YAML::Value << a.joint_noise_deg;
+  } else {
+    out << YAML::Key << "flange_rot_deg" << YAML::Value << a.flange_noise_deg << YAML::Key
+        << "flange_trans_mm" << YAML::Value << a.flange_noise_mm;
+  }
+  if (board)
+    out << YAML::Key << "pixel_px" << YAML::Value << a.o.pixel_sigma_px;
+  else
+    out << YAML::Key << "sensor_mm" << YAML::Value << a.o.sensor_sigma_mm;
+  out << YAML::EndMap;
+  emit_sigmas(out, "predicted_sigma_S", plan.predicted);
+  emit_sigmas(out, "naive_sigma_S", plan.naive_predicted);
+  out << YAML::Key << "poses" << YAML::Value << YAML::BeginSeq;
+  for (const auto& p : plan.poses) {
+    out << YAML::BeginMap << YAML::Key << "T_B_N" << YAML::Value;
+    emit_transform(out, p.T_B_N);
+    if (p.q_rad) {
+      out << YAML::Key << "q_deg" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (int i = 0; i < 6; ++i) out << (*p.q_rad)[i] / kDegToRadCli;
+      out << YAML::EndSeq;
+    }
+    if (!board) {
+      out << YAML::Key << "p_S_mm" << YAML::Value << YAML::Flow << YAML::BeginSeq << p.p_S.x()
+          << p.p_S.y() << p.p_S.z() << YAML::EndSeq;
+    }
+    out << YAML::Key << "tilt_deg" << YAML::Value << p.tilt_deg << YAML::Key << "turn_deg"
+        << YAML::Value << p.turn_deg << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+  if (!write_file(a.output,
+                  std::string("# seamtrack calib plan: robot poses for the hand-eye calibration\n"
+                              "# (T_B_N: flange pose to command; q_deg: joint angles with the\n"
+                              "# robot model; p_S_mm: where the feature should appear).\n") +
+                      out.c_str() + "\n",
+                  "plan")) {
+    set_exit_code(2);
+    return;
+  }
+  std::printf("wrote %s\n", a.output.c_str());
+  set_exit_code(0);
+}
+
 // ------------------------------------------------------------------ synth ---
 
 struct SynthArgs {
@@ -179,13 +353,67 @@ struct SynthArgs {
   int poses = 20;
   std::uint64_t seed = 1;
   int outliers = 2;
+  std::string plan;  // a pose plan to drive through instead of random poses
 };
+
+// The flange poses of a plan file (kind: pose_plan).
+std::vector<Transform> plan_poses_of(const std::string& file, const ConfigNode& root) {
+  if (root.get_string("kind") != "pose_plan")
+    root.at("kind").fail("is not a pose plan (kind: pose_plan)");
+  std::vector<Transform> T;
+  for (const auto& p : root.at("poses").elements()) T.push_back(p.at("T_B_N").as_transform());
+  if (T.empty()) throw ConfigError(file, "poses", "the plan has no poses");
+  return T;
+}
 
 void run_synth(const SynthArgs& a) {
   fs::create_directories(a.out_dir);
   SyntheticOptions o;
   o.outliers = a.outliers;
   const fs::path dir(a.out_dir);
+  if (!a.plan.empty()) {
+    // The simulator driven through a plan: the true mounting is the synthetic
+    // one, the feature / board where the plan assumed it.
+    require_file(a.plan, "the plan");
+    const ConfigNode root = ConfigNode::load_file(a.plan);
+    const std::vector<Transform> T = plan_poses_of(a.plan, root);
+    if (const auto n = root.at("noise").find("flange_rot_deg")) {
+      o.flange_rot_sigma_deg = n->as_double();
+      o.flange_trans_sigma_mm = root.at("noise").get_double("flange_trans_mm");
+    }
+    const std::string method = root.get_string("method");
+    if (method != a.kind) {
+      std::fprintf(stderr, "seamtrack calib synth: %s is a %s plan, not %s\n", a.plan.c_str(),
+                   method.c_str(), a.kind.c_str());
+      set_exit_code(2);
+      return;
+    }
+    if (a.kind == "point") {
+      const auto f = root.at("feature_B_mm").as_array<3>();
+      const auto set =
+          observe_point_poses(T, synthetic_T_N_S(), Eigen::Vector3d(f[0], f[1], f[2]), a.seed, o);
+      const fs::path file = dir / "point_handeye.yaml";
+      save_point_dataset(set, o, file);
+      std::printf("wrote %s (%zu poses of %s)\n", file.string().c_str(), set.observations.size(),
+                  a.plan.c_str());
+    } else if (a.kind == "board") {
+      const SensorModel sensor = load_sensor_model(a.sensor);
+      const auto set =
+          observe_board_poses(T, synthetic_T_N_S(), root.at("T_B_T_assumed").as_transform(), sensor,
+                              a.seed, ChessboardSpec{}, o);
+      const fs::path file = dir / "board_handeye.yaml";
+      save_board_dataset(set, o, ChessboardSpec{},
+                         fs::relative(fs::absolute(a.sensor), fs::absolute(dir)), file);
+      std::printf("wrote %s (%zu poses of %s)\n", file.string().c_str(), set.observations.size(),
+                  a.plan.c_str());
+    } else {
+      std::fprintf(stderr, "seamtrack calib synth: --plan takes point or board\n");
+      set_exit_code(2);
+      return;
+    }
+    set_exit_code(0);
+    return;
+  }
   if (a.kind == "point" || a.kind == "sphere") {
     o.sphere = a.kind == "sphere";
     const auto set = make_point_set(a.poses, a.seed, o);
@@ -273,9 +501,7 @@ void setup_calib(CLI::App& app) {
   static HandEyeArgs he;
   auto* h =
       calib->add_subcommand("handeye", "Hand-eye calibration of T_N_S (point-based or chessboard)");
-  h->add_option("DATA", he.data, "data set (YAML, calib/README.md)")
-      ->required()
-      ->check(CLI::ExistingFile);
+  h->add_option("DATA", he.data, "data set (YAML, calib/README.md)")->required();
   h->add_option("-o,--output", he.output, "result YAML (default handeye_result.yaml)");
   h->add_option("--png", he.png, "residual plot (default: the result's name with .png)");
   h->add_flag("--no-robust", he.no_robust, "plain least squares, no outlier rejection");
@@ -286,12 +512,13 @@ void setup_calib(CLI::App& app) {
   auto* i = calib->add_subcommand("intrinsics", "Camera intrinsics from chessboard images");
   i->add_option("--sensor", in.sensor,
                 "sensor model to start from (its T_S_K, plane, ROI are kept)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   i->add_option("--cols", in.cols, "inner corners along the board's x (default 7)");
   i->add_option("--rows", in.rows, "inner corners along the board's y (default 4)");
   i->add_option("--square-mm", in.square_mm, "square size, mm (default 1.0)");
-  i->add_flag("--fix-k2", in.fix_k2, "also fix k2 (k3 is always fixed)");
+  i->add_flag("--fix-k2", in.fix_k2,
+              "also fix k2 at the input model's value (k3 is always fixed at the model's)");
+  i->add_flag("--fix-k1", in.fix_k1, "also fix k1 at the input model's value");
   i->add_flag("--free-principal-point", in.free_principal_point,
               "estimate cx, cy too (kept from the model by default: weakly observable)");
   i->add_option("-o,--output", in.output, "sensor model to write")->required();
@@ -302,13 +529,46 @@ void setup_calib(CLI::App& app) {
   auto* l = calib->add_subcommand("laser-plane",
                                   "Laser plane from stripe images of a flat target at known poses");
   l->add_option("--sensor", lp.sensor, "sensor model (camera and T_S_K used; laser plane replaced)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   l->add_option("VIEWS", lp.views, "views file (YAML: T_S_P and image or stripe_px per view)")
-      ->required()
-      ->check(CLI::ExistingFile);
+      ->required();
   l->add_option("-o,--output", lp.output, "sensor model to write")->required();
   l->callback([] { guarded("laser-plane", [] { run_laser_plane(lp); }); });
+
+  static PlanArgs pl;
+  auto* p = calib->add_subcommand("plan", "Plan the robot poses of a hand-eye calibration");
+  p->add_option("--sensor", pl.sensor, "sensor model (field of view, depth range, camera)")
+      ->required();
+  p->add_option("--tool", pl.tool,
+                "YAML with the approximate T_N_S (a tool file or a previous handeye_result.yaml)")
+      ->required();
+  p->add_option("--method", pl.o.method, "point or board (default point)");
+  p->add_option("--feature-mm", pl.feature_mm, "point: the feature's approximate position in B")
+      ->delimiter(',');
+  p->add_option("--board-mm", pl.board_mm, "board: T_B_T's translation (mm)")->delimiter(',');
+  p->add_option("--board-q", pl.board_q, "board: T_B_T's rotation (w,x,y,z)")->delimiter(',');
+  p->add_option("--poses", pl.o.poses, "poses to plan (default 20)");
+  p->add_option("--candidates", pl.o.candidates, "random candidates (default 2000)");
+  p->add_option("--seed", pl.o.seed, "random seed (default 1)");
+  p->add_option("--criterion", pl.o.criterion, "A (trace, default) or D (log det)");
+  p->add_option("--robot-model", pl.robot_model,
+                "robot model: joint limits, IK and joint noise (else flange noise)");
+  p->add_option("--flange-box", pl.flange_box, "flange workspace X0,Y0,Z0,X1,Y1,Z1 (mm, in B)")
+      ->delimiter(',');
+  p->add_option("--tilt-min", pl.o.tilt_min_deg, "smallest tilt (deg, default 0)");
+  p->add_option("--tilt-max", pl.o.tilt_max_deg, "largest tilt (deg, default 45)");
+  p->add_option("--turn-max", pl.o.turn_max_deg, "largest turn about z_S (deg, default 90)");
+  p->add_option("--part-normal", pl.part_normal, "the part's normal in B (default 0,0,1)")
+      ->delimiter(',');
+  p->add_option("--min-distance-mm", pl.o.min_part_distance_mm,
+                "the flange at least this far from the part (default 100)");
+  p->add_option("--joint-noise-deg", pl.joint_noise_deg, "with --robot-model (default 0.01)");
+  p->add_option("--flange-noise-deg", pl.flange_noise_deg, "per axis (default 0.014)");
+  p->add_option("--flange-noise-mm", pl.flange_noise_mm, "per axis (default 0.113)");
+  p->add_option("--sensor-noise-mm", pl.o.sensor_sigma_mm, "in the laser plane (default 0.02)");
+  p->add_option("--pixel-noise-px", pl.o.pixel_sigma_px, "board corners (default 0.1)");
+  p->add_option("-o,--output", pl.output, "plan file (default pose_plan.yaml)");
+  p->callback([] { guarded("plan", [] { run_plan(pl); }); });
 
   static SynthArgs sy;
   auto* s = calib->add_subcommand("synth", "Write synthetic calibration data with ground truth");
@@ -318,6 +578,9 @@ void setup_calib(CLI::App& app) {
   s->add_option("--poses", sy.poses, "poses / views / images (default 20)");
   s->add_option("--seed", sy.seed, "random seed (default 1)");
   s->add_option("--outliers", sy.outliers, "outlier observations (default 2)");
+  s->add_option("--plan", sy.plan,
+                "drive the simulator through a pose plan (seamtrack calib plan) instead of "
+                "random poses (point, board)");
   s->callback([] { guarded("synth", [] { run_synth(sy); }); });
 }
 

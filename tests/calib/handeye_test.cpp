@@ -80,8 +80,13 @@ TEST(CostFunctionGradients, PointHandEye) {
   const Transform T_B_N =
       make_transform(Eigen::Vector3d(700, 100, 500), Eigen::Quaterniond(0.2, 0.9, -0.3, 0.1));
   Matrix6d L = flange_pose_sqrt_cov(2e-4, 0.1);
-  L(3, 0) = 0.03;  // a full (non-diagonal) square root
-  auto* functor = new detail::PointHandEyeCost(T_B_N, L, Eigen::Vector3d(0.0, 1.5, -2.0), 0.02);
+  L(3, 0) = 0.03;       // a full (non-diagonal) square root
+  PointObservation ob;  // in-plane and across-plane noise, a tilted plane: a full whitening
+  ob.sigma_mm = 0.02;
+  ob.sigma_across_mm = 0.005;
+  ob.plane_normal_S = Eigen::Vector3d(1.0, 0.05, -0.03).normalized();
+  auto* functor =
+      new detail::PointHandEyeCost(T_B_N, L, Eigen::Vector3d(0.0, 1.5, -2.0), ob.whitening_S());
   ceres::AutoDiffCostFunction<detail::PointHandEyeCost, 3, 4, 3, 3, 6> cost(functor);
   const Eigen::Quaterniond q = Eigen::Quaterniond(0.7, 0.1, -0.2, 0.6).normalized();
   const double q_N_S[4] = {q.x(), q.y(), q.z(), q.w()};
@@ -343,27 +348,59 @@ TEST(CramerRao, PointBasedBoundEqualsTheEstimatorsCovarianceModel) {
 }
 
 TEST(CramerRao, CovarianceScaleFloorKeepsTheStatedNoise) {
-  // Noise-free data: the residual variance is ~0, so the literal scaling
-  // reports ~0 sigmas; with the floor at 1 the sigmas are those the stated
-  // noise implies, i.e. the bound's.
-  constexpr double kRelative = 1e-4;
-  SyntheticPointSet set;
-  const auto obs = noise_free_points(2150, SyntheticOptions{}, &set);
-  HandEyeOptions floor;
-  floor.min_covariance_scale = 1.0;
+  // Data with noise at 0.85 of the stated: the noise check finds it
+  // consistent (20 poses: 45 degrees of freedom), and where the residual
+  // variance falls below 1 the floor keeps the sigmas at those the stated
+  // noise implies: the literal ones (scaled by the residual variance) divided
+  // by its square root.
+  constexpr double kRelative = 1e-6;
+  constexpr double kNoiseFraction = 0.85;
+  SyntheticOptions o;
+  o.outliers = 0;
+  o.joint_sigma_deg = 0.01 * kNoiseFraction;
+  o.point_sigma_mm = 0.02 * kNoiseFraction;
   HandEyeOptions no_floor;
   no_floor.min_covariance_scale = 0.0;
-  const HandEyeResult literal = calibrate_point_based(obs, no_floor);
-  const HandEyeResult floored = calibrate_point_based(obs, floor);
-  ASSERT_TRUE(literal.ok) << literal.error;
-  ASSERT_TRUE(floored.ok) << floored.error;
-  const CramerRaoBound b = point_based_crlb(obs, set.T_N_S_true, set.p_B_true);
-  ASSERT_TRUE(b.ok) << b.error;
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(floored.sigma_rot_deg[i], b.sigma_rot_deg[i], kRelative * b.sigma_rot_deg[i]);
-    EXPECT_NEAR(floored.sigma_t_mm[i], b.sigma_t_mm[i], kRelative * b.sigma_t_mm[i]);
-    EXPECT_LT(literal.sigma_t_mm[i], kRelative * b.sigma_t_mm[i]);
+  int checked = 0;
+  for (std::uint64_t seed = 2150; seed < 2160; ++seed) {
+    auto set = make_point_set(kPoses, seed, o);
+    auto obs = set.observations;
+    constexpr double kJointSigmaRad = 0.01 / kRadToDeg;
+    constexpr double kLeverMm = 650.0;
+    for (auto& ob : obs) {
+      ob.sigma_mm = 0.02;
+      ob.pose_sqrt_cov =
+          flange_pose_sqrt_cov(std::sqrt(2.0) * kJointSigmaRad, kJointSigmaRad * kLeverMm);
+    }
+    const HandEyeResult floored = calibrate_point_based(obs);
+    const HandEyeResult literal = calibrate_point_based(obs, no_floor);
+    ASSERT_TRUE(floored.ok) << floored.error;
+    ASSERT_TRUE(literal.ok) << literal.error;
+    if (floored.noise_verdict != "consistent" || floored.residual_variance >= 1.0) continue;
+    ++checked;
+    EXPECT_DOUBLE_EQ(floored.covariance_scale, 1.0);
+    const double f = 1.0 / std::sqrt(literal.residual_variance);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(floored.sigma_rot_deg[i], f * literal.sigma_rot_deg[i],
+                  kRelative * floored.sigma_rot_deg[i]);
+      EXPECT_NEAR(floored.sigma_t_mm[i], f * literal.sigma_t_mm[i],
+                  kRelative * floored.sigma_t_mm[i]);
+    }
   }
+  EXPECT_GE(checked, 3);
+  // Noise-free data: the residual variance is ~0, far below what the stated
+  // noise gives: the check says the stated noise is too large and the
+  // covariance takes the estimated scale (the floor does not hide it).
+  SyntheticPointSet set;
+  const auto obs = noise_free_points(2150, SyntheticOptions{}, &set);
+  const HandEyeResult r = calibrate_point_based(obs);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_EQ(r.noise_verdict, "stated noise too large");
+  constexpr double kNoiseFreeSigmaMm = 1e-4;
+  EXPECT_LT(r.sigma_t_mm.maxCoeff(), kNoiseFreeSigmaMm);
+  bool warned = false;
+  for (const auto& w : r.warnings) warned = warned || w.find("too large") != std::string::npos;
+  EXPECT_TRUE(warned);
 }
 
 TEST(CramerRao, CornersOfTheFieldOfViewLowerTheRotationBound) {

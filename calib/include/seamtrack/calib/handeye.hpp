@@ -45,9 +45,27 @@ struct PointObservation {
   Transform T_B_N = Transform::Identity();
   Matrix6d pose_sqrt_cov = Matrix6d::Zero();
   Eigen::Vector3d p_S = Eigen::Vector3d::Zero();  // measured feature, mm
-  double sigma_mm = 0.02;                         // 1-sigma of each coordinate of p_S
+  // 1-sigma of p_S in the laser plane (y_S, z_S) and across it (along
+  // plane_normal_S, about x_S). A point measured on the laser line has no
+  // noise across the plane: sigma_across_mm = 0 (the estimator uses a floor
+  // of kMinAcrossSigmaMm: an exact constraint has no finite weight). Negative:
+  // sigma_mm on all three axes (a sphere centre, a point from elsewhere).
+  double sigma_mm = 0.02;
+  double sigma_across_mm = -1.0;
+  Eigen::Vector3d plane_normal_S = Eigen::Vector3d::UnitX();
   std::string label;  // names it in messages ("data.yaml: observations[3]")
+
+  // The measurement covariance of p_S (mm^2, S axes) and its inverse square
+  // root (the residual whitening).
+  Eigen::Matrix3d covariance_S() const;
+  Eigen::Matrix3d whitening_S() const;
 };
+
+// Floor of the across-plane sigma of a point on the laser line (mm): the
+// laser plane's own calibration error is of this order; 50 times below the
+// in-plane noise, so the information it adds beside the robot noise
+// (>= 0.02 mm at the feature) is below 0.1 %.
+inline constexpr double kMinAcrossSigmaMm = 1e-3;
 
 // A chessboard (or any planar target) seen by the sensor's camera.
 struct BoardObservation {
@@ -78,6 +96,11 @@ struct HandEyeOptions {
   // that claims more certainty than its inputs allow is the worse error.
   // 0: by the residual variance alone (the literal reading of issue 7).
   double min_covariance_scale = 1.0;
+  // The noise check: the residual variance is compared with the stated noise
+  // at this two-sided probability (its chi-square distribution with m - n
+  // degrees of freedom); outside, a warning names the direction, and the
+  // covariance is scaled by the estimated variance alone (no floor).
+  double noise_check_probability = 0.997;
   std::optional<Transform> T_N_S_guess;  // skips the closed-form start
   int max_iterations = 100;
 };
@@ -132,8 +155,22 @@ struct HandEyeResult {
   double ssr = 0.0;                // whitened sum of squared residuals (inliers, final solve)
   int residual_count = 0;          // m
   int parameter_count = 0;         // n (incl. pose corrections)
-  double residual_variance = 0.0;  // sigma^2 = SSR / (m - n), the covariance scale
-  double rms = 0.0;                // measurement residual RMS of the inliers, mm or px
+  double residual_variance = 0.0;  // sigma^2 = SSR / (m - n)
+  // The noise check. noise_scale = sqrt(residual_variance): the residuals'
+  // 1-sigma in units of the stated noise (1 = the stated noise is right),
+  // with noise_dof = m - n degrees of freedom; [noise_scale_low,
+  // noise_scale_high] the range a right stated noise gives with
+  // noise_check_probability. robust_scale: the median-based scale of the
+  // robust stage (outliers cannot inflate it) that the outlier test is judged
+  // against. covariance_scale: the variance factor applied to the covariance.
+  double noise_scale = 0.0;
+  int noise_dof = 0;
+  double noise_scale_low = 0.0;
+  double noise_scale_high = 0.0;
+  double robust_scale = 1.0;
+  std::string noise_verdict;  // "consistent", "stated noise too small", "stated noise too large"
+  double covariance_scale = 1.0;
+  double rms = 0.0;  // measurement residual RMS of the inliers, mm or px
   double max_residual = 0.0;
   std::vector<ObservationResidual> observations;
   int outlier_count = 0;
@@ -173,8 +210,9 @@ struct CramerRaoBound {
 };
 
 // Point-based bound with the measurement covariance of each p_S (mm^2, S axes):
-// sensor_cov_S[j] if given (same length as observations), else sigma_mm^2 * I.
-// A corner on the laser line has no noise across the plane: diag(0, s^2, s^2).
+// sensor_cov_S[j] if given (same length as observations), else the
+// observation's covariance_S(). A corner on the laser line has no noise
+// across the plane: diag(0, s^2, s^2).
 CramerRaoBound point_based_crlb(const std::vector<PointObservation>& observations,
                                 const Transform& T_N_S, const Eigen::Vector3d& p_B,
                                 const std::vector<Eigen::Matrix3d>& sensor_cov_S = {});
@@ -182,6 +220,20 @@ CramerRaoBound point_based_crlb(const std::vector<PointObservation>& observation
 CramerRaoBound pose_based_crlb(const std::vector<BoardObservation>& observations,
                                const SensorModel& sensor, const Transform& T_N_S,
                                const Transform& T_B_T);
+
+// The Fisher information the bounds above sum: of one point observation over
+// [rot_S, t_S of T_N_S, p_B] (9 x 9; sensor_cov_S: nullptr for its
+// covariance_S()), and of board observations over [rot_S, t_S, rot_B, t of
+// T_B_T] (12 x 12), each pose's correction marginalised. Informations of
+// different poses add, which is what a pose planner needs.
+Eigen::MatrixXd point_information(const PointObservation& observation, const Transform& T_N_S,
+                                  const Eigen::Vector3d& p_B,
+                                  const Eigen::Matrix3d* sensor_cov_S = nullptr);
+Eigen::MatrixXd pose_based_information(const std::vector<BoardObservation>& observations,
+                                       const SensorModel& sensor, const Transform& T_N_S,
+                                       const Transform& T_B_T);
+// The bound of a summed information (rows 0-5: T_N_S). ok = false if singular.
+CramerRaoBound bound_from_information(const Eigen::MatrixXd& information);
 
 // Error of an estimate against the truth, in S axes: translation (mm) and the
 // rotation vector (rad) of T_N_S_est^-1 * T_N_S_true.
@@ -191,7 +243,8 @@ struct PoseError {
 };
 PoseError pose_error_S(const Transform& T_N_S_est, const Transform& T_N_S_true);
 
-// The upper chi-square quantile (Wilson-Hilferty; within ~2 % for k >= 2 at p <= 0.999).
+// Chi-square quantile: x with P(X <= x) = probability (Wilson-Hilferty; within ~2 % for k >= 2 at p
+// <= 0.999).
 double chi2_quantile(int dof, double probability);
 
 }  // namespace seamtrack::calib

@@ -41,8 +41,10 @@ cv::Mat render_chessboard(const SensorModel& sensor, const ChessboardSpec& board
                           const Transform& T_K_T, int supersample = 3);
 
 struct IntrinsicsOptions {
+  // Fixed parameters keep the input model's values.
   bool fix_k3 = true;
   bool fix_k2 = false;
+  bool fix_k1 = false;
   bool fix_tangential = false;
   // The principal point is hardly observable in the sensor's narrow field of
   // view (a 24 px error on 12 synthetic views when free): kept from the model

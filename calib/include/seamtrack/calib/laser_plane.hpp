@@ -12,7 +12,10 @@
 // of the target poses are shared by a whole stripe and show up as per-view
 // offsets, which the report lists).
 // Degenerate sets (all stripes on one line: one pose, or parallel targets at
-// one height) are refused with what to add.
+// one height) are refused with what to add. A view that disagrees with the
+// rest (its points far from the plane of the other views: an image of
+// another scene, a wrong target pose) is named and left out; more than 30 %
+// such views refuse the set.
 //
 // Units mm, rad; pixels full frame. Tools only (allocates); thread safe.
 #pragma once
@@ -52,8 +55,9 @@ struct LaserPlaneResult {
   double rms_mm = 0.0;  // point-to-plane RMS (inliers)
   int points_used = 0;
   int points_rejected = 0;
-  std::vector<double> view_offset_mm;  // mean signed distance of each view's points
-  double angle_to_nominal_deg = 0.0;   // between n_S and the model's previous normal
+  std::vector<double> view_offset_mm;       // mean signed distance of each view's points
+  std::vector<std::string> rejected_views;  // views left out: they disagree with the rest
+  double angle_to_nominal_deg = 0.0;        // between n_S and the model's previous normal
   std::vector<std::string> warnings;
 };
 

@@ -61,6 +61,10 @@ struct SyntheticOptions {
   // Without kinematics: flange-pose noise equivalent to joint_sigma_deg on an
   // RX-class arm (rotation sqrt(2) * sigma_q, translation sigma_q * 650 mm).
   double equivalent_lever_mm = 650.0;
+  // Explicit flange-pose noise per axis (used without kinematics when both
+  // are >= 0, instead of the equivalent of joint_sigma_deg).
+  double flange_rot_sigma_deg = -1.0;
+  double flange_trans_sigma_mm = -1.0;
   ForwardKinematics fk;                // optional
   InverseKinematics ik;                // optional, used with fk
   Vector6d q_seed = Vector6d::Zero();  // start of the IK (a pose above the work)
@@ -109,5 +113,20 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed,
 SyntheticBoardSet make_board_set(int poses, std::uint64_t seed, const SensorModel& sensor,
                                  const ChessboardSpec& board = {},
                                  const SyntheticOptions& options = {});
+
+// Observations from given true flange poses (a pose plan driven through the
+// simulator): the robot reports each pose with its noise (joints through fk
+// when options.fk is given, else flange noise), the sensor sees the feature
+// with options.point_sigma_mm in the laser plane (x_S = 0 of the default
+// model: none across it) or the board's corners with pixel noise;
+// options.outliers are added as in make_point_set / make_board_set.
+SyntheticPointSet observe_point_poses(const std::vector<Transform>& T_B_N_true,
+                                      const Transform& T_N_S_true, const Eigen::Vector3d& p_B_true,
+                                      std::uint64_t seed, const SyntheticOptions& options = {});
+SyntheticBoardSet observe_board_poses(const std::vector<Transform>& T_B_N_true,
+                                      const Transform& T_N_S_true, const Transform& T_B_T_true,
+                                      const SensorModel& sensor, std::uint64_t seed,
+                                      const ChessboardSpec& board = {},
+                                      const SyntheticOptions& options = {});
 
 }  // namespace seamtrack::calib
