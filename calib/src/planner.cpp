@@ -30,6 +30,7 @@ constexpr double kMinImprovement = 1e-9;  // relative, of an exchange
 struct Candidate {
   PlannedPose pose;
   Eigen::MatrixXd F;
+  bool corner_draw = false;  // drawn near an image corner (not for the naive plan)
 };
 
 // z_S along -n, x_S along x_B projected on the plane (else y_B).
@@ -157,7 +158,8 @@ PosePlan plan_poses(const PlanOptions& o, const SensorModel& sensor, const Trans
     if (!board) {
       Eigen::Vector2d uv;
       const double m = o.image_margin_px;
-      if (u01(gen) < kCornerShare) {
+      c.corner_draw = u01(gen) < kCornerShare;
+      if (c.corner_draw) {
         const double du = kCornerZone * W * u01(gen), dv = kCornerZone * H * u01(gen);
         uv = Eigen::Vector2d(u01(gen) < 0.5 ? m + du : W - m - du,
                              u01(gen) < 0.5 ? m + dv : H - m - dv);
@@ -229,11 +231,13 @@ PosePlan plan_poses(const PlanOptions& o, const SensorModel& sensor, const Trans
   mean_trace /= static_cast<double>(cands.size());
   const Eigen::MatrixXd F_reg = kRegularisation * mean_trace * Eigen::MatrixXd::Identity(dim, dim);
 
-  // The naive plan: the first random candidates.
+  // The naive plan: the first random candidates drawn uniformly (the feature
+  // anywhere in the image, not preferably at its corners).
   Eigen::MatrixXd F_naive = Eigen::MatrixXd::Zero(dim, dim);
-  for (int i = 0; i < o.poses; ++i) {
-    F_naive += cands[static_cast<std::size_t>(i)].F;
-    plan.naive.push_back(cands[static_cast<std::size_t>(i)].pose);
+  for (std::size_t i = 0; i < cands.size() && static_cast<int>(plan.naive.size()) < o.poses; ++i) {
+    if (cands[i].corner_draw) continue;
+    F_naive += cands[i].F;
+    plan.naive.push_back(cands[i].pose);
   }
   plan.naive_predicted = bound_from_information(F_naive);
   plan.naive_criterion = criterion_of(F_naive, o);

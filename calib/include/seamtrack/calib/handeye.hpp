@@ -12,9 +12,11 @@
 // errors-in-variables problem: each flange pose has a 6-dof correction with a
 // prior from its stated uncertainty, so noise of the robot enters the
 // covariance honestly. Outliers are found with a Cauchy loss, flagged per
-// observation (chi-square test) and left out of the final least-squares
-// solve; the covariance of that solve is scaled by the residual variance
-// sigma^2 = SSR / (m - n) and reported as 1-sigma in mm and degrees.
+// observation (chi-square test against the robust scale of the residuals)
+// and left out of the final least-squares solve; the residual variance
+// sigma^2 = SSR / (m - n) of that solve is checked against the stated noise
+// (a warning either way) and scales the covariance, reported as 1-sigma in
+// mm and degrees.
 // An observability check (singular values of the whitened Jacobian, parameter
 // correlations) refuses degenerate sets with a message naming the missing
 // motion.

@@ -88,7 +88,9 @@ struct PosePlan {
   bool ok = false;
   std::string error;
   std::vector<PlannedPose> poses;  // the planned set
-  std::vector<PlannedPose> naive;  // the first `poses` random candidates (same limits)
+  // The first `poses` random candidates drawn uniformly within the same
+  // limits (for points: the feature anywhere in the image).
+  std::vector<PlannedPose> naive;
   CramerRaoBound predicted;        // of the planned set
   CramerRaoBound naive_predicted;  // of the naive set
   int candidates_tried = 0;
