@@ -70,6 +70,7 @@ std::vector<Eigen::Vector2d> extract_stripe_pixels(const cv::Mat& image,
 std::vector<LaserPlaneView> load_laser_plane_views(const std::filesystem::path& file,
                                                    const SensorModel& sensor) {
   const ConfigNode root = ConfigNode::load_file(file);
+  root.reject_unknown_keys({"views", "truth"});  // the known keys of a views file
   const ConfigNode list = root.at("views");
   if (!list.is_sequence()) list.fail("must be a list of views");
   std::vector<LaserPlaneView> views;
