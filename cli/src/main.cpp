@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <exception>
 #include <opencv2/core/utils/logger.hpp>
+#include <string>
 #include <vector>
 
 #include "command.hpp"
@@ -79,9 +80,15 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    // Every usage error exits 2 with one line (not CLI11's own codes).
-    std::fprintf(stderr, "%s: bad usage: %s (see %s --help)\n", command_path(app).c_str(), e.what(),
-                 command_path(app).c_str());
+    // Every usage error exits 2 with one line (not CLI11's own codes). A
+    // missing subcommand or option reported while an unknown word is left
+    // over is that word's fault: name it.
+    std::string what = e.what();
+    const std::vector<std::string> rest = app.remaining(true);
+    if (dynamic_cast<const CLI::RequiredError*>(&e) != nullptr && !rest.empty())
+      what = "'" + rest.front() + "' is not a subcommand or option here";
+    std::fprintf(stderr, "%s: bad usage: %s (see %s --help)\n", command_path(app).c_str(),
+                 what.c_str(), command_path(app).c_str());
     return seamtrack::cli::kExitBadInput;
   } catch (const seamtrack::ConfigError& e) {
     std::fprintf(stderr, "%s: %s\n", command_path(app).c_str(), e.what());

@@ -6,6 +6,8 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
+#include <string>
+#include <vector>
 
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/firmware/daemon.hpp"
@@ -27,7 +29,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "seamtrackd: bad usage: %s (see seamtrackd --help)\n", e.what());
+    // A missing --config reported while an unknown word is left over: name the word.
+    std::string what = e.what();
+    const std::vector<std::string> rest = app.remaining();
+    if (dynamic_cast<const CLI::RequiredError*>(&e) != nullptr && !rest.empty())
+      what = "'" + rest.front() + "' is not an option of seamtrackd";
+    std::fprintf(stderr, "seamtrackd: bad usage: %s (see seamtrackd --help)\n", what.c_str());
     return 2;
   }
 

@@ -39,14 +39,14 @@ fs::path scratch(const std::string& name) {
   return d;
 }
 
-struct Run {
+struct CmdRun {
   int status = -1;
   std::string out, err;
 };
 
-Run run(const std::string& args, const fs::path& dir) {
+CmdRun run(const std::string& args, const fs::path& dir) {
   const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  Run r;
+  CmdRun r;
   r.status = run_status("cd '" + dir.string() + "' && " + args + " >'" + out.string() + "' 2>'" +
                         err.string() + "' </dev/null");
   r.out = read_text(out);
@@ -106,7 +106,7 @@ class SimDaemon {
 
 TEST(ExitCodes, HelpPrintsTheTable) {
   const fs::path dir = scratch("help");
-  const Run r = run(kExe + " --help", dir);
+  const CmdRun r = run(kExe + " --help", dir);
   EXPECT_EQ(r.status, 0);
   EXPECT_NE(r.out.find("Exit codes (every subcommand)"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("2  bad usage or bad input"), std::string::npos) << r.out;
@@ -115,13 +115,13 @@ TEST(ExitCodes, HelpPrintsTheTable) {
 
 TEST(ExitCodes, TheSchemaTablesAreTheOnesTheDocsPrint) {
   const fs::path dir = scratch("schema");
-  const Run sensor = run(kExe + " schema sensor", dir);
+  const CmdRun sensor = run(kExe + " schema sensor", dir);
   ASSERT_EQ(sensor.status, 0) << sensor.err;
   const std::string table = sensor.out.substr(sensor.out.find("| key |"));
   EXPECT_NE(read_text(kSource + "/README.md").find(table), std::string::npos)
       << "README.md does not print `seamtrack schema sensor`:\n"
       << table;
-  const Run robot = run(kExe + " schema robot-scenario", dir);
+  const CmdRun robot = run(kExe + " schema robot-scenario", dir);
   EXPECT_EQ(robot.status, 0) << robot.err;
   EXPECT_NE(robot.out.find("`motion.duration_s`"), std::string::npos) << robot.out;
   fs::remove_all(dir);
@@ -131,11 +131,12 @@ TEST(ExitCodes, SensorCheckAndTheDaemonCheckPassTheCommittedFiles) {
   const fs::path dir = scratch("check");
   EXPECT_EQ(run(kExe + " sensor check " + kSensor, dir).status, 0);
   // The annotated example, pointed at the checkout's model (README.md).
-  const Run sed = run("sed 's|/usr/share/seamtrack/sensor.yaml|" + kSensor + "|' " + kSource +
-                          "/firmware/deploy/seamtrackd.yaml > seamtrackd.yaml",
-                      dir);
-  ASSERT_EQ(sed.status, 0);
-  const Run chk = run(kDaemonExe + " --check --config seamtrackd.yaml", dir);
+  std::string example = read_text(kSource + "/firmware/deploy/seamtrackd.yaml");
+  const std::string packaged = "/usr/share/seamtrack/sensor.yaml";
+  ASSERT_NE(example.find(packaged), std::string::npos);
+  example.replace(example.find(packaged), packaged.size(), kSensor);
+  std::ofstream(dir / "seamtrackd.yaml") << example;
+  const CmdRun chk = run(kDaemonExe + " --check --config seamtrackd.yaml", dir);
   EXPECT_EQ(chk.status, 0) << chk.err;
   EXPECT_NE(chk.out.find("OK (UDP 0.0.0.0:50200, camera sim)"), std::string::npos) << chk.out;
   fs::remove_all(dir);
@@ -148,7 +149,7 @@ TEST(ExitCodes, RenderRefusesToOverwriteUnlessForced) {
   EXPECT_EQ(run(args, dir).status, 0);
   ASSERT_TRUE(fs::exists(dir / "out" / "one.png"));
   const auto written = fs::last_write_time(dir / "out" / "one.png");
-  const Run again = run(args, dir);
+  const CmdRun again = run(args, dir);
   EXPECT_EQ(again.status, 2);
   EXPECT_NE(again.err.find("already exists"), std::string::npos) << again.err;
   EXPECT_EQ(fs::last_write_time(dir / "out" / "one.png"), written);
@@ -162,19 +163,20 @@ TEST(ExitCodes, RenderRefusesToOverwriteUnlessForced) {
 
 TEST(ExitCodes, ProbeFailsOnErrorResultsAndReportsThemByStatus) {
   const fs::path dir = scratch("probe");
-  SimDaemon daemon(dir);
-  ASSERT_GT(daemon.port(), 0) << "seamtrackd did not start";
-  const std::string target = " 127.0.0.1:" + std::to_string(daemon.port());
-  const Run ok = run(kExe + " probe" + target + " --rate 100 --count 20 --json", dir);
+  SimDaemon sensor(dir);
+  ASSERT_GT(sensor.port(), 0) << "seamtrackd did not start";
+  const std::string target = " 127.0.0.1:" + std::to_string(sensor.port());
+  const CmdRun ok = run(kExe + " probe" + target + " --rate 100 --count 20 --json", dir);
   EXPECT_EQ(ok.status, 0) << ok.out << ok.err;
   // Preset 99 is not in the config: every answer is bad_preset, an error.
-  const Run bad = run(kExe + " probe" + target + " --rate 100 --count 20 --preset 99 --json", dir);
+  const CmdRun bad =
+      run(kExe + " probe" + target + " --rate 100 --count 20 --preset 99 --json", dir);
   EXPECT_EQ(bad.status, 1) << bad.out << bad.err;
   const nlohmann::json j = nlohmann::json::parse(bad.out);
   EXPECT_EQ(j["lost"], 0);
   EXPECT_EQ(j["errors"], 20);
   EXPECT_EQ(j["by_status"]["bad_preset"], 20) << bad.out;
-  const Run text = run(kExe + " probe" + target + " --rate 100 --count 5 --preset 99", dir);
+  const CmdRun text = run(kExe + " probe" + target + " --rate 100 --count 5 --preset 99", dir);
   EXPECT_EQ(text.status, 1);
   EXPECT_NE(text.out.find("bad_preset 5 (error)"), std::string::npos) << text.out;
   EXPECT_NE(text.out.find("FAILED: 5 error RESULTs"), std::string::npos) << text.out;
@@ -185,7 +187,7 @@ TEST(ExitCodes, ProbeFailsOnLostTriggers) {
   const fs::path dir = scratch("probe_lost");
   // A port nobody answers on (a bound, silent socket would do; an unbound
   // loopback port drops the triggers just the same).
-  const Run r = run(kExe + " probe 127.0.0.1:9 --rate 200 --count 10 --drain 0.1", dir);
+  const CmdRun r = run(kExe + " probe 127.0.0.1:9 --rate 200 --count 10 --drain 0.1", dir);
   EXPECT_EQ(r.status, 1) << r.out << r.err;
   EXPECT_NE(r.out.find("0 answered"), std::string::npos) << r.out;
   fs::remove_all(dir);
@@ -193,13 +195,13 @@ TEST(ExitCodes, ProbeFailsOnLostTriggers) {
 
 TEST(ExitCodes, CalibDelaySimulatesAndWritesItsCsvsOnlyOnce) {
   const fs::path dir = scratch("delay");
-  const Run r = run(kExe + " calib delay --simulate --write-csv rec --json", dir);
+  const CmdRun r = run(kExe + " calib delay --simulate --write-csv rec --json", dir);
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir / "rec" / "delay_robot.csv"));
-  const Run again = run(kExe + " calib delay --simulate --write-csv rec", dir);
+  const CmdRun again = run(kExe + " calib delay --simulate --write-csv rec", dir);
   EXPECT_EQ(again.status, 2);
   EXPECT_NE(again.err.find("--write-csv"), std::string::npos) << again.err;
-  const Run csv =
+  const CmdRun csv =
       run(kExe + " calib delay --robot rec/delay_robot.csv --sensor rec/delay_sensor.csv", dir);
   EXPECT_EQ(csv.status, 0) << csv.err;
   fs::remove_all(dir);
@@ -209,10 +211,10 @@ TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
   const fs::path dir = scratch("demo");
   // In process with the ideal camera: the quick one.
   const std::string demo = kExe + " demo --camera ideal --skip-calibration --quiet --out out";
-  const Run r = run(demo, dir);
+  const CmdRun r = run(demo, dir);
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(dir / "out" / "seam.csv"));
-  const Run again = run(demo, dir);
+  const CmdRun again = run(demo, dir);
   EXPECT_EQ(again.status, 2);
   EXPECT_NE(again.err.find("already exists"), std::string::npos) << again.err;
 
@@ -222,16 +224,16 @@ TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
   if (pid == 0) {
     const std::string out = (dir / "udp").string();
     if (chdir(dir.c_str()) != 0) _exit(127);
-    freopen("/dev/null", "w", stdout);
-    freopen((dir / "udp_stderr.txt").c_str(), "w", stderr);
+    if (std::freopen("/dev/null", "w", stdout) == nullptr) _exit(127);
+    if (std::freopen("/dev/null", "w", stderr) == nullptr) _exit(127);
     execl(kExe.c_str(), kExe.c_str(), "demo", "--udp", "--quiet", "--out", out.c_str(), nullptr);
     _exit(127);
   }
   ASSERT_GT(pid, 0);
   // Find the child seamtrackd in /proc.
-  pid_t daemon = -1;
+  pid_t daemon_pid = -1;
   const auto deadline = std::chrono::steady_clock::now() + kStartTimeout;
-  while (daemon < 0 && std::chrono::steady_clock::now() < deadline) {
+  while (daemon_pid < 0 && std::chrono::steady_clock::now() < deadline) {
     for (const auto& e : fs::directory_iterator("/proc")) {
       const std::string stat = read_text(e.path() / "stat");
       const auto close_paren = stat.rfind(')');
@@ -240,11 +242,11 @@ TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
       char state = 0;
       if (std::sscanf(stat.c_str() + close_paren + 1, " %c %d", &state, &ppid) != 2) continue;
       if (ppid == pid && stat.find("(seamtrackd)") != std::string::npos)
-        daemon = std::stoi(e.path().filename().string());
+        daemon_pid = std::stoi(e.path().filename().string());
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  ASSERT_GT(daemon, 0) << "the demo did not start seamtrackd";
+  ASSERT_GT(daemon_pid, 0) << "the demo did not start seamtrackd";
   kill(pid, SIGTERM);
   int st = 0;
   waitpid(pid, &st, 0);
@@ -252,11 +254,11 @@ TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
   // The daemon is gone (reaped by init once the kernel's SIGKILL landed).
   bool gone = false;
   for (int i = 0; i < 200 && !gone; ++i) {
-    const std::string stat = read_text("/proc/" + std::to_string(daemon) + "/stat");
+    const std::string stat = read_text("/proc/" + std::to_string(daemon_pid) + "/stat");
     gone = stat.empty() || stat.find(") Z") != std::string::npos;
     if (!gone) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  EXPECT_TRUE(gone) << "seamtrackd " << daemon << " outlived the demo";
+  EXPECT_TRUE(gone) << "seamtrackd " << daemon_pid << " outlived the demo";
   EXPECT_FALSE(fs::exists(dir / "udp"));
   for (const auto& e : fs::directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(".udp.partial"), std::string::npos)
