@@ -172,7 +172,7 @@ class CountingCamera : public robot::SimCamera {
 // Frames a scenario's trigger grid gives over a simulated run.
 std::uint64_t expected_frames(const robot::SimScenario& sc, const robot::RobotSim& rsim) {
   const double period = static_cast<double>(kRobotCycleNs) * std::max(1, sc.trigger_every_cycles);
-  return static_cast<std::uint64_t>(static_cast<double>(rsim.end_ns()) / period);
+  return static_cast<std::uint64_t>(static_cast<double>(rsim.end_ns()) / period) + 1;
 }
 
 struct DemoArgs {

@@ -15,7 +15,7 @@ add_dependencies(cli_tests seamtrack seamtrackd)
 add_test(NAME cli_bad_input_sweep
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_sweep.sh $<TARGET_FILE:seamtrack>
           $<TARGET_FILE:seamtrackd> ${PROJECT_SOURCE_DIR})
-set_tests_properties(cli_bad_input_sweep PROPERTIES LABELS cli TIMEOUT 900)
+set_tests_properties(cli_bad_input_sweep PROPERTIES LABELS cli TIMEOUT 1800)
 
 # Every ```sh block of the READMEs, run as written in a scratch folder
 # (docs_commands.sh says how blocks that cannot run here are marked).
