@@ -332,6 +332,10 @@ SeamPath parse_path(const ConfigNode& n) {
 // scale within 0..10, counts that a frame can hold): a typo is refused
 // before it renders for hours.
 constexpr double kMaxSceneMm = 10000.0;
+// Poses in B may be anywhere the caller's B frame puts them: the demo's sim
+// camera moves from a pose placed by CLOCK_MONOTONIC (250 mm/s since boot),
+// so only absurd values (a typo's 1e300) are refused.
+constexpr double kMaxBaseMm = 1e12;
 constexpr double kMaxCount = 10000.0;
 constexpr double kMaxPx = 10000.0;
 constexpr double kMaxFs = 10.0;
@@ -368,15 +372,15 @@ const FileSchema& scenario_schema() {
           number_key("placement.yaw_deg", N::kOptional, -80, 80, "deg",
                      "seam direction about the normal"),
           transform_key("T_S_W", N::kOptional, kMaxSceneMm, "static pose of W in S"),
-          transform_key("T_B_W", N::kOptional, kMaxSceneMm, "straight seam in B"),
+          transform_key("T_B_W", N::kOptional, kMaxBaseMm, "straight seam in B"),
           map_key("path", N::kOptional, "a curved seam in B"),
-          transform_key("path.T_B_P", N::kRequired, kMaxSceneMm, "path plane in B"),
+          transform_key("path.T_B_P", N::kRequired, kMaxBaseMm, "path plane in B"),
           list_key("path.pieces", N::kRequired, "the path's pieces"),
           map_key("path.pieces[]", N::kOptional, "one piece"),
           number_key("path.pieces[].length_mm", N::kRequired, 0, kMaxSceneMm, "mm", "length"),
           number_key("path.pieces[].radius_mm", N::kOptional, -1e6, 1e6, "mm",
                      "signed radius (0: straight)"),
-          transform_key("T_B_S", N::kOptional, kMaxSceneMm, "static sensor pose"),
+          transform_key("T_B_S", N::kOptional, kMaxBaseMm, "static sensor pose"),
           bool_key("check_field_of_view", N::kOptional, "refuse a seam the pose does not see"),
           map_key("image", N::kOptional, "the image written"),
           integer_key("image.bit_depth", N::kOptional, 8, 12, "bit", "8, 10 or 12"),
