@@ -547,7 +547,7 @@ void setup_calib(CLI::App& app) {
       ->delimiter(',');
   p->add_option("--board-mm", pl.board_mm, "board: T_B_T's translation (mm)")->delimiter(',');
   p->add_option("--board-q", pl.board_q, "board: T_B_T's rotation (w,x,y,z)")->delimiter(',');
-  p->add_option("--poses", pl.o.poses, "poses to plan (default 20)");
+  p->add_option("--poses", pl.o.poses, "poses to plan (default 20)")->check(CLI::Range(3, 10000));
   p->add_option("--candidates", pl.o.candidates, "random candidates (default 2000)");
   p->add_option("--seed", pl.o.seed, "random seed (default 1)");
   p->add_option("--criterion", pl.o.criterion, "A (trace, default) or D (log det)");
@@ -575,7 +575,8 @@ void setup_calib(CLI::App& app) {
   s->add_option("KIND", sy.kind, "point, sphere, board, laser-plane or intrinsics")->required();
   s->add_option("--out", sy.out_dir, "output directory (default .)");
   s->add_option("--sensor", sy.sensor, "sensor model (board, laser-plane, intrinsics)");
-  s->add_option("--poses", sy.poses, "poses / views / images (default 20)");
+  s->add_option("--poses", sy.poses, "poses / views / images (default 20)")
+      ->check(CLI::Range(3, 10000));
   s->add_option("--seed", sy.seed, "random seed (default 1)");
   s->add_option("--outliers", sy.outliers, "outlier observations (default 2)");
   s->add_option("--plan", sy.plan,
