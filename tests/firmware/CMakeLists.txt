@@ -30,3 +30,21 @@ if(SEAMTRACK_WITH_ARAVIS)
     SOURCES test_support.cpp aravis_test.cpp
     DEPS seamtrack::firmware seamtrack::net seamtrack::vision PkgConfig::ARAVIS)
 endif()
+
+# The live view's snapshot hand-off (firmware/include/seamtrack/firmware/snapshot.hpp),
+# and the same tests under ThreadSanitizer (not in a sanitized build: ASan and
+# TSan do not combine).
+seamtrack_add_test(snapshot_tests
+  LABELS firmware liveview
+  SOURCES snapshot_test.cpp
+  DEPS seamtrack::core seamtrack::net)
+target_include_directories(snapshot_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+if(NOT SEAMTRACK_SANITIZE)
+  seamtrack_add_test(snapshot_tsan_tests
+    LABELS firmware liveview no_asan
+    SOURCES snapshot_test.cpp
+    DEPS seamtrack::core seamtrack::net)
+  target_include_directories(snapshot_tsan_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+  target_compile_options(snapshot_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(snapshot_tsan_tests PRIVATE -fsanitize=thread)
+endif()
