@@ -37,8 +37,9 @@ native=(
   libeigen3-dev libceres-dev libopencv-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
-  libaravis-dev libusb-1.0-0-dev
+  libaravis-dev libusb-1.0-0-dev libcpp-httplib-dev
   iproute2 procps stress-ng
+  chromium
 )
 # Libraries the sensor-side code (core, net, vision, firmware, the cli) links,
 # for arm64, into the sysroot. libopencv-dev, not only the -core/-imgproc/...
@@ -47,7 +48,7 @@ arm64_sysroot_pkgs=(
   libc6-dev libstdc++-12-dev
   libeigen3-dev libopencv-dev libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
-  libaravis-dev libusb-1.0-0-dev
+  libaravis-dev libusb-1.0-0-dev libcpp-httplib-dev
 )
 arm64_tools=(g++-aarch64-linux-gnu qemu-user-static mmdebstrap dpkg-dev file)
 sysroot=${SEAMTRACK_ARM64_SYSROOT:-/opt/seamtrack-sysroot/arm64}

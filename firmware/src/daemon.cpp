@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <future>
 #include <limits>
 #include <mutex>
@@ -228,6 +229,15 @@ struct Daemon::Impl {
   // The camera's modelled time per frame beyond exposure and readout
   // (trigger latency and its jitter), ns.
   Nanos camera_overhead_ns = 0;
+
+  // Live view: the vision thread's latest frame (null unless cfg.http.enabled)
+  // and the latency histograms (vision thread writes).
+  std::unique_ptr<TripleBuffer<LiveSnapshot>> live;
+  LatencyHistogram hist_rx_start, hist_start_sent;
+  std::array<std::atomic<std::uint64_t>, 32> results_by_status{};  // RESULTs sent, per status
+  void count_status(std::uint8_t st) {
+    results_by_status[st % results_by_status.size()].fetch_add(1, std::memory_order_relaxed);
+  }
 
   // Trigger-thread state.
   bool have_seq = false;
@@ -454,6 +464,8 @@ struct Daemon::Impl {
       slots[i].storage.assign(bytes, 0);
       free_slots.try_push(static_cast<std::uint8_t>(i));
     }
+    if (cfg.http.enabled)
+      live = std::make_unique<TripleBuffer<LiveSnapshot>>(LiveSnapshot(info.image));
 
     // One pipeline per joint type and stripe method, so that CONFIG never
     // allocates on the frame path. They share one triangulation table (same
@@ -536,6 +548,7 @@ struct Daemon::Impl {
     if (ep->send_to(to, std::span<const std::uint8_t>(buf.data(), n))) {
       count(Counter::kResultsTx);
       count(result_counter(static_cast<ResultStatus>(r.status)));
+      count_status(r.status);
     } else {
       count(Counter::kTxErrors);
     }
@@ -554,6 +567,7 @@ struct Daemon::Impl {
     if (ep->send_to(d.source, std::span<const std::uint8_t>(buf.data(), n))) {
       count(Counter::kResultsTx);
       if (s != ResultStatus::kBusy) count(result_counter(s));
+      count_status(r.status);
     } else {
       count(Counter::kTxErrors);
     }
@@ -895,6 +909,7 @@ struct Daemon::Impl {
                                                ? ResultStatus::kCameraTimeout
                                                : ResultStatus::kCameraError);
       send_result(j.seq, r, j.reply_to);
+      publish_live(s, r, nullptr, nullptr);
       return;
     }
     r.start_offset_ns = j.t_start_ns - j.t_rx_ns;
@@ -929,6 +944,57 @@ struct Daemon::Impl {
     }
     send_result(j.seq, r, j.reply_to);
     record_stages(s, r.t_tx_ns);
+    publish_live(s, r, &p, &track);
+  }
+
+  // After the RESULT is sent: the frame into the live view's back slot (copies
+  // into preallocated buffers only), published with one atomic exchange.
+  void publish_live(const FrameSlot& s, const net::Result& r, const vision::Pipeline* p,
+                    const Track* t) {
+    if (!live) return;
+    LiveSnapshot& ls = live->back();
+    ls.sequence = live->published() + 1;
+    ls.result = r;
+    ls.roi = s.roi;
+    ls.camera_status = static_cast<std::uint8_t>(s.status);
+    ls.image_width = ls.image_height = ls.stripe_count = ls.profile_count = 0;
+    ls.track_valid = t != nullptr && t->valid;
+    ls.track_ok_frames = t != nullptr ? t->ok_count : 0;
+    if (p != nullptr && s.image.data != nullptr &&
+        static_cast<std::size_t>(s.image.cols) * static_cast<std::size_t>(s.image.rows) <=
+            ls.image.size()) {
+      const int w = s.image.cols;
+      ls.image_16bit = s.image.depth() == CV_16U;
+      for (int y = 0; y < s.image.rows; ++y) {
+        std::uint8_t* out = ls.image.data() + static_cast<std::size_t>(y) * w;
+        if (ls.image_16bit) {
+          const auto* in = s.image.ptr<std::uint16_t>(y);
+          for (int x = 0; x < w; ++x) out[x] = static_cast<std::uint8_t>(in[x] >> 8);
+        } else {
+          std::memcpy(out, s.image.ptr<std::uint8_t>(y), static_cast<std::size_t>(w));
+        }
+      }
+      ls.image_width = w;
+      ls.image_height = s.image.rows;
+      const vision::StripeColumns& sc = p->last_stripe();
+      const int ns = std::min(sc.count, static_cast<int>(ls.stripe_row_px.size()));
+      for (int i = 0; i < ns; ++i) {
+        ls.stripe_row_px[static_cast<std::size_t>(i)] =
+            sc.valid[static_cast<std::size_t>(i)] != 0 ? sc.row_px[static_cast<std::size_t>(i)]
+                                                       : std::numeric_limits<float>::quiet_NaN();
+      }
+      ls.stripe_count = ns;
+      const vision::Profile& pr = p->last_profile();
+      const int np = std::min(pr.count, static_cast<int>(ls.profile_y_mm.size()));
+      for (int i = 0; i < np; ++i) {
+        ls.profile_y_mm[static_cast<std::size_t>(i)] =
+            static_cast<float>(pr.y_mm[static_cast<std::size_t>(i)]);
+        ls.profile_z_mm[static_cast<std::size_t>(i)] =
+            static_cast<float>(pr.z_mm[static_cast<std::size_t>(i)]);
+      }
+      ls.profile_count = np;
+    }
+    live->publish();
   }
 
   // The frame's stage durations into the rings; a slow one is counted and
@@ -948,6 +1014,8 @@ struct Daemon::Impl {
     for (std::size_t i = 0; i < kStageCount; ++i)
       stage_ring[k % kLatencyWindow][i].store(st[i], std::memory_order_relaxed);
     lat_count.store(k + 1, std::memory_order_release);
+    hist_rx_start.record(st[kStageRxStart]);
+    hist_start_sent.record(st[kStageTotal]);
     if (!(s.roi == vision_ring_roi)) {
       vision_ring_roi = s.roi;
       vision_count.store(0, std::memory_order_release);
@@ -1273,6 +1341,52 @@ std::string Daemon::stage_report() const {
     }
     out += buf;
   }
+  return out;
+}
+
+TripleBuffer<LiveSnapshot>* Daemon::live_snapshots() const {
+  return impl_->live.get();
+}
+const LatencyHistogram& Daemon::rx_start_histogram() const {
+  return impl_->hist_rx_start;
+}
+const LatencyHistogram& Daemon::start_sent_histogram() const {
+  return impl_->hist_start_sent;
+}
+std::uint64_t Daemon::results_with_status(net::ResultStatus s) const {
+  const auto i = static_cast<std::size_t>(s) % impl_->results_by_status.size();
+  return impl_->results_by_status[i].load(std::memory_order_relaxed);
+}
+bool Daemon::camera_busy() const {
+  return impl_->cam_state.load(std::memory_order_relaxed) == kCamBusy;
+}
+std::uint64_t Daemon::frames_started() const {
+  return impl_->frames_started.load(std::memory_order_relaxed);
+}
+
+Daemon::LatencySummary Daemon::latency_summary() const {
+  const Impl& d = *impl_;
+  const std::size_t n =
+      static_cast<std::size_t>(std::min<std::uint64_t>(d.lat_count.load(), kLatencyWindow));
+  std::vector<std::int64_t> a(n), b(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    a[i] = d.lat_start[i].load(std::memory_order_relaxed);
+    b[i] = d.lat_tx[i].load(std::memory_order_relaxed);
+  }
+  LatencySummary out;
+  out.window = static_cast<std::uint32_t>(n);
+  if (n == 0) return out;
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  const std::size_t i50 = (n - 1) / 2;
+  const std::size_t i99 =
+      std::min(n - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(n))) - 1);
+  out.rx_to_start_p50 = a[i50];
+  out.rx_to_start_p99 = a[i99];
+  out.rx_to_start_max = a[n - 1];
+  out.rx_to_tx_p50 = b[i50];
+  out.rx_to_tx_p99 = b[i99];
+  out.rx_to_tx_max = b[n - 1];
   return out;
 }
 

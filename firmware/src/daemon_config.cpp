@@ -1,5 +1,8 @@
 #include "seamtrack/firmware/daemon_config.hpp"
 
+#include <arpa/inet.h>
+#include <ifaddrs.h>
+#include <netinet/in.h>
 #include <time.h>
 
 #include <algorithm>
@@ -22,7 +25,8 @@ constexpr double kMaxTrackingMinSigmaMm = 1.0;           // vision.tracking.min_
 // a test checks that firmware/README.md describes each one).
 const std::initializer_list<std::string_view> kRootKeys = {
     "sensor_id", "sensor_model", "network", "clock",        "realtime",
-    "camera",    "vision",       "presets", "frame_buffers"};
+    "camera",    "vision",       "presets", "frame_buffers", "http"};
+const std::initializer_list<std::string_view> kHttpKeys = {"address", "token_file"};
 const std::initializer_list<std::string_view> kNetworkKeys = {
     "interface",           "bind_address", "port",
     "allowlist",           "timestamps",   "receive_buffer_bytes",
@@ -60,7 +64,8 @@ struct KeySection {
   std::string_view path;  // "" for the file's top level; "[]" marks a list's element
   std::initializer_list<std::string_view> keys;
 };
-const std::array<KeySection, 13> kKeySections = {{
+const std::array<KeySection, 14> kKeySections = {{
+    {"http", kHttpKeys},
     {"", kRootKeys},
     {"network", kNetworkKeys},
     {"realtime", kRealtimeKeys},
@@ -162,6 +167,58 @@ vision::Scenario default_scenario(JointType joint) {
 }
 
 }  // namespace
+
+bool parse_http_address(const std::string& text, HttpConfig* out) {
+  const std::size_t colon = text.rfind(':');
+  if (colon == std::string::npos || colon + 1 >= text.size()) return false;
+  const std::string ip = text.substr(0, colon);
+  const std::string port = text.substr(colon + 1);
+  if (!net::parse_ipv4(ip)) return false;
+  if (port.size() > 5 || !std::all_of(port.begin(), port.end(), [](char ch) {
+        return ch >= '0' && ch <= '9';
+      })) {
+    return false;
+  }
+  const long v = std::stol(port);
+  if (v > 65535) return false;
+  out->enabled = true;
+  out->address = ip;
+  out->port = static_cast<std::uint16_t>(v);
+  return true;
+}
+
+std::string check_http_address(const HttpConfig& http, const net::UdpOptions& udp) {
+  const auto ip = net::parse_ipv4(http.address);
+  if (!ip) return "'" + http.address + "' is not an IPv4 address";
+  const bool robot_all = udp.bind_address == "0.0.0.0";
+  if (http.address == "0.0.0.0" && (!udp.interface.empty() || !robot_all)) {
+    return "0.0.0.0 would listen on the robot's dedicated " +
+           (udp.interface.empty() ? "address " + udp.bind_address
+                                  : "interface " + udp.interface) +
+           " too: give one address of another interface";
+  }
+  if (!robot_all && http.address == udp.bind_address && (*ip >> 24) != 127) {
+    return http.address + " is the robot's address (network.bind_address): the live view "
+                          "never shares the trigger interface";
+  }
+  if (!udp.interface.empty()) {
+    ifaddrs* list = nullptr;
+    if (getifaddrs(&list) == 0) {
+      std::string why;
+      for (const ifaddrs* i = list; i != nullptr; i = i->ifa_next) {
+        if (i->ifa_addr == nullptr || i->ifa_addr->sa_family != AF_INET) continue;
+        const auto* sin = reinterpret_cast<const sockaddr_in*>(i->ifa_addr);
+        if (ntohl(sin->sin_addr.s_addr) == *ip && udp.interface == i->ifa_name) {
+          why = http.address + " is on " + udp.interface +
+                ", the robot's interface (network.interface): the live view never shares it";
+        }
+      }
+      freeifaddrs(list);
+      if (!why.empty()) return why;
+    }
+  }
+  return "";
+}
 
 std::vector<std::string> known_config_keys() {
   std::vector<std::string> out;
@@ -461,6 +518,19 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   const std::int64_t fb = root.get_int("frame_buffers", 4);
   if (fb < 2 || fb > 16) root.at("frame_buffers").fail("must be in 2..16");
   c.frame_buffers = static_cast<int>(fb);
+  if (const auto h = root.find("http")) {
+    if (!h->is_map()) h->fail("expected a map (address, token_file)");
+    h->reject_unknown_keys(kHttpKeys);
+    const ConfigNode a = h->at("address");
+    if (!parse_http_address(a.as_string(), &c.http))
+      a.fail("'" + a.as_string() + "' is not IPv4:PORT (port 0..65535)");
+    if (const std::string why = check_http_address(c.http, c.udp); !why.empty()) a.fail(why);
+    if (const auto t = h->find("token_file")) {
+      const std::filesystem::path p = path_from(*t, base);
+      if (!std::filesystem::exists(p)) t->fail("file '" + p.string() + "' does not exist");
+      c.http.token_file = p.string();
+    }
+  }
   return c;
 }
 

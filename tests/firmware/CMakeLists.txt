@@ -48,3 +48,13 @@ if(NOT SEAMTRACK_SANITIZE)
   target_compile_options(snapshot_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
   target_link_options(snapshot_tsan_tests PRIVATE -fsanitize=thread)
 endif()
+
+# The live view end to end: seamtrackd with the sim camera and HTTP on
+# loopback, its endpoints, and the page in headless Chromium.
+seamtrack_add_test(live_view_tests
+  LABELS firmware liveview
+  SOURCES test_support.cpp live_view_test.cpp
+  DEPS seamtrack::firmware seamtrack::net seamtrack::vision PkgConfig::CPP_HTTPLIB
+  TIMEOUT 300)
+add_dependencies(live_view_tests seamtrackd)
+target_compile_definitions(live_view_tests PRIVATE SEAMTRACKD_PATH="${seamtrackd_for_tests}")

@@ -35,6 +35,7 @@
 
 #include "seamtrack/firmware/camera.hpp"
 #include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/firmware/snapshot.hpp"
 #include "seamtrack/net/protocol.hpp"
 #include "seamtrack/net/udp.hpp"
 
@@ -82,6 +83,25 @@ class Daemon {
   // triangulation tables they hold (1: all share one).
   std::size_t pipeline_count() const;
   std::size_t triangulation_table_count() const;
+
+  // The live view's side (firmware/src/live_view.cpp), any thread. The
+  // vision thread's latest frame: null unless config().http.enabled; its
+  // reader side (update(), front()) one thread at a time.
+  TripleBuffer<LiveSnapshot>* live_snapshots() const;
+  // rx -> acquisition start and acquisition start -> RESULT sent, every frame.
+  const LatencyHistogram& rx_start_histogram() const;
+  const LatencyHistogram& start_sent_histogram() const;
+  // STATUS's latency summary (the last 1024 frames), ns.
+  struct LatencySummary {
+    std::uint32_t window = 0;
+    std::int64_t rx_to_start_p50 = 0, rx_to_start_p99 = 0, rx_to_start_max = 0;
+    std::int64_t rx_to_tx_p50 = 0, rx_to_tx_p99 = 0, rx_to_tx_max = 0;
+  };
+  LatencySummary latency_summary() const;
+  // RESULTs sent with this status.
+  std::uint64_t results_with_status(net::ResultStatus s) const;
+  bool camera_busy() const;
+  std::uint64_t frames_started() const;
 
   struct Impl;
 

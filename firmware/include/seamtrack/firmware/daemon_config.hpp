@@ -123,6 +123,23 @@ struct VisionConfig {
   TrackingConfig tracking;
 };
 
+// The live view (firmware/README.md, "Live view"): an HTTP server at
+// address:port, off unless configured (http.address or --http). Never on the
+// robot's dedicated interface (check_http_address()).
+struct HttpConfig {
+  bool enabled = false;
+  std::string address;  // IPv4, as given
+  std::uint16_t port = 0;  // 0: any free port
+  std::string token_file;  // settings need its token; empty: read-only
+};
+
+// Parses "A.B.C.D:PORT" into `out` (address, port); false if malformed.
+bool parse_http_address(const std::string& text, HttpConfig* out);
+// Empty when the live view may listen at http.address; else why not: the
+// address is the robot's (network.bind_address), or lies on network.interface,
+// or is 0.0.0.0 while the robot has a dedicated address or interface.
+std::string check_http_address(const HttpConfig& http, const net::UdpOptions& udp);
+
 struct DaemonConfig {
   std::string source;  // the file, for messages
   std::string sensor_id = "seamtrack";
@@ -138,6 +155,7 @@ struct DaemonConfig {
   VisionConfig vision;
   std::vector<Preset> presets;
   int frame_buffers = 4;  // preallocated frames between readout and vision (2..16)
+  HttpConfig http;
 };
 
 // Every key the parser accepts, as its path in the file ("network.port",

@@ -83,6 +83,10 @@ class Pipeline {
   // they are in detail->features): a tracker reads
   // SeamFeatures::root_height_mm from here.
   const SeamFeatures& last_features() const { return features_; }
+  // Likewise the stripe and the profile of the last call without a detail
+  // (what a live view shows).
+  const StripeColumns& last_stripe() const { return stripe_; }
+  const Profile& last_profile() const { return profile_; }
 
   const PipelineConfig& config() const { return config_; }
   const Roi& largest_roi() const { return config_.largest_roi; }

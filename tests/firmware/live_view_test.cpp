@@ -1,0 +1,310 @@
+// The live view end to end (label liveview): seamtrackd as a process with the
+// sim camera and the live view on loopback (HTTP port 0, read back from its
+// output), triggered over UDP; then /api/status, /api/profile.json,
+// /api/frame.png and /metrics checked against the RESULTs and the protocol's
+// STATUS, and `/` loaded in headless Chromium, whose DOM must show the
+// latest RESULT's seam values. The address checks of the config as unit tests.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <regex>
+#include <sstream>
+#include <string>
+
+#include "seamtrack/core/config.hpp"
+#include "seamtrack/firmware/daemon_config.hpp"
+#include "test_support.hpp"
+
+// After Eigen (through the headers above): <resolv.h>, which httplib.h
+// includes, defines _res, a name Eigen uses.
+#include <httplib.h>
+
+namespace seamtrack::firmware::test {
+namespace {
+
+constexpr int kRoiX = 0, kRoiY = 96, kRoiWidth = 512, kRoiHeight = 64;  // the test's ROI
+constexpr int kTriggers = 40;  // enough for a latency histogram with several frames
+
+std::string live_yaml(const std::string& http) {
+  return "sensor_model: " + sensor_yaml_path() +
+         "\n"
+         "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
+         "realtime: {policy: off}\n"
+         "camera:\n"
+         "  backend: sim\n"
+         "  roi: {x: " +
+         std::to_string(kRoiX) + ", y: " + std::to_string(kRoiY) +
+         ", width: " + std::to_string(kRoiWidth) + ", height: " + std::to_string(kRoiHeight) +
+         "}\n"
+         "  exposure_us: 100\n"
+         "  sim: {pace: virtual, static_content: true}\n" +
+         http;
+}
+
+// seamtrackd as a child process; its stdout read line by line.
+class DaemonProcess {
+ public:
+  explicit DaemonProcess(const std::string& config_file) {
+    int out_pipe[2];
+    if (pipe(out_pipe) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(out_pipe[1], 1);
+      close(out_pipe[0]);
+      execl(SEAMTRACKD_PATH, "seamtrackd", "--config", config_file.c_str(),
+            static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    close(out_pipe[1]);
+    out_ = fdopen(out_pipe[0], "r");
+  }
+  ~DaemonProcess() {
+    if (pid_ > 0) {
+      kill(pid_, SIGTERM);
+      int status = 0;
+      waitpid(pid_, &status, 0);
+    }
+    if (out_ != nullptr) std::fclose(out_);
+  }
+  // Reads lines until one contains `what`; returns it ("" at end of output).
+  std::string line_with(const std::string& what) {
+    char line[512];
+    while (out_ != nullptr && std::fgets(line, sizeof line, out_) != nullptr) {
+      if (std::string(line).find(what) != std::string::npos) return line;
+    }
+    return "";
+  }
+
+ private:
+  pid_t pid_ = -1;
+  FILE* out_ = nullptr;
+};
+
+// Prometheus text format 0.0.4: "name{labels} value" per sample line,
+// "# HELP" / "# TYPE" comments. Returns sample -> value; fails the test on a
+// line that is neither.
+std::map<std::string, double> parse_prometheus(const std::string& text) {
+  static const std::regex sample(
+      R"(^([a-zA-Z_:][a-zA-Z0-9_:]*(\{[a-zA-Z_][a-zA-Z0-9_]*="[^"]*"(,[a-zA-Z_][a-zA-Z0-9_]*="[^"]*")*\})?) ([-+0-9.eE]+|\+Inf|NaN)$)");
+  static const std::regex comment(R"(^# (HELP|TYPE) [a-zA-Z_:][a-zA-Z0-9_:]* .*$)");
+  std::map<std::string, double> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    std::smatch m;
+    if (std::regex_match(line, m, sample)) {
+      EXPECT_EQ(out.count(m[1]), 0u) << "sample given twice: " << line;
+      out[m[1]] = std::strtod(m[4].str().c_str(), nullptr);
+    } else {
+      EXPECT_TRUE(std::regex_match(line, comment)) << "not Prometheus text: '" << line << "'";
+    }
+  }
+  return out;
+}
+
+// `data-value="..."` of the element with this id in Chromium's dumped DOM.
+std::string dom_value(const std::string& dom, const std::string& id) {
+  const std::regex re("id=\"" + id + "\"[^>]*data-value=\"([^\"]*)\"");
+  std::smatch m;
+  return std::regex_search(dom, m, re) ? m[1].str() : std::string("<no " + id + ">");
+}
+
+std::string run(const std::string& cmd) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return out;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  pclose(p);
+  return out;
+}
+
+TEST(LiveViewConfig, AddressParsedAndRefusedOnTheRobotsAddress) {
+  HttpConfig h;
+  EXPECT_FALSE(parse_http_address("127.0.0.1", &h));
+  EXPECT_FALSE(parse_http_address("127.0.0.1:99999", &h));
+  EXPECT_FALSE(parse_http_address("localhost:80", &h));
+  ASSERT_TRUE(parse_http_address("127.0.0.1:8080", &h));
+  EXPECT_EQ(h.address, "127.0.0.1");
+  EXPECT_EQ(h.port, 8080);
+  net::UdpOptions robot;
+  robot.bind_address = "192.168.10.2";
+  EXPECT_TRUE(check_http_address(h, robot).empty());
+  HttpConfig same = h;
+  same.address = "192.168.10.2";
+  EXPECT_NE(check_http_address(same, robot).find("robot's address"), std::string::npos);
+  HttpConfig any = h;
+  any.address = "0.0.0.0";
+  EXPECT_NE(check_http_address(any, robot).find("0.0.0.0"), std::string::npos);
+  net::UdpOptions on_lo;
+  on_lo.interface = "lo";  // the robot's interface is lo here: 127.0.0.1 lies on it
+  EXPECT_NE(check_http_address(h, on_lo).find("robot's interface"), std::string::npos);
+}
+
+TEST(LiveViewConfig, ConfigFileRefusesTheRobotsInterface) {
+  EXPECT_THROW(config_from_yaml("network: {bind_address: 127.0.0.1, port: 0, interface: lo}\n"
+                                "camera: {backend: sim}\n"
+                                "http: {address: \"127.0.0.1:0\"}\n"),
+               ConfigError);
+  EXPECT_THROW(config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n"
+                                "http: {address: \"127.0.0.1\"}\n"),
+               ConfigError);
+  const DaemonConfig c = config_from_yaml(
+      "network: {port: 0}\ncamera: {backend: sim}\nhttp: {address: \"127.0.0.1:0\"}\n");
+  EXPECT_TRUE(c.http.enabled);
+}
+
+TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
+  const std::string dir = ::testing::TempDir() + "/live_view_test";
+  std::filesystem::remove_all(dir);  // no profile folder of an earlier run
+  std::filesystem::create_directories(dir);
+  const std::string file = dir + "/seamtrackd.yaml";
+  std::ofstream(file) << live_yaml("http: {address: \"127.0.0.1:0\"}\n");
+  DaemonProcess d(file);
+  const std::string listen = d.line_with("listening on ");
+  ASSERT_FALSE(listen.empty()) << "seamtrackd did not start";
+  const auto at = listen.find("listening on ") + 13;
+  const auto udp = net::parse_socket_address(listen.substr(at, listen.find(' ', at) - at));
+  ASSERT_TRUE(udp) << listen;
+  const std::string live = d.line_with("live view on http://127.0.0.1:");
+  ASSERT_FALSE(live.empty()) << "no live view line";
+  const int port = std::atoi(live.c_str() + live.rfind(':') + 1);
+  ASSERT_GT(port, 0) << live;
+
+  Client robot(kLoopback, udp->ip, udp->port);
+  net::Result last;
+  for (int k = 0; k < kTriggers; ++k) {
+    ASSERT_TRUE(robot.trigger(static_cast<std::uint32_t>(k + 1), k));
+    const auto r = robot.receive<net::Result>();
+    ASSERT_TRUE(r) << "no RESULT for trigger " << k;
+    last = *r;
+  }
+  ASSERT_EQ(last.status, static_cast<std::uint8_t>(net::ResultStatus::kOk));
+
+  httplib::Client http("127.0.0.1", port);
+  // /api/status: the last RESULT, bit for bit (JSON numbers round-trip).
+  const auto st = http.Get("/api/status");
+  ASSERT_TRUE(st) << "GET /api/status failed";
+  ASSERT_EQ(st->status, 200);
+  const nlohmann::json sj = nlohmann::json::parse(st->body);
+  EXPECT_EQ(sj["result"]["frame"].get<std::uint64_t>(), last.frame);
+  EXPECT_EQ(sj["result"]["status"], "ok");
+  EXPECT_EQ(sj["result"]["p_S_mm"][1].get<double>(), last.p_S_mm[1]);
+  EXPECT_EQ(sj["result"]["p_S_mm"][2].get<double>(), last.p_S_mm[2]);
+  EXPECT_EQ(sj["result"]["gap_mm"].get<double>(), last.gap_mm);
+  EXPECT_EQ(sj["result"]["quality"].get<double>(), last.quality);
+  EXPECT_EQ(sj["counters"]["triggers_rx"].get<std::uint64_t>(), kTriggers);
+  EXPECT_EQ(sj["latency_ns"]["window"].get<int>(), kTriggers);
+
+  // /api/profile.json: the stripe across the ROI, the profile, the seam.
+  const auto pr = http.Get("/api/profile.json");
+  ASSERT_TRUE(pr);
+  const nlohmann::json pj = nlohmann::json::parse(pr->body);
+  EXPECT_EQ(pj["frame"].get<std::uint64_t>(), last.frame);
+  EXPECT_GT(pj["stripe"]["row_px"].size(), static_cast<std::size_t>(kRoiWidth / 2));
+  EXPECT_GT(pj["profile"]["y_mm"].size(), static_cast<std::size_t>(kRoiWidth / 2));
+  EXPECT_EQ(pj["profile"]["y_mm"].size(), pj["profile"]["z_mm"].size());
+  EXPECT_EQ(pj["seam"]["y_mm"].get<double>(), last.p_S_mm[1]);
+
+  // /api/frame.png: a PNG of the ROI's size; the overlay in colour.
+  const auto png = http.Get("/api/frame.png");
+  ASSERT_TRUE(png);
+  EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+  const std::vector<std::uint8_t> bytes(png->body.begin(), png->body.end());
+  const cv::Mat img = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(img.empty()) << "not a PNG";
+  EXPECT_EQ(img.cols, kRoiWidth);
+  EXPECT_EQ(img.rows, kRoiHeight);
+  EXPECT_EQ(img.channels(), 1);
+  const auto ov = http.Get("/api/frame.png?overlay=1");
+  ASSERT_TRUE(ov);
+  const cv::Mat oimg =
+      cv::imdecode(std::vector<std::uint8_t>(ov->body.begin(), ov->body.end()), cv::IMREAD_COLOR);
+  ASSERT_FALSE(oimg.empty());
+  EXPECT_EQ(oimg.cols, kRoiWidth);
+  int red = 0;
+  for (int y = 0; y < oimg.rows; ++y)
+    for (int x = 0; x < oimg.cols; ++x) red += oimg.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 255);
+  EXPECT_GT(red, kRoiWidth / 2) << "the stripe is not drawn";
+
+  // /metrics against the protocol's STATUS (asked first: its own datagram
+  // is then counted in both).
+  ASSERT_TRUE(robot.send(1000, net::StatusRequest{}));
+  const auto status = robot.receive<net::StatusReply>();
+  ASSERT_TRUE(status);
+  const auto met = http.Get("/metrics");
+  ASSERT_TRUE(met);
+  EXPECT_EQ(met->get_header_value("Content-Type"), "text/plain; version=0.0.4");
+  const std::map<std::string, double> m = parse_prometheus(met->body);
+  for (std::size_t i = 0; i < static_cast<std::size_t>(net::Counter::kCount); ++i) {
+    const auto c = static_cast<net::Counter>(i);
+    const bool gauge =
+        c == net::Counter::kMemoryLockedKib || c == net::Counter::kMemoryResidentKib;
+    const std::string name =
+        "seamtrack_" + std::string(net::to_string(c)) + (gauge ? "" : "_total");
+    ASSERT_EQ(m.count(name), 1u) << name << " missing";
+    EXPECT_EQ(m.at(name), static_cast<double>(status->counters[i])) << name;
+  }
+  EXPECT_EQ(m.at("seamtrack_results_by_status_total{status=\"ok\"}"),
+            static_cast<double>(status->counters[static_cast<std::size_t>(
+                net::Counter::kResultsOk)]));
+  EXPECT_EQ(m.at("seamtrack_rx_to_start_seconds_count"), kTriggers);
+  EXPECT_EQ(m.at("seamtrack_rx_to_start_seconds_bucket{le=\"+Inf\"}"), kTriggers);
+  EXPECT_EQ(m.at("seamtrack_acquisition_to_result_seconds_count"), kTriggers);
+  EXPECT_EQ(m.count("seamtrack_camera_busy{backend=\"sim\"}"), 1u);
+  EXPECT_EQ(m.count("seamtrack_track_valid"), 1u);
+
+  // `/` in headless Chromium: the DOM shows the latest RESULT.
+  if (run("command -v chromium").empty()) GTEST_SKIP() << "chromium is not installed";
+  // 20 rounds of updates, then the page is idle (virtual time runs out).
+  const std::string url = "'http://127.0.0.1:" + std::to_string(port) + "/?updates=20'";
+  // One profile folder per run: a second run on the same folder hands its
+  // URL to the first instance and waits.
+  const auto flags = [&dir](const std::string& profile) {
+    return " --headless --no-sandbox --disable-gpu --disable-background-networking"
+           " --disable-component-update --disable-sync --no-first-run --user-data-dir=" +
+           dir + "/" + profile + " --virtual-time-budget=5000 ";
+  };
+  const std::string dom = run("timeout 120 chromium" + flags("chromium-dom") + "--dump-dom " + url +
+                              " 2>/dev/null");
+  ASSERT_NE(dom.find("seamtrack live view"), std::string::npos) << dom.substr(0, 500);
+  const std::regex drawn("data-drawn-frame=\"([0-9]+)\"");
+  std::smatch dm;
+  ASSERT_TRUE(std::regex_search(dom, dm, drawn)) << "the page drew no frame";
+  EXPECT_EQ(std::stoull(dm[1].str()), last.frame);
+  EXPECT_EQ(dom_value(dom, "seam-frame"), std::to_string(last.frame));
+  EXPECT_EQ(dom_value(dom, "seam-status"), "ok");
+  EXPECT_EQ(std::strtod(dom_value(dom, "seam-y").c_str(), nullptr), last.p_S_mm[1]);
+  EXPECT_EQ(std::strtod(dom_value(dom, "seam-z").c_str(), nullptr), last.p_S_mm[2]);
+  EXPECT_EQ(std::strtod(dom_value(dom, "seam-gap").c_str(), nullptr), last.gap_mm);
+  EXPECT_EQ(std::strtod(dom_value(dom, "seam-mismatch").c_str(), nullptr), last.mismatch_mm);
+  EXPECT_EQ(std::strtod(dom_value(dom, "seam-quality").c_str(), nullptr), last.quality);
+  // The alpha shown in degrees is the RESULT's radians converted.
+  constexpr double kDegreeRoundingDeg = 1e-9;  // a double's rounding in the conversion
+  EXPECT_NEAR(std::strtod(dom_value(dom, "seam-alpha").c_str(), nullptr),
+              last.alpha_rad * 180.0 / M_PI, kDegreeRoundingDeg);
+  const std::string shot = dir + "/live_view.png";
+  std::filesystem::remove(shot);
+  run("timeout 120 chromium" + flags("chromium-shot") + "--window-size=1400,800 --screenshot=" + shot + " " + url +
+      " 2>/dev/null");
+  const cv::Mat screen = cv::imread(shot);
+  ASSERT_FALSE(screen.empty()) << "no screenshot at " << shot;
+  EXPECT_EQ(screen.cols, 1400);
+  std::printf("screenshot: %s\n", shot.c_str());
+}
+
+}  // namespace
+}  // namespace seamtrack::firmware::test
