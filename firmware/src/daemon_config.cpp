@@ -24,9 +24,9 @@ constexpr double kMaxTrackingMinSigmaMm = 1.0;           // vision.tracking.min_
 // The keys the parser accepts, per map (known_config_keys() lists them all;
 // a test checks that firmware/README.md describes each one).
 const std::initializer_list<std::string_view> kRootKeys = {
-    "sensor_id", "sensor_model", "network", "clock",        "realtime",
+    "sensor_id", "sensor_model", "network", "clock",         "realtime",
     "camera",    "vision",       "presets", "frame_buffers", "http"};
-const std::initializer_list<std::string_view> kHttpKeys = {"address", "token_file"};
+const std::initializer_list<std::string_view> kHttpKeys = {"address"};
 const std::initializer_list<std::string_view> kNetworkKeys = {
     "interface",           "bind_address", "port",
     "allowlist",           "timestamps",   "receive_buffer_bytes",
@@ -174,9 +174,8 @@ bool parse_http_address(const std::string& text, HttpConfig* out) {
   const std::string ip = text.substr(0, colon);
   const std::string port = text.substr(colon + 1);
   if (!net::parse_ipv4(ip)) return false;
-  if (port.size() > 5 || !std::all_of(port.begin(), port.end(), [](char ch) {
-        return ch >= '0' && ch <= '9';
-      })) {
+  if (port.size() > 5 ||
+      !std::all_of(port.begin(), port.end(), [](char ch) { return ch >= '0' && ch <= '9'; })) {
     return false;
   }
   const long v = std::stol(port);
@@ -193,13 +192,13 @@ std::string check_http_address(const HttpConfig& http, const net::UdpOptions& ud
   const bool robot_all = udp.bind_address == "0.0.0.0";
   if (http.address == "0.0.0.0" && (!udp.interface.empty() || !robot_all)) {
     return "0.0.0.0 would listen on the robot's dedicated " +
-           (udp.interface.empty() ? "address " + udp.bind_address
-                                  : "interface " + udp.interface) +
+           (udp.interface.empty() ? "address " + udp.bind_address : "interface " + udp.interface) +
            " too: give one address of another interface";
   }
   if (!robot_all && http.address == udp.bind_address && (*ip >> 24) != 127) {
-    return http.address + " is the robot's address (network.bind_address): the live view "
-                          "never shares the trigger interface";
+    return http.address +
+           " is the robot's address (network.bind_address): the live view "
+           "never shares the trigger interface";
   }
   if (!udp.interface.empty()) {
     ifaddrs* list = nullptr;
@@ -519,17 +518,12 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   if (fb < 2 || fb > 16) root.at("frame_buffers").fail("must be in 2..16");
   c.frame_buffers = static_cast<int>(fb);
   if (const auto h = root.find("http")) {
-    if (!h->is_map()) h->fail("expected a map (address, token_file)");
+    if (!h->is_map()) h->fail("expected a map (address)");
     h->reject_unknown_keys(kHttpKeys);
     const ConfigNode a = h->at("address");
     if (!parse_http_address(a.as_string(), &c.http))
       a.fail("'" + a.as_string() + "' is not IPv4:PORT (port 0..65535)");
     if (const std::string why = check_http_address(c.http, c.udp); !why.empty()) a.fail(why);
-    if (const auto t = h->find("token_file")) {
-      const std::filesystem::path p = path_from(*t, base);
-      if (!std::filesystem::exists(p)) t->fail("file '" + p.string() + "' does not exist");
-      c.http.token_file = p.string();
-    }
   }
   return c;
 }

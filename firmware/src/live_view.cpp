@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -138,12 +139,11 @@ struct LiveView::Impl {
     std::uint64_t prev = 0, prev2 = 0;
     for (std::size_t b = 0; b <= LatencyHistogram::kBoundsNs.size(); ++b) {
       const std::uint64_t n = h.cumulative(b), n2 = h2.cumulative(b);
-      hist.push_back(
-          {{"le_us", b < LatencyHistogram::kBoundsNs.size()
-                         ? nlohmann::json(LatencyHistogram::kBoundsNs[b] / 1000)
-                         : nlohmann::json(nullptr)},
-           {"rx_to_start", n - std::min(n, prev)},
-           {"start_to_result", n2 - std::min(n2, prev2)}});
+      hist.push_back({{"le_us", b < LatencyHistogram::kBoundsNs.size()
+                                    ? nlohmann::json(LatencyHistogram::kBoundsNs[b] / 1000)
+                                    : nlohmann::json(nullptr)},
+                      {"rx_to_start", n - std::min(n, prev)},
+                      {"start_to_result", n2 - std::min(n2, prev2)}});
       prev = n;
       prev2 = n2;
     }
@@ -154,29 +154,29 @@ struct LiveView::Impl {
         {"results_by_status", by_status},
         {"latency_ns",
          {{"window", l.window},
-          {"rx_to_start", {{"p50", l.rx_to_start_p50}, {"p99", l.rx_to_start_p99},
-                           {"max", l.rx_to_start_max}}},
-          {"rx_to_result", {{"p50", l.rx_to_tx_p50}, {"p99", l.rx_to_tx_p99},
-                            {"max", l.rx_to_tx_max}}}}},
+          {"rx_to_start",
+           {{"p50", l.rx_to_start_p50}, {"p99", l.rx_to_start_p99}, {"max", l.rx_to_start_max}}},
+          {"rx_to_result",
+           {{"p50", l.rx_to_tx_p50}, {"p99", l.rx_to_tx_p99}, {"max", l.rx_to_tx_max}}}}},
         {"latency_histogram", hist},
         {"camera",
          {{"backend", std::string(net::to_string(cfg.backend))},
           {"busy", daemon.camera_busy()},
           {"last_frame", s.sequence == 0 ? std::string("none")
-                                          : std::string(camera_status_name(s.camera_status))}}},
+                                         : std::string(camera_status_name(s.camera_status))}}},
         {"track", {{"valid", s.track_valid}, {"ok_frames", s.track_ok_frames}}},
         {"configuration",
          {{"source", cfg.source},
           {"udp", cfg.udp.bind_address + ":" + std::to_string(daemon.local_address().port)},
           {"interface", cfg.udp.interface},
-          {"roi", {cfg.camera.roi.x, cfg.camera.roi.y, cfg.camera.roi.width,
-                   cfg.camera.roi.height}},
+          {"roi",
+           {cfg.camera.roi.x, cfg.camera.roi.y, cfg.camera.roi.width, cfg.camera.roi.height}},
           {"exposure_us", static_cast<double>(cfg.camera.exposure_ns) * 1e-3},
           {"joint", std::string(to_string(cfg.vision.joint))},
           {"stripe_method", std::string(vision::to_string(cfg.vision.method))},
           {"quality_threshold", cfg.vision.quality_threshold},
           {"tracking_half_width_mm", cfg.vision.tracking.half_width_mm},
-          {"settings", http.token_file.empty() ? "read-only" : "token"}}},
+          {"settings", "read-only"}}},
         {"snapshot", s.sequence},
         {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_json(s.result)}};
     return j.dump();
@@ -197,34 +197,52 @@ struct LiveView::Impl {
       z.push_back(s.profile_z_mm[static_cast<std::size_t>(i)]);
     }
     const net::Result& r = s.result;
-    const bool ok = s.sequence != 0 && r.status == static_cast<std::uint8_t>(net::ResultStatus::kOk);
+    const bool ok =
+        s.sequence != 0 && r.status == static_cast<std::uint8_t>(net::ResultStatus::kOk);
     // The seam normal in S: n = (0, sin alpha, -cos alpha) (core/seam.hpp).
     const nlohmann::json normal =
         ok ? nlohmann::json{0.0, std::sin(r.alpha_rad), -std::cos(r.alpha_rad)}
            : nlohmann::json(nullptr);
-    nlohmann::json j = {
-        {"snapshot", s.sequence},
-        {"frame", r.frame},
-        {"roi", {s.roi.x, s.roi.y, s.roi.width, s.roi.height}},
-        {"stripe", {{"column_px", cols}, {"row_px", rows}}},
-        {"profile", {{"y_mm", y}, {"z_mm", z}}},
-        {"seam", ok ? nlohmann::json{{"y_mm", r.p_S_mm[1]},
-                                     {"z_mm", r.p_S_mm[2]},
-                                     {"column_px", r.column_px},
-                                     {"row_px", num(seam_row(s))},
-                                     {"normal_S", normal}}
-                    : nlohmann::json(nullptr)},
-        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_json(r)}};
+    nlohmann::json j = {{"snapshot", s.sequence},
+                        {"frame", r.frame},
+                        {"roi", {s.roi.x, s.roi.y, s.roi.width, s.roi.height}},
+                        {"stripe", {{"column_px", cols}, {"row_px", rows}}},
+                        {"profile", {{"y_mm", y}, {"z_mm", z}}},
+                        {"seam", ok ? nlohmann::json{{"y_mm", r.p_S_mm[1]},
+                                                     {"z_mm", r.p_S_mm[2]},
+                                                     {"column_px", r.column_px},
+                                                     {"row_px", num(seam_row(s))},
+                                                     {"normal_S", normal}}
+                                    : nlohmann::json(nullptr)},
+                        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_json(r)}};
     return j.dump();
   }
 
-  // The stripe's full-frame row at the seam's column (NaN if unknown).
+  // The stripe's full-frame row at the seam's column: the mean of the
+  // nearest stripe rows either side (the seam often lies in a gap of the
+  // stripe); NaN when neither side has one within kSeamRowSearch columns.
   static double seam_row(const LiveSnapshot& s) {
+    constexpr long kSeamRowSearch = 64;  // columns, each side
     const double c = s.result.column_px - s.roi.x;
     if (!std::isfinite(c)) return std::nan("");
     const long i = std::lround(c);
-    if (i < 0 || i >= s.stripe_count) return std::nan("");
-    return s.stripe_row_px[static_cast<std::size_t>(i)];
+    const auto row = [&s](long k) {
+      return k >= 0 && k < s.stripe_count ? s.stripe_row_px[static_cast<std::size_t>(k)]
+                                          : std::numeric_limits<float>::quiet_NaN();
+    };
+    double sum = 0.0;
+    int n = 0;
+    for (int dir = -1; dir <= 1; dir += 2) {
+      for (long d = (dir < 0 ? 0 : 1); d <= kSeamRowSearch; ++d) {
+        const float r = row(i + dir * d);
+        if (std::isfinite(r)) {
+          sum += r;
+          ++n;
+          break;
+        }
+      }
+    }
+    return n > 0 ? sum / n : std::nan("");
   }
 
   // PNG of the ROI; with the overlay the stripe (red) and the seam point
@@ -284,8 +302,8 @@ struct LiveView::Impl {
     out += "# HELP seamtrack_frames_total camera acquisitions started\n";
     out += "# TYPE seamtrack_frames_total counter\n";
     out += "seamtrack_frames_total " + std::to_string(daemon.frames_started()) + "\n";
-    prom_histogram(out, "seamtrack_rx_to_start_seconds",
-                   "trigger receive to acquisition start", daemon.rx_start_histogram());
+    prom_histogram(out, "seamtrack_rx_to_start_seconds", "trigger receive to acquisition start",
+                   daemon.rx_start_histogram());
     prom_histogram(out, "seamtrack_acquisition_to_result_seconds",
                    "acquisition start to RESULT sent", daemon.start_sent_histogram());
     const std::string backend(net::to_string(daemon.config().backend));
@@ -296,8 +314,8 @@ struct LiveView::Impl {
     out += "# HELP seamtrack_camera_last_frame the last frame's camera status (1 for it)\n";
     out += "# TYPE seamtrack_camera_last_frame gauge\n";
     for (std::uint8_t k = 0; k <= static_cast<std::uint8_t>(CameraStatus::kAborted); ++k) {
-      out += "seamtrack_camera_last_frame{status=\"" + std::string(camera_status_name(k)) +
-             "\"} " + std::string(s.sequence != 0 && s.camera_status == k ? "1" : "0") + "\n";
+      out += "seamtrack_camera_last_frame{status=\"" + std::string(camera_status_name(k)) + "\"} " +
+             std::string(s.sequence != 0 && s.camera_status == k ? "1" : "0") + "\n";
     }
     out += "# HELP seamtrack_track_valid 1 while the last frame's pipeline has a seam track\n";
     out += "# TYPE seamtrack_track_valid gauge\n";

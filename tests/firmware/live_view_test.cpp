@@ -4,11 +4,10 @@
 // /api/frame.png and /metrics checked against the RESULTs and the protocol's
 // STATUS, and `/` loaded in headless Chromium, whose DOM must show the
 // latest RESULT's seam values. The address checks of the config as unit tests.
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
@@ -251,16 +250,15 @@ TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
   const std::map<std::string, double> m = parse_prometheus(met->body);
   for (std::size_t i = 0; i < static_cast<std::size_t>(net::Counter::kCount); ++i) {
     const auto c = static_cast<net::Counter>(i);
-    const bool gauge =
-        c == net::Counter::kMemoryLockedKib || c == net::Counter::kMemoryResidentKib;
+    const bool gauge = c == net::Counter::kMemoryLockedKib || c == net::Counter::kMemoryResidentKib;
     const std::string name =
         "seamtrack_" + std::string(net::to_string(c)) + (gauge ? "" : "_total");
     ASSERT_EQ(m.count(name), 1u) << name << " missing";
     EXPECT_EQ(m.at(name), static_cast<double>(status->counters[i])) << name;
   }
-  EXPECT_EQ(m.at("seamtrack_results_by_status_total{status=\"ok\"}"),
-            static_cast<double>(status->counters[static_cast<std::size_t>(
-                net::Counter::kResultsOk)]));
+  EXPECT_EQ(
+      m.at("seamtrack_results_by_status_total{status=\"ok\"}"),
+      static_cast<double>(status->counters[static_cast<std::size_t>(net::Counter::kResultsOk)]));
   EXPECT_EQ(m.at("seamtrack_rx_to_start_seconds_count"), kTriggers);
   EXPECT_EQ(m.at("seamtrack_rx_to_start_seconds_bucket{le=\"+Inf\"}"), kTriggers);
   EXPECT_EQ(m.at("seamtrack_acquisition_to_result_seconds_count"), kTriggers);
@@ -276,10 +274,10 @@ TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
   const auto flags = [&dir](const std::string& profile) {
     return " --headless --no-sandbox --disable-gpu --disable-background-networking"
            " --disable-component-update --disable-sync --no-first-run --user-data-dir=" +
-           dir + "/" + profile + " --virtual-time-budget=5000 ";
+           dir + "/" + profile + " ";
   };
-  const std::string dom = run("timeout 120 chromium" + flags("chromium-dom") + "--dump-dom " + url +
-                              " 2>/dev/null");
+  const std::string dom = run("timeout 120 chromium" + flags("chromium-dom") +
+                              "--virtual-time-budget=5000 --dump-dom " + url + " 2>/dev/null");
   ASSERT_NE(dom.find("seamtrack live view"), std::string::npos) << dom.substr(0, 500);
   const std::regex drawn("data-drawn-frame=\"([0-9]+)\"");
   std::smatch dm;
@@ -298,8 +296,10 @@ TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
               last.alpha_rad * 180.0 / M_PI, kDegreeRoundingDeg);
   const std::string shot = dir + "/live_view.png";
   std::filesystem::remove(shot);
-  run("timeout 120 chromium" + flags("chromium-shot") + "--window-size=1400,800 --screenshot=" + shot + " " + url +
-      " 2>/dev/null");
+  run("timeout 120 chromium" + flags("chromium-shot") +
+      // Real time, not virtual: a screenshot with a virtual time budget
+      // did not finish here (Chromium 156).
+      "--timeout=15000 --window-size=1400,800 --screenshot=" + shot + " " + url + " 2>/dev/null");
   const cv::Mat screen = cv::imread(shot);
   ASSERT_FALSE(screen.empty()) << "no screenshot at " << shot;
   EXPECT_EQ(screen.cols, 1400);

@@ -125,12 +125,12 @@ struct VisionConfig {
 
 // The live view (firmware/README.md, "Live view"): an HTTP server at
 // address:port, off unless configured (http.address or --http). Never on the
-// robot's dedicated interface (check_http_address()).
+// robot's dedicated interface (check_http_address()). Read-only: it shows,
+// it changes nothing.
 struct HttpConfig {
   bool enabled = false;
-  std::string address;  // IPv4, as given
+  std::string address;     // IPv4, as given
   std::uint16_t port = 0;  // 0: any free port
-  std::string token_file;  // settings need its token; empty: read-only
 };
 
 // Parses "A.B.C.D:PORT" into `out` (address, port); false if malformed.
