@@ -8,6 +8,9 @@
 // (p50 / p99 / p99.9 / max), receive -> start p99, BUSY, queue_overflow,
 // lost and slow_results, and the daemon's per-stage summary of the last
 // 1024 frames. Speed is measured here, never asserted.
+// --live-view: the live view on 127.0.0.1 (any port) with headless Chromium
+// showing its page (10 frames/s) for the whole run (issue 22's target:
+// the same figures within 10 % of a run without it, no BUSY added).
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -18,6 +21,7 @@
 #include <vector>
 
 #include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/firmware/live_view.hpp"
 #include "seamtrack/net/probe.hpp"
 
 namespace st = seamtrack;
@@ -75,7 +79,7 @@ int main(int argc, char** argv) {
   double rate = 250.0;
   int load_cpus = 2;
   std::string stress_extra;
-  bool no_fifo = false, no_lock = false, still = false;
+  bool no_fifo = false, no_lock = false, still = false, live_view = false;
   int robot_priority = 60;
   app.add_option("--count", count, "triggers (100000 at 250 Hz: 400 s)");
   app.add_option("--rate", rate, "trigger rate, Hz");
@@ -84,11 +88,35 @@ int main(int argc, char** argv) {
   app.add_flag("--no-fifo", no_fifo, "daemon threads at normal priority (realtime.policy off)");
   app.add_flag("--no-lock", no_lock, "realtime.lock_memory false");
   app.add_flag("--still", still, "sim camera renders once (static_content) instead of every frame");
+  app.add_flag("--live-view", live_view, "the live view on, headless Chromium viewing it");
   app.add_option("--robot-priority", robot_priority, "SCHED_FIFO priority of the probe (0: none)");
   CLI11_PARSE(app, argc, argv);
 
-  st::firmware::Daemon d(make_config(!no_fifo, !no_lock, still));
+  st::firmware::DaemonConfig cfg = make_config(!no_fifo, !no_lock, still);
+  if (live_view) st::firmware::parse_http_address("127.0.0.1:0", &cfg.http);
+  st::firmware::Daemon d(cfg);
   d.start();
+  std::unique_ptr<st::firmware::LiveView> view;
+  pid_t browser = 0;
+  if (live_view) {
+    view = std::make_unique<st::firmware::LiveView>(d, cfg.http);
+    view->start();
+    const auto run_ms = static_cast<long long>(1000.0 * static_cast<double>(count) / rate) + 5000;
+    browser = fork();
+    if (browser == 0) {
+      setpgid(0, 0);
+      const std::string cmd =
+          "exec chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
+          "--disable-component-update --disable-sync --no-first-run "
+          "--user-data-dir=/tmp/firmware_load_chromium --timeout=" +
+          std::to_string(run_ms) + " --dump-dom http://127.0.0.1:" + std::to_string(view->port()) +
+          "/ >/dev/null 2>&1";
+      execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    std::printf("live view: http://127.0.0.1:%d/, headless Chromium viewing it\n", view->port());
+    sleep(4);  // the browser is up and polling before the first trigger
+  }
   for (const std::string& w : d.warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
   std::printf("%s\n", d.memory_report().c_str());
   const pid_t load = load_cpus > 0 ? start_load(load_cpus, stress_extra) : 0;
@@ -110,6 +138,10 @@ int main(int argc, char** argv) {
   std::string err;
   const bool ok = st::net::run_probe(o, &r, &err);
   stop_load(load);
+  const std::uint64_t snapshots_published =
+      view ? d.live_snapshots()->published() : 0;  // frames published to the view
+  stop_load(browser);
+  if (view) view->stop();
   const std::string stages = d.stage_report();
   d.stop();
   if (!ok) {
@@ -144,6 +176,9 @@ int main(int argc, char** argv) {
               static_cast<unsigned long long>(counter(c, st::net::Counter::kQueueOverflow)),
               static_cast<unsigned long long>(counter(c, st::net::Counter::kSlowResults)),
               static_cast<unsigned long long>(r.duplicates));
+  if (live_view)
+    std::printf("live view: %llu snapshots published\n",
+                static_cast<unsigned long long>(snapshots_published));
   std::printf("\nper stage, last 1024 frames:\n%s", stages.c_str());
   return r.lost > 0 ? 1 : 0;
 }
