@@ -59,3 +59,8 @@ presets:
   - {id: 1, roi: {x: 0, y: 64, width: 512, height: 128}, joint: fillet}
 
 frame_buffers: 4
+
+# The live view and /metrics (firmware/README.md, "Live view and metrics"):
+# off unless given here or with --http ADDR:PORT; refused on the robot's
+# address or interface.
+# http: {address: "192.168.1.10:8080"}
