@@ -11,6 +11,9 @@
 // from a second run with the zero-readout camera (t_start is the instant the
 // trigger thread starts the camera) receive -> start. Speed is measured
 // here, never asserted.
+// --live-view: the live view on 127.0.0.1 (any port) with headless Chromium
+// showing its page (10 frames/s) for the whole main run (the same figures
+// within 10 % of a run without it, no BUSY added, is the live view's target).
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
@@ -26,9 +29,11 @@
 #include <random>
 #include <string>
 #include <thread>
+#include <memory>
 #include <vector>
 
 #include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/firmware/live_view.hpp"
 #include "seamtrack/net/probe.hpp"
 
 namespace st = seamtrack;
@@ -153,7 +158,7 @@ int main(int argc, char** argv) {
   double rate = 250.0;
   int load_cpus = 2;
   std::string stress_extra;
-  bool no_fifo = false, no_lock = false, still = false;
+  bool no_fifo = false, no_lock = false, still = false, live_view = false;
   // Below the vision thread's 60: the probe's sender shares CPU 1 with the
   // daemon (it stands in for the NIC interrupt there) and must not hold the
   // vision thread off at an equal SCHED_FIFO priority.
@@ -167,6 +172,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-fifo", no_fifo, "daemon threads at normal priority (realtime.policy off)");
   app.add_flag("--no-lock", no_lock, "realtime.lock_memory false");
   app.add_flag("--still", still, "sim camera renders once (static_content) instead of every frame");
+  app.add_flag("--live-view", live_view, "the live view on, headless Chromium viewing it");
   app.add_option("--robot-priority", robot_priority, "SCHED_FIFO priority of the probe (0: none)");
   app.add_option("--vision-cpu", g_vision_cpu,
                  "CPU of the vision thread (realtime.worker_cpu; the trigger and readout threads "
@@ -195,10 +201,35 @@ int main(int argc, char** argv) {
     st::firmware::CounterArray c{};
     std::string stages, memory;
     std::uint64_t flooded = 0;
+    std::uint64_t snapshots = 0;  // frames published to the live view
   };
   const auto run = [&](bool zero, std::uint64_t n, Run* out) {
-    st::firmware::Daemon d(make_config(!no_fifo, !no_lock, still, zero));
+    st::firmware::DaemonConfig cfg = make_config(!no_fifo, !no_lock, still, zero);
+    const bool view_on = live_view && !zero;
+    if (view_on) st::firmware::parse_http_address("127.0.0.1:0", &cfg.http);
+    st::firmware::Daemon d(cfg);
     d.start();
+    std::unique_ptr<st::firmware::LiveView> view;
+    pid_t browser = 0;
+    if (view_on) {
+      view = std::make_unique<st::firmware::LiveView>(d, cfg.http);
+      view->start();
+      const auto run_ms = static_cast<long long>(1000.0 * static_cast<double>(n) / rate) + 5000;
+      browser = fork();
+      if (browser == 0) {
+        setpgid(0, 0);
+        const std::string cmd =
+            "exec chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
+            "--disable-component-update --disable-sync --no-first-run "
+            "--user-data-dir=/tmp/firmware_load_chromium --timeout=" +
+            std::to_string(run_ms) + " --dump-dom http://127.0.0.1:" +
+            std::to_string(view->port()) + "/ >/dev/null 2>&1";
+        execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+        _exit(127);
+      }
+      std::printf("live view: http://127.0.0.1:%d/, headless Chromium viewing it\n", view->port());
+      sleep(4);  // the browser is up and polling before the first trigger
+    }
     for (const std::string& w : d.warnings()) std::fprintf(stderr, "warning: %s\n", w.c_str());
     out->memory = d.memory_report();
     st::net::ProbeOptions o;
@@ -214,6 +245,11 @@ int main(int argc, char** argv) {
       Flood flood(d.local_address(), flood_rate);
       ok = st::net::run_probe(o, &out->r, &err);
       out->flooded = flood.sent();
+    }
+    if (view) {
+      out->snapshots = d.live_snapshots()->published();
+      stop_load(browser);
+      view->stop();
     }
     out->stages = d.stage_report();
     d.stop();
@@ -251,6 +287,9 @@ int main(int argc, char** argv) {
               static_cast<unsigned long long>(counter(c, st::net::Counter::kQueueOverflow)),
               static_cast<unsigned long long>(counter(c, st::net::Counter::kSlowResults)),
               static_cast<unsigned long long>(r.duplicates));
+  if (live_view)
+    std::printf("live view: %llu snapshots published\n",
+                static_cast<unsigned long long>(main_run.snapshots));
   std::printf("\nper stage, last 1024 frames:\n%s", main_run.stages.c_str());
   if (rx_count > 0) {
     const st::net::Percentiles b = rx_run.r.start_offset();

@@ -38,9 +38,9 @@ native=(
   libeigen3-dev libceres-dev libopencv-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
-  libaravis-dev libusb-1.0-0-dev
+  libaravis-dev libusb-1.0-0-dev libcpp-httplib-dev
   iproute2 procps stress-ng
-  tshark
+  tshark chromium
   clang-14 libclang-rt-14-dev
 )
 # Libraries the sensor-side code (core, net, vision, firmware, the cli) links,
@@ -50,7 +50,7 @@ arm64_sysroot_pkgs=(
   libc6-dev libstdc++-12-dev
   libeigen3-dev libopencv-dev libgtest-dev libgmock-dev libbenchmark-dev
   libspdlog-dev libfmt-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
-  libaravis-dev libusb-1.0-0-dev
+  libaravis-dev libusb-1.0-0-dev libcpp-httplib-dev
 )
 arm64_tools=(g++-aarch64-linux-gnu qemu-user-static mmdebstrap dpkg-dev file)
 sysroot=${SEAMTRACK_ARM64_SYSROOT:-/opt/seamtrack-sysroot/arm64}

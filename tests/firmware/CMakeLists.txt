@@ -30,3 +30,31 @@ if(SEAMTRACK_WITH_ARAVIS)
     SOURCES test_support.cpp aravis_test.cpp
     DEPS seamtrack::firmware seamtrack::net seamtrack::vision PkgConfig::ARAVIS)
 endif()
+
+# The live view's snapshot hand-off (firmware/include/seamtrack/firmware/snapshot.hpp),
+# and the same tests under ThreadSanitizer (not in a sanitized build: ASan and
+# TSan do not combine).
+seamtrack_add_test(snapshot_tests
+  LABELS firmware liveview
+  SOURCES snapshot_test.cpp
+  DEPS seamtrack::core seamtrack::net)
+target_include_directories(snapshot_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+if(NOT SEAMTRACK_SANITIZE)
+  seamtrack_add_test(snapshot_tsan_tests
+    LABELS firmware liveview no_asan
+    SOURCES snapshot_test.cpp
+    DEPS seamtrack::core seamtrack::net)
+  target_include_directories(snapshot_tsan_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+  target_compile_options(snapshot_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(snapshot_tsan_tests PRIVATE -fsanitize=thread)
+endif()
+
+# The live view end to end: seamtrackd with the sim camera and HTTP on
+# loopback, its endpoints, and the page in headless Chromium.
+seamtrack_add_test(live_view_tests
+  LABELS firmware liveview
+  SOURCES test_support.cpp live_view_test.cpp
+  DEPS seamtrack::firmware seamtrack::net seamtrack::vision PkgConfig::CPP_HTTPLIB
+  TIMEOUT 300)
+add_dependencies(live_view_tests seamtrackd)
+target_compile_definitions(live_view_tests PRIVATE SEAMTRACKD_PATH="${seamtrackd_for_tests}")
