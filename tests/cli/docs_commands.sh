@@ -26,9 +26,10 @@ mkdir -p "$root/bin"
 ln -s "$seamtrack" "$root/bin/seamtrack"
 ln -s "$seamtrackd" "$root/bin/seamtrackd"
 
-docs=(README.md calib/README.md firmware/README.md robot/README.md vision/README.md
-  vision/RENDERER.md testdata/README.md toolchain/README.md net/PROTOCOL.md robot/TRAJECTORY.md
-  sim/README.md sim/RENDERER.md)
+docs=(README.md docs/conventions.md docs/method.md docs/sensor-model.md fuzz/README.md
+  calib/README.md firmware/README.md robot/README.md vision/README.md
+  testdata/README.md toolchain/README.md net/PROTOCOL.md robot/TRAJECTORY.md
+  sim/README.md)
 
 run=0
 skipped=0

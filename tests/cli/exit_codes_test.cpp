@@ -118,8 +118,8 @@ TEST(ExitCodes, TheSchemaTablesAreTheOnesTheDocsPrint) {
   const CmdRun sensor = run(kExe + " schema sensor", dir);
   ASSERT_EQ(sensor.status, 0) << sensor.err;
   const std::string table = sensor.out.substr(sensor.out.find("| key |"));
-  EXPECT_NE(read_text(kSource + "/README.md").find(table), std::string::npos)
-      << "README.md does not print `seamtrack schema sensor`:\n"
+  EXPECT_NE(read_text(kSource + "/docs/sensor-model.md").find(table), std::string::npos)
+      << "docs/sensor-model.md does not print `seamtrack schema sensor`:\n"
       << table;
   const CmdRun robot = run(kExe + " schema robot-scenario", dir);
   EXPECT_EQ(robot.status, 0) << robot.err;

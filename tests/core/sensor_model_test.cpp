@@ -256,13 +256,14 @@ TEST(SensorModelSchema, EveryKeyOfTheDefaultModelIsInTheSchema) {
     EXPECT_NE(table.find("`" + k.path + "`"), std::string::npos) << k.path;
 }
 
-TEST(SensorModelSchema, TheReadmePrintsTheSchema) {
-  // README.md's sensor-model table is the schema's own (`seamtrack schema
+TEST(SensorModelSchema, TheManualPrintsTheSchema) {
+  // docs/sensor-model.md's table is the schema's own (`seamtrack schema
   // sensor` prints it): every key, kind and range as the reader enforces them.
-  const std::string readme = read_text(std::string(SEAMTRACK_SOURCE_DIR) + "/README.md");
+  const std::string doc =
+      read_text(std::string(SEAMTRACK_SOURCE_DIR) + "/docs/sensor-model.md");
   const std::string table = sensor_model_schema().markdown_table();
-  EXPECT_NE(readme.find(table), std::string::npos)
-      << "README.md does not hold the sensor.yaml table; it is:\n"
+  EXPECT_NE(doc.find(table), std::string::npos)
+      << "docs/sensor-model.md does not hold the sensor.yaml table; it is:\n"
       << table;
 }
 

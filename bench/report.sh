@@ -1,0 +1,139 @@
+#!/usr/bin/env bash
+# Runs the accuracy suites and the benchmarks and writes bench/RESULTS.md:
+# every figure with its target, the command that measured it, the commit, the
+# date and the host. Google Benchmark's JSON goes beside it, in
+# bench/results/ (with the full log of every command).
+#
+#   bench/report.sh              the figures, about 15 minutes on 2 cores
+#   bench/report.sh --full       also the long runs: 100,000 triggers under
+#                                load, the delay and teach demos (about 25 min more)
+#   bench/report.sh --build DIR  use the build in DIR (default build/default)
+#
+# Builds what it runs (RelWithDebInfo, the shipping build) in the build folder.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+build=build/default
+full=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --full) full=1; shift ;;
+    --build) build=$2; shift 2 ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    *) echo "report.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
+  esac
+done
+
+out=bench/RESULTS.md
+res=bench/results
+mkdir -p "$res"
+[ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
+cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
+  calib_accuracy seamtrack seamtrackd >/dev/null
+for t in firmware_load; do
+  if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
+done
+
+commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/RESULTS.md' ':!bench/results' || echo "+changes")
+cpu=$(lscpu 2>/dev/null | sed -n 's/^Model name:[[:space:]]*//p' | head -1)
+host="${cpu:-unknown CPU}, $(nproc) cores, $(free -g | awk '/^Mem:/{print $2}') GiB"
+pin=()
+if command -v taskset >/dev/null; then pin=(taskset -c "${SEAMTRACK_BENCH_CPU:-1}"); fi
+
+tmp=$(mktemp)
+trap 'rm -f "$tmp"' EXIT
+{
+  echo "# Measured figures"
+  echo
+  echo "Written by \`bench/report.sh$([ $full = 1 ] && echo ' --full')\`; do not edit by hand."
+  echo
+  echo "| | |"
+  echo "|---|---|"
+  echo "| commit | \`$commit\` |"
+  echo "| date | $(date -u '+%Y-%m-%d %H:%M UTC') |"
+  echo "| host | $host |"
+  echo "| load at start | $(cut -d' ' -f1-3 /proc/loadavg) |"
+  echo
+  echo "Speed figures are CPU time on a shared machine; ratios are taken in the same run."
+} >"$tmp"
+
+# section NAME TITLE TARGETS PATTERN -- COMMAND...
+# Runs COMMAND (its log in bench/results/NAME.log), then writes TITLE, the
+# targets table (rows "figure|target" separated by ';'), the command, and the
+# log lines that match PATTERN (an extended regex).
+section() {
+  local name=$1 title=$2 targets=$3 pattern=$4
+  shift 5
+  local log=$res/$name.log
+  echo "report: $title ..." >&2
+  local start rc
+  start=$(date +%s)
+  set +e
+  "$@" >"$log" 2>&1
+  rc=$?
+  set -e
+  {
+    echo
+    echo "## $title"
+    echo
+    echo "Command: \`${*#$root/}\` ($(( $(date +%s) - start )) s, exit $rc)"
+    echo
+    echo "| figure | target |"
+    echo "|---|---|"
+    local IFS=';'
+    for row in $targets; do echo "| ${row%%|*} | ${row#*|} |"; done
+    echo
+    echo '```'
+    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -80 || true
+    echo '```'
+  } >>"$tmp"
+}
+
+vt=$build/tests/vision/vision_tests
+section vision_accuracy "Vision accuracy, committed seed (in sample)" \
+  "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0;tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um" \
+  '^\[(accuracy|butt-tilt|accuracy-track|accuracy-window|stripe|speckle)' -- \
+  "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
+section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
+  "the same figures|the same targets" \
+  '^\[(accuracy|butt-tilt|accuracy-track|accuracy-window|stripe|speckle)' -- \
+  env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
+  "$vt" --gtest_filter='JointsAndMethods/Accuracy*:ButtTilt*'
+section vision_bench "Vision speed" \
+  "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
+  '(median|p50|p99|baseline|ratio|x the|pipeline/|_median|frames)' -- \
+  "${pin[@]}" "$build/bench/vision_bench" --benchmark_repetitions=5 \
+  --benchmark_report_aggregates_only=true --benchmark_min_time=0.2 \
+  --benchmark_out="$res/vision_bench.json" --benchmark_out_format=json
+section firmware_latency "Sensor daemon latency (loopback)" \
+  "receive -> start p99, 1 kHz, SCHED_FIFO|50 us;receive -> start max|500 us;lost|0" \
+  '(p50|p99|max|lost|busy|BUSY|Hz|rate)' -- \
+  "$build/bench/firmware_latency" --count 20000 --sweep-count 2000
+section calib_accuracy "Hand-eye calibration" \
+  "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg;true error within 3 sigma|95 %;stated noise 2x wrong: warned|>= 95 %" \
+  '(RMS|bound|sigma|coverage|within|warn|plan|random|mm|deg)' -- \
+  "$build/bench/calib_accuracy" --trials 100
+if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
+  section calib_plan "Hand-eye calibration, planned poses" \
+    "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
+    '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
+    "$build/bench/calib_accuracy" --trials 100 --plan
+fi
+if [ $full = 1 ]; then
+  if [ -x "$build/bench/firmware_load" ] && [ -x bench/run-firmware-load.sh ]; then
+    section firmware_load "Sensor daemon under a competing load (100,000 triggers, 250 Hz)" \
+      "lost|0;queue_overflow|0;acquisition -> RESULT p99.9|5 ms;acquisition -> RESULT max|20 ms;rx -> start p99|50 us" \
+      '(p50|p99|max|lost|busy|BUSY|overflow|triggers)' -- \
+      bench/run-firmware-load.sh --count 100000
+  fi
+  demo=$(mktemp -d)
+  section demo_udp "The whole system over UDP (seamtrack demo --udp)" \
+    "DeltaT from cross-correlation|within 10 us;teach at 250 mm/s, per-frame sync, perpendicular / along RMS|20 / 10 um;fixed delay / per-frame, along|>= 5x" \
+    '(DeltaT|d_net|RMS|sent|lost|results|ok|busy|x worse)' -- \
+    "$build/cli/seamtrack" demo --udp --out "$demo/out" --quiet
+  rm -rf "$demo"
+fi
+
+mv "$tmp" "$out"
+trap - EXIT
+echo "report: wrote $out" >&2
