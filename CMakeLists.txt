@@ -60,7 +60,7 @@ if(SEAMTRACK_BUILD_BENCH)
   find_package(benchmark REQUIRED)
 endif()
 
-# ---- the parts (DESIGN.md section 1); core holds what every part shares ----
+# ---- the parts (README.md, "The parts"); core holds what every part shares ----
 add_subdirectory(core)
 add_subdirectory(net)
 add_subdirectory(vision)

@@ -1,4 +1,4 @@
-# seamtrack::firmware (DESIGN.md section 1): camera backends, real-time
+# seamtrack::firmware (README.md, "The parts"): camera backends, real-time
 # set-up, configuration and the daemon core; `seamtrackd` is its executable.
 set(firmware_sources
   src/camera.cpp src/sim_camera.cpp src/sim_pose_channel.cpp src/realtime.cpp src/daemon_config.cpp

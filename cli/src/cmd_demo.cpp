@@ -1,4 +1,4 @@
-// seamtrack demo: the whole system in simulation (DESIGN.md section 7).
+// seamtrack demo: the whole system in simulation (docs/conventions.md, "The commands' common behaviour").
 //
 // Default procedure (teach-known, the paper's figure 3): a delay calibration
 // run (1 Hz sine across a straight seam, same timing) gives DeltaT and d_net;

@@ -4,7 +4,7 @@
 //                     [--stripe-csv FILE] [--overlay DIR] [--roi X,Y,W,H] [--bit-depth N]
 //                     [--max-gap MM] [--window Y,HALF]
 //
-// Prints one JSON object per image and line (DESIGN.md section 5): file,
+// Prints one JSON object per image and line (docs/conventions.md, "Files"): file,
 // status, p_S_mm, alpha_rad, gap_mm, mismatch_mm, quality, column (full-frame
 // sub-pixel column), plus width_mm, joint, method, valid_columns and, for
 // status error, "error" with the reason. Values are null where there is no

@@ -1,4 +1,4 @@
-// seamtrack: the one command-line tool (DESIGN.md section 7).
+// seamtrack: the one command-line tool (docs/conventions.md, "The commands' common behaviour").
 #include <cstdio>
 #include <exception>
 #include <opencv2/core/utils/logger.hpp>

@@ -1,4 +1,4 @@
-// seamtrackd --config FILE: the sensor daemon (DESIGN.md section 7).
+// seamtrackd --config FILE: the sensor daemon (docs/conventions.md, "The commands' common behaviour").
 // Validates the config, starts the daemon, waits for SIGTERM or SIGINT,
 // stops cleanly (answering what is in flight) and prints the counters.
 #include <signal.h>

@@ -1,7 +1,7 @@
 # Teaching an approximately known V-groove seam: teach_s_curve.yaml's seam
 # (S-bends of 5 mm radius, up to 5 mm across L1 -> L2, 250 mm/s) cut as a
 # 60 deg V, 2.5 mm deep, with a 0.3 mm root gap in 3.5 mm plates. The seam
-# point is the root (DESIGN.md section 2), so the simulator's truth and the
+# point is the root (docs/conventions.md, "The seam point and its angle"), so the simulator's truth and the
 # taught line L1 -> L2 lie depth_mm below the plate surface: the sensor's
 # standoff point S passes through the root (p_S near 0) and the plate
 # surface is 2.5 mm nearer the sensor.

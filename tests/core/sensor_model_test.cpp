@@ -117,7 +117,7 @@ TEST(SensorModel, TriangulationInvertsProjectionOnTheLaserPlane) {
 }
 
 TEST(SensorModel, ImageAxesFollowTheConvention) {
-  // Columns increase with y_S, rows with depth z_S (DESIGN.md section 2 and
+  // Columns increase with y_S, rows with depth z_S (docs/conventions.md, "The seam point and its angle" and
   // the README's description of the default model).
   const SensorModel m = load_sensor_model(kDefaultSensor);
   const auto centre = m.project_S({0, 0, 0});

@@ -534,7 +534,7 @@ TEST(RenderArtefacts, EachSwitchActsAlone) {
 
 // Given a sensor moving across the seam at constant speed, then each
 // column's truth equals a static render at that column's sample-time pose,
-// the times follow DESIGN.md section 3, and the seam column is self-consistent.
+// the times follow docs/conventions.md, "Time", and the seam column is self-consistent.
 TEST(RenderRolling, EachColumnUsesItsOwnPose) {
   const SensorModel m = sensor();
   Workpiece w;

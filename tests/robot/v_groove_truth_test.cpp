@@ -1,4 +1,4 @@
-// The simulator's ground truth is the seam point of DESIGN.md section 2 for
+// The simulator's ground truth is the seam point of docs/conventions.md, "The seam point and its angle" for
 // every joint type: for a V-groove the root (depth_mm below the plate
 // surface, the middle of the root gap), not the plate surface the path is
 // drawn on. Checked three ways: the true seam against the path, the robot
@@ -51,7 +51,7 @@ TEST(VGrooveTruth, TheTrueSeamIsTheRootDepthBelowThePlateSurface) {
 }
 
 TEST(VGrooveTruth, EveryJointsSeamPointIsTheRenderersSeamPoint) {
-  // DESIGN.md section 2, the renderer's cross-sections (sim/workpiece.hpp):
+  // docs/conventions.md, "The seam point and its angle", the renderer's cross-sections (sim/workpiece.hpp):
   // butt midpoint of the top edges, lap inner corner, fillet face lines'
   // intersection, V-groove root; with and without a root gap.
   for (const JointType j :

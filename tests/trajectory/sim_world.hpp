@@ -5,7 +5,7 @@
 // (wire delay + jitter, camera start latency + jitter, column readout,
 // processing), a SimCamera (the geometric IdealCamera or the renderer +
 // vision pipeline), unreliable measurements (spatter) and lost packets, and
-// the per-frame synchronisation into B (DESIGN.md section 3) with robot and
+// the per-frame synchronisation into B (docs/conventions.md, "Time") with robot and
 // sensor clocks offset from each other.
 //
 // Units: mm, rad, ns. Allocates (histories); single-threaded.

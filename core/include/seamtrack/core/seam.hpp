@@ -1,4 +1,4 @@
-// The seam measurement every part speaks about (DESIGN.md section 2): joint
+// The seam measurement every part speaks about (docs/conventions.md, "The seam point and its angle"): joint
 // types, measurement status, the seam point p_S with its one angle alpha, and
 // the seam frame T_S_C built from them.
 //
@@ -23,7 +23,7 @@ inline constexpr int kJointTypeCount = 4;
 std::string_view to_string(JointType type);
 std::optional<JointType> joint_type_from_string(std::string_view name);
 
-// Status of one frame's measurement; the names are those of DESIGN.md
+// Status of one frame's measurement; the names are those of docs/conventions.md
 // section 5 (ok, no_line, no_seam, low_quality, error).
 enum class SeamStatus : std::uint8_t {
   kOk = 0,

@@ -1,5 +1,5 @@
 // The sensor model: camera, laser plane, readout timing and ROI of one
-// physical sensor (sensor.yaml, DESIGN.md section 5).
+// physical sensor (sensor.yaml, docs/conventions.md, "Files").
 //
 // Frames: S sensor tool frame (laser plane nominally x_S = 0, z_S towards the
 // workpiece, origin at the nominal standoff point), K camera optical frame
@@ -60,7 +60,7 @@ struct LaserPlane {
   double d_mm = 0.0;                               // points p_S with n_S . p_S = d_mm
 };
 
-// Column-wise rolling readout (DESIGN.md section 3): with an ROI of W columns
+// Column-wise rolling readout (docs/conventions.md, "Time"): with an ROI of W columns
 // and H rows the readout takes T_ro = full_frame * (W / columns) * (H / rows),
 // and ROI column c is sampled at t_start + (c + 0.5) * T_ro / W.
 struct ReadoutModel {

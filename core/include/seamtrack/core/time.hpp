@@ -1,4 +1,4 @@
-// Time in seamtrack: int64 nanoseconds everywhere (DESIGN.md section 3).
+// Time in seamtrack: int64 nanoseconds everywhere (docs/conventions.md, "Time").
 // A time value says its clock in its name (t_send: robot clock; t_rx,
 // t_start, t_seam: sensor clock). Nothing here reads a clock.
 #pragma once

@@ -1,5 +1,5 @@
 // The camera interface of seamtrackd and the timing model the simulated
-// backends share (DESIGN.md section 3).
+// backends share (docs/conventions.md, "Time").
 //
 // One acquisition: start() on the trigger thread (returns at once with the
 // start time t_start on the sensor clock: the middle of the first column's
@@ -70,7 +70,7 @@ enum class Pace : std::uint8_t {
   kVirtual,   // times follow from t_rx and the model; nothing sleeps (fast tests)
 };
 
-// DESIGN.md section 3: t_start = t_trigger + start latency + jitter +
+// docs/conventions.md, "Time": t_start = t_trigger + start latency + jitter +
 // exposure / 2; readout T_ro scaled by the ROI; column c sampled at
 // t_start + (c + 0.5) T_ro / W (ReadoutModel::column_offset_ns).
 // Zero-readout mode (latency benchmark): no modelled latency, jitter,

@@ -1,5 +1,5 @@
 // seamtrackd's core: trigger -> acquisition -> vision -> result
-// (DESIGN.md sections 3, 4 and 6), as a class so that tests and benchmarks
+// (docs/conventions.md ("Time", "What the daemon promises") and firmware/README.md ("Threads and the trigger path")), as a class so that tests and benchmarks
 // run the real daemon in-process over loopback.
 //
 // Threads (each created by start(), joined by stop()):

@@ -1,5 +1,5 @@
 // Bounded single-producer single-consumer queue and a futex doorbell: the
-// hand-off between the daemon's threads (DESIGN.md section 4).
+// hand-off between the daemon's threads (firmware/README.md, "Threads and the trigger path").
 //
 // SpscQueue<T, N>: fixed capacity N (a power of two, checked at compile
 // time), storage inside the object, copy deleted. try_push() fails (the

@@ -1,6 +1,6 @@
 // Joint history: the robot's joint measurements q_m(k), 4 ms apart and
 // time-stamped on the ROBOT clock, in a fixed-capacity ring buffer, and their
-// linear interpolation at any time between two samples (DESIGN.md section 3,
+// linear interpolation at any time between two samples (docs/conventions.md, "Time",
 // step 7), or a cubic Hermite where the samples carry joint velocities.
 //
 // Interpolation (derived in robot/README.md): for t_k <= t <= t_{k+1},

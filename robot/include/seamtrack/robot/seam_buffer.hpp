@@ -39,7 +39,7 @@
 
 namespace seamtrack::robot {
 
-// One synchronised seam location (T_B_C = T_B_S(t_s) * T_S_C, DESIGN.md 3.7).
+// One synchronised seam location (T_B_C = T_B_S(t_s) * T_S_C, docs/conventions.md, "Time".7).
 struct SeamLocation {
   std::uint64_t seq = 0;                            // trigger seq (order)
   Eigen::Vector3d p_B = Eigen::Vector3d::Zero();    // seam point, mm

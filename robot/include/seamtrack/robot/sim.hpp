@@ -12,7 +12,7 @@
 // errors of kilometres, not microns. Only the simulator (and the ground-truth
 // evaluation) ever converts between them.
 //
-// Units: mm, rad, ns. Frames: B, N, S (DESIGN.md section 2); the seam path's
+// Units: mm, rad, ns. Frames: B, N, S (docs/conventions.md, "The seam point and its angle"); the seam path's
 // plane frame P has z_P into the material (the workpiece frame W of
 // sim/workpiece.hpp), so a plate lying on a table has z_P = -z_B.
 //
@@ -42,7 +42,7 @@
 
 namespace seamtrack::robot {
 
-// Timing of one trigger's path (DESIGN.md section 3).
+// Timing of one trigger's path (docs/conventions.md, "Time").
 struct TimingModel {
   Nanos send_latency_ns = 20'000;           // joint read -> trigger stamped and sent
   Nanos wire_delay_ns = 100'000;            // t_send -> t_rx, fixed part
@@ -109,7 +109,7 @@ std::filesystem::path scenario_dir();
 
 // The seam point of the scenario's joint in the workpiece frame W of the
 // seam path (x_W along the path, z_W = z_P into the material, origin on the
-// path, which is the plate surface: sim/workpiece.hpp), as DESIGN.md
+// path, which is the plate surface: sim/workpiece.hpp), as docs/conventions.md
 // section 2 defines it: (y_W, z_W) = (0, 0) for butt (midpoint of the top
 // edges), lap (the inner corner) and fillet (the face lines' intersection);
 // (0, depth_mm) for a V-groove (the root, the middle of the root gap).

@@ -1,4 +1,4 @@
-// Robot-sensor synchronisation (DESIGN.md section 3; the paper's eq. 1-2):
+// Robot-sensor synchronisation (docs/conventions.md, "Time"; the paper's eq. 1-2):
 // place each sensor result on the ROBOT's time axis, interpolate the joint
 // history there and turn the measurement into a seam location in B:
 //   T_B_C = T_B_N(q(t_s)) * T_N_S * T_S_C.

@@ -3,7 +3,7 @@
 //
 // Everything is exact by construction (root finding on the true geometry to
 // 1e-9 px), not measured from the image. Pixel coordinates are FULL-FRAME
-// (DESIGN.md section 5): column 0..width-1, row 0..height-1, pixel centres at
+// (docs/conventions.md, "Files"): column 0..width-1, row 0..height-1, pixel centres at
 // integer coordinates (OpenCV convention), whatever the ROI. Units mm, rad,
 // ns; points in S.
 //
@@ -62,13 +62,13 @@ struct SeamTruth {
   Eigen::Vector3d p_S_mm = Eigen::Vector3d::Zero();
   double alpha_rad = 0.0;
   double gap_mm = 0.0;
-  double mismatch_mm = 0.0;      // step along the seam normal (DESIGN.md section 2)
+  double mismatch_mm = 0.0;      // step along the seam normal (docs/conventions.md, "The seam point and its angle")
   double mismatch_z_S_mm = 0.0;  // z_S(+y edge) - z_S(-y edge): the literal step in S
   double width_mm = 0.0;         // v_groove
   double column = 0.0;           // full-frame sub-pixel column of p_S
   double row = 0.0;              // full-frame sub-pixel row of p_S
   // Moving sensor only: sample-time offset from t_start of the seam column
-  // (DESIGN.md section 3) and the sensor pose then.
+  // (docs/conventions.md, "Time") and the sensor pose then.
   std::optional<double> t_offset_ns;
   std::optional<Transform> T_B_S;
 };

@@ -19,7 +19,7 @@
 // artefacts.hpp, quantised to 8 bit (CV_8UC1) or 10/12 bit (CV_16UC1, values
 // 0..1023 / 0..4095, LSB aligned).
 //
-// Rolling readout (DESIGN.md section 3): with a pose source, ROI column c is
+// Rolling readout (docs/conventions.md, "Time"): with a pose source, ROI column c is
 // rendered with the pose at t_start + (c + 0.5) * T_ro / W
 // (SensorModel::readout.column_offset_ns); the source gets that offset (ns,
 // fractional) from t_start and returns T_B_S. The workpiece is fixed in B.

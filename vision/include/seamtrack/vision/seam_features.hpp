@@ -1,4 +1,4 @@
-// Seam features per joint type (DESIGN.md section 2) from a segmented
+// Seam features per joint type (docs/conventions.md, "The seam point and its angle") from a segmented
 // profile: the seam point p_S, alpha, gap, mismatch, width, a quality figure
 // and a status; also the full-frame sub-pixel column of the seam point (the
 // firmware turns it into the seam's sample time).

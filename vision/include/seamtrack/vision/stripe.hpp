@@ -4,7 +4,7 @@
 // Input: a CV_8UC1 or CV_16UC1 image holding exactly the ROI (roi.width x
 // roi.height pixels, any row stride). Output rows are FULL-FRAME sensor rows
 // (roi.y added) and output index i is full-frame column roi.x + i, so what
-// leaves this module never depends on the ROI (DESIGN.md section 5).
+// leaves this module never depends on the ROI (docs/conventions.md, "Files").
 //
 // Method (vision/README.md gives the details and the choices made):
 //  1. one vectorised pass over the image takes the maximum of every column in
