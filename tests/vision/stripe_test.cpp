@@ -304,6 +304,45 @@ TEST(Stripe, RejectsWideSpatterBlobsAndReportsGaps) {
   EXPECT_EQ(out.valid_count, w - 20);
 }
 
+// A face steep in the image (3.3 rows per column, a tilted V-groove face):
+// the column's light is spread over a FWHM of about 10 rows, its peak 0.047
+// of full scale above the background, below min_contrast (0.06) and, with the
+// background, below min_peak (0.10). Its integrated light is that of a flat
+// line of 0.16 contrast: it is found. A narrow line as dim is not.
+TEST(Stripe, FindsASteepFaceOnItsIntegratedLightNotANarrowDimLine) {
+  const int w = 240, h = 160;
+  constexpr double kSlope = 3.3;        // rows per column on the face
+  constexpr double kFlatSigmaPx = 1.3;  // StripeSpec's line
+  // 8-bit rounding of a line only 12 levels high moves the fit by up to 0.1 px
+  constexpr double kSpreadTolPx = 0.15;
+  const double face_sigma = kFlatSigmaPx * std::sqrt(1.0 + kSlope * kSlope);  // 4.5 rows
+  std::vector<std::optional<double>> flat(static_cast<std::size_t>(w)),
+      face(static_cast<std::size_t>(w)), dim(static_cast<std::size_t>(w));
+  for (int i = 0; i < 100; ++i) flat[static_cast<std::size_t>(i)] = 20.0;
+  for (int i = 100; i < 130; ++i) face[static_cast<std::size_t>(i)] = 20.0 + kSlope * (i - 99);
+  for (int i = 130; i < 180; ++i) flat[static_cast<std::size_t>(i)] = 20.0 + kSlope * 31.0;
+  for (int i = 190; i < 230; ++i) dim[static_cast<std::size_t>(i)] = 60.0;
+  StripeSpec spec;
+  spec.peak = 60.0;  // a plate's line of 0.2 full scale: the face holds 0.8 of its light
+  cv::Mat img = stripe_image(w, h, flat, spec);
+  const double dim_peak = 12.0;  // 0.047 of full scale above the background
+  test::add_stripe(img, face, face_sigma, dim_peak, 255.0);
+  test::add_stripe(img, dim, kFlatSigmaPx, dim_peak, 255.0);
+  StripeParams params;
+  params.spread_lines = true;
+  StripeExtractor ex(params, w, h);
+  StripeColumns out(w);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+  for (int i = 101; i < 129; ++i) {
+    ASSERT_TRUE(out.valid[static_cast<std::size_t>(i)]) << i;
+    EXPECT_NEAR(out.row_px[static_cast<std::size_t>(i)], *face[static_cast<std::size_t>(i)],
+                kSpreadTolPx)
+        << i;
+    EXPECT_LT(out.peak[static_cast<std::size_t>(i)], 0.06 * 255.0) << i;
+  }
+  for (int i = 190; i < 230; ++i) EXPECT_FALSE(out.valid[static_cast<std::size_t>(i)]) << i;
+}
+
 // A plate edge: the line steps by 40 rows between two columns (a lap or
 // butt joint). The continuity DP alone left the first column after the step
 // empty (cheaper than paying the capped jump), losing the plate edge's last

@@ -65,6 +65,9 @@ std::string StripeParams::validate() const {
   if (!in(jump_cost_per_px, 0.0, 100.0) || !in(jump_cost_max, 0.0, 100.0) ||
       !in(none_cost, 0.0, 100.0))
     return "jump_cost_per_px, jump_cost_max and none_cost must be in 0..100";
+  if (!in(spread_ref_fwhm_px, 0.5, 50.0)) return "spread_ref_fwhm_px must be in 0.5..50";
+  if (!in(spread_min_ratio, 1.0, 20.0)) return "spread_min_ratio must be in 1..20";
+  if (!in(spread_floor, 0.0, 1.0)) return "spread_floor must be in 0..1";
   if (min_run_columns < 1 || min_run_columns > 1000) return "min_run_columns must be in 1..1000";
   if (method == StripeMethod::kSteger &&
       window_half_px < static_cast<int>(std::ceil(3.0 * steger_sigma_px)) + 2)
@@ -597,7 +600,7 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
             k.jump_per_px * std::max(0.0f, static_cast<float>(std::abs(row_s - r0)) - k.jump_free));
         const float v = p0 + t;
         const bool from_0 = v < pn;
-        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.contrast / k.ref);
+        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.strength / k.ref);
         b[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
         pn = next_none;
         r0 = row_s;
@@ -636,7 +639,7 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
           arg = p;
         }
       }
-      cur[s] = best + std::max(0.0f, 1.0f - cc[s].contrast / k.ref);
+      cur[s] = best + std::max(0.0f, 1.0f - cc[s].strength / k.ref);
       cur_row[s] = row_s;
       bk[s] = static_cast<std::int8_t>(arg);
     }
@@ -754,9 +757,12 @@ template <typename T>
 void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const int w = img.cols;
   const double scale = sizeof(T) == 1 ? 255.0 : params_.full_scale_16;
-  // Same threshold as find_candidates' peak test (integer values: >= ceil).
+  // Same threshold as find_candidates' lowest peak test, a spread line's
+  // floor (integer values: >= ceil).
   const auto min_band = static_cast<std::uint16_t>(std::min(
-      65535.0, std::ceil(static_cast<double>(static_cast<float>(params_.min_peak * scale)))));
+      65535.0,
+      std::ceil(static_cast<double>(static_cast<float>(
+          (params_.spread_lines ? params_.spread_floor : 1.0) * params_.min_peak * scale)))));
   const int nb = (img.rows + params_.band_rows - 1) / params_.band_rows;
   if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
     band_max_simd_u8<std::uint8_t>(img, params_.band_rows, band_max8_.data());
@@ -873,6 +879,12 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
   const int band = params_.band_rows;
   const float thr_peak = static_cast<float>(params_.min_peak * scale);
   const float thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
+  const auto spread_floor = static_cast<float>(params_.spread_lines ? params_.spread_floor : 1.0);
+  const float thr_peak_low = spread_floor * thr_peak;
+  const float thr_contrast_low = spread_floor * thr_contrast;
+  const auto inv_ref_fwhm = static_cast<float>(1.0 / params_.spread_ref_fwhm_px);
+  const auto spread_min = params_.spread_lines ? static_cast<float>(params_.spread_min_ratio)
+                                               : std::numeric_limits<float>::infinity();
   const int hw = params_.window_half_px;
   const auto min_width = static_cast<float>(params_.min_width_px);
   const auto max_width = static_cast<float>(params_.max_width_px);
@@ -894,7 +906,12 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       const std::size_t idx = static_cast<std::size_t>(k) * uw + ucol;
       const std::uint16_t band_value = top_val_[idx];
       const int band_index = top_band_[idx];
-      if (band_value < thr_peak || band_index < 0) break;
+      if (band_value < thr_peak_low || band_index < 0) break;
+      // Below the peak threshold only a spread line can pass: its contrast
+      // above the column's floor must reach the spread floor (a cheap test
+      // before any pixel is read).
+      if (band_value < thr_peak && static_cast<float>(band_value) - column_floor < thr_contrast_low)
+        continue;
       // Peak row: the first maximum of the band (the band is a local maximum
       // of the band profile, so neither neighbour band holds an earlier or a
       // higher pixel); a plateau of equal values (a saturated top) may run on
@@ -948,7 +965,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       const float bg =
           sizeof(T) == 1 ? static_cast<float>(sum_bg >> 1) : 0.5f * static_cast<float>(sum_bg);
       const float contrast = best - bg;
-      if (contrast < thr_contrast) continue;
+      if (contrast < thr_contrast_low) continue;
 
       // Half-maximum crossings, linearly interpolated, against the lower of
       // the local and the column's background: a wide blob fills the window
@@ -974,7 +991,17 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       }
       const float fwhm = x_hi - x_lo;
       if (fwhm < min_width || fwhm > max_width) continue;
-      cands[count++] = Candidate{best, contrast, fwhm, bg, static_cast<std::int16_t>(row)};
+      // A spread line (FWHM at least spread_min_ratio times the flat line's)
+      // is scored by its integrated light, any other by its contrast; only a
+      // spread line may pass below the peak thresholds.
+      const float spread = fwhm * inv_ref_fwhm;
+      const bool spread_line = spread >= spread_min;
+      if ((contrast < thr_contrast || best < thr_peak) &&
+          (!spread_line || contrast * spread < thr_contrast || best * spread < thr_peak))
+        continue;
+      const float strength = spread_line ? contrast * spread : contrast;
+      cands[count++] =
+          Candidate{best, contrast, fwhm, bg, strength, static_cast<std::int16_t>(row)};
       strongest = std::max(strongest, contrast);
     }
     cand_count_[ucol] = static_cast<std::uint8_t>(count);

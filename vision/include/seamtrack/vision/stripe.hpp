@@ -67,8 +67,29 @@ struct StripeParams {
   double full_scale_16 = 65535.0;
   double min_peak = 0.10;      // a candidate's peak must reach this
   double min_contrast = 0.06;  // peak minus local background must reach this
-  double saturation = 0.995;   // pixels at or above this count as saturated
-  double min_width_px = 0.8;   // accepted half-maximum width (FWHM), rows
+  // A face steep in the image spreads a column's light over about |dv/du|
+  // rows: its peak falls as its FWHM grows while the column's integrated light
+  // stays. A candidate whose FWHM is at least spread_min_ratio times the flat
+  // line's (spread_ref_fwhm_px) passes on its integrated light: peak and
+  // contrast times FWHM / spread_ref_fwhm_px must reach min_peak and
+  // min_contrast, and the raw peak and contrast at least spread_floor of them.
+  // spread_floor = 1 / spread_min_ratio: the halved thresholds are made up
+  // exactly by the doubled width. The floor (0.03 of full scale in contrast
+  // by default) is 3.7 sigma of the noisy preset's read noise (0.008), and
+  // uncorrelated noise or 2 px speckle grain cannot hold 6 rows above half of
+  // it. The continuity DP scores every such spread line by its integrated light
+  // (contrast times FWHM / spread_ref_fwhm_px), any other line by its
+  // contrast.
+  // Off by default: with it on, the V-groove's steep faces are found (in
+  // sample noisy 18/20 -> 20/20 ok) but the continuity DP's per-row jump cost
+  // still drops a face steeper than jump_free_px, and the butt and V-groove
+  // seam RMS targets on the committed seed are missed (README, "Steep faces").
+  bool spread_lines = false;
+  double spread_ref_fwhm_px = 3.0;  // the flat plate's line: sigma 1 px plus blur
+  double spread_min_ratio = 2.0;
+  double spread_floor = 0.5;
+  double saturation = 0.995;  // pixels at or above this count as saturated
+  double min_width_px = 0.8;  // accepted half-maximum width (FWHM), rows
   double max_width_px = 12.0;
   int window_half_px = 8;        // rows each side of the peak used for the fit (2..30)
   int band_rows = 8;             // rows per band of the candidate pass (2..64)
@@ -143,6 +164,7 @@ class StripeExtractor {
     float contrast;    // peak - background
     float width_px;    // FWHM
     float background;
+    float strength;    // the DP's score: contrast, or a spread line's integrated light
     std::int16_t row;  // ROI row of the peak
   };
   template <typename T>
