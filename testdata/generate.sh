@@ -1,6 +1,6 @@
 #!/bin/bash
 # Regenerates the committed synthetic image sets testdata/images/<joint>_<set>/
-# (NNN.png + NNN.json) byte for byte:
+# and <family>_<set>/ (NNN.png + NNN.json) byte for byte:
 #   testdata/generate.sh [path/to/seamtrack]     (default build/default/cli/seamtrack)
 # Every image is one `seamtrack render` call with fixed parameters (the table
 # below, from fixed low-discrepancy sequences) and a fixed seed; nothing
@@ -78,6 +78,75 @@ for ji in 0 1 2 3; do
         "${params[@]}" --preset "$set" --seed "$seed" "${extra[@]}"
       printf "%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n" "${joint}_${set}" "$name" "$joint" "$y" "$z" \
         "$alpha" "$sigma" "$peak" "$desc" "$seed" "$at_seam" >> "$out/index.tsv"
+    done
+  done
+done
+# Sets drawn from the random-scene ranges of the accuracy suites (sim/README.md,
+# "Random test scenes"): alpha -25 .. 25 deg for every joint, walls diffuse
+# (even images) or shiny (odd images, --shiny-walls).
+#   butt-tilt_<set>  butt joints, gap 0 .. 1 mm, mismatch -0.5 .. 0.5 mm
+#   pure-step_<set>  butt joints with gap 0, |mismatch| 0.05 .. 0.5 mm, either sign
+#   tilted_<set>     one lap, one fillet and one v_groove joint each
+per_new=4
+families=(butt-tilt pure-step tilted)
+for fi in 0 1 2; do
+  family=${families[$fi]}
+  for si in 0 1 2; do
+    set=${sets[$si]}
+    dir="$out/${family}_${set}"
+    count=$per_new
+    [ $family = tilted ] && count=3
+    for ((i = 0; i < count; i++)); do
+      k=$((i + 5 * si))
+      y=$(seq_value $k 0.6180339887 0.29 -4.5 4.5 "%.3f")
+      alpha=$(seq_value $k 0.7320508076 0.07 -25 25 "%.2f")
+      sigma=$(seq_value $k 0.2360679775 0.43 1.0 2.0 "%.2f")
+      peak=$(seq_value $k 0.8284271247 0.17 0.60 0.95 "%.3f")
+      walls=()
+      wdesc=diffuse
+      if [ $((i % 2)) -eq 1 ]; then walls=(--shiny-walls); wdesc=shiny; fi
+      joint=butt
+      case $family in
+        butt-tilt)
+          z=$(seq_value $k 0.4142135624 0.61 -2.0 2.0 "%.3f")
+          gap=$(seq_value $k 0.3027756377 0.13 0.0 1.0 "%.3f")
+          mis=$(seq_value $k 0.1622776602 0.57 -0.5 0.5 "%.3f")
+          params=(--gap-mm "$gap" --mismatch-mm "$mis"); desc="gap_mm=$gap mismatch_mm=$mis" ;;
+        pure-step)
+          z=$(seq_value $k 0.4142135624 0.61 -2.0 2.0 "%.3f")
+          mag=$(seq_value $k 0.3027756377 0.13 0.05 0.5 "%.3f")
+          mis=$(awk -v m="$mag" -v i="$k" 'BEGIN { printf "%.3f", (i % 2 ? -m : m) }')
+          params=(--gap-mm 0 --mismatch-mm "$mis"); desc="gap_mm=0 mismatch_mm=$mis" ;;
+        tilted)
+          case $i in
+            0) joint=lap
+               z=$(seq_value $k 0.4142135624 0.61 -1.0 2.5 "%.3f")
+               step=$(seq_value $k 0.3027756377 0.13 1.0 2.5 "%.3f")
+               params=(--step-mm "$step"); desc="step_mm=$step" ;;
+            1) joint=fillet
+               z=$(seq_value $k 0.4142135624 0.61 -0.5 2.5 "%.3f")
+               open=$(seq_value $k 0.3027756377 0.13 75 110 "%.1f")
+               params=(--opening-deg "$open"); desc="opening_angle_deg=$open" ;;
+            *) joint=v_groove
+               z=$(seq_value $k 0.4142135624 0.61 -0.5 3.0 "%.3f")
+               open=$(seq_value $k 0.3027756377 0.13 50 90 "%.1f")
+               gap=$(seq_value $k 0.1622776602 0.57 0.0 0.6 "%.3f")
+               depth=$(seq_value $k 0.6457513111 0.31 1.5 2.5 "%.3f")
+               thick=$(awk -v d="$depth" 'BEGIN { printf "%.3f", d + 1.0 }')
+               params=(--opening-deg "$open" --gap-mm "$gap" --depth-mm "$depth" --thickness-mm "$thick")
+               desc="opening_angle_deg=$open gap_mm=$gap depth_mm=$depth plate_thickness_mm=$thick" ;;
+          esac ;;
+      esac
+      seed=$((5000 + 1000 * fi + 100 * si + i))
+      extra=()
+      at_seam=0
+      if [ "$set" = hard ] && [ $i -eq 2 ]; then extra=(--dropout-at-seam); at_seam=1; fi
+      name=$(printf "%03d" $i)
+      "$seamtrack" render --quiet --sensor "$sensor" --out "$dir" --name "$name" --joint "$joint" \
+        --y-mm "$y" --z-mm "$z" --alpha-deg "$alpha" --sigma-px "$sigma" --peak-fs "$peak" \
+        "${params[@]}" "${walls[@]}" --preset "$set" --seed "$seed" "${extra[@]}"
+      printf "%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n" "${family}_${set}" "$name" "$joint" "$y" "$z" \
+        "$alpha" "$sigma" "$peak" "$desc walls=$wdesc" "$seed" "$at_seam" >> "$out/index.tsv"
     done
   done
 done

@@ -38,6 +38,7 @@ struct RenderArgs {
   std::optional<std::uint64_t> seed;
   std::optional<int> bit_depth;
   bool dropout_at_seam = false;
+  bool shiny_walls = false;
   bool quiet = false;
 };
 
@@ -111,6 +112,11 @@ int run_render(const RenderArgs& r) {
     sc.options.artefacts.dropouts.enabled = true;
     sc.options.artefacts.dropouts.at_seam = true;
   }
+  if (r.shiny_walls) {
+    sim::SurfaceOptics wall = sc.workpiece.wall_optics.value_or(sc.workpiece.optics);
+    wall.shiny = true;
+    sc.workpiece.wall_optics = wall;
+  }
   if (r.bit_depth) sc.options.bit_depth = *r.bit_depth;
   const std::string stem = !r.name.empty() ? r.name : (sc.name.empty() ? "render" : sc.name);
   sim::Renderer renderer(sensor, sc);
@@ -162,6 +168,9 @@ void setup_render(CLI::App& app) {
   cmd->add_option("--seed", args.seed, "seed for every artefact");
   cmd->add_option("--bit-depth", args.bit_depth, "8, 10 or 12");
   cmd->add_flag("--dropout-at-seam", args.dropout_at_seam, "hide the stripe at the seam");
+  cmd->add_flag("--shiny-walls", args.shiny_walls,
+                "the joint's walls (gap walls, V faces) as bright as the plate whatever their "
+                "incidence");
   cmd->add_flag("--quiet", args.quiet, "print nothing on success");
   cmd->callback([] {
     try {

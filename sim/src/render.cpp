@@ -428,17 +428,21 @@ struct Renderer::Impl {
     return true;
   }
 
-  // Brightness factor of a lit point: Lambert on the incidence + Phong.
+  // Brightness factor of a lit point: Lambert on the incidence (or, on a
+  // shiny face, `diffuse` whatever the incidence) + Phong; a wall's optics
+  // are the workpiece's wall_optics when set.
   double brightness(const SectionSeg& seg, const Eigen::Vector3d& p_S) const {
+    const SurfaceOptics& o = sc.workpiece.wall_optics && is_wall_face(seg.n_yz)
+                                 ? *sc.workpiece.wall_optics
+                                 : sc.workpiece.optics;
     const Eigen::Vector3d l = (laser_origin_S - p_S).normalized();
     const Eigen::Vector3d v = (camera_S - p_S).normalized();
     const Eigen::Vector3d& n = seg.n_S;
     const double cos_i = std::max(0.0, n.dot(l));
-    double b = sc.workpiece.optics.diffuse * cos_i;
-    if (sc.workpiece.optics.specular > 0.0) {
+    double b = o.diffuse * (o.shiny ? (cos_i > 0.0 ? 1.0 : 0.0) : cos_i);
+    if (o.specular > 0.0) {
       const Eigen::Vector3d r = 2.0 * n.dot(l) * n - l;
-      b += sc.workpiece.optics.specular *
-           std::pow(std::max(0.0, r.dot(v)), sc.workpiece.optics.shininess);
+      b += o.specular * std::pow(std::max(0.0, r.dot(v)), o.shininess);
     }
     return b;
   }

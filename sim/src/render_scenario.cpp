@@ -176,7 +176,7 @@ Workpiece parse_workpiece(const ConfigNode& n) {
   n.reject_unknown_keys({"joint", "gap_mm", "mismatch_mm", "plate_thickness_mm", "step_mm",
                          "opening_angle_deg", "depth_mm", "upright_thickness_mm",
                          "upright_height_mm", "corner_joint", "half_width_mm", "backing_depth_mm",
-                         "diffuse", "specular", "shininess"});
+                         "diffuse", "specular", "shininess", "shiny", "wall"});
   Workpiece w;
   const ConfigNode j = n.at("joint");
   const std::string name = j.as_string();
@@ -199,6 +199,16 @@ Workpiece parse_workpiece(const ConfigNode& n) {
   w.optics.diffuse = n.get_double("diffuse", w.optics.diffuse);
   w.optics.specular = n.get_double("specular", w.optics.specular);
   w.optics.shininess = n.get_double("shininess", w.optics.shininess);
+  w.optics.shiny = n.get_bool("shiny", w.optics.shiny);
+  if (auto wall = n.find("wall")) {
+    wall->reject_unknown_keys({"diffuse", "specular", "shininess", "shiny"});
+    SurfaceOptics o = w.optics;  // what the wall does not say is the plates'
+    o.diffuse = wall->get_double("diffuse", o.diffuse);
+    o.specular = wall->get_double("specular", o.specular);
+    o.shininess = wall->get_double("shininess", o.shininess);
+    o.shiny = wall->get_bool("shiny", o.shiny);
+    w.wall_optics = o;
+  }
   // Key-named errors for the values (the validator names "workpiece.<key>").
   validate_workpiece(w, n.source());
   return w;
@@ -427,6 +437,15 @@ std::string scenario_to_json(const Scenario& sc) {
              {"diffuse", w.optics.diffuse},
              {"specular", w.optics.specular},
              {"shininess", w.optics.shininess}};
+  // Written only when set, so that the JSON of a scene without them is
+  // what it always was.
+  if (w.optics.shiny) wp["shiny"] = true;
+  if (w.wall_optics) {
+    wp["wall"] = {{"diffuse", w.wall_optics->diffuse},
+                  {"specular", w.wall_optics->specular},
+                  {"shininess", w.wall_optics->shininess},
+                  {"shiny", w.wall_optics->shiny}};
+  }
   const RenderOptions& o = sc.options;
   const Artefacts& a = o.artefacts;
   json art = {

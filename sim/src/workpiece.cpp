@@ -53,15 +53,19 @@ void validate_workpiece(const Workpiece& w, const std::string& source) {
   positive("plate_thickness_mm", w.plate_thickness_mm);
   positive("half_width_mm", w.half_width_mm);
   if (w.backing_depth_mm) finite_nonneg("backing_depth_mm", *w.backing_depth_mm);
-  if (!(w.optics.diffuse >= 0.0) || !std::isfinite(w.optics.diffuse)) {
-    fail("diffuse", "must be >= 0, got " + num(w.optics.diffuse));
-  }
-  if (!(w.optics.specular >= 0.0) || !std::isfinite(w.optics.specular)) {
-    fail("specular", "must be >= 0, got " + num(w.optics.specular));
-  }
-  if (!(w.optics.shininess >= 1.0) || !std::isfinite(w.optics.shininess)) {
-    fail("shininess", "must be >= 1, got " + num(w.optics.shininess));
-  }
+  const auto check_optics = [&](const SurfaceOptics& o, const std::string& prefix) {
+    if (!(o.diffuse >= 0.0) || !std::isfinite(o.diffuse)) {
+      fail(prefix + "diffuse", "must be >= 0, got " + num(o.diffuse));
+    }
+    if (!(o.specular >= 0.0) || !std::isfinite(o.specular)) {
+      fail(prefix + "specular", "must be >= 0, got " + num(o.specular));
+    }
+    if (!(o.shininess >= 1.0) || !std::isfinite(o.shininess)) {
+      fail(prefix + "shininess", "must be >= 1, got " + num(o.shininess));
+    }
+  };
+  check_optics(w.optics, "");
+  if (w.wall_optics) check_optics(*w.wall_optics, "wall.");
   switch (w.joint) {
     case JointType::kButt:
       finite_nonneg("gap_mm", w.gap_mm);
@@ -101,6 +105,11 @@ void validate_workpiece(const Workpiece& w, const std::string& source) {
       }
       break;
   }
+}
+
+bool is_wall_face(const Eigen::Vector2d& n_yz) {
+  constexpr double kParallelTol = 1e-9;  // |n_z| of a face parallel to the plates: 1 to rounding
+  return std::abs(n_yz.y()) < 1.0 - kParallelTol;
 }
 
 CrossSection cross_section(const Workpiece& w) {

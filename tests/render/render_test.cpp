@@ -447,6 +447,68 @@ TEST(RenderImage, CleanStripeLevels) {
 }
 
 // A dropout at the seam makes the truth ask for a flag.
+// Given a butt joint tilted so that the laser lights one wall of its 0.8 mm
+// gap, rendered with diffuse walls and with shiny walls (the plates the
+// same), when the truth's columns on the lit wall are compared, then the
+// camera sees that wall in both (one of them, not both), the diffuse wall
+// at the plates' peak times cos(incidence) and the shiny one at the peak
+// of a face square to the laser whatever its incidence, and the plates'
+// columns are the same in both images.
+TEST(RenderImage, ALitGapWallIsDimWhereDiffuseAndBrightWhereShiny) {
+  constexpr double kGapMm = 0.8;
+  constexpr double kAlphaDeg = 20.0;
+  constexpr double kPeakFs = 0.7;
+  constexpr double kOnWallTolMm = 1e-6;  // truth point on the wall plane (exact geometry)
+  constexpr double kPeakTolRel = 1e-9;   // noise-free peak: exact arithmetic
+  constexpr int kMinWallColumns = 10;    // 3 mm of wall at 20 deg: ~40 columns
+  const SensorModel m = sensor();
+  Workpiece w;
+  w.joint = JointType::kButt;
+  w.gap_mm = kGapMm;
+  Scenario diffuse;
+  diffuse.name = "wall_diffuse";
+  diffuse.workpiece = w;
+  diffuse.placement.T_B_W = place_seam_T_S_W(w, Eigen::Vector3d(0.0, 0.0, 0.5), kAlphaDeg * kDeg);
+  diffuse.options.stripe.peak_fs = kPeakFs;
+  Scenario shiny = diffuse;
+  shiny.name = "wall_shiny";
+  SurfaceOptics o;
+  o.shiny = true;
+  shiny.workpiece.wall_optics = o;
+  const RenderResult rd = render(m, diffuse);
+  const RenderResult rs = render(m, shiny);
+  const Transform T_W_S = diffuse.placement.T_B_W.inverse();
+  const Eigen::Vector3d laser_S = diffuse.options.stripe.laser_origin_S_mm;
+  int wall_columns = 0, plate_columns = 0;
+  int wall_side = 0;  // -1: the -y plate's wall, +1: the +y plate's
+  for (int c = 0; c < m.image.width; ++c) {
+    const auto uc = static_cast<std::size_t>(c);
+    ASSERT_EQ(rd.truth.p_S_mm[uc].has_value(), rs.truth.p_S_mm[uc].has_value()) << c;
+    if (!rd.truth.p_S_mm[uc] || rd.truth.coverage[uc] < 1.0) continue;
+    const Eigen::Vector3d p_S = *rd.truth.p_S_mm[uc];
+    const Eigen::Vector3d p_W = T_W_S * p_S;
+    if (std::abs(std::abs(p_W.y()) - 0.5 * kGapMm) < kOnWallTolMm) {
+      // On a wall: its outward normal in W is -+y_W (it faces the gap).
+      const int side = p_W.y() < 0.0 ? -1 : 1;
+      if (wall_side == 0) wall_side = side;
+      EXPECT_EQ(side, wall_side) << "column " << c << ": both walls lit";
+      const Eigen::Vector3d n_S =
+          diffuse.placement.T_B_W.linear() * Eigen::Vector3d(0.0, -side, 0.0);
+      const double cos_i = n_S.dot((laser_S - p_S).normalized());
+      ASSERT_GT(cos_i, 0.0) << c;
+      EXPECT_NEAR(rd.truth.peak_fs[uc], kPeakFs * cos_i, kPeakTolRel) << "diffuse, column " << c;
+      EXPECT_NEAR(rs.truth.peak_fs[uc], kPeakFs, kPeakTolRel) << "shiny, column " << c;
+      EXPECT_LT(rd.truth.peak_fs[uc], 0.5 * kPeakFs) << "a wall lit at 20 deg is dim";
+      ++wall_columns;
+    } else {
+      EXPECT_DOUBLE_EQ(rd.truth.peak_fs[uc], rs.truth.peak_fs[uc]) << "plate column " << c;
+      ++plate_columns;
+    }
+  }
+  EXPECT_GE(wall_columns, kMinWallColumns);
+  EXPECT_GT(plate_columns, m.image.width / 2);
+}
+
 TEST(RenderImage, DropoutAtSeamIsFlagged) {
   const SensorModel m = sensor();
   Workpiece w;
@@ -690,6 +752,10 @@ TEST(RenderScenario, BadInputIsRefusedNamingTheKey) {
       key_of_error(
           "workpiece: {joint: v_groove, opening_angle_deg: 200}\nplacement: {p_S_mm: [0, 0, 0]}\n"),
       "workpiece.opening_angle_deg");
+  const std::string wall = "placement: {p_S_mm: [0, 0, 0]}\nworkpiece: {joint: butt, wall: ";
+  EXPECT_EQ(key_of_error(wall + "{shiny: true}}\n"), "<accepted>");
+  EXPECT_EQ(key_of_error(wall + "{diffuse: -1}}\n"), "workpiece.wall.diffuse");
+  EXPECT_EQ(key_of_error(wall + "{glossy: true}}\n"), "workpiece.wall.glossy");
   EXPECT_EQ(key_of_error("workpiece: {joint: butt}\n"), "(top level)");  // no placement
   // The message names the file and the key.
   try {

@@ -13,4 +13,4 @@ seamtrack_add_test(vision_tests
 seamtrack_add_test(vision_noalloc_tests
   LABELS "vision;no_asan"
   SOURCES noalloc_test.cpp synthetic.cpp
-  DEPS seamtrack::vision)
+  DEPS seamtrack::vision seamtrack::sim)

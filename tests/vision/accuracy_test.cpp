@@ -1,15 +1,22 @@
 // Issue 4's accuracy figures, per joint type and per set (clean, noisy,
 // hard), measured against the renderer's exact ground truth: the committed
 // testdata/images/<joint>_<set>/ images plus frames rendered here on the fly
-// with the same artefact presets (more frames, other seeds and geometries).
-// Every figure is printed ([accuracy] lines) so it can be quoted.
+// with the same artefact presets (more frames, other seeds and geometries);
+// and (AccuracyRandom) scenes drawn at random from the documented ranges of
+// tests/vision/synthetic.hpp (tilt up to +-25 deg for every joint, butt
+// joints under tilt with diffuse or shiny walls, pure steps), in sample and
+// out of sample side by side. Every figure is printed ([accuracy] and
+// [accuracy-random] lines) so it can be quoted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
 
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
@@ -28,6 +35,10 @@ using sim::render;
 using sim::RenderResult;
 using sim::Scenario;
 using sim::Workpiece;
+using test::kSceneRanges;
+using test::random_scene;
+using test::RandomScene;
+using test::SceneFamily;
 
 // Issue 4 targets (printed next to every figure; vision/README.md lists
 // which are met).
@@ -802,6 +813,230 @@ TEST(AccuracySpeckleOnly, SpeckleAloneMovesTheCentreBeyondThePerColumnTarget) {
     EXPECT_LT(rms_smooth[1], kSmoothedTolPx) << to_string(method);
   }
 }
+
+}  // namespace
+}  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// ---- random scenes: tilt up to +-25 deg for every joint, butt joints under
+// tilt with gaps 0..1 mm and diffuse or shiny walls, pure steps (issue 20) ----
+// Frames drawn from the ranges of tests/vision/synthetic.hpp (SceneRanges,
+// documented in sim/README.md "Random test scenes") with the committed seed
+// kRandomSeed (in sample: the assertions hold for these) and with the seed
+// SEAMTRACK_VISION_SEED (default kRandomSeed + 1; out of sample: reported
+// beside, never asserted), plus the committed testdata/images/<family>_<set>/
+// files drawn from the same ranges (reported with the in-sample frames).
+constexpr std::uint64_t kRandomSeed = 20;
+constexpr int kRandomFrames = 48;  // per case, set and seed
+// Issue 20's targets, printed beside the figures; asserted where met today.
+constexpr double kTargetOkFraction[3] = {0.95, 0.95, 0.60};  // butt under tilt
+constexpr double kTargetRmsMm[3] = {0.010, 0.010, 0.025};    // butt under tilt, pure steps
+constexpr double kTargetMaxMm = 0.030;                       // butt under tilt, clean and noisy
+constexpr double kTargetStepGapMm = 0.02;                    // pure steps: reported gap
+
+// What the pipeline holds today on the in-sample frames (seed kRandomSeed,
+// kRandomFrames per set, and the committed files), per case (butt-tilt,
+// pure-step, tilted lap, fillet, v_groove) and set (clean, noisy, hard):
+// regression guards, not the targets. Measured on x86-64 (ok %, worse of
+// y/z RMS um, silent wrong answers): butt-tilt 65.4/53.8/0 %, 10.6/12.4/- um,
+// wrong 0/0/1; pure-step 86.5/84.6/0 %, 26.7/34.7/- um, wrong 0/0/1; lap
+// 100/91.8/42.1 %, 4.4/7.4/14.3 um; fillet 100/98.0/54.1 %, 0.03/2.3/7.4 um;
+// v_groove 83.7/81.6/29.7 %, 6.1/18.4/29.3 um; no wrong answer on the rest.
+// Floors of ok frames about 10 points below the measured fraction (one
+// frame's worth of platform difference and more); RMS ceilings at the
+// target where it is met, else about 1.4 times the measured figure.
+constexpr double kRandomMinOk[5][3] = {{0.55, 0.45, 0.0},
+                                       {0.75, 0.75, 0.0},
+                                       {0.95, 0.85, 0.30},
+                                       {0.95, 0.90, 0.40},
+                                       {0.75, 0.70, 0.20}};
+constexpr double kRandomRmsTolMm[5][3] = {{0.015, 0.018, 0.025},
+                                          {0.040, 0.050, 0.025},
+                                          {0.010, 0.010, 0.025},
+                                          {0.010, 0.010, 0.025},
+                                          {0.010, 0.026, 0.042}};
+// Silent wrong answers (ok but > kWrongMm off): none, except one hard frame
+// each of butt-tilt and pure-step (issue 20's target is none on every set;
+// vision's fixes are to reach it).
+constexpr int kRandomMaxWrong[5][3] = {{0, 0, 1}, {0, 0, 1}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+
+struct RandomCase {
+  SceneFamily family;
+  JointType joint;
+};
+const RandomCase kRandomCases[] = {{SceneFamily::kButtTilt, JointType::kButt},
+                                   {SceneFamily::kPureStep, JointType::kButt},
+                                   {SceneFamily::kTilted, JointType::kLap},
+                                   {SceneFamily::kTilted, JointType::kFillet},
+                                   {SceneFamily::kTilted, JointType::kVGroove}};
+
+std::string case_name(const RandomCase& c) {
+  return c.family == SceneFamily::kTilted ? "tilted-" + std::string(to_string(c.joint))
+                                          : std::string(to_string(c.family));
+}
+
+struct RandomStats {
+  int frames = 0, files = 0, measurable = 0, ok = 0, wrong = 0;
+  int shiny_measurable = 0, shiny_ok = 0;
+  double s2_y = 0.0, s2_z = 0.0, max_err = 0.0;  // measurable frames ok within kWrongMm
+  double gap_s2 = 0.0, gap_max = 0.0;            // measured - true gap, same frames
+  double reported_gap_sum = 0.0, reported_gap_max = 0.0;
+  void add(const SeamMeasurement& m, const GroundTruth& gt, bool shiny) {
+    ++frames;
+    const bool trusted = m.status == SeamStatus::kOk;
+    const double err = (m.p_S - gt.seam.p_S_mm).norm();
+    if (trusted && (!gt.seam.visible || err > kWrongMm)) ++wrong;
+    if (!gt.seam.visible || gt.expect_flag) return;
+    ++measurable;
+    if (shiny) ++shiny_measurable;
+    if (!trusted || err > kWrongMm) return;
+    ++ok;
+    if (shiny) ++shiny_ok;
+    const double dy = m.p_S.y() - gt.seam.p_S_mm.y(), dz = m.p_S.z() - gt.seam.p_S_mm.z();
+    s2_y += dy * dy;
+    s2_z += dz * dz;
+    max_err = std::max({max_err, std::abs(dy), std::abs(dz)});
+    const double dg = m.gap_mm - gt.seam.gap_mm;
+    gap_s2 += dg * dg;
+    gap_max = std::max(gap_max, std::abs(dg));
+    reported_gap_sum += m.gap_mm;
+    reported_gap_max = std::max(reported_gap_max, m.gap_mm);
+  }
+  double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
+  // Seam RMS, the worse of y and z.
+  double rms() const { return ok ? std::sqrt(std::max(s2_y, s2_z) / ok) : 0.0; }
+  double gap_rms() const { return ok ? std::sqrt(gap_s2 / ok) : 0.0; }
+  double reported_gap_mean() const { return ok ? reported_gap_sum / ok : 0.0; }
+  std::string line(bool step) const {
+    char b[320];
+    std::snprintf(b, sizeof b,
+                  "ok %5.1f %% (%d/%d; shiny walls %d/%d) rms %6.2f um max %6.2f um wrong %d "
+                  "gap err rms %6.2f max %6.2f um",
+                  100.0 * ok_fraction(), ok, measurable, shiny_ok, shiny_measurable, rms() * 1e3,
+                  max_err * 1e3, wrong, gap_rms() * 1e3, gap_max * 1e3);
+    std::string s = b;
+    if (step) {
+      std::snprintf(b, sizeof b, " reported gap mean %.3f max %.3f mm", reported_gap_mean(),
+                    reported_gap_max);
+      s += b;
+    }
+    return s;
+  }
+};
+
+std::uint64_t out_of_sample_seed() {
+  const char* v = std::getenv("SEAMTRACK_VISION_SEED");
+  return v ? std::strtoull(v, nullptr, 10) : kRandomSeed + 1;
+}
+
+class AccuracyRandom : public ::testing::TestWithParam<RandomCase> {};
+
+TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
+  const RandomCase rc = GetParam();
+  int ci = 0;  // index into kRandomCases (the tolerance tables' row)
+  while (kRandomCases[ci].family != rc.family || kRandomCases[ci].joint != rc.joint) ++ci;
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = rc.joint;
+  // The joints' specification (SeamParams::max_gap_mm): the widest gap the
+  // ranges have plus two columns (0.05 mm).
+  cfg.seam.max_gap_mm = rc.joint == JointType::kButt      ? kSceneRanges.butt_gap_mm[1] + 0.05
+                        : rc.joint == JointType::kVGroove ? kSceneRanges.v_root_gap_mm[1] + 0.05
+                                                          : 1.0;
+  Pipeline pipeline(cfg);
+  const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
+  const std::uint64_t oos_seed = out_of_sample_seed();
+  const int frames = env_int("SEAMTRACK_VISION_FRAMES", kRandomFrames);
+  const std::string name = case_name(rc);
+  const bool step = rc.family == SceneFamily::kPureStep;
+  for (int set = 0; set < 3; ++set) {
+    RandomStats in, out;
+    // The committed files of this case and set.
+    const fs::path dir = fs::path(SEAMTRACK_SOURCE_DIR) / "testdata/images" /
+                         ((rc.family == SceneFamily::kTilted ? std::string("tilted")
+                                                             : std::string(to_string(rc.family))) +
+                          "_" + kSets[set]);
+    std::error_code ec;
+    if (fs::is_directory(dir, ec)) {
+      std::vector<fs::path> pngs;
+      for (const auto& e : fs::directory_iterator(dir)) {
+        if (e.path().extension() == ".png") pngs.push_back(e.path());
+      }
+      std::sort(pngs.begin(), pngs.end());
+      for (const auto& png : pngs) {
+        fs::path json = png;
+        json.replace_extension(".json");
+        const GroundTruth gt = load_ground_truth_json(json);
+        if (gt.joint != rc.joint) continue;
+        const cv::Mat img = cv::imread(png.string(), cv::IMREAD_UNCHANGED);
+        ASSERT_FALSE(img.empty()) << png;
+        const bool shiny = gt.scenario_json.find("\"shiny\":true") != std::string::npos;
+        const SeamMeasurement m = pipeline.process(img, gt.roi);
+        in.add(m, gt, shiny);
+        ++in.files;
+        if (verbose) {
+          Stats st;
+          evaluate(pipeline, img, gt, st, true,
+                   name + "/" + kSets[set] + "/" + png.filename().string());
+        }
+      }
+    }
+    for (const std::uint64_t seed : {kRandomSeed, oos_seed}) {
+      RandomStats& st = seed == kRandomSeed ? in : out;
+      for (int k = 0; k < frames; ++k) {
+        const RandomScene s = random_scene(rc.family, rc.joint, set, seed, k);
+        const RenderResult r = render(sensor, s.scenario);
+        const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+        st.add(m, r.truth, s.shiny_walls);
+        if (verbose) {
+          Stats dummy;
+          evaluate(pipeline, r.image, r.truth, dummy, true,
+                   name + "/" + kSets[set] + "/seed" + std::to_string(seed) + "-" +
+                       std::to_string(k) + (s.shiny_walls ? "-shiny" : "-diffuse"));
+        }
+      }
+    }
+    std::printf(
+        "[accuracy-random] %-15s %-5s gaussian | in sample (seed %llu, %d frames + %d files): %s | "
+        "out of sample (seed %llu, %d frames): %s\n",
+        name.c_str(), kSets[set], static_cast<unsigned long long>(kRandomSeed),
+        in.frames - in.files, in.files, in.line(step).c_str(),
+        static_cast<unsigned long long>(oos_seed), out.frames, out.line(step).c_str());
+    if (rc.joint == JointType::kButt) {
+      if (step) {
+        std::printf(
+            "[accuracy-random] %-15s %-5s targets: reported gap <= %.2f mm, rms <= %.0f um, no "
+            "wrong answer\n",
+            name.c_str(), kSets[set], kTargetStepGapMm, kTargetRmsMm[0] * 1e3);
+      } else {
+        std::printf(
+            "[accuracy-random] %-15s %-5s targets: ok >= %.0f %%, rms <= %.0f um, max <= %.0f "
+            "um (clean, noisy), no wrong answer\n",
+            name.c_str(), kSets[set], 100.0 * kTargetOkFraction[set], kTargetRmsMm[set] * 1e3,
+            kTargetMaxMm * 1e3);
+      }
+    }
+    // Assertions: what the pipeline holds today on the in-sample frames
+    // (the default frame count only: another count is a diagnosis run).
+    if (frames == kRandomFrames) {
+      EXPECT_LE(in.wrong, kRandomMaxWrong[ci][set]) << name << " " << kSets[set];
+      EXPECT_GE(in.ok_fraction(), kRandomMinOk[ci][set]) << name << " " << kSets[set];
+      EXPECT_LE(in.rms(), kRandomRmsTolMm[ci][set]) << name << " " << kSets[set];
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases),
+                         [](const ::testing::TestParamInfo<RandomCase>& pinfo) {
+                           std::string n = case_name(pinfo.param);
+                           for (char& ch : n)
+                             if (ch == '-') ch = '_';
+                           return n;
+                         });
 
 }  // namespace
 }  // namespace seamtrack::vision

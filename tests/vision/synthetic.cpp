@@ -1,6 +1,7 @@
 #include "synthetic.hpp"
 
 #include <cmath>
+#include <string>
 
 #include "seamtrack/core/config.hpp"
 
@@ -107,6 +108,116 @@ ExactStripe exact_stripe(const SensorModel& model, const Roi& roi, const Surface
       }
       flo = fv;
     }
+  }
+  return out;
+}
+
+// ------------------------------------------------------- random scenes ---
+
+const char* to_string(SceneFamily f) {
+  switch (f) {
+    case SceneFamily::kTilted:
+      return "tilted";
+    case SceneFamily::kButtTilt:
+      return "butt-tilt";
+    case SceneFamily::kPureStep:
+      return "pure-step";
+  }
+  return "?";
+}
+
+namespace {
+
+// A counter-based stream (splitmix64): platform-independent, unlike the
+// standard library's distributions.
+class Draw {
+ public:
+  explicit Draw(std::uint64_t key) : state_(key) {}
+  double uniform(double lo, double hi) {
+    return lo + (hi - lo) * static_cast<double>(next() >> 11) * 0x1.0p-53;
+  }
+  bool chance(double p) { return uniform(0.0, 1.0) < p; }
+  std::uint64_t next() {
+    state_ += 0x9E3779B97F4A7C15ULL;
+    std::uint64_t z = state_;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+  }
+
+ private:
+  std::uint64_t state_;
+};
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+
+}  // namespace
+
+RandomScene random_scene(SceneFamily family, JointType joint, int set, std::uint64_t seed,
+                         int index) {
+  Draw d(seed * 0x100000001B3ULL ^ (static_cast<std::uint64_t>(family) << 48) ^
+         (static_cast<std::uint64_t>(joint) << 40) ^ (static_cast<std::uint64_t>(set) << 32) ^
+         static_cast<std::uint64_t>(index));
+  d.next();
+  RandomScene out;
+  sim::Scenario& sc = out.scenario;
+  sim::Workpiece& w = sc.workpiece;
+  w.joint = family == SceneFamily::kTilted ? joint : JointType::kButt;
+  sc.name = std::string(to_string(family)) + "/" + std::string(seamtrack::to_string(w.joint)) +
+            "/" + std::to_string(index);
+  const SceneRanges& r = kSceneRanges;
+  double zlo = r.butt_z_mm[0], zhi = r.butt_z_mm[1];
+  switch (w.joint) {
+    case JointType::kButt:
+      if (family == SceneFamily::kPureStep) {
+        w.gap_mm = 0.0;
+        w.mismatch_mm = d.uniform(r.step_mm[0], r.step_mm[1]) * (d.chance(0.5) ? 1.0 : -1.0);
+      } else {
+        w.gap_mm = d.uniform(r.butt_gap_mm[0], r.butt_gap_mm[1]);
+        w.mismatch_mm = d.uniform(-r.butt_mismatch_mm, r.butt_mismatch_mm);
+      }
+      break;
+    case JointType::kLap:
+      w.step_mm = d.uniform(r.lap_step_mm[0], r.lap_step_mm[1]);
+      zlo = r.lap_z_mm[0], zhi = r.lap_z_mm[1];
+      break;
+    case JointType::kFillet:
+      w.opening_angle_rad = d.uniform(r.fillet_opening_deg[0], r.fillet_opening_deg[1]) * kDegToRad;
+      zlo = r.fillet_z_mm[0], zhi = r.fillet_z_mm[1];
+      break;
+    case JointType::kVGroove:
+      w.opening_angle_rad = d.uniform(r.v_opening_deg[0], r.v_opening_deg[1]) * kDegToRad;
+      w.gap_mm = d.uniform(r.v_root_gap_mm[0], r.v_root_gap_mm[1]);
+      w.depth_mm = d.uniform(r.v_depth_mm[0], r.v_depth_mm[1]);
+      w.plate_thickness_mm = w.depth_mm + 1.0;
+      zlo = r.v_z_mm[0], zhi = r.v_z_mm[1];
+      break;
+  }
+  out.shiny_walls = d.chance(r.shiny_fraction);
+  if (out.shiny_walls) {
+    sim::SurfaceOptics wall = w.optics;
+    wall.shiny = true;
+    w.wall_optics = wall;
+  }
+  const Eigen::Vector3d p_S(0.0, d.uniform(-r.y_mm, r.y_mm), d.uniform(zlo, zhi));
+  const double alpha = d.uniform(-r.tilt_deg, r.tilt_deg) * kDegToRad;
+  sc.placement.T_B_W = sim::place_seam_T_S_W(w, p_S, alpha);
+  sc.options.stripe.sigma_px = d.uniform(r.sigma_px[0], r.sigma_px[1]);
+  sc.options.stripe.peak_fs = d.uniform(r.peak_fs[0], r.peak_fs[1]);
+  constexpr sim::ArtefactPreset kPresets[] = {
+      sim::ArtefactPreset::kClean, sim::ArtefactPreset::kNoisy, sim::ArtefactPreset::kHard};
+  sim::Artefacts& a = sc.options.artefacts;
+  sim::apply_preset(a, kPresets[set]);
+  a.read_noise.seed = d.next();
+  a.shot_noise.seed = d.next();
+  a.speckle.seed = d.next();
+  a.background.seed = d.next();
+  a.ghost.seed = d.next();
+  a.spatter.seed = d.next();
+  a.dropouts.seed = d.next();
+  if (set == 2 && d.chance(r.hard_seam_dropout_fraction)) {
+    a.dropouts.enabled = true;
+    a.dropouts.at_seam = true;
   }
   return out;
 }

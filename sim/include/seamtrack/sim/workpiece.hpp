@@ -47,6 +47,10 @@ struct SurfaceOptics {
   double diffuse = 1.0;     // Lambertian factor on cos(incidence)
   double specular = 0.0;    // Phong factor (0 = matte)
   double shininess = 20.0;  // Phong exponent
+  // A shiny face (a sheared or machined edge that sends the laser light
+  // towards the camera): brightness `diffuse` whatever the incidence, as
+  // bright as a face square to the laser, instead of diffuse * cos(incidence).
+  bool shiny = false;
 };
 
 struct Workpiece {
@@ -67,7 +71,16 @@ struct Workpiece {
   // z_W = plate_thickness_mm + backing_depth_mm; none when not set.
   std::optional<double> backing_depth_mm;
   SurfaceOptics optics;
+  // The optics of the joint's walls (none: `optics`): every face not
+  // parallel to the plates' surface (is_wall_face): a butt joint's edge
+  // faces (its gap walls, a pure step's face), the lap's upper edge face,
+  // the fillet's upright, the V-groove's faces and root faces.
+  std::optional<SurfaceOptics> wall_optics;
 };
+
+// Whether a face with outward normal n_yz (unit, in W) is a wall: not
+// parallel to the plates' surface (normal not +-z_W).
+bool is_wall_face(const Eigen::Vector2d& n_yz);
 
 // One face chain of a cross-section: points (y_W, z_W) in mm, in order, with
 // the material on the RIGHT when walking along the chain in the (y, z) plane
