@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # Builds vision_bench (RelWithDebInfo = -O2, the shipping build) and runs it
-# pinned to one core with repetitions; prints issue 4's table at the end.
+# pinned to one core with repetitions; prints, at the end, the cycling figures
+# (108 distinct rendered frames one after the other: median and p99 per frame
+# of the pipeline, the naive OpenCV baseline and the Sobel edge-pair
+# baseline, and their ratios) and the single-frame table.
 # Usage: bench/run-vision.sh [build-dir] [extra benchmark flags...]
+#   SEAMTRACK_BENCH_CYCLE_ROUNDS=N   rounds of the cycling runner (default 20; 0: skip it)
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$here/build/bench-vision}"

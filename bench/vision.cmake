@@ -1,6 +1,7 @@
-# vision_bench: issue 4's speed figures in one run (pipeline per method and
-# ROI, the naive OpenCV baseline, the memory floor); bench/run-vision.sh
-# runs it on one core and prints the table.
+# vision_bench: the speed figures in one run (pipeline per method and ROI on
+# one frame, the naive OpenCV and Sobel edge-pair baselines, the memory floor,
+# and 108 distinct rendered frames cycling as a camera delivers them);
+# bench/run-vision.sh runs it on one core and prints the tables.
 seamtrack_add_executable(vision_bench
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/vision_bench.cpp ${PROJECT_SOURCE_DIR}/tests/vision/synthetic.cpp
   DEPS seamtrack::vision seamtrack::sim opencv_calib3d opencv_imgproc benchmark::benchmark)

@@ -1,22 +1,38 @@
-// Issue 4's speed figures in one Google Benchmark run:
+// The vision pipeline's speed figures in one run (bench/run-vision.sh):
 //   pipeline/<method>/<roi>   the whole pipeline (extraction + triangulation +
-//                             segmentation + seam) per method and ROI size
+//                             segmentation + seam) per method and ROI size, on
+//                             one frame repeated
 //   pipeline16/<method>/512x256  the same on a 16-bit frame of 12-bit data
 //   baseline_opencv/512x256   a straightforward OpenCV implementation a user
 //                             would write: per-column minMaxLoc and centroid,
 //                             cv::undistortPoints, per-point plane
 //                             intersection, cv::fitLine split segmentation
+//   baseline_sobel/512x256    the usual open-source stripe extractor: a 5 x 5
+//                             Sobel across the stripe (cv::Sobel, dy), per
+//                             column the strongest rising and falling edge,
+//                             each refined by a parabola, the centre halfway;
+//                             then the same triangulation, segmentation and
+//                             seam as baseline_opencv
 //   floor_sum/512x256         one pass that reads every pixel (sum); the
 //                             faster of a hand-vectorised loop and cv::sum
 //   stage/<stage>/512x256     each stage of the pipeline alone (extraction per
 //                             method, triangulation, segmentation, seam)
-// The frame: a butt joint (0.2 mm gap, 0.05 mm mismatch) with read noise,
-// 8-bit, rendered from the exact sensor model (tests/vision/synthetic.hpp).
-// At the end the table of medians, ratios and multiples is printed.
+// The single frame: a butt joint (0.2 mm gap, 0.05 mm mismatch) with read
+// noise, 8-bit, from the exact sensor model (tests/vision/synthetic.hpp).
+// After these, the cycling runner: kCycleFrames distinct rendered frames
+// (tests/vision/synthetic.hpp random scenes: every joint, clean, noisy and
+// hard), rendered once up front, processed one after the other as a camera
+// delivers them, every frame timed on its own; it prints median and p99 per
+// frame for the pipeline and both baselines on the same frames, and the
+// ratios, then the table of the single-frame medians.
 #include <benchmark/benchmark.h>
+#include <time.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
 #include <opencv2/calib3d.hpp>
@@ -25,6 +41,7 @@
 #include <string>
 #include <vector>
 
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
 
@@ -179,8 +196,10 @@ struct Baseline {
     }
   }
 
-  double run(const cv::Mat& img, const Roi& roi) const {
-    std::vector<cv::Point2f> px;
+  // Stripe centres, full-frame (column, row): per column the brightest
+  // pixel and the centroid of +-5 rows around it.
+  static void extract_centroid(const cv::Mat& img, const Roi& roi, std::vector<cv::Point2f>& px) {
+    px.clear();
     for (int c = 0; c < img.cols; ++c) {
       double mx = 0.0;
       cv::Point loc;
@@ -194,16 +213,23 @@ struct Baseline {
       }
       px.emplace_back(static_cast<float>(roi.x + c), static_cast<float>(roi.y + s1 / s0));
     }
+  }
+
+  // Triangulation (cv::undistortPoints, ray-plane intersection per point),
+  // split-and-fit segmentation (cv::fitLine) and the butt seam (the largest
+  // gap between consecutive points) of the stripe centres px.
+  double downstream(const std::vector<cv::Point2f>& px) const {
     if (px.empty()) return 0.0;
     std::vector<cv::Point2f> und;
     cv::undistortPoints(px, und, K, dist);
     std::vector<cv::Point2f> prof;
     prof.reserve(und.size());
+    const cv::Matx33d R(R_S_K);
     for (const auto& q : und) {
-      cv::Mat d = R_S_K * (cv::Mat_<double>(3, 1) << q.x, q.y, 1.0);
-      const double s = -c_S[0] / d.at<double>(0);  // plane x_S = 0
-      prof.emplace_back(static_cast<float>(c_S[1] + s * d.at<double>(1)),
-                        static_cast<float>(c_S[2] + s * d.at<double>(2)));
+      const cv::Vec3d d = R * cv::Vec3d(q.x, q.y, 1.0);
+      const double s = -c_S[0] / d[0];  // plane x_S = 0
+      prof.emplace_back(static_cast<float>(c_S[1] + s * d[1]),
+                        static_cast<float>(c_S[2] + s * d[2]));
     }
     std::vector<cv::Vec4f> lines;
     split(prof, 0, static_cast<int>(prof.size()) - 1, lines);
@@ -218,6 +244,70 @@ struct Baseline {
     }
     return seam_y + 1e-9 * static_cast<double>(lines.size());
   }
+
+  double run(const cv::Mat& img, const Roi& roi) const {
+    std::vector<cv::Point2f> px;
+    extract_centroid(img, roi, px);
+    return downstream(px);
+  }
+};
+
+// ---- the Sobel edge-pair baseline (the usual open-source extractor) ----
+// A 5 x 5 Sobel across the stripe (cv::Sobel, d/drow, CV_16S), then per
+// column the strongest rising and the strongest falling edge, each refined
+// by a parabola through its three samples, the centre halfway between them.
+// The per-column maxima are taken row by row (the image's memory order);
+// the buffers are kept between frames.
+class SobelBaseline {
+ public:
+  // Edges weaker than this are no stripe: a 5 x 5 Sobel answers a step of h
+  // grey levels with 48 h; 25 DN is the naive baseline's threshold.
+  static constexpr int kMinEdge = 48 * 25;
+
+  void extract(const cv::Mat& img, const Roi& roi, std::vector<cv::Point2f>& px) {
+    cv::Sobel(img, dy_, CV_16S, 0, 1, 5);
+    const int w = img.cols;
+    rise_.assign(static_cast<std::size_t>(w), 0);
+    fall_.assign(static_cast<std::size_t>(w), 0);
+    rise_row_.assign(static_cast<std::size_t>(w), -1);
+    fall_row_.assign(static_cast<std::size_t>(w), -1);
+    for (int r = 0; r < dy_.rows; ++r) {
+      const std::int16_t* d = dy_.ptr<std::int16_t>(r);
+      for (int c = 0; c < w; ++c) {
+        const auto uc = static_cast<std::size_t>(c);
+        if (d[c] > rise_[uc]) {
+          rise_[uc] = d[c];
+          rise_row_[uc] = r;
+        }
+        if (d[c] < fall_[uc]) {
+          fall_[uc] = d[c];
+          fall_row_[uc] = r;
+        }
+      }
+    }
+    px.clear();
+    for (int c = 0; c < w; ++c) {
+      const auto uc = static_cast<std::size_t>(c);
+      const int a = rise_row_[uc], b = fall_row_[uc];
+      if (a < 0 || b < 0 || b <= a || rise_[uc] < kMinEdge || -fall_[uc] < kMinEdge) continue;
+      const double centre = 0.5 * (vertex(c, a) + vertex(c, b));
+      px.emplace_back(static_cast<float>(roi.x + c), static_cast<float>(roi.y + centre));
+    }
+  }
+
+ private:
+  // The parabola's vertex through rows r - 1, r, r + 1 of column c of dy.
+  double vertex(int c, int r) const {
+    if (r <= 0 || r + 1 >= dy_.rows) return r;
+    const double y0 = dy_.at<std::int16_t>(r - 1, c), y1 = dy_.at<std::int16_t>(r, c),
+                 y2 = dy_.at<std::int16_t>(r + 1, c);
+    const double den = y0 - 2.0 * y1 + y2;
+    return den == 0.0 ? r : r + 0.5 * (y0 - y2) / den;
+  }
+
+  cv::Mat dy_;
+  std::vector<std::int16_t> rise_, fall_;
+  std::vector<int> rise_row_, fall_row_;
 };
 
 void bm_baseline(benchmark::State& state) {
@@ -225,6 +315,19 @@ void bm_baseline(benchmark::State& state) {
   const cv::Mat& img = full_frame();
   for (auto _ : state) {
     double y = b.run(img, Roi{0, 0, 512, 256});
+    benchmark::DoNotOptimize(y);
+  }
+}
+
+void bm_baseline_sobel(benchmark::State& state) {
+  const Baseline b;
+  SobelBaseline sobel;
+  const cv::Mat& img = full_frame();
+  const Roi roi{0, 0, 512, 256};
+  std::vector<cv::Point2f> px;
+  for (auto _ : state) {
+    sobel.extract(img, roi, px);
+    double y = b.downstream(px);
     benchmark::DoNotOptimize(y);
   }
 }
@@ -318,6 +421,8 @@ void register_all() {
       ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("baseline_opencv/512x256", bm_baseline)
       ->Unit(benchmark::kMicrosecond);
+  benchmark::RegisterBenchmark("baseline_sobel/512x256", bm_baseline_sobel)
+      ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("floor_sum_vectorised/512x256", bm_floor_vectorised)
       ->Unit(benchmark::kMicrosecond);
   benchmark::RegisterBenchmark("floor_sum_cvsum/512x256", bm_floor_cvsum)
@@ -331,13 +436,18 @@ void print_table(const std::map<std::string, double>& t) {
   };
   const double pipe = get("pipeline/gaussian/512x256");
   const double base = get("baseline_opencv/512x256");
+  const double sobel = get("baseline_sobel/512x256");
   const double floor =
       std::min(get("floor_sum_vectorised/512x256"), get("floor_sum_cvsum/512x256"));
   std::printf("\n== issue 4 speed figures (median, one core, 8-bit frame) ==\n");
   std::printf("%-34s %12s  %s\n", "figure", "value", "target");
   std::printf("%-34s %10.2f us  <= 50 us\n", "pipeline gaussian 512x256", pipe);
   std::printf("%-34s %10.2f us\n", "naive OpenCV baseline 512x256", base);
-  std::printf("%-34s %10.1f x   >= 20 x\n", "baseline / pipeline", base / pipe);
+  std::printf("%-34s %10.1f x   >= 20 x (issue 4), >= 30 x (issue 20, cycling)\n",
+              "baseline / pipeline", base / pipe);
+  std::printf("%-34s %10.2f us\n", "Sobel edge-pair baseline 512x256", sobel);
+  std::printf("%-34s %10.1f x   >= 8 x (issue 20, cycling)\n", "Sobel baseline / pipeline",
+              sobel / pipe);
   std::printf("%-34s %10.2f us   (vectorised %.2f, cv::sum %.2f)\n", "memory floor (sum) 512x256",
               floor, get("floor_sum_vectorised/512x256"), get("floor_sum_cvsum/512x256"));
   std::printf("%-34s %10.1f x   <= 5 x (aim)\n", "pipeline / memory floor", pipe / floor);
@@ -368,6 +478,195 @@ void print_table(const std::map<std::string, double>& t) {
   std::printf("\n");
 }
 
+// ---- frames as a camera delivers them (issue 20) ----
+// kCycleFramesPerCase frames per joint and set (4 x 3 x 9 = 108 distinct
+// frames): the accuracy suites' random scenes (butt joints alternate between
+// tilted butt joints and pure steps), seed kCycleSeed, rendered once up
+// front and put in a fixed shuffled order (joint and set change from frame to
+// frame). Each round processes every frame once, one after the other; the
+// methods take turns round by round, so a change of the machine's load hits
+// them alike. Every frame is timed on its own: CPU time of the thread
+// (CLOCK_THREAD_CPUTIME_ID; the figure on a shared machine) and wall clock.
+constexpr int kCycleFramesPerCase = 9;
+constexpr std::uint64_t kCycleSeed = 7;   // not the accuracy suites' seeds
+constexpr int kCycleRounds = 20;          // pipeline rounds (SEAMTRACK_BENCH_CYCLE_ROUNDS)
+constexpr int kBaselineRoundDivisor = 4;  // the baselines (40 x slower) run every 4th round
+constexpr int kRepeatEach = 15;           // "each frame repeated": runs per frame
+
+struct CycleFrame {
+  cv::Mat image;
+  Roi roi;
+  JointType joint;
+};
+
+std::vector<CycleFrame> cycle_frames() {
+  std::vector<CycleFrame> frames;
+  for (int j = 0; j < kJointTypeCount; ++j) {
+    const auto joint = static_cast<JointType>(j);
+    for (int set = 0; set < 3; ++set) {
+      for (int i = 0; i < kCycleFramesPerCase; ++i) {
+        const test::SceneFamily family =
+            joint != JointType::kButt
+                ? test::SceneFamily::kTilted
+                : (i % 2 ? test::SceneFamily::kPureStep : test::SceneFamily::kButtTilt);
+        const test::RandomScene s = test::random_scene(family, joint, set, kCycleSeed, i);
+        sim::RenderResult r = sim::render(sensor(), s.scenario);
+        frames.push_back({r.image, r.truth.roi, joint});
+      }
+    }
+  }
+  // A fixed shuffle (an LCG's Fisher-Yates): no two neighbours from one case.
+  std::uint64_t x = 12345;
+  for (std::size_t i = frames.size() - 1; i > 0; --i) {
+    x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+    std::swap(frames[i], frames[static_cast<std::size_t>((x >> 33) % (i + 1))]);
+  }
+  return frames;
+}
+
+double thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
+double wall_ns() {
+  return static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                 std::chrono::steady_clock::now().time_since_epoch())
+                                 .count());
+}
+
+struct Samples {
+  std::vector<double> cpu_us, wall_us;
+  static double pct(std::vector<double> v, double p) {
+    if (v.empty()) return std::nan("");
+    std::sort(v.begin(), v.end());
+    const auto k = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
+    return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
+  }
+};
+
+template <class Fn>
+void time_frame(Samples& s, Fn&& fn) {
+  const double c0 = thread_cpu_ns(), w0 = wall_ns();
+  fn();
+  const double w1 = wall_ns(), c1 = thread_cpu_ns();
+  s.cpu_us.push_back((c1 - c0) * 1e-3);
+  s.wall_us.push_back((w1 - w0) * 1e-3);
+}
+
+void run_cycle() {
+  const char* env = std::getenv("SEAMTRACK_BENCH_CYCLE_ROUNDS");
+  const int rounds = env ? std::atoi(env) : kCycleRounds;
+  if (rounds <= 0) return;
+  cv::setNumThreads(1);  // the baselines on one thread, like the pipeline
+  const std::vector<CycleFrame> frames = cycle_frames();
+  // One pipeline per joint over one shared table (as one sensor's daemon
+  // would have them), gaussian, the whole sensor image.
+  std::vector<std::unique_ptr<Pipeline>> pipes;
+  std::shared_ptr<const TriangulationTable> table;
+  for (int j = 0; j < kJointTypeCount; ++j) {
+    PipelineConfig cfg;
+    cfg.sensor = sensor();
+    cfg.stripe.method = StripeMethod::kGaussian;
+    cfg.seam.joint = static_cast<JointType>(j);
+    pipes.push_back(table ? std::make_unique<Pipeline>(cfg, table)
+                          : std::make_unique<Pipeline>(cfg));
+    if (!table) table = pipes.back()->shared_table();
+  }
+  StripeParams sp;
+  sp.method = StripeMethod::kGaussian;
+  StripeExtractor extractor(sp, 512, 256);
+  StripeColumns columns(512);
+  const Baseline naive;
+  SobelBaseline sobel;
+  std::vector<cv::Point2f> px;
+  px.reserve(512);
+  enum { kPipe, kNaive, kSobel, kSobelExtract, kPipeExtract, kMethods };
+  const char* names[kMethods] = {"pipeline gaussian (whole)", "naive OpenCV baseline",
+                                 "Sobel edge-pair baseline", "Sobel extraction alone",
+                                 "pipeline extraction alone"};
+  Samples s[kMethods];
+  int ok = 0;
+  double sink = 0.0;
+  const auto run = [&](int m, const CycleFrame& f) {
+    switch (m) {
+      case kPipe: {
+        const SeamMeasurement r = pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi);
+        sink += r.p_S.y();
+        break;
+      }
+      case kNaive:
+        sink += naive.run(f.image, f.roi);
+        break;
+      case kSobel:
+        sobel.extract(f.image, f.roi, px);
+        sink += naive.downstream(px);
+        break;
+      case kSobelExtract:
+        sobel.extract(f.image, f.roi, px);
+        sink += static_cast<double>(px.size());
+        break;
+      case kPipeExtract:
+        sink += extractor.extract(f.image, f.roi, columns) == FrameError::kNone ? 1.0 : 0.0;
+        break;
+    }
+  };
+  for (const CycleFrame& f : frames)
+    ok +=
+        pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi).status == SeamStatus::kOk;
+  for (int round = 0; round < rounds; ++round) {
+    for (int m = 0; m < kMethods; ++m) {
+      const bool baseline = m == kNaive || m == kSobel;
+      if (baseline && round % kBaselineRoundDivisor != 0) continue;
+      for (const CycleFrame& f : frames) time_frame(s[m], [&] { run(m, f); });
+    }
+  }
+  // The same frames, each repeated (caches and branch predictors warm on
+  // it): per frame the median of kRepeatEach runs; and frame 0 alone repeated.
+  std::vector<double> each_median;
+  Samples one;
+  for (const CycleFrame& f : frames) {
+    Samples r;
+    for (int k = 0; k < kRepeatEach; ++k) time_frame(r, [&] { run(kPipe, f); });
+    each_median.push_back(Samples::pct(r.cpu_us, 50));
+  }
+  for (int k = 0; k < rounds * 10; ++k) time_frame(one, [&] { run(kPipe, frames[0]); });
+  // What a timing costs (two clocks, nothing timed).
+  Samples empty;
+  for (int k = 0; k < 1000; ++k) time_frame(empty, [] {});
+
+  std::printf("\n== issue 20: frames cycling as a camera delivers them ==\n");
+  std::printf(
+      "%zu distinct frames (4 joints x clean/noisy/hard x %d, seed %llu; pipeline ok on %d), "
+      "512x256 8-bit, one after the other; %d rounds (baselines every %dth); per-frame time, "
+      "us (a timing itself costs %.2f us CPU)\n",
+      frames.size(), kCycleFramesPerCase, static_cast<unsigned long long>(kCycleSeed), ok, rounds,
+      kBaselineRoundDivisor, Samples::pct(empty.cpu_us, 50));
+  std::printf("%-28s %9s %9s %9s %9s   %9s %9s  (frames)\n", "method", "cpu p50", "cpu p90",
+              "cpu p99", "cpu max", "wall p50", "wall p99");
+  for (int m = 0; m < kMethods; ++m) {
+    std::printf("%-28s %9.2f %9.2f %9.2f %9.2f   %9.2f %9.2f  (%zu)\n", names[m],
+                Samples::pct(s[m].cpu_us, 50), Samples::pct(s[m].cpu_us, 90),
+                Samples::pct(s[m].cpu_us, 99), Samples::pct(s[m].cpu_us, 100),
+                Samples::pct(s[m].wall_us, 50), Samples::pct(s[m].wall_us, 99), s[m].cpu_us.size());
+  }
+  const double p50 = Samples::pct(s[kPipe].cpu_us, 50), p99 = Samples::pct(s[kPipe].cpu_us, 99);
+  std::printf("%-44s %8.2f us   <= 25 us\n", "pipeline median per frame (CPU)", p50);
+  std::printf("%-44s %8.2f      <= 2\n", "pipeline p99 / median (CPU)", p99 / p50);
+  std::printf("%-44s %8.1f x    >= 30 x\n", "naive OpenCV baseline / pipeline (medians)",
+              Samples::pct(s[kNaive].cpu_us, 50) / p50);
+  std::printf("%-44s %8.1f x    >= 8 x\n", "Sobel edge-pair baseline / pipeline (medians)",
+              Samples::pct(s[kSobel].cpu_us, 50) / p50);
+  std::printf("%-44s %8.1f x\n", "Sobel extraction / pipeline extraction",
+              Samples::pct(s[kSobelExtract].cpu_us, 50) / Samples::pct(s[kPipeExtract].cpu_us, 50));
+  std::printf("%-44s %8.2f us (p99 %.2f)\n", "pipeline, frame 0 alone repeated (CPU)",
+              Samples::pct(one.cpu_us, 50), Samples::pct(one.cpu_us, 99));
+  std::printf("%-44s %8.2f us (p90 %.2f, max %.2f)\n", "pipeline, each frame repeated: median of",
+              Samples::pct(each_median, 50), Samples::pct(each_median, 90),
+              Samples::pct(each_median, 100));
+  std::printf("(checksum %.3f)\n", sink);
+}
+
 }  // namespace
 }  // namespace seamtrack::vision
 
@@ -377,6 +676,7 @@ int main(int argc, char** argv) {
   seamtrack::vision::register_all();
   seamtrack::vision::TableReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
+  seamtrack::vision::run_cycle();
   std::printf("\n-- wall-clock medians --");
   seamtrack::vision::print_table(reporter.median_us);
   std::printf(
