@@ -412,6 +412,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 0; set < 3; ++set) {
     Stats st, stw, stt;  // without / with the search window / with the track's prior too
+    Stats noisy_rendered, speckle_floor;  // noisy set: its rendered frames, speckle only
     int files = 0;
     int index = 0;  // frame index in this set: the window's offset
     const auto both = [&](const cv::Mat& img, const GroundTruth& gt, const std::string& name) {
@@ -467,6 +468,29 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
         save_ground_truth_json(r.truth, base.string() + ".json");
       }
       both(r.image, r.truth, std::string(kSets[set]) + "/rendered-" + std::to_string(k));
+      if (set == 1) {
+        // The noisy frame's stripe beside its speckle-only floor: the same
+        // frame (geometry, speckle seed) with speckle alone.
+        evaluate(pipeline, r.image, r.truth, noisy_rendered, false, "noisy-rendered");
+        const RenderResult f =
+            render_frame(sensor, joint, set, first_frame + k, Variant::kSpeckleOnly);
+        evaluate(pipeline, f.image, f.truth, speckle_floor, false, "speckle-floor");
+      }
+    }
+    if (set == 1) {
+      // Issue 20: the noisy preset's per-column stripe figure is bounded by
+      // its speckle; reported beside the speckle-only floor, not against
+      // issue 4's 0.05 px.
+      std::printf(
+          "[accuracy-stripe-floor] %-8s noisy %-8s rendered frames %2d | stripe rms %.4f px | "
+          "speckle only, same frames: %.4f px | ratio %.2f\n",
+          std::string(to_string(joint)).c_str(), std::string(to_string(method)).c_str(),
+          noisy_rendered.frames, noisy_rendered.stripe_rms(), speckle_floor.stripe_rms(),
+          noisy_rendered.stripe_rms() / speckle_floor.stripe_rms());
+      // The speckle bounds it: measured 0.99-1.02 of the floor for both
+      // methods; read and shot noise and ambient light may add at most this.
+      constexpr double kMaxOverSpeckleFloor = 1.10;
+      EXPECT_LE(noisy_rendered.stripe_rms(), kMaxOverSpeckleFloor * speckle_floor.stripe_rms());
     }
     std::printf(
         "[accuracy] %-8s %-5s %-8s frames %2d (files %d) | stripe rms %.4f px max %.3f px >0.5px "
