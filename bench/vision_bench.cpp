@@ -581,10 +581,20 @@ void run_cycle() {
   SobelBaseline sobel;
   std::vector<cv::Point2f> px;
   px.reserve(512);
-  enum { kPipe, kNaive, kSobel, kSobelExtract, kPipeExtract, kMethods };
+  // kPipeWarm: the pipeline on an image read just before (untimed): what
+  // the frame's own cache misses cost, as against the pipeline's state.
+  // kPipeByJoint: the same frames grouped by joint (27 distinct frames of
+  // one joint type in a row, as one sensor on one seam sees them): one
+  // pipeline's state instead of four taking turns.
+  enum { kPipe, kNaive, kSobel, kSobelExtract, kPipeExtract, kPipeWarm, kPipeByJoint, kMethods };
   const char* names[kMethods] = {"pipeline gaussian (whole)", "naive OpenCV baseline",
-                                 "Sobel edge-pair baseline", "Sobel extraction alone",
-                                 "pipeline extraction alone"};
+                                 "Sobel edge-pair baseline",  "Sobel extraction alone",
+                                 "pipeline extraction alone", "pipeline, image in cache",
+                                 "pipeline, grouped by joint"};
+  std::vector<const CycleFrame*> by_joint;
+  for (int j = 0; j < kJointTypeCount; ++j)
+    for (const CycleFrame& f : frames)
+      if (static_cast<int>(f.joint) == j) by_joint.push_back(&f);
   Samples s[kMethods];
   int ok = 0;
   double sink = 0.0;
@@ -609,16 +619,46 @@ void run_cycle() {
       case kPipeExtract:
         sink += extractor.extract(f.image, f.roi, columns) == FrameError::kNone ? 1.0 : 0.0;
         break;
+      case kPipeByJoint:
+      case kPipeWarm: {
+        const SeamMeasurement r = pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi);
+        sink += r.p_S.y();
+        break;
+      }
     }
   };
   for (const CycleFrame& f : frames)
     ok +=
         pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi).status == SeamStatus::kOk;
+  // SEAMTRACK_BENCH_CYCLE_MODE=cycle: only the pipeline cycling; =repeat:
+  // only each frame repeated (for valgrind --tool=callgrind, whose counts
+  // are repeatable where a shared machine's timings are not).
+  const char* mode_env = std::getenv("SEAMTRACK_BENCH_CYCLE_MODE");
+  const std::string mode = mode_env ? mode_env : "";
+  if (mode == "cycle") {
+    for (int round = 0; round < rounds; ++round)
+      for (const CycleFrame& f : frames) run(kPipe, f);
+    std::printf("cycle mode: %d x %zu frames (checksum %.3f)\n", rounds, frames.size(), sink);
+    return;
+  }
+  if (mode == "repeat") {
+    for (const CycleFrame& f : frames)
+      for (int k = 0; k < rounds; ++k) run(kPipe, f);
+    std::printf("repeat mode: %zu frames x %d (checksum %.3f)\n", frames.size(), rounds, sink);
+    return;
+  }
   for (int round = 0; round < rounds; ++round) {
     for (int m = 0; m < kMethods; ++m) {
       const bool baseline = m == kNaive || m == kSobel;
       if (baseline && round % kBaselineRoundDivisor != 0) continue;
-      for (const CycleFrame& f : frames) time_frame(s[m], [&] { run(m, f); });
+      if (m == kPipeByJoint) {
+        for (const CycleFrame* f : by_joint) time_frame(s[m], [&] { run(m, *f); });
+        continue;
+      }
+      for (const CycleFrame& f : frames) {
+        if (m == kPipeWarm) sink += cv::sum(f.image)[0] * 1e-12;  // untimed: the image in cache
+        time_frame(s[m], [&] { run(m, f); });
+      }
     }
   }
   // The same frames, each repeated (caches and branch predictors warm on
