@@ -11,7 +11,7 @@
 namespace {
 
 using seamtrack::Transform;
-namespace v = seamtrack::vision;
+namespace v = seamtrack::sim;
 
 constexpr double kPi = 3.14159265358979323846;
 
