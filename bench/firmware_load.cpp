@@ -26,10 +26,10 @@
 #include <array>
 #include <atomic>
 #include <cstdio>
+#include <memory>
 #include <random>
 #include <string>
 #include <thread>
-#include <memory>
 #include <vector>
 
 #include "seamtrack/firmware/daemon.hpp"
@@ -222,8 +222,8 @@ int main(int argc, char** argv) {
             "exec chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
             "--disable-component-update --disable-sync --no-first-run "
             "--user-data-dir=/tmp/firmware_load_chromium --timeout=" +
-            std::to_string(run_ms) + " --dump-dom http://127.0.0.1:" +
-            std::to_string(view->port()) + "/ >/dev/null 2>&1";
+            std::to_string(run_ms) +
+            " --dump-dom http://127.0.0.1:" + std::to_string(view->port()) + "/ >/dev/null 2>&1";
         execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
         _exit(127);
       }

@@ -1,4 +1,5 @@
-// seamtrack demo: the whole system in simulation (docs/conventions.md, "The commands' common behaviour").
+// seamtrack demo: the whole system in simulation (docs/conventions.md, "The commands' common
+// behaviour").
 //
 // Default procedure (teach-known, the paper's figure 3): a delay calibration
 // run (1 Hz sine across a straight seam, same timing) gives DeltaT and d_net;

@@ -1,6 +1,6 @@
-// seamtrackd --config FILE: the sensor daemon (docs/conventions.md, "The commands' common behaviour").
-// Validates the config, starts the daemon, waits for SIGTERM or SIGINT,
-// stops cleanly (answering what is in flight) and prints the counters.
+// seamtrackd --config FILE: the sensor daemon (docs/conventions.md, "The commands' common
+// behaviour"). Validates the config, starts the daemon, waits for SIGTERM or SIGINT, stops cleanly
+// (answering what is in flight) and prints the counters.
 #include <signal.h>
 
 #include <CLI/CLI.hpp>

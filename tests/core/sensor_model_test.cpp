@@ -117,8 +117,8 @@ TEST(SensorModel, TriangulationInvertsProjectionOnTheLaserPlane) {
 }
 
 TEST(SensorModel, ImageAxesFollowTheConvention) {
-  // Columns increase with y_S, rows with depth z_S (docs/conventions.md, "The seam point and its angle" and
-  // the README's description of the default model).
+  // Columns increase with y_S, rows with depth z_S (docs/conventions.md, "The seam point and its
+  // angle" and the README's description of the default model).
   const SensorModel m = load_sensor_model(kDefaultSensor);
   const auto centre = m.project_S({0, 0, 0});
   const auto right = m.project_S({0, 1, 0});
@@ -259,8 +259,7 @@ TEST(SensorModelSchema, EveryKeyOfTheDefaultModelIsInTheSchema) {
 TEST(SensorModelSchema, TheManualPrintsTheSchema) {
   // docs/sensor-model.md's table is the schema's own (`seamtrack schema
   // sensor` prints it): every key, kind and range as the reader enforces them.
-  const std::string doc =
-      read_text(std::string(SEAMTRACK_SOURCE_DIR) + "/docs/sensor-model.md");
+  const std::string doc = read_text(std::string(SEAMTRACK_SOURCE_DIR) + "/docs/sensor-model.md");
   const std::string table = sensor_model_schema().markdown_table();
   EXPECT_NE(doc.find(table), std::string::npos)
       << "docs/sensor-model.md does not hold the sensor.yaml table; it is:\n"

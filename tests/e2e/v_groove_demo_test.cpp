@@ -2,10 +2,10 @@
 // (robot simulator, sensor timing model, renderer + vision pipeline, the
 // robot side's tracker and per-frame sync) teaches the V-groove seam, and the
 // reconstructed seam is compared with the truth, which for a V-groove is its
-// root (docs/conventions.md, "The seam point and its angle"). Given the V scenario, when the demo teaches it,
-// then the per-frame seam lies on the root within the teach target, most
-// frames measure, and no point is anywhere near the plate surface 2.5 mm
-// above the root (where the truth lay before).
+// root (docs/conventions.md, "The seam point and its angle"). Given the V scenario, when the demo
+// teaches it, then the per-frame seam lies on the root within the teach target, most frames
+// measure, and no point is anywhere near the plate surface 2.5 mm above the root (where the truth
+// lay before).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 

@@ -1,8 +1,7 @@
-// The simulator's ground truth is the seam point of docs/conventions.md, "The seam point and its angle" for
-// every joint type: for a V-groove the root (depth_mm below the plate
-// surface, the middle of the root gap), not the plate surface the path is
-// drawn on. Checked three ways: the true seam against the path, the robot
-// side's seam point against the renderer's definition of the same
+// The simulator's ground truth is the seam point of docs/conventions.md, "The seam point and its
+// angle" for every joint type: for a V-groove the root (depth_mm below the plate surface, the
+// middle of the root gap), not the plate surface the path is drawn on. Checked three ways: the true
+// seam against the path, the robot side's seam point against the renderer's definition of the same
 // cross-section (sim::seam_feature_W), and a rendered frame's ground
 // truth against the robot side's exact seam hit; plus the V scenario's ROI
 // holding the whole profile, root and plate surface.
@@ -51,8 +50,8 @@ TEST(VGrooveTruth, TheTrueSeamIsTheRootDepthBelowThePlateSurface) {
 }
 
 TEST(VGrooveTruth, EveryJointsSeamPointIsTheRenderersSeamPoint) {
-  // docs/conventions.md, "The seam point and its angle", the renderer's cross-sections (sim/workpiece.hpp):
-  // butt midpoint of the top edges, lap inner corner, fillet face lines'
+  // docs/conventions.md, "The seam point and its angle", the renderer's cross-sections
+  // (sim/workpiece.hpp): butt midpoint of the top edges, lap inner corner, fillet face lines'
   // intersection, V-groove root; with and without a root gap.
   for (const JointType j :
        {JointType::kButt, JointType::kLap, JointType::kFillet, JointType::kVGroove}) {

@@ -20,20 +20,20 @@
 #include <random>
 #include <string>
 
-#include "seamtrack/vision/pipeline.hpp"
 #include "seamtrack/sim/render.hpp"
+#include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
 namespace {
 
 using sim::apply_preset;
-using sim::GroundTruth;
-using sim::place_seam_T_S_W;
-using sim::RenderResult;
 using sim::ArtefactPreset;
 using sim::Artefacts;
+using sim::GroundTruth;
+using sim::place_seam_T_S_W;
 using sim::render;
+using sim::RenderResult;
 using sim::Scenario;
 using sim::Workpiece;
 

@@ -720,9 +720,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // lower plate's last lit and seen column ends where that ray meets
         // it, and the frame cannot tell the gap: anything from 0 to the
         // hidden stretch. The edge is taken at gap 0 (a pure step: the
-        // nearer edge's foot on the lower plate, docs/conventions.md, "The seam point and its angle"'s
-        // midpoint then lies at the step), so the seam point is off by at
-        // most half the hidden stretch (SeamFeatures::hidden_gap_mm).
+        // nearer edge's foot on the lower plate, docs/conventions.md, "The seam point and its
+        // angle"'s midpoint then lies at the step), so the seam point is off by at most half the
+        // hidden stretch (SeamFeatures::hidden_gap_mm).
         {
           const bool a_upper = n_yz.dot(a.centroid - b.centroid) > 0.0;
           const Segment& lower = a_upper ? b : a;

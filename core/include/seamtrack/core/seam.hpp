@@ -1,6 +1,6 @@
-// The seam measurement every part speaks about (docs/conventions.md, "The seam point and its angle"): joint
-// types, measurement status, the seam point p_S with its one angle alpha, and
-// the seam frame T_S_C built from them.
+// The seam measurement every part speaks about (docs/conventions.md, "The seam point and its
+// angle"): joint types, measurement status, the seam point p_S with its one angle alpha, and the
+// seam frame T_S_C built from them.
 //
 // alpha is the rotation about x_S that takes -z_S onto the seam normal n (unit,
 // out of the material towards the sensor), so n = (0, sin alpha, -cos alpha)

@@ -1,7 +1,7 @@
 // Rigid transforms shared by every part of seamtrack.
 //
-// Convention (docs/conventions.md, "The seam point and its angle"): T_a_b is the pose of frame b expressed in
-// frame a, so p_a = T_a_b * p_b and T_a_c = T_a_b * T_b_c. Translations are in
+// Convention (docs/conventions.md, "The seam point and its angle"): T_a_b is the pose of frame b
+// expressed in frame a, so p_a = T_a_b * p_b and T_a_c = T_a_b * T_b_c. Translations are in
 // millimetres, angles in radians. In files a transform is written as
 // {t_mm: [x, y, z], q_wxyz: [w, x, y, z]} with w FIRST (Eigen's coeffs() order
 // is x, y, z, w; never hand coeffs() to a file).

@@ -1,6 +1,7 @@
 // seamtrackd's core: trigger -> acquisition -> vision -> result
-// (docs/conventions.md ("Time", "What the daemon promises") and firmware/README.md ("Threads and the trigger path")), as a class so that tests and benchmarks
-// run the real daemon in-process over loopback.
+// (docs/conventions.md ("Time", "What the daemon promises") and firmware/README.md ("Threads and
+// the trigger path")), as a class so that tests and benchmarks run the real daemon in-process over
+// loopback.
 //
 // Threads (each created by start(), joined by stop()):
 //  - trigger (SCHED_FIFO trigger_priority, trigger_cpu): blocks in one

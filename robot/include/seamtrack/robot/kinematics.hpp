@@ -8,8 +8,8 @@
 //
 // Convention: link i's transform is T_{i-1,i} = Rz(q_i + offset_i) Tz(d_i)
 // Tx(a_i) Rx(alpha_i) (standard DH); T_B_N(q) = T_B_0 * T_0_1 ... T_5_6 * T_6_N.
-// Frames: B robot base, N null frame at the flange (docs/conventions.md, "The seam point and its angle").
-// Units: mm, rad.
+// Frames: B robot base, N null frame at the flange (docs/conventions.md, "The seam point and its
+// angle"). Units: mm, rad.
 //
 // The inverse kinematics is closed form for the structure the loader checks:
 // joints 2 and 3 parallel (alpha_2 = 0), wrist axes 4, 5, 6 meeting in one

@@ -20,11 +20,11 @@
 //  * run_procedure(): the whole closed loop in simulation, with the robot,
 //    the sensor and the ground truth passed in as ProcedureIo callbacks.
 //
-// Frames: B base, N flange, S sensor tool, L laser tool (docs/conventions.md, "The seam point and its angle").
-// Units: mm, rad, s (reports), ns (cycle). Tool convention: z_S and z_L point
-// towards the workpiece, x_S along the welding direction, x_L towards S.
-// Memory: the controller allocates at construction only (its buffers); the
-// report's paths are std::vectors filled by run_procedure. Not thread safe.
+// Frames: B base, N flange, S sensor tool, L laser tool (docs/conventions.md, "The seam point and
+// its angle"). Units: mm, rad, s (reports), ns (cycle). Tool convention: z_S and z_L point towards
+// the workpiece, x_S along the welding direction, x_L towards S. Memory: the controller allocates
+// at construction only (its buffers); the report's paths are std::vectors filled by run_procedure.
+// Not thread safe.
 #pragma once
 
 #include <Eigen/Core>

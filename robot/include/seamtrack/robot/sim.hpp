@@ -12,9 +12,9 @@
 // errors of kilometres, not microns. Only the simulator (and the ground-truth
 // evaluation) ever converts between them.
 //
-// Units: mm, rad, ns. Frames: B, N, S (docs/conventions.md, "The seam point and its angle"); the seam path's
-// plane frame P has z_P into the material (the workpiece frame W of
-// sim/workpiece.hpp), so a plate lying on a table has z_P = -z_B.
+// Units: mm, rad, ns. Frames: B, N, S (docs/conventions.md, "The seam point and its angle"); the
+// seam path's plane frame P has z_P into the material (the workpiece frame W of sim/workpiece.hpp),
+// so a plate lying on a table has z_P = -z_B.
 //
 // Memory: RobotSim::run() allocates the dense trajectory once (one state per
 // integration step); queries do not allocate. Plain values, no threads,

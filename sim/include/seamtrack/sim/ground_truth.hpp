@@ -62,7 +62,8 @@ struct SeamTruth {
   Eigen::Vector3d p_S_mm = Eigen::Vector3d::Zero();
   double alpha_rad = 0.0;
   double gap_mm = 0.0;
-  double mismatch_mm = 0.0;      // step along the seam normal (docs/conventions.md, "The seam point and its angle")
+  double mismatch_mm =
+      0.0;  // step along the seam normal (docs/conventions.md, "The seam point and its angle")
   double mismatch_z_S_mm = 0.0;  // z_S(+y edge) - z_S(-y edge): the literal step in S
   double width_mm = 0.0;         // v_groove
   double column = 0.0;           // full-frame sub-pixel column of p_S

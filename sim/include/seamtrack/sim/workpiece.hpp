@@ -1,6 +1,7 @@
 // Workpieces for the synthetic stripe renderer: the cross-section of a joint
 // (butt, lap, fillet, V-groove) in a workpiece frame W, how W is placed, and
-// the seam a perfect sensor would report for it (docs/conventions.md, "The seam point and its angle").
+// the seam a perfect sensor would report for it (docs/conventions.md, "The seam point and its
+// angle").
 //
 // Frame W: x_W runs along the seam, z_W points INTO the material (away from
 // a sensor looking at the joint square on), y_W = z_W x x_W across the seam.
@@ -94,7 +95,8 @@ struct CrossSection {
   std::vector<FaceChain> chains;
 };
 
-// The seam of a workpiece as its definition says (docs/conventions.md, "The seam point and its angle"), in W.
+// The seam of a workpiece as its definition says (docs/conventions.md, "The seam point and its
+// angle"), in W.
 struct SeamFeature2 {
   Eigen::Vector2d point_yz = Eigen::Vector2d::Zero();  // seam point (y_W, z_W), mm
   Eigen::Vector2d normal_yz{0.0, -1.0};                // unit seam normal n (out of the material)
@@ -123,8 +125,8 @@ CrossSection cross_section(const Workpiece& w);
 SeamFeature2 seam_feature_W(const Workpiece& w);
 
 // Places W so that its seam point lands on p_S with seam normal at alpha
-// (rotation about x_S, docs/conventions.md, "The seam point and its angle") and the seam direction x_W turned
-// by yaw_rad about the seam normal away from x_S: the T_S_W the scenario keys
+// (rotation about x_S, docs/conventions.md, "The seam point and its angle") and the seam direction
+// x_W turned by yaw_rad about the seam normal away from x_S: the T_S_W the scenario keys
 // `placement: {p_S_mm, alpha_deg, yaw_deg}` produce.
 Transform place_seam_T_S_W(const Workpiece& w, const Eigen::Vector3d& p_S_mm, double alpha_rad,
                            double yaw_rad = 0.0);

@@ -1,7 +1,7 @@
-// Seam features per joint type (docs/conventions.md, "The seam point and its angle") from a segmented
-// profile: the seam point p_S, alpha, gap, mismatch, width, a quality figure
-// and a status; also the full-frame sub-pixel column of the seam point (the
-// firmware turns it into the seam's sample time).
+// Seam features per joint type (docs/conventions.md, "The seam point and its angle") from a
+// segmented profile: the seam point p_S, alpha, gap, mismatch, width, a quality figure and a
+// status; also the full-frame sub-pixel column of the seam point (the firmware turns it into the
+// seam's sample time).
 //
 //  butt      two parallel plate lines; the seam is the joint between them with
 //            the largest gap or step: midpoint of the two plate edges; gap =
