@@ -92,16 +92,16 @@ section() {
 vt=$build/tests/vision/vision_tests
 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
   "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0;tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um" \
-  '^\[(accuracy|butt-tilt|accuracy-track|accuracy-window|stripe|speckle)' -- \
+  '^\[(accuracy[a-z-]*)\]' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
-  '^\[(accuracy|butt-tilt|accuracy-track|accuracy-window|stripe|speckle)' -- \
+  '^\[(accuracy[a-z-]*)\]' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
-  "$vt" --gtest_filter='JointsAndMethods/Accuracy*:ButtTilt*'
+  "$vt" --gtest_filter='JointsAndMethods/Accuracy*:Cases/AccuracyRandom.*:ButtTilt*'
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
-  '(median|p50|p99|baseline|ratio|x the|pipeline/|_median|frames)' -- \
+  '^(==|pipeline |naive|Sobel|memory|cycle|ROI|512x|256x)' -- \
   "${pin[@]}" "$build/bench/vision_bench" --benchmark_repetitions=5 \
   --benchmark_report_aggregates_only=true --benchmark_min_time=0.2 \
   --benchmark_out="$res/vision_bench.json" --benchmark_out_format=json
@@ -111,7 +111,7 @@ section firmware_latency "Sensor daemon latency (loopback)" \
   "$build/bench/firmware_latency" --count 20000 --sweep-count 2000
 section calib_accuracy "Hand-eye calibration" \
   "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg;true error within 3 sigma|95 %;stated noise 2x wrong: warned|>= 95 %" \
-  '(RMS|bound|sigma|coverage|within|warn|plan|random|mm|deg)' -- \
+  '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
   section calib_plan "Hand-eye calibration, planned poses" \
