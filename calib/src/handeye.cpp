@@ -1198,7 +1198,10 @@ Eigen::MatrixXd point_information(const PointObservation& o, const Transform& T_
   // Predicted p_S = exp(-omega) (T_N_S^-1 P(xi)^-1 T_N_B p_B - v): to first order
   //   d p_S = [p_S]x omega - v + R_S_B dp_B + R_S_N ([p_N]x w - u),  xi = [w; u] = L e,
   // so each pose measures A theta with covariance S + G G^T, G = R_S_N [[p_N]x, -I] L.
-  const Eigen::Matrix3d R_S_N = T_N_S.linear().transpose();
+  // The rotation's inverse from the isometry's own inverse: an assignment from
+  // a transpose into a new matrix trips GCC 12's -Wmaybe-uninitialized inside
+  // Eigen's aliasing check in the asserting (sanitizer) build.
+  const Eigen::Matrix3d R_S_N = T_N_S.inverse().rotation();
   const Transform T_N_B = o.T_B_N.inverse();
   const Eigen::Vector3d p_N = T_N_B * p_B;
   const Eigen::Vector3d p_S = T_N_S.inverse() * p_N;

@@ -470,6 +470,11 @@ TEST(Daemon, StatusCarriesTheLockedAndResidentSizeAtStart) {
   EXPECT_LE(locked, resident);
   bool lock_refused = false;
   for (const std::string& w : d.warnings()) lock_refused |= w.find("mlock") != std::string::npos;
+#if defined(__SANITIZE_ADDRESS__)
+  // ASan's interceptors turn mlock and mlockall into no-ops that succeed:
+  // nothing is locked, and nothing says so.
+  lock_refused = true;
+#endif
   if (!lock_refused) {  // without CAP_IPC_LOCK the daemon warns instead
     EXPECT_GT(locked, 0u);
   }
