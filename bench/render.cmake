@@ -1,4 +1,4 @@
-# render_bench: issue 3's speed figures (512 x 256 frame with noise, static
+# render_bench: the renderer's speed figures (512 x 256 frame with noise, static
 # and with rolling readout) on one core: `taskset -c 0 build/<dir>/bench/render_bench`.
 seamtrack_add_executable(render_bench
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/render_bench.cpp

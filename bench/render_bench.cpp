@@ -1,4 +1,4 @@
-// Speed of the synthetic stripe renderer (issue 3): one 512 x 256 frame into
+// Speed of the synthetic stripe renderer: one 512 x 256 frame into
 // a preallocated image, as a simulated camera renders it. Figures to report:
 // BM_RenderNoisy (target <= 2 ms on one core) and BM_RenderNoisyRolling.
 #include <benchmark/benchmark.h>

@@ -29,7 +29,7 @@ res=bench/results
 mkdir -p "$res"
 [ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
 cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
-  calib_accuracy seamtrack seamtrackd >/dev/null
+  calib_accuracy render_bench trajectory_sim seamtrack seamtrackd >/dev/null
 for t in firmware_load; do
   if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
 done
@@ -119,6 +119,18 @@ if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
     '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
+section render_bench "Renderer speed (the sim camera's frame)" \
+  "512 x 256 frame with noise, one core (BM_RenderNoisy)|2 ms" \
+  '^(BM_|Benchmark|-----)' -- \
+  "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 \
+  --benchmark_report_aggregates_only=true \
+  --benchmark_out="$res/render_bench.json" --benchmark_out_format=json
+traj=$build/tests/trajectory/trajectory_sim
+section trajectory "Trajectory-based control, in-process closed loop (seeds 1..10)" \
+  "teach-unknown, S-curve 10 mm bends, 250 mm/s, 5 % spatter and loss: taught perpendicular RMS|30 um;track-unknown, gentle S: laser max|0.1 mm" \
+  '^(== |procedure|  taught|  laser|  welded|  sensor origin)' -- \
+  bash -c 'for p in teach-unknown track-unknown; do for s in 1 2 3 4 5 6 7 8 9 10; do
+             echo "== $p seed $s"; "$0" --procedure $p --seed $s; done; done' "$traj"
 if [ $full = 1 ]; then
   if [ -x "$build/bench/firmware_load" ] && [ -x bench/run-firmware-load.sh ]; then
     section firmware_load "Sensor daemon under a competing load (100,000 triggers, 250 Hz)" \

@@ -1,4 +1,4 @@
-# The closed-loop procedures (issue 8): the gentle S of robot/TRAJECTORY.md
+# The closed-loop procedures: the gentle S of robot/TRAJECTORY.md
 # ("gentle-s": straight 30, +R80 40 deg, -R60 60 deg, straight 30; 178.7 mm).
 # Default of `seamtrack demo --procedure track-known|track-unknown`.
 name: gentle_s

@@ -1,4 +1,4 @@
-# The closed-loop procedures (issue 8): an S-curve with 10 mm bends, the seam
+# The closed-loop procedures: an S-curve with 10 mm bends, the seam
 # of robot/TRAJECTORY.md's "s-curve-10" (straight 20, +R10 90 deg, -R10 90 deg,
 # +R25 45 deg, straight 20; 91.1 mm). Default of `seamtrack demo --procedure
 # teach-known|teach-unknown`.

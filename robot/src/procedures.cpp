@@ -241,7 +241,7 @@ std::optional<SeamEstimate> ProcedureController::seam_at(double sigma,
     // first kRunInBaseMm (or more) of measured seam: a tangent from the
     // first few points, a few hundredths of a millimetre apart while the
     // robot accelerates, swings by tenths of a radian, and 35 mm of run-in
-    // turn that into millimetres (the hook of session 2, TRAJECTORY.md).
+    // turn that into millimetres: the path would hook (TRAJECTORY.md).
     const double measured = seam_.measured_end_s() - seam_.measured_start_s();
     const double w_base = std::clamp((measured - kRunInBaseMm) / kRunInBaseMm, 0.0, 1.0);
     const double u = std::clamp(1.0 + s / kRunInBlendMm, 0.0, 1.0);
@@ -529,9 +529,9 @@ CycleCommand ProcedureController::cycle(const std::vector<SeamLocation>& arrived
     // servo lag e. For q to follow q_d exactly through
     // q'' = w^2 (r - q) + 2 zeta w (r' - q'), r = q_d + e needs
     // w^2 e + 2 zeta w e' = q_d'': e is q_d'' / w^2 low-passed with the time
-    // constant 2 zeta / w (10 ms at 25 Hz, zeta 0.8). Session 2 commanded
-    // e = q_d'' / w^2, which leaves the damping term 2 zeta q_d''' / w: the
-    // laser's 45-50 um at the gentle S's curvature steps.
+    // constant 2 zeta / w (10 ms at 25 Hz, zeta 0.8). Commanding only
+    // e = q_d'' / w^2 would leave the damping term 2 zeta q_d''' / w: 45-50 um
+    // of laser error at the gentle S's curvature steps.
     const double w = 2.0 * M_PI * options_.servo_natural_hz;
     const JointVector acc = (cmd.q_d - 2.0 * q_d1_ + q_d2_) / (T * T);
     if (shaped_count_ >= 2) {

@@ -1,4 +1,4 @@
-// Tests of the synthetic stripe renderer (issue 3): exact ground truth,
+// Tests of the synthetic stripe renderer: exact ground truth,
 // image/truth agreement, determinism, rolling readout, refusal of bad input.
 #include "seamtrack/sim/render.hpp"
 
@@ -18,10 +18,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-constexpr double kRowTolPx = 1e-3;       // GT row vs analytic projection (issue 3)
-constexpr double kPointTolMm = 1e-6;     // seam point vs analytic (issue 3)
-constexpr double kAlphaTolRad = 1e-6;    // alpha vs analytic (issue 3)
-constexpr double kCentroidTolPx = 0.02;  // intensity centroid vs GT row (issue 3)
+constexpr double kRowTolPx = 1e-3;       // GT row vs analytic projection (sim/README.md)
+constexpr double kPointTolMm = 1e-6;     // seam point vs analytic (sim/README.md)
+constexpr double kAlphaTolRad = 1e-6;    // alpha vs analytic (sim/README.md)
+constexpr double kCentroidTolPx = 0.02;  // intensity centroid vs GT row (sim/README.md)
 constexpr double kOnPlaneTolMm = 1e-7;   // triangulated GT row lies on the surface
 constexpr double kJsonTolPx = 1e-6;      // after the JSON round trip (rounded to 1e-7)
 constexpr double kMinPeak8BitFs = 0.5;   // centroid check: well exposed at 8 bit

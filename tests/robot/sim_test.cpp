@@ -13,8 +13,8 @@ namespace seamtrack::robot {
 namespace {
 
 constexpr double kCurveTolMm = 1e-9;
-// Targets of issue 6 (per-frame mode, 250 mm/s, 5 mm bends, 0.5 ms sensor jitter, 20 us wire
-// jitter).
+// The teach targets of robot/README.md (per-frame mode, 250 mm/s, 5 mm bends, 0.5 ms sensor jitter,
+// 20 us wire jitter).
 constexpr double kPerFramePerpRmsMm = 0.020;
 constexpr double kPerFrameAlongRmsMm = 0.010;
 constexpr double kAlongImprovementFactor = 5.0;

@@ -17,7 +17,7 @@ using testing::make_scene;
 using testing::run_scene;
 using testing::SeamShape;
 
-constexpr double kTaughtRmsTargetMm = 0.030;  // issue 8: 30 um RMS perpendicular
+constexpr double kTaughtRmsTargetMm = 0.030;  // the teach target: 30 um RMS perpendicular
 constexpr double kLaserTargetMm = 0.100;      // the paper's 0.1 mm
 constexpr double kSpatter = 0.05, kLoss = 0.05;
 constexpr double kLimitTol = 1.01;  // finite differences at the 4 ms cycle
@@ -110,9 +110,9 @@ TEST_F(Procedures, TrackUnknownKeepsTheLaserOnTheSeamForEverySeed) {
 // Teach-unknown at 250 mm/s through the whole S-curve (10 mm bends) from its
 // start point and initial direction only, with spatter and loss, for every
 // world seed of 1..10: the seam stays in the field of view and the taught
-// seam is within 30 um RMS perpendicular. Missed in session 2 (the
-// prediction followed the osculating circle, off by d^2 / R at the
-// inflection; the height of the estimate ahead zigzagged the path).
+// seam is within 30 um RMS perpendicular. Following the osculating circle
+// ahead (off by d^2 / R at the inflection) or the height of the estimate
+// ahead (which zigzags the path) would lose the seam (TRAJECTORY.md).
 TEST_F(Procedures, TeachUnknownSCurveAtFullSpeedForEverySeed) {
   for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
     SCOPED_TRACE("seed " + std::to_string(seed));
