@@ -28,7 +28,7 @@ ln -s "$seamtrackd" "$root/bin/seamtrackd"
 
 docs=(README.md docs/conventions.md docs/method.md docs/sensor-model.md fuzz/README.md
   calib/README.md firmware/README.md robot/README.md vision/README.md
-  testdata/README.md toolchain/README.md net/PROTOCOL.md robot/TRAJECTORY.md
+  testdata/README.md toolchain/README.md net/PROTOCOL.md net/wireshark/README.md robot/TRAJECTORY.md
   sim/README.md)
 
 run=0
