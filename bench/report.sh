@@ -146,6 +146,65 @@ if [ $full = 1 ]; then
   rm -rf "$demo"
 fi
 
+# ---- headline figures: a few lines taken from the logs above, into the top
+# of RESULTS.md and into README.md between its "headline" markers ----
+first() { grep -m1 -E "$1" "$2" 2>/dev/null || true; }
+butt() {  # butt FAMILY SET SEED LOG -> "98.3 % ok, RMS 4.49 um, max 20.72 um, wrong 0"
+  first "^\[accuracy-butt\] $1 $2 seed $3:" "$4" |
+    sed -E 's/.*ok [0-9]+\/[0-9]+ \(([0-9.]+) %.*wrong ([0-9]+), seam RMS ([0-9.]+) um( \([^)]*\))?, max ([0-9.]+) um, gap RMS ([0-9.]+) um.*/\1 % ok, RMS \3 um, max \5 um, gap RMS \6 um, wrong \2/'
+}
+vgroove() {  # vgroove SET LOG -> "18/20 ok" (gaussian)
+  first "^\[accuracy\] v_groove +$1 +gaussian" "$2" | sed -E 's/.*\| ok ([0-9]+)\/([0-9]+) .*/\1 of \2 ok/'
+}
+benchfig() { first "$1" "$res/vision_bench.log" | sed -E 's/.* ([0-9.]+) (us|x) .*/\1 \2/'; }
+oseed=$(sed -n 's/.*SEAMTRACK_VISION_SEED=\([0-9]*\).*/\1/p' "$0" | head -1)
+va=$res/vision_accuracy.log
+vo=$res/vision_accuracy_oos.log
+fifo_p99=$(grep -m1 -E '^\| SCHED_FIFO' "$res/firmware_latency.log" 2>/dev/null | awk -F'|' '{gsub(/ /,"",$7); print $7" us"}')
+teach_rms=$(grep -A12 'teach-unknown seed' "$res/trajectory.log" 2>/dev/null |
+  sed -n 's/.*taught seam:.*perpendicular RMS \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
+laser_max=$(grep -A12 'track-unknown seed' "$res/trajectory.log" 2>/dev/null |
+  sed -n 's/.*laser spot while welding:.*max \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
+point_plan=$(first '^planned point' "$res/calib_plan.log" | sed -E 's/^[^:]*: *//')
+board_plan=$(first '^planned board' "$res/calib_plan.log" | sed -E 's/^[^:]*: *//')
+headline=$(mktemp)
+{
+  echo "| figure | measured, committed seed | measured, seed ${oseed:-21} (out of sample) | target |"
+  echo "|---|---|---|---|"
+  echo "| tilted butt (<= 25 deg), clean | $(butt tilted clean 20 "$va") | $(butt tilted clean "${oseed:-21}" "$vo") | >= 95 % ok, RMS <= 10 um, max <= 30 um |"
+  echo "| tilted butt, noisy | $(butt tilted noisy 20 "$va") | $(butt tilted noisy "${oseed:-21}" "$vo") | >= 95 % ok, RMS <= 10 um, max <= 30 um |"
+  echo "| tilted butt, hard | $(butt tilted hard 20 "$va") | $(butt tilted hard "${oseed:-21}" "$vo") | >= 60 % ok, RMS <= 25 um |"
+  echo "| pure steps, clean | $(butt step clean 20 "$va") | $(butt step clean "${oseed:-21}" "$vo") | gap <= 0.02 mm, RMS <= 10 um |"
+  echo "| V-groove noisy / hard (gaussian) | $(vgroove noisy "$va") / $(vgroove hard "$va") | $(vgroove noisy "$vo") / $(vgroove hard "$vo") | >= 95 % ok |"
+  echo "| vision, frames cycling, median per frame | $(benchfig 'pipeline median per frame') | | <= 25 us |"
+  echo "| naive OpenCV / pipeline, Sobel edge-pair / pipeline | $(benchfig 'naive OpenCV baseline / pipeline') / $(benchfig 'Sobel edge-pair baseline / pipeline') | | >= 30 x / >= 8 x |"
+  echo "| daemon receive -> acquisition start p99, 1 kHz, SCHED_FIFO | ${fifo_p99:-} | | <= 50 us |"
+  echo "| teach-unknown, worst taught RMS over seeds 1..10 | ${teach_rms:+$teach_rms um} | | <= 30 um |"
+  echo "| track-unknown, worst laser max over seeds 1..10 | ${laser_max:+$laser_max um} | | <= 100 um |"
+  [ -n "$point_plan" ] && echo "| hand-eye, 20 planned point-based poses | $point_plan | | <= 0.03 mm / 0.10 deg |"
+  [ -n "$board_plan" ] && echo "| hand-eye, 20 planned board poses | $board_plan | | <= 0.03 mm / 0.02 deg |"
+} >"$headline"
+{
+  sed -n '1,/^Speed figures are CPU time/p' "$tmp"
+  echo
+  echo "## Headline figures"
+  echo
+  cat "$headline"
+  sed -n '/^Speed figures are CPU time/,$p' "$tmp" | tail -n +2
+} >"$tmp.h" && mv "$tmp.h" "$tmp"
+if grep -q '^<!-- headline:begin' README.md; then
+  {
+    sed -n '1,/^<!-- headline:begin/p' README.md
+    echo
+    echo "Measured at \`$commit\` on $(date -u '+%Y-%m-%d'), $host, load $(cut -d' ' -f1 /proc/loadavg):"
+    echo
+    cat "$headline"
+    echo
+    sed -n '/^<!-- headline:end/,$p' README.md
+  } >README.md.new && mv README.md.new README.md
+fi
+rm -f "$headline"
+
 mv "$tmp" "$out"
 trap - EXIT
 echo "report: wrote $out" >&2
