@@ -165,11 +165,18 @@ teach_rms=$(grep -A12 'teach-unknown seed' "$res/trajectory.log" 2>/dev/null |
   sed -n 's/.*taught seam:.*perpendicular RMS \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
 laser_max=$(grep -A12 'track-unknown seed' "$res/trajectory.log" 2>/dev/null |
   sed -n 's/.*laser spot while welding:.*max \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
-point_plan=$(first '^planned point' "$res/calib_plan.log" | sed -E 's/^[^:]*: *//')
-board_plan=$(first '^planned board' "$res/calib_plan.log" | sed -E 's/^[^:]*: *//')
+plan_fig() {  # plan_fig point|board -> "0.0234 mm / 0.1482 deg, x1.81 random's rotation error"
+  awk -v kind="$1-based" '
+    index($0, kind) == 1 { on = 1; next }
+    on && /^  planned/ { match($0, /\|t\| [0-9.]+ mm, \|rot\| [0-9.]+ deg/); f = substr($0, RSTART, RLENGTH) }
+    on && /gain of the plan/ { sub(/.*rotation x/, ""); print f ", " $0 "x better than random in rotation"; exit }
+  ' "$res/calib_plan.log" 2>/dev/null | sed -E 's/\|t\| //; s/, \|rot\| / \/ /'
+}
+point_plan=$(plan_fig point)
+board_plan=$(plan_fig board)
 headline=$(mktemp)
 {
-  echo "| figure | measured, committed seed | measured, seed ${oseed:-21} (out of sample) | target |"
+  echo "| figure | measured (vision: committed seed 20) | out of sample (vision: seed ${oseed:-21}) | target |"
   echo "|---|---|---|---|"
   echo "| tilted butt (<= 25 deg), clean | $(butt tilted clean 20 "$va") | $(butt tilted clean "${oseed:-21}" "$vo") | >= 95 % ok, RMS <= 10 um, max <= 30 um |"
   echo "| tilted butt, noisy | $(butt tilted noisy 20 "$va") | $(butt tilted noisy "${oseed:-21}" "$vo") | >= 95 % ok, RMS <= 10 um, max <= 30 um |"
@@ -181,8 +188,8 @@ headline=$(mktemp)
   echo "| daemon receive -> acquisition start p99, 1 kHz, SCHED_FIFO | ${fifo_p99:-} | | <= 50 us |"
   echo "| teach-unknown, worst taught RMS over seeds 1..10 | ${teach_rms:+$teach_rms um} | | <= 30 um |"
   echo "| track-unknown, worst laser max over seeds 1..10 | ${laser_max:+$laser_max um} | | <= 100 um |"
-  [ -n "$point_plan" ] && echo "| hand-eye, 20 planned point-based poses | $point_plan | | <= 0.03 mm / 0.10 deg |"
-  [ -n "$board_plan" ] && echo "| hand-eye, 20 planned board poses | $board_plan | | <= 0.03 mm / 0.02 deg |"
+  [ -n "$point_plan" ] && echo "| hand-eye, 20 planned point-based poses, RMS over 100 trials | $point_plan | | <= 0.03 mm / 0.10 deg, >= 2x |"
+  [ -n "$board_plan" ] && echo "| hand-eye, 20 planned board poses, RMS over 100 trials | $board_plan | | <= 0.03 mm / 0.02 deg |"
 } >"$headline"
 {
   sed -n '1,/^Speed figures are CPU time/p' "$tmp"
