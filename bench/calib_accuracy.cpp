@@ -1,6 +1,7 @@
 // Accuracy of the hand-eye calibration over seeded synthetic trials: the
-// figures issue 7 asks for, beside the Cramer-Rao lower bound of the same
-// pose sets. Usage: calib_accuracy --help
+// RMS error of T_N_S, the honesty of its reported sigmas, outlier flags and
+// the noise check, beside the Cramer-Rao lower bound of the same pose sets;
+// --plan: planned against random poses. Usage: calib_accuracy --help
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <algorithm>
@@ -164,7 +165,8 @@ struct DesignStats {
 // --plan: the planner's poses against random poses within the same limits,
 // each driven through the simulator and solved.
 int run_plan(int trials, int poses, int outliers, const PlanOptions& base, SyntheticOptions opt,
-             const HandEyeOptions& he, bool run_point, bool run_board, double stated) {
+             const HandEyeOptions& he, bool run_point, bool run_board, double stated,
+             int seed_offset) {
   const SensorModel sensor =
       load_sensor_model(std::string(SEAMTRACK_SOURCE_DIR) + "/testdata/sensor.yaml");
   opt.outliers = outliers;
@@ -180,10 +182,10 @@ int run_plan(int trials, int poses, int outliers, const PlanOptions& base, Synth
   std::printf(
       "plan: %d poses from %d candidates (seed = trial), criterion %s, tilt %.0f-%.0f deg, turn "
       "+-%.0f deg, flange noise %.3f deg / %.3f mm, sensor %.3f mm, pixels %.2f px, %d outliers, "
-      "stated noise x%.2f\n",
+      "stated noise x%.2f, seed offset %d\n",
       poses, base.candidates, base.criterion.c_str(), base.tilt_min_deg, base.tilt_max_deg,
       base.turn_max_deg, base.flange_rot_sigma_deg, base.flange_trans_sigma_mm,
-      base.sensor_sigma_mm, base.pixel_sigma_px, outliers, stated);
+      base.sensor_sigma_mm, base.pixel_sigma_px, outliers, stated, seed_offset);
   for (const char* method : {"point", "board"}) {
     const bool board = std::string(method) == "board";
     if ((board && !run_board) || (!board && !run_point)) continue;
@@ -194,7 +196,7 @@ int run_plan(int trials, int poses, int outliers, const PlanOptions& base, Synth
       PlanOptions po = base;
       po.method = method;
       po.poses = poses;
-      po.seed = static_cast<std::uint64_t>(k + 1);
+      po.seed = static_cast<std::uint64_t>(seed_offset + k + 1);
       const PosePlan plan = plan_poses(po, sensor, T_N_S, p_B, T_B_T);
       if (!plan.ok) {
         if (++plan_failures <= kMaxFailurePrints)
@@ -205,7 +207,7 @@ int run_plan(int trials, int poses, int outliers, const PlanOptions& base, Synth
         std::vector<Transform> T;
         for (const auto& p : design == 0 ? plan.poses : plan.naive) T.push_back(p.T_B_N);
         DesignStats& st = design == 0 ? planned : naive;
-        const std::uint64_t seed = 7000 + static_cast<std::uint64_t>(k);
+        const std::uint64_t seed = 7000 + static_cast<std::uint64_t>(seed_offset + k);
         if (!board) {
           const auto set = observe_point_poses(T, T_N_S, p_B, seed, opt);
           std::vector<PointObservation> in;
@@ -230,9 +232,32 @@ int run_plan(int trials, int poses, int outliers, const PlanOptions& base, Synth
     }
     std::printf("%s-based, %d trials (%d plans failed):\n", method, trials, plan_failures);
     planned.print("planned");
+    std::printf("           achieved / predicted: translation %.2f, rotation %.2f\n",
+                rms(planned.et) / planned.bound.rms_t(), rms(planned.er) / planned.bound.rms_r());
     naive.print("random");
     std::printf("  gain of the plan over random poses: translation x%.2f, rotation x%.2f\n",
                 rms(naive.et) / rms(planned.et), rms(naive.er) / rms(planned.er));
+    if (!board) {
+      PlanOptions po = base;
+      po.poses = poses;
+      const PointRotationBound any = point_rotation_bound(po, sensor, T_N_S);
+      if (!any.ok) {
+        std::printf("  bound over every point plan: %s\n", any.error.c_str());
+      } else {
+        std::printf(
+            "  bound over every point plan (feature anywhere in the image, p_B known, any "
+            "tilts): RMS |rot| >= %.4f deg (design found %.4f deg, per axis [%.4f %.4f %.4f] "
+            "deg, %d pixels); planned achieved / it %.2f, random achieved / it %.2f\n",
+            any.rms_rot_deg, any.design_rms_rot_deg, any.sigma_rot_deg.x(), any.sigma_rot_deg.y(),
+            any.sigma_rot_deg.z(), any.grid_points, rms(planned.er) / any.rms_rot_deg,
+            rms(naive.er) / any.rms_rot_deg);
+        for (std::size_t i = 0; i < any.support_p_S.size(); ++i)
+          std::printf(
+              "    design: %.1f %% of the poses with the feature at p_S [%.2f %.2f %.2f] mm\n",
+              100.0 * any.support_share[i], any.support_p_S[i].x(), any.support_p_S[i].y(),
+              any.support_p_S[i].z());
+      }
+    }
   }
   return 0;
 }
@@ -248,7 +273,9 @@ int main(int argc, char** argv) {
   HandEyeOptions he_options;
   bool wide = false;
   std::vector<double> board_spread;
-  CLI::App app("calib_accuracy: issue 7's accuracy figures over seeded synthetic trials");
+  CLI::App app(
+      "calib_accuracy: hand-eye accuracy of T_N_S against its Cramer-Rao bound over seeded "
+      "synthetic trials");
   app.add_option("--trials", trials, "seeded trials");
   app.add_option("--poses", poses, "robot poses per set");
   app.add_option("--outliers", outliers, "outlier observations per set");
@@ -285,6 +312,7 @@ int main(int argc, char** argv) {
   app.add_flag("--verbose", g_verbose, "name every trial whose error is outside 3 sigma");
   bool plan_mode = false;
   double stated = 1.0;
+  int seed_offset = 0;
   PlanOptions plan_options;
   plan_options.flange_rot_sigma_deg = 0.007;
   plan_options.flange_trans_sigma_mm = 0.03;
@@ -299,6 +327,8 @@ int main(int argc, char** argv) {
   app.add_option("--criterion", plan_options.criterion, "--plan: A or D");
   app.add_option("--plan-tilt-max", plan_options.tilt_max_deg, "--plan: largest tilt (deg)");
   app.add_option("--plan-turn-max", plan_options.turn_max_deg, "--plan: largest turn (deg)");
+  app.add_option("--seed", seed_offset,
+                 "--plan: offset of the plan and noise seeds (another offset: out-of-sample)");
   auto* outliers_opt = app.get_option("--outliers");
   app.add_option("--stated-noise", stated,
                  "the noise the estimator is told, as a multiple of the true noise (default 1)");
@@ -309,7 +339,7 @@ int main(int argc, char** argv) {
     plan_options.sensor_sigma_mm = opt.point_sigma_mm;
     plan_options.pixel_sigma_px = opt.pixel_sigma_px;
     return run_plan(trials, poses, outliers_opt->count() > 0 ? outliers : 0, plan_options, opt,
-                    he_options, run_point, run_board, stated);
+                    he_options, run_point, run_board, stated, seed_offset);
   }
   if (trials < 1 || poses < 3 || outliers < 0 || joint_deg < 0.0 || opt.point_sigma_mm < 0.0 ||
       opt.fov_half_width_mm <= 0.0 || he_options.min_covariance_scale < 0.0) {

@@ -26,6 +26,12 @@ constexpr double kRegularisation = 1e-6;
 // little room).
 constexpr int kDrawsPerCandidate = 50;
 constexpr double kMinImprovement = 1e-9;  // relative, of an exchange
+// The rotation bound's design iteration: at most this many multiplicative
+// steps, stopped when the largest derivative is within this share of the
+// criterion (the optimum's condition); the certificate holds at any step.
+constexpr int kBoundIterations = 5000;
+constexpr double kBoundTolerance = 1e-4;
+constexpr double kSupportShare = 0.01;  // pixels with a larger share are reported
 
 struct Candidate {
   PlannedPose pose;
@@ -298,6 +304,99 @@ PosePlan plan_poses(const PlanOptions& o, const SensorModel& sensor, const Trans
   }
   plan.ok = true;
   return plan;
+}
+
+PointRotationBound point_rotation_bound(const PlanOptions& o, const SensorModel& sensor,
+                                        const Transform& T_N_S, double grid_px) {
+  PointRotationBound b;
+  if (o.poses < 1 || !(grid_px >= 1.0) || !(o.sensor_sigma_mm > 0.0) ||
+      !(o.flange_trans_sigma_mm >= 0.0) || !(o.flange_rot_sigma_deg >= 0.0)) {
+    b.error = "need poses >= 1, grid >= 1 px, sensor noise > 0 and flange noise >= 0";
+    return b;
+  }
+  // Each pixel's information of [omega; v] with p_B known: the estimator's
+  // own per-pose information (point_information) at a flange pose that puts
+  // the feature at that pixel, its p_B rows and columns left out (known).
+  // The orientation of that pose does not enter the [omega; v] block.
+  std::vector<Matrix6d> info;
+  std::vector<Eigen::Vector3d> where;
+  const double m = o.image_margin_px;
+  const double W = sensor.image.width - 1.0, H = sensor.image.height - 1.0;
+  PointObservation ob;
+  ob.T_B_N = Transform::Identity();
+  ob.pose_sqrt_cov =
+      flange_pose_sqrt_cov(o.flange_rot_sigma_deg * kDegToRad, o.flange_trans_sigma_mm);
+  ob.sigma_mm = o.sensor_sigma_mm;
+  ob.sigma_across_mm = 0.0;
+  ob.plane_normal_S = sensor.laser_plane_S.n_S;
+  // A grid that includes the edges and the corners of the allowed image.
+  const int nu = std::max(2, static_cast<int>(std::ceil((W - 2.0 * m) / grid_px)) + 1);
+  const int nv = std::max(2, static_cast<int>(std::ceil((H - 2.0 * m) / grid_px)) + 1);
+  for (int iv = 0; iv < nv; ++iv) {
+    for (int iu = 0; iu < nu; ++iu) {
+      const double u = m + (W - 2.0 * m) * iu / (nu - 1.0);
+      const double v = m + (H - 2.0 * m) * iv / (nv - 1.0);
+      const auto p_S = sensor.triangulate(Eigen::Vector2d(u, v));
+      if (!p_S) continue;
+      ob.p_S = *p_S;
+      const Eigen::MatrixXd F = point_information(ob, T_N_S, T_N_S * *p_S);
+      if (!F.allFinite()) continue;
+      info.push_back(F.topLeftCorner<6, 6>());
+      where.push_back(*p_S);
+    }
+  }
+  b.grid_points = static_cast<int>(info.size());
+  if (info.size() < 3) {
+    b.error = "fewer than 3 pixels of the image triangulate on the laser plane";
+    return b;
+  }
+  // A-optimal design over the pixels: f(w) = trace of the omega block of
+  // (sum w_k F_k)^-1, d_k = trace(F_k Q), Q = F^-1 E E^T F^-1; multiplicative
+  // updates w_k <- w_k d_k / f (sum w_k d_k = f).
+  const std::size_t n = info.size();
+  std::vector<double> w(n, 1.0 / static_cast<double>(n)), d(n, 0.0);
+  double f = 0.0, dmax = 0.0, certified = 0.0;
+  for (int it = 0; it < kBoundIterations; ++it) {
+    Matrix6d F = Matrix6d::Zero();
+    for (std::size_t k = 0; k < n; ++k) F += w[k] * info[k];
+    const Eigen::LDLT<Matrix6d> ldlt(F);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0)) {
+      b.error = "the pixels of the image do not determine the rotation (singular information)";
+      return b;
+    }
+    Eigen::Matrix<double, 6, 3> E = Eigen::Matrix<double, 6, 3>::Zero();
+    E.topRows<3>().setIdentity();
+    const Eigen::Matrix<double, 6, 3> X = ldlt.solve(E);  // F^-1 E
+    const Matrix6d Q = X * X.transpose();
+    f = X.topRows<3>().trace();
+    dmax = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+      d[k] = (info[k].cwiseProduct(Q)).sum();
+      dmax = std::max(dmax, d[k]);
+    }
+    certified = std::max(certified, 2.0 * f - dmax);
+    if (dmax <= f * (1.0 + kBoundTolerance)) break;
+    for (std::size_t k = 0; k < n; ++k) w[k] *= d[k] / f;
+  }
+  if (!(certified > 0.0)) {
+    b.error = "the design iteration did not certify a positive bound";
+    return b;
+  }
+  // `poses` poses: the information scales with their number.
+  const double N = static_cast<double>(o.poses);
+  b.rms_rot_deg = std::sqrt(certified / N) * kRadToDeg;
+  b.design_rms_rot_deg = std::sqrt(f / N) * kRadToDeg;
+  Matrix6d F = Matrix6d::Zero();
+  for (std::size_t k = 0; k < n; ++k) F += N * w[k] * info[k];
+  const Matrix6d C = F.inverse();
+  for (int i = 0; i < 3; ++i) b.sigma_rot_deg[i] = std::sqrt(C(i, i)) * kRadToDeg;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (w[k] < kSupportShare) continue;
+    b.support_p_S.push_back(where[k]);
+    b.support_share.push_back(w[k]);
+  }
+  b.ok = true;
+  return b;
 }
 
 }  // namespace seamtrack::calib

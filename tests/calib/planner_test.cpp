@@ -101,6 +101,48 @@ TEST(Planner, PointPlanKeepsTheLimitsAndBeatsRandomPoses) {
   EXPECT_LT(plan.criterion, plan.naive_criterion);
 }
 
+TEST(Planner, RotationBoundHoldsForEveryPlanAndThePlanIsAtIt) {
+  // No plan within the image can predict a smaller rotation error than the
+  // bound; kGridSlack: the bound samples the image every 4 px, a plan's
+  // pixel between samples can add a lever of at most 2 px (0.05 mm of
+  // 6.5 mm, 0.8 %) to it.
+  constexpr double kGridSlack = 0.008;
+  // The planner with a 400-candidate pool within 10 % of the bound
+  // (calib_accuracy --plan's 2000 candidates: within 2 %).
+  constexpr double kMaxPlanOverBound = 1.10;
+  // The design puts the feature at the image corners: |y_S| >= 5.5 mm of
+  // the 6.5 mm half-width, |z_S| >= 4 mm of the depth range's -4.6..4.8.
+  constexpr double kCornerY = 5.5, kCornerZ = 4.0;
+  const SensorModel sensor = default_sensor();
+  const Transform T_N_S = synthetic_T_N_S();
+  const PointRotationBound bound = point_rotation_bound(point_plan_options(1), sensor, T_N_S);
+  ASSERT_TRUE(bound.ok) << bound.error;
+  EXPECT_GE(bound.design_rms_rot_deg, bound.rms_rot_deg);
+  ASSERT_FALSE(bound.support_p_S.empty());
+  double share = 0.0;
+  for (std::size_t i = 0; i < bound.support_p_S.size(); ++i) {
+    EXPECT_GE(std::abs(bound.support_p_S[i].y()), kCornerY);
+    EXPECT_GE(std::abs(bound.support_p_S[i].z()), kCornerZ);
+    share += bound.support_share[i];
+  }
+  EXPECT_GT(share, 0.9);
+  for (std::uint64_t seed : {1, 2, 3}) {
+    PlanOptions o = point_plan_options(seed);
+    o.tilt_max_deg = 60.0;  // wider than the default: the bound does not depend on the tilts
+    const PosePlan plan = plan_poses(o, sensor, T_N_S, kFeature_B, Transform::Identity());
+    ASSERT_TRUE(plan.ok) << plan.error;
+    EXPECT_GE(plan.predicted.rms_rot_deg, bound.rms_rot_deg * (1.0 - kGridSlack)) << seed;
+    EXPECT_GE(plan.naive_predicted.rms_rot_deg, bound.rms_rot_deg * (1.0 - kGridSlack)) << seed;
+    EXPECT_LT(plan.predicted.rms_rot_deg, kMaxPlanOverBound * bound.rms_rot_deg) << seed;
+  }
+  // Twice the poses: the bound falls by sqrt(2).
+  PlanOptions o40 = point_plan_options(1);
+  o40.poses = 2 * kPoses;
+  const PointRotationBound b40 = point_rotation_bound(o40, sensor, T_N_S);
+  ASSERT_TRUE(b40.ok);
+  EXPECT_NEAR(b40.rms_rot_deg * std::sqrt(2.0), bound.rms_rot_deg, 1e-3 * bound.rms_rot_deg);
+}
+
 TEST(Planner, RobotModelJointLimitsAndFlangeBox) {
   const SensorModel sensor = default_sensor();
   const robot::Kinematics kin(robot::load_robot_model(robot::default_robot_model_path()));

@@ -106,4 +106,37 @@ PosePlan plan_poses(const PlanOptions& options, const SensorModel& sensor, const
                     const Eigen::Vector3d& p_B, const Transform& T_B_T,
                     const robot::Kinematics* kinematics = nullptr);
 
+// A lower bound on the rotation error of T_N_S that no point plan can beat,
+// whatever its tilts, turns, joint limits or distances: the Cramer-Rao bound
+// of a relaxed problem in which the feature's position in B is known. Then
+// a pose measures p_S = exp(-omega) (R_S_N p_N + t_S_N) - v, to first order
+// d p_S = [p_S]x omega - v, with the covariance Sigma(p_S) = S + sigma_r^2
+// [w]x [w]x^T + sigma_t^2 I (S: the sensor noise in the laser plane, w =
+// R_S_N p_N, the lever of the flange rotation noise): both depend on p_S
+// only, not on the pose's orientation. Knowing p_B adds information, so the
+// marginal information of omega of every real plan is at most the sum over
+// its poses of the Schur complement of [[p]x, -I]^T Sigma^-1 [[p]x, -I] —
+// the same for every plan with the same p_S. The bound is then the
+// A-optimal design over the pixels of the image (a grid of grid_px, within
+// image_margin_px of the edges) triangulated on the laser plane: weights
+// over the grid, `poses` in all, by the multiplicative algorithm, with the
+// convexity certificate 2 f(w) - max_k d_k(w) <= f* (f: the trace of the
+// rotation covariance, d_k its derivative along pixel k), so the bound holds
+// even where the iteration has not converged. Flange-pose noise
+// (options.flange_rot_sigma_deg, flange_trans_sigma_mm, per axis) and
+// options.sensor_sigma_mm, options.poses, options.image_margin_px.
+struct PointRotationBound {
+  bool ok = false;
+  std::string error;
+  double rms_rot_deg = 0.0;         // the certified lower bound of sqrt(trace)
+  double design_rms_rot_deg = 0.0;  // that of the relaxed design found (>= the bound)
+  Eigen::Vector3d sigma_rot_deg = Eigen::Vector3d::Zero();  // per axis of the design found
+  int grid_points = 0;
+  // Where the design found puts its poses (p_S, mm) and its share of them.
+  std::vector<Eigen::Vector3d> support_p_S;
+  std::vector<double> support_share;
+};
+PointRotationBound point_rotation_bound(const PlanOptions& options, const SensorModel& sensor,
+                                        const Transform& T_N_S, double grid_px = 4.0);
+
 }  // namespace seamtrack::calib
