@@ -118,6 +118,9 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
                               "board", "pixel_noise_px", "observations", "truth"});
   }
 
+  if (const auto tr = root.find("truth")) {
+    if (const auto tt = tr->find("T_N_S")) ds.truth_T_N_S = tt->as_transform();
+  }
   PoseInput in;
   if (const auto pn = root.find("pose_noise")) {
     pn->reject_unknown_keys({"rot_deg", "trans_mm"});
@@ -183,7 +186,6 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
 
   // Board set.
   if (!ds.sensor) root.fail("board sets need sensor: FILE (the camera model)");
-  check_units(root, file, ds);
   const ConfigNode bn = root.at("board");
   bn.reject_unknown_keys({"cols", "rows", "square_mm"});
   ds.board.cols = static_cast<int>(bn.get_int("cols"));
@@ -228,6 +230,8 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
     }
     ds.boards.push_back(b);
   }
+  // After the poses are read (before, every flange pose looked like 0 mm).
+  check_units(root, file, ds);
   return ds;
 }
 

@@ -6,15 +6,18 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "command.hpp"
+#include "output.hpp"
 #include "seamtrack/calib/dataset.hpp"
 #include "seamtrack/calib/handeye.hpp"
 #include "seamtrack/calib/intrinsics.hpp"
 #include "seamtrack/calib/laser_plane.hpp"
 #include "seamtrack/calib/planner.hpp"
+#include "seamtrack/calib/report.hpp"
 #include "seamtrack/calib/synthetic.hpp"
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
@@ -51,12 +54,24 @@ struct HandEyeArgs {
   std::string data;
   std::string output;
   std::string png;
+  std::string report;  // folder of the HTML report (staged)
+  bool force = false;
   bool no_robust = false;
   bool quiet = false;
 };
 
 void run_handeye(const HandEyeArgs& a) {
   require_file(a.data, "the data set");
+  std::optional<StagedDir> report;
+  if (!a.report.empty()) {
+    std::string why;
+    report = StagedDir::prepare(a.report, a.force, "--report", &why);
+    if (!report) {
+      std::fprintf(stderr, "seamtrack calib handeye: %s\n", why.c_str());
+      set_exit_code(2);
+      return;
+    }
+  }
   const HandEyeDataset ds = load_handeye_dataset(a.data);
   HandEyeOptions options;
   options.robust = !a.no_robust;
@@ -83,6 +98,14 @@ void run_handeye(const HandEyeArgs& a) {
     return;
   }
   if (!a.quiet) std::printf("wrote %s and %s\n", out.c_str(), png.c_str());
+  if (report) {
+    if (!write_handeye_report(r, ds, report->work(), &err) || !report->commit(&err)) {
+      std::fprintf(stderr, "seamtrack calib handeye: --report: %s\n", err.c_str());
+      set_exit_code(2);
+      return;
+    }
+    if (!a.quiet) std::printf("wrote %s/index.html\n", report->final_dir().string().c_str());
+  }
   set_exit_code(0);
 }
 
@@ -504,6 +527,9 @@ void setup_calib(CLI::App& app) {
   h->add_option("DATA", he.data, "data set (YAML, calib/README.md)")->required();
   h->add_option("-o,--output", he.output, "result YAML (default handeye_result.yaml)");
   h->add_option("--png", he.png, "residual plot (default: the result's name with .png)");
+  h->add_option("--report", he.report,
+                "folder for an HTML report with PNG plots (refused if it exists, unless --force)");
+  h->add_flag("--force", he.force, "replace an existing --report folder");
   h->add_flag("--no-robust", he.no_robust, "plain least squares, no outlier rejection");
   h->add_flag("-q,--quiet", he.quiet, "no report on stdout");
   h->callback([] { guarded("handeye", [] { run_handeye(he); }); });

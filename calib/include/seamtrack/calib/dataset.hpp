@@ -28,6 +28,9 @@ struct HandEyeDataset {
   std::optional<SensorModel> sensor;  // board sets (and point sets that name one)
   ChessboardSpec board;
   std::vector<std::string> notes;  // e.g. sphere-fit warnings per observation
+  // Synthetic sets (seamtrack calib synth): the true T_N_S, for the report's
+  // achieved error; not used by the calibration.
+  std::optional<Transform> truth_T_N_S;
 };
 
 // Reads a data set; relative paths inside it (sensor, robot_model, images)
