@@ -9,12 +9,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
 #include "seamtrack/calib/handeye.hpp"
+#include "seamtrack/calib/intrinsics.hpp"
+#include "seamtrack/calib/laser_plane.hpp"
 #include "seamtrack/calib/planner.hpp"
 #include "seamtrack/calib/synthetic.hpp"
+#include "seamtrack/core/config.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/robot/kinematics.hpp"
 
@@ -262,6 +266,122 @@ int run_plan(int trials, int poses, int outliers, const PlanOptions& base, Synth
   return 0;
 }
 
+// --sets: the committed intrinsics and laser-plane sets against the model
+// they were rendered with (testdata/sensor.yaml; the views file's truth),
+// and one view in ten of another scene over `sweeps` seeded laser-plane sets.
+int run_sets(int sweeps, int first_seed) {
+  const std::string root = std::string(SEAMTRACK_SOURCE_DIR) + "/testdata";
+  const SensorModel truth = load_sensor_model(root + "/sensor.yaml");
+  std::vector<std::pair<std::string, cv::Mat>> images;
+  for (int v = 0; v < 12; ++v) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/calib/intrinsics/board_%02d.png", v);
+    images.emplace_back(root + name, cv::imread(root + name, cv::IMREAD_GRAYSCALE));
+  }
+  struct Case {
+    const char* name;
+    bool fix_k1, fix_k2;
+  };
+  std::printf(
+      "committed intrinsics (testdata/calib/intrinsics, 12 images; truth testdata/sensor.yaml):\n");
+  for (const Case c : {Case{"default", false, false}, Case{"--fix-k2", false, true},
+                       Case{"--fix-k1 --fix-k2", true, true}}) {
+    IntrinsicsOptions io;
+    io.fix_k1 = c.fix_k1;
+    io.fix_k2 = c.fix_k2;
+    const IntrinsicsResult r = calibrate_intrinsics(images, ChessboardSpec{}, truth, io);
+    if (!r.ok) {
+      std::printf("  %-18s refused: %s\n", c.name, r.error.c_str());
+      continue;
+    }
+    const char* names[] = {"fx", "fy", "k1", "k2", "p1", "p2"};
+    const double est[] = {r.camera.fx,      r.camera.fy,      r.camera.dist[0],
+                          r.camera.dist[1], r.camera.dist[2], r.camera.dist[3]};
+    const double sig[] = {r.sigma.fx,      r.sigma.fy,      r.sigma.dist[0],
+                          r.sigma.dist[1], r.sigma.dist[2], r.sigma.dist[3]};
+    const double tru[] = {truth.camera.fx,      truth.camera.fy,      truth.camera.dist[0],
+                          truth.camera.dist[1], truth.camera.dist[2], truth.camera.dist[3]};
+    std::printf("  %-18s written, RMS %.4f px; |error| / stated sigma of the free values:", c.name,
+                r.rms_px);
+    double worst = 0.0;
+    for (int i = 0; i < 6; ++i) {
+      if (!(sig[i] > 0.0)) {
+        std::printf(" %s fixed (%s)", names[i], est[i] == tru[i] ? "= truth" : "NOT the truth");
+        continue;
+      }
+      const double z = std::abs(est[i] - tru[i]) / sig[i];
+      worst = std::max(worst, z);
+      std::printf(" %s %.2f", names[i], z);
+    }
+    std::printf("; largest %.2f (within 1 sigma: %s)\n", worst, worst <= 1.0 ? "yes" : "no");
+  }
+  // The committed laser-plane views.
+  const std::string views_file = root + "/calib/laser_plane/views.yaml";
+  const ConfigNode vf = ConfigNode::load_file(views_file);
+  LaserPlane lp_truth;
+  lp_truth.n_S = Eigen::Vector3d(vf.at("truth").at("n").as_doubles().data()).normalized();
+  lp_truth.d_mm = vf.at("truth").at("d_mm").as_double();
+  const LaserPlaneResult lp =
+      calibrate_laser_plane(load_laser_plane_views(views_file, truth), truth);
+  if (!lp.ok) {
+    std::printf("committed laser-plane views: refused: %s\n", lp.error.c_str());
+  } else {
+    const double angle = std::acos(std::min(1.0, lp.plane.n_S.dot(lp_truth.n_S))) * kRadToDeg;
+    const double tilt_sigma = std::hypot(lp.sigma_tilt_deg[0], lp.sigma_tilt_deg[1]);
+    std::printf(
+        "committed laser-plane views (6): normal %.6f deg from the truth (stated tilt sigma %.6f / "
+        "%.6f deg, error / their RSS %.2f), offset error %.6f mm (stated sigma %.6f mm, ratio "
+        "%.2f), RMS %.5f mm\n",
+        angle, lp.sigma_tilt_deg[0], lp.sigma_tilt_deg[1], angle / tilt_sigma,
+        lp.plane.d_mm - lp_truth.d_mm, lp.sigma_d_mm,
+        std::abs(lp.plane.d_mm - lp_truth.d_mm) / lp.sigma_d_mm, lp.rms_mm);
+  }
+  // One view in ten of another scene (view 3 shows view 7's image).
+  constexpr int kViews = 10;
+  constexpr std::size_t kBad = 3, kSource = 7;
+  SensorModel t2 = truth;
+  t2.laser_plane_S.n_S = Eigen::Vector3d(1.0, 0.004, -0.0035).normalized();
+  t2.laser_plane_S.d_mm = 0.05;
+  int named = 0, only_it = 0, solved = 0, clean_ok = 0, clean_rejected = 0;
+  std::vector<double> angles, clean_angles;
+  for (int k = 0; k < sweeps; ++k) {
+    const auto set = make_laser_plane_set(t2, kViews, static_cast<std::uint64_t>(first_seed + k));
+    std::vector<LaserPlaneView> views;
+    for (std::size_t v = 0; v < set.images.size(); ++v)
+      views.push_back({"view " + std::to_string(v), set.T_S_P[v],
+                       extract_stripe_pixels(set.images[v == kBad ? kSource : v], truth)});
+    std::vector<LaserPlaneView> clean;
+    for (std::size_t v = 0; v < set.images.size(); ++v)
+      clean.push_back(
+          {"view " + std::to_string(v), set.T_S_P[v], extract_stripe_pixels(set.images[v], truth)});
+    const LaserPlaneResult c = calibrate_laser_plane(clean, truth);
+    clean_ok += c.ok ? 1 : 0;
+    clean_rejected += c.ok ? static_cast<int>(c.rejected_views.size()) : 0;
+    if (c.ok)
+      clean_angles.push_back(std::acos(std::min(1.0, c.plane.n_S.dot(t2.laser_plane_S.n_S))) *
+                             kRadToDeg);
+    const LaserPlaneResult r = calibrate_laser_plane(views, truth);
+    if (!r.ok) continue;
+    ++solved;
+    const bool it = std::find(r.rejected_views.begin(), r.rejected_views.end(), "view 3") !=
+                    r.rejected_views.end();
+    named += it ? 1 : 0;
+    only_it += it && r.rejected_views.size() == 1 ? 1 : 0;
+    angles.push_back(std::acos(std::min(1.0, r.plane.n_S.dot(t2.laser_plane_S.n_S))) * kRadToDeg);
+  }
+  std::printf(
+      "one view of another scene in ten, seeds %d-%d: solved %d/%d, the bad view named and left "
+      "out %d, only it %d; plane error RMS %.5f deg, max %.5f deg   [target 0.05 deg]\n",
+      first_seed, first_seed + sweeps - 1, solved, sweeps, named, only_it, rms(angles),
+      angles.empty() ? NAN : *std::max_element(angles.begin(), angles.end()));
+  std::printf(
+      "the same sets with every view right: solved %d/%d, views wrongly left out %d; plane error "
+      "RMS %.5f deg, max %.5f deg\n",
+      clean_ok, sweeps, clean_rejected, rms(clean_angles),
+      clean_angles.empty() ? NAN : *std::max_element(clean_angles.begin(), clean_angles.end()));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -329,10 +449,18 @@ int main(int argc, char** argv) {
   app.add_option("--plan-turn-max", plan_options.turn_max_deg, "--plan: largest turn (deg)");
   app.add_option("--seed", seed_offset,
                  "--plan: offset of the plan and noise seeds (another offset: out-of-sample)");
+  bool sets_mode = false;
+  int sweeps = 20, first_seed = 31;
+  app.add_flag("--sets", sets_mode,
+               "the committed intrinsics and laser-plane sets against their truth, and one "
+               "laser-plane view in ten of another scene over --sweeps seeded sets");
+  app.add_option("--sweeps", sweeps, "--sets: seeded laser-plane sets (default 20)");
+  app.add_option("--first-seed", first_seed, "--sets: the first seed (default 31)");
   auto* outliers_opt = app.get_option("--outliers");
   app.add_option("--stated-noise", stated,
                  "the noise the estimator is told, as a multiple of the true noise (default 1)");
   CLI11_PARSE(app, argc, argv);
+  if (sets_mode) return run_sets(sweeps, first_seed);
   if (plan_mode) {
     if (point_only) run_board = false;
     if (board_only) run_point = false;

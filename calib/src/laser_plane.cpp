@@ -15,10 +15,13 @@ namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 constexpr int kRejectIterations = 5;
-// A view disagrees with the rest when its points' RMS distance from the plane
-// of the other views exceeds kBadViewFactor times the median of that figure
-// over all views and kBadViewFloorMm (a fifth of a pixel at the standoff,
-// 25.4 um/px: below it a view is as good as the stripe extraction).
+// The view that disagrees most is the one whose leaving out makes the rest
+// most consistent: the smallest RMS of all the other views' points (none
+// rejected, so a bad view among them cannot hide) about their own fit. It
+// disagrees when its points' RMS distance from that plane exceeds
+// kBadViewFactor times that RMS and kBadViewFloorMm (a fifth of a pixel at
+// the standoff, 25.4 um/px: below it a view is as good as the stripe
+// extraction).
 constexpr double kBadViewFactor = 5.0;
 constexpr double kBadViewFloorMm = 0.005;
 constexpr double kMaxBadViewFraction = 0.3;
@@ -218,35 +221,39 @@ LaserPlaneResult calibrate_laser_plane(const std::vector<LaserPlaneView>& views,
   for (;;) {
     const int remaining = static_cast<int>(std::count(in_view.begin(), in_view.end(), true));
     if (remaining <= options.min_views) break;
-    std::vector<double> out_rms(views.size(), 0.0);
-    std::vector<double> active;
+    std::vector<double> out_rms(views.size(), 0.0), rest_rms(views.size(), 0.0);
     for (std::size_t v = 0; v < views.size(); ++v) {
       if (!in_view[v]) continue;
       std::vector<bool> others = in_view;
       others[v] = false;
       const PlaneFit g = robust_fit(others, nullptr, nullptr);
-      double ss = 0.0;
-      int n = 0;
-      for (std::size_t i = 0; i < pts.size(); ++i)
-        if (static_cast<std::size_t>(view_of[i]) == v) {
-          ss += std::pow(g.normal.dot(pts[i] - g.centroid), 2);
+      double ss = 0.0, ss_rest = 0.0;
+      int n = 0, n_rest = 0;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        const auto w = static_cast<std::size_t>(view_of[i]);
+        const double e2 = std::pow(g.normal.dot(pts[i] - g.centroid), 2);
+        if (w == v) {
+          ss += e2;
           ++n;
+        } else if (others[w]) {
+          ss_rest += e2;
+          ++n_rest;
         }
+      }
       out_rms[v] = std::sqrt(ss / std::max(n, 1));
-      active.push_back(out_rms[v]);
+      rest_rms[v] = std::sqrt(ss_rest / std::max(n_rest, 1));
     }
-    std::nth_element(active.begin(), active.begin() + active.size() / 2, active.end());
-    const double med = active[active.size() / 2];
-    std::size_t worst = 0;
+    std::size_t worst = views.size();
     for (std::size_t v = 0; v < views.size(); ++v)
-      if (in_view[v] && (!in_view[worst] || out_rms[v] > out_rms[worst])) worst = v;
-    const double limit = std::max(kBadViewFactor * med, kBadViewFloorMm);
+      if (in_view[v] && (worst == views.size() || rest_rms[v] < rest_rms[worst])) worst = v;
+    const double rest = rest_rms[worst];
+    const double limit = std::max(kBadViewFactor * rest, kBadViewFloorMm);
     if (!(out_rms[worst] > limit)) break;
     in_view[worst] = false;
     r.rejected_views.push_back(name_of_view(worst));
     r.warnings.push_back(name_of_view(worst) + ": disagrees with the other views (its points " +
-                         std::to_string(out_rms[worst]) + " mm RMS from their plane, the views' " +
-                         "median " + std::to_string(med) +
+                         std::to_string(out_rms[worst]) + " mm RMS from their plane, theirs " +
+                         std::to_string(rest) +
                          " mm), left out: check its image (the right scene?) and its target pose");
   }
   if (static_cast<double>(r.rejected_views.size()) > kMaxBadViewFraction * views.size()) {

@@ -133,8 +133,8 @@ TEST(LaserPlane, RefusesOneTargetPoseRepeated) {
 TEST(LaserPlane, NamesAndLeavesOutOneViewOfAnotherScene) {
   // Ten views, one of them with the image of another view (another scene):
   // that view is named and left out, the plane stays within 0.05 deg (the
-  // issue's target) and 0.01 mm of the truth. Two seeds: the second is out of
-  // sample (the rules were written against the first).
+  // target) and 0.01 mm of the truth, over eight seeds (calib_accuracy
+  // --sets sweeps 20 more).
   constexpr double kTiltToleranceDeg = 0.05;
   constexpr double kOffsetToleranceMm = 0.01;
   constexpr int kViews = 10;
@@ -143,7 +143,7 @@ TEST(LaserPlane, NamesAndLeavesOutOneViewOfAnotherScene) {
   SensorModel truth = nominal;
   truth.laser_plane_S.n_S = Eigen::Vector3d(1.0, 0.004, -0.0035).normalized();
   truth.laser_plane_S.d_mm = 0.05;
-  for (std::uint64_t seed : {31u, 32u}) {
+  for (std::uint64_t seed = 31; seed < 39; ++seed) {
     const auto set = make_laser_plane_set(truth, kViews, seed);
     std::vector<LaserPlaneView> views;
     for (std::size_t v = 0; v < set.images.size(); ++v) {
