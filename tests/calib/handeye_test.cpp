@@ -4,11 +4,11 @@
 #include "seamtrack/calib/handeye.hpp"
 
 #include <ceres/ceres.h>
-#include <ceres/gradient_checker.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -22,9 +22,11 @@ namespace seamtrack::calib {
 namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
+// Gradient checks: the automatic Jacobian within 1e-6 of the largest entry
+// of its column of central differences (Richardson-extrapolated, steps of
+// 1e-3 x max(1, |x|): truncation ~1e-12 relative, rounding ~1e-13).
 constexpr double kGradientRelativePrecision = 1e-6;
-constexpr double kNumericRelativeStep = 1e-8;
-constexpr double kRiddersInitialStep = 1e-3;
+constexpr double kDifferenceStep = 1e-3;
 constexpr double kNoiseFreeTranslationMm = 1e-6;
 constexpr double kNoiseFreeRotationDeg = 1e-6;
 // Accuracy with the noise (0.01 deg joints, 0.02 mm points, 0.1 px):
@@ -61,19 +63,56 @@ double median(std::vector<double> v) {
 
 // ------------------------------------------------------- gradient checks ---
 
+// The automatic Jacobian of a cost in its ambient parameters (4 quaternion
+// components, not the manifold's 3) against our own central differences
+// with one Richardson step (error O(h^4)). Not ceres::GradientChecker: its
+// results are Eigen objects allocated inside Debian's unsanitized libceres
+// and freed here, which the sanitized build reports as a mismatch.
 void expect_gradients_ok(const ceres::CostFunction& cost,
-                         const std::vector<const ceres::Manifold*>& manifolds,
                          const std::vector<const double*>& params) {
-  // Ceres' default numeric-diff options give a derivative 14 % off on the
-  // board's 700 mm coordinate (an independent central difference at
-  // 1e-1..1e-4 mm agrees with the automatic one); these options agree too.
-  ceres::NumericDiffOptions nd;
-  nd.relative_step_size = kNumericRelativeStep;
-  nd.ridders_relative_initial_step_size = kRiddersInitialStep;
-  ceres::GradientChecker checker(&cost, &manifolds, nd);
-  ceres::GradientChecker::ProbeResults results;
-  EXPECT_TRUE(checker.Probe(params.data(), kGradientRelativePrecision, &results))
-      << results.error_log;
+  const std::vector<std::int32_t>& sizes = cost.parameter_block_sizes();
+  ASSERT_EQ(sizes.size(), params.size());
+  const int m = cost.num_residuals();
+  std::vector<std::vector<double>> x(sizes.size()), J(sizes.size());
+  std::vector<const double*> xp;
+  std::vector<double*> jp;
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    x[b].assign(params[b], params[b] + sizes[b]);
+    J[b].assign(static_cast<std::size_t>(m * sizes[b]), 0.0);
+  }
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    xp.push_back(x[b].data());
+    jp.push_back(J[b].data());
+  }
+  std::vector<double> r(static_cast<std::size_t>(m));
+  ASSERT_TRUE(cost.Evaluate(xp.data(), r.data(), jp.data()));
+  const auto central = [&](std::size_t b, int k, double h) {
+    std::vector<double> plus(r.size()), minus(r.size()), d(r.size());
+    const double x0 = x[b][static_cast<std::size_t>(k)];
+    x[b][static_cast<std::size_t>(k)] = x0 + h;
+    EXPECT_TRUE(cost.Evaluate(xp.data(), plus.data(), nullptr));
+    x[b][static_cast<std::size_t>(k)] = x0 - h;
+    EXPECT_TRUE(cost.Evaluate(xp.data(), minus.data(), nullptr));
+    x[b][static_cast<std::size_t>(k)] = x0;
+    for (std::size_t i = 0; i < r.size(); ++i) d[i] = (plus[i] - minus[i]) / (2.0 * h);
+    return d;
+  };
+  for (std::size_t b = 0; b < sizes.size(); ++b) {
+    for (int k = 0; k < sizes[b]; ++k) {
+      const double h = kDifferenceStep * std::max(1.0, std::abs(x[b][static_cast<std::size_t>(k)]));
+      const auto d1 = central(b, k, h), d2 = central(b, k, h / 2.0);
+      double scale = 1.0;
+      for (int i = 0; i < m; ++i)
+        scale = std::max(scale, std::abs(J[b][static_cast<std::size_t>(i * sizes[b] + k)]));
+      for (int i = 0; i < m; ++i) {
+        const double numeric =
+            (4.0 * d2[static_cast<std::size_t>(i)] - d1[static_cast<std::size_t>(i)]) / 3.0;
+        EXPECT_NEAR(J[b][static_cast<std::size_t>(i * sizes[b] + k)], numeric,
+                    kGradientRelativePrecision * scale)
+            << "block " << b << ", parameter " << k << ", residual " << i;
+      }
+    }
+  }
 }
 
 TEST(CostFunctionGradients, PointHandEye) {
@@ -93,14 +132,13 @@ TEST(CostFunctionGradients, PointHandEye) {
   const double t_N_S[3] = {55, -8, 185};
   const double p_B[3] = {750, 120, 250};
   const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
-  ceres::EigenQuaternionManifold quat;
-  expect_gradients_ok(cost, {&quat, nullptr, nullptr, nullptr}, {q_N_S, t_N_S, p_B, e});
+  expect_gradients_ok(cost, {q_N_S, t_N_S, p_B, e});
 }
 
 TEST(CostFunctionGradients, PosePrior) {
   ceres::AutoDiffCostFunction<detail::PosePriorCost, 6, 6> cost(new detail::PosePriorCost);
   const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
-  expect_gradients_ok(cost, {nullptr}, {e});
+  expect_gradients_ok(cost, {e});
 }
 
 TEST(CostFunctionGradients, BoardReprojection) {
@@ -118,9 +156,7 @@ TEST(CostFunctionGradients, BoardReprojection) {
   const double q_B_T[4] = {qb.x(), qb.y(), qb.z(), qb.w()};
   const Eigen::Vector3d t = set.T_N_S_true.translation(), tb = set.T_B_T_true.translation();
   const double e[6] = {0.3, -1.2, 0.5, 0.8, -0.1, 2.0};
-  ceres::EigenQuaternionManifold quat;
-  expect_gradients_ok(cost, {&quat, nullptr, &quat, nullptr, nullptr},
-                      {q_N_S, t.data(), q_B_T, tb.data(), e});
+  expect_gradients_ok(cost, {q_N_S, t.data(), q_B_T, tb.data(), e});
 }
 
 TEST(CameraModel, TemplatedProjectionEqualsSensorModel) {
