@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Soak of the sanitized daemon (issue 21): the ASan + UBSan seamtrackd (asan
+# Soak of the sanitized daemon: the ASan + UBSan seamtrackd (asan
 # preset) with the sim camera at ROI 512 x 32, the robot-side probe
 # (bench/firmware_probe, the shipping build) sending 1,000,000 triggers at
 # 1 kHz over loopback. Prints lost, BUSY,
 # the latency distribution (the probe's), the daemon's RSS at start (after
 # the first 1,000 triggers) and at the end with its samples every 60 s, and
 # the daemon's counters; exits 1 on loss, a sanitizer report or RSS growth
-# above 1 MiB.
+# above 1 MiB. The sanitizer reports are checked whatever happened before
+# (the daemon gone, the probe failing): every step up to that check tolerates
+# failure, and the reports are copied to build/soak-reports/ when there are any.
 #
 #   bench/firmware-soak.sh                    1,000,000 triggers (17 min)
 #   bench/firmware-soak.sh --count 60000      a shorter run (1 min)
@@ -24,7 +26,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --count) count=$2; shift 2 ;;
     --rate) rate=$2; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "firmware-soak.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -65,7 +67,8 @@ for _ in $(seq 1 300); do
 done
 addr=$(sed -n 's/^seamtrackd: listening on \([0-9.:]*\).*/\1/p' "$work/daemon.out")
 [ -n "$addr" ] || { echo "soak: the daemon did not start" >&2; cat "$work/daemon.err" >&2; exit 2; }
-rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$pid/status"; }
+# The daemon's resident size in KiB; 0 when it is gone (the checks below say so).
+rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null || echo 0; }
 
 echo "soak: $count triggers at $rate Hz to $daemon at $addr"
 "$probe" "$addr" --rate "$rate" --count "$warmup" --priority 50 --cpu "$cpu" > /dev/null || true
@@ -77,22 +80,35 @@ probe_rc=0
 "$probe" "$addr" --rate "$rate" --count "$count" --priority 50 --cpu "$cpu" || probe_rc=$?
 rss_end=$(rss_kib)
 kill "$sampler" 2>/dev/null || true
-kill -TERM "$pid"
 daemon_rc=0
-wait "$pid" || daemon_rc=$?
+if kill -0 "$pid" 2>/dev/null; then
+  kill -TERM "$pid" || true
+  wait "$pid" || daemon_rc=$?
+else
+  wait "$pid" || daemon_rc=$?
+  echo "soak: the daemon was gone before the end of the run (exit $daemon_rc)"
+  [ "$daemon_rc" -ne 0 ] || daemon_rc=125
+fi
 echo "soak: RSS at end: $rss_end KiB (growth $((rss_end - rss_start)) KiB)"
 echo "soak: the daemon's counters (exit $daemon_rc):"
-cat "$work/daemon.out"
+cat "$work/daemon.out" || true
+# Sanitizer reports: the log_path files, and any report that reached stderr.
 reports=$( (cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null || true) | wc -l)
+stderr_reports=$(grep -c -E "ERROR: (Address|Leak)Sanitizer|runtime error:" "$work/daemon.err" || true)
+reports=$((reports + stderr_reports))
 if [ "$reports" -gt 0 ]; then
   echo "soak: sanitizer reports:"
-  cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null
+  cat "$work"/asan.* "$work"/ubsan.* 2>/dev/null || true
+  grep -E -A20 "ERROR: (Address|Leak)Sanitizer|runtime error:" "$work/daemon.err" || true
+  mkdir -p build/soak-reports && cp "$work"/asan.* "$work"/ubsan.* "$work/daemon.err" build/soak-reports/ 2>/dev/null || true
 fi
+echo "soak: sanitizer report lines: $reports"
 grep -v "slow result" "$work/daemon.err" | head -20 || true
 echo "soak: slow-result log lines: $(grep -c "slow result" "$work/daemon.err" || true)"
 rc=0
 [ "$probe_rc" -eq 0 ] || { echo "soak: FAIL: the probe reported loss (exit $probe_rc)"; rc=1; }
 [ "$reports" -eq 0 ] || { echo "soak: FAIL: sanitizer reports"; rc=1; }
 [ "$daemon_rc" -eq 0 ] || { echo "soak: FAIL: the daemon exited with $daemon_rc"; rc=1; }
+[ "$rss_end" -gt 0 ] || { echo "soak: FAIL: no RSS at the end (the daemon was gone)"; rc=1; }
 [ $((rss_end - rss_start)) -le "$max_growth_kib" ] || { echo "soak: FAIL: RSS grew by more than $max_growth_kib KiB"; rc=1; }
 exit $rc
