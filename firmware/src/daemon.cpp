@@ -813,6 +813,8 @@ struct Daemon::Impl {
     if (s.status == CameraStatus::kOk) {
       s.image = cv::Mat(roi.height, roi.width, camera->info().cv_type, s.storage.data());
       s.status = camera->wait_frame(s.image, &s.t_ready_ns);
+      if (s.status == CameraStatus::kOk)
+        s.job.t_start_ns = camera->frame_start_ns(s.job.t_start_ns);
     }
     s.t_acquired_ns = now();
     // The camera is free once the frame is read out: CONFIGs waiting for a

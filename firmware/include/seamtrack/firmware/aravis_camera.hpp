@@ -21,6 +21,21 @@
 // arv_fake_camera_set_trigger_frequency, and their fill pattern can be
 // replaced by the renderer so that the pipeline sees a real stripe.
 //
+// A camera that disappears (a GigE camera unplugged or powered off, the
+// fake camera stopped) and comes back: the link to it (camera, stream,
+// trigger sender) fails at the first command that gets no answer or the
+// first frame that does not come within frame_timeout_ms. From then on
+// start() answers kError at once, without any camera traffic, while the
+// backend's supervisor thread closes the old link (on a thread of its own
+// when the camera does not answer, as Aravis waits 5 x 500 ms for each
+// command) and reopens the camera with a doubling back-off of 10 ms to
+// 200 ms. For a GigE Vision camera each attempt is first a GVCP READREG
+// from a socket of the backend's own (one datagram, 30 ms at most), so that
+// Aravis's 2.5 s open of an absent camera is not paid on every attempt. The
+// software trigger command is sent by a thread of the link's own with the
+// trigger thread's scheduling and CPU: the trigger thread never waits for
+// the camera.
+//
 // Thread safety: the Camera contract. Throws std::runtime_error naming the
 // Aravis call and its message when the camera cannot be set up.
 #pragma once
@@ -35,6 +50,17 @@ struct _ArvFakeCamera;
 namespace seamtrack::firmware {
 
 std::unique_ptr<Camera> make_aravis_camera(const DaemonConfig& config);
+
+// What the backend's supervisor did: links that failed, reopens that
+// succeeded, the time from a failure to the reopen (the last and longest).
+struct AravisStats {
+  std::uint64_t losses = 0;
+  std::uint64_t reopens = 0;
+  Nanos last_outage_ns = 0;
+  Nanos longest_outage_ns = 0;
+};
+// False when `camera` is not an aravis camera.
+bool aravis_stats(const Camera& camera, AravisStats* stats);
 
 // Replaces a fake camera's fill pattern by images of `scenario` rendered for
 // the region each buffer has (static sensor pose). The returned handle owns

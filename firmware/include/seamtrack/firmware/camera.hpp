@@ -61,6 +61,10 @@ class Camera {
   virtual CameraStatus start(std::uint64_t frame, Nanos t_rx_ns, Nanos* t_start_ns) = 0;
   // Waits for the frame started last; `image` must be ROI-sized of info().cv_type.
   virtual CameraStatus wait_frame(cv::Mat& image, Nanos* t_ready_ns) = 0;
+  // After a wait_frame() that returned kOk: the frame's start time, given
+  // start()'s. A backend that starts the acquisition on a thread of its own
+  // (the aravis software trigger) knows the true one only then.
+  virtual Nanos frame_start_ns(Nanos start_estimate_ns) const { return start_estimate_ns; }
   virtual void abort() {}
 };
 
