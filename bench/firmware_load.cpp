@@ -1,4 +1,4 @@
-// firmware_load: the daemon's result path under a competing load (issue 21).
+// firmware_load: the daemon's result path under a competing load.
 // The real daemon in-process on loopback, configured as the example config
 // runs it (sim camera in real time, every frame rendered with the sensor
 // moving, ROI 512 x 32, SCHED_FIFO threads, trigger and readout on CPU 1,
@@ -9,13 +9,20 @@
 // distribution (p50 / p99 / p99.9 / max), BUSY, queue_overflow, lost and
 // slow_results, the daemon's per-stage summary of the last 1024 frames, and
 // from a second run with the zero-readout camera (t_start is the instant the
-// trigger thread starts the camera) receive -> start. Speed is measured
-// here, never asserted.
+// trigger thread starts the camera) receive -> start. Beside the main run a
+// bare ticker thread (SCHED_FIFO 95, on the daemon's CPU, nothing but
+// clock_nanosleep to the next millisecond) measures how late this machine
+// wakes its highest-priority thread under the same load at the same time:
+// its lateness is printed beside the daemon's figures, and their ratio, so
+// that the daemon's worst case stands next to the machine's own bound.
+// Speed is measured here, never asserted.
 // --live-view: the live view on 127.0.0.1 (any port) with headless Chromium
 // showing its page (10 frames/s) for the whole main run (the same figures
 // within 10 % of a run without it, no BUSY added, is the live view's target).
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
@@ -26,6 +33,7 @@
 #include <array>
 #include <atomic>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <random>
 #include <string>
@@ -146,6 +154,67 @@ class Flood {
   std::atomic<std::uint64_t> sent_{0};
 };
 
+// The machine's own bound: a SCHED_FIFO thread that only sleeps to the next
+// period boundary (absolute, CLOCK_MONOTONIC) and records how late it woke.
+// Its work per tick is a clock read and a store (a few us per ms beside the
+// daemon on its CPU). The samples are preallocated and touched before the
+// start.
+class Ticker {
+ public:
+  Ticker(int priority, int cpu, std::int64_t period_ns, std::size_t max_ticks)
+      : period_ns_(period_ns), late_ns_(max_ticks, 0) {
+    thread_ = std::thread([this, priority, cpu] { run(priority, cpu); });
+  }
+  ~Ticker() { stop(); }
+  void stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  // After stop(): the lateness of every tick.
+  std::vector<std::int64_t> lateness() const {
+    return std::vector<std::int64_t>(late_ns_.begin(),
+                                     late_ns_.begin() + static_cast<std::ptrdiff_t>(ticks_));
+  }
+  const std::string& error() const { return error_; }
+
+ private:
+  void run(int priority, int cpu) {
+    sched_param sp{};
+    sp.sched_priority = priority;
+    if (int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0) {
+      error_ = std::string("SCHED_FIFO ") + std::to_string(priority) + ": " + std::strerror(e);
+    }
+    if (cpu >= 0) {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(cpu, &set);
+      pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    }
+    timespec next{};
+    clock_gettime(CLOCK_MONOTONIC, &next);
+    auto ns_of = [](const timespec& t) {
+      return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+    };
+    while (!stop_ && ticks_ < late_ns_.size()) {
+      next.tv_nsec += period_ns_;
+      while (next.tv_nsec >= 1'000'000'000) {
+        next.tv_nsec -= 1'000'000'000;
+        ++next.tv_sec;
+      }
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+      timespec now{};
+      clock_gettime(CLOCK_MONOTONIC, &now);
+      late_ns_[ticks_++] = ns_of(now) - ns_of(next);
+    }
+  }
+  std::int64_t period_ns_;
+  std::vector<std::int64_t> late_ns_;
+  std::size_t ticks_ = 0;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::string error_;
+};
+
 std::uint64_t counter(const st::firmware::CounterArray& c, st::net::Counter which) {
   return c[static_cast<std::size_t>(which)];
 }
@@ -165,6 +234,8 @@ int main(int argc, char** argv) {
   int robot_priority = 50;
   double flood_rate = 0.0;
   std::uint64_t rx_count = 10000;
+  int ticker_priority = 95;
+  int ticker_cpu = 1;
   app.add_option("--count", count, "triggers (100000 at 250 Hz: 400 s)");
   app.add_option("--rate", rate, "trigger rate, Hz");
   app.add_option("--load-cpus", load_cpus, "stress-ng --cpu workers (0: no load)");
@@ -182,6 +253,9 @@ int main(int argc, char** argv) {
   app.add_option("--rx-count", rx_count,
                  "triggers of the second run (zero-readout camera: receive -> start alone; 0: "
                  "skip)");
+  app.add_option("--ticker-priority", ticker_priority,
+                 "SCHED_FIFO priority of the bare 1 ms ticker beside the main run (0: no ticker)");
+  app.add_option("--ticker-cpu", ticker_cpu, "CPU of the ticker (the daemon's: 1)");
   CLI11_PARSE(app, argc, argv);
 
   const pid_t load = load_cpus > 0 ? start_load(load_cpus, stress_extra) : 0;
@@ -198,6 +272,8 @@ int main(int argc, char** argv) {
   // One daemon, `n` triggers; the report, its counters and its stage summary.
   struct Run {
     st::net::ProbeReport r;
+    std::vector<std::int64_t> ticker_late_ns;  // the bare ticker's, over the same probe run
+    std::string ticker_error;
     st::firmware::CounterArray c{};
     std::string stages, memory;
     std::uint64_t flooded = 0;
@@ -242,9 +318,22 @@ int main(int argc, char** argv) {
     std::string err;
     bool ok = false;
     {
+      constexpr std::int64_t kTickNs = 1'000'000;
+      // Room for the run's ticks at its rate, with 10 % and 10 s to spare.
+      const auto max_ticks =
+          static_cast<std::size_t>(1.1 * static_cast<double>(n) / rate * 1000.0 + 10000.0);
+      std::unique_ptr<Ticker> ticker;
+      if (!zero && ticker_priority > 0) {
+        ticker = std::make_unique<Ticker>(ticker_priority, ticker_cpu, kTickNs, max_ticks);
+      }
       Flood flood(d.local_address(), flood_rate);
       ok = st::net::run_probe(o, &out->r, &err);
       out->flooded = flood.sent();
+      if (ticker) {
+        ticker->stop();
+        out->ticker_late_ns = ticker->lateness();
+        out->ticker_error = ticker->error();
+      }
     }
     if (view) {
       out->snapshots = d.live_snapshots()->published();
@@ -287,6 +376,26 @@ int main(int argc, char** argv) {
               static_cast<unsigned long long>(counter(c, st::net::Counter::kQueueOverflow)),
               static_cast<unsigned long long>(counter(c, st::net::Counter::kSlowResults)),
               static_cast<unsigned long long>(r.duplicates));
+  if (!main_run.ticker_late_ns.empty()) {
+    const st::net::Percentiles t = st::net::percentiles(main_run.ticker_late_ns);
+    const auto over = std::count_if(main_run.ticker_late_ns.begin(), main_run.ticker_late_ns.end(),
+                                    [](std::int64_t v) { return v > 5'000'000; });
+    std::printf(
+        "machine bound: bare SCHED_FIFO %d ticker on CPU %d, 1 ms period, same run: wake-up "
+        "lateness p50 %.1f us, p99 %.1f us, p99.9 %.1f us, max %.1f us (%zu ticks, %lld later "
+        "than 5 ms)%s%s\n",
+        ticker_priority, ticker_cpu, st::ns_to_us(t.p50), st::ns_to_us(t.p99), st::ns_to_us(t.p999),
+        st::ns_to_us(t.max), t.n, static_cast<long long>(over),
+        main_run.ticker_error.empty() ? "" : "; WARNING: ", main_run.ticker_error.c_str());
+    const auto ratio = [](std::int64_t x, std::int64_t y) {
+      return y > 0 ? static_cast<double>(x) / static_cast<double>(y) : 0.0;
+    };
+    std::printf(
+        "daemon / machine: acquisition -> RESULT max %.2f ms against the ticker's max lateness "
+        "%.2f ms (ratio %.2f); p99.9 %.2f ms against %.3f ms (ratio %.1f)\n",
+        st::ns_to_us(a.max) / 1e3, st::ns_to_us(t.max) / 1e3, ratio(a.max, t.max),
+        st::ns_to_us(a.p999) / 1e3, st::ns_to_us(t.p999) / 1e3, ratio(a.p999, t.p999));
+  }
   if (live_view)
     std::printf("live view: %llu snapshots published\n",
                 static_cast<unsigned long long>(main_run.snapshots));
