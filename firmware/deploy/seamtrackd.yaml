@@ -1,4 +1,4 @@
-# seamtrackd example configuration (firmware/README.md lists every key).
+# seamtrackd example configuration (firmware/doc/config.md lists every key).
 # Paths are relative to this file's folder.
 sensor_id: sensor-0001
 sensor_model: /usr/share/seamtrack/sensor.yaml   # the packaged default model

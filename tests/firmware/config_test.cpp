@@ -173,17 +173,19 @@ TEST(DaemonConfig, BadValuesNameTheKeyAndTheReason) {
   }
 }
 
-// The README is the manual of the config file: every key the parser accepts
-// must be described there, as its full path in backticks.
+// firmware/doc/config.md (the README's "Configuration keys" points there) is
+// the manual of the config file: every key the parser accepts must be
+// described there, as its full path in backticks.
 TEST(DaemonConfig, ReadmeDescribesEveryKeyTheParserAccepts) {
-  std::ifstream in(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/README.md");
-  ASSERT_TRUE(in) << "firmware/README.md not readable";
+  std::ifstream in(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/doc/config.md");
+  ASSERT_TRUE(in) << "firmware/doc/config.md not readable";
   std::stringstream text;
   text << in.rdbuf();
   const std::string readme = text.str();
   const std::vector<std::string> keys = known_config_keys();
   // The list is the parser's own (daemon_config.cpp refuses everything else):
-  // a few keys the issue named must be in it, and none twice.
+  // a sample of keys must be in it (a list that lost them would pass here
+  // vacuously), and none twice.
   for (const char* k :
        {"frame_buffers", "network.receive_buffer_bytes", "realtime.lock_memory",
         "vision.quality_threshold", "network.bind_address", "sensor_id", "camera.exposure_us",
@@ -194,7 +196,7 @@ TEST(DaemonConfig, ReadmeDescribesEveryKeyTheParserAccepts) {
   EXPECT_EQ(unique.size(), keys.size());
   for (const std::string& k : keys) {
     EXPECT_NE(readme.find("`" + k + "`"), std::string::npos)
-        << "firmware/README.md does not describe the config key `" << k << "`";
+        << "firmware/doc/config.md does not describe the config key `" << k << "`";
   }
 }
 
