@@ -30,7 +30,7 @@ while [ $# -gt 0 ]; do
     *) echo "firmware-soak.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
-max_growth_kib=1024  # the target: RSS growth <= 1 MiB over the run
+max_growth_kib=1024  # the target: RSS growth <= 1 MiB over the run
 warmup=1000          # triggers before the start RSS is read (first-frame allocations done)
 
 [ -f build/asan/build.ninja ] || cmake --preset asan >/dev/null

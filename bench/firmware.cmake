@@ -1,4 +1,4 @@
-# firmware_latency: issue 5's latency figures (a runner over the real daemon
+# firmware_latency: trigger-path latency and the highest BUSY-free rate (a runner over the real daemon
 # on loopback, not a timed test): bench/run-firmware.sh builds and runs it.
 seamtrack_add_executable(firmware_latency
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/firmware_latency.cpp

@@ -1,5 +1,6 @@
-// firmware_latency: the latency figures of issue 5, measured on the real
-// daemon in-process over loopback with the robot-side probe client.
+// firmware_latency: the daemon's trigger-path latency and its highest
+// BUSY-free rate, measured on the real daemon in-process over loopback with
+// the robot-side probe client.
 //  1. sim camera in zero-readout mode, N triggers at R Hz: kernel receive ->
 //     acquisition start (from the results' own offsets) p50/p99/p99.9/max,
 //     robot send -> result received p50/p99, with and without SCHED_FIFO.
@@ -118,7 +119,7 @@ BusySplit split_busy(const st::net::ProbeReport& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app("firmware_latency: issue 5's latency figures");
+  CLI::App app("firmware_latency: trigger-path latency and the highest rate without BUSY");
   std::uint64_t count = 30000;
   double rate = 1000.0;
   std::uint64_t sweep_count = 2000;

@@ -89,7 +89,7 @@ void stop_load(pid_t pid) {
   waitpid(pid, &status, 0);
 }
 
-// The flood beside the triggers: `rate` datagrams a second, half of
+// A flood beside the triggers: `rate` datagrams a second, half of
 // them random bytes from the robot's own address (dropped as bad magic,
 // truncated, ...), half valid TRIGGERs from a foreign address (dropped as
 // not allowed), sent in bursts every millisecond at normal priority.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The daemon's result path under a competing load (issue 21): builds
+# The daemon's result path under a competing load: builds
 # firmware_load and runs it with `stress-ng --cpu 2` beside it.
 # Default: 10,000 triggers at 250 Hz (40 s). The full run:
 #   bench/run-firmware-load.sh --count 100000     (400 s; run it in the background)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Issue 5's latency figures: builds firmware_latency and prints the tables.
+# The daemon's trigger-path latency and highest BUSY-free rate: builds firmware_latency and prints the tables.
 # Default (about 2 minutes): 30,000 triggers per latency run.
-# The issue's full figures: bench/run-firmware.sh --count 100000   (about 4 minutes)
+# The full run: bench/run-firmware.sh --count 100000   (about 4 minutes)
 # SCHED_FIFO needs root or CAP_SYS_NICE (the FIFO run is refused otherwise).
 set -euo pipefail
 cd "$(dirname "$0")/.."
