@@ -77,7 +77,10 @@ echo "soak: RSS at start (after $warmup triggers): $rss_start KiB"
 ( while kill -0 "$pid" 2>/dev/null; do sleep 60; echo "soak: RSS $(rss_kib) KiB at $(date -u +%T)"; done ) &
 sampler=$!
 probe_rc=0
-"$probe" "$addr" --rate "$rate" --count "$count" --priority 50 --cpu "$cpu" || probe_rc=$?
+# The main run's seqs follow the warm-up's (firmware_probe starts at 0xFFFFFF00).
+first_seq=$(( (0xFFFFFF00 + warmup) % 4294967296 ))
+"$probe" "$addr" --rate "$rate" --count "$count" --priority 50 --cpu "$cpu" \
+  --first-seq "$first_seq" || probe_rc=$?
 rss_end=$(rss_kib)
 kill "$sampler" 2>/dev/null || true
 daemon_rc=0

@@ -29,18 +29,21 @@ int main(int argc, char** argv) {
   std::uint64_t count = 10000;
   int priority = 0;
   int cpu = -1;
+  st::net::ProbeOptions o;
   app.add_option("HOST:PORT", target, "the daemon's address")->required();
   app.add_option("--rate", rate, "triggers per second");
   app.add_option("--count", count, "triggers");
   app.add_option("--priority", priority, "SCHED_FIFO priority of the probe's threads (0: none)");
   app.add_option("--cpu", cpu, "CPU of the probe's sender (-1: not pinned)");
+  app.add_option("--first-seq", o.first_seq,
+                 "seq of the first trigger (a second run continues where the first ended, so "
+                 "that the daemon counts none stale)");
   CLI11_PARSE(app, argc, argv);
   const auto addr = st::net::parse_socket_address(target);
   if (!addr) {
     std::fprintf(stderr, "firmware_probe: '%s' is not HOST:PORT\n", target.c_str());
     return 2;
   }
-  st::net::ProbeOptions o;
   o.target = *addr;
   o.bind_address = "127.0.0.1";
   o.rate_hz = rate;

@@ -1,5 +1,5 @@
 // seamtrackd's configuration file (YAML; firmware/deploy/seamtrackd.yaml is
-// the annotated example, firmware/README.md lists every key).
+// the annotated example, firmware/doc/config.md lists every key).
 //
 // load_daemon_config() reads and validates the whole file before anything
 // starts: an unknown key, a missing file, a value out of range or a bad
