@@ -1,6 +1,7 @@
 #include "seamtrack/vision/stripe.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -780,12 +781,17 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   const bool lanes = params_.use_simd && params_.method == StripeMethod::kGaussian;
   // Gaussian fits in lanes: the chosen columns grouped by their fit's half
   // window (a counting sort), then kLanes columns of a group at a time.
-  // Neighbouring columns mostly share their half window: the sort's counts
-  // and positions are kept in registers over such a run of columns (one
-  // increment of group_count[hf] per column was a chain of store-to-load
-  // round trips through memory, about a microsecond a frame).
-  int group_count[31] = {};
-  int run_hf = -1, run_count = 0;
+  // Neighbouring columns mostly share their half window, so one table of
+  // counts would make a chain of store-to-load round trips through memory
+  // (one increment of the same entry per column); kSortTables tables, the
+  // column's number modulo kSortTables picking one, break the chain without
+  // a branch per column (a branch on "same half window as the column
+  // before" was mispredicted wherever speckle changes the width). A group
+  // is its tables' ranges one after the other; the order of the columns
+  // in a group does not change any column's result.
+  constexpr int kSortTables = 4;
+  constexpr int kHalfFits = 31;
+  int group_count[kHalfFits][kSortTables] = {};
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
   std::fill_n(out.cut.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
@@ -800,12 +806,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     if (lanes) {
       const int hf = gaussian_half_fit(cand);
       half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
-      if (hf != run_hf) {
-        if (run_hf >= 0) group_count[run_hf] += run_count;
-        run_hf = hf;
-        run_count = 0;
-      }
-      ++run_count;
+      ++group_count[hf][c % kSortTables];
       continue;
     }
     float row = 0.0f, width = 0.0f;
@@ -820,26 +821,24 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     out.width_px[static_cast<std::size_t>(c)] = width;
   }
   if (lanes) {
-    if (run_hf >= 0) group_count[run_hf] += run_count;
-    int group_start[32];
-    group_start[0] = 0;
-    for (int g = 0; g < 31; ++g) group_start[g + 1] = group_start[g] + group_count[g];
-    int fill[31];
-    std::copy(group_start, group_start + 31, fill);
+    int group_start[kHalfFits + 1];
+    int fill[kHalfFits][kSortTables];
     int pos = 0;
-    run_hf = -1;
+    for (int g = 0; g < kHalfFits; ++g) {
+      group_start[g] = pos;
+      for (int t = 0; t < kSortTables; ++t) {
+        fill[g][t] = pos;
+        pos += group_count[g][t];
+      }
+    }
+    group_start[kHalfFits] = pos;
     for (int c = 0; c < w; ++c) {
       if (choice_[static_cast<std::size_t>(c)] < 0) continue;
       const int hf = half_fit_[static_cast<std::size_t>(c)];
-      if (hf != run_hf) {
-        if (run_hf >= 0) fill[run_hf] = pos;
-        run_hf = hf;
-        pos = fill[hf];
-      }
-      lane_order_[static_cast<std::size_t>(pos++)] = c;
+      lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
     }
     int n = 0;
-    for (int g = 0; g < 31; ++g)
+    for (int g = 0; g < kHalfFits; ++g)
       for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
         gather_gaussian_lanes<T>(img, lane_order_.data() + i,
                                  std::min(kLanes, group_start[g + 1] - i), g, scale,
@@ -922,34 +921,42 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       const int r_end = std::min(h, r0 + band);
       const int r1 = std::min(h, r0 + band + band / 2);
       const auto best_t = static_cast<T>(band_value);
-      int first = r0;
-      {
-        const T* q = colp + static_cast<std::size_t>(r0) * stride;
-        if (r_end - r0 == 8) {
-          // The default band, unrolled.
-          const std::size_t s1 = stride, s2 = 2 * stride;
-          const T* q4 = q + 4 * stride;
-          first = q4[s2 + s1] == best_t ? r0 + 7 : r0;
-          first = q4[s2] == best_t ? r0 + 6 : first;
-          first = q4[s1] == best_t ? r0 + 5 : first;
-          first = q4[0] == best_t ? r0 + 4 : first;
-          first = q[s2 + s1] == best_t ? r0 + 3 : first;
-          first = q[s2] == best_t ? r0 + 2 : first;
-          first = q[s1] == best_t ? r0 + 1 : first;
-          first = q[0] == best_t ? r0 : first;
-        } else {
-          for (int r = r_end - 1; r >= r0; --r)
-            first = q[static_cast<std::size_t>(r - r0) * stride] == best_t ? r : first;
-        }
+      const T* q = colp + static_cast<std::size_t>(r0) * stride;
+      int first = r0, last = r0;
+      if (band == 8 && r1 - r0 == 12) {
+        // The default band, full: one bit per row r0 .. r0 + 11 holding the
+        // band's maximum, set without branches (which rows hold it follows
+        // the image: a branch per row was mispredicted about once a
+        // candidate). The first row is the band's lowest set bit; the
+        // plateau runs on over the following set bits.
+        // (x ^ best) - 1 has its top bit set exactly when x == best (pixels
+        // are below 2^16): arithmetic, which the compiler does not turn
+        // back into a branch per row as it did a comparison.
+        unsigned eq = 0;
+        const auto best_u = static_cast<unsigned>(best_t);
+#pragma GCC unroll 12
+        for (int i = 0; i < 12; ++i)
+          eq |= (((static_cast<unsigned>(q[static_cast<std::size_t>(i) * stride]) ^ best_u) - 1u) >>
+                 31)
+                << i;
+        const int f = std::countr_zero(eq & 0xffu);  // the band holds its maximum: eq & 0xff != 0
+        first = r0 + f;
+        last = first + std::countr_one(eq >> f) - 1;
+      } else {
+        for (int r = r_end - 1; r >= r0; --r)
+          first = q[static_cast<std::size_t>(r - r0) * stride] == best_t ? r : first;
+        last = first;
+        for (const T* q_last = row_ptr(first); last + 1 < r1 && q_last[stride] == best_t;
+             q_last += stride)
+          ++last;
       }
       const float best = static_cast<float>(best_t);
-      const T* q_first = row_ptr(first);
-      int last = first;
-      const T* q_last = q_first;
-      for (; last + 1 < r1 && q_last[stride] == best_t; q_last += stride) ++last;
       const int row = (first + last) / 2;
+      // Every slot, not only the filled ones (a fixed trip count; the
+      // slots past `count` are masked out).
       bool duplicate = false;
-      for (int j = 0; j < count; ++j) duplicate = duplicate || std::abs(cands[j].row - row) <= 2;
+      for (int j = 0; j < kmax_; ++j)
+        duplicate = duplicate | ((j < count) & (std::abs(cands[j].row - row) <= 2));
       if (duplicate) continue;
 
       // Local background: the lower of the two window ends (mean of 2 pixels).
@@ -974,12 +981,28 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
       // A pixel (a whole number) reaches half (a multiple of 1/4, >= 0)
       // exactly when it reaches ceil(half): the walks compare integers.
       const int half_ceil = (static_cast<int>(4.0f * half) + 3) >> 2;
-      int a = first;
-      const T* q_a = q_first;
-      for (; a > lo && static_cast<int>(*(q_a - stride)) >= half_ceil; q_a -= stride) --a;
-      int b = last;
-      const T* q_b = q_last;
-      for (; b < hi && static_cast<int>(q_b[stride]) >= half_ceil; q_b += stride) ++b;
+      // The walks outwards from the plateau while pixels reach half: the
+      // first kWalk rows each side tested without branches (rows clamped
+      // to the window; a bit per row at or above half, the walk's length
+      // its run of set bits), a scalar walk on only where all of them reach
+      // half (a wide line: rare). A line's half-maximum lies one or two
+      // rows from its peak: a branch per row was mispredicted at its end.
+      constexpr int kWalk = 4;
+      unsigned up = 0, down = 0;
+#pragma GCC unroll 4
+      for (int j = 0; j < kWalk; ++j) {
+        const int ra = std::max(first - 1 - j, lo), rb = std::min(last + 1 + j, hi);
+        down |= static_cast<unsigned>(static_cast<int>(*row_ptr(ra)) >= half_ceil) << j;
+        up |= static_cast<unsigned>(static_cast<int>(*row_ptr(rb)) >= half_ceil) << j;
+      }
+      int a = first - std::min(std::countr_one(down), std::max(0, first - lo));
+      int b = last + std::min(std::countr_one(up), std::max(0, hi - last));
+      const T* q_a = row_ptr(a);
+      const T* q_b = row_ptr(b);
+      if (a == first - kWalk)
+        for (; a > lo && static_cast<int>(*(q_a - stride)) >= half_ceil; q_a -= stride) --a;
+      if (b == last + kWalk)
+        for (; b < hi && static_cast<int>(q_b[stride]) >= half_ceil; q_b += stride) ++b;
       float x_lo = static_cast<float>(a) - 0.5f, x_hi = static_cast<float>(b) + 0.5f;
       if (a > 0) {
         const auto v0 = static_cast<float>(*(q_a - stride)), v1 = static_cast<float>(*q_a);
