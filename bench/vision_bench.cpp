@@ -439,14 +439,14 @@ void print_table(const std::map<std::string, double>& t) {
   const double sobel = get("baseline_sobel/512x256");
   const double floor =
       std::min(get("floor_sum_vectorised/512x256"), get("floor_sum_cvsum/512x256"));
-  std::printf("\n== issue 4 speed figures (median, one core, 8-bit frame) ==\n");
+  std::printf("\n== one frame repeated: speed figures (median, one core, 8-bit frame) ==\n");
   std::printf("%-34s %12s  %s\n", "figure", "value", "target");
   std::printf("%-34s %10.2f us  <= 50 us\n", "pipeline gaussian 512x256", pipe);
   std::printf("%-34s %10.2f us\n", "naive OpenCV baseline 512x256", base);
-  std::printf("%-34s %10.1f x   >= 20 x (issue 4), >= 30 x (issue 20, cycling)\n",
+  std::printf("%-34s %10.1f x   >= 20 x (one frame), >= 30 x (frames cycling)\n",
               "baseline / pipeline", base / pipe);
   std::printf("%-34s %10.2f us\n", "Sobel edge-pair baseline 512x256", sobel);
-  std::printf("%-34s %10.1f x   >= 8 x (issue 20, cycling)\n", "Sobel baseline / pipeline",
+  std::printf("%-34s %10.1f x   >= 8 x (frames cycling)\n", "Sobel baseline / pipeline",
               sobel / pipe);
   std::printf("%-34s %10.2f us   (vectorised %.2f, cv::sum %.2f)\n", "memory floor (sum) 512x256",
               floor, get("floor_sum_vectorised/512x256"), get("floor_sum_cvsum/512x256"));
@@ -478,7 +478,7 @@ void print_table(const std::map<std::string, double>& t) {
   std::printf("\n");
 }
 
-// ---- frames as a camera delivers them (issue 20) ----
+// ---- frames as a camera delivers them ----
 // kCycleFramesPerCase frames per joint and set (4 x 3 x 9 = 108 distinct
 // frames): the accuracy suites' random scenes (butt joints alternate between
 // tilted butt joints and pure steps), seed kCycleSeed, rendered once up
@@ -675,7 +675,7 @@ void run_cycle() {
   Samples empty;
   for (int k = 0; k < 1000; ++k) time_frame(empty, [] {});
 
-  std::printf("\n== issue 20: frames cycling as a camera delivers them ==\n");
+  std::printf("\n== frames cycling as a camera delivers them: per-frame time ==\n");
   std::printf(
       "%zu distinct frames (4 joints x clean/noisy/hard x %d, seed %llu; pipeline ok on %d), "
       "512x256 8-bit, one after the other; %d rounds (baselines every %dth); per-frame time, "

@@ -1,4 +1,4 @@
-// Proof of issue 4's promise: Pipeline::process() does not touch the heap in
+// Proof of the promise: Pipeline::process() does not touch the heap in
 // steady state. This executable replaces the global operator new/delete and
 // counts calls between two markers (ASan replaces them too: label no_asan).
 #include <gtest/gtest.h>

@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <random>
 #include <utility>
 
 #include "synthetic.hpp"
@@ -16,7 +18,7 @@ using test::stripe_image;
 using test::StripeSpec;
 
 constexpr double kNoiseFreeTolPx = 0.02;  // max error, noise-free, Gaussian and Steger
-constexpr double kNoisyRmsTolPx = 0.05;   // issue 4 target on noisy images
+constexpr double kNoisyRmsTolPx = 0.05;   // the noisy-image target (README, "Measured figures")
 constexpr double kCentroidTolPx = 0.06;   // centroid, noise-free (window truncation)
 constexpr double kSaturatedTolPx = 0.05;  // flat saturated tops, Gaussian
 constexpr double kSaturatedStegerTolPx =
@@ -341,6 +343,93 @@ TEST(Stripe, FindsASteepFaceOnItsIntegratedLightNotANarrowDimLine) {
     EXPECT_LT(out.peak[static_cast<std::size_t>(i)], 0.06 * 255.0) << i;
   }
   for (int i = 190; i < 230; ++i) EXPECT_FALSE(out.valid[static_cast<std::size_t>(i)]) << i;
+}
+
+// Stripes clipped hard (peak 2-4 times full scale, broad: the top is a
+// plateau of 4-10 rows), drawn at random from documented ranges with a fixed
+// seed (in sample) and another one (held out; SEAMTRACK_VISION_SEED picks
+// it). The Gaussian method fits such columns as censored data; it must be at
+// least as good as Steger there, and better than the flanks-only fit.
+struct ClippedFigures {
+  double rms = 0.0;
+  int used = 0, columns = 0;
+};
+ClippedFigures clipped_rms(const StripeParams& params, unsigned seed, double sigma_lo,
+                           double sigma_hi) {
+  // The ranges (uniform): sigma of the line (sigma_lo..sigma_hi), its peak
+  // as a multiple of full scale, the row and the waviness of the line.
+  constexpr double kPeakLo = 2.0, kPeakHi = 4.0;
+  constexpr double kNoiseDn = 2.0;  // read noise, DN rms
+  constexpr int kFrames = 12;
+  constexpr double kWithinPx = 2.0;  // the figure: rms of the errors within 2 px
+  const int w = 256, h = 160;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const auto draw = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  StripeExtractor ex(params, w, h);
+  StripeColumns out(w);
+  ClippedFigures f;
+  double s2 = 0.0;
+  for (int frame = 0; frame < kFrames; ++frame) {
+    StripeSpec spec;
+    spec.sigma_px = draw(sigma_lo, sigma_hi);
+    spec.peak = draw(kPeakLo, kPeakHi) * spec.full_scale;
+    spec.noise = kNoiseDn;
+    spec.seed = static_cast<unsigned>(rng());
+    const double base = draw(40.0, 120.0), amp = draw(2.0, 15.0), period = draw(60.0, 250.0),
+                 slope = draw(-0.05, 0.05);
+    std::vector<std::optional<double>> c(static_cast<std::size_t>(w));
+    for (int i = 0; i < w; ++i)
+      c[static_cast<std::size_t>(i)] = base + amp * std::sin(2.0 * M_PI * i / period) + slope * i;
+    const cv::Mat img = stripe_image(w, h, c, spec);
+    EXPECT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);
+    for (int i = 0; i < w; ++i) {
+      ++f.columns;
+      if (!out.valid[static_cast<std::size_t>(i)]) continue;
+      const double d = out.row_px[static_cast<std::size_t>(i)] - *c[static_cast<std::size_t>(i)];
+      if (std::abs(d) > kWithinPx) continue;
+      s2 += d * d;
+      ++f.used;
+    }
+  }
+  f.rms = f.used ? std::sqrt(s2 / f.used) : 0.0;
+  return f;
+}
+
+TEST(Stripe, GaussianFitsClippedColumnsAsCensoredDataAtLeastAsWellAsSteger) {
+  constexpr unsigned kInSampleSeed = 31;
+  const char* env = std::getenv("SEAMTRACK_VISION_SEED");
+  const unsigned held_out = env ? static_cast<unsigned>(std::strtoul(env, nullptr, 10)) : 32;
+  // Every column is found and within 2 px (the line is bright and alone).
+  constexpr double kMinUsedFraction = 0.99;
+  // The censored fit on 2 DN noise: 8-bit rounding and noise on the flanks.
+  constexpr double kCensoredRmsTolPx = 0.05;
+  StripeParams gauss, flanks, steger;
+  gauss.censored_fit = true;
+  flanks.censored_fit = false;
+  steger.method = StripeMethod::kSteger;
+  // Broad lines (sigma 1.4-2.4 px: a plateau of 4-10 rows) and narrow ones
+  // (0.8-1.4 px: one or two unsaturated pixels a flank).
+  struct Range {
+    const char* name;
+    double lo, hi;
+  };
+  for (const Range& range : {Range{"broad", 1.4, 2.4}, Range{"narrow", 0.8, 1.4}})
+    for (const unsigned seed : {kInSampleSeed, held_out}) {
+      const ClippedFigures g = clipped_rms(gauss, seed, range.lo, range.hi),
+                           fl = clipped_rms(flanks, seed, range.lo, range.hi),
+                           st = clipped_rms(steger, seed, range.lo, range.hi);
+      std::printf(
+          "[stripe-clipped] %s sigma %.1f-%.1f px, peak 2-4 x full scale, %s (seed %u): rms within "
+          "2 px: gaussian censored %.4f px (%d/%d), gaussian flanks only %.4f px (%d/%d), steger "
+          "%.4f px (%d/%d)\n",
+          range.name, range.lo, range.hi, seed == kInSampleSeed ? "in sample" : "held out", seed,
+          g.rms, g.used, g.columns, fl.rms, fl.used, fl.columns, st.rms, st.used, st.columns);
+      EXPECT_GE(g.used, kMinUsedFraction * g.columns);
+      EXPECT_LE(g.rms, st.rms);
+      EXPECT_LE(g.rms, fl.rms);
+      EXPECT_LT(g.rms, kCensoredRmsTolPx);
+    }
 }
 
 // A plate edge: the line steps by 40 rows between two columns (a lap or

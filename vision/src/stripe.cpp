@@ -205,7 +205,7 @@ constexpr int kStegerReach = 3;
 // maximum moves to the light's centre (testdata v_groove_clean/002 column
 // 201: 0.51 -> 0.38 px off). Only the row: the width (and the peak) stay
 // those of the fixed scale, which the line-end logic downstream reads (the
-// whole computation at the wide scale cost the V-groove root: session 9).
+// whole computation at the wide scale cost the V-groove root).
 // The centroid there, nearer still on clean frames (0.21 px), cost a wrong
 // V root out of sample under speckle.
 constexpr float kWideLinePx = 7.0f;
@@ -1394,6 +1394,15 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
       x = static_cast<float>(fit.xc[l]);
       width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
+    if (fit.saturated[l] && params_.censored_fit) {
+      // The same scalar fit as refine()'s (rare: clipped columns only).
+      float cx = 0.0f, cw = 0.0f;
+      if (censored_gaussian<T>(img, col, cand, sizeof(T) == 1 ? 255.0 : params_.full_scale_16, &cx,
+                               &cw)) {
+        x = cx;
+        ok = true;
+      }
+    }
     if (!ok && fit.saturated[l]) {
       // The plateau's centroid, as refine() falls back to (the window's
       // pixels read again: rare).
@@ -1477,6 +1486,166 @@ bool StripeExtractor::wide_line_row(const cv::Mat& img, int col, int row0, float
   }
   if (!found) return false;
   *x = static_cast<float>(c - row0) + best;
+  return true;
+}
+
+// The censored Gaussian fit of a clipped column. A saturated pixel carries
+// only "at least the saturation level": the line's top above it is unknown,
+// and the log-parabola on the flanks alone (the unsaturated pixels) rests
+// on the few pixels each side between the plateau and the floor. Here the
+// model bg + A exp(-(r - mu)^2 / 2 s^2) is fitted by least squares in
+// intensity to every unsaturated pixel of the window, and to each saturated
+// one only where the model falls below its value (a one-sided residual: a
+// model above it agrees with the datum); Gauss-Newton with Levenberg-
+// Marquardt damping on (A, mu, s), bg the candidate's background. The
+// window (+-window_half_px rows) is centred on the saturated run, not on
+// the candidate's row (a plateau the candidate pass cut at its band's end
+// puts that row off the line's middle).
+template <typename T>
+bool StripeExtractor::censored_gaussian(const cv::Mat& img, int col, const Candidate& cand,
+                                        double scale, float* x_out, float* width_out) const {
+  constexpr int kIterations = 30;
+  constexpr double kStepTolPx = 1e-5;  // converged when mu and s move less than this
+  constexpr double kMinSigmaPx = 0.3, kMaxSigmaPx = 30.0;
+  const int h = img.rows;
+  const int hw = params_.window_half_px;
+  const T* colp = reinterpret_cast<const T*>(img.data) + col;
+  const std::size_t stride = img.step[0] / sizeof(T);
+  const auto at = [&](int r) {
+    return static_cast<double>(colp[static_cast<std::size_t>(std::clamp(r, 0, h - 1)) * stride]);
+  };
+  const double sat = static_cast<float>(params_.saturation * scale);
+  // The saturated run through (or nearest to) the candidate's row.
+  int s_first = -1, s_last = -1;
+  for (int k = -hw; k <= hw; ++k) {
+    const int r = cand.row + k;
+    if (r < 0 || r >= h || at(r) < sat) continue;
+    if (s_first < 0) s_first = r;
+    s_last = r;
+  }
+  if (s_first < 0) return false;
+  while (s_first > 0 && at(s_first - 1) >= sat) --s_first;
+  while (s_last + 1 < h && at(s_last + 1) >= sat) ++s_last;
+  const int centre = (s_first + s_last) / 2;
+  const double bg = cand.background;
+  const double level = sat - bg;  // a saturated pixel's value above bg is at least this
+  if (!(level > 0.0)) return false;
+  double d[2 * 30 + 1];
+  bool censored[2 * 30 + 1];
+  int n = 0;
+  for (int k = -hw; k <= hw; ++k, ++n) {
+    const int r = centre + k;
+    const double v = at(r);
+    // Rows past the image's edge are not data.
+    censored[n] = v >= sat;
+    d[n] = (r < 0 || r >= h) ? std::numeric_limits<double>::quiet_NaN() : v - bg;
+  }
+  // Start: mu at the plateau's middle; s and A from the plateau's half
+  // length l (A g(l) = level) and the half-maximum half width hm (A g(hm) =
+  // level / 2, the candidate's FWHM is measured against the plateau):
+  // s^2 = (hm^2 - l^2) / (2 ln 2).
+  double mu = 0.5 * (s_first + s_last) - centre;
+  const double l = 0.5 * (s_last - s_first + 1);
+  const double hm = std::max(0.5 * cand.width_px, l + 0.5);
+  double sg = std::sqrt(std::max((hm * hm - l * l) / (2.0 * std::log(2.0)), 0.25));
+  double amp = level * std::exp(0.5 * l * l / (sg * sg));
+  const auto cost_of = [&](double a, double m, double sgm) {
+    double c = 0.0;
+    for (int i = 0; i < n; ++i) {
+      if (std::isnan(d[i])) continue;
+      const double xr = (i - hw) - m;
+      const double model = a * std::exp(-0.5 * xr * xr / (sgm * sgm));
+      const double res = censored[i] ? std::min(0.0, model - level) : model - d[i];
+      c += res * res;
+    }
+    return c;
+  };
+  double cost = cost_of(amp, mu, sg);
+  double lambda = 1e-3;
+  bool converged = false;
+  for (int it = 0; it < kIterations && !converged; ++it) {
+    // Normal equations J^T J p = -J^T r over the active residuals.
+    double jtj[3][3] = {}, jtr[3] = {};
+    for (int i = 0; i < n; ++i) {
+      if (std::isnan(d[i])) continue;
+      const double xr = (i - hw) - mu;
+      const double g = std::exp(-0.5 * xr * xr / (sg * sg));
+      const double model = amp * g;
+      double res = model - d[i];
+      if (censored[i]) {
+        if (model >= level) continue;  // inactive: the model agrees with "at least"
+        res = model - level;
+      }
+      const double j[3] = {g, model * xr / (sg * sg), model * xr * xr / (sg * sg * sg)};
+      for (int a = 0; a < 3; ++a) {
+        jtr[a] += j[a] * res;
+        for (int b = 0; b < 3; ++b) jtj[a][b] += j[a] * j[b];
+      }
+    }
+    bool improved = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      double m[3][3];
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) m[a][b] = jtj[a][b] + (a == b ? lambda * jtj[a][a] : 0.0);
+      const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                         m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                         m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+      if (!(std::abs(det) > 0.0)) return false;
+      // Cramer's rule for m p = -jtr.
+      const double r0 = -jtr[0], r1 = -jtr[1], r2 = -jtr[2];
+      const double p0 =
+          (r0 * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (r1 * m[2][2] - m[1][2] * r2) +
+           m[0][2] * (r1 * m[2][1] - m[1][1] * r2)) /
+          det;
+      const double p1 =
+          (m[0][0] * (r1 * m[2][2] - m[1][2] * r2) - r0 * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+           m[0][2] * (m[1][0] * r2 - r1 * m[2][0])) /
+          det;
+      const double p2 =
+          (m[0][0] * (m[1][1] * r2 - r1 * m[2][1]) - m[0][1] * (m[1][0] * r2 - r1 * m[2][0]) +
+           r0 * (m[1][0] * m[2][1] - m[1][1] * m[2][0])) /
+          det;
+      const double na = amp + p0, nm = mu + p1, ns = sg + p2;
+      if (na > 0.0 && ns >= kMinSigmaPx && ns <= kMaxSigmaPx && std::abs(nm) <= hw) {
+        const double nc = cost_of(na, nm, ns);
+        if (nc <= cost) {
+          converged = std::abs(p1) < kStepTolPx && std::abs(p2) < kStepTolPx;
+          amp = na;
+          mu = nm;
+          sg = ns;
+          cost = nc;
+          lambda = std::max(lambda * 0.3, 1e-9);
+          improved = true;
+          continue;
+        }
+      }
+      lambda *= 10.0;
+    }
+    if (!improved) converged = true;  // no step lowers the cost: at the minimum
+  }
+  if (!(amp >= level)) return false;  // a clipped line's top is above the clip
+  // Only a column that is a clipped Gaussian: the residuals' rms (over the
+  // active ones) within kMaxResidual of the clip level. Spatter, a shiny
+  // wall's smeared light or two surfaces in one column are not; their rows
+  // stay the flank fit's or the plateau's centroid (the quality downstream
+  // was measured on those).
+  constexpr double kMaxResidual = 0.06;
+  {
+    double c = 0.0;
+    int active = 0;
+    for (int i = 0; i < n; ++i) {
+      if (std::isnan(d[i])) continue;
+      const double xr = (i - hw) - mu;
+      const double model = amp * std::exp(-0.5 * xr * xr / (sg * sg));
+      if (censored[i] && model >= level) continue;
+      const double res = censored[i] ? model - level : model - d[i];
+      c += res * res;
+      ++active;
+    }
+    if (active < 3 || !(std::sqrt(c / active) <= kMaxResidual * level)) return false;
+  }
+  *x_out = static_cast<float>(centre - cand.row + mu);
+  *width_out = static_cast<float>(kFwhmPerSigma * sg);
   return true;
 }
 
@@ -1564,8 +1733,18 @@ bool StripeExtractor::refine(const cv::Mat& img, int col, const Candidate& cand,
         weigh(p - k, &wm, &lm);
         m.add_pair(k, wp, lp, wm, lm);
       }
-      const bool ok = used >= 3 && solve_log_parabola(m.s0, m.s1, m.s2, m.s3, m.s4, m.t0, m.t1,
-                                                      m.t2, half_fit, &x, &width);
+      bool ok = used >= 3 && solve_log_parabola(m.s0, m.s1, m.s2, m.s3, m.s4, m.t0, m.t1, m.t2,
+                                                half_fit, &x, &width);
+      // A clipped column: the censored fit's row (only the row; the width
+      // stays the flank fit's, or the candidate's half-maximum width, which
+      // the line-end logic downstream reads).
+      if (saturated && params_.censored_fit) {
+        float cx = 0.0f, cw = 0.0f;
+        if (censored_gaussian<T>(img, col, cand, scale, &cx, &cw)) {
+          x = cx;
+          ok = true;
+        }
+      }
       if (!ok) {
         // A flat saturated top with too few unsaturated flank pixels: the
         // centroid of the plateau is the best estimate left.

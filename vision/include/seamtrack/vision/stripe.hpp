@@ -89,6 +89,14 @@ struct StripeParams {
   double spread_min_ratio = 2.0;
   double spread_floor = 0.5;
   double saturation = 0.995;  // pixels at or above this count as saturated
+  // Gaussian method: a column with saturated pixels is fitted as censored
+  // data (a saturated pixel says only "at least this bright"; README,
+  // "Saturated stripes"); false: the log-parabola on the unsaturated flanks
+  // alone, else the plateau's centroid. Off by default: on clipped Gaussian
+  // lines it halves the flank fit's error, but on the committed hard sets
+  // (spatter, shiny walls) it moves rows by enough that one tilted butt
+  // frame the quality gate refused before passes with a wrong seam point.
+  bool censored_fit = false;
   double min_width_px = 0.8;  // accepted half-maximum width (FWHM), rows
   double max_width_px = 12.0;
   int window_half_px = 8;        // rows each side of the peak used for the fit (2..30)
@@ -196,7 +204,14 @@ class StripeExtractor {
     int half_fit = 0;
   };
   int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
-  float ln_diff16(float d) const;                      // ln(d) for a 16-bit difference d >= 1
+  // The Gaussian method on a column with saturated pixels: the censored fit
+  // (vision/README.md, "Saturated stripes"); the row offset from cand.row
+  // into *x, the FWHM into *width; false where it does not converge (the
+  // caller keeps its flank fit or plateau centroid).
+  template <typename T>
+  bool censored_gaussian(const cv::Mat& img, int col, const Candidate& cand, double scale, float* x,
+                         float* width) const;
+  float ln_diff16(float d) const;  // ln(d) for a 16-bit difference d >= 1
   template <typename T>
   void gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                              double scale, LaneFit& fit) const;
