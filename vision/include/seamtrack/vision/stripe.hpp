@@ -19,9 +19,9 @@
 //  4. the chosen peak is refined with the selected method: centre of gravity
 //     in a window adapted to the measured width, Gaussian (weighted
 //     log-parabola least squares on the unsaturated pixels, so saturated flat
-//     tops are handled), or Steger (derivative-of-Gaussian zero crossing,
-//     width from the first-derivative extremes with the smoothing bias
-//     removed);
+//     tops are handled; optionally a censored fit of clipped columns), or Steger
+//     (derivative-of-Gaussian zero crossing, width from the first-derivative extremes with the
+//     smoothing bias removed);
 //  5. columns whose line the ROI's first or last row cuts (biased centre) and
 //     short isolated runs of columns (spatter specks) are invalidated.
 //
@@ -95,7 +95,7 @@ struct StripeParams {
   // alone, else the plateau's centroid. Off by default: on clipped Gaussian
   // lines it halves the flank fit's error, but on the committed hard sets
   // (spatter, shiny walls) it moves rows by enough that one tilted butt
-  // frame the quality gate refused before passes with a wrong seam point.
+  // frame the quality gate otherwise refuses passes with a wrong seam point.
   bool censored_fit = false;
   double min_width_px = 0.8;  // accepted half-maximum width (FWHM), rows
   double max_width_px = 12.0;
