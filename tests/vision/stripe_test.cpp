@@ -551,23 +551,39 @@ TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
       for (const cv::Mat* img :
            {&std::as_const(noise), &std::as_const(lined), &saturated, &at_edge}) {
         StripeColumns a(w), b(w);
-        for (int k : {1, 3, 5}) {
-          StripeParams p;
-          p.full_scale_16 = 4095.0;
-          p.max_candidates = k;
-          p.use_simd = true;
-          StripeExtractor ea(p, w, h);
-          p.use_simd = false;
-          StripeExtractor eb(p, w, h);
-          ASSERT_EQ(ea.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
-          ASSERT_EQ(eb.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
-          EXPECT_EQ(a.valid, b.valid) << "type " << type << " width " << w << " k " << k;
-          EXPECT_EQ(a.row_px, b.row_px) << "type " << type << " width " << w << " k " << k;
-          EXPECT_EQ(a.width_px, b.width_px);
-          EXPECT_EQ(a.peak, b.peak);
-        }
+        for (int k : {1, 3, 5})
+          for (bool censored : {false, true}) {
+            StripeParams p;
+            p.full_scale_16 = 4095.0;
+            p.max_candidates = k;
+            p.censored_fit = censored;
+            p.use_simd = true;
+            StripeExtractor ea(p, w, h);
+            p.use_simd = false;
+            StripeExtractor eb(p, w, h);
+            ASSERT_EQ(ea.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
+            ASSERT_EQ(eb.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+            EXPECT_EQ(a.valid, b.valid) << "type " << type << " width " << w << " k " << k;
+            EXPECT_EQ(a.row_px, b.row_px)
+                << "type " << type << " width " << w << " k " << k << " censored " << censored;
+            EXPECT_EQ(a.width_px, b.width_px);
+            EXPECT_EQ(a.peak, b.peak);
+          }
         if ((img == &lined || img == &saturated) && w == 512) {
           EXPECT_GT(a.valid_count, w / 2);  // the line is found
+        }
+        if (img == &saturated) {
+          // The censored fit runs here (the comparison above covers it).
+          StripeParams p;
+          p.full_scale_16 = 4095.0;
+          StripeExtractor off(p, w, h);
+          p.censored_fit = true;
+          StripeExtractor on(p, w, h);
+          ASSERT_EQ(off.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
+          ASSERT_EQ(on.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+          if (w >= 97) {
+            EXPECT_NE(a.row_px, b.row_px) << "type " << type << " width " << w;
+          }
         }
       }
     }
