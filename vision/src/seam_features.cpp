@@ -740,10 +740,62 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double seen = towards_lower * t.dot(lower_edge - foot);
           const LineEnd& le = a_upper ? start_b : end_a;
           const double pitch = column_pitch_mm(pr, lower);
-          // The lower plate's end is where the rays stop it (within its
-          // end's spread, line_end) and that lies short of the foot by more
-          // than half a column: hidden. An edge seen beyond it is the edge.
-          if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+          // A step's column holds both plates' light at two rows (the upper
+          // plate's part up to its edge, the lower plate's beyond the rays'
+          // stop), and the extractor drops it: each end then lies anywhere
+          // in the missing column, not where line_end puts it (which reads
+          // an empty next column). Gap 0 (a pure step) fits where the upper
+          // edge u and the lower plate's visible start l = u + hidden can
+          // both lie in their intervals; u is then taken in the middle of
+          // where both hold, the lower edge at its foot (the seam midway up
+          // the step). A gap of up to the missing columns looks the same:
+          // at most one column is taken for a step's (kMaxStepMissingColumns).
+          // Where the two plates' end columns are neighbours, each end column
+          // holds the other plate's light at another row too, which
+          // line_end's light fraction does not know: each end is taken as
+          // known to half a column (kStepEndSpreadColumns).
+          constexpr int kMaxStepMissingColumns = 1;
+          constexpr double kStepEndSpreadColumns = 0.5;
+          const Segment& upper = a_upper ? a : b;
+          const LineEnd& ue = a_upper ? end_a : start_b;
+          const int u_last = a_upper ? upper.last : upper.first;
+          const int l_first = a_upper ? lower.first : lower.last;
+          const int missing =
+              static_cast<int>(std::lround(std::abs(pr.column[static_cast<std::size_t>(l_first)] -
+                                                    pr.column[static_cast<std::size_t>(u_last)]))) -
+              1;
+          const double pitch_u = column_pitch_mm(pr, upper);
+          // Along t, positive from the upper plate towards the lower one.
+          const auto s_of = [&](const Eigen::Vector2d& x) { return towards_lower * t.dot(x); };
+          const double s_ue = s_of(ue.point), s_le = s_of(lower_edge);
+          const double s_ul = s_of(pr.yz(u_last)), s_lf = s_of(pr.yz(l_first));
+          const double sp_u = std::max(ue.spread_mm, kStepEndSpreadColumns * pitch_u),
+                       sp_l = std::max(le.spread_mm, kStepEndSpreadColumns * pitch);
+          double u_lo = s_ue - sp_u, u_hi = s_ue + sp_u;
+          double l_lo = s_le - sp_l, l_hi = s_le + sp_l;
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
+            u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
+            u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
+            l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
+            l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
+          }
+          const double h = std::max(0.0, hidden);
+          const double lo = std::max(u_lo, l_lo - h), hi = std::min(u_hi, l_hi - h);
+          const bool step_fits =
+              !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns && lo <= hi;
+          if (step_fits) {
+            const double s_u = 0.5 * (lo + hi);
+            Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
+            u_edge = upper.project(ue.point) +
+                     upper.dir * ((s_u - s_ue) * towards_lower / (t.dot(upper.dir)));
+            lower_edge = lower.project(u_edge);
+            // The lower edge may lie anywhere in the rays' shadow.
+            f.hidden_gap_mm = hidden > 0.5 * pitch ? hidden : 0.0;
+          } else if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+            // The lower plate's end is where the rays stop it (within its
+            // end's spread, line_end) and that lies short of the foot by
+            // more than half a column: hidden. An edge seen beyond it is
+            // the edge.
             f.hidden_gap_mm = std::max(0.0, seen);
             lower_edge = foot;
           }
