@@ -207,16 +207,16 @@ constexpr double kTargetRmsMm[3] = {0.010, 0.010, 0.025};
 constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // What the pipeline holds on the committed seed (60 frames a set), asserted
 // so that a regression fails; where an entry is looser than the target,
-// vision/README.md ("Butt joints under tilt") says so and why. Measured
-// (seed 20): tilted clean ok 98.3 %, RMS 4.5 um, max 20.7 um; noisy 96.7 %,
-// 6.7 um, 26.3 um; hard 0 %; pure steps clean ok 93.3 %, seam RMS 20.4 um,
-// gap RMS 51 um (a phantom gap of about a column where the step's column
-// holds both plates' partial light); noisy 70 %, 28.8 um.
+// vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
+// Measured (seed 20): tilted clean ok 98.3 %, RMS 2.5 um, max 9.5 um; noisy
+// 95.0 %, 6.8 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 6.1 um, gap RMS 15 um; noisy 60.0 %, 19.4 um (the frames a step cannot
+// tell from a gap of up to SeamFeatures::hidden_gap_mm are refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
-constexpr double kMinOkStep[2] = {0.90, 0.65};
-constexpr double kMaxRmsStepMm[2] = {0.025, 0.030};
+constexpr double kMinOkStep[2] = {0.80, 0.55};
+constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.025};
 // Silent wrong answers (ok but more than kWrongMm off): none (issue 20's
 // target on every set; the hard set's out-of-sample ones are in the README).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};

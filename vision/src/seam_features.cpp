@@ -789,8 +789,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             u_edge = upper.project(ue.point) +
                      upper.dir * ((s_u - s_ue) * towards_lower / (t.dot(upper.dir)));
             lower_edge = lower.project(u_edge);
-            // The lower edge may lie anywhere in the rays' shadow.
-            f.hidden_gap_mm = hidden > 0.5 * pitch ? hidden : 0.0;
+            // The frame cannot tell gap 0 from any gap up to the farthest
+            // the lower plate's visible start may lie beyond the nearest
+            // the upper edge may lie (the rays' shadow and both intervals).
+            f.hidden_gap_mm = std::max(0.0, l_hi - u_lo);
           } else if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
             // The lower plate's end is where the rays stop it (within its
             // end's spread, line_end) and that lies short of the foot by
