@@ -864,20 +864,20 @@ constexpr double kTargetStepGapMm = 0.02;                    // pure steps: repo
 // kRandomFrames per set, and the committed files), per case (butt-tilt,
 // pure-step, tilted lap, fillet, v_groove) and set (clean, noisy, hard):
 // regression guards, not the targets. Measured on x86-64 (ok %, worse of
-// y/z RMS um, silent wrong answers): butt-tilt 65.4/53.8/0 %, 10.6/12.4/- um,
-// wrong 0/0/1; pure-step 86.5/84.6/0 %, 26.7/34.7/- um, wrong 0/0/1; lap
+// y/z RMS um, silent wrong answers): butt-tilt 96.2/94.2/0 %, 9.9/8.2/- um,
+// wrong 0/0/1; pure-step 84.6/73.1/0 %, 4.2/11.3/- um, wrong 0/0/1; lap
 // 100/91.8/42.1 %, 4.4/7.4/14.3 um; fillet 100/98.0/54.1 %, 0.03/2.3/7.4 um;
 // v_groove 83.7/81.6/29.7 %, 6.1/18.4/29.3 um; no wrong answer on the rest.
 // Floors of ok frames about 10 points below the measured fraction (one
 // frame's worth of platform difference and more); RMS ceilings at the
 // target where it is met, else about 1.4 times the measured figure.
 constexpr double kRandomMinOk[5][3] = {{0.55, 0.45, 0.0},
-                                       {0.75, 0.75, 0.0},
+                                       {0.75, 0.65, 0.0},
                                        {0.95, 0.85, 0.30},
                                        {0.95, 0.90, 0.40},
                                        {0.75, 0.70, 0.20}};
 constexpr double kRandomRmsTolMm[5][3] = {{0.015, 0.018, 0.025},
-                                          {0.040, 0.050, 0.025},
+                                          {0.010, 0.016, 0.025},
                                           {0.010, 0.010, 0.025},
                                           {0.010, 0.010, 0.025},
                                           {0.010, 0.026, 0.042}};

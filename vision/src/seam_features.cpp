@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <opencv2/core/mat.hpp>
 
 namespace seamtrack::vision {
 
@@ -137,6 +138,62 @@ double column_pitch_mm(const Profile& pr, const Segment& s) {
 double stripe_light(const Profile& pr, int i) {
   return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
          static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
+}
+
+// The light in full-frame column `col` of the profile's image between rows
+// lo and hi (inclusive, clamped to the image) above the lower of the two
+// pixels just outside them (the local background); < 0 where the image is
+// not known or the column lies outside it.
+double column_light(const Profile& pr, int col, int lo, int hi) {
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || col < 0 || col >= img->cols) return -1.0;
+  if (img->type() != CV_8UC1 && img->type() != CV_16UC1) return -1.0;
+  lo = std::max(lo, 1);
+  hi = std::min(hi, img->rows - 2);
+  if (hi < lo) return -1.0;
+  const auto at = [&](int r) {
+    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, col))
+                                  : static_cast<double>(img->at<std::uint16_t>(r, col));
+  };
+  const double bg = std::min(at(lo - 1), at(hi + 1));
+  double sum = 0.0;
+  for (int r = lo; r <= hi; ++r) sum += std::max(0.0, at(r) - bg);
+  return sum;
+}
+
+// A butt step's column: the extractor left the column between the upper
+// plate's last point u and the lower plate's first point l empty. At a
+// step (gap 0) it holds both plates' light, at their two rows, together
+// about one full column's; at a gap it is dark (what lies in it is less
+// than the extractor sees). The fraction of a full column's light (a
+// Gaussian line's sum over its rows is 1.064 peak x FWHM) found there at
+// the two lines' rows, each extended by one column, +- kBandFwhm FWHM
+// (one band where the two overlap); < 0 where the image is not known.
+double step_column_fraction(const Profile& pr, int u, int u_prev, int l, int l_next) {
+  constexpr float kBandFwhm = 1.0f;
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const float c = 0.5f * (col(u) + col(l));
+  const float r_u = 2.0f * row(u) - row(u_prev), r_l = 2.0f * row(l) - row(l_next);
+  const float fwhm =
+      std::max(pr.width_px[static_cast<std::size_t>(u)], pr.width_px[static_cast<std::size_t>(l)]);
+  const double full = 1.064 * 0.5 * (stripe_light(pr, u) + stripe_light(pr, l));
+  if (!(full > 0.0) || !(fwhm > 0.0f)) return -1.0;
+  // Each line's band, +- kBandFwhm; where the two overlap, one band.
+  const float lo_r = std::min(r_u, r_l), hi_r = std::max(r_u, r_l);
+  const int cc = static_cast<int>(std::lround(c));
+  const auto band = [&](float a, float b) {
+    return column_light(pr, cc, static_cast<int>(std::floor(a - kBandFwhm * fwhm)),
+                        static_cast<int>(std::ceil(b + kBandFwhm * fwhm)));
+  };
+  double light;
+  if (hi_r - lo_r <= 2.0f * kBandFwhm * fwhm) {
+    light = band(lo_r, hi_r);
+  } else {
+    const double l1 = band(lo_r, lo_r), l2 = band(hi_r, hi_r);
+    light = l1 < 0.0 || l2 < 0.0 ? -1.0 : l1 + l2;
+  }
+  return light < 0.0 ? -1.0 : light / full;
 }
 
 // Where a line ends, along it, and how far either way the true end may lie.
@@ -769,20 +826,43 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const auto s_of = [&](const Eigen::Vector2d& x) { return towards_lower * t.dot(x); };
           const double s_ue = s_of(ue.point), s_le = s_of(lower_edge);
           const double s_ul = s_of(pr.yz(u_last)), s_lf = s_of(pr.yz(l_first));
-          const double sp_u = std::max(ue.spread_mm, kStepEndSpreadColumns * pitch_u),
-                       sp_l = std::max(le.spread_mm, kStepEndSpreadColumns * pitch);
+          const double sp_u = missing == 0 ? std::max(ue.spread_mm, kStepEndSpreadColumns * pitch_u)
+                                           : ue.spread_mm,
+                       sp_l = missing == 0 ? std::max(le.spread_mm, kStepEndSpreadColumns * pitch)
+                                           : le.spread_mm;
           double u_lo = s_ue - sp_u, u_hi = s_ue + sp_u;
           double l_lo = s_le - sp_l, l_hi = s_le + sp_l;
+          // An end column that line_end reads as full (its end beyond the
+          // column) may end anywhere in the missing column; one it reads as
+          // partly covered ends in itself.
+          const double full_tol = 0.25 * pitch_u;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
-            u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
-            u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
-            l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
-            l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
+            if (s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
+              u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
+              u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
+            }
+            if (s_lf - s_le >= 0.5 * pitch - full_tol) {
+              l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
+              l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
+            }
           }
           const double h = std::max(0.0, hidden);
           const double lo = std::max(u_lo, l_lo - h), hi = std::min(u_hi, l_hi - h);
-          const bool step_fits =
-              !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns && lo <= hi;
+          // One missing column between the plates: a step's holds light (at
+          // least kStepColumnMinFraction of a full column's: a gap's is dark),
+          // where the image is known.
+          constexpr double kStepColumnMinFraction = 0.5;
+          bool lit_between = true;
+          if (missing == 1) {
+            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
+            const int u_prev = u_last - side_u, l_next = l_first + side_u;
+            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
+              const double fr = step_column_fraction(pr, u_last, u_prev, l_first, l_next);
+              if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
+            }
+          }
+          const bool step_fits = hidden > 0.5 * pitch && !f.gap_wall && missing >= 0 &&
+                                 missing <= kMaxStepMissingColumns && lit_between && lo <= hi;
           if (step_fits) {
             const double s_u = 0.5 * (lo + hi);
             Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;

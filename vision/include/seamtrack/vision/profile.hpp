@@ -61,6 +61,11 @@ struct Profile {
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).
   double detect_peak = 0.0;
+  // The frame the profile was measured in (full frame, 8- or 16-bit; null:
+  // not known). Set by the pipeline for the duration of one measurement
+  // only: seam features read a column the extractor left empty from it
+  // (a butt step's column, which holds both plates' light at two rows).
+  const cv::Mat* image = nullptr;
   Eigen::Vector2d yz(int i) const {
     return {y_mm[static_cast<std::size_t>(i)], z_mm[static_cast<std::size_t>(i)]};
   }
