@@ -145,9 +145,10 @@ struct SeamFeatures {
   // butt: a lit gap wall between the plates gave a plate's edge (where the
   // wall's line meets the plate's).
   bool gap_wall = false;
-  // butt: the nearer plate's edge hides the lower plate's edge from the
-  // laser or the camera; the gap is taken as 0 (a pure step) and may be up
-  // to this (mm; 0: both edges seen), the seam point off by half of it.
+  // butt: the gap is taken as 0 (a pure step: the nearer plate's edge
+  // hides the lower plate's edge from the laser or the camera, or the two
+  // plates' ends cannot be told apart) and may be up to this (mm; 0: both
+  // edges seen), the seam point off by half of it.
   double hidden_gap_mm = 0.0;
   // v_groove: the root's height above the faces' intersection, along the
   // groove's normal (mm; 0 without a root gap), from this frame's face ends
