@@ -169,12 +169,14 @@ double column_light(const Profile& pr, int col, int lo, int hi) {
 // Gaussian line's sum over its rows is 1.064 peak x FWHM) found there at
 // the two lines' rows, each extended by one column, +- kBandFwhm FWHM
 // (one band where the two overlap); < 0 where the image is not known.
-double step_column_fraction(const Profile& pr, int u, int u_prev, int l, int l_next) {
+double step_column_fraction(const Profile& pr, int u, int u_prev, int l, int l_next, int k,
+                            int missing) {
   constexpr float kBandFwhm = 1.0f;
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
-  const float c = 0.5f * (col(u) + col(l));
-  const float r_u = 2.0f * row(u) - row(u_prev), r_l = 2.0f * row(l) - row(l_next);
+  const float c = col(u) + static_cast<float>(k) * (col(l) > col(u) ? 1.0f : -1.0f);
+  const float r_u = row(u) + static_cast<float>(k) * (row(u) - row(u_prev)),
+              r_l = row(l) + static_cast<float>(missing + 1 - k) * (row(l) - row(l_next));
   const float fwhm =
       std::max(pr.width_px[static_cast<std::size_t>(u)], pr.width_px[static_cast<std::size_t>(l)]);
   const double full = 1.064 * 0.5 * (stripe_light(pr, u) + stripe_light(pr, l));
@@ -853,12 +855,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // where the image is known.
           constexpr double kStepColumnMinFraction = 0.5;
           bool lit_between = true;
-          if (missing == 1) {
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
             const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
             const int u_prev = u_last - side_u, l_next = l_first + side_u;
             if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
-              const double fr = step_column_fraction(pr, u_last, u_prev, l_first, l_next);
-              if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
+              for (int k = 1; k <= missing && lit_between; ++k) {
+                const double fr =
+                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
+                if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
+              }
             }
           }
           const bool step_fits = hidden > 0.5 * pitch && !f.gap_wall && missing >= 0 &&
