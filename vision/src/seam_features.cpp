@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <opencv2/core/mat.hpp>
 
 namespace seamtrack::vision {
 
@@ -137,6 +138,64 @@ double column_pitch_mm(const Profile& pr, const Segment& s) {
 double stripe_light(const Profile& pr, int i) {
   return static_cast<double>(pr.peak[static_cast<std::size_t>(i)]) *
          static_cast<double>(pr.width_px[static_cast<std::size_t>(i)]);
+}
+
+// The light in full-frame column `col` of the profile's image between rows
+// lo and hi (inclusive, clamped to the image) above the lower of the two
+// pixels just outside them (the local background); < 0 where the image is
+// not known or the column lies outside it.
+double column_light(const Profile& pr, int col, int lo, int hi) {
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || col < 0 || col >= img->cols) return -1.0;
+  if (img->type() != CV_8UC1 && img->type() != CV_16UC1) return -1.0;
+  lo = std::max(lo, 1);
+  hi = std::min(hi, img->rows - 2);
+  if (hi < lo) return -1.0;
+  const auto at = [&](int r) {
+    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, col))
+                                  : static_cast<double>(img->at<std::uint16_t>(r, col));
+  };
+  const double bg = std::min(at(lo - 1), at(hi + 1));
+  double sum = 0.0;
+  for (int r = lo; r <= hi; ++r) sum += std::max(0.0, at(r) - bg);
+  return sum;
+}
+
+// A butt step's column: the extractor left the column between the upper
+// plate's last point u and the lower plate's first point l empty. At a
+// step (gap 0) it holds both plates' light, at their two rows, together
+// about one full column's; at a gap it is dark (what lies in it is less
+// than the extractor sees). The fraction of a full column's light (a
+// Gaussian line's sum over its rows is 1.064 peak x FWHM) found there at
+// the two lines' rows, each extended by one column, +- kBandFwhm FWHM
+// (one band where the two overlap); < 0 where the image is not known.
+double step_column_fraction(const Profile& pr, int u, int u_prev, int l, int l_next, int k,
+                            int missing) {
+  constexpr float kBandFwhm = 1.0f;
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const float c = col(u) + static_cast<float>(k) * (col(l) > col(u) ? 1.0f : -1.0f);
+  const float r_u = row(u) + static_cast<float>(k) * (row(u) - row(u_prev)),
+              r_l = row(l) + static_cast<float>(missing + 1 - k) * (row(l) - row(l_next));
+  const float fwhm =
+      std::max(pr.width_px[static_cast<std::size_t>(u)], pr.width_px[static_cast<std::size_t>(l)]);
+  const double full = 1.064 * 0.5 * (stripe_light(pr, u) + stripe_light(pr, l));
+  if (!(full > 0.0) || !(fwhm > 0.0f)) return -1.0;
+  // Each line's band, +- kBandFwhm; where the two overlap, one band.
+  const float lo_r = std::min(r_u, r_l), hi_r = std::max(r_u, r_l);
+  const int cc = static_cast<int>(std::lround(c));
+  const auto band = [&](float a, float b) {
+    return column_light(pr, cc, static_cast<int>(std::floor(a - kBandFwhm * fwhm)),
+                        static_cast<int>(std::ceil(b + kBandFwhm * fwhm)));
+  };
+  double light;
+  if (hi_r - lo_r <= 2.0f * kBandFwhm * fwhm) {
+    light = band(lo_r, hi_r);
+  } else {
+    const double l1 = band(lo_r, lo_r), l2 = band(hi_r, hi_r);
+    light = l1 < 0.0 || l2 < 0.0 ? -1.0 : l1 + l2;
+  }
+  return light < 0.0 ? -1.0 : light / full;
 }
 
 // Where a line ends, along it, and how far either way the true end may lie.
@@ -740,10 +799,90 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double seen = towards_lower * t.dot(lower_edge - foot);
           const LineEnd& le = a_upper ? start_b : end_a;
           const double pitch = column_pitch_mm(pr, lower);
-          // The lower plate's end is where the rays stop it (within its
-          // end's spread, line_end) and that lies short of the foot by more
-          // than half a column: hidden. An edge seen beyond it is the edge.
-          if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+          // A step's column holds both plates' light at two rows (the upper
+          // plate's part up to its edge, the lower plate's beyond the rays'
+          // stop), and the extractor drops it: each end then lies anywhere
+          // in the missing column, not where line_end puts it (which reads
+          // an empty next column). Gap 0 (a pure step) fits where the upper
+          // edge u and the lower plate's visible start l = u + hidden can
+          // both lie in their intervals; u is then taken in the middle of
+          // where both hold, the lower edge at its foot (the seam midway up
+          // the step). A gap of up to the missing columns looks the same:
+          // at most one column is taken for a step's (kMaxStepMissingColumns).
+          // Where the two plates' end columns are neighbours, each end column
+          // holds the other plate's light at another row too, which
+          // line_end's light fraction does not know: each end is taken as
+          // known to half a column (kStepEndSpreadColumns).
+          constexpr int kMaxStepMissingColumns = 1;
+          constexpr double kStepEndSpreadColumns = 0.5;
+          const Segment& upper = a_upper ? a : b;
+          const LineEnd& ue = a_upper ? end_a : start_b;
+          const int u_last = a_upper ? upper.last : upper.first;
+          const int l_first = a_upper ? lower.first : lower.last;
+          const int missing =
+              static_cast<int>(std::lround(std::abs(pr.column[static_cast<std::size_t>(l_first)] -
+                                                    pr.column[static_cast<std::size_t>(u_last)]))) -
+              1;
+          const double pitch_u = column_pitch_mm(pr, upper);
+          // Along t, positive from the upper plate towards the lower one.
+          const auto s_of = [&](const Eigen::Vector2d& x) { return towards_lower * t.dot(x); };
+          const double s_ue = s_of(ue.point), s_le = s_of(lower_edge);
+          const double s_ul = s_of(pr.yz(u_last)), s_lf = s_of(pr.yz(l_first));
+          const double sp_u = missing == 0 ? std::max(ue.spread_mm, kStepEndSpreadColumns * pitch_u)
+                                           : ue.spread_mm,
+                       sp_l = missing == 0 ? std::max(le.spread_mm, kStepEndSpreadColumns * pitch)
+                                           : le.spread_mm;
+          double u_lo = s_ue - sp_u, u_hi = s_ue + sp_u;
+          double l_lo = s_le - sp_l, l_hi = s_le + sp_l;
+          // An end column that line_end reads as full (its end beyond the
+          // column) may end anywhere in the missing column; one it reads as
+          // partly covered ends in itself.
+          const double full_tol = 0.25 * pitch_u;
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
+            if (s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
+              u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
+              u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
+            }
+            if (s_lf - s_le >= 0.5 * pitch - full_tol) {
+              l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
+              l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
+            }
+          }
+          const double h = std::max(0.0, hidden);
+          const double lo = std::max(u_lo, l_lo - h), hi = std::min(u_hi, l_hi - h);
+          // One missing column between the plates: a step's holds light (at
+          // least kStepColumnMinFraction of a full column's: a gap's is dark),
+          // where the image is known.
+          constexpr double kStepColumnMinFraction = 0.5;
+          bool lit_between = true;
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
+            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
+            const int u_prev = u_last - side_u, l_next = l_first + side_u;
+            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
+              for (int k = 1; k <= missing && lit_between; ++k) {
+                const double fr =
+                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
+                if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
+              }
+            }
+          }
+          const bool step_fits = hidden > 0.5 * pitch && !f.gap_wall && missing >= 0 &&
+                                 missing <= kMaxStepMissingColumns && lit_between && lo <= hi;
+          if (step_fits) {
+            const double s_u = 0.5 * (lo + hi);
+            Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
+            u_edge = upper.project(ue.point) +
+                     upper.dir * ((s_u - s_ue) * towards_lower / (t.dot(upper.dir)));
+            lower_edge = lower.project(u_edge);
+            // The frame cannot tell gap 0 from any gap up to the farthest
+            // the lower plate's visible start may lie beyond the nearest
+            // the upper edge may lie (the rays' shadow and both intervals).
+            f.hidden_gap_mm = std::max(0.0, l_hi - u_lo);
+          } else if (hidden > 0.5 * pitch && seen <= hidden + le.spread_mm) {
+            // The lower plate's end is where the rays stop it (within its
+            // end's spread, line_end) and that lies short of the foot by
+            // more than half a column: hidden. An edge seen beyond it is
+            // the edge.
             f.hidden_gap_mm = std::max(0.0, seen);
             lower_edge = foot;
           }
