@@ -21,9 +21,9 @@
 
 namespace {
 
-// The robot issue's teach target, per-frame perpendicular RMS (mm).
+// The teach target (robot/README.md), per-frame perpendicular RMS (mm).
 constexpr double kPerpRmsMm = 0.020;
-// Along the seam: the 10 um target, plus the d_net error that
+// Along the seam: the 10 um target, plus the d_net error that
 // --skip-calibration leaves (the demo's default 100 us against the
 // scenario's 110 us: 2.5 um at 250 mm/s).
 constexpr double kAlongRmsMm = 0.0125;

@@ -2,7 +2,7 @@
 # Buffer and the four procedures in closed-loop simulation (label trajectory).
 # Every *_test.cpp here belongs to it; sim_*.cpp are the in-process
 # simulation pieces (robot dynamics, geometric sensor) shared with
-# trajectory_sim, the tool that prints the issue's figures and writes PNGs.
+# trajectory_sim, the tool that prints the procedures' figures and writes PNGs.
 file(GLOB trajectory_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 file(GLOB trajectory_sim_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sim_*.cpp)
 set(trajectory_test_deps seamtrack::robot)

@@ -1,4 +1,4 @@
-// Scenes for the procedures in simulation: the seams the targets
+// Scenes for the procedures in simulation: the seams the targets
 // name, placed under an RX160 at its welding pose, the prior knowledge each
 // procedure gets, and one call that runs a scene closed loop in SimWorld.
 #pragma once

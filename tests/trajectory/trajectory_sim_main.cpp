@@ -1,5 +1,5 @@
 // trajectory_sim: runs one of the four procedures closed loop in the
-// in-process simulation and prints the figures; writes the PNG.
+// in-process simulation and prints the procedures' figures; writes the PNG.
 //   trajectory_sim --procedure teach-unknown --png teach-unknown.png
 #include <CLI/CLI.hpp>
 #include <cstdio>

@@ -1,4 +1,4 @@
-// Issue 4's accuracy figures, per joint type and per set (clean, noisy,
+// The pipeline's accuracy figures, per joint type and per set (clean, noisy,
 // hard), measured against the renderer's exact ground truth: the committed
 // testdata/images/<joint>_<set>/ images plus frames rendered here on the fly
 // with the same artefact presets (more frames, other seeds and geometries);
@@ -40,11 +40,11 @@ using test::random_scene;
 using test::RandomScene;
 using test::SceneFamily;
 
-// Issue 4 targets (printed next to every figure; vision/README.md lists
-// which are met).
+// The product's accuracy targets (vision/README.md; printed next to every
+// figure).
 constexpr double kStripeMaxTolPx = 0.5;  // "no valid column farther off"
 constexpr double kWrongMm = 0.1;         // "wrong": seam point farther off than this
-// Issue 4's seam targets: 10 um RMS on clean and noisy, 25 um on hard.
+// Seam targets: 10 um RMS on clean and noisy, 25 um on hard.
 constexpr double kSeamTargetMm[3] = {0.010, 0.010, 0.025};
 // What the pipeline measurably holds today, per joint (butt, lap, fillet,
 // v_groove) and set (clean, noisy, hard). Where an entry is looser than the
@@ -58,11 +58,10 @@ constexpr double kStripeRmsTolPx[3] = {0.10, 0.60, 1e9};  // hard: not specified
 // (ground truth not flagged), per joint (butt, lap, fillet, v_groove) and
 // set, gaussian (default) and steger. Hard butt: no frame is reported ok
 // (0 measured, the entry guards nothing but is kept at the target).
-// Noisy V-groove (session 7, the renderer integrating each pixel's width):
-// gaussian z 10.47 um, steger z 13.42 um: the 10 um target is missed from
-// one frame alone (session 8: 9.75 / 13.09; out of sample 13-17). With the
-// track's root height (session 9, [accuracy-track]) it is met and asserted
-// at the target: 4.6 / 5.0 um, out of sample 6.3-7.4 / 7.8-9.5 um.
+// Noisy V-groove single frames: the root-gap depth on steep faces under
+// speckle puts z just above the 10 um target (gaussian) and about 13 um
+// (steger), from one frame alone; the entries guard that. With the track's
+// root height ([accuracy-track]) the target is met and asserted.
 constexpr double kSeamRmsTolMm[4][3] = {{kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
                                         {kSeamTargetMm[0], kSeamTargetMm[1], kSeamTargetMm[2]},
@@ -74,30 +73,29 @@ constexpr double kSeamRmsTolMmSteger[4][3] = {
     {kSeamTargetMm[0], 0.0140, kSeamTargetMm[2]}};
 // The same over every frame reported ok within kWrongMm, flagged ones
 // included (a dropout at the seam that still gave an answer within 0.1 mm).
-// Session 4 needed 0.060 on the hard set (a flagged V-groove frame 88 um
-// off in z reported ok); since session 5 no flagged frame is reported ok:
-// the hard target.
+// No flagged frame is reported ok on the hard set, so its entry is the hard
+// target.
 constexpr double kSeamRmsAllOkTolMm[3] = {0.012, 0.015, kSeamTargetMm[2]};
-// alpha RMS: issue 4's 0.1 deg (clean, noisy) and 0.3 deg (hard), met
+// alpha RMS: 0.1 deg (clean, noisy) and 0.3 deg (hard), met
 // and held for every joint.
 constexpr double kAlphaTargetDeg[3] = {0.1, 0.1, 0.3};
-// No silent wrong answer (issue 4: on the hard set; held on every set).
+// No silent wrong answer, on every set.
 constexpr int kWrongTol[3] = {0, 0, 0};
 constexpr double kMinOkFraction[3] = {0.65, 0.6, 0.0};  // gaussian (default)
 constexpr double kMinOkFractionSteger[3] = {0.65, 0.5,
                                             0.0};  // steger: noisier lines, more low_quality
 // Hard set: measurable frames reported ok (and right), a floor per joint
 // one below the count measured on x86-64, so that a regression in recovery
-// fails (session 5, gaussian: butt 0, lap 9, fillet 9, v_groove 7 of 13-15;
-// steger: 0, 7, 10, 4). Under qemu-aarch64 the hard frames render a little
-// differently: steger lap 6 and fillet 9, at the floor.
-constexpr int kMinHardOk[4] = {0, 8, 8, 6};        // session 4: v_groove 5
-constexpr int kMinHardOkSteger[4] = {0, 6, 9, 3};  // session 4: v_groove 2
+// fails (gaussian: butt 0, lap 9, fillet 9, v_groove 7 of 13-15; steger: 0,
+// 7, 10, 4). Under qemu-aarch64 the hard frames render a little differently:
+// steger lap 6 and fillet 9, at the floor.
+constexpr int kMinHardOk[4] = {0, 8, 8, 6};
+constexpr int kMinHardOkSteger[4] = {0, 6, 9, 3};
 // Trust with a margin: every frame that must not be trusted (ground truth
 // flags it, or its seam point is more than kWrongMm off) has a quality at
 // most this, well below SeamParams::quality_threshold (0.5), so that last-bit
-// differences between platforms cannot lift one over it. Measured (session
-// 5): at most 0.099 on x86-64, 0.106 under qemu-aarch64.
+// differences between platforms cannot lift one over it (measured: at most
+// about 0.1 on x86-64 and under qemu-aarch64).
 constexpr double kMaxUntrustedQuality = 0.3;
 // The joints' specification, as an integrator sets it (SeamParams::max_gap_mm):
 // the widest gap the test data's joints have (testdata/README.md: butt gap
@@ -110,20 +108,19 @@ constexpr double kWindowOffsetMm = 0.3;
 constexpr double kWindowHalfWidthMm = 1.0;
 // Measurable frames reported ok (and right) with the window, per joint
 // (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
-// below the counts measured on x86-64 (session 6, main at 9566bfe: gaussian
-// butt 20/18/2, lap 20/20/9, fillet 20/20/9, v_groove 19/18/7; steger
-// 20/18/3, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the
-// window recovers fails.
+// below the counts measured on x86-64 (gaussian butt 20/18/2, lap 20/20/9, fillet 20/20/9, v_groove
+// 19/18/7; steger 20/18/3, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the window
+// recovers fails.
 constexpr int kMinWindowOk[4][3] = {{19, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
 constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 8}, {19, 19, 9}, {18, 14, 4}};
 // No silent wrong answer with the window either (testdata hard/001.png,
 // whose seam is inside one fitted line, gave one per method: gaussian a
-// kink 1.0 mm off until a windowed candidate's lines had to be disjoint,
-// steger a hole of dropped bright columns 0.47 mm off until 2b863b6).
+// kink 1.0 mm off unless a windowed candidate's lines are disjoint, steger
+// a hole of dropped bright columns 0.47 mm off unless such holes are
+// bridged).
 // Hard butt seam RMS with the window (the frames it recovers): gaussian
 // 45.6 um over 2 frames (one ~64 um off: the gap widened by a dropout beside
-// it, within the joint's specification; 38.4 um before the renderer
-// integrated pixel widths), steger 7.8 um: the 25 um target is missed there;
+// it, within the joint's specification), steger 7.8 um: the 25 um target is missed there;
 // this guards the measured state.
 constexpr double kWindowHardButtRmsTolMm = 0.048;
 // With a tracker's prior as well (SeamWindow::expected_gap_mm and
@@ -143,10 +140,9 @@ constexpr double kTrackGapErr = 0.05;
 constexpr double kFrameRootSigmaMm[3] = {0.003, 0.010, 0.010};
 constexpr double kTrackRootSigmaRatio = 1.0 / 3.0;
 // Hard butt with the prior: measurable frames reported ok (and right), a
-// floor one below the count measured on x86-64 (session 8: gaussian 3,
-// steger 6 of 15, at 6.9 / 5.4 um RMS y; without the prior 2 and 4, the
-// gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 17-22 and 23-29
-// of 54-58, 5.8-16.5 um.
+// floor one below the count measured on x86-64 (gaussian 3, steger 6 of 15, at 6.9 / 5.4 um RMS y;
+// without the prior 2 and 4, the gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 17-22 and
+// 23-29 of 54-58, 5.8-16.5 um.
 constexpr int kMinTrackHardButtOk = 2;
 constexpr int kMinTrackHardButtOkSteger = 5;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
@@ -399,7 +395,7 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
 
 class Accuracy : public ::testing::TestWithParam<std::tuple<JointType, StripeMethod>> {};
 
-TEST_P(Accuracy, MeetsTheIssueTargets) {
+TEST_P(Accuracy, MeetsTheTargets) {
   const auto [joint, method] = GetParam();
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
@@ -478,9 +474,9 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
       }
     }
     if (set == 1) {
-      // Issue 20: the noisy preset's per-column stripe figure is bounded by
-      // its speckle; reported beside the speckle-only floor, not against
-      // issue 4's 0.05 px.
+      // The noisy preset's per-column stripe figure is bounded by its
+      // speckle: reported beside the speckle-only floor, not against the
+      // clean 0.05 px target.
       std::printf(
           "[accuracy-stripe-floor] %-8s noisy %-8s rendered frames %2d | stripe rms %.4f px | "
           "speckle only, same frames: %.4f px | ratio %.2f\n",
@@ -521,9 +517,9 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }
-    // Issue 4: no valid column more than 0.5 px off, held on the clean set
-    // (session 10: Steger's wide-line row; before it one V-groove column was
-    // 0.512 px off). Under the noisy preset's speckle thousands are.
+    // No valid column more than 0.5 px off, held on the clean set (Steger
+    // needs its wide-line row for that on steep V-groove faces). Under the
+    // noisy preset's speckle thousands are.
     if (set == 0) {
       EXPECT_EQ(st.stripe_far, 0) << "clean: valid columns more than " << kStripeMaxTolPx
                                   << " px off (SEAMTRACK_VISION_STRIPE_FAR=1 lists them)";
@@ -542,7 +538,7 @@ TEST_P(Accuracy, MeetsTheIssueTargets) {
     EXPECT_GE(st.measurable_ok, min_ok * st.measurable) << kSets[set];
     if (set == 2) {
       EXPECT_GE(st.measurable_ok, steger ? kMinHardOkSteger[j] : kMinHardOk[j])
-          << "hard set: fewer measurable frames reported ok than session 4";
+          << "hard set: fewer measurable frames reported ok than the floor";
     }
     // With the window: no silent wrong answer,
     // the seam targets, and at least as many frames ok as measured.
@@ -629,9 +625,9 @@ TEST(VGrooveRoot, ItsHeightDoesNotChangeWithTheAngleAtWhichTheLaserCrossesIt) {
 
 // Below root_gap_min_mm (0.03 mm) a root gap is not reported, but its root
 // still lies above the faces' intersection, by half the gap over tan(half
-// the opening): 17 um for 0.02 mm on a 60 deg V. Until session 10 the root
-// was the intersection there (out of sample a 0.036 mm gap read as 0.025 put
-// its root 37 um deep). Clean 60 deg V-grooves with small root gaps.
+// the opening): 17 um for 0.02 mm on a 60 deg V. Taking the intersection
+// as the root there puts it up to 37 um deep (a 0.036 mm gap read as 0.025).
+// Clean 60 deg V-grooves with small root gaps.
 TEST(VGrooveRoot, ASmallRootGapsRootLiesAboveTheFacesIntersection) {
   constexpr double kRootTolMm = 0.005;  // measured 1.0-1.3 um; 17-24 um as the intersection
   const SensorModel sensor = test::default_sensor();
@@ -655,8 +651,8 @@ TEST(VGrooveRoot, ASmallRootGapsRootLiesAboveTheFacesIntersection) {
 // A V-groove whose root lies near the ROI's first or last row: the faces'
 // last columns there are cut by the ROI's edge (the extractor drops lines
 // within edge_margin_fwhm of it), and where the faces stop is the ROI's
-// edge, not the root. Found by the V-groove demo (session 10): with the root
-// 2 rows inside the last row, every frame was ok with its root 0.12 mm high.
+// edge, not the root: with the root 2 rows inside the last row, reading the
+// cut as the root would put it 0.12 mm high in every frame.
 // No frame may be ok farther than kSeamTargetMm[0] off.
 TEST(VGrooveRoot, AFaceEndCutByTheRoiEdgeIsNotTheRoot) {
   constexpr double kOkTolMm = kSeamTargetMm[0];
@@ -712,10 +708,10 @@ namespace {
 // The noisy preset without its laser speckle (read and shot noise, ambient
 // light kept): the per-column centre error the methods reach when speckle,
 // which moves the apparent centre itself, is absent.
-TEST(AccuracyNoSpeckle, StripeCentreMeetsTheIssueTarget) {
-  // Issue 4's target is 0.05 px, met since session 6 (the ROI edge margin:
-  // lines the first or last row cut were the largest errors): measured
-  // gaussian 0.025, steger 0.029 px.
+TEST(AccuracyNoSpeckle, StripeCentreMeetsTheTarget) {
+  // The target is 0.05 px (met thanks to the ROI edge margin: lines the
+  // first or last row cut would be the largest errors); measured gaussian
+  // about 0.025, steger 0.029 px.
   constexpr double kGaussianRmsTolPx = 0.05;
   constexpr double kStegerRmsTolPx = 0.05;
   const SensorModel sensor = test::default_sensor();
@@ -758,9 +754,9 @@ namespace {
 // so a local line fit over neighbouring columns (profile-level smoothing, as
 // the segment fits do) averages it down: both figures are printed.
 TEST(AccuracySpeckleOnly, SpeckleAloneMovesTheCentreBeyondThePerColumnTarget) {
-  constexpr double kIssueStripeRmsPx = 0.05;  // issue 4's per-column target
-  constexpr double kSpeckleFactor = 5.0;      // speckle alone: more than 5x the target
-  constexpr double kSmoothedTolPx = 0.06;     // after +-40 columns: about the target
+  constexpr double kStripeTargetPx = 0.05;  // the per-column stripe target
+  constexpr double kSpeckleFactor = 5.0;    // speckle alone: more than 5x the target
+  constexpr double kSmoothedTolPx = 0.06;   // after +-40 columns: about the target
   constexpr int kSeeds = 4;
   constexpr int kSpans = 2;
   constexpr int kHalfSpan[kSpans] = {8, 40};  // means along the stripe over +-8 and +-40 columns
@@ -829,10 +825,10 @@ TEST(AccuracySpeckleOnly, SpeckleAloneMovesTheCentreBeyondThePerColumnTarget) {
         kSeeds, std::string(to_string(method)).c_str(), rms, n, kHalfSpan[0], rms_smooth[0],
         n_smooth[0], kHalfSpan[1], rms_smooth[1], n_smooth[1]);
     // The claims README makes: speckle alone puts the per-column centre
-    // far beyond the issue's 0.05 px; averaging along the stripe falls
+    // far beyond the 0.05 px target; averaging along the stripe falls
     // about as 1 / sqrt(columns / 3) and reaches the target's order only
     // over about 80 columns (what a segment fit spans).
-    EXPECT_GT(rms, kSpeckleFactor * kIssueStripeRmsPx) << to_string(method);
+    EXPECT_GT(rms, kSpeckleFactor * kStripeTargetPx) << to_string(method);
     EXPECT_GT(n_smooth[1], 1000) << to_string(method);
     EXPECT_LT(rms_smooth[1], kSmoothedTolPx) << to_string(method);
   }
@@ -845,7 +841,7 @@ namespace seamtrack::vision {
 namespace {
 
 // ---- random scenes: tilt up to +-25 deg for every joint, butt joints under
-// tilt with gaps 0..1 mm and diffuse or shiny walls, pure steps (issue 20) ----
+// tilt with gaps 0..1 mm and diffuse or shiny walls, pure steps ----
 // Frames drawn from the ranges of tests/vision/synthetic.hpp (SceneRanges,
 // documented in sim/README.md "Random test scenes") with the committed seed
 // kRandomSeed (in sample: the assertions hold for these) and with the seed
@@ -854,7 +850,8 @@ namespace {
 // files drawn from the same ranges (reported with the in-sample frames).
 constexpr std::uint64_t kRandomSeed = 20;
 constexpr int kRandomFrames = 48;  // per case, set and seed
-// Issue 20's targets, printed beside the figures; asserted where met today.
+// The targets for scenes drawn at random (vision/README.md), printed beside
+// the figures; asserted where met.
 constexpr double kTargetOkFraction[3] = {0.95, 0.95, 0.60};  // butt under tilt
 constexpr double kTargetRmsMm[3] = {0.010, 0.010, 0.025};    // butt under tilt, pure steps
 constexpr double kTargetMaxMm = 0.030;                       // butt under tilt, clean and noisy
@@ -882,8 +879,8 @@ constexpr double kRandomRmsTolMm[5][3] = {{0.015, 0.018, 0.025},
                                           {0.010, 0.010, 0.025},
                                           {0.010, 0.026, 0.042}};
 // Silent wrong answers (ok but > kWrongMm off): none, except one hard frame
-// each of butt-tilt and pure-step (issue 20's target is none on every set;
-// vision's fixes are to reach it).
+// each of butt-tilt and pure-step (the target is none on every set; these
+// entries guard the measured state).
 constexpr int kRandomMaxWrong[5][3] = {{0, 0, 1}, {0, 0, 1}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
 
 struct RandomCase {

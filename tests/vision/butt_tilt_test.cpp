@@ -1,4 +1,4 @@
-// Butt joints under tilt (issue 20): scenes drawn at random from documented
+// Butt joints under tilt: scenes drawn at random from documented
 // ranges with a fixed seed (SEAMTRACK_VISION_SEED=N draws another sample:
 // an out-of-sample check; the asserted figures belong to the default seed),
 // rendered with the renderer's exact ground truth, measured by the pipeline.
@@ -200,7 +200,7 @@ void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
       1e3 * f.gap_rms_mm(), 1e3 * f.max_gap_err);
 }
 
-// Issue 20's targets, per set (clean, noisy, hard): fraction of measurable
+// The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
 // frames reported ok, seam RMS (worse of y, z) and max over the ok frames.
 constexpr double kTargetOk[3] = {0.95, 0.95, 0.60};
 constexpr double kTargetRmsMm[3] = {0.010, 0.010, 0.025};
@@ -217,7 +217,7 @@ constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTarget
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
 constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.025};
-// Silent wrong answers (ok but more than kWrongMm off): none (issue 20's
+// Silent wrong answers (ok but more than kWrongMm off): none (the
 // target on every set; the hard set's out-of-sample ones are in the README).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
 constexpr int kMaxWrongStep[2] = {0, 0};

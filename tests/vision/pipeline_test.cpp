@@ -9,7 +9,7 @@
 namespace seamtrack::vision {
 namespace {
 
-constexpr double kSeamTolMm = 0.010;  // issue 4 target, noisy images
+constexpr double kSeamTolMm = 0.010;  // the seam target, noisy images
 constexpr double kAlphaTolRad = 0.1 * M_PI / 180.0;
 constexpr double kColumnTolPx = 1.0;  // seam column vs the exact one
 

@@ -315,7 +315,7 @@ TEST(SeamQuality, ADropoutGapThatLeavesHalfTheProfileUnexplainedIsNotOk) {
 namespace seamtrack::vision {
 namespace {
 
-// Session 4's quality terms and joint specification, each against a profile
+// The quality terms and the joint specification, each against a profile
 // it must tell apart, and with its parameter set so that it no longer acts
 // (so each test fails without the term).
 
@@ -363,7 +363,7 @@ TEST(SeamQuality, SpeckleLevelLineNoiseIsNotAMisfit) {
   EXPECT_GT(f.q_fit, 0.9) << "rms " << f.rms_mm << " scatter " << f.scatter_mm;
   EXPECT_EQ(m.status, SeamStatus::kOk);
   EXPECT_NEAR(m.p_S.y(), 0.0, kPitchMm);
-  // Counting the whole RMS as misfit (session 3's q_fit) refuses it.
+  // Counting the whole RMS as misfit (a q_fit of the whole RMS) refuses it.
   p.fit_scatter_factor = 0.0;
   SeamFeatures f0;
   const SeamMeasurement m0 = measure_with(b, p, &f0);

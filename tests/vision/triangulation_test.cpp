@@ -11,7 +11,7 @@
 namespace seamtrack::vision {
 namespace {
 
-constexpr double kTableTolMm = 1e-4;  // 0.1 um, issue 4
+constexpr double kTableTolMm = 1e-4;  // 0.1 um, far below the seam target
 constexpr double kRowStepPx = 0.125;
 
 TEST(Triangulation, TableEqualsTheExactComputationOverTheWholeArray) {

@@ -1179,10 +1179,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
       gap = std::abs((eb - ea).dot(t));
       // The root lies h_root above the intersection, also below
-      // root_gap_min_mm (session 10: it was the intersection there, which
-      // put a 0.036 mm gap's root 37 um too deep; a gap of 0 gives ea = eb =
-      // x). Only from root_gap_min_mm on is the gap reported and left out of
-      // the support count.
+      // root_gap_min_mm (the intersection would put a 0.036 mm gap's root
+      // 37 um too deep; a gap of 0 gives ea = eb = x). Only from root_gap_min_mm on is the gap
+      // reported and left out of the support count.
       point = 0.5 * (ea + eb);
       end_asymmetry = std::max(0.0, std::abs(ha - hb) - p.end_depth_tol_mm);
       if (gap > p.root_gap_min_mm) {
