@@ -6,11 +6,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
-#include <regex>
 #include <sstream>
 #include <string>
 
@@ -42,13 +42,21 @@ std::string read(const std::filesystem::path& f) {
   return ss.str();
 }
 
-// The page's figures by id (<td id="x">v</td>, <span id="x">v</span>).
+// The page's figures by id (<td id="x">v</td>, <span id="x">v</span>); a
+// hand-written scan (std::regex trips GCC 12's -Wmaybe-uninitialized in the
+// sanitized build).
 std::map<std::string, double> figures(const std::string& html) {
   std::map<std::string, double> m;
-  const std::regex re("id=\"([a-z_0-9]+)\">([-+0-9.eE]+)<");
-  for (auto it = std::sregex_iterator(html.begin(), html.end(), re); it != std::sregex_iterator();
-       ++it)
-    m[(*it)[1].str()] = std::stod((*it)[2].str());
+  const std::string key = "id=\"";
+  for (std::size_t at = html.find(key); at != std::string::npos; at = html.find(key, at + 1)) {
+    const std::size_t id_end = html.find('"', at + key.size());
+    if (id_end == std::string::npos || html.compare(id_end, 2, "\">") != 0) continue;
+    const std::string value = html.substr(id_end + 2, html.find('<', id_end) - id_end - 2);
+    char* end = nullptr;
+    const double v = std::strtod(value.c_str(), &end);
+    if (value.empty() || end != value.c_str() + value.size()) continue;  // not a number
+    m[html.substr(at + key.size(), id_end - at - key.size())] = v;
+  }
   return m;
 }
 
