@@ -46,11 +46,7 @@ if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
     labels='core|net|vision|render|firmware|calib'
   fi
   echo "== test: asan"
-  # CostFunctionGradients.* run ceres::GradientChecker, whose results Debian's
-  # (unsanitized) libceres allocates through Eigen and the sanitized test frees:
-  # ASan reports the mismatch, not a bug of ours. They run in step 1.
-  ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan|aravis" \
-    -E '^CostFunctionGradients[.]'
+  ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan|aravis"
 fi
 if [ "${SEAMTRACK_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz: every target ${SEAMTRACK_FUZZ_SECONDS:-30} s"
