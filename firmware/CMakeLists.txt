@@ -2,7 +2,7 @@
 # set-up, configuration and the daemon core; `seamtrackd` is its executable.
 set(firmware_sources
   src/camera.cpp src/sim_camera.cpp src/sim_pose_channel.cpp src/realtime.cpp src/daemon_config.cpp
-  src/daemon.cpp src/live_view.cpp)
+  src/daemon.cpp src/live_view.cpp src/recorder.cpp)
 # The live view's HTTP server: Debian's cpp-httplib, built as a library
 # (its .pc file carries the defines the library was built with).
 find_package(PkgConfig REQUIRED)

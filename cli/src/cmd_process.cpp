@@ -13,7 +13,8 @@
 //
 // The ROI of an image: --roi, else the "roi" of a ground-truth JSON beside it
 // (NNN.json next to NNN.png, as the renderer writes), else the sensor
-// model's roi. The full scale of a 16-bit image: --bit-depth, else the
+// model's roi; a full-frame image (the sensor's size, as seamtrackd's recorder
+// writes them) is cut to it. The full scale of a 16-bit image: --bit-depth, else the
 // sidecar's "bit_depth", else 12 bit when no pixel exceeds 4095 and 16 bit
 // otherwise. --window Y,HALF: look for the seam only within y_S = Y +- HALF
 // mm (vision::SeamWindow, what the daemon's tracking passes). A missing, unreadable or wrong-sized
@@ -378,6 +379,10 @@ int run(const Options& o) {
                  : img.depth() == CV_16U ? "16"
                                          : "other") +
                 " bit";
+      } else if (img.cols == sensor.image.width && img.rows == sensor.image.height &&
+                 (img.cols != roi.width || img.rows != roi.height) && roi.inside(sensor.image)) {
+        // A full frame (seamtrackd's recorder writes them): the ROI cut out of it.
+        img = img(cv::Rect(roi.x, roi.y, roi.width, roi.height)).clone();
       } else if (img.cols != roi.width || img.rows != roi.height) {
         error = "image is " + std::to_string(img.cols) + " x " + std::to_string(img.rows) +
                 ", expected the ROI's " + std::to_string(roi.width) + " x " +

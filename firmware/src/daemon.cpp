@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "seamtrack/firmware/realtime.hpp"
+#include "seamtrack/firmware/recorder.hpp"
 #include "seamtrack/firmware/spsc_queue.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 
@@ -68,7 +69,17 @@ struct ConfigJob {
   std::uint32_t seq = 0;
   net::SocketAddress reply_to;
   net::Config config;
+  bool from_http = false;  // the live view's settings: the outcome goes to http_acks
 };
+
+// The readout thread's outcome of a live-view settings change.
+struct HttpAck {
+  std::uint32_t seq = 0;
+  net::ConfigStatus status = net::ConfigStatus::kApplied;
+  std::uint64_t first_frame = 0;
+  std::array<char, net::kReasonSize> reason{};
+};
+constexpr std::size_t kHttpConfigQueueSize = 4;  // the live view sends one at a time
 
 struct ServiceJob {
   net::MsgType type = net::MsgType::kStatusRequest;
@@ -237,6 +248,14 @@ struct Daemon::Impl {
   std::unique_ptr<TripleBuffer<LiveSnapshot>> live;
   LatencyHistogram hist_rx_start, hist_start_sent;
   std::array<std::atomic<std::uint64_t>, 32> results_by_status{};  // RESULTs sent, per status
+  // The recorder (null unless cfg.recorder.frames > 0; the vision thread
+  // records), and the live view's settings: live view -> readout thread and
+  // back, and the trigger thread told to forget the preset it applied (as
+  // a CONFIG datagram makes it).
+  std::unique_ptr<Recorder> recorder;
+  SpscQueue<ConfigJob, kHttpConfigQueueSize> http_configs;
+  SpscQueue<HttpAck, kHttpConfigQueueSize> http_acks;
+  std::atomic<bool> forget_preset{false};
   void count_status(std::uint8_t st) {
     results_by_status[st % results_by_status.size()].fetch_add(1, std::memory_order_relaxed);
   }
@@ -468,6 +487,8 @@ struct Daemon::Impl {
     }
     if (cfg.http.enabled)
       live = std::make_unique<TripleBuffer<LiveSnapshot>>(LiveSnapshot(info.image));
+    if (cfg.recorder.frames > 0)
+      recorder = std::make_unique<Recorder>(cfg.recorder, info.image, info.cv_type);
 
     // One pipeline per joint type and stripe method, so that CONFIG never
     // allocates on the frame path. They share one triangulation table (same
@@ -685,6 +706,10 @@ struct Daemon::Impl {
       have_seq = true;
       last_seq = seq;
     }
+    if (forget_preset.load(std::memory_order_relaxed) &&
+        forget_preset.exchange(false, std::memory_order_acq_rel)) {
+      requested_preset = 0;  // the live view applied settings: as after a CONFIG
+    }
     int preset = -1;
     if (t.preset_id != 0) {
       preset = find_preset(t.preset_id);
@@ -725,12 +750,16 @@ struct Daemon::Impl {
     readout_bell.ring();
   }
 
-  void handle_config(std::uint32_t seq, const net::Config& c, const net::RxDatagram& d) {
-    count(Counter::kConfigRx);
+  // Why a CONFIG is refused before it is queued (kApplied: it is not), as
+  // PROTOCOL.md's CONFIG_ACK says it; the trigger thread and the live view.
+  // The reason goes into `why` as CONFIG_ACK carries it (no allocation).
+  net::ConfigStatus config_refusal(const net::Config& c,
+                                   std::array<char, net::kReasonSize>* why) const {
     using net::ConfigStatus;
     const CameraInfo& info = camera->info();
-    auto refuse = [&](ConfigStatus s, std::string_view why) {
-      send_ack(seq, d.source, s, 0, 0, why);
+    const auto refuse = [why](ConfigStatus s, std::string_view text) {
+      net::set_text(*why, text);
+      return s;
     };
     if (c.mask == 0) return refuse(ConfigStatus::kEmpty, "mask is 0: nothing to change");
     if ((c.mask & ~net::kConfigKnownMask) != 0)
@@ -738,8 +767,8 @@ struct Daemon::Impl {
     if ((c.mask & net::kConfigRoi) != 0) {
       const Roi r{c.roi_x, c.roi_y, c.roi_width, c.roi_height};
       // check_roi builds its message only on failure (start-up style, rare).
-      const std::string why = check_roi(r, info);
-      if (!why.empty()) return refuse(ConfigStatus::kBadRoi, why);
+      const std::string bad = check_roi(r, info);
+      if (!bad.empty()) return refuse(ConfigStatus::kBadRoi, bad);
     }
     if ((c.mask & net::kConfigExposure) != 0 &&
         (c.exposure_ns < info.exposure_min_ns || c.exposure_ns > info.exposure_max_ns)) {
@@ -752,6 +781,18 @@ struct Daemon::Impl {
         !stripe_method_from_wire(c.stripe_method, cfg.vision.method)) {
       return refuse(ConfigStatus::kBadStripeMethod, "stripe_method must be 0..3");
     }
+    return ConfigStatus::kApplied;
+  }
+
+  void handle_config(std::uint32_t seq, const net::Config& c, const net::RxDatagram& d) {
+    count(Counter::kConfigRx);
+    using net::ConfigStatus;
+    auto refuse = [&](ConfigStatus s, std::string_view why) {
+      send_ack(seq, d.source, s, 0, 0, why);
+    };
+    std::array<char, net::kReasonSize> why{};
+    const ConfigStatus refused = config_refusal(c, &why);
+    if (refused != ConfigStatus::kApplied) return refuse(refused, net::get_text(why));
     ConfigJob j;
     j.seq = seq;
     j.reply_to = d.source;
@@ -774,7 +815,7 @@ struct Daemon::Impl {
         run_job(j);
         continue;
       }
-      if (!configs.empty()) {
+      if (!configs.empty() || !http_configs.empty()) {
         std::uint8_t expected = kCamIdle;
         if (cam_state.compare_exchange_strong(expected, kCamBusy, std::memory_order_acq_rel)) {
           apply_configs();
@@ -842,7 +883,8 @@ struct Daemon::Impl {
 
   void apply_configs() {
     ConfigJob cj;
-    while (pending_ack_count < pending_acks.size() && configs.try_pop(&cj)) {
+    while (pending_ack_count < pending_acks.size() &&
+           (configs.try_pop(&cj) || http_configs.try_pop(&cj))) {
       const net::Config& c = cj.config;
       CameraSettings ns = camera->settings();
       if ((c.mask & net::kConfigRoi) != 0)
@@ -870,6 +912,15 @@ struct Daemon::Impl {
 
   void queue_ack(const ConfigJob& cj, net::ConfigStatus st, std::uint64_t first, std::uint32_t mask,
                  std::string_view why) {
+    if (cj.from_http) {  // not a datagram: the protocol's counters do not count it
+      HttpAck a;
+      a.seq = cj.seq;
+      a.status = st;
+      a.first_frame = first;
+      net::set_text(a.reason, why);
+      http_acks.try_push(a);  // room for every queued job; the live view polls it
+      return;
+    }
     PendingAck& a = pending_acks[pending_ack_count++];  // at most one per queued CONFIG
     a.seq = cj.seq;
     a.reply_to = cj.reply_to;
@@ -912,6 +963,7 @@ struct Daemon::Impl {
       r.status = static_cast<std::uint8_t>(timeout ? ResultStatus::kCameraTimeout
                                                    : ResultStatus::kCameraError);
       send_result(j.seq, r, j.reply_to);
+      record_frame(s, r, false);
       publish_live(s, r, nullptr, nullptr);
       return;
     }
@@ -947,7 +999,21 @@ struct Daemon::Impl {
     }
     send_result(j.seq, r, j.reply_to);
     record_stages(s, r.t_tx_ns);
+    record_frame(s, r, true);
     publish_live(s, r, &p, &track);
+  }
+
+  // After the RESULT is sent: the frame into the recorder's ring (a copy
+  // into a preallocated slot, or skipped while a dump holds it).
+  void record_frame(const FrameSlot& s, const net::Result& r, bool has_image) {
+    if (!recorder) return;
+    RecordedFrame m;
+    m.result = r;
+    m.roi = s.roi;
+    m.joint = s.joint;
+    m.method = s.method;
+    m.has_image = has_image;
+    recorder->record(s.image, m);
   }
 
   // After the RESULT is sent: the frame into the live view's back slot (copies
@@ -1345,6 +1411,44 @@ std::string Daemon::stage_report() const {
     out += buf;
   }
   return out;
+}
+
+Recorder* Daemon::recorder() const {
+  return impl_->recorder.get();
+}
+
+Daemon::SettingsOutcome Daemon::apply_settings(const net::Config& c, Nanos timeout_ns) {
+  Impl& d = *impl_;
+  SettingsOutcome out;
+  std::array<char, net::kReasonSize> why{};
+  out.status = d.config_refusal(c, &why);
+  if (out.status != net::ConfigStatus::kApplied) {
+    out.reason = net::get_text(why);
+    return out;
+  }
+  static std::atomic<std::uint32_t> next_seq{1};
+  ConfigJob j;
+  j.seq = next_seq.fetch_add(1, std::memory_order_relaxed);
+  j.config = c;
+  j.from_http = true;
+  if (!d.http_configs.try_push(j)) {
+    return {net::ConfigStatus::kCameraError, 0, "too many settings changes pending"};
+  }
+  d.forget_preset.store(true, std::memory_order_release);
+  d.readout_bell.ring();
+  const Nanos deadline = d.now() + timeout_ns;
+  for (;;) {
+    HttpAck a;
+    while (d.http_acks.try_pop(&a)) {
+      if (a.seq == j.seq) return {a.status, a.first_frame, std::string(net::get_text(a.reason))};
+    }
+    if (d.now() > deadline) {
+      return {net::ConfigStatus::kCameraError, 0,
+              "not applied within " + std::to_string(static_cast<double>(timeout_ns) * 1e-9) +
+                  " s (is the daemon running?)"};
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
 }
 
 TripleBuffer<LiveSnapshot>* Daemon::live_snapshots() const {

@@ -7,7 +7,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cmath>
+#include <fstream>
 #include <initializer_list>
 #include <string_view>
 
@@ -24,9 +26,10 @@ constexpr double kMaxTrackingMinSigmaMm = 1.0;           // vision.tracking.min_
 // The keys the parser accepts, per map (known_config_keys() lists them all;
 // a test checks that firmware/README.md describes each one).
 const std::initializer_list<std::string_view> kRootKeys = {
-    "sensor_id", "sensor_model", "network", "clock",         "realtime",
-    "camera",    "vision",       "presets", "frame_buffers", "http"};
-const std::initializer_list<std::string_view> kHttpKeys = {"address"};
+    "sensor_id", "sensor_model", "network",       "clock", "realtime", "camera",
+    "vision",    "presets",      "frame_buffers", "http",  "recorder"};
+const std::initializer_list<std::string_view> kHttpKeys = {"address", "token_file"};
+const std::initializer_list<std::string_view> kRecorderKeys = {"frames", "folder"};
 const std::initializer_list<std::string_view> kNetworkKeys = {
     "interface",           "bind_address", "port",
     "allowlist",           "timestamps",   "receive_buffer_bytes",
@@ -68,7 +71,7 @@ struct KeySection {
   std::string_view path;  // "" for the file's top level; "[]" marks a list's element
   std::initializer_list<std::string_view> keys;
 };
-const std::array<KeySection, 15> kKeySections = {{
+const std::array<KeySection, 16> kKeySections = {{
     {"", kRootKeys},
     {"network", kNetworkKeys},
     {"realtime", kRealtimeKeys},
@@ -84,6 +87,7 @@ const std::array<KeySection, 15> kKeySections = {{
     {"presets[]", kPresetKeys},
     {"presets[].roi", kRoiKeys},
     {"http", kHttpKeys},
+    {"recorder", kRecorderKeys},
 }};
 
 Roi parse_roi(const ConfigNode& n) {
@@ -180,6 +184,21 @@ sim::Scenario default_scenario(JointType joint) {
 }
 
 }  // namespace
+
+std::string read_token_file(const std::filesystem::path& file, const std::string& source,
+                            const std::string& key) {
+  const std::string problem = input_file_problem(file);
+  if (!problem.empty()) throw ConfigError(source, key, file.string() + ": " + problem);
+  std::ifstream in(file);
+  std::string line;
+  if (!in || !std::getline(in, line)) {
+    throw ConfigError(source, key, file.string() + ": cannot be read");
+  }
+  while (!line.empty() && std::isspace(static_cast<unsigned char>(line.back()))) line.pop_back();
+  if (line.empty())
+    throw ConfigError(source, key, file.string() + ": the token (first line) is empty");
+  return line;
+}
 
 bool parse_http_address(const std::string& text, HttpConfig* out) {
   const std::size_t colon = text.rfind(':');
@@ -557,12 +576,30 @@ DaemonConfig parse_daemon_config(const ConfigNode& root, const std::filesystem::
   if (fb < 2 || fb > 16) root.at("frame_buffers").fail("must be in 2..16");
   c.frame_buffers = static_cast<int>(fb);
   if (const auto h = root.find("http")) {
-    if (!h->is_map()) h->fail("expected a map (address)");
+    if (!h->is_map()) h->fail("expected a map (address, token_file)");
     h->reject_unknown_keys(kHttpKeys);
     const ConfigNode a = h->at("address");
     if (!parse_http_address(a.as_string(), &c.http))
       a.fail("'" + a.as_string() + "' is not IPv4:PORT (port 0..65535)");
     if (const std::string why = check_http_address(c.http, c.udp); !why.empty()) a.fail(why);
+    if (const auto t = h->find("token_file")) {
+      c.http.token_file = path_from(*t, base);
+      c.http.token = read_token_file(c.http.token_file, t->source(), t->path());
+    }
+  }
+  if (const auto r = root.find("recorder")) {
+    if (!r->is_map()) r->fail("expected a map (frames, folder)");
+    r->reject_unknown_keys(kRecorderKeys);
+    const std::int64_t n = r->get_int("frames", 0);
+    if (n < 0 || n > kMaxRecorderFrames) {
+      r->at("frames").fail("must be in 0.." + std::to_string(kMaxRecorderFrames) + " (0: off)");
+    }
+    c.recorder.frames = static_cast<int>(n);
+    if (n > 0) {
+      const ConfigNode f = r->at("folder");
+      if (f.as_string().empty()) f.fail("must name a folder for the dumps");
+      c.recorder.folder = path_from(f, base);
+    }
   }
   return c;
 }

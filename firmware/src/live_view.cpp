@@ -8,9 +8,12 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 #include <vector>
+
+#include "seamtrack/firmware/recorder.hpp"
 
 // Last: <resolv.h>, which httplib.h includes, defines _res, a name Eigen uses.
 #include <httplib.h>
@@ -56,27 +59,6 @@ nlohmann::json num(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
-nlohmann::json result_json(const net::Result& r) {
-  return {{"frame", r.frame},
-          {"status", std::string(net::to_string(static_cast<net::ResultStatus>(r.status)))},
-          {"status_code", r.status},
-          {"joint", std::string(to_string(static_cast<JointType>(r.joint)))},
-          {"p_S_mm", {num(r.p_S_mm[0]), num(r.p_S_mm[1]), num(r.p_S_mm[2])}},
-          {"alpha_rad", num(r.alpha_rad)},
-          {"gap_mm", num(r.gap_mm)},
-          {"mismatch_mm", num(r.mismatch_mm)},
-          {"width_mm", num(r.width_mm)},
-          {"quality", num(r.quality)},
-          {"column_px", num(r.column_px)},
-          {"roi", {r.roi_x, r.roi_y, r.roi_width, r.roi_height}},
-          {"preset_id", r.preset_id},
-          {"missed_triggers", r.missed_triggers},
-          {"t_rx_ns", r.t_rx_ns},
-          {"t_tx_ns", r.t_tx_ns},
-          {"start_offset_ns", r.start_offset_ns},
-          {"seam_offset_ns", r.seam_offset_ns}};
-}
-
 std::string prom_seconds(std::int64_t ns) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", static_cast<double>(ns) * 1e-9);
@@ -97,22 +79,166 @@ void prom_histogram(std::string& out, const std::string& name, const std::string
   out += name + "_count " + std::to_string(all) + "\n";
 }
 
+// Equal tokens, in time that depends on the lengths only (not on where
+// they first differ).
+bool same_token(std::string_view given, std::string_view expected) {
+  if (expected.empty()) return false;
+  unsigned diff = given.size() == expected.size() ? 0u : 1u;
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    const unsigned char g =
+        i < given.size() ? static_cast<unsigned char>(given[i]) : static_cast<unsigned char>(0);
+    diff |= g ^ static_cast<unsigned char>(expected[i]);
+  }
+  return diff == 0;
+}
+
+// The token a request carries: "Authorization: Bearer TOKEN".
+std::string request_token(const httplib::Request& req) {
+  const std::string h = req.get_header_value("Authorization");
+  constexpr std::string_view kBearer = "Bearer ";
+  return h.rfind(kBearer, 0) == 0 ? h.substr(kBearer.size()) : std::string();
+}
+
+void reply_json(httplib::Response& res, int code, const nlohmann::json& j) {
+  res.status = code;
+  res.set_header("Cache-Control", "no-store");
+  res.set_content(j.dump(), "application/json");
+}
+
+// A refusal in the words of CONFIG_ACK (PROTOCOL.md): status and reason.
+struct Refusal {
+  std::string status;
+  std::string reason;
+};
+
+// Settings JSON -> a CONFIG; nullopt with the refusal when a value cannot
+// be put into one (the refusals CONFIG itself makes are the daemon's).
+std::optional<net::Config> config_from_settings(const nlohmann::json& body, const DaemonConfig& cfg,
+                                                Refusal* why) {
+  const auto refuse = [why](std::string status, std::string reason) {
+    *why = {std::move(status), std::move(reason)};
+    return std::nullopt;
+  };
+  if (!body.is_object()) return refuse("bad_request", "the body must be a JSON object");
+  net::Config c;
+  const auto u16 = [](const nlohmann::json& v, std::uint16_t* out) {
+    if (!v.is_number_integer()) return false;
+    const auto x = v.get<std::int64_t>();
+    if (x < 0 || x > 65535) return false;
+    *out = static_cast<std::uint16_t>(x);
+    return true;
+  };
+  for (const auto& [key, v] : body.items()) {
+    if (key == "preset") {
+      if (!v.is_number_integer()) return refuse("bad_preset", "preset must be a preset id");
+      const auto id = v.get<std::int64_t>();
+      const Preset* p = nullptr;
+      for (const Preset& q : cfg.presets)
+        if (q.id == id) p = &q;
+      if (p == nullptr) {
+        std::string ids;
+        for (const Preset& q : cfg.presets) ids += (ids.empty() ? "" : ", ") + std::to_string(q.id);
+        return refuse("bad_preset", "no preset " + std::to_string(id) + " in the config (" +
+                                        (ids.empty() ? std::string("none") : ids) + ")");
+      }
+      if (p->roi) {
+        c.mask |= net::kConfigRoi;
+        c.roi_x = static_cast<std::uint16_t>(p->roi->x);
+        c.roi_y = static_cast<std::uint16_t>(p->roi->y);
+        c.roi_width = static_cast<std::uint16_t>(p->roi->width);
+        c.roi_height = static_cast<std::uint16_t>(p->roi->height);
+      }
+      if (p->exposure_ns) {
+        c.mask |= net::kConfigExposure;
+        c.exposure_ns = *p->exposure_ns;
+      }
+      if (p->joint) {
+        c.mask |= net::kConfigJoint;
+        c.joint = static_cast<std::uint8_t>(*p->joint);
+      }
+      if (p->method) {
+        c.mask |= net::kConfigStripeMethod;
+        switch (*p->method) {
+          case vision::StripeMethod::kCentroid:
+            c.stripe_method = static_cast<std::uint8_t>(net::StripeMethod::kCentroid);
+            break;
+          case vision::StripeMethod::kGaussian:
+            c.stripe_method = static_cast<std::uint8_t>(net::StripeMethod::kGaussian);
+            break;
+          case vision::StripeMethod::kSteger:
+            c.stripe_method = static_cast<std::uint8_t>(net::StripeMethod::kSteger);
+            break;
+        }
+      }
+    }
+  }
+  for (const auto& [key, v] : body.items()) {
+    if (key == "preset") continue;
+    if (key == "roi") {
+      if (!v.is_object() || v.size() != 4 || !v.contains("x") || !v.contains("y") ||
+          !v.contains("width") || !v.contains("height") || !u16(v["x"], &c.roi_x) ||
+          !u16(v["y"], &c.roi_y) || !u16(v["width"], &c.roi_width) ||
+          !u16(v["height"], &c.roi_height)) {
+        return refuse("bad_roi", "roi must be {x, y, width, height}, integers 0..65535");
+      }
+      c.mask |= net::kConfigRoi;
+    } else if (key == "exposure_us") {
+      if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() <= 0.0 ||
+          v.get<double>() > 1e9) {
+        return refuse("bad_exposure", "exposure_us must be a number of microseconds > 0");
+      }
+      c.exposure_ns = static_cast<std::int64_t>(std::llround(v.get<double>() * 1e3));
+      c.mask |= net::kConfigExposure;
+    } else if (key == "joint") {
+      const auto j = v.is_string() ? joint_type_from_string(v.get<std::string>()) : std::nullopt;
+      if (!j) return refuse("bad_joint", "joint must be butt, lap, fillet or v_groove");
+      c.joint = static_cast<std::uint8_t>(*j);
+      c.mask |= net::kConfigJoint;
+    } else if (key == "stripe_method") {
+      const std::string m = v.is_string() ? v.get<std::string>() : std::string();
+      net::StripeMethod w = net::StripeMethod::kDefault;
+      if (m == "steger") {
+        w = net::StripeMethod::kSteger;
+      } else if (m == "gaussian") {
+        w = net::StripeMethod::kGaussian;
+      } else if (m == "centroid") {
+        w = net::StripeMethod::kCentroid;
+      } else if (m != "default") {
+        return refuse("bad_stripe_method",
+                      "stripe_method must be centroid, gaussian, steger or default");
+      }
+      c.stripe_method = static_cast<std::uint8_t>(w);
+      c.mask |= net::kConfigStripeMethod;
+    } else {
+      return refuse("unsupported", "unknown setting '" + key +
+                                       "' (roi, exposure_us, joint, stripe_method, preset)");
+    }
+  }
+  return c;
+}
+
 }  // namespace
 
 struct LiveView::Impl {
-  const Daemon& daemon;
+  Daemon& daemon;
   HttpConfig http;
   httplib::Server server;
   std::thread thread;
   int bound_port = -1;
   bool running = false;
 
+  // Settings changes one at a time (Daemon::apply_settings()).
+  std::mutex settings_mutex;
+  static constexpr Nanos kSettingsTimeoutNs = 2 * kNanosPerSecond;  // a frame is ms, a camera
+                                                                    // timeout at most 1 s
+  static constexpr Nanos kDumpTimeoutNs = 120 * kNanosPerSecond;    // 4096 PNGs on an SD card
+
   // The reader side of the daemon's triple buffer, one request at a time;
   // `latest` is the copy the requests read (the writer never sees this lock).
   mutable std::mutex read_mutex;
   mutable LiveSnapshot latest;
 
-  Impl(const Daemon& d, const HttpConfig& h) : daemon(d), http(h) {}
+  Impl(Daemon& d, const HttpConfig& h) : daemon(d), http(h) {}
 
   // The newest frame (sequence 0: none yet), copied out under the read lock.
   LiveSnapshot snapshot() const {
@@ -176,10 +302,94 @@ struct LiveView::Impl {
           {"stripe_method", std::string(vision::to_string(cfg.vision.method))},
           {"quality_threshold", cfg.vision.quality_threshold},
           {"tracking_half_width_mm", cfg.vision.tracking.half_width_mm},
-          {"settings", "read-only"}}},
+          {"settings", http.token.empty() ? "read-only" : "token"}}},
+        {"recorder", recorder_json()},
         {"snapshot", s.sequence},
-        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_json(s.result)}};
+        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_to_json(s.result)}};
     return j.dump();
+  }
+
+  nlohmann::json recorder_json() const {
+    const Recorder* rec = daemon.recorder();
+    if (rec == nullptr) return nullptr;
+    const DumpOutcome last = rec->last_dump();
+    return {{"frames", rec->capacity()},
+            {"recorded", rec->recorded()},
+            {"skipped", rec->skipped()},
+            {"dumps", rec->dumps()},
+            {"dumping", rec->dumping()},
+            {"folder", rec->folder().string()},
+            {"last_dump", rec->dumps() == 0 ? nlohmann::json(nullptr)
+                                            : nlohmann::json{{"ok", last.ok},
+                                                             {"folder", last.folder.string()},
+                                                             {"frames", last.frames},
+                                                             {"images", last.images},
+                                                             {"error", last.error}}}};
+  }
+
+  // Empty when the request may change something; else the refusal sent.
+  bool authorised(const httplib::Request& req, httplib::Response& res) const {
+    if (http.token.empty()) {
+      reply_json(res, 403,
+                 {{"status", "read_only"},
+                  {"reason", "the live view is read-only (no http.token_file in the config)"}});
+      return false;
+    }
+    if (!same_token(request_token(req), http.token)) {
+      res.set_header("WWW-Authenticate", "Bearer");
+      reply_json(res, 401,
+                 {{"status", "bad_token"},
+                  {"reason", "no token or a wrong one (Authorization: Bearer TOKEN)"}});
+      return false;
+    }
+    return true;
+  }
+
+  void post_settings(const httplib::Request& req, httplib::Response& res) {
+    if (!authorised(req, res)) return;
+    nlohmann::json body;
+    try {
+      body = nlohmann::json::parse(req.body);
+    } catch (const std::exception& e) {
+      reply_json(res, 400,
+                 {{"status", "bad_request"}, {"reason", std::string("not JSON: ") + e.what()}});
+      return;
+    }
+    Refusal why;
+    const std::optional<net::Config> c = config_from_settings(body, daemon.config(), &why);
+    if (!c) {
+      reply_json(res, why.status == "bad_request" ? 400 : 422,
+                 {{"status", why.status}, {"reason", why.reason}});
+      return;
+    }
+    Daemon::SettingsOutcome o;
+    {
+      std::lock_guard<std::mutex> lock(settings_mutex);
+      o = daemon.apply_settings(*c, kSettingsTimeoutNs);
+    }
+    const bool ok = o.status == net::ConfigStatus::kApplied;
+    reply_json(res, ok ? 200 : 422,
+               {{"status", std::string(net::to_string(o.status))},
+                {"reason", o.reason},
+                {"first_frame", ok ? nlohmann::json(o.first_frame) : nlohmann::json(nullptr)},
+                {"mask", c->mask}});
+  }
+
+  void post_dump(const httplib::Request& req, httplib::Response& res) {
+    if (!authorised(req, res)) return;
+    Recorder* rec = daemon.recorder();
+    if (rec == nullptr) {
+      reply_json(res, 404,
+                 {{"status", "off"}, {"reason", "the recorder is off (recorder.frames is 0)"}});
+      return;
+    }
+    const DumpOutcome o = rec->dump(kDumpTimeoutNs);
+    reply_json(res, o.ok ? 200 : 500,
+               {{"status", o.ok ? "written" : "failed"},
+                {"folder", o.folder.string()},
+                {"frames", o.frames},
+                {"images", o.images},
+                {"reason", o.error}});
   }
 
   std::string profile_json() const {
@@ -214,7 +424,7 @@ struct LiveView::Impl {
                                                      {"row_px", num(seam_row(s))},
                                                      {"normal_S", normal}}
                                     : nlohmann::json(nullptr)},
-                        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_json(r)}};
+                        {"result", s.sequence == 0 ? nlohmann::json(nullptr) : result_to_json(r)}};
     return j.dump();
   }
 
@@ -323,6 +533,17 @@ struct LiveView::Impl {
     out += "# HELP seamtrack_track_ok_frames ok results in the current seam track\n";
     out += "# TYPE seamtrack_track_ok_frames gauge\n";
     out += "seamtrack_track_ok_frames " + std::to_string(s.track_ok_frames) + "\n";
+    if (const Recorder* rec = daemon.recorder()) {
+      out += "# HELP seamtrack_recorder_frames_total frames the recorder kept\n";
+      out += "# TYPE seamtrack_recorder_frames_total counter\n";
+      out += "seamtrack_recorder_frames_total " + std::to_string(rec->recorded()) + "\n";
+      out += "# HELP seamtrack_recorder_skipped_total frames not kept: a dump held their slot\n";
+      out += "# TYPE seamtrack_recorder_skipped_total counter\n";
+      out += "seamtrack_recorder_skipped_total " + std::to_string(rec->skipped()) + "\n";
+      out += "# HELP seamtrack_recorder_dumps_total dumps finished (written or failed)\n";
+      out += "# TYPE seamtrack_recorder_dumps_total counter\n";
+      out += "seamtrack_recorder_dumps_total " + std::to_string(rec->dumps()) + "\n";
+    }
     return out;
   }
 
@@ -352,10 +573,16 @@ struct LiveView::Impl {
     server.Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
       res.set_content(metrics_text(), "text/plain; version=0.0.4");
     });
+    server.Post("/api/settings", [this](const httplib::Request& req, httplib::Response& res) {
+      post_settings(req, res);
+    });
+    server.Post("/api/recorder/dump", [this](const httplib::Request& req, httplib::Response& res) {
+      post_dump(req, res);
+    });
   }
 };
 
-LiveView::LiveView(const Daemon& daemon, const HttpConfig& http)
+LiveView::LiveView(Daemon& daemon, const HttpConfig& http)
     : impl_(std::make_unique<Impl>(daemon, http)) {
   if (daemon.live_snapshots() == nullptr)
     throw std::runtime_error("live view: the daemon was built without http (config http.address)");

@@ -13,6 +13,7 @@
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/firmware/daemon.hpp"
 #include "seamtrack/firmware/live_view.hpp"
+#include "seamtrack/firmware/recorder.hpp"
 #include "startup_check.hpp"
 
 int main(int argc, char** argv) {
@@ -48,6 +49,7 @@ int main(int argc, char** argv) {
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGTERM);
   sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGUSR1);  // the recorder's dump (firmware/doc/live-view.md)
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
   try {
@@ -95,7 +97,15 @@ int main(int argc, char** argv) {
     }
     std::fflush(stdout);
     int sig = 0;
-    sigwait(&stop_signals, &sig);
+    for (;;) {
+      sigwait(&stop_signals, &sig);
+      if (sig != SIGUSR1) break;
+      if (daemon.recorder() == nullptr) {
+        std::fprintf(stderr, "seamtrackd: SIGUSR1: the recorder is off (recorder.frames is 0)\n");
+      } else if (!daemon.recorder()->request_dump()) {
+        std::fprintf(stderr, "seamtrackd: SIGUSR1: a dump is in progress\n");
+      }
+    }
     std::printf("seamtrackd: %s, stopping\n", sig == SIGTERM ? "SIGTERM" : "SIGINT");
     if (live) live->stop();
     daemon.stop();

@@ -58,3 +58,15 @@ seamtrack_add_test(live_view_tests
   TIMEOUT 300)
 add_dependencies(live_view_tests seamtrackd)
 target_compile_definitions(live_view_tests PRIVATE SEAMTRACKD_PATH="${seamtrackd_for_tests}")
+
+# The recorder: its ring and dump files, a dump replayed through the replay
+# camera and `seamtrack process`, no allocation on the vision thread (this
+# executable replaces operator new, as ASan does: label no_asan).
+seamtrack_add_test(recorder_tests
+  LABELS firmware liveview no_asan
+  SOURCES test_support.cpp recorder_test.cpp
+  DEPS seamtrack::firmware seamtrack::net seamtrack::vision opencv_imgcodecs
+  TIMEOUT 300)
+add_dependencies(recorder_tests seamtrack seamtrackd)
+target_compile_definitions(recorder_tests PRIVATE SEAMTRACK_CLI_PATH="$<TARGET_FILE:seamtrack>"
+  SEAMTRACKD_PATH="${seamtrackd_for_tests}")

@@ -42,6 +42,8 @@
 
 namespace seamtrack::firmware {
 
+class Recorder;
+
 inline constexpr std::uint8_t kFirmwareMajor = 0;
 inline constexpr std::uint8_t kFirmwareMinor = 1;
 inline constexpr std::uint8_t kFirmwarePatch = 0;
@@ -103,6 +105,21 @@ class Daemon {
   std::uint64_t results_with_status(net::ResultStatus s) const;
   bool camera_busy() const;
   std::uint64_t frames_started() const;
+
+  // The recorder (firmware/doc/live-view.md, "The recorder"): null unless
+  // config().recorder.frames > 0.
+  Recorder* recorder() const;
+  // The live view's settings (firmware/doc/live-view.md, "Settings"): `c`
+  // is checked as a CONFIG datagram is (the same refusals) and applied by
+  // the readout thread between frames; the outcome as its CONFIG_ACK would
+  // carry it (first_frame: the first frame with the new values). Waits up to
+  // `timeout_ns` for the readout thread. One caller at a time, after start().
+  struct SettingsOutcome {
+    net::ConfigStatus status = net::ConfigStatus::kApplied;
+    std::uint64_t first_frame = 0;
+    std::string reason;
+  };
+  SettingsOutcome apply_settings(const net::Config& c, Nanos timeout_ns);
 
   struct Impl;
 

@@ -123,15 +123,33 @@ struct VisionConfig {
   TrackingConfig tracking;
 };
 
-// The live view (firmware/README.md, "Live view"): an HTTP server at
-// address:port, off unless configured (http.address or --http). Never on the
-// robot's dedicated interface (check_http_address()). Read-only: it shows,
-// it changes nothing.
+// The live view (firmware/doc/live-view.md): an HTTP server at address:port,
+// off unless configured (http.address or --http). Never on the robot's
+// dedicated interface (check_http_address()). Read-only unless token_file is
+// given: then a request carrying that file's token may change the settings
+// and start a recorder dump.
 struct HttpConfig {
   bool enabled = false;
-  std::string address;     // IPv4, as given
-  std::uint16_t port = 0;  // 0: any free port
+  std::string address;               // IPv4, as given
+  std::uint16_t port = 0;            // 0: any free port
+  std::filesystem::path token_file;  // empty: read-only
+  std::string token;                 // the file's first line, read at load time
 };
+
+// The recorder (firmware/doc/live-view.md, "The recorder"): the last
+// `frames` frames and RESULTs in a preallocated ring (0: off), dumped into a
+// new folder under `folder`.
+struct RecorderConfig {
+  int frames = 0;
+  std::filesystem::path folder;
+};
+inline constexpr int kMaxRecorderFrames = 4096;  // = kMaxReplayImages: a dump replays whole
+
+// The token of a token file: its first line without trailing white space.
+// Throws ConfigError naming the file (`source`, `key`) when it is missing,
+// unreadable or the token is empty.
+std::string read_token_file(const std::filesystem::path& file, const std::string& source,
+                            const std::string& key);
 
 // Parses "A.B.C.D:PORT" into `out` (address, port); false if malformed.
 bool parse_http_address(const std::string& text, HttpConfig* out);
@@ -156,6 +174,7 @@ struct DaemonConfig {
   std::vector<Preset> presets;
   int frame_buffers = 4;  // preallocated frames between readout and vision (2..16)
   HttpConfig http;
+  RecorderConfig recorder;
 };
 
 // Every key the parser accepts, as its path in the file ("network.port",

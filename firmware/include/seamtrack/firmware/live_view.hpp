@@ -1,11 +1,13 @@
-// The live view (firmware/README.md, "Live view"): seamtrackd's HTTP server
+// The live view (firmware/doc/live-view.md): seamtrackd's HTTP server
 // (cpp-httplib) with the page `/`, /api/status, /api/frame.png,
-// /api/profile.json and /metrics (Prometheus text format 0.0.4).
+// /api/profile.json, /metrics (Prometheus text format 0.0.4) and, with the
+// token of http.token_file, POST /api/settings and POST /api/recorder/dump.
 //
-// It only reads the daemon: the latest frame through the daemon's triple
+// It reads the daemon: the latest frame through the daemon's triple
 // buffer (the vision thread never waits for it), counters and histograms
-// through relaxed atomics. Its threads (a listener and a small pool) are
-// created by start() with the caller's scheduling, so start it from a
+// through relaxed atomics; settings go to the readout thread through
+// Daemon::apply_settings() (a lock-free queue, applied between frames). Its threads (a listener and
+// a small pool) are created by start() with the caller's scheduling, so start it from a
 // normal-priority thread; it takes no lock the daemon's threads take.
 #pragma once
 
@@ -20,7 +22,7 @@ class LiveView {
  public:
   // `http` gives the address (check_http_address() has passed). Throws
   // std::runtime_error naming the address when it cannot listen there.
-  LiveView(const Daemon& daemon, const HttpConfig& http);
+  LiveView(Daemon& daemon, const HttpConfig& http);
   ~LiveView();
   LiveView(const LiveView&) = delete;
   LiveView& operator=(const LiveView&) = delete;
