@@ -4,6 +4,8 @@
 // /api/frame.png and /metrics checked against the RESULTs and the protocol's
 // STATUS, and `/` loaded in headless Chromium, whose DOM must show the
 // latest RESULT's seam values. The address checks of the config as unit tests.
+#include "seamtrack/firmware/live_view.hpp"
+
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -20,9 +22,11 @@
 #include <regex>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "seamtrack/core/config.hpp"
 #include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/firmware/recorder.hpp"
 #include "test_support.hpp"
 
 // After Eigen (through the headers above): <resolv.h>, which httplib.h
@@ -68,6 +72,7 @@ class DaemonProcess {
     close(out_pipe[1]);
     out_ = fdopen(out_pipe[0], "r");
   }
+  pid_t pid() const { return pid_; }
   ~DaemonProcess() {
     if (pid_ > 0) {
       kill(pid_, SIGTERM);
@@ -304,6 +309,254 @@ TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
   ASSERT_FALSE(screen.empty()) << "no screenshot at " << shot;
   EXPECT_EQ(screen.cols, 1400);
   std::printf("screenshot: %s\n", shot.c_str());
+}
+
+// ---- settings from the page, the token, the recorder's dump ----
+
+constexpr char kToken[] = "s3cret-token-for-the-test";
+
+std::string token_file(const std::string& name, const std::string& content) {
+  const std::string dir = ::testing::TempDir() + "/live_view_settings";
+  std::filesystem::create_directories(dir);
+  const std::string f = dir + "/" + name;
+  std::ofstream(f) << content;
+  return f;
+}
+
+TEST(LiveViewConfig, TokenFileMissingUnreadableOrEmptyIsAClearConfigError) {
+  const std::string base = "network: {port: 0}\ncamera: {backend: sim}\n";
+  const auto error_of = [&base](const std::string& http) {
+    try {
+      config_from_yaml(base + http);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string missing =
+      error_of("http: {address: \"127.0.0.1:0\", token_file: /nonexistent/token}\n");
+  EXPECT_NE(missing.find("http.token_file"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("/nonexistent/token"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("no such file"), std::string::npos) << missing;
+  const std::string empty = token_file("empty", "");
+  EXPECT_NE(error_of("http: {address: \"127.0.0.1:0\", token_file: " + empty + "}\n").find("empty"),
+            std::string::npos);
+  const std::string blank = token_file("blank", "   \n\nsecond line\n");
+  EXPECT_NE(error_of("http: {address: \"127.0.0.1:0\", token_file: " + blank + "}\n")
+                .find("the token (first line) is empty"),
+            std::string::npos);
+  const std::string good = token_file("good", std::string(kToken) + "\n");
+  const DaemonConfig c =
+      config_from_yaml(base + "http: {address: \"127.0.0.1:0\", token_file: " + good + "}\n");
+  EXPECT_EQ(c.http.token, kToken);
+}
+
+// The daemon and its live view in this process, triggered over loopback.
+struct InProcess {
+  explicit InProcess(const std::string& http_yaml)
+      : daemon(config_from_yaml(live_yaml(http_yaml) +
+                                "presets:\n  - {id: 7, joint: lap, stripe_method: centroid}\n")),
+        live(daemon, daemon.config().http) {
+    daemon.start();
+    live.start();
+  }
+  ~InProcess() {
+    live.stop();
+    daemon.stop();
+  }
+  Daemon daemon;
+  LiveView live;
+};
+
+httplib::Result post(httplib::Client& c, const std::string& path, const std::string& body,
+                     const std::string& token) {
+  httplib::Headers h;
+  if (!token.empty()) h.emplace("Authorization", "Bearer " + token);
+  return c.Post(path, h, body, "application/json");
+}
+
+TEST(LiveViewSettings, RefusedWithoutTheTokenAppliedWithItFromTheNextFrame) {
+  const std::string tf = token_file("token", std::string(kToken) + "\n");
+  InProcess p("http: {address: \"127.0.0.1:0\", token_file: " + tf + "}\n");
+  Client robot(kLoopback, kLoopback, p.daemon.local_address().port);
+  httplib::Client http("127.0.0.1", p.live.port());
+  std::uint32_t seq = 0;
+  const auto shoot = [&]() {
+    EXPECT_TRUE(robot.trigger(++seq, 0));
+    const auto r = robot.receive<net::Result>();
+    EXPECT_TRUE(r);
+    return r.value_or(net::Result{});
+  };
+  EXPECT_EQ(shoot().joint, static_cast<std::uint8_t>(JointType::kButt));
+
+  const std::string lap = R"({"joint": "lap"})";
+  for (const std::string& wrong : {std::string(), std::string("s3cret-token-for-the-tesT"),
+                                   std::string(kToken) + "x", std::string("s3cret")}) {
+    const auto r = post(http, "/api/settings", lap, wrong);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 401) << "token '" << wrong << "'";
+    EXPECT_EQ(nlohmann::json::parse(r->body)["status"], "bad_token");
+  }
+  EXPECT_EQ(shoot().joint, static_cast<std::uint8_t>(JointType::kButt)) << "a refused change took";
+
+  const auto ok = post(http, "/api/settings", lap, kToken);
+  ASSERT_TRUE(ok);
+  ASSERT_EQ(ok->status, 200) << ok->body;
+  const nlohmann::json oj = nlohmann::json::parse(ok->body);
+  EXPECT_EQ(oj["status"], "applied");
+  const net::Result next = shoot();
+  EXPECT_EQ(next.frame, oj["first_frame"].get<std::uint64_t>());
+  EXPECT_EQ(next.joint, static_cast<std::uint8_t>(JointType::kLap));
+
+  // ROI and exposure: the RESULT carries the ROI; the page's status shows both.
+  const auto roi = post(http, "/api/settings",
+                        R"({"roi": {"x": 16, "y": 100, "width": 480, "height": 48},
+                            "exposure_us": 250, "joint": "butt", "stripe_method": "steger"})",
+                        kToken);
+  ASSERT_TRUE(roi);
+  ASSERT_EQ(roi->status, 200) << roi->body;
+  const net::Result after = shoot();
+  EXPECT_EQ(after.roi_x, 16);
+  EXPECT_EQ(after.roi_y, 100);
+  EXPECT_EQ(after.roi_width, 480);
+  EXPECT_EQ(after.roi_height, 48);
+  EXPECT_EQ(after.joint, static_cast<std::uint8_t>(JointType::kButt));
+
+  // A preset from the config: its values as one change.
+  const auto pre = post(http, "/api/settings", R"({"preset": 7})", kToken);
+  ASSERT_TRUE(pre);
+  ASSERT_EQ(pre->status, 200) << pre->body;
+  EXPECT_EQ(shoot().joint, static_cast<std::uint8_t>(JointType::kLap));
+  const auto no_preset = post(http, "/api/settings", R"({"preset": 8})", kToken);
+  ASSERT_TRUE(no_preset);
+  EXPECT_EQ(no_preset->status, 422);
+  EXPECT_NE(no_preset->body.find("no preset 8"), std::string::npos) << no_preset->body;
+}
+
+// Bad values get the refusal a CONFIG datagram with them gets (status and
+// reason of its CONFIG_ACK), and change nothing.
+TEST(LiveViewSettings, BadValuesGetTheSameRefusalsAsConfig) {
+  const std::string tf = token_file("token", std::string(kToken) + "\n");
+  InProcess p("http: {address: \"127.0.0.1:0\", token_file: " + tf + "}\n");
+  Client robot(kLoopback, kLoopback, p.daemon.local_address().port);
+  httplib::Client http("127.0.0.1", p.live.port());
+  struct Case {
+    std::string body;
+    net::Config config;  // the same change as a datagram
+  };
+  net::Config bad_roi;
+  bad_roi.mask = net::kConfigRoi;
+  bad_roi.roi_y = 240;
+  bad_roi.roi_width = 512;
+  bad_roi.roi_height = 64;  // rows 240..303 of 256
+  net::Config bad_exposure;
+  bad_exposure.mask = net::kConfigExposure;
+  bad_exposure.exposure_ns = 10'000'000'000;  // 10 s
+  net::Config empty;
+  const std::vector<Case> cases = {
+      {R"({"roi": {"x": 0, "y": 240, "width": 512, "height": 64}})", bad_roi},
+      {R"({"exposure_us": 10000000})", bad_exposure},
+      {R"({})", empty},
+  };
+  std::uint32_t seq = 100;
+  for (const Case& c : cases) {
+    const auto r = post(http, "/api/settings", c.body, kToken);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 422) << c.body;
+    const nlohmann::json j = nlohmann::json::parse(r->body);
+    ASSERT_TRUE(robot.send(++seq, c.config));
+    const auto ack = robot.receive<net::ConfigAck>();
+    ASSERT_TRUE(ack);
+    EXPECT_EQ(j["status"].get<std::string>(),
+              std::string(net::to_string(static_cast<net::ConfigStatus>(ack->status))))
+        << c.body;
+    EXPECT_EQ(j["reason"].get<std::string>(), std::string(net::get_text(ack->reason))) << c.body;
+  }
+  // Values a CONFIG cannot even carry: the CONFIG status of the field.
+  const std::vector<std::pair<std::string, std::string>> names = {
+      {R"({"joint": "zigzag"})", "bad_joint"},
+      {R"({"stripe_method": "magic"})", "bad_stripe_method"},
+      {R"({"roi": {"x": -1, "y": 0, "width": 512, "height": 64}})", "bad_roi"},
+      {R"({"exposure_us": "long"})", "bad_exposure"},
+      {R"({"gain": 2})", "unsupported"}};
+  for (const auto& [body, status] : names) {
+    const auto r = post(http, "/api/settings", body, kToken);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 422) << body;
+    EXPECT_EQ(nlohmann::json::parse(r->body)["status"], status) << body;
+  }
+  const auto not_json = post(http, "/api/settings", "{roi", kToken);
+  ASSERT_TRUE(not_json);
+  EXPECT_EQ(not_json->status, 400);
+  // Nothing changed: the next RESULT has the configured ROI and joint.
+  ASSERT_TRUE(robot.trigger(++seq, 0));
+  const auto res = robot.receive<net::Result>();
+  ASSERT_TRUE(res);
+  EXPECT_EQ(res->roi_y, kRoiY);
+  EXPECT_EQ(res->roi_height, kRoiHeight);
+  EXPECT_EQ(res->joint, static_cast<std::uint8_t>(JointType::kButt));
+}
+
+TEST(LiveViewSettings, ReadOnlyWithoutATokenFile) {
+  InProcess p("http: {address: \"127.0.0.1:0\"}\n");
+  httplib::Client http("127.0.0.1", p.live.port());
+  const auto r = post(http, "/api/settings", R"({"joint": "lap"})", kToken);
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 403);
+  EXPECT_EQ(nlohmann::json::parse(r->body)["status"], "read_only");
+  const auto st = http.Get("/api/status");
+  ASSERT_TRUE(st);
+  EXPECT_EQ(nlohmann::json::parse(st->body)["configuration"]["settings"], "read-only");
+}
+
+// The recorder's dump over HTTP (with the token) and on SIGUSR1.
+TEST(LiveViewRecorder, DumpOnPostWithTheTokenAndOnSigusr1) {
+  const std::string dir = ::testing::TempDir() + "/live_view_recorder";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string tf = token_file("token", std::string(kToken) + "\n");
+  const std::string file = dir + "/seamtrackd.yaml";
+  std::ofstream(file) << live_yaml("http: {address: \"127.0.0.1:0\", token_file: " + tf +
+                                   "}\nrecorder: {frames: 16, folder: " + dir + "/dumps}\n");
+  DaemonProcess d(file);
+  const std::string listen = d.line_with("listening on ");
+  ASSERT_FALSE(listen.empty()) << "seamtrackd did not start";
+  const auto at = listen.find("listening on ") + 13;
+  const auto udp = net::parse_socket_address(listen.substr(at, listen.find(' ', at) - at));
+  ASSERT_TRUE(udp);
+  const std::string live = d.line_with("live view on http://127.0.0.1:");
+  const int port = std::atoi(live.c_str() + live.rfind(':') + 1);
+  Client robot(kLoopback, udp->ip, udp->port);
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_TRUE(robot.trigger(static_cast<std::uint32_t>(k + 1), k));
+    ASSERT_TRUE(robot.receive<net::Result>());
+  }
+  httplib::Client http("127.0.0.1", port);
+  http.set_read_timeout(60);
+  const auto refused = post(http, "/api/recorder/dump", "", "");
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 401);
+  const auto ok = post(http, "/api/recorder/dump", "", kToken);
+  ASSERT_TRUE(ok);
+  ASSERT_EQ(ok->status, 200) << ok->body;
+  const nlohmann::json j = nlohmann::json::parse(ok->body);
+  EXPECT_EQ(j["frames"].get<int>(), 16);
+  EXPECT_TRUE(std::filesystem::exists(j["folder"].get<std::string>() + "/results.jsonl"));
+
+  kill(d.pid(), SIGUSR1);
+  // The daemon logs the dump; then /api/status counts two.
+  int dumps = 0;
+  for (int i = 0; i < 500 && dumps < 2; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    const auto st = http.Get("/api/status");
+    if (st) dumps = nlohmann::json::parse(st->body)["recorder"]["dumps"].get<int>();
+  }
+  EXPECT_EQ(dumps, 2) << "SIGUSR1 made no dump";
+  int folders = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/dumps"))
+    folders += e.is_directory() && e.path().filename().string().rfind("dump-", 0) == 0 &&
+               e.path().extension() != ".partial";
+  EXPECT_EQ(folders, 2);
 }
 
 }  // namespace
