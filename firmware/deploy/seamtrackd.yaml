@@ -61,7 +61,11 @@ presets:
 
 frame_buffers: 4
 
-# The live view and /metrics (firmware/README.md, "Live view and metrics"):
-# off unless given here or with --http ADDR:PORT; refused on the robot's
-# address or interface.
-# http: {address: "192.168.1.10:8080"}
+# The live view and /metrics (firmware/doc/live-view.md): off unless given
+# here or with --http ADDR:PORT; refused on the robot's address or interface.
+# Read-only unless token_file names a file whose first line is the token the
+# settings and the recorder's dump need.
+# http: {address: "192.168.1.10:8080", token_file: /etc/seamtrack/live-view.token}
+# The recorder: the last `frames` frames and RESULTs (128 KiB each, locked),
+# dumped on SIGUSR1 or POST /api/recorder/dump into a new folder under `folder`.
+# recorder: {frames: 200, folder: /var/lib/seamtrack/recordings}

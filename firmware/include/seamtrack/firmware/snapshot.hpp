@@ -1,5 +1,5 @@
-// What the vision thread shows the live view (firmware/README.md, "Live
-// view"): the latest frame's snapshot through a triple buffer, and the
+// What the vision thread shows the live view (firmware/doc/live-view.md):
+// the latest frame's snapshot through a triple buffer, and the
 // latency histograms /metrics exports.
 //
 // TripleBuffer<T>: one writer, one reader at a time, three slots allocated
