@@ -327,7 +327,7 @@ struct LiveView::Impl {
                                                              {"error", last.error}}}};
   }
 
-  // Empty when the request may change something; else the refusal sent.
+  // True when the request may change something; else false, the refusal sent.
   bool authorised(const httplib::Request& req, httplib::Response& res) const {
     if (http.token.empty()) {
       reply_json(res, 403,

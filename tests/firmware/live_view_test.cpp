@@ -301,13 +301,24 @@ TEST(LiveView, EndpointsAndPageShowTheLatestResult) {
               last.alpha_rad * 180.0 / M_PI, kDegreeRoundingDeg);
   const std::string shot = dir + "/live_view.png";
   std::filesystem::remove(shot);
+  // Virtual time, as for the DOM: in real time headless Chromium takes the
+  // screenshot at the load event, before the page's first fetches return.
   run("timeout 120 chromium" + flags("chromium-shot") +
-      // Real time, not virtual: a screenshot with a virtual time budget
-      // did not finish here (Chromium 156).
-      "--timeout=15000 --window-size=1400,800 --screenshot=" + shot + " " + url + " 2>/dev/null");
+      "--virtual-time-budget=5000 --window-size=1400,1100 --screenshot=" + shot + " " + url +
+      " 2>/dev/null");
   const cv::Mat screen = cv::imread(shot);
   ASSERT_FALSE(screen.empty()) << "no screenshot at " << shot;
   EXPECT_EQ(screen.cols, 1400);
+  // The image with its overlay is on it: the stripe's red pixels, about one
+  // per ROI column (the page shows the image at 1:1 or larger).
+  int red_px = 0;
+  for (int y = 0; y < screen.rows; ++y) {
+    for (int x = 0; x < screen.cols; ++x) {
+      const cv::Vec3b p = screen.at<cv::Vec3b>(y, x);
+      red_px += p[2] > 200 && p[1] < 80 && p[0] < 80;
+    }
+  }
+  EXPECT_GT(red_px, kRoiWidth / 2) << "the screenshot shows no stripe: " << shot;
   std::printf("screenshot: %s\n", shot.c_str());
 }
 
