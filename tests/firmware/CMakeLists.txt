@@ -70,3 +70,19 @@ seamtrack_add_test(recorder_tests
 add_dependencies(recorder_tests seamtrack seamtrackd)
 target_compile_definitions(recorder_tests PRIVATE SEAMTRACK_CLI_PATH="$<TARGET_FILE:seamtrack>"
   SEAMTRACKD_PATH="${seamtrackd_for_tests}")
+
+# The recorder's slot hand-off under contention, and the same with
+# recorder.cpp compiled under ThreadSanitizer (not in a sanitized build).
+seamtrack_add_test(recorder_race_tests
+  LABELS firmware liveview
+  SOURCES recorder_race_test.cpp
+  DEPS seamtrack::firmware opencv_imgcodecs)
+if(NOT SEAMTRACK_SANITIZE)
+  seamtrack_add_test(recorder_tsan_tests
+    LABELS firmware liveview no_asan
+    SOURCES recorder_race_test.cpp ${PROJECT_SOURCE_DIR}/firmware/src/recorder.cpp
+    DEPS seamtrack::core seamtrack::net seamtrack::vision seamtrack::sim opencv_imgcodecs)
+  target_include_directories(recorder_tsan_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+  target_compile_options(recorder_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(recorder_tsan_tests PRIVATE -fsanitize=thread)
+endif()
