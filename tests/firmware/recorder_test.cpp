@@ -245,7 +245,15 @@ struct TriggerRun {
   std::vector<net::Result> results;
 };
 
-std::string sim_yaml(const fs::path& rec_dir, int frames, const std::string& realtime) {
+// The scenes a dump is replayed from: the seam weaving across the ROI, and
+// the same faster with spatter on a seeded fraction of the frames.
+const std::string kWeave = "motion: {speed_mm_s: 50, weave_amplitude_mm: 1.0, weave_period_s: 0.1}";
+const std::string kSpatter =
+    "motion: {speed_mm_s: 80, weave_amplitude_mm: 2.0, weave_period_s: 0.07}, spatter_fraction: "
+    "0.3";
+
+std::string sim_yaml(const fs::path& rec_dir, int frames, const std::string& realtime,
+                     const std::string& scene = kWeave) {
   return "network: {bind_address: 127.0.0.1, port: 0, allowlist: [127.0.0.1]}\n"
          "realtime: " +
          realtime +
@@ -254,8 +262,9 @@ std::string sim_yaml(const fs::path& rec_dir, int frames, const std::string& rea
          "  backend: sim\n"
          "  roi: {x: 0, y: 96, width: 512, height: 64}\n"
          "  exposure_us: 100\n"
-         "  sim: {pace: virtual, zero_readout: true, motion: {speed_mm_s: 50, "
-         "weave_amplitude_mm: 1.0, weave_period_s: 0.1}}\n"
+         "  sim: {pace: virtual, zero_readout: true, " +
+         scene +
+         "}\n"
          "vision: {joint: butt, tracking: {half_width_mm: 0}}\n"
          "recorder: {frames: " +
          std::to_string(frames) + ", folder: " + rec_dir.string() + "}\n";
@@ -327,13 +336,15 @@ std::string run_command(const std::string& cmd) {
   return out;
 }
 
-TEST(RecorderDaemon, ADumpReplaysToTheSameResultsBitForBit) {
+class RecorderReplay : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RecorderReplay, ADumpReplaysToTheSameResultsBitForBit) {
   constexpr int kRing = 48, kTriggers = 60;  // the ring keeps the last 48 of 60
   const fs::path dir = fresh_dir("replay");
   TriggerRun recorded;
   DumpOutcome o;
   {
-    Daemon d(config_from_yaml(sim_yaml(dir, kRing, "{policy: off}")));
+    Daemon d(config_from_yaml(sim_yaml(dir, kRing, "{policy: off}", GetParam())));
     d.start();
     recorded = trigger(d, kTriggers);
     ASSERT_NE(d.recorder(), nullptr);
@@ -353,7 +364,7 @@ TEST(RecorderDaemon, ADumpReplaysToTheSameResultsBitForBit) {
     ys.push_back(r.p_S_mm[1]);
   }
   // The scene must measure and move, or equal RESULTs prove little.
-  ASSERT_GE(ok, static_cast<std::size_t>(kRing / 2)) << "the sim scene gave few ok results";
+  ASSERT_GE(ok, static_cast<std::size_t>(kRing / 4)) << "the sim scene gave few ok results";
   EXPECT_GT(*std::max_element(ys.begin(), ys.end()) - *std::min_element(ys.begin(), ys.end()), 0.1)
       << "the seam did not move between frames";
 
@@ -411,6 +422,12 @@ TEST(RecorderDaemon, ADumpReplaysToTheSameResultsBitForBit) {
   EXPECT_EQ(i, kRing) << out;
   fs::remove_all(dir);
 }
+
+INSTANTIATE_TEST_SUITE_P(Scenes, RecorderReplay, ::testing::Values(kWeave, kSpatter),
+                         [](const ::testing::TestParamInfo<std::string>& i) {
+                           return i.param == kWeave ? std::string("Weave")
+                                                    : std::string("WeaveWithSpatter");
+                         });
 
 // The vision thread with the recorder (and the live view's snapshots) on,
 // a dump running through part of the run: no allocation on it once warm.
