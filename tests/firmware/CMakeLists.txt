@@ -58,3 +58,31 @@ seamtrack_add_test(live_view_tests
   TIMEOUT 300)
 add_dependencies(live_view_tests seamtrackd)
 target_compile_definitions(live_view_tests PRIVATE SEAMTRACKD_PATH="${seamtrackd_for_tests}")
+
+# The recorder: its ring and dump files, a dump replayed through the replay
+# camera and `seamtrack process`, no allocation on the vision thread (this
+# executable replaces operator new, as ASan does: label no_asan).
+seamtrack_add_test(recorder_tests
+  LABELS firmware liveview no_asan
+  SOURCES test_support.cpp recorder_test.cpp
+  DEPS seamtrack::firmware seamtrack::net seamtrack::vision opencv_imgcodecs
+  TIMEOUT 300)
+add_dependencies(recorder_tests seamtrack seamtrackd)
+target_compile_definitions(recorder_tests PRIVATE SEAMTRACK_CLI_PATH="$<TARGET_FILE:seamtrack>"
+  SEAMTRACKD_PATH="${seamtrackd_for_tests}")
+
+# The recorder's slot hand-off under contention, and the same with
+# recorder.cpp compiled under ThreadSanitizer (not in a sanitized build).
+seamtrack_add_test(recorder_race_tests
+  LABELS firmware liveview
+  SOURCES recorder_race_test.cpp
+  DEPS seamtrack::firmware opencv_imgcodecs)
+if(NOT SEAMTRACK_SANITIZE)
+  seamtrack_add_test(recorder_tsan_tests
+    LABELS firmware liveview no_asan
+    SOURCES recorder_race_test.cpp ${PROJECT_SOURCE_DIR}/firmware/src/recorder.cpp
+    DEPS seamtrack::core seamtrack::net seamtrack::vision seamtrack::sim opencv_imgcodecs)
+  target_include_directories(recorder_tsan_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/include)
+  target_compile_options(recorder_tsan_tests PRIVATE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(recorder_tsan_tests PRIVATE -fsanitize=thread)
+endif()
