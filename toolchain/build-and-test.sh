@@ -6,7 +6,9 @@
 #  2. the ASan+UBSan build (preset `asan`) of the sensor-side parts, the code
 #     that takes untrusted packets, images and config files (core, net,
 #     vision, sim (the renderer), firmware) and the calibration (calib, which
-#     reads user files): their tests under the sanitizers.
+#     reads user files): their tests under the sanitizers; then the
+#     bad-input sweep (ctest cli_bad_input_sweep) against the sanitized
+#     seamtrack and seamtrackd.
 #     SEAMTRACK_ASAN_SCOPE=all sanitizes every part (about twice as long);
 #     SEAMTRACK_SKIP_ASAN=1 skips step 2;
 #  3. the libFuzzer targets (preset `fuzz`, clang, fuzz/README.md), each for
@@ -51,6 +53,13 @@ if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
   # ASan reports the mismatch, not a bug of ours. They run in step 1.
   ctest --preset asan -j "$jobs" -L "$labels" --label-exclude "hardware|no_asan|aravis" \
     -E '^CostFunctionGradients[.]'
+  if [ "${SEAMTRACK_ASAN_SCOPE:-sensor}" != all ]; then
+    # The bad-input sweep (tests/cli/bad_input_sweep.sh) against the sanitized
+    # seamtrack and seamtrackd built above: a sanitizer report in any case
+    # fails it (with SEAMTRACK_ASAN_SCOPE=all it ran with label cli above).
+    echo "== test: asan, the bad-input sweep"
+    ctest --preset asan -R '^cli_bad_input_sweep$'
+  fi
 fi
 if [ "${SEAMTRACK_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz: every target ${SEAMTRACK_FUZZ_SECONDS:-30} s"

@@ -27,6 +27,20 @@ Eigen::Vector3d vec3(const ConfigNode& n) {
   return {a[0], a[1], a[2]};
 }
 
+// Physical bounds of the positions in a set: a flange within a robot cell
+// (the largest industrial arms reach about 4 m), a point seen by the sensor
+// within a metre of S (the field of view is about 13 x 10 mm).
+constexpr double kMaxFlangeMm = 20000.0;
+constexpr double kMaxSensorPointMm = 1000.0;
+
+Eigen::Vector3d sensor_point(const ConfigNode& n) {
+  const Eigen::Vector3d p = vec3(n);
+  if (!(p.norm() <= kMaxSensorPointMm))
+    n.fail("is " + std::to_string(p.norm()) + " mm from the sensor origin, beyond " +
+           std::to_string(kMaxSensorPointMm) + " mm (not a point the sensor sees)");
+  return p;
+}
+
 double positive(const ConfigNode& n) {
   const double v = n.as_double();
   if (!(v > 0.0)) n.fail("must be positive, got " + std::to_string(v));
@@ -50,6 +64,10 @@ void read_pose(const ConfigNode& ob, const PoseInput& in, Transform* T_B_N, Matr
       ob.fail("flange poses need pose_noise: {rot_deg, trans_mm} at the top of the file");
     }
     *T_B_N = ob.at("T_B_N").as_transform();
+    if (!(T_B_N->translation().norm() <= kMaxFlangeMm))
+      ob.at("T_B_N").at("t_mm").fail(
+          "the flange is " + std::to_string(T_B_N->translation().norm()) +
+          " mm from the base, beyond a robot cell (" + std::to_string(kMaxFlangeMm) + " mm)");
     *L = in.flange_L;
     return;
   }
@@ -158,7 +176,7 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
       if (ob.has("p_S_mm") == ob.has("profile_S_mm"))
         ob.fail("give exactly one of p_S_mm and profile_S_mm");
       if (ob.has("p_S_mm")) {
-        p.p_S = vec3(ob.at("p_S_mm"));
+        p.p_S = sensor_point(ob.at("p_S_mm"));
         p.sigma_across_mm = across;
         p.plane_normal_S = plane.n_S;
       } else {
@@ -166,7 +184,7 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
         if (!(radius > 0.0))
           prof.fail("sphere profiles need sphere_radius_mm at the top of the file");
         std::vector<Eigen::Vector3d> pts;
-        for (const auto& e : prof.elements()) pts.push_back(vec3(e));
+        for (const auto& e : prof.elements()) pts.push_back(sensor_point(e));
         const std::int64_t side = ob.get_int("side");
         const SphereFit fit = fit_sphere_from_profile(pts, plane, radius, static_cast<int>(side));
         if (!fit.ok) prof.fail("sphere fit: " + fit.error);

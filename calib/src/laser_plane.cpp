@@ -79,6 +79,12 @@ std::vector<LaserPlaneView> load_laser_plane_views(const std::filesystem::path& 
     LaserPlaneView view;
     view.label = file.filename().string() + ": " + v.path();
     view.T_S_P = v.at("T_S_P").as_transform();
+    // The target in the field of view (about 13 x 10 mm): within a metre of S.
+    constexpr double kMaxTargetMm = 1000.0;
+    if (!(view.T_S_P.translation().norm() <= kMaxTargetMm))
+      v.at("T_S_P").at("t_mm").fail(
+          "the target is " + std::to_string(view.T_S_P.translation().norm()) +
+          " mm from the sensor origin, beyond " + std::to_string(kMaxTargetMm) + " mm");
     if (v.has("image") == v.has("stripe_px")) v.fail("give exactly one of image and stripe_px");
     if (v.has("image")) {
       const ConfigNode im = v.at("image");
@@ -95,6 +101,10 @@ std::vector<LaserPlaneView> load_laser_plane_views(const std::filesystem::path& 
     } else {
       for (const auto& e : v.at("stripe_px").elements()) {
         const auto uv = e.as_array<2>();
+        if (!(uv[0] >= 0.0 && uv[0] <= sensor.image.width && uv[1] >= 0.0 &&
+              uv[1] <= sensor.image.height))
+          e.fail("pixel outside the sensor's " + std::to_string(sensor.image.width) + " x " +
+                 std::to_string(sensor.image.height) + " image");
         view.stripe_uv.emplace_back(uv[0], uv[1]);
       }
     }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "command.hpp"
+#include "output.hpp"
 #include "seamtrack/calib/dataset.hpp"
 #include "seamtrack/calib/handeye.hpp"
 #include "seamtrack/calib/intrinsics.hpp"
@@ -45,6 +46,29 @@ bool write_file(const fs::path& file, const std::string& text, const char* who) 
   return static_cast<bool>(out);
 }
 
+// A number given on the command line: finite and within [lo, hi], or a
+// ConfigError naming the option (exit 2).
+void require_option_range(const char* option, double v, double lo, double hi,
+                          const std::string& what) {
+  if (!std::isfinite(v) || v < lo || v > hi)
+    throw ConfigError("command line", option,
+                      "must be " + what + ", got " +
+                          (std::isfinite(v) ? std::to_string(v) : std::string("nan/inf")));
+}
+void require_options_range(const char* option, const std::vector<double>& v, double lo, double hi,
+                           const std::string& what) {
+  for (double x : v) require_option_range(option, x, lo, hi, what);
+}
+// `a` given together with `b` (or `b`'s mode) is refused, naming both.
+void refuse_conflict(const CLI::Option* a, bool conflicts, const std::string& why) {
+  if (a != nullptr && a->count() > 0 && conflicts)
+    throw ConfigError("command line", a->get_name(), why);
+}
+
+// A robot cell's extent: no flange position, feature or board lies farther
+// from the base origin (the largest industrial arms reach about 4 m).
+constexpr double kRobotCellMm = 20000.0;
+
 // ---------------------------------------------------------------- handeye ---
 
 struct HandEyeArgs {
@@ -57,6 +81,15 @@ struct HandEyeArgs {
 
 void run_handeye(const HandEyeArgs& a) {
   require_file(a.data, "the data set");
+  const std::string out = a.output.empty() ? "handeye_result.yaml" : a.output;
+  const std::string png = a.png.empty() ? fs::path(out).replace_extension(".png").string() : a.png;
+  {
+    // Unwritable outputs are refused before the work (StagedFile names them).
+    std::string err;
+    if (!StagedFile::prepare(out, true, "--output", &err) ||
+        !StagedFile::prepare(png, true, "--png", &err))
+      throw ConfigError("command line", "", err);
+  }
   const HandEyeDataset ds = load_handeye_dataset(a.data);
   HandEyeOptions options;
   options.robust = !a.no_robust;
@@ -70,15 +103,30 @@ void run_handeye(const HandEyeArgs& a) {
     return;
   }
   if (!a.quiet) std::printf("%s", handeye_report(r, a.data).c_str());
-  const std::string out = a.output.empty() ? "handeye_result.yaml" : a.output;
-  if (!write_file(out, handeye_result_yaml(r, a.data), "handeye")) {
+  // Both outputs are written under temporary names and moved into place
+  // only when both were written: a failed PNG leaves no result YAML.
+  std::string err;
+  std::optional<StagedFile> yaml = StagedFile::prepare(out, /*force=*/true, "--output", &err);
+  std::optional<StagedFile> plot;
+  if (yaml) plot = StagedFile::prepare(png, /*force=*/true, "--png", &err);
+  if (!yaml || !plot) throw ConfigError("command line", "", err);
+  if (!write_file(yaml->work(), handeye_result_yaml(r, a.data), "handeye")) {
     set_exit_code(2);
     return;
   }
-  const std::string png = a.png.empty() ? fs::path(out).replace_extension(".png").string() : a.png;
-  std::string err;
-  if (!write_residual_png(r, png, &err)) {
-    std::fprintf(stderr, "seamtrack calib handeye: %s\n", err.c_str());
+  // The PNG encoder picks the format by the extension: the work name keeps it.
+  const fs::path png_work = fs::path(plot->work()).concat(fs::path(png).extension().string());
+  if (!write_residual_png(r, png_work.string(), &err)) {
+    std::error_code ec;
+    fs::remove(png_work, ec);
+    std::fprintf(stderr, "seamtrack calib handeye: --png: cannot write %s\n", png.c_str());
+    set_exit_code(2);
+    return;
+  }
+  std::error_code ec;
+  fs::rename(png_work, plot->work(), ec);
+  if (ec || !plot->commit(&err) || !yaml->commit(&err)) {
+    std::fprintf(stderr, "seamtrack calib handeye: %s\n", ec ? ec.message().c_str() : err.c_str());
     set_exit_code(2);
     return;
   }
@@ -100,10 +148,12 @@ struct IntrinsicsArgs {
 };
 
 void run_intrinsics(const IntrinsicsArgs& a) {
-  if (!(a.square_mm > 0.0) || !std::isfinite(a.square_mm) || a.cols < 2 || a.rows < 2) {
+  // A board of 2 x 2 to 100 x 100 inner corners, squares up to a metre.
+  if (!(a.square_mm > 0.0) || !(a.square_mm <= 1000.0) || a.cols < 2 || a.rows < 2 ||
+      a.cols > 100 || a.rows > 100) {
     std::fprintf(stderr,
                  "seamtrack calib intrinsics: impossible board: --square-mm %g, --cols %d, --rows "
-                 "%d (the square size must be > 0 mm, at least 2 x 2 inner corners)\n",
+                 "%d (the square size must be in (0, 1000] mm, 2 to 100 inner corners each way)\n",
                  a.square_mm, a.cols, a.rows);
     set_exit_code(2);
     return;
@@ -199,6 +249,12 @@ void run_laser_plane(const LaserPlaneArgs& a) {
 // ------------------------------------------------------------------- plan ---
 
 struct PlanArgs {
+  // The options whose presence matters (conflicts), set by setup_calib.
+  struct Given {
+    CLI::Option *feature_mm = nullptr, *board_mm = nullptr, *board_q = nullptr;
+    CLI::Option *joint_noise = nullptr, *flange_noise_deg = nullptr, *flange_noise_mm = nullptr;
+    CLI::Option *sensor_noise = nullptr, *pixel_noise = nullptr;
+  } given;
   std::string sensor;
   std::string tool;
   std::string robot_model;
@@ -228,7 +284,60 @@ void emit_sigmas(YAML::Emitter& out, const char* key, const CramerRaoBound& b) {
       << "rms_rot_deg" << YAML::Value << b.rms_rot_deg << YAML::EndMap;
 }
 
+// Every option of a plan within its range and none that the chosen method
+// or noise model would ignore (exit 2 naming the option).
+void check_plan_args(const PlanArgs& a) {
+  if (a.o.method != "point" && a.o.method != "board")
+    throw ConfigError("command line", "--method",
+                      "must be point or board, got '" + a.o.method + "'");
+  if (a.o.criterion != "A" && a.o.criterion != "D")
+    throw ConfigError("command line", "--criterion", "must be A or D, got '" + a.o.criterion + "'");
+  const bool board = a.o.method == "board";
+  const bool robot = !a.robot_model.empty();
+  const auto& g = a.given;
+  refuse_conflict(g.feature_mm, board,
+                  "--feature-mm conflicts with --method board (a board plan "
+                  "takes --board-mm and --board-q)");
+  refuse_conflict(g.board_mm, !board, "--board-mm needs --method board");
+  refuse_conflict(g.board_q, !board, "--board-q needs --method board");
+  refuse_conflict(g.pixel_noise, !board, "--pixel-noise-px needs --method board");
+  refuse_conflict(g.sensor_noise, board, "--sensor-noise-mm conflicts with --method board");
+  refuse_conflict(g.joint_noise, !robot, "--joint-noise-deg needs --robot-model");
+  refuse_conflict(g.flange_noise_deg, robot,
+                  "--flange-noise-deg conflicts with --robot-model (the joint noise is used)");
+  refuse_conflict(g.flange_noise_mm, robot,
+                  "--flange-noise-mm conflicts with --robot-model (the joint noise is used)");
+  // The planner needs 6 poses (the 6 parameters of T_N_S) and at least as
+  // many candidates.
+  if (a.o.poses < 6 || a.o.poses > 10000)
+    throw ConfigError("command line", "--poses",
+                      "must be 6 to 10000, got " + std::to_string(a.o.poses));
+  if (a.o.candidates < a.o.poses || a.o.candidates > 1000000)
+    throw ConfigError("command line", "--candidates",
+                      "must be at least --poses (" + std::to_string(a.o.poses) +
+                          ") and at most 1000000, got " + std::to_string(a.o.candidates));
+  const std::string cell = "finite and within +-" + std::to_string(int(kRobotCellMm)) + " mm";
+  require_options_range("--feature-mm", a.feature_mm, -kRobotCellMm, kRobotCellMm, cell);
+  require_options_range("--board-mm", a.board_mm, -kRobotCellMm, kRobotCellMm, cell);
+  require_options_range("--flange-box", a.flange_box, -kRobotCellMm, kRobotCellMm, cell);
+  require_options_range("--board-q", a.board_q, -1e6, 1e6, "finite");
+  require_options_range("--part-normal", a.part_normal, -1e6, 1e6, "finite");
+  require_option_range("--tilt-min", a.o.tilt_min_deg, 0.0, 89.0, "0 to 89 deg");
+  require_option_range("--tilt-max", a.o.tilt_max_deg, a.o.tilt_min_deg, 89.0,
+                       "from --tilt-min to 89 deg");
+  require_option_range("--turn-max", a.o.turn_max_deg, 0.0, 180.0, "0 to 180 deg");
+  require_option_range("--min-distance-mm", a.o.min_part_distance_mm, 0.0, kRobotCellMm, cell);
+  // Noise: positive; the upper bounds are far beyond any robot or sensor
+  // (a robot repeats its pose to about 0.1 mm, 0.01 deg).
+  require_option_range("--joint-noise-deg", a.joint_noise_deg, 1e-9, 10.0, "in (0, 10] deg");
+  require_option_range("--flange-noise-deg", a.flange_noise_deg, 1e-9, 10.0, "in (0, 10] deg");
+  require_option_range("--flange-noise-mm", a.flange_noise_mm, 1e-9, 100.0, "in (0, 100] mm");
+  require_option_range("--sensor-noise-mm", a.o.sensor_sigma_mm, 1e-9, 10.0, "in (0, 10] mm");
+  require_option_range("--pixel-noise-px", a.o.pixel_sigma_px, 1e-9, 100.0, "in (0, 100] px");
+}
+
 void run_plan(PlanArgs a) {
+  check_plan_args(a);
   require_file(a.sensor, "the sensor model");
   require_file(a.tool, "the tool file");
   if (!a.robot_model.empty()) require_file(a.robot_model, "the robot model");
@@ -354,6 +463,7 @@ struct SynthArgs {
   std::uint64_t seed = 1;
   int outliers = 2;
   std::string plan;  // a pose plan to drive through instead of random poses
+  CLI::Option *poses_given = nullptr, *sensor_given = nullptr;
 };
 
 // The flange poses of a plan file (kind: pose_plan).
@@ -366,8 +476,62 @@ std::vector<Transform> plan_poses_of(const std::string& file, const ConfigNode& 
   return T;
 }
 
+// The kind, the options it uses and the output folder, checked before
+// anything is written.
+void check_synth_args(const SynthArgs& a) {
+  const bool known = a.kind == "point" || a.kind == "sphere" || a.kind == "board" ||
+                     a.kind == "laser-plane" || a.kind == "intrinsics";
+  if (!known)
+    throw ConfigError(
+        "command line", "KIND",
+        "unknown kind '" + a.kind + "' (point, sphere, board, laser-plane, intrinsics)");
+  const bool needs_sensor = a.kind == "board" || a.kind == "laser-plane" || a.kind == "intrinsics";
+  if (needs_sensor && a.sensor.empty())
+    throw ConfigError("command line", "--sensor", "KIND " + a.kind + " needs --sensor FILE");
+  refuse_conflict(a.sensor_given, !needs_sensor,
+                  "--sensor conflicts with KIND " + a.kind +
+                      " (only board, laser-plane and "
+                      "intrinsics use a sensor model)");
+  if (!a.plan.empty()) {
+    if (a.kind != "point" && a.kind != "board")
+      throw ConfigError("command line", "--plan",
+                        "--plan takes KIND point or board, not " + a.kind);
+    refuse_conflict(a.poses_given, true, "--poses conflicts with --plan (the plan sets the poses)");
+  }
+  if (a.poses < 3 || a.poses > 10000)
+    throw ConfigError("command line", "--poses",
+                      "must be 3 to 10000, got " + std::to_string(a.poses));
+  // More outliers than half the set is not a calibration set.
+  if (a.outliers < 0 || a.outliers > a.poses / 2)
+    throw ConfigError("command line", "--outliers",
+                      "must be 0 to half of --poses (" + std::to_string(a.poses / 2) + "), got " +
+                          std::to_string(a.outliers));
+  std::error_code ec;
+  if (fs::exists(a.out_dir, ec) && !fs::is_directory(a.out_dir, ec))
+    throw ConfigError("command line", "--out", "'" + a.out_dir + "' exists and is not a folder");
+}
+
+void run_synth_into(const SynthArgs& a);
+
+// A new --out folder is removed again when the run fails (no empty
+// folders left behind); an existing one is written into.
 void run_synth(const SynthArgs& a) {
+  check_synth_args(a);
+  if (!a.sensor.empty()) require_file(a.sensor, "the sensor model");
+  if (!a.plan.empty()) require_file(a.plan, "the plan");
+  std::error_code ec;
+  const bool made = !fs::exists(a.out_dir, ec);
   fs::create_directories(a.out_dir);
+  try {
+    run_synth_into(a);
+  } catch (...) {
+    if (made) fs::remove_all(a.out_dir, ec);
+    throw;
+  }
+  if (made && exit_code() != 0) fs::remove_all(a.out_dir, ec);
+}
+
+void run_synth_into(const SynthArgs& a) {
   SyntheticOptions o;
   o.outliers = a.outliers;
   const fs::path dir(a.out_dir);
@@ -543,11 +707,14 @@ void setup_calib(CLI::App& app) {
                 "YAML with the approximate T_N_S (a tool file or a previous handeye_result.yaml)")
       ->required();
   p->add_option("--method", pl.o.method, "point or board (default point)");
-  p->add_option("--feature-mm", pl.feature_mm, "point: the feature's approximate position in B")
-      ->delimiter(',');
-  p->add_option("--board-mm", pl.board_mm, "board: T_B_T's translation (mm)")->delimiter(',');
-  p->add_option("--board-q", pl.board_q, "board: T_B_T's rotation (w,x,y,z)")->delimiter(',');
-  p->add_option("--poses", pl.o.poses, "poses to plan (default 20)")->check(CLI::Range(3, 10000));
+  pl.given.feature_mm =
+      p->add_option("--feature-mm", pl.feature_mm, "point: the feature's approximate position in B")
+          ->delimiter(',');
+  pl.given.board_mm =
+      p->add_option("--board-mm", pl.board_mm, "board: T_B_T's translation (mm)")->delimiter(',');
+  pl.given.board_q =
+      p->add_option("--board-q", pl.board_q, "board: T_B_T's rotation (w,x,y,z)")->delimiter(',');
+  p->add_option("--poses", pl.o.poses, "poses to plan (6 to 10000, default 20)");
   p->add_option("--candidates", pl.o.candidates, "random candidates (default 2000)");
   p->add_option("--seed", pl.o.seed, "random seed (default 1)");
   p->add_option("--criterion", pl.o.criterion, "A (trace, default) or D (log det)");
@@ -562,11 +729,16 @@ void setup_calib(CLI::App& app) {
       ->delimiter(',');
   p->add_option("--min-distance-mm", pl.o.min_part_distance_mm,
                 "the flange at least this far from the part (default 100)");
-  p->add_option("--joint-noise-deg", pl.joint_noise_deg, "with --robot-model (default 0.01)");
-  p->add_option("--flange-noise-deg", pl.flange_noise_deg, "per axis (default 0.014)");
-  p->add_option("--flange-noise-mm", pl.flange_noise_mm, "per axis (default 0.113)");
-  p->add_option("--sensor-noise-mm", pl.o.sensor_sigma_mm, "in the laser plane (default 0.02)");
-  p->add_option("--pixel-noise-px", pl.o.pixel_sigma_px, "board corners (default 0.1)");
+  pl.given.joint_noise =
+      p->add_option("--joint-noise-deg", pl.joint_noise_deg, "with --robot-model (default 0.01)");
+  pl.given.flange_noise_deg =
+      p->add_option("--flange-noise-deg", pl.flange_noise_deg, "per axis (default 0.014)");
+  pl.given.flange_noise_mm =
+      p->add_option("--flange-noise-mm", pl.flange_noise_mm, "per axis (default 0.113)");
+  pl.given.sensor_noise =
+      p->add_option("--sensor-noise-mm", pl.o.sensor_sigma_mm, "in the laser plane (default 0.02)");
+  pl.given.pixel_noise =
+      p->add_option("--pixel-noise-px", pl.o.pixel_sigma_px, "board corners (default 0.1)");
   p->add_option("-o,--output", pl.output, "plan file (default pose_plan.yaml)");
   p->callback([] { guarded("plan", [] { run_plan(pl); }); });
 
@@ -574,9 +746,10 @@ void setup_calib(CLI::App& app) {
   auto* s = calib->add_subcommand("synth", "Write synthetic calibration data with ground truth");
   s->add_option("KIND", sy.kind, "point, sphere, board, laser-plane or intrinsics")->required();
   s->add_option("--out", sy.out_dir, "output directory (default .)");
-  s->add_option("--sensor", sy.sensor, "sensor model (board, laser-plane, intrinsics)");
-  s->add_option("--poses", sy.poses, "poses / views / images (default 20)")
-      ->check(CLI::Range(3, 10000));
+  sy.sensor_given =
+      s->add_option("--sensor", sy.sensor, "sensor model (board, laser-plane, intrinsics)");
+  sy.poses_given =
+      s->add_option("--poses", sy.poses, "poses / views / images (3 to 10000, default 20)");
   s->add_option("--seed", sy.seed, "random seed (default 1)");
   s->add_option("--outliers", sy.outliers, "outlier observations (default 2)");
   s->add_option("--plan", sy.plan,

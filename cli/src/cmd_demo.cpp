@@ -1441,6 +1441,20 @@ void setup_demo(CLI::App& app) {
       set_exit_code(kExitBadInput);
       return;
     }
+    if (args.udp && !args.seamtrackd.empty()) {
+      // A given daemon must be an executable file (not found only after
+      // the wait for its 'listening' line).
+      std::error_code ec;
+      const bool is_file = std::filesystem::is_regular_file(args.seamtrackd, ec);
+      if (!is_file || ::access(args.seamtrackd.c_str(), X_OK) != 0) {
+        std::fprintf(stderr, "seamtrack demo: --seamtrackd: '%s' %s\n", args.seamtrackd.c_str(),
+                     !std::filesystem::exists(args.seamtrackd, ec) ? "does not exist"
+                     : !is_file                                    ? "is not a file"
+                                                                   : "is not executable");
+        set_exit_code(kExitBadInput);
+        return;
+      }
+    }
     if (args.udp && find_seamtrackd(args.seamtrackd).empty()) {
       std::fprintf(stderr,
                    "seamtrack demo --udp: seamtrackd not found beside this seamtrack (build it, "

@@ -2,6 +2,8 @@
 // would and print loss, the answers by status and latency from the results'
 // own timestamps. Exits 1 when any trigger went unanswered or any answer was
 // an error RESULT (net::is_error_status), 2 on bad usage.
+#include <arpa/inet.h>
+
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -68,6 +70,12 @@ void setup_probe(CLI::App& app) {
     }
     if (!std::isfinite(rate_hz)) {
       std::fprintf(stderr, "seamtrack probe: --rate: must be a number of Hz in [0.1, 100000]\n");
+      set_exit_code(2);
+      return;
+    }
+    in_addr bind_ip{};
+    if (::inet_pton(AF_INET, bind.c_str(), &bind_ip) != 1) {
+      std::fprintf(stderr, "seamtrack probe: --bind: '%s' is not an IPv4 address\n", bind.c_str());
       set_exit_code(2);
       return;
     }

@@ -45,7 +45,7 @@ void setup_schema(CLI::App& app) {
       }
     }
     if (name.empty()) {
-      for (const auto& [n, s] : schemas()) std::printf("%-10s %s\n", n.c_str(), s->name().c_str());
+      for (const auto& [n, s] : schemas()) std::printf("%-15s %s\n", n.c_str(), s->name().c_str());
       set_exit_code(kExitOk);
       return;
     }

@@ -8,7 +8,8 @@
 // run leaves nothing behind.
 //
 // StagedFile: the same for one file (work() is "NAME.partial-PID" beside it).
-// Not thread safe; one per output.
+// Both share StagedPath (the move, the commit, the clean-up). Not thread
+// safe; one per output.
 #pragma once
 
 #include <unistd.h>
@@ -17,10 +18,67 @@
 #include <optional>
 #include <string>
 #include <system_error>
+#include <utility>
 
 namespace seamtrack::cli {
 
-class StagedDir {
+// What StagedDir and StagedFile share: a work path that commit() moves onto
+// the final path and that is removed when destroyed without commit().
+class StagedPath {
+ public:
+  StagedPath(StagedPath&& o) noexcept
+      : final_(std::move(o.final_)), work_(std::move(o.work_)), done_(o.done_) {
+    o.done_ = true;
+  }
+  StagedPath& operator=(StagedPath&& o) noexcept {
+    if (this != &o) {
+      discard();
+      final_ = std::move(o.final_);
+      work_ = std::move(o.work_);
+      done_ = o.done_;
+      o.done_ = true;
+    }
+    return *this;
+  }
+  StagedPath(const StagedPath&) = delete;
+  StagedPath& operator=(const StagedPath&) = delete;
+  ~StagedPath() { discard(); }
+
+  const std::filesystem::path& work() const { return work_; }
+
+  // Moves the work path into place. A work folder replaces an existing
+  // final folder whole (prepare() allowed that only when forced); a work
+  // file replaces the final file in one rename. False with *why if it cannot.
+  bool commit(std::string* why) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (fs::is_directory(work_, ec) && fs::exists(final_, ec)) fs::remove_all(final_, ec);
+    fs::rename(work_, final_, ec);
+    if (ec) {
+      *why = "cannot move the output into " + final_.string() + ": " + ec.message();
+      return false;
+    }
+    done_ = true;
+    return true;
+  }
+
+ protected:
+  StagedPath(std::filesystem::path final_path, std::filesystem::path work_path)
+      : final_(std::move(final_path)), work_(std::move(work_path)) {}
+  std::filesystem::path final_, work_;
+
+ private:
+  void discard() {
+    if (!done_) {
+      std::error_code ec;
+      std::filesystem::remove_all(work_, ec);
+      done_ = true;
+    }
+  }
+  bool done_ = false;
+};
+
+class StagedDir : public StagedPath {
  public:
   // Empty optional with *why when `final_dir` exists (and !force) or the
   // work folder cannot be made. `option` names the flag in messages.
@@ -51,10 +109,8 @@ class StagedDir {
         return std::nullopt;
       }
     }
-    StagedDir d;
-    d.final_ = target;
-    d.work_ = target.parent_path() /
-              ("." + target.filename().string() + ".partial-" + std::to_string(::getpid()));
+    StagedDir d(target, target.parent_path() / ("." + target.filename().string() + ".partial-" +
+                                                std::to_string(::getpid())));
     fs::remove_all(d.work_, ec);
     if (!fs::create_directories(d.work_, ec) || ec) {
       *why = option + ": cannot create a folder beside '" + final_dir.string() +
@@ -64,24 +120,6 @@ class StagedDir {
     return d;
   }
 
-  StagedDir(StagedDir&& o) noexcept
-      : final_(std::move(o.final_)), work_(std::move(o.work_)), done_(o.done_) {
-    o.done_ = true;
-  }
-  StagedDir& operator=(StagedDir&& o) noexcept {
-    if (this != &o) {
-      discard();
-      final_ = std::move(o.final_);
-      work_ = std::move(o.work_);
-      done_ = o.done_;
-      o.done_ = true;
-    }
-    return *this;
-  }
-  StagedDir(const StagedDir&) = delete;
-  ~StagedDir() { discard(); }
-
-  const std::filesystem::path& work() const { return work_; }
   const std::filesystem::path& final_dir() const { return final_; }
   // A path under work() as it will be named after commit().
   std::filesystem::path shown(const std::filesystem::path& p) const {
@@ -89,35 +127,12 @@ class StagedDir {
     return rel.empty() || rel.native().starts_with("..") ? p : final_ / rel;
   }
 
-  // Moves the work folder into place (replacing an existing final folder
-  // when prepare() was forced). False with *why if it cannot.
-  bool commit(std::string* why) {
-    namespace fs = std::filesystem;
-    std::error_code ec;
-    if (fs::exists(final_, ec)) fs::remove_all(final_, ec);
-    fs::rename(work_, final_, ec);
-    if (ec) {
-      *why = "cannot move the output into " + final_.string() + ": " + ec.message();
-      return false;
-    }
-    done_ = true;
-    return true;
-  }
-
  private:
-  StagedDir() = default;
-  void discard() {
-    if (!done_) {
-      std::error_code ec;
-      std::filesystem::remove_all(work_, ec);
-      done_ = true;
-    }
-  }
-  std::filesystem::path final_, work_;
-  bool done_ = false;
+  StagedDir(std::filesystem::path final_path, std::filesystem::path work_path)
+      : StagedPath(std::move(final_path), std::move(work_path)) {}
 };
 
-class StagedFile {
+class StagedFile : public StagedPath {
  public:
   // Empty optional with *why when `final_file` exists (and !force) or is a folder.
   static std::optional<StagedFile> prepare(const std::filesystem::path& final_file, bool force,
@@ -139,51 +154,15 @@ class StagedFile {
       *why = option + ": the folder '" + parent.string() + "' does not exist";
       return std::nullopt;
     }
-    StagedFile f;
-    f.final_ = final_file;
-    f.work_ = parent / (final_file.filename().string() + ".partial-" + std::to_string(::getpid()));
-    return f;
-  }
-  StagedFile(StagedFile&& o) noexcept
-      : final_(std::move(o.final_)), work_(std::move(o.work_)), done_(o.done_) {
-    o.done_ = true;
-  }
-  StagedFile& operator=(StagedFile&& o) noexcept {
-    if (this != &o) {
-      discard();
-      final_ = std::move(o.final_);
-      work_ = std::move(o.work_);
-      done_ = o.done_;
-      o.done_ = true;
-    }
-    return *this;
-  }
-  StagedFile(const StagedFile&) = delete;
-  ~StagedFile() { discard(); }
-  const std::filesystem::path& work() const { return work_; }
-  const std::filesystem::path& final_file() const { return final_; }
-  bool commit(std::string* why) {
-    std::error_code ec;
-    std::filesystem::rename(work_, final_, ec);
-    if (ec) {
-      *why = "cannot move the output into " + final_.string() + ": " + ec.message();
-      return false;
-    }
-    done_ = true;
-    return true;
+    return StagedFile(final_file, parent / (final_file.filename().string() + ".partial-" +
+                                            std::to_string(::getpid())));
   }
 
+  const std::filesystem::path& final_file() const { return final_; }
+
  private:
-  StagedFile() = default;
-  void discard() {
-    if (!done_) {
-      std::error_code ec;
-      std::filesystem::remove(work_, ec);
-      done_ = true;
-    }
-  }
-  std::filesystem::path final_, work_;
-  bool done_ = false;
+  StagedFile(std::filesystem::path final_path, std::filesystem::path work_path)
+      : StagedPath(std::move(final_path), std::move(work_path)) {}
 };
 
 }  // namespace seamtrack::cli

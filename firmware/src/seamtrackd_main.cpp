@@ -50,8 +50,11 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
 
+  seamtrack::firmware::DaemonConfig cfg;
+  bool loaded = false;
   try {
-    seamtrack::firmware::DaemonConfig cfg = seamtrack::firmware::load_daemon_config(config_file);
+    cfg = seamtrack::firmware::load_daemon_config(config_file);
+    loaded = true;
     if (!http_address.empty()) {
       if (!seamtrack::firmware::parse_http_address(http_address, &cfg.http)) {
         throw seamtrack::ConfigError("command line", "--http",
@@ -105,8 +108,17 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "seamtrackd: bad configuration: %s\n", e.what());
     return 2;
   } catch (const std::exception& e) {
-    // Start-up failed on the outside world (the message names the config
-    // section: network, camera, realtime; --check finds these beforehand).
+    // Start-up failed on the outside world. What --check finds (a missing
+    // interface, an unreadable replay folder, a CPU that does not exist) is
+    // the configuration's fault: named by file and key as --check names it,
+    // exit 2. Anything else: the daemon's own reason, exit 1.
+    if (loaded) {
+      const seamtrack::firmware::StartupCheck chk = seamtrack::firmware::check_startup(cfg);
+      if (!chk.ok()) {
+        std::fprintf(stderr, "seamtrackd: start-up failed: %s\n", chk.errors.front().c_str());
+        return 2;
+      }
+    }
     std::fprintf(stderr, "seamtrackd: %s: start-up failed: %s\n", config_file.c_str(), e.what());
     return 1;
   }

@@ -1,8 +1,11 @@
 #!/bin/bash
 # The bad-input sweep (ctest cli_bad_input_sweep, label cli): every entry
-# point of `seamtrack` and `seamtrackd` given a missing, empty, folder,
-# corrupt, unknown-key, NaN or out-of-range file and conflicting or
-# nonsense options. Every case must
+# point of `seamtrack` (sensor check, render, process, probe, demo, schema,
+# calib handeye / intrinsics / laser-plane / plan / synth / delay) and
+# `seamtrackd` (--check and start-up alike) given a missing, empty, folder,
+# corrupt, unknown-key, NaN or out-of-range file of every type it reads and
+# conflicting or nonsense options. CI also runs it against the ASan+UBSan
+# build (toolchain/build-and-test.sh). Every case must
 #   - exit with the code the table promises (2: bad usage or bad input),
 #   - print one line on stderr that names what was wrong (a given word),
 #   - leave nothing behind (the case runs in an empty folder that must stay
@@ -72,6 +75,47 @@ daemon_config | sed -e 's/^  backend: sim/  backend: replay/' \
 printf 'not a png' >"$in/replay_rgb/000.png"
 daemon_config | sed 's/^camera:/camera:\n  exposur_us: 100/' >"$in/daemon_unknown_key.yaml"
 
+# Calibration sets and views (the committed ones, one bad key each; paths
+# made absolute so that the copies read the committed images).
+calib=$src/testdata/calib
+sed 's/^sensor_noise_mm: 0.02/sensor_noise_mm: 0.02\nsensor_nois_mm: 0.03/' \
+  "$calib/point_handeye.yaml" >"$in/handeye_unknown_key.yaml"
+sed '0,/p_S_mm: \[0, [-0-9.]*,/s//p_S_mm: [0, .nan,/' "$calib/point_handeye.yaml" \
+  >"$in/handeye_nan.yaml"
+sed 's/^sensor_noise_mm: 0.02/sensor_noise_mm: -0.02/' "$calib/point_handeye.yaml" \
+  >"$in/handeye_negative.yaml"
+sed '0,/T_B_N: {t_mm: \[[-0-9.]*,/s//T_B_N: {t_mm: [1e300,/' "$calib/point_handeye.yaml" \
+  >"$in/handeye_range.yaml"
+sed '0,/p_S_mm: \[0, [-0-9.]*,/s//p_S_mm: [0, 1e300,/' "$calib/point_handeye.yaml" \
+  >"$in/handeye_point_range.yaml"
+sed '0,/    p_S_mm:/s//    p_S_mn:/' "$calib/point_handeye.yaml" >"$in/handeye_obs_key.yaml"
+sed "s|^sensor: .*|sensor: $in/sensor_range.yaml|" "$calib/board_handeye.yaml" \
+  >"$in/handeye_bad_sensor.yaml"
+sed 's/^kind: point/kind: pointy/' "$calib/point_handeye.yaml" >"$in/handeye_kind.yaml"
+views() { sed "s|image: plate_|image: $calib/laser_plane/plate_|" "$calib/laser_plane/views.yaml"; }
+views | sed '0,/    image: /s//    imag: /' >"$in/views_unknown_key.yaml"
+views | sed '0,/t_mm: \[0, [-0-9.]*,/s//t_mm: [0, .nan,/' >"$in/views_nan.yaml"
+views | sed '0,/t_mm: \[0, [-0-9.]*,/s//t_mm: [0, 1e300,/' >"$in/views_range.yaml"
+views | sed '0,/plate_00.png/s//plate_99.png/' >"$in/views_missing_image.yaml"
+printf 'not a png' >"$in/not_a_png.png"
+views | sed "0,/image: .*plate_00.png/s||image: $in/not_a_png.png|" >"$in/views_corrupt_image.yaml"
+printf 'views:\n  - T_S_P: {t_mm: [0, 0, 0], q_wxyz: [1, 0, 0, 0]}\n    stripe_px: [[1, 1e9]]\n' \
+  >"$in/views_pixel_range.yaml"
+printf 'T_N_S: {t_mm: [55, -8, 185], q_wxyz: [0.6945, 0.0681, -0.0173, 0.7161]}\n' >"$in/tool.yaml"
+printf 'T_N_S: {t_mm: [55, .nan, 185], q_wxyz: [0.6945, 0.0681, -0.0173, 0.7161]}\n' \
+  >"$in/tool_nan.yaml"
+sed 's/^name: staubli_rx160/name: staubli_rx160\nnmae: x/' "$src/robot/models/staubli_rx160.yaml" \
+  >"$in/robot_model_unknown_key.yaml"
+printf 'kind: handeye_result\n' >"$in/not_a_plan.yaml"
+printf 't_send_ns,seam_offset_ns,y_mm\n1,2,nan\n' >"$in/sensor_nan.csv"
+printf 't_ns,lateral_mm\n1,0.5\n2,0.6\n' >"$in/good_robot.csv"
+daemon_config >"$in/daemon_good.yaml"
+daemon_config | sed 's/port: 0,/port: 70000,/' >"$in/daemon_port_range.yaml"
+daemon_config | sed 's/port: 0,/port: .nan,/' >"$in/daemon_port_nan.yaml"
+daemon_config | sed 's/^  backend: sim/  backend: foo/' >"$in/daemon_backend.yaml"
+daemon_config | sed -e 's/^  backend: sim/  backend: replay/' \
+  -e "s|^  sim: {pace: virtual}|  replay: {folder: $in/no_such_folder}|" >"$in/daemon_replay_missing.yaml"
+
 snapshot() { (cd "$in" && find . | LC_ALL=C sort); }
 before=$(snapshot)
 
@@ -134,6 +178,14 @@ for f in missing.yaml empty.yaml comments.yaml a_folder corrupt.yaml binary.yaml
   sweep "process --sensor $f" 2 "$word" -- "$st" process --sensor "$in/$f" --overlay ov \
     --stripe-csv s.csv "$images"
   sweep "render --sensor $f" 2 "$word" -- "$st" render --sensor "$in/$f" --joint butt --out out
+  sweep "calib intrinsics --sensor $f" 2 "$word" -- "$st" calib intrinsics --sensor "$in/$f" \
+    -o out.yaml "$calib"/intrinsics/board_0*.png
+  sweep "calib laser-plane --sensor $f" 2 "$word" -- "$st" calib laser-plane --sensor "$in/$f" \
+    -o out.yaml "$calib/laser_plane/views.yaml"
+  sweep "calib plan --sensor $f" 2 "$word" -- "$st" calib plan --sensor "$in/$f" \
+    --tool "$in/tool.yaml" --feature-mm 750,120,250 -o plan.yaml
+  sweep "calib synth board --sensor $f" 2 "$word" -- "$st" calib synth board --sensor "$in/$f" \
+    --out out
 done
 
 # ---- render scenarios ----
@@ -163,6 +215,120 @@ for f in missing.yaml empty.yaml a_folder corrupt.yaml robot_unknown_key.yaml ro
   sweep "demo --scenario $f" 2 "$word" -- "$st" demo --camera ideal --scenario "$in/$f" --out out
 done
 
+# ---- hand-eye sets ----
+for f in missing.yaml empty.yaml comments.yaml a_folder corrupt.yaml binary.yaml \
+  handeye_unknown_key.yaml handeye_nan.yaml handeye_negative.yaml handeye_range.yaml \
+  handeye_point_range.yaml handeye_obs_key.yaml handeye_bad_sensor.yaml handeye_kind.yaml; do
+  case $f in
+    handeye_unknown_key.yaml) word=sensor_nois_mm ;;
+    handeye_nan.yaml) word="p_S_mm[1]" ;;
+    handeye_negative.yaml) word=sensor_noise_mm ;;
+    handeye_range.yaml) word=T_B_N.t_mm ;;
+    handeye_point_range.yaml) word=p_S_mm ;;
+    handeye_obs_key.yaml) word=p_S_mn ;;
+    handeye_bad_sensor.yaml) word=camera.fx ;;
+    handeye_kind.yaml) word=pointy ;;
+    *) word=$f ;;
+  esac
+  sweep "calib handeye $f" 2 "$word" -- "$st" calib handeye "$in/$f" -o r.yaml
+done
+sweep "calib handeye -o a folder" 2 "--output" -- "$st" calib handeye "$calib/point_handeye.yaml" \
+  -o "$in/a_folder"
+sweep "calib handeye --png in no folder" 2 "--png" -- "$st" calib handeye \
+  "$calib/point_handeye.yaml" -o r.yaml --png "$in/no_such_folder/r.png"
+
+# ---- laser-plane views ----
+for f in missing.yaml empty.yaml a_folder corrupt.yaml views_unknown_key.yaml views_nan.yaml \
+  views_range.yaml views_missing_image.yaml views_corrupt_image.yaml views_pixel_range.yaml; do
+  case $f in
+    views_unknown_key.yaml) word=imag ;;
+    views_nan.yaml) word=T_S_P.t_mm ;;
+    views_range.yaml) word=T_S_P.t_mm ;;
+    views_missing_image.yaml) word=plate_99.png ;;
+    views_corrupt_image.yaml) word=not_a_png.png ;;
+    views_pixel_range.yaml) word="stripe_px[0]" ;;
+    *) word=$f ;;
+  esac
+  sweep "calib laser-plane $f" 2 "$word" -- "$st" calib laser-plane --sensor "$good_sensor" \
+    "$in/$f" -o out.yaml
+done
+
+# ---- intrinsics images and board ----
+for f in missing.png a_folder not_a_png.png; do
+  sweep "calib intrinsics image $f" 2 "$f" -- "$st" calib intrinsics --sensor "$good_sensor" \
+    -o out.yaml "$calib/intrinsics/board_00.png" "$in/$f"
+done
+for o in "--square-mm nan" "--square-mm 0" "--square-mm 1e300" "--cols 1" "--rows 100000"; do
+  # shellcheck disable=SC2086
+  sweep "calib intrinsics $o" 2 "${o%% *}" -- "$st" calib intrinsics --sensor "$good_sensor" \
+    $o -o out.yaml "$calib"/intrinsics/board_0*.png
+done
+
+# ---- pose plans ----
+plan=("$st" calib plan --sensor "$good_sensor" -o plan.yaml)
+for f in missing.yaml empty.yaml a_folder corrupt.yaml tool_nan.yaml; do
+  case $f in tool_nan.yaml) word=T_N_S.t_mm ;; *) word=$f ;; esac
+  sweep "calib plan --tool $f" 2 "$word" -- "${plan[@]}" --tool "$in/$f" --feature-mm 750,120,250
+done
+for f in missing.yaml a_folder corrupt.yaml robot_model_unknown_key.yaml tool.yaml; do
+  case $f in robot_model_unknown_key.yaml) word=nmae ;; tool.yaml) word=T_N_S ;; *) word=$f ;; esac
+  sweep "calib plan --robot-model $f" 2 "$word" -- "${plan[@]}" --tool "$in/tool.yaml" \
+    --feature-mm 750,120,250 --robot-model "$in/$f"
+done
+while IFS='|' read -r opts word; do
+  # shellcheck disable=SC2086
+  sweep "calib plan $opts" 2 "$word" -- "${plan[@]}" --tool "$in/tool.yaml" $opts
+done <<'CASES'
+--feature-mm nan,120,250|--feature-mm
+--feature-mm 1e300,120,250|--feature-mm
+--feature-mm 750,120|point plans need --feature-mm
+--feature-mm 750,120,250 --poses 0|--poses
+--feature-mm 750,120,250 --poses 5|--poses
+--feature-mm 750,120,250 --candidates 10|--candidates
+--feature-mm 750,120,250 --tilt-min nan|--tilt-min
+--feature-mm 750,120,250 --tilt-min 50 --tilt-max 10|--tilt-max
+--feature-mm 750,120,250 --turn-max -1|--turn-max
+--feature-mm 750,120,250 --min-distance-mm nan|--min-distance-mm
+--feature-mm 750,120,250 --sensor-noise-mm nan|--sensor-noise-mm
+--feature-mm 750,120,250 --flange-noise-mm -1|--flange-noise-mm
+--feature-mm 750,120,250 --flange-box 0,0,0,nan,1,1|--flange-box
+--feature-mm 750,120,250 --part-normal 0,0,0|--part-normal
+--feature-mm 750,120,250 --criterion X|--criterion
+--feature-mm 750,120,250 --method foo|--method
+--feature-mm 750,120,250 --board-mm 1,2,3|--board-mm needs --method board
+--feature-mm 750,120,250 --pixel-noise-px 0.2|--pixel-noise-px needs --method board
+--feature-mm 750,120,250 --joint-noise-deg 0.1|--joint-noise-deg needs --robot-model
+--method board --feature-mm 750,120,250 --board-mm 1,2,3 --board-q 1,0,0,0|--feature-mm conflicts with --method board
+CASES
+sweep "calib plan --robot-model with --flange-noise-deg" 2 \
+  "--flange-noise-deg conflicts with --robot-model" -- "${plan[@]}" --tool "$in/tool.yaml" \
+  --feature-mm 750,120,250 --robot-model "$src/robot/models/staubli_rx160.yaml" \
+  --flange-noise-deg 0.1
+sweep "calib plan -o a folder" 2 "a_folder" -- "$st" calib plan --sensor "$good_sensor" \
+  --tool "$in/tool.yaml" --feature-mm 750,120,250 --poses 6 --candidates 200 -o "$in/a_folder"
+
+# ---- synthetic sets ----
+while IFS='|' read -r opts word; do
+  # shellcheck disable=SC2086
+  sweep "calib synth $opts" 2 "$word" -- "$st" calib synth $opts
+done <<CASES
+foo --out out|foo
+point --poses 0 --out out|--poses
+point --poses 100000000 --out out|--poses
+point --outliers -1 --out out|--outliers
+point --outliers 100 --out out|--outliers
+point --sensor $good_sensor --out out|--sensor conflicts
+board --out out|--sensor
+laser-plane --out out|--sensor
+sphere --plan $in/tool.yaml --out out|--plan
+point --plan $in/missing.yaml --out out|missing.yaml
+point --plan $in/a_folder --out out|a_folder
+point --plan $in/corrupt.yaml --out out|corrupt.yaml
+point --plan $in/not_a_plan.yaml --out out|kind
+point --plan $in/not_a_plan.yaml --poses 10 --out out|--poses conflicts with --plan
+point --out $in/empty.yaml|--out
+CASES
+
 # ---- CSVs ----
 for f in missing.yaml empty.yaml a_folder robot.csv wrong_header.csv; do
   case $f in
@@ -172,6 +338,15 @@ for f in missing.yaml empty.yaml a_folder robot.csv wrong_header.csv; do
   esac
   sweep "calib delay --robot $f" 2 "$word" -- "$st" calib delay --robot "$in/$f" \
     --sensor "$in/sensor.csv"
+done
+for f in missing.yaml empty.yaml a_folder sensor_nan.csv wrong_header.csv; do
+  case $f in
+    sensor_nan.csv) word=nan ;;
+    wrong_header.csv) word=header ;;
+    *) word=$f ;;
+  esac
+  sweep "calib delay --sensor $f" 2 "$word" -- "$st" calib delay --robot "$in/good_robot.csv" \
+    --sensor "$in/$f"
 done
 
 # ---- daemon configs ----
@@ -186,7 +361,23 @@ for f in missing.yaml empty.yaml a_folder corrupt.yaml daemon_unknown_key.yaml d
     *) word=$f ;;
   esac
   sweep "seamtrackd --check --config $f" 2 "$word" -- "$seamtrackd" --check --config "$in/$f"
+  # Start-up must refuse the same file the same way (and exit, not serve).
+  sweep "seamtrackd --config $f" 2 "$word" -- "$seamtrackd" --config "$in/$f"
 done
+for f in daemon_port_range.yaml daemon_port_nan.yaml daemon_backend.yaml \
+  daemon_replay_missing.yaml; do
+  case $f in
+    daemon_port_range.yaml | daemon_port_nan.yaml) word=network.port ;;
+    daemon_backend.yaml) word=camera.backend ;;
+    daemon_replay_missing.yaml) word=camera.replay.folder ;;
+  esac
+  sweep "seamtrackd --check --config $f" 2 "$word" -- "$seamtrackd" --check --config "$in/$f"
+  sweep "seamtrackd --config $f" 2 "$word" -- "$seamtrackd" --config "$in/$f"
+done
+sweep "seamtrackd --http nonsense" 2 "--http" -- "$seamtrackd" --check \
+  --config "$in/daemon_good.yaml" --http nonsense
+sweep "seamtrackd --http port 99999" 2 "--http" -- "$seamtrackd" --config "$in/daemon_good.yaml" \
+  --http 127.0.0.1:99999
 
 # ---- options: usage, conflicts, nonsense values ----
 sweep "no subcommand" 2 "subcommand" -- "$st"
@@ -257,6 +448,37 @@ sweep "calib delay --max-lag-ms nan" 2 "--max-lag-ms" -- "$st" calib delay --sim
   --max-lag-ms nan
 sweep "calib handeye missing" 2 "missing.yaml" -- "$st" calib handeye "$in/missing.yaml" -o r.yaml
 sweep "calib handeye folder" 2 "a_folder" -- "$st" calib handeye "$in/a_folder" -o r.yaml
+
+sweep "calib delay --min-lag-ms above --max-lag-ms" 2 "--min-lag-ms" -- "$st" calib delay \
+  --simulate --min-lag-ms 50 --max-lag-ms 10
+sweep "calib delay --write-csv a file" 2 "--write-csv" -- "$st" calib delay --simulate \
+  --write-csv "$in/empty.yaml"
+sweep "calib nothing" 2 "subcommand" -- "$st" calib
+sweep "calib frobnicate" 2 "frobnicate" -- "$st" calib frobnicate
+sweep "sensor nothing" 2 "subcommand" -- "$st" sensor
+sweep "probe --count nan" 2 "--count" -- "$st" probe 127.0.0.1:50200 --count nan
+sweep "probe --rate 1e9" 2 "--rate" -- "$st" probe 127.0.0.1:50200 --rate 1e9 --count 1
+sweep "probe --preset -1" 2 "--preset" -- "$st" probe 127.0.0.1:50200 --preset -1 --count 1
+sweep "probe --bind nonsense" 2 "--bind" -- "$st" probe 127.0.0.1:50200 --bind nonsense --count 1
+sweep "render --preset foo" 2 "foo" -- "$st" render --sensor "$good_sensor" --joint butt \
+  --preset foo --out out
+sweep "render --sigma-px nan" 2 "sigma" -- "$st" render --sensor "$good_sensor" --joint butt \
+  --sigma-px nan --out out
+sweep "render --peak-fs 1e9" 2 "peak" -- "$st" render --sensor "$good_sensor" --joint butt \
+  --peak-fs 1e9 --out out
+sweep "render --out a file" 2 "--out" -- "$st" render --sensor "$good_sensor" --joint butt \
+  --out "$in/empty.yaml"
+sweep "process --method foo" 2 "--method" -- "$st" process --sensor "$good_sensor" --method foo \
+  "$images"
+sweep "process --stripe-csv a folder" 2 "--stripe-csv" -- "$st" process --sensor "$good_sensor" \
+  --stripe-csv "$in/a_folder" "$images"
+sweep "process --stripe-csv exists" 2 "--force" -- "$st" process --sensor "$good_sensor" \
+  --stripe-csv "$in/robot.csv" "$images"
+sweep "process missing image" 2 "missing.png" -- "$st" process --sensor "$good_sensor" \
+  "$in/missing.png"
+sweep "demo --out exists" 2 "--force" -- "$st" demo --camera ideal --out "$in/a_folder"
+sweep "demo --udp --seamtrackd missing" 2 "--seamtrackd" -- "$st" demo --udp \
+  --seamtrackd "$in/missing" --out out
 
 echo "bad-input sweep: $cases cases, $((cases - failed)) as promised, $failed failed"
 [ "$failed" -eq 0 ]

@@ -121,8 +121,19 @@ TEST(ExitCodes, TheSchemaTablesAreTheOnesTheDocsPrint) {
   EXPECT_NE(read_text(kSource + "/docs/sensor-model.md").find(table), std::string::npos)
       << "docs/sensor-model.md does not print `seamtrack schema sensor`:\n"
       << table;
+  // docs/scenarios.md holds both scenario tables, each as the command prints it.
+  const std::string scenarios_doc = read_text(kSource + "/docs/scenarios.md");
+  for (const std::string name : {"scenario", "robot-scenario"}) {
+    const CmdRun r = run(kExe + " schema " + name, dir);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto at = r.out.find("| key |");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    const std::string t = r.out.substr(at);
+    EXPECT_NE(scenarios_doc.find(t), std::string::npos)
+        << "docs/scenarios.md does not print `seamtrack schema " << name << "`:\n"
+        << t;
+  }
   const CmdRun robot = run(kExe + " schema robot-scenario", dir);
-  EXPECT_EQ(robot.status, 0) << robot.err;
   EXPECT_NE(robot.out.find("`motion.duration_s`"), std::string::npos) << robot.out;
   fs::remove_all(dir);
 }
