@@ -501,8 +501,11 @@ void check_synth_args(const SynthArgs& a) {
   if (a.poses < 3 || a.poses > 10000)
     throw ConfigError("command line", "--poses",
                       "must be 3 to 10000, got " + std::to_string(a.poses));
-  // More outliers than half the set is not a calibration set.
-  if (a.outliers < 0 || a.outliers > a.poses / 2)
+  // More outliers than half the set is not a calibration set (hand-eye
+  // kinds only: laser-plane and intrinsics sets have none; a plan's size is
+  // known only once it is read).
+  const bool has_outliers = a.kind == "point" || a.kind == "sphere" || a.kind == "board";
+  if (a.outliers < 0 || (has_outliers && a.plan.empty() && a.outliers > a.poses / 2))
     throw ConfigError("command line", "--outliers",
                       "must be 0 to half of --poses (" + std::to_string(a.poses / 2) + "), got " +
                           std::to_string(a.outliers));

@@ -298,18 +298,6 @@ int run(const Options& o) {
     std::fprintf(stderr, "seamtrack process: --bit-depth must be 8..16, got %d\n", *o.bit_depth);
     return 2;
   }
-  // A named input that does not exist (or cannot be opened) is bad input,
-  // before any work; an image that exists but does not decode is a failed
-  // image (exit 1, below).
-  for (const std::string& in : o.inputs) {
-    std::error_code ec;
-    if (fs::is_directory(in, ec)) continue;
-    const std::string problem = input_file_problem(in, /*allow_empty=*/true);
-    if (!problem.empty()) {
-      std::fprintf(stderr, "seamtrack process: %s: %s\n", in.c_str(), problem.c_str());
-      return 2;
-    }
-  }
   const std::vector<std::string> files = expand(o.inputs);
   if (files.empty()) {
     std::fprintf(stderr, "seamtrack process: no images given (or the directories hold none)\n");

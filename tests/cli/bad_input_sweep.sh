@@ -474,7 +474,9 @@ sweep "process --stripe-csv a folder" 2 "--stripe-csv" -- "$st" process --sensor
   --stripe-csv "$in/a_folder" "$images"
 sweep "process --stripe-csv exists" 2 "--force" -- "$st" process --sensor "$good_sensor" \
   --stripe-csv "$in/robot.csv" "$images"
-sweep "process missing image" 2 "missing.png" -- "$st" process --sensor "$good_sensor" \
+# A missing image among the inputs is a failed file (status error, the
+# others still processed, exit 1: vision/README.md), named on stderr.
+sweep "process missing image" 1 "missing.png" -- "$st" process --sensor "$good_sensor" \
   "$in/missing.png"
 sweep "demo --out exists" 2 "--force" -- "$st" demo --camera ideal --out "$in/a_folder"
 sweep "demo --udp --seamtrackd missing" 2 "--seamtrackd" -- "$st" demo --udp \

@@ -218,6 +218,35 @@ TEST(ExitCodes, CalibDelaySimulatesAndWritesItsCsvsOnlyOnce) {
   fs::remove_all(dir);
 }
 
+// The calibration's own round trip as the checks of the sweep leave it:
+// plan -> synth through the plan -> handeye, each exit 0, its outputs in
+// place and no work file (".partial-") left; a handeye whose PNG cannot be
+// written leaves no result YAML.
+TEST(ExitCodes, CalibPlanSynthHandeyeRoundTripLeavesOnlyItsOutputs) {
+  const fs::path dir = scratch("calib");
+  std::ofstream(dir / "tool.yaml")
+      << "T_N_S: {t_mm: [55, -8, 185], q_wxyz: [0.6945, 0.0681, -0.0173, 0.7161]}\n";
+  const CmdRun plan = run(kExe + " calib plan --sensor " + kSensor +
+                              " --tool tool.yaml --feature-mm 750,120,250 --poses 8 "
+                              "--candidates 400 -o plan.yaml",
+                          dir);
+  ASSERT_EQ(plan.status, 0) << plan.err;
+  const CmdRun synth = run(kExe + " calib synth point --plan plan.yaml --out set", dir);
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  const CmdRun he = run(kExe + " calib handeye set/point_handeye.yaml -o r.yaml -q", dir);
+  EXPECT_EQ(he.status, 0) << he.err;
+  EXPECT_TRUE(fs::is_regular_file(dir / "r.yaml"));
+  EXPECT_TRUE(fs::is_regular_file(dir / "r.png"));
+  const CmdRun bad_png =
+      run(kExe + " calib handeye set/point_handeye.yaml -o r2.yaml --png no_such_folder/r2.png -q",
+          dir);
+  EXPECT_EQ(bad_png.status, 2) << bad_png.err;
+  EXPECT_FALSE(fs::exists(dir / "r2.yaml"));
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".partial-"), std::string::npos) << e.path();
+  fs::remove_all(dir);
+}
+
 TEST(ExitCodes, TheDemoWritesItsFolderOnceAndItsDaemonDiesWithIt) {
   const fs::path dir = scratch("demo");
   // In process with the ideal camera: the quick one.
