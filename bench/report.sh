@@ -183,13 +183,10 @@ headline=$(mktemp)
   echo "| tilted butt, hard | $(butt tilted hard 20 "$va") | $(butt tilted hard "${oseed:-21}" "$vo") | >= 60 % ok, RMS <= 25 um |"
   echo "| pure steps, clean | $(butt step clean 20 "$va") | $(butt step clean "${oseed:-21}" "$vo") | gap <= 0.02 mm, RMS <= 10 um |"
   echo "| V-groove noisy / hard (gaussian) | $(vgroove noisy "$va") / $(vgroove hard "$va") | $(vgroove noisy "$vo") / $(vgroove hard "$vo") | >= 95 % ok |"
-  echo "| vision, frames cycling, median per frame | $(benchfig 'pipeline median per frame') | | <= 25 us |"
-  echo "| naive OpenCV / pipeline, Sobel edge-pair / pipeline | $(benchfig 'naive OpenCV baseline / pipeline') / $(benchfig 'Sobel edge-pair baseline / pipeline') | | >= 30 x / >= 8 x |"
+  echo "| vision, frames cycling: median per frame; naive OpenCV / pipeline; Sobel edge-pair / pipeline | $(benchfig 'pipeline median per frame'); $(benchfig 'naive OpenCV baseline / pipeline'); $(benchfig 'Sobel edge-pair baseline / pipeline') | | <= 25 us; >= 30 x; >= 8 x |"
   echo "| daemon receive -> acquisition start p99, 1 kHz, SCHED_FIFO | ${fifo_p99:-} | | <= 50 us |"
-  echo "| teach-unknown, worst taught RMS over seeds 1..10 | ${teach_rms:+$teach_rms um} | | <= 30 um |"
-  echo "| track-unknown, worst laser max over seeds 1..10 | ${laser_max:+$laser_max um} | | <= 100 um |"
-  [ -n "$point_plan" ] && echo "| hand-eye, 20 planned point-based poses, RMS over 100 trials | $point_plan | | <= 0.03 mm / 0.10 deg, >= 2x |"
-  [ -n "$board_plan" ] && echo "| hand-eye, 20 planned board poses, RMS over 100 trials | $board_plan | | <= 0.03 mm / 0.02 deg |"
+  echo "| teach-unknown worst taught RMS; track-unknown worst laser max (seeds 1..10) | ${teach_rms:+$teach_rms um}; ${laser_max:+$laser_max um} | | <= 30 um; <= 100 um |"
+  echo "| hand-eye, 20 planned poses, RMS over 100 trials: point-based; board | ${point_plan:-}; ${board_plan:-} | | 0.03 mm / 0.10 deg, 2x (below the bound: calib/README.md); 0.03 mm / 0.02 deg |"
 } >"$headline"
 {
   sed -n '1,/^Speed figures are CPU time/p' "$tmp"
@@ -202,11 +199,9 @@ headline=$(mktemp)
 if grep -q '^<!-- headline:begin' README.md; then
   {
     sed -n '1,/^<!-- headline:begin/p' README.md
-    echo
     echo "Measured at \`$commit\` on $(date -u '+%Y-%m-%d'), $host, load $(cut -d' ' -f1 /proc/loadavg):"
     echo
     cat "$headline"
-    echo
     sed -n '/^<!-- headline:end/,$p' README.md
   } >README.md.new && mv README.md.new README.md
 fi

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -26,6 +27,11 @@ constexpr double kMinWeldedFraction = 0.9;
 // The UDP loop sees few camera errors (pose channel behind on a loaded
 // machine): at most this fraction of the triggers.
 constexpr double kMaxCameraErrorFraction = 0.05;
+// A robot loop that woke this late (ms) has lost most of the controller's
+// lost_after_mm of travel (6 mm at 250 mm/s: 24 ms) to the machine, not to
+// the sensor: the controller's controlled stop is then the right answer, and
+// the run says nothing about tracking. Such a run is repeated once.
+constexpr double kMachineStallMs = 16.0;
 
 // The number after `label` in the demo's output (its report lines), or -1.
 long long number_after(const std::string& text, const std::string& label) {
@@ -105,9 +111,19 @@ nlohmann::json run_demo(const std::string& procedure, const std::filesystem::pat
 
 TEST(UdpProcedure, TrackKnownKeepsTheLaserWithinTenthOfAMillimetre) {
   const auto out = seamtrack::test::e2e_out_dir("track_known");
-  const nlohmann::json j = run_demo("track-known", out);
+  nlohmann::json j = run_demo("track-known", out);
   ASSERT_FALSE(j.is_null());
-  const std::string why = why_it_ended(j, read_text(out / "stdout.txt"));
+  std::string text = read_text(out / "stdout.txt");
+  if (j.value("welded_length_mm", 0.0) < kMinWeldedFraction * j.value("seam_length_mm", 0.0) &&
+      worst_wake_up_ms(text) >= kMachineStallMs) {
+    std::printf("the robot loop stalled (worst wake-up %.1f ms): the run is repeated once\n%s\n",
+                worst_wake_up_ms(text), why_it_ended(j, text).c_str());
+    std::filesystem::remove_all(out / "demo");
+    j = run_demo("track-known", out);
+    ASSERT_FALSE(j.is_null());
+    text = read_text(out / "stdout.txt");
+  }
+  const std::string why = why_it_ended(j, text);
   EXPECT_TRUE(j.at("completed").get<bool>()) << why;
   EXPECT_GE(j.at("welded_length_mm").get<double>(),
             kMinWeldedFraction * j.at("seam_length_mm").get<double>())
