@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
   // NIC interrupt's part on a sensor computer, where it is steered to the
   // trigger CPU (firmware/README.md). Waking a thread on the other vCPU of
   // this VM costs an inter-processor interrupt into a halted vCPU: measured
-  // p50 62 us vs 7 us on the same CPU (session 3).
+  // p50 62 us vs 7 us on the same CPU.
   Cpus cpus;
   int readout_cpu = -2, probe_cpu = -2;  // -2: as the trigger thread
   std::vector<double> sweep = {250, 500, 750, 1000, 1250, 1500, 1750, 2000};

@@ -1,10 +1,9 @@
-// live_view_latency: how late the live view shows a RESULT (issue 22's page
-// targets). The real daemon in-process on loopback (sim camera in real time,
-// every frame rendered with the sensor moving, ROI 512 x 32, as the example
-// config; realtime.policy off: no privileges needed), triggered at --rate Hz
-// from a robot thread; a client on this machine does what the page does, one
-// round every --poll-ms: GET /api/status, and when the frame changed GET
-// /api/profile.json and /api/frame.png?overlay=1. Printed as percentiles:
+// live_view_latency: how late the live view shows a RESULT (the page's
+// targets, firmware/doc/live-view.md). The real daemon in-process on loopback (sim camera in real
+// time, every frame rendered with the sensor moving, ROI 512 x 32, as the example config;
+// realtime.policy off: no privileges needed), triggered at --rate Hz from a robot thread; a client
+// on this machine does what the page does, one round every --poll-ms: GET /api/status, and when the
+// frame changed GET /api/profile.json and /api/frame.png?overlay=1. Printed as percentiles:
 //  - first image: from the first GET of / to the first frame.png received;
 //  - status: the RESULT shown by /api/status, from its t_tx (the daemon's
 //    sensor clock, CLOCK_MONOTONIC here: the same clock as the client's)

@@ -32,7 +32,7 @@ seamtrack_add_executable(seamtrackd SOURCES src/seamtrackd_main.cpp src/startup_
   DEPS seamtrack::firmware CLI11::CLI11 Threads::Threads)
 target_compile_definitions(seamtrackd PRIVATE SEAMTRACK_VERSION="${PROJECT_VERSION}")
 
-# The sensor package (issue 9): the daemon, its systemd unit, an example config.
+# The sensor package: the daemon, its systemd unit, an example config.
 install(TARGETS seamtrackd RUNTIME DESTINATION bin COMPONENT sensor)
 # The unit goes where bookworm's packages put theirs (/lib/systemd/system,
 # absolute: whatever the prefix); the annotated example stays readable under

@@ -1131,7 +1131,7 @@ int run_closed_loop(const DemoArgs& a, robot::Procedure proc) {
 }
 
 // The closed-loop procedures over UDP with seamtrackd as a separate process
-// (issue 8 item 5). The robot simulator (StepSimulator: servo, encoder noise,
+// (robot/README.md). The robot simulator (StepSimulator: servo, encoder noise,
 // joint velocities) is stepped once per real 4 ms cycle by the
 // ProcedureController; after each step it writes the true T_B_S of the cycle
 // it has just integrated (every kPoseSampleNs, stamped on the SENSOR clock)

@@ -13,7 +13,7 @@
 namespace seamtrack::calib {
 namespace {
 
-constexpr double kTargetDelayTolNs = 10'000.0;  // issue 6: DeltaT within 10 us
+constexpr double kTargetDelayTolNs = 10'000.0;  // the delay target: DeltaT within 10 us
 constexpr double kSyntheticTolNs = 2'000.0;     // noise-free synthetic data, 4 ms grid
 constexpr double kInjectedDeltaTNs = 3.4e6;
 

@@ -7,7 +7,7 @@ seamtrack_add_test(firmware_tests
 add_dependencies(firmware_tests seamtrackd)
 # In a cross build ctest runs the tests through CMAKE_CROSSCOMPILING_EMULATOR,
 # but a daemon they exec() would not run (qemu-user without binfmt): the tests
-# then start it through a wrapper that calls the emulator (issue 9).
+# then start it through a wrapper that calls the emulator (toolchain/README.md).
 if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
   list(JOIN CMAKE_CROSSCOMPILING_EMULATOR "\" \"" emulator_words)
   file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/seamtrackd-emulated

@@ -42,7 +42,7 @@ constexpr double kMinOkFraction = 0.99;
 // frame (each column at its own pose), or one still image rendered once per
 // ROI and copied into every frame, for the tests that check the trigger
 // path, not the measurement's timing (a render is most of a frame's cost:
-// about 0.15 s for 512 columns in the ASan build, session 7).
+// about 0.15 s for 512 columns in the ASan build).
 enum class Scene { kWeaving, kStill };
 
 // Tracking off: this weave moves the seam up to 1.0 mm per 4 ms frame,
@@ -92,7 +92,7 @@ TEST(Daemon, TenThousandTriggersAt250HzVirtualTimeWithRoiChangeHalfWay) {
   // AddressSanitizer. The sanitizer run is there for memory errors on the same
   // path (the ROI change and the seq wrap come at the same fractions of the
   // count), not for the count: at -O1 all 10,000 took 118 s of the CI's
-  // 152 s sanitized test pass on the 2-core machine (session 7), at -O0 they
+  // 152 s sanitized test pass on a 2-core machine, at -O0 they
   // outlast the 600 s limit.
 #if defined(__SANITIZE_ADDRESS__)
   constexpr int kTriggers = 1'000;

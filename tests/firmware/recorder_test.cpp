@@ -487,13 +487,13 @@ double seamtrackd_locked_mib(const fs::path& config, bool* refused) {
 // The memory locked at start with the recorder on, seamtrackd on the
 // example config (firmware/deploy/seamtrackd.yaml, on loopback): the ring is
 // locked with the rest (its bytes on top of the daemon without it), and the
-// total stays within the issue 21 target.
+// total stays within the footprint target.
 TEST(RecorderDaemon, LockedMemoryWithTheRecorderOnIsTheRingOnTopAndWithinTheTarget) {
   constexpr int kRing = 200;  // 0.8 s at 250 Hz: 25 MiB of 8-bit 512 x 256 frames
   // Besides the ring's bytes: the heap's and the stacks' locked size varies
   // by a few hundred KiB between two start-ups.
   constexpr double kSlackMib = 1.0;
-  constexpr double kTargetMib = 64.0;  // the issue 21 footprint target (locked)
+  constexpr double kTargetMib = 64.0;  // locked memory fit for a small sensor computer
   const fs::path dir = fresh_dir("locked");
   std::ifstream in(std::string(SEAMTRACK_SOURCE_DIR) + "/firmware/deploy/seamtrackd.yaml");
   std::stringstream ss;

@@ -96,7 +96,7 @@ struct HandEyeOptions {
   // has only ~45 degrees of freedom: it falls below 0.7, and the sigmas
   // below 84 % of their true value, in about 1 set of 16; a calibration
   // that claims more certainty than its inputs allow is the worse error.
-  // 0: by the residual variance alone (the literal reading of issue 7).
+  // 0: by the residual variance alone (sigmas that may fall below the stated noise).
   double min_covariance_scale = 1.0;
   // The noise check: the residual variance is compared with the stated noise
   // at this two-sided probability (its chi-square distribution with m - n
