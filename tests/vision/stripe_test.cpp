@@ -94,7 +94,7 @@ TEST_P(MethodTest, NoiseFreeCentresAreExactToAFewHundredthsOfAPixel) {
   }
 }
 
-TEST_P(MethodTest, NoisyCentresMeetTheIssueTarget) {
+TEST_P(MethodTest, NoisyCentresMeetTheTarget) {
   if (GetParam() == StripeMethod::kCentroid)
     GTEST_SKIP() << "the 0.05 px target is for Gaussian and Steger";
   const int w = 512, h = 256;
