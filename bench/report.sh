@@ -84,8 +84,10 @@ section() {
     for row in $targets; do echo "| ${row%%|*} | ${row#*|} |"; done
     echo
     echo '```'
-    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -80 || true
+    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -28 || true
     echo '```'
+    echo
+    echo "The first lines of what matched; the whole log: [results/$name.log](results/$name.log)."
   } >>"$tmp"
 }
 
