@@ -6,7 +6,8 @@
 #
 #   bench/report.sh              the figures, about 15 minutes on 2 cores
 #   bench/report.sh --full       also the long runs: 100,000 triggers under
-#                                load, the delay and teach demos (about 25 min more)
+#                                load instead of 10,000, the ASan soak (1,000,000
+#                                triggers) and the UDP demo (about 45 min more)
 #   bench/report.sh --build DIR  use the build in DIR (default build/default)
 #
 # Builds what it runs (RelWithDebInfo, the shipping build) in the build folder.
@@ -29,7 +30,7 @@ res=bench/results
 mkdir -p "$res"
 [ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
 cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
-  calib_accuracy render_bench trajectory_sim seamtrack seamtrackd >/dev/null
+  calib_accuracy render_bench live_view_latency trajectory_sim seamtrack seamtrackd >/dev/null
 for t in firmware_load; do
   if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
 done
@@ -121,6 +122,36 @@ if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
     '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
+ca=$build/bench/calib_accuracy
+section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+  "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
+  '(^== |RMS|bound|within|warn|gain|refused|solved|flag)' -- \
+  bash -c 'ca=$0
+    run() { echo "== calib_accuracy $*"; "$ca" "$@"; }
+    run --wide --point-only --trials 100
+    run --fk --point-only --trials 100
+    run --wide --fk --point-only --trials 100
+    run --sphere --point-only --trials 100
+    run --board-only --trials 300
+    run --board-only --trials 300 --fk
+    run --board-only --trials 100 --outliers 0
+    run --wide --point-only --bound-only --poses 40 --outliers 0
+    run --wide --fk --point-only --bound-only --poses 60 --outliers 0
+    run --wide --point-only --bound-only --joint-deg 0
+    run --point-only --trials 100 --stated-noise 0.5
+    run --point-only --trials 100 --stated-noise 2
+    run --board-only --trials 30 --stated-noise 0.5
+    run --board-only --trials 30 --stated-noise 2
+    run --point-only --trials 100 --exact-poses --no-robust --outliers 0
+    run --board-only --trials 100 --exact-poses --no-robust --outliers 0' "$ca"
+section calib_sets "Intrinsics and laser plane, committed sets and seeded sweeps" \
+  "parameters within 3 sigma of the truth|every one;a view of another scene among ten|named and left out" \
+  '(sigma|truth|left out|normal|offset|fx|fy|k1|k2|p1|p2|view|==)' -- \
+  "$build/bench/calib_accuracy" --sets
+section live_view "Live view page latency (30 s, 250 Hz, sim camera)" \
+  "first image|1 s;a full page update p99|100 ms" \
+  '(first|status|update|p50|p99|max|image)' -- \
+  "$build/bench/live_view_latency" --seconds 30
 section render_bench "Renderer speed (the sim camera's frame)" \
   "512 x 256 frame with noise, one core (BM_RenderNoisy)|2 ms" \
   '^(BM_|Benchmark|-----)' -- \
@@ -133,13 +164,19 @@ section trajectory "Trajectory-based control, in-process closed loop (seeds 1..1
   '^(== |procedure|  taught|  laser|  welded|  sensor origin)' -- \
   bash -c 'for p in teach-unknown track-unknown; do for s in 1 2 3 4 5 6 7 8 9 10; do
              echo "== $p seed $s"; "$0" --procedure $p --seed $s; done; done' "$traj"
+load_count=10000
+[ $full = 1 ] && load_count=100000
+if [ -x "$build/bench/firmware_load" ] && [ -x bench/run-firmware-load.sh ]; then
+  section firmware_load "Sensor daemon under a competing load ($load_count triggers, 250 Hz)" \
+    "lost|0;queue_overflow|0;acquisition -> RESULT p99.9|5 ms;acquisition -> RESULT max|20 ms (or the machine's own bound: the bare ticker's max);rx -> start p99|50 us" \
+    '(p50|p99|max|lost|busy|BUSY|overflow|triggers|ticker|memory|locked)' -- \
+    env BUILD="$build" bench/run-firmware-load.sh --count "$load_count"
+fi
 if [ $full = 1 ]; then
-  if [ -x "$build/bench/firmware_load" ] && [ -x bench/run-firmware-load.sh ]; then
-    section firmware_load "Sensor daemon under a competing load (100,000 triggers, 250 Hz)" \
-      "lost|0;queue_overflow|0;acquisition -> RESULT p99.9|5 ms;acquisition -> RESULT max|20 ms;rx -> start p99|50 us" \
-      '(p50|p99|max|lost|busy|BUSY|overflow|triggers)' -- \
-      bench/run-firmware-load.sh --count 100000
-  fi
+  section firmware_soak "Sensor daemon soak (ASan + UBSan, 1,000,000 triggers at 1 kHz)" \
+    "lost|0;sanitizer reports|0;RSS growth|<= 1 MiB" \
+    '(lost|BUSY|busy|RSS|p50|p99|max|sanitizer|exit|overflow)' -- \
+    bench/firmware-soak.sh
   demo=$(mktemp -d)
   section demo_udp "The whole system over UDP (seamtrack demo --udp)" \
     "DeltaT from cross-correlation|within 10 us;teach at 250 mm/s, per-frame sync, perpendicular / along RMS|20 / 10 um;fixed delay / per-frame, along|>= 5x" \
