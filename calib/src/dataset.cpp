@@ -41,12 +41,6 @@ Eigen::Vector3d sensor_point(const ConfigNode& n) {
   return p;
 }
 
-double positive(const ConfigNode& n) {
-  const double v = n.as_double();
-  if (!(v > 0.0)) n.fail("must be positive, got " + std::to_string(v));
-  return v;
-}
-
 // The flange pose of one observation and its uncertainty.
 struct PoseInput {
   std::unique_ptr<robot::Kinematics> kinematics;
@@ -116,40 +110,154 @@ void check_units(const ConfigNode& root, const std::filesystem::path& file,
   }
 }
 
+// Ranges of the noise figures: positive (a zero sigma is an exact
+// measurement, which no robot or sensor gives; the writers put at least
+// 1e-6), and below what would make a set meaningless: 10 deg or 100 mm of
+// flange noise, 10 mm of sensor noise in a 13 x 10 mm field of view, 100 px
+// of corner noise.
+constexpr double kMinSigma = 1e-6;
+constexpr double kMaxRotSigmaDeg = 10.0;
+constexpr double kMaxTransSigmaMm = 100.0;
+constexpr double kMaxPointSigmaMm = 10.0;
+constexpr double kMaxPixelSigmaPx = 100.0;
+// Joint angles: the robot model's limits are checked by the reader; this is
+// the widest a revolute joint of an industrial arm turns (+-2 turns).
+constexpr double kMaxJointDeg = 720.0;
+// Pixels: full-frame coordinates of the largest sensor the model allows.
+constexpr double kMaxPixel = 65535.0;
+constexpr double kMaxBoardCorners = 100.0;
+constexpr double kMaxSquareMm = 1000.0;
+constexpr double kMinSquareMm = 1e-3;
+constexpr double kMaxSphereRadiusMm = 1000.0;
+constexpr double kMaxOutlierIndex = 1e6;
+
+// The keys both kinds of set share (the robot poses and `truth`), then the
+// kind's own.
+std::vector<KeySpec> handeye_keys(const std::string& kind, std::vector<KeySpec> own,
+                                  std::vector<KeySpec> observation, KeySpec truth_feature) {
+  std::vector<KeySpec> k = {
+      string_key("kind", Need::kRequired, "'" + kind + "' for this kind of set"),
+      map_key("pose_noise", Need::kOptional, "1-sigma of the flange poses T_B_N, per axis"),
+      number_key("pose_noise.rot_deg", Need::kRequired, kMinSigma, kMaxRotSigmaDeg, "deg",
+                 "orientation"),
+      number_key("pose_noise.trans_mm", Need::kRequired, kMinSigma, kMaxTransSigmaMm, "mm",
+                 "position"),
+      string_key("robot_model", Need::kOptional,
+                 "robot model for q_deg observations, relative to this file"),
+      number_key("joint_noise_deg", Need::kOptional, kMinSigma, kMaxRotSigmaDeg, "deg",
+                 "1-sigma of each joint angle (with robot_model)"),
+  };
+  k.insert(k.end(), own.begin(), own.end());
+  const std::vector<KeySpec> common_obs = {
+      list_key("observations", Need::kRequired, "one entry per robot pose"),
+      map_key("observations[]", Need::kOptional, "one pose: T_B_N or q_deg"),
+      transform_key("observations[].T_B_N", Need::kOptional, kMaxFlangeMm,
+                    "flange pose in the robot base (needs pose_noise)"),
+      numbers_key("observations[].q_deg", Need::kOptional, 6, 6, -kMaxJointDeg, kMaxJointDeg, "deg",
+                  "joint angles (needs robot_model; within its limits)"),
+  };
+  k.insert(k.end(), common_obs.begin(), common_obs.end());
+  k.insert(k.end(), observation.begin(), observation.end());
+  const std::vector<KeySpec> truth = {
+      map_key("truth", Need::kOptional, "written by calib synth; not used by the calibration"),
+      transform_key("truth.T_N_S", Need::kOptional, kMaxFlangeMm,
+                    "the true sensor tool frame (the report's achieved error)"),
+      std::move(truth_feature),
+      list_key("truth.outliers", Need::kOptional, "indices of the outlier observations"),
+      integer_key("truth.outliers[]", Need::kOptional, 0, kMaxOutlierIndex, "",
+                  "an observation index"),
+  };
+  k.insert(k.end(), truth.begin(), truth.end());
+  return k;
+}
+
 }  // namespace
+
+const FileSchema& handeye_point_schema() {
+  static const FileSchema schema(
+      "point-based hand-eye set (kind: point)",
+      handeye_keys(
+          "point",
+          {
+              string_key("sensor", Need::kOptional,
+                         "sensor model (its laser plane), relative to this file"),
+              number_key("sensor_noise_mm", Need::kRequired, kMinSigma, kMaxPointSigmaMm, "mm",
+                         "1-sigma of p_S in the laser plane"),
+              number_key("sensor_noise_across_mm", Need::kOptional, 0.0, kMaxPointSigmaMm, "mm",
+                         "1-sigma across the plane (default 0: on the laser line)"),
+              number_key("sphere_radius_mm", Need::kOptional, kMinSquareMm, kMaxSphereRadiusMm,
+                         "mm", "sphere radius (for profile_S_mm)"),
+          },
+          {
+              numbers_key("observations[].p_S_mm", Need::kOptional, 3, 3, -kMaxSensorPointMm,
+                          kMaxSensorPointMm, "mm", "the feature as the sensor measured it"),
+              list_key("observations[].profile_S_mm", Need::kOptional,
+                       "a sphere's laser profile (instead of p_S_mm)"),
+              numbers_key("observations[].profile_S_mm[]", Need::kOptional, 3, 3,
+                          -kMaxSensorPointMm, kMaxSensorPointMm, "mm", "a profile point in S"),
+              integer_key("observations[].side", Need::kOptional, -1, 1, "",
+                          "profiles: +1 or -1, the side of the laser plane the centre is on"),
+              number_key("observations[].sigma_mm", Need::kOptional, kMinSigma, kMaxPointSigmaMm,
+                         "mm", "this point's sigma (default sensor_noise_mm)"),
+          },
+          numbers_key("truth.p_B_mm", Need::kOptional, 3, 3, -kMaxFlangeMm, kMaxFlangeMm, "mm",
+                      "the true feature in B")));
+  return schema;
+}
+
+const FileSchema& handeye_board_schema() {
+  static const FileSchema schema(
+      "pose-based (chessboard) hand-eye set (kind: board)",
+      handeye_keys(
+          "board",
+          {
+              string_key("sensor", Need::kRequired, "the camera model, relative to this file"),
+              map_key("board", Need::kRequired, "the chessboard"),
+              integer_key("board.cols", Need::kRequired, 2, kMaxBoardCorners, "",
+                          "inner corners along a row"),
+              integer_key("board.rows", Need::kRequired, 2, kMaxBoardCorners, "",
+                          "inner corners along a column"),
+              number_key("board.square_mm", Need::kRequired, kMinSquareMm, kMaxSquareMm, "mm",
+                         "square size"),
+              number_key("pixel_noise_px", Need::kRequired, kMinSigma, kMaxPixelSigmaPx, "px",
+                         "1-sigma of a corner"),
+          },
+          {
+              list_key("observations[].corners_px", Need::kOptional,
+                       "cols x rows corners, row-major (or image)"),
+              numbers_key("observations[].corners_px[]", Need::kOptional, 2, 2, -kMaxPixel,
+                          kMaxPixel, "px", "a corner, full-frame [u, v]"),
+              string_key("observations[].image", Need::kOptional,
+                         "an image to detect the corners in, relative to this file"),
+          },
+          transform_key("truth.T_B_T", Need::kOptional, kMaxFlangeMm, "the true board pose in B")));
+  return schema;
+}
 
 HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
   const ConfigNode root = ConfigNode::load_file(file);
   HandEyeDataset ds;
   ds.source = file.string();
+  if (!root.is_map()) root.fail("expected a map (a hand-eye set: kind, observations, ...)");
   ds.kind = root.get_string("kind");
   if (ds.kind != "point" && ds.kind != "board")
     root.at("kind").fail("must be 'point' or 'board', got '" + ds.kind + "'");
-  // The known keys of each file type (a misspelt noise key must not fall
-  // back to a default silently).
-  if (ds.kind == "point") {
-    root.reject_unknown_keys({"kind", "pose_noise", "robot_model", "joint_noise_deg", "sensor",
-                              "sensor_noise_mm", "sensor_noise_across_mm", "sphere_radius_mm",
-                              "observations", "truth"});
-  } else {
-    root.reject_unknown_keys({"kind", "pose_noise", "robot_model", "joint_noise_deg", "sensor",
-                              "board", "pixel_noise_px", "observations", "truth"});
-  }
+  // The whole file against its kind's schema before any value is used.
+  (ds.kind == "point" ? handeye_point_schema() : handeye_board_schema()).check(root);
 
   if (const auto tr = root.find("truth")) {
     if (const auto tt = tr->find("T_N_S")) ds.truth_T_N_S = tt->as_transform();
   }
   PoseInput in;
   if (const auto pn = root.find("pose_noise")) {
-    pn->reject_unknown_keys({"rot_deg", "trans_mm"});
     in.flange_L =
-        flange_pose_sqrt_cov(positive(pn->at("rot_deg")) * kDegToRad, positive(pn->at("trans_mm")));
+        flange_pose_sqrt_cov(pn->get_double("rot_deg") * kDegToRad, pn->get_double("trans_mm"));
     in.has_flange_noise = true;
   }
   if (const auto rm = root.find("robot_model")) {
     in.kinematics = std::make_unique<robot::Kinematics>(
         robot::load_robot_model(resolve(file, rm->as_string())));
-    in.joint_sigma_rad = positive(root.at("joint_noise_deg")) * kDegToRad;
+    in.joint_sigma_rad = root.get_double("joint_noise_deg") * kDegToRad;
   }
   if (const auto sn = root.find("sensor"))
     ds.sensor = load_sensor_model(resolve(file, sn->as_string()));
@@ -159,25 +267,24 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
   const auto obs = list.elements();
 
   if (ds.kind == "point") {
-    const double sigma = positive(root.at("sensor_noise_mm"));
+    const double sigma = root.get_double("sensor_noise_mm");
     // Corners on the laser line have no noise across the plane (0, the
     // default); a point measured otherwise states its across-plane sigma.
-    double across = 0.0;
-    if (const auto an = root.find("sensor_noise_across_mm")) {
-      across = an->as_double();
-      if (!(across >= 0.0) || !std::isfinite(across)) an->fail("must be >= 0 mm");
-    }
+    const double across = root.get_double("sensor_noise_across_mm", 0.0);
     const LaserPlane plane = ds.sensor ? ds.sensor->laser_plane_S : LaserPlane{};
-    const double radius =
-        root.has("sphere_radius_mm") ? positive(root.at("sphere_radius_mm")) : 0.0;
+    const double radius = root.get_double("sphere_radius_mm", 0.0);
     for (const auto& ob : obs) {
-      ob.reject_unknown_keys({"T_B_N", "q_deg", "p_S_mm", "profile_S_mm", "side", "sigma_mm"});
       PointObservation p;
       p.label = file.filename().string() + ": " + ob.path();
       read_pose(ob, in, &p.T_B_N, &p.pose_sqrt_cov);
-      p.sigma_mm = ob.has("sigma_mm") ? positive(ob.at("sigma_mm")) : sigma;
+      p.sigma_mm = ob.get_double("sigma_mm", sigma);
       if (ob.has("p_S_mm") == ob.has("profile_S_mm"))
         ob.fail("give exactly one of p_S_mm and profile_S_mm");
+      // Keys the observation's kind would ignore.
+      if (ob.has("p_S_mm") && ob.has("side"))
+        ob.at("side").fail("only for profile_S_mm observations (a sphere profile)");
+      if (ob.has("profile_S_mm") && ob.has("sigma_mm"))
+        ob.at("sigma_mm").fail("only for p_S_mm observations (a profile's sigma is its fit's)");
       if (ob.has("p_S_mm")) {
         p.p_S = sensor_point(ob.at("p_S_mm"));
         p.sigma_across_mm = across;
@@ -205,16 +312,12 @@ HandEyeDataset load_handeye_dataset(const std::filesystem::path& file) {
   // Board set.
   if (!ds.sensor) root.fail("board sets need sensor: FILE (the camera model)");
   const ConfigNode bn = root.at("board");
-  bn.reject_unknown_keys({"cols", "rows", "square_mm"});
   ds.board.cols = static_cast<int>(bn.get_int("cols"));
   ds.board.rows = static_cast<int>(bn.get_int("rows"));
-  ds.board.square_mm = positive(bn.at("square_mm"));
-  if (ds.board.cols < 2 || ds.board.rows < 2)
-    bn.fail("cols and rows (inner corners) must be at least 2");
-  const double sigma_px = positive(root.at("pixel_noise_px"));
+  ds.board.square_mm = bn.get_double("square_mm");
+  const double sigma_px = root.get_double("pixel_noise_px");
   const std::vector<Eigen::Vector3d> corners_T = ds.board.corners_T();
   for (const auto& ob : obs) {
-    ob.reject_unknown_keys({"T_B_N", "q_deg", "corners_px", "image"});
     BoardObservation b;
     b.label = file.filename().string() + ": " + ob.path();
     read_pose(ob, in, &b.T_B_N, &b.pose_sqrt_cov);

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "seamtrack/core/config.hpp"
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/stripe.hpp"
 
@@ -70,20 +71,48 @@ std::vector<Eigen::Vector2d> extract_stripe_pixels(const cv::Mat& image,
   return uv;
 }
 
+namespace {
+
+// The target in the field of view (about 13 x 10 mm): within a metre of S.
+constexpr double kMaxTargetMm = 1000.0;
+// Pixels: full-frame coordinates of the largest sensor the model allows (the
+// reader checks them against the sensor's image).
+constexpr double kMaxPixel = 65535.0;
+
+}  // namespace
+
+const FileSchema& laser_plane_views_schema() {
+  static const FileSchema schema(
+      "laser-plane views (calib laser-plane VIEWS.yaml)",
+      {
+          list_key("views", Need::kRequired, "one entry per pose of the flat target"),
+          map_key("views[]", Need::kOptional, "one view: T_S_P and image or stripe_px"),
+          transform_key("views[].T_S_P", Need::kRequired, kMaxTargetMm,
+                        "the target's pose in S; its plane is z_P = 0"),
+          string_key("views[].image", Need::kOptional,
+                     "full-frame image of the stripe, relative to this file"),
+          list_key("views[].stripe_px", Need::kOptional, "stripe pixels (instead of image)"),
+          numbers_key("views[].stripe_px[]", Need::kOptional, 2, 2, 0.0, kMaxPixel, "px",
+                      "a stripe pixel, full-frame [u, v] inside the image"),
+          map_key("truth", Need::kOptional,
+                  "written by calib synth: the plane the images were rendered with"),
+          numbers_key("truth.n", Need::kRequired, 3, 3, -1.0 - 1e-6, 1.0 + 1e-6, "",
+                      "unit normal in S"),
+          number_key("truth.d_mm", Need::kRequired, -kMaxTargetMm, kMaxTargetMm, "mm",
+                     "n . p = d_mm"),
+      });
+  return schema;
+}
+
 std::vector<LaserPlaneView> load_laser_plane_views(const std::filesystem::path& file,
                                                    const SensorModel& sensor) {
   const ConfigNode root = ConfigNode::load_file(file);
-  root.reject_unknown_keys({"views", "truth"});  // the known keys of a views file
-  const ConfigNode list = root.at("views");
-  if (!list.is_sequence()) list.fail("must be a list of views");
+  laser_plane_views_schema().check(root);
   std::vector<LaserPlaneView> views;
-  for (const auto& v : list.elements()) {
-    v.reject_unknown_keys({"T_S_P", "image", "stripe_px"});
+  for (const auto& v : root.at("views").elements()) {
     LaserPlaneView view;
     view.label = file.filename().string() + ": " + v.path();
     view.T_S_P = v.at("T_S_P").as_transform();
-    // The target in the field of view (about 13 x 10 mm): within a metre of S.
-    constexpr double kMaxTargetMm = 1000.0;
     if (!(view.T_S_P.translation().norm() <= kMaxTargetMm))
       v.at("T_S_P").at("t_mm").fail(
           "the target is " + std::to_string(view.T_S_P.translation().norm()) +

@@ -11,6 +11,8 @@
 #include "seamtrack/core/sensor_model.hpp"
 #include "seamtrack/sim/render.hpp"
 #ifdef SEAMTRACK_CLI_ROBOT
+#include "seamtrack/calib/dataset.hpp"
+#include "seamtrack/calib/laser_plane.hpp"
 #include "seamtrack/robot/sim.hpp"
 #endif
 
@@ -23,6 +25,9 @@ std::vector<std::pair<std::string, const FileSchema*>> schemas() {
       {"scenario", &sim::scenario_schema()},
 #ifdef SEAMTRACK_CLI_ROBOT
       {"robot-scenario", &robot::sim_scenario_schema()},
+      {"handeye-point", &calib::handeye_point_schema()},
+      {"handeye-board", &calib::handeye_board_schema()},
+      {"laser-plane-views", &calib::laser_plane_views_schema()},
 #endif
   };
 }
@@ -45,7 +50,7 @@ void setup_schema(CLI::App& app) {
       }
     }
     if (name.empty()) {
-      for (const auto& [n, s] : schemas()) std::printf("%-15s %s\n", n.c_str(), s->name().c_str());
+      for (const auto& [n, s] : schemas()) std::printf("%-18s %s\n", n.c_str(), s->name().c_str());
       set_exit_code(kExitOk);
       return;
     }

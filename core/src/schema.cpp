@@ -143,8 +143,12 @@ void FileSchema::check(const ConfigNode& root) const {
 void FileSchema::check_node(const ConfigNode& node, const std::string& schema_path) const {
   if (!node.is_map()) node.fail("expected a map");
   std::vector<std::string> known;
-  for (const KeySpec& k : keys_)
-    if (parent_of(k.path) == schema_path) known.push_back(leaf_of(k.path));
+  for (const KeySpec& k : keys_) {
+    const std::string leaf = leaf_of(k.path);
+    // "a[]" describes the elements of the list "a", not a key of this map.
+    const bool elements = leaf.size() > 2 && leaf.compare(leaf.size() - 2, 2, "[]") == 0;
+    if (parent_of(k.path) == schema_path && !elements) known.push_back(leaf);
+  }
   const YAML::Node& y = node.yaml();
   for (const auto& kv : y) {
     const std::string key = kv.first.Scalar();

@@ -92,11 +92,18 @@ sed '0,/    p_S_mm:/s//    p_S_mn:/' "$calib/point_handeye.yaml" >"$in/handeye_o
 sed "s|^sensor: .*|sensor: $in/sensor_range.yaml|" "$calib/board_handeye.yaml" \
   >"$in/handeye_bad_sensor.yaml"
 sed 's/^kind: point/kind: pointy/' "$calib/point_handeye.yaml" >"$in/handeye_kind.yaml"
+sed 's/^  outliers:/  outlier:/' "$calib/point_handeye.yaml" >"$in/handeye_truth_key.yaml"
+sed 's/^kind: point/kind: point\nboard: {cols: 7, rows: 4, square_mm: 1}/' \
+  "$calib/point_handeye.yaml" >"$in/handeye_board_key.yaml"
+sed '0,/    p_S_mm:/s//    side: 1\n    p_S_mm:/' "$calib/point_handeye.yaml" >"$in/handeye_side.yaml"
+sed -e "s|^sensor: .*|sensor: $calib/../sensor.yaml|" -e 's/square_mm: 1}/square_mm: 1e300}/' \
+  "$calib/board_handeye.yaml" >"$in/handeye_square_range.yaml"
 views() { sed "s|image: plate_|image: $calib/laser_plane/plate_|" "$calib/laser_plane/views.yaml"; }
 views | sed '0,/    image: /s//    imag: /' >"$in/views_unknown_key.yaml"
 views | sed '0,/t_mm: \[0, [-0-9.]*,/s//t_mm: [0, .nan,/' >"$in/views_nan.yaml"
 views | sed '0,/t_mm: \[0, [-0-9.]*,/s//t_mm: [0, 1e300,/' >"$in/views_range.yaml"
 views | sed '0,/plate_00.png/s//plate_99.png/' >"$in/views_missing_image.yaml"
+views | sed 's/d_mm: 0.05}/d: 0.05}/' >"$in/views_truth_key.yaml"
 printf 'not a png' >"$in/not_a_png.png"
 views | sed "0,/image: .*plate_00.png/s||image: $in/not_a_png.png|" >"$in/views_corrupt_image.yaml"
 printf 'views:\n  - T_S_P: {t_mm: [0, 0, 0], q_wxyz: [1, 0, 0, 0]}\n    stripe_px: [[1, 1e9]]\n' \
@@ -218,7 +225,8 @@ done
 # ---- hand-eye sets ----
 for f in missing.yaml empty.yaml comments.yaml a_folder corrupt.yaml binary.yaml \
   handeye_unknown_key.yaml handeye_nan.yaml handeye_negative.yaml handeye_range.yaml \
-  handeye_point_range.yaml handeye_obs_key.yaml handeye_bad_sensor.yaml handeye_kind.yaml; do
+  handeye_point_range.yaml handeye_obs_key.yaml handeye_bad_sensor.yaml handeye_kind.yaml \
+  handeye_truth_key.yaml handeye_board_key.yaml handeye_side.yaml handeye_square_range.yaml; do
   case $f in
     handeye_unknown_key.yaml) word=sensor_nois_mm ;;
     handeye_nan.yaml) word="p_S_mm[1]" ;;
@@ -228,6 +236,10 @@ for f in missing.yaml empty.yaml comments.yaml a_folder corrupt.yaml binary.yaml
     handeye_obs_key.yaml) word=p_S_mn ;;
     handeye_bad_sensor.yaml) word=camera.fx ;;
     handeye_kind.yaml) word=pointy ;;
+    handeye_truth_key.yaml) word=truth.outlier ;;
+    handeye_board_key.yaml) word="board: unknown key" ;;
+    handeye_side.yaml) word="observations[0].side" ;;
+    handeye_square_range.yaml) word=board.square_mm ;;
     *) word=$f ;;
   esac
   sweep "calib handeye $f" 2 "$word" -- "$st" calib handeye "$in/$f" -o r.yaml
@@ -239,7 +251,8 @@ sweep "calib handeye --png in no folder" 2 "--png" -- "$st" calib handeye \
 
 # ---- laser-plane views ----
 for f in missing.yaml empty.yaml a_folder corrupt.yaml views_unknown_key.yaml views_nan.yaml \
-  views_range.yaml views_missing_image.yaml views_corrupt_image.yaml views_pixel_range.yaml; do
+  views_range.yaml views_missing_image.yaml views_corrupt_image.yaml views_pixel_range.yaml \
+  views_truth_key.yaml; do
   case $f in
     views_unknown_key.yaml) word=imag ;;
     views_nan.yaml) word=T_S_P.t_mm ;;
@@ -247,6 +260,7 @@ for f in missing.yaml empty.yaml a_folder corrupt.yaml views_unknown_key.yaml vi
     views_missing_image.yaml) word=plate_99.png ;;
     views_corrupt_image.yaml) word=not_a_png.png ;;
     views_pixel_range.yaml) word="stripe_px[0]" ;;
+    views_truth_key.yaml) word=truth.d ;;
     *) word=$f ;;
   esac
   sweep "calib laser-plane $f" 2 "$word" -- "$st" calib laser-plane --sensor "$good_sensor" \

@@ -135,6 +135,24 @@ TEST(ExitCodes, TheSchemaTablesAreTheOnesTheDocsPrint) {
   }
   const CmdRun robot = run(kExe + " schema robot-scenario", dir);
   EXPECT_NE(robot.out.find("`motion.duration_s`"), std::string::npos) << robot.out;
+  // calib/doc/files.md holds the calibration input files' tables.
+  const std::string calib_doc = read_text(kSource + "/calib/doc/files.md");
+  for (const std::string name : {"handeye-point", "handeye-board", "laser-plane-views"}) {
+    const CmdRun r = run(kExe + " schema " + name, dir);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto at = r.out.find("| key |");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    const std::string t = r.out.substr(at);
+    EXPECT_NE(calib_doc.find(t), std::string::npos)
+        << "calib/doc/files.md does not print `seamtrack schema " << name << "`:\n"
+        << t;
+  }
+  // The listing names every file type a table is printed for.
+  const CmdRun list = run(kExe + " schema", dir);
+  ASSERT_EQ(list.status, 0) << list.err;
+  for (const std::string name : {"sensor", "scenario", "robot-scenario", "handeye-point",
+                                 "handeye-board", "laser-plane-views"})
+    EXPECT_NE(list.out.find(name + " "), std::string::npos) << list.out;
   fs::remove_all(dir);
 }
 

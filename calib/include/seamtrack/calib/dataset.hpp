@@ -2,7 +2,7 @@
 // or joint angles with a robot model; the sensor's point measurements, sphere
 // profiles, chessboard corners or images), the result YAML that seamtrackd
 // and the robot side read (top-level key T_N_S), the stdout report and the
-// PNG of residuals per pose. Formats in calib/README.md.
+// PNG of residuals per pose. Formats in calib/README.md and calib/doc/files.md.
 //
 // Loading throws ConfigError naming the file, the key ("observations[3].p_S_mm")
 // and the reason. Tools only: allocates, throws, does file I/O; not for the
@@ -16,6 +16,7 @@
 #include "seamtrack/calib/handeye.hpp"
 #include "seamtrack/calib/synthetic.hpp"
 #include "seamtrack/core/config.hpp"
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 
 namespace seamtrack::calib {
@@ -33,8 +34,16 @@ struct HandEyeDataset {
   std::optional<Transform> truth_T_N_S;
 };
 
-// Reads a data set; relative paths inside it (sensor, robot_model, images)
-// are relative to the file's directory.
+// The keys of the two kinds of set, as the reader enforces them (`seamtrack
+// schema handeye-point|handeye-board`; the tables are in calib/doc/files.md).
+const FileSchema& handeye_point_schema();
+const FileSchema& handeye_board_schema();
+
+// Reads a data set: `kind` picks the schema, which the whole file must pass
+// before any value is used; what no single key shows (one of T_B_N / q_deg,
+// joint limits, the corner count, numbers in metres) is checked after.
+// Relative paths inside it (sensor, robot_model, images) are relative to the
+// file's directory.
 HandEyeDataset load_handeye_dataset(const std::filesystem::path& file);
 
 // Writes synthetic sets in the same format (flange poses; point sets as p_S

@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "seamtrack/core/schema.hpp"
 #include "seamtrack/core/sensor_model.hpp"
 
 namespace seamtrack::calib {
@@ -65,9 +66,15 @@ struct LaserPlaneResult {
 // (default parameters); columns without a line are skipped.
 std::vector<Eigen::Vector2d> extract_stripe_pixels(const cv::Mat& image, const SensorModel& sensor);
 
+// The keys of a views file, as the reader enforces them (`seamtrack schema
+// laser-plane-views`; the table is in calib/doc/files.md).
+const FileSchema& laser_plane_views_schema();
+
 // Views file (YAML): views: [{T_S_P: {t_mm, q_wxyz}, image: FILE.png} or
 // {T_S_P, stripe_px: [[u, v], ...]}]; images are read relative to the file
-// and their stripes extracted. Throws ConfigError naming file and key.
+// and their stripes extracted. The whole file passes the schema first; then
+// one of image / stripe_px per view, the image's size and the pixels inside
+// the sensor's image. Throws ConfigError naming file and key.
 std::vector<LaserPlaneView> load_laser_plane_views(const std::filesystem::path& file,
                                                    const SensorModel& sensor);
 
