@@ -4,8 +4,9 @@
 // to the same RESULTs bit for bit; the vision thread allocates nothing with
 // the recorder on, a dump in progress included; the memory locked with it.
 //
-// This executable replaces the global operator new to count allocations
-// made by the daemon's vision thread (ASan replaces it too: label no_asan).
+// This executable replaces the global operator new
+// (tests/support/counting_new.hpp) to count allocations made by the daemon's
+// vision thread (ASan replaces it too: label no_asan).
 #include "seamtrack/firmware/recorder.hpp"
 
 #include <gtest/gtest.h>
@@ -31,11 +32,9 @@
 #include <thread>
 #include <vector>
 
+#include "../support/counting_new.hpp"
 #include "seamtrack/firmware/daemon.hpp"
 #include "test_support.hpp"
-
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 
 namespace {
 // Allocations by threads named g_watched while g_counting.
@@ -44,8 +43,9 @@ std::atomic<long> g_watched_news{0};
 char g_watched[16] = "st-vision";
 thread_local bool t_is_recording_thread = false;  // the unit test's "vision" thread
 std::atomic<long> g_recording_news{0};
+}  // namespace
 
-void count_new() {
+void seamtrack::test::on_allocation() noexcept {
   if (!g_counting.load(std::memory_order_relaxed)) return;
   if (t_is_recording_thread) g_recording_news.fetch_add(1, std::memory_order_relaxed);
   char name[16] = {};
@@ -54,35 +54,6 @@ void count_new() {
       std::strcmp(name, g_watched) == 0) {
     g_watched_news.fetch_add(1, std::memory_order_relaxed);
   }
-}
-}  // namespace
-
-void* operator new(std::size_t n) {
-  count_new();
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  return ::operator new(n);
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  count_new();
-  return std::malloc(n ? n : 1);
-}
-void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept {
-  return ::operator new(n, t);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
 }
 
 namespace seamtrack::firmware::test {

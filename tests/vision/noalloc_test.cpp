@@ -1,15 +1,12 @@
 // Proof of the promise: Pipeline::process() does not touch the heap in
-// steady state. This executable replaces the global operator new/delete and
-// counts calls between two markers (ASan replaces them too: label no_asan).
+// steady state. This executable replaces the global operator new/delete
+// (tests/support/counting_new.hpp) and counts calls between two markers (ASan
+// replaces them too: label no_asan).
 #include <gtest/gtest.h>
 
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
 #include <atomic>
-#include <cstdlib>
-#include <new>
 
+#include "../support/counting_new.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
 
@@ -18,32 +15,8 @@ std::atomic<bool> g_counting{false};
 std::atomic<long> g_news{0};
 }  // namespace
 
-void* operator new(std::size_t n) {
+void seamtrack::test::on_allocation() noexcept {
   if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  return ::operator new(n);
-}
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
-  return std::malloc(n ? n : 1);
-}
-void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept {
-  return ::operator new(n, t);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
 }
 
 namespace seamtrack::vision {
