@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <random>
+#include <utility>
 
 #include "seamtrack/calib/features.hpp"
 
@@ -110,6 +112,85 @@ std::vector<std::size_t> pick_outliers(std::size_t n, int count, Rng& rng) {
   return idx;
 }
 
+// A feature point measured on the laser line: in-plane noise only (x_S = 0).
+Eigen::Vector3d measured_on_the_line(const Eigen::Vector3d& p_S, Rng& rng,
+                                     const SyntheticOptions& o) {
+  return p_S +
+         Eigen::Vector3d(0.0, o.point_sigma_mm * rng.normal(), o.point_sigma_mm * rng.normal());
+}
+
+// Appends one observation of a point set with its reported pose.
+void add_point_observation(SyntheticPointSet& set, PointObservation ob, const NoisyPose& pose) {
+  ob.T_B_N = pose.T_B_N;
+  ob.pose_sqrt_cov = pose.L;
+  ob.label = "pose " + std::to_string(set.observations.size());
+  set.observations.push_back(std::move(ob));
+  set.q_rad.push_back(pose.q);
+}
+
+// The corners of the board at T_K_T as the camera sees them, with pixel
+// noise; false when one is not imaged (behind the camera, or with
+// `margin_px`, closer than that to the image border).
+bool observe_corners(const SensorModel& sensor, const Transform& T_K_T,
+                     const std::vector<Eigen::Vector3d>& corners, std::optional<double> margin_px,
+                     Rng& rng, const SyntheticOptions& o, BoardObservation* ob) {
+  for (const auto& c : corners) {
+    const auto uv = sensor.project_K(T_K_T * c);
+    if (!uv) return false;
+    if (margin_px && (uv->x() < *margin_px || uv->y() < *margin_px ||
+                      uv->x() > sensor.image.width - 1 - *margin_px ||
+                      uv->y() > sensor.image.height - 1 - *margin_px))
+      return false;
+    ob->uv.push_back(*uv + o.pixel_sigma_px * Eigen::Vector2d(rng.normal(), rng.normal()));
+  }
+  return true;
+}
+
+// Appends one observation of a board set with its reported pose.
+void add_board_observation(SyntheticBoardSet& set, BoardObservation ob, const NoisyPose& pose,
+                           const std::vector<Eigen::Vector3d>& corners, const Transform& T_K_T,
+                           const SyntheticOptions& o) {
+  ob.T_B_N = pose.T_B_N;
+  ob.pose_sqrt_cov = pose.L;
+  ob.p_T = corners;
+  ob.sigma_px = o.pixel_sigma_px;
+  ob.label = "pose " + std::to_string(set.observations.size());
+  set.observations.push_back(std::move(ob));
+  set.T_K_T_true.push_back(T_K_T);
+  set.q_rad.push_back(pose.q);
+}
+
+// o.outliers observations, drawn after the poses, moved by outlier_mm in the
+// laser plane (a sphere's profile with its centre).
+void add_point_outliers(SyntheticPointSet& set, Rng& rng, const SyntheticOptions& o) {
+  set.is_outlier.assign(set.observations.size(), false);
+  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
+    const double a = rng.uniform(-M_PI, M_PI);
+    const Eigen::Vector3d shift = o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
+    set.observations[j].p_S += shift;
+    if (j < set.profiles_S.size()) {
+      for (auto& p : set.profiles_S[j]) p += shift;  // the profile as saved carries the outlier too
+    }
+    set.is_outlier[j] = true;
+  }
+}
+
+// o.outliers observations whose flange pose is off by kOutlierPoseDeg and
+// outlier_mm in random directions.
+void add_board_outliers(SyntheticBoardSet& set, Rng& rng, const SyntheticOptions& o) {
+  set.is_outlier.assign(set.observations.size(), false);
+  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
+    Vector6d xi;
+    const Eigen::Vector3d axis =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    const Eigen::Vector3d dir =
+        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
+    xi << kOutlierPoseDeg * kDegToRad * axis, o.outlier_mm * dir;
+    set.observations[j].T_B_N = set.observations[j].T_B_N * twist_transform(xi);
+    set.is_outlier[j] = true;
+  }
+}
+
 }  // namespace
 
 Matrix6d joint_noise_sqrt_cov(const ForwardKinematics& fk, const Vector6d& q, double sigma_q) {
@@ -200,8 +281,6 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed, const SyntheticO
     if (!pose.ok) continue;
 
     PointObservation ob;
-    ob.T_B_N = pose.T_B_N;
-    ob.pose_sqrt_cov = pose.L;
     ob.sigma_mm = o.point_sigma_mm;
     if (o.sphere) {
       const double r = std::sqrt(o.sphere_radius_mm * o.sphere_radius_mm - h * h);
@@ -222,24 +301,12 @@ SyntheticPointSet make_point_set(int poses, std::uint64_t seed, const SyntheticO
       set.profiles_S.push_back(profile);
       set.sphere_side.push_back(side);
     } else {
-      ob.p_S = p_S + Eigen::Vector3d(0.0, o.point_sigma_mm * rng.normal(),
-                                     o.point_sigma_mm * rng.normal());
+      ob.p_S = measured_on_the_line(p_S, rng, o);
       ob.sigma_across_mm = 0.0;  // on the laser line: no noise across the plane x_S = 0
     }
-    ob.label = "pose " + std::to_string(set.observations.size());
-    set.observations.push_back(ob);
-    set.q_rad.push_back(pose.q);
+    add_point_observation(set, std::move(ob), pose);
   }
-  set.is_outlier.assign(set.observations.size(), false);
-  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
-    const double a = rng.uniform(-M_PI, M_PI);
-    const Eigen::Vector3d shift = o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
-    set.observations[j].p_S += shift;
-    if (o.sphere) {
-      for (auto& p : set.profiles_S[j]) p += shift;  // the profile as saved carries the outlier too
-    }
-    set.is_outlier[j] = true;
-  }
+  add_point_outliers(set, rng, o);
   return set;
 }
 
@@ -273,41 +340,13 @@ SyntheticBoardSet make_board_set(int poses, std::uint64_t seed, const SensorMode
                                rng.uniform(-o.board_spread_mm.z(), o.board_spread_mm.z()));
     T_K_T.translation() = where - R_rel * centre_T;
     BoardObservation ob;
-    bool visible = true;
-    for (const auto& c : corners) {
-      const auto uv = sensor.project_K(T_K_T * c);
-      if (!uv || uv->x() < kImageMarginPx || uv->y() < kImageMarginPx ||
-          uv->x() > sensor.image.width - 1 - kImageMarginPx ||
-          uv->y() > sensor.image.height - 1 - kImageMarginPx) {
-        visible = false;
-        break;
-      }
-      ob.uv.push_back(*uv + o.pixel_sigma_px * Eigen::Vector2d(rng.normal(), rng.normal()));
-    }
-    if (!visible) continue;
+    if (!observe_corners(sensor, T_K_T, corners, kImageMarginPx, rng, o, &ob)) continue;
     const Transform T_B_N_true = set.T_B_T_true * T_K_T.inverse() * T_N_K.inverse();
     const NoisyPose pose = observe_pose(T_B_N_true, rng, o, &q_seed);
     if (!pose.ok) continue;
-    ob.T_B_N = pose.T_B_N;
-    ob.pose_sqrt_cov = pose.L;
-    ob.p_T = corners;
-    ob.sigma_px = o.pixel_sigma_px;
-    ob.label = "pose " + std::to_string(set.observations.size());
-    set.observations.push_back(ob);
-    set.T_K_T_true.push_back(T_K_T);
-    set.q_rad.push_back(pose.q);
+    add_board_observation(set, std::move(ob), pose, corners, T_K_T, o);
   }
-  set.is_outlier.assign(set.observations.size(), false);
-  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
-    Vector6d xi;
-    const Eigen::Vector3d axis =
-        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
-    const Eigen::Vector3d dir =
-        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
-    xi << kOutlierPoseDeg * kDegToRad * axis, o.outlier_mm * dir;
-    set.observations[j].T_B_N = set.observations[j].T_B_N * twist_transform(xi);
-    set.is_outlier[j] = true;
-  }
+  add_board_outliers(set, rng, o);
   return set;
 }
 
@@ -323,23 +362,12 @@ SyntheticPointSet observe_point_poses(const std::vector<Transform>& T_B_N_true,
     const NoisyPose pose = observe_pose(T, rng, o, &q_seed);
     if (!pose.ok) continue;
     PointObservation ob;
-    ob.T_B_N = pose.T_B_N;
-    ob.pose_sqrt_cov = pose.L;
     ob.sigma_mm = o.point_sigma_mm;
     ob.sigma_across_mm = 0.0;
-    const Eigen::Vector3d p_S = T_N_S_true.inverse() * (T.inverse() * p_B_true);
-    ob.p_S = p_S +
-             Eigen::Vector3d(0.0, o.point_sigma_mm * rng.normal(), o.point_sigma_mm * rng.normal());
-    ob.label = "pose " + std::to_string(set.observations.size());
-    set.observations.push_back(ob);
-    set.q_rad.push_back(pose.q);
+    ob.p_S = measured_on_the_line(T_N_S_true.inverse() * (T.inverse() * p_B_true), rng, o);
+    add_point_observation(set, std::move(ob), pose);
   }
-  set.is_outlier.assign(set.observations.size(), false);
-  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
-    const double a = rng.uniform(-M_PI, M_PI);
-    set.observations[j].p_S += o.outlier_mm * Eigen::Vector3d(0.0, std::cos(a), std::sin(a));
-    set.is_outlier[j] = true;
-  }
+  add_point_outliers(set, rng, o);
   return set;
 }
 
@@ -357,38 +385,12 @@ SyntheticBoardSet observe_board_poses(const std::vector<Transform>& T_B_N_true,
   for (const auto& T : T_B_N_true) {
     const Transform T_K_T = T_K_N * T.inverse() * T_B_T_true;
     BoardObservation ob;
-    bool visible = true;
-    for (const auto& c : corners) {
-      const auto uv = sensor.project_K(T_K_T * c);
-      if (!uv) {
-        visible = false;
-        break;
-      }
-      ob.uv.push_back(*uv + o.pixel_sigma_px * Eigen::Vector2d(rng.normal(), rng.normal()));
-    }
-    if (!visible) continue;
+    if (!observe_corners(sensor, T_K_T, corners, std::nullopt, rng, o, &ob)) continue;
     const NoisyPose pose = observe_pose(T, rng, o, &q_seed);
     if (!pose.ok) continue;
-    ob.T_B_N = pose.T_B_N;
-    ob.pose_sqrt_cov = pose.L;
-    ob.p_T = corners;
-    ob.sigma_px = o.pixel_sigma_px;
-    ob.label = "pose " + std::to_string(set.observations.size());
-    set.observations.push_back(ob);
-    set.T_K_T_true.push_back(T_K_T);
-    set.q_rad.push_back(pose.q);
+    add_board_observation(set, std::move(ob), pose, corners, T_K_T, o);
   }
-  set.is_outlier.assign(set.observations.size(), false);
-  for (std::size_t j : pick_outliers(set.observations.size(), o.outliers, rng)) {
-    Vector6d xi;
-    const Eigen::Vector3d axis =
-        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
-    const Eigen::Vector3d dir =
-        Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal()).normalized();
-    xi << kOutlierPoseDeg * kDegToRad * axis, o.outlier_mm * dir;
-    set.observations[j].T_B_N = set.observations[j].T_B_N * twist_transform(xi);
-    set.is_outlier[j] = true;
-  }
+  add_board_outliers(set, rng, o);
   return set;
 }
 
