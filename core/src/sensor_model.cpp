@@ -231,16 +231,18 @@ SensorModel parse_sensor_model(const ConfigNode& root) {
   }
 
   if (const auto roi = root.find("roi")) {
-    m.roi.x = read_nonnegative_int(*roi, "x");
-    m.roi.y = read_nonnegative_int(*roi, "y");
-    m.roi.width = read_positive_int(*roi, "width");
-    m.roi.height = read_positive_int(*roi, "height");
+    m.roi = read_roi(*roi);
   } else {
     m.roi = Roi{0, 0, m.image.width, m.image.height};
   }
 
   validate_sensor_model(m);
   return m;
+}
+
+Roi read_roi(const ConfigNode& node) {
+  return Roi{read_nonnegative_int(node, "x"), read_nonnegative_int(node, "y"),
+             read_positive_int(node, "width"), read_positive_int(node, "height")};
 }
 
 SensorModel load_sensor_model(const std::filesystem::path& file) {

@@ -47,7 +47,6 @@ std::vector<CurvePiece> parse_pieces(const ConfigNode& seam) {
   std::vector<CurvePiece> pieces;
   if (seam.has("pieces")) {
     for (const ConfigNode& p : seam.at("pieces").elements()) {
-      p.reject_unknown_keys({"length_mm", "radius_mm", "angle_deg"});
       CurvePiece c;
       c.radius_mm = p.get_double("radius_mm", 0.0);
       if (c.radius_mm != 0.0 && std::abs(c.radius_mm) < SeamCurve::kMinRadiusMm) {
@@ -67,8 +66,6 @@ std::vector<CurvePiece> parse_pieces(const ConfigNode& seam) {
   }
   // shape: {type: line|arc|s_curve, ...}
   const ConfigNode shape = seam.at("shape");
-  shape.reject_unknown_keys(
-      {"type", "length_mm", "radius_mm", "angle_deg", "straight_mm", "repeat"});
   const std::string type = shape.get_string("type");
   const double straight = non_negative(shape, "straight_mm", 10.0);
   if (type == "line") {
@@ -206,10 +203,9 @@ const FileSchema& sim_scenario_schema() {
 }
 
 SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::path& base_dir) {
+  // Every key known and every number in range: the reads below need no key
+  // lists of their own.
   sim_scenario_schema().check(root);
-  root.reject_unknown_keys({"name", "robot_model", "sensor_model", "roi", "T_N_S", "seam", "motion",
-                            "robot", "timing", "trigger_every_cycles", "measurement_noise_mm",
-                            "seed"});
   SimScenario s;
   s.source = root.source();
   s.name = root.get_string("name", "scenario");
@@ -223,22 +219,10 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
   s.robot_model = resolve("robot_model", default_robot_model_path());
   s.sensor_model = resolve("sensor_model", std::filesystem::path(SEAMTRACK_ROBOT_MODELS_DIR) /
                                                ".." / ".." / "testdata" / "sensor.yaml");
-  if (auto n = root.find("roi")) {
-    n->reject_unknown_keys({"x", "y", "width", "height"});
-    Roi r;
-    r.x = static_cast<int>(n->get_int("x"));
-    r.y = static_cast<int>(n->get_int("y"));
-    r.width = static_cast<int>(n->get_int("width"));
-    r.height = static_cast<int>(n->get_int("height"));
-    if (r.width <= 0 || r.height <= 0 || r.x < 0 || r.y < 0)
-      n->fail("ROI needs x, y >= 0 and a positive size");
-    s.roi = r;
-  }
+  if (auto n = root.find("roi")) s.roi = read_roi(*n);
   s.T_N_S = root.at("T_N_S").as_transform();
 
   const ConfigNode seam = root.at("seam");
-  seam.reject_unknown_keys({"joint", "gap_mm", "depth_mm", "opening_angle_deg",
-                            "plate_thickness_mm", "T_B_P", "pieces", "shape"});
   const std::string joint = seam.get_string("joint", "butt");
   const auto jt = joint_type_from_string(joint);
   if (!jt) seam.at("joint").fail("expected butt, lap, fillet or v_groove, got '" + joint + "'");
@@ -264,8 +248,6 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
   }
 
   if (auto m = root.find("motion")) {
-    m->reject_unknown_keys({"speed_mm_s", "accel_mm_s2", "lead_mm", "lateral_amplitude_mm",
-                            "lateral_frequency_hz", "duration_s"});
     s.motion.speed_mm_s = non_negative(*m, "speed_mm_s", s.motion.speed_mm_s);
     if (s.motion.speed_mm_s > 2000.0) m->at("speed_mm_s").fail("above 2000 mm/s");
     s.motion.accel_mm_s2 = positive(*m, "accel_mm_s2", s.motion.accel_mm_s2);
@@ -278,7 +260,6 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
     }
   }
   if (auto r = root.find("robot")) {
-    r->reject_unknown_keys({"natural_hz", "damping", "encoder_noise_rad", "integration_step_us"});
     s.dynamics.natural_hz = positive(*r, "natural_hz", s.dynamics.natural_hz);
     s.dynamics.damping = positive(*r, "damping", s.dynamics.damping);
     s.dynamics.encoder_noise_rad =
@@ -291,10 +272,6 @@ SimScenario parse_sim_scenario(const ConfigNode& root, const std::filesystem::pa
     }
   }
   if (auto t = root.find("timing")) {
-    t->reject_unknown_keys({"send_latency_us", "wire_delay_us", "wire_jitter_us",
-                            "camera_start_latency_us", "sensor_jitter_us", "processing_us",
-                            "robot_clock_offset_ns", "sensor_clock_offset_ns", "trigger_loss",
-                            "result_loss"});
     TimingModel& tm = s.timing;
     tm.send_latency_ns = us_key(*t, "send_latency_us", tm.send_latency_ns);
     tm.wire_delay_ns = us_key(*t, "wire_delay_us", tm.wire_delay_ns);

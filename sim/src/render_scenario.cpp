@@ -173,10 +173,6 @@ void validate_scenario(const SensorModel& sensor, const Scenario& sc, const std:
 namespace {
 
 Workpiece parse_workpiece(const ConfigNode& n) {
-  n.reject_unknown_keys({"joint", "gap_mm", "mismatch_mm", "plate_thickness_mm", "step_mm",
-                         "opening_angle_deg", "depth_mm", "upright_thickness_mm",
-                         "upright_height_mm", "corner_joint", "half_width_mm", "backing_depth_mm",
-                         "diffuse", "specular", "shininess", "shiny", "wall"});
   Workpiece w;
   const ConfigNode j = n.at("joint");
   const std::string name = j.as_string();
@@ -201,7 +197,6 @@ Workpiece parse_workpiece(const ConfigNode& n) {
   w.optics.shininess = n.get_double("shininess", w.optics.shininess);
   w.optics.shiny = n.get_bool("shiny", w.optics.shiny);
   if (auto wall = n.find("wall")) {
-    wall->reject_unknown_keys({"diffuse", "specular", "shininess", "shiny"});
     SurfaceOptics o = w.optics;  // what the wall does not say is the plates'
     o.diffuse = wall->get_double("diffuse", o.diffuse);
     o.specular = wall->get_double("specular", o.specular);
@@ -227,30 +222,23 @@ bool section_enabled(const std::optional<ConfigNode>& n) {
 }
 
 void parse_artefacts(const ConfigNode& n, Artefacts& a) {
-  n.reject_unknown_keys({"read_noise", "shot_noise", "speckle", "background", "saturation", "ghost",
-                         "spatter", "dropouts"});
   if (auto s = n.find("read_noise")) {
-    s->reject_unknown_keys({"enabled", "seed", "sigma_fs"});
     a.read_noise.enabled = section_enabled(s);
     a.read_noise.seed = read_seed(*s, a.read_noise.seed);
     a.read_noise.sigma_fs = s->get_double("sigma_fs", a.read_noise.sigma_fs);
   }
   if (auto s = n.find("shot_noise")) {
-    s->reject_unknown_keys({"enabled", "seed", "full_well_e"});
     a.shot_noise.enabled = section_enabled(s);
     a.shot_noise.seed = read_seed(*s, a.shot_noise.seed);
     a.shot_noise.full_well_e = s->get_double("full_well_e", a.shot_noise.full_well_e);
   }
   if (auto s = n.find("speckle")) {
-    s->reject_unknown_keys({"enabled", "seed", "contrast", "grain_px"});
     a.speckle.enabled = section_enabled(s);
     a.speckle.seed = read_seed(*s, a.speckle.seed);
     a.speckle.contrast = s->get_double("contrast", a.speckle.contrast);
     a.speckle.grain_px = s->get_double("grain_px", a.speckle.grain_px);
   }
   if (auto s = n.find("background")) {
-    s->reject_unknown_keys({"enabled", "seed", "level_fs", "gradient_u_fs", "gradient_v_fs",
-                            "glow_fs", "glow_count", "glow_radius_px"});
     auto& b = a.background;
     b.enabled = section_enabled(s);
     b.seed = read_seed(*s, b.seed);
@@ -262,7 +250,6 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
     b.glow_radius_px = s->get_double("glow_radius_px", b.glow_radius_px);
   }
   if (auto s = n.find("saturation")) {
-    s->reject_unknown_keys({"enabled", "overexposure", "bloom_fraction", "bloom_length_px"});
     auto& b = a.saturation;
     b.enabled = section_enabled(s);
     b.overexposure = s->get_double("overexposure", b.overexposure);
@@ -270,8 +257,6 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
     b.bloom_length_px = s->get_double("bloom_length_px", b.bloom_length_px);
   }
   if (auto s = n.find("ghost")) {
-    s->reject_unknown_keys(
-        {"enabled", "seed", "ratio", "offset_px", "half_span_px", "sigma_scale"});
     auto& g = a.ghost;
     g.enabled = section_enabled(s);
     g.seed = read_seed(*s, g.seed);
@@ -281,8 +266,6 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
     g.sigma_scale = s->get_double("sigma_scale", g.sigma_scale);
   }
   if (auto s = n.find("spatter")) {
-    s->reject_unknown_keys({"enabled", "seed", "blob_count", "streak_count", "peak_fs",
-                            "blob_radius_px", "streak_length_px", "streak_sigma_px"});
     auto& p = a.spatter;
     p.enabled = section_enabled(s);
     p.seed = read_seed(*s, p.seed);
@@ -294,8 +277,6 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
     p.streak_sigma_px = s->get_double("streak_sigma_px", p.streak_sigma_px);
   }
   if (auto s = n.find("dropouts")) {
-    s->reject_unknown_keys({"enabled", "seed", "spans", "random_count", "length_px", "factor",
-                            "at_seam", "seam_length_px"});
     auto& d = a.dropouts;
     d.enabled = section_enabled(s);
     d.seed = read_seed(*s, d.seed);
@@ -306,7 +287,6 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
     d.seam_length_px = s->get_double("seam_length_px", d.seam_length_px);
     if (auto spans = s->find("spans")) {
       for (const ConfigNode& e : spans->elements()) {
-        e.reject_unknown_keys({"first_column", "last_column", "factor"});
         DropoutSpan span;
         span.first_column = static_cast<int>(e.get_int("first_column"));
         span.last_column = static_cast<int>(e.get_int("last_column"));
@@ -318,11 +298,9 @@ void parse_artefacts(const ConfigNode& n, Artefacts& a) {
 }
 
 SeamPath parse_path(const ConfigNode& n) {
-  n.reject_unknown_keys({"T_B_P", "pieces"});
   const Transform T_B_P = n.at("T_B_P").as_transform();
   std::vector<PathPiece> pieces;
   for (const ConfigNode& e : n.at("pieces").elements()) {
-    e.reject_unknown_keys({"length_mm", "radius_mm"});
     PathPiece p;
     p.length_mm = e.get_double("length_mm");
     p.radius_mm = e.get_double("radius_mm", 0.0);
@@ -495,9 +473,9 @@ const FileSchema& scenario_schema() {
 }
 
 Scenario parse_scenario(const ConfigNode& root) {
+  // Every key known and every number in range: the reads below need no key
+  // lists of their own.
   scenario_schema().check(root);
-  root.reject_unknown_keys({"name", "workpiece", "placement", "T_S_W", "T_B_W", "path", "T_B_S",
-                            "check_field_of_view", "image", "stripe", "artefacts"});
   Scenario sc;
   sc.name = root.get_string("name", root.source());
   sc.workpiece = parse_workpiece(root.at("workpiece"));
@@ -505,7 +483,6 @@ Scenario parse_scenario(const ConfigNode& root) {
   int ways = 0;
   if (auto p = root.find("placement")) {
     ++ways;
-    p->reject_unknown_keys({"p_S_mm", "alpha_deg", "yaw_deg"});
     const auto pv = p->at("p_S_mm").as_array<3>();
     const double alpha = p->get_double("alpha_deg", 0.0) * kDeg;
     const double yaw = p->get_double("yaw_deg", 0.0) * kDeg;
@@ -531,21 +508,13 @@ Scenario parse_scenario(const ConfigNode& root) {
   if (ways > 1) root.fail("give only one of placement, T_S_W, T_B_W and path");
   sc.check_field_of_view = root.get_bool("check_field_of_view", !sc.placement.path.has_value());
   if (auto im = root.find("image")) {
-    im->reject_unknown_keys({"bit_depth", "roi", "frame_index"});
     sc.options.bit_depth = static_cast<int>(im->get_int("bit_depth", 8));
-    if (auto r = im->find("roi")) {
-      r->reject_unknown_keys({"x", "y", "width", "height"});
-      sc.options.roi =
-          Roi{static_cast<int>(r->get_int("x")), static_cast<int>(r->get_int("y")),
-              static_cast<int>(r->get_int("width")), static_cast<int>(r->get_int("height"))};
-    }
+    if (auto r = im->find("roi")) sc.options.roi = read_roi(*r);
     const std::int64_t fi = im->get_int("frame_index", 0);
     if (fi < 0) im->at("frame_index").fail("must be >= 0");
     sc.options.frame_index = static_cast<std::uint64_t>(fi);
   }
   if (auto s = root.find("stripe")) {
-    s->reject_unknown_keys(
-        {"sigma_px", "laser_sigma_mm", "blur_px", "peak_fs", "laser_origin_S_mm"});
     auto& st = sc.options.stripe;
     st.sigma_px = s->get_double("sigma_px", st.sigma_px);
     if (!(st.sigma_px > 0.0)) s->at("sigma_px").fail("must be positive, got " + num(st.sigma_px));

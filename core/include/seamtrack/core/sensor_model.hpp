@@ -108,6 +108,11 @@ const FileSchema& sensor_model_schema();
 // Loads and validates against sensor_model_schema() and the checks below;
 // throws ConfigError naming the file, key and reason.
 SensorModel load_sensor_model(const std::filesystem::path& file);
+// The ROI map of an input file ({x, y, width, height}, full-frame pixels:
+// the sensor model's `roi`, a scenario's): x, y in 0..65535 and a size in
+// 1..65535, each refused naming its key. Whether it lies inside an image is
+// the caller's check.
+Roi read_roi(const ConfigNode& node);
 SensorModel parse_sensor_model(const ConfigNode& root);
 
 // Checks what the loader cannot see key by key: ROI inside the image, unit
