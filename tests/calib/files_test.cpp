@@ -21,7 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 
 const std::string kSource = SEAMTRACK_SOURCE_DIR;
-// The calibration refuses fewer than 6 observations (calib/README.md); the
+// The calibration refuses fewer than 6 observations (calib/doc/files.md); the
 // committed sets hold more.
 constexpr std::size_t kMinObservations = 6;
 
