@@ -332,6 +332,7 @@ TEST(Stripe, FindsASteepFaceOnItsIntegratedLightNotANarrowDimLine) {
   test::add_stripe(img, dim, kFlatSigmaPx, dim_peak, 255.0);
   StripeParams params;
   params.spread_lines = true;
+  params.spread_floor = 0.5;  // below the thresholds: the floor halves them
   StripeExtractor ex(params, w, h);
   StripeColumns out(w);
   ASSERT_EQ(ex.extract(img, Roi{0, 0, w, h}, out), FrameError::kNone);

@@ -1175,8 +1175,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           f.root_against_track = true;
         }
       }
-      const Eigen::Vector2d ea = ha > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
-      const Eigen::Vector2d eb = hb > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
+      // Each edge on its face's line at the root's height (an end below the
+      // intersection too: its offset from x points down the line, and the
+      // ratio's sign turns it back).
+      const Eigen::Vector2d ea =
+          std::abs(ha) > 1e-9 ? Eigen::Vector2d(x + (edge_a - x) * (h_root / ha)) : x;
+      const Eigen::Vector2d eb =
+          std::abs(hb) > 1e-9 ? Eigen::Vector2d(x + (edge_b - x) * (h_root / hb)) : x;
       gap = std::abs((eb - ea).dot(t));
       // The root lies h_root above the intersection, also below
       // root_gap_min_mm (the intersection would put a 0.036 mm gap's root

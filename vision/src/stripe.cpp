@@ -209,6 +209,10 @@ constexpr int kStegerReach = 3;
 // The centroid there, nearer still on clean frames (0.21 px), cost a wrong
 // V root out of sample under speckle.
 constexpr float kWideLinePx = 7.0f;
+// credit_steep_faces: the least row step to a neighbouring column that makes
+// a spread line a steep face's. The peak rows are whole rows and speckle moves
+// a wide line's peak by a row or so; a blob's neighbours sit within that.
+constexpr double kSteepMinStepPx = 1.5;
 constexpr float kWideSigmaPerFwhm = 0.288675f;  // 1 / (2 sqrt 3)
 constexpr double kWideSigma0 = 2.0, kWideSigmaStep = 0.1;
 constexpr int kWideKernels = 16;    // sigma 2.0 .. 3.5
@@ -775,6 +779,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
               top_val_.data(), params_.use_simd);
   }
   find_candidates<T>(img, scale);
+  if (params_.spread_lines) credit_steep_faces(w);
   select_by_continuity(w, sizeof(T) == 1);
 
   out.count = w;
@@ -1031,6 +1036,38 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
     if (count > 0) strongest_[static_cast<std::size_t>(strongest_count++)] = strongest;
   }
   strongest_count_ = strongest_count;
+}
+
+void StripeExtractor::credit_steep_faces(int w) {
+  // A face steep in the image at s rows per column spreads each column's
+  // light over several rows and moves its line by s rows from one column to
+  // the next: a spread line of a face has a neighbour at least
+  // kSteepMinStepPx rows and at most its own FWHM away. A spatter blob or a
+  // glow is wide but does not move from column to column (its neighbours
+  // sit at its row, or it has none): it keeps its contrast as its score.
+  // Only the neighbours' rows are read (the credit is taken away, never
+  // given), so the order of the columns does not matter.
+  const auto min_step = static_cast<float>(kSteepMinStepPx);
+  const std::size_t k = static_cast<std::size_t>(kmax_);
+  for (int col = 0; col < w; ++col) {
+    const auto ucol = static_cast<std::size_t>(col);
+    Candidate* cc = cand_.data() + ucol * k;
+    for (int j = 0; j < cand_count_[ucol]; ++j) {
+      Candidate& c = cc[j];
+      if (!(c.strength > c.contrast)) continue;  // not credited
+      bool steep = false;
+      for (const int nb : {col - 1, col + 1}) {
+        if (nb < 0 || nb >= w) continue;
+        const auto unb = static_cast<std::size_t>(nb);
+        const Candidate* nc = cand_.data() + unb * k;
+        for (int i = 0; i < cand_count_[unb]; ++i) {
+          const float step = std::abs(static_cast<float>(nc[i].row - c.row));
+          steep = steep || (step >= min_step && step <= c.width_px);
+        }
+      }
+      if (!steep) c.strength = c.contrast;
+    }
+  }
 }
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {

@@ -67,27 +67,28 @@ struct StripeParams {
   double full_scale_16 = 65535.0;
   double min_peak = 0.10;      // a candidate's peak must reach this
   double min_contrast = 0.06;  // peak minus local background must reach this
-  // A face steep in the image spreads a column's light over about |dv/du|
-  // rows: its peak falls as its FWHM grows while the column's integrated light
-  // stays. A candidate whose FWHM is at least spread_min_ratio times the flat
-  // line's (spread_ref_fwhm_px) passes on its integrated light: peak and
-  // contrast times FWHM / spread_ref_fwhm_px must reach min_peak and
-  // min_contrast, and the raw peak and contrast at least spread_floor of them.
-  // spread_floor = 1 / spread_min_ratio: the halved thresholds are made up
-  // exactly by the doubled width. The floor (0.03 of full scale in contrast
-  // by default) is 3.7 sigma of the noisy preset's read noise (0.008), and
-  // uncorrelated noise or 2 px speckle grain cannot hold 6 rows above half of
-  // it. The continuity DP scores every such spread line by its integrated light
-  // (contrast times FWHM / spread_ref_fwhm_px), any other line by its
-  // contrast.
-  // Off by default: with it on, the V-groove's steep faces are found (in
-  // sample noisy 18/20 -> 20/20 ok) but the continuity DP's per-row jump cost
-  // still drops a face steeper than jump_free_px, and the butt and V-groove
-  // seam RMS targets on the committed seed are missed (README, "Steep faces").
+  // A face steep in the image spreads a column's light over several rows:
+  // its peak falls as its FWHM grows while the column's integrated light
+  // stays. With spread_lines, a candidate whose FWHM is at least
+  // spread_min_ratio times the flat line's (spread_ref_fwhm_px) is scored
+  // in the continuity DP by its integrated light (contrast times FWHM /
+  // spread_ref_fwhm_px) instead of its contrast, where a neighbouring
+  // column holds a candidate one face slope away (at least 1.5 rows, at most
+  // its FWHM: a steep face moves from column to column, a wide spatter blob
+  // or a glow does not). spread_floor < 1 also lets such a line pass below
+  // the peak thresholds (peak and contrast times FWHM / spread_ref_fwhm_px
+  // must reach min_peak and min_contrast, the raw values at least
+  // spread_floor of them); at 1 (the default) the thresholds stay, and no
+  // more candidates are examined than without the option (the lower floor
+  // costs about 45 % of the extraction time under noise, for no frame more).
+  // Off by default: on the V-groove sets it finds the steep faces (noisy
+  // 18/20 -> 20/20 ok in sample, 65 -> 69 of 72 out of sample) but the
+  // root's depth from the faces' dim end columns leaves the seam RMS and
+  // no-silent-wrong-answer targets missed (README, "Steep faces").
   bool spread_lines = false;
   double spread_ref_fwhm_px = 3.0;  // the flat plate's line: sigma 1 px plus blur
   double spread_min_ratio = 2.0;
-  double spread_floor = 0.5;
+  double spread_floor = 1.0;
   double saturation = 0.995;  // pixels at or above this count as saturated
   // Gaussian method: a column with saturated pixels is fitted as censored
   // data (a saturated pixel says only "at least this bright"; README,
@@ -218,6 +219,11 @@ class StripeExtractor {
   static void solve_gaussian_lanes(LaneFit& fit);
   template <typename T>
   void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
+  // spread_lines: a spread candidate keeps its integrated-light score only
+  // where a neighbouring column holds a candidate one face slope away
+  // (README, "Steep faces"); elsewhere (a wide spatter blob, a glow) it is
+  // scored by its contrast.
+  void credit_steep_faces(int width);
   // integer_contrast: every candidate's contrast is a whole number 0..255
   // (8-bit images).
   void select_by_continuity(int width, bool integer_contrast);
