@@ -1,9 +1,15 @@
-// V-groove specifics: steep faces in the extractor (StripeParams::spread_lines)
-// and the width a frame cannot give (unknown, never 0).
+// V-groove specifics: steep faces in the extractor (StripeParams::spread_lines),
+// the tilted V-groove scenes with the option off and on side by side with
+// the reasons frames are refused, and the width a frame cannot give
+// (unknown, never 0).
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "seamtrack/sim/render.hpp"
@@ -102,6 +108,135 @@ TEST(SteepFaces, AGlowThatStaysAtOneRowGetsNoCreditForItsWidth) {
   EXPECT_EQ(on.on_glow, 0);
   constexpr int kEndColumns = 2;
   EXPECT_GE(on.on_face, kFaceColumns - kEndColumns);
+}
+
+// ---- the tilted V-groove scenes with spread_lines off and on ----
+// Scenes drawn from the documented ranges (synthetic.hpp, kSceneRanges:
+// tilt up to +-25 deg, root gap 0..0.6 mm), the committed seed kSeed (in
+// sample) and SEAMTRACK_VISION_SEED (default kSeed + 1, out of sample),
+// kFrames per set; noisy and hard presets. Printed per set, seed and
+// setting ([vgroove-steep]): frames ok (and within kWrongMm) of the
+// measurable ones, seam RMS (y, z), silent wrong answers; and, for the
+// default setting, why each refused measurable frame was refused.
+constexpr std::uint64_t kSeed = 20;
+constexpr int kFrames = 48;
+constexpr double kWrongMm = 0.1;  // "wrong": ok but the seam point farther off
+// A run of this many columns whose true row moves by at least
+// kSteepStepPx from one column to the next is a steep face.
+constexpr int kSteepRunColumns = 8;
+constexpr double kSteepStepPx = 1.5;
+
+struct SideStats {
+  int measurable = 0, ok = 0, wrong = 0, n = 0;
+  double s2_y = 0.0, s2_z = 0.0;
+  std::map<std::string, int> refused;  // reason -> frames
+  double rms_y() const { return n ? std::sqrt(s2_y / n) : 0.0; }
+  double rms_z() const { return n ? std::sqrt(s2_z / n) : 0.0; }
+};
+
+bool has_steep_face(const sim::GroundTruth& gt) {
+  int run = 0, best = 0;
+  for (std::size_t c = 1; c < gt.row.size(); ++c) {
+    const bool steep =
+        gt.row[c] && gt.row[c - 1] && std::abs(*gt.row[c] - *gt.row[c - 1]) >= kSteepStepPx;
+    run = steep ? run + 1 : 0;
+    best = std::max(best, run);
+  }
+  return best >= kSteepRunColumns;
+}
+
+// Why a measurable frame was not reported ok within kWrongMm (off: the
+// default extractor; on: the same frame with spread_lines).
+std::string refusal(const SeamMeasurement& off, const SeamFeatures& f, const SeamMeasurement& on,
+                    const sim::GroundTruth& gt) {
+  const auto right = [&](const SeamMeasurement& m) {
+    return m.status == SeamStatus::kOk && (m.p_S - gt.seam.p_S_mm).norm() <= kWrongMm;
+  };
+  const bool near = (off.p_S - gt.seam.p_S_mm).norm() <= kWrongMm;
+  if (off.status == SeamStatus::kOk) return "ok but wrong";
+  if (f.end_cut_by_roi) return "a face end cut by the ROI";
+  if (off.status == SeamStatus::kNoSeam || f.q_support < 0.5) {
+    if (right(on)) return "steep face missed by the extractor, found with spread_lines";
+    if (off.status == SeamStatus::kNoSeam)
+      return has_steep_face(gt) ? "steep face missed by the extractor, also with spread_lines"
+                                : "no groove found";
+  }
+  if (f.q_geometry < 0.5 && f.gap_clutter_points >= 1.0)
+    return near ? "clutter in the groove, point within 0.1 mm"
+                : "clutter in the groove, point farther off";
+  if (!near) return "another junction taken, refused";
+  if (f.q_support < 0.5) return "face columns missing";
+  if (f.q_unique < 0.6) return "a competing junction";
+  if (f.q_geometry < 0.5) return "face ends asymmetric or gap beyond spec";
+  return "quality below the threshold (several factors)";
+}
+
+std::uint64_t out_of_sample_seed() {
+  const char* v = std::getenv("SEAMTRACK_VISION_SEED");
+  return v ? std::strtoull(v, nullptr, 10) : kSeed + 1;
+}
+
+TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;  // the spec: widest + 2 columns
+  PipelineConfig cfg_on = cfg;
+  cfg_on.stripe.spread_lines = true;
+  Pipeline off(cfg), on(cfg_on);
+  const char* kSetNames[] = {"clean", "noisy", "hard"};
+  for (int set = 1; set <= 2; ++set) {
+    for (const std::uint64_t seed : {kSeed, out_of_sample_seed()}) {
+      SideStats st[2];
+      for (int k = 0; k < kFrames; ++k) {
+        const test::RandomScene s =
+            test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, set, seed, k);
+        const sim::RenderResult r = sim::render(sensor, s.scenario);
+        const sim::GroundTruth& gt = r.truth;
+        PipelineDetail d_off(off), d_on(on);
+        const SeamMeasurement m[2] = {off.process(r.image, gt.roi, &d_off),
+                                      on.process(r.image, gt.roi, &d_on)};
+        for (int i = 0; i < 2; ++i) {
+          const bool trusted = m[i].status == SeamStatus::kOk;
+          const double err = (m[i].p_S - gt.seam.p_S_mm).norm();
+          if (trusted && (!gt.seam.visible || err > kWrongMm)) ++st[i].wrong;
+          if (!gt.seam.visible || gt.expect_flag) continue;
+          ++st[i].measurable;
+          if (trusted && err <= kWrongMm) {
+            ++st[i].ok;
+            ++st[i].n;
+            st[i].s2_y += std::pow(m[i].p_S.y() - gt.seam.p_S_mm.y(), 2);
+            st[i].s2_z += std::pow(m[i].p_S.z() - gt.seam.p_S_mm.z(), 2);
+          } else if (i == 0) {
+            ++st[0].refused[refusal(m[0], d_off.features, m[1], gt)];
+          }
+        }
+      }
+      for (int i = 0; i < 2; ++i) {
+        std::printf(
+            "[vgroove-steep] tilted v_groove %-5s seed %llu spread_lines %-3s | ok %d/%d (%.1f %%) "
+            "rms y %.2f z %.2f um wrong %d\n",
+            kSetNames[set], static_cast<unsigned long long>(seed), i ? "on" : "off", st[i].ok,
+            st[i].measurable, st[i].measurable ? 100.0 * st[i].ok / st[i].measurable : 0.0,
+            st[i].rms_y() * 1e3, st[i].rms_z() * 1e3, st[i].wrong);
+      }
+      for (const auto& [reason, n] : st[0].refused)
+        std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
+      if (seed == kSeed) {
+        // What holds on the committed seed (measured: noisy 40 -> 42 of
+        // 48 ok, hard 11 -> 10 of 37, no wrong answer): the option finds
+        // the noisy set's steep faces without a wrong answer; neither
+        // setting gives a silent wrong answer.
+        EXPECT_EQ(st[0].wrong, 0) << kSetNames[set];
+        EXPECT_EQ(st[1].wrong, 0) << kSetNames[set];
+        if (set == 1) {
+          EXPECT_GT(st[1].ok, st[0].ok);
+        }
+      }
+    }
+  }
 }
 
 // Item "unknown is null": a rendered clean V-groove whose +y top plate lies

@@ -79,12 +79,10 @@ struct StripeParams {
   // the peak thresholds (peak and contrast times FWHM / spread_ref_fwhm_px
   // must reach min_peak and min_contrast, the raw values at least
   // spread_floor of them); at 1 (the default) the thresholds stay, and no
-  // more candidates are examined than without the option (the lower floor
-  // costs about 45 % of the extraction time under noise, for no frame more).
-  // Off by default: on the V-groove sets it finds the steep faces (noisy
-  // 18/20 -> 20/20 ok in sample, 65 -> 69 of 72 out of sample) but the
-  // root's depth from the faces' dim end columns leaves the seam RMS and
-  // no-silent-wrong-answer targets missed (README, "Steep faces").
+  // more candidates are examined than without the option.
+  // Off by default: on the V-groove sets it finds the steep faces (more
+  // noisy frames ok) but the root's depth from the faces' dim end columns
+  // misses the seam RMS targets (README, "Steep faces").
   bool spread_lines = false;
   double spread_ref_fwhm_px = 3.0;  // the flat plate's line: sigma 1 px plus blur
   double spread_min_ratio = 2.0;
