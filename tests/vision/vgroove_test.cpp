@@ -260,7 +260,7 @@ TEST(VGrooveWidth, ATopPlateOutsideTheViewMakesTheWidthUnknown) {
   // RMS is 3 um), the width within two columns (0.05 mm).
   constexpr double kSeamTolMm = 0.010, kWidthTolMm = 0.05;
   // Seam y_S: the view spans about -6.5 .. 6.5 mm at this depth; the groove
-  // is 2.8 mm wide, so at 5.6 mm its +y top edge (7.0 mm) is outside.
+  // is 3.0 mm wide, so at 5.6 mm its +y top edge (7.1 mm) is outside.
   struct Case {
     double y_mm;
     bool width_known;
