@@ -116,8 +116,10 @@ TEST(SteepFaces, AGlowThatStaysAtOneRowGetsNoCreditForItsWidth) {
 // sample) and SEAMTRACK_VISION_SEED (default kSeed + 1, out of sample),
 // kFrames per set; noisy and hard presets. Printed per set, seed and
 // setting ([vgroove-steep]): frames ok (and within kWrongMm) of the
-// measurable ones, seam RMS (y, z), silent wrong answers; and, for the
-// default setting, why each refused measurable frame was refused.
+// measurable ones, seam RMS (y, z), silent wrong answers (each listed with
+// its quality factors), frames the truth flags (a dropout hides the seam)
+// reported ok; and, for the default setting, why each refused measurable
+// frame was refused.
 constexpr std::uint64_t kSeed = 20;
 constexpr int kFrames = 48;
 constexpr double kWrongMm = 0.1;  // "wrong": ok but the seam point farther off
@@ -128,6 +130,7 @@ constexpr double kSteepStepPx = 1.5;
 
 struct SideStats {
   int measurable = 0, ok = 0, wrong = 0, n = 0;
+  int flagged_ok = 0;  // ok on a frame the truth flags (a dropout hides the seam)
   double s2_y = 0.0, s2_z = 0.0;
   std::map<std::string, int> refused;  // reason -> frames
   double rms_y() const { return n ? std::sqrt(s2_y / n) : 0.0; }
@@ -201,7 +204,18 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         for (int i = 0; i < 2; ++i) {
           const bool trusted = m[i].status == SeamStatus::kOk;
           const double err = (m[i].p_S - gt.seam.p_S_mm).norm();
-          if (trusted && (!gt.seam.visible || err > kWrongMm)) ++st[i].wrong;
+          if (trusted && (!gt.seam.visible || err > kWrongMm)) {
+            ++st[i].wrong;
+            const SeamFeatures& f = i ? d_on.features : d_off.features;
+            std::printf(
+                "[vgroove-steep]   wrong (spread_lines %s): %s seed %llu frame %d q %.3f off %.3f "
+                "mm (fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) clutter "
+                "%.2f%s\n",
+                i ? "on" : "off", kSetNames[set], static_cast<unsigned long long>(seed), k,
+                m[i].quality, err, f.q_fit, f.q_support, f.q_geometry, f.q_unique, f.q_coverage,
+                f.gap_clutter_points, gt.expect_flag ? " (truth flags it)" : "");
+          }
+          if (trusted && gt.seam.visible && gt.expect_flag) ++st[i].flagged_ok;
           if (!gt.seam.visible || gt.expect_flag) continue;
           ++st[i].measurable;
           if (trusted && err <= kWrongMm) {
@@ -217,20 +231,24 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       for (int i = 0; i < 2; ++i) {
         std::printf(
             "[vgroove-steep] tilted v_groove %-5s seed %llu spread_lines %-3s | ok %d/%d (%.1f %%) "
-            "rms y %.2f z %.2f um wrong %d\n",
+            "rms y %.2f z %.2f um wrong %d flagged reported ok %d\n",
             kSetNames[set], static_cast<unsigned long long>(seed), i ? "on" : "off", st[i].ok,
             st[i].measurable, st[i].measurable ? 100.0 * st[i].ok / st[i].measurable : 0.0,
-            st[i].rms_y() * 1e3, st[i].rms_z() * 1e3, st[i].wrong);
+            st[i].rms_y() * 1e3, st[i].rms_z() * 1e3, st[i].wrong, st[i].flagged_ok);
       }
       for (const auto& [reason, n] : st[0].refused)
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
       if (seed == kSeed) {
         // What holds on the committed seed (measured: noisy 40 -> 42 of
-        // 48 ok, hard 11 -> 10 of 37, no wrong answer): the option finds
+        // 48 ok, hard 10 -> 9 of 37, no wrong answer): the option finds
         // the noisy set's steep faces without a wrong answer; neither
-        // setting gives a silent wrong answer.
+        // setting gives a silent wrong answer, nor trusts a frame whose
+        // seam a dropout hides (hard frame 32: a flat run of light beside
+        // a gap edge, deep in the gap, is no land wall).
         EXPECT_EQ(st[0].wrong, 0) << kSetNames[set];
         EXPECT_EQ(st[1].wrong, 0) << kSetNames[set];
+        EXPECT_EQ(st[0].flagged_ok, 0) << kSetNames[set];
+        EXPECT_EQ(st[1].flagged_ok, 0) << kSetNames[set];
         if (set == 1) {
           EXPECT_GT(st[1].ok, st[0].ok);
         }

@@ -1202,11 +1202,55 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // gap away from its walls cannot be there: the "root" is a dropout (a
       // ghost reflection or spatter in it) and the faces' ends are where the
       // light stopped, not the root (a 0.35 mm wrong root on the hard set).
+      // A land's side wall runs along the groove's normal, down from its
+      // edge: the points below the root beside one edge, taken together,
+      // must reach farther down the groove than across it. A run that
+      // spreads across more than down (light lying flat beside an edge, deep
+      // in the gap: a ghost's, or spatter) is no wall, and its points are as
+      // impossible as any other in the gap (a root 0.27 mm off, both faces'
+      // ends cut by a dropout, was trusted at q 0.91 out of sample).
       {
         const double s_a = t.dot(ea), s_b = t.dot(eb);
         const double s_lo = std::min(s_a, s_b), s_hi = std::max(s_a, s_b);
         const double tol_s = 2.0 * std::max(pa, pb), tol_h = 3.0 * p.noise_ref_mm;
         const Eigen::Vector2d na = normal_to_sensor(a.dir), nb = normal_to_sensor(b.dir);
+        // Wall candidates per edge (0: s_lo, 1: s_hi): below the root by
+        // more than the noise, within tol_s of that edge (the nearer one).
+        const auto wall_side = [&](double si, double below) {
+          if (below <= tol_h) return -1;
+          const double d_lo = std::abs(si - s_lo), d_hi = std::abs(si - s_hi);
+          if (std::min(d_lo, d_hi) > tol_s) return -1;
+          return d_lo <= d_hi ? 0 : 1;
+        };
+        std::array<double, 2> s_min{}, s_max{}, d_min{}, d_max{};
+        std::array<int, 2> n_wall{};
+        for (int i = a.last + 1; i < b.first; ++i) {
+          const Eigen::Vector2d q = pr.yz(i);
+          const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+          const int w = wall_side(si, below);
+          if (w < 0) continue;
+          const auto k = static_cast<std::size_t>(w);
+          if (n_wall[k]++ == 0) {
+            s_min[k] = s_max[k] = si;
+            d_min[k] = d_max[k] = below;
+          } else {
+            s_min[k] = std::min(s_min[k], si);
+            s_max[k] = std::max(s_max[k], si);
+            d_min[k] = std::min(d_min[k], below);
+            d_max[k] = std::max(d_max[k], below);
+          }
+        }
+        // How far a side's run is from a wall: its extent across the groove
+        // beyond its extent down it, in units of that difference's noise
+        // (each extent the difference of two points: sqrt(2) noise_ref; the
+        // difference of the two: 2 noise_ref). One point has no direction.
+        // (A wall's top need not be seen: on the noisy set the walls' first
+        // points lie 0.5-0.7 mm below the root, the face hides the rest.)
+        std::array<double, 2> not_wall{};
+        for (std::size_t k = 0; k < 2; ++k) {
+          if (n_wall[k] < 2) continue;
+          not_wall[k] = ((s_max[k] - s_min[k]) - (d_max[k] - d_min[k])) / (2.0 * p.noise_ref_mm);
+        }
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           const double si = t.dot(q);
@@ -1217,7 +1261,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                          std::min(-db / tol_h, (si - s_hi) / tol_s));
           const double inside =
               std::min({(si - s_lo) / tol_s, (s_hi - si) / tol_s, below_root / tol_h});
-          gap_clutter += impossible_weight(std::max({in_front, behind, inside}));
+          const int w = wall_side(si, below_root);
+          const double no_wall = w < 0 ? 0.0 : not_wall[static_cast<std::size_t>(w)];
+          gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
         }
         q_clutter = clutter_factor(gap_clutter, p);
       }
