@@ -1245,7 +1245,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // (each extent the difference of two points: sqrt(2) noise_ref; the
         // difference of the two: 2 noise_ref). One point has no direction.
         // (A wall's top need not be seen: on the noisy set the walls' first
-        // points lie 0.5-0.7 mm below the root, the face hides the rest.)
+        // points lie 0.5-0.7 mm below the root, the face hides the rest.
+        // A wall nearly along the columns, its light blurred over two or
+        // three of them, gives each its middle: a flat run, refused with
+        // the frame; out of sample one noisy steger frame of 80.)
         std::array<double, 2> not_wall{};
         for (std::size_t k = 0; k < 2; ++k) {
           if (n_wall[k] < 2) continue;
