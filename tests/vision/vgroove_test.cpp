@@ -1,0 +1,304 @@
+// V-groove specifics: steep faces in the extractor (StripeParams::spread_lines),
+// the tilted V-groove scenes with the option off and on side by side with
+// the reasons frames are refused, and the width a frame cannot give
+// (unknown, never 0).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "seamtrack/sim/render.hpp"
+#include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/stripe.hpp"
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+// An 8-bit ROI: a bright flat line (plate), a steep face of kFaceSlope rows
+// per column whose light is spread over many rows at a low peak (its FWHM
+// about 8 rows, peak under a quarter of the plate's), then the plate again;
+// optionally a glow: a band as wide as the face's line, a little brighter
+// than it, that stays at one row over kGlowColumns columns above the face.
+constexpr int kWidth = 320, kHeight = 256;
+constexpr int kFaceFirst = 140, kFaceColumns = 40;
+constexpr double kPlateRow = 60.0, kFaceSlope = 2.5;  // rows per column
+constexpr double kPlatePeak = 200.0, kPlateSigma = 1.2;
+constexpr double kFaceSigma = 3.5;                    // FWHM 8.2 rows
+constexpr double kFacePeak = 45.0, kGlowPeak = 55.0;  // 8-bit units
+constexpr int kGlowFirst = kFaceFirst + 10, kGlowColumns = 20;
+constexpr double kGlowRow = 20.0;
+
+cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_rows) {
+  std::vector<std::optional<double>> plate(kWidth), face(kWidth), band(kWidth);
+  for (int c = 0; c < kWidth; ++c) {
+    if (c < kFaceFirst) plate[c] = kPlateRow;
+    if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + kFaceSlope * kFaceColumns;
+    if (c >= kFaceFirst && c < kFaceFirst + kFaceColumns)
+      face[c] = kPlateRow + kFaceSlope * (c - kFaceFirst + 0.5);
+    if (glow && c >= kGlowFirst && c < kGlowFirst + kGlowColumns) band[c] = kGlowRow;
+  }
+  test::StripeSpec spec;
+  spec.sigma_px = kPlateSigma;
+  spec.peak = kPlatePeak;
+  spec.background = 8.0;
+  spec.noise = 2.0;
+  spec.seed = 7;
+  cv::Mat img = test::stripe_image(kWidth, kHeight, plate, spec);
+  test::add_stripe(img, face, kFaceSigma, kFacePeak, 255.0);
+  if (glow) test::add_stripe(img, band, kFaceSigma, kGlowPeak, 255.0);
+  *face_rows = face;
+  return img;
+}
+
+struct FaceFound {
+  int on_face = 0;  // face columns valid within kOnFacePx of the face's row
+  int on_glow = 0;  // face columns whose chosen line is the glow's
+};
+// A spread line's centre: its light is skewed by the slope within the
+// column, the centre is within a row of the face's row at the column centre.
+constexpr double kOnFacePx = 1.0;
+
+FaceFound extract_face(const cv::Mat& img, const std::vector<std::optional<double>>& face,
+                       bool spread) {
+  StripeParams p;
+  p.spread_lines = spread;
+  StripeExtractor ex(p, kWidth, kHeight);
+  StripeColumns out(kWidth);
+  EXPECT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
+  FaceFound f;
+  for (int c = kFaceFirst; c < kFaceFirst + kFaceColumns; ++c) {
+    if (!out.valid[c]) continue;
+    if (std::abs(out.row_px[c] - *face[c]) <= kOnFacePx) ++f.on_face;
+    if (std::abs(out.row_px[c] - kGlowRow) <= kOnFacePx) ++f.on_glow;
+  }
+  return f;
+}
+
+TEST(SteepFaces, ASpreadFaceIsFoundWithSpreadLines) {
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(false, &face);
+  const FaceFound off = extract_face(img, face, false);
+  const FaceFound on = extract_face(img, face, true);
+  std::printf("[steep-face] face columns on the face: without spread_lines %d, with %d of %d\n",
+              off.on_face, on.on_face, kFaceColumns);
+  // With the option every face column but its two ends (the plates' light
+  // shares them) is found.
+  constexpr int kEndColumns = 2;
+  EXPECT_GE(on.on_face, kFaceColumns - kEndColumns);
+  EXPECT_GT(on.on_face, off.on_face);
+}
+
+TEST(SteepFaces, AGlowThatStaysAtOneRowGetsNoCreditForItsWidth) {
+  // The glow is wider than the flat line and brighter than the face: scored
+  // by its integrated light it would beat the face over its columns (the
+  // two capped jumps cost less than what its 20 columns gain); it does not
+  // move from column to column, so it is scored by its contrast, and the
+  // face keeps its columns.
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(true, &face);
+  const FaceFound on = extract_face(img, face, true);
+  std::printf("[steep-face] with a glow: face columns on the face %d, on the glow %d of %d\n",
+              on.on_face, on.on_glow, kFaceColumns);
+  EXPECT_EQ(on.on_glow, 0);
+  constexpr int kEndColumns = 2;
+  EXPECT_GE(on.on_face, kFaceColumns - kEndColumns);
+}
+
+// ---- the tilted V-groove scenes with spread_lines off and on ----
+// Scenes drawn from the documented ranges (synthetic.hpp, kSceneRanges:
+// tilt up to +-25 deg, root gap 0..0.6 mm), the committed seed kSeed (in
+// sample) and SEAMTRACK_VISION_SEED (default kSeed + 1, out of sample),
+// kFrames per set; noisy and hard presets. Printed per set, seed and
+// setting ([vgroove-steep]): frames ok (and within kWrongMm) of the
+// measurable ones, seam RMS (y, z), silent wrong answers (each listed with
+// its quality factors), frames the truth flags (a dropout hides the seam)
+// reported ok; and, for the default setting, why each refused measurable
+// frame was refused.
+constexpr std::uint64_t kSeed = 20;
+constexpr int kFrames = 48;
+constexpr double kWrongMm = 0.1;  // "wrong": ok but the seam point farther off
+// A run of this many columns whose true row moves by at least
+// kSteepStepPx from one column to the next is a steep face.
+constexpr int kSteepRunColumns = 8;
+constexpr double kSteepStepPx = 1.5;
+
+struct SideStats {
+  int measurable = 0, ok = 0, wrong = 0, n = 0;
+  int flagged_ok = 0;  // ok on a frame the truth flags (a dropout hides the seam)
+  double s2_y = 0.0, s2_z = 0.0;
+  std::map<std::string, int> refused;  // reason -> frames
+  double rms_y() const { return n ? std::sqrt(s2_y / n) : 0.0; }
+  double rms_z() const { return n ? std::sqrt(s2_z / n) : 0.0; }
+};
+
+bool has_steep_face(const sim::GroundTruth& gt) {
+  int run = 0, best = 0;
+  for (std::size_t c = 1; c < gt.row.size(); ++c) {
+    const bool steep =
+        gt.row[c] && gt.row[c - 1] && std::abs(*gt.row[c] - *gt.row[c - 1]) >= kSteepStepPx;
+    run = steep ? run + 1 : 0;
+    best = std::max(best, run);
+  }
+  return best >= kSteepRunColumns;
+}
+
+// Why a measurable frame was not reported ok within kWrongMm (off: the
+// default extractor; on: the same frame with spread_lines).
+std::string refusal(const SeamMeasurement& off, const SeamFeatures& f, const SeamMeasurement& on,
+                    const sim::GroundTruth& gt) {
+  const auto right = [&](const SeamMeasurement& m) {
+    return m.status == SeamStatus::kOk && (m.p_S - gt.seam.p_S_mm).norm() <= kWrongMm;
+  };
+  const bool near = (off.p_S - gt.seam.p_S_mm).norm() <= kWrongMm;
+  if (off.status == SeamStatus::kOk) return "ok but wrong";
+  if (f.end_cut_by_roi) return "a face end cut by the ROI";
+  if (off.status == SeamStatus::kNoSeam || f.q_support < 0.5) {
+    if (right(on)) return "steep face missed by the extractor, found with spread_lines";
+    if (off.status == SeamStatus::kNoSeam)
+      return has_steep_face(gt) ? "steep face missed by the extractor, also with spread_lines"
+                                : "no groove found";
+  }
+  if (f.q_geometry < 0.5 && f.gap_clutter_points >= 1.0)
+    return near ? "clutter in the groove, point within 0.1 mm"
+                : "clutter in the groove, point farther off";
+  if (!near) return "another junction taken, refused";
+  if (f.q_support < 0.5) return "face columns missing";
+  if (f.q_unique < 0.6) return "a competing junction";
+  if (f.q_geometry < 0.5) return "face ends asymmetric or gap beyond spec";
+  return "quality below the threshold (several factors)";
+}
+
+std::uint64_t out_of_sample_seed() {
+  const char* v = std::getenv("SEAMTRACK_VISION_SEED");
+  return v ? std::strtoull(v, nullptr, 10) : kSeed + 1;
+}
+
+TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;  // the spec: widest + 2 columns
+  PipelineConfig cfg_on = cfg;
+  cfg_on.stripe.spread_lines = true;
+  Pipeline off(cfg), on(cfg_on);
+  const char* kSetNames[] = {"clean", "noisy", "hard"};
+  for (int set = 1; set <= 2; ++set) {
+    for (const std::uint64_t seed : {kSeed, out_of_sample_seed()}) {
+      SideStats st[2];
+      for (int k = 0; k < kFrames; ++k) {
+        const test::RandomScene s =
+            test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, set, seed, k);
+        const sim::RenderResult r = sim::render(sensor, s.scenario);
+        const sim::GroundTruth& gt = r.truth;
+        PipelineDetail d_off(off), d_on(on);
+        const SeamMeasurement m[2] = {off.process(r.image, gt.roi, &d_off),
+                                      on.process(r.image, gt.roi, &d_on)};
+        for (int i = 0; i < 2; ++i) {
+          const bool trusted = m[i].status == SeamStatus::kOk;
+          const double err = (m[i].p_S - gt.seam.p_S_mm).norm();
+          if (trusted && (!gt.seam.visible || err > kWrongMm)) {
+            ++st[i].wrong;
+            const SeamFeatures& f = i ? d_on.features : d_off.features;
+            std::printf(
+                "[vgroove-steep]   wrong (spread_lines %s): %s seed %llu frame %d q %.3f off %.3f "
+                "mm (fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) clutter "
+                "%.2f%s\n",
+                i ? "on" : "off", kSetNames[set], static_cast<unsigned long long>(seed), k,
+                m[i].quality, err, f.q_fit, f.q_support, f.q_geometry, f.q_unique, f.q_coverage,
+                f.gap_clutter_points, gt.expect_flag ? " (truth flags it)" : "");
+          }
+          if (trusted && gt.seam.visible && gt.expect_flag) ++st[i].flagged_ok;
+          if (!gt.seam.visible || gt.expect_flag) continue;
+          ++st[i].measurable;
+          if (trusted && err <= kWrongMm) {
+            ++st[i].ok;
+            ++st[i].n;
+            st[i].s2_y += std::pow(m[i].p_S.y() - gt.seam.p_S_mm.y(), 2);
+            st[i].s2_z += std::pow(m[i].p_S.z() - gt.seam.p_S_mm.z(), 2);
+          } else if (i == 0) {
+            ++st[0].refused[refusal(m[0], d_off.features, m[1], gt)];
+          }
+        }
+      }
+      for (int i = 0; i < 2; ++i) {
+        std::printf(
+            "[vgroove-steep] tilted v_groove %-5s seed %llu spread_lines %-3s | ok %d/%d (%.1f %%) "
+            "rms y %.2f z %.2f um wrong %d flagged reported ok %d\n",
+            kSetNames[set], static_cast<unsigned long long>(seed), i ? "on" : "off", st[i].ok,
+            st[i].measurable, st[i].measurable ? 100.0 * st[i].ok / st[i].measurable : 0.0,
+            st[i].rms_y() * 1e3, st[i].rms_z() * 1e3, st[i].wrong, st[i].flagged_ok);
+      }
+      for (const auto& [reason, n] : st[0].refused)
+        std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
+      if (seed == kSeed) {
+        // What holds on the committed seed (measured: noisy 40 -> 42 of
+        // 48 ok, hard 10 -> 9 of 37, no wrong answer): the option finds
+        // the noisy set's steep faces without a wrong answer; neither
+        // setting gives a silent wrong answer, nor trusts a frame whose
+        // seam a dropout hides (hard frame 32: a flat run of light beside
+        // a gap edge, deep in the gap, is no land wall).
+        EXPECT_EQ(st[0].wrong, 0) << kSetNames[set];
+        EXPECT_EQ(st[1].wrong, 0) << kSetNames[set];
+        EXPECT_EQ(st[0].flagged_ok, 0) << kSetNames[set];
+        EXPECT_EQ(st[1].flagged_ok, 0) << kSetNames[set];
+        if (set == 1) {
+          EXPECT_GT(st[1].ok, st[0].ok);
+        }
+      }
+    }
+  }
+}
+
+// Item "unknown is null": a rendered clean V-groove whose +y top plate lies
+// outside the field of view gives its root, and its width as NaN (null in
+// the JSON of `seamtrack process`, NaN in RESULT), never 0; the same groove
+// in the middle of the view gives its width.
+TEST(VGrooveWidth, ATopPlateOutsideTheViewMakesTheWidthUnknown) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kVGroove;
+  Pipeline pipeline(cfg);
+  sim::Scenario sc;
+  sc.name = "v_width";
+  sc.workpiece.joint = JointType::kVGroove;
+  sc.workpiece.gap_mm = 0.2;
+  sc.workpiece.depth_mm = 2.0;
+  sc.workpiece.plate_thickness_mm = 3.0;
+  sc.workpiece.opening_angle_rad = 70.0 * M_PI / 180.0;
+  // Clean frames: the seam point within a few um (the clean V-groove set's
+  // RMS is 3 um), the width within two columns (0.05 mm).
+  constexpr double kSeamTolMm = 0.010, kWidthTolMm = 0.05;
+  // Seam y_S: the view spans about -6.5 .. 6.5 mm at this depth; the groove
+  // is 3.0 mm wide, so at 5.6 mm its +y top edge (7.1 mm) is outside.
+  struct Case {
+    double y_mm;
+    bool width_known;
+  };
+  for (const Case c : {Case{0.0, true}, Case{5.6, false}}) {
+    sc.placement.T_B_W =
+        sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, c.y_mm, 1.0), 0.0);
+    const sim::RenderResult r = sim::render(sensor, sc);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+    SCOPED_TRACE(c.y_mm);
+    ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+    EXPECT_NEAR(m.p_S.y(), r.truth.seam.p_S_mm.y(), kSeamTolMm);
+    EXPECT_NEAR(m.p_S.z(), r.truth.seam.p_S_mm.z(), kSeamTolMm);
+    if (c.width_known) {
+      EXPECT_NEAR(m.width_mm, r.truth.seam.width_mm, kWidthTolMm);
+    } else {
+      EXPECT_TRUE(std::isnan(m.width_mm)) << m.width_mm;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
