@@ -171,13 +171,17 @@ nlohmann::json result_json(const std::string& file, const SeamMeasurement& m, co
   if (has) {
     j["p_S_mm"] = {m.p_S.x(), m.p_S.y(), m.p_S.z()};
     j["alpha_rad"] = m.alpha_rad;
-    j["gap_mm"] = m.gap_mm;
-    j["mismatch_mm"] = m.mismatch_mm;
+    // Unknown is null: a figure the joint does not define (a lap's gap, a
+    // fillet's mismatch) or the frame cannot give (a V-groove's width with a
+    // top plate out of view) is NaN in the measurement.
+    const auto known = [](double v) {
+      return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+    };
+    j["gap_mm"] = known(m.gap_mm);
+    j["mismatch_mm"] = known(m.mismatch_mm);
     j["quality"] = m.quality;
     j["column"] = m.column;
-    // Unknown (NaN: a V-groove's width with a top plate out of view) is null.
-    j["width_mm"] =
-        std::isfinite(m.width_mm) ? nlohmann::json(m.width_mm) : nlohmann::json(nullptr);
+    j["width_mm"] = known(m.width_mm);
   } else {
     for (const char* k :
          {"p_S_mm", "alpha_rad", "gap_mm", "mismatch_mm", "quality", "column", "width_mm"})

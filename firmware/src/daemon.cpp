@@ -978,7 +978,8 @@ struct Daemon::Impl {
         p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
     s.t_vision_end_ns = now();
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled()) {
-      feed_track(track, s, m.p_S.y(), m.gap_mm, p.last_features().root_height_mm);
+      feed_track(track, s, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0,
+                 p.last_features().root_height_mm);
     } else if (p.last_features().root_against_track &&
                ++track.root_mismatches >= TrackingConfig::kMaxRootMismatches) {
       // The root height changed for good (a step in the root gap): measure

@@ -59,6 +59,9 @@ TEST(RecorderRace, DumpsWhileRecordingHoldConsecutiveUntornFrames) {
       rec.record(img, m);
     }
   });
+  // The dumps start once the ring is full: a writer thread that a loaded
+  // machine starts late must not make a dump see fewer frames than the ring.
+  while (rec.recorded() < static_cast<std::uint64_t>(kCapacity)) std::this_thread::yield();
   std::vector<DumpOutcome> outs;
   for (int k = 0; k < kDumps; ++k) outs.push_back(rec.dump(kDumpTimeoutNs));
   done = true;

@@ -674,7 +674,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
 
   Choice ch;
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
-  double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0, end_asymmetry = 0.0;
+  // A figure the joint does not define stays NaN (unknown, never 0): butt
+  // gives gap and mismatch, lap the mismatch (step height), v_groove the root
+  // gap and the width, fillet neither.
+  constexpr double kUndefined = std::numeric_limits<double>::quiet_NaN();
+  double gap = kUndefined, mismatch = kUndefined, width = kUndefined, q_geom = 1.0,
+         end_asymmetry = 0.0;
   double edge_missing_columns = 0.0;
   double gap_clutter = 0.0;  // butt, v_groove: points in the gap that no gap can show
   double q_clutter = 1.0;
