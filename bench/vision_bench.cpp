@@ -630,8 +630,8 @@ void run_cycle() {
   for (const CycleFrame& f : frames)
     ok +=
         pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi).status == SeamStatus::kOk;
-  // SEAMTRACK_BENCH_CYCLE_MODE=cycle: only the pipeline cycling; =repeat:
-  // only each frame repeated (for valgrind --tool=callgrind, whose counts
+  // SEAMTRACK_BENCH_CYCLE_MODE=cycle: only the pipeline cycling; =extract:
+  // only the extraction cycling; =repeat: only each frame repeated (for valgrind --tool=callgrind, whose counts
   // are repeatable where a shared machine's timings are not).
   const char* mode_env = std::getenv("SEAMTRACK_BENCH_CYCLE_MODE");
   const std::string mode = mode_env ? mode_env : "";
@@ -639,6 +639,12 @@ void run_cycle() {
     for (int round = 0; round < rounds; ++round)
       for (const CycleFrame& f : frames) run(kPipe, f);
     std::printf("cycle mode: %d x %zu frames (checksum %.3f)\n", rounds, frames.size(), sink);
+    return;
+  }
+  if (mode == "extract") {
+    for (int round = 0; round < rounds; ++round)
+      for (const CycleFrame& f : frames) run(kPipeExtract, f);
+    std::printf("extract mode: %d x %zu frames (checksum %.3f)\n", rounds, frames.size(), sink);
     return;
   }
   if (mode == "repeat") {

@@ -177,8 +177,28 @@ class StripeExtractor {
   };
   template <typename T>
   void run(const cv::Mat& img, StripeColumns& out);
+  // The candidate tests' thresholds in image units (find_candidates).
+  struct CandidateLimits {
+    float thr_peak, thr_contrast, thr_peak_low, thr_contrast_low;
+    float inv_ref_fwhm, spread_min, min_width, max_width;
+    int hw;
+  };
+  CandidateLimits candidate_limits(double scale) const;
   template <typename T>
   void find_candidates(const cv::Mat& img, double scale);  // every column
+  // Columns col_begin .. width - 1, one at a time (the reference); appends to
+  // strongest_ from index *strongest_count on and advances it.
+  template <typename T>
+  void find_candidates_columns(const cv::Mat& img, const CandidateLimits& lim, int col_begin,
+                               int* strongest_count);
+  // x86-64 with AVX2 (checked at run time, gather_), 8-bit images, 8-row
+  // bands: the same tests on 8 columns at once with gathered pixels, the
+  // same arithmetic per column, so the same candidates; returns the number
+  // of leading columns done (groups of 8 whose gathers stay inside the
+  // image's allocation), the rest is find_candidates_columns'. Defined on
+  // x86-64 only.
+  int find_candidates_gather(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count);
+  bool gather_ = false;
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
