@@ -631,8 +631,8 @@ void run_cycle() {
     ok +=
         pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi).status == SeamStatus::kOk;
   // SEAMTRACK_BENCH_CYCLE_MODE=cycle: only the pipeline cycling; =extract:
-  // only the extraction cycling; =repeat: only each frame repeated (for valgrind --tool=callgrind, whose counts
-  // are repeatable where a shared machine's timings are not).
+  // only the extraction cycling; =repeat: only each frame repeated (for valgrind --tool=callgrind,
+  // whose counts are repeatable where a shared machine's timings are not).
   const char* mode_env = std::getenv("SEAMTRACK_BENCH_CYCLE_MODE");
   const std::string mode = mode_env ? mode_env : "";
   if (mode == "cycle") {

@@ -1124,18 +1124,24 @@ SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
 SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
   return _mm256_add_epi32(a, _mm256_set1_epi32(b));
 }
-SEAMTRACK_AVX2 inline __m256 as_ps(__m256i m) { return _mm256_castsi256_ps(m); }
-SEAMTRACK_AVX2 inline __m256i as_si(__m256 m) { return _mm256_castps_si256(m); }
+SEAMTRACK_AVX2 inline __m256 as_ps(__m256i m) {
+  return _mm256_castsi256_ps(m);
+}
+SEAMTRACK_AVX2 inline __m256i as_si(__m256 m) {
+  return _mm256_castps_si256(m);
+}
 SEAMTRACK_AVX2 inline __m256i lt_ps(__m256 a, __m256 b) {
   return as_si(_mm256_cmp_ps(a, b, _CMP_LT_OQ));
 }
-SEAMTRACK_AVX2 inline __m256 splat_ps(float v) { return _mm256_set1_ps(v); }
+SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
+  return _mm256_set1_ps(v);
+}
 
 }  // namespace
 
 SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
-                                                            const CandidateLimits& lim,
-                                                            int* strongest_out) {
+                                                           const CandidateLimits& lim,
+                                                           int* strongest_out) {
   constexpr int kLanes8 = 8;
   constexpr int kRows = kGatherBand + kGatherBand / 2;  // the band and the half band after it
   constexpr int kWalk = 4;
@@ -1179,9 +1185,9 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
           _mm256_andnot_si256(lt_ps(best, splat_ps(lim.thr_peak_low)),
                               _mm256_cmpgt_epi32(band_index, _mm256_set1_epi32(-1)));
       if (_mm256_movemask_ps(as_ps(live)) == 0) break;
-      const __m256i low_spread =
-          _mm256_and_si256(lt_ps(best, splat_ps(lim.thr_peak)),
-                           lt_ps(_mm256_sub_ps(best, column_floor), splat_ps(lim.thr_contrast_low)));
+      const __m256i low_spread = _mm256_and_si256(
+          lt_ps(best, splat_ps(lim.thr_peak)),
+          lt_ps(_mm256_sub_ps(best, column_floor), splat_ps(lim.thr_contrast_low)));
       __m256i ok = _mm256_andnot_si256(low_spread, live);
       // Peak row: the rows of the band and the half band after it holding
       // the band's maximum, a bit each (rows past the image's end cleared).
@@ -1222,8 +1228,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
       const __m256 half =
           _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
-      const __m256i half_ceil = _mm256_srai_epi32(
-          add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
+      const __m256i half_ceil =
+          _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
       const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
       __m256i down = zero, up = zero;
       for (int j = 0; j < kWalk; ++j) {
@@ -1272,7 +1278,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256 vb0 = _mm256_cvtepi32_ps(gather_px(g, b));
       const __m256 vb1 = _mm256_cvtepi32_ps(gather_px(g, add_i(b, 1)));
       const __m256i use_lo = _mm256_and_si256(_mm256_cmpgt_epi32(a, zero), lt_ps(va0, va1));
-      const __m256i use_hi = _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
+      const __m256i use_hi =
+          _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
       const __m256 x_lo = _mm256_blendv_ps(
           _mm256_sub_ps(a_f, splat_ps(0.5f)),
           _mm256_add_ps(_mm256_cvtepi32_ps(add_i(a, -1)),
@@ -1288,7 +1295,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
                                ok);
       // Spread lines pass on their integrated light (find_candidates_columns).
       const __m256 spread = _mm256_mul_ps(fwhm, splat_ps(lim.inv_ref_fwhm));
-      const __m256i spread_line = as_si(_mm256_cmp_ps(spread, splat_ps(lim.spread_min), _CMP_GE_OQ));
+      const __m256i spread_line =
+          as_si(_mm256_cmp_ps(spread, splat_ps(lim.spread_min), _CMP_GE_OQ));
       const __m256i weak = _mm256_or_si256(lt_ps(contrast, splat_ps(lim.thr_contrast)),
                                            lt_ps(best, splat_ps(lim.thr_peak)));
       const __m256i short_light = _mm256_or_si256(
