@@ -196,6 +196,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   }
 }
 
+// The gathered candidate pass works on the default 8-row bands (a band and
+// the half band after it fit in 12 bits).
+constexpr int kGatherBand = 8;
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
 // Index of the difference 0 in the 8-bit logarithm table, which covers the
 // differences -255..255.
@@ -663,6 +666,373 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
 
 }  // namespace
 
+#if SEAMTRACK_STRIPE_GATHER
+// ---------------------------------------------- gathered candidate pass ----
+//
+// find_candidates_columns' tests on 8 neighbouring columns at once, every
+// lane its own column's candidate band: the pixels a test reads (rows that
+// differ from column to column) come in with one gather per row offset, the
+// tests are masks, and the arithmetic is the same float and integer
+// operations in the same order, so every column gets the same candidates
+// (SimdAndScalarExtractionsAreIdentical, vision_stripe_digest). No branch
+// on the data but the rare wide line's walk beyond 4 rows. Lanes whose
+// slot is empty, or that a test rejected, compute on with rows clamped into
+// the image and keep nothing.
+namespace {
+
+#define SEAMTRACK_AVX2 __attribute__((target("avx2")))
+
+SEAMTRACK_AVX2 inline __m256i log2_pow2(__m256i p) {
+  // lanes holding a power of two 2^0 .. 2^24: the float's exponent
+  const __m256 f = _mm256_cvtepi32_ps(p);
+  return _mm256_sub_epi32(_mm256_srli_epi32(_mm256_castps_si256(f), 23), _mm256_set1_epi32(127));
+}
+// std::countr_zero of nonzero lanes below 2^24.
+SEAMTRACK_AVX2 inline __m256i ctz8(__m256i x) {
+  return log2_pow2(_mm256_and_si256(x, _mm256_sub_epi32(_mm256_setzero_si256(), x)));
+}
+// std::countr_one of lanes below 2^24 - 1.
+SEAMTRACK_AVX2 inline __m256i cto8(__m256i x) {
+  return log2_pow2(_mm256_andnot_si256(x, _mm256_add_epi32(x, _mm256_set1_epi32(1))));
+}
+
+// The 8-bit pixels of rows r (clamped to 0 .. h - 1) in 8 columns: a 4-byte
+// gather at each pixel's address, the low byte kept.
+struct GatherImage {
+  const int* base;
+  __m256i step, cols, last_row;
+};
+SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
+  r = _mm256_min_epi32(_mm256_max_epi32(r, _mm256_setzero_si256()), g.last_row);
+  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
+  return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+}
+SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
+  return _mm256_add_epi32(a, _mm256_set1_epi32(b));
+}
+SEAMTRACK_AVX2 inline __m256 as_ps(__m256i m) {
+  return _mm256_castsi256_ps(m);
+}
+SEAMTRACK_AVX2 inline __m256i as_si(__m256 m) {
+  return _mm256_castps_si256(m);
+}
+SEAMTRACK_AVX2 inline __m256i lt_ps(__m256 a, __m256 b) {
+  return as_si(_mm256_cmp_ps(a, b, _CMP_LT_OQ));
+}
+SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
+  return _mm256_set1_ps(v);
+}
+
+
+// The candidate pass of 8-bit images in 8-row bands, 32 columns a vector:
+// the band maxima (as band_max_simd_u8) and per band and column a word of
+// the rows holding the band's maximum, bit i for row 8 b + i: bits 0-7 the
+// band's own rows, bits 8-11 the first 4 rows of the next band where its
+// maximum is the same (a plateau running on; where the next band's maximum
+// is lower no row of it holds this one, and a candidate band is never
+// below the next). find_candidates_gather reads the words instead of the
+// pixels. Rows past the image's end have no bits. Row-major, as the image
+// lies in memory; `masks` (width bytes) carries the band before's bits.
+//
+// One band of `rows` rows (1..8) from p: its maximum and the bits of its
+// rows holding it.
+SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, int rows,
+                                     __m256i* max_out, __m256i* mask_out) {
+  const auto row = [p, step](int i) {
+    return reinterpret_cast<const __m256i*>(p + static_cast<std::size_t>(i) * step);
+  };
+  __m256i m;
+  if (rows == kGatherBand) {
+    const __m256i v0 = _mm256_loadu_si256(row(0)), v1 = _mm256_loadu_si256(row(1));
+    const __m256i v2 = _mm256_loadu_si256(row(2)), v3 = _mm256_loadu_si256(row(3));
+    const __m256i v4 = _mm256_loadu_si256(row(4)), v5 = _mm256_loadu_si256(row(5));
+    const __m256i v6 = _mm256_loadu_si256(row(6)), v7 = _mm256_loadu_si256(row(7));
+    m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
+                        _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
+    const auto bit = [](int i) { return static_cast<char>(1 << i); };
+    const __m256i m01 = _mm256_or_si256(
+        _mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
+        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
+    const __m256i m23 = _mm256_or_si256(
+        _mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
+        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
+    const __m256i m45 = _mm256_or_si256(
+        _mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
+        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
+    const __m256i m67 = _mm256_or_si256(
+        _mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
+        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
+    *mask_out = _mm256_or_si256(_mm256_or_si256(m01, m23), _mm256_or_si256(m45, m67));
+  } else {
+    m = _mm256_loadu_si256(row(0));
+    for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
+    __m256i mask = _mm256_setzero_si256();
+    for (int i = 0; i < rows; ++i)
+      mask = _mm256_or_si256(mask,
+                             _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
+                                              _mm256_set1_epi8(static_cast<char>(1 << i))));
+    *mask_out = mask;
+  }
+  *max_out = m;
+}
+
+// Band b's words of 32 columns from its bits and ext (the next band's
+// first 4 rows' bits): the byte pairs (mask, ext) of each 128-bit half.
+SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m256i ext) {
+  const __m256i lo = _mm256_unpacklo_epi8(mask, ext);  // columns 0-7, 16-23
+  const __m256i hi = _mm256_unpackhi_epi8(mask, ext);  // columns 8-15, 24-31
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), _mm256_permute2x128_si256(lo, hi, 0x20));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 16),
+                      _mm256_permute2x128_si256(lo, hi, 0x31));
+}
+
+SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max, std::uint16_t* eq_word,
+                                  std::uint8_t* masks) {
+  const int w = img.cols, h = img.rows;
+  const int nb = (h + kGatherBand - 1) / kGatherBand;
+  const std::size_t step = img.step[0];
+  const auto uw = static_cast<std::size_t>(w);
+  const int w32 = w - w % 32;
+  const __m256i low4 = _mm256_set1_epi8(0x0f);
+  for (int b = 0; b < nb; ++b) {
+    const int r0 = b * kGatherBand;
+    const int rows = std::min(kGatherBand, h - r0);
+    const std::uint8_t* p = img.data + static_cast<std::size_t>(r0) * step;
+    std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
+    std::uint16_t* prev_words = eq_word + static_cast<std::size_t>(b - 1) * uw;
+    for (int c = 0; c < w32; c += 32) {
+      __m256i m, mask;
+      band_eq32(p + c, step, rows, &m, &mask);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
+      auto* mk = reinterpret_cast<__m256i*>(masks + c);
+      if (b > 0) {
+        const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
+        const __m256i ext =
+            _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
+        store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
+      }
+      _mm256_storeu_si256(mk, mask);
+    }
+    for (int c = w32; c < w; ++c) {
+      unsigned m = 0, mask = 0;
+      for (int i = 0; i < rows; ++i) m = std::max<unsigned>(m, p[static_cast<std::size_t>(i) * step + c]);
+      for (int i = 0; i < rows; ++i)
+        mask |= (p[static_cast<std::size_t>(i) * step + c] == m ? 1u : 0u) << i;
+      bm[c] = static_cast<std::uint8_t>(m);
+      if (b > 0)
+        prev_words[c] = static_cast<std::uint16_t>(
+            masks[c] | (m == bm[static_cast<std::ptrdiff_t>(c) - w] ? (mask & 0x0fu) << 8 : 0u));
+      masks[c] = static_cast<std::uint8_t>(mask);
+    }
+  }
+  // The last band: no band after it.
+  std::uint16_t* last_words = eq_word + static_cast<std::size_t>(nb - 1) * uw;
+  for (int c = 0; c < w32; c += 32)
+    store_eq_words(last_words + c,
+                   _mm256_loadu_si256(reinterpret_cast<const __m256i*>(masks + c)),
+                   _mm256_setzero_si256());
+  for (int c = w32; c < w; ++c) last_words[c] = masks[c];
+}
+
+}  // namespace
+
+SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
+                                                           const CandidateLimits& lim,
+                                                           int* strongest_out) {
+  constexpr int kLanes8 = 8;
+  constexpr int kWalk = 4;
+  constexpr int kNoRow = -1000;  // an accepted row that is none (duplicate test)
+  const int w = img.cols, h = img.rows;
+  const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
+  // Every gather reads 4 bytes from a pixel's address: only groups of
+  // columns whose last row's reads end inside the image's allocation, and
+  // offsets that fit 32 bits.
+  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
+  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
+  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
+  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
+  const int end = safe_cols / kLanes8 * kLanes8;
+  const auto uw = static_cast<std::size_t>(w);
+  const int kmax = kmax_;
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i one = _mm256_set1_epi32(1);
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i h_v = _mm256_set1_epi32(h);
+  const __m256i w_v = _mm256_set1_epi32(w);
+  const auto* eq_base = reinterpret_cast<const int*>(band_eq_.data());
+  GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
+                zero, _mm256_set1_epi32(h - 1)};
+  int strongest_count = *strongest_out;
+  for (int c0 = 0; c0 < end; c0 += kLanes8) {
+    g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
+    const __m256 column_floor = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_.data() + c0))));
+    __m256i count = zero;
+    __m256 strongest = _mm256_setzero_ps();
+    __m256i accepted_row[8];
+    for (int k = 0; k < kmax; ++k) {
+      const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
+      const __m256i band_value = _mm256_cvtepu16_epi32(
+          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val_.data() + idx)));
+      const __m256i band_index = _mm256_cvtepi16_epi32(
+          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band_.data() + idx)));
+      const __m256 best = _mm256_cvtepi32_ps(band_value);
+      // A column stops at its first slot below the peak threshold or empty;
+      // the slots are sorted, so a lane that stops stays stopped.
+      const __m256i live =
+          _mm256_andnot_si256(lt_ps(best, splat_ps(lim.thr_peak_low)),
+                              _mm256_cmpgt_epi32(band_index, _mm256_set1_epi32(-1)));
+      if (_mm256_movemask_ps(as_ps(live)) == 0) break;
+      const __m256i low_spread = _mm256_and_si256(
+          lt_ps(best, splat_ps(lim.thr_peak)),
+          lt_ps(_mm256_sub_ps(best, column_floor), splat_ps(lim.thr_contrast_low)));
+      __m256i ok = _mm256_andnot_si256(low_spread, live);
+      // Peak row: the rows of the band and the half band after it holding
+      // the band's maximum, a bit each (band_pass_eq8's word).
+      const __m256i band_c = _mm256_max_epi32(band_index, zero);
+      const __m256i r0 = _mm256_slli_epi32(band_c, 3);
+      const __m256i word_off =
+          _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(band_c, w_v), g.cols), 1);
+      const __m256i eq = _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1),
+                                          _mm256_set1_epi32(0xffff));
+      // The band holds its maximum; bit kGatherBand keeps a stopped lane's
+      // first row inside the window.
+      const __m256i in_band =
+          _mm256_or_si256(_mm256_and_si256(eq, _mm256_set1_epi32(0xff)),
+                          _mm256_set1_epi32(1 << kGatherBand));
+      const __m256i f = ctz8(in_band);
+      const __m256i first = _mm256_add_epi32(r0, f);
+      const __m256i last =
+          _mm256_sub_epi32(_mm256_add_epi32(first, cto8(_mm256_srlv_epi32(eq, f))), one);
+      const __m256i row = _mm256_srai_epi32(_mm256_add_epi32(first, last), 1);
+      __m256i dup = zero;
+      for (int j = 0; j < k; ++j)
+        dup = _mm256_or_si256(
+            dup, _mm256_cmpgt_epi32(_mm256_set1_epi32(3),
+                                    _mm256_abs_epi32(_mm256_sub_epi32(accepted_row[j], row))));
+      ok = _mm256_andnot_si256(dup, ok);
+      // Local background: the lower of the two window ends (mean of 2 pixels).
+      const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
+      const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
+      const __m256i sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
+      const __m256i sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+      const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
+      const __m256 contrast = _mm256_sub_ps(best, bg);
+      ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
+      const __m256 half =
+          _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
+      const __m256i half_ceil =
+          _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
+      const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
+      __m256i down = zero, up = zero;
+      for (int j = 0; j < kWalk; ++j) {
+        const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
+        const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
+        const __m256i bit = _mm256_set1_epi32(1 << j);
+        down = _mm256_or_si256(
+            down, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, ra), below_half), bit));
+        up = _mm256_or_si256(
+            up, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, rb), below_half), bit));
+      }
+      __m256i a = _mm256_sub_epi32(
+          first, _mm256_min_epi32(cto8(down), _mm256_max_epi32(zero, _mm256_sub_epi32(first, lo))));
+      __m256i b = _mm256_add_epi32(
+          last, _mm256_min_epi32(cto8(up), _mm256_max_epi32(zero, _mm256_sub_epi32(hi, last))));
+      // A wide line (all 4 rows reach half): the walk on, row by row (rare).
+      const __m256i wide =
+          _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
+                                               _mm256_cmpeq_epi32(b, add_i(last, kWalk))));
+      if (_mm256_movemask_ps(as_ps(wide)) != 0) {
+        alignas(32) int av[8], bv[8], fv[8], lv[8], lov[8], hiv[8], hc[8], wv[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(av), a);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(bv), b);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(fv), first);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(lv), last);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(lov), lo);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(hiv), hi);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(hc), half_ceil);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(wv), wide);
+        for (int l = 0; l < kLanes8; ++l) {
+          if (!wv[l]) continue;
+          const std::uint8_t* colp = img.data + c0 + l;
+          const auto at = [&](int r) { return static_cast<int>(colp[r * step]); };
+          if (av[l] == fv[l] - kWalk)
+            while (av[l] > lov[l] && at(av[l] - 1) >= hc[l]) --av[l];
+          if (bv[l] == lv[l] + kWalk)
+            while (bv[l] < hiv[l] && at(bv[l] + 1) >= hc[l]) ++bv[l];
+        }
+        a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
+        b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
+      }
+      // Half-maximum crossings, linearly interpolated.
+      const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
+      const __m256 va0 = _mm256_cvtepi32_ps(gather_px(g, add_i(a, -1)));
+      const __m256 va1 = _mm256_cvtepi32_ps(gather_px(g, a));
+      const __m256 vb0 = _mm256_cvtepi32_ps(gather_px(g, b));
+      const __m256 vb1 = _mm256_cvtepi32_ps(gather_px(g, add_i(b, 1)));
+      const __m256i use_lo = _mm256_and_si256(_mm256_cmpgt_epi32(a, zero), lt_ps(va0, va1));
+      const __m256i use_hi =
+          _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
+      const __m256 x_lo = _mm256_blendv_ps(
+          _mm256_sub_ps(a_f, splat_ps(0.5f)),
+          _mm256_add_ps(_mm256_cvtepi32_ps(add_i(a, -1)),
+                        _mm256_div_ps(_mm256_sub_ps(half, va0), _mm256_sub_ps(va1, va0))),
+          as_ps(use_lo));
+      const __m256 x_hi = _mm256_blendv_ps(
+          _mm256_add_ps(b_f, splat_ps(0.5f)),
+          _mm256_add_ps(b_f, _mm256_div_ps(_mm256_sub_ps(vb0, half), _mm256_sub_ps(vb0, vb1))),
+          as_ps(use_hi));
+      const __m256 fwhm = _mm256_sub_ps(x_hi, x_lo);
+      ok = _mm256_andnot_si256(_mm256_or_si256(lt_ps(fwhm, splat_ps(lim.min_width)),
+                                               lt_ps(splat_ps(lim.max_width), fwhm)),
+                               ok);
+      // Spread lines pass on their integrated light (find_candidates_columns).
+      const __m256 spread = _mm256_mul_ps(fwhm, splat_ps(lim.inv_ref_fwhm));
+      const __m256i spread_line =
+          as_si(_mm256_cmp_ps(spread, splat_ps(lim.spread_min), _CMP_GE_OQ));
+      const __m256i weak = _mm256_or_si256(lt_ps(contrast, splat_ps(lim.thr_contrast)),
+                                           lt_ps(best, splat_ps(lim.thr_peak)));
+      const __m256i short_light = _mm256_or_si256(
+          _mm256_or_si256(_mm256_xor_si256(spread_line, _mm256_set1_epi32(-1)),
+                          lt_ps(_mm256_mul_ps(contrast, spread), splat_ps(lim.thr_contrast))),
+          lt_ps(_mm256_mul_ps(best, spread), splat_ps(lim.thr_peak)));
+      ok = _mm256_andnot_si256(_mm256_and_si256(weak, short_light), ok);
+      const __m256 strength =
+          _mm256_blendv_ps(contrast, _mm256_mul_ps(contrast, spread), as_ps(spread_line));
+      accepted_row[k] = _mm256_blendv_epi8(_mm256_set1_epi32(kNoRow), row, ok);
+      strongest = _mm256_blendv_ps(strongest, _mm256_max_ps(contrast, strongest), as_ps(ok));
+      // Each lane's candidate into its column's next slot (written always;
+      // kept where ok: the count moves on).
+      alignas(32) float bv_[8], cv_[8], wv_[8], gv_[8], sv_[8];
+      alignas(32) int rv[8], nv[8];
+      _mm256_store_ps(bv_, best);
+      _mm256_store_ps(cv_, contrast);
+      _mm256_store_ps(wv_, fwhm);
+      _mm256_store_ps(gv_, bg);
+      _mm256_store_ps(sv_, strength);
+      _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
+      _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
+      for (int l = 0; l < kLanes8; ++l)
+        cand_[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
+            Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
+      count = _mm256_sub_epi32(count, ok);
+    }
+    alignas(32) int nv[8];
+    alignas(32) float sv[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
+    _mm256_store_ps(sv, strongest);
+    for (int l = 0; l < kLanes8; ++l) {
+      cand_count_[static_cast<std::size_t>(c0 + l)] = static_cast<std::uint8_t>(nv[l]);
+      strongest_[static_cast<std::size_t>(strongest_count)] = sv[l];
+      strongest_count += nv[l] > 0 ? 1 : 0;
+    }
+  }
+  *strongest_out = strongest_count;
+  return end;
+}
+#undef SEAMTRACK_AVX2
+#endif  // SEAMTRACK_STRIPE_GATHER
+
 // ------------------------------------------------------------ extractor ----
 
 StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int max_height)
@@ -680,6 +1050,11 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   const auto w = static_cast<std::size_t>(max_width);
   band_max_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
   band_max8_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
+  // + 2: the gathers read 4 bytes at the last word
+  if (gather_) {
+    band_eq_.assign(static_cast<std::size_t>(max_bands_) * w + 2, 0);
+    band_mask_.assign(w, 0);
+  }
   cand_.assign(w * static_cast<std::size_t>(kmax_), Candidate{});
   cand_count_.assign(w, 0);
   floor_.assign(w, 0);
@@ -777,7 +1152,19 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       std::ceil(static_cast<double>(static_cast<float>(
           (params_.spread_lines ? params_.spread_floor : 1.0) * params_.min_peak * scale)))));
   const int nb = (img.rows + params_.band_rows - 1) / params_.band_rows;
-  if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
+  // The gathered candidate pass (x86-64 with AVX2, 8-bit, default bands).
+  bool gathered = false;
+#if SEAMTRACK_STRIPE_GATHER
+  gathered = sizeof(T) == 1 && gather_ && params_.use_simd && params_.band_rows == kGatherBand &&
+             nb <= BandLanes<std::uint8_t>::kMaxBands;
+#endif
+  if (gathered) {
+#if SEAMTRACK_STRIPE_GATHER
+    band_pass_eq8(img, band_max8_.data(), band_eq_.data(), band_mask_.data());
+#endif
+    top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
+              top_val_.data(), true);
+  } else if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
     band_max_simd_u8<std::uint8_t>(img, params_.band_rows, band_max8_.data());
     top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), true);
@@ -786,7 +1173,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     top_bands(band_max_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), params_.use_simd);
   }
-  find_candidates<T>(img, scale);
+  find_candidates<T>(img, scale, gathered);
   select_by_continuity(w, sizeof(T) == 1);
 
   out.count = w;
@@ -884,12 +1271,6 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   out.valid_count = n;
 }
 
-namespace {
-// The gathered candidate pass works on the default 8-row bands (a band and
-// the half band after it fit in 12 bits).
-constexpr int kGatherBand = 8;
-}  // namespace
-
 StripeExtractor::CandidateLimits StripeExtractor::candidate_limits(double scale) const {
   CandidateLimits lim{};
   lim.thr_peak = static_cast<float>(params_.min_peak * scale);
@@ -907,14 +1288,14 @@ StripeExtractor::CandidateLimits StripeExtractor::candidate_limits(double scale)
 }
 
 template <typename T>
-void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
+void StripeExtractor::find_candidates(const cv::Mat& img, double scale, bool gathered) {
   const CandidateLimits lim = candidate_limits(scale);
   int strongest_count = 0;
   int col = 0;
 #if SEAMTRACK_STRIPE_GATHER
-  if constexpr (sizeof(T) == 1)
-    if (gather_ && params_.use_simd && params_.band_rows == kGatherBand)
-      col = find_candidates_gather(img, lim, &strongest_count);
+  if (gathered) col = find_candidates_gather(img, lim, &strongest_count);
+#else
+  (void)gathered;
 #endif
   find_candidates_columns<T>(img, lim, col, &strongest_count);
   strongest_count_ = strongest_count;
@@ -1080,265 +1461,6 @@ void StripeExtractor::find_candidates_columns(const cv::Mat& img, const Candidat
   *strongest_out = strongest_count;
 }
 
-#if SEAMTRACK_STRIPE_GATHER
-// ---------------------------------------------- gathered candidate pass ----
-//
-// find_candidates_columns' tests on 8 neighbouring columns at once, every
-// lane its own column's candidate band: the pixels a test reads (rows that
-// differ from column to column) come in with one gather per row offset, the
-// tests are masks, and the arithmetic is the same float and integer
-// operations in the same order, so every column gets the same candidates
-// (SimdAndScalarExtractionsAreIdentical, vision_stripe_digest). No branch
-// on the data but the rare wide line's walk beyond 4 rows. Lanes whose
-// slot is empty, or that a test rejected, compute on with rows clamped into
-// the image and keep nothing.
-namespace {
-
-#define SEAMTRACK_AVX2 __attribute__((target("avx2")))
-
-SEAMTRACK_AVX2 inline __m256i log2_pow2(__m256i p) {
-  // lanes holding a power of two 2^0 .. 2^24: the float's exponent
-  const __m256 f = _mm256_cvtepi32_ps(p);
-  return _mm256_sub_epi32(_mm256_srli_epi32(_mm256_castps_si256(f), 23), _mm256_set1_epi32(127));
-}
-// std::countr_zero of nonzero lanes below 2^24.
-SEAMTRACK_AVX2 inline __m256i ctz8(__m256i x) {
-  return log2_pow2(_mm256_and_si256(x, _mm256_sub_epi32(_mm256_setzero_si256(), x)));
-}
-// std::countr_one of lanes below 2^24 - 1.
-SEAMTRACK_AVX2 inline __m256i cto8(__m256i x) {
-  return log2_pow2(_mm256_andnot_si256(x, _mm256_add_epi32(x, _mm256_set1_epi32(1))));
-}
-
-// The 8-bit pixels of rows r (clamped to 0 .. h - 1) in 8 columns: a 4-byte
-// gather at each pixel's address, the low byte kept.
-struct GatherImage {
-  const int* base;
-  __m256i step, cols, last_row;
-};
-SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
-  r = _mm256_min_epi32(_mm256_max_epi32(r, _mm256_setzero_si256()), g.last_row);
-  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
-  return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
-}
-SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
-  return _mm256_add_epi32(a, _mm256_set1_epi32(b));
-}
-SEAMTRACK_AVX2 inline __m256 as_ps(__m256i m) {
-  return _mm256_castsi256_ps(m);
-}
-SEAMTRACK_AVX2 inline __m256i as_si(__m256 m) {
-  return _mm256_castps_si256(m);
-}
-SEAMTRACK_AVX2 inline __m256i lt_ps(__m256 a, __m256 b) {
-  return as_si(_mm256_cmp_ps(a, b, _CMP_LT_OQ));
-}
-SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
-  return _mm256_set1_ps(v);
-}
-
-}  // namespace
-
-SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
-                                                           const CandidateLimits& lim,
-                                                           int* strongest_out) {
-  constexpr int kLanes8 = 8;
-  constexpr int kRows = kGatherBand + kGatherBand / 2;  // the band and the half band after it
-  constexpr int kWalk = 4;
-  constexpr int kNoRow = -1000;  // an accepted row that is none (duplicate test)
-  const int w = img.cols, h = img.rows;
-  const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
-  // Every gather reads 4 bytes from a pixel's address: only groups of
-  // columns whose last row's reads end inside the image's allocation, and
-  // offsets that fit 32 bits.
-  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
-  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
-  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
-  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
-  const int end = safe_cols / kLanes8 * kLanes8;
-  const auto uw = static_cast<std::size_t>(w);
-  const int kmax = kmax_;
-  const __m256i zero = _mm256_setzero_si256();
-  const __m256i one = _mm256_set1_epi32(1);
-  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i h_v = _mm256_set1_epi32(h);
-  GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
-                zero, _mm256_set1_epi32(h - 1)};
-  int strongest_count = *strongest_out;
-  for (int c0 = 0; c0 < end; c0 += kLanes8) {
-    g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
-    const __m256 column_floor = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(
-        _mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_.data() + c0))));
-    __m256i count = zero;
-    __m256 strongest = _mm256_setzero_ps();
-    __m256i accepted_row[8];
-    for (int k = 0; k < kmax; ++k) {
-      const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
-      const __m256i band_value = _mm256_cvtepu16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val_.data() + idx)));
-      const __m256i band_index = _mm256_cvtepi16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band_.data() + idx)));
-      const __m256 best = _mm256_cvtepi32_ps(band_value);
-      // A column stops at its first slot below the peak threshold or empty;
-      // the slots are sorted, so a lane that stops stays stopped.
-      const __m256i live =
-          _mm256_andnot_si256(lt_ps(best, splat_ps(lim.thr_peak_low)),
-                              _mm256_cmpgt_epi32(band_index, _mm256_set1_epi32(-1)));
-      if (_mm256_movemask_ps(as_ps(live)) == 0) break;
-      const __m256i low_spread = _mm256_and_si256(
-          lt_ps(best, splat_ps(lim.thr_peak)),
-          lt_ps(_mm256_sub_ps(best, column_floor), splat_ps(lim.thr_contrast_low)));
-      __m256i ok = _mm256_andnot_si256(low_spread, live);
-      // Peak row: the rows of the band and the half band after it holding
-      // the band's maximum, a bit each (rows past the image's end cleared).
-      const __m256i r0 = _mm256_slli_epi32(_mm256_max_epi32(band_index, zero), 3);
-      __m256i eq = zero;
-      for (int i = 0; i < kRows; ++i) {
-        const __m256i p = gather_px(g, add_i(r0, i));
-        eq = _mm256_or_si256(
-            eq, _mm256_and_si256(_mm256_cmpeq_epi32(p, band_value), _mm256_set1_epi32(1 << i)));
-      }
-      const __m256i left = _mm256_sub_epi32(h_v, r0);  // rows from r0 to the image's end
-      const __m256i n_rows = _mm256_min_epi32(left, _mm256_set1_epi32(kRows));
-      const __m256i n_band = _mm256_min_epi32(left, _mm256_set1_epi32(kGatherBand));
-      eq = _mm256_and_si256(eq, _mm256_sub_epi32(_mm256_sllv_epi32(one, n_rows), one));
-      // The band holds its maximum; bit kGatherBand keeps a stopped lane's
-      // first row inside the window.
-      const __m256i in_band = _mm256_or_si256(
-          _mm256_and_si256(eq, _mm256_sub_epi32(_mm256_sllv_epi32(one, n_band), one)),
-          _mm256_set1_epi32(1 << kGatherBand));
-      const __m256i f = ctz8(in_band);
-      const __m256i first = _mm256_add_epi32(r0, f);
-      const __m256i last =
-          _mm256_sub_epi32(_mm256_add_epi32(first, cto8(_mm256_srlv_epi32(eq, f))), one);
-      const __m256i row = _mm256_srai_epi32(_mm256_add_epi32(first, last), 1);
-      __m256i dup = zero;
-      for (int j = 0; j < k; ++j)
-        dup = _mm256_or_si256(
-            dup, _mm256_cmpgt_epi32(_mm256_set1_epi32(3),
-                                    _mm256_abs_epi32(_mm256_sub_epi32(accepted_row[j], row))));
-      ok = _mm256_andnot_si256(dup, ok);
-      // Local background: the lower of the two window ends (mean of 2 pixels).
-      const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
-      const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
-      const __m256i sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
-      const __m256i sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
-      const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
-      const __m256 contrast = _mm256_sub_ps(best, bg);
-      ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
-      const __m256 half =
-          _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
-      const __m256i half_ceil =
-          _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
-      const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
-      __m256i down = zero, up = zero;
-      for (int j = 0; j < kWalk; ++j) {
-        const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
-        const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
-        const __m256i bit = _mm256_set1_epi32(1 << j);
-        down = _mm256_or_si256(
-            down, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, ra), below_half), bit));
-        up = _mm256_or_si256(
-            up, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, rb), below_half), bit));
-      }
-      __m256i a = _mm256_sub_epi32(
-          first, _mm256_min_epi32(cto8(down), _mm256_max_epi32(zero, _mm256_sub_epi32(first, lo))));
-      __m256i b = _mm256_add_epi32(
-          last, _mm256_min_epi32(cto8(up), _mm256_max_epi32(zero, _mm256_sub_epi32(hi, last))));
-      // A wide line (all 4 rows reach half): the walk on, row by row (rare).
-      const __m256i wide =
-          _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
-                                               _mm256_cmpeq_epi32(b, add_i(last, kWalk))));
-      if (_mm256_movemask_ps(as_ps(wide)) != 0) {
-        alignas(32) int av[8], bv[8], fv[8], lv[8], lov[8], hiv[8], hc[8], wv[8];
-        _mm256_store_si256(reinterpret_cast<__m256i*>(av), a);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(bv), b);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(fv), first);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lv), last);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lov), lo);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hiv), hi);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hc), half_ceil);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(wv), wide);
-        for (int l = 0; l < kLanes8; ++l) {
-          if (!wv[l]) continue;
-          const std::uint8_t* colp = img.data + c0 + l;
-          const auto at = [&](int r) { return static_cast<int>(colp[r * step]); };
-          if (av[l] == fv[l] - kWalk)
-            while (av[l] > lov[l] && at(av[l] - 1) >= hc[l]) --av[l];
-          if (bv[l] == lv[l] + kWalk)
-            while (bv[l] < hiv[l] && at(bv[l] + 1) >= hc[l]) ++bv[l];
-        }
-        a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
-        b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
-      }
-      // Half-maximum crossings, linearly interpolated.
-      const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
-      const __m256 va0 = _mm256_cvtepi32_ps(gather_px(g, add_i(a, -1)));
-      const __m256 va1 = _mm256_cvtepi32_ps(gather_px(g, a));
-      const __m256 vb0 = _mm256_cvtepi32_ps(gather_px(g, b));
-      const __m256 vb1 = _mm256_cvtepi32_ps(gather_px(g, add_i(b, 1)));
-      const __m256i use_lo = _mm256_and_si256(_mm256_cmpgt_epi32(a, zero), lt_ps(va0, va1));
-      const __m256i use_hi =
-          _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
-      const __m256 x_lo = _mm256_blendv_ps(
-          _mm256_sub_ps(a_f, splat_ps(0.5f)),
-          _mm256_add_ps(_mm256_cvtepi32_ps(add_i(a, -1)),
-                        _mm256_div_ps(_mm256_sub_ps(half, va0), _mm256_sub_ps(va1, va0))),
-          as_ps(use_lo));
-      const __m256 x_hi = _mm256_blendv_ps(
-          _mm256_add_ps(b_f, splat_ps(0.5f)),
-          _mm256_add_ps(b_f, _mm256_div_ps(_mm256_sub_ps(vb0, half), _mm256_sub_ps(vb0, vb1))),
-          as_ps(use_hi));
-      const __m256 fwhm = _mm256_sub_ps(x_hi, x_lo);
-      ok = _mm256_andnot_si256(_mm256_or_si256(lt_ps(fwhm, splat_ps(lim.min_width)),
-                                               lt_ps(splat_ps(lim.max_width), fwhm)),
-                               ok);
-      // Spread lines pass on their integrated light (find_candidates_columns).
-      const __m256 spread = _mm256_mul_ps(fwhm, splat_ps(lim.inv_ref_fwhm));
-      const __m256i spread_line =
-          as_si(_mm256_cmp_ps(spread, splat_ps(lim.spread_min), _CMP_GE_OQ));
-      const __m256i weak = _mm256_or_si256(lt_ps(contrast, splat_ps(lim.thr_contrast)),
-                                           lt_ps(best, splat_ps(lim.thr_peak)));
-      const __m256i short_light = _mm256_or_si256(
-          _mm256_or_si256(_mm256_xor_si256(spread_line, _mm256_set1_epi32(-1)),
-                          lt_ps(_mm256_mul_ps(contrast, spread), splat_ps(lim.thr_contrast))),
-          lt_ps(_mm256_mul_ps(best, spread), splat_ps(lim.thr_peak)));
-      ok = _mm256_andnot_si256(_mm256_and_si256(weak, short_light), ok);
-      const __m256 strength =
-          _mm256_blendv_ps(contrast, _mm256_mul_ps(contrast, spread), as_ps(spread_line));
-      accepted_row[k] = _mm256_blendv_epi8(_mm256_set1_epi32(kNoRow), row, ok);
-      strongest = _mm256_blendv_ps(strongest, _mm256_max_ps(contrast, strongest), as_ps(ok));
-      // Each lane's candidate into its column's next slot (written always;
-      // kept where ok: the count moves on).
-      alignas(32) float bv_[8], cv_[8], wv_[8], gv_[8], sv_[8];
-      alignas(32) int rv[8], nv[8];
-      _mm256_store_ps(bv_, best);
-      _mm256_store_ps(cv_, contrast);
-      _mm256_store_ps(wv_, fwhm);
-      _mm256_store_ps(gv_, bg);
-      _mm256_store_ps(sv_, strength);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
-      for (int l = 0; l < kLanes8; ++l)
-        cand_[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
-            Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
-      count = _mm256_sub_epi32(count, ok);
-    }
-    alignas(32) int nv[8];
-    alignas(32) float sv[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
-    _mm256_store_ps(sv, strongest);
-    for (int l = 0; l < kLanes8; ++l) {
-      cand_count_[static_cast<std::size_t>(c0 + l)] = static_cast<std::uint8_t>(nv[l]);
-      strongest_[static_cast<std::size_t>(strongest_count)] = sv[l];
-      strongest_count += nv[l] > 0 ? 1 : 0;
-    }
-  }
-  *strongest_out = strongest_count;
-  return end;
-}
-#undef SEAMTRACK_AVX2
-#endif  // SEAMTRACK_STRIPE_GATHER
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // Reference contrast: the median over columns of the strongest candidate,

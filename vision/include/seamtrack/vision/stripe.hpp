@@ -184,8 +184,10 @@ class StripeExtractor {
     int hw;
   };
   CandidateLimits candidate_limits(double scale) const;
+  // Every column; gathered: the band pass was band_pass_eq8 (band_eq_
+  // holds this frame's words) and find_candidates_gather may run.
   template <typename T>
-  void find_candidates(const cv::Mat& img, double scale);  // every column
+  void find_candidates(const cv::Mat& img, double scale, bool gathered);
   // Columns col_begin .. width - 1, one at a time (the reference); appends to
   // strongest_ from index *strongest_count on and advances it.
   template <typename T>
@@ -249,6 +251,10 @@ class StripeExtractor {
   int kmax_ = 0;
   std::vector<std::uint16_t> band_max_;  // bands x width
   std::vector<std::uint8_t> band_max8_;  // the same for 8-bit images
+  // bands x width: the rows holding each band's maximum (band_pass_eq8;
+  // allocated where the gathered pass runs)
+  std::vector<std::uint16_t> band_eq_;
+  std::vector<std::uint8_t> band_mask_;  // per column: the band before's bits (band_pass_eq8)
   std::vector<Candidate> cand_;          // width x kmax
   std::vector<std::uint8_t> cand_count_;
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
