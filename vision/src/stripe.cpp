@@ -13,6 +13,7 @@
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define SEAMTRACK_STRIPE_GATHER 1
 #include <immintrin.h>
+#define SEAMTRACK_AVX2 __attribute__((target("avx2")))
 #else
 #define SEAMTRACK_STRIPE_GATHER 0
 #endif
@@ -106,15 +107,24 @@ using U8x16 = std::uint8_t __attribute__((vector_size(16)));
 using U16x8 = std::uint16_t __attribute__((vector_size(16)));
 using U16x16 = std::uint16_t __attribute__((vector_size(32)));
 
+// The helpers are always inlined: top_bands_wide compiles them (and
+// top_bands_k) for AVX2 and its 32-byte vectors, which as arguments or
+// results of a function compiled for the baseline would need another ABI
+// (GCC's -Wpsabi; no call of that kind remains).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+#define SEAMTRACK_INLINE __attribute__((always_inline)) inline
+
 template <typename V>
-inline V load(const void* p) {
+SEAMTRACK_INLINE V load(const void* p) {
   V v;
   std::memcpy(&v, p, sizeof(V));
   return v;
 }
 
 template <typename V>
-inline V vmax(V a, V b) {
+SEAMTRACK_INLINE V vmax(V a, V b) {
   return a > b ? a : b;
 }
 
@@ -398,28 +408,52 @@ struct BandLanes<std::uint16_t> {
   static constexpr int kCount = 8;
   static constexpr int kMaxBands = 32767;
 };
+// 8-bit band maxima 32 columns a vector (top_bands_wide: AVX2).
+using U8x32 = std::uint8_t __attribute__((vector_size(32)));
+using I8x32 = std::int8_t __attribute__((vector_size(32)));
+using I16x32 = std::int16_t __attribute__((vector_size(64)));
+using U16x32 = std::uint16_t __attribute__((vector_size(64)));
+struct BandLanes32 {
+  using Value = U8x32;
+  using Index = I8x32;
+  static constexpr int kCount = 32;
+  static constexpr int kMaxBands = 127;
+};
 
 // A vector with every lane e.
 template <typename V, typename E>
-inline V splat(E e) {
+SEAMTRACK_INLINE V splat(E e) {
   V v{};
   for (std::size_t i = 0; i < sizeof(V) / sizeof(v[0]); ++i) v[i] = e;
   return v;
 }
 
 template <typename M>
-inline bool any(const M& m) {
-  std::uint64_t q[2];
-  static_assert(sizeof q == sizeof m);
+SEAMTRACK_INLINE bool any(const M& m) {
+  constexpr std::size_t kWords = sizeof(M) / sizeof(std::uint64_t);
+  static_assert(kWords == 2 || kWords == 4);
+  std::uint64_t q[kWords];
   std::memcpy(q, &m, sizeof q);
-  return (q[0] | q[1]) != 0;
+  if constexpr (kWords == 2) {
+    return (q[0] | q[1]) != 0;
+  } else {
+    return (q[0] | q[1] | q[2] | q[3]) != 0;
+  }
 }
 
 // Stores lanes widened to 16 bits.
 template <typename V>
-inline void store16(const V& v, void* out) {
+SEAMTRACK_INLINE void store16(const V& v, void* out) {
   if constexpr (sizeof(v[0]) == 2) {
     std::memcpy(out, &v, sizeof v);
+  } else if constexpr (sizeof v == 32) {
+    if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
+      const I16x32 wide = __builtin_convertvector(v, I16x32);
+      std::memcpy(out, &wide, sizeof wide);
+    } else {
+      const U16x32 wide = __builtin_convertvector(v, U16x32);
+      std::memcpy(out, &wide, sizeof wide);
+    }
   } else if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
     const I16x16 wide = __builtin_convertvector(v, I16x16);
     std::memcpy(out, &wide, sizeof wide);
@@ -436,10 +470,12 @@ inline void store16(const V& v, void* out) {
 // earlier band. One pass over the bands with a sorted insertion; vectorised
 // over 16 or 8 columns, the scalar loop handles the remainder and is the
 // reference (same rule, so both give identical results).
-template <int K, typename U>
-void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value, std::uint16_t* floor_out,
-                 std::int16_t* band_out, std::uint16_t* val_out, bool simd) {
-  using L = BandLanes<U>;
+// Always inlined: in top_bands_wide (AVX2) the same source is compiled for
+// 32 columns a vector.
+template <int K, typename U, typename L = BandLanes<U>>
+SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value,
+                                  std::uint16_t* floor_out, std::int16_t* band_out,
+                                  std::uint16_t* val_out, bool simd) {
   using V = typename L::Value;
   using I = typename L::Index;
   using Elem = std::remove_cvref_t<decltype(I{}[0])>;
@@ -553,6 +589,34 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
       return top_bands_k<8>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
   }
 }
+
+#if SEAMTRACK_STRIPE_GATHER
+// top_bands of 8-bit band maxima (up to 127 bands), 32 columns a vector.
+SEAMTRACK_AVX2 void top_bands_wide(const std::uint8_t* bm, int nb, int w, int k_count,
+                                   std::uint16_t min_value, std::uint16_t* floor_out,
+                                   std::int16_t* band_out, std::uint16_t* val_out) {
+  using U = std::uint8_t;
+  using L = BandLanes32;
+  switch (k_count) {
+    case 1:
+      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 2:
+      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 3:
+      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 4:
+      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 5:
+      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 6:
+      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 7:
+      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    default:
+      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+  }
+}
+#endif
 
 // StripeParams::edge_margin_fwhm: a line whose centre (full-frame row)
 // lies closer than margin FWHM to the ROI's first or last row (top,
@@ -680,8 +744,6 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
 // the image and keep nothing.
 namespace {
 
-#define SEAMTRACK_AVX2 __attribute__((target("avx2")))
-
 SEAMTRACK_AVX2 inline __m256i log2_pow2(__m256i p) {
   // lanes holding a power of two 2^0 .. 2^24: the float's exponent
   const __m256 f = _mm256_cvtepi32_ps(p);
@@ -723,7 +785,6 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
   return _mm256_set1_ps(v);
 }
 
-
 // The candidate pass of 8-bit images in 8-row bands, 32 columns a vector:
 // the band maxima (as band_max_simd_u8) and per band and column a word of
 // the rows holding the band's maximum, bit i for row 8 b + i: bits 0-7 the
@@ -750,27 +811,27 @@ SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, in
     m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
                         _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
     const auto bit = [](int i) { return static_cast<char>(1 << i); };
-    const __m256i m01 = _mm256_or_si256(
-        _mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
-        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
-    const __m256i m23 = _mm256_or_si256(
-        _mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
-        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
-    const __m256i m45 = _mm256_or_si256(
-        _mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
-        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
-    const __m256i m67 = _mm256_or_si256(
-        _mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
-        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
+    const __m256i m01 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
+    const __m256i m23 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
+    const __m256i m45 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
+    const __m256i m67 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
     *mask_out = _mm256_or_si256(_mm256_or_si256(m01, m23), _mm256_or_si256(m45, m67));
   } else {
     m = _mm256_loadu_si256(row(0));
     for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
     __m256i mask = _mm256_setzero_si256();
     for (int i = 0; i < rows; ++i)
-      mask = _mm256_or_si256(mask,
-                             _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
-                                              _mm256_set1_epi8(static_cast<char>(1 << i))));
+      mask =
+          _mm256_or_si256(mask, _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
+                                                 _mm256_set1_epi8(static_cast<char>(1 << i))));
     *mask_out = mask;
   }
   *max_out = m;
@@ -786,8 +847,8 @@ SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m2
                       _mm256_permute2x128_si256(lo, hi, 0x31));
 }
 
-SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max, std::uint16_t* eq_word,
-                                  std::uint8_t* masks) {
+SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
+                                  std::uint16_t* eq_word, std::uint8_t* masks) {
   const int w = img.cols, h = img.rows;
   const int nb = (h + kGatherBand - 1) / kGatherBand;
   const std::size_t step = img.step[0];
@@ -815,7 +876,8 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max, st
     }
     for (int c = w32; c < w; ++c) {
       unsigned m = 0, mask = 0;
-      for (int i = 0; i < rows; ++i) m = std::max<unsigned>(m, p[static_cast<std::size_t>(i) * step + c]);
+      for (int i = 0; i < rows; ++i)
+        m = std::max<unsigned>(m, p[static_cast<std::size_t>(i) * step + c]);
       for (int i = 0; i < rows; ++i)
         mask |= (p[static_cast<std::size_t>(i) * step + c] == m ? 1u : 0u) << i;
       bm[c] = static_cast<std::uint8_t>(m);
@@ -828,8 +890,7 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max, st
   // The last band: no band after it.
   std::uint16_t* last_words = eq_word + static_cast<std::size_t>(nb - 1) * uw;
   for (int c = 0; c < w32; c += 32)
-    store_eq_words(last_words + c,
-                   _mm256_loadu_si256(reinterpret_cast<const __m256i*>(masks + c)),
+    store_eq_words(last_words + c, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(masks + c)),
                    _mm256_setzero_si256());
   for (int c = w32; c < w; ++c) last_words[c] = masks[c];
 }
@@ -893,13 +954,12 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256i r0 = _mm256_slli_epi32(band_c, 3);
       const __m256i word_off =
           _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(band_c, w_v), g.cols), 1);
-      const __m256i eq = _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1),
-                                          _mm256_set1_epi32(0xffff));
+      const __m256i eq =
+          _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1), _mm256_set1_epi32(0xffff));
       // The band holds its maximum; bit kGatherBand keeps a stopped lane's
       // first row inside the window.
-      const __m256i in_band =
-          _mm256_or_si256(_mm256_and_si256(eq, _mm256_set1_epi32(0xff)),
-                          _mm256_set1_epi32(1 << kGatherBand));
+      const __m256i in_band = _mm256_or_si256(_mm256_and_si256(eq, _mm256_set1_epi32(0xff)),
+                                              _mm256_set1_epi32(1 << kGatherBand));
       const __m256i f = ctz8(in_band);
       const __m256i first = _mm256_add_epi32(r0, f);
       const __m256i last =
@@ -1030,7 +1090,6 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   *strongest_out = strongest_count;
   return end;
 }
-#undef SEAMTRACK_AVX2
 #endif  // SEAMTRACK_STRIPE_GATHER
 
 // ------------------------------------------------------------ extractor ----
@@ -1161,9 +1220,9 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   if (gathered) {
 #if SEAMTRACK_STRIPE_GATHER
     band_pass_eq8(img, band_max8_.data(), band_eq_.data(), band_mask_.data());
+    top_bands_wide(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
+                   top_val_.data());
 #endif
-    top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
-              top_val_.data(), true);
   } else if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
     band_max_simd_u8<std::uint8_t>(img, params_.band_rows, band_max8_.data());
     top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
@@ -1460,7 +1519,6 @@ void StripeExtractor::find_candidates_columns(const cv::Mat& img, const Candidat
   }
   *strongest_out = strongest_count;
 }
-
 
 void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // Reference contrast: the median over columns of the strongest candidate,
