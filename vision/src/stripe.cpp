@@ -637,6 +637,21 @@ struct ContinuityCosts {
   float jump_per_px, jump_max, none_cost, jump_free, ref;
 };
 
+// std::min(b, a) and std::max(0.0f, x) as the same values (NaN and signed
+// zeros alike) in the form the compiler makes minss / maxss of, not a
+// branch.
+inline float min_of(float a, float b) {
+  return a < b ? a : b;
+}
+inline float max0(float x) {
+  // (a scalar x > 0 ? x : 0 became a branch)
+  using F32x4 = float __attribute__((vector_size(16)));
+  const F32x4 v = {x, 0.0f, 0.0f, 0.0f};
+  const F32x4 z = {};
+  const F32x4 r = v > z ? v : z;
+  return r[0];
+}
+
 // The DP's forward pass (Viterbi) over the columns, up to K candidate states
 // and the "no line" state K per column: back[c * (K + 1) + s] is the best
 // previous state of state s at column c, last[] the last column's costs
@@ -668,17 +683,18 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
       do {
         const Cand& q = cand[static_cast<std::size_t>(c) * K];
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
-        const bool none_from_0 = p0 < pn;
-        const float next_none = (none_from_0 ? p0 : pn) + k.none_cost;
-        b[K] = static_cast<std::int8_t>(none_from_0 ? 0 : K);
+        // Written as minima and maxima of values (min_of, max0: no branch;
+        // the unary cost is 0 for about every other column, the strength
+        // being around the median)
+        const float next_none = min_of(p0, pn) + k.none_cost;
+        b[K] = static_cast<std::int8_t>(p0 < pn ? 0 : K);
         const int row_s = q.row;
-        const float t = std::min(
-            k.jump_max,
-            k.jump_per_px * std::max(0.0f, static_cast<float>(std::abs(row_s - r0)) - k.jump_free));
+        const float t =
+            min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row_s - r0)) - k.jump_free),
+                   k.jump_max);
         const float v = p0 + t;
-        const bool from_0 = v < pn;
-        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.strength / k.ref);
-        b[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
+        p0 = min_of(v, pn) + max0(1.0f - q.strength / k.ref);
+        b[0] = static_cast<std::int8_t>(v < pn ? 0 : K);
         pn = next_none;
         r0 = row_s;
         ++c;
@@ -716,7 +732,7 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
           arg = p;
         }
       }
-      cur[s] = best + std::max(0.0f, 1.0f - cc[s].strength / k.ref);
+      cur[s] = best + max0(1.0f - cc[s].strength / k.ref);
       cur_row[s] = row_s;
       bk[s] = static_cast<std::int8_t>(arg);
     }
