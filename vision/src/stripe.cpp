@@ -1897,7 +1897,7 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
       x = static_cast<float>(fit.xc[l]);
       width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (fit.saturated[l] && params_.censored_fit) {
+    if (params_.censored_fit && fit.saturated[l]) {  // the setting first: predictable
       // The same scalar fit as refine()'s (rare: clipped columns only).
       float cx = 0.0f, cw = 0.0f;
       if (censored_gaussian<T>(img, col, cand, sizeof(T) == 1 ? 255.0 : params_.full_scale_16, &cx,
