@@ -592,3 +592,68 @@ TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
 
 }  // namespace
 }  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+namespace {
+
+// The candidate pass of 8 columns at once (gathered pixels, where the
+// processor has AVX2) and the band selection 32 columns a vector against the
+// column-by-column reference (use_simd = false), on what they branch on
+// least often: 8-bit noise with bright blocks of 1-12 rows (plateaus that run
+// on into the next band, wide lines whose half-maximum walk goes past 4
+// rows, blocks on the edge rows), every window_half_px range end and the
+// spread-line test, heights that leave a partial last band, and views into
+// a larger image whose last columns and rows are its own (the gathers' reads
+// at the allocation's end). Every field of every column must be the same.
+TEST(Stripe, GatheredCandidatePassMatchesTheReference) {
+  constexpr int kImages = 6;
+  constexpr int kBlocks = 300;
+  constexpr std::uint64_t kSeed = 20;  // fixed: the images are drawn once
+  std::mt19937_64 rng(kSeed);
+  for (int i = 0; i < kImages; ++i) {
+    const int h = i % 2 ? 61 : 256, w = i % 3 ? 512 : 203;
+    cv::Mat parent(h + 5, w + 9, CV_8UC1);
+    cv::randu(parent, 0, 40 + 40 * i);
+    for (int b = 0; b < kBlocks; ++b) {
+      const int c = static_cast<int>(rng() % static_cast<std::uint64_t>(parent.cols));
+      const int r = static_cast<int>(rng() % static_cast<std::uint64_t>(parent.rows));
+      const int rows = 1 + static_cast<int>(rng() % 12), cols = 1 + static_cast<int>(rng() % 40);
+      const int value = static_cast<int>(rng() % 256);
+      parent(cv::Rect(c, r, std::min(cols, parent.cols - c), std::min(rows, parent.rows - r)))
+          .setTo(value);
+    }
+    // The whole image, and a view at its bottom-right corner (stride > width,
+    // the view's last pixel the allocation's last).
+    const cv::Mat whole = parent(cv::Rect(0, 0, w, h)).clone();
+    const cv::Mat corner = parent(cv::Rect(parent.cols - w, parent.rows - h, w, h));
+    for (const cv::Mat* img : {&whole, &corner}) {
+      for (int hw : {2, 8, 30})
+        for (bool spread : {false, true}) {
+          StripeParams p;
+          p.window_half_px = hw;
+          p.spread_lines = spread;
+          p.max_candidates = 1 + i % 4;
+          p.use_simd = true;
+          StripeExtractor fast(p, w, h);
+          p.use_simd = false;
+          StripeExtractor reference(p, w, h);
+          StripeColumns a(w), b(w);
+          ASSERT_EQ(fast.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
+          ASSERT_EQ(reference.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+          const std::string what = "image " + std::to_string(i) + " view " +
+                                   std::to_string(img == &corner) + " hw " + std::to_string(hw) +
+                                   " spread " + std::to_string(spread);
+          EXPECT_EQ(a.valid, b.valid) << what;
+          EXPECT_EQ(a.cut, b.cut) << what;
+          EXPECT_EQ(a.row_px, b.row_px) << what;
+          EXPECT_EQ(a.width_px, b.width_px) << what;
+          EXPECT_EQ(a.peak, b.peak) << what;
+          EXPECT_EQ(a.valid_count, b.valid_count) << what;
+          EXPECT_GT(b.valid_count, 0) << what;  // the images hold lines to compare
+        }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
