@@ -6,6 +6,9 @@
 # baseline, and their ratios) and the single-frame table.
 # Usage: bench/run-vision.sh [build-dir] [extra benchmark flags...]
 #   SEAMTRACK_BENCH_CYCLE_ROUNDS=N   rounds of the cycling runner (default 20; 0: skip it)
+#   SEAMTRACK_BENCH_CYCLE_MODE=extract|cycle|repeat   only the extraction cycling, the
+#     pipeline cycling, or each frame repeated, untimed (for perf / callgrind; with
+#     --benchmark_filter=none)
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$here/build/bench-vision}"
