@@ -111,7 +111,10 @@ using U16x16 = std::uint16_t __attribute__((vector_size(32)));
 // top_bands_k) for AVX2 and its 32-byte vectors, which as arguments or
 // results of a function compiled for the baseline would need another ABI
 // (GCC's -Wpsabi; no call of that kind remains).
-#if defined(__GNUC__) && !defined(__clang__)
+#if defined(__clang__)
+#pragma clang diagnostic ignored "-Wunknown-warning-option"
+#pragma clang diagnostic ignored "-Wpsabi"
+#elif defined(__GNUC__)
 #pragma GCC diagnostic ignored "-Wpsabi"
 #endif
 #define SEAMTRACK_INLINE __attribute__((always_inline)) inline
