@@ -552,23 +552,25 @@ TEST(Stripe, SimdAndScalarExtractionsAreIdentical) {
            {&std::as_const(noise), &std::as_const(lined), &saturated, &at_edge}) {
         StripeColumns a(w), b(w);
         for (int k : {1, 3, 5})
-          for (bool censored : {false, true}) {
-            StripeParams p;
-            p.full_scale_16 = 4095.0;
-            p.max_candidates = k;
-            p.censored_fit = censored;
-            p.use_simd = true;
-            StripeExtractor ea(p, w, h);
-            p.use_simd = false;
-            StripeExtractor eb(p, w, h);
-            ASSERT_EQ(ea.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
-            ASSERT_EQ(eb.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
-            EXPECT_EQ(a.valid, b.valid) << "type " << type << " width " << w << " k " << k;
-            EXPECT_EQ(a.row_px, b.row_px)
-                << "type " << type << " width " << w << " k " << k << " censored " << censored;
-            EXPECT_EQ(a.width_px, b.width_px);
-            EXPECT_EQ(a.peak, b.peak);
-          }
+          for (bool censored : {false, true})
+            for (bool avx2 : {true, false}) {  // false: the SSE2 path
+              StripeParams p;
+              p.full_scale_16 = 4095.0;
+              p.max_candidates = k;
+              p.censored_fit = censored;
+              p.use_simd = true;
+              p.use_avx2 = avx2;
+              StripeExtractor ea(p, w, h);
+              p.use_simd = false;
+              StripeExtractor eb(p, w, h);
+              ASSERT_EQ(ea.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
+              ASSERT_EQ(eb.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+              EXPECT_EQ(a.valid, b.valid) << "type " << type << " width " << w << " k " << k;
+              EXPECT_EQ(a.row_px, b.row_px) << "type " << type << " width " << w << " k " << k
+                                            << " censored " << censored << " avx2 " << avx2;
+              EXPECT_EQ(a.width_px, b.width_px);
+              EXPECT_EQ(a.peak, b.peak);
+            }
         if ((img == &lined || img == &saturated) && w == 512) {
           EXPECT_GT(a.valid_count, w / 2);  // the line is found
         }
@@ -635,11 +637,16 @@ TEST(Stripe, GatheredCandidatePassMatchesTheReference) {
           p.max_candidates = 1 + i % 4;
           p.use_simd = true;
           StripeExtractor fast(p, w, h);
+          p.use_avx2 = false;
+          StripeExtractor sse2(p, w, h);
           p.use_simd = false;
           StripeExtractor reference(p, w, h);
-          StripeColumns a(w), b(w);
+          StripeColumns a(w), b(w), c(w);
           ASSERT_EQ(fast.extract(*img, Roi{0, 0, w, h}, a), FrameError::kNone);
           ASSERT_EQ(reference.extract(*img, Roi{0, 0, w, h}, b), FrameError::kNone);
+          ASSERT_EQ(sse2.extract(*img, Roi{0, 0, w, h}, c), FrameError::kNone);
+          EXPECT_EQ(c.row_px, b.row_px) << "SSE2 path";
+          EXPECT_EQ(c.valid, b.valid) << "SSE2 path";
           const std::string what = "image " + std::to_string(i) + " view " +
                                    std::to_string(img == &corner) + " hw " + std::to_string(hw) +
                                    " spread " + std::to_string(spread);

@@ -1121,7 +1121,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
     throw std::invalid_argument(
         "stripe extractor: the largest ROI must be at least 1 x 2 and at most 32767 rows");
 #if SEAMTRACK_STRIPE_GATHER
-  gather_ = __builtin_cpu_supports("avx2") != 0;
+  gather_ = params.use_avx2 && __builtin_cpu_supports("avx2") != 0;
 #endif
   max_bands_ = (max_height + params.band_rows - 1) / params.band_rows;
   kmax_ = params.max_candidates;

@@ -125,6 +125,11 @@ struct StripeParams {
   // false: the portable scalar candidate pass and Gaussian fit, one column at
   // a time (the same result to the last bit, tested)
   bool use_simd = true;
+  // With use_simd, on x86-64: the AVX2 passes (band pass with the rows
+  // holding each band's maximum, band selection 32 columns a vector,
+  // candidate tests 8 columns at once) where the processor has AVX2; false:
+  // the SSE2 path a processor without AVX2 takes (the same result, tested).
+  bool use_avx2 = true;
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
