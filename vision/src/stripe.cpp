@@ -8,6 +8,16 @@
 #include <stdexcept>
 #include <type_traits>
 
+// The gathered candidate pass (find_candidates_gather): x86-64, GCC or
+// Clang, AVX2 chosen at run time; elsewhere the column-by-column pass.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SEAMTRACK_STRIPE_GATHER 1
+#include <immintrin.h>
+#define SEAMTRACK_AVX2 __attribute__((target("avx2")))
+#else
+#define SEAMTRACK_STRIPE_GATHER 0
+#endif
+
 namespace seamtrack::vision {
 
 std::string_view to_string(StripeMethod method) {
@@ -97,15 +107,27 @@ using U8x16 = std::uint8_t __attribute__((vector_size(16)));
 using U16x8 = std::uint16_t __attribute__((vector_size(16)));
 using U16x16 = std::uint16_t __attribute__((vector_size(32)));
 
+// The helpers are always inlined: top_bands_wide compiles them (and
+// top_bands_k) for AVX2 and its 32-byte vectors, which as arguments or
+// results of a function compiled for the baseline would need another ABI
+// (GCC's -Wpsabi; no call of that kind remains).
+#if defined(__clang__)
+#pragma clang diagnostic ignored "-Wunknown-warning-option"
+#pragma clang diagnostic ignored "-Wpsabi"
+#elif defined(__GNUC__)
+#pragma GCC diagnostic ignored "-Wpsabi"
+#endif
+#define SEAMTRACK_INLINE __attribute__((always_inline)) inline
+
 template <typename V>
-inline V load(const void* p) {
+SEAMTRACK_INLINE V load(const void* p) {
   V v;
   std::memcpy(&v, p, sizeof(V));
   return v;
 }
 
 template <typename V>
-inline V vmax(V a, V b) {
+SEAMTRACK_INLINE V vmax(V a, V b) {
   return a > b ? a : b;
 }
 
@@ -187,6 +209,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   }
 }
 
+// The gathered candidate pass works on the default 8-row bands (a band and
+// the half band after it fit in 12 bits).
+constexpr int kGatherBand = 8;
 constexpr float kFwhmPerSigma = 2.35482f;  // 2 sqrt(2 ln 2)
 // Index of the difference 0 in the 8-bit logarithm table, which covers the
 // differences -255..255.
@@ -390,28 +415,52 @@ struct BandLanes<std::uint16_t> {
   static constexpr int kCount = 8;
   static constexpr int kMaxBands = 32767;
 };
+// 8-bit band maxima 32 columns a vector (top_bands_wide: AVX2).
+using U8x32 = std::uint8_t __attribute__((vector_size(32)));
+using I8x32 = std::int8_t __attribute__((vector_size(32)));
+using I16x32 = std::int16_t __attribute__((vector_size(64)));
+using U16x32 = std::uint16_t __attribute__((vector_size(64)));
+struct BandLanes32 {
+  using Value = U8x32;
+  using Index = I8x32;
+  static constexpr int kCount = 32;
+  static constexpr int kMaxBands = 127;
+};
 
 // A vector with every lane e.
 template <typename V, typename E>
-inline V splat(E e) {
+SEAMTRACK_INLINE V splat(E e) {
   V v{};
   for (std::size_t i = 0; i < sizeof(V) / sizeof(v[0]); ++i) v[i] = e;
   return v;
 }
 
 template <typename M>
-inline bool any(const M& m) {
-  std::uint64_t q[2];
-  static_assert(sizeof q == sizeof m);
+SEAMTRACK_INLINE bool any(const M& m) {
+  constexpr std::size_t kWords = sizeof(M) / sizeof(std::uint64_t);
+  static_assert(kWords == 2 || kWords == 4);
+  std::uint64_t q[kWords];
   std::memcpy(q, &m, sizeof q);
-  return (q[0] | q[1]) != 0;
+  if constexpr (kWords == 2) {
+    return (q[0] | q[1]) != 0;
+  } else {
+    return (q[0] | q[1] | q[2] | q[3]) != 0;
+  }
 }
 
 // Stores lanes widened to 16 bits.
 template <typename V>
-inline void store16(const V& v, void* out) {
+SEAMTRACK_INLINE void store16(const V& v, void* out) {
   if constexpr (sizeof(v[0]) == 2) {
     std::memcpy(out, &v, sizeof v);
+  } else if constexpr (sizeof v == 32) {
+    if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
+      const I16x32 wide = __builtin_convertvector(v, I16x32);
+      std::memcpy(out, &wide, sizeof wide);
+    } else {
+      const U16x32 wide = __builtin_convertvector(v, U16x32);
+      std::memcpy(out, &wide, sizeof wide);
+    }
   } else if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
     const I16x16 wide = __builtin_convertvector(v, I16x16);
     std::memcpy(out, &wide, sizeof wide);
@@ -428,10 +477,12 @@ inline void store16(const V& v, void* out) {
 // earlier band. One pass over the bands with a sorted insertion; vectorised
 // over 16 or 8 columns, the scalar loop handles the remainder and is the
 // reference (same rule, so both give identical results).
-template <int K, typename U>
-void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value, std::uint16_t* floor_out,
-                 std::int16_t* band_out, std::uint16_t* val_out, bool simd) {
-  using L = BandLanes<U>;
+// Always inlined: in top_bands_wide (AVX2) the same source is compiled for
+// 32 columns a vector.
+template <int K, typename U, typename L = BandLanes<U>>
+SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_value,
+                                  std::uint16_t* floor_out, std::int16_t* band_out,
+                                  std::uint16_t* val_out, bool simd) {
   using V = typename L::Value;
   using I = typename L::Index;
   using Elem = std::remove_cvref_t<decltype(I{}[0])>;
@@ -546,6 +597,34 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
   }
 }
 
+#if SEAMTRACK_STRIPE_GATHER
+// top_bands of 8-bit band maxima (up to 127 bands), 32 columns a vector.
+SEAMTRACK_AVX2 void top_bands_wide(const std::uint8_t* bm, int nb, int w, int k_count,
+                                   std::uint16_t min_value, std::uint16_t* floor_out,
+                                   std::int16_t* band_out, std::uint16_t* val_out) {
+  using U = std::uint8_t;
+  using L = BandLanes32;
+  switch (k_count) {
+    case 1:
+      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 2:
+      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 3:
+      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 4:
+      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 5:
+      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 6:
+      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    case 7:
+      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+    default:
+      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
+  }
+}
+#endif
+
 // StripeParams::edge_margin_fwhm: a line whose centre (full-frame row)
 // lies closer than margin FWHM to the ROI's first or last row (top,
 // bottom) is cut by the ROI's edge. Tested where each column's result is
@@ -564,6 +643,21 @@ struct EdgeTest {
 struct ContinuityCosts {
   float jump_per_px, jump_max, none_cost, jump_free, ref;
 };
+
+// std::min(b, a) and std::max(0.0f, x) as the same values (NaN and signed
+// zeros alike) in the form the compiler makes minss / maxss of, not a
+// branch.
+inline float min_of(float a, float b) {
+  return a < b ? a : b;
+}
+inline float max0(float x) {
+  // (a scalar x > 0 ? x : 0 became a branch)
+  using F32x4 = float __attribute__((vector_size(16)));
+  const F32x4 v = {x, 0.0f, 0.0f, 0.0f};
+  const F32x4 z = {};
+  const F32x4 r = v > z ? v : z;
+  return r[0];
+}
 
 // The DP's forward pass (Viterbi) over the columns, up to K candidate states
 // and the "no line" state K per column: back[c * (K + 1) + s] is the best
@@ -596,17 +690,18 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
       do {
         const Cand& q = cand[static_cast<std::size_t>(c) * K];
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
-        const bool none_from_0 = p0 < pn;
-        const float next_none = (none_from_0 ? p0 : pn) + k.none_cost;
-        b[K] = static_cast<std::int8_t>(none_from_0 ? 0 : K);
+        // Written as minima and maxima of values (min_of, max0: no branch;
+        // the unary cost is 0 for about every other column, the strength
+        // being around the median)
+        const float next_none = min_of(p0, pn) + k.none_cost;
+        b[K] = static_cast<std::int8_t>(p0 < pn ? 0 : K);
         const int row_s = q.row;
-        const float t = std::min(
-            k.jump_max,
-            k.jump_per_px * std::max(0.0f, static_cast<float>(std::abs(row_s - r0)) - k.jump_free));
+        const float t =
+            min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row_s - r0)) - k.jump_free),
+                   k.jump_max);
         const float v = p0 + t;
-        const bool from_0 = v < pn;
-        p0 = (from_0 ? v : pn) + std::max(0.0f, 1.0f - q.strength / k.ref);
-        b[0] = static_cast<std::int8_t>(from_0 ? 0 : K);
+        p0 = min_of(v, pn) + max0(1.0f - q.strength / k.ref);
+        b[0] = static_cast<std::int8_t>(v < pn ? 0 : K);
         pn = next_none;
         r0 = row_s;
         ++c;
@@ -644,7 +739,7 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
           arg = p;
         }
       }
-      cur[s] = best + std::max(0.0f, 1.0f - cc[s].strength / k.ref);
+      cur[s] = best + max0(1.0f - cc[s].strength / k.ref);
       cur_row[s] = row_s;
       bk[s] = static_cast<std::int8_t>(arg);
     }
@@ -658,6 +753,368 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
 
 }  // namespace
 
+#if SEAMTRACK_STRIPE_GATHER
+// ---------------------------------------------- gathered candidate pass ----
+//
+// find_candidates_columns' tests on 8 neighbouring columns at once, every
+// lane its own column's candidate band: the pixels a test reads (rows that
+// differ from column to column) come in with one gather per row offset, the
+// tests are masks, and the arithmetic is the same float and integer
+// operations in the same order, so every column gets the same candidates
+// (SimdAndScalarExtractionsAreIdentical, vision_stripe_digest). No branch
+// on the data but the rare wide line's walk beyond 4 rows. Lanes whose
+// slot is empty, or that a test rejected, compute on with rows clamped into
+// the image and keep nothing.
+namespace {
+
+SEAMTRACK_AVX2 inline __m256i log2_pow2(__m256i p) {
+  // lanes holding a power of two 2^0 .. 2^24: the float's exponent
+  const __m256 f = _mm256_cvtepi32_ps(p);
+  return _mm256_sub_epi32(_mm256_srli_epi32(_mm256_castps_si256(f), 23), _mm256_set1_epi32(127));
+}
+// std::countr_zero of nonzero lanes below 2^24.
+SEAMTRACK_AVX2 inline __m256i ctz8(__m256i x) {
+  return log2_pow2(_mm256_and_si256(x, _mm256_sub_epi32(_mm256_setzero_si256(), x)));
+}
+// std::countr_one of lanes below 2^24 - 1.
+SEAMTRACK_AVX2 inline __m256i cto8(__m256i x) {
+  return log2_pow2(_mm256_andnot_si256(x, _mm256_add_epi32(x, _mm256_set1_epi32(1))));
+}
+
+// The 8-bit pixels of rows r (clamped to 0 .. h - 1) in 8 columns: a 4-byte
+// gather at each pixel's address, the low byte kept.
+struct GatherImage {
+  const int* base;
+  __m256i step, cols, last_row;
+};
+SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
+  r = _mm256_min_epi32(_mm256_max_epi32(r, _mm256_setzero_si256()), g.last_row);
+  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
+  return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+}
+SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
+  return _mm256_add_epi32(a, _mm256_set1_epi32(b));
+}
+SEAMTRACK_AVX2 inline __m256 as_ps(__m256i m) {
+  return _mm256_castsi256_ps(m);
+}
+SEAMTRACK_AVX2 inline __m256i as_si(__m256 m) {
+  return _mm256_castps_si256(m);
+}
+SEAMTRACK_AVX2 inline __m256i lt_ps(__m256 a, __m256 b) {
+  return as_si(_mm256_cmp_ps(a, b, _CMP_LT_OQ));
+}
+SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
+  return _mm256_set1_ps(v);
+}
+
+// The candidate pass of 8-bit images in 8-row bands, 32 columns a vector:
+// the band maxima (as band_max_simd_u8) and per band and column a word of
+// the rows holding the band's maximum, bit i for row 8 b + i: bits 0-7 the
+// band's own rows, bits 8-11 the first 4 rows of the next band where its
+// maximum is the same (a plateau running on; where the next band's maximum
+// is lower no row of it holds this one, and a candidate band is never
+// below the next). find_candidates_gather reads the words instead of the
+// pixels. Rows past the image's end have no bits. Row-major, as the image
+// lies in memory; `masks` (width bytes) carries the band before's bits.
+//
+// One band of `rows` rows (1..8) from p: its maximum and the bits of its
+// rows holding it.
+SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, int rows,
+                                     __m256i* max_out, __m256i* mask_out) {
+  const auto row = [p, step](int i) {
+    return reinterpret_cast<const __m256i*>(p + static_cast<std::size_t>(i) * step);
+  };
+  __m256i m;
+  if (rows == kGatherBand) {
+    const __m256i v0 = _mm256_loadu_si256(row(0)), v1 = _mm256_loadu_si256(row(1));
+    const __m256i v2 = _mm256_loadu_si256(row(2)), v3 = _mm256_loadu_si256(row(3));
+    const __m256i v4 = _mm256_loadu_si256(row(4)), v5 = _mm256_loadu_si256(row(5));
+    const __m256i v6 = _mm256_loadu_si256(row(6)), v7 = _mm256_loadu_si256(row(7));
+    m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
+                        _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
+    const auto bit = [](int i) { return static_cast<char>(1 << i); };
+    const __m256i m01 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
+    const __m256i m23 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
+    const __m256i m45 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
+    const __m256i m67 =
+        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
+                        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
+    *mask_out = _mm256_or_si256(_mm256_or_si256(m01, m23), _mm256_or_si256(m45, m67));
+  } else {
+    m = _mm256_loadu_si256(row(0));
+    for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
+    __m256i mask = _mm256_setzero_si256();
+    for (int i = 0; i < rows; ++i)
+      mask =
+          _mm256_or_si256(mask, _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
+                                                 _mm256_set1_epi8(static_cast<char>(1 << i))));
+    *mask_out = mask;
+  }
+  *max_out = m;
+}
+
+// Band b's words of 32 columns from its bits and ext (the next band's
+// first 4 rows' bits): the byte pairs (mask, ext) of each 128-bit half.
+SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m256i ext) {
+  const __m256i lo = _mm256_unpacklo_epi8(mask, ext);  // columns 0-7, 16-23
+  const __m256i hi = _mm256_unpackhi_epi8(mask, ext);  // columns 8-15, 24-31
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), _mm256_permute2x128_si256(lo, hi, 0x20));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 16),
+                      _mm256_permute2x128_si256(lo, hi, 0x31));
+}
+
+SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
+                                  std::uint16_t* eq_word, std::uint8_t* masks) {
+  const int w = img.cols, h = img.rows;
+  const int nb = (h + kGatherBand - 1) / kGatherBand;
+  const std::size_t step = img.step[0];
+  const auto uw = static_cast<std::size_t>(w);
+  const int w32 = w - w % 32;
+  const __m256i low4 = _mm256_set1_epi8(0x0f);
+  for (int b = 0; b < nb; ++b) {
+    const int r0 = b * kGatherBand;
+    const int rows = std::min(kGatherBand, h - r0);
+    const std::uint8_t* p = img.data + static_cast<std::size_t>(r0) * step;
+    std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
+    std::uint16_t* prev_words = eq_word + static_cast<std::size_t>(b - 1) * uw;
+    for (int c = 0; c < w32; c += 32) {
+      __m256i m, mask;
+      band_eq32(p + c, step, rows, &m, &mask);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
+      auto* mk = reinterpret_cast<__m256i*>(masks + c);
+      if (b > 0) {
+        const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
+        const __m256i ext =
+            _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
+        store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
+      }
+      _mm256_storeu_si256(mk, mask);
+    }
+    for (int c = w32; c < w; ++c) {
+      unsigned m = 0, mask = 0;
+      for (int i = 0; i < rows; ++i)
+        m = std::max<unsigned>(m, p[static_cast<std::size_t>(i) * step + c]);
+      for (int i = 0; i < rows; ++i)
+        mask |= (p[static_cast<std::size_t>(i) * step + c] == m ? 1u : 0u) << i;
+      bm[c] = static_cast<std::uint8_t>(m);
+      if (b > 0)
+        prev_words[c] = static_cast<std::uint16_t>(
+            masks[c] | (m == bm[static_cast<std::ptrdiff_t>(c) - w] ? (mask & 0x0fu) << 8 : 0u));
+      masks[c] = static_cast<std::uint8_t>(mask);
+    }
+  }
+  // The last band: no band after it.
+  std::uint16_t* last_words = eq_word + static_cast<std::size_t>(nb - 1) * uw;
+  for (int c = 0; c < w32; c += 32)
+    store_eq_words(last_words + c, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(masks + c)),
+                   _mm256_setzero_si256());
+  for (int c = w32; c < w; ++c) last_words[c] = masks[c];
+}
+
+}  // namespace
+
+SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
+                                                           const CandidateLimits& lim,
+                                                           int* strongest_out) {
+  constexpr int kLanes8 = 8;
+  constexpr int kWalk = 4;
+  constexpr int kNoRow = -1000;  // an accepted row that is none (duplicate test)
+  const int w = img.cols, h = img.rows;
+  const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
+  // Every gather reads 4 bytes from a pixel's address: only groups of
+  // columns whose last row's reads end inside the image's allocation, and
+  // offsets that fit 32 bits.
+  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
+  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
+  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
+  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
+  const int end = safe_cols / kLanes8 * kLanes8;
+  const auto uw = static_cast<std::size_t>(w);
+  const int kmax = kmax_;
+  const __m256i zero = _mm256_setzero_si256();
+  const __m256i one = _mm256_set1_epi32(1);
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i h_v = _mm256_set1_epi32(h);
+  const __m256i w_v = _mm256_set1_epi32(w);
+  const auto* eq_base = reinterpret_cast<const int*>(band_eq_.data());
+  GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
+                zero, _mm256_set1_epi32(h - 1)};
+  int strongest_count = *strongest_out;
+  for (int c0 = 0; c0 < end; c0 += kLanes8) {
+    g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
+    const __m256 column_floor = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_.data() + c0))));
+    __m256i count = zero;
+    __m256 strongest = _mm256_setzero_ps();
+    __m256i accepted_row[8];
+    for (int k = 0; k < kmax; ++k) {
+      const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
+      const __m256i band_value = _mm256_cvtepu16_epi32(
+          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val_.data() + idx)));
+      const __m256i band_index = _mm256_cvtepi16_epi32(
+          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band_.data() + idx)));
+      const __m256 best = _mm256_cvtepi32_ps(band_value);
+      // A column stops at its first slot below the peak threshold or empty;
+      // the slots are sorted, so a lane that stops stays stopped.
+      const __m256i live =
+          _mm256_andnot_si256(lt_ps(best, splat_ps(lim.thr_peak_low)),
+                              _mm256_cmpgt_epi32(band_index, _mm256_set1_epi32(-1)));
+      if (_mm256_movemask_ps(as_ps(live)) == 0) break;
+      const __m256i low_spread = _mm256_and_si256(
+          lt_ps(best, splat_ps(lim.thr_peak)),
+          lt_ps(_mm256_sub_ps(best, column_floor), splat_ps(lim.thr_contrast_low)));
+      __m256i ok = _mm256_andnot_si256(low_spread, live);
+      // Peak row: the rows of the band and the half band after it holding
+      // the band's maximum, a bit each (band_pass_eq8's word).
+      const __m256i band_c = _mm256_max_epi32(band_index, zero);
+      const __m256i r0 = _mm256_slli_epi32(band_c, 3);
+      const __m256i word_off =
+          _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(band_c, w_v), g.cols), 1);
+      const __m256i eq =
+          _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1), _mm256_set1_epi32(0xffff));
+      // The band holds its maximum; bit kGatherBand keeps a stopped lane's
+      // first row inside the window.
+      const __m256i in_band = _mm256_or_si256(_mm256_and_si256(eq, _mm256_set1_epi32(0xff)),
+                                              _mm256_set1_epi32(1 << kGatherBand));
+      const __m256i f = ctz8(in_band);
+      const __m256i first = _mm256_add_epi32(r0, f);
+      const __m256i last =
+          _mm256_sub_epi32(_mm256_add_epi32(first, cto8(_mm256_srlv_epi32(eq, f))), one);
+      const __m256i row = _mm256_srai_epi32(_mm256_add_epi32(first, last), 1);
+      __m256i dup = zero;
+      for (int j = 0; j < k; ++j)
+        dup = _mm256_or_si256(
+            dup, _mm256_cmpgt_epi32(_mm256_set1_epi32(3),
+                                    _mm256_abs_epi32(_mm256_sub_epi32(accepted_row[j], row))));
+      ok = _mm256_andnot_si256(dup, ok);
+      // Local background: the lower of the two window ends (mean of 2 pixels).
+      const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
+      const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
+      const __m256i sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
+      const __m256i sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+      const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
+      const __m256 contrast = _mm256_sub_ps(best, bg);
+      ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
+      const __m256 half =
+          _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
+      const __m256i half_ceil =
+          _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
+      const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
+      __m256i down = zero, up = zero;
+      for (int j = 0; j < kWalk; ++j) {
+        const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
+        const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
+        const __m256i bit = _mm256_set1_epi32(1 << j);
+        down = _mm256_or_si256(
+            down, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, ra), below_half), bit));
+        up = _mm256_or_si256(
+            up, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, rb), below_half), bit));
+      }
+      __m256i a = _mm256_sub_epi32(
+          first, _mm256_min_epi32(cto8(down), _mm256_max_epi32(zero, _mm256_sub_epi32(first, lo))));
+      __m256i b = _mm256_add_epi32(
+          last, _mm256_min_epi32(cto8(up), _mm256_max_epi32(zero, _mm256_sub_epi32(hi, last))));
+      // A wide line (all 4 rows reach half): the walk on, row by row (rare).
+      const __m256i wide =
+          _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
+                                               _mm256_cmpeq_epi32(b, add_i(last, kWalk))));
+      if (_mm256_movemask_ps(as_ps(wide)) != 0) {
+        alignas(32) int av[8], bv[8], fv[8], lv[8], lov[8], hiv[8], hc[8], wv[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(av), a);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(bv), b);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(fv), first);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(lv), last);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(lov), lo);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(hiv), hi);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(hc), half_ceil);
+        _mm256_store_si256(reinterpret_cast<__m256i*>(wv), wide);
+        for (int l = 0; l < kLanes8; ++l) {
+          if (!wv[l]) continue;
+          const std::uint8_t* colp = img.data + c0 + l;
+          const auto at = [&](int r) { return static_cast<int>(colp[r * step]); };
+          if (av[l] == fv[l] - kWalk)
+            while (av[l] > lov[l] && at(av[l] - 1) >= hc[l]) --av[l];
+          if (bv[l] == lv[l] + kWalk)
+            while (bv[l] < hiv[l] && at(bv[l] + 1) >= hc[l]) ++bv[l];
+        }
+        a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
+        b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
+      }
+      // Half-maximum crossings, linearly interpolated.
+      const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
+      const __m256 va0 = _mm256_cvtepi32_ps(gather_px(g, add_i(a, -1)));
+      const __m256 va1 = _mm256_cvtepi32_ps(gather_px(g, a));
+      const __m256 vb0 = _mm256_cvtepi32_ps(gather_px(g, b));
+      const __m256 vb1 = _mm256_cvtepi32_ps(gather_px(g, add_i(b, 1)));
+      const __m256i use_lo = _mm256_and_si256(_mm256_cmpgt_epi32(a, zero), lt_ps(va0, va1));
+      const __m256i use_hi =
+          _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
+      const __m256 x_lo = _mm256_blendv_ps(
+          _mm256_sub_ps(a_f, splat_ps(0.5f)),
+          _mm256_add_ps(_mm256_cvtepi32_ps(add_i(a, -1)),
+                        _mm256_div_ps(_mm256_sub_ps(half, va0), _mm256_sub_ps(va1, va0))),
+          as_ps(use_lo));
+      const __m256 x_hi = _mm256_blendv_ps(
+          _mm256_add_ps(b_f, splat_ps(0.5f)),
+          _mm256_add_ps(b_f, _mm256_div_ps(_mm256_sub_ps(vb0, half), _mm256_sub_ps(vb0, vb1))),
+          as_ps(use_hi));
+      const __m256 fwhm = _mm256_sub_ps(x_hi, x_lo);
+      ok = _mm256_andnot_si256(_mm256_or_si256(lt_ps(fwhm, splat_ps(lim.min_width)),
+                                               lt_ps(splat_ps(lim.max_width), fwhm)),
+                               ok);
+      // Spread lines pass on their integrated light (find_candidates_columns).
+      const __m256 spread = _mm256_mul_ps(fwhm, splat_ps(lim.inv_ref_fwhm));
+      const __m256i spread_line =
+          as_si(_mm256_cmp_ps(spread, splat_ps(lim.spread_min), _CMP_GE_OQ));
+      const __m256i weak = _mm256_or_si256(lt_ps(contrast, splat_ps(lim.thr_contrast)),
+                                           lt_ps(best, splat_ps(lim.thr_peak)));
+      const __m256i short_light = _mm256_or_si256(
+          _mm256_or_si256(_mm256_xor_si256(spread_line, _mm256_set1_epi32(-1)),
+                          lt_ps(_mm256_mul_ps(contrast, spread), splat_ps(lim.thr_contrast))),
+          lt_ps(_mm256_mul_ps(best, spread), splat_ps(lim.thr_peak)));
+      ok = _mm256_andnot_si256(_mm256_and_si256(weak, short_light), ok);
+      const __m256 strength =
+          _mm256_blendv_ps(contrast, _mm256_mul_ps(contrast, spread), as_ps(spread_line));
+      accepted_row[k] = _mm256_blendv_epi8(_mm256_set1_epi32(kNoRow), row, ok);
+      strongest = _mm256_blendv_ps(strongest, _mm256_max_ps(contrast, strongest), as_ps(ok));
+      // Each lane's candidate into its column's next slot (written always;
+      // kept where ok: the count moves on).
+      alignas(32) float bv_[8], cv_[8], wv_[8], gv_[8], sv_[8];
+      alignas(32) int rv[8], nv[8];
+      _mm256_store_ps(bv_, best);
+      _mm256_store_ps(cv_, contrast);
+      _mm256_store_ps(wv_, fwhm);
+      _mm256_store_ps(gv_, bg);
+      _mm256_store_ps(sv_, strength);
+      _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
+      _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
+      for (int l = 0; l < kLanes8; ++l)
+        cand_[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
+            Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
+      count = _mm256_sub_epi32(count, ok);
+    }
+    alignas(32) int nv[8];
+    alignas(32) float sv[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
+    _mm256_store_ps(sv, strongest);
+    for (int l = 0; l < kLanes8; ++l) {
+      cand_count_[static_cast<std::size_t>(c0 + l)] = static_cast<std::uint8_t>(nv[l]);
+      strongest_[static_cast<std::size_t>(strongest_count)] = sv[l];
+      strongest_count += nv[l] > 0 ? 1 : 0;
+    }
+  }
+  *strongest_out = strongest_count;
+  return end;
+}
+#endif  // SEAMTRACK_STRIPE_GATHER
+
 // ------------------------------------------------------------ extractor ----
 
 StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int max_height)
@@ -667,11 +1124,19 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   if (max_width < 1 || max_height < 2 || max_height > 32767)
     throw std::invalid_argument(
         "stripe extractor: the largest ROI must be at least 1 x 2 and at most 32767 rows");
+#if SEAMTRACK_STRIPE_GATHER
+  gather_ = params.use_avx2 && __builtin_cpu_supports("avx2") != 0;
+#endif
   max_bands_ = (max_height + params.band_rows - 1) / params.band_rows;
   kmax_ = params.max_candidates;
   const auto w = static_cast<std::size_t>(max_width);
   band_max_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
   band_max8_.assign(static_cast<std::size_t>(max_bands_) * w, 0);
+  // + 2: the gathers read 4 bytes at the last word
+  if (gather_) {
+    band_eq_.assign(static_cast<std::size_t>(max_bands_) * w + 2, 0);
+    band_mask_.assign(w, 0);
+  }
   cand_.assign(w * static_cast<std::size_t>(kmax_), Candidate{});
   cand_count_.assign(w, 0);
   floor_.assign(w, 0);
@@ -769,7 +1234,19 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       std::ceil(static_cast<double>(static_cast<float>(
           (params_.spread_lines ? params_.spread_floor : 1.0) * params_.min_peak * scale)))));
   const int nb = (img.rows + params_.band_rows - 1) / params_.band_rows;
-  if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
+  // The gathered candidate pass (x86-64 with AVX2, 8-bit, default bands).
+  bool gathered = false;
+#if SEAMTRACK_STRIPE_GATHER
+  gathered = sizeof(T) == 1 && gather_ && params_.use_simd && params_.band_rows == kGatherBand &&
+             nb <= BandLanes<std::uint8_t>::kMaxBands;
+#endif
+  if (gathered) {
+#if SEAMTRACK_STRIPE_GATHER
+    band_pass_eq8(img, band_max8_.data(), band_eq_.data(), band_mask_.data());
+    top_bands_wide(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
+                   top_val_.data());
+#endif
+  } else if (sizeof(T) == 1 && params_.use_simd && nb <= BandLanes<std::uint8_t>::kMaxBands) {
     band_max_simd_u8<std::uint8_t>(img, params_.band_rows, band_max8_.data());
     top_bands(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), true);
@@ -778,7 +1255,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     top_bands(band_max_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
               top_val_.data(), params_.use_simd);
   }
-  find_candidates<T>(img, scale);
+  find_candidates<T>(img, scale, gathered);
   if (params_.spread_lines) credit_steep_faces(w);
   select_by_continuity(w, sizeof(T) == 1);
 
@@ -877,25 +1354,54 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   out.valid_count = n;
 }
 
+StripeExtractor::CandidateLimits StripeExtractor::candidate_limits(double scale) const {
+  CandidateLimits lim{};
+  lim.thr_peak = static_cast<float>(params_.min_peak * scale);
+  lim.thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
+  const auto spread_floor = static_cast<float>(params_.spread_lines ? params_.spread_floor : 1.0);
+  lim.thr_peak_low = spread_floor * lim.thr_peak;
+  lim.thr_contrast_low = spread_floor * lim.thr_contrast;
+  lim.inv_ref_fwhm = static_cast<float>(1.0 / params_.spread_ref_fwhm_px);
+  lim.spread_min = params_.spread_lines ? static_cast<float>(params_.spread_min_ratio)
+                                        : std::numeric_limits<float>::infinity();
+  lim.hw = params_.window_half_px;
+  lim.min_width = static_cast<float>(params_.min_width_px);
+  lim.max_width = static_cast<float>(params_.max_width_px);
+  return lim;
+}
+
 template <typename T>
-void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
+void StripeExtractor::find_candidates(const cv::Mat& img, double scale, bool gathered) {
+  const CandidateLimits lim = candidate_limits(scale);
+  int strongest_count = 0;
+  int col = 0;
+#if SEAMTRACK_STRIPE_GATHER
+  if (gathered) col = find_candidates_gather(img, lim, &strongest_count);
+#else
+  (void)gathered;
+#endif
+  find_candidates_columns<T>(img, lim, col, &strongest_count);
+  strongest_count_ = strongest_count;
+}
+
+template <typename T>
+void StripeExtractor::find_candidates_columns(const cv::Mat& img, const CandidateLimits& lim,
+                                              int col_begin, int* strongest_out) {
   const int w = img.cols, h = img.rows;
   const int band = params_.band_rows;
-  const float thr_peak = static_cast<float>(params_.min_peak * scale);
-  const float thr_contrast = static_cast<float>(std::max(params_.min_contrast * scale, 1.0));
-  const auto spread_floor = static_cast<float>(params_.spread_lines ? params_.spread_floor : 1.0);
-  const float thr_peak_low = spread_floor * thr_peak;
-  const float thr_contrast_low = spread_floor * thr_contrast;
-  const auto inv_ref_fwhm = static_cast<float>(1.0 / params_.spread_ref_fwhm_px);
-  const auto spread_min = params_.spread_lines ? static_cast<float>(params_.spread_min_ratio)
-                                               : std::numeric_limits<float>::infinity();
-  const int hw = params_.window_half_px;
-  const auto min_width = static_cast<float>(params_.min_width_px);
-  const auto max_width = static_cast<float>(params_.max_width_px);
+  const float thr_peak = lim.thr_peak;
+  const float thr_contrast = lim.thr_contrast;
+  const float thr_peak_low = lim.thr_peak_low;
+  const float thr_contrast_low = lim.thr_contrast_low;
+  const float inv_ref_fwhm = lim.inv_ref_fwhm;
+  const float spread_min = lim.spread_min;
+  const int hw = lim.hw;
+  const float min_width = lim.min_width;
+  const float max_width = lim.max_width;
   const std::size_t stride = img.step[0] / sizeof(T);
   const auto uw = static_cast<std::size_t>(w);
-  int strongest_count = 0;
-  for (int col = 0; col < w; ++col) {
+  int strongest_count = *strongest_out;
+  for (int col = col_begin; col < w; ++col) {
     const auto ucol = static_cast<std::size_t>(col);
     Candidate* cands = cand_.data() + ucol * static_cast<std::size_t>(kmax_);
     int count = 0;
@@ -1035,7 +1541,7 @@ void StripeExtractor::find_candidates(const cv::Mat& img, double scale) {
     cand_count_[ucol] = static_cast<std::uint8_t>(count);
     if (count > 0) strongest_[static_cast<std::size_t>(strongest_count++)] = strongest;
   }
-  strongest_count_ = strongest_count;
+  *strongest_out = strongest_count;
 }
 
 void StripeExtractor::credit_steep_faces(int w) {
@@ -1431,7 +1937,7 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
       x = static_cast<float>(fit.xc[l]);
       width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (fit.saturated[l] && params_.censored_fit) {
+    if (params_.censored_fit && fit.saturated[l]) {  // the setting first: predictable
       // The same scalar fit as refine()'s (rare: clipped columns only).
       float cx = 0.0f, cw = 0.0f;
       if (censored_gaussian<T>(img, col, cand, sizeof(T) == 1 ? 255.0 : params_.full_scale_16, &cx,

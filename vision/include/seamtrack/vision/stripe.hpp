@@ -124,6 +124,11 @@ struct StripeParams {
   // false: the portable scalar candidate pass and Gaussian fit, one column at
   // a time (the same result to the last bit, tested)
   bool use_simd = true;
+  // With use_simd, on x86-64: the AVX2 passes (band pass with the rows
+  // holding each band's maximum, band selection 32 columns a vector,
+  // candidate tests 8 columns at once) where the processor has AVX2; false:
+  // the SSE2 path a processor without AVX2 takes (the same result, tested).
+  bool use_avx2 = true;
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
@@ -176,8 +181,30 @@ class StripeExtractor {
   };
   template <typename T>
   void run(const cv::Mat& img, StripeColumns& out);
+  // The candidate tests' thresholds in image units (find_candidates).
+  struct CandidateLimits {
+    float thr_peak, thr_contrast, thr_peak_low, thr_contrast_low;
+    float inv_ref_fwhm, spread_min, min_width, max_width;
+    int hw;
+  };
+  CandidateLimits candidate_limits(double scale) const;
+  // Every column; gathered: the band pass was band_pass_eq8 (band_eq_
+  // holds this frame's words) and find_candidates_gather may run.
   template <typename T>
-  void find_candidates(const cv::Mat& img, double scale);  // every column
+  void find_candidates(const cv::Mat& img, double scale, bool gathered);
+  // Columns col_begin .. width - 1, one at a time (the reference); appends to
+  // strongest_ from index *strongest_count on and advances it.
+  template <typename T>
+  void find_candidates_columns(const cv::Mat& img, const CandidateLimits& lim, int col_begin,
+                               int* strongest_count);
+  // x86-64 with AVX2 (checked at run time, gather_), 8-bit images, 8-row
+  // bands: the same tests on 8 columns at once with gathered pixels, the
+  // same arithmetic per column, so the same candidates; returns the number
+  // of leading columns done (groups of 8 whose gathers stay inside the
+  // image's allocation), the rest is find_candidates_columns'. Defined on
+  // x86-64 only.
+  int find_candidates_gather(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count);
+  bool gather_ = false;
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
               float* width);
@@ -233,6 +260,10 @@ class StripeExtractor {
   int kmax_ = 0;
   std::vector<std::uint16_t> band_max_;  // bands x width
   std::vector<std::uint8_t> band_max8_;  // the same for 8-bit images
+  // bands x width: the rows holding each band's maximum (band_pass_eq8;
+  // allocated where the gathered pass runs)
+  std::vector<std::uint16_t> band_eq_;
+  std::vector<std::uint8_t> band_mask_;  // per column: the band before's bits (band_pass_eq8)
   std::vector<Candidate> cand_;          // width x kmax
   std::vector<std::uint8_t> cand_count_;
   std::vector<std::uint16_t> floor_;    // per column: darkest band's maximum
