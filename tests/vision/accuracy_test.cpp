@@ -108,21 +108,23 @@ constexpr double kWindowOffsetMm = 0.3;
 constexpr double kWindowHalfWidthMm = 1.0;
 // Measurable frames reported ok (and right) with the window, per joint
 // (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
-// below the counts measured on x86-64 (gaussian butt 20/18/2, lap 20/20/9, fillet 20/20/9, v_groove
-// 19/18/7; steger 20/18/3, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the window
-// recovers fails.
-constexpr int kMinWindowOk[4][3] = {{19, 17, 1}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
-constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 2}, {19, 19, 8}, {19, 19, 9}, {18, 14, 4}};
+// below the counts measured on x86-64 (gaussian butt 20/18/0, lap 20/20/9, fillet 20/20/9, v_groove
+// 19/18/7; steger 20/18/1, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the window
+// recovers fails. Hard butt: a window alone does not tell a dropout beside the gap from a wider
+// gap (vision/doc/seam-features.md, "Butt joints under tilt"); the track's prior does.
+constexpr int kMinWindowOk[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
+constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 9}, {18, 14, 4}};
 // No silent wrong answer with the window either (testdata hard/001.png,
 // whose seam is inside one fitted line, gave one per method: gaussian a
 // kink 1.0 mm off unless a windowed candidate's lines are disjoint, steger
 // a hole of dropped bright columns 0.47 mm off unless such holes are
 // bridged).
-// Hard butt seam RMS with the window (the frames it recovers): gaussian
-// 45.6 um over 2 frames (one ~64 um off: the gap widened by a dropout beside
-// it, within the joint's specification), steger 7.8 um: the 25 um target is missed there;
-// this guards the measured state.
-constexpr double kWindowHardButtRmsTolMm = 0.048;
+// Hard butt seam RMS with the window (the frames it recovers; a gap
+// widened by a dropout beside it is refused, vision/doc/seam-features.md):
+// measured in sample gaussian none, steger one frame at 11.8 um; out of
+// sample (seed 21, frames 400-471) 29.5 um: the 25 um hard target is missed
+// with a window alone, this guards the measured state.
+constexpr double kWindowHardButtRmsTolMm = 0.035;
 // With a tracker's prior as well (SeamWindow::expected_gap_mm and
 // center_sigma_mm: what the daemon's track knows after a few ok frames):
 // the window centred within +-kTrackOffsetMm of the truth's y_S (a
@@ -140,11 +142,10 @@ constexpr double kTrackGapErr = 0.05;
 constexpr double kFrameRootSigmaMm[3] = {0.003, 0.010, 0.010};
 constexpr double kTrackRootSigmaRatio = 1.0 / 3.0;
 // Hard butt with the prior: measurable frames reported ok (and right), a
-// floor one below the count measured on x86-64 (gaussian 3, steger 6 of 15, at 6.9 / 5.4 um RMS y;
-// without the prior 2 and 4, the gaussian ones at 45.6 um). Out of sample (3 x 72 frames) 17-22 and
-// 23-29 of 54-58, 5.8-16.5 um.
-constexpr int kMinTrackHardButtOk = 2;
-constexpr int kMinTrackHardButtOkSteger = 5;
+// floor one below the count measured on x86-64 (gaussian 4, steger 7 of 15, at 7.1 / 6.9 um RMS y;
+// without the prior 0 and 1).
+constexpr int kMinTrackHardButtOk = 3;
+constexpr int kMinTrackHardButtOkSteger = 6;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 constexpr int kFirstFrame = 40;      // their frame indices: 40..51
 // Diagnosis: SEAMTRACK_VISION_FRAMES=N and SEAMTRACK_VISION_FIRST_FRAME=K
@@ -349,7 +350,7 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
     std::printf(
         "[frame] %s %s q %.3f dy %+.4f dz %+.4f dalpha %+.3f deg gap %.3f/%.3f mis %.3f/%.3f "
         "(fit %.2f support %.2f geometry %.2f unique %.2f coverage %.2f) rms %.4f scatter %.4f "
-        "misfit %.4f miss %.1f clutter %.2f sigma_alpha %.3f deg runner-up %.3f%s%s\n",
+        "misfit %.4f miss %.1f clutter %.2f sigma_alpha %.3f deg runner-up %.3f inner %.3f%s%s\n",
         name.c_str(), std::string(to_string(m.status)).c_str(), m.quality,
         m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(),
         (m.alpha_rad - gt.seam.alpha_rad) * 180 / M_PI, m.gap_mm, gt.seam.gap_mm, m.mismatch_mm,
@@ -357,7 +358,8 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
         d.features.q_unique, d.features.q_coverage, d.features.rms_mm, d.features.scatter_mm,
         d.features.misfit_mm, d.features.edge_missing_columns,
         static_cast<double>(d.features.gap_clutter_points), d.features.alpha_sigma_deg,
-        d.features.runner_up_ratio, gt.expect_flag ? " (expect flag)" : "",
+        d.features.runner_up_ratio, d.features.inner_step_mm,
+        gt.expect_flag ? " (expect flag)" : "",
         trusted && (!gt.seam.visible || (m.p_S - gt.seam.p_S_mm).norm() > kWrongMm) ? " WRONG"
                                                                                     : "");
     // Diagnosis: the segments of the frames whose name contains this.
@@ -861,8 +863,8 @@ constexpr double kTargetStepGapMm = 0.02;                    // pure steps: repo
 // kRandomFrames per set, and the committed files), per case (butt-tilt,
 // pure-step, tilted lap, fillet, v_groove) and set (clean, noisy, hard):
 // regression guards, not the targets. Measured on x86-64 (ok %, worse of
-// y/z RMS um, silent wrong answers): butt-tilt 96.2/94.2/0 %, 9.9/8.2/- um,
-// wrong 0/0/1; pure-step 84.6/73.1/0 %, 4.2/11.3/- um, wrong 0/0/1; lap
+// y/z RMS um, silent wrong answers): butt-tilt 96.2/94.2/0 %, 9.9/8.2/- um;
+// pure-step 84.6/73.1/7.7 %, 4.2/11.3/7.2 um; lap
 // 100/91.8/42.1 %, 4.4/7.4/14.3 um; fillet 100/98.0/54.1 %, 0.03/2.3/7.4 um;
 // v_groove 83.7/81.6/29.7 %, 6.1/18.4/29.3 um; no wrong answer on the rest.
 // Floors of ok frames about 10 points below the measured fraction (one
@@ -878,10 +880,8 @@ constexpr double kRandomRmsTolMm[5][3] = {{0.015, 0.018, 0.025},
                                           {0.010, 0.010, 0.025},
                                           {0.010, 0.010, 0.025},
                                           {0.010, 0.026, 0.042}};
-// Silent wrong answers (ok but > kWrongMm off): none, except one hard frame
-// each of butt-tilt and pure-step (the target is none on every set; these
-// entries guard the measured state).
-constexpr int kRandomMaxWrong[5][3] = {{0, 0, 1}, {0, 0, 1}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+// Silent wrong answers (ok but > kWrongMm off): none, on every set.
+constexpr int kRandomMaxWrong[5][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
 
 struct RandomCase {
   SceneFamily family;

@@ -218,7 +218,7 @@ constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
 constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.025};
 // Silent wrong answers (ok but more than kWrongMm off): none (the
-// target on every set; the hard set's out-of-sample ones are in the README).
+// target on every set).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
 constexpr int kMaxWrongStep[2] = {0, 0};
 

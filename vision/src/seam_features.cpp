@@ -651,6 +651,177 @@ void keep_best(Choice& ch, double score, int a, int b) {
   }
 }
 
+// ---- butt: which junctions compete with the seam ----
+// The offset of two plate lines at their junction, along the plates'
+// normal, and its uncertainty: each line's predicted position at the
+// junction (a TLS line of n points of RMS r over length L, predicted at
+// distance d from its centroid: r sqrt(1 / n_eff + 12 d^2 / (n_eff L^2)),
+// speckle moving kJunctionCorrelatedColumns neighbours together).
+constexpr double kJunctionCorrelatedColumns = 3.0;
+// A junction whose offset is below this (or below kStepSigmas of its
+// uncertainty) shows no step: a hole in one plate (a dropout) looks the
+// same. The butt mismatch the suites draw is uniform in +-0.5 mm: about
+// one frame in ten has less.
+constexpr double kHoleStepMaxMm = 0.05;
+// A hole this wide or wider is a dropout (lost columns), not speckle's
+// lost column or two: it can shift a seam point by half the wrong-answer
+// bound (0.1 mm) when it lies beside the gap.
+constexpr double kDropoutEvidenceMm = 0.1;
+// The seam error a possible dropout in the seam's dark stretch may cause
+// in a result that is not refused: q_geometry falls from 1 at half this to
+// 0 at it, so an ok frame is at most 0.0375 mm off from this cause (the
+// hard target is 25 um RMS).
+constexpr double kDropoutSeamMaxMm = 0.05;
+constexpr double kStepSigmas = 4.0;
+// An inner step (inner_step_mm) counts from this many sigmas of its noise
+// (the residuals' spread, the step itself included).
+constexpr double kInnerStepSigmas = 3.0;
+double line_sigma_at(const Segment& s, const Eigen::Vector2d& x, const SeamParams& p) {
+  const double n_eff = std::max(1.0, s.points() / kJunctionCorrelatedColumns);
+  const double len = std::max(s.length_mm(), 1e-6), d = s.dir.dot(x - s.centroid);
+  const double r = std::max(s.rms_mm, p.noise_ref_mm / 3.0);
+  return r * std::sqrt(1.0 / n_eff + 12.0 * d * d / (n_eff * len * len));
+}
+// One stripe running on from one line into the next (one chain, no column
+// between): one bent or speckled surface the segmenter split, or a seam
+// whose gap columns the walls' light fills.
+bool contiguous(const Profile& pr, const Segment& a, const Segment& b) {
+  return a.chain == b.chain && b.first == a.last + 1 &&
+         std::abs(pr.column[static_cast<std::size_t>(b.first)] -
+                  pr.column[static_cast<std::size_t>(a.last)]) <= 1.5;
+}
+// The two lines' offset along the plates' normal where they meet.
+double junction_offset_mm(const Profile& pr, const Segment& a, const Segment& b) {
+  const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+  const Eigen::Vector2d nrm = normal_to_sensor(t);
+  const Eigen::Vector2d mid = 0.5 * (end_edge(pr, a) + start_edge(pr, b));
+  return std::abs(nrm.dot(b.project(mid) - a.project(mid)));
+}
+bool junction_stepped(const Profile& pr, const Segment& a, const Segment& b, const SeamParams& p) {
+  // A contiguous split shows no step of its own (a 0.08 mm "step" under
+  // spatter, 1.55 mm from the seam, out of sample).
+  if (contiguous(pr, a, b)) return false;
+  const Eigen::Vector2d mid = 0.5 * (end_edge(pr, a) + start_edge(pr, b));
+  const double offset = junction_offset_mm(pr, a, b);
+  const double sigma = std::hypot(line_sigma_at(a, mid, p), line_sigma_at(b, mid, p));
+  return offset >= std::max(kHoleStepMaxMm, kStepSigmas * sigma);
+}
+// A candidate pair (i, j) shows the seam's signature: a step, or a lit
+// gap wall between the two plates.
+bool butt_junction_stepped(const Profile& pr, const Segment& a, const Segment& b,
+                           const std::array<bool, kMaxSegments>& wall_piece, int i, int j,
+                           const SeamParams& p) {
+  for (int k = i + 1; k < j; ++k)
+    if (wall_piece[static_cast<std::size_t>(k)]) return true;
+  return junction_stepped(pr, a, b, p);
+}
+
+// Junctions the candidate search does not form but that may be the seam
+// as well, each a runner-up of the chosen one: two parallel plate pieces
+// with only other lines between them (a reflection or spatter in the gap,
+// or in a dropout's hole; on hard frames the real gap, 1.4 mm wide with a
+// 0.4 mm mismatch behind a ghost, lost to a dropout's hole 3.5 mm away at
+// q 0.56). Pairs that overlap the chosen one are the chosen junction.
+// only_stepped: hole-like pairs do not compete (see measure_seam).
+// At most kMaxHiddenBetween lines between the two (a spatter cloud over
+// the seam cut it into six on a hard frame).
+constexpr int kMaxHiddenBetween = 8;
+template <typename InWindow>
+void add_hidden_competitors(const Profile& pr, const SegmentList& sl, const SeamParams& p,
+                            const InWindow& in_window, bool only_stepped, Choice& ch) {
+  const double parallel_tol = p.parallel_tol_deg * kDegToRad;
+  for (int i = 0; i < sl.count; ++i) {
+    const Segment& a = sl.seg[static_cast<std::size_t>(i)];
+    if (!usable(a, p)) continue;
+    int between = 0;
+    for (int j = i + 1; j < sl.count; ++j) {
+      const Segment& b = sl.seg[static_cast<std::size_t>(j)];
+      if (!usable(b, p)) continue;
+      if (angle_between(a.dir, b.dir) <= parallel_tol) {
+        // The first parallel piece after i: its neighbour pair is a
+        // candidate already; across other lines (walls or not: a wall's
+        // pair is a candidate too, counted once more changes nothing) it
+        // may be hidden.
+        if (between > 0 && (j <= ch.a || i >= ch.b)) {
+          const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+          const Eigen::Vector2d nrm = normal_to_sensor(t);
+          const Eigen::Vector2d ea = end_edge(pr, a), eb = start_edge(pr, b);
+          const double along = (eb - ea).dot(t);
+          const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+          const double score = std::max(along, step);
+          if (along >= -0.1 && score >= p.min_step_mm && in_window(0.5 * (ea.x() + eb.x())) &&
+              (!only_stepped || junction_stepped(pr, a, b, p)))
+            ch.runner_up = std::max(ch.runner_up, score);
+        }
+        break;
+      }
+      if (++between > kMaxHiddenBetween) break;
+    }
+  }
+}
+
+// The largest step inside a plate's line (its pieces' points, in profile
+// order) that the segmentation did not cut: the difference of the mean
+// offsets of kInnerStepWindow points on either side of a point, the
+// line's kInnerStepEndPoints end points left out (an end column carries
+// the neighbour's light). 0 unless beyond kStepSigmas of the noise of that
+// difference and min_step_mm (a gap of a column or two with a 0.04 mm
+// mismatch, merged into one line by the segmentation, lost to a speckle
+// break 0.8 mm away at q 0.63 on a noisy frame).
+constexpr int kInnerStepWindow = 24;
+constexpr int kInnerStepEndPoints = 4;
+double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                     const SeamParams& p) {
+  constexpr int W = kInnerStepWindow;
+  // The pieces in profile order.
+  int order[PieceRanges::kMax];
+  for (int k = 0; k < r.count; ++k) {
+    int at = k;
+    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
+    order[at] = k;
+  }
+  int n = 0;
+  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
+  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;  // positions used
+  if (hi - lo < 2 * W) return 0.0;
+  const double clip = 4.0 * p.noise_ref_mm;
+  const auto for_each = [&](auto&& visit) {
+    int pos = 0;
+    for (int k = 0; k < r.count; ++k) {
+      const int q = order[k];
+      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
+        if (pos < lo || pos >= hi) continue;
+        visit(std::clamp(line.distance(pr.yz(i)), -clip, clip));
+      }
+    }
+  };
+  double s2 = 0.0, s1 = 0.0;
+  for_each([&](double v) {
+    s1 += v;
+    s2 += v * v;
+  });
+  const int m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
+  // Ring of the last 2W values; left: the W before the split, right: the W after.
+  std::array<double, 2 * W> ring{};
+  double left = 0.0, right = 0.0, best = 0.0;
+  int count = 0;
+  for_each([&](double v) {
+    right += v;
+    if (count >= W) {
+      const double moved = ring[static_cast<std::size_t>((count - W) % (2 * W))];
+      right -= moved;
+      left += moved;
+    }
+    if (count >= 2 * W) left -= ring[static_cast<std::size_t>(count % (2 * W))];
+    ring[static_cast<std::size_t>(count % (2 * W))] = v;
+    ++count;
+    if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
+  });
+  const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
+  return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
+}
+
 }  // namespace
 
 SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
@@ -672,7 +843,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double parallel_tol = p.parallel_tol_deg * kDegToRad;
   const double min_face = p.min_face_angle_deg * kDegToRad;
 
-  Choice ch;
+  Choice ch, ch_stepped;      // ch_stepped: butt junctions that show a step or a lit wall
+  double hole_mm = 0.0;       // butt: the widest junction without a step (a dropout's hole?)
+  bool only_stepped = false;  // butt: the seam chosen among the stepped junctions
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
   double gap = 0.0, mismatch = 0.0, width = 0.0, q_geom = 1.0, end_asymmetry = 0.0;
   double edge_missing_columns = 0.0;
@@ -709,9 +882,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const Eigen::Vector2d g = start_edge(pr, b) - end_edge(pr, a);
         const double along = g.dot(t);
         if (along < -0.1) return;  // overlapping pieces are not two plates
-        const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+        // Butt: a contiguous split's step is its offset where the lines
+        // meet (their centroids' offset grows with the angle between two
+        // long lines: a kink 1.4 mm from the seam read as a 0.11 mm step).
+        const double step = p.joint == JointType::kButt && contiguous(pr, a, b)
+                                ? junction_offset_mm(pr, a, b)
+                                : std::abs(nrm.dot(b.centroid - a.centroid));
         const double score = p.joint == JointType::kButt ? std::max(along, step) : step;
         if (score < p.min_step_mm) return;
+        // Butt: whether the pair shows a step; a hole without one is
+        // evidence of dropouts in this frame, inside the window or not.
+        const bool stepped =
+            p.joint == JointType::kButt && butt_junction_stepped(pr, a, b, wall_piece, i, j, p);
+        if (p.joint == JointType::kButt && !stepped) hole_mm = std::max(hole_mm, along);
         if (window) {
           // Butt: the edges' midpoint; lap: the upper plate's edge (the
           // inner corner lies below it along the plates' normal).
@@ -730,7 +913,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           if (a.last > b.first) return;
         }
         keep_best(ch, score, i, j);
+        if (stepped) keep_best(ch_stepped, score, i, j);
       });
+      if (p.joint == JointType::kButt) {
+        // A butt joint has one junction, and only the seam can offset the
+        // plates: when a junction shows a step (or a lit wall), holes
+        // without one (dropouts on a plate) are not the seam and do not
+        // compete with it. Otherwise every junction competes.
+        only_stepped = ch_stepped.found;
+        if (only_stepped) ch = ch_stepped;
+        if (ch.found) add_hidden_competitors(pr, sl, p, in_window, only_stepped, ch);
+      }
       if (!ch.found) break;
       Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
               b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
@@ -744,6 +937,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       }
       line_a = a;
       line_b = b;
+      if (p.joint == JointType::kButt) {
+        f.inner_step_mm =
+            std::max(inner_step_mm(pr, a, ranges_a, p), inner_step_mm(pr, b, ranges_b, p));
+        ch.runner_up = std::max(ch.runner_up, f.inner_step_mm);
+      }
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
@@ -952,6 +1150,25 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // one (the accuracy suites' definition): q_geometry falls from 1
         // at half that bound to 0 at it, so that an ok frame (q >= 0.5)
         // is at most 0.075 mm off from this cause.
+        // Holes without a step elsewhere on the plates (dropouts: this frame
+        // loses columns) mean the dark stretch between these edges may hold
+        // one too: a dropout beside the gap reads as a wider gap, the seam
+        // point off by up to half the stretch (out of sample, 0.10-0.2 mm
+        // off at q 0.57-0.99 on hard frames). q_geometry falls as for a
+        // hidden edge, from half the stretch's bound on.
+        f.dropout_evidence_mm = only_stepped && hole_mm >= kDropoutEvidenceMm ? hole_mm : 0.0;
+        // A tracker's gap that the stretch matches leaves no room for a
+        // dropout in it; one that it exceeds was read above (gap_from_track).
+        const bool prior_confirms = window && window->has_prior() &&
+                                    std::abs(gap - window->expected_gap_mm) <=
+                                        SeamWindow::kPriorGapTolMm + 0.1 * window->expected_gap_mm;
+        if (f.dropout_evidence_mm > 0.0 && !f.gap_from_track && !prior_confirms) {
+          // The dark stretch: from the last lit column of one plate to the
+          // first of the other (a step's shadow included).
+          const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
+          q_geom *=
+              std::clamp((kDropoutSeamMaxMm - 0.5 * dark) / (0.5 * kDropoutSeamMaxMm), 0.0, 1.0);
+        }
         if (f.hidden_gap_mm > 0.0)
           q_geom *= std::clamp(
               (kHiddenSeamMaxMm - 0.5 * f.hidden_gap_mm) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
@@ -1384,6 +1601,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double r_unique =
       p.joint == JointType::kButt ? f.runner_up_ratio / 0.5 : 2.0 * f.runner_up_ratio - 1.0;
   f.q_unique = ch.runner_up > 0.0 ? std::clamp(1.0 - r_unique, 0.0, 1.0) : 1.0;
+  // Butt: squared, so that two holes of which one is a dropout (a coin
+  // flip) stay well below the threshold (q 0.45 on a hard frame whose
+  // dropout's hole was taken 2.8 mm from the seam, its gap the runner-up
+  // at 0.3 of the hole).
+  if (p.joint == JointType::kButt) f.q_unique *= f.q_unique;
   f.edge_missing_columns = edge_missing_columns;
   f.gap_clutter_points = gap_clutter;
   f.point_yz = point;

@@ -139,6 +139,13 @@ struct SeamFeatures {
   double gap_clutter_points = 0.0;
   double misfit_mm = 0.0;        // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
   double runner_up_ratio = 0.0;  // the runner-up candidate's score / the chosen one's (q_unique)
+  // butt: the largest step inside a plate's line that the segmentation
+  // did not cut, beyond its noise (a runner-up of the chosen junction); 0: none.
+  double inner_step_mm = 0.0;
+  // butt: the widest hole without a step on the plates (a dropout) when
+  // the seam shows one; the seam's dark stretch may then hold a dropout
+  // too (q_geometry). 0: none.
+  double dropout_evidence_mm = 0.0;
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
