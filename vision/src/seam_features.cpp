@@ -667,6 +667,10 @@ constexpr double kHoleStepMaxMm = 0.05;
 // lost column or two: it can shift a seam point by half the wrong-answer
 // bound (0.1 mm) when it lies beside the gap.
 constexpr double kDropoutEvidenceMm = 0.1;
+// Fillet: columns lost around the corner beyond which it is not seen (the
+// accuracy suites flag a frame whose stripe is dark over more than 4 of the
+// 9 columns around the seam).
+constexpr double kMaxCornerLostColumns = 8.0;
 // The seam error a possible dropout in the seam's dark stretch may cause
 // in a result that is not refused: q_geometry falls from 1 at half this to
 // 0 at it, so an ok frame is at most 0.0375 mm off from this cause (the
@@ -1307,6 +1311,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       edge_a = a.end;
       edge_b = b.start;
+      // The corner itself must be seen: a stretch of columns lost around
+      // it (a dropout at the seam) leaves the point an extrapolation of the
+      // faces, which the stripe does not confirm. q_geometry falls from 1
+      // at half kMaxCornerLostColumns lost columns to 0 at it (a dropout at
+      // the seam gave q 0.46-0.47 out of sample).
+      {
+        const double lost = std::abs(pr.column[static_cast<std::size_t>(b.first)] -
+                                     pr.column[static_cast<std::size_t>(a.last)]) -
+                            1.0;
+        q_geom *=
+            std::clamp((kMaxCornerLostColumns - lost) / (0.5 * kMaxCornerLostColumns), 0.0, 1.0);
+      }
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
       f.seg_count = 2;
