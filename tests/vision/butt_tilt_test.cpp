@@ -210,7 +210,7 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.5 um, max 9.5 um; noisy
 // 95.0 %, 6.8 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
-// 6.4 um, gap RMS 17 um; noisy 63.3 %, 23.5 um (the frames a step cannot
+// 6.4 um, gap RMS 17 um; noisy 70.0 %, 22.5 um (the frames a step cannot
 // tell from a gap of up to SeamFeatures::hidden_gap_mm are refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
