@@ -29,9 +29,13 @@
 //              plates, face angles) times the joint checks: gap within
 //              max_gap_mm (butt, v_groove), lap edge not beside missing
 //              columns, butt gap and v_groove root free of points no gap can
-//              show (counted continuously, see max_gap_clutter_points);
+//              show (counted continuously, see max_gap_clutter_points), no
+//              room for a dropout in a butt seam's dark stretch where the
+//              frame shows dropouts elsewhere, a fillet's corner seen;
 //   q_unique   how clearly the chosen joint beats the runner-up candidate
-//              (butt: any second candidate gap lowers it, one gap per joint);
+//              (butt: any second candidate gap lowers it, squared, one gap
+//              per joint; holes without a step do not compete with a
+//              junction that shows one);
 //   q_coverage how much of the profile the joint's lines explain (fraction
 //              of points within 3 noise_ref of a feature line, mapped
 //              linearly from min_coverage (0) to full_coverage (1));
