@@ -102,6 +102,9 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
 
 struct Figures {
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
+  // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
+  // of the gap's edges, and with one elsewhere in the view only.
+  int dropout_at_gap = 0, dropout_elsewhere = 0;
   double s2_y = 0, s2_z = 0, max_err = 0, s2_gap = 0, max_gap_err = 0;
   int n = 0;
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
@@ -135,6 +138,22 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
     ++f.frames;
     if (!gt.seam.visible || gt.expect_flag) continue;
     ++f.measurable;
+    {
+      // Where the dropouts lie (ground truth): beside or on the gap's dark
+      // stretch (the gap's columns at the sensor's pitch, plus a margin for
+      // the nearer plate's shadow), or elsewhere.
+      constexpr double kPitchMm = 0.0254;  // testdata/sensor.yaml: about 25 um per column
+      constexpr double kDropoutNearColumns = 4.0;
+      const double half = 0.5 * gt.seam.gap_mm / kPitchMm + kDropoutNearColumns;
+      bool near = false, any = false;
+      for (std::size_t c = 0; c < gt.dropout.size(); ++c) {
+        if (!gt.dropout[c]) continue;
+        any = true;
+        near = near || std::abs(static_cast<double>(c) - gt.seam.column) <= half;
+      }
+      if (near) ++f.dropout_at_gap;
+      if (any && !near) ++f.dropout_elsewhere;
+    }
     const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
     const double err = std::hypot(ey, ez);
     if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
@@ -192,6 +211,13 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
 
 void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
   static const char* kSets[] = {"clean", "noisy", "hard"};
+  if (f.dropout_at_gap + f.dropout_elsewhere > 0) {
+    std::printf(
+        "[accuracy-butt] %s %s seed %llu: of %d measurable frames, a dropout beside or on the "
+        "gap in %d, elsewhere only in %d\n",
+        what, kSets[set], static_cast<unsigned long long>(seed), f.measurable, f.dropout_at_gap,
+        f.dropout_elsewhere);
+  }
   std::printf(
       "[accuracy-butt] %s %s seed %llu: ok %d/%d (%.1f %%; no_seam %d, low_quality %d), "
       "wrong %d, seam RMS %.2f um (worse of y, z), max %.2f um, gap RMS %.2f um, max %.2f um\n",
