@@ -687,10 +687,11 @@ double line_sigma_at(const Segment& s, const Eigen::Vector2d& x, const SeamParam
   return r * std::sqrt(1.0 / n_eff + 12.0 * d * d / (n_eff * len * len));
 }
 // One stripe running on from one line into the next (one chain, no column
-// between): one bent or speckled surface the segmenter split, or a seam
-// whose gap columns the walls' light fills.
+// between, the lines adjacent or sharing points): one bent or speckled
+// surface the segmenter split, or a seam whose gap columns the walls'
+// light fills.
 bool contiguous(const Profile& pr, const Segment& a, const Segment& b) {
-  return a.chain == b.chain && b.first == a.last + 1 &&
+  return a.chain == b.chain && b.first <= a.last + 1 &&
          std::abs(pr.column[static_cast<std::size_t>(b.first)] -
                   pr.column[static_cast<std::size_t>(a.last)]) <= 1.5;
 }
@@ -907,14 +908,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                            : nrm.dot(a.centroid - b.centroid) > 0.0 ? ea.x()
                                                                     : eb.x();
           if (!in_window(y)) return;
-          // Inside a window a candidate stands alone (no competitor lowers
-          // q_unique), so it must be a junction between two surfaces: lines
-          // that share profile points beyond the one breakpoint a split
-          // leaves in both are one bent surface the segmenter split (a
-          // kink, 1.0 mm off, was taken on hard butt 001). The windowless
-          // search keeps them as they were (its competitor rule covers them;
-          // its results stay as they were).
-          if (a.last > b.first) return;
+          // Lap: inside a window a candidate stands alone (no competitor
+          // lowers q_unique), so it must be a junction between two
+          // surfaces: lines that share profile points beyond the one
+          // breakpoint a split leaves in both are one bent surface the
+          // segmenter split. Butt scores such a split by the lines' offset
+          // where they meet (contiguous), with or without a window (a kink
+          // 1.0 mm from the seam on hard butt 001 has none; a 0.24 mm step
+          // whose lines share points is a step).
+          if (p.joint == JointType::kLap && a.last > b.first) return;
         }
         keep_best(ch, score, i, j);
         if (stepped) keep_best(ch_stepped, score, i, j);
