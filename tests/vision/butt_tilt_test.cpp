@@ -197,6 +197,25 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
                     g.last, g.dir.x(), g.dir.y(), g.rms_mm, g.length_mm(), pf(g.first).c_str(),
                     pf(g.last).c_str());
       }
+      if (std::getenv("SEAMTRACK_VISION_POINTS")) {
+        // The profile points around the seam's column beside the rendered
+        // truth of their columns (where a surface is lit and seen there).
+        constexpr double kAroundColumns = 8.0;
+        for (int i = 0; i < d.profile.count; ++i) {
+          const auto ui = static_cast<std::size_t>(i);
+          const double c = d.profile.column[ui];
+          if (std::abs(c - gt.seam.column) > kAroundColumns) continue;
+          const auto cc = static_cast<std::size_t>(std::lround(c));
+          const auto& tp = cc < gt.p_S_mm.size() ? gt.p_S_mm[cc] : std::nullopt;
+          std::printf("   pt col %.0f row %.2f y %+.4f z %+.4f pk %.0f w %.2f | truth %s", c,
+                      d.profile.row_px[ui], d.profile.y_mm[ui], d.profile.z_mm[ui],
+                      d.profile.peak[ui], d.profile.width_px[ui], tp ? "" : "none");
+          if (tp && cc < gt.row.size() && gt.row[cc])
+            std::printf("row %.2f y %+.4f z %+.4f cov %.2f", *gt.row[cc], tp->y(), tp->z(),
+                        gt.coverage[cc]);
+          std::printf("\n");
+        }
+      }
       if (std::getenv("SEAMTRACK_VISION_TRUTH")) {
         for (const auto& ch : gt.profile_S_mm) {
           std::printf("   truth chain:");

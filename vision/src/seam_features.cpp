@@ -940,6 +940,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
+        // The segmentation's split may leave a plate's last columns at the
+        // start of the other plate's range (trimmed above: they lie off its
+        // line): points on a plate's line beyond its end rejoin it
+        // (grow_to_seam). A plate's edge is read from its seam-side point in
+        // the range (on its line: trim_outliers), not from its first inlier
+        // of the segmentation's refit, which an outlier near the end moved
+        // 0.19 mm into the plate on a noisy pure step.
+        a = grow_to_seam(pr, a, +1, b.first);
+        b = grow_to_seam(pr, b, -1, a.last);
+        a.end = a.project(pr.yz(a.last));
+        b.start = b.project(pr.yz(b.first));
       }
       line_a = a;
       line_b = b;
