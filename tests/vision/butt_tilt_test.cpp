@@ -112,7 +112,9 @@ struct Figures {
   double gap_rms_mm() const { return n ? std::sqrt(s2_gap / n) : 0.0; }
 };
 
-Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
+// without_speckle: the same scenes (the same draws) rendered without laser
+// speckle, every other artefact kept: the figures' floor without it.
+Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without_speckle = false) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
   cfg.sensor = sensor;
@@ -126,6 +128,7 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
   Figures f;
   for (int k = 0; k < frames;) {
     Scene s = draw(rng, kind, set);
+    if (without_speckle) s.sc.options.artefacts.speckle.enabled = false;
     RenderResult r;
     try {
       r = render(sensor, s.sc);
@@ -296,6 +299,8 @@ TEST(ButtTilt, PureSteps) {
     EXPECT_LE(f.wrong, kMaxWrongStep[set]) << set;
     EXPECT_LE(f.rms_mm(), kMaxRmsStepMm[set]) << set;
   }
+  // The noisy set's floor: its frames without speckle (figures only).
+  print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true));
 }
 
 }  // namespace
