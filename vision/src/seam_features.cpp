@@ -1053,12 +1053,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // column) may end anywhere in the missing column; one it reads as
           // partly covered ends in itself.
           const double full_tol = 0.25 * pitch_u;
+          // A profile point in the missing column, left out of both lines
+          // (the two plates' light merged there: smeared, off both lines),
+          // says the column is lit, a step's: each end may then lie anywhere
+          // in it, whatever line_end reads from its own end column (speckle
+          // varies a column's light by more than its four neighbours show).
+          const bool seen_between = std::abs(l_first - u_last) > 1;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
-            if (s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
+            if (seen_between || s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
               u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
               u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
             }
-            if (s_lf - s_le >= 0.5 * pitch - full_tol) {
+            if (seen_between || s_lf - s_le >= 0.5 * pitch - full_tol) {
               l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
               l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
             }
