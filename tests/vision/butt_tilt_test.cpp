@@ -256,15 +256,17 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // What the pipeline holds on the committed seed (60 frames a set), asserted
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
-// Measured (seed 20): tilted clean ok 98.3 %, RMS 2.5 um, max 9.5 um; noisy
-// 95.0 %, 6.8 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
-// 6.4 um, gap RMS 17 um; noisy 70.0 %, 22.5 um (the frames a step cannot
-// tell from a gap of up to SeamFeatures::hidden_gap_mm are refused).
+// Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
+// 95.0 %, 6.7 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 5.6 um, gap RMS 8.4 um; noisy 66.7 %, 13.0 um (speckle: the same frames
+// without it give 4.7 um; a step whose column speckle darkens reads as a
+// gap of its dark stretch, and a frame that cannot tell a step from a gap
+// of up to SeamFeatures::hidden_gap_mm is refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
-constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.025};
+constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.020};
 // Silent wrong answers (ok but more than kWrongMm off): none (the
 // target on every set).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
