@@ -371,6 +371,32 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   return s;
 }
 
+// Butt: the segmentation's split between two plates may lie columns away
+// from the plates' junction, one plate's last points at the start of the
+// other's range (out of sample five columns of the upper plate and the
+// step face's two in the lower plate's range on a noisy pure step: 41 um
+// off). Where the two ranges abut, the seam-side points of one range that
+// lie off its own line (kOnLineSigmas times its RMS) and on the other's
+// pass to the other, one by one in column order; kMinKept points stay.
+void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
+  constexpr int kMinKept = 4;
+  const auto tol = [](const Segment& s) {
+    return std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  };
+  const auto on = [&](const Segment& s, int i) { return std::abs(s.distance(pr.yz(i))) <= tol(s); };
+  for (bool moved = true; moved && a.last + 1 == b.first;) {
+    moved = false;
+    while (b.points() > kMinKept && !on(b, b.first) && on(a, b.first)) {
+      a.last = b.first++;
+      moved = true;
+    }
+    while (a.points() > kMinKept && !on(a, a.last) && on(b, a.last)) {
+      b.first = a.last--;
+      moved = true;
+    }
+  }
+}
+
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
 // r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
 // both lie within `clip_mm` of the line (a stray outlier does not count as
@@ -938,6 +964,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // point between their levels; its projection moved the edge by a
       // tenth of a millimetre on a noisy pure step).
       if (p.joint == JointType::kButt) {
+        hand_over_split(pr, a, b);
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
         // The segmentation's split may leave a plate's last columns at the
