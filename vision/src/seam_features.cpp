@@ -397,6 +397,38 @@ void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
   }
 }
 
+// Butt: a plate's end columns beyond a stray point or two (columns that
+// speckle, whose grain spans about 2 columns, or a smeared neighbour moved
+// off the line) are still the plate's: points on its line (kOnLineSigmas
+// times its RMS) in consecutive columns beyond its end, past at most
+// kMaxStray points off it, join it, never past `limit` (out of sample, a
+// plate's last five columns beyond a stray point were read as points at
+// the plates' level inside the gap, the frame refused with the gap 0.14 mm
+// too wide). side +1 grows the end, -1 the start.
+Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
+  constexpr int kMaxStray = 2;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  int end = side > 0 ? s.last : s.first, stray = 0;
+  for (int k = end + side; side > 0 ? k < limit : k > limit; k += side) {
+    const float dc =
+        pr.column[static_cast<std::size_t>(k)] - pr.column[static_cast<std::size_t>(k - side)];
+    if (std::abs(dc) != 1.0f) break;
+    if (std::abs(s.distance(pr.yz(k))) > tol) {
+      if (++stray > kMaxStray) break;
+      continue;
+    }
+    end = k;
+  }
+  if (side > 0) {
+    s.last = end;
+    s.end = s.project(pr.yz(end));
+  } else {
+    s.first = end;
+    s.start = s.project(pr.yz(end));
+  }
+  return s;
+}
+
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
 // r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
 // both lie within `clip_mm` of the line (a stray outlier does not count as
@@ -976,6 +1008,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // 0.19 mm into the plate on a noisy pure step.
         a = grow_to_seam(pr, a, +1, b.first);
         b = grow_to_seam(pr, b, -1, a.last);
+        a = reclaim_end(pr, a, +1, b.first);
+        b = reclaim_end(pr, b, -1, a.last);
         a.end = a.project(pr.yz(a.last));
         b.start = b.project(pr.yz(b.first));
       }
