@@ -957,7 +957,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // evidence of dropouts in this frame, inside the window or not.
         const bool stepped =
             p.joint == JointType::kButt && butt_junction_stepped(pr, a, b, wall_piece, i, j, p);
-        if (p.joint == JointType::kButt && !stepped) hole_mm = std::max(hole_mm, along);
+        if (p.joint == JointType::kButt && !stepped) {
+          // A dropout loses columns: the hole is the widest run of columns
+          // without a profile point between the two lines' ends (plus the
+          // half columns to the edges), not their distance, which a short
+          // speckled piece of plate between them (6 points at plate level)
+          // made a 0.14 mm "hole" and the seam refused as beside a dropout.
+          float widest = 0.0f;
+          for (int k = a.last; k < b.first; ++k)
+            widest = std::max(widest, std::abs(pr.column[static_cast<std::size_t>(k + 1)] -
+                                               pr.column[static_cast<std::size_t>(k)]) -
+                                          1.0f);
+          hole_mm = std::max(hole_mm, std::min(along, (widest + 1.0f) * column_pitch_mm(pr, a)));
+        }
         if (window) {
           // Butt: the edges' midpoint; lap: the upper plate's edge (the
           // inner corner lies below it along the plates' normal).
