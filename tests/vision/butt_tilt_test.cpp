@@ -102,6 +102,9 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
 
 struct Figures {
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
+  // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
+  // of the gap's edges, and with one elsewhere in the view only.
+  int dropout_at_gap = 0, dropout_elsewhere = 0;
   double s2_y = 0, s2_z = 0, max_err = 0, s2_gap = 0, max_gap_err = 0;
   int n = 0;
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
@@ -109,7 +112,9 @@ struct Figures {
   double gap_rms_mm() const { return n ? std::sqrt(s2_gap / n) : 0.0; }
 };
 
-Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
+// without_speckle: the same scenes (the same draws) rendered without laser
+// speckle, every other artefact kept: the figures' floor without it.
+Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without_speckle = false) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
   cfg.sensor = sensor;
@@ -123,6 +128,7 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
   Figures f;
   for (int k = 0; k < frames;) {
     Scene s = draw(rng, kind, set);
+    if (without_speckle) s.sc.options.artefacts.speckle.enabled = false;
     RenderResult r;
     try {
       r = render(sensor, s.sc);
@@ -135,6 +141,22 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
     ++f.frames;
     if (!gt.seam.visible || gt.expect_flag) continue;
     ++f.measurable;
+    {
+      // Where the dropouts lie (ground truth): beside or on the gap's dark
+      // stretch (the gap's columns at the sensor's pitch, plus a margin for
+      // the nearer plate's shadow), or elsewhere.
+      constexpr double kPitchMm = 0.0254;  // testdata/sensor.yaml: about 25 um per column
+      constexpr double kDropoutNearColumns = 4.0;
+      const double half = 0.5 * gt.seam.gap_mm / kPitchMm + kDropoutNearColumns;
+      bool near = false, any = false;
+      for (std::size_t c = 0; c < gt.dropout.size(); ++c) {
+        if (!gt.dropout[c]) continue;
+        any = true;
+        near = near || std::abs(static_cast<double>(c) - gt.seam.column) <= half;
+      }
+      if (near) ++f.dropout_at_gap;
+      if (any && !near) ++f.dropout_elsewhere;
+    }
     const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
     const double err = std::hypot(ey, ez);
     if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
@@ -178,6 +200,25 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
                     g.last, g.dir.x(), g.dir.y(), g.rms_mm, g.length_mm(), pf(g.first).c_str(),
                     pf(g.last).c_str());
       }
+      if (std::getenv("SEAMTRACK_VISION_POINTS")) {
+        // The profile points around the seam's column beside the rendered
+        // truth of their columns (where a surface is lit and seen there).
+        constexpr double kAroundColumns = 8.0;
+        for (int i = 0; i < d.profile.count; ++i) {
+          const auto ui = static_cast<std::size_t>(i);
+          const double c = d.profile.column[ui];
+          if (std::abs(c - gt.seam.column) > kAroundColumns) continue;
+          const auto cc = static_cast<std::size_t>(std::lround(c));
+          const auto& tp = cc < gt.p_S_mm.size() ? gt.p_S_mm[cc] : std::nullopt;
+          std::printf("   pt col %.0f row %.2f y %+.4f z %+.4f pk %.0f w %.2f | truth %s", c,
+                      d.profile.row_px[ui], d.profile.y_mm[ui], d.profile.z_mm[ui],
+                      d.profile.peak[ui], d.profile.width_px[ui], tp ? "" : "none");
+          if (tp && cc < gt.row.size() && gt.row[cc])
+            std::printf("row %.2f y %+.4f z %+.4f cov %.2f", *gt.row[cc], tp->y(), tp->z(),
+                        gt.coverage[cc]);
+          std::printf("\n");
+        }
+      }
       if (std::getenv("SEAMTRACK_VISION_TRUTH")) {
         for (const auto& ch : gt.profile_S_mm) {
           std::printf("   truth chain:");
@@ -192,6 +233,13 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed) {
 
 void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
   static const char* kSets[] = {"clean", "noisy", "hard"};
+  if (f.dropout_at_gap + f.dropout_elsewhere > 0) {
+    std::printf(
+        "[accuracy-butt] %s %s seed %llu: of %d measurable frames, a dropout beside or on the "
+        "gap in %d, elsewhere only in %d\n",
+        what, kSets[set], static_cast<unsigned long long>(seed), f.measurable, f.dropout_at_gap,
+        f.dropout_elsewhere);
+  }
   std::printf(
       "[accuracy-butt] %s %s seed %llu: ok %d/%d (%.1f %%; no_seam %d, low_quality %d), "
       "wrong %d, seam RMS %.2f um (worse of y, z), max %.2f um, gap RMS %.2f um, max %.2f um\n",
@@ -208,17 +256,19 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // What the pipeline holds on the committed seed (60 frames a set), asserted
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
-// Measured (seed 20): tilted clean ok 98.3 %, RMS 2.5 um, max 9.5 um; noisy
-// 95.0 %, 6.8 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
-// 6.4 um, gap RMS 17 um; noisy 63.3 %, 23.5 um (the frames a step cannot
-// tell from a gap of up to SeamFeatures::hidden_gap_mm are refused).
+// Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
+// 98.3 %, 6.7 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 5.6 um, gap RMS 8.4 um; noisy 71.7 %, 12.8 um (speckle: the same frames
+// without it give 4.7 um; a step whose column speckle darkens reads as a
+// gap of its dark stretch, and a frame that cannot tell a step from a gap
+// of up to SeamFeatures::hidden_gap_mm is refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
-constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.025};
+constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.020};
 // Silent wrong answers (ok but more than kWrongMm off): none (the
-// target on every set; the hard set's out-of-sample ones are in the README).
+// target on every set).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
 constexpr int kMaxWrongStep[2] = {0, 0};
 
@@ -251,6 +301,8 @@ TEST(ButtTilt, PureSteps) {
     EXPECT_LE(f.wrong, kMaxWrongStep[set]) << set;
     EXPECT_LE(f.rms_mm(), kMaxRmsStepMm[set]) << set;
   }
+  // The noisy set's floor: its frames without speckle (figures only).
+  print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true));
 }
 
 }  // namespace

@@ -371,6 +371,64 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   return s;
 }
 
+// Butt: the segmentation's split between two plates may lie columns away
+// from the plates' junction, one plate's last points at the start of the
+// other's range (out of sample five columns of the upper plate and the
+// step face's two in the lower plate's range on a noisy pure step: 41 um
+// off). Where the two ranges abut, the seam-side points of one range that
+// lie off its own line (kOnLineSigmas times its RMS) and on the other's
+// pass to the other, one by one in column order; kMinKept points stay.
+void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
+  constexpr int kMinKept = 4;
+  const auto tol = [](const Segment& s) {
+    return std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  };
+  const auto on = [&](const Segment& s, int i) { return std::abs(s.distance(pr.yz(i))) <= tol(s); };
+  for (bool moved = true; moved && a.last + 1 == b.first;) {
+    moved = false;
+    while (b.points() > kMinKept && !on(b, b.first) && on(a, b.first)) {
+      a.last = b.first++;
+      moved = true;
+    }
+    while (a.points() > kMinKept && !on(a, a.last) && on(b, a.last)) {
+      b.first = a.last--;
+      moved = true;
+    }
+  }
+}
+
+// Butt: a plate's end columns beyond a stray point or two (columns that
+// speckle, whose grain spans about 2 columns, or a smeared neighbour moved
+// off the line) are still the plate's: points on its line (kOnLineSigmas
+// times its RMS) in consecutive columns beyond its end, past at most
+// kMaxStray points off it, join it, never past `limit` (out of sample, a
+// plate's last five columns beyond a stray point were read as points at
+// the plates' level inside the gap, the frame refused with the gap 0.14 mm
+// too wide). side +1 grows the end, -1 the start.
+Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
+  constexpr int kMaxStray = 2;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  int end = side > 0 ? s.last : s.first, stray = 0;
+  for (int k = end + side; side > 0 ? k < limit : k > limit; k += side) {
+    const float dc =
+        pr.column[static_cast<std::size_t>(k)] - pr.column[static_cast<std::size_t>(k - side)];
+    if (std::abs(dc) != 1.0f) break;
+    if (std::abs(s.distance(pr.yz(k))) > tol) {
+      if (++stray > kMaxStray) break;
+      continue;
+    }
+    end = k;
+  }
+  if (side > 0) {
+    s.last = end;
+    s.end = s.project(pr.yz(end));
+  } else {
+    s.first = end;
+    s.start = s.project(pr.yz(end));
+  }
+  return s;
+}
+
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
 // r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
 // both lie within `clip_mm` of the line (a stray outlier does not count as
@@ -651,6 +709,182 @@ void keep_best(Choice& ch, double score, int a, int b) {
   }
 }
 
+// ---- butt: which junctions compete with the seam ----
+// The offset of two plate lines at their junction, along the plates'
+// normal, and its uncertainty: each line's predicted position at the
+// junction (a TLS line of n points of RMS r over length L, predicted at
+// distance d from its centroid: r sqrt(1 / n_eff + 12 d^2 / (n_eff L^2)),
+// speckle moving kJunctionCorrelatedColumns neighbours together).
+constexpr double kJunctionCorrelatedColumns = 3.0;
+// A junction whose offset is below this (or below kStepSigmas of its
+// uncertainty) shows no step: a hole in one plate (a dropout) looks the
+// same. The butt mismatch the suites draw is uniform in +-0.5 mm: about
+// one frame in ten has less.
+constexpr double kHoleStepMaxMm = 0.05;
+// A hole this wide or wider is a dropout (lost columns), not speckle's
+// lost column or two: it can shift a seam point by half the wrong-answer
+// bound (0.1 mm) when it lies beside the gap.
+constexpr double kDropoutEvidenceMm = 0.1;
+// Fillet: columns lost around the corner beyond which it is not seen (the
+// accuracy suites flag a frame whose stripe is dark over more than 4 of the
+// 9 columns around the seam).
+constexpr double kMaxCornerLostColumns = 8.0;
+// The seam error a possible dropout in the seam's dark stretch may cause
+// in a result that is not refused: q_geometry falls from 1 at half this to
+// 0 at it, so an ok frame is at most 0.0375 mm off from this cause (the
+// hard target is 25 um RMS).
+constexpr double kDropoutSeamMaxMm = 0.05;
+constexpr double kStepSigmas = 4.0;
+// An inner step (inner_step_mm) counts from this many sigmas of its noise
+// (the residuals' spread, the step itself included).
+constexpr double kInnerStepSigmas = 3.0;
+double line_sigma_at(const Segment& s, const Eigen::Vector2d& x, const SeamParams& p) {
+  const double n_eff = std::max(1.0, s.points() / kJunctionCorrelatedColumns);
+  const double len = std::max(s.length_mm(), 1e-6), d = s.dir.dot(x - s.centroid);
+  const double r = std::max(s.rms_mm, p.noise_ref_mm / 3.0);
+  return r * std::sqrt(1.0 / n_eff + 12.0 * d * d / (n_eff * len * len));
+}
+// One stripe running on from one line into the next (one chain, no column
+// between, the lines adjacent or sharing points): one bent or speckled
+// surface the segmenter split, or a seam whose gap columns the walls'
+// light fills.
+bool contiguous(const Profile& pr, const Segment& a, const Segment& b) {
+  return a.chain == b.chain && b.first <= a.last + 1 &&
+         std::abs(pr.column[static_cast<std::size_t>(b.first)] -
+                  pr.column[static_cast<std::size_t>(a.last)]) <= 1.5;
+}
+// The two lines' offset along the plates' normal where they meet.
+double junction_offset_mm(const Profile& pr, const Segment& a, const Segment& b) {
+  const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+  const Eigen::Vector2d nrm = normal_to_sensor(t);
+  const Eigen::Vector2d mid = 0.5 * (end_edge(pr, a) + start_edge(pr, b));
+  return std::abs(nrm.dot(b.project(mid) - a.project(mid)));
+}
+bool junction_stepped(const Profile& pr, const Segment& a, const Segment& b, const SeamParams& p) {
+  // A contiguous split shows no step of its own (a 0.08 mm "step" under
+  // spatter, 1.55 mm from the seam, out of sample).
+  if (contiguous(pr, a, b)) return false;
+  const Eigen::Vector2d mid = 0.5 * (end_edge(pr, a) + start_edge(pr, b));
+  const double offset = junction_offset_mm(pr, a, b);
+  const double sigma = std::hypot(line_sigma_at(a, mid, p), line_sigma_at(b, mid, p));
+  return offset >= std::max(kHoleStepMaxMm, kStepSigmas * sigma);
+}
+// A candidate pair (i, j) shows the seam's signature: a step, or a lit
+// gap wall between the two plates.
+bool butt_junction_stepped(const Profile& pr, const Segment& a, const Segment& b,
+                           const std::array<bool, kMaxSegments>& wall_piece, int i, int j,
+                           const SeamParams& p) {
+  for (int k = i + 1; k < j; ++k)
+    if (wall_piece[static_cast<std::size_t>(k)]) return true;
+  return junction_stepped(pr, a, b, p);
+}
+
+// Junctions the candidate search does not form but that may be the seam
+// as well, each a runner-up of the chosen one: two parallel plate pieces
+// with only other lines between them (a reflection or spatter in the gap,
+// or in a dropout's hole; on hard frames the real gap, 1.4 mm wide with a
+// 0.4 mm mismatch behind a ghost, lost to a dropout's hole 3.5 mm away at
+// q 0.56). Pairs that overlap the chosen one are the chosen junction.
+// only_stepped: hole-like pairs do not compete (see measure_seam).
+// At most kMaxHiddenBetween lines between the two (a spatter cloud over
+// the seam cut it into six on a hard frame).
+constexpr int kMaxHiddenBetween = 8;
+template <typename InWindow>
+void add_hidden_competitors(const Profile& pr, const SegmentList& sl, const SeamParams& p,
+                            const InWindow& in_window, bool only_stepped, Choice& ch) {
+  const double parallel_tol = p.parallel_tol_deg * kDegToRad;
+  for (int i = 0; i < sl.count; ++i) {
+    const Segment& a = sl.seg[static_cast<std::size_t>(i)];
+    if (!usable(a, p)) continue;
+    int between = 0;
+    for (int j = i + 1; j < sl.count; ++j) {
+      const Segment& b = sl.seg[static_cast<std::size_t>(j)];
+      if (!usable(b, p)) continue;
+      if (angle_between(a.dir, b.dir) <= parallel_tol) {
+        // The first parallel piece after i: its neighbour pair is a
+        // candidate already; across other lines (walls or not: a wall's
+        // pair is a candidate too, counted once more changes nothing) it
+        // may be hidden.
+        if (between > 0 && (j <= ch.a || i >= ch.b)) {
+          const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+          const Eigen::Vector2d nrm = normal_to_sensor(t);
+          const Eigen::Vector2d ea = end_edge(pr, a), eb = start_edge(pr, b);
+          const double along = (eb - ea).dot(t);
+          const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+          const double score = std::max(along, step);
+          if (along >= -0.1 && score >= p.min_step_mm && in_window(0.5 * (ea.x() + eb.x())) &&
+              (!only_stepped || junction_stepped(pr, a, b, p)))
+            ch.runner_up = std::max(ch.runner_up, score);
+        }
+        break;
+      }
+      if (++between > kMaxHiddenBetween) break;
+    }
+  }
+}
+
+// The largest step inside a plate's line (its pieces' points, in profile
+// order) that the segmentation did not cut: the difference of the mean
+// offsets of kInnerStepWindow points on either side of a point, the
+// line's kInnerStepEndPoints end points left out (an end column carries
+// the neighbour's light). 0 unless beyond kStepSigmas of the noise of that
+// difference and min_step_mm (a gap of a column or two with a 0.04 mm
+// mismatch, merged into one line by the segmentation, lost to a speckle
+// break 0.8 mm away at q 0.63 on a noisy frame).
+constexpr int kInnerStepWindow = 24;
+constexpr int kInnerStepEndPoints = 4;
+double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                     const SeamParams& p) {
+  constexpr int W = kInnerStepWindow;
+  // The pieces in profile order.
+  int order[PieceRanges::kMax];
+  for (int k = 0; k < r.count; ++k) {
+    int at = k;
+    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
+    order[at] = k;
+  }
+  int n = 0;
+  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
+  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;  // positions used
+  if (hi - lo < 2 * W) return 0.0;
+  const double clip = 4.0 * p.noise_ref_mm;
+  const auto for_each = [&](auto&& visit) {
+    int pos = 0;
+    for (int k = 0; k < r.count; ++k) {
+      const int q = order[k];
+      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
+        if (pos < lo || pos >= hi) continue;
+        visit(std::clamp(line.distance(pr.yz(i)), -clip, clip));
+      }
+    }
+  };
+  double s2 = 0.0, s1 = 0.0;
+  for_each([&](double v) {
+    s1 += v;
+    s2 += v * v;
+  });
+  const int m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
+  // Ring of the last 2W values; left: the W before the split, right: the W after.
+  std::array<double, 2 * W> ring{};
+  double left = 0.0, right = 0.0, best = 0.0;
+  int count = 0;
+  for_each([&](double v) {
+    right += v;
+    if (count >= W) {
+      const double moved = ring[static_cast<std::size_t>((count - W) % (2 * W))];
+      right -= moved;
+      left += moved;
+    }
+    if (count >= 2 * W) left -= ring[static_cast<std::size_t>(count % (2 * W))];
+    ring[static_cast<std::size_t>(count % (2 * W))] = v;
+    ++count;
+    if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
+  });
+  const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
+  return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
+}
+
 }  // namespace
 
 SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
@@ -672,7 +906,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double parallel_tol = p.parallel_tol_deg * kDegToRad;
   const double min_face = p.min_face_angle_deg * kDegToRad;
 
-  Choice ch;
+  Choice ch, ch_stepped;      // ch_stepped: butt junctions that show a step or a lit wall
+  double hole_mm = 0.0;       // butt: the widest junction without a step (a dropout's hole?)
+  bool only_stepped = false;  // butt: the seam chosen among the stepped junctions
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
   // A figure the joint does not define stays NaN (unknown, never 0): butt
   // gives gap and mismatch, lap the mismatch (step height), v_groove the root
@@ -714,9 +950,31 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const Eigen::Vector2d g = start_edge(pr, b) - end_edge(pr, a);
         const double along = g.dot(t);
         if (along < -0.1) return;  // overlapping pieces are not two plates
-        const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+        // Butt: a contiguous split's step is its offset where the lines
+        // meet (their centroids' offset grows with the angle between two
+        // long lines: a kink 1.4 mm from the seam read as a 0.11 mm step).
+        const double step = p.joint == JointType::kButt && contiguous(pr, a, b)
+                                ? junction_offset_mm(pr, a, b)
+                                : std::abs(nrm.dot(b.centroid - a.centroid));
         const double score = p.joint == JointType::kButt ? std::max(along, step) : step;
         if (score < p.min_step_mm) return;
+        // Butt: whether the pair shows a step; a hole without one is
+        // evidence of dropouts in this frame, inside the window or not.
+        const bool stepped =
+            p.joint == JointType::kButt && butt_junction_stepped(pr, a, b, wall_piece, i, j, p);
+        if (p.joint == JointType::kButt && !stepped) {
+          // A dropout loses columns: the hole is the widest run of columns
+          // without a profile point between the two lines' ends (plus the
+          // half columns to the edges), not their distance, which a short
+          // speckled piece of plate between them (6 points at plate level)
+          // made a 0.14 mm "hole" and the seam refused as beside a dropout.
+          float widest = 0.0f;
+          for (int k = a.last; k < b.first; ++k)
+            widest = std::max(widest, std::abs(pr.column[static_cast<std::size_t>(k + 1)] -
+                                               pr.column[static_cast<std::size_t>(k)]) -
+                                          1.0f);
+          hole_mm = std::max(hole_mm, std::min(along, (widest + 1.0f) * column_pitch_mm(pr, a)));
+        }
         if (window) {
           // Butt: the edges' midpoint; lap: the upper plate's edge (the
           // inner corner lies below it along the plates' normal).
@@ -725,17 +983,28 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                            : nrm.dot(a.centroid - b.centroid) > 0.0 ? ea.x()
                                                                     : eb.x();
           if (!in_window(y)) return;
-          // Inside a window a candidate stands alone (no competitor lowers
-          // q_unique), so it must be a junction between two surfaces: lines
-          // that share profile points beyond the one breakpoint a split
-          // leaves in both are one bent surface the segmenter split (a
-          // kink, 1.0 mm off, was taken on hard butt 001). The windowless
-          // search keeps them as they were (its competitor rule covers them;
-          // its results stay as they were).
-          if (a.last > b.first) return;
+          // Lap: inside a window a candidate stands alone (no competitor
+          // lowers q_unique), so it must be a junction between two
+          // surfaces: lines that share profile points beyond the one
+          // breakpoint a split leaves in both are one bent surface the
+          // segmenter split. Butt scores such a split by the lines' offset
+          // where they meet (contiguous), with or without a window (a kink
+          // 1.0 mm from the seam on hard butt 001 has none; a 0.24 mm step
+          // whose lines share points is a step).
+          if (p.joint == JointType::kLap && a.last > b.first) return;
         }
         keep_best(ch, score, i, j);
+        if (stepped) keep_best(ch_stepped, score, i, j);
       });
+      if (p.joint == JointType::kButt) {
+        // A butt joint has one junction, and only the seam can offset the
+        // plates: when a junction shows a step (or a lit wall), holes
+        // without one (dropouts on a plate) are not the seam and do not
+        // compete with it. Otherwise every junction competes.
+        only_stepped = ch_stepped.found;
+        if (only_stepped) ch = ch_stepped;
+        if (ch.found) add_hidden_competitors(pr, sl, p, in_window, only_stepped, ch);
+      }
       if (!ch.found) break;
       Segment a = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
               b = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
@@ -744,11 +1013,30 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // point between their levels; its projection moved the edge by a
       // tenth of a millimetre on a noisy pure step).
       if (p.joint == JointType::kButt) {
+        hand_over_split(pr, a, b);
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
+        // The segmentation's split may leave a plate's last columns at the
+        // start of the other plate's range (trimmed above: they lie off its
+        // line): points on a plate's line beyond its end rejoin it
+        // (grow_to_seam). A plate's edge is read from its seam-side point in
+        // the range (on its line: trim_outliers), not from its first inlier
+        // of the segmentation's refit, which an outlier near the end moved
+        // 0.19 mm into the plate on a noisy pure step.
+        a = grow_to_seam(pr, a, +1, b.first);
+        b = grow_to_seam(pr, b, -1, a.last);
+        a = reclaim_end(pr, a, +1, b.first);
+        b = reclaim_end(pr, b, -1, a.last);
+        a.end = a.project(pr.yz(a.last));
+        b.start = b.project(pr.yz(b.first));
       }
       line_a = a;
       line_b = b;
+      if (p.joint == JointType::kButt) {
+        f.inner_step_mm =
+            std::max(inner_step_mm(pr, a, ranges_a, p), inner_step_mm(pr, b, ranges_b, p));
+        ch.runner_up = std::max(ch.runner_up, f.inner_step_mm);
+      }
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
@@ -843,12 +1131,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // column) may end anywhere in the missing column; one it reads as
           // partly covered ends in itself.
           const double full_tol = 0.25 * pitch_u;
+          // A profile point in the missing column, left out of both lines
+          // (the two plates' light merged there: smeared, off both lines),
+          // says the column is lit, a step's: each end may then lie anywhere
+          // in it, whatever line_end reads from its own end column (speckle
+          // varies a column's light by more than its four neighbours show).
+          const bool seen_between = std::abs(l_first - u_last) > 1;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
-            if (s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
+            if (seen_between || s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
               u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
               u_hi = std::max(u_hi, s_ul + (0.5 + missing) * pitch_u);
             }
-            if (s_lf - s_le >= 0.5 * pitch - full_tol) {
+            if (seen_between || s_lf - s_le >= 0.5 * pitch - full_tol) {
               l_lo = std::min(l_lo, s_lf - (0.5 + missing) * pitch);
               l_hi = std::max(l_hi, s_lf - 0.5 * pitch);
             }
@@ -957,6 +1251,25 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // one (the accuracy suites' definition): q_geometry falls from 1
         // at half that bound to 0 at it, so that an ok frame (q >= 0.5)
         // is at most 0.075 mm off from this cause.
+        // Holes without a step elsewhere on the plates (dropouts: this frame
+        // loses columns) mean the dark stretch between these edges may hold
+        // one too: a dropout beside the gap reads as a wider gap, the seam
+        // point off by up to half the stretch (out of sample, 0.10-0.2 mm
+        // off at q 0.57-0.99 on hard frames). q_geometry falls as for a
+        // hidden edge, from half the stretch's bound on.
+        f.dropout_evidence_mm = only_stepped && hole_mm >= kDropoutEvidenceMm ? hole_mm : 0.0;
+        // A tracker's gap that the stretch matches leaves no room for a
+        // dropout in it; one that it exceeds was read above (gap_from_track).
+        const bool prior_confirms = window && window->has_prior() &&
+                                    std::abs(gap - window->expected_gap_mm) <=
+                                        SeamWindow::kPriorGapTolMm + 0.1 * window->expected_gap_mm;
+        if (f.dropout_evidence_mm > 0.0 && !f.gap_from_track && !prior_confirms) {
+          // The dark stretch: from the last lit column of one plate to the
+          // first of the other (a step's shadow included).
+          const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
+          q_geom *=
+              std::clamp((kDropoutSeamMaxMm - 0.5 * dark) / (0.5 * kDropoutSeamMaxMm), 0.0, 1.0);
+        }
         if (f.hidden_gap_mm > 0.0)
           q_geom *= std::clamp(
               (kHiddenSeamMaxMm - 0.5 * f.hidden_gap_mm) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
@@ -1095,6 +1408,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       n_yz = (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
       edge_a = a.end;
       edge_b = b.start;
+      // The corner itself must be seen: a stretch of columns lost around
+      // it (a dropout at the seam) leaves the point an extrapolation of the
+      // faces, which the stripe does not confirm. q_geometry falls from 1
+      // at half kMaxCornerLostColumns lost columns to 0 at it (a dropout at
+      // the seam gave q 0.46-0.47 out of sample).
+      {
+        const double lost = std::abs(pr.column[static_cast<std::size_t>(b.first)] -
+                                     pr.column[static_cast<std::size_t>(a.last)]) -
+                            1.0;
+        q_geom *=
+            std::clamp((kMaxCornerLostColumns - lost) / (0.5 * kMaxCornerLostColumns), 0.0, 1.0);
+      }
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
       f.seg_count = 2;
@@ -1443,6 +1768,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double r_unique =
       p.joint == JointType::kButt ? f.runner_up_ratio / 0.5 : 2.0 * f.runner_up_ratio - 1.0;
   f.q_unique = ch.runner_up > 0.0 ? std::clamp(1.0 - r_unique, 0.0, 1.0) : 1.0;
+  // Butt: squared, so that two holes of which one is a dropout (a coin
+  // flip) stay well below the threshold (q 0.45 on a hard frame whose
+  // dropout's hole was taken 2.8 mm from the seam, its gap the runner-up
+  // at 0.3 of the hole).
+  if (p.joint == JointType::kButt) f.q_unique *= f.q_unique;
   f.edge_missing_columns = edge_missing_columns;
   f.gap_clutter_points = gap_clutter;
   f.point_yz = point;

@@ -29,9 +29,13 @@
 //              plates, face angles) times the joint checks: gap within
 //              max_gap_mm (butt, v_groove), lap edge not beside missing
 //              columns, butt gap and v_groove root free of points no gap can
-//              show (counted continuously, see max_gap_clutter_points);
+//              show (counted continuously, see max_gap_clutter_points), no
+//              room for a dropout in a butt seam's dark stretch where the
+//              frame shows dropouts elsewhere, a fillet's corner seen;
 //   q_unique   how clearly the chosen joint beats the runner-up candidate
-//              (butt: any second candidate gap lowers it, one gap per joint);
+//              (butt: any second candidate gap lowers it, squared, one gap
+//              per joint; holes without a step do not compete with a
+//              junction that shows one);
 //   q_coverage how much of the profile the joint's lines explain (fraction
 //              of points within 3 noise_ref of a feature line, mapped
 //              linearly from min_coverage (0) to full_coverage (1));
@@ -139,6 +143,13 @@ struct SeamFeatures {
   double gap_clutter_points = 0.0;
   double misfit_mm = 0.0;        // RMS residual beyond fit_scatter_factor * scatter (q_fit's input)
   double runner_up_ratio = 0.0;  // the runner-up candidate's score / the chosen one's (q_unique)
+  // butt: the largest step inside a plate's line that the segmentation
+  // did not cut, beyond its noise (a runner-up of the chosen junction); 0: none.
+  double inner_step_mm = 0.0;
+  // butt: the widest hole without a step on the plates (a dropout) when
+  // the seam shows one; the seam's dark stretch may then hold a dropout
+  // too (q_geometry). 0: none.
+  double dropout_evidence_mm = 0.0;
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
