@@ -1,0 +1,309 @@
+// vision_stages: the stages after the stripe extractor, each timed on its
+// own, on the vision benchmark's frames cycling as a camera delivers them.
+//
+// The frames are the cycling runner's of vision_bench (tests/vision
+// synthetic random scenes, every joint, clean / noisy / hard, kFramesPerCase
+// per joint and set, seed kSeed, a fixed shuffle). Every frame's stripe is
+// extracted once up front (gaussian, 512 x 256); then, round after round,
+// every frame in turn goes through the stages as Pipeline::process runs
+// them, each stage timed on its own (steady clock around it):
+//   profile   build_profile (triangulation through the table)
+//   segment   Segmenter::segment
+//   seam      measure_seam (+ the seam column's exact projection)
+//   down      the three together, timed as one
+// and the table prints the median, p90 and p99 per frame of each.
+//
+// vision_stages --digest FILE writes, instead, one line per frame and
+// configuration (the frames above and more of other seeds, every stripe
+// method, with and without a seam window) holding the profile, the
+// segments, the seam features and the measurement bit for bit (hexadecimal floating point): two
+// builds compute the same downstream results exactly when their files are equal (diff).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "seamtrack/sim/render.hpp"
+#include "seamtrack/vision/pipeline.hpp"
+#include "synthetic.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+constexpr int kFramesPerCase = 9;         // as vision_bench's cycling runner
+constexpr std::uint64_t kSeed = 7;        // as vision_bench's cycling runner
+constexpr int kRounds = 200;              // rounds (SEAMTRACK_BENCH_STAGE_ROUNDS)
+constexpr int kDigestFramesPerCase = 30;  // --digest: frames per joint, set and seed
+constexpr std::uint64_t kDigestSeeds[] = {7, 20, 21};
+
+struct Frame {
+  cv::Mat image;
+  Roi roi;
+  JointType joint;
+};
+
+const SensorModel& sensor() {
+  static const SensorModel m = test::default_sensor();
+  return m;
+}
+
+std::vector<Frame> frames(std::uint64_t seed, int per_case, bool shuffle) {
+  std::vector<Frame> out;
+  for (int j = 0; j < kJointTypeCount; ++j) {
+    const auto joint = static_cast<JointType>(j);
+    for (int set = 0; set < 3; ++set) {
+      for (int i = 0; i < per_case; ++i) {
+        const test::SceneFamily family =
+            joint != JointType::kButt
+                ? test::SceneFamily::kTilted
+                : (i % 2 ? test::SceneFamily::kPureStep : test::SceneFamily::kButtTilt);
+        const test::RandomScene s = test::random_scene(family, joint, set, seed, i);
+        sim::RenderResult r = sim::render(sensor(), s.scenario);
+        out.push_back({r.image, r.truth.roi, joint});
+      }
+    }
+  }
+  if (shuffle) {  // vision_bench's order: an LCG's Fisher-Yates
+    std::uint64_t x = 12345;
+    for (std::size_t i = out.size() - 1; i > 0; --i) {
+      x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+      std::swap(out[i], out[static_cast<std::size_t>((x >> 33) % (i + 1))]);
+    }
+  }
+  return out;
+}
+
+// One sensor's pipelines (one per joint over one table) and the stages'
+// own objects, configured as the pipeline configures them.
+struct Stages {
+  explicit Stages(StripeMethod method) {
+    for (int j = 0; j < kJointTypeCount; ++j) {
+      PipelineConfig cfg;
+      cfg.sensor = sensor();
+      cfg.stripe.method = method;
+      cfg.seam.joint = static_cast<JointType>(j);
+      pipes.push_back(table ? std::make_unique<Pipeline>(cfg, table)
+                            : std::make_unique<Pipeline>(cfg));
+      if (!table) table = pipes.back()->shared_table();
+    }
+    const PipelineConfig& c = pipes[0]->config();
+    extractor =
+        std::make_unique<StripeExtractor>(c.stripe, c.largest_roi.width, c.largest_roi.height);
+    segmenter = std::make_unique<Segmenter>(c.segments, c.largest_roi.width);
+  }
+  const PipelineConfig& config(JointType j) const {
+    return pipes[static_cast<std::size_t>(j)]->config();
+  }
+  std::shared_ptr<const TriangulationTable> table;
+  std::vector<std::unique_ptr<Pipeline>> pipes;
+  std::unique_ptr<StripeExtractor> extractor;
+  std::unique_ptr<Segmenter> segmenter;
+};
+
+double detect_peak(const PipelineConfig& c, const cv::Mat& image) {
+  const double full_scale = image.depth() == CV_8U ? 255.0 : c.stripe.full_scale_16;
+  return std::max(c.stripe.min_peak, c.stripe.min_contrast) * full_scale;
+}
+
+double now_us() {
+  return 1e-3 * static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                        std::chrono::steady_clock::now().time_since_epoch())
+                                        .count());
+}
+
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const auto k = static_cast<std::size_t>(std::ceil(p / 100.0 * static_cast<double>(v.size())));
+  return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
+}
+
+int run_timing() {
+  const char* env = std::getenv("SEAMTRACK_BENCH_STAGE_ROUNDS");
+  const int rounds = env ? std::atoi(env) : kRounds;
+  const std::vector<Frame> fr = frames(kSeed, kFramesPerCase, true);
+  Stages st(StripeMethod::kGaussian);
+  const int width = st.pipes[0]->largest_roi().width;
+  std::vector<StripeColumns> stripes;
+  for (const Frame& f : fr) {
+    stripes.emplace_back(width);
+    if (st.extractor->extract(f.image, f.roi, stripes.back()) != FrameError::kNone) {
+      std::fprintf(stderr, "vision_stages: a frame's extraction failed\n");
+      return 1;
+    }
+  }
+  Profile profile(width);
+  SegmentList segments;
+  SeamFeatures features;
+  enum { kProfile, kSegment, kSeam, kDown, kStages };
+  const char* names[kStages] = {"profile (triangulation)", "segmentation", "seam features",
+                                "profile + segment + seam"};
+  std::vector<double> t[kStages];
+  double sink = 0.0;
+  int measured = 0;
+  for (int round = 0; round < rounds; ++round) {
+    for (std::size_t i = 0; i < fr.size(); ++i) {
+      const Frame& f = fr[i];
+      const StripeColumns& stripe = stripes[i];
+      const PipelineConfig& c = st.config(f.joint);
+      if (stripe.valid_count < c.min_valid_columns) continue;  // the pipeline stops there
+      // Stage by stage, then the three as one (the same work again).
+      for (int pass = 0; pass < 2; ++pass) {
+        const double t0 = now_us();
+        build_profile(stripe, *st.table, profile);
+        profile.detect_peak = detect_peak(c, f.image);
+        const double t1 = now_us();
+        st.segmenter->segment(profile, segments);
+        const double t2 = now_us();
+        profile.image = &f.image;
+        SeamMeasurement m =
+            measure_seam(profile, segments, c.sensor.laser_plane_S, c.seam, &features, nullptr);
+        profile.image = nullptr;
+        if (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) {
+          if (const auto uv = c.sensor.project_S(m.p_S)) m.column = uv->x();
+        }
+        const double t3 = now_us();
+        sink += m.p_S.y() + m.column;
+        if (pass == 0) {
+          t[kProfile].push_back(t1 - t0);
+          t[kSegment].push_back(t2 - t1);
+          t[kSeam].push_back(t3 - t2);
+          if (round == 0) ++measured;
+        } else {
+          t[kDown].push_back(t3 - t0);
+        }
+      }
+    }
+  }
+  std::printf(
+      "%zu frames (4 joints x clean/noisy/hard x %d, seed %llu; %d with a line), gaussian, "
+      "512x256, cycling, %d rounds; per frame, us (steady clock)\n",
+      fr.size(), kFramesPerCase, static_cast<unsigned long long>(kSeed), measured, rounds);
+  std::printf("%-26s %9s %9s %9s %9s\n", "stage", "p50", "p90", "p99", "max");
+  for (int s = 0; s < kStages; ++s)
+    std::printf("%-26s %9.2f %9.2f %9.2f %9.2f\n", names[s], pct(t[s], 50), pct(t[s], 90),
+                pct(t[s], 99), pct(t[s], 100));
+  std::printf("(checksum %.6f)\n", sink);
+  return 0;
+}
+
+// --digest: everything downstream of the stripe, bit for bit.
+void put(std::FILE* out, double v) {
+  std::fprintf(out, " %a", v);
+}
+void put(std::FILE* out, const Eigen::Vector2d& v) {
+  put(out, v.x());
+  put(out, v.y());
+}
+
+int run_digest(const char* path) {
+  std::FILE* out = std::fopen(path, "w");
+  if (!out) {
+    std::fprintf(stderr, "vision_stages: cannot write %s\n", path);
+    return 1;
+  }
+  std::vector<Frame> all;
+  for (const std::uint64_t seed : kDigestSeeds) {
+    std::vector<Frame> f = frames(seed, kDigestFramesPerCase, false);
+    all.insert(all.end(), f.begin(), f.end());
+  }
+  for (int mi = 0; mi < kStripeMethodCount; ++mi) {
+    Stages st(static_cast<StripeMethod>(mi));
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      const Frame& f = all[i];
+      Pipeline& p = *st.pipes[static_cast<std::size_t>(f.joint)];
+      PipelineDetail d(p);
+      for (int w = 0; w < 2; ++w) {
+        // With a window: centred 0.3 mm beside the windowless seam, with a
+        // gap prior (butt) and a root prior (v_groove).
+        SeamWindow win;
+        const SeamMeasurement free = p.process(f.image, f.roi);
+        win.center_y_mm = free.p_S.y() + 0.3;
+        win.half_width_mm = 1.5;
+        win.expected_gap_mm = std::max(free.gap_mm, 0.0);
+        win.center_sigma_mm = 0.05;
+        win.expected_root_height_mm = 0.2;
+        win.root_height_sigma_mm = 0.05;
+        win.frame_root_sigma_mm = 0.03;
+        const SeamMeasurement m = p.process(f.image, f.roi, &d, w ? &win : nullptr);
+        std::fprintf(out, "%d %zu %d status %d", mi, i, w, static_cast<int>(m.status));
+        put(out, m.p_S.x());
+        put(out, m.p_S.y());
+        put(out, m.p_S.z());
+        put(out, m.alpha_rad);
+        put(out, m.gap_mm);
+        put(out, m.mismatch_mm);
+        put(out, m.width_mm);
+        put(out, m.quality);
+        put(out, m.column);
+        const Profile& pr = d.profile;
+        std::fprintf(out, " profile %d", pr.count);
+        std::uint64_t h = 1469598103934665603ULL;  // FNV-1a over the profile's values
+        const auto mix = [&](const void* data, std::size_t bytes) {
+          const auto* b = static_cast<const unsigned char*>(data);
+          for (std::size_t k = 0; k < bytes; ++k) h = (h ^ b[k]) * 1099511628211ULL;
+        };
+        const auto n = static_cast<std::size_t>(pr.count);
+        mix(pr.x_mm.data(), n * sizeof(double));
+        mix(pr.y_mm.data(), n * sizeof(double));
+        mix(pr.z_mm.data(), n * sizeof(double));
+        mix(pr.column.data(), n * sizeof(float));
+        mix(pr.row_px.data(), n * sizeof(float));
+        mix(pr.peak.data(), n * sizeof(float));
+        mix(pr.width_px.data(), n * sizeof(float));
+        mix(pr.roi_cut.data(), n);
+        std::fprintf(out, " %016llx", static_cast<unsigned long long>(h));
+        const SegmentList& sl = d.segments;
+        std::fprintf(out, " segments %d", sl.count);
+        for (int s = 0; s < sl.count; ++s) {
+          const Segment& g = sl.seg[static_cast<std::size_t>(s)];
+          std::fprintf(out, " [%d %d %d", g.first, g.last, g.chain);
+          put(out, g.centroid);
+          put(out, g.dir);
+          put(out, g.rms_mm);
+          put(out, g.max_dev_mm);
+          put(out, g.start);
+          put(out, g.end);
+          std::fprintf(out, "]");
+        }
+        const SeamFeatures& sf = d.features;
+        std::fprintf(out, " features %d %d %d %d %d", sf.seg_count, sf.seg[0], sf.seg[1], sf.seg[2],
+                     sf.seg[3]);
+        put(out, sf.point_yz);
+        put(out, sf.edge_a);
+        put(out, sf.edge_b);
+        for (const double v :
+             {sf.q_fit, sf.q_support, sf.q_geometry, sf.q_unique, sf.q_coverage, sf.q_direction,
+              sf.alpha_sigma_deg, sf.coverage, sf.rms_mm, sf.scatter_mm, sf.edge_missing_columns,
+              sf.gap_clutter_points, sf.misfit_mm, sf.runner_up_ratio, sf.hidden_gap_mm,
+              sf.root_height_mm})
+          put(out, v);
+        std::fprintf(out, " %d%d%d%d%d\n", sf.gap_from_track, sf.gap_wall, sf.root_from_track,
+                     sf.root_against_track, sf.end_cut_by_roi);
+      }
+    }
+  }
+  std::fclose(out);
+  std::printf("digest of %zu frames x %d methods x 2 written to %s\n", all.size(),
+              kStripeMethodCount, path);
+  return 0;
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
+
+int main(int argc, char** argv) {
+  if (argc == 3 && std::strcmp(argv[1], "--digest") == 0)
+    return seamtrack::vision::run_digest(argv[2]);
+  if (argc != 1) {
+    std::fprintf(stderr, "usage: vision_stages [--digest FILE]\n");
+    return 2;
+  }
+  return seamtrack::vision::run_timing();
+}
