@@ -93,19 +93,6 @@ std::string SegmentParams::validate() const {
   return {};
 }
 
-// Running sums of residuals along one normal, for their variance over any range.
-void Segmenter::Moments::add(double d) {
-  ++n;
-  s += d;
-  ss += d * d;
-}
-Segmenter::Moments Segmenter::Moments::minus(const Moments& o) const {
-  return {n - o.n, s - o.s, ss - o.ss};
-}
-double Segmenter::Moments::sse() const {
-  return n > 0 ? std::max(0.0, ss - s * s / n) : 0.0;
-}
-
 namespace {
 
 // TLS fit over the points of [first, last] whose mask is set (all if null).
@@ -142,22 +129,120 @@ double pooled_rms(const Segment& a, const Segment& b) {
   return std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
 }
 
-// Whether point k (an end of s) looks like the first point of a steep face
-// rather than of s's line: its stripe much dimmer and wider than the mean
-// over s's inliers (unknown peak / width, 0, never does).
-bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* mask, int k) {
+// The largest perpendicular distance of s's inlier points from its line.
+double max_deviation(const Profile& pr, const Segment& s, const std::uint8_t* mask) {
+  double md = 0.0;
+  for (int i = s.first; i <= s.last; ++i)
+    if (mask[i]) md = std::max(md, std::abs(s.distance(pr.yz(i))));
+  return md;
+}
+
+}  // namespace
+
+Segment fit_segment(const Profile& profile, int first, int last) {
+  return fit_masked(profile, first, last, nullptr);
+}
+
+namespace {
+
+// Knuth's two-sum, lane by lane: sum + x is exactly the new sum plus its
+// rounding error, which goes to err. (The type of Segmenter::Pair.)
+using Lanes = double __attribute__((vector_size(16)));
+[[gnu::always_inline]] inline void two_sum(Lanes& sum, Lanes& err, Lanes x) {
+  const Lanes t = sum + x;
+  const Lanes xb = t - sum;
+  err += (sum - (t - xb)) + (x - xb);
+  sum = t;
+}
+
+}  // namespace
+
+void Segmenter::build_fit_sums(const Profile& pr, int n) {
+  ref_ = pr.yz(n / 2);
+  const std::uint8_t* mask = mask_.data();
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  FitSums* out = fit_sums_.data();
+  int* count = count_.data();
+  const double ry = ref_.x(), rz = ref_.y();
+  Pair s0 = {0.0, 0.0}, s1 = s0, s2 = s0, e0 = s0, e1 = s0, e2 = s0;
+  out[0] = FitSums{};
+  count[0] = 0;
+  for (int i = 0; i < n; ++i) {
+    if (mask[i]) {
+      const Pair d = {y[i] - ry, z[i] - rz};
+      two_sum(s0, e0, d);
+      two_sum(s1, e1, d * d);
+      two_sum(s2, e2, Pair{d[0] * d[1], 0.0});
+    }
+    out[i + 1] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
+    count[i + 1] = count[i] + mask[i];
+  }
+}
+
+// The total-least-squares line of tls_fit() (the same formulas) from the
+// range's moments; max_dev_mm is left 0 (the caller computes it where it
+// decides).
+Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
+  Segment s;
+  s.first = first;
+  s.last = last;
+  const int cnt = inliers(first, last);
+  if (cnt == 0) return s;
+  const FitSums& lo_sums = fit_sums_[static_cast<std::size_t>(first)];
+  const FitSums& hi_sums = fit_sums_[static_cast<std::size_t>(last) + 1];
+  const auto range = [&](int m) -> Pair {
+    return (hi_sums.sum[m] - lo_sums.sum[m]) + (hi_sums.err[m] - lo_sums.err[m]);
+  };
+  const Pair first_moments = range(0), squares = range(1);
+  const double sy = first_moments[0], sz = first_moments[1];
+  const double my = sy / cnt, mz = sz / cnt;
+  const double syy = squares[0] - sy * my, szz = squares[1] - sz * mz, syz = range(2)[0] - sy * mz;
+  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
+  s.centroid = {ref_.x() + my, ref_.y() + mz};
+  s.dir = {std::cos(theta), std::sin(theta)};
+  const double half_tr = 0.5 * (syy + szz);
+  const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
+  s.rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / cnt);
+  if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
+  const std::uint8_t* mask = mask_.data();
+  int lo = first, hi = last;
+  while (!mask[lo]) ++lo;
+  while (!mask[hi]) --hi;
+  s.start = s.project(pr.yz(lo));
+  s.end = s.project(pr.yz(hi));
+  return s;
+}
+
+Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s) const {
+  StripeSums t;
+  for (int i = s.first; i <= s.last; ++i) {
+    if (!mask_[static_cast<std::size_t>(i)]) continue;
+    t.peak += pr.peak[static_cast<std::size_t>(i)];
+    t.width += pr.width_px[static_cast<std::size_t>(i)];
+    ++t.n;
+  }
+  return t;
+}
+
+namespace {
+
+// Whether point k (an end of s, or just beyond it) looks like the first
+// point of a steep face rather than of s's line: its stripe much dimmer and
+// wider than the mean over s's other inliers (`sums`: over all of s's
+// inliers; unknown peak / width, 0, never does).
+bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* mask, int k,
+                      double sum_peak, double sum_width, int n) {
   constexpr float kFacePeakRatio = 0.5f;   // dimmer than half the line's mean contrast...
   constexpr float kFaceWidthRatio = 1.6f;  // ...and wider than 1.6 times its mean width
-  double sp = 0.0, sw = 0.0;
-  int n = 0;
-  for (int i = s.first; i <= s.last; ++i) {
-    if (!mask[i] || i == k) continue;
-    sp += pr.peak[static_cast<std::size_t>(i)];
-    sw += pr.width_px[static_cast<std::size_t>(i)];
-    ++n;
+  if (k >= s.first && k <= s.last && mask[k]) {
+    sum_peak -= pr.peak[static_cast<std::size_t>(k)];
+    sum_width -= pr.width_px[static_cast<std::size_t>(k)];
+    --n;
   }
-  if (n == 0 || !(sp > 0.0) || !(sw > 0.0)) return false;
-  const auto mean_peak = static_cast<float>(sp / n), mean_width = static_cast<float>(sw / n);
+  if (n == 0 || !(sum_peak > 0.0) || !(sum_width > 0.0)) return false;
+  const auto mean_peak = static_cast<float>(sum_peak / n),
+             mean_width = static_cast<float>(sum_width / n);
   const float peak = pr.peak[static_cast<std::size_t>(k)];
   // A steep face's end far dimmer still is the next surface (a root gap's
   // wall lit at grazing incidence), whatever width the method measures
@@ -169,24 +254,17 @@ bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* m
          pr.width_px[static_cast<std::size_t>(k)] > kFaceWidthRatio * mean_width;
 }
 
-int inliers(int first, int last, const std::uint8_t* mask) {
-  int n = 0;
-  for (int i = first; i <= last; ++i) n += mask[i] ? 1 : 0;
-  return n;
-}
-
 }  // namespace
-
-Segment fit_segment(const Profile& profile, int first, int last) {
-  return fit_masked(profile, first, last, nullptr);
-}
 
 Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params) {
   if (const std::string e = params.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
   stack_.assign(static_cast<std::size_t>(std::max(capacity, 1)) * 2 + 8, {0, 0});
-  prefix_.assign(static_cast<std::size_t>(std::max(capacity, 1)) + 1, Moments{});
-  mask_.assign(static_cast<std::size_t>(std::max(capacity, 1)), 1);
+  const auto cap = static_cast<std::size_t>(std::max(capacity, 1));
+  mask_.assign(cap, 1);
+  fit_sums_.assign(cap + 1, FitSums{});
+  count_.assign(cap + 1, 0);
+  resid_.assign(cap, 0.0);
 }
 
 int Segmenter::segment(const Profile& pr, SegmentList& out) {
@@ -223,13 +301,28 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         const Eigen::Vector2d pa = pr.yz(a), pb = pr.yz(b);
         const Eigen::Vector2d d = pb - pa;
         const double len = d.norm();
-        double worst = tol;
-        for (int k = a + 1; k < b; ++k) {
-          const Eigen::Vector2d r = pr.yz(k) - pa;
-          const double dist = len > 0.0 ? std::abs(d.x() * r.y() - d.y() * r.x()) / len : r.norm();
-          if (dist > worst) {
-            worst = dist;
-            split = k;
+        if (len > 0.0) {
+          // The farthest point by its cross product with the chord (the
+          // distance times len: one division for the range, not one per point).
+          double worst = -1.0;
+          int far = -1;
+          for (int k = a + 1; k < b; ++k) {
+            const Eigen::Vector2d r = pr.yz(k) - pa;
+            const double c = std::abs(d.x() * r.y() - d.y() * r.x());
+            if (c > worst) {
+              worst = c;
+              far = k;
+            }
+          }
+          if (worst / len > tol) split = far;
+        } else {
+          double worst = tol;
+          for (int k = a + 1; k < b; ++k) {
+            const double dist = (pr.yz(k) - pa).norm();
+            if (dist > worst) {
+              worst = dist;
+              split = k;
+            }
           }
         }
       }
@@ -262,11 +355,13 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     out.seg[static_cast<std::size_t>(m++)] = s;
   }
   out.count = m;
+  // The mask holds still from here to the end of step 4: every line there
+  // comes from the running sums in O(1).
+  build_fit_sums(pr, n);
   for (int i = 0; i < out.count; ++i) {
     const int c = out.seg[static_cast<std::size_t>(i)].chain;
-    out.seg[static_cast<std::size_t>(i)] =
-        fit_masked(pr, out.seg[static_cast<std::size_t>(i)].first,
-                   out.seg[static_cast<std::size_t>(i)].last, mask);
+    out.seg[static_cast<std::size_t>(i)] = fit_from_sums(
+        pr, out.seg[static_cast<std::size_t>(i)].first, out.seg[static_cast<std::size_t>(i)].last);
     out.seg[static_cast<std::size_t>(i)].chain = c;
   }
   bool merged = true;
@@ -283,12 +378,14 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (b.first - a.last < 2 || col_gap > static_cast<float>(params_.max_gap_columns + 3))
           continue;
       }
-      Segment u = fit_masked(pr, a.first, b.last, mask);
-      if (u.rms_mm > params_.merge_rms_mm || u.max_dev_mm > params_.merge_max_mm) continue;
+      Segment u = fit_from_sums(pr, a.first, b.last);
+      if (u.rms_mm > params_.merge_rms_mm) continue;
       // One line must fit about as well as the two pieces do alone.
       if (u.rms_mm >
           std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
         continue;
+      u.max_dev_mm = max_deviation(pr, u, mask);  // the one test that needs a pass
+      if (u.max_dev_mm > params_.merge_max_mm) continue;
       u.chain = a.chain;
       out.seg[static_cast<std::size_t>(i)] = u;
       for (int k = i + 1; k + 1 < out.count; ++k)
@@ -310,28 +407,45 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     if (len < 2 * params_.min_points || s.rms_mm <= params_.merge_rms_floor_mm) continue;
     // The split is found with the line's own normal for both sides (a
     // step's two sides are parallel): the residuals' variance on each side,
-    // from running sums; the two sides' own lines then decide.
-    Moments* pre = prefix_.data();
-    pre[0] = Moments{};
+    // from running sums (n, sum, sum of squares); the two sides' own lines
+    // then decide.
+    double* res = resid_.data();
+    int all_n = 0;
+    double all_s = 0.0, all_ss = 0.0;
     for (int k = 0; k < len; ++k) {
-      pre[k + 1] = pre[k];
-      if (mask[s.first + k]) pre[k + 1].add(s.distance(pr.yz(s.first + k)));
+      if (!mask[s.first + k]) continue;
+      const double d = s.distance(pr.yz(s.first + k));
+      res[k] = d;
+      ++all_n;
+      all_s += d;
+      all_ss += d * d;
     }
-    const Moments& all = pre[len];
+    const auto sse = [](int cnt, double sum, double sum_sq) {
+      return cnt > 0 ? std::max(0.0, sum_sq - sum * sum / cnt) : 0.0;
+    };
     int best_k = -1;
     double best = 0.0;
-    for (int k = 1; k < len; ++k) {
-      const Moments right = all.minus(pre[k]);
-      if (pre[k].n < params_.min_points || right.n < params_.min_points) continue;
-      const double cost = pre[k].sse() + right.sse();
+    int left_n = 0;
+    double left_s = 0.0, left_ss = 0.0;
+    for (int k = 1; k < len; ++k) {  // left: points 0 .. k - 1
+      if (mask[s.first + k - 1]) {
+        const double d = res[k - 1];
+        ++left_n;
+        left_s += d;
+        left_ss += d * d;
+      }
+      const int right_n = all_n - left_n;
+      if (left_n < params_.min_points || right_n < params_.min_points) continue;
+      const double cost =
+          sse(left_n, left_s, left_ss) + sse(right_n, all_s - left_s, all_ss - left_ss);
       if (best_k < 0 || cost < best) {
         best = cost;
         best_k = s.first + k - 1;
       }
     }
     if (best_k < 0) continue;
-    Segment a = fit_masked(pr, s.first, best_k, mask);
-    Segment b = fit_masked(pr, best_k + 1, s.last, mask);
+    Segment a = fit_from_sums(pr, s.first, best_k);
+    Segment b = fit_from_sums(pr, best_k + 1, s.last);
     const double whole_rms = s.rms_mm;
     if (whole_rms <= params_.merge_rms_ratio * pooled_rms(a, b)) continue;
     // A step, not a bend: where they meet, the two lines stand apart by more
@@ -383,14 +497,22 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       }
       if (best_k >= b.last || best_k < a.first) continue;
       const int chain_id = a.chain;
-      if (inliers(a.first, best_k, mask) < 2 || inliers(best_k + 1, b.last, mask) < 2) continue;
+      if (inliers(a.first, best_k) < 2 || inliers(best_k + 1, b.last) < 2) continue;
       const int b_last = b.last;
-      a = fit_masked(pr, a.first, best_k, mask);
-      b = fit_masked(pr, best_k + 1, b_last, mask);
+      a = fit_from_sums(pr, a.first, best_k);
+      b = fit_from_sums(pr, best_k + 1, b_last);
       a.chain = chain_id;
       b.chain = chain_id;
     }
   }
+  for (int i = 0; i < out.count; ++i) {
+    Segment& s = out.seg[static_cast<std::size_t>(i)];
+    s.max_dev_mm = max_deviation(pr, s, mask);
+  }
+  // Steps 5 and 6 change the mask: their lines are fitted point by point
+  // (fit_masked), and a segment's inlier count and stripe sums are taken
+  // when it comes up (then updated along with the mask).
+
   // 5. Ends: a segment's first or last points that leave its line (a steep
   // face's first points merged into a plate or wall within split_tol_mm:
   // the land below a V-groove wall, a step face) are dropped while they lie
@@ -402,14 +524,15 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   for (int i = 0; i < out.count; ++i) {
     Segment& s = out.seg[static_cast<std::size_t>(i)];
     const int chain_id = s.chain;
+    StripeSums sums = stripe_sums(pr, s);
     for (int end = 0; end < 2; ++end) {
       for (int t = 0; t < kMaxTrim; ++t) {
-        if (inliers(s.first, s.last, mask) <= params_.min_points) break;
+        if (sums.n <= params_.min_points) break;
         int k = end == 0 ? s.first : s.last;
         while (!mask[k]) k += end == 0 ? 1 : -1;
         // A dim, wide end point is the first of a steep face (its stripe
         // spreads over rows), whatever its residual.
-        const bool faint = stripe_like_face(pr, s, mask, k);
+        const bool faint = stripe_like_face(pr, s, mask, k, sums.peak, sums.width, sums.n);
         // Cheap screen against the line through all points (the end point
         // pulls that line towards itself, so this never trims more); the
         // refit without it decides.
@@ -421,6 +544,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         const double r = std::abs(rest.distance(pr.yz(k)));
         if (!faint && r <= std::max(kTrimSigmas * rest.rms_mm, kTrimFloorMm)) break;
         mask[k] = 0;
+        sums.peak -= pr.peak[static_cast<std::size_t>(k)];
+        sums.width -= pr.width_px[static_cast<std::size_t>(k)];
+        --sums.n;
         s = rest;
         s.chain = chain_id;
       }
@@ -455,19 +581,28 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     while (last > first && !mask[last]) --last;
     while (first < last && !mask[first]) ++first;
     const int inlier_first = first, inlier_last = last;
+    // s and the mask hold still while it grows: its stripe sums are taken
+    // once, when a point beyond it first comes into question.
+    StripeSums sums;
+    bool have_sums = false;
+    const auto face = [&](int k) {
+      if (!have_sums) {
+        sums = stripe_sums(pr, s);
+        have_sums = true;
+      }
+      return stripe_like_face(pr, s, mask, k, sums.peak, sums.width, sums.n);
+    };
     while (last + 1 < limit_hi && !mask[last + 1] &&
            pr.column[static_cast<std::size_t>(last + 1)] -
                    pr.column[static_cast<std::size_t>(last)] <=
                static_cast<float>(params_.max_gap_columns + 1) &&
-           std::abs(s.distance(pr.yz(last + 1))) <= grow_tol &&
-           !stripe_like_face(pr, s, mask, last + 1))
+           std::abs(s.distance(pr.yz(last + 1))) <= grow_tol && !face(last + 1))
       ++last;
     while (first - 1 > limit_lo && !mask[first - 1] &&
            pr.column[static_cast<std::size_t>(first)] -
                    pr.column[static_cast<std::size_t>(first - 1)] <=
                static_cast<float>(params_.max_gap_columns + 1) &&
-           std::abs(s.distance(pr.yz(first - 1))) <= grow_tol &&
-           !stripe_like_face(pr, s, mask, first - 1))
+           std::abs(s.distance(pr.yz(first - 1))) <= grow_tol && !face(first - 1))
       --first;
     if (last == inlier_last && first == inlier_first) continue;
     for (int k = first; k < inlier_first; ++k) mask[k] = 1;

@@ -178,17 +178,37 @@ class Segmenter {
   const std::uint8_t* inlier_mask() const { return mask_.data(); }
 
  private:
-  SegmentParams params_;
-  struct Moments {
-    int n = 0;
-    double s = 0.0, ss = 0.0;
-    void add(double d);
-    Moments minus(const Moments& o) const;
-    double sse() const;
+  // Inlier sums over the profile's points before index i (i = 0 .. n), so
+  // that a line over any range costs O(1) while the mask holds still (steps
+  // 3 to 4 of the header comment): (y, z) taken about ref_ (a profile point),
+  // and of each of y, z, y^2, z^2, y z (pairs (y, z), (y^2, z^2), (y z, 0))
+  // its rounded running sum and the sum of the rounding errors (a
+  // double-double sum: a range's moment then comes out about as exact as
+  // summing the range itself).
+  // Two lanes (GCC / Clang vector extension: one SSE2 or NEON register).
+  using Pair = double __attribute__((vector_size(16)));
+  struct FitSums {
+    Pair sum[3] = {};
+    Pair err[3] = {};
   };
+  void build_fit_sums(const Profile& pr, int n);
+  Segment fit_from_sums(const Profile& pr, int first, int last) const;
+  int inliers(int first, int last) const { return count_[last + 1] - count_[first]; }
+  // A segment's inlier count and its points' stripe contrast and width
+  // summed (exact: sums of floats in double, so in any order).
+  struct StripeSums {
+    double peak = 0.0, width = 0.0;
+    int n = 0;
+  };
+  StripeSums stripe_sums(const Profile& pr, const Segment& s) const;
+
+  SegmentParams params_;
   std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
-  std::vector<Moments> prefix_;            // step 3b's running sums
   std::vector<std::uint8_t> mask_;
+  Eigen::Vector2d ref_ = Eigen::Vector2d::Zero();
+  std::vector<FitSums> fit_sums_;
+  std::vector<int> count_;
+  std::vector<double> resid_;  // step 3b's residuals
 };
 
 }  // namespace seamtrack::vision
