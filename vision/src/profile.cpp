@@ -198,11 +198,22 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
   const double sy = first_moments[0], sz = first_moments[1];
   const double my = sy / cnt, mz = sz / cnt;
   const double syy = squares[0] - sy * my, szz = squares[1] - sz * mz, syz = range(2)[0] - sy * mz;
-  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
   s.centroid = {ref_.x() + my, ref_.y() + mz};
-  s.dir = {std::cos(theta), std::sin(theta)};
+  // theta = atan2(2 syz, syy - szz) / 2 (tls_fit's) without trigonometry:
+  // cos 2 theta = c2, sin 2 theta = s2, and the half angle from whichever
+  // of cos and sin is the larger (no cancellation).
   const double half_tr = 0.5 * (syy + szz);
   const double disc = std::sqrt(0.25 * (syy - szz) * (syy - szz) + syz * syz);
+  if (disc > 0.0) {
+    const double c2 = 0.5 * (syy - szz) / disc, s2 = syz / disc;
+    if (c2 >= 0.0) {
+      const double c = std::sqrt(0.5 * (1.0 + c2));
+      s.dir = {c, 0.5 * s2 / c};
+    } else {
+      const double sn = std::copysign(std::sqrt(0.5 * (1.0 - c2)), s2);
+      s.dir = {0.5 * s2 / sn, sn};
+    }
+  }
   s.rms_mm = std::sqrt(std::max(0.0, half_tr - disc) / cnt);
   if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
   const std::uint8_t* mask = mask_.data();
@@ -276,14 +287,24 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   const double tol = params_.split_tol_mm;
 
   // 1-2. Chains, each split recursively at the point farthest from the chord.
+  const float* column = pr.column.data();
+  const float max_gap = static_cast<float>(params_.max_gap_columns + 1);
+  // Whether point i lies farther than max_jump_mm from point i - 1: the
+  // squared distance against the squared limit, the square root only
+  // within a relative 1e-9 of it (so the answer is exactly the distance's).
+  const double max_jump = params_.max_jump_mm;
+  const double jump_sq_lo = max_jump * max_jump * (1.0 - 1e-9),
+               jump_sq_hi = max_jump * max_jump * (1.0 + 1e-9);
+  const auto jumps = [&](int i) {
+    const double q = (pr.yz(i) - pr.yz(i - 1)).squaredNorm();
+    if (q > jump_sq_hi) return true;
+    if (q < jump_sq_lo) return false;
+    return std::sqrt(q) > max_jump;
+  };
   int chain = 0;
   int chain_start = 0;
   for (int i = 1; i <= n; ++i) {
-    const bool breaks =
-        i == n ||
-        pr.column[static_cast<std::size_t>(i)] - pr.column[static_cast<std::size_t>(i - 1)] >
-            static_cast<float>(params_.max_gap_columns + 1) ||
-        (pr.yz(i) - pr.yz(i - 1)).norm() > params_.max_jump_mm;
+    const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
     if (!breaks) continue;
     const int a0 = chain_start, b0 = i - 1;
     chain_start = i;
