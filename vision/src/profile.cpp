@@ -37,21 +37,33 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   std::uint8_t* out_cut = profile.roi_cut.data();
   int n = 0;
   const int cap = profile.capacity();
-  for (int i = 0; i < stripe.count && n < cap; ++i) {
+  const auto put = [&](int i, int u, const Eigen::Vector3d& p) {
     const auto s = static_cast<std::size_t>(i);
-    if (!valid[s]) continue;
-    Eigen::Vector3d p;
-    const int u = stripe.full_column(i);
-    const float v = row_px[s];
-    if (!table.lookup(u, v, &p)) continue;
     const auto k = static_cast<std::size_t>(n++);
     x_mm[k] = p.x();
     y_mm[k] = p.y();
     z_mm[k] = p.z();
     column[k] = static_cast<float>(u);
-    out_row[k] = v;
+    out_row[k] = row_px[s];
     out_peak[k] = peak[s];
     out_width[k] = width[s];
+  };
+  // Four columns at a time through the table's vector lanes (the same
+  // arithmetic as lookup()), the rest one by one.
+  const int count = stripe.count;
+  int c = 0;
+  TriangulationTable::Lanes4 lanes;
+  for (; c + 4 <= count && n < cap; c += 4) {
+    const int u0 = stripe.full_column(c);
+    table.prepare4(u0, row_px + c, lanes);
+    for (int k = 0; k < 4 && n < cap; ++k)
+      if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, table.lane(u0, lanes, k));
+  }
+  for (; c < count && n < cap; ++c) {
+    if (!valid[c]) continue;
+    Eigen::Vector3d p;
+    const int u = stripe.full_column(c);
+    if (table.lookup(u, row_px[c], &p)) put(c, u, p);
   }
   profile.count = n;
   std::fill(out_cut, out_cut + n, std::uint8_t{0});

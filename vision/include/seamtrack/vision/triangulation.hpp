@@ -17,6 +17,8 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "seamtrack/core/sensor_model.hpp"
@@ -47,27 +49,73 @@ class TriangulationTable {
     const float t = static_cast<float>(fv) + 2.0f;
     const int i = std::min(static_cast<int>(t), region_.height + 1);  // 1 .. height + 1
     const float f = t - static_cast<float>(i);
-    const float* n = nodes_.data() +
-                     (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 4;
     // Catmull-Rom weights for nodes i-1, i, i+1, i+2.
     const float f2 = f * f, f3 = f2 * f;
     const float w0 = -0.5f * f3 + f2 - 0.5f * f;
     const float w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
     const float w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
     const float w3 = 0.5f * f3 - 0.5f * f2;
-    // x, y, z at once (one 4-float vector per node).
-    using Node = Eigen::Map<const Eigen::Array4f>;
-    const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + 4) + w2 * Node(n + 8) + w3 * Node(n + 12);
-    // Written out (the loop was kept, with r stored and reloaded per pass).
-    *p_S = Eigen::Vector3d(origin_[0] + static_cast<double>(r[0]),
-                           origin_[1] + static_cast<double>(r[1]),
-                           origin_[2] + static_cast<double>(r[2]));
+    *p_S = interpolate(nodes(iu, i), w0, w1, w2, w3);
     return true;
+  }
+
+  // lookup() for the 4 columns u0 .. u0 + 3 at once (rows v[0..3], float):
+  // the same arithmetic lane by lane (GCC / Clang vector extension: one
+  // SSE2 or NEON register), so the same bits. ok[k]: lookup() would have
+  // returned true (v[k] - region.y, exact in float for rows inside the
+  // region, as lookup() rounds it).
+  using Float4 = float __attribute__((vector_size(16)));
+  using Int4 = std::int32_t __attribute__((vector_size(16)));
+  struct Lanes4 {
+    Float4 w0, w1, w2, w3;
+    Int4 node;  // i of lookup()
+    Int4 ok;    // -1 where inside the region, else 0
+  };
+  [[gnu::always_inline]] void prepare4(int u0, const float* v, Lanes4& out) const {
+    Float4 vv;
+    std::memcpy(&vv, v, sizeof vv);
+    const Int4 iu = Int4{0, 1, 2, 3} + (u0 - region_.x);
+    const auto y0 = static_cast<float>(region_.y);
+    const Float4 lo = Float4{} + (y0 - 0.5f);
+    const Float4 hi = Float4{} + (static_cast<float>(region_.y + region_.height) - 0.5f);
+    out.ok = (iu >= 0) & (iu < region_.width) & (vv >= lo) & (vv <= hi);
+    const Float4 t = (vv - y0) + 2.0f;
+    Int4 i = __builtin_convertvector(t, Int4);
+    const Int4 top = Int4{} + (region_.height + 1);
+    const Int4 over = i > top;
+    i = (i & ~over) | (top & over);
+    out.node = i;
+    const Float4 f = t - __builtin_convertvector(i, Float4);
+    const Float4 f2 = f * f, f3 = f2 * f;
+    out.w0 = -0.5f * f3 + f2 - 0.5f * f;
+    out.w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
+    out.w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
+    out.w3 = 0.5f * f3 - 0.5f * f2;
+  }
+  // p_S of lane k of prepare4(u0, ...) (where ok[k]).
+  [[gnu::always_inline]] Eigen::Vector3d lane(int u0, const Lanes4& l, int k) const {
+    return interpolate(nodes(u0 + k - region_.x, l.node[k]), l.w0[k], l.w1[k], l.w2[k], l.w3[k]);
   }
 
   const Roi& region() const { return region_; }
 
  private:
+  // The 4 nodes i - 1 .. i + 2 of column iu (table coordinates).
+  [[gnu::always_inline]] const float* nodes(int iu, int i) const {
+    return nodes_.data() +
+           (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 4;
+  }
+  [[gnu::always_inline]] Eigen::Vector3d interpolate(const float* n, float w0, float w1, float w2,
+                                                     float w3) const {
+    // x, y, z at once (one 4-float vector per node).
+    using Node = Eigen::Map<const Eigen::Array4f>;
+    const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + 4) + w2 * Node(n + 8) + w3 * Node(n + 12);
+    // Written out (the loop was kept, with r stored and reloaded per pass).
+    return Eigen::Vector3d(origin_[0] + static_cast<double>(r[0]),
+                           origin_[1] + static_cast<double>(r[1]),
+                           origin_[2] + static_cast<double>(r[2]));
+  }
+
   Roi region_;
   int rows_ = 0;                                      // nodes per column: height + 4
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();  // table values are relative to it
