@@ -4,7 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <limits>
+#include <random>
 
 #include "synthetic.hpp"
 
@@ -44,6 +48,46 @@ TEST(Triangulation, SubRegionUsesFullFrameCoordinatesAndRefusesOutside) {
   EXPECT_FALSE(table.lookup(164, 60.0, &p));
   EXPECT_FALSE(table.lookup(120, 49.0, &p));
   EXPECT_FALSE(table.lookup(120, 82.0, &p));
+}
+
+// The four-column path (build_profile's) computes what lookup() does, bit
+// for bit, and refuses what it refuses: on a sub-region (full-frame
+// coordinates), at random rows inside it and near and beyond its edges,
+// with columns straddling its sides, and at non-finite rows.
+TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
+  const SensorModel model = test::default_sensor();
+  const Roi region{100, 50, 64, 32};
+  const TriangulationTable table(model, region);
+  std::mt19937 rng(20);  // fixed seed
+  std::uniform_real_distribution<float> inside(region.y - 0.5f, region.y + region.height - 0.5f);
+  std::uniform_real_distribution<float> around(region.y - 3.0f, region.y + region.height + 3.0f);
+  int compared = 0, refused = 0;
+  for (int round = 0; round < 2000; ++round) {
+    const int u0 = region.x - 2 + static_cast<int>(rng() % (region.width + 2));
+    float v[4];
+    for (float& r : v) r = round % 3 == 0 ? around(rng) : inside(rng);
+    if (round % 50 == 0) v[round / 50 % 4] = std::numeric_limits<float>::quiet_NaN();
+    if (round % 70 == 0) v[0] = region.y - 0.5f;                  // the first row's edge
+    if (round % 90 == 0) v[3] = region.y + region.height - 0.5f;  // the last row's edge
+    TriangulationTable::Lanes4 lanes;
+    table.prepare4(u0, v, lanes);
+    for (int k = 0; k < 4; ++k) {
+      Eigen::Vector3d p;
+      const bool ok = table.lookup(u0 + k, v[k], &p);
+      ASSERT_EQ(ok, lanes.ok[k] != 0) << "u " << u0 + k << " v " << v[k];
+      if (!ok) {
+        ++refused;
+        continue;
+      }
+      const Eigen::Vector3d q = table.lane(u0, lanes, k);
+      ASSERT_EQ(std::memcmp(p.data(), q.data(), sizeof(double) * 3), 0)
+          << "u " << u0 + k << " v " << v[k];
+      ++compared;
+    }
+  }
+  // Both outcomes were exercised.
+  EXPECT_GT(compared, 4000);
+  EXPECT_GT(refused, 500);
 }
 
 }  // namespace
