@@ -134,6 +134,60 @@ TEST(Segmentation, ASteepFacesFarDimmerEndPointsLeaveIt) {
   }
 }
 
+// The segmenter fits its lines from running sums of the points' moments
+// (one pass over the profile, then O(1) a line); its lines must be the
+// direct total-least-squares fits of their inlier points: on V-grooves and
+// stepped butt joints with noise, holes and spatter, far from S's origin
+// (where running sums of squares lose digits first).
+constexpr double kRunningFitTolMm = 1e-9;  // the pipeline's promise for results computed two ways
+constexpr double kRunningFitTolRad = 1e-9;
+
+TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
+  std::mt19937 rng(7);  // fixed seed
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  int lines = 0;
+  for (int scene = 0; scene < 40; ++scene) {
+    const bool groove = scene % 2 == 0;
+    const double y0 = 8.0 * (uni(rng) - 0.5), z0 = 60.0 + 40.0 * uni(rng);  // mm
+    const double sigma = scene % 4 < 2 ? 0.002 : 0.010;
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<float> cols;
+    for (int i = 0; i < 480; ++i) {
+      const double y = -6.0 + i * kPitchMm;
+      if (uni(rng) < 0.03) continue;                                    // speckle holes
+      if (!groove && y > 0.0 && y < 0.1 + 0.3 * (scene % 3)) continue;  // the butt gap
+      double z = groove ? std::max(0.0, 1.5 - std::abs(y)) : (y < 0.0 ? 0.0 : 0.2);
+      if (uni(rng) < 0.01) z += 0.5;  // spatter
+      pts.emplace_back(y0 + y, z0 + z + sigma * noise(rng));
+      cols.push_back(static_cast<float>(i + 16));
+    }
+    const Profile pr = test::make_profile(pts, cols);
+    Segmenter seg(SegmentParams{}, 512);
+    SegmentList sl;
+    ASSERT_GT(seg.segment(pr, sl), 0);
+    const std::uint8_t* mask = seg.inlier_mask();
+    for (int k = 0; k < sl.count; ++k) {
+      const Segment& s = sl.seg[static_cast<std::size_t>(k)];
+      const TlsFit f = tls_fit(pr, [&](auto&& visit) {
+        for (int i = s.first; i <= s.last; ++i)
+          if (mask[i]) visit(i);
+      });
+      ASSERT_GT(f.n, 0);
+      EXPECT_LT((s.centroid - f.centroid).norm(), kRunningFitTolMm) << "scene " << scene;
+      EXPECT_LT(std::abs(s.dir.x() * f.dir.y() - s.dir.y() * f.dir.x()), kRunningFitTolRad)
+          << "scene " << scene;
+      EXPECT_NEAR(s.rms_mm, f.rms_mm, kRunningFitTolMm) << "scene " << scene;
+      double max_dev = 0.0;
+      for (int i = s.first; i <= s.last; ++i)
+        if (mask[i]) max_dev = std::max(max_dev, std::abs(s.distance(pr.yz(i))));
+      EXPECT_NEAR(s.max_dev_mm, max_dev, kRunningFitTolMm) << "scene " << scene;
+      ++lines;
+    }
+  }
+  EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
+}
+
 TEST(Segmentation, RejectsBadMergeRatioAndFloor) {
   SegmentParams p;
   p.merge_rms_ratio = 0.5;
