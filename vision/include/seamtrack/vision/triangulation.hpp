@@ -79,7 +79,9 @@ class TriangulationTable {
     const Float4 lo = Float4{} + (y0 - 0.5f);
     const Float4 hi = Float4{} + (static_cast<float>(region_.y + region_.height) - 0.5f);
     out.ok = (iu >= 0) & (iu < region_.width) & (vv >= lo) & (vv <= hi);
-    const Float4 t = (vv - y0) + 2.0f;
+    // Lanes outside the region (NaN rows among them) are zeroed before the
+    // conversion to int, which is defined only for values in range.
+    const auto t = reinterpret_cast<Float4>(reinterpret_cast<Int4>((vv - y0) + 2.0f) & out.ok);
     Int4 i = __builtin_convertvector(t, Int4);
     const Int4 top = Int4{} + (region_.height + 1);
     const Int4 over = i > top;
