@@ -237,14 +237,18 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
   return s;
 }
 
-Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s) const {
+Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s,
+                                             double* max_dev) const {
   StripeSums t;
+  double md = 0.0;
   for (int i = s.first; i <= s.last; ++i) {
     if (!mask_[static_cast<std::size_t>(i)]) continue;
     t.peak += pr.peak[static_cast<std::size_t>(i)];
     t.width += pr.width_px[static_cast<std::size_t>(i)];
     ++t.n;
+    if (max_dev) md = std::max(md, std::abs(s.distance(pr.yz(i))));
   }
+  if (max_dev) *max_dev = md;
   return t;
 }
 
@@ -397,33 +401,48 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         pr, out.seg[static_cast<std::size_t>(i)].first, out.seg[static_cast<std::size_t>(i)].last);
     out.seg[static_cast<std::size_t>(i)].chain = c;
   }
+  // A pair that failed the merge test fails it again until one of its two
+  // segments changes: failed[i] is pair (i, i + 1)'s last outcome.
+  std::array<bool, kMaxSegments> failed{};
   bool merged = true;
   while (merged) {
     merged = false;
     for (int i = 0; i + 1 < out.count; ++i) {
+      if (failed[static_cast<std::size_t>(i)]) continue;
       const Segment& a = out.seg[static_cast<std::size_t>(i)];
       const Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
-      // Neighbours of one chain, or pieces that only a few dropped outlier
-      // points separate (not a gap of missing columns: that may be the seam).
-      if (a.chain != b.chain) {
-        const float col_gap = pr.column[static_cast<std::size_t>(b.first)] -
-                              pr.column[static_cast<std::size_t>(a.last)];
-        if (b.first - a.last < 2 || col_gap > static_cast<float>(params_.max_gap_columns + 3))
-          continue;
-      }
-      Segment u = fit_from_sums(pr, a.first, b.last);
-      if (u.rms_mm > params_.merge_rms_mm) continue;
-      // One line must fit about as well as the two pieces do alone.
-      if (u.rms_mm >
-          std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
+      const auto merge_fails = [&] {
+        // Neighbours of one chain, or pieces that only a few dropped outlier
+        // points separate (not a gap of missing columns: that may be the seam).
+        if (a.chain != b.chain) {
+          const float col_gap = pr.column[static_cast<std::size_t>(b.first)] -
+                                pr.column[static_cast<std::size_t>(a.last)];
+          if (b.first - a.last < 2 || col_gap > static_cast<float>(params_.max_gap_columns + 3))
+            return true;
+        }
+        Segment u = fit_from_sums(pr, a.first, b.last);
+        if (u.rms_mm > params_.merge_rms_mm) return true;
+        // One line must fit about as well as the two pieces do alone.
+        if (u.rms_mm >
+            std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
+          return true;
+        u.max_dev_mm = max_deviation(pr, u, mask);  // the one test that needs a pass
+        if (u.max_dev_mm > params_.merge_max_mm) return true;
+        u.chain = a.chain;
+        out.seg[static_cast<std::size_t>(i)] = u;
+        return false;
+      };
+      if (merge_fails()) {
+        failed[static_cast<std::size_t>(i)] = true;
         continue;
-      u.max_dev_mm = max_deviation(pr, u, mask);  // the one test that needs a pass
-      if (u.max_dev_mm > params_.merge_max_mm) continue;
-      u.chain = a.chain;
-      out.seg[static_cast<std::size_t>(i)] = u;
-      for (int k = i + 1; k + 1 < out.count; ++k)
+      }
+      for (int k = i + 1; k + 1 < out.count; ++k) {
         out.seg[static_cast<std::size_t>(k)] = out.seg[static_cast<std::size_t>(k + 1)];
+        failed[static_cast<std::size_t>(k)] = failed[static_cast<std::size_t>(k + 1)];
+      }
       --out.count;
+      failed[static_cast<std::size_t>(i)] = false;  // the merged line and its next neighbour
+      if (i > 0) failed[static_cast<std::size_t>(i - 1)] = false;
       merged = true;
     }
   }
@@ -538,10 +557,6 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       b.chain = chain_id;
     }
   }
-  for (int i = 0; i < out.count; ++i) {
-    Segment& s = out.seg[static_cast<std::size_t>(i)];
-    s.max_dev_mm = max_deviation(pr, s, mask);
-  }
   // Steps 5 and 6 change the mask: their lines are fitted point by point
   // (fit_masked), and a segment's inlier count and stripe sums are taken
   // when it comes up (then updated along with the mask).
@@ -557,7 +572,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   for (int i = 0; i < out.count; ++i) {
     Segment& s = out.seg[static_cast<std::size_t>(i)];
     const int chain_id = s.chain;
-    StripeSums sums = stripe_sums(pr, s);
+    // Its maximum deviation (the mask in its range is still step 4's) and
+    // its stripe sums in one pass.
+    StripeSums sums = stripe_sums(pr, s, &s.max_dev_mm);
     for (int end = 0; end < 2; ++end) {
       for (int t = 0; t < kMaxTrim; ++t) {
         if (sums.n <= params_.min_points) break;

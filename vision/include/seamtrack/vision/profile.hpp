@@ -200,7 +200,8 @@ class Segmenter {
     double peak = 0.0, width = 0.0;
     int n = 0;
   };
-  StripeSums stripe_sums(const Profile& pr, const Segment& s) const;
+  // With max_dev: also s's largest perpendicular distance of an inlier.
+  StripeSums stripe_sums(const Profile& pr, const Segment& s, double* max_dev = nullptr) const;
 
   SegmentParams params_;
   std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
