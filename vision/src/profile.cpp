@@ -157,13 +157,18 @@ Segment fit_segment(const Profile& profile, int first, int last) {
 
 namespace {
 
-// Knuth's two-sum, lane by lane: sum + x is exactly the new sum plus its
-// rounding error, which goes to err. (The type of Segmenter::Pair.)
+// Every running sum starts at kSumBias, far above any sum of the profile's
+// terms (mm and mm^2 about a profile point, within a metre): each addition
+// then meets the precondition of Dekker's fast two-sum (the running sum is
+// the larger), so sum + x is exactly the new sum plus its rounding error,
+// which goes to err; lane by lane. A range's sum, the difference of two
+// running sums near kSumBias, is exact (Sterbenz), and the errors' sums
+// carry the rest. (The type of Segmenter::Pair.)
+constexpr double kSumBias = 4294967296.0;  // 2^32
 using Lanes = double __attribute__((vector_size(16)));
-[[gnu::always_inline]] inline void two_sum(Lanes& sum, Lanes& err, Lanes x) {
+[[gnu::always_inline]] inline void fast_two_sum(Lanes& sum, Lanes& err, Lanes x) {
   const Lanes t = sum + x;
-  const Lanes xb = t - sum;
-  err += (sum - (t - xb)) + (x - xb);
+  err += x - (t - sum);
   sum = t;
 }
 
@@ -177,15 +182,15 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
   FitSums* out = fit_sums_.data();
   int* count = count_.data();
   const double ry = ref_.x(), rz = ref_.y();
-  Pair s0 = {0.0, 0.0}, s1 = s0, s2 = s0, e0 = s0, e1 = s0, e2 = s0;
-  out[0] = FitSums{};
+  Pair s0 = {kSumBias, kSumBias}, s1 = s0, s2 = s0, e0 = {0.0, 0.0}, e1 = e0, e2 = e0;
+  out[0] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
   count[0] = 0;
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
       const Pair d = {y[i] - ry, z[i] - rz};
-      two_sum(s0, e0, d);
-      two_sum(s1, e1, d * d);
-      two_sum(s2, e2, Pair{d[0] * d[1], 0.0});
+      fast_two_sum(s0, e0, d);
+      fast_two_sum(s1, e1, d * d);
+      fast_two_sum(s2, e2, Pair{d[0] * d[1], 0.0});
     }
     out[i + 1] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
     count[i + 1] = count[i] + mask[i];

@@ -182,7 +182,7 @@ class Segmenter {
   // that a line over any range costs O(1) while the mask holds still (steps
   // 3 to 4 of the header comment): (y, z) taken about ref_ (a profile point),
   // and of each of y, z, y^2, z^2, y z (pairs (y, z), (y^2, z^2), (y z, 0))
-  // its rounded running sum and the sum of the rounding errors (a
+  // its rounded running sum (from a bias, profile.cpp) and the sum of the rounding errors (a
   // double-double sum: a range's moment then comes out about as exact as
   // summing the range itself).
   // Two lanes (GCC / Clang vector extension: one SSE2 or NEON register).
