@@ -221,6 +221,7 @@ headline=$(mktemp)
   echo "| tilted butt, noisy | $(butt tilted noisy 20 "$va") | $(butt tilted noisy "${oseed:-21}" "$vo") | >= 95 % ok, RMS <= 10 um, max <= 30 um |"
   echo "| tilted butt, hard | $(butt tilted hard 20 "$va") | $(butt tilted hard "${oseed:-21}" "$vo") | >= 60 % ok, RMS <= 25 um |"
   echo "| pure steps, clean | $(butt step clean 20 "$va") | $(butt step clean "${oseed:-21}" "$vo") | gap <= 0.02 mm, RMS <= 10 um |"
+  echo "| pure steps, noisy | $(butt step noisy 20 "$va") | $(butt step noisy "${oseed:-21}" "$vo") | gap <= 0.02 mm, RMS <= 10 um |"
   echo "| V-groove noisy / hard (gaussian) | $(vgroove noisy "$va") / $(vgroove hard "$va") | $(vgroove noisy "$vo") / $(vgroove hard "$vo") | >= 95 % ok |"
   echo "| vision, frames cycling: median per frame; naive OpenCV / pipeline; Sobel edge-pair / pipeline | $(benchfig 'pipeline median per frame'); $(benchfig 'naive OpenCV baseline / pipeline'); $(benchfig 'Sobel edge-pair baseline / pipeline') | | <= 25 us; >= 30 x; >= 8 x |"
   echo "| daemon receive -> acquisition start p99, 1 kHz, SCHED_FIFO | ${fifo_p99:-} | | <= 50 us |"
