@@ -61,7 +61,8 @@ trap 'rm -f "$tmp"' EXIT
 # section NAME TITLE TARGETS PATTERN -- COMMAND...
 # Runs COMMAND (its log in bench/results/NAME.log), then writes TITLE, the
 # targets table (rows "figure|target" separated by ';'), the command, and the
-# log lines that match PATTERN (an extended regex).
+# first log lines that match PATTERN (an extended regex; SECTION_LINES of
+# them, 16 unless set).
 section() {
   local name=$1 title=$2 targets=$3 pattern=$4
   shift 5
@@ -85,7 +86,7 @@ section() {
     for row in $targets; do echo "| ${row%%|*} | ${row#*|} |"; done
     echo
     echo '```'
-    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -28 || true
+    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -"${SECTION_LINES:-16}" || true
     echo '```'
     echo
     echo "The first lines of what matched; the whole log: [results/$name.log](results/$name.log)."
@@ -93,15 +94,23 @@ section() {
 }
 
 vt=$build/tests/vision/vision_tests
-section vision_accuracy "Vision accuracy, committed seed (in sample)" \
+SECTION_LINES=28 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
   "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0;tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um" \
   '^\[(accuracy[a-z-]*)\]' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
-section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
+SECTION_LINES=28 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
   '^\[(accuracy[a-z-]*)\]' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
   "$vt" --gtest_filter='JointsAndMethods/Accuracy*:Cases/AccuracyRandom.*:ButtTilt*'
+SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
+  "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0" \
+  '^\[accuracy-butt\] ' -- \
+  bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
+SECTION_LINES=24 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
+  "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0" \
+  '^\[vgroove-steep\] tilted' -- \
+  bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
   '^(==|pipeline |naive|Sobel|memory|cycle|ROI|512x|256x)' -- \
@@ -117,33 +126,15 @@ section calib_accuracy "Hand-eye calibration" \
   '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
-  section calib_plan "Hand-eye calibration, planned poses" \
+  SECTION_LINES=28 section calib_plan "Hand-eye calibration, planned poses" \
     "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
     '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
-ca=$build/bench/calib_accuracy
-section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+SECTION_LINES=40 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
   "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
-  '(^== |RMS|bound|within|warn|gain|refused|solved|flag)' -- \
-  bash -c 'ca=$0
-    run() { echo "== calib_accuracy $*"; "$ca" "$@"; }
-    run --wide --point-only --trials 100
-    run --fk --point-only --trials 100
-    run --wide --fk --point-only --trials 100
-    run --sphere --point-only --trials 100
-    run --board-only --trials 300
-    run --board-only --trials 300 --fk
-    run --board-only --trials 100 --outliers 0
-    run --wide --point-only --bound-only --poses 40 --outliers 0
-    run --wide --fk --point-only --bound-only --poses 60 --outliers 0
-    run --wide --point-only --bound-only --joint-deg 0
-    run --point-only --trials 100 --stated-noise 0.5
-    run --point-only --trials 100 --stated-noise 2
-    run --board-only --trials 30 --stated-noise 0.5
-    run --board-only --trials 30 --stated-noise 2
-    run --point-only --trials 100 --exact-poses --no-robust --outliers 0
-    run --board-only --trials 100 --exact-poses --no-robust --outliers 0' "$ca"
+  '(^== |T_N_S error|achieved RMS / bound|warned in)' -- \
+  bench/calib-variants.sh "$build"
 section calib_sets "Intrinsics and laser plane, committed sets and seeded sweeps" \
   "parameters within 3 sigma of the truth|every one;a view of another scene among ten|named and left out" \
   '(sigma|truth|left out|normal|offset|fx|fy|k1|k2|p1|p2|view|==)' -- \
@@ -189,7 +180,7 @@ fi
 # of RESULTS.md and into README.md between its "headline" markers ----
 first() { grep -m1 -E "$1" "$2" 2>/dev/null || true; }
 butt() {  # butt FAMILY SET SEED LOG -> "98.3 % ok, RMS 4.49 um, max 20.72 um, wrong 0"
-  first "^\[accuracy-butt\] $1 $2 seed $3:" "$4" |
+  first "^\[accuracy-butt\] $1 $2 seed $3: ok" "$4" |
     sed -E 's/.*ok [0-9]+\/[0-9]+ \(([0-9.]+) %.*wrong ([0-9]+), seam RMS ([0-9.]+) um( \([^)]*\))?, max ([0-9.]+) um, gap RMS ([0-9.]+) um.*/\1 % ok, RMS \3 um, max \5 um, gap RMS \6 um, wrong \2/'
 }
 vgroove() {  # vgroove SET LOG -> "18/20 ok" (gaussian)
