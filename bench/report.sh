@@ -103,6 +103,10 @@ SECTION_LINES=28 section vision_accuracy_oos "Vision accuracy, other frames and 
   '^\[(accuracy[a-z-]*)\]' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
   "$vt" --gtest_filter='JointsAndMethods/Accuracy*:Cases/AccuracyRandom.*:ButtTilt*'
+section stripe_clipped "Saturated stripes: the censored Gaussian fit against the flank fit and Steger" \
+  "gaussian (censored) held-out rms within 2 px|at most Steger's" \
+  '^\[stripe-clipped\]' -- \
+  "$vt" --gtest_filter='*Clipped*'
 SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0" \
   '^\[accuracy-butt\] ' -- \
