@@ -118,7 +118,7 @@ SECTION_LINES=24 section vision_seeds_vgroove "Vision accuracy, steep V-grooves 
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
   '^(==|pipeline |naive|Sobel|memory|cycle|ROI|512x|256x)' -- \
-  "${pin[@]}" "$build/bench/vision_bench" --benchmark_repetitions=5 \
+  "${pin[@]}" "$build/bench/vision_bench" --benchmark_repetitions=5 --benchmark_color=false \
   --benchmark_report_aggregates_only=true --benchmark_min_time=0.2 \
   --benchmark_out="$res/vision_bench.json" --benchmark_out_format=json
 section firmware_latency "Sensor daemon latency (loopback)" \
@@ -150,7 +150,7 @@ section live_view "Live view page latency (30 s, 250 Hz, sim camera)" \
 section render_bench "Renderer speed (the sim camera's frame)" \
   "512 x 256 frame with noise, one core (BM_RenderNoisy)|2 ms" \
   '^(BM_|Benchmark|-----)' -- \
-  "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 \
+  "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 --benchmark_color=false \
   --benchmark_report_aggregates_only=true \
   --benchmark_out="$res/render_bench.json" --benchmark_out_format=json
 traj=$build/tests/trajectory/trajectory_sim
