@@ -762,7 +762,8 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
 // tests are masks, and the arithmetic is the same float and integer
 // operations in the same order, so every column gets the same candidates
 // (SimdAndScalarExtractionsAreIdentical, vision_stripe_digest). No branch
-// on the data but the rare wide line's walk beyond 4 rows. Lanes whose
+// on the data but the rare wide line's walk beyond 4 rows and the re-read
+// of half-maximum crossings that lie next to a window end. Lanes whose
 // slot is empty, or that a test rejected, compute on with rows clamped into
 // the image and keep nothing.
 namespace {
@@ -1008,19 +1009,23 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
           _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
       const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
       __m256i down = zero, up = zero;
+      __m256i px_down[kWalk], px_up[kWalk];  // rows first - 1 - j, last + 1 + j (clamped)
       for (int j = 0; j < kWalk; ++j) {
         const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
         const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
         const __m256i bit = _mm256_set1_epi32(1 << j);
-        down = _mm256_or_si256(
-            down, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, ra), below_half), bit));
-        up = _mm256_or_si256(
-            up, _mm256_and_si256(_mm256_cmpgt_epi32(gather_px(g, rb), below_half), bit));
+        px_down[j] = gather_px(g, ra);
+        px_up[j] = gather_px(g, rb);
+        down = _mm256_or_si256(down,
+                               _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
+        up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
       }
-      __m256i a = _mm256_sub_epi32(
-          first, _mm256_min_epi32(cto8(down), _mm256_max_epi32(zero, _mm256_sub_epi32(first, lo))));
-      __m256i b = _mm256_add_epi32(
-          last, _mm256_min_epi32(cto8(up), _mm256_max_epi32(zero, _mm256_sub_epi32(hi, last))));
+      const __m256i room_lo = _mm256_max_epi32(zero, _mm256_sub_epi32(first, lo));
+      const __m256i room_hi = _mm256_max_epi32(zero, _mm256_sub_epi32(hi, last));
+      const __m256i step_lo = _mm256_min_epi32(cto8(down), room_lo);
+      const __m256i step_hi = _mm256_min_epi32(cto8(up), room_hi);
+      __m256i a = _mm256_sub_epi32(first, step_lo);
+      __m256i b = _mm256_add_epi32(last, step_hi);
       // A wide line (all 4 rows reach half): the walk on, row by row (rare).
       const __m256i wide =
           _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
@@ -1047,12 +1052,55 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
         b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
       }
-      // Half-maximum crossings, linearly interpolated.
+      // Half-maximum crossings, linearly interpolated. The pixels at the
+      // crossings are the walk's: row first - n (n = step_lo) is px_down[n - 1]
+      // or, at n = 0, a row holding the band's maximum (best); row
+      // first - n - 1 is px_down[n] while n < 4 and the walk did not stop at
+      // lo (the same on the other side). Only the wide lanes (moved on
+      // beyond the walk) and the lanes whose crossing lies next to a window
+      // end read the image again.
+      __m256i pa1, pa0, pb0, pb1;
+      {
+        pa1 = band_value;
+        pb0 = band_value;
+        pa0 = px_down[0];
+        pb1 = px_up[0];
+        for (int j = 1; j <= kWalk; ++j) {
+          const __m256i at_lo = _mm256_cmpeq_epi32(step_lo, _mm256_set1_epi32(j));
+          const __m256i at_hi = _mm256_cmpeq_epi32(step_hi, _mm256_set1_epi32(j));
+          pa1 = _mm256_blendv_epi8(pa1, px_down[j - 1], at_lo);
+          pb0 = _mm256_blendv_epi8(pb0, px_up[j - 1], at_hi);
+          if (j < kWalk) {
+            pa0 = _mm256_blendv_epi8(pa0, px_down[j], at_lo);
+            pb1 = _mm256_blendv_epi8(pb1, px_up[j], at_hi);
+          }
+        }
+        // a - 1 outside the walk's rows: the walk stopped at lo (a = lo) or
+        // ran all 4 rows (wide; a may have moved on). Only where the value
+        // is used: a > 0 (use_lo), b + 1 < h (use_hi), ok.
+        const __m256i four = _mm256_set1_epi32(kWalk);
+        const __m256i need_a0 =
+            _mm256_and_si256(_mm256_and_si256(ok, _mm256_cmpgt_epi32(a, zero)),
+                             _mm256_or_si256(_mm256_or_si256(_mm256_cmpeq_epi32(step_lo, room_lo),
+                                                             _mm256_cmpeq_epi32(step_lo, four)),
+                                             wide));
+        const __m256i need_b1 =
+            _mm256_and_si256(_mm256_and_si256(ok, _mm256_cmpgt_epi32(h_v, add_i(b, 1))),
+                             _mm256_or_si256(_mm256_or_si256(_mm256_cmpeq_epi32(step_hi, room_hi),
+                                                             _mm256_cmpeq_epi32(step_hi, four)),
+                                             wide));
+        if (_mm256_movemask_ps(as_ps(wide)) != 0) {
+          pa1 = gather_px(g, a);
+          pb0 = gather_px(g, b);
+        }
+        if (_mm256_movemask_ps(as_ps(need_a0)) != 0) pa0 = gather_px(g, add_i(a, -1));
+        if (_mm256_movemask_ps(as_ps(need_b1)) != 0) pb1 = gather_px(g, add_i(b, 1));
+      }
       const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
-      const __m256 va0 = _mm256_cvtepi32_ps(gather_px(g, add_i(a, -1)));
-      const __m256 va1 = _mm256_cvtepi32_ps(gather_px(g, a));
-      const __m256 vb0 = _mm256_cvtepi32_ps(gather_px(g, b));
-      const __m256 vb1 = _mm256_cvtepi32_ps(gather_px(g, add_i(b, 1)));
+      const __m256 va0 = _mm256_cvtepi32_ps(pa0);
+      const __m256 va1 = _mm256_cvtepi32_ps(pa1);
+      const __m256 vb0 = _mm256_cvtepi32_ps(pb0);
+      const __m256 vb1 = _mm256_cvtepi32_ps(pb1);
       const __m256i use_lo = _mm256_and_si256(_mm256_cmpgt_epi32(a, zero), lt_ps(va0, va1));
       const __m256i use_hi =
           _mm256_and_si256(_mm256_cmpgt_epi32(h_v, add_i(b, 1)), lt_ps(vb1, vb0));
