@@ -1011,6 +1011,20 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       __m256i down = zero, up = zero;
       __m256i px_down[kWalk], px_up[kWalk];  // rows first - 1 - j, last + 1 + j (clamped)
       for (int j = 0; j < kWalk; ++j) {
+        if (j == 2) {
+          // Rows 3 and 4 each side only where a kept lane's walk passed the
+          // first 2 (else every kept lane's walk ends within 2 rows whatever
+          // they hold).
+          const __m256i three = _mm256_set1_epi32(3);
+          const __m256i walk_on = _mm256_and_si256(
+              ok, _mm256_or_si256(_mm256_cmpeq_epi32(_mm256_and_si256(down, three), three),
+                                  _mm256_cmpeq_epi32(_mm256_and_si256(up, three), three)));
+          if (_mm256_movemask_ps(as_ps(walk_on)) == 0) {
+            px_down[2] = px_down[3] = px_down[1];
+            px_up[2] = px_up[3] = px_up[1];
+            break;
+          }
+        }
         const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
         const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
         const __m256i bit = _mm256_set1_epi32(1 << j);
