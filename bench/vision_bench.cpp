@@ -41,6 +41,7 @@
 #include <string>
 #include <vector>
 
+#include "cycle_frames.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
@@ -487,41 +488,16 @@ void print_table(const std::map<std::string, double>& t) {
 // methods take turns round by round, so a change of the machine's load hits
 // them alike. Every frame is timed on its own: CPU time of the thread
 // (CLOCK_THREAD_CPUTIME_ID; the figure on a shared machine) and wall clock.
-constexpr int kCycleFramesPerCase = 9;
-constexpr std::uint64_t kCycleSeed = 7;   // not the accuracy suites' seeds
 constexpr int kCycleRounds = 20;          // pipeline rounds (SEAMTRACK_BENCH_CYCLE_ROUNDS)
 constexpr int kBaselineRoundDivisor = 4;  // the baselines (40 x slower) run every 4th round
 constexpr int kRepeatEach = 15;           // "each frame repeated": runs per frame
 
-struct CycleFrame {
-  cv::Mat image;
-  Roi roi;
-  JointType joint;
-};
+using bench::CycleFrame;
+using bench::kCycleFramesPerCase;
+using bench::kCycleSeed;
 
 std::vector<CycleFrame> cycle_frames() {
-  std::vector<CycleFrame> frames;
-  for (int j = 0; j < kJointTypeCount; ++j) {
-    const auto joint = static_cast<JointType>(j);
-    for (int set = 0; set < 3; ++set) {
-      for (int i = 0; i < kCycleFramesPerCase; ++i) {
-        const test::SceneFamily family =
-            joint != JointType::kButt
-                ? test::SceneFamily::kTilted
-                : (i % 2 ? test::SceneFamily::kPureStep : test::SceneFamily::kButtTilt);
-        const test::RandomScene s = test::random_scene(family, joint, set, kCycleSeed, i);
-        sim::RenderResult r = sim::render(sensor(), s.scenario);
-        frames.push_back({r.image, r.truth.roi, joint});
-      }
-    }
-  }
-  // A fixed shuffle (an LCG's Fisher-Yates): no two neighbours from one case.
-  std::uint64_t x = 12345;
-  for (std::size_t i = frames.size() - 1; i > 0; --i) {
-    x = x * 6364136223846793005ULL + 1442695040888963407ULL;
-    std::swap(frames[i], frames[static_cast<std::size_t>((x >> 33) % (i + 1))]);
-  }
-  return frames;
+  return bench::cycle_frames(sensor(), kCycleSeed, kCycleFramesPerCase, true);
 }
 
 double thread_cpu_ns() {

@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "cycle_frames.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
@@ -36,17 +37,13 @@
 namespace seamtrack::vision {
 namespace {
 
-constexpr int kFramesPerCase = 9;         // as vision_bench's cycling runner
-constexpr std::uint64_t kSeed = 7;        // as vision_bench's cycling runner
+constexpr int kFramesPerCase = bench::kCycleFramesPerCase;  // vision_bench's cycling frames
+constexpr std::uint64_t kSeed = bench::kCycleSeed;
 constexpr int kRounds = 200;              // rounds (SEAMTRACK_BENCH_STAGE_ROUNDS)
 constexpr int kDigestFramesPerCase = 30;  // --digest: frames per joint, set and seed
 constexpr std::uint64_t kDigestSeeds[] = {7, 20, 21};
 
-struct Frame {
-  cv::Mat image;
-  Roi roi;
-  JointType joint;
-};
+using Frame = bench::CycleFrame;
 
 const SensorModel& sensor() {
   static const SensorModel m = test::default_sensor();
@@ -54,29 +51,7 @@ const SensorModel& sensor() {
 }
 
 std::vector<Frame> frames(std::uint64_t seed, int per_case, bool shuffle) {
-  std::vector<Frame> out;
-  for (int j = 0; j < kJointTypeCount; ++j) {
-    const auto joint = static_cast<JointType>(j);
-    for (int set = 0; set < 3; ++set) {
-      for (int i = 0; i < per_case; ++i) {
-        const test::SceneFamily family =
-            joint != JointType::kButt
-                ? test::SceneFamily::kTilted
-                : (i % 2 ? test::SceneFamily::kPureStep : test::SceneFamily::kButtTilt);
-        const test::RandomScene s = test::random_scene(family, joint, set, seed, i);
-        sim::RenderResult r = sim::render(sensor(), s.scenario);
-        out.push_back({r.image, r.truth.roi, joint});
-      }
-    }
-  }
-  if (shuffle) {  // vision_bench's order: an LCG's Fisher-Yates
-    std::uint64_t x = 12345;
-    for (std::size_t i = out.size() - 1; i > 0; --i) {
-      x = x * 6364136223846793005ULL + 1442695040888963407ULL;
-      std::swap(out[i], out[static_cast<std::size_t>((x >> 33) % (i + 1))]);
-    }
-  }
-  return out;
+  return bench::cycle_frames(sensor(), seed, per_case, shuffle);
 }
 
 // One sensor's pipelines (one per joint over one table) and the stages'
