@@ -36,8 +36,10 @@ using namespace seamtrack;
 
 // Counts heap allocations (any malloc, operator new included: the
 // sanitizer's allocator hook) made while `armed`: process() must make none.
-bool g_armed = false;
-std::size_t g_allocations = 0;
+// Per thread: libFuzzer's own threads (the RSS and timeout watchers) start
+// and allocate while the first input runs, and are not process()'s.
+thread_local bool g_armed = false;
+thread_local std::size_t g_allocations = 0;
 void on_malloc(const volatile void*, std::size_t) {
   if (g_armed) ++g_allocations;
 }

@@ -884,7 +884,8 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     const int rows = std::min(kGatherBand, h - r0);
     const std::uint8_t* p = img.data + static_cast<std::size_t>(r0) * step;
     std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
-    std::uint16_t* prev_words = eq_word + static_cast<std::size_t>(b - 1) * uw;
+    // The previous band's words (band 0 has none: no pointer before the array).
+    std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
     for (int c = 0; c < w32; c += 32) {
       __m256i m, mask;
       band_eq32(p + c, step, rows, &m, &mask);
