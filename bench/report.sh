@@ -62,7 +62,7 @@ trap 'rm -f "$tmp"' EXIT
 # Runs COMMAND (its log in bench/results/NAME.log), then writes TITLE, the
 # targets table (rows "figure|target" separated by ';'), the command, and the
 # first log lines that match PATTERN (an extended regex; SECTION_LINES of
-# them, 16 unless set).
+# them, 10 unless set).
 section() {
   local name=$1 title=$2 targets=$3 pattern=$4
   shift 5
@@ -86,7 +86,7 @@ section() {
     for row in $targets; do echo "| ${row%%|*} | ${row#*|} |"; done
     echo
     echo '```'
-    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -"${SECTION_LINES:-16}" || true
+    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -"${SECTION_LINES:-10}" || true
     echo '```'
     echo
     echo "The first lines of what matched; the whole log: [results/$name.log](results/$name.log)."
@@ -94,11 +94,11 @@ section() {
 }
 
 vt=$build/tests/vision/vision_tests
-SECTION_LINES=28 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
+SECTION_LINES=20 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
   "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0;tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um" \
   '^\[(accuracy[a-z-]*)\]' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
-SECTION_LINES=28 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
+SECTION_LINES=20 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
   '^\[(accuracy[a-z-]*)\]' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
@@ -111,9 +111,9 @@ SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pur
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0" \
   '^\[accuracy-butt\] ' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
-SECTION_LINES=24 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
+SECTION_LINES=12 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0" \
-  '^\[vgroove-steep\] tilted' -- \
+  '^\[vgroove-steep\] tilted .*spread_lines off' -- \
   bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
@@ -130,14 +130,14 @@ section calib_accuracy "Hand-eye calibration" \
   '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
-  SECTION_LINES=28 section calib_plan "Hand-eye calibration, planned poses" \
+  SECTION_LINES=20 section calib_plan "Hand-eye calibration, planned poses" \
     "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
     '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
-SECTION_LINES=40 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+SECTION_LINES=30 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
   "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
-  '(^== |T_N_S error|achieved RMS / bound|warned in)' -- \
+  '(^== |T_N_S error|achieved RMS / bound)' -- \
   bench/calib-variants.sh "$build"
 section calib_sets "Intrinsics and laser plane, committed sets and seeded sweeps" \
   "parameters within 3 sigma of the truth|every one;a view of another scene among ten|named and left out" \
