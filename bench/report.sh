@@ -78,7 +78,7 @@ section() {
     echo
     echo "## $title"
     echo
-    echo "Command: \`${*#$root/}\` ($(( $(date +%s) - start )) s, exit $rc)"
+    echo "Command: \`${*#$root/}\` ($(( $(date +%s) - start )) s, exit $rc). Below: the first lines of its log that hold figures; the whole log: [results/$name.log](results/$name.log)."
     echo
     echo "| figure | target |"
     echo "|---|---|"
@@ -86,32 +86,61 @@ section() {
     for row in $targets; do echo "| ${row%%|*} | ${row#*|} |"; done
     echo
     echo '```'
-    grep -E "$pattern" "$log" | sed "s#$root/##g" | head -"${SECTION_LINES:-10}" || true
+    grep -E "$pattern" "$log" | sed "s#$root/##g" | awk '!seen[$0]++' | head -"${SECTION_LINES:-10}" || true
     echo '```'
-    echo
-    echo "The first lines of what matched; the whole log: [results/$name.log](results/$name.log)."
   } >>"$tmp"
 }
 
 vt=$build/tests/vision/vision_tests
-SECTION_LINES=20 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
-  "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0;tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um" \
-  '^\[(accuracy[a-z-]*)\]' -- \
+SECTION_LINES=12 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
+  "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0" \
+  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without|speckle only)' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
-SECTION_LINES=20 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
+SECTION_LINES=12 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
-  '^\[(accuracy[a-z-]*)\]' -- \
+  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without|speckle only)' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
   "$vt" --gtest_filter='JointsAndMethods/Accuracy*:Cases/AccuracyRandom.*:ButtTilt*'
+accuracy_table() {  # accuracy_table IN_LOG OUT_LOG: one row per joint, preset and method
+  {
+    echo
+    echo "### Per joint, preset and method, in sample beside out of sample"
+    echo
+    echo "From the \`[accuracy]\` lines of the two logs above. ok: of the frames with a measurable seam; wrong: ok but more"
+    echo "than 0.1 mm off; flagged ok: ok on a frame whose truth flags a dropout at the seam."
+    echo
+    echo "| joint | preset | method | in sample: ok | seam RMS y / z um | wrong, flagged ok | out of sample: ok | seam RMS y / z um | wrong, flagged ok |"
+    echo "|---|---|---|---|---|---|---|---|---|"
+    awk '
+      function row(line,   a, key, ok, y, z, w, f) {
+        split(line, a, " ")
+        key = a[2] " | " a[3] " | " a[4]
+        match(line, /\| ok [0-9]+\/[0-9]+/); ok = substr(line, RSTART + 5, RLENGTH - 5)
+        match(line, /seam rms y [0-9.]+ z [0-9.]+/); split(substr(line, RSTART, RLENGTH), b, " "); y = b[4]; z = b[6]
+        match(line, /wrong [0-9]+/); w = substr(line, RSTART + 6, RLENGTH - 6)
+        match(line, /reported ok [0-9]+/); f = substr(line, RSTART + 12, RLENGTH - 12)
+        if (ok ~ /^0\//) { y = "-"; z = "-" }
+        return key SUBSEP ok " | " y " / " z " | " w ", " f
+      }
+      /^\[accuracy\] [a-z_]+ +(clean|noisy|hard) +[a-z]+ +frames/ {
+        split(row($0), r, SUBSEP)
+        if (FILENAME == ARGV[1]) { if (!(r[1] in ins)) { order[++n] = r[1]; ins[r[1]] = r[2] } }
+        else if (!(r[1] in outs)) outs[r[1]] = r[2]
+      }
+      END { for (i = 1; i <= n; i++) printf "| %s | %s | %s |\n", order[i], ins[order[i]], (order[i] in outs ? outs[order[i]] : "- | - | -") }
+    ' "$1" "$2"
+  } >>"$tmp"
+}
+accuracy_table "$res/vision_accuracy.log" "$res/vision_accuracy_oos.log"
 section stripe_clipped "Saturated stripes: the censored Gaussian fit against the flank fit and Steger" \
   "gaussian (censored) held-out rms within 2 px|at most Steger's" \
   '^\[stripe-clipped\]' -- \
   "$vt" --gtest_filter='*Clipped*'
-SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
+SECTION_LINES=24 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0" \
-  '^\[accuracy-butt\] ' -- \
+  '^\[accuracy-butt\] .*: ok ' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
-SECTION_LINES=12 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
+SECTION_LINES=8 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0" \
   '^\[vgroove-steep\] tilted .*spread_lines off' -- \
   bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
@@ -123,19 +152,19 @@ section vision_bench "Vision speed" \
   --benchmark_out="$res/vision_bench.json" --benchmark_out_format=json
 section firmware_latency "Sensor daemon latency (loopback)" \
   "receive -> start p99, 1 kHz, SCHED_FIFO|50 us;receive -> start max|500 us;lost|0" \
-  '(p50|p99|max|lost|busy|BUSY|Hz|rate)' -- \
+  '^(\| threads|\| SCHED|highest rate)' -- \
   "$build/bench/firmware_latency" --count 20000 --sweep-count 2000
 section calib_accuracy "Hand-eye calibration" \
   "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg;true error within 3 sigma|95 %;stated noise 2x wrong: warned|>= 95 %" \
   '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
-  SECTION_LINES=20 section calib_plan "Hand-eye calibration, planned poses" \
+  SECTION_LINES=14 section calib_plan "Hand-eye calibration, planned poses" \
     "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
-    '(RMS|bound|sigma|coverage|plan|random|mm|deg)' -- \
+    '(RMS|bound|sigma|coverage|plan|random)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
-SECTION_LINES=30 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+SECTION_LINES=16 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
   "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
   '(^== |T_N_S error|achieved RMS / bound)' -- \
   bench/calib-variants.sh "$build"
@@ -149,22 +178,20 @@ section live_view "Live view page latency (30 s, 250 Hz, sim camera)" \
   "$build/bench/live_view_latency" --seconds 30
 section render_bench "Renderer speed (the sim camera's frame)" \
   "512 x 256 frame with noise, one core (BM_RenderNoisy)|2 ms" \
-  '^(BM_|Benchmark|-----)' -- \
+  '^BM_.*_median' -- \
   "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 --benchmark_color=false \
   --benchmark_report_aggregates_only=true \
   --benchmark_out="$res/render_bench.json" --benchmark_out_format=json
-traj=$build/tests/trajectory/trajectory_sim
 section trajectory "Trajectory-based control, in-process closed loop (seeds 1..10)" \
   "teach-unknown, S-curve 10 mm bends, 250 mm/s, 5 % spatter and loss: taught perpendicular RMS|30 um;track-unknown, gentle S: laser max|0.1 mm" \
-  '^(== |procedure|  taught|  laser|  welded|  sensor origin)' -- \
-  bash -c 'for p in teach-unknown track-unknown; do for s in 1 2 3 4 5 6 7 8 9 10; do
-             echo "== $p seed $s"; "$0" --procedure $p --seed $s; done; done' "$traj"
+  '^seed [0-9]+: teach-unknown' -- \
+  bench/trajectory-seeds.sh "$build"
 load_count=10000
 [ $full = 1 ] && load_count=100000
 if [ -x "$build/bench/firmware_load" ] && [ -x bench/run-firmware-load.sh ]; then
   section firmware_load "Sensor daemon under a competing load ($load_count triggers, 250 Hz)" \
     "lost|0;queue_overflow|0;acquisition -> RESULT p99.9|5 ms;acquisition -> RESULT max|20 ms (or the machine's own bound: the bare ticker's max);rx -> start p99|50 us" \
-    '(p50|p99|max|lost|busy|BUSY|overflow|triggers|ticker|memory|locked)' -- \
+    '^(acquisition -> RESULT|lost |machine bound|daemon / machine|rx->start|vision )' -- \
     env BUILD="$build" bench/run-firmware-load.sh --count "$load_count"
 fi
 if [ $full = 1 ]; then
@@ -195,10 +222,10 @@ oseed=$(sed -n 's/.*SEAMTRACK_VISION_SEED=\([0-9]*\).*/\1/p' "$0" | head -1)
 va=$res/vision_accuracy.log
 vo=$res/vision_accuracy_oos.log
 fifo_p99=$(grep -m1 -E '^\| SCHED_FIFO' "$res/firmware_latency.log" 2>/dev/null | awk -F'|' '{gsub(/ /,"",$7); print $7" us"}')
-teach_rms=$(grep -A12 'teach-unknown seed' "$res/trajectory.log" 2>/dev/null |
-  sed -n 's/.*taught seam:.*perpendicular RMS \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
-laser_max=$(grep -A12 'track-unknown seed' "$res/trajectory.log" 2>/dev/null |
-  sed -n 's/.*laser spot while welding:.*max \([0-9.]*\) um.*/\1/p' | sort -g | tail -1)
+teach_rms=$(grep '^seed [0-9]*: teach-unknown' "$res/trajectory.log" 2>/dev/null |
+  sed -n 's/.*teach-unknown taught perpendicular RMS \([0-9.]*\) um.*/\1/p' | sort -g | tail -1 || true)
+laser_max=$(grep '^seed [0-9]*: teach-unknown' "$res/trajectory.log" 2>/dev/null |
+  sed -n 's/.*track-unknown laser perpendicular RMS [0-9.]* um, max \([0-9.]*\) um.*/\1/p' | sort -g | tail -1 || true)
 plan_fig() {  # plan_fig point|board -> "0.0234 mm / 0.1482 deg, x1.81 random's rotation error"
   awk -v kind="$1-based" '
     index($0, kind) == 1 { on = 1; next }
