@@ -240,9 +240,12 @@ SensorModel parse_sensor_model(const ConfigNode& root) {
   return m;
 }
 
-Roi read_roi(const ConfigNode& node) {
-  return Roi{read_nonnegative_int(node, "x"), read_nonnegative_int(node, "y"),
-             read_positive_int(node, "width"), read_positive_int(node, "height")};
+Roi read_roi(const ConfigNode& node, bool origin_optional) {
+  auto origin = [&](const std::string& key) {
+    return origin_optional && !node.find(key) ? 0 : read_nonnegative_int(node, key);
+  };
+  return Roi{origin("x"), origin("y"), read_positive_int(node, "width"),
+             read_positive_int(node, "height")};
 }
 
 SensorModel load_sensor_model(const std::filesystem::path& file) {

@@ -92,12 +92,7 @@ const std::array<KeySection, 16> kKeySections = {{
 
 Roi parse_roi(const ConfigNode& n) {
   n.reject_unknown_keys(kRoiKeys);
-  Roi r;
-  r.x = static_cast<int>(n.get_int("x", 0));
-  r.y = static_cast<int>(n.get_int("y", 0));
-  r.width = static_cast<int>(n.get_int("width"));
-  r.height = static_cast<int>(n.get_int("height"));
-  return r;
+  return read_roi(n, /*origin_optional=*/true);
 }
 
 void check_roi_in(const ConfigNode& n, const Roi& r, const SensorModel& sensor) {

@@ -111,8 +111,9 @@ SensorModel load_sensor_model(const std::filesystem::path& file);
 // The ROI map of an input file ({x, y, width, height}, full-frame pixels:
 // the sensor model's `roi`, a scenario's): x, y in 0..65535 and a size in
 // 1..65535, each refused naming its key. Whether it lies inside an image is
-// the caller's check.
-Roi read_roi(const ConfigNode& node);
+// the caller's check. With origin_optional, a missing x or y is 0 (the
+// daemon's config lets an ROI that starts at the image corner leave them out).
+Roi read_roi(const ConfigNode& node, bool origin_optional = false);
 SensorModel parse_sensor_model(const ConfigNode& root);
 
 // Checks what the loader cannot see key by key: ROI inside the image, unit
