@@ -43,11 +43,11 @@ double non_negative(const ConfigNode& n, const std::string& key, double fallback
   return v;
 }
 
-std::vector<CurvePiece> parse_pieces(const ConfigNode& seam) {
-  std::vector<CurvePiece> pieces;
+std::vector<PathPiece> parse_pieces(const ConfigNode& seam) {
+  std::vector<PathPiece> pieces;
   if (seam.has("pieces")) {
     for (const ConfigNode& p : seam.at("pieces").elements()) {
-      CurvePiece c;
+      PathPiece c;
       c.radius_mm = p.get_double("radius_mm", 0.0);
       if (c.radius_mm != 0.0 && std::abs(c.radius_mm) < SeamCurve::kMinRadiusMm) {
         p.at("radius_mm").fail("|radius_mm| must be at least 0.5 (0 = straight)");

@@ -233,40 +233,6 @@ Transform place_seam_T_S_W(const Workpiece& w, const Eigen::Vector3d& p_S_mm, do
 
 // ------------------------------------------------------------ seam paths ---
 
-SeamPath::SeamPath(const Transform& T_B_P, std::vector<PathPiece> pieces)
-    : T_B_P_(T_B_P), pieces_(std::move(pieces)) {
-  if (!is_valid_rigid(T_B_P_, 1e-6))
-    throw std::invalid_argument("seam path: T_B_P is not a rigid transform");
-  Eigen::Vector3d state(0.0, 0.0, 0.0);  // x, y, heading in P
-  double s = 0.0;
-  for (std::size_t i = 0; i < pieces_.size(); ++i) {
-    const PathPiece& p = pieces_[i];
-    if (!std::isfinite(p.length_mm) || !(p.length_mm > 0.0)) {
-      throw std::invalid_argument("seam path: piece " + std::to_string(i) +
-                                  " needs a positive length_mm");
-    }
-    if (!std::isfinite(p.radius_mm) || (p.radius_mm != 0.0 && std::abs(p.radius_mm) < 1.0)) {
-      throw std::invalid_argument("seam path: piece " + std::to_string(i) +
-                                  " radius_mm must be 0 (straight) or at least 1 mm in magnitude");
-    }
-    start_s_.push_back(s);
-    start_.push_back(state);
-    const double h = state.z();
-    if (p.radius_mm == 0.0) {
-      state += Eigen::Vector3d(p.length_mm * std::cos(h), p.length_mm * std::sin(h), 0.0);
-    } else {
-      const double R = p.radius_mm, phi = p.length_mm / R;
-      const Eigen::Vector2d c = state.head<2>() + R * Eigen::Vector2d(-std::sin(h), std::cos(h));
-      state.head<2>() = c + R * Eigen::Vector2d(std::sin(h + phi), -std::cos(h + phi));
-      state.z() = h + phi;
-    }
-    s += p.length_mm;
-  }
-  start_s_.push_back(s);
-  start_.push_back(state);
-  length_mm_ = s;
-}
-
 SeamPath SeamPath::straight(const Transform& T_B_P, double length_mm) {
   return SeamPath(T_B_P, {PathPiece{length_mm, 0.0}});
 }
@@ -280,39 +246,6 @@ SeamPath SeamPath::s_curve(const Transform& T_B_P, double radius_mm, double angl
   const double len = std::abs(radius_mm * angle_rad);
   return SeamPath(T_B_P,
                   {PathPiece{len, std::abs(radius_mm)}, PathPiece{len, -std::abs(radius_mm)}});
-}
-
-Transform SeamPath::T_B_W(double s_mm) const {
-  Eigen::Vector3d state(0.0, 0.0, 0.0);
-  if (pieces_.empty() || s_mm <= 0.0) {
-    state += Eigen::Vector3d(s_mm, 0.0, 0.0);  // straight continuation before the start
-  } else if (s_mm >= length_mm_) {
-    state = start_.back();
-    const double ds = s_mm - length_mm_;
-    state += Eigen::Vector3d(ds * std::cos(state.z()), ds * std::sin(state.z()), 0.0);
-  } else {
-    std::size_t i = 0;
-    while (i + 1 < pieces_.size() && s_mm >= start_s_[i + 1]) ++i;
-    state = start_[i];
-    const double ds = s_mm - start_s_[i];
-    const double h = state.z();
-    const PathPiece& p = pieces_[i];
-    if (p.radius_mm == 0.0) {
-      state += Eigen::Vector3d(ds * std::cos(h), ds * std::sin(h), 0.0);
-    } else {
-      const double R = p.radius_mm, phi = ds / R;
-      const Eigen::Vector2d c = state.head<2>() + R * Eigen::Vector2d(-std::sin(h), std::cos(h));
-      state.head<2>() = c + R * Eigen::Vector2d(std::sin(h + phi), -std::cos(h + phi));
-      state.z() = h + phi;
-    }
-  }
-  const double H = state.z();
-  Transform T_P_W = Transform::Identity();
-  T_P_W.linear().col(0) = Eigen::Vector3d(std::cos(H), std::sin(H), 0.0);
-  T_P_W.linear().col(1) = Eigen::Vector3d(-std::sin(H), std::cos(H), 0.0);
-  T_P_W.linear().col(2) = Eigen::Vector3d::UnitZ();
-  T_P_W.translation() = Eigen::Vector3d(state.x(), state.y(), 0.0);
-  return T_B_P_ * T_P_W;
 }
 
 }  // namespace seamtrack::sim

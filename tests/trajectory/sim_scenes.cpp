@@ -29,7 +29,7 @@ Scene make_scene(Procedure procedure, SeamShape shape, const Kinematics& kin, do
   Transform T_B_P = Transform::Identity();
   T_B_P.linear() << 1, 0, 0, 0, -1, 0, 0, 0, -1;
   T_B_P.translation() = T_B_L_home.translation() + Eigen::Vector3d(-40.0, 0.0, 0.0);
-  std::vector<CurvePiece> pieces;
+  std::vector<PathPiece> pieces;
   if (shape == SeamShape::kSCurve10) {
     pieces = {{20.0, 0.0},
               {10.0 * 90 * kDeg, 10.0},

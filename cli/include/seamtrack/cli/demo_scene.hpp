@@ -36,9 +36,7 @@ inline sim::Scenario demo_scene(const robot::SimScenario& sc, const Transform& T
   sim::Scenario vs;
   vs.name = sc.name;
   vs.workpiece = demo_workpiece(sc);
-  std::vector<sim::PathPiece> pieces;
-  for (const auto& p : sc.seam.pieces()) pieces.push_back({p.length_mm, p.radius_mm});
-  vs.placement.path = sim::SeamPath(sc.seam.T_B_P(), pieces);
+  vs.placement.path = sim::SeamPath(sc.seam.T_B_P(), sc.seam.pieces());
   vs.T_B_S = T_B_S;
   vs.options.roi = roi;
   return vs;

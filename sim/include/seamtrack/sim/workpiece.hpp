@@ -39,6 +39,7 @@
 #include <vector>
 
 #include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/seam_path.hpp"
 #include "seamtrack/core/transform.hpp"
 
 namespace seamtrack::sim {
@@ -132,40 +133,20 @@ Transform place_seam_T_S_W(const Workpiece& w, const Eigen::Vector3d& p_S_mm, do
                            double yaw_rad = 0.0);
 
 // ------------------------------------------------------------ seam paths ---
-// A planar seam path in B for moving (end-to-end) use. It lies in the x-y
-// plane of the path frame P (pose T_B_P), starts at P's origin heading along
-// +x_P, and is a chain of pieces: straight lines and circular arcs (signed
-// radius: positive turns towards +y_P). An S-curve is two arcs of opposite
-// sign. Arc length s in mm from the start. The workpiece frame at s is
-// T_B_W(s): origin on the path, x_W = tangent, z_W = z_P, y_W = z_W x x_W;
-// the cross-section is swept along it.
-struct PathPiece {
-  double length_mm = 0.0;
-  double radius_mm = 0.0;  // 0 = straight line; otherwise signed radius
-};
-
-class SeamPath {
+// A planar seam path in B for moving (end-to-end) use: the line/arc path of
+// core/seam_path.hpp (the robot simulator steers along the same one). The
+// workpiece frame at arc length s is T_B_W(s); the cross-section is swept
+// along it.
+class SeamPath : public PlanarSeamPath {
  public:
-  SeamPath() = default;
-  SeamPath(const Transform& T_B_P, std::vector<PathPiece> pieces);  // throws std::invalid_argument
+  using PlanarSeamPath::PlanarSeamPath;
   static SeamPath straight(const Transform& T_B_P, double length_mm);
   static SeamPath arc(const Transform& T_B_P, double radius_mm, double angle_rad);
   // Two arcs of the given radius, each turning by angle_rad, first left then right.
   static SeamPath s_curve(const Transform& T_B_P, double radius_mm, double angle_rad);
 
-  double length_mm() const { return length_mm_; }
-  // s is clamped to [0, length]; beyond the ends the path continues straight.
-  Transform T_B_W(double s_mm) const;
-  const Transform& T_B_P() const { return T_B_P_; }
-  const std::vector<PathPiece>& pieces() const { return pieces_; }
-  bool empty() const { return pieces_.empty(); }
-
- private:
-  Transform T_B_P_ = Transform::Identity();
-  std::vector<PathPiece> pieces_;
-  std::vector<double> start_s_;         // arc length at the start of each piece
-  std::vector<Eigen::Vector3d> start_;  // (x, y, heading) in P at each piece start
-  double length_mm_ = 0.0;
+  // Any s: beyond the ends the path continues straight.
+  Transform T_B_W(double s_mm) const { return frame_B(s_mm); }
 };
 
 // Where the workpiece is: a straight seam along x_W of T_B_W, or (when path
