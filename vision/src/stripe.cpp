@@ -572,29 +572,42 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
   }
 }
 
+// top_bands_k for k_count slots (1..8; anything else: 8), with lanes L.
+// Always inlined: top_bands_wide (AVX2) gets its own 32-column copies.
+template <typename U, typename L>
+SEAMTRACK_INLINE void top_bands_dispatch(const U* bm, int nb, int w, int k_count,
+                                         std::uint16_t min_value, std::uint16_t* floor_out,
+                                         std::int16_t* band_out, std::uint16_t* val_out,
+                                         bool simd) {
+  // (No lambda: its body would be a function of its own, compiled without
+  // top_bands_wide's AVX2.)
+  switch (k_count) {
+    case 1:
+      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 2:
+      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 3:
+      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 4:
+      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 5:
+      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 6:
+      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 7:
+      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    default:
+      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+  }
+}
+
 // Bands below min_value are never candidates (they fail the peak threshold).
 template <typename U>
 void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
                std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
                bool simd) {
-  switch (k_count) {
-    case 1:
-      return top_bands_k<1>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 2:
-      return top_bands_k<2>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 3:
-      return top_bands_k<3>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 4:
-      return top_bands_k<4>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 5:
-      return top_bands_k<5>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 6:
-      return top_bands_k<6>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 7:
-      return top_bands_k<7>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    default:
-      return top_bands_k<8>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-  }
+  top_bands_dispatch<U, BandLanes<U>>(bm, nb, w, k_count, min_value, floor_out, band_out, val_out,
+                                      simd);
 }
 
 #if SEAMTRACK_STRIPE_GATHER
@@ -602,26 +615,8 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
 SEAMTRACK_AVX2 void top_bands_wide(const std::uint8_t* bm, int nb, int w, int k_count,
                                    std::uint16_t min_value, std::uint16_t* floor_out,
                                    std::int16_t* band_out, std::uint16_t* val_out) {
-  using U = std::uint8_t;
-  using L = BandLanes32;
-  switch (k_count) {
-    case 1:
-      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 2:
-      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 3:
-      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 4:
-      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 5:
-      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 6:
-      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 7:
-      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    default:
-      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-  }
+  top_bands_dispatch<std::uint8_t, BandLanes32>(bm, nb, w, k_count, min_value, floor_out, band_out,
+                                                val_out, true);
 }
 #endif
 
