@@ -881,7 +881,22 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
+    // The next band's rows asked for while this one is read: a frame as a
+    // camera delivers it is not in the cache yet, and the loads of one band
+    // (8 rows a stride apart) otherwise wait on memory (frames cycling,
+    // vision_bench: the extraction alone about a tenth faster). One request
+    // per 64 columns (a cache line) and row; a hint, the results do not
+    // depend on it.
+    const int next_band = b + 1;
+    const int next_rows = next_band < nb ? std::min(kGatherBand, h - next_band * kGatherBand) : 0;
+    const std::uint8_t* next_p =
+        next_rows > 0 ? img.data + static_cast<std::size_t>(next_band * kGatherBand) * step : p;
     for (int c = 0; c < w32; c += 32) {
+      if ((c & 63) == 0)
+        for (int i = 0; i < next_rows; ++i)
+          _mm_prefetch(
+              reinterpret_cast<const char*>(next_p + static_cast<std::size_t>(i) * step + c),
+              _MM_HINT_T0);
       __m256i m, mask;
       band_eq32(p + c, step, rows, &m, &mask);
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
