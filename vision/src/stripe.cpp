@@ -148,6 +148,28 @@ inline V band_vmax(const std::uint8_t* p, std::size_t step, int rows) {
   return acc;
 }
 
+// The band passes ask for the next band's rows while they read one: a
+// frame as a camera delivers it is not in the cache yet, and a band's
+// loads otherwise wait on memory (frames cycling, vision_bench: the
+// extraction alone about a tenth faster). A hint: no result depends on it.
+struct NextBand {
+  const std::uint8_t* row0 = nullptr;  // none after the last band
+  std::size_t step = 0;
+  int rows = 0;
+  NextBand(const cv::Mat& img, int r0, int band_rows) : step(img.step[0]) {
+    const int next = r0 + band_rows;
+    if (next < img.rows) {
+      row0 = img.ptr<std::uint8_t>(next);
+      rows = std::min(band_rows, img.rows - next);
+    }
+  }
+  // The cache line `offset` bytes into each of the band's rows.
+  void prefetch(std::size_t offset) const {
+    for (int i = 0; i < rows; ++i)
+      __builtin_prefetch(row0 + static_cast<std::size_t>(i) * step + offset);
+  }
+};
+
 template <typename T>
 void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   const int w = img.cols, h = img.rows;
@@ -173,7 +195,9 @@ void band_max_simd_u8(const cv::Mat& img, int band_rows, O* out) {
     const int r1 = std::min(r0 + band_rows, h);
     O* o = out + static_cast<std::size_t>(b) * w;
     const std::uint8_t* row0 = img.ptr<std::uint8_t>(r0);
+    const NextBand next(img, r0, band_rows);
     for (int c = 0; c < w16; c += 16) {
+      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
       const U8x16 acc = band_vmax<U8x16>(row0 + c, img.step[0], r1 - r0);
       if constexpr (sizeof(O) == 1) {
         std::memcpy(o + c, &acc, sizeof(acc));
@@ -197,7 +221,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
     const int r1 = std::min(r0 + band_rows, h);
     std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
     const auto* row0 = reinterpret_cast<const std::uint8_t*>(img.ptr<std::uint16_t>(r0));
+    const NextBand next(img, r0, band_rows);
     for (int c = 0; c < w8; c += 8) {
+      if (c % 32 == 0) next.prefetch(static_cast<std::size_t>(c) * sizeof(std::uint16_t));
       const U16x8 acc = band_vmax<U16x8>(row0 + c * sizeof(std::uint16_t), img.step[0], r1 - r0);
       std::memcpy(o + c, &acc, sizeof(acc));
     }
@@ -881,22 +907,9 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
-    // The next band's rows asked for while this one is read: a frame as a
-    // camera delivers it is not in the cache yet, and the loads of one band
-    // (8 rows a stride apart) otherwise wait on memory (frames cycling,
-    // vision_bench: the extraction alone about a tenth faster). One request
-    // per 64 columns (a cache line) and row; a hint, the results do not
-    // depend on it.
-    const int next_band = b + 1;
-    const int next_rows = next_band < nb ? std::min(kGatherBand, h - next_band * kGatherBand) : 0;
-    const std::uint8_t* next_p =
-        next_rows > 0 ? img.data + static_cast<std::size_t>(next_band * kGatherBand) * step : p;
+    const NextBand next(img, r0, kGatherBand);
     for (int c = 0; c < w32; c += 32) {
-      if ((c & 63) == 0)
-        for (int i = 0; i < next_rows; ++i)
-          _mm_prefetch(
-              reinterpret_cast<const char*>(next_p + static_cast<std::size_t>(i) * step + c),
-              _MM_HINT_T0);
+      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
       __m256i m, mask;
       band_eq32(p + c, step, rows, &m, &mask);
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
