@@ -148,6 +148,28 @@ inline V band_vmax(const std::uint8_t* p, std::size_t step, int rows) {
   return acc;
 }
 
+// The band passes ask for the next band's rows while they read one: a
+// frame as a camera delivers it is not in the cache yet, and a band's
+// loads otherwise wait on memory (frames cycling, vision_bench: the
+// extraction alone about a tenth faster). A hint: no result depends on it.
+struct NextBand {
+  const std::uint8_t* row0 = nullptr;  // none after the last band
+  std::size_t step = 0;
+  int rows = 0;
+  NextBand(const cv::Mat& img, int r0, int band_rows) : step(img.step[0]) {
+    const int next = r0 + band_rows;
+    if (next < img.rows) {
+      row0 = img.ptr<std::uint8_t>(next);
+      rows = std::min(band_rows, img.rows - next);
+    }
+  }
+  // The cache line `offset` bytes into each of the band's rows.
+  void prefetch(std::size_t offset) const {
+    for (int i = 0; i < rows; ++i)
+      __builtin_prefetch(row0 + static_cast<std::size_t>(i) * step + offset);
+  }
+};
+
 template <typename T>
 void band_max_scalar(const cv::Mat& img, int band_rows, std::uint16_t* out) {
   const int w = img.cols, h = img.rows;
@@ -173,7 +195,9 @@ void band_max_simd_u8(const cv::Mat& img, int band_rows, O* out) {
     const int r1 = std::min(r0 + band_rows, h);
     O* o = out + static_cast<std::size_t>(b) * w;
     const std::uint8_t* row0 = img.ptr<std::uint8_t>(r0);
+    const NextBand next(img, r0, band_rows);
     for (int c = 0; c < w16; c += 16) {
+      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
       const U8x16 acc = band_vmax<U8x16>(row0 + c, img.step[0], r1 - r0);
       if constexpr (sizeof(O) == 1) {
         std::memcpy(o + c, &acc, sizeof(acc));
@@ -197,7 +221,9 @@ void band_max_simd_u16(const cv::Mat& img, int band_rows, std::uint16_t* out) {
     const int r1 = std::min(r0 + band_rows, h);
     std::uint16_t* o = out + static_cast<std::size_t>(b) * w;
     const auto* row0 = reinterpret_cast<const std::uint8_t*>(img.ptr<std::uint16_t>(r0));
+    const NextBand next(img, r0, band_rows);
     for (int c = 0; c < w8; c += 8) {
+      if (c % 32 == 0) next.prefetch(static_cast<std::size_t>(c) * sizeof(std::uint16_t));
       const U16x8 acc = band_vmax<U16x8>(row0 + c * sizeof(std::uint16_t), img.step[0], r1 - r0);
       std::memcpy(o + c, &acc, sizeof(acc));
     }
@@ -572,29 +598,42 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
   }
 }
 
+// top_bands_k for k_count slots (1..8; anything else: 8), with lanes L.
+// Always inlined: top_bands_wide (AVX2) gets its own 32-column copies.
+template <typename U, typename L>
+SEAMTRACK_INLINE void top_bands_dispatch(const U* bm, int nb, int w, int k_count,
+                                         std::uint16_t min_value, std::uint16_t* floor_out,
+                                         std::int16_t* band_out, std::uint16_t* val_out,
+                                         bool simd) {
+  // (No lambda: its body would be a function of its own, compiled without
+  // top_bands_wide's AVX2.)
+  switch (k_count) {
+    case 1:
+      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 2:
+      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 3:
+      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 4:
+      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 5:
+      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 6:
+      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    case 7:
+      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+    default:
+      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
+  }
+}
+
 // Bands below min_value are never candidates (they fail the peak threshold).
 template <typename U>
 void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
                std::uint16_t* floor_out, std::int16_t* band_out, std::uint16_t* val_out,
                bool simd) {
-  switch (k_count) {
-    case 1:
-      return top_bands_k<1>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 2:
-      return top_bands_k<2>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 3:
-      return top_bands_k<3>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 4:
-      return top_bands_k<4>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 5:
-      return top_bands_k<5>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 6:
-      return top_bands_k<6>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    case 7:
-      return top_bands_k<7>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-    default:
-      return top_bands_k<8>(bm, nb, w, min_value, floor_out, band_out, val_out, simd);
-  }
+  top_bands_dispatch<U, BandLanes<U>>(bm, nb, w, k_count, min_value, floor_out, band_out, val_out,
+                                      simd);
 }
 
 #if SEAMTRACK_STRIPE_GATHER
@@ -602,26 +641,8 @@ void top_bands(const U* bm, int nb, int w, int k_count, std::uint16_t min_value,
 SEAMTRACK_AVX2 void top_bands_wide(const std::uint8_t* bm, int nb, int w, int k_count,
                                    std::uint16_t min_value, std::uint16_t* floor_out,
                                    std::int16_t* band_out, std::uint16_t* val_out) {
-  using U = std::uint8_t;
-  using L = BandLanes32;
-  switch (k_count) {
-    case 1:
-      return top_bands_k<1, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 2:
-      return top_bands_k<2, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 3:
-      return top_bands_k<3, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 4:
-      return top_bands_k<4, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 5:
-      return top_bands_k<5, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 6:
-      return top_bands_k<6, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    case 7:
-      return top_bands_k<7, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-    default:
-      return top_bands_k<8, U, L>(bm, nb, w, min_value, floor_out, band_out, val_out, true);
-  }
+  top_bands_dispatch<std::uint8_t, BandLanes32>(bm, nb, w, k_count, min_value, floor_out, band_out,
+                                                val_out, true);
 }
 #endif
 
@@ -886,7 +907,9 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     std::uint8_t* bm = band_max + static_cast<std::size_t>(b) * uw;
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
+    const NextBand next(img, r0, kGatherBand);
     for (int c = 0; c < w32; c += 32) {
+      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
       __m256i m, mask;
       band_eq32(p + c, step, rows, &m, &mask);
       _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
