@@ -179,15 +179,16 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
       const double alpha_deg = gt.seam.alpha_rad / kDeg;
       std::printf(
           "[butt-frame] set %d k %d %s alpha %+.1f gap %.3f mis %+.3f y %+.3f z %+.3f: %s q %.3f "
-          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f wall %d (fit %.2f support "
+          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f dropout %.3f wall %d ray "
+          "%+.3f (fit %.2f support "
           "%.2f "
           "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f)\n",
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
-          d.features.gap_wall ? 1 : 0, d.features.q_fit, d.features.q_support,
-          d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
-          d.features.gap_clutter_points);
+          d.features.dropout_evidence_mm, d.features.gap_wall ? 1 : 0, d.features.wall_ray_edge_mm,
+          d.features.q_fit, d.features.q_support, d.features.q_geometry, d.features.q_unique,
+          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points);
       for (int i = 0; i < d.segments.count; ++i) {
         const Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
         const auto pf = [&](int j) {
@@ -203,7 +204,11 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
       if (std::getenv("SEAMTRACK_VISION_POINTS")) {
         // The profile points around the seam's column beside the rendered
         // truth of their columns (where a surface is lit and seen there).
-        constexpr double kAroundColumns = 8.0;
+        // SEAMTRACK_VISION_POINTS=N: N columns either side (8 if not a number).
+        const double kAroundColumns =
+            std::max(1.0, std::atof(std::getenv("SEAMTRACK_VISION_POINTS")) > 0.0
+                              ? std::atof(std::getenv("SEAMTRACK_VISION_POINTS"))
+                              : 8.0);
         for (int i = 0; i < d.profile.count; ++i) {
           const auto ui = static_cast<std::size_t>(i);
           const double c = d.profile.column[ui];

@@ -278,7 +278,8 @@ namespace {
 // on its own. When the real seam elsewhere is broken up (here: a 0.12 mm
 // step that the butt template would take, but with a stretch of clutter
 // beside it), the dropout's "joint" must not come out ok: its two lines do
-// not explain the profile's other plate (q_coverage).
+// not explain the profile's other plate (q_coverage), and the plates
+// pair across the clutter (the real seam is a candidate).
 TEST(SeamQuality, ADropoutGapThatLeavesHalfTheProfileUnexplainedIsNotOk) {
   constexpr double kStepMm = 0.12;  // the real seam's mismatch at y = -1
   auto z = [](double y) -> std::optional<double> {
@@ -306,7 +307,9 @@ TEST(SeamQuality, ADropoutGapThatLeavesHalfTheProfileUnexplainedIsNotOk) {
   SeamFeatures fc;
   measure_seam(c.profile, c.segments, LaserPlane{}, p, &fc);
   EXPECT_GT(fc.coverage, 0.99);
-  EXPECT_LT(f.coverage, p.full_coverage);
+  // The plates still meet across the clutter (lines that are no plates):
+  // the joint taken is the real seam, not the dropout's hole.
+  EXPECT_NEAR(m.p_S.y(), -1.0, 0.1);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <opencv2/core/mat.hpp>
+#include <optional>
 
 namespace seamtrack::vision {
 
@@ -599,6 +600,19 @@ constexpr double kHiddenSeamMaxMm = 0.1;
 // after that end) spans at most kMaxCornerHoleColumns columns (measured: up to
 // 6 on the noisy tilted butt frames).
 constexpr double kMaxCornerHoleColumns = 8.0;
+// A wall whose top reaches the plate's line itself (its top end within
+// kWallReachColumns columns of where the two lines meet, counted along the
+// image's columns: the corner's column holds the plate's light too and
+// moves the wall's end point; the light runs from the gap's depth up to
+// the plate's surface) starts at that plate's top edge
+// however far the plate's first seen column lies beyond it: the columns
+// between are that plate's, lost to a dropout or covered by a reflection's
+// brighter light (hard frames: a bright wall's ghost over a plate's first
+// 1.2 mm). They do not widen the gap (SeamFeatures::wall_edge).
+constexpr double kWallReachColumns = 2.0;
+bool wall_reaches_plate(double near_columns) {
+  return near_columns <= kWallReachColumns;
+}
 bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
                 const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
   const double pitch = column_pitch_mm(pr, plate), tol_s = 2.0 * pitch;
@@ -620,8 +634,10 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
   if (along > tol_s) return false;
   const bool at_end = along >= -tol_s && near <= std::max(w.length_mm(), tol_s);
   const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
-  const double hole_columns = -along / pitch + near * std::abs(w.dir.x()) / pitch_y;
-  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns)) return false;
+  const double near_columns = near * std::abs(w.dir.x()) / pitch_y;
+  const double hole_columns = -along / pitch + near_columns;
+  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns) && !wall_reaches_plate(near_columns))
+    return false;
   if (edge) *edge = x;
   return true;
 }
@@ -645,6 +661,50 @@ bool wall_piece_in_gap(const Profile& pr, const Segment& a, const Segment& w, co
     if (n.dot(q) > top + (i == w.first || i == w.last ? 2.0 : 1.0) * tol_h) return false;
   }
   return true;
+}
+
+// Butt: a lit wall on one plate (the wall's plate, its edge wall_edge) is
+// lit down to where the laser's rays past the other plate's edge reach it,
+// and seen down to where the camera's do: its deepest seen point lies on
+// the ray past that edge from one of the two, the one that cuts it off
+// higher. So the other plate's edge lies where the ray through the deepest
+// point meets that plate's line, for the origin that puts it farther from
+// the wall (the other origin's ray through the true edge reaches deeper).
+// Returns how far the other plate's seen edge (other_edge) lies beyond that
+// (mm along the plates t, positive away from the wall): about 0 when the
+// dark stretch on that side is the gap's, the width of a dropout that took
+// the other plate's first columns, negative where the wall's deep end went
+// unseen (dim) or the wall ends at the plate's underside; NaN when no ray
+// meets the other plate between its origin and the wall.
+double wall_ray_edge_mm(const SeamParams& p, const Eigen::Vector2d& t, const Segment& wall_plate,
+                        const Segment& other, const Eigen::Vector2d& wall_edge,
+                        const Eigen::Vector2d& other_edge, const Eigen::Vector2d& deepest) {
+  const double away = t.dot(other.centroid - wall_plate.centroid) >= 0.0 ? 1.0 : -1.0;
+  double s_pred = -std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector2d& origin : {p.laser_origin_yz_mm, p.camera_yz_mm}) {
+    Eigen::Vector2d x;
+    const Eigen::Vector2d ray = deepest - origin;
+    if (!intersect(origin, ray, other.centroid, other.dir, &x)) continue;
+    const double at = (x - origin).dot(ray) / ray.squaredNorm();
+    if (!(at > 0.0 && at < 1.0)) continue;  // the ray passes the plate before the wall
+    s_pred = std::max(s_pred, away * t.dot(x - wall_edge));
+  }
+  if (!std::isfinite(s_pred)) return std::numeric_limits<double>::quiet_NaN();
+  return away * t.dot(other_edge - wall_edge) - s_pred;
+}
+
+// Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
+// beside the gap. A lit wall's edge is seen (wall_meets); the other edge
+// lies between where the rays past it reach the wall's deepest seen point
+// and where that plate's light begins (wall_ray_edge_mm): a dropout can
+// hide only that stretch. Without a wall, or where the wall's rays put the
+// other edge beyond the seen one by more than kWallRayTolColumns (the
+// geometry does not hold: a reflection read as the wall), the whole stretch.
+constexpr double kWallRayTolColumns = 2.0;
+double dropout_room_mm(const SeamFeatures& f, double dark, double pitch) {
+  const double r = f.wall_ray_edge_mm;
+  if (!std::isfinite(r) || r < -kWallRayTolColumns * pitch) return dark;
+  return std::clamp(r, 0.0, dark);
 }
 
 // Butt / lap: the plate pairs, neighbours, and also across lines between
@@ -680,6 +740,45 @@ void for_each_plate_pair(const Profile& pr, const SegmentList& sl, const SeamPar
     for (int k = std::min(n_recent, kMaxWallPieces); k > 0; --k) recent[k] = recent[k - 1];
     recent[0] = i;
     n_recent = std::min(n_recent + 1, kMaxWallPieces + 1);
+  }
+}
+
+// Butt: two parallel plate pieces with only other lines between them that
+// for_each_plate_pair does not pair (lines that are not a lit gap wall:
+// spatter or a ghost reflection in the gap or beside it, a dropout's stray
+// points): such lines are not plates, and the plates still meet across
+// them. i and the first parallel usable piece after it pair, with 1 to
+// kMaxAcrossLines lines between; what those lines' points show is judged
+// like any other point in the gap (max_gap_clutter_points), the pair
+// competes like any other junction. Pairs for_each_plate_pair forms are
+// left out (a pair formed twice would be its own runner-up).
+constexpr int kMaxAcrossLines = 8;
+template <typename F>
+void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, const SeamParams& p,
+                                  F&& f) {
+  std::array<std::pair<int, int>, 2 * kMaxSegments> formed{};
+  int n_formed = 0;
+  for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+    if (n_formed < static_cast<int>(formed.size()))
+      formed[static_cast<std::size_t>(n_formed++)] = {i, j};
+  });
+  const double parallel_tol = p.parallel_tol_deg * kDegToRad;
+  for (int i = 0; i < sl.count; ++i) {
+    const Segment& a = sl.seg[static_cast<std::size_t>(i)];
+    if (!usable(a, p)) continue;
+    int between = 0;
+    for (int j = i + 1; j < sl.count; ++j) {
+      const Segment& b = sl.seg[static_cast<std::size_t>(j)];
+      if (!usable(b, p)) continue;
+      if (angle_between(a.dir, b.dir) <= parallel_tol) {
+        bool seen = false;
+        for (int k = 0; k < n_formed && !seen; ++k)
+          seen = formed[static_cast<std::size_t>(k)] == std::pair<int, int>{i, j};
+        if (between > 0 && !seen) f(i, j);
+        break;
+      }
+      if (++between > kMaxAcrossLines) break;
+    }
   }
 }
 
@@ -777,6 +876,20 @@ bool butt_junction_stepped(const Profile& pr, const Segment& a, const Segment& b
   for (int k = i + 1; k < j; ++k)
     if (wall_piece[static_cast<std::size_t>(k)]) return true;
   return junction_stepped(pr, a, b, p);
+}
+// Butt: a lit wall among the lines between plates a and b that
+// for_each_pair_across_clutter paired (other lines, a reflection or
+// spatter, lie between them too): in the gap and meeting a plate's line at
+// its end or reaching it (wall_meets).
+bool wall_across_clutter(const Profile& pr, const SegmentList& sl, const Segment& a,
+                         const Segment& b, int i, int j, const SeamParams& p) {
+  for (int k = i + 1; k < j; ++k) {
+    const Segment& w = sl.seg[static_cast<std::size_t>(k)];
+    if (usable(w, p) && wall_piece_in_gap(pr, a, w, b, p) &&
+        (wall_meets(pr, a, w, a.end) || wall_meets(pr, b, w, b.start)))
+      return true;
+  }
+  return false;
 }
 
 // Junctions the candidate search does not form but that may be the seam
@@ -926,6 +1039,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   PieceRanges ranges_pa, ranges_pb;
   double plates_alpha = 0.0, plates_sigma = -1.0;  // v_groove: from the top plates (rad; < 0: none)
   bool exclude_gap = false;
+  // butt: the stretch the support leaves out, the gap's edges, or beyond
+  // an edge a wall gives, that plate's first seen point (wall_reaches_plate)
+  Eigen::Vector2d support_ex_a = point, support_ex_b = point;
 
   switch (p.joint) {
     case JointType::kButt:
@@ -940,7 +1056,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             if (usable(S(k), p)) wall_piece[static_cast<std::size_t>(k)] = true;
         });
       }
-      for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+      const auto consider_pair = [&](int i, int j) {
         if (wall_piece[static_cast<std::size_t>(i)] || wall_piece[static_cast<std::size_t>(j)])
           return;
         const Segment &a = S(i), &b = S(j);
@@ -961,7 +1077,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Butt: whether the pair shows a step; a hole without one is
         // evidence of dropouts in this frame, inside the window or not.
         const bool stepped =
-            p.joint == JointType::kButt && butt_junction_stepped(pr, a, b, wall_piece, i, j, p);
+            p.joint == JointType::kButt && (butt_junction_stepped(pr, a, b, wall_piece, i, j, p) ||
+                                            wall_across_clutter(pr, sl, a, b, i, j, p));
         if (p.joint == JointType::kButt && !stepped) {
           // A dropout loses columns: the hole is the widest run of columns
           // without a profile point between the two lines' ends (plus the
@@ -995,7 +1112,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
         keep_best(ch, score, i, j);
         if (stepped) keep_best(ch_stepped, score, i, j);
-      });
+      };
+      for_each_plate_pair(pr, sl, p, consider_pair);
+      if (p.joint == JointType::kButt) for_each_pair_across_clutter(pr, sl, p, consider_pair);
       if (p.joint == JointType::kButt) {
         // A butt joint has one junction, and only the seam can offset the
         // plates: when a junction shows a step (or a lit wall), holes
@@ -1053,19 +1172,31 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // plate's top edge: that edge is where the wall's line meets the
         // plate's, not the plate's last column, whose light the wall's
         // stripe in the next column smears.
+        bool wall_edge_a = false, wall_edge_b = false;  // an edge where a wall meets its plate
+        std::optional<Eigen::Vector2d> wall_deepest;    // the walls' deepest seen point
         for (int w = ch.a + 1; w < ch.b; ++w) {
           const Segment& wall = S(w);
           if (!usable(wall, p) || !wall_piece_in_gap(pr, a, wall, b, p)) continue;
+          for (int i = wall.first; i <= wall.last; ++i) {
+            const Eigen::Vector2d q = pr.yz(i);
+            if (!wall_deepest || n_yz.dot(q) < n_yz.dot(*wall_deepest)) wall_deepest = q;
+          }
           Eigen::Vector2d x;
           if (wall_meets(pr, a, wall, a.end, &x)) {
             edge_a = x;
             f.gap_wall = true;
+            wall_edge_a = true;
           }
           if (wall_meets(pr, b, wall, b.start, &x)) {
             edge_b = x;
             f.gap_wall = true;
+            wall_edge_b = true;
           }
         }
+        if (wall_edge_a != wall_edge_b && wall_deepest)
+          f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
+                                                wall_edge_a ? edge_a : edge_b,
+                                                wall_edge_a ? edge_b : edge_a, *wall_deepest);
         // The lower plate's edge may be hidden: the nearer plate's edge
         // shadows it from the laser or hides it from the camera (a ray past
         // that edge meets the lower plate short of the lower edge). Then the
@@ -1188,6 +1319,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
+        // A plate's columns lost beyond an edge a wall gives are that
+        // plate's, not missing support at the seam: the edge is known.
+        support_ex_a = wall_edge_a && t.dot(a.end) < t.dot(edge_a) ? a.end : edge_a;
+        support_ex_b = wall_edge_b && t.dot(b.start) > t.dot(edge_b) ? b.start : edge_b;
         // Along the seam normal, positive when the +y plate lies farther from the sensor.
         mismatch = n_yz.dot(minus.centroid - plus.centroid);
         exclude_gap = true;
@@ -1267,8 +1402,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // The dark stretch: from the last lit column of one plate to the
           // first of the other (a step's shadow included).
           const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
-          q_geom *=
-              std::clamp((kDropoutSeamMaxMm - 0.5 * dark) / (0.5 * kDropoutSeamMaxMm), 0.0, 1.0);
+          q_geom *= std::clamp(
+              (kDropoutSeamMaxMm - 0.5 * dropout_room_mm(f, dark, column_pitch_mm(pr, a))) /
+                  (0.5 * kDropoutSeamMaxMm),
+              0.0, 1.0);
         }
         if (f.hidden_gap_mm > 0.0)
           q_geom *= std::clamp(
@@ -1294,11 +1431,22 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             // gave no light: a ghost or spatter there says nothing about
             // the gap.
             if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
+            // Beyond an edge a wall gives, on that plate's side, lie its lost
+            // columns (wall_reaches_plate): what a dropout or a reflection
+            // leaves there is not in the gap either.
+            if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
             // Depth below the plates' surface (n points to the sensor).
-            const double h = -n_yz.dot(q - (si < 0.5 * (s_a + s_b) ? a.centroid : b.centroid));
+            const bool a_half = si < 0.5 * (s_a + s_b);
+            const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
+            // At the other plate's level too: across the gap a wall stands at
+            // an edge, so light at either plate's level well inside the gap
+            // is that plate's surface (a lower plate's first columns that the
+            // segmentation split off, 12 deg off its line: a pure step read
+            // as a 0.9 mm gap across them on a hard frame).
+            const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
             const double in_front = -h / tol_h;
-            const double level_inside =
-                std::min({(si - s_a) / tol_s, (s_b - si) / tol_s, 2.0 - h / tol_h});
+            const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
+                                                  2.0 - std::min(h, std::abs(h_other)) / tol_h});
             const double behind_material =
                 std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
             gap_clutter += impossible_weight(std::max({in_front, level_inside, behind_material}));
@@ -1683,7 +1831,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const double col = column_at_y(pr, point.x());
   double ex_lo = col, ex_hi = col;
   if (exclude_gap) {
-    const double ca = column_at_y(pr, edge_a.x()), cb = column_at_y(pr, edge_b.x());
+    const bool butt = p.joint == JointType::kButt;
+    const double ca = column_at_y(pr, (butt ? support_ex_a : edge_a).x()),
+                 cb = column_at_y(pr, (butt ? support_ex_b : edge_b).x());
     ex_lo = std::min(ca, cb);
     ex_hi = std::max(ca, cb);
   }

@@ -54,6 +54,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "seamtrack/core/seam.hpp"
@@ -156,6 +157,11 @@ struct SeamFeatures {
   // butt: a lit gap wall between the plates gave a plate's edge (where the
   // wall's line meets the plate's).
   bool gap_wall = false;
+  // butt, a lit gap wall on one plate: how far (mm, along the plates) the
+  // other plate's edge lies from where the rays past it reach the wall's
+  // deepest seen point (the wall is lit and seen down to there). Small:
+  // that edge is the gap's, no dropout beside it; NaN: no wall.
+  double wall_ray_edge_mm = std::numeric_limits<double>::quiet_NaN();
   // butt: the gap is taken as 0 (a pure step: the nearer plate's edge
   // hides the lower plate's edge from the laser or the camera, or the two
   // plates' ends cannot be told apart) and may be up to this (mm; 0: both
