@@ -401,24 +401,35 @@ void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
 // Butt: a plate's end columns beyond a stray point or two (columns that
 // speckle, whose grain spans about 2 columns, or a smeared neighbour moved
 // off the line) are still the plate's: points on its line (kOnLineSigmas
-// times its RMS) in consecutive columns beyond its end, past at most
-// kMaxStray points off it, join it, never past `limit` (out of sample, a
-// plate's last five columns beyond a stray point were read as points at
-// the plates' level inside the gap, the frame refused with the gap 0.14 mm
-// too wide). side +1 grows the end, -1 the start.
+// times its RMS) beyond its end, past runs of at most kMaxStray points off
+// it or lost columns, join it while at least half the columns taken back
+// lie on it, never past `limit` (out of sample, a plate's last five
+// columns beyond a stray point were read as points at the plates' level
+// inside the gap, the frame refused with the gap 0.14 mm too wide; on hard
+// frames speckle scatters a plate's first 25 columns so that the
+// segmentation keeps none of them). side +1 grows the end, -1 the start.
 Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
   constexpr int kMaxStray = 2;
   const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
-  int end = side > 0 ? s.last : s.first, stray = 0;
+  int end = side > 0 ? s.last : s.first;
+  int run = 0, on = 0, off = 0;  // strays since the last point on the line; counts
   for (int k = end + side; side > 0 ? k < limit : k > limit; k += side) {
-    const float dc =
-        pr.column[static_cast<std::size_t>(k)] - pr.column[static_cast<std::size_t>(k - side)];
-    if (std::abs(dc) != 1.0f) break;
+    const float dc = std::abs(pr.column[static_cast<std::size_t>(k)] -
+                              pr.column[static_cast<std::size_t>(k - side)]);
+    // A lost column counts as a stray (speckle's grain darkens one or two).
+    const int lost = static_cast<int>(std::lround(dc)) - 1;
+    run += lost;
+    off += lost;
+    if (run > kMaxStray) break;
     if (std::abs(s.distance(pr.yz(k))) > tol) {
-      if (++stray > kMaxStray) break;
+      ++off;
+      if (++run > kMaxStray) break;
       continue;
     }
-    end = k;
+    run = 0;
+    ++on;
+    // The columns taken back are the plate's where most of them lie on its line.
+    if (on >= off) end = k;
   }
   if (side > 0) {
     s.last = end;
