@@ -863,7 +863,7 @@ constexpr double kTargetStepGapMm = 0.02;                    // pure steps: repo
 // kRandomFrames per set, and the committed files), per case (butt-tilt,
 // pure-step, tilted lap, fillet, v_groove) and set (clean, noisy, hard):
 // regression guards, not the targets. Measured on x86-64 (ok %, worse of
-// y/z RMS um, silent wrong answers): butt-tilt 96.2/94.2/0 %, 9.9/8.2/- um;
+// y/z RMS um, silent wrong answers): butt-tilt 96.2/98.1/5.4 %, 9.7/7.8/5.0 um;
 // pure-step 84.6/73.1/7.7 %, 4.2/11.3/7.2 um; lap
 // 100/91.8/42.1 %, 4.4/7.4/14.3 um; fillet 100/98.0/54.1 %, 0.03/2.3/7.4 um;
 // v_groove 83.7/81.6/29.7 %, 6.1/18.4/29.3 um; no wrong answer on the rest.

@@ -262,12 +262,14 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 98.3 %, 6.7 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 98.3 %, 6.7 um, 28.0 um; hard 10.5 % (6 of 57), 4.0 um; pure steps clean ok 85.0 %, seam RMS
 // 5.6 um, gap RMS 8.4 um; noisy 71.7 %, 12.8 um (speckle: the same frames
 // without it give 4.7 um; a step whose column speckle darkens reads as a
 // gap of its dark stretch, and a frame that cannot tell a step from a gap
 // of up to SeamFeatures::hidden_gap_mm is refused).
-constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
+// The hard floor one frame below the measured count (5 of 57): the target
+// (60 %) is missed, see vision/doc/seam-features.md.
+constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
