@@ -494,7 +494,7 @@ TEST(SeamQuality, GapClutterChangesTheQualityContinuously) {
   SeamParams p;
   p.joint = JointType::kButt;
   double prev_q = -1.0, max_jump = 0.0;
-  SeamStatus first = SeamStatus::kOk, last = SeamStatus::kLowQuality;
+  SeamStatus first = SeamStatus::kOk, last = SeamStatus::kOk;
   for (int k = 0; k <= kSteps; ++k) {
     const double depth = k * kStepMm;
     auto z = [&](double y) -> std::optional<double> {
@@ -513,8 +513,24 @@ TEST(SeamQuality, GapClutterChangesTheQualityContinuously) {
     prev_q = m.quality;
   }
   EXPECT_EQ(first, SeamStatus::kLowQuality) << "plate surface inside the gap";
-  EXPECT_EQ(last, SeamStatus::kOk) << "points well below the plates: seen through the gap";
+  EXPECT_EQ(last, SeamStatus::kLowQuality) << "light inside the gap away from its walls";
   EXPECT_LE(max_jump, kMaxQualityStep);
+  // The same piece at a backing strip's depth (a plate's thickness below),
+  // or standing at an edge (a wall's), is what a gap shows.
+  constexpr double kBackingDepthMm = 1.5;
+  const auto piece = [](double lo, double hi, double depth) {
+    return [=](double y) -> std::optional<double> {
+      if (y > -0.2 && y < 0.2) {
+        if (y > lo && y < hi) return depth;
+        return std::nullopt;
+      }
+      return 0.0;
+    };
+  };
+  EXPECT_EQ(measure_with(build(piece(-0.075, 0.075, kBackingDepthMm)), p).status, SeamStatus::kOk)
+      << "a backing seen through the gap";
+  EXPECT_EQ(measure_with(build(piece(0.15, 0.2, 0.1)), p).status, SeamStatus::kOk)
+      << "a wall's light at an edge";
 }
 
 // A dropout over a V-groove's root (hard set, rendered frame 6: 24 columns

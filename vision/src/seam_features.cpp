@@ -596,6 +596,11 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
 // set that kept butt plates from pairing across any line) lies in front of
 // the plates or along them.
 constexpr double kWallMinAngleDeg = 60.0;
+// A gap wall's lean from square that the gap clutter allows, and the least
+// depth below the plates of a backing strip seen through the gap (a
+// plate's thickness: sheet of 1 mm and more).
+constexpr double kWallLeanDeg = 10.0;
+constexpr double kBackingMinDepthMm = 1.0;
 constexpr int kMaxWallPieces = 3;
 // The largest seam error a hidden lower butt edge may cause in a result
 // that is not refused (see measure_seam).
@@ -619,10 +624,16 @@ constexpr double kMaxCornerHoleColumns = 8.0;
 // however far the plate's first seen column lies beyond it: the columns
 // between are that plate's, lost to a dropout or covered by a reflection's
 // brighter light (hard frames: a bright wall's ghost over a plate's first
-// 1.2 mm). They do not widen the gap (SeamFeatures::wall_edge).
+// 1.2 mm). They do not widen the gap, nor count as gap clutter or missing
+// support.
+// Such a wall stands square on its plate (at least kWallReachMinAngleDeg
+// off it): a spatter streak that runs into a plate's line at a slant
+// (70 deg off it, out of sample, 0.13 mm off at q 0.55) is not one.
 constexpr double kWallReachColumns = 2.0;
-bool wall_reaches_plate(double near_columns) {
-  return near_columns <= kWallReachColumns;
+constexpr double kWallReachMinAngleDeg = 80.0;
+bool wall_reaches_plate(const Segment& plate, const Segment& w, double near_columns) {
+  return near_columns <= kWallReachColumns &&
+         angle_between(plate.dir, w.dir) >= kWallReachMinAngleDeg * M_PI / 180.0;
 }
 bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
                 const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
@@ -647,7 +658,8 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
   const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
   const double near_columns = near * std::abs(w.dir.x()) / pitch_y;
   const double hole_columns = -along / pitch + near_columns;
-  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns) && !wall_reaches_plate(near_columns))
+  if (!at_end && !(hole_columns <= kMaxCornerHoleColumns) &&
+      !wall_reaches_plate(plate, w, near_columns))
     return false;
   if (edge) *edge = x;
   return true;
@@ -1460,7 +1472,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                                   2.0 - std::min(h, std::abs(h_other)) / tol_h});
             const double behind_material =
                 std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
-            gap_clutter += impossible_weight(std::max({in_front, level_inside, behind_material}));
+            // Below the plates inside the gap, above where a backing strip
+            // can lie (kBackingMinDepthMm): a gap shows its walls, which
+            // stand at its edges (a sheared edge leans up to kWallLeanDeg),
+            // or nothing. Light there away from both walls is spatter or a
+            // reflection, or a wall at an edge that lies elsewhere (a streak
+            // over the lower plate's first 0.3 mm moved its seen start: 0.13
+            // mm off at q 0.55, out of sample).
+            const double lean = std::max(0.0, h) * std::tan(kWallLeanDeg * M_PI / 180.0);
+            const double off_walls =
+                std::min({(si - s_a - lean) / tol_s - 1.0, (s_b - si - lean) / tol_s - 1.0,
+                          h / tol_h, (kBackingMinDepthMm - h) / tol_h});
+            gap_clutter +=
+                impossible_weight(std::max({in_front, level_inside, behind_material, off_walls}));
           }
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
