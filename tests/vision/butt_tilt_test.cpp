@@ -179,15 +179,16 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
       const double alpha_deg = gt.seam.alpha_rad / kDeg;
       std::printf(
           "[butt-frame] set %d k %d %s alpha %+.1f gap %.3f mis %+.3f y %+.3f z %+.3f: %s q %.3f "
-          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f wall %d (fit %.2f support "
+          "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f dropout %.3f wall %d ray "
+          "%+.3f (fit %.2f support "
           "%.2f "
           "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f)\n",
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
-          d.features.gap_wall ? 1 : 0, d.features.q_fit, d.features.q_support,
-          d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
-          d.features.gap_clutter_points);
+          d.features.dropout_evidence_mm, d.features.gap_wall ? 1 : 0, d.features.wall_ray_edge_mm,
+          d.features.q_fit, d.features.q_support, d.features.q_geometry, d.features.q_unique,
+          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points);
       for (int i = 0; i < d.segments.count; ++i) {
         const Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
         const auto pf = [&](int j) {
@@ -203,7 +204,11 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
       if (std::getenv("SEAMTRACK_VISION_POINTS")) {
         // The profile points around the seam's column beside the rendered
         // truth of their columns (where a surface is lit and seen there).
-        constexpr double kAroundColumns = 8.0;
+        // SEAMTRACK_VISION_POINTS=N: N columns either side (8 if not a number).
+        const double kAroundColumns =
+            std::max(1.0, std::atof(std::getenv("SEAMTRACK_VISION_POINTS")) > 0.0
+                              ? std::atof(std::getenv("SEAMTRACK_VISION_POINTS"))
+                              : 8.0);
         for (int i = 0; i < d.profile.count; ++i) {
           const auto ui = static_cast<std::size_t>(i);
           const double c = d.profile.column[ui];
@@ -257,12 +262,14 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 98.3 %, 6.7 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 98.3 %, 6.7 um, 28.0 um; hard 10.5 % (6 of 57), 4.0 um; pure steps clean ok 85.0 %, seam RMS
 // 5.6 um, gap RMS 8.4 um; noisy 71.7 %, 12.8 um (speckle: the same frames
 // without it give 4.7 um; a step whose column speckle darkens reads as a
 // gap of its dark stretch, and a frame that cannot tell a step from a gap
 // of up to SeamFeatures::hidden_gap_mm is refused).
-constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
+// The hard floor one frame below the measured count (5 of 57): the target
+// (60 %) is missed, see vision/doc/seam-features.md.
+constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
