@@ -175,7 +175,8 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
         ++f.n;
       }
     }
-    if (verbose && (m.status != SeamStatus::kOk || err > 0.02)) {
+    if (verbose &&
+        (m.status != SeamStatus::kOk || err > 0.02 || std::abs(m.gap_mm - gt.seam.gap_mm) > 0.02)) {
       const double alpha_deg = gt.seam.alpha_rad / kDeg;
       std::printf(
           "[butt-frame] set %d k %d %s alpha %+.1f gap %.3f mis %+.3f y %+.3f z %+.3f: %s q %.3f "
@@ -257,16 +258,18 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 98.3 %, 6.7 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
-// 5.6 um, gap RMS 8.4 um; noisy 71.7 %, 12.8 um (speckle: the same frames
-// without it give 4.7 um; a step whose column speckle darkens reads as a
-// gap of its dark stretch, and a frame that cannot tell a step from a gap
+// 96.7 %, 6.4 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
+// 5.3 um, reported gap at most 4.9 um; noisy 70.0 %, 7.3 um, gap 0 (the same
+// frames without speckle: 4.8 um; a frame that cannot tell a step from a gap
 // of up to SeamFeatures::hidden_gap_mm is refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
-constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], 0.020};
+constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], kTargetRmsMm[1]};
+// A pure step's reported gap (the pure-step target, as accuracy_test.cpp's kTargetStepGapMm): at
+// most this, on the ok frames of either set.
+constexpr double kMaxStepGapMm = 0.020;
 // Silent wrong answers (ok but more than kWrongMm off): none (the
 // target on every set).
 constexpr int kMaxWrongTilted[3] = {0, 0, 0};
@@ -300,6 +303,7 @@ TEST(ButtTilt, PureSteps) {
     EXPECT_GE(f.ok_fraction(), kMinOkStep[set]) << set;
     EXPECT_LE(f.wrong, kMaxWrongStep[set]) << set;
     EXPECT_LE(f.rms_mm(), kMaxRmsStepMm[set]) << set;
+    EXPECT_LE(f.max_gap_err, kMaxStepGapMm) << set;
   }
   // The noisy set's floor: its frames without speckle (figures only).
   print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true));

@@ -885,6 +885,21 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// Butt: the gap a frame can report. The profile samples the plates once
+// per column, so the lateral distance it lacks points over is a whole
+// number of columns; below one column the sub-column estimate comes only
+// from the two end columns' light fractions (line_end), which speckle
+// scatters by about half a column each. A butt gap narrower than one column
+// pitch along the plates is therefore below the frame's resolution: it is
+// reported as 0, and the measured value, the widest gap the frame cannot
+// tell from 0, raises *bound (SeamFeatures::hidden_gap_mm). A lit gap wall
+// seen between the plates says the gap is open: its reading stays.
+double butt_gap_at_resolution(double gap_mm, double pitch_mm, bool gap_wall, double* bound) {
+  if (gap_wall || !(pitch_mm > 0.0) || !(gap_mm < pitch_mm)) return gap_mm;
+  *bound = std::max(*bound, gap_mm);
+  return 0.0;
+}
+
 }  // namespace
 
 SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
@@ -1107,6 +1122,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // line_end's light fraction does not know: each end is taken as
           // known to half a column (kStepEndSpreadColumns).
           constexpr int kMaxStepMissingColumns = 1;
+          constexpr double kSpeckleDarkColumns = 1.0;
           constexpr double kStepEndSpreadColumns = 0.5;
           const Segment& upper = a_upper ? a : b;
           const LineEnd& ue = a_upper ? end_a : start_b;
@@ -1131,12 +1147,35 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // column) may end anywhere in the missing column; one it reads as
           // partly covered ends in itself.
           const double full_tol = 0.25 * pitch_u;
+          // One missing column between the plates: a step's holds light (at
+          // least kStepColumnMinFraction of a full column's: a gap's is dark),
+          // where the image is known.
+          constexpr double kStepColumnMinFraction = 0.5;
+          bool lit_between = true, lit_read = false;
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
+            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
+            const int u_prev = u_last - side_u, l_next = l_first + side_u;
+            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
+              for (int k = 1; k <= missing && lit_between; ++k) {
+                const double fr =
+                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
+                if (fr >= 0.0) {
+                  lit_between = fr >= kStepColumnMinFraction;
+                  lit_read = lit_between;
+                }
+              }
+            }
+          }
           // A profile point in the missing column, left out of both lines
-          // (the two plates' light merged there: smeared, off both lines),
-          // says the column is lit, a step's: each end may then lie anywhere
-          // in it, whatever line_end reads from its own end column (speckle
-          // varies a column's light by more than its four neighbours show).
-          const bool seen_between = std::abs(l_first - u_last) > 1;
+          // (the two plates' light merged there: smeared, off both lines), or
+          // the column's light read at the two plates' rows (lit_read), says
+          // the column is lit, a step's: each end may then lie anywhere in
+          // it, whatever line_end reads from its own end column (speckle
+          // varies a column's light by more than its four neighbours show; a
+          // dim end column read as partly covered left a lit step column's
+          // intervals disjoint by 2-15 um and a pure step reported with a
+          // gap of 0.08-0.12 mm).
+          const bool seen_between = std::abs(l_first - u_last) > 1 || lit_read;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
             if (seen_between || s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
               u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
@@ -1149,24 +1188,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           }
           const double h = std::max(0.0, hidden);
           const double lo = std::max(u_lo, l_lo - h), hi = std::min(u_hi, l_hi - h);
-          // One missing column between the plates: a step's holds light (at
-          // least kStepColumnMinFraction of a full column's: a gap's is dark),
-          // where the image is known.
-          constexpr double kStepColumnMinFraction = 0.5;
-          bool lit_between = true;
-          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
-            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
-            const int u_prev = u_last - side_u, l_next = l_first + side_u;
-            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
-              for (int k = 1; k <= missing && lit_between; ++k) {
-                const double fr =
-                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
-                if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
-              }
-            }
-          }
-          const bool step_fits = hidden > 0.5 * pitch && !f.gap_wall && missing >= 0 &&
-                                 missing <= kMaxStepMissingColumns && lit_between && lo <= hi;
+          // Gap 0 is tested whatever the shadow's length: without one (little
+          // tilt, a small mismatch) a lit step column between the plates
+          // still holds both plates' light, and reading its two ends from
+          // line_end alone reported a step with a gap of one column.
+          const bool step_fits = !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns &&
+                                 lit_between && lo <= hi;
           if (step_fits) {
             const double s_u = 0.5 * (lo + hi);
             Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
@@ -1184,6 +1211,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             // the edge.
             f.hidden_gap_mm = std::max(0.0, seen);
             lower_edge = foot;
+          } else if (hidden > 0.5 * pitch && !f.gap_wall &&
+                     s_lf - (u_hi + h) <= (0.5 + kSpeckleDarkColumns) * pitch) {
+            // Speckle's grain spans about two columns: it can darken the
+            // column where the shadow ends and dim the next (read as partly
+            // covered). A lower plate whose first point lies within half a
+            // column plus kSpeckleDarkColumns of the farthest the shadow may
+            // end (u_hi + hidden) may start where the rays stop it, or a gap
+            // that narrow may lie beyond the shadow: the edge seen stays the
+            // edge (a gap of 0.064 mm beyond a 0.051 mm shadow read as a step
+            // was 39 um off), but the frame cannot tell gap 0 from it, and
+            // q_geometry falls with hidden_gap_mm (a pure step read as a
+            // 0.22 mm gap was 69 um off at q 1.0).
+            f.hidden_gap_mm = std::max(0.0, seen);
           }
         }
         point = 0.5 * (edge_a + edge_b);
@@ -1306,6 +1346,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
         }
+        if (!f.gap_from_track)
+          gap =
+              butt_gap_at_resolution(gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)),
+                                     f.gap_wall, &f.hidden_gap_mm);
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
