@@ -258,10 +258,10 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 96.7 %, 6.4 um, 28.0 um; hard 0 %; pure steps clean ok 85.0 %, seam RMS
-// 5.3 um, reported gap at most 4.9 um; noisy 70.0 %, 7.3 um, gap 0 (the same
-// frames without speckle: 4.8 um; a frame that cannot tell a step from a gap
-// of up to SeamFeatures::hidden_gap_mm is refused).
+// 96.7 %, 6.5 um, 28.0 um; hard 0 %; pure steps clean ok 83.3 %, seam RMS
+// 5.4 um, reported gap 0; noisy 70.0 %, 7.3 um, gap 0 (the same frames
+// without speckle: 4.8 um; a frame that cannot tell a step from a gap of up
+// to SeamFeatures::hidden_gap_mm is refused).
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.0};
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};

@@ -593,11 +593,15 @@ constexpr double kHiddenSeamMaxMm = 0.1;
 // stripes (the plate's, and the steep wall's spread over many rows; a
 // saturated stripe merges them), so the wall's top columns or the plate's
 // first ones may be lost there: the meeting point lies within two columns
-// of the plate's end along the plate with the wall's end next to the
-// plate at most the wall's own length from it (its top lost), or the hole
+// of the plate's end along the plate, however much of the wall's top is
+// lost (a diffuse wall lit at grazing incidence is dim: out of sample, a
+// wall seen only 1.0-1.5 mm below its plate's edge, its line meeting the
+// edge within a column, left the frame without a junction), or the hole
 // at the corner (the plate's lost columns before its end plus the wall's
 // after that end) spans at most kMaxCornerHoleColumns columns (measured: up to
-// 6 on the noisy tilted butt frames).
+// 6 on the noisy tilted butt frames). Which end of w is next to the plate
+// follows from where the plate starts: the plate may have taken the
+// corner's point that the wall starts with.
 constexpr double kMaxCornerHoleColumns = 8.0;
 bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
                 const Eigen::Vector2d& plate_end, Eigen::Vector2d* edge = nullptr) {
@@ -608,8 +612,8 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
   // The wall's end next to the plate in the profile (its top: a wall runs
   // from its plate's edge into the gap); the other end, deep in the gap,
   // may lie next to the other plate's end when the gap is narrow.
-  const Eigen::Vector2d& adjacent = plate.last < w.first ? w.start : w.end;
-  const Eigen::Vector2d& other = plate.last < w.first ? w.end : w.start;
+  const Eigen::Vector2d& adjacent = plate.first < w.first ? w.start : w.end;
+  const Eigen::Vector2d& other = plate.first < w.first ? w.end : w.start;
   const Eigen::Vector2d n = normal_to_sensor(plate.dir);
   if (n.dot(adjacent) < n.dot(other)) return false;  // that end is the wall's bottom
   const double near = (adjacent - x).norm();
@@ -618,7 +622,7 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
       plate.dir * (plate.dir.dot(plate.centroid - plate_end) >= 0.0 ? 1.0 : -1.0);
   const double along = into.dot(x - plate_end);
   if (along > tol_s) return false;
-  const bool at_end = along >= -tol_s && near <= std::max(w.length_mm(), tol_s);
+  const bool at_end = along >= -tol_s;
   const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
   const double hole_columns = -along / pitch + near * std::abs(w.dir.x()) / pitch_y;
   if (!at_end && !(hole_columns <= kMaxCornerHoleColumns)) return false;
@@ -892,10 +896,10 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
 // scatters by about half a column each. A butt gap narrower than one column
 // pitch along the plates is therefore below the frame's resolution: it is
 // reported as 0, and the measured value, the widest gap the frame cannot
-// tell from 0, raises *bound (SeamFeatures::hidden_gap_mm). A lit gap wall
-// seen between the plates says the gap is open: its reading stays.
-double butt_gap_at_resolution(double gap_mm, double pitch_mm, bool gap_wall, double* bound) {
-  if (gap_wall || !(pitch_mm > 0.0) || !(gap_mm < pitch_mm)) return gap_mm;
+// tell from 0, raises *bound (SeamFeatures::hidden_gap_mm). A lit wall
+// between the plates does not change it: a pure step's lit face is one.
+double butt_gap_at_resolution(double gap_mm, double pitch_mm, double* bound) {
+  if (!(pitch_mm > 0.0) || !(gap_mm < pitch_mm)) return gap_mm;
   *bound = std::max(*bound, gap_mm);
   return 0.0;
 }
@@ -1347,9 +1351,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           q_geom *= q_clutter;
         }
         if (!f.gap_from_track)
-          gap =
-              butt_gap_at_resolution(gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)),
-                                     f.gap_wall, &f.hidden_gap_mm);
+          gap = butt_gap_at_resolution(
+              gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)), &f.hidden_gap_mm);
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
