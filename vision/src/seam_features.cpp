@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <opencv2/core/mat.hpp>
 
@@ -889,17 +891,46 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// Butt: the widest stretch along the plates (t) between consecutive
+// surface points from plate a's last point to plate b's first: points on
+// either plate's level or between the two levels (a pure step's lit face
+// runs across the plates, so its points fill no lateral distance but leave
+// none lacking either), within tol_h. Points deeper than both plates (a
+// gap's wall below the lower plate, its bottom) are the gap's inside and
+// do not count: a gap's stretch stays open however much of it is seen.
+double widest_surface_spacing_mm(const Profile& pr, const Segment& a, const Segment& b,
+                                 const Eigen::Vector2d& t, const Eigen::Vector2d& n, double tol_h) {
+  double widest = 0.0, prev = t.dot(pr.yz(a.last));
+  const double lo = std::min(n.dot(a.centroid), n.dot(b.centroid)) - tol_h;
+  const double hi = std::max(n.dot(a.centroid), n.dot(b.centroid)) + tol_h;
+  for (int i = a.last + 1; i <= b.first; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double h = n.dot(q);  // n points to the sensor: deeper is smaller
+    if (i < b.first && (h < lo || h > hi)) continue;
+    const double si = t.dot(q);
+    widest = std::max(widest, std::abs(si - prev));
+    prev = si;
+  }
+  return widest;
+}
+
 // Butt: the gap a frame can report. The profile samples the plates once
 // per column, so the lateral distance it lacks points over is a whole
 // number of columns; below one column the sub-column estimate comes only
 // from the two end columns' light fractions (line_end), which speckle
 // scatters by about half a column each. A butt gap narrower than one column
-// pitch along the plates is therefore below the frame's resolution: it is
-// reported as 0, and the measured value, the widest gap the frame cannot
-// tell from 0, raises *bound (SeamFeatures::hidden_gap_mm). A lit wall
-// between the plates does not change it: a pure step's lit face is one.
-double butt_gap_at_resolution(double gap_mm, double pitch_mm, double* bound) {
-  if (!(pitch_mm > 0.0) || !(gap_mm < pitch_mm)) return gap_mm;
+// pitch along the plates, or one over which the profile lacks less than a
+// column (its surface points less than kNoLackColumns apart along the
+// plates: a pure step's lit face between them, or its face's own columns
+// lost), is below the frame's resolution: it is reported as
+// 0, and the measured value, the widest gap the frame cannot tell from 0,
+// raises *bound (SeamFeatures::hidden_gap_mm). A lit wall between the
+// plates does not change it: a pure step's lit face is one.
+constexpr double kNoLackColumns = 2.0;
+double butt_gap_at_resolution(double gap_mm, double pitch_mm, double widest_spacing_mm,
+                              double* bound) {
+  if (!(pitch_mm > 0.0)) return gap_mm;
+  if (!(gap_mm < pitch_mm) && !(widest_spacing_mm < kNoLackColumns * pitch_mm)) return gap_mm;
   *bound = std::max(*bound, gap_mm);
   return 0.0;
 }
@@ -1198,6 +1229,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // line_end alone reported a step with a gap of one column.
           const bool step_fits = !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns &&
                                  lit_between && lo <= hi;
+          if (std::getenv("STEPS_DBG"))
+            std::printf(
+                "DBG hidden %.4f seen %.4f le.sp %.4f ue.sp %.4f missing %d lit %d read %d lo %.4f "
+                "hi %.4f u %.4f..%.4f l %.4f..%.4f pitch %.4f pu %.4f wall %d s_ul %.4f s_ue %.4f "
+                "s_le %.4f s_lf %.4f\n",
+                hidden, seen, le.spread_mm, ue.spread_mm, missing, lit_between ? 1 : 0,
+                lit_read ? 1 : 0, lo, hi, u_lo, u_hi, l_lo, l_hi, pitch, pitch_u,
+                f.gap_wall ? 1 : 0, s_ul, s_ue, s_le, s_lf);
           if (step_fits) {
             const double s_u = 0.5 * (lo + hi);
             Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
@@ -1352,7 +1391,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
         if (!f.gap_from_track)
           gap = butt_gap_at_resolution(
-              gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)), &f.hidden_gap_mm);
+              gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)),
+              widest_surface_spacing_mm(pr, a, b, t, n_yz, 3.0 * p.noise_ref_mm), &f.hidden_gap_mm);
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
