@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <opencv2/core/mat.hpp>
 
@@ -1229,14 +1227,6 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // line_end alone reported a step with a gap of one column.
           const bool step_fits = !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns &&
                                  lit_between && lo <= hi;
-          if (std::getenv("STEPS_DBG"))
-            std::printf(
-                "DBG hidden %.4f seen %.4f le.sp %.4f ue.sp %.4f missing %d lit %d read %d lo %.4f "
-                "hi %.4f u %.4f..%.4f l %.4f..%.4f pitch %.4f pu %.4f wall %d s_ul %.4f s_ue %.4f "
-                "s_le %.4f s_lf %.4f\n",
-                hidden, seen, le.spread_mm, ue.spread_mm, missing, lit_between ? 1 : 0,
-                lit_read ? 1 : 0, lo, hi, u_lo, u_hi, l_lo, l_hi, pitch, pitch_u,
-                f.gap_wall ? 1 : 0, s_ul, s_ue, s_le, s_lf);
           if (step_fits) {
             const double s_u = 0.5 * (lo + hi);
             Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
