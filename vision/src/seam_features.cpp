@@ -610,11 +610,15 @@ constexpr double kHiddenSeamMaxMm = 0.1;
 // stripes (the plate's, and the steep wall's spread over many rows; a
 // saturated stripe merges them), so the wall's top columns or the plate's
 // first ones may be lost there: the meeting point lies within two columns
-// of the plate's end along the plate with the wall's end next to the
-// plate at most the wall's own length from it (its top lost), or the hole
+// of the plate's end along the plate, however much of the wall's top is
+// lost (a diffuse wall lit at grazing incidence is dim: out of sample, a
+// wall seen only 1.0-1.5 mm below its plate's edge, its line meeting the
+// edge within a column, left the frame without a junction), or the hole
 // at the corner (the plate's lost columns before its end plus the wall's
 // after that end) spans at most kMaxCornerHoleColumns columns (measured: up to
-// 6 on the noisy tilted butt frames).
+// 6 on the noisy tilted butt frames). Which end of w is next to the plate
+// follows from where the plate starts: the plate may have taken the
+// corner's point that the wall starts with.
 constexpr double kMaxCornerHoleColumns = 8.0;
 // A wall whose top reaches the plate's line itself (its top end within
 // kWallReachColumns columns of where the two lines meet, counted along the
@@ -644,8 +648,8 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
   // The wall's end next to the plate in the profile (its top: a wall runs
   // from its plate's edge into the gap); the other end, deep in the gap,
   // may lie next to the other plate's end when the gap is narrow.
-  const Eigen::Vector2d& adjacent = plate.last < w.first ? w.start : w.end;
-  const Eigen::Vector2d& other = plate.last < w.first ? w.end : w.start;
+  const Eigen::Vector2d& adjacent = plate.first < w.first ? w.start : w.end;
+  const Eigen::Vector2d& other = plate.first < w.first ? w.end : w.start;
   const Eigen::Vector2d n = normal_to_sensor(plate.dir);
   if (n.dot(adjacent) < n.dot(other)) return false;  // that end is the wall's bottom
   const double near = (adjacent - x).norm();
@@ -654,7 +658,7 @@ bool wall_meets(const Profile& pr, const Segment& plate, const Segment& w,
       plate.dir * (plate.dir.dot(plate.centroid - plate_end) >= 0.0 ? 1.0 : -1.0);
   const double along = into.dot(x - plate_end);
   if (along > tol_s) return false;
-  const bool at_end = along >= -tol_s && near <= std::max(w.length_mm(), tol_s);
+  const bool at_end = along >= -tol_s;
   const double pitch_y = pitch * std::max(std::abs(plate.dir.x()), 1e-3);
   const double near_columns = near * std::abs(w.dir.x()) / pitch_y;
   const double hole_columns = -along / pitch + near_columns;
@@ -1021,6 +1025,50 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// Butt: the widest stretch along the plates (t) between consecutive
+// surface points from plate a's last point to plate b's first: points on
+// either plate's level or between the two levels (a pure step's lit face
+// runs across the plates, so its points fill no lateral distance but leave
+// none lacking either), within tol_h. Points deeper than both plates (a
+// gap's wall below the lower plate, its bottom) are the gap's inside and
+// do not count: a gap's stretch stays open however much of it is seen.
+double widest_surface_spacing_mm(const Profile& pr, const Segment& a, const Segment& b,
+                                 const Eigen::Vector2d& t, const Eigen::Vector2d& n, double tol_h) {
+  double widest = 0.0, prev = t.dot(pr.yz(a.last));
+  const double lo = std::min(n.dot(a.centroid), n.dot(b.centroid)) - tol_h;
+  const double hi = std::max(n.dot(a.centroid), n.dot(b.centroid)) + tol_h;
+  for (int i = a.last + 1; i <= b.first; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double h = n.dot(q);  // n points to the sensor: deeper is smaller
+    if (i < b.first && (h < lo || h > hi)) continue;
+    const double si = t.dot(q);
+    widest = std::max(widest, std::abs(si - prev));
+    prev = si;
+  }
+  return widest;
+}
+
+// Butt: the gap a frame can report. The profile samples the plates once
+// per column, so the lateral distance it lacks points over is a whole
+// number of columns; below one column the sub-column estimate comes only
+// from the two end columns' light fractions (line_end), which speckle
+// scatters by about half a column each. A butt gap narrower than one column
+// pitch along the plates, or one over which the profile lacks less than a
+// column (its surface points less than kNoLackColumns apart along the
+// plates: a pure step's lit face between them, or its face's own columns
+// lost), is below the frame's resolution: it is reported as
+// 0, and the measured value, the widest gap the frame cannot tell from 0,
+// raises *bound (SeamFeatures::hidden_gap_mm). A lit wall between the
+// plates does not change it: a pure step's lit face is one.
+constexpr double kNoLackColumns = 2.0;
+double butt_gap_at_resolution(double gap_mm, double pitch_mm, double widest_spacing_mm,
+                              double* bound) {
+  if (!(pitch_mm > 0.0)) return gap_mm;
+  if (!(gap_mm < pitch_mm) && !(widest_spacing_mm < kNoLackColumns * pitch_mm)) return gap_mm;
+  *bound = std::max(*bound, gap_mm);
+  return 0.0;
+}
+
 }  // namespace
 
 SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const LaserPlane& plane,
@@ -1261,6 +1309,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // line_end's light fraction does not know: each end is taken as
           // known to half a column (kStepEndSpreadColumns).
           constexpr int kMaxStepMissingColumns = 1;
+          constexpr double kSpeckleDarkColumns = 1.0;
           constexpr double kStepEndSpreadColumns = 0.5;
           const Segment& upper = a_upper ? a : b;
           const LineEnd& ue = a_upper ? end_a : start_b;
@@ -1285,12 +1334,35 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // column) may end anywhere in the missing column; one it reads as
           // partly covered ends in itself.
           const double full_tol = 0.25 * pitch_u;
+          // One missing column between the plates: a step's holds light (at
+          // least kStepColumnMinFraction of a full column's: a gap's is dark),
+          // where the image is known.
+          constexpr double kStepColumnMinFraction = 0.5;
+          bool lit_between = true, lit_read = false;
+          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
+            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
+            const int u_prev = u_last - side_u, l_next = l_first + side_u;
+            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
+              for (int k = 1; k <= missing && lit_between; ++k) {
+                const double fr =
+                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
+                if (fr >= 0.0) {
+                  lit_between = fr >= kStepColumnMinFraction;
+                  lit_read = lit_between;
+                }
+              }
+            }
+          }
           // A profile point in the missing column, left out of both lines
-          // (the two plates' light merged there: smeared, off both lines),
-          // says the column is lit, a step's: each end may then lie anywhere
-          // in it, whatever line_end reads from its own end column (speckle
-          // varies a column's light by more than its four neighbours show).
-          const bool seen_between = std::abs(l_first - u_last) > 1;
+          // (the two plates' light merged there: smeared, off both lines), or
+          // the column's light read at the two plates' rows (lit_read), says
+          // the column is lit, a step's: each end may then lie anywhere in
+          // it, whatever line_end reads from its own end column (speckle
+          // varies a column's light by more than its four neighbours show; a
+          // dim end column read as partly covered left a lit step column's
+          // intervals disjoint by 2-15 um and a pure step reported with a
+          // gap of 0.08-0.12 mm).
+          const bool seen_between = std::abs(l_first - u_last) > 1 || lit_read;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
             if (seen_between || s_ue - s_ul >= 0.5 * pitch_u - full_tol) {
               u_lo = std::min(u_lo, s_ul + 0.5 * pitch_u);
@@ -1303,24 +1375,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           }
           const double h = std::max(0.0, hidden);
           const double lo = std::max(u_lo, l_lo - h), hi = std::min(u_hi, l_hi - h);
-          // One missing column between the plates: a step's holds light (at
-          // least kStepColumnMinFraction of a full column's: a gap's is dark),
-          // where the image is known.
-          constexpr double kStepColumnMinFraction = 0.5;
-          bool lit_between = true;
-          if (missing >= 1 && missing <= kMaxStepMissingColumns) {
-            const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
-            const int u_prev = u_last - side_u, l_next = l_first + side_u;
-            if (u_prev >= 0 && u_prev < pr.count && l_next >= 0 && l_next < pr.count) {
-              for (int k = 1; k <= missing && lit_between; ++k) {
-                const double fr =
-                    step_column_fraction(pr, u_last, u_prev, l_first, l_next, k, missing);
-                if (fr >= 0.0) lit_between = fr >= kStepColumnMinFraction;
-              }
-            }
-          }
-          const bool step_fits = hidden > 0.5 * pitch && !f.gap_wall && missing >= 0 &&
-                                 missing <= kMaxStepMissingColumns && lit_between && lo <= hi;
+          // Gap 0 is tested whatever the shadow's length: without one (little
+          // tilt, a small mismatch) a lit step column between the plates
+          // still holds both plates' light, and reading its two ends from
+          // line_end alone reported a step with a gap of one column.
+          const bool step_fits = !f.gap_wall && missing >= 0 && missing <= kMaxStepMissingColumns &&
+                                 lit_between && lo <= hi;
           if (step_fits) {
             const double s_u = 0.5 * (lo + hi);
             Eigen::Vector2d& u_edge = a_upper ? edge_a : edge_b;
@@ -1338,6 +1398,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             // the edge.
             f.hidden_gap_mm = std::max(0.0, seen);
             lower_edge = foot;
+          } else if (hidden > 0.5 * pitch && !f.gap_wall &&
+                     s_lf - (u_hi + h) <= (0.5 + kSpeckleDarkColumns) * pitch) {
+            // Speckle's grain spans about two columns: it can darken the
+            // column where the shadow ends and dim the next (read as partly
+            // covered). A lower plate whose first point lies within half a
+            // column plus kSpeckleDarkColumns of the farthest the shadow may
+            // end (u_hi + hidden) may start where the rays stop it, or a gap
+            // that narrow may lie beyond the shadow: the edge seen stays the
+            // edge (a gap of 0.064 mm beyond a 0.051 mm shadow read as a step
+            // was 39 um off), but the frame cannot tell gap 0 from it, and
+            // q_geometry falls with hidden_gap_mm (a pure step read as a
+            // 0.22 mm gap was 69 um off at q 1.0).
+            f.hidden_gap_mm = std::max(0.0, seen);
           }
         }
         point = 0.5 * (edge_a + edge_b);
@@ -1489,6 +1562,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
         }
+        if (!f.gap_from_track)
+          gap = butt_gap_at_resolution(
+              gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)),
+              widest_surface_spacing_mm(pr, a, b, t, n_yz, 3.0 * p.noise_ref_mm), &f.hidden_gap_mm);
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).
