@@ -14,6 +14,8 @@
 
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/profile.hpp"
+#include "seamtrack/vision/seam_features.hpp"
 #include "seamtrack/vision/stripe.hpp"
 #include "synthetic.hpp"
 
@@ -298,6 +300,55 @@ TEST(VGrooveWidth, ATopPlateOutsideTheViewMakesTheWidthUnknown) {
       EXPECT_TRUE(std::isnan(m.width_mm)) << m.width_mm;
     }
   }
+}
+
+// ---- a face in collinear pieces ----
+// A V-groove whose -y face lost a few columns in its middle (speckle, a dim
+// stretch): the segmentation gives that face as two collinear pieces. Each
+// pairs with the +y face into a candidate groove, but they are one
+// junction: the pair through the far piece is no competitor, and q_unique
+// stays 1 (with the far piece counted as a runner-up at 0.8 of the best, a
+// noisy frame was refused at q_unique 0.4).
+TEST(VGrooveFaces, AFaceInTwoCollinearPiecesIsOneJunction) {
+  constexpr double kPitch = 0.025;  // mm per column
+  constexpr double kDepth = 1.5, kHalfOpen = 30.0 * M_PI / 180.0, kGap = 0.2;
+  const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
+  // The -y face's columns lost: y from -0.55 to -0.45 mm (4 columns, more
+  // than the segmentation bridges), leaving an upper piece of about 0.6 mm
+  // and a lower one of about 0.8 mm along the face.
+  constexpr double kHoleLo = -0.55, kHoleHi = -0.45;
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols;
+  for (int i = 0; i < 480; ++i) {
+    const double y = -6.0 + i * kPitch, ay = std::abs(y);
+    if (ay < kGap / 2 || (y > kHoleLo && y < kHoleHi)) continue;
+    const double z = ay >= half_top ? 0.0 : kDepth - (ay - kGap / 2) / std::tan(kHalfOpen);
+    pts.emplace_back(y, z);
+    cols.push_back(static_cast<float>(i + 16));
+  }
+  const Profile pr = test::make_profile(pts, cols);
+  SegmentList sl;
+  Segmenter seg(SegmentParams{}, 512);
+  seg.segment(pr, sl);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_seam(pr, sl, LaserPlane{}, p, &f);
+  // The face's two pieces: both usable, on one line.
+  int pieces = 0;
+  for (int s = 0; s < sl.count; ++s) {
+    const Segment& g = sl.seg[static_cast<std::size_t>(s)];
+    if (g.length_mm() >= p.min_length_mm && g.end.x() < 0.0 && g.start.x() > -half_top - 0.05)
+      ++pieces;
+  }
+  ASSERT_EQ(pieces, 2) << "the -y face in two pieces";
+  EXPECT_EQ(f.runner_up_ratio, 0.0);
+  EXPECT_EQ(f.q_unique, 1.0);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  // Exact points: the root within the edge sampling (half a column).
+  constexpr double kExactTolMm = 0.5 * kPitch;
+  EXPECT_NEAR(m.p_S.y(), 0.0, kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), kDepth, kExactTolMm);
 }
 
 }  // namespace

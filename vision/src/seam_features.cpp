@@ -905,6 +905,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   const auto S = [&](int i) -> const Segment& { return sl.seg[static_cast<std::size_t>(i)]; };
   const double parallel_tol = p.parallel_tol_deg * kDegToRad;
   const double min_face = p.min_face_angle_deg * kDegToRad;
+  const double collinear_tol = p.collinear_tol_deg * kDegToRad;
 
   Choice ch, ch_stepped;      // ch_stepped: butt junctions that show a step or a lit wall
   double hole_mm = 0.0;       // butt: the widest junction without a step (a dropout's hole?)
@@ -1447,6 +1448,24 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // The root lies farther from the sensor than both faces.
           if (x.y() < a.centroid.y() || x.y() < b.centroid.y()) continue;
           if (!in_window(x.x())) continue;
+          // A face cut into collinear pieces (speckle, a dim column) pairs
+          // with the other face once, by its seam-side piece: a pair whose
+          // face has another piece of its own line between it and the other
+          // face is that junction again, no competitor (a face in two
+          // pieces refused a noisy frame at q_unique 0.4).
+          bool farther_piece = false;
+          for (int k = i + 1; k < j && !farther_piece; ++k) {
+            if (!usable(S(k), p)) continue;
+            for (const int side : {-1, +1}) {
+              const int o = side < 0 ? i : j;  // k's piece on that side
+              if (angle_between(S(k).dir, S(o).dir) > collinear_tol) continue;
+              PieceRanges r;
+              extend_collinear(pr, sl, k, side, p, nullptr, &r);
+              for (int q = 1; q < r.count; ++q)
+                if (r.first[q] == S(o).first) farther_piece = true;
+            }
+          }
+          if (farther_piece) continue;
           keep_best(ch, std::min(a.length_mm(), b.length_mm()), i, j);
         }
       }
