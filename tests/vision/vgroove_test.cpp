@@ -242,7 +242,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
       if (seed == kSeed) {
         // What holds on the committed seed (measured: noisy 40 -> 42 of
-        // 48 ok, hard 10 -> 9 of 37, no wrong answer): the option finds
+        // 48 ok, hard 11 -> 10 of 37, no wrong answer): the option finds
         // the noisy set's steep faces without a wrong answer; neither
         // setting gives a silent wrong answer, nor trusts a frame whose
         // seam a dropout hides (hard frame 32: a flat run of light beside
