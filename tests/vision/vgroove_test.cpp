@@ -121,7 +121,8 @@ TEST(SteepFaces, AGlowThatStaysAtOneRowGetsNoCreditForItsWidth) {
 // measurable ones, seam RMS (y, z), silent wrong answers (each listed with
 // its quality factors), frames the truth flags (a dropout hides the seam)
 // reported ok; and, for the default setting, why each refused measurable
-// frame was refused.
+// frame was refused (SEAMTRACK_VISION_VERBOSE: each such frame with its
+// quality factors and segments).
 constexpr std::uint64_t kSeed = 20;
 constexpr int kFrames = 48;
 constexpr double kWrongMm = 0.1;  // "wrong": ok but the seam point farther off
@@ -192,6 +193,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   cfg_on.stripe.spread_lines = true;
   Pipeline off(cfg), on(cfg_on);
   const char* kSetNames[] = {"clean", "noisy", "hard"};
+  const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 1; set <= 2; ++set) {
     for (const std::uint64_t seed : {kSeed, out_of_sample_seed()}) {
       SideStats st[2];
@@ -226,7 +228,27 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
             st[i].s2_y += std::pow(m[i].p_S.y() - gt.seam.p_S_mm.y(), 2);
             st[i].s2_z += std::pow(m[i].p_S.z() - gt.seam.p_S_mm.z(), 2);
           } else if (i == 0) {
-            ++st[0].refused[refusal(m[0], d_off.features, m[1], gt)];
+            const std::string why = refusal(m[0], d_off.features, m[1], gt);
+            ++st[0].refused[why];
+            if (verbose) {
+              // Diagnosis: the refused frame's factors and its feature lines.
+              const SeamFeatures& f = d_off.features;
+              std::printf(
+                  "[vgroove-steep]     %s seed %llu frame %d %s q %.3f off %.3f mm (fit %.2f "
+                  "support %.2f geometry %.2f unique %.2f coverage %.2f) runner-up %.2f: %s\n",
+                  kSetNames[set], static_cast<unsigned long long>(seed), k,
+                  std::string(to_string(m[0].status)).c_str(), m[0].quality, err, f.q_fit,
+                  f.q_support, f.q_geometry, f.q_unique, f.q_coverage, f.runner_up_ratio,
+                  why.c_str());
+              for (int g = 0; g < d_off.segments.count; ++g) {
+                const Segment& sg = d_off.segments.seg[static_cast<std::size_t>(g)];
+                std::printf(
+                    "[vgroove-steep]       seg %d chain %d idx %d..%d (%.3f %.3f)..(%.3f %.3f) "
+                    "len %.3f\n",
+                    g, sg.chain, sg.first, sg.last, sg.start.x(), sg.start.y(), sg.end.x(),
+                    sg.end.y(), sg.length_mm());
+              }
+            }
           }
         }
       }
