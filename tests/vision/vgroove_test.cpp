@@ -4,6 +4,7 @@
 // (unknown, never 0).
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -263,18 +264,21 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       for (const auto& [reason, n] : st[0].refused)
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
       if (seed == kSeed) {
-        // What holds on the committed seed (measured: noisy 40 -> 42 of
-        // 48 ok, hard 11 -> 10 of 37, no wrong answer): the option finds
-        // the noisy set's steep faces without a wrong answer; neither
-        // setting gives a silent wrong answer, nor trusts a frame whose
-        // seam a dropout hides (hard frame 32: a flat run of light beside
-        // a gap edge, deep in the gap, is no land wall).
+        // What holds on the committed seed (measured: noisy 43 -> 43 of
+        // 48 ok, hard 11 -> 10 of 37, no wrong answer; out of sample,
+        // seeds 21-23, noisy 39 -> 40, 41 -> 41, 38 -> 42): the option
+        // loses no noisy frame and gives no wrong answer (on this seed the
+        // frames it used to add are found without it too: a face's far
+        // piece or a land wall no longer competes); neither setting gives
+        // a silent wrong answer, nor trusts a frame whose seam a dropout
+        // hides (hard frame 32: a flat run of light beside a gap edge,
+        // deep in the gap, is no land wall).
         EXPECT_EQ(st[0].wrong, 0) << kSetNames[set];
         EXPECT_EQ(st[1].wrong, 0) << kSetNames[set];
         EXPECT_EQ(st[0].flagged_ok, 0) << kSetNames[set];
         EXPECT_EQ(st[1].flagged_ok, 0) << kSetNames[set];
         if (set == 1) {
-          EXPECT_GT(st[1].ok, st[0].ok);
+          EXPECT_GE(st[1].ok, st[0].ok);
         }
       }
     }
@@ -371,6 +375,72 @@ TEST(VGrooveFaces, AFaceInTwoCollinearPiecesIsOneJunction) {
   constexpr double kExactTolMm = 0.5 * kPitch;
   EXPECT_NEAR(m.p_S.y(), 0.0, kExactTolMm);
   EXPECT_NEAR(m.p_S.z(), kDepth, kExactTolMm);
+}
+
+// A tilted V-groove with a root gap whose land's side wall below the +y
+// edge is lit and seen: a short line along the groove's normal, between
+// the faces. Paired with the -y face it would make a "groove" whose
+// bisector lies a quarter of the opening angle off the top plates' normal;
+// it is no groove, and so no competitor: q_unique stays 1 (the wall's pair
+// scored 0.8-0.9 of the groove's on noisy frames, q_unique 0.2-0.4).
+TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
+  constexpr double kPitch = 0.025;  // mm per column
+  constexpr double kDepth = 1.5, kHalfOpen = 30.0 * M_PI / 180.0, kGap = 0.4;
+  constexpr double kWallMm = 0.5;                // the wall's seen length below the edge
+  constexpr double kTilt = 22.0 * M_PI / 180.0;  // the groove's normal off z_S
+  // The section in the groove's frame (u across, v depth), as a polyline:
+  // -y plate, -y face, the +y edge's wall, +y face, +y plate.
+  const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
+  const std::vector<Eigen::Vector2d> a_part = {{-7.0, 0.0}, {-half_top, 0.0}, {-kGap / 2, kDepth}};
+  const std::vector<Eigen::Vector2d> b_part = {
+      {kGap / 2, kDepth + kWallMm}, {kGap / 2, kDepth}, {half_top, 0.0}, {7.0, 0.0}};
+  const Eigen::Rotation2Dd rot(kTilt);
+  // Sample each part's polyline (rotated into y_S, z_S) at the columns its
+  // y range covers; the parts do not overlap in y (the wall lies in the
+  // gap's columns for this tilt).
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols;
+  const auto sample = [&](const std::vector<Eigen::Vector2d>& part) {
+    for (std::size_t k = 0; k + 1 < part.size(); ++k) {
+      const Eigen::Vector2d p0 = rot * part[k], p1 = rot * part[k + 1];
+      const double lo = std::min(p0.x(), p1.x()), hi = std::max(p0.x(), p1.x());
+      for (int c = static_cast<int>(std::ceil(lo / kPitch)); c * kPitch < hi; ++c) {
+        const double y = c * kPitch;
+        if (!pts.empty() && y <= pts.back().x() + 1e-9) continue;
+        const double t = (y - p0.x()) / (p1.x() - p0.x());
+        pts.emplace_back(y, p0.y() + t * (p1.y() - p0.y()));
+        cols.push_back(static_cast<float>(c + 300));
+      }
+    }
+  };
+  sample(a_part);
+  sample(b_part);
+  const Profile pr = test::make_profile(pts, cols);
+  SegmentList sl;
+  Segmenter seg(SegmentParams{}, 1024);
+  seg.segment(pr, sl);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_seam(pr, sl, LaserPlane{}, p, &f);
+  // The wall is a line of its own, usable, between the faces.
+  int wall = -1;
+  const Eigen::Vector2d normal_dir = rot * Eigen::Vector2d(0.0, 1.0);
+  for (int s = 0; s < sl.count; ++s) {
+    const Segment& g = sl.seg[static_cast<std::size_t>(s)];
+    if (g.length_mm() >= p.min_length_mm && std::abs(g.dir.dot(normal_dir)) > std::cos(0.02))
+      wall = s;
+  }
+  ASSERT_GE(wall, 0) << "the wall as a line along the groove's normal";
+  EXPECT_NE(f.seg[1], wall);
+  EXPECT_EQ(f.runner_up_ratio, 0.0);
+  EXPECT_EQ(f.q_unique, 1.0);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  // Exact points: the root within the edge sampling (half a column).
+  const Eigen::Vector2d root = rot * Eigen::Vector2d(0.0, kDepth);
+  constexpr double kExactTolMm = 0.5 * kPitch;
+  EXPECT_NEAR(m.p_S.y(), root.x(), kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), root.y(), kExactTolMm);
 }
 
 }  // namespace

@@ -1466,6 +1466,37 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             }
           }
           if (farther_piece) continue;
+          // A symmetric groove's faces make one angle with the top plates:
+          // the faces' bisector is the plates' normal. A land's side wall
+          // below a root edge runs along that normal; paired with the other
+          // face it makes a "groove" whose bisector lies a quarter of the
+          // opening angle off it (12-22 deg for openings of 50-90 deg; such
+          // pairs competed with the groove at 0.8-0.9 of its score on noisy
+          // frames). A pair whose bisector lies more than kMaxAxisOffPlates
+          // off the normal of its top plates (the longest usable line
+          // before the first face, and the longest after the second
+          // parallel to it; the second face itself may be the longest
+          // there) is no groove.
+          if (p.v_groove_symmetric) {
+            constexpr double kMaxAxisOffPlates = 10.0 * kDegToRad;
+            int pa = -1, pb = -1;
+            for (int k = 0; k < i; ++k)
+              if (usable(S(k), p) && angle_between(S(k).dir, a.dir) >= min_face &&
+                  (pa < 0 || S(k).length_mm() > S(pa).length_mm()))
+                pa = k;
+            for (int k = j + 1; pa >= 0 && k < sl.count; ++k)
+              if (usable(S(k), p) && angle_between(S(k).dir, S(pa).dir) <= parallel_tol &&
+                  (pb < 0 || S(k).length_mm() > S(pb).length_mm()))
+                pb = k;
+            if (pa >= 0 && pb >= 0) {
+              const Eigen::Vector2d plates =
+                  (plus_y(S(pa).dir) * S(pa).length_mm() + plus_y(S(pb).dir) * S(pb).length_mm())
+                      .normalized();
+              const Eigen::Vector2d axis =
+                  (normal_to_sensor(a.dir) + normal_to_sensor(b.dir)).normalized();
+              if (angle_between(axis, normal_to_sensor(plates)) > kMaxAxisOffPlates) continue;
+            }
+          }
           keep_best(ch, std::min(a.length_mm(), b.length_mm()), i, j);
         }
       }
