@@ -1,5 +1,6 @@
-// vision_stripe_digest: one line per (image, view, full scale, method, SIMD
-// on/off, candidates per column) with a 64-bit FNV-1a digest of every
+// vision_stripe_digest: one line per (image, view, full scale, method, code
+// path: scalar, SIMD without AVX2, SIMD with AVX2 where the CPU has it,
+// candidates per column) with a 64-bit FNV-1a digest of every
 // StripeColumns field's bits. Speed work on the stripe extractor must not
 // change what it computes: run this tool from the build before and after a
 // change on the same inputs and compare the outputs (diff or cmp).
@@ -77,12 +78,13 @@ void digest(const std::string& name, const cv::Mat& img) {
     for (const double full_scale : {1023.0, 4095.0, 65535.0}) {
       if (m.depth() == CV_8U && full_scale != 4095.0) continue;  // not used for 8-bit
       for (int method = 0; method < seamtrack::vision::kStripeMethodCount; ++method) {
-        for (const bool simd : {false, true}) {
+        for (const int path : {0, 1, 2}) {  // scalar, SIMD (SSE2/NEON), SIMD with AVX2
           for (const int k : {3, 1, 5}) {
             if (k != 3 && static_cast<StripeMethod>(method) != StripeMethod::kGaussian) continue;
             StripeParams p;
             p.method = static_cast<StripeMethod>(method);
-            p.use_simd = simd;
+            p.use_simd = path > 0;
+            p.use_avx2 = path == 2;
             p.max_candidates = k;
             p.full_scale_16 = full_scale;
             StripeExtractor ex(p, kWidth, kHeight);
@@ -96,9 +98,12 @@ void digest(const std::string& name, const cv::Mat& img) {
               f.add(out.peak[u]);
               f.add(out.width_px[u]);
             }
-            std::printf("%s view%d fs%.0f %s simd%d k%d error%d columns%d valid%d %016llx\n",
+            std::printf("%s view%d fs%.0f %s %s k%d error%d columns%d valid%d %016llx\n",
                         name.c_str(), v, full_scale,
-                        std::string(seamtrack::vision::to_string(p.method)).c_str(), simd ? 1 : 0,
+                        std::string(seamtrack::vision::to_string(p.method)).c_str(),
+                        path == 0   ? "scalar"
+                        : path == 1 ? "simd"
+                                    : "avx2",
                         k, static_cast<int>(e), out.count, out.valid_count,
                         static_cast<unsigned long long>(f.h));
           }
