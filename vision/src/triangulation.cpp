@@ -1,12 +1,15 @@
 #include "seamtrack/vision/triangulation.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
 namespace seamtrack::vision {
 
 TriangulationTable::TriangulationTable(const SensorModel& model, const Roi& region)
-    : region_(region), rows_(region.height + 4) {
+    : region_(region),
+      rows_(region.height + 4),
+      row_stride_(static_cast<std::size_t>(std::max(region.width, 0)) * 4) {
   if (region.width <= 0 || region.height <= 0)
     throw std::invalid_argument("triangulation table: empty region");
   // Values are stored relative to the triangulated centre of the region so
@@ -27,8 +30,8 @@ TriangulationTable::TriangulationTable(const SensorModel& model, const Roi& regi
                                     std::to_string(uv.y()) +
                                     ") has no intersection with the laser plane");
       }
-      float* n =
-          nodes_.data() + (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(j)) * 4;
+      float* n = nodes_.data() + static_cast<std::size_t>(j) * row_stride_ +
+                 static_cast<std::size_t>(iu) * 4;
       for (int k = 0; k < 3; ++k) n[k] = static_cast<float>((*p)[k] - origin_[k]);
     }
   }

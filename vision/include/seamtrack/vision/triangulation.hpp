@@ -20,6 +20,9 @@
 #include <cstdint>
 #include <cstring>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "seamtrack/core/sensor_model.hpp"
 
@@ -99,19 +102,64 @@ class TriangulationTable {
     return interpolate(nodes(u0 + k - region_.x, l.node[k]), l.w0[k], l.w1[k], l.w2[k], l.w3[k]);
   }
 
-  const Roi& region() const { return region_; }
+  // lookup() of all four lanes of prepare4(u0, ...) (every ok[k] set): x,
+  // y and z of lane k to x[k], y[k], z[k]. Each lane's interpolation is
+  // lane()'s, in the same order; the four results are then transposed and
+  // widened to double two lanes at a time where SSE2 has the instruction
+  // (the same bits as lane() either way).
+  [[gnu::always_inline]] void lanes4(int u0, const Lanes4& l, double* x, double* y,
+                                     double* z) const {
+    Float4 r[4];
+    for (int k = 0; k < 4; ++k) {
+      const float* n = nodes(u0 + k - region_.x, l.node[k]);
+      Float4 n0, n1, n2, n3;
+      std::memcpy(&n0, n, sizeof n0);
+      std::memcpy(&n1, n + row_stride_, sizeof n1);
+      std::memcpy(&n2, n + 2 * row_stride_, sizeof n2);
+      std::memcpy(&n3, n + 3 * row_stride_, sizeof n3);
+      r[k] = l.w0[k] * n0 + l.w1[k] * n1 + l.w2[k] * n2 + l.w3[k] * n3;
+    }
+#if defined(__SSE2__)
+    // SSE2 intrinsics: GCC widens a vector extension's float pair to double
+    // lane by lane through memory.
+    const __m128 r0 = reinterpret_cast<__m128>(r[0]), r1 = reinterpret_cast<__m128>(r[1]);
+    const __m128 r2 = reinterpret_cast<__m128>(r[2]), r3 = reinterpret_cast<__m128>(r[3]);
+    const __m128 xy01 = _mm_unpacklo_ps(r0, r1), xy23 = _mm_unpacklo_ps(r2, r3);  // x0 x1 y0 y1
+    const __m128 z01 = _mm_unpackhi_ps(r0, r1), z23 = _mm_unpackhi_ps(r2, r3);    // z0 z1 0 0
+    const auto put = [](double* out, __m128 v, double origin) {
+      const __m128d o = _mm_set1_pd(origin);
+      _mm_storeu_pd(out, _mm_add_pd(o, _mm_cvtps_pd(v)));
+      _mm_storeu_pd(out + 2, _mm_add_pd(o, _mm_cvtps_pd(_mm_movehl_ps(v, v))));
+    };
+    put(x, _mm_movelh_ps(xy01, xy23), origin_[0]);
+    put(y, _mm_movehl_ps(xy23, xy01), origin_[1]);
+    put(z, _mm_movelh_ps(z01, z23), origin_[2]);
+#else
+    for (int k = 0; k < 4; ++k) {
+      x[k] = origin_[0] + static_cast<double>(r[k][0]);
+      y[k] = origin_[1] + static_cast<double>(r[k][1]);
+      z[k] = origin_[2] + static_cast<double>(r[k][2]);
+    }
+#endif
+  }
+
+  const Roi& region() const {
+    return region_;
+  }
 
  private:
-  // The 4 nodes i - 1 .. i + 2 of column iu (table coordinates).
+  // Node i - 1 of column iu (table coordinates); nodes i .. i + 2 follow
+  // at row_stride_ floats each.
   [[gnu::always_inline]] const float* nodes(int iu, int i) const {
-    return nodes_.data() +
-           (static_cast<std::size_t>(iu) * rows_ + static_cast<std::size_t>(i - 1)) * 4;
+    return nodes_.data() + static_cast<std::size_t>(i - 1) * row_stride_ +
+           static_cast<std::size_t>(iu) * 4;
   }
   [[gnu::always_inline]] Eigen::Vector3d interpolate(const float* n, float w0, float w1, float w2,
                                                      float w3) const {
     // x, y, z at once (one 4-float vector per node).
     using Node = Eigen::Map<const Eigen::Array4f>;
-    const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + 4) + w2 * Node(n + 8) + w3 * Node(n + 12);
+    const Eigen::Array4f r = w0 * Node(n) + w1 * Node(n + row_stride_) +
+                             w2 * Node(n + 2 * row_stride_) + w3 * Node(n + 3 * row_stride_);
     // Written out (the loop was kept, with r stored and reloaded per pass).
     return Eigen::Vector3d(origin_[0] + static_cast<double>(r[0]),
                            origin_[1] + static_cast<double>(r[1]),
@@ -120,8 +168,12 @@ class TriangulationTable {
 
   Roi region_;
   int rows_ = 0;                                      // nodes per column: height + 4
+  std::size_t row_stride_ = 0;                        // floats per node row: width * 4
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();  // table values are relative to it
-  std::vector<float> nodes_;  // [column][node][xyz0], mm relative to origin_
+  // [node row][column][xyz0], mm relative to origin_: a stripe's
+  // neighbouring columns read neighbouring nodes (a few cache lines and
+  // pages a frame, where a column-major table touches a page per column).
+  std::vector<float> nodes_;
 };
 
 }  // namespace seamtrack::vision
