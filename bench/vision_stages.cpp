@@ -11,7 +11,12 @@
 //   segment   Segmenter::segment
 //   seam      measure_seam (+ the seam column's exact projection)
 //   down      the three together, timed as one
-// and the table prints the median, p90 and p99 per frame of each.
+// and, in the same rounds (each its own pass over the frames, as
+// vision_bench's methods take turns), Pipeline::process whole and the
+// extraction alone (StripeExtractor::extract), and per frame the whole less
+// the extraction less the three stages (what the pipeline spends in neither:
+// its checks, copies and cache misses of its own buffers). The table prints
+// the median, p90 and p99 per frame of each.
 //
 // vision_stages --digest FILE writes, instead, one line per frame and
 // configuration (the frames above and more of other seeds, every stripe
@@ -116,16 +121,39 @@ int run_timing() {
   Profile profile(width);
   SegmentList segments;
   SeamFeatures features;
-  enum { kProfile, kSegment, kSeam, kDown, kStages };
-  const char* names[kStages] = {"profile (triangulation)", "segmentation", "seam features",
-                                "profile + segment + seam"};
+  StripeColumns scratch(width);
+  enum { kProfile, kSegment, kSeam, kDown, kWhole, kExtract, kRest, kStages };
+  const char* names[kStages] = {"profile (triangulation)",
+                                "segmentation",
+                                "seam features",
+                                "profile + segment + seam",
+                                "Pipeline::process whole",
+                                "extraction alone",
+                                "whole - extraction - down"};
+  std::vector<double> whole(fr.size()), extract(fr.size());
   std::vector<double> t[kStages];
   double sink = 0.0;
   int measured = 0;
   for (int round = 0; round < rounds; ++round) {
     for (std::size_t i = 0; i < fr.size(); ++i) {
       const Frame& f = fr[i];
+      const double t0 = now_us();
+      const SeamMeasurement m =
+          st.pipes[static_cast<std::size_t>(f.joint)]->process(f.image, f.roi);
+      whole[i] = now_us() - t0;
+      sink += m.p_S.y();
+    }
+    for (std::size_t i = 0; i < fr.size(); ++i) {
+      const Frame& f = fr[i];
+      const double t0 = now_us();
+      sink += st.extractor->extract(f.image, f.roi, scratch) == FrameError::kNone ? 1.0 : 0.0;
+      extract[i] = now_us() - t0;
+    }
+    for (std::size_t i = 0; i < fr.size(); ++i) {
+      const Frame& f = fr[i];
       const StripeColumns& stripe = stripes[i];
+      t[kWhole].push_back(whole[i]);
+      t[kExtract].push_back(extract[i]);
       const PipelineConfig& c = st.config(f.joint);
       if (stripe.valid_count < c.min_valid_columns) continue;  // the pipeline stops there
       // Stage by stage, then the three as one (the same work again).
@@ -152,6 +180,7 @@ int run_timing() {
           if (round == 0) ++measured;
         } else {
           t[kDown].push_back(t3 - t0);
+          t[kRest].push_back(whole[i] - extract[i] - (t3 - t0));
         }
       }
     }
