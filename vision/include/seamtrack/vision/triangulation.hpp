@@ -10,7 +10,8 @@
 // exact computation over the whole array (target: within 0.1 um).
 //
 // Units: mm, full-frame pixels. Frame: S. Memory: the tables (4 floats per
-// node: x, y, z and a zero that makes a node one SIMD vector; about 2.1 MB
+// node: x, y, z and a zero that makes a node one SIMD vector, stored node
+// row by node row; about 2.1 MB
 // for 512 x 256) are allocated in the constructor; lookup()
 // does not allocate and is thread safe (const).
 #pragma once
