@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <limits>
 #include <stdexcept>
 
 namespace seamtrack::vision {
@@ -305,64 +304,6 @@ bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* m
 
 }  // namespace
 
-namespace {
-
-// The point of a + 1 .. b - 1 farthest from the chord from pa along d, by
-// its cross product with d (|d.x r.y - d.y r.x|, r = point - pa), the first
-// of equals; index -1 (worst -1) if none compares (NaN). Two points at a
-// time, lane by lane (lane 0 the odd offsets from a, lane 1 the even),
-// each lane keeping its first largest; the lanes' winners then compare,
-// the earlier point winning a tie: the scalar scan's answer exactly.
-struct FarPoint {
-  double worst = -1.0;
-  int index = -1;
-};
-FarPoint farthest_from_chord(const Profile& pr, int a, int b, const Eigen::Vector2d& pa,
-                             const Eigen::Vector2d& d) {
-  using Pair = double __attribute__((vector_size(16)));
-  using Mask = std::int64_t __attribute__((vector_size(16)));
-  const double* y = pr.y_mm.data();
-  const double* z = pr.z_mm.data();
-  const Pair py = Pair{} + pa.x(), pz = Pair{} + pa.y();
-  const Pair dx = Pair{} + d.x(), dy = Pair{} + d.y();
-  const Mask abs_bits = Mask{} + std::numeric_limits<std::int64_t>::max();
-  Pair best = {-1.0, -1.0};
-  Pair best_k = {-1.0, -1.0};
-  Pair kk = {static_cast<double>(a + 1), static_cast<double>(a + 2)};
-  const Pair step = {2.0, 2.0};
-  int k = a + 1;
-  for (; k + 1 < b; k += 2) {
-    Pair yk, zk;
-    std::memcpy(&yk, y + k, sizeof yk);
-    std::memcpy(&zk, z + k, sizeof zk);
-    const Pair ry = yk - py, rz = zk - pz;
-    const Pair cross = dx * rz - dy * ry;
-    const Pair c = reinterpret_cast<Pair>(reinterpret_cast<Mask>(cross) & abs_bits);
-    const Mask gt = c > best;
-    best = reinterpret_cast<Pair>((reinterpret_cast<Mask>(c) & gt) |
-                                  (reinterpret_cast<Mask>(best) & ~gt));
-    best_k = reinterpret_cast<Pair>((reinterpret_cast<Mask>(kk) & gt) |
-                                    (reinterpret_cast<Mask>(best_k) & ~gt));
-    kk += step;
-  }
-  FarPoint f;
-  const bool second = best[1] > best[0] || (best[1] == best[0] && best_k[1] < best_k[0]);
-  f.worst = second ? best[1] : best[0];
-  f.index = static_cast<int>(second ? best_k[1] : best_k[0]);
-  if (f.worst < 0.0) f.index = -1;  // nothing compared (the start values)
-  for (; k < b; ++k) {              // the last point of an odd count: later than every other
-    const Eigen::Vector2d r = pr.yz(k) - pa;
-    const double c = std::abs(d.x() * r.y() - d.y() * r.x());
-    if (c > f.worst) {
-      f.worst = c;
-      f.index = k;
-    }
-  }
-  return f;
-}
-
-}  // namespace
-
 Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params) {
   if (const std::string e = params.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
@@ -421,8 +362,17 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (len > 0.0) {
           // The farthest point by its cross product with the chord (the
           // distance times len: one division for the range, not one per point).
-          const FarPoint f = farthest_from_chord(pr, a, b, pa, d);
-          if (f.worst / len > tol) split = f.index;
+          double worst = -1.0;
+          int far = -1;
+          for (int k = a + 1; k < b; ++k) {
+            const Eigen::Vector2d r = pr.yz(k) - pa;
+            const double c = std::abs(d.x() * r.y() - d.y() * r.x());
+            if (c > worst) {
+              worst = c;
+              far = k;
+            }
+          }
+          if (worst / len > tol) split = far;
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
