@@ -61,7 +61,7 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
   std::mt19937 rng(20);  // fixed seed
   std::uniform_real_distribution<float> inside(region.y - 0.5f, region.y + region.height - 0.5f);
   std::uniform_real_distribution<float> around(region.y - 3.0f, region.y + region.height + 3.0f);
-  int compared = 0, refused = 0;
+  int compared = 0, refused = 0, blocks = 0;
   for (int round = 0; round < 2000; ++round) {
     const int u0 = region.x - 2 + static_cast<int>(rng() % (region.width + 2));
     float v[4];
@@ -71,6 +71,13 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
     if (round % 90 == 0) v[3] = region.y + region.height - 0.5f;  // the last row's edge
     TriangulationTable::Lanes4 lanes;
     table.prepare4(u0, v, lanes);
+    // All four lanes inside: lanes4() stores the four points at once.
+    double x4[4], y4[4], z4[4];
+    const bool all_ok = (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0;
+    if (all_ok) {
+      table.lanes4(u0, lanes, x4, y4, z4);
+      ++blocks;
+    }
     for (int k = 0; k < 4; ++k) {
       Eigen::Vector3d p;
       const bool ok = table.lookup(u0 + k, v[k], &p);
@@ -82,12 +89,18 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
       const Eigen::Vector3d q = table.lane(u0, lanes, k);
       ASSERT_EQ(std::memcmp(p.data(), q.data(), sizeof(double) * 3), 0)
           << "u " << u0 + k << " v " << v[k];
+      if (all_ok) {
+        const double block[3] = {x4[k], y4[k], z4[k]};
+        ASSERT_EQ(std::memcmp(p.data(), block, sizeof block), 0)
+            << "lanes4: u " << u0 + k << " v " << v[k];
+      }
       ++compared;
     }
   }
   // Both outcomes were exercised.
   EXPECT_GT(compared, 4000);
   EXPECT_GT(refused, 500);
+  EXPECT_GT(blocks, 500);
 }
 
 }  // namespace
