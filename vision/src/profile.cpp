@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <stdexcept>
 
 namespace seamtrack::vision {
@@ -56,6 +58,20 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   for (; c + 4 <= count && n < cap; c += 4) {
     const int u0 = stripe.full_column(c);
     table.prepare4(u0, row_px + c, lanes);
+    // Most columns: all four have a point, stored as one block.
+    if (n + 4 <= cap && valid[c] && valid[c + 1] && valid[c + 2] && valid[c + 3] &&
+        (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0) {
+      const auto k = static_cast<std::size_t>(n);
+      table.lanes4(u0, lanes, x_mm + k, y_mm + k, z_mm + k);
+      const auto cf = static_cast<float>(u0);
+      const float cols[4] = {cf, cf + 1.0f, cf + 2.0f, cf + 3.0f};
+      std::memcpy(column + k, cols, sizeof cols);
+      std::memcpy(out_row + k, row_px + c, 4 * sizeof(float));
+      std::memcpy(out_peak + k, peak + c, 4 * sizeof(float));
+      std::memcpy(out_width + k, width + c, 4 * sizeof(float));
+      n += 4;
+      continue;
+    }
     for (int k = 0; k < 4 && n < cap; ++k)
       if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, table.lane(u0, lanes, k));
   }
@@ -477,8 +493,15 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       all_s += d;
       all_ss += d * d;
     }
-    const auto sse = [](int cnt, double sum, double sum_sq) {
-      return cnt > 0 ? std::max(0.0, sum_sq - sum * sum / cnt) : 0.0;
+    // Each side's sum of squared deviations from its mean, max(0, ss - s^2 /
+    // n), both sides at once (lane 0 left, lane 1 right: one division for
+    // the two; both sides hold at least min_points where it is evaluated).
+    using Pair2 = double __attribute__((vector_size(16)));
+    using Mask2 = std::int64_t __attribute__((vector_size(16)));
+    const auto sse_both = [](Pair2 cnt, Pair2 sum, Pair2 sum_sq) {
+      const Pair2 v = sum_sq - sum * sum / cnt;
+      const Mask2 positive = v > Pair2{0.0, 0.0};
+      return reinterpret_cast<Pair2>(reinterpret_cast<Mask2>(v) & positive);
     };
     int best_k = -1;
     double best = 0.0;
@@ -493,8 +516,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       }
       const int right_n = all_n - left_n;
       if (left_n < params_.min_points || right_n < params_.min_points) continue;
-      const double cost =
-          sse(left_n, left_s, left_ss) + sse(right_n, all_s - left_s, all_ss - left_ss);
+      const Pair2 both = sse_both(Pair2{static_cast<double>(left_n), static_cast<double>(right_n)},
+                                  Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+      const double cost = both[0] + both[1];
       if (best_k < 0 || cost < best) {
         best = cost;
         best_k = s.first + k - 1;
