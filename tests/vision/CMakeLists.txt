@@ -6,7 +6,7 @@ file(GLOB vision_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_te
 list(FILTER vision_test_sources EXCLUDE REGEX "noalloc_test\\.cpp$")
 seamtrack_add_test(vision_tests
   LABELS vision
-  SOURCES ${vision_test_sources} synthetic.cpp
+  SOURCES ${vision_test_sources} synthetic.cpp xrender.cpp
   DEPS seamtrack::vision seamtrack::sim opencv_imgcodecs
   TIMEOUT 600)
 

@@ -1,0 +1,276 @@
+// The pipeline on scenes drawn by another renderer (xrender.hpp): the same
+// sensor model and seam definitions as sim/, none of its rendering habits
+// (PSF, speckle, wall lighting). Scenes are drawn at random from the
+// documented ranges with a committed seed (SEAMTRACK_VISION_SEED=N draws an
+// out-of-sample set, figures only; SEAMTRACK_XRENDER_FRAMES sets the frames
+// per joint and preset; SEAMTRACK_XRENDER_DUMP=DIR writes the frames that
+// are not ok or more than kReportMm off as PNG; SEAMTRACK_VISION_VERBOSE
+// prints them).
+//
+// Ranges (lengths mm, angles deg): seam normal alpha -20..20, seam point
+// y_S -4.5..4.5, z_S per joint inside the depth of field (butt -2..2, lap
+// -1..2.5, fillet -0.5..2.5, v_groove -0.5..3: the tilted profile stays in
+// the -4.85..5.24 depth range); butt gap 0..1, mismatch -0.5..0.5; lap step
+// 1..2.5; fillet opening 75..110; v_groove opening 50..90, root gap 0..0.6,
+// depth 1.5..2.5 (plate 1 mm thicker). Laser sheet sigma 0.033..0.066 mm
+// (about 1..2 px across the stripe at 30 px/mm), peak 0.6..0.95 of 255,
+// background 5..20 plus a ramp of 0..10 across the columns. Presets: clean
+// (read noise 0.5, no speckle), noisy (read noise 3, log-normal speckle
+// sigma 0.4).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <string>
+
+#include "seamtrack/vision/pipeline.hpp"
+#include "synthetic.hpp"
+#include "xrender.hpp"
+
+namespace seamtrack::vision {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+constexpr std::uint64_t kDefaultSeed = 20;  // committed: what CI asserts
+constexpr int kDefaultFrames = 12;          // per joint and preset
+constexpr double kWrongMm = 0.1;            // "silent wrong answer": ok but farther off than this
+constexpr double kReportMm = 0.03;          // frames farther off than this are printed / dumped
+
+std::uint64_t seed_from_env() {
+  const char* v = std::getenv("SEAMTRACK_VISION_SEED");
+  return v ? std::strtoull(v, nullptr, 10) : kDefaultSeed;
+}
+int frames_from_env() {
+  const char* v = std::getenv("SEAMTRACK_XRENDER_FRAMES");
+  return v ? std::atoi(v) : kDefaultFrames;
+}
+
+// Uniform doubles from mt19937_64's raw output (its sequence is fixed by the
+// standard; the standard distributions are not).
+struct Uniform {
+  std::mt19937_64 rng;
+  double operator()(double lo, double hi) {
+    return lo + (hi - lo) * static_cast<double>(rng() >> 11) * 0x1.0p-53;
+  }
+};
+
+struct Drawn {
+  xrender::Scene scene;
+  double alpha_deg = 0.0;
+};
+
+Drawn draw(Uniform& u, JointType joint, int set) {
+  Drawn out;
+  xrender::Scene& s = out.scene;
+  sim::Workpiece& w = s.workpiece;
+  w.joint = joint;
+  double zlo = -2.0, zhi = 2.0;
+  switch (joint) {
+    case JointType::kButt:
+      w.gap_mm = u(0.0, 1.0);
+      w.mismatch_mm = u(-0.5, 0.5);
+      break;
+    case JointType::kLap:
+      w.step_mm = u(1.0, 2.5);
+      zlo = -1.0, zhi = 2.5;
+      break;
+    case JointType::kFillet:
+      w.opening_angle_rad = u(75.0, 110.0) * kDeg;
+      zlo = -0.5, zhi = 2.5;
+      break;
+    case JointType::kVGroove:
+      w.opening_angle_rad = u(50.0, 90.0) * kDeg;
+      w.gap_mm = u(0.0, 0.6);
+      w.depth_mm = u(1.5, 2.5);
+      w.plate_thickness_mm = w.depth_mm + 1.0;
+      zlo = -0.5, zhi = 3.0;
+      break;
+  }
+  out.alpha_deg = u(-20.0, 20.0);
+  const Eigen::Vector3d p_S(0.0, u(-4.5, 4.5), u(zlo, zhi));
+  s.T_S_W = sim::place_seam_T_S_W(w, p_S, out.alpha_deg * kDeg);
+  s.sheet_sigma_mm = u(0.033, 0.066);
+  s.peak = 255.0 * u(0.60, 0.95);
+  s.background = u(5.0, 20.0);
+  s.background_ramp = u(0.0, 10.0);
+  s.read_noise = set == 0 ? 0.5 : 3.0;
+  s.speckle_sigma = set == 0 ? 0.0 : 0.4;
+  s.noise_seed = u.rng();
+  return out;
+}
+
+// ---------------------------------------------------------------------------
+// The renderer itself: a flat plate at a known pose. The rendered stripe's
+// centre (intensity centroid per column) must lie on the analytic projection
+// of the laser plane's intersection with the plate.
+
+// Largest |centroid - projection| allowed, px: the box pixel's 3 x 3
+// sampling of a stripe of sigma about 1.3 px, and the projection's
+// curvature over a pixel, stay far below it (measured: see the test's print).
+constexpr double kStripeCentreTolPx = 0.02;
+// The fixed-point inverse of the distortion, normalised coordinates.
+constexpr double kInverseResidualTol = 1e-12;
+
+TEST(XRender, FlatPlateStripeOnTheAnalyticProjection) {
+  const SensorModel model = test::default_sensor();
+  const xrender::RayTable rays(model, 3);
+  EXPECT_LT(rays.max_inverse_residual(), kInverseResidualTol);
+  xrender::Scene s;
+  s.workpiece.joint = JointType::kButt;  // gap 0, mismatch 0: one flat plate
+  s.workpiece.gap_mm = 0.0;
+  s.workpiece.mismatch_mm = 0.0;
+  const double alpha = 12.0 * kDeg;
+  const Eigen::Vector3d p0(0.0, 0.7, 1.3);
+  s.T_S_W = sim::place_seam_T_S_W(s.workpiece, p0, alpha);
+  s.sheet_sigma_mm = 0.045;
+  s.peak = 220.0;
+  s.background = 0.0;
+  const cv::Mat img = xrender::render(rays, model, s);
+  // The plate's plane in S, and the analytic stripe: (0, y, z) on it, projected.
+  const Eigen::Vector3d n = s.T_S_W.linear() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d o = s.T_S_W.translation();
+  std::vector<Eigen::Vector2d> uv;
+  for (double y = -8.0; y <= 8.0; y += 0.002) {
+    const double z = (n.dot(o) - n.y() * y) / n.z();
+    const auto q = model.project_S(Eigen::Vector3d(0.0, y, z));
+    if (q) uv.push_back(*q);
+  }
+  std::sort(uv.begin(), uv.end(), [](const auto& a, const auto& b) { return a.x() < b.x(); });
+  double worst = 0.0;
+  int columns = 0;
+  for (int c = 10; c < img.cols - 10; ++c) {
+    const auto it = std::lower_bound(uv.begin(), uv.end(), static_cast<double>(c),
+                                     [](const Eigen::Vector2d& a, double x) { return a.x() < x; });
+    if (it == uv.begin() || it == uv.end()) continue;
+    const Eigen::Vector2d& a = *(it - 1);
+    const Eigen::Vector2d& b = *it;
+    const double v = a.y() + (b.y() - a.y()) * (c - a.x()) / (b.x() - a.x());
+    double sw = 0.0, swr = 0.0;
+    for (int r = 0; r < img.rows; ++r) {
+      const double w = img.at<std::uint8_t>(r, c);
+      if (std::abs(r - v) > 8.0) continue;
+      sw += w;
+      swr += w * r;
+    }
+    ASSERT_GT(sw, 0.0) << "column " << c << " has no stripe";
+    worst = std::max(worst, std::abs(swr / sw - v));
+    ++columns;
+  }
+  std::printf("[xrender] flat plate: %d columns, stripe centroid vs projection max %.4f px\n",
+              columns, worst);
+  EXPECT_GT(columns, 400);
+  EXPECT_LT(worst, kStripeCentreTolPx);
+}
+
+// ---------------------------------------------------------------------------
+
+struct Figures {
+  int n = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0, good = 0;
+  double s2_y = 0, s2_z = 0, max_err = 0;
+  double ok_fraction() const { return n ? static_cast<double>(ok) / n : 0.0; }
+  double rms_y() const { return good ? std::sqrt(s2_y / good) : 0.0; }
+  double rms_z() const { return good ? std::sqrt(s2_z / good) : 0.0; }
+};
+
+Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType joint, int set,
+            int frames, std::uint64_t seed) {
+  static const char* kSets[] = {"clean", "noisy"};
+  PipelineConfig cfg;
+  cfg.sensor = model;
+  cfg.seam.joint = joint;
+  // The joints' specification (SeamParams::max_gap_mm), as AccuracyRandom
+  // sets it: the widest gap drawn plus two columns (0.05 mm).
+  cfg.seam.max_gap_mm = joint == JointType::kButt      ? 1.05
+                        : joint == JointType::kVGroove ? 0.65
+                                                       : 1.0;
+  Pipeline pipeline(cfg);
+  const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
+  const char* dump = std::getenv("SEAMTRACK_XRENDER_DUMP");
+  Uniform u{std::mt19937_64(seed * 1000003u + static_cast<unsigned>(joint) * 101u +
+                            static_cast<unsigned>(set))};
+  const std::string jname(seamtrack::to_string(joint));
+  Figures f;
+  int worst_k = -1;
+  std::string worst_line;
+  for (int k = 0; k < frames;) {
+    const Drawn d = draw(u, joint, set);
+    const Eigen::Vector3d truth = xrender::seam_point_S(d.scene);
+    // The seam must be in the view (a margin of 30 columns, 5 rows): else draw again.
+    const auto q = model.project_S(truth);
+    if (!q || q->x() < 30 || q->x() > model.roi.width - 31 || q->y() < 5 ||
+        q->y() > model.roi.height - 6)
+      continue;
+    const cv::Mat img = xrender::render(rays, model, d.scene);
+    const SeamMeasurement m = pipeline.process(img, model.roi);
+    ++f.n;
+    const double ey = m.p_S.y() - truth.y(), ez = m.p_S.z() - truth.z();
+    const double err = std::hypot(ey, ez);
+    if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
+    if (m.status == SeamStatus::kLowQuality) ++f.low_q;
+    if (m.status == SeamStatus::kOk) {
+      ++f.ok;
+      if (err > kWrongMm) {
+        ++f.wrong;
+      } else {
+        ++f.good;
+        f.s2_y += ey * ey;
+        f.s2_z += ez * ez;
+      }
+      f.max_err = std::max(f.max_err, std::max(std::abs(ey), std::abs(ez)));
+    }
+    const sim::Workpiece& w = d.scene.workpiece;
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "[xrender-frame] %s %s #%d alpha %+.1f gap %.3f mis %+.3f step %.2f open %.1f "
+                  "depth %.2f y %+.3f z %+.3f col %.1f sheet %.3f peak %.0f: %s q %.3f err y %+.4f "
+                  "z %+.4f",
+                  jname.c_str(), kSets[set], k, d.alpha_deg, w.gap_mm, w.mismatch_mm, w.step_mm,
+                  w.opening_angle_rad / kDeg, w.depth_mm, truth.y(), truth.z(), q->x(),
+                  d.scene.sheet_sigma_mm, d.scene.peak, std::string(to_string(m.status)).c_str(),
+                  m.quality, ey, ez);
+    const bool report = m.status != SeamStatus::kOk || err > kReportMm;
+    if (m.status == SeamStatus::kOk && err > kReportMm && err >= f.max_err - 1e-12) {
+      worst_k = k;
+      worst_line = line;
+    }
+    if (report && verbose) std::printf("%s\n", line);
+    if (report && dump) {
+      std::filesystem::create_directories(dump);
+      cv::imwrite(
+          std::string(dump) + "/" + jname + "_" + kSets[set] + "_" + std::to_string(k) + ".png",
+          img);
+    }
+    ++k;
+  }
+  std::printf(
+      "[xrender] %s %s seed %llu: ok %d/%d (no_seam %d, low_quality %d), seam RMS y %.1f z %.1f "
+      "um, max %.1f um, wrong %d (ok but > 0.1 mm off)\n",
+      jname.c_str(), kSets[set], static_cast<unsigned long long>(seed), f.ok, f.n, f.no_seam,
+      f.low_q, 1e3 * f.rms_y(), 1e3 * f.rms_z(), 1e3 * f.max_err, f.wrong);
+  if (worst_k >= 0) std::printf("  worst: %s\n", worst_line.c_str());
+  return f;
+}
+
+// Silent wrong answers: none, whatever the renderer.
+constexpr int kMaxWrong = 0;
+
+TEST(CrossRender, Joints) {
+  const SensorModel model = test::default_sensor();
+  const xrender::RayTable rays(model, 3);
+  const std::uint64_t seed = seed_from_env();
+  const int frames = frames_from_env();
+  for (int j = 0; j < 4; ++j) {
+    for (int set = 0; set < 2; ++set) {
+      const Figures f = run(model, rays, static_cast<JointType>(j), set, frames, seed);
+      EXPECT_LE(f.wrong, kMaxWrong) << j << " " << set;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace seamtrack::vision
