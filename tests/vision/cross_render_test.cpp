@@ -15,8 +15,8 @@
 // depth 1.5..2.5 (plate 1 mm thicker). Laser sheet sigma 0.033..0.066 mm
 // (about 1..2 px across the stripe at 30 px/mm), peak 0.6..0.95 of 255,
 // background 5..20 plus a ramp of 0..10 across the columns. Presets: clean
-// (read noise 0.5, no speckle), noisy (read noise 3, log-normal speckle
-// sigma 0.4).
+// (read noise 0.5, no speckle), noisy and rough (kReadNoise, kSpeckleSigma);
+// half the scenes have shiny walls (as bright as a face square to the laser).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -62,7 +62,17 @@ struct Uniform {
 struct Drawn {
   xrender::Scene scene;
   double alpha_deg = 0.0;
+  bool shiny = false;  // shiny walls (else diffuse like the plates)
 };
+
+// Presets clean, noisy, rough: read noise (8-bit units) and the log-normal
+// speckle's sigma. noisy: sim's noisy preset's figures (read noise 0.008 of
+// full scale, speckle contrast 0.25: sigma = sqrt(ln(1 + 0.25^2))), but the
+// speckle uncorrelated from pixel to pixel; rough: contrast 0.42 (sigma 0.4).
+constexpr int kSets = 3;
+constexpr const char* kSetNames[kSets] = {"clean", "noisy", "rough"};
+constexpr double kReadNoise[kSets] = {0.5, 2.04, 3.0};
+constexpr double kSpeckleSigma[kSets] = {0.0, 0.246, 0.4};
 
 Drawn draw(Uniform& u, JointType joint, int set) {
   Drawn out;
@@ -91,6 +101,12 @@ Drawn draw(Uniform& u, JointType joint, int set) {
       zlo = -0.5, zhi = 3.0;
       break;
   }
+  out.shiny = u(0.0, 1.0) < 0.5;
+  if (out.shiny) {
+    sim::SurfaceOptics wall;
+    wall.shiny = true;
+    w.wall_optics = wall;
+  }
   out.alpha_deg = u(-20.0, 20.0);
   const Eigen::Vector3d p_S(0.0, u(-4.5, 4.5), u(zlo, zhi));
   s.T_S_W = sim::place_seam_T_S_W(w, p_S, out.alpha_deg * kDeg);
@@ -98,8 +114,8 @@ Drawn draw(Uniform& u, JointType joint, int set) {
   s.peak = 255.0 * u(0.60, 0.95);
   s.background = u(5.0, 20.0);
   s.background_ramp = u(0.0, 10.0);
-  s.read_noise = set == 0 ? 0.5 : 3.0;
-  s.speckle_sigma = set == 0 ? 0.0 : 0.4;
+  s.read_noise = kReadNoise[set];
+  s.speckle_sigma = kSpeckleSigma[set];
   s.noise_seed = u.rng();
   return out;
 }
@@ -179,7 +195,6 @@ struct Figures {
 
 Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType joint, int set,
             int frames, std::uint64_t seed) {
-  static const char* kSets[] = {"clean", "noisy"};
   PipelineConfig cfg;
   cfg.sensor = model;
   cfg.seam.joint = joint;
@@ -227,12 +242,12 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
     char line[512];
     std::snprintf(line, sizeof line,
                   "[xrender-frame] %s %s #%d alpha %+.1f gap %.3f mis %+.3f step %.2f open %.1f "
-                  "depth %.2f y %+.3f z %+.3f col %.1f sheet %.3f peak %.0f: %s q %.3f err y %+.4f "
-                  "z %+.4f",
-                  jname.c_str(), kSets[set], k, d.alpha_deg, w.gap_mm, w.mismatch_mm, w.step_mm,
-                  w.opening_angle_rad / kDeg, w.depth_mm, truth.y(), truth.z(), q->x(),
-                  d.scene.sheet_sigma_mm, d.scene.peak, std::string(to_string(m.status)).c_str(),
-                  m.quality, ey, ez);
+                  "depth %.2f %s y %+.3f z %+.3f col %.1f sheet %.3f peak %.0f: %s q %.3f err y "
+                  "%+.4f z %+.4f gap %.3f",
+                  jname.c_str(), kSetNames[set], k, d.alpha_deg, w.gap_mm, w.mismatch_mm, w.step_mm,
+                  w.opening_angle_rad / kDeg, w.depth_mm, d.shiny ? "shiny" : "diffuse", truth.y(),
+                  truth.z(), q->x(), d.scene.sheet_sigma_mm, d.scene.peak,
+                  std::string(to_string(m.status)).c_str(), m.quality, ey, ez, m.gap_mm);
     const bool report = m.status != SeamStatus::kOk || err > kReportMm;
     if (m.status == SeamStatus::kOk && err > kReportMm && err >= f.max_err - 1e-12) {
       worst_k = k;
@@ -242,7 +257,7 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
     if (report && dump) {
       std::filesystem::create_directories(dump);
       cv::imwrite(
-          std::string(dump) + "/" + jname + "_" + kSets[set] + "_" + std::to_string(k) + ".png",
+          std::string(dump) + "/" + jname + "_" + kSetNames[set] + "_" + std::to_string(k) + ".png",
           img);
     }
     ++k;
@@ -250,7 +265,7 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
   std::printf(
       "[xrender] %s %s seed %llu: ok %d/%d (no_seam %d, low_quality %d), seam RMS y %.1f z %.1f "
       "um, max %.1f um, wrong %d (ok but > 0.1 mm off)\n",
-      jname.c_str(), kSets[set], static_cast<unsigned long long>(seed), f.ok, f.n, f.no_seam,
+      jname.c_str(), kSetNames[set], static_cast<unsigned long long>(seed), f.ok, f.n, f.no_seam,
       f.low_q, 1e3 * f.rms_y(), 1e3 * f.rms_z(), 1e3 * f.max_err, f.wrong);
   if (worst_k >= 0) std::printf("  worst: %s\n", worst_line.c_str());
   return f;
@@ -265,7 +280,7 @@ TEST(CrossRender, Joints) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env();
   for (int j = 0; j < 4; ++j) {
-    for (int set = 0; set < 2; ++set) {
+    for (int set = 0; set < kSets; ++set) {
       const Figures f = run(model, rays, static_cast<JointType>(j), set, frames, seed);
       EXPECT_LE(f.wrong, kMaxWrong) << j << " " << set;
     }

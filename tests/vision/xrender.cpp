@@ -58,6 +58,7 @@ struct Distortion {
 struct Segment {
   Eigen::Vector2d a, b;      // (y_W, z_W)
   Eigen::Vector3d normal_S;  // outward
+  bool shiny = false;        // a shiny wall: as bright as a face square to the laser
 };
 
 std::vector<Segment> segments_of(const Scene& s) {
@@ -73,6 +74,7 @@ std::vector<Segment> segments_of(const Scene& s) {
       // Material on the right walking a -> b (y right, z down): outward is (e_z, -e_y).
       const Eigen::Vector2d n = Eigen::Vector2d(e.y(), -e.x()).normalized();
       g.normal_S = s.T_S_W.linear() * Eigen::Vector3d(0.0, n.x(), n.y());
+      g.shiny = s.workpiece.wall_optics && s.workpiece.wall_optics->shiny && sim::is_wall_face(n);
       out.push_back(g);
     }
   }
@@ -161,7 +163,7 @@ class Caster {
     if (cos_in <= 0.0) return 0.0;
     const Eigen::Vector3d p_W = R_W_S_ * d_S * t + cam_W_;
     if (!lit({p_W.y(), p_W.z()}, seg)) return 0.0;
-    return std::exp(-0.5 * dist * dist / (sig * sig)) * cos_in;
+    return std::exp(-0.5 * dist * dist / (sig * sig)) * (g.shiny ? 1.0 : cos_in);
   }
 
  private:

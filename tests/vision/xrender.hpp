@@ -10,7 +10,9 @@
 // intersection in W's y-z plane), and lights the first hit with
 //   peak * exp(-d^2 / (2 sheet_sigma^2)) * max(0, cos incidence)
 // where d is the hit's distance from the laser plane and the incidence is
-// that of the laser ray from the fan's origin; a hit the laser cannot reach
+// that of the laser ray from the fan's origin (a wall of a workpiece whose
+// wall_optics are shiny: factor 1 wherever it is lit, a sheared edge sending
+// the light to the camera; every other optics key is ignored); a hit the laser cannot reach
 // (the segment to the fan's origin crosses the cross-section) is dark. The
 // sub-pixel values are averaged (a box pixel). Then a background (a level
 // plus a linear ramp across the columns), a multiplicative per-pixel
