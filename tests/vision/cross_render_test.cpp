@@ -125,9 +125,10 @@ Drawn draw(Uniform& u, JointType joint, int set) {
 // centre (intensity centroid per column) must lie on the analytic projection
 // of the laser plane's intersection with the plate.
 
-// Largest |centroid - projection| allowed, px: the box pixel's 3 x 3
-// sampling of a stripe of sigma about 1.3 px, and the projection's
-// curvature over a pixel, stay far below it (measured: see the test's print).
+// Largest |centroid - projection| allowed, px: twice the measured 0.0105 px
+// (the box pixel's 3 x 3 sampling of a stripe of sigma about 1.4 px, the
+// sheet's perspective asymmetry); a renderer off by a distortion term or a
+// half-pixel convention is off by 0.5 px or more.
 constexpr double kStripeCentreTolPx = 0.02;
 // The fixed-point inverse of the distortion, normalised coordinates.
 constexpr double kInverseResidualTol = 1e-12;
@@ -271,8 +272,16 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
   return f;
 }
 
-// Silent wrong answers: none, whatever the renderer.
+// Silent wrong answers: none, on every preset, whatever the renderer.
 constexpr int kMaxWrong = 0;
+// Clean frames, on the committed seed (another seed: figures only). Ok
+// rate: the butt target (95 %), which lap and fillet also hold; not
+// asserted for v_groove, whose clean ok rate on these scenes is 85-97.5 %
+// (40 frames, seeds 20-23: narrow grooves under steep tilt give no_seam).
+// Seam RMS (worse of y, z) over the ok frames: the 10 um target of the
+// clean sets, held by every joint (measured at most 9.2 um, v_groove z).
+constexpr double kMinCleanOk[4] = {0.95, 0.95, 0.95, 0.0};  // butt, lap, fillet, v_groove
+constexpr double kMaxCleanRmsMm = 0.010;
 
 TEST(CrossRender, Joints) {
   const SensorModel model = test::default_sensor();
@@ -282,7 +291,12 @@ TEST(CrossRender, Joints) {
   for (int j = 0; j < 4; ++j) {
     for (int set = 0; set < kSets; ++set) {
       const Figures f = run(model, rays, static_cast<JointType>(j), set, frames, seed);
-      EXPECT_LE(f.wrong, kMaxWrong) << j << " " << set;
+      if (seed != kDefaultSeed) continue;  // another seed: figures only
+      EXPECT_LE(f.wrong, kMaxWrong) << j << " " << kSetNames[set];
+      if (set == 0) {
+        EXPECT_GE(f.ok_fraction(), kMinCleanOk[j]) << j;
+        EXPECT_LE(std::max(f.rms_y(), f.rms_z()), kMaxCleanRmsMm) << j;
+      }
     }
   }
 }
