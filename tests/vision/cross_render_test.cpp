@@ -205,6 +205,7 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
                         : joint == JointType::kVGroove ? 0.65
                                                        : 1.0;
   Pipeline pipeline(cfg);
+  PipelineDetail detail(pipeline);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   const char* dump = std::getenv("SEAMTRACK_XRENDER_DUMP");
   Uniform u{std::mt19937_64(seed * 1000003u + static_cast<unsigned>(joint) * 101u +
@@ -222,7 +223,7 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
         q->y() > model.roi.height - 6)
       continue;
     const cv::Mat img = xrender::render(rays, model, d.scene);
-    const SeamMeasurement m = pipeline.process(img, model.roi);
+    const SeamMeasurement m = pipeline.process(img, model.roi, &detail);
     ++f.n;
     const double ey = m.p_S.y() - truth.y(), ez = m.p_S.z() - truth.z();
     const double err = std::hypot(ey, ez);
@@ -254,7 +255,21 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
       worst_k = k;
       worst_line = line;
     }
-    if (report && verbose) std::printf("%s\n", line);
+    if (report && verbose) {
+      const SeamFeatures& sf = detail.features;
+      std::printf(
+          "%s\n   segs %d hidden_gap %.3f wall %d q fit %.2f support %.2f geometry %.2f "
+          "unique %.2f coverage %.2f direction %.2f\n",
+          line, detail.segments.count, sf.hidden_gap_mm, sf.gap_wall ? 1 : 0, sf.q_fit,
+          sf.q_support, sf.q_geometry, sf.q_unique, sf.q_coverage, sf.q_direction);
+      for (int i = 0; i < detail.segments.count; ++i) {
+        const Segment& g = detail.segments.seg[static_cast<std::size_t>(i)];
+        std::printf("   seg %d columns %.0f..%.0f dir %+.3f %+.3f rms %.4f len %.3f\n", i,
+                    detail.profile.column[static_cast<std::size_t>(g.first)],
+                    detail.profile.column[static_cast<std::size_t>(g.last)], g.dir.x(), g.dir.y(),
+                    g.rms_mm, g.length_mm());
+      }
+    }
     if (report && dump) {
       std::filesystem::create_directories(dump);
       cv::imwrite(
