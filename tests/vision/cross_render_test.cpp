@@ -5,7 +5,10 @@
 // out-of-sample set, figures only; SEAMTRACK_XRENDER_FRAMES sets the frames
 // per joint and preset; SEAMTRACK_XRENDER_DUMP=DIR writes the frames that
 // are not ok or more than kReportMm off as PNG; SEAMTRACK_VISION_VERBOSE
-// prints them).
+// prints them, and with SEAMTRACK_XRENDER_SIM also the pipeline's answer on
+// the same scene rendered by sim/ with its clean preset (noisy for the noisy
+// and rough presets; its own speckle and noise seeds): which renderer's
+// habit a failure follows).
 //
 // Ranges (lengths mm, angles deg): seam normal alpha -20..20, seam point
 // y_S -4.5..4.5, z_S per joint inside the depth of field (butt -2..2, lap
@@ -28,6 +31,7 @@
 #include <random>
 #include <string>
 
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
 #include "xrender.hpp"
@@ -262,6 +266,26 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
           "unique %.2f coverage %.2f direction %.2f\n",
           line, detail.segments.count, sf.hidden_gap_mm, sf.gap_wall ? 1 : 0, sf.q_fit,
           sf.q_support, sf.q_geometry, sf.q_unique, sf.q_coverage, sf.q_direction);
+      if (std::getenv("SEAMTRACK_XRENDER_SIM")) {
+        sim::Scenario sc;
+        sc.workpiece = d.scene.workpiece;
+        sc.placement.T_B_W = d.scene.T_S_W;
+        sc.options.stripe.peak_fs = d.scene.peak / 255.0;
+        sim::apply_preset(sc.options.artefacts,
+                          set == 0 ? sim::ArtefactPreset::kClean : sim::ArtefactPreset::kNoisy);
+        try {
+          const sim::RenderResult r = sim::render(model, sc);
+          const SeamMeasurement ms = pipeline.process(r.image, r.truth.roi);
+          std::printf(
+              "   sim/ %s: %s q %.3f err y %+.4f z %+.4f gap %.3f (sim truth - ours: "
+              "%.2g mm)\n",
+              set == 0 ? "clean" : "noisy", std::string(to_string(ms.status)).c_str(), ms.quality,
+              ms.p_S.y() - truth.y(), ms.p_S.z() - truth.z(), ms.gap_mm,
+              (r.truth.seam.p_S_mm - truth).norm());
+        } catch (const std::exception& e) {
+          std::printf("   sim/: %s\n", e.what());
+        }
+      }
       for (int i = 0; i < detail.segments.count; ++i) {
         const Segment& g = detail.segments.seg[static_cast<std::size_t>(i)];
         std::printf("   seg %d columns %.0f..%.0f dir %+.3f %+.3f rms %.4f len %.3f\n", i,
