@@ -129,10 +129,11 @@ Drawn draw(Uniform& u, JointType joint, int set) {
 // centre (intensity centroid per column) must lie on the analytic projection
 // of the laser plane's intersection with the plate.
 
-// Largest |centroid - projection| allowed, px: twice the measured 0.0105 px
-// (the box pixel's 3 x 3 sampling of a stripe of sigma about 1.4 px, the
-// sheet's perspective asymmetry); a renderer off by a distortion term or a
-// half-pixel convention is off by 0.5 px or more.
+// Largest |centroid - projection| allowed, px: about twice the measured
+// 0.010-0.012 px (the box pixel's 3 x 3 sampling of a stripe of sigma about
+// 1.4 px, the sheet's perspective asymmetry). The same renderer ignoring the
+// lens distortion is off by 0.048-0.052 px on these poses (the distortion
+// moves the stripe mostly along itself), a half-pixel slip by 0.5 px.
 constexpr double kStripeCentreTolPx = 0.02;
 // The fixed-point inverse of the distortion, normalised coordinates.
 constexpr double kInverseResidualTol = 1e-12;
@@ -141,51 +142,61 @@ TEST(XRender, FlatPlateStripeOnTheAnalyticProjection) {
   const SensorModel model = test::default_sensor();
   const xrender::RayTable rays(model, 3);
   EXPECT_LT(rays.max_inverse_residual(), kInverseResidualTol);
-  xrender::Scene s;
-  s.workpiece.joint = JointType::kButt;  // gap 0, mismatch 0: one flat plate
-  s.workpiece.gap_mm = 0.0;
-  s.workpiece.mismatch_mm = 0.0;
-  const double alpha = 12.0 * kDeg;
-  const Eigen::Vector3d p0(0.0, 0.7, 1.3);
-  s.T_S_W = sim::place_seam_T_S_W(s.workpiece, p0, alpha);
-  s.sheet_sigma_mm = 0.045;
-  s.peak = 220.0;
-  s.background = 0.0;
-  const cv::Mat img = xrender::render(rays, model, s);
-  // The plate's plane in S, and the analytic stripe: (0, y, z) on it, projected.
-  const Eigen::Vector3d n = s.T_S_W.linear() * Eigen::Vector3d::UnitZ();
-  const Eigen::Vector3d o = s.T_S_W.translation();
-  std::vector<Eigen::Vector2d> uv;
-  for (double y = -8.0; y <= 8.0; y += 0.002) {
-    const double z = (n.dot(o) - n.y() * y) / n.z();
-    const auto q = model.project_S(Eigen::Vector3d(0.0, y, z));
-    if (q) uv.push_back(*q);
-  }
-  std::sort(uv.begin(), uv.end(), [](const auto& a, const auto& b) { return a.x() < b.x(); });
-  double worst = 0.0;
-  int columns = 0;
-  for (int c = 10; c < img.cols - 10; ++c) {
-    const auto it = std::lower_bound(uv.begin(), uv.end(), static_cast<double>(c),
-                                     [](const Eigen::Vector2d& a, double x) { return a.x() < x; });
-    if (it == uv.begin() || it == uv.end()) continue;
-    const Eigen::Vector2d& a = *(it - 1);
-    const Eigen::Vector2d& b = *it;
-    const double v = a.y() + (b.y() - a.y()) * (c - a.x()) / (b.x() - a.x());
-    double sw = 0.0, swr = 0.0;
-    for (int r = 0; r < img.rows; ++r) {
-      const double w = img.at<std::uint8_t>(r, c);
-      if (std::abs(r - v) > 8.0) continue;
-      sw += w;
-      swr += w * r;
+  // Poses (alpha deg, y_S, z_S mm) across the depth of field and the tilt range.
+  struct Pose {
+    double alpha_deg, y, z;
+  };
+  constexpr Pose kPoses[] = {{12.0, 0.7, 1.3}, {-18.0, -1.5, -3.0}, {0.0, 2.0, 4.0}};
+  for (const Pose& pose : kPoses) {
+    xrender::Scene s;
+    s.workpiece.joint = JointType::kButt;  // gap 0, mismatch 0: one flat plate
+    s.workpiece.gap_mm = 0.0;
+    s.workpiece.mismatch_mm = 0.0;
+    s.T_S_W = sim::place_seam_T_S_W(s.workpiece, Eigen::Vector3d(0.0, pose.y, pose.z),
+                                    pose.alpha_deg * kDeg);
+    s.sheet_sigma_mm = 0.045;
+    s.peak = 220.0;
+    s.background = 0.0;
+    const cv::Mat img = xrender::render(rays, model, s);
+    // The plate's plane in S, and the analytic stripe: (0, y, z) on it, projected.
+    const Eigen::Vector3d n = s.T_S_W.linear() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d o = s.T_S_W.translation();
+    std::vector<Eigen::Vector2d> uv;
+    for (double y = -9.0; y <= 9.0; y += 0.002) {
+      const double z = (n.dot(o) - n.y() * y) / n.z();
+      const auto q = model.project_S(Eigen::Vector3d(0.0, y, z));
+      if (q) uv.push_back(*q);
     }
-    ASSERT_GT(sw, 0.0) << "column " << c << " has no stripe";
-    worst = std::max(worst, std::abs(swr / sw - v));
-    ++columns;
+    std::sort(uv.begin(), uv.end(), [](const auto& a, const auto& b) { return a.x() < b.x(); });
+    double worst = 0.0;
+    int columns = 0;
+    for (int c = 10; c < img.cols - 10; ++c) {
+      const auto it =
+          std::lower_bound(uv.begin(), uv.end(), static_cast<double>(c),
+                           [](const Eigen::Vector2d& a, double x) { return a.x() < x; });
+      if (it == uv.begin() || it == uv.end()) continue;
+      const Eigen::Vector2d& a = *(it - 1);
+      const Eigen::Vector2d& b = *it;
+      const double v = a.y() + (b.y() - a.y()) * (c - a.x()) / (b.x() - a.x());
+      if (v < 10.0 || v > img.rows - 11.0) continue;  // the stripe's tail cut by the ROI
+      double sw = 0.0, swr = 0.0;
+      for (int r = 0; r < img.rows; ++r) {
+        const double w = img.at<std::uint8_t>(r, c);
+        if (std::abs(r - v) > 8.0) continue;
+        sw += w;
+        swr += w * r;
+      }
+      ASSERT_GT(sw, 0.0) << "column " << c << " has no stripe";
+      worst = std::max(worst, std::abs(swr / sw - v));
+      ++columns;
+    }
+    std::printf(
+        "[xrender] flat plate alpha %+.0f deg z %+.1f mm: %d columns, stripe centroid vs "
+        "projection max %.4f px\n",
+        pose.alpha_deg, pose.z, columns, worst);
+    EXPECT_GT(columns, 300) << pose.alpha_deg;
+    EXPECT_LT(worst, kStripeCentreTolPx) << pose.alpha_deg;
   }
-  std::printf("[xrender] flat plate: %d columns, stripe centroid vs projection max %.4f px\n",
-              columns, worst);
-  EXPECT_GT(columns, 400);
-  EXPECT_LT(worst, kStripeCentreTolPx);
 }
 
 // ---------------------------------------------------------------------------
