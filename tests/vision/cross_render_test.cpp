@@ -287,6 +287,10 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
         try {
           const sim::RenderResult r = sim::render(model, sc);
           const SeamMeasurement ms = pipeline.process(r.image, r.truth.roi);
+          if (dump)
+            cv::imwrite(std::string(dump) + "/" + jname + "_" + kSetNames[set] + "_" +
+                            std::to_string(k) + "_sim.png",
+                        r.image);
           std::printf(
               "   sim/ %s: %s q %.3f err y %+.4f z %+.4f gap %.3f (sim truth - ours: "
               "%.2g mm)\n",
