@@ -14,12 +14,11 @@
 // y_S -4.5..4.5, z_S per joint inside the depth of field (butt -2..2, lap
 // -1..2.5, fillet -0.5..2.5, v_groove -0.5..3: the tilted profile stays in
 // the -4.85..5.24 depth range); butt gap 0..1, mismatch -0.5..0.5; lap step
-// 1..2.5; fillet opening 75..110; v_groove opening 50..90, root gap 0..0.6,
-// depth 1.5..2.5 (plate 1 mm thicker). Laser sheet sigma 0.033..0.066 mm
-// (about 1..2 px across the stripe at 30 px/mm), peak 0.6..0.95 of 255,
-// background 5..20 plus a ramp of 0..10 across the columns. Presets: clean
-// (read noise 0.5, no speckle), noisy and rough (kReadNoise, kSpeckleSigma);
-// half the scenes have shiny walls (as bright as a face square to the laser).
+// 1..2.5, the upper plate on -y or +y; fillet opening 75..110; v_groove opening 50..90, root gap
+// 0..0.6, depth 1.5..2.5 (plate 1 mm thicker). Laser sheet sigma 0.033..0.066 mm (about 1..2 px
+// across the stripe at 30 px/mm), peak 0.6..0.95 of 255, background 5..20 plus a ramp of 0..10
+// across the columns. Presets: clean (read noise 0.5, no speckle), noisy and rough (kReadNoise,
+// kSpeckleSigma); half the scenes have shiny walls (as bright as a face square to the laser).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -114,6 +113,10 @@ Drawn draw(Uniform& u, JointType joint, int set) {
   out.alpha_deg = u(-20.0, 20.0);
   const Eigen::Vector3d p_S(0.0, u(-4.5, 4.5), u(zlo, zhi));
   s.T_S_W = sim::place_seam_T_S_W(w, p_S, out.alpha_deg * kDeg);
+  if (joint == JointType::kLap && u(0.0, 1.0) < 0.5) {
+    // The upper plate on +y (W turned by pi about z_W, workpiece.hpp).
+    s.T_S_W = s.T_S_W * rotation_about(Eigen::Vector3d::UnitZ(), M_PI);
+  }
   s.sheet_sigma_mm = u(0.033, 0.066);
   s.peak = 255.0 * u(0.60, 0.95);
   s.background = u(5.0, 20.0);
