@@ -144,6 +144,31 @@ SECTION_LINES=8 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0" \
   '^\[vgroove-steep\] tilted .*spread_lines off' -- \
   bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
+SECTION_LINES=3 section vision_xrender "Vision accuracy on scenes of an independent renderer (tests/vision/xrender.cpp)" \
+  "its flat plate against the analytic projection|0.02 px;ok but more than 0.1 mm off, every preset|0;clean: ok (butt, lap, fillet), seam RMS|>= 95 %, 10 um" \
+  '^\[xrender\] flat plate' -- \
+  bash -c '"$0" --gtest_filter="XRender*:CrossRender*" && SEAMTRACK_VISION_SEED=21 SEAMTRACK_XRENDER_FRAMES=40 "$0" --gtest_filter="CrossRender*"' "$vt"
+xrender_table() {  # the [xrender] lines of LOG: seed 20 (in sample) beside seed 21 (out of sample)
+  {
+    echo
+    echo "| joint | preset | seed 20: ok | seam RMS y / z um, max | wrong | seed 21: ok | seam RMS y / z um, max | wrong |"
+    echo "|---|---|---|---|---|---|---|---|"
+    awk '
+      /^\[xrender\] [a-z_]+ [a-z]+ seed [0-9]+: ok/ {
+        key = $2 " | " $3; seed = $5; sub(/:$/, "", seed)
+        match($0, /ok [0-9]+\/[0-9]+/); ok = substr($0, RSTART + 3, RLENGTH - 3)
+        match($0, /RMS y [0-9.]+ z [0-9.]+ um, max [0-9.]+/); split(substr($0, RSTART, RLENGTH), b, " ")
+        rms = b[3] " / " b[5] ", " b[8]
+        match($0, /wrong [0-9]+/); w = substr($0, RSTART + 6, RLENGTH - 6)
+        cell = ok " | " rms " | " w
+        if (!(key in seen)) { seen[key] = 1; order[++n] = key }
+        if (seed == 20) ins[key] = cell; else outs[key] = cell
+      }
+      END { for (i = 1; i <= n; i++) printf "| %s | %s | %s |\n", order[i], (order[i] in ins ? ins[order[i]] : "- | - | -"), (order[i] in outs ? outs[order[i]] : "- | - | -") }
+    ' "$1"
+  } >>"$tmp"
+}
+xrender_table "$res/vision_xrender.log"
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
   '^(==|pipeline |naive|Sobel|memory|cycle|ROI|512x|256x)' -- \
@@ -154,17 +179,17 @@ section firmware_latency "Sensor daemon latency (loopback)" \
   "receive -> start p99, 1 kHz, SCHED_FIFO|50 us;receive -> start max|500 us;lost|0" \
   '^(\| threads|\| SCHED|highest rate)' -- \
   "$build/bench/firmware_latency" --count 20000 --sweep-count 2000
-section calib_accuracy "Hand-eye calibration" \
+SECTION_LINES=7 section calib_accuracy "Hand-eye calibration" \
   "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg;true error within 3 sigma|95 %;stated noise 2x wrong: warned|>= 95 %" \
   '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
-  SECTION_LINES=14 section calib_plan "Hand-eye calibration, planned poses" \
+  SECTION_LINES=11 section calib_plan "Hand-eye calibration, planned poses" \
     "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
     '(RMS|bound|sigma|coverage|plan|random)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
-SECTION_LINES=16 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+SECTION_LINES=12 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
   "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
   '(^== |T_N_S error|achieved RMS / bound)' -- \
   bench/calib-variants.sh "$build"
