@@ -8,6 +8,7 @@
 
 #include "../support/counting_new.hpp"
 #include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/stripe_steep.hpp"
 #include "synthetic.hpp"
 
 namespace {
@@ -72,6 +73,40 @@ TEST(NoAllocation, SteadyStateProcessDoesNotAllocate) {
       EXPECT_EQ(g_news.load(), 0) << "method " << to_string(method) << " type " << type;
     }
   }
+}
+
+TEST(NoAllocation, TheSteepFacePassDoesNotAllocate) {
+  // A plate line, a steep face whose light is spread (2.5 rows per column,
+  // FWHM about 8 rows, a quarter of the plate's peak) and the plate again:
+  // the extractor leaves most face columns empty, the pass fills them.
+  constexpr int kW = 320, kH = 256;
+  std::vector<std::optional<double>> plate(kW), face(kW);
+  for (int c = 0; c < kW; ++c) {
+    if (c < 140) plate[c] = 60.0;
+    if (c >= 180) plate[c] = 160.0;
+    if (c >= 140 && c < 180) face[c] = 60.0 + 2.5 * (c - 140 + 0.5);
+  }
+  test::StripeSpec spec;
+  spec.sigma_px = 1.2;
+  spec.peak = 200.0;
+  spec.noise = 2.0;
+  cv::Mat img = test::stripe_image(kW, kH, plate, spec);
+  test::add_stripe(img, face, 3.5, 45.0, 255.0);
+  StripeExtractor ex(StripeParams{}, kW, kH);
+  StripeColumns out(kW);
+  const SteepFaceParams steep;
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, kW, kH}, out), FrameError::kNone);
+  ASSERT_GT(recover_steep_faces(steep, img, 65535.0, out), 0);  // the pass does fill columns
+  int filled = 0;
+  g_news = 0;
+  g_counting = true;
+  for (int k = 0; k < 10; ++k) {
+    ex.extract(img, Roi{0, 0, kW, kH}, out);
+    filled += recover_steep_faces(steep, img, 65535.0, out);
+  }
+  g_counting = false;
+  EXPECT_EQ(g_news.load(), 0);
+  EXPECT_GT(filled, 0);
 }
 
 TEST(NoAllocation, TheCounterWorks) {

@@ -18,6 +18,7 @@
 #include "seamtrack/vision/profile.hpp"
 #include "seamtrack/vision/seam_features.hpp"
 #include "seamtrack/vision/stripe.hpp"
+#include "seamtrack/vision/stripe_steep.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
@@ -113,6 +114,99 @@ TEST(SteepFaces, AGlowThatStaysAtOneRowGetsNoCreditForItsWidth) {
   EXPECT_GE(on.on_face, kFaceColumns - kEndColumns);
 }
 
+// ---- the steep-face pass after the extractor (stripe_steep.hpp) ----
+// The default extractor, then recover_steep_faces on its result; a column
+// the pass filled counts in off_face unless it lies on the face.
+struct PassFound {
+  FaceFound found;
+  int filled = 0, off_face = 0;
+};
+PassFound extract_and_recover(const cv::Mat& img, const std::vector<std::optional<double>>& face) {
+  StripeExtractor ex(StripeParams{}, kWidth, kHeight);
+  StripeColumns out(kWidth);
+  EXPECT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
+  const StripeColumns before = out;
+  PassFound r;
+  r.filled = recover_steep_faces(SteepFaceParams{}, img, 65535.0, out);
+  EXPECT_EQ(out.valid_count, before.valid_count + r.filled);
+  for (int c = 0; c < kWidth; ++c) {
+    if (!out.valid[c]) continue;
+    const bool on = face[c] && std::abs(out.row_px[c] - *face[c]) <= kOnFacePx;
+    if (!before.valid[c] && !on) ++r.off_face;
+    if (c < kFaceFirst || c >= kFaceFirst + kFaceColumns) continue;
+    if (on) ++r.found.on_face;
+    if (std::abs(out.row_px[c] - kGlowRow) <= kOnFacePx) ++r.found.on_glow;
+  }
+  return r;
+}
+
+TEST(SteepFacePass, FillsTheSpreadFaceTheExtractorLeftEmpty) {
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(false, &face);
+  const FaceFound off = extract_face(img, face, false);
+  const PassFound on = extract_and_recover(img, face);
+  std::printf("[steep-pass] face columns on the face: extractor %d, with the pass %d of %d\n",
+              off.on_face, on.found.on_face, kFaceColumns);
+  // Every face column but its two ends (the plates' light shares them) is
+  // on the face, and the extractor alone leaves most of them empty; every
+  // column the pass fills is on the face.
+  constexpr int kEndColumns = 2;
+  EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
+  EXPECT_LT(off.on_face, kFaceColumns / 2);
+  EXPECT_GE(on.filled, on.found.on_face - off.on_face);
+  EXPECT_EQ(on.off_face, 0);
+}
+
+TEST(SteepFacePass, FillsNoColumnOffTheFaceBesideAGlow) {
+  // The extractor takes the glow over its 20 columns (a valid line the
+  // pass does not revisit); the face's empty columns on either side of it
+  // are filled on the face only, never at the glow's row.
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(true, &face);
+  const FaceFound off = extract_face(img, face, false);
+  const PassFound on = extract_and_recover(img, face);
+  std::printf("[steep-pass] with a glow: on the face extractor %d, with the pass %d; filled %d\n",
+              off.on_face, on.found.on_face, on.filled);
+  EXPECT_EQ(on.off_face, 0);
+  EXPECT_GT(on.found.on_face, off.on_face);
+}
+
+TEST(SteepFacePass, LeavesAFrameWithoutGapsAlone) {
+  // A flat line over the whole ROI: no empty run between two pieces, the
+  // result is unchanged to the bit.
+  std::vector<std::optional<double>> plate(kWidth, kPlateRow);
+  test::StripeSpec spec;
+  spec.sigma_px = kPlateSigma;
+  spec.peak = kPlatePeak;
+  spec.seed = 7;
+  const cv::Mat img = test::stripe_image(kWidth, kHeight, plate, spec);
+  StripeExtractor ex(StripeParams{}, kWidth, kHeight);
+  StripeColumns out(kWidth);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
+  ASSERT_EQ(out.valid_count, kWidth);
+  const StripeColumns before = out;
+  EXPECT_EQ(recover_steep_faces(SteepFaceParams{}, img, 65535.0, out), 0);
+  EXPECT_EQ(out.row_px, before.row_px);
+  EXPECT_EQ(out.valid, before.valid);
+}
+
+TEST(SteepFacePass, ParametersNameTheFieldThatIsWrong) {
+  SteepFaceParams p;
+  EXPECT_EQ(p.validate(), "");
+  p.max_slope_px = 0.5;  // below min_slope_px
+  EXPECT_NE(p.validate().find("max_slope_px"), std::string::npos) << p.validate();
+  p = SteepFaceParams{};
+  p.search_half_px = 2;
+  EXPECT_NE(p.validate().find("search_half_px"), std::string::npos) << p.validate();
+  p = SteepFaceParams{};
+  EXPECT_FALSE(p.applies_to(JointType::kVGroove));  // off by default
+  p.enabled = true;
+  EXPECT_TRUE(p.applies_to(JointType::kVGroove));
+  EXPECT_FALSE(p.applies_to(JointType::kButt));
+  p.all_joints = true;
+  EXPECT_TRUE(p.applies_to(JointType::kButt));
+}
+
 // ---- the tilted V-groove scenes with spread_lines off and on ----
 // Scenes drawn from the documented ranges (synthetic.hpp, kSceneRanges:
 // tilt up to +-25 deg, root gap 0..0.6 mm), the committed seed kSeed (in
@@ -190,6 +284,8 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = JointType::kVGroove;
   cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;  // the spec: widest + 2 columns
+  // SEAMTRACK_VISION_STEEP=1: the steep-face pass on in both settings.
+  cfg.steep.enabled = cfg.steep.enabled || std::getenv("SEAMTRACK_VISION_STEEP") != nullptr;
   PipelineConfig cfg_on = cfg;
   cfg_on.stripe.spread_lines = true;
   Pipeline off(cfg), on(cfg_on);

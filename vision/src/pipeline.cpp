@@ -22,6 +22,8 @@ PipelineConfig checked(PipelineConfig c) {
   }
   if (std::string e = c.stripe.validate(); !e.empty())
     throw std::invalid_argument("stripe parameters: " + e);
+  if (std::string e = c.steep.validate(); !e.empty())
+    throw std::invalid_argument("steep-face parameters: " + e);
   if (std::string e = c.segments.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
   // The camera's centre in the laser plane (butt: where the nearer plate
@@ -112,6 +114,8 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
     err = FrameError::kRoiTooLarge;  // a detail built for a smaller pipeline
   } else {
     err = extractor_.extract(image, roi, stripe);
+    if (err == FrameError::kNone && config_.steep.applies_to(config_.seam.joint))
+      recover_steep_faces(config_.steep, image, config_.stripe.full_scale_16, stripe);
   }
   if (err != FrameError::kNone) {
     if (detail) detail->error = err;

@@ -37,6 +37,7 @@
 #include "seamtrack/vision/profile.hpp"
 #include "seamtrack/vision/seam_features.hpp"
 #include "seamtrack/vision/stripe.hpp"
+#include "seamtrack/vision/stripe_steep.hpp"
 #include "seamtrack/vision/triangulation.hpp"
 
 namespace seamtrack::vision {
@@ -45,6 +46,7 @@ struct PipelineConfig {
   SensorModel sensor;
   Roi largest_roi{0, 0, 0, 0};  // full-frame; width 0 means the whole sensor image
   StripeParams stripe;
+  SteepFaceParams steep;  // steep-face recovery after the extractor (stripe_steep.hpp)
   SegmentParams segments;
   SeamParams seam;             // seam.joint selects the joint type
   int min_valid_columns = 24;  // fewer valid stripe columns: status no_line

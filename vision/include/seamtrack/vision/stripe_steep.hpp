@@ -1,0 +1,72 @@
+// Steep-face recovery: a separate pass over a finished StripeColumns and its
+// ROI image that fills the columns the stripe extractor left empty where a
+// face steep in the image (2-5 rows per column, a V-groove face or a gap
+// wall) spreads its light over a FWHM of many rows at a low peak.
+//
+// Method (vision/README.md, "Steep-face pass"):
+//  1. a quick check: runs of empty columns (valid 0, not cut) with a found
+//     line piece of at least `min_piece_columns` columns on both sides; a
+//     frame without such a run costs one pass over `valid`;
+//  2. from the end of each neighbouring piece, the slope (rows per column,
+//     min_slope_px .. max_slope_px, either sign) whose straight path into the
+//     run collects the most light over its first `search_columns` columns
+//     (a face is a straight line in the image over these few columns);
+//  3. along that path, column by column, the ridge near the predicted row:
+//     its peak above the local background (at least min_peak of full scale),
+//     its FWHM (min_fwhm_px .. max_fwhm_px: a spread line, not a plate's
+//     narrow line) and the centroid of its light in a window of its FWHM
+//     (within `max_offset_px` rows of the path, else the face ends there);
+//     the path follows the centroids at the slope they show;
+//  4. a run of at least `min_run_columns` accepted columns is written: row,
+//     peak above the background and FWHM (wide and dim: seam_features'
+//     quality sees it as a spread line), valid 1.
+// No allocation, no exceptions, no threads or clocks.
+#pragma once
+
+#include <opencv2/core/mat.hpp>
+#include <string>
+
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/vision/stripe.hpp"
+
+namespace seamtrack::vision {
+
+struct SteepFaceParams {
+  // enabled: the pipeline runs the pass on V-groove joints (all_joints:
+  // on every joint). Off by default: on the V-groove sets it recovers the
+  // steep faces (noisy and clean frames ok, no new wrong answer), but the
+  // root of a recovered frame is read from the extractor's column that the
+  // two faces share, and the clean tilted V-groove set's seam RMS rises
+  // above its 10 um bound (README, "Steep-face pass"). On butt, lap and fillet
+  // joints it finds gap walls and edges the seam search does not need.
+  bool enabled = false;
+  bool all_joints = false;
+  bool applies_to(JointType joint) const {
+    return enabled && (all_joints || joint == JointType::kVGroove);
+  }
+  int min_piece_columns = 3;  // a neighbouring piece at least this long
+  int max_gap_columns = 120;  // longer runs of empty columns are left alone
+  double min_slope_px = 1.5;  // rows per column: flatter lines the extractor finds
+  double max_slope_px = 5.0;
+  double slope_step_px = 0.25;  // the slope search's step
+  int search_columns = 4;       // columns the slope search integrates
+  int search_half_px = 12;      // rows each side of the path examined per column
+  double min_peak = 0.05;       // the ridge's peak above the background, of full scale
+  double min_fwhm_px = 4.0;     // a spread line's FWHM, rows
+  double max_fwhm_px = 20.0;
+  double max_offset_px = 2.0;  // the centroid's distance from the path, rows
+  int min_run_columns = 3;     // shorter recovered runs are dropped
+
+  // Empty string when valid, else the reason (names the field).
+  std::string validate() const;
+};
+
+// Fills empty columns of `cols` (the result of StripeExtractor::extract on
+// `roi_image`) that lie on a steep face; returns the number of columns
+// filled and updates cols.valid_count. Full scale is 255 for 8-bit images,
+// `full_scale_16` (StripeParams::full_scale_16) for 16-bit ones. An image
+// whose size or type does not match cols.roi is left alone (returns 0).
+int recover_steep_faces(const SteepFaceParams& params, const cv::Mat& roi_image,
+                        double full_scale_16, StripeColumns& cols);
+
+}  // namespace seamtrack::vision

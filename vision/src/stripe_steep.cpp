@@ -1,0 +1,225 @@
+#include "seamtrack/vision/stripe_steep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+namespace seamtrack::vision {
+
+std::string SteepFaceParams::validate() const {
+  if (min_piece_columns < 1 || min_piece_columns > 64)
+    return "steep.min_piece_columns must be in 1..64";
+  if (max_gap_columns < 1 || max_gap_columns > 4096)
+    return "steep.max_gap_columns must be in 1..4096";
+  if (!(min_slope_px > 0.0) || !(max_slope_px >= min_slope_px) || !(max_slope_px <= 20.0))
+    return "steep.min_slope_px / max_slope_px must satisfy 0 < min <= max <= 20";
+  if (!(slope_step_px >= 0.05) || !(slope_step_px <= 2.0))
+    return "steep.slope_step_px must be in 0.05..2";
+  if (search_columns < 1 || search_columns > 32) return "steep.search_columns must be in 1..32";
+  if (search_half_px < 4 || search_half_px > 40) return "steep.search_half_px must be in 4..40";
+  if (!(min_peak > 0.0) || !(min_peak < 1.0)) return "steep.min_peak must be in (0, 1)";
+  if (!(min_fwhm_px >= 1.0) || !(max_fwhm_px >= min_fwhm_px) ||
+      !(max_fwhm_px <= 2.0 * search_half_px))
+    return "steep.min_fwhm_px / max_fwhm_px must satisfy 1 <= min <= max <= 2 * search_half_px";
+  if (!(max_offset_px > 0.0) || !(max_offset_px <= search_half_px))
+    return "steep.max_offset_px must be in (0, search_half_px]";
+  if (min_run_columns < 1 || min_run_columns > 64) return "steep.min_run_columns must be in 1..64";
+  return {};
+}
+
+namespace {
+
+struct Ridge {
+  float centre = 0.0f;  // ROI row, sub-pixel
+  float peak = 0.0f;    // above the background, image units
+  float fwhm = 0.0f;    // rows
+  float light = 0.0f;   // integrated light above the background in the FWHM window
+};
+
+// Column c's pixel at ROI row r.
+template <typename T>
+inline float px(const cv::Mat& img, int r, int c) {
+  return static_cast<float>(img.ptr<T>(r)[c]);
+}
+
+// The ridge of column c near ROI row y: false where there is none that a
+// spread line could be (too dim, too narrow, too wide, off the path, or cut
+// by the ROI's edge).
+template <typename T>
+bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p, float min_peak,
+                   Ridge* out) {
+  const int h = img.rows;
+  const int H = p.search_half_px;
+  const int yc = static_cast<int>(std::lround(y));
+  const int lo = yc - H, hi = yc + H;
+  if (lo < 1 || hi > h - 2) return false;
+  // Background: the darker of the window's two end strips (3 rows each).
+  float top = 0.0f, bottom = 0.0f;
+  for (int k = 0; k < 3; ++k) {
+    top += px<T>(img, lo + k, c);
+    bottom += px<T>(img, hi - k, c);
+  }
+  const float bg = std::min(top, bottom) / 3.0f;
+  // Peak: the brightest 3-row sum within the offset tolerance (plus a row).
+  const int reach = static_cast<int>(std::ceil(p.max_offset_px)) + 1;
+  int pr = yc;
+  float best = -1.0f;
+  for (int r = std::max(lo + 1, yc - reach); r <= std::min(hi - 1, yc + reach); ++r) {
+    const float s = px<T>(img, r - 1, c) + px<T>(img, r, c) + px<T>(img, r + 1, c);
+    if (s > best) {
+      best = s;
+      pr = r;
+    }
+  }
+  const float peak = best / 3.0f - bg;
+  if (peak < min_peak) return false;
+  // FWHM on the 3-row sums: the rows around pr at or above half the peak.
+  const float half = 1.5f * peak + 3.0f * bg;  // half maximum, as a 3-row sum
+  int a = pr, b = pr;
+  while (a - 1 > lo && px<T>(img, a - 2, c) + px<T>(img, a - 1, c) + px<T>(img, a, c) >= half) --a;
+  while (b + 1 < hi && px<T>(img, b, c) + px<T>(img, b + 1, c) + px<T>(img, b + 2, c) >= half) ++b;
+  if (a - 1 <= lo || b + 1 >= hi) return false;  // the ridge runs out of the window
+  const float fwhm = static_cast<float>(b - a + 1);
+  if (fwhm < p.min_fwhm_px || fwhm > p.max_fwhm_px) return false;
+  // Centroid of the light above the background over the FWHM rows.
+  double s0 = 0.0, s1 = 0.0;
+  for (int r = a; r <= b; ++r) {
+    const double v = std::max(0.0f, px<T>(img, r, c) - bg);
+    s0 += v;
+    s1 += v * r;
+  }
+  if (!(s0 > 0.0)) return false;
+  const double centre = s1 / s0;
+  if (std::abs(centre - y) > p.max_offset_px) return false;
+  out->centre = static_cast<float>(centre);
+  out->peak = peak;
+  out->fwhm = fwhm;
+  out->light = static_cast<float>(s0);
+  return true;
+}
+
+// From the piece's end at column `anchor` (ROI row y0) into the empty run
+// towards `stop` (exclusive), step dir = +1 or -1: the best slope and the
+// columns it accepts, written into cols; returns the number written.
+template <typename T>
+int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, int anchor, double y0,
+                int dir, int stop, StripeColumns& cols) {
+  const int span = (stop - anchor) * dir - 1;  // empty columns available
+  if (span < p.min_run_columns) return 0;
+  const int k_search = std::min(p.search_columns, span);
+  // The slope search: the most columns accepted over the first k_search
+  // columns, then the most light.
+  double best_slope = 0.0;
+  int best_n = 0;
+  float best_light = 0.0f;
+  const int steps =
+      static_cast<int>(std::floor((p.max_slope_px - p.min_slope_px) / p.slope_step_px));
+  for (int sign = -1; sign <= 1; sign += 2) {
+    for (int i = 0; i <= steps; ++i) {
+      const double s = sign * (p.min_slope_px + i * p.slope_step_px);
+      int n = 0;
+      float light = 0.0f;
+      Ridge rg;
+      for (int k = 1; k <= k_search; ++k) {
+        if (!measure_ridge<T>(img, anchor + dir * k, y0 + s * k, p, min_peak, &rg)) break;
+        ++n;
+        light += rg.light;
+      }
+      if (n > best_n || (n == best_n && light > best_light)) {
+        best_n = n;
+        best_light = light;
+        best_slope = s;
+      }
+    }
+  }
+  if (best_n < std::min(p.min_run_columns, k_search)) return 0;
+  // Follow the face: the next row from the last centre at the slope the
+  // accepted centres show (the searched slope until three are accepted).
+  const float roi_y = static_cast<float>(cols.roi.y);
+  double slope = best_slope;
+  double first_centre = 0.0, last_centre = y0;
+  int n = 0;
+  int c = anchor + dir;
+  for (; c != stop; c += dir) {
+    Ridge rg;
+    if (!measure_ridge<T>(img, c, last_centre + slope, p, min_peak, &rg)) break;
+    const auto i = static_cast<std::size_t>(c);
+    cols.row_px[i] = rg.centre + roi_y;
+    cols.peak[i] = rg.peak;
+    cols.width_px[i] = rg.fwhm;
+    cols.valid[i] = 1;
+    if (n == 0) first_centre = rg.centre;
+    ++n;
+    last_centre = rg.centre;
+    // The slope must stay a steep face's.
+    if (n >= 3) {
+      const double s = (last_centre - first_centre) / ((n - 1) * dir);
+      if (std::abs(s) < p.min_slope_px * 0.5 || std::abs(s) > p.max_slope_px * 1.5) break;
+      slope = s * dir;
+    }
+  }
+  if (n < p.min_run_columns) {
+    for (int k = 1; k <= n; ++k) cols.valid[static_cast<std::size_t>(anchor + dir * k)] = 0;
+    return 0;
+  }
+  return n;
+}
+
+template <typename T>
+int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, StripeColumns& cols) {
+  const int w = cols.count;
+  const std::uint8_t* valid = cols.valid.data();
+  const std::uint8_t* cut = cols.cut.data();
+  const auto min_peak = static_cast<float>(p.min_peak * full_scale);
+  const float roi_y = static_cast<float>(cols.roi.y);
+  int filled = 0;
+  int c = 0;
+  while (c < w) {
+    // A piece: a run of valid columns.
+    if (!valid[c]) {
+      ++c;
+      continue;
+    }
+    int e = c;
+    while (e + 1 < w && valid[e + 1]) ++e;
+    // The empty run after it and the piece after that.
+    int g = e + 1;
+    while (g < w && !valid[g] && !cut[g]) ++g;
+    if (g >= w || !valid[g] || g == e + 1) {
+      c = g;
+      continue;
+    }
+    int ne = g;
+    while (ne + 1 < w && valid[ne + 1]) ++ne;
+    const int gap = g - e - 1;
+    if (e - c + 1 >= p.min_piece_columns && ne - g + 1 >= p.min_piece_columns &&
+        gap <= p.max_gap_columns) {
+      // From the left piece's end forwards, then from the right piece's
+      // start backwards over what is left.
+      const int left = follow_face<T>(
+          img, p, min_peak, e, cols.row_px[static_cast<std::size_t>(e)] - roi_y, +1, g, cols);
+      const int right =
+          follow_face<T>(img, p, min_peak, g, cols.row_px[static_cast<std::size_t>(g)] - roi_y, -1,
+                         e + left, cols);
+      filled += left + right;
+    }
+    c = g;
+  }
+  cols.valid_count += filled;
+  return filled;
+}
+
+}  // namespace
+
+int recover_steep_faces(const SteepFaceParams& params, const cv::Mat& roi_image,
+                        double full_scale_16, StripeColumns& cols) {
+  if (cols.count <= 0 || roi_image.cols != cols.count || roi_image.rows != cols.roi.height ||
+      roi_image.channels() != 1)
+    return 0;
+  if (roi_image.depth() == CV_8U) return recover<std::uint8_t>(params, roi_image, 255.0, cols);
+  if (roi_image.depth() == CV_16U)
+    return recover<std::uint16_t>(params, roi_image, full_scale_16, cols);
+  return 0;
+}
+
+}  // namespace seamtrack::vision
