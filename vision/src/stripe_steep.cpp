@@ -24,6 +24,8 @@ std::string SteepFaceParams::validate() const {
   if (!(max_offset_px > 0.0) || !(max_offset_px <= search_half_px))
     return "steep.max_offset_px must be in (0, search_half_px]";
   if (min_run_columns < 1 || min_run_columns > 64) return "steep.min_run_columns must be in 1..64";
+  if (!(retake_dim_ratio >= 0.0) || !(retake_dim_ratio <= 1.0))
+    return "steep.retake_dim_ratio must be in 0..1";
   return {};
 }
 
@@ -202,6 +204,32 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
           follow_face<T>(img, p, min_peak, g, cols.row_px[static_cast<std::size_t>(g)] - roi_y, -1,
                          e + left, cols);
       filled += left + right;
+      // A piece's end column beside a recovered face holds both lines'
+      // light: where it is much dimmer than the piece (retake_dim_ratio of
+      // its 3 columns before), its row is the fainter line's tail; the
+      // face's ridge there, continued from its two recovered columns,
+      // takes its place.
+      const auto retake_end = [&](int end, int step) {
+        // end: the piece's end column; end + step, end + 2 step: recovered.
+        const auto i0 = static_cast<std::size_t>(end);
+        const auto i1 = static_cast<std::size_t>(end + step);
+        const auto i2 = static_cast<std::size_t>(end + 2 * step);
+        float ref = 0.0f;
+        for (int k = 1; k <= 3; ++k) ref += cols.peak[static_cast<std::size_t>(end - step * k)];
+        if (!(cols.peak[i0] < p.retake_dim_ratio * ref / 3.0f)) return;
+        const double y1 = cols.row_px[i1] - roi_y, y2 = cols.row_px[i2] - roi_y;
+        Ridge rg;
+        if (!measure_ridge<T>(img, end, y1 + (y1 - y2), p, min_peak, &rg)) return;
+        cols.row_px[i0] = rg.centre + roi_y;
+        cols.peak[i0] = rg.peak;
+        cols.width_px[i0] = rg.fwhm;
+      };
+      if (p.retake_dim_ratio > 0.0 && e - c + 1 >= 4 && ne - g + 1 >= 4 && left + right >= 2) {
+        const bool e1 = left >= 2 || (right >= 2 && g - right == e + 1);
+        const bool g1 = right >= 2 || (left >= 2 && e + left == g - 1);
+        if (e1) retake_end(e, +1);
+        if (g1) retake_end(g, -1);
+      }
     }
     c = g;
   }

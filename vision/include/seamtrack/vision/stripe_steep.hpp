@@ -19,7 +19,9 @@
 //     the path follows the centroids at the slope they show;
 //  4. a run of at least `min_run_columns` accepted columns is written: row,
 //     peak above the background and FWHM (wide and dim: seam_features'
-//     quality sees it as a spread line), valid 1.
+//     quality sees it as a spread line), valid 1;
+//  5. a piece's end column beside a recovered face, much dimmer than the
+//     piece, holds the two lines' light: its row is retaken on the face.
 // No allocation, no exceptions, no threads or clocks.
 #pragma once
 
@@ -35,10 +37,9 @@ struct SteepFaceParams {
   // enabled: the pipeline runs the pass on V-groove joints (all_joints:
   // on every joint). Off by default: on the V-groove sets it recovers the
   // steep faces (noisy and clean frames ok, no new wrong answer), but the
-  // root of a recovered frame is read from the extractor's column that the
-  // two faces share, and the clean tilted V-groove set's seam RMS rises
-  // above its 10 um bound (README, "Steep-face pass"). On butt, lap and fillet
-  // joints it finds gap walls and edges the seam search does not need.
+  // noisy sets' depth RMS out of sample rises on two of three (README,
+  // "Steep-face pass"). On butt, lap and fillet joints it finds gap walls
+  // and edges the seam search does not need.
   bool enabled = false;
   bool all_joints = false;
   bool applies_to(JointType joint) const {
@@ -56,6 +57,10 @@ struct SteepFaceParams {
   double max_fwhm_px = 20.0;
   double max_offset_px = 2.0;  // the centroid's distance from the path, rows
   int min_run_columns = 3;     // shorter recovered runs are dropped
+  // A piece's end column beside a recovered face whose peak is below this
+  // fraction of the piece's (its 3 columns before) holds the other line's
+  // dim tail: its row is retaken on the face's ridge. 0: kept.
+  double retake_dim_ratio = 0.5;
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
