@@ -409,8 +409,8 @@ TEST_P(Accuracy, MeetsTheTargets) {
   cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = joint;
   cfg.seam.max_gap_mm = kMaxGapSpecMm[static_cast<int>(joint)];
-  // SEAMTRACK_VISION_STEEP=1: the steep-face pass on (diagnosis runs).
-  cfg.steep.enabled = cfg.steep.enabled || std::getenv("SEAMTRACK_VISION_STEEP") != nullptr;
+  // SEAMTRACK_VISION_STEEP=0 / 1: the steep-face pass off / on (diagnosis runs).
+  if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP")) cfg.steep.enabled = *v != '0';
   Pipeline pipeline(cfg);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   for (int set = 0; set < 3; ++set) {
@@ -973,7 +973,7 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
   cfg.seam.max_gap_mm = rc.joint == JointType::kButt      ? kSceneRanges.butt_gap_mm[1] + 0.05
                         : rc.joint == JointType::kVGroove ? kSceneRanges.v_root_gap_mm[1] + 0.05
                                                           : 1.0;
-  cfg.steep.enabled = cfg.steep.enabled || std::getenv("SEAMTRACK_VISION_STEEP") != nullptr;
+  if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP")) cfg.steep.enabled = *v != '0';
   Pipeline pipeline(cfg);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   const std::uint64_t oos_seed = out_of_sample_seed();

@@ -199,12 +199,12 @@ TEST(SteepFacePass, ParametersNameTheFieldThatIsWrong) {
   p.search_half_px = 2;
   EXPECT_NE(p.validate().find("search_half_px"), std::string::npos) << p.validate();
   p = SteepFaceParams{};
-  EXPECT_FALSE(p.applies_to(JointType::kVGroove));  // off by default
-  p.enabled = true;
-  EXPECT_TRUE(p.applies_to(JointType::kVGroove));
+  EXPECT_TRUE(p.applies_to(JointType::kVGroove));  // on by default, V-groove joints only
   EXPECT_FALSE(p.applies_to(JointType::kButt));
   p.all_joints = true;
   EXPECT_TRUE(p.applies_to(JointType::kButt));
+  p.enabled = false;
+  EXPECT_FALSE(p.applies_to(JointType::kVGroove));
 }
 
 // ---- the tilted V-groove scenes with spread_lines off and on ----
@@ -284,8 +284,8 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = JointType::kVGroove;
   cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;  // the spec: widest + 2 columns
-  // SEAMTRACK_VISION_STEEP=1: the steep-face pass on in both settings.
-  cfg.steep.enabled = cfg.steep.enabled || std::getenv("SEAMTRACK_VISION_STEEP") != nullptr;
+  // SEAMTRACK_VISION_STEEP=0 / 1: the steep-face pass off / on in both settings.
+  if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP")) cfg.steep.enabled = *v != '0';
   PipelineConfig cfg_on = cfg;
   cfg_on.stripe.spread_lines = true;
   Pipeline off(cfg), on(cfg_on);
@@ -360,9 +360,10 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       for (const auto& [reason, n] : st[0].refused)
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
       if (seed == kSeed) {
-        // What holds on the committed seed (measured: noisy 43 -> 43 of
-        // 48 ok, hard 11 -> 10 of 37, no wrong answer; out of sample,
-        // seeds 21-23, noisy 39 -> 40, 41 -> 41, 38 -> 42): the option
+        // What holds on the committed seed (measured with the steep-face
+        // pass on, the default: noisy 45 -> 45 of 48 ok, hard 11 -> 11 of
+        // 37, no wrong answer; out of sample, seeds 21-23, noisy 43 -> 44,
+        // 42 -> 42, 42 -> 42): the option
         // loses no noisy frame and gives no wrong answer (on this seed the
         // frames it used to add are found without it too: a face's far
         // piece or a land wall no longer competes); neither setting gives

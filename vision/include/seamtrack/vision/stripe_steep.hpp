@@ -35,12 +35,13 @@ namespace seamtrack::vision {
 
 struct SteepFaceParams {
   // enabled: the pipeline runs the pass on V-groove joints (all_joints:
-  // on every joint). Off by default: on the V-groove sets it recovers the
-  // steep faces (noisy and clean frames ok, no new wrong answer), but the
+  // on every joint). On by default: on the V-groove sets it recovers the
+  // steep faces (noisy and clean frames ok) without a new wrong answer; the
   // noisy sets' depth RMS out of sample rises on two of three (README,
   // "Steep-face pass"). On butt, lap and fillet joints it finds gap walls
-  // and edges the seam search does not need.
-  bool enabled = false;
+  // and edges the seam search does not need and moved a few frames of
+  // their sets for the worse: all_joints is false.
+  bool enabled = true;
   bool all_joints = false;
   bool applies_to(JointType joint) const {
     return enabled && (all_joints || joint == JointType::kVGroove);
