@@ -82,15 +82,15 @@ struct StripeParams {
   // more candidates are examined than without the option.
   // Off by default: on the V-groove sets it finds the steep faces (more
   // noisy frames ok) but the root's depth from the faces' dim end columns
-  // misses the seam RMS targets (README, "Steep faces").
+  // misses the seam RMS targets (vision/doc/stripe.md, "Steep faces").
   bool spread_lines = false;
   double spread_ref_fwhm_px = 3.0;  // the flat plate's line: sigma 1 px plus blur
   double spread_min_ratio = 2.0;
   double spread_floor = 1.0;
   double saturation = 0.995;  // pixels at or above this count as saturated
   // Gaussian method: a column with saturated pixels is fitted as censored
-  // data (a saturated pixel says only "at least this bright"; README,
-  // "Saturated stripes"); false: the log-parabola on the unsaturated flanks
+  // data (a saturated pixel says only "at least this bright";
+  // vision/doc/stripe.md, "Saturated stripes"); false: the log-parabola on the unsaturated flanks
   // alone, else the plateau's centroid. Off by default: on clipped Gaussian
   // lines it halves the flank fit's error, but on the committed hard sets
   // (spatter, shiny walls) it moves rows by enough that one tilted butt
@@ -231,7 +231,7 @@ class StripeExtractor {
   };
   int gaussian_half_fit(const Candidate& cand) const;  // rows each side of the peak
   // The Gaussian method on a column with saturated pixels: the censored fit
-  // (vision/README.md, "Saturated stripes"); the row offset from cand.row
+  // (vision/doc/stripe.md, "Saturated stripes"); the row offset from cand.row
   // into *x, the FWHM into *width; false where it does not converge (the
   // caller keeps its flank fit or plateau centroid).
   template <typename T>
@@ -246,7 +246,7 @@ class StripeExtractor {
   void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
   // spread_lines: a spread candidate keeps its integrated-light score only
   // where a neighbouring column holds a candidate one face slope away
-  // (README, "Steep faces"); elsewhere (a wide spatter blob, a glow) it is
+  // (vision/doc/stripe.md, "Steep faces"); elsewhere (a wide spatter blob, a glow) it is
   // scored by its contrast.
   void credit_steep_faces(int width);
   // integer_contrast: every candidate's contrast is a whole number 0..255
