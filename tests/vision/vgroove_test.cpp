@@ -361,12 +361,12 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
-        // pass on, the default: noisy 45 -> 45 of 48 ok, hard 11 -> 11 of
-        // 37, no wrong answer; out of sample, seeds 21-23, noisy 43 -> 44,
-        // 42 -> 42, 42 -> 42): the option
-        // loses no noisy frame and gives no wrong answer (on this seed the
-        // frames it used to add are found without it too: a face's far
-        // piece or a land wall no longer competes); neither setting gives
+        // pass on, the default; spread_lines off / on: noisy 45 / 45 of 48
+        // ok, hard 11 / 11 of 37, no wrong answer; out of sample, seeds
+        // 21-23, noisy 43 / 44, 42 / 42, 42 / 42): the option loses no
+        // noisy frame and gives no wrong answer (the frames it would add
+        // are found without it: a face's far piece or a land wall is no
+        // competitor); neither setting gives
         // a silent wrong answer, nor trusts a frame whose seam a dropout
         // hides (hard frame 32: a flat run of light beside a gap edge,
         // deep in the gap, is no land wall).
