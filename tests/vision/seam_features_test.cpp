@@ -640,6 +640,41 @@ TEST(SeamQuality, AButtWithASecondCandidateGapIsAmbiguous) {
   EXPECT_NEAR(m1.p_S.y(), 1.0, kPitchMm);
 }
 
+// A butt junction without a step is a stretch without plate surface; a
+// stretch as wide inside a plate's line (columns lost where the
+// segmentation did not cut) is the same evidence. Here one plate, no
+// mismatch: a speckle kink the segmentation cuts out (8 points at the
+// plate's level, rising by less than 3 noise_ref, then one point in the
+// gap's depth) and, 2.5 mm away, two columns lost inside the plate's line.
+// Either could be the seam: not ok. Without the lost columns the kink alone
+// stands (ok, at the kink): the rule is what refuses the pair.
+TEST(SeamQuality, AButtHoleWithoutAStepCompetesWithColumnsLostInsideAPlate) {
+  constexpr double kKinkY = -1.5, kLostY = 1.0;
+  constexpr double kSpeckleMm = 0.012;  // the noisy sets' line scatter (about 0.8 noise_ref)
+  constexpr unsigned kSeed = 1;         // a draw whose segmentation cuts the kink out
+  // The seam point lies within the kink's 9 columns (0.225 mm) of its start.
+  constexpr double kKinkTolMm = 9 * kPitchMm;
+  const auto plate = [&](bool lost) {
+    return [=](double y) -> std::optional<double> {
+      const double k = (y - kKinkY) / kPitchMm;  // columns into the kink
+      if (k > -0.5 && k < 7.5) return 0.005 * std::round(k);
+      if (k > 7.5 && k < 8.5) return 0.09;
+      if (lost && std::abs(y - kLostY) < kPitchMm) return std::nullopt;
+      return 0.0;
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement alone = measure_with(build(plate(false), kSpeckleMm, kSeed), p, &f);
+  ASSERT_EQ(alone.status, SeamStatus::kOk) << alone.quality;
+  EXPECT_NEAR(alone.p_S.y(), kKinkY + 0.5 * kKinkTolMm, kKinkTolMm);
+  EXPECT_EQ(f.runner_up_ratio, 0.0);
+  const SeamMeasurement both = measure_with(build(plate(true), kSpeckleMm, kSeed), p, &f);
+  EXPECT_EQ(both.status, SeamStatus::kLowQuality) << both.quality;
+  EXPECT_GE(f.runner_up_ratio, 0.5);  // q_unique is 0 from half the chosen junction's width on
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad

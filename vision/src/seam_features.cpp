@@ -1025,6 +1025,32 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// Butt: the widest stretch along a plate's line between consecutive points
+// of one of its pieces that lie on it (within 3 noise_ref): columns the
+// plate lost inside a piece the segmentation did not cut there (a gap of
+// one column with a 0.03 mm mismatch, 3.5 mm from a junction chosen in
+// its place).
+// Only holes whose middle lies in the search window count (in_window(y)).
+template <typename InWindow>
+double inner_hole_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                     const SeamParams& p, const InWindow& in_window) {
+  const double tol = 3.0 * p.noise_ref_mm;
+  double widest = 0.0;
+  for (int k = 0; k < r.count; ++k) {
+    bool have = false;
+    Eigen::Vector2d prev = Eigen::Vector2d::Zero();
+    for (int i = r.first[k]; i <= r.last[k]; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      if (std::abs(line.distance(q)) > tol) continue;
+      if (have && in_window(0.5 * (q.x() + prev.x())))
+        widest = std::max(widest, std::abs(line.dir.dot(q - prev)));
+      prev = q;
+      have = true;
+    }
+  }
+  return widest;
+}
+
 // Butt: the widest stretch along the plates (t) between consecutive
 // surface points from plate a's last point to plate b's first: points on
 // either plate's level or between the two levels (a pure step's lit face
@@ -1094,6 +1120,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   Choice ch, ch_stepped;      // ch_stepped: butt junctions that show a step or a lit wall
   double hole_mm = 0.0;       // butt: the widest junction without a step (a dropout's hole?)
   bool only_stepped = false;  // butt: the seam chosen among the stepped junctions
+  bool best_is_hole = false;  // butt: ch's junction is a hole (no step, scored by its width)
   Eigen::Vector2d point = Eigen::Vector2d::Zero(), edge_a = point, edge_b = point, n_yz(0.0, -1.0);
   // A figure the joint does not define stays NaN (unknown, never 0): butt
   // gives gap and mismatch, lap the mismatch (step height), v_groove the root
@@ -1144,13 +1171,25 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const double step = p.joint == JointType::kButt && contiguous(pr, a, b)
                                 ? junction_offset_mm(pr, a, b)
                                 : std::abs(nrm.dot(b.centroid - a.centroid));
-        const double score = p.joint == JointType::kButt ? std::max(along, step) : step;
+        double score = p.joint == JointType::kButt ? std::max(along, step) : step;
         if (score < p.min_step_mm) return;
         // Butt: whether the pair shows a step; a hole without one is
         // evidence of dropouts in this frame, inside the window or not.
         const bool stepped =
             p.joint == JointType::kButt && (butt_junction_stepped(pr, a, b, wall_piece, i, j, p) ||
                                             wall_across_clutter(pr, sl, a, b, i, j, p));
+        // Butt: a junction without a step is only as wide as the stretch
+        // without plate surface between the two lines (points at either
+        // plate's level are plate, not gap): a speckle kink cut out of one
+        // plate (9 points at its level) scored its length as a 0.23 mm gap.
+        bool hole = false;  // butt: a junction scored by its width alone
+        if (p.joint == JointType::kButt && !stepped) {
+          const double open =
+              std::min(along, widest_surface_spacing_mm(pr, a, b, t, nrm, 3.0 * p.noise_ref_mm));
+          hole = open >= step;
+          score = std::max(open, step);
+          if (score < p.min_step_mm) return;
+        }
         if (p.joint == JointType::kButt && !stepped) {
           // A dropout loses columns: the hole is the widest run of columns
           // without a profile point between the two lines' ends (plus the
@@ -1183,6 +1222,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           if (p.joint == JointType::kLap && a.last > b.first) return;
         }
         keep_best(ch, score, i, j);
+        if (ch.a == i && ch.b == j) best_is_hole = hole;
         if (stepped) keep_best(ch_stepped, score, i, j);
       };
       for_each_plate_pair(pr, sl, p, consider_pair);
@@ -1227,6 +1267,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         f.inner_step_mm =
             std::max(inner_step_mm(pr, a, ranges_a, p), inner_step_mm(pr, b, ranges_b, p));
         ch.runner_up = std::max(ch.runner_up, f.inner_step_mm);
+        // A chosen hole (no step, scored by its width) is a stretch without
+        // plate surface; one inside either plate's line as wide (within a
+        // column) is the same evidence, and the seam may be either.
+        if (!only_stepped && best_is_hole) {
+          const double hole_in = std::max(inner_hole_mm(pr, a, ranges_a, p, in_window),
+                                          inner_hole_mm(pr, b, ranges_b, p, in_window));
+          const double pitch = std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
+          if (hole_in >= p.min_step_mm && hole_in >= ch.score - pitch)
+            ch.runner_up = std::max(ch.runner_up, std::min(hole_in, ch.score));
+        }
       }
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
