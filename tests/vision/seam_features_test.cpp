@@ -675,6 +675,45 @@ TEST(SeamQuality, AButtHoleWithoutAStepCompetesWithColumnsLostInsideAPlate) {
   EXPECT_GE(f.runner_up_ratio, 0.5);  // q_unique is 0 from half the chosen junction's width on
 }
 
+// A butt plate whose range begins with points off its own line (more than
+// trim_outliers gives up: the segmentation's split seven columns early, the
+// other plate's level) has an uncertain end: the seam may lie anywhere
+// along them. A pure step of 0.2 mm; the lower plate's range also holds the
+// upper plate's last 7 columns, which the upper plate's range leaves out (as
+// on a rough cross-render frame). Split at the edge, the step is ok there.
+TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
+  constexpr double kStepMm = 0.2;
+  constexpr int kEarly = 7;  // columns of the upper plate in the lower plate's range only
+  constexpr int kOverlap = 3;
+  constexpr double kSpeckleMm = 0.018;  // the rough frame's segment RMS
+  constexpr unsigned kSeed = 1;
+  auto step = [](double y) -> std::optional<double> { return y < 0.0 ? 0.0 : kStepMm; };
+  const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
+  int edge = 0;  // the lower plate's first point
+  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+  const auto measure_split = [&](int early, int overlap) {
+    SegmentList sl;
+    sl.count = 2;
+    // The ranges overlap by `overlap` points (trim_outliers takes them off
+    // the lower plate), the upper plate's ending `early` points short.
+    sl.seg[0] = fit_segment(b.profile, 0, edge - 1 - early);
+    // The lower plate's line from its own points (the segmentation's
+    // refit leaves outliers out), its range from the early start.
+    Segment& lower = sl.seg[1];
+    lower = fit_segment(b.profile, edge, b.profile.count - 1);
+    lower.first = edge - early - overlap;
+    lower.start = lower.project(b.profile.yz(lower.first));
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_seam(b.profile, sl, LaserPlane{}, p);
+  };
+  const SeamMeasurement clean = measure_split(0, 0);
+  ASSERT_EQ(clean.status, SeamStatus::kOk) << clean.quality;
+  EXPECT_NEAR(clean.p_S.y(), 0.0, kPitchMm);
+  const SeamMeasurement early = measure_split(kEarly, kOverlap);
+  EXPECT_EQ(early.status, SeamStatus::kLowQuality) << early.quality << " at y " << early.p_S.y();
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad

@@ -372,6 +372,21 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   return s;
 }
 
+// Butt: how far along a plate's line its seam-side points (side +1: its
+// last, -1: its first) still lie off that line after trim_outliers, which
+// gives up at most three: the plate's end is somewhere along them (seven
+// columns of the upper plate's level, 0.15-0.2 mm off the lower plate's
+// line, began its range on a tilted pure step: 0.19 mm off at q 0.78).
+double off_line_end_mm(const Profile& pr, const Segment& s, int side) {
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const int end = side > 0 ? s.last : s.first;
+  int k = end;
+  while (k >= s.first && k <= s.last && std::abs(s.distance(pr.yz(k))) > tol) k -= side;
+  if (k == end) return 0.0;
+  if (k < s.first || k > s.last) return s.length_mm();
+  return std::abs(s.dir.dot(pr.yz(end) - pr.yz(k)));
+}
+
 // Butt: the segmentation's split between two plates may lie columns away
 // from the plates' junction, one plate's last points at the start of the
 // other's range (out of sample five columns of the upper plate and the
@@ -1281,6 +1296,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
+      if (p.joint == JointType::kButt) {
+        // A plate end that uncertain moves the seam by up to half of it:
+        // the hidden edge's ramp (kHiddenSeamMaxMm).
+        const double u = std::max(off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1));
+        q_geom *= std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
+      }
       // a is the -y plate when the profile runs along +y.
       const bool a_is_minus = a.centroid.x() < b.centroid.x();
       const Segment& minus = a_is_minus ? a : b;
