@@ -640,6 +640,80 @@ TEST(SeamQuality, AButtWithASecondCandidateGapIsAmbiguous) {
   EXPECT_NEAR(m1.p_S.y(), 1.0, kPitchMm);
 }
 
+// A butt junction without a step is a stretch without plate surface; a
+// stretch as wide inside a plate's line (columns lost where the
+// segmentation did not cut) is the same evidence. Here one plate, no
+// mismatch: a speckle kink the segmentation cuts out (8 points at the
+// plate's level, rising by less than 3 noise_ref, then one point in the
+// gap's depth) and, 2.5 mm away, two columns lost inside the plate's line.
+// Either could be the seam: not ok. Without the lost columns the kink alone
+// stands (ok, at the kink): the rule is what refuses the pair.
+TEST(SeamQuality, AButtHoleWithoutAStepCompetesWithColumnsLostInsideAPlate) {
+  constexpr double kKinkY = -1.5, kLostY = 1.0;
+  constexpr double kSpeckleMm = 0.012;  // the noisy sets' line scatter (about 0.8 noise_ref)
+  constexpr unsigned kSeed = 1;         // a draw whose segmentation cuts the kink out
+  // The seam point lies within the kink's 9 columns (0.225 mm) of its start.
+  constexpr double kKinkTolMm = 9 * kPitchMm;
+  const auto plate = [&](bool lost) {
+    return [=](double y) -> std::optional<double> {
+      const double k = (y - kKinkY) / kPitchMm;  // columns into the kink
+      if (k > -0.5 && k < 7.5) return 0.005 * std::round(k);
+      if (k > 7.5 && k < 8.5) return 0.09;
+      if (lost && std::abs(y - kLostY) < kPitchMm) return std::nullopt;
+      return 0.0;
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement alone = measure_with(build(plate(false), kSpeckleMm, kSeed), p, &f);
+  ASSERT_EQ(alone.status, SeamStatus::kOk) << alone.quality;
+  EXPECT_NEAR(alone.p_S.y(), kKinkY + 0.5 * kKinkTolMm, kKinkTolMm);
+  EXPECT_EQ(f.runner_up_ratio, 0.0);
+  const SeamMeasurement both = measure_with(build(plate(true), kSpeckleMm, kSeed), p, &f);
+  EXPECT_EQ(both.status, SeamStatus::kLowQuality) << both.quality;
+  EXPECT_GE(f.runner_up_ratio, 0.5);  // q_unique is 0 from half the chosen junction's width on
+}
+
+// A butt plate whose range begins with points off its own line (more than
+// trim_outliers gives up: the segmentation's split seven columns early, the
+// other plate's level) has an uncertain end: the seam may lie anywhere
+// along them. A pure step of 0.2 mm; the lower plate's range also holds the
+// upper plate's last 7 columns, which the upper plate's range leaves out (as
+// on a rough cross-render frame). Split at the edge, the step is ok there.
+TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
+  constexpr double kStepMm = 0.2;
+  constexpr int kEarly = 7;  // columns of the upper plate in the lower plate's range only
+  constexpr int kOverlap = 3;
+  constexpr double kSpeckleMm = 0.018;  // the rough frame's segment RMS
+  constexpr unsigned kSeed = 1;
+  auto step = [](double y) -> std::optional<double> { return y < 0.0 ? 0.0 : kStepMm; };
+  const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
+  int edge = 0;  // the lower plate's first point
+  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+  const auto measure_split = [&](int early, int overlap) {
+    SegmentList sl;
+    sl.count = 2;
+    // The ranges overlap by `overlap` points (trim_outliers takes them off
+    // the lower plate), the upper plate's ending `early` points short.
+    sl.seg[0] = fit_segment(b.profile, 0, edge - 1 - early);
+    // The lower plate's line from its own points (the segmentation's
+    // refit leaves outliers out), its range from the early start.
+    Segment& lower = sl.seg[1];
+    lower = fit_segment(b.profile, edge, b.profile.count - 1);
+    lower.first = edge - early - overlap;
+    lower.start = lower.project(b.profile.yz(lower.first));
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_seam(b.profile, sl, LaserPlane{}, p);
+  };
+  const SeamMeasurement clean = measure_split(0, 0);
+  ASSERT_EQ(clean.status, SeamStatus::kOk) << clean.quality;
+  EXPECT_NEAR(clean.p_S.y(), 0.0, kPitchMm);
+  const SeamMeasurement early = measure_split(kEarly, kOverlap);
+  EXPECT_EQ(early.status, SeamStatus::kLowQuality) << early.quality << " at y " << early.p_S.y();
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad
