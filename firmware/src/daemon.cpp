@@ -230,6 +230,10 @@ struct Daemon::Impl {
   std::array<std::atomic<std::int64_t>, kLatencyWindow> vision_ring{};
   std::atomic<std::uint64_t> vision_count{0};
   Roi vision_ring_roi;  // vision thread
+  // The same ROI packed (pack_roi), for the service thread: the ring counts
+  // only while it is the ROI in force, so that after a CONFIG the old ROI's
+  // times are not taken for the new one's before its first frame.
+  std::atomic<std::uint64_t> vision_ring_roi_packed{~std::uint64_t{0}};
   // Slow RESULTs (realtime.slow_result_ms): vision -> service, which logs them.
   SpscQueue<SlowRecord, kSlowLogSize> slow_log;
   std::atomic<std::uint64_t> slow_log_lost{0};
@@ -414,11 +418,13 @@ struct Daemon::Impl {
 
   // Readout thread (and the constructor): what CAPABILITIES reports.
   // A change restarts the measured camera times (they belong to the old ROI).
+  static std::uint64_t pack_roi(const Roi& r) {
+    const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint16_t>(v)); };
+    return u(r.x) | u(r.y) << 16 | u(r.width) << 32 | u(r.height) << 48;
+  }
   void publish_settings() {
     const CameraSettings& cs = camera->settings();
-    const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint16_t>(v)); };
-    const std::uint64_t packed =
-        u(cs.roi.x) | u(cs.roi.y) << 16 | u(cs.roi.width) << 32 | u(cs.roi.height) << 48;
+    const std::uint64_t packed = pack_roi(cs.roi);
     if (packed == current_roi.load(std::memory_order_relaxed) &&
         cs.exposure_ns == current_exposure_ns.load(std::memory_order_relaxed)) {
       return;
@@ -1091,6 +1097,7 @@ struct Daemon::Impl {
     if (!(s.roi == vision_ring_roi)) {
       vision_ring_roi = s.roi;
       vision_count.store(0, std::memory_order_release);
+      vision_ring_roi_packed.store(pack_roi(s.roi), std::memory_order_release);
     }
     const std::uint64_t v = vision_count.load(std::memory_order_relaxed);
     vision_ring[v % kLatencyWindow].store(st[kStageVision], std::memory_order_relaxed);
@@ -1219,8 +1226,11 @@ struct Daemon::Impl {
         static_cast<std::size_t>(std::min<std::uint64_t>(busy_count.load(), kLatencyWindow));
     for (std::size_t i = 0; i < nb; ++i) a[i] = busy_ring[i].load(std::memory_order_relaxed);
     period = std::max(period, p99(a, nb));
+    const bool same_roi = vision_ring_roi_packed.load(std::memory_order_acquire) == pack_roi(roi);
     const std::size_t nv =
-        static_cast<std::size_t>(std::min<std::uint64_t>(vision_count.load(), kLatencyWindow));
+        same_roi
+            ? static_cast<std::size_t>(std::min<std::uint64_t>(vision_count.load(), kLatencyWindow))
+            : 0;
     for (std::size_t i = 0; i < nv; ++i) b[i] = vision_ring[i].load(std::memory_order_relaxed);
     period = std::max(period, p99(b, nv));
     return period;
