@@ -9,6 +9,11 @@
 #                                load instead of 10,000, the ASan soak (1,000,000
 #                                triggers) and the UDP demo (about 45 min more)
 #   bench/report.sh --build DIR  use the build in DIR (default build/default)
+#   bench/report.sh --from-logs  run nothing: lay RESULTS.md out again from
+#                                the logs and records of the last run in
+#                                bench/results/ (after a change to this
+#                                script's tables; the figures, commit, date
+#                                and host stay those of that run)
 #
 # Builds what it runs (RelWithDebInfo, the shipping build) in the build folder.
 set -euo pipefail
@@ -16,11 +21,13 @@ cd "$(dirname "$0")/.."
 root=$(pwd)
 build=build/default
 full=0
+from_logs=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --full) full=1; shift ;;
     --build) build=$2; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    --from-logs) from_logs=1; shift ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "report.sh: unknown option '$1' (try --help)" >&2; exit 2 ;;
   esac
 done
@@ -28,16 +35,27 @@ done
 out=bench/RESULTS.md
 res=bench/results
 mkdir -p "$res"
-[ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
-cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
-  calib_accuracy render_bench live_view_latency trajectory_sim seamtrack seamtrackd >/dev/null
-for t in firmware_load; do
-  if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
-done
-
-commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/RESULTS.md' ':!bench/results' || echo "+changes")
-cpu=$(lscpu 2>/dev/null | sed -n 's/^Model name:[[:space:]]*//p' | head -1)
-host="${cpu:-unknown CPU}, $(nproc) cores, $(free -g | awk '/^Mem:/{print $2}') GiB"
+if [ $from_logs = 1 ]; then
+  # The run's record: commit, date, host, load, full (written by a run, below).
+  [ -f "$res/run.meta" ] || { echo "report.sh: no $res/run.meta: run bench/report.sh first" >&2; exit 2; }
+  # shellcheck source=/dev/null
+  . "$res/run.meta"
+else
+  [ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
+  cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
+    calib_accuracy render_bench live_view_latency trajectory_sim seamtrack seamtrackd >/dev/null
+  for t in firmware_load; do
+    if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
+  done
+  commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/RESULTS.md' ':!bench/results' || echo "+changes")
+  cpu=$(lscpu 2>/dev/null | sed -n 's/^Model name:[[:space:]]*//p' | head -1)
+  host="${cpu:-unknown CPU}, $(nproc) cores, $(free -g | awk '/^Mem:/{print $2}') GiB"
+  run_date=$(date -u '+%Y-%m-%d %H:%M UTC')
+  run_day=$(date -u '+%Y-%m-%d')
+  run_load=$(cut -d' ' -f1-3 /proc/loadavg)
+  printf 'commit=%q\nhost=%q\nrun_date=%q\nrun_day=%q\nrun_load=%q\nfull=%q\n' \
+    "$commit" "$host" "$run_date" "$run_day" "$run_load" "$full" >"$res/run.meta"
+fi
 pin=()
 if command -v taskset >/dev/null; then pin=(taskset -c "${SEAMTRACK_BENCH_CPU:-1}"); fi
 
@@ -51,9 +69,9 @@ trap 'rm -f "$tmp"' EXIT
   echo "| | |"
   echo "|---|---|"
   echo "| commit | \`$commit\` |"
-  echo "| date | $(date -u '+%Y-%m-%d %H:%M UTC') |"
+  echo "| date | $run_date |"
   echo "| host | $host |"
-  echo "| load at start | $(cut -d' ' -f1-3 /proc/loadavg) |"
+  echo "| load at start | $run_load |"
   echo
   echo "Speed figures are CPU time on a shared machine; ratios are taken in the same run."
 } >"$tmp"
@@ -68,17 +86,24 @@ section() {
   shift 5
   local log=$res/$name.log
   echo "report: $title ..." >&2
-  local start rc
-  start=$(date +%s)
-  set +e
-  "$@" >"$log" 2>&1
-  rc=$?
-  set -e
+  local secs rc
+  if [ $from_logs = 1 ]; then
+    read -r secs rc <"$res/$name.meta" || { echo "report.sh: no $res/$name.meta" >&2; exit 2; }
+  else
+    local start
+    start=$(date +%s)
+    set +e
+    "$@" >"$log" 2>&1
+    rc=$?
+    set -e
+    secs=$(($(date +%s) - start))
+    echo "$secs $rc" >"$res/$name.meta"
+  fi
   {
     echo
     echo "## $title"
     echo
-    echo "Command: \`${*#$root/}\` ($(( $(date +%s) - start )) s, exit $rc). Below: the first lines of its log that hold figures; the whole log: [results/$name.log](results/$name.log)."
+    echo "Command: \`${*#$root/}\` ($secs s, exit $rc). Below: the first lines of its log that hold figures; the whole log: [results/$name.log](results/$name.log)."
     echo
     echo "| figure | target |"
     echo "|---|---|"
@@ -94,11 +119,11 @@ section() {
 vt=$build/tests/vision/vision_tests
 SECTION_LINES=12 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
   "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0" \
-  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without|speckle only)' -- \
+  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without speckle|speckle only)[^:]*, gaussian:' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
 SECTION_LINES=12 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
-  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without|speckle only)' -- \
+  '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without speckle|speckle only)[^:]*, gaussian:' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
   "$vt" --gtest_filter='JointsAndMethods/Accuracy*:Cases/AccuracyRandom.*:ButtTilt*'
 accuracy_table() {  # accuracy_table IN_LOG OUT_LOG: one row per joint, preset and method
@@ -179,12 +204,12 @@ section firmware_latency "Sensor daemon latency (loopback)" \
   "receive -> start p99, 1 kHz, SCHED_FIFO|50 us;receive -> start max|500 us;lost|0" \
   '^(\| threads|\| SCHED|highest rate)' -- \
   "$build/bench/firmware_latency" --count 20000 --sweep-count 2000
-SECTION_LINES=7 section calib_accuracy "Hand-eye calibration" \
+SECTION_LINES=5 section calib_accuracy "Hand-eye calibration" \
   "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg;true error within 3 sigma|95 %;stated noise 2x wrong: warned|>= 95 %" \
   '(RMS|bound|sigma|coverage|within|warn|==|--)' -- \
   "$build/bench/calib_accuracy" --trials 100
 if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
-  SECTION_LINES=11 section calib_plan "Hand-eye calibration, planned poses" \
+  SECTION_LINES=8 section calib_plan "Hand-eye calibration, planned poses" \
     "planned point-based poses, 20|0.03 mm / 0.10 deg, >= 2x random in rotation;planned board poses, 20|0.03 mm / 0.02 deg" \
     '(RMS|bound|sigma|coverage|plan|random)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
@@ -203,7 +228,7 @@ section live_view "Live view page latency (30 s, 250 Hz, sim camera)" \
   "$build/bench/live_view_latency" --seconds 30
 section render_bench "Renderer speed (the sim camera's frame)" \
   "512 x 256 frame with noise, one core (BM_RenderNoisy)|2 ms" \
-  '^BM_.*_median' -- \
+  '^BM_Render(Clean|Noisy|Hard)_median' -- \
   "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 --benchmark_color=false \
   --benchmark_report_aggregates_only=true \
   --benchmark_out="$res/render_bench.json" --benchmark_out_format=json
@@ -286,7 +311,7 @@ headline=$(mktemp)
 if grep -q '^<!-- headline:begin' README.md; then
   {
     sed -n '1,/^<!-- headline:begin/p' README.md
-    echo "Measured at \`$commit\` on $(date -u '+%Y-%m-%d'), $host, load $(cut -d' ' -f1 /proc/loadavg):"
+    echo "Measured at \`$commit\` on $run_day, $host, load ${run_load%% *}:"
     echo
     cat "$headline"
     sed -n '/^<!-- headline:end/,$p' README.md
