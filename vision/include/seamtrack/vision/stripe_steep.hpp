@@ -3,7 +3,7 @@
 // face steep in the image (2-5 rows per column, a V-groove face or a gap
 // wall) spreads its light over a FWHM of many rows at a low peak.
 //
-// Method (vision/README.md, "Steep-face pass"):
+// Method (vision/doc/stripe.md, "Steep-face pass"):
 //  1. a quick check: runs of empty columns (valid 0, not cut) with a found
 //     line piece of at least `min_piece_columns` columns on both sides; a
 //     frame without such a run costs one pass over `valid`;
@@ -37,8 +37,8 @@ struct SteepFaceParams {
   // enabled: the pipeline runs the pass on V-groove joints (all_joints:
   // on every joint). On by default: on the V-groove sets it recovers the
   // steep faces (noisy and clean frames ok) without a new wrong answer; the
-  // noisy sets' depth RMS out of sample rises on two of three (README,
-  // "Steep-face pass"). On butt, lap and fillet joints it finds gap walls
+  // noisy sets' depth RMS out of sample rises on two of three
+  // (vision/doc/stripe.md, "Steep-face pass"). On butt, lap and fillet joints it finds gap walls
   // and edges the seam search does not need and moved a few frames of
   // their sets for the worse: all_joints is false.
   bool enabled = true;
