@@ -795,15 +795,11 @@ void for_each_plate_pair(const Profile& pr, const SegmentList& sl, const SeamPar
 // competes like any other junction. Pairs for_each_plate_pair forms are
 // left out (a pair formed twice would be its own runner-up).
 constexpr int kMaxAcrossLines = 8;
+// Each usable piece i with the first usable piece j after it that is
+// parallel to it (within parallel_tol_deg), where 1 to max_between usable
+// lines lie between the two: f(i, j).
 template <typename F>
-void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, const SeamParams& p,
-                                  F&& f) {
-  std::array<std::pair<int, int>, 2 * kMaxSegments> formed{};
-  int n_formed = 0;
-  for_each_plate_pair(pr, sl, p, [&](int i, int j) {
-    if (n_formed < static_cast<int>(formed.size()))
-      formed[static_cast<std::size_t>(n_formed++)] = {i, j};
-  });
+void for_each_parallel_across(const SegmentList& sl, const SeamParams& p, int max_between, F&& f) {
   const double parallel_tol = p.parallel_tol_deg * kDegToRad;
   for (int i = 0; i < sl.count; ++i) {
     const Segment& a = sl.seg[static_cast<std::size_t>(i)];
@@ -813,15 +809,28 @@ void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, cons
       const Segment& b = sl.seg[static_cast<std::size_t>(j)];
       if (!usable(b, p)) continue;
       if (angle_between(a.dir, b.dir) <= parallel_tol) {
-        bool seen = false;
-        for (int k = 0; k < n_formed && !seen; ++k)
-          seen = formed[static_cast<std::size_t>(k)] == std::pair<int, int>{i, j};
-        if (between > 0 && !seen) f(i, j);
+        if (between > 0) f(i, j);
         break;
       }
-      if (++between > kMaxAcrossLines) break;
+      if (++between > max_between) break;
     }
   }
+}
+template <typename F>
+void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, const SeamParams& p,
+                                  F&& f) {
+  std::array<std::pair<int, int>, 2 * kMaxSegments> formed{};
+  int n_formed = 0;
+  for_each_plate_pair(pr, sl, p, [&](int i, int j) {
+    if (n_formed < static_cast<int>(formed.size()))
+      formed[static_cast<std::size_t>(n_formed++)] = {i, j};
+  });
+  for_each_parallel_across(sl, p, kMaxAcrossLines, [&](int i, int j) {
+    bool seen = false;
+    for (int k = 0; k < n_formed && !seen; ++k)
+      seen = formed[static_cast<std::size_t>(k)] == std::pair<int, int>{i, j};
+    if (!seen) f(i, j);
+  });
 }
 
 // A point's clutter weight from its score (how many tolerances deep it lies
@@ -947,35 +956,23 @@ constexpr int kMaxHiddenBetween = 8;
 template <typename InWindow>
 void add_hidden_competitors(const Profile& pr, const SegmentList& sl, const SeamParams& p,
                             const InWindow& in_window, bool only_stepped, Choice& ch) {
-  const double parallel_tol = p.parallel_tol_deg * kDegToRad;
-  for (int i = 0; i < sl.count; ++i) {
+  // The first parallel piece after i: its neighbour pair is a candidate
+  // already; across other lines (walls or not: a wall's pair is a candidate
+  // too, counted once more changes nothing) it may be hidden.
+  for_each_parallel_across(sl, p, kMaxHiddenBetween, [&](int i, int j) {
+    if (!(j <= ch.a || i >= ch.b)) return;
     const Segment& a = sl.seg[static_cast<std::size_t>(i)];
-    if (!usable(a, p)) continue;
-    int between = 0;
-    for (int j = i + 1; j < sl.count; ++j) {
-      const Segment& b = sl.seg[static_cast<std::size_t>(j)];
-      if (!usable(b, p)) continue;
-      if (angle_between(a.dir, b.dir) <= parallel_tol) {
-        // The first parallel piece after i: its neighbour pair is a
-        // candidate already; across other lines (walls or not: a wall's
-        // pair is a candidate too, counted once more changes nothing) it
-        // may be hidden.
-        if (between > 0 && (j <= ch.a || i >= ch.b)) {
-          const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
-          const Eigen::Vector2d nrm = normal_to_sensor(t);
-          const Eigen::Vector2d ea = end_edge(pr, a), eb = start_edge(pr, b);
-          const double along = (eb - ea).dot(t);
-          const double step = std::abs(nrm.dot(b.centroid - a.centroid));
-          const double score = std::max(along, step);
-          if (along >= -0.1 && score >= p.min_step_mm && in_window(0.5 * (ea.x() + eb.x())) &&
-              (!only_stepped || junction_stepped(pr, a, b, p)))
-            ch.runner_up = std::max(ch.runner_up, score);
-        }
-        break;
-      }
-      if (++between > kMaxHiddenBetween) break;
-    }
-  }
+    const Segment& b = sl.seg[static_cast<std::size_t>(j)];
+    const Eigen::Vector2d t = plus_y(plus_y(a.dir) + plus_y(b.dir)).normalized();
+    const Eigen::Vector2d nrm = normal_to_sensor(t);
+    const Eigen::Vector2d ea = end_edge(pr, a), eb = start_edge(pr, b);
+    const double along = (eb - ea).dot(t);
+    const double step = std::abs(nrm.dot(b.centroid - a.centroid));
+    const double score = std::max(along, step);
+    if (along >= -0.1 && score >= p.min_step_mm && in_window(0.5 * (ea.x() + eb.x())) &&
+        (!only_stepped || junction_stepped(pr, a, b, p)))
+      ch.runner_up = std::max(ch.runner_up, score);
+  });
 }
 
 // The largest step inside a plate's line (its pieces' points, in profile
