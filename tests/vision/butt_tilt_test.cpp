@@ -100,7 +100,54 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
   return s;
 }
 
+// The census of the measurable frames: each in one class, from the ground
+// truth (what one frame could decide and what it could not).
+enum Class {
+  kClassOk,             // ok and within kWrongMm
+  kClassWrong,          // ok and farther off (a silent wrong answer)
+  kClassRefusedNear,    // refused, the seam point within kNearMm: by the gate that refused it
+  kClassWideDropout,    // the gap read too wide, a dropout (truth) in the stretch read
+  kClassWideOther,      // the gap read too wide, no dropout there (clutter, a ghost beside it)
+  kClassHoleElsewhere,  // the chosen junction does not hold the seam (a hole elsewhere)
+  kClassNoSeam,         // no_seam: no junction taken
+  kClassOther,          // refused, off by more than kNearMm, none of the above
+  kClassCount
+};
+constexpr const char* kClassNames[kClassCount] = {
+    "ok", "wrong", "refused-near", "wide-dropout", "wide-other", "elsewhere", "no_seam", "other"};
+// The gate that refused a frame: the lowest quality factor, q_geometry split
+// by its checks (vision/doc/seam-features.md), as the features show them.
+enum Gate {
+  kGateDropoutRoom,  // a hole elsewhere: the dark stretch may hold a dropout (dropout_evidence_mm)
+  kGateClutter,      // points in the gap no gap can show
+  kGateHidden,       // a hidden lower edge (hidden_gap_mm)
+  kGateGapSpec,      // wider than the joint's specification
+  kGateRoi,          // a line cut by the ROI
+  kGateGeometry,     // q_geometry otherwise (parallelism, the track's prior)
+  kGateUnique,
+  kGateSupport,
+  kGateCoverage,
+  kGateFit,
+  kGateDirection,
+  kGateCount
+};
+constexpr const char* kGateNames[kGateCount] = {"dropout-room", "clutter",  "hidden",   "gap-spec",
+                                                "roi",          "geometry", "unique",   "support",
+                                                "coverage",     "fit",      "direction"};
+// A refused frame this close to the truth (the hard seam RMS target) had the
+// answer: only a gate stood between it and ok.
+constexpr double kNearMm = 0.025;
+// A gap read wider than the truth by more than this (two columns at the
+// sensor's pitch of about 25 um: beyond what the ends' light gives) is too wide.
+constexpr double kGapWideMm = 0.05;
+
+struct Census {
+  int n[kClassCount] = {};
+  int gate[kGateCount] = {};
+};
+
 struct Figures {
+  Census census;
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
   // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
   // of the gap's edges, and with one elsewhere in the view only.
@@ -112,9 +159,112 @@ struct Figures {
   double gap_rms_mm() const { return n ? std::sqrt(s2_gap / n) : 0.0; }
 };
 
+Gate refusing_gate(const SeamMeasurement& m, const SeamFeatures& q) {
+  const double factors[] = {q.q_geometry, q.q_unique, q.q_support,
+                            q.q_coverage, q.q_fit,    q.q_direction};
+  const int low = static_cast<int>(std::min_element(std::begin(factors), std::end(factors)) -
+                                   std::begin(factors));
+  if (low > 0) return static_cast<Gate>(kGateGeometry + low);
+  // q_geometry's checks, as seam_features.cpp ramps them: clutter 1 up to
+  // max_gap_clutter_points (2), 0 from 3; a hidden edge 1 at 0.1 mm, 0 at 0.2 mm.
+  const double clutter = std::clamp(1.0 - q.gap_clutter_points / 3.0, 0.0, 1.0);
+  const double hidden = std::clamp((0.1 - 0.5 * q.hidden_gap_mm) / 0.05, 0.0, 1.0);
+  if (q.end_cut_by_roi) return kGateRoi;
+  if (m.gap_mm > kGapSpecMm) return kGateGapSpec;
+  if (clutter < 0.5) return kGateClutter;
+  if (hidden < 0.5) return kGateHidden;
+  if (q.dropout_evidence_mm > 0.0) return kGateDropoutRoom;
+  return kGateGeometry;
+}
+
+// One measurable frame into the figures and the census.
+Class account(Figures& f, const SeamMeasurement& m, const PipelineDetail& d,
+              const GroundTruth& gt) {
+  const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
+  const double err = std::hypot(ey, ez);
+  if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
+  if (m.status == SeamStatus::kLowQuality) ++f.low_q;
+  if (m.status == SeamStatus::kOk) {
+    ++f.ok;
+    if (err > kWrongMm) {
+      ++f.wrong;
+    } else {
+      f.s2_y += ey * ey;
+      f.s2_z += ez * ez;
+      f.max_err = std::max({f.max_err, std::abs(ey), std::abs(ez)});
+      const double eg = m.gap_mm - gt.seam.gap_mm;
+      f.s2_gap += eg * eg;
+      f.max_gap_err = std::max(f.max_gap_err, std::abs(eg));
+      ++f.n;
+    }
+  }
+  const SeamFeatures& q = d.features;
+  Class c = kClassOther;
+  if (m.status == SeamStatus::kOk) {
+    c = err > kWrongMm ? kClassWrong : kClassOk;
+  } else if (m.status != SeamStatus::kLowQuality || q.seg_count < 2) {
+    c = kClassNoSeam;
+  } else if (err <= kNearMm) {
+    c = kClassRefusedNear;
+    ++f.census.gate[refusing_gate(m, q)];
+  } else {
+    // Along the plates (+y): does the chosen junction's stretch, two
+    // columns wider either side, hold the true seam?
+    constexpr double kHoldMm = 2.0 * 0.0254;
+    Eigen::Vector2d t = d.segments.seg[static_cast<std::size_t>(q.seg[0])].dir;
+    if (t.x() < 0.0) t = -t;
+    const Eigen::Vector2d truth(gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z());
+    const double sa = t.dot(q.edge_a), sb = t.dot(q.edge_b), st = t.dot(truth);
+    const bool holds = st >= std::min(sa, sb) - kHoldMm && st <= std::max(sa, sb) + kHoldMm;
+    if (!holds) {
+      c = kClassHoleElsewhere;
+    } else if (m.gap_mm > gt.seam.gap_mm + kGapWideMm) {
+      // A dropout (truth) in the columns of the stretch read, two columns
+      // wider either side.
+      constexpr double kBesideColumns = 2.0;
+      const double ca = column_at_y(d.profile, q.edge_a.x()),
+                   cb = column_at_y(d.profile, q.edge_b.x());
+      bool dropout = false;
+      for (std::size_t k = 0; k < gt.dropout.size(); ++k) {
+        const double ck = static_cast<double>(k);
+        dropout = dropout || (gt.dropout[k] && ck >= std::min(ca, cb) - kBesideColumns &&
+                              ck <= std::max(ca, cb) + kBesideColumns);
+      }
+      c = dropout ? kClassWideDropout : kClassWideOther;
+    }
+  }
+  ++f.census.n[c];
+  return c;
+}
+
+// The track's prior (SeamWindow::expected_gap_mm, center_sigma_mm), as
+// accuracy_test.cpp's [accuracy-track] gives it: the window centred within
+// +-kTrackOffsetMm of the truth's y_S, sigma kTrackSigmaMm, the track's gap
+// within +-kTrackGapErr (relative) of the truth's; deterministic per frame.
+constexpr double kTrackOffsetMm = 0.02;
+constexpr double kTrackSigmaMm = 0.03;
+constexpr double kTrackGapErr = 0.05;
+constexpr double kTrackHalfWidthMm = 1.0;
+double frac(double x) {
+  return x - std::floor(x);
+}
+SeamWindow track_prior(const GroundTruth& gt, int k) {
+  SeamWindow w{gt.seam.p_S_mm.y() + kTrackOffsetMm * (2.0 * frac(k * 0.3819660113 + 0.41) - 1.0),
+               kTrackHalfWidthMm};
+  w.expected_gap_mm =
+      gt.seam.gap_mm * (1.0 + kTrackGapErr * (2.0 * frac(k * 0.1415926536 + 0.29) - 1.0));
+  w.center_sigma_mm = kTrackSigmaMm;
+  return w;
+}
+
+struct SetFigures {
+  Figures plain, track;  // without and with the track's prior (track: hard set only)
+};
+
 // without_speckle: the same scenes (the same draws) rendered without laser
 // speckle, every other artefact kept: the figures' floor without it.
-Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without_speckle = false) {
+SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
+                   bool without_speckle = false) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
   cfg.sensor = sensor;
@@ -125,7 +275,8 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
   std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
                       static_cast<unsigned>(set));
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
-  Figures f;
+  SetFigures out;
+  Figures& f = out.plain;
   for (int k = 0; k < frames;) {
     Scene s = draw(rng, kind, set);
     if (without_speckle) s.sc.options.artefacts.speckle.enabled = false;
@@ -159,21 +310,21 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
     }
     const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
     const double err = std::hypot(ey, ez);
-    if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
-    if (m.status == SeamStatus::kLowQuality) ++f.low_q;
-    if (m.status == SeamStatus::kOk) {
-      ++f.ok;
-      if (err > kWrongMm) {
-        ++f.wrong;
-      } else {
-        f.s2_y += ey * ey;
-        f.s2_z += ez * ez;
-        f.max_err = std::max({f.max_err, std::abs(ey), std::abs(ez)});
-        const double eg = m.gap_mm - gt.seam.gap_mm;
-        f.s2_gap += eg * eg;
-        f.max_gap_err = std::max(f.max_gap_err, std::abs(eg));
-        ++f.n;
-      }
+    const Class cls = account(f, m, d, gt);
+    if (set == 2) {
+      const SeamWindow w = track_prior(gt, k);
+      PipelineDetail dt(pipeline);
+      const SeamMeasurement mt = pipeline.process(r.image, gt.roi, &dt, &w);
+      ++out.track.measurable;
+      const Class cls_t = account(out.track, mt, dt, gt);
+      if (std::getenv("SEAMTRACK_VISION_CENSUS"))
+        std::printf(
+            "[butt-census] set %d k %d alpha %+.1f gap %.3f mis %+.3f: %s err %.4f gap %.3f q %.2f "
+            "| prior: %s err %.4f gap %.3f q %.2f\n",
+            set, k, gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls],
+            err, m.gap_mm, m.quality, kClassNames[cls_t],
+            std::hypot(mt.p_S.y() - gt.seam.p_S_mm.y(), mt.p_S.z() - gt.seam.p_S_mm.z()), mt.gap_mm,
+            mt.quality);
     }
     if (verbose &&
         (m.status != SeamStatus::kOk || err > 0.02 || std::abs(m.gap_mm - gt.seam.gap_mm) > 0.02)) {
@@ -234,7 +385,7 @@ Figures run_set(Kind kind, int set, int frames, std::uint64_t seed, bool without
       }
     }
   }
-  return f;
+  return out;
 }
 
 void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
@@ -254,6 +405,30 @@ void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
       1e3 * f.gap_rms_mm(), 1e3 * f.max_gap_err);
 }
 
+// The census line: each class's count, the refused-near frames by gate.
+// What one frame's answer had right (ok + refused-near) bounds from above
+// what one frame can decide; a gap widened by a dropout beside it (no lit
+// wall tells it) is what it cannot.
+void print_census(const char* what, int set, std::uint64_t seed, const Figures& f) {
+  static const char* kSets[] = {"clean", "noisy", "hard"};
+  std::string line;
+  for (int c = 0; c < kClassCount; ++c)
+    line += std::string(c ? ", " : "") + kClassNames[c] + " " + std::to_string(f.census.n[c]);
+  std::string gates;
+  for (int g = 0; g < kGateCount; ++g)
+    if (f.census.gate[g] > 0)
+      gates += std::string(gates.empty() ? "" : ", ") + kGateNames[g] + " " +
+               std::to_string(f.census.gate[g]);
+  const double m = std::max(1, f.measurable);
+  std::printf(
+      "[accuracy-butt-census] %s %s seed %llu: of %d measurable: %s (refused-near by gate: %s) | "
+      "right in one frame (ok + refused-near) %.1f %%, ok %.1f %%, wide-dropout %.1f %%\n",
+      what, kSets[set], static_cast<unsigned long long>(seed), f.measurable, line.c_str(),
+      gates.empty() ? "none" : gates.c_str(),
+      100.0 * (f.census.n[kClassOk] + f.census.n[kClassRefusedNear]) / m, 100.0 * f.ok_fraction(),
+      100.0 * f.census.n[kClassWideDropout] / m);
+}
+
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
 // frames reported ok, seam RMS (worse of y, z) and max over the ok frames.
 constexpr double kTargetOk[3] = {0.95, 0.95, 0.60};
@@ -270,6 +445,9 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // The hard floor one frame below the measured count (5 of 57): the target
 // (60 %) is missed, see vision/doc/seam-features.md.
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
+// Hard, with the track's prior (track_prior): measured (seed 20) ok 22 of 57
+// (38.6 %), seam RMS 10.0 um; the floor one frame below (21 of 57).
+constexpr double kMinOkTrackHard = 0.36;
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};
@@ -286,11 +464,29 @@ TEST(ButtTilt, Sets) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env(60);
   for (int set = 0; set < 3; ++set) {
-    const Figures f = run_set(Kind::kTilted, set, frames, seed);
+    const SetFigures sf = run_set(Kind::kTilted, set, frames, seed);
+    const Figures& f = sf.plain;
     print("tilted", set, seed, f);
+    print_census("tilted", set, seed, f);
+    if (set == 2) {
+      print("tilted, the track's prior,", set, seed, sf.track);
+      print_census("tilted, the track's prior,", set, seed, sf.track);
+    }
     if (seed != kDefaultSeed) continue;  // another seed: figures only
     EXPECT_GE(f.ok_fraction(), kMinOkTilted[set]) << set;
     EXPECT_LE(f.wrong, kMaxWrongTilted[set]) << set;
+    // Every measurable frame in exactly one class.
+    int classed = 0;
+    for (int c = 0; c < kClassCount; ++c) classed += f.census.n[c];
+    EXPECT_EQ(classed, f.measurable) << set;
+    EXPECT_EQ(f.census.n[kClassWrong], f.wrong) << set;
+    if (set == 2) {
+      EXPECT_LE(sf.track.wrong, kMaxWrongTilted[set]) << "with the track's prior";
+      EXPECT_GE(sf.track.ok_fraction(), kMinOkTrackHard) << "with the track's prior";
+      if (sf.track.n > 0) {
+        EXPECT_LE(sf.track.rms_mm(), kMaxRmsTiltedMm[set]) << "with the track's prior";
+      }
+    }
     if (f.n > 0) {
       EXPECT_LE(f.rms_mm(), kMaxRmsTiltedMm[set]) << set;
     }
@@ -304,7 +500,7 @@ TEST(ButtTilt, PureSteps) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env(60);
   for (int set = 0; set < 2; ++set) {
-    const Figures f = run_set(Kind::kStep, set, frames, seed);
+    const Figures f = run_set(Kind::kStep, set, frames, seed).plain;
     print("step", set, seed, f);
     if (seed != kDefaultSeed) continue;
     EXPECT_GE(f.ok_fraction(), kMinOkStep[set]) << set;
@@ -313,7 +509,7 @@ TEST(ButtTilt, PureSteps) {
     EXPECT_LE(f.max_gap_err, kMaxStepGapMm) << set;
   }
   // The noisy set's floor: its frames without speckle (figures only).
-  print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true));
+  print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true).plain);
 }
 
 }  // namespace
