@@ -145,10 +145,10 @@ constexpr double kTrackGapErr = 0.05;
 constexpr double kFrameRootSigmaMm[3] = {0.003, 0.010, 0.010};
 constexpr double kTrackRootSigmaRatio = 1.0 / 3.0;
 // Hard butt with the prior: measurable frames reported ok (and right), a
-// floor one below the count measured on x86-64 (gaussian 4, steger 7 of 15, at 7.1 / 6.9 um RMS y;
+// floor one below the count measured on x86-64 (gaussian 5, steger 8 of 15, at 6.5 / 7.6 um RMS y;
 // without the prior 0 and 1).
-constexpr int kMinTrackHardButtOk = 3;
-constexpr int kMinTrackHardButtOkSteger = 6;
+constexpr int kMinTrackHardButtOk = 4;
+constexpr int kMinTrackHardButtOkSteger = 7;
 constexpr int kOnTheFlyFrames = 12;  // rendered per joint and set, besides testdata
 constexpr int kFirstFrame = 40;      // their frame indices: 40..51
 // Diagnosis: SEAMTRACK_VISION_FRAMES=N and SEAMTRACK_VISION_FIRST_FRAME=K

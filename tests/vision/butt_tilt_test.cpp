@@ -320,11 +320,14 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
       if (std::getenv("SEAMTRACK_VISION_CENSUS"))
         std::printf(
             "[butt-census] set %d k %d alpha %+.1f gap %.3f mis %+.3f: %s err %.4f gap %.3f q %.2f "
-            "| prior: %s err %.4f gap %.3f q %.2f\n",
+            "| prior: %s err %.4f gap %.3f q %.2f (geometry %.2f clutter %.2f from track %d "
+            "dropout %.3f support %.2f unique %.2f)\n",
             set, k, gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls],
             err, m.gap_mm, m.quality, kClassNames[cls_t],
             std::hypot(mt.p_S.y() - gt.seam.p_S_mm.y(), mt.p_S.z() - gt.seam.p_S_mm.z()), mt.gap_mm,
-            mt.quality);
+            mt.quality, dt.features.q_geometry, dt.features.gap_clutter_points,
+            dt.features.gap_from_track ? 1 : 0, dt.features.dropout_evidence_mm,
+            dt.features.q_support, dt.features.q_unique);
     }
     if (verbose &&
         (m.status != SeamStatus::kOk || err > 0.02 || std::abs(m.gap_mm - gt.seam.gap_mm) > 0.02)) {
@@ -445,9 +448,9 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // The hard floor one frame below the measured count (5 of 57): the target
 // (60 %) is missed, see vision/doc/seam-features.md.
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
-// Hard, with the track's prior (track_prior): measured (seed 20) ok 22 of 57
-// (38.6 %), seam RMS 10.0 um; the floor one frame below (21 of 57).
-constexpr double kMinOkTrackHard = 0.36;
+// Hard, with the track's prior (track_prior): measured (seed 20) ok 26 of 57
+// (45.6 %), seam RMS 9.5 um; the floor one frame below (25 of 57).
+constexpr double kMinOkTrackHard = 0.43;
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
 constexpr double kMinOkStep[2] = {0.80, 0.55};

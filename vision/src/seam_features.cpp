@@ -928,6 +928,24 @@ bool butt_junction_stepped(const Profile& pr, const Segment& a, const Segment& b
     if (wall_piece[static_cast<std::size_t>(k)]) return true;
   return junction_stepped(pr, a, b, p);
 }
+// Butt: a point in the seam's dark stretch that lies farther than
+// kReflectionMinMm from both plates' surfaces, in front of them (nothing of
+// the workpiece is there: spatter in the air, a reflection's image) or
+// behind them (deeper than a backing strip may lie, kBackingMinDepthMm: in a
+// plate's material, a ghost's image of the lit wall: on hard frames a ghost
+// brighter than a dim wall takes its columns). Where the stretch is known
+// to hold the seam (measure_seam: the plates' lines step across it, or the
+// track's prior confirms it) such light says nothing about the gap and is
+// not gap clutter; points near the plates' levels still are (a stretch of
+// plate that lost columns), and a dropout beside the gap is judged apart
+// (dropout_evidence_mm, the track's gap).
+constexpr double kReflectionMinMm = kBackingMinDepthMm;
+bool reflection_off_plates(const Eigen::Vector2d& q, const Segment& a, const Segment& b,
+                           const Eigen::Vector2d& n_yz) {
+  const double ha = n_yz.dot(q - a.centroid), hb = n_yz.dot(q - b.centroid);
+  return std::min(std::abs(ha), std::abs(hb)) > kReflectionMinMm;
+}
+
 // Butt: a lit wall among the lines between plates a and b that
 // for_each_pair_across_clutter paired (other lines, a reflection or
 // spatter, lie between them too): in the gap and meeting a plate's line at
@@ -1587,11 +1605,25 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double s_a = t.dot(gap_a), s_b = t.dot(gap_b);
           const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
           const double tol_h = 3.0 * p.noise_ref_mm;
+          // The stretch holds the seam where the plates' lines step across
+          // it (junction_stepped: two plates), or where the track's prior
+          // confirms it (as wide as the track's gap, its midpoint within
+          // kPriorSigmas of the prediction); light far off both plates
+          // there is then no clutter (reflection_off_plates). Not where the
+          // track placed an edge (gap_from_track): that edge is not seen,
+          // and the stretch's own light is what tells of it (a flagged
+          // frame, a dropout over the seam, came within 0.07 of ok).
+          const bool seam_here =
+              !f.gap_from_track &&
+              (junction_stepped(pr, a, b, p) ||
+               (prior_confirms && std::abs(point.x() - window->center_y_mm) <=
+                                      SeamWindow::kPriorSigmas * window->center_sigma_mm));
           // Each point's score: how far (in tolerances) it lies inside a
           // region no gap can show (impossible_weight).
           for (int i = a.last + 1; i < b.first; ++i) {
             const Eigen::Vector2d q = pr.yz(i);
             const double si = t.dot(q);
+            if (seam_here && reflection_off_plates(q, a, b, n_yz)) continue;
             // In the dropout beside the gap (the track's prior) the plate
             // gave no light: a ghost or spatter there says nothing about
             // the gap.
