@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "butt_census.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
@@ -251,6 +252,7 @@ struct Stats {
   int all_n = 0;
   double stripe_s2 = 0, stripe_max = 0;
   long stripe_n = 0, stripe_far = 0;
+  test::Census census;  // butt: the measurable frames by class (butt_census.hpp)
   double rms_y() const { return n_seam ? std::sqrt(s2_y / n_seam) : 0.0; }
   double all_rms() const { return all_n ? std::sqrt(std::max(all_s2_y, all_s2_z) / all_n) : 0.0; }
   double rms_z() const { return n_seam ? std::sqrt(s2_z / n_seam) : 0.0; }
@@ -332,6 +334,9 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
   if (!gt.expect_flag) {
     ++st.measurable;
     if (!trusted) ++st.missed;
+    if (gt.joint == JointType::kButt)
+      test::census_add(st.census, m, d, gt, kWrongMm,
+                       kMaxGapSpecMm[static_cast<int>(JointType::kButt)]);
   }
   if (trusted && err > kWrongMm) ++st.wrong;
   if (trusted) {
@@ -521,6 +526,14 @@ TEST_P(Accuracy, MeetsTheTargets) {
         stt.rms_y() * 1e3, stt.rms_z() * 1e3, stt.rms_alpha_deg(), stt.measurable_ok,
         stt.measurable, stt.missed, stt.wrong, stt.expect_flag, stt.ok - stt.measurable_ok,
         stt.max_untrusted_q);
+    if (joint == JointType::kButt && set == 2) {
+      // What one hard frame can decide (vision/doc/seam-features.md).
+      for (const auto& [what, c] : {std::pair<const char*, const test::Census&>{"", st.census},
+                                    {", the track's prior,", stt.census}})
+        std::printf("[accuracy-butt-census] Accuracy %s%s hard frames %d..%d + files: %s\n",
+                    std::string(to_string(method)).c_str(), what, first_frame,
+                    first_frame + frames - 1, test::census_text(c).c_str());
+    }
     if (set < 2) {
       EXPECT_LT(st.stripe_rms(), kStripeRmsTolPx[set]) << kSets[set];
     }

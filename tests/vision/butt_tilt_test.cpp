@@ -20,6 +20,7 @@
 #include <random>
 #include <string>
 
+#include "butt_census.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
@@ -36,6 +37,13 @@ using sim::render;
 using sim::RenderResult;
 using sim::Scenario;
 using sim::Workpiece;
+using test::Census;
+using test::census_add;
+using test::census_text;
+using test::CensusClass;
+using test::kClassCount;
+using test::kClassNames;
+using test::kClassWrong;
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr std::uint64_t kDefaultSeed = 20;  // committed: what CI asserts
@@ -100,52 +108,6 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
   return s;
 }
 
-// The census of the measurable frames: each in one class, from the ground
-// truth (what one frame could decide and what it could not).
-enum Class {
-  kClassOk,             // ok and within kWrongMm
-  kClassWrong,          // ok and farther off (a silent wrong answer)
-  kClassRefusedNear,    // refused, the seam point within kNearMm: by the gate that refused it
-  kClassWideDropout,    // the gap read too wide, a dropout (truth) in the stretch read
-  kClassWideOther,      // the gap read too wide, no dropout there (clutter, a ghost beside it)
-  kClassHoleElsewhere,  // the chosen junction does not hold the seam (a hole elsewhere)
-  kClassNoSeam,         // no_seam: no junction taken
-  kClassOther,          // refused, off by more than kNearMm, none of the above
-  kClassCount
-};
-constexpr const char* kClassNames[kClassCount] = {
-    "ok", "wrong", "refused-near", "wide-dropout", "wide-other", "elsewhere", "no_seam", "other"};
-// The gate that refused a frame: the lowest quality factor, q_geometry split
-// by its checks (vision/doc/seam-features.md), as the features show them.
-enum Gate {
-  kGateDropoutRoom,  // a hole elsewhere: the dark stretch may hold a dropout (dropout_evidence_mm)
-  kGateClutter,      // points in the gap no gap can show
-  kGateHidden,       // a hidden lower edge (hidden_gap_mm)
-  kGateGapSpec,      // wider than the joint's specification
-  kGateRoi,          // a line cut by the ROI
-  kGateGeometry,     // q_geometry otherwise (parallelism, the track's prior)
-  kGateUnique,
-  kGateSupport,
-  kGateCoverage,
-  kGateFit,
-  kGateDirection,
-  kGateCount
-};
-constexpr const char* kGateNames[kGateCount] = {"dropout-room", "clutter",  "hidden",   "gap-spec",
-                                                "roi",          "geometry", "unique",   "support",
-                                                "coverage",     "fit",      "direction"};
-// A refused frame this close to the truth (the hard seam RMS target) had the
-// answer: only a gate stood between it and ok.
-constexpr double kNearMm = 0.025;
-// A gap read wider than the truth by more than this (two columns at the
-// sensor's pitch of about 25 um: beyond what the ends' light gives) is too wide.
-constexpr double kGapWideMm = 0.05;
-
-struct Census {
-  int n[kClassCount] = {};
-  int gate[kGateCount] = {};
-};
-
 struct Figures {
   Census census;
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
@@ -159,27 +121,9 @@ struct Figures {
   double gap_rms_mm() const { return n ? std::sqrt(s2_gap / n) : 0.0; }
 };
 
-Gate refusing_gate(const SeamMeasurement& m, const SeamFeatures& q) {
-  const double factors[] = {q.q_geometry, q.q_unique, q.q_support,
-                            q.q_coverage, q.q_fit,    q.q_direction};
-  const int low = static_cast<int>(std::min_element(std::begin(factors), std::end(factors)) -
-                                   std::begin(factors));
-  if (low > 0) return static_cast<Gate>(kGateGeometry + low);
-  // q_geometry's checks, as seam_features.cpp ramps them: clutter 1 up to
-  // max_gap_clutter_points (2), 0 from 3; a hidden edge 1 at 0.1 mm, 0 at 0.2 mm.
-  const double clutter = std::clamp(1.0 - q.gap_clutter_points / 3.0, 0.0, 1.0);
-  const double hidden = std::clamp((0.1 - 0.5 * q.hidden_gap_mm) / 0.05, 0.0, 1.0);
-  if (q.end_cut_by_roi) return kGateRoi;
-  if (m.gap_mm > kGapSpecMm) return kGateGapSpec;
-  if (clutter < 0.5) return kGateClutter;
-  if (hidden < 0.5) return kGateHidden;
-  if (q.dropout_evidence_mm > 0.0) return kGateDropoutRoom;
-  return kGateGeometry;
-}
-
 // One measurable frame into the figures and the census.
-Class account(Figures& f, const SeamMeasurement& m, const PipelineDetail& d,
-              const GroundTruth& gt) {
+CensusClass account(Figures& f, const SeamMeasurement& m, const PipelineDetail& d,
+                    const GroundTruth& gt) {
   const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
   const double err = std::hypot(ey, ez);
   if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
@@ -198,43 +142,7 @@ Class account(Figures& f, const SeamMeasurement& m, const PipelineDetail& d,
       ++f.n;
     }
   }
-  const SeamFeatures& q = d.features;
-  Class c = kClassOther;
-  if (m.status == SeamStatus::kOk) {
-    c = err > kWrongMm ? kClassWrong : kClassOk;
-  } else if (m.status != SeamStatus::kLowQuality || q.seg_count < 2) {
-    c = kClassNoSeam;
-  } else if (err <= kNearMm) {
-    c = kClassRefusedNear;
-    ++f.census.gate[refusing_gate(m, q)];
-  } else {
-    // Along the plates (+y): does the chosen junction's stretch, two
-    // columns wider either side, hold the true seam?
-    constexpr double kHoldMm = 2.0 * 0.0254;
-    Eigen::Vector2d t = d.segments.seg[static_cast<std::size_t>(q.seg[0])].dir;
-    if (t.x() < 0.0) t = -t;
-    const Eigen::Vector2d truth(gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z());
-    const double sa = t.dot(q.edge_a), sb = t.dot(q.edge_b), st = t.dot(truth);
-    const bool holds = st >= std::min(sa, sb) - kHoldMm && st <= std::max(sa, sb) + kHoldMm;
-    if (!holds) {
-      c = kClassHoleElsewhere;
-    } else if (m.gap_mm > gt.seam.gap_mm + kGapWideMm) {
-      // A dropout (truth) in the columns of the stretch read, two columns
-      // wider either side.
-      constexpr double kBesideColumns = 2.0;
-      const double ca = column_at_y(d.profile, q.edge_a.x()),
-                   cb = column_at_y(d.profile, q.edge_b.x());
-      bool dropout = false;
-      for (std::size_t k = 0; k < gt.dropout.size(); ++k) {
-        const double ck = static_cast<double>(k);
-        dropout = dropout || (gt.dropout[k] && ck >= std::min(ca, cb) - kBesideColumns &&
-                              ck <= std::max(ca, cb) + kBesideColumns);
-      }
-      c = dropout ? kClassWideDropout : kClassWideOther;
-    }
-  }
-  ++f.census.n[c];
-  return c;
+  return census_add(f.census, m, d, gt, kWrongMm, kGapSpecMm);
 }
 
 // The track's prior (SeamWindow::expected_gap_mm, center_sigma_mm), as
@@ -310,13 +218,13 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     }
     const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
     const double err = std::hypot(ey, ez);
-    const Class cls = account(f, m, d, gt);
+    const CensusClass cls = account(f, m, d, gt);
     if (set == 2) {
       const SeamWindow w = track_prior(gt, k);
       PipelineDetail dt(pipeline);
       const SeamMeasurement mt = pipeline.process(r.image, gt.roi, &dt, &w);
       ++out.track.measurable;
-      const Class cls_t = account(out.track, mt, dt, gt);
+      const CensusClass cls_t = account(out.track, mt, dt, gt);
       if (std::getenv("SEAMTRACK_VISION_CENSUS"))
         std::printf(
             "[butt-census] set %d k %d alpha %+.1f gap %.3f mis %+.3f: %s err %.4f gap %.3f q %.2f "
@@ -414,22 +322,8 @@ void print(const char* what, int set, std::uint64_t seed, const Figures& f) {
 // wall tells it) is what it cannot.
 void print_census(const char* what, int set, std::uint64_t seed, const Figures& f) {
   static const char* kSets[] = {"clean", "noisy", "hard"};
-  std::string line;
-  for (int c = 0; c < kClassCount; ++c)
-    line += std::string(c ? ", " : "") + kClassNames[c] + " " + std::to_string(f.census.n[c]);
-  std::string gates;
-  for (int g = 0; g < kGateCount; ++g)
-    if (f.census.gate[g] > 0)
-      gates += std::string(gates.empty() ? "" : ", ") + kGateNames[g] + " " +
-               std::to_string(f.census.gate[g]);
-  const double m = std::max(1, f.measurable);
-  std::printf(
-      "[accuracy-butt-census] %s %s seed %llu: of %d measurable: %s (refused-near by gate: %s) | "
-      "right in one frame (ok + refused-near) %.1f %%, ok %.1f %%, wide-dropout %.1f %%\n",
-      what, kSets[set], static_cast<unsigned long long>(seed), f.measurable, line.c_str(),
-      gates.empty() ? "none" : gates.c_str(),
-      100.0 * (f.census.n[kClassOk] + f.census.n[kClassRefusedNear]) / m, 100.0 * f.ok_fraction(),
-      100.0 * f.census.n[kClassWideDropout] / m);
+  std::printf("[accuracy-butt-census] %s %s seed %llu: %s\n", what, kSets[set],
+              static_cast<unsigned long long>(seed), census_text(f.census).c_str());
 }
 
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
