@@ -536,40 +536,49 @@ TEST(SeamQuality, GapClutterChangesTheQualityContinuously) {
 // Light in a butt gap far off both plates' surfaces (a reflection 2 mm in
 // front of them, or a ghost 2 mm deep, under a plate: hard tilted frames,
 // where a ghost brighter than a dim wall takes its columns) says nothing
-// about a gap across which the plates' lines step: not gap clutter. Across a
-// hole without a step (a dropout on one plate may be what the frame shows)
-// it still is, and so is light at a plate's level inside the gap.
-TEST(SeamQuality, ReflectionsFarOffThePlatesAreNoClutterWhereTheLinesStep) {
+// about a gap the track's prior confirms (as wide as the track's gap, where
+// it predicts the seam): not gap clutter. Without the prior it still is,
+// though the plates' lines step: a dropout beside the gap may hold it (a
+// ghost in such a dropout was the only cue on a tilted hard frame, seed 24:
+// 0.17 mm off at q 0.53 when stepped lines sufficed), and so is light at a
+// plate's level inside the gap.
+TEST(SeamQuality, ReflectionsFarOffThePlatesAreNoClutterInAGapTheTrackConfirms) {
   constexpr double kGapMm = 0.6;
   constexpr double kStepMm = 0.2;  // mismatch: many sigma of exact lines
   // The plates tilted by 20 deg: light 2 mm deep in the gap's columns lies
   // under a plate's material, not in the gap's slot (a backing's place).
   const double kSlope = std::tan(20.0 * M_PI / 180.0);
-  const auto butt = [&](double step, std::optional<double> piece_z, double piece_y) {
+  const auto butt = [&](std::optional<double> piece_z, double piece_y) {
     return [=](double y) -> std::optional<double> {
       if (std::abs(y) < kGapMm / 2) {
         // Six points (shorter than a segment) inside the gap.
         if (piece_z && std::abs(y - piece_y) < 0.075) return kSlope * y + *piece_z;
         return std::nullopt;
       }
-      return kSlope * y + (y < 0.0 ? 0.0 : step);
+      return kSlope * y + (y < 0.0 ? 0.0 : kStepMm);
     };
   };
   SeamParams p;
   p.joint = JointType::kButt;
+  SeamWindow track{0.0, 1.0};
+  track.expected_gap_mm = kGapMm;
+  track.center_sigma_mm = 0.03;
   SeamFeatures f;
+  const auto with_track = [&](const Built& b) {
+    return measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &track);
+  };
   // In front (z points away from the sensor: -2 mm is 2 mm in front).
-  EXPECT_EQ(measure_with(build(butt(kStepMm, -2.0, 0.0)), p, &f).status, SeamStatus::kOk);
-  EXPECT_NEAR(f.gap_clutter_points, 0.0, 1e-9) << "a reflection in front of stepped plates";
+  EXPECT_EQ(with_track(build(butt(-2.0, 0.0))).status, SeamStatus::kOk);
+  EXPECT_NEAR(f.gap_clutter_points, 0.0, 1e-9) << "a reflection in front of the plates";
   // Deep, under the +y plate's material.
-  EXPECT_EQ(measure_with(build(butt(kStepMm, 2.0, -0.2)), p, &f).status, SeamStatus::kOk);
+  EXPECT_EQ(with_track(build(butt(2.0, -0.2))).status, SeamStatus::kOk);
   EXPECT_NEAR(f.gap_clutter_points, 0.0, 1e-9) << "a ghost deep under a plate";
   // At the -y plate's level inside the gap: plate, not gap.
-  measure_with(build(butt(kStepMm, 0.0, 0.0)), p, &f);
+  with_track(build(butt(0.0, 0.0)));
   EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points + 1.0) << "plate level inside the gap";
-  // The same reflection across a hole without a step: clutter.
-  measure_with(build(butt(0.0, -2.0, 0.0)), p, &f);
-  EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points + 1.0) << "a hole without a step";
+  // The same reflection without the prior, the lines stepped: clutter.
+  EXPECT_EQ(measure_with(build(butt(-2.0, 0.0)), p, &f).status, SeamStatus::kLowQuality);
+  EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points + 1.0) << "without the track's prior";
 }
 
 // A dropout over a V-groove's root (hard set, rendered frame 6: 24 columns

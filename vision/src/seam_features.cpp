@@ -933,12 +933,14 @@ bool butt_junction_stepped(const Profile& pr, const Segment& a, const Segment& b
 // the workpiece is there: spatter in the air, a reflection's image) or
 // behind them (deeper than a backing strip may lie, kBackingMinDepthMm: in a
 // plate's material, a ghost's image of the lit wall: on hard frames a ghost
-// brighter than a dim wall takes its columns). Where the stretch is known
-// to hold the seam (measure_seam: the plates' lines step across it, or the
-// track's prior confirms it) such light says nothing about the gap and is
-// not gap clutter; points near the plates' levels still are (a stretch of
-// plate that lost columns), and a dropout beside the gap is judged apart
-// (dropout_evidence_mm, the track's gap).
+// brighter than a dim wall takes its columns). Where the track's prior
+// confirms the stretch as the gap (measure_seam) such light says nothing
+// about it and is not gap clutter; points near the plates' levels still
+// are (a stretch of plate that lost columns). Without the prior it is
+// clutter even where the plates' lines step across the stretch: a dropout
+// beside the gap may hold it, the ghost there the frame's only cue (a
+// tilted hard frame out of sample, 0.17 mm off at q 0.53 when stepped lines
+// sufficed).
 constexpr double kReflectionMinMm = kBackingMinDepthMm;
 bool reflection_off_plates(const Eigen::Vector2d& q, const Segment& a, const Segment& b,
                            const Eigen::Vector2d& n_yz) {
@@ -1605,19 +1607,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const double s_a = t.dot(gap_a), s_b = t.dot(gap_b);
           const double tol_s = 2.0 * std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
           const double tol_h = 3.0 * p.noise_ref_mm;
-          // The stretch holds the seam where the plates' lines step across
-          // it (junction_stepped: two plates), or where the track's prior
-          // confirms it (as wide as the track's gap, its midpoint within
-          // kPriorSigmas of the prediction); light far off both plates
+          // The track's prior confirms the stretch as the gap: as wide as
+          // the track's gap (no room for a dropout beside it), its midpoint
+          // within kPriorSigmas of the prediction; light far off both plates
           // there is then no clutter (reflection_off_plates). Not where the
           // track placed an edge (gap_from_track): that edge is not seen,
           // and the stretch's own light is what tells of it (a flagged
           // frame, a dropout over the seam, came within 0.07 of ok).
-          const bool seam_here =
-              !f.gap_from_track &&
-              (junction_stepped(pr, a, b, p) ||
-               (prior_confirms && std::abs(point.x() - window->center_y_mm) <=
-                                      SeamWindow::kPriorSigmas * window->center_sigma_mm));
+          const bool seam_here = !f.gap_from_track && prior_confirms &&
+                                 std::abs(point.x() - window->center_y_mm) <=
+                                     SeamWindow::kPriorSigmas * window->center_sigma_mm;
           // Each point's score: how far (in tolerances) it lies inside a
           // region no gap can show (impossible_weight).
           for (int i = a.last + 1; i < b.first; ++i) {
