@@ -21,6 +21,7 @@
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "synthetic.hpp"
+#include "vgroove_census.hpp"
 
 namespace seamtrack::vision {
 namespace {
@@ -288,10 +289,12 @@ double true_root_height_mm(const GroundTruth& gt) {
 }
 
 void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, Stats& st,
-              bool verbose, const std::string& name, const SeamWindow* window = nullptr) {
+              bool verbose, const std::string& name, const SeamWindow* window = nullptr,
+              test::VGrooveCensus* census = nullptr) {
   PipelineDetail d(pipeline);
   const SeamMeasurement m = pipeline.process(image, gt.roi, &d, window);
   ++st.frames;
+  if (census) census->add(m, d, gt, name);
   // Stripe centres (valid columns against the exact centre line, where the
   // column shows one lit point only).
   std::vector<bool> multi(static_cast<std::size_t>(gt.image.width), false);
@@ -416,10 +419,13 @@ TEST_P(Accuracy, MeetsTheTargets) {
   for (int set = 0; set < 3; ++set) {
     Stats st, stw, stt;  // without / with the search window / with the track's prior too
     Stats noisy_rendered, speckle_floor;  // noisy set: its rendered frames, speckle only
+    test::VGrooveCensus census;           // V-groove: the frames without a window, by class
+    test::VGrooveCensus* const census_of =
+        joint == JointType::kVGroove && set > 0 ? &census : nullptr;
     int files = 0;
     int index = 0;  // frame index in this set: the window's offset
     const auto both = [&](const cv::Mat& img, const GroundTruth& gt, const std::string& name) {
-      evaluate(pipeline, img, gt, st, verbose, name);
+      evaluate(pipeline, img, gt, st, verbose, name, nullptr, census_of);
       const SeamWindow w{
           gt.seam.p_S_mm.y() + seq(index++, 0.5772156649, 0.25, -kWindowOffsetMm, kWindowOffsetMm),
           kWindowHalfWidthMm};
@@ -504,6 +510,13 @@ TEST_P(Accuracy, MeetsTheTargets) {
         st.frames, files, st.stripe_rms(), st.stripe_max, st.stripe_far, st.rms_y() * 1e3,
         st.rms_z() * 1e3, st.rms_alpha_deg(), st.measurable_ok, st.measurable, st.missed, st.wrong,
         st.expect_flag, st.ok - st.measurable_ok, st.all_rms() * 1e3, st.max_untrusted_q);
+    if (census_of) {
+      const std::string census_name =
+          std::string("Accuracy v_groove ") + kSets[set] + " " + std::string(to_string(method)) +
+          " files " + std::to_string(files) + " + frames " + std::to_string(first_frame) + ".." +
+          std::to_string(first_frame + frames - 1);
+      census.print(census_name.c_str());
+    }
     std::printf(
         "[accuracy-window] %-8s %-5s %-8s frames %2d | window truth %+.1f..%+.1f mm, half width "
         "%.1f mm | seam rms y %.2f z %.2f um alpha %.3f deg (measurable ok) | ok %d/%d missed %d "

@@ -20,6 +20,7 @@
 #include "seamtrack/vision/stripe.hpp"
 #include "seamtrack/vision/stripe_steep.hpp"
 #include "synthetic.hpp"
+#include "vgroove_census.hpp"
 
 namespace seamtrack::vision {
 namespace {
@@ -294,6 +295,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   for (int set = 1; set <= 2; ++set) {
     for (const std::uint64_t seed : {kSeed, out_of_sample_seed()}) {
       SideStats st[2];
+      test::VGrooveCensus census;  // the default setting's frames, by class
       for (int k = 0; k < kFrames; ++k) {
         const test::RandomScene s =
             test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, set, seed, k);
@@ -302,6 +304,9 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         PipelineDetail d_off(off), d_on(on);
         const SeamMeasurement m[2] = {off.process(r.image, gt.roi, &d_off),
                                       on.process(r.image, gt.roi, &d_on)};
+        census.add(m[0], d_off, gt,
+                   std::string(kSetNames[set]) + " seed " + std::to_string(seed) + " frame " +
+                       std::to_string(k));
         for (int i = 0; i < 2; ++i) {
           const bool trusted = m[i].status == SeamStatus::kOk;
           const double err = (m[i].p_S - gt.seam.p_S_mm).norm();
@@ -359,6 +364,9 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       }
       for (const auto& [reason, n] : st[0].refused)
         std::printf("[vgroove-steep]   refused (spread_lines off) %2d: %s\n", n, reason.c_str());
+      const std::string census_name =
+          std::string("VGrooveSteep ") + kSetNames[set] + " seed " + std::to_string(seed);
+      census.print(census_name.c_str());
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
         // pass on, the default; spread_lines off / on: noisy 45 / 45 of 48

@@ -1,0 +1,268 @@
+// The V-groove census: each measurable frame (seam visible, not flagged by
+// the truth) of a set counted into one class from the ground truth, so that
+// a set's losses say what one frame can decide and what it cannot:
+// - ok: reported ok within kCensusWrongMm;
+// - wrong: reported ok farther off (a silent wrong answer), with its cause;
+// - refused near: not ok, the point within kCensusNearMm of the truth,
+//   named by the quality factor that refused it (the lowest);
+// - dropout on the root: a truth dropout column within the root zone (the
+//   root gap's columns and kRootZoneColumns either side: the face ends the
+//   root is read from), the point farther off or none;
+// - ghost or spatter as a face: a chosen face line with more than
+//   kOffFaceFraction of its points farther than kOffTruthPx from the true
+//   stripe row in their column (the ghost lies 14 rows off, speckle moves a
+//   centre by under a row);
+// - face lost: under kSeenFaceFraction of a true face's columns outside
+//   dropouts hold a profile point on it (a steep, dim face the extractor
+//   missed), so no pair or a short one;
+// - other.
+// Flagged frames reported ok are counted apart (they are wrong answers too).
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "seamtrack/sim/ground_truth.hpp"
+#include "seamtrack/vision/pipeline.hpp"
+
+namespace seamtrack::vision::test {
+
+inline constexpr double kCensusWrongMm = 0.1;   // the product's "wrong": ok but farther off
+inline constexpr double kCensusNearMm = 0.025;  // a refused point this near: the answer was there
+inline constexpr int kRootZoneColumns = 4;      // each face's last columns, where the root is read
+inline constexpr double kOffTruthPx =
+    3.0;  // a profile point this far from the true row: not the surface
+inline constexpr double kOffFaceFraction =
+    0.3;  // a face line this much off the surface: another light's
+inline constexpr double kSeenFaceFraction = 0.5;  // a face with fewer of its columns seen: lost
+inline constexpr double kOnFaceMm = 0.02;  // a truth point this near a true face's line lies on it
+
+struct VGrooveCensus {
+  int measurable = 0, ok = 0, wrong = 0, flagged_ok = 0;
+  std::map<std::string, int> classes;  // class -> frames (ok included)
+  // One frame's class; counts it.
+  // SEAMTRACK_VISION_CENSUS=1 prints each frame not ok with its class and
+  // the profile points between its faces beside the truth (diagnosis).
+  std::string add(const SeamMeasurement& m, const PipelineDetail& d, const sim::GroundTruth& gt,
+                  const std::string& frame = "");
+  // Frames one frame can decide: every class but "dropout on the root"
+  // (its root's light is gone), as a fraction of the measurable ones.
+  double decidable_fraction() const {
+    const auto it = classes.find("dropout on the root");
+    const int lost = it == classes.end() ? 0 : it->second;
+    return measurable ? 1.0 - static_cast<double>(lost) / measurable : 0.0;
+  }
+  std::string add_class(const SeamMeasurement& m, const PipelineDetail& d,
+                        const sim::GroundTruth& gt);
+  void print(const char* set_name) const {
+    std::printf(
+        "[accuracy-vgroove-census] %s | measurable %d: ok %d (%.1f %%), wrong %d, flagged "
+        "reported ok %d | one frame can decide %.1f %% |",
+        set_name, measurable, ok, measurable ? 100.0 * ok / measurable : 0.0, wrong, flagged_ok,
+        100.0 * decidable_fraction());
+    for (const auto& [name, n] : classes)
+      if (name != "ok") std::printf(" %s %d;", name.c_str(), n);
+    std::printf("\n");
+  }
+};
+
+namespace census_detail {
+
+inline Eigen::Vector2d yz(const Eigen::Vector3d& q) {
+  return {q.y(), q.z()};
+}
+
+// Distance of q from the segment p0..p1 (mm).
+inline double to_segment(const Eigen::Vector2d& q, const Eigen::Vector2d& p0,
+                         const Eigen::Vector2d& p1) {
+  const Eigen::Vector2d d = p1 - p0;
+  const double t = std::clamp((q - p0).dot(d) / std::max(d.squaredNorm(), 1e-12), 0.0, 1.0);
+  return (q - (p0 + t * d)).norm();
+}
+
+// The truth's two faces (the -y chain's second edge, the +y chain's
+// second edge); false if the truth has no such section.
+inline bool true_faces(const sim::GroundTruth& gt, Eigen::Vector2d face[2][2]) {
+  const auto& P = gt.profile_S_mm;
+  if (P.size() != 2 || P[0].size() < 3 || P[1].size() < 3) return false;
+  face[0][0] = yz(P[0][1]);
+  face[0][1] = yz(P[0][2]);
+  face[1][0] = yz(P[1][1]);
+  face[1][1] = yz(P[1][2]);
+  return true;
+}
+
+inline double column_pitch_mm(const sim::GroundTruth& gt, int c0) {
+  double sum = 0.0;
+  int n = 0;
+  for (int c = c0 - 20; c < c0 + 20; ++c) {
+    if (c < 0 || c + 1 >= static_cast<int>(gt.p_S_mm.size())) continue;
+    const auto& a = gt.p_S_mm[static_cast<std::size_t>(c)];
+    const auto& b = gt.p_S_mm[static_cast<std::size_t>(c + 1)];
+    if (!a || !b) continue;
+    sum += std::abs(b->y() - a->y());
+    ++n;
+  }
+  return n ? sum / n : 0.025;
+}
+
+}  // namespace census_detail
+
+inline void census_print_frame(const std::string& frame, const std::string& cls,
+                               const SeamMeasurement& m, const PipelineDetail& d,
+                               const sim::GroundTruth& gt) {
+  const SeamFeatures& f = d.features;
+  std::printf(
+      "[census-frame] %s: %s | q %.3f off %.3f mm (dy %+.4f dz %+.4f) fit %.2f support %.2f "
+      "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f gap %.3f/%.3f\n",
+      frame.c_str(), cls.c_str(), m.quality, (m.p_S - gt.seam.p_S_mm).norm(),
+      m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(), f.q_fit, f.q_support,
+      f.q_geometry, f.q_unique, f.q_coverage, f.q_direction, f.gap_clutter_points, m.gap_mm,
+      gt.seam.gap_mm);
+  if (f.seg_count < 2) return;
+  const Segment& a = d.segments.seg[static_cast<std::size_t>(f.seg[0])];
+  const Segment& b = d.segments.seg[static_cast<std::size_t>(f.seg[1])];
+  const int width = static_cast<int>(gt.row.size());
+  for (int i = std::max(0, a.last - 3); i <= std::min(d.profile.count - 1, b.first + 3); ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const int c = static_cast<int>(std::lround(d.profile.column[k]));
+    const bool in = c >= 0 && c < width;
+    std::printf(
+        "[census-frame]   pt %3d col %4d row %7.2f truth %7.2f dropout %d peak %6.1f width "
+        "%5.2f yz (%.4f %.4f)%s\n",
+        i, c, d.profile.row_px[k],
+        in && gt.row[static_cast<std::size_t>(c)] ? *gt.row[static_cast<std::size_t>(c)] : -1.0,
+        in && !gt.dropout.empty() ? static_cast<int>(gt.dropout[static_cast<std::size_t>(c)]) : 0,
+        d.profile.peak[k], d.profile.width_px[k], d.profile.y_mm[k], d.profile.z_mm[k],
+        i == a.last    ? " <- face a last"
+        : i == b.first ? " <- face b first"
+                       : "");
+  }
+}
+
+inline std::string VGrooveCensus::add(const SeamMeasurement& m, const PipelineDetail& d,
+                                      const sim::GroundTruth& gt, const std::string& frame) {
+  const std::string cls = add_class(m, d, gt);
+  const bool trusted_flagged = cls.empty() && m.status == SeamStatus::kOk;
+  if (std::getenv("SEAMTRACK_VISION_CENSUS") && ((!cls.empty() && cls != "ok") || trusted_flagged))
+    census_print_frame(frame, trusted_flagged ? "flagged reported ok" : cls, m, d, gt);
+  return cls;
+}
+
+inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const PipelineDetail& d,
+                                            const sim::GroundTruth& gt) {
+  using namespace census_detail;
+  const bool trusted = m.status == SeamStatus::kOk;
+  const double err = (m.p_S - gt.seam.p_S_mm).norm();
+  if (!gt.seam.visible || gt.expect_flag) {
+    if (trusted) ++flagged_ok;
+    return "";
+  }
+  ++measurable;
+  const auto count = [&](const std::string& c) {
+    ++classes[c];
+    return c;
+  };
+  if (trusted && err <= kCensusWrongMm) {
+    ++ok;
+    return count("ok");
+  }
+  // The truth's causes.
+  const int width = static_cast<int>(gt.row.size());
+  const int cs = static_cast<int>(std::lround(gt.seam.column));
+  const double pitch = column_pitch_mm(gt, cs);
+  const int half = static_cast<int>(std::ceil(0.5 * gt.seam.gap_mm / pitch)) + kRootZoneColumns;
+  bool dropout_on_root = false;
+  for (int c = std::max(0, cs - half); c <= std::min(width - 1, cs + half); ++c)
+    if (!gt.dropout.empty() && gt.dropout[static_cast<std::size_t>(c)]) dropout_on_root = true;
+  // A chosen face line off the true surface (another light's: a ghost, spatter).
+  bool ghost_face = false;
+  for (int k = 0; k < std::min(d.features.seg_count, 2); ++k) {
+    const int s = d.features.seg[k];
+    if (s < 0 || s >= d.segments.count) continue;
+    const Segment& g = d.segments.seg[static_cast<std::size_t>(s)];
+    int off = 0, n = 0;
+    for (int i = g.first; i <= g.last; ++i) {
+      const int c = static_cast<int>(std::lround(d.profile.column[static_cast<std::size_t>(i)]));
+      if (c < 0 || c >= width || !gt.row[static_cast<std::size_t>(c)]) {
+        ++off, ++n;
+        continue;
+      }
+      bool near = std::abs(d.profile.row_px[static_cast<std::size_t>(i)] -
+                           *gt.row[static_cast<std::size_t>(c)]) <= kOffTruthPx;
+      for (const auto& e : gt.extra_hits)
+        if (e.column == c &&
+            std::abs(d.profile.row_px[static_cast<std::size_t>(i)] - e.row) <= kOffTruthPx)
+          near = true;
+      off += near ? 0 : 1;
+      ++n;
+    }
+    if (n > 0 && off > kOffFaceFraction * n) ghost_face = true;
+  }
+  // A true face seen on too few of its columns outside dropouts.
+  bool face_lost = false;
+  Eigen::Vector2d face[2][2];
+  if (true_faces(gt, face)) {
+    std::vector<char> seen(static_cast<std::size_t>(width), 0);
+    for (int i = 0; i < d.profile.count; ++i) {
+      const int c = static_cast<int>(std::lround(d.profile.column[static_cast<std::size_t>(i)]));
+      if (c >= 0 && c < width && gt.row[static_cast<std::size_t>(c)] &&
+          std::abs(d.profile.row_px[static_cast<std::size_t>(i)] -
+                   *gt.row[static_cast<std::size_t>(c)]) <= kOffTruthPx)
+        seen[static_cast<std::size_t>(c)] = 1;
+    }
+    for (int side = 0; side < 2; ++side) {
+      int on = 0, got = 0;
+      for (int c = 0; c < width; ++c) {
+        const auto& q = gt.p_S_mm[static_cast<std::size_t>(c)];
+        if (!q || !gt.row[static_cast<std::size_t>(c)]) continue;
+        if (!gt.dropout.empty() && gt.dropout[static_cast<std::size_t>(c)]) continue;
+        if (to_segment(yz(*q), face[side][0], face[side][1]) > kOnFaceMm) continue;
+        ++on;
+        got += seen[static_cast<std::size_t>(c)];
+      }
+      if (on > 0 && got < kSeenFaceFraction * on) face_lost = true;
+    }
+  }
+  const auto cause = [&]() -> std::string {
+    if (dropout_on_root) return "dropout on the root";
+    if (ghost_face) return "ghost or spatter as a face";
+    if (face_lost) return "face lost";
+    return "";
+  };
+  if (trusted) {
+    ++wrong;
+    const std::string c = cause();
+    return count("wrong (" + (c.empty() ? std::string("other") : c) + ")");
+  }
+  if (m.status == SeamStatus::kLowQuality && err <= kCensusNearMm) {
+    const SeamFeatures& f = d.features;
+    const std::pair<double, const char*> q[] = {
+        {f.q_fit, "q_fit"},       {f.q_support, "q_support"},   {f.q_geometry, "q_geometry"},
+        {f.q_unique, "q_unique"}, {f.q_coverage, "q_coverage"}, {f.q_direction, "q_direction"}};
+    const auto* low = &q[0];
+    for (const auto& e : q)
+      if (e.first < low->first) low = &e;
+    std::string name = low->second;
+    if (low == &q[2]) {
+      if (f.end_cut_by_roi)
+        name += " roi";
+      else if (f.gap_clutter_points >= 1.0)
+        name += " clutter";
+      else if (f.root_against_track)
+        name += " track";
+    }
+    return count("refused near by " + name);
+  }
+  const std::string c = cause();
+  if (!c.empty()) return count(c);
+  return count(m.status == SeamStatus::kNoSeam ? "other (no pair)" : "other (refused, far)");
+}
+
+}  // namespace seamtrack::vision::test
