@@ -45,6 +45,7 @@ inline constexpr double kOnFaceMm = 0.02;  // a truth point this near a true fac
 
 struct VGrooveCensus {
   int measurable = 0, ok = 0, wrong = 0, flagged_ok = 0;
+  int flagged_ok_far = 0;              // of flagged_ok: farther off than kCensusWrongMm
   std::map<std::string, int> classes;  // class -> frames (ok included)
   // One frame's class; counts it.
   // SEAMTRACK_VISION_CENSUS=1 prints each frame not ok with its class and
@@ -63,9 +64,9 @@ struct VGrooveCensus {
   void print(const char* set_name) const {
     std::printf(
         "[accuracy-vgroove-census] %s | measurable %d: ok %d (%.1f %%), wrong %d, flagged "
-        "reported ok %d | one frame can decide %.1f %% |",
+        "reported ok %d (%d more than 0.1 mm off) | one frame can decide %.1f %% |",
         set_name, measurable, ok, measurable ? 100.0 * ok / measurable : 0.0, wrong, flagged_ok,
-        100.0 * decidable_fraction());
+        flagged_ok_far, 100.0 * decidable_fraction());
     for (const auto& [name, n] : classes)
       if (name != "ok") std::printf(" %s %d;", name.c_str(), n);
     std::printf("\n");
@@ -125,7 +126,38 @@ inline void census_print_frame(const std::string& frame, const std::string& cls,
       m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z(), f.q_fit, f.q_support,
       f.q_geometry, f.q_unique, f.q_coverage, f.q_direction, f.gap_clutter_points, m.gap_mm,
       gt.seam.gap_mm);
-  if (f.seg_count < 2) return;
+  if (f.seg_count < 2 || std::getenv("SEAMTRACK_VISION_CENSUS_FACES")) {
+    // Per true face column: seen (a profile point on the truth), truth row, slope, peak.
+    Eigen::Vector2d face[2][2];
+    if (census_detail::true_faces(gt, face)) {
+      for (int side = 0; side < 2; ++side) {
+        std::printf("[census-frame]   face %d:", side);
+        for (int c = 1; c < static_cast<int>(gt.row.size()); ++c) {
+          const auto& q = gt.p_S_mm[static_cast<std::size_t>(c)];
+          if (!q || !gt.row[static_cast<std::size_t>(c)] ||
+              !gt.row[static_cast<std::size_t>(c - 1)])
+            continue;
+          if (census_detail::to_segment(census_detail::yz(*q), face[side][0], face[side][1]) >
+              kOnFaceMm)
+            continue;
+          int found = -1;
+          for (int i = 0; i < d.profile.count; ++i)
+            if (std::lround(d.profile.column[static_cast<std::size_t>(i)]) == c) found = i;
+          const double slope =
+              *gt.row[static_cast<std::size_t>(c)] - *gt.row[static_cast<std::size_t>(c - 1)];
+          std::printf(" %d:%s%.1f/%.2f", c,
+                      found < 0 ? "-"
+                                : (std::abs(d.profile.row_px[static_cast<std::size_t>(found)] -
+                                            *gt.row[static_cast<std::size_t>(c)]) <= kOffTruthPx
+                                       ? "+"
+                                       : "x"),
+                      slope, gt.peak_fs[static_cast<std::size_t>(c)]);
+        }
+        std::printf("\n");
+      }
+    }
+    if (f.seg_count < 2) return;
+  }
   const Segment& a = d.segments.seg[static_cast<std::size_t>(f.seg[0])];
   const Segment& b = d.segments.seg[static_cast<std::size_t>(f.seg[1])];
   const int width = static_cast<int>(gt.row.size());
@@ -150,6 +182,7 @@ inline std::string VGrooveCensus::add(const SeamMeasurement& m, const PipelineDe
                                       const sim::GroundTruth& gt, const std::string& frame) {
   const std::string cls = add_class(m, d, gt);
   const bool trusted_flagged = cls.empty() && m.status == SeamStatus::kOk;
+
   if (std::getenv("SEAMTRACK_VISION_CENSUS") && ((!cls.empty() && cls != "ok") || trusted_flagged))
     census_print_frame(frame, trusted_flagged ? "flagged reported ok" : cls, m, d, gt);
   return cls;
@@ -162,6 +195,7 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
   const double err = (m.p_S - gt.seam.p_S_mm).norm();
   if (!gt.seam.visible || gt.expect_flag) {
     if (trusted) ++flagged_ok;
+    if (trusted && (!gt.seam.visible || err > kCensusWrongMm)) ++flagged_ok_far;
     return "";
   }
   ++measurable;

@@ -838,6 +838,31 @@ void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, cons
 // continuous, 0 up to 0.5 tolerances, 1 from 1.5 on, linear in between (a
 // point at a tolerance's edge must not flip the decision with the last bits
 // of its position).
+// A V-groove's top, as the height above the faces' intersection x (along
+// the groove's normal n_yz, towards the sensor) of the higher of the faces'
+// far ends, where they meet the top plates: a (-y face) starts there, b
+// (+y face) ends there.
+double v_groove_top_height_mm(const Segment& a, const Segment& b, const Eigen::Vector2d& x,
+                              const Eigen::Vector2d& n_yz) {
+  return std::max(n_yz.dot(a.start - x), n_yz.dot(b.end - x));
+}
+
+// A point between a V-groove's face ends that is a face's own light: within
+// 3 of that face's RMS residuals (at least tol_h) of its line (d: its
+// distance from it), on the face's side of its edge (s: across the groove;
+// s_own the face's edge, s_other the other's; tol_s along) and not below
+// the root (below_root). Speckle scatters a hard frame's face ends by 2-3
+// noise_ref, and the grown face stops at the first point beyond its
+// tolerance: the points after it are that face's, and the root lies at the
+// other face's end, deeper (otherwise they lie below the root and stay
+// clutter).
+bool own_face_light(const Segment& face, double d, double s_own, double s_other, double s,
+                    double below_root, double tol_h, double tol_s) {
+  const double tol = std::max(tol_h, 3.0 * face.rms_mm);
+  const bool face_side = s_other > s_own ? s <= s_own + tol_s : s >= s_own - tol_s;
+  return std::abs(d) <= tol && face_side && below_root <= tol_h;
+}
+
 double impossible_weight(double score) {
   return std::clamp(score - 0.5, 0.0, 1.0);
 }
@@ -1962,10 +1987,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           if (n_wall[k] < 2) continue;
           not_wall[k] = ((s_max[k] - s_min[k]) - (d_max[k] - d_min[k])) / (2.0 * p.noise_ref_mm);
         }
+        const double h_air = v_groove_top_height_mm(a, b, x, n_yz) + tol_h;
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
+          // Light nearer the sensor than the groove's top is off the
+          // workpiece (spatter in flight): it says nothing of the root.
+          if (n_yz.dot(q - x) > h_air) continue;
           const double si = t.dot(q);
           const double da = na.dot(q - a.centroid), db = nb.dot(q - b.centroid);  // > 0: in front
+          if (own_face_light(a, da, s_a, s_b, si, h_root - n_yz.dot(q - x), tol_h, tol_s) ||
+              own_face_light(b, db, s_b, s_a, si, h_root - n_yz.dot(q - x), tol_h, tol_s))
+            continue;
           const double below_root = h_root - n_yz.dot(q - x);
           const double in_front = std::min(da, db) / tol_h;
           const double behind = std::max(std::min(-da / tol_h, (s_lo - si) / tol_s),
