@@ -53,20 +53,31 @@ struct VGrooveCensus {
   std::string add(const SeamMeasurement& m, const PipelineDetail& d, const sim::GroundTruth& gt,
                   const std::string& frame = "");
   // Frames one frame can decide: every class but "dropout on the root"
-  // (its root's light is gone), as a fraction of the measurable ones.
+  // (its root's light is gone), as a fraction of the measurable ones; and
+  // the seam search, which sees only the extracted profile: not "face lost"
+  // either (a face the extractor did not find).
+  int count_of(const std::string& c) const {
+    const auto it = classes.find(c);
+    return it == classes.end() ? 0 : it->second;
+  }
   double decidable_fraction() const {
-    const auto it = classes.find("dropout on the root");
-    const int lost = it == classes.end() ? 0 : it->second;
-    return measurable ? 1.0 - static_cast<double>(lost) / measurable : 0.0;
+    return measurable ? 1.0 - static_cast<double>(count_of("dropout on the root")) / measurable
+                      : 0.0;
+  }
+  double search_decidable_fraction() const {
+    return measurable
+               ? decidable_fraction() - static_cast<double>(count_of("face lost")) / measurable
+               : 0.0;
   }
   std::string add_class(const SeamMeasurement& m, const PipelineDetail& d,
                         const sim::GroundTruth& gt);
   void print(const char* set_name) const {
     std::printf(
         "[accuracy-vgroove-census] %s | measurable %d: ok %d (%.1f %%), wrong %d, flagged "
-        "reported ok %d (%d more than 0.1 mm off) | one frame can decide %.1f %% |",
+        "reported ok %d (%d more than 0.1 mm off) | one frame can decide %.1f %%, from its profile "
+        "%.1f %% |",
         set_name, measurable, ok, measurable ? 100.0 * ok / measurable : 0.0, wrong, flagged_ok,
-        flagged_ok_far, 100.0 * decidable_fraction());
+        flagged_ok_far, 100.0 * decidable_fraction(), 100.0 * search_decidable_fraction());
     for (const auto& [name, n] : classes)
       if (name != "ok") std::printf(" %s %d;", name.c_str(), n);
     std::printf("\n");

@@ -367,11 +367,14 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       const std::string census_name =
           std::string("VGrooveSteep ") + kSetNames[set] + " seed " + std::to_string(seed);
       census.print(census_name.c_str());
+      // The census and the counts above read the same frames the same way.
+      EXPECT_EQ(census.ok, st[0].ok) << census_name;
+      EXPECT_EQ(census.measurable, st[0].measurable) << census_name;
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
         // pass on, the default; spread_lines off / on: noisy 45 / 45 of 48
         // ok, hard 11 / 11 of 37, no wrong answer; out of sample, seeds
-        // 21-23, noisy 43 / 44, 42 / 42, 42 / 42): the option loses no
+        // 21-23, noisy 43 / 44, 42 / 42, 43 / 43): the option loses no
         // noisy frame and gives no wrong answer (the frames it would add
         // are found without it: a face's far piece or a land wall is no
         // competitor); neither setting gives
