@@ -863,6 +863,17 @@ bool own_face_light(const Segment& face, double d, double s_own, double s_other,
   return std::abs(d) <= tol && face_side && below_root <= tol_h;
 }
 
+// Whether segment `inner` continues segment `outer` of one face side
+// towards the root: the next piece of the same chain (no column between
+// them), not collinear with it (a bend, not speckle).
+bool root_side_piece(const SegmentList& sl, int outer, int inner, double collinear_tol) {
+  const Segment& o = sl.seg[static_cast<std::size_t>(outer)];
+  const Segment& n = sl.seg[static_cast<std::size_t>(inner)];
+  if (o.chain != n.chain) return false;
+  const bool adjacent = inner > outer ? n.first == o.last + 1 : o.first == n.last + 1;
+  return adjacent && angle_between(o.dir, n.dir) > collinear_tol;
+}
+
 double impossible_weight(double score) {
   return std::clamp(score - 0.5, 0.0, 1.0);
 }
@@ -1783,6 +1794,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // Faces: a descending line (z grows with y) before an ascending one,
       // each steeper than min_face; the pair with the longest shorter face
       // whose intersection lies near both face ends.
+      struct VCandidate {
+        int a, b;
+        double score;
+      };
+      std::array<VCandidate, 64> cands{};
+      std::size_t n_cand = 0;
+      bool cand_overflow = false;  // more candidates than kept: every one competes
       for (int i = 0; i < sl.count; ++i) {
         const Segment& a = S(i);
         if (!usable(a, p)) continue;
@@ -1851,9 +1869,33 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             }
           }
           keep_best(ch, std::min(a.length_mm(), b.length_mm()), i, j);
+          if (n_cand < cands.size())
+            cands[n_cand++] = VCandidate{i, j, std::min(a.length_mm(), b.length_mm())};
+          else
+            cand_overflow = true;
         }
       }
       if (!ch.found) break;
+      // One face side seen as two pieces of one chain, the next one towards
+      // the root bending away from the chosen face (the land's side wall
+      // below its edge): a pair through that piece is the chosen junction
+      // read at the wall's end, no competitor (noisy tilted grooves refused
+      // at q_unique 0-0.45 with the point 10-25 um off). Only where the
+      // chosen face is the outer piece: a chosen wall keeps its competitor.
+      if (!cand_overflow) {
+        double runner_up = 0.0;
+        for (std::size_t k = 0; k < n_cand; ++k) {
+          const VCandidate& c = cands[k];
+          if (c.a == ch.a && c.b == ch.b) continue;
+          const bool wall_a =
+              c.b == ch.b && c.a == ch.a + 1 && root_side_piece(sl, ch.a, c.a, collinear_tol);
+          const bool wall_b =
+              c.a == ch.a && c.b == ch.b - 1 && root_side_piece(sl, ch.b, c.b, collinear_tol);
+          if (wall_a || wall_b) continue;
+          runner_up = std::max(runner_up, c.score);
+        }
+        ch.runner_up = runner_up;
+      }
       const Segment a0 = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
                     b0 = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
       const Segment a1 = trim_outliers(pr, a0, +1), b1 = trim_outliers(pr, b0, -1);
