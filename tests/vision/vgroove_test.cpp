@@ -486,22 +486,23 @@ TEST(VGrooveFaces, AFaceInTwoCollinearPiecesIsOneJunction) {
 }
 
 // A tilted V-groove with a root gap whose land's side wall below the +y
-// edge is lit and seen: a short line along the groove's normal, between
-// the faces. Paired with the -y face it would make a "groove" whose
-// bisector lies a quarter of the opening angle off the top plates' normal;
-// it is no groove, and so no competitor: q_unique stays 1 (the wall's pair
-// scored 0.8-0.9 of the groove's on noisy frames, q_unique 0.2-0.4).
-TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
-  constexpr double kPitch = 0.025;  // mm per column
+// edge is lit and seen (wall_mm of it below the edge), sampled per column
+// of kSectionPitch: its profile, the groove's normal and its root (y_S, z_S).
+constexpr double kSectionPitch = 0.025;  // mm per column
+struct VGrooveSection {
+  Profile profile;
+  Eigen::Vector2d normal_dir, root;
+};
+VGrooveSection tilted_section_with_wall(double wall_mm) {
+  constexpr double kPitch = kSectionPitch;
   constexpr double kDepth = 1.5, kHalfOpen = 30.0 * M_PI / 180.0, kGap = 0.4;
-  constexpr double kWallMm = 0.5;                // the wall's seen length below the edge
   constexpr double kTilt = 22.0 * M_PI / 180.0;  // the groove's normal off z_S
   // The section in the groove's frame (u across, v depth), as a polyline:
   // -y plate, -y face, the +y edge's wall, +y face, +y plate.
   const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
   const std::vector<Eigen::Vector2d> a_part = {{-7.0, 0.0}, {-half_top, 0.0}, {-kGap / 2, kDepth}};
   const std::vector<Eigen::Vector2d> b_part = {
-      {kGap / 2, kDepth + kWallMm}, {kGap / 2, kDepth}, {half_top, 0.0}, {7.0, 0.0}};
+      {kGap / 2, kDepth + wall_mm}, {kGap / 2, kDepth}, {half_top, 0.0}, {7.0, 0.0}};
   const Eigen::Rotation2Dd rot(kTilt);
   // Sample each part's polyline (rotated into y_S, z_S) at the columns its
   // y range covers; the parts do not overlap in y (the wall lies in the
@@ -523,7 +524,19 @@ TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
   };
   sample(a_part);
   sample(b_part);
-  const Profile pr = test::make_profile(pts, cols);
+  return {test::make_profile(pts, cols), rot * Eigen::Vector2d(0.0, 1.0),
+          rot * Eigen::Vector2d(0.0, kDepth)};
+}
+
+// The section above: the wall is a short line along the groove's normal, between
+// the faces. Paired with the -y face it would make a "groove" whose
+// bisector lies a quarter of the opening angle off the top plates' normal;
+// it is no groove, and so no competitor: q_unique stays 1 (the wall's pair
+// scored 0.8-0.9 of the groove's on noisy frames, q_unique 0.2-0.4).
+TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
+  constexpr double kWallMm = 0.5;  // the wall's seen length below the edge
+  const VGrooveSection sec = tilted_section_with_wall(kWallMm);
+  const Profile& pr = sec.profile;
   SegmentList sl;
   Segmenter seg(SegmentParams{}, 1024);
   seg.segment(pr, sl);
@@ -533,7 +546,7 @@ TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
   const SeamMeasurement m = measure_seam(pr, sl, LaserPlane{}, p, &f);
   // The wall is a line of its own, usable, between the faces.
   int wall = -1;
-  const Eigen::Vector2d normal_dir = rot * Eigen::Vector2d(0.0, 1.0);
+  const Eigen::Vector2d& normal_dir = sec.normal_dir;
   for (int s = 0; s < sl.count; ++s) {
     const Segment& g = sl.seg[static_cast<std::size_t>(s)];
     if (g.length_mm() >= p.min_length_mm && std::abs(g.dir.dot(normal_dir)) > std::cos(0.02))
@@ -545,10 +558,48 @@ TEST(VGrooveFaces, ALandWallAlongTheGroovesNormalIsNoFace) {
   EXPECT_EQ(f.q_unique, 1.0);
   ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
   // Exact points: the root within the edge sampling (half a column).
-  const Eigen::Vector2d root = rot * Eigen::Vector2d(0.0, kDepth);
-  constexpr double kExactTolMm = 0.5 * kPitch;
+  const Eigen::Vector2d& root = sec.root;
+  constexpr double kExactTolMm = 0.5 * kSectionPitch;
   EXPECT_NEAR(m.p_S.y(), root.x(), kExactTolMm);
   EXPECT_NEAR(m.p_S.z(), root.y(), kExactTolMm);
+}
+
+// The same section without the symmetric-groove test: the wall, the next
+// piece of the +y face's chain towards the root and bent away from it,
+// pairs with the -y face into a "groove" read at the wall's end. It is the
+// chosen junction again, no competitor: q_unique stays 1 (counted as one,
+// it refused noisy tilted frames at q_unique 0-0.45, 10-25 um off).
+TEST(VGrooveFaces, AFacesWallBelowItsEdgeIsNoCompetitor) {
+  // A wall as long as the -y face's shorter part: counted as a competitor,
+  // its pair would score near the groove's (q_unique well below 1).
+  constexpr double kWallMm = 1.2;
+  const VGrooveSection sec = tilted_section_with_wall(kWallMm);
+  SegmentList sl;
+  Segmenter seg(SegmentParams{}, 1024);
+  seg.segment(sec.profile, sl);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  p.v_groove_symmetric = false;
+  SeamFeatures f;
+  const SeamMeasurement m = measure_seam(sec.profile, sl, LaserPlane{}, p, &f);
+  // The wall and the +y face: neighbouring pieces of one chain, both usable.
+  int wall = -1;
+  for (int s = 0; s + 1 < sl.count; ++s) {
+    const Segment& g = sl.seg[static_cast<std::size_t>(s)];
+    const Segment& h = sl.seg[static_cast<std::size_t>(s + 1)];
+    if (g.length_mm() >= p.min_length_mm && h.length_mm() >= p.min_length_mm &&
+        g.chain == h.chain && h.first == g.last + 1 &&
+        std::abs(g.dir.dot(sec.normal_dir)) > std::cos(0.02))
+      wall = s;
+  }
+  ASSERT_GE(wall, 0) << "the wall as the piece before the +y face in its chain";
+  EXPECT_EQ(f.seg[1], wall + 1);
+  EXPECT_EQ(f.runner_up_ratio, 0.0);
+  EXPECT_EQ(f.q_unique, 1.0);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  constexpr double kExactTolMm = 0.5 * kSectionPitch;
+  EXPECT_NEAR(m.p_S.y(), sec.root.x(), kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), sec.root.y(), kExactTolMm);
 }
 
 }  // namespace
