@@ -11,6 +11,7 @@
 #include <iterator>
 #include <string>
 
+#include "census.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 
@@ -48,9 +49,6 @@ enum CensusGate {
 inline constexpr const char* kGateNames[kGateCount] = {
     "dropout-room", "clutter", "hidden",   "gap-spec", "roi",      "geometry",
     "unique",       "support", "coverage", "fit",      "direction"};
-// A refused frame this close to the truth (the hard seam RMS target) had the
-// answer: only a gate stood between it and ok.
-inline constexpr double kCensusNearMm = 0.025;
 // A gap read wider than the truth by more than this (two columns at the
 // sensor's pitch of about 25 um: beyond what the ends' light gives) is too wide.
 inline constexpr double kCensusGapWideMm = 0.05;

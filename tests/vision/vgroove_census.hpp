@@ -28,13 +28,13 @@
 #include <string>
 #include <vector>
 
+#include "census.hpp"
 #include "seamtrack/sim/ground_truth.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 
 namespace seamtrack::vision::test {
 
 inline constexpr double kCensusWrongMm = 0.1;   // the product's "wrong": ok but farther off
-inline constexpr double kCensusNearMm = 0.025;  // a refused point this near: the answer was there
 inline constexpr int kRootZoneColumns = 4;      // each face's last columns, where the root is read
 inline constexpr double kOffTruthPx =
     3.0;  // a profile point this far from the true row: not the surface
