@@ -34,8 +34,8 @@
 
 namespace seamtrack::vision::test {
 
-inline constexpr double kCensusWrongMm = 0.1;   // the product's "wrong": ok but farther off
-inline constexpr int kRootZoneColumns = 4;      // each face's last columns, where the root is read
+inline constexpr double kCensusWrongMm = 0.1;  // the product's "wrong": ok but farther off
+inline constexpr int kRootZoneColumns = 4;     // each face's last columns, where the root is read
 inline constexpr double kOffTruthPx =
     3.0;  // a profile point this far from the true row: not the surface
 inline constexpr double kOffFaceFraction =
