@@ -7,16 +7,20 @@
 // extracted once up front (gaussian, 512 x 256); then, round after round,
 // every frame in turn goes through the stages as Pipeline::process runs
 // them, each stage timed on its own (steady clock around it):
+//   steep     recover_steep_faces (the frames it applies to: V-groove)
 //   profile   build_profile (triangulation through the table)
 //   segment   Segmenter::segment
 //   seam      measure_seam (+ the seam column's exact projection)
-//   down      the three together, timed as one
+//   down      the four together, timed as one
 // and, in the same rounds (each its own pass over the frames, as
 // vision_bench's methods take turns), Pipeline::process whole and the
 // extraction alone (StripeExtractor::extract), and per frame the whole less
-// the extraction less the three stages (what the pipeline spends in neither:
+// the extraction less the stages (what the pipeline spends in neither:
 // its checks, copies and cache misses of its own buffers). The table prints
 // the median, p90 and p99 per frame of each.
+//
+// bench/stage-instructions.sh counts the instructions each stage executes
+// per call (callgrind, one round): a figure the machine's load does not move.
 //
 // vision_stages --digest FILE writes, instead, one line per frame and
 // configuration (the frames above and more of other seeds, every stripe
@@ -122,11 +126,13 @@ int run_timing() {
   SegmentList segments;
   SeamFeatures features;
   StripeColumns scratch(width);
-  enum { kProfile, kSegment, kSeam, kDown, kWhole, kExtract, kRest, kStages };
-  const char* names[kStages] = {"profile (triangulation)",
+  StripeColumns work(width);
+  enum { kSteep, kProfile, kSegment, kSeam, kDown, kWhole, kExtract, kRest, kStages };
+  const char* names[kStages] = {"steep-face pass (V only)",
+                                "profile (triangulation)",
                                 "segmentation",
                                 "seam features",
-                                "profile + segment + seam",
+                                "steep+profile+segm.+seam",
                                 "Pipeline::process whole",
                                 "extraction alone",
                                 "whole - extraction - down"};
@@ -151,19 +157,22 @@ int run_timing() {
     }
     for (std::size_t i = 0; i < fr.size(); ++i) {
       const Frame& f = fr[i];
-      const StripeColumns& stripe = stripes[i];
       t[kWhole].push_back(whole[i]);
       t[kExtract].push_back(extract[i]);
       const PipelineConfig& c = st.config(f.joint);
-      if (stripe.valid_count < c.min_valid_columns) continue;  // the pipeline stops there
-      // Stage by stage, then the three as one (the same work again).
+      const bool steep = c.steep.applies_to(f.joint);
+      // Stage by stage, then the four as one (the same work again).
       for (int pass = 0; pass < 2; ++pass) {
+        work = stripes[i];  // the extractor's result, before the steep-face pass
         const double t0 = now_us();
-        build_profile(stripe, *st.table, profile);
-        profile.detect_peak = detect_peak(c, f.image);
+        if (steep) recover_steep_faces(c.steep, f.image, c.stripe.full_scale_16, work);
         const double t1 = now_us();
-        st.segmenter->segment(profile, segments);
+        if (work.valid_count < c.min_valid_columns) break;  // the pipeline stops there
+        build_profile(work, *st.table, profile);
+        profile.detect_peak = detect_peak(c, f.image);
         const double t2 = now_us();
+        st.segmenter->segment(profile, segments);
+        const double t3 = now_us();
         profile.image = &f.image;
         SeamMeasurement m =
             measure_seam(profile, segments, c.sensor.laser_plane_S, c.seam, &features, nullptr);
@@ -171,16 +180,17 @@ int run_timing() {
         if (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) {
           if (const auto uv = c.sensor.project_S(m.p_S)) m.column = uv->x();
         }
-        const double t3 = now_us();
+        const double t4 = now_us();
         sink += m.p_S.y() + m.column;
         if (pass == 0) {
-          t[kProfile].push_back(t1 - t0);
-          t[kSegment].push_back(t2 - t1);
-          t[kSeam].push_back(t3 - t2);
+          if (steep) t[kSteep].push_back((t1 - t0));
+          t[kProfile].push_back((t2 - t1));
+          t[kSegment].push_back((t3 - t2));
+          t[kSeam].push_back((t4 - t3));
           if (round == 0) ++measured;
         } else {
-          t[kDown].push_back(t3 - t0);
-          t[kRest].push_back(whole[i] - extract[i] - (t3 - t0));
+          t[kDown].push_back((t4 - t0));
+          t[kRest].push_back(whole[i] - extract[i] - (t4 - t0));
         }
       }
     }
@@ -189,10 +199,14 @@ int run_timing() {
       "%zu frames (4 joints x clean/noisy/hard x %d, seed %llu; %d with a line), gaussian, "
       "512x256, cycling, %d rounds; per frame, us (steady clock)\n",
       fr.size(), kFramesPerCase, static_cast<unsigned long long>(kSeed), measured, rounds);
-  std::printf("%-26s %9s %9s %9s %9s\n", "stage", "p50", "p90", "p99", "max");
-  for (int s = 0; s < kStages; ++s)
-    std::printf("%-26s %9.2f %9.2f %9.2f %9.2f\n", names[s], pct(t[s], 50), pct(t[s], 90),
-                pct(t[s], 99), pct(t[s], 100));
+  std::printf("%-26s %9s %9s %9s %9s %9s\n", "stage", "p50", "p90", "p99", "max", "mean");
+  for (int s = 0; s < kStages; ++s) {
+    double sum = 0.0;
+    for (const double v : t[s]) sum += v;
+    const double mean = t[s].empty() ? std::nan("") : sum / static_cast<double>(t[s].size());
+    std::printf("%-26s %9.2f %9.2f %9.2f %9.2f %9.2f\n", names[s], pct(t[s], 50), pct(t[s], 90),
+                pct(t[s], 99), pct(t[s], 100), mean);
+  }
   std::printf("(checksum %.6f)\n", sink);
   return 0;
 }
