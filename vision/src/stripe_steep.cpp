@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 namespace seamtrack::vision {
 
@@ -32,34 +33,44 @@ std::string SteepFaceParams::validate() const {
 namespace {
 
 struct Ridge {
-  float centre = 0.0f;  // ROI row, sub-pixel
-  float peak = 0.0f;    // above the background, image units
-  float fwhm = 0.0f;    // rows
-  float light = 0.0f;   // integrated light above the background in the FWHM window
+  float centre = 0.0f;    // ROI row, sub-pixel
+  float peak = 0.0f;      // above the background, image units
+  float fwhm = 0.0f;      // rows
+  float light = 0.0f;     // integrated light above the background in the FWHM window
+  double centroid = 0.0;  // the centre before it is rounded to float
 };
 
-// Column c's pixel at ROI row r.
+// Column c of an image: its pixel at ROI row r, by the row stride.
 template <typename T>
-inline float px(const cv::Mat& img, int r, int c) {
-  return static_cast<float>(img.ptr<T>(r)[c]);
-}
+struct ColumnView {
+  ColumnView(const cv::Mat& img, int c)
+      : base(img.ptr<T>(0) + c), stride(img.step1()), rows(img.rows) {}
+  float operator()(int r) const {
+    return static_cast<float>(base[static_cast<std::size_t>(r) * stride]);
+  }
+  const T* base;
+  std::size_t stride;
+  int rows;
+};
 
-// The ridge of column c near ROI row y: false where there is none that a
-// spread line could be (too dim, too narrow, too wide, off the path, or cut
-// by the ROI's edge).
+// The ridge of a column in the search window about ROI row yc: false where
+// there is none that a spread line could be (too dim, too narrow, too
+// wide, or cut by the window's or the ROI's edge). Its centre is checked
+// against the path by on_path(): the measurement depends on the path's row
+// only through yc, so the slope search reuses it for every slope that
+// rounds to the same row.
 template <typename T>
-bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p, float min_peak,
-                   Ridge* out) {
-  const int h = img.rows;
+bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float min_peak,
+              Ridge* out) {
+  const int h = px.rows;
   const int H = p.search_half_px;
-  const int yc = static_cast<int>(std::lround(y));
   const int lo = yc - H, hi = yc + H;
   if (lo < 1 || hi > h - 2) return false;
   // Background: the darker of the window's two end strips (3 rows each).
   float top = 0.0f, bottom = 0.0f;
   for (int k = 0; k < 3; ++k) {
-    top += px<T>(img, lo + k, c);
-    bottom += px<T>(img, hi - k, c);
+    top += px(lo + k);
+    bottom += px(hi - k);
   }
   const float bg = std::min(top, bottom) / 3.0f;
   // Peak: the brightest 3-row sum within the offset tolerance (plus a row).
@@ -67,7 +78,7 @@ bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p
   int pr = yc;
   float best = -1.0f;
   for (int r = std::max(lo + 1, yc - reach); r <= std::min(hi - 1, yc + reach); ++r) {
-    const float s = px<T>(img, r - 1, c) + px<T>(img, r, c) + px<T>(img, r + 1, c);
+    const float s = px(r - 1) + px(r) + px(r + 1);
     if (s > best) {
       best = s;
       pr = r;
@@ -78,25 +89,42 @@ bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p
   // FWHM on the 3-row sums: the rows around pr at or above half the peak.
   const float half = 1.5f * peak + 3.0f * bg;  // half maximum, as a 3-row sum
   int a = pr, b = pr;
-  while (a - 1 > lo && px<T>(img, a - 2, c) + px<T>(img, a - 1, c) + px<T>(img, a, c) >= half) --a;
-  while (b + 1 < hi && px<T>(img, b, c) + px<T>(img, b + 1, c) + px<T>(img, b + 2, c) >= half) ++b;
+  while (a - 1 > lo && px(a - 2) + px(a - 1) + px(a) >= half) --a;
+  while (b + 1 < hi && px(b) + px(b + 1) + px(b + 2) >= half) ++b;
   if (a - 1 <= lo || b + 1 >= hi) return false;  // the ridge runs out of the window
   const float fwhm = static_cast<float>(b - a + 1);
   if (fwhm < p.min_fwhm_px || fwhm > p.max_fwhm_px) return false;
   // Centroid of the light above the background over the FWHM rows.
   double s0 = 0.0, s1 = 0.0;
   for (int r = a; r <= b; ++r) {
-    const double v = std::max(0.0f, px<T>(img, r, c) - bg);
+    const double v = std::max(0.0f, px(r) - bg);
     s0 += v;
     s1 += v * r;
   }
   if (!(s0 > 0.0)) return false;
-  const double centre = s1 / s0;
-  if (std::abs(centre - y) > p.max_offset_px) return false;
-  out->centre = static_cast<float>(centre);
+  out->centroid = s1 / s0;
+  out->centre = static_cast<float>(out->centroid);
   out->peak = peak;
   out->fwhm = fwhm;
   out->light = static_cast<float>(s0);
+  return true;
+}
+
+// Whether a ridge's centre lies within max_offset_px of the path's row y
+// (the centre's double value: the centroid s1 / s0 before it is stored).
+inline bool on_path(double centre, double y, const SteepFaceParams& p) {
+  return !(std::abs(centre - y) > p.max_offset_px);
+}
+
+// The ridge of column c near ROI row y, on the path (ridge_at, on_path).
+template <typename T>
+bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p, float min_peak,
+                   Ridge* out) {
+  Ridge rg;
+  if (!ridge_at<T>(ColumnView<T>(img, c), static_cast<int>(std::lround(y)), p, min_peak, &rg) ||
+      !on_path(rg.centroid, y, p))
+    return false;
+  *out = rg;
   return true;
 }
 
@@ -108,24 +136,62 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
                 int dir, int stop, StripeColumns& cols) {
   const int span = (stop - anchor) * dir - 1;  // empty columns available
   if (span < p.min_run_columns) return 0;
-  const int k_search = std::min(p.search_columns, span);
+  constexpr int kMaxSearch = 32;  // SteepFaceParams::search_columns' bound (validate())
+  const int k_search = std::min({p.search_columns, span, kMaxSearch});
   // The slope search: the most columns accepted over the first k_search
-  // columns, then the most light.
+  // columns, then the most light. Within one sign the path's row at column
+  // k rises with the slope: each column keeps its last measurement (its
+  // rounded row, the result), which the next slope rounding to the same row
+  // reuses.
+  struct Memo {
+    int yc = 0;
+    bool valid = false;  // a measurement is held
+    bool found = false;  // ridge_at's answer
+    Ridge rg;
+  };
+  Memo memo[kMaxSearch + 1];
   double best_slope = 0.0;
   int best_n = 0;
   float best_light = 0.0f;
   const int steps =
       static_cast<int>(std::floor((p.max_slope_px - p.min_slope_px) / p.slope_step_px));
+  // A first column too dark for any ridge: a ridge's peak is at most the
+  // brightest pixel of its window less the darkest, so where that span
+  // over every window the search could open in the column is below
+  // min_peak, no slope accepts a column (the search's outcome, found
+  // without it).
+  {
+    const ColumnView<T> col(img, anchor + dir);
+    const double reach = p.min_slope_px + steps * p.slope_step_px;
+    const int r0 = std::max(0, static_cast<int>(std::lround(y0 - reach)) - p.search_half_px);
+    const int r1 =
+        std::min(img.rows - 1, static_cast<int>(std::lround(y0 + reach)) + p.search_half_px);
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    for (int r = r0; r <= r1; ++r) {
+      const float v = col(r);
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+    if (r0 > r1 || hi - lo < min_peak) return 0;
+  }
   for (int sign = -1; sign <= 1; sign += 2) {
+    for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
       const double s = sign * (p.min_slope_px + i * p.slope_step_px);
       int n = 0;
       float light = 0.0f;
-      Ridge rg;
       for (int k = 1; k <= k_search; ++k) {
-        if (!measure_ridge<T>(img, anchor + dir * k, y0 + s * k, p, min_peak, &rg)) break;
+        const double y = y0 + s * k;
+        const int yc = static_cast<int>(std::lround(y));
+        Memo& m = memo[k];
+        if (!m.valid || m.yc != yc) {
+          m.valid = true;
+          m.yc = yc;
+          m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, min_peak, &m.rg);
+        }
+        if (!m.found || !on_path(m.rg.centroid, y, p)) break;
         ++n;
-        light += rg.light;
+        light += m.rg.light;
       }
       if (n > best_n || (n == best_n && light > best_light)) {
         best_n = n;
