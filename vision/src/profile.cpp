@@ -157,12 +157,15 @@ double pooled_rms(const Segment& a, const Segment& b) {
   return std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
 }
 
-// The largest perpendicular distance of s's inlier points from its line.
-double max_deviation(const Profile& pr, const Segment& s, const std::uint8_t* mask) {
-  double md = 0.0;
+// Whether one of s's inlier points lies farther than limit from its line
+// (Segment::distance's arithmetic; the first such point ends the pass).
+bool any_farther(const Profile& pr, const Segment& s, const std::uint8_t* mask, double limit) {
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
   for (int i = s.first; i <= s.last; ++i)
-    if (mask[i]) md = std::max(md, std::abs(s.distance(pr.yz(i))));
-  return md;
+    if (mask[i] && std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > limit) return true;
+  return false;
 }
 
 }  // namespace
@@ -186,6 +189,39 @@ using Lanes = double __attribute__((vector_size(16)));
   const Lanes t = sum + x;
   err += x - (t - sum);
   sum = t;
+}
+
+// The largest |d x (p_k - pa)| (2-D cross product) over points k in
+// [k0, k1), at least -1 (the scalar scan's start; a NaN never wins):
+// the same operations per point as the scalar form in segment(), two lanes
+// at a time, two lane pairs in flight. The largest of a set of numbers is
+// one number whatever the order it is sought in.
+double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                 const Eigen::Vector2d& d) {
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes ya = {pa.x(), pa.x()}, za = {pa.y(), pa.y()}, dx = {d.x(), d.x()},
+              dy = {d.y(), d.y()};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes m0 = {-1.0, -1.0}, m1 = m0;
+  const auto term = [&](const double* yk, const double* zk) {
+    Lanes vy, vz;
+    std::memcpy(&vy, yk, sizeof vy);
+    std::memcpy(&vz, zk, sizeof vz);
+    const Lanes c = dx * (vz - za) - dy * (vy - ya);
+    return reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(c) & magnitude);
+  };
+  int k = k0;
+  for (; k + 4 <= k1; k += 4) {
+    const Lanes c0 = term(y + k, z + k), c1 = term(y + k + 2, z + k + 2);
+    m0 = c0 > m0 ? c0 : m0;
+    m1 = c1 > m1 ? c1 : m1;
+  }
+  double worst = std::max({m0[0], m0[1], m1[0], m1[1]});
+  for (; k < k1; ++k) {
+    const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    if (c > worst) worst = c;
+  }
+  return worst;
 }
 
 }  // namespace
@@ -260,16 +296,50 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
 
 Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s,
                                              double* max_dev) const {
-  StripeSums t;
-  double md = 0.0;
-  for (int i = s.first; i <= s.last; ++i) {
-    if (!mask_[static_cast<std::size_t>(i)]) continue;
-    t.peak += pr.peak[static_cast<std::size_t>(i)];
-    t.width += pr.width_px[static_cast<std::size_t>(i)];
-    ++t.n;
-    if (max_dev) md = std::max(md, std::abs(s.distance(pr.yz(i))));
+  // Two points a time into two sets of sums (the sums are exact, so in any
+  // order; the largest distance is one number whatever the order): two
+  // dependency chains where one point after the other makes one. A point
+  // off the mask adds 0 (the sums and the maximum start at 0).
+  const std::uint8_t* mask = mask_.data();
+  const float* peak = pr.peak.data();
+  const float* width = pr.width_px.data();
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  double p[2] = {0.0, 0.0}, w[2] = {0.0, 0.0}, md[2] = {0.0, 0.0};
+  int n = 0;
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+  // Segment::distance's arithmetic.
+  const auto dist = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)); };
+  const auto add = [&](int i, int lane) {
+    const bool in = mask[i] != 0;
+    n += in;
+    p[lane] += in ? static_cast<double>(peak[i]) : 0.0;
+    w[lane] += in ? static_cast<double>(width[i]) : 0.0;
+  };
+  int i = s.first;
+  if (max_dev) {
+    for (; i + 1 <= s.last; i += 2) {
+      add(i, 0);
+      add(i + 1, 1);
+      if (mask[i]) md[0] = std::max(md[0], dist(i));
+      if (mask[i + 1]) md[1] = std::max(md[1], dist(i + 1));
+    }
+    if (i <= s.last) {
+      add(i, 0);
+      if (mask[i]) md[0] = std::max(md[0], dist(i));
+    }
+    *max_dev = std::max(md[0], md[1]);
+  } else {
+    for (; i + 1 <= s.last; i += 2) {
+      add(i, 0);
+      add(i + 1, 1);
+    }
+    if (i <= s.last) add(i, 0);
   }
-  if (max_dev) *max_dev = md;
+  StripeSums t;
+  t.peak = p[0] + p[1];
+  t.width = w[0] + w[1];
+  t.n = n;
   return t;
 }
 
@@ -361,18 +431,18 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         const double len = d.norm();
         if (len > 0.0) {
           // The farthest point by its cross product with the chord (the
-          // distance times len: one division for the range, not one per point).
-          double worst = -1.0;
-          int far = -1;
-          for (int k = a + 1; k < b; ++k) {
+          // distance times len: one division for the range, not one per
+          // point): the largest product first, four points at a time; the
+          // first point that has it only where the range splits.
+          const auto cross = [&](int k) {
             const Eigen::Vector2d r = pr.yz(k) - pa;
-            const double c = std::abs(d.x() * r.y() - d.y() * r.x());
-            if (c > worst) {
-              worst = c;
-              far = k;
-            }
+            return std::abs(d.x() * r.y() - d.y() * r.x());
+          };
+          const double worst = max_cross(pr.y_mm.data(), pr.z_mm.data(), a + 1, b, pa, d);
+          if (worst / len > tol) {
+            split = a + 1;
+            while (split + 1 < b && !(cross(split) == worst)) ++split;
           }
-          if (worst / len > tol) split = far;
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -447,8 +517,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (u.rms_mm >
             std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
           return true;
-        u.max_dev_mm = max_deviation(pr, u, mask);  // the one test that needs a pass
-        if (u.max_dev_mm > params_.merge_max_mm) return true;
+        // The one test that needs a pass (the merged line's max_dev_mm,
+        // like every line's, is taken in step 5).
+        if (any_farther(pr, u, mask, params_.merge_max_mm)) return true;
         u.chain = a.chain;
         out.seg[static_cast<std::size_t>(i)] = u;
         return false;
