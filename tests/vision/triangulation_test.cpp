@@ -4,12 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
 #include <random>
 
+#include "seamtrack/vision/profile.hpp"
 #include "synthetic.hpp"
 
 namespace seamtrack::vision {
@@ -101,6 +103,73 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
   EXPECT_GT(compared, 4000);
   EXPECT_GT(refused, 500);
   EXPECT_GT(blocks, 500);
+}
+
+// build_profile's ROI-cut marks (Profile::roi_cut) against their
+// definition, point by point: a cut column within kCutReach columns before
+// (after) a point whose row lies within kCutRowsPerColumn per column of the
+// point's sets kCutBefore (kCutAfter). Random stripes on an ROI that does
+// not start at column 0: columns valid, cut or empty, rows near their
+// neighbours' or far from them; a stripe without a cut column as well.
+TEST(Triangulation, BuildProfileMarksTheRoiCutNeighboursByTheirDefinition) {
+  const SensorModel model = test::default_sensor();
+  const Roi roi{40, 0, 400, model.image.height};
+  const TriangulationTable table(model, Roi{0, 0, model.image.width, model.image.height});
+  std::mt19937 rng(20);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  StripeColumns stripe(roi.width);
+  Profile profile(roi.width);
+  int before = 0, after = 0, both = 0, points = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const bool no_cut = trial % 8 == 7;
+    stripe.roi = roi;
+    stripe.count = roi.width;
+    stripe.valid_count = 0;
+    stripe.cut_count = 0;
+    float row = 100.0f;
+    for (int c = 0; c < roi.width; ++c) {
+      const double r = unit(rng);
+      // Rows drift by up to 4 rows a column, and now and then jump.
+      row +=
+          static_cast<float>(unit(rng) < 0.05 ? 60.0 * (unit(rng) - 0.5) : 8.0 * (unit(rng) - 0.5));
+      row = std::clamp(row, 10.0f, static_cast<float>(roi.height - 10));
+      const auto i = static_cast<std::size_t>(c);
+      stripe.row_px[i] = row;
+      stripe.peak[i] = 100.0f;
+      stripe.width_px[i] = 3.0f;
+      stripe.valid[i] = r < 0.75 ? 1 : 0;
+      stripe.cut[i] = !no_cut && r >= 0.75 && r < 0.9 ? 1 : 0;
+      stripe.valid_count += stripe.valid[i];
+      stripe.cut_count += stripe.cut[i];
+    }
+    const int n = build_profile(stripe, table, profile);
+    ASSERT_EQ(n, stripe.valid_count);
+    for (int k = 0; k < n; ++k) {
+      const int i = static_cast<int>(profile.column[static_cast<std::size_t>(k)]) - roi.x;
+      const float v = stripe.row_px[static_cast<std::size_t>(i)];
+      std::uint8_t want = 0;
+      for (int d = 1; d <= Profile::kCutReach; ++d) {
+        const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
+        const auto near = [&](int j) {
+          return j >= 0 && j < stripe.count && stripe.cut[static_cast<std::size_t>(j)] &&
+                 std::abs(stripe.row_px[static_cast<std::size_t>(j)] - v) <= reach;
+        };
+        if (near(i - d)) want |= Profile::kCutBefore;
+        if (near(i + d)) want |= Profile::kCutAfter;
+      }
+      ASSERT_EQ(profile.roi_cut[static_cast<std::size_t>(k)], want)
+          << "trial " << trial << " point " << k << " column " << i;
+      before += (want & Profile::kCutBefore) != 0;
+      after += (want & Profile::kCutAfter) != 0;
+      both += want == (Profile::kCutBefore | Profile::kCutAfter);
+      ++points;
+    }
+  }
+  // Every outcome was exercised.
+  EXPECT_GT(points, 10000);
+  EXPECT_GT(before, 300);
+  EXPECT_GT(after, 300);
+  EXPECT_GT(both, 20);
 }
 
 }  // namespace

@@ -86,21 +86,30 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   if (stripe.cut_count == 0) return n;  // most frames
   // A cut line in a neighbouring column continues a point's line if its row
   // lies within Profile::kCutRowsPerColumn per column of the point's (a line
-  // seen through a gap, far below, is another surface's).
-  for (int k = 0; k < n; ++k) {
-    const int i = static_cast<int>(column[k]) - stripe.roi.x;  // the point's stripe index
-    const float v = out_row[k];
-    std::uint8_t cut_bits = 0;
-    for (int d = 1; d <= Profile::kCutReach; ++d) {
-      const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
-      const auto near = [&](int j) {
-        const auto sj = static_cast<std::size_t>(j);
-        return cut[sj] && std::abs(row_px[sj] - v) <= reach;
-      };
-      if (i - d >= 0 && near(i - d)) cut_bits |= Profile::kCutBefore;
-      if (i + d < stripe.count && near(i + d)) cut_bits |= Profile::kCutAfter;
+  // seen through a gap, far below, is another surface's). From each cut
+  // column to the points within kCutReach columns of it (the points are in
+  // column order; the few cut columns found eight at a time).
+  const int roi_x = stripe.roi.x;
+  const auto index_of = [&](int k) { return static_cast<int>(column[k]) - roi_x; };
+  int k0 = 0;  // the first point not before the current cut column's reach
+  for (int j = 0; j < stripe.count; ++j) {
+    if (j + 8 <= stripe.count) {
+      std::uint64_t eight;
+      std::memcpy(&eight, cut + j, sizeof eight);
+      if (eight == 0) {
+        j += 7;
+        continue;
+      }
     }
-    out_cut[k] = cut_bits;
+    if (!cut[j]) continue;
+    while (k0 < n && index_of(k0) < j - Profile::kCutReach) ++k0;
+    for (int k = k0; k < n && index_of(k) <= j + Profile::kCutReach; ++k) {
+      const int d = index_of(k) - j;  // the cut column lies d columns before point k
+      if (d == 0) continue;
+      const float reach = Profile::kCutRowsPerColumn * static_cast<float>(std::abs(d));
+      if (std::abs(row_px[static_cast<std::size_t>(j)] - out_row[k]) <= reach)
+        out_cut[k] |= d > 0 ? Profile::kCutBefore : Profile::kCutAfter;
+    }
   }
   return n;
 }
@@ -410,7 +419,25 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   };
   int chain = 0;
   int chain_start = 0;
+  // Two points at a time where neither breaks for certain (the common
+  // case): both squared jumps below jump_sq_lo (where jumps() says no: the
+  // distance is then below max_jump whatever the last bit of the square),
+  // both column steps within max_gap.
+  const double* py = pr.y_mm.data();
+  const double* pz = pr.z_mm.data();
+  const auto two_hold = [&](int i) {
+    Lanes y1, y0, z1, z0;
+    std::memcpy(&y1, py + i, sizeof y1);
+    std::memcpy(&y0, py + i - 1, sizeof y0);
+    std::memcpy(&z1, pz + i, sizeof z1);
+    std::memcpy(&z0, pz + i - 1, sizeof z0);
+    const Lanes dy = y1 - y0, dz = z1 - z0;
+    const Lanes q = dy * dy + dz * dz;
+    return q[0] < jump_sq_lo && q[1] < jump_sq_lo && column[i] - column[i - 1] <= max_gap &&
+           column[i + 1] - column[i] <= max_gap;
+  };
   for (int i = 1; i <= n; ++i) {
+    while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
     if (!breaks) continue;
     const int a0 = chain_start, b0 = i - 1;
