@@ -581,16 +581,6 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     // from running sums (n, sum, sum of squares); the two sides' own lines
     // then decide.
     double* res = resid_.data();
-    int all_n = 0;
-    double all_s = 0.0, all_ss = 0.0;
-    for (int k = 0; k < len; ++k) {
-      if (!mask[s.first + k]) continue;
-      const double d = s.distance(pr.yz(s.first + k));
-      res[k] = d;
-      ++all_n;
-      all_s += d;
-      all_ss += d * d;
-    }
     // Each side's sum of squared deviations from its mean, max(0, ss - s^2 /
     // n), both sides at once (lane 0 left, lane 1 right: one division for
     // the two; both sides hold at least min_points where it is evaluated).
@@ -603,23 +593,70 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     };
     int best_k = -1;
     double best = 0.0;
-    int left_n = 0;
-    double left_s = 0.0, left_ss = 0.0;
-    for (int k = 1; k < len; ++k) {  // left: points 0 .. k - 1
-      if (mask[s.first + k - 1]) {
+    const int min_pts = params_.min_points;
+    const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+    const double* seg_y = pr.y_mm.data() + s.first;
+    const double* seg_z = pr.z_mm.data() + s.first;
+    if (inliers(s.first, s.last) == len) {
+      // Every point an inlier (most segments): the same sums in the same
+      // order, without the mask; left_n = k, right_n = len - k.
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);  // Segment::distance
+        res[k] = d;
+        all_s += d;
+        all_ss += d * d;
+      }
+      double left_s = 0.0, left_ss = 0.0;
+      int k = 1;
+      for (; k < min_pts; ++k) {  // left: points 0 .. k - 1, too few to evaluate
         const double d = res[k - 1];
-        ++left_n;
         left_s += d;
         left_ss += d * d;
       }
-      const int right_n = all_n - left_n;
-      if (left_n < params_.min_points || right_n < params_.min_points) continue;
-      const Pair2 both = sse_both(Pair2{static_cast<double>(left_n), static_cast<double>(right_n)},
-                                  Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
-      const double cost = both[0] + both[1];
-      if (best_k < 0 || cost < best) {
-        best = cost;
-        best_k = s.first + k - 1;
+      for (; k <= len - min_pts; ++k) {
+        const double d = res[k - 1];
+        left_s += d;
+        left_ss += d * d;
+        const Pair2 both =
+            sse_both(Pair2{static_cast<double>(k), static_cast<double>(len - k)},
+                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+        const double cost = both[0] + both[1];
+        if (best_k < 0 || cost < best) {
+          best = cost;
+          best_k = s.first + k - 1;
+        }
+      }
+    } else {
+      int all_n = 0;
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        if (!mask[s.first + k]) continue;
+        const double d = s.distance(pr.yz(s.first + k));
+        res[k] = d;
+        ++all_n;
+        all_s += d;
+        all_ss += d * d;
+      }
+      int left_n = 0;
+      double left_s = 0.0, left_ss = 0.0;
+      for (int k = 1; k < len; ++k) {  // left: points 0 .. k - 1
+        if (mask[s.first + k - 1]) {
+          const double d = res[k - 1];
+          ++left_n;
+          left_s += d;
+          left_ss += d * d;
+        }
+        const int right_n = all_n - left_n;
+        if (left_n < min_pts || right_n < min_pts) continue;
+        const Pair2 both =
+            sse_both(Pair2{static_cast<double>(left_n), static_cast<double>(right_n)},
+                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+        const double cost = both[0] + both[1];
+        if (best_k < 0 || cost < best) {
+          best = cost;
+          best_k = s.first + k - 1;
+        }
       }
     }
     if (best_k < 0) continue;
