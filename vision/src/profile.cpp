@@ -461,11 +461,12 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           // distance times len: one division for the range, not one per
           // point): the largest product first, four points at a time; the
           // first point that has it only where the range splits.
+          const double* y = pr.y_mm.data();
+          const double* z = pr.z_mm.data();
           const auto cross = [&](int k) {
-            const Eigen::Vector2d r = pr.yz(k) - pa;
-            return std::abs(d.x() * r.y() - d.y() * r.x());
+            return std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
           };
-          const double worst = max_cross(pr.y_mm.data(), pr.z_mm.data(), a + 1, b, pa, d);
+          const double worst = max_cross(y, z, a + 1, b, pa, d);
           if (worst / len > tol) {
             split = a + 1;
             while (split + 1 < b && !(cross(split) == worst)) ++split;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 
 namespace seamtrack::vision {
@@ -233,6 +234,20 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   return n;
 }
 
+// The last column of the run of nonzero flags that holds column i (v[i] is
+// set), below w: eight flags at a time while none of them is 0.
+inline int run_end(const std::uint8_t* v, int i, int w) {
+  constexpr std::uint64_t kOnes = 0x0101010101010101ULL, kHighs = 0x8080808080808080ULL;
+  while (i + 8 < w) {
+    std::uint64_t x;
+    std::memcpy(&x, v + i + 1, sizeof x);
+    if (((x - kOnes) & ~x & kHighs) != 0) break;  // a 0 among the eight
+    i += 8;
+  }
+  while (i + 1 < w && v[i + 1]) ++i;
+  return i;
+}
+
 template <typename T>
 int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, StripeColumns& cols) {
   const int w = cols.count;
@@ -248,8 +263,7 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
       ++c;
       continue;
     }
-    int e = c;
-    while (e + 1 < w && valid[e + 1]) ++e;
+    const int e = run_end(valid, c, w);
     // The empty run after it and the piece after that.
     int g = e + 1;
     while (g < w && !valid[g] && !cut[g]) ++g;
@@ -257,8 +271,7 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
       c = g;
       continue;
     }
-    int ne = g;
-    while (ne + 1 < w && valid[ne + 1]) ++ne;
+    const int ne = run_end(valid, g, w);
     const int gap = g - e - 1;
     if (e - c + 1 >= p.min_piece_columns && ne - g + 1 >= p.min_piece_columns &&
         gap <= p.max_gap_columns) {
