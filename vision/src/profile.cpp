@@ -86,21 +86,30 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   if (stripe.cut_count == 0) return n;  // most frames
   // A cut line in a neighbouring column continues a point's line if its row
   // lies within Profile::kCutRowsPerColumn per column of the point's (a line
-  // seen through a gap, far below, is another surface's).
-  for (int k = 0; k < n; ++k) {
-    const int i = static_cast<int>(column[k]) - stripe.roi.x;  // the point's stripe index
-    const float v = out_row[k];
-    std::uint8_t cut_bits = 0;
-    for (int d = 1; d <= Profile::kCutReach; ++d) {
-      const float reach = Profile::kCutRowsPerColumn * static_cast<float>(d);
-      const auto near = [&](int j) {
-        const auto sj = static_cast<std::size_t>(j);
-        return cut[sj] && std::abs(row_px[sj] - v) <= reach;
-      };
-      if (i - d >= 0 && near(i - d)) cut_bits |= Profile::kCutBefore;
-      if (i + d < stripe.count && near(i + d)) cut_bits |= Profile::kCutAfter;
+  // seen through a gap, far below, is another surface's). From each cut
+  // column to the points within kCutReach columns of it (the points are in
+  // column order; the few cut columns found eight at a time).
+  const int roi_x = stripe.roi.x;
+  const auto index_of = [&](int k) { return static_cast<int>(column[k]) - roi_x; };
+  int k0 = 0;  // the first point not before the current cut column's reach
+  for (int j = 0; j < stripe.count; ++j) {
+    if (j + 8 <= stripe.count) {
+      std::uint64_t eight;
+      std::memcpy(&eight, cut + j, sizeof eight);
+      if (eight == 0) {
+        j += 7;
+        continue;
+      }
     }
-    out_cut[k] = cut_bits;
+    if (!cut[j]) continue;
+    while (k0 < n && index_of(k0) < j - Profile::kCutReach) ++k0;
+    for (int k = k0; k < n && index_of(k) <= j + Profile::kCutReach; ++k) {
+      const int d = index_of(k) - j;  // the cut column lies d columns before point k
+      if (d == 0) continue;
+      const float reach = Profile::kCutRowsPerColumn * static_cast<float>(std::abs(d));
+      if (std::abs(row_px[static_cast<std::size_t>(j)] - out_row[k]) <= reach)
+        out_cut[k] |= d > 0 ? Profile::kCutBefore : Profile::kCutAfter;
+    }
   }
   return n;
 }
@@ -157,12 +166,15 @@ double pooled_rms(const Segment& a, const Segment& b) {
   return std::sqrt((na * a.rms_mm * a.rms_mm + nb * b.rms_mm * b.rms_mm) / (na + nb));
 }
 
-// The largest perpendicular distance of s's inlier points from its line.
-double max_deviation(const Profile& pr, const Segment& s, const std::uint8_t* mask) {
-  double md = 0.0;
+// Whether one of s's inlier points lies farther than limit from its line
+// (Segment::distance's arithmetic; the first such point ends the pass).
+bool any_farther(const Profile& pr, const Segment& s, const std::uint8_t* mask, double limit) {
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
   for (int i = s.first; i <= s.last; ++i)
-    if (mask[i]) md = std::max(md, std::abs(s.distance(pr.yz(i))));
-  return md;
+    if (mask[i] && std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > limit) return true;
+  return false;
 }
 
 }  // namespace
@@ -186,6 +198,39 @@ using Lanes = double __attribute__((vector_size(16)));
   const Lanes t = sum + x;
   err += x - (t - sum);
   sum = t;
+}
+
+// The largest |d x (p_k - pa)| (2-D cross product) over points k in
+// [k0, k1), at least -1 (the scalar scan's start; a NaN never wins):
+// the same operations per point as the scalar form in segment(), two lanes
+// at a time, two lane pairs in flight. The largest of a set of numbers is
+// one number whatever the order it is sought in.
+double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                 const Eigen::Vector2d& d) {
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes ya = {pa.x(), pa.x()}, za = {pa.y(), pa.y()}, dx = {d.x(), d.x()},
+              dy = {d.y(), d.y()};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes m0 = {-1.0, -1.0}, m1 = m0;
+  const auto term = [&](const double* yk, const double* zk) {
+    Lanes vy, vz;
+    std::memcpy(&vy, yk, sizeof vy);
+    std::memcpy(&vz, zk, sizeof vz);
+    const Lanes c = dx * (vz - za) - dy * (vy - ya);
+    return reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(c) & magnitude);
+  };
+  int k = k0;
+  for (; k + 4 <= k1; k += 4) {
+    const Lanes c0 = term(y + k, z + k), c1 = term(y + k + 2, z + k + 2);
+    m0 = c0 > m0 ? c0 : m0;
+    m1 = c1 > m1 ? c1 : m1;
+  }
+  double worst = std::max({m0[0], m0[1], m1[0], m1[1]});
+  for (; k < k1; ++k) {
+    const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    if (c > worst) worst = c;
+  }
+  return worst;
 }
 
 }  // namespace
@@ -260,16 +305,50 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
 
 Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s,
                                              double* max_dev) const {
-  StripeSums t;
-  double md = 0.0;
-  for (int i = s.first; i <= s.last; ++i) {
-    if (!mask_[static_cast<std::size_t>(i)]) continue;
-    t.peak += pr.peak[static_cast<std::size_t>(i)];
-    t.width += pr.width_px[static_cast<std::size_t>(i)];
-    ++t.n;
-    if (max_dev) md = std::max(md, std::abs(s.distance(pr.yz(i))));
+  // Two points a time into two sets of sums (the sums are exact, so in any
+  // order; the largest distance is one number whatever the order): two
+  // dependency chains where one point after the other makes one. A point
+  // off the mask adds 0 (the sums and the maximum start at 0).
+  const std::uint8_t* mask = mask_.data();
+  const float* peak = pr.peak.data();
+  const float* width = pr.width_px.data();
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  double p[2] = {0.0, 0.0}, w[2] = {0.0, 0.0}, md[2] = {0.0, 0.0};
+  int n = 0;
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+  // Segment::distance's arithmetic.
+  const auto dist = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)); };
+  const auto add = [&](int i, int lane) {
+    const bool in = mask[i] != 0;
+    n += in;
+    p[lane] += in ? static_cast<double>(peak[i]) : 0.0;
+    w[lane] += in ? static_cast<double>(width[i]) : 0.0;
+  };
+  int i = s.first;
+  if (max_dev) {
+    for (; i + 1 <= s.last; i += 2) {
+      add(i, 0);
+      add(i + 1, 1);
+      if (mask[i]) md[0] = std::max(md[0], dist(i));
+      if (mask[i + 1]) md[1] = std::max(md[1], dist(i + 1));
+    }
+    if (i <= s.last) {
+      add(i, 0);
+      if (mask[i]) md[0] = std::max(md[0], dist(i));
+    }
+    *max_dev = std::max(md[0], md[1]);
+  } else {
+    for (; i + 1 <= s.last; i += 2) {
+      add(i, 0);
+      add(i + 1, 1);
+    }
+    if (i <= s.last) add(i, 0);
   }
-  if (max_dev) *max_dev = md;
+  StripeSums t;
+  t.peak = p[0] + p[1];
+  t.width = w[0] + w[1];
+  t.n = n;
   return t;
 }
 
@@ -340,7 +419,25 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   };
   int chain = 0;
   int chain_start = 0;
+  // Two points at a time where neither breaks for certain (the common
+  // case): both squared jumps below jump_sq_lo (where jumps() says no: the
+  // distance is then below max_jump whatever the last bit of the square),
+  // both column steps within max_gap.
+  const double* py = pr.y_mm.data();
+  const double* pz = pr.z_mm.data();
+  const auto two_hold = [&](int i) {
+    Lanes y1, y0, z1, z0;
+    std::memcpy(&y1, py + i, sizeof y1);
+    std::memcpy(&y0, py + i - 1, sizeof y0);
+    std::memcpy(&z1, pz + i, sizeof z1);
+    std::memcpy(&z0, pz + i - 1, sizeof z0);
+    const Lanes dy = y1 - y0, dz = z1 - z0;
+    const Lanes q = dy * dy + dz * dz;
+    return q[0] < jump_sq_lo && q[1] < jump_sq_lo && column[i] - column[i - 1] <= max_gap &&
+           column[i + 1] - column[i] <= max_gap;
+  };
   for (int i = 1; i <= n; ++i) {
+    while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
     if (!breaks) continue;
     const int a0 = chain_start, b0 = i - 1;
@@ -361,18 +458,19 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         const double len = d.norm();
         if (len > 0.0) {
           // The farthest point by its cross product with the chord (the
-          // distance times len: one division for the range, not one per point).
-          double worst = -1.0;
-          int far = -1;
-          for (int k = a + 1; k < b; ++k) {
-            const Eigen::Vector2d r = pr.yz(k) - pa;
-            const double c = std::abs(d.x() * r.y() - d.y() * r.x());
-            if (c > worst) {
-              worst = c;
-              far = k;
-            }
+          // distance times len: one division for the range, not one per
+          // point): the largest product first, four points at a time; the
+          // first point that has it only where the range splits.
+          const double* y = pr.y_mm.data();
+          const double* z = pr.z_mm.data();
+          const auto cross = [&](int k) {
+            return std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+          };
+          const double worst = max_cross(y, z, a + 1, b, pa, d);
+          if (worst / len > tol) {
+            split = a + 1;
+            while (split + 1 < b && !(cross(split) == worst)) ++split;
           }
-          if (worst / len > tol) split = far;
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -447,8 +545,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (u.rms_mm >
             std::max(params_.merge_rms_ratio * pooled_rms(a, b), params_.merge_rms_floor_mm))
           return true;
-        u.max_dev_mm = max_deviation(pr, u, mask);  // the one test that needs a pass
-        if (u.max_dev_mm > params_.merge_max_mm) return true;
+        // The one test that needs a pass (the merged line's max_dev_mm,
+        // like every line's, is taken in step 5).
+        if (any_farther(pr, u, mask, params_.merge_max_mm)) return true;
         u.chain = a.chain;
         out.seg[static_cast<std::size_t>(i)] = u;
         return false;
@@ -483,16 +582,6 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     // from running sums (n, sum, sum of squares); the two sides' own lines
     // then decide.
     double* res = resid_.data();
-    int all_n = 0;
-    double all_s = 0.0, all_ss = 0.0;
-    for (int k = 0; k < len; ++k) {
-      if (!mask[s.first + k]) continue;
-      const double d = s.distance(pr.yz(s.first + k));
-      res[k] = d;
-      ++all_n;
-      all_s += d;
-      all_ss += d * d;
-    }
     // Each side's sum of squared deviations from its mean, max(0, ss - s^2 /
     // n), both sides at once (lane 0 left, lane 1 right: one division for
     // the two; both sides hold at least min_points where it is evaluated).
@@ -505,23 +594,70 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     };
     int best_k = -1;
     double best = 0.0;
-    int left_n = 0;
-    double left_s = 0.0, left_ss = 0.0;
-    for (int k = 1; k < len; ++k) {  // left: points 0 .. k - 1
-      if (mask[s.first + k - 1]) {
+    const int min_pts = params_.min_points;
+    const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+    const double* seg_y = pr.y_mm.data() + s.first;
+    const double* seg_z = pr.z_mm.data() + s.first;
+    if (inliers(s.first, s.last) == len) {
+      // Every point an inlier (most segments): the same sums in the same
+      // order, without the mask; left_n = k, right_n = len - k.
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);  // Segment::distance
+        res[k] = d;
+        all_s += d;
+        all_ss += d * d;
+      }
+      double left_s = 0.0, left_ss = 0.0;
+      int k = 1;
+      for (; k < min_pts; ++k) {  // left: points 0 .. k - 1, too few to evaluate
         const double d = res[k - 1];
-        ++left_n;
         left_s += d;
         left_ss += d * d;
       }
-      const int right_n = all_n - left_n;
-      if (left_n < params_.min_points || right_n < params_.min_points) continue;
-      const Pair2 both = sse_both(Pair2{static_cast<double>(left_n), static_cast<double>(right_n)},
-                                  Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
-      const double cost = both[0] + both[1];
-      if (best_k < 0 || cost < best) {
-        best = cost;
-        best_k = s.first + k - 1;
+      for (; k <= len - min_pts; ++k) {
+        const double d = res[k - 1];
+        left_s += d;
+        left_ss += d * d;
+        const Pair2 both =
+            sse_both(Pair2{static_cast<double>(k), static_cast<double>(len - k)},
+                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+        const double cost = both[0] + both[1];
+        if (best_k < 0 || cost < best) {
+          best = cost;
+          best_k = s.first + k - 1;
+        }
+      }
+    } else {
+      int all_n = 0;
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        if (!mask[s.first + k]) continue;
+        const double d = s.distance(pr.yz(s.first + k));
+        res[k] = d;
+        ++all_n;
+        all_s += d;
+        all_ss += d * d;
+      }
+      int left_n = 0;
+      double left_s = 0.0, left_ss = 0.0;
+      for (int k = 1; k < len; ++k) {  // left: points 0 .. k - 1
+        if (mask[s.first + k - 1]) {
+          const double d = res[k - 1];
+          ++left_n;
+          left_s += d;
+          left_ss += d * d;
+        }
+        const int right_n = all_n - left_n;
+        if (left_n < min_pts || right_n < min_pts) continue;
+        const Pair2 both =
+            sse_both(Pair2{static_cast<double>(left_n), static_cast<double>(right_n)},
+                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+        const double cost = both[0] + both[1];
+        if (best_k < 0 || cost < best) {
+          best = cost;
+          best_k = s.first + k - 1;
+        }
       }
     }
     if (best_k < 0) continue;
