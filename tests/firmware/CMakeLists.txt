@@ -1,7 +1,7 @@
 seamtrack_add_test(firmware_tests
   LABELS firmware
   SOURCES test_support.cpp daemon_test.cpp config_test.cpp camera_test.cpp probe_test.cpp
-          tracking_test.cpp shared_table_test.cpp
+          tracking_test.cpp tracking_hard_test.cpp shared_table_test.cpp
   DEPS seamtrack::firmware seamtrack::net seamtrack::vision seamtrack::sim
   TIMEOUT 600)
 add_dependencies(firmware_tests seamtrackd)
