@@ -42,7 +42,7 @@ if [ $from_logs = 1 ]; then
   . "$res/run.meta"
 else
   [ -f "$build/build.ninja" ] || cmake --preset default -B "$build" >/dev/null
-  cmake --build "$build" -j "$(nproc)" --target vision_tests vision_bench firmware_latency \
+  cmake --build "$build" -j "$(nproc)" --target vision_tests firmware_tests vision_bench firmware_latency \
     calib_accuracy render_bench live_view_latency trajectory_sim seamtrack seamtrackd >/dev/null
   for t in firmware_load; do
     if cmake --build "$build" --target help | grep -q "^$t:"; then cmake --build "$build" --target "$t" >/dev/null; fi
@@ -165,6 +165,10 @@ SECTION_LINES=24 section vision_seeds_butt "Vision accuracy, tilted butt and pur
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0" \
   '^\[accuracy-butt\] .*: ok ' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
+SECTION_LINES=12 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
+  "tracking: hard butt, ok|>= 60 %, RMS 25 um;ok but more than 0.1 mm off, or ok where the truth flags the frame (tracking, alone)|0" \
+  '^\[tracking-hard\] .* all seed' -- \
+  bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="TrackingHard.*"; done' "$build/tests/firmware/firmware_tests"
 SECTION_LINES=8 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0" \
   '^\[vgroove-steep\] tilted .*spread_lines off' -- \
