@@ -26,7 +26,10 @@
 // the pipeline's detail, which the daemon does not send, so the test
 // replays the daemon's tracking on the same frames in process (the same
 // windows from the RESULTs' frame numbers and acquisition starts) and
-// checks that every frame's answer is the daemon's.
+// checks that every frame's answer is the daemon's. Two more runs, in
+// process only: with a near-perfect prior from the truth (what the seam
+// search gives where a track confirms the seam), and a proposed track fed
+// by agreeing answers, refused ones included (consensus_window).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -270,6 +273,7 @@ struct Figures {
   int mirror_differs = 0;       // frames whose in-process answer is not the daemon's
   int windowed = 0, prior = 0;  // frames measured in a track's window, with its gap prior
   double s2_y = 0.0, s2_z = 0.0, max_err = 0.0;
+  double flagged_max_err = 0.0;  // the farthest ok answer on a flagged frame, mm
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
   double rms_mm() const { return n ? std::sqrt(std::max(s2_y, s2_z) / n) : 0.0; }
   void add(const Figures& o) {
@@ -291,6 +295,7 @@ struct Figures {
     s2_y += o.s2_y;
     s2_z += o.s2_z;
     max_err = std::max(max_err, o.max_err);
+    flagged_max_err = std::max(flagged_max_err, o.flagged_max_err);
   }
 };
 
@@ -317,8 +322,72 @@ vision::SeamWindow truth_prior(const sim::GroundTruth& gt, std::size_t k) {
   return w;
 }
 
-enum class Mode { kTracking, kAlone, kTruthPrior };
-constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior"};
+// A proposed rule, measured in process only (the daemon does not have it):
+// a track started and fed by agreeing answers, refused ones included.
+// Every frame's answer with a seam point (ok or low_quality: the candidate
+// the gates refused) is a candidate; of the last kAgreeFrames frames' candidates, the
+// largest set that lies within kAgreeMm of a line in the frame index
+// through two of them, with gaps within SeamWindow::kPriorGapTolMm + 10 %
+// of those two's mean, is the track when it holds kMinAgree or more: the
+// window centred where the line puts the next frame, its gap prior the
+// set's mean gap, sigma the set's RMS residual (at least min_sigma_mm).
+// Why: a dropout beside the gap or a hole elsewhere changes from frame to
+// frame, the seam does not; most of the hard frames' refused answers lie
+// within 25 um of it (the census), so they agree where the wrong readings
+// do not.
+constexpr int kAgreeFrames = 6;
+constexpr int kMinAgree = 3;
+constexpr double kAgreeMm = 0.03;  // about the hard target's RMS: a right answer's scatter
+
+struct Candidate {
+  int k;
+  double y_mm, gap_mm;
+};
+
+// The proposed track's window for frame k from the candidates before it, or null.
+const vision::SeamWindow* consensus_window(const std::vector<Candidate>& c, int k,
+                                           vision::SeamWindow* w) {
+  int best = 0;
+  double best_center = 0.0, best_gap = 0.0, best_rms = 0.0;
+  std::vector<const Candidate*> recent;
+  for (const Candidate& x : c)
+    if (x.k >= k - kAgreeFrames && x.k < k) recent.push_back(&x);
+  for (std::size_t i = 0; i < recent.size(); ++i) {
+    for (std::size_t j = i + 1; j < recent.size(); ++j) {
+      const Candidate &a = *recent[i], &b = *recent[j];
+      const double gap_ref = 0.5 * (a.gap_mm + b.gap_mm);
+      const double gap_tol = vision::SeamWindow::kPriorGapTolMm + 0.1 * gap_ref;
+      if (std::abs(a.gap_mm - b.gap_mm) > gap_tol) continue;
+      const double v = (b.y_mm - a.y_mm) / (b.k - a.k);
+      if (std::abs(v) > kMaxYStepMm + kAgreeMm) continue;
+      int n = 0;
+      double s2 = 0.0, sg = 0.0;
+      for (const Candidate* x : recent) {
+        const double r = x->y_mm - (a.y_mm + v * (x->k - a.k));
+        if (std::abs(r) > kAgreeMm || std::abs(x->gap_mm - gap_ref) > gap_tol) continue;
+        ++n;
+        s2 += r * r;
+        sg += x->gap_mm;
+      }
+      if (n > best) {
+        best = n;
+        best_center = a.y_mm + v * (k - a.k);
+        best_gap = sg / n;
+        best_rms = std::sqrt(s2 / n);
+      }
+    }
+  }
+  if (best < kMinAgree) return nullptr;
+  *w = vision::SeamWindow{best_center, kHalfWidthMm};
+  w->expected_gap_mm = best_gap;
+  w->center_sigma_mm = std::max(TrackingConfig{}.min_sigma_mm, best_rms);
+  return w;
+}
+
+enum class Mode { kTracking, kAlone, kTruthPrior, kProposal };
+constexpr int kModes = 4;
+constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
+                                      "proposal: agreeing answers"};
 
 // The daemon's RESULTs of one sequence into its figures (kTracking,
 // kAlone); the census from the in-process replay of the same frames (with
@@ -337,7 +406,9 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   MirrorTrack track;
   Figures f;
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
-  const std::size_t frames = mode == Mode::kTruthPrior ? seq.size() : rs.size();
+  const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kProposal;
+  const std::size_t frames = in_process ? seq.size() : rs.size();
+  std::vector<Candidate> candidates;
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
     ++f.frames;
@@ -348,6 +419,8 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     if (mode == Mode::kTruthPrior) {
       w = truth_prior(gt, k);
       wp = &w;
+    } else if (mode == Mode::kProposal) {
+      wp = consensus_window(candidates, static_cast<int>(k), &w);
     } else if (tracking) {
       t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
       frame = rs[k].frame;
@@ -356,8 +429,12 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     const SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
     if (tracking && m.status == SeamStatus::kOk)
       track.feed(frame, t_start, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0);
-    net::Result r;  // the daemon's answer, or (truth's prior) the in-process one
-    if (mode == Mode::kTruthPrior) {
+    if (mode == Mode::kProposal &&
+        (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) &&
+        std::isfinite(m.p_S.y()) && std::isfinite(m.gap_mm))
+      candidates.push_back({static_cast<int>(k), m.p_S.y(), m.gap_mm});
+    net::Result r;  // the daemon's answer, or (in process) the in-process one
+    if (in_process) {
       r.status = static_cast<std::uint8_t>(m.status);
       r.p_S_mm = {m.p_S.x(), m.p_S.y(), m.p_S.z()};
     } else {
@@ -370,7 +447,12 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     if (wp) ++f.windowed;
     if (wp && wp->center_sigma_mm > 0.0) ++f.prior;
     if (!gt.seam.visible || gt.expect_flag) {
-      if (r.status == ok_status && gt.expect_flag) ++f.flagged_ok;
+      if (r.status == ok_status && gt.expect_flag) {
+        ++f.flagged_ok;
+        f.flagged_max_err = std::max(
+            f.flagged_max_err,
+            std::hypot(r.p_S_mm[1] - gt.seam.p_S_mm.y(), r.p_S_mm[2] - gt.seam.p_S_mm.z()));
+      }
       continue;
     }
     ++f.measurable;
@@ -413,11 +495,12 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
 void print(const char* what, const std::string& which, std::uint64_t seed, const Figures& f) {
   std::printf(
       "[tracking-hard] %s %s seed %llu: frames %d, measurable %d, ok %d (%.1f %%; no_seam %d, "
-      "low_quality %d, other %d), wrong %d (ok on a flagged frame %d), seam RMS %.2f um "
+      "low_quality %d, other %d), wrong %d (ok on a flagged frame %d, at most %.1f um off), seam "
+      "RMS %.2f um "
       "(worse of y, z), max %.2f um; in a track's window %d, with its gap prior %d\n",
       what, which.c_str(), static_cast<unsigned long long>(seed), f.frames, f.measurable, f.ok,
       100.0 * f.ok_fraction(), f.no_seam, f.low_quality, f.other, f.wrong, f.flagged_ok,
-      1e3 * f.rms_mm(), 1e3 * f.max_err, f.windowed, f.prior);
+      1e3 * f.flagged_max_err, 1e3 * f.rms_mm(), 1e3 * f.max_err, f.windowed, f.prior);
 }
 
 // The targets (issue 20, butt hard): >= 60 % ok, seam RMS <= 25 um, no
@@ -437,7 +520,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
   std::mt19937_64 rng(seed * 1000003u + 7u);
-  Figures all[3];
+  Figures all[kModes];
   for (int s = 0; s < kSequences; ++s) {
     const std::vector<SeqFrame> seq = draw_sequence(
         probe.sensor, rng, kFramesPerSequence,
@@ -446,11 +529,11 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
     for (int k = 0; k < kFramesPerSequence; ++k)
       cv::imwrite((dir / frame_file(k)).string(), seq[static_cast<std::size_t>(k)].image);
     const std::string which = "sequence " + std::to_string(s);
-    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior}) {
+    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kProposal}) {
       const auto mi = static_cast<int>(mode);
       const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, mode == Mode::kTracking));
       std::vector<net::Result> rs;
-      if (mode != Mode::kTruthPrior) {
+      if (mode == Mode::kTracking || mode == Mode::kAlone) {
         rs = run(cfg, kFramesPerSequence);
         ASSERT_EQ(rs.size(), static_cast<std::size_t>(kFramesPerSequence)) << which;
       }
@@ -461,7 +544,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
       all[mi].add(f);
     }
   }
-  for (int mi = 0; mi < 3; ++mi) {
+  for (int mi = 0; mi < kModes; ++mi) {
     print(kModeNames[mi], "all", seed, all[mi]);
     std::printf("[tracking-hard-census] %s seed %llu: %s\n", kModeNames[mi],
                 static_cast<unsigned long long>(seed),
@@ -472,12 +555,14 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   if (seed != kDefaultSeed) return;  // another seed: figures only
   // Zero silent wrong answers from the daemon, tracking or not (ok more
   // than kWrongMm off, or ok on a frame the truth flags). The truth's prior
-  // is no tracker's: its ok answers on flagged frames are printed only.
+  // and the proposal run in process: their ok answers on flagged frames
+  // are printed only.
   for (const Mode mode : {Mode::kTracking, Mode::kAlone}) {
     const Figures& f = all[static_cast<int>(mode)];
     EXPECT_EQ(f.wrong + f.flagged_ok, 0) << kModeNames[static_cast<int>(mode)];
   }
   EXPECT_EQ(truth.wrong, 0);
+  EXPECT_EQ(all[static_cast<int>(Mode::kProposal)].wrong, 0) << kModeNames[3];
   EXPECT_GE(on.ok, kMinOkTrackingFrames);
   EXPECT_GE(truth.ok, kMinOkTruthPriorFrames);
   EXPECT_LE(on.rms_mm(), kTargetRmsMm);
