@@ -325,19 +325,25 @@ vision::SeamWindow truth_prior(const sim::GroundTruth& gt, std::size_t k) {
 // A proposed rule, measured in process only (the daemon does not have it):
 // a track started and fed by agreeing answers, refused ones included.
 // Every frame's answer with a seam point (ok or low_quality: the candidate
-// the gates refused) is a candidate; of the last kAgreeFrames frames' candidates, the
-// largest set that lies within kAgreeMm of a line in the frame index
-// through two of them, with gaps within SeamWindow::kPriorGapTolMm + 10 %
-// of those two's mean, is the track when it holds kMinAgree or more: the
-// window centred where the line puts the next frame, its gap prior the
-// set's mean gap, sigma the set's RMS residual (at least min_sigma_mm).
-// Why: a dropout beside the gap or a hole elsewhere changes from frame to
-// frame, the seam does not; most of the hard frames' refused answers lie
+// the gates refused) is a candidate. Of the last kAgreeFrames frames'
+// candidates, the largest set within kAgreeMm of a line (in the frame
+// index) through two of them, their gaps within SeamWindow::kPriorGapTolMm
+// + 10 % of those two's mean, is the track when it holds kMinAgree or
+// more: the window centred where the line puts this frame, its gap prior
+// the set's mean gap, sigma the set's RMS residual (at least
+// kConsensusSigmaMm). While no set agrees, the last one's line holds for up
+// to kHoldFrames frames, its sigma times sqrt(1 + frames since). Why: a
+// dropout beside the gap or a hole elsewhere changes from frame to frame,
+// the seam does not; a third of the hard frames' refused answers lie
 // within 25 um of it (the census), so they agree where the wrong readings
-// do not.
-constexpr int kAgreeFrames = 6;
+// do not. Chosen on seed 20 (in sample): kAgreeFrames 6 / 8 / 10 gave ok
+// 31 / 38 / 44 of 225 (sigma 10 um), kConsensusSigmaMm 10 / 20 / 30 um
+// gave 44 / 50 / 49 (30 um: an ok answer 62 um off on a flagged frame).
+constexpr int kAgreeFrames = 10;
 constexpr int kMinAgree = 3;
-constexpr double kAgreeMm = 0.03;  // about the hard target's RMS: a right answer's scatter
+constexpr double kAgreeMm = 0.03;           // about the hard target's RMS: a right answer's scatter
+constexpr double kConsensusSigmaMm = 0.02;  // the prior's sigma, at least
+constexpr int kHoldFrames = kMaxAgeFrames;  // as long as the daemon's track outlives its ok frame
 
 struct Candidate {
   int k;
@@ -345,10 +351,16 @@ struct Candidate {
 };
 
 // The proposed track's window for frame k from the candidates before it, or null.
-const vision::SeamWindow* consensus_window(const std::vector<Candidate>& c, int k,
+// The last frame's agreeing set, held while the candidates disagree.
+struct Consensus {
+  int k = -1000000;  // the frame it was found for
+  double center_mm = 0.0, v_mm = 0.0, gap_mm = 0.0, rms_mm = 0.0;
+};
+
+const vision::SeamWindow* consensus_window(const std::vector<Candidate>& c, int k, Consensus* last,
                                            vision::SeamWindow* w) {
   int best = 0;
-  double best_center = 0.0, best_gap = 0.0, best_rms = 0.0;
+  double best_center = 0.0, best_gap = 0.0, best_rms = 0.0, best_v = 0.0;
   std::vector<const Candidate*> recent;
   for (const Candidate& x : c)
     if (x.k >= k - kAgreeFrames && x.k < k) recent.push_back(&x);
@@ -374,13 +386,24 @@ const vision::SeamWindow* consensus_window(const std::vector<Candidate>& c, int 
         best_center = a.y_mm + v * (k - a.k);
         best_gap = sg / n;
         best_rms = std::sqrt(s2 / n);
+        best_v = v;
       }
     }
   }
-  if (best < kMinAgree) return nullptr;
-  *w = vision::SeamWindow{best_center, kHalfWidthMm};
-  w->expected_gap_mm = best_gap;
-  w->center_sigma_mm = std::max(TrackingConfig{}.min_sigma_mm, best_rms);
+  if (best >= kMinAgree) {
+    *last = Consensus{k, best_center, best_v, best_gap, best_rms};
+    *w = vision::SeamWindow{best_center, kHalfWidthMm};
+    w->expected_gap_mm = best_gap;
+    w->center_sigma_mm = std::max(kConsensusSigmaMm, best_rms);
+    return w;
+  }
+  // None now: the last set's line, for up to kHoldFrames frames, its sigma
+  // growing as the daemon's does with the frames since its last ok one.
+  const int since = k - last->k;
+  if (since > kHoldFrames) return nullptr;
+  *w = vision::SeamWindow{last->center_mm + last->v_mm * since, kHalfWidthMm};
+  w->expected_gap_mm = last->gap_mm;
+  w->center_sigma_mm = std::max(kConsensusSigmaMm, last->rms_mm) * std::sqrt(1.0 + since);
   return w;
 }
 
@@ -409,6 +432,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kProposal;
   const std::size_t frames = in_process ? seq.size() : rs.size();
   std::vector<Candidate> candidates;
+  Consensus consensus;
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
     ++f.frames;
@@ -420,7 +444,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
       w = truth_prior(gt, k);
       wp = &w;
     } else if (mode == Mode::kProposal) {
-      wp = consensus_window(candidates, static_cast<int>(k), &w);
+      wp = consensus_window(candidates, static_cast<int>(k), &consensus, &w);
     } else if (tracking) {
       t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
       frame = rs[k].frame;
