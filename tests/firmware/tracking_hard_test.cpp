@@ -539,6 +539,8 @@ constexpr int kMinOkTrackingFrames = 5 - kTimingSlackFrames;
 // With the truth's prior (in process, deterministic): measured 72 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 71;
+// The proposal (in process, deterministic): measured 50 of 225; one below.
+constexpr int kMinOkProposalFrames = 49;
 
 TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
@@ -589,6 +591,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   EXPECT_EQ(all[static_cast<int>(Mode::kProposal)].wrong, 0) << kModeNames[3];
   EXPECT_GE(on.ok, kMinOkTrackingFrames);
   EXPECT_GE(truth.ok, kMinOkTruthPriorFrames);
+  EXPECT_GE(all[static_cast<int>(Mode::kProposal)].ok, kMinOkProposalFrames) << kModeNames[3];
   EXPECT_LE(on.rms_mm(), kTargetRmsMm);
   EXPECT_LE(truth.rms_mm(), kTargetRmsMm);
 }
