@@ -3,7 +3,7 @@
 // a set's losses say what one frame can decide and what it cannot:
 // - ok: reported ok within kCensusWrongMm;
 // - wrong: reported ok farther off (a silent wrong answer), with its cause;
-// - refused near: not ok, the point within kCensusNearMm of the truth,
+// - refused near: not ok, the point within kVCensusNearMm of the truth,
 //   named by the quality factor that refused it (the lowest);
 // - dropout on the root: a truth dropout column within the root zone (the
 //   root gap's columns and kRootZoneColumns either side: the face ends the
@@ -34,7 +34,7 @@
 namespace seamtrack::vision::test {
 
 inline constexpr double kCensusWrongMm = 0.1;   // the product's "wrong": ok but farther off
-inline constexpr double kCensusNearMm = 0.025;  // a refused point this near: the answer was there
+inline constexpr double kVCensusNearMm = 0.025;  // a refused point this near: the answer was there
 inline constexpr int kRootZoneColumns = 4;      // each face's last columns, where the root is read
 inline constexpr double kOffTruthPx =
     3.0;  // a profile point this far from the true row: not the surface
@@ -286,7 +286,7 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
     const std::string c = cause();
     return count("wrong (" + (c.empty() ? std::string("other") : c) + ")");
   }
-  if (m.status == SeamStatus::kLowQuality && err <= kCensusNearMm) {
+  if (m.status == SeamStatus::kLowQuality && err <= kVCensusNearMm) {
     const SeamFeatures& f = d.features;
     const std::pair<double, const char*> q[] = {
         {f.q_fit, "q_fit"},       {f.q_support, "q_support"},   {f.q_geometry, "q_geometry"},
