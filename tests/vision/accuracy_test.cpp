@@ -1040,17 +1040,35 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
     }
     for (const std::uint64_t seed : {kRandomSeed, oos_seed}) {
       RandomStats& st = seed == kRandomSeed ? in : out;
+      test::VGrooveCensus vcensus;  // V-groove: each frame's class, each wrong answer named
       for (int k = 0; k < frames; ++k) {
         const RandomScene s = random_scene(rc.family, rc.joint, set, seed, k);
         const RenderResult r = render(sensor, s.scenario);
-        const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+        PipelineDetail detail(pipeline);
+        const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
         st.add(m, r.truth, s.shiny_walls);
+        if (rc.joint == JointType::kVGroove) {
+          const std::string frame_name = std::string(kSets[set]) + " seed " + std::to_string(seed) +
+                                         " frame " + std::to_string(k);
+          const std::string cls = vcensus.add(m, detail, r.truth, frame_name);
+          const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+          if (m.status == SeamStatus::kOk &&
+              (!r.truth.seam.visible || err > kWrongMm || r.truth.expect_flag))
+            std::printf("[accuracy-random] %s wrong: %s off %.3f mm q %.3f: %s\n", name.c_str(),
+                        frame_name.c_str(), err, m.quality,
+                        cls.empty() ? "flagged by the truth" : cls.c_str());
+        }
         if (verbose) {
           Stats dummy;
           evaluate(pipeline, r.image, r.truth, dummy, true,
                    name + "/" + kSets[set] + "/seed" + std::to_string(seed) + "-" +
                        std::to_string(k) + (s.shiny_walls ? "-shiny" : "-diffuse"));
         }
+      }
+      if (rc.joint == JointType::kVGroove) {
+        const std::string census_name =
+            "AccuracyRandom " + name + " " + kSets[set] + " seed " + std::to_string(seed);
+        vcensus.print(census_name.c_str());
       }
     }
     std::printf(

@@ -33,9 +33,9 @@
 
 namespace seamtrack::vision::test {
 
-inline constexpr double kCensusWrongMm = 0.1;   // the product's "wrong": ok but farther off
+inline constexpr double kCensusWrongMm = 0.1;    // the product's "wrong": ok but farther off
 inline constexpr double kVCensusNearMm = 0.025;  // a refused point this near: the answer was there
-inline constexpr int kRootZoneColumns = 4;      // each face's last columns, where the root is read
+inline constexpr int kRootZoneColumns = 4;       // each face's last columns, where the root is read
 inline constexpr double kOffTruthPx =
     3.0;  // a profile point this far from the true row: not the surface
 inline constexpr double kOffFaceFraction =
