@@ -91,11 +91,14 @@ constexpr double kMinOkFractionSteger[3] = {0.65, 0.5,
                                             0.0};  // steger: noisier lines, more low_quality
 // Hard set: measurable frames reported ok (and right), a floor per joint
 // one below the count measured on x86-64, so that a regression in recovery
-// fails (gaussian: butt 0, lap 9, fillet 9, v_groove 7 of 13-15; steger: 0,
-// 7, 10, 4). Under qemu-aarch64 the hard frames render a little differently:
-// steger lap 6 and fillet 9, at the floor.
-constexpr int kMinHardOk[4] = {0, 8, 8, 6};
-constexpr int kMinHardOkSteger[4] = {0, 6, 9, 3};
+// fails (gaussian: butt 0, lap 9, fillet 9, v_groove 2 of 13-15; steger: 0,
+// 7, 10, 3). Under qemu-aarch64 the hard frames render a little differently:
+// steger lap 6 and fillet 9, at the floor. V-groove: a frame that lost
+// columns in a top plate and sees nothing in its root gap may hide its root
+// (vision/doc/seam-features.md, "What one hard V-groove frame can decide");
+// without the track's root height such frames are refused.
+constexpr int kMinHardOk[4] = {0, 8, 8, 1};
+constexpr int kMinHardOkSteger[4] = {0, 6, 9, 2};
 // Trust with a margin: every frame that must not be trusted (ground truth
 // flags it, or its seam point is more than kWrongMm off) has a quality at
 // most this, well below SeamParams::quality_threshold (0.5), so that last-bit
@@ -114,11 +117,11 @@ constexpr double kWindowHalfWidthMm = 1.0;
 // Measurable frames reported ok (and right) with the window, per joint
 // (butt, lap, fillet, v_groove) and set, gaussian and steger: floors one
 // below the counts measured on x86-64 (gaussian butt 20/18/0, lap 20/20/9, fillet 20/20/9, v_groove
-// 19/18/7; steger 20/18/1, 20/20/9, 20/20/10, 19/15/5), so that a regression in what the window
+// 19/18/2; steger 20/18/1, 20/20/9, 20/20/10, 19/15/3), so that a regression in what the window
 // recovers fails. Hard butt: a window alone does not tell a dropout beside the gap from a wider
 // gap (vision/doc/seam-features.md, "Butt joints under tilt"); the track's prior does.
-constexpr int kMinWindowOk[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 8}, {18, 17, 6}};
-constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 9}, {18, 14, 4}};
+constexpr int kMinWindowOk[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 8}, {18, 17, 1}};
+constexpr int kMinWindowOkSteger[4][3] = {{19, 17, 0}, {19, 19, 8}, {19, 19, 9}, {18, 14, 2}};
 // No silent wrong answer with the window either (testdata hard/001.png,
 // whose seam is inside one fitted line, gave one per method: gaussian a
 // kink 1.0 mm off unless a windowed candidate's lines are disjoint, steger

@@ -629,6 +629,49 @@ TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
   EXPECT_EQ(m0.status, SeamStatus::kOk);
 }
 
+// A V-groove whose faces both stop short of the root with nothing between
+// them: a root gap, or a dropout over a narrower gap's root. Where the frame
+// shows that it lost columns elsewhere (a hole in a top plate), the root may
+// be hidden too: the seam point may lie as deep as the faces' intersection,
+// and q_geometry falls with that remaining depth (1 up to 0.05 mm, 0 from
+// 0.1 mm). Without such a hole, or with a land wall seen below an edge, the
+// root gap is taken as seen.
+TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0;
+  // The faces' ends lie at z = depth, the gap's edges (v_groove_z); a gap of
+  // 0.6 mm puts them 0.52 mm above the faces' intersection, one of 0.04 mm
+  // 0.035 mm above it (within half the bound).
+  struct Case {
+    double gap_mm;
+    bool plate_hole, wall;
+    bool ok;
+  };
+  const Case cases[] = {{0.6, false, false, true},
+                        {0.6, true, false, false},
+                        {0.6, true, true, true},
+                        {0.04, true, false, true}};
+  constexpr double kHole[2] = {-4.5, -4.2};  // a dropout in the -y top plate (12 columns)
+  constexpr double kWallDepthMm = 0.6;       // a land wall seen 0.6 mm below the +y edge
+  for (const Case& c : cases) {
+    const auto vg = v_groove_z(depth, half_open, c.gap_mm);
+    const auto z = [&](double y) -> std::optional<double> {
+      if (c.plate_hole && y > kHole[0] && y < kHole[1]) return std::nullopt;
+      if (c.wall && y > c.gap_mm / 2 - 0.06 && y < c.gap_mm / 2 - 0.01)
+        return depth + kWallDepthMm + 20.0 * (y - (c.gap_mm / 2 - 0.06));
+      return vg(y);
+    };
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
+        << "gap " << c.gap_mm << " hole " << c.plate_hole << " wall " << c.wall << " q "
+        << m.quality << " geometry " << f.q_geometry << " clutter " << f.gap_clutter_points;
+    // The root where the faces' ends put it, refused or not.
+    EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  }
+}
+
 // A V-groove's top plate is the long plate beyond the face, not a short
 // piece (a ghost) nearer the face: with the piece taken, the plate's
 // points were unexplained (q_coverage 0) on one platform and not on the

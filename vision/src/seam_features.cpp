@@ -1093,6 +1093,71 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// The largest seam error a V-groove root that the frame may hide can
+// cause in a result that is not refused (the accuracy suites' "wrong":
+// farther off than 0.1 mm).
+constexpr double kHiddenRootMaxMm = 0.1;
+
+// A V-groove's root may be hidden. Where no light lies between the faces'
+// ends below the groove's top (no land wall, no backing, no clutter: only
+// spatter in flight, nearer the sensor than the top, or nothing), a dropout
+// over the root cuts both faces just as a root gap's edges do: the faces'
+// ends are where the light stopped, and the root lies anywhere from their
+// height down to the faces' intersection. One frame tells the two apart
+// only by what it shows elsewhere: a frame whose top plates lost a stretch
+// of columns (a hole of kDropoutEvidenceMm or more inside one, the plate
+// continuing beyond it) may have lost the root's too.
+// There the seam point's uncertainty is the remaining depth (h_root, the
+// root's height above the intersection; the narrower the true gap, the
+// deeper its root), and the factor on q_geometry falls with it as the butt
+// path's hidden edge: 1 up to half kHiddenRootMaxMm, 0 at it (an ok frame
+// is then at most 0.075 mm off from this cause). A root height the track
+// confirms (root_from_track) is not hidden.
+double v_groove_hidden_root_factor(bool nothing_between, double hole_mm, double h_root,
+                                   bool root_from_track) {
+  if (!nothing_between || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm)
+    return 1.0;
+  return std::clamp((kHiddenRootMaxMm - h_root) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+}
+
+// Whether no profile point between indices first and last lies at or below
+// a V-groove's top (height h_air above the faces' intersection x along the
+// groove's normal n_yz): nothing but spatter in flight, or nothing at all.
+bool v_groove_nothing_between(const Profile& pr, int first, int last, const Eigen::Vector2d& x,
+                              const Eigen::Vector2d& n_yz, double h_air) {
+  for (int i = first; i <= last; ++i)
+    if (n_yz.dot(pr.yz(i) - x) <= h_air) return false;
+  return true;
+}
+
+// The widest stretch along a V-groove's top plate (its line through all
+// its collinear pieces, ranges, on its own side of the groove: indices
+// lo..hi; the other top plate is collinear too) between consecutive
+// profile points that lie on it (within tol): columns the plate lost
+// inside, between or within its pieces. A top plate is lit near normal incidence, bright, and loses
+// no column to its own faintness as a steep face does: a hole in it is a dropout (or a spatter's
+// shadow).
+double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const PieceRanges& ranges,
+                              int lo, int hi, double tol) {
+  int first = hi + 1, last = lo - 1;
+  for (int k = 0; k < ranges.count; ++k) {
+    if (ranges.last[k] < lo || ranges.first[k] > hi) continue;  // the other side's plate
+    first = std::min(first, std::max(lo, ranges.first[k]));
+    last = std::max(last, std::min(hi, ranges.last[k]));
+  }
+  double widest = 0.0;
+  bool have = false;
+  Eigen::Vector2d prev = Eigen::Vector2d::Zero();
+  for (int i = first; i <= last; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    if (std::abs(line.distance(q)) > tol) continue;
+    if (have) widest = std::max(widest, std::abs(line.dir.dot(q - prev)));
+    prev = q;
+    have = true;
+  }
+  return widest;
+}
+
 // Butt: the widest stretch along a plate's line between consecutive points
 // of one of its pieces that lie on it (within 3 noise_ref): columns the
 // plate lost inside a piece the segmentation did not cut there (a gap of
@@ -2001,6 +2066,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
+      bool nothing_between = false;                     // v_groove_nothing_between
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -2082,6 +2148,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
         }
         q_clutter = clutter_factor(gap_clutter, p);
+        nothing_between = v_groove_nothing_between(pr, a.last + 1, b.first - 1, x, n_yz, h_air);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -2125,6 +2192,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         plates_alpha = alpha_of(normal_to_sensor(Eigen::Vector2d(std::cos(th), std::sin(th))));
         plates_sigma = 1.0 / std::sqrt(wa2 + wb2);
       }
+      // Lost columns inside the top plates: a dropout this frame has, which
+      // may hide the root too (v_groove_hidden_root_factor).
+      const double tol_hole = 3.0 * p.noise_ref_mm;
+      const double v_hole = std::max(
+          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole) : 0.0,
+          tb >= 0
+              ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1, tol_hole)
+              : 0.0);
+      const double q_hidden_root =
+          v_groove_hidden_root_factor(nothing_between, v_hole, h_root, f.root_from_track);
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
       f.seg_count = 2;
@@ -2135,7 +2212,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
                std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
-               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter;
+               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter * q_hidden_root;
       break;
     }
   }
