@@ -373,7 +373,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
         // pass on, the default; spread_lines off / on: noisy 45 / 45 of 48
-        // ok, hard 11 / 11 of 37, no wrong answer; out of sample, seeds
+        // ok, hard 8 / 9 of 37, no wrong answer; out of sample, seeds
         // 21-23, noisy 43 / 44, 42 / 42, 43 / 43): the option loses no
         // noisy frame and gives no wrong answer (the frames it would add
         // are found without it: a face's far piece or a land wall is no
