@@ -833,11 +833,6 @@ void for_each_pair_across_clutter(const Profile& pr, const SegmentList& sl, cons
   });
 }
 
-// A point's clutter weight from its score (how many tolerances deep it lies
-// in an impossible region): the hard rule "counts beyond 1 tolerance" made
-// continuous, 0 up to 0.5 tolerances, 1 from 1.5 on, linear in between (a
-// point at a tolerance's edge must not flip the decision with the last bits
-// of its position).
 // A V-groove's top, as the height above the faces' intersection x (along
 // the groove's normal n_yz, towards the sensor) of the higher of the faces'
 // far ends, where they meet the top plates: a (-y face) starts there, b
@@ -874,6 +869,11 @@ bool root_side_piece(const SegmentList& sl, int outer, int inner, double colline
   return adjacent && angle_between(o.dir, n.dir) > collinear_tol;
 }
 
+// A point's clutter weight from its score (how many tolerances deep it lies
+// in an impossible region): the hard rule "counts beyond 1 tolerance" made
+// continuous, 0 up to 0.5 tolerances, 1 from 1.5 on, linear in between (a
+// point at a tolerance's edge must not flip the decision with the last bits
+// of its position).
 double impossible_weight(double score) {
   return std::clamp(score - 0.5, 0.0, 1.0);
 }
