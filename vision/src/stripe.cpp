@@ -1406,11 +1406,28 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
     }
     int n = 0;
-    for (int g = 0; g < kHalfFits; ++g)
-      for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
-        gather_gaussian_lanes<T>(img, lane_order_.data() + i,
-                                 std::min(kLanes, group_start[g + 1] - i), g, scale,
+    // With AVX2 (8-bit): two groups of lanes a call where more than one is
+    // left of the half window.
+    const bool wide = sizeof(T) == 1 && gather_;
+    for (int g = 0; g < kHalfFits; ++g) {
+      for (int i = group_start[g]; i < group_start[g + 1];) {
+        const int left = group_start[g + 1] - i;
+#if SEAMTRACK_STRIPE_GATHER
+        if (wide && left > kLanes) {
+          const int pair = std::min(2 * kLanes, left);
+          gather_gaussian_lanes8(img, lane_order_.data() + i, pair, g, scale,
+                                 lane_fit_[static_cast<std::size_t>(n)],
+                                 lane_fit_[static_cast<std::size_t>(n + 1)]);
+          n += 2;
+          i += pair;
+          continue;
+        }
+#endif
+        gather_gaussian_lanes<T>(img, lane_order_.data() + i, std::min(kLanes, left), g, scale,
                                  lane_fit_[static_cast<std::size_t>(n++)]);
+        i += kLanes;
+      }
+    }
     for (int i = 0; i < n; ++i) {
       solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
@@ -1974,6 +1991,122 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
   std::memcpy(fit.used, &used, sizeof used);
   std::memcpy(fit.saturated, &saturated, sizeof saturated);
 }
+
+#if SEAMTRACK_STRIPE_GATHER
+namespace {
+using F32x8 = float __attribute__((vector_size(32)));
+using I32x8 = std::int32_t __attribute__((vector_size(32)));
+}  // namespace
+
+// gather_gaussian_lanes of 8-bit images for two groups of lanes at once
+// (AVX2): lanes 0-3 into fit_a, 4 .. lanes - 1 (lanes 5..8) into fit_b,
+// every lane the same operations in the same order as there (so the same
+// moments), each 128-bit half of a vector one group's. A window that
+// reaches past the image's first or last row (rare) takes the two 4-lane
+// calls.
+SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
+                                                            int lanes, int half_fit, double scale,
+                                                            LaneFit& fit_a, LaneFit& fit_b) const {
+  constexpr int kLanes8 = 2 * kLanes;
+  const int h = img.rows;
+  const int hmax = half_fit;
+  const std::size_t stride = img.step[0];
+  const std::uint8_t* base = img.data;
+  const std::uint8_t* at[kLanes8];
+  const float* fit[kLanes8];
+  float bg_l[kLanes8], floor_l[kLanes8];
+  bool inside = true;
+  const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+  for (int l = 0; l < kLanes8; ++l) {
+    // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
+    const int col = cols[l < lanes ? l : kLanes];
+    const Candidate& cand =
+        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    bg_l[l] = cand.background;
+    floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
+    at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
+    inside = inside && cand.row - hmax >= 0 && cand.row + hmax < h;
+    fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
+  }
+  if (!inside) {
+    gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
+    gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
+    return;
+  }
+  const F32x8 bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]};
+  const F32x8 floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3],
+                         floor_l[4], floor_l[5], floor_l[6], floor_l[7]};
+  const F32x8 sat = F32x8{} + static_cast<float>(params_.saturation * scale);
+  I32x8 used = {}, saturated = {};
+  struct RowLanes8 {
+    F32x8 w, wl;
+  };
+  RowLanes8 g[2 * 30 + 1];
+  for (int k = -hmax; k <= hmax; ++k) {
+    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+    // Lane l's entry {d, d^2, d^2 ln d, 0}; lanes l and l + 4 in one vector.
+    F32xL e[kLanes8];
+    for (int l = 0; l < kLanes8; ++l)
+      e[l] = load<F32xL>(fit[l] + kFitEntry * std::size_t{at[l][off]});
+    const F32x8 e04 = __builtin_shufflevector(e[0], e[4], 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e15 = __builtin_shufflevector(e[1], e[5], 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e26 = __builtin_shufflevector(e[2], e[6], 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e37 = __builtin_shufflevector(e[3], e[7], 0, 1, 2, 3, 4, 5, 6, 7);
+    // The 4 x 4 transpose of gather_gaussian_lanes in each half.
+    const F32x8 lo01 = __builtin_shufflevector(e04, e15, 0, 8, 1, 9, 4, 12, 5, 13);
+    const F32x8 lo23 = __builtin_shufflevector(e26, e37, 0, 8, 1, 9, 4, 12, 5, 13);
+    const F32x8 hi01 = __builtin_shufflevector(e04, e15, 2, 10, 3, 11, 6, 14, 7, 15);
+    const F32x8 hi23 = __builtin_shufflevector(e26, e37, 2, 10, 3, 11, 6, 14, 7, 15);
+    const F32x8 d = __builtin_shufflevector(lo01, lo23, 0, 1, 8, 9, 4, 5, 12, 13);
+    const F32x8 v = d + bg;
+    const I32x8 sat_k = v >= sat;
+    const I32x8 use = ~sat_k & (d >= floor_v);
+    saturated |= sat_k;
+    const F32x8 w =
+        use ? F32x8(__builtin_shufflevector(lo01, lo23, 2, 3, 10, 11, 6, 7, 14, 15)) : F32x8{};
+    const F32x8 wl =
+        use ? F32x8(__builtin_shufflevector(hi01, hi23, 0, 1, 8, 9, 4, 5, 12, 13)) : F32x8{};
+    used -= use;
+    g[hmax + k] = RowLanes8{w, wl};
+  }
+  // FitMoments' sums, the same order.
+  F32x8 s0 = g[hmax].w, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0 = g[hmax].wl, t1 = {}, t2 = {};
+  for (int k = 1; k <= hmax; ++k) {
+    const PowerLanes& p = kPowers[k];
+    const F32x8 pk = __builtin_shufflevector(p.k, p.k, 0, 1, 2, 3, 0, 1, 2, 3);
+    const F32x8 pk2 = __builtin_shufflevector(p.k2, p.k2, 0, 1, 2, 3, 0, 1, 2, 3);
+    const F32x8 pk3 = __builtin_shufflevector(p.k3, p.k3, 0, 1, 2, 3, 0, 1, 2, 3);
+    const F32x8 pk4 = __builtin_shufflevector(p.k4, p.k4, 0, 1, 2, 3, 0, 1, 2, 3);
+    const F32x8 wp = g[hmax + k].w, lp = g[hmax + k].wl, wm = g[hmax - k].w, lm = g[hmax - k].wl;
+    const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += pk * dif_w;
+    s2 += pk2 * sum_w;
+    s3 += pk3 * dif_w;
+    s4 += pk4 * sum_w;
+    t0 += sum_l;
+    t1 += pk * dif_l;
+    t2 += pk2 * sum_l;
+  }
+  const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
+  for (int j = 0; j < 8; ++j) {
+    std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
+    std::memcpy(fit_b.moments[j], reinterpret_cast<const float*>(&moments[j]) + kLanes,
+                sizeof fit_b.moments[j]);
+  }
+  std::memcpy(fit_a.used, &used, sizeof fit_a.used);
+  std::memcpy(fit_b.used, reinterpret_cast<const std::int32_t*>(&used) + kLanes, sizeof fit_b.used);
+  std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
+  std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
+              sizeof fit_b.saturated);
+  fit_a.cols = cols;
+  fit_a.lanes = kLanes;
+  fit_a.half_fit = half_fit;
+  fit_b.cols = cols + kLanes;
+  fit_b.lanes = lanes - kLanes;
+  fit_b.half_fit = half_fit;
+}
+#endif  // SEAMTRACK_STRIPE_GATHER
 
 // The 3 x 3 solves and log_parabola_centre() two lanes at a time in double:
 // the same operations per lane, every test as a mask; the float square root

@@ -241,6 +241,11 @@ class StripeExtractor {
   template <typename T>
   void gather_gaussian_lanes(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                              double scale, LaneFit& fit) const;
+  // x86-64 with AVX2 (gather_), 8-bit: two groups at once, lanes 0-3 into
+  // fit_a and 4 .. lanes - 1 into fit_b (5 <= lanes <= 8), the same moments
+  // as two gather_gaussian_lanes calls. Defined on x86-64 only.
+  void gather_gaussian_lanes8(const cv::Mat& img, const int* cols, int lanes, int half_fit,
+                              double scale, LaneFit& fit_a, LaneFit& fit_b) const;
   static void solve_gaussian_lanes(LaneFit& fit);
   template <typename T>
   void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
