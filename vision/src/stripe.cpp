@@ -972,19 +972,26 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
                 zero, _mm256_set1_epi32(h - 1)};
   int strongest_count = *strongest_out;
+  // (Locals: the byte stores of the counts may alias any member.)
+  Candidate* cands = cand_.data();
+  std::uint8_t* cand_count = cand_count_.data();
+  float* strongest_arr = strongest_.data();
+  const std::uint16_t* floor_arr = floor_.data();
+  const std::uint16_t* top_val = top_val_.data();
+  const std::int16_t* top_band = top_band_.data();
   for (int c0 = 0; c0 < end; c0 += kLanes8) {
     g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
-    const __m256 column_floor = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(
-        _mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_.data() + c0))));
+    const __m256 column_floor = _mm256_cvtepi32_ps(
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
     __m256 strongest = _mm256_setzero_ps();
     __m256i accepted_row[8];
     for (int k = 0; k < kmax; ++k) {
       const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
-      const __m256i band_value = _mm256_cvtepu16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val_.data() + idx)));
-      const __m256i band_index = _mm256_cvtepi16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band_.data() + idx)));
+      const __m256i band_value =
+          _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val + idx)));
+      const __m256i band_index =
+          _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band + idx)));
       const __m256 best = _mm256_cvtepi32_ps(band_value);
       // A column stops at its first slot below the peak threshold or empty;
       // the slots are sorted, so a lane that stops stays stopped.
@@ -1019,6 +1026,13 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
             dup, _mm256_cmpgt_epi32(_mm256_set1_epi32(3),
                                     _mm256_abs_epi32(_mm256_sub_epi32(accepted_row[j], row))));
       ok = _mm256_andnot_si256(dup, ok);
+      // No lane keeps a candidate in this slot: nothing of it is kept (a
+      // lane's slot is written only to be kept where it passes), so the
+      // tests below, their gathers and the writes are skipped.
+      if (_mm256_movemask_ps(as_ps(ok)) == 0) {
+        accepted_row[k] = _mm256_set1_epi32(kNoRow);
+        continue;
+      }
       // Local background: the lower of the two window ends (mean of 2 pixels).
       const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
       const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
@@ -1027,6 +1041,10 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
       const __m256 contrast = _mm256_sub_ps(best, bg);
       ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
+      if (_mm256_movemask_ps(as_ps(ok)) == 0) {  // (as above)
+        accepted_row[k] = _mm256_set1_epi32(kNoRow);
+        continue;
+      }
       const __m256 half =
           _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
       const __m256i half_ceil =
@@ -1182,18 +1200,24 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
       _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
       for (int l = 0; l < kLanes8; ++l)
-        cand_[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
+        cands[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
             Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
       count = _mm256_sub_epi32(count, ok);
     }
-    alignas(32) int nv[8];
+    // The counts (0..8) as bytes in one store; each column with a
+    // candidate appends its strongest contrast (written always, kept where
+    // the column has one).
+    const __m128i count16 =
+        _mm_packs_epi32(_mm256_castsi256_si128(count), _mm256_extracti128_si256(count, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(cand_count + c0),
+                     _mm_packus_epi16(count16, count16));
+    const auto has =
+        static_cast<unsigned>(_mm256_movemask_ps(as_ps(_mm256_cmpgt_epi32(count, zero))));
     alignas(32) float sv[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
     _mm256_store_ps(sv, strongest);
     for (int l = 0; l < kLanes8; ++l) {
-      cand_count_[static_cast<std::size_t>(c0 + l)] = static_cast<std::uint8_t>(nv[l]);
-      strongest_[static_cast<std::size_t>(strongest_count)] = sv[l];
-      strongest_count += nv[l] > 0 ? 1 : 0;
+      strongest_arr[static_cast<std::size_t>(strongest_count)] = sv[l];
+      strongest_count += static_cast<int>((has >> l) & 1u);
     }
   }
   *strongest_out = strongest_count;
@@ -1367,16 +1391,28 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   std::fill_n(out.width_px.begin(), w, 0.0f);
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
-  for (int c = 0; c < w; ++c) {
+  if (lanes) {
+    // (Locals: a store of an 8-bit half window may alias any member, which
+    // the compiler would load again for every column.)
+    const std::int8_t* choice = choice_.data();
+    const Candidate* cands = cand_.data();
+    std::int8_t* half_fit = half_fit_.data();
+    const int kmax = kmax_;
+    const int hw = params_.window_half_px;
+    for (int c = 0; c < w; ++c) {
+      const int k = choice[c];
+      if (k < 0) continue;
+      // gaussian_half_fit()
+      const float width = cands[static_cast<std::size_t>(c * kmax + k)].width_px;
+      const int hf = std::clamp(static_cast<int>(1.2f * width + 1.0f), 2, hw);
+      half_fit[c] = static_cast<std::int8_t>(hf);
+      ++group_count[hf][c % kSortTables];
+    }
+  }
+  for (int c = 0; c < w && !lanes; ++c) {
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
-    if (lanes) {
-      const int hf = gaussian_half_fit(cand);
-      half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
-      ++group_count[hf][c % kSortTables];
-      continue;
-    }
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
     const float row_full = row + static_cast<float>(out.roi.y);
@@ -2045,13 +2081,20 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   for (int k = -hmax; k <= hmax; ++k) {
     const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
     // Lane l's entry {d, d^2, d^2 ln d, 0}; lanes l and l + 4 in one vector.
-    F32xL e[kLanes8];
-    for (int l = 0; l < kLanes8; ++l)
-      e[l] = load<F32xL>(fit[l] + kFitEntry * std::size_t{at[l][off]});
-    const F32x8 e04 = __builtin_shufflevector(e[0], e[4], 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e15 = __builtin_shufflevector(e[1], e[5], 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e26 = __builtin_shufflevector(e[2], e[6], 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e37 = __builtin_shufflevector(e[3], e[7], 0, 1, 2, 3, 4, 5, 6, 7);
+    // (Written out: a loop over an array of entries became stores and
+    // vector loads across them, which store forwarding does not serve.)
+    const F32xL e0 = load<F32xL>(fit[0] + kFitEntry * std::size_t{at[0][off]});
+    const F32xL e1 = load<F32xL>(fit[1] + kFitEntry * std::size_t{at[1][off]});
+    const F32xL e2 = load<F32xL>(fit[2] + kFitEntry * std::size_t{at[2][off]});
+    const F32xL e3 = load<F32xL>(fit[3] + kFitEntry * std::size_t{at[3][off]});
+    const F32xL e4 = load<F32xL>(fit[4] + kFitEntry * std::size_t{at[4][off]});
+    const F32xL e5 = load<F32xL>(fit[5] + kFitEntry * std::size_t{at[5][off]});
+    const F32xL e6 = load<F32xL>(fit[6] + kFitEntry * std::size_t{at[6][off]});
+    const F32xL e7 = load<F32xL>(fit[7] + kFitEntry * std::size_t{at[7][off]});
+    const F32x8 e04 = __builtin_shufflevector(e0, e4, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e15 = __builtin_shufflevector(e1, e5, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e26 = __builtin_shufflevector(e2, e6, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e37 = __builtin_shufflevector(e3, e7, 0, 1, 2, 3, 4, 5, 6, 7);
     // The 4 x 4 transpose of gather_gaussian_lanes in each half.
     const F32x8 lo01 = __builtin_shufflevector(e04, e15, 0, 8, 1, 9, 4, 12, 5, 13);
     const F32x8 lo23 = __builtin_shufflevector(e26, e37, 0, 8, 1, 9, 4, 12, 5, 13);
@@ -2146,17 +2189,30 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + h - 1)};
   const int hf = fit.half_fit;
+  // The members and the outputs' arrays as locals: the stores through the
+  // output pointers would otherwise make the compiler load them again for
+  // every lane.
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
+  const bool censored = params_.censored_fit;
+  const auto roi_y = static_cast<float>(out.roi.y);
+  std::uint8_t* valid = out.valid.data();
+  std::uint8_t* cut_out = out.cut.data();
+  float* row_px = out.row_px.data();
+  float* peak = out.peak.data();
+  float* width_px = out.width_px.data();
+  int cut_count = out.cut_count;
   for (int l = 0; l < fit.lanes; ++l) {
     const int col = fit.cols[l];
-    const Candidate& cand =
-        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
     float x = 0.0f, width = cand.width_px;
     bool ok = fit.used[l] >= 3 && fit.centre_ok[l] != 0;
     if (ok) {
       x = static_cast<float>(fit.xc[l]);
       width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (params_.censored_fit && fit.saturated[l]) {  // the setting first: predictable
+    if (censored && fit.saturated[l]) {  // the setting first: predictable
       // The same scalar fit as refine()'s (rare: clipped columns only).
       float cx = 0.0f, cw = 0.0f;
       if (censored_gaussian<T>(img, col, cand, sizeof(T) == 1 ? 255.0 : params_.full_scale_16, &cx,
@@ -2186,15 +2242,16 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
     const float row = static_cast<float>(cand.row) + x;
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
     const auto c = static_cast<std::size_t>(col);
-    const float row_full = row + static_cast<float>(out.roi.y);
+    const float row_full = row + roi_y;
     const bool cut = edge.cuts(row_full, width);
-    out.valid[c] = cut ? 0 : 1;
-    out.cut[c] = cut ? 1 : 0;
-    out.cut_count += cut ? 1 : 0;
-    out.row_px[c] = row_full;
-    out.peak[c] = cand.contrast;
-    out.width_px[c] = width;
+    valid[c] = cut ? 0 : 1;
+    cut_out[c] = cut ? 1 : 0;
+    cut_count += cut ? 1 : 0;
+    row_px[c] = row_full;
+    peak[c] = cand.contrast;
+    width_px[c] = width;
   }
+  out.cut_count = cut_count;
 }
 
 template <typename T>
