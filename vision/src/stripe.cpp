@@ -1793,14 +1793,17 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // column to column: there the inner loop only tests that the back
   // pointer is 0 again, so the next column's load need not wait for this
   // one (the branch predicts the test).
+  // (Locals: the byte stores of the choices may alias any member.)
+  const std::int8_t* back = dp_back_.data();
+  std::int8_t* choice = choice_.data();
+  const int none = kmax_;
   for (int c = w - 1; c >= 0;) {
     if (s == 0) {
-      while (c >= 0 && dp_back_[static_cast<std::size_t>(c) * stride] == 0)
-        choice_[static_cast<std::size_t>(c--)] = 0;
+      while (c >= 0 && back[static_cast<std::size_t>(c) * stride] == 0) choice[c--] = 0;
       if (c < 0) break;
     }
-    choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
-    s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
+    choice[c] = static_cast<std::int8_t>(s == none ? -1 : s);
+    s = back[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
     --c;
   }
   constexpr float kFillMinContrastRatio = 0.6f;
