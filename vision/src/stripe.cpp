@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -1190,18 +1191,47 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       strongest = _mm256_blendv_ps(strongest, _mm256_max_ps(contrast, strongest), as_ps(ok));
       // Each lane's candidate into its column's next slot (written always;
       // kept where ok: the count moves on).
-      alignas(32) float bv_[8], cv_[8], wv_[8], gv_[8], sv_[8];
-      alignas(32) int rv[8], nv[8];
-      _mm256_store_ps(bv_, best);
-      _mm256_store_ps(cv_, contrast);
-      _mm256_store_ps(wv_, fwhm);
-      _mm256_store_ps(gv_, bg);
-      _mm256_store_ps(sv_, strength);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
-      for (int l = 0; l < kLanes8; ++l)
-        cands[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
-            Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
+      // The lanes' candidates transposed in registers: lane l's fields
+      // {peak_value, contrast, width_px, background} in one 16-byte store,
+      // {strength, row} (the row as 32 bits: its low half the int16 field,
+      // the high half on the struct's padding) in one 8-byte store.
+      static_assert(sizeof(Candidate) == 24 && offsetof(Candidate, strength) == 16 &&
+                    offsetof(Candidate, row) == 20);
+      const __m256 t0 = _mm256_unpacklo_ps(best, contrast);  // b0 c0 b1 c1 | b4 c4 b5 c5
+      const __m256 t1 = _mm256_unpackhi_ps(best, contrast);  // b2 c2 b3 c3 | b6 c6 b7 c7
+      const __m256 t2 = _mm256_unpacklo_ps(fwhm, bg);
+      const __m256 t3 = _mm256_unpackhi_ps(fwhm, bg);
+      const __m256 q0 = _mm256_shuffle_ps(t0, t2, 0x44);              // lanes 0 | 4
+      const __m256 q1 = _mm256_shuffle_ps(t0, t2, 0xee);              // lanes 1 | 5
+      const __m256 q2 = _mm256_shuffle_ps(t1, t3, 0x44);              // lanes 2 | 6
+      const __m256 q3 = _mm256_shuffle_ps(t1, t3, 0xee);              // lanes 3 | 7
+      const __m256 sr_lo = _mm256_unpacklo_ps(strength, as_ps(row));  // lanes 0, 1 | 4, 5
+      const __m256 sr_hi = _mm256_unpackhi_ps(strength, as_ps(row));  // lanes 2, 3 | 6, 7
+      alignas(32) int slot[8];
+      _mm256_store_si256(
+          reinterpret_cast<__m256i*>(slot),
+          _mm256_add_epi32(_mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax)), count));
+      const auto at = [cands, &slot](int l) {
+        return reinterpret_cast<float*>(cands + static_cast<std::size_t>(slot[l]));
+      };
+      const __m128 sr_lo4 = _mm256_extractf128_ps(sr_lo, 1);
+      const __m128 sr_hi4 = _mm256_extractf128_ps(sr_hi, 1);
+      _mm_storeu_ps(at(0), _mm256_castps256_ps128(q0));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(0) + 4), _mm256_castps256_ps128(sr_lo));
+      _mm_storeu_ps(at(1), _mm256_castps256_ps128(q1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(1) + 4), _mm256_castps256_ps128(sr_lo));
+      _mm_storeu_ps(at(2), _mm256_castps256_ps128(q2));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(2) + 4), _mm256_castps256_ps128(sr_hi));
+      _mm_storeu_ps(at(3), _mm256_castps256_ps128(q3));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(3) + 4), _mm256_castps256_ps128(sr_hi));
+      _mm_storeu_ps(at(4), _mm256_extractf128_ps(q0, 1));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(4) + 4), sr_lo4);
+      _mm_storeu_ps(at(5), _mm256_extractf128_ps(q1, 1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(5) + 4), sr_lo4);
+      _mm_storeu_ps(at(6), _mm256_extractf128_ps(q2, 1));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(6) + 4), sr_hi4);
+      _mm_storeu_ps(at(7), _mm256_extractf128_ps(q3, 1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(7) + 4), sr_hi4);
       count = _mm256_sub_epi32(count, ok);
     }
     // The counts (0..8) as bytes in one store; each column with a
