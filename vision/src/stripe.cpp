@@ -1472,14 +1472,13 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
     }
     int n = 0;
-    // With AVX2 (8-bit): two groups of lanes a call where more than one is
-    // left of the half window.
-    const bool wide = sizeof(T) == 1 && gather_;
     for (int g = 0; g < kHalfFits; ++g) {
       for (int i = group_start[g]; i < group_start[g + 1];) {
         const int left = group_start[g + 1] - i;
 #if SEAMTRACK_STRIPE_GATHER
-        if (wide && left > kLanes) {
+        // With AVX2 (8-bit): two groups of lanes a call where more than one
+        // is left of the half window.
+        if (sizeof(T) == 1 && gather_ && left > kLanes) {
           const int pair = std::min(2 * kLanes, left);
           gather_gaussian_lanes8(img, lane_order_.data() + i, pair, g, scale,
                                  lane_fit_[static_cast<std::size_t>(n)],
@@ -2065,6 +2064,25 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
 namespace {
 using F32x8 = float __attribute__((vector_size(32)));
 using I32x8 = std::int32_t __attribute__((vector_size(32)));
+// kPowers in 8 lanes (gather_gaussian_lanes8's sums take them from memory).
+struct PowerLanes8 {
+  F32x8 k, k2, k3, k4;
+};
+struct PowerTable8 {
+  PowerLanes8 p[31];
+  PowerTable8() {
+    for (int i = 0; i <= 30; ++i) {
+      const PowerLanes& q = kPowers[i];
+      for (int l = 0; l < 8; ++l) {
+        p[i].k[l] = q.k[l % kLanes];
+        p[i].k2[l] = q.k2[l % kLanes];
+        p[i].k3[l] = q.k3[l % kLanes];
+        p[i].k4[l] = q.k4[l % kLanes];
+      }
+    }
+  }
+};
+const PowerTable8 kPowers8;
 }  // namespace
 
 // gather_gaussian_lanes of 8-bit images for two groups of lanes at once
@@ -2148,11 +2166,8 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   // FitMoments' sums, the same order.
   F32x8 s0 = g[hmax].w, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0 = g[hmax].wl, t1 = {}, t2 = {};
   for (int k = 1; k <= hmax; ++k) {
-    const PowerLanes& p = kPowers[k];
-    const F32x8 pk = __builtin_shufflevector(p.k, p.k, 0, 1, 2, 3, 0, 1, 2, 3);
-    const F32x8 pk2 = __builtin_shufflevector(p.k2, p.k2, 0, 1, 2, 3, 0, 1, 2, 3);
-    const F32x8 pk3 = __builtin_shufflevector(p.k3, p.k3, 0, 1, 2, 3, 0, 1, 2, 3);
-    const F32x8 pk4 = __builtin_shufflevector(p.k4, p.k4, 0, 1, 2, 3, 0, 1, 2, 3);
+    const PowerLanes8& p = kPowers8.p[k];
+    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
     const F32x8 wp = g[hmax + k].w, lp = g[hmax + k].wl, wm = g[hmax - k].w, lm = g[hmax - k].wl;
     const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
     s0 += sum_w;
