@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -972,19 +973,26 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
                 zero, _mm256_set1_epi32(h - 1)};
   int strongest_count = *strongest_out;
+  // (Locals: the byte stores of the counts may alias any member.)
+  Candidate* cands = cand_.data();
+  std::uint8_t* cand_count = cand_count_.data();
+  float* strongest_arr = strongest_.data();
+  const std::uint16_t* floor_arr = floor_.data();
+  const std::uint16_t* top_val = top_val_.data();
+  const std::int16_t* top_band = top_band_.data();
   for (int c0 = 0; c0 < end; c0 += kLanes8) {
     g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
-    const __m256 column_floor = _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(
-        _mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_.data() + c0))));
+    const __m256 column_floor = _mm256_cvtepi32_ps(
+        _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
     __m256 strongest = _mm256_setzero_ps();
     __m256i accepted_row[8];
     for (int k = 0; k < kmax; ++k) {
       const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
-      const __m256i band_value = _mm256_cvtepu16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val_.data() + idx)));
-      const __m256i band_index = _mm256_cvtepi16_epi32(
-          _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band_.data() + idx)));
+      const __m256i band_value =
+          _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val + idx)));
+      const __m256i band_index =
+          _mm256_cvtepi16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band + idx)));
       const __m256 best = _mm256_cvtepi32_ps(band_value);
       // A column stops at its first slot below the peak threshold or empty;
       // the slots are sorted, so a lane that stops stays stopped.
@@ -1019,6 +1027,13 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
             dup, _mm256_cmpgt_epi32(_mm256_set1_epi32(3),
                                     _mm256_abs_epi32(_mm256_sub_epi32(accepted_row[j], row))));
       ok = _mm256_andnot_si256(dup, ok);
+      // No lane keeps a candidate in this slot: nothing of it is kept (a
+      // lane's slot is written only to be kept where it passes), so the
+      // tests below, their gathers and the writes are skipped.
+      if (_mm256_movemask_ps(as_ps(ok)) == 0) {
+        accepted_row[k] = _mm256_set1_epi32(kNoRow);
+        continue;
+      }
       // Local background: the lower of the two window ends (mean of 2 pixels).
       const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
       const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
@@ -1027,6 +1042,10 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
       const __m256 contrast = _mm256_sub_ps(best, bg);
       ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
+      if (_mm256_movemask_ps(as_ps(ok)) == 0) {  // (as above)
+        accepted_row[k] = _mm256_set1_epi32(kNoRow);
+        continue;
+      }
       const __m256 half =
           _mm256_mul_ps(splat_ps(0.5f), _mm256_add_ps(best, _mm256_min_ps(column_floor, bg)));
       const __m256i half_ceil =
@@ -1172,28 +1191,63 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       strongest = _mm256_blendv_ps(strongest, _mm256_max_ps(contrast, strongest), as_ps(ok));
       // Each lane's candidate into its column's next slot (written always;
       // kept where ok: the count moves on).
-      alignas(32) float bv_[8], cv_[8], wv_[8], gv_[8], sv_[8];
-      alignas(32) int rv[8], nv[8];
-      _mm256_store_ps(bv_, best);
-      _mm256_store_ps(cv_, contrast);
-      _mm256_store_ps(wv_, fwhm);
-      _mm256_store_ps(gv_, bg);
-      _mm256_store_ps(sv_, strength);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(rv), row);
-      _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
-      for (int l = 0; l < kLanes8; ++l)
-        cand_[static_cast<std::size_t>((c0 + l) * kmax + nv[l])] =
-            Candidate{bv_[l], cv_[l], wv_[l], gv_[l], sv_[l], static_cast<std::int16_t>(rv[l])};
+      // The lanes' candidates transposed in registers: lane l's fields
+      // {peak_value, contrast, width_px, background} in one 16-byte store,
+      // {strength, row} (the row as 32 bits: its low half the int16 field,
+      // the high half on the struct's padding) in one 8-byte store.
+      static_assert(sizeof(Candidate) == 24 && offsetof(Candidate, strength) == 16 &&
+                    offsetof(Candidate, row) == 20);
+      const __m256 t0 = _mm256_unpacklo_ps(best, contrast);  // b0 c0 b1 c1 | b4 c4 b5 c5
+      const __m256 t1 = _mm256_unpackhi_ps(best, contrast);  // b2 c2 b3 c3 | b6 c6 b7 c7
+      const __m256 t2 = _mm256_unpacklo_ps(fwhm, bg);
+      const __m256 t3 = _mm256_unpackhi_ps(fwhm, bg);
+      const __m256 q0 = _mm256_shuffle_ps(t0, t2, 0x44);              // lanes 0 | 4
+      const __m256 q1 = _mm256_shuffle_ps(t0, t2, 0xee);              // lanes 1 | 5
+      const __m256 q2 = _mm256_shuffle_ps(t1, t3, 0x44);              // lanes 2 | 6
+      const __m256 q3 = _mm256_shuffle_ps(t1, t3, 0xee);              // lanes 3 | 7
+      const __m256 sr_lo = _mm256_unpacklo_ps(strength, as_ps(row));  // lanes 0, 1 | 4, 5
+      const __m256 sr_hi = _mm256_unpackhi_ps(strength, as_ps(row));  // lanes 2, 3 | 6, 7
+      alignas(32) int slot[8];
+      _mm256_store_si256(
+          reinterpret_cast<__m256i*>(slot),
+          _mm256_add_epi32(_mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax)), count));
+      const auto at = [cands, &slot](int l) {
+        return reinterpret_cast<float*>(cands + static_cast<std::size_t>(slot[l]));
+      };
+      const __m128 sr_lo4 = _mm256_extractf128_ps(sr_lo, 1);
+      const __m128 sr_hi4 = _mm256_extractf128_ps(sr_hi, 1);
+      _mm_storeu_ps(at(0), _mm256_castps256_ps128(q0));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(0) + 4), _mm256_castps256_ps128(sr_lo));
+      _mm_storeu_ps(at(1), _mm256_castps256_ps128(q1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(1) + 4), _mm256_castps256_ps128(sr_lo));
+      _mm_storeu_ps(at(2), _mm256_castps256_ps128(q2));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(2) + 4), _mm256_castps256_ps128(sr_hi));
+      _mm_storeu_ps(at(3), _mm256_castps256_ps128(q3));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(3) + 4), _mm256_castps256_ps128(sr_hi));
+      _mm_storeu_ps(at(4), _mm256_extractf128_ps(q0, 1));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(4) + 4), sr_lo4);
+      _mm_storeu_ps(at(5), _mm256_extractf128_ps(q1, 1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(5) + 4), sr_lo4);
+      _mm_storeu_ps(at(6), _mm256_extractf128_ps(q2, 1));
+      _mm_storel_pi(reinterpret_cast<__m64*>(at(6) + 4), sr_hi4);
+      _mm_storeu_ps(at(7), _mm256_extractf128_ps(q3, 1));
+      _mm_storeh_pi(reinterpret_cast<__m64*>(at(7) + 4), sr_hi4);
       count = _mm256_sub_epi32(count, ok);
     }
-    alignas(32) int nv[8];
+    // The counts (0..8) as bytes in one store; each column with a
+    // candidate appends its strongest contrast (written always, kept where
+    // the column has one).
+    const __m128i count16 =
+        _mm_packs_epi32(_mm256_castsi256_si128(count), _mm256_extracti128_si256(count, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(cand_count + c0),
+                     _mm_packus_epi16(count16, count16));
+    const auto has =
+        static_cast<unsigned>(_mm256_movemask_ps(as_ps(_mm256_cmpgt_epi32(count, zero))));
     alignas(32) float sv[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(nv), count);
     _mm256_store_ps(sv, strongest);
     for (int l = 0; l < kLanes8; ++l) {
-      cand_count_[static_cast<std::size_t>(c0 + l)] = static_cast<std::uint8_t>(nv[l]);
-      strongest_[static_cast<std::size_t>(strongest_count)] = sv[l];
-      strongest_count += nv[l] > 0 ? 1 : 0;
+      strongest_arr[static_cast<std::size_t>(strongest_count)] = sv[l];
+      strongest_count += static_cast<int>((has >> l) & 1u);
     }
   }
   *strongest_out = strongest_count;
@@ -1367,16 +1421,28 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   std::fill_n(out.width_px.begin(), w, 0.0f);
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
-  for (int c = 0; c < w; ++c) {
+  if (lanes) {
+    // (Locals: a store of an 8-bit half window may alias any member, which
+    // the compiler would load again for every column.)
+    const std::int8_t* choice = choice_.data();
+    const Candidate* cands = cand_.data();
+    std::int8_t* half_fit = half_fit_.data();
+    const int kmax = kmax_;
+    const int hw = params_.window_half_px;
+    for (int c = 0; c < w; ++c) {
+      const int k = choice[c];
+      if (k < 0) continue;
+      // gaussian_half_fit()
+      const float width = cands[static_cast<std::size_t>(c * kmax + k)].width_px;
+      const int hf = std::clamp(static_cast<int>(1.2f * width + 1.0f), 2, hw);
+      half_fit[c] = static_cast<std::int8_t>(hf);
+      ++group_count[hf][c % kSortTables];
+    }
+  }
+  for (int c = 0; c < w && !lanes; ++c) {
     const int k = choice_[static_cast<std::size_t>(c)];
     if (k < 0) continue;
     const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + k)];
-    if (lanes) {
-      const int hf = gaussian_half_fit(cand);
-      half_fit_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(hf);
-      ++group_count[hf][c % kSortTables];
-      continue;
-    }
     float row = 0.0f, width = 0.0f;
     if (!refine<T>(img, c, cand, scale, &row, &width)) continue;
     const float row_full = row + static_cast<float>(out.roi.y);
@@ -1406,11 +1472,27 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
     }
     int n = 0;
-    for (int g = 0; g < kHalfFits; ++g)
-      for (int i = group_start[g]; i < group_start[g + 1]; i += kLanes)
-        gather_gaussian_lanes<T>(img, lane_order_.data() + i,
-                                 std::min(kLanes, group_start[g + 1] - i), g, scale,
+    for (int g = 0; g < kHalfFits; ++g) {
+      for (int i = group_start[g]; i < group_start[g + 1];) {
+        const int left = group_start[g + 1] - i;
+#if SEAMTRACK_STRIPE_GATHER
+        // With AVX2 (8-bit): two groups of lanes a call where more than one
+        // is left of the half window.
+        if (sizeof(T) == 1 && gather_ && left > kLanes) {
+          const int pair = std::min(2 * kLanes, left);
+          gather_gaussian_lanes8(img, lane_order_.data() + i, pair, g, scale,
+                                 lane_fit_[static_cast<std::size_t>(n)],
+                                 lane_fit_[static_cast<std::size_t>(n + 1)]);
+          n += 2;
+          i += pair;
+          continue;
+        }
+#endif
+        gather_gaussian_lanes<T>(img, lane_order_.data() + i, std::min(kLanes, left), g, scale,
                                  lane_fit_[static_cast<std::size_t>(n++)]);
+        i += kLanes;
+      }
+    }
     for (int i = 0; i < n; ++i) {
       solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
@@ -1740,14 +1822,17 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // column to column: there the inner loop only tests that the back
   // pointer is 0 again, so the next column's load need not wait for this
   // one (the branch predicts the test).
+  // (Locals: the byte stores of the choices may alias any member.)
+  const std::int8_t* back = dp_back_.data();
+  std::int8_t* choice = choice_.data();
+  const int none = kmax_;
   for (int c = w - 1; c >= 0;) {
     if (s == 0) {
-      while (c >= 0 && dp_back_[static_cast<std::size_t>(c) * stride] == 0)
-        choice_[static_cast<std::size_t>(c--)] = 0;
+      while (c >= 0 && back[static_cast<std::size_t>(c) * stride] == 0) choice[c--] = 0;
       if (c < 0) break;
     }
-    choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(s == kmax_ ? -1 : s);
-    s = dp_back_[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
+    choice[c] = static_cast<std::int8_t>(s == none ? -1 : s);
+    s = back[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(s)];
     --c;
   }
   constexpr float kFillMinContrastRatio = 0.6f;
@@ -1975,6 +2060,145 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
   std::memcpy(fit.saturated, &saturated, sizeof saturated);
 }
 
+#if SEAMTRACK_STRIPE_GATHER
+namespace {
+using F32x8 = float __attribute__((vector_size(32)));
+using I32x8 = std::int32_t __attribute__((vector_size(32)));
+// kPowers in 8 lanes (gather_gaussian_lanes8's sums take them from memory).
+struct PowerLanes8 {
+  F32x8 k, k2, k3, k4;
+};
+struct PowerTable8 {
+  PowerLanes8 p[31];
+  PowerTable8() {
+    for (int i = 0; i <= 30; ++i) {
+      const PowerLanes& q = kPowers[i];
+      for (int l = 0; l < 8; ++l) {
+        p[i].k[l] = q.k[l % kLanes];
+        p[i].k2[l] = q.k2[l % kLanes];
+        p[i].k3[l] = q.k3[l % kLanes];
+        p[i].k4[l] = q.k4[l % kLanes];
+      }
+    }
+  }
+};
+const PowerTable8 kPowers8;
+}  // namespace
+
+// gather_gaussian_lanes of 8-bit images for two groups of lanes at once
+// (AVX2): lanes 0-3 into fit_a, 4 .. lanes - 1 (lanes 5..8) into fit_b,
+// every lane the same operations in the same order as there (so the same
+// moments), each 128-bit half of a vector one group's. A window that
+// reaches past the image's first or last row (rare) takes the two 4-lane
+// calls.
+SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
+                                                            int lanes, int half_fit, double scale,
+                                                            LaneFit& fit_a, LaneFit& fit_b) const {
+  constexpr int kLanes8 = 2 * kLanes;
+  const int h = img.rows;
+  const int hmax = half_fit;
+  const std::size_t stride = img.step[0];
+  const std::uint8_t* base = img.data;
+  const std::uint8_t* at[kLanes8];
+  const float* fit[kLanes8];
+  float bg_l[kLanes8], floor_l[kLanes8];
+  bool inside = true;
+  const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+  for (int l = 0; l < kLanes8; ++l) {
+    // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
+    const int col = cols[l < lanes ? l : kLanes];
+    const Candidate& cand =
+        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    bg_l[l] = cand.background;
+    floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
+    at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
+    inside = inside && cand.row - hmax >= 0 && cand.row + hmax < h;
+    fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
+  }
+  if (!inside) {
+    gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
+    gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
+    return;
+  }
+  const F32x8 bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]};
+  const F32x8 floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3],
+                         floor_l[4], floor_l[5], floor_l[6], floor_l[7]};
+  const F32x8 sat = F32x8{} + static_cast<float>(params_.saturation * scale);
+  I32x8 used = {}, saturated = {};
+  struct RowLanes8 {
+    F32x8 w, wl;
+  };
+  RowLanes8 g[2 * 30 + 1];
+  for (int k = -hmax; k <= hmax; ++k) {
+    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+    // Lane l's entry {d, d^2, d^2 ln d, 0}; lanes l and l + 4 in one vector.
+    // (Written out: a loop over an array of entries became stores and
+    // vector loads across them, which store forwarding does not serve.)
+    const F32xL e0 = load<F32xL>(fit[0] + kFitEntry * std::size_t{at[0][off]});
+    const F32xL e1 = load<F32xL>(fit[1] + kFitEntry * std::size_t{at[1][off]});
+    const F32xL e2 = load<F32xL>(fit[2] + kFitEntry * std::size_t{at[2][off]});
+    const F32xL e3 = load<F32xL>(fit[3] + kFitEntry * std::size_t{at[3][off]});
+    const F32xL e4 = load<F32xL>(fit[4] + kFitEntry * std::size_t{at[4][off]});
+    const F32xL e5 = load<F32xL>(fit[5] + kFitEntry * std::size_t{at[5][off]});
+    const F32xL e6 = load<F32xL>(fit[6] + kFitEntry * std::size_t{at[6][off]});
+    const F32xL e7 = load<F32xL>(fit[7] + kFitEntry * std::size_t{at[7][off]});
+    const F32x8 e04 = __builtin_shufflevector(e0, e4, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e15 = __builtin_shufflevector(e1, e5, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e26 = __builtin_shufflevector(e2, e6, 0, 1, 2, 3, 4, 5, 6, 7);
+    const F32x8 e37 = __builtin_shufflevector(e3, e7, 0, 1, 2, 3, 4, 5, 6, 7);
+    // The 4 x 4 transpose of gather_gaussian_lanes in each half.
+    const F32x8 lo01 = __builtin_shufflevector(e04, e15, 0, 8, 1, 9, 4, 12, 5, 13);
+    const F32x8 lo23 = __builtin_shufflevector(e26, e37, 0, 8, 1, 9, 4, 12, 5, 13);
+    const F32x8 hi01 = __builtin_shufflevector(e04, e15, 2, 10, 3, 11, 6, 14, 7, 15);
+    const F32x8 hi23 = __builtin_shufflevector(e26, e37, 2, 10, 3, 11, 6, 14, 7, 15);
+    const F32x8 d = __builtin_shufflevector(lo01, lo23, 0, 1, 8, 9, 4, 5, 12, 13);
+    const F32x8 v = d + bg;
+    const I32x8 sat_k = v >= sat;
+    const I32x8 use = ~sat_k & (d >= floor_v);
+    saturated |= sat_k;
+    const F32x8 w =
+        use ? F32x8(__builtin_shufflevector(lo01, lo23, 2, 3, 10, 11, 6, 7, 14, 15)) : F32x8{};
+    const F32x8 wl =
+        use ? F32x8(__builtin_shufflevector(hi01, hi23, 0, 1, 8, 9, 4, 5, 12, 13)) : F32x8{};
+    used -= use;
+    g[hmax + k] = RowLanes8{w, wl};
+  }
+  // FitMoments' sums, the same order.
+  F32x8 s0 = g[hmax].w, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0 = g[hmax].wl, t1 = {}, t2 = {};
+  for (int k = 1; k <= hmax; ++k) {
+    const PowerLanes8& p = kPowers8.p[k];
+    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
+    const F32x8 wp = g[hmax + k].w, lp = g[hmax + k].wl, wm = g[hmax - k].w, lm = g[hmax - k].wl;
+    const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
+    s0 += sum_w;
+    s1 += pk * dif_w;
+    s2 += pk2 * sum_w;
+    s3 += pk3 * dif_w;
+    s4 += pk4 * sum_w;
+    t0 += sum_l;
+    t1 += pk * dif_l;
+    t2 += pk2 * sum_l;
+  }
+  const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
+  for (int j = 0; j < 8; ++j) {
+    std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
+    std::memcpy(fit_b.moments[j], reinterpret_cast<const float*>(&moments[j]) + kLanes,
+                sizeof fit_b.moments[j]);
+  }
+  std::memcpy(fit_a.used, &used, sizeof fit_a.used);
+  std::memcpy(fit_b.used, reinterpret_cast<const std::int32_t*>(&used) + kLanes, sizeof fit_b.used);
+  std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
+  std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
+              sizeof fit_b.saturated);
+  fit_a.cols = cols;
+  fit_a.lanes = kLanes;
+  fit_a.half_fit = half_fit;
+  fit_b.cols = cols + kLanes;
+  fit_b.lanes = lanes - kLanes;
+  fit_b.half_fit = half_fit;
+}
+#endif  // SEAMTRACK_STRIPE_GATHER
+
 // The 3 x 3 solves and log_parabola_centre() two lanes at a time in double:
 // the same operations per lane, every test as a mask; the float square root
 // per lane in finish_gaussian_lanes(), for the lanes that pass.
@@ -2013,17 +2237,30 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + h - 1)};
   const int hf = fit.half_fit;
+  // The members and the outputs' arrays as locals: the stores through the
+  // output pointers would otherwise make the compiler load them again for
+  // every lane.
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
+  const bool censored = params_.censored_fit;
+  const auto roi_y = static_cast<float>(out.roi.y);
+  std::uint8_t* valid = out.valid.data();
+  std::uint8_t* cut_out = out.cut.data();
+  float* row_px = out.row_px.data();
+  float* peak = out.peak.data();
+  float* width_px = out.width_px.data();
+  int cut_count = out.cut_count;
   for (int l = 0; l < fit.lanes; ++l) {
     const int col = fit.cols[l];
-    const Candidate& cand =
-        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
     float x = 0.0f, width = cand.width_px;
     bool ok = fit.used[l] >= 3 && fit.centre_ok[l] != 0;
     if (ok) {
       x = static_cast<float>(fit.xc[l]);
       width = kFwhmPerSigma * std::sqrt(static_cast<float>(fit.sig2[l]));
     }
-    if (params_.censored_fit && fit.saturated[l]) {  // the setting first: predictable
+    if (censored && fit.saturated[l]) {  // the setting first: predictable
       // The same scalar fit as refine()'s (rare: clipped columns only).
       float cx = 0.0f, cw = 0.0f;
       if (censored_gaussian<T>(img, col, cand, sizeof(T) == 1 ? 255.0 : params_.full_scale_16, &cx,
@@ -2053,15 +2290,16 @@ void StripeExtractor::finish_gaussian_lanes(const cv::Mat& img, const LaneFit& f
     const float row = static_cast<float>(cand.row) + x;
     if (!ok || !(row >= -0.5f && row <= static_cast<float>(h) - 0.5f)) continue;
     const auto c = static_cast<std::size_t>(col);
-    const float row_full = row + static_cast<float>(out.roi.y);
+    const float row_full = row + roi_y;
     const bool cut = edge.cuts(row_full, width);
-    out.valid[c] = cut ? 0 : 1;
-    out.cut[c] = cut ? 1 : 0;
-    out.cut_count += cut ? 1 : 0;
-    out.row_px[c] = row_full;
-    out.peak[c] = cand.contrast;
-    out.width_px[c] = width;
+    valid[c] = cut ? 0 : 1;
+    cut_out[c] = cut ? 1 : 0;
+    cut_count += cut ? 1 : 0;
+    row_px[c] = row_full;
+    peak[c] = cand.contrast;
+    width_px[c] = width;
   }
+  out.cut_count = cut_count;
 }
 
 template <typename T>
