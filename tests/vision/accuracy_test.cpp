@@ -386,6 +386,22 @@ void evaluate(Pipeline& pipeline, const cv::Mat& image, const GroundTruth& gt, S
             g.end.y(), g.length_mm(), g.rms_mm, g.dir.x(), g.dir.y());
       }
       std::printf("  profile points %d\n", d.profile.count);
+      // SEAMTRACK_VISION_AROUND=N: the profile points within N columns of the
+      // truth's seam column, beside the rendered truth of their columns.
+      if (const char* around = std::getenv("SEAMTRACK_VISION_AROUND")) {
+        const double half = std::atof(around);
+        for (int i = 0; i < d.profile.count; ++i) {
+          const auto k = static_cast<std::size_t>(i);
+          const double c = d.profile.column[k];
+          if (std::abs(c - gt.seam.column) > half) continue;
+          const auto cc = static_cast<std::size_t>(std::lround(c));
+          const auto& tp = cc < gt.p_S_mm.size() ? gt.p_S_mm[cc] : std::nullopt;
+          std::printf(
+              "  at %3d col %5.1f yz (%.4f %.4f) peak %6.1f width %5.2f truth %s%.4f %.4f\n", i, c,
+              d.profile.y_mm[k], d.profile.z_mm[k], d.profile.peak[k], d.profile.width_px[k],
+              tp ? "" : "none ", tp ? tp->y() : 0.0, tp ? tp->z() : 0.0);
+        }
+      }
       if (d.features.seg_count >= 2) {
         // The points around the seam: the first line's last 5, the second's first 5.
         const Segment& fa = d.segments.seg[static_cast<std::size_t>(d.features.seg[0])];

@@ -762,6 +762,76 @@ TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
   EXPECT_EQ(early.status, SeamStatus::kLowQuality) << early.quality << " at y " << early.p_S.y();
 }
 
+// A pure step whose plates the stripe runs on between (no column lost: a
+// lit step face's column kept) is located only by the plates' offset. A
+// 0.05 mm step under speckle of 0.017 mm RMS (the noisy sets' worst line
+// RMS): split 15 columns past the step (as the segmentation did out of
+// sample: 0.38 mm off at q 0.79), the plates' fit cannot tell the split from
+// the step within the 4 columns (0.1 mm) a seam may be off, and the frame is
+// refused (split_doubt_mm); a 0.2 mm step split there is located within a column.
+TEST(SeamQuality, AContiguousSplitFarFromASmallStepCannotPlaceTheSeam) {
+  constexpr double kSpeckleMm = 0.017;
+  constexpr int kLate = 15;  // columns of the +y plate in the -y plate's range
+  const auto measure_split = [&](double step_mm, int late, SeamFeatures* f) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 3);
+    auto z = [&](double y) -> std::optional<double> {
+      return (y < 0.0 ? 0.0 : step_mm) + noise[static_cast<std::size_t>(sample_index(y))];
+    };
+    const Built b = build(z, 0.0, 1, -6.0 + 0.0125);
+    int edge = 0;  // the +y plate's first point
+    while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+    SegmentList sl;
+    sl.count = 2;
+    sl.seg[0] = fit_segment(b.profile, 0, edge - 1 + late);
+    sl.seg[1] = fit_segment(b.profile, edge + late, b.profile.count - 1);
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_seam(b.profile, sl, LaserPlane{}, p, f);
+  };
+  SeamFeatures f;
+  const SeamMeasurement late = measure_split(0.05, kLate, &f);
+  EXPECT_EQ(late.status, SeamStatus::kLowQuality)
+      << late.quality << " at y " << late.p_S.y() << " geometry " << f.q_geometry;
+  const SeamMeasurement placed = measure_split(0.2, 0, &f);
+  ASSERT_EQ(placed.status, SeamStatus::kOk)
+      << placed.quality << " geometry " << f.q_geometry << " fit " << f.q_fit << " support "
+      << f.q_support << " unique " << f.q_unique << " coverage " << f.q_coverage << " direction "
+      << f.q_direction;
+  EXPECT_NEAR(placed.p_S.y(), 0.0, kPitchMm);
+}
+
+// A butt frame with a hole without a step (a 0.5 mm dropout on a flat
+// plate) and, inside one plate's line 4.5 mm away, a 0.04 mm step across one
+// lost column that the segmentation does not cut (below its merge RMS) and
+// 24-point means cannot tell from speckle: the step is the seam's signature
+// the hole lacks, the two are equal candidates and the frame is refused
+// (inner_step_long_mm; a tilted hard frame out of sample took the hole,
+// 6.4 mm off at q 0.63). Without the step the hole is the only candidate.
+TEST(SeamQuality, AButtHoleCompetesWithASmallStepInsideAPlate) {
+  constexpr double kHoleY = 3.0, kHoleMm = 0.5, kStepY = -1.5, kStepMm = 0.04;
+  constexpr double kSpeckleMm = 0.012;  // the noisy sets' line scatter
+  const auto frame = [&](double step_mm) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 5);
+    return [=](double y) -> std::optional<double> {
+      if (std::abs(y - kHoleY) < kHoleMm / 2) return std::nullopt;
+      if (std::abs(y - kStepY) < 0.5 * kPitchMm) return std::nullopt;
+      return (y > kStepY ? step_mm : 0.0) + noise[static_cast<std::size_t>(sample_index(y))];
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement hole = measure_with(build(frame(0.0)), p, &f);
+  ASSERT_EQ(hole.status, SeamStatus::kOk) << hole.quality;
+  EXPECT_NEAR(hole.p_S.y(), kHoleY, kPitchMm);
+  const Built both = build(frame(kStepMm));
+  const SeamMeasurement m = measure_with(both, p, &f);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality)
+      << m.quality << " at y " << m.p_S.y() << " segments " << both.segments.count;
+  EXPECT_GE(f.runner_up_ratio, 0.5);  // q_unique is 0 from half the chosen junction's score on
+  EXPECT_NEAR(f.inner_step_mm, kStepMm, 0.5 * kStepMm);
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad

@@ -1057,6 +1057,85 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
 
+// Butt: a step inside a plate's line that its points either side show
+// together: the offset delta of the model r = c0 + c1 s + delta [past the
+// split] fitted to the line's residuals r (clipped at 4 noise_ref) against
+// s along it, at each split with at least kInnerStepWindow points either
+// side (the line's kInnerStepEndPoints end points left out), counted where
+// |delta| reaches min_step_mm and kStepSigmas times its standard error
+// (the residuals' spread, speckle moving kJunctionCorrelatedColumns
+// together). inner_step_mm compares 24-point means: a 0.04 mm step 48
+// points from one end of a 280-point line is 2.9 of its sigmas there and 7
+// of this fit's (a tilted hard frame out of sample, its seam's one lost
+// column inside a plate's line, a 0.56 mm dropout hole taken as the gap,
+// 6.4 mm off at q 0.63).
+double inner_step_long_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                          const SeamParams& p) {
+  int order[PieceRanges::kMax];
+  for (int k = 0; k < r.count; ++k) {
+    int at = k;
+    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
+    order[at] = k;
+  }
+  int n = 0;
+  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
+  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;
+  if (hi - lo < 2 * kInnerStepWindow) return 0.0;
+  const double clip = 4.0 * p.noise_ref_mm;
+  // Totals over the used points: 1, s, s^2, r, r s, r^2.
+  double t1 = 0.0, ts = 0.0, tss = 0.0, tr = 0.0, trs = 0.0, trr = 0.0;
+  const auto for_each = [&](auto&& visit) {
+    int pos = 0;
+    for (int k = 0; k < r.count; ++k) {
+      const int q = order[k];
+      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
+        if (pos < lo || pos >= hi) continue;
+        const Eigen::Vector2d x = pr.yz(i);
+        visit(line.dir.dot(x - line.centroid), std::clamp(line.distance(x), -clip, clip));
+      }
+    }
+  };
+  for_each([&](double sv, double rv) {
+    t1 += 1.0;
+    ts += sv;
+    tss += sv * sv;
+    tr += rv;
+    trs += rv * sv;
+    trr += rv * rv;
+  });
+  const double m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, trr / m - (tr / m) * (tr / m)));
+  // Running sums past the split (the right part): count, s, r.
+  double rn = m, rs = ts, rr = tr, best = 0.0;
+  int count = 0;
+  for_each([&](double sv, double rv) {
+    // The split before this point: the right part starts here.
+    if (count >= kInnerStepWindow && m - count >= kInnerStepWindow) {
+      // The indicator of the right part with 1 and s partialled out (h):
+      // delta = sum(h r) / sum(h^2), its variance sd^2 / sum(h^2).
+      const double det = t1 * tss - ts * ts;
+      if (det > 0.0) {
+        const auto proj = [&](double u1, double us, double v1, double vs) {
+          return (u1 * (tss * v1 - ts * vs) + us * (t1 * vs - ts * v1)) / det;
+        };
+        const double hh = rn - proj(rn, rs, rn, rs);
+        const double hr = rr - proj(rn, rs, tr, trs);
+        if (hh > 0.0) {
+          const double delta = hr / hh;
+          const double se = sd * std::sqrt(kJunctionCorrelatedColumns / hh);
+          if (std::abs(delta) >= std::max(p.min_step_mm, kStepSigmas * se))
+            best = std::max(best, std::abs(delta));
+        }
+      }
+    }
+    rn -= 1.0;
+    rs -= sv;
+    rr -= rv;
+    ++count;
+  });
+  return best;
+}
+
 // Butt: the widest stretch along a plate's line between consecutive points
 // of one of its pieces that lie on it (within 3 noise_ref): columns the
 // plate lost inside a piece the segmentation did not cut there (a gap of
@@ -1125,6 +1204,66 @@ double butt_gap_at_resolution(double gap_mm, double pitch_mm, double widest_spac
   if (!(gap_mm < pitch_mm) && !(widest_spacing_mm < kNoLackColumns * pitch_mm)) return gap_mm;
   *bound = std::max(*bound, gap_mm);
   return 0.0;
+}
+
+// Butt: where along the plates their junction lies, as far as the profile
+// can tell. The segmentation splits a stripe where one line stops fitting,
+// not where the plates meet: a 0.06 mm pure step under speckle of 0.017 mm
+// RMS (its lit face's column kept: one stripe running on) was split 15
+// columns past the step, 0.38 mm off at q 0.79. Moving the split by j points
+// (j > 0: b's first j points to a's line, j < 0: a's last |j| to b's)
+// changes the squared residuals by G(j) = sum(d_from^2 - d_to^2), the
+// moved points' distances to the line they leave and the one they join:
+// -sum(delta_i^2) + 2 sum(delta_i e_i) for points that belong where they
+// were (delta_i the lines' offset there, e_i the noise), +sum(delta_i^2) +
+// ... for points that belong to the other line. A location is in doubt
+// unless its G lies more than kSplitSigmas times the noise of the
+// difference, 2 sigma sqrt(c sum(delta_i^2)) over the points between it and
+// the best location (sigma the lines' RMS, c kJunctionCorrelatedColumns:
+// speckle moves about 3 columns together), below the best. Returns the
+// farthest such location's distance along the plates from the split (at
+// most kSplitDoubtMaxPoints and half of either line's points looked at; a
+// longer misplaced stretch bends the line's fit: inner_step_mm).
+constexpr int kSplitDoubtMaxPoints = 48;
+constexpr double kSplitSigmas = 2.0;
+double split_doubt_mm(const Profile& pr, const Segment& a, const Segment& b, const SeamParams& p) {
+  const double sigma = std::max({a.rms_mm, b.rms_mm, p.noise_ref_mm / 3.0});
+  const int na = std::min(kSplitDoubtMaxPoints, a.points() / 2);
+  const int nb = std::min(kSplitDoubtMaxPoints, b.points() / 2);
+  // Location j in [-na, nb] at index j + na: the cumulative G and
+  // sum(delta^2) from the split (signed: negative on a's side).
+  std::array<double, 2 * kSplitDoubtMaxPoints + 1> g{}, d2{};
+  const Eigen::Vector2d split = 0.5 * (pr.yz(a.last) + pr.yz(b.first));
+  const auto walk = [&](const Segment& from, const Segment& to, int first, int step, int n,
+                        int sign) {
+    const Eigen::Vector2d nrm(-from.dir.y(), from.dir.x());  // from's distance sign
+    double gs = 0.0, ds = 0.0;
+    for (int j = 1; j <= n; ++j) {
+      const Eigen::Vector2d q = pr.yz(first + step * (j - 1));
+      const double d_from = from.distance(q), d_to = nrm.dot(q - to.project(q));
+      gs += d_from * d_from - d_to * d_to;
+      ds += (d_from - d_to) * (d_from - d_to);
+      g[static_cast<std::size_t>(na + sign * j)] = gs;
+      d2[static_cast<std::size_t>(na + sign * j)] = sign * ds;
+    }
+  };
+  walk(a, b, a.last, -1, na, -1);
+  walk(b, a, b.first, +1, nb, +1);
+  int best = na;
+  for (int k = 0; k <= na + nb; ++k)
+    if (g[static_cast<std::size_t>(k)] > g[static_cast<std::size_t>(best)]) best = k;
+  double doubt = 0.0;
+  for (int k = 0; k <= na + nb; ++k) {
+    const auto uk = static_cast<std::size_t>(k), ub = static_cast<std::size_t>(best);
+    const double noise =
+        2.0 * sigma * std::sqrt(kJunctionCorrelatedColumns * std::abs(d2[uk] - d2[ub]));
+    if (g[ub] - g[uk] > kSplitSigmas * noise) continue;
+    const int j = k - na;
+    if (j == 0) continue;
+    const Eigen::Vector2d q = j < 0 ? pr.yz(a.last + j + 1) : pr.yz(b.first + j - 1);
+    doubt = std::max(doubt, std::abs(a.dir.dot(q - split)));
+  }
+  return doubt;
 }
 
 }  // namespace
@@ -1299,6 +1438,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         f.inner_step_mm =
             std::max(inner_step_mm(pr, a, ranges_a, p), inner_step_mm(pr, b, ranges_b, p));
         ch.runner_up = std::max(ch.runner_up, f.inner_step_mm);
+        // A chosen hole shows no step: it may be a dropout on one plate. A
+        // step inside a plate's line, however small (inner_step_long_mm), is
+        // the seam's signature that the hole lacks: the two are equal
+        // candidates (q_unique 0), the frame cannot tell which is the seam.
+        if (!only_stepped && best_is_hole) {
+          const double step_in = std::max({f.inner_step_mm, inner_step_long_mm(pr, a, ranges_a, p),
+                                           inner_step_long_mm(pr, b, ranges_b, p)});
+          f.inner_step_mm = step_in;
+          if (step_in > 0.0) ch.runner_up = std::max(ch.runner_up, ch.score);
+        }
         // A chosen hole (no step, scored by its width) is a stretch without
         // plate surface; one inside either plate's line as wide (within a
         // column) is the same evidence, and the seam may be either.
@@ -1316,7 +1465,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         // A plate end that uncertain moves the seam by up to half of it:
         // the hidden edge's ramp (kHiddenSeamMaxMm).
-        const double u = std::max(off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1));
+        // Likewise where the stripe runs on from one plate into the other
+        // (contiguous: no lost column locates the junction) and the plates
+        // may meet elsewhere than at the split (split_doubt_mm; moving the
+        // split moves both edges).
+        const double moved = contiguous(pr, a, b) ? split_doubt_mm(pr, a, b, p) : 0.0;
+        const double u =
+            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved});
         q_geom *= std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
       }
       // a is the -y plate when the profile runs along +y.
