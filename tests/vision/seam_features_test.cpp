@@ -832,6 +832,44 @@ TEST(SeamQuality, AButtHoleCompetesWithASmallStepInsideAPlate) {
   EXPECT_NEAR(f.inner_step_mm, kStepMm, 0.5 * kStepMm);
 }
 
+// Light deep in a butt gap beside an edge that lies flat (a ghost or
+// spatter 0.8 mm under the plates over the +y plate's first 6 columns,
+// which the plate then lacks: the gap read 0.15 mm too wide) is no wall: a
+// wall runs down along the plates' normal, so its points reach farther down
+// than across; a flat run scores as gap clutter and the frame is refused
+// (WallRun; a tilted hard frame out of sample, 0.12 mm off at q 0.73). The
+// same points running down (a wall: 0.5 mm down over 3 columns) are
+// accepted.
+TEST(SeamQuality, FlatLightDeepInAButtGapBesideAnEdgeIsNoWall) {
+  constexpr double kHalfGapMm = 0.25, kMismatchMm = 0.3, kDepthMm = 0.8;
+  constexpr int kRunColumns = 6;
+  constexpr double kSpeckleMm = 0.005;
+  const double run_end = kHalfGapMm + kRunColumns * kPitchMm;
+  const auto frame = [&](bool flat) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 9);
+    return [=](double y) -> std::optional<double> {
+      const double e = noise[static_cast<std::size_t>(sample_index(y))];
+      if (y < -kHalfGapMm) return e;
+      if (y < kHalfGapMm) return std::nullopt;
+      if (flat && y < run_end) return kMismatchMm + kDepthMm + e;
+      // The wall: down from the +y plate's edge, 0.25 mm a column.
+      if (!flat && y < kHalfGapMm + 3 * kPitchMm)
+        return kMismatchMm + 0.25 + 10.0 * (y - kHalfGapMm) + e;
+      if (!flat && y < run_end) return std::nullopt;
+      return kMismatchMm + e;
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement flat = measure_with(build(frame(true)), p, &f);
+  EXPECT_EQ(flat.status, SeamStatus::kLowQuality)
+      << flat.quality << " at y " << flat.p_S.y() << " clutter " << f.gap_clutter_points;
+  EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points);
+  const SeamMeasurement wall = measure_with(build(frame(false)), p, &f);
+  EXPECT_LE(f.gap_clutter_points, 0.5) << wall.quality << " at y " << wall.p_S.y();
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad

@@ -859,6 +859,28 @@ void keep_best(Choice& ch, double score, int a, int b) {
   }
 }
 
+// Butt: the light below the plates in one edge's wall band (gap clutter,
+// measure_seam): a wall runs down along the plates' normal, so its points
+// reach farther down than across. A run that spreads across more than down
+// (a ghost's or spatter's flat streak deep in the gap beside an edge: on a
+// tilted hard frame a ghost 0.55-0.8 mm under the plates over the plate's
+// first 8 columns, read as 0.25 mm more gap, 0.12 mm off at q 0.73) is no
+// wall: each of its points scores the excess across in units of 2
+// noise_ref (as the V-groove's root wall test).
+struct WallRun {
+  double s_lo = std::numeric_limits<double>::infinity(), s_hi = -s_lo, h_lo = s_lo, h_hi = -s_lo;
+  void add(double s, double h) {
+    s_lo = std::min(s_lo, s);
+    s_hi = std::max(s_hi, s);
+    h_lo = std::min(h_lo, h);
+    h_hi = std::max(h_hi, h);
+  }
+  double excess(double tol) const {
+    if (!(s_hi >= s_lo)) return 0.0;
+    return ((s_hi - s_lo) - (h_hi - h_lo)) / tol;
+  }
+};
+
 // ---- butt: which junctions compete with the seam ----
 // The offset of two plate lines at their junction, along the plates'
 // normal, and its uncertainty: each line's predicted position at the
@@ -1773,46 +1795,64 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                  std::abs(point.x() - window->center_y_mm) <=
                                      SeamWindow::kPriorSigmas * window->center_sigma_mm;
           // Each point's score: how far (in tolerances) it lies inside a
-          // region no gap can show (impossible_weight).
-          for (int i = a.last + 1; i < b.first; ++i) {
-            const Eigen::Vector2d q = pr.yz(i);
-            const double si = t.dot(q);
-            if (seam_here && reflection_off_plates(q, a, b, n_yz)) continue;
-            // In the dropout beside the gap (the track's prior) the plate
-            // gave no light: a ghost or spatter there says nothing about
-            // the gap.
-            if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
-            // Beyond an edge a wall gives, on that plate's side, lie its lost
-            // columns (wall_reaches_plate): what a dropout or a reflection
-            // leaves there is not in the gap either.
-            if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
-            // Depth below the plates' surface (n points to the sensor).
-            const bool a_half = si < 0.5 * (s_a + s_b);
-            const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
-            // At the other plate's level too: across the gap a wall stands at
-            // an edge, so light at either plate's level well inside the gap
-            // is that plate's surface (a lower plate's first columns that the
-            // segmentation split off, 12 deg off its line: a pure step read
-            // as a 0.9 mm gap across them on a hard frame).
-            const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
-            const double in_front = -h / tol_h;
-            const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
-                                                  2.0 - std::min(h, std::abs(h_other)) / tol_h});
-            const double behind_material =
-                std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
-            // Below the plates inside the gap, above where a backing strip
-            // can lie (kBackingMinDepthMm): a gap shows its walls, which
-            // stand at its edges (a sheared edge leans up to kWallLeanDeg),
-            // or nothing. Light there away from both walls is spatter or a
-            // reflection, or a wall at an edge that lies elsewhere (a streak
-            // over the lower plate's first 0.3 mm moved its seen start: 0.13
-            // mm off at q 0.55, out of sample).
-            const double lean = std::max(0.0, h) * std::tan(kWallLeanDeg * M_PI / 180.0);
-            const double off_walls =
-                std::min({(si - s_a - lean) / tol_s - 1.0, (s_b - si - lean) / tol_s - 1.0,
-                          h / tol_h, (kBackingMinDepthMm - h) / tol_h});
-            gap_clutter +=
-                impossible_weight(std::max({in_front, level_inside, behind_material, off_walls}));
+          // region no gap can show (impossible_weight). Pass 0 gathers the
+          // extent of the light each edge's wall band holds below the
+          // plates (WallRun), pass 1 scores.
+          WallRun run_a, run_b;
+          for (int pass = 0; pass < 2; ++pass) {
+            const double excess_a = pass ? run_a.excess(2.0 * p.noise_ref_mm) : 0.0;
+            const double excess_b = pass ? run_b.excess(2.0 * p.noise_ref_mm) : 0.0;
+            for (int i = a.last + 1; i < b.first; ++i) {
+              const Eigen::Vector2d q = pr.yz(i);
+              const double si = t.dot(q);
+              if (seam_here && reflection_off_plates(q, a, b, n_yz)) continue;
+              // In the dropout beside the gap (the track's prior) the plate
+              // gave no light: a ghost or spatter there says nothing about
+              // the gap.
+              if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
+              // Beyond an edge a wall gives, on that plate's side, lie its lost
+              // columns (wall_reaches_plate): what a dropout or a reflection
+              // leaves there is not in the gap either.
+              if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
+              // Depth below the plates' surface (n points to the sensor).
+              const bool a_half = si < 0.5 * (s_a + s_b);
+              const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
+              // At the other plate's level too: across the gap a wall stands at
+              // an edge, so light at either plate's level well inside the gap
+              // is that plate's surface (a lower plate's first columns that the
+              // segmentation split off, 12 deg off its line: a pure step read
+              // as a 0.9 mm gap across them on a hard frame).
+              const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
+              const double in_front = -h / tol_h;
+              const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
+                                                    2.0 - std::min(h, std::abs(h_other)) / tol_h});
+              const double behind_material =
+                  std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
+              // Below the plates inside the gap, above where a backing strip
+              // can lie (kBackingMinDepthMm): a gap shows its walls, which
+              // stand at its edges (a sheared edge leans up to kWallLeanDeg),
+              // or nothing. Light there away from both walls is spatter or a
+              // reflection, or a wall at an edge that lies elsewhere (a streak
+              // over the lower plate's first 0.3 mm moved its seen start: 0.13
+              // mm off at q 0.55, out of sample).
+              const double lean = std::max(0.0, h) * std::tan(kWallLeanDeg * M_PI / 180.0);
+              const double from_a = (si - s_a - lean) / tol_s - 1.0,
+                           from_b = (s_b - si - lean) / tol_s - 1.0;
+              const double below = std::min(h / tol_h, (kBackingMinDepthMm - h) / tol_h);
+              const double off_walls = std::min({from_a, from_b, below});
+              if (pass == 0) {
+                // Light below the plates in an edge's wall band.
+                if (below > 1.0 && from_a <= 0.0) run_a.add(si, h);
+                if (below > 1.0 && from_b <= 0.0) run_b.add(si, h);
+                continue;
+              }
+              // A wall runs down along the plates' normal: light in an edge's
+              // band that spreads across more than down is no wall (WallRun).
+              const double flat = std::min(
+                  below, std::max(from_a <= 0.0 ? excess_a : 0.0, from_b <= 0.0 ? excess_b : 0.0));
+              gap_clutter += impossible_weight(
+                  std::max({in_front, level_inside, behind_material, off_walls, flat}));
+            }
           }
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
