@@ -1847,9 +1847,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                 continue;
               }
               // A wall runs down along the plates' normal: light in an edge's
-              // band that spreads across more than down is no wall (WallRun).
-              const double flat = std::min(
-                  below, std::max(from_a <= 0.0 ? excess_a : 0.0, from_b <= 0.0 ? excess_b : 0.0));
+              // band that spreads across more than down is no wall (WallRun),
+              // unless the track's prior confirms the gap as seen (as wide as
+              // the track's: the light took none of a plate's columns).
+              const double flat = seam_here
+                                      ? 0.0
+                                      : std::min(below, std::max(from_a <= 0.0 ? excess_a : 0.0,
+                                                                 from_b <= 0.0 ? excess_b : 0.0));
               gap_clutter += impossible_weight(
                   std::max({in_front, level_inside, behind_material, off_walls, flat}));
             }
