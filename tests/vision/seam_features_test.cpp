@@ -870,6 +870,43 @@ TEST(SeamQuality, FlatLightDeepInAButtGapBesideAnEdgeIsNoWall) {
   EXPECT_LE(f.gap_clutter_points, 0.5) << wall.quality << " at y " << wall.p_S.y();
 }
 
+// Two plates' ranges that overlap by more points than trim_outliers gives
+// up (the segmentation's refit began the nearer plate's range 4 points
+// before the lower plate's ends, as on a tilted noisy pure step out of
+// sample: 0.10 mm off at q 0.99) share none: the overlap's points go to the
+// line they lie on (resolve_overlap). The pure step of
+// ATiltedPureStepWithTheLowerEdgeHiddenHasGapZero at -16.6 deg (the +y
+// plate 0.2 mm nearer) is then measured within a column of its seam.
+TEST(SeamQuality, OverlappingButtPlateRangesShareNoPoint) {
+  constexpr int kOverlap = 4;
+  constexpr double kSpeckleMm = 0.008;  // a noisy frame's line RMS
+  const double a = -16.6 * M_PI / 180.0, step = 0.2;
+  const Eigen::Vector2d t(std::cos(a), std::sin(a));
+  const Eigen::Vector2d n = Eigen::Vector2d(std::sin(a), -std::cos(a));  // towards the sensor
+  const Eigen::Vector2d e(0.0, 0.0), foot = e - step * n;
+  const auto z = [&](double y) -> std::optional<double> {
+    if (y >= e.x()) return e.y() + (y - e.x()) * t.y() / t.x();
+    return foot.y() + (y - foot.x()) * t.y() / t.x();
+  };
+  const Built b = build(z, kSpeckleMm, 2, -6.0 + 0.0125);
+  int edge = 0;  // the nearer plate's first point
+  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+  SegmentList sl;
+  sl.count = 2;
+  sl.seg[0] = fit_segment(b.profile, 0, edge - 1);
+  Segment& upper = sl.seg[1];
+  upper = fit_segment(b.profile, edge, b.profile.count - 1);
+  upper.first = edge - kOverlap;
+  upper.start = upper.project(b.profile.yz(upper.first));
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement m = measure_seam(b.profile, sl, LaserPlane{}, p);
+  const Eigen::Vector2d seam = 0.5 * (e + foot);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality << " at y " << m.p_S.y();
+  EXPECT_NEAR(m.p_S.y(), seam.x(), kPitchMm);
+  EXPECT_NEAR(m.p_S.z(), seam.y(), kPitchMm);
+}
+
 // The same two holes under a search window (tracking's cue): centred near
 // either one, the window takes that one as the seam, alone (the other is no
 // competitor, q_unique 1); a window over neither finds no seam; a bad

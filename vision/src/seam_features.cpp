@@ -413,6 +413,35 @@ void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
   }
 }
 
+// Butt: two plates' ranges that overlap (the segmentation's refit may start
+// a plate's range a few points before the other's ends) cannot share
+// points: an overlapping point on one plate's line and off the other's
+// (kOnLineSigmas times its RMS) leaves the other's range, from the
+// overlap's ends inwards; kMinKept points stay. (Out of sample, a noisy
+// pure step's upper plate kept the lower plate's last point past
+// trim_outliers' three: its edge a column early, the step's missing-column
+// count -1, the seam 0.10 mm off at q 0.99.)
+void resolve_overlap(const Profile& pr, Segment& a, Segment& b) {
+  constexpr int kMinKept = 4;
+  const auto tol = [](const Segment& s) {
+    return std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  };
+  const auto on = [&](const Segment& s, int i) { return std::abs(s.distance(pr.yz(i))) <= tol(s); };
+  for (bool moved = true; moved && b.first <= a.last;) {
+    moved = false;
+    if (b.points() > kMinKept && on(a, b.first) && !on(b, b.first)) {
+      ++b.first;
+      b.start = b.project(pr.yz(b.first));
+      moved = true;
+    }
+    if (b.first <= a.last && a.points() > kMinKept && on(b, a.last) && !on(a, a.last)) {
+      --a.last;
+      a.end = a.project(pr.yz(a.last));
+      moved = true;
+    }
+  }
+}
+
 // Butt: a plate's end columns beyond a stray point or two (columns that
 // speckle, whose grain spans about 2 columns, or a smeared neighbour moved
 // off the line) are still the plate's: points on its line (kOnLineSigmas
@@ -1437,6 +1466,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // point between their levels; its projection moved the edge by a
       // tenth of a millimetre on a noisy pure step).
       if (p.joint == JointType::kButt) {
+        resolve_overlap(pr, a, b);
         hand_over_split(pr, a, b);
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
