@@ -724,22 +724,27 @@ TEST(SeamQuality, AButtHoleWithoutAStepCompetesWithColumnsLostInsideAPlate) {
 }
 
 // A butt plate whose range begins with points off its own line (more than
-// trim_outliers gives up: the segmentation's split seven columns early, the
-// other plate's level) has an uncertain end: the seam may lie anywhere
-// along them. A pure step of 0.2 mm; the lower plate's range also holds the
-// upper plate's last 7 columns, which the upper plate's range leaves out (as
-// on a rough cross-render frame). Split at the edge, the step is ok there.
+// trim_outliers gives up: the segmentation's split seven columns early) has
+// an uncertain end: the seam may lie anywhere along them. A pure step of
+// 0.2 mm; the lower plate's range also holds the upper plate's last 7
+// columns, which the upper plate's range leaves out (as on a rough
+// cross-render frame), here read midway between the plates' levels (a
+// smeared corner: on neither line, so resolve_overlap keeps them where
+// they are). Split at the edge, the step is ok there.
 TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
   constexpr double kStepMm = 0.2;
   constexpr int kEarly = 7;  // columns of the upper plate in the lower plate's range only
   constexpr int kOverlap = 3;
   constexpr double kSpeckleMm = 0.018;  // the rough frame's segment RMS
   constexpr unsigned kSeed = 1;
-  auto step = [](double y) -> std::optional<double> { return y < 0.0 ? 0.0 : kStepMm; };
-  const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
-  int edge = 0;  // the lower plate's first point
-  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
   const auto measure_split = [&](int early, int overlap) {
+    const double mid_from = -(early + overlap) * kPitchMm;
+    auto step = [&](double y) -> std::optional<double> {
+      return y < mid_from ? 0.0 : y < 0.0 ? 0.5 * kStepMm : kStepMm;
+    };
+    const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
+    int edge = 0;  // the lower plate's first point
+    while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
     SegmentList sl;
     sl.count = 2;
     // The ranges overlap by `overlap` points (trim_outliers takes them off
