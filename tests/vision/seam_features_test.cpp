@@ -767,22 +767,27 @@ TEST(SeamQuality, AButtHoleWithoutAStepCompetesWithColumnsLostInsideAPlate) {
 }
 
 // A butt plate whose range begins with points off its own line (more than
-// trim_outliers gives up: the segmentation's split seven columns early, the
-// other plate's level) has an uncertain end: the seam may lie anywhere
-// along them. A pure step of 0.2 mm; the lower plate's range also holds the
-// upper plate's last 7 columns, which the upper plate's range leaves out (as
-// on a rough cross-render frame). Split at the edge, the step is ok there.
+// trim_outliers gives up: the segmentation's split seven columns early) has
+// an uncertain end: the seam may lie anywhere along them. A pure step of
+// 0.2 mm; the lower plate's range also holds the upper plate's last 7
+// columns, which the upper plate's range leaves out (as on a rough
+// cross-render frame), here read midway between the plates' levels (a
+// smeared corner: on neither line, so resolve_overlap keeps them where
+// they are). Split at the edge, the step is ok there.
 TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
   constexpr double kStepMm = 0.2;
   constexpr int kEarly = 7;  // columns of the upper plate in the lower plate's range only
   constexpr int kOverlap = 3;
   constexpr double kSpeckleMm = 0.018;  // the rough frame's segment RMS
   constexpr unsigned kSeed = 1;
-  auto step = [](double y) -> std::optional<double> { return y < 0.0 ? 0.0 : kStepMm; };
-  const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
-  int edge = 0;  // the lower plate's first point
-  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
   const auto measure_split = [&](int early, int overlap) {
+    const double mid_from = -(early + overlap) * kPitchMm;
+    auto step = [&](double y) -> std::optional<double> {
+      return y < mid_from ? 0.0 : y < 0.0 ? 0.5 * kStepMm : kStepMm;
+    };
+    const Built b = build(step, kSpeckleMm, kSeed, -6.0 + 0.0125);
+    int edge = 0;  // the lower plate's first point
+    while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
     SegmentList sl;
     sl.count = 2;
     // The ranges overlap by `overlap` points (trim_outliers takes them off
@@ -803,6 +808,151 @@ TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
   EXPECT_NEAR(clean.p_S.y(), 0.0, kPitchMm);
   const SeamMeasurement early = measure_split(kEarly, kOverlap);
   EXPECT_EQ(early.status, SeamStatus::kLowQuality) << early.quality << " at y " << early.p_S.y();
+}
+
+// A pure step whose plates the stripe runs on between (no column lost: a
+// lit step face's column kept) is located only by the plates' offset. A
+// 0.05 mm step under speckle of 0.017 mm RMS (the noisy sets' worst line
+// RMS): split 15 columns past the step (as the segmentation did out of
+// sample: 0.38 mm off at q 0.79), the plates' fit cannot tell the split from
+// the step within the 4 columns (0.1 mm) a seam may be off, and the frame is
+// refused (split_doubt_mm); a 0.2 mm step split there is located within a column.
+TEST(SeamQuality, AContiguousSplitFarFromASmallStepCannotPlaceTheSeam) {
+  constexpr double kSpeckleMm = 0.017;
+  constexpr int kLate = 15;  // columns of the +y plate in the -y plate's range
+  const auto measure_split = [&](double step_mm, int late, SeamFeatures* f) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 3);
+    auto z = [&](double y) -> std::optional<double> {
+      return (y < 0.0 ? 0.0 : step_mm) + noise[static_cast<std::size_t>(sample_index(y))];
+    };
+    const Built b = build(z, 0.0, 1, -6.0 + 0.0125);
+    int edge = 0;  // the +y plate's first point
+    while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+    SegmentList sl;
+    sl.count = 2;
+    sl.seg[0] = fit_segment(b.profile, 0, edge - 1 + late);
+    sl.seg[1] = fit_segment(b.profile, edge + late, b.profile.count - 1);
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_seam(b.profile, sl, LaserPlane{}, p, f);
+  };
+  SeamFeatures f;
+  const SeamMeasurement late = measure_split(0.05, kLate, &f);
+  EXPECT_EQ(late.status, SeamStatus::kLowQuality)
+      << late.quality << " at y " << late.p_S.y() << " geometry " << f.q_geometry;
+  const SeamMeasurement placed = measure_split(0.2, 0, &f);
+  ASSERT_EQ(placed.status, SeamStatus::kOk)
+      << placed.quality << " geometry " << f.q_geometry << " fit " << f.q_fit << " support "
+      << f.q_support << " unique " << f.q_unique << " coverage " << f.q_coverage << " direction "
+      << f.q_direction;
+  EXPECT_NEAR(placed.p_S.y(), 0.0, kPitchMm);
+}
+
+// A butt frame with a hole without a step (a 0.5 mm dropout on a flat
+// plate) and, inside one plate's line 4.5 mm away, a 0.04 mm step across one
+// lost column that the segmentation does not cut (below its merge RMS) and
+// 24-point means cannot tell from speckle: the step is the seam's signature
+// the hole lacks, the two are equal candidates and the frame is refused
+// (inner_step_long_mm; a tilted hard frame out of sample took the hole,
+// 6.4 mm off at q 0.63). Without the step the hole is the only candidate.
+TEST(SeamQuality, AButtHoleCompetesWithASmallStepInsideAPlate) {
+  constexpr double kHoleY = 3.0, kHoleMm = 0.5, kStepY = -1.5, kStepMm = 0.04;
+  constexpr double kSpeckleMm = 0.012;  // the noisy sets' line scatter
+  const auto frame = [&](double step_mm) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 5);
+    return [=](double y) -> std::optional<double> {
+      if (std::abs(y - kHoleY) < kHoleMm / 2) return std::nullopt;
+      if (std::abs(y - kStepY) < 0.5 * kPitchMm) return std::nullopt;
+      return (y > kStepY ? step_mm : 0.0) + noise[static_cast<std::size_t>(sample_index(y))];
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement hole = measure_with(build(frame(0.0)), p, &f);
+  ASSERT_EQ(hole.status, SeamStatus::kOk) << hole.quality;
+  EXPECT_NEAR(hole.p_S.y(), kHoleY, kPitchMm);
+  const Built both = build(frame(kStepMm));
+  const SeamMeasurement m = measure_with(both, p, &f);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality)
+      << m.quality << " at y " << m.p_S.y() << " segments " << both.segments.count;
+  EXPECT_GE(f.runner_up_ratio, 0.5);  // q_unique is 0 from half the chosen junction's score on
+  EXPECT_NEAR(f.inner_step_mm, kStepMm, 0.5 * kStepMm);
+}
+
+// Light deep in a butt gap beside an edge that lies flat (a ghost or
+// spatter 0.8 mm under the plates over the +y plate's first 6 columns,
+// which the plate then lacks: the gap read 0.15 mm too wide) is no wall: a
+// wall runs down along the plates' normal, so its points reach farther down
+// than across; a flat run scores as gap clutter and the frame is refused
+// (WallRun; a tilted hard frame out of sample, 0.12 mm off at q 0.73). The
+// same points running down (a wall: 0.5 mm down over 3 columns) are
+// accepted.
+TEST(SeamQuality, FlatLightDeepInAButtGapBesideAnEdgeIsNoWall) {
+  constexpr double kHalfGapMm = 0.25, kMismatchMm = 0.3, kDepthMm = 0.8;
+  constexpr int kRunColumns = 6;
+  constexpr double kSpeckleMm = 0.005;
+  const double run_end = kHalfGapMm + kRunColumns * kPitchMm;
+  const auto frame = [&](bool flat) {
+    const std::vector<double> noise = correlated_noise(kSpeckleMm, 9);
+    return [=](double y) -> std::optional<double> {
+      const double e = noise[static_cast<std::size_t>(sample_index(y))];
+      if (y < -kHalfGapMm) return e;
+      if (y < kHalfGapMm) return std::nullopt;
+      if (flat && y < run_end) return kMismatchMm + kDepthMm + e;
+      // The wall: down from the +y plate's edge, 0.25 mm a column.
+      if (!flat && y < kHalfGapMm + 3 * kPitchMm)
+        return kMismatchMm + 0.25 + 10.0 * (y - kHalfGapMm) + e;
+      if (!flat && y < run_end) return std::nullopt;
+      return kMismatchMm + e;
+    };
+  };
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement flat = measure_with(build(frame(true)), p, &f);
+  EXPECT_EQ(flat.status, SeamStatus::kLowQuality)
+      << flat.quality << " at y " << flat.p_S.y() << " clutter " << f.gap_clutter_points;
+  EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points);
+  const SeamMeasurement wall = measure_with(build(frame(false)), p, &f);
+  EXPECT_LE(f.gap_clutter_points, 0.5) << wall.quality << " at y " << wall.p_S.y();
+}
+
+// Two plates' ranges that overlap by more points than trim_outliers gives
+// up (the segmentation's refit began the nearer plate's range 4 points
+// before the lower plate's ends, as on a tilted noisy pure step out of
+// sample: 0.10 mm off at q 0.99) share none: the overlap's points go to the
+// line they lie on (resolve_overlap). The pure step of
+// ATiltedPureStepWithTheLowerEdgeHiddenHasGapZero at -16.6 deg (the +y
+// plate 0.2 mm nearer) is then measured within a column of its seam.
+TEST(SeamQuality, OverlappingButtPlateRangesShareNoPoint) {
+  constexpr int kOverlap = 4;
+  constexpr double kSpeckleMm = 0.008;  // a noisy frame's line RMS
+  const double a = -16.6 * M_PI / 180.0, step = 0.2;
+  const Eigen::Vector2d t(std::cos(a), std::sin(a));
+  const Eigen::Vector2d n = Eigen::Vector2d(std::sin(a), -std::cos(a));  // towards the sensor
+  const Eigen::Vector2d e(0.0, 0.0), foot = e - step * n;
+  const auto z = [&](double y) -> std::optional<double> {
+    if (y >= e.x()) return e.y() + (y - e.x()) * t.y() / t.x();
+    return foot.y() + (y - foot.x()) * t.y() / t.x();
+  };
+  const Built b = build(z, kSpeckleMm, 2, -6.0 + 0.0125);
+  int edge = 0;  // the nearer plate's first point
+  while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
+  SegmentList sl;
+  sl.count = 2;
+  sl.seg[0] = fit_segment(b.profile, 0, edge - 1);
+  Segment& upper = sl.seg[1];
+  upper = fit_segment(b.profile, edge, b.profile.count - 1);
+  upper.first = edge - kOverlap;
+  upper.start = upper.project(b.profile.yz(upper.first));
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement m = measure_seam(b.profile, sl, LaserPlane{}, p);
+  const Eigen::Vector2d seam = 0.5 * (e + foot);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality << " at y " << m.p_S.y();
+  EXPECT_NEAR(m.p_S.y(), seam.x(), kPitchMm);
+  EXPECT_NEAR(m.p_S.z(), seam.y(), kPitchMm);
 }
 
 // The same two holes under a search window (tracking's cue): centred near

@@ -413,6 +413,35 @@ void hand_over_split(const Profile& pr, Segment& a, Segment& b) {
   }
 }
 
+// Butt: two plates' ranges that overlap (the segmentation's refit may start
+// a plate's range a few points before the other's ends) cannot share
+// points: an overlapping point on one plate's line and off the other's
+// (kOnLineSigmas times its RMS) leaves the other's range, from the
+// overlap's ends inwards; kMinKept points stay. (Out of sample, a noisy
+// pure step's upper plate kept the lower plate's last point past
+// trim_outliers' three: its edge a column early, the step's missing-column
+// count -1, the seam 0.10 mm off at q 0.99.)
+void resolve_overlap(const Profile& pr, Segment& a, Segment& b) {
+  constexpr int kMinKept = 4;
+  const auto tol = [](const Segment& s) {
+    return std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  };
+  const auto on = [&](const Segment& s, int i) { return std::abs(s.distance(pr.yz(i))) <= tol(s); };
+  for (bool moved = true; moved && b.first <= a.last;) {
+    moved = false;
+    if (b.points() > kMinKept && on(a, b.first) && !on(b, b.first)) {
+      ++b.first;
+      b.start = b.project(pr.yz(b.first));
+      moved = true;
+    }
+    if (b.first <= a.last && a.points() > kMinKept && on(b, a.last) && !on(a, a.last)) {
+      --a.last;
+      a.end = a.project(pr.yz(a.last));
+      moved = true;
+    }
+  }
+}
+
 // Butt: a plate's end columns beyond a stray point or two (columns that
 // speckle, whose grain spans about 2 columns, or a smeared neighbour moved
 // off the line) are still the plate's: points on its line (kOnLineSigmas
@@ -895,6 +924,28 @@ void keep_best(Choice& ch, double score, int a, int b) {
   }
 }
 
+// Butt: the light below the plates in one edge's wall band (gap clutter,
+// measure_seam): a wall runs down along the plates' normal, so its points
+// reach farther down than across. A run that spreads across more than down
+// (a ghost's or spatter's flat streak deep in the gap beside an edge: on a
+// tilted hard frame a ghost 0.55-0.8 mm under the plates over the plate's
+// first 8 columns, read as 0.25 mm more gap, 0.12 mm off at q 0.73) is no
+// wall: each of its points scores the excess across in units of 2
+// noise_ref (as the V-groove's root wall test).
+struct WallRun {
+  double s_lo = std::numeric_limits<double>::infinity(), s_hi = -s_lo, h_lo = s_lo, h_hi = -s_lo;
+  void add(double s, double h) {
+    s_lo = std::min(s_lo, s);
+    s_hi = std::max(s_hi, s);
+    h_lo = std::min(h_lo, h);
+    h_hi = std::max(h_hi, h);
+  }
+  double excess(double tol) const {
+    if (!(s_hi >= s_lo)) return 0.0;
+    return ((s_hi - s_lo) - (h_hi - h_lo)) / tol;
+  }
+};
+
 // ---- butt: which junctions compete with the seam ----
 // The offset of two plate lines at their junction, along the plates'
 // normal, and its uncertainty: each line's predicted position at the
@@ -1158,6 +1209,85 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
   return widest;
 }
 
+// Butt: a step inside a plate's line that its points either side show
+// together: the offset delta of the model r = c0 + c1 s + delta [past the
+// split] fitted to the line's residuals r (clipped at 4 noise_ref) against
+// s along it, at each split with at least kInnerStepWindow points either
+// side (the line's kInnerStepEndPoints end points left out), counted where
+// |delta| reaches min_step_mm and kStepSigmas times its standard error
+// (the residuals' spread, speckle moving kJunctionCorrelatedColumns
+// together). inner_step_mm compares 24-point means: a 0.04 mm step 48
+// points from one end of a 280-point line is 2.9 of its sigmas there and 7
+// of this fit's (a tilted hard frame out of sample, its seam's one lost
+// column inside a plate's line, a 0.56 mm dropout hole taken as the gap,
+// 6.4 mm off at q 0.63).
+double inner_step_long_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                          const SeamParams& p) {
+  int order[PieceRanges::kMax];
+  for (int k = 0; k < r.count; ++k) {
+    int at = k;
+    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
+    order[at] = k;
+  }
+  int n = 0;
+  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
+  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;
+  if (hi - lo < 2 * kInnerStepWindow) return 0.0;
+  const double clip = 4.0 * p.noise_ref_mm;
+  // Totals over the used points: 1, s, s^2, r, r s, r^2.
+  double t1 = 0.0, ts = 0.0, tss = 0.0, tr = 0.0, trs = 0.0, trr = 0.0;
+  const auto for_each = [&](auto&& visit) {
+    int pos = 0;
+    for (int k = 0; k < r.count; ++k) {
+      const int q = order[k];
+      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
+        if (pos < lo || pos >= hi) continue;
+        const Eigen::Vector2d x = pr.yz(i);
+        visit(line.dir.dot(x - line.centroid), std::clamp(line.distance(x), -clip, clip));
+      }
+    }
+  };
+  for_each([&](double sv, double rv) {
+    t1 += 1.0;
+    ts += sv;
+    tss += sv * sv;
+    tr += rv;
+    trs += rv * sv;
+    trr += rv * rv;
+  });
+  const double m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, trr / m - (tr / m) * (tr / m)));
+  // Running sums past the split (the right part): count, s, r.
+  double rn = m, rs = ts, rr = tr, best = 0.0;
+  int count = 0;
+  for_each([&](double sv, double rv) {
+    // The split before this point: the right part starts here.
+    if (count >= kInnerStepWindow && m - count >= kInnerStepWindow) {
+      // The indicator of the right part with 1 and s partialled out (h):
+      // delta = sum(h r) / sum(h^2), its variance sd^2 / sum(h^2).
+      const double det = t1 * tss - ts * ts;
+      if (det > 0.0) {
+        const auto proj = [&](double u1, double us, double v1, double vs) {
+          return (u1 * (tss * v1 - ts * vs) + us * (t1 * vs - ts * v1)) / det;
+        };
+        const double hh = rn - proj(rn, rs, rn, rs);
+        const double hr = rr - proj(rn, rs, tr, trs);
+        if (hh > 0.0) {
+          const double delta = hr / hh;
+          const double se = sd * std::sqrt(kJunctionCorrelatedColumns / hh);
+          if (std::abs(delta) >= std::max(p.min_step_mm, kStepSigmas * se))
+            best = std::max(best, std::abs(delta));
+        }
+      }
+    }
+    rn -= 1.0;
+    rs -= sv;
+    rr -= rv;
+    ++count;
+  });
+  return best;
+}
+
 // Butt: the widest stretch along a plate's line between consecutive points
 // of one of its pieces that lie on it (within 3 noise_ref): columns the
 // plate lost inside a piece the segmentation did not cut there (a gap of
@@ -1226,6 +1356,66 @@ double butt_gap_at_resolution(double gap_mm, double pitch_mm, double widest_spac
   if (!(gap_mm < pitch_mm) && !(widest_spacing_mm < kNoLackColumns * pitch_mm)) return gap_mm;
   *bound = std::max(*bound, gap_mm);
   return 0.0;
+}
+
+// Butt: where along the plates their junction lies, as far as the profile
+// can tell. The segmentation splits a stripe where one line stops fitting,
+// not where the plates meet: a 0.06 mm pure step under speckle of 0.017 mm
+// RMS (its lit face's column kept: one stripe running on) was split 15
+// columns past the step, 0.38 mm off at q 0.79. Moving the split by j points
+// (j > 0: b's first j points to a's line, j < 0: a's last |j| to b's)
+// changes the squared residuals by G(j) = sum(d_from^2 - d_to^2), the
+// moved points' distances to the line they leave and the one they join:
+// -sum(delta_i^2) + 2 sum(delta_i e_i) for points that belong where they
+// were (delta_i the lines' offset there, e_i the noise), +sum(delta_i^2) +
+// ... for points that belong to the other line. A location is in doubt
+// unless its G lies more than kSplitSigmas times the noise of the
+// difference, 2 sigma sqrt(c sum(delta_i^2)) over the points between it and
+// the best location (sigma the lines' RMS, c kJunctionCorrelatedColumns:
+// speckle moves about 3 columns together), below the best. Returns the
+// farthest such location's distance along the plates from the split (at
+// most kSplitDoubtMaxPoints and half of either line's points looked at; a
+// longer misplaced stretch bends the line's fit: inner_step_mm).
+constexpr int kSplitDoubtMaxPoints = 48;
+constexpr double kSplitSigmas = 2.0;
+double split_doubt_mm(const Profile& pr, const Segment& a, const Segment& b, const SeamParams& p) {
+  const double sigma = std::max({a.rms_mm, b.rms_mm, p.noise_ref_mm / 3.0});
+  const int na = std::min(kSplitDoubtMaxPoints, a.points() / 2);
+  const int nb = std::min(kSplitDoubtMaxPoints, b.points() / 2);
+  // Location j in [-na, nb] at index j + na: the cumulative G and
+  // sum(delta^2) from the split (signed: negative on a's side).
+  std::array<double, 2 * kSplitDoubtMaxPoints + 1> g{}, d2{};
+  const Eigen::Vector2d split = 0.5 * (pr.yz(a.last) + pr.yz(b.first));
+  const auto walk = [&](const Segment& from, const Segment& to, int first, int step, int n,
+                        int sign) {
+    const Eigen::Vector2d nrm(-from.dir.y(), from.dir.x());  // from's distance sign
+    double gs = 0.0, ds = 0.0;
+    for (int j = 1; j <= n; ++j) {
+      const Eigen::Vector2d q = pr.yz(first + step * (j - 1));
+      const double d_from = from.distance(q), d_to = nrm.dot(q - to.project(q));
+      gs += d_from * d_from - d_to * d_to;
+      ds += (d_from - d_to) * (d_from - d_to);
+      g[static_cast<std::size_t>(na + sign * j)] = gs;
+      d2[static_cast<std::size_t>(na + sign * j)] = sign * ds;
+    }
+  };
+  walk(a, b, a.last, -1, na, -1);
+  walk(b, a, b.first, +1, nb, +1);
+  int best = na;
+  for (int k = 0; k <= na + nb; ++k)
+    if (g[static_cast<std::size_t>(k)] > g[static_cast<std::size_t>(best)]) best = k;
+  double doubt = 0.0;
+  for (int k = 0; k <= na + nb; ++k) {
+    const auto uk = static_cast<std::size_t>(k), ub = static_cast<std::size_t>(best);
+    const double noise =
+        2.0 * sigma * std::sqrt(kJunctionCorrelatedColumns * std::abs(d2[uk] - d2[ub]));
+    if (g[ub] - g[uk] > kSplitSigmas * noise) continue;
+    const int j = k - na;
+    if (j == 0) continue;
+    const Eigen::Vector2d q = j < 0 ? pr.yz(a.last + j + 1) : pr.yz(b.first + j - 1);
+    doubt = std::max(doubt, std::abs(a.dir.dot(q - split)));
+  }
+  return doubt;
 }
 
 }  // namespace
@@ -1377,6 +1567,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // point between their levels; its projection moved the edge by a
       // tenth of a millimetre on a noisy pure step).
       if (p.joint == JointType::kButt) {
+        resolve_overlap(pr, a, b);
         hand_over_split(pr, a, b);
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
@@ -1400,6 +1591,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         f.inner_step_mm =
             std::max(inner_step_mm(pr, a, ranges_a, p), inner_step_mm(pr, b, ranges_b, p));
         ch.runner_up = std::max(ch.runner_up, f.inner_step_mm);
+        // A chosen hole shows no step: it may be a dropout on one plate. A
+        // step inside a plate's line, however small (inner_step_long_mm), is
+        // the seam's signature that the hole lacks: the two are equal
+        // candidates (q_unique 0), the frame cannot tell which is the seam.
+        if (!only_stepped && best_is_hole) {
+          const double step_in = std::max({f.inner_step_mm, inner_step_long_mm(pr, a, ranges_a, p),
+                                           inner_step_long_mm(pr, b, ranges_b, p)});
+          f.inner_step_mm = step_in;
+          if (step_in > 0.0) ch.runner_up = std::max(ch.runner_up, ch.score);
+        }
         // A chosen hole (no step, scored by its width) is a stretch without
         // plate surface; one inside either plate's line as wide (within a
         // column) is the same evidence, and the seam may be either.
@@ -1417,7 +1618,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         // A plate end that uncertain moves the seam by up to half of it:
         // the hidden edge's ramp (kHiddenSeamMaxMm).
-        const double u = std::max(off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1));
+        // Likewise where the stripe runs on from one plate into the other
+        // (contiguous: no lost column locates the junction) and the plates
+        // may meet elsewhere than at the split (split_doubt_mm; moving the
+        // split moves both edges).
+        const double moved = contiguous(pr, a, b) ? split_doubt_mm(pr, a, b, p) : 0.0;
+        const double u =
+            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved});
         q_geom *= std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
       }
       // a is the -y plate when the profile runs along +y.
@@ -1719,46 +1926,68 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                  std::abs(point.x() - window->center_y_mm) <=
                                      SeamWindow::kPriorSigmas * window->center_sigma_mm;
           // Each point's score: how far (in tolerances) it lies inside a
-          // region no gap can show (impossible_weight).
-          for (int i = a.last + 1; i < b.first; ++i) {
-            const Eigen::Vector2d q = pr.yz(i);
-            const double si = t.dot(q);
-            if (seam_here && reflection_off_plates(q, a, b, n_yz)) continue;
-            // In the dropout beside the gap (the track's prior) the plate
-            // gave no light: a ghost or spatter there says nothing about
-            // the gap.
-            if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
-            // Beyond an edge a wall gives, on that plate's side, lie its lost
-            // columns (wall_reaches_plate): what a dropout or a reflection
-            // leaves there is not in the gap either.
-            if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
-            // Depth below the plates' surface (n points to the sensor).
-            const bool a_half = si < 0.5 * (s_a + s_b);
-            const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
-            // At the other plate's level too: across the gap a wall stands at
-            // an edge, so light at either plate's level well inside the gap
-            // is that plate's surface (a lower plate's first columns that the
-            // segmentation split off, 12 deg off its line: a pure step read
-            // as a 0.9 mm gap across them on a hard frame).
-            const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
-            const double in_front = -h / tol_h;
-            const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
-                                                  2.0 - std::min(h, std::abs(h_other)) / tol_h});
-            const double behind_material =
-                std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
-            // Below the plates inside the gap, above where a backing strip
-            // can lie (kBackingMinDepthMm): a gap shows its walls, which
-            // stand at its edges (a sheared edge leans up to kWallLeanDeg),
-            // or nothing. Light there away from both walls is spatter or a
-            // reflection, or a wall at an edge that lies elsewhere (a streak
-            // over the lower plate's first 0.3 mm moved its seen start: 0.13
-            // mm off at q 0.55, out of sample).
-            const double lean = std::max(0.0, h) * std::tan(kWallLeanDeg * M_PI / 180.0);
-            const double off_walls =
-                std::min({(si - s_a - lean) / tol_s - 1.0, (s_b - si - lean) / tol_s - 1.0,
-                          h / tol_h, (kBackingMinDepthMm - h) / tol_h});
-            gap_clutter +=
-                impossible_weight(std::max({in_front, level_inside, behind_material, off_walls}));
+          // region no gap can show (impossible_weight). Pass 0 gathers the
+          // extent of the light each edge's wall band holds below the
+          // plates (WallRun), pass 1 scores.
+          WallRun run_a, run_b;
+          for (int pass = 0; pass < 2; ++pass) {
+            const double excess_a = pass ? run_a.excess(2.0 * p.noise_ref_mm) : 0.0;
+            const double excess_b = pass ? run_b.excess(2.0 * p.noise_ref_mm) : 0.0;
+            for (int i = a.last + 1; i < b.first; ++i) {
+              const Eigen::Vector2d q = pr.yz(i);
+              const double si = t.dot(q);
+              if (seam_here && reflection_off_plates(q, a, b, n_yz)) continue;
+              // In the dropout beside the gap (the track's prior) the plate
+              // gave no light: a ghost or spatter there says nothing about
+              // the gap.
+              if ((dropout_side > 0 && si > s_b) || (dropout_side < 0 && si < s_a)) continue;
+              // Beyond an edge a wall gives, on that plate's side, lie its lost
+              // columns (wall_reaches_plate): what a dropout or a reflection
+              // leaves there is not in the gap either.
+              if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
+              // Depth below the plates' surface (n points to the sensor).
+              const bool a_half = si < 0.5 * (s_a + s_b);
+              const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
+              // At the other plate's level too: across the gap a wall stands at
+              // an edge, so light at either plate's level well inside the gap
+              // is that plate's surface (a lower plate's first columns that the
+              // segmentation split off, 12 deg off its line: a pure step read
+              // as a 0.9 mm gap across them on a hard frame).
+              const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
+              const double in_front = -h / tol_h;
+              const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
+                                                    2.0 - std::min(h, std::abs(h_other)) / tol_h});
+              const double behind_material =
+                  std::min(h / tol_h, std::max((s_a - si) / tol_s, (si - s_b) / tol_s));
+              // Below the plates inside the gap, above where a backing strip
+              // can lie (kBackingMinDepthMm): a gap shows its walls, which
+              // stand at its edges (a sheared edge leans up to kWallLeanDeg),
+              // or nothing. Light there away from both walls is spatter or a
+              // reflection, or a wall at an edge that lies elsewhere (a streak
+              // over the lower plate's first 0.3 mm moved its seen start: 0.13
+              // mm off at q 0.55, out of sample).
+              const double lean = std::max(0.0, h) * std::tan(kWallLeanDeg * M_PI / 180.0);
+              const double from_a = (si - s_a - lean) / tol_s - 1.0,
+                           from_b = (s_b - si - lean) / tol_s - 1.0;
+              const double below = std::min(h / tol_h, (kBackingMinDepthMm - h) / tol_h);
+              const double off_walls = std::min({from_a, from_b, below});
+              if (pass == 0) {
+                // Light below the plates in an edge's wall band.
+                if (below > 1.0 && from_a <= 0.0) run_a.add(si, h);
+                if (below > 1.0 && from_b <= 0.0) run_b.add(si, h);
+                continue;
+              }
+              // A wall runs down along the plates' normal: light in an edge's
+              // band that spreads across more than down is no wall (WallRun),
+              // unless the track's prior confirms the gap as seen (as wide as
+              // the track's: the light took none of a plate's columns).
+              const double flat = seam_here
+                                      ? 0.0
+                                      : std::min(below, std::max(from_a <= 0.0 ? excess_a : 0.0,
+                                                                 from_b <= 0.0 ? excess_b : 0.0));
+              gap_clutter += impossible_weight(
+                  std::max({in_front, level_inside, behind_material, off_walls, flat}));
+            }
           }
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
