@@ -1111,6 +1111,28 @@ TEST(SeamWindow, PicksEachOfTwoFilletCorners) {
   EXPECT_NEAR(f.runner_up_ratio, 1.0, kTieTol);
 }
 
+TEST(SeamFeatures, FilletRefusesAFaceBehindTheOther) {
+  // A fillet whose steep wall (slope -3 from the corner at y 0) is dark; in
+  // its place a mirror image of the stripe in the shiny wall: a line from
+  // 0.54 mm behind the corner, sloping down at 0.56, which crosses face a's
+  // line 0.5 mm past the corner. Its points lie behind face a (the camera
+  // cannot see them through the plate): it is no face, and the corner is
+  // not reported ok there (paired, 0.5 mm and about 20 deg off).
+  constexpr double kSlopeA = 0.55, kGhostDepthMm = 0.54, kGhostSlope = -0.56;
+  auto z = [&](double y) -> std::optional<double> {
+    if (y <= 0.0) return 1.0 + kSlopeA * y;                              // face a
+    if (y < 0.09) return std::nullopt;                                   // the dark wall
+    if (y < 1.6) return 1.0 + kGhostDepthMm + kGhostSlope * (y - 0.09);  // the image
+    return std::nullopt;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kFillet;
+  const SeamMeasurement m = measure_with(b, p);
+  EXPECT_NE(m.status, SeamStatus::kOk)
+      << "the wall is not seen: the corner is not confirmed; at " << m.p_S.y() << " " << m.p_S.z();
+}
+
 TEST(SeamQuality, CollinearPiecesOfAFaceGiveItsDirection) {
   // Fillet faces at +-45 deg; the -y face is cut 0.5 mm before the corner by
   // a reflection 0.3 mm off the face (12 columns): the piece at the corner

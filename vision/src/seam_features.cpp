@@ -966,6 +966,26 @@ constexpr double kDropoutEvidenceMm = 0.1;
 // accuracy suites flag a frame whose stripe is dark over more than 4 of the
 // 9 columns around the seam).
 constexpr double kMaxCornerLostColumns = 8.0;
+// Fillet: whether faces a and b cross instead of meeting at their corner:
+// more than kCornerMergedColumns points of one lie behind the other's line
+// (farther from the sensor, by more than tol). The camera cannot see a
+// surface behind a solid face, so such a line is a mirror image of the
+// stripe in a shiny face (a reflection appears behind its mirror), not the
+// other face; pairing it puts the corner on the image's line, past the
+// real corner (hard tilted fillets: 0.5 mm off, 21 deg). The corner's
+// columns hold both faces' stripes; merged, their point lies between the
+// two, behind either line: the corner column and one beside it.
+constexpr int kCornerMergedColumns = 2;
+bool fillet_faces_cross(const Profile& pr, const Segment& a, const Segment& b, double tol) {
+  const auto behind = [&](const Segment& line, const Segment& face) {
+    const Eigen::Vector2d n = normal_to_sensor(line.dir);
+    int count = 0;
+    for (int i = face.first; i <= face.last; ++i)
+      if (n.dot(pr.yz(i) - line.centroid) < -tol) ++count;
+    return count > kCornerMergedColumns;
+  };
+  return behind(a, b) || behind(b, a);
+}
 // The seam error a possible dropout in the seam's dark stretch may cause
 // in a result that is not refused: q_geometry falls from 1 at half this to
 // 0 at it, so an ok frame is at most 0.0375 mm off from this cause (the
@@ -2086,6 +2106,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Concave corner: it lies farther from the sensor than both faces' centres.
         const Eigen::Vector2d na = normal_to_sensor(a.dir), nb = normal_to_sensor(b.dir);
         if (na.dot(x - a.centroid) > 0.02 || nb.dot(x - b.centroid) > 0.02) return;
+        // Each face seen in front of the other's line (within the points'
+        // noise, 3 noise_ref as for collinear pieces).
+        if (fillet_faces_cross(pr, a, b, 3.0 * p.noise_ref_mm)) return;
         if (!in_window(x.x())) return;
         keep_best(ch, ang * std::min(a.length_mm(), b.length_mm()), i, j);
       });
