@@ -588,6 +588,37 @@ TEST(SeamQuality, ReflectionsFarOffThePlatesAreNoClutterInAGapTheTrackConfirms) 
 // cue: points in the groove's open space (in front of both faces), or
 // behind a face beyond the gap, cannot be there. The root it gave was
 // 0.35 mm off, reported ok under qemu-aarch64.
+// Speckle moves one column's point off a face's line: the face grown to
+// the seam stops there, and the face's last columns beyond it (on its line
+// again) were left between the faces, the face end read short by them and
+// the root high by half their depth (noisy tilted grooves, 0.12-0.16 mm
+// off at q 0.56-1.0). The face goes on through one point off its line
+// where the next ones lie on it again.
+TEST(SeamFeatures, AVFaceEndGoesOnPastOneSpeckledPoint) {
+  const double depth = 1.5, half_open = 45.0 * M_PI / 180.0, g = 0.2;
+  constexpr double kY0 = -6.0 + 0.0125;  // samples clear of the gap's edges
+  constexpr int kShortBy = 3;            // the speckled point: 3 columns before the -y face's end
+  constexpr double kSpeckleMm = 0.08;    // its offset: 2 rows, as on noisy seed 25 frame 12
+  constexpr double kNoiseMm = 0.01;      // the noisy set's face line RMS
+  const auto vg = v_groove_z(depth, half_open, g);
+  const int last_a = sample_index(-g / 2 - kPitchMm / 2, kY0);
+  ASSERT_LT(kY0 + last_a * kPitchMm, -g / 2);
+  const int off = last_a - kShortBy;
+  const auto z = [&](double y) -> std::optional<double> {
+    const auto zz = vg(y);
+    if (zz && sample_index(y, kY0) == off) return *zz + kSpeckleMm;
+    return zz;
+  };
+  const SeamMeasurement m = measure(build(z, kNoiseMm, 1, kY0), JointType::kVGroove);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  // The faces end at the gap's edges: the root at their depth, in the gap's
+  // middle (one column's sampling either side, as in VGrooveRootWidthAndRootGap;
+  // without the rule 0.05 mm high).
+  EXPECT_NEAR(m.p_S.y(), 0.0, kPitchMm);
+  EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  EXPECT_NEAR(m.gap_mm, g, 2.0 * kPitchMm);
+}
+
 TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, g = 0.1;
   const double cut = 0.3;  // the dropout: both faces end 0.3 mm above the root

@@ -887,6 +887,45 @@ bool own_face_light(const Segment& face, double d, double s_own, double s_other,
   return std::abs(d) <= tol && face_side && below_root <= tol_h;
 }
 
+// A V face grown to the seam (grow_to_seam) stops at the first point off
+// its line. Speckle moves one column's point off the line on its own; the
+// face's light goes on to its root edge, and the points after it lie on the
+// face's line again. A land's lit wall below the edge bends away from the
+// face and never returns to its line (noisy tilted grooves, one face
+// shallow: its end read 4-5 columns short, the root 0.12-0.16 mm high at
+// q 0.56-1.0). Where the point after the end is off the line and the next
+// kRejoin, in consecutive columns, lie on it again (within kOnLineSigmas of
+// its RMS), the face goes on through them and grows again (the off point
+// stays in its range, its fit unchanged). side +1 grows the end, -1 the
+// start; never past `limit`.
+Segment v_groove_grow_past_speckle(const Profile& pr, Segment s, int side, int limit) {
+  constexpr int kRejoin = 2, kMaxSkips = 2;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const auto consecutive = [&](int k) {
+    return std::abs(pr.column[static_cast<std::size_t>(k)] -
+                    pr.column[static_cast<std::size_t>(k - side)]) == 1.0f;
+  };
+  for (int skip = 0; skip < kMaxSkips; ++skip) {
+    const int off = (side > 0 ? s.last : s.first) + side;
+    const int rejoin = off + kRejoin * side;
+    if (side > 0 ? rejoin >= limit : rejoin <= limit) break;
+    if (std::abs(s.distance(pr.yz(off))) <= tol) break;  // stopped for another reason
+    bool back = true;
+    for (int k = off; k != rejoin + side && back; k += side)
+      back = consecutive(k) && (k == off || std::abs(s.distance(pr.yz(k))) <= tol);
+    if (!back) break;
+    if (side > 0) {
+      s.last = rejoin;
+      s.end = s.project(pr.yz(rejoin));
+    } else {
+      s.first = rejoin;
+      s.start = s.project(pr.yz(rejoin));
+    }
+    s = grow_to_seam(pr, s, side, limit);
+  }
+  return s;
+}
+
 // Whether segment `inner` continues segment `outer` of one face side
 // towards the root: the next piece of the same chain (no column between
 // them), not collinear with it (a bend, not speckle).
@@ -2224,8 +2263,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const Segment a0 = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
                     b0 = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
       const Segment a1 = trim_outliers(pr, a0, +1), b1 = trim_outliers(pr, b0, -1);
-      const Segment a = grow_to_seam(pr, a1, +1, b1.first);
-      const Segment b = grow_to_seam(pr, b1, -1, a.last);
+      const Segment a =
+          v_groove_grow_past_speckle(pr, grow_to_seam(pr, a1, +1, b1.first), +1, b1.first);
+      const Segment b =
+          v_groove_grow_past_speckle(pr, grow_to_seam(pr, b1, -1, a.last), -1, a.last);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
