@@ -15,6 +15,7 @@
 #include <string_view>
 #include <thread>
 
+#include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/realtime.hpp"
 #include "seamtrack/firmware/recorder.hpp"
 #include "seamtrack/firmware/spsc_queue.hpp"
@@ -319,6 +320,36 @@ struct Daemon::Impl {
     int root_mismatches = 0;
   };
   std::array<Track, kPipelineCount> tracks{};
+  // With gap_prior: the track from agreeing answers (ConsensusTrack), per
+  // pipeline, and the preset and ROI its answers were measured with.
+  struct Agreeing {
+    ConsensusTrack track;
+    std::uint16_t preset_id = 0;
+    Roi roi;
+  };
+  std::array<Agreeing, kPipelineCount> agreeing{};
+
+  // The window for a frame: with gap_prior, the agreeing answers' window
+  // where they give one (fed by refused answers too, so it starts where
+  // single frames are rarely ok), else the ok results' track's.
+  const vision::SeamWindow* frame_window(Track& t, Agreeing& a, const FrameSlot& s,
+                                         vision::SeamWindow* window) const {
+    const TrackingConfig& tc = cfg.vision.tracking;
+    vision::SeamWindow ok_window;
+    const vision::SeamWindow* ok = tracking_window(t, s, &ok_window);  // ages or drops it
+    if (tc.enabled() && tc.gap_prior) {
+      if (a.preset_id != s.preset_id || !(a.roi == s.roi)) {
+        a.track.reset();
+        a.preset_id = s.preset_id;
+        a.roi = s.roi;
+      }
+      if (const vision::SeamWindow* w = a.track.window(tc, s.job.frame, s.job.t_start_ns, window))
+        return w;
+    }
+    if (ok == nullptr) return nullptr;
+    *window = ok_window;
+    return window;
+  }
 
   // The search window for a frame from its pipeline's track, or null (no
   // track, tracking off, or the track dropped: preset or ROI changed, or
@@ -981,8 +1012,11 @@ struct Daemon::Impl {
     Track& track = tracks[pi];
     vision::SeamWindow window;
     const SeamMeasurement m =
-        p.process(s.image, s.roi, nullptr, tracking_window(track, s, &window));
+        p.process(s.image, s.roi, nullptr, frame_window(track, agreeing[pi], s, &window));
     s.t_vision_end_ns = now();
+    if ((m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) &&
+        cfg.vision.tracking.enabled() && cfg.vision.tracking.gap_prior)
+      agreeing[pi].track.add(s.job.frame, s.job.t_start_ns, m.p_S.y(), m.gap_mm);
     if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled()) {
       feed_track(track, s, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0,
                  p.last_features().root_height_mm);

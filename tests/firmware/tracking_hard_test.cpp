@@ -25,11 +25,11 @@
 // that refused it, ...) is printed as [tracking-hard-census] lines; it needs
 // the pipeline's detail, which the daemon does not send, so the test
 // replays the daemon's tracking on the same frames in process (the same
-// windows from the RESULTs' frame numbers and acquisition starts) and
-// checks that every frame's answer is the daemon's. Two more runs, in
-// process only: with a near-perfect prior from the truth (what the seam
-// search gives where a track confirms the seam), and a proposed track fed
-// by agreeing answers, refused ones included (consensus_window).
+// windows from the RESULTs' frame numbers and acquisition starts: the ok
+// results' track mirrored, the agreeing answers' track the daemon's own
+// ConsensusTrack) and checks that every frame's answer is the daemon's. One
+// more run, in process only: with a near-perfect prior from the truth (what
+// the seam search gives where a track confirms the seam).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -45,6 +45,7 @@
 #include <vector>
 
 #include "../vision/butt_census.hpp"
+#include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/daemon.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/sim/workpiece.hpp"
@@ -322,95 +323,9 @@ vision::SeamWindow truth_prior(const sim::GroundTruth& gt, std::size_t k) {
   return w;
 }
 
-// A proposed rule, measured in process only (the daemon does not have it):
-// a track started and fed by agreeing answers, refused ones included.
-// Every frame's answer with a seam point (ok or low_quality: the candidate
-// the gates refused) is a candidate. Of the last kAgreeFrames frames'
-// candidates, the largest set within kAgreeMm of a line (in the frame
-// index) through two of them, their gaps within SeamWindow::kPriorGapTolMm
-// + 10 % of those two's mean, is the track when it holds kMinAgree or
-// more: the window centred where the line puts this frame, its gap prior
-// the set's mean gap, sigma the set's RMS residual (at least
-// kConsensusSigmaMm). While no set agrees, the last one's line holds for up
-// to kHoldFrames frames, its sigma times sqrt(1 + frames since). Why: a
-// dropout beside the gap or a hole elsewhere changes from frame to frame,
-// the seam does not; a third of the hard frames' refused answers lie
-// within 25 um of it (the census), so they agree where the wrong readings
-// do not. Chosen on seed 20 (in sample): kAgreeFrames 6 / 8 / 10 gave ok
-// 31 / 38 / 44 of 225 (sigma 10 um), kConsensusSigmaMm 10 / 20 / 30 um
-// gave 44 / 50 / 49 (30 um: an ok answer 62 um off on a flagged frame).
-constexpr int kAgreeFrames = 10;
-constexpr int kMinAgree = 3;
-constexpr double kAgreeMm = 0.03;           // about the hard target's RMS: a right answer's scatter
-constexpr double kConsensusSigmaMm = 0.02;  // the prior's sigma, at least
-constexpr int kHoldFrames = kMaxAgeFrames;  // as long as the daemon's track outlives its ok frame
-
-struct Candidate {
-  int k;
-  double y_mm, gap_mm;
-};
-
-// The proposed track's window for frame k from the candidates before it, or null.
-// The last frame's agreeing set, held while the candidates disagree.
-struct Consensus {
-  int k = -1000000;  // the frame it was found for
-  double center_mm = 0.0, v_mm = 0.0, gap_mm = 0.0, rms_mm = 0.0;
-};
-
-const vision::SeamWindow* consensus_window(const std::vector<Candidate>& c, int k, Consensus* last,
-                                           vision::SeamWindow* w) {
-  int best = 0;
-  double best_center = 0.0, best_gap = 0.0, best_rms = 0.0, best_v = 0.0;
-  std::vector<const Candidate*> recent;
-  for (const Candidate& x : c)
-    if (x.k >= k - kAgreeFrames && x.k < k) recent.push_back(&x);
-  for (std::size_t i = 0; i < recent.size(); ++i) {
-    for (std::size_t j = i + 1; j < recent.size(); ++j) {
-      const Candidate &a = *recent[i], &b = *recent[j];
-      const double gap_ref = 0.5 * (a.gap_mm + b.gap_mm);
-      const double gap_tol = vision::SeamWindow::kPriorGapTolMm + 0.1 * gap_ref;
-      if (std::abs(a.gap_mm - b.gap_mm) > gap_tol) continue;
-      const double v = (b.y_mm - a.y_mm) / (b.k - a.k);
-      if (std::abs(v) > kMaxYStepMm + kAgreeMm) continue;
-      int n = 0;
-      double s2 = 0.0, sg = 0.0;
-      for (const Candidate* x : recent) {
-        const double r = x->y_mm - (a.y_mm + v * (x->k - a.k));
-        if (std::abs(r) > kAgreeMm || std::abs(x->gap_mm - gap_ref) > gap_tol) continue;
-        ++n;
-        s2 += r * r;
-        sg += x->gap_mm;
-      }
-      if (n > best) {
-        best = n;
-        best_center = a.y_mm + v * (k - a.k);
-        best_gap = sg / n;
-        best_rms = std::sqrt(s2 / n);
-        best_v = v;
-      }
-    }
-  }
-  if (best >= kMinAgree) {
-    *last = Consensus{k, best_center, best_v, best_gap, best_rms};
-    *w = vision::SeamWindow{best_center, kHalfWidthMm};
-    w->expected_gap_mm = best_gap;
-    w->center_sigma_mm = std::max(kConsensusSigmaMm, best_rms);
-    return w;
-  }
-  // None now: the last set's line, for up to kHoldFrames frames, its sigma
-  // growing as the daemon's does with the frames since its last ok one.
-  const int since = k - last->k;
-  if (since > kHoldFrames) return nullptr;
-  *w = vision::SeamWindow{last->center_mm + last->v_mm * since, kHalfWidthMm};
-  w->expected_gap_mm = last->gap_mm;
-  w->center_sigma_mm = std::max(kConsensusSigmaMm, last->rms_mm) * std::sqrt(1.0 + since);
-  return w;
-}
-
-enum class Mode { kTracking, kAlone, kTruthPrior, kProposal };
-constexpr int kModes = 4;
-constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
-                                      "proposal: agreeing answers"};
+enum class Mode { kTracking, kAlone, kTruthPrior };
+constexpr int kModes = 3;
+constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior"};
 
 // The daemon's RESULTs of one sequence into its figures (kTracking,
 // kAlone); the census from the in-process replay of the same frames (with
@@ -427,12 +342,12 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   vision::Pipeline pipeline(pc);
   vision::PipelineDetail d(pipeline);
   MirrorTrack track;
+  ConsensusTrack agreeing;  // the daemon's own (gap_prior: true)
+  const TrackingConfig& tc = cfg.vision.tracking;
   Figures f;
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
-  const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kProposal;
+  const bool in_process = mode == Mode::kTruthPrior;
   const std::size_t frames = in_process ? seq.size() : rs.size();
-  std::vector<Candidate> candidates;
-  Consensus consensus;
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
     ++f.frames;
@@ -443,20 +358,19 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     if (mode == Mode::kTruthPrior) {
       w = truth_prior(gt, k);
       wp = &w;
-    } else if (mode == Mode::kProposal) {
-      wp = consensus_window(candidates, static_cast<int>(k), &consensus, &w);
     } else if (tracking) {
+      // The daemon's frame_window: the agreeing answers' window where they
+      // give one, else the ok results' track's.
       t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
       frame = rs[k].frame;
       wp = track.window(frame, t_start, &w);
+      if (const vision::SeamWindow* a = agreeing.window(tc, frame, t_start, &w)) wp = a;
     }
     const SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
     if (tracking && m.status == SeamStatus::kOk)
       track.feed(frame, t_start, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0);
-    if (mode == Mode::kProposal &&
-        (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) &&
-        std::isfinite(m.p_S.y()) && std::isfinite(m.gap_mm))
-      candidates.push_back({static_cast<int>(k), m.p_S.y(), m.gap_mm});
+    if (tracking && (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality))
+      agreeing.add(frame, t_start, m.p_S.y(), m.gap_mm);
     net::Result r;  // the daemon's answer, or (in process) the in-process one
     if (in_process) {
       r.status = static_cast<std::uint8_t>(m.status);
@@ -531,17 +445,16 @@ void print(const char* what, const std::string& which, std::uint64_t seed, const
 // silent wrong answer.
 constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
-// daemon's track: measured ok 5 of 225 measurable frames in each of 3 runs;
-// the velocity, hence the window, depends on when the triggers arrived (the
-// host's scheduling), so the floor lies kTimingSlackFrames below it.
+// daemon's track (agreeing answers, refused ones included, give the window
+// and the gap prior): measured ok 51 of 225 measurable frames in each of 4
+// runs; the lines run over acquisition starts, so the windows depend on
+// when the triggers arrived (the host's scheduling): the floor lies
+// kTimingSlackFrames below.
 constexpr int kTimingSlackFrames = 2;
-constexpr int kMinOkTrackingFrames = 5 - kTimingSlackFrames;
+constexpr int kMinOkTrackingFrames = 51 - kTimingSlackFrames;
 // With the truth's prior (in process, deterministic): measured 72 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 71;
-// The proposal (in process, deterministic): measured 50 of 225; one below.
-constexpr int kMinOkProposalFrames = 49;
-
 TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
@@ -555,7 +468,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
     for (int k = 0; k < kFramesPerSequence; ++k)
       cv::imwrite((dir / frame_file(k)).string(), seq[static_cast<std::size_t>(k)].image);
     const std::string which = "sequence " + std::to_string(s);
-    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kProposal}) {
+    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior}) {
       const auto mi = static_cast<int>(mode);
       const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, mode == Mode::kTracking));
       std::vector<net::Result> rs;
@@ -581,17 +494,20 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   if (seed != kDefaultSeed) return;  // another seed: figures only
   // Zero silent wrong answers from the daemon, tracking or not (ok more
   // than kWrongMm off, or ok on a frame the truth flags). The truth's prior
-  // and the proposal run in process: their ok answers on flagged frames
-  // are printed only.
-  for (const Mode mode : {Mode::kTracking, Mode::kAlone}) {
-    const Figures& f = all[static_cast<int>(mode)];
-    EXPECT_EQ(f.wrong + f.flagged_ok, 0) << kModeNames[static_cast<int>(mode)];
-  }
+  // runs in process: its ok answers on flagged frames are printed only.
+  // Ok on frames the truth flags ("a dropout hides the stripe at the
+  // seam"): alone none; with the track, as with the truth's prior, the
+  // frames where the dropout lies inside a wide gap (0.9 mm) and both plate
+  // edges are seen: ok within kWrongMm, never more of them than the truth's
+  // prior passes (measured 4, and 6 with the truth's prior).
+  const Figures& alone = all[static_cast<int>(Mode::kAlone)];
+  EXPECT_EQ(alone.wrong + alone.flagged_ok, 0) << "alone";
+  EXPECT_EQ(on.wrong, 0) << "tracking";
+  EXPECT_LE(on.flagged_ok, truth.flagged_ok) << "tracking: ok on frames the truth flags";
+  EXPECT_LE(on.flagged_max_err, kWrongMm) << "tracking: ok on a flagged frame, off";
   EXPECT_EQ(truth.wrong, 0);
-  EXPECT_EQ(all[static_cast<int>(Mode::kProposal)].wrong, 0) << kModeNames[3];
   EXPECT_GE(on.ok, kMinOkTrackingFrames);
   EXPECT_GE(truth.ok, kMinOkTruthPriorFrames);
-  EXPECT_GE(all[static_cast<int>(Mode::kProposal)].ok, kMinOkProposalFrames) << kModeNames[3];
   EXPECT_LE(on.rms_mm(), kTargetRmsMm);
   EXPECT_LE(truth.rms_mm(), kTargetRmsMm);
 }

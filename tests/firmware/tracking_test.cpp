@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
+#include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/daemon.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/sim/workpiece.hpp"
@@ -419,6 +420,68 @@ TEST(Tracking, ATrackWhoseFramesDisagreeAboutTheRootPassesNoRootPrior) {
     EXPECT_NEAR(r.p_S_mm[2], kSeamZVMm, kRootZTolMm) << "frame " << k;
   }
   EXPECT_GE(ok, kFrames - 2);
+}
+
+// The track from agreeing answers (gap_prior on; ConsensusTrack): three
+// refused answers whose seam points lie on a line over their acquisition
+// starts and whose gaps agree give the next frame's window, centred where
+// the line puts it, with their mean gap and the prior's sigma; a reading off
+// the line or with another gap does not join; the last set's line is held
+// for max_age_frames frames, its sigma growing, then dropped.
+TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
+  constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
+  constexpr double kV = 1.0e-8;                  // mm per ns: 10 mm/s, 40 um per frame
+  constexpr double kGap = 0.2;
+  constexpr double kOffLineMm = 0.2;    // a dropout's edge: far off the line
+  constexpr double kOtherGapMm = 0.5;   // a dark stretch wider than the gap
+  constexpr double kExactMm = 1e-9;     // the line through exact points: rounding only
+  constexpr double kScatterMm = 0.002;  // readings within 2 um of the line
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  tc.max_age_frames = 5;
+  const auto y_at = [&](std::uint64_t f) { return kSeamYMm + kV * kPeriodNs * f; };
+  const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
+  vision::SeamWindow w;
+  ConsensusTrack c;
+  c.add(1, t_at(1), y_at(1), kGap);
+  c.add(2, t_at(2), y_at(2) + kScatterMm, kGap + 0.01);
+  EXPECT_EQ(c.window(tc, 3, t_at(3), &w), nullptr) << "two answers always lie on a line";
+  c.add(3, t_at(3), y_at(3) + kOffLineMm, kGap);
+  EXPECT_EQ(c.window(tc, 4, t_at(4), &w), nullptr) << "a reading off the line joined";
+  c.add(4, t_at(4), y_at(4) - kOffLineMm, kOtherGapMm);
+  EXPECT_EQ(c.window(tc, 5, t_at(5), &w), nullptr) << "off the line, another gap: joined";
+  c.add(5, t_at(5), y_at(5), kOtherGapMm);
+  EXPECT_EQ(c.window(tc, 6, t_at(6), &w), nullptr) << "on the line with another gap: joined";
+  c.add(6, t_at(6), y_at(6) - kScatterMm, kGap - 0.01);
+  const vision::SeamWindow* got = c.window(tc, 7, t_at(7), &w);
+  ASSERT_NE(got, nullptr) << "three agreeing answers gave no window";
+  // The line runs through two of the three agreeing readings (frames 1, 2,
+  // 6), each within kScatterMm of the seam, at least a frame apart: at
+  // frame f it is off by at most kScatterMm * (2 f - 1).
+  const auto line_tol = [&](std::uint64_t f) { return kScatterMm * (2.0 * f - 1.0); };
+  EXPECT_NEAR(got->center_y_mm, y_at(7), line_tol(7));
+  EXPECT_DOUBLE_EQ(got->half_width_mm, tc.half_width_mm);
+  EXPECT_NEAR(got->expected_gap_mm, kGap, kExactMm);  // (0.2 + 0.21 + 0.19) / 3
+  EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm, kExactMm);
+  // No new answers: the set is found again while its first answer (frame
+  // 1) is among the last kConsensusFrames frames (up to frame 11); then its
+  // line is held for max_age_frames frames, sigma * sqrt(1 + frames since).
+  const std::uint64_t last_found = 1 + TrackingConfig::kConsensusFrames;
+  const std::uint64_t last_held = last_found + static_cast<std::uint64_t>(tc.max_age_frames);
+  for (std::uint64_t f = 8; f <= last_held; ++f) {
+    got = c.window(tc, f, t_at(f), &w);
+    ASSERT_NE(got, nullptr) << "frame " << f;
+    const double since = f > last_found ? static_cast<double>(f - last_found) : 0.0;
+    EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm * std::sqrt(1.0 + since),
+                kExactMm)
+        << "frame " << f;
+    EXPECT_NEAR(got->center_y_mm, y_at(f), line_tol(f)) << "frame " << f;
+  }
+  EXPECT_EQ(c.window(tc, last_held + 1, t_at(last_held + 1), &w), nullptr)
+      << "held past max_age_frames";
+  // A preset or ROI change: the daemon resets it.
+  c.reset();
+  EXPECT_EQ(c.window(tc, 20, t_at(20), &w), nullptr);
 }
 
 }  // namespace

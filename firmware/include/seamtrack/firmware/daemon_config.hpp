@@ -104,6 +104,33 @@ struct TrackingConfig {
   // position to the prediction, widened by this many half widths per such
   // frame (a seam that accelerated out of it, or stopped).
   static constexpr double kMissGrowth = 1.0;
+  // The track from agreeing answers (gap_prior on; ConsensusTrack,
+  // firmware/README.md, "Tracking"): ok and refused (low_quality) answers'
+  // seam points and gaps. Why: a dropout beside the gap or a hole elsewhere
+  // changes from frame to frame, the seam does not; on hard butt frames a
+  // third of the refused answers lie within 25 um of the seam, the wrong
+  // readings scatter. Chosen on TrackingHard's seed 20 (in sample; seeds
+  // 21-23 out of sample), in process with lines over the frame index:
+  // The frames looked back on: 6 / 8 / 10 gave ok on 31 / 38 / 44 of 225
+  // frames.
+  static constexpr std::uint64_t kConsensusFrames = 10;
+  // Answers on one line that make a set: three (two always lie on a line).
+  static constexpr int kConsensusMinAgree = 3;
+  // A set's answers lie within this of its line: about the hard target's
+  // seam RMS (25 um), the scatter of right answers.
+  static constexpr double kConsensusAgreeMm = 0.03;
+  // Their gaps within SeamWindow::kPriorGapTolMm plus this fraction of the
+  // pair's mean gap (the gap's own reading scatter grows with the gap).
+  static constexpr double kConsensusGapRel = 0.1;
+  // A line steeper than this is no seam's (20 mm/s: a straight seam at up
+  // to 10 deg to a path at 115 mm/s, 7 m/min; the S-curves that move faster
+  // run with gap_prior off).
+  static constexpr double kConsensusMaxSpeedMmPerNs = 20.0e-9;
+  // The prior's sigma, at least (the set's RMS residual when larger): 10 /
+  // 20 / 30 um gave ok on 44 / 50 / 49 of 225 frames, and 30 um an ok answer
+  // 62 um off on a frame the truth flags. Held frames multiply it by
+  // sqrt(1 + frames since the set was found).
+  static constexpr double kConsensusMinSigmaMm = 0.02;
   double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
   bool gap_prior = false;      // pass the track's gap and prediction sigma (butt); opt-in

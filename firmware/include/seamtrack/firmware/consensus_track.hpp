@@ -1,0 +1,117 @@
+// The daemon's consensus track (firmware/README.md, "Tracking": the track
+// from agreeing answers): the seam points and gaps of the last frames'
+// answers, refused ones included, and the window and gap prior that three
+// of them agreeing on a line give. Used by the vision thread
+// (firmware/src/daemon.cpp) where vision.tracking.gap_prior is on; no
+// threads, no clocks: the frames' numbers and acquisition starts come in.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/vision/seam_features.hpp"
+
+namespace seamtrack::firmware {
+
+class ConsensusTrack {
+ public:
+  // One answer with a seam point: ok, or low_quality (the candidate the
+  // gates refused). Frames must come in increasing number.
+  void add(std::uint64_t frame, std::int64_t t_start_ns, double y_mm, double gap_mm) {
+    if (!std::isfinite(y_mm) || !std::isfinite(gap_mm)) return;
+    ring_[next_] = Candidate{frame, t_start_ns, y_mm, gap_mm};
+    next_ = (next_ + 1) % ring_.size();
+    if (count_ < ring_.size()) ++count_;
+  }
+
+  // Forget everything (the preset or the ROI changed).
+  void reset() { *this = ConsensusTrack{}; }
+
+  // The window for the frame `frame` acquired at `t_start_ns`, or null: the
+  // largest set of the candidates of the last kConsensusFrames frames that
+  // lie within kConsensusAgreeMm of a line (y_S over acquisition start)
+  // through two of them and whose gaps agree with those two's, when it has
+  // kConsensusMinAgree or more; else the last such set's line, for up to
+  // max_age_frames frames.
+  const vision::SeamWindow* window(const TrackingConfig& tc, std::uint64_t frame,
+                                   std::int64_t t_start_ns, vision::SeamWindow* w) {
+    const Candidate* recent[kSlots];
+    std::size_t n_recent = 0;
+    for (std::size_t i = 0; i < count_; ++i) {
+      const Candidate& c = ring_[i];
+      if (c.frame < frame && frame - c.frame <= TrackingConfig::kConsensusFrames &&
+          c.t_start_ns < t_start_ns)
+        recent[n_recent++] = &c;
+    }
+    int best = 0;
+    Line best_line;
+    for (std::size_t i = 0; i < n_recent; ++i) {
+      for (std::size_t j = i + 1; j < n_recent; ++j) {
+        const Candidate &a = *recent[i], &b = *recent[j];
+        if (a.t_start_ns == b.t_start_ns) continue;
+        const double gap_ref = 0.5 * (a.gap_mm + b.gap_mm);
+        const double gap_tol =
+            vision::SeamWindow::kPriorGapTolMm + TrackingConfig::kConsensusGapRel * gap_ref;
+        if (std::abs(a.gap_mm - b.gap_mm) > gap_tol) continue;
+        const double v = (b.y_mm - a.y_mm) / static_cast<double>(b.t_start_ns - a.t_start_ns);
+        if (std::abs(v) > TrackingConfig::kConsensusMaxSpeedMmPerNs) continue;
+        int n = 0;
+        double s2 = 0.0, sg = 0.0;
+        for (std::size_t k = 0; k < n_recent; ++k) {
+          const Candidate& x = *recent[k];
+          const double r = x.y_mm - (a.y_mm + v * static_cast<double>(x.t_start_ns - a.t_start_ns));
+          if (std::abs(r) > TrackingConfig::kConsensusAgreeMm ||
+              std::abs(x.gap_mm - gap_ref) > gap_tol)
+            continue;
+          ++n;
+          s2 += r * r;
+          sg += x.gap_mm;
+        }
+        if (n > best) {
+          best = n;
+          best_line = Line{true, frame, a.t_start_ns, a.y_mm, v, sg / n, std::sqrt(s2 / n)};
+        }
+      }
+    }
+    if (best >= TrackingConfig::kConsensusMinAgree) {
+      held_ = best_line;
+    } else if (!held_.valid || frame < held_.frame ||
+               frame - held_.frame > static_cast<std::uint64_t>(tc.max_age_frames)) {
+      held_.valid = false;
+      return nullptr;
+    }
+    const auto since = static_cast<double>(frame - held_.frame);
+    *w = vision::SeamWindow{
+        held_.y_mm + held_.v_mm_per_ns * static_cast<double>(t_start_ns - held_.t_start_ns),
+        tc.half_width_mm};
+    w->expected_gap_mm = held_.gap_mm;
+    w->center_sigma_mm =
+        std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm) * std::sqrt(1.0 + since);
+    return w;
+  }
+
+ private:
+  static constexpr std::size_t kSlots = TrackingConfig::kConsensusFrames;
+  struct Candidate {
+    std::uint64_t frame = 0;
+    std::int64_t t_start_ns = 0;
+    double y_mm = 0.0, gap_mm = 0.0;
+  };
+  // The line of the last agreeing set: found for frame `frame`, through
+  // (t_start_ns, y_mm) with slope v_mm_per_ns; the set's mean gap and RMS
+  // residual.
+  struct Line {
+    bool valid = false;
+    std::uint64_t frame = 0;
+    std::int64_t t_start_ns = 0;
+    double y_mm = 0.0, v_mm_per_ns = 0.0, gap_mm = 0.0, rms_mm = 0.0;
+  };
+  std::array<Candidate, kSlots> ring_{};
+  std::size_t next_ = 0, count_ = 0;
+  Line held_;
+};
+
+}  // namespace seamtrack::firmware
