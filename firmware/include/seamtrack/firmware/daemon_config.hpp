@@ -124,12 +124,14 @@ struct TrackingConfig {
   static constexpr double kConsensusGapRel = 0.1;
   // A line steeper than this is no seam's (20 mm/s: a straight seam at up
   // to 10 deg to a path at 115 mm/s, 7 m/min; the S-curves that move faster
-  // run with gap_prior off).
+  // run with gap_prior off). In the daemon 8 mm/s gives the same ok counts
+  // on seeds 20, 22, 23 (seed 21: 79 against 77 of 228).
   static constexpr double kConsensusMaxSpeedMmPerNs = 20.0e-9;
-  // The prior's sigma, at least (the set's RMS residual when larger): 10 /
-  // 20 / 30 um gave ok on 44 / 50 / 49 of 225 frames, and 30 um an ok answer
-  // 62 um off on a frame the truth flags. Held frames multiply it by
-  // sqrt(1 + frames since the set was found).
+  // The prior's sigma, at least (the set's RMS residual when larger). In
+  // the daemon, seed 20 (seeds 21 / 22 / 23): 10 um gave ok on 38 (74 / 67 /
+  // 67) frames, 20 um 51 (77 / 70 / 71), 30 um 50 (78 / 70 / 73) but ok
+  // answers on frames the truth flags 62 um (seed 21: 110 um) off. Held
+  // frames multiply it by sqrt(1 + frames since the set was found).
   static constexpr double kConsensusMinSigmaMm = 0.02;
   double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
