@@ -703,6 +703,66 @@ TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
   }
 }
 
+// The hidden-root rule's evidence is columns a top plate lost (none of its
+// light between two of its points), not columns whose peak speckle moved
+// off the plate's line: a moved peak stays inside the stripe's own light
+// (within half its FWHM of the plate's row; on the noisy set up to 0.6 of
+// that), a ghost in a dropout's columns lies far beyond it. Same groove as
+// above, a 0.6 mm root gap with nothing between the faces' ends, rows and
+// stripe widths as the sensor gives them (about 22 rows a mm, FWHM 4.4
+// rows): five columns of the -y plate moved +-0.06 mm (beyond the 0.045 mm
+// line tolerance, 1.3 rows) keep it ok; the same five columns dark, or
+// holding a ghost 1 mm off, refuse it; two dark columns (0.075 mm, below
+// kDropoutEvidenceMm) keep it ok.
+TEST(SeamQuality, AVGrooveTopPlatesSpeckleMovedColumnsAreNoDropout) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.6;
+  constexpr double kFirstY = -4.5;          // the stretch's first column in the -y plate
+  constexpr double kSpeckleShiftMm = 0.06;  // beyond the line tolerance, inside the stripe
+  constexpr double kGhostShiftMm = 1.0;     // a ghost's light, far outside the stripe
+  constexpr double kRowsPerMm = 22.0;       // the default sensor's rows per mm of z
+  constexpr float kStripeFwhmRows = 4.4f;   // a plate stripe FWHM of the noisy set (4-7 rows)
+  enum class Stretch { kSpeckle, kDark, kGhost };
+  struct Case {
+    int columns;
+    Stretch stretch;
+    bool ok;
+  };
+  const Case cases[] = {{5, Stretch::kSpeckle, true},
+                        {5, Stretch::kDark, false},
+                        {5, Stretch::kGhost, false},
+                        {2, Stretch::kDark, true}};
+  for (const Case& c : cases) {
+    const auto vg = v_groove_z(depth, half_open, gap);
+    const auto z = [&](double y) -> std::optional<double> {
+      const long k = std::lround((y - kFirstY) / kPitchMm + 0.5);  // the stretch's column
+      if (k < 0 || k >= c.columns) return vg(y);
+      switch (c.stretch) {
+        case Stretch::kDark:
+          return std::nullopt;
+        case Stretch::kGhost:
+          return *vg(y) - kGhostShiftMm;
+        case Stretch::kSpeckle:
+          break;
+      }
+      return *vg(y) + (k % 2 == 0 ? kSpeckleShiftMm : -kSpeckleShiftMm);
+    };
+    Built b = build(z, 0.0, 1, -6.0 + 0.0125);
+    for (int i = 0; i < b.profile.count; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      b.profile.row_px[u] = static_cast<float>(100.0 + kRowsPerMm * b.profile.z_mm[u]);
+      b.profile.width_px[u] = kStripeFwhmRows;
+    }
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(b, p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
+        << c.columns << " columns, stretch " << static_cast<int>(c.stretch) << " q " << m.quality
+        << " geometry " << f.q_geometry;
+    EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  }
+}
+
 // A V-groove's top plate is the long plate beyond the face, not a short
 // piece (a ghost) nearer the face: with the piece taken, the plate's
 // points were unexplained (q_coverage 0) on one platform and not on the

@@ -1240,13 +1240,34 @@ bool v_groove_nothing_between(const Profile& pr, int first, int last, const Eige
   return true;
 }
 
+// Whether profile point j, between points a and b of a top plate's line
+// (in column order), holds that plate's light moved off the line: its row
+// within half the stripe's width (FWHM, the larger of a's and b's) of the
+// row the plate has there (a's and b's rows, linear in the column).
+// Speckle moves a peak inside the stripe's own light (on the noisy set up
+// to 0.6 of that bound); a ghost or a reflection in a dropout's columns
+// lies beyond it (mostly over four times as far). Where the width is unknown
+// (0) no point counts.
+bool v_groove_plate_light(const Profile& pr, int a, int b, int j) {
+  const auto at = [](const std::vector<float>& v, int i) { return v[static_cast<std::size_t>(i)]; };
+  const double half_width = 0.5 * std::max(at(pr.width_px, a), at(pr.width_px, b));
+  const double span = at(pr.column, b) - at(pr.column, a);
+  if (half_width <= 0.0 || span <= 0.0) return false;
+  const double t = (at(pr.column, j) - at(pr.column, a)) / span;
+  const double row = at(pr.row_px, a) + t * (at(pr.row_px, b) - at(pr.row_px, a));
+  return std::abs(at(pr.row_px, j) - row) <= half_width;
+}
+
 // The widest stretch along a V-groove's top plate (its line through all
 // its collinear pieces, ranges, on its own side of the groove: indices
-// lo..hi; the other top plate is collinear too) between consecutive
-// profile points that lie on it (within tol): columns the plate lost
-// inside, between or within its pieces. A top plate is lit near normal incidence, bright, and loses
-// no column to its own faintness as a steep face does: a hole in it is a dropout (or a spatter's
-// shadow).
+// lo..hi; the other top plate is collinear too) that holds none of the
+// plate's light: between two points on the line (within tol), the columns
+// between them either empty or lit off the plate (v_groove_plate_light
+// false: a ghost, a reflection). A top plate is lit near normal incidence,
+// bright, and loses no column to its own faintness as a steep face does:
+// such a stretch is a dropout (or a spatter's shadow). A column whose peak
+// speckle moved beyond tol (up to three in a row on the noisy set) still
+// holds the plate's light and ends the stretch.
 double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const PieceRanges& ranges,
                               int lo, int hi, double tol) {
   int first = hi + 1, last = lo - 1;
@@ -1256,14 +1277,19 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
     last = std::max(last, std::min(hi, ranges.last[k]));
   }
   double widest = 0.0;
-  bool have = false;
-  Eigen::Vector2d prev = Eigen::Vector2d::Zero();
+  int prev = -1;  // the last point on the line
   for (int i = first; i <= last; ++i) {
-    const Eigen::Vector2d q = pr.yz(i);
-    if (std::abs(line.distance(q)) > tol) continue;
-    if (have) widest = std::max(widest, std::abs(line.dir.dot(q - prev)));
-    prev = q;
-    have = true;
+    if (std::abs(line.distance(pr.yz(i))) > tol) continue;
+    if (prev >= 0) {
+      int from = prev;  // the stretch's start: the last point holding the plate's light
+      for (int j = prev + 1; j < i; ++j) {
+        if (!v_groove_plate_light(pr, prev, i, j)) continue;
+        widest = std::max(widest, std::abs(line.dir.dot(pr.yz(j) - pr.yz(from))));
+        from = j;
+      }
+      widest = std::max(widest, std::abs(line.dir.dot(pr.yz(i) - pr.yz(from))));
+    }
+    prev = i;
   }
   return widest;
 }
