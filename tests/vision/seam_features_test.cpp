@@ -911,12 +911,13 @@ TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
 TEST(SeamQuality, AContiguousSplitFarFromASmallStepCannotPlaceTheSeam) {
   constexpr double kSpeckleMm = 0.017;
   constexpr int kLate = 15;  // columns of the +y plate in the -y plate's range
+  constexpr double kY0 = -6.0 + 0.5 * kPitchMm;  // samples between columns' centres: no point at 0
   const auto measure_split = [&](double step_mm, int late, SeamFeatures* f) {
     const std::vector<double> noise = correlated_noise(kSpeckleMm, 3);
     auto z = [&](double y) -> std::optional<double> {
-      return (y < 0.0 ? 0.0 : step_mm) + noise[static_cast<std::size_t>(sample_index(y))];
+      return (y < 0.0 ? 0.0 : step_mm) + noise[static_cast<std::size_t>(sample_index(y, kY0))];
     };
-    const Built b = build(z, 0.0, 1, -6.0 + 0.0125);
+    const Built b = build(z, 0.0, 1, kY0);
     int edge = 0;  // the +y plate's first point
     while (b.profile.y_mm[static_cast<std::size_t>(edge)] < 0.0) ++edge;
     SegmentList sl;
