@@ -910,7 +910,7 @@ TEST(SeamQuality, AButtPlateEndOffItsOwnLineIsUncertain) {
 // refused (split_doubt_mm); a 0.2 mm step split there is located within a column.
 TEST(SeamQuality, AContiguousSplitFarFromASmallStepCannotPlaceTheSeam) {
   constexpr double kSpeckleMm = 0.017;
-  constexpr int kLate = 15;  // columns of the +y plate in the -y plate's range
+  constexpr int kLate = 15;                      // columns of the +y plate in the -y plate's range
   constexpr double kY0 = -6.0 + 0.5 * kPitchMm;  // samples between columns' centres: no point at 0
   const auto measure_split = [&](double step_mm, int late, SeamFeatures* f) {
     const std::vector<double> noise = correlated_noise(kSpeckleMm, 3);

@@ -1151,30 +1151,43 @@ void add_hidden_competitors(const Profile& pr, const SegmentList& sl, const Seam
 // break 0.8 mm away at q 0.63 on a noisy frame).
 constexpr int kInnerStepWindow = 24;
 constexpr int kInnerStepEndPoints = 4;
-double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
-                     const SeamParams& p) {
-  constexpr int W = kInnerStepWindow;
-  // The pieces in profile order.
+// A line's points through its pieces (ranges r) in profile order, the
+// first and last kInnerStepEndPoints left out: positions lo..hi-1 of them
+// (inner_step_mm, inner_step_long_mm).
+struct InnerPoints {
   int order[PieceRanges::kMax];
-  for (int k = 0; k < r.count; ++k) {
-    int at = k;
-    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
-    order[at] = k;
+  int lo = kInnerStepEndPoints, hi = 0;
+  explicit InnerPoints(const PieceRanges& r) {
+    int n = 0;
+    for (int k = 0; k < r.count; ++k) {
+      int at = k;
+      for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
+      order[at] = k;
+      n += r.last[k] - r.first[k] + 1;
+    }
+    hi = n - kInnerStepEndPoints;
   }
-  int n = 0;
-  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
-  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;  // positions used
-  if (hi - lo < 2 * W) return 0.0;
-  const double clip = 4.0 * p.noise_ref_mm;
-  const auto for_each = [&](auto&& visit) {
+  // visit(i) for the profile index i of every used position, in order.
+  template <class F>
+  void for_each(const PieceRanges& r, F&& visit) const {
     int pos = 0;
     for (int k = 0; k < r.count; ++k) {
       const int q = order[k];
-      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
-        if (pos < lo || pos >= hi) continue;
-        visit(std::clamp(line.distance(pr.yz(i)), -clip, clip));
-      }
+      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos)
+        if (pos >= lo && pos < hi) visit(i);
     }
+  }
+};
+
+double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
+                     const SeamParams& p) {
+  constexpr int W = kInnerStepWindow;
+  const InnerPoints ip(r);
+  const int lo = ip.lo, hi = ip.hi;  // positions used
+  if (hi - lo < 2 * W) return 0.0;
+  const double clip = 4.0 * p.noise_ref_mm;
+  const auto for_each = [&](auto&& visit) {
+    ip.for_each(r, [&](int i) { visit(std::clamp(line.distance(pr.yz(i)), -clip, clip)); });
   };
   double s2 = 0.0, s1 = 0.0;
   for_each([&](double v) {
@@ -1308,29 +1321,17 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
 // 6.4 mm off at q 0.63).
 double inner_step_long_mm(const Profile& pr, const Segment& line, const PieceRanges& r,
                           const SeamParams& p) {
-  int order[PieceRanges::kMax];
-  for (int k = 0; k < r.count; ++k) {
-    int at = k;
-    for (; at > 0 && r.first[order[at - 1]] > r.first[k]; --at) order[at] = order[at - 1];
-    order[at] = k;
-  }
-  int n = 0;
-  for (int k = 0; k < r.count; ++k) n += r.last[k] - r.first[k] + 1;
-  const int lo = kInnerStepEndPoints, hi = n - kInnerStepEndPoints;
+  const InnerPoints ip(r);
+  const int lo = ip.lo, hi = ip.hi;
   if (hi - lo < 2 * kInnerStepWindow) return 0.0;
   const double clip = 4.0 * p.noise_ref_mm;
   // Totals over the used points: 1, s, s^2, r, r s, r^2.
   double t1 = 0.0, ts = 0.0, tss = 0.0, tr = 0.0, trs = 0.0, trr = 0.0;
   const auto for_each = [&](auto&& visit) {
-    int pos = 0;
-    for (int k = 0; k < r.count; ++k) {
-      const int q = order[k];
-      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos) {
-        if (pos < lo || pos >= hi) continue;
-        const Eigen::Vector2d x = pr.yz(i);
-        visit(line.dir.dot(x - line.centroid), std::clamp(line.distance(x), -clip, clip));
-      }
-    }
+    ip.for_each(r, [&](int i) {
+      const Eigen::Vector2d x = pr.yz(i);
+      visit(line.dir.dot(x - line.centroid), std::clamp(line.distance(x), -clip, clip));
+    });
   };
   for_each([&](double sv, double rv) {
     t1 += 1.0;
