@@ -167,7 +167,7 @@ SECTION_LINES=16 section vision_seeds_butt "Vision accuracy, tilted butt and pur
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
 SECTION_LINES=8 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
   "tracking: hard butt, ok|>= 60 %, RMS 25 um;ok but more than 0.1 mm off, or ok where the truth flags the frame (tracking, alone)|0" \
-  '^\[tracking-hard\] (tracking|alone) all seed' -- \
+  '^\[tracking-hard\] (tracking|alone|tracking, even triggers) all seed' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="TrackingHard.*"; done' "$build/tests/firmware/firmware_tests"
 SECTION_LINES=12 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0;census: what one frame, and its extracted profile, can decide|vision/doc/seam-features.md" \

@@ -29,7 +29,9 @@
 // results' track mirrored, the agreeing answers' track the daemon's own
 // ConsensusTrack) and checks that every frame's answer is the daemon's. One
 // more run, in process only: with a near-perfect prior from the truth (what
-// the seam search gives where a track confirms the seam).
+// the seam search gives where a track confirms the seam); and one with the
+// daemon's track on evenly spaced triggers (what the track gives free of
+// the host's scheduling: the asserted tracking figure).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -323,17 +325,22 @@ vision::SeamWindow truth_prior(const sim::GroundTruth& gt, std::size_t k) {
   return w;
 }
 
-enum class Mode { kTracking, kAlone, kTruthPrior };
-constexpr int kModes = 3;
-constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior"};
+// kTrackingEven: the daemon's track in process, its triggers exactly
+// kTriggerPeriod apart (frame k+1 starts at k periods): what the track
+// gives without the host's scheduling in its time stamps, deterministic.
+enum class Mode { kTracking, kAlone, kTruthPrior, kTrackingEven };
+constexpr int kModes = 4;
+constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
+                                      "tracking, even triggers"};
 
 // The daemon's RESULTs of one sequence into its figures (kTracking,
 // kAlone); the census from the in-process replay of the same frames (with
-// the daemon's track when tracking). kTruthPrior: no daemon (rs empty), the
-// in-process answers with the truth's prior.
+// the daemon's track when tracking). kTruthPrior, kTrackingEven: no daemon
+// (rs empty), the in-process answers with the truth's prior, or with the
+// daemon's track on evenly spaced triggers.
 Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>& rs,
                 const DaemonConfig& cfg, Mode mode, int sequence) {
-  const bool tracking = mode == Mode::kTracking;
+  const bool tracking = mode == Mode::kTracking || mode == Mode::kTrackingEven;
   vision::PipelineConfig pc;
   pc.sensor = cfg.sensor;
   pc.seam.joint = JointType::kButt;
@@ -346,7 +353,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   const TrackingConfig& tc = cfg.vision.tracking;
   Figures f;
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
-  const bool in_process = mode == Mode::kTruthPrior;
+  const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kTrackingEven;
   const std::size_t frames = in_process ? seq.size() : rs.size();
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
@@ -361,8 +368,14 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     } else if (tracking) {
       // The daemon's frame_window: the agreeing answers' window where they
       // give one, else the ok results' track's.
-      t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
-      frame = rs[k].frame;
+      if (in_process) {
+        t_start = static_cast<std::int64_t>(k) *
+                  std::chrono::duration_cast<std::chrono::nanoseconds>(kTriggerPeriod).count();
+        frame = k + 1;
+      } else {
+        t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
+        frame = rs[k].frame;
+      }
       wp = track.window(frame, t_start, &w);
       if (const vision::SeamWindow* a = agreeing.window(tc, frame, t_start, &w)) wp = a;
     }
@@ -446,12 +459,16 @@ void print(const char* what, const std::string& which, std::uint64_t seed, const
 constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
 // daemon's track (agreeing answers, refused ones included, give the window
-// and the gap prior): measured ok 51 of 225 measurable frames in each of 4
-// runs; the lines run over acquisition starts, so the windows depend on
-// when the triggers arrived (the host's scheduling): the floor lies
-// kTimingSlackFrames below.
-constexpr int kTimingSlackFrames = 2;
-constexpr int kMinOkTrackingFrames = 51 - kTimingSlackFrames;
+// and the gap prior) on evenly spaced triggers, in process (deterministic):
+// measured 51 of 225 measurable frames; the floor one frame below.
+constexpr int kMinOkTrackingEvenFrames = 50;
+// The daemon itself: its track's lines run over acquisition starts, so its
+// windows depend on when the triggers arrived (the host's scheduling). The
+// in-process replay with triggers up to 5 ms late (half a period, drawn
+// uniformly, three draws) measured 46 to 51, and so did loaded CI hosts;
+// the floor leaves that spread and a margin below it, still ten times what
+// the seam search gives alone (4).
+constexpr int kMinOkTrackingFrames = 40;
 // With the truth's prior (in process, deterministic): measured 72 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 71;
@@ -468,9 +485,11 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
     for (int k = 0; k < kFramesPerSequence; ++k)
       cv::imwrite((dir / frame_file(k)).string(), seq[static_cast<std::size_t>(k)].image);
     const std::string which = "sequence " + std::to_string(s);
-    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior}) {
+    for (const Mode mode :
+         {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kTrackingEven}) {
       const auto mi = static_cast<int>(mode);
-      const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, mode == Mode::kTracking));
+      const DaemonConfig cfg = config_from_yaml(
+          replay_yaml(dir, mode == Mode::kTracking || mode == Mode::kTrackingEven));
       std::vector<net::Result> rs;
       if (mode == Mode::kTracking || mode == Mode::kAlone) {
         rs = run(cfg, kFramesPerSequence);
@@ -490,6 +509,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
                 vision::test::census_text(all[mi].census).c_str());
   }
   const Figures& on = all[static_cast<int>(Mode::kTracking)];
+  const Figures& even = all[static_cast<int>(Mode::kTrackingEven)];
   const Figures& truth = all[static_cast<int>(Mode::kTruthPrior)];
   if (seed != kDefaultSeed) return;  // another seed: figures only
   // Zero silent wrong answers from the daemon, tracking or not (ok more
@@ -506,9 +526,12 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   EXPECT_LE(on.flagged_ok, truth.flagged_ok) << "tracking: ok on frames the truth flags";
   EXPECT_LE(on.flagged_max_err, kWrongMm) << "tracking: ok on a flagged frame, off";
   EXPECT_EQ(truth.wrong, 0);
+  EXPECT_EQ(even.wrong, 0) << "tracking, even triggers";
+  EXPECT_GE(even.ok, kMinOkTrackingEvenFrames);
   EXPECT_GE(on.ok, kMinOkTrackingFrames);
   EXPECT_GE(truth.ok, kMinOkTruthPriorFrames);
   EXPECT_LE(on.rms_mm(), kTargetRmsMm);
+  EXPECT_LE(even.rms_mm(), kTargetRmsMm);
   EXPECT_LE(truth.rms_mm(), kTargetRmsMm);
 }
 
