@@ -17,6 +17,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 
@@ -285,6 +287,27 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
             std::printf("row %.2f y %+.4f z %+.4f cov %.2f", *gt.row[cc], tp->y(), tp->z(),
                         gt.coverage[cc]);
           std::printf("\n");
+        }
+      }
+      if (const char* dump = std::getenv("SEAMTRACK_VISION_DUMP")) {
+        // Diagnosis: the frame as rendered, as `seamtrack process` reads it.
+        const std::string name = std::string(dump) + "/butt_tilt_seed" + std::to_string(seed) +
+                                 "_set" + std::to_string(set) + "_k" + std::to_string(k) + ".png";
+        cv::imwrite(name, r.image);
+        // Beside it, the seam's neighbourhood enlarged (kCropHalf columns
+        // and rows either side of the seam's truth, kCropScale pixels each).
+        constexpr int kCropHalf = 20, kCropScale = 8;
+        const int c0 = static_cast<int>(std::lround(gt.seam.column));
+        const auto c_at = static_cast<std::size_t>(std::clamp(c0, 0, r.image.cols - 1));
+        const int r0 =
+            gt.row[c_at] ? static_cast<int>(std::lround(*gt.row[c_at])) : r.image.rows / 2;
+        const cv::Rect box =
+            cv::Rect(c0 - kCropHalf, r0 - kCropHalf, 2 * kCropHalf, 2 * kCropHalf) &
+            cv::Rect(0, 0, r.image.cols, r.image.rows);
+        if (box.area() > 0) {
+          cv::Mat big;
+          cv::resize(r.image(box), big, cv::Size(), kCropScale, kCropScale, cv::INTER_NEAREST);
+          cv::imwrite(name.substr(0, name.size() - 4) + "_seam.png", big);
         }
       }
       if (std::getenv("SEAMTRACK_VISION_TRUTH")) {

@@ -199,6 +199,46 @@ double step_column_fraction(const Profile& pr, int u, int u_prev, int l, int l_n
   return light < 0.0 ? -1.0 : light / full;
 }
 
+// A gap's column may hold a lit gap wall seen in it, one column wide, its
+// light spread over many rows: light deeper than both plates (beyond the
+// lower plate's row, away from the upper plate's), which a step cannot show
+// (at gap 0 the plates' faces touch below the lower plate's surface). A
+// step's own face, steep in the image, spreads its light over rows too, but
+// about its middle between the two rows: as far beyond the upper plate's row
+// as beyond the lower's. The light from kBeyondFromFwhm to kBeyondToFwhm FWHM
+// beyond the lower plate's row less the light as far beyond the upper's, as a
+// fraction of a full column's (the rows of both lines extended into the
+// missing column k as step_column_fraction; the FWHM and the full column's
+// light those of the plates' full columns before their end columns, whose
+// width holds the wall's smear); NaN where the image or which way is deeper
+// is not known.
+double wall_below_step_fraction(const Profile& pr, int u, int u_prev, int l, int l_next, int k,
+                                int missing) {
+  constexpr float kBeyondFromFwhm = 1.0f, kBeyondToFwhm = 3.0f;
+  constexpr float kMinRowOffsetPx = 1.0f;  // rows nearer than this: which way is deeper is unknown
+  constexpr double kUnknown = std::numeric_limits<double>::quiet_NaN();
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const float c = col(u) + static_cast<float>(k) * (col(l) > col(u) ? 1.0f : -1.0f);
+  const float r_u = row(u) + static_cast<float>(k) * (row(u) - row(u_prev)),
+              r_l = row(l) + static_cast<float>(missing + 1 - k) * (row(l) - row(l_next));
+  if (std::abs(r_l - r_u) < kMinRowOffsetPx) return kUnknown;
+  const float fwhm = std::max(pr.width_px[static_cast<std::size_t>(u_prev)],
+                              pr.width_px[static_cast<std::size_t>(l_next)]);
+  const double full = 1.064 * 0.5 * (stripe_light(pr, u_prev) + stripe_light(pr, l_next));
+  if (!(full > 0.0) || !(fwhm > 0.0f)) return kUnknown;
+  const float deeper = r_l > r_u ? 1.0f : -1.0f;
+  const int cc = static_cast<int>(std::lround(c));
+  const auto beyond = [&](float r, float away) {
+    const float a = r + away * kBeyondFromFwhm * fwhm, b = r + away * kBeyondToFwhm * fwhm;
+    return column_light(pr, cc, static_cast<int>(std::ceil(std::min(a, b))),
+                        static_cast<int>(std::floor(std::max(a, b))));
+  };
+  const double below = beyond(r_l, deeper), above = beyond(r_u, -deeper);
+  if (below < 0.0 || above < 0.0) return kUnknown;
+  return (below - above) / full;
+}
+
 // Where a line ends, along it, and how far either way the true end may lie.
 // A pixel integrates its whole width, so the column in which a face ends
 // shows the covered part of its width, dimmed by that fraction f (its light
@@ -354,13 +394,21 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
 // put at its end, out of sample a V face's two end columns in the other
 // face's range, which kept the face from growing to its end: root 48 um
 // off). Up to kMaxTrim such points beyond kOnLineSigmas times its RMS leave the
-// range at that end (side +1: the end, -1: the start).
-Segment trim_outliers(const Profile& pr, Segment s, int side) {
+// range at that end (side +1: the end, -1: the start). With lone_on_line
+// (butt plates), so does an end point on the line whose inward neighbour is
+// off it: a lit gap wall that descends from the other plate's edge past this
+// plate's level crosses its line inside the gap, and the wall's point there
+// lies on it (wall columns at the start of a lower plate's range, one on its
+// line: the edge two columns into the gap, 34 um off out of sample). A
+// plate's own end column beyond a point that speckle moved comes back in
+// reclaim_end, where most of the columns taken back lie on the line.
+Segment trim_outliers(const Profile& pr, Segment s, int side, bool lone_on_line = false) {
   constexpr int kMaxTrim = 3, kMinKept = 4;
   const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const auto on = [&](int i) { return std::abs(s.distance(pr.yz(i))) <= tol; };
   for (int n = 0; n < kMaxTrim && s.points() > kMinKept; ++n) {
     const int k = side > 0 ? s.last : s.first;
-    if (std::abs(s.distance(pr.yz(k))) <= tol) break;
+    if (on(k) && !(lone_on_line && !on(k - side))) break;
     if (side > 0) {
       s.last = k - 1;
       s.end = s.project(pr.yz(s.last));
@@ -1655,8 +1703,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         resolve_overlap(pr, a, b);
         hand_over_split(pr, a, b);
-        a = trim_outliers(pr, a, +1);
-        b = trim_outliers(pr, b, -1);
+        a = trim_outliers(pr, a, +1, true);
+        b = trim_outliers(pr, b, -1, true);
         // The segmentation's split may leave a plate's last columns at the
         // start of the other plate's range (trimmed above: they lie off its
         // line): points on a plate's line beyond its end rejoin it
@@ -1821,6 +1869,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // least kStepColumnMinFraction of a full column's: a gap's is dark),
           // where the image is known.
           constexpr double kStepColumnMinFraction = 0.5;
+          // A lit wall below the plates in the missing column
+          // (wall_below_step_fraction): from this fraction of a full column.
+          // Over the pure-step sets (seeds 20-45, 1529 lit step columns,
+          // speckle and a steep step face included) the excess stays at most
+          // 0.12; a wall seen in the column gives 0.18-0.38.
+          constexpr double kWallBelowMinFraction = 0.15;
           bool lit_between = true, lit_read = false;
           if (missing >= 1 && missing <= kMaxStepMissingColumns) {
             const int side_u = a_upper ? +1 : -1;  // from the upper plate towards the lower
@@ -1833,6 +1887,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                   lit_between = fr >= kStepColumnMinFraction;
                   lit_read = lit_between;
                 }
+                // A lit wall below the plates there: a gap's column, however
+                // much light it holds at the plates' rows.
+                if (wall_below_step_fraction(pr, u_last, u_prev, l_first, l_next, k, missing) >=
+                    kWallBelowMinFraction)
+                  lit_between = lit_read = false;
               }
             }
           }
