@@ -416,6 +416,85 @@ TEST(ButtTilt, Sets) {
   }
 }
 
+// Frame k (1-based, as the verbose lines number them) of a set as run_set
+// draws it for a seed, measured alone.
+struct OneResult {
+  SeamMeasurement m;
+  GroundTruth gt;
+  double err_mm = 0.0;  // the seam point's distance from the truth's
+};
+OneResult measure_kth(std::uint64_t seed, Kind kind, int set, int k) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kButt;
+  cfg.seam.max_gap_mm = kGapSpecMm;
+  Pipeline pipeline(cfg);
+  std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
+                      static_cast<unsigned>(set));
+  RenderResult r;
+  for (int n = 0; n < k;) {
+    const Scene s = draw(rng, kind, set);
+    try {
+      r = render(sensor, s.sc);
+    } catch (const ConfigError&) {
+      continue;  // as run_set: drawn again
+    }
+    ++n;
+  }
+  OneResult out;
+  out.gt = r.truth;
+  out.m = pipeline.process(r.image, r.truth.roi);
+  out.err_mm =
+      std::hypot(out.m.p_S.y() - r.truth.seam.p_S_mm.y(), out.m.p_S.z() - r.truth.seam.p_S_mm.z());
+  return out;
+}
+
+// Noisy tilted butt frames (out of sample) with a narrow gap, a mismatch
+// and the lower plate's edge in the upper plate's shadow: a lit wall, seen
+// in the one column between the two plates' stripes, spreads its light
+// there over many rows, as much at the plates' rows as a step's column
+// holds. Light deeper than the lower plate, beyond what spreads as far past
+// the upper plate's row, is a gap wall's: the gap is measured. Read as a
+// pure step (gap 0) they were 33-61 um off.
+TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
+  // The seam from the two edges, each from its end column's light to about
+  // half a column (13 um) under speckle.
+  constexpr double kSeamTolMm = 0.015;
+  // The gap: the two edges' spreads added (to about a column each).
+  constexpr double kGapTolMm = 0.05;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+  };
+  // Seed, frame of the noisy set (SEAMTRACK_VISION_VERBOSE numbering).
+  constexpr Frame kFrames[] = {{21, 18}, {30, 1}, {34, 59}};
+  for (const Frame& fr : kFrames) {
+    const OneResult r = measure_kth(fr.seed, Kind::kTilted, 1, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag) << fr.seed;
+    EXPECT_EQ(r.m.status, SeamStatus::kOk) << fr.seed << " q " << r.m.quality;
+    EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
+    EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
+  }
+}
+
+// A noisy tilted butt frame (out of sample, seed 27 frame 8): the upper
+// plate's lit wall descends past the lower plate's level across three
+// columns, and the segmentation put them at the start of the lower plate's
+// range; the middle one lies on the lower plate's line (the wall crosses it
+// there). The plate's range does not start at that lone point between two
+// off its line: its edge is its own, and the gap (0.087 mm) is measured,
+// not read as a step with the lower edge two columns into the gap (34 um off).
+TEST(ButtTilt, AWallPointOnTheLowerPlatesLineDoesNotStartThePlate) {
+  constexpr double kSeamTolMm = 0.015;  // as above: each edge to half a column
+  constexpr double kGapTolMm = 0.05;
+  const OneResult r = measure_kth(27, Kind::kTilted, 1, 8);
+  ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag);
+  EXPECT_EQ(r.m.status, SeamStatus::kOk) << r.m.quality;
+  EXPECT_LE(r.err_mm, kSeamTolMm);
+  EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm);
+}
+
 TEST(ButtTilt, PureSteps) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env(60);
