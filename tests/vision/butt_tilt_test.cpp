@@ -478,23 +478,6 @@ TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
   }
 }
 
-// A noisy tilted butt frame (out of sample, seed 27 frame 8): the upper
-// plate's lit wall descends past the lower plate's level across three
-// columns, and the segmentation put them at the start of the lower plate's
-// range; the middle one lies on the lower plate's line (the wall crosses it
-// there). The plate's range does not start at that lone point between two
-// off its line: its edge is its own, and the gap (0.087 mm) is measured,
-// not read as a step with the lower edge two columns into the gap (34 um off).
-TEST(ButtTilt, AWallPointOnTheLowerPlatesLineDoesNotStartThePlate) {
-  constexpr double kSeamTolMm = 0.015;  // as above: each edge to half a column
-  constexpr double kGapTolMm = 0.05;
-  const OneResult r = measure_kth(27, Kind::kTilted, 1, 8);
-  ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag);
-  EXPECT_EQ(r.m.status, SeamStatus::kOk) << r.m.quality;
-  EXPECT_LE(r.err_mm, kSeamTolMm);
-  EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm);
-}
-
 TEST(ButtTilt, PureSteps) {
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env(60);

@@ -394,21 +394,13 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
 // put at its end, out of sample a V face's two end columns in the other
 // face's range, which kept the face from growing to its end: root 48 um
 // off). Up to kMaxTrim such points beyond kOnLineSigmas times its RMS leave the
-// range at that end (side +1: the end, -1: the start). With lone_on_line
-// (butt plates), so does an end point on the line whose inward neighbour is
-// off it: a lit gap wall that descends from the other plate's edge past this
-// plate's level crosses its line inside the gap, and the wall's point there
-// lies on it (wall columns at the start of a lower plate's range, one on its
-// line: the edge two columns into the gap, 34 um off out of sample). A
-// plate's own end column beyond a point that speckle moved comes back in
-// reclaim_end, where most of the columns taken back lie on the line.
-Segment trim_outliers(const Profile& pr, Segment s, int side, bool lone_on_line = false) {
+// range at that end (side +1: the end, -1: the start).
+Segment trim_outliers(const Profile& pr, Segment s, int side) {
   constexpr int kMaxTrim = 3, kMinKept = 4;
   const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
-  const auto on = [&](int i) { return std::abs(s.distance(pr.yz(i))) <= tol; };
   for (int n = 0; n < kMaxTrim && s.points() > kMinKept; ++n) {
     const int k = side > 0 ? s.last : s.first;
-    if (on(k) && !(lone_on_line && !on(k - side))) break;
+    if (std::abs(s.distance(pr.yz(k))) <= tol) break;
     if (side > 0) {
       s.last = k - 1;
       s.end = s.project(pr.yz(s.last));
@@ -1703,8 +1695,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         resolve_overlap(pr, a, b);
         hand_over_split(pr, a, b);
-        a = trim_outliers(pr, a, +1, true);
-        b = trim_outliers(pr, b, -1, true);
+        a = trim_outliers(pr, a, +1);
+        b = trim_outliers(pr, b, -1);
         // The segmentation's split may leave a plate's last columns at the
         // start of the other plate's range (trimmed above: they lie off its
         // line): points on a plate's line beyond its end rejoin it
