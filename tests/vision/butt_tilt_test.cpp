@@ -455,8 +455,8 @@ OneResult measure_kth(std::uint64_t seed, Kind kind, int set, int k) {
 // in the one column between the two plates' stripes, spreads its light
 // there over many rows, as much at the plates' rows as a step's column
 // holds. Light deeper than the lower plate, beyond what spreads as far past
-// the upper plate's row, is a gap wall's: the gap is measured. Read as a
-// pure step (gap 0) they were 33-61 um off.
+// the upper plate's row, is a gap wall's: the gap is measured (read as a
+// pure step, gap 0, these frames are 33-61 um off).
 TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
   // The seam from the two edges, each from its end column's light to about
   // half a column (13 um) under speckle.
