@@ -15,9 +15,9 @@
 #include <string_view>
 #include <thread>
 
-#include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/realtime.hpp"
 #include "seamtrack/firmware/recorder.hpp"
+#include "seamtrack/firmware/seam_track.hpp"
 #include "seamtrack/firmware/spsc_queue.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 
@@ -286,154 +286,9 @@ struct Daemon::Impl {
   std::array<PendingAck, kConfigQueueSize> pending_acks{};
   std::size_t pending_ack_count = 0;
 
-  // Vision-thread state: tracking (config vision.tracking), per pipeline.
-  // The last ok seam's y_S, the frame it came from, its acquisition start
-  // and the preset and ROI it was measured with; its lateral velocity from
-  // the ok result before it (when both belong to the same track): the
-  // window's centre is predicted along it, so a seam that curves across the
-  // field of view is followed. The velocity is per time, not per frame:
-  // triggers answered busy start no frame, so frames are not evenly spaced
-  // (under load 90 busy of 187 left 55 frames no_seam with a per-frame
-  // velocity).
-  // The priors (TrackingConfig, gap_prior and root_prior): the ok results'
-  // gap, the prediction's residuals, and (V-groove) the ok results' root
-  // height with the scatter of single frames about it.
-  struct Track {
-    bool valid = false;
-    double y_mm = 0.0;
-    double v_mm_per_ns = 0.0;  // 0 until two ok results of one track
-    std::uint64_t frame = 0;
-    Nanos t_start_ns = 0;  // sensor clock
-    std::uint16_t preset_id = 0;
-    Roi roi;
-    int ok_count = 0;        // ok results in this track
-    double gap_mm = 0.0;     // their gap, exponential mean
-    int residuals = 0;       // ok results that had a prediction with a velocity
-    double residual2 = 0.0;  // exponential mean of the squared prediction residual, mm^2
-    // V-groove: the ok results' root height above the faces' intersection
-    // (exponential mean) since root_count results ago, and the exponential
-    // mean of a frame's squared deviation from it (mm^2); frames since the
-    // last ok one that contradicted it (low_quality, root_against_track).
-    int root_count = 0;
-    double root_mm = 0.0;
-    double root_dev2 = 0.0;
-    int root_mismatches = 0;
-  };
-  std::array<Track, kPipelineCount> tracks{};
-  // With gap_prior: the track from agreeing answers (ConsensusTrack), per
-  // pipeline, and the preset and ROI its answers were measured with.
-  struct Agreeing {
-    ConsensusTrack track;
-    std::uint16_t preset_id = 0;
-    Roi roi;
-  };
-  std::array<Agreeing, kPipelineCount> agreeing{};
-
-  // The window for a frame: with gap_prior, the agreeing answers' window
-  // where they give one (fed by refused answers too, so it starts where
-  // single frames are rarely ok), else the ok results' track's.
-  const vision::SeamWindow* frame_window(Track& t, Agreeing& a, const FrameSlot& s,
-                                         vision::SeamWindow* window) const {
-    const TrackingConfig& tc = cfg.vision.tracking;
-    vision::SeamWindow ok_window;
-    const vision::SeamWindow* ok = tracking_window(t, s, &ok_window);  // ages or drops it
-    if (tc.enabled() && tc.gap_prior) {
-      if (a.preset_id != s.preset_id || !(a.roi == s.roi)) {
-        a.track.reset();
-        a.preset_id = s.preset_id;
-        a.roi = s.roi;
-      }
-      if (const vision::SeamWindow* w = a.track.window(tc, s.job.frame, s.job.t_start_ns, window))
-        return w;
-    }
-    if (ok == nullptr) return nullptr;
-    *window = ok_window;
-    return window;
-  }
-
-  // The search window for a frame from its pipeline's track, or null (no
-  // track, tracking off, or the track dropped: preset or ROI changed, or
-  // older than max_age_frames: re-acquire over the whole ROI).
-  const vision::SeamWindow* tracking_window(Track& t, const FrameSlot& s,
-                                            vision::SeamWindow* window) const {
-    const TrackingConfig& tc = cfg.vision.tracking;
-    if (!tc.enabled() || !t.valid) return nullptr;
-    if (t.preset_id != s.preset_id || !(t.roi == s.roi) || s.job.frame < t.frame ||
-        s.job.frame - t.frame > static_cast<std::uint64_t>(tc.max_age_frames)) {
-      t.valid = false;
-      return nullptr;
-    }
-    const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
-    // After a frame since the last ok one that was not ok, the prediction
-    // failed once: the window spans from the last ok position to the
-    // prediction, and each such frame widens it by its half width. A seam
-    // that accelerated out of it (a bend entered between sparse frames), or
-    // stopped where the velocity would have carried it on (a bend left), is
-    // found again at the next frames, not after max_age_frames.
-    const double predicted = t.y_mm + t.v_mm_per_ns * dt_ns;
-    const auto misses = static_cast<double>(s.job.frame > t.frame ? s.job.frame - t.frame - 1 : 0);
-    if (misses == 0.0) {
-      *window = vision::SeamWindow{predicted, tc.half_width_mm};
-    } else {
-      *window =
-          vision::SeamWindow{0.5 * (predicted + t.y_mm),
-                             0.5 * std::abs(predicted - t.y_mm) +
-                                 tc.half_width_mm * (1.0 + TrackingConfig::kMissGrowth * misses)};
-    }
-    if (tc.gap_prior && t.residuals >= TrackingConfig::kMinResiduals) {
-      const double since_ok =
-          static_cast<double>(std::max<std::uint64_t>(1, s.job.frame - t.frame));
-      window->expected_gap_mm = t.gap_mm;
-      window->center_sigma_mm =
-          std::max(tc.min_sigma_mm, std::sqrt(t.residual2)) * std::sqrt(since_ok);
-    }
-    if (tc.root_prior && s.joint == JointType::kVGroove &&
-        t.root_count >= TrackingConfig::kMinRootFrames) {
-      const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(t.root_dev2));
-      if (frame_sigma <= TrackingConfig::kMaxRootSigmaMm) {
-        window->expected_root_height_mm = t.root_mm;
-        window->frame_root_sigma_mm = frame_sigma;
-        window->root_height_sigma_mm = frame_sigma * std::sqrt(TrackingConfig::kGapWeight /
-                                                               (2.0 - TrackingConfig::kGapWeight));
-      }
-    }
-    return window;
-  }
-
-  // An ok result feeds the track (only ok results do).
-  void feed_track(Track& t, const FrameSlot& s, double y_mm, double gap_mm, double root_mm) const {
-    // Not dropped for this frame, and later on the sensor clock.
-    const bool same_track = t.valid && s.job.frame > t.frame && s.job.t_start_ns > t.t_start_ns;
-    const auto dt_ns = static_cast<double>(s.job.t_start_ns - t.t_start_ns);
-    const double v = same_track ? (y_mm - t.y_mm) / dt_ns : 0.0;
-    Track n{true, y_mm, v, s.job.frame, s.job.t_start_ns, s.preset_id, s.roi};
-    n.ok_count = same_track ? t.ok_count + 1 : 1;
-    n.gap_mm = same_track ? t.gap_mm + TrackingConfig::kGapWeight * (gap_mm - t.gap_mm) : gap_mm;
-    if (same_track && t.root_count > 0) {
-      // The deviation from the mean before this frame: the frames' scatter
-      // (slightly more: the mean's own error adds a ninth).
-      const double d = root_mm - t.root_mm;
-      n.root_count = t.root_count + 1;
-      n.root_mm = t.root_mm + TrackingConfig::kGapWeight * d;
-      n.root_dev2 = t.root_count == 1
-                        ? d * d
-                        : t.root_dev2 + TrackingConfig::kGapWeight * (d * d - t.root_dev2);
-    } else {
-      n.root_count = 1;
-      n.root_mm = root_mm;
-    }
-    if (same_track && t.ok_count >= 2) {  // the prediction had a velocity
-      const double r = y_mm - (t.y_mm + t.v_mm_per_ns * dt_ns);
-      n.residuals = t.residuals + 1;
-      n.residual2 = t.residuals == 0
-                        ? r * r
-                        : t.residual2 + TrackingConfig::kResidualWeight * (r * r - t.residual2);
-    } else if (same_track) {
-      n.residuals = t.residuals;
-      n.residual2 = t.residual2;
-    }
-    t = n;
-  }
+  // Vision-thread state: tracking (config vision.tracking), per pipeline
+  // (firmware/include/seamtrack/firmware/seam_track.hpp).
+  std::array<SeamTrack, kPipelineCount> tracks{};
 
   std::thread trigger_thread, readout_thread, vision_thread, service_thread;
   mutable std::mutex warn_mutex;  // start-up and stop only
@@ -1009,24 +864,13 @@ struct Daemon::Impl {
     r.start_offset_ns = j.t_start_ns - j.t_rx_ns;
     const auto pi = static_cast<std::size_t>(pipeline_index(s.joint, s.method));
     vision::Pipeline& p = *pipelines[pi];
-    Track& track = tracks[pi];
+    SeamTrack& track = tracks[pi];
+    const TrackFrame tf{s.job.frame, s.job.t_start_ns, s.preset_id, s.roi, s.joint};
     vision::SeamWindow window;
     const SeamMeasurement m =
-        p.process(s.image, s.roi, nullptr, frame_window(track, agreeing[pi], s, &window));
+        p.process(s.image, s.roi, nullptr, track.window(cfg.vision.tracking, tf, &window));
     s.t_vision_end_ns = now();
-    if ((m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) &&
-        cfg.vision.tracking.enabled() && cfg.vision.tracking.gap_prior)
-      agreeing[pi].track.add(s.job.frame, s.job.t_start_ns, m.p_S.y(), m.gap_mm);
-    if (m.status == SeamStatus::kOk && cfg.vision.tracking.enabled()) {
-      feed_track(track, s, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0,
-                 p.last_features().root_height_mm);
-    } else if (p.last_features().root_against_track &&
-               ++track.root_mismatches >= TrackingConfig::kMaxRootMismatches) {
-      // The root height changed for good (a step in the root gap): measure
-      // it anew, without the prior, from the next frame on.
-      track.root_count = 0;
-      track.root_mismatches = 0;
-    }
+    track.observe(cfg.vision.tracking, tf, m, p.last_features());
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {
@@ -1043,7 +887,7 @@ struct Daemon::Impl {
     send_result(j.seq, r, j.reply_to);
     record_stages(s, r.t_tx_ns);
     record_frame(s, r, true);
-    publish_live(s, r, &p, &track);
+    publish_live(s, r, &p, &track.ok_track());
   }
 
   // After the RESULT is sent: the frame into the recorder's ring (a copy
@@ -1062,7 +906,7 @@ struct Daemon::Impl {
   // After the RESULT is sent: the frame into the live view's back slot (copies
   // into preallocated buffers only), published with one atomic exchange.
   void publish_live(const FrameSlot& s, const net::Result& r, const vision::Pipeline* p,
-                    const Track* t) {
+                    const OkTrack* t) {
     if (!live) return;
     LiveSnapshot& ls = live->back();
     ls.sequence = live->published() + 1;
@@ -1070,8 +914,8 @@ struct Daemon::Impl {
     ls.roi = s.roi;
     ls.camera_status = static_cast<std::uint8_t>(s.status);
     ls.image_width = ls.image_height = ls.stripe_count = ls.profile_count = 0;
-    ls.track_valid = t != nullptr && t->valid;
-    ls.track_ok_frames = t != nullptr ? t->ok_count : 0;
+    ls.track_valid = t != nullptr && t->valid();
+    ls.track_ok_frames = t != nullptr ? t->ok_count() : 0;
     if (p != nullptr && s.image.data != nullptr &&
         static_cast<std::size_t>(s.image.cols) * static_cast<std::size_t>(s.image.rows) <=
             ls.image.size()) {

@@ -25,9 +25,9 @@
 // that refused it, ...) is printed as [tracking-hard-census] lines; it needs
 // the pipeline's detail, which the daemon does not send, so the test
 // replays the daemon's tracking on the same frames in process (the same
-// windows from the RESULTs' frame numbers and acquisition starts: the ok
-// results' track mirrored, the agreeing answers' track the daemon's own
-// ConsensusTrack) and checks that every frame's answer is the daemon's. One
+// windows from the RESULTs' frame numbers and acquisition starts, with the
+// daemon's own SeamTrack) and checks that every frame's answer is the
+// daemon's. One
 // more run, in process only: with a near-perfect prior from the truth (what
 // the seam search gives where a track confirms the seam); and one with the
 // daemon's track on evenly spaced triggers (what the track gives free of
@@ -47,8 +47,8 @@
 #include <vector>
 
 #include "../vision/butt_census.hpp"
-#include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/firmware/seam_track.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 #include "seamtrack/vision/pipeline.hpp"
@@ -205,70 +205,6 @@ std::vector<net::Result> run(const DaemonConfig& cfg, int frames) {
   return out;
 }
 
-// The daemon's track (firmware/src/daemon.cpp, Track, tracking_window,
-// feed_track) for one butt pipeline, one preset and ROI: the window and
-// the gap prior of each frame from the RESULTs' frame numbers and
-// acquisition starts, so that the in-process replay sees what the daemon
-// saw. Checked frame by frame against the daemon's answers.
-struct MirrorTrack {
-  bool valid = false;
-  double y_mm = 0.0, v_mm_per_ns = 0.0;
-  std::uint64_t frame = 0;
-  std::int64_t t_start_ns = 0;
-  int ok_count = 0;
-  double gap_mm = 0.0;
-  int residuals = 0;
-  double residual2 = 0.0;
-
-  const vision::SeamWindow* window(std::uint64_t f, std::int64_t t_ns, vision::SeamWindow* w) {
-    if (!valid) return nullptr;
-    if (f < frame || f - frame > static_cast<std::uint64_t>(kMaxAgeFrames)) {
-      valid = false;
-      return nullptr;
-    }
-    const double predicted = y_mm + v_mm_per_ns * static_cast<double>(t_ns - t_start_ns);
-    const auto misses = static_cast<double>(f > frame ? f - frame - 1 : 0);
-    if (misses == 0.0) {
-      *w = vision::SeamWindow{predicted, kHalfWidthMm};
-    } else {
-      *w = vision::SeamWindow{0.5 * (predicted + y_mm),
-                              0.5 * std::abs(predicted - y_mm) +
-                                  kHalfWidthMm * (1.0 + TrackingConfig::kMissGrowth * misses)};
-    }
-    if (residuals >= TrackingConfig::kMinResiduals) {
-      const double since_ok = static_cast<double>(std::max<std::uint64_t>(1, f - frame));
-      w->expected_gap_mm = gap_mm;
-      w->center_sigma_mm =
-          std::max(TrackingConfig{}.min_sigma_mm, std::sqrt(residual2)) * std::sqrt(since_ok);
-    }
-    return w;
-  }
-
-  void feed(std::uint64_t f, std::int64_t t_ns, double y, double gap) {
-    const bool same = valid && f > frame && t_ns > t_start_ns;
-    const auto dt_ns = static_cast<double>(t_ns - t_start_ns);
-    MirrorTrack n;
-    n.valid = true;
-    n.y_mm = y;
-    n.v_mm_per_ns = same ? (y - y_mm) / dt_ns : 0.0;
-    n.frame = f;
-    n.t_start_ns = t_ns;
-    n.ok_count = same ? ok_count + 1 : 1;
-    n.gap_mm = same ? gap_mm + TrackingConfig::kGapWeight * (gap - gap_mm) : gap;
-    if (same && ok_count >= 2) {
-      const double r = y - (y_mm + v_mm_per_ns * dt_ns);
-      n.residuals = residuals + 1;
-      n.residual2 = residuals == 0
-                        ? r * r
-                        : residual2 + TrackingConfig::kResidualWeight * (r * r - residual2);
-    } else if (same) {
-      n.residuals = residuals;
-      n.residual2 = residual2;
-    }
-    *this = n;
-  }
-};
-
 struct Figures {
   vision::test::Census census;
   int frames = 0, measurable = 0, ok = 0, wrong = 0, flagged_ok = 0, n = 0;
@@ -348,8 +284,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   pc.seam.max_gap_mm = cfg.vision.max_gap_mm;
   vision::Pipeline pipeline(pc);
   vision::PipelineDetail d(pipeline);
-  MirrorTrack track;
-  ConsensusTrack agreeing;  // the daemon's own (gap_prior: true)
+  SeamTrack track;  // the daemon's own (firmware/include/seamtrack/firmware/seam_track.hpp)
   const TrackingConfig& tc = cfg.vision.tracking;
   Figures f;
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
@@ -360,8 +295,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     ++f.frames;
     vision::SeamWindow w;
     const vision::SeamWindow* wp = nullptr;
-    std::int64_t t_start = 0;
-    std::uint64_t frame = 0;
+    TrackFrame tf;  // the daemon's preset and ROI stay the same over a run
     if (mode == Mode::kTruthPrior) {
       w = truth_prior(gt, k);
       wp = &w;
@@ -369,21 +303,18 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
       // The daemon's frame_window: the agreeing answers' window where they
       // give one, else the ok results' track's.
       if (in_process) {
-        t_start = static_cast<std::int64_t>(k) *
-                  std::chrono::duration_cast<std::chrono::nanoseconds>(kTriggerPeriod).count();
-        frame = k + 1;
+        tf.t_start_ns =
+            static_cast<Nanos>(k) *
+            std::chrono::duration_cast<std::chrono::nanoseconds>(kTriggerPeriod).count();
+        tf.frame = k + 1;
       } else {
-        t_start = rs[k].t_rx_ns + rs[k].start_offset_ns;
-        frame = rs[k].frame;
+        tf.t_start_ns = rs[k].t_rx_ns + rs[k].start_offset_ns;
+        tf.frame = rs[k].frame;
       }
-      wp = track.window(frame, t_start, &w);
-      if (const vision::SeamWindow* a = agreeing.window(tc, frame, t_start, &w)) wp = a;
+      wp = track.window(tc, tf, &w);
     }
     const SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
-    if (tracking && m.status == SeamStatus::kOk)
-      track.feed(frame, t_start, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0);
-    if (tracking && (m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality))
-      agreeing.add(frame, t_start, m.p_S.y(), m.gap_mm);
+    if (tracking) track.observe(tc, tf, m, d.features);
     net::Result r;  // the daemon's answer, or (in process) the in-process one
     if (in_process) {
       r.status = static_cast<std::uint8_t>(m.status);
@@ -465,10 +396,11 @@ constexpr int kMinOkTrackingEvenFrames = 50;
 // The daemon itself: its track's lines run over acquisition starts, so its
 // windows depend on when the triggers arrived (the host's scheduling). The
 // in-process replay with triggers up to 5 ms late (half a period, drawn
-// uniformly, three draws) measured 46 to 51, and so did loaded CI hosts;
-// the floor leaves that spread and a margin below it, still ten times what
-// the seam search gives alone (4).
-constexpr int kMinOkTrackingFrames = 40;
+// uniformly, three draws) measured 46 to 51, as did a loaded CI host; the
+// daemon on a 2-core host at load 8 measured 40. The floor leaves that
+// spread and a margin below it, still seven times what the seam search
+// gives alone (4): it fails when the daemon's track does not work.
+constexpr int kMinOkTrackingFrames = 30;
 // With the truth's prior (in process, deterministic): measured 72 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 71;

@@ -1,0 +1,215 @@
+// The daemon's seam tracks (firmware/README.md, "Tracking"), one per
+// pipeline: the ok results' track (the window's centre predicted along the
+// last ok seams' lateral velocity, and the gap, centre and root priors) and,
+// with gap_prior, the track from agreeing answers (ConsensusTrack). Used by
+// the vision thread (firmware/src/daemon.cpp) and by tests that replay a
+// run in process; no threads, no clocks: each frame's number, acquisition
+// start, preset, ROI and joint come in.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "seamtrack/core/seam.hpp"
+#include "seamtrack/core/sensor_model.hpp"
+#include "seamtrack/core/time.hpp"
+#include "seamtrack/firmware/consensus_track.hpp"
+#include "seamtrack/firmware/daemon_config.hpp"
+#include "seamtrack/vision/seam_features.hpp"
+
+namespace seamtrack::firmware {
+
+// What the tracks need to know of a frame.
+struct TrackFrame {
+  std::uint64_t frame = 0;
+  Nanos t_start_ns = 0;  // acquisition start, sensor clock
+  std::uint16_t preset_id = 0;
+  Roi roi;
+  JointType joint = JointType::kButt;
+};
+
+// The ok results' track: the last ok seam's y_S, the frame it came from,
+// its acquisition start and the preset and ROI it was measured with; its
+// lateral velocity from the ok result before it (when both belong to the
+// same track): the window's centre is predicted along it, so a seam that
+// curves across the field of view is followed. The velocity is per time,
+// not per frame: triggers answered busy start no frame, so frames are not
+// evenly spaced (under load 90 busy of 187 left 55 frames no_seam with a
+// per-frame velocity). The priors (TrackingConfig, gap_prior and
+// root_prior): the ok results' gap, the prediction's residuals, and
+// (V-groove) the ok results' root height with the scatter of single frames
+// about it.
+class OkTrack {
+ public:
+  bool valid() const { return valid_; }
+  int ok_count() const { return ok_count_; }
+
+  // The search window for a frame, or null (no track, tracking off, or the
+  // track dropped: preset or ROI changed, or older than max_age_frames:
+  // re-acquire over the whole ROI).
+  const vision::SeamWindow* window(const TrackingConfig& tc, const TrackFrame& f,
+                                   vision::SeamWindow* w) {
+    if (!tc.enabled() || !valid_) return nullptr;
+    if (preset_id_ != f.preset_id || !(roi_ == f.roi) || f.frame < frame_ ||
+        f.frame - frame_ > static_cast<std::uint64_t>(tc.max_age_frames)) {
+      valid_ = false;
+      return nullptr;
+    }
+    const auto dt_ns = static_cast<double>(f.t_start_ns - t_start_ns_);
+    // After a frame since the last ok one that was not ok, the prediction
+    // failed once: the window spans from the last ok position to the
+    // prediction, and each such frame widens it by its half width. A seam
+    // that accelerated out of it (a bend entered between sparse frames), or
+    // stopped where the velocity would have carried it on (a bend left), is
+    // found again at the next frames, not after max_age_frames.
+    const double predicted = y_mm_ + v_mm_per_ns_ * dt_ns;
+    const auto misses = static_cast<double>(f.frame > frame_ ? f.frame - frame_ - 1 : 0);
+    if (misses == 0.0) {
+      *w = vision::SeamWindow{predicted, tc.half_width_mm};
+    } else {
+      *w = vision::SeamWindow{0.5 * (predicted + y_mm_),
+                              0.5 * std::abs(predicted - y_mm_) +
+                                  tc.half_width_mm * (1.0 + TrackingConfig::kMissGrowth * misses)};
+    }
+    if (tc.gap_prior && residuals_ >= TrackingConfig::kMinResiduals) {
+      const double since_ok = static_cast<double>(std::max<std::uint64_t>(1, f.frame - frame_));
+      w->expected_gap_mm = gap_mm_;
+      w->center_sigma_mm = std::max(tc.min_sigma_mm, std::sqrt(residual2_)) * std::sqrt(since_ok);
+    }
+    if (tc.root_prior && f.joint == JointType::kVGroove &&
+        root_count_ >= TrackingConfig::kMinRootFrames) {
+      const double frame_sigma = std::max(TrackingConfig::kMinRootSigmaMm, std::sqrt(root_dev2_));
+      if (frame_sigma <= TrackingConfig::kMaxRootSigmaMm) {
+        w->expected_root_height_mm = root_mm_;
+        w->frame_root_sigma_mm = frame_sigma;
+        w->root_height_sigma_mm = frame_sigma * std::sqrt(TrackingConfig::kGapWeight /
+                                                          (2.0 - TrackingConfig::kGapWeight));
+      }
+    }
+    return w;
+  }
+
+  // An ok result feeds the track (only ok results do).
+  void feed(const TrackFrame& f, double y_mm, double gap_mm, double root_mm) {
+    // Not dropped for this frame, and later on the sensor clock.
+    const bool same = valid_ && f.frame > frame_ && f.t_start_ns > t_start_ns_;
+    const auto dt_ns = static_cast<double>(f.t_start_ns - t_start_ns_);
+    OkTrack n;
+    n.valid_ = true;
+    n.y_mm_ = y_mm;
+    n.v_mm_per_ns_ = same ? (y_mm - y_mm_) / dt_ns : 0.0;
+    n.frame_ = f.frame;
+    n.t_start_ns_ = f.t_start_ns;
+    n.preset_id_ = f.preset_id;
+    n.roi_ = f.roi;
+    n.ok_count_ = same ? ok_count_ + 1 : 1;
+    n.gap_mm_ = same ? gap_mm_ + TrackingConfig::kGapWeight * (gap_mm - gap_mm_) : gap_mm;
+    if (same && root_count_ > 0) {
+      // The deviation from the mean before this frame: the frames' scatter
+      // (slightly more: the mean's own error adds a ninth).
+      const double d = root_mm - root_mm_;
+      n.root_count_ = root_count_ + 1;
+      n.root_mm_ = root_mm_ + TrackingConfig::kGapWeight * d;
+      n.root_dev2_ =
+          root_count_ == 1 ? d * d : root_dev2_ + TrackingConfig::kGapWeight * (d * d - root_dev2_);
+    } else {
+      n.root_count_ = 1;
+      n.root_mm_ = root_mm;
+    }
+    if (same && ok_count_ >= 2) {  // the prediction had a velocity
+      const double r = y_mm - (y_mm_ + v_mm_per_ns_ * dt_ns);
+      n.residuals_ = residuals_ + 1;
+      n.residual2_ = residuals_ == 0
+                         ? r * r
+                         : residual2_ + TrackingConfig::kResidualWeight * (r * r - residual2_);
+    } else if (same) {
+      n.residuals_ = residuals_;
+      n.residual2_ = residual2_;
+    }
+    *this = n;
+  }
+
+  // A frame that was not ok and whose root height contradicted the track's
+  // (SeamFeatures::root_against_track): after kMaxRootMismatches of them
+  // since the last ok one, the root height changed for good (a step in the
+  // root gap): it is measured anew, without the prior, from the next frame.
+  void root_contradicted() {
+    if (++root_mismatches_ >= TrackingConfig::kMaxRootMismatches) {
+      root_count_ = 0;
+      root_mismatches_ = 0;
+    }
+  }
+
+ private:
+  bool valid_ = false;
+  double y_mm_ = 0.0;
+  double v_mm_per_ns_ = 0.0;  // 0 until two ok results of one track
+  std::uint64_t frame_ = 0;
+  Nanos t_start_ns_ = 0;  // sensor clock
+  std::uint16_t preset_id_ = 0;
+  Roi roi_;
+  int ok_count_ = 0;        // ok results in this track
+  double gap_mm_ = 0.0;     // their gap, exponential mean
+  int residuals_ = 0;       // ok results that had a prediction with a velocity
+  double residual2_ = 0.0;  // exponential mean of the squared prediction residual, mm^2
+  // V-groove: the ok results' root height above the faces' intersection
+  // (exponential mean) since root_count_ results ago, and the exponential
+  // mean of a frame's squared deviation from it (mm^2); frames since the
+  // last ok one that contradicted it.
+  int root_count_ = 0;
+  double root_mm_ = 0.0;
+  double root_dev2_ = 0.0;
+  int root_mismatches_ = 0;
+};
+
+// One pipeline's tracks: the window each frame is measured in, and what
+// its answer teaches them.
+class SeamTrack {
+ public:
+  const OkTrack& ok_track() const { return ok_; }
+
+  // The window for a frame: with gap_prior, the agreeing answers' window
+  // where they give one (fed by refused answers too, so it starts where
+  // single frames are rarely ok), else the ok results' track's; null for
+  // none (measure over the whole ROI).
+  const vision::SeamWindow* window(const TrackingConfig& tc, const TrackFrame& f,
+                                   vision::SeamWindow* w) {
+    vision::SeamWindow ok_window;
+    const vision::SeamWindow* ok = ok_.window(tc, f, &ok_window);  // ages or drops it
+    if (tc.enabled() && tc.gap_prior) {
+      if (agreeing_preset_ != f.preset_id || !(agreeing_roi_ == f.roi)) {
+        agreeing_.reset();
+        agreeing_preset_ = f.preset_id;
+        agreeing_roi_ = f.roi;
+      }
+      if (const vision::SeamWindow* a = agreeing_.window(tc, f.frame, f.t_start_ns, w)) return a;
+    }
+    if (ok == nullptr) return nullptr;
+    *w = ok_window;
+    return w;
+  }
+
+  // The frame's answer: ok and low_quality ones feed the agreeing answers
+  // (gap_prior), ok ones the ok results' track; a refused V-groove frame
+  // whose root contradicted the track counts against its root height.
+  void observe(const TrackingConfig& tc, const TrackFrame& f, const SeamMeasurement& m,
+               const vision::SeamFeatures& features) {
+    if ((m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) && tc.enabled() &&
+        tc.gap_prior)
+      agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm);
+    if (m.status == SeamStatus::kOk && tc.enabled()) {
+      ok_.feed(f, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0, features.root_height_mm);
+    } else if (features.root_against_track) {
+      ok_.root_contradicted();
+    }
+  }
+
+ private:
+  OkTrack ok_;
+  ConsensusTrack agreeing_;
+  std::uint16_t agreeing_preset_ = 0;  // the preset and ROI its answers were measured with
+  Roi agreeing_roi_;
+};
+
+}  // namespace seamtrack::firmware
