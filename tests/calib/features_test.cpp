@@ -3,6 +3,7 @@
 #include "seamtrack/calib/features.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -38,7 +39,8 @@ SyntheticOptions exact_pixels() {
 }
 
 std::filesystem::path temp_dir(const std::string& name) {
-  const auto d = std::filesystem::temp_directory_path() / ("seamtrack_calib_" + name);
+  const auto d = std::filesystem::temp_directory_path() /
+                 ("seamtrack_calib_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::create_directories(d);
   return d;
 }

@@ -5,6 +5,7 @@
 #include "seamtrack/calib/planner.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -191,7 +192,8 @@ TEST(Planner, PointPlanSolvedEndToEndThroughTheDataSetFile) {
   so.outliers = 0;
   const auto set = observe_point_poses(T, T_N_S, kFeature_B, 99, so);
   ASSERT_EQ(static_cast<int>(set.observations.size()), kPoses);
-  const auto dir = std::filesystem::temp_directory_path() / "seamtrack_planner_e2e";
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("seamtrack_planner_e2e_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   save_point_dataset(set, so, dir / "point_handeye.yaml");
   const HandEyeDataset ds = load_handeye_dataset(dir / "point_handeye.yaml");

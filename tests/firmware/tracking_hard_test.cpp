@@ -33,6 +33,7 @@
 // daemon's track on evenly spaced triggers (what the track gives free of
 // the host's scheduling: the asserted tracking figure).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -161,7 +162,10 @@ std::vector<SeqFrame> draw_sequence(const SensorModel& sensor, std::mt19937_64& 
 }
 
 std::filesystem::path replay_dir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
+  // The process id in the name: runs of the test side by side (two
+  // builds, two seeds) do not overwrite each other's frames.
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / (name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
@@ -433,6 +437,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
           << which << " " << kModeNames[mi] << ": the in-process replay differs from the daemon";
       all[mi].add(f);
     }
+    std::filesystem::remove_all(dir);
   }
   for (int mi = 0; mi < kModes; ++mi) {
     print(kModeNames[mi], "all", seed, all[mi]);

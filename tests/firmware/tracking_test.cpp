@@ -4,6 +4,7 @@
 // window is dropped when it is older than max_age_frames (re-acquisition over
 // the whole ROI) and on a preset change. Replayed images, rendered here.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -66,7 +67,10 @@ cv::Mat with_hole(const SensorModel& sensor, cv::Mat image, double hole_y_mm) {
 
 // An empty replay folder under the test's temporary directory.
 std::filesystem::path replay_dir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(::testing::TempDir()) / name;
+  // The process id in the name: runs of the test side by side (two
+  // builds, two seeds) do not overwrite each other's frames.
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / (name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
