@@ -1172,6 +1172,98 @@ TEST(SeamWindow, TheTracksGapTellsTheGapFromADropoutBesideIt) {
   EXPECT_FALSE(bad.valid());
 }
 
+// Where the track's prior confirms a butt seam (SeamFeatures::prior_confirms)
+// the support is not squared and a stepped junction's uniqueness not either
+// (SeamWindow::kPriorSupportPower, kPriorUniquePower): a stepped seam whose
+// plates lost every other column beside it (a dropout's speckled edge) is
+// refused alone and ok with the track's prior on it.
+TEST(SeamWindow, ATrackThatConfirmsAButtSeamAcceptsItDespiteLostColumns) {
+  constexpr double kSeamYMm = 0.4, kGapMm = 0.2, kMismatchMm = 0.08;
+  constexpr double kLostMm = 0.75;  // every other column lost this far either side of the gap
+  const auto z = [&](double y) -> std::optional<double> {
+    const double d = y - kSeamYMm;
+    if (std::abs(d) < 0.5 * kGapMm) return std::nullopt;
+    if (std::abs(d) < 0.5 * kGapMm + kLostMm && (sample_index(y) % 2) != 0) return std::nullopt;
+    return d > 0.0 ? kMismatchMm : 0.0;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  SeamFeatures f;
+  const SeamMeasurement alone = measure_with(b, p, &f);
+  EXPECT_EQ(alone.status, SeamStatus::kLowQuality) << alone.quality;
+  EXPECT_FALSE(f.prior_confirms);
+  SeamWindow w{kSeamYMm, 1.0};
+  w.expected_gap_mm = kGapMm;
+  w.center_sigma_mm = 0.03;
+  const SeamMeasurement m = measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &w);
+  EXPECT_TRUE(f.prior_confirms);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality << " support " << f.q_support;
+  EXPECT_NEAR(m.p_S.y(), kSeamYMm, kPitchMm);
+}
+
+// A prior that is wrong must not make a wrong answer ok: the track's centre
+// on a plausible false junction 0.4-0.9 mm off the seam (a scratch: a dark
+// stretch as wide as the track's gap; a reflection: a stretch of the
+// plate's light seen in front of it), on either side, beside a seam with and
+// without a step. The answer with that prior is never ok farther than
+// kWrongMm from the seam unless the same window without the prior gives
+// that answer ok too (the frame's own evidence). Where the prior confirms
+// the false junction (its stretch the track's gap, its midpoint the
+// prediction), the seam still competes with it (a hole's q_unique keeps its
+// square). Nearer, with less than a line's length (min_length_mm) of plate
+// between the two dark stretches, the stretch holds both and the track's
+// gap reads it (gap_from_track: the frame cannot tell a scratch from a
+// dropout beside the gap, the prediction decides).
+TEST(SeamWindow, APriorOnAFalseJunctionDoesNotMakeItOk) {
+  constexpr double kSeamYMm = 0.4, kGapMm = 0.1;
+  constexpr double kScratchMm = 0.11;    // as wide as the track's gap (within its tolerance)
+  constexpr double kReflectionMm = 0.3;  // the stretch a reflection covers
+  constexpr double kInFrontMm = 0.15;    // ...seen this much in front of the plate
+  constexpr double kWrongMm = 0.1;       // the accuracy suites' silent-wrong bound
+  constexpr double kSigmaMm = 0.03;      // the track's prediction (the [accuracy-track] lines')
+  int confirmed = 0, cases = 0;
+  for (const double mismatch : {0.0, 0.08}) {
+    for (const bool reflection : {false, true}) {
+      for (const double off : {0.4, 0.65, 0.9}) {
+        for (const int side : {-1, +1}) {
+          const double yf = kSeamYMm + side * off;  // the false junction's middle
+          const auto z = [&](double y) -> std::optional<double> {
+            const double d = y - kSeamYMm;
+            if (std::abs(d) < 0.5 * kGapMm) return std::nullopt;
+            const double plate = d > 0.0 ? mismatch : 0.0;
+            if (!reflection && std::abs(y - yf) < 0.5 * kScratchMm) return std::nullopt;
+            if (reflection && std::abs(y - yf) < 0.5 * kReflectionMm) return plate - kInFrontMm;
+            return plate;
+          };
+          const Built b = build(z);
+          SeamParams p;
+          p.joint = JointType::kButt;
+          const SeamWindow plain{yf, 1.0};
+          SeamWindow wrong = plain;
+          wrong.expected_gap_mm = reflection ? kGapMm : kScratchMm;
+          wrong.center_sigma_mm = kSigmaMm;
+          SeamFeatures f;
+          const SeamMeasurement mp =
+              measure_seam(b.profile, b.segments, LaserPlane{}, p, nullptr, &plain);
+          const SeamMeasurement mw =
+              measure_seam(b.profile, b.segments, LaserPlane{}, p, &f, &wrong);
+          ++cases;
+          if (f.prior_confirms) ++confirmed;
+          if (mw.status == SeamStatus::kOk && std::abs(mw.p_S.y() - kSeamYMm) > kWrongMm) {
+            const std::string what = "mismatch " + std::to_string(mismatch) + " reflection " +
+                                     std::to_string(reflection) + " off " +
+                                     std::to_string(side * off);
+            EXPECT_EQ(mp.status, SeamStatus::kOk) << what << ": ok only with the wrong prior";
+            EXPECT_NEAR(mp.p_S.y(), mw.p_S.y(), kPitchMm) << what;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(confirmed, 0) << "of " << cases << ": the prior never confirmed a false junction";
+}
+
 // Fillet: two concave corners (a W), the window picks each; the other
 // corner would otherwise tie with it. (Two of the W's four faces explain
 // half its points: q_coverage keeps either corner from being ok, so only

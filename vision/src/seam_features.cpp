@@ -2011,6 +2011,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const bool seam_here = !f.gap_from_track && prior_confirms &&
                                  std::abs(point.x() - window->center_y_mm) <=
                                      SeamWindow::kPriorSigmas * window->center_sigma_mm;
+          f.prior_confirms = seam_here;
           // Each point's score: how far (in tolerances) it lies inside a
           // region no gap can show (impossible_weight). Pass 0 gathers the
           // extent of the light each edge's wall band holds below the
@@ -2599,7 +2600,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     }
   }
   const double frac = expected > 0.0 ? std::min(1.0, present / expected) : 0.0;
-  f.q_support = frac * frac;
+  // The track's prior confirms the seam (butt): the columns lost beside it
+  // (a dropout) no longer leave its edges in doubt (SeamWindow::kPriorSupportPower).
+  f.q_support = f.prior_confirms ? std::pow(frac, SeamWindow::kPriorSupportPower) : frac * frac;
   // alpha comes from the two lines' directions (their mean or bisector):
   // its uncertainty is half their combined one. A short face (the rest of
   // it lost in a dropout) gives a poor alpha even where the point is right.
@@ -2654,7 +2657,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   // flip) stay well below the threshold (q 0.45 on a hard frame whose
   // dropout's hole was taken 2.8 mm from the seam, its gap the runner-up
   // at 0.3 of the hole).
-  if (p.joint == JointType::kButt) f.q_unique *= f.q_unique;
+  // Not where the track's prior confirms a junction that shows a step or a
+  // lit wall: holes do not compete with it (SeamWindow::kPriorUniquePower).
+  if (p.joint == JointType::kButt)
+    f.q_unique = f.prior_confirms && only_stepped
+                     ? std::pow(f.q_unique, SeamWindow::kPriorUniquePower)
+                     : f.q_unique * f.q_unique;
   f.edge_missing_columns = edge_missing_columns;
   f.gap_clutter_points = gap_clutter;
   f.point_yz = point;

@@ -154,6 +154,9 @@ struct SeamFeatures {
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
+  // butt: the track's prior confirms the seam: the dark stretch as wide as
+  // the track's gap and its midpoint within kPriorSigmas of the prediction.
+  bool prior_confirms = false;
   // butt: a lit gap wall between the plates gave a plate's edge (where the
   // wall's line meets the plate's).
   bool gap_wall = false;
@@ -226,6 +229,18 @@ struct SeamWindow {
   static constexpr double kPriorGapTolMm = 0.075;
   static constexpr double kPriorSigmas = 3.0;
   static constexpr double kPriorQuality = 0.75;
+  // butt, where the prior confirms the seam (SeamFeatures::prior_confirms):
+  // q_support = fraction^kPriorSupportPower (alone: squared), and, for a
+  // junction that shows a step or a lit wall, q_unique unsquared
+  // (kPriorUniquePower). Censuses of TrackingHard seeds 20-27 (the truth's
+  // prior and the daemon's track): power 1 for the support would add 96 right
+  // answers of 800 confirmed frames, 0.5 adds 115, ignoring it 122, none of
+  // them more than 0.1 mm off (12-14 of them 25-100 um); 0.5 keeps a frame
+  // that lost three quarters of the columns beside the seam refused. The
+  // unique's square (two holes, one a dropout: a coin flip) does not apply
+  // where holes do not compete (a stepped junction): +6 more.
+  static constexpr double kPriorSupportPower = 0.5;
+  static constexpr double kPriorUniquePower = 1.0;
   double center_y_mm = 0.0;       // y_S of the window's centre
   double half_width_mm = 1.0;     // the window spans center +- this along y_S
   double expected_gap_mm = -1.0;  // the track's gap (mm); negative: no prior
