@@ -460,18 +460,18 @@ constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
 // daemon's track (agreeing answers, refused ones included, give the window
 // and the gap prior) on evenly spaced triggers, in process (deterministic):
-// measured 51 of 225 measurable frames; the floor one frame below.
-constexpr int kMinOkTrackingEvenFrames = 50;
+// measured 59 of 225 measurable frames; the floor one frame below.
+constexpr int kMinOkTrackingEvenFrames = 58;
 // The daemon itself: its track's lines run over acquisition starts, so its
 // windows depend on when the triggers arrived (the host's scheduling). The
 // in-process replay with triggers up to 5 ms late (half a period, drawn
-// uniformly, three draws) measured 46 to 51, and so did loaded CI hosts;
-// the floor leaves that spread and a margin below it, still ten times what
-// the seam search gives alone (4).
-constexpr int kMinOkTrackingFrames = 40;
-// With the truth's prior (in process, deterministic): measured 72 of 225;
+// uniformly, three draws) measured 54 to 59, the daemon's own runs on a
+// loaded host 55 to 58; the floor leaves that spread and a margin of 6
+// below it, still twelve times what the seam search gives alone (4).
+constexpr int kMinOkTrackingFrames = 48;
+// With the truth's prior (in process, deterministic): measured 84 of 225;
 // the floor one frame below.
-constexpr int kMinOkTruthPriorFrames = 71;
+constexpr int kMinOkTruthPriorFrames = 83;
 TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");

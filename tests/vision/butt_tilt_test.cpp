@@ -343,7 +343,7 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // (60 %) is missed, see vision/doc/seam-features.md.
 constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
 // Hard, with the track's prior (track_prior): measured (seed 20) ok 26 of 57
-// (45.6 %), seam RMS 9.5 um; the floor one frame below (25 of 57).
+// (45.6 %), seam RMS 8.8 um; the floor one frame below (25 of 57).
 constexpr double kMinOkTrackHard = 0.43;
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
