@@ -395,19 +395,21 @@ constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
 // daemon's track (agreeing answers, refused ones included, give the window
 // and the gap prior) on evenly spaced triggers, in process (deterministic):
-// measured 51 of 225 measurable frames; the floor one frame below.
-constexpr int kMinOkTrackingEvenFrames = 50;
+// measured 59 of 225 measurable frames; the floor one frame below.
+constexpr int kMinOkTrackingEvenFrames = 58;
 // The daemon itself: its track's lines run over acquisition starts, so its
 // windows depend on when the triggers arrived (the host's scheduling). The
 // in-process replay with triggers up to 5 ms late (half a period, drawn
-// uniformly, three draws) measured 46 to 51, as did a loaded CI host; the
-// daemon on a 2-core host at load 8 measured 40. The floor leaves that
-// spread and a margin below it, still seven times what the seam search
-// gives alone (4): it fails when the daemon's track does not work.
-constexpr int kMinOkTrackingFrames = 30;
-// With the truth's prior (in process, deterministic): measured 72 of 225;
+// uniformly, three draws) measured 54 to 59, the daemon's own runs on a
+// loaded host 55 to 58, and at load 8 on 2 cores (before the prior's gates
+// were relaxed: 40 where the even triggers gave 51) about 20 % below the
+// even triggers' figure. The floor 40 leaves that spread and a margin
+// below it, still ten times what the seam search gives alone (4): it fails
+// when the daemon's track does not work.
+constexpr int kMinOkTrackingFrames = 40;
+// With the truth's prior (in process, deterministic): measured 84 of 225;
 // the floor one frame below.
-constexpr int kMinOkTruthPriorFrames = 71;
+constexpr int kMinOkTruthPriorFrames = 83;
 TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
