@@ -21,6 +21,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "butt_census.hpp"
 #include "seamtrack/sim/render.hpp"
@@ -110,8 +111,66 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
   return s;
 }
 
+// The nearer plate's shadow (ground truth and sensor geometry). In the
+// workpiece's section (W's y, z; z away from the sensor) the nearer plate's
+// top corner Q = (-g/2, -|m|/2) (mirrored so that the farther plate lies at
+// +y) hides from a source X (the laser fan's origin, the camera's centre:
+// both projected along x_W, the plates' extrusion) the farther plate's top
+// z = +|m|/2 up to where the line X Q meets it. The stretch hidden (the
+// larger of the two, from Q along y) is hidden_mm. A gap 0 < g <= hidden_mm
+// puts the farther plate's edge and both walls' light in the gap out of
+// sight (the walls face away from the source that hides the edge), so the
+// frame is the image of a pure step at Q: it cannot tell the gap, and read
+// as a step its seam point is g/2 off. A gap at most a column wider
+// (kColumnAlongPlateMm) shows its farther edge in the one column after the
+// shadow's end: its dark stretch is the step's to the column the frame
+// samples it by (and the pipeline does not know the laser fan's origin
+// that one end of the shadow follows from).
+// One column along a plate: the sensor's pitch (kCensusPitchMm, 25.4 um) at
+// the deepest seam drawn (3 % more) over cos 25 deg (the largest tilt).
+constexpr double kColumnAlongPlateMm = 0.03;
+struct ShadowTruth {
+  double hidden_mm = 0.0;
+  bool undecidable = false;    // 0 < g <= hidden_mm
+  bool within_column = false;  // hidden_mm < g <= hidden_mm + kColumnAlongPlateMm
+  double bound_mm = 0.0;       // g/2 where either
+};
+ShadowTruth shadow_truth(const SensorModel& sensor, const Scenario& sc) {
+  ShadowTruth out;
+  const Workpiece& w = sc.workpiece;
+  if (w.mismatch_mm == 0.0) return out;
+  // draw() places the workpiece in S (a static sensor: B = S).
+  const Transform T_W_S = sc.placement.T_B_W.inverse();
+  const LaserPlane& lp = sensor.laser_plane_S;
+  const Eigen::Vector3d o = sc.options.stripe.laser_origin_S_mm;
+  const Eigen::Vector3d laser_S = o - (lp.n_S.dot(o) - lp.d_mm) * lp.n_S;
+  const double mirror = w.mismatch_mm > 0.0 ? 1.0 : -1.0;  // the farther plate at +y
+  const double yq = -0.5 * w.gap_mm, zq = -0.5 * std::abs(w.mismatch_mm);
+  const double z_far = 0.5 * std::abs(w.mismatch_mm);
+  for (const Eigen::Vector3d& x_S : {laser_S, sensor.camera_centre_S()}) {
+    const Eigen::Vector3d x_W = T_W_S * x_S;
+    const double yx = mirror * x_W.y(), zx = x_W.z();
+    if (zx >= zq) continue;  // not above the corner: it hides nothing of the farther plate
+    const double t = (z_far - zx) / (zq - zx);
+    out.hidden_mm = std::max(out.hidden_mm, yx + t * (yq - yx) - yq);
+  }
+  out.undecidable = w.gap_mm > 0.0 && w.gap_mm <= out.hidden_mm;
+  out.within_column = w.gap_mm > out.hidden_mm && out.hidden_mm > 0.0 &&
+                      w.gap_mm <= out.hidden_mm + kColumnAlongPlateMm;
+  if (out.undecidable || out.within_column) out.bound_mm = 0.5 * w.gap_mm;
+  return out;
+}
+
+// One ok frame (within kWrongMm) with its shadow truth.
+struct OkFrame {
+  int k = 0;
+  double ey = 0.0, ez = 0.0;  // seam point error, mm
+  ShadowTruth shadow;
+};
+
 struct Figures {
   Census census;
+  std::vector<OkFrame> ok_frames;  // for [accuracy-butt-shadow]
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
   // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
   // of the gap's edges, and with one elsewhere in the view only.
@@ -125,7 +184,7 @@ struct Figures {
 
 // One measurable frame into the figures and the census.
 CensusClass account(Figures& f, const SeamMeasurement& m, const PipelineDetail& d,
-                    const GroundTruth& gt) {
+                    const GroundTruth& gt, int k = 0, const ShadowTruth& shadow = {}) {
   const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
   const double err = std::hypot(ey, ez);
   if (m.status == SeamStatus::kNoSeam) ++f.no_seam;
@@ -142,6 +201,7 @@ CensusClass account(Figures& f, const SeamMeasurement& m, const PipelineDetail& 
       f.s2_gap += eg * eg;
       f.max_gap_err = std::max(f.max_gap_err, std::abs(eg));
       ++f.n;
+      f.ok_frames.push_back({k, ey, ez, shadow});
     }
   }
   return census_add(f.census, m, d, gt, kWrongMm, kGapSpecMm);
@@ -220,7 +280,8 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     }
     const double ey = m.p_S.y() - gt.seam.p_S_mm.y(), ez = m.p_S.z() - gt.seam.p_S_mm.z();
     const double err = std::hypot(ey, ez);
-    const CensusClass cls = account(f, m, d, gt);
+    const ShadowTruth shadow = shadow_truth(sensor, s.sc);
+    const CensusClass cls = account(f, m, d, gt, k, shadow);
     if (set == 2) {
       const SeamWindow w = track_prior(gt, k);
       PipelineDetail dt(pipeline);
@@ -247,13 +308,17 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           "err y %+.4f z %+.4f gap %.3f mis %+.3f segs %d hidden %.3f dropout %.3f wall %d ray "
           "%+.3f (fit %.2f support "
           "%.2f "
-          "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f)\n",
+          "geometry %.2f unique %.2f coverage %.2f direction %.2f clutter %.2f) shadow hides "
+          "%.3f%s\n",
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
           d.features.dropout_evidence_mm, d.features.gap_wall ? 1 : 0, d.features.wall_ray_edge_mm,
           d.features.q_fit, d.features.q_support, d.features.q_geometry, d.features.q_unique,
-          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points);
+          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points,
+          shadow.hidden_mm,
+          shadow.undecidable ? " (undecidable)"
+                             : (shadow.within_column ? " (within a column)" : ""));
       for (int i = 0; i < d.segments.count; ++i) {
         const Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
         const auto pf = [&](int j) {
@@ -370,6 +435,89 @@ constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
 constexpr double kMinOkTrackHard = 0.43;
 constexpr double kMaxRmsTiltedMm[3] = {kTargetRmsMm[0], kTargetRmsMm[1], kTargetRmsMm[2]};
 constexpr double kMaxErrTiltedMm[2] = {kTargetMaxMm, kTargetMaxMm};
+// An undecidable frame read as a step puts its seam point at the nearer
+// plate's edge as its end column's light gives it: to about half a column
+// (13 um) under speckle, as the wall rule's frames below.
+constexpr double kShadowBoundTolMm = 0.015;
+
+// The ok frames (within kWrongMm) split by the shadow truth (ShadowTruth):
+// the undecidable ones and those within a column of the shadow, each with
+// its largest error and bound; the seam RMS and max (worse of y, z) over the
+// decidable ones and over those beyond a column of the shadow; the ok frames
+// that would remain if every undecidable frame (and every one within a
+// column) with a bound over kTargetMaxMm were refused; the ok frames over
+// kTargetMaxMm off that the shadow does not explain (off by more than their
+// bound plus kShadowBoundTolMm, or decidable; or beyond a column of it).
+struct ShadowClass {
+  int n = 0, over_target = 0;
+  double max_err = 0.0, max_bound = 0.0;
+  void add(double err, double bound) {
+    ++n;
+    max_err = std::max(max_err, err);
+    max_bound = std::max(max_bound, bound);
+    if (bound > kTargetMaxMm) ++over_target;
+  }
+};
+struct ErrorSum {
+  int n = 0;
+  double s2_y = 0.0, s2_z = 0.0, max = 0.0;
+  void add(double ey, double ez) {
+    ++n;
+    s2_y += ey * ey;
+    s2_z += ez * ez;
+    max = std::max({max, std::abs(ey), std::abs(ez)});
+  }
+  double rms_mm() const { return n ? std::sqrt(std::max(s2_y, s2_z) / n) : 0.0; }
+};
+struct ShadowFigures {
+  int ok = 0;
+  ShadowClass undecidable, within_column;
+  ErrorSum decidable, beyond_column;
+  std::vector<int> unexplained_k, unexplained_beyond_k;
+};
+ShadowFigures shadow_figures(const Figures& f) {
+  ShadowFigures s;
+  for (const OkFrame& o : f.ok_frames) {
+    ++s.ok;
+    const double err = std::max(std::abs(o.ey), std::abs(o.ez));
+    if (o.shadow.undecidable) s.undecidable.add(err, o.shadow.bound_mm);
+    if (o.shadow.within_column) s.within_column.add(err, o.shadow.bound_mm);
+    if (!o.shadow.undecidable) s.decidable.add(o.ey, o.ez);
+    if (!o.shadow.undecidable && !o.shadow.within_column) s.beyond_column.add(o.ey, o.ez);
+    if (err <= kTargetMaxMm) continue;
+    const bool in_bound = std::hypot(o.ey, o.ez) <= o.shadow.bound_mm + kShadowBoundTolMm;
+    if (!(o.shadow.undecidable && in_bound)) s.unexplained_k.push_back(o.k);
+    if (!((o.shadow.undecidable || o.shadow.within_column) && in_bound))
+      s.unexplained_beyond_k.push_back(o.k);
+  }
+  return s;
+}
+std::string k_list(const std::vector<int>& ks) {
+  std::string out;
+  for (const int k : ks) out += (out.empty() ? " (k " : ", ") + std::to_string(k);
+  return out.empty() ? out : out + ")";
+}
+void print_shadow(int set, std::uint64_t seed, const Figures& f, const ShadowFigures& s) {
+  static const char* kSets[] = {"clean", "noisy", "hard"};
+  const auto pct = [&](int ok) { return f.measurable ? 100.0 * ok / f.measurable : 0.0; };
+  std::printf(
+      "[accuracy-butt-shadow] tilted %s seed %llu: ok %d; undecidable by the shadow %d (max %.2f "
+      "um, bound up to %.2f um), within a column of it %d (max %.2f um, bound up to %.2f um); "
+      "decidable %d: seam RMS %.2f um, max %.2f um; beyond a column %d: RMS %.2f um, max %.2f "
+      "um; ok %.1f %% if the undecidable with a bound over %.0f um were refused, %.1f %% with "
+      "those within a column; over %.0f um off: %zu decidable or beyond the bound%s, %zu beyond "
+      "a column%s\n",
+      kSets[set], static_cast<unsigned long long>(seed), s.ok, s.undecidable.n,
+      1e3 * s.undecidable.max_err, 1e3 * s.undecidable.max_bound, s.within_column.n,
+      1e3 * s.within_column.max_err, 1e3 * s.within_column.max_bound, s.decidable.n,
+      1e3 * s.decidable.rms_mm(), 1e3 * s.decidable.max, s.beyond_column.n,
+      1e3 * s.beyond_column.rms_mm(), 1e3 * s.beyond_column.max,
+      pct(f.ok - s.undecidable.over_target), 1e3 * kTargetMaxMm,
+      pct(f.ok - s.undecidable.over_target - s.within_column.over_target), 1e3 * kTargetMaxMm,
+      s.unexplained_k.size(), k_list(s.unexplained_k).c_str(), s.unexplained_beyond_k.size(),
+      k_list(s.unexplained_beyond_k).c_str());
+}
+
 constexpr double kMinOkStep[2] = {0.80, 0.55};
 constexpr double kMaxRmsStepMm[2] = {kTargetRmsMm[0], kTargetRmsMm[1]};
 // A pure step's reported gap (the pure-step target, as accuracy_test.cpp's kTargetStepGapMm): at
@@ -388,6 +536,8 @@ TEST(ButtTilt, Sets) {
     const Figures& f = sf.plain;
     print("tilted", set, seed, f);
     print_census("tilted", set, seed, f);
+    const ShadowFigures shadow = set < 2 ? shadow_figures(f) : ShadowFigures{};
+    if (set < 2) print_shadow(set, seed, f, shadow);
     if (set == 2) {
       print("tilted, the track's prior,", set, seed, sf.track);
       print_census("tilted, the track's prior,", set, seed, sf.track);
@@ -412,6 +562,10 @@ TEST(ButtTilt, Sets) {
     }
     if (set < 2) {
       EXPECT_LE(f.max_err, kMaxErrTiltedMm[set]) << set;
+      // The decidable frames meet the max target: every ok frame farther off
+      // is undecidable by the shadow, off by no more than its bound.
+      EXPECT_TRUE(shadow.unexplained_k.empty()) << set << k_list(shadow.unexplained_k);
+      EXPECT_LE(shadow.decidable.max, kTargetMaxMm) << set;
     }
   }
 }
@@ -476,6 +630,63 @@ TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
     EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
     EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
   }
+}
+
+// The shadow truth against the renderer's: on the frames of the clean and
+// noisy sets (seed 20), no lit and seen surface point (every column's and
+// every extra hit) lies on the farther plate's top inside the stretch
+// shadow_truth() says is hidden, the first one there lies within a column of
+// where that stretch ends (or of the farther plate's edge), and where the
+// gap is undecidable none lies in the gap deeper than the farther plate.
+TEST(ButtTilt, TheShadowTruthAgreesWithTheRenderedTruth) {
+  // On a face to rounding (the renderer's root finding, 1e-9 px).
+  constexpr double kOnFaceMm = 1e-6;
+  const SensorModel sensor = test::default_sensor();
+  int hidden_frames = 0, undecidable_frames = 0;
+  for (int set = 0; set < 2; ++set) {
+    std::mt19937_64 rng(kDefaultSeed * 1000003u + static_cast<unsigned>(Kind::kTilted) * 101u +
+                        static_cast<unsigned>(set));
+    for (int k = 0; k < 60;) {
+      const Scene s = draw(rng, Kind::kTilted, set);
+      RenderResult r;
+      try {
+        r = render(sensor, s.sc);
+      } catch (const ConfigError&) {
+        continue;
+      }
+      ++k;
+      const Workpiece& w = s.sc.workpiece;
+      const ShadowTruth sh = shadow_truth(sensor, s.sc);
+      if (w.mismatch_mm == 0.0 || !r.truth.seam.visible) continue;
+      const double mirror = w.mismatch_mm > 0.0 ? 1.0 : -1.0;
+      const double g2 = 0.5 * w.gap_mm, z_far = 0.5 * std::abs(w.mismatch_mm);
+      const double start = std::max(g2, -g2 + sh.hidden_mm);  // the farther plate's first seen y
+      const Transform T_W_S = s.sc.placement.T_B_W.inverse();
+      std::vector<Eigen::Vector3d> lit;
+      for (const auto& p : r.truth.p_S_mm)
+        if (p) lit.push_back(*p);
+      for (const auto& h : r.truth.extra_hits) lit.push_back(h.p_S);
+      double first = 1e9;
+      bool in_gap_deeper = false;
+      for (const Eigen::Vector3d& p_S : lit) {
+        const Eigen::Vector3d p = T_W_S * p_S;
+        const double y = mirror * p.y(), z = p.z();
+        if (std::abs(z - z_far) < kOnFaceMm && y >= g2 - kOnFaceMm) first = std::min(first, y);
+        if (z > z_far + kOnFaceMm && std::abs(y) <= g2 + kOnFaceMm) in_gap_deeper = true;
+      }
+      if (first > 1e8) continue;  // the farther plate out of the view
+      if (sh.hidden_mm > 0.0) ++hidden_frames;
+      EXPECT_GE(first, start - kOnFaceMm) << set << " k " << k;
+      EXPECT_LE(first, start + kColumnAlongPlateMm) << set << " k " << k;
+      if (sh.undecidable) {
+        ++undecidable_frames;
+        EXPECT_FALSE(in_gap_deeper) << set << " k " << k;
+      }
+    }
+  }
+  // The sets hold both (else the check above checks nothing).
+  EXPECT_GT(hidden_frames, 0);
+  EXPECT_GT(undecidable_frames, 0);
 }
 
 TEST(ButtTilt, PureSteps) {
