@@ -633,7 +633,7 @@ TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
 }
 
 // The shadow truth against the renderer's: on the frames of the clean and
-// noisy sets (seed 20), no lit and seen surface point (every column's and
+// noisy sets (seeds 20-23), no lit and seen surface point (every column's and
 // every extra hit) lies on the farther plate's top inside the stretch
 // shadow_truth() says is hidden, the first one there lies within a column of
 // where that stretch ends (or of the farther plate's edge), and where the
@@ -643,47 +643,50 @@ TEST(ButtTilt, TheShadowTruthAgreesWithTheRenderedTruth) {
   constexpr double kOnFaceMm = 1e-6;
   const SensorModel sensor = test::default_sensor();
   int hidden_frames = 0, undecidable_frames = 0;
-  for (int set = 0; set < 2; ++set) {
-    std::mt19937_64 rng(kDefaultSeed * 1000003u + static_cast<unsigned>(Kind::kTilted) * 101u +
-                        static_cast<unsigned>(set));
-    for (int k = 0; k < 60;) {
-      const Scene s = draw(rng, Kind::kTilted, set);
-      RenderResult r;
-      try {
-        r = render(sensor, s.sc);
-      } catch (const ConfigError&) {
-        continue;
-      }
-      ++k;
-      const Workpiece& w = s.sc.workpiece;
-      const ShadowTruth sh = shadow_truth(sensor, s.sc);
-      if (w.mismatch_mm == 0.0 || !r.truth.seam.visible) continue;
-      const double mirror = w.mismatch_mm > 0.0 ? 1.0 : -1.0;
-      const double g2 = 0.5 * w.gap_mm, z_far = 0.5 * std::abs(w.mismatch_mm);
-      const double start = std::max(g2, -g2 + sh.hidden_mm);  // the farther plate's first seen y
-      const Transform T_W_S = s.sc.placement.T_B_W.inverse();
-      std::vector<Eigen::Vector3d> lit;
-      for (const auto& p : r.truth.p_S_mm)
-        if (p) lit.push_back(*p);
-      for (const auto& h : r.truth.extra_hits) lit.push_back(h.p_S);
-      double first = 1e9;
-      bool in_gap_deeper = false;
-      for (const Eigen::Vector3d& p_S : lit) {
-        const Eigen::Vector3d p = T_W_S * p_S;
-        const double y = mirror * p.y(), z = p.z();
-        if (std::abs(z - z_far) < kOnFaceMm && y >= g2 - kOnFaceMm) first = std::min(first, y);
-        if (z > z_far + kOnFaceMm && std::abs(y) <= g2 + kOnFaceMm) in_gap_deeper = true;
-      }
-      if (first > 1e8) continue;  // the farther plate out of the view
-      if (sh.hidden_mm > 0.0) ++hidden_frames;
-      EXPECT_GE(first, start - kOnFaceMm) << set << " k " << k;
-      EXPECT_LE(first, start + kColumnAlongPlateMm) << set << " k " << k;
-      if (sh.undecidable) {
-        ++undecidable_frames;
-        EXPECT_FALSE(in_gap_deeper) << set << " k " << k;
+  // The committed seed and the three after it (the seeds of bench/RESULTS.md).
+  constexpr std::uint64_t kSeedCount = 4;
+  for (std::uint64_t seed = kDefaultSeed; seed < kDefaultSeed + kSeedCount; ++seed)
+    for (int set = 0; set < 2; ++set) {
+      std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(Kind::kTilted) * 101u +
+                          static_cast<unsigned>(set));
+      for (int k = 0; k < 60;) {
+        const Scene s = draw(rng, Kind::kTilted, set);
+        RenderResult r;
+        try {
+          r = render(sensor, s.sc);
+        } catch (const ConfigError&) {
+          continue;
+        }
+        ++k;
+        const Workpiece& w = s.sc.workpiece;
+        const ShadowTruth sh = shadow_truth(sensor, s.sc);
+        if (w.mismatch_mm == 0.0 || !r.truth.seam.visible) continue;
+        const double mirror = w.mismatch_mm > 0.0 ? 1.0 : -1.0;
+        const double g2 = 0.5 * w.gap_mm, z_far = 0.5 * std::abs(w.mismatch_mm);
+        const double start = std::max(g2, -g2 + sh.hidden_mm);  // the farther plate's first seen y
+        const Transform T_W_S = s.sc.placement.T_B_W.inverse();
+        std::vector<Eigen::Vector3d> lit;
+        for (const auto& p : r.truth.p_S_mm)
+          if (p) lit.push_back(*p);
+        for (const auto& h : r.truth.extra_hits) lit.push_back(h.p_S);
+        double first = 1e9;
+        bool in_gap_deeper = false;
+        for (const Eigen::Vector3d& p_S : lit) {
+          const Eigen::Vector3d p = T_W_S * p_S;
+          const double y = mirror * p.y(), z = p.z();
+          if (std::abs(z - z_far) < kOnFaceMm && y >= g2 - kOnFaceMm) first = std::min(first, y);
+          if (z > z_far + kOnFaceMm && std::abs(y) <= g2 + kOnFaceMm) in_gap_deeper = true;
+        }
+        if (first > 1e8) continue;  // the farther plate out of the view
+        if (sh.hidden_mm > 0.0) ++hidden_frames;
+        EXPECT_GE(first, start - kOnFaceMm) << seed << " set " << set << " k " << k;
+        EXPECT_LE(first, start + kColumnAlongPlateMm) << seed << " set " << set << " k " << k;
+        if (sh.undecidable) {
+          ++undecidable_frames;
+          EXPECT_FALSE(in_gap_deeper) << seed << " set " << set << " k " << k;
+        }
       }
     }
-  }
   // The sets hold both (else the check above checks nothing).
   EXPECT_GT(hidden_frames, 0);
   EXPECT_GT(undecidable_frames, 0);
