@@ -843,6 +843,11 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
 //
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
 // rows holding it.
+// One step of the band's bits by Horner's scheme: 2 acc + (v == m), a
+// compare's all-ones byte being -1.
+SEAMTRACK_AVX2 inline __m256i next_row_bit(__m256i acc, __m256i v, __m256i m) {
+  return _mm256_sub_epi8(_mm256_add_epi8(acc, acc), _mm256_cmpeq_epi8(v, m));
+}
 SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, int rows,
                                      __m256i* max_out, __m256i* mask_out) {
   const auto row = [p, step](int i) {
@@ -856,20 +861,17 @@ SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, in
     const __m256i v6 = _mm256_loadu_si256(row(6)), v7 = _mm256_loadu_si256(row(7));
     m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
                         _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
-    const auto bit = [](int i) { return static_cast<char>(1 << i); };
-    const __m256i m01 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
-    const __m256i m23 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
-    const __m256i m45 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
-    const __m256i m67 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
-    *mask_out = _mm256_or_si256(_mm256_or_si256(m01, m23), _mm256_or_si256(m45, m67));
+    // The bits from row 7 down (next_row_bit). No constants: one bit
+    // constant a row left the rows no room in the 16 registers (they went
+    // through the stack).
+    __m256i acc = _mm256_sub_epi8(_mm256_setzero_si256(), _mm256_cmpeq_epi8(v7, m));
+    acc = next_row_bit(acc, v6, m);
+    acc = next_row_bit(acc, v5, m);
+    acc = next_row_bit(acc, v4, m);
+    acc = next_row_bit(acc, v3, m);
+    acc = next_row_bit(acc, v2, m);
+    acc = next_row_bit(acc, v1, m);
+    *mask_out = next_row_bit(acc, v0, m);
   } else {
     m = _mm256_loadu_si256(row(0));
     for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
@@ -893,6 +895,32 @@ SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m2
                       _mm256_permute2x128_si256(lo, hi, 0x31));
 }
 
+// One band's vectors of 32 columns: its maxima and bits, and the band
+// before's words (kPrev). Full bands (kFull: 8 rows, all but maybe the
+// last) and the band before as template arguments: no branch in the loop
+// (with them there, the compiler put the rows on the stack).
+template <bool kFull, bool kPrev>
+SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t step, int rows,
+                                           int w32, std::size_t uw, const NextBand& next,
+                                           std::uint8_t* bm, std::uint16_t* prev_words,
+                                           std::uint8_t* masks) {
+  const __m256i low4 = _mm256_set1_epi8(0x0f);
+  for (int c = 0; c < w32; c += 32) {
+    if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
+    __m256i m, mask;
+    band_eq32(p + c, step, kFull ? kGatherBand : rows, &m, &mask);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
+    auto* mk = reinterpret_cast<__m256i*>(masks + c);
+    if constexpr (kPrev) {
+      const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
+      const __m256i ext =
+          _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
+      store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
+    }
+    _mm256_storeu_si256(mk, mask);
+  }
+}
+
 SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
                                   std::uint16_t* eq_word, std::uint8_t* masks) {
   const int w = img.cols, h = img.rows;
@@ -900,7 +928,6 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
   const std::size_t step = img.step[0];
   const auto uw = static_cast<std::size_t>(w);
   const int w32 = w - w % 32;
-  const __m256i low4 = _mm256_set1_epi8(0x0f);
   for (int b = 0; b < nb; ++b) {
     const int r0 = b * kGatherBand;
     const int rows = std::min(kGatherBand, h - r0);
@@ -909,19 +936,15 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
     const NextBand next(img, r0, kGatherBand);
-    for (int c = 0; c < w32; c += 32) {
-      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
-      __m256i m, mask;
-      band_eq32(p + c, step, rows, &m, &mask);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
-      auto* mk = reinterpret_cast<__m256i*>(masks + c);
-      if (b > 0) {
-        const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
-        const __m256i ext =
-            _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
-        store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
-      }
-      _mm256_storeu_si256(mk, mask);
+    if (b == 0) {
+      if (rows == kGatherBand)
+        band_eq_columns<true, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+      else
+        band_eq_columns<false, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+    } else if (rows == kGatherBand) {
+      band_eq_columns<true, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+    } else {
+      band_eq_columns<false, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
     }
     for (int c = w32; c < w; ++c) {
       unsigned m = 0, mask = 0;
