@@ -315,8 +315,8 @@ double gaussian_pdf(double x, double sigma) {
 // False when the system is singular, not a maximum, or the centre lies
 // beyond the fit's half window.
 template <typename D>
-inline void log_parabola_determinants(D s0, D s1, D s2, D s3, D s4, D t0, D t1, D t2, D* det, D* db,
-                                      D* dc) {
+SEAMTRACK_INLINE void log_parabola_determinants(D s0, D s1, D s2, D s3, D s4, D t0, D t1, D t2,
+                                                D* det, D* db, D* dc) {
   const D m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
   *det =
       m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
@@ -1517,6 +1517,12 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     for (int i = 0; i < n; ++i) {
+#if SEAMTRACK_STRIPE_GATHER
+      if (sizeof(T) == 1 && gather_) {
+        solve_finish_lanes8(img, lane_fit_[static_cast<std::size_t>(i)], out);
+        continue;
+      }
+#endif
       solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
     }
@@ -2219,6 +2225,110 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   fit_b.cols = cols + kLanes;
   fit_b.lanes = lanes - kLanes;
   fit_b.half_fit = half_fit;
+}
+
+// solve_gaussian_lanes and finish_gaussian_lanes of a group of 8-bit
+// lanes with AVX2: the solves four lanes a vector in double, the results
+// four lanes a vector in float, the same operations per lane in the same
+// order (so the same bits); a group with a saturated pixel in a lane's
+// window takes finish_gaussian_lanes (its censored fit or plateau
+// centroid: rare).
+SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, LaneFit& fit,
+                                                         StripeColumns& out) const {
+  using F64x4 = double __attribute__((vector_size(32)));
+#define mom(j) _mm256_cvtps_pd(_mm_loadu_ps(fit.moments[j])) /* exact */
+  const F64x4 s0 = F64x4(mom(0)), s2 = F64x4(mom(2)), s4 = F64x4(mom(4));
+  F64x4 de, db, dc;
+  log_parabola_determinants<F64x4>(s0, F64x4(mom(1)), s2, F64x4(mom(3)), s4, F64x4(mom(5)),
+                                   F64x4(mom(6)), F64x4(mom(7)), &de, &db, &dc);
+#undef mom
+  const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d regular = _mm256_cmp_pd(
+      _mm256_and_pd(__m256d(de), abs_mask),
+      __m256d(1e-12 * (F64x4(_mm256_and_pd(__m256d(s0 * s2 * s4), abs_mask)) + 1e-30)), _CMP_GT_OQ);
+  const __m256d maximum = _mm256_cmp_pd(__m256d(dc * de), _mm256_setzero_pd(), _CMP_LT_OQ);
+  const F64x4 inv = 1.0 / dc;
+  const F64x4 x = -0.5 * db * inv;
+  const __m256d inside_fit =
+      _mm256_cmp_pd(_mm256_and_pd(__m256d(x), abs_mask),
+                    _mm256_set1_pd(static_cast<double>(fit.half_fit)), _CMP_LE_OQ);
+  const F64x4 s2_sigma = -0.5 * de * inv;
+  const __m256d centre_ok = _mm256_and_pd(_mm256_and_pd(regular, maximum), inside_fit);
+  // finish_gaussian_lanes: ok = used >= 3 and the solve's tests; the
+  // centre and FWHM in float.
+  const __m128 centre_ok4 = _mm256_castps256_ps128(_mm256_permutevar8x32_ps(
+      _mm256_castpd_ps(centre_ok), _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+  const __m128 ok = _mm_and_ps(
+      centre_ok4,
+      _mm_castsi128_ps(_mm_cmpgt_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.used)),
+                                       _mm_set1_epi32(2))));
+  // A lane with saturated pixels that the censored fit takes, or that
+  // falls back to the plateau centroid: the group takes
+  // finish_gaussian_lanes (rare).
+  const __m128i sat_lanes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.saturated));
+  const __m128i in_group = _mm_cmpgt_epi32(_mm_set1_epi32(fit.lanes), _mm_setr_epi32(0, 1, 2, 3));
+  const __m128i special =
+      params_.censored_fit ? sat_lanes : _mm_andnot_si128(_mm_castps_si128(ok), sat_lanes);
+  if (!_mm_testz_si128(special, in_group)) {
+    std::memcpy(fit.centre_ok, &centre_ok, sizeof fit.centre_ok);
+    std::memcpy(fit.xc, &x, sizeof fit.xc);
+    std::memcpy(fit.sig2, &s2_sigma, sizeof fit.sig2);
+    finish_gaussian_lanes<std::uint8_t>(img, fit, out);
+    return;
+  }
+  const __m128 xf = _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x)));
+  const __m128 width =
+      _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
+  // The lanes' candidates (unused lanes repeat lane 0; nothing of theirs is kept).
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
+  const Candidate* cand[kLanes];
+  int col[kLanes];
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) {
+    col[l] = fit.cols[l < fit.lanes ? l : 0];
+    cand[l] = cands + static_cast<std::size_t>(col[l] * kmax + choice[col[l]]);
+  }
+  const __m128 cand_row =
+      _mm_cvtepi32_ps(_mm_setr_epi32(cand[0]->row, cand[1]->row, cand[2]->row, cand[3]->row));
+  const int h = img.rows;
+  const __m128 row = _mm_add_ps(cand_row, xf);
+  const __m128 keep =
+      _mm_and_ps(ok, _mm_and_ps(_mm_cmpge_ps(row, _mm_set1_ps(-0.5f)),
+                                _mm_cmple_ps(row, _mm_set1_ps(static_cast<float>(h) - 0.5f))));
+  const __m128 row_full = _mm_add_ps(row, _mm_set1_ps(static_cast<float>(out.roi.y)));
+  // EdgeTest::cuts
+  const bool edge_on = params_.edge_margin_fwhm > 0.0;
+  const __m128 m = _mm_mul_ps(_mm_set1_ps(static_cast<float>(params_.edge_margin_fwhm)), width);
+  const __m128 cut = _mm_or_ps(
+      _mm_cmplt_ps(_mm_sub_ps(row_full, _mm_set1_ps(static_cast<float>(out.roi.y))), m),
+      _mm_cmplt_ps(_mm_sub_ps(_mm_set1_ps(static_cast<float>(out.roi.y + h - 1)), row_full), m));
+  const unsigned keep_bits =
+      static_cast<unsigned>(_mm_movemask_ps(keep)) & ((1u << fit.lanes) - 1u);
+  const unsigned cut_bits = edge_on ? static_cast<unsigned>(_mm_movemask_ps(cut)) : 0u;
+  alignas(16) float row_l[kLanes], width_l[kLanes];
+  _mm_store_ps(row_l, row_full);
+  _mm_store_ps(width_l, width);
+  std::uint8_t* valid = out.valid.data();
+  std::uint8_t* cut_out = out.cut.data();
+  float* row_px = out.row_px.data();
+  float* peak = out.peak.data();
+  float* width_px = out.width_px.data();
+  int cut_count = out.cut_count;
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) {
+    if (!((keep_bits >> l) & 1u)) continue;
+    const auto c = static_cast<std::size_t>(col[l]);
+    const unsigned is_cut = (cut_bits >> l) & 1u;
+    valid[c] = static_cast<std::uint8_t>(is_cut ^ 1u);
+    cut_out[c] = static_cast<std::uint8_t>(is_cut);
+    cut_count += static_cast<int>(is_cut);
+    row_px[c] = row_l[l];
+    peak[c] = cand[l]->contrast;
+    width_px[c] = width_l[l];
+  }
+  out.cut_count = cut_count;
 }
 #endif  // SEAMTRACK_STRIPE_GATHER
 

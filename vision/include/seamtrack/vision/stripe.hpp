@@ -247,6 +247,9 @@ class StripeExtractor {
   void gather_gaussian_lanes8(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                               double scale, LaneFit& fit_a, LaneFit& fit_b) const;
   static void solve_gaussian_lanes(LaneFit& fit);
+  // x86-64 with AVX2 (gather_), 8-bit: solve_gaussian_lanes and
+  // finish_gaussian_lanes in one, the same results. Defined on x86-64 only.
+  void solve_finish_lanes8(const cv::Mat& img, LaneFit& fit, StripeColumns& out) const;
   template <typename T>
   void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
   // spread_lines: a spread candidate keeps its integrated-light score only
