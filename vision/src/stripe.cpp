@@ -841,6 +841,25 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
 // pixels. Rows past the image's end have no bits. Row-major, as the image
 // lies in memory; `masks` (width bytes) carries the band before's bits.
 //
+// NextBand::prefetch of a band of 8 rows (every band but maybe the last),
+// written out. As inline assembly: GCC 12 at -O2 emits none of four or
+// more __builtin_prefetch in one loop (most likely its loop distribution
+// moves them into a loop of their own and deletes it).
+SEAMTRACK_INLINE void prefetch_rows8(const NextBand& next, std::size_t offset) {
+  const std::uint8_t* p = next.row0 + offset;
+  const std::size_t step = next.step;
+  const auto one = [](const std::uint8_t* a) { asm volatile("prefetcht0 %0" : : "m"(*a)); };
+  one(p);
+  one(p + step);
+  one(p + 2 * step);
+  one(p + 3 * step);
+  p += 4 * step;
+  one(p);
+  one(p + step);
+  one(p + 2 * step);
+  one(p + 3 * step);
+}
+
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
 // rows holding it.
 // One step of the band's bits by Horner's scheme: 2 acc + (v == m), a
@@ -900,25 +919,53 @@ SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m2
 // last) and the band before as template arguments: no branch in the loop
 // (with them there, the compiler put the rows on the stack).
 template <bool kFull, bool kPrev>
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void band_eq_step(const std::uint8_t* p, std::size_t step, int rows,
+                                                  int c, std::size_t uw, std::uint8_t* bm,
+                                                  std::uint16_t* prev_words, std::uint8_t* masks) {
+  __m256i m, mask;
+  band_eq32(p + c, step, kFull ? kGatherBand : rows, &m, &mask);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
+  auto* mk = reinterpret_cast<__m256i*>(masks + c);
+  if constexpr (kPrev) {
+    const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
+    const __m256i ext = _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max),
+                                         _mm256_and_si256(mask, _mm256_set1_epi8(0x0f)));
+    store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
+  }
+  _mm256_storeu_si256(mk, mask);
+}
+// (64 columns a step: one cache line of the next band's rows asked for a
+// step; kNext8: the next band has 8 rows.)
+template <bool kFull, bool kPrev, bool kNext8>
 SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t step, int rows,
                                            int w32, std::size_t uw, const NextBand& next,
                                            std::uint8_t* bm, std::uint16_t* prev_words,
                                            std::uint8_t* masks) {
-  const __m256i low4 = _mm256_set1_epi8(0x0f);
-  for (int c = 0; c < w32; c += 32) {
-    if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
-    __m256i m, mask;
-    band_eq32(p + c, step, kFull ? kGatherBand : rows, &m, &mask);
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
-    auto* mk = reinterpret_cast<__m256i*>(masks + c);
-    if constexpr (kPrev) {
-      const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
-      const __m256i ext =
-          _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
-      store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
-    }
-    _mm256_storeu_si256(mk, mask);
+  int c = 0;
+  for (; c + 64 <= w32; c += 64) {
+    if constexpr (kNext8)
+      prefetch_rows8(next, static_cast<std::size_t>(c));
+    else
+      next.prefetch(static_cast<std::size_t>(c));
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
+    band_eq_step<kFull, kPrev>(p, step, rows, c + 32, uw, bm, prev_words, masks);
   }
+  if (c < w32) {
+    next.prefetch(static_cast<std::size_t>(c));
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
+  }
+}
+// One band's columns: band_eq_columns for its kind of band.
+template <bool kPrev>
+SEAMTRACK_AVX2 inline void band_eq_band(const std::uint8_t* p, std::size_t step, int rows, int w32,
+                                        std::size_t uw, const NextBand& next, std::uint8_t* bm,
+                                        std::uint16_t* prev_words, std::uint8_t* masks) {
+  if (rows != kGatherBand)  // the last band: none after it
+    band_eq_columns<false, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+  else if (next.rows == kGatherBand)
+    band_eq_columns<true, kPrev, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+  else
+    band_eq_columns<true, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
 }
 
 SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
@@ -936,16 +983,10 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
     const NextBand next(img, r0, kGatherBand);
-    if (b == 0) {
-      if (rows == kGatherBand)
-        band_eq_columns<true, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
-      else
-        band_eq_columns<false, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
-    } else if (rows == kGatherBand) {
-      band_eq_columns<true, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
-    } else {
-      band_eq_columns<false, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
-    }
+    if (b == 0)
+      band_eq_band<false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+    else
+      band_eq_band<true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
     for (int c = w32; c < w; ++c) {
       unsigned m = 0, mask = 0;
       for (int i = 0; i < rows; ++i)
@@ -2133,15 +2174,18 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   float bg_l[kLanes8], floor_l[kLanes8];
   bool inside = true;
   const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+  // (Members as locals, the window test without branches.)
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
   for (int l = 0; l < kLanes8; ++l) {
     // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
     const int col = cols[l < lanes ? l : kLanes];
-    const Candidate& cand =
-        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
     bg_l[l] = cand.background;
     floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    inside = inside && cand.row - hmax >= 0 && cand.row + hmax < h;
+    inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
     fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
   }
   if (!inside) {
