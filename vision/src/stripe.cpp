@@ -315,8 +315,11 @@ double gaussian_pdf(double x, double sigma) {
 // False when the system is singular, not a maximum, or the centre lies
 // beyond the fit's half window.
 template <typename D>
-SEAMTRACK_INLINE void log_parabola_determinants(D s0, D s1, D s2, D s3, D s4, D t0, D t1, D t2,
+SEAMTRACK_INLINE void log_parabola_determinants(const D& s0, const D& s1, const D& s2, const D& s3,
+                                                const D& s4, const D& t0, const D& t1, const D& t2,
                                                 D* det, D* db, D* dc) {
+  // (By reference: clang refuses 32-byte vectors by value into a function
+  // not compiled for AVX.)
   const D m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
   *det =
       m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
