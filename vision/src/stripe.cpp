@@ -315,8 +315,11 @@ double gaussian_pdf(double x, double sigma) {
 // False when the system is singular, not a maximum, or the centre lies
 // beyond the fit's half window.
 template <typename D>
-inline void log_parabola_determinants(D s0, D s1, D s2, D s3, D s4, D t0, D t1, D t2, D* det, D* db,
-                                      D* dc) {
+SEAMTRACK_INLINE void log_parabola_determinants(const D& s0, const D& s1, const D& s2, const D& s3,
+                                                const D& s4, const D& t0, const D& t1, const D& t2,
+                                                D* det, D* db, D* dc) {
+  // (By reference: clang refuses 32-byte vectors by value into a function
+  // not compiled for AVX.)
   const D m00 = s0, m01 = s1, m02 = s2, m11 = s2, m12 = s3, m22 = s4;
   *det =
       m00 * (m11 * m22 - m12 * m12) - m01 * (m01 * m22 - m12 * m02) + m02 * (m01 * m12 - m11 * m02);
@@ -841,8 +844,32 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
 // pixels. Rows past the image's end have no bits. Row-major, as the image
 // lies in memory; `masks` (width bytes) carries the band before's bits.
 //
+// NextBand::prefetch of a band of 8 rows (every band but maybe the last),
+// written out. As inline assembly: GCC 12 at -O2 emits none of four or
+// more __builtin_prefetch in one loop (most likely its loop distribution
+// moves them into a loop of their own and deletes it).
+SEAMTRACK_INLINE void prefetch_rows8(const NextBand& next, std::size_t offset) {
+  const std::uint8_t* p = next.row0 + offset;
+  const std::size_t step = next.step;
+  const auto one = [](const std::uint8_t* a) { asm volatile("prefetcht0 %0" : : "m"(*a)); };
+  one(p);
+  one(p + step);
+  one(p + 2 * step);
+  one(p + 3 * step);
+  p += 4 * step;
+  one(p);
+  one(p + step);
+  one(p + 2 * step);
+  one(p + 3 * step);
+}
+
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
 // rows holding it.
+// One step of the band's bits by Horner's scheme: 2 acc + (v == m), a
+// compare's all-ones byte being -1.
+SEAMTRACK_AVX2 inline __m256i next_row_bit(__m256i acc, __m256i v, __m256i m) {
+  return _mm256_sub_epi8(_mm256_add_epi8(acc, acc), _mm256_cmpeq_epi8(v, m));
+}
 SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, int rows,
                                      __m256i* max_out, __m256i* mask_out) {
   const auto row = [p, step](int i) {
@@ -856,20 +883,17 @@ SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, in
     const __m256i v6 = _mm256_loadu_si256(row(6)), v7 = _mm256_loadu_si256(row(7));
     m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
                         _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
-    const auto bit = [](int i) { return static_cast<char>(1 << i); };
-    const __m256i m01 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v0, m), _mm256_set1_epi8(bit(0))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v1, m), _mm256_set1_epi8(bit(1))));
-    const __m256i m23 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v2, m), _mm256_set1_epi8(bit(2))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v3, m), _mm256_set1_epi8(bit(3))));
-    const __m256i m45 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v4, m), _mm256_set1_epi8(bit(4))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v5, m), _mm256_set1_epi8(bit(5))));
-    const __m256i m67 =
-        _mm256_or_si256(_mm256_and_si256(_mm256_cmpeq_epi8(v6, m), _mm256_set1_epi8(bit(6))),
-                        _mm256_and_si256(_mm256_cmpeq_epi8(v7, m), _mm256_set1_epi8(bit(7))));
-    *mask_out = _mm256_or_si256(_mm256_or_si256(m01, m23), _mm256_or_si256(m45, m67));
+    // The bits from row 7 down (next_row_bit). No constants: one bit
+    // constant a row left the rows no room in the 16 registers (they went
+    // through the stack).
+    __m256i acc = _mm256_sub_epi8(_mm256_setzero_si256(), _mm256_cmpeq_epi8(v7, m));
+    acc = next_row_bit(acc, v6, m);
+    acc = next_row_bit(acc, v5, m);
+    acc = next_row_bit(acc, v4, m);
+    acc = next_row_bit(acc, v3, m);
+    acc = next_row_bit(acc, v2, m);
+    acc = next_row_bit(acc, v1, m);
+    *mask_out = next_row_bit(acc, v0, m);
   } else {
     m = _mm256_loadu_si256(row(0));
     for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
@@ -893,6 +917,60 @@ SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m2
                       _mm256_permute2x128_si256(lo, hi, 0x31));
 }
 
+// One band's vectors of 32 columns: its maxima and bits, and the band
+// before's words (kPrev). Full bands (kFull: 8 rows, all but maybe the
+// last) and the band before as template arguments: no branch in the loop
+// (with them there, the compiler put the rows on the stack).
+template <bool kFull, bool kPrev>
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void band_eq_step(const std::uint8_t* p, std::size_t step, int rows,
+                                                  int c, std::size_t uw, std::uint8_t* bm,
+                                                  std::uint16_t* prev_words, std::uint8_t* masks) {
+  __m256i m, mask;
+  band_eq32(p + c, step, kFull ? kGatherBand : rows, &m, &mask);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
+  auto* mk = reinterpret_cast<__m256i*>(masks + c);
+  if constexpr (kPrev) {
+    const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
+    const __m256i ext = _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max),
+                                         _mm256_and_si256(mask, _mm256_set1_epi8(0x0f)));
+    store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
+  }
+  _mm256_storeu_si256(mk, mask);
+}
+// (64 columns a step: one cache line of the next band's rows asked for a
+// step; kNext8: the next band has 8 rows.)
+template <bool kFull, bool kPrev, bool kNext8>
+SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t step, int rows,
+                                           int w32, std::size_t uw, const NextBand& next,
+                                           std::uint8_t* bm, std::uint16_t* prev_words,
+                                           std::uint8_t* masks) {
+  int c = 0;
+  for (; c + 64 <= w32; c += 64) {
+    if constexpr (kNext8)
+      prefetch_rows8(next, static_cast<std::size_t>(c));
+    else
+      next.prefetch(static_cast<std::size_t>(c));
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
+    band_eq_step<kFull, kPrev>(p, step, rows, c + 32, uw, bm, prev_words, masks);
+  }
+  if (c < w32) {
+    next.prefetch(static_cast<std::size_t>(c));
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
+  }
+}
+// One band's columns: band_eq_columns for its kind of band.
+template <bool kPrev>
+SEAMTRACK_AVX2 inline void band_eq_band(const std::uint8_t* p, std::size_t step, int rows, int w32,
+                                        std::size_t uw, const NextBand& next, std::uint8_t* bm,
+                                        std::uint16_t* prev_words, std::uint8_t* masks) {
+  if (rows != kGatherBand)  // the last band: none after it
+    band_eq_columns<false, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+  else if (next.rows == kGatherBand)
+    band_eq_columns<true, kPrev, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+  else
+    band_eq_columns<true, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+}
+
 SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
                                   std::uint16_t* eq_word, std::uint8_t* masks) {
   const int w = img.cols, h = img.rows;
@@ -900,7 +978,6 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
   const std::size_t step = img.step[0];
   const auto uw = static_cast<std::size_t>(w);
   const int w32 = w - w % 32;
-  const __m256i low4 = _mm256_set1_epi8(0x0f);
   for (int b = 0; b < nb; ++b) {
     const int r0 = b * kGatherBand;
     const int rows = std::min(kGatherBand, h - r0);
@@ -909,20 +986,10 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
     // The previous band's words (band 0 has none: no pointer before the array).
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
     const NextBand next(img, r0, kGatherBand);
-    for (int c = 0; c < w32; c += 32) {
-      if (c % 64 == 0) next.prefetch(static_cast<std::size_t>(c));
-      __m256i m, mask;
-      band_eq32(p + c, step, rows, &m, &mask);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
-      auto* mk = reinterpret_cast<__m256i*>(masks + c);
-      if (b > 0) {
-        const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
-        const __m256i ext =
-            _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max), _mm256_and_si256(mask, low4));
-        store_eq_words(prev_words + c, _mm256_loadu_si256(mk), ext);
-      }
-      _mm256_storeu_si256(mk, mask);
-    }
+    if (b == 0)
+      band_eq_band<false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
+    else
+      band_eq_band<true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
     for (int c = w32; c < w; ++c) {
       unsigned m = 0, mask = 0;
       for (int i = 0; i < rows; ++i)
@@ -1494,6 +1561,12 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     for (int i = 0; i < n; ++i) {
+#if SEAMTRACK_STRIPE_GATHER
+      if (sizeof(T) == 1 && gather_) {
+        solve_finish_lanes8(img, lane_fit_[static_cast<std::size_t>(i)], out);
+        continue;
+      }
+#endif
       solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
       finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
     }
@@ -2104,15 +2177,18 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   float bg_l[kLanes8], floor_l[kLanes8];
   bool inside = true;
   const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+  // (Members as locals, the window test without branches.)
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
   for (int l = 0; l < kLanes8; ++l) {
     // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
     const int col = cols[l < lanes ? l : kLanes];
-    const Candidate& cand =
-        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
     bg_l[l] = cand.background;
     floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    inside = inside && cand.row - hmax >= 0 && cand.row + hmax < h;
+    inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
     fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
   }
   if (!inside) {
@@ -2196,6 +2272,110 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   fit_b.cols = cols + kLanes;
   fit_b.lanes = lanes - kLanes;
   fit_b.half_fit = half_fit;
+}
+
+// solve_gaussian_lanes and finish_gaussian_lanes of a group of 8-bit
+// lanes with AVX2: the solves four lanes a vector in double, the results
+// four lanes a vector in float, the same operations per lane in the same
+// order (so the same bits); a group with a saturated pixel in a lane's
+// window takes finish_gaussian_lanes (its censored fit or plateau
+// centroid: rare).
+SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, LaneFit& fit,
+                                                         StripeColumns& out) const {
+  using F64x4 = double __attribute__((vector_size(32)));
+#define mom(j) _mm256_cvtps_pd(_mm_loadu_ps(fit.moments[j])) /* exact */
+  const F64x4 s0 = F64x4(mom(0)), s2 = F64x4(mom(2)), s4 = F64x4(mom(4));
+  F64x4 de, db, dc;
+  log_parabola_determinants<F64x4>(s0, F64x4(mom(1)), s2, F64x4(mom(3)), s4, F64x4(mom(5)),
+                                   F64x4(mom(6)), F64x4(mom(7)), &de, &db, &dc);
+#undef mom
+  const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d regular = _mm256_cmp_pd(
+      _mm256_and_pd(__m256d(de), abs_mask),
+      __m256d(1e-12 * (F64x4(_mm256_and_pd(__m256d(s0 * s2 * s4), abs_mask)) + 1e-30)), _CMP_GT_OQ);
+  const __m256d maximum = _mm256_cmp_pd(__m256d(dc * de), _mm256_setzero_pd(), _CMP_LT_OQ);
+  const F64x4 inv = 1.0 / dc;
+  const F64x4 x = -0.5 * db * inv;
+  const __m256d inside_fit =
+      _mm256_cmp_pd(_mm256_and_pd(__m256d(x), abs_mask),
+                    _mm256_set1_pd(static_cast<double>(fit.half_fit)), _CMP_LE_OQ);
+  const F64x4 s2_sigma = -0.5 * de * inv;
+  const __m256d centre_ok = _mm256_and_pd(_mm256_and_pd(regular, maximum), inside_fit);
+  // finish_gaussian_lanes: ok = used >= 3 and the solve's tests; the
+  // centre and FWHM in float.
+  const __m128 centre_ok4 = _mm256_castps256_ps128(_mm256_permutevar8x32_ps(
+      _mm256_castpd_ps(centre_ok), _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+  const __m128 ok = _mm_and_ps(
+      centre_ok4,
+      _mm_castsi128_ps(_mm_cmpgt_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.used)),
+                                       _mm_set1_epi32(2))));
+  // A lane with saturated pixels that the censored fit takes, or that
+  // falls back to the plateau centroid: the group takes
+  // finish_gaussian_lanes (rare).
+  const __m128i sat_lanes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.saturated));
+  const __m128i in_group = _mm_cmpgt_epi32(_mm_set1_epi32(fit.lanes), _mm_setr_epi32(0, 1, 2, 3));
+  const __m128i special =
+      params_.censored_fit ? sat_lanes : _mm_andnot_si128(_mm_castps_si128(ok), sat_lanes);
+  if (!_mm_testz_si128(special, in_group)) {
+    std::memcpy(fit.centre_ok, &centre_ok, sizeof fit.centre_ok);
+    std::memcpy(fit.xc, &x, sizeof fit.xc);
+    std::memcpy(fit.sig2, &s2_sigma, sizeof fit.sig2);
+    finish_gaussian_lanes<std::uint8_t>(img, fit, out);
+    return;
+  }
+  const __m128 xf = _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x)));
+  const __m128 width =
+      _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
+  // The lanes' candidates (unused lanes repeat lane 0; nothing of theirs is kept).
+  const Candidate* cands = cand_.data();
+  const std::int8_t* choice = choice_.data();
+  const int kmax = kmax_;
+  const Candidate* cand[kLanes];
+  int col[kLanes];
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) {
+    col[l] = fit.cols[l < fit.lanes ? l : 0];
+    cand[l] = cands + static_cast<std::size_t>(col[l] * kmax + choice[col[l]]);
+  }
+  const __m128 cand_row =
+      _mm_cvtepi32_ps(_mm_setr_epi32(cand[0]->row, cand[1]->row, cand[2]->row, cand[3]->row));
+  const int h = img.rows;
+  const __m128 row = _mm_add_ps(cand_row, xf);
+  const __m128 keep =
+      _mm_and_ps(ok, _mm_and_ps(_mm_cmpge_ps(row, _mm_set1_ps(-0.5f)),
+                                _mm_cmple_ps(row, _mm_set1_ps(static_cast<float>(h) - 0.5f))));
+  const __m128 row_full = _mm_add_ps(row, _mm_set1_ps(static_cast<float>(out.roi.y)));
+  // EdgeTest::cuts
+  const bool edge_on = params_.edge_margin_fwhm > 0.0;
+  const __m128 m = _mm_mul_ps(_mm_set1_ps(static_cast<float>(params_.edge_margin_fwhm)), width);
+  const __m128 cut = _mm_or_ps(
+      _mm_cmplt_ps(_mm_sub_ps(row_full, _mm_set1_ps(static_cast<float>(out.roi.y))), m),
+      _mm_cmplt_ps(_mm_sub_ps(_mm_set1_ps(static_cast<float>(out.roi.y + h - 1)), row_full), m));
+  const unsigned keep_bits =
+      static_cast<unsigned>(_mm_movemask_ps(keep)) & ((1u << fit.lanes) - 1u);
+  const unsigned cut_bits = edge_on ? static_cast<unsigned>(_mm_movemask_ps(cut)) : 0u;
+  alignas(16) float row_l[kLanes], width_l[kLanes];
+  _mm_store_ps(row_l, row_full);
+  _mm_store_ps(width_l, width);
+  std::uint8_t* valid = out.valid.data();
+  std::uint8_t* cut_out = out.cut.data();
+  float* row_px = out.row_px.data();
+  float* peak = out.peak.data();
+  float* width_px = out.width_px.data();
+  int cut_count = out.cut_count;
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) {
+    if (!((keep_bits >> l) & 1u)) continue;
+    const auto c = static_cast<std::size_t>(col[l]);
+    const unsigned is_cut = (cut_bits >> l) & 1u;
+    valid[c] = static_cast<std::uint8_t>(is_cut ^ 1u);
+    cut_out[c] = static_cast<std::uint8_t>(is_cut);
+    cut_count += static_cast<int>(is_cut);
+    row_px[c] = row_l[l];
+    peak[c] = cand[l]->contrast;
+    width_px[c] = width_l[l];
+  }
+  out.cut_count = cut_count;
 }
 #endif  // SEAMTRACK_STRIPE_GATHER
 
