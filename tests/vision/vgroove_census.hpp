@@ -25,6 +25,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -187,6 +190,79 @@ inline void census_print_frame(const std::string& frame, const std::string& cls,
         : i == b.first ? " <- face b first"
                        : "");
   }
+}
+
+// Diagnosis: writes `file` (PNG), the frame's columns around the seam
+// (half_columns either side of the true seam column, rows around the
+// stripe there), each pixel about 800 / (2 half_columns) output pixels wide, the image's light on a
+// square-root scale; per column the true stripe row (red), ghost or
+// spatter rows the truth lists (magenta), truth dropout columns (a blue
+// bar at the top), the profile's points (green; the chosen faces' cyan and
+// yellow, their seam-side ends white) and the reported seam point's
+// column (white bar at the bottom). False if it cannot be written.
+inline bool census_write_png(const std::string& file, const cv::Mat& image, const Roi& roi,
+                             const PipelineDetail& d, const SeamMeasurement& m,
+                             const sim::GroundTruth& gt, int half_columns = 40) {
+  const int kPngHalfColumns = std::max(4, half_columns),
+            kPngScale = std::max(4, 400 / kPngHalfColumns);
+  const int cs = static_cast<int>(std::lround(gt.seam.column));
+  const int c0 = std::max(roi.x, cs - kPngHalfColumns),
+            c1 = std::min(roi.x + roi.width - 1, cs + kPngHalfColumns);
+  if (c1 <= c0) return false;
+  double r_lo = 1e9, r_hi = -1e9;
+  for (int c = c0; c <= c1; ++c) {
+    const auto& r = gt.row[static_cast<std::size_t>(c)];
+    if (r) r_lo = std::min(r_lo, *r), r_hi = std::max(r_hi, *r);
+  }
+  if (!(r_hi >= r_lo)) r_lo = roi.y, r_hi = roi.y + roi.height - 1;
+  const int y0 = std::max(roi.y, static_cast<int>(r_lo) - kPngHalfColumns / 2 - 10),
+            y1 =
+                std::min(roi.y + roi.height - 1, static_cast<int>(r_hi) + kPngHalfColumns / 2 + 10);
+  double full = 0.0;
+  cv::minMaxLoc(image, nullptr, &full);
+  full = std::max(full, 1.0);
+  const int w = (c1 - c0 + 1) * kPngScale, h = (y1 - y0 + 1) * kPngScale;
+  cv::Mat out(h, w, CV_8UC3);
+  for (int y = y0; y <= y1; ++y)
+    for (int c = c0; c <= c1; ++c) {
+      cv::Mat one;
+      image(cv::Rect(c - roi.x, y - roi.y, 1, 1)).convertTo(one, CV_64F);
+      const auto v = static_cast<unsigned char>(
+          std::lround(255.0 * std::sqrt(std::clamp(one.at<double>(0, 0) / full, 0.0, 1.0))));
+      out(cv::Rect((c - c0) * kPngScale, (y - y0) * kPngScale, kPngScale, kPngScale))
+          .setTo(cv::Scalar(v, v, v));
+    }
+  const auto mark = [&](double c, double row, const cv::Scalar& colour, int radius) {
+    const cv::Point at(static_cast<int>((c - c0 + 0.5) * kPngScale),
+                       static_cast<int>((row - y0 + 0.5) * kPngScale));
+    cv::circle(out, at, radius, colour, -1);
+  };
+  for (int c = c0; c <= c1; ++c) {
+    const auto k = static_cast<std::size_t>(c);
+    if (gt.row[k]) mark(c, *gt.row[k], cv::Scalar(0, 0, 255), 2);
+    if (!gt.dropout.empty() && gt.dropout[k])
+      out(cv::Rect((c - c0) * kPngScale, 0, kPngScale, kPngScale)).setTo(cv::Scalar(255, 0, 0));
+  }
+  for (const auto& e : gt.extra_hits)
+    if (e.column >= c0 && e.column <= c1) mark(e.column, e.row, cv::Scalar(255, 0, 255), 2);
+  const Segment* face[2] = {nullptr, nullptr};
+  for (int k = 0; k < std::min(d.features.seg_count, 2); ++k)
+    if (d.features.seg[k] >= 0 && d.features.seg[k] < d.segments.count)
+      face[k] = &d.segments.seg[static_cast<std::size_t>(d.features.seg[k])];
+  for (int i = 0; i < d.profile.count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    cv::Scalar colour(0, 255, 0);
+    if (face[0] && i >= face[0]->first && i <= face[0]->last) colour = cv::Scalar(255, 255, 0);
+    if (face[1] && i >= face[1]->first && i <= face[1]->last) colour = cv::Scalar(0, 255, 255);
+    if ((face[0] && i == face[0]->last) || (face[1] && i == face[1]->first))
+      colour = cv::Scalar(255, 255, 255);
+    mark(d.profile.column[k], d.profile.row_px[k], colour, 1);
+  }
+  const double mc = m.column;
+  if (mc >= c0 && mc <= c1)
+    out(cv::Rect(static_cast<int>((mc - c0) * kPngScale), h - kPngScale, 2, kPngScale))
+        .setTo(cv::Scalar(255, 255, 255));
+  return cv::imwrite(file, out);
 }
 
 inline std::string VGrooveCensus::add(const SeamMeasurement& m, const PipelineDetail& d,

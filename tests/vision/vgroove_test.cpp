@@ -304,9 +304,17 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         PipelineDetail d_off(off), d_on(on);
         const SeamMeasurement m[2] = {off.process(r.image, gt.roi, &d_off),
                                       on.process(r.image, gt.roi, &d_on)};
-        census.add(m[0], d_off, gt,
-                   std::string(kSetNames[set]) + " seed " + std::to_string(seed) + " frame " +
-                       std::to_string(k));
+        const std::string cls =
+            census.add(m[0], d_off, gt,
+                       std::string(kSetNames[set]) + " seed " + std::to_string(seed) + " frame " +
+                           std::to_string(k));
+        // SEAMTRACK_VISION_PNG=dir: each frame not ok (the default setting)
+        // as a picture (vgroove_census.hpp, census_write_png).
+        if (const char* dir = std::getenv("SEAMTRACK_VISION_PNG"); dir && cls != "ok") {
+          const std::string file = std::string(dir) + "/" + kSetNames[set] + "_seed" +
+                                   std::to_string(seed) + "_frame" + std::to_string(k) + ".png";
+          EXPECT_TRUE(test::census_write_png(file, r.image, gt.roi, d_off, m[0], gt)) << file;
+        }
         for (int i = 0; i < 2; ++i) {
           const bool trusted = m[i].status == SeamStatus::kOk;
           const double err = (m[i].p_S - gt.seam.p_S_mm).norm();
@@ -600,6 +608,155 @@ TEST(VGrooveFaces, AFacesWallBelowItsEdgeIsNoCompetitor) {
   constexpr double kExactTolMm = 0.5 * kSectionPitch;
   EXPECT_NEAR(m.p_S.y(), sec.root.x(), kExactTolMm);
   EXPECT_NEAR(m.p_S.z(), sec.root.y(), kExactTolMm);
+}
+
+// ---- where a face ends: its land wall, lost columns, its top plate ----
+// A V-groove section in the groove's frame (u across, v depth, away from
+// the sensor) as polylines, rotated by `tilt_deg` into (y_S, z_S), moved
+// by shift_y_mm along y_S and sampled per column of kSectionPitch (a
+// column's first surface in y; columns in `lost` [lo, hi) give no point),
+// each point moved along z_S by noise_mm times a fixed sequence
+// (sin(2.39996 i): RMS about 0.7 noise_mm, no seed).
+struct SectionPart {
+  std::vector<Eigen::Vector2d> uv;
+};
+Profile sample_section(const std::vector<SectionPart>& parts, double tilt_deg, double shift_y_mm,
+                       double noise_mm, const std::vector<std::pair<int, int>>& lost = {}) {
+  const Eigen::Rotation2Dd rot(tilt_deg * M_PI / 180.0);
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols;
+  for (const SectionPart& part : parts) {
+    for (std::size_t k = 0; k + 1 < part.uv.size(); ++k) {
+      const Eigen::Vector2d p0 = rot * part.uv[k] + Eigen::Vector2d(shift_y_mm, 0.0),
+                            p1 = rot * part.uv[k + 1] + Eigen::Vector2d(shift_y_mm, 0.0);
+      const double lo = std::min(p0.x(), p1.x()), hi = std::max(p0.x(), p1.x());
+      for (int c = static_cast<int>(std::ceil(lo / kSectionPitch)); c * kSectionPitch < hi; ++c) {
+        const double y = c * kSectionPitch;
+        if (!pts.empty() && y <= pts.back().x() + 1e-9) continue;
+        bool gone = false;
+        for (const auto& [l, h] : lost) gone = gone || (c >= l && c < h);
+        if (gone) continue;
+        const double t = (y - p0.x()) / (p1.x() - p0.x());
+        const double n = noise_mm * std::sin(2.39996 * static_cast<double>(pts.size()));
+        pts.emplace_back(y, p0.y() + t * (p1.y() - p0.y()) + n);
+        cols.push_back(static_cast<float>(c + 300));
+      }
+    }
+  }
+  return test::make_profile(pts, cols);
+}
+SeamMeasurement measure_section(const Profile& pr, SeamFeatures* f, SegmentList* segments) {
+  SegmentList& sl = *segments;
+  Segmenter seg(SegmentParams{}, 1024);
+  seg.segment(pr, sl);
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  return measure_seam(pr, sl, LaserPlane{}, p, f);
+}
+
+// A tilted groove whose -y land wall below the root edge is seen (it runs
+// on from the face's chain, bent 35 deg away from it, behind its line):
+// the wall's first points near the corner lie within the face's tolerance
+// of its line (asserted), and growing through them read the face's end
+// down the wall, the root too deep (noisy frames 0.11-0.12 mm off). They
+// are the wall's (v_groove_leave_wall): the root within kWallRootTolMm.
+TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
+  constexpr double kDepth = 1.5, kHalfOpen = 35.0 * M_PI / 180.0, kGap = 0.3, kWall = 0.6;
+  constexpr double kTilt = -25.0, kNoise = 0.025;
+  const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
+  const std::vector<SectionPart> parts = {
+      {{{-7.0, 0.0}, {-half_top, 0.0}, {-kGap / 2, kDepth}, {-kGap / 2, kDepth + kWall}}},
+      {{{kGap / 2, kDepth}, {half_top, 0.0}, {7.0, 0.0}}}};
+  const Eigen::Rotation2Dd rot(kTilt * M_PI / 180.0);
+  const Eigen::Vector2d corner = rot * Eigen::Vector2d(-kGap / 2, kDepth);
+  // The first column past the corner lies 0.8 of a column beyond it.
+  const double shift =
+      (std::ceil(corner.x() / kSectionPitch) + 0.8) * kSectionPitch - corner.x() - kSectionPitch;
+  const Profile pr = sample_section(parts, kTilt, shift, kNoise);
+  const Eigen::Vector2d root = rot * Eigen::Vector2d(0.0, kDepth) + Eigen::Vector2d(shift, 0.0);
+  SeamFeatures f;
+  SegmentList sl;
+  const SeamMeasurement m = measure_section(pr, &f, &sl);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  // Precondition: the wall's first point past the corner lies within 3 RMS
+  // of the -y face's line (growth would take it).
+  ASSERT_GE(f.seg[0], 0);
+  const Segment& face = sl.seg[static_cast<std::size_t>(f.seg[0])];
+  int first_wall = -1;
+  for (int i = 0; i < pr.count && first_wall < 0; ++i)
+    if (pr.y_mm[static_cast<std::size_t>(i)] > corner.x() + shift) first_wall = i;
+  ASSERT_GE(first_wall, 0);
+  EXPECT_LE(std::abs(face.distance(pr.yz(first_wall))), 3.0 * face.rms_mm);
+  // The sampled noise moves the lines by a few um; the end columns' sampling
+  // (half a column along each face, 0.0125 mm) bounds the rest.
+  constexpr double kWallRootTolMm = 0.025;
+  EXPECT_NEAR(m.p_S.y(), root.x(), kWallRootTolMm);
+  EXPECT_NEAR(m.p_S.z(), root.y(), kWallRootTolMm);
+}
+
+// A hard frame's ghost: a line parallel to the +y face, 0.25 mm across from
+// it, seen over the face's lower 0.9 mm (the real face lost: steep, dim),
+// then the +y plate's light from the groove's top edge on. Paired with the
+// -y face the ghost reads a 0.45 mm root gap, the root 0.125 mm off; its
+// line meets the plate's line 0.25 mm inside the plate's light, so it is no
+// face (v_groove_top_overrun_mm): refused. The real face's lower part in
+// its place meets its plate where the plate's light begins: the root
+// within kTopRootTolMm, ok.
+TEST(VGrooveEnds, ALineThatMeetsItsTopPlateInsideThePlatesLightIsNoFace) {
+  constexpr double kDepth = 1.5, kHalfOpen = 30.0 * M_PI / 180.0, kGap = 0.2;
+  constexpr double kSeenMm = 0.9;  // of the +y face (or its ghost), from the root up
+  const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
+  const Eigen::Vector2d up(std::sin(kHalfOpen), -std::cos(kHalfOpen));  // +y face, rootwards up
+  constexpr double kExactTolMm = 0.5 * kSectionPitch;                   // the ends' column sampling
+  for (const double across : {0.25, 0.0}) {
+    SCOPED_TRACE(across);
+    const Eigen::Vector2d b0(kGap / 2 + across, kDepth);
+    const std::vector<SectionPart> parts = {{{{-7.0, 0.0}, {-half_top, 0.0}, {-kGap / 2, kDepth}}},
+                                            {{b0, b0 + kSeenMm * up}},
+                                            {{{half_top, 0.0}, {7.0, 0.0}}}};
+    const Profile pr = sample_section(parts, 0.0, 0.0, 0.0);
+    SeamFeatures f;
+    SegmentList sl;
+    const SeamMeasurement m = measure_section(pr, &f, &sl);
+    if (across > 0.0) {
+      EXPECT_NE(m.status, SeamStatus::kOk) << m.quality;
+      EXPECT_EQ(f.q_geometry, 0.0);
+      EXPECT_GT(std::abs(m.p_S.y()), 0.1);  // what it would have reported: wrong
+    } else {
+      ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+      EXPECT_NEAR(m.p_S.y(), 0.0, kExactTolMm);
+      EXPECT_NEAR(m.p_S.z(), kDepth, kExactTolMm);
+    }
+  }
+}
+
+// A tilted groove whose steep -y face lost its last two columns (its end
+// read 0.2 mm high) and whose +y face lost ten columns eight from its root
+// end: those eight are a piece of their own. Without them the +y face's
+// end too is read high and the root rests on the -y face's short end,
+// 0.1 mm and more off; across the lost columns the +y face goes on through
+// them (v_groove_grow_across_lost) and the root rests on its end.
+TEST(VGrooveEnds, AFaceGoesOnAcrossLostColumnsToItsRootEnd) {
+  constexpr double kDepth = 1.5, kHalfOpen = 30.0 * M_PI / 180.0, kGap = 0.3, kTilt = 15.0;
+  const double half_top = kDepth * std::tan(kHalfOpen) + kGap / 2;
+  const std::vector<SectionPart> parts = {{{{-7.0, 0.0}, {-half_top, 0.0}, {-kGap / 2, kDepth}}},
+                                          {{{kGap / 2, kDepth}, {half_top, 0.0}, {7.0, 0.0}}}};
+  const Eigen::Rotation2Dd rot(kTilt * M_PI / 180.0);
+  const Eigen::Vector2d ea = rot * Eigen::Vector2d(-kGap / 2, kDepth),
+                        eb = rot * Eigen::Vector2d(kGap / 2, kDepth);
+  const int ca = static_cast<int>(std::floor(ea.x() / kSectionPitch)),
+            cb = static_cast<int>(std::ceil(eb.x() / kSectionPitch));
+  const Profile pr = sample_section(parts, kTilt, 0.0, 0.0, {{ca - 1, ca + 1}, {cb + 8, cb + 18}});
+  SeamFeatures f;
+  SegmentList sl;
+  const SeamMeasurement m = measure_section(pr, &f, &sl);
+  ASSERT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  const Eigen::Vector2d root = rot * Eigen::Vector2d(0.0, kDepth);
+  // The -y face's lost end moves the root along the +y face's edge only
+  // through the gap's edges' depth: within the end sampling of a column.
+  constexpr double kExactTolMm = kSectionPitch;
+  EXPECT_NEAR(m.p_S.y(), root.x(), kExactTolMm);
+  EXPECT_NEAR(m.p_S.z(), root.y(), kExactTolMm);
 }
 
 }  // namespace

@@ -926,6 +926,98 @@ Segment v_groove_grow_past_speckle(const Profile& pr, Segment s, int side, int l
   return s;
 }
 
+// A steep, dim V face loses columns to speckle (its light spread over
+// many rows at a low peak), and a run of them can cut its last columns at
+// the root off its body: they are a piece of their own, bent by its few
+// points, that neither extend_collinear (farther pieces only) nor
+// grow_to_seam (consecutive columns) joins, and the face's end is read at
+// the hole, short of the root (a hard tilted frame: eleven columns lost,
+// the root taken from the other face's end read short, 0.11 mm off,
+// reported ok). Where the face's end is followed by up to kMaxLostColumns
+// lost columns and then kRejoin points in consecutive columns on its line
+// (within kOnLineSigmas of its RMS), never reaching `limit`, the face goes
+// on through them and grows again.
+Segment v_groove_grow_across_lost(const Profile& pr, Segment s, int side, int limit) {
+  constexpr int kRejoin = 4;
+  constexpr float kMaxLostColumns = 16.0f;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const int end = side > 0 ? s.last : s.first;
+  const int first = end + side, rejoin = end + kRejoin * side;
+  if (side > 0 ? rejoin >= limit : rejoin <= limit) return s;
+  const float lost = std::abs(col(first) - col(end)) - 1.0f;
+  if (lost < 1.0f || lost > kMaxLostColumns) return s;
+  for (int k = first; k != rejoin + side; k += side) {
+    if (k != first && std::abs(col(k) - col(k - side)) != 1.0f) return s;
+    if (std::abs(s.distance(pr.yz(k))) > tol) return s;
+  }
+  if (side > 0) {
+    s.last = rejoin;
+    s.end = s.project(pr.yz(rejoin));
+  } else {
+    s.first = rejoin;
+    s.start = s.project(pr.yz(rejoin));
+  }
+  return grow_to_seam(pr, s, side, limit);
+}
+
+// A V face's land wall: below a root edge the land's side wall, lit and
+// seen, continues the face's chain rootwards, bent away from the face and
+// behind its line (farther from the sensor, in the groove's material side).
+// At the corner the wall's first columns (smeared by both lights) still lie
+// within the face's tolerance of its line, and grow_to_seam takes them: the
+// face's end is then read one to three columns down the wall, the root up to
+// 0.12 mm too deep (noisy tilted grooves: a wall over 5-10 columns after a
+// face, reported ok). The run of points beyond the grown end (side +1: after
+// it, -1: before it; consecutive columns or up to kWallMaxLost lost ones,
+// never reaching `limit`) is that wall when at least kWallMinPoints of them
+// fit one line (RMS within kWallRmsRefs noise_ref) at least
+// min_face_angle_deg off the face, all behind the face's line and going
+// deeper along the run. The grown points (beyond `own_end`, the face's own
+// range) that lie nearer the wall's line than the face's, within the wall's
+// tolerance, leave the face, from its end inwards.
+Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side, int limit,
+                            const Eigen::Vector2d& n_groove, const SeamParams& p) {
+  constexpr int kWallMinPoints = 4, kWallMaxPoints = 10, kWallMaxLost = 2;
+  constexpr double kWallRmsRefs = 2.0;
+  const int end = side > 0 ? s.last : s.first;
+  if (end == own_end) return s;  // nothing grown
+  int run[kWallMaxPoints];
+  int n = 0;
+  for (int k = end + side; (side > 0 ? k < limit : k > limit) && n < kWallMaxPoints; k += side) {
+    const int prev = n == 0 ? end : run[n - 1];
+    const double dc = std::abs(pr.column[static_cast<std::size_t>(k)] -
+                               pr.column[static_cast<std::size_t>(prev)]);
+    if (dc > kWallMaxLost + 1.0) break;
+    run[n++] = k;
+  }
+  if (n < kWallMinPoints) return s;
+  const TlsFit w = tls_fit(pr, [&](auto&& visit) {
+    for (int j = 0; j < n; ++j) visit(run[j]);
+  });
+  if (w.rms_mm > kWallRmsRefs * p.noise_ref_mm) return s;
+  if (angle_between(w.dir, s.dir) < p.min_face_angle_deg * kDegToRad) return s;
+  const Eigen::Vector2d n_face = normal_to_sensor(s.dir);
+  for (int j = 0; j < n; ++j)
+    if (n_face.dot(pr.yz(run[j]) - s.centroid) >= 0.0) return s;         // not behind the face
+  if (n_groove.dot(pr.yz(run[n - 1]) - pr.yz(run[0])) >= 0.0) return s;  // not going deeper
+  const Eigen::Vector2d wn(-w.dir.y(), w.dir.x());
+  const double tol = std::max(kOnLineSigmas * w.rms_mm, kOnLineFloorMm);
+  for (int k = end; k != own_end; k -= side) {
+    const Eigen::Vector2d q = pr.yz(k);
+    const double d_wall = std::abs(wn.dot(q - w.centroid));
+    if (d_wall > tol || d_wall >= std::abs(s.distance(q))) break;
+    if (side > 0) {
+      s.last = k - 1;
+      s.end = s.project(pr.yz(s.last));
+    } else {
+      s.first = k + 1;
+      s.start = s.project(pr.yz(s.first));
+    }
+  }
+  return s;
+}
+
 // Whether segment `inner` continues segment `outer` of one face side
 // towards the root: the next piece of the same chain (no column between
 // them), not collinear with it (a bend, not speckle).
@@ -1305,6 +1397,49 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
     prev = i;
   }
   return widest;
+}
+
+// A V face runs from the root up to its top plate: the face's line meets
+// the plate's line at the groove's top edge, and the plate's light begins
+// there (or farther out, where a dropout or the edge's shadow took the
+// plate's first columns). A "face" whose line meets the plate's line well
+// inside the plate's seen light, where that light says the plate is, is
+// another light's line (a ghost of the other face on a hard tilted frame,
+// its top 1.8 mm below the plate two columns beyond it: the root 0.25 mm
+// off, reported ok). The plate's light begins at the nearest piece of the
+// plate's own line: the first segment from index `from` stepping by `step`
+// (away from the groove) of at least kTopPiecePoints points, within
+// collinear_tol_deg of the plate's direction, its centroid within tol_on of
+// the plate's line (a flat ghost or spatter piece lying across the plate's
+// line over the groove is no plate: hard frames, 13-20 deg off it). Returns
+// how far the meeting point W lies beyond that piece's groove-side end,
+// into the plate, along it, beyond its tolerance (*tol_out): two columns
+// (each end's column sampling) and kTopMeetSigmas of W's position along the
+// plate from both lines' uncertainties at W (line_sigma_at, over the sine
+// of their angle). <= 0 where the face meets its plate.
+constexpr double kTopMeetSigmas = 3.0;
+constexpr int kTopPiecePoints = 4;
+double v_groove_top_overrun_mm(const Profile& pr, const SegmentList& sl, const Segment& face,
+                               const Segment& plate, int from, int step, double tol_on,
+                               const SeamParams& p, double* tol_out) {
+  Eigen::Vector2d w;
+  if (!intersect(face.centroid, face.dir, plate.centroid, plate.dir, &w)) return 0.0;
+  int near = -1;
+  for (int k = from; k >= 0 && k < sl.count && near < 0; k += step) {
+    const Segment& g = sl.seg[static_cast<std::size_t>(k)];
+    if (g.points() >= kTopPiecePoints &&
+        angle_between(g.dir, plate.dir) <= p.collinear_tol_deg * kDegToRad &&
+        std::abs(plate.distance(g.centroid)) <= tol_on)
+      near = step > 0 ? g.first : g.last;
+  }
+  if (near < 0) return 0.0;
+  // Along the plate, away from the groove (step: the plate's side).
+  const Eigen::Vector2d away = step > 0 ? plus_y(plate.dir) : Eigen::Vector2d(-plus_y(plate.dir));
+  const double sin_t = std::max(std::sin(angle_between(face.dir, plate.dir)), 0.1);
+  const double sigma = std::hypot(line_sigma_at(face, w, p), line_sigma_at(plate, w, p)) / sin_t;
+  const double tol = 2.0 * column_pitch_mm(pr, plate) + kTopMeetSigmas * sigma;
+  if (tol_out) *tol_out = tol;
+  return away.dot(w - pr.yz(near)) - tol;
 }
 
 // Butt: a step inside a plate's line that its points either side show
@@ -2313,10 +2448,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const Segment a0 = extend_collinear(pr, sl, ch.a, -1, p, &sigma_a, &ranges_a),
                     b0 = extend_collinear(pr, sl, ch.b, +1, p, &sigma_b, &ranges_b);
       const Segment a1 = trim_outliers(pr, a0, +1), b1 = trim_outliers(pr, b0, -1);
-      const Segment a =
-          v_groove_grow_past_speckle(pr, grow_to_seam(pr, a1, +1, b1.first), +1, b1.first);
-      const Segment b =
-          v_groove_grow_past_speckle(pr, grow_to_seam(pr, b1, -1, a.last), -1, a.last);
+      // The groove's normal from the faces (towards the sensor): which way is deeper.
+      const Eigen::Vector2d n_faces =
+          (normal_to_sensor(a1.dir) + normal_to_sensor(b1.dir)).normalized();
+      const auto grow = [&](const Segment& s, int side, int limit) {
+        const Segment g =
+            v_groove_grow_past_speckle(pr, grow_to_seam(pr, s, side, limit), side, limit);
+        return v_groove_leave_wall(pr, v_groove_grow_across_lost(pr, g, side, limit),
+                                   side > 0 ? s.last : s.first, side, limit, n_faces, p);
+      };
+      const Segment a = grow(a1, +1, b1.first);
+      const Segment b = grow(b1, -1, a.last);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
@@ -2522,6 +2664,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               : 0.0);
       const double q_hidden_root =
           v_groove_hidden_root_factor(nothing_between, v_hole, h_root, f.root_from_track);
+      // Each face meets its top plate where the plate's light begins
+      // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
+      double q_top = 1.0;
+      for (const int side : {-1, +1}) {
+        if ((side < 0 ? ta : tb) < 0) continue;
+        double tol = 1.0;
+        const double over =
+            side < 0
+                ? v_groove_top_overrun_mm(pr, sl, a0, plate_a, ch.a - 1, -1, tol_hole, p, &tol)
+                : v_groove_top_overrun_mm(pr, sl, b0, plate_b, ch.b + 1, +1, tol_hole, p, &tol);
+        q_top = std::min(q_top, std::clamp(1.0 - over / tol, 0.0, 1.0));
+      }
       f.seg[0] = ch.a;
       f.seg[1] = ch.b;
       f.seg_count = 2;
@@ -2532,7 +2686,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
                std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
-               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter * q_hidden_root;
+               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter * q_hidden_root *
+               q_top;
       break;
     }
   }
