@@ -692,6 +692,9 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
   constexpr double kWallRootTolMm = 0.025;
   EXPECT_NEAR(m.p_S.y(), root.x(), kWallRootTolMm);
   EXPECT_NEAR(m.p_S.z(), root.y(), kWallRootTolMm);
+  // The face keeps its own columns up to the corner: its edge there.
+  const Eigen::Vector2d edge = corner + Eigen::Vector2d(shift, 0.0);
+  EXPECT_LE((f.edge_a - edge).norm(), kWallRootTolMm);
 }
 
 // A hard frame's ghost: a line parallel to the +y face, 0.25 mm across from

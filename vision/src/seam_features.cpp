@@ -974,8 +974,9 @@ Segment v_groove_grow_across_lost(const Profile& pr, Segment s, int side, int li
 // fit one line (RMS within kWallRmsRefs noise_ref) at least
 // min_face_angle_deg off the face, all behind the face's line and going
 // deeper along the run. The grown points (beyond `own_end`, the face's own
-// range) that lie nearer the wall's line than the face's, within the wall's
-// tolerance, leave the face, from its end inwards.
+// range) past the corner where the wall's line meets the face's leave the
+// face, from its end inwards (nearer the corner both lines fit a point: a
+// face's own last columns there stay).
 Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side, int limit,
                             const Eigen::Vector2d& n_groove, const SeamParams& p) {
   constexpr int kWallMinPoints = 4, kWallMaxPoints = 10, kWallMaxLost = 2;
@@ -1001,12 +1002,13 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
   for (int j = 0; j < n; ++j)
     if (n_face.dot(pr.yz(run[j]) - s.centroid) >= 0.0) return s;         // not behind the face
   if (n_groove.dot(pr.yz(run[n - 1]) - pr.yz(run[0])) >= 0.0) return s;  // not going deeper
-  const Eigen::Vector2d wn(-w.dir.y(), w.dir.x());
-  const double tol = std::max(kOnLineSigmas * w.rms_mm, kOnLineFloorMm);
+  // The corner: where the wall's line meets the face's. Grown points past
+  // it (along the face, rootwards) are the wall's.
+  Eigen::Vector2d corner;
+  if (!intersect(s.centroid, s.dir, w.centroid, w.dir, &corner)) return s;
+  const double out = s.dir.dot(pr.yz(end) - s.centroid) >= 0.0 ? 1.0 : -1.0;
   for (int k = end; k != own_end; k -= side) {
-    const Eigen::Vector2d q = pr.yz(k);
-    const double d_wall = std::abs(wn.dot(q - w.centroid));
-    if (d_wall > tol || d_wall >= std::abs(s.distance(q))) break;
+    if (out * s.dir.dot(pr.yz(k) - corner) <= 0.0) break;
     if (side > 0) {
       s.last = k - 1;
       s.end = s.project(pr.yz(s.last));
