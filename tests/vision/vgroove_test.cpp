@@ -39,13 +39,14 @@ constexpr double kFacePeak = 45.0, kGlowPeak = 55.0;  // 8-bit units
 constexpr int kGlowFirst = kFaceFirst + 10, kGlowColumns = 20;
 constexpr double kGlowRow = 20.0;
 
-cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_rows) {
+cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_rows,
+                         double face_sigma = kFaceSigma, double slope = kFaceSlope) {
   std::vector<std::optional<double>> plate(kWidth), face(kWidth), band(kWidth);
   for (int c = 0; c < kWidth; ++c) {
     if (c < kFaceFirst) plate[c] = kPlateRow;
-    if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + kFaceSlope * kFaceColumns;
+    if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + slope * kFaceColumns;
     if (c >= kFaceFirst && c < kFaceFirst + kFaceColumns)
-      face[c] = kPlateRow + kFaceSlope * (c - kFaceFirst + 0.5);
+      face[c] = kPlateRow + slope * (c - kFaceFirst + 0.5);
     if (glow && c >= kGlowFirst && c < kGlowFirst + kGlowColumns) band[c] = kGlowRow;
   }
   test::StripeSpec spec;
@@ -55,7 +56,7 @@ cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_row
   spec.noise = 2.0;
   spec.seed = 7;
   cv::Mat img = test::stripe_image(kWidth, kHeight, plate, spec);
-  test::add_stripe(img, face, kFaceSigma, kFacePeak, 255.0);
+  test::add_stripe(img, face, face_sigma, kFacePeak, 255.0);
   if (glow) test::add_stripe(img, band, kFaceSigma, kGlowPeak, 255.0);
   *face_rows = face;
   return img;
@@ -155,6 +156,36 @@ TEST(SteepFacePass, FillsTheSpreadFaceTheExtractorLeftEmpty) {
   EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
   EXPECT_LT(off.on_face, kFaceColumns / 2);
   EXPECT_GE(on.filled, on.found.on_face - off.on_face);
+  EXPECT_EQ(on.off_face, 0);
+}
+
+TEST(SteepFacePass, FillsAFaceAsWideAsTheWidestStripeAtTheSteepestSlope) {
+  // A line's light spreads along a column over its perpendicular width
+  // times sqrt(1 + slope^2), and over the slope's rows the column spans:
+  // the scenes' widest stripe (sigma 2 px, synthetic.hpp kSceneRanges) at
+  // the steepest slope the pass searches (max_slope_px 5) has an FWHM of
+  // 29 rows along the column. Its ridge must fit in the search window and
+  // under max_fwhm_px (a window of 12 rows each side and 20 rows of FWHM
+  // lost such faces on noisy frames, refused).
+  // The face rises kWideSlope rows per column (it and the plate beyond stay
+  // in the image).
+  constexpr double kWideSlope = 4.5;
+  const double max_slope = SteepFaceParams{}.max_slope_px;
+  constexpr double kFwhmPerSigma = 2.3548;  // a Gaussian's FWHM / sigma
+  const double sigma = test::kSceneRanges.sigma_px[1] * std::sqrt(1.0 + max_slope * max_slope) +
+                       max_slope / kFwhmPerSigma;
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(false, &face, sigma, kWideSlope);
+  const FaceFound off = extract_face(img, face, false);
+  const PassFound on = extract_and_recover(img, face);
+  std::printf(
+      "[steep-pass] a face of sigma %.1f rows: on the face extractor %d, with the pass %d of %d "
+      "(filled %d)\n",
+      sigma, off.on_face, on.found.on_face, kFaceColumns, on.filled);
+  // Its two end columns share the plates' light; a wide line's centroid is
+  // within kOnFacePx of the face's row on all but a few more.
+  constexpr int kEndColumns = 4;
+  EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
   EXPECT_EQ(on.off_face, 0);
 }
 
@@ -619,6 +650,7 @@ TEST(VGrooveFaces, AFacesWallBelowItsEdgeIsNoCompetitor) {
 // (sin(2.39996 i): RMS about 0.7 noise_mm, no seed).
 struct SectionPart {
   std::vector<Eigen::Vector2d> uv;
+  double noise_scale = 1.0;  // of noise_mm, for this part's points
 };
 Profile sample_section(const std::vector<SectionPart>& parts, double tilt_deg, double shift_y_mm,
                        double noise_mm, const std::vector<std::pair<int, int>>& lost = {}) {
@@ -637,7 +669,8 @@ Profile sample_section(const std::vector<SectionPart>& parts, double tilt_deg, d
         for (const auto& [l, h] : lost) gone = gone || (c >= l && c < h);
         if (gone) continue;
         const double t = (y - p0.x()) / (p1.x() - p0.x());
-        const double n = noise_mm * std::sin(2.39996 * static_cast<double>(pts.size()));
+        const double n =
+            part.noise_scale * noise_mm * std::sin(2.39996 * static_cast<double>(pts.size()));
         pts.emplace_back(y, p0.y() + t * (p1.y() - p0.y()) + n);
         cols.push_back(static_cast<float>(c + 300));
       }
@@ -695,6 +728,34 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
   // The face keeps its own columns up to the corner: its edge there.
   const Eigen::Vector2d edge = corner + Eigen::Vector2d(shift, 0.0);
   EXPECT_LE((f.edge_a - edge).norm(), kWallRootTolMm);
+}
+
+// A short land wall that the growth takes whole: on a hard tilted frame
+// (the suites' scene generator, counter-based: the same frame on every
+// platform; hard set, seed 44, scene 22) the +y face's speckle gives it a
+// tolerance that covers its last columns and the wall's first two below
+// the edge, and too few points lie beyond them to be a wall's run. The
+// grown points themselves are then the run (v_groove_leave_wall): past the
+// corner they leave the face, whose end was read down the wall (the root
+// 0.14 mm too deep, reported ok). Not a wrong answer: refused, or within
+// kWrongMm.
+TEST(VGrooveEnds, AShortWallTheFaceGrewOverIsNotTheFace) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;
+  Pipeline pipeline(cfg);
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 44, 22);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+  const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+  if (m.status == SeamStatus::kOk) {
+    EXPECT_LE(err, kWrongMm) << m.quality;
+  }
 }
 
 // A hard frame's ghost: a line parallel to the +y face, 0.25 mm across from

@@ -992,15 +992,26 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
     if (dc > kWallMaxLost + 1.0) break;
     run[n++] = k;
   }
-  if (n < kWallMinPoints) return s;
+  // A short wall the growth took whole (a face whose wide tolerance, a hard
+  // frame's speckle, covers it): the grown points themselves, from the
+  // innermost to the end.
+  bool grown_run = false;
+  if (n < kWallMinPoints) {
+    n = 0;
+    for (int k = own_end + side; k != end + side && n < kWallMaxPoints; k += side) run[n++] = k;
+    if (n < kWallMinPoints) return s;
+    grown_run = true;
+  }
   const TlsFit w = tls_fit(pr, [&](auto&& visit) {
     for (int j = 0; j < n; ++j) visit(run[j]);
   });
   if (w.rms_mm > kWallRmsRefs * p.noise_ref_mm) return s;
   if (angle_between(w.dir, s.dir) < p.min_face_angle_deg * kDegToRad) return s;
   const Eigen::Vector2d n_face = normal_to_sensor(s.dir);
-  for (int j = 0; j < n; ++j)
-    if (n_face.dot(pr.yz(run[j]) - s.centroid) >= 0.0) return s;         // not behind the face
+  // Behind the face's line: every point beyond the end; of a grown run
+  // (within the face's tolerance) its last.
+  for (int j = grown_run ? n - 1 : 0; j < n; ++j)
+    if (n_face.dot(pr.yz(run[j]) - s.centroid) >= 0.0) return s;
   if (n_groove.dot(pr.yz(run[n - 1]) - pr.yz(run[0])) >= 0.0) return s;  // not going deeper
   // The corner: where the wall's line meets the face's. Grown points past
   // it (along the face, rootwards) are the wall's.

@@ -52,10 +52,10 @@ struct SteepFaceParams {
   double max_slope_px = 5.0;
   double slope_step_px = 0.25;  // the slope search's step
   int search_columns = 4;       // columns the slope search integrates
-  int search_half_px = 12;      // rows each side of the path examined per column
+  int search_half_px = 20;      // rows each side of the path examined per column
   double min_peak = 0.05;       // the ridge's peak above the background, of full scale
   double min_fwhm_px = 4.0;     // a spread line's FWHM, rows
-  double max_fwhm_px = 20.0;
+  double max_fwhm_px = 30.0;
   double max_offset_px = 2.0;  // the centroid's distance from the path, rows
   int min_run_columns = 3;     // shorter recovered runs are dropped
   // A piece's end column beside a recovered face whose peak is below this
