@@ -865,7 +865,8 @@ struct Daemon::Impl {
     const auto pi = static_cast<std::size_t>(pipeline_index(s.joint, s.method));
     vision::Pipeline& p = *pipelines[pi];
     SeamTrack& track = tracks[pi];
-    const TrackFrame tf{s.job.frame, s.job.t_start_ns, s.preset_id, s.roi, s.joint};
+    const TrackFrame tf{s.job.frame, s.job.t_start_ns, s.preset_id,
+                        s.roi,       s.joint,          cfg.vision.max_gap_mm};
     vision::SeamWindow window;
     const SeamMeasurement m =
         p.process(s.image, s.roi, nullptr, track.window(cfg.vision.tracking, tf, &window));

@@ -300,6 +300,7 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     vision::SeamWindow w;
     const vision::SeamWindow* wp = nullptr;
     TrackFrame tf;  // the daemon's preset and ROI stay the same over a run
+    tf.max_gap_mm = cfg.vision.max_gap_mm;
     if (mode == Mode::kTruthPrior) {
       w = truth_prior(gt, k);
       wp = &w;
@@ -317,6 +318,9 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
       }
       wp = track.window(tc, tf, &w);
     }
+    const ConsensusTrack::SetInfo set = tracking && track.window_from_agreeing()
+                                            ? track.agreeing().held_set()
+                                            : ConsensusTrack::SetInfo{};
     const SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
     if (tracking) track.observe(tc, tf, m, d.features);
     net::Result r;  // the daemon's answer, or (in process) the in-process one
@@ -366,13 +370,19 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
           "[tracking-hard-frame] %s sequence %d k %zu gap %.3f mis %+.3f alpha %+.1f: %s err %.4f "
           "q %.2f "
           "window %s prior %s (geometry %.2f unique %.2f support %.2f clutter %.2f from "
-          "track %d dropout %.3f)\n",
+          "track %d dropout %.3f) gap read %.3f; window off %+.3f, gap prior off %+.3f, sigma "
+          "%.3f, from %s (set %d, accepted %d, from track %d)\n",
           kModeNames[static_cast<int>(mode)], sequence, k, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.alpha_rad / kDeg, vision::test::kClassNames[c],
           std::hypot(m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z()), m.quality,
           wp ? "yes" : "no", wp && wp->center_sigma_mm > 0.0 ? "yes" : "no", d.features.q_geometry,
           d.features.q_unique, d.features.q_support, d.features.gap_clutter_points,
-          d.features.gap_from_track ? 1 : 0, d.features.dropout_evidence_mm);
+          d.features.gap_from_track ? 1 : 0, d.features.dropout_evidence_mm, m.gap_mm,
+          wp ? wp->center_y_mm - gt.seam.p_S_mm.y() : 0.0,
+          wp && wp->center_sigma_mm > 0.0 ? wp->expected_gap_mm - gt.seam.gap_mm : 0.0,
+          wp ? wp->center_sigma_mm : 0.0,
+          !tracking ? "-" : (track.window_from_agreeing() ? "agreeing" : "ok-track"), set.members,
+          set.accepted, set.from_track);
     }
   }
   return f;
@@ -395,17 +405,15 @@ constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
 // daemon's track (agreeing answers, refused ones included, give the window
 // and the gap prior) on evenly spaced triggers, in process (deterministic):
-// measured 59 of 225 measurable frames; the floor one frame below.
-constexpr int kMinOkTrackingEvenFrames = 58;
+// measured 50 of 225 measurable frames; the floor one frame below.
+constexpr int kMinOkTrackingEvenFrames = 49;
 // The daemon itself: its track's lines run over acquisition starts, so its
-// windows depend on when the triggers arrived (the host's scheduling). The
-// in-process replay with triggers up to 5 ms late (half a period, drawn
-// uniformly, three draws) measured 54 to 59, the daemon's own runs on a
-// loaded host 55 to 58, and at load 8 on 2 cores (before the prior's gates
-// were relaxed: 40 where the even triggers gave 51) about 20 % below the
-// even triggers' figure. The floor 40 leaves that spread and a margin
-// below it, still ten times what the seam search gives alone (4): it fails
-// when the daemon's track does not work.
+// windows depend on when the triggers arrived (the host's scheduling). Its
+// own runs on a loaded host measured 50 (twice, as the even triggers), and
+// at load 8 on 2 cores it gave about 20 % below the even triggers' figure.
+// The floor 40 leaves that spread (20 % below 50), still ten times what the
+// seam search gives alone (4): it fails when the daemon's track does not
+// work.
 constexpr int kMinOkTrackingFrames = 40;
 // With the truth's prior (in process, deterministic): measured 84 of 225;
 // the floor one frame below.

@@ -15,6 +15,7 @@
 
 #include "seamtrack/firmware/consensus_track.hpp"
 #include "seamtrack/firmware/daemon.hpp"
+#include "seamtrack/firmware/seam_track.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/sim/workpiece.hpp"
 #include "test_support.hpp"
@@ -447,16 +448,16 @@ TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
   vision::SeamWindow w;
   ConsensusTrack c;
-  c.add(1, t_at(1), y_at(1), kGap);
-  c.add(2, t_at(2), y_at(2) + kScatterMm, kGap + 0.01);
+  c.add(1, t_at(1), y_at(1), kGap, false, false);
+  c.add(2, t_at(2), y_at(2) + kScatterMm, kGap + 0.01, false, false);
   EXPECT_EQ(c.window(tc, 3, t_at(3), &w), nullptr) << "two answers always lie on a line";
-  c.add(3, t_at(3), y_at(3) + kOffLineMm, kGap);
+  c.add(3, t_at(3), y_at(3) + kOffLineMm, kGap, false, false);
   EXPECT_EQ(c.window(tc, 4, t_at(4), &w), nullptr) << "a reading off the line joined";
-  c.add(4, t_at(4), y_at(4) - kOffLineMm, kOtherGapMm);
+  c.add(4, t_at(4), y_at(4) - kOffLineMm, kOtherGapMm, false, false);
   EXPECT_EQ(c.window(tc, 5, t_at(5), &w), nullptr) << "off the line, another gap: joined";
-  c.add(5, t_at(5), y_at(5), kOtherGapMm);
+  c.add(5, t_at(5), y_at(5), kOtherGapMm, false, false);
   EXPECT_EQ(c.window(tc, 6, t_at(6), &w), nullptr) << "on the line with another gap: joined";
-  c.add(6, t_at(6), y_at(6) - kScatterMm, kGap - 0.01);
+  c.add(6, t_at(6), y_at(6) - kScatterMm, kGap - 0.01, false, false);
   const vision::SeamWindow* got = c.window(tc, 7, t_at(7), &w);
   ASSERT_NE(got, nullptr) << "three agreeing answers gave no window";
   // The line runs through two of the three agreeing readings (frames 1, 2,
@@ -486,6 +487,93 @@ TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   // A preset or ROI change: the daemon resets it.
   c.reset();
   EXPECT_EQ(c.window(tc, 20, t_at(20), &w), nullptr);
+}
+
+// Refused answers misread alike (a dropout or a step's shadow beside the
+// gap, frame after frame: the seam point 0.2 mm off, the gap read wide, the
+// geometry refusing each) agree on a line: their window is given, but not
+// their gap prior, so the relaxed gates and the track's gap do not turn the
+// next frame into an ok answer there (TrackingConfig::kConsensusTightGapMm).
+// An answer the geometry accepted gives the prior; so do own gap readings
+// within kConsensusTightGapMm; readings that are the track's gap do not;
+// a refused answer wider than the joint's widest gap does not join.
+TEST(Tracking, RefusedAnswersMisreadAlikeGiveNoGapPrior) {
+  constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
+  constexpr double kMisreadMm = 0.2;             // off the seam, every frame alike
+  // Wide readings of a 0.35 mm gap: they agree (within kPriorGapTolMm + 10 %
+  // of their mean) but spread beyond kConsensusTightGapMm.
+  constexpr double kWideGaps[] = {0.55, 0.68, 0.62};
+  constexpr double kTightGapMm = 0.6;
+  static_assert(kWideGaps[1] - kWideGaps[0] > TrackingConfig::kConsensusTightGapMm);
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto y_at = [&](std::uint64_t) { return kSeamYMm + kMisreadMm; };
+  const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
+  vision::SeamWindow w;
+  {
+    ConsensusTrack c;
+    for (std::uint64_t f = 1; f <= 3; ++f)
+      c.add(f, t_at(f), y_at(f), kWideGaps[f - 1], false, false);
+    const vision::SeamWindow* got = c.window(tc, 4, t_at(4), &w);
+    ASSERT_NE(got, nullptr) << "three agreeing answers gave no window";
+    EXPECT_FALSE(got->has_prior())
+        << "refused wide readings gave a gap prior of " << got->expected_gap_mm << " mm";
+    // One answer whose geometry accepted its reading joins: the prior.
+    c.add(4, t_at(4), y_at(4), kWideGaps[2], true, false);
+    got = c.window(tc, 5, t_at(5), &w);
+    ASSERT_NE(got, nullptr);
+    EXPECT_TRUE(got->has_prior());
+  }
+  {
+    // Own readings within kConsensusTightGapMm: the prior.
+    ConsensusTrack c;
+    for (std::uint64_t f = 1; f <= 3; ++f)
+      c.add(f, t_at(f), y_at(f), kTightGapMm + 0.01 * (static_cast<double>(f) - 2.0), false, false);
+    const vision::SeamWindow* got = c.window(tc, 4, t_at(4), &w);
+    ASSERT_NE(got, nullptr);
+    EXPECT_TRUE(got->has_prior());
+    EXPECT_NEAR(got->expected_gap_mm, kTightGapMm, 1e-9);
+  }
+  {
+    // The track's gap read back (gap_from_track) is no reading of its own.
+    ConsensusTrack c;
+    for (std::uint64_t f = 1; f <= 3; ++f) c.add(f, t_at(f), y_at(f), kTightGapMm, false, true);
+    const vision::SeamWindow* got = c.window(tc, 4, t_at(4), &w);
+    ASSERT_NE(got, nullptr);
+    EXPECT_FALSE(got->has_prior());
+  }
+  {
+    // Through SeamTrack: refused answers wider than the joint's widest gap
+    // (accepted by no geometry: it calls them dropouts) do not join; the
+    // same answers within it do.
+    for (const double gap : {1.2, 0.6}) {
+      SeamTrack track;
+      vision::SeamFeatures features;
+      features.q_geometry = 0.5;  // would make the set's gap evidenced
+      for (std::uint64_t f = 1; f <= 3; ++f) {
+        TrackFrame tf;
+        tf.frame = f;
+        tf.t_start_ns = t_at(f);
+        tf.max_gap_mm = 1.0;
+        SeamMeasurement m;
+        m.status = SeamStatus::kLowQuality;
+        m.p_S = Eigen::Vector3d(0.0, y_at(f), 0.0);
+        m.gap_mm = gap;
+        track.observe(tc, tf, m, features);
+      }
+      TrackFrame next;
+      next.frame = 4;
+      next.t_start_ns = t_at(4);
+      next.max_gap_mm = 1.0;
+      const vision::SeamWindow* got = track.window(tc, next, &w);
+      if (gap > next.max_gap_mm) {
+        EXPECT_EQ(got, nullptr) << "answers wider than the joint's widest gap joined";
+      } else {
+        ASSERT_NE(got, nullptr);
+        EXPECT_TRUE(got->has_prior());
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "seamtrack/firmware/daemon_config.hpp"
 #include "seamtrack/vision/seam_features.hpp"
@@ -19,10 +20,14 @@ namespace seamtrack::firmware {
 class ConsensusTrack {
  public:
   // One answer with a seam point: ok, or low_quality (the candidate the
-  // gates refused). Frames must come in increasing number.
-  void add(std::uint64_t frame, std::int64_t t_start_ns, double y_mm, double gap_mm) {
+  // gates refused). `accepted`: its geometry accepted its reading (ok, or
+  // refused with q_geometry > 0); `gap_from_track`: its gap is the track's
+  // (SeamFeatures::gap_from_track), not read. Frames must come in
+  // increasing number.
+  void add(std::uint64_t frame, std::int64_t t_start_ns, double y_mm, double gap_mm, bool accepted,
+           bool gap_from_track) {
     if (!std::isfinite(y_mm) || !std::isfinite(gap_mm)) return;
-    ring_[next_] = Candidate{frame, t_start_ns, y_mm, gap_mm};
+    ring_[next_] = Candidate{frame, t_start_ns, y_mm, gap_mm, accepted, gap_from_track};
     next_ = (next_ + 1) % ring_.size();
     if (count_ < ring_.size()) ++count_;
   }
@@ -30,12 +35,27 @@ class ConsensusTrack {
   // Forget everything (the preset or the ROI changed).
   void reset() { *this = ConsensusTrack{}; }
 
+  // What the last window's set held: its answers, those whose geometry
+  // accepted their reading, and those whose gap was the track's; and
+  // whether it passed the gap prior.
+  struct SetInfo {
+    int members = 0, accepted = 0, from_track = 0;
+    bool prior = false;
+  };
+  SetInfo held_set() const {
+    return {held_.members, held_.accepted, held_.from_track, held_.prior};
+  }
+
   // The window for the frame `frame` acquired at `t_start_ns`, or null: the
   // largest set of the candidates of the last kConsensusFrames frames that
   // lie within kConsensusAgreeMm of a line (y_S over acquisition start)
   // through two of them and whose gaps agree with those two's, when it has
   // kConsensusMinAgree or more; else the last such set's line, for up to
-  // max_age_frames frames.
+  // max_age_frames frames. Its gap prior (the set's mean gap and sigma) only
+  // where the set's gap is evidenced (TrackingConfig::kConsensusTightGapMm):
+  // an answer of it was accepted by its geometry, or kConsensusMinAgree of
+  // its own gap readings (not the track's) agree within kConsensusTightGapMm;
+  // else the window alone.
   const vision::SeamWindow* window(const TrackingConfig& tc, std::uint64_t frame,
                                    std::int64_t t_start_ns, vision::SeamWindow* w) {
     const Candidate* recent[kSlots];
@@ -58,8 +78,9 @@ class ConsensusTrack {
         if (std::abs(a.gap_mm - b.gap_mm) > gap_tol) continue;
         const double v = (b.y_mm - a.y_mm) / static_cast<double>(b.t_start_ns - a.t_start_ns);
         if (std::abs(v) > TrackingConfig::kConsensusMaxSpeedMmPerNs) continue;
-        int n = 0;
+        int n = 0, n_accepted = 0, n_track = 0, n_read = 0;
         double s2 = 0.0, sg = 0.0;
+        double read_lo = std::numeric_limits<double>::infinity(), read_hi = -read_lo;
         for (std::size_t k = 0; k < n_recent; ++k) {
           const Candidate& x = *recent[k];
           const double r = x.y_mm - (a.y_mm + v * static_cast<double>(x.t_start_ns - a.t_start_ns));
@@ -67,12 +88,23 @@ class ConsensusTrack {
               std::abs(x.gap_mm - gap_ref) > gap_tol)
             continue;
           ++n;
+          n_accepted += x.accepted ? 1 : 0;
+          n_track += x.gap_from_track ? 1 : 0;
+          if (!x.gap_from_track) {
+            ++n_read;
+            read_lo = std::min(read_lo, x.gap_mm);
+            read_hi = std::max(read_hi, x.gap_mm);
+          }
           s2 += r * r;
           sg += x.gap_mm;
         }
         if (n > best) {
           best = n;
-          best_line = Line{true, frame, a.t_start_ns, a.y_mm, v, sg / n, std::sqrt(s2 / n)};
+          const bool prior =
+              n_accepted > 0 || (n_read >= TrackingConfig::kConsensusMinAgree &&
+                                 read_hi - read_lo <= TrackingConfig::kConsensusTightGapMm);
+          best_line = Line{true, frame,      a.t_start_ns, a.y_mm, v, sg / n, std::sqrt(s2 / n),
+                           n,    n_accepted, n_track,      prior};
         }
       }
     }
@@ -87,9 +119,11 @@ class ConsensusTrack {
     *w = vision::SeamWindow{
         held_.y_mm + held_.v_mm_per_ns * static_cast<double>(t_start_ns - held_.t_start_ns),
         tc.half_width_mm};
-    w->expected_gap_mm = held_.gap_mm;
-    w->center_sigma_mm =
-        std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm) * std::sqrt(1.0 + since);
+    if (held_.prior) {
+      w->expected_gap_mm = held_.gap_mm;
+      w->center_sigma_mm =
+          std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm) * std::sqrt(1.0 + since);
+    }
     return w;
   }
 
@@ -99,15 +133,19 @@ class ConsensusTrack {
     std::uint64_t frame = 0;
     std::int64_t t_start_ns = 0;
     double y_mm = 0.0, gap_mm = 0.0;
+    bool accepted = false, gap_from_track = false;
   };
   // The line of the last agreeing set: found for frame `frame`, through
   // (t_start_ns, y_mm) with slope v_mm_per_ns; the set's mean gap and RMS
-  // residual.
+  // residual; its answers, accepted ones and ones with the track's gap;
+  // whether its gap is evidenced (the gap prior).
   struct Line {
     bool valid = false;
     std::uint64_t frame = 0;
     std::int64_t t_start_ns = 0;
     double y_mm = 0.0, v_mm_per_ns = 0.0, gap_mm = 0.0, rms_mm = 0.0;
+    int members = 0, accepted = 0, from_track = 0;
+    bool prior = false;
   };
   std::array<Candidate, kSlots> ring_{};
   std::size_t next_ = 0, count_ = 0;

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "seamtrack/core/seam.hpp"
 #include "seamtrack/core/sensor_model.hpp"
@@ -27,6 +28,9 @@ struct TrackFrame {
   std::uint16_t preset_id = 0;
   Roi roi;
   JointType joint = JointType::kButt;
+  // The joint's widest gap (vision.max_gap_mm): a refused answer wider
+  // than this does not feed the agreeing answers.
+  double max_gap_mm = std::numeric_limits<double>::infinity();
 };
 
 // The ok results' track: the last ok seam's y_S, the frame it came from,
@@ -168,6 +172,9 @@ class OkTrack {
 class SeamTrack {
  public:
   const OkTrack& ok_track() const { return ok_; }
+  const ConsensusTrack& agreeing() const { return agreeing_; }
+  // The last window came from the agreeing answers (else the ok results').
+  bool window_from_agreeing() const { return from_agreeing_; }
 
   // The window for a frame: with gap_prior, the agreeing answers' window
   // where they give one (fed by refused answers too, so it starts where
@@ -177,13 +184,17 @@ class SeamTrack {
                                    vision::SeamWindow* w) {
     vision::SeamWindow ok_window;
     const vision::SeamWindow* ok = ok_.window(tc, f, &ok_window);  // ages or drops it
+    from_agreeing_ = false;
     if (tc.enabled() && tc.gap_prior) {
       if (agreeing_preset_ != f.preset_id || !(agreeing_roi_ == f.roi)) {
         agreeing_.reset();
         agreeing_preset_ = f.preset_id;
         agreeing_roi_ = f.roi;
       }
-      if (const vision::SeamWindow* a = agreeing_.window(tc, f.frame, f.t_start_ns, w)) return a;
+      if (const vision::SeamWindow* a = agreeing_.window(tc, f.frame, f.t_start_ns, w)) {
+        from_agreeing_ = true;
+        return a;
+      }
     }
     if (ok == nullptr) return nullptr;
     *w = ok_window;
@@ -195,9 +206,14 @@ class SeamTrack {
   // whose root contradicted the track counts against its root height.
   void observe(const TrackingConfig& tc, const TrackFrame& f, const SeamMeasurement& m,
                const vision::SeamFeatures& features) {
-    if ((m.status == SeamStatus::kOk || m.status == SeamStatus::kLowQuality) && tc.enabled() &&
-        tc.gap_prior)
-      agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm);
+    // A refused answer wider than the joint's widest gap is a dropout
+    // beside the gap (the seam search's own reading), not the gap: it does
+    // not join the agreeing answers.
+    const bool ok = m.status == SeamStatus::kOk;
+    if ((ok || (m.status == SeamStatus::kLowQuality && !(m.gap_mm > f.max_gap_mm))) &&
+        tc.enabled() && tc.gap_prior)
+      agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm, ok || features.q_geometry > 0.0,
+                    features.gap_from_track);
     if (m.status == SeamStatus::kOk && tc.enabled()) {
       ok_.feed(f, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0, features.root_height_mm);
     } else if (features.root_against_track) {
@@ -210,6 +226,7 @@ class SeamTrack {
   ConsensusTrack agreeing_;
   std::uint16_t agreeing_preset_ = 0;  // the preset and ROI its answers were measured with
   Roi agreeing_roi_;
+  bool from_agreeing_ = false;
 };
 
 }  // namespace seamtrack::firmware
