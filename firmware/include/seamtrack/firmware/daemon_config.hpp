@@ -135,15 +135,19 @@ struct TrackingConfig {
   static constexpr double kConsensusMinSigmaMm = 0.02;
   // A set passes the gap prior only where its gap is evidenced: one of its
   // answers was accepted by its geometry (ok, or refused with q_geometry >
-  // 0), or kConsensusMinAgree of its own gap readings (not the track's)
-  // agree within this (two columns, 2 x 25.4 um). Why: refused answers
-  // that the geometry rejected read the gap within tolerance one time in
-  // four (a dropout or a step's shadow beside it, often the same frame
-  // after frame); sets of them gave gap priors 0.2-0.5 mm too wide, and ok
-  // answers 0.12-0.23 mm off under them (TrackingHard seeds 24 and 29, 10
-  // of 980 ok on even triggers, seeds 20-33). Evidence alone: 0 wrong, 747
-  // ok; with the readings' spread 0.025 / 0.04 / 0.05 mm: 866 / 899 / 975
-  // ok, 0 wrong; 0.06 mm: 8 wrong (seed 29's misread set).
+  // 0), or kConsensusMinAgree of its own gap readings (not the track's gap
+  // read back, gap_from_track) agree within this: two columns (2 x 25.4
+  // um). Else it gives the window alone. Why: refused answers the geometry
+  // rejected read the gap within tolerance one time in four (a dropout or
+  // a step's shadow beside the gap, often alike frame after frame), and
+  // sets of them gave gap priors 0.2-0.5 mm too wide, with ok answers
+  // 0.12-0.23 mm off under them. TrackingHard on even triggers, seeds 20-33
+  // (chosen on them), ok / wrong: no rule 980 / 10; refused answers wider
+  // than vision.max_gap_mm kept out (SeamTrack) 1010 / 2; and evidence
+  // alone 747 / 0, or with own readings within 0.025 / 0.04 / 0.05 / 0.06
+  // mm 866 / 899 / 975 / 999 ok, 0 / 0 / 0 / 8 wrong. Out of sample (seeds
+  // 34-45): 831 / 4 without, 825 / 3 with it (none of the 3 from a set of
+  // rejected readings).
   static constexpr double kConsensusTightGapMm = 0.05;
   double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
