@@ -165,7 +165,7 @@ SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pur
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0;census (hard): right in one frame, and undecidable in one frame (a dropout beside the gap)|vision/doc/seam-features.md;shadow bound (clean, noisy): ok frames undecidable by the nearer plate's shadow, off by up to gap/2; max over the decidable|30 um (vision/doc/seam-features.md)" \
   '^\[accuracy-butt\] tilted (clean|noisy|hard) seed|^\[accuracy-butt-census\] tilted hard seed|^\[accuracy-butt-shadow\] tilted' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
-SECTION_LINES=8 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
+SECTION_LINES=16 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
   "tracking: hard butt, ok|>= 60 %, RMS 25 um;ok but more than 0.1 mm off, or ok where the truth flags the frame (tracking, alone)|0" \
   '^\[tracking-hard\] (tracking|alone|tracking, even triggers) all seed' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="TrackingHard.*"; done' "$build/tests/firmware/firmware_tests"
