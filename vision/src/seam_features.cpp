@@ -389,6 +389,18 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
   return s;
 }
 
+// Drops the segment's end point k on `side` (its last point for side > 0,
+// else its first); the fitted line stays.
+void drop_end_point(const Profile& pr, Segment& s, int side, int k) {
+  if (side > 0) {
+    s.last = k - 1;
+    s.end = s.project(pr.yz(s.last));
+  } else {
+    s.first = k + 1;
+    s.start = s.project(pr.yz(s.first));
+  }
+}
+
 // A segment's range may begin or end with points that its line does not fit
 // (the segmentation's outliers: another face's last columns that the split
 // put at its end, out of sample a V face's two end columns in the other
@@ -401,13 +413,7 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   for (int n = 0; n < kMaxTrim && s.points() > kMinKept; ++n) {
     const int k = side > 0 ? s.last : s.first;
     if (std::abs(s.distance(pr.yz(k))) <= tol) break;
-    if (side > 0) {
-      s.last = k - 1;
-      s.end = s.project(pr.yz(s.last));
-    } else {
-      s.first = k + 1;
-      s.start = s.project(pr.yz(s.first));
-    }
+    drop_end_point(pr, s, side, k);
   }
   return s;
 }
@@ -1060,13 +1066,7 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
   const double out = s.dir.dot(pr.yz(end) - s.centroid) >= 0.0 ? 1.0 : -1.0;
   for (int k = end; k != own_end; k -= side) {
     if (out * s.dir.dot(pr.yz(k) - corner) <= 0.0) break;
-    if (side > 0) {
-      s.last = k - 1;
-      s.end = s.project(pr.yz(s.last));
-    } else {
-      s.first = k + 1;
-      s.start = s.project(pr.yz(s.first));
-    }
+    drop_end_point(pr, s, side, k);
   }
   return s;
 }
