@@ -4,6 +4,12 @@
 // /api/frame.png and /metrics checked against the RESULTs and the protocol's
 // STATUS, and `/` loaded in headless Chromium, whose DOM must show the
 // latest RESULT's seam values. The address checks of the config as unit tests.
+// GCC 12 at -O1 with ASan reports -Wmaybe-uninitialized inside std::regex's
+// std::function members (a false positive of its inliner: the full ASan
+// build, SEAMTRACK_ASAN_SCOPE=all, stopped on it).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include "seamtrack/firmware/live_view.hpp"
 
 #include <gtest/gtest.h>
