@@ -231,19 +231,30 @@ struct SetFigures {
   Figures plain, track;  // without and with the track's prior (track: hard set only)
 };
 
+// The butt pipeline the sets are measured with.
+PipelineConfig butt_config(const SensorModel& sensor) {
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.seam.joint = JointType::kButt;
+  cfg.seam.max_gap_mm = kGapSpecMm;
+  return cfg;
+}
+
+// A set's draws: one stream per seed, kind and set (run_set and measure_kth
+// replay the same scenes).
+std::mt19937_64 set_rng(std::uint64_t seed, Kind kind, int set) {
+  return std::mt19937_64(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
+                         static_cast<unsigned>(set));
+}
+
 // without_speckle: the same scenes (the same draws) rendered without laser
 // speckle, every other artefact kept: the figures' floor without it.
 SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
                    bool without_speckle = false) {
   const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.seam.joint = JointType::kButt;
-  cfg.seam.max_gap_mm = kGapSpecMm;
-  Pipeline pipeline(cfg);
+  Pipeline pipeline(butt_config(sensor));
   PipelineDetail d(pipeline);
-  std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
-                      static_cast<unsigned>(set));
+  std::mt19937_64 rng = set_rng(seed, kind, set);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   SetFigures out;
   Figures& f = out.plain;
@@ -579,13 +590,8 @@ struct OneResult {
 };
 OneResult measure_kth(std::uint64_t seed, Kind kind, int set, int k) {
   const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.seam.joint = JointType::kButt;
-  cfg.seam.max_gap_mm = kGapSpecMm;
-  Pipeline pipeline(cfg);
-  std::mt19937_64 rng(seed * 1000003u + static_cast<unsigned>(kind) * 101u +
-                      static_cast<unsigned>(set));
+  Pipeline pipeline(butt_config(sensor));
+  std::mt19937_64 rng = set_rng(seed, kind, set);
   RenderResult r;
   for (int n = 0; n < k;) {
     const Scene s = draw(rng, kind, set);

@@ -309,13 +309,20 @@ std::uint64_t out_of_sample_seed() {
   return v ? std::strtoull(v, nullptr, 10) : kSeed + 1;
 }
 
-TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
-  const SensorModel sensor = test::default_sensor();
+// The V-groove pipeline of the steep sets: 12-bit frames, the spec's
+// widest root gap plus 2 columns.
+PipelineConfig steep_config(const SensorModel& sensor) {
   PipelineConfig cfg;
   cfg.sensor = sensor;
   cfg.stripe.full_scale_16 = 4095.0;
   cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;  // the spec: widest + 2 columns
+  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;
+  return cfg;
+}
+
+TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg = steep_config(sensor);
   // SEAMTRACK_VISION_STEEP=0 / 1: the steep-face pass off / on in both settings.
   if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP")) cfg.steep.enabled = *v != '0';
   PipelineConfig cfg_on = cfg;
@@ -741,11 +748,7 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
 // kWrongMm.
 TEST(VGrooveEnds, AShortWallTheFaceGrewOverIsNotTheFace) {
   const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = test::kSceneRanges.v_root_gap_mm[1] + 0.05;
+  const PipelineConfig cfg = steep_config(sensor);
   Pipeline pipeline(cfg);
   const test::RandomScene s =
       test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 44, 22);

@@ -355,6 +355,18 @@ bool ends_at_roi_edge(const Profile& pr, int k, int side) {
 // residual (at least kOnLineFloorMm): grow_to_seam, trim_outliers.
 constexpr double kOnLineSigmas = 3.0, kOnLineFloorMm = 0.004;
 
+// Makes point k the segment's end on `side` (its last point for side > 0,
+// else its first), growing or shrinking its range; the fitted line stays.
+void set_end_point(const Profile& pr, Segment& s, int side, int k) {
+  if (side > 0) {
+    s.last = k;
+    s.end = s.project(pr.yz(k));
+  } else {
+    s.first = k;
+    s.start = s.project(pr.yz(k));
+  }
+}
+
 // A face's seam-side end may lie in a short piece of its own line that the
 // segmentation split off (a dim or partly covered column at the end bent that
 // piece's fit): the points beyond the end, in consecutive columns up to the
@@ -377,28 +389,10 @@ Segment grow_to_seam(const Profile& pr, Segment s, int side, int limit) {
     const float dc =
         pr.column[static_cast<std::size_t>(k)] - pr.column[static_cast<std::size_t>(k - side)];
     if (std::abs(dc) != 1.0f || std::abs(s.distance(pr.yz(k))) > tol) break;
-    if (side > 0) {
-      s.last = k;
-      s.end = s.project(pr.yz(k));
-    } else {
-      s.first = k;
-      s.start = s.project(pr.yz(k));
-    }
+    set_end_point(pr, s, side, k);
     if (light(k) < kDimRatio * ref) break;
   }
   return s;
-}
-
-// Drops the segment's end point k on `side` (its last point for side > 0,
-// else its first); the fitted line stays.
-void drop_end_point(const Profile& pr, Segment& s, int side, int k) {
-  if (side > 0) {
-    s.last = k - 1;
-    s.end = s.project(pr.yz(s.last));
-  } else {
-    s.first = k + 1;
-    s.start = s.project(pr.yz(s.first));
-  }
 }
 
 // A segment's range may begin or end with points that its line does not fit
@@ -413,7 +407,7 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   for (int n = 0; n < kMaxTrim && s.points() > kMinKept; ++n) {
     const int k = side > 0 ? s.last : s.first;
     if (std::abs(s.distance(pr.yz(k))) <= tol) break;
-    drop_end_point(pr, s, side, k);
+    set_end_point(pr, s, side, k - side);
   }
   return s;
 }
@@ -521,13 +515,7 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
     // The columns taken back are the plate's where most of them lie on its line.
     if (on >= off) end = k;
   }
-  if (side > 0) {
-    s.last = end;
-    s.end = s.project(pr.yz(end));
-  } else {
-    s.first = end;
-    s.start = s.project(pr.yz(end));
-  }
+  set_end_point(pr, s, side, end);
   return s;
 }
 
@@ -960,13 +948,7 @@ Segment v_groove_grow_past_speckle(const Profile& pr, Segment s, int side, int l
     for (int k = off; k != rejoin + side && back; k += side)
       back = consecutive(k) && (k == off || std::abs(s.distance(pr.yz(k))) <= tol);
     if (!back) break;
-    if (side > 0) {
-      s.last = rejoin;
-      s.end = s.project(pr.yz(rejoin));
-    } else {
-      s.first = rejoin;
-      s.start = s.project(pr.yz(rejoin));
-    }
+    set_end_point(pr, s, side, rejoin);
     s = grow_to_seam(pr, s, side, limit);
   }
   return s;
@@ -997,13 +979,7 @@ Segment v_groove_grow_across_lost(const Profile& pr, Segment s, int side, int li
     if (k != first && std::abs(col(k) - col(k - side)) != 1.0f) return s;
     if (std::abs(s.distance(pr.yz(k))) > tol) return s;
   }
-  if (side > 0) {
-    s.last = rejoin;
-    s.end = s.project(pr.yz(rejoin));
-  } else {
-    s.first = rejoin;
-    s.start = s.project(pr.yz(rejoin));
-  }
+  set_end_point(pr, s, side, rejoin);
   return grow_to_seam(pr, s, side, limit);
 }
 
@@ -1066,7 +1042,7 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
   const double out = s.dir.dot(pr.yz(end) - s.centroid) >= 0.0 ? 1.0 : -1.0;
   for (int k = end; k != own_end; k -= side) {
     if (out * s.dir.dot(pr.yz(k) - corner) <= 0.0) break;
-    drop_end_point(pr, s, side, k);
+    set_end_point(pr, s, side, k - side);
   }
   return s;
 }
