@@ -117,11 +117,11 @@ section() {
 }
 
 vt=$build/tests/vision/vision_tests
-SECTION_LINES=12 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
+SECTION_LINES=4 section vision_accuracy "Vision accuracy, committed seed (in sample)" \
   "stripe centre RMS, clean|0.05 px;seam point RMS (worse of y, z), clean and noisy|10 um;seam point RMS, hard|25 um;alpha RMS clean and noisy / hard|0.1 / 0.3 deg;ok but more than 0.1 mm off|0" \
   '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without speckle|speckle only)[^:]*, gaussian:' -- \
   "$vt" --gtest_filter='*Accuracy*:ButtTilt*'
-SECTION_LINES=12 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
+SECTION_LINES=4 section vision_accuracy_oos "Vision accuracy, other frames and seeds (out of sample)" \
   "the same figures|the same targets" \
   '^\[accuracy-stripe-floor\] .* gaussian |^\[accuracy\] (noisy without speckle|speckle only)[^:]*, gaussian:' -- \
   env SEAMTRACK_VISION_SEED=21 SEAMTRACK_VISION_FRAMES=72 SEAMTRACK_VISION_FIRST_FRAME=400 \
@@ -161,19 +161,19 @@ section stripe_clipped "Saturated stripes: the censored Gaussian fit against the
   "gaussian (censored) held-out rms within 2 px|at most Steger's" \
   '^\[stripe-clipped\]' -- \
   "$vt" --gtest_filter='*Clipped*'
-SECTION_LINES=28 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
+SECTION_LINES=24 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
   "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0;census (hard): right in one frame, and undecidable in one frame (a dropout beside the gap)|vision/doc/seam-features.md;shadow bound (clean, noisy): ok frames undecidable by the nearer plate's shadow, off by up to gap/2; max over the decidable|30 um (vision/doc/seam-features.md)" \
-  '^\[accuracy-butt\] tilted (clean|noisy|hard) seed|^\[accuracy-butt-census\] tilted hard seed|^\[accuracy-butt-shadow\] tilted' -- \
+  '^\[accuracy-butt\] tilted (clean|noisy|hard) seed [0-9]+: ok|^\[accuracy-butt-census\] tilted hard seed|^\[accuracy-butt-shadow\] tilted' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
-SECTION_LINES=16 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
+SECTION_LINES=8 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
   "tracking: hard butt, ok|>= 60 %, RMS 25 um;ok but more than 0.1 mm off, or ok where the truth flags the frame (tracking, alone)|0" \
-  '^\[tracking-hard\] (tracking|alone|tracking, even triggers) all seed' -- \
+  '^\[tracking-hard\] (tracking|alone) all seed' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="TrackingHard.*"; done' "$build/tests/firmware/firmware_tests"
-SECTION_LINES=12 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
+SECTION_LINES=8 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
   "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0;census: what one frame, and its extracted profile, can decide|vision/doc/seam-features.md" \
   '^\[vgroove-steep\] tilted .*spread_lines off|^\[accuracy-vgroove-census\] VGrooveSteep' -- \
   bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
-SECTION_LINES=3 section vision_xrender "Vision accuracy on scenes of an independent renderer (tests/vision/xrender.cpp)" \
+SECTION_LINES=1 section vision_xrender "Vision accuracy on scenes of an independent renderer (tests/vision/xrender.cpp)" \
   "its flat plate against the analytic projection|0.02 px;ok but more than 0.1 mm off, every preset|0;clean: ok (butt, lap, fillet), seam RMS|>= 95 %, 10 um" \
   '^\[xrender\] flat plate' -- \
   bash -c '"$0" --gtest_filter="XRender*:CrossRender*" && SEAMTRACK_VISION_SEED=21 SEAMTRACK_XRENDER_FRAMES=40 "$0" --gtest_filter="CrossRender*"' "$vt"
@@ -218,11 +218,11 @@ if "$build/bench/calib_accuracy" --help 2>&1 | grep -q -- --plan; then
     '(RMS|bound|sigma|coverage|plan|random)' -- \
     "$build/bench/calib_accuracy" --trials 100 --plan
 fi
-SECTION_LINES=12 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
+SECTION_LINES=6 section calib_variants "Hand-eye calibration: pose-set designs, noise models and ablations" \
   "achieved RMS / CRLB|about 1 (efficient);within 3 sigma|95 %" \
   '(^== |T_N_S error|achieved RMS / bound)' -- \
   bench/calib-variants.sh "$build"
-section calib_sets "Intrinsics and laser plane, committed sets and seeded sweeps" \
+SECTION_LINES=6 section calib_sets "Intrinsics and laser plane, committed sets and seeded sweeps" \
   "parameters within 3 sigma of the truth|every one;a view of another scene among ten|named and left out" \
   '(sigma|truth|left out|normal|offset|fx|fy|k1|k2|p1|p2|view|==)' -- \
   "$build/bench/calib_accuracy" --sets
@@ -236,7 +236,7 @@ section render_bench "Renderer speed (the sim camera's frame)" \
   "${pin[@]}" "$build/bench/render_bench" --benchmark_repetitions=3 --benchmark_color=false \
   --benchmark_report_aggregates_only=true \
   --benchmark_out="$res/render_bench.json" --benchmark_out_format=json
-section trajectory "Trajectory-based control, in-process closed loop (seeds 1..10)" \
+SECTION_LINES=2 section trajectory "Trajectory-based control, in-process closed loop (seeds 1..10)" \
   "teach-unknown, S-curve 10 mm bends, 250 mm/s, 5 % spatter and loss: taught perpendicular RMS|30 um;track-unknown, gentle S: laser max|0.1 mm" \
   '^seed [0-9]+: teach-unknown' -- \
   bench/trajectory-seeds.sh "$build"
