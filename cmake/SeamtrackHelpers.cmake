@@ -47,11 +47,12 @@ function(seamtrack_add_executable name)
   seamtrack_target_defaults(${name})
 endfunction()
 
-# seamtrack_add_test(<name> LABELS ... SOURCES ... [DEPS ...] [NO_MAIN] [TIMEOUT s])
+# seamtrack_add_test(<name> LABELS ... SOURCES ... [DEPS ...] [NO_MAIN] [TIMEOUT s]
+#                    [RESOURCE_LOCK name])
 # One GoogleTest executable per module; ctest discovers its tests and gives
 # each the labels, so `ctest -L vision` and `ctest -j` work.
 function(seamtrack_add_test name)
-  cmake_parse_arguments(ARG "NO_MAIN" "TIMEOUT" "LABELS;SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "NO_MAIN" "TIMEOUT;RESOURCE_LOCK" "LABELS;SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   if(ARG_NO_MAIN)
     target_link_libraries(${name} PRIVATE GTest::gtest GTest::gmock ${ARG_DEPS})
@@ -70,11 +71,17 @@ function(seamtrack_add_test name)
     # machine): the 10,000-trigger daemon test took more than 300 s there.
     math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * 10")
   endif()
+  # RESOURCE_LOCK: tests of this executable never run at the same time as
+  # other tests that hold the same lock (a fixed port, say), whatever ctest -j.
+  set(extra_properties)
+  if(ARG_RESOURCE_LOCK)
+    set(extra_properties RESOURCE_LOCK ${ARG_RESOURCE_LOCK})
+  endif()
   include(GoogleTest)
   gtest_discover_tests(${name}
     DISCOVERY_TIMEOUT 60
     TEST_LIST ${name}_TESTS
-    PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} ${extra_properties})
   # The labels are set by a ctest script that runs after the discovery's own:
   # gtest_discover_tests(PROPERTIES LABELS "a;b") keeps only the first label
   # in CMake 3.25, and CI depends on the others (aravis, netns, no_asan).

@@ -26,12 +26,11 @@ cmake --preset default >/dev/null
 cmake --build --preset default -j "$jobs"
 echo "== test: default"
 ctest --preset default -j "$jobs" --label-exclude "hardware|aravis"
-# The Aravis fake-camera tests, one at a time (the GigE Vision fake camera
-# listens on the fixed GVCP port 3956). One retry: the GigE fake answered
-# camera_error on its first frame once in about 45 runs under load, not
-# understood yet (firmware/README.md); a second failure fails CI.
+# The Aravis fake-camera tests, after the rest (the GigE Vision fake camera
+# listens on the fixed GVCP port 3956; the tests hold a ctest RESOURCE_LOCK on
+# it, so they run one at a time).
 echo "== test: default, Aravis fake cameras"
-ctest --preset default -L aravis --repeat until-pass:2
+ctest --preset default -L aravis
 
 if [ "${SEAMTRACK_SKIP_ASAN:-0}" != 1 ]; then
   echo "== build: asan (ASan+UBSan)"

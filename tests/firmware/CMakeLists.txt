@@ -25,8 +25,13 @@ seamtrack_add_test(firmware_netns_tests
   DEPS seamtrack::firmware seamtrack::net seamtrack::vision)
 
 if(SEAMTRACK_WITH_ARAVIS)
+  # The GigE Vision fake camera listens on the fixed GVCP port 3956. Two fakes
+  # at once both start, and control requests reach the wrong one (ctest -j2
+  # failed a GigE test with a read_register timeout on every run, -j1 on
+  # none): the Aravis tests never run side by side.
   seamtrack_add_test(firmware_aravis_tests
     LABELS firmware aravis
+    RESOURCE_LOCK gvcp_port_3956
     SOURCES test_support.cpp aravis_test.cpp
     DEPS seamtrack::firmware seamtrack::net seamtrack::vision PkgConfig::ARAVIS)
 endif()
