@@ -1011,6 +1011,90 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
   for (int c = w32; c < w; ++c) last_words[c] = masks[c];
 }
 
+// The candidate tests' pixels of 8 neighbouring columns, column by column:
+// the rows r0 .. r0 + 8 chunks - 1 (each clamped into the image) of columns
+// c0 .. c0 + 7, one 8 x 8 transpose of 8-byte row loads per chunk of 8 rows,
+// so that buf[l * kColumnRows + i] is the pixel of row r0 + i in column
+// c0 + l and a lane's 4 consecutive rows are one 4-byte load (ColumnRows).
+// The background's and the walks' pixels of a slot are 12 gathers from the
+// image, or 4 such loads a lane from the slot's 4 or 5 chunks: fewer
+// cycles, though more instructions (a hardware gather is one instruction of
+// many micro-operations). More than 8 chunks (lanes whose bands lie far
+// apart) measured slower than the gathers; so did chunks fitted to the
+// lanes' rows instead of their bands (the rows are known only after the
+// band's word, the bands before it).
+constexpr int kColumnRows = 64;  // rows held per column (8 chunks)
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void transpose_rows8(const cv::Mat& img, int c0, int r0, int chunks,
+                                                     std::uint8_t* buf) {
+  const int h = img.rows;
+  const std::size_t step = img.step[0];
+  const std::uint8_t* col0 = img.data + c0;
+  const bool inside = r0 >= 0 && r0 + 8 * chunks <= h;
+  for (int t = 0; t < chunks; ++t) {
+    const int rt = r0 + 8 * t;
+    // (Named loads: an array of them went through the stack.)
+    // (No pointer formed outside the image: the clamped rows where r0 is.)
+    const std::uint8_t* p = inside ? col0 + static_cast<std::size_t>(rt) * step : col0;
+    const auto at = [&](int i) {
+      const std::uint8_t* q =
+          inside ? p + static_cast<std::size_t>(i) * step
+                 : col0 + static_cast<std::size_t>(std::clamp(rt + i, 0, h - 1)) * step;
+      return reinterpret_cast<const __m128i*>(q);
+    };
+    const __m128i x0 = _mm_loadl_epi64(at(0)), x1 = _mm_loadl_epi64(at(1));
+    const __m128i x2 = _mm_loadl_epi64(at(2)), x3 = _mm_loadl_epi64(at(3));
+    const __m128i x4 = _mm_loadl_epi64(at(4)), x5 = _mm_loadl_epi64(at(5));
+    const __m128i x6 = _mm_loadl_epi64(at(6)), x7 = _mm_loadl_epi64(at(7));
+    const __m128i a0 = _mm_unpacklo_epi8(x0, x1), a1 = _mm_unpacklo_epi8(x2, x3);
+    const __m128i a2 = _mm_unpacklo_epi8(x4, x5), a3 = _mm_unpacklo_epi8(x6, x7);
+    const __m128i b0 = _mm_unpacklo_epi16(a0, a1), b1 = _mm_unpackhi_epi16(a0, a1);
+    const __m128i b2 = _mm_unpacklo_epi16(a2, a3), b3 = _mm_unpackhi_epi16(a2, a3);
+    const __m128i d01 = _mm_unpacklo_epi32(b0, b2), d23 = _mm_unpackhi_epi32(b0, b2);
+    const __m128i d45 = _mm_unpacklo_epi32(b1, b3), d67 = _mm_unpackhi_epi32(b1, b3);
+    double* o = reinterpret_cast<double*>(buf + 8 * t);
+    constexpr int kStep = kColumnRows / static_cast<int>(sizeof(double));
+    _mm_storel_pd(o, _mm_castsi128_pd(d01));
+    _mm_storeh_pd(o + kStep, _mm_castsi128_pd(d01));
+    _mm_storel_pd(o + 2 * kStep, _mm_castsi128_pd(d23));
+    _mm_storeh_pd(o + 3 * kStep, _mm_castsi128_pd(d23));
+    _mm_storel_pd(o + 4 * kStep, _mm_castsi128_pd(d45));
+    _mm_storeh_pd(o + 5 * kStep, _mm_castsi128_pd(d45));
+    _mm_storel_pd(o + 6 * kStep, _mm_castsi128_pd(d67));
+    _mm_storeh_pd(o + 7 * kStep, _mm_castsi128_pd(d67));
+  }
+}
+// Per lane l the 4 bytes of rows r_l .. r_l + 3 from transpose_rows8's
+// buffer (row r0 its first; a lane's offset clamped into the rows written,
+// which matters only for lanes that keep nothing), row r_l in the low byte.
+struct ColumnRows {
+  const std::uint8_t* buf;
+  __m256i r0, max_off, lane_off;
+};
+SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i column_rows4(const ColumnRows& cr, __m256i r) {
+  const __m256i off = _mm256_add_epi32(
+      _mm256_min_epi32(_mm256_max_epi32(_mm256_sub_epi32(r, cr.r0), _mm256_setzero_si256()),
+                       cr.max_off),
+      cr.lane_off);
+  alignas(32) int o[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(o), off);
+  int v[8];
+  for (int l = 0; l < 8; ++l) std::memcpy(&v[l], cr.buf + o[l], sizeof v[l]);
+  return _mm256_setr_epi32(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]);
+}
+SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i byte_of(__m256i v, int i) {
+  return _mm256_and_si256(_mm256_srli_epi32(v, 8 * i), _mm256_set1_epi32(0xff));
+}
+SEAMTRACK_AVX2 SEAMTRACK_INLINE int min_lane(__m256i v) {
+  __m128i x = _mm_min_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  x = _mm_min_epi32(x, _mm_shuffle_epi32(x, 0x4e));
+  return _mm_cvtsi128_si32(_mm_min_epi32(x, _mm_shuffle_epi32(x, 0xb1)));
+}
+SEAMTRACK_AVX2 SEAMTRACK_INLINE int max_lane(__m256i v) {
+  __m128i x = _mm_max_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  x = _mm_max_epi32(x, _mm_shuffle_epi32(x, 0x4e));
+  return _mm_cvtsi128_si32(_mm_max_epi32(x, _mm_shuffle_epi32(x, 0xb1)));
+}
+
 }  // namespace
 
 SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
@@ -1039,6 +1123,11 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   const auto* eq_base = reinterpret_cast<const int*>(band_eq_.data());
   GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
                 zero, _mm256_set1_epi32(h - 1)};
+  // transpose_rows8's buffer; the rows each side of a band the tests read.
+  alignas(32) std::uint8_t column_buf[kLanes8 * kColumnRows];
+  constexpr int kNoBand = std::numeric_limits<int>::max();
+  const int reach = std::max(lim.hw, kWalk);
+  const __m256i lane_off = _mm256_mullo_epi32(lane, _mm256_set1_epi32(kColumnRows));
   int strongest_count = *strongest_out;
   // (Locals: the byte stores of the counts may alias any member.)
   Candidate* cands = cand_.data();
@@ -1101,11 +1190,36 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         accepted_row[k] = _mm256_set1_epi32(kNoRow);
         continue;
       }
+      // The pixels the tests below read: of a kept lane with band b, rows
+      // lo .. hi + 2 (hi - 1's 4 bytes) and first - 4 .. last + 4, all within
+      // 8 b - reach .. 8 b + reach + 11 (8 b <= first <= row <= first + 5,
+      // last <= 8 b + 11). From the kept lanes' bands' rows transposed
+      // (transpose_rows8) where these span at most kColumnRows rows, else
+      // gathered from the image.
+      const int band_lo = min_lane(_mm256_blendv_epi8(_mm256_set1_epi32(kNoBand), band_c, ok));
+      const int band_hi = max_lane(_mm256_blendv_epi8(_mm256_set1_epi32(-1), band_c, ok));
+      const int span_rows = kGatherBand * (band_hi - band_lo) + 2 * reach + 12;
+      const bool transposed = span_rows <= kColumnRows;
+      ColumnRows cr{};
+      if (transposed) {
+        const int chunks = (span_rows + 7) / 8;
+        const int first_row = kGatherBand * band_lo - reach;
+        transpose_rows8(img, c0, first_row, chunks, column_buf);
+        cr = ColumnRows{column_buf, _mm256_set1_epi32(first_row), _mm256_set1_epi32(8 * chunks - 4),
+                        lane_off};
+      }
       // Local background: the lower of the two window ends (mean of 2 pixels).
       const __m256i lo = _mm256_max_epi32(zero, add_i(row, -lim.hw));
       const __m256i hi = _mm256_min_epi32(g.last_row, add_i(row, lim.hw));
-      const __m256i sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
-      const __m256i sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+      __m256i sum_lo, sum_hi;
+      if (transposed) {
+        const __m256i at_lo = column_rows4(cr, lo), at_hi = column_rows4(cr, add_i(hi, -1));
+        sum_lo = _mm256_add_epi32(byte_of(at_lo, 0), byte_of(at_lo, 1));
+        sum_hi = _mm256_add_epi32(byte_of(at_hi, 1), byte_of(at_hi, 0));
+      } else {
+        sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
+        sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+      }
       const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
       const __m256 contrast = _mm256_sub_ps(best, bg);
       ok = _mm256_andnot_si256(lt_ps(contrast, splat_ps(lim.thr_contrast_low)), ok);
@@ -1119,8 +1233,27 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
           _mm256_srai_epi32(add_i(_mm256_cvttps_epi32(_mm256_mul_ps(splat_ps(4.0f), half)), 3), 2);
       const __m256i below_half = add_i(half_ceil, -1);  // p >= half_ceil: p > half_ceil - 1
       __m256i down = zero, up = zero;
-      __m256i px_down[kWalk], px_up[kWalk];  // rows first - 1 - j, last + 1 + j (clamped)
-      for (int j = 0; j < kWalk; ++j) {
+      // Rows first - 1 - j, last + 1 + j: gathered, clamped to lo and hi;
+      // transposed, the 4 rows each side unclamped: a row beyond lo or hi
+      // is a walk's step beyond room_lo or room_hi, which the steps below
+      // do not take, and its pixel is used below only where need_a0 or
+      // need_b1 reads the row past the walk's end again from the image. (So
+      // rows 3 and 4 come with rows 1 and 2, where gathered they come only
+      // where a lane's walk passed 2: the same steps.)
+      __m256i px_down[kWalk], px_up[kWalk];
+      if (transposed) {
+        const __m256i below = column_rows4(cr, add_i(first, -kWalk));
+        const __m256i above = column_rows4(cr, add_i(last, 1));
+        for (int j = 0; j < kWalk; ++j) {
+          const __m256i bit = _mm256_set1_epi32(1 << j);
+          px_down[j] = byte_of(below, kWalk - 1 - j);
+          px_up[j] = byte_of(above, j);
+          down = _mm256_or_si256(down,
+                                 _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
+          up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
+        }
+      }
+      for (int j = 0; j < kWalk && !transposed; ++j) {
         if (j == 2) {
           // Rows 3 and 4 each side only where a kept lane's walk passed the
           // first 2 (else every kept lane's walk ends within 2 rows whatever
