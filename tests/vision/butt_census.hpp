@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <iterator>
 #include <string>
+#include <utility>
 
 #include "census.hpp"
 #include "seamtrack/sim/render.hpp"
@@ -61,28 +62,127 @@ struct Census {
   int gate[kGateCount] = {};
 };
 
-inline CensusGate refusing_gate(const SeamMeasurement& m, const SeamFeatures& q,
-                                double gap_spec_mm) {
+inline CensusGate refusing_gate(const SeamFeatures& q) {
   const double factors[] = {q.q_geometry, q.q_unique, q.q_support,
                             q.q_coverage, q.q_fit,    q.q_direction};
   const int low = static_cast<int>(std::min_element(std::begin(factors), std::end(factors)) -
                                    std::begin(factors));
   if (low > 0) return static_cast<CensusGate>(kGateGeometry + low);
-  // q_geometry's checks, as seam_features.cpp ramps them: clutter 1 up to
-  // max_gap_clutter_points (2), 0 from 3; a hidden edge 1 at 0.1 mm, 0 at 0.2 mm.
-  const double clutter = std::clamp(1.0 - q.gap_clutter_points / 3.0, 0.0, 1.0);
-  const double hidden = std::clamp((0.1 - 0.5 * q.hidden_gap_mm) / 0.05, 0.0, 1.0);
+  // q_geometry: its lowest check (SeamFeatures::butt_geometry).
   if (q.end_cut_by_roi) return kGateRoi;
-  if (m.gap_mm > gap_spec_mm) return kGateGapSpec;
-  if (clutter < 0.5) return kGateClutter;
-  if (hidden < 0.5) return kGateHidden;
-  if (q.dropout_evidence_mm > 0.0) return kGateDropoutRoom;
-  return kGateGeometry;
+  const SeamFeatures::ButtGeometry& g = q.butt_geometry;
+  const std::pair<double, CensusGate> checks[] = {{g.spec, kGateGapSpec},
+                                                  {g.clutter, kGateClutter},
+                                                  {g.hidden, kGateHidden},
+                                                  {g.dropout_room, kGateDropoutRoom}};
+  const auto* lowest = std::min_element(std::begin(checks), std::end(checks));
+  // The parallelism, a plate end in doubt, the track's prior.
+  const double rest = std::min({g.parallel, g.end_doubt, g.track});
+  return lowest->first < rest ? lowest->second : kGateGeometry;
+}
+
+// The ledger of what each gate refuses: over the refused frames that chose
+// a junction (low_quality), per gate (each quality factor, q_geometry by
+// its checks), the frames it refuses alone (its factor below the
+// threshold) and those only it refuses (every other factor's product at or
+// above the threshold: with this gate passed the frame would be ok), each
+// split by the refused answer's seam error: within kCensusNearMm (a right
+// answer refused), beyond the wrong-answer bound (a wrong answer stopped),
+// between.
+enum LedgerGate {
+  kLedgerFit,
+  kLedgerSupport,
+  kLedgerUnique,
+  kLedgerCoverage,
+  kLedgerDirection,
+  kLedgerParallel,
+  kLedgerEndDoubt,
+  kLedgerTrack,
+  kLedgerSpec,
+  kLedgerRoi,
+  kLedgerDropoutRoom,
+  kLedgerHidden,
+  kLedgerClutter,
+  kLedgerCount
+};
+inline constexpr const char* kLedgerNames[kLedgerCount] = {
+    "fit",   "support", "unique", "coverage",     "direction", "parallel", "end-doubt",
+    "track", "spec",    "roi",    "dropout-room", "hidden",    "clutter"};
+enum LedgerError { kErrNear, kErrBetween, kErrWrong, kErrCount };
+struct Ledger {
+  int refused = 0;
+  int alone[kLedgerCount][kErrCount] = {};
+  int only[kLedgerCount][kErrCount] = {};
+  int inconsistent = 0;  // frames whose factors' product is not their quality (a gate not listed)
+};
+// The factors of one frame's quality, in LedgerGate order.
+inline void ledger_factors(const SeamFeatures& q, double (&out)[kLedgerCount]) {
+  const SeamFeatures::ButtGeometry& g = q.butt_geometry;
+  const double v[kLedgerCount] = {
+      q.q_fit,        q.q_support, q.q_unique, q.q_coverage, q.q_direction,
+      g.parallel,     g.end_doubt, g.track,    g.spec,       q.end_cut_by_roi ? 0.0 : 1.0,
+      g.dropout_room, g.hidden,    g.clutter};
+  std::copy(std::begin(v), std::end(v), std::begin(out));
+}
+inline LedgerError ledger_error(double err_mm, double wrong_mm) {
+  return err_mm <= kCensusNearMm ? kErrNear : err_mm > wrong_mm ? kErrWrong : kErrBetween;
+}
+// The gates that alone refuse the frame and those that only refuse it
+// (bit masks over LedgerGate).
+struct LedgerMasks {
+  unsigned alone = 0, only = 0;
+};
+inline LedgerMasks ledger_masks(const SeamFeatures& q, double threshold) {
+  double v[kLedgerCount];
+  ledger_factors(q, v);
+  LedgerMasks out;
+  for (int gi = 0; gi < kLedgerCount; ++gi) {
+    double rest = 1.0;
+    for (int o = 0; o < kLedgerCount; ++o)
+      if (o != gi) rest *= v[o];
+    if (v[gi] < threshold) out.alone |= 1u << gi;
+    if (v[gi] < threshold || v[gi] * rest < threshold)
+      if (rest >= threshold) out.only |= 1u << gi;
+  }
+  return out;
+}
+inline void ledger_add(Ledger& l, const SeamMeasurement& m, const SeamFeatures& q, double err_mm,
+                       double wrong_mm, double threshold) {
+  if (m.status != SeamStatus::kLowQuality || q.seg_count < 2) return;
+  ++l.refused;
+  double v[kLedgerCount];
+  ledger_factors(q, v);
+  double product = 1.0;
+  for (const double x : v) product *= x;
+  constexpr double kProductTol = 1e-9;  // rounding of six products
+  if (std::abs(product - m.quality) > kProductTol) ++l.inconsistent;
+  const LedgerMasks mk = ledger_masks(q, threshold);
+  const LedgerError e = ledger_error(err_mm, wrong_mm);
+  for (int gi = 0; gi < kLedgerCount; ++gi) {
+    if (mk.alone & (1u << gi)) ++l.alone[gi][e];
+    if (mk.only & (1u << gi)) ++l.only[gi][e];
+  }
+}
+// The ledger's line: per gate that refused anything, alone near/between/wrong
+// and only near/between/wrong.
+inline std::string ledger_text(const Ledger& l) {
+  std::string line = "refused " + std::to_string(l.refused) + " (factors not their quality " +
+                     std::to_string(l.inconsistent) + "); gate alone n/b/w, only n/b/w:";
+  for (int gi = 0; gi < kLedgerCount; ++gi) {
+    const int* a = l.alone[gi];
+    const int* o = l.only[gi];
+    if (a[0] + a[1] + a[2] + o[0] + o[1] + o[2] == 0) continue;
+    line += std::string(" ") + kLedgerNames[gi] + " " + std::to_string(a[0]) + "/" +
+            std::to_string(a[1]) + "/" + std::to_string(a[2]) + " " + std::to_string(o[0]) + "/" +
+            std::to_string(o[1]) + "/" + std::to_string(o[2]) + ";";
+  }
+  return line;
 }
 
 // One measurable frame (visible, not flagged) into the census; returns its class.
 inline CensusClass census_add(Census& c, const SeamMeasurement& m, const PipelineDetail& d,
-                              const sim::GroundTruth& gt, double wrong_mm, double gap_spec_mm) {
+                              const sim::GroundTruth& gt, double wrong_mm,
+                              double /*gap_spec_mm: SeamFeatures::butt_geometry.spec*/) {
   const double err = std::hypot(m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z());
   const SeamFeatures& q = d.features;
   CensusClass k = kClassOther;
@@ -92,7 +192,7 @@ inline CensusClass census_add(Census& c, const SeamMeasurement& m, const Pipelin
     k = kClassNoSeam;
   } else if (err <= kCensusNearMm) {
     k = kClassRefusedNear;
-    ++c.gate[refusing_gate(m, q, gap_spec_mm)];
+    ++c.gate[refusing_gate(q)];
   } else {
     // Along the plates (+y): does the chosen junction's stretch, two
     // columns wider either side, hold the true seam?

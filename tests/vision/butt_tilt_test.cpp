@@ -170,6 +170,7 @@ struct OkFrame {
 
 struct Figures {
   Census census;
+  test::Ledger ledger;
   std::vector<OkFrame> ok_frames;  // for [accuracy-butt-shadow]
   int frames = 0, measurable = 0, ok = 0, wrong = 0, no_seam = 0, low_q = 0;
   // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
@@ -204,6 +205,7 @@ CensusClass account(Figures& f, const SeamMeasurement& m, const PipelineDetail& 
       f.ok_frames.push_back({k, ey, ez, shadow});
     }
   }
+  test::ledger_add(f.ledger, m, d.features, err, kWrongMm, SeamParams{}.quality_threshold);
   return census_add(f.census, m, d, gt, kWrongMm, kGapSpecMm);
 }
 
@@ -293,6 +295,31 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     const double err = std::hypot(ey, ez);
     const ShadowTruth shadow = shadow_truth(sensor, s.sc);
     const CensusClass cls = account(f, m, d, gt, k, shadow);
+    if (std::getenv("SEAMTRACK_VISION_LEDGER") && m.status == SeamStatus::kLowQuality &&
+        d.features.seg_count >= 2) {
+      // One refused frame: its error, class, factors and the gates that
+      // refuse it alone or only they.
+      double v[test::kLedgerCount];
+      test::ledger_factors(d.features, v);
+      const test::LedgerMasks mk = test::ledger_masks(d.features, SeamParams{}.quality_threshold);
+      std::string text;
+      for (int g = 0; g < test::kLedgerCount; ++g) {
+        if (v[g] >= 1.0) continue;
+        char one[64];
+        std::snprintf(
+            one, sizeof one, " %s %.2f%s", test::kLedgerNames[g], v[g],
+            (mk.only & (1u << g)) ? " (only)" : ((mk.alone & (1u << g)) ? " (alone)" : ""));
+        text += one;
+      }
+      std::printf(
+          "[butt-ledger] seed %llu set %d k %d %s alpha %+.1f gap %.3f mis %+.3f: %s err %.4f gap "
+          "%.3f q %.3f:%s | wall %d ray %.3f hole %.3f hidden %.3f ey %+.4f\n",
+          static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
+          gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
+          m.gap_mm, m.quality, text.c_str(), d.features.gap_wall ? 1 : 0,
+          d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm,
+          ey);
+    }
     if (set == 2) {
       const SeamWindow w = track_prior(gt, k);
       PipelineDetail dt(pipeline);
@@ -423,6 +450,8 @@ void print_census(const char* what, int set, std::uint64_t seed, const Figures& 
   static const char* kSets[] = {"clean", "noisy", "hard"};
   std::printf("[accuracy-butt-census] %s %s seed %llu: %s\n", what, kSets[set],
               static_cast<unsigned long long>(seed), census_text(f.census).c_str());
+  std::printf("[accuracy-butt-ledger] %s %s seed %llu: %s\n", what, kSets[set],
+              static_cast<unsigned long long>(seed), test::ledger_text(f.ledger).c_str());
 }
 
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable

@@ -1866,6 +1866,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       n_yz = normal_to_sensor(t);
       q_geom = std::max(0.0, 1.0 - angle_between(a.dir, b.dir) / parallel_tol);
       if (p.joint == JointType::kButt) {
+        f.butt_geometry.parallel = q_geom;
         // A plate end that uncertain moves the seam by up to half of it:
         // the hidden edge's ramp (kHiddenSeamMaxMm).
         // Likewise where the stripe runs on from one plate into the other
@@ -1875,7 +1876,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const double moved = contiguous(pr, a, b) ? split_doubt_mm(pr, a, b, p) : 0.0;
         const double u =
             std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved});
-        q_geom *= std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
+        f.butt_geometry.end_doubt =
+            std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
+        q_geom *= f.butt_geometry.end_doubt;
       }
       // a is the -y plate when the profile runs along +y.
       const bool a_is_minus = a.centroid.x() < b.centroid.x();
@@ -2121,6 +2124,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               gap = g;
               dropout_side = a_fits ? +1 : -1;
               q_geom *= SeamWindow::kPriorQuality;
+              f.butt_geometry.track = SeamWindow::kPriorQuality;
               f.gap_from_track = true;
             } else {
               // The gap jumped wider than the track's and the prediction
@@ -2128,13 +2132,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               // that could be on either side (a real change of the gap
               // comes back once the track ages out).
               q_geom = 0.0;
+              f.butt_geometry.track = 0.0;
             }
           }
         }
         // The joint's specification: a gap wider than the widest the joint
         // may have is a dropout (or spatter shadow) beside the gap, not the
         // gap; its midpoint would be off by half the excess.
-        if (gap > p.max_gap_mm) q_geom = 0.0;
+        if (gap > p.max_gap_mm) q_geom = f.butt_geometry.spec = 0.0;
         // A hidden lower edge (above): the seam point may be off by half
         // the hidden stretch. A result farther off than 0.1 mm is a wrong
         // one (the accuracy suites' definition): q_geometry falls from 1
@@ -2156,14 +2161,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // The dark stretch: from the last lit column of one plate to the
           // first of the other (a step's shadow included).
           const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
-          q_geom *= std::clamp(
+          f.butt_geometry.dropout_room = std::clamp(
               (kDropoutSeamMaxMm - 0.5 * dropout_room_mm(f, dark, column_pitch_mm(pr, a))) /
                   (0.5 * kDropoutSeamMaxMm),
               0.0, 1.0);
+          q_geom *= f.butt_geometry.dropout_room;
         }
-        if (f.hidden_gap_mm > 0.0)
-          q_geom *= std::clamp(
+        if (f.hidden_gap_mm > 0.0) {
+          f.butt_geometry.hidden = std::clamp(
               (kHiddenSeamMaxMm - 0.5 * f.hidden_gap_mm) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
+          q_geom *= f.butt_geometry.hidden;
+        }
         // What the gap shows must be physically possible: a point between
         // the two plates' last columns lies in the gap's slot (between the
         // edges along the plates, below their surface: a side face, a
@@ -2253,6 +2261,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           }
           q_clutter = clutter_factor(gap_clutter, p);
           q_geom *= q_clutter;
+          f.butt_geometry.clutter = q_clutter;
         }
         if (!f.gap_from_track)
           gap = butt_gap_at_resolution(

@@ -183,6 +183,18 @@ struct SeamFeatures {
   // first or last rows cut the stripe (Profile::roi_cut), so its end is the
   // ROI's edge, not the workpiece's: q_geometry 0 (low_quality).
   bool end_cut_by_roi = false;
+  // butt: q_geometry's factors, each 0..1 (q_geometry is their product, 0
+  // where end_cut_by_roi): what each check gave this frame (the census's
+  // ledger of what each gate refuses, tests/vision/butt_census.hpp).
+  struct ButtGeometry {
+    double parallel = 1.0;      // the plates' angle within parallel_tol_deg
+    double end_doubt = 1.0;     // a plate end off its line, a contiguous split in doubt
+    double track = 1.0;         // the track's prior: kPriorQuality (gap_from_track), 0 (no side)
+    double spec = 1.0;          // 0: the gap wider than max_gap_mm
+    double dropout_room = 1.0;  // room for a dropout in the dark stretch (dropout_evidence_mm)
+    double hidden = 1.0;        // a hidden lower edge (hidden_gap_mm)
+    double clutter = 1.0;       // gap_clutter_points
+  } butt_geometry;
 };
 
 // An optional search window across the profile, in y_S (mm): while
