@@ -302,6 +302,16 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
       double v[test::kLedgerCount];
       test::ledger_factors(d.features, v);
       const test::LedgerMasks mk = test::ledger_masks(d.features, SeamParams{}.quality_threshold);
+      // Each edge's error along the plates (t, +y), positive where it lies
+      // outside the truth's (the gap read wider on that side).
+      Eigen::Vector2d t = d.segments.seg[static_cast<std::size_t>(d.features.seg[0])].dir;
+      if (t.x() < 0.0) t = -t;
+      const Eigen::Vector2d truth(gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z());
+      const double st = t.dot(truth), g2 = 0.5 * gt.seam.gap_mm;
+      const double sa = t.dot(d.features.edge_a), sb = t.dot(d.features.edge_b);
+      const double edge_out_a = (st - g2) - std::min(sa, sb),
+                   edge_out_b = std::max(sa, sb) - (st + g2);
+      const bool upper_a = gt.seam.mismatch_mm > 0.0;  // the +y plate farther from the sensor
       std::string text;
       for (int g = 0; g < test::kLedgerCount; ++g) {
         if (v[g] >= 1.0) continue;
@@ -313,12 +323,13 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
       }
       std::printf(
           "[butt-ledger] seed %llu set %d k %d %s alpha %+.1f gap %.3f mis %+.3f: %s err %.4f gap "
-          "%.3f q %.3f:%s | wall %d ray %.3f hole %.3f hidden %.3f ey %+.4f\n",
+          "%.3f q %.3f:%s | wall %d ray %.3f hole %.3f hidden %.3f ey %+.4f | edge out a %+.3f b "
+          "%+.3f (%s upper)\n",
           static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
           gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
           m.gap_mm, m.quality, text.c_str(), d.features.gap_wall ? 1 : 0,
-          d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm,
-          ey);
+          d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm, ey,
+          edge_out_a, edge_out_b, upper_a ? "a" : "b");
     }
     if (set == 2) {
       const SeamWindow w = track_prior(gt, k);
@@ -665,6 +676,50 @@ TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
     EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
     EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
   }
+}
+
+// Hard tilted butt frames (seeds 21-38, in and out of sample) with a lit
+// gap wall and dropouts elsewhere in the view: the wall, steep in the image,
+// spreads its deeper columns' light over many rows and the extractor drops
+// them (its profile points reach 0.2-0.4 mm less deep than the rays past the
+// other edge light it). Followed in the image along its course, it reaches
+// where those rays cut it off: no room is left for a dropout beside the gap
+// on that side, and the seam is measured (without the trace each is refused,
+// q 0, its answer 3-6 um off).
+TEST(ButtTilt, AWallFollowedInTheImageLeavesNoRoomForADropout) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle, as the wall rule's frames above.
+  constexpr double kSeamTolMm = 0.015;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+  };
+  // Seed, frame of the hard set (SEAMTRACK_VISION_VERBOSE numbering).
+  constexpr Frame kFrames[] = {{21, 59}, {26, 12}, {27, 29}, {38, 21}};
+  for (const Frame& fr : kFrames) {
+    const OneResult r = measure_kth(fr.seed, Kind::kTilted, 2, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag) << fr.seed;
+    EXPECT_EQ(r.m.status, SeamStatus::kOk) << fr.seed << " q " << r.m.quality;
+    EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
+    EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
+  }
+}
+
+// A hard frame (seed 45, out of sample) whose wall's deep end meets a flat
+// ghost line in the columns where the lower plate's first columns were read
+// from the ghost (their stripe lost): the ghost's light lies in the window
+// about the wall's course for a few columns, but off its line. The trace
+// stops where the light leaves the wall's course (its centre off the line,
+// the course no longer as steep); followed along the ghost to the other
+// plate's end it left no room for the lost columns, and the frame was
+// reported ok 70 um off, its gap 0.17 mm too wide.
+TEST(ButtTilt, AWallTraceStopsWhereTheLightLeavesTheWallsCourse) {
+  const OneResult r = measure_kth(45, Kind::kTilted, 2, 41);
+  ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag);
+  // The reading (the gap too wide, the seam 70 um off) is not reported ok.
+  EXPECT_GT(r.err_mm, kWrongMm / 2.0);
+  EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
 }
 
 // The shadow truth against the renderer's: on the frames of the clean and

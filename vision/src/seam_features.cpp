@@ -798,6 +798,111 @@ double wall_ray_edge_mm(const SeamParams& p, const Eigen::Vector2d& t, const Seg
   return away * t.dot(other_edge - wall_edge) - s_pred;
 }
 
+// A plate's stripe FWHM (rows) by its seam-side end: the median over the
+// kEndWidthPoints points before its end point (side +1: its end, -1: its
+// start; the end column's own width holds a wall's smear); 0: too short.
+constexpr int kEndWidthPoints = 8;
+double median_width_px(const Profile& pr, const Segment& s, int side) {
+  std::array<float, kEndWidthPoints> w{};
+  const int k = side > 0 ? s.last : s.first;
+  if (s.points() < kEndWidthPoints + 1) return 0.0;
+  for (int j = 1; j <= kEndWidthPoints; ++j)
+    w[static_cast<std::size_t>(j - 1)] = pr.width_px[static_cast<std::size_t>(k - side * j)];
+  std::nth_element(w.begin(), w.begin() + kEndWidthPoints / 2, w.end());
+  return w[kEndWidthPoints / 2];
+}
+// Butt: a lit wall steep in the image spreads each column's light over
+// many rows at a low peak, and the extractor drops its deeper columns (a
+// hard frame: the wall's profile points reach 0.6 mm below its plate, the
+// rays past the other edge light it down to about 1.4 mm, its image too). Its
+// light still lies along its course, straight in the image as in the laser
+// plane. From the wall piece's deepest profile point it is followed in the
+// image, column by column away from its plate and short of the other
+// plate's end column: a column holds it where its light within
+// kWallTraceRowsFwhm of the plates' FWHM of the course's row peaks at least
+// the extractor's weakest contrast above the window's darker end
+// (Profile::detect_peak) and the light's centre about that peak lies within
+// kWallTraceOnLineFwhm of the FWHM of the course's row. The course is the
+// least-squares line of row against column through the piece's points and
+// the columns held so far; it must stay as steep (kWallTraceMinRowsPerColumn,
+// the same way): a ghost or a reflection crossing the window runs along
+// another. The trace stops at the first column that fails (a dropout's
+// columns hold no light at all). The last column held, placed on the wall's
+// line in the laser plane by the piece's points (their position along the
+// line against their column: locally linear), is the wall's deepest seen
+// point, no deeper than the image shows (the end column's light may reach
+// half a column farther). nullopt: nothing held, or the image or the fits
+// not known.
+constexpr double kWallTraceRowsFwhm = 1.0;
+constexpr double kWallTraceOnLineFwhm = 0.5;
+constexpr double kWallTraceMinRowsPerColumn = 1.0;  // steep in the image: what the extractor drops
+std::optional<Eigen::Vector2d> wall_traced_deepest(const Profile& pr, const Segment& wall,
+                                                   int deepest, int stop_column, double fwhm_px) {
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1)) return {};
+  if (!(pr.detect_peak > 0.0) || !(fwhm_px > 0.0) || wall.last - wall.first < 2) return {};
+  // Row and position along the line against the column, least squares
+  // (the row's fit also through the columns the trace holds).
+  double n = 0.0, sc = 0.0, sr = 0.0, su = 0.0, scc = 0.0, scr = 0.0, scu = 0.0;
+  const auto add = [&](double c, double r) {
+    n += 1.0;
+    sc += c;
+    sr += r;
+    scc += c * c;
+    scr += c * r;
+  };
+  for (int i = wall.first; i <= wall.last; ++i) {
+    const double c = pr.column[static_cast<std::size_t>(i)];
+    const double u = wall.dir.dot(pr.yz(i) - wall.centroid);
+    add(c, pr.row_px[static_cast<std::size_t>(i)]);
+    su += u;
+    scu += c * u;
+  }
+  const double var_wall = scc - sc * sc / n;
+  if (!(var_wall > 0.0)) return {};
+  const double u_per_col = (scu - sc * su / n) / var_wall, c_wall = sc / n, u_mean = su / n;
+  const auto rows_per_col = [&] { return (scr - sc * sr / n) / (scc - sc * sc / n); };
+  const double slope0 = rows_per_col();
+  if (!(std::abs(slope0) >= kWallTraceMinRowsPerColumn)) return {};
+  const auto at = [&](int r, int c) {
+    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, c))
+                                  : static_cast<double>(img->at<std::uint16_t>(r, c));
+  };
+  const int c0 = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(deepest)]));
+  const int step = stop_column > c0 ? 1 : -1;
+  const int half = static_cast<int>(std::ceil(kWallTraceRowsFwhm * fwhm_px));
+  const int core = static_cast<int>(std::ceil(0.5 * fwhm_px));
+  int held = c0;
+  for (int c = c0 + step; step * (stop_column - c) >= 1; c += step) {
+    if (c < 0 || c >= img->cols) break;
+    const double slope = rows_per_col();
+    // Still the wall's course: as steep, the same way.
+    if (!(slope * slope0 > 0.0) || !(std::abs(slope) >= kWallTraceMinRowsPerColumn)) break;
+    const double r_exact = sr / n + slope * (c - sc / n);
+    const int r_line = static_cast<int>(std::lround(r_exact));
+    const int lo = r_line - half, hi = r_line + half;
+    if (lo < 1 || hi > img->rows - 2) break;
+    int r_peak = lo;
+    for (int r = lo; r <= hi; ++r)
+      if (at(r, c) > at(r_peak, c)) r_peak = r;
+    const double bg = std::min(at(lo - 1, c), at(hi + 1, c));
+    if (at(r_peak, c) - bg < pr.detect_peak) break;
+    // The light's centre about its peak lies on the wall's course (a ghost
+    // or a reflection crossing the window runs along another).
+    double sum = 0.0, sum_r = 0.0;
+    for (int r = std::max(lo, r_peak - core); r <= std::min(hi, r_peak + core); ++r) {
+      const double v = std::max(0.0, at(r, c) - bg);
+      sum += v;
+      sum_r += v * r;
+    }
+    if (!(sum > 0.0) || std::abs(sum_r / sum - r_exact) > kWallTraceOnLineFwhm * fwhm_px) break;
+    add(c, sum_r / sum);
+    held = c;
+  }
+  if (held == c0) return {};
+  return Eigen::Vector2d(wall.centroid + wall.dir * (u_mean + u_per_col * (held - c_wall)));
+}
+
 // Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
 // beside the gap. A lit wall's edge is seen (wall_meets); the other edge
 // lies between where the rays past it reach the wall's deepest seen point
@@ -1895,12 +2000,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // stripe in the next column smears.
         bool wall_edge_a = false, wall_edge_b = false;  // an edge where a wall meets its plate
         std::optional<Eigen::Vector2d> wall_deepest;    // the walls' deepest seen point
+        int deepest_piece = -1, deepest_i = -1;         // ...its wall piece and profile point
         for (int w = ch.a + 1; w < ch.b; ++w) {
           const Segment& wall = S(w);
           if (!usable(wall, p) || !wall_piece_in_gap(pr, a, wall, b, p)) continue;
           for (int i = wall.first; i <= wall.last; ++i) {
             const Eigen::Vector2d q = pr.yz(i);
-            if (!wall_deepest || n_yz.dot(q) < n_yz.dot(*wall_deepest)) wall_deepest = q;
+            if (!wall_deepest || n_yz.dot(q) < n_yz.dot(*wall_deepest)) {
+              wall_deepest = q;
+              deepest_piece = w;
+              deepest_i = i;
+            }
           }
           Eigen::Vector2d x;
           if (wall_meets(pr, a, wall, a.end, &x)) {
@@ -1913,6 +2023,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             f.gap_wall = true;
             wall_edge_b = true;
           }
+        }
+        if (wall_edge_a != wall_edge_b && wall_deepest) {
+          // The wall followed in the image beyond its profile points
+          // (wall_traced_deepest), short of the other plate's end column.
+          const Segment& other = wall_edge_a ? b : a;
+          const int other_end = wall_edge_a ? other.first : other.last;
+          const double fwhm = std::max(median_width_px(pr, a, +1), median_width_px(pr, b, -1));
+          const std::optional<Eigen::Vector2d> traced = wall_traced_deepest(
+              pr, S(deepest_piece), deepest_i,
+              static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(other_end)])), fwhm);
+          if (traced && n_yz.dot(*traced) < n_yz.dot(*wall_deepest)) wall_deepest = traced;
         }
         if (wall_edge_a != wall_edge_b && wall_deepest)
           f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
