@@ -15,7 +15,13 @@
 // - face lost: under kSeenFaceFraction of a true face's columns outside
 //   dropouts hold a profile point on it (a steep, dim face the extractor
 //   missed), so no pair or a short one;
-// - other.
+// - face broken: under kHeldFaceFraction of them (holes that cut it into
+//   pieces too short for a line);
+//   lost and broken faces are named by the face's median slope in the
+//   image: steeper than the steep-face pass searches (its max_slope_px)
+//   or within it;
+// - other: the profile holds both faces, the seam rules refused the frame
+//   (no pair, or a point farther off).
 // Flagged frames reported ok are counted apart (they are wrong answers too).
 #pragma once
 
@@ -34,6 +40,7 @@
 #include "census.hpp"
 #include "seamtrack/sim/ground_truth.hpp"
 #include "seamtrack/vision/pipeline.hpp"
+#include "seamtrack/vision/stripe_steep.hpp"
 
 namespace seamtrack::vision::test {
 
@@ -44,6 +51,10 @@ inline constexpr double kOffTruthPx =
 inline constexpr double kOffFaceFraction =
     0.3;  // a face line this much off the surface: another light's
 inline constexpr double kSeenFaceFraction = 0.5;  // a face with fewer of its columns seen: lost
+// A face seen on fewer of its columns (and at least kSeenFaceFraction):
+// broken, its pieces may be too short for a line (a face of 12 columns
+// missing 4 in two holes: the seam search found no pair).
+inline constexpr double kHeldFaceFraction = 0.8;
 inline constexpr double kOnFaceMm = 0.02;  // a truth point this near a true face's line lies on it
 
 struct VGrooveCensus {
@@ -67,9 +78,16 @@ struct VGrooveCensus {
     return measurable ? 1.0 - static_cast<double>(count_of("dropout on the root")) / measurable
                       : 0.0;
   }
+  // Frames of the classes whose name begins with `prefix`.
+  int count_prefix(const std::string& prefix) const {
+    int n = 0;
+    for (const auto& [name, k] : classes)
+      if (name.rfind(prefix, 0) == 0) n += k;
+    return n;
+  }
   double search_decidable_fraction() const {
     return measurable
-               ? decidable_fraction() - static_cast<double>(count_of("face lost")) / measurable
+               ? decidable_fraction() - static_cast<double>(count_prefix("face lost")) / measurable
                : 0.0;
   }
   std::string add_class(const SeamMeasurement& m, const PipelineDetail& d,
@@ -326,8 +344,11 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
     }
     if (n > 0 && off > kOffFaceFraction * n) ghost_face = true;
   }
-  // A true face seen on too few of its columns outside dropouts.
-  bool face_lost = false;
+  // A true face seen on too few of its columns outside dropouts (lost), or
+  // on most but not all (broken); the steeper such face's median slope in
+  // the image (rows per column) says whether the steep-face pass searches it.
+  bool face_lost = false, face_broken = false;
+  double lost_slope = 0.0;
   Eigen::Vector2d face[2][2];
   if (true_faces(gt, face)) {
     std::vector<char> seen(static_cast<std::size_t>(width), 0);
@@ -340,6 +361,7 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
     }
     for (int side = 0; side < 2; ++side) {
       int on = 0, got = 0;
+      std::vector<double> slopes;
       for (int c = 0; c < width; ++c) {
         const auto& q = gt.p_S_mm[static_cast<std::size_t>(c)];
         if (!q || !gt.row[static_cast<std::size_t>(c)]) continue;
@@ -347,14 +369,28 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
         if (to_segment(yz(*q), face[side][0], face[side][1]) > kOnFaceMm) continue;
         ++on;
         got += seen[static_cast<std::size_t>(c)];
+        if (c > 0 && gt.row[static_cast<std::size_t>(c - 1)])
+          slopes.push_back(std::abs(*gt.row[static_cast<std::size_t>(c)] -
+                                    *gt.row[static_cast<std::size_t>(c - 1)]));
       }
-      if (on > 0 && got < kSeenFaceFraction * on) face_lost = true;
+      const bool lost = on > 0 && got < kSeenFaceFraction * on;
+      const bool broken = !lost && on > 0 && got < kHeldFaceFraction * on;
+      if (!(lost || broken) || slopes.empty()) continue;
+      std::nth_element(slopes.begin(), slopes.begin() + slopes.size() / 2, slopes.end());
+      // The lost face first, then the steeper one.
+      if ((lost && !face_lost) || (lost == face_lost && slopes[slopes.size() / 2] > lost_slope))
+        lost_slope = slopes[slopes.size() / 2];
+      face_lost = face_lost || lost;
+      face_broken = face_broken || broken;
     }
   }
   const auto cause = [&]() -> std::string {
     if (dropout_on_root) return "dropout on the root";
     if (ghost_face) return "ghost or spatter as a face";
-    if (face_lost) return "face lost";
+    const char* slope =
+        lost_slope > SteepFaceParams{}.max_slope_px ? "steeper than the pass" : "within the pass";
+    if (face_lost) return std::string("face lost (") + slope + ")";
+    if (face_broken) return std::string("face broken (") + slope + ")";
     return "";
   };
   if (trusted) {
