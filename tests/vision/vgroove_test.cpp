@@ -123,17 +123,19 @@ struct PassFound {
   FaceFound found;
   int filled = 0, off_face = 0;
 };
-PassFound extract_and_recover(const cv::Mat& img, const std::vector<std::optional<double>>& face) {
+PassFound extract_and_recover(const cv::Mat& img, const std::vector<std::optional<double>>& face,
+                              const SteepFaceParams& params = SteepFaceParams{},
+                              double on_face_px = kOnFacePx) {
   StripeExtractor ex(StripeParams{}, kWidth, kHeight);
   StripeColumns out(kWidth);
   EXPECT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
   const StripeColumns before = out;
   PassFound r;
-  r.filled = recover_steep_faces(SteepFaceParams{}, img, 65535.0, out);
+  r.filled = recover_steep_faces(params, img, 65535.0, out);
   EXPECT_EQ(out.valid_count, before.valid_count + r.filled);
   for (int c = 0; c < kWidth; ++c) {
     if (!out.valid[c]) continue;
-    const bool on = face[c] && std::abs(out.row_px[c] - *face[c]) <= kOnFacePx;
+    const bool on = face[c] && std::abs(out.row_px[c] - *face[c]) <= on_face_px;
     if (!before.valid[c] && !on) ++r.off_face;
     if (c < kFaceFirst || c >= kFaceFirst + kFaceColumns) continue;
     if (on) ++r.found.on_face;
@@ -189,6 +191,103 @@ TEST(SteepFacePass, FillsAFaceAsWideAsTheWidestStripeAtTheSteepestSlope) {
   EXPECT_EQ(on.off_face, 0);
 }
 
+// Speckle on a wide ridge (a steep face of the scenes' widest stripe,
+// sigma 2 px, at kSpeckleSlope rows per column: an FWHM of about 20 rows
+// along the column), made deterministic: a dark grain of kGrainRows rows
+// kGrainOffsetPx from the ridge's centre, above it on even columns and below
+// on odd ones (kind kGrains); or the ridge's centre moved kZigzagPx off the
+// face's line, up and down from column to column (kind kZigzag: speckle
+// moves a wide ridge's centroid by a few rows, 95 % of them within 2.4-4.5
+// rows at an FWHM of 12-30 on noisy frames).
+constexpr double kSpeckleSlope = 3.5;
+constexpr int kGrainRows = 2;
+constexpr double kGrainOffsetPx = 2.0;
+constexpr double kZigzagPx = 1.5;
+enum class Speckle { kGrains, kZigzag };
+cv::Mat speckled_face_image(Speckle kind, std::vector<std::optional<double>>* face_rows) {
+  constexpr double kFwhmPerSigma = 2.3548;  // a Gaussian's FWHM / sigma
+  const double sigma =
+      test::kSceneRanges.sigma_px[1] * std::sqrt(1.0 + kSpeckleSlope * kSpeckleSlope) +
+      kSpeckleSlope / kFwhmPerSigma;
+  cv::Mat img = steep_face_image(false, face_rows, sigma, kSpeckleSlope);
+  if (kind == Speckle::kZigzag) {
+    // The same plates, the face painted again with its centre moved.
+    std::vector<std::optional<double>> moved(kWidth);
+    for (int c = kFaceFirst; c < kFaceFirst + kFaceColumns; ++c)
+      moved[c] = *(*face_rows)[c] + (c % 2 ? -kZigzagPx : kZigzagPx);
+    std::vector<std::optional<double>> plate(kWidth);
+    for (int c = 0; c < kWidth; ++c) {
+      if (c < kFaceFirst) plate[c] = kPlateRow;
+      if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + kSpeckleSlope * kFaceColumns;
+    }
+    test::StripeSpec spec;
+    spec.sigma_px = kPlateSigma;
+    spec.peak = kPlatePeak;
+    spec.background = 8.0;
+    spec.noise = 2.0;
+    spec.seed = 7;
+    img = test::stripe_image(kWidth, kHeight, plate, spec);
+    test::add_stripe(img, moved, sigma, kFacePeak, 255.0);
+    *face_rows = moved;
+    return img;
+  }
+  for (int c = kFaceFirst; c < kFaceFirst + kFaceColumns; ++c) {
+    const int r0 = static_cast<int>(std::lround(
+        *(*face_rows)[c] + (c % 2 ? kGrainOffsetPx : -kGrainOffsetPx - kGrainRows + 1)));
+    for (int r = r0; r < r0 + kGrainRows; ++r)
+      if (r >= 0 && r < kHeight) img.at<std::uint8_t>(r, c) = 8;  // the background
+  }
+  return img;
+}
+
+// A dark grain inside a wide ridge cuts its light below half its peak over
+// two 3-row sums: the ridge's extent goes on across it (bridge_rows), so
+// its centroid stays on the face. Stopped at the grain, the ridge's window
+// is a part of it, its centroid about 4 rows off towards the other side,
+// alternating from column to column: nothing is filled.
+TEST(SteepFacePass, AWideRidgeExtendsAcrossADarkSpeckleGrain) {
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = speckled_face_image(Speckle::kGrains, &face);
+  // The grain's missing light moves the centroid by a fraction of a row
+  // (2 rows 2-3 rows from the centre of about 20 above half: 0.4 row), the
+  // image's noise by a little more.
+  constexpr double kGrainTolPx = 1.5;
+  const PassFound on = extract_and_recover(img, face, SteepFaceParams{}, kGrainTolPx);
+  SteepFaceParams off_params;
+  off_params.bridge_rows = 0;
+  const PassFound off = extract_and_recover(img, face, off_params, kGrainTolPx);
+  std::printf(
+      "[steep-pass] dark grains in a wide face: on the face with bridging %d, without %d of %d\n",
+      on.found.on_face, off.found.on_face, kFaceColumns);
+  // All but the face's ends (their columns share the plates' light).
+  constexpr int kEndColumns = 4;
+  EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
+  EXPECT_EQ(on.off_face, 0);
+  EXPECT_LT(off.found.on_face, kFaceColumns / 2);
+}
+
+// A wide ridge's centroid moved a couple of rows from column to column
+// (speckle) is on the path within max_offset_fwhm of its FWHM (here 5 of
+// its ~20 rows): the face is followed. Within max_offset_px (2 rows) alone,
+// a path from one moved centre misses the next by twice kZigzagPx: nothing
+// is filled.
+TEST(SteepFacePass, AWideRidgesToleranceGrowsWithItsWidth) {
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = speckled_face_image(Speckle::kZigzag, &face);
+  const PassFound on = extract_and_recover(img, face);
+  SteepFaceParams off_params;
+  off_params.max_offset_fwhm = 0.0;
+  const PassFound off = extract_and_recover(img, face, off_params);
+  std::printf(
+      "[steep-pass] a zigzag wide face: on the face with the width's tolerance %d, with 2 rows %d "
+      "of %d\n",
+      on.found.on_face, off.found.on_face, kFaceColumns);
+  constexpr int kEndColumns = 4;  // as above
+  EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
+  EXPECT_EQ(on.off_face, 0);
+  EXPECT_LT(off.found.on_face, kFaceColumns / 2);
+}
+
 TEST(SteepFacePass, FillsNoColumnOffTheFaceBesideAGlow) {
   // The extractor takes the glow over its 20 columns (a valid line the
   // pass does not revisit); the face's empty columns on either side of it
@@ -230,6 +329,12 @@ TEST(SteepFacePass, ParametersNameTheFieldThatIsWrong) {
   p = SteepFaceParams{};
   p.search_half_px = 2;
   EXPECT_NE(p.validate().find("search_half_px"), std::string::npos) << p.validate();
+  p = SteepFaceParams{};
+  p.max_offset_fwhm = 0.6;
+  EXPECT_NE(p.validate().find("max_offset_fwhm"), std::string::npos) << p.validate();
+  p = SteepFaceParams{};
+  p.bridge_rows = -1;
+  EXPECT_NE(p.validate().find("bridge_rows"), std::string::npos) << p.validate();
   p = SteepFaceParams{};
   EXPECT_TRUE(p.applies_to(JointType::kVGroove));  // on by default, V-groove joints only
   EXPECT_FALSE(p.applies_to(JointType::kButt));

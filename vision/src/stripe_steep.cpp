@@ -25,6 +25,9 @@ std::string SteepFaceParams::validate() const {
     return "steep.min_fwhm_px / max_fwhm_px must satisfy 1 <= min <= max <= 2 * search_half_px";
   if (!(max_offset_px > 0.0) || !(max_offset_px <= search_half_px))
     return "steep.max_offset_px must be in (0, search_half_px]";
+  if (!(max_offset_fwhm >= 0.0) || !(max_offset_fwhm <= 0.5))
+    return "steep.max_offset_fwhm must be in 0..0.5";
+  if (bridge_rows < 0 || bridge_rows > 8) return "steep.bridge_rows must be in 0..8";
   if (min_run_columns < 1 || min_run_columns > 64) return "steep.min_run_columns must be in 1..64";
   if (!(retake_dim_ratio >= 0.0) || !(retake_dim_ratio <= 1.0))
     return "steep.retake_dim_ratio must be in 0..1";
@@ -90,8 +93,25 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   // FWHM on the 3-row sums: the rows around pr at or above half the peak.
   const float half = 1.5f * peak + 3.0f * bg;  // half maximum, as a 3-row sum
   int a = pr, b = pr;
-  while (a - 1 > lo && px(a - 2) + px(a - 1) + px(a) >= half) --a;
-  while (b + 1 < hi && px(b) + px(b + 1) + px(b + 2) >= half) ++b;
+  // A dark speckle grain inside a wide ridge takes a few rows below half
+  // its peak: the extent goes on across up to bridge_rows 3-row sums below
+  // half where the light comes back above it (stopped there, the window
+  // would be a part of the ridge, its centroid rows off the face).
+  const auto sum3 = [&](int r) { return px(r - 1) + px(r) + px(r + 1); };
+  for (;;) {
+    while (a - 1 > lo && sum3(a - 1) >= half) --a;
+    int k = 1;
+    while (k <= p.bridge_rows && a - 1 - k > lo && sum3(a - 1 - k) < half) ++k;
+    if (k > p.bridge_rows || a - 1 - k <= lo) break;
+    a -= k;
+  }
+  for (;;) {
+    while (b + 1 < hi && sum3(b + 1) >= half) ++b;
+    int k = 1;
+    while (k <= p.bridge_rows && b + 1 + k < hi && sum3(b + 1 + k) < half) ++k;
+    if (k > p.bridge_rows || b + 1 + k >= hi) break;
+    b += k;
+  }
   if (a - 1 <= lo || b + 1 >= hi) return false;  // the ridge runs out of the window
   const float fwhm = static_cast<float>(b - a + 1);
   if (fwhm < p.min_fwhm_px || fwhm > p.max_fwhm_px) return false;
@@ -111,10 +131,13 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   return true;
 }
 
-// Whether a ridge's centre lies within max_offset_px of the path's row y
-// (the centre's double value: the centroid s1 / s0 before it is stored).
-inline bool on_path(double centre, double y, const SteepFaceParams& p) {
-  return !(std::abs(centre - y) > p.max_offset_px);
+// Whether a ridge's centre lies on the path's row y: within max_offset_px,
+// or max_offset_fwhm of the ridge's FWHM where that is more (speckle moves a
+// wide ridge's centroid by more; the centre's double value: the centroid
+// s1 / s0 before it is stored).
+inline bool on_path(const Ridge& rg, double y, const SteepFaceParams& p) {
+  const double tol = std::max(p.max_offset_px, p.max_offset_fwhm * rg.fwhm);
+  return !(std::abs(rg.centroid - y) > tol);
 }
 
 // The ridge of column c near ROI row y, on the path (ridge_at, on_path).
@@ -123,7 +146,7 @@ bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p
                    Ridge* out) {
   Ridge rg;
   if (!ridge_at<T>(ColumnView<T>(img, c), static_cast<int>(std::lround(y)), p, min_peak, &rg) ||
-      !on_path(rg.centroid, y, p))
+      !on_path(rg, y, p))
     return false;
   *out = rg;
   return true;
@@ -190,7 +213,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
           m.yc = yc;
           m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, min_peak, &m.rg);
         }
-        if (!m.found || !on_path(m.rg.centroid, y, p)) break;
+        if (!m.found || !on_path(m.rg, y, p)) break;
         ++n;
         light += m.rg.light;
       }

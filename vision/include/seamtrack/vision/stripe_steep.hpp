@@ -14,8 +14,10 @@
 //  3. along that path, column by column, the ridge near the predicted row:
 //     its peak above the local background (at least min_peak of full scale),
 //     its FWHM (min_fwhm_px .. max_fwhm_px: a spread line, not a plate's
-//     narrow line) and the centroid of its light in a window of its FWHM
-//     (within `max_offset_px` rows of the path, else the face ends there);
+//     narrow line; across dark speckle grains of up to `bridge_rows`) and
+//     the centroid of its light in a window of its FWHM (within
+//     `max_offset_px` rows of the path or `max_offset_fwhm` of its FWHM,
+//     else the face ends there);
 //     the path follows the centroids at the slope they show;
 //  4. a run of at least `min_run_columns` accepted columns is written: row,
 //     peak above the background and FWHM (wide and dim: seam_features'
@@ -57,7 +59,17 @@ struct SteepFaceParams {
   double min_fwhm_px = 4.0;     // a spread line's FWHM, rows
   double max_fwhm_px = 30.0;
   double max_offset_px = 2.0;  // the centroid's distance from the path, rows
-  int min_run_columns = 3;     // shorter recovered runs are dropped
+  // ... or this fraction of the ridge's FWHM where that is more: speckle
+  // moves a wide ridge's centroid further (noisy V-groove frames: 95 % of
+  // the centroids within 1.2 rows of the true row at an FWHM of 4-8 rows,
+  // 2.4 at 12-16, 3.0-4.5 at 16-30). 0: max_offset_px alone.
+  double max_offset_fwhm = 0.25;
+  // A ridge's extent goes on across up to this many 3-row sums below half
+  // its peak where the light comes back above half beyond them: a dark
+  // speckle grain inside a wide ridge (a grain of 2 dark rows takes 2 sums
+  // below half). 0: the extent ends at the first.
+  int bridge_rows = 2;
+  int min_run_columns = 3;  // shorter recovered runs are dropped
   // A piece's end column beside a recovered face whose peak is below this
   // fraction of the piece's (its 3 columns before) holds the other line's
   // dim tail: its row is retaken on the face's ridge. 0: kept.
