@@ -523,10 +523,10 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       EXPECT_EQ(census.measurable, st[0].measurable) << census_name;
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
-        // pass on, the default; spread_lines off / on: noisy 45 / 45 of 48
-        // ok, hard 8 / 9 of 37, no wrong answer; out of sample, seeds
-        // 21-23, noisy 43 / 44, 42 / 42, 43 / 43): the option loses no
-        // noisy frame and gives no wrong answer (the frames it would add
+        // pass on, the default; spread_lines off / on: noisy 46 / 46 of 48
+        // ok, hard 10 / 10 of 37, no wrong answer; out of sample, seeds
+        // 21-23, noisy 47 / 47, 44 / 43, 46 / 46): the option loses no
+        // noisy frame here and gives no wrong answer (the frames it would add
         // are found without it: a face's far piece or a land wall is no
         // competitor); neither setting gives
         // a silent wrong answer, nor trusts a frame whose seam a dropout
