@@ -868,10 +868,11 @@ struct Daemon::Impl {
     const TrackFrame tf{s.job.frame, s.job.t_start_ns, s.preset_id,
                         s.roi,       s.joint,          cfg.vision.max_gap_mm};
     vision::SeamWindow window;
-    const SeamMeasurement m =
+    const SeamMeasurement measured =
         p.process(s.image, s.roi, nullptr, track.window(cfg.vision.tracking, tf, &window));
     s.t_vision_end_ns = now();
-    track.observe(cfg.vision.tracking, tf, m, p.last_features());
+    // The answer as the track judges it (an ok one it contradicts: low_quality).
+    const SeamMeasurement m = track.observe(cfg.vision.tracking, tf, measured, p.last_features());
     r.status = static_cast<std::uint8_t>(m.status);
     r.quality = m.quality;
     if (m.status == SeamStatus::kOk) {

@@ -31,7 +31,10 @@
 // more run, in process only: with a near-perfect prior from the truth (what
 // the seam search gives where a track confirms the seam); and one with the
 // daemon's track on evenly spaced triggers (what the track gives free of
-// the host's scheduling: the asserted tracking figure).
+// the host's scheduling: the asserted tracking figure). With
+// SEAMTRACK_KEEP_FRAMES set the replay folders stay (tracking_hard_<s>_<pid>
+// under the test's temporary directory) for a look at a frame (`seamtrack
+// process --overlay`).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -321,8 +324,8 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     const ConsensusTrack::SetInfo set = tracking && track.window_from_agreeing()
                                             ? track.agreeing().held_set()
                                             : ConsensusTrack::SetInfo{};
-    const SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
-    if (tracking) track.observe(tc, tf, m, d.features);
+    SeamMeasurement m = pipeline.process(seq[k].image, gt.roi, &d, wp);
+    if (tracking) m = track.observe(tc, tf, m, d.features);  // the daemon's answer
     net::Result r;  // the daemon's answer, or (in process) the in-process one
     if (in_process) {
       r.status = static_cast<std::uint8_t>(m.status);
@@ -368,14 +371,15 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     if (std::getenv("SEAMTRACK_VISION_CENSUS")) {
       std::printf(
           "[tracking-hard-frame] %s sequence %d k %zu gap %.3f mis %+.3f alpha %+.1f: %s err %.4f "
-          "q %.2f "
+          "q %.2f (fit %.2f cov %.2f dir %.2f) "
           "window %s prior %s (geometry %.2f unique %.2f support %.2f clutter %.2f from "
           "track %d dropout %.3f) gap read %.3f; window off %+.3f, gap prior off %+.3f, sigma "
           "%.3f, from %s (set %d, accepted %d, from track %d)\n",
           kModeNames[static_cast<int>(mode)], sequence, k, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.alpha_rad / kDeg, vision::test::kClassNames[c],
           std::hypot(m.p_S.y() - gt.seam.p_S_mm.y(), m.p_S.z() - gt.seam.p_S_mm.z()), m.quality,
-          wp ? "yes" : "no", wp && wp->center_sigma_mm > 0.0 ? "yes" : "no", d.features.q_geometry,
+          d.features.q_fit, d.features.q_coverage, d.features.q_direction, wp ? "yes" : "no",
+          wp && wp->center_sigma_mm > 0.0 ? "yes" : "no", d.features.q_geometry,
           d.features.q_unique, d.features.q_support, d.features.gap_clutter_points,
           d.features.gap_from_track ? 1 : 0, d.features.dropout_evidence_mm, m.gap_mm,
           wp ? wp->center_y_mm - gt.seam.p_S_mm.y() : 0.0,
@@ -447,7 +451,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
           << which << " " << kModeNames[mi] << ": the in-process replay differs from the daemon";
       all[mi].add(f);
     }
-    std::filesystem::remove_all(dir);
+    if (!std::getenv("SEAMTRACK_KEEP_FRAMES")) std::filesystem::remove_all(dir);
   }
   for (int mi = 0; mi < kModes; ++mi) {
     print(kModeNames[mi], "all", seed, all[mi]);

@@ -559,7 +559,7 @@ TEST(Tracking, RefusedAnswersMisreadAlikeGiveNoGapPrior) {
         m.status = SeamStatus::kLowQuality;
         m.p_S = Eigen::Vector3d(0.0, y_at(f), 0.0);
         m.gap_mm = gap;
-        track.observe(tc, tf, m, features);
+        (void)track.observe(tc, tf, m, features);
       }
       TrackFrame next;
       next.frame = 4;
@@ -572,6 +572,122 @@ TEST(Tracking, RefusedAnswersMisreadAlikeGiveNoGapPrior) {
         ASSERT_NE(got, nullptr);
         EXPECT_TRUE(got->has_prior());
       }
+    }
+  }
+}
+
+// The track refuses an ok butt answer whose gap reads narrower than its
+// gap prior's by more than the prior's tolerance (a pure step read where
+// a 0.41 mm gap is: SeamTrack::contradicts_gap_prior): low_quality,
+// quality 0, and it neither feeds the ok results' track nor counts as an
+// answer its geometry accepted. Within the tolerance, wider (the seam
+// search's to read), with no prior, or under a prior that no accepted
+// answer evidences, the answer stands.
+TEST(Tracking, AnOkStepReadUnderAWideGapPriorIsRefusedByTheTrack) {
+  constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
+  constexpr double kGapMm = 0.41;                // the track's gap (seed 43's)
+  // The prior's tolerance for that gap: SeamWindow::kPriorGapTolMm plus a tenth.
+  constexpr double kTolMm = vision::SeamWindow::kPriorGapTolMm + 0.1 * kGapMm;
+  constexpr double kMarginMm = 0.005;  // either side of the tolerance's edge
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto frame_at = [&](std::uint64_t f) {
+    TrackFrame tf;
+    tf.frame = f;
+    tf.t_start_ns = static_cast<std::int64_t>(f) * kPeriodNs;
+    tf.max_gap_mm = 1.0;
+    return tf;
+  };
+  const auto answer = [&](SeamStatus status, double gap_mm) {
+    SeamMeasurement m;
+    m.status = status;
+    m.quality = status == SeamStatus::kOk ? 0.9 : 0.0;
+    m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+    m.gap_mm = gap_mm;
+    return m;
+  };
+  vision::SeamFeatures features;
+  features.q_geometry = 0.99;  // the geometry accepted each reading
+  // A track whose three ok answers agree on the seam and its gap: the
+  // fourth frame's window carries the gap prior; frame 4's answer is `gap`.
+  const auto fourth = [&](double gap_mm, bool prior, SeamTrack* track) {
+    TrackingConfig t = tc;
+    t.gap_prior = prior;
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      (void)track->window(t, frame_at(f), &w);
+      (void)track->observe(t, frame_at(f), answer(SeamStatus::kOk, kGapMm), features);
+    }
+    const vision::SeamWindow* got = track->window(t, frame_at(4), &w);
+    EXPECT_TRUE(got != nullptr && got->has_prior() == prior) << "frame 4's window";
+    return track->observe(t, frame_at(4), answer(SeamStatus::kOk, gap_mm), features);
+  };
+  {
+    SeamTrack track;
+    const SeamMeasurement m = fourth(0.0, true, &track);
+    EXPECT_EQ(m.status, SeamStatus::kLowQuality) << "a pure step under a 0.41 mm gap prior";
+    EXPECT_EQ(m.quality, 0.0);
+    EXPECT_EQ(track.ok_track().ok_count(), 3) << "the refused answer fed the ok results' track";
+  }
+  for (const double gap : {kGapMm - kTolMm + kMarginMm, kGapMm + 2.0 * kTolMm}) {
+    SeamTrack track;
+    EXPECT_EQ(fourth(gap, true, &track).status, SeamStatus::kOk) << "gap " << gap;
+    EXPECT_EQ(track.ok_track().ok_count(), 4);
+  }
+  {
+    SeamTrack track;
+    EXPECT_EQ(fourth(kGapMm - kTolMm - kMarginMm, true, &track).status, SeamStatus::kLowQuality);
+  }
+  {
+    SeamTrack track;  // no gap prior (gap_prior off): the track does not judge the gap
+    EXPECT_EQ(fourth(0.0, false, &track).status, SeamStatus::kOk);
+  }
+  {
+    // Not a butt joint (the gap prior is the butt search's), not ok, or
+    // no window: nothing to refuse.
+    vision::SeamWindow w{kSeamYMm, 1.0};
+    w.expected_gap_mm = kGapMm;
+    w.center_sigma_mm = TrackingConfig::kConsensusMinSigmaMm;
+    const SeamMeasurement step = answer(SeamStatus::kOk, 0.0);
+    EXPECT_TRUE(SeamTrack::contradicts_gap_prior(&w, JointType::kButt, step));
+    EXPECT_FALSE(SeamTrack::contradicts_gap_prior(&w, JointType::kVGroove, step));
+    EXPECT_FALSE(SeamTrack::contradicts_gap_prior(nullptr, JointType::kButt, step));
+    EXPECT_FALSE(SeamTrack::contradicts_gap_prior(&w, JointType::kButt,
+                                                  answer(SeamStatus::kLowQuality, 0.0)));
+  }
+  {
+    // A prior of refused readings that agree alone (no answer accepted by
+    // its geometry: kConsensusTightGapMm) does not overrule an ok answer.
+    SeamTrack track;
+    vision::SeamFeatures refused;  // q_geometry 0: not accepted
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      (void)track.window(tc, frame_at(f), &w);
+      (void)track.observe(tc, frame_at(f), answer(SeamStatus::kLowQuality, kGapMm), refused);
+    }
+    const vision::SeamWindow* got = track.window(tc, frame_at(4), &w);
+    ASSERT_TRUE(got != nullptr && got->has_prior());
+    EXPECT_EQ(track.agreeing().held_set().accepted, 0);
+    EXPECT_EQ(track.observe(tc, frame_at(4), answer(SeamStatus::kOk, 0.0), features).status,
+              SeamStatus::kOk);
+  }
+  {
+    // A real change (a pure step from frame 4 on): the refused answers
+    // still join the agreeing answers with their own gap, so once the new
+    // gap's set outnumbers the three of the old gap (its own readings agree
+    // within kConsensusTightGapMm: its prior), the steps are ok again.
+    SeamTrack track;
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      (void)track.window(tc, frame_at(f), &w);
+      (void)track.observe(tc, frame_at(f), answer(SeamStatus::kOk, kGapMm), features);
+    }
+    constexpr std::uint64_t kFirstOk = 4 + 3 + 1;  // 4 new answers outnumber the old set's 3
+    for (std::uint64_t f = 4; f <= kFirstOk + 4; ++f) {
+      ASSERT_NE(track.window(tc, frame_at(f), &w), nullptr) << "frame " << f;
+      EXPECT_EQ(track.observe(tc, frame_at(f), answer(SeamStatus::kOk, 0.0), features).status,
+                f < kFirstOk ? SeamStatus::kLowQuality : SeamStatus::kOk)
+          << "frame " << f;
     }
   }
 }

@@ -167,10 +167,32 @@ class OkTrack {
   int root_mismatches_ = 0;
 };
 
-// One pipeline's tracks: the window each frame is measured in, and what
-// its answer teaches them.
+// One pipeline's tracks: the window each frame is measured in, what the
+// track refuses of the frame's answer, and what the answer teaches them.
 class SeamTrack {
  public:
+  // An ok butt answer measured under a gap prior (SeamWindow::has_prior;
+  // observe() judges by one that accepted answers evidence, window())
+  // whose gap reads narrower than the prior's by more than the prior's own
+  // tolerance (SeamWindow::kPriorGapTolMm plus a tenth of the prior's gap:
+  // what the seam search allows a wider stretch) contradicts the track,
+  // which refuses it (low_quality, quality 0). Why: a gap does not close
+  // within the frames behind a prior (a real change is followed: the
+  // answers keep joining the agreeing answers with their own gap), while a
+  // ghost line or a plate's split-off columns taken for the other plate
+  // read a step, or a narrow stretch, where the gap is: a pure step read
+  // under a right prior of a 0.41 mm gap was ok 0.21 mm off (TrackingHard
+  // seed 43, sequence 3, frame 57, even triggers). A wider stretch is the
+  // seam search's to read (a dropout beside the gap).
+  static bool contradicts_gap_prior(const vision::SeamWindow* w, JointType joint,
+                                    const SeamMeasurement& m) {
+    if (w == nullptr || !w->has_prior() || joint != JointType::kButt ||
+        m.status != SeamStatus::kOk || !std::isfinite(m.gap_mm))
+      return false;
+    const double g = w->expected_gap_mm;
+    return m.gap_mm < g - (vision::SeamWindow::kPriorGapTolMm + 0.1 * g);
+  }
+
   const OkTrack& ok_track() const { return ok_; }
   const ConsensusTrack& agreeing() const { return agreeing_; }
   // The last window came from the agreeing answers (else the ok results').
@@ -179,9 +201,54 @@ class SeamTrack {
   // The window for a frame: with gap_prior, the agreeing answers' window
   // where they give one (fed by refused answers too, so it starts where
   // single frames are rarely ok), else the ok results' track's; null for
-  // none (measure over the whole ROI).
+  // none (measure over the whole ROI). observe() judges the frame's answer
+  // against it.
   const vision::SeamWindow* window(const TrackingConfig& tc, const TrackFrame& f,
                                    vision::SeamWindow* w) {
+    const vision::SeamWindow* got = choose_window(tc, f, w);
+    // The answer is judged against a gap prior that answers accepted by
+    // their geometry evidence: the ok results', or an agreeing set holding
+    // one (not one of refused readings that agree alone).
+    judge_ = got != nullptr && (!from_agreeing_ || agreeing_.held_set().accepted > 0);
+    if (judge_) window_ = *got;
+    return got;
+  }
+
+  // The frame's answer `m`, measured in the window window() gave for this
+  // frame: what the track refuses of it (contradicts_gap_prior), then what
+  // it teaches the tracks: ok and low_quality answers feed the agreeing
+  // answers (gap_prior), ok ones the ok results' track; a refused V-groove
+  // frame whose root contradicted the track counts against its root
+  // height. Returns the answer as the daemon sends it.
+  [[nodiscard]] SeamMeasurement observe(const TrackingConfig& tc, const TrackFrame& f,
+                                        SeamMeasurement m, const vision::SeamFeatures& features) {
+    const bool refused =
+        tc.enabled() && contradicts_gap_prior(judge_ ? &window_ : nullptr, f.joint, m);
+    judge_ = false;
+    if (refused) {
+      m.status = SeamStatus::kLowQuality;
+      m.quality = 0.0;
+    }
+    // A refused answer wider than the joint's widest gap is a dropout
+    // beside the gap (the seam search's own reading), not the gap: it does
+    // not join the agreeing answers. One the track refused was not
+    // accepted, whatever its geometry said.
+    const bool ok = m.status == SeamStatus::kOk;
+    if ((ok || (m.status == SeamStatus::kLowQuality && !(m.gap_mm > f.max_gap_mm))) &&
+        tc.enabled() && tc.gap_prior)
+      agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm,
+                    ok || (features.q_geometry > 0.0 && !refused), features.gap_from_track);
+    if (ok && tc.enabled()) {
+      ok_.feed(f, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0, features.root_height_mm);
+    } else if (features.root_against_track) {
+      ok_.root_contradicted();
+    }
+    return m;
+  }
+
+ private:
+  const vision::SeamWindow* choose_window(const TrackingConfig& tc, const TrackFrame& f,
+                                          vision::SeamWindow* w) {
     vision::SeamWindow ok_window;
     const vision::SeamWindow* ok = ok_.window(tc, f, &ok_window);  // ages or drops it
     from_agreeing_ = false;
@@ -201,32 +268,15 @@ class SeamTrack {
     return w;
   }
 
-  // The frame's answer: ok and low_quality ones feed the agreeing answers
-  // (gap_prior), ok ones the ok results' track; a refused V-groove frame
-  // whose root contradicted the track counts against its root height.
-  void observe(const TrackingConfig& tc, const TrackFrame& f, const SeamMeasurement& m,
-               const vision::SeamFeatures& features) {
-    // A refused answer wider than the joint's widest gap is a dropout
-    // beside the gap (the seam search's own reading), not the gap: it does
-    // not join the agreeing answers.
-    const bool ok = m.status == SeamStatus::kOk;
-    if ((ok || (m.status == SeamStatus::kLowQuality && !(m.gap_mm > f.max_gap_mm))) &&
-        tc.enabled() && tc.gap_prior)
-      agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm, ok || features.q_geometry > 0.0,
-                    features.gap_from_track);
-    if (m.status == SeamStatus::kOk && tc.enabled()) {
-      ok_.feed(f, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0, features.root_height_mm);
-    } else if (features.root_against_track) {
-      ok_.root_contradicted();
-    }
-  }
-
- private:
   OkTrack ok_;
   ConsensusTrack agreeing_;
   std::uint16_t agreeing_preset_ = 0;  // the preset and ROI its answers were measured with
   Roi agreeing_roi_;
   bool from_agreeing_ = false;
+  // The window window() gave for the frame observe() is told of next, if
+  // its gap prior judges the answer.
+  bool judge_ = false;
+  vision::SeamWindow window_;
 };
 
 }  // namespace seamtrack::firmware
