@@ -18,6 +18,7 @@
 #include "seamtrack/firmware/seam_track.hpp"
 #include "seamtrack/sim/render.hpp"
 #include "seamtrack/sim/workpiece.hpp"
+#include "seamtrack/vision/pipeline.hpp"
 #include "test_support.hpp"
 
 namespace seamtrack::firmware::test {
@@ -43,7 +44,6 @@ constexpr std::uint16_t kPresetId = 5;   // a preset with the default ROI
 // predicts the seam along its velocity per time (frames answered busy start
 // no frame), so the frames' motion per trigger is the motion per period.
 constexpr std::chrono::milliseconds kTriggerPeriod{50};
-constexpr std::chrono::milliseconds kSlowTriggerPeriod{150};
 
 cv::Mat render_butt(const SensorModel& sensor, double seam_y_mm) {
   sim::Scenario sc;
@@ -179,6 +179,93 @@ TEST(Tracking, TheWindowPicksTheSeamDropsWhenOldAndOnAPresetChange) {
   EXPECT_NE(off[5].status, static_cast<std::uint8_t>(ResultStatus::kOk));
 }
 
+// The daemon's vision for butt frames, in process: the pipeline it builds
+// (firmware/src/daemon.cpp) and its SeamTrack, each frame's number and
+// acquisition start given. With times chosen by the test it is what the
+// track does free of the host's scheduling (deterministic); with the
+// daemon's RESULTs' numbers and starts it is what the daemon did.
+class InProcess {
+ public:
+  explicit InProcess(const DaemonConfig& cfg) : cfg_(cfg), pipeline_(pipeline_config(cfg)) {}
+
+  net::Result answer(const cv::Mat& image, std::uint64_t frame, Nanos t_start_ns) {
+    const Roi roi{0, 0, image.cols, image.rows};
+    const TrackFrame tf{frame, t_start_ns, 0, roi, JointType::kButt, cfg_.vision.max_gap_mm};
+    vision::SeamWindow w;
+    const vision::SeamWindow* wp = track_.window(cfg_.vision.tracking, tf, &w);
+    const SeamMeasurement m =
+        track_.observe(cfg_.vision.tracking, tf, pipeline_.process(image, roi, nullptr, wp),
+                       pipeline_.last_features());
+    net::Result r;
+    r.frame = frame;
+    r.status = static_cast<std::uint8_t>(m.status);
+    if (m.status == SeamStatus::kOk) r.p_S_mm = {m.p_S.x(), m.p_S.y(), m.p_S.z()};
+    return r;
+  }
+
+ private:
+  static vision::PipelineConfig pipeline_config(const DaemonConfig& cfg) {
+    vision::PipelineConfig pc;
+    pc.sensor = cfg.sensor;
+    pc.largest_roi = Roi{0, 0, cfg.sensor.image.width, cfg.sensor.image.height};
+    pc.seam.joint = JointType::kButt;
+    pc.seam.quality_threshold = cfg.vision.quality_threshold;
+    pc.seam.max_gap_mm = cfg.vision.max_gap_mm;
+    return pc;
+  }
+  DaemonConfig cfg_;
+  vision::Pipeline pipeline_;
+  SeamTrack track_;
+};
+
+// Frame k of the replay folder, as the daemon reads it.
+std::vector<cv::Mat> read_frames(const std::filesystem::path& dir, int frames) {
+  std::vector<cv::Mat> out;
+  for (int k = 0; k < frames; ++k)
+    out.push_back(
+        cv::imread((dir / ("frame" + std::to_string(k) + ".png")).string(), cv::IMREAD_UNCHANGED));
+  return out;
+}
+
+// Frame k in process, acquired at slot slots[k] of `period` exactly (k
+// when none given), frame number k + 1 (the daemon counts every started
+// frame from 1).
+std::vector<net::Result> run_even(const DaemonConfig& cfg, const std::vector<cv::Mat>& images,
+                                  const std::vector<int>& slots = {},
+                                  std::chrono::milliseconds period = kTriggerPeriod) {
+  InProcess vision(cfg);
+  std::vector<net::Result> out;
+  const Nanos period_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(period).count();
+  for (std::size_t k = 0; k < images.size(); ++k) {
+    const int slot = slots.empty() ? static_cast<int>(k) : slots[k];
+    out.push_back(vision.answer(images[k], k + 1, static_cast<Nanos>(slot) * period_ns));
+  }
+  return out;
+}
+
+// The daemon's answers against the in-process ones for the frame numbers
+// and acquisition starts its RESULTs carry (t_rx + start_offset): the
+// frames whose answer (status, and the seam point of an ok one) differs.
+// Exact whatever the host's scheduling: the daemon's windows follow from
+// those times alone.
+int differs_from_in_process(const DaemonConfig& cfg, const std::vector<cv::Mat>& images,
+                            const std::vector<net::Result>& daemon) {
+  InProcess vision(cfg);
+  int differs = 0;
+  for (std::size_t k = 0; k < daemon.size(); ++k) {
+    const net::Result& d = daemon[k];
+    const net::Result r = vision.answer(images[k], d.frame, d.t_rx_ns + d.start_offset_ns);
+    const bool ok = d.status == static_cast<std::uint8_t>(ResultStatus::kOk);
+    if (r.status != d.status ||
+        (ok && (r.p_S_mm[1] != d.p_S_mm[1] || r.p_S_mm[2] != d.p_S_mm[2]))) {
+      ++differs;
+      ADD_FAILURE() << "frame " << k << ": daemon status " << int(d.status) << " y " << d.p_S_mm[1]
+                    << ", in process status " << int(r.status) << " y " << r.p_S_mm[1];
+    }
+  }
+  return differs;
+}
+
 // A seam that speeds up across the field of view (a curve), a hole 3 mm
 // behind it on every frame but the first: the window's centre is predicted
 // from the last two ok results, so the 0.8 mm steps per period stay inside
@@ -186,37 +273,130 @@ TEST(Tracking, TheWindowPicksTheSeamDropsWhenOldAndOnAPresetChange) {
 // lose it). One trigger slot is left out (a trigger answered busy starts no
 // frame): the next frame's seam moved two periods' worth, 1.6 mm, and the
 // prediction per time follows it (one per frame would put it 0.8 mm short).
-TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
-  constexpr double kHalfWidthMm = 0.5;
-  // Per trigger slot 0, 1, 2, 4, 5 (slot 3 skipped): steps 0.4, then 0.8 mm per period.
-  constexpr double kSeamYsMm[] = {-3.0, -2.6, -1.8, -0.2, 0.6};
-  const std::vector<int> kSlots = {0, 1, 2, 4, 5};
-  constexpr int kFrames = 5;
-  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+constexpr double kCurveHalfWidthMm = 0.5;
+// Per trigger slot 0, 1, 2, 4, 5 (slot 3 skipped): steps 0.4, then 0.8 mm per period.
+constexpr double kCurveSeamYsMm[] = {-3.0, -2.6, -1.8, -0.2, 0.6};
+constexpr int kCurveFrames = 5;
+const std::vector<int> kCurveSlots = {0, 1, 2, 4, 5};
+constexpr int kCurveSkippedAfter = 2;  // the frame before the skipped slot
+
+std::filesystem::path write_curve_frames(const SensorModel& sensor) {
   const std::filesystem::path dir = replay_dir("tracking_curve_frames");
-  for (int k = 0; k < kFrames; ++k) {
-    cv::Mat img = render_butt(probe.sensor, kSeamYsMm[k]);
-    if (k > 0) img = with_hole(probe.sensor, img, kSeamYsMm[k] - kHoleOffsetMm);
+  for (int k = 0; k < kCurveFrames; ++k) {
+    cv::Mat img = render_butt(sensor, kCurveSeamYsMm[k]);
+    if (k > 0) img = with_hole(sensor, img, kCurveSeamYsMm[k] - kHoleOffsetMm);
     cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(), img);
   }
-  // A slower trigger period than the other tests': the prediction is per
-  // time, and a trigger sent late by a loaded host (once, at load 3.6, with
-  // 50 ms) moves it by the seam's speed times the delay.
-  const std::vector<net::Result> on = run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)),
-                                          kFrames, -1, kSlots, kSlowTriggerPeriod);
-  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
-  for (int k = 0; k < kFrames; ++k) {
-    EXPECT_TRUE(ok_at(on[static_cast<std::size_t>(k)], kSeamYsMm[k]))
-        << "frame " << k << " status " << int(on[static_cast<std::size_t>(k)].status) << " y "
-        << on[static_cast<std::size_t>(k)].p_S_mm[1];
+  return dir;
+}
+
+// In process, the triggers exactly on their slots (no host scheduling in
+// the times): every frame ok at its seam; without tracking the frames with
+// the hole are not ok; with the frames' starts evenly spaced (as a
+// prediction per frame would see them) the frame after the skipped slot is
+// lost.
+TEST(Tracking, TheWindowFollowsASeamThatCurvesAcrossTheFieldOfView) {
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = write_curve_frames(probe.sensor);
+  const std::vector<cv::Mat> images = read_frames(dir, kCurveFrames);
+  const DaemonConfig on = config_from_yaml(replay_yaml(dir, kCurveHalfWidthMm, 25));
+  const std::vector<net::Result> rs = run_even(on, images, kCurveSlots);
+  for (int k = 0; k < kCurveFrames; ++k) {
+    const net::Result& r = rs[static_cast<std::size_t>(k)];
+    EXPECT_TRUE(ok_at(r, kCurveSeamYsMm[k]))
+        << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
   }
   // Without tracking the frames with the hole are not ok.
   const std::vector<net::Result> off =
-      run(config_from_yaml(replay_yaml(dir, 0.0)), kFrames, -1, kSlots);
-  ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
-  for (int k = 1; k < kFrames; ++k)
+      run_even(config_from_yaml(replay_yaml(dir, 0.0)), images, kCurveSlots);
+  for (int k = 1; k < kCurveFrames; ++k)
     EXPECT_NE(off[static_cast<std::size_t>(k)].status, static_cast<std::uint8_t>(ResultStatus::kOk))
         << "frame " << k;
+  // The starts one period apart (the skipped slot not seen): the prediction
+  // falls 0.8 mm short of the seam, outside the window.
+  const std::vector<net::Result> per_frame = run_even(on, images);
+  const net::Result& after = per_frame[kCurveSkippedAfter + 1];
+  EXPECT_FALSE(ok_at(after, kCurveSeamYsMm[kCurveSkippedAfter + 1]))
+      << "found with the starts evenly spaced: the test does not need the prediction per time";
+}
+
+// The same frames through the daemon, its triggers at the same slots (a
+// smoke test of the daemon's tracking). The host's scheduling moves each
+// acquisition start by the trigger's delay, and the prediction per time
+// with it (frame 1 more than 7 ms late puts frame 2's prediction over 0.5
+// mm short of its seam, out of the window), so the answers from frame 2 on
+// are asserted only to be the in-process ones for the daemon's own frame
+// numbers and starts (exact under any load); frames 0 and 1 do not depend
+// on when the triggers came (frame 1's window is around frame 0's seam: no
+// velocity yet) and are asserted ok at the seam. Under load (two `nice -n
+// 0` busy loops on the 2 cores, 10 runs) these held every time.
+TEST(Tracking, TheDaemonFollowsTheCurvingSeamAsItsTrackPredicts) {
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = write_curve_frames(probe.sensor);
+  const std::vector<cv::Mat> images = read_frames(dir, kCurveFrames);
+  const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, kCurveHalfWidthMm, 25));
+  const std::vector<net::Result> rs = run(cfg, kCurveFrames, -1, kCurveSlots);
+  ASSERT_EQ(rs.size(), static_cast<std::size_t>(kCurveFrames));
+  for (int k = 0; k < 2; ++k)
+    EXPECT_TRUE(ok_at(rs[static_cast<std::size_t>(k)], kCurveSeamYsMm[k]))
+        << "frame " << k << " status " << int(rs[static_cast<std::size_t>(k)].status);
+  EXPECT_EQ(differs_from_in_process(cfg, images, rs), 0);
+}
+
+// A seam that accelerates out of the window (a bend entered between sparse
+// frames): the frame after the miss looks in a window widened by its half
+// width, around the same prediction, and finds it; the fixed window would
+// have missed it until the track aged out (25 frames here).
+constexpr double kAccelHalfWidthMm = 1.0;
+// Per trigger period: 0.2 mm, then 1.6 (out of the +-1 mm window around
+// the prediction -2.6), then 0.6 and 0.4.
+constexpr double kAccelSeamYsMm[] = {-3.0, -2.8, -1.2, -0.6, -0.2};
+constexpr int kAccelFrames = 5, kAccelMissed = 2;
+
+std::filesystem::path write_accelerating_frames(const SensorModel& sensor) {
+  const std::filesystem::path dir = replay_dir("tracking_accelerating_frames");
+  for (int k = 0; k < kAccelFrames; ++k) {
+    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
+                render_butt(sensor, kAccelSeamYsMm[k]));
+  }
+  return dir;
+}
+
+// In process, the triggers exactly one period apart.
+TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = write_accelerating_frames(probe.sensor);
+  const std::vector<net::Result> rs = run_even(
+      config_from_yaml(replay_yaml(dir, kAccelHalfWidthMm, 25)), read_frames(dir, kAccelFrames));
+  for (int k = 0; k < kAccelFrames; ++k) {
+    const net::Result& r = rs[static_cast<std::size_t>(k)];
+    if (k == kAccelMissed) {
+      EXPECT_EQ(r.status, static_cast<std::uint8_t>(ResultStatus::kNoSeam))
+          << "outside the window: y " << r.p_S_mm[1];
+    } else {
+      EXPECT_TRUE(ok_at(r, kAccelSeamYsMm[k]))
+          << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
+    }
+  }
+}
+
+// The same frames through the daemon (smoke test): frame 2's miss and the
+// windows after it depend on the acquisition starts (frame 4's prediction
+// moves 1.1 mm per period of delay, its seam 0.7 mm inside a 1 mm window:
+// 14 ms late loses it), so they are asserted to be the in-process answers
+// for the daemon's own frame numbers and starts; frames 0 and 1 (no
+// velocity yet) ok at the seam. Held under load as the test above.
+TEST(Tracking, TheDaemonWidensItsWindowAfterAMissAsItsTrackPredicts) {
+  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
+  const std::filesystem::path dir = write_accelerating_frames(probe.sensor);
+  const std::vector<cv::Mat> images = read_frames(dir, kAccelFrames);
+  const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, kAccelHalfWidthMm, 25));
+  const std::vector<net::Result> rs = run(cfg, kAccelFrames, -1);
+  ASSERT_EQ(rs.size(), static_cast<std::size_t>(kAccelFrames));
+  for (int k = 0; k < 2; ++k)
+    EXPECT_TRUE(ok_at(rs[static_cast<std::size_t>(k)], kAccelSeamYsMm[k]))
+        << "frame " << k << " status " << int(rs[static_cast<std::size_t>(k)].status);
+  EXPECT_EQ(differs_from_in_process(cfg, images, rs), 0);
 }
 
 // The track's prior (vision.tracking.gap_prior: true): after five ok frames of a
@@ -251,37 +431,6 @@ TEST(Tracking, TheTracksGapTellsTheSeamFromADropoutBesideIt) {
   ASSERT_EQ(off.size(), static_cast<std::size_t>(kFrames));
   EXPECT_TRUE(ok_at(off[kBeside], kSeamYMm + 0.5 * kHoleWidthMm))
       << "status " << int(off[kBeside].status) << " y " << off[kBeside].p_S_mm[1];
-}
-
-// A seam that accelerates out of the window (a bend entered between sparse
-// frames): the frame after the miss looks in a window widened by its half
-// width, around the same prediction, and finds it; the fixed window would
-// have missed it until the track aged out (25 frames here).
-TEST(Tracking, AfterAMissTheWindowWidensAndFindsASeamThatAccelerated) {
-  constexpr double kHalfWidthMm = 1.0;
-  // Per trigger period: 0.2 mm, then 1.6 (out of the +-1 mm window around
-  // the prediction -2.6), then 0.6 and 0.4.
-  constexpr double kSeamYsMm[] = {-3.0, -2.8, -1.2, -0.6, -0.2};
-  constexpr int kFrames = 5, kMissed = 2;
-  const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
-  const std::filesystem::path dir = replay_dir("tracking_accelerating_frames");
-  for (int k = 0; k < kFrames; ++k) {
-    cv::imwrite((dir / ("frame" + std::to_string(k) + ".png")).string(),
-                render_butt(probe.sensor, kSeamYsMm[k]));
-  }
-  const std::vector<net::Result> on =
-      run(config_from_yaml(replay_yaml(dir, kHalfWidthMm, 25)), kFrames, -1);
-  ASSERT_EQ(on.size(), static_cast<std::size_t>(kFrames));
-  for (int k = 0; k < kFrames; ++k) {
-    const net::Result& r = on[static_cast<std::size_t>(k)];
-    if (k == kMissed) {
-      EXPECT_EQ(r.status, static_cast<std::uint8_t>(ResultStatus::kNoSeam))
-          << "outside the window: y " << r.p_S_mm[1];
-    } else {
-      EXPECT_TRUE(ok_at(r, kSeamYsMm[k]))
-          << "frame " << k << " status " << int(r.status) << " y " << r.p_S_mm[1];
-    }
-  }
 }
 
 // Replay file k (zero-padded: the order reads the same in any listing).
