@@ -841,5 +841,48 @@ TEST(Tracking, AnOkStepReadUnderAWideGapPriorIsRefusedByTheTrack) {
   }
 }
 
+// A refused answer whose geometry accepted its reading evidences its
+// agreeing set's gap (the set's gap prior), unless most columns beside the
+// seam were lost (q_support below SeamTrack::kMinAcceptedSupport): three
+// refused readings of a wide gap agreeing alike (not within
+// kConsensusTightGapMm) give the window alone then; with the support, the
+// prior.
+TEST(Tracking, ARefusedAnswerThatLostItsSupportDoesNotEvidenceTheGap) {
+  constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
+  // Wide readings (seed 34's: 0.91, 0.98, 0.89 mm) that agree within the
+  // consensus tolerance, spread beyond kConsensusTightGapMm.
+  constexpr double kGaps[] = {0.91, 0.98, 0.89};
+  static_assert(kGaps[1] - kGaps[2] > TrackingConfig::kConsensusTightGapMm);
+  constexpr double kLostSupport = 0.36;  // seed 34, sequence 2, frame 15
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  for (const double support : {kLostSupport, 1.0}) {
+    SeamTrack track;
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      TrackFrame tf;
+      tf.frame = f;
+      tf.t_start_ns = static_cast<std::int64_t>(f) * kPeriodNs;
+      tf.max_gap_mm = 1.05;
+      (void)track.window(tc, tf, &w);
+      SeamMeasurement m;
+      m.status = SeamStatus::kLowQuality;
+      m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+      m.gap_mm = kGaps[f - 1];
+      vision::SeamFeatures features;  // frame 3: accepted by its geometry
+      features.q_geometry = f == 3 ? 0.91 : 0.0;
+      features.q_support = support;
+      (void)track.observe(tc, tf, m, features);
+    }
+    TrackFrame next;
+    next.frame = 4;
+    next.t_start_ns = 4 * kPeriodNs;
+    next.max_gap_mm = 1.05;
+    const vision::SeamWindow* got = track.window(tc, next, &w);
+    ASSERT_NE(got, nullptr) << "support " << support;
+    EXPECT_EQ(got->has_prior(), support >= SeamTrack::kMinAcceptedSupport) << "support " << support;
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::firmware::test

@@ -193,6 +193,18 @@ class SeamTrack {
     return m.gap_mm < g - (vision::SeamWindow::kPriorGapTolMm + 0.1 * g);
   }
 
+  // A refused answer counts as one its geometry accepted (it evidences
+  // its agreeing set's gap: ConsensusTrack) only with q_geometry > 0 and
+  // q_support at least this (the quality threshold's default: the support
+  // alone would not refuse it). Why: with most columns beside the seam
+  // lost, an edge may be a dropout's. On TrackingHard's even triggers,
+  // seeds 20-33, such readings had the gap within tolerance and the point
+  // within 0.1 mm 17 times of 66, the others 376 of 426; the rule leaves
+  // seeds 20-33 at 975 ok, 0 wrong, and takes out seed 34's wrong answer
+  // (sequence 2, frame 19: a wide misread set evidenced by frame 15,
+  // q_support 0.36), 34-45 824 / 2 -> 821 / 1.
+  static constexpr double kMinAcceptedSupport = 0.5;
+
   const OkTrack& ok_track() const { return ok_; }
   const ConsensusTrack& agreeing() const { return agreeing_; }
   // The last window came from the agreeing answers (else the ok results').
@@ -231,13 +243,15 @@ class SeamTrack {
     }
     // A refused answer wider than the joint's widest gap is a dropout
     // beside the gap (the seam search's own reading), not the gap: it does
-    // not join the agreeing answers. One the track refused was not
-    // accepted, whatever its geometry said.
+    // not join the agreeing answers. One the track refused, or one that
+    // lost its support, was not accepted (kMinAcceptedSupport).
     const bool ok = m.status == SeamStatus::kOk;
     if ((ok || (m.status == SeamStatus::kLowQuality && !(m.gap_mm > f.max_gap_mm))) &&
         tc.enabled() && tc.gap_prior)
       agreeing_.add(f.frame, f.t_start_ns, m.p_S.y(), m.gap_mm,
-                    ok || (features.q_geometry > 0.0 && !refused), features.gap_from_track);
+                    ok || (features.q_geometry > 0.0 && features.q_support >= kMinAcceptedSupport &&
+                           !refused),
+                    features.gap_from_track);
     if (ok && tc.enabled()) {
       ok_.feed(f, m.p_S.y(), std::isfinite(m.gap_mm) ? m.gap_mm : 0.0, features.root_height_mm);
     } else if (features.root_against_track) {
