@@ -147,7 +147,9 @@ struct TrackingConfig {
   // alone 747 / 0, or with own readings within 0.025 / 0.04 / 0.05 / 0.06
   // mm 866 / 899 / 975 / 999 ok, 0 / 0 / 0 / 8 wrong. Out of sample (seeds
   // 34-45): 831 / 4 without, 825 / 3 with it (none of the 3 from a set of
-  // rejected readings).
+  // rejected readings); with SeamTrack's own checks on the answer (a step
+  // read under an evidenced wider gap; a refused answer below
+  // kMinAcceptedSupport evidences nothing) 821 / 1.
   static constexpr double kConsensusTightGapMm = 0.05;
   double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
