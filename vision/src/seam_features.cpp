@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <opencv2/core/mat.hpp>
 #include <optional>
@@ -61,9 +63,25 @@ double column_at_y(const Profile& pr, double y) {
   if (n == 0) return 0.0;
   if (n == 1) return pr.column[0];
   // Profiles run along +y_S with the column; find the bracketing pair nearest in column order.
-  for (int i = 0; i + 1 < n; ++i) {
-    const double y0 = pr.y_mm[static_cast<std::size_t>(i)],
-                 y1 = pr.y_mm[static_cast<std::size_t>(i + 1)];
+  // Four pairs at a time (the same comparisons per pair, two lanes a vector)
+  // to the first four that hold one, then pair by pair.
+  const double* py = pr.y_mm.data();
+  int at = 0;
+  {
+    using Lanes = double __attribute__((vector_size(16)));
+    using LaneMask = std::int64_t __attribute__((vector_size(16)));
+    const Lanes yy = {y, y};
+    const auto brackets = [&](int k) {
+      Lanes y0, y1;
+      std::memcpy(&y0, py + k, sizeof y0);
+      std::memcpy(&y1, py + k + 1, sizeof y1);
+      const LaneMask m = ((y0 <= yy) & (yy <= y1)) | ((y1 <= yy) & (yy <= y0));
+      return m[0] | m[1];
+    };
+    while (at + 4 < n && !(brackets(at) | brackets(at + 2))) at += 4;
+  }
+  for (int i = at; i + 1 < n; ++i) {
+    const double y0 = py[i], y1 = py[i + 1];
     if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
       const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
       return pr.column[static_cast<std::size_t>(i)] +
@@ -524,6 +542,49 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
 // both lie within `clip_mm` of the line (a stray outlier does not count as
 // scatter). Equals the residual RMS for independent noise; less for noise
 // correlated over neighbouring columns; near 0 for a smooth misfit.
+// How many profile points lie within tol of at least one of lines[0 ..
+// count - 1] (Segment::distance's arithmetic): two points at a time, every
+// line tested (the same answer as stopping at the first line that holds).
+int count_near_lines(const Profile& pr, const Segment* const* lines, int count, double tol) {
+  using Lanes = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  Lanes cy[4], cz[4], dx[4], dy[4];
+  for (int k = 0; k < count; ++k) {
+    const Segment& s = *lines[k];
+    cy[k] = Lanes{} + s.centroid.x();
+    cz[k] = Lanes{} + s.centroid.y();
+    dx[k] = Lanes{} + s.dir.x();
+    dy[k] = Lanes{} + s.dir.y();
+  }
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const Lanes tol2 = Lanes{} + tol;
+  const Lanes sign = {-0.0, -0.0};
+  LaneMask near_count = {0, 0};
+  int i = 0;
+  for (; i + 2 <= pr.count; i += 2) {
+    Lanes vy, vz;
+    std::memcpy(&vy, y + i, sizeof vy);
+    std::memcpy(&vz, z + i, sizeof vz);
+    LaneMask on = {0, 0};
+    for (int k = 0; k < count; ++k) {
+      const Lanes d = dx[k] * (vz - cz[k]) - dy[k] * (vy - cy[k]);
+      const Lanes a = reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(d) &
+                                              ~reinterpret_cast<LaneMask>(sign));
+      on |= a <= tol2;
+    }
+    near_count -= on;  // -1 per lane that is near a line
+  }
+  int covered = static_cast<int>(near_count[0] + near_count[1]);
+  for (; i < pr.count; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    bool on = false;
+    for (int k = 0; k < count && !on; ++k) on = std::abs(lines[k]->distance(q)) <= tol;
+    covered += on ? 1 : 0;
+  }
+  return covered;
+}
+
 double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
   double sum = 0.0;
   int n = 0;
@@ -1310,29 +1371,31 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   const auto for_each = [&](auto&& visit) {
     ip.for_each(r, [&](int i) { visit(std::clamp(line.distance(pr.yz(i)), -clip, clip)); });
   };
+  // One pass: the values' sums (for their spread) and, in a ring holding at
+  // least the last 2W values (a power of two: the index a mask), left: the
+  // W before the split, right: the W after.
+  constexpr int kRing = 64;
+  static_assert(kRing >= 2 * W && (kRing & (kRing - 1)) == 0);
+  std::array<double, kRing> ring{};
   double s2 = 0.0, s1 = 0.0;
-  for_each([&](double v) {
-    s1 += v;
-    s2 += v * v;
-  });
-  const int m = hi - lo;
-  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
-  // Ring of the last 2W values; left: the W before the split, right: the W after.
-  std::array<double, 2 * W> ring{};
   double left = 0.0, right = 0.0, best = 0.0;
   int count = 0;
   for_each([&](double v) {
+    s1 += v;
+    s2 += v * v;
     right += v;
     if (count >= W) {
-      const double moved = ring[static_cast<std::size_t>((count - W) % (2 * W))];
+      const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
       right -= moved;
       left += moved;
     }
-    if (count >= 2 * W) left -= ring[static_cast<std::size_t>(count % (2 * W))];
-    ring[static_cast<std::size_t>(count % (2 * W))] = v;
+    if (count >= 2 * W) left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
+    ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
     ++count;
     if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
   });
+  const int m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
   const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
@@ -2826,14 +2889,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   // line are clutter or another joint the template did not take (a dropout's
   // gap chosen over the real, broken-up seam).
   {
-    int covered = 0;
     const double tol = 3.0 * p.noise_ref_mm;
-    for (int i = 0; i < pr.count; ++i) {
-      const Eigen::Vector2d q = pr.yz(i);
-      bool on = false;
-      for (int k = 0; k < f.seg_count && !on; ++k) on = std::abs(line_of(k).distance(q)) <= tol;
-      covered += on ? 1 : 0;
-    }
+    const Segment* lines[4] = {&line_of(0), &line_of(1), &line_of(2), &line_of(3)};
+    const int covered = count_near_lines(pr, lines, std::min(f.seg_count, 4), tol);
     f.coverage = pr.count > 0 ? static_cast<double>(covered) / pr.count : 0.0;
     f.q_coverage =
         std::clamp((f.coverage - p.min_coverage) / (p.full_coverage - p.min_coverage), 0.0, 1.0);
