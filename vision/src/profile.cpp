@@ -168,12 +168,40 @@ double pooled_rms(const Segment& a, const Segment& b) {
 
 // Whether one of s's inlier points lies farther than limit from its line
 // (Segment::distance's arithmetic; the first such point ends the pass).
+// Four points at a time where all four are inliers (whether any point is
+// that far does not depend on the order), point by point elsewhere.
 bool any_farther(const Profile& pr, const Segment& s, const std::uint8_t* mask, double limit) {
   const double* y = pr.y_mm.data();
   const double* z = pr.z_mm.data();
   const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
-  for (int i = s.first; i <= s.last; ++i)
-    if (mask[i] && std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > limit) return true;
+  const auto far = [&](int k) { return std::abs(dx * (z[k] - cz) - dy * (y[k] - cy)) > limit; };
+  using Lanes2 = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy},
+               vlimit = {limit, limit};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  const auto far2 = [&](int k) {
+    Lanes2 vy, vz;
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
+    const Lanes2 c = vdx * (vz - vcz) - vdy * (vy - vcy);
+    return reinterpret_cast<Lanes2>(reinterpret_cast<LaneMask>(c) & magnitude) > vlimit;
+  };
+  constexpr std::uint32_t kAllFour = 0x01010101u;  // four mask bytes of 1
+  int i = s.first;
+  for (; i + 3 <= s.last; i += 4) {
+    std::uint32_t four;
+    std::memcpy(&four, mask + i, sizeof four);
+    if (four == kAllFour) {
+      const LaneMask f = far2(i) | far2(i + 2);
+      if (f[0] | f[1]) return true;
+    } else {
+      for (int k = i; k < i + 4; ++k)
+        if (mask[k] && far(k)) return true;
+    }
+  }
+  for (; i <= s.last; ++i)
+    if (mask[i] && far(i)) return true;
   return false;
 }
 
@@ -200,28 +228,37 @@ using Lanes = double __attribute__((vector_size(16)));
   sum = t;
 }
 
-// The largest |d x (p_k - pa)| (2-D cross product) over points k in
-// [k0, k1), at least -1 (the scalar scan's start; a NaN never wins):
-// the same operations per point as the scalar form in segment(), two lanes
-// at a time, two lane pairs in flight. The largest of a set of numbers is
-// one number whatever the order it is sought in.
-double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
-                 const Eigen::Vector2d& d) {
+// |d x (p_k - pa)| (2-D cross product) for points k, k + 1 (the scalar
+// form's operations in segment(), lane by lane).
+struct CrossLanes {
   using LaneMask = std::int64_t __attribute__((vector_size(16)));
-  const Lanes ya = {pa.x(), pa.x()}, za = {pa.y(), pa.y()}, dx = {d.x(), d.x()},
-              dy = {d.y(), d.y()};
-  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
-  Lanes m0 = {-1.0, -1.0}, m1 = m0;
-  const auto term = [&](const double* yk, const double* zk) {
+  CrossLanes(const double* y_, const double* z_, const Eigen::Vector2d& pa,
+             const Eigen::Vector2d& d)
+      : y(y_), z(z_), ya{pa.x(), pa.x()}, za{pa.y(), pa.y()}, dx{d.x(), d.x()}, dy{d.y(), d.y()} {}
+  [[gnu::always_inline]] Lanes operator()(int k) const {
     Lanes vy, vz;
-    std::memcpy(&vy, yk, sizeof vy);
-    std::memcpy(&vz, zk, sizeof vz);
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
     const Lanes c = dx * (vz - za) - dy * (vy - ya);
     return reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(c) & magnitude);
-  };
+  }
+  const double* y;
+  const double* z;
+  Lanes ya, za, dx, dy;
+  LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+};
+
+// The largest cross product over points k in [k0, k1), at least -1 (the
+// scalar scan's start; a NaN never wins): two lanes at a time, two lane
+// pairs in flight. The largest of a set of numbers is one number whatever
+// the order it is sought in.
+double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                 const Eigen::Vector2d& d) {
+  const CrossLanes cross(y, z, pa, d);
+  Lanes m0 = {-1.0, -1.0}, m1 = m0;
   int k = k0;
   for (; k + 4 <= k1; k += 4) {
-    const Lanes c0 = term(y + k, z + k), c1 = term(y + k + 2, z + k + 2);
+    const Lanes c0 = cross(k), c1 = cross(k + 2);
     m0 = c0 > m0 ? c0 : m0;
     m1 = c1 > m1 ? c1 : m1;
   }
@@ -231,6 +268,22 @@ double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::
     if (c > worst) worst = c;
   }
   return worst;
+}
+
+// The first k in [k0, k1 - 1) whose cross product equals worst, else k1 - 1
+// (the scalar search's answer): four points at a time to the first four
+// that hold it, then point by point.
+int first_cross_at(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                   const Eigen::Vector2d& d, double worst) {
+  const CrossLanes cross(y, z, pa, d);
+  const Lanes w = {worst, worst};
+  int k = k0;
+  for (; k + 4 < k1; k += 4) {
+    const CrossLanes::LaneMask hit = (cross(k) == w) | (cross(k + 2) == w);
+    if (hit[0] | hit[1]) break;
+  }
+  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  return k;
 }
 
 }  // namespace
@@ -246,6 +299,7 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
   Pair s0 = {kSumBias, kSumBias}, s1 = s0, s2 = s0, e0 = {0.0, 0.0}, e1 = e0, e2 = e0;
   out[0] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
   count[0] = 0;
+  int kept = 0;
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
       const Pair d = {y[i] - ry, z[i] - rz};
@@ -254,7 +308,8 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
       fast_two_sum(s2, e2, Pair{d[0] * d[1], 0.0});
     }
     out[i + 1] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
-    count[i + 1] = count[i] + mask[i];
+    kept += mask[i];
+    count[i + 1] = kept;  // from a register, not a chain through memory
   }
 }
 
@@ -303,8 +358,8 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
   return s;
 }
 
-Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s,
-                                             double* max_dev) const {
+Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s, double* max_dev,
+                                             bool all_in) const {
   // Two points a time into two sets of sums (the sums are exact, so in any
   // order; the largest distance is one number whatever the order): two
   // dependency chains where one point after the other makes one. A point
@@ -326,7 +381,42 @@ Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s
     w[lane] += in ? static_cast<double>(width[i]) : 0.0;
   };
   int i = s.first;
-  if (max_dev) {
+  if (all_in) {
+    // Every point an inlier: the same sums lane by lane (lane 0 the even
+    // offsets, lane 1 the odd), two points a vector, no mask.
+    using Floats2 = float __attribute__((vector_size(8)));
+    using LaneMask = std::int64_t __attribute__((vector_size(16)));
+    const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+    const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+    Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+    for (; i + 1 <= s.last; i += 2) {
+      Floats2 pk, wd;
+      std::memcpy(&pk, peak + i, sizeof pk);
+      std::memcpy(&wd, width + i, sizeof wd);
+      vp += __builtin_convertvector(pk, Lanes);
+      vw += __builtin_convertvector(wd, Lanes);
+      if (max_dev) {
+        Lanes vy, vz;
+        std::memcpy(&vy, y + i, sizeof vy);
+        std::memcpy(&vz, z + i, sizeof vz);
+        const Lanes c = reinterpret_cast<Lanes>(
+            reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
+        vmd = vmd < c ? c : vmd;  // std::max's comparison, lane by lane
+      }
+    }
+    p[0] = vp[0];
+    p[1] = vp[1];
+    w[0] = vw[0];
+    w[1] = vw[1];
+    md[0] = vmd[0];
+    md[1] = vmd[1];
+    n = i - s.first;
+    if (i <= s.last) {
+      add(i, 0);
+      md[0] = std::max(md[0], dist(i));
+    }
+    if (max_dev) *max_dev = std::max(md[0], md[1]);
+  } else if (max_dev) {
     for (; i + 1 <= s.last; i += 2) {
       add(i, 0);
       add(i + 1, 1);
@@ -459,18 +549,11 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (len > 0.0) {
           // The farthest point by its cross product with the chord (the
           // distance times len: one division for the range, not one per
-          // point): the largest product first, four points at a time; the
-          // first point that has it only where the range splits.
+          // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const auto cross = [&](int k) {
-            return std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
-          };
           const double worst = max_cross(y, z, a + 1, b, pa, d);
-          if (worst / len > tol) {
-            split = a + 1;
-            while (split + 1 < b && !(cross(split) == worst)) ++split;
-          }
+          if (worst / len > tol) split = first_cross_at(y, z, a + 1, b, pa, d, worst);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -739,7 +822,7 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     const int chain_id = s.chain;
     // Its maximum deviation (the mask in its range is still step 4's) and
     // its stripe sums in one pass.
-    StripeSums sums = stripe_sums(pr, s, &s.max_dev_mm);
+    StripeSums sums = stripe_sums(pr, s, &s.max_dev_mm, inliers(s.first, s.last) == s.points());
     for (int end = 0; end < 2; ++end) {
       for (int t = 0; t < kMaxTrim; ++t) {
         if (sums.n <= params_.min_points) break;

@@ -201,7 +201,9 @@ class Segmenter {
     int n = 0;
   };
   // With max_dev: also s's largest perpendicular distance of an inlier.
-  StripeSums stripe_sums(const Profile& pr, const Segment& s, double* max_dev = nullptr) const;
+  // all_in: every point of s is an inlier (the mask is not read).
+  StripeSums stripe_sums(const Profile& pr, const Segment& s, double* max_dev = nullptr,
+                         bool all_in = false) const;
 
   SegmentParams params_;
   std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
