@@ -55,14 +55,15 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   const int count = stripe.count;
   int c = 0;
   TriangulationTable::Lanes4 lanes;
+  const TriangulationTable::Reader tr = table.reader();  // in registers across the stores
   for (; c + 4 <= count && n < cap; c += 4) {
     const int u0 = stripe.full_column(c);
-    table.prepare4(u0, row_px + c, lanes);
+    tr.prepare4(u0, row_px + c, lanes);
     // Most columns: all four have a point, stored as one block.
     if (n + 4 <= cap && valid[c] && valid[c + 1] && valid[c + 2] && valid[c + 3] &&
         (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0) {
       const auto k = static_cast<std::size_t>(n);
-      table.lanes4(u0, lanes, x_mm + k, y_mm + k, z_mm + k);
+      tr.lanes4(u0, lanes, x_mm + k, y_mm + k, z_mm + k);
       const auto cf = static_cast<float>(u0);
       const float cols[4] = {cf, cf + 1.0f, cf + 2.0f, cf + 3.0f};
       std::memcpy(column + k, cols, sizeof cols);
@@ -73,7 +74,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
       continue;
     }
     for (int k = 0; k < 4 && n < cap; ++k)
-      if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, table.lane(u0, lanes, k));
+      if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, tr.lane(u0, lanes, k));
   }
   for (; c < count && n < cap; ++c) {
     if (!valid[c]) continue;

@@ -75,34 +75,116 @@ class TriangulationTable {
     Int4 node;  // i of lookup()
     Int4 ok;    // -1 where inside the region, else 0
   };
+  // The table's geometry and node pointer copied for a hot loop
+  // (build_profile): held in a local, its fields stay in registers, where
+  // the table's own members are read again after every store to memory
+  // that may alias them (a memcpy, an SSE2 store). Valid while the table is.
+  class Reader {
+   public:
+    explicit Reader(const TriangulationTable& t)
+        : nodes_(t.nodes_.data()),
+          row_stride_(t.row_stride_),
+          x0_(t.region_.x),
+          width_(t.region_.width),
+          y0_(static_cast<float>(t.region_.y)),
+          lo_(Float4{} + (static_cast<float>(t.region_.y) - 0.5f)),
+          hi_(Float4{} + (static_cast<float>(t.region_.y + t.region_.height) - 0.5f)),
+          top_(Int4{} + (t.region_.height + 1)),
+          ox_(t.origin_[0]),
+          oy_(t.origin_[1]),
+          oz_(t.origin_[2]) {}
+
+    [[gnu::always_inline]] void prepare4(int u0, const float* v, Lanes4& out) const {
+      Float4 vv;
+      std::memcpy(&vv, v, sizeof vv);
+      const Int4 iu = Int4{0, 1, 2, 3} + (u0 - x0_);
+      out.ok = (iu >= 0) & (iu < width_) & (vv >= lo_) & (vv <= hi_);
+      // Lanes outside the region (NaN rows among them) are zeroed before the
+      // conversion to int, which is defined only for values in range.
+      const auto t = reinterpret_cast<Float4>(reinterpret_cast<Int4>((vv - y0_) + 2.0f) & out.ok);
+      Int4 i = __builtin_convertvector(t, Int4);
+      const Int4 over = i > top_;
+      i = (i & ~over) | (top_ & over);
+      out.node = i;
+      const Float4 f = t - __builtin_convertvector(i, Float4);
+      const Float4 f2 = f * f, f3 = f2 * f;
+      out.w0 = -0.5f * f3 + f2 - 0.5f * f;
+      out.w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
+      out.w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
+      out.w3 = 0.5f * f3 - 0.5f * f2;
+    }
+    [[gnu::always_inline]] Eigen::Vector3d lane(int u0, const Lanes4& l, int k) const {
+      const Float4 r =
+          interpolate4(nodes(u0 + k - x0_, l.node[k]), l.w0[k], l.w1[k], l.w2[k], l.w3[k]);
+      return Eigen::Vector3d(ox_ + static_cast<double>(r[0]), oy_ + static_cast<double>(r[1]),
+                             oz_ + static_cast<double>(r[2]));
+    }
+    [[gnu::always_inline]] void lanes4(int u0, const Lanes4& l, double* x, double* y,
+                                       double* z) const {
+      Float4 r[4];
+      const float* column = nodes(u0 - x0_, 1);  // node row i - 1 = 0 of column u0
+      for (int k = 0; k < 4; ++k)
+        r[k] = interpolate4(column + static_cast<std::size_t>(l.node[k] - 1) * row_stride_ + 4 * k,
+                            l.w0[k], l.w1[k], l.w2[k], l.w3[k]);
+#if defined(__SSE2__)
+      // SSE2 intrinsics: GCC widens a vector extension's float pair to double
+      // lane by lane through memory.
+      const __m128 r0 = reinterpret_cast<__m128>(r[0]), r1 = reinterpret_cast<__m128>(r[1]);
+      const __m128 r2 = reinterpret_cast<__m128>(r[2]), r3 = reinterpret_cast<__m128>(r[3]);
+      const __m128 xy01 = _mm_unpacklo_ps(r0, r1), xy23 = _mm_unpacklo_ps(r2, r3);  // x0 x1 y0 y1
+      const __m128 z01 = _mm_unpackhi_ps(r0, r1), z23 = _mm_unpackhi_ps(r2, r3);    // z0 z1 0 0
+      const auto put = [](double* out, __m128 v, double origin) {
+        const __m128d o = _mm_set1_pd(origin);
+        _mm_storeu_pd(out, _mm_add_pd(o, _mm_cvtps_pd(v)));
+        _mm_storeu_pd(out + 2, _mm_add_pd(o, _mm_cvtps_pd(_mm_movehl_ps(v, v))));
+      };
+      put(x, _mm_movelh_ps(xy01, xy23), ox_);
+      put(y, _mm_movehl_ps(xy23, xy01), oy_);
+      put(z, _mm_movelh_ps(z01, z23), oz_);
+#else
+      for (int k = 0; k < 4; ++k) {
+        x[k] = ox_ + static_cast<double>(r[k][0]);
+        y[k] = oy_ + static_cast<double>(r[k][1]);
+        z[k] = oz_ + static_cast<double>(r[k][2]);
+      }
+#endif
+    }
+
+   private:
+    [[gnu::always_inline]] const float* nodes(int iu, int i) const {
+      return nodes_ + static_cast<std::size_t>(i - 1) * row_stride_ +
+             static_cast<std::size_t>(iu) * 4;
+    }
+    // The weighted sum of nodes n, n + row_stride_, ... (x, y, z, 0 at once).
+    [[gnu::always_inline]] Float4 interpolate4(const float* n, float w0, float w1, float w2,
+                                               float w3) const {
+      Float4 n0, n1, n2, n3;
+      std::memcpy(&n0, n, sizeof n0);
+      std::memcpy(&n1, n + row_stride_, sizeof n1);
+      std::memcpy(&n2, n + 2 * row_stride_, sizeof n2);
+      std::memcpy(&n3, n + 3 * row_stride_, sizeof n3);
+      return w0 * n0 + w1 * n1 + w2 * n2 + w3 * n3;
+    }
+
+    const float* nodes_;
+    std::size_t row_stride_;
+    int x0_, width_;
+    float y0_;
+    Float4 lo_, hi_;
+    Int4 top_;
+    double ox_, oy_, oz_;
+  };
+  Reader reader() const {
+    return Reader(*this);
+  }
+
   [[gnu::always_inline]] void prepare4(int u0, const float* v, Lanes4& out) const {
-    Float4 vv;
-    std::memcpy(&vv, v, sizeof vv);
-    const Int4 iu = Int4{0, 1, 2, 3} + (u0 - region_.x);
-    const auto y0 = static_cast<float>(region_.y);
-    const Float4 lo = Float4{} + (y0 - 0.5f);
-    const Float4 hi = Float4{} + (static_cast<float>(region_.y + region_.height) - 0.5f);
-    out.ok = (iu >= 0) & (iu < region_.width) & (vv >= lo) & (vv <= hi);
-    // Lanes outside the region (NaN rows among them) are zeroed before the
-    // conversion to int, which is defined only for values in range.
-    const auto t = reinterpret_cast<Float4>(reinterpret_cast<Int4>((vv - y0) + 2.0f) & out.ok);
-    Int4 i = __builtin_convertvector(t, Int4);
-    const Int4 top = Int4{} + (region_.height + 1);
-    const Int4 over = i > top;
-    i = (i & ~over) | (top & over);
-    out.node = i;
-    const Float4 f = t - __builtin_convertvector(i, Float4);
-    const Float4 f2 = f * f, f3 = f2 * f;
-    out.w0 = -0.5f * f3 + f2 - 0.5f * f;
-    out.w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
-    out.w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
-    out.w3 = 0.5f * f3 - 0.5f * f2;
+    reader().prepare4(u0, v, out);
   }
   // p_S of lane k of prepare4(u0, ...) (where ok[k]).
   [[gnu::always_inline]] Eigen::Vector3d lane(int u0, const Lanes4& l, int k) const {
-    return interpolate(nodes(u0 + k - region_.x, l.node[k]), l.w0[k], l.w1[k], l.w2[k], l.w3[k]);
+    return reader().lane(u0, l, k);
   }
-
   // lookup() of all four lanes of prepare4(u0, ...) (every ok[k] set): x,
   // y and z of lane k to x[k], y[k], z[k]. Each lane's interpolation is
   // lane()'s, in the same order; the four results are then transposed and
@@ -110,38 +192,7 @@ class TriangulationTable {
   // (the same bits as lane() either way).
   [[gnu::always_inline]] void lanes4(int u0, const Lanes4& l, double* x, double* y,
                                      double* z) const {
-    Float4 r[4];
-    for (int k = 0; k < 4; ++k) {
-      const float* n = nodes(u0 + k - region_.x, l.node[k]);
-      Float4 n0, n1, n2, n3;
-      std::memcpy(&n0, n, sizeof n0);
-      std::memcpy(&n1, n + row_stride_, sizeof n1);
-      std::memcpy(&n2, n + 2 * row_stride_, sizeof n2);
-      std::memcpy(&n3, n + 3 * row_stride_, sizeof n3);
-      r[k] = l.w0[k] * n0 + l.w1[k] * n1 + l.w2[k] * n2 + l.w3[k] * n3;
-    }
-#if defined(__SSE2__)
-    // SSE2 intrinsics: GCC widens a vector extension's float pair to double
-    // lane by lane through memory.
-    const __m128 r0 = reinterpret_cast<__m128>(r[0]), r1 = reinterpret_cast<__m128>(r[1]);
-    const __m128 r2 = reinterpret_cast<__m128>(r[2]), r3 = reinterpret_cast<__m128>(r[3]);
-    const __m128 xy01 = _mm_unpacklo_ps(r0, r1), xy23 = _mm_unpacklo_ps(r2, r3);  // x0 x1 y0 y1
-    const __m128 z01 = _mm_unpackhi_ps(r0, r1), z23 = _mm_unpackhi_ps(r2, r3);    // z0 z1 0 0
-    const auto put = [](double* out, __m128 v, double origin) {
-      const __m128d o = _mm_set1_pd(origin);
-      _mm_storeu_pd(out, _mm_add_pd(o, _mm_cvtps_pd(v)));
-      _mm_storeu_pd(out + 2, _mm_add_pd(o, _mm_cvtps_pd(_mm_movehl_ps(v, v))));
-    };
-    put(x, _mm_movelh_ps(xy01, xy23), origin_[0]);
-    put(y, _mm_movehl_ps(xy23, xy01), origin_[1]);
-    put(z, _mm_movelh_ps(z01, z23), origin_[2]);
-#else
-    for (int k = 0; k < 4; ++k) {
-      x[k] = origin_[0] + static_cast<double>(r[k][0]);
-      y[k] = origin_[1] + static_cast<double>(r[k][1]);
-      z[k] = origin_[2] + static_cast<double>(r[k][2]);
-    }
-#endif
+    reader().lanes4(u0, l, x, y, z);
   }
 
   const Roi& region() const {
