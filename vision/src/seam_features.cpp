@@ -537,19 +537,15 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
   return s;
 }
 
-// Scatter of a line's points from point to point: sqrt(mean((r_i -
-// r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
-// both lie within `clip_mm` of the line (a stray outlier does not count as
-// scatter). Equals the residual RMS for independent noise; less for noise
-// correlated over neighbouring columns; near 0 for a smooth misfit.
 // How many profile points lie within tol of at least one of lines[0 ..
-// count - 1] (Segment::distance's arithmetic): two points at a time, every
+// N - 1] (Segment::distance's arithmetic): two points at a time, every
 // line tested (the same answer as stopping at the first line that holds).
-int count_near_lines(const Profile& pr, const Segment* const* lines, int count, double tol) {
+template <int N>
+int count_near_lines_n(const Profile& pr, const Segment* const* lines, double tol) {
   using Lanes = double __attribute__((vector_size(16)));
   using LaneMask = std::int64_t __attribute__((vector_size(16)));
-  Lanes cy[4], cz[4], dx[4], dy[4];
-  for (int k = 0; k < count; ++k) {
+  Lanes cy[N], cz[N], dx[N], dy[N];
+  for (int k = 0; k < N; ++k) {
     const Segment& s = *lines[k];
     cy[k] = Lanes{} + s.centroid.x();
     cz[k] = Lanes{} + s.centroid.y();
@@ -559,7 +555,7 @@ int count_near_lines(const Profile& pr, const Segment* const* lines, int count, 
   const double* y = pr.y_mm.data();
   const double* z = pr.z_mm.data();
   const Lanes tol2 = Lanes{} + tol;
-  const Lanes sign = {-0.0, -0.0};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
   LaneMask near_count = {0, 0};
   int i = 0;
   for (; i + 2 <= pr.count; i += 2) {
@@ -567,11 +563,9 @@ int count_near_lines(const Profile& pr, const Segment* const* lines, int count, 
     std::memcpy(&vy, y + i, sizeof vy);
     std::memcpy(&vz, z + i, sizeof vz);
     LaneMask on = {0, 0};
-    for (int k = 0; k < count; ++k) {
+    for (int k = 0; k < N; ++k) {
       const Lanes d = dx[k] * (vz - cz[k]) - dy[k] * (vy - cy[k]);
-      const Lanes a = reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(d) &
-                                              ~reinterpret_cast<LaneMask>(sign));
-      on |= a <= tol2;
+      on |= reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(d) & magnitude) <= tol2;
     }
     near_count -= on;  // -1 per lane that is near a line
   }
@@ -579,12 +573,31 @@ int count_near_lines(const Profile& pr, const Segment* const* lines, int count, 
   for (; i < pr.count; ++i) {
     const Eigen::Vector2d q = pr.yz(i);
     bool on = false;
-    for (int k = 0; k < count && !on; ++k) on = std::abs(lines[k]->distance(q)) <= tol;
+    for (int k = 0; k < N && !on; ++k) on = std::abs(lines[k]->distance(q)) <= tol;
     covered += on ? 1 : 0;
   }
   return covered;
 }
+int count_near_lines(const Profile& pr, const Segment* const* lines, int count, double tol) {
+  switch (count) {
+    case 1:
+      return count_near_lines_n<1>(pr, lines, tol);
+    case 2:
+      return count_near_lines_n<2>(pr, lines, tol);
+    case 3:
+      return count_near_lines_n<3>(pr, lines, tol);
+    case 4:
+      return count_near_lines_n<4>(pr, lines, tol);
+    default:
+      return 0;
+  }
+}
 
+// Scatter of a line's points from point to point: sqrt(mean((r_i -
+// r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
+// both lie within `clip_mm` of the line (a stray outlier does not count as
+// scatter). Equals the residual RMS for independent noise; less for noise
+// correlated over neighbouring columns; near 0 for a smooth misfit.
 double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
   double sum = 0.0;
   int n = 0;
@@ -2850,7 +2863,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     const Segment& s = line_of(k);
     const PieceRanges& r = k == 0 ? ranges_a : k == 1 ? ranges_b : k == 2 ? ranges_pa : ranges_pb;
     for (int piece = 0; piece < r.count; ++piece) {
-      for (int i = r.first[piece]; i <= r.last[piece]; ++i) {
+      // The profile runs in column order: the points within [lo, hi] are
+      // one run of indices, found by bisection (all of them, tested as
+      // below, should lo or hi be NaN).
+      const float* cols = pr.column.data();
+      const float* run_lo = cols + r.first[piece];
+      const float* run_hi = cols + r.last[piece] + 1;
+      if (!std::isnan(lo) && !std::isnan(hi)) {
+        run_lo = std::partition_point(run_lo, run_hi,
+                                      [&](float c) { return static_cast<double>(c) < lo; });
+        run_hi = std::partition_point(run_lo, run_hi,
+                                      [&](float c) { return static_cast<double>(c) <= hi; });
+      }
+      for (auto i = static_cast<int>(run_lo - cols); i < run_hi - cols; ++i) {
         const double c = pr.column[static_cast<std::size_t>(i)];
         if (c < lo || c > hi || (c > ex_lo && c < ex_hi)) continue;
         if (std::abs(s.distance(pr.yz(i))) <= 3.0 * p.noise_ref_mm) ++present;
