@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <optional>
 #include <random>
 
@@ -142,27 +143,73 @@ TEST(Segmentation, ASteepFacesFarDimmerEndPointsLeaveIt) {
 constexpr double kRunningFitTolMm = 1e-9;  // the pipeline's promise for results computed two ways
 constexpr double kRunningFitTolRad = 1e-9;
 
-TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
-  std::mt19937 rng(7);  // fixed seed
-  std::normal_distribution<double> noise(0.0, 1.0);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
+// Random V-grooves (even scenes) and butt joints with a gap (odd), at
+// random places, with speckle holes and spatter, from a fixed seed.
+struct RandomScenes {
+  explicit RandomScenes(unsigned seed) : rng(seed) {}
+  Profile next(int scene);
+  std::mt19937 rng;
+  std::normal_distribution<double> noise{0.0, 1.0};
+  std::uniform_real_distribution<double> uni{0.0, 1.0};
+};
+Profile RandomScenes::next(int scene) {
+  const bool groove = scene % 2 == 0;
+  const double y0 = 8.0 * (uni(rng) - 0.5), z0 = 60.0 + 40.0 * uni(rng);  // mm
+  const double sigma = scene % 4 < 2 ? 0.002 : 0.010;
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols;
+  for (int i = 0; i < 480; ++i) {
+    const double y = -6.0 + i * kPitchMm;
+    if (uni(rng) < 0.03) continue;                                    // speckle holes
+    if (!groove && y > 0.0 && y < 0.1 + 0.3 * (scene % 3)) continue;  // the butt gap
+    double z = groove ? std::max(0.0, 1.5 - std::abs(y)) : (y < 0.0 ? 0.0 : 0.2);
+    if (uni(rng) < 0.01) z += 0.5;  // spatter
+    pts.emplace_back(y0 + y, z0 + z + sigma * noise(rng));
+    cols.push_back(static_cast<float>(i + 16));
+  }
+  return test::make_profile(pts, cols);
+}
+
+TEST(Segmentation, Avx2RunningSumsGiveTheSameBits) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
+#else
+  GTEST_SKIP() << "the AVX2 loop is built for x86-64 only";
+#endif
+  RandomScenes scenes(11);  // fixed seed
+  SegmentParams sse;
+  sse.use_avx2 = false;
+  Segmenter wide(SegmentParams{}, 512), narrow(sse, 512);
   int lines = 0;
   for (int scene = 0; scene < 40; ++scene) {
-    const bool groove = scene % 2 == 0;
-    const double y0 = 8.0 * (uni(rng) - 0.5), z0 = 60.0 + 40.0 * uni(rng);  // mm
-    const double sigma = scene % 4 < 2 ? 0.002 : 0.010;
-    std::vector<Eigen::Vector2d> pts;
-    std::vector<float> cols;
-    for (int i = 0; i < 480; ++i) {
-      const double y = -6.0 + i * kPitchMm;
-      if (uni(rng) < 0.03) continue;                                    // speckle holes
-      if (!groove && y > 0.0 && y < 0.1 + 0.3 * (scene % 3)) continue;  // the butt gap
-      double z = groove ? std::max(0.0, 1.5 - std::abs(y)) : (y < 0.0 ? 0.0 : 0.2);
-      if (uni(rng) < 0.01) z += 0.5;  // spatter
-      pts.emplace_back(y0 + y, z0 + z + sigma * noise(rng));
-      cols.push_back(static_cast<float>(i + 16));
+    const Profile pr = scenes.next(scene);
+    SegmentList a, b;
+    ASSERT_EQ(wide.segment(pr, a), narrow.segment(pr, b)) << "scene " << scene;
+    for (int k = 0; k < a.count; ++k) {
+      const Segment& s = a.seg[static_cast<std::size_t>(k)];
+      const Segment& t = b.seg[static_cast<std::size_t>(k)];
+      ASSERT_EQ(s.first, t.first);
+      ASSERT_EQ(s.last, t.last);
+      ASSERT_EQ(s.chain, t.chain);
+      const double u[] = {s.centroid.x(), s.centroid.y(), s.dir.x(),   s.dir.y(), s.rms_mm,
+                          s.max_dev_mm,   s.start.x(),    s.start.y(), s.end.x(), s.end.y()};
+      const double v[] = {t.centroid.x(), t.centroid.y(), t.dir.x(),   t.dir.y(), t.rms_mm,
+                          t.max_dev_mm,   t.start.x(),    t.start.y(), t.end.x(), t.end.y()};
+      EXPECT_EQ(std::memcmp(u, v, sizeof u), 0) << "scene " << scene << " segment " << k;
+      ++lines;
     }
-    const Profile pr = test::make_profile(pts, cols);
+    EXPECT_EQ(
+        std::memcmp(wide.inlier_mask(), narrow.inlier_mask(), static_cast<std::size_t>(pr.count)),
+        0);
+  }
+  EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
+}
+
+TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
+  RandomScenes scenes(7);  // fixed seed
+  int lines = 0;
+  for (int scene = 0; scene < 40; ++scene) {
+    const Profile pr = scenes.next(scene);
     Segmenter seg(SegmentParams{}, 512);
     SegmentList sl;
     ASSERT_GT(seg.segment(pr, sl), 0);

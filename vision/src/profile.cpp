@@ -2,9 +2,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
+
+// The running sums' AVX2 loop (fit_sums_avx2): x86-64, GCC or Clang, chosen
+// at run time (SegmentParams::use_avx2); elsewhere the SSE2 / NEON one.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SEAMTRACK_SEGMENT_AVX2 1
+#else
+#define SEAMTRACK_SEGMENT_AVX2 0
+#endif
 
 namespace seamtrack::vision {
 
@@ -289,6 +298,43 @@ int first_cross_at(const double* y, const double* z, int k0, int k1, const Eigen
 
 }  // namespace
 
+#if SEAMTRACK_SEGMENT_AVX2
+namespace {
+// build_fit_sums' loop with AVX2: the pairs (y, z) and (y^2, z^2) side by
+// side in one 4-lane vector, their sums and errors stored as the two Pairs
+// they are (FitSums: sum[0], sum[1] adjacent, err[0], err[1] too). The same
+// operations lane by lane, so the same bits; fewer instructions (three
+// operands, no register copies; two lane pairs an operation).
+[[gnu::target("avx2")]] void fit_sums_avx2(const std::uint8_t* mask, const double* y,
+                                           const double* z, int n, double ry, double rz,
+                                           double* out, int* count) {
+  using Quad = double __attribute__((vector_size(32)));
+  constexpr std::size_t kStride = 12;  // doubles per FitSums
+  Quad s01 = {kSumBias, kSumBias, kSumBias, kSumBias}, e01 = {0.0, 0.0, 0.0, 0.0};
+  Lanes s2 = {kSumBias, kSumBias}, e2 = {0.0, 0.0};
+  int kept = 0;
+  for (int i = 0; i < n; ++i) {
+    if (mask[i]) {
+      const Lanes d = {y[i] - ry, z[i] - rz};
+      const Lanes dd = d * d;
+      const Quad x = {d[0], d[1], dd[0], dd[1]};
+      const Quad t = s01 + x;
+      e01 += x - (t - s01);
+      s01 = t;
+      fast_two_sum(s2, e2, Lanes{d[0] * d[1], 0.0});
+    }
+    double* o = out + static_cast<std::size_t>(i + 1) * kStride;
+    std::memcpy(o, &s01, sizeof s01);
+    std::memcpy(o + 4, &s2, sizeof s2);
+    std::memcpy(o + 6, &e01, sizeof e01);
+    std::memcpy(o + 10, &e2, sizeof e2);
+    kept += mask[i];
+    count[i + 1] = kept;
+  }
+}
+}  // namespace
+#endif
+
 void Segmenter::build_fit_sums(const Profile& pr, int n) {
   ref_ = pr.yz(n / 2);
   const std::uint8_t* mask = mask_.data();
@@ -300,6 +346,13 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
   Pair s0 = {kSumBias, kSumBias}, s1 = s0, s2 = s0, e0 = {0.0, 0.0}, e1 = e0, e2 = e0;
   out[0] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
   count[0] = 0;
+#if SEAMTRACK_SEGMENT_AVX2
+  static_assert(sizeof(FitSums) == 12 * sizeof(double) && offsetof(FitSums, err) == 48);
+  if (avx2_) {
+    fit_sums_avx2(mask, y, z, n, ry, rz, reinterpret_cast<double*>(out), count);
+    return;
+  }
+#endif
   int kept = 0;
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
@@ -477,6 +530,9 @@ bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* m
 Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params) {
   if (const std::string e = params.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
+#if SEAMTRACK_SEGMENT_AVX2
+  avx2_ = params.use_avx2 && __builtin_cpu_supports("avx2") != 0;
+#endif
   stack_.assign(static_cast<std::size_t>(std::max(capacity, 1)) * 2 + 8, {0, 0});
   const auto cap = static_cast<std::size_t>(std::max(capacity, 1));
   mask_.assign(cap, 1);

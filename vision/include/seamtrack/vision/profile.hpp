@@ -159,6 +159,10 @@ struct SegmentParams {
   double max_jump_mm = 0.25;  // a larger step between consecutive points starts a new chain
   int max_gap_columns = 2;    // more missing columns than this start a new chain
   int refine_iterations = 2;
+  // The running sums' loop in AVX2 where the CPU has it (checked once, at
+  // construction): the same results to the last bit (tested); false forces
+  // the SSE2 / NEON loop.
+  bool use_avx2 = true;
 
   std::string validate() const;  // empty when valid, else the reason
 };
@@ -212,6 +216,7 @@ class Segmenter {
   std::vector<FitSums> fit_sums_;
   std::vector<int> count_;
   std::vector<double> resid_;  // step 3b's residuals
+  bool avx2_ = false;          // build_fit_sums' AVX2 loop (params_.use_avx2 and the CPU)
 };
 
 }  // namespace seamtrack::vision
