@@ -104,6 +104,42 @@ namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
+// Whether the profile's y_S never falls from one point to the next (a NaN:
+// no), two pairs a vector.
+bool y_non_decreasing(const Profile& pr) {
+  using Lanes = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const double* y = pr.y_mm.data();
+  const int n = pr.count;
+  int i = 0;
+  for (; i + 2 < n; i += 2) {
+    Lanes a, b;
+    std::memcpy(&a, y + i, sizeof a);
+    std::memcpy(&b, y + i + 1, sizeof b);
+    const LaneMask up = a <= b;
+    if (!(up[0] & up[1])) return false;
+  }
+  for (; i + 1 < n; ++i)
+    if (!(y[i] <= y[i + 1])) return false;
+  return true;
+}
+
+// column_at_y() where y_S never falls (non_decreasing, y_non_decreasing()):
+// the first bracketing pair is the one before the first point at or above y
+// (bisection), the same pair and the same arithmetic as column_at_y()'s scan.
+double column_at_y_rising(const Profile& pr, double y, bool non_decreasing) {
+  const int n = pr.count;
+  if (!non_decreasing || n < 2 || std::isnan(y)) return column_at_y(pr, y);
+  const double* py = pr.y_mm.data();
+  const auto j = static_cast<int>(std::lower_bound(py, py + n, y) - py);
+  const int i = j == 0 ? (py[0] == y ? 0 : -1) : (j < n ? j - 1 : -1);
+  if (i < 0) return column_at_y(pr, y);  // outside the profile: the scan's extrapolation
+  const double y0 = py[i], y1 = py[i + 1];
+  const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+  return pr.column[static_cast<std::size_t>(i)] +
+         f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+}
+
 Eigen::Vector2d plus_y(const Eigen::Vector2d& d) {
   return d.x() < 0.0 ? Eigen::Vector2d(-d) : d;
 }
@@ -2832,12 +2868,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   }
   f.misfit_mm = misfit;
   f.q_fit = 1.0 / (1.0 + (misfit / p.noise_ref_mm) * (misfit / p.noise_ref_mm));
-  const double col = column_at_y(pr, point.x());
+  const bool y_rises = y_non_decreasing(pr);
+  const double col = column_at_y_rising(pr, point.x(), y_rises);
   double ex_lo = col, ex_hi = col;
   if (exclude_gap) {
     const bool butt = p.joint == JointType::kButt;
-    const double ca = column_at_y(pr, (butt ? support_ex_a : edge_a).x()),
-                 cb = column_at_y(pr, (butt ? support_ex_b : edge_b).x());
+    const double ca = column_at_y_rising(pr, (butt ? support_ex_a : edge_a).x(), y_rises),
+                 cb = column_at_y_rising(pr, (butt ? support_ex_b : edge_b).x(), y_rises);
     ex_lo = std::min(ca, cb);
     ex_hi = std::max(ca, cb);
   }
