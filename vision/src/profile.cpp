@@ -6,6 +6,9 @@
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 // The running sums' AVX2 loop (fit_sums_avx2): x86-64, GCC or Clang, chosen
 // at run time (SegmentParams::use_avx2); elsewhere the SSE2 / NEON one.
@@ -232,6 +235,20 @@ namespace {
 // carry the rest. (The type of Segmenter::Pair.)
 constexpr double kSumBias = 4294967296.0;  // 2^32
 using Lanes = double __attribute__((vector_size(16)));
+// Two floats from p widened to double: SSE2's instruction where there is
+// one (GCC widens a vector extension's float pair lane by lane through
+// memory), the same values either way.
+[[gnu::always_inline]] inline Lanes widen2(const float* p) {
+#if defined(__SSE2__)
+  return reinterpret_cast<Lanes>(
+      _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)))));
+#else
+  using Floats2 = float __attribute__((vector_size(8)));
+  Floats2 f;
+  std::memcpy(&f, p, sizeof f);
+  return __builtin_convertvector(f, Lanes);
+#endif
+}
 [[gnu::always_inline]] inline void fast_two_sum(Lanes& sum, Lanes& err, Lanes x) {
   const Lanes t = sum + x;
   err += x - (t - sum);
@@ -438,17 +455,13 @@ Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s
   if (all_in) {
     // Every point an inlier: the same sums lane by lane (lane 0 the even
     // offsets, lane 1 the odd), two points a vector, no mask.
-    using Floats2 = float __attribute__((vector_size(8)));
     using LaneMask = std::int64_t __attribute__((vector_size(16)));
     const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
     const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
     Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
     for (; i + 1 <= s.last; i += 2) {
-      Floats2 pk, wd;
-      std::memcpy(&pk, peak + i, sizeof pk);
-      std::memcpy(&wd, width + i, sizeof wd);
-      vp += __builtin_convertvector(pk, Lanes);
-      vw += __builtin_convertvector(wd, Lanes);
+      vp += widen2(peak + i);
+      vw += widen2(width + i);
       if (max_dev) {
         Lanes vy, vz;
         std::memcpy(&vy, y + i, sizeof vy);
