@@ -754,27 +754,29 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     if (inliers(s.first, s.last) == len) {
       // Every point an inlier (most segments): the same sums in the same
       // order, without the mask; left_n = k, right_n = len - k.
-      double all_s = 0.0, all_ss = 0.0;
-      for (int k = 0; k < len; ++k) {
-        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);  // Segment::distance
-        res[k] = d;
-        all_s += d;
-        all_ss += d * d;
+      // The sum and the sum of squares side by side: (s, ss) += (d, d) *
+      // (1, d), the same additions and products lane by lane (d * 1 is d).
+      // The residuals two at a time (Segment::distance's arithmetic).
+      const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+      int k = 0;
+      for (; k + 2 <= len; k += 2) {
+        Pair2 vy, vz;
+        std::memcpy(&vy, seg_y + k, sizeof vy);
+        std::memcpy(&vz, seg_z + k, sizeof vz);
+        const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
+        std::memcpy(res + k, &d, sizeof d);
       }
-      double left_s = 0.0, left_ss = 0.0;
-      int k = 1;
-      for (; k < min_pts; ++k) {  // left: points 0 .. k - 1, too few to evaluate
-        const double d = res[k - 1];
-        left_s += d;
-        left_ss += d * d;
-      }
-      for (; k <= len - min_pts; ++k) {
-        const double d = res[k - 1];
-        left_s += d;
-        left_ss += d * d;
-        const Pair2 both =
-            sse_both(Pair2{static_cast<double>(k), static_cast<double>(len - k)},
-                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+      for (; k < len; ++k) res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+      const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
+      Pair2 all = {0.0, 0.0};
+      for (k = 0; k < len; ++k) all += moments(res[k]);
+      Pair2 left = {0.0, 0.0};
+      for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
+      Pair2 cnt = {static_cast<double>(k), static_cast<double>(len - k)};
+      for (; k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
+        left += moments(res[k - 1]);  // left: points 0 .. k - 1
+        const Pair2 right = all - left;
+        const Pair2 both = sse_both(cnt, Pair2{left[0], right[0]}, Pair2{left[1], right[1]});
         const double cost = both[0] + both[1];
         if (best_k < 0 || cost < best) {
           best = cost;
