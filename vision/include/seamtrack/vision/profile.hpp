@@ -88,18 +88,23 @@ struct TlsFit {
 template <typename ForEachPoint>
 TlsFit tls_fit(const Profile& pr, ForEachPoint&& for_each_point) {
   TlsFit f;
+  // The arrays and the count in locals: the passes then keep them in
+  // registers (through the profile they were read again at every point).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
   double sy = 0.0, sz = 0.0;
+  int n = 0;
   for_each_point([&](int i) {
-    sy += pr.y_mm[static_cast<std::size_t>(i)];
-    sz += pr.z_mm[static_cast<std::size_t>(i)];
-    ++f.n;
+    sy += y[i];
+    sz += z[i];
+    ++n;
   });
-  if (f.n == 0) return f;
-  const double my = sy / f.n, mz = sz / f.n;
+  f.n = n;
+  if (n == 0) return f;
+  const double my = sy / n, mz = sz / n;
   double syy = 0.0, szz = 0.0, syz = 0.0;
   for_each_point([&](int i) {
-    const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
-                 dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
+    const double dy = y[i] - my, dz = z[i] - mz;
     syy += dy * dy;
     szz += dz * dz;
     syz += dy * dz;
