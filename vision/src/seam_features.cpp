@@ -1398,14 +1398,17 @@ struct InnerPoints {
     }
     hi = n - kInnerStepEndPoints;
   }
-  // visit(i) for the profile index i of every used position, in order.
+  // visit(i) for the profile index i of every used position, in order
+  // (each piece's positions clipped to [lo, hi) before its loop).
   template <class F>
   void for_each(const PieceRanges& r, F&& visit) const {
     int pos = 0;
     for (int k = 0; k < r.count; ++k) {
       const int q = order[k];
-      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos)
-        if (pos >= lo && pos < hi) visit(i);
+      const int count = std::max(0, r.last[q] - r.first[q] + 1);
+      const int from = std::max(pos, lo), to = std::min(pos + count, hi);
+      for (int at = from; at < to; ++at) visit(r.first[q] + (at - pos));
+      pos += count;
     }
   }
 };
