@@ -596,7 +596,38 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     return q[0] < jump_sq_lo && q[1] < jump_sq_lo && column[i] - column[i - 1] <= max_gap &&
            column[i + 1] - column[i] <= max_gap;
   };
+  // Four points at a time first (two_hold(i) and two_hold(i + 2), the
+  // same tests lane by lane).
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  using Floats4 = float __attribute__((vector_size(16)));
+  using Ints4 = std::int32_t __attribute__((vector_size(16)));
+  const Lanes jump_lo2 = {jump_sq_lo, jump_sq_lo};
+  const Floats4 max_gap4 = {max_gap, max_gap, max_gap, max_gap};
+  const auto four_hold = [&](int i) {
+    const auto squares = [&](int k) {
+      Lanes y1, y0, z1, z0;
+      std::memcpy(&y1, py + k, sizeof y1);
+      std::memcpy(&y0, py + k - 1, sizeof y0);
+      std::memcpy(&z1, pz + k, sizeof z1);
+      std::memcpy(&z0, pz + k - 1, sizeof z0);
+      const Lanes dy = y1 - y0, dz = z1 - z0;
+      return dy * dy + dz * dz;
+    };
+    const LaneMask near = (squares(i) < jump_lo2) & (squares(i + 2) < jump_lo2);
+    Floats4 c1, c0;
+    std::memcpy(&c1, column + i, sizeof c1);
+    std::memcpy(&c0, column + i - 1, sizeof c0);
+    const Ints4 steps = (c1 - c0) <= max_gap4;
+#if defined(__SSE2__)
+    // The lanes' sign bits at once (GCC takes the lanes out one by one).
+    return (_mm_movemask_pd(reinterpret_cast<__m128d>(near)) << 4 |
+            _mm_movemask_ps(reinterpret_cast<__m128>(steps))) == 0x3F;
+#else
+    return (near[0] & near[1] & steps[0] & steps[1] & steps[2] & steps[3]) != 0;
+#endif
+  };
   for (int i = 1; i <= n; ++i) {
+    while (i + 3 < n && four_hold(i)) i += 4;
     while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
     if (!breaks) continue;

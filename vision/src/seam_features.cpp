@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <limits>
 #include <opencv2/core/mat.hpp>
 #include <optional>
@@ -104,6 +107,17 @@ namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
+// How many lanes of a comparison's mask (-1 or 0 a lane) are set, as bits:
+// the lanes' sign bits at once with SSE2 (GCC takes the lanes out one by one).
+using LaneMask2 = std::int64_t __attribute__((vector_size(16)));
+[[gnu::always_inline]] inline int lane_bits(LaneMask2 m) {
+#if defined(__SSE2__)
+  return _mm_movemask_pd(reinterpret_cast<__m128d>(m));
+#else
+  return (m[0] != 0 ? 1 : 0) | (m[1] != 0 ? 2 : 0);
+#endif
+}
+
 // Whether the profile's y_S never falls from one point to the next (a NaN:
 // no), two pairs a vector.
 bool y_non_decreasing(const Profile& pr) {
@@ -117,7 +131,7 @@ bool y_non_decreasing(const Profile& pr) {
     std::memcpy(&a, y + i, sizeof a);
     std::memcpy(&b, y + i + 1, sizeof b);
     const LaneMask up = a <= b;
-    if (!(up[0] & up[1])) return false;
+    if (lane_bits(up) != 3) return false;
   }
   for (; i + 1 < n; ++i)
     if (!(y[i] <= y[i + 1])) return false;
