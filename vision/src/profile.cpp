@@ -2,9 +2,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <stdexcept>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+// The running sums' AVX2 loop (fit_sums_avx2): x86-64, GCC or Clang, chosen
+// at run time (SegmentParams::use_avx2); elsewhere the SSE2 / NEON one.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SEAMTRACK_SEGMENT_AVX2 1
+#else
+#define SEAMTRACK_SEGMENT_AVX2 0
+#endif
 
 namespace seamtrack::vision {
 
@@ -55,14 +67,15 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   const int count = stripe.count;
   int c = 0;
   TriangulationTable::Lanes4 lanes;
+  const TriangulationTable::Reader tr = table.reader();  // in registers across the stores
   for (; c + 4 <= count && n < cap; c += 4) {
     const int u0 = stripe.full_column(c);
-    table.prepare4(u0, row_px + c, lanes);
+    tr.prepare4(u0, row_px + c, lanes);
     // Most columns: all four have a point, stored as one block.
     if (n + 4 <= cap && valid[c] && valid[c + 1] && valid[c + 2] && valid[c + 3] &&
         (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0) {
       const auto k = static_cast<std::size_t>(n);
-      table.lanes4(u0, lanes, x_mm + k, y_mm + k, z_mm + k);
+      tr.lanes4(u0, lanes, x_mm + k, y_mm + k, z_mm + k);
       const auto cf = static_cast<float>(u0);
       const float cols[4] = {cf, cf + 1.0f, cf + 2.0f, cf + 3.0f};
       std::memcpy(column + k, cols, sizeof cols);
@@ -73,7 +86,7 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
       continue;
     }
     for (int k = 0; k < 4 && n < cap; ++k)
-      if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, table.lane(u0, lanes, k));
+      if (valid[c + k] && lanes.ok[k]) put(c + k, u0 + k, tr.lane(u0, lanes, k));
   }
   for (; c < count && n < cap; ++c) {
     if (!valid[c]) continue;
@@ -168,12 +181,40 @@ double pooled_rms(const Segment& a, const Segment& b) {
 
 // Whether one of s's inlier points lies farther than limit from its line
 // (Segment::distance's arithmetic; the first such point ends the pass).
+// Four points at a time where all four are inliers (whether any point is
+// that far does not depend on the order), point by point elsewhere.
 bool any_farther(const Profile& pr, const Segment& s, const std::uint8_t* mask, double limit) {
   const double* y = pr.y_mm.data();
   const double* z = pr.z_mm.data();
   const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
-  for (int i = s.first; i <= s.last; ++i)
-    if (mask[i] && std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > limit) return true;
+  const auto far = [&](int k) { return std::abs(dx * (z[k] - cz) - dy * (y[k] - cy)) > limit; };
+  using Lanes2 = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy},
+               vlimit = {limit, limit};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  const auto far2 = [&](int k) {
+    Lanes2 vy, vz;
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
+    const Lanes2 c = vdx * (vz - vcz) - vdy * (vy - vcy);
+    return reinterpret_cast<Lanes2>(reinterpret_cast<LaneMask>(c) & magnitude) > vlimit;
+  };
+  constexpr std::uint32_t kAllFour = 0x01010101u;  // four mask bytes of 1
+  int i = s.first;
+  for (; i + 3 <= s.last; i += 4) {
+    std::uint32_t four;
+    std::memcpy(&four, mask + i, sizeof four);
+    if (four == kAllFour) {
+      const LaneMask f = far2(i) | far2(i + 2);
+      if (f[0] | f[1]) return true;
+    } else {
+      for (int k = i; k < i + 4; ++k)
+        if (mask[k] && far(k)) return true;
+    }
+  }
+  for (; i <= s.last; ++i)
+    if (mask[i] && far(i)) return true;
   return false;
 }
 
@@ -194,34 +235,57 @@ namespace {
 // carry the rest. (The type of Segmenter::Pair.)
 constexpr double kSumBias = 4294967296.0;  // 2^32
 using Lanes = double __attribute__((vector_size(16)));
+// Two floats from p widened to double: SSE2's instruction where there is
+// one (GCC widens a vector extension's float pair lane by lane through
+// memory), the same values either way.
+[[gnu::always_inline]] inline Lanes widen2(const float* p) {
+#if defined(__SSE2__)
+  return reinterpret_cast<Lanes>(
+      _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)))));
+#else
+  using Floats2 = float __attribute__((vector_size(8)));
+  Floats2 f;
+  std::memcpy(&f, p, sizeof f);
+  return __builtin_convertvector(f, Lanes);
+#endif
+}
 [[gnu::always_inline]] inline void fast_two_sum(Lanes& sum, Lanes& err, Lanes x) {
   const Lanes t = sum + x;
   err += x - (t - sum);
   sum = t;
 }
 
-// The largest |d x (p_k - pa)| (2-D cross product) over points k in
-// [k0, k1), at least -1 (the scalar scan's start; a NaN never wins):
-// the same operations per point as the scalar form in segment(), two lanes
-// at a time, two lane pairs in flight. The largest of a set of numbers is
-// one number whatever the order it is sought in.
-double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
-                 const Eigen::Vector2d& d) {
+// |d x (p_k - pa)| (2-D cross product) for points k, k + 1 (the scalar
+// form's operations in segment(), lane by lane).
+struct CrossLanes {
   using LaneMask = std::int64_t __attribute__((vector_size(16)));
-  const Lanes ya = {pa.x(), pa.x()}, za = {pa.y(), pa.y()}, dx = {d.x(), d.x()},
-              dy = {d.y(), d.y()};
-  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
-  Lanes m0 = {-1.0, -1.0}, m1 = m0;
-  const auto term = [&](const double* yk, const double* zk) {
+  CrossLanes(const double* y_, const double* z_, const Eigen::Vector2d& pa,
+             const Eigen::Vector2d& d)
+      : y(y_), z(z_), ya{pa.x(), pa.x()}, za{pa.y(), pa.y()}, dx{d.x(), d.x()}, dy{d.y(), d.y()} {}
+  [[gnu::always_inline]] Lanes operator()(int k) const {
     Lanes vy, vz;
-    std::memcpy(&vy, yk, sizeof vy);
-    std::memcpy(&vz, zk, sizeof vz);
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
     const Lanes c = dx * (vz - za) - dy * (vy - ya);
     return reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(c) & magnitude);
-  };
+  }
+  const double* y;
+  const double* z;
+  Lanes ya, za, dx, dy;
+  LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+};
+
+// The largest cross product over points k in [k0, k1), at least -1 (the
+// scalar scan's start; a NaN never wins): two lanes at a time, two lane
+// pairs in flight. The largest of a set of numbers is one number whatever
+// the order it is sought in.
+double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                 const Eigen::Vector2d& d) {
+  const CrossLanes cross(y, z, pa, d);
+  Lanes m0 = {-1.0, -1.0}, m1 = m0;
   int k = k0;
   for (; k + 4 <= k1; k += 4) {
-    const Lanes c0 = term(y + k, z + k), c1 = term(y + k + 2, z + k + 2);
+    const Lanes c0 = cross(k), c1 = cross(k + 2);
     m0 = c0 > m0 ? c0 : m0;
     m1 = c1 > m1 ? c1 : m1;
   }
@@ -233,7 +297,60 @@ double max_cross(const double* y, const double* z, int k0, int k1, const Eigen::
   return worst;
 }
 
+// The first k in [k0, k1 - 1) whose cross product equals worst, else k1 - 1
+// (the scalar search's answer): four points at a time to the first four
+// that hold it, then point by point.
+int first_cross_at(const double* y, const double* z, int k0, int k1, const Eigen::Vector2d& pa,
+                   const Eigen::Vector2d& d, double worst) {
+  const CrossLanes cross(y, z, pa, d);
+  const Lanes w = {worst, worst};
+  int k = k0;
+  for (; k + 4 < k1; k += 4) {
+    const CrossLanes::LaneMask hit = (cross(k) == w) | (cross(k + 2) == w);
+    if (hit[0] | hit[1]) break;
+  }
+  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  return k;
+}
+
 }  // namespace
+
+#if SEAMTRACK_SEGMENT_AVX2
+namespace {
+// build_fit_sums' loop with AVX2: the pairs (y, z) and (y^2, z^2) side by
+// side in one 4-lane vector, their sums and errors stored as the two Pairs
+// they are (FitSums: sum[0], sum[1] adjacent, err[0], err[1] too). The same
+// operations lane by lane, so the same bits; fewer instructions (three
+// operands, no register copies; two lane pairs an operation).
+[[gnu::target("avx2")]] void fit_sums_avx2(const std::uint8_t* mask, const double* y,
+                                           const double* z, int n, double ry, double rz,
+                                           double* out, int* count) {
+  using Quad = double __attribute__((vector_size(32)));
+  constexpr std::size_t kStride = 12;  // doubles per FitSums
+  Quad s01 = {kSumBias, kSumBias, kSumBias, kSumBias}, e01 = {0.0, 0.0, 0.0, 0.0};
+  Lanes s2 = {kSumBias, kSumBias}, e2 = {0.0, 0.0};
+  int kept = 0;
+  for (int i = 0; i < n; ++i) {
+    if (mask[i]) {
+      const Lanes d = {y[i] - ry, z[i] - rz};
+      const Lanes dd = d * d;
+      const Quad x = {d[0], d[1], dd[0], dd[1]};
+      const Quad t = s01 + x;
+      e01 += x - (t - s01);
+      s01 = t;
+      fast_two_sum(s2, e2, Lanes{d[0] * d[1], 0.0});
+    }
+    double* o = out + static_cast<std::size_t>(i + 1) * kStride;
+    std::memcpy(o, &s01, sizeof s01);
+    std::memcpy(o + 4, &s2, sizeof s2);
+    std::memcpy(o + 6, &e01, sizeof e01);
+    std::memcpy(o + 10, &e2, sizeof e2);
+    kept += mask[i];
+    count[i + 1] = kept;
+  }
+}
+}  // namespace
+#endif
 
 void Segmenter::build_fit_sums(const Profile& pr, int n) {
   ref_ = pr.yz(n / 2);
@@ -246,6 +363,14 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
   Pair s0 = {kSumBias, kSumBias}, s1 = s0, s2 = s0, e0 = {0.0, 0.0}, e1 = e0, e2 = e0;
   out[0] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
   count[0] = 0;
+#if SEAMTRACK_SEGMENT_AVX2
+  static_assert(sizeof(FitSums) == 12 * sizeof(double) && offsetof(FitSums, err) == 48);
+  if (avx2_) {
+    fit_sums_avx2(mask, y, z, n, ry, rz, reinterpret_cast<double*>(out), count);
+    return;
+  }
+#endif
+  int kept = 0;
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
       const Pair d = {y[i] - ry, z[i] - rz};
@@ -254,7 +379,8 @@ void Segmenter::build_fit_sums(const Profile& pr, int n) {
       fast_two_sum(s2, e2, Pair{d[0] * d[1], 0.0});
     }
     out[i + 1] = FitSums{{s0, s1, s2}, {e0, e1, e2}};
-    count[i + 1] = count[i] + mask[i];
+    kept += mask[i];
+    count[i + 1] = kept;  // from a register, not a chain through memory
   }
 }
 
@@ -303,8 +429,8 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
   return s;
 }
 
-Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s,
-                                             double* max_dev) const {
+Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s, double* max_dev,
+                                             bool all_in) const {
   // Two points a time into two sets of sums (the sums are exact, so in any
   // order; the largest distance is one number whatever the order): two
   // dependency chains where one point after the other makes one. A point
@@ -326,7 +452,38 @@ Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s
     w[lane] += in ? static_cast<double>(width[i]) : 0.0;
   };
   int i = s.first;
-  if (max_dev) {
+  if (all_in) {
+    // Every point an inlier: the same sums lane by lane (lane 0 the even
+    // offsets, lane 1 the odd), two points a vector, no mask.
+    using LaneMask = std::int64_t __attribute__((vector_size(16)));
+    const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+    const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+    Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+    for (; i + 1 <= s.last; i += 2) {
+      vp += widen2(peak + i);
+      vw += widen2(width + i);
+      if (max_dev) {
+        Lanes vy, vz;
+        std::memcpy(&vy, y + i, sizeof vy);
+        std::memcpy(&vz, z + i, sizeof vz);
+        const Lanes c = reinterpret_cast<Lanes>(
+            reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
+        vmd = vmd < c ? c : vmd;  // std::max's comparison, lane by lane
+      }
+    }
+    p[0] = vp[0];
+    p[1] = vp[1];
+    w[0] = vw[0];
+    w[1] = vw[1];
+    md[0] = vmd[0];
+    md[1] = vmd[1];
+    n = i - s.first;
+    if (i <= s.last) {
+      add(i, 0);
+      md[0] = std::max(md[0], dist(i));
+    }
+    if (max_dev) *max_dev = std::max(md[0], md[1]);
+  } else if (max_dev) {
     for (; i + 1 <= s.last; i += 2) {
       add(i, 0);
       add(i + 1, 1);
@@ -386,6 +543,9 @@ bool stripe_like_face(const Profile& pr, const Segment& s, const std::uint8_t* m
 Segmenter::Segmenter(const SegmentParams& params, int capacity) : params_(params) {
   if (const std::string e = params.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
+#if SEAMTRACK_SEGMENT_AVX2
+  avx2_ = params.use_avx2 && __builtin_cpu_supports("avx2") != 0;
+#endif
   stack_.assign(static_cast<std::size_t>(std::max(capacity, 1)) * 2 + 8, {0, 0});
   const auto cap = static_cast<std::size_t>(std::max(capacity, 1));
   mask_.assign(cap, 1);
@@ -436,7 +596,38 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     return q[0] < jump_sq_lo && q[1] < jump_sq_lo && column[i] - column[i - 1] <= max_gap &&
            column[i + 1] - column[i] <= max_gap;
   };
+  // Four points at a time first (two_hold(i) and two_hold(i + 2), the
+  // same tests lane by lane).
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  using Floats4 = float __attribute__((vector_size(16)));
+  using Ints4 = std::int32_t __attribute__((vector_size(16)));
+  const Lanes jump_lo2 = {jump_sq_lo, jump_sq_lo};
+  const Floats4 max_gap4 = {max_gap, max_gap, max_gap, max_gap};
+  const auto four_hold = [&](int i) {
+    const auto squares = [&](int k) {
+      Lanes y1, y0, z1, z0;
+      std::memcpy(&y1, py + k, sizeof y1);
+      std::memcpy(&y0, py + k - 1, sizeof y0);
+      std::memcpy(&z1, pz + k, sizeof z1);
+      std::memcpy(&z0, pz + k - 1, sizeof z0);
+      const Lanes dy = y1 - y0, dz = z1 - z0;
+      return dy * dy + dz * dz;
+    };
+    const LaneMask near = (squares(i) < jump_lo2) & (squares(i + 2) < jump_lo2);
+    Floats4 c1, c0;
+    std::memcpy(&c1, column + i, sizeof c1);
+    std::memcpy(&c0, column + i - 1, sizeof c0);
+    const Ints4 steps = (c1 - c0) <= max_gap4;
+#if defined(__SSE2__)
+    // The lanes' sign bits at once (GCC takes the lanes out one by one).
+    return (_mm_movemask_pd(reinterpret_cast<__m128d>(near)) << 4 |
+            _mm_movemask_ps(reinterpret_cast<__m128>(steps))) == 0x3F;
+#else
+    return (near[0] & near[1] & steps[0] & steps[1] & steps[2] & steps[3]) != 0;
+#endif
+  };
   for (int i = 1; i <= n; ++i) {
+    while (i + 3 < n && four_hold(i)) i += 4;
     while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
     if (!breaks) continue;
@@ -459,18 +650,11 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         if (len > 0.0) {
           // The farthest point by its cross product with the chord (the
           // distance times len: one division for the range, not one per
-          // point): the largest product first, four points at a time; the
-          // first point that has it only where the range splits.
+          // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const auto cross = [&](int k) {
-            return std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
-          };
           const double worst = max_cross(y, z, a + 1, b, pa, d);
-          if (worst / len > tol) {
-            split = a + 1;
-            while (split + 1 < b && !(cross(split) == worst)) ++split;
-          }
+          if (worst / len > tol) split = first_cross_at(y, z, a + 1, b, pa, d, worst);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -601,27 +785,29 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     if (inliers(s.first, s.last) == len) {
       // Every point an inlier (most segments): the same sums in the same
       // order, without the mask; left_n = k, right_n = len - k.
-      double all_s = 0.0, all_ss = 0.0;
-      for (int k = 0; k < len; ++k) {
-        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);  // Segment::distance
-        res[k] = d;
-        all_s += d;
-        all_ss += d * d;
+      // The sum and the sum of squares side by side: (s, ss) += (d, d) *
+      // (1, d), the same additions and products lane by lane (d * 1 is d).
+      // The residuals two at a time (Segment::distance's arithmetic).
+      const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+      int k = 0;
+      for (; k + 2 <= len; k += 2) {
+        Pair2 vy, vz;
+        std::memcpy(&vy, seg_y + k, sizeof vy);
+        std::memcpy(&vz, seg_z + k, sizeof vz);
+        const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
+        std::memcpy(res + k, &d, sizeof d);
       }
-      double left_s = 0.0, left_ss = 0.0;
-      int k = 1;
-      for (; k < min_pts; ++k) {  // left: points 0 .. k - 1, too few to evaluate
-        const double d = res[k - 1];
-        left_s += d;
-        left_ss += d * d;
-      }
-      for (; k <= len - min_pts; ++k) {
-        const double d = res[k - 1];
-        left_s += d;
-        left_ss += d * d;
-        const Pair2 both =
-            sse_both(Pair2{static_cast<double>(k), static_cast<double>(len - k)},
-                     Pair2{left_s, all_s - left_s}, Pair2{left_ss, all_ss - left_ss});
+      for (; k < len; ++k) res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+      const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
+      Pair2 all = {0.0, 0.0};
+      for (k = 0; k < len; ++k) all += moments(res[k]);
+      Pair2 left = {0.0, 0.0};
+      for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
+      Pair2 cnt = {static_cast<double>(k), static_cast<double>(len - k)};
+      for (; k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
+        left += moments(res[k - 1]);  // left: points 0 .. k - 1
+        const Pair2 right = all - left;
+        const Pair2 both = sse_both(cnt, Pair2{left[0], right[0]}, Pair2{left[1], right[1]});
         const double cost = both[0] + both[1];
         if (best_k < 0 || cost < best) {
           best = cost;
@@ -739,7 +925,7 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     const int chain_id = s.chain;
     // Its maximum deviation (the mask in its range is still step 4's) and
     // its stripe sums in one pass.
-    StripeSums sums = stripe_sums(pr, s, &s.max_dev_mm);
+    StripeSums sums = stripe_sums(pr, s, &s.max_dev_mm, inliers(s.first, s.last) == s.points());
     for (int end = 0; end < 2; ++end) {
       for (int t = 0; t < kMaxTrim; ++t) {
         if (sums.n <= params_.min_points) break;

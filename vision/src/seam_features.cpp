@@ -3,6 +3,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <limits>
 #include <opencv2/core/mat.hpp>
 #include <optional>
@@ -61,9 +66,25 @@ double column_at_y(const Profile& pr, double y) {
   if (n == 0) return 0.0;
   if (n == 1) return pr.column[0];
   // Profiles run along +y_S with the column; find the bracketing pair nearest in column order.
-  for (int i = 0; i + 1 < n; ++i) {
-    const double y0 = pr.y_mm[static_cast<std::size_t>(i)],
-                 y1 = pr.y_mm[static_cast<std::size_t>(i + 1)];
+  // Four pairs at a time (the same comparisons per pair, two lanes a vector)
+  // to the first four that hold one, then pair by pair.
+  const double* py = pr.y_mm.data();
+  int at = 0;
+  {
+    using Lanes = double __attribute__((vector_size(16)));
+    using LaneMask = std::int64_t __attribute__((vector_size(16)));
+    const Lanes yy = {y, y};
+    const auto brackets = [&](int k) {
+      Lanes y0, y1;
+      std::memcpy(&y0, py + k, sizeof y0);
+      std::memcpy(&y1, py + k + 1, sizeof y1);
+      const LaneMask m = ((y0 <= yy) & (yy <= y1)) | ((y1 <= yy) & (yy <= y0));
+      return m[0] | m[1];
+    };
+    while (at + 4 < n && !(brackets(at) | brackets(at + 2))) at += 4;
+  }
+  for (int i = at; i + 1 < n; ++i) {
+    const double y0 = py[i], y1 = py[i + 1];
     if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
       const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
       return pr.column[static_cast<std::size_t>(i)] +
@@ -85,6 +106,53 @@ double column_at_y(const Profile& pr, double y) {
 namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
+
+// How many lanes of a comparison's mask (-1 or 0 a lane) are set, as bits:
+// the lanes' sign bits at once with SSE2 (GCC takes the lanes out one by one).
+using LaneMask2 = std::int64_t __attribute__((vector_size(16)));
+[[gnu::always_inline]] inline int lane_bits(LaneMask2 m) {
+#if defined(__SSE2__)
+  return _mm_movemask_pd(reinterpret_cast<__m128d>(m));
+#else
+  return (m[0] != 0 ? 1 : 0) | (m[1] != 0 ? 2 : 0);
+#endif
+}
+
+// Whether the profile's y_S never falls from one point to the next (a NaN:
+// no), two pairs a vector.
+bool y_non_decreasing(const Profile& pr) {
+  using Lanes = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const double* y = pr.y_mm.data();
+  const int n = pr.count;
+  int i = 0;
+  for (; i + 2 < n; i += 2) {
+    Lanes a, b;
+    std::memcpy(&a, y + i, sizeof a);
+    std::memcpy(&b, y + i + 1, sizeof b);
+    const LaneMask up = a <= b;
+    if (lane_bits(up) != 3) return false;
+  }
+  for (; i + 1 < n; ++i)
+    if (!(y[i] <= y[i + 1])) return false;
+  return true;
+}
+
+// column_at_y() where y_S never falls (non_decreasing, y_non_decreasing()):
+// the first bracketing pair is the one before the first point at or above y
+// (bisection), the same pair and the same arithmetic as column_at_y()'s scan.
+double column_at_y_rising(const Profile& pr, double y, bool non_decreasing) {
+  const int n = pr.count;
+  if (!non_decreasing || n < 2 || std::isnan(y)) return column_at_y(pr, y);
+  const double* py = pr.y_mm.data();
+  const auto j = static_cast<int>(std::lower_bound(py, py + n, y) - py);
+  const int i = j == 0 ? (py[0] == y ? 0 : -1) : (j < n ? j - 1 : -1);
+  if (i < 0) return column_at_y(pr, y);  // outside the profile: the scan's extrapolation
+  const double y0 = py[i], y1 = py[i + 1];
+  const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+  return pr.column[static_cast<std::size_t>(i)] +
+         f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+}
 
 Eigen::Vector2d plus_y(const Eigen::Vector2d& d) {
   return d.x() < 0.0 ? Eigen::Vector2d(-d) : d;
@@ -517,6 +585,62 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
   }
   set_end_point(pr, s, side, end);
   return s;
+}
+
+// How many profile points lie within tol of at least one of lines[0 ..
+// N - 1] (Segment::distance's arithmetic): two points at a time, every
+// line tested (the same answer as stopping at the first line that holds).
+template <int N>
+int count_near_lines_n(const Profile& pr, const Segment* const* lines, double tol) {
+  using Lanes = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  Lanes cy[N], cz[N], dx[N], dy[N];
+  for (int k = 0; k < N; ++k) {
+    const Segment& s = *lines[k];
+    cy[k] = Lanes{} + s.centroid.x();
+    cz[k] = Lanes{} + s.centroid.y();
+    dx[k] = Lanes{} + s.dir.x();
+    dy[k] = Lanes{} + s.dir.y();
+  }
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const Lanes tol2 = Lanes{} + tol;
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  LaneMask near_count = {0, 0};
+  int i = 0;
+  for (; i + 2 <= pr.count; i += 2) {
+    Lanes vy, vz;
+    std::memcpy(&vy, y + i, sizeof vy);
+    std::memcpy(&vz, z + i, sizeof vz);
+    LaneMask on = {0, 0};
+    for (int k = 0; k < N; ++k) {
+      const Lanes d = dx[k] * (vz - cz[k]) - dy[k] * (vy - cy[k]);
+      on |= reinterpret_cast<Lanes>(reinterpret_cast<LaneMask>(d) & magnitude) <= tol2;
+    }
+    near_count -= on;  // -1 per lane that is near a line
+  }
+  int covered = static_cast<int>(near_count[0] + near_count[1]);
+  for (; i < pr.count; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    bool on = false;
+    for (int k = 0; k < N && !on; ++k) on = std::abs(lines[k]->distance(q)) <= tol;
+    covered += on ? 1 : 0;
+  }
+  return covered;
+}
+int count_near_lines(const Profile& pr, const Segment* const* lines, int count, double tol) {
+  switch (count) {
+    case 1:
+      return count_near_lines_n<1>(pr, lines, tol);
+    case 2:
+      return count_near_lines_n<2>(pr, lines, tol);
+    case 3:
+      return count_near_lines_n<3>(pr, lines, tol);
+    case 4:
+      return count_near_lines_n<4>(pr, lines, tol);
+    default:
+      return 0;
+  }
 }
 
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
@@ -1393,14 +1517,17 @@ struct InnerPoints {
     }
     hi = n - kInnerStepEndPoints;
   }
-  // visit(i) for the profile index i of every used position, in order.
+  // visit(i) for the profile index i of every used position, in order
+  // (each piece's positions clipped to [lo, hi) before its loop).
   template <class F>
   void for_each(const PieceRanges& r, F&& visit) const {
     int pos = 0;
     for (int k = 0; k < r.count; ++k) {
       const int q = order[k];
-      for (int i = r.first[q]; i <= r.last[q]; ++i, ++pos)
-        if (pos >= lo && pos < hi) visit(i);
+      const int count = std::max(0, r.last[q] - r.first[q] + 1);
+      const int from = std::max(pos, lo), to = std::min(pos + count, hi);
+      for (int at = from; at < to; ++at) visit(r.first[q] + (at - pos));
+      pos += count;
     }
   }
 };
@@ -1415,29 +1542,31 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   const auto for_each = [&](auto&& visit) {
     ip.for_each(r, [&](int i) { visit(std::clamp(line.distance(pr.yz(i)), -clip, clip)); });
   };
+  // One pass: the values' sums (for their spread) and, in a ring holding at
+  // least the last 2W values (a power of two: the index a mask), left: the
+  // W before the split, right: the W after.
+  constexpr int kRing = 64;
+  static_assert(kRing >= 2 * W && (kRing & (kRing - 1)) == 0);
+  std::array<double, kRing> ring{};
   double s2 = 0.0, s1 = 0.0;
-  for_each([&](double v) {
-    s1 += v;
-    s2 += v * v;
-  });
-  const int m = hi - lo;
-  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
-  // Ring of the last 2W values; left: the W before the split, right: the W after.
-  std::array<double, 2 * W> ring{};
   double left = 0.0, right = 0.0, best = 0.0;
   int count = 0;
   for_each([&](double v) {
+    s1 += v;
+    s2 += v * v;
     right += v;
     if (count >= W) {
-      const double moved = ring[static_cast<std::size_t>((count - W) % (2 * W))];
+      const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
       right -= moved;
       left += moved;
     }
-    if (count >= 2 * W) left -= ring[static_cast<std::size_t>(count % (2 * W))];
-    ring[static_cast<std::size_t>(count % (2 * W))] = v;
+    if (count >= 2 * W) left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
+    ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
     ++count;
     if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
   });
+  const int m = hi - lo;
+  const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
   const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
   return best >= std::max(p.min_step_mm, kInnerStepSigmas * sigma) ? best : 0.0;
 }
@@ -2886,12 +3015,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   }
   f.misfit_mm = misfit;
   f.q_fit = 1.0 / (1.0 + (misfit / p.noise_ref_mm) * (misfit / p.noise_ref_mm));
-  const double col = column_at_y(pr, point.x());
+  const bool y_rises = y_non_decreasing(pr);
+  const double col = column_at_y_rising(pr, point.x(), y_rises);
   double ex_lo = col, ex_hi = col;
   if (exclude_gap) {
     const bool butt = p.joint == JointType::kButt;
-    const double ca = column_at_y(pr, (butt ? support_ex_a : edge_a).x()),
-                 cb = column_at_y(pr, (butt ? support_ex_b : edge_b).x());
+    const double ca = column_at_y_rising(pr, (butt ? support_ex_a : edge_a).x(), y_rises),
+                 cb = column_at_y_rising(pr, (butt ? support_ex_b : edge_b).x(), y_rises);
     ex_lo = std::min(ca, cb);
     ex_hi = std::max(ca, cb);
   }
@@ -2917,7 +3047,19 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     const Segment& s = line_of(k);
     const PieceRanges& r = k == 0 ? ranges_a : k == 1 ? ranges_b : k == 2 ? ranges_pa : ranges_pb;
     for (int piece = 0; piece < r.count; ++piece) {
-      for (int i = r.first[piece]; i <= r.last[piece]; ++i) {
+      // The profile runs in column order: the points within [lo, hi] are
+      // one run of indices, found by bisection (all of them, tested as
+      // below, should lo or hi be NaN).
+      const float* cols = pr.column.data();
+      const float* run_lo = cols + r.first[piece];
+      const float* run_hi = cols + r.last[piece] + 1;
+      if (!std::isnan(lo) && !std::isnan(hi)) {
+        run_lo = std::partition_point(run_lo, run_hi,
+                                      [&](float c) { return static_cast<double>(c) < lo; });
+        run_hi = std::partition_point(run_lo, run_hi,
+                                      [&](float c) { return static_cast<double>(c) <= hi; });
+      }
+      for (auto i = static_cast<int>(run_lo - cols); i < run_hi - cols; ++i) {
         const double c = pr.column[static_cast<std::size_t>(i)];
         if (c < lo || c > hi || (c > ex_lo && c < ex_hi)) continue;
         if (std::abs(s.distance(pr.yz(i))) <= 3.0 * p.noise_ref_mm) ++present;
@@ -2956,14 +3098,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   // line are clutter or another joint the template did not take (a dropout's
   // gap chosen over the real, broken-up seam).
   {
-    int covered = 0;
     const double tol = 3.0 * p.noise_ref_mm;
-    for (int i = 0; i < pr.count; ++i) {
-      const Eigen::Vector2d q = pr.yz(i);
-      bool on = false;
-      for (int k = 0; k < f.seg_count && !on; ++k) on = std::abs(line_of(k).distance(q)) <= tol;
-      covered += on ? 1 : 0;
-    }
+    const Segment* lines[4] = {&line_of(0), &line_of(1), &line_of(2), &line_of(3)};
+    const int covered = count_near_lines(pr, lines, std::min(f.seg_count, 4), tol);
     f.coverage = pr.count > 0 ? static_cast<double>(covered) / pr.count : 0.0;
     f.q_coverage =
         std::clamp((f.coverage - p.min_coverage) / (p.full_coverage - p.min_coverage), 0.0, 1.0);

@@ -88,18 +88,23 @@ struct TlsFit {
 template <typename ForEachPoint>
 TlsFit tls_fit(const Profile& pr, ForEachPoint&& for_each_point) {
   TlsFit f;
+  // The arrays and the count in locals: the passes then keep them in
+  // registers (through the profile they were read again at every point).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
   double sy = 0.0, sz = 0.0;
+  int n = 0;
   for_each_point([&](int i) {
-    sy += pr.y_mm[static_cast<std::size_t>(i)];
-    sz += pr.z_mm[static_cast<std::size_t>(i)];
-    ++f.n;
+    sy += y[i];
+    sz += z[i];
+    ++n;
   });
-  if (f.n == 0) return f;
-  const double my = sy / f.n, mz = sz / f.n;
+  f.n = n;
+  if (n == 0) return f;
+  const double my = sy / n, mz = sz / n;
   double syy = 0.0, szz = 0.0, syz = 0.0;
   for_each_point([&](int i) {
-    const double dy = pr.y_mm[static_cast<std::size_t>(i)] - my,
-                 dz = pr.z_mm[static_cast<std::size_t>(i)] - mz;
+    const double dy = y[i] - my, dz = z[i] - mz;
     syy += dy * dy;
     szz += dz * dz;
     syz += dy * dz;
@@ -159,6 +164,10 @@ struct SegmentParams {
   double max_jump_mm = 0.25;  // a larger step between consecutive points starts a new chain
   int max_gap_columns = 2;    // more missing columns than this start a new chain
   int refine_iterations = 2;
+  // The running sums' loop in AVX2 where the CPU has it (checked once, at
+  // construction): the same results to the last bit (tested); false forces
+  // the SSE2 / NEON loop.
+  bool use_avx2 = true;
 
   std::string validate() const;  // empty when valid, else the reason
 };
@@ -201,7 +210,9 @@ class Segmenter {
     int n = 0;
   };
   // With max_dev: also s's largest perpendicular distance of an inlier.
-  StripeSums stripe_sums(const Profile& pr, const Segment& s, double* max_dev = nullptr) const;
+  // all_in: every point of s is an inlier (the mask is not read).
+  StripeSums stripe_sums(const Profile& pr, const Segment& s, double* max_dev = nullptr,
+                         bool all_in = false) const;
 
   SegmentParams params_;
   std::vector<std::array<int, 2>> stack_;  // split-and-merge work ranges
@@ -210,6 +221,7 @@ class Segmenter {
   std::vector<FitSums> fit_sums_;
   std::vector<int> count_;
   std::vector<double> resid_;  // step 3b's residuals
+  bool avx2_ = false;          // build_fit_sums' AVX2 loop (params_.use_avx2 and the CPU)
 };
 
 }  // namespace seamtrack::vision
