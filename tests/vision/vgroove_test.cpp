@@ -430,6 +430,8 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   PipelineConfig cfg = steep_config(sensor);
   // SEAMTRACK_VISION_STEEP=0 / 1: the steep-face pass off / on in both settings.
   if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP")) cfg.steep.enabled = *v != '0';
+  // SEAMTRACK_VISION_STEEP_JUMPS=0 / 1: PipelineConfig::steep_face_jumps.
+  if (const char* v = std::getenv("SEAMTRACK_VISION_STEEP_JUMPS")) cfg.steep_face_jumps = *v != '0';
   PipelineConfig cfg_on = cfg;
   cfg_on.stripe.spread_lines = true;
   Pipeline off(cfg), on(cfg_on);
@@ -542,6 +544,40 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       }
     }
   }
+}
+
+// A steep V face steps farther per column than a flat line: the pipeline
+// raises the segmenter's jump limit for V-groove joints (the steep-face pass
+// on) to the step of a face at the pass's steepest slope
+// (PipelineConfig::steep_face_jumps), and leaves every other joint's limit
+// alone.
+TEST(VGrooveSteep, TheSegmentersJumpLimitFollowsTheSteepestFace) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig butt = steep_config(sensor);
+  butt.seam.joint = JointType::kButt;
+  butt.seam.max_gap_mm = 0.3;
+  const double given = butt.segments.max_jump_mm;
+  EXPECT_EQ(Pipeline(butt).config().segments.max_jump_mm, given);
+  PipelineConfig off = steep_config(sensor);
+  off.steep.enabled = false;
+  EXPECT_EQ(Pipeline(off).config().segments.max_jump_mm, given);
+  PipelineConfig own = steep_config(sensor);
+  own.steep_face_jumps = false;
+  EXPECT_EQ(Pipeline(own).config().segments.max_jump_mm, given);
+  const PipelineConfig cfg = steep_config(sensor);
+  const double limit = Pipeline(cfg).config().segments.max_jump_mm;
+  // The step at the image centre, one of the pixels the pipeline samples:
+  // the limit is at least that (the largest over the ROI).
+  const double rows = cfg.steep.max_slope_px + cfg.steep.max_offset_px;
+  const double u = (sensor.image.width - 2) / 2.0, v = (sensor.image.height - 1) / 2.0;
+  const auto a = sensor.triangulate(Eigen::Vector2d(u, v));
+  const auto b = sensor.triangulate(Eigen::Vector2d(u + 1.0, v + rows));
+  ASSERT_TRUE(a && b);
+  const double centre_step = (*b - *a).tail<2>().norm();
+  std::printf("V-groove jump limit %.4f mm (face step at the centre %.4f mm)\n", limit,
+              centre_step);
+  EXPECT_GT(limit, given);
+  EXPECT_GE(limit, centre_step);
 }
 
 // Item "unknown is null": a rendered clean V-groove whose +y top plate lies
@@ -840,6 +876,31 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
   // The face keeps its own columns up to the corner: its edge there.
   const Eigen::Vector2d edge = corner + Eigen::Vector2d(shift, 0.0);
   EXPECT_LE((f.edge_a - edge).norm(), kWallRootTolMm);
+}
+
+// The other land's gap wall chained into a steep face (noisy tilted frame,
+// seed 27, scene 27; the +y face at 3.4 rows per column): with a segmenter
+// jump limit of kChainingJumpMm the -y land's wall below its edge, lit over
+// five columns and going deeper, chains into the +y face's segment; its
+// last two points sit at the face's root end, going deeper inwards, and the
+// face's own root end lies 0.3 mm above them. They leave the face
+// (v_groove_leave_gap_wall); with them the root was read down the wall,
+// 0.127 mm off, reported ok. The pipeline's own V-groove limit
+// (steep_face_jumps) is lower; the rule holds for any limit.
+TEST(VGrooveEnds, TheOtherLandsGapWallIsNotPartOfAFace) {
+  constexpr double kChainingJumpMm = 0.4;  // chains the wall on this frame (0.25: it does not)
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg = steep_config(sensor);
+  cfg.steep_face_jumps = false;
+  cfg.segments.max_jump_mm = kChainingJumpMm;
+  Pipeline pipeline(cfg);
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 1, 27, 27);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+  EXPECT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << m.quality;
 }
 
 // A short land wall that the growth takes whole: on a hard tilted frame

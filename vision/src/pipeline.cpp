@@ -9,6 +9,28 @@ namespace seamtrack::vision {
 
 namespace {
 
+// The largest step (mm, in the laser plane) between consecutive columns of
+// an image line at `rows_per_column` over the ROI: both signs, sampled on a
+// grid of kSteps x kSteps pixels (the step varies smoothly with the pixel).
+double face_column_step_mm(const SensorModel& sensor, const Roi& roi, double rows_per_column) {
+  constexpr int kSteps = 9;
+  double worst = 0.0;
+  for (int i = 0; i < kSteps; ++i) {
+    for (int j = 0; j < kSteps; ++j) {
+      const double u = roi.x + (roi.width - 2) * i / (kSteps - 1.0);
+      const double v = roi.y + (roi.height - 1) * j / (kSteps - 1.0);
+      for (const double sign : {1.0, -1.0}) {
+        const double v1 = v + sign * rows_per_column;
+        if (v1 < roi.y || v1 > roi.y + roi.height - 1) continue;
+        const auto a = sensor.triangulate(Eigen::Vector2d(u, v));
+        const auto b = sensor.triangulate(Eigen::Vector2d(u + 1.0, v1));
+        if (a && b) worst = std::max(worst, (*b - *a).tail<2>().norm());
+      }
+    }
+  }
+  return worst;
+}
+
 PipelineConfig checked(PipelineConfig c) {
   if (c.largest_roi.width == 0)
     c.largest_roi = Roi{0, 0, c.sensor.image.width, c.sensor.image.height};
@@ -26,6 +48,18 @@ PipelineConfig checked(PipelineConfig c) {
     throw std::invalid_argument("steep-face parameters: " + e);
   if (std::string e = c.segments.validate(); !e.empty())
     throw std::invalid_argument("segment parameters: " + e);
+  // A V-groove face the steep-face pass follows steps farther per column
+  // than a flat line's max_jump_mm: its chain must not break at every point.
+  // The pass predicts each column's row from the last centroid at the
+  // path's slope (at most max_slope_px) and accepts a centroid up to
+  // max_offset_px off it: consecutive columns of a face it follows lie up to
+  // max_slope_px + max_offset_px rows apart.
+  if (c.steep_face_jumps && c.seam.joint == JointType::kVGroove &&
+      c.steep.applies_to(c.seam.joint)) {
+    const double rows = c.steep.max_slope_px + c.steep.max_offset_px;
+    c.segments.max_jump_mm =
+        std::max(c.segments.max_jump_mm, face_column_step_mm(c.sensor, c.largest_roi, rows));
+  }
   // The camera's centre in the laser plane (butt: where the nearer plate
   // hides the lower one) comes from the sensor model.
   const Eigen::Vector3d camera = c.sensor.camera_centre_S();

@@ -1152,6 +1152,42 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
   return s;
 }
 
+// The other land's gap wall at a face's root end: a steep face steps far
+// in depth from column to column, and the segmenter's jump limit for V
+// grooves (pipeline.hpp, steep_face_jumps) then also chains the root gap's
+// wall below the other face's edge (lit and seen, consecutive columns) into
+// this face's segment, within its tolerance where the wall runs about
+// parallel to it: the face's end is then read on the wall, the root too deep
+// (noisy tilted grooves: 0.13 mm off, reported ok). From the end (side +1:
+// s.last, -1: s.first) inwards, such a wall is a run of at least
+// kGapWallMinPoints points in consecutive columns (or one lost), each more
+// than kGapWallStepRefs noise_ref deeper along n_groove than the one before
+// (a face's own points go the other way, shallower inwards; a lone deep
+// speckle point is no run), and the face's own root end, the next point,
+// lies more than kGapWallTurnRefs noise_ref above the wall's bottom. The run
+// leaves the face; its line stays.
+Segment v_groove_leave_gap_wall(const Profile& pr, Segment s, int side,
+                                const Eigen::Vector2d& n_groove, const SeamParams& p) {
+  constexpr int kGapWallMinPoints = 2, kGapWallMaxPoints = 10;
+  constexpr double kGapWallStepRefs = 2.0, kGapWallTurnRefs = 4.0;
+  const double step = kGapWallStepRefs * p.noise_ref_mm;
+  const int end = side > 0 ? s.last : s.first, other = side > 0 ? s.first : s.last;
+  const auto depth = [&](int k) { return -n_groove.dot(pr.yz(k)); };
+  const auto col = [&](int k) { return pr.column[static_cast<std::size_t>(k)]; };
+  int k = end, n = 1;
+  while (n < kGapWallMaxPoints && k - side != other) {
+    const int next = k - side;
+    if (std::abs(col(next) - col(k)) > 2.0f || !(depth(next) - depth(k) > step)) break;
+    k = next;
+    ++n;
+  }
+  const int face = k - side;
+  if (n < kGapWallMinPoints || std::abs(other - face) + 1 < 2 * n) return s;
+  if (!(depth(k) - depth(face) > kGapWallTurnRefs * p.noise_ref_mm)) return s;
+  set_end_point(pr, s, side, face);
+  return s;
+}
+
 // Whether segment `inner` continues segment `outer` of one face side
 // towards the root: the next piece of the same chain (no column between
 // them), not collinear with it (a bend, not speckle).
@@ -2628,8 +2664,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         return v_groove_leave_wall(pr, v_groove_grow_across_lost(pr, g, side, limit),
                                    side > 0 ? s.last : s.first, side, limit, n_faces, p);
       };
-      const Segment a = grow(a1, +1, b1.first);
-      const Segment b = grow(b1, -1, a.last);
+      const Segment a = v_groove_leave_gap_wall(pr, grow(a1, +1, b1.first), +1, n_faces, p);
+      const Segment b = v_groove_leave_gap_wall(pr, grow(b1, -1, a.last), -1, n_faces, p);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;

@@ -48,6 +48,13 @@ struct PipelineConfig {
   StripeParams stripe;
   SteepFaceParams steep;  // steep-face recovery after the extractor (stripe_steep.hpp)
   SegmentParams segments;
+  // V-groove joints with the steep-face pass on: the segmenter's
+  // max_jump_mm is raised to the largest step between consecutive columns
+  // of a face at the pass's steepest slope (steep.max_slope_px plus
+  // steep.max_offset_px rows, the centroid's tolerance) over the largest
+  // ROI; config().segments holds the limit used. false: segments.max_jump_mm
+  // as given.
+  bool steep_face_jumps = true;
   SeamParams seam;             // seam.joint selects the joint type
   int min_valid_columns = 24;  // fewer valid stripe columns: status no_line
 };
