@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <initializer_list>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -650,6 +651,26 @@ OneResult measure_kth(std::uint64_t seed, Kind kind, int set, int k) {
   return out;
 }
 
+// A frame of a ButtTilt set, by seed and index (SEAMTRACK_VISION_VERBOSE
+// numbering).
+struct KthFrame {
+  std::uint64_t seed;
+  int k;
+};
+
+// Each frame of `frames` (tilted set `set`) is ok, its seam within
+// seam_tol_mm of the truth's and its gap within gap_tol_mm.
+void expect_measured(std::initializer_list<KthFrame> frames, int set, double seam_tol_mm,
+                     double gap_tol_mm) {
+  for (const KthFrame& fr : frames) {
+    const OneResult r = measure_kth(fr.seed, Kind::kTilted, set, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag) << fr.seed << " frame " << fr.k;
+    EXPECT_EQ(r.m.status, SeamStatus::kOk) << fr.seed << " frame " << fr.k << " q " << r.m.quality;
+    EXPECT_LE(r.err_mm, seam_tol_mm) << fr.seed << " frame " << fr.k;
+    EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, gap_tol_mm) << fr.seed << " frame " << fr.k;
+  }
+}
+
 // Noisy tilted butt frames (out of sample) with a narrow gap, a mismatch
 // and the lower plate's edge in the upper plate's shadow: a lit wall, seen
 // in the one column between the two plates' stripes, spreads its light
@@ -663,19 +684,8 @@ TEST(ButtTilt, AWallLitBelowTheLowerPlateIsAGapNotAStep) {
   constexpr double kSeamTolMm = 0.015;
   // The gap: the two edges' spreads added (to about a column each).
   constexpr double kGapTolMm = 0.05;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-  };
-  // Seed, frame of the noisy set (SEAMTRACK_VISION_VERBOSE numbering).
-  constexpr Frame kFrames[] = {{21, 18}, {30, 1}, {34, 59}};
-  for (const Frame& fr : kFrames) {
-    const OneResult r = measure_kth(fr.seed, Kind::kTilted, 1, fr.k);
-    ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag) << fr.seed;
-    EXPECT_EQ(r.m.status, SeamStatus::kOk) << fr.seed << " q " << r.m.quality;
-    EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
-    EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
-  }
+  // Seed, frame of the noisy set.
+  expect_measured({{21, 18}, {30, 1}, {34, 59}}, 1, kSeamTolMm, kGapTolMm);
 }
 
 // Hard tilted butt frames (seeds 21-38, in and out of sample) with a lit
@@ -691,19 +701,8 @@ TEST(ButtTilt, AWallFollowedInTheImageLeavesNoRoomForADropout) {
   // speckle, as the wall rule's frames above.
   constexpr double kSeamTolMm = 0.015;
   constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-  };
-  // Seed, frame of the hard set (SEAMTRACK_VISION_VERBOSE numbering).
-  constexpr Frame kFrames[] = {{21, 59}, {26, 12}, {27, 29}, {38, 21}};
-  for (const Frame& fr : kFrames) {
-    const OneResult r = measure_kth(fr.seed, Kind::kTilted, 2, fr.k);
-    ASSERT_TRUE(r.gt.seam.visible && !r.gt.expect_flag) << fr.seed;
-    EXPECT_EQ(r.m.status, SeamStatus::kOk) << fr.seed << " q " << r.m.quality;
-    EXPECT_LE(r.err_mm, kSeamTolMm) << fr.seed;
-    EXPECT_NEAR(r.m.gap_mm, r.gt.seam.gap_mm, kGapTolMm) << fr.seed;
-  }
+  // Seed, frame of the hard set.
+  expect_measured({{21, 59}, {26, 12}, {27, 29}, {38, 21}}, 2, kSeamTolMm, kGapTolMm);
 }
 
 // A hard frame (seed 45, out of sample) whose wall's deep end meets a flat
