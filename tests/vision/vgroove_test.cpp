@@ -39,6 +39,17 @@ constexpr double kFacePeak = 45.0, kGlowPeak = 55.0;  // 8-bit units
 constexpr int kGlowFirst = kFaceFirst + 10, kGlowColumns = 20;
 constexpr double kGlowRow = 20.0;
 
+// The plates' stripe of the steep-face frames, on a noisy background.
+test::StripeSpec plate_spec() {
+  test::StripeSpec spec;
+  spec.sigma_px = kPlateSigma;
+  spec.peak = kPlatePeak;
+  spec.background = 8.0;
+  spec.noise = 2.0;
+  spec.seed = 7;
+  return spec;
+}
+
 cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_rows,
                          double face_sigma = kFaceSigma, double slope = kFaceSlope) {
   std::vector<std::optional<double>> plate(kWidth), face(kWidth), band(kWidth);
@@ -49,13 +60,7 @@ cv::Mat steep_face_image(bool glow, std::vector<std::optional<double>>* face_row
       face[c] = kPlateRow + slope * (c - kFaceFirst + 0.5);
     if (glow && c >= kGlowFirst && c < kGlowFirst + kGlowColumns) band[c] = kGlowRow;
   }
-  test::StripeSpec spec;
-  spec.sigma_px = kPlateSigma;
-  spec.peak = kPlatePeak;
-  spec.background = 8.0;
-  spec.noise = 2.0;
-  spec.seed = 7;
-  cv::Mat img = test::stripe_image(kWidth, kHeight, plate, spec);
+  cv::Mat img = test::stripe_image(kWidth, kHeight, plate, plate_spec());
   test::add_stripe(img, face, face_sigma, kFacePeak, 255.0);
   if (glow) test::add_stripe(img, band, kFaceSigma, kGlowPeak, 255.0);
   *face_rows = face;
@@ -220,13 +225,7 @@ cv::Mat speckled_face_image(Speckle kind, std::vector<std::optional<double>>* fa
       if (c < kFaceFirst) plate[c] = kPlateRow;
       if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + kSpeckleSlope * kFaceColumns;
     }
-    test::StripeSpec spec;
-    spec.sigma_px = kPlateSigma;
-    spec.peak = kPlatePeak;
-    spec.background = 8.0;
-    spec.noise = 2.0;
-    spec.seed = 7;
-    img = test::stripe_image(kWidth, kHeight, plate, spec);
+    img = test::stripe_image(kWidth, kHeight, plate, plate_spec());
     test::add_stripe(img, moved, sigma, kFacePeak, 255.0);
     *face_rows = moved;
     return img;

@@ -585,14 +585,18 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // both column steps within max_gap.
   const double* py = pr.y_mm.data();
   const double* pz = pr.z_mm.data();
-  const auto two_hold = [&](int i) {
+  // The squared jumps from points k - 1 and k to points k and k + 1.
+  const auto squares = [&](int k) {
     Lanes y1, y0, z1, z0;
-    std::memcpy(&y1, py + i, sizeof y1);
-    std::memcpy(&y0, py + i - 1, sizeof y0);
-    std::memcpy(&z1, pz + i, sizeof z1);
-    std::memcpy(&z0, pz + i - 1, sizeof z0);
+    std::memcpy(&y1, py + k, sizeof y1);
+    std::memcpy(&y0, py + k - 1, sizeof y0);
+    std::memcpy(&z1, pz + k, sizeof z1);
+    std::memcpy(&z0, pz + k - 1, sizeof z0);
     const Lanes dy = y1 - y0, dz = z1 - z0;
-    const Lanes q = dy * dy + dz * dz;
+    return dy * dy + dz * dz;
+  };
+  const auto two_hold = [&](int i) {
+    const Lanes q = squares(i);
     return q[0] < jump_sq_lo && q[1] < jump_sq_lo && column[i] - column[i - 1] <= max_gap &&
            column[i + 1] - column[i] <= max_gap;
   };
@@ -604,15 +608,6 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   const Lanes jump_lo2 = {jump_sq_lo, jump_sq_lo};
   const Floats4 max_gap4 = {max_gap, max_gap, max_gap, max_gap};
   const auto four_hold = [&](int i) {
-    const auto squares = [&](int k) {
-      Lanes y1, y0, z1, z0;
-      std::memcpy(&y1, py + k, sizeof y1);
-      std::memcpy(&y0, py + k - 1, sizeof y0);
-      std::memcpy(&z1, pz + k, sizeof z1);
-      std::memcpy(&z0, pz + k - 1, sizeof z0);
-      const Lanes dy = y1 - y0, dz = z1 - z0;
-      return dy * dy + dz * dz;
-    };
     const LaneMask near = (squares(i) < jump_lo2) & (squares(i + 2) < jump_lo2);
     Floats4 c1, c0;
     std::memcpy(&c1, column + i, sizeof c1);
