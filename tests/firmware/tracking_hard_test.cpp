@@ -388,6 +388,43 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
           !tracking ? "-" : (track.window_from_agreeing() ? "agreeing" : "ok-track"), set.members,
           set.accepted, set.from_track);
     }
+    if (const char* around = std::getenv("SEAMTRACK_VISION_POINTS");
+        around && c == vision::test::kClassWrong) {
+      // A wrong answer's segments and its profile points within N columns
+      // (SEAMTRACK_VISION_POINTS=N) of the truth's seam column, beside the
+      // rendered truth of their columns (the lit and seen surface point).
+      const double half = std::max(1.0, std::atof(around));
+      std::printf("   truth seam column %.1f p_S (%.4f %.4f); features %d %d\n", gt.seam.column,
+                  gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), d.features.seg[0], d.features.seg[1]);
+      for (int i = 0; i < d.segments.count; ++i) {
+        const vision::Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
+        std::printf("   seg %d [%d..%d] col %.0f..%.0f dir %+.3f %+.3f rms %.4f len %.3f\n", i,
+                    g.first, g.last, d.profile.column[static_cast<std::size_t>(g.first)],
+                    d.profile.column[static_cast<std::size_t>(g.last)], g.dir.x(), g.dir.y(),
+                    g.rms_mm, g.length_mm());
+      }
+      for (int i = 0; i < d.profile.count; ++i) {
+        const auto ui = static_cast<std::size_t>(i);
+        const double col = d.profile.column[ui];
+        // ...and those between the chosen plates' ends (a junction elsewhere).
+        const bool between =
+            d.features.seg_count >= 2 &&
+            i >= d.segments.seg[static_cast<std::size_t>(d.features.seg[0])].last - 3 &&
+            i <= d.segments.seg[static_cast<std::size_t>(d.features.seg[1])].first + 3;
+        if (std::abs(col - gt.seam.column) > half && !between) continue;
+        const auto cc = static_cast<std::size_t>(std::lround(col));
+        const auto& tp = cc < gt.p_S_mm.size() ? gt.p_S_mm[cc] : std::nullopt;
+        std::printf("   pt %d col %.0f row %.2f y %+.4f z %+.4f pk %.0f w %.2f | truth", i, col,
+                    d.profile.row_px[ui], d.profile.y_mm[ui], d.profile.z_mm[ui],
+                    d.profile.peak[ui], d.profile.width_px[ui]);
+        if (tp && gt.row[cc])
+          std::printf(" row %.2f y %+.4f z %+.4f%s", *gt.row[cc], tp->y(), tp->z(),
+                      gt.dropout[cc] ? " dropout" : "");
+        else
+          std::printf(" none%s", cc < gt.dropout.size() && gt.dropout[cc] ? " dropout" : "");
+        std::printf("\n");
+      }
+    }
   }
   return f;
 }

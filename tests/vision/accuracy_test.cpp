@@ -1019,6 +1019,66 @@ struct RandomStats {
   }
 };
 
+// Butt under tilt, the drawn frames (not the committed files): the ok
+// frames within kWrongMm split by the nearer plate's shadow
+// (test::shadow_truth, as ButtTilt's [accuracy-butt-shadow]): those that
+// cannot tell the gap from a step (0 < gap <= the stretch the nearer
+// plate's corner hides), their largest error and bound (gap / 2), and the
+// seam RMS and max (worse of y, z) over the decidable ones; those within a
+// column of the shadow (its farther edge in the one column after the
+// shadow's end: ShadowTruth::within_column) and those beyond it. A frame
+// beyond a column over the max target is listed by index.
+struct RandomShadow {
+  int ok = 0, undecidable = 0, within = 0, decidable = 0;
+  double und_max = 0.0, und_bound = 0.0, s2_y = 0.0, s2_z = 0.0, dec_max = 0.0;
+  double within_max = 0.0, within_bound = 0.0;
+  int beyond = 0;  // decidable and beyond a column of the shadow
+  double b2_y = 0.0, b2_z = 0.0, beyond_max = 0.0;
+  std::string unexplained;
+  void add(const SeamMeasurement& m, const GroundTruth& gt, const test::ShadowTruth& sh, int k) {
+    if (m.status != SeamStatus::kOk || !gt.seam.visible || gt.expect_flag) return;
+    const double dy = m.p_S.y() - gt.seam.p_S_mm.y(), dz = m.p_S.z() - gt.seam.p_S_mm.z();
+    if (std::hypot(dy, dz) > kWrongMm) return;
+    ++ok;
+    const double err = std::max(std::abs(dy), std::abs(dz));
+    if (sh.undecidable) {
+      ++undecidable;
+      und_max = std::max(und_max, err);
+      und_bound = std::max(und_bound, sh.bound_mm);
+    } else {
+      if (sh.within_column) {
+        ++within;
+        within_max = std::max(within_max, err);
+        within_bound = std::max(within_bound, sh.bound_mm);
+      } else {
+        ++beyond;
+        b2_y += dy * dy;
+        b2_z += dz * dz;
+        beyond_max = std::max(beyond_max, err);
+      }
+      ++decidable;
+      s2_y += dy * dy;
+      s2_z += dz * dz;
+      dec_max = std::max(dec_max, err);
+    }
+    if (err > kTargetMaxMm && !sh.undecidable && !sh.within_column)
+      unexplained += (unexplained.empty() ? " (frame " : ", ") + std::to_string(k);
+  }
+  void print(const char* set, std::uint64_t seed) const {
+    const double rms = decidable ? std::sqrt(std::max(s2_y, s2_z) / decidable) : 0.0;
+    const double rms_beyond = beyond ? std::sqrt(std::max(b2_y, b2_z) / beyond) : 0.0;
+    std::printf(
+        "[accuracy-random-shadow] butt-tilt %s seed %llu: ok %d; undecidable by the shadow %d "
+        "(max %.2f um, bound up to %.2f um); decidable %d: seam RMS %.2f um, max %.2f um, of "
+        "which within a column of the shadow %d (max %.2f um, bound up to %.2f um); beyond a "
+        "column %d: seam RMS %.2f um, max %.2f um; over %.0f um beyond a column%s\n",
+        set, static_cast<unsigned long long>(seed), ok, undecidable, 1e3 * und_max, 1e3 * und_bound,
+        decidable, 1e3 * rms, 1e3 * dec_max, within, 1e3 * within_max, 1e3 * within_bound, beyond,
+        1e3 * rms_beyond, 1e3 * beyond_max, 1e3 * kTargetMaxMm,
+        unexplained.empty() ? ": none" : (unexplained + ")").c_str());
+  }
+};
+
 std::uint64_t out_of_sample_seed() {
   const char* v = std::getenv("SEAMTRACK_VISION_SEED");
   return v ? std::strtoull(v, nullptr, 10) : kRandomSeed + 1;
@@ -1082,12 +1142,15 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
     for (const std::uint64_t seed : {kRandomSeed, oos_seed}) {
       RandomStats& st = seed == kRandomSeed ? in : out;
       test::VGrooveCensus vcensus;  // V-groove: each frame's class, each wrong answer named
+      RandomShadow shadow;          // butt under tilt, clean and noisy: the shadow's split
       for (int k = 0; k < frames; ++k) {
         const RandomScene s = random_scene(rc.family, rc.joint, set, seed, k);
         const RenderResult r = render(sensor, s.scenario);
         PipelineDetail detail(pipeline);
         const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
         st.add(m, r.truth, s.shiny_walls);
+        if (rc.family == SceneFamily::kButtTilt && set < 2)
+          shadow.add(m, r.truth, test::shadow_truth(sensor, s.scenario), k);
         if (rc.joint == JointType::kVGroove) {
           const std::string frame_name = std::string(kSets[set]) + " seed " + std::to_string(seed) +
                                          " frame " + std::to_string(k);
@@ -1106,6 +1169,7 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
                        std::to_string(k) + (s.shiny_walls ? "-shiny" : "-diffuse"));
         }
       }
+      if (rc.family == SceneFamily::kButtTilt && set < 2) shadow.print(kSets[set], seed);
       if (rc.joint == JointType::kVGroove) {
         const std::string census_name =
             "AccuracyRandom " + name + " " + kSets[set] + " seed " + std::to_string(seed);

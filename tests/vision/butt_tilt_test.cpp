@@ -112,55 +112,10 @@ Scene draw(std::mt19937_64& rng, Kind kind, int set) {
   return s;
 }
 
-// The nearer plate's shadow (ground truth and sensor geometry). In the
-// workpiece's section (W's y, z; z away from the sensor) the nearer plate's
-// top corner Q = (-g/2, -|m|/2) (mirrored so that the farther plate lies at
-// +y) hides from a source X (the laser fan's origin, the camera's centre:
-// both projected along x_W, the plates' extrusion) the farther plate's top
-// z = +|m|/2 up to where the line X Q meets it. The stretch hidden (the
-// larger of the two, from Q along y) is hidden_mm. A gap 0 < g <= hidden_mm
-// puts the farther plate's edge and both walls' light in the gap out of
-// sight (the walls face away from the source that hides the edge), so the
-// frame is the image of a pure step at Q: it cannot tell the gap, and read
-// as a step its seam point is g/2 off. A gap at most a column wider
-// (kColumnAlongPlateMm) shows its farther edge in the one column after the
-// shadow's end: its dark stretch is the step's to the column the frame
-// samples it by (and the pipeline does not know the laser fan's origin
-// that one end of the shadow follows from).
-// One column along a plate: the sensor's pitch (kCensusPitchMm, 25.4 um) at
-// the deepest seam drawn (3 % more) over cos 25 deg (the largest tilt).
-constexpr double kColumnAlongPlateMm = 0.03;
-struct ShadowTruth {
-  double hidden_mm = 0.0;
-  bool undecidable = false;    // 0 < g <= hidden_mm
-  bool within_column = false;  // hidden_mm < g <= hidden_mm + kColumnAlongPlateMm
-  double bound_mm = 0.0;       // g/2 where either
-};
-ShadowTruth shadow_truth(const SensorModel& sensor, const Scenario& sc) {
-  ShadowTruth out;
-  const Workpiece& w = sc.workpiece;
-  if (w.mismatch_mm == 0.0) return out;
-  // draw() places the workpiece in S (a static sensor: B = S).
-  const Transform T_W_S = sc.placement.T_B_W.inverse();
-  const LaserPlane& lp = sensor.laser_plane_S;
-  const Eigen::Vector3d o = sc.options.stripe.laser_origin_S_mm;
-  const Eigen::Vector3d laser_S = o - (lp.n_S.dot(o) - lp.d_mm) * lp.n_S;
-  const double mirror = w.mismatch_mm > 0.0 ? 1.0 : -1.0;  // the farther plate at +y
-  const double yq = -0.5 * w.gap_mm, zq = -0.5 * std::abs(w.mismatch_mm);
-  const double z_far = 0.5 * std::abs(w.mismatch_mm);
-  for (const Eigen::Vector3d& x_S : {laser_S, sensor.camera_centre_S()}) {
-    const Eigen::Vector3d x_W = T_W_S * x_S;
-    const double yx = mirror * x_W.y(), zx = x_W.z();
-    if (zx >= zq) continue;  // not above the corner: it hides nothing of the farther plate
-    const double t = (z_far - zx) / (zq - zx);
-    out.hidden_mm = std::max(out.hidden_mm, yx + t * (yq - yx) - yq);
-  }
-  out.undecidable = w.gap_mm > 0.0 && w.gap_mm <= out.hidden_mm;
-  out.within_column = w.gap_mm > out.hidden_mm && out.hidden_mm > 0.0 &&
-                      w.gap_mm <= out.hidden_mm + kColumnAlongPlateMm;
-  if (out.undecidable || out.within_column) out.bound_mm = 0.5 * w.gap_mm;
-  return out;
-}
+// The nearer plate's shadow: test::shadow_truth (butt_census.hpp).
+using test::kColumnAlongPlateMm;
+using test::shadow_truth;
+using test::ShadowTruth;
 
 // One ok frame (within kWrongMm) with its shadow truth.
 struct OkFrame {
