@@ -105,6 +105,8 @@ std::uint64_t seed_from_env() {
 struct SeqFrame {
   cv::Mat image;
   sim::GroundTruth truth;
+  sim::Scenario scenario;  // as rendered (SEAMTRACK_VISION_POINTS prints it)
+  double y_mm = 0.0, z_mm = 0.0, alpha_deg = 0.0;  // the seam's placement in S
 };
 
 // A sequence drawn from the ranges; a draw whose seam leaves the field of
@@ -155,7 +157,7 @@ std::vector<SeqFrame> draw_sequence(const SensorModel& sensor, std::mt19937_64& 
       sc.options.frame_index = first_frame_index + static_cast<std::uint64_t>(k);
       try {
         sim::RenderResult r = sim::render(sensor, sc);
-        out.push_back({r.image, r.truth});
+        out.push_back({r.image, r.truth, sc, y, z, alpha});
       } catch (const ConfigError&) {
         seen = false;  // the seam left the field of view: draw again
       }
@@ -373,7 +375,8 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
           "[tracking-hard-frame] %s sequence %d k %zu gap %.3f mis %+.3f alpha %+.1f: %s err %.4f "
           "q %.2f (fit %.2f cov %.2f dir %.2f) "
           "window %s prior %s (geometry %.2f unique %.2f support %.2f clutter %.2f from "
-          "track %d dropout %.3f) gap read %.3f; window off %+.3f, gap prior off %+.3f, sigma "
+          "track %d dropout %.3f room %.2f wall %d ray %.3f) gap read %.3f; window off %+.3f, gap "
+          "prior off %+.3f, sigma "
           "%.3f, from %s (set %d, accepted %d, from track %d)\n",
           kModeNames[static_cast<int>(mode)], sequence, k, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.alpha_rad / kDeg, vision::test::kClassNames[c],
@@ -381,21 +384,43 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
           d.features.q_fit, d.features.q_coverage, d.features.q_direction, wp ? "yes" : "no",
           wp && wp->center_sigma_mm > 0.0 ? "yes" : "no", d.features.q_geometry,
           d.features.q_unique, d.features.q_support, d.features.gap_clutter_points,
-          d.features.gap_from_track ? 1 : 0, d.features.dropout_evidence_mm, m.gap_mm,
-          wp ? wp->center_y_mm - gt.seam.p_S_mm.y() : 0.0,
+          d.features.gap_from_track ? 1 : 0, d.features.dropout_evidence_mm,
+          d.features.butt_geometry.dropout_room, d.features.gap_wall ? 1 : 0,
+          d.features.wall_ray_edge_mm, m.gap_mm, wp ? wp->center_y_mm - gt.seam.p_S_mm.y() : 0.0,
           wp && wp->center_sigma_mm > 0.0 ? wp->expected_gap_mm - gt.seam.gap_mm : 0.0,
           wp ? wp->center_sigma_mm : 0.0,
           !tracking ? "-" : (track.window_from_agreeing() ? "agreeing" : "ok-track"), set.members,
           set.accepted, set.from_track);
     }
+    // SEAMTRACK_VISION_FRAME="s k": sequence s's frame k listed too.
+    const char* named = std::getenv("SEAMTRACK_VISION_FRAME");
+    const bool this_frame =
+        named && std::string(named) == std::to_string(sequence) + " " + std::to_string(k);
     if (const char* around = std::getenv("SEAMTRACK_VISION_POINTS");
-        around && c == vision::test::kClassWrong) {
-      // A wrong answer's segments and its profile points within N columns
+        around && (c == vision::test::kClassWrong || this_frame)) {
+      // A wrong answer's (or the named frame's) segments and its profile points within N columns
       // (SEAMTRACK_VISION_POINTS=N) of the truth's seam column, beside the
       // rendered truth of their columns (the lit and seen surface point).
       const double half = std::max(1.0, std::atof(around));
       std::printf("   truth seam column %.1f p_S (%.4f %.4f); features %d %d\n", gt.seam.column,
                   gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), d.features.seg[0], d.features.seg[1]);
+      // The scene, exactly (to render it again elsewhere: a unit test).
+      const SeqFrame& sf = seq[k];
+      const sim::Artefacts& ar = sf.scenario.options.artefacts;
+      std::printf(
+          "   scene gap %.17g mis %.17g diffuse %.17g y %.17g z %.17g alpha_deg %.17g sigma %.17g "
+          "peak %.17g frame_index %llu seeds %llu %llu %llu %llu %llu %llu %llu\n",
+          sf.scenario.workpiece.gap_mm, sf.scenario.workpiece.mismatch_mm,
+          sf.scenario.workpiece.optics.diffuse, sf.y_mm, sf.z_mm, sf.alpha_deg,
+          sf.scenario.options.stripe.sigma_px, sf.scenario.options.stripe.peak_fs,
+          static_cast<unsigned long long>(sf.scenario.options.frame_index),
+          static_cast<unsigned long long>(ar.read_noise.seed),
+          static_cast<unsigned long long>(ar.shot_noise.seed),
+          static_cast<unsigned long long>(ar.speckle.seed),
+          static_cast<unsigned long long>(ar.background.seed),
+          static_cast<unsigned long long>(ar.ghost.seed),
+          static_cast<unsigned long long>(ar.spatter.seed),
+          static_cast<unsigned long long>(ar.dropouts.seed));
       for (int i = 0; i < d.segments.count; ++i) {
         const vision::Segment& g = d.segments.seg[static_cast<std::size_t>(i)];
         std::printf("   seg %d [%d..%d] col %.0f..%.0f dir %+.3f %+.3f rms %.4f len %.3f\n", i,

@@ -676,6 +676,54 @@ TEST(ButtTilt, AWallTraceStopsWhereTheLightLeavesTheWallsCourse) {
   EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
 }
 
+// A frame of tests/firmware/tracking_hard_test.cpp's hard sequences, as its
+// SEAMTRACK_VISION_POINTS listing prints the scene (seed 35, sequence 3,
+// frame 55: out of sample): a tilted butt joint (gap 0.43 mm, 19 deg), a
+// dropout over the -y plate's last 10 columns, and in those columns a ghost
+// line 3.3 mm under the plates. The +y plate's lit wall gives its edge; the
+// ghost, so deep, projects along the plates past that edge, where the +y
+// plate's lost columns would lie and light says nothing of the gap. In the
+// image it lies before the wall, in the gap, under the +y plate's material:
+// no gap shows it. Read as the gap's, the gap was 0.26 mm too wide and the
+// frame ok at q 0.72, 0.127 mm off.
+TEST(ButtTilt, LightBeforeTheWallDeepUnderTheOtherPlateIsClutter) {
+  Scenario sc;
+  sc.name = "tracking_hard";
+  Workpiece& w = sc.workpiece;
+  w.joint = JointType::kButt;
+  w.gap_mm = 0.42794805906282035;
+  w.mismatch_mm = -0.0057022403759908052;
+  w.optics.diffuse = 1.0;
+  sc.placement.T_B_W = place_seam_T_S_W(
+      w, Eigen::Vector3d(0.0, -2.291853984653518, -1.3335559299970847), 19.175149020427263 * kDeg);
+  sc.options.stripe.sigma_px = 1.6125390421680224;
+  sc.options.stripe.peak_fs = 0.69973923307924701;
+  sc.options.frame_index = 235;
+  Artefacts& a = sc.options.artefacts;
+  apply_preset(a, ArtefactPreset::kHard);
+  a.read_noise.seed = 12825757084813814725u;
+  a.shot_noise.seed = 6666342604440742366u;
+  a.speckle.seed = 14329156073557287944u;
+  a.background.seed = 3808387672085758163u;
+  a.ghost.seed = 15677307514605271055u;
+  a.spatter.seed = 3522971999950076334u;
+  a.dropouts.seed = 9864266355853536540u;
+  const SensorModel sensor = test::default_sensor();
+  const RenderResult r = render(sensor, sc);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  Pipeline pipeline(butt_config(sensor));
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+  const double err =
+      std::hypot(m.p_S.y() - r.truth.seam.p_S_mm.y(), m.p_S.z() - r.truth.seam.p_S_mm.z());
+  // The reading (the gap too wide by the dropout, the seam over kWrongMm
+  // off) stands, but it is not reported ok: the ghost counts as clutter.
+  EXPECT_GT(err, kWrongMm);
+  EXPECT_NE(m.status, SeamStatus::kOk) << "q " << m.quality;
+  EXPECT_GT(d.features.gap_clutter_points,
+            static_cast<double>(SeamParams{}.max_gap_clutter_points));
+}
+
 // The shadow truth against the renderer's: on the frames of the clean and
 // noisy sets (seeds 20-23), no lit and seen surface point (every column's and
 // every extra hit) lies on the farther plate's top inside the stretch

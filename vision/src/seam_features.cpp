@@ -2166,9 +2166,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         bool wall_edge_a = false, wall_edge_b = false;  // an edge where a wall meets its plate
         std::optional<Eigen::Vector2d> wall_deepest;    // the walls' deepest seen point
         int deepest_piece = -1, deepest_i = -1;         // ...its wall piece and profile point
+        // The wall pieces' profile range (their first and last points).
+        int wall_first = std::numeric_limits<int>::max(), wall_last = -1;
         for (int w = ch.a + 1; w < ch.b; ++w) {
           const Segment& wall = S(w);
           if (!usable(wall, p) || !wall_piece_in_gap(pr, a, wall, b, p)) continue;
+          wall_first = std::min(wall_first, wall.first);
+          wall_last = std::max(wall_last, wall.last);
           for (int i = wall.first; i <= wall.last; ++i) {
             const Eigen::Vector2d q = pr.yz(i);
             if (!wall_deepest || n_yz.dot(q) < n_yz.dot(*wall_deepest)) {
@@ -2500,7 +2504,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               // Beyond an edge a wall gives, on that plate's side, lie its lost
               // columns (wall_reaches_plate): what a dropout or a reflection
               // leaves there is not in the gap either.
-              if ((wall_edge_b && si > s_b + tol_s) || (wall_edge_a && si < s_a - tol_s)) continue;
+              // In profile order those columns lie past the wall's pieces (a
+              // lit wall's deep end lies towards the other plate in the
+              // image), its own points with them: light before the wall (on
+              // the other plate's side) lies in the gap, however far along
+              // the plates its depth puts it (a ghost 3.3 mm under the plates
+              // there, beside a dropout that took the other plate's edge,
+              // projects past this edge: the gap read 0.26 mm wide, 0.13 mm
+              // off at q 0.72, out of sample).
+              if ((wall_edge_b && si > s_b + tol_s && i >= wall_first) ||
+                  (wall_edge_a && si < s_a - tol_s && i <= wall_last))
+                continue;
               // Depth below the plates' surface (n points to the sensor).
               const bool a_half = si < 0.5 * (s_a + s_b);
               const double h = -n_yz.dot(q - (a_half ? a.centroid : b.centroid));
