@@ -763,6 +763,39 @@ TEST(SeamQuality, AVGrooveTopPlatesSpeckleMovedColumnsAreNoDropout) {
   }
 }
 
+// The hidden-root rule's evidence is read along the top plate from the
+// groove's side: a dropout beside the face's top can leave the plate's first
+// columns a piece too short to be a line (under min_length_mm), and the
+// columns it took lie before the plate's line's first point (hard seed 32
+// frame 28: 8 columns dark between a 7-column piece and the plate, the root
+// read 0.33 mm high on a dropout at q 0.93). Same groove as above, a 0.6 mm
+// root gap with nothing between the faces' ends: the -y plate's light from
+// the groove's top edge over kPieceColumns, then kDarkColumns dark, then the
+// plate refuses the frame; the same piece and the plate without the dark
+// stretch keep it ok.
+TEST(SeamQuality, AVGrooveTopPlatesDropoutBesideTheFaceIsEvidence) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.6;
+  constexpr int kPieceColumns = 6;  // 0.15 mm of plate light: no line of its own
+  constexpr int kDarkColumns = 8;   // 0.2 mm dark: a dropout (kDropoutEvidenceMm 0.1 mm)
+  const double edge_y = -(depth * std::tan(half_open) + gap / 2);  // the -y plate's groove edge
+  for (const bool dark : {false, true}) {
+    const auto vg = v_groove_z(depth, half_open, gap);
+    const auto z = [&](double y) -> std::optional<double> {
+      const double from_edge = (edge_y - y) / kPitchMm;  // columns beyond the edge, on the plate
+      if (dark && from_edge > kPieceColumns && from_edge < kPieceColumns + kDarkColumns)
+        return std::nullopt;
+      return vg(y);
+    };
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, !dark)
+        << "dark " << dark << " q " << m.quality << " geometry " << f.q_geometry;
+    EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  }
+}
+
 // A V-groove's top plate is the long plate beyond the face, not a short
 // piece (a ghost) nearer the face: with the piece taken, the plate's
 // points were unexplained (q_coverage 0) on one platform and not on the

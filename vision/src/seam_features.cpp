@@ -1671,15 +1671,25 @@ bool v_groove_plate_light(const Profile& pr, int a, int b, int j) {
 // bright, and loses no column to its own faintness as a steep face does:
 // such a stretch is a dropout (or a spatter's shadow). A column whose peak
 // speckle moved beyond tol (up to three in a row on the noisy set) still
-// holds the plate's light and ends the stretch.
+// holds the plate's light and ends the stretch. The stretch is searched
+// from the groove's side (groove_side -1: the groove lies before lo, +1:
+// after hi), not only from the line's first piece: a dropout beside the
+// groove's top edge leaves the plate's first columns a piece too short to
+// be a line (hard tilted grooves: 7 columns, then 8 dark), which is still
+// the plate's light on its line.
 double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const PieceRanges& ranges,
-                              int lo, int hi, double tol) {
+                              int lo, int hi, double tol, int groove_side) {
   int first = hi + 1, last = lo - 1;
   for (int k = 0; k < ranges.count; ++k) {
     if (ranges.last[k] < lo || ranges.first[k] > hi) continue;  // the other side's plate
     first = std::min(first, std::max(lo, ranges.first[k]));
     last = std::max(last, std::min(hi, ranges.last[k]));
   }
+  if (last < first) return 0.0;  // no piece of the line on this side
+  if (groove_side < 0)
+    first = lo;
+  else
+    last = hi;
   double widest = 0.0;
   int prev = -1;  // the last point on the line
   for (int i = first; i <= last; ++i) {
@@ -2994,10 +3004,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // may hide the root too (v_groove_hidden_root_factor).
       const double tol_hole = 3.0 * p.noise_ref_mm;
       const double v_hole = std::max(
-          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole) : 0.0,
-          tb >= 0
-              ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1, tol_hole)
-              : 0.0);
+          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole, +1)
+                  : 0.0,
+          tb >= 0 ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1,
+                                           tol_hole, -1)
+                  : 0.0);
       const double q_hidden_root =
           v_groove_hidden_root_factor(nothing_between, v_hole, h_root, f.root_from_track);
       // Each face meets its top plate where the plate's light begins
