@@ -1612,36 +1612,45 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
 // farther off than 0.1 mm).
 constexpr double kHiddenRootMaxMm = 0.1;
 
-// A V-groove's root may be hidden. Where no light lies between the faces'
-// ends below the groove's top (no land wall, no backing, no clutter: only
-// spatter in flight, nearer the sensor than the top, or nothing), a dropout
-// over the root cuts both faces just as a root gap's edges do: the faces'
-// ends are where the light stopped, and the root lies anywhere from their
-// height down to the faces' intersection. One frame tells the two apart
-// only by what it shows elsewhere: a frame whose top plates lost a stretch
-// of columns (a hole of kDropoutEvidenceMm or more inside one, the plate
-// continuing beyond it) may have lost the root's too.
+// A V-groove's root may be hidden. Where no land wall is seen at the
+// root's edges (wall_seen false: no light below the root within
+// kWallAtEdgeRefs noise_ref across of an edge; v_groove_wall_at_edge), a
+// dropout over the root cuts both faces just as a root gap's edges do: the
+// faces' ends are where the light stopped, and the root lies anywhere from
+// their height down to the faces' intersection. Light between the ends that
+// is no wall at an edge (a ghost in the dropout's columns lying flat or off
+// both edges, spatter, a face's own light) does not show where the root is.
+// One frame tells the two apart only by what it shows elsewhere: a frame
+// whose top plates lost a stretch of columns (a hole of kDropoutEvidenceMm
+// or more inside one, the plate continuing beyond it) may have lost the
+// root's too.
 // There the seam point's uncertainty is the remaining depth (h_root, the
 // root's height above the intersection; the narrower the true gap, the
 // deeper its root), and the factor on q_geometry falls with it as the butt
 // path's hidden edge: 1 up to half kHiddenRootMaxMm, 0 at it (an ok frame
 // is then at most 0.075 mm off from this cause). A root height the track
 // confirms (root_from_track) is not hidden.
-double v_groove_hidden_root_factor(bool nothing_between, double hole_mm, double h_root,
+double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root,
                                    bool root_from_track) {
-  if (!nothing_between || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm)
-    return 1.0;
+  if (wall_seen || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm) return 1.0;
   return std::clamp((kHiddenRootMaxMm - h_root) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
 }
 
-// Whether no profile point between indices first and last lies at or below
-// a V-groove's top (height h_air above the faces' intersection x along the
-// groove's normal n_yz): nothing but spatter in flight, or nothing at all.
-bool v_groove_nothing_between(const Profile& pr, int first, int last, const Eigen::Vector2d& x,
-                              const Eigen::Vector2d& n_yz, double h_air) {
-  for (int i = first; i <= last; ++i)
-    if (n_yz.dot(pr.yz(i) - x) <= h_air) return false;
-  return true;
+// A land's side wall hangs from its root edge along the groove's normal:
+// its light lies at the edge's position across the groove, whatever its
+// depth (the noisy and hard sets' walls: within 0.035 mm of the edge down to
+// 1 mm below the root). A ghost of a face in a dropout's columns lies
+// 0.05-0.13 mm off the edge it is next to (hard tilted grooves, reported ok
+// 0.17-0.22 mm off the root on a dropout).
+constexpr double kWallAtEdgeRefs = 3.0;  // noise_ref: the profile's across tolerance
+
+// Whether point q (across the groove si, below_root under the root along
+// its normal) is a land wall's light: below the root by more than tol_h and
+// within kWallAtEdgeRefs noise_ref across of one edge (s_lo, s_hi).
+bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_hi, double tol_h,
+                           const SeamParams& p) {
+  return below_root > tol_h &&
+         std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
 }
 
 // Whether profile point j, between points a and b of a top plate's line
@@ -2874,7 +2883,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      bool nothing_between = false;                     // v_groove_nothing_between
+      bool wall_seen = false;                           // v_groove_wall_at_edge
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -2907,6 +2916,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+          wall_seen = wall_seen || v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p);
           const int w = wall_side(si, below);
           if (w < 0) continue;
           const auto k = static_cast<std::size_t>(w);
@@ -2956,7 +2966,6 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
         }
         q_clutter = clutter_factor(gap_clutter, p);
-        nothing_between = v_groove_nothing_between(pr, a.last + 1, b.first - 1, x, n_yz, h_air);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -3010,7 +3019,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                            tol_hole, -1)
                   : 0.0);
       const double q_hidden_root =
-          v_groove_hidden_root_factor(nothing_between, v_hole, h_root, f.root_from_track);
+          v_groove_hidden_root_factor(wall_seen, v_hole, h_root, f.root_from_track);
       // Each face meets its top plate where the plate's light begins
       // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
       double q_top = 1.0;
