@@ -524,8 +524,8 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       EXPECT_EQ(census.measurable, st[0].measurable) << census_name;
       if (seed == kSeed) {
         // What holds on the committed seed (measured with the steep-face
-        // pass on, the default; spread_lines off / on: noisy 46 / 46 of 48
-        // ok, hard 10 / 10 of 37, no wrong answer; out of sample, seeds
+        // pass on, the default; spread_lines off / on: noisy 47 / 47 of 48
+        // ok, hard 8 / 8 of 37, no wrong answer; out of sample, seeds
         // 21-23, noisy 47 / 47, 44 / 43, 46 / 46): the option loses no
         // noisy frame here and gives no wrong answer (the frames it would add
         // are found without it: a face's far piece or a land wall is no
