@@ -738,6 +738,39 @@ TEST(SeamQuality, AVGrooveRootIsShownOnlyByAWallAtItsEdge) {
   }
 }
 
+// A V root read without a gap whose faces' last columns are smeared (a lit
+// gap wall seen through a narrow root gap spreads their light over many
+// rows, and the faces' light runs on across the gap: hard seed 26 frame 44,
+// a 0.17 mm gap read as none, 0.12 mm off at q 0.90) may lie up to the
+// smeared run's top: a sharp V whose -y face's last 4 columns (the root's
+// included) are twice as wide as the rest is refused (the run's top 0.13 mm
+// above the intersection); two such columns (fewer than kRootSmearRun) keep
+// it ok.
+TEST(SeamQuality, AVGrooveRootWithoutAGapUnderSmearedFaceEndsMayBeAGap) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0;
+  constexpr float kStripeFwhmRows = 4.4f;  // a face's stripe FWHM of the noisy set
+  constexpr float kSmearFwhmRows = 9.0f;   // a smeared column's (the frame above: 8-12)
+  for (const int smeared : {2, 4}) {
+    Built b = build(v_groove_z(depth, half_open, 0.0), 0.0, 1, -6.0 + 0.0125);
+    int vertex = 0;  // the deepest point: the root
+    for (int i = 0; i < b.profile.count; ++i) {
+      b.profile.width_px[static_cast<std::size_t>(i)] = kStripeFwhmRows;
+      if (b.profile.z_mm[static_cast<std::size_t>(i)] >
+          b.profile.z_mm[static_cast<std::size_t>(vertex)])
+        vertex = i;
+    }
+    for (int i = vertex - smeared + 1; i <= vertex; ++i)
+      b.profile.width_px[static_cast<std::size_t>(i)] = kSmearFwhmRows;
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(b, p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, smeared < 3)
+        << smeared << " smeared columns, q " << m.quality << " geometry " << f.q_geometry;
+    EXPECT_NEAR(m.p_S.z(), depth, kExactTolMm + kPitchMm / std::tan(half_open));
+  }
+}
+
 // The hidden-root rule's evidence is columns a top plate lost (none of its
 // light between two of its points), not columns whose peak speckle moved
 // off the plate's line: a moved peak stays inside the stripe's own light

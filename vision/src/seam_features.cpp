@@ -1630,10 +1630,15 @@ constexpr double kHiddenRootMaxMm = 0.1;
 // path's hidden edge: 1 up to half kHiddenRootMaxMm, 0 at it (an ok frame
 // is then at most 0.075 mm off from this cause). A root height the track
 // confirms (root_from_track) is not hidden.
+// The factor for a root that may lie up to h_mm from where it is read: 1
+// up to half kHiddenRootMaxMm, 0 at it.
+double hidden_root_depth_factor(double h_mm) {
+  return std::clamp((kHiddenRootMaxMm - h_mm) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+}
 double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root,
                                    bool root_from_track) {
   if (wall_seen || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm) return 1.0;
-  return std::clamp((kHiddenRootMaxMm - h_root) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+  return hidden_root_depth_factor(h_root);
 }
 
 // A land's side wall hangs from its root edge along the groove's normal:
@@ -1651,6 +1656,43 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
                            const SeamParams& p) {
   return below_root > tol_h &&
          std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
+}
+
+// A V root read without a gap (the faces' ends within root_gap_min_mm)
+// whose faces' root-side columns hold a lit gap wall's light: a root gap
+// the frame does not resolve. A wall seen through a narrow gap smears the
+// stripe of the faces' last columns over many rows (their FWHM over
+// kRootSmearRatio times the face's median; a face's own speckled widths
+// stay under it but for single columns), and the faces' light runs on
+// across the gap's columns without a lost one. The gap's edges lie
+// somewhere along the smeared run: the root up to the height above the
+// faces' intersection x (along n_yz) of the run's innermost point on that
+// face. Returns the larger of the two faces' heights (0: fewer than
+// kRootSmearRun smeared columns at both ends).
+constexpr double kRootSmearRatio = 1.5;
+constexpr int kRootSmearRun = 3;
+double v_groove_smeared_root_mm(const Profile& pr, const Segment& a, const Segment& b,
+                                const Eigen::Vector2d& x, const Eigen::Vector2d& n_yz) {
+  double h = 0.0;
+  for (const int side : {+1, -1}) {
+    const Segment& s = side > 0 ? a : b;
+    std::array<float, 64> w{};
+    int n = 0;
+    for (int i = s.first; i <= s.last && n < static_cast<int>(w.size()); ++i)
+      w[static_cast<std::size_t>(n++)] = pr.width_px[static_cast<std::size_t>(i)];
+    if (n < 2 * kRootSmearRun) continue;
+    std::nth_element(w.begin(), w.begin() + n / 2, w.begin() + n);
+    const double wide = kRootSmearRatio * w[static_cast<std::size_t>(n / 2)];
+    const int end = side > 0 ? s.last : s.first, other = side > 0 ? s.first : s.last;
+    int k = end, run = 0;
+    while (k != other && pr.width_px[static_cast<std::size_t>(k)] > wide) {
+      k -= side;
+      ++run;
+    }
+    if (run < kRootSmearRun) continue;
+    h = std::max(h, n_yz.dot(pr.yz(k + side) - x));
+  }
+  return h;
 }
 
 // Whether profile point j, between points a and b of a top plate's line
@@ -3018,8 +3060,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           tb >= 0 ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1,
                                            tol_hole, -1)
                   : 0.0);
-      const double q_hidden_root =
+      double q_hidden_root =
           v_groove_hidden_root_factor(wall_seen, v_hole, h_root, f.root_from_track);
+      // A root read without a gap whose faces' last columns hold a lit gap
+      // wall's smear: a gap the frame does not resolve, the root up to the
+      // smeared run's top (v_groove_smeared_root_mm; hard seed 26 frame 44:
+      // a 0.17 mm gap bridged by its walls' light, read at the intersection,
+      // 0.12 mm off at q 0.90). A root height the track confirms stands.
+      if (!exclude_gap && !f.root_from_track)
+        q_hidden_root = std::min(
+            q_hidden_root, hidden_root_depth_factor(v_groove_smeared_root_mm(pr, a, b, x, n_yz)));
       // Each face meets its top plate where the plate's light begins
       // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
       double q_top = 1.0;
