@@ -706,21 +706,27 @@ TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
 // Only a land wall at a root edge shows where the root is: light below the
 // root that lies off both edges across the groove (a face's ghost in the
 // dropout's columns, 0.05-0.13 mm inside the gap: hard seeds 35 frame 6 and
-// 37 frame 22, 0.15-0.17 mm off at q 0.75-0.83) leaves the root as hidden as
-// no light at all. Same groove as above, a 0.6 mm root gap, a dropout in
-// the -y top plate, light 0.6 mm below the +y edge over kLightWidthMm
-// across: at the edge (a wall) the frame is ok, kGhostInsideMm inside the
-// gap it is refused (without the rule: ok at q 0.88, its light scored as
-// 0.4 clutter points).
+// 37 frame 22, 0.15-0.17 mm off at q 0.75-0.83), or a single point at an
+// edge (a wall is a run; hard seed 26 frame 2: a ghost's last point at the
+// edge, 0.22 mm off at q 0.87), leaves the root as hidden as no light at
+// all. Same groove as above, a 0.6 mm root gap, a dropout in the -y top
+// plate, light 0.6 mm below the +y edge: over kLightWidthMm at the edge (a
+// wall) the frame is ok; the same light kGhostInsideMm inside the gap (ok at
+// q 0.67 without the rule), or one column of it at the edge, is refused.
 TEST(SeamQuality, AVGrooveRootIsShownOnlyByAWallAtItsEdge) {
   const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.6;
   constexpr double kHole[2] = {-4.5, -4.2};  // a dropout in the -y top plate (12 columns)
   constexpr double kLightDepthMm = 0.6;      // the light's depth below the +y edge
-  constexpr double kLightWidthMm = 0.025;    // one column or two
+  constexpr double kLightWidthMm = 0.05;     // two columns
   constexpr double kGhostInsideMm = 0.07;    // beyond kWallAtEdgeRefs noise_ref (0.045 mm)
-  for (const bool at_edge : {true, false}) {
-    const double inside = at_edge ? 0.0 : kGhostInsideMm;  // from the edge into the gap
-    const double y1 = gap / 2 - inside, y0 = y1 - kLightWidthMm;
+  struct Case {
+    double inside_mm, width_mm;
+    bool ok;
+  };
+  const Case cases[] = {
+      {0.0, kLightWidthMm, true}, {kGhostInsideMm, kLightWidthMm, false}, {0.0, kPitchMm, false}};
+  for (const Case& c : cases) {
+    const double y1 = gap / 2 - c.inside_mm, y0 = y1 - c.width_mm;
     const auto vg = v_groove_z(depth, half_open, gap);
     const auto z = [&](double y) -> std::optional<double> {
       if (y > kHole[0] && y < kHole[1]) return std::nullopt;
@@ -731,9 +737,9 @@ TEST(SeamQuality, AVGrooveRootIsShownOnlyByAWallAtItsEdge) {
     p.joint = JointType::kVGroove;
     SeamFeatures f;
     const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
-    EXPECT_EQ(m.status == SeamStatus::kOk, at_edge)
-        << "at edge " << at_edge << " q " << m.quality << " geometry " << f.q_geometry
-        << " clutter " << f.gap_clutter_points;
+    EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
+        << "inside " << c.inside_mm << " width " << c.width_mm << " q " << m.quality << " geometry "
+        << f.q_geometry << " clutter " << f.gap_clutter_points;
     EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
   }
 }

@@ -1612,9 +1612,15 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
 // farther off than 0.1 mm).
 constexpr double kHiddenRootMaxMm = 0.1;
 
+// The factor for a root that may lie up to h_mm from where it is read: 1
+// up to half kHiddenRootMaxMm, 0 at it.
+double hidden_root_depth_factor(double h_mm) {
+  return std::clamp((kHiddenRootMaxMm - h_mm) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+}
+
 // A V-groove's root may be hidden. Where no land wall is seen at the
-// root's edges (wall_seen false: no light below the root within
-// kWallAtEdgeRefs noise_ref across of an edge; v_groove_wall_at_edge), a
+// root's edges (wall_seen false: fewer than kEdgeWallMinPoints points below the
+// root within kWallAtEdgeRefs noise_ref across of one edge), a
 // dropout over the root cuts both faces just as a root gap's edges do: the
 // faces' ends are where the light stopped, and the root lies anywhere from
 // their height down to the faces' intersection. Light between the ends that
@@ -1630,11 +1636,6 @@ constexpr double kHiddenRootMaxMm = 0.1;
 // path's hidden edge: 1 up to half kHiddenRootMaxMm, 0 at it (an ok frame
 // is then at most 0.075 mm off from this cause). A root height the track
 // confirms (root_from_track) is not hidden.
-// The factor for a root that may lie up to h_mm from where it is read: 1
-// up to half kHiddenRootMaxMm, 0 at it.
-double hidden_root_depth_factor(double h_mm) {
-  return std::clamp((kHiddenRootMaxMm - h_mm) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
-}
 double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root,
                                    bool root_from_track) {
   if (wall_seen || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm) return 1.0;
@@ -1648,6 +1649,9 @@ double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root
 // 0.05-0.13 mm off the edge it is next to (hard tilted grooves, reported ok
 // 0.17-0.22 mm off the root on a dropout).
 constexpr double kWallAtEdgeRefs = 3.0;  // noise_ref: the profile's across tolerance
+// A wall is a run: one point at an edge is no wall (a ghost's last point
+// beside the edge, hard seed 26 frame 2: 0.22 mm off at q 0.87).
+constexpr int kEdgeWallMinPoints = 2;
 
 // Whether point q (across the groove si, below_root under the root along
 // its normal) is a land wall's light: below the root by more than tol_h and
@@ -2925,7 +2929,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      bool wall_seen = false;                           // v_groove_wall_at_edge
+      bool wall_seen = false;    // a land wall at an edge: kEdgeWallMinPoints at it
+      int wall_pts[2] = {0, 0};  // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -2958,7 +2963,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
-          wall_seen = wall_seen || v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p);
+          if (v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p))
+            ++wall_pts[std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1];
+          wall_seen = wall_pts[0] >= kEdgeWallMinPoints || wall_pts[1] >= kEdgeWallMinPoints;
           const int w = wall_side(si, below);
           if (w < 0) continue;
           const auto k = static_cast<std::size_t>(w);
