@@ -703,6 +703,80 @@ TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
   }
 }
 
+// Only a land wall at a root edge shows where the root is: light below the
+// root that lies off both edges across the groove (a face's ghost in the
+// dropout's columns, 0.05-0.13 mm inside the gap: hard seeds 35 frame 6 and
+// 37 frame 22, 0.15-0.17 mm off at q 0.75-0.83), or a single point at an
+// edge (a wall is a run; hard seed 26 frame 2: a ghost's last point at the
+// edge, 0.22 mm off at q 0.87), leaves the root as hidden as no light at
+// all. Same groove as above, a 0.6 mm root gap, a dropout in the -y top
+// plate, light 0.6 mm below the +y edge: over kLightWidthMm at the edge (a
+// wall) the frame is ok; the same light kGhostInsideMm inside the gap (ok at
+// q 0.67 without the rule), or one column of it at the edge, is refused.
+TEST(SeamQuality, AVGrooveRootIsShownOnlyByAWallAtItsEdge) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.6;
+  constexpr double kHole[2] = {-4.5, -4.2};  // a dropout in the -y top plate (12 columns)
+  constexpr double kLightDepthMm = 0.6;      // the light's depth below the +y edge
+  constexpr double kLightWidthMm = 0.05;     // two columns
+  constexpr double kGhostInsideMm = 0.07;    // beyond kWallAtEdgeRefs noise_ref (0.045 mm)
+  struct Case {
+    double inside_mm, width_mm;
+    bool ok;
+  };
+  const Case cases[] = {
+      {0.0, kLightWidthMm, true}, {kGhostInsideMm, kLightWidthMm, false}, {0.0, kPitchMm, false}};
+  for (const Case& c : cases) {
+    const double y1 = gap / 2 - c.inside_mm, y0 = y1 - c.width_mm;
+    const auto vg = v_groove_z(depth, half_open, gap);
+    const auto z = [&](double y) -> std::optional<double> {
+      if (y > kHole[0] && y < kHole[1]) return std::nullopt;
+      if (y > y0 && y < y1) return depth + kLightDepthMm + 20.0 * (y - y0);
+      return vg(y);
+    };
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
+        << "inside " << c.inside_mm << " width " << c.width_mm << " q " << m.quality << " geometry "
+        << f.q_geometry << " clutter " << f.gap_clutter_points;
+    EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  }
+}
+
+// A V root read without a gap whose faces' last columns are smeared (a lit
+// gap wall seen through a narrow root gap spreads their light over many
+// rows, and the faces' light runs on across the gap: hard seed 26 frame 44,
+// a 0.17 mm gap read as none, 0.12 mm off at q 0.90) may lie up to the
+// smeared run's top: a sharp V whose -y face's last 4 columns (the root's
+// included) are twice as wide as the rest is refused (the run's top 0.13 mm
+// above the intersection); two such columns (fewer than kRootSmearRun) keep
+// it ok.
+TEST(SeamQuality, AVGrooveRootWithoutAGapUnderSmearedFaceEndsMayBeAGap) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0;
+  constexpr float kStripeFwhmRows = 4.4f;  // a face's stripe FWHM of the noisy set
+  constexpr float kSmearFwhmRows = 9.0f;   // a smeared column's (the frame above: 8-12)
+  for (const int smeared : {2, 4}) {
+    Built b = build(v_groove_z(depth, half_open, 0.0), 0.0, 1, -6.0 + 0.0125);
+    int vertex = 0;  // the deepest point: the root
+    for (int i = 0; i < b.profile.count; ++i) {
+      b.profile.width_px[static_cast<std::size_t>(i)] = kStripeFwhmRows;
+      if (b.profile.z_mm[static_cast<std::size_t>(i)] >
+          b.profile.z_mm[static_cast<std::size_t>(vertex)])
+        vertex = i;
+    }
+    for (int i = vertex - smeared + 1; i <= vertex; ++i)
+      b.profile.width_px[static_cast<std::size_t>(i)] = kSmearFwhmRows;
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(b, p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, smeared < 3)
+        << smeared << " smeared columns, q " << m.quality << " geometry " << f.q_geometry;
+    EXPECT_NEAR(m.p_S.z(), depth, kExactTolMm + kPitchMm / std::tan(half_open));
+  }
+}
+
 // The hidden-root rule's evidence is columns a top plate lost (none of its
 // light between two of its points), not columns whose peak speckle moved
 // off the plate's line: a moved peak stays inside the stripe's own light
@@ -759,6 +833,39 @@ TEST(SeamQuality, AVGrooveTopPlatesSpeckleMovedColumnsAreNoDropout) {
     EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
         << c.columns << " columns, stretch " << static_cast<int>(c.stretch) << " q " << m.quality
         << " geometry " << f.q_geometry;
+    EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+  }
+}
+
+// The hidden-root rule's evidence is read along the top plate from the
+// groove's side: a dropout beside the face's top can leave the plate's first
+// columns a piece too short to be a line (under min_length_mm), and the
+// columns it took lie before the plate's line's first point (hard seed 32
+// frame 28: 8 columns dark between a 7-column piece and the plate, the root
+// read 0.33 mm high on a dropout at q 0.93). Same groove as above, a 0.6 mm
+// root gap with nothing between the faces' ends: the -y plate's light from
+// the groove's top edge over kPieceColumns, then kDarkColumns dark, then the
+// plate refuses the frame; the same piece and the plate without the dark
+// stretch keep it ok.
+TEST(SeamQuality, AVGrooveTopPlatesDropoutBesideTheFaceIsEvidence) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.6;
+  constexpr int kPieceColumns = 6;  // 0.15 mm of plate light: no line of its own
+  constexpr int kDarkColumns = 8;   // 0.2 mm dark: a dropout (kDropoutEvidenceMm 0.1 mm)
+  const double edge_y = -(depth * std::tan(half_open) + gap / 2);  // the -y plate's groove edge
+  for (const bool dark : {false, true}) {
+    const auto vg = v_groove_z(depth, half_open, gap);
+    const auto z = [&](double y) -> std::optional<double> {
+      const double from_edge = (edge_y - y) / kPitchMm;  // columns beyond the edge, on the plate
+      if (dark && from_edge > kPieceColumns && from_edge < kPieceColumns + kDarkColumns)
+        return std::nullopt;
+      return vg(y);
+    };
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, !dark)
+        << "dark " << dark << " q " << m.quality << " geometry " << f.q_geometry;
     EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
   }
 }

@@ -1612,36 +1612,91 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
 // farther off than 0.1 mm).
 constexpr double kHiddenRootMaxMm = 0.1;
 
-// A V-groove's root may be hidden. Where no light lies between the faces'
-// ends below the groove's top (no land wall, no backing, no clutter: only
-// spatter in flight, nearer the sensor than the top, or nothing), a dropout
-// over the root cuts both faces just as a root gap's edges do: the faces'
-// ends are where the light stopped, and the root lies anywhere from their
-// height down to the faces' intersection. One frame tells the two apart
-// only by what it shows elsewhere: a frame whose top plates lost a stretch
-// of columns (a hole of kDropoutEvidenceMm or more inside one, the plate
-// continuing beyond it) may have lost the root's too.
+// The factor for a root that may lie up to h_mm from where it is read: 1
+// up to half kHiddenRootMaxMm, 0 at it.
+double hidden_root_depth_factor(double h_mm) {
+  return std::clamp((kHiddenRootMaxMm - h_mm) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+}
+
+// A V-groove's root may be hidden. Where no land wall is seen at the
+// root's edges (wall_seen false: fewer than kEdgeWallMinPoints points below the
+// root within kWallAtEdgeRefs noise_ref across of one edge), a
+// dropout over the root cuts both faces just as a root gap's edges do: the
+// faces' ends are where the light stopped, and the root lies anywhere from
+// their height down to the faces' intersection. Light between the ends that
+// is no wall at an edge (a ghost in the dropout's columns lying flat or off
+// both edges, spatter, a face's own light) does not show where the root is.
+// One frame tells the two apart only by what it shows elsewhere: a frame
+// whose top plates lost a stretch of columns (a hole of kDropoutEvidenceMm
+// or more inside one, the plate continuing beyond it) may have lost the
+// root's too.
 // There the seam point's uncertainty is the remaining depth (h_root, the
 // root's height above the intersection; the narrower the true gap, the
 // deeper its root), and the factor on q_geometry falls with it as the butt
 // path's hidden edge: 1 up to half kHiddenRootMaxMm, 0 at it (an ok frame
 // is then at most 0.075 mm off from this cause). A root height the track
 // confirms (root_from_track) is not hidden.
-double v_groove_hidden_root_factor(bool nothing_between, double hole_mm, double h_root,
+double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root,
                                    bool root_from_track) {
-  if (!nothing_between || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm)
-    return 1.0;
-  return std::clamp((kHiddenRootMaxMm - h_root) / (0.5 * kHiddenRootMaxMm), 0.0, 1.0);
+  if (wall_seen || root_from_track || h_root <= 0.0 || hole_mm < kDropoutEvidenceMm) return 1.0;
+  return hidden_root_depth_factor(h_root);
 }
 
-// Whether no profile point between indices first and last lies at or below
-// a V-groove's top (height h_air above the faces' intersection x along the
-// groove's normal n_yz): nothing but spatter in flight, or nothing at all.
-bool v_groove_nothing_between(const Profile& pr, int first, int last, const Eigen::Vector2d& x,
-                              const Eigen::Vector2d& n_yz, double h_air) {
-  for (int i = first; i <= last; ++i)
-    if (n_yz.dot(pr.yz(i) - x) <= h_air) return false;
-  return true;
+// A land's side wall hangs from its root edge along the groove's normal:
+// its light lies at the edge's position across the groove, whatever its
+// depth (the noisy and hard sets' walls: within 0.035 mm of the edge down to
+// 1 mm below the root). A ghost of a face in a dropout's columns lies
+// 0.05-0.13 mm off the edge it is next to (hard tilted grooves, reported ok
+// 0.17-0.22 mm off the root on a dropout).
+constexpr double kWallAtEdgeRefs = 3.0;  // noise_ref: the profile's across tolerance
+// A wall is a run: one point at an edge is no wall (a ghost's last point
+// beside the edge, hard seed 26 frame 2: 0.22 mm off at q 0.87).
+constexpr int kEdgeWallMinPoints = 2;
+
+// Whether point q (across the groove si, below_root under the root along
+// its normal) is a land wall's light: below the root by more than tol_h and
+// within kWallAtEdgeRefs noise_ref across of one edge (s_lo, s_hi).
+bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_hi, double tol_h,
+                           const SeamParams& p) {
+  return below_root > tol_h &&
+         std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
+}
+
+// A V root read without a gap (the faces' ends within root_gap_min_mm)
+// whose faces' root-side columns hold a lit gap wall's light: a root gap
+// the frame does not resolve. A wall seen through a narrow gap smears the
+// stripe of the faces' last columns over many rows (their FWHM over
+// kRootSmearRatio times the face's median; a face's own speckled widths
+// stay under it but for single columns), and the faces' light runs on
+// across the gap's columns without a lost one. The gap's edges lie
+// somewhere along the smeared run: the root up to the height above the
+// faces' intersection x (along n_yz) of the run's innermost point on that
+// face. Returns the larger of the two faces' heights (0: fewer than
+// kRootSmearRun smeared columns at both ends).
+constexpr double kRootSmearRatio = 1.5;
+constexpr int kRootSmearRun = 3;
+double v_groove_smeared_root_mm(const Profile& pr, const Segment& a, const Segment& b,
+                                const Eigen::Vector2d& x, const Eigen::Vector2d& n_yz) {
+  double h = 0.0;
+  for (const int side : {+1, -1}) {
+    const Segment& s = side > 0 ? a : b;
+    std::array<float, 64> w{};
+    int n = 0;
+    for (int i = s.first; i <= s.last && n < static_cast<int>(w.size()); ++i)
+      w[static_cast<std::size_t>(n++)] = pr.width_px[static_cast<std::size_t>(i)];
+    if (n < 2 * kRootSmearRun) continue;
+    std::nth_element(w.begin(), w.begin() + n / 2, w.begin() + n);
+    const double wide = kRootSmearRatio * w[static_cast<std::size_t>(n / 2)];
+    const int end = side > 0 ? s.last : s.first, other = side > 0 ? s.first : s.last;
+    int k = end, run = 0;
+    while (k != other && pr.width_px[static_cast<std::size_t>(k)] > wide) {
+      k -= side;
+      ++run;
+    }
+    if (run < kRootSmearRun) continue;
+    h = std::max(h, n_yz.dot(pr.yz(k + side) - x));
+  }
+  return h;
 }
 
 // Whether profile point j, between points a and b of a top plate's line
@@ -1671,15 +1726,25 @@ bool v_groove_plate_light(const Profile& pr, int a, int b, int j) {
 // bright, and loses no column to its own faintness as a steep face does:
 // such a stretch is a dropout (or a spatter's shadow). A column whose peak
 // speckle moved beyond tol (up to three in a row on the noisy set) still
-// holds the plate's light and ends the stretch.
+// holds the plate's light and ends the stretch. The stretch is searched
+// from the groove's side (groove_side -1: the groove lies before lo, +1:
+// after hi), not only from the line's first piece: a dropout beside the
+// groove's top edge leaves the plate's first columns a piece too short to
+// be a line (hard tilted grooves: 7 columns, then 8 dark), which is still
+// the plate's light on its line.
 double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const PieceRanges& ranges,
-                              int lo, int hi, double tol) {
+                              int lo, int hi, double tol, int groove_side) {
   int first = hi + 1, last = lo - 1;
   for (int k = 0; k < ranges.count; ++k) {
     if (ranges.last[k] < lo || ranges.first[k] > hi) continue;  // the other side's plate
     first = std::min(first, std::max(lo, ranges.first[k]));
     last = std::max(last, std::min(hi, ranges.last[k]));
   }
+  if (last < first) return 0.0;  // no piece of the line on this side
+  if (groove_side < 0)
+    first = lo;
+  else
+    last = hi;
   double widest = 0.0;
   int prev = -1;  // the last point on the line
   for (int i = first; i <= last; ++i) {
@@ -2878,7 +2943,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      bool nothing_between = false;                     // v_groove_nothing_between
+      bool wall_seen = false;    // a land wall at an edge: kEdgeWallMinPoints at it
+      int wall_pts[2] = {0, 0};  // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -2911,6 +2977,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+          if (v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p))
+            ++wall_pts[std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1];
+          wall_seen = wall_pts[0] >= kEdgeWallMinPoints || wall_pts[1] >= kEdgeWallMinPoints;
           const int w = wall_side(si, below);
           if (w < 0) continue;
           const auto k = static_cast<std::size_t>(w);
@@ -2960,7 +3029,6 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
         }
         q_clutter = clutter_factor(gap_clutter, p);
-        nothing_between = v_groove_nothing_between(pr, a.last + 1, b.first - 1, x, n_yz, h_air);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -3008,12 +3076,21 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // may hide the root too (v_groove_hidden_root_factor).
       const double tol_hole = 3.0 * p.noise_ref_mm;
       const double v_hole = std::max(
-          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole) : 0.0,
-          tb >= 0
-              ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1, tol_hole)
-              : 0.0);
-      const double q_hidden_root =
-          v_groove_hidden_root_factor(nothing_between, v_hole, h_root, f.root_from_track);
+          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole, +1)
+                  : 0.0,
+          tb >= 0 ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1,
+                                           tol_hole, -1)
+                  : 0.0);
+      double q_hidden_root =
+          v_groove_hidden_root_factor(wall_seen, v_hole, h_root, f.root_from_track);
+      // A root read without a gap whose faces' last columns hold a lit gap
+      // wall's smear: a gap the frame does not resolve, the root up to the
+      // smeared run's top (v_groove_smeared_root_mm; hard seed 26 frame 44:
+      // a 0.17 mm gap bridged by its walls' light, read at the intersection,
+      // 0.12 mm off at q 0.90). A root height the track confirms stands.
+      if (!exclude_gap && !f.root_from_track)
+        q_hidden_root = std::min(
+            q_hidden_root, hidden_root_depth_factor(v_groove_smeared_root_mm(pr, a, b, x, n_yz)));
       // Each face meets its top plate where the plate's light begins
       // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
       double q_top = 1.0;
