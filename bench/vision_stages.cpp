@@ -22,6 +22,13 @@
 // bench/stage-instructions.sh counts the instructions each stage executes
 // per call (callgrind, one round): a figure the machine's load does not move.
 //
+// vision_stages --frames [N] prints, after the table, the N slowest frames
+// (default all) by their median Pipeline::process time over the rounds: each
+// frame's place in the cycle, joint, set, scene, what the stages met (the
+// extractor's columns, the columns the steep-face pass filled, profile
+// points, segments, status) and its median time per stage
+// (stage-instructions.sh --frames counts their instructions).
+//
 // vision_stages --digest FILE writes, instead, one line per frame and
 // configuration (the frames above and more of other seeds, every stripe
 // method, with and without a seam window) holding the profile, the
@@ -108,7 +115,34 @@ double pct(std::vector<double> v, double p) {
   return v[std::min(v.size() - 1, k == 0 ? 0 : k - 1)];
 }
 
-int run_timing() {
+// Where each cycling frame comes from: its set (0 clean, 1 noisy, 2 hard)
+// and scene index, found by its image among the frames in their unshuffled
+// order (joint, set, index).
+struct FrameLabel {
+  int set = -1;
+  int index = -1;
+};
+
+std::vector<FrameLabel> frame_labels(const std::vector<Frame>& fr) {
+  const std::vector<Frame> plain = frames(kSeed, kFramesPerCase, false);
+  std::vector<FrameLabel> out(fr.size());
+  for (std::size_t i = 0; i < fr.size(); ++i) {
+    for (std::size_t k = 0; k < plain.size(); ++k) {
+      const cv::Mat& a = fr[i].image;
+      const cv::Mat& b = plain[k].image;
+      if (fr[i].joint != plain[k].joint || a.size() != b.size() || a.type() != b.type() ||
+          !a.isContinuous() || !b.isContinuous() ||
+          std::memcmp(a.data, b.data, a.total() * a.elemSize()) != 0)
+        continue;
+      out[i].set = static_cast<int>(k / kFramesPerCase) % 3;
+      out[i].index = static_cast<int>(k % kFramesPerCase);
+      break;
+    }
+  }
+  return out;
+}
+
+int run_timing(int list_frames) {
   const char* env = std::getenv("SEAMTRACK_BENCH_STAGE_ROUNDS");
   const int rounds = env ? std::atoi(env) : kRounds;
   const std::vector<Frame> fr = frames(kSeed, kFramesPerCase, true);
@@ -138,6 +172,15 @@ int run_timing() {
                                 "whole - extraction - down"};
   std::vector<double> whole(fr.size()), extract(fr.size());
   std::vector<double> t[kStages];
+  // Per frame and stage, every round's time (--frames), and what the
+  // stages met in the frame.
+  std::vector<std::vector<double>> per[kStages];
+  for (auto& v : per) v.resize(fr.size());
+  struct Met {
+    int extracted = 0, filled = 0, points = 0, segments = 0;
+    SeamStatus status = SeamStatus::kNoLine;
+  };
+  std::vector<Met> met(fr.size());
   double sink = 0.0;
   int measured = 0;
   for (int round = 0; round < rounds; ++round) {
@@ -159,14 +202,18 @@ int run_timing() {
       const Frame& f = fr[i];
       t[kWhole].push_back(whole[i]);
       t[kExtract].push_back(extract[i]);
+      per[kWhole][i].push_back(whole[i]);
+      per[kExtract][i].push_back(extract[i]);
       const PipelineConfig& c = st.config(f.joint);
       const bool steep = c.steep.applies_to(f.joint);
       // Stage by stage, then the four as one (the same work again).
       for (int pass = 0; pass < 2; ++pass) {
         work = stripes[i];  // the extractor's result, before the steep-face pass
         const double t0 = now_us();
-        if (steep) recover_steep_faces(c.steep, f.image, c.stripe.full_scale_16, work);
+        const int filled =
+            steep ? recover_steep_faces(c.steep, f.image, c.stripe.full_scale_16, work) : 0;
         const double t1 = now_us();
+        if (round == 0 && pass == 0) met[i] = {stripes[i].valid_count, filled, 0, 0, met[i].status};
         if (work.valid_count < c.min_valid_columns) break;  // the pipeline stops there
         build_profile(work, *st.table, profile);
         profile.detect_peak = detect_peak(c, f.image);
@@ -187,10 +234,21 @@ int run_timing() {
           t[kProfile].push_back((t2 - t1));
           t[kSegment].push_back((t3 - t2));
           t[kSeam].push_back((t4 - t3));
-          if (round == 0) ++measured;
+          if (steep) per[kSteep][i].push_back(t1 - t0);
+          per[kProfile][i].push_back(t2 - t1);
+          per[kSegment][i].push_back(t3 - t2);
+          per[kSeam][i].push_back(t4 - t3);
+          if (round == 0) {
+            ++measured;
+            met[i].points = profile.count;
+            met[i].segments = segments.count;
+            met[i].status = m.status;
+          }
         } else {
           t[kDown].push_back((t4 - t0));
           t[kRest].push_back(whole[i] - extract[i] - (t4 - t0));
+          per[kDown][i].push_back(t4 - t0);
+          per[kRest][i].push_back(whole[i] - extract[i] - (t4 - t0));
         }
       }
     }
@@ -206,6 +264,34 @@ int run_timing() {
     const double mean = t[s].empty() ? std::nan("") : sum / static_cast<double>(t[s].size());
     std::printf("%-26s %9.2f %9.2f %9.2f %9.2f %9.2f\n", names[s], pct(t[s], 50), pct(t[s], 90),
                 pct(t[s], 99), pct(t[s], 100), mean);
+  }
+  if (list_frames > 0) {
+    const std::vector<FrameLabel> label = frame_labels(fr);
+    std::vector<std::size_t> order(fr.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::vector<double> key(fr.size());
+    for (std::size_t i = 0; i < fr.size(); ++i) key[i] = pct(per[kWhole][i], 50);
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return key[a] > key[b]; });
+    static const char* const kSet[] = {"clean", "noisy", "hard"};
+    std::printf("\nslowest frames by median Pipeline::process time (us, median over %d rounds)\n",
+                rounds);
+    std::printf("%5s %-9s %-5s %3s %6s %6s %6s %4s %-12s %8s %8s %8s %8s %8s %8s %8s\n", "frame",
+                "joint", "set", "#", "cols", "filled", "points", "segs", "status", "whole",
+                "extract", "steep", "profile", "segment", "seam", "rest");
+    const int n = std::min(list_frames, static_cast<int>(fr.size()));
+    for (int k = 0; k < n; ++k) {
+      const std::size_t i = order[static_cast<std::size_t>(k)];
+      const FrameLabel& l = label[i];
+      const Met& mt = met[i];
+      std::printf("%5zu %-9s %-5s %3d %6d %6d %6d %4d %-12s", i,
+                  std::string(to_string(fr[i].joint)).c_str(), l.set >= 0 ? kSet[l.set] : "?",
+                  l.index, mt.extracted, mt.filled, mt.points, mt.segments,
+                  std::string(to_string(mt.status)).c_str());
+      for (const int s : {kWhole, kExtract, kSteep, kProfile, kSegment, kSeam, kRest})
+        std::printf(" %8.2f", pct(per[s][i], 50));
+      std::printf("\n");
+    }
   }
   std::printf("(checksum %.6f)\n", sink);
   return 0;
@@ -319,9 +405,17 @@ int run_digest(const char* path) {
 int main(int argc, char** argv) {
   if (argc == 3 && std::strcmp(argv[1], "--digest") == 0)
     return seamtrack::vision::run_digest(argv[2]);
+  if (argc >= 2 && argc <= 3 && std::strcmp(argv[1], "--frames") == 0) {
+    const int n = argc == 3 ? std::atoi(argv[2]) : 1 << 30;
+    if (n <= 0) {
+      std::fprintf(stderr, "vision_stages: --frames takes a positive count\n");
+      return 2;
+    }
+    return seamtrack::vision::run_timing(n);
+  }
   if (argc != 1) {
-    std::fprintf(stderr, "usage: vision_stages [--digest FILE]\n");
+    std::fprintf(stderr, "usage: vision_stages [--digest FILE | --frames [N]]\n");
     return 2;
   }
-  return seamtrack::vision::run_timing();
+  return seamtrack::vision::run_timing(0);
 }
