@@ -44,25 +44,37 @@ struct Ridge {
   double centroid = 0.0;  // the centre before it is rounded to float
 };
 
-// Column c of an image: its pixel at ROI row r, by the row stride.
+// Column c of an image: its pixel at ROI row r, by the row stride (an
+// integer: 8 or 16 bits).
 template <typename T>
 struct ColumnView {
   ColumnView(const cv::Mat& img, int c)
-      : base(img.ptr<T>(0) + c), stride(img.step1()), rows(img.rows) {}
-  float operator()(int r) const {
-    return static_cast<float>(base[static_cast<std::size_t>(r) * stride]);
-  }
+      : base(img.ptr<T>(0) + c), stride(img.step[0] / sizeof(T)), rows(img.rows) {}
+  int operator()(int r) const { return base[static_cast<std::size_t>(r) * stride]; }
   const T* base;
   std::size_t stride;
   int rows;
 };
+
+// std::lround(y) for |y| < 2^31 (halfway cases away from zero), without
+// the library call: y less its truncation is exact.
+inline int round_row(double y) {
+  int i = static_cast<int>(y);
+  const double f = y - static_cast<double>(i);
+  if (f >= 0.5) ++i;
+  if (f <= -0.5) --i;
+  return i;
+}
 
 // The ridge of a column in the search window about ROI row yc: false where
 // there is none that a spread line could be (too dim, too narrow, too
 // wide, or cut by the window's or the ROI's edge). Its centre is checked
 // against the path by on_path(): the measurement depends on the path's row
 // only through yc, so the slope search reuses it for every slope that
-// rounds to the same row.
+// rounds to the same row. Pixels are integers, so the strips' and 3-row
+// sums (at most 3 x 65535) are exact in int as in float, in any order; a
+// sum is at or above the float half maximum exactly where it is at or
+// above its ceiling.
 template <typename T>
 bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float min_peak,
               Ridge* out) {
@@ -71,46 +83,72 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   const int lo = yc - H, hi = yc + H;
   if (lo < 1 || hi > h - 2) return false;
   // Background: the darker of the window's two end strips (3 rows each).
-  float top = 0.0f, bottom = 0.0f;
-  for (int k = 0; k < 3; ++k) {
-    top += px(lo + k);
-    bottom += px(hi - k);
-  }
-  const float bg = std::min(top, bottom) / 3.0f;
-  // Peak: the brightest 3-row sum within the offset tolerance (plus a row).
+  const int top = px(lo) + px(lo + 1) + px(lo + 2);
+  const int bottom = px(hi) + px(hi - 1) + px(hi - 2);
+  const float bg = static_cast<float>(std::min(top, bottom)) / 3.0f;
+  // Peak: the brightest 3-row sum within the offset tolerance (plus a row),
+  // the first of equal ones.
   const int reach = static_cast<int>(std::ceil(p.max_offset_px)) + 1;
   int pr = yc;
-  float best = -1.0f;
-  for (int r = std::max(lo + 1, yc - reach); r <= std::min(hi - 1, yc + reach); ++r) {
-    const float s = px(r - 1) + px(r) + px(r + 1);
-    if (s > best) {
-      best = s;
-      pr = r;
+  int best = -1;
+  {
+    const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
+    int x0 = px(r0 - 1), x1 = px(r0);
+    for (int r = r0; r <= r1; ++r) {
+      const int x2 = px(r + 1);
+      const int s = x0 + x1 + x2;
+      if (s > best) {
+        best = s;
+        pr = r;
+      }
+      x0 = x1;
+      x1 = x2;
     }
   }
-  const float peak = best / 3.0f - bg;
+  const float peak = static_cast<float>(best) / 3.0f - bg;
   if (peak < min_peak) return false;
   // FWHM on the 3-row sums: the rows around pr at or above half the peak.
   const float half = 1.5f * peak + 3.0f * bg;  // half maximum, as a 3-row sum
-  int a = pr, b = pr;
+  const int at_half = static_cast<int>(std::ceil(half));
   // A dark speckle grain inside a wide ridge takes a few rows below half
   // its peak: the extent goes on across up to bridge_rows 3-row sums below
   // half where the light comes back above it (stopped there, the window
-  // would be a part of the ridge, its centroid rows off the face).
-  const auto sum3 = [&](int r) { return px(r - 1) + px(r) + px(r + 1); };
-  for (;;) {
-    while (a - 1 > lo && sum3(a - 1) >= half) --a;
-    int k = 1;
-    while (k <= p.bridge_rows && a - 1 - k > lo && sum3(a - 1 - k) < half) ++k;
-    if (k > p.bridge_rows || a - 1 - k <= lo) break;
-    a -= k;
+  // would be a part of the ridge, its centroid rows off the face). Each
+  // side is one scan of the 3-row sums away from pr: a row at or above half
+  // extends the ridge, bridge_rows + 1 rows below half in a row end it.
+  const int bridge = p.bridge_rows;
+  int a = pr, b = pr;
+  {
+    int x1 = px(pr - 1), x2 = px(pr);  // rows r, r + 1 of the sum about r
+    int below = 0;
+    for (int r = pr - 1; r > lo; --r) {
+      const int x0 = px(r - 1);
+      const int s = x0 + x1 + x2;
+      x2 = x1;
+      x1 = x0;
+      if (s >= at_half) {
+        a = r;
+        below = 0;
+      } else if (++below > bridge) {
+        break;
+      }
+    }
   }
-  for (;;) {
-    while (b + 1 < hi && sum3(b + 1) >= half) ++b;
-    int k = 1;
-    while (k <= p.bridge_rows && b + 1 + k < hi && sum3(b + 1 + k) < half) ++k;
-    if (k > p.bridge_rows || b + 1 + k >= hi) break;
-    b += k;
+  {
+    int x0 = px(pr), x1 = px(pr + 1);  // rows r - 1, r of the sum about r
+    int below = 0;
+    for (int r = pr + 1; r < hi; ++r) {
+      const int x2 = px(r + 1);
+      const int s = x0 + x1 + x2;
+      x0 = x1;
+      x1 = x2;
+      if (s >= at_half) {
+        b = r;
+        below = 0;
+      } else if (++below > bridge) {
+        break;
+      }
+    }
   }
   if (a - 1 <= lo || b + 1 >= hi) return false;  // the ridge runs out of the window
   const float fwhm = static_cast<float>(b - a + 1);
@@ -118,7 +156,7 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   // Centroid of the light above the background over the FWHM rows.
   double s0 = 0.0, s1 = 0.0;
   for (int r = a; r <= b; ++r) {
-    const double v = std::max(0.0f, px(r) - bg);
+    const double v = std::max(0.0f, static_cast<float>(px(r)) - bg);
     s0 += v;
     s1 += v * r;
   }
@@ -145,8 +183,7 @@ template <typename T>
 bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p, float min_peak,
                    Ridge* out) {
   Ridge rg;
-  if (!ridge_at<T>(ColumnView<T>(img, c), static_cast<int>(std::lround(y)), p, min_peak, &rg) ||
-      !on_path(rg, y, p))
+  if (!ridge_at<T>(ColumnView<T>(img, c), round_row(y), p, min_peak, &rg) || !on_path(rg, y, p))
     return false;
   *out = rg;
   return true;
@@ -187,12 +224,11 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   {
     const ColumnView<T> col(img, anchor + dir);
     const double reach = p.min_slope_px + steps * p.slope_step_px;
-    const int r0 = std::max(0, static_cast<int>(std::lround(y0 - reach)) - p.search_half_px);
-    const int r1 =
-        std::min(img.rows - 1, static_cast<int>(std::lround(y0 + reach)) + p.search_half_px);
+    const int r0 = std::max(0, round_row(y0 - reach) - p.search_half_px);
+    const int r1 = std::min(img.rows - 1, round_row(y0 + reach) + p.search_half_px);
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
     for (int r = r0; r <= r1; ++r) {
-      const float v = col(r);
+      const auto v = static_cast<float>(col(r));
       lo = std::min(lo, v);
       hi = std::max(hi, v);
     }
@@ -206,7 +242,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
       float light = 0.0f;
       for (int k = 1; k <= k_search; ++k) {
         const double y = y0 + s * k;
-        const int yc = static_cast<int>(std::lround(y));
+        const int yc = round_row(y);
         Memo& m = memo[k];
         if (!m.valid || m.yc != yc) {
           m.valid = true;
