@@ -9,6 +9,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
 
 // The running sums' AVX2 loop (fit_sums_avx2): x86-64, GCC or Clang, chosen
 // at run time (SegmentParams::use_avx2); elsewhere the SSE2 / NEON one.
@@ -349,8 +352,95 @@ namespace {
     count[i + 1] = kept;
   }
 }
+
+// max_cross and first_cross_at with AVX2: four points a vector (the same
+// operations lane by lane, no fused multiply-add: the same cross products,
+// so the same largest one and the same first point that has it). The
+// maximum by VMAXPD, which is (c > m ? c : m) lane by lane.
+using Quad = double __attribute__((vector_size(32)));
+using QuadMask = std::int64_t __attribute__((vector_size(32)));
+struct CrossQuads {
+  [[gnu::target("avx2"), gnu::always_inline]] CrossQuads(const double* y_, const double* z_,
+                                                         const Eigen::Vector2d& pa,
+                                                         const Eigen::Vector2d& d)
+      : y(y_),
+        z(z_),
+        ya{pa.x(), pa.x(), pa.x(), pa.x()},
+        za{pa.y(), pa.y(), pa.y(), pa.y()},
+        dx{d.x(), d.x(), d.x(), d.x()},
+        dy{d.y(), d.y(), d.y(), d.y()} {}
+  [[gnu::target("avx2"), gnu::always_inline]] Quad operator()(int k) const {
+    Quad vy, vz;
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
+    const Quad c = dx * (vz - za) - dy * (vy - ya);
+    return reinterpret_cast<Quad>(reinterpret_cast<QuadMask>(c) & magnitude);
+  }
+  const double* y;
+  const double* z;
+  Quad ya, za, dx, dy;
+  QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+};
+
+[[gnu::target("avx2")]] double max_cross_avx2(const double* y, const double* z, int k0, int k1,
+                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+  const CrossQuads cross(y, z, pa, d);
+  Quad m0 = {-1.0, -1.0, -1.0, -1.0}, m1 = m0;
+  int k = k0;
+  for (; k + 8 <= k1; k += 8) {
+    m0 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+    m1 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k + 4)), reinterpret_cast<__m256d>(m1)));
+  }
+  if (k + 4 <= k1) {
+    m0 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+    k += 4;
+  }
+  double worst = std::max({m0[0], m0[1], m0[2], m0[3], m1[0], m1[1], m1[2], m1[3]});
+  for (; k < k1; ++k) {
+    const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    if (c > worst) worst = c;
+  }
+  return worst;
+}
+
+[[gnu::target("avx2")]] int first_cross_at_avx2(const double* y, const double* z, int k0, int k1,
+                                                const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
+                                                double worst) {
+  const CrossQuads cross(y, z, pa, d);
+  const Quad w = {worst, worst, worst, worst};
+  int k = k0;
+  for (; k + 4 < k1; k += 4) {
+    if (_mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w)) != 0) break;
+  }
+  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  return k;
+}
 }  // namespace
 #endif
+
+namespace {
+// The chord split's largest cross product over [k0, k1) and the first point
+// that has it: with AVX2 where the segmenter uses it.
+double chord_max_cross(bool avx2, const double* y, const double* z, int k0, int k1,
+                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+#if SEAMTRACK_SEGMENT_AVX2
+  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d);
+#endif
+  (void)avx2;
+  return max_cross(y, z, k0, k1, pa, d);
+}
+int chord_first_cross_at(bool avx2, const double* y, const double* z, int k0, int k1,
+                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst) {
+#if SEAMTRACK_SEGMENT_AVX2
+  if (avx2) return first_cross_at_avx2(y, z, k0, k1, pa, d, worst);
+#endif
+  (void)avx2;
+  return first_cross_at(y, z, k0, k1, pa, d, worst);
+}
+}  // namespace
 
 void Segmenter::build_fit_sums(const Profile& pr, int n) {
   ref_ = pr.yz(n / 2);
@@ -648,8 +738,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const double worst = max_cross(y, z, a + 1, b, pa, d);
-          if (worst / len > tol) split = first_cross_at(y, z, a + 1, b, pa, d, worst);
+          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d);
+          if (worst / len > tol) split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
