@@ -628,16 +628,71 @@ int count_near_lines_n(const Profile& pr, const Segment* const* lines, double to
   }
   return covered;
 }
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SEAMTRACK_SEAM_AVX2 1
+// count_near_lines_n with AVX2 (where the CPU has it): four points a
+// vector, the same operations lane by lane (no fused multiply-add), so the
+// same answer.
+template <int N>
+[[gnu::target("avx2")]] int count_near_lines_avx2(const Profile& pr, const Segment* const* lines,
+                                                  double tol) {
+  using Quad = double __attribute__((vector_size(32)));
+  using QuadMask = std::int64_t __attribute__((vector_size(32)));
+  Quad cy[N], cz[N], dx[N], dy[N];
+  for (int k = 0; k < N; ++k) {
+    const Segment& s = *lines[k];
+    cy[k] = Quad{} + s.centroid.x();
+    cz[k] = Quad{} + s.centroid.y();
+    dx[k] = Quad{} + s.dir.x();
+    dy[k] = Quad{} + s.dir.y();
+  }
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const Quad tol4 = Quad{} + tol;
+  const QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  QuadMask near_count = {0, 0, 0, 0};
+  int i = 0;
+  for (; i + 4 <= pr.count; i += 4) {
+    Quad vy, vz;
+    std::memcpy(&vy, y + i, sizeof vy);
+    std::memcpy(&vz, z + i, sizeof vz);
+    QuadMask on = {0, 0, 0, 0};
+    for (int k = 0; k < N; ++k) {
+      const Quad d = dx[k] * (vz - cz[k]) - dy[k] * (vy - cy[k]);
+      on |= reinterpret_cast<Quad>(reinterpret_cast<QuadMask>(d) & magnitude) <= tol4;
+    }
+    near_count -= on;  // -1 per lane that is near a line
+  }
+  int covered = static_cast<int>(near_count[0] + near_count[1] + near_count[2] + near_count[3]);
+  for (; i < pr.count; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    bool on = false;
+    for (int k = 0; k < N && !on; ++k) on = std::abs(lines[k]->distance(q)) <= tol;
+    covered += on ? 1 : 0;
+  }
+  return covered;
+}
+#else
+#define SEAMTRACK_SEAM_AVX2 0
+#endif
+template <int N>
+int count_near_lines_any(const Profile& pr, const Segment* const* lines, double tol) {
+#if SEAMTRACK_SEAM_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") != 0;
+  if (avx2) return count_near_lines_avx2<N>(pr, lines, tol);
+#endif
+  return count_near_lines_n<N>(pr, lines, tol);
+}
 int count_near_lines(const Profile& pr, const Segment* const* lines, int count, double tol) {
   switch (count) {
     case 1:
-      return count_near_lines_n<1>(pr, lines, tol);
+      return count_near_lines_any<1>(pr, lines, tol);
     case 2:
-      return count_near_lines_n<2>(pr, lines, tol);
+      return count_near_lines_any<2>(pr, lines, tol);
     case 3:
-      return count_near_lines_n<3>(pr, lines, tol);
+      return count_near_lines_any<3>(pr, lines, tol);
     case 4:
-      return count_near_lines_n<4>(pr, lines, tol);
+      return count_near_lines_any<4>(pr, lines, tol);
     default:
       return 0;
   }
