@@ -418,6 +418,42 @@ struct CrossQuads {
   while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
   return k;
 }
+
+// The chain cut's test eight points at a time with AVX2 (four_hold(i) and
+// four_hold(i + 4) in segment(): the same squared jumps and column steps,
+// lane by lane): from point i, past every eight points none of which
+// breaks for certain; returns the first i where that fails or fewer than
+// eight points are left.
+// The squared jumps from points k - 1 .. k + 2 to points k .. k + 3.
+[[gnu::target("avx2"), gnu::always_inline]] inline Quad squared_steps(const double* y,
+                                                                      const double* z, int k) {
+  Quad y1, y0, z1, z0;
+  std::memcpy(&y1, y + k, sizeof y1);
+  std::memcpy(&y0, y + k - 1, sizeof y0);
+  std::memcpy(&z1, z + k, sizeof z1);
+  std::memcpy(&z0, z + k - 1, sizeof z0);
+  const Quad dy = y1 - y0, dz = z1 - z0;
+  return dy * dy + dz * dz;
+}
+[[gnu::target("avx2")]] int skip_eight_holding(const double* y, const double* z,
+                                               const float* column, int i, int n, double jump_sq_lo,
+                                               float max_gap) {
+  using Floats8 = float __attribute__((vector_size(32)));
+  using Ints8 = std::int32_t __attribute__((vector_size(32)));
+  const Quad lo = {jump_sq_lo, jump_sq_lo, jump_sq_lo, jump_sq_lo};
+  const Floats8 gap = Floats8{} + max_gap;
+  for (; i + 7 < n; i += 8) {
+    const QuadMask near = (squared_steps(y, z, i) < lo) & (squared_steps(y, z, i + 4) < lo);
+    Floats8 c1, c0;
+    std::memcpy(&c1, column + i, sizeof c1);
+    std::memcpy(&c0, column + i - 1, sizeof c0);
+    const Ints8 steps = (c1 - c0) <= gap;
+    if ((_mm256_movemask_pd(reinterpret_cast<__m256d>(near)) |
+         _mm256_movemask_ps(reinterpret_cast<__m256>(steps)) << 4) != 0xFFF)
+      break;
+  }
+  return i;
+}
 }  // namespace
 #endif
 
@@ -712,6 +748,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
 #endif
   };
   for (int i = 1; i <= n; ++i) {
+#if SEAMTRACK_SEGMENT_AVX2
+    if (avx2_) i = skip_eight_holding(py, pz, column, i, n, jump_sq_lo, max_gap);
+#endif
     while (i + 3 < n && four_hold(i)) i += 4;
     while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
