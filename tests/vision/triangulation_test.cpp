@@ -17,6 +17,18 @@
 namespace seamtrack::vision {
 namespace {
 
+#if SEAMTRACK_TRIANGULATION_AVX2
+// lanes4_avx2 from a function built for AVX2, as build_profile calls it.
+[[gnu::target("avx2")]] void lanes4_avx2_of(const TriangulationTable& table, int u0,
+                                            const TriangulationTable::Lanes4& lanes, double* x,
+                                            double* y, double* z) {
+  table.reader().lanes4_avx2(u0, lanes, x, y, z);
+}
+bool cpu_has_avx2() {
+  return __builtin_cpu_supports("avx2") != 0;
+}
+#endif
+
 constexpr double kTableTolMm = 1e-4;  // 0.1 um, far below the seam target
 constexpr double kRowStepPx = 0.125;
 
@@ -76,9 +88,15 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
     // All four lanes inside: lanes4() stores the four points at once.
     double x4[4], y4[4], z4[4];
     const bool all_ok = (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0;
+    double x8[4], y8[4], z8[4];  // lanes4_avx2's (where the CPU has AVX2)
+    bool avx2 = false;
     if (all_ok) {
       table.lanes4(u0, lanes, x4, y4, z4);
       ++blocks;
+#if SEAMTRACK_TRIANGULATION_AVX2
+      avx2 = cpu_has_avx2();
+      if (avx2) lanes4_avx2_of(table, u0, lanes, x8, y8, z8);
+#endif
     }
     for (int k = 0; k < 4; ++k) {
       Eigen::Vector3d p;
@@ -95,6 +113,11 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
         const double block[3] = {x4[k], y4[k], z4[k]};
         ASSERT_EQ(std::memcmp(p.data(), block, sizeof block), 0)
             << "lanes4: u " << u0 + k << " v " << v[k];
+        const double block8[3] = {x8[k], y8[k], z8[k]};
+        if (avx2) {
+          ASSERT_EQ(std::memcmp(p.data(), block8, sizeof block8), 0)
+              << "lanes4_avx2: u " << u0 + k << " v " << v[k];
+        }
       }
       ++compared;
     }
@@ -103,6 +126,64 @@ TEST(Triangulation, FourColumnLanesEqualLookupBitForBit) {
   EXPECT_GT(compared, 4000);
   EXPECT_GT(refused, 500);
   EXPECT_GT(blocks, 500);
+}
+
+// build_profile's points are lookup()'s, bit for bit, with the stripe's
+// row, peak and width beside them, in column order: random stripes on an
+// ROI that does not start at column 0, mostly valid (blocks of four
+// columns that all have a point, the path with AVX2 where the CPU has it)
+// with empty columns among them, through a table that covers the whole
+// image and one that leaves out both ends of the ROI (columns skipped).
+TEST(Triangulation, BuildProfilePointsEqualLookupBitForBit) {
+  const SensorModel model = test::default_sensor();
+  const Roi roi{41, 0, 420, model.image.height};
+  const TriangulationTable whole(model, Roi{0, 0, model.image.width, model.image.height});
+  const TriangulationTable part(model, Roi{60, 0, 380, model.image.height});
+  std::mt19937 rng(21);  // fixed seed
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  StripeColumns stripe(roi.width);
+  Profile profile(roi.width);
+  int points = 0, skipped = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const TriangulationTable& table = trial % 2 ? part : whole;
+    const double empty = trial % 4 < 2 ? 0.02 : 0.3;  // nearly all blocks full, or many not
+    stripe.roi = roi;
+    stripe.count = roi.width;
+    stripe.valid_count = 0;
+    stripe.cut_count = 0;
+    for (int c = 0; c < roi.width; ++c) {
+      const auto i = static_cast<std::size_t>(c);
+      stripe.row_px[i] = static_cast<float>(-0.5 + unit(rng) * model.image.height);
+      stripe.peak[i] = static_cast<float>(50.0 + 200.0 * unit(rng));
+      stripe.width_px[i] = static_cast<float>(2.0 + 4.0 * unit(rng));
+      stripe.valid[i] = unit(rng) < empty ? 0 : 1;
+      stripe.cut[i] = 0;
+      stripe.valid_count += stripe.valid[i];
+    }
+    const int n = build_profile(stripe, table, profile);
+    int k = 0;
+    for (int c = 0; c < roi.width; ++c) {
+      const auto i = static_cast<std::size_t>(c);
+      if (!stripe.valid[i]) continue;
+      Eigen::Vector3d p;
+      if (!table.lookup(roi.x + c, stripe.row_px[i], &p)) {
+        ++skipped;
+        continue;
+      }
+      ASSERT_LT(k, n) << "trial " << trial;
+      const auto s = static_cast<std::size_t>(k++);
+      const double got[3] = {profile.x_mm[s], profile.y_mm[s], profile.z_mm[s]};
+      ASSERT_EQ(std::memcmp(p.data(), got, sizeof got), 0) << "trial " << trial << " column " << c;
+      ASSERT_EQ(profile.column[s], static_cast<float>(roi.x + c));
+      ASSERT_EQ(profile.row_px[s], stripe.row_px[i]);
+      ASSERT_EQ(profile.peak[s], stripe.peak[i]);
+      ASSERT_EQ(profile.width_px[s], stripe.width_px[i]);
+      ++points;
+    }
+    ASSERT_EQ(k, n) << "trial " << trial;
+  }
+  EXPECT_GT(points, 10000);
+  EXPECT_GT(skipped, 500);  // the part table's columns outside it
 }
 
 // build_profile's ROI-cut marks (Profile::roi_cut) against their

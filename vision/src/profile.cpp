@@ -36,6 +36,51 @@ void Profile::reserve(int capacity) {
   count = 0;
 }
 
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+namespace {
+// build_profile's arrays, for its AVX2 loop.
+struct ProfileArrays {
+  const std::uint8_t* valid;
+  const float* row_px;
+  const float* peak;
+  const float* width;
+  double* x_mm;
+  double* y_mm;
+  double* z_mm;
+  float* column;
+  float* out_row;
+  float* out_peak;
+  float* out_width;
+};
+// build_profile's blocks of four columns that all have a point, from
+// column c (point n) on, with AVX2 (TriangulationTable::Reader::lanes4_avx2:
+// the same bits as lanes4), the same stores; returns the first column of
+// the first block that is not such a block or would not fit (its points
+// follow from point n + the columns done).
+[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& tr,
+                                             const ProfileArrays& a, int roi_x, int c, int count,
+                                             int n, int cap) {
+  TriangulationTable::Lanes4 lanes;
+  for (; c + 4 <= count && n + 4 <= cap; c += 4, n += 4) {
+    const int u0 = roi_x + c;
+    tr.prepare4(u0, a.row_px + c, lanes);
+    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3] &&
+          (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0))
+      break;
+    const auto k = static_cast<std::size_t>(n);
+    tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
+    const auto cf = static_cast<float>(u0);
+    const float cols[4] = {cf, cf + 1.0f, cf + 2.0f, cf + 3.0f};
+    std::memcpy(a.column + k, cols, sizeof cols);
+    std::memcpy(a.out_row + k, a.row_px + c, 4 * sizeof(float));
+    std::memcpy(a.out_peak + k, a.peak + c, 4 * sizeof(float));
+    std::memcpy(a.out_width + k, a.width + c, 4 * sizeof(float));
+  }
+  return c;
+}
+}  // namespace
+#endif
+
 int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile) {
   // The arrays' data pointers held in locals: the loop's stores then need
   // no reload of them, and lookup() is inlined.
@@ -71,7 +116,22 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   int c = 0;
   TriangulationTable::Lanes4 lanes;
   const TriangulationTable::Reader tr = table.reader();  // in registers across the stores
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") != 0;
+  const ProfileArrays arrays{valid, row_px, peak,    width,    x_mm,     y_mm,
+                             z_mm,  column, out_row, out_peak, out_width};
+#endif
   for (; c + 4 <= count && n < cap; c += 4) {
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+    // The blocks whose four columns all have a point with AVX2, up to the
+    // next block that is not one (handled below).
+    if (avx2) {
+      const int done = full_blocks_avx2(tr, arrays, stripe.roi.x, c, count, n, cap);
+      n += done - c;
+      c = done;
+      if (!(c + 4 <= count && n < cap)) break;
+    }
+#endif
     const int u0 = stripe.full_column(c);
     tr.prepare4(u0, row_px + c, lanes);
     // Most columns: all four have a point, stored as one block.

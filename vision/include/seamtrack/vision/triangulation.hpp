@@ -24,6 +24,14 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+// lanes4_avx2: x86-64, GCC or Clang (code built for AVX2 by a target
+// attribute calls it).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define SEAMTRACK_TRIANGULATION_AVX2 1
+#include <immintrin.h>
+#else
+#define SEAMTRACK_TRIANGULATION_AVX2 0
+#endif
 
 #include "seamtrack/core/sensor_model.hpp"
 
@@ -150,7 +158,65 @@ class TriangulationTable {
 #endif
     }
 
+#if SEAMTRACK_TRIANGULATION_AVX2
+    // lanes4() with AVX2, for a function built for it
+    // ([[gnu::target("avx2")]]): two lanes' nodes side by side in one
+    // 8-float vector, each lane's weights broadcast over its half, the same
+    // products and sums in the same order (no fused multiply-add), the
+    // results widened to double four at a time: the same bits as lanes4().
+    [[gnu::target("avx2"), gnu::always_inline]] void lanes4_avx2(int u0, const Lanes4& l, double* x,
+                                                                 double* y, double* z) const {
+      const float* column = nodes(u0 - x0_, 1);  // node row i - 1 = 0 of column u0
+      const std::size_t rs = row_stride_;
+      const float* p0 = column + static_cast<std::size_t>(l.node[0] - 1) * rs;
+      const float* p1 = column + static_cast<std::size_t>(l.node[1] - 1) * rs + 4;
+      const float* p2 = column + static_cast<std::size_t>(l.node[2] - 1) * rs + 8;
+      const float* p3 = column + static_cast<std::size_t>(l.node[3] - 1) * rs + 12;
+      const __m256 w0 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w0));
+      const __m256 w1 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w1));
+      const __m256 w2 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w2));
+      const __m256 w3 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w3));
+      const __m256i lanes01 = _mm256_setr_epi32(0, 0, 0, 0, 1, 1, 1, 1);
+      const __m256i lanes23 = _mm256_setr_epi32(2, 2, 2, 2, 3, 3, 3, 3);
+      const __m256 r01 = pair_sum(w0, w1, w2, w3, lanes01, p0, p1);
+      const __m256 r23 = pair_sum(w0, w1, w2, w3, lanes23, p2, p3);
+      const __m128 r0 = _mm256_castps256_ps128(r01), r1 = _mm256_extractf128_ps(r01, 1);
+      const __m128 r2 = _mm256_castps256_ps128(r23), r3 = _mm256_extractf128_ps(r23, 1);
+      const __m128 xy01 = _mm_unpacklo_ps(r0, r1), xy23 = _mm_unpacklo_ps(r2, r3);  // x0 x1 y0 y1
+      const __m128 z01 = _mm_unpackhi_ps(r0, r1), z23 = _mm_unpackhi_ps(r2, r3);    // z0 z1 0 0
+      _mm256_storeu_pd(
+          x, _mm256_add_pd(_mm256_set1_pd(ox_), _mm256_cvtps_pd(_mm_movelh_ps(xy01, xy23))));
+      _mm256_storeu_pd(
+          y, _mm256_add_pd(_mm256_set1_pd(oy_), _mm256_cvtps_pd(_mm_movehl_ps(xy23, xy01))));
+      _mm256_storeu_pd(
+          z, _mm256_add_pd(_mm256_set1_pd(oz_), _mm256_cvtps_pd(_mm_movelh_ps(z01, z23))));
+    }
+#endif
+
    private:
+#if SEAMTRACK_TRIANGULATION_AVX2
+    // w's lane at `at` over each half, times node na (low half) and nb.
+    [[gnu::target("avx2"), gnu::always_inline]] static __m256 term(__m256 w, __m256i at,
+                                                                   const float* na,
+                                                                   const float* nb) {
+      return _mm256_mul_ps(
+          _mm256_permutevar8x32_ps(w, at),
+          _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(na)), _mm_loadu_ps(nb), 1));
+    }
+    // interpolate4() of the two lanes whose nodes start at a and b, side by
+    // side: lane a's weights (w0 .. w3 at the index in `lanes`) over the
+    // low half, lane b's over the high half.
+    [[gnu::target("avx2"), gnu::always_inline]] __m256 pair_sum(__m256 w0, __m256 w1, __m256 w2,
+                                                                __m256 w3, __m256i lanes,
+                                                                const float* a,
+                                                                const float* b) const {
+      const std::size_t rs = row_stride_;
+      __m256 r = term(w0, lanes, a, b);
+      r = _mm256_add_ps(r, term(w1, lanes, a + rs, b + rs));
+      r = _mm256_add_ps(r, term(w2, lanes, a + 2 * rs, b + 2 * rs));
+      return _mm256_add_ps(r, term(w3, lanes, a + 3 * rs, b + 3 * rs));
+    }
+#endif
     [[gnu::always_inline]] const float* nodes(int iu, int i) const {
       return nodes_ + static_cast<std::size_t>(i - 1) * row_stride_ +
              static_cast<std::size_t>(iu) * 4;
