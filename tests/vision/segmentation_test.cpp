@@ -170,7 +170,10 @@ Profile RandomScenes::next(int scene) {
   return test::make_profile(pts, cols);
 }
 
-TEST(Segmentation, Avx2RunningSumsGiveTheSameBits) {
+// The segmenter's AVX2 paths (running sums, chain cuts, the chord split,
+// the step split's search) against its SSE2 ones: the same segments and
+// inlier mask, to the last bit, on random scenes.
+TEST(Segmentation, Avx2PathsGiveTheSameBits) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
   if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
 #else

@@ -514,6 +514,62 @@ struct CrossQuads {
   }
   return i;
 }
+
+// The step split's search over a segment whose points are all inliers
+// (segment()'s loop: left holds points 0 .. k0 - 2, all every point; the
+// split at k leaves points 0 .. k - 1 on the left), with AVX2: two splits a
+// vector (lanes: left and right of split k, then of k + 1), the same
+// prefix sums in the same order and the same arithmetic lane by lane.
+// Returns the first k in k0 .. k1 of the least cost, -1 if none.
+[[gnu::target("avx2")]] int best_step_split_avx2(const double* res, int len, int k0, int k1,
+                                                 Lanes left, Lanes all) {
+  const __m256d all2 = _mm256_insertf128_pd(_mm256_castpd128_pd256(all), all, 1);
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d step = _mm256_setr_pd(2.0, -2.0, 2.0, -2.0);
+  int best_k = -1;
+  double best = 0.0;
+  int k = k0;
+  __m256d cnt = _mm256_setr_pd(k, len - k, k + 1, len - k - 1);
+  for (; k + 1 <= k1; k += 2, cnt = _mm256_add_pd(cnt, step)) {
+    const double d0 = res[k - 1], d1 = res[k];
+    const Lanes l0 = left + Lanes{d0, d0} * Lanes{1.0, d0};  // segment()'s moments()
+    const Lanes l1 = l0 + Lanes{d1, d1} * Lanes{1.0, d1};
+    left = l1;
+    const __m256d q = _mm256_insertf128_pd(_mm256_castpd128_pd256(l0), l1, 1);
+    const __m256d r = _mm256_sub_pd(all2, q);
+    const __m256d sum = _mm256_unpacklo_pd(q, r), sum_sq = _mm256_unpackhi_pd(q, r);
+    const __m256d v =
+        _mm256_sub_pd(sum_sq, _mm256_div_pd(_mm256_mul_pd(sum, sum), cnt));  // sse_both
+    const __m256d both = _mm256_and_pd(v, _mm256_cmp_pd(v, zero, _CMP_GT_OQ));
+    const __m256d cost = _mm256_hadd_pd(both, both);  // lanes 0 and 2: the two splits'
+    const double c0 = _mm256_cvtsd_f64(cost);
+    const double c1 = _mm_cvtsd_f64(_mm256_extractf128_pd(cost, 1));
+    if (best_k < 0 || c0 < best) {
+      best = c0;
+      best_k = k;
+    }
+    if (c1 < best) {
+      best = c1;
+      best_k = k + 1;
+    }
+  }
+  for (; k <= k1; ++k) {
+    const double d = res[k - 1];
+    left += Lanes{d, d} * Lanes{1.0, d};
+    const Lanes right = all - left;
+    const Lanes c = {static_cast<double>(k), static_cast<double>(len - k)};
+    const Lanes sum = {left[0], right[0]}, sum_sq = {left[1], right[1]};
+    const Lanes v = sum_sq - sum * sum / c;
+    const Lanes both =
+        reinterpret_cast<Lanes>(reinterpret_cast<CrossLanes::LaneMask>(v) & (v > Lanes{0.0, 0.0}));
+    const double cost = both[0] + both[1];
+    if (best_k < 0 || cost < best) {
+      best = cost;
+      best_k = k;
+    }
+  }
+  return best_k;
+}
 }  // namespace
 #endif
 
@@ -987,8 +1043,14 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       for (k = 0; k < len; ++k) all += moments(res[k]);
       Pair2 left = {0.0, 0.0};
       for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
+#if SEAMTRACK_SEGMENT_AVX2
+      if (avx2_) {
+        const int kb = best_step_split_avx2(res, len, k, len - min_pts, left, all);
+        if (kb >= 0) best_k = s.first + kb - 1;
+      }
+#endif
       Pair2 cnt = {static_cast<double>(k), static_cast<double>(len - k)};
-      for (; k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
+      for (; !avx2_ && k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
         left += moments(res[k - 1]);  // left: points 0 .. k - 1
         const Pair2 right = all - left;
         const Pair2 both = sse_both(cnt, Pair2{left[0], right[0]}, Pair2{left[1], right[1]});
