@@ -5,6 +5,9 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace seamtrack::vision {
 
@@ -51,6 +54,7 @@ struct ColumnView {
   ColumnView(const cv::Mat& img, int c)
       : base(img.ptr<T>(0) + c), stride(img.step[0] / sizeof(T)), rows(img.rows) {}
   int operator()(int r) const { return base[static_cast<std::size_t>(r) * stride]; }
+  static constexpr bool kEightBit = sizeof(T) == 1;
   const T* base;
   std::size_t stride;
   int rows;
@@ -155,7 +159,35 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   if (fwhm < p.min_fwhm_px || fwhm > p.max_fwhm_px) return false;
   // Centroid of the light above the background over the FWHM rows.
   double s0 = 0.0, s1 = 0.0;
-  for (int r = a; r <= b; ++r) {
+  int r = a;
+#if defined(__SSE2__)
+  // 8-bit pixels: bg is 0 or at least 1/3, so every v below is a multiple
+  // of 2^-25 under 256; v * r and every partial sum of the at most
+  // 2 search_half_px terms (rows below kExactRows) then fit a double's 53
+  // bits: the sums are exact, the same in any order. Four rows a vector.
+  constexpr int kExactRows = 8192;
+  if (ColumnView<T>::kEightBit && px.rows <= kExactRows) {
+    const __m128 vbg = _mm_set1_ps(bg);
+    __m128d v01 = _mm_setzero_pd(), v23 = v01, w01 = v01, w23 = v01;
+    __m128d r01 = _mm_setr_pd(r, r + 1), r23 = _mm_setr_pd(r + 2, r + 3);
+    const __m128d four = _mm_set1_pd(4.0);
+    for (; r + 3 <= b; r += 4) {
+      const __m128 p4 = _mm_cvtepi32_ps(_mm_setr_epi32(px(r), px(r + 1), px(r + 2), px(r + 3)));
+      const __m128 v = _mm_max_ps(_mm_sub_ps(p4, vbg), _mm_setzero_ps());  // std::max(0, .)
+      const __m128d d01 = _mm_cvtps_pd(v), d23 = _mm_cvtps_pd(_mm_movehl_ps(v, v));
+      v01 = _mm_add_pd(v01, d01);
+      v23 = _mm_add_pd(v23, d23);
+      w01 = _mm_add_pd(w01, _mm_mul_pd(d01, r01));
+      w23 = _mm_add_pd(w23, _mm_mul_pd(d23, r23));
+      r01 = _mm_add_pd(r01, four);
+      r23 = _mm_add_pd(r23, four);
+    }
+    const __m128d v4 = _mm_add_pd(v01, v23), w4 = _mm_add_pd(w01, w23);
+    s0 = _mm_cvtsd_f64(v4) + _mm_cvtsd_f64(_mm_unpackhi_pd(v4, v4));
+    s1 = _mm_cvtsd_f64(w4) + _mm_cvtsd_f64(_mm_unpackhi_pd(w4, w4));
+  }
+#endif
+  for (; r <= b; ++r) {
     const double v = std::max(0.0f, static_cast<float>(px(r)) - bg);
     s0 += v;
     s1 += v * r;
