@@ -9,6 +9,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
 
 // The running sums' AVX2 loop (fit_sums_avx2): x86-64, GCC or Clang, chosen
 // at run time (SegmentParams::use_avx2); elsewhere the SSE2 / NEON one.
@@ -32,6 +35,51 @@ void Profile::reserve(int capacity) {
   roi_cut.assign(n, 0);
   count = 0;
 }
+
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+namespace {
+// build_profile's arrays, for its AVX2 loop.
+struct ProfileArrays {
+  const std::uint8_t* valid;
+  const float* row_px;
+  const float* peak;
+  const float* width;
+  double* x_mm;
+  double* y_mm;
+  double* z_mm;
+  float* column;
+  float* out_row;
+  float* out_peak;
+  float* out_width;
+};
+// build_profile's blocks of four columns that all have a point, from
+// column c (point n) on, with AVX2 (TriangulationTable::Reader::lanes4_avx2:
+// the same bits as lanes4), the same stores; returns the first column of
+// the first block that is not such a block or would not fit (its points
+// follow from point n + the columns done).
+[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& tr,
+                                             const ProfileArrays& a, int roi_x, int c, int count,
+                                             int n, int cap) {
+  TriangulationTable::Lanes4 lanes;
+  for (; c + 4 <= count && n + 4 <= cap; c += 4, n += 4) {
+    const int u0 = roi_x + c;
+    tr.prepare4(u0, a.row_px + c, lanes);
+    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3] &&
+          (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0))
+      break;
+    const auto k = static_cast<std::size_t>(n);
+    tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
+    const auto cf = static_cast<float>(u0);
+    const float cols[4] = {cf, cf + 1.0f, cf + 2.0f, cf + 3.0f};
+    std::memcpy(a.column + k, cols, sizeof cols);
+    std::memcpy(a.out_row + k, a.row_px + c, 4 * sizeof(float));
+    std::memcpy(a.out_peak + k, a.peak + c, 4 * sizeof(float));
+    std::memcpy(a.out_width + k, a.width + c, 4 * sizeof(float));
+  }
+  return c;
+}
+}  // namespace
+#endif
 
 int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile) {
   // The arrays' data pointers held in locals: the loop's stores then need
@@ -68,7 +116,22 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
   int c = 0;
   TriangulationTable::Lanes4 lanes;
   const TriangulationTable::Reader tr = table.reader();  // in registers across the stores
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") != 0;
+  const ProfileArrays arrays{valid, row_px, peak,    width,    x_mm,     y_mm,
+                             z_mm,  column, out_row, out_peak, out_width};
+#endif
   for (; c + 4 <= count && n < cap; c += 4) {
+#if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
+    // The blocks whose four columns all have a point with AVX2, up to the
+    // next block that is not one (handled below).
+    if (avx2) {
+      const int done = full_blocks_avx2(tr, arrays, stripe.roi.x, c, count, n, cap);
+      n += done - c;
+      c = done;
+      if (!(c + 4 <= count && n < cap)) break;
+    }
+#endif
     const int u0 = stripe.full_column(c);
     tr.prepare4(u0, row_px + c, lanes);
     // Most columns: all four have a point, stored as one block.
@@ -349,8 +412,187 @@ namespace {
     count[i + 1] = kept;
   }
 }
+
+// max_cross and first_cross_at with AVX2: four points a vector (the same
+// operations lane by lane, no fused multiply-add: the same cross products,
+// so the same largest one and the same first point that has it). The
+// maximum by VMAXPD, which is (c > m ? c : m) lane by lane.
+using Quad = double __attribute__((vector_size(32)));
+using QuadMask = std::int64_t __attribute__((vector_size(32)));
+struct CrossQuads {
+  [[gnu::target("avx2"), gnu::always_inline]] CrossQuads(const double* y_, const double* z_,
+                                                         const Eigen::Vector2d& pa,
+                                                         const Eigen::Vector2d& d)
+      : y(y_),
+        z(z_),
+        ya{pa.x(), pa.x(), pa.x(), pa.x()},
+        za{pa.y(), pa.y(), pa.y(), pa.y()},
+        dx{d.x(), d.x(), d.x(), d.x()},
+        dy{d.y(), d.y(), d.y(), d.y()} {}
+  [[gnu::target("avx2"), gnu::always_inline]] Quad operator()(int k) const {
+    Quad vy, vz;
+    std::memcpy(&vy, y + k, sizeof vy);
+    std::memcpy(&vz, z + k, sizeof vz);
+    const Quad c = dx * (vz - za) - dy * (vy - ya);
+    return reinterpret_cast<Quad>(reinterpret_cast<QuadMask>(c) & magnitude);
+  }
+  const double* y;
+  const double* z;
+  Quad ya, za, dx, dy;
+  QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+};
+
+[[gnu::target("avx2")]] double max_cross_avx2(const double* y, const double* z, int k0, int k1,
+                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+  const CrossQuads cross(y, z, pa, d);
+  Quad m0 = {-1.0, -1.0, -1.0, -1.0}, m1 = m0;
+  int k = k0;
+  for (; k + 8 <= k1; k += 8) {
+    m0 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+    m1 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k + 4)), reinterpret_cast<__m256d>(m1)));
+  }
+  if (k + 4 <= k1) {
+    m0 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+    k += 4;
+  }
+  double worst = std::max({m0[0], m0[1], m0[2], m0[3], m1[0], m1[1], m1[2], m1[3]});
+  for (; k < k1; ++k) {
+    const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    if (c > worst) worst = c;
+  }
+  return worst;
+}
+
+[[gnu::target("avx2")]] int first_cross_at_avx2(const double* y, const double* z, int k0, int k1,
+                                                const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
+                                                double worst) {
+  const CrossQuads cross(y, z, pa, d);
+  const Quad w = {worst, worst, worst, worst};
+  int k = k0;
+  for (; k + 4 < k1; k += 4) {
+    if (_mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w)) != 0) break;
+  }
+  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  return k;
+}
+
+// The chain cut's test eight points at a time with AVX2 (four_hold(i) and
+// four_hold(i + 4) in segment(): the same squared jumps and column steps,
+// lane by lane): from point i, past every eight points none of which
+// breaks for certain; returns the first i where that fails or fewer than
+// eight points are left.
+// The squared jumps from points k - 1 .. k + 2 to points k .. k + 3.
+[[gnu::target("avx2"), gnu::always_inline]] inline Quad squared_steps(const double* y,
+                                                                      const double* z, int k) {
+  Quad y1, y0, z1, z0;
+  std::memcpy(&y1, y + k, sizeof y1);
+  std::memcpy(&y0, y + k - 1, sizeof y0);
+  std::memcpy(&z1, z + k, sizeof z1);
+  std::memcpy(&z0, z + k - 1, sizeof z0);
+  const Quad dy = y1 - y0, dz = z1 - z0;
+  return dy * dy + dz * dz;
+}
+[[gnu::target("avx2")]] int skip_eight_holding(const double* y, const double* z,
+                                               const float* column, int i, int n, double jump_sq_lo,
+                                               float max_gap) {
+  using Floats8 = float __attribute__((vector_size(32)));
+  using Ints8 = std::int32_t __attribute__((vector_size(32)));
+  const Quad lo = {jump_sq_lo, jump_sq_lo, jump_sq_lo, jump_sq_lo};
+  const Floats8 gap = Floats8{} + max_gap;
+  for (; i + 7 < n; i += 8) {
+    const QuadMask near = (squared_steps(y, z, i) < lo) & (squared_steps(y, z, i + 4) < lo);
+    Floats8 c1, c0;
+    std::memcpy(&c1, column + i, sizeof c1);
+    std::memcpy(&c0, column + i - 1, sizeof c0);
+    const Ints8 steps = (c1 - c0) <= gap;
+    if ((_mm256_movemask_pd(reinterpret_cast<__m256d>(near)) |
+         _mm256_movemask_ps(reinterpret_cast<__m256>(steps)) << 4) != 0xFFF)
+      break;
+  }
+  return i;
+}
+
+// The step split's search over a segment whose points are all inliers
+// (segment()'s loop: left holds points 0 .. k0 - 2, all every point; the
+// split at k leaves points 0 .. k - 1 on the left), with AVX2: two splits a
+// vector (lanes: left and right of split k, then of k + 1), the same
+// prefix sums in the same order and the same arithmetic lane by lane.
+// Returns the first k in k0 .. k1 of the least cost, -1 if none.
+[[gnu::target("avx2")]] int best_step_split_avx2(const double* res, int len, int k0, int k1,
+                                                 Lanes left, Lanes all) {
+  const __m256d all2 = _mm256_insertf128_pd(_mm256_castpd128_pd256(all), all, 1);
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d step = _mm256_setr_pd(2.0, -2.0, 2.0, -2.0);
+  int best_k = -1;
+  double best = 0.0;
+  int k = k0;
+  __m256d cnt = _mm256_setr_pd(k, len - k, k + 1, len - k - 1);
+  for (; k + 1 <= k1; k += 2, cnt = _mm256_add_pd(cnt, step)) {
+    const double d0 = res[k - 1], d1 = res[k];
+    const Lanes l0 = left + Lanes{d0, d0} * Lanes{1.0, d0};  // segment()'s moments()
+    const Lanes l1 = l0 + Lanes{d1, d1} * Lanes{1.0, d1};
+    left = l1;
+    const __m256d q = _mm256_insertf128_pd(_mm256_castpd128_pd256(l0), l1, 1);
+    const __m256d r = _mm256_sub_pd(all2, q);
+    const __m256d sum = _mm256_unpacklo_pd(q, r), sum_sq = _mm256_unpackhi_pd(q, r);
+    const __m256d v =
+        _mm256_sub_pd(sum_sq, _mm256_div_pd(_mm256_mul_pd(sum, sum), cnt));  // sse_both
+    const __m256d both = _mm256_and_pd(v, _mm256_cmp_pd(v, zero, _CMP_GT_OQ));
+    const __m256d cost = _mm256_hadd_pd(both, both);  // lanes 0 and 2: the two splits'
+    const double c0 = _mm256_cvtsd_f64(cost);
+    const double c1 = _mm_cvtsd_f64(_mm256_extractf128_pd(cost, 1));
+    if (best_k < 0 || c0 < best) {
+      best = c0;
+      best_k = k;
+    }
+    if (c1 < best) {
+      best = c1;
+      best_k = k + 1;
+    }
+  }
+  for (; k <= k1; ++k) {
+    const double d = res[k - 1];
+    left += Lanes{d, d} * Lanes{1.0, d};
+    const Lanes right = all - left;
+    const Lanes c = {static_cast<double>(k), static_cast<double>(len - k)};
+    const Lanes sum = {left[0], right[0]}, sum_sq = {left[1], right[1]};
+    const Lanes v = sum_sq - sum * sum / c;
+    const Lanes both =
+        reinterpret_cast<Lanes>(reinterpret_cast<CrossLanes::LaneMask>(v) & (v > Lanes{0.0, 0.0}));
+    const double cost = both[0] + both[1];
+    if (best_k < 0 || cost < best) {
+      best = cost;
+      best_k = k;
+    }
+  }
+  return best_k;
+}
 }  // namespace
 #endif
+
+namespace {
+// The chord split's largest cross product over [k0, k1) and the first point
+// that has it: with AVX2 where the segmenter uses it.
+double chord_max_cross(bool avx2, const double* y, const double* z, int k0, int k1,
+                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+#if SEAMTRACK_SEGMENT_AVX2
+  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d);
+#endif
+  (void)avx2;
+  return max_cross(y, z, k0, k1, pa, d);
+}
+int chord_first_cross_at(bool avx2, const double* y, const double* z, int k0, int k1,
+                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst) {
+#if SEAMTRACK_SEGMENT_AVX2
+  if (avx2) return first_cross_at_avx2(y, z, k0, k1, pa, d, worst);
+#endif
+  (void)avx2;
+  return first_cross_at(y, z, k0, k1, pa, d, worst);
+}
+}  // namespace
 
 void Segmenter::build_fit_sums(const Profile& pr, int n) {
   ref_ = pr.yz(n / 2);
@@ -622,6 +864,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
 #endif
   };
   for (int i = 1; i <= n; ++i) {
+#if SEAMTRACK_SEGMENT_AVX2
+    if (avx2_) i = skip_eight_holding(py, pz, column, i, n, jump_sq_lo, max_gap);
+#endif
     while (i + 3 < n && four_hold(i)) i += 4;
     while (i + 1 < n && two_hold(i)) i += 2;
     const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
@@ -648,8 +893,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const double worst = max_cross(y, z, a + 1, b, pa, d);
-          if (worst / len > tol) split = first_cross_at(y, z, a + 1, b, pa, d, worst);
+          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d);
+          if (worst / len > tol) split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -798,8 +1043,14 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       for (k = 0; k < len; ++k) all += moments(res[k]);
       Pair2 left = {0.0, 0.0};
       for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
+#if SEAMTRACK_SEGMENT_AVX2
+      if (avx2_) {
+        const int kb = best_step_split_avx2(res, len, k, len - min_pts, left, all);
+        if (kb >= 0) best_k = s.first + kb - 1;
+      }
+#endif
       Pair2 cnt = {static_cast<double>(k), static_cast<double>(len - k)};
-      for (; k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
+      for (; !avx2_ && k <= len - min_pts; ++k, cnt += Pair2{1.0, -1.0}) {
         left += moments(res[k - 1]);  // left: points 0 .. k - 1
         const Pair2 right = all - left;
         const Pair2 both = sse_both(cnt, Pair2{left[0], right[0]}, Pair2{left[1], right[1]});
