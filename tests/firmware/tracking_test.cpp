@@ -684,6 +684,20 @@ TEST(Tracking, RefusedAnswersMisreadAlikeGiveNoGapPrior) {
     EXPECT_NEAR(got->expected_gap_mm, kTightGapMm, 1e-9);
   }
   {
+    // Three own readings within kConsensusTightGapMm evidence the gap even
+    // where a fourth of the set was widened (a dropout beside the gap in
+    // that frame) and the set's readings together spread wider.
+    constexpr double kGaps[] = {0.30, 0.31, 0.33, 0.40};
+    static_assert(kGaps[3] - kGaps[0] > TrackingConfig::kConsensusTightGapMm);
+    static_assert(kGaps[2] - kGaps[0] <= TrackingConfig::kConsensusTightGapMm);
+    ConsensusTrack c;
+    for (std::uint64_t f = 1; f <= 4; ++f) c.add(f, t_at(f), y_at(f), kGaps[4 - f], false, false);
+    const vision::SeamWindow* got = c.window(tc, 5, t_at(5), &w);
+    ASSERT_NE(got, nullptr);
+    EXPECT_EQ(c.held_set().members, 4);
+    EXPECT_TRUE(got->has_prior()) << "three tight readings beside a widened one gave no prior";
+  }
+  {
     // The track's gap read back (gap_from_track) is no reading of its own.
     ConsensusTrack c;
     for (std::uint64_t f = 1; f <= 3; ++f) c.add(f, t_at(f), y_at(f), kTightGapMm, false, true);

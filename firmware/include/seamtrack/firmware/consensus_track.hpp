@@ -10,7 +10,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 
 #include "seamtrack/firmware/daemon_config.hpp"
 #include "seamtrack/vision/seam_features.hpp"
@@ -80,7 +79,7 @@ class ConsensusTrack {
         if (std::abs(v) > TrackingConfig::kConsensusMaxSpeedMmPerNs) continue;
         int n = 0, n_accepted = 0, n_track = 0, n_read = 0;
         double s2 = 0.0, sg = 0.0;
-        double read_lo = std::numeric_limits<double>::infinity(), read_hi = -read_lo;
+        double read[kSlots];
         for (std::size_t k = 0; k < n_recent; ++k) {
           const Candidate& x = *recent[k];
           const double r = x.y_mm - (a.y_mm + v * static_cast<double>(x.t_start_ns - a.t_start_ns));
@@ -90,19 +89,13 @@ class ConsensusTrack {
           ++n;
           n_accepted += x.accepted ? 1 : 0;
           n_track += x.gap_from_track ? 1 : 0;
-          if (!x.gap_from_track) {
-            ++n_read;
-            read_lo = std::min(read_lo, x.gap_mm);
-            read_hi = std::max(read_hi, x.gap_mm);
-          }
+          if (!x.gap_from_track) read[n_read++] = x.gap_mm;
           s2 += r * r;
           sg += x.gap_mm;
         }
         if (n > best) {
           best = n;
-          const bool prior =
-              n_accepted > 0 || (n_read >= TrackingConfig::kConsensusMinAgree &&
-                                 read_hi - read_lo <= TrackingConfig::kConsensusTightGapMm);
+          const bool prior = n_accepted > 0 || tight_readings(read, n_read);
           best_line = Line{true, frame,      a.t_start_ns, a.y_mm, v, sg / n, std::sqrt(s2 / n),
                            n,    n_accepted, n_track,      prior};
         }
@@ -125,6 +118,20 @@ class ConsensusTrack {
           std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm) * std::sqrt(1.0 + since);
     }
     return w;
+  }
+
+  // Whether kConsensusMinAgree of the n gap readings `gaps` (reordered)
+  // lie within kConsensusTightGapMm of each other: some of a set's readings
+  // may be widened by a dropout beside the gap without the others ceasing
+  // to evidence it.
+  static bool tight_readings(double* gaps, int n) {
+    constexpr int k = TrackingConfig::kConsensusMinAgree;
+    if (n < k) return false;
+    for (int i = 1; i < n; ++i)  // insertion sort: at most kConsensusFrames readings
+      for (int j = i; j > 0 && gaps[j - 1] > gaps[j]; --j) std::swap(gaps[j - 1], gaps[j]);
+    for (int i = 0; i + k <= n; ++i)
+      if (gaps[i + k - 1] - gaps[i] <= TrackingConfig::kConsensusTightGapMm) return true;
+    return false;
   }
 
  private:
