@@ -212,7 +212,53 @@ std::vector<net::Result> run(const DaemonConfig& cfg, int frames) {
   return out;
 }
 
+// The ledger of the track's losses: each measurable frame the truth's
+// prior makes ok and the daemon's track (even triggers) does not, by what
+// the track's window was on it; and the frames the track makes ok that the
+// truth's prior does not (gained). A window's centre farther than
+// kLedgerOffMm from the seam is off it; a gap prior farther than half its
+// own tolerance (SeamWindow::kPriorGapTolMm + 10 %) from the truth's gap is
+// off; a gap prior neither off nor centred off is near the truth's.
+enum LedgerClass {
+  kLedgerBeforeFirstWindow,  // no window yet in this sequence (its first frames)
+  kLedgerNoWindowAfter,      // no window, after one (the track dropped)
+  kLedgerNoPriorOnSeam,      // a window without a gap prior, centred on the seam
+  kLedgerNoPriorOffSeam,     // ... centred off it
+  kLedgerPriorOffSeam,       // a gap prior whose window is centred off the seam
+  kLedgerPriorGapOff,        // a gap prior whose gap is off
+  kLedgerPriorNear,          // a gap prior near the truth's, the answer refused all the same
+  kLedgerCount
+};
+constexpr const char* kLedgerNames[kLedgerCount] = {"no window before the sequence's first",
+                                                    "no window after one",
+                                                    "window without gap prior on the seam",
+                                                    "window without gap prior off the seam",
+                                                    "gap prior off the seam",
+                                                    "gap prior's gap off",
+                                                    "gap prior near the truth's"};
+constexpr double kLedgerOffMm = 0.1;  // kWrongMm: a window centred farther off is not the seam's
+struct Ledger {
+  int lost[kLedgerCount] = {};
+  int lost_ok_track = 0;  // of them, windows from the ok results' track
+  int gained = 0;
+  void add(const Ledger& o) {
+    for (int c = 0; c < kLedgerCount; ++c) lost[c] += o.lost[c];
+    lost_ok_track += o.lost_ok_track;
+    gained += o.gained;
+  }
+  std::string text() const {
+    int n = 0;
+    for (const int v : lost) n += v;
+    std::string t = "lost " + std::to_string(n) + " (";
+    for (int c = 0; c < kLedgerCount; ++c)
+      t += std::string(c ? ", " : "") + kLedgerNames[c] + " " + std::to_string(lost[c]);
+    return t + "; windows from the ok results' track " + std::to_string(lost_ok_track) +
+           "), gained " + std::to_string(gained);
+  }
+};
+
 struct Figures {
+  Ledger ledger;
   vision::test::Census census;
   int frames = 0, measurable = 0, ok = 0, wrong = 0, flagged_ok = 0, n = 0;
   int no_seam = 0, low_quality = 0, other = 0;
@@ -235,6 +281,7 @@ struct Figures {
     no_seam += o.no_seam;
     low_quality += o.low_quality;
     other += o.other;
+    ledger.add(o.ledger);
     mirror_differs += o.mirror_differs;
     windowed += o.windowed;
     prior += o.prior;
@@ -281,8 +328,10 @@ constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
 // the daemon's track when tracking). kTruthPrior, kTrackingEven: no daemon
 // (rs empty), the in-process answers with the truth's prior, or with the
 // daemon's track on evenly spaced triggers.
+// truth_ok: per frame of the sequence, whether the truth's prior made it
+// ok (written by kTruthPrior, read by kTrackingEven for the ledger).
 Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>& rs,
-                const DaemonConfig& cfg, Mode mode, int sequence) {
+                const DaemonConfig& cfg, Mode mode, int sequence, std::vector<bool>* truth_ok) {
   const bool tracking = mode == Mode::kTracking || mode == Mode::kTrackingEven;
   vision::PipelineConfig pc;
   pc.sensor = cfg.sensor;
@@ -297,6 +346,8 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
   const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kTrackingEven;
   const std::size_t frames = in_process ? seq.size() : rs.size();
+  if (mode == Mode::kTruthPrior) truth_ok->assign(frames, false);
+  bool had_window = false;  // a window on an earlier frame of the sequence
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
     ++f.frames;
@@ -337,6 +388,8 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
         static_cast<std::uint8_t>(m.status) == r.status &&
         (m.status != SeamStatus::kOk || (m.p_S.y() == r.p_S_mm[1] && m.p_S.z() == r.p_S_mm[2]));
     if (!same) ++f.mirror_differs;
+    const bool before_first_window = !had_window;
+    had_window = had_window || wp != nullptr;
     if (wp) ++f.windowed;
     if (wp && wp->center_sigma_mm > 0.0) ++f.prior;
     if (!gt.seam.visible || gt.expect_flag) {
@@ -354,6 +407,24 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
     if (r.status != ok_status && r.status != static_cast<std::uint8_t>(ResultStatus::kNoSeam) &&
         r.status != static_cast<std::uint8_t>(ResultStatus::kLowQuality))
       ++f.other;
+    if (mode == Mode::kTruthPrior) (*truth_ok)[k] = r.status == ok_status;
+    if (mode == Mode::kTrackingEven && (*truth_ok)[k] && r.status != ok_status) {
+      const bool off = wp && std::abs(wp->center_y_mm - gt.seam.p_S_mm.y()) > kLedgerOffMm;
+      LedgerClass c = kLedgerPriorNear;
+      if (!wp) {
+        c = before_first_window ? kLedgerBeforeFirstWindow : kLedgerNoWindowAfter;
+      } else if (!wp->has_prior()) {
+        c = off ? kLedgerNoPriorOffSeam : kLedgerNoPriorOnSeam;
+      } else if (off) {
+        c = kLedgerPriorOffSeam;
+      } else if (std::abs(wp->expected_gap_mm - gt.seam.gap_mm) >
+                 0.5 * (vision::SeamWindow::kPriorGapTolMm + 0.1 * gt.seam.gap_mm)) {
+        c = kLedgerPriorGapOff;
+      }
+      ++f.ledger.lost[c];
+      if (wp && !track.window_from_agreeing()) ++f.ledger.lost_ok_track;
+    }
+    if (mode == Mode::kTrackingEven && !(*truth_ok)[k] && r.status == ok_status) ++f.ledger.gained;
     if (r.status == ok_status) {
       ++f.ok;
       const double ey = r.p_S_mm[1] - gt.seam.p_S_mm.y(), ez = r.p_S_mm[2] - gt.seam.p_S_mm.z();
@@ -435,6 +506,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
     for (int k = 0; k < kFramesPerSequence; ++k)
       cv::imwrite((dir / frame_file(k)).string(), seq[static_cast<std::size_t>(k)].image);
     const std::string which = "sequence " + std::to_string(s);
+    std::vector<bool> truth_ok;  // per frame: ok with the truth's prior (the ledger)
     for (const Mode mode :
          {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kTrackingEven}) {
       const auto mi = static_cast<int>(mode);
@@ -445,7 +517,7 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
         rs = run(cfg, kFramesPerSequence);
         ASSERT_EQ(rs.size(), static_cast<std::size_t>(kFramesPerSequence)) << which;
       }
-      const Figures f = account(seq, rs, cfg, mode, s);
+      const Figures f = account(seq, rs, cfg, mode, s, &truth_ok);
       print(kModeNames[mi], which, seed, f);
       EXPECT_EQ(f.mirror_differs, 0)
           << which << " " << kModeNames[mi] << ": the in-process replay differs from the daemon";
@@ -459,6 +531,11 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
                 static_cast<unsigned long long>(seed),
                 vision::test::census_text(all[mi].census).c_str());
   }
+  std::printf(
+      "[tracking-hard-ledger] seed %llu: the truth's prior ok, the track (even triggers) "
+      "not: %s\n",
+      static_cast<unsigned long long>(seed),
+      all[static_cast<int>(Mode::kTrackingEven)].ledger.text().c_str());
   const Figures& on = all[static_cast<int>(Mode::kTracking)];
   const Figures& even = all[static_cast<int>(Mode::kTrackingEven)];
   const Figures& truth = all[static_cast<int>(Mode::kTruthPrior)];
