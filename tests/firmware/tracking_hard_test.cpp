@@ -480,16 +480,15 @@ constexpr double kTargetRmsMm = 0.025;
 // Asserted on the committed seed (seed 20), over all sequences. With the
 // daemon's track (agreeing answers, refused ones included, give the window
 // and the gap prior) on evenly spaced triggers, in process (deterministic):
-// measured 50 of 225 measurable frames; the floor one frame below.
-constexpr int kMinOkTrackingEvenFrames = 49;
+// measured 54 of 225 measurable frames; the floor one frame below.
+constexpr int kMinOkTrackingEvenFrames = 53;
 // The daemon itself: its track's lines run over acquisition starts, so its
 // windows depend on when the triggers arrived (the host's scheduling). Its
-// own runs on a loaded host measured 50 (twice, as the even triggers), and
-// at load 8 on 2 cores it gave about 20 % below the even triggers' figure.
-// The floor 40 leaves that spread (20 % below 50), still ten times what the
-// seam search gives alone (4): it fails when the daemon's track does not
-// work.
-constexpr int kMinOkTrackingFrames = 40;
+// own runs on a loaded host measured as the even triggers, and at load 8 on
+// 2 cores it gave about 20 % below the even triggers' figure. The floor 43
+// leaves that spread (20 % below 54), still ten times what the seam search
+// gives alone (4): it fails when the daemon's track does not work.
+constexpr int kMinOkTrackingFrames = 43;
 // With the truth's prior (in process, deterministic): measured 84 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 83;

@@ -638,6 +638,34 @@ TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   EXPECT_EQ(c.window(tc, 20, t_at(20), &w), nullptr);
 }
 
+// A set's line is fitted to all its answers (ConsensusTrack::fit_line):
+// five answers of a still seam scattered +-kScatterMm about it, alternately
+// (within kConsensusAgreeMm of one line: one set). The line through two of
+// them (frames 1 and 3, both +kScatterMm) would put the seam kScatterMm off
+// on every later frame; the fitted line puts it at the answers' mean.
+TEST(Tracking, AnAgreeingSetsLineIsFittedToAllItsAnswers) {
+  constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
+  constexpr double kScatterMm = 0.012;
+  static_assert(2.0 * kScatterMm <= TrackingConfig::kConsensusAgreeMm);
+  constexpr double kGap = 0.3;
+  // The five answers' mean: kScatterMm / 5 off, the fitted slope through
+  // alternating scatter adds less than that again ten frames ahead.
+  constexpr double kFitTolMm = 0.5 * kScatterMm;
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
+  ConsensusTrack c;
+  for (std::uint64_t f = 1; f <= 5; ++f)
+    c.add(f, t_at(f), kSeamYMm + (f % 2 == 1 ? kScatterMm : -kScatterMm), kGap, true, false);
+  vision::SeamWindow w;
+  for (const std::uint64_t f : {6u, 10u}) {
+    const vision::SeamWindow* got = c.window(tc, f, t_at(f), &w);
+    ASSERT_NE(got, nullptr) << "frame " << f;
+    EXPECT_EQ(c.held_set().members, 5);
+    EXPECT_NEAR(got->center_y_mm, kSeamYMm, kFitTolMm) << "frame " << f;
+  }
+}
+
 // Refused answers misread alike (a dropout or a step's shadow beside the
 // gap, frame after frame: the seam point 0.2 mm off, the gap read wide, the
 // geometry refusing each) agree on a line: their window is given, but not

@@ -49,8 +49,9 @@ class ConsensusTrack {
   // largest set of the candidates of the last kConsensusFrames frames that
   // lie within kConsensusAgreeMm of a line (y_S over acquisition start)
   // through two of them and whose gaps agree with those two's, when it has
-  // kConsensusMinAgree or more; else the last such set's line, for up to
-  // max_age_frames frames. Its gap prior (the set's mean gap and sigma) only
+  // kConsensusMinAgree or more, its line then fitted to all its answers
+  // (fit_line); else the last such set's line, for up to max_age_frames
+  // frames. Its gap prior (the set's mean gap and sigma) only
   // where the set's gap is evidenced (TrackingConfig::kConsensusTightGapMm):
   // an answer of it was accepted by its geometry, or kConsensusMinAgree of
   // its own gap readings (not the track's) agree within kConsensusTightGapMm;
@@ -67,6 +68,7 @@ class ConsensusTrack {
     }
     int best = 0;
     Line best_line;
+    const Candidate* best_members[kSlots];
     for (std::size_t i = 0; i < n_recent; ++i) {
       for (std::size_t j = i + 1; j < n_recent; ++j) {
         const Candidate &a = *recent[i], &b = *recent[j];
@@ -80,13 +82,14 @@ class ConsensusTrack {
         int n = 0, n_accepted = 0, n_track = 0, n_read = 0;
         double s2 = 0.0, sg = 0.0;
         double read[kSlots];
+        const Candidate* members[kSlots];
         for (std::size_t k = 0; k < n_recent; ++k) {
           const Candidate& x = *recent[k];
           const double r = x.y_mm - (a.y_mm + v * static_cast<double>(x.t_start_ns - a.t_start_ns));
           if (std::abs(r) > TrackingConfig::kConsensusAgreeMm ||
               std::abs(x.gap_mm - gap_ref) > gap_tol)
             continue;
-          ++n;
+          members[n++] = &x;
           n_accepted += x.accepted ? 1 : 0;
           n_track += x.gap_from_track ? 1 : 0;
           if (!x.gap_from_track) read[n_read++] = x.gap_mm;
@@ -98,10 +101,12 @@ class ConsensusTrack {
           const bool prior = n_accepted > 0 || tight_readings(read, n_read);
           best_line = Line{true, frame,      a.t_start_ns, a.y_mm, v, sg / n, std::sqrt(s2 / n),
                            n,    n_accepted, n_track,      prior};
+          std::copy(members, members + n, best_members);
         }
       }
     }
     if (best >= TrackingConfig::kConsensusMinAgree) {
+      fit_line(best_members, best, &best_line);
       held_ = best_line;
     } else if (!held_.valid || frame < held_.frame ||
                frame - held_.frame > static_cast<std::uint64_t>(tc.max_age_frames)) {
@@ -154,6 +159,42 @@ class ConsensusTrack {
     int members = 0, accepted = 0, from_track = 0;
     bool prior = false;
   };
+  // The least-squares line through a set's n answers (y_S over
+  // acquisition start) in place of the line through two of them, where it
+  // moves no faster than kConsensusMaxSpeedMmPerNs: every answer's scatter
+  // averages out of the centre it predicts (the line through two answers
+  // carries both their errors forward). TrackingHard on even triggers:
+  // seeds 20-33 992 ok / 0 wrong -> 998 / 0, 34-45 842 / 1 -> 846 / 1, ok
+  // on frames the truth flags at most 74.5 -> 56.6 um off (34-45).
+  static void fit_line(const Candidate* const* members, int n, Line* line) {
+    const std::int64_t t0 = members[0]->t_start_ns;
+    double st = 0.0, sy = 0.0;
+    for (int i = 0; i < n; ++i) {
+      st += static_cast<double>(members[i]->t_start_ns - t0);
+      sy += members[i]->y_mm;
+    }
+    const double tm = st / n, ym = sy / n;
+    double stt = 0.0, sty = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double dt = static_cast<double>(members[i]->t_start_ns - t0) - tm;
+      stt += dt * dt;
+      sty += dt * (members[i]->y_mm - ym);
+    }
+    if (!(stt > 0.0)) return;
+    const double v = sty / stt;
+    if (std::abs(v) > TrackingConfig::kConsensusMaxSpeedMmPerNs) return;
+    double s2 = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const double r =
+          members[i]->y_mm - (ym + v * (static_cast<double>(members[i]->t_start_ns - t0) - tm));
+      s2 += r * r;
+    }
+    line->t_start_ns = t0;
+    line->y_mm = ym - v * tm;
+    line->v_mm_per_ns = v;
+    line->rms_mm = std::sqrt(s2 / n);
+  }
+
   std::array<Candidate, kSlots> ring_{};
   std::size_t next_ = 0, count_ = 0;
   Line held_;
