@@ -712,18 +712,27 @@ TEST(Tracking, RefusedAnswersMisreadAlikeGiveNoGapPrior) {
     EXPECT_NEAR(got->expected_gap_mm, kTightGapMm, 1e-9);
   }
   {
-    // Three own readings within kConsensusTightGapMm evidence the gap even
-    // where a fourth of the set was widened (a dropout beside the gap in
-    // that frame) and the set's readings together spread wider.
-    constexpr double kGaps[] = {0.30, 0.31, 0.33, 0.40};
-    static_assert(kGaps[3] - kGaps[0] > TrackingConfig::kConsensusTightGapMm);
-    static_assert(kGaps[2] - kGaps[0] <= TrackingConfig::kConsensusTightGapMm);
-    ConsensusTrack c;
-    for (std::uint64_t f = 1; f <= 4; ++f) c.add(f, t_at(f), y_at(f), kGaps[4 - f], false, false);
-    const vision::SeamWindow* got = c.window(tc, 5, t_at(5), &w);
-    ASSERT_NE(got, nullptr);
-    EXPECT_EQ(c.held_set().members, 4);
-    EXPECT_TRUE(got->has_prior()) << "three tight readings beside a widened one gave no prior";
+    // The narrowest three own readings within kConsensusTightGapMm evidence
+    // the gap: a wider fourth (a dropout beside the gap in that frame) does
+    // not withhold it; three readings widened alike above a narrower one do
+    // not give it (a dropout widens a reading, never narrows it: taking any
+    // three that agree let a prior 0.14 mm too wide in, TrackingHard seed
+    // 38, sequence 0, frames 39-41, and in the daemon's own run an ok
+    // answer 0.12 mm off under it).
+    constexpr double kWidenedOnce[] = {0.30, 0.31, 0.33, 0.40};
+    constexpr double kWidenedAlike[] = {0.50, 0.58, 0.60, 0.62};
+    static_assert(kWidenedOnce[2] - kWidenedOnce[0] <= TrackingConfig::kConsensusTightGapMm);
+    static_assert(kWidenedOnce[3] - kWidenedOnce[0] > TrackingConfig::kConsensusTightGapMm);
+    static_assert(kWidenedAlike[3] - kWidenedAlike[1] <= TrackingConfig::kConsensusTightGapMm);
+    static_assert(kWidenedAlike[2] - kWidenedAlike[0] > TrackingConfig::kConsensusTightGapMm);
+    for (const double* gaps : {kWidenedOnce, kWidenedAlike}) {
+      ConsensusTrack c;
+      for (std::uint64_t f = 1; f <= 4; ++f) c.add(f, t_at(f), y_at(f), gaps[4 - f], false, false);
+      const vision::SeamWindow* got = c.window(tc, 5, t_at(5), &w);
+      ASSERT_NE(got, nullptr);
+      EXPECT_EQ(c.held_set().members, 4);
+      EXPECT_EQ(got->has_prior(), gaps == kWidenedOnce) << "readings from " << gaps[0] << " mm";
+    }
   }
   {
     // The track's gap read back (gap_from_track) is no reading of its own.

@@ -125,18 +125,18 @@ class ConsensusTrack {
     return w;
   }
 
-  // Whether kConsensusMinAgree of the n gap readings `gaps` (reordered)
-  // lie within kConsensusTightGapMm of each other: some of a set's readings
-  // may be widened by a dropout beside the gap without the others ceasing
-  // to evidence it.
+  // Whether the n own gap readings `gaps` (reordered) evidence the set's
+  // gap: the narrowest kConsensusMinAgree of them lie within
+  // kConsensusTightGapMm of each other. A dropout beside the gap widens a
+  // reading, never narrows it: wider readings beyond them do not withhold
+  // the prior, while readings widened alike above a narrower one do not
+  // give it.
   static bool tight_readings(double* gaps, int n) {
     constexpr int k = TrackingConfig::kConsensusMinAgree;
     if (n < k) return false;
     for (int i = 1; i < n; ++i)  // insertion sort: at most kConsensusFrames readings
       for (int j = i; j > 0 && gaps[j - 1] > gaps[j]; --j) std::swap(gaps[j - 1], gaps[j]);
-    for (int i = 0; i + k <= n; ++i)
-      if (gaps[i + k - 1] - gaps[i] <= TrackingConfig::kConsensusTightGapMm) return true;
-    return false;
+    return gaps[k - 1] - gaps[0] <= TrackingConfig::kConsensusTightGapMm;
   }
 
  private:
@@ -163,9 +163,10 @@ class ConsensusTrack {
   // acquisition start) in place of the line through two of them, where it
   // moves no faster than kConsensusMaxSpeedMmPerNs: every answer's scatter
   // averages out of the centre it predicts (the line through two answers
-  // carries both their errors forward). TrackingHard on even triggers:
-  // seeds 20-33 992 ok / 0 wrong -> 998 / 0, 34-45 842 / 1 -> 846 / 1, ok
-  // on frames the truth flags at most 74.5 -> 56.6 um off (34-45).
+  // carries both their errors forward). TrackingHard on even triggers,
+  // with all of a set's own readings evidencing its gap: seeds 20-33 979
+  // ok / 0 wrong -> 982 / 0, 34-45 824 / 1 -> 829 / 1, ok on frames the
+  // truth flags at most 74.5 -> 56.6 um off (34-45).
   static void fit_line(const Candidate* const* members, int n, Line* line) {
     const std::int64_t t0 = members[0]->t_start_ns;
     double st = 0.0, sy = 0.0;

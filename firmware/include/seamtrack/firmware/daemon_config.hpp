@@ -149,10 +149,14 @@ struct TrackingConfig {
   // 34-45): 831 / 4 without, 825 / 3 with it (none of the 3 from a set of
   // rejected readings); with SeamTrack's own checks on the answer (a step
   // read under an evidenced wider gap; a refused answer below
-  // kMinAcceptedSupport evidences nothing) 821 / 1. Any kConsensusMinAgree
-  // of the set's own readings, not all of them (a dropout beside the gap
-  // widens one frame's reading, not the others'): even triggers 979 / 0 ->
-  // 992 / 0, seeds 34-45 824 / 1 -> 842 / 1.
+  // kMinAcceptedSupport evidences nothing) 821 / 1. The narrowest
+  // kConsensusMinAgree of the set's own readings, not all of them (a
+  // dropout beside the gap widens one frame's reading, not the others'),
+  // with the set's line fitted to all its answers (ConsensusTrack): even
+  // triggers 982 / 0 -> 997 / 0, seeds 34-45 829 / 1 -> 847 / 1. Any
+  // kConsensusMinAgree of them (readings widened alike above a narrower
+  // one): 998 / 0 and 846 / 1, but a prior 0.14 mm too wide on seed 38 and,
+  // in the daemon's own run, an ok answer 0.12 mm off under it.
   static constexpr double kConsensusTightGapMm = 0.05;
   double half_width_mm = 1.0;  // mm along y_S each side; 0 = tracking off
   int max_age_frames = 25;     // frames (100 ms at 250 Hz) a window outlives its ok frame
