@@ -1084,6 +1084,21 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i column_rows4(const ColumnRows& cr, __m25
 SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i byte_of(__m256i v, int i) {
   return _mm256_and_si256(_mm256_srli_epi32(v, 8 * i), _mm256_set1_epi32(0xff));
 }
+// Per 8-bit lane mask: the set lanes' indices first (a permutation that
+// packs them to the front), and their count.
+struct LaneCompress {
+  alignas(8) std::uint8_t order[256][8];
+  std::uint8_t count[256];
+  LaneCompress() : order{}, count{} {
+    for (int m = 0; m < 256; ++m) {
+      int n = 0;
+      for (int l = 0; l < 8; ++l)
+        if ((m >> l) & 1) order[m][n++] = static_cast<std::uint8_t>(l);
+      count[m] = static_cast<std::uint8_t>(n);
+    }
+  }
+};
+const LaneCompress kLaneCompress;
 SEAMTRACK_AVX2 SEAMTRACK_INLINE int min_lane(__m256i v) {
   __m128i x = _mm_min_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   x = _mm_min_epi32(x, _mm_shuffle_epi32(x, 0x4e));
@@ -1441,14 +1456,14 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         _mm_packs_epi32(_mm256_castsi256_si128(count), _mm256_extracti128_si256(count, 1));
     _mm_storel_epi64(reinterpret_cast<__m128i*>(cand_count + c0),
                      _mm_packus_epi16(count16, count16));
+    // (The lanes with one moved to the front by a permutation: 8 floats
+    // stored at the count, which is at most c0.)
     const auto has =
         static_cast<unsigned>(_mm256_movemask_ps(as_ps(_mm256_cmpgt_epi32(count, zero))));
-    alignas(32) float sv[8];
-    _mm256_store_ps(sv, strongest);
-    for (int l = 0; l < kLanes8; ++l) {
-      strongest_arr[static_cast<std::size_t>(strongest_count)] = sv[l];
-      strongest_count += static_cast<int>((has >> l) & 1u);
-    }
+    const __m256i order = _mm256_cvtepu8_epi32(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(kLaneCompress.order[has])));
+    _mm256_storeu_ps(strongest_arr + strongest_count, _mm256_permutevar8x32_ps(strongest, order));
+    strongest_count += kLaneCompress.count[has];
   }
   *strongest_out = strongest_count;
   return end;
