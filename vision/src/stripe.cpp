@@ -689,9 +689,63 @@ inline float max0(float x) {
 // previous state of state s at column c, last[] the last column's costs
 // (+inf past its candidate count). Two small cost buffers swap roles per
 // column (no per-column index arithmetic into a w x (K + 1) table).
+// The one-candidate run's costs per column c, ahead of the DP's chain of
+// dependent steps: jump[c] the jump cost from column c - 1's first candidate
+// to column c's, unary[c] column c's first candidate's unary cost (the same
+// operations as the DP's, four columns a vector; columns without a
+// candidate get values that are never read).
+template <int K, typename Cand>
+void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
+                          float* unary) {
+  using F32x4 = float __attribute__((vector_size(16)));
+  using I32x4 = std::int32_t __attribute__((vector_size(16)));
+  const F32x4 zero = {};
+  const auto max0v = [&](F32x4 x) { return x > zero ? x : zero; };
+  const auto row = [cand](int c) { return cand[static_cast<std::size_t>(c) * K].row; };
+  const auto str = [cand](int c) { return cand[static_cast<std::size_t>(c) * K].strength; };
+  const F32x4 jump_free = zero + k.jump_free, per_px = zero + k.jump_per_px,
+              jump_max = zero + k.jump_max, ref = zero + k.ref, one = zero + 1.0f;
+  I32x4 before = {};  // lane 3: the row of the column before the four
+  int c = 0;
+  // A candidate's strength and row (with the struct's padding above it) as
+  // one 8-byte load.
+  static_assert(offsetof(Cand, strength) + 4 == offsetof(Cand, row) && sizeof(float) == 4);
+  using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+  const auto pair = [cand](int col) {
+    std::uint64_t v;
+    std::memcpy(&v, &cand[static_cast<std::size_t>(col) * K].strength, sizeof v);
+    return v;
+  };
+  for (; c + 4 <= w; c += 4) {
+    const U64x2 v01 = {pair(c), pair(c + 1)}, v23 = {pair(c + 2), pair(c + 3)};
+    const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
+    const I32x4 r = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
+    const I32x4 p = __builtin_shufflevector(before, r, 3, 4, 5, 6);
+    const I32x4 d = r - p;
+    const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+    const F32x4 t = per_px * max0v(dist - jump_free);
+    const F32x4 jc = t < jump_max ? t : jump_max;
+    const I32x4 sb = __builtin_shufflevector(f01, f23, 0, 2, 4, 6);
+    const auto sv = F32x4(sb);
+    const F32x4 u = max0v(one - sv / ref);
+    std::memcpy(jump + c, &jc, sizeof jc);
+    std::memcpy(unary + c, &u, sizeof u);
+    before = r;
+  }
+  for (; c < w; ++c) {
+    const int prev = c > 0 ? row(c - 1) : 0;
+    jump[c] =
+        min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row(c) - prev)) - k.jump_free),
+               k.jump_max);
+    unary[c] = max0(1.0f - str(c) / k.ref);
+  }
+}
+
 template <int K, typename Cand>
 void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
-                        const ContinuityCosts& k, std::int8_t* back, float* last) {
+                        const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
+                        float* unary) {
+  continuity_run_costs<K>(cand, w, k, jump, unary);
   float buf_a[K + 1], buf_b[K + 1];
   int rows_a[K], rows_b[K];
   float* prev = buf_a;
@@ -710,30 +764,23 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
       // with one: the loops below with one trip each, written out, the two
       // state costs and the row carried in registers from column to column
       // (no store-to-load round trip on the DP's dependency chain).
+      // The jump and unary costs from continuity_run_costs (the previous
+      // column's only candidate is its first).
       float p0 = prev[0], pn = from_none;
-      int r0 = prev_row[0];
       do {
-        const Cand& q = cand[static_cast<std::size_t>(c) * K];
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
-        // Written as minima and maxima of values (min_of, max0: no branch;
-        // the unary cost is 0 for about every other column, the strength
-        // being around the median)
+        // Written as minima of values (min_of: no branch)
         const float next_none = min_of(p0, pn) + k.none_cost;
         b[K] = static_cast<std::int8_t>(p0 < pn ? 0 : K);
-        const int row_s = q.row;
-        const float t =
-            min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row_s - r0)) - k.jump_free),
-                   k.jump_max);
-        const float v = p0 + t;
-        p0 = min_of(v, pn) + max0(1.0f - q.strength / k.ref);
+        const float v = p0 + jump[c];
+        p0 = min_of(v, pn) + unary[c];
         b[0] = static_cast<std::int8_t>(v < pn ? 0 : K);
         pn = next_none;
-        r0 = row_s;
         ++c;
       } while (c < w && count[c] == 1);
       prev[0] = p0;
       prev[K] = pn;
-      prev_row[0] = r0;
+      prev_row[0] = cand[static_cast<std::size_t>(c - 1) * K].row;
       --c;  // the for loop's ++c
       continue;
     }
@@ -1499,6 +1546,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   top_val_.assign(w * static_cast<std::size_t>(kmax_), 0);
   strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
+  dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
   lane_order_.assign(w, 0);
@@ -2007,30 +2055,40 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
                               static_cast<float>(params_.jump_cost_max),
                               static_cast<float>(params_.none_cost), jump_free, ref};
   float last[9];  // the last column's state costs
+  float* jump = dp_run_.data();
+  float* unary = dp_run_.data() + w;
   switch (kmax_) {
     case 1:
-      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 2:
-      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 3:
-      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 4:
-      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 5:
-      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 6:
-      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 7:
-      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     default:
-      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
   }
   auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };

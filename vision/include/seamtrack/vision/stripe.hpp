@@ -280,6 +280,7 @@ class StripeExtractor {
   std::vector<float> strongest_;       // per column with a candidate: its strongest contrast
   int strongest_count_ = 0;            // entries of strongest_ filled this frame
   std::vector<std::int8_t> dp_back_;   // width x (kmax + 1)
+  std::vector<float> dp_run_;          // 2 x width: a one-candidate run's jump and unary costs
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
   std::vector<int> lane_order_;        // chosen columns grouped by half window
