@@ -1577,6 +1577,15 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
     e[1] = d2;
     e[2] = d2 * ln_lut_[static_cast<std::size_t>(kLnLutZero + k)];
   }
+  // gather_gaussian_lanes8's entries: {k |k|, k^2 ln k} (8 bytes: the
+  // pixel's index scales in the address).
+  fit_lut8w_.assign(static_cast<std::size_t>(2 * (2 * kLnLutZero + 1)), 0.0f);
+  for (int k = -kLnLutZero; k <= kLnLutZero; ++k) {
+    const float* e = fit_lut8_.data() + static_cast<std::size_t>(kFitEntry * (kLnLutZero + k));
+    float* q = fit_lut8w_.data() + static_cast<std::size_t>(2 * (kLnLutZero + k));
+    q[0] = k < 0 ? -e[1] : e[1];
+    q[1] = e[2];
+  }
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
   // profile at offset 0.
@@ -2366,10 +2375,14 @@ const PowerTable8 kPowers8;
 
 // gather_gaussian_lanes of 8-bit images for two groups of lanes at once
 // (AVX2): lanes 0-3 into fit_a, 4 .. lanes - 1 (lanes 5..8) into fit_b,
-// every lane the same operations in the same order as there (so the same
-// moments), each 128-bit half of a vector one group's. A window that
-// reaches past the image's first or last row (rare) takes the two 4-lane
-// calls.
+// every lane the same moments as there, each 128-bit half of a vector one
+// group's. A pixel's entry is 8 bytes, {d |d|, d^2 ln d} of d = pixel -
+// background (fit_lut8w_): the background is a whole number, so the pixel is
+// saturated where d |d| reaches s |s| of s = ceil(saturation level) -
+// background, and reaches the fit's floor where d |d| reaches ceil(floor)^2
+// (d |d| grows with d; all these whole numbers are exact in float); the
+// weight d^2 is then d |d|. A window that reaches past the image's first or
+// last row (rare) takes the two 4-lane calls.
 SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
                                                             int lanes, int half_fit, double scale,
                                                             LaneFit& fit_a, LaneFit& fit_b) const {
@@ -2382,7 +2395,7 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const float* fit[kLanes8];
   float bg_l[kLanes8], floor_l[kLanes8];
   bool inside = true;
-  const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
+  const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
   // (Members as locals, the window test without branches.)
   const Candidate* cands = cand_.data();
   const std::int8_t* choice = choice_.data();
@@ -2395,17 +2408,30 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
     inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
-    fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
+    fit[l] = lut - 2 * static_cast<int>(cand.background);
   }
-  if (!inside) {
+  const __m256 bg =
+      _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
+  const __m256i bg_int = _mm256_cvttps_epi32(bg);
+  // (A background that is not a whole number, which 8-bit candidates never
+  // have: the 4-lane calls, which do not assume it.)
+  const bool whole =
+      _mm256_movemask_ps(_mm256_cmp_ps(_mm256_cvtepi32_ps(bg_int), bg, _CMP_NEQ_UQ)) == 0;
+  if (!inside || !whole) {
     gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
   }
-  const F32x8 bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]};
-  const F32x8 floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3],
-                         floor_l[4], floor_l[5], floor_l[6], floor_l[7]};
-  const F32x8 sat = F32x8{} + static_cast<float>(params_.saturation * scale);
+  const __m256 floor_v = _mm256_setr_ps(floor_l[0], floor_l[1], floor_l[2], floor_l[3], floor_l[4],
+                                        floor_l[5], floor_l[6], floor_l[7]);
+  const __m256 floor_ceil = _mm256_ceil_ps(floor_v);
+  const F32x8 floor_sq = F32x8(_mm256_mul_ps(floor_ceil, floor_ceil));
+  // The pixels p >= sat (as float) are p >= ceil(sat), 0 .. 256 (256: none).
+  const auto sat = static_cast<float>(params_.saturation * scale);
+  const int sat_px = sat <= 0.0f ? 0 : sat > 256.0f ? 256 : static_cast<int>(std::ceil(sat));
+  const __m256i sat_d = _mm256_sub_epi32(_mm256_set1_epi32(sat_px), bg_int);
+  const F32x8 sat_sq =
+      F32x8(_mm256_cvtepi32_ps(_mm256_mullo_epi32(sat_d, _mm256_abs_epi32(sat_d))));
   I32x8 used = {}, saturated = {};
   struct RowLanes8 {
     F32x8 w, wl;
@@ -2413,35 +2439,26 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   RowLanes8 g[2 * 30 + 1];
   for (int k = -hmax; k <= hmax; ++k) {
     const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-    // Lane l's entry {d, d^2, d^2 ln d, 0}; lanes l and l + 4 in one vector.
-    // (Written out: a loop over an array of entries became stores and
-    // vector loads across them, which store forwarding does not serve.)
-    const F32xL e0 = load<F32xL>(fit[0] + kFitEntry * std::size_t{at[0][off]});
-    const F32xL e1 = load<F32xL>(fit[1] + kFitEntry * std::size_t{at[1][off]});
-    const F32xL e2 = load<F32xL>(fit[2] + kFitEntry * std::size_t{at[2][off]});
-    const F32xL e3 = load<F32xL>(fit[3] + kFitEntry * std::size_t{at[3][off]});
-    const F32xL e4 = load<F32xL>(fit[4] + kFitEntry * std::size_t{at[4][off]});
-    const F32xL e5 = load<F32xL>(fit[5] + kFitEntry * std::size_t{at[5][off]});
-    const F32xL e6 = load<F32xL>(fit[6] + kFitEntry * std::size_t{at[6][off]});
-    const F32xL e7 = load<F32xL>(fit[7] + kFitEntry * std::size_t{at[7][off]});
-    const F32x8 e04 = __builtin_shufflevector(e0, e4, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e15 = __builtin_shufflevector(e1, e5, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e26 = __builtin_shufflevector(e2, e6, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e37 = __builtin_shufflevector(e3, e7, 0, 1, 2, 3, 4, 5, 6, 7);
-    // The 4 x 4 transpose of gather_gaussian_lanes in each half.
-    const F32x8 lo01 = __builtin_shufflevector(e04, e15, 0, 8, 1, 9, 4, 12, 5, 13);
-    const F32x8 lo23 = __builtin_shufflevector(e26, e37, 0, 8, 1, 9, 4, 12, 5, 13);
-    const F32x8 hi01 = __builtin_shufflevector(e04, e15, 2, 10, 3, 11, 6, 14, 7, 15);
-    const F32x8 hi23 = __builtin_shufflevector(e26, e37, 2, 10, 3, 11, 6, 14, 7, 15);
-    const F32x8 d = __builtin_shufflevector(lo01, lo23, 0, 1, 8, 9, 4, 5, 12, 13);
-    const F32x8 v = d + bg;
-    const I32x8 sat_k = v >= sat;
-    const I32x8 use = ~sat_k & (d >= floor_v);
+    // Lane l's entry; lanes l and l + 1 in one 128-bit half, lanes 0-3 in
+    // the low halves. (Written out: a loop over an array of entries became
+    // stores and vector loads across them, which store forwarding does not
+    // serve.)
+    const auto pair = [&](int l) {
+      const __m128 lo = _mm_castsi128_ps(
+          _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
+      return _mm_loadh_pi(
+          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
+    };
+    const __m128 x01 = pair(0), x23 = pair(2), x45 = pair(4), x67 = pair(6);
+    const __m256 a = _mm256_insertf128_ps(_mm256_castps128_ps256(x01), x45, 1);
+    const __m256 b = _mm256_insertf128_ps(_mm256_castps128_ps256(x23), x67, 1);
+    const F32x8 dd = F32x8(_mm256_shuffle_ps(a, b, 0x88));  // d |d|
+    const F32x8 dl = F32x8(_mm256_shuffle_ps(a, b, 0xdd));  // d^2 ln d
+    const I32x8 sat_k = dd >= sat_sq;
+    const I32x8 use = ~sat_k & (dd >= floor_sq);
     saturated |= sat_k;
-    const F32x8 w =
-        use ? F32x8(__builtin_shufflevector(lo01, lo23, 2, 3, 10, 11, 6, 7, 14, 15)) : F32x8{};
-    const F32x8 wl =
-        use ? F32x8(__builtin_shufflevector(hi01, hi23, 0, 1, 8, 9, 4, 5, 12, 13)) : F32x8{};
+    const F32x8 w = use ? dd : F32x8{};
+    const F32x8 wl = use ? dl : F32x8{};
     used -= use;
     g[hmax + k] = RowLanes8{w, wl};
   }

@@ -287,6 +287,7 @@ class StripeExtractor {
   std::vector<LaneFit> lane_fit_;      // the lanes' fits between their passes
   std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
   std::vector<float> fit_lut8_;        // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
+  std::vector<float> fit_lut8w_;       // {k |k|, k^2 ln k} for the same k (the 8-lane fit)
   std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
   std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
