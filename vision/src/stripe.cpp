@@ -1122,7 +1122,8 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i column_rows4(const ColumnRows& cr, __m25
       _mm256_min_epi32(_mm256_max_epi32(_mm256_sub_epi32(r, cr.r0), _mm256_setzero_si256()),
                        cr.max_off),
       cr.lane_off);
-  alignas(32) int o[8];
+  // (Unsigned: the offsets are not negative, no sign extension.)
+  alignas(32) std::uint32_t o[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(o), off);
   int v[8];
   for (int l = 0; l < 8; ++l) std::memcpy(&v[l], cr.buf + o[l], sizeof v[l]);
@@ -1738,10 +1739,15 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     group_start[kHalfFits] = pos;
-    for (int c = 0; c < w; ++c) {
-      if (choice_[static_cast<std::size_t>(c)] < 0) continue;
-      const int hf = half_fit_[static_cast<std::size_t>(c)];
-      lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
+    {
+      // (Locals: the stores of the columns may alias the members.)
+      const std::int8_t* choice = choice_.data();
+      const std::int8_t* half_fit = half_fit_.data();
+      int* order = lane_order_.data();
+      for (int c = 0; c < w; ++c) {
+        if (choice[c] < 0) continue;
+        order[fill[half_fit[c]][c % kSortTables]++] = c;
+      }
     }
     int n = 0;
     for (int g = 0; g < kHalfFits; ++g) {
