@@ -2247,6 +2247,8 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
         base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
     inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
     bg_int[l] = static_cast<int>(cand[l]->background);
+    fit.cand_row[l] = static_cast<float>(cand[l]->row);
+    fit.contrast[l] = cand[l]->contrast;
   };
   setup(0);
   setup(1);
@@ -2399,7 +2401,7 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  float bg_l[kLanes8], floor_l[kLanes8];
+  float bg_l[kLanes8], floor_l[kLanes8], row_l[kLanes8], contrast_l[kLanes8];
   bool inside = true;
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
   // (Members as locals, the window test without branches.)
@@ -2415,6 +2417,8 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
     inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
     fit[l] = lut - 2 * static_cast<int>(cand.background);
+    row_l[l] = static_cast<float>(cand.row);
+    contrast_l[l] = cand.contrast;
   }
   const __m256 bg =
       _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
@@ -2495,6 +2499,10 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
   std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
               sizeof fit_b.saturated);
+  std::memcpy(fit_a.cand_row, row_l, sizeof fit_a.cand_row);
+  std::memcpy(fit_b.cand_row, row_l + kLanes, sizeof fit_b.cand_row);
+  std::memcpy(fit_a.contrast, contrast_l, sizeof fit_a.contrast);
+  std::memcpy(fit_b.contrast, contrast_l + kLanes, sizeof fit_b.contrast);
   fit_a.cols = cols;
   fit_a.lanes = kLanes;
   fit_a.half_fit = half_fit;
@@ -2555,19 +2563,12 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
   const __m128 xf = _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x)));
   const __m128 width =
       _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
-  // The lanes' candidates (unused lanes repeat lane 0; nothing of theirs is kept).
-  const Candidate* cands = cand_.data();
-  const std::int8_t* choice = choice_.data();
-  const int kmax = kmax_;
-  const Candidate* cand[kLanes];
+  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
+  // kept) and candidates' rows and contrasts (from the gather).
   int col[kLanes];
 #pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) {
-    col[l] = fit.cols[l < fit.lanes ? l : 0];
-    cand[l] = cands + static_cast<std::size_t>(col[l] * kmax + choice[col[l]]);
-  }
-  const __m128 cand_row =
-      _mm_cvtepi32_ps(_mm_setr_epi32(cand[0]->row, cand[1]->row, cand[2]->row, cand[3]->row));
+  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
+  const __m128 cand_row = _mm_load_ps(fit.cand_row);
   const int h = img.rows;
   const __m128 row = _mm_add_ps(cand_row, xf);
   const __m128 keep =
@@ -2601,7 +2602,7 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
     cut_out[c] = static_cast<std::uint8_t>(is_cut);
     cut_count += static_cast<int>(is_cut);
     row_px[c] = row_l[l];
-    peak[c] = cand[l]->contrast;
+    peak[c] = fit.contrast[l];
     width_px[c] = width_l[l];
   }
   out.cut_count = cut_count;

@@ -225,6 +225,8 @@ class StripeExtractor {
     alignas(16) std::int64_t centre_ok[4];  // the solve's tests (nonzero: passed)
     alignas(16) double xc[4];               // centre, rows from the peak row
     alignas(16) double sig2[4];             // sigma^2, rows^2
+    alignas(16) float cand_row[4];          // the candidates' rows (ROI rows)
+    alignas(16) float contrast[4];          // the candidates' contrasts
     const int* cols = nullptr;              // the group's columns (lane_order_)
     int lanes = 0;
     int half_fit = 0;
