@@ -2402,12 +2402,13 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
   float bg_l[kLanes8], floor_l[kLanes8], row_l[kLanes8], contrast_l[kLanes8];
-  bool inside = true;
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
-  // (Members as locals, the window test without branches.)
+  // (Members as locals; the window test on the lanes' lowest and highest
+  // rows.)
   const Candidate* cands = cand_.data();
   const std::int8_t* choice = choice_.data();
   const int kmax = kmax_;
+  int row_min = h, row_max = -1;
   for (int l = 0; l < kLanes8; ++l) {
     // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
     const int col = cols[l < lanes ? l : kLanes];
@@ -2415,11 +2416,13 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     bg_l[l] = cand.background;
     floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
+    row_min = std::min<int>(row_min, cand.row);
+    row_max = std::max<int>(row_max, cand.row);
     fit[l] = lut - 2 * static_cast<int>(cand.background);
     row_l[l] = static_cast<float>(cand.row);
     contrast_l[l] = cand.contrast;
   }
+  const bool inside = row_min - hmax >= 0 && row_max + hmax < h;
   const __m256 bg =
       _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
   const __m256i bg_int = _mm256_cvttps_epi32(bg);
