@@ -474,7 +474,13 @@ SEAMTRACK_INLINE bool any(const M& m) {
   if constexpr (kWords == 2) {
     return (q[0] | q[1]) != 0;
   } else {
-    return (q[0] | q[1] | q[2] | q[3]) != 0;
+    // (The halves' OR first: one vector OR instead of three word moves.)
+    using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+    U64x2 lo, hi;
+    std::memcpy(&lo, &m, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const unsigned char*>(&m) + sizeof lo, sizeof hi);
+    const U64x2 h = lo | hi;
+    return (h[0] | h[1]) != 0;
   }
 }
 
