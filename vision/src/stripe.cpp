@@ -1210,6 +1210,11 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
     const __m256 column_floor = _mm256_cvtepi32_ps(
         _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
+    // Each lane's next slot in cand_, in bytes: its column's first plus
+    // count_bytes.
+    const __m256i slot_base =
+        _mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax * static_cast<int>(sizeof(Candidate))));
+    __m256i count_bytes = zero;
     __m256 strongest = _mm256_setzero_ps();
     __m256i accepted_row[8];
     for (int k = 0; k < kmax; ++k) {
@@ -1476,12 +1481,12 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256 q3 = _mm256_shuffle_ps(t1, t3, 0xee);              // lanes 3 | 7
       const __m256 sr_lo = _mm256_unpacklo_ps(strength, as_ps(row));  // lanes 0, 1 | 4, 5
       const __m256 sr_hi = _mm256_unpackhi_ps(strength, as_ps(row));  // lanes 2, 3 | 6, 7
-      alignas(32) int slot[8];
-      _mm256_store_si256(
-          reinterpret_cast<__m256i*>(slot),
-          _mm256_add_epi32(_mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax)), count));
+      // (Byte offsets, unsigned: no sign extension or scaling a lane.)
+      alignas(32) std::uint32_t slot[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(slot),
+                         _mm256_add_epi32(slot_base, count_bytes));
       const auto at = [cands, &slot](int l) {
-        return reinterpret_cast<float*>(cands + static_cast<std::size_t>(slot[l]));
+        return reinterpret_cast<float*>(reinterpret_cast<unsigned char*>(cands) + slot[l]);
       };
       const __m128 sr_lo4 = _mm256_extractf128_ps(sr_lo, 1);
       const __m128 sr_hi4 = _mm256_extractf128_ps(sr_hi, 1);
@@ -1502,6 +1507,9 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       _mm_storeu_ps(at(7), _mm256_extractf128_ps(q3, 1));
       _mm_storeh_pi(reinterpret_cast<__m64*>(at(7) + 4), sr_hi4);
       count = _mm256_sub_epi32(count, ok);
+      count_bytes = _mm256_add_epi32(
+          count_bytes,
+          _mm256_and_si256(ok, _mm256_set1_epi32(static_cast<int>(sizeof(Candidate)))));
     }
     // The counts (0..8) as bytes in one store; each column with a
     // candidate appends its strongest contrast (written always, kept where
