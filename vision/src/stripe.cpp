@@ -537,7 +537,13 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
     V prev = {};
     V cur = fl;
     const V min_v = splat<V>(static_cast<U>(none ? 0 : min_value));
-    for (int b = 0; b < nb; ++b) {
+    // No band a candidate: the floor only.
+    const int nb_peaks = none ? 0 : nb;
+    for (int b = nb_peaks; b < nb; ++b) {
+      const V v = load<V>(row(b) + c);
+      fl = v < fl ? v : fl;
+    }
+    for (int b = 0; b < nb_peaks; ++b) {
       const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
       fl = cur < fl ? cur : fl;
       // Most bands change nothing: the test "a peak above the weakest kept
@@ -547,7 +553,7 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       const V lower = vmax(prev, tv[K - 1]);
       const V upper = vmax(next, min_v);
       const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
-      if (none || !any(enters)) {
+      if (!any(enters)) {
         prev = cur;
         cur = next;
         continue;
