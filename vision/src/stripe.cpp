@@ -474,7 +474,13 @@ SEAMTRACK_INLINE bool any(const M& m) {
   if constexpr (kWords == 2) {
     return (q[0] | q[1]) != 0;
   } else {
-    return (q[0] | q[1] | q[2] | q[3]) != 0;
+    // (The halves' OR first: one vector OR instead of three word moves.)
+    using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+    U64x2 lo, hi;
+    std::memcpy(&lo, &m, sizeof lo);
+    std::memcpy(&hi, reinterpret_cast<const unsigned char*>(&m) + sizeof lo, sizeof hi);
+    const U64x2 h = lo | hi;
+    return (h[0] | h[1]) != 0;
   }
 }
 
@@ -531,7 +537,13 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
     V prev = {};
     V cur = fl;
     const V min_v = splat<V>(static_cast<U>(none ? 0 : min_value));
-    for (int b = 0; b < nb; ++b) {
+    // No band a candidate: the floor only.
+    const int nb_peaks = none ? 0 : nb;
+    for (int b = nb_peaks; b < nb; ++b) {
+      const V v = load<V>(row(b) + c);
+      fl = v < fl ? v : fl;
+    }
+    for (int b = 0; b < nb_peaks; ++b) {
       const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
       fl = cur < fl ? cur : fl;
       // Most bands change nothing: the test "a peak above the weakest kept
@@ -541,7 +553,7 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       const V lower = vmax(prev, tv[K - 1]);
       const V upper = vmax(next, min_v);
       const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
-      if (none || !any(enters)) {
+      if (!any(enters)) {
         prev = cur;
         cur = next;
         continue;
@@ -689,9 +701,63 @@ inline float max0(float x) {
 // previous state of state s at column c, last[] the last column's costs
 // (+inf past its candidate count). Two small cost buffers swap roles per
 // column (no per-column index arithmetic into a w x (K + 1) table).
+// The one-candidate run's costs per column c, ahead of the DP's chain of
+// dependent steps: jump[c] the jump cost from column c - 1's first candidate
+// to column c's, unary[c] column c's first candidate's unary cost (the same
+// operations as the DP's, four columns a vector; columns without a
+// candidate get values that are never read).
+template <int K, typename Cand>
+void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
+                          float* unary) {
+  using F32x4 = float __attribute__((vector_size(16)));
+  using I32x4 = std::int32_t __attribute__((vector_size(16)));
+  const F32x4 zero = {};
+  const auto max0v = [&](F32x4 x) { return x > zero ? x : zero; };
+  const auto row = [cand](int c) { return cand[static_cast<std::size_t>(c) * K].row; };
+  const auto str = [cand](int c) { return cand[static_cast<std::size_t>(c) * K].strength; };
+  const F32x4 jump_free = zero + k.jump_free, per_px = zero + k.jump_per_px,
+              jump_max = zero + k.jump_max, ref = zero + k.ref, one = zero + 1.0f;
+  I32x4 before = {};  // lane 3: the row of the column before the four
+  int c = 0;
+  // A candidate's strength and row (with the struct's padding above it) as
+  // one 8-byte load.
+  static_assert(offsetof(Cand, strength) + 4 == offsetof(Cand, row) && sizeof(float) == 4);
+  using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+  const auto pair = [cand](int col) {
+    std::uint64_t v;
+    std::memcpy(&v, &cand[static_cast<std::size_t>(col) * K].strength, sizeof v);
+    return v;
+  };
+  for (; c + 4 <= w; c += 4) {
+    const U64x2 v01 = {pair(c), pair(c + 1)}, v23 = {pair(c + 2), pair(c + 3)};
+    const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
+    const I32x4 r = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
+    const I32x4 p = __builtin_shufflevector(before, r, 3, 4, 5, 6);
+    const I32x4 d = r - p;
+    const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+    const F32x4 t = per_px * max0v(dist - jump_free);
+    const F32x4 jc = t < jump_max ? t : jump_max;
+    const I32x4 sb = __builtin_shufflevector(f01, f23, 0, 2, 4, 6);
+    const auto sv = F32x4(sb);
+    const F32x4 u = max0v(one - sv / ref);
+    std::memcpy(jump + c, &jc, sizeof jc);
+    std::memcpy(unary + c, &u, sizeof u);
+    before = r;
+  }
+  for (; c < w; ++c) {
+    const int prev = c > 0 ? row(c - 1) : 0;
+    jump[c] =
+        min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row(c) - prev)) - k.jump_free),
+               k.jump_max);
+    unary[c] = max0(1.0f - str(c) / k.ref);
+  }
+}
+
 template <int K, typename Cand>
 void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
-                        const ContinuityCosts& k, std::int8_t* back, float* last) {
+                        const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
+                        float* unary) {
+  continuity_run_costs<K>(cand, w, k, jump, unary);
   float buf_a[K + 1], buf_b[K + 1];
   int rows_a[K], rows_b[K];
   float* prev = buf_a;
@@ -710,30 +776,23 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
       // with one: the loops below with one trip each, written out, the two
       // state costs and the row carried in registers from column to column
       // (no store-to-load round trip on the DP's dependency chain).
+      // The jump and unary costs from continuity_run_costs (the previous
+      // column's only candidate is its first).
       float p0 = prev[0], pn = from_none;
-      int r0 = prev_row[0];
       do {
-        const Cand& q = cand[static_cast<std::size_t>(c) * K];
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
-        // Written as minima and maxima of values (min_of, max0: no branch;
-        // the unary cost is 0 for about every other column, the strength
-        // being around the median)
+        // Written as minima of values (min_of: no branch)
         const float next_none = min_of(p0, pn) + k.none_cost;
         b[K] = static_cast<std::int8_t>(p0 < pn ? 0 : K);
-        const int row_s = q.row;
-        const float t =
-            min_of(k.jump_per_px * max0(static_cast<float>(std::abs(row_s - r0)) - k.jump_free),
-                   k.jump_max);
-        const float v = p0 + t;
-        p0 = min_of(v, pn) + max0(1.0f - q.strength / k.ref);
+        const float v = p0 + jump[c];
+        p0 = min_of(v, pn) + unary[c];
         b[0] = static_cast<std::int8_t>(v < pn ? 0 : K);
         pn = next_none;
-        r0 = row_s;
         ++c;
       } while (c < w && count[c] == 1);
       prev[0] = p0;
       prev[K] = pn;
-      prev_row[0] = r0;
+      prev_row[0] = cand[static_cast<std::size_t>(c - 1) * K].row;
       --c;  // the for loop's ++c
       continue;
     }
@@ -1075,7 +1134,8 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i column_rows4(const ColumnRows& cr, __m25
       _mm256_min_epi32(_mm256_max_epi32(_mm256_sub_epi32(r, cr.r0), _mm256_setzero_si256()),
                        cr.max_off),
       cr.lane_off);
-  alignas(32) int o[8];
+  // (Unsigned: the offsets are not negative, no sign extension.)
+  alignas(32) std::uint32_t o[8];
   _mm256_store_si256(reinterpret_cast<__m256i*>(o), off);
   int v[8];
   for (int l = 0; l < 8; ++l) std::memcpy(&v[l], cr.buf + o[l], sizeof v[l]);
@@ -1084,6 +1144,21 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i column_rows4(const ColumnRows& cr, __m25
 SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i byte_of(__m256i v, int i) {
   return _mm256_and_si256(_mm256_srli_epi32(v, 8 * i), _mm256_set1_epi32(0xff));
 }
+// Per 8-bit lane mask: the set lanes' indices first (a permutation that
+// packs them to the front), and their count.
+struct LaneCompress {
+  alignas(8) std::uint8_t order[256][8];
+  std::uint8_t count[256];
+  LaneCompress() : order{}, count{} {
+    for (int m = 0; m < 256; ++m) {
+      int n = 0;
+      for (int l = 0; l < 8; ++l)
+        if ((m >> l) & 1) order[m][n++] = static_cast<std::uint8_t>(l);
+      count[m] = static_cast<std::uint8_t>(n);
+    }
+  }
+};
+const LaneCompress kLaneCompress;
 SEAMTRACK_AVX2 SEAMTRACK_INLINE int min_lane(__m256i v) {
   __m128i x = _mm_min_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   x = _mm_min_epi32(x, _mm_shuffle_epi32(x, 0x4e));
@@ -1141,6 +1216,11 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
     const __m256 column_floor = _mm256_cvtepi32_ps(
         _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
+    // Each lane's next slot in cand_, in bytes: its column's first plus
+    // count_bytes.
+    const __m256i slot_base =
+        _mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax * static_cast<int>(sizeof(Candidate))));
+    __m256i count_bytes = zero;
     __m256 strongest = _mm256_setzero_ps();
     __m256i accepted_row[8];
     for (int k = 0; k < kmax; ++k) {
@@ -1407,12 +1487,12 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       const __m256 q3 = _mm256_shuffle_ps(t1, t3, 0xee);              // lanes 3 | 7
       const __m256 sr_lo = _mm256_unpacklo_ps(strength, as_ps(row));  // lanes 0, 1 | 4, 5
       const __m256 sr_hi = _mm256_unpackhi_ps(strength, as_ps(row));  // lanes 2, 3 | 6, 7
-      alignas(32) int slot[8];
-      _mm256_store_si256(
-          reinterpret_cast<__m256i*>(slot),
-          _mm256_add_epi32(_mm256_mullo_epi32(g.cols, _mm256_set1_epi32(kmax)), count));
+      // (Byte offsets, unsigned: no sign extension or scaling a lane.)
+      alignas(32) std::uint32_t slot[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(slot),
+                         _mm256_add_epi32(slot_base, count_bytes));
       const auto at = [cands, &slot](int l) {
-        return reinterpret_cast<float*>(cands + static_cast<std::size_t>(slot[l]));
+        return reinterpret_cast<float*>(reinterpret_cast<unsigned char*>(cands) + slot[l]);
       };
       const __m128 sr_lo4 = _mm256_extractf128_ps(sr_lo, 1);
       const __m128 sr_hi4 = _mm256_extractf128_ps(sr_hi, 1);
@@ -1433,6 +1513,9 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
       _mm_storeu_ps(at(7), _mm256_extractf128_ps(q3, 1));
       _mm_storeh_pi(reinterpret_cast<__m64*>(at(7) + 4), sr_hi4);
       count = _mm256_sub_epi32(count, ok);
+      count_bytes = _mm256_add_epi32(
+          count_bytes,
+          _mm256_and_si256(ok, _mm256_set1_epi32(static_cast<int>(sizeof(Candidate)))));
     }
     // The counts (0..8) as bytes in one store; each column with a
     // candidate appends its strongest contrast (written always, kept where
@@ -1441,14 +1524,14 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         _mm_packs_epi32(_mm256_castsi256_si128(count), _mm256_extracti128_si256(count, 1));
     _mm_storel_epi64(reinterpret_cast<__m128i*>(cand_count + c0),
                      _mm_packus_epi16(count16, count16));
+    // (The lanes with one moved to the front by a permutation: 8 floats
+    // stored at the count, which is at most c0.)
     const auto has =
         static_cast<unsigned>(_mm256_movemask_ps(as_ps(_mm256_cmpgt_epi32(count, zero))));
-    alignas(32) float sv[8];
-    _mm256_store_ps(sv, strongest);
-    for (int l = 0; l < kLanes8; ++l) {
-      strongest_arr[static_cast<std::size_t>(strongest_count)] = sv[l];
-      strongest_count += static_cast<int>((has >> l) & 1u);
-    }
+    const __m256i order = _mm256_cvtepu8_epi32(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(kLaneCompress.order[has])));
+    _mm256_storeu_ps(strongest_arr + strongest_count, _mm256_permutevar8x32_ps(strongest, order));
+    strongest_count += kLaneCompress.count[has];
   }
   *strongest_out = strongest_count;
   return end;
@@ -1484,6 +1567,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   top_val_.assign(w * static_cast<std::size_t>(kmax_), 0);
   strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
+  dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
   lane_order_.assign(w, 0);
@@ -1513,6 +1597,15 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
     e[0] = d;
     e[1] = d2;
     e[2] = d2 * ln_lut_[static_cast<std::size_t>(kLnLutZero + k)];
+  }
+  // gather_gaussian_lanes8's entries: {k |k|, k^2 ln k} (8 bytes: the
+  // pixel's index scales in the address).
+  fit_lut8w_.assign(static_cast<std::size_t>(2 * (2 * kLnLutZero + 1)), 0.0f);
+  for (int k = -kLnLutZero; k <= kLnLutZero; ++k) {
+    const float* e = fit_lut8_.data() + static_cast<std::size_t>(kFitEntry * (kLnLutZero + k));
+    float* q = fit_lut8w_.data() + static_cast<std::size_t>(2 * (kLnLutZero + k));
+    q[0] = k < 0 ? -e[1] : e[1];
+    q[1] = e[2];
   }
   // Pixel-integrated derivative-of-Gaussian kernels (Steger 1998): weight of
   // the pixel at offset k in the first / second derivative of the smoothed
@@ -1666,10 +1759,15 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     group_start[kHalfFits] = pos;
-    for (int c = 0; c < w; ++c) {
-      if (choice_[static_cast<std::size_t>(c)] < 0) continue;
-      const int hf = half_fit_[static_cast<std::size_t>(c)];
-      lane_order_[static_cast<std::size_t>(fill[hf][c % kSortTables]++)] = c;
+    {
+      // (Locals: the stores of the columns may alias the members.)
+      const std::int8_t* choice = choice_.data();
+      const std::int8_t* half_fit = half_fit_.data();
+      int* order = lane_order_.data();
+      for (int c = 0; c < w; ++c) {
+        if (choice[c] < 0) continue;
+        order[fill[half_fit[c]][c % kSortTables]++] = c;
+      }
     }
     int n = 0;
     for (int g = 0; g < kHalfFits; ++g) {
@@ -1992,30 +2090,40 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
                               static_cast<float>(params_.jump_cost_max),
                               static_cast<float>(params_.none_cost), jump_free, ref};
   float last[9];  // the last column's state costs
+  float* jump = dp_run_.data();
+  float* unary = dp_run_.data() + w;
   switch (kmax_) {
     case 1:
-      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<1>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 2:
-      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<2>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 3:
-      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 4:
-      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<4>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 5:
-      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<5>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 6:
-      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<6>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     case 7:
-      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<7>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
     default:
-      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last);
+      continuity_forward<8>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
+                            unary);
       break;
   }
   auto row_of = [&](int c, int k) { return cand_[static_cast<std::size_t>(c * kmax_ + k)].row; };
@@ -2159,6 +2267,8 @@ void StripeExtractor::gather_gaussian_lanes(const cv::Mat& img, const int* cols,
         base + static_cast<std::size_t>(cand[l]->row) * stride + static_cast<std::size_t>(col[l]);
     inside = inside && cand[l]->row - hmax >= 0 && cand[l]->row + hmax < h;
     bg_int[l] = static_cast<int>(cand[l]->background);
+    fit.cand_row[l] = static_cast<float>(cand[l]->row);
+    fit.contrast[l] = cand[l]->contrast;
   };
   setup(0);
   setup(1);
@@ -2293,10 +2403,14 @@ const PowerTable8 kPowers8;
 
 // gather_gaussian_lanes of 8-bit images for two groups of lanes at once
 // (AVX2): lanes 0-3 into fit_a, 4 .. lanes - 1 (lanes 5..8) into fit_b,
-// every lane the same operations in the same order as there (so the same
-// moments), each 128-bit half of a vector one group's. A window that
-// reaches past the image's first or last row (rare) takes the two 4-lane
-// calls.
+// every lane the same moments as there, each 128-bit half of a vector one
+// group's. A pixel's entry is 8 bytes, {d |d|, d^2 ln d} of d = pixel -
+// background (fit_lut8w_): the background is a whole number, so the pixel is
+// saturated where d |d| reaches s |s| of s = ceil(saturation level) -
+// background, and reaches the fit's floor where d |d| reaches ceil(floor)^2
+// (d |d| grows with d; all these whole numbers are exact in float); the
+// weight d^2 is then d |d|. A window that reaches past the image's first or
+// last row (rare) takes the two 4-lane calls.
 SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
                                                             int lanes, int half_fit, double scale,
                                                             LaneFit& fit_a, LaneFit& fit_b) const {
@@ -2307,13 +2421,14 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  float bg_l[kLanes8], floor_l[kLanes8];
-  bool inside = true;
-  const float* lut = fit_lut8_.data() + kFitEntry * kLnLutZero;
-  // (Members as locals, the window test without branches.)
+  float bg_l[kLanes8], floor_l[kLanes8], row_l[kLanes8], contrast_l[kLanes8];
+  const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
+  // (Members as locals; the window test on the lanes' lowest and highest
+  // rows.)
   const Candidate* cands = cand_.data();
   const std::int8_t* choice = choice_.data();
   const int kmax = kmax_;
+  int row_min = h, row_max = -1;
   for (int l = 0; l < kLanes8; ++l) {
     // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
     const int col = cols[l < lanes ? l : kLanes];
@@ -2321,18 +2436,35 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     bg_l[l] = cand.background;
     floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
     at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    inside &= (cand.row - hmax >= 0) & (cand.row + hmax < h);
-    fit[l] = lut - kFitEntry * static_cast<int>(cand.background);
+    row_min = std::min<int>(row_min, cand.row);
+    row_max = std::max<int>(row_max, cand.row);
+    fit[l] = lut - 2 * static_cast<int>(cand.background);
+    row_l[l] = static_cast<float>(cand.row);
+    contrast_l[l] = cand.contrast;
   }
-  if (!inside) {
+  const bool inside = row_min - hmax >= 0 && row_max + hmax < h;
+  const __m256 bg =
+      _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
+  const __m256i bg_int = _mm256_cvttps_epi32(bg);
+  // (A background that is not a whole number, which 8-bit candidates never
+  // have: the 4-lane calls, which do not assume it.)
+  const bool whole =
+      _mm256_movemask_ps(_mm256_cmp_ps(_mm256_cvtepi32_ps(bg_int), bg, _CMP_NEQ_UQ)) == 0;
+  if (!inside || !whole) {
     gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
   }
-  const F32x8 bg = {bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]};
-  const F32x8 floor_v = {floor_l[0], floor_l[1], floor_l[2], floor_l[3],
-                         floor_l[4], floor_l[5], floor_l[6], floor_l[7]};
-  const F32x8 sat = F32x8{} + static_cast<float>(params_.saturation * scale);
+  const __m256 floor_v = _mm256_setr_ps(floor_l[0], floor_l[1], floor_l[2], floor_l[3], floor_l[4],
+                                        floor_l[5], floor_l[6], floor_l[7]);
+  const __m256 floor_ceil = _mm256_ceil_ps(floor_v);
+  const F32x8 floor_sq = F32x8(_mm256_mul_ps(floor_ceil, floor_ceil));
+  // The pixels p >= sat (as float) are p >= ceil(sat), 0 .. 256 (256: none).
+  const auto sat = static_cast<float>(params_.saturation * scale);
+  const int sat_px = sat <= 0.0f ? 0 : sat > 256.0f ? 256 : static_cast<int>(std::ceil(sat));
+  const __m256i sat_d = _mm256_sub_epi32(_mm256_set1_epi32(sat_px), bg_int);
+  const F32x8 sat_sq =
+      F32x8(_mm256_cvtepi32_ps(_mm256_mullo_epi32(sat_d, _mm256_abs_epi32(sat_d))));
   I32x8 used = {}, saturated = {};
   struct RowLanes8 {
     F32x8 w, wl;
@@ -2340,35 +2472,26 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   RowLanes8 g[2 * 30 + 1];
   for (int k = -hmax; k <= hmax; ++k) {
     const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-    // Lane l's entry {d, d^2, d^2 ln d, 0}; lanes l and l + 4 in one vector.
-    // (Written out: a loop over an array of entries became stores and
-    // vector loads across them, which store forwarding does not serve.)
-    const F32xL e0 = load<F32xL>(fit[0] + kFitEntry * std::size_t{at[0][off]});
-    const F32xL e1 = load<F32xL>(fit[1] + kFitEntry * std::size_t{at[1][off]});
-    const F32xL e2 = load<F32xL>(fit[2] + kFitEntry * std::size_t{at[2][off]});
-    const F32xL e3 = load<F32xL>(fit[3] + kFitEntry * std::size_t{at[3][off]});
-    const F32xL e4 = load<F32xL>(fit[4] + kFitEntry * std::size_t{at[4][off]});
-    const F32xL e5 = load<F32xL>(fit[5] + kFitEntry * std::size_t{at[5][off]});
-    const F32xL e6 = load<F32xL>(fit[6] + kFitEntry * std::size_t{at[6][off]});
-    const F32xL e7 = load<F32xL>(fit[7] + kFitEntry * std::size_t{at[7][off]});
-    const F32x8 e04 = __builtin_shufflevector(e0, e4, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e15 = __builtin_shufflevector(e1, e5, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e26 = __builtin_shufflevector(e2, e6, 0, 1, 2, 3, 4, 5, 6, 7);
-    const F32x8 e37 = __builtin_shufflevector(e3, e7, 0, 1, 2, 3, 4, 5, 6, 7);
-    // The 4 x 4 transpose of gather_gaussian_lanes in each half.
-    const F32x8 lo01 = __builtin_shufflevector(e04, e15, 0, 8, 1, 9, 4, 12, 5, 13);
-    const F32x8 lo23 = __builtin_shufflevector(e26, e37, 0, 8, 1, 9, 4, 12, 5, 13);
-    const F32x8 hi01 = __builtin_shufflevector(e04, e15, 2, 10, 3, 11, 6, 14, 7, 15);
-    const F32x8 hi23 = __builtin_shufflevector(e26, e37, 2, 10, 3, 11, 6, 14, 7, 15);
-    const F32x8 d = __builtin_shufflevector(lo01, lo23, 0, 1, 8, 9, 4, 5, 12, 13);
-    const F32x8 v = d + bg;
-    const I32x8 sat_k = v >= sat;
-    const I32x8 use = ~sat_k & (d >= floor_v);
+    // Lane l's entry; lanes l and l + 1 in one 128-bit half, lanes 0-3 in
+    // the low halves. (Written out: a loop over an array of entries became
+    // stores and vector loads across them, which store forwarding does not
+    // serve.)
+    const auto pair = [&](int l) {
+      const __m128 lo = _mm_castsi128_ps(
+          _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
+      return _mm_loadh_pi(
+          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
+    };
+    const __m128 x01 = pair(0), x23 = pair(2), x45 = pair(4), x67 = pair(6);
+    const __m256 a = _mm256_insertf128_ps(_mm256_castps128_ps256(x01), x45, 1);
+    const __m256 b = _mm256_insertf128_ps(_mm256_castps128_ps256(x23), x67, 1);
+    const F32x8 dd = F32x8(_mm256_shuffle_ps(a, b, 0x88));  // d |d|
+    const F32x8 dl = F32x8(_mm256_shuffle_ps(a, b, 0xdd));  // d^2 ln d
+    const I32x8 sat_k = dd >= sat_sq;
+    const I32x8 use = ~sat_k & (dd >= floor_sq);
     saturated |= sat_k;
-    const F32x8 w =
-        use ? F32x8(__builtin_shufflevector(lo01, lo23, 2, 3, 10, 11, 6, 7, 14, 15)) : F32x8{};
-    const F32x8 wl =
-        use ? F32x8(__builtin_shufflevector(hi01, hi23, 0, 1, 8, 9, 4, 5, 12, 13)) : F32x8{};
+    const F32x8 w = use ? dd : F32x8{};
+    const F32x8 wl = use ? dl : F32x8{};
     used -= use;
     g[hmax + k] = RowLanes8{w, wl};
   }
@@ -2399,6 +2522,10 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
   std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
               sizeof fit_b.saturated);
+  std::memcpy(fit_a.cand_row, row_l, sizeof fit_a.cand_row);
+  std::memcpy(fit_b.cand_row, row_l + kLanes, sizeof fit_b.cand_row);
+  std::memcpy(fit_a.contrast, contrast_l, sizeof fit_a.contrast);
+  std::memcpy(fit_b.contrast, contrast_l + kLanes, sizeof fit_b.contrast);
   fit_a.cols = cols;
   fit_a.lanes = kLanes;
   fit_a.half_fit = half_fit;
@@ -2459,19 +2586,12 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
   const __m128 xf = _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x)));
   const __m128 width =
       _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
-  // The lanes' candidates (unused lanes repeat lane 0; nothing of theirs is kept).
-  const Candidate* cands = cand_.data();
-  const std::int8_t* choice = choice_.data();
-  const int kmax = kmax_;
-  const Candidate* cand[kLanes];
+  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
+  // kept) and candidates' rows and contrasts (from the gather).
   int col[kLanes];
 #pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) {
-    col[l] = fit.cols[l < fit.lanes ? l : 0];
-    cand[l] = cands + static_cast<std::size_t>(col[l] * kmax + choice[col[l]]);
-  }
-  const __m128 cand_row =
-      _mm_cvtepi32_ps(_mm_setr_epi32(cand[0]->row, cand[1]->row, cand[2]->row, cand[3]->row));
+  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
+  const __m128 cand_row = _mm_load_ps(fit.cand_row);
   const int h = img.rows;
   const __m128 row = _mm_add_ps(cand_row, xf);
   const __m128 keep =
@@ -2505,7 +2625,7 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
     cut_out[c] = static_cast<std::uint8_t>(is_cut);
     cut_count += static_cast<int>(is_cut);
     row_px[c] = row_l[l];
-    peak[c] = cand[l]->contrast;
+    peak[c] = fit.contrast[l];
     width_px[c] = width_l[l];
   }
   out.cut_count = cut_count;

@@ -225,6 +225,8 @@ class StripeExtractor {
     alignas(16) std::int64_t centre_ok[4];  // the solve's tests (nonzero: passed)
     alignas(16) double xc[4];               // centre, rows from the peak row
     alignas(16) double sig2[4];             // sigma^2, rows^2
+    alignas(16) float cand_row[4];          // the candidates' rows (ROI rows)
+    alignas(16) float contrast[4];          // the candidates' contrasts
     const int* cols = nullptr;              // the group's columns (lane_order_)
     int lanes = 0;
     int half_fit = 0;
@@ -280,12 +282,14 @@ class StripeExtractor {
   std::vector<float> strongest_;       // per column with a candidate: its strongest contrast
   int strongest_count_ = 0;            // entries of strongest_ filled this frame
   std::vector<std::int8_t> dp_back_;   // width x (kmax + 1)
+  std::vector<float> dp_run_;          // 2 x width: a one-candidate run's jump and unary costs
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
   std::vector<int> lane_order_;        // chosen columns grouped by half window
   std::vector<LaneFit> lane_fit_;      // the lanes' fits between their passes
   std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
   std::vector<float> fit_lut8_;        // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
+  std::vector<float> fit_lut8w_;       // {k |k|, k^2 ln k} for the same k (the 8-lane fit)
   std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
   std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
