@@ -724,6 +724,60 @@ TEST(ButtTilt, LightBeforeTheWallDeepUnderTheOtherPlateIsClutter) {
             static_cast<double>(SeamParams{}.max_gap_clutter_points));
 }
 
+// A frame of tests/firmware/tracking_hard_test.cpp's hard sequences, as its
+// SEAMTRACK_VISION_POINTS listing prints the scene (seed 43, sequence 3,
+// frame 11: out of sample): a butt joint (gap 0.41 mm, -4 deg) whose -y
+// plate's lit wall the extractor lost to a ghost in front of the plates,
+// and 1.1 mm farther along the -y plate a speckle-dark stretch of four
+// columns where it took a ghost band 0.06-0.3 mm under the plate for the
+// stripe. Read as a gap with its wall (0.11 mm), the frame was ok at q
+// 0.65, 1.09 mm off. In the image the plate's own light runs on across the
+// "wall's" deep columns at the plate's row: material, no gap.
+TEST(ButtTilt, APlatesLightAcrossAWallsDeepColumnsIsNoGap) {
+  Scenario sc;
+  sc.name = "tracking_hard";
+  Workpiece& w = sc.workpiece;
+  w.joint = JointType::kButt;
+  w.gap_mm = 0.41286898921992404;
+  w.mismatch_mm = 0.0048597255982494062;
+  w.optics.diffuse = 1.0;
+  sc.placement.T_B_W =
+      place_seam_T_S_W(w, Eigen::Vector3d(0.0, -1.1979139827161496, -1.3850946033936589),
+                       -4.1314524136366169 * kDeg);
+  sc.options.stripe.sigma_px = 1.1937684463278977;
+  sc.options.stripe.peak_fs = 0.74762363403393173;
+  sc.options.frame_index = 191;
+  Artefacts& a = sc.options.artefacts;
+  apply_preset(a, ArtefactPreset::kHard);
+  a.read_noise.seed = 10245385710192554042u;
+  a.shot_noise.seed = 17884671666860757226u;
+  a.speckle.seed = 4792282400272767156u;
+  a.background.seed = 3026898679974695150u;
+  a.ghost.seed = 7830553518936178971u;
+  a.spatter.seed = 13568667679648875393u;
+  a.dropouts.seed = 2314187929625598027u;
+  const SensorModel sensor = test::default_sensor();
+  const RenderResult r = render(sensor, sc);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  if (const char* dir = std::getenv("SEAMTRACK_VISION_DUMP"))
+    cv::imwrite(std::string(dir) + "/tracking_hard_43_3_11.png", r.image);
+  Pipeline pipeline(butt_config(sensor));
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+  const double err =
+      std::hypot(m.p_S.y() - r.truth.seam.p_S_mm.y(), m.p_S.z() - r.truth.seam.p_S_mm.z());
+  // Either the seam is found (within kWrongMm) or the frame is refused.
+  EXPECT_TRUE(m.status != SeamStatus::kOk || err <= kWrongMm)
+      << "ok at q " << m.quality << ", " << err << " mm off";
+  // The reading of the false gap refused by the plate's light: its column
+  // 2 from the -y plate's end holds a full point of clutter (the point 8
+  // rows, 2.5 FWHM, under the plate's row, the plate's light 6x the
+  // extractor's weakest contrast).
+  if (err > kWrongMm) {
+    EXPECT_GE(d.features.gap_clutter_points, 1.0);
+  }
+}
+
 // The shadow truth against the renderer's: on the frames of the clean and
 // noisy sets (seeds 20-23), no lit and seen surface point (every column's and
 // every extra hit) lies on the farther plate's top inside the stretch

@@ -900,11 +900,14 @@ bool wall_piece_in_gap(const Profile& pr, const Segment& a, const Segment& w, co
 // point meets that plate's line, for the origin that puts it farther from
 // the wall (the other origin's ray through the true edge reaches deeper).
 // Returns how far the other plate's seen edge (other_edge) lies beyond that
-// (mm along the plates t, positive away from the wall): about 0 when the
-// dark stretch on that side is the gap's, the width of a dropout that took
-// the other plate's first columns, negative where the wall's deep end went
-// unseen (dim) or the wall ends at the plate's underside; NaN when no ray
-// meets the other plate between its origin and the wall.
+// (mm along the plates t, positive away from the wall): positive where the
+// wall's deep end went unseen (dim, or dropped by the extractor) or the wall
+// ends at the plate's underside (a shallower deepest point puts the ray's
+// edge nearer the wall; right frames +0.26 to +0.53 mm), plus the width of a
+// dropout that took the other plate's first columns; negative where the
+// rays put the edge beyond the seen one (the geometry does not hold: a
+// reflection read as the wall); NaN when no ray meets the other plate
+// between its origin and the wall.
 double wall_ray_edge_mm(const SeamParams& p, const Eigen::Vector2d& t, const Segment& wall_plate,
                         const Segment& other, const Eigen::Vector2d& wall_edge,
                         const Eigen::Vector2d& other_edge, const Eigen::Vector2d& deepest) {
@@ -1025,6 +1028,71 @@ std::optional<Eigen::Vector2d> wall_traced_deepest(const Profile& pr, const Segm
   }
   if (held == c0) return {};
   return Eigen::Vector2d(wall.centroid + wall.dir * (u_mean + u_per_col * (held - c_wall)));
+}
+
+// Butt: how strongly a plate's own stripe runs on into image column c: the
+// plate's course in the image (least-squares row against column through its
+// kPlateCoursePoints seam-side profile points; side +1: its end, -1: its
+// start) gives the row; the light within kWallTraceRowsFwhm of the plates'
+// FWHM of that row, its peak over the window's darker end, in units of the
+// extractor's weakest contrast (Profile::detect_peak), where the light's
+// centre about that peak lies within kWallTraceOnLineFwhm of the FWHM of the
+// course's row and the column darkens between it and the point's row
+// (point_row) to kPlateLightValley of its peak (else 0: light of another
+// course, or a steep wall's spread over the rows). *row: the course's row.
+// 0 also where the image, the contrast or the FWHM is not known.
+constexpr int kPlateCoursePoints = 16;
+constexpr double kPlateLightEndColumns = 2.0;
+constexpr double kPlateLightValley = 0.5;  // the dip between the two, of the plate light's peak
+double plate_light_contrast(const Profile& pr, const Segment& plate, int side, int c,
+                            double point_row, double fwhm_px, double* row) {
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1)) return 0.0;
+  if (!(pr.detect_peak > 0.0) || !(fwhm_px > 0.0) || c < 0 || c >= img->cols) return 0.0;
+  const int n_pts = std::min(kPlateCoursePoints, plate.last - plate.first + 1);
+  if (n_pts < 3) return 0.0;
+  double n = 0.0, sc = 0.0, sr = 0.0, scc = 0.0, scr = 0.0;
+  for (int j = 0; j < n_pts; ++j) {
+    const auto i = static_cast<std::size_t>(side > 0 ? plate.last - j : plate.first + j);
+    const double ci = pr.column[i], ri = pr.row_px[i];
+    n += 1.0;
+    sc += ci;
+    sr += ri;
+    scc += ci * ci;
+    scr += ci * ri;
+  }
+  const double var = scc - sc * sc / n;
+  if (!(var > 0.0)) return 0.0;
+  const double r_exact = sr / n + (scr - sc * sr / n) / var * (c - sc / n);
+  *row = r_exact;
+  const int r_line = static_cast<int>(std::lround(r_exact));
+  const int half = static_cast<int>(std::ceil(kWallTraceRowsFwhm * fwhm_px));
+  const int core = static_cast<int>(std::ceil(0.5 * fwhm_px));
+  const int lo = r_line - half, hi = r_line + half;
+  if (lo < 1 || hi > img->rows - 2) return 0.0;
+  const auto at = [&](int r) {
+    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, c))
+                                  : static_cast<double>(img->at<std::uint16_t>(r, c));
+  };
+  int r_peak = lo;
+  for (int r = lo; r <= hi; ++r)
+    if (at(r) > at(r_peak)) r_peak = r;
+  const double bg = std::min(at(lo - 1), at(hi + 1));
+  double sum = 0.0, sum_r = 0.0;
+  for (int r = std::max(lo, r_peak - core); r <= std::min(hi, r_peak + core); ++r) {
+    const double v = std::max(0.0, at(r) - bg);
+    sum += v;
+    sum_r += v * r;
+  }
+  if (!(sum > 0.0) || std::abs(sum_r / sum - r_exact) > kWallTraceOnLineFwhm * fwhm_px) return 0.0;
+  // Apart from the point's light: the column darkens between the two
+  // (a steep wall's light runs on over the rows from its top down).
+  const int r_point = static_cast<int>(std::lround(point_row));
+  const int dir = r_point > r_peak ? 1 : -1;
+  double valley = at(r_peak);
+  for (int r = r_peak + dir; dir * (r_point - r) > 0; r += dir) valley = std::min(valley, at(r));
+  if (valley - bg > kPlateLightValley * (at(r_peak) - bg)) return 0.0;
+  return (at(r_peak) - bg) / pr.detect_peak;
 }
 
 // Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
@@ -2490,6 +2558,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // extent of the light each edge's wall band holds below the
           // plates (WallRun), pass 1 scores.
           WallRun run_a, run_b;
+          // The plates' stripe FWHM by their seam-side ends, the narrower
+          // (a speckle-dark stretch widens a plate's).
+          const double fwhm_plates =
+              std::min(median_width_px(pr, a, +1), median_width_px(pr, b, -1));
           for (int pass = 0; pass < 2; ++pass) {
             const double excess_a = pass ? run_a.excess(2.0 * p.noise_ref_mm) : 0.0;
             const double excess_b = pass ? run_b.excess(2.0 * p.noise_ref_mm) : 0.0;
@@ -2555,8 +2627,40 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                       ? 0.0
                                       : std::min(below, std::max(from_a <= 0.0 ? excess_a : 0.0,
                                                                  from_b <= 0.0 ? excess_b : 0.0));
+              // Light whose column shows its plate's own stripe running on
+              // at the plate's row (plate_light_contrast) lies where that
+              // plate's material is, however the profile reads its depth:
+              // across a gap the laser meets no surface at the plates' row
+              // short of the walls, which stand at the edges (their top
+              // columns and the plates' end columns, kPlateLightEndColumns,
+              // hold the corner's light). A ghost band under a speckle-dark
+              // stretch of plate read as a gap with its wall (1.09 mm off
+              // at q 0.65, out of sample). Scored by how many FWHM off that
+              // row the point lies (its own light then outside the plate's
+              // window) and by the plate light's contrast over the
+              // extractor's weakest, the lesser. Within as many columns of
+              // the plate's end as its course is fitted on; not where the
+              // track's prior confirms the gap or placed an edge (light over
+              // a plate beside it then says nothing of the gap).
+              double plate_lit = 0.0;
+              if (pr.image && !seam_here && !f.gap_from_track) {
+                const double col = pr.column[static_cast<std::size_t>(i)];
+                const double cols_a = col - pr.column[static_cast<std::size_t>(a.last)],
+                             cols_b = pr.column[static_cast<std::size_t>(b.first)] - col;
+                if (std::min(cols_a, cols_b) >= kPlateLightEndColumns &&
+                    (a_half ? cols_a : cols_b) <= kPlateCoursePoints && fwhm_plates > 0.0) {
+                  double row = 0.0;
+                  const double contrast = plate_light_contrast(
+                      pr, a_half ? a : b, a_half ? +1 : -1, static_cast<int>(std::lround(col)),
+                      pr.row_px[static_cast<std::size_t>(i)], fwhm_plates, &row);
+                  if (contrast > 0.0)
+                    plate_lit = std::min(
+                        std::abs(pr.row_px[static_cast<std::size_t>(i)] - row) / fwhm_plates - 1.0,
+                        contrast - 0.5);
+                }
+              }
               gap_clutter += impossible_weight(
-                  std::max({in_front, level_inside, behind_material, off_walls, flat}));
+                  std::max({in_front, level_inside, behind_material, off_walls, flat, plate_lit}));
             }
           }
           q_clutter = clutter_factor(gap_clutter, p);
