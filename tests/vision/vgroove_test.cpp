@@ -902,6 +902,32 @@ TEST(VGrooveEnds, TheOtherLandsGapWallIsNotPartOfAFace) {
   EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << m.quality;
 }
 
+// The other land's gap wall below the other face's edge, cut from the face
+// by the outlier trim but its last point: noisy tilted frame (seed 22,
+// scene 4) with a steep-face pass searching up to 8 rows per column (a
+// window of 28 rows each side, FWHM up to 40). The +y face (6.6 rows per
+// column) is recovered; the -y land's wall goes down from the -y face's
+// end over 4 columns, and the +y face's segment keeps the wall's deepest
+// point, 0.31 mm below the face's next point: its end read there, the root
+// too deep (0.133 mm off, reported ok). A run that starts at the other
+// face's end and reaches this face's end through the points between them
+// is the wall's (v_groove_leave_gap_wall): not a wrong answer.
+TEST(VGrooveEnds, TheOtherLandsWallBetweenTheFacesIsNotAFacesEnd) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg = steep_config(sensor);
+  cfg.steep.max_slope_px = 8.0;
+  cfg.steep.search_half_px = 28;
+  cfg.steep.max_fwhm_px = 40.0;
+  Pipeline pipeline(cfg);
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 1, 22, 4);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+  EXPECT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << m.quality;
+}
+
 // A short land wall that the growth takes whole: on a hard tilted frame
 // (the suites' scene generator, counter-based: the same frame on every
 // platform; hard set, seed 44, scene 22) the +y face's speckle gives it a

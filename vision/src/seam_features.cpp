@@ -1291,7 +1291,8 @@ Segment v_groove_leave_wall(const Profile& pr, Segment s, int own_end, int side,
 // lies more than kGapWallTurnRefs noise_ref above the wall's bottom. The run
 // leaves the face; its line stays.
 Segment v_groove_leave_gap_wall(const Profile& pr, Segment s, int side,
-                                const Eigen::Vector2d& n_groove, const SeamParams& p) {
+                                const Eigen::Vector2d& n_groove, const SeamParams& p,
+                                int other_end) {
   constexpr int kGapWallMinPoints = 2, kGapWallMaxPoints = 10;
   constexpr double kGapWallStepRefs = 2.0, kGapWallTurnRefs = 4.0;
   const double step = kGapWallStepRefs * p.noise_ref_mm;
@@ -1306,7 +1307,29 @@ Segment v_groove_leave_gap_wall(const Profile& pr, Segment s, int side,
     ++n;
   }
   const int face = k - side;
-  if (n < kGapWallMinPoints || std::abs(other - face) + 1 < 2 * n) return s;
+  // The run may begin outside the segment: from the other face's end
+  // (other_end; -1: unknown) the wall goes down in consecutive columns
+  // between the faces to this face's end, which the outlier trim left with
+  // the wall's last point alone (noisy seed 22 frame 4 with the wider
+  // steep-face search: 3 wall points between the faces, the fourth the
+  // steep face's end, 0.31 mm below its next point). Only a run that
+  // starts at the other face's end counts: a face's lone end point beside
+  // other light between the faces is no wall.
+  int n_out = 0;
+  if (other_end >= 0) {
+    int j = end;
+    while (n + n_out < kGapWallMaxPoints && j + side != other_end) {
+      const int next = j + side;
+      if (next < 0 || next >= pr.count || std::abs(col(next) - col(j)) > 2.0f ||
+          !(depth(j) - depth(next) > step))
+        break;
+      j = next;
+      ++n_out;
+    }
+    if (n_out > 0 && (j + side != other_end || std::abs(col(other_end) - col(j)) > 2.0f)) n_out = 0;
+  }
+  if (n + n_out < kGapWallMinPoints) return s;
+  if (std::abs(other - face) + 1 < 2 * n) return s;
   if (!(depth(k) - depth(face) > kGapWallTurnRefs * p.noise_ref_mm)) return s;
   set_end_point(pr, s, side, face);
   return s;
@@ -2872,8 +2895,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         return v_groove_leave_wall(pr, v_groove_grow_across_lost(pr, g, side, limit),
                                    side > 0 ? s.last : s.first, side, limit, n_faces, p);
       };
-      const Segment a = v_groove_leave_gap_wall(pr, grow(a1, +1, b1.first), +1, n_faces, p);
-      const Segment b = v_groove_leave_gap_wall(pr, grow(b1, -1, a.last), -1, n_faces, p);
+      const Segment a =
+          v_groove_leave_gap_wall(pr, grow(a1, +1, b1.first), +1, n_faces, p, b1.first);
+      const Segment b = v_groove_leave_gap_wall(pr, grow(b1, -1, a.last), -1, n_faces, p, a.last);
       line_a = a;
       line_b = b;
       Eigen::Vector2d x;
