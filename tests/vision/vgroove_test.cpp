@@ -170,14 +170,19 @@ TEST(SteepFacePass, FillsAFaceAsWideAsTheWidestStripeAtTheSteepestSlope) {
   // A line's light spreads along a column over its perpendicular width
   // times sqrt(1 + slope^2), and over the slope's rows the column spans:
   // the scenes' widest stripe (sigma 2 px, synthetic.hpp kSceneRanges) at
-  // the steepest slope the pass searches (max_slope_px 5) has an FWHM of
+  // the steepest slope its base window serves (5 rows per column) has an FWHM of
   // 29 rows along the column. Its ridge must fit in the search window and
   // under max_fwhm_px (a window of 12 rows each side and 20 rows of FWHM
   // lost such faces on noisy frames, refused).
   // The face rises kWideSlope rows per column (it and the plate beyond stay
   // in the image).
+  // With half_px_per_slope the window grows on steeper paths: this window,
+  // search_half_px, serves slopes up to search_half_px / half_px_per_slope.
   constexpr double kWideSlope = 4.5;
-  const double max_slope = SteepFaceParams{}.max_slope_px;
+  const SteepFaceParams sp;
+  const double max_slope = sp.half_px_per_slope > 0.0
+                               ? std::min(sp.max_slope_px, sp.search_half_px / sp.half_px_per_slope)
+                               : sp.max_slope_px;
   constexpr double kFwhmPerSigma = 2.3548;  // a Gaussian's FWHM / sigma
   const double sigma = test::kSceneRanges.sigma_px[1] * std::sqrt(1.0 + max_slope * max_slope) +
                        max_slope / kFwhmPerSigma;
@@ -334,6 +339,9 @@ TEST(SteepFacePass, ParametersNameTheFieldThatIsWrong) {
   p = SteepFaceParams{};
   p.bridge_rows = -1;
   EXPECT_NE(p.validate().find("bridge_rows"), std::string::npos) << p.validate();
+  p = SteepFaceParams{};
+  p.half_px_per_slope = -1.0;
+  EXPECT_NE(p.validate().find("half_px_per_slope"), std::string::npos) << p.validate();
   p = SteepFaceParams{};
   EXPECT_TRUE(p.applies_to(JointType::kVGroove));  // on by default, V-groove joints only
   EXPECT_FALSE(p.applies_to(JointType::kButt));
@@ -885,7 +893,7 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
 // face's own root end lies 0.3 mm above them. They leave the face
 // (v_groove_leave_gap_wall); with them the root was read down the wall,
 // 0.127 mm off, reported ok. The pipeline's own V-groove limit
-// (steep_face_jumps) is lower; the rule holds for any limit.
+// (steep_face_jumps, 0.43 mm) is higher; the rule holds for any limit.
 TEST(VGrooveEnds, TheOtherLandsGapWallIsNotPartOfAFace) {
   constexpr double kChainingJumpMm = 0.4;  // chains the wall on this frame (0.25: it does not)
   const SensorModel sensor = test::default_sensor();
@@ -918,6 +926,7 @@ TEST(VGrooveEnds, TheOtherLandsWallBetweenTheFacesIsNotAFacesEnd) {
   cfg.steep.max_slope_px = 8.0;
   cfg.steep.search_half_px = 28;
   cfg.steep.max_fwhm_px = 40.0;
+  cfg.steep.half_px_per_slope = 0.0;
   Pipeline pipeline(cfg);
   const test::RandomScene s =
       test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 1, 22, 4);

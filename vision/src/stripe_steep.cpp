@@ -19,6 +19,8 @@ std::string SteepFaceParams::validate() const {
     return "steep.slope_step_px must be in 0.05..2";
   if (search_columns < 1 || search_columns > 32) return "steep.search_columns must be in 1..32";
   if (search_half_px < 4 || search_half_px > 40) return "steep.search_half_px must be in 4..40";
+  if (!(half_px_per_slope >= 0.0) || !(half_px_per_slope <= 10.0))
+    return "steep.half_px_per_slope must be in 0..10";
   if (!(min_peak > 0.0) || !(min_peak < 1.0)) return "steep.min_peak must be in (0, 1)";
   if (!(min_fwhm_px >= 1.0) || !(max_fwhm_px >= min_fwhm_px) ||
       !(max_fwhm_px <= 2.0 * search_half_px))
@@ -35,6 +37,8 @@ std::string SteepFaceParams::validate() const {
 }
 
 namespace {
+
+constexpr int kMaxSearchHalfPx = 40;  // search_half_px's bound (validate())
 
 struct Ridge {
   float centre = 0.0f;    // ROI row, sub-pixel
@@ -63,11 +67,26 @@ struct ColumnView {
 // against the path by on_path(): the measurement depends on the path's row
 // only through yc, so the slope search reuses it for every slope that
 // rounds to the same row.
+// The search window's half height and FWHM limit on a path of `slope` rows
+// per column (half_px_per_slope: a steeper face's ridge is wider).
+struct Window {
+  int half = 0;
+  float max_fwhm = 0.0f;
+};
+inline Window window_for(const SteepFaceParams& p, double slope) {
+  int half = p.search_half_px;
+  if (p.half_px_per_slope > 0.0)
+    half = std::max(half,
+                    std::min(kMaxSearchHalfPx,
+                             static_cast<int>(std::ceil(p.half_px_per_slope * std::abs(slope)))));
+  return {half, static_cast<float>(p.max_fwhm_px * half / p.search_half_px)};
+}
+
 template <typename T>
-bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float min_peak,
-              Ridge* out) {
+bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, const Window& win,
+              float min_peak, Ridge* out) {
   const int h = px.rows;
-  const int H = p.search_half_px;
+  const int H = win.half;
   const int lo = yc - H, hi = yc + H;
   if (lo < 1 || hi > h - 2) return false;
   // Background: the darker of the window's two end strips (3 rows each).
@@ -114,7 +133,7 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, float m
   }
   if (a - 1 <= lo || b + 1 >= hi) return false;  // the ridge runs out of the window
   const float fwhm = static_cast<float>(b - a + 1);
-  if (fwhm < p.min_fwhm_px || fwhm > p.max_fwhm_px) return false;
+  if (fwhm < p.min_fwhm_px || fwhm > win.max_fwhm) return false;
   // Centroid of the light above the background over the FWHM rows.
   double s0 = 0.0, s1 = 0.0;
   for (int r = a; r <= b; ++r) {
@@ -142,10 +161,11 @@ inline bool on_path(const Ridge& rg, double y, const SteepFaceParams& p) {
 
 // The ridge of column c near ROI row y, on the path (ridge_at, on_path).
 template <typename T>
-bool measure_ridge(const cv::Mat& img, int c, double y, const SteepFaceParams& p, float min_peak,
-                   Ridge* out) {
+bool measure_ridge(const cv::Mat& img, int c, double y, double slope, const SteepFaceParams& p,
+                   float min_peak, Ridge* out) {
   Ridge rg;
-  if (!ridge_at<T>(ColumnView<T>(img, c), static_cast<int>(std::lround(y)), p, min_peak, &rg) ||
+  if (!ridge_at<T>(ColumnView<T>(img, c), static_cast<int>(std::lround(y)), p, window_for(p, slope),
+                   min_peak, &rg) ||
       !on_path(rg, y, p))
     return false;
   *out = rg;
@@ -169,6 +189,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   // reuses.
   struct Memo {
     int yc = 0;
+    int half = 0;
     bool valid = false;  // a measurement is held
     bool found = false;  // ridge_at's answer
     Ridge rg;
@@ -187,9 +208,9 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   {
     const ColumnView<T> col(img, anchor + dir);
     const double reach = p.min_slope_px + steps * p.slope_step_px;
-    const int r0 = std::max(0, static_cast<int>(std::lround(y0 - reach)) - p.search_half_px);
-    const int r1 =
-        std::min(img.rows - 1, static_cast<int>(std::lround(y0 + reach)) + p.search_half_px);
+    const int half = window_for(p, reach).half;
+    const int r0 = std::max(0, static_cast<int>(std::lround(y0 - reach)) - half);
+    const int r1 = std::min(img.rows - 1, static_cast<int>(std::lround(y0 + reach)) + half);
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
     for (int r = r0; r <= r1; ++r) {
       const float v = col(r);
@@ -202,16 +223,18 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
     for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
       const double s = sign * (p.min_slope_px + i * p.slope_step_px);
+      const Window win = window_for(p, s);
       int n = 0;
       float light = 0.0f;
       for (int k = 1; k <= k_search; ++k) {
         const double y = y0 + s * k;
         const int yc = static_cast<int>(std::lround(y));
         Memo& m = memo[k];
-        if (!m.valid || m.yc != yc) {
+        if (!m.valid || m.yc != yc || m.half != win.half) {
           m.valid = true;
           m.yc = yc;
-          m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, min_peak, &m.rg);
+          m.half = win.half;
+          m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, win, min_peak, &m.rg);
         }
         if (!m.found || !on_path(m.rg, y, p)) break;
         ++n;
@@ -234,7 +257,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   int c = anchor + dir;
   for (; c != stop; c += dir) {
     Ridge rg;
-    if (!measure_ridge<T>(img, c, last_centre + slope, p, min_peak, &rg)) break;
+    if (!measure_ridge<T>(img, c, last_centre + slope, slope, p, min_peak, &rg)) break;
     const auto i = static_cast<std::size_t>(c);
     cols.row_px[i] = rg.centre + roi_y;
     cols.peak[i] = rg.peak;
@@ -321,7 +344,7 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
         if (!(cols.peak[i0] < p.retake_dim_ratio * ref / 3.0f)) return;
         const double y1 = cols.row_px[i1] - roi_y, y2 = cols.row_px[i2] - roi_y;
         Ridge rg;
-        if (!measure_ridge<T>(img, end, y1 + (y1 - y2), p, min_peak, &rg)) return;
+        if (!measure_ridge<T>(img, end, y1 + (y1 - y2), y1 - y2, p, min_peak, &rg)) return;
         cols.row_px[i0] = rg.centre + roi_y;
         cols.peak[i0] = rg.peak;
         cols.width_px[i0] = rg.fwhm;
