@@ -676,6 +676,41 @@ TEST(ButtTilt, AWallTraceStopsWhereTheLightLeavesTheWallsCourse) {
   EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
 }
 
+// A hard butt scene as tests/firmware/tracking_hard_test.cpp's
+// SEAMTRACK_VISION_POINTS listing prints it: the workpiece, the placement,
+// the stripe and the hard preset's artefact seeds.
+struct ListedHardButt {
+  double gap_mm, mismatch_mm;
+  Eigen::Vector3d p_S_mm;
+  double alpha_deg;
+  double sigma_px, peak_fs;
+  int frame_index;
+  std::uint64_t read, shot, speckle, background, ghost, spatter, dropouts;
+};
+Scenario listed_hard_butt(const ListedHardButt& l) {
+  Scenario sc;
+  sc.name = "tracking_hard";
+  Workpiece& w = sc.workpiece;
+  w.joint = JointType::kButt;
+  w.gap_mm = l.gap_mm;
+  w.mismatch_mm = l.mismatch_mm;
+  w.optics.diffuse = 1.0;
+  sc.placement.T_B_W = place_seam_T_S_W(w, l.p_S_mm, l.alpha_deg * kDeg);
+  sc.options.stripe.sigma_px = l.sigma_px;
+  sc.options.stripe.peak_fs = l.peak_fs;
+  sc.options.frame_index = l.frame_index;
+  Artefacts& a = sc.options.artefacts;
+  apply_preset(a, ArtefactPreset::kHard);
+  a.read_noise.seed = l.read;
+  a.shot_noise.seed = l.shot;
+  a.speckle.seed = l.speckle;
+  a.background.seed = l.background;
+  a.ghost.seed = l.ghost;
+  a.spatter.seed = l.spatter;
+  a.dropouts.seed = l.dropouts;
+  return sc;
+}
+
 // A frame of tests/firmware/tracking_hard_test.cpp's hard sequences, as its
 // SEAMTRACK_VISION_POINTS listing prints the scene (seed 35, sequence 3,
 // frame 55: out of sample): a tilted butt joint (gap 0.43 mm, 19 deg), a
@@ -687,27 +722,12 @@ TEST(ButtTilt, AWallTraceStopsWhereTheLightLeavesTheWallsCourse) {
 // no gap shows it. Read as the gap's, the gap was 0.26 mm too wide and the
 // frame ok at q 0.72, 0.127 mm off.
 TEST(ButtTilt, LightBeforeTheWallDeepUnderTheOtherPlateIsClutter) {
-  Scenario sc;
-  sc.name = "tracking_hard";
-  Workpiece& w = sc.workpiece;
-  w.joint = JointType::kButt;
-  w.gap_mm = 0.42794805906282035;
-  w.mismatch_mm = -0.0057022403759908052;
-  w.optics.diffuse = 1.0;
-  sc.placement.T_B_W = place_seam_T_S_W(
-      w, Eigen::Vector3d(0.0, -2.291853984653518, -1.3335559299970847), 19.175149020427263 * kDeg);
-  sc.options.stripe.sigma_px = 1.6125390421680224;
-  sc.options.stripe.peak_fs = 0.69973923307924701;
-  sc.options.frame_index = 235;
-  Artefacts& a = sc.options.artefacts;
-  apply_preset(a, ArtefactPreset::kHard);
-  a.read_noise.seed = 12825757084813814725u;
-  a.shot_noise.seed = 6666342604440742366u;
-  a.speckle.seed = 14329156073557287944u;
-  a.background.seed = 3808387672085758163u;
-  a.ghost.seed = 15677307514605271055u;
-  a.spatter.seed = 3522971999950076334u;
-  a.dropouts.seed = 9864266355853536540u;
+  const Scenario sc = listed_hard_butt(
+      {0.42794805906282035, -0.0057022403759908052,
+       Eigen::Vector3d(0.0, -2.291853984653518, -1.3335559299970847), 19.175149020427263,
+       1.6125390421680224, 0.69973923307924701, 235, 12825757084813814725u, 6666342604440742366u,
+       14329156073557287944u, 3808387672085758163u, 15677307514605271055u, 3522971999950076334u,
+       9864266355853536540u});
   const SensorModel sensor = test::default_sensor();
   const RenderResult r = render(sensor, sc);
   ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
@@ -734,28 +754,12 @@ TEST(ButtTilt, LightBeforeTheWallDeepUnderTheOtherPlateIsClutter) {
 // 0.65, 1.09 mm off. In the image the plate's own light runs on across the
 // "wall's" deep columns at the plate's row: material, no gap.
 TEST(ButtTilt, APlatesLightAcrossAWallsDeepColumnsIsNoGap) {
-  Scenario sc;
-  sc.name = "tracking_hard";
-  Workpiece& w = sc.workpiece;
-  w.joint = JointType::kButt;
-  w.gap_mm = 0.41286898921992404;
-  w.mismatch_mm = 0.0048597255982494062;
-  w.optics.diffuse = 1.0;
-  sc.placement.T_B_W =
-      place_seam_T_S_W(w, Eigen::Vector3d(0.0, -1.1979139827161496, -1.3850946033936589),
-                       -4.1314524136366169 * kDeg);
-  sc.options.stripe.sigma_px = 1.1937684463278977;
-  sc.options.stripe.peak_fs = 0.74762363403393173;
-  sc.options.frame_index = 191;
-  Artefacts& a = sc.options.artefacts;
-  apply_preset(a, ArtefactPreset::kHard);
-  a.read_noise.seed = 10245385710192554042u;
-  a.shot_noise.seed = 17884671666860757226u;
-  a.speckle.seed = 4792282400272767156u;
-  a.background.seed = 3026898679974695150u;
-  a.ghost.seed = 7830553518936178971u;
-  a.spatter.seed = 13568667679648875393u;
-  a.dropouts.seed = 2314187929625598027u;
+  const Scenario sc = listed_hard_butt(
+      {0.41286898921992404, 0.0048597255982494062,
+       Eigen::Vector3d(0.0, -1.1979139827161496, -1.3850946033936589), -4.1314524136366169,
+       1.1937684463278977, 0.74762363403393173, 191, 10245385710192554042u, 17884671666860757226u,
+       4792282400272767156u, 3026898679974695150u, 7830553518936178971u, 13568667679648875393u,
+       2314187929625598027u});
   const SensorModel sensor = test::default_sensor();
   const RenderResult r = render(sensor, sc);
   ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);

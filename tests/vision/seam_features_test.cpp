@@ -347,6 +347,15 @@ SeamMeasurement measure_with(const Built& b, const SeamParams& p, SeamFeatures* 
   return measure_seam(b.profile, b.segments, LaserPlane{}, p, f);
 }
 
+// A V-groove of z(y) sampled half a pitch off the grid's origin,
+// measured with the default V-groove parameters.
+SeamMeasurement measure_v_groove_off_grid(const std::function<std::optional<double>(double)>& z,
+                                          SeamFeatures* f) {
+  SeamParams p;
+  p.joint = JointType::kVGroove;
+  return measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, f);
+}
+
 TEST(SeamQuality, SpeckleLevelLineNoiseIsNotAMisfit) {
   // A butt joint under speckle-like noise of 0.02 mm RMS (the hard preset's
   // line RMS): the lines fit as well as the noise allows.
@@ -691,10 +700,8 @@ TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
         return depth + kWallDepthMm + 20.0 * (y - (c.gap_mm / 2 - 0.06));
       return vg(y);
     };
-    SeamParams p;
-    p.joint = JointType::kVGroove;
     SeamFeatures f;
-    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    const SeamMeasurement m = measure_v_groove_off_grid(z, &f);
     EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
         << "gap " << c.gap_mm << " hole " << c.plate_hole << " wall " << c.wall << " q "
         << m.quality << " geometry " << f.q_geometry << " clutter " << f.gap_clutter_points;
@@ -733,10 +740,8 @@ TEST(SeamQuality, AVGrooveRootIsShownOnlyByAWallAtItsEdge) {
       if (y > y0 && y < y1) return depth + kLightDepthMm + 20.0 * (y - y0);
       return vg(y);
     };
-    SeamParams p;
-    p.joint = JointType::kVGroove;
     SeamFeatures f;
-    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    const SeamMeasurement m = measure_v_groove_off_grid(z, &f);
     EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
         << "inside " << c.inside_mm << " width " << c.width_mm << " q " << m.quality << " geometry "
         << f.q_geometry << " clutter " << f.gap_clutter_points;
@@ -860,10 +865,8 @@ TEST(SeamQuality, AVGrooveTopPlatesDropoutBesideTheFaceIsEvidence) {
         return std::nullopt;
       return vg(y);
     };
-    SeamParams p;
-    p.joint = JointType::kVGroove;
     SeamFeatures f;
-    const SeamMeasurement m = measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, &f);
+    const SeamMeasurement m = measure_v_groove_off_grid(z, &f);
     EXPECT_EQ(m.status == SeamStatus::kOk, !dark)
         << "dark " << dark << " q " << m.quality << " geometry " << f.q_geometry;
     EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
