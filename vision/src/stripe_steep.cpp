@@ -85,9 +85,12 @@ inline int round_row(double y) {
 // above its ceiling.
 // The search window's half height and FWHM limit on a path of `slope` rows
 // per column (half_px_per_slope: a steeper face's ridge is wider).
+// reach: the peak search's rows each side of the window's centre (the
+// offset tolerance plus a row).
 struct Window {
   int half = 0;
   float max_fwhm = 0.0f;
+  int reach = 0;
 };
 inline Window window_for(const SteepFaceParams& p, double slope) {
   int half = p.search_half_px;
@@ -95,8 +98,20 @@ inline Window window_for(const SteepFaceParams& p, double slope) {
     half = std::max(half,
                     std::min(kMaxSearchHalfPx,
                              static_cast<int>(std::ceil(p.half_px_per_slope * std::abs(slope)))));
-  return {half, static_cast<float>(p.max_fwhm_px * half / p.search_half_px)};
+  return {half, static_cast<float>(p.max_fwhm_px * half / p.search_half_px),
+          static_cast<int>(std::ceil(p.max_offset_px)) + 1};
 }
+
+// The windows of one frame's pass: with half_px_per_slope 0 (the default)
+// every slope's window is the same one, made once.
+struct Windows {
+  explicit Windows(const SteepFaceParams& params)
+      : p(params), by_slope(params.half_px_per_slope > 0.0), flat(window_for(params, 0.0)) {}
+  Window at(double slope) const { return by_slope ? window_for(p, slope) : flat; }
+  const SteepFaceParams& p;
+  bool by_slope;
+  Window flat;
+};
 
 template <typename T>
 bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, const Window& win,
@@ -110,24 +125,26 @@ bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, const W
   const int bottom = px(hi) + px(hi - 1) + px(hi - 2);
   const float bg = static_cast<float>(std::min(top, bottom)) / 3.0f;
   // Peak: the brightest 3-row sum within the offset tolerance (plus a row),
-  // the first of equal ones.
-  const int reach = static_cast<int>(std::ceil(p.max_offset_px)) + 1;
-  int pr = yc;
-  int best = -1;
+  // the first of equal ones: the largest of the keys (sum << 8) + 255 - the
+  // row's place in the range (a sum is at most 3 x 65535 < 2^18, the range
+  // at most 2 (search_half_px + 1) + 1 < 255 rows: the key holds both, and
+  // the larger key is the larger sum, else the earlier row), a maximum
+  // without a branch on the data.
+  const int reach = win.reach;
+  const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
+  int key = -1;  // r0 <= yc <= r1: the range is never empty
   {
-    const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
     int x0 = px(r0 - 1), x1 = px(r0);
     for (int r = r0; r <= r1; ++r) {
       const int x2 = px(r + 1);
       const int s = x0 + x1 + x2;
-      if (s > best) {
-        best = s;
-        pr = r;
-      }
+      key = std::max(key, s * 256 + (255 - (r - r0)));
       x0 = x1;
       x1 = x2;
     }
   }
+  const int best = key >> 8;
+  const int pr = r0 + 255 - (key & 255);
   const float peak = static_cast<float>(best) / 3.0f - bg;
   if (peak < min_peak) return false;
   // FWHM on the 3-row sums: the rows around pr at or above half the peak.
@@ -232,38 +249,45 @@ inline bool on_path(const Ridge& rg, double y, const SteepFaceParams& p) {
 // The ridge of column c near ROI row y, on the path (ridge_at, on_path).
 template <typename T>
 bool measure_ridge(const cv::Mat& img, int c, double y, double slope, const SteepFaceParams& p,
-                   float min_peak, Ridge* out) {
+                   const Windows& wins, float min_peak, Ridge* out) {
   Ridge rg;
-  if (!ridge_at<T>(ColumnView<T>(img, c), round_row(y), p, window_for(p, slope), min_peak, &rg) ||
+  if (!ridge_at<T>(ColumnView<T>(img, c), round_row(y), p, wins.at(slope), min_peak, &rg) ||
       !on_path(rg, y, p))
     return false;
   *out = rg;
   return true;
 }
 
+constexpr int kMaxSearch = 32;  // SteepFaceParams::search_columns' bound (validate())
+
+// The slope search's last measurement of a column (follow_face): its
+// rounded row and window, the result. The frame's pass holds one array of
+// them for all its searches (each search marks its columns empty first).
+struct Memo {
+  int yc = 0;
+  int half = 0;
+  bool valid = false;  // a measurement is held
+  bool found = false;  // ridge_at's answer
+  Ridge rg;
+};
+
 // From the piece's end at column `anchor` (ROI row y0) into the empty run
 // towards `stop` (exclusive), step dir = +1 or -1: the best slope and the
 // columns it accepts, written into cols; returns the number written.
 template <typename T>
-int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, int anchor, double y0,
-                int dir, int stop, StripeColumns& cols) {
+int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& wins, Memo* memo,
+                float min_peak, int anchor, double y0, int dir, int stop, StripeColumns& cols) {
   const int span = (stop - anchor) * dir - 1;  // empty columns available
   if (span < p.min_run_columns) return 0;
-  constexpr int kMaxSearch = 32;  // SteepFaceParams::search_columns' bound (validate())
   const int k_search = std::min({p.search_columns, span, kMaxSearch});
   // The slope search: the most columns accepted over the first k_search
   // columns, then the most light. Within one sign the path's row at column
   // k rises with the slope: each column keeps its last measurement (its
   // rounded row, the result), which the next slope rounding to the same row
-  // reuses.
-  struct Memo {
-    int yc = 0;
-    int half = 0;
-    bool valid = false;  // a measurement is held
-    bool found = false;  // ridge_at's answer
-    Ridge rg;
-  };
-  Memo memo[kMaxSearch + 1];
+  // reuses. The best slope's first column is kept: the follow below
+  // measures it again at the same row and window (y0 + s), so it is that
+  // measurement, accepted.
+  Ridge best_first;
   double best_slope = 0.0;
   int best_n = 0;
   float best_light = 0.0f;
@@ -277,22 +301,23 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   {
     const ColumnView<T> col(img, anchor + dir);
     const double reach = p.min_slope_px + steps * p.slope_step_px;
-    const int half = window_for(p, reach).half;
+    const int half = wins.at(reach).half;
     const int r0 = std::max(0, round_row(y0 - reach) - half);
     const int r1 = std::min(img.rows - 1, round_row(y0 + reach) + half);
-    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    // Integer pixels: their span in int is the float one, exactly.
+    int lo = std::numeric_limits<int>::max(), hi = std::numeric_limits<int>::min();
     for (int r = r0; r <= r1; ++r) {
-      const auto v = static_cast<float>(col(r));
+      const int v = col(r);
       lo = std::min(lo, v);
       hi = std::max(hi, v);
     }
-    if (r0 > r1 || hi - lo < min_peak) return 0;
+    if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
   }
   for (int sign = -1; sign <= 1; sign += 2) {
     for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
       const double s = sign * (p.min_slope_px + i * p.slope_step_px);
-      const Window win = window_for(p, s);
+      const Window win = wins.at(s);
       int n = 0;
       float light = 0.0f;
       for (int k = 1; k <= k_search; ++k) {
@@ -309,10 +334,11 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
         ++n;
         light += m.rg.light;
       }
-      if (n > best_n || (n == best_n && light > best_light)) {
+      if (n > best_n || (n == best_n && light > best_light)) {  // n >= 1: column 1 accepted
         best_n = n;
         best_light = light;
         best_slope = s;
+        best_first = memo[1].rg;
       }
     }
   }
@@ -326,7 +352,10 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   int c = anchor + dir;
   for (; c != stop; c += dir) {
     Ridge rg;
-    if (!measure_ridge<T>(img, c, last_centre + slope, slope, p, min_peak, &rg)) break;
+    if (n == 0)
+      rg = best_first;
+    else if (!measure_ridge<T>(img, c, last_centre + slope, slope, p, wins, min_peak, &rg))
+      break;
     const auto i = static_cast<std::size_t>(c);
     cols.row_px[i] = rg.centre + roi_y;
     cols.peak[i] = rg.peak;
@@ -370,6 +399,8 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
   const std::uint8_t* cut = cols.cut.data();
   const auto min_peak = static_cast<float>(p.min_peak * full_scale);
   const float roi_y = static_cast<float>(cols.roi.y);
+  const Windows wins(p);
+  Memo memo[kMaxSearch + 1];
   int filled = 0;
   int c = 0;
   while (c < w) {
@@ -392,11 +423,12 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
         gap <= p.max_gap_columns) {
       // From the left piece's end forwards, then from the right piece's
       // start backwards over what is left.
-      const int left = follow_face<T>(
-          img, p, min_peak, e, cols.row_px[static_cast<std::size_t>(e)] - roi_y, +1, g, cols);
+      const int left =
+          follow_face<T>(img, p, wins, memo, min_peak, e,
+                         cols.row_px[static_cast<std::size_t>(e)] - roi_y, +1, g, cols);
       const int right =
-          follow_face<T>(img, p, min_peak, g, cols.row_px[static_cast<std::size_t>(g)] - roi_y, -1,
-                         e + left, cols);
+          follow_face<T>(img, p, wins, memo, min_peak, g,
+                         cols.row_px[static_cast<std::size_t>(g)] - roi_y, -1, e + left, cols);
       filled += left + right;
       // A piece's end column beside a recovered face holds both lines'
       // light: where it is much dimmer than the piece (retake_dim_ratio of
@@ -413,7 +445,7 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
         if (!(cols.peak[i0] < p.retake_dim_ratio * ref / 3.0f)) return;
         const double y1 = cols.row_px[i1] - roi_y, y2 = cols.row_px[i2] - roi_y;
         Ridge rg;
-        if (!measure_ridge<T>(img, end, y1 + (y1 - y2), y1 - y2, p, min_peak, &rg)) return;
+        if (!measure_ridge<T>(img, end, y1 + (y1 - y2), y1 - y2, p, wins, min_peak, &rg)) return;
         cols.row_px[i0] = rg.centre + roi_y;
         cols.peak[i0] = rg.peak;
         cols.width_px[i0] = rg.fwhm;
