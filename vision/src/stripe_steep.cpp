@@ -113,9 +113,12 @@ struct Windows {
   Window flat;
 };
 
+// Inlined into its two callers (the slope search, measure_ridge): the
+// call's register saves and argument reloads were 2 % of the pass.
 template <typename T>
-bool ridge_at(const ColumnView<T>& px, int yc, const SteepFaceParams& p, const Window& win,
-              float min_peak, Ridge* out) {
+__attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int yc,
+                                                    const SteepFaceParams& p, const Window& win,
+                                                    float min_peak, Ridge* out) {
   const int h = px.rows;
   const int H = win.half;
   const int lo = yc - H, hi = yc + H;
