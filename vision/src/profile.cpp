@@ -458,6 +458,13 @@ struct CrossQuads {
         _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
     k += 4;
   }
+  // The last 1-3 points as the range's last four (a maximum taken again
+  // over points it has is the same maximum): no loop of unknown length.
+  if (k < k1 && k1 - k0 >= 4) {
+    m1 = reinterpret_cast<Quad>(
+        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k1 - 4)), reinterpret_cast<__m256d>(m1)));
+    k = k1;
+  }
   double worst = std::max({m0[0], m0[1], m0[2], m0[3], m1[0], m1[1], m1[2], m1[3]});
   for (; k < k1; ++k) {
     const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
@@ -473,7 +480,15 @@ struct CrossQuads {
   const Quad w = {worst, worst, worst, worst};
   int k = k0;
   for (; k + 4 < k1; k += 4) {
-    if (_mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w)) != 0) break;
+    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w));
+    if (hit != 0) return k + __builtin_ctz(static_cast<unsigned>(hit));  // the block's first
+  }
+  // The points left before k1 - 1 (at most 3) as points k1 - 5 .. k1 - 2:
+  // those before k hold no match (the blocks above), so the first lane
+  // that matches is the first point at or after k that does.
+  if (k + 1 < k1 && k1 - 5 >= k0) {
+    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k1 - 5) == w));
+    return hit != 0 ? k1 - 5 + __builtin_ctz(static_cast<unsigned>(hit)) : k1 - 1;
   }
   while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
   return k;
