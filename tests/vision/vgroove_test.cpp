@@ -292,6 +292,58 @@ TEST(SteepFacePass, AWideRidgesToleranceGrowsWithItsWidth) {
   EXPECT_LT(off.found.on_face, kFaceColumns / 2);
 }
 
+// The path starts at the piece's end column's centroid. Where that column
+// is the corner (it holds the plate's line and the face's first light), the
+// centroid lies between the two lines: here kAnchorOffPx rows off the face's
+// line towards the plate, more than the centroid tolerance (max_offset_px).
+// Every straight path from it up to the face's slope, max_slope_px, misses
+// the face's first column; the search reaches max_offset_px / search_columns
+// rows per column further, and such a path meets the face within the
+// tolerance from its first column on: the face is followed.
+TEST(SteepFacePass, AFaceAtTheSteepestSlopeIsFoundFromACornerColumn) {
+  SteepFaceParams p;
+  p.max_slope_px = 4.0;      // the face's slope: the face and the plate beyond stay in the image
+  p.half_px_per_slope = 0.0;  // the window search_half_px (FWHM 8 rows of 30)
+  p.max_offset_fwhm = 0.0;   // the tolerance max_offset_px alone (the face's FWHM: 8 rows)
+  // Halfway between the tolerance and the tolerance plus the search's extra reach.
+  const double kAnchorOffPx = p.max_offset_px + 0.5 * p.max_offset_px / p.search_columns;
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(false, &face, kFaceSigma, p.max_slope_px);
+  StripeExtractor ex(StripeParams{}, kWidth, kHeight);
+  StripeColumns out(kWidth);
+  ASSERT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
+  // The plate's piece's last column (the extractor also takes the face's
+  // first columns, whose light the plate's shares): its row moved onto a
+  // corner's centroid, kAnchorOffPx before the face's line there.
+  int anchor = kFaceFirst - 1;
+  ASSERT_TRUE(out.valid[anchor]);
+  while (out.valid[anchor + 1]) ++anchor;
+  ASSERT_LT(anchor, kFaceFirst + 4);
+  out.row_px[anchor] = static_cast<float>(
+      kPlateRow + p.max_slope_px * (anchor - kFaceFirst + 0.5) - kAnchorOffPx);
+  // The far plate's first column moved off the face by several tolerances:
+  // only the search from the near corner can find the face.
+  int far = anchor + 1;
+  while (!out.valid[far]) ++far;
+  ASSERT_GT(far, kFaceFirst + kFaceColumns - 5);
+  out.row_px[far] += static_cast<float>(4.0 * p.max_offset_px);
+  const StripeColumns before = out;
+  recover_steep_faces(p, img, 65535.0, out);
+  int on_face = 0, off_face = 0;
+  for (int c = kFaceFirst; c < kFaceFirst + kFaceColumns; ++c) {
+    if (before.valid[c] || !out.valid[c]) continue;
+    if (std::abs(out.row_px[c] - *face[c]) <= kOnFacePx) ++on_face;
+    else ++off_face;
+  }
+  std::printf("[steep-pass] a face at the steepest slope from a corner column %.2f rows off: "
+              "filled on the face %d, off it %d of %d\n",
+              kAnchorOffPx, on_face, off_face, kFaceColumns);
+  // The face's first half at least: from the corner column on (the far
+  // plate's piece starts the search from the other end too).
+  EXPECT_GE(on_face, kFaceColumns / 2);
+  EXPECT_EQ(off_face, 0);
+}
+
 TEST(SteepFacePass, FillsNoColumnOffTheFaceBesideAGlow) {
   // The extractor takes the glow over its 20 columns (a valid line the
   // pass does not revisit); the face's empty columns on either side of it

@@ -267,8 +267,15 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, float min_peak, in
   double best_slope = 0.0;
   int best_n = 0;
   float best_light = 0.0f;
+  // The path starts at the anchor's row, the piece's end column's centroid.
+  // Where that column is the corner (it holds the plate's line and the
+  // face's first light), the centroid lies between the two lines, up to the
+  // centroid tolerance (max_offset_px) off the face: a straight path from it
+  // meets a face of max_slope_px by the search's last column only at
+  // max_offset_px / k_search rows per column more.
+  const double search_max_slope = p.max_slope_px + p.max_offset_px / k_search;
   const int steps =
-      static_cast<int>(std::floor((p.max_slope_px - p.min_slope_px) / p.slope_step_px));
+      static_cast<int>(std::floor((search_max_slope - p.min_slope_px) / p.slope_step_px));
   // A first column too dark for any ridge: a ridge's peak is at most the
   // brightest pixel of its window less the darkest, so where that span
   // over every window the search could open in the column is below

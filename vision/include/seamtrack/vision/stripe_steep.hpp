@@ -8,7 +8,9 @@
 //     line piece of at least `min_piece_columns` columns on both sides; a
 //     frame without such a run costs one pass over `valid`;
 //  2. from the end of each neighbouring piece, the slope (rows per column,
-//     min_slope_px .. max_slope_px, either sign) whose straight path into the
+//     min_slope_px .. max_slope_px, either sign, and max_offset_px /
+//     search_columns beyond: the piece's end column, a corner, can hold a
+//     centroid that far off the face) whose straight path into the
 //     run collects the most light over its first `search_columns` columns
 //     (a face is a straight line in the image over these few columns);
 //  3. along that path, column by column, the ridge near the predicted row:
