@@ -658,6 +658,10 @@ TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
   EXPECT_GT(f2.gap_clutter_points, p.max_gap_clutter_points + 1.0);
   EXPECT_EQ(m1.status, SeamStatus::kLowQuality);
   EXPECT_EQ(m2.status, SeamStatus::kLowQuality);
+  // The breakdown of q_geometry (SeamFeatures::v_groove_geometry): the clutter check refused.
+  EXPECT_EQ(f1.v_groove_geometry.clutter, 0.0);
+  EXPECT_EQ(f2.v_groove_geometry.clutter, 0.0);
+  EXPECT_EQ(f0.v_groove_geometry.clutter, 1.0);
   // Without the clutter term the ghost frames come out as the clean one:
   // ok, the root 0.3 mm too high (what the check stops).
   p.max_gap_clutter_points = 1000;
@@ -705,6 +709,9 @@ TEST(SeamQuality, AVGrooveRootMayBeHiddenWhereTheFrameLostColumnsElsewhere) {
     EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
         << "gap " << c.gap_mm << " hole " << c.plate_hole << " wall " << c.wall << " q "
         << m.quality << " geometry " << f.q_geometry << " clutter " << f.gap_clutter_points;
+    // q_geometry's breakdown names the check: the hidden root alone refuses.
+    EXPECT_EQ(f.v_groove_geometry.hidden_root < 0.5, !c.ok) << f.v_groove_geometry.hidden_root;
+    EXPECT_EQ(f.v_groove_geometry.clutter, 1.0);
     // The root where the faces' ends put it, refused or not.
     EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
   }

@@ -4,7 +4,9 @@
 // - ok: reported ok within kCensusWrongMm;
 // - wrong: reported ok farther off (a silent wrong answer), with its cause;
 // - refused near: not ok, the point within kCensusNearMm of the truth,
-//   named by the quality factor that refused it (the lowest);
+//   named by the quality factor that refused it (the lowest; q_geometry
+//   also by its lowest check: roi, clutter, track, hidden root, end depth,
+//   symmetry, top, spec);
 // - dropout on the root: a truth dropout column within the root zone (the
 //   root gap's columns and kRootZoneColumns either side: the face ends the
 //   root is read from), the point farther off or none;
@@ -414,6 +416,17 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
         name += " clutter";
       else if (f.root_against_track)
         name += " track";
+      else {
+        // The lowest of q_geometry's other checks (SeamFeatures::v_groove_geometry).
+        const SeamFeatures::VGrooveGeometry& g = f.v_groove_geometry;
+        const std::pair<double, const char*> checks[] = {
+            {g.hidden_root, " hidden root"}, {g.clutter, " clutter"}, {g.end_depth, " end depth"},
+            {g.symmetry, " symmetry"},       {g.top, " top"},         {g.spec, " spec"}};
+        const auto* lowest = &checks[0];
+        for (const auto& c : checks)
+          if (c.first < lowest->first) lowest = &c;
+        if (lowest->first < 1.0) name += lowest->second;
+      }
     }
     return count("refused near by " + name);
   }

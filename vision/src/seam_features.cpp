@@ -3294,10 +3294,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // Template: the faces should be about symmetric about the bisector.
       const double tilt_a = angle_between(a.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
       const double tilt_b = angle_between(b.dir, Eigen::Vector2d(-n_yz.y(), n_yz.x()));
-      q_geom = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0) *
-               std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0) *
-               (gap_beyond_spec || f.root_against_track ? 0.0 : 1.0) * q_clutter * q_hidden_root *
-               q_top;
+      SeamFeatures::VGrooveGeometry& vg = f.v_groove_geometry;
+      vg.symmetry = std::clamp(1.0 - std::abs(tilt_a - tilt_b) / (30.0 * kDegToRad), 0.0, 1.0);
+      vg.end_depth = std::clamp(1.0 - end_asymmetry / p.max_end_asymmetry_mm, 0.0, 1.0);
+      vg.spec = gap_beyond_spec || f.root_against_track ? 0.0 : 1.0;
+      vg.clutter = q_clutter;
+      vg.hidden_root = q_hidden_root;
+      vg.top = q_top;
+      q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top;
       break;
     }
   }

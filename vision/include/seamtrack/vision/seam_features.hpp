@@ -195,6 +195,17 @@ struct SeamFeatures {
     double hidden = 1.0;        // a hidden lower edge (hidden_gap_mm)
     double clutter = 1.0;       // gap_clutter_points
   } butt_geometry;
+  // v_groove: q_geometry's factors, each 0..1 (q_geometry is their product,
+  // 0 where end_cut_by_roi): what each check gave this frame (the census
+  // names the lowest, tests/vision/vgroove_census.hpp).
+  struct VGrooveGeometry {
+    double symmetry = 1.0;     // the faces' tilts about their bisector (template)
+    double end_depth = 1.0;    // the face ends' height difference beyond end_depth_tol_mm
+    double spec = 1.0;         // 0: the root gap wider than max_gap_mm, or root_against_track
+    double clutter = 1.0;      // gap_clutter_points
+    double hidden_root = 1.0;  // a root the frame may hide (v_groove_hidden_root_factor, smear)
+    double top = 1.0;          // a face line past its top plate's light
+  } v_groove_geometry;
 };
 
 // An optional search window across the profile, in y_S (mm): while
