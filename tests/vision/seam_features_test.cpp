@@ -1282,6 +1282,40 @@ TEST(SeamWindow, TheTracksGapTellsTheGapFromADropoutBesideIt) {
   EXPECT_FALSE(bad.valid());
 }
 
+// A stretch narrower than the track's gap beyond its tolerance
+// (SeamWindow::kPriorGapTolMm plus a tenth of the gap) is not the gap: a
+// pure step read where the track measured a 0.4 mm gap (a ghost taken for
+// the other plate) is low_quality with the prior, ok without it and with a
+// prior of the step's own gap, or of a gap within the tolerance.
+TEST(SeamWindow, AStepReadWhereTheTracksGapIsIsRefused) {
+  constexpr double kSeamYMm = 0.4, kMismatchMm = 0.2, kTrackGapMm = 0.4;
+  constexpr double kSigmaMm = 0.03;
+  const auto z = [&](double y) -> std::optional<double> {
+    const double d = y - kSeamYMm;
+    if (std::abs(d) < 0.5 * kPitchMm) return std::nullopt;  // the step's column
+    return d > 0.0 ? kMismatchMm : 0.0;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement plain = measure_with(b, p);
+  ASSERT_EQ(plain.status, SeamStatus::kOk) << plain.quality;
+  EXPECT_LT(plain.gap_mm, kPitchMm);
+  const auto with_gap = [&](double gap_mm, SeamFeatures* f) {
+    SeamWindow w{kSeamYMm, 1.0};
+    w.expected_gap_mm = gap_mm;
+    w.center_sigma_mm = kSigmaMm;
+    return measure_seam(b.profile, b.segments, LaserPlane{}, p, f, &w);
+  };
+  SeamFeatures f;
+  const SeamMeasurement m = with_gap(kTrackGapMm, &f);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality) << m.quality;
+  EXPECT_EQ(f.butt_geometry.track, 0.0);
+  EXPECT_NEAR(m.p_S.y(), plain.p_S.y(), kExactTolMm) << "the values stay for the user";
+  for (const double g : {0.0, 0.5 * (SeamWindow::kPriorGapTolMm + 0.02)})
+    EXPECT_EQ(with_gap(g, nullptr).status, SeamStatus::kOk) << "prior gap " << g;
+}
+
 // Where the track's prior confirms a butt seam (SeamFeatures::prior_confirms)
 // the support is not squared and a stepped junction's uniqueness not either
 // (SeamWindow::kPriorSupportPower, kPriorUniquePower): a stepped seam whose

@@ -2635,6 +2635,20 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               q_geom = 0.0;
               f.butt_geometry.track = 0.0;
             }
+          } else if (gap < g - (SeamWindow::kPriorGapTolMm + 0.1 * g)) {
+            // A stretch narrower than the track's gap beyond the same
+            // tolerance: a gap does not close within the frames behind a
+            // prior, and a dropout beside it widens the stretch, never
+            // narrows it. What reads narrower is not the gap: a ghost or a
+            // plate's split-off columns taken for the other plate, which
+            // read a pure step (or a narrow stretch) where the gap is (a
+            // 0.40 mm gap read as a step under its prior, 0.21 mm off at
+            // q 0.54: TrackingHard seed 43). The frame does not place the
+            // seam: q_geometry 0 (a real narrowing is measured again once
+            // the track ages out; the daemon's SeamTrack refuses the same
+            // class by its accepted answers' prior).
+            q_geom = 0.0;
+            f.butt_geometry.track = 0.0;
           }
         }
         // The joint's specification: a gap wider than the widest the joint
