@@ -356,6 +356,38 @@ SeamMeasurement measure_v_groove_off_grid(const std::function<std::optional<doub
   return measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, f);
 }
 
+// A hole without a step elsewhere (a 0.3 mm dropout on the -y plate) is
+// evidence that the frame loses columns: the stepped seam's dark stretch
+// may hold one too, the seam off by up to half the stretch. A 0.1 mm gap
+// (at most 0.0625 mm off from that cause, under the 0.075 mm bound) is ok,
+// its q_geometry lowered; a 0.25 mm one (up to 0.14 mm off) is refused.
+TEST(SeamQuality, ADropoutElsewhereLeavesANarrowStretchOkAndAWideOneRefused) {
+  constexpr double kSeamYMm = 0.4, kMismatchMm = 0.1;
+  constexpr double kHoleYMm = -3.0, kHoleMm = 0.3;
+  const auto measure_gap = [&](double gap_mm, SeamFeatures* f) {
+    const auto z = [&](double y) -> std::optional<double> {
+      const double d = y - kSeamYMm;
+      if (std::abs(d) < 0.5 * gap_mm) return std::nullopt;
+      if (std::abs(y - kHoleYMm) < 0.5 * kHoleMm) return std::nullopt;
+      return d > 0.0 ? kMismatchMm : 0.0;
+    };
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_with(build(z), p, f);
+  };
+  SeamFeatures f;
+  const SeamMeasurement narrow = measure_gap(0.1, &f);
+  EXPECT_GT(f.dropout_evidence_mm, 0.2);
+  EXPECT_LT(f.butt_geometry.dropout_room, 1.0);
+  ASSERT_EQ(narrow.status, SeamStatus::kOk) << narrow.quality << " dropout room "
+                                             << f.butt_geometry.dropout_room;
+  EXPECT_NEAR(narrow.p_S.y(), kSeamYMm, kPitchMm);
+  const SeamMeasurement wide = measure_gap(0.25, &f);
+  EXPECT_GT(f.dropout_evidence_mm, 0.2);
+  EXPECT_EQ(wide.status, SeamStatus::kLowQuality) << wide.quality;
+  EXPECT_EQ(f.butt_geometry.dropout_room, 0.0);
+}
+
 TEST(SeamQuality, SpeckleLevelLineNoiseIsNotAMisfit) {
   // A butt joint under speckle-like noise of 0.02 mm RMS (the hard preset's
   // line RMS): the lines fit as well as the noise allows.

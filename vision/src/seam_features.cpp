@@ -1158,10 +1158,14 @@ double plate_light_contrast(const Profile& pr, const Segment& plate, int side, i
 // other edge beyond the seen one by more than kWallRayTolColumns (the
 // geometry does not hold: a reflection read as the wall), the whole stretch.
 constexpr double kWallRayTolColumns = 2.0;
-double dropout_room_mm(const SeamFeatures& f, double dark, double pitch) {
+// Whether a lit wall's rays give the room (else the whole stretch).
+bool wall_bounds_room(const SeamFeatures& f, double pitch) {
   const double r = f.wall_ray_edge_mm;
-  if (!std::isfinite(r) || r < -kWallRayTolColumns * pitch) return dark;
-  return std::clamp(r, 0.0, dark);
+  return std::isfinite(r) && r >= -kWallRayTolColumns * pitch;
+}
+double dropout_room_mm(const SeamFeatures& f, double dark, double pitch) {
+  if (!wall_bounds_room(f, pitch)) return dark;
+  return std::clamp(f.wall_ray_edge_mm, 0.0, dark);
 }
 
 // Butt / lap: the plate pairs, neighbours, and also across lines between
@@ -1559,9 +1563,17 @@ bool fillet_faces_cross(const Profile& pr, const Segment& a, const Segment& b, d
 }
 // The seam error a possible dropout in the seam's dark stretch may cause
 // in a result that is not refused: q_geometry falls from 1 at half this to
-// 0 at it, so an ok frame is at most 0.0375 mm off from this cause (the
-// hard target is 25 um RMS).
-constexpr double kDropoutSeamMaxMm = 0.05;
+// 0 at it. The dark stretch itself (no lit wall bounds it) is what the
+// frame sees: the bound a hidden lower edge has (kHiddenSeamMaxMm), both
+// doubts one stretch the frame cannot see into, so an ok frame is at most
+// 0.075 mm off from this cause (a wrong answer is one over 0.1 mm off).
+// A lit wall's room (wall_ray_edge_mm) is inferred through the wall's
+// trace and the rays past the other edge, and light near the wall's course
+// misleads it (a ghost followed as the wall left 0.06 mm of room where
+// 0.17 mm of the other plate were lost: ButtTilt hard seed 45 k 41, 77 um
+// off): half the bound, at most 0.0375 mm off from this cause.
+constexpr double kDropoutSeamMaxMm = kHiddenSeamMaxMm;
+constexpr double kWallRoomSeamMaxMm = 0.5 * kHiddenSeamMaxMm;
 constexpr double kStepSigmas = 4.0;
 // An inner step (inner_step_mm) counts from this many sigmas of its noise
 // (the residuals' spread, the step itself included).
@@ -2676,10 +2688,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // The dark stretch: from the last lit column of one plate to the
           // first of the other (a step's shadow included).
           const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
+          const double pitch_a = column_pitch_mm(pr, a);
+          const double bound =
+              wall_bounds_room(f, pitch_a) ? kWallRoomSeamMaxMm : kDropoutSeamMaxMm;
           f.butt_geometry.dropout_room = std::clamp(
-              (kDropoutSeamMaxMm - 0.5 * dropout_room_mm(f, dark, column_pitch_mm(pr, a))) /
-                  (0.5 * kDropoutSeamMaxMm),
-              0.0, 1.0);
+              (bound - 0.5 * dropout_room_mm(f, dark, pitch_a)) / (0.5 * bound), 0.0, 1.0);
           q_geom *= f.butt_geometry.dropout_room;
         }
         if (f.hidden_gap_mm > 0.0) {
