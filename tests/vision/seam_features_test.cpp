@@ -356,6 +356,38 @@ SeamMeasurement measure_v_groove_off_grid(const std::function<std::optional<doub
   return measure_with(build(z, 0.0, 1, -6.0 + 0.0125), p, f);
 }
 
+// A hole without a step elsewhere (a 0.3 mm dropout on the -y plate) is
+// evidence that the frame loses columns: the stepped seam's dark stretch
+// may hold one too, the seam off by up to half the stretch. A 0.1 mm gap
+// (at most 0.0625 mm off from that cause, under the 0.075 mm bound) is ok,
+// its q_geometry lowered; a 0.25 mm one (up to 0.14 mm off) is refused.
+TEST(SeamQuality, ADropoutElsewhereLeavesANarrowStretchOkAndAWideOneRefused) {
+  constexpr double kSeamYMm = 0.4, kMismatchMm = 0.1;
+  constexpr double kHoleYMm = -3.0, kHoleMm = 0.3;
+  const auto measure_gap = [&](double gap_mm, SeamFeatures* f) {
+    const auto z = [&](double y) -> std::optional<double> {
+      const double d = y - kSeamYMm;
+      if (std::abs(d) < 0.5 * gap_mm) return std::nullopt;
+      if (std::abs(y - kHoleYMm) < 0.5 * kHoleMm) return std::nullopt;
+      return d > 0.0 ? kMismatchMm : 0.0;
+    };
+    SeamParams p;
+    p.joint = JointType::kButt;
+    return measure_with(build(z), p, f);
+  };
+  SeamFeatures f;
+  const SeamMeasurement narrow = measure_gap(0.1, &f);
+  EXPECT_GT(f.dropout_evidence_mm, 0.2);
+  EXPECT_LT(f.butt_geometry.dropout_room, 1.0);
+  ASSERT_EQ(narrow.status, SeamStatus::kOk) << narrow.quality << " dropout room "
+                                             << f.butt_geometry.dropout_room;
+  EXPECT_NEAR(narrow.p_S.y(), kSeamYMm, kPitchMm);
+  const SeamMeasurement wide = measure_gap(0.25, &f);
+  EXPECT_GT(f.dropout_evidence_mm, 0.2);
+  EXPECT_EQ(wide.status, SeamStatus::kLowQuality) << wide.quality;
+  EXPECT_EQ(f.butt_geometry.dropout_room, 0.0);
+}
+
 TEST(SeamQuality, SpeckleLevelLineNoiseIsNotAMisfit) {
   // A butt joint under speckle-like noise of 0.02 mm RMS (the hard preset's
   // line RMS): the lines fit as well as the noise allows.
@@ -1287,6 +1319,40 @@ TEST(SeamWindow, TheTracksGapTellsTheGapFromADropoutBesideIt) {
   bad.expected_gap_mm = std::nan("");
   EXPECT_NE(bad.validate().find("expected gap"), std::string::npos);
   EXPECT_FALSE(bad.valid());
+}
+
+// A stretch narrower than the track's gap beyond its tolerance
+// (SeamWindow::kPriorGapTolMm plus a tenth of the gap) is not the gap: a
+// pure step read where the track measured a 0.4 mm gap (a ghost taken for
+// the other plate) is low_quality with the prior, ok without it and with a
+// prior of the step's own gap, or of a gap within the tolerance.
+TEST(SeamWindow, AStepReadWhereTheTracksGapIsIsRefused) {
+  constexpr double kSeamYMm = 0.4, kMismatchMm = 0.2, kTrackGapMm = 0.4;
+  constexpr double kSigmaMm = 0.03;
+  const auto z = [&](double y) -> std::optional<double> {
+    const double d = y - kSeamYMm;
+    if (std::abs(d) < 0.5 * kPitchMm) return std::nullopt;  // the step's column
+    return d > 0.0 ? kMismatchMm : 0.0;
+  };
+  const Built b = build(z);
+  SeamParams p;
+  p.joint = JointType::kButt;
+  const SeamMeasurement plain = measure_with(b, p);
+  ASSERT_EQ(plain.status, SeamStatus::kOk) << plain.quality;
+  EXPECT_LT(plain.gap_mm, kPitchMm);
+  const auto with_gap = [&](double gap_mm, SeamFeatures* f) {
+    SeamWindow w{kSeamYMm, 1.0};
+    w.expected_gap_mm = gap_mm;
+    w.center_sigma_mm = kSigmaMm;
+    return measure_seam(b.profile, b.segments, LaserPlane{}, p, f, &w);
+  };
+  SeamFeatures f;
+  const SeamMeasurement m = with_gap(kTrackGapMm, &f);
+  EXPECT_EQ(m.status, SeamStatus::kLowQuality) << m.quality;
+  EXPECT_EQ(f.butt_geometry.track, 0.0);
+  EXPECT_NEAR(m.p_S.y(), plain.p_S.y(), kExactTolMm) << "the values stay for the user";
+  for (const double g : {0.0, 0.5 * (SeamWindow::kPriorGapTolMm + 0.02)})
+    EXPECT_EQ(with_gap(g, nullptr).status, SeamStatus::kOk) << "prior gap " << g;
 }
 
 // Where the track's prior confirms a butt seam (SeamFeatures::prior_confirms)
