@@ -782,6 +782,108 @@ TEST(ButtTilt, APlatesLightAcrossAWallsDeepColumnsIsNoGap) {
   }
 }
 
+// A corner of ButtTilt's ranges, drawn on its own seed stream: scenes from
+// draw() (clean), then gap, |mismatch| and |alpha| redrawn within the
+// corner's ranges, the walls shiny on `bright_share` of them.
+struct Corner {
+  std::uint64_t seed;
+  double gap_lo, gap_hi, mis_lo, mis_hi, alpha_lo_deg, alpha_hi_deg, bright_share;
+};
+struct CornerFigures {
+  int measurable = 0, ok = 0, decidable = 0;
+  double worst_mm = 0.0;  // the decidable ok frames' seam error (worse of y, z)
+  std::string over;       // those more than the limit off
+};
+CornerFigures measure_corner(const Corner& cn, int frames, double limit_mm) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(butt_config(sensor));
+  std::mt19937_64 rng(cn.seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const auto in = [&](double lo, double hi) { return lo + (hi - lo) * u(rng); };
+  const auto sign = [&] { return u(rng) < 0.5 ? -1.0 : 1.0; };
+  CornerFigures f;
+  for (int k = 0; k < frames;) {
+    Scene s = draw(rng, Kind::kTilted, 0);
+    Workpiece& w = s.sc.workpiece;
+    w.gap_mm = in(cn.gap_lo, cn.gap_hi);
+    w.mismatch_mm = sign() * in(cn.mis_lo, cn.mis_hi);
+    const double alpha = sign() * in(cn.alpha_lo_deg, cn.alpha_hi_deg) * kDeg;
+    s.bright = u(rng) < cn.bright_share;
+    w.optics.diffuse =
+        s.bright ? std::min(3.0, 1.0 / std::max(std::sin(std::abs(alpha)), 1e-3)) : 1.0;
+    s.sc.placement.T_B_W =
+        place_seam_T_S_W(w, Eigen::Vector3d(0.0, in(-3.0, 3.0), in(-2.0, 2.5)), alpha);
+    RenderResult r;
+    try {
+      r = render(sensor, s.sc);
+    } catch (const ConfigError&) {
+      continue;
+    }
+    ++k;
+    if (!r.truth.seam.visible || r.truth.expect_flag) continue;
+    ++f.measurable;
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    if (m.status != SeamStatus::kOk) continue;
+    ++f.ok;
+    const ShadowTruth sh = shadow_truth(sensor, s.sc);
+    if (sh.undecidable || sh.within_column) continue;
+    ++f.decidable;
+    const double err = std::max(std::abs(m.p_S.y() - r.truth.seam.p_S_mm.y()),
+                                std::abs(m.p_S.z() - r.truth.seam.p_S_mm.z()));
+    f.worst_mm = std::max(f.worst_mm, err);
+    if (err > limit_mm) {
+      char one[160];
+      std::snprintf(
+          one, sizeof one,
+          " [frame %d: gap %.3f mismatch %+.3f alpha %+.1f %s: read gap %.3f, %.1f um off, q %.2f]",
+          k, w.gap_mm, w.mismatch_mm, alpha / kDeg, s.bright ? "shiny" : "diffuse", m.gap_mm,
+          1e3 * err, m.quality);
+      f.over += one;
+      if (const char* around = std::getenv("SEAMTRACK_VISION_POINTS")) {
+        // The frame's profile points around the seam's column (N either
+        // side) beside the rendered truth of their columns.
+        const double half = std::max(1.0, std::atof(around));
+        for (int i = 0; i < d.profile.count; ++i) {
+          const auto ui = static_cast<std::size_t>(i);
+          const double c = d.profile.column[ui];
+          const auto cc = static_cast<std::size_t>(std::lround(c));
+          if (std::abs(c - r.truth.seam.column) > half || cc >= r.truth.row.size()) continue;
+          std::printf(
+              "   frame %d pt %d col %.0f row %.2f pk %.0f w %.2f | truth row %.2f cov %.2f\n", k,
+              i, c, d.profile.row_px[ui], d.profile.peak[ui], d.profile.width_px[ui],
+              r.truth.row[cc] ? *r.truth.row[cc] : -1.0, r.truth.coverage[cc]);
+        }
+      }
+    }
+  }
+  return f;
+}
+
+// Where the edges are decidable (the gap wider than a column beyond what
+// the nearer plate's corner hides: the shadow bound), the ok frames' seam
+// error stays within the issue's clean maximum, and most frames are ok (the
+// corner is the hardest stretch of the sets' ranges: its own floor).
+constexpr int kCornerFrames = 48;
+constexpr double kCornerMaxErrMm = 0.030;  // issue 20: clean max 30 um
+constexpr double kCornerMinOkFraction = 0.85;
+
+// Narrow gaps under tilt whose lit wall the camera sees (2-5 columns): a
+// wall that the segmentation keeps at a plate's end is neither that plate
+// nor a pure step's face (end_past_wall_run).
+TEST(ButtTilt, ANarrowGapsLitWallIsNeitherAPlateNorAStepsFace) {
+  const CornerFigures f =
+      measure_corner({0x6e61727277616c6cu, 0.04, 0.12, 0.05, 0.25, 12.0, 25.0, 0.5}, kCornerFrames,
+                     kCornerMaxErrMm);
+  std::printf(
+      "[butt-corner] narrow gaps, lit walls: %d measurable, ok %d, decidable ok %d, worst %.1f "
+      "um\n",
+      f.measurable, f.ok, f.decidable, 1e3 * f.worst_mm);
+  EXPECT_LE(f.worst_mm, kCornerMaxErrMm) << f.over;
+  EXPECT_GE(f.ok, kCornerMinOkFraction * f.measurable);
+  EXPECT_GT(f.decidable, f.measurable / 2);
+}
+
 // The shadow truth against the renderer's: on the frames of the clean and
 // noisy sets (seeds 20-23), no lit and seen surface point (every column's and
 // every extra hit) lies on the farther plate's top inside the stretch

@@ -1,5 +1,6 @@
 #include "seamtrack/vision/seam_features.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -480,6 +481,78 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
   return s;
 }
 
+// Butt: a lit gap wall of a narrow gap spans a few columns (a 0.1 mm gap
+// and its mismatch: 3-5), and the segmentation may keep them at the start
+// of the next plate's range. The wall runs from the upper plate's edge down
+// past the lower plate's level, so it crosses the lower plate's line: the
+// point nearest the crossing lies on that line, and trim_outliers, which
+// stops at the first point on the line, keeps the wall's points beyond it
+// (the gap's columns then look like a step's lit face: gap 0, 47 um off).
+// From the range's seam-side end before trimming (`outer`), points in
+// consecutive columns on one line at least kWallMinAngleDeg off the plate's
+// (within the plate's on-line tolerance of it; at least kMinWallPoints) are
+// a wall, not the plate, when kOnRunPoints consecutive points on the
+// plate's line follow within kMaxBetween columns (the plate's first column
+// may be lost, or partly covered and blurred by the wall's light). Returns
+// the plate's seam-side end point: the first of that run, else the end as
+// it is. side +1: the range's end, -1: its start.
+constexpr double kWallMinAngleDeg = 60.0;
+int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer) {
+  constexpr int kMinWallPoints = 3, kMaxWallPoints = 12, kOnRunPoints = 2, kMinKept = 4;
+  constexpr float kMaxBetween = 2.0f;
+  const int end = side > 0 ? s.last : s.first;
+  const int inner_end = side > 0 ? s.first : s.last;
+  const auto inside = [&](int i) { return side > 0 ? i >= inner_end : i <= inner_end; };
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const auto on = [&](int i) { return std::abs(s.distance(pr.yz(i))) <= tol; };
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  // The wall's line through points outer .. last (inwards), by its scatter.
+  Eigen::Vector2d c, dir;
+  const auto fit = [&](int last) {
+    const int n = std::abs(last - outer) + 1;
+    c = Eigen::Vector2d::Zero();
+    for (int i = outer; i != last - side; i -= side) c += pr.yz(i);
+    c /= n;
+    Eigen::Matrix2d m = Eigen::Matrix2d::Zero();
+    for (int i = outer; i != last - side; i -= side) {
+      const Eigen::Vector2d d = pr.yz(i) - c;
+      m += d * d.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m);
+    dir = es.eigenvectors().col(1);
+    return std::sqrt(std::max(0.0, es.eigenvalues()(0)) / n);
+  };
+  const auto off_wall = [&](int i) {
+    const Eigen::Vector2d r = pr.yz(i) - c;
+    return std::abs(dir.x() * r.y() - dir.y() * r.x());
+  };
+  int last = outer - side * (kMinWallPoints - 1);  // the wall's innermost point
+  if (!inside(last)) return end;
+  for (int i = outer - side; i != last - side; i -= side)
+    if (std::abs(col(i) - col(i + side)) != 1.0f) return end;
+  if (fit(last) > tol || angle_between(dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
+  while (std::abs(last - outer) + 1 < kMaxWallPoints && inside(last - side) &&
+         std::abs(col(last - side) - col(last)) == 1.0f && off_wall(last - side) <= tol) {
+    last -= side;
+    fit(last);
+  }
+  if (angle_between(dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
+  // The plate's run on its line, within kMaxBetween columns past the wall.
+  for (int j = last - side; inside(j - side * kOnRunPoints); j -= side) {
+    if (std::abs(col(j) - col(last)) > 1.0f + kMaxBetween) return end;
+    bool run_on = true;
+    for (int r = 0; r < kOnRunPoints; ++r)
+      run_on = run_on && on(j - side * r) &&
+               (r == 0 || std::abs(col(j - side * r) - col(j - side * (r - 1))) == 1.0f);
+    if (!run_on) continue;
+    const int kept = std::abs(inner_end - j) + 1;
+    if (kept < kMinKept) return end;
+    // Only a move inwards of the trimmed end.
+    return (side > 0 ? j < end : j > end) ? j : end;
+  }
+  return end;
+}
+
 // Butt: how far along a plate's line its seam-side points (side +1: its
 // last, -1: its first) still lie off that line after trim_outliers, which
 // gives up at most three: the plate's end is somewhere along them (seven
@@ -852,7 +925,6 @@ void for_each_neighbour_pair(const SegmentList& sl, const SeamParams& p, F&& f) 
 // reflection or spatter across a gap (the silent wrong answer on the hard
 // set that kept butt plates from pairing across any line) lies in front of
 // the plates or along them.
-constexpr double kWallMinAngleDeg = 60.0;
 // A gap wall's lean from square that the gap clutter allows, and the least
 // depth below the plates of a backing strip seen through the gap (a
 // plate's thickness: sheet of 1 mm and more).
@@ -2300,8 +2372,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (p.joint == JointType::kButt) {
         resolve_overlap(pr, a, b);
         hand_over_split(pr, a, b);
+        const int a_outer = a.last, b_outer = b.first;
         a = trim_outliers(pr, a, +1);
         b = trim_outliers(pr, b, -1);
+        // A lit wall's points at a plate's end (end_past_wall_run) leave it;
+        // neither plate grows back into them below.
+        const int a_own = end_past_wall_run(pr, a, +1, a_outer);
+        const int b_own = end_past_wall_run(pr, b, -1, b_outer);
+        const bool a_wall_run = a_own != a.last, b_wall_run = b_own != b.first;
+        if (a_wall_run) set_end_point(pr, a, +1, a_own);
+        if (b_wall_run) set_end_point(pr, b, -1, b_own);
         // The segmentation's split may leave a plate's last columns at the
         // start of the other plate's range (trimmed above: they lie off its
         // line): points on a plate's line beyond its end rejoin it
@@ -2309,10 +2389,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // the range (on its line: trim_outliers), not from its first inlier
         // of the segmentation's refit, which an outlier near the end moved
         // 0.19 mm into the plate on a noisy pure step.
-        a = grow_to_seam(pr, a, +1, b.first);
-        b = grow_to_seam(pr, b, -1, a.last);
-        a = reclaim_end(pr, a, +1, b.first);
-        b = reclaim_end(pr, b, -1, a.last);
+        if (!a_wall_run) a = grow_to_seam(pr, a, +1, b_wall_run ? b_outer : b.first);
+        if (!b_wall_run) b = grow_to_seam(pr, b, -1, a_wall_run ? a_outer : a.last);
+        if (!a_wall_run) a = reclaim_end(pr, a, +1, b_wall_run ? b_outer : b.first);
+        if (!b_wall_run) b = reclaim_end(pr, b, -1, a_wall_run ? a_outer : a.last);
         a.end = a.project(pr.yz(a.last));
         b.start = b.project(pr.yz(b.first));
       }
