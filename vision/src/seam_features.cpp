@@ -490,8 +490,9 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
 // (the gap's columns then look like a step's lit face: gap 0, 47 um off).
 // From the range's seam-side end before trimming (`outer`), points in
 // consecutive columns on one line at least kWallMinAngleDeg off the plate's
-// (within the plate's on-line tolerance of it; at least kMinWallPoints) are
-// a wall, not the plate, when kOnRunPoints consecutive points on the
+// (within the plate's on-line tolerance of it; at least kMinWallPoints)
+// that cross the plate's line (beyond its tolerance on both sides) are a
+// wall, not the plate, when kOnRunPoints consecutive points on the
 // plate's line follow within kMaxBetween columns (the plate's first column
 // may be lost, or partly covered and blurred by the wall's light). Returns
 // the plate's seam-side end point: the first of that run, else the end as
@@ -537,6 +538,15 @@ int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer) 
     fit(last);
   }
   if (angle_between(dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
+  // It crosses the plate's line: points beyond the tolerance on both sides
+  // (a pure step's lit face ends on the lower plate's line, above it).
+  double above = 0.0, below = 0.0;
+  for (int i = outer; i != last - side; i -= side) {
+    const double d = s.distance(pr.yz(i));
+    above = std::max(above, d);
+    below = std::min(below, d);
+  }
+  if (!(above > tol && below < -tol)) return end;
   // The plate's run on its line, within kMaxBetween columns past the wall.
   for (int j = last - side; inside(j - side * kOnRunPoints); j -= side) {
     if (std::abs(col(j) - col(last)) > 1.0f + kMaxBetween) return end;
