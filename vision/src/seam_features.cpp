@@ -491,16 +491,19 @@ Segment trim_outliers(const Profile& pr, Segment s, int side) {
 // From the range's seam-side end before trimming (`outer`), points in
 // consecutive columns on one line at least kWallMinAngleDeg off the plate's
 // (within the plate's on-line tolerance of it; at least kMinWallPoints)
-// that cross the plate's line (beyond its tolerance on both sides) are a
-// wall, not the plate, when kOnRunPoints consecutive points on the
+// that cross the plate's line (beyond its tolerance on both sides) and
+// whose line meets the other plate's near its end (the wall's top edge) are
+// a wall, not the plate, when kOnRunPoints consecutive points on the
 // plate's line follow within kMaxBetween columns (the plate's first column
 // may be lost, or partly covered and blurred by the wall's light). Returns
 // the plate's seam-side end point: the first of that run, else the end as
 // it is. side +1: the range's end, -1: its start.
 constexpr double kWallMinAngleDeg = 60.0;
-int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer) {
+int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer,
+                      const Segment& other, int other_end) {
   constexpr int kMinWallPoints = 3, kMaxWallPoints = 12, kOnRunPoints = 2, kMinKept = 4;
   constexpr float kMaxBetween = 2.0f;
+  constexpr double kWallTopColumns = 2.0;
   const int end = side > 0 ? s.last : s.first;
   const int inner_end = side > 0 ? s.first : s.last;
   const auto inside = [&](int i) { return side > 0 ? i >= inner_end : i <= inner_end; };
@@ -547,6 +550,14 @@ int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer) 
     below = std::min(below, d);
   }
   if (!(above > tol && below < -tol)) return end;
+  // A wall starts at its plate's top edge: its line meets the other plate's
+  // within kWallTopColumns columns of that plate's seam-side end (a smear or
+  // a ghost's streak at a plate's end runs elsewhere).
+  Eigen::Vector2d top;
+  const double pitch = column_pitch_mm(pr, other);
+  if (!(pitch > 0.0) || !intersect(c, dir, other.centroid, other.dir, &top) ||
+      std::abs(other.dir.dot(top - other.project(pr.yz(other_end)))) > kWallTopColumns * pitch)
+    return end;
   // The plate's run on its line, within kMaxBetween columns past the wall.
   for (int j = last - side; inside(j - side * kOnRunPoints); j -= side) {
     if (std::abs(col(j) - col(last)) > 1.0f + kMaxBetween) return end;
@@ -2387,8 +2398,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         b = trim_outliers(pr, b, -1);
         // A lit wall's points at a plate's end (end_past_wall_run) leave it;
         // neither plate grows back into them below.
-        const int a_own = end_past_wall_run(pr, a, +1, a_outer);
-        const int b_own = end_past_wall_run(pr, b, -1, b_outer);
+        const int a_own = end_past_wall_run(pr, a, +1, a_outer, b, b.first);
+        const int b_own = end_past_wall_run(pr, b, -1, b_outer, a, a.last);
         const bool a_wall_run = a_own != a.last, b_wall_run = b_own != b.first;
         if (a_wall_run) set_end_point(pr, a, +1, a_own);
         if (b_wall_run) set_end_point(pr, b, -1, b_own);
