@@ -2534,6 +2534,137 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   fit_b.half_fit = half_fit;
 }
 
+namespace {
+// The results of a group of 4 lanes (8-bit, AVX2: solve_finish_lanes8):
+// per lane where `found` (and the lane is in the group) its row, the
+// candidate's row plus x, and the FWHM width, unless the row lies outside
+// the image; the edge test (EdgeTest::cuts) on the full-frame row. The same
+// float operations per lane as finish_gaussian_lanes.
+template <typename Fit>
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double edge_margin_fwhm,
+                                                  __m128 x, __m128 width, __m128 found,
+                                                  StripeColumns& out) {
+  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
+  // kept) and candidates' rows and contrasts (from the gather).
+  int col[kLanes];
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
+  const __m128 cand_row = _mm_load_ps(fit.cand_row);
+  const __m128 row = _mm_add_ps(cand_row, x);
+  const __m128 keep =
+      _mm_and_ps(found, _mm_and_ps(_mm_cmpge_ps(row, _mm_set1_ps(-0.5f)),
+                                   _mm_cmple_ps(row, _mm_set1_ps(static_cast<float>(h) - 0.5f))));
+  const __m128 row_full = _mm_add_ps(row, _mm_set1_ps(static_cast<float>(out.roi.y)));
+  // EdgeTest::cuts
+  const bool edge_on = edge_margin_fwhm > 0.0;
+  const __m128 m = _mm_mul_ps(_mm_set1_ps(static_cast<float>(edge_margin_fwhm)), width);
+  const __m128 cut = _mm_or_ps(
+      _mm_cmplt_ps(_mm_sub_ps(row_full, _mm_set1_ps(static_cast<float>(out.roi.y))), m),
+      _mm_cmplt_ps(_mm_sub_ps(_mm_set1_ps(static_cast<float>(out.roi.y + h - 1)), row_full), m));
+  const unsigned keep_bits =
+      static_cast<unsigned>(_mm_movemask_ps(keep)) & ((1u << fit.lanes) - 1u);
+  const unsigned cut_bits = edge_on ? static_cast<unsigned>(_mm_movemask_ps(cut)) : 0u;
+  alignas(16) float row_l[kLanes], width_l[kLanes];
+  _mm_store_ps(row_l, row_full);
+  _mm_store_ps(width_l, width);
+  std::uint8_t* valid = out.valid.data();
+  std::uint8_t* cut_out = out.cut.data();
+  float* row_px = out.row_px.data();
+  float* peak = out.peak.data();
+  float* width_px = out.width_px.data();
+  int cut_count = out.cut_count;
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) {
+    if (!((keep_bits >> l) & 1u)) continue;
+    const auto c = static_cast<std::size_t>(col[l]);
+    const unsigned is_cut = (cut_bits >> l) & 1u;
+    valid[c] = static_cast<std::uint8_t>(is_cut ^ 1u);
+    cut_out[c] = static_cast<std::uint8_t>(is_cut);
+    cut_count += static_cast<int>(is_cut);
+    row_px[c] = row_l[l];
+    peak[c] = fit.contrast[l];
+    width_px[c] = width_l[l];
+  }
+  out.cut_count = cut_count;
+}
+}  // namespace
+
+// A group of 4 lanes (8-bit, AVX2) with a saturated lane whose flank fit
+// failed (a flat top wider than the window leaves too few unsaturated
+// pixels: the overexposed stripes of hard frames, in most of their
+// groups): such a lane takes its plateau's centroid, as
+// finish_gaussian_lanes does, four lanes a vector: per row k = -hf .. hf of
+// a lane's window (edge rows replicated) the weight max(0, I - background)
+// into c0 and weight * k into c1, the same float operations in the same
+// order per lane; its offset c1 / c0 where c0 > 0, its width the
+// candidate's. Not inlined: solve_finish_lanes8's common path keeps its
+// registers.
+SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_lanes8(
+    const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const {
+  const int h = img.rows;
+  const int hf = fit.half_fit;
+  const std::size_t step = img.step[0];
+  int row[kLanes];
+  float bg_l[kLanes], cand_width[kLanes];
+  const std::uint8_t* colp[kLanes];
+  bool inside = true;
+  for (int l = 0; l < kLanes; ++l) {
+    const int col = fit.cols[l < fit.lanes ? l : 0];  // (unused lanes: lane 0's column)
+    const Candidate& cand =
+        cand_[static_cast<std::size_t>(col * kmax_ + choice_[static_cast<std::size_t>(col)])];
+    row[l] = cand.row;
+    bg_l[l] = cand.background;
+    cand_width[l] = cand.width_px;
+    colp[l] = img.data + col;
+    inside = inside && cand.row - hf >= 0 && cand.row + hf < h;
+  }
+  const __m128 bg = _mm_loadu_ps(bg_l);
+  __m128 c0 = _mm_setzero_ps(), c1 = _mm_setzero_ps();
+  const auto add_row = [&](int k, int p0, int p1, int p2, int p3) {
+    const __m128 v = _mm_cvtepi32_ps(_mm_setr_epi32(p0, p1, p2, p3));
+    // std::max(0.0f, v - bg): maxps gives its second operand unless the
+    // first is greater.
+    const __m128 wgt = _mm_max_ps(_mm_sub_ps(v, bg), _mm_setzero_ps());
+    c0 = _mm_add_ps(c0, wgt);
+    c1 = _mm_add_ps(c1, _mm_mul_ps(wgt, _mm_set1_ps(static_cast<float>(k))));
+  };
+  if (inside) {
+    // (One offset for the four lanes' pointers at row -hf.)
+    const std::uint8_t* q0 = colp[0] + static_cast<std::size_t>(row[0] - hf) * step;
+    const std::uint8_t* q1 = colp[1] + static_cast<std::size_t>(row[1] - hf) * step;
+    const std::uint8_t* q2 = colp[2] + static_cast<std::size_t>(row[2] - hf) * step;
+    const std::uint8_t* q3 = colp[3] + static_cast<std::size_t>(row[3] - hf) * step;
+    std::size_t off = 0;
+    for (int k = -hf; k <= hf; ++k, off += step) add_row(k, q0[off], q1[off], q2[off], q3[off]);
+  } else {
+    for (int k = -hf; k <= hf; ++k) {
+      const auto at = [&](int l) {
+        return colp[l][static_cast<std::size_t>(std::clamp(row[l] + k, 0, h - 1)) * step];
+      };
+      add_row(k, at(0), at(1), at(2), at(3));
+    }
+  }
+  // The fit's results as solve_finish_lanes8 has them (the same
+  // conversions): ok = used >= 3 and the solve's tests.
+  const __m256i centre_ok = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(fit.centre_ok));
+  const __m128 fit_ok = _mm_and_ps(
+      _mm256_castps256_ps128(_mm256_permutevar8x32_ps(_mm256_castsi256_ps(centre_ok),
+                                                      _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6))),
+      _mm_castsi128_ps(_mm_cmpgt_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.used)),
+                                       _mm_set1_epi32(2))));
+  const __m128 x = _mm256_cvtpd_ps(_mm256_loadu_pd(fit.xc));
+  const __m128 width = _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma),
+                                  _mm_sqrt_ps(_mm256_cvtpd_ps(_mm256_loadu_pd(fit.sig2))));
+  const __m128 saturated =
+      _mm_castsi128_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(fit.saturated)));
+  const __m128 plateau =
+      _mm_and_ps(_mm_andnot_ps(fit_ok, saturated), _mm_cmpgt_ps(c0, _mm_setzero_ps()));
+  const __m128 found = _mm_or_ps(fit_ok, plateau);
+  const __m128 xf = _mm_and_ps(found, _mm_blendv_ps(x, _mm_div_ps(c1, c0), plateau));
+  write_lanes8(fit, h, params_.edge_margin_fwhm, xf,
+               _mm_blendv_ps(width, _mm_loadu_ps(cand_width), plateau), found, out);
+}
+
 // solve_gaussian_lanes and finish_gaussian_lanes of a group of 8-bit
 // lanes with AVX2: the solves four lanes a vector in double, the results
 // four lanes a vector in float, the same operations per lane in the same
@@ -2576,59 +2707,22 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
   const __m128i in_group = _mm_cmpgt_epi32(_mm_set1_epi32(fit.lanes), _mm_setr_epi32(0, 1, 2, 3));
   const __m128i special =
       params_.censored_fit ? sat_lanes : _mm_andnot_si128(_mm_castps_si128(ok), sat_lanes);
+  const __m128 width =
+      _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
   if (!_mm_testz_si128(special, in_group)) {
     std::memcpy(fit.centre_ok, &centre_ok, sizeof fit.centre_ok);
     std::memcpy(fit.xc, &x, sizeof fit.xc);
     std::memcpy(fit.sig2, &s2_sigma, sizeof fit.sig2);
-    finish_gaussian_lanes<std::uint8_t>(img, fit, out);
+    // The censored fit column by column; a saturated lane whose fit failed
+    // takes its plateau's centroid.
+    if (params_.censored_fit)
+      finish_gaussian_lanes<std::uint8_t>(img, fit, out);
+    else
+      plateau_finish_lanes8(img, fit, out);
     return;
   }
-  const __m128 xf = _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x)));
-  const __m128 width =
-      _mm_mul_ps(_mm_set1_ps(kFwhmPerSigma), _mm_sqrt_ps(_mm256_cvtpd_ps(__m256d(s2_sigma))));
-  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
-  // kept) and candidates' rows and contrasts (from the gather).
-  int col[kLanes];
-#pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
-  const __m128 cand_row = _mm_load_ps(fit.cand_row);
-  const int h = img.rows;
-  const __m128 row = _mm_add_ps(cand_row, xf);
-  const __m128 keep =
-      _mm_and_ps(ok, _mm_and_ps(_mm_cmpge_ps(row, _mm_set1_ps(-0.5f)),
-                                _mm_cmple_ps(row, _mm_set1_ps(static_cast<float>(h) - 0.5f))));
-  const __m128 row_full = _mm_add_ps(row, _mm_set1_ps(static_cast<float>(out.roi.y)));
-  // EdgeTest::cuts
-  const bool edge_on = params_.edge_margin_fwhm > 0.0;
-  const __m128 m = _mm_mul_ps(_mm_set1_ps(static_cast<float>(params_.edge_margin_fwhm)), width);
-  const __m128 cut = _mm_or_ps(
-      _mm_cmplt_ps(_mm_sub_ps(row_full, _mm_set1_ps(static_cast<float>(out.roi.y))), m),
-      _mm_cmplt_ps(_mm_sub_ps(_mm_set1_ps(static_cast<float>(out.roi.y + h - 1)), row_full), m));
-  const unsigned keep_bits =
-      static_cast<unsigned>(_mm_movemask_ps(keep)) & ((1u << fit.lanes) - 1u);
-  const unsigned cut_bits = edge_on ? static_cast<unsigned>(_mm_movemask_ps(cut)) : 0u;
-  alignas(16) float row_l[kLanes], width_l[kLanes];
-  _mm_store_ps(row_l, row_full);
-  _mm_store_ps(width_l, width);
-  std::uint8_t* valid = out.valid.data();
-  std::uint8_t* cut_out = out.cut.data();
-  float* row_px = out.row_px.data();
-  float* peak = out.peak.data();
-  float* width_px = out.width_px.data();
-  int cut_count = out.cut_count;
-#pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) {
-    if (!((keep_bits >> l) & 1u)) continue;
-    const auto c = static_cast<std::size_t>(col[l]);
-    const unsigned is_cut = (cut_bits >> l) & 1u;
-    valid[c] = static_cast<std::uint8_t>(is_cut ^ 1u);
-    cut_out[c] = static_cast<std::uint8_t>(is_cut);
-    cut_count += static_cast<int>(is_cut);
-    row_px[c] = row_l[l];
-    peak[c] = fit.contrast[l];
-    width_px[c] = width_l[l];
-  }
-  out.cut_count = cut_count;
+  write_lanes8(fit, img.rows, params_.edge_margin_fwhm, _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x))),
+               width, ok, out);
 }
 #endif  // SEAMTRACK_STRIPE_GATHER
 

@@ -252,6 +252,11 @@ class StripeExtractor {
   // x86-64 with AVX2 (gather_), 8-bit: solve_gaussian_lanes and
   // finish_gaussian_lanes in one, the same results. Defined on x86-64 only.
   void solve_finish_lanes8(const cv::Mat& img, LaneFit& fit, StripeColumns& out) const;
+  // x86-64 with AVX2 (gather_), 8-bit, censored_fit off: the results of a
+  // solved group (centre_ok, xc, sig2 filled) with a saturated lane whose
+  // fit failed: such a lane takes its plateau's centroid, the same results
+  // as finish_gaussian_lanes. Defined on x86-64 only.
+  void plateau_finish_lanes8(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
   template <typename T>
   void finish_gaussian_lanes(const cv::Mat& img, const LaneFit& fit, StripeColumns& out) const;
   // spread_lines: a spread candidate keeps its integrated-light score only
