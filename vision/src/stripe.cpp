@@ -676,9 +676,11 @@ struct EdgeTest {
 };
 
 // The continuity DP's costs (see StripeParams), and the reference contrast
-// that scales the unary cost.
+// that scales the unary cost; lanes: continuity_forward_lanes where it
+// applies (use_simd; false: the column-by-column reference).
 struct ContinuityCosts {
   float jump_per_px, jump_max, none_cost, jump_free, ref;
+  bool lanes;
 };
 
 // std::min(b, a) and std::max(0.0f, x) as the same values (NaN and signed
@@ -753,11 +755,119 @@ void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, flo
   }
 }
 
+// continuity_forward for 2 to 4 candidates a column: a column with more
+// than one candidate (or after one with more than one: clutter, hard
+// frames) takes all its states at once, one vector lane a state, and the
+// previous column's states in turn (a fixed trip count K), every "better"
+// a mask: the same float operations per state in the same order, the same
+// strict comparisons in the same order of previous states (a state the
+// previous column lacks costs +inf, so it never wins), so the same costs
+// and back pointers. The one-candidate runs as in continuity_forward.
+template <int K, typename Cand>
+void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
+                              const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
+                              float* unary) {
+  static_assert(K >= 2 && K <= 4);
+  using F32x4 = float __attribute__((vector_size(16)));
+  using I32x4 = std::int32_t __attribute__((vector_size(16)));
+  // (jump and unary: continuity_run_costs, run by the caller.)
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const F32x4 zero = {}, one = zero + 1.0f, inf = zero + kInf;
+  const F32x4 jump_free = zero + k.jump_free, per_px = zero + k.jump_per_px,
+              jump_max = zero + k.jump_max, ref = zero + k.ref;
+  const I32x4 lane = {0, 1, 2, 3};
+  F32x4 pc = inf;   // the previous column's state costs (+inf: no such state)
+  I32x4 pr = {};    // their rows
+  float pn = 0.0f;  // its "no line" cost: the first column starts there at no cost
+  int pnc = 0;
+  for (int c = 0; c < w; ++c) {
+    const int nc = count[c];
+    if (nc == 1 && pnc == 1) {
+      // continuity_forward's one-candidate run.
+      float p0 = pc[0];
+      do {
+        std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
+        const float next_none = min_of(p0, pn) + k.none_cost;
+        b[K] = static_cast<std::int8_t>(p0 < pn ? 0 : K);
+        const float v = p0 + jump[c];
+        p0 = min_of(v, pn) + unary[c];
+        b[0] = static_cast<std::int8_t>(v < pn ? 0 : K);
+        pn = next_none;
+        ++c;
+      } while (c < w && count[c] == 1);
+      pc[0] = p0;
+      pr[0] = cand[static_cast<std::size_t>(c - 1) * K].row;
+      --c;  // the for loop's ++c
+      continue;
+    }
+    std::int8_t* bk = back + static_cast<std::size_t>(c) * (K + 1);
+    // State "no line here": from any previous state without continuity cost.
+    float best_none = pn;
+    int arg_none = K;
+    if (nc == 0) {  // (no candidate: that state alone; after none, from none)
+#pragma GCC unroll 4
+      for (int p = 0; p < K && pnc > 0; ++p) {
+        const float prev_p = pc[p];
+        arg_none = prev_p < best_none ? p : arg_none;
+        best_none = min_of(prev_p, best_none);
+      }
+      bk[K] = static_cast<std::int8_t>(arg_none);
+      pn = best_none + k.none_cost;
+      pc = inf;
+      pnc = 0;
+      continue;
+    }
+    const Cand* cc = cand + static_cast<std::size_t>(c) * K;
+    // The candidates' rows and strengths (a slot past the count is read,
+    // inside the column's K slots, and its lane dropped).
+    I32x4 rs = {};
+    F32x4 st = {};
+#pragma GCC unroll 4
+    for (int s = 0; s < K; ++s) {
+      rs[s] = cc[s].row;
+      st[s] = cc[s].strength;
+    }
+    // Each state: from "no line", then from each previous state in turn.
+    F32x4 best = zero + pn;
+    I32x4 arg = I32x4{} + K;
+#pragma GCC unroll 4
+    for (int p = 0; p < K; ++p) {
+      const float prev_p = pc[p];
+      const bool take_none = prev_p < best_none;
+      arg_none = take_none ? p : arg_none;
+      best_none = min_of(prev_p, best_none);
+      const I32x4 d = rs - pr[p];
+      const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+      const F32x4 over = dist - jump_free;
+      const F32x4 t0 = per_px * (over > zero ? over : zero);
+      const F32x4 t = t0 < jump_max ? t0 : jump_max;  // std::min(jump_max, t0)
+      const F32x4 v = (zero + prev_p) + t;
+      const I32x4 take = v < best;
+      best = take ? v : best;
+      arg = take ? I32x4{} + p : arg;
+    }
+    const F32x4 q = one - st / ref;
+    const F32x4 cur = best + (q > zero ? q : zero);
+    pc = lane < nc ? cur : inf;
+#pragma GCC unroll 4
+    for (int s = 0; s < K; ++s) bk[s] = static_cast<std::int8_t>(arg[s]);
+    bk[K] = static_cast<std::int8_t>(arg_none);
+    pn = best_none + k.none_cost;
+    pr = rs;
+    pnc = nc;
+  }
+  for (int s = 0; s < K; ++s) last[s] = pc[s];
+  last[K] = pn;
+}
+
 template <int K, typename Cand>
 void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
                         const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
                         float* unary) {
   continuity_run_costs<K>(cand, w, k, jump, unary);
+  if constexpr (K >= 2 && K <= 4) {
+    if (k.lanes) return continuity_forward_lanes<K>(cand, count, w, k, back, last, jump, unary);
+  }
   float buf_a[K + 1], buf_b[K + 1];
   int rows_a[K], rows_b[K];
   float* prev = buf_a;
@@ -2088,7 +2198,10 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   const float jump_free = static_cast<float>(params_.jump_free_px);
   const ContinuityCosts costs{static_cast<float>(params_.jump_cost_per_px),
                               static_cast<float>(params_.jump_cost_max),
-                              static_cast<float>(params_.none_cost), jump_free, ref};
+                              static_cast<float>(params_.none_cost),
+                              jump_free,
+                              ref,
+                              params_.use_simd};
   float last[9];  // the last column's state costs
   float* jump = dp_run_.data();
   float* unary = dp_run_.data() + w;

@@ -121,8 +121,9 @@ struct StripeParams {
   // the cheaper path) gets back a candidate that continues one side, as
   // strong and narrow as that side's line: the plate edge's last column.
   bool fill_step_holes = true;
-  // false: the portable scalar candidate pass and Gaussian fit, one column at
-  // a time (the same result to the last bit, tested)
+  // false: the portable scalar candidate pass, continuity DP and Gaussian
+  // fit, one column (one DP state) at a time (the same result to the last
+  // bit, tested)
   bool use_simd = true;
   // With use_simd, on x86-64: the AVX2 passes (band pass with the rows
   // holding each band's maximum, band selection 32 columns a vector,
