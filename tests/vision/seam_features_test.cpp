@@ -379,8 +379,8 @@ TEST(SeamQuality, ADropoutElsewhereLeavesANarrowStretchOkAndAWideOneRefused) {
   const SeamMeasurement narrow = measure_gap(0.1, &f);
   EXPECT_GT(f.dropout_evidence_mm, 0.2);
   EXPECT_LT(f.butt_geometry.dropout_room, 1.0);
-  ASSERT_EQ(narrow.status, SeamStatus::kOk) << narrow.quality << " dropout room "
-                                             << f.butt_geometry.dropout_room;
+  ASSERT_EQ(narrow.status, SeamStatus::kOk)
+      << narrow.quality << " dropout room " << f.butt_geometry.dropout_room;
   EXPECT_NEAR(narrow.p_S.y(), kSeamYMm, kPitchMm);
   const SeamMeasurement wide = measure_gap(0.25, &f);
   EXPECT_GT(f.dropout_evidence_mm, 0.2);

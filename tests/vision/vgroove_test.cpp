@@ -302,9 +302,9 @@ TEST(SteepFacePass, AWideRidgesToleranceGrowsWithItsWidth) {
 // tolerance from its first column on: the face is followed.
 TEST(SteepFacePass, AFaceAtTheSteepestSlopeIsFoundFromACornerColumn) {
   SteepFaceParams p;
-  p.max_slope_px = 4.0;      // the face's slope: the face and the plate beyond stay in the image
+  p.max_slope_px = 4.0;       // the face's slope: the face and the plate beyond stay in the image
   p.half_px_per_slope = 0.0;  // the window search_half_px (FWHM 8 rows of 30)
-  p.max_offset_fwhm = 0.0;   // the tolerance max_offset_px alone (the face's FWHM: 8 rows)
+  p.max_offset_fwhm = 0.0;    // the tolerance max_offset_px alone (the face's FWHM: 8 rows)
   // Halfway between the tolerance and the tolerance plus the search's extra reach.
   const double kAnchorOffPx = p.max_offset_px + 0.5 * p.max_offset_px / p.search_columns;
   std::vector<std::optional<double>> face;
@@ -319,8 +319,8 @@ TEST(SteepFacePass, AFaceAtTheSteepestSlopeIsFoundFromACornerColumn) {
   ASSERT_TRUE(out.valid[anchor]);
   while (out.valid[anchor + 1]) ++anchor;
   ASSERT_LT(anchor, kFaceFirst + 4);
-  out.row_px[anchor] = static_cast<float>(
-      kPlateRow + p.max_slope_px * (anchor - kFaceFirst + 0.5) - kAnchorOffPx);
+  out.row_px[anchor] =
+      static_cast<float>(kPlateRow + p.max_slope_px * (anchor - kFaceFirst + 0.5) - kAnchorOffPx);
   // The far plate's first column moved off the face by several tolerances:
   // only the search from the near corner can find the face.
   int far = anchor + 1;
@@ -332,12 +332,15 @@ TEST(SteepFacePass, AFaceAtTheSteepestSlopeIsFoundFromACornerColumn) {
   int on_face = 0, off_face = 0;
   for (int c = kFaceFirst; c < kFaceFirst + kFaceColumns; ++c) {
     if (before.valid[c] || !out.valid[c]) continue;
-    if (std::abs(out.row_px[c] - *face[c]) <= kOnFacePx) ++on_face;
-    else ++off_face;
+    if (std::abs(out.row_px[c] - *face[c]) <= kOnFacePx)
+      ++on_face;
+    else
+      ++off_face;
   }
-  std::printf("[steep-pass] a face at the steepest slope from a corner column %.2f rows off: "
-              "filled on the face %d, off it %d of %d\n",
-              kAnchorOffPx, on_face, off_face, kFaceColumns);
+  std::printf(
+      "[steep-pass] a face at the steepest slope from a corner column %.2f rows off: "
+      "filled on the face %d, off it %d of %d\n",
+      kAnchorOffPx, on_face, off_face, kFaceColumns);
   // The face's first half at least: from the corner column on (the far
   // plate's piece starts the search from the other end too).
   EXPECT_GE(on_face, kFaceColumns / 2);

@@ -1,6 +1,5 @@
 #include "seamtrack/vision/seam_features.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -510,37 +509,24 @@ int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer,
   const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
   const auto on = [&](int i) { return std::abs(s.distance(pr.yz(i))) <= tol; };
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
-  // The wall's line through points outer .. last (inwards), by its scatter.
-  Eigen::Vector2d c, dir;
+  // The wall's line through points outer .. last (last: its innermost point).
   const auto fit = [&](int last) {
-    const int n = std::abs(last - outer) + 1;
-    c = Eigen::Vector2d::Zero();
-    for (int i = outer; i != last - side; i -= side) c += pr.yz(i);
-    c /= n;
-    Eigen::Matrix2d m = Eigen::Matrix2d::Zero();
-    for (int i = outer; i != last - side; i -= side) {
-      const Eigen::Vector2d d = pr.yz(i) - c;
-      m += d * d.transpose();
-    }
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m);
-    dir = es.eigenvectors().col(1);
-    return std::sqrt(std::max(0.0, es.eigenvalues()(0)) / n);
+    return fit_segment(pr, std::min(outer, last), std::max(outer, last));
   };
-  const auto off_wall = [&](int i) {
-    const Eigen::Vector2d r = pr.yz(i) - c;
-    return std::abs(dir.x() * r.y() - dir.y() * r.x());
-  };
-  int last = outer - side * (kMinWallPoints - 1);  // the wall's innermost point
+  int last = outer - side * (kMinWallPoints - 1);
   if (!inside(last)) return end;
   for (int i = outer - side; i != last - side; i -= side)
     if (std::abs(col(i) - col(i + side)) != 1.0f) return end;
-  if (fit(last) > tol || angle_between(dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
+  Segment wall = fit(last);
+  if (wall.rms_mm > tol || angle_between(wall.dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0)
+    return end;
   while (std::abs(last - outer) + 1 < kMaxWallPoints && inside(last - side) &&
-         std::abs(col(last - side) - col(last)) == 1.0f && off_wall(last - side) <= tol) {
+         std::abs(col(last - side) - col(last)) == 1.0f &&
+         std::abs(wall.distance(pr.yz(last - side))) <= tol) {
     last -= side;
-    fit(last);
+    wall = fit(last);
   }
-  if (angle_between(dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
+  if (angle_between(wall.dir, s.dir) < kWallMinAngleDeg * M_PI / 180.0) return end;
   // It crosses the plate's line: points beyond the tolerance on both sides
   // (a pure step's lit face ends on the lower plate's line, above it).
   double above = 0.0, below = 0.0;
@@ -555,7 +541,7 @@ int end_past_wall_run(const Profile& pr, const Segment& s, int side, int outer,
   // a ghost's streak at a plate's end runs elsewhere).
   Eigen::Vector2d top;
   const double pitch = column_pitch_mm(pr, other);
-  if (!(pitch > 0.0) || !intersect(c, dir, other.centroid, other.dir, &top) ||
+  if (!(pitch > 0.0) || !intersect(wall.centroid, wall.dir, other.centroid, other.dir, &top) ||
       std::abs(other.dir.dot(top - other.project(pr.yz(other_end)))) > kWallTopColumns * pitch)
     return end;
   // The plate's run on its line, within kMaxBetween columns past the wall.
