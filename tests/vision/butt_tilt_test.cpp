@@ -117,6 +117,115 @@ using test::kColumnAlongPlateMm;
 using test::shadow_truth;
 using test::ShadowTruth;
 
+// What one hard frame can decide ([butt-hard-bound], vision/doc/seam-features.md,
+// "What one hard frame can decide"), from the truth and the generator's ranges,
+// not from the pipeline. The hard preset's random dropouts (render.cpp:
+// length_px x U(0.5, 1.5), factor 0, anywhere in the ROI; 2 a frame) blacken
+// 7 to 23 whole columns; the gap is drawn from 0..kMaxGapMm. A dark stretch
+// between the two plates' light (the gap, the nearer plate's shadow and any
+// dropout beside them) holding room for a dropout is, from the stripe alone,
+// the gap at either end (down to 0, the rest a dropout or two) as well as the
+// whole stretch: the hypotheses' seams span the stretch, and no answer lies
+// within kWrongMm of all of them once it is wider than 2 kWrongMm (beyond what
+// the nearer plate's shadow explains). A gap the nearer plate's corner hides,
+// over 2 kWrongMm, is undecidable too (ShadowTruth). Evidence that separates them:
+// - the stretch: fewer dark columns than the shortest dropout, or no wider
+//   than 2 kWrongMm plus the shadow;
+// - a lit wall seen (light in the stretch on neither plate, in a column no
+//   dropout darkens): it places its plate's edge, and where its deepest seen
+//   point lies above its foot, the laser's and camera's rays past the other
+//   plate's edge end it (the shallower of the two cuts, each growing with the
+//   gap: one edge fits), which places that edge. Counted decidable whatever
+//   else the frame holds (optimistic: an upper bound);
+// - the ghost (render.cpp: the stripe of the mirror column about the seam,
+//   14 x U(0.8, 1.2) rows below, within 60 columns of the seam, drawn without
+//   the dropout factor): over a dropout it shows the mirrored plate, over the
+//   gap nothing, so it tells the gap's columns from a dropout's where its rows
+//   lie in the ROI over the whole stretch. This is the simulator's model of a
+//   reflection, not a property of real ones: counted apart.
+enum BoundClass { kBoundStretch, kBoundWall, kBoundGhost, kBoundNone, kBoundCount };
+constexpr const char* kBoundNames[kBoundCount] = {"stretch", "wall", "ghost only", "none"};
+struct BoundTruth {
+  BoundClass cls = kBoundNone;
+  int dark_columns = 0;
+  double stretch_mm = 0.0;
+};
+BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& shadow) {
+  BoundTruth out;
+  const sim::Workpiece& w = s.sc.workpiece;
+  const Artefacts& a = s.sc.options.artefacts;
+  const Transform T_W_S = s.sc.placement.T_B_W.inverse();
+  const double g2 = 0.5 * w.gap_mm;
+  const int n = static_cast<int>(gt.p_S_mm.size());
+  // 0 dark (no light, or a dropout's column), 1 a plate's light, 2 other light (a wall).
+  const auto kind = [&](int c, double* y_W) {
+    const auto uc = static_cast<std::size_t>(c);
+    if (gt.dropout[uc] || !gt.p_S_mm[uc]) return 0;
+    const Eigen::Vector3d x = T_W_S * *gt.p_S_mm[uc];
+    if (y_W) *y_W = x.y();
+    const double z_plate = (x.y() < 0.0 ? -0.5 : 0.5) * w.mismatch_mm;
+    constexpr double kOnMm = 1e-3;
+    return std::abs(x.y()) >= g2 - kOnMm && std::abs(x.z() - z_plate) < kOnMm ? 1 : 2;
+  };
+  const int cs = static_cast<int>(std::lround(gt.seam.column));
+  if (cs < 0 || cs >= n) return out;
+  // A gap the nearer plate's corner hides (ShadowTruth::undecidable) reads as
+  // a step, the seam gap/2 off: beyond kWrongMm nothing in the frame tells it.
+  if (shadow.undecidable && 0.5 * w.gap_mm > kWrongMm) return out;
+  double y_l = 0.0, y_r = 0.0;
+  if (kind(cs, nullptr) == 1) {
+    out.cls = kBoundStretch;
+    return out;
+  }
+  int cl = cs, cr = cs;
+  while (cl >= 0 && kind(cl, &y_l) != 1) --cl;
+  while (cr < n && kind(cr, &y_r) != 1) ++cr;
+  if (cl < 0 || cr >= n) return out;  // a plate not in view
+  out.dark_columns = cr - cl - 1;
+  out.stretch_mm = out.dark_columns * std::abs(y_r - y_l) / (cr - cl);
+  const int shortest_dropout = static_cast<int>(std::floor(0.5 * a.dropouts.length_px));
+  if (out.dark_columns < shortest_dropout || out.stretch_mm - shadow.hidden_mm <= 2.0 * kWrongMm) {
+    out.cls = kBoundStretch;
+    return out;
+  }
+  // The wall's deepest seen point: above the wall's foot (plate_thickness_mm
+  // below its top) the rays past the other plate's edge end it, which places
+  // that edge, unless a dropout within 2 columns may hide its continuation.
+  int c_deep = -1;
+  double depth = -1.0;
+  for (int c = cl + 1; c < cr; ++c) {
+    double y = 0.0;
+    if (kind(c, &y) != 2) continue;
+    const Eigen::Vector3d x = T_W_S * *gt.p_S_mm[static_cast<std::size_t>(c)];
+    const double d = x.z() - (x.y() < 0.0 ? -0.5 : 0.5) * w.mismatch_mm;
+    if (d > depth) depth = d, c_deep = c;
+  }
+  constexpr double kFootMm = 0.05;
+  constexpr int kHiddenContinuationColumns = 2;
+  if (c_deep >= 0 && depth < w.plate_thickness_mm - kFootMm) {
+    bool hidden = false;
+    for (int c = std::max(0, c_deep - kHiddenContinuationColumns);
+         c <= std::min(n - 1, c_deep + kHiddenContinuationColumns); ++c)
+      hidden = hidden || gt.dropout[static_cast<std::size_t>(c)];
+    if (!hidden) {
+      out.cls = kBoundWall;
+      return out;
+    }
+  }
+  // The ghost over the stretch: within its span of the seam, its rows (the
+  // plates' rows at the stretch's ends, the largest offset drawn, 3 of its
+  // widest sigma) inside the ROI.
+  const double span = a.ghost.half_span_px;
+  const double reach = 1.2 * a.ghost.offset_px + 3.0 * a.ghost.sigma_scale * 2.0;
+  const double row_max =
+      std::max(*gt.row[static_cast<std::size_t>(cl)], *gt.row[static_cast<std::size_t>(cr)]);
+  const bool in_span =
+      std::abs(cl - gt.seam.column) <= span && std::abs(cr - gt.seam.column) <= span;
+  if (a.ghost.enabled && in_span && row_max + reach <= gt.roi.y + gt.roi.height - 0.5)
+    out.cls = kBoundGhost;
+  return out;
+}
+
 // One ok frame (within kWrongMm) with its shadow truth.
 struct OkFrame {
   int k = 0;
@@ -132,6 +241,10 @@ struct Figures {
   // Measurable frames with a dropout (ground truth) within kDropoutNearColumns
   // of the gap's edges, and with one elsewhere in the view only.
   int dropout_at_gap = 0, dropout_elsewhere = 0;
+  // The hard set's frames by what one frame can decide (hard_bound), each
+  // by its census class.
+  int bound[kBoundCount][kClassCount] = {};
+  int bound_gate[kBoundCount][test::kGateCount] = {};  // refused within 25 um: by gate
   double s2_y = 0, s2_z = 0, max_err = 0, s2_gap = 0, max_gap_err = 0;
   int n = 0;
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
@@ -251,6 +364,17 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     const double err = std::hypot(ey, ez);
     const ShadowTruth shadow = shadow_truth(sensor, s.sc);
     const CensusClass cls = account(f, m, d, gt, k, shadow);
+    if (set == 2) {
+      const BoundTruth bt = hard_bound(gt, s, shadow);
+      ++f.bound[bt.cls][cls];
+      if (cls == test::kClassRefusedNear) ++f.bound_gate[bt.cls][test::refusing_gate(d.features)];
+      if (std::getenv("SEAMTRACK_VISION_BOUND"))
+        std::printf(
+            "[butt-hard-bound] k %d gap %.3f mis %+.3f alpha %+.1f: %s, %d dark columns, "
+            "%.3f mm, shadow %.3f | %s err %.4f\n",
+            k, gt.seam.gap_mm, gt.seam.mismatch_mm, gt.seam.alpha_rad / kDeg, kBoundNames[bt.cls],
+            bt.dark_columns, bt.stretch_mm, shadow.hidden_mm, kClassNames[cls], err);
+    }
     if (std::getenv("SEAMTRACK_VISION_LEDGER") && m.status == SeamStatus::kLowQuality &&
         d.features.seg_count >= 2) {
       // One refused frame: its error, class, factors and the gates that
@@ -421,6 +545,41 @@ void print_census(const char* what, int set, std::uint64_t seed, const Figures& 
               static_cast<unsigned long long>(seed), test::ledger_text(f.ledger).c_str());
 }
 
+// The hard set's bound (hard_bound): the measurable frames by what one frame
+// can decide, the bound without the ghost (stretch + wall) and with it, and
+// per class the frames ok and refused within 25 um (census classes).
+void print_bound(std::uint64_t seed, const Figures& f) {
+  int n[kBoundCount] = {}, all = 0;
+  for (int b = 0; b < kBoundCount; ++b) {
+    for (int c = 0; c < kClassCount; ++c) n[b] += f.bound[b][c];
+    all += n[b];
+  }
+  const auto pct = [&](int x) { return all ? 100.0 * x / all : 0.0; };
+  std::string per;
+  for (int b = 0; b < kBoundCount; ++b) {
+    char one[128];
+    std::snprintf(one, sizeof one, "%s%s %d (ok %d, wrong %d, refused-near %d", b ? ", " : "",
+                  kBoundNames[b], n[b], f.bound[b][test::kClassOk], f.bound[b][test::kClassWrong],
+                  f.bound[b][test::kClassRefusedNear]);
+    per += one;
+    for (int g = 0; g < test::kGateCount; ++g) {
+      if (!f.bound_gate[b][g]) continue;
+      std::snprintf(one, sizeof one, " %s %d", test::kGateNames[g], f.bound_gate[b][g]);
+      per += one;
+    }
+    std::snprintf(one, sizeof one, "; wide-dropout %d, wide-other %d, elsewhere %d)",
+                  f.bound[b][test::kClassWideDropout], f.bound[b][test::kClassWideOther],
+                  f.bound[b][test::kClassHoleElsewhere]);
+    per += one;
+  }
+  std::printf(
+      "[butt-hard-bound] seed %llu: of %d measurable, decided by %s | bound without the ghost "
+      "%.1f %%, with it %.1f %%; ok %.1f %%\n",
+      static_cast<unsigned long long>(seed), all, per.c_str(),
+      pct(n[kBoundStretch] + n[kBoundWall]), pct(n[kBoundStretch] + n[kBoundWall] + n[kBoundGhost]),
+      pct(f.ok));
+}
+
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
 // frames reported ok, seam RMS (worse of y, z) and max over the ok frames.
 constexpr double kTargetOk[3] = {0.95, 0.95, 0.60};
@@ -548,6 +707,7 @@ TEST(ButtTilt, Sets) {
     if (set == 2) {
       print("tilted, the track's prior,", set, seed, sf.track);
       print_census("tilted, the track's prior,", set, seed, sf.track);
+      print_bound(seed, f);
     }
     if (seed != kDefaultSeed) continue;  // another seed: figures only
     EXPECT_GE(f.ok_fraction(), kMinOkTilted[set]) << set;
@@ -558,6 +718,12 @@ TEST(ButtTilt, Sets) {
     EXPECT_EQ(classed, f.measurable) << set;
     EXPECT_EQ(f.census.n[kClassWrong], f.wrong) << set;
     if (set == 2) {
+      // Every measurable frame in one bound class; none ok that no frame can decide.
+      int bounded = 0;
+      for (int b = 0; b < kBoundCount; ++b)
+        for (int c = 0; c < kClassCount; ++c) bounded += f.bound[b][c];
+      EXPECT_EQ(bounded, f.measurable);
+      EXPECT_EQ(f.bound[kBoundNone][test::kClassOk], 0);
       EXPECT_LE(sf.track.wrong, kMaxWrongTilted[set]) << "with the track's prior";
       EXPECT_GE(sf.track.ok_fraction(), kMinOkTrackHard) << "with the track's prior";
       if (sf.track.n > 0) {
