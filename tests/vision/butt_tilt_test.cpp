@@ -143,12 +143,14 @@ using test::ShadowTruth;
 //   gap nothing, so it tells the gap's columns from a dropout's where its rows
 //   lie in the ROI over the whole stretch. This is the simulator's model of a
 //   reflection, not a property of real ones: counted apart.
+constexpr double kBrightWallFs = 0.2;
 enum BoundClass { kBoundStretch, kBoundWall, kBoundGhost, kBoundNone, kBoundCount };
 constexpr const char* kBoundNames[kBoundCount] = {"stretch", "wall", "ghost only", "none"};
 struct BoundTruth {
   BoundClass cls = kBoundNone;
   int dark_columns = 0;
   double stretch_mm = 0.0;
+  double wall_peak_fs = 0.0;  // the brightest seen wall column's peak (truth)
 };
 BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& shadow) {
   BoundTruth out;
@@ -191,14 +193,20 @@ BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& 
   // The wall's deepest seen point: above the wall's foot (plate_thickness_mm
   // below its top) the rays past the other plate's edge end it, which places
   // that edge, unless a dropout within 2 columns may hide its continuation.
+  constexpr double kWallSeenSigmas = 5.0;
   int c_deep = -1;
   double depth = -1.0;
   for (int c = cl + 1; c < cr; ++c) {
     double y = 0.0;
-    if (kind(c, &y) != 2) continue;
+    // Seen: its peak kWallSeenSigmas of the read noise above the dark (the
+    // gap's rows hold no other laser light).
+    if (kind(c, &y) != 2 ||
+        gt.peak_fs[static_cast<std::size_t>(c)] < kWallSeenSigmas * a.read_noise.sigma_fs)
+      continue;
     const Eigen::Vector3d x = T_W_S * *gt.p_S_mm[static_cast<std::size_t>(c)];
     const double d = x.z() - (x.y() < 0.0 ? -0.5 : 0.5) * w.mismatch_mm;
     if (d > depth) depth = d, c_deep = c;
+    out.wall_peak_fs = std::max(out.wall_peak_fs, gt.peak_fs[static_cast<std::size_t>(c)]);
   }
   constexpr double kFootMm = 0.05;
   constexpr int kHiddenContinuationColumns = 2;
@@ -245,6 +253,9 @@ struct Figures {
   // by its census class.
   int bound[kBoundCount][kClassCount] = {};
   int bound_gate[kBoundCount][test::kGateCount] = {};  // refused within 25 um: by gate
+  // Wall frames whose wall peaks under kBrightWallFs (the extractor finds
+  // walls from about there on): their count, ok and refused within 25 um.
+  int dim_wall[3] = {};
   double s2_y = 0, s2_z = 0, max_err = 0, s2_gap = 0, max_gap_err = 0;
   int n = 0;
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
@@ -367,13 +378,19 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     if (set == 2) {
       const BoundTruth bt = hard_bound(gt, s, shadow);
       ++f.bound[bt.cls][cls];
+      if (bt.cls == kBoundWall && bt.wall_peak_fs < kBrightWallFs) {
+        ++f.dim_wall[0];
+        if (cls == test::kClassOk) ++f.dim_wall[1];
+        if (cls == test::kClassRefusedNear) ++f.dim_wall[2];
+      }
       if (cls == test::kClassRefusedNear) ++f.bound_gate[bt.cls][test::refusing_gate(d.features)];
       if (std::getenv("SEAMTRACK_VISION_BOUND"))
         std::printf(
             "[butt-hard-bound] k %d gap %.3f mis %+.3f alpha %+.1f: %s, %d dark columns, "
-            "%.3f mm, shadow %.3f | %s err %.4f\n",
+            "%.3f mm, shadow %.3f, wall peak %.3f | %s err %.4f\n",
             k, gt.seam.gap_mm, gt.seam.mismatch_mm, gt.seam.alpha_rad / kDeg, kBoundNames[bt.cls],
-            bt.dark_columns, bt.stretch_mm, shadow.hidden_mm, kClassNames[cls], err);
+            bt.dark_columns, bt.stretch_mm, shadow.hidden_mm, bt.wall_peak_fs, kClassNames[cls],
+            err);
     }
     if (std::getenv("SEAMTRACK_VISION_LEDGER") && m.status == SeamStatus::kLowQuality &&
         d.features.seg_count >= 2) {
@@ -574,10 +591,10 @@ void print_bound(std::uint64_t seed, const Figures& f) {
   }
   std::printf(
       "[butt-hard-bound] seed %llu: of %d measurable, decided by %s | bound without the ghost "
-      "%.1f %%, with it %.1f %%; ok %.1f %%\n",
+      "%.1f %%, with it %.1f %%; ok %.1f %% | walls under %.1f fs %d (ok %d, refused-near %d)\n",
       static_cast<unsigned long long>(seed), all, per.c_str(),
       pct(n[kBoundStretch] + n[kBoundWall]), pct(n[kBoundStretch] + n[kBoundWall] + n[kBoundGhost]),
-      pct(f.ok));
+      pct(f.ok), kBrightWallFs, f.dim_wall[0], f.dim_wall[1], f.dim_wall[2]);
 }
 
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
