@@ -186,7 +186,9 @@ BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& 
   out.dark_columns = cr - cl - 1;
   out.stretch_mm = out.dark_columns * std::abs(y_r - y_l) / (cr - cl);
   const int shortest_dropout = static_cast<int>(std::floor(0.5 * a.dropouts.length_px));
-  if (out.dark_columns < shortest_dropout || out.stretch_mm - shadow.hidden_mm <= 2.0 * kWrongMm) {
+  const bool random_dropouts = a.dropouts.enabled && a.dropouts.random_count > 0;
+  if (!random_dropouts || out.dark_columns < shortest_dropout ||
+      out.stretch_mm - shadow.hidden_mm <= 2.0 * kWrongMm) {
     out.cls = kBoundStretch;
     return out;
   }
@@ -1125,6 +1127,60 @@ TEST(ButtTilt, TheShadowTruthAgreesWithTheRenderedTruth) {
   // The sets hold both (else the check above checks nothing).
   EXPECT_GT(hidden_frames, 0);
   EXPECT_GT(undecidable_frames, 0);
+}
+
+// The bound's classes (hard_bound) on frames built to hold one piece of
+// evidence each: the hard preset at y_S = 0 untilted (the laser's rays run
+// down the gap's walls: none lit) with its random dropouts kept away from
+// the seam (their seed chosen so; checked), a span of the preset's shortest
+// dropout (7 columns) beside the gap where named. A 0.10 mm gap: the stretch
+// decides; 0.50 mm without the ghost: nothing (the stripe alone is also a
+// narrower gap beside a dropout); with the ghost: only it; tilted by 15 deg
+// (one wall lit, its rays cut above its foot): the wall.
+TEST(ButtTilt, TheHardBoundClassesFramesByTheirEvidence) {
+  const SensorModel sensor = test::default_sensor();
+  struct Case {
+    double gap_mm, alpha_deg;
+    bool ghost, dropout_beside;
+    BoundClass expect;
+  };
+  const Case cases[] = {{0.10, 0.0, false, false, kBoundStretch},
+                        {0.50, 0.0, false, false, kBoundNone},
+                        {0.50, 0.0, false, true, kBoundNone},
+                        {0.50, 0.0, true, true, kBoundGhost},
+                        {0.50, 15.0, false, true, kBoundWall}};
+  constexpr std::uint64_t kDropoutSeed = 11;
+  constexpr int kAwayColumns = 60;
+  for (const Case& c : cases) {
+    Scene s;
+    Workpiece& w = s.sc.workpiece;
+    w.joint = JointType::kButt;
+    w.gap_mm = c.gap_mm;
+    s.sc.placement.T_B_W = place_seam_T_S_W(w, Eigen::Vector3d(0.0, 0.0, 0.0), c.alpha_deg * kDeg);
+    s.sc.options.stripe.sigma_px = 1.5;
+    s.sc.options.stripe.peak_fs = 0.8;
+    Artefacts& a = s.sc.options.artefacts;
+    apply_preset(a, ArtefactPreset::kHard);
+    a.ghost.enabled = c.ghost;
+    a.dropouts.seed = kDropoutSeed;
+    RenderResult r = render(sensor, s.sc);
+    const double cs = r.truth.seam.column;
+    for (std::size_t i = 0; i < r.truth.dropout.size(); ++i)
+      ASSERT_FALSE(r.truth.dropout[i] && std::abs(static_cast<double>(i) - cs) < kAwayColumns)
+          << "the random dropouts must lie away from the seam: another kDropoutSeed";
+    if (c.dropout_beside) {
+      // Beside the +y plate's edge: from the gap's end column on, the shortest dropout.
+      const double edge = cs + 0.5 * c.gap_mm / kColumnAlongPlateMm;
+      const int first = static_cast<int>(std::ceil(edge));
+      a.dropouts.spans.push_back({first, first + 6, 0.0});
+      r = render(sensor, s.sc);
+    }
+    const BoundTruth b = hard_bound(r.truth, s, shadow_truth(sensor, s.sc));
+    EXPECT_EQ(b.cls, c.expect) << "gap " << c.gap_mm << " alpha " << c.alpha_deg << " ghost "
+                               << c.ghost << " dropout " << c.dropout_beside << ": "
+                               << kBoundNames[b.cls] << ", " << b.dark_columns << " columns, "
+                               << b.stretch_mm << " mm";
+  }
 }
 
 TEST(ButtTilt, PureSteps) {
