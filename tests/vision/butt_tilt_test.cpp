@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <initializer_list>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -132,11 +133,13 @@ using test::ShadowTruth;
 // - the stretch: fewer dark columns than the shortest dropout, or no wider
 //   than 2 kWrongMm plus the shadow;
 // - a lit wall seen (light in the stretch on neither plate, in a column no
-//   dropout darkens): it places its plate's edge, and where its deepest seen
-//   point lies above its foot, the laser's and camera's rays past the other
-//   plate's edge end it (the shallower of the two cuts, each growing with the
-//   gap: one edge fits), which places that edge. Counted decidable whatever
-//   else the frame holds (optimistic: an upper bound);
+//   dropout darkens): it places its plate's edge, and where the laser's and
+//   camera's rays past the other plate's corner cut it above its foot (the
+//   shallower of the two cuts, each growing with the gap: one edge fits),
+//   its seen end places that corner; seen to its foot, the corner lies at
+//   least as far as the rays through the foot put it, at most at the
+//   stretch's end: decided where those lie within 2 kWrongMm. Counted
+//   decidable whatever else the frame holds (optimistic: an upper bound);
 // - the ghost (render.cpp: the stripe of the mirror column about the seam,
 //   14 x U(0.8, 1.2) rows below, within 60 columns of the seam, drawn without
 //   the dropout factor): over a dropout it shows the mirrored plate, over the
@@ -151,8 +154,13 @@ struct BoundTruth {
   int dark_columns = 0;
   double stretch_mm = 0.0;
   double wall_peak_fs = 0.0;  // the brightest seen wall column's peak (truth)
+  // Wall frames: how deep below its top the rays past the other plate's
+  // corner end the wall's seen light (the laser's or the camera's, the
+  // shallower; infinite: neither cuts it).
+  double wall_cut_mm = std::numeric_limits<double>::quiet_NaN();
 };
-BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& shadow) {
+BoundTruth hard_bound(const SensorModel& sensor, const GroundTruth& gt, const Scene& s,
+                      const ShadowTruth& shadow) {
   BoundTruth out;
   const sim::Workpiece& w = s.sc.workpiece;
   const Artefacts& a = s.sc.options.artefacts;
@@ -192,9 +200,8 @@ BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& 
     out.cls = kBoundStretch;
     return out;
   }
-  // The wall's deepest seen point: above the wall's foot (plate_thickness_mm
-  // below its top) the rays past the other plate's edge end it, which places
-  // that edge, unless a dropout within 2 columns may hide its continuation.
+  // The wall's deepest sampled column: a dropout within 2 columns of it may
+  // hide the wall's continuation (its seen end then places nothing).
   constexpr double kWallSeenSigmas = 5.0;
   int c_deep = -1;
   double depth = -1.0;
@@ -211,8 +218,41 @@ BoundTruth hard_bound(const GroundTruth& gt, const Scene& s, const ShadowTruth& 
     out.wall_peak_fs = std::max(out.wall_peak_fs, gt.peak_fs[static_cast<std::size_t>(c)]);
   }
   constexpr double kFootMm = 0.05;
+  bool foot_decides = false;
   constexpr int kHiddenContinuationColumns = 2;
-  if (c_deep >= 0 && depth < w.plate_thickness_mm - kFootMm) {
+  // Where the rays past the other plate's top corner meet the wall (from
+  // the scene's geometry: each column's truth samples the steep wall at one
+  // row only): lit from the laser's origin and seen from the camera's down
+  // to the shallower cut, below its top.
+  if (c_deep >= 0) {
+    const Eigen::Vector3d x = T_W_S * *gt.p_S_mm[static_cast<std::size_t>(c_deep)];
+    const double side = x.y() < 0.0 ? -1.0 : 1.0;  // the wall's plate
+    const double y_wall = side * g2, z_top = side * 0.5 * w.mismatch_mm;
+    const double y_corner = -side * g2, z_corner = -z_top;
+    const LaserPlane& lp = sensor.laser_plane_S;
+    const Eigen::Vector3d o = s.sc.options.stripe.laser_origin_S_mm;
+    out.wall_cut_mm = std::numeric_limits<double>::infinity();
+    const double z_foot = z_top + w.plate_thickness_mm;
+    double reach_foot = 0.0;  // the other corner's least distance from the wall with the foot seen
+    for (const Eigen::Vector3d& o_S :
+         {Eigen::Vector3d(o - (lp.n_S.dot(o) - lp.d_mm) * lp.n_S), sensor.camera_centre_S()}) {
+      const Eigen::Vector3d q = T_W_S * o_S;
+      const double u = (y_wall - q.y()) / (y_corner - q.y());
+      if (!(u > 1.0)) continue;  // the corner does not lie between the origin and the wall
+      out.wall_cut_mm = std::min(out.wall_cut_mm, q.z() + u * (z_corner - q.z()) - z_top);
+      const double u_f = (z_corner - q.z()) / (z_foot - q.z());
+      reach_foot = std::max(reach_foot, std::abs(q.y() + u_f * (y_wall - q.y()) - y_wall));
+    }
+    depth = out.wall_cut_mm;
+    // Seen to its foot, the wall says only that the other corner lies at
+    // least reach_foot from it; the stretch's end on that side, at most its
+    // distance: that interval's half within kWrongMm decides.
+    const double end_dist = std::abs((side < 0.0 ? y_r : y_l) - y_wall);
+    foot_decides = std::isfinite(out.wall_cut_mm) &&
+                   out.wall_cut_mm >= w.plate_thickness_mm - kFootMm &&
+                   0.5 * (end_dist - reach_foot) <= kWrongMm;
+  }
+  if (c_deep >= 0 && (depth < w.plate_thickness_mm - kFootMm || foot_decides)) {
     bool hidden = false;
     for (int c = std::max(0, c_deep - kHiddenContinuationColumns);
          c <= std::min(n - 1, c_deep + kHiddenContinuationColumns); ++c)
@@ -378,7 +418,7 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
     const ShadowTruth shadow = shadow_truth(sensor, s.sc);
     const CensusClass cls = account(f, m, d, gt, k, shadow);
     if (set == 2) {
-      const BoundTruth bt = hard_bound(gt, s, shadow);
+      const BoundTruth bt = hard_bound(sensor, gt, s, shadow);
       ++f.bound[bt.cls][cls];
       if (bt.cls == kBoundWall && bt.wall_peak_fs < kBrightWallFs) {
         ++f.dim_wall[0];
@@ -389,10 +429,10 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
       if (std::getenv("SEAMTRACK_VISION_BOUND"))
         std::printf(
             "[butt-hard-bound] k %d gap %.3f mis %+.3f alpha %+.1f: %s, %d dark columns, "
-            "%.3f mm, shadow %.3f, wall peak %.3f | %s err %.4f\n",
+            "%.3f mm, shadow %.3f, wall peak %.3f cut %.3f | %s err %.4f\n",
             k, gt.seam.gap_mm, gt.seam.mismatch_mm, gt.seam.alpha_rad / kDeg, kBoundNames[bt.cls],
-            bt.dark_columns, bt.stretch_mm, shadow.hidden_mm, bt.wall_peak_fs, kClassNames[cls],
-            err);
+            bt.dark_columns, bt.stretch_mm, shadow.hidden_mm, bt.wall_peak_fs, bt.wall_cut_mm,
+            kClassNames[cls], err);
     }
     if (std::getenv("SEAMTRACK_VISION_LEDGER") && m.status == SeamStatus::kLowQuality &&
         d.features.seg_count >= 2) {
@@ -1175,7 +1215,7 @@ TEST(ButtTilt, TheHardBoundClassesFramesByTheirEvidence) {
       a.dropouts.spans.push_back({first, first + 6, 0.0});
       r = render(sensor, s.sc);
     }
-    const BoundTruth b = hard_bound(r.truth, s, shadow_truth(sensor, s.sc));
+    const BoundTruth b = hard_bound(sensor, r.truth, s, shadow_truth(sensor, s.sc));
     EXPECT_EQ(b.cls, c.expect) << "gap " << c.gap_mm << " alpha " << c.alpha_deg << " ghost "
                                << c.ghost << " dropout " << c.dropout_beside << ": "
                                << kBoundNames[b.cls] << ", " << b.dark_columns << " columns, "
