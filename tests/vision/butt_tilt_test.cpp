@@ -145,10 +145,15 @@ using test::ShadowTruth;
 //   the dropout factor): over a dropout it shows the mirrored plate, over the
 //   gap nothing, so it tells the gap's columns from a dropout's where its rows
 //   lie in the ROI over the whole stretch. This is the simulator's model of a
-//   reflection, not a property of real ones: counted apart.
+//   reflection, not a property of real ones: counted apart;
+// - the count: the preset draws random_count dropouts a frame; as many dark
+//   runs away from the stretch (lit columns between) leave none for it. A
+//   property of the test data, not of a sensor: counted apart, before the
+//   ghost.
 constexpr double kBrightWallFs = 0.2;
-enum BoundClass { kBoundStretch, kBoundWall, kBoundGhost, kBoundNone, kBoundCount };
-constexpr const char* kBoundNames[kBoundCount] = {"stretch", "wall", "ghost only", "none"};
+enum BoundClass { kBoundStretch, kBoundWall, kBoundCount_, kBoundGhost, kBoundNone, kBoundCount };
+constexpr const char* kBoundNames[kBoundCount] = {"stretch", "wall", "count only", "ghost only",
+                                                  "none"};
 struct BoundTruth {
   BoundClass cls = kBoundNone;
   int dark_columns = 0;
@@ -261,6 +266,21 @@ BoundTruth hard_bound(const SensorModel& sensor, const GroundTruth& gt, const Sc
       out.cls = kBoundWall;
       return out;
     }
+  }
+  // The dropouts' dark runs away from the stretch (truth): all the preset
+  // draws seen there, none can lie in it.
+  int runs_away = 0;
+  for (int c = 0; c < n; ++c) {
+    const bool dark_start = gt.dropout[static_cast<std::size_t>(c)] &&
+                            (c == 0 || !gt.dropout[static_cast<std::size_t>(c - 1)]);
+    if (!dark_start) continue;
+    int e = c;
+    while (e + 1 < n && gt.dropout[static_cast<std::size_t>(e + 1)]) ++e;
+    if (e < cl || c > cr) ++runs_away;
+  }
+  if (runs_away >= a.dropouts.random_count) {
+    out.cls = kBoundCount_;
+    return out;
   }
   // The ghost over the stretch: within its span of the seam, its rows (the
   // plates' rows at the stretch's ends, the largest offset drawn, 3 of its
@@ -632,11 +652,14 @@ void print_bound(std::uint64_t seed, const Figures& f) {
     per += one;
   }
   std::printf(
-      "[butt-hard-bound] seed %llu: of %d measurable, decided by %s | bound without the ghost "
-      "%.1f %%, with it %.1f %%; ok %.1f %% | walls under %.1f fs %d (ok %d, refused-near %d)\n",
+      "[butt-hard-bound] seed %llu: of %d measurable, decided by %s | bound (stretch, wall) %.1f "
+      "%%, with the count %.1f %%, with the ghost too %.1f %%; ok %.1f %% | walls under %.1f fs "
+      "%d (ok %d, refused-near %d)\n",
       static_cast<unsigned long long>(seed), all, per.c_str(),
-      pct(n[kBoundStretch] + n[kBoundWall]), pct(n[kBoundStretch] + n[kBoundWall] + n[kBoundGhost]),
-      pct(f.ok), kBrightWallFs, f.dim_wall[0], f.dim_wall[1], f.dim_wall[2]);
+      pct(n[kBoundStretch] + n[kBoundWall]),
+      pct(n[kBoundStretch] + n[kBoundWall] + n[kBoundCount_]),
+      pct(n[kBoundStretch] + n[kBoundWall] + n[kBoundCount_] + n[kBoundGhost]), pct(f.ok),
+      kBrightWallFs, f.dim_wall[0], f.dim_wall[1], f.dim_wall[2]);
 }
 
 // The targets (vision/README.md), per set (clean, noisy, hard): fraction of measurable
@@ -1171,25 +1194,29 @@ TEST(ButtTilt, TheShadowTruthAgreesWithTheRenderedTruth) {
 
 // The bound's classes (hard_bound) on frames built to hold one piece of
 // evidence each: the hard preset at y_S = 0 untilted (the laser's rays run
-// down the gap's walls: none lit) with its random dropouts kept away from
-// the seam (their seed chosen so; checked), a span of the preset's shortest
-// dropout (7 columns) beside the gap where named. A 0.10 mm gap: the stretch
-// decides; 0.50 mm without the ghost: nothing (the stripe alone is also a
-// narrower gap beside a dropout); with the ghost: only it; tilted by 15 deg
-// (one wall lit, its rays cut above its foot): the wall.
+// down the gap's walls: none lit), its 2 random dropouts away from the seam
+// (checked): in one run (their seed chosen so: one of them may still lie in
+// the stretch) or, for the count, in two; a span of the preset's shortest
+// dropout (7 columns) beside the gap where named. A 0.10 mm gap: the
+// stretch decides; 0.50 mm without the ghost: nothing (the stripe alone is
+// also a narrower gap beside a dropout); both dropouts seen apart: the
+// count; with the ghost: only it; tilted by 15 deg (one wall lit, the rays
+// cut it above its foot): the wall.
 TEST(ButtTilt, TheHardBoundClassesFramesByTheirEvidence) {
   const SensorModel sensor = test::default_sensor();
   struct Case {
     double gap_mm, alpha_deg;
     bool ghost, dropout_beside;
+    std::uint64_t dropout_seed;
     BoundClass expect;
   };
-  const Case cases[] = {{0.10, 0.0, false, false, kBoundStretch},
-                        {0.50, 0.0, false, false, kBoundNone},
-                        {0.50, 0.0, false, true, kBoundNone},
-                        {0.50, 0.0, true, true, kBoundGhost},
-                        {0.50, 15.0, false, true, kBoundWall}};
-  constexpr std::uint64_t kDropoutSeed = 11;
+  constexpr std::uint64_t kOneRun = 10, kTwoRuns = 11;
+  const Case cases[] = {{0.10, 0.0, false, false, kOneRun, kBoundStretch},
+                        {0.50, 0.0, false, false, kOneRun, kBoundNone},
+                        {0.50, 0.0, false, true, kOneRun, kBoundNone},
+                        {0.50, 0.0, false, false, kTwoRuns, kBoundCount_},
+                        {0.50, 0.0, true, true, kOneRun, kBoundGhost},
+                        {0.50, 15.0, false, true, kOneRun, kBoundWall}};
   constexpr int kAwayColumns = 60;
   for (const Case& c : cases) {
     Scene s;
@@ -1202,12 +1229,12 @@ TEST(ButtTilt, TheHardBoundClassesFramesByTheirEvidence) {
     Artefacts& a = s.sc.options.artefacts;
     apply_preset(a, ArtefactPreset::kHard);
     a.ghost.enabled = c.ghost;
-    a.dropouts.seed = kDropoutSeed;
+    a.dropouts.seed = c.dropout_seed;
     RenderResult r = render(sensor, s.sc);
     const double cs = r.truth.seam.column;
     for (std::size_t i = 0; i < r.truth.dropout.size(); ++i)
       ASSERT_FALSE(r.truth.dropout[i] && std::abs(static_cast<double>(i) - cs) < kAwayColumns)
-          << "the random dropouts must lie away from the seam: another kDropoutSeed";
+          << "the random dropouts must lie away from the seam: another dropout_seed";
     if (c.dropout_beside) {
       // Beside the +y plate's edge: from the gap's end column on, the shortest dropout.
       const double edge = cs + 0.5 * c.gap_mm / kColumnAlongPlateMm;
