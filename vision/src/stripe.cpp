@@ -2741,6 +2741,15 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
     c0 = _mm_add_ps(c0, wgt);
     c1 = _mm_add_ps(c1, _mm_mul_ps(wgt, _mm_set1_ps(static_cast<float>(k))));
   };
+  // Whole-number backgrounds (every 8-bit candidate's: half a sum of two
+  // pixels, rounded down): each weight max(0, I - bg) is a whole number
+  // 0..255 and each weight * k one of at most 30 * 255, so every partial sum
+  // of c0 and c1 (at most 61 terms) is a whole number below 2^24, exact in
+  // float and the same in any order: summed in int32 and converted once,
+  // they are add_row's sums bit for bit, in fewer instructions a row (the
+  // overexposed stripes of hard frames send most of their groups here).
+  const __m128i bg_int = _mm_cvttps_epi32(bg);
+  const bool whole = _mm_movemask_ps(_mm_cmpneq_ps(_mm_cvtepi32_ps(bg_int), bg)) == 0;
   if (inside) {
     // (One offset for the four lanes' pointers at row -hf.)
     const std::uint8_t* q0 = colp[0] + static_cast<std::size_t>(row[0] - hf) * step;
@@ -2748,7 +2757,26 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
     const std::uint8_t* q2 = colp[2] + static_cast<std::size_t>(row[2] - hf) * step;
     const std::uint8_t* q3 = colp[3] + static_cast<std::size_t>(row[3] - hf) * step;
     std::size_t off = 0;
-    for (int k = -hf; k <= hf; ++k, off += step) add_row(k, q0[off], q1[off], q2[off], q3[off]);
+    if (whole) {
+      // Per row j = k + hf (0 .. n - 1, n = 2 hf + 1): s0 += weight, then
+      // acc += s0, so acc = sum (n - j) weight_j = (hf + 1) s0 - sum k
+      // weight: c1 without a multiply a row.
+      __m128i s0 = _mm_setzero_si128(), acc = _mm_setzero_si128();
+      const int n = 2 * hf + 1;
+      for (int j = 0; j < n; ++j, off += step) {
+        // Each pixel into the low byte of its lane (the others zero).
+        __m128i v = _mm_cvtsi32_si128(q0[off]);
+        v = _mm_insert_epi8(v, q1[off], 4);
+        v = _mm_insert_epi8(v, q2[off], 8);
+        v = _mm_insert_epi8(v, q3[off], 12);
+        s0 = _mm_add_epi32(s0, _mm_max_epi32(_mm_sub_epi32(v, bg_int), _mm_setzero_si128()));
+        acc = _mm_add_epi32(acc, s0);
+      }
+      c0 = _mm_cvtepi32_ps(s0);
+      c1 = _mm_cvtepi32_ps(_mm_sub_epi32(_mm_mullo_epi32(s0, _mm_set1_epi32(hf + 1)), acc));
+    } else {
+      for (int k = -hf; k <= hf; ++k, off += step) add_row(k, q0[off], q1[off], q2[off], q3[off]);
+    }
   } else {
     for (int k = -hf; k <= hf; ++k) {
       const auto at = [&](int l) {
