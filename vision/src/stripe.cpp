@@ -1680,7 +1680,11 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
-  lane_order_.assign(w, 0);
+  // (Padded: gather_gaussian_lanes8 loads 8 entries from a group's first.)
+  lane_order_.assign(w + 8, 0);
+  lane_row_.assign(w + 8, 0);
+  lane_bg_.assign(w + 8, 0.0f);
+  lane_contrast_.assign(w + 8, 0.0f);
   // Groups of lanes: at most one partly filled group per half window.
   lane_fit_.assign(w / kLanes + 31, LaneFit{});
   // 16-bit images: I - bg is a multiple of 0.5 (bg is the mean of two
@@ -1870,13 +1874,27 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     }
     group_start[kHalfFits] = pos;
     {
-      // (Locals: the stores of the columns may alias the members.)
+      // (Locals: the stores of the columns may alias the members.) With
+      // each column its chosen candidate's row, background and contrast in
+      // the same place: the 8-lane fit loads them a vector at a time
+      // instead of looking up 8 candidates one by one.
       const std::int8_t* choice = choice_.data();
       const std::int8_t* half_fit = half_fit_.data();
+      const Candidate* cands = cand_.data();
+      const int kmax = kmax_;
       int* order = lane_order_.data();
+      std::int32_t* order_row = lane_row_.data();
+      float* order_bg = lane_bg_.data();
+      float* order_contrast = lane_contrast_.data();
       for (int c = 0; c < w; ++c) {
-        if (choice[c] < 0) continue;
-        order[fill[half_fit[c]][c % kSortTables]++] = c;
+        const int k = choice[c];
+        if (k < 0) continue;
+        const int at = fill[half_fit[c]][c % kSortTables]++;
+        const Candidate& cand = cands[static_cast<std::size_t>(c * kmax + k)];
+        order[at] = c;
+        order_row[at] = cand.row;
+        order_bg[at] = cand.background;
+        order_contrast[at] = cand.contrast;
       }
     }
     int n = 0;
@@ -2534,30 +2552,32 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  float bg_l[kLanes8], floor_l[kLanes8], row_l[kLanes8], contrast_l[kLanes8];
+  alignas(32) float row_l[kLanes8], contrast_l[kLanes8];
+  alignas(32) std::int32_t offset_l[kLanes8], bg_l[kLanes8];
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
-  // (Members as locals; the window test on the lanes' lowest and highest
-  // rows.)
-  const Candidate* cands = cand_.data();
-  const std::int8_t* choice = choice_.data();
-  const int kmax = kmax_;
-  int row_min = h, row_max = -1;
-  for (int l = 0; l < kLanes8; ++l) {
-    // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
-    const int col = cols[l < lanes ? l : kLanes];
-    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
-    bg_l[l] = cand.background;
-    floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
-    at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    row_min = std::min<int>(row_min, cand.row);
-    row_max = std::max<int>(row_max, cand.row);
-    fit[l] = lut - 2 * static_cast<int>(cand.background);
-    row_l[l] = static_cast<float>(cand.row);
-    contrast_l[l] = cand.contrast;
-  }
-  const bool inside = row_min - hmax >= 0 && row_max + hmax < h;
-  const __m256 bg =
-      _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
+  // The lanes' columns and candidates (run() wrote them in lane_order_'s
+  // order), 8 at a time; unused lanes of fit_b repeat its lane 0, as
+  // gather_gaussian_lanes'.
+  const std::size_t first = static_cast<std::size_t>(cols - lane_order_.data());
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i pick =
+      _mm256_blendv_epi8(lane, _mm256_set1_epi32(kLanes),
+                         _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lanes - 1)));
+#define seamtrack_load8(p) \
+  _mm256_permutevar8x32_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)), pick)
+  const __m256i col_v = seamtrack_load8(cols);
+  const __m256i row_v = seamtrack_load8(lane_row_.data() + first);
+  const __m256 bg = _mm256_castsi256_ps(seamtrack_load8(lane_bg_.data() + first));
+  const __m256 contrast = _mm256_castsi256_ps(seamtrack_load8(lane_contrast_.data() + first));
+#undef seamtrack_load8
+  // The window inside the image in every lane; the pixels' offsets (row *
+  // stride + column) in 32 bits where every row's are.
+  const __m256i hmax_v = _mm256_set1_epi32(hmax);
+  const bool inside =
+      _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(
+          _mm256_cmpgt_epi32(hmax_v, row_v),
+          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0 &&
+      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
   const __m256i bg_int = _mm256_cvttps_epi32(bg);
   // (A background that is not a whole number, which 8-bit candidates never
   // have: the 4-lane calls, which do not assume it.)
@@ -2568,8 +2588,20 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
   }
-  const __m256 floor_v = _mm256_setr_ps(floor_l[0], floor_l[1], floor_l[2], floor_l[3], floor_l[4],
-                                        floor_l[5], floor_l[6], floor_l[7]);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(offset_l),
+                     _mm256_add_epi32(_mm256_mullo_epi32(row_v, _mm256_set1_epi32(static_cast<int>(stride))),
+                                      col_v));
+  _mm256_store_si256(reinterpret_cast<__m256i*>(bg_l), bg_int);
+  for (int l = 0; l < kLanes8; ++l) {
+    at[l] = base + offset_l[l];
+    fit[l] = lut - 2 * bg_l[l];
+  }
+  _mm256_store_ps(row_l, _mm256_cvtepi32_ps(row_v));
+  _mm256_store_ps(contrast_l, contrast);
+  // std::max(0.15f * contrast, 1.0f): maxps gives its second operand unless
+  // the first is greater.
+  const __m256 floor_v = _mm256_max_ps(_mm256_set1_ps(1.0f),
+                                       _mm256_mul_ps(_mm256_set1_ps(0.15f), contrast));
   const __m256 floor_ceil = _mm256_ceil_ps(floor_v);
   const F32x8 floor_sq = F32x8(_mm256_mul_ps(floor_ceil, floor_ceil));
   // The pixels p >= sat (as float) are p >= ceil(sat), 0 .. 256 (256: none).
