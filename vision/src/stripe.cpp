@@ -2268,11 +2268,23 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // pointer is 0 again, so the next column's load need not wait for this
   // one (the branch predicts the test).
   // (Locals: the byte stores of the choices may alias any member.)
+  // With 3 candidates (the default: 4 bytes a column) the test runs on
+  // 4 columns' back pointers to state 0 at once, one 16-byte load, and
+  // their 4 choices are one store.
   const std::int8_t* back = dp_back_.data();
   std::int8_t* choice = choice_.data();
   const int none = kmax_;
   for (int c = w - 1; c >= 0;) {
     if (s == 0) {
+      if (stride == 4) {
+        while (c >= 3) {
+          std::uint64_t b4[2];  // columns c - 3 .. c, state 0 at bytes 0 and 4 of each word
+          std::memcpy(b4, back + static_cast<std::size_t>(c - 3) * 4, sizeof b4);
+          if (((b4[0] | b4[1]) & 0x000000ff000000ffULL) != 0) break;
+          std::memset(choice + c - 3, 0, 4);
+          c -= 4;
+        }
+      }
       while (c >= 0 && back[static_cast<std::size_t>(c) * stride] == 0) choice[c--] = 0;
       if (c < 0) break;
     }
