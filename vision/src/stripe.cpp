@@ -776,6 +776,13 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
   const F32x4 jump_free = zero + k.jump_free, per_px = zero + k.jump_per_px,
               jump_max = zero + k.jump_max, ref = zero + k.ref;
   const I32x4 lane = {0, 1, 2, 3};
+  static_assert(offsetof(Cand, strength) + 4 == offsetof(Cand, row) && sizeof(float) == 4);
+  using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+  const auto pair = [cand](std::size_t slot) {
+    std::uint64_t v;
+    std::memcpy(&v, &cand[slot].strength, sizeof v);
+    return v;
+  };
   F32x4 pc = inf;   // the previous column's state costs (+inf: no such state)
   I32x4 pr = {};    // their rows
   float pn = 0.0f;  // its "no line" cost: the first column starts there at no cost
@@ -817,16 +824,16 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
       pnc = 0;
       continue;
     }
-    const Cand* cc = cand + static_cast<std::size_t>(c) * K;
     // The candidates' rows and strengths (a slot past the count is read,
-    // inside the column's K slots, and its lane dropped).
-    I32x4 rs = {};
-    F32x4 st = {};
-#pragma GCC unroll 4
-    for (int s = 0; s < K; ++s) {
-      rs[s] = cc[s].row;
-      st[s] = cc[s].strength;
-    }
+    // inside the column's K slots, and its lane dropped; lanes from K on
+    // are 0): each slot's {strength, row} one 8-byte load, as in
+    // continuity_run_costs (the row the low half of the second word).
+    const std::size_t c0 = static_cast<std::size_t>(c) * K;
+    const U64x2 v01 = {pair(c0), pair(c0 + 1)};
+    const U64x2 v23 = {K > 2 ? pair(c0 + 2) : 0, K > 3 ? pair(c0 + 3) : 0};
+    const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
+    const I32x4 rs = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
+    const auto st = F32x4(__builtin_shufflevector(f01, f23, 0, 2, 4, 6));
     // Each state: from "no line", then from each previous state in turn.
     F32x4 best = zero + pn;
     I32x4 arg = I32x4{} + K;
@@ -849,9 +856,21 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
     const F32x4 q = one - st / ref;
     const F32x4 cur = best + (q > zero ? q : zero);
     pc = lane < nc ? cur : inf;
+#if SEAMTRACK_STRIPE_GATHER
+    if constexpr (K == 3) {
+      // The 4 back pointers (0..3) packed to bytes, one 4-byte store.
+      I32x4 b4 = arg;
+      b4[3] = arg_none;
+      const __m128i w16 = _mm_packs_epi32(__m128i(b4), __m128i(b4));
+      const int word = _mm_cvtsi128_si32(_mm_packus_epi16(w16, w16));
+      std::memcpy(bk, &word, sizeof word);
+    } else
+#endif
+    {
 #pragma GCC unroll 4
-    for (int s = 0; s < K; ++s) bk[s] = static_cast<std::int8_t>(arg[s]);
-    bk[K] = static_cast<std::int8_t>(arg_none);
+      for (int s = 0; s < K; ++s) bk[s] = static_cast<std::int8_t>(arg[s]);
+      bk[K] = static_cast<std::int8_t>(arg_none);
+    }
     pn = best_none + k.none_cost;
     pr = rs;
     pnc = nc;
