@@ -2642,41 +2642,43 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const F32x8 sat_sq =
       F32x8(_mm256_cvtepi32_ps(_mm256_mullo_epi32(sat_d, _mm256_abs_epi32(sat_d))));
   I32x8 used = {}, saturated = {};
-  struct RowLanes8 {
-    F32x8 w, wl;
+  // Lane l's entry at row offset off; lanes l and l + 1 in one 128-bit
+  // half, lanes 0-3 in the low halves. (Written out: a loop over an array
+  // of entries became stores and vector loads across them, which store
+  // forwarding does not serve.)
+  const auto pair = [&](int l, std::ptrdiff_t off) {
+    const __m128 lo = _mm_castsi128_ps(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
+    return _mm_loadh_pi(
+        lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
   };
-  RowLanes8 g[2 * 30 + 1];
-  for (int k = -hmax; k <= hmax; ++k) {
-    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-    // Lane l's entry; lanes l and l + 1 in one 128-bit half, lanes 0-3 in
-    // the low halves. (Written out: a loop over an array of entries became
-    // stores and vector loads across them, which store forwarding does not
-    // serve.)
-    const auto pair = [&](int l) {
-      const __m128 lo = _mm_castsi128_ps(
-          _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
-      return _mm_loadh_pi(
-          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
-    };
-    const __m128 x01 = pair(0), x23 = pair(2), x45 = pair(4), x67 = pair(6);
-    const __m256 a = _mm256_insertf128_ps(_mm256_castps128_ps256(x01), x45, 1);
-    const __m256 b = _mm256_insertf128_ps(_mm256_castps128_ps256(x23), x67, 1);
-    const F32x8 dd = F32x8(_mm256_shuffle_ps(a, b, 0x88));  // d |d|
-    const F32x8 dl = F32x8(_mm256_shuffle_ps(a, b, 0xdd));  // d^2 ln d
-    const I32x8 sat_k = dd >= sat_sq;
-    const I32x8 use = ~sat_k & (dd >= floor_sq);
-    saturated |= sat_k;
-    const F32x8 w = use ? dd : F32x8{};
-    const F32x8 wl = use ? dl : F32x8{};
-    used -= use;
-    g[hmax + k] = RowLanes8{w, wl};
-  }
-  // FitMoments' sums, the same order.
-  F32x8 s0 = g[hmax].w, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0 = g[hmax].wl, t1 = {}, t2 = {};
+  // Row k's weights w and weighted logarithms wl, all lanes (0 for a
+  // saturated pixel or one below the floor). (A macro: a lambda's body
+  // would be compiled without this function's AVX2.)
+#define seamtrack_row_lanes(off, w_out, wl_out)                                            \
+  do {                                                                                   \
+    const __m256 a_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(0, off)), pair(4, off), 1); \
+    const __m256 b_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(2, off)), pair(6, off), 1); \
+    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                \
+    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */             \
+    const I32x8 sat_k_ = dd_ >= sat_sq;                                                  \
+    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                      \
+    saturated |= sat_k_;                                                                 \
+    used -= use_;                                                                        \
+    w_out = use_ ? dd_ : F32x8{};                                                        \
+    wl_out = use_ ? dl_ : F32x8{};                                                       \
+  } while (false)
+  // FitMoments' sums, the same order: the centre row, then rows +k and -k
+  // together (their weights summed as they are made: no row array).
+  F32x8 s0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0, t1 = {}, t2 = {};
+  seamtrack_row_lanes(0, s0, t0);
   for (int k = 1; k <= hmax; ++k) {
+    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+    F32x8 wp, lp, wm, lm;
+    seamtrack_row_lanes(off, wp, lp);
+    seamtrack_row_lanes(-off, wm, lm);
     const PowerLanes8& p = kPowers8.p[k];
     const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
-    const F32x8 wp = g[hmax + k].w, lp = g[hmax + k].wl, wm = g[hmax - k].w, lm = g[hmax - k].wl;
     const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
     s0 += sum_w;
     s1 += pk * dif_w;
@@ -2687,6 +2689,7 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     t1 += pk * dif_l;
     t2 += pk2 * sum_l;
   }
+#undef seamtrack_row_lanes
   const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
   for (int j = 0; j < 8; ++j) {
     std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
