@@ -735,8 +735,8 @@ void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, flo
     const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
     const I32x4 r = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
     const I32x4 p = __builtin_shufflevector(before, r, 3, 4, 5, 6);
-    const I32x4 d = r - p;
-    const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+    const F32x4 fd = __builtin_convertvector(r - p, F32x4);  // |d|: as in continuity_forward_lanes
+    const auto dist = F32x4(I32x4(fd) & std::numeric_limits<std::int32_t>::max());
     const F32x4 t = per_px * max0v(dist - jump_free);
     const F32x4 jc = t < jump_max ? t : jump_max;
     const I32x4 sb = __builtin_shufflevector(f01, f23, 0, 2, 4, 6);
@@ -843,14 +843,16 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
       const bool take_none = prev_p < best_none;
       arg_none = take_none ? p : arg_none;
       best_none = min_of(prev_p, best_none);
-      const I32x4 d = rs - pr[p];
-      const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+      // |d| as the float's sign bit cleared (row differences are exact in
+      // float: the same value as the integer's absolute value converted).
+      const F32x4 fd = __builtin_convertvector(rs - pr[p], F32x4);
+      const auto dist = F32x4(I32x4(fd) & std::numeric_limits<std::int32_t>::max());
       const F32x4 over = dist - jump_free;
       const F32x4 t0 = per_px * (over > zero ? over : zero);
       const F32x4 t = t0 < jump_max ? t0 : jump_max;  // std::min(jump_max, t0)
       const F32x4 v = (zero + prev_p) + t;
       const I32x4 take = v < best;
-      best = take ? v : best;
+      best = v < best ? v : best;  // (take ? v : best, as a minimum)
       arg = take ? I32x4{} + p : arg;
     }
     const F32x4 q = one - st / ref;
