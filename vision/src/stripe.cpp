@@ -1904,7 +1904,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       const Candidate* cands = cand_.data();
       const int kmax = kmax_;
       int* order = lane_order_.data();
-      std::int32_t* order_row = lane_row_.data();
+      int* order_row = lane_row_.data();
       float* order_bg = lane_bg_.data();
       float* order_contrast = lane_contrast_.data();
       for (int c = 0; c < w; ++c) {
@@ -2593,9 +2593,8 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   // gather_gaussian_lanes'.
   const std::size_t first = static_cast<std::size_t>(cols - lane_order_.data());
   const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i pick =
-      _mm256_blendv_epi8(lane, _mm256_set1_epi32(kLanes),
-                         _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lanes - 1)));
+  const __m256i pick = _mm256_blendv_epi8(lane, _mm256_set1_epi32(kLanes),
+                                          _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lanes - 1)));
 #define seamtrack_load8(p) \
   _mm256_permutevar8x32_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)), pick)
   const __m256i col_v = seamtrack_load8(cols);
@@ -2621,9 +2620,10 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
   }
-  _mm256_store_si256(reinterpret_cast<__m256i*>(offset_l),
-                     _mm256_add_epi32(_mm256_mullo_epi32(row_v, _mm256_set1_epi32(static_cast<int>(stride))),
-                                      col_v));
+  _mm256_store_si256(
+      reinterpret_cast<__m256i*>(offset_l),
+      _mm256_add_epi32(_mm256_mullo_epi32(row_v, _mm256_set1_epi32(static_cast<int>(stride))),
+                       col_v));
   _mm256_store_si256(reinterpret_cast<__m256i*>(bg_l), bg_int);
   for (int l = 0; l < kLanes8; ++l) {
     at[l] = base + offset_l[l];
@@ -2633,8 +2633,8 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   _mm256_store_ps(contrast_l, contrast);
   // std::max(0.15f * contrast, 1.0f): maxps gives its second operand unless
   // the first is greater.
-  const __m256 floor_v = _mm256_max_ps(_mm256_set1_ps(1.0f),
-                                       _mm256_mul_ps(_mm256_set1_ps(0.15f), contrast));
+  const __m256 floor_v =
+      _mm256_max_ps(_mm256_set1_ps(1.0f), _mm256_mul_ps(_mm256_set1_ps(0.15f), contrast));
   const __m256 floor_ceil = _mm256_ceil_ps(floor_v);
   const F32x8 floor_sq = F32x8(_mm256_mul_ps(floor_ceil, floor_ceil));
   // The pixels p >= sat (as float) are p >= ceil(sat), 0 .. 256 (256: none).
@@ -2657,18 +2657,18 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   // Row k's weights w and weighted logarithms wl, all lanes (0 for a
   // saturated pixel or one below the floor). (A macro: a lambda's body
   // would be compiled without this function's AVX2.)
-#define seamtrack_row_lanes(off, w_out, wl_out)                                            \
-  do {                                                                                   \
+#define seamtrack_row_lanes(off, w_out, wl_out)                                                    \
+  do {                                                                                             \
     const __m256 a_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(0, off)), pair(4, off), 1); \
     const __m256 b_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(2, off)), pair(6, off), 1); \
-    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                \
-    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */             \
-    const I32x8 sat_k_ = dd_ >= sat_sq;                                                  \
-    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                      \
-    saturated |= sat_k_;                                                                 \
-    used -= use_;                                                                        \
-    w_out = use_ ? dd_ : F32x8{};                                                        \
-    wl_out = use_ ? dl_ : F32x8{};                                                       \
+    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                          \
+    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */                       \
+    const I32x8 sat_k_ = dd_ >= sat_sq;                                                            \
+    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                                \
+    saturated |= sat_k_;                                                                           \
+    used -= use_;                                                                                  \
+    w_out = use_ ? dd_ : F32x8{};                                                                  \
+    wl_out = use_ ? dl_ : F32x8{};                                                                 \
   } while (false)
   // FitMoments' sums, the same order: the centre row, then rows +k and -k
   // together (their weights summed as they are made: no row array).

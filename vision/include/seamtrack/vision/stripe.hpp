@@ -291,12 +291,10 @@ class StripeExtractor {
   std::vector<float> dp_run_;          // 2 x width: a one-candidate run's jump and unary costs
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
-  std::vector<int> lane_order_;        // chosen columns grouped by half window
-  // lane_order_'s columns' chosen candidates in the same order (row,
-  // background, contrast), 8 lanes a vector load; both padded by 8.
-  std::vector<std::int32_t> lane_row_;
-  std::vector<float> lane_bg_;
-  std::vector<float> lane_contrast_;
+  std::vector<int> lane_order_;        // chosen columns grouped by half window (padded by 8)
+  std::vector<int> lane_row_;          // lane_order_'s columns' chosen candidates' rows,
+  std::vector<float> lane_bg_;         // backgrounds and contrasts in the same order
+  std::vector<float> lane_contrast_;   // (padded by 8: the 8-lane fit loads 8 at a time)
   std::vector<LaneFit> lane_fit_;      // the lanes' fits between their passes
   std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
   std::vector<float> fit_lut8_;        // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
