@@ -735,8 +735,8 @@ void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, flo
     const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
     const I32x4 r = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
     const I32x4 p = __builtin_shufflevector(before, r, 3, 4, 5, 6);
-    const I32x4 d = r - p;
-    const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+    const F32x4 fd = __builtin_convertvector(r - p, F32x4);  // |d|: as in continuity_forward_lanes
+    const auto dist = F32x4(I32x4(fd) & std::numeric_limits<std::int32_t>::max());
     const F32x4 t = per_px * max0v(dist - jump_free);
     const F32x4 jc = t < jump_max ? t : jump_max;
     const I32x4 sb = __builtin_shufflevector(f01, f23, 0, 2, 4, 6);
@@ -776,6 +776,13 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
   const F32x4 jump_free = zero + k.jump_free, per_px = zero + k.jump_per_px,
               jump_max = zero + k.jump_max, ref = zero + k.ref;
   const I32x4 lane = {0, 1, 2, 3};
+  static_assert(offsetof(Cand, strength) + 4 == offsetof(Cand, row) && sizeof(float) == 4);
+  using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+  const auto pair = [cand](std::size_t slot) {
+    std::uint64_t v;
+    std::memcpy(&v, &cand[slot].strength, sizeof v);
+    return v;
+  };
   F32x4 pc = inf;   // the previous column's state costs (+inf: no such state)
   I32x4 pr = {};    // their rows
   float pn = 0.0f;  // its "no line" cost: the first column starts there at no cost
@@ -817,16 +824,16 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
       pnc = 0;
       continue;
     }
-    const Cand* cc = cand + static_cast<std::size_t>(c) * K;
     // The candidates' rows and strengths (a slot past the count is read,
-    // inside the column's K slots, and its lane dropped).
-    I32x4 rs = {};
-    F32x4 st = {};
-#pragma GCC unroll 4
-    for (int s = 0; s < K; ++s) {
-      rs[s] = cc[s].row;
-      st[s] = cc[s].strength;
-    }
+    // inside the column's K slots, and its lane dropped; lanes from K on
+    // are 0): each slot's {strength, row} one 8-byte load, as in
+    // continuity_run_costs (the row the low half of the second word).
+    const std::size_t c0 = static_cast<std::size_t>(c) * K;
+    const U64x2 v01 = {pair(c0), pair(c0 + 1)};
+    const U64x2 v23 = {K > 2 ? pair(c0 + 2) : 0, K > 3 ? pair(c0 + 3) : 0};
+    const auto f01 = I32x4(v01), f23 = I32x4(v23);  // (the bits)
+    const I32x4 rs = (__builtin_shufflevector(f01, f23, 1, 3, 5, 7) << 16) >> 16;
+    const auto st = F32x4(__builtin_shufflevector(f01, f23, 0, 2, 4, 6));
     // Each state: from "no line", then from each previous state in turn.
     F32x4 best = zero + pn;
     I32x4 arg = I32x4{} + K;
@@ -836,22 +843,36 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
       const bool take_none = prev_p < best_none;
       arg_none = take_none ? p : arg_none;
       best_none = min_of(prev_p, best_none);
-      const I32x4 d = rs - pr[p];
-      const F32x4 dist = __builtin_convertvector(d < 0 ? -d : d, F32x4);
+      // |d| as the float's sign bit cleared (row differences are exact in
+      // float: the same value as the integer's absolute value converted).
+      const F32x4 fd = __builtin_convertvector(rs - pr[p], F32x4);
+      const auto dist = F32x4(I32x4(fd) & std::numeric_limits<std::int32_t>::max());
       const F32x4 over = dist - jump_free;
       const F32x4 t0 = per_px * (over > zero ? over : zero);
       const F32x4 t = t0 < jump_max ? t0 : jump_max;  // std::min(jump_max, t0)
       const F32x4 v = (zero + prev_p) + t;
       const I32x4 take = v < best;
-      best = take ? v : best;
+      best = v < best ? v : best;  // (take ? v : best, as a minimum)
       arg = take ? I32x4{} + p : arg;
     }
     const F32x4 q = one - st / ref;
     const F32x4 cur = best + (q > zero ? q : zero);
     pc = lane < nc ? cur : inf;
+#if SEAMTRACK_STRIPE_GATHER
+    if constexpr (K == 3) {
+      // The 4 back pointers (0..3) packed to bytes, one 4-byte store.
+      I32x4 b4 = arg;
+      b4[3] = arg_none;
+      const __m128i w16 = _mm_packs_epi32(__m128i(b4), __m128i(b4));
+      const int word = _mm_cvtsi128_si32(_mm_packus_epi16(w16, w16));
+      std::memcpy(bk, &word, sizeof word);
+    } else
+#endif
+    {
 #pragma GCC unroll 4
-    for (int s = 0; s < K; ++s) bk[s] = static_cast<std::int8_t>(arg[s]);
-    bk[K] = static_cast<std::int8_t>(arg_none);
+      for (int s = 0; s < K; ++s) bk[s] = static_cast<std::int8_t>(arg[s]);
+      bk[K] = static_cast<std::int8_t>(arg_none);
+    }
     pn = best_none + k.none_cost;
     pr = rs;
     pnc = nc;
@@ -1680,7 +1701,11 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
-  lane_order_.assign(w, 0);
+  // (Padded: gather_gaussian_lanes8 loads 8 entries from a group's first.)
+  lane_order_.assign(w + 8, 0);
+  lane_row_.assign(w + 8, 0);
+  lane_bg_.assign(w + 8, 0.0f);
+  lane_contrast_.assign(w + 8, 0.0f);
   // Groups of lanes: at most one partly filled group per half window.
   lane_fit_.assign(w / kLanes + 31, LaneFit{});
   // 16-bit images: I - bg is a multiple of 0.5 (bg is the mean of two
@@ -1870,13 +1895,27 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
     }
     group_start[kHalfFits] = pos;
     {
-      // (Locals: the stores of the columns may alias the members.)
+      // (Locals: the stores of the columns may alias the members.) With
+      // each column its chosen candidate's row, background and contrast in
+      // the same place: the 8-lane fit loads them a vector at a time
+      // instead of looking up 8 candidates one by one.
       const std::int8_t* choice = choice_.data();
       const std::int8_t* half_fit = half_fit_.data();
+      const Candidate* cands = cand_.data();
+      const int kmax = kmax_;
       int* order = lane_order_.data();
+      int* order_row = lane_row_.data();
+      float* order_bg = lane_bg_.data();
+      float* order_contrast = lane_contrast_.data();
       for (int c = 0; c < w; ++c) {
-        if (choice[c] < 0) continue;
-        order[fill[half_fit[c]][c % kSortTables]++] = c;
+        const int k = choice[c];
+        if (k < 0) continue;
+        const int at = fill[half_fit[c]][c % kSortTables]++;
+        const Candidate& cand = cands[static_cast<std::size_t>(c * kmax + k)];
+        order[at] = c;
+        order_row[at] = cand.row;
+        order_bg[at] = cand.background;
+        order_contrast[at] = cand.contrast;
       }
     }
     int n = 0;
@@ -2250,11 +2289,23 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // pointer is 0 again, so the next column's load need not wait for this
   // one (the branch predicts the test).
   // (Locals: the byte stores of the choices may alias any member.)
+  // With 3 candidates (the default: 4 bytes a column) the test runs on
+  // 4 columns' back pointers to state 0 at once, one 16-byte load, and
+  // their 4 choices are one store.
   const std::int8_t* back = dp_back_.data();
   std::int8_t* choice = choice_.data();
   const int none = kmax_;
   for (int c = w - 1; c >= 0;) {
     if (s == 0) {
+      if (stride == 4) {
+        while (c >= 3) {
+          std::uint64_t b4[2];  // columns c - 3 .. c, state 0 at bytes 0 and 4 of each word
+          std::memcpy(b4, back + static_cast<std::size_t>(c - 3) * 4, sizeof b4);
+          if (((b4[0] | b4[1]) & 0x000000ff000000ffULL) != 0) break;
+          std::memset(choice + c - 3, 0, 4);
+          c -= 4;
+        }
+      }
       while (c >= 0 && back[static_cast<std::size_t>(c) * stride] == 0) choice[c--] = 0;
       if (c < 0) break;
     }
@@ -2534,30 +2585,31 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  float bg_l[kLanes8], floor_l[kLanes8], row_l[kLanes8], contrast_l[kLanes8];
+  alignas(32) float row_l[kLanes8], contrast_l[kLanes8];
+  alignas(32) std::int32_t offset_l[kLanes8], bg_l[kLanes8];
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
-  // (Members as locals; the window test on the lanes' lowest and highest
-  // rows.)
-  const Candidate* cands = cand_.data();
-  const std::int8_t* choice = choice_.data();
-  const int kmax = kmax_;
-  int row_min = h, row_max = -1;
-  for (int l = 0; l < kLanes8; ++l) {
-    // Unused lanes of fit_b repeat its lane 0, as gather_gaussian_lanes'.
-    const int col = cols[l < lanes ? l : kLanes];
-    const Candidate& cand = cands[static_cast<std::size_t>(col * kmax + choice[col])];
-    bg_l[l] = cand.background;
-    floor_l[l] = std::max(0.15f * cand.contrast, 1.0f);
-    at[l] = base + static_cast<std::size_t>(cand.row) * stride + static_cast<std::size_t>(col);
-    row_min = std::min<int>(row_min, cand.row);
-    row_max = std::max<int>(row_max, cand.row);
-    fit[l] = lut - 2 * static_cast<int>(cand.background);
-    row_l[l] = static_cast<float>(cand.row);
-    contrast_l[l] = cand.contrast;
-  }
-  const bool inside = row_min - hmax >= 0 && row_max + hmax < h;
-  const __m256 bg =
-      _mm256_setr_ps(bg_l[0], bg_l[1], bg_l[2], bg_l[3], bg_l[4], bg_l[5], bg_l[6], bg_l[7]);
+  // The lanes' columns and candidates (run() wrote them in lane_order_'s
+  // order), 8 at a time; unused lanes of fit_b repeat its lane 0, as
+  // gather_gaussian_lanes'.
+  const std::size_t first = static_cast<std::size_t>(cols - lane_order_.data());
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i pick = _mm256_blendv_epi8(lane, _mm256_set1_epi32(kLanes),
+                                          _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lanes - 1)));
+#define seamtrack_load8(p) \
+  _mm256_permutevar8x32_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)), pick)
+  const __m256i col_v = seamtrack_load8(cols);
+  const __m256i row_v = seamtrack_load8(lane_row_.data() + first);
+  const __m256 bg = _mm256_castsi256_ps(seamtrack_load8(lane_bg_.data() + first));
+  const __m256 contrast = _mm256_castsi256_ps(seamtrack_load8(lane_contrast_.data() + first));
+#undef seamtrack_load8
+  // The window inside the image in every lane; the pixels' offsets (row *
+  // stride + column) in 32 bits where every row's are.
+  const __m256i hmax_v = _mm256_set1_epi32(hmax);
+  const bool inside =
+      _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(
+          _mm256_cmpgt_epi32(hmax_v, row_v),
+          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0 &&
+      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
   const __m256i bg_int = _mm256_cvttps_epi32(bg);
   // (A background that is not a whole number, which 8-bit candidates never
   // have: the 4-lane calls, which do not assume it.)
@@ -2568,8 +2620,21 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
   }
-  const __m256 floor_v = _mm256_setr_ps(floor_l[0], floor_l[1], floor_l[2], floor_l[3], floor_l[4],
-                                        floor_l[5], floor_l[6], floor_l[7]);
+  _mm256_store_si256(
+      reinterpret_cast<__m256i*>(offset_l),
+      _mm256_add_epi32(_mm256_mullo_epi32(row_v, _mm256_set1_epi32(static_cast<int>(stride))),
+                       col_v));
+  _mm256_store_si256(reinterpret_cast<__m256i*>(bg_l), bg_int);
+  for (int l = 0; l < kLanes8; ++l) {
+    at[l] = base + offset_l[l];
+    fit[l] = lut - 2 * bg_l[l];
+  }
+  _mm256_store_ps(row_l, _mm256_cvtepi32_ps(row_v));
+  _mm256_store_ps(contrast_l, contrast);
+  // std::max(0.15f * contrast, 1.0f): maxps gives its second operand unless
+  // the first is greater.
+  const __m256 floor_v =
+      _mm256_max_ps(_mm256_set1_ps(1.0f), _mm256_mul_ps(_mm256_set1_ps(0.15f), contrast));
   const __m256 floor_ceil = _mm256_ceil_ps(floor_v);
   const F32x8 floor_sq = F32x8(_mm256_mul_ps(floor_ceil, floor_ceil));
   // The pixels p >= sat (as float) are p >= ceil(sat), 0 .. 256 (256: none).
@@ -2579,41 +2644,43 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const F32x8 sat_sq =
       F32x8(_mm256_cvtepi32_ps(_mm256_mullo_epi32(sat_d, _mm256_abs_epi32(sat_d))));
   I32x8 used = {}, saturated = {};
-  struct RowLanes8 {
-    F32x8 w, wl;
+  // Lane l's entry at row offset off; lanes l and l + 1 in one 128-bit
+  // half, lanes 0-3 in the low halves. (Written out: a loop over an array
+  // of entries became stores and vector loads across them, which store
+  // forwarding does not serve.)
+  const auto pair = [&](int l, std::ptrdiff_t off) {
+    const __m128 lo = _mm_castsi128_ps(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
+    return _mm_loadh_pi(
+        lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
   };
-  RowLanes8 g[2 * 30 + 1];
-  for (int k = -hmax; k <= hmax; ++k) {
-    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-    // Lane l's entry; lanes l and l + 1 in one 128-bit half, lanes 0-3 in
-    // the low halves. (Written out: a loop over an array of entries became
-    // stores and vector loads across them, which store forwarding does not
-    // serve.)
-    const auto pair = [&](int l) {
-      const __m128 lo = _mm_castsi128_ps(
-          _mm_loadl_epi64(reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{at[l][off]})));
-      return _mm_loadh_pi(
-          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{at[l + 1][off]}));
-    };
-    const __m128 x01 = pair(0), x23 = pair(2), x45 = pair(4), x67 = pair(6);
-    const __m256 a = _mm256_insertf128_ps(_mm256_castps128_ps256(x01), x45, 1);
-    const __m256 b = _mm256_insertf128_ps(_mm256_castps128_ps256(x23), x67, 1);
-    const F32x8 dd = F32x8(_mm256_shuffle_ps(a, b, 0x88));  // d |d|
-    const F32x8 dl = F32x8(_mm256_shuffle_ps(a, b, 0xdd));  // d^2 ln d
-    const I32x8 sat_k = dd >= sat_sq;
-    const I32x8 use = ~sat_k & (dd >= floor_sq);
-    saturated |= sat_k;
-    const F32x8 w = use ? dd : F32x8{};
-    const F32x8 wl = use ? dl : F32x8{};
-    used -= use;
-    g[hmax + k] = RowLanes8{w, wl};
-  }
-  // FitMoments' sums, the same order.
-  F32x8 s0 = g[hmax].w, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0 = g[hmax].wl, t1 = {}, t2 = {};
+  // Row k's weights w and weighted logarithms wl, all lanes (0 for a
+  // saturated pixel or one below the floor). (A macro: a lambda's body
+  // would be compiled without this function's AVX2.)
+#define seamtrack_row_lanes(off, w_out, wl_out)                                                    \
+  do {                                                                                             \
+    const __m256 a_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(0, off)), pair(4, off), 1); \
+    const __m256 b_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(2, off)), pair(6, off), 1); \
+    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                          \
+    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */                       \
+    const I32x8 sat_k_ = dd_ >= sat_sq;                                                            \
+    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                                \
+    saturated |= sat_k_;                                                                           \
+    used -= use_;                                                                                  \
+    w_out = use_ ? dd_ : F32x8{};                                                                  \
+    wl_out = use_ ? dl_ : F32x8{};                                                                 \
+  } while (false)
+  // FitMoments' sums, the same order: the centre row, then rows +k and -k
+  // together (their weights summed as they are made: no row array).
+  F32x8 s0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0, t1 = {}, t2 = {};
+  seamtrack_row_lanes(0, s0, t0);
   for (int k = 1; k <= hmax; ++k) {
+    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+    F32x8 wp, lp, wm, lm;
+    seamtrack_row_lanes(off, wp, lp);
+    seamtrack_row_lanes(-off, wm, lm);
     const PowerLanes8& p = kPowers8.p[k];
     const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
-    const F32x8 wp = g[hmax + k].w, lp = g[hmax + k].wl, wm = g[hmax - k].w, lm = g[hmax - k].wl;
     const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
     s0 += sum_w;
     s1 += pk * dif_w;
@@ -2624,6 +2691,7 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     t1 += pk * dif_l;
     t2 += pk2 * sum_l;
   }
+#undef seamtrack_row_lanes
   const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
   for (int j = 0; j < 8; ++j) {
     std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
@@ -2741,6 +2809,15 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
     c0 = _mm_add_ps(c0, wgt);
     c1 = _mm_add_ps(c1, _mm_mul_ps(wgt, _mm_set1_ps(static_cast<float>(k))));
   };
+  // Whole-number backgrounds (every 8-bit candidate's: half a sum of two
+  // pixels, rounded down): each weight max(0, I - bg) is a whole number
+  // 0..255 and each weight * k one of at most 30 * 255, so every partial sum
+  // of c0 and c1 (at most 61 terms) is a whole number below 2^24, exact in
+  // float and the same in any order: summed in int32 and converted once,
+  // they are add_row's sums bit for bit, in fewer instructions a row (the
+  // overexposed stripes of hard frames send most of their groups here).
+  const __m128i bg_int = _mm_cvttps_epi32(bg);
+  const bool whole = _mm_movemask_ps(_mm_cmpneq_ps(_mm_cvtepi32_ps(bg_int), bg)) == 0;
   if (inside) {
     // (One offset for the four lanes' pointers at row -hf.)
     const std::uint8_t* q0 = colp[0] + static_cast<std::size_t>(row[0] - hf) * step;
@@ -2748,7 +2825,26 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
     const std::uint8_t* q2 = colp[2] + static_cast<std::size_t>(row[2] - hf) * step;
     const std::uint8_t* q3 = colp[3] + static_cast<std::size_t>(row[3] - hf) * step;
     std::size_t off = 0;
-    for (int k = -hf; k <= hf; ++k, off += step) add_row(k, q0[off], q1[off], q2[off], q3[off]);
+    if (whole) {
+      // Per row j = k + hf (0 .. n - 1, n = 2 hf + 1): s0 += weight, then
+      // acc += s0, so acc = sum (n - j) weight_j = (hf + 1) s0 - sum k
+      // weight: c1 without a multiply a row.
+      __m128i s0 = _mm_setzero_si128(), acc = _mm_setzero_si128();
+      const int n = 2 * hf + 1;
+      for (int j = 0; j < n; ++j, off += step) {
+        // Each pixel into the low byte of its lane (the others zero).
+        __m128i v = _mm_cvtsi32_si128(q0[off]);
+        v = _mm_insert_epi8(v, q1[off], 4);
+        v = _mm_insert_epi8(v, q2[off], 8);
+        v = _mm_insert_epi8(v, q3[off], 12);
+        s0 = _mm_add_epi32(s0, _mm_max_epi32(_mm_sub_epi32(v, bg_int), _mm_setzero_si128()));
+        acc = _mm_add_epi32(acc, s0);
+      }
+      c0 = _mm_cvtepi32_ps(s0);
+      c1 = _mm_cvtepi32_ps(_mm_sub_epi32(_mm_mullo_epi32(s0, _mm_set1_epi32(hf + 1)), acc));
+    } else {
+      for (int k = -hf; k <= hf; ++k, off += step) add_row(k, q0[off], q1[off], q2[off], q3[off]);
+    }
   } else {
     for (int k = -hf; k <= hf; ++k) {
       const auto at = [&](int l) {
