@@ -238,6 +238,64 @@ TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
   EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
 }
 
+// The V-groove jump limits (SegmentParams::steep_jump_mm, steep_course_px;
+// the pipeline's values for the default sensor: 0.30 mm, 0.43 mm, 1.5 rows
+// per column). A shallow face (under 1 row per column in the image) ends
+// at the root gap's lit wall, which goes down 0.36 mm (9 rows) below the
+// face's end across a lost column: a step beyond max_jump_mm from a chain
+// running flatter than steep_course_px starts a new chain (the wall's
+// points are no part of the face's chain). A steep face at 8 rows per
+// column steps 0.38 mm a column along its own course: one chain, one line.
+TEST(Segmentation, AStepBeyondTheJumpLimitFollowsOnlyASteepChain) {
+  constexpr double kFaceRowsPerColumn = 0.7, kFaceMmPerColumn = 0.03;
+  constexpr double kWallDropMm = 0.36, kWallRows = 9.0;  // across one lost column
+  constexpr double kWallMmPerColumn = 0.2, kWallRowsPerColumn = 5.0;
+  constexpr double kSteepMmPerColumn = 0.38, kSteepRowsPerColumn = 8.0;
+  constexpr int kFace = 40, kWall = 8, kSteep = 20;
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols, rows;
+  for (int k = 0; k < kFace; ++k) {
+    pts.emplace_back(k * kPitchMm, k * kFaceMmPerColumn);
+    cols.push_back(static_cast<float>(100 + k));
+    rows.push_back(static_cast<float>(100.0 + k * kFaceRowsPerColumn));
+  }
+  const Eigen::Vector2d face_end = pts.back();
+  const float face_end_row = rows.back();
+  for (int k = 0; k < kWall; ++k) {  // column 100 + kFace lost
+    pts.emplace_back(face_end.x() + (k + 2) * kPitchMm,
+                     face_end.y() + kWallDropMm + k * kWallMmPerColumn);
+    cols.push_back(static_cast<float>(100 + kFace + 1 + k));
+    rows.push_back(static_cast<float>(face_end_row + kWallRows + k * kWallRowsPerColumn));
+  }
+  for (int k = 0; k < kSteep; ++k) {  // after a run of empty columns: its own chain
+    pts.emplace_back(1.0 + k * kPitchMm, k * kSteepMmPerColumn);
+    cols.push_back(static_cast<float>(200 + k));
+    rows.push_back(static_cast<float>(50.0 + k * kSteepRowsPerColumn));
+  }
+  Profile pr = test::make_profile(pts, cols);
+  for (std::size_t i = 0; i < rows.size(); ++i) pr.row_px[i] = rows[i];
+  SegmentParams p;
+  p.max_jump_mm = 0.30;
+  p.steep_jump_mm = 0.43;
+  p.steep_course_px = 1.5;
+  Segmenter seg(p, 128);
+  SegmentList sl;
+  seg.segment(pr, sl);
+  const auto segment_of = [&](int i) {
+    for (int s = 0; s < sl.count; ++s)
+      if (sl.seg[s].first <= i && i <= sl.seg[s].last) return s;
+    return -1;
+  };
+  const int face = segment_of(kFace / 2), wall = segment_of(kFace + kWall / 2),
+            steep = segment_of(kFace + kWall + kSteep / 2);
+  ASSERT_GE(face, 0);
+  ASSERT_GE(wall, 0);
+  ASSERT_GE(steep, 0);
+  EXPECT_NE(sl.seg[face].chain, sl.seg[wall].chain);
+  EXPECT_EQ(sl.seg[steep].first, kFace + kWall);
+  EXPECT_EQ(sl.seg[steep].last, kFace + kWall + kSteep - 1);
+}
+
 TEST(Segmentation, RejectsBadMergeRatioAndFloor) {
   SegmentParams p;
   p.merge_rms_ratio = 0.5;

@@ -610,9 +610,10 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
 
 // A steep V face steps farther per column than a flat line: the pipeline
 // raises the segmenter's jump limit for V-groove joints (the steep-face pass
-// on) to the step of a face at the pass's steepest slope
-// (PipelineConfig::steep_face_jumps), and leaves every other joint's limit
-// alone.
+// on) to the step of a face at the slope the pass's base window serves,
+// its steep limit (for chains running steep in the image) to that of a
+// face at the pass's steepest slope (PipelineConfig::steep_face_jumps), and
+// leaves every other joint's limits alone.
 TEST(VGrooveSteep, TheSegmentersJumpLimitFollowsTheSteepestFace) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig butt = steep_config(sensor);
@@ -620,6 +621,7 @@ TEST(VGrooveSteep, TheSegmentersJumpLimitFollowsTheSteepestFace) {
   butt.seam.max_gap_mm = 0.3;
   const double given = butt.segments.max_jump_mm;
   EXPECT_EQ(Pipeline(butt).config().segments.max_jump_mm, given);
+  EXPECT_EQ(Pipeline(butt).config().segments.steep_jump_mm, 0.0);
   PipelineConfig off = steep_config(sensor);
   off.steep.enabled = false;
   EXPECT_EQ(Pipeline(off).config().segments.max_jump_mm, given);
@@ -627,9 +629,14 @@ TEST(VGrooveSteep, TheSegmentersJumpLimitFollowsTheSteepestFace) {
   own.steep_face_jumps = false;
   EXPECT_EQ(Pipeline(own).config().segments.max_jump_mm, given);
   const PipelineConfig cfg = steep_config(sensor);
-  const double limit = Pipeline(cfg).config().segments.max_jump_mm;
+  const Pipeline vgroove(cfg);
+  const SegmentParams& sp = vgroove.config().segments;
+  EXPECT_GT(sp.max_jump_mm, given);
+  EXPECT_GE(sp.steep_jump_mm, sp.max_jump_mm);
+  EXPECT_EQ(sp.steep_course_px, cfg.steep.min_slope_px);
+  const double limit = sp.steep_jump_mm;
   // The step at the image centre, one of the pixels the pipeline samples:
-  // the limit is at least that (the largest over the ROI).
+  // the steep limit is at least that (the largest over the ROI).
   const double rows = cfg.steep.max_slope_px + cfg.steep.max_offset_px;
   const double u = (sensor.image.width - 2) / 2.0, v = (sensor.image.height - 1) / 2.0;
   const auto a = sensor.triangulate(Eigen::Vector2d(u, v));
@@ -985,6 +992,30 @@ TEST(VGrooveEnds, TheOtherLandsWallBetweenTheFacesIsNotAFacesEnd) {
   Pipeline pipeline(cfg);
   const test::RandomScene s =
       test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 1, 22, 4);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+  EXPECT_EQ(m.status, SeamStatus::kOk) << m.quality;
+  EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << m.quality;
+}
+
+// A step beyond a face at the base window's slope follows only a chain
+// running steep in the image: hard tilted frame (the suites' scene
+// generator; hard set, seed 20, scene 33: the committed seed's hard set),
+// whose -y face runs under 1 row per column in the image into the root,
+// where the root gap's lit wall goes down 4 points, the first 9 rows (0.36
+// mm) below the face's end across a lost column. With every chain allowed
+// the steep limit (steep.max_slope_px 8 plus the centroid's tolerance:
+// 0.43 mm) the face's chain runs on into the wall: the wall's piece takes
+// the face's last point and the face's pieces split 5.2 deg apart, the
+// outer one a rival pair with the +y face (refused, q_unique 0.11). The
+// face's chain ends at the wall (SegmentParams::steep_course_px), and the
+// root is read on the face.
+TEST(VGrooveSteep, AFacesChainDoesNotRunIntoTheRootWallAtTheSearchsSlope) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 20, 33);
   const sim::RenderResult r = sim::render(sensor, s.scenario);
   ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
   const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);

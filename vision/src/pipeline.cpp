@@ -54,11 +54,26 @@ PipelineConfig checked(PipelineConfig c) {
   // path's slope (at most max_slope_px) and accepts a centroid up to
   // max_offset_px off it: consecutive columns of a face it follows lie up to
   // max_slope_px + max_offset_px rows apart.
+  // Up to the slope the pass's base window serves (search_half_px rows;
+  // beyond, half_px_per_slope grows it), faces the extractor also finds
+  // itself (spread_lines): every chain may step that far. Beyond it, up to
+  // max_slope_px, only along a chain running steep in the image
+  // (SegmentParams::steep_jump_mm, steep_course_px: the pass's flattest
+  // slope).
   if (c.steep_face_jumps && c.seam.joint == JointType::kVGroove &&
       c.steep.applies_to(c.seam.joint)) {
-    const double rows = c.steep.max_slope_px + c.steep.max_offset_px;
+    const SteepFaceParams& sp = c.steep;
+    const double base_slope =
+        sp.half_px_per_slope > 0.0
+            ? std::min(sp.max_slope_px, sp.search_half_px / sp.half_px_per_slope)
+            : sp.max_slope_px;
+    const double flat = c.segments.max_jump_mm;
     c.segments.max_jump_mm =
-        std::max(c.segments.max_jump_mm, face_column_step_mm(c.sensor, c.largest_roi, rows));
+        std::max(flat, face_column_step_mm(c.sensor, c.largest_roi, base_slope + sp.max_offset_px));
+    c.segments.steep_jump_mm =
+        std::max(c.segments.max_jump_mm,
+                 face_column_step_mm(c.sensor, c.largest_roi, sp.max_slope_px + sp.max_offset_px));
+    c.segments.steep_course_px = sp.min_slope_px;
   }
   // The camera's centre in the laser plane (butt: where the nearer plate
   // hides the lower one) comes from the sensor model.

@@ -201,6 +201,10 @@ std::string SegmentParams::validate() const {
     return "merge_rms_floor_mm must not be negative";
   if (min_points < 2) return "min_points must be at least 2";
   if (!pos(max_jump_mm)) return "max_jump_mm must be positive";
+  if (!(std::isfinite(steep_jump_mm) && steep_jump_mm >= 0.0))
+    return "steep_jump_mm must not be negative";
+  if (!(std::isfinite(steep_course_px) && steep_course_px >= 0.0))
+    return "steep_course_px must not be negative";
   if (max_gap_columns < 0) return "max_gap_columns must not be negative";
   if (refine_iterations < 0 || refine_iterations > 20) return "refine_iterations must be in 0..20";
   return {};
@@ -836,6 +840,22 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   };
   int chain = 0;
   int chain_start = 0;
+  // A step beyond max_jump_mm that a steep face's chain may take
+  // (SegmentParams::steep_jump_mm): within steep_jump_mm, and the chain's
+  // last points (from chain_start, at most kCoursePoints) running at least
+  // steep_course_px rows per column, or the chain holds one point.
+  constexpr int kCoursePoints = 4;
+  const double steep_jump_sq = params_.steep_jump_mm * params_.steep_jump_mm;
+  const auto steep_continues = [&](int i) {
+    if (!(params_.steep_jump_mm > max_jump)) return false;
+    if ((pr.yz(i) - pr.yz(i - 1)).squaredNorm() > steep_jump_sq) return false;
+    const int k = i - 1, j = std::max(chain_start, i - kCoursePoints);
+    if (j == k) return true;
+    const float rows =
+        std::abs(pr.row_px[static_cast<std::size_t>(k)] - pr.row_px[static_cast<std::size_t>(j)]);
+    const float cols = column[k] - column[j];
+    return rows >= static_cast<float>(params_.steep_course_px) * cols;
+  };
   // Two points at a time where neither breaks for certain (the common
   // case): both squared jumps below jump_sq_lo (where jumps() says no: the
   // distance is then below max_jump whatever the last bit of the square),
@@ -884,7 +904,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
 #endif
     while (i + 3 < n && four_hold(i)) i += 4;
     while (i + 1 < n && two_hold(i)) i += 2;
-    const bool breaks = i == n || column[i] - column[i - 1] > max_gap || jumps(i);
+    const bool breaks =
+        i == n || column[i] - column[i - 1] > max_gap || (jumps(i) && !steep_continues(i));
     if (!breaks) continue;
     const int a0 = chain_start, b0 = i - 1;
     chain_start = i;

@@ -162,7 +162,16 @@ struct SegmentParams {
   double merge_rms_floor_mm = 0.004;
   int min_points = 6;         // shorter pieces are outliers
   double max_jump_mm = 0.25;  // a larger step between consecutive points starts a new chain
-  int max_gap_columns = 2;    // more missing columns than this start a new chain
+  // ... except a step up to steep_jump_mm (0: none) where the chain's last
+  // points (up to 4) run at least steep_course_px rows per column in the
+  // image (or it holds one point): a steep face steps that far per column
+  // (and twice as far across a lost column), along its own course; a chain
+  // running flatter (a plate, a shallow face) steps that far only into
+  // another surface, such as a root gap's lit wall across a lost column.
+  // The pipeline sets both for V-groove (PipelineConfig::steep_face_jumps).
+  double steep_jump_mm = 0.0;
+  double steep_course_px = 1.5;
+  int max_gap_columns = 2;  // more missing columns than this start a new chain
   int refine_iterations = 2;
   // The running sums' loop in AVX2 where the CPU has it (checked once, at
   // construction): the same results to the last bit (tested); false forces

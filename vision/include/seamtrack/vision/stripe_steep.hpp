@@ -53,16 +53,17 @@ struct SteepFaceParams {
   int min_piece_columns = 3;    // a neighbouring piece at least this long
   int max_gap_columns = 120;    // longer runs of empty columns are left alone
   double min_slope_px = 1.5;    // rows per column: flatter lines the extractor finds
-  double max_slope_px = 5.0;    // vision/doc/stripe.md, "Steep-face pass"
+  double max_slope_px = 8.0;    // vision/doc/stripe.md, "Steep-face pass"
   double slope_step_px = 0.25;  // the slope search's step
   int search_columns = 4;       // columns the slope search integrates
   int search_half_px = 20;      // rows each side of the path examined per column
   // ... or this many rows per row-per-column of the path's slope where that
   // is more (up to 40; max_fwhm_px grows with it, in proportion): the
   // widest stripe (sigma 2 px) at s rows per column has an FWHM of about
-  // 5.7 s rows, under 1.5 * 4 s. 0 (the default): search_half_px alone;
-  // 4 with max_slope_px 8: vision/doc/stripe.md, "Steep-face pass".
-  double half_px_per_slope = 0.0;
+  // 5.7 s rows, under 1.5 * 4 s. 0: search_half_px alone (vision/doc/
+  // stripe.md, "Steep-face pass"; the segmenter's V-groove jump limits,
+  // PipelineConfig::steep_face_jumps).
+  double half_px_per_slope = 4.0;
   double min_peak = 0.05;    // the ridge's peak above the background, of full scale
   double min_fwhm_px = 4.0;  // a spread line's FWHM, rows
   double max_fwhm_px = 30.0;
