@@ -31,7 +31,9 @@
 // more run, in process only: with a near-perfect prior from the truth (what
 // the seam search gives where a track confirms the seam); and one with the
 // daemon's track on evenly spaced triggers (what the track gives free of
-// the host's scheduling: the asserted tracking figure). With
+// the host's scheduling: the asserted tracking figure); and one with the
+// daemon's track on a busy host, seeded (busy_schedule: triggers answered
+// BUSY in bursts, late acquisition starts). With
 // SEAMTRACK_KEEP_FRAMES set the replay folders stay (tracking_hard_<s>_<pid>
 // under the test's temporary directory) for a look at a frame (`seamtrack
 // process --overlay`).
@@ -266,6 +268,7 @@ struct Figures {
   int no_seam = 0, low_quality = 0, other = 0;
   int mirror_differs = 0;       // frames whose in-process answer is not the daemon's
   int windowed = 0, prior = 0;  // frames measured in a track's window, with its gap prior
+  int busy = 0;                 // trigger slots answered BUSY (kTrackingBusy)
   double s2_y = 0.0, s2_z = 0.0, max_err = 0.0;
   double flagged_max_err = 0.0;  // the farthest ok answer on a flagged frame, mm
   double ok_fraction() const { return measurable ? static_cast<double>(ok) / measurable : 0.0; }
@@ -287,6 +290,7 @@ struct Figures {
     mirror_differs += o.mirror_differs;
     windowed += o.windowed;
     prior += o.prior;
+    busy += o.busy;
     s2_y += o.s2_y;
     s2_z += o.s2_z;
     max_err = std::max(max_err, o.max_err);
@@ -320,10 +324,61 @@ vision::SeamWindow truth_prior(const sim::GroundTruth& gt, std::size_t k) {
 // kTrackingEven: the daemon's track in process, its triggers exactly
 // kTriggerPeriod apart (frame k+1 starts at k periods): what the track
 // gives without the host's scheduling in its time stamps, deterministic.
-enum class Mode { kTracking, kAlone, kTruthPrior, kTrackingEven };
-constexpr int kModes = 4;
+// kTrackingBusy: the daemon's track in process on a busy host, seeded
+// (busy_schedule): triggers on the same slots, a fraction of them answered
+// BUSY and the others' acquisition starts late.
+enum class Mode { kTracking, kAlone, kTruthPrior, kTrackingEven, kTrackingBusy };
+constexpr int kModes = 5;
 constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
-                                      "tracking, even triggers"};
+                                      "tracking, even triggers", "tracking, busy host"};
+
+// A busy host, as the daemon meets it (firmware/src/daemon.cpp, the trigger
+// thread): a trigger that arrives while the camera is still marked busy
+// (the last frame not read out) or with no free frame buffer (the vision
+// thread behind) is answered BUSY at once: no acquisition, no frame number
+// (frames_started counts started frames only), nothing for the track. The
+// robot moves on, so that slot's scene is never seen. Per sequence, a
+// fraction kMinBusyFraction..kMaxBusyFraction of the kTriggerPeriod slots
+// is answered busy, in bursts of 1..kMaxBusyBurst slots (a host busy for
+// a while drops consecutive triggers); each started frame's acquisition
+// starts 0..kMaxStartLate periods after its slot (the trigger thread woken
+// late), its scene the slot's (as the replay camera gives it the daemon:
+// the late start distorts the track's time stamps, as in the daemon's own
+// runs on a loaded host). Seeded by the test's seed and the sequence,
+// apart from the scenes' draw (every mode sees the same frames).
+constexpr double kMinBusyFraction = 0.1;
+constexpr double kMaxBusyFraction = 0.3;
+constexpr int kMaxBusyBurst = 4;
+constexpr double kMaxStartLate = 0.3;
+struct BusySchedule {
+  std::vector<bool> busy;      // per slot: answered BUSY
+  std::vector<Nanos> late_ns;  // per slot: its acquisition start after the slot
+};
+BusySchedule busy_schedule(std::uint64_t seed, int sequence, int slots) {
+  std::mt19937_64 rng(seed * 7919u + static_cast<std::uint64_t>(sequence) * 104729u + 17u);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double fraction = kMinBusyFraction + (kMaxBusyFraction - kMinBusyFraction) * u(rng);
+  // Bursts of mean length (1 + kMaxBusyBurst) / 2 started with probability
+  // p per free slot give the fraction p L / (1 + p L).
+  const double mean_burst = 0.5 * (1.0 + kMaxBusyBurst);
+  const double p = fraction / ((1.0 - fraction) * mean_burst);
+  std::uniform_int_distribution<int> burst(1, kMaxBusyBurst);
+  const Nanos period = std::chrono::duration_cast<std::chrono::nanoseconds>(kTriggerPeriod).count();
+  BusySchedule b;
+  b.busy.assign(static_cast<std::size_t>(slots), false);
+  b.late_ns.assign(static_cast<std::size_t>(slots), 0);
+  for (int k = 1; k < slots; ++k) {  // the first trigger meets an idle camera
+    if (u(rng) < p) {
+      for (int n = burst(rng); n > 0 && k < slots; --n, ++k)
+        b.busy[static_cast<std::size_t>(k)] = true;
+      --k;
+    }
+  }
+  for (int k = 0; k < slots; ++k)
+    b.late_ns[static_cast<std::size_t>(k)] =
+        static_cast<Nanos>(kMaxStartLate * static_cast<double>(period) * u(rng));
+  return b;
+}
 
 // The daemon's RESULTs of one sequence into its figures (kTracking,
 // kAlone); the census from the in-process replay of the same frames (with
@@ -332,9 +387,12 @@ constexpr const char* kModeNames[] = {"tracking", "alone", "truth's prior",
 // daemon's track on evenly spaced triggers.
 // truth_ok: per frame of the sequence, whether the truth's prior made it
 // ok (written by kTruthPrior, read by kTrackingEven for the ledger).
+// busy: kTrackingBusy's schedule.
 Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>& rs,
-                const DaemonConfig& cfg, Mode mode, int sequence, std::vector<bool>* truth_ok) {
-  const bool tracking = mode == Mode::kTracking || mode == Mode::kTrackingEven;
+                const DaemonConfig& cfg, Mode mode, int sequence, std::vector<bool>* truth_ok,
+                const BusySchedule& busy) {
+  const bool tracking =
+      mode == Mode::kTracking || mode == Mode::kTrackingEven || mode == Mode::kTrackingBusy;
   vision::PipelineConfig pc;
   pc.sensor = cfg.sensor;
   pc.seam.joint = JointType::kButt;
@@ -346,12 +404,18 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
   const TrackingConfig& tc = cfg.vision.tracking;
   Figures f;
   const auto ok_status = static_cast<std::uint8_t>(ResultStatus::kOk);
-  const bool in_process = mode == Mode::kTruthPrior || mode == Mode::kTrackingEven;
+  const bool in_process =
+      mode == Mode::kTruthPrior || mode == Mode::kTrackingEven || mode == Mode::kTrackingBusy;
   const std::size_t frames = in_process ? seq.size() : rs.size();
   if (mode == Mode::kTruthPrior) truth_ok->assign(frames, false);
-  bool had_window = false;  // a window on an earlier frame of the sequence
+  bool had_window = false;    // a window on an earlier frame of the sequence
+  std::uint64_t started = 0;  // kTrackingBusy: frames started (the daemon's frame numbers)
   for (std::size_t k = 0; k < frames; ++k) {
     const sim::GroundTruth& gt = seq[k].truth;
+    if (mode == Mode::kTrackingBusy && busy.busy[k]) {
+      ++f.busy;  // answered BUSY: no frame, the track untouched
+      continue;
+    }
     ++f.frames;
     vision::SeamWindow w;
     const vision::SeamWindow* wp = nullptr;
@@ -368,6 +432,10 @@ Figures account(const std::vector<SeqFrame>& seq, const std::vector<net::Result>
             static_cast<Nanos>(k) *
             std::chrono::duration_cast<std::chrono::nanoseconds>(kTriggerPeriod).count();
         tf.frame = k + 1;
+        if (mode == Mode::kTrackingBusy) {
+          tf.t_start_ns += busy.late_ns[k];
+          tf.frame = ++started;
+        }
       } else {
         tf.t_start_ns = rs[k].t_rx_ns + rs[k].start_offset_ns;
         tf.frame = rs[k].frame;
@@ -530,10 +598,11 @@ void print(const char* what, const std::string& which, std::uint64_t seed, const
       "[tracking-hard] %s %s seed %llu: frames %d, measurable %d, ok %d (%.1f %%; no_seam %d, "
       "low_quality %d, other %d), wrong %d (ok on a flagged frame %d, at most %.1f um off), seam "
       "RMS %.2f um "
-      "(worse of y, z), max %.2f um; in a track's window %d, with its gap prior %d\n",
+      "(worse of y, z), max %.2f um; in a track's window %d, with its gap prior %d; triggers "
+      "answered busy %d\n",
       what, which.c_str(), static_cast<unsigned long long>(seed), f.frames, f.measurable, f.ok,
       100.0 * f.ok_fraction(), f.no_seam, f.low_quality, f.other, f.wrong, f.flagged_ok,
-      1e3 * f.flagged_max_err, 1e3 * f.rms_mm(), 1e3 * f.max_err, f.windowed, f.prior);
+      1e3 * f.flagged_max_err, 1e3 * f.rms_mm(), 1e3 * f.max_err, f.windowed, f.prior, f.busy);
 }
 
 // The targets (issue 20, butt hard): >= 60 % ok, seam RMS <= 25 um, no
@@ -551,11 +620,18 @@ constexpr int kMinOkTrackingEvenFrames = 53;
 // leaves that spread (20 % below 54), still ten times what the seam search
 // gives alone (4): it fails when the daemon's track does not work.
 constexpr int kMinOkTrackingFrames = 43;
+// The daemon's track on a busy host (in process, deterministic: the
+// seeded busy_schedule): measured 36 of 195 measurable frames started; the
+// floor one frame below.
+constexpr int kMinOkTrackingBusyFrames = 35;
 // With the truth's prior (in process, deterministic): measured 84 of 225;
 // the floor one frame below.
 constexpr int kMinOkTruthPriorFrames = 83;
 TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const std::uint64_t seed = seed_from_env();
+  // SEAMTRACK_TRACKING_IN_PROCESS=1: the in-process modes only (no daemon
+  // runs: deterministic and faster, figures only).
+  const bool in_process_only = std::getenv("SEAMTRACK_TRACKING_IN_PROCESS") != nullptr;
   const DaemonConfig probe = config_from_yaml("network: {port: 0}\ncamera: {backend: sim}\n");
   std::mt19937_64 rng(seed * 1000003u + 7u);
   Figures all[kModes];
@@ -568,17 +644,19 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
       cv::imwrite((dir / frame_file(k)).string(), seq[static_cast<std::size_t>(k)].image);
     const std::string which = "sequence " + std::to_string(s);
     std::vector<bool> truth_ok;  // per frame: ok with the truth's prior (the ledger)
-    for (const Mode mode :
-         {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kTrackingEven}) {
+    const BusySchedule busy = busy_schedule(seed, s, kFramesPerSequence);
+    for (const Mode mode : {Mode::kTracking, Mode::kAlone, Mode::kTruthPrior, Mode::kTrackingEven,
+                            Mode::kTrackingBusy}) {
       const auto mi = static_cast<int>(mode);
-      const DaemonConfig cfg = config_from_yaml(
-          replay_yaml(dir, mode == Mode::kTracking || mode == Mode::kTrackingEven));
+      const bool daemon = mode == Mode::kTracking || mode == Mode::kAlone;
+      if (daemon && in_process_only) continue;
+      const DaemonConfig cfg = config_from_yaml(replay_yaml(dir, mode != Mode::kAlone));
       std::vector<net::Result> rs;
-      if (mode == Mode::kTracking || mode == Mode::kAlone) {
+      if (daemon) {
         rs = run(cfg, kFramesPerSequence);
         ASSERT_EQ(rs.size(), static_cast<std::size_t>(kFramesPerSequence)) << which;
       }
-      const Figures f = account(seq, rs, cfg, mode, s, &truth_ok);
+      const Figures f = account(seq, rs, cfg, mode, s, &truth_ok, busy);
       print(kModeNames[mi], which, seed, f);
       EXPECT_EQ(f.mirror_differs, 0)
           << which << " " << kModeNames[mi] << ": the in-process replay differs from the daemon";
@@ -600,7 +678,8 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   const Figures& on = all[static_cast<int>(Mode::kTracking)];
   const Figures& even = all[static_cast<int>(Mode::kTrackingEven)];
   const Figures& truth = all[static_cast<int>(Mode::kTruthPrior)];
-  if (seed != kDefaultSeed) return;  // another seed: figures only
+  const Figures& busy = all[static_cast<int>(Mode::kTrackingBusy)];
+  if (seed != kDefaultSeed || in_process_only) return;  // figures only
   // Zero silent wrong answers from the daemon, tracking or not (ok more
   // than kWrongMm off, or ok on a frame the truth flags). The truth's prior
   // runs in process: its ok answers on flagged frames are printed only.
@@ -617,6 +696,9 @@ TEST(TrackingHard, TiltedButtSequencesReplayedWithTheTracksPrior) {
   EXPECT_EQ(truth.wrong, 0);
   EXPECT_EQ(even.wrong, 0) << "tracking, even triggers";
   EXPECT_GE(even.ok, kMinOkTrackingEvenFrames);
+  EXPECT_EQ(busy.wrong, 0) << "tracking, busy host";
+  EXPECT_GE(busy.ok, kMinOkTrackingBusyFrames);
+  EXPECT_LE(busy.rms_mm(), kTargetRmsMm);
   EXPECT_GE(on.ok, kMinOkTrackingFrames);
   EXPECT_GE(truth.ok, kMinOkTruthPriorFrames);
   EXPECT_LE(on.rms_mm(), kTargetRmsMm);
