@@ -935,5 +935,54 @@ TEST(Tracking, ARefusedAnswerThatLostItsSupportDoesNotEvidenceTheGap) {
   }
 }
 
+// A narrower stretch read at a set's gap withholds the set's gap prior
+// (ConsensusTrack::narrower_at_the_gap): three refused readings widened
+// alike (a lit wall or a dropout that stays beside a 0.52 mm gap: 0.82-0.84
+// mm, within kConsensusTightGapMm, their seam points half the widening
+// off) agree on a line; an answer that saw the 0.52 mm stretch at the seam
+// is left out of their set by the gap tolerance. Its reading withholds the
+// prior (the window stays); a reading of no gap (a step seen) does not.
+// Where the set holds an accepted answer, one narrower reading does not
+// withhold it (a ghost inside the gap), the same narrower stretch read
+// twice does.
+TEST(Tracking, ANarrowerStretchAtTheGapWithholdsAWidenedSetsPrior) {
+  constexpr std::int64_t kPeriodNs = 10'000'000;  // TrackingHard's period
+  constexpr double kGap = 0.52;
+  constexpr double kWideGaps[] = {0.83, 0.84, 0.82};
+  static_assert(kWideGaps[1] - kWideGaps[2] <= TrackingConfig::kConsensusTightGapMm);
+  constexpr double kWideOffMm = 0.5 * (0.83 - kGap);  // the widened stretch's centre
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
+  // narrower: the gaps of the answers read before the widened ones, at
+  // the seam; accepted: whether the widened set's last answer was
+  // accepted by its geometry. Returns whether frame 6's window has a prior.
+  const auto prior_with = [&](std::initializer_list<double> narrower, bool accepted) {
+    ConsensusTrack c;
+    std::uint64_t f = 1;
+    for (const double g : narrower) {
+      c.add(f, t_at(f), kSeamYMm, g, false, false);
+      ++f;
+    }
+    for (int i = 0; i < 3; ++i, ++f)
+      c.add(f, t_at(f), kSeamYMm + kWideOffMm, kWideGaps[i], accepted && i == 2, false);
+    vision::SeamWindow w;
+    const vision::SeamWindow* got = c.window(tc, f, t_at(f), &w);
+    EXPECT_NE(got, nullptr);
+    if (got == nullptr) return false;
+    EXPECT_NEAR(got->center_y_mm, kSeamYMm + kWideOffMm, 0.01);
+    if (got->has_prior()) {
+      EXPECT_NEAR(got->expected_gap_mm, 0.83, 0.01);
+    }
+    return got->has_prior();
+  };
+  EXPECT_TRUE(prior_with({}, false)) << "the widened readings alone: their prior";
+  EXPECT_FALSE(prior_with({kGap}, false)) << "a narrower stretch at the gap did not withhold it";
+  EXPECT_TRUE(prior_with({0.0}, false)) << "a step seen (no gap) withheld it";
+  EXPECT_TRUE(prior_with({kGap}, true)) << "one narrower reading withheld an accepted set's prior";
+  EXPECT_FALSE(prior_with({kGap, kGap + 0.01}, true))
+      << "the narrower stretch read twice did not withhold an accepted set's prior";
+}
+
 }  // namespace
 }  // namespace seamtrack::firmware::test

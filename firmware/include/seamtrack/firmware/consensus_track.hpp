@@ -54,8 +54,9 @@ class ConsensusTrack {
   // frames. Its gap prior (the set's mean gap and sigma) only
   // where the set's gap is evidenced (TrackingConfig::kConsensusTightGapMm):
   // an answer of it was accepted by its geometry, or kConsensusMinAgree of
-  // its own gap readings (not the track's) agree within kConsensusTightGapMm;
-  // else the window alone.
+  // its own gap readings (not the track's) agree within kConsensusTightGapMm,
+  // and recent readings narrower at its gap do not withhold it
+  // (narrower_at_the_gap); else the window alone.
   const vision::SeamWindow* window(const TrackingConfig& tc, std::uint64_t frame,
                                    std::int64_t t_start_ns, vision::SeamWindow* w) {
     const Candidate* recent[kSlots];
@@ -107,6 +108,8 @@ class ConsensusTrack {
     }
     if (best >= TrackingConfig::kConsensusMinAgree) {
       fit_line(best_members, best, &best_line);
+      if (best_line.prior && narrower_at_the_gap(recent, n_recent, best_members, best, best_line))
+        best_line.prior = false;
       held_ = best_line;
     } else if (!held_.valid || frame < held_.frame ||
                frame - held_.frame > static_cast<std::uint64_t>(tc.max_age_frames)) {
@@ -159,6 +162,50 @@ class ConsensusTrack {
     int members = 0, accepted = 0, from_track = 0;
     bool prior = false;
   };
+  // Whether recent answers outside the set (`members`) read their own gap
+  // (not the track's) narrower than the set's mean gap beyond the set's gap
+  // tolerance, centred inside the set's stretch (within half its gap of
+  // where its line puts them): one such reading where none of the set's
+  // answers was accepted by its geometry (the set's gap is evidenced by
+  // its own readings alone, tight_readings), else two within
+  // kConsensusTightGapMm of each other. Such readings withhold the gap
+  // prior. Why: a dropout or a lit wall beside the gap widens the dark
+  // stretch, never narrows it, and it can widen it alike frame after frame
+  // (the same wall, a dropout that stays): the set's readings then agree,
+  // wider than the gap, and an answer that saw the narrower stretch at the
+  // same place is left out of the set by the gap tolerance, so it cannot
+  // withhold the prior as a member's reading does (tight_readings takes the
+  // narrowest). Where a set holds an accepted answer, one narrower reading
+  // may be a ghost or spatter inside the gap; the same narrower stretch
+  // read twice is the gap. A reading of no gap (0: a step seen, no dark
+  // stretch) is a ghost taken for the other plate (contradicts_gap_prior),
+  // not a narrower stretch. A prior that wide makes the seam search accept
+  // a widened stretch and put the seam in its middle: TrackingHard, busy
+  // host (triggers dropped: the narrower answers that would have joined or
+  // led the set are missing), seeds 24, 25, 34 and 38, priors 0.2-0.37 mm
+  // too wide, ok answers 0.11-0.19 mm off under them.
+  static bool narrower_at_the_gap(const Candidate* const* recent, std::size_t n_recent,
+                                  const Candidate* const* members, int n_members,
+                                  const Line& line) {
+    const double tol =
+        vision::SeamWindow::kPriorGapTolMm + TrackingConfig::kConsensusGapRel * line.gap_mm;
+    double narrower[kSlots];
+    int n_narrower = 0;
+    for (std::size_t i = 0; i < n_recent; ++i) {
+      const Candidate& x = *recent[i];
+      if (x.gap_from_track || !(x.gap_mm > 0.0) || !(x.gap_mm < line.gap_mm - tol)) continue;
+      if (std::find(members, members + n_members, &x) != members + n_members) continue;
+      const double centre =
+          line.y_mm + line.v_mm_per_ns * static_cast<double>(x.t_start_ns - line.t_start_ns);
+      if (std::abs(x.y_mm - centre) > 0.5 * line.gap_mm) continue;
+      if (line.accepted == 0) return true;
+      for (int j = 0; j < n_narrower; ++j)
+        if (std::abs(narrower[j] - x.gap_mm) <= TrackingConfig::kConsensusTightGapMm) return true;
+      narrower[n_narrower++] = x.gap_mm;
+    }
+    return false;
+  }
+
   // The least-squares line through a set's n answers (y_S over
   // acquisition start) in place of the line through two of them, where it
   // moves no faster than kConsensusMaxSpeedMmPerNs: every answer's scatter
