@@ -984,5 +984,58 @@ TEST(Tracking, ANarrowerStretchAtTheGapWithholdsAWidenedSetsPrior) {
       << "the narrower stretch read twice did not withhold an accepted set's prior";
 }
 
+// An ok answer measured in the window of an agreeing set that holds no
+// accepted answer and passes no gap prior (refused readings that agree on
+// a line, their gaps spread) is refused by the track (low_quality): such a
+// set says nothing that it is the seam, and a fixed junction elsewhere (a
+// dropout's edge on a plate) that the search over the whole ROI finds as
+// good as the seam lines up three times while the seam drifts slowly; the
+// window then settles the ambiguity there (TrackingHard, busy host, seed
+// 43, sequence 0, frame 54: ok 3.7 mm off). With one answer of the set
+// accepted by its geometry the answer stays ok.
+TEST(Tracking, AnOkAnswerInTheWindowOfAnUnevidencedSetIsRefused) {
+  constexpr std::int64_t kPeriodNs = 10'000'000;  // TrackingHard's period
+  // Refused readings that agree within the consensus tolerance, spread
+  // beyond kConsensusTightGapMm (no prior from them alone).
+  constexpr double kGaps[] = {0.41, 0.48, 0.39};
+  static_assert(kGaps[1] - kGaps[2] > TrackingConfig::kConsensusTightGapMm);
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto frame_at = [&](std::uint64_t f) {
+    TrackFrame tf;
+    tf.frame = f;
+    tf.t_start_ns = static_cast<std::int64_t>(f) * kPeriodNs;
+    tf.max_gap_mm = 1.05;
+    return tf;
+  };
+  for (const bool accepted : {false, true}) {
+    SeamTrack track;
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      (void)track.window(tc, frame_at(f), &w);
+      SeamMeasurement m;
+      m.status = SeamStatus::kLowQuality;
+      m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+      m.gap_mm = kGaps[f - 1];
+      vision::SeamFeatures features;  // frame 3: accepted by its geometry, or not
+      features.q_geometry = accepted && f == 3 ? 0.9 : 0.0;
+      features.q_support = 1.0;
+      (void)track.observe(tc, frame_at(f), m, features);
+    }
+    const vision::SeamWindow* got = track.window(tc, frame_at(4), &w);
+    ASSERT_NE(got, nullptr) << "accepted " << accepted;
+    ASSERT_TRUE(track.window_from_agreeing());
+    EXPECT_EQ(got->has_prior(), accepted);
+    SeamMeasurement m;
+    m.status = SeamStatus::kOk;
+    m.quality = 0.7;
+    m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+    m.gap_mm = 0.42;
+    const SeamMeasurement judged = track.observe(tc, frame_at(4), m, vision::SeamFeatures{});
+    EXPECT_EQ(judged.status, accepted ? SeamStatus::kOk : SeamStatus::kLowQuality)
+        << "accepted " << accepted;
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::firmware::test

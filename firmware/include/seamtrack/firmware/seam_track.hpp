@@ -223,6 +223,8 @@ class SeamTrack {
     // one (not one of refused readings that agree alone).
     judge_ = got != nullptr && (!from_agreeing_ || agreeing_.held_set().accepted > 0);
     if (judge_) window_ = *got;
+    unevidenced_ = got != nullptr && from_agreeing_ && agreeing_.held_set().accepted == 0 &&
+                   !agreeing_.held_set().prior;
     return got;
   }
 
@@ -235,8 +237,10 @@ class SeamTrack {
   [[nodiscard]] SeamMeasurement observe(const TrackingConfig& tc, const TrackFrame& f,
                                         SeamMeasurement m, const vision::SeamFeatures& features) {
     const bool refused =
-        tc.enabled() && contradicts_gap_prior(judge_ ? &window_ : nullptr, f.joint, m);
+        tc.enabled() && (contradicts_gap_prior(judge_ ? &window_ : nullptr, f.joint, m) ||
+                         (unevidenced_ && m.status == SeamStatus::kOk));
     judge_ = false;
+    unevidenced_ = false;
     if (refused) {
       m.status = SeamStatus::kLowQuality;
       m.quality = 0.0;
@@ -291,6 +295,18 @@ class SeamTrack {
   // its gap prior judges the answer.
   bool judge_ = false;
   vision::SeamWindow window_;
+  // The window window() gave came from an agreeing set that holds no
+  // accepted answer and passes no gap prior: observe() refuses an ok
+  // answer measured in it. Why: such a set is refused readings that agree
+  // on a line, nothing more; a fixed junction off the seam (a dropout's
+  // edge on a plate) that the search over the whole ROI finds as good as
+  // the seam can line up three times while the seam drifts slowly, and the
+  // window then settles the frame's ambiguity there (TrackingHard, busy
+  // host, seed 43, sequence 0, frame 54: ok 3.7 mm off, the set's answers
+  // 3.7-3.9 mm off). Its window still guides the search, and its answers
+  // still join the agreeing answers (not as accepted). Over seeds 20-45
+  // such windows gave 15 right ok answers and that wrong one.
+  bool unevidenced_ = false;
 };
 
 }  // namespace seamtrack::firmware
