@@ -581,7 +581,7 @@ TEST(Tracking, ATrackWhoseFramesDisagreeAboutTheRootPassesNoRootPrior) {
 // starts and whose gaps agree give the next frame's window, centred where
 // the line puts it, with their mean gap and the prior's sigma; a reading off
 // the line or with another gap does not join; the last set's line is held
-// for max_age_frames frames, its sigma growing, then dropped.
+// for max_age_frames frames, without the prior, then dropped.
 TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
   constexpr double kV = 1.0e-8;                  // mm per ns: 10 mm/s, 40 um per frame
@@ -618,17 +618,22 @@ TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   EXPECT_NEAR(got->expected_gap_mm, kGap, kExactMm);  // (0.2 + 0.21 + 0.19) / 3
   EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm, kExactMm);
   // No new answers: the set is found again while its first answer (frame
-  // 1) is among the last kConsensusFrames frames (up to frame 11); then its
-  // line is held for max_age_frames frames, sigma * sqrt(1 + frames since).
+  // 1) is among the last kConsensusFrames frames (up to frame 11), with its
+  // prior; then its line is held for max_age_frames frames, the window
+  // alone (no set confirms it: its centre drifts with the time since, the
+  // velocity's error times it, and a prior about it would pass answers off
+  // the seam).
   const std::uint64_t last_found = 1 + TrackingConfig::kConsensusFrames;
   const std::uint64_t last_held = last_found + static_cast<std::uint64_t>(tc.max_age_frames);
   for (std::uint64_t f = 8; f <= last_held; ++f) {
     got = c.window(tc, f, t_at(f), &w);
     ASSERT_NE(got, nullptr) << "frame " << f;
-    const double since = f > last_found ? static_cast<double>(f - last_found) : 0.0;
-    EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm * std::sqrt(1.0 + since),
-                kExactMm)
-        << "frame " << f;
+    EXPECT_EQ(got->has_prior(), f <= last_found) << "frame " << f;
+    EXPECT_EQ(c.held_set().prior, f <= last_found) << "frame " << f;
+    if (f <= last_found) {
+      EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm, kExactMm)
+          << "frame " << f;
+    }
     EXPECT_NEAR(got->center_y_mm, y_at(f), line_tol(f)) << "frame " << f;
   }
   EXPECT_EQ(c.window(tc, last_held + 1, t_at(last_held + 1), &w), nullptr)

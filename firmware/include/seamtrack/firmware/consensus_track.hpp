@@ -36,13 +36,13 @@ class ConsensusTrack {
 
   // What the last window's set held: its answers, those whose geometry
   // accepted their reading, and those whose gap was the track's; and
-  // whether it passed the gap prior.
+  // whether it passed the gap prior (a held line passes none).
   struct SetInfo {
     int members = 0, accepted = 0, from_track = 0;
     bool prior = false;
   };
   SetInfo held_set() const {
-    return {held_.members, held_.accepted, held_.from_track, held_.prior};
+    return {held_.members, held_.accepted, held_.from_track, held_.prior && found_};
   }
 
   // The window for the frame `frame` acquired at `t_start_ns`, or null: the
@@ -106,7 +106,8 @@ class ConsensusTrack {
         }
       }
     }
-    if (best >= TrackingConfig::kConsensusMinAgree) {
+    found_ = best >= TrackingConfig::kConsensusMinAgree;
+    if (found_) {
       fit_line(best_members, best, &best_line);
       if (best_line.prior && narrower_at_the_gap(recent, n_recent, best_members, best, best_line))
         best_line.prior = false;
@@ -116,14 +117,23 @@ class ConsensusTrack {
       held_.valid = false;
       return nullptr;
     }
-    const auto since = static_cast<double>(frame - held_.frame);
     *w = vision::SeamWindow{
         held_.y_mm + held_.v_mm_per_ns * static_cast<double>(t_start_ns - held_.t_start_ns),
         tc.half_width_mm};
-    if (held_.prior) {
+    // A held line gives the window alone, no gap prior. Why: no set of the
+    // recent answers confirms it; its centre is carried along a velocity
+    // fitted to a few answers whose acquisition starts carry the host's
+    // scheduling, so its error grows with the time since (the velocity's
+    // error times it), faster than a sigma grown per frame, and the prior's
+    // 3-sigma acceptance about a drifting centre passes answers off the
+    // seam (seamtrackd under load, TrackingHard seed 41, sequence 3, frame
+    // 55: the held centre 0.08 mm off, sigma 0.04 mm, ok 0.16 mm off; seed
+    // 40 on even triggers, 0.22 mm off, with the narrower-reading rule's
+    // first form). Over seeds 20-45 (even triggers and busy host) held
+    // lines' priors gave 6 ok answers.
+    if (held_.prior && found_) {
       w->expected_gap_mm = held_.gap_mm;
-      w->center_sigma_mm =
-          std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm) * std::sqrt(1.0 + since);
+      w->center_sigma_mm = std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm);
     }
     return w;
   }
@@ -246,6 +256,7 @@ class ConsensusTrack {
   std::array<Candidate, kSlots> ring_{};
   std::size_t next_ = 0, count_ = 0;
   Line held_;
+  bool found_ = false;  // the last window's set was found on its frame (else held)
 };
 
 }  // namespace seamtrack::firmware

@@ -130,8 +130,8 @@ struct TrackingConfig {
   // The prior's sigma, at least (the set's RMS residual when larger). In
   // the daemon, seed 20 (seeds 21 / 22 / 23): 10 um gave ok on 38 (74 / 67 /
   // 67) frames, 20 um 51 (77 / 70 / 71), 30 um 50 (78 / 70 / 73) but ok
-  // answers on frames the truth flags 62 um (seed 21: 110 um) off. Held
-  // frames multiply it by sqrt(1 + frames since the set was found).
+  // answers on frames the truth flags 62 um (seed 21: 110 um) off. A held
+  // line passes no prior (ConsensusTrack::window).
   static constexpr double kConsensusMinSigmaMm = 0.02;
   // A set passes the gap prior only where its gap is evidenced: one of its
   // answers was accepted by its geometry (ok, or refused with q_geometry >
