@@ -127,10 +127,9 @@ class ConsensusTrack {
     // error times it), faster than a sigma grown per frame, and the prior's
     // 3-sigma acceptance about a drifting centre passes answers off the
     // seam (seamtrackd under load, TrackingHard seed 41, sequence 3, frame
-    // 55: the held centre 0.08 mm off, sigma 0.04 mm, ok 0.16 mm off; seed
-    // 40 on even triggers, 0.22 mm off, with the narrower-reading rule's
-    // first form). Over seeds 20-45 (even triggers and busy host) held
-    // lines' priors gave 6 ok answers.
+    // 55: the held centre 0.08 mm off, sigma 0.04 mm, ok 0.16 mm off). Over
+    // seeds 20-45 (even triggers and busy host) held lines' priors gave 6
+    // ok answers.
     if (held_.prior && found_) {
       w->expected_gap_mm = held_.gap_mm;
       w->center_sigma_mm = std::max(TrackingConfig::kConsensusMinSigmaMm, held_.rms_mm);
