@@ -581,7 +581,7 @@ TEST(Tracking, ATrackWhoseFramesDisagreeAboutTheRootPassesNoRootPrior) {
 // starts and whose gaps agree give the next frame's window, centred where
 // the line puts it, with their mean gap and the prior's sigma; a reading off
 // the line or with another gap does not join; the last set's line is held
-// for max_age_frames frames, its sigma growing, then dropped.
+// for max_age_frames frames, without the prior, then dropped.
 TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   constexpr std::int64_t kPeriodNs = 4'000'000;  // 250 Hz
   constexpr double kV = 1.0e-8;                  // mm per ns: 10 mm/s, 40 um per frame
@@ -618,17 +618,22 @@ TEST(Tracking, ThreeAgreeingRefusedAnswersStartTheTrack) {
   EXPECT_NEAR(got->expected_gap_mm, kGap, kExactMm);  // (0.2 + 0.21 + 0.19) / 3
   EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm, kExactMm);
   // No new answers: the set is found again while its first answer (frame
-  // 1) is among the last kConsensusFrames frames (up to frame 11); then its
-  // line is held for max_age_frames frames, sigma * sqrt(1 + frames since).
+  // 1) is among the last kConsensusFrames frames (up to frame 11), with its
+  // prior; then its line is held for max_age_frames frames, the window
+  // alone (no set confirms it: its centre drifts with the time since, the
+  // velocity's error times it, and a prior about it would pass answers off
+  // the seam).
   const std::uint64_t last_found = 1 + TrackingConfig::kConsensusFrames;
   const std::uint64_t last_held = last_found + static_cast<std::uint64_t>(tc.max_age_frames);
   for (std::uint64_t f = 8; f <= last_held; ++f) {
     got = c.window(tc, f, t_at(f), &w);
     ASSERT_NE(got, nullptr) << "frame " << f;
-    const double since = f > last_found ? static_cast<double>(f - last_found) : 0.0;
-    EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm * std::sqrt(1.0 + since),
-                kExactMm)
-        << "frame " << f;
+    EXPECT_EQ(got->has_prior(), f <= last_found) << "frame " << f;
+    EXPECT_EQ(c.held_set().prior, f <= last_found) << "frame " << f;
+    if (f <= last_found) {
+      EXPECT_NEAR(got->center_sigma_mm, TrackingConfig::kConsensusMinSigmaMm, kExactMm)
+          << "frame " << f;
+    }
     EXPECT_NEAR(got->center_y_mm, y_at(f), line_tol(f)) << "frame " << f;
   }
   EXPECT_EQ(c.window(tc, last_held + 1, t_at(last_held + 1), &w), nullptr)
@@ -932,6 +937,108 @@ TEST(Tracking, ARefusedAnswerThatLostItsSupportDoesNotEvidenceTheGap) {
     const vision::SeamWindow* got = track.window(tc, next, &w);
     ASSERT_NE(got, nullptr) << "support " << support;
     EXPECT_EQ(got->has_prior(), support >= SeamTrack::kMinAcceptedSupport) << "support " << support;
+  }
+}
+
+// A narrower stretch read at a set's gap withholds the set's gap prior
+// (ConsensusTrack::narrower_at_the_gap): three refused readings widened
+// alike (a lit wall or a dropout that stays beside a 0.52 mm gap: 0.82-0.84
+// mm, within kConsensusTightGapMm, their seam points half the widening
+// off) agree on a line; an answer that saw the 0.52 mm stretch at the seam
+// is left out of their set by the gap tolerance. Its reading withholds the
+// prior (the window stays); a reading of no gap (a step seen) does not.
+// Where the set holds an accepted answer, one narrower reading does not
+// withhold it (a ghost inside the gap), the same narrower stretch read
+// twice does.
+TEST(Tracking, ANarrowerStretchAtTheGapWithholdsAWidenedSetsPrior) {
+  constexpr std::int64_t kPeriodNs = 10'000'000;  // TrackingHard's period
+  constexpr double kGap = 0.52;
+  constexpr double kWideGaps[] = {0.83, 0.84, 0.82};
+  static_assert(kWideGaps[1] - kWideGaps[2] <= TrackingConfig::kConsensusTightGapMm);
+  constexpr double kWideOffMm = 0.5 * (0.83 - kGap);  // the widened stretch's centre
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto t_at = [&](std::uint64_t f) { return static_cast<std::int64_t>(f) * kPeriodNs; };
+  // narrower: the gaps of the answers read before the widened ones, at
+  // the seam; accepted: whether the widened set's last answer was
+  // accepted by its geometry. Returns whether frame 6's window has a prior.
+  const auto prior_with = [&](std::initializer_list<double> narrower, bool accepted) {
+    ConsensusTrack c;
+    std::uint64_t f = 1;
+    for (const double g : narrower) {
+      c.add(f, t_at(f), kSeamYMm, g, false, false);
+      ++f;
+    }
+    for (int i = 0; i < 3; ++i, ++f)
+      c.add(f, t_at(f), kSeamYMm + kWideOffMm, kWideGaps[i], accepted && i == 2, false);
+    vision::SeamWindow w;
+    const vision::SeamWindow* got = c.window(tc, f, t_at(f), &w);
+    EXPECT_NE(got, nullptr);
+    if (got == nullptr) return false;
+    EXPECT_NEAR(got->center_y_mm, kSeamYMm + kWideOffMm, 0.01);
+    if (got->has_prior()) {
+      EXPECT_NEAR(got->expected_gap_mm, 0.83, 0.01);
+    }
+    return got->has_prior();
+  };
+  EXPECT_TRUE(prior_with({}, false)) << "the widened readings alone: their prior";
+  EXPECT_FALSE(prior_with({kGap}, false)) << "a narrower stretch at the gap did not withhold it";
+  EXPECT_TRUE(prior_with({0.0}, false)) << "a step seen (no gap) withheld it";
+  EXPECT_TRUE(prior_with({kGap}, true)) << "one narrower reading withheld an accepted set's prior";
+  EXPECT_FALSE(prior_with({kGap, kGap + 0.01}, true))
+      << "the narrower stretch read twice did not withhold an accepted set's prior";
+}
+
+// An ok answer measured in the window of an agreeing set that holds no
+// accepted answer and passes no gap prior (refused readings that agree on
+// a line, their gaps spread) is refused by the track (low_quality): such a
+// set says nothing that it is the seam, and a fixed junction elsewhere (a
+// dropout's edge on a plate) that the search over the whole ROI finds as
+// good as the seam lines up three times while the seam drifts slowly; the
+// window then settles the ambiguity there (TrackingHard, busy host, seed
+// 43, sequence 0, frame 54: ok 3.7 mm off). With one answer of the set
+// accepted by its geometry the answer stays ok.
+TEST(Tracking, AnOkAnswerInTheWindowOfAnUnevidencedSetIsRefused) {
+  constexpr std::int64_t kPeriodNs = 10'000'000;  // TrackingHard's period
+  // Refused readings that agree within the consensus tolerance, spread
+  // beyond kConsensusTightGapMm (no prior from them alone).
+  constexpr double kGaps[] = {0.41, 0.48, 0.39};
+  static_assert(kGaps[1] - kGaps[2] > TrackingConfig::kConsensusTightGapMm);
+  TrackingConfig tc;
+  tc.gap_prior = true;
+  const auto frame_at = [&](std::uint64_t f) {
+    TrackFrame tf;
+    tf.frame = f;
+    tf.t_start_ns = static_cast<std::int64_t>(f) * kPeriodNs;
+    tf.max_gap_mm = 1.05;
+    return tf;
+  };
+  for (const bool accepted : {false, true}) {
+    SeamTrack track;
+    vision::SeamWindow w;
+    for (std::uint64_t f = 1; f <= 3; ++f) {
+      (void)track.window(tc, frame_at(f), &w);
+      SeamMeasurement m;
+      m.status = SeamStatus::kLowQuality;
+      m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+      m.gap_mm = kGaps[f - 1];
+      vision::SeamFeatures features;  // frame 3: accepted by its geometry, or not
+      features.q_geometry = accepted && f == 3 ? 0.9 : 0.0;
+      features.q_support = 1.0;
+      (void)track.observe(tc, frame_at(f), m, features);
+    }
+    const vision::SeamWindow* got = track.window(tc, frame_at(4), &w);
+    ASSERT_NE(got, nullptr) << "accepted " << accepted;
+    ASSERT_TRUE(track.window_from_agreeing());
+    EXPECT_EQ(got->has_prior(), accepted);
+    SeamMeasurement m;
+    m.status = SeamStatus::kOk;
+    m.quality = 0.7;
+    m.p_S = Eigen::Vector3d(0.0, kSeamYMm, 0.0);
+    m.gap_mm = 0.42;
+    const SeamMeasurement judged = track.observe(tc, frame_at(4), m, vision::SeamFeatures{});
+    EXPECT_EQ(judged.status, accepted ? SeamStatus::kOk : SeamStatus::kLowQuality)
+        << "accepted " << accepted;
   }
 }
 
