@@ -705,6 +705,71 @@ TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
   EXPECT_EQ(m0.status, SeamStatus::kOk);
 }
 
+// A face's own light that speckle moved off its line: on a hard frame the
+// last columns before a root edge are wide and dim, and speckle moves their
+// centres 1-2 of the face's 3-RMS tolerance off the line; the grown face
+// stops before them. Their light still holds the face's stripe (the face's
+// line crosses each column within half the point's FWHM of its centre): it
+// is the face's, not clutter. Same groove as above with a 0.3 mm root gap,
+// the image a linear camera (kMmPerRow of depth per row, every point
+// kFwhmPx wide): the -y face's last kMovedColumns points kMovedMm nearer the
+// sensor (3.75 rows, within the 5-row half band; 0.075 mm off the line
+// across it) leave the frame ok, its clutter 0 (without the rule 4 points,
+// refused); moved twice as far (7.5 rows: off the band) they are clutter,
+// and so they are when twice as wide as the face there (light widened
+// towards the open groove holds other light, spatter on the face: its band
+// is the face's; hard seed 20 frame 37 was 0.26 mm off at q 0.58 by its own
+// band).
+TEST(SeamQuality, AVGrooveFacesOwnLightMovedBySpeckleWithinItsBandIsNoClutter) {
+  const double depth = 1.5, half_open = 30.0 * M_PI / 180.0, gap = 0.3;
+  constexpr double kMmPerRow = 0.04;
+  constexpr float kFwhmPx = 10.0f;
+  constexpr int kMovedColumns = 4;
+  constexpr double kMovedMm = 0.15;
+  struct Case {
+    double moved_mm;
+    float width_px;  // the moved points' FWHM
+    bool ok;
+  };
+  const Case cases[] = {{kMovedMm, kFwhmPx, true},
+                        {2 * kMovedMm, kFwhmPx, false},
+                        {2 * kMovedMm, 2 * kFwhmPx, false}};
+  for (const Case& c : cases) {
+    const auto vg = v_groove_z(depth, half_open, gap);
+    const double y0 = -6.0 + 0.0125;
+    const int last_a = static_cast<int>(std::floor((-gap / 2 - y0) / kPitchMm));
+    const auto moved = [&](double y) {
+      const int i = static_cast<int>(std::lround((y - y0) / kPitchMm));
+      return i > last_a - kMovedColumns && i <= last_a;
+    };
+    const auto z = [&](double y) -> std::optional<double> {
+      const auto zz = vg(y);
+      if (zz && moved(y)) return *zz - c.moved_mm;
+      return zz;
+    };
+    Built b = build(z, 0.0, 1, y0);
+    b.profile.own_fwhm = true;
+    for (int i = 0; i < b.profile.count; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      b.profile.row_px[k] = static_cast<float>(b.profile.z_mm[k] / kMmPerRow);
+      b.profile.width_px[k] = moved(b.profile.y_mm[k]) ? c.width_px : kFwhmPx;
+    }
+    SeamParams p;
+    p.joint = JointType::kVGroove;
+    SeamFeatures f;
+    const SeamMeasurement m = measure_with(b, p, &f);
+    EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
+        << "moved " << c.moved_mm << " width " << c.width_px << " q " << m.quality << " clutter "
+        << f.gap_clutter_points;
+    if (c.ok) {
+      EXPECT_NEAR(f.gap_clutter_points, 0.0, 1e-9);
+      EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
+    } else {
+      EXPECT_GT(f.gap_clutter_points, p.max_gap_clutter_points + 1.0) << c.moved_mm;
+    }
+  }
+}
+
 // A V-groove whose faces both stop short of the root with nothing between
 // them: a root gap, or a dropout over a narrower gap's root. Where the frame
 // shows that it lost columns elsewhere (a hole in a top plate), the root may

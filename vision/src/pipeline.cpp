@@ -165,6 +165,7 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
     const StripeParams& sp = config_.stripe;
     const double full_scale = image.depth() == CV_8U ? 255.0 : sp.full_scale_16;
     profile.detect_peak = std::max(sp.min_peak, sp.min_contrast) * full_scale;
+    profile.own_fwhm = !sp.spread_lines;
   }
   segmenter_.segment(profile, segments);
   profile.image = &image;

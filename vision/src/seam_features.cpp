@@ -1342,7 +1342,8 @@ double v_groove_top_height_mm(const Segment& a, const Segment& b, const Eigen::V
 
 // A point between a V-groove's face ends that is a face's own light: within
 // 3 of that face's RMS residuals (at least tol_h) of its line (d: its
-// distance from it), on the face's side of its edge (s: across the groove;
+// distance from it), or in_band (in_face_band: its light holds the face's
+// stripe), on the face's side of its edge (s: across the groove;
 // s_own the face's edge, s_other the other's; tol_s along) and not below
 // the root (below_root). Speckle scatters a hard frame's face ends by 2-3
 // noise_ref, and the grown face stops at the first point beyond its
@@ -1350,10 +1351,67 @@ double v_groove_top_height_mm(const Segment& a, const Segment& b, const Eigen::V
 // other face's end, deeper (otherwise they lie below the root and stay
 // clutter).
 bool own_face_light(const Segment& face, double d, double s_own, double s_other, double s,
-                    double below_root, double tol_h, double tol_s) {
+                    double below_root, double tol_h, double tol_s, bool in_band) {
   const double tol = std::max(tol_h, 3.0 * face.rms_mm);
   const bool face_side = s_other > s_own ? s <= s_own + tol_s : s >= s_own - tol_s;
-  return std::abs(d) <= tol && face_side && below_root <= tol_h;
+  return (in_band || std::abs(d) <= tol) && face_side && below_root <= tol_h;
+}
+
+// A face's stripe in the image: the laser plane maps to the image by a
+// homography, so a straight face is a straight line there, row = r0 + k (c -
+// c0) (least squares over its points' columns and rows); fwhm: the mean
+// stripe FWHM (rows) of its kEndPoints points by its root end.
+struct ImageLine {
+  double c0 = 0.0, r0 = 0.0, k = 0.0, fwhm = 0.0;
+  bool ok = false;
+  double row(double c) const { return r0 + k * (c - c0); }
+};
+ImageLine image_line(const Profile& pr, const Segment& s, int root_side) {
+  constexpr int kEndPoints = 15;
+  ImageLine l;
+  const int n = s.points();
+  if (n < 2 || pr.width_px.size() < static_cast<std::size_t>(pr.count)) return l;
+  double sw = 0.0, sc = 0.0, sr = 0.0;
+  const int m = std::min(n, kEndPoints);
+  for (int j = 0; j < m; ++j)
+    sw += pr.width_px[static_cast<std::size_t>(root_side > 0 ? s.last - j : s.first + j)];
+  for (int i = s.first; i <= s.last; ++i) {
+    sc += pr.column[static_cast<std::size_t>(i)];
+    sr += pr.row_px[static_cast<std::size_t>(i)];
+  }
+  l.fwhm = sw / m;
+  l.c0 = sc / n;
+  l.r0 = sr / n;
+  double scc = 0.0, scr = 0.0;
+  for (int i = s.first; i <= s.last; ++i) {
+    const double dc = pr.column[static_cast<std::size_t>(i)] - l.c0;
+    scc += dc * dc;
+    scr += dc * (pr.row_px[static_cast<std::size_t>(i)] - l.r0);
+  }
+  if (!(scc > 0.0) || !(l.fwhm > 0.0)) return l;
+  l.k = scr / scc;
+  l.ok = true;
+  return l;
+}
+
+// Whether point i's light holds its face's stripe: the face's line crosses
+// the point's column within half the point's FWHM of its centre. Speckle is
+// multiplicative on the stripe's own light: a dark grain moves the centre of
+// a column's light within the band that light covers, never beyond it, so a
+// point this near its face's line is that stripe's light however far speckle
+// moved it (hard frames: 1-2 of the face's 3-RMS tolerance, the stripe wide
+// and dim by the root), not another surface's. Light that widens a face's
+// end column behind the face (deeper) is the root gap's wall below it
+// (line_end); widened in front of it (d > 0: towards the groove's open
+// space) it holds other light, spatter on the face: there the band is the
+// face's own FWHM at most. Only where each point's width is its own light's
+// FWHM (Profile::own_fwhm: not with spread_lines, whose candidates' widths
+// span the light they integrate, a steep face's and what lies beside it).
+bool in_face_band(const Profile& pr, const ImageLine& l, int i, double d) {
+  if (!l.ok || !pr.own_fwhm) return false;
+  const auto k = static_cast<std::size_t>(i);
+  const double w = d > 0.0 ? std::min<double>(pr.width_px[k], l.fwhm) : pr.width_px[k];
+  return std::abs(pr.row_px[k] - l.row(pr.column[k])) <= 0.5 * w;
 }
 
 // A V face grown to the seam (grow_to_seam) stops at the first point off
@@ -3305,6 +3363,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           not_wall[k] = ((s_max[k] - s_min[k]) - (d_max[k] - d_min[k])) / (2.0 * p.noise_ref_mm);
         }
         const double h_air = v_groove_top_height_mm(a, b, x, n_yz) + tol_h;
+        const ImageLine img_a = image_line(pr, a, +1), img_b = image_line(pr, b, -1);
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           // Light nearer the sensor than the groove's top is off the
@@ -3312,8 +3371,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           if (n_yz.dot(q - x) > h_air) continue;
           const double si = t.dot(q);
           const double da = na.dot(q - a.centroid), db = nb.dot(q - b.centroid);  // > 0: in front
-          if (own_face_light(a, da, s_a, s_b, si, h_root - n_yz.dot(q - x), tol_h, tol_s) ||
-              own_face_light(b, db, s_b, s_a, si, h_root - n_yz.dot(q - x), tol_h, tol_s))
+          const bool band_a = in_face_band(pr, img_a, i, da),
+                     band_b = in_face_band(pr, img_b, i, db);
+          if (own_face_light(a, da, s_a, s_b, si, h_root - n_yz.dot(q - x), tol_h, tol_s, band_a) ||
+              own_face_light(b, db, s_b, s_a, si, h_root - n_yz.dot(q - x), tol_h, tol_s, band_b))
             continue;
           const double below_root = h_root - n_yz.dot(q - x);
           const double in_front = std::min(da, db) / tol_h;

@@ -61,6 +61,11 @@ struct Profile {
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).
   double detect_peak = 0.0;
+  // Whether width_px is each point's own light's FWHM, its band (the
+  // pipeline: true unless StripeParams::spread_lines, whose candidates' widths
+  // span all the light they integrate). A V face's own light is recognised
+  // by it (seam_features.cpp, in_face_band).
+  bool own_fwhm = false;
   // The frame the profile was measured in (full frame, 8- or 16-bit; null:
   // not known). Set by the pipeline for the duration of one measurement
   // only: seam features read a column the extractor left empty from it
