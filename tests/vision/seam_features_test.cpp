@@ -710,7 +710,8 @@ TEST(SeamQuality, GhostPointsInAVGrooveRootMeanADropoutNotAGap) {
 // centres 1-2 of the face's 3-RMS tolerance off the line; the grown face
 // stops before them. Their light still holds the face's stripe (the face's
 // line crosses each column within half the point's FWHM of its centre): it
-// is the face's, not clutter. Same groove as above with a 0.3 mm root gap,
+// is the face's, not clutter (where the widths are the points' own bands,
+// Profile::own_fwhm; spread_lines' are not). Same groove as above, 0.3 mm root gap,
 // the image a linear camera (kMmPerRow of depth per row, every point
 // kFwhmPx wide): the -y face's last kMovedColumns points kMovedMm nearer the
 // sensor (3.75 rows, within the 5-row half band; 0.075 mm off the line
@@ -730,10 +731,12 @@ TEST(SeamQuality, AVGrooveFacesOwnLightMovedBySpeckleWithinItsBandIsNoClutter) {
     double moved_mm;
     float width_px;  // the moved points' FWHM
     bool ok;
+    bool own_fwhm;  // Profile::own_fwhm (false: spread_lines' widths)
   };
-  const Case cases[] = {{kMovedMm, kFwhmPx, true},
-                        {2 * kMovedMm, kFwhmPx, false},
-                        {2 * kMovedMm, 2 * kFwhmPx, false}};
+  const Case cases[] = {{kMovedMm, kFwhmPx, true, true},
+                        {2 * kMovedMm, kFwhmPx, false, true},
+                        {2 * kMovedMm, 2 * kFwhmPx, false, true},
+                        {kMovedMm, kFwhmPx, false, false}};
   for (const Case& c : cases) {
     const auto vg = v_groove_z(depth, half_open, gap);
     const double y0 = -6.0 + 0.0125;
@@ -748,7 +751,7 @@ TEST(SeamQuality, AVGrooveFacesOwnLightMovedBySpeckleWithinItsBandIsNoClutter) {
       return zz;
     };
     Built b = build(z, 0.0, 1, y0);
-    b.profile.own_fwhm = true;
+    b.profile.own_fwhm = c.own_fwhm;
     for (int i = 0; i < b.profile.count; ++i) {
       const auto k = static_cast<std::size_t>(i);
       b.profile.row_px[k] = static_cast<float>(b.profile.z_mm[k] / kMmPerRow);
@@ -759,8 +762,8 @@ TEST(SeamQuality, AVGrooveFacesOwnLightMovedBySpeckleWithinItsBandIsNoClutter) {
     SeamFeatures f;
     const SeamMeasurement m = measure_with(b, p, &f);
     EXPECT_EQ(m.status == SeamStatus::kOk, c.ok)
-        << "moved " << c.moved_mm << " width " << c.width_px << " q " << m.quality << " clutter "
-        << f.gap_clutter_points;
+        << "moved " << c.moved_mm << " width " << c.width_px << " own " << c.own_fwhm << " q "
+        << m.quality << " clutter " << f.gap_clutter_points;
     if (c.ok) {
       EXPECT_NEAR(f.gap_clutter_points, 0.0, 1e-9);
       EXPECT_NEAR(m.p_S.z(), depth, kPitchMm / std::tan(half_open) + kExactTolMm);
