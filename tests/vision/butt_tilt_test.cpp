@@ -671,13 +671,13 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 96.7 %, 6.5 um, 28.0 um; hard 10.5 % (6 of 57), 4.0 um; pure steps clean
+// 96.7 %, 6.5 um, 28.0 um; hard 12.3 % (7 of 57), 3.8 um; pure steps clean
 // ok 83.3 %, seam RMS 5.4 um, reported gap 0; noisy 70.0 %, 7.3 um, gap 0
 // (the same frames without speckle: 4.8 um; a frame that cannot tell a step
 // from a gap of up to SeamFeatures::hidden_gap_mm is refused).
-// The hard floor one frame below the measured count (5 of 57): the target
+// The hard floor one frame below the measured count (6 of 57): the target
 // (60 %) is missed, see vision/doc/seam-features.md.
-constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.08};
+constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.105};
 // Hard, with the track's prior (track_prior): measured (seed 20) ok 26 of 57
 // (45.6 %), seam RMS 8.8 um; the floor one frame below (25 of 57).
 constexpr double kMinOkTrackHard = 0.43;
@@ -906,6 +906,21 @@ TEST(ButtTilt, AWallFollowedInTheImageLeavesNoRoomForADropout) {
   constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
   // Seed, frame of the hard set.
   expect_measured({{21, 59}, {26, 12}, {27, 29}, {38, 21}}, 2, kSeamTolMm, kGapTolMm);
+}
+
+// Hard frames whose lit wall, followed in the image, passes a ghost or
+// spatter lying beside its course in the trace's window (brighter, a dip
+// between): the wall's own peak on its course carries the trace on to where
+// the rays past the other plate's corner cut the wall (the window's brightest
+// row, off the course, stopped it there and left room for a dropout: each
+// refused, within 16 um). Seeds 20-33 and two out of sample (34, 40).
+TEST(ButtTilt, AWallTracedPastLightBesideItsCourseLeavesNoRoomForADropout) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle: added in quadrature, 18 um.
+  constexpr double kSeamTolMm = 0.02;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  expect_measured({{20, 36}, {22, 10}, {23, 59}, {27, 40}, {27, 55}, {31, 14}, {34, 44}, {40, 19}},
+                  2, kSeamTolMm, kGapTolMm);
 }
 
 // A hard frame (seed 45, out of sample) whose wall's deep end meets a flat

@@ -1143,9 +1143,21 @@ std::optional<Eigen::Vector2d> wall_traced_deepest(const Profile& pr, const Segm
     const int r_line = static_cast<int>(std::lround(r_exact));
     const int lo = r_line - half, hi = r_line + half;
     if (lo < 1 || hi > img->rows - 2) break;
-    int r_peak = lo;
-    for (int r = lo; r <= hi; ++r)
-      if (at(r, c) > at(r_peak, c)) r_peak = r;
+    // The wall's peak: the brightest row within half a FWHM of its course
+    // that is a local maximum of the column. A ghost or spatter crossing the
+    // window puts brighter light beside the course, with a dip between; the
+    // wall's own light still peaks on it (where the two merge, the centre
+    // test below stops the trace).
+    int r_peak = -1;
+    for (int r = std::max(lo, r_line - core); r <= std::min(hi, r_line + core); ++r)
+      if (at(r, c) >= at(r - 1, c) && at(r, c) >= at(r + 1, c) &&
+          (r_peak < 0 || at(r, c) > at(r_peak, c)))
+        r_peak = r;
+    if (r_peak < 0) {
+      r_peak = lo;
+      for (int r = lo; r <= hi; ++r)
+        if (at(r, c) > at(r_peak, c)) r_peak = r;
+    }
     const double bg = std::min(at(lo - 1, c), at(hi + 1, c));
     if (at(r_peak, c) - bg < pr.detect_peak) break;
     // The light's centre about its peak lies on the wall's course (a ghost
