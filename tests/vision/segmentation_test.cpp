@@ -239,7 +239,7 @@ TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
 }
 
 // The V-groove jump limits (SegmentParams::steep_jump_mm, steep_course_px;
-// the pipeline's values for the default sensor: 0.30 mm, 0.43 mm, 1.5 rows
+// the pipeline's values for the default sensor: 0.30 mm, 0.51 mm, 1.5 rows
 // per column). A shallow face (under 1 row per column in the image) ends
 // at the root gap's lit wall, which goes down 0.36 mm (9 rows) below the
 // face's end across a lost column: a step beyond max_jump_mm from a chain
@@ -294,6 +294,67 @@ TEST(Segmentation, AStepBeyondTheJumpLimitFollowsOnlyASteepChain) {
   EXPECT_NE(sl.seg[face].chain, sl.seg[wall].chain);
   EXPECT_EQ(sl.seg[steep].first, kFace + kWall);
   EXPECT_EQ(sl.seg[steep].last, kFace + kWall + kSteep - 1);
+}
+
+// A V-groove face running 1.6 rows per column (0.07 mm) whose light, across
+// one lost column, steps 0.43 mm on into the root gap's floor (within
+// steep_jump_mm, and the face's course is steep in the image) is not the
+// face going on: the step per column is 3 times the face's own. With
+// steep_step_ratio the face's chain ends at its last point; without it the
+// chain runs on through the floor into the other face (VGrooveSteep noisy
+// seed 26 frame 30 at max_slope_px 10: the floor's short piece took the
+// face's last two points, and the root was read 0.100 mm off, ok).
+TEST(Segmentation, AStepFarBeyondTheChainsOwnStepEndsASteepChain) {
+  constexpr double kFaceDyMm = 0.025, kFaceDzMm = 0.065, kFaceRowsPerColumn = 1.6;
+  constexpr double kFloorDropMm = 0.43, kFloorRows = 10.6;  // across one lost column
+  constexpr double kFloorDzMm = -0.03, kFloorRowsPerColumn = -0.7;
+  constexpr double kRiseMm = -0.2, kRiseRows = -5.0;  // up to the other face
+  constexpr double kOtherDzMm = -0.018, kOtherRowsPerColumn = -0.45;
+  constexpr int kFace = 40, kFloor = 4, kOther = 40;
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<float> cols, rows;
+  for (int k = 0; k < kFace; ++k) {
+    pts.emplace_back(k * kFaceDyMm, k * kFaceDzMm);
+    cols.push_back(static_cast<float>(100 + k));
+    rows.push_back(static_cast<float>(100.0 + k * kFaceRowsPerColumn));
+  }
+  for (int k = 0; k < kFloor; ++k) {  // column 100 + kFace lost
+    const Eigen::Vector2d& end = pts[kFace - 1];
+    pts.emplace_back(end.x() + (k + 2) * kPitchMm, end.y() + kFloorDropMm + k * kFloorDzMm);
+    cols.push_back(static_cast<float>(100 + kFace + 1 + k));
+    rows.push_back(static_cast<float>(rows[kFace - 1] + kFloorRows + k * kFloorRowsPerColumn));
+  }
+  for (int k = 0; k < kOther; ++k) {
+    const Eigen::Vector2d floor_end = pts[kFace + kFloor - 1];
+    const float floor_row = rows[kFace + kFloor - 1];
+    pts.emplace_back(floor_end.x() + (k + 1) * kPitchMm, floor_end.y() + kRiseMm + k * kOtherDzMm);
+    cols.push_back(static_cast<float>(100 + kFace + 1 + kFloor + k));
+    rows.push_back(static_cast<float>(floor_row + kRiseRows + k * kOtherRowsPerColumn));
+  }
+  Profile pr = test::make_profile(pts, cols);
+  for (std::size_t i = 0; i < rows.size(); ++i) pr.row_px[i] = rows[i];
+  SegmentParams p;
+  p.max_jump_mm = 0.30;
+  p.steep_jump_mm = 0.50;
+  p.steep_course_px = 1.5;
+  ASSERT_EQ(p.steep_step_ratio, 2.0);  // the default
+  Segmenter seg(p, 128);
+  SegmentList sl;
+  seg.segment(pr, sl);
+  const auto segment_of = [&](int i) {
+    for (int s = 0; s < sl.count; ++s)
+      if (sl.seg[s].first <= i && i <= sl.seg[s].last) return s;
+    return -1;
+  };
+  const int face = segment_of(kFace / 2), other = segment_of(kFace + kFloor + kOther / 2);
+  ASSERT_GE(face, 0);
+  ASSERT_GE(other, 0);
+  EXPECT_NE(sl.seg[face].chain, sl.seg[other].chain);
+  EXPECT_EQ(sl.seg[face].last, kFace - 1);
+  // (A face stepping beyond max_jump_mm at every column, along its own
+  // course, stays one chain: AStepBeyondTheJumpLimitFollowsOnlyASteepChain.)
+  p.steep_step_ratio = 0.5;
+  EXPECT_NE(p.validate().find("steep_step_ratio"), std::string::npos) << p.validate();
 }
 
 TEST(Segmentation, RejectsBadMergeRatioAndFloor) {

@@ -955,7 +955,7 @@ TEST(VGrooveEnds, AFaceDoesNotGrowIntoItsLandWall) {
 // face's own root end lies 0.3 mm above them. They leave the face
 // (v_groove_leave_gap_wall); with them the root was read down the wall,
 // 0.127 mm off, reported ok. The pipeline's own V-groove limit
-// (steep_face_jumps, 0.43 mm) is higher; the rule holds for any limit.
+// (steep_face_jumps, 0.51 mm) is higher; the rule holds for any limit.
 TEST(VGrooveEnds, TheOtherLandsGapWallIsNotPartOfAFace) {
   constexpr double kChainingJumpMm = 0.4;  // chains the wall on this frame (0.25: it does not)
   const SensorModel sensor = test::default_sensor();
@@ -1005,8 +1005,8 @@ TEST(VGrooveEnds, TheOtherLandsWallBetweenTheFacesIsNotAFacesEnd) {
 // whose -y face runs under 1 row per column in the image into the root,
 // where the root gap's lit wall goes down 4 points, the first 9 rows (0.36
 // mm) below the face's end across a lost column. With every chain allowed
-// the steep limit (steep.max_slope_px 8 plus the centroid's tolerance:
-// 0.43 mm) the face's chain runs on into the wall: the wall's piece takes
+// the steep limit (steep.max_slope_px 10 plus the centroid's tolerance:
+// 0.51 mm) the face's chain runs on into the wall: the wall's piece takes
 // the face's last point and the face's pieces split 5.2 deg apart, the
 // outer one a rival pair with the +y face (refused, q_unique 0.11). The
 // face's chain ends at the wall (SegmentParams::steep_course_px), and the

@@ -205,6 +205,8 @@ std::string SegmentParams::validate() const {
     return "steep_jump_mm must not be negative";
   if (!(std::isfinite(steep_course_px) && steep_course_px >= 0.0))
     return "steep_course_px must not be negative";
+  if (!(std::isfinite(steep_step_ratio) && (steep_step_ratio == 0.0 || steep_step_ratio >= 1.0)))
+    return "steep_step_ratio must be 0 or at least 1";
   if (max_gap_columns < 0) return "max_gap_columns must not be negative";
   if (refine_iterations < 0 || refine_iterations > 20) return "refine_iterations must be in 0..20";
   return {};
@@ -843,18 +845,32 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // A step beyond max_jump_mm that a steep face's chain may take
   // (SegmentParams::steep_jump_mm): within steep_jump_mm, and the chain's
   // last points (from chain_start, at most kCoursePoints) running at least
-  // steep_course_px rows per column, or the chain holds one point.
+  // steep_course_px rows per column, or the chain holds one point; and per
+  // column it crosses, at most steep_step_ratio times as far as those last
+  // points step per column (a face steps along its own course: its step
+  // per column changes only as its slope does, which the steep-face pass
+  // follows column by column; a step several times the chain's own is the
+  // light leaving the face for another surface, such as the root gap's
+  // floor or wall between the faces).
   constexpr int kCoursePoints = 4;
   const double steep_jump_sq = params_.steep_jump_mm * params_.steep_jump_mm;
+  const double step_ratio_sq = params_.steep_step_ratio * params_.steep_step_ratio;
   const auto steep_continues = [&](int i) {
     if (!(params_.steep_jump_mm > max_jump)) return false;
-    if ((pr.yz(i) - pr.yz(i - 1)).squaredNorm() > steep_jump_sq) return false;
+    const double step_sq = (pr.yz(i) - pr.yz(i - 1)).squaredNorm();
+    if (step_sq > steep_jump_sq) return false;
     const int k = i - 1, j = std::max(chain_start, i - kCoursePoints);
     if (j == k) return true;
     const float rows =
         std::abs(pr.row_px[static_cast<std::size_t>(k)] - pr.row_px[static_cast<std::size_t>(j)]);
     const float cols = column[k] - column[j];
-    return rows >= static_cast<float>(params_.steep_course_px) * cols;
+    if (!(rows >= static_cast<float>(params_.steep_course_px) * cols)) return false;
+    if (!(params_.steep_step_ratio > 0.0)) return true;
+    // Both per column, squared: step / crossed <= ratio * own / cols.
+    const double crossed = column[i] - column[k];
+    const double own_sq = (pr.yz(k) - pr.yz(j)).squaredNorm();
+    return step_sq * static_cast<double>(cols) * static_cast<double>(cols) <=
+           step_ratio_sq * own_sq * crossed * crossed;
   };
   // Two points at a time where neither breaks for certain (the common
   // case): both squared jumps below jump_sq_lo (where jumps() says no: the

@@ -176,6 +176,12 @@ struct SegmentParams {
   // The pipeline sets both for V-groove (PipelineConfig::steep_face_jumps).
   double steep_jump_mm = 0.0;
   double steep_course_px = 1.5;
+  // ... and only where the step, per column it crosses, is at most this
+  // many times the chain's last points' own step per column (a face steps
+  // along its own course; a step several times that leaves the face for
+  // another surface, such as the root gap's floor between the faces). 0:
+  // no such limit.
+  double steep_step_ratio = 2.0;
   int max_gap_columns = 2;  // more missing columns than this start a new chain
   int refine_iterations = 2;
   // The running sums' loop in AVX2 where the CPU has it (checked once, at

@@ -53,7 +53,7 @@ struct SteepFaceParams {
   int min_piece_columns = 3;    // a neighbouring piece at least this long
   int max_gap_columns = 120;    // longer runs of empty columns are left alone
   double min_slope_px = 1.5;    // rows per column: flatter lines the extractor finds
-  double max_slope_px = 8.0;    // vision/doc/stripe.md, "Steep-face pass"
+  double max_slope_px = 10.0;   // vision/doc/stripe.md, "Steep-face pass"
   double slope_step_px = 0.25;  // the slope search's step
   int search_columns = 4;       // columns the slope search integrates
   int search_half_px = 20;      // rows each side of the path examined per column
