@@ -102,15 +102,31 @@ inline Window window_for(const SteepFaceParams& p, double slope) {
           static_cast<int>(std::ceil(p.max_offset_px)) + 1};
 }
 
-// The windows of one frame's pass: with half_px_per_slope 0 (the default)
-// every slope's window is the same one, made once.
+// The windows of one frame's pass: with half_px_per_slope 0 every slope's
+// window is the same one, made once; else the slope search's slopes
+// (min_slope_px + i slope_step_px, either sign: the window depends on the
+// slope's magnitude alone) have theirs made once a frame, on first use, the
+// first kSearchSlopes of them (the defaults search 37 a sign).
+constexpr int kSearchSlopes = 128;
 struct Windows {
   explicit Windows(const SteepFaceParams& params)
       : p(params), by_slope(params.half_px_per_slope > 0.0), flat(window_for(params, 0.0)) {}
   Window at(double slope) const { return by_slope ? window_for(p, slope) : flat; }
+  // The window of the search's slope i (|slope| = min_slope_px + i slope_step_px).
+  Window at_step(int i) {
+    if (!by_slope) return flat;
+    if (i >= kSearchSlopes) return window_for(p, p.min_slope_px + i * p.slope_step_px);
+    while (made <= i) {
+      step[made] = window_for(p, p.min_slope_px + made * p.slope_step_px);
+      ++made;
+    }
+    return step[i];
+  }
   const SteepFaceParams& p;
   bool by_slope;
   Window flat;
+  int made = 0;  // step[0 .. made) are made
+  Window step[kSearchSlopes];
 };
 
 // Inlined into its two callers (the slope search, measure_ridge): the
@@ -278,7 +294,7 @@ struct Memo {
 // towards `stop` (exclusive), step dir = +1 or -1: the best slope and the
 // columns it accepts, written into cols; returns the number written.
 template <typename T>
-int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& wins, Memo* memo,
+int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Memo* memo,
                 float min_peak, int anchor, double y0, int dir, int stop, StripeColumns& cols) {
   const int span = (stop - anchor) * dir - 1;  // empty columns available
   if (span < p.min_run_columns) return 0;
@@ -323,14 +339,27 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& win
     }
     if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
   }
+  const int need = std::min(p.min_run_columns, k_search);
   for (int sign = -1; sign <= 1; sign += 2) {
     for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
       const double s = sign * (p.min_slope_px + i * p.slope_step_px);
-      const Window win = wins.at(s);
+      const Window win = wins.at_step(i);
+      // A slope counts only with at least `need` columns accepted (fewer
+      // and the search finds no face, whichever slope is best) and replaces
+      // the best only with at least best_n: its columns 1 .. P, P the larger
+      // of the two. Where P >= 2 its column P (the farthest of them from the
+      // piece, where a wrong slope is farthest off the face) is tried first
+      // (t = 0), and where it is not accepted, the slope can do neither (the
+      // outcome found without its nearer columns; measurements are a
+      // column's, row's and window's alone, so the order they are made in
+      // changes none). Then columns t = 1, 2, ... as they come.
+      const int probe = std::max(best_n, need);
       int n = 0;
       float light = 0.0f;
-      for (int k = 1; k <= k_search; ++k) {
+      bool out = false;
+      for (int t = probe >= 2 ? 0 : 1; t <= k_search; ++t) {
+        const int k = t == 0 ? probe : t;
         const double y = y0 + s * k;
         const int yc = round_row(y);
         Memo& m = memo[k];
@@ -340,10 +369,15 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& win
           m.half = win.half;
           m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, win, min_peak, &m.rg);
         }
-        if (!m.found || !on_path(m.rg, y, p)) break;
+        if (!m.found || !on_path(m.rg, y, p)) {
+          out = t == 0;
+          break;
+        }
+        if (t == 0) continue;
         ++n;
         light += m.rg.light;
       }
+      if (out) continue;
       if (n > best_n || (n == best_n && light > best_light)) {  // n >= 1: column 1 accepted
         best_n = n;
         best_light = light;
@@ -352,7 +386,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& win
       }
     }
   }
-  if (best_n < std::min(p.min_run_columns, k_search)) return 0;
+  if (best_n < need) return 0;
   // Follow the face: the next row from the last centre at the slope the
   // accepted centres show (the searched slope until three are accepted).
   const float roi_y = static_cast<float>(cols.roi.y);
@@ -409,7 +443,7 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
   const std::uint8_t* cut = cols.cut.data();
   const auto min_peak = static_cast<float>(p.min_peak * full_scale);
   const float roi_y = static_cast<float>(cols.roi.y);
-  const Windows wins(p);
+  Windows wins(p);
   Memo memo[kMaxSearch + 1];
   int filled = 0;
   int c = 0;
