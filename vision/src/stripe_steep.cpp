@@ -1,6 +1,7 @@
 #include "seamtrack/vision/stripe_steep.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -57,6 +58,8 @@ template <typename T>
 struct ColumnView {
   ColumnView(const cv::Mat& img, int c)
       : base(img.ptr<T>(0) + c), stride(img.step[0] / sizeof(T)), rows(img.rows) {}
+  ColumnView(const T* column, const cv::Mat& img)
+      : base(column), stride(img.step[0] / sizeof(T)), rows(img.rows) {}
   int operator()(int r) const { return base[static_cast<std::size_t>(r) * stride]; }
   static constexpr bool kEightBit = sizeof(T) == 1;
   const T* base;
@@ -103,24 +106,25 @@ inline Window window_for(const SteepFaceParams& p, double slope) {
 }
 
 // The windows of one frame's pass: with half_px_per_slope 0 every slope's
-// window is the same one, made once; else the slope search's slopes
+// window is the same one, made once; the slope search's slopes
 // (min_slope_px + i slope_step_px, either sign: the window depends on the
-// slope's magnitude alone) have theirs made once a frame, on first use, the
-// first kSearchSlopes of them (the defaults search 37 a sign).
+// slope's magnitude alone) have theirs made once a frame, the first
+// kSearchSlopes of them (the defaults search 37 a sign), as a search first
+// needs them (prepare()).
 constexpr int kSearchSlopes = 128;
 struct Windows {
   explicit Windows(const SteepFaceParams& params)
       : p(params), by_slope(params.half_px_per_slope > 0.0), flat(window_for(params, 0.0)) {}
   Window at(double slope) const { return by_slope ? window_for(p, slope) : flat; }
+  // The windows of the search's slopes 0 .. steps made (at most kSearchSlopes).
+  void prepare(int steps) {
+    const int want = std::min(steps + 1, kSearchSlopes);
+    for (; made < want; ++made)
+      step[made] = by_slope ? window_for(p, p.min_slope_px + made * p.slope_step_px) : flat;
+  }
   // The window of the search's slope i (|slope| = min_slope_px + i slope_step_px).
-  Window at_step(int i) {
-    if (!by_slope) return flat;
-    if (i >= kSearchSlopes) return window_for(p, p.min_slope_px + i * p.slope_step_px);
-    while (made <= i) {
-      step[made] = window_for(p, p.min_slope_px + made * p.slope_step_px);
-      ++made;
-    }
-    return step[i];
+  Window at_step(int i) const {
+    return i < made ? step[i] : at(p.min_slope_px + i * p.slope_step_px);
   }
   const SteepFaceParams& p;
   bool by_slope;
@@ -152,7 +156,19 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   const int reach = win.reach;
   const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
   int key = -1;  // r0 <= yc <= r1: the range is never empty
-  {
+  if (r1 - r0 == 6) {
+    // The defaults' range (max_offset_px 2: 3 rows each side), unrolled.
+    const T* q = px.base + static_cast<std::size_t>(r0 - 1) * px.stride;
+    const std::size_t st = px.stride;
+    const int x0 = q[0], x1 = q[st], x2 = q[2 * st], x3 = q[3 * st], x4 = q[4 * st],
+              x5 = q[5 * st], x6 = q[6 * st], x7 = q[7 * st], x8 = q[8 * st];
+    const int k0 = (x0 + x1 + x2) * 256 + 255, k1 = (x1 + x2 + x3) * 256 + 254,
+              k2 = (x2 + x3 + x4) * 256 + 253, k3 = (x3 + x4 + x5) * 256 + 252,
+              k4 = (x4 + x5 + x6) * 256 + 251, k5 = (x5 + x6 + x7) * 256 + 250,
+              k6 = (x6 + x7 + x8) * 256 + 249;
+    key = std::max(std::max(std::max(k0, k1), std::max(k2, k3)),
+                   std::max(std::max(k4, k5), k6));
+  } else {
     int x0 = px(r0 - 1), x1 = px(r0);
     for (int r = r0; r <= r1; ++r) {
       const int x2 = px(r + 1);
@@ -340,6 +356,9 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
   }
   const int need = std::min(p.min_run_columns, k_search);
+  wins.prepare(steps);
+  std::array<const T*, kMaxSearch + 1> base{};  // column anchor + dir k's pixels
+  for (int k = 1; k <= k_search; ++k) base[k] = ColumnView<T>(img, anchor + dir * k).base;
   for (int sign = -1; sign <= 1; sign += 2) {
     for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
@@ -367,7 +386,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
           m.valid = true;
           m.yc = yc;
           m.half = win.half;
-          m.found = ridge_at<T>(ColumnView<T>(img, anchor + dir * k), yc, p, win, min_peak, &m.rg);
+          m.found = ridge_at<T>(ColumnView<T>(base[k], img), yc, p, win, min_peak, &m.rg);
         }
         if (!m.found || !on_path(m.rg, y, p)) {
           out = t == 0;
