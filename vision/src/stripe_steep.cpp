@@ -193,11 +193,13 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   // extends the ridge, bridge_rows + 1 rows below half in a row end it.
   const int bridge = p.bridge_rows;
   int a = pr, b = pr;
+  const std::size_t st = px.stride;
   {
     int x1 = px(pr - 1), x2 = px(pr);  // rows r, r + 1 of the sum about r
     int below = 0;
-    for (int r = pr - 1; r > lo; --r) {
-      const int x0 = px(r - 1);
+    const T* q = px.base + static_cast<std::size_t>(pr - 2) * st;  // row r - 1
+    for (int r = pr - 1; r > lo; --r, q -= st) {
+      const int x0 = *q;
       const int s = x0 + x1 + x2;
       x2 = x1;
       x1 = x0;
@@ -212,8 +214,9 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   {
     int x0 = px(pr), x1 = px(pr + 1);  // rows r - 1, r of the sum about r
     int below = 0;
-    for (int r = pr + 1; r < hi; ++r) {
-      const int x2 = px(r + 1);
+    const T* q = px.base + static_cast<std::size_t>(pr + 2) * st;  // row r + 1
+    for (int r = pr + 1; r < hi; ++r, q += st) {
+      const int x2 = *q;
       const int s = x0 + x1 + x2;
       x0 = x1;
       x1 = x2;
