@@ -82,5 +82,11 @@ awk 'NR == FNR { label[$1] = $0; next } { print label[$1], $2, $3, $4, $5, $6, $
   "$out/labels" "$out/counts" | sort -k15,15nr | head -n "$frames" |
   awk '{ printf "%5d %-9s %-5s %3d %6d %6d %6d %4d %-12s %9d %9d %9d %9d %9d %9d\n",
          $1, $2, $3, $4, $5, $6, $7, $8, $9, $15, $10, $11, $12, $13, $14 }'
-# The median frame's instructions, for the tail's ratio.
-awk '{ print $7 }' "$out/counts" | sort -n | awk '{ v[NR] = $1 } END { printf "median frame: Pipeline::process %d instructions (%d frames)\n", v[int((NR + 1) / 2)], NR }'
+# The median frame's instructions, the p99 frame's (nearest rank) and the
+# slowest decile's mean, for the tail's ratio (issue 20: p99 / median).
+awk '{ print $7 }' "$out/counts" | sort -n | awk '{ v[NR] = $1 } END {
+  m = v[int((NR + 1) / 2)]; p = v[int((99 * NR + 99) / 100)]; d = int((NR + 9) / 10)
+  for (i = NR - d + 1; i <= NR; ++i) t += v[i]
+  printf "median frame: Pipeline::process %d instructions (%d frames)\n", m, NR
+  printf "p99 frame: %d (%.2f x the median); slowest %d frames: %.0f on average (%.2f x)\n",
+         p, p / m, d, t / d, t / d / m }'
