@@ -245,8 +245,9 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
     __m128d v01 = _mm_setzero_pd(), v23 = v01, w01 = v01, w23 = v01;
     __m128d r01 = _mm_setr_pd(r, r + 1), r23 = _mm_setr_pd(r + 2, r + 3);
     const __m128d four = _mm_set1_pd(4.0);
-    for (; r + 3 <= b; r += 4) {
-      const __m128 p4 = _mm_cvtepi32_ps(_mm_setr_epi32(px(r), px(r + 1), px(r + 2), px(r + 3)));
+    const T* q = px.base + static_cast<std::size_t>(r) * st;  // row r
+    for (; r + 3 <= b; r += 4, q += 4 * st) {
+      const __m128 p4 = _mm_cvtepi32_ps(_mm_setr_epi32(q[0], q[st], q[2 * st], q[3 * st]));
       const __m128 v = _mm_max_ps(_mm_sub_ps(p4, vbg), _mm_setzero_ps());  // std::max(0, .)
       const __m128d d01 = _mm_cvtps_pd(v), d23 = _mm_cvtps_pd(_mm_movehl_ps(v, v));
       v01 = _mm_add_pd(v01, d01);
