@@ -908,6 +908,24 @@ TEST(ButtTilt, AWallFollowedInTheImageLeavesNoRoomForADropout) {
   expect_measured({{21, 59}, {26, 12}, {27, 29}, {38, 21}}, 2, kSeamTolMm, kGapTolMm);
 }
 
+// Hard tilted butt frames (seeds 20-45, in and out of sample) whose lit gap
+// wall left the profile no line: steep in the image, its columns' light is
+// spread over many rows, and the extractor kept none of it (short isolated
+// runs, or columns the ROI's edge rows cut where the wall reaches them).
+// Followed in the image from its plate's end (image_wall_deepest), it reaches
+// where the rays past the other plate's corner cut it off: no room for a
+// dropout beside the gap on that side, the seam measured (without it each is
+// refused by the dropout room, q 0, its answer 0.3-12 um off).
+TEST(ButtTilt, AWallThatLeftNoLineIsFollowedFromItsPlatesEnd) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle, as the wall rules' frames above.
+  constexpr double kSeamTolMm = 0.015;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  // Seed, frame of the hard set.
+  expect_measured({{20, 21}, {23, 7}, {25, 23}, {31, 29}, {41, 14}, {45, 39}}, 2, kSeamTolMm,
+                  kGapTolMm);
+}
+
 // Hard frames whose lit wall, followed in the image, passes a ghost or
 // spatter lying beside its course in the trace's window (brighter, a dip
 // between): the wall's own peak on its course carries the trace on to where

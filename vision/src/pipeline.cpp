@@ -184,9 +184,11 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   }
   segmenter_.segment(profile, segments);
   profile.image = &image;
+  profile.table = table_.get();
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,
                                       &features, window);
   profile.image = nullptr;
+  profile.table = nullptr;
   // The seam's column is where the camera sees p_S (exact projection): the
   // profile's own columns need not run monotonically in y_S near a step.
   if (seam.status == SeamStatus::kOk || seam.status == SeamStatus::kLowQuality) {

@@ -1176,6 +1176,174 @@ std::optional<Eigen::Vector2d> wall_traced_deepest(const Profile& pr, const Segm
   return Eigen::Vector2d(wall.centroid + wall.dir * (u_mean + u_per_col * (held - c_wall)));
 }
 
+// Butt: a lit gap wall that left the profile no line. Steep in the image, its
+// columns' light spreads over many rows at a low peak; the extractor's
+// continuity path takes a few of them and drops them as short isolated runs,
+// and where the wall reaches the ROI's edge rows the cut columns hide the rest
+// (hard frames refused for the dropout room: no wall piece in 45 of 69). The
+// wall still starts at its plate's top edge and runs deeper, straight in the
+// image as in the laser plane. From the plate's seam-side end column (side
+// +1: its end, -1: its start) towards the other plate's (stop_column,
+// exclusive), the slope (kImageWallMinRowsPerColumn ..
+// kImageWallMaxRowsPerColumn rows per column, deeper) whose straight path
+// holds all of the first kImageWallSearchColumns columns (the most light
+// among those) is followed as wall_traced_deepest follows a wall piece (its
+// course refitted through the plate's end point and the columns held, as
+// steep, the same way; the first column that fails ends it: a dropout's
+// columns hold no light), each column's light measured over the rows a line
+// of the plates' FWHM (fwhm_px, across it) spans at that slope: fwhm_px
+// sqrt(1 + slope^2). At least kImageWallMinColumns columns must hold it, and
+// the columns, triangulated (Profile::table), must lie on one line that is a
+// gap wall: >= kWallMinAngleDeg off the plate, meeting the plate's line
+// within two columns of its end, in the gap (short of the other plate's end,
+// behind the nearer plate's surface within 3 noise_ref). Returns the wall's
+// deepest held point on that line (laser plane, mm); nullopt where none
+// holds or the image, the table or the contrast is not known.
+constexpr double kImageWallMinRowsPerColumn = 1.5;  // the steep-face pass's flattest
+constexpr double kImageWallMaxRowsPerColumn = 10.0;
+constexpr double kImageWallSlopeStep = 0.25;
+constexpr int kImageWallSearchColumns = 4;
+constexpr int kImageWallMinColumns = 4;
+std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segment& plate,
+                                                  int side, const Segment& other, int stop_column,
+                                                  double fwhm_px, const Eigen::Vector2d& n_yz,
+                                                  const SeamParams& p) {
+  const cv::Mat* img = pr.image;
+  const TriangulationTable* table = pr.table;
+  if (!img || !table || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1))
+    return {};
+  if (!(pr.detect_peak > 0.0) || !(fwhm_px > 0.0)) return {};
+  const int e = side > 0 ? plate.last : plate.first;
+  const int c_e = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(e)]));
+  const double r_e = pr.row_px[static_cast<std::size_t>(e)];
+  const int step = stop_column > c_e ? 1 : -1;
+  if (step * (stop_column - c_e) <= kImageWallMinColumns) return {};
+  const auto yz_at = [&](double c, double r, Eigen::Vector2d* q) {
+    Eigen::Vector3d x;
+    if (!table->lookup(static_cast<int>(std::lround(c)), r, &x)) return false;
+    *q = Eigen::Vector2d(x.y(), x.z());
+    return true;
+  };
+  // Which way the rows go deeper (away from the sensor) in this column.
+  Eigen::Vector2d q0, q1;
+  if (!yz_at(c_e, r_e, &q0) || !yz_at(c_e, r_e + 4.0, &q1)) return {};
+  const double deeper = n_yz.dot(q1) < n_yz.dot(q0) ? 1.0 : -1.0;
+  const auto at = [&](int r, int c) {
+    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, c))
+                                  : static_cast<double>(img->at<std::uint16_t>(r, c));
+  };
+  // Column c's light on a course through row r_exact at `slope` rows per
+  // column: its centre (the light about the brightest local maximum within
+  // half the line's rows of the course, above the darker end of the rows it
+  // spans) within half those rows of the course; light: its peak.
+  const auto held_at = [&](int c, double r_exact, double slope, double* centre, double* light) {
+    if (c < 0 || c >= img->cols) return false;
+    const double rows = fwhm_px * std::sqrt(1.0 + slope * slope);
+    const int half = static_cast<int>(std::ceil(rows)), core = static_cast<int>(std::ceil(0.5 * rows));
+    const int r_line = static_cast<int>(std::lround(r_exact));
+    const int lo = r_line - half, hi = r_line + half;
+    if (lo < 1 || hi > img->rows - 2) return false;
+    int r_peak = -1;
+    for (int r = std::max(lo, r_line - core); r <= std::min(hi, r_line + core); ++r)
+      if (at(r, c) >= at(r - 1, c) && at(r, c) >= at(r + 1, c) &&
+          (r_peak < 0 || at(r, c) > at(r_peak, c)))
+        r_peak = r;
+    if (r_peak < 0) return false;
+    const double bg = std::min(at(lo - 1, c), at(hi + 1, c));
+    if (at(r_peak, c) - bg < pr.detect_peak) return false;
+    double sum = 0.0, sum_r = 0.0;
+    for (int r = std::max(lo, r_peak - core); r <= std::min(hi, r_peak + core); ++r) {
+      const double v = std::max(0.0, at(r, c) - bg);
+      sum += v;
+      sum_r += v * r;
+    }
+    if (!(sum > 0.0) || std::abs(sum_r / sum - r_exact) > 0.5 * rows) return false;
+    *centre = sum_r / sum;
+    *light = at(r_peak, c) - bg;
+    return true;
+  };
+  // The slope search over the first columns.
+  double best_slope = 0.0, best_light = 0.0;
+  int best_n = 0;
+  for (double s = kImageWallMinRowsPerColumn; s <= kImageWallMaxRowsPerColumn + 1e-9;
+       s += kImageWallSlopeStep) {
+    int n = 0;
+    double light = 0.0;
+    for (int k = 1; k <= kImageWallSearchColumns; ++k) {
+      double centre = 0.0, l = 0.0;
+      if (!held_at(c_e + step * k, r_e + deeper * s * k, deeper * s, &centre, &l)) break;
+      ++n;
+      light += l;
+    }
+    if (n > best_n || (n == best_n && light > best_light)) {
+      best_n = n;
+      best_light = light;
+      best_slope = deeper * s;
+    }
+  }
+  if (best_n < kImageWallSearchColumns) return {};
+  // Follow it: the course is the least-squares line of row against the
+  // columns crossed (k) through the plate's end point and the columns held.
+  double n = 1.0, sk = 0.0, sr = r_e, skk = 0.0, skr = 0.0;
+  constexpr int kMaxWallColumns = 128;
+  std::array<Eigen::Vector2d, kMaxWallColumns> pts;
+  int n_pts = 0;
+  for (int k = 1; step * (stop_column - (c_e + step * k)) >= 1 && n_pts < kMaxWallColumns; ++k) {
+    const double var = skk - sk * sk / n;
+    const double slope = n >= 3.0 && var > 0.0 ? (skr - sk * sr / n) / var : best_slope;
+    // Still the wall's course: as steep, the same way.
+    if (!(slope * best_slope > 0.0) || !(std::abs(slope) >= kWallTraceMinRowsPerColumn)) break;
+    const double r_exact = sr / n + slope * (k - sk / n);
+    double centre = 0.0, light = 0.0;
+    const int c = c_e + step * k;
+    if (!held_at(c, r_exact, slope, &centre, &light)) break;
+    Eigen::Vector2d q;
+    if (!yz_at(c, centre, &q)) break;
+    pts[static_cast<std::size_t>(n_pts++)] = q;
+    n += 1.0;
+    sk += k;
+    sr += centre;
+    skk += double(k) * k;
+    skr += k * centre;
+  }
+  if (n_pts < kImageWallMinColumns) return {};
+  // The held columns' line in the laser plane (total least squares).
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (int i = 0; i < n_pts; ++i) m += pts[static_cast<std::size_t>(i)];
+  m /= n_pts;
+  double syy = 0.0, szz = 0.0, syz = 0.0;
+  for (int i = 0; i < n_pts; ++i) {
+    const Eigen::Vector2d d = pts[static_cast<std::size_t>(i)] - m;
+    syy += d.x() * d.x();
+    szz += d.y() * d.y();
+    syz += d.x() * d.y();
+  }
+  const double theta = 0.5 * std::atan2(2.0 * syz, syy - szz);
+  const Eigen::Vector2d dir(std::cos(theta), std::sin(theta));
+  if (angle_between(dir, plate.dir) < kWallMinAngleDeg * M_PI / 180.0) return {};
+  // It meets the plate's line within two columns of the plate's end.
+  const double pitch = column_pitch_mm(pr, plate);
+  Eigen::Vector2d x;
+  if (!(pitch > 0.0) || !intersect(m, dir, plate.centroid, plate.dir, &x)) return {};
+  const Eigen::Vector2d& plate_end = side > 0 ? plate.end : plate.start;
+  if ((x - plate_end).norm() > 2.0 * pitch) return {};
+  // In the gap: behind the nearer plate's surface, short of the other
+  // plate's end along the plates.
+  const Eigen::Vector2d t = plus_y(plus_y(plate.dir) + plus_y(other.dir)).normalized();
+  const double top = std::max(n_yz.dot(plate.centroid), n_yz.dot(other.centroid));
+  const double tol_h = 3.0 * p.noise_ref_mm;
+  const Eigen::Vector2d& other_end = side > 0 ? other.start : other.end;
+  const double towards = t.dot(other_end - plate_end) >= 0.0 ? 1.0 : -1.0;
+  int deepest = 0;
+  for (int i = 0; i < n_pts; ++i) {
+    const Eigen::Vector2d& q = pts[static_cast<std::size_t>(i)];
+    if (n_yz.dot(q) > top + tol_h) return {};
+    if (towards * t.dot(q - other_end) > 2.0 * pitch) return {};
+    if (n_yz.dot(q) < n_yz.dot(pts[static_cast<std::size_t>(deepest)])) deepest = i;
+  }
+  return Eigen::Vector2d(m + dir * dir.dot(pts[static_cast<std::size_t>(deepest)] - m));
+}
+
 // Butt: how strongly a plate's own stripe runs on into image column c: the
 // plate's course in the image (least-squares row against column through its
 // kPlateCoursePoints seam-side profile points; side +1: its end, -1: its
@@ -2588,6 +2756,27 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
                                                 wall_edge_a ? edge_a : edge_b,
                                                 wall_edge_a ? edge_b : edge_a, *wall_deepest);
+        if (!f.gap_wall && wall_last < 0) {
+          // No wall piece between the plates: a lit wall the extractor
+          // dropped is followed in the image from its plate's end
+          // (image_wall_deepest); one plate's only (both: light that is no
+          // one wall).
+          const double fwhm = std::max(median_width_px(pr, a, +1), median_width_px(pr, b, -1));
+          const auto col = [&](int i) {
+            return static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(i)]));
+          };
+          const std::optional<Eigen::Vector2d> from_a =
+              image_wall_deepest(pr, a, +1, b, col(b.first), fwhm, n_yz, p);
+          const std::optional<Eigen::Vector2d> from_b =
+              image_wall_deepest(pr, b, -1, a, col(a.last), fwhm, n_yz, p);
+          if (from_a.has_value() != from_b.has_value()) {
+            f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, from_a ? a : b, from_a ? b : a,
+                                                  from_a ? edge_a : edge_b,
+                                                  from_a ? edge_b : edge_a,
+                                                  from_a ? *from_a : *from_b);
+            f.gap_wall_image = true;
+          }
+        }
         // The lower plate's edge may be hidden: the nearer plate's edge
         // shadows it from the laser or hides it from the camera (a ray past
         // that edge meets the lower plate short of the lower edge). Then the

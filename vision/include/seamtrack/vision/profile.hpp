@@ -71,6 +71,10 @@ struct Profile {
   // only: seam features read a column the extractor left empty from it
   // (a butt step's column, which holds both plates' light at two rows).
   const cv::Mat* image = nullptr;
+  // The table the profile was triangulated through (null: not known), set
+  // with `image`: seam features place light they read from the image (a butt
+  // gap's lit wall that left no line, seam_features.cpp) in the laser plane.
+  const TriangulationTable* table = nullptr;
   Eigen::Vector2d yz(int i) const {
     return {y_mm[static_cast<std::size_t>(i)], z_mm[static_cast<std::size_t>(i)]};
   }

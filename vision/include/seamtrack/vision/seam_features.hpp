@@ -160,6 +160,9 @@ struct SeamFeatures {
   // butt: a lit gap wall between the plates gave a plate's edge (where the
   // wall's line meets the plate's).
   bool gap_wall = false;
+  // butt: no wall piece, but a lit wall followed in the image from one
+  // plate's end gave wall_ray_edge_mm (vision/doc/seam-features.md, butt).
+  bool gap_wall_image = false;
   // butt, a lit gap wall on one plate: how far (mm, along the plates) the
   // other plate's edge lies from where the rays past it reach the wall's
   // deepest seen point (the wall is lit and seen down to there). Small:
