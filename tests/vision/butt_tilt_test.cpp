@@ -486,7 +486,8 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           "%+.3f (%s upper)\n",
           static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
           gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
-          m.gap_mm, m.quality, text.c_str(), d.features.gap_wall ? 1 : 0,
+          m.gap_mm, m.quality, text.c_str(),
+          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm, ey,
           edge_out_a, edge_out_b, upper_a ? "a" : "b");
     }
@@ -521,10 +522,11 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
-          d.features.dropout_evidence_mm, d.features.gap_wall ? 1 : 0, d.features.wall_ray_edge_mm,
-          d.features.q_fit, d.features.q_support, d.features.q_geometry, d.features.q_unique,
-          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points,
-          shadow.hidden_mm,
+          d.features.dropout_evidence_mm,
+          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
+          d.features.wall_ray_edge_mm, d.features.q_fit, d.features.q_support,
+          d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
+          d.features.gap_clutter_points, shadow.hidden_mm,
           shadow.undecidable ? " (undecidable)"
                              : (shadow.within_column ? " (within a column)" : ""));
       for (int i = 0; i < d.segments.count; ++i) {

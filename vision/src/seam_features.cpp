@@ -1204,8 +1204,8 @@ constexpr double kImageWallMaxRowsPerColumn = 10.0;
 constexpr double kImageWallSlopeStep = 0.25;
 constexpr int kImageWallSearchColumns = 4;
 constexpr int kImageWallMinColumns = 4;
-std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segment& plate,
-                                                  int side, const Segment& other, int stop_column,
+std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segment& plate, int side,
+                                                  const Segment& other, int stop_column,
                                                   double fwhm_px, const Eigen::Vector2d& n_yz,
                                                   const SeamParams& p) {
   const cv::Mat* img = pr.image;
@@ -1239,7 +1239,8 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
   const auto held_at = [&](int c, double r_exact, double slope, double* centre, double* light) {
     if (c < 0 || c >= img->cols) return false;
     const double rows = fwhm_px * std::sqrt(1.0 + slope * slope);
-    const int half = static_cast<int>(std::ceil(rows)), core = static_cast<int>(std::ceil(0.5 * rows));
+    const int half = static_cast<int>(std::ceil(rows)),
+              core = static_cast<int>(std::ceil(0.5 * rows));
     const int r_line = static_cast<int>(std::lround(r_exact));
     const int lo = r_line - half, hi = r_line + half;
     if (lo < 1 || hi > img->rows - 2) return false;
@@ -2770,10 +2771,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const std::optional<Eigen::Vector2d> from_b =
               image_wall_deepest(pr, b, -1, a, col(a.last), fwhm, n_yz, p);
           if (from_a.has_value() != from_b.has_value()) {
-            f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, from_a ? a : b, from_a ? b : a,
-                                                  from_a ? edge_a : edge_b,
-                                                  from_a ? edge_b : edge_a,
-                                                  from_a ? *from_a : *from_b);
+            f.wall_ray_edge_mm =
+                wall_ray_edge_mm(p, t, from_a ? a : b, from_a ? b : a, from_a ? edge_a : edge_b,
+                                 from_a ? edge_b : edge_a, from_a ? *from_a : *from_b);
             f.gap_wall_image = true;
           }
         }
