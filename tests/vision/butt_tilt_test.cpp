@@ -486,7 +486,8 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           "%+.3f (%s upper)\n",
           static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
           gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
-          m.gap_mm, m.quality, text.c_str(), d.features.gap_wall ? 1 : 0,
+          m.gap_mm, m.quality, text.c_str(),
+          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm, ey,
           edge_out_a, edge_out_b, upper_a ? "a" : "b");
     }
@@ -521,10 +522,11 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           set, k, s.bright ? "bright" : "diffuse", alpha_deg, gt.seam.gap_mm, gt.seam.mismatch_mm,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
-          d.features.dropout_evidence_mm, d.features.gap_wall ? 1 : 0, d.features.wall_ray_edge_mm,
-          d.features.q_fit, d.features.q_support, d.features.q_geometry, d.features.q_unique,
-          d.features.q_coverage, d.features.q_direction, d.features.gap_clutter_points,
-          shadow.hidden_mm,
+          d.features.dropout_evidence_mm,
+          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
+          d.features.wall_ray_edge_mm, d.features.q_fit, d.features.q_support,
+          d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
+          d.features.gap_clutter_points, shadow.hidden_mm,
           shadow.undecidable ? " (undecidable)"
                              : (shadow.within_column ? " (within a column)" : ""));
       for (int i = 0; i < d.segments.count; ++i) {
@@ -906,6 +908,24 @@ TEST(ButtTilt, AWallFollowedInTheImageLeavesNoRoomForADropout) {
   constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
   // Seed, frame of the hard set.
   expect_measured({{21, 59}, {26, 12}, {27, 29}, {38, 21}}, 2, kSeamTolMm, kGapTolMm);
+}
+
+// Hard tilted butt frames (seeds 20-45, in and out of sample) whose lit gap
+// wall left the profile no line: steep in the image, its columns' light is
+// spread over many rows, and the extractor kept none of it (short isolated
+// runs, or columns the ROI's edge rows cut where the wall reaches them).
+// Followed in the image from its plate's end (image_wall_deepest), it reaches
+// where the rays past the other plate's corner cut it off: no room for a
+// dropout beside the gap on that side, the seam measured (without it each is
+// refused by the dropout room, q 0, its answer 0.3-12 um off).
+TEST(ButtTilt, AWallThatLeftNoLineIsFollowedFromItsPlatesEnd) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle, as the wall rules' frames above.
+  constexpr double kSeamTolMm = 0.015;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  // Seed, frame of the hard set.
+  expect_measured({{20, 21}, {23, 7}, {25, 23}, {31, 29}, {41, 14}, {45, 39}}, 2, kSeamTolMm,
+                  kGapTolMm);
 }
 
 // Hard frames whose lit wall, followed in the image, passes a ghost or
