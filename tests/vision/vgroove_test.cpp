@@ -361,6 +361,100 @@ TEST(SteepFacePass, FillsNoColumnOffTheFaceBesideAGlow) {
   EXPECT_GT(on.found.on_face, off.on_face);
 }
 
+// The steep-face frame with another light over the face's first
+// kOtherColumns columns: a line dimmer than the plate's and wider (a ghost:
+// a third as bright, 1.6 times as wide), starting kOtherJumpPx rows above
+// the plate's end (farther than a searched face moves over the two columns
+// from the plate's end: the extractor leaves the corner column empty) and
+// running away from the face; the extractor takes it there, the face's
+// light there has no candidate of its own. face_sigma / face_peak: the
+// face's line (8-bit units, clipped at 255).
+constexpr int kOtherColumns = 20;
+constexpr double kOtherJumpPx = 30.0, kOtherSlope = -0.6;
+cv::Mat face_under_another_line(double face_sigma, double face_peak,
+                                std::vector<std::optional<double>>* face) {
+  std::vector<std::optional<double>> plate(kWidth), other(kWidth);
+  face->assign(kWidth, std::nullopt);
+  for (int c = 0; c < kWidth; ++c) {
+    if (c < kFaceFirst) plate[c] = kPlateRow;
+    if (c >= kFaceFirst + kFaceColumns) plate[c] = kPlateRow + kFaceSlope * kFaceColumns;
+    if (c >= kFaceFirst && c < kFaceFirst + kFaceColumns)
+      (*face)[c] = kPlateRow + kFaceSlope * (c - kFaceFirst + 0.5);
+    if (c > kFaceFirst && c < kFaceFirst + kOtherColumns)
+      other[c] = kPlateRow - kOtherJumpPx + kOtherSlope * (c - kFaceFirst);
+  }
+  cv::Mat img = test::stripe_image(kWidth, kHeight, plate, plate_spec());
+  test::add_stripe(img, *face, face_sigma, face_peak, 255.0);
+  test::add_stripe(img, other, 1.6 * kPlateSigma, kPlatePeak / 3.0, 255.0);
+  return img;
+}
+
+// Face columns under the other line: how many the extractor gives the
+// other line, and after the pass how many lie on the face, on the other
+// line, elsewhere.
+struct UnderOther {
+  int other_before = 0, on_face = 0, on_other = 0, elsewhere = 0;
+};
+UnderOther pass_under_another_line(const cv::Mat& img,
+                                   const std::vector<std::optional<double>>& face,
+                                   const SteepFaceParams& p) {
+  StripeExtractor ex(StripeParams{}, kWidth, kHeight);
+  StripeColumns out(kWidth);
+  EXPECT_EQ(ex.extract(img, Roi{0, 0, kWidth, kHeight}, out), FrameError::kNone);
+  const auto other_row = [](int c) {
+    return kPlateRow - kOtherJumpPx + kOtherSlope * (c - kFaceFirst);
+  };
+  UnderOther u;
+  for (int c = kFaceFirst + 1; c < kFaceFirst + kOtherColumns; ++c)
+    if (out.valid[c] && std::abs(out.row_px[c] - other_row(c)) <= kOnFacePx) ++u.other_before;
+  recover_steep_faces(p, img, 65535.0, out);
+  for (int c = kFaceFirst + 1; c < kFaceFirst + kOtherColumns; ++c) {
+    if (!out.valid[c]) continue;
+    if (std::abs(out.row_px[c] - *face[c]) <= kOnFacePx)
+      ++u.on_face;
+    else if (std::abs(out.row_px[c] - other_row(c)) <= kOnFacePx)
+      ++u.on_other;
+    else
+      ++u.elsewhere;
+  }
+  return u;
+}
+
+TEST(SteepFacePass, FollowsAFaceThroughAnotherLinesColumns) {
+  // The dim spread face (FWHM 8 rows, peak under a quarter of the plate's)
+  // continues the plate's end; the other line starts 30 rows off it.
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = face_under_another_line(kFaceSigma, kFacePeak, &face);
+  SteepFaceParams without;
+  without.through_other_lines = false;
+  const UnderOther off = pass_under_another_line(img, face, without);
+  const UnderOther on = pass_under_another_line(img, face, SteepFaceParams{});
+  std::printf(
+      "[steep-pass] a face under another line (%d columns, the extractor's %d): on the face "
+      "without the rule %d, with it %d; on the other line %d / %d, elsewhere %d / %d\n",
+      kOtherColumns, on.other_before, off.on_face, on.on_face, off.on_other, on.on_other,
+      off.elsewhere, on.elsewhere);
+  ASSERT_GE(on.other_before, kOtherColumns - 2);  // the extractor takes the other line
+  constexpr int kEndColumns = 2;                  // the corner's columns share the plate's light
+  EXPECT_GE(on.on_face, kOtherColumns - kEndColumns);
+  EXPECT_LE(off.on_face, kEndColumns);
+  EXPECT_EQ(on.elsewhere, 0);
+}
+
+TEST(SteepFacePass, AClippedFaceDoesNotTakeAnotherLinesColumns) {
+  // The same face bright enough to clip at full scale and too wide for the
+  // extractor (FWHM 14 rows): its ridge is a bloomed plateau, the other
+  // line keeps its columns.
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = face_under_another_line(6.0, 3.0 * kPlatePeak, &face);
+  const UnderOther on = pass_under_another_line(img, face, SteepFaceParams{});
+  std::printf("[steep-pass] a clipped face under another line: on the face %d, on the line %d\n",
+              on.on_face, on.on_other);
+  // The extractor takes the other line but where the face's own light is bright enough.
+  ASSERT_GE(on.other_before, kOtherColumns / 2);
+  EXPECT_EQ(on.on_other, on.other_before);
+}
+
 TEST(SteepFacePass, LeavesAFrameWithoutGapsAlone) {
   // A flat line over the whole ROI: no empty run between two pieces, the
   // result is unchanged to the bit.

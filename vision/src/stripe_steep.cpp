@@ -388,6 +388,80 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, const Windows& win
   return n;
 }
 
+// SteepFaceParams::through_other_lines: the face followed from the piece's
+// end at `anchor` (step dir) through the columns up to `stop` (exclusive,
+// at most kMaxThroughColumns), empty ones or held by another line. The face
+// takes a held column only where that line lies off its ridge (farther than
+// on_path's tolerance: two lights; on the ridge, the extractor's narrower
+// line is the face's own and is kept); where it takes none, every column is
+// restored (the plain pass's empty runs are not this rule's). Returns
+// whether it took one; *filled: the columns it filled that were empty.
+constexpr int kMaxThroughColumns = 128;
+
+template <typename T>
+bool follow_through(const cv::Mat& img, const SteepFaceParams& p, const Windows& wins, Memo* memo,
+                    float min_peak, int clip, int anchor, int dir, int stop, StripeColumns& cols,
+                    int* filled) {
+  const int span = std::min((stop - anchor) * dir - 1, kMaxThroughColumns);
+  if (span < p.min_run_columns) return false;
+  struct Saved {
+    float row, peak, width;
+    std::uint8_t valid;
+  } saved[kMaxThroughColumns];
+  const auto at = [&](int k) { return static_cast<std::size_t>(anchor + dir * k); };
+  for (int k = 1; k <= span; ++k)
+    saved[k - 1] = {cols.row_px[at(k)], cols.peak[at(k)], cols.width_px[at(k)], cols.valid[at(k)]};
+  const auto restore = [&](int k) {
+    const Saved& v = saved[k - 1];
+    cols.row_px[at(k)] = v.row;
+    cols.peak[at(k)] = v.peak;
+    cols.width_px[at(k)] = v.width;
+    cols.valid[at(k)] = v.valid;
+  };
+  const float roi_y = static_cast<float>(cols.roi.y);
+  const int n = follow_face<T>(img, p, wins, memo, min_peak, anchor,
+                               cols.row_px[static_cast<std::size_t>(anchor)] - roi_y, dir,
+                               anchor + dir * (span + 1), cols);
+  int taken = 0, empty = 0;
+  for (int k = 1; k <= span; ++k) {
+    const Saved& v = saved[k - 1];
+    if (k > n) {
+      restore(k);  // beyond the face (follow_face clears a run it drops)
+    } else if (!v.valid) {
+      ++empty;
+    } else if (std::abs(v.row - cols.row_px[at(k)]) <=
+               std::max(p.max_offset_px, p.max_offset_fwhm * cols.width_px[at(k)])) {
+      restore(k);
+    } else {
+      ++taken;
+    }
+  }
+  // A taken column whose ridge clips at full scale: its FWHM and centroid
+  // are those of a plateau widened by bloom (charge spilled along the
+  // column), which near the root merges with the other face's or the wall's
+  // light; a found line gives way only to a measured ridge.
+  bool clipped = false;
+  for (int k = 1; k <= std::min(n, span) && !clipped; ++k) {
+    if (!saved[k - 1].valid || cols.valid[at(k)] == 0 || cols.row_px[at(k)] == saved[k - 1].row)
+      continue;
+    const ColumnView<T> px(img, anchor + dir * k);
+    const double centre = cols.row_px[at(k)] - roi_y, half = 0.5 * cols.width_px[at(k)];
+    const int r0 = std::max(0, round_row(centre - half)),
+              r1 = std::min(img.rows - 1, round_row(centre + half));
+    for (int r = r0; r <= r1; ++r)
+      if (px(r) >= clip) {
+        clipped = true;
+        break;
+      }
+  }
+  if (taken == 0 || clipped) {
+    for (int k = 1; k <= std::min(n, span); ++k) restore(k);
+    return false;
+  }
+  *filled = empty;
+  return true;
+}
+
 // The last column of the run of nonzero flags that holds column i (v[i] is
 // set), below w: eight flags at a time while none of them is 0.
 inline int run_end(const std::uint8_t* v, int i, int w) {
@@ -400,6 +474,64 @@ inline int run_end(const std::uint8_t* v, int i, int w) {
   }
   while (i + 1 < w && v[i + 1]) ++i;
   return i;
+}
+
+// SteepFaceParams::through_other_lines over the frame's columns after the
+// plain pass: at each piece's end whose next line (across one or more
+// empty columns: the extractor's own jumps are left to it) starts farther
+// from it than a searched face moves over as many columns, the face from
+// the piece's end forwards through the next line's columns
+// (up to the piece after them), else from the next line's start backwards
+// through the piece's (where that line is a piece too). Returns the empty
+// columns filled.
+template <typename T>
+int recover_through(const SteepFaceParams& p, const cv::Mat& img, const Windows& wins, Memo* memo,
+                    float min_peak, int clip, StripeColumns& cols) {
+  const int w = cols.count;
+  const std::uint8_t* valid = cols.valid.data();
+  const std::uint8_t* cut = cols.cut.data();
+  // The farthest a searched face moves per column from the piece's end.
+  const double per_column = p.max_slope_px + p.max_offset_px;
+  int filled = 0;
+  int prev_end = -1;  // the last column of the piece before (-1: none)
+  int c = 0;
+  while (c < w) {
+    if (!valid[c]) {
+      ++c;
+      continue;
+    }
+    const int e = run_end(valid, c, w);
+    int g = e + 1;
+    while (g < w && !valid[g] && !cut[g]) ++g;
+    if (g >= w || !valid[g]) {
+      prev_end = e;
+      c = g;
+      continue;
+    }
+    const auto ie = static_cast<std::size_t>(e), ig = static_cast<std::size_t>(g);
+    if (std::abs(cols.row_px[ig] - cols.row_px[ie]) > per_column * (g - e)) {
+      const int ne = run_end(valid, g, w);
+      int n = 0;
+      if (e - c + 1 >= p.min_piece_columns) {
+        int h = ne + 1;  // the piece after the next line (or a cut column, the end)
+        while (h < w && !valid[h] && !cut[h]) ++h;
+        if (follow_through<T>(img, p, wins, memo, min_peak, clip, e, +1, h, cols, &n)) {
+          filled += n;
+          prev_end = e;
+          c = e + 1;
+          continue;
+        }
+      }
+      if (ne - g + 1 >= p.min_piece_columns) {
+        int h = c - 1;  // the piece before this one (or a cut column, the start)
+        while (h > prev_end && !cut[h]) --h;
+        if (follow_through<T>(img, p, wins, memo, min_peak, clip, g, -1, h, cols, &n)) filled += n;
+      }
+    }
+    prev_end = e;
+    c = g;
+  }
+  return filled;
 }
 
 template <typename T>
@@ -469,6 +601,10 @@ int recover(const SteepFaceParams& p, const cv::Mat& img, double full_scale, Str
     }
     c = g;
   }
+  // Clipped: at the extractor's saturation level (StripeParams::saturation).
+  if (p.through_other_lines)
+    filled += recover_through<T>(p, img, wins, memo, min_peak,
+                                 static_cast<int>(std::ceil(0.995 * full_scale)), cols);
   cols.valid_count += filled;
   return filled;
 }

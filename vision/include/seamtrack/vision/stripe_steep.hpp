@@ -25,7 +25,11 @@
 //     peak above the background and FWHM (wide and dim: seam_features'
 //     quality sees it as a spread line), valid 1;
 //  5. a piece's end column beside a recovered face, much dimmer than the
-//     piece, holds the two lines' light: its row is retaken on the face.
+//     piece, holds the two lines' light: its row is retaken on the face;
+//  6. through_other_lines: where the next line after a piece's end starts
+//     farther off than a searched face moves, the face is followed from the
+//     end through that line's columns too, and takes those where the line
+//     lies off its ridge (never with a clipped ridge).
 // No allocation, no exceptions, no threads or clocks.
 #pragma once
 
@@ -83,6 +87,17 @@ struct SteepFaceParams {
   // fraction of the piece's (its 3 columns before) holds the other line's
   // dim tail: its row is retaken on the face's ridge. 0: kept.
   double retake_dim_ratio = 0.5;
+  // A face's columns held by another light: where the next line after a
+  // piece lies farther from the piece's end than a face the search follows
+  // steps (more than max_slope_px + max_offset_px rows per column), that
+  // line does not continue the piece (a section is continuous at a corner;
+  // on hard V-groove frames it is the other face's ghost, lying across the
+  // dim steep face's columns the extractor found no candidate in). The face
+  // is followed from the piece's end through that line's columns as through
+  // empty ones, and takes each column where the line lies off its ridge
+  // (vision/doc/stripe.md, "Steep-face pass"). false: such columns are left
+  // alone.
+  bool through_other_lines = true;
 
   // Empty string when valid, else the reason (names the field).
   std::string validate() const;
