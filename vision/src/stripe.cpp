@@ -1301,6 +1301,56 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE int max_lane(__m256i v) {
   return _mm_cvtsi128_si32(_mm_max_epi32(x, _mm_shuffle_epi32(x, 0xb1)));
 }
 
+// run()'s pass ahead of its counting sort, 8 columns a step: per column
+// its chosen candidate's half window (gaussian_half_fit's float operations:
+// 1.2 * width + 1, truncated, clamped to 2 .. hw), or no_fit where the
+// column has none, and the candidate's row, background and contrast, the
+// candidates' fields gathered at their byte offsets (a column without one
+// reads its first candidate's and keeps nothing of it). Returns the columns
+// done, a multiple of 8; the rest is run()'s, column by column.
+struct ChosenFields {
+  const std::uint8_t* cands;  // the candidates, kmax a column
+  int cand_bytes, kmax;
+  int width_at, row_at, background_at, contrast_at;  // the fields' byte offsets
+};
+SEAMTRACK_AVX2 int chosen_fields8(const ChosenFields& f, const std::int8_t* choice, int w, int hw,
+                                  int no_fit, std::int8_t* half_fit, int* row, float* bg,
+                                  float* contrast) {
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i column_bytes = _mm256_set1_epi32(f.kmax * f.cand_bytes);
+  const __m256i cand_bytes = _mm256_set1_epi32(f.cand_bytes);
+  const __m256 scale = _mm256_set1_ps(1.2f), one = _mm256_set1_ps(1.0f);
+  const __m256i lo = _mm256_set1_epi32(2), hi = _mm256_set1_epi32(hw);
+  const __m256i none = _mm256_set1_epi32(no_fit);
+  const auto* width_p = reinterpret_cast<const float*>(f.cands + f.width_at);
+  const auto* row_p = reinterpret_cast<const int*>(f.cands + f.row_at);
+  const auto* bg_p = reinterpret_cast<const float*>(f.cands + f.background_at);
+  const auto* contrast_p = reinterpret_cast<const float*>(f.cands + f.contrast_at);
+  int c = 0;
+  for (; c + 8 <= w; c += 8) {
+    const __m256i k = _mm256_cvtepi8_epi32(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(choice + c)));
+    const __m256i missing = _mm256_cmpgt_epi32(_mm256_setzero_si256(), k);
+    const __m256i at = _mm256_add_epi32(
+        _mm256_mullo_epi32(_mm256_add_epi32(_mm256_set1_epi32(c), lane), column_bytes),
+        _mm256_mullo_epi32(_mm256_max_epi32(k, _mm256_setzero_si256()), cand_bytes));
+    const __m256 width = _mm256_i32gather_ps(width_p, at, 1);
+    // The row is an int16 (little-endian: the low half of the 4 bytes read).
+    const __m256i row16 = _mm256_i32gather_epi32(row_p, at, 1);
+    const __m256i r = _mm256_srai_epi32(_mm256_slli_epi32(row16, 16), 16);
+    const __m256i fit = _mm256_min_epi32(
+        _mm256_max_epi32(_mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(scale, width), one)), lo),
+        hi);
+    const __m256i hf = _mm256_blendv_epi8(fit, none, missing);
+    const __m128i h16 = _mm_packs_epi32(_mm256_castsi256_si128(hf), _mm256_extracti128_si256(hf, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(half_fit + c), _mm_packs_epi16(h16, h16));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(row + c), r);
+    _mm256_storeu_ps(bg + c, _mm256_i32gather_ps(bg_p, at, 1));
+    _mm256_storeu_ps(contrast + c, _mm256_i32gather_ps(contrast_p, at, 1));
+  }
+  return c;
+}
+
 }  // namespace
 
 SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
@@ -1701,6 +1751,9 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
+  chosen_row_.assign(w, 0);
+  chosen_bg_.assign(w, 0.0f);
+  chosen_contrast_.assign(w, 0.0f);
   // (Padded: gather_gaussian_lanes8 loads 8 entries from a group's first.)
   lane_order_.assign(w + 8, 0);
   lane_row_.assign(w + 8, 0);
@@ -1841,7 +1894,10 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   // in a group does not change any column's result.
   constexpr int kSortTables = 4;
   constexpr int kHalfFits = 31;
-  int group_count[kHalfFits][kSortTables] = {};
+  // With AVX2 the columns without a line go to a bucket of their own after
+  // every group (kNoFit: no branch per column; the fits never read it).
+  constexpr int kNoFit = kHalfFits;
+  int group_count[kHalfFits + 1][kSortTables] = {};
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
   std::fill_n(out.cut.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
@@ -1849,7 +1905,49 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   std::fill_n(out.width_px.begin(), w, 0.0f);
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
-  if (lanes) {
+  // With AVX2: each column's half window and its candidate's row,
+  // background and contrast from one vectorised pass (chosen_fields8), the
+  // counts and the placement without a branch per column.
+  bool sort8 = false;
+#if SEAMTRACK_STRIPE_GATHER
+  sort8 = lanes && gather_;
+  if (sort8) {
+    const ChosenFields f{reinterpret_cast<const std::uint8_t*>(cand_.data()),
+                         static_cast<int>(sizeof(Candidate)),
+                         kmax_,
+                         static_cast<int>(offsetof(Candidate, width_px)),
+                         static_cast<int>(offsetof(Candidate, row)),
+                         static_cast<int>(offsetof(Candidate, background)),
+                         static_cast<int>(offsetof(Candidate, contrast))};
+    const std::int8_t* choice = choice_.data();
+    std::int8_t* half_fit = half_fit_.data();
+    int* row = chosen_row_.data();
+    float* bg = chosen_bg_.data();
+    float* contrast = chosen_contrast_.data();
+    const int hw = params_.window_half_px;
+    for (int c = chosen_fields8(f, choice, w, hw, kNoFit, half_fit, row, bg, contrast); c < w;
+         ++c) {
+      const int k = choice[c];
+      const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + std::max(k, 0))];
+      half_fit[c] = static_cast<std::int8_t>(
+          k < 0 ? kNoFit : std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, hw));
+      row[c] = cand.row;
+      bg[c] = cand.background;
+      contrast[c] = cand.contrast;
+    }
+    // kSortTables columns a step: each its own table (c % kSortTables).
+    static_assert(kSortTables == 4);
+    int c = 0;
+    for (; c + 4 <= w; c += 4) {
+      ++group_count[half_fit[c]][0];
+      ++group_count[half_fit[c + 1]][1];
+      ++group_count[half_fit[c + 2]][2];
+      ++group_count[half_fit[c + 3]][3];
+    }
+    for (; c < w; ++c) ++group_count[half_fit[c]][c % kSortTables];
+  }
+#endif
+  if (lanes && !sort8) {
     // (Locals: a store of an 8-bit half window may alias any member, which
     // the compiler would load again for every column.)
     const std::int8_t* choice = choice_.data();
@@ -1884,7 +1982,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   }
   if (lanes) {
     int group_start[kHalfFits + 1];
-    int fill[kHalfFits][kSortTables];
+    int fill[kHalfFits + 1][kSortTables];
     int pos = 0;
     for (int g = 0; g < kHalfFits; ++g) {
       group_start[g] = pos;
@@ -1894,7 +1992,37 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     group_start[kHalfFits] = pos;
-    {
+    for (int t = 0; t < kSortTables; ++t) {
+      fill[kNoFit][t] = pos;
+      pos += group_count[kNoFit][t];
+    }
+    if (sort8) {
+      // Every column placed (those without a line in kNoFit, after the
+      // groups), its fields from chosen_fields8's arrays.
+      const std::int8_t* half_fit = half_fit_.data();
+      const int* row = chosen_row_.data();
+      const float* bg = chosen_bg_.data();
+      const float* contrast = chosen_contrast_.data();
+      int* order = lane_order_.data();
+      int* order_row = lane_row_.data();
+      float* order_bg = lane_bg_.data();
+      float* order_contrast = lane_contrast_.data();
+      const auto place = [&](int c, int t) {
+        const int at = fill[half_fit[c]][t]++;
+        order[at] = c;
+        order_row[at] = row[c];
+        order_bg[at] = bg[c];
+        order_contrast[at] = contrast[c];
+      };
+      int c = 0;
+      for (; c + 4 <= w; c += 4) {
+        place(c, 0);
+        place(c + 1, 1);
+        place(c + 2, 2);
+        place(c + 3, 3);
+      }
+      for (; c < w; ++c) place(c, c % kSortTables);
+    } else {
       // (Locals: the stores of the columns may alias the members.) With
       // each column its chosen candidate's row, background and contrast in
       // the same place: the 8-lane fit loads them a vector at a time

@@ -291,6 +291,9 @@ class StripeExtractor {
   std::vector<float> dp_run_;          // 2 x width: a one-candidate run's jump and unary costs
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
+  std::vector<int> chosen_row_;        // per column (AVX2): the chosen candidate's row,
+  std::vector<float> chosen_bg_;       // background and contrast ahead of the counting sort
+  std::vector<float> chosen_contrast_;
   std::vector<int> lane_order_;        // chosen columns grouped by half window (padded by 8)
   std::vector<int> lane_row_;          // lane_order_'s columns' chosen candidates' rows,
   std::vector<float> lane_bg_;         // backgrounds and contrasts in the same order
