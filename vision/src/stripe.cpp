@@ -998,15 +998,25 @@ SEAMTRACK_AVX2 inline __m256i cto8(__m256i x) {
 }
 
 // The 8-bit pixels of rows r (clamped to 0 .. h - 1) in 8 columns: a 4-byte
-// gather at each pixel's address, the low byte kept.
+// gather at each pixel's address, the low byte kept. kEnding (the image's
+// last columns, whose last row's 4 bytes would end beyond the allocation):
+// the 4 bytes ending at the pixel, the high byte kept (base then points 3
+// bytes before the group's first column, px_cols holds the lanes' offsets
+// from there; at least 3 columns lie before the group).
 struct GatherImage {
   const int* base;
-  __m256i step, cols, last_row;
+  __m256i step, cols, last_row, px_cols;
 };
+template <bool kEnding = false>
 SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
   r = _mm256_min_epi32(_mm256_max_epi32(r, _mm256_setzero_si256()), g.last_row);
-  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
-  return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+  if constexpr (kEnding) {
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.px_cols);
+    return _mm256_srli_epi32(_mm256_i32gather_epi32(g.base, off, 1), 24);
+  } else {
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
+    return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+  }
 }
 SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
   return _mm256_add_epi32(a, _mm256_set1_epi32(b));
@@ -1353,22 +1363,14 @@ SEAMTRACK_AVX2 int chosen_fields8(const ChosenFields& f, const std::int8_t* choi
 
 }  // namespace
 
-SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
-                                                           const CandidateLimits& lim,
-                                                           int* strongest_out) {
+template <bool kEnding>
+SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const CandidateLimits& lim,
+                                                   int* strongest_out, int begin, int end) {
   constexpr int kLanes8 = 8;
   constexpr int kWalk = 4;
   constexpr int kNoRow = -1000;  // an accepted row that is none (duplicate test)
   const int w = img.cols, h = img.rows;
   const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
-  // Every gather reads 4 bytes from a pixel's address: only groups of
-  // columns whose last row's reads end inside the image's allocation, and
-  // offsets that fit 32 bits.
-  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
-  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
-  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
-  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
-  const int end = safe_cols / kLanes8 * kLanes8;
   const auto uw = static_cast<std::size_t>(w);
   const int kmax = kmax_;
   const __m256i zero = _mm256_setzero_si256();
@@ -1377,8 +1379,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   const __m256i h_v = _mm256_set1_epi32(h);
   const __m256i w_v = _mm256_set1_epi32(w);
   const auto* eq_base = reinterpret_cast<const int*>(band_eq_.data());
-  GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
-                zero, _mm256_set1_epi32(h - 1)};
+  GatherImage g{reinterpret_cast<const int*>(kEnding ? img.data + (begin - 3) : img.data),
+                _mm256_set1_epi32(static_cast<int>(step)), zero, _mm256_set1_epi32(h - 1), zero};
   // transpose_rows8's buffer; the rows each side of a band the tests read.
   alignas(32) std::uint8_t column_buf[kLanes8 * kColumnRows];
   constexpr int kNoBand = std::numeric_limits<int>::max();
@@ -1392,8 +1394,9 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   const std::uint16_t* floor_arr = floor_.data();
   const std::uint16_t* top_val = top_val_.data();
   const std::int16_t* top_band = top_band_.data();
-  for (int c0 = 0; c0 < end; c0 += kLanes8) {
+  for (int c0 = begin; c0 < end; c0 += kLanes8) {
     g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
+    if constexpr (kEnding) g.px_cols = _mm256_add_epi32(_mm256_set1_epi32(c0 - begin), lane);
     const __m256 column_floor = _mm256_cvtepi32_ps(
         _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
@@ -1478,8 +1481,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         sum_lo = _mm256_add_epi32(byte_of(at_lo, 0), byte_of(at_lo, 1));
         sum_hi = _mm256_add_epi32(byte_of(at_hi, 1), byte_of(at_hi, 0));
       } else {
-        sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
-        sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+        sum_lo = _mm256_add_epi32(gather_px<kEnding>(g, lo), gather_px<kEnding>(g, add_i(lo, 1)));
+        sum_hi = _mm256_add_epi32(gather_px<kEnding>(g, hi), gather_px<kEnding>(g, add_i(hi, -1)));
       }
       const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
       const __m256 contrast = _mm256_sub_ps(best, bg);
@@ -1532,8 +1535,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
         const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
         const __m256i bit = _mm256_set1_epi32(1 << j);
-        px_down[j] = gather_px(g, ra);
-        px_up[j] = gather_px(g, rb);
+        px_down[j] = gather_px<kEnding>(g, ra);
+        px_up[j] = gather_px<kEnding>(g, rb);
         down = _mm256_or_si256(down,
                                _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
         up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
@@ -1608,11 +1611,11 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
                                                              _mm256_cmpeq_epi32(step_hi, four)),
                                              wide));
         if (_mm256_movemask_ps(as_ps(wide)) != 0) {
-          pa1 = gather_px(g, a);
-          pb0 = gather_px(g, b);
+          pa1 = gather_px<kEnding>(g, a);
+          pb0 = gather_px<kEnding>(g, b);
         }
-        if (_mm256_movemask_ps(as_ps(need_a0)) != 0) pa0 = gather_px(g, add_i(a, -1));
-        if (_mm256_movemask_ps(as_ps(need_b1)) != 0) pb1 = gather_px(g, add_i(b, 1));
+        if (_mm256_movemask_ps(as_ps(need_a0)) != 0) pa0 = gather_px<kEnding>(g, add_i(a, -1));
+        if (_mm256_movemask_ps(as_ps(need_b1)) != 0) pb1 = gather_px<kEnding>(g, add_i(b, 1));
       }
       const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
       const __m256 va0 = _mm256_cvtepi32_ps(pa0);
@@ -1717,6 +1720,25 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   *strongest_out = strongest_count;
   return end;
 }
+SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
+                                                           const CandidateLimits& lim,
+                                                           int* strongest_out) {
+  const int w = img.cols, h = img.rows;
+  const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
+  // Every gather reads 4 bytes from a pixel's address: only groups of
+  // columns whose last row's reads end inside the image's allocation, and
+  // offsets that fit 32 bits; then one group of the last columns with the
+  // 4 bytes that end at each pixel (kEnding), the rest column by column.
+  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
+  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
+  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
+  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
+  const int end = safe_cols / 8 * 8;
+  int done = gather_columns<false>(img, lim, strongest_out, 0, end);
+  if (end >= 8 && end + 8 <= w) done = gather_columns<true>(img, lim, strongest_out, end, end + 8);
+  return done;
+}
+
 #endif  // SEAMTRACK_STRIPE_GATHER
 
 // ------------------------------------------------------------ extractor ----

@@ -202,9 +202,16 @@ class StripeExtractor {
   // bands: the same tests on 8 columns at once with gathered pixels, the
   // same arithmetic per column, so the same candidates; returns the number
   // of leading columns done (groups of 8 whose gathers stay inside the
-  // image's allocation), the rest is find_candidates_columns'. Defined on
-  // x86-64 only.
+  // image's allocation, then one group of 8 reading the 4 bytes that end at
+  // each pixel), the rest is find_candidates_columns'. Defined on x86-64
+  // only.
   int find_candidates_gather(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count);
+  // Its groups of 8 columns from begin to end (a multiple of 8 apart);
+  // kEnding: each pixel read as the 4 bytes that end at it (the last
+  // columns). Returns end.
+  template <bool kEnding>
+  int gather_columns(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count,
+                     int begin, int end);
   bool gather_ = false;
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
