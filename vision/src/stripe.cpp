@@ -2903,6 +2903,33 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double 
   float* row_px = out.row_px.data();
   float* peak = out.peak.data();
   float* width_px = out.width_px.data();
+  if (fit.lanes == kLanes) {
+    // A full group (most): every lane written, a lane not kept as the
+    // zeros run() filled in (masks, no branch on the lane's outcome).
+    const __m128 kept_cut = _mm_and_ps(keep, edge_on ? cut : _mm_setzero_ps());
+    const __m128i one = _mm_set1_epi32(1);
+    const __m128i valid_v = _mm_andnot_si128(_mm_castps_si128(kept_cut),
+                                             _mm_and_si128(_mm_castps_si128(keep), one));
+    const __m128i cut_v = _mm_and_si128(_mm_castps_si128(kept_cut), one);
+    alignas(16) float peak_l[kLanes];
+    alignas(16) std::int32_t valid_l[kLanes], cut_l[kLanes];
+    _mm_store_ps(row_l, _mm_and_ps(keep, row_full));
+    _mm_store_ps(width_l, _mm_and_ps(keep, width));
+    _mm_store_ps(peak_l, _mm_and_ps(keep, _mm_load_ps(fit.contrast)));
+    _mm_store_si128(reinterpret_cast<__m128i*>(valid_l), valid_v);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cut_l), cut_v);
+#pragma GCC unroll 4
+    for (int l = 0; l < kLanes; ++l) {
+      const auto c = static_cast<std::size_t>(col[l]);
+      valid[c] = static_cast<std::uint8_t>(valid_l[l]);
+      cut_out[c] = static_cast<std::uint8_t>(cut_l[l]);
+      row_px[c] = row_l[l];
+      peak[c] = peak_l[l];
+      width_px[c] = width_l[l];
+    }
+    out.cut_count += std::popcount(static_cast<unsigned>(_mm_movemask_ps(kept_cut)));
+    return;
+  }
   int cut_count = out.cut_count;
 #pragma GCC unroll 4
   for (int l = 0; l < kLanes; ++l) {
