@@ -419,6 +419,41 @@ namespace {
   }
 }
 
+// stripe_sums' pass over a segment whose points are all inliers, with AVX2:
+// four points a vector from point i while four are left up to `last`, the
+// sums (exact: floats summed in double, so in any order) and the largest
+// distance (Segment::distance's arithmetic, lane by lane) folded into the
+// caller's two lanes; returns the first point not done.
+[[gnu::target("avx2")]] int stripe_sums_quads(const float* peak, const float* width,
+                                              const double* y, const double* z, int i, int last,
+                                              const Eigen::Vector2d& centroid,
+                                              const Eigen::Vector2d& dir, bool deviation,
+                                              Lanes* p, Lanes* w, Lanes* md) {
+  using Quad = double __attribute__((vector_size(32)));
+  using QuadMask = std::int64_t __attribute__((vector_size(32)));
+  const Quad cy = Quad{} + centroid.x(), cz = Quad{} + centroid.y(), dx = Quad{} + dir.x(),
+             dy = Quad{} + dir.y();
+  const QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  Quad qp = {}, qw = {}, qmd = {};
+  for (; i + 3 <= last; i += 4) {
+    qp += reinterpret_cast<Quad>(_mm256_cvtps_pd(_mm_loadu_ps(peak + i)));
+    qw += reinterpret_cast<Quad>(_mm256_cvtps_pd(_mm_loadu_ps(width + i)));
+    if (deviation) {
+      Quad vy, vz;
+      std::memcpy(&vy, y + i, sizeof vy);
+      std::memcpy(&vz, z + i, sizeof vz);
+      const Quad c = reinterpret_cast<Quad>(
+          reinterpret_cast<QuadMask>(dx * (vz - cz) - dy * (vy - cy)) & magnitude);
+      qmd = qmd < c ? c : qmd;
+    }
+  }
+  *p += Lanes{qp[0], qp[1]} + Lanes{qp[2], qp[3]};
+  *w += Lanes{qw[0], qw[1]} + Lanes{qw[2], qw[3]};
+  const Lanes lo = {qmd[0], qmd[1]}, hi = {qmd[2], qmd[3]};
+  *md = lo < hi ? hi : lo;
+  return i;
+}
+
 // max_cross and first_cross_at with AVX2: four points a vector (the same
 // operations lane by lane, no fused multiply-add: the same cross products,
 // so the same largest one and the same first point that has it). The
@@ -722,6 +757,11 @@ Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s
     const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
     const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
     Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+#if SEAMTRACK_SEGMENT_AVX2
+    if (avx2_)
+      i = stripe_sums_quads(peak, width, y, z, i, s.last, s.centroid, s.dir, max_dev != nullptr,
+                            &vp, &vw, &vmd);
+#endif
     for (; i + 1 <= s.last; i += 2) {
       vp += widen2(peak + i);
       vw += widen2(width + i);
