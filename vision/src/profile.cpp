@@ -397,8 +397,12 @@ namespace {
   using Quad = double __attribute__((vector_size(32)));
   constexpr std::size_t kStride = 12;  // doubles per FitSums
   Quad s01 = {kSumBias, kSumBias, kSumBias, kSumBias}, e01 = {0.0, 0.0, 0.0, 0.0};
-  Lanes s2 = {kSumBias, kSumBias}, e2 = {0.0, 0.0};
+  // The third pair's lane 0 alone (y z; fast_two_sum's operations): its
+  // lane 1 adds only zeros and is never read (fit_from_sums), so it is not
+  // stored.
+  double s2 = kSumBias, e2 = 0.0;
   int kept = 0;
+#pragma GCC unroll 2
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
       const Lanes d = {y[i] - ry, z[i] - rz};
@@ -407,7 +411,10 @@ namespace {
       const Quad t = s01 + x;
       e01 += x - (t - s01);
       s01 = t;
-      fast_two_sum(s2, e2, Lanes{d[0] * d[1], 0.0});
+      const double yz = d[0] * d[1];
+      const double t2 = s2 + yz;
+      e2 += yz - (t2 - s2);
+      s2 = t2;
     }
     double* o = out + static_cast<std::size_t>(i + 1) * kStride;
     std::memcpy(o, &s01, sizeof s01);
