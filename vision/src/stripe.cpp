@@ -2875,11 +2875,7 @@ template <typename Fit>
 SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double edge_margin_fwhm,
                                                   __m128 x, __m128 width, __m128 found,
                                                   StripeColumns& out) {
-  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
-  // kept) and candidates' rows and contrasts (from the gather).
-  int col[kLanes];
-#pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
+  // The candidates' rows and contrasts (from the gather).
   const __m128 cand_row = _mm_load_ps(fit.cand_row);
   const __m128 row = _mm_add_ps(cand_row, x);
   const __m128 keep =
@@ -2918,6 +2914,7 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double 
     _mm_store_ps(peak_l, _mm_and_ps(keep, _mm_load_ps(fit.contrast)));
     _mm_store_si128(reinterpret_cast<__m128i*>(valid_l), valid_v);
     _mm_store_si128(reinterpret_cast<__m128i*>(cut_l), cut_v);
+    const int* col = fit.cols;
 #pragma GCC unroll 4
     for (int l = 0; l < kLanes; ++l) {
       const auto c = static_cast<std::size_t>(col[l]);
@@ -2930,6 +2927,11 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double 
     out.cut_count += std::popcount(static_cast<unsigned>(_mm_movemask_ps(kept_cut)));
     return;
   }
+  // A group in part: the lanes' columns (unused lanes repeat lane 0;
+  // nothing of theirs is kept).
+  int col[kLanes];
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
   int cut_count = out.cut_count;
 #pragma GCC unroll 4
   for (int l = 0; l < kLanes; ++l) {
