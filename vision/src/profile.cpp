@@ -1127,7 +1127,11 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       // The sum and the sum of squares side by side: (s, ss) += (d, d) *
       // (1, d), the same additions and products lane by lane (d * 1 is d).
       // The residuals two at a time (Segment::distance's arithmetic).
+      // The whole line's sums (moments() of every residual in order) as
+      // the residuals are made: the same additions and products (d * 1 is
+      // d).
       const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+      double all_s = 0.0, all_ss = 0.0;
       int k = 0;
       for (; k + 2 <= len; k += 2) {
         Pair2 vy, vz;
@@ -1135,11 +1139,18 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         std::memcpy(&vz, seg_z + k, sizeof vz);
         const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
         std::memcpy(res + k, &d, sizeof d);
+        all_s += d[0];
+        all_ss += d[0] * d[0];
+        all_s += d[1];
+        all_ss += d[1] * d[1];
       }
-      for (; k < len; ++k) res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+      for (; k < len; ++k) {
+        res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+        all_s += res[k];
+        all_ss += res[k] * res[k];
+      }
       const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
-      Pair2 all = {0.0, 0.0};
-      for (k = 0; k < len; ++k) all += moments(res[k]);
+      const Pair2 all = {all_s, all_ss};
       Pair2 left = {0.0, 0.0};
       for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
 #if SEAMTRACK_SEGMENT_AVX2
