@@ -208,6 +208,50 @@ TEST(Segmentation, Avx2PathsGiveTheSameBits) {
   EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
 }
 
+// The step split's AVX2 search over a line that holds outliers (a spatter
+// point on each plate, dropped as a one-point chain and merged across):
+// the same split as the SSE2 path's, to the last bit, on noisy small steps.
+TEST(Segmentation, Avx2StepSplitAcrossOutliersGivesTheSameBits) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
+#else
+  GTEST_SKIP() << "the AVX2 loop is built for x86-64 only";
+#endif
+  constexpr double kSpatterMm = 0.5;  // beyond max_jump_mm: a chain of its own
+  SegmentParams sse;
+  sse.use_avx2 = false;
+  Segmenter wide(SegmentParams{}, 512), narrow(sse, 512);
+  std::mt19937 rng(5);  // fixed seed
+  std::normal_distribution<double> n(0.0, 1.0);
+  int splits = 0;
+  for (int scene = 0; scene < 40; ++scene) {
+    std::vector<Eigen::Vector2d> pts;
+    std::vector<float> cols;
+    const int spatter_a = 40 + scene, spatter_b = 300 + 3 * scene;
+    for (int i = 0; i < 480; ++i) {
+      const double y = -6.0 + i * kPitchMm;
+      double z = stepped(y) + 0.002 * n(rng);
+      if (i == spatter_a || i == spatter_b) z += kSpatterMm;
+      pts.emplace_back(y, z);
+      cols.push_back(static_cast<float>(i + 16));
+    }
+    const Profile pr = test::make_profile(pts, cols);
+    SegmentList a, b;
+    ASSERT_EQ(wide.segment(pr, a), narrow.segment(pr, b)) << "scene " << scene;
+    for (int k = 0; k < a.count; ++k) {
+      const Segment& s = a.seg[static_cast<std::size_t>(k)];
+      const Segment& t = b.seg[static_cast<std::size_t>(k)];
+      ASSERT_EQ(s.first, t.first) << "scene " << scene;
+      ASSERT_EQ(s.last, t.last) << "scene " << scene;
+      const double u[] = {s.centroid.x(), s.centroid.y(), s.dir.x(), s.dir.y(), s.rms_mm};
+      const double v[] = {t.centroid.x(), t.centroid.y(), t.dir.x(), t.dir.y(), t.rms_mm};
+      EXPECT_EQ(std::memcmp(u, v, sizeof u), 0) << "scene " << scene << " segment " << k;
+    }
+    splits += a.count == 2 ? 1 : 0;
+  }
+  EXPECT_GT(splits, 30);  // the step split found the step in most scenes
+}
+
 TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
   RandomScenes scenes(7);  // fixed seed
   int lines = 0;

@@ -1170,6 +1170,36 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           best_k = s.first + k - 1;
         }
       }
+#if SEAMTRACK_SEGMENT_AVX2
+    } else if (avx2_) {
+      // With AVX2: the inliers' residuals packed, then the all-inlier
+      // search over them. A split after an outlier has the sums of the split
+      // before it and never wins (a strict "<"), so the best split is after
+      // the kb-th inlier, kb the packed search's best: the same sums in the
+      // same order, the same split.
+      int all_n = 0;
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        if (!mask[s.first + k]) continue;
+        const double d = s.distance(pr.yz(s.first + k));
+        res[all_n++] = d;
+        all_s += d;
+        all_ss += d * d;
+      }
+      const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
+      Pair2 left = {0.0, 0.0};
+      for (int k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
+      const int kb =
+          all_n >= 2 * min_pts
+              ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left, Pair2{all_s, all_ss})
+              : -1;
+      if (kb >= 0) {
+        int k = 0;
+        for (int j = 0;; ++k)
+          if (mask[s.first + k] && ++j == kb) break;
+        best_k = s.first + k;
+      }
+#endif
     } else {
       int all_n = 0;
       double all_s = 0.0, all_ss = 0.0;
