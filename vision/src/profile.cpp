@@ -397,8 +397,12 @@ namespace {
   using Quad = double __attribute__((vector_size(32)));
   constexpr std::size_t kStride = 12;  // doubles per FitSums
   Quad s01 = {kSumBias, kSumBias, kSumBias, kSumBias}, e01 = {0.0, 0.0, 0.0, 0.0};
-  Lanes s2 = {kSumBias, kSumBias}, e2 = {0.0, 0.0};
+  // The third pair's lane 0 alone (y z; fast_two_sum's operations): its
+  // lane 1 adds only zeros and is never read (fit_from_sums), so it is not
+  // stored.
+  double s2 = kSumBias, e2 = 0.0;
   int kept = 0;
+#pragma GCC unroll 2
   for (int i = 0; i < n; ++i) {
     if (mask[i]) {
       const Lanes d = {y[i] - ry, z[i] - rz};
@@ -407,7 +411,10 @@ namespace {
       const Quad t = s01 + x;
       e01 += x - (t - s01);
       s01 = t;
-      fast_two_sum(s2, e2, Lanes{d[0] * d[1], 0.0});
+      const double yz = d[0] * d[1];
+      const double t2 = s2 + yz;
+      e2 += yz - (t2 - s2);
+      s2 = t2;
     }
     double* o = out + static_cast<std::size_t>(i + 1) * kStride;
     std::memcpy(o, &s01, sizeof s01);
@@ -417,6 +424,41 @@ namespace {
     kept += mask[i];
     count[i + 1] = kept;
   }
+}
+
+// stripe_sums' pass over a segment whose points are all inliers, with AVX2:
+// four points a vector from point i while four are left up to `last`, the
+// sums (exact: floats summed in double, so in any order) and the largest
+// distance (Segment::distance's arithmetic, lane by lane) folded into the
+// caller's two lanes; returns the first point not done.
+[[gnu::target("avx2")]] int stripe_sums_quads(const float* peak, const float* width,
+                                              const double* y, const double* z, int i, int last,
+                                              const Eigen::Vector2d& centroid,
+                                              const Eigen::Vector2d& dir, bool deviation,
+                                              Lanes* p, Lanes* w, Lanes* md) {
+  using Quad = double __attribute__((vector_size(32)));
+  using QuadMask = std::int64_t __attribute__((vector_size(32)));
+  const Quad cy = Quad{} + centroid.x(), cz = Quad{} + centroid.y(), dx = Quad{} + dir.x(),
+             dy = Quad{} + dir.y();
+  const QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+  Quad qp = {}, qw = {}, qmd = {};
+  for (; i + 3 <= last; i += 4) {
+    qp += reinterpret_cast<Quad>(_mm256_cvtps_pd(_mm_loadu_ps(peak + i)));
+    qw += reinterpret_cast<Quad>(_mm256_cvtps_pd(_mm_loadu_ps(width + i)));
+    if (deviation) {
+      Quad vy, vz;
+      std::memcpy(&vy, y + i, sizeof vy);
+      std::memcpy(&vz, z + i, sizeof vz);
+      const Quad c = reinterpret_cast<Quad>(
+          reinterpret_cast<QuadMask>(dx * (vz - cz) - dy * (vy - cy)) & magnitude);
+      qmd = qmd < c ? c : qmd;
+    }
+  }
+  *p += Lanes{qp[0], qp[1]} + Lanes{qp[2], qp[3]};
+  *w += Lanes{qw[0], qw[1]} + Lanes{qw[2], qw[3]};
+  const Lanes lo = {qmd[0], qmd[1]}, hi = {qmd[2], qmd[3]};
+  *md = lo < hi ? hi : lo;
+  return i;
 }
 
 // max_cross and first_cross_at with AVX2: four points a vector (the same
@@ -722,6 +764,11 @@ Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s
     const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
     const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
     Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+#if SEAMTRACK_SEGMENT_AVX2
+    if (avx2_)
+      i = stripe_sums_quads(peak, width, y, z, i, s.last, s.centroid, s.dir, max_dev != nullptr,
+                            &vp, &vw, &vmd);
+#endif
     for (; i + 1 <= s.last; i += 2) {
       vp += widen2(peak + i);
       vw += widen2(width + i);
@@ -1080,7 +1127,11 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       // The sum and the sum of squares side by side: (s, ss) += (d, d) *
       // (1, d), the same additions and products lane by lane (d * 1 is d).
       // The residuals two at a time (Segment::distance's arithmetic).
+      // The whole line's sums (moments() of every residual in order) as
+      // the residuals are made: the same additions and products (d * 1 is
+      // d).
       const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+      double all_s = 0.0, all_ss = 0.0;
       int k = 0;
       for (; k + 2 <= len; k += 2) {
         Pair2 vy, vz;
@@ -1088,11 +1139,18 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
         std::memcpy(&vz, seg_z + k, sizeof vz);
         const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
         std::memcpy(res + k, &d, sizeof d);
+        all_s += d[0];
+        all_ss += d[0] * d[0];
+        all_s += d[1];
+        all_ss += d[1] * d[1];
       }
-      for (; k < len; ++k) res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+      for (; k < len; ++k) {
+        res[k] = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
+        all_s += res[k];
+        all_ss += res[k] * res[k];
+      }
       const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
-      Pair2 all = {0.0, 0.0};
-      for (k = 0; k < len; ++k) all += moments(res[k]);
+      const Pair2 all = {all_s, all_ss};
       Pair2 left = {0.0, 0.0};
       for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);  // too few to evaluate
 #if SEAMTRACK_SEGMENT_AVX2
@@ -1112,6 +1170,36 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           best_k = s.first + k - 1;
         }
       }
+#if SEAMTRACK_SEGMENT_AVX2
+    } else if (avx2_) {
+      // With AVX2: the inliers' residuals packed, then the all-inlier
+      // search over them. A split after an outlier has the sums of the split
+      // before it and never wins (a strict "<"), so the best split is after
+      // the kb-th inlier, kb the packed search's best: the same sums in the
+      // same order, the same split.
+      int all_n = 0;
+      double all_s = 0.0, all_ss = 0.0;
+      for (int k = 0; k < len; ++k) {
+        if (!mask[s.first + k]) continue;
+        const double d = s.distance(pr.yz(s.first + k));
+        res[all_n++] = d;
+        all_s += d;
+        all_ss += d * d;
+      }
+      const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
+      Pair2 left = {0.0, 0.0};
+      for (int k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
+      const int kb =
+          all_n >= 2 * min_pts
+              ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left, Pair2{all_s, all_ss})
+              : -1;
+      if (kb >= 0) {
+        int k = 0;
+        for (int j = 0;; ++k)
+          if (mask[s.first + k] && ++j == kb) break;
+        best_k = s.first + k;
+      }
+#endif
     } else {
       int all_n = 0;
       double all_s = 0.0, all_ss = 0.0;

@@ -998,15 +998,25 @@ SEAMTRACK_AVX2 inline __m256i cto8(__m256i x) {
 }
 
 // The 8-bit pixels of rows r (clamped to 0 .. h - 1) in 8 columns: a 4-byte
-// gather at each pixel's address, the low byte kept.
+// gather at each pixel's address, the low byte kept. kEnding (the image's
+// last columns, whose last row's 4 bytes would end beyond the allocation):
+// the 4 bytes ending at the pixel, the high byte kept (base then points 3
+// bytes before the group's first column, px_cols holds the lanes' offsets
+// from there; at least 3 columns lie before the group).
 struct GatherImage {
   const int* base;
-  __m256i step, cols, last_row;
+  __m256i step, cols, last_row, px_cols;
 };
+template <bool kEnding = false>
 SEAMTRACK_AVX2 inline __m256i gather_px(const GatherImage& g, __m256i r) {
   r = _mm256_min_epi32(_mm256_max_epi32(r, _mm256_setzero_si256()), g.last_row);
-  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
-  return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+  if constexpr (kEnding) {
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.px_cols);
+    return _mm256_srli_epi32(_mm256_i32gather_epi32(g.base, off, 1), 24);
+  } else {
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(r, g.step), g.cols);
+    return _mm256_and_si256(_mm256_i32gather_epi32(g.base, off, 1), _mm256_set1_epi32(0xff));
+  }
 }
 SEAMTRACK_AVX2 inline __m256i add_i(__m256i a, int b) {
   return _mm256_add_epi32(a, _mm256_set1_epi32(b));
@@ -1301,24 +1311,66 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE int max_lane(__m256i v) {
   return _mm_cvtsi128_si32(_mm_max_epi32(x, _mm_shuffle_epi32(x, 0xb1)));
 }
 
+// run()'s pass ahead of its counting sort, 8 columns a step: per column
+// its chosen candidate's half window (gaussian_half_fit's float operations:
+// 1.2 * width + 1, truncated, clamped to 2 .. hw), or no_fit where the
+// column has none, and the candidate's row, background and contrast, the
+// candidates' fields gathered at their byte offsets (a column without one
+// reads its first candidate's and keeps nothing of it). Returns the columns
+// done, a multiple of 8; the rest is run()'s, column by column.
+struct ChosenFields {
+  const std::uint8_t* cands;  // the candidates, kmax a column
+  int cand_bytes, kmax;
+  int width_at, row_at, background_at, contrast_at;  // the fields' byte offsets
+};
+SEAMTRACK_AVX2 int chosen_fields8(const ChosenFields& f, const std::int8_t* choice, int w, int hw,
+                                  int no_fit, std::int8_t* half_fit, int* row, float* bg,
+                                  float* contrast) {
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i column_bytes = _mm256_set1_epi32(f.kmax * f.cand_bytes);
+  const __m256i cand_bytes = _mm256_set1_epi32(f.cand_bytes);
+  const __m256 scale = _mm256_set1_ps(1.2f), one = _mm256_set1_ps(1.0f);
+  const __m256i lo = _mm256_set1_epi32(2), hi = _mm256_set1_epi32(hw);
+  const __m256i none = _mm256_set1_epi32(no_fit);
+  const auto* width_p = reinterpret_cast<const float*>(f.cands + f.width_at);
+  const auto* row_p = reinterpret_cast<const int*>(f.cands + f.row_at);
+  const auto* bg_p = reinterpret_cast<const float*>(f.cands + f.background_at);
+  const auto* contrast_p = reinterpret_cast<const float*>(f.cands + f.contrast_at);
+  int c = 0;
+  for (; c + 8 <= w; c += 8) {
+    const __m256i k = _mm256_cvtepi8_epi32(
+        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(choice + c)));
+    const __m256i missing = _mm256_cmpgt_epi32(_mm256_setzero_si256(), k);
+    const __m256i at = _mm256_add_epi32(
+        _mm256_mullo_epi32(_mm256_add_epi32(_mm256_set1_epi32(c), lane), column_bytes),
+        _mm256_mullo_epi32(_mm256_max_epi32(k, _mm256_setzero_si256()), cand_bytes));
+    const __m256 width = _mm256_i32gather_ps(width_p, at, 1);
+    // The row is an int16 (little-endian: the low half of the 4 bytes read).
+    const __m256i row16 = _mm256_i32gather_epi32(row_p, at, 1);
+    const __m256i r = _mm256_srai_epi32(_mm256_slli_epi32(row16, 16), 16);
+    const __m256i fit = _mm256_min_epi32(
+        _mm256_max_epi32(_mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(scale, width), one)), lo),
+        hi);
+    const __m256i hf = _mm256_blendv_epi8(fit, none, missing);
+    const __m128i h16 = _mm_packs_epi32(_mm256_castsi256_si128(hf), _mm256_extracti128_si256(hf, 1));
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(half_fit + c), _mm_packs_epi16(h16, h16));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(row + c), r);
+    _mm256_storeu_ps(bg + c, _mm256_i32gather_ps(bg_p, at, 1));
+    _mm256_storeu_ps(contrast + c, _mm256_i32gather_ps(contrast_p, at, 1));
+  }
+  return c;
+}
+
 }  // namespace
 
-SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
-                                                           const CandidateLimits& lim,
-                                                           int* strongest_out) {
+template <bool kEnding>
+SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const CandidateLimits& lim,
+                                                   int* strongest_out, int begin, int end) {
   constexpr int kLanes8 = 8;
   constexpr int kWalk = 4;
   constexpr int kNoRow = -1000;  // an accepted row that is none (duplicate test)
   const int w = img.cols, h = img.rows;
   const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
-  // Every gather reads 4 bytes from a pixel's address: only groups of
-  // columns whose last row's reads end inside the image's allocation, and
-  // offsets that fit 32 bits.
-  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
-  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
-  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
-  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
-  const int end = safe_cols / kLanes8 * kLanes8;
   const auto uw = static_cast<std::size_t>(w);
   const int kmax = kmax_;
   const __m256i zero = _mm256_setzero_si256();
@@ -1327,8 +1379,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   const __m256i h_v = _mm256_set1_epi32(h);
   const __m256i w_v = _mm256_set1_epi32(w);
   const auto* eq_base = reinterpret_cast<const int*>(band_eq_.data());
-  GatherImage g{reinterpret_cast<const int*>(img.data), _mm256_set1_epi32(static_cast<int>(step)),
-                zero, _mm256_set1_epi32(h - 1)};
+  GatherImage g{reinterpret_cast<const int*>(kEnding ? img.data + (begin - 3) : img.data),
+                _mm256_set1_epi32(static_cast<int>(step)), zero, _mm256_set1_epi32(h - 1), zero};
   // transpose_rows8's buffer; the rows each side of a band the tests read.
   alignas(32) std::uint8_t column_buf[kLanes8 * kColumnRows];
   constexpr int kNoBand = std::numeric_limits<int>::max();
@@ -1342,8 +1394,9 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   const std::uint16_t* floor_arr = floor_.data();
   const std::uint16_t* top_val = top_val_.data();
   const std::int16_t* top_band = top_band_.data();
-  for (int c0 = 0; c0 < end; c0 += kLanes8) {
+  for (int c0 = begin; c0 < end; c0 += kLanes8) {
     g.cols = _mm256_add_epi32(_mm256_set1_epi32(c0), lane);
+    if constexpr (kEnding) g.px_cols = _mm256_add_epi32(_mm256_set1_epi32(c0 - begin), lane);
     const __m256 column_floor = _mm256_cvtepi32_ps(
         _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(floor_arr + c0))));
     __m256i count = zero;
@@ -1428,8 +1481,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         sum_lo = _mm256_add_epi32(byte_of(at_lo, 0), byte_of(at_lo, 1));
         sum_hi = _mm256_add_epi32(byte_of(at_hi, 1), byte_of(at_hi, 0));
       } else {
-        sum_lo = _mm256_add_epi32(gather_px(g, lo), gather_px(g, add_i(lo, 1)));
-        sum_hi = _mm256_add_epi32(gather_px(g, hi), gather_px(g, add_i(hi, -1)));
+        sum_lo = _mm256_add_epi32(gather_px<kEnding>(g, lo), gather_px<kEnding>(g, add_i(lo, 1)));
+        sum_hi = _mm256_add_epi32(gather_px<kEnding>(g, hi), gather_px<kEnding>(g, add_i(hi, -1)));
       }
       const __m256 bg = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_min_epi32(sum_lo, sum_hi), 1));
       const __m256 contrast = _mm256_sub_ps(best, bg);
@@ -1482,8 +1535,8 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
         const __m256i ra = _mm256_max_epi32(add_i(first, -1 - j), lo);
         const __m256i rb = _mm256_min_epi32(add_i(last, 1 + j), hi);
         const __m256i bit = _mm256_set1_epi32(1 << j);
-        px_down[j] = gather_px(g, ra);
-        px_up[j] = gather_px(g, rb);
+        px_down[j] = gather_px<kEnding>(g, ra);
+        px_up[j] = gather_px<kEnding>(g, rb);
         down = _mm256_or_si256(down,
                                _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
         up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
@@ -1558,11 +1611,11 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
                                                              _mm256_cmpeq_epi32(step_hi, four)),
                                              wide));
         if (_mm256_movemask_ps(as_ps(wide)) != 0) {
-          pa1 = gather_px(g, a);
-          pb0 = gather_px(g, b);
+          pa1 = gather_px<kEnding>(g, a);
+          pb0 = gather_px<kEnding>(g, b);
         }
-        if (_mm256_movemask_ps(as_ps(need_a0)) != 0) pa0 = gather_px(g, add_i(a, -1));
-        if (_mm256_movemask_ps(as_ps(need_b1)) != 0) pb1 = gather_px(g, add_i(b, 1));
+        if (_mm256_movemask_ps(as_ps(need_a0)) != 0) pa0 = gather_px<kEnding>(g, add_i(a, -1));
+        if (_mm256_movemask_ps(as_ps(need_b1)) != 0) pb1 = gather_px<kEnding>(g, add_i(b, 1));
       }
       const __m256 a_f = _mm256_cvtepi32_ps(a), b_f = _mm256_cvtepi32_ps(b);
       const __m256 va0 = _mm256_cvtepi32_ps(pa0);
@@ -1667,6 +1720,25 @@ SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
   *strongest_out = strongest_count;
   return end;
 }
+SEAMTRACK_AVX2 int StripeExtractor::find_candidates_gather(const cv::Mat& img,
+                                                           const CandidateLimits& lim,
+                                                           int* strongest_out) {
+  const int w = img.cols, h = img.rows;
+  const auto step = static_cast<std::ptrdiff_t>(img.step[0]);
+  // Every gather reads 4 bytes from a pixel's address: only groups of
+  // columns whose last row's reads end inside the image's allocation, and
+  // offsets that fit 32 bits; then one group of the last columns with the
+  // 4 bytes that end at each pixel (kEnding), the rest column by column.
+  const std::ptrdiff_t last_row_off = static_cast<std::ptrdiff_t>(h - 1) * step;
+  if (last_row_off + w + 3 > std::numeric_limits<std::int32_t>::max()) return 0;
+  const std::ptrdiff_t room = img.datalimit - (img.data + last_row_off);
+  const int safe_cols = static_cast<int>(std::clamp<std::ptrdiff_t>(room - 3, 0, w));
+  const int end = safe_cols / 8 * 8;
+  int done = gather_columns<false>(img, lim, strongest_out, 0, end);
+  if (end >= 8 && end + 8 <= w) done = gather_columns<true>(img, lim, strongest_out, end, end + 8);
+  return done;
+}
+
 #endif  // SEAMTRACK_STRIPE_GATHER
 
 // ------------------------------------------------------------ extractor ----
@@ -1701,6 +1773,9 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   dp_run_.assign(2 * w, 0.0f);
   choice_.assign(w, -1);
   half_fit_.assign(w, 0);
+  chosen_row_.assign(w, 0);
+  chosen_bg_.assign(w, 0.0f);
+  chosen_contrast_.assign(w, 0.0f);
   // (Padded: gather_gaussian_lanes8 loads 8 entries from a group's first.)
   lane_order_.assign(w + 8, 0);
   lane_row_.assign(w + 8, 0);
@@ -1841,7 +1916,10 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   // in a group does not change any column's result.
   constexpr int kSortTables = 4;
   constexpr int kHalfFits = 31;
-  int group_count[kHalfFits][kSortTables] = {};
+  // With AVX2 the columns without a line go to a bucket of their own after
+  // every group (kNoFit: no branch per column; the fits never read it).
+  constexpr int kNoFit = kHalfFits;
+  int group_count[kHalfFits + 1][kSortTables] = {};
   std::fill_n(out.valid.begin(), w, std::uint8_t{0});
   std::fill_n(out.cut.begin(), w, std::uint8_t{0});
   std::fill_n(out.row_px.begin(), w, 0.0f);
@@ -1849,7 +1927,49 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   std::fill_n(out.width_px.begin(), w, 0.0f);
   const EdgeTest edge{params_.edge_margin_fwhm > 0.0, static_cast<float>(params_.edge_margin_fwhm),
                       static_cast<float>(out.roi.y), static_cast<float>(out.roi.y + img.rows - 1)};
-  if (lanes) {
+  // With AVX2: each column's half window and its candidate's row,
+  // background and contrast from one vectorised pass (chosen_fields8), the
+  // counts and the placement without a branch per column.
+  bool sort8 = false;
+#if SEAMTRACK_STRIPE_GATHER
+  sort8 = lanes && gather_;
+  if (sort8) {
+    const ChosenFields f{reinterpret_cast<const std::uint8_t*>(cand_.data()),
+                         static_cast<int>(sizeof(Candidate)),
+                         kmax_,
+                         static_cast<int>(offsetof(Candidate, width_px)),
+                         static_cast<int>(offsetof(Candidate, row)),
+                         static_cast<int>(offsetof(Candidate, background)),
+                         static_cast<int>(offsetof(Candidate, contrast))};
+    const std::int8_t* choice = choice_.data();
+    std::int8_t* half_fit = half_fit_.data();
+    int* row = chosen_row_.data();
+    float* bg = chosen_bg_.data();
+    float* contrast = chosen_contrast_.data();
+    const int hw = params_.window_half_px;
+    for (int c = chosen_fields8(f, choice, w, hw, kNoFit, half_fit, row, bg, contrast); c < w;
+         ++c) {
+      const int k = choice[c];
+      const Candidate& cand = cand_[static_cast<std::size_t>(c * kmax_ + std::max(k, 0))];
+      half_fit[c] = static_cast<std::int8_t>(
+          k < 0 ? kNoFit : std::clamp(static_cast<int>(1.2f * cand.width_px + 1.0f), 2, hw));
+      row[c] = cand.row;
+      bg[c] = cand.background;
+      contrast[c] = cand.contrast;
+    }
+    // kSortTables columns a step: each its own table (c % kSortTables).
+    static_assert(kSortTables == 4);
+    int c = 0;
+    for (; c + 4 <= w; c += 4) {
+      ++group_count[half_fit[c]][0];
+      ++group_count[half_fit[c + 1]][1];
+      ++group_count[half_fit[c + 2]][2];
+      ++group_count[half_fit[c + 3]][3];
+    }
+    for (; c < w; ++c) ++group_count[half_fit[c]][c % kSortTables];
+  }
+#endif
+  if (lanes && !sort8) {
     // (Locals: a store of an 8-bit half window may alias any member, which
     // the compiler would load again for every column.)
     const std::int8_t* choice = choice_.data();
@@ -1884,7 +2004,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
   }
   if (lanes) {
     int group_start[kHalfFits + 1];
-    int fill[kHalfFits][kSortTables];
+    int fill[kHalfFits + 1][kSortTables];
     int pos = 0;
     for (int g = 0; g < kHalfFits; ++g) {
       group_start[g] = pos;
@@ -1894,7 +2014,37 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     group_start[kHalfFits] = pos;
-    {
+    for (int t = 0; t < kSortTables; ++t) {
+      fill[kNoFit][t] = pos;
+      pos += group_count[kNoFit][t];
+    }
+    if (sort8) {
+      // Every column placed (those without a line in kNoFit, after the
+      // groups), its fields from chosen_fields8's arrays.
+      const std::int8_t* half_fit = half_fit_.data();
+      const int* row = chosen_row_.data();
+      const float* bg = chosen_bg_.data();
+      const float* contrast = chosen_contrast_.data();
+      int* order = lane_order_.data();
+      int* order_row = lane_row_.data();
+      float* order_bg = lane_bg_.data();
+      float* order_contrast = lane_contrast_.data();
+      const auto place = [&](int c, int t) {
+        const int at = fill[half_fit[c]][t]++;
+        order[at] = c;
+        order_row[at] = row[c];
+        order_bg[at] = bg[c];
+        order_contrast[at] = contrast[c];
+      };
+      int c = 0;
+      for (; c + 4 <= w; c += 4) {
+        place(c, 0);
+        place(c + 1, 1);
+        place(c + 2, 2);
+        place(c + 3, 3);
+      }
+      for (; c < w; ++c) place(c, c % kSortTables);
+    } else {
       // (Locals: the stores of the columns may alias the members.) With
       // each column its chosen candidate's row, background and contrast in
       // the same place: the 8-lane fit loads them a vector at a time
@@ -2725,11 +2875,7 @@ template <typename Fit>
 SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double edge_margin_fwhm,
                                                   __m128 x, __m128 width, __m128 found,
                                                   StripeColumns& out) {
-  // The lanes' columns (unused lanes repeat lane 0; nothing of theirs is
-  // kept) and candidates' rows and contrasts (from the gather).
-  int col[kLanes];
-#pragma GCC unroll 4
-  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
+  // The candidates' rows and contrasts (from the gather).
   const __m128 cand_row = _mm_load_ps(fit.cand_row);
   const __m128 row = _mm_add_ps(cand_row, x);
   const __m128 keep =
@@ -2753,6 +2899,39 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double 
   float* row_px = out.row_px.data();
   float* peak = out.peak.data();
   float* width_px = out.width_px.data();
+  if (fit.lanes == kLanes) {
+    // A full group (most): every lane written, a lane not kept as the
+    // zeros run() filled in (masks, no branch on the lane's outcome).
+    const __m128 kept_cut = _mm_and_ps(keep, edge_on ? cut : _mm_setzero_ps());
+    const __m128i one = _mm_set1_epi32(1);
+    const __m128i valid_v = _mm_andnot_si128(_mm_castps_si128(kept_cut),
+                                             _mm_and_si128(_mm_castps_si128(keep), one));
+    const __m128i cut_v = _mm_and_si128(_mm_castps_si128(kept_cut), one);
+    alignas(16) float peak_l[kLanes];
+    alignas(16) std::int32_t valid_l[kLanes], cut_l[kLanes];
+    _mm_store_ps(row_l, _mm_and_ps(keep, row_full));
+    _mm_store_ps(width_l, _mm_and_ps(keep, width));
+    _mm_store_ps(peak_l, _mm_and_ps(keep, _mm_load_ps(fit.contrast)));
+    _mm_store_si128(reinterpret_cast<__m128i*>(valid_l), valid_v);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cut_l), cut_v);
+    const int* col = fit.cols;
+#pragma GCC unroll 4
+    for (int l = 0; l < kLanes; ++l) {
+      const auto c = static_cast<std::size_t>(col[l]);
+      valid[c] = static_cast<std::uint8_t>(valid_l[l]);
+      cut_out[c] = static_cast<std::uint8_t>(cut_l[l]);
+      row_px[c] = row_l[l];
+      peak[c] = peak_l[l];
+      width_px[c] = width_l[l];
+    }
+    out.cut_count += std::popcount(static_cast<unsigned>(_mm_movemask_ps(kept_cut)));
+    return;
+  }
+  // A group in part: the lanes' columns (unused lanes repeat lane 0;
+  // nothing of theirs is kept).
+  int col[kLanes];
+#pragma GCC unroll 4
+  for (int l = 0; l < kLanes; ++l) col[l] = fit.cols[l < fit.lanes ? l : 0];
   int cut_count = out.cut_count;
 #pragma GCC unroll 4
   for (int l = 0; l < kLanes; ++l) {

@@ -202,9 +202,16 @@ class StripeExtractor {
   // bands: the same tests on 8 columns at once with gathered pixels, the
   // same arithmetic per column, so the same candidates; returns the number
   // of leading columns done (groups of 8 whose gathers stay inside the
-  // image's allocation), the rest is find_candidates_columns'. Defined on
-  // x86-64 only.
+  // image's allocation, then one group of 8 reading the 4 bytes that end at
+  // each pixel), the rest is find_candidates_columns'. Defined on x86-64
+  // only.
   int find_candidates_gather(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count);
+  // Its groups of 8 columns from begin to end (a multiple of 8 apart);
+  // kEnding: each pixel read as the 4 bytes that end at it (the last
+  // columns). Returns end.
+  template <bool kEnding>
+  int gather_columns(const cv::Mat& img, const CandidateLimits& lim, int* strongest_count,
+                     int begin, int end);
   bool gather_ = false;
   template <typename T>
   bool refine(const cv::Mat& img, int col, const Candidate& cand, double scale, float* row,
@@ -291,6 +298,9 @@ class StripeExtractor {
   std::vector<float> dp_run_;          // 2 x width: a one-candidate run's jump and unary costs
   std::vector<std::int8_t> choice_;    // per column: candidate index or -1
   std::vector<std::int8_t> half_fit_;  // per column: the Gaussian fit's half window
+  std::vector<int> chosen_row_;        // per column (AVX2): the chosen candidate's row,
+  std::vector<float> chosen_bg_;       // background and contrast ahead of the counting sort
+  std::vector<float> chosen_contrast_;
   std::vector<int> lane_order_;        // chosen columns grouped by half window (padded by 8)
   std::vector<int> lane_row_;          // lane_order_'s columns' chosen candidates' rows,
   std::vector<float> lane_bg_;         // backgrounds and contrasts in the same order
