@@ -456,7 +456,7 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
 constexpr int kMaxThroughColumns = 128;
 
 template <typename T>
-bool follow_through(const cv::Mat& img, const SteepFaceParams& p, const Windows& wins, Memo* memo,
+bool follow_through(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Memo* memo,
                     float min_peak, int clip, int anchor, int dir, int stop, StripeColumns& cols,
                     int* filled) {
   const int span = std::min((stop - anchor) * dir - 1, kMaxThroughColumns);
@@ -542,7 +542,7 @@ inline int run_end(const std::uint8_t* v, int i, int w) {
 // through the piece's (where that line is a piece too). Returns the empty
 // columns filled.
 template <typename T>
-int recover_through(const SteepFaceParams& p, const cv::Mat& img, const Windows& wins, Memo* memo,
+int recover_through(const SteepFaceParams& p, const cv::Mat& img, Windows& wins, Memo* memo,
                     float min_peak, int clip, StripeColumns& cols) {
   const int w = cols.count;
   const std::uint8_t* valid = cols.valid.data();
