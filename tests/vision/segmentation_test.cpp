@@ -369,5 +369,81 @@ TEST(Segmentation, RejectsBadMergeRatioAndFloor) {
   EXPECT_FALSE(p.validate().empty());
 }
 
+// ---- a reflection's run in a dark stretch (mark_reflection_runs) ----
+// A synthetic 8-bit frame: a stripe (row 80 + 0.2 c, sigma 1.5 px, peak
+// 200) whose columns kDropFirst..kDropLast a dropout darkens, and, when
+// `twin`, a reflection of it: a line kGhostOffsetPx rows below, a quarter
+// as bright and 1.6 times as wide, drawn through the dropout too (a
+// reflection is not darkened by its own column's dropout). The profile as
+// the extractor gives it: the stripe in the lit columns, in the dropout the
+// only light there is (the reflection's, or with `twin` false a dim line
+// at the same rows that no second line beside the stripe continues).
+constexpr int kDropFirst = 50, kDropLast = 61;
+constexpr double kGhostOffsetPx = 12.0;
+
+struct ReflectionFrame {
+  cv::Mat image;
+  Profile profile;
+};
+
+ReflectionFrame reflection_frame(bool twin) {
+  constexpr int kCols = 120, kRows = 200;
+  constexpr double kSigma = 1.5, kGhostSigma = 2.4, kPeak = 200.0, kGhostPeak = 50.0, kBg = 10.0;
+  ReflectionFrame f{cv::Mat(kRows, kCols, CV_8UC1), Profile(kCols)};
+  const auto stripe_row = [](int c) { return 80.0 + 0.2 * c; };
+  for (int c = 0; c < kCols; ++c) {
+    const bool dark = c >= kDropFirst && c <= kDropLast;
+    const double r0 = stripe_row(c), rg = r0 + kGhostOffsetPx;
+    for (int r = 0; r < kRows; ++r) {
+      double v = kBg;
+      if (!dark) v += kPeak * std::exp(-0.5 * std::pow((r - r0) / kSigma, 2));
+      if (twin || dark) v += kGhostPeak * std::exp(-0.5 * std::pow((r - rg) / kGhostSigma, 2));
+      f.image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(std::min(v, 255.0)));
+    }
+    const auto k = static_cast<std::size_t>(c);
+    const double row = dark ? rg : r0;
+    f.profile.column[k] = static_cast<float>(c);
+    f.profile.row_px[k] = static_cast<float>(row);
+    f.profile.peak[k] = static_cast<float>(dark ? kGhostPeak : kPeak);
+    f.profile.width_px[k] = static_cast<float>(2.355 * (dark ? kGhostSigma : kSigma));
+    f.profile.x_mm[k] = 0.0;
+    f.profile.y_mm[k] = 0.025 * c;
+    f.profile.z_mm[k] = 0.04 * row;
+  }
+  f.profile.count = kCols;
+  f.profile.detect_peak = 0.1 * 255.0;
+  return f;
+}
+
+TEST(ReflectionRuns, LightInADropoutThatContinuesASecondLineIsMarked) {
+  ReflectionFrame f = reflection_frame(true);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), kDropLast - kDropFirst + 1);
+  for (int i = 0; i < f.profile.count; ++i)
+    EXPECT_EQ(f.profile.reflection[static_cast<std::size_t>(i)],
+              i >= kDropFirst && i <= kDropLast ? 1 : 0)
+        << "column " << i;
+}
+
+TEST(ReflectionRuns, LightInADropoutWithoutASecondLineBesideTheStripeIsKept) {
+  ReflectionFrame f = reflection_frame(false);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), 0);
+}
+
+TEST(ReflectionRuns, ARunWhoseColumnsAlsoHoldTheStripeIsKept) {
+  // The stripe lit in the run's columns too (no dropout): the run is light
+  // beside the section, which the rules see.
+  ReflectionFrame f = reflection_frame(true);
+  for (int c = kDropFirst; c <= kDropLast; ++c)
+    for (int r = 0; r < f.image.rows; ++r) {
+      const double v = f.image.at<std::uint8_t>(r, c) +
+                       200.0 * std::exp(-0.5 * std::pow((r - (80.0 + 0.2 * c)) / 1.5, 2));
+      f.image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(std::min(v, 255.0)));
+    }
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), 0);
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

@@ -608,6 +608,33 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
   }
 }
 
+// A hard frame (seed 42, out of sample) whose dropout lies over the root:
+// in it only a ghost's light (the reflection of the other face, not
+// darkened by the dropout), four points that lie on a wall's line through
+// the +y face's edge and read a root gap, the seam 0.23 mm off. The ghost
+// continues the second line it makes below the +y face in the lit columns
+// beside the dropout (dimmer than the face there): it is marked a
+// reflection and the seam is refused (PipelineConfig::mark_reflections).
+TEST(VGrooveSteep, AGhostInADropoutOverTheRootIsNoRootWall) {
+  const SensorModel sensor = test::default_sensor();
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 42, 14);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.expect_flag);  // the dropout hides the seam
+  PipelineConfig cfg = steep_config(sensor);
+  Pipeline with(cfg);
+  PipelineDetail d(with);
+  const SeamMeasurement m = with.process(r.image, r.truth.roi, &d);
+  EXPECT_NE(m.status, SeamStatus::kOk) << "q " << m.quality;
+  EXPECT_GT(d.features.reflection_points, 0);
+  cfg.mark_reflections = false;
+  Pipeline without(cfg);
+  const SeamMeasurement w = without.process(r.image, r.truth.roi);
+  // Without the mark: reported ok, farther than kWrongMm off.
+  EXPECT_EQ(w.status, SeamStatus::kOk);
+  EXPECT_GT((w.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm);
+}
+
 // A steep V face steps farther per column than a flat line: the pipeline
 // raises the segmenter's jump limit for V-groove joints (the steep-face pass
 // on) to the step of a face at the slope the pass's base window serves,

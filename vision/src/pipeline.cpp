@@ -182,6 +182,8 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
     profile.detect_peak = std::max(sp.min_peak, sp.min_contrast) * full_scale;
     profile.own_fwhm = !sp.spread_lines;
   }
+  if (config_.mark_reflections && config_.seam.joint == JointType::kVGroove)
+    mark_reflection_runs(profile, image, roi);
   segmenter_.segment(profile, segments);
   profile.image = &image;
   SeamMeasurement seam = measure_seam(profile, segments, config_.sensor.laser_plane_S, config_.seam,

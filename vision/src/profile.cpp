@@ -33,6 +33,7 @@ void Profile::reserve(int capacity) {
   peak.assign(n, 0.0f);
   width_px.assign(n, 0.0f);
   roi_cut.assign(n, 0);
+  reflection.assign(n, 0);
   count = 0;
 }
 
@@ -158,6 +159,8 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
     if (table.lookup(u, row_px[c], &p)) put(c, u, p);
   }
   profile.count = n;
+  if (static_cast<int>(profile.reflection.size()) >= n)
+    std::fill(profile.reflection.begin(), profile.reflection.begin() + n, std::uint8_t{0});
   std::fill(out_cut, out_cut + n, std::uint8_t{0});
   if (stripe.cut_count == 0) return n;  // most frames
   // A cut line in a neighbouring column continues a point's line if its row
@@ -1310,6 +1313,212 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
     s.chain = chain_id;
   }
   return out.count;
+}
+
+namespace {
+
+// The ROI image's value at full-frame (row, col), summed over rows row-1 ..
+// row+1 (speckle and noise move a single pixel's peak by a row); < 0
+// outside the image.
+double column_sum3(const cv::Mat& img, const Roi& roi, int row, int col) {
+  const int c = col - roi.x, r = row - roi.y;
+  if (c < 0 || c >= img.cols || r < 1 || r + 1 >= img.rows) return -1.0;
+  double s = 0.0;
+  for (int k = r - 1; k <= r + 1; ++k)
+    s += img.type() == CV_8UC1 ? static_cast<double>(img.at<std::uint8_t>(k, c))
+                               : static_cast<double>(img.at<std::uint16_t>(k, c));
+  return s;
+}
+
+// The median of v[0 .. n) (reordered).
+float median_of(float* v, int n) {
+  if (n <= 0) return 0.0f;
+  std::nth_element(v, v + n / 2, v + n);
+  return v[n / 2];
+}
+
+}  // namespace
+
+// A secondary reflection (a groove wall's or a face's mirror image) is a
+// dimmer, wider copy of the stripe displaced from it: where the stripe is
+// lit, a second line beside it in the same columns; in a dropout the stripe
+// is dark, its reflection need not be, and the extractor takes the
+// reflection's light for the stripe there. Such a run of profile points is
+// recognised from the frame alone, whatever the reflection's offset or
+// mirror relation:
+//  - runs: consecutive points at most kRunGapColumns apart whose rows step
+//    at most kRunStepPx per column or kRunStepFwhm of the wider FWHM (a wide
+//    dim line's centre wanders by a fraction of its width);
+//  - the twin: from each end of the run, along its course (a line through
+//    its last kFitPoints points, then through the second line's rows as
+//    they are found), into the columns beside it where the profile has its
+//    own point (the stripe): a local maximum of the image within tol rows
+//    of the course, at least kApartFwhm of that point's FWHM (and
+//    kApartMinPx) from its row with a dip between them (kProminence of its
+//    contrast: two lines, not one line's flank), its contrast at least the
+//    extractor's weakest and at most kDimmer of the stripe's peak there (a
+//    reflection loses light). Up to kMaxMissed such columns in a row may
+//    lack it (speckle fills the dip now and then); the twin relation holds
+//    when the second line is found in as many lit columns as the run has
+//    points (at least kMinTwinColumns, at most kMaxTwinColumns are asked)
+//    and the run itself is as dim (its median peak at most kDimmer of the
+//    stripe's there);
+//  - a dark stretch: in at least half of the run's columns no other line
+//    (a local maximum apart from the run's row, as bright as the run) is
+//    lit: where the stripe or a lit wall shows beside the run, the section
+//    is seen there and the run is light the seam rules weigh.
+// Where the stripe is clipped the second line is as bright as it and no
+// run is marked. No allocation (fixed arrays; at most kMaxRuns runs are
+// marked).
+int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
+  const int n = pr.count;
+  if (static_cast<int>(pr.reflection.size()) < n) return 0;
+  std::fill(pr.reflection.begin(), pr.reflection.begin() + n, std::uint8_t{0});
+  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
+  constexpr float kRunStepPx = 4.0f;  // beyond the steepest face the extractor follows (3 rows a column)
+  constexpr float kRunStepFwhm = 0.4f;
+  constexpr float kRunGapColumns = 3.0f;
+  constexpr int kWalkColumns = 12;
+  constexpr int kMinTwinColumns = 3, kMaxTwinColumns = 8;
+  constexpr int kMaxMissed = 2;
+  constexpr double kDimmer = 0.7;
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
+  constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
+  constexpr int kFitPoints = 6;
+  constexpr int kMaxRuns = 128;
+  constexpr int kMaxRunPoints = 64;  // the run's median peak and width from its first points
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto peak = [&](int i) { return pr.peak[static_cast<std::size_t>(i)]; };
+  const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
+  int runs[kMaxRuns][2];
+  int run_count = 0;
+  for (int a = 0; a < n;) {
+    int b = a;
+    while (b + 1 < n) {
+      const float dc = col(b + 1) - col(b);
+      const float wmax = std::max(width(b), width(b + 1));
+      if (dc > kRunGapColumns ||
+          std::abs(row(b + 1) - row(b)) >
+              std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
+        break;
+      ++b;
+    }
+    float pk[kMaxRunPoints], wd[kMaxRunPoints];
+    int m = 0;
+    for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
+      pk[m] = peak(i);
+      wd[m] = width(i);
+    }
+    const float run_peak = median_of(pk, m), run_width = median_of(wd, m);
+    const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
+    bool twin = false;
+    for (int dir = -1; dir <= 1 && !twin; dir += 2) {
+      const int end = dir > 0 ? b : a;
+      // The course: least squares of row on column.
+      double sc = 0, sr = 0, scc = 0, scr = 0;
+      int nf = 0;
+      const auto add = [&](double c, double r) {
+        sc += c, sr += r, scc += c * c, scr += c * r, ++nf;
+      };
+      for (int k = 0; k < kFitPoints; ++k) {
+        const int i = end - dir * k;
+        if (i < a || i > b) break;
+        add(col(i), row(i));
+      }
+      double last_c = col(end), last_r = row(end);
+      int found = 0, missed = 0;
+      float lit_peak[kWalkColumns];
+      int j = end + dir;  // the profile point in the walked column
+      for (int k = 1; k <= kWalkColumns; ++k) {
+        const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+        while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
+        if (j < 0 || j >= n) break;
+        if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
+        const double den = nf * scc - sc * sc;
+        const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
+        const double pred = last_r + slope * (c - last_c);
+        int best = -1;
+        double best_s = -1.0;
+        for (int r = static_cast<int>(std::floor(pred - tol));
+             r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
+          const double v = column_sum3(img, roi, r, c);
+          if (v > best_s && v >= column_sum3(img, roi, r - 1, c) &&
+              v >= column_sum3(img, roi, r + 1, c)) {
+            best_s = v;
+            best = r;
+          }
+        }
+        if (best < 0) {
+          if (++missed > kMaxMissed) break;
+          continue;
+        }
+        const float p_row = row(j), p_peak = peak(j), p_width = width(j);
+        // Its contrast over the lowest 3-row mean within 3 FWHM.
+        const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
+        double bg = best_s;
+        for (int r = best - reach; r <= best + reach; ++r) {
+          const double v = column_sum3(img, roi, r, c);
+          if (v >= 0.0) bg = std::min(bg, v);
+        }
+        const double contrast = (best_s - bg) / 3.0;
+        // The dip between it and the stripe.
+        double dip = best_s;
+        const int stripe_r = static_cast<int>(std::lround(p_row));
+        for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
+          const double v = column_sum3(img, roi, r, c);
+          if (v >= 0.0) dip = std::min(dip, v);
+        }
+        const bool apart = std::abs(best - p_row) >= std::max(kApartMinPx, kApartFwhm * p_width) &&
+                           (best_s - dip) / 3.0 >= kProminence * contrast;
+        const bool dim = contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
+        if (!apart || !dim) {
+          if (++missed > kMaxMissed) break;
+          continue;
+        }
+        missed = 0;
+        lit_peak[found++] = p_peak;
+        add(c, best);
+        last_c = c;
+        last_r = best;
+      }
+      twin = found >= std::clamp(m, kMinTwinColumns, kMaxTwinColumns) &&
+             run_peak <= kDimmer * median_of(lit_peak, found);
+    }
+    if (twin) {
+      int dark = 0;
+      for (int i = a; i <= b; ++i) {
+        const int c = static_cast<int>(std::lround(col(i)));
+        const double apart_px = std::max(kApartMinPx, kApartFwhm * width(i));
+        double lowest = -1.0;
+        for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
+          const double v = column_sum3(img, roi, r, c);
+          if (v >= 0.0 && (lowest < 0.0 || v < lowest)) lowest = v;
+        }
+        bool other = false;
+        for (int r = roi.y + 2; r + 2 < roi.y + img.rows && !other; ++r) {
+          if (std::abs(r - row(i)) < apart_px) continue;
+          const double v = column_sum3(img, roi, r, c);
+          other = v >= column_sum3(img, roi, r - 1, c) && v >= column_sum3(img, roi, r + 1, c) &&
+                  (v - lowest) / 3.0 >= std::max(pr.detect_peak, static_cast<double>(run_peak));
+        }
+        if (!other) ++dark;
+      }
+      twin = 2 * dark >= b - a + 1;
+    }
+    if (twin && run_count < kMaxRuns) {
+      runs[run_count][0] = a;
+      runs[run_count][1] = b;
+      ++run_count;
+    }
+    a = b + 1;
+  }
+  int marked = 0;
+  for (int k = 0; k < run_count; ++k) {
+    for (int i = runs[k][0]; i <= runs[k][1]; ++i) pr.reflection[static_cast<std::size_t>(i)] = 1;
+    marked += runs[k][1] - runs[k][0] + 1;
+  }
+  return marked;
 }
 
 }  // namespace seamtrack::vision

@@ -3632,7 +3632,24 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   f.edge_a = edge_a;
   f.edge_b = edge_b;
 
+  // v_groove: light between the faces' root ends that continues a
+  // reflection's second line (mark_reflection_runs) is a reflection where
+  // the stripe is dark (a dropout over the root): the root is not seen, and
+  // the root's walls or floor, the only surfaces there, would be read from
+  // light that is not theirs (a ghost's run on a wall's line through a
+  // face's edge reads a root gap: 0.23 mm off, VGrooveSteep hard seed 42).
+  // Not butt: a wide gap shows a reflection between the plates' edges, seen
+  // directly, and the gap's clutter checks weigh it.
+  if (p.joint == JointType::kVGroove && f.seg_count >= 2 &&
+      static_cast<int>(pr.reflection.size()) >= pr.count) {
+    const Segment& la = line_of(0);
+    const Segment& lb = line_of(1);
+    const int in_lo = std::min(la.last, lb.last), in_hi = std::max(la.first, lb.first);
+    for (int i = std::max(in_lo + 1, 0); i < std::min(in_hi, pr.count); ++i)
+      f.reflection_points += pr.reflection[static_cast<std::size_t>(i)];
+  }
   m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique * f.q_coverage * f.q_direction;
+  if (f.reflection_points > 0) m.quality = 0.0;
   // x_S from the laser plane n . p = d (0 for the nominal plane x_S = 0).
   const double x =
       std::abs(plane.n_S.x()) > 1e-6

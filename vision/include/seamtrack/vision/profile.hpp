@@ -57,6 +57,9 @@ struct Profile {
   static constexpr int kCutReach = 2;
   static constexpr float kCutRowsPerColumn = 3.0f;
   std::vector<std::uint8_t> roi_cut;
+  // 1 where the point's run continues a reflection's line
+  // (mark_reflection_runs); build_profile clears it.
+  std::vector<std::uint8_t> reflection;
   // The weakest stripe contrast the extractor accepts (image units; 0:
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).
@@ -79,6 +82,10 @@ struct Profile {
 // Triangulates every valid column of `stripe` (through `table`) into
 // `profile`. Columns outside the table are skipped. Returns profile.count.
 int build_profile(const StripeColumns& stripe, const TriangulationTable& table, Profile& profile);
+
+// Marks (Profile::reflection) the profile's runs of light that continue a
+// secondary reflection's line (see profile.cpp). Returns the points marked.
+int mark_reflection_runs(Profile& profile, const cv::Mat& roi_image, const Roi& roi);
 
 // Total-least-squares line through the profile points that
 // `for_each_point` visits: it is called twice with a callback that takes a
