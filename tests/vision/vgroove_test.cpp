@@ -635,6 +635,30 @@ TEST(VGrooveSteep, AGhostInADropoutOverTheRootIsNoRootWall) {
   EXPECT_GT((w.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm);
 }
 
+// Hard frames (seeds 25, 26) with a ghost's marked run between the faces'
+// root ends beside the root's own light (a wall, at least as bright, within
+// the widest root gap of it): the root is read from that light, the ghost
+// weighed as clutter, and the seam is measured (refused, 7-19 um off, where
+// any marked point between the ends refused it).
+TEST(VGrooveSteep, AReflectionBesideTheRootsOwnLightIsClutter) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{25, 34}, {26, 16}}) {
+    const test::RandomScene s =
+        test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, seed, k);
+    const sim::RenderResult r = sim::render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag) << seed << " frame " << k;
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    int marked = 0;
+    for (int i = 0; i < d.profile.count; ++i) marked += d.profile.reflection[static_cast<std::size_t>(i)];
+    EXPECT_GT(marked, 0) << seed << " frame " << k;
+    EXPECT_EQ(d.features.reflection_points, 0) << seed << " frame " << k;
+    EXPECT_EQ(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;
+    EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << seed << " frame " << k;
+  }
+}
+
 // A steep V face steps farther per column than a flat line: the pipeline
 // raises the segmenter's jump limit for V-groove joints (the steep-face pass
 // on) to the step of a face at the slope the pass's base window serves,

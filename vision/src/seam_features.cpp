@@ -3645,8 +3645,21 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
     const Segment& la = line_of(0);
     const Segment& lb = line_of(1);
     const int in_lo = std::min(la.last, lb.last), in_hi = std::max(la.first, lb.first);
-    for (int i = std::max(in_lo + 1, 0); i < std::min(in_hi, pr.count); ++i)
-      f.reflection_points += pr.reflection[static_cast<std::size_t>(i)];
+    const int i0 = std::max(in_lo + 1, 0), i1 = std::min(in_hi, pr.count);
+    for (int i = i0; i < i1; ++i) {
+      if (!pr.reflection[static_cast<std::size_t>(i)]) continue;
+      // The root's own light beside it (a point not marked, as bright,
+      // within the widest root gap of it: a wall or the floor seen): the
+      // rules read the root from that and weigh the reflection as clutter
+      // (without this, VGrooveSteep hard seeds 20-45 lose 7 more right
+      // frames, refused 7-19 um off).
+      bool root_seen = false;
+      for (int k = i0; k < i1 && !root_seen; ++k)
+        root_seen = !pr.reflection[static_cast<std::size_t>(k)] &&
+                    pr.peak[static_cast<std::size_t>(k)] >= pr.peak[static_cast<std::size_t>(i)] &&
+                    (pr.yz(k) - pr.yz(i)).norm() <= p.max_gap_mm;
+      if (!root_seen) ++f.reflection_points;
+    }
   }
   m.quality = f.q_fit * f.q_support * f.q_geometry * f.q_unique * f.q_coverage * f.q_direction;
   if (f.reflection_points > 0) m.quality = 0.0;

@@ -134,9 +134,9 @@ struct SeamFeatures {
   Eigen::Vector2d edge_b = Eigen::Vector2d::Zero();
   double q_fit = 0.0, q_support = 0.0, q_geometry = 0.0, q_unique = 0.0, q_coverage = 0.0;
   double q_direction = 0.0;
-  // Profile points between the two main feature lines' inner ends that
-  // continue a reflection's line (Profile::reflection): any refuses the
-  // seam (quality 0).
+  // v_groove: profile points between the faces' root ends that continue a
+  // reflection's line (Profile::reflection) with no unmarked point as
+  // bright within max_gap_mm of them: any refuses the seam (quality 0).
   int reflection_points = 0;
   double alpha_sigma_deg = 0.0;       // uncertainty of alpha from the feature lines' directions
   double coverage = 0.0;              // fraction of the profile's points on a feature line
