@@ -1454,25 +1454,29 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           continue;
         }
         const float p_row = row(j), p_peak = peak(j), p_width = width(j);
-        // Its contrast over the lowest 3-row mean within 3 FWHM.
-        const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
-        double bg = best_s;
-        for (int r = best - reach; r <= best + reach; ++r) {
-          const double v = column_sum3(img, roi, r, c);
-          if (v >= 0.0) bg = std::min(bg, v);
+        // Apart from the stripe (checked first: along the stripe's own
+        // course the maximum is the stripe, and the walk ends cheaply).
+        bool second = std::abs(best - p_row) >= std::max(kApartMinPx, kApartFwhm * p_width);
+        if (second) {
+          // Its contrast over the lowest 3-row mean within 3 FWHM.
+          const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
+          double bg = best_s;
+          for (int r = best - reach; r <= best + reach; ++r) {
+            const double v = column_sum3(img, roi, r, c);
+            if (v >= 0.0) bg = std::min(bg, v);
+          }
+          const double contrast = (best_s - bg) / 3.0;
+          // The dip between it and the stripe.
+          double dip = best_s;
+          const int stripe_r = static_cast<int>(std::lround(p_row));
+          for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
+            const double v = column_sum3(img, roi, r, c);
+            if (v >= 0.0) dip = std::min(dip, v);
+          }
+          second = (best_s - dip) / 3.0 >= kProminence * contrast &&
+                   contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
         }
-        const double contrast = (best_s - bg) / 3.0;
-        // The dip between it and the stripe.
-        double dip = best_s;
-        const int stripe_r = static_cast<int>(std::lround(p_row));
-        for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
-          const double v = column_sum3(img, roi, r, c);
-          if (v >= 0.0) dip = std::min(dip, v);
-        }
-        const bool apart = std::abs(best - p_row) >= std::max(kApartMinPx, kApartFwhm * p_width) &&
-                           (best_s - dip) / 3.0 >= kProminence * contrast;
-        const bool dim = contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
-        if (!apart || !dim) {
+        if (!second) {
           if (++missed > kMaxMissed) break;
           continue;
         }
