@@ -55,9 +55,10 @@ struct PipelineConfig {
   // ROI; config().segments holds the limit used. false: segments.max_jump_mm
   // as given.
   bool steep_face_jumps = true;
-  // Runs of light that continue a secondary reflection's line beside the
-  // stripe are marked in the profile (mark_reflection_runs); a seam
-  // between whose features one lies is refused (seam_features.hpp).
+  // V-groove joints: runs of light in a dark stretch that continue a
+  // reflection's second line beside the stripe are marked in the profile
+  // (mark_reflection_runs); SeamFeatures::reflection_points says when one
+  // refuses the seam. false: nothing is marked.
   bool mark_reflections = true;
   SeamParams seam;             // seam.joint selects the joint type
   int min_valid_columns = 24;  // fewer valid stripe columns: status no_line
