@@ -55,6 +55,11 @@ struct PipelineConfig {
   // ROI; config().segments holds the limit used. false: segments.max_jump_mm
   // as given.
   bool steep_face_jumps = true;
+  // V-groove joints: runs of light in a dark stretch that continue a
+  // reflection's second line beside the stripe are marked in the profile
+  // (mark_reflection_runs); SeamFeatures::reflection_points says when one
+  // refuses the seam. false: nothing is marked.
+  bool mark_reflections = true;
   SeamParams seam;             // seam.joint selects the joint type
   int min_valid_columns = 24;  // fewer valid stripe columns: status no_line
 };
