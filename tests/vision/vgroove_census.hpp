@@ -41,6 +41,7 @@
 
 #include "census.hpp"
 #include "seamtrack/sim/ground_truth.hpp"
+#include "seamtrack/sim/render.hpp"
 #include "seamtrack/vision/pipeline.hpp"
 #include "seamtrack/vision/stripe_steep.hpp"
 
@@ -434,5 +435,150 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
   if (!c.empty()) return count(c);
   return count(m.status == SeamStatus::kNoSeam ? "other (no pair)" : "other (refused, far)");
 }
+
+// ---- What one hard frame can decide ([vgroove-hard-bound]) ----
+// From the truth and the generator's ranges, not from the pipeline
+// (vision/doc/seam-features.md, "Refused V-groove frames: the census"). The
+// seam point is the root gap's middle at the root's level (workpiece.hpp);
+// the faces' lines meet below it at X, (root gap / 2) / tan(opening / 2)
+// deeper. Between the faces' last lit columns the stripe is dark: the root
+// gap shows only its lands' side walls (no backing in these scenes), and a
+// dropout darkens whole columns (render.cpp: length_px x U(0.5, 1.5), factor
+// 0, random_count a frame, anywhere in the ROI). Any root gap g' from the
+// widest the visible ends allow (twice the nearer end's distance from the
+// axis) down to the narrowest whose faces' hidden ends dropouts can cover
+// (one anchored at each end of the dark stretch; it may overlap the gap's
+// dark columns) explains the same light once a dropout fits in the stretch.
+// Those roots lie on the groove's axis from the ends' level down towards X:
+// spread over more than 2 kCensusWrongMm, no answer lies within
+// kCensusWrongMm of all of them. Evidence that separates them:
+// - the stretch: fewer dark columns than the shortest dropout, or the
+//   roots' spread within 2 kCensusWrongMm (the root column lit included);
+// - a land wall seen: a column of the stretch whose light lies on a land's
+//   side wall (peak over kWallSeenSigmas read-noise sigma), no dropout within
+//   kWallHiddenColumns of it: the wall hangs from the root's edge and places
+//   it (counted decidable whatever else the frame holds: an upper bound);
+// - the count (the preset's random_count dropouts all seen away from the
+//   stretch: none is left for it) and the ghost (the mirror column's stripe,
+//   drawn without the dropout factor: it shows the faces over a dropout):
+//   properties of the test data, not of a sensor, counted apart.
+// Assumed: each column's light read exactly, the faces' lines known from
+// their lit columns.
+struct VGrooveBound {
+  enum Class { kStretch, kWall, kCount, kGhost, kNone, kClasses };
+  static constexpr const char* kNames[kClasses] = {"stretch", "wall", "count only", "ghost only",
+                                                   "none"};
+  static constexpr double kWallSeenSigmas = 5.0;
+  static constexpr int kWallHiddenColumns = 2;
+  int measurable = 0;
+  int n[kClasses] = {}, ok[kClasses] = {}, near[kClasses] = {};
+
+  static Class classify(const sim::GroundTruth& gt, const sim::Scenario& sc) {
+    const sim::Workpiece& w = sc.workpiece;
+    const sim::Artefacts& a = sc.options.artefacts;
+    const Transform T_W_S = sc.placement.T_B_W.inverse();
+    const double g2 = 0.5 * w.gap_mm, tan_h = std::tan(0.5 * w.opening_angle_rad);
+    const double half_width = g2 + w.depth_mm * tan_h;
+    const int n_col = static_cast<int>(gt.p_S_mm.size());
+    const auto dark_at = [&](int c) {
+      return !gt.dropout.empty() && gt.dropout[static_cast<std::size_t>(c)];
+    };
+    // 0 dark, 1 a face's or a top plate's light, 2 a land wall's, 3 other.
+    constexpr double kOnMm = 1e-3;
+    const auto kind = [&](int c, Eigen::Vector3d* x_W) {
+      const auto uc = static_cast<std::size_t>(c);
+      if (dark_at(c) || !gt.p_S_mm[uc]) return 0;
+      const Eigen::Vector3d x = T_W_S * *gt.p_S_mm[uc];
+      if (x_W) *x_W = x;
+      const double ay = std::abs(x.y());
+      if (ay >= half_width - kOnMm && std::abs(x.z()) < kOnMm) return 1;
+      if (ay >= g2 - kOnMm && std::abs(x.z() - (w.depth_mm - (ay - g2) / tan_h)) < kOnMm) return 1;
+      if (std::abs(ay - g2) < kOnMm && x.z() > w.depth_mm + kOnMm) return 2;
+      return 3;
+    };
+    const int cs = static_cast<int>(std::lround(gt.seam.column));
+    if (cs < 0 || cs >= n_col) return kNone;
+    if (kind(cs, nullptr) == 1) return kStretch;  // the root's column lit
+    Eigen::Vector3d xa, xb;
+    int cl = cs, cr = cs;
+    while (cl >= 0 && kind(cl, &xa) != 1) --cl;
+    while (cr < n_col && kind(cr, &xb) != 1) ++cr;
+    if (cl < 0 || cr >= n_col) return kNone;
+    const double ya = std::abs(xa.y()), yb = std::abs(xb.y());
+    // Both ends on a face, one each side of the axis: else a face's line is
+    // not seen at all.
+    if (xa.y() * xb.y() >= 0.0 || ya >= half_width - kOnMm || yb >= half_width - kOnMm)
+      return kNone;
+    const int dark = cr - cl - 1;
+    const bool random = a.dropouts.enabled && a.dropouts.random_count > 0;
+    const int shortest = static_cast<int>(std::floor(0.5 * a.dropouts.length_px));
+    const int longest = static_cast<int>(std::floor(1.5 * a.dropouts.length_px)) + 1;
+    const double pitch = std::abs(xb.y() - xa.y()) / (cr - cl);
+    const double g_max = 2.0 * std::min(ya, yb);
+    // A face's hidden end longer than a dropout cannot be a dropout's.
+    const double g_min = std::max(0.0, 2.0 * (std::max(ya, yb) - longest * pitch));
+    const double spread = std::max(0.0, g_max - g_min) / (2.0 * tan_h);
+    if (!random || dark < shortest || spread <= 2.0 * kCensusWrongMm) return kStretch;
+    for (int c = cl + 1; c < cr; ++c) {
+      if (kind(c, nullptr) != 2 ||
+          gt.peak_fs[static_cast<std::size_t>(c)] < kWallSeenSigmas * a.read_noise.sigma_fs)
+        continue;
+      bool hidden = false;
+      for (int k = std::max(0, c - kWallHiddenColumns);
+           k <= std::min(n_col - 1, c + kWallHiddenColumns); ++k)
+        hidden = hidden || dark_at(k);
+      if (!hidden) return kWall;
+    }
+    int runs_away = 0;
+    for (int c = 0; c < n_col; ++c) {
+      if (!dark_at(c) || (c > 0 && dark_at(c - 1))) continue;
+      int e = c;
+      while (e + 1 < n_col && dark_at(e + 1)) ++e;
+      if (e < cl || c > cr) ++runs_away;
+    }
+    if (runs_away >= a.dropouts.random_count) return kCount;
+    const double reach = 1.2 * a.ghost.offset_px + 3.0 * a.ghost.sigma_scale * 2.0;
+    const double row_max =
+        std::max(*gt.row[static_cast<std::size_t>(cl)], *gt.row[static_cast<std::size_t>(cr)]);
+    const bool in_span = std::abs(cl - gt.seam.column) <= a.ghost.half_span_px &&
+                         std::abs(cr - gt.seam.column) <= a.ghost.half_span_px;
+    if (a.ghost.enabled && in_span && row_max + reach <= gt.roi.y + gt.roi.height - 0.5)
+      return kGhost;
+    return kNone;
+  }
+
+  // One frame with its census class (VGrooveCensus::add; "" not measurable).
+  // SEAMTRACK_VISION_BOUND=1: each measurable frame's bound class.
+  void add(const sim::GroundTruth& gt, const sim::Scenario& sc, const std::string& census_class,
+           const std::string& frame = "") {
+    if (census_class.empty()) return;
+    ++measurable;
+    const Class k = classify(gt, sc);
+    ++n[k];
+    if (census_class == "ok") ++ok[k];
+    if (census_class.rfind("refused near", 0) == 0) ++near[k];
+    if (std::getenv("SEAMTRACK_VISION_BOUND"))
+      std::printf("[vgroove-bound-frame] %s: %s, %s\n", frame.c_str(), kNames[k],
+                  census_class.c_str());
+  }
+  double fraction(int through) const {
+    int d = 0;
+    for (int k = 0; k <= through; ++k) d += n[k];
+    return measurable ? 100.0 * d / measurable : 0.0;
+  }
+  void print(const char* name) const {
+    std::printf("[vgroove-hard-bound] %s: of %d measurable, decided by", name, measurable);
+    for (int k = 0; k < kClasses; ++k)
+      std::printf("%s %s %d (ok %d, refused near %d)", k ? "," : "", kNames[k], n[k], ok[k],
+                  near[k]);
+    int all_ok = 0;
+    for (int k = 0; k < kClasses; ++k) all_ok += ok[k];
+    std::printf(
+        " | bound (stretch, wall) %.1f %%, with the count %.1f %%, with the ghost too %.1f %%; "
+        "ok %.1f %%\n",
+        fraction(kWall), fraction(kCount), fraction(kGhost),
+        measurable ? 100.0 * all_ok / measurable : 0.0);
+  }
+};
 
 }  // namespace seamtrack::vision::test

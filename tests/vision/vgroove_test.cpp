@@ -503,6 +503,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
     for (const std::uint64_t seed : {kSeed, out_of_sample_seed()}) {
       SideStats st[2];
       test::VGrooveCensus census;  // the default setting's frames, by class
+      test::VGrooveBound bound;    // the hard set's frames by what one frame can decide
       for (int k = 0; k < kFrames; ++k) {
         const test::RandomScene s =
             test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, set, seed, k);
@@ -515,6 +516,10 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
             census.add(m[0], d_off, gt,
                        std::string(kSetNames[set]) + " seed " + std::to_string(seed) + " frame " +
                            std::to_string(k));
+        if (set == 2)
+          bound.add(gt, s.scenario, cls,
+                    std::string(kSetNames[set]) + " seed " + std::to_string(seed) + " frame " +
+                        std::to_string(k));
         // SEAMTRACK_VISION_PNG=dir: each frame not ok (the default setting)
         // as a picture (vgroove_census.hpp, census_write_png).
         if (const char* dir = std::getenv("SEAMTRACK_VISION_PNG"); dir && cls != "ok") {
@@ -582,6 +587,7 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
       const std::string census_name =
           std::string("VGrooveSteep ") + kSetNames[set] + " seed " + std::to_string(seed);
       census.print(census_name.c_str());
+      if (set == 2) bound.print(census_name.c_str());
       // The census and the counts above read the same frames the same way.
       EXPECT_EQ(census.ok, st[0].ok) << census_name;
       EXPECT_EQ(census.measurable, st[0].measurable) << census_name;
@@ -605,6 +611,57 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
         }
       }
     }
+  }
+}
+
+// What one hard frame can decide (test::VGrooveBound, [vgroove-hard-bound]):
+// rendered hard V-grooves (60 deg, 2 mm deep) whose random dropouts lie away
+// from the seam, so that the class comes from the root's own evidence. A
+// narrow root gap leaves no room for a dropout (stretch); a wide one seen
+// square, its land walls unlit, is also a closed groove with a dropout on its
+// root (none), unless both dropouts the preset draws are seen elsewhere
+// (count) or the ghost shows the faces over it (ghost); tilted, the laser
+// lights a land wall the camera sees, which places the root's edge (wall).
+TEST(VGrooveSteep, TheHardBoundClassesFramesByTheirEvidence) {
+  using Bound = test::VGrooveBound;
+  const SensorModel sensor = test::default_sensor();
+  struct Case {
+    double gap_mm, alpha_deg;
+    bool ghost;
+    std::uint64_t dropout_seed;
+    Bound::Class expect;
+  };
+  constexpr std::uint64_t kOneRun = 10, kTwoRuns = 11;
+  const Case cases[] = {{0.10, 0.0, false, kOneRun, Bound::kStretch},
+                        {0.50, 0.0, false, kOneRun, Bound::kNone},
+                        {0.50, 0.0, false, kTwoRuns, Bound::kCount},
+                        {0.50, 0.0, true, kOneRun, Bound::kGhost},
+                        {0.50, 20.0, false, kOneRun, Bound::kWall}};
+  constexpr int kAwayColumns = 60;
+  for (const Case& c : cases) {
+    sim::Scenario sc;
+    sc.workpiece.joint = JointType::kVGroove;
+    sc.workpiece.gap_mm = c.gap_mm;
+    sc.workpiece.depth_mm = 2.0;
+    sc.workpiece.plate_thickness_mm = 3.0;
+    sc.workpiece.opening_angle_rad = 60.0 * M_PI / 180.0;
+    sc.placement.T_B_W = sim::place_seam_T_S_W(sc.workpiece, Eigen::Vector3d(0.0, 0.0, 1.0),
+                                               c.alpha_deg * M_PI / 180.0);
+    sc.options.stripe.sigma_px = 1.5;
+    sc.options.stripe.peak_fs = 0.8;
+    sim::Artefacts& a = sc.options.artefacts;
+    sim::apply_preset(a, sim::ArtefactPreset::kHard);
+    a.ghost.enabled = c.ghost;
+    a.dropouts.seed = c.dropout_seed;
+    const sim::RenderResult r = sim::render(sensor, sc);
+    const double cs = r.truth.seam.column;
+    for (std::size_t i = 0; i < r.truth.dropout.size(); ++i)
+      ASSERT_FALSE(r.truth.dropout[i] && std::abs(static_cast<double>(i) - cs) < kAwayColumns)
+          << "the random dropouts must lie away from the seam: another dropout_seed";
+    const Bound::Class got = Bound::classify(r.truth, sc);
+    EXPECT_EQ(got, c.expect) << "gap " << c.gap_mm << " alpha " << c.alpha_deg << " ghost "
+                             << c.ghost << " dropout seed " << c.dropout_seed << ": "
+                             << Bound::kNames[got];
   }
 }
 
