@@ -581,7 +581,7 @@ TEST_P(Accuracy, MeetsTheTargets) {
         stt.measurable, stt.missed, stt.wrong, stt.expect_flag, stt.ok - stt.measurable_ok,
         stt.max_untrusted_q);
     if (joint == JointType::kButt && set == 2) {
-      // What one hard frame can decide (vision/doc/seam-features.md).
+      // What one hard frame can decide (vision/doc/census.md).
       for (const auto& [what, c] : {std::pair<const char*, const test::Census&>{"", st.census},
                                     {", the track's prior,", stt.census}})
         std::printf("[accuracy-butt-census] Accuracy %s%s hard frames %d..%d + files: %s\n",

@@ -118,7 +118,7 @@ using test::kColumnAlongPlateMm;
 using test::shadow_truth;
 using test::ShadowTruth;
 
-// What one hard frame can decide ([butt-hard-bound], vision/doc/seam-features.md,
+// What one hard frame can decide ([butt-hard-bound], vision/doc/census.md,
 // "What one hard frame can decide"), from the truth and the generator's ranges,
 // not from the pipeline. The hard preset's random dropouts (render.cpp:
 // length_px x U(0.5, 1.5), factor 0, anywhere in the ROI; 2 a frame) blacken
