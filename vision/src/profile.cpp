@@ -1,6 +1,7 @@
 #include "seamtrack/vision/profile.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -1418,6 +1419,58 @@ double column_sum3(const cv::Mat& img, const Roi& roi, int row, int col) {
   return s;
 }
 
+// Whether column c (full frame) holds a line apart from the row it is read
+// at: a local maximum of the 3-row sums (column_sum3) at least apart_px from
+// row_px whose contrast over the column's lowest 3-row sum, per row, reaches
+// threshold. The column's sums are made once into `sums` (rows up to
+// kMaxSumRows; taller ROIs read column_sum3 row by row, as do columns
+// outside the image), each the same exact integer sum column_sum3 gives.
+constexpr int kMaxSumRows = 4096;
+template <typename T>
+void fill_sums3(const cv::Mat& img, int c, double* sums) {
+  const T* px = img.ptr<T>(0) + c;
+  const std::size_t stride = img.step1();
+  for (int r = 1; r + 1 < img.rows; ++r) {
+    const auto k = static_cast<std::size_t>(r) * stride;
+    sums[r] = static_cast<double>(static_cast<std::int64_t>(px[k - stride]) + px[k] + px[k + stride]);
+  }
+}
+bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, double apart_px,
+                    double threshold, std::array<double, kMaxSumRows>& sums) {
+  const int cl = c - roi.x;
+  if (cl < 0 || cl >= img.cols || img.rows > kMaxSumRows) {
+    double lowest = -1.0;
+    for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
+      const double v = column_sum3(img, roi, r, c);
+      if (v >= 0.0 && (lowest < 0.0 || v < lowest)) lowest = v;
+    }
+    for (int r = roi.y + 2; r + 2 < roi.y + img.rows; ++r) {
+      if (std::abs(r - row_px) < apart_px) continue;
+      const double v = column_sum3(img, roi, r, c);
+      if (v >= column_sum3(img, roi, r - 1, c) && v >= column_sum3(img, roi, r + 1, c) &&
+          (v - lowest) / 3.0 >= threshold)
+        return true;
+    }
+    return false;
+  }
+  if (img.type() == CV_8UC1)
+    fill_sums3<std::uint8_t>(img, cl, sums.data());
+  else
+    fill_sums3<std::uint16_t>(img, cl, sums.data());
+  double lowest = -1.0;
+  for (int r = 1; r + 1 < img.rows; ++r)
+    if (lowest < 0.0 || sums[static_cast<std::size_t>(r)] < lowest)
+      lowest = sums[static_cast<std::size_t>(r)];
+  for (int r = 2; r + 2 < img.rows; ++r) {
+    if (std::abs(r + roi.y - row_px) < apart_px) continue;
+    const double v = sums[static_cast<std::size_t>(r)];
+    if (v >= sums[static_cast<std::size_t>(r - 1)] && v >= sums[static_cast<std::size_t>(r + 1)] &&
+        (v - lowest) / 3.0 >= threshold)
+      return true;
+  }
+  return false;
+}
+
 // The median of v[0 .. n) (reordered).
 float median_of(float* v, int n) {
   if (n <= 0) return 0.0f;
@@ -1481,6 +1534,7 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   int runs[kMaxRuns][2];
   int run_count = 0;
+  std::array<double, kMaxSumRows> sums3;
   for (int a = 0; a < n;) {
     int b = a;
     while (b + 1 < n) {
@@ -1578,25 +1632,16 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
              run_peak <= kDimmer * median_of(lit_peak, found);
     }
     if (twin) {
+      // Decided once half the run's columns are dark, or once the rest
+      // cannot make half.
+      const int len = b - a + 1;
       int dark = 0;
-      for (int i = a; i <= b; ++i) {
-        const int c = static_cast<int>(std::lround(col(i)));
-        const double apart_px = std::max(kApartMinPx, kApartFwhm * width(i));
-        double lowest = -1.0;
-        for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
-          const double v = column_sum3(img, roi, r, c);
-          if (v >= 0.0 && (lowest < 0.0 || v < lowest)) lowest = v;
-        }
-        bool other = false;
-        for (int r = roi.y + 2; r + 2 < roi.y + img.rows && !other; ++r) {
-          if (std::abs(r - row(i)) < apart_px) continue;
-          const double v = column_sum3(img, roi, r, c);
-          other = v >= column_sum3(img, roi, r - 1, c) && v >= column_sum3(img, roi, r + 1, c) &&
-                  (v - lowest) / 3.0 >= std::max(pr.detect_peak, static_cast<double>(run_peak));
-        }
-        if (!other) ++dark;
-      }
-      twin = 2 * dark >= b - a + 1;
+      for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
+        if (!other_line_lit(img, roi, static_cast<int>(std::lround(col(i))), row(i),
+                            std::max(kApartMinPx, kApartFwhm * width(i)),
+                            std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
+          ++dark;
+      twin = 2 * dark >= len;
     }
     if (twin && run_count < kMaxRuns) {
       runs[run_count][0] = a;

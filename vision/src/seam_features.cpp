@@ -1244,14 +1244,20 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
     const int r_line = static_cast<int>(std::lround(r_exact));
     const int lo = r_line - half, hi = r_line + half;
     if (lo < 1 || hi > img->rows - 2) return false;
+    // The first brightest local maximum (a row brighter than the best so
+    // far is tested against its neighbours only then).
     int r_peak = -1;
-    for (int r = std::max(lo, r_line - core); r <= std::min(hi, r_line + core); ++r)
-      if (at(r, c) >= at(r - 1, c) && at(r, c) >= at(r + 1, c) &&
-          (r_peak < 0 || at(r, c) > at(r_peak, c)))
+    double v_peak = 0.0;
+    for (int r = std::max(lo, r_line - core); r <= std::min(hi, r_line + core); ++r) {
+      const double v = at(r, c);
+      if ((r_peak < 0 || v > v_peak) && v >= at(r - 1, c) && v >= at(r + 1, c)) {
         r_peak = r;
+        v_peak = v;
+      }
+    }
     if (r_peak < 0) return false;
     const double bg = std::min(at(lo - 1, c), at(hi + 1, c));
-    if (at(r_peak, c) - bg < pr.detect_peak) return false;
+    if (v_peak - bg < pr.detect_peak) return false;
     double sum = 0.0, sum_r = 0.0;
     for (int r = std::max(lo, r_peak - core); r <= std::min(hi, r_peak + core); ++r) {
       const double v = std::max(0.0, at(r, c) - bg);
@@ -1260,7 +1266,7 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
     }
     if (!(sum > 0.0) || std::abs(sum_r / sum - r_exact) > 0.5 * rows) return false;
     *centre = sum_r / sum;
-    *light = at(r_peak, c) - bg;
+    *light = v_peak - bg;
     return true;
   };
   // The slope search over the first columns.
@@ -2757,11 +2763,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
                                                 wall_edge_a ? edge_a : edge_b,
                                                 wall_edge_a ? edge_b : edge_a, *wall_deepest);
-        if (!f.gap_wall && wall_last < 0) {
-          // No wall piece between the plates: a lit wall the extractor
-          // dropped is followed in the image from its plate's end
-          // (image_wall_deepest); one plate's only (both: light that is no
-          // one wall).
+        // No wall piece between the plates: a lit wall the extractor
+        // dropped is followed in the image from its plate's end
+        // (image_wall_deepest); one plate's only (both: light that is no
+        // one wall). Its rays bound only the dropout room (below), so it is
+        // followed only where that gate acts, from the edges as they are
+        // here (the hidden-edge rule below may move the lower one).
+        const bool image_wall_wanted = !f.gap_wall && wall_last < 0;
+        const Eigen::Vector2d image_wall_edge_a = edge_a, image_wall_edge_b = edge_b;
+        const auto follow_image_wall = [&]() {
           const double fwhm = std::max(median_width_px(pr, a, +1), median_width_px(pr, b, -1));
           const auto col = [&](int i) {
             return static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(i)]));
@@ -2771,12 +2781,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const std::optional<Eigen::Vector2d> from_b =
               image_wall_deepest(pr, b, -1, a, col(a.last), fwhm, n_yz, p);
           if (from_a.has_value() != from_b.has_value()) {
-            f.wall_ray_edge_mm =
-                wall_ray_edge_mm(p, t, from_a ? a : b, from_a ? b : a, from_a ? edge_a : edge_b,
-                                 from_a ? edge_b : edge_a, from_a ? *from_a : *from_b);
+            f.wall_ray_edge_mm = wall_ray_edge_mm(
+                p, t, from_a ? a : b, from_a ? b : a, from_a ? image_wall_edge_a : image_wall_edge_b,
+                from_a ? image_wall_edge_b : image_wall_edge_a, from_a ? *from_a : *from_b);
             f.gap_wall_image = true;
           }
-        }
+        };
         // The lower plate's edge may be hidden: the nearer plate's edge
         // shadows it from the laser or hides it from the camera (a ray past
         // that edge meets the lower plate short of the lower edge). Then the
@@ -3031,6 +3041,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                     std::abs(gap - window->expected_gap_mm) <=
                                         SeamWindow::kPriorGapTolMm + 0.1 * window->expected_gap_mm;
         if (f.dropout_evidence_mm > 0.0 && !f.gap_from_track && !prior_confirms) {
+          // (q_geometry 0 already: the room changes nothing.)
+          if (image_wall_wanted && q_geom > 0.0) follow_image_wall();
           // The dark stretch: from the last lit column of one plate to the
           // first of the other (a step's shadow included).
           const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));
