@@ -751,7 +751,8 @@ TEST(VGrooveSteep, AReflectionBesideTheRootsOwnLightIsClutter) {
     PipelineDetail d(pipeline);
     const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
     int marked = 0;
-    for (int i = 0; i < d.profile.count; ++i) marked += d.profile.reflection[static_cast<std::size_t>(i)];
+    for (int i = 0; i < d.profile.count; ++i)
+      marked += d.profile.reflection[static_cast<std::size_t>(i)];
     EXPECT_GT(marked, 0) << seed << " frame " << k;
     EXPECT_EQ(d.features.reflection_points, 0) << seed << " frame " << k;
     EXPECT_EQ(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;

@@ -438,8 +438,8 @@ namespace {
 [[gnu::target("avx2")]] int stripe_sums_quads(const float* peak, const float* width,
                                               const double* y, const double* z, int i, int last,
                                               const Eigen::Vector2d& centroid,
-                                              const Eigen::Vector2d& dir, bool deviation,
-                                              Lanes* p, Lanes* w, Lanes* md) {
+                                              const Eigen::Vector2d& dir, bool deviation, Lanes* p,
+                                              Lanes* w, Lanes* md) {
   using Quad = double __attribute__((vector_size(32)));
   using QuadMask = std::int64_t __attribute__((vector_size(32)));
   const Quad cy = Quad{} + centroid.x(), cz = Quad{} + centroid.y(), dx = Quad{} + dir.x(),
@@ -1193,10 +1193,10 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
       Pair2 left = {0.0, 0.0};
       for (int k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
-      const int kb =
-          all_n >= 2 * min_pts
-              ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left, Pair2{all_s, all_ss})
-              : -1;
+      const int kb = all_n >= 2 * min_pts
+                         ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left,
+                                                Pair2{all_s, all_ss})
+                         : -1;
       if (kb >= 0) {
         int k = 0;
         for (int j = 0;; ++k)
@@ -1432,7 +1432,8 @@ void fill_sums3(const cv::Mat& img, int c, double* sums) {
   const std::size_t stride = img.step1();
   for (int r = 1; r + 1 < img.rows; ++r) {
     const auto k = static_cast<std::size_t>(r) * stride;
-    sums[r] = static_cast<double>(static_cast<std::int64_t>(px[k - stride]) + px[k] + px[k + stride]);
+    sums[r] =
+        static_cast<double>(static_cast<std::int64_t>(px[k - stride]) + px[k] + px[k + stride]);
   }
 }
 bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, double apart_px,
@@ -1516,7 +1517,8 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   if (static_cast<int>(pr.reflection.size()) < n) return 0;
   std::fill(pr.reflection.begin(), pr.reflection.begin() + n, std::uint8_t{0});
   if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
-  constexpr float kRunStepPx = 4.0f;  // beyond the steepest face the extractor follows (3 rows a column)
+  constexpr float kRunStepPx =
+      4.0f;  // beyond the steepest face the extractor follows (3 rows a column)
   constexpr float kRunStepFwhm = 0.4f;
   constexpr float kRunGapColumns = 3.0f;
   constexpr int kWalkColumns = 12;
@@ -1524,7 +1526,8 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   constexpr int kMaxMissed = 2;
   constexpr double kDimmer = 0.7;
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
-  constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
+  constexpr double kTolFwhm = 0.4,
+                   kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
   constexpr int kFitPoints = 6;
   constexpr int kMaxRuns = 128;
   constexpr int kMaxRunPoints = 64;  // the run's median peak and width from its first points
@@ -1540,9 +1543,8 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
     while (b + 1 < n) {
       const float dc = col(b + 1) - col(b);
       const float wmax = std::max(width(b), width(b + 1));
-      if (dc > kRunGapColumns ||
-          std::abs(row(b + 1) - row(b)) >
-              std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
+      if (dc > kRunGapColumns || std::abs(row(b + 1) - row(b)) >
+                                     std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
         break;
       ++b;
     }
@@ -1615,8 +1617,8 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
             const double v = column_sum3(img, roi, r, c);
             if (v >= 0.0) dip = std::min(dip, v);
           }
-          second = (best_s - dip) / 3.0 >= kProminence * contrast &&
-                   contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
+          second = (best_s - dip) / 3.0 >= kProminence * contrast && contrast <= kDimmer * p_peak &&
+                   contrast >= pr.detect_peak;
         }
         if (!second) {
           if (++missed > kMaxMissed) break;

@@ -2781,9 +2781,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const std::optional<Eigen::Vector2d> from_b =
               image_wall_deepest(pr, b, -1, a, col(a.last), fwhm, n_yz, p);
           if (from_a.has_value() != from_b.has_value()) {
-            f.wall_ray_edge_mm = wall_ray_edge_mm(
-                p, t, from_a ? a : b, from_a ? b : a, from_a ? image_wall_edge_a : image_wall_edge_b,
-                from_a ? image_wall_edge_b : image_wall_edge_a, from_a ? *from_a : *from_b);
+            f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, from_a ? a : b, from_a ? b : a,
+                                                  from_a ? image_wall_edge_a : image_wall_edge_b,
+                                                  from_a ? image_wall_edge_b : image_wall_edge_a,
+                                                  from_a ? *from_a : *from_b);
             f.gap_wall_image = true;
           }
         };

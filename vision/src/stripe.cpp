@@ -1338,8 +1338,8 @@ SEAMTRACK_AVX2 int chosen_fields8(const ChosenFields& f, const std::int8_t* choi
   const auto* contrast_p = reinterpret_cast<const float*>(f.cands + f.contrast_at);
   int c = 0;
   for (; c + 8 <= w; c += 8) {
-    const __m256i k = _mm256_cvtepi8_epi32(
-        _mm_loadl_epi64(reinterpret_cast<const __m128i*>(choice + c)));
+    const __m256i k =
+        _mm256_cvtepi8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(choice + c)));
     const __m256i missing = _mm256_cmpgt_epi32(_mm256_setzero_si256(), k);
     const __m256i at = _mm256_add_epi32(
         _mm256_mullo_epi32(_mm256_add_epi32(_mm256_set1_epi32(c), lane), column_bytes),
@@ -1352,7 +1352,8 @@ SEAMTRACK_AVX2 int chosen_fields8(const ChosenFields& f, const std::int8_t* choi
         _mm256_max_epi32(_mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(scale, width), one)), lo),
         hi);
     const __m256i hf = _mm256_blendv_epi8(fit, none, missing);
-    const __m128i h16 = _mm_packs_epi32(_mm256_castsi256_si128(hf), _mm256_extracti128_si256(hf, 1));
+    const __m128i h16 =
+        _mm_packs_epi32(_mm256_castsi256_si128(hf), _mm256_extracti128_si256(hf, 1));
     _mm_storel_epi64(reinterpret_cast<__m128i*>(half_fit + c), _mm_packs_epi16(h16, h16));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(row + c), r);
     _mm256_storeu_ps(bg + c, _mm256_i32gather_ps(bg_p, at, 1));
@@ -2904,8 +2905,8 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void write_lanes8(const Fit& fit, int h, double 
     // zeros run() filled in (masks, no branch on the lane's outcome).
     const __m128 kept_cut = _mm_and_ps(keep, edge_on ? cut : _mm_setzero_ps());
     const __m128i one = _mm_set1_epi32(1);
-    const __m128i valid_v = _mm_andnot_si128(_mm_castps_si128(kept_cut),
-                                             _mm_and_si128(_mm_castps_si128(keep), one));
+    const __m128i valid_v =
+        _mm_andnot_si128(_mm_castps_si128(kept_cut), _mm_and_si128(_mm_castps_si128(keep), one));
     const __m128i cut_v = _mm_and_si128(_mm_castps_si128(kept_cut), one);
     alignas(16) float peak_l[kLanes];
     alignas(16) std::int32_t valid_l[kLanes], cut_l[kLanes];

@@ -160,14 +160,13 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
     // The defaults' range (max_offset_px 2: 3 rows each side), unrolled.
     const T* q = px.base + static_cast<std::size_t>(r0 - 1) * px.stride;
     const std::size_t st = px.stride;
-    const int x0 = q[0], x1 = q[st], x2 = q[2 * st], x3 = q[3 * st], x4 = q[4 * st],
-              x5 = q[5 * st], x6 = q[6 * st], x7 = q[7 * st], x8 = q[8 * st];
+    const int x0 = q[0], x1 = q[st], x2 = q[2 * st], x3 = q[3 * st], x4 = q[4 * st], x5 = q[5 * st],
+              x6 = q[6 * st], x7 = q[7 * st], x8 = q[8 * st];
     const int k0 = (x0 + x1 + x2) * 256 + 255, k1 = (x1 + x2 + x3) * 256 + 254,
               k2 = (x2 + x3 + x4) * 256 + 253, k3 = (x3 + x4 + x5) * 256 + 252,
               k4 = (x4 + x5 + x6) * 256 + 251, k5 = (x5 + x6 + x7) * 256 + 250,
               k6 = (x6 + x7 + x8) * 256 + 249;
-    key = std::max(std::max(std::max(k0, k1), std::max(k2, k3)),
-                   std::max(std::max(k4, k5), k6));
+    key = std::max(std::max(std::max(k0, k1), std::max(k2, k3)), std::max(std::max(k4, k5), k6));
   } else {
     int x0 = px(r0 - 1), x1 = px(r0);
     for (int r = r0; r <= r1; ++r) {

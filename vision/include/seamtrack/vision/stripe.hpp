@@ -301,16 +301,16 @@ class StripeExtractor {
   std::vector<int> chosen_row_;        // per column (AVX2): the chosen candidate's row,
   std::vector<float> chosen_bg_;       // background and contrast ahead of the counting sort
   std::vector<float> chosen_contrast_;
-  std::vector<int> lane_order_;        // chosen columns grouped by half window (padded by 8)
-  std::vector<int> lane_row_;          // lane_order_'s columns' chosen candidates' rows,
-  std::vector<float> lane_bg_;         // backgrounds and contrasts in the same order
-  std::vector<float> lane_contrast_;   // (padded by 8: the 8-lane fit loads 8 at a time)
-  std::vector<LaneFit> lane_fit_;      // the lanes' fits between their passes
-  std::vector<float> ln_lut_;          // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
-  std::vector<float> fit_lut8_;        // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
-  std::vector<float> fit_lut8w_;       // {k |k|, k^2 ln k} for the same k (the 8-lane fit)
-  std::vector<float> ln_half_lut_;     // ln(k / 2) for 16-bit differences (empty above 14 bit)
-  std::vector<float> steger_k1_;       // derivative-of-Gaussian kernels
+  std::vector<int> lane_order_;       // chosen columns grouped by half window (padded by 8)
+  std::vector<int> lane_row_;         // lane_order_'s columns' chosen candidates' rows,
+  std::vector<float> lane_bg_;        // backgrounds and contrasts in the same order
+  std::vector<float> lane_contrast_;  // (padded by 8: the 8-lane fit loads 8 at a time)
+  std::vector<LaneFit> lane_fit_;     // the lanes' fits between their passes
+  std::vector<float> ln_lut_;         // ln(k) for 8-bit differences k = -255..255 (0 at k <= 0)
+  std::vector<float> fit_lut8_;       // {k, k^2, k^2 ln k, 0} for the same k (the lanes' fit)
+  std::vector<float> fit_lut8w_;      // {k |k|, k^2 ln k} for the same k (the 8-lane fit)
+  std::vector<float> ln_half_lut_;    // ln(k / 2) for 16-bit differences (empty above 14 bit)
+  std::vector<float> steger_k1_;      // derivative-of-Gaussian kernels
   std::vector<float> steger_k2_;
   int steger_radius_ = 0;
   // First-derivative kernels of the wide-line scales (see refine): kernel i
