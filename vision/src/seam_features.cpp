@@ -1176,6 +1176,74 @@ std::optional<Eigen::Vector2d> wall_traced_deepest(const Profile& pr, const Segm
   return Eigen::Vector2d(wall.centroid + wall.dir * (u_mean + u_per_col * (held - c_wall)));
 }
 
+// image_wall_deepest's probes of one image column: its pixels (the pixel type
+// decided once a column, not once a pixel), the probe's window and peak, and
+// the light's centre about the peak. The light's sums are integers (exact as
+// doubles in any order).
+template <typename Pixel>
+struct WallColumn {
+  const Pixel* top;     // the column's pixel in row 0
+  std::ptrdiff_t step;  // elements from a row to the next
+  int operator()(int r) const { return top[r * step]; }
+};
+struct WallProbe {
+  double r_exact = 0.0, rows = 0.0;  // the course's row; the rows a line of the FWHM spans
+  int lo = 0, hi = 0, core = 0;      // the window's rows; half the line's rows
+  int r_peak = -1, v_peak = 0, bg = 0;
+};
+// The window of rows fwhm_px sqrt(1 + slope^2) either side of the course's
+// row r_exact, its first brightest local maximum within half those rows of
+// the course (a row brighter than the best so far is tested against its
+// neighbours only then) and the window's darker end (bg). False: the window
+// leaves the image, no local maximum, or the peak stands less than the
+// extractor's weakest contrast (detect_peak) above bg.
+template <typename Pixel>
+bool wall_peak_at(const WallColumn<Pixel>& px, double r_exact, double slope, double fwhm_px,
+                  int image_rows, double detect_peak, WallProbe* pb) {
+  pb->r_exact = r_exact;
+  pb->rows = fwhm_px * std::sqrt(1.0 + slope * slope);
+  const int half = static_cast<int>(std::ceil(pb->rows));
+  pb->core = static_cast<int>(std::ceil(0.5 * pb->rows));
+  const int r_line = static_cast<int>(std::lround(r_exact));
+  pb->lo = r_line - half;
+  pb->hi = r_line + half;
+  if (pb->lo < 1 || pb->hi > image_rows - 2) return false;
+  const int a = std::max(pb->lo, r_line - pb->core), b = std::min(pb->hi, r_line + pb->core);
+  int r_peak = -1, v_peak = 0;
+  int prev = px(a - 1), v = px(a);
+  for (int r = a; r <= b; ++r) {
+    const int next = px(r + 1);
+    if ((r_peak < 0 || v > v_peak) && v >= prev && v >= next) {
+      r_peak = r;
+      v_peak = v;
+    }
+    prev = v;
+    v = next;
+  }
+  pb->r_peak = r_peak;
+  pb->v_peak = v_peak;
+  if (r_peak < 0) return false;
+  pb->bg = std::min(px(pb->lo - 1), px(pb->hi + 1));
+  return !(static_cast<double>(v_peak - pb->bg) < detect_peak);
+}
+// The light's centre about the probe's peak (its rows within half the line's
+// rows of the peak, above bg): *centre, where it lies within half the line's
+// rows of the course.
+template <typename Pixel>
+bool wall_centre_at(const WallColumn<Pixel>& px, const WallProbe& pb, double* centre) {
+  std::int64_t sum_i = 0, sum_r_i = 0;
+  const int a = std::max(pb.lo, pb.r_peak - pb.core), b = std::min(pb.hi, pb.r_peak + pb.core);
+  for (int r = a; r <= b; ++r) {
+    const int v = std::max(0, px(r) - pb.bg);
+    sum_i += v;
+    sum_r_i += static_cast<std::int64_t>(v) * r;
+  }
+  const double sum = static_cast<double>(sum_i), sum_r = static_cast<double>(sum_r_i);
+  if (!(sum > 0.0) || std::abs(sum_r / sum - pb.r_exact) > 0.5 * pb.rows) return false;
+  *centre = sum_r / sum;
+  return true;
+}
+
 // Butt: a lit gap wall that left the profile no line. Steep in the image, its
 // columns' light spreads over many rows at a low peak; the extractor's
 // continuity path takes a few of them and drops them as short isolated runs,
@@ -1228,67 +1296,58 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
   Eigen::Vector2d q0, q1;
   if (!yz_at(c_e, r_e, &q0) || !yz_at(c_e, r_e + 4.0, &q1)) return {};
   const double deeper = n_yz.dot(q1) < n_yz.dot(q0) ? 1.0 : -1.0;
-  const auto at = [&](int r, int c) {
-    return img->type() == CV_8UC1 ? static_cast<double>(img->at<std::uint8_t>(r, c))
-                                  : static_cast<double>(img->at<std::uint16_t>(r, c));
-  };
   // Column c's light on a course through row r_exact at `slope` rows per
   // column: its centre (the light about the brightest local maximum within
   // half the line's rows of the course, above the darker end of the rows it
-  // spans) within half those rows of the course; light: its peak.
-  const auto held_at = [&](int c, double r_exact, double slope, double* centre, double* light) {
-    if (c < 0 || c >= img->cols) return false;
-    const double rows = fwhm_px * std::sqrt(1.0 + slope * slope);
-    const int half = static_cast<int>(std::ceil(rows)),
-              core = static_cast<int>(std::ceil(0.5 * rows));
-    const int r_line = static_cast<int>(std::lround(r_exact));
-    const int lo = r_line - half, hi = r_line + half;
-    if (lo < 1 || hi > img->rows - 2) return false;
-    // The first brightest local maximum (a row brighter than the best so
-    // far is tested against its neighbours only then).
-    int r_peak = -1;
-    double v_peak = 0.0;
-    for (int r = std::max(lo, r_line - core); r <= std::min(hi, r_line + core); ++r) {
-      const double v = at(r, c);
-      if ((r_peak < 0 || v > v_peak) && v >= at(r - 1, c) && v >= at(r + 1, c)) {
-        r_peak = r;
-        v_peak = v;
-      }
-    }
-    if (r_peak < 0) return false;
-    const double bg = std::min(at(lo - 1, c), at(hi + 1, c));
-    if (v_peak - bg < pr.detect_peak) return false;
-    double sum = 0.0, sum_r = 0.0;
-    for (int r = std::max(lo, r_peak - core); r <= std::min(hi, r_peak + core); ++r) {
-      const double v = std::max(0.0, at(r, c) - bg);
-      sum += v;
-      sum_r += v * r;
-    }
-    if (!(sum > 0.0) || std::abs(sum_r / sum - r_exact) > 0.5 * rows) return false;
-    *centre = sum_r / sum;
-    *light = v_peak - bg;
-    return true;
+  // spans) within half those rows of the course; light: its peak. In two
+  // parts: the peak above the darker end (wall_peak_at), then the centre
+  // (wall_centre_at), which costs the most and which the slope search needs
+  // only for a slope that could win.
+  const bool u8 = img->type() == CV_8UC1;
+  const auto in_column = [&](int c, const auto& f) {
+    if (u8)
+      return f(WallColumn<std::uint8_t>{img->ptr<std::uint8_t>(0) + c,
+                                        static_cast<std::ptrdiff_t>(img->step1())});
+    return f(WallColumn<std::uint16_t>{img->ptr<std::uint16_t>(0) + c,
+                                       static_cast<std::ptrdiff_t>(img->step1())});
   };
-  // The slope search over the first columns.
+  const auto peak_at = [&](int c, double r_exact, double slope, WallProbe* pb) {
+    if (c < 0 || c >= img->cols) return false;
+    return in_column(c, [&](const auto& px) {
+      return wall_peak_at(px, r_exact, slope, fwhm_px, img->rows, pr.detect_peak, pb);
+    });
+  };
+  const auto centre_at = [&](int c, const WallProbe& pb, double* centre) {
+    return in_column(c, [&](const auto& px) { return wall_centre_at(px, pb, centre); });
+  };
+  // The slope search over the first columns. Only a slope whose path holds
+  // all of them can be followed, and of those the first with the most light:
+  // a slope's centres are tested only where its peaks hold all the columns
+  // with more light than the best slope's so far.
   double best_slope = 0.0, best_light = 0.0;
-  int best_n = 0;
+  bool found = false;
+  std::array<WallProbe, kImageWallSearchColumns> probes;
   for (double s = kImageWallMinRowsPerColumn; s <= kImageWallMaxRowsPerColumn + 1e-9;
        s += kImageWallSlopeStep) {
-    int n = 0;
     double light = 0.0;
-    for (int k = 1; k <= kImageWallSearchColumns; ++k) {
-      double centre = 0.0, l = 0.0;
-      if (!held_at(c_e + step * k, r_e + deeper * s * k, deeper * s, &centre, &l)) break;
-      ++n;
-      light += l;
+    int k = 1;
+    for (; k <= kImageWallSearchColumns; ++k) {
+      WallProbe& pb = probes[static_cast<std::size_t>(k - 1)];
+      if (!peak_at(c_e + step * k, r_e + deeper * s * k, deeper * s, &pb)) break;
+      light += static_cast<double>(pb.v_peak - pb.bg);
     }
-    if (n > best_n || (n == best_n && light > best_light)) {
-      best_n = n;
-      best_light = light;
-      best_slope = deeper * s;
+    if (k <= kImageWallSearchColumns || (found && !(light > best_light))) continue;
+    bool held = true;
+    for (k = 1; k <= kImageWallSearchColumns && held; ++k) {
+      double centre = 0.0;
+      held = centre_at(c_e + step * k, probes[static_cast<std::size_t>(k - 1)], &centre);
     }
+    if (!held) continue;
+    found = true;
+    best_light = light;
+    best_slope = deeper * s;
   }
-  if (best_n < kImageWallSearchColumns) return {};
+  if (!found) return {};
   // Follow it: the course is the least-squares line of row against the
   // columns crossed (k) through the plate's end point and the columns held.
   double n = 1.0, sk = 0.0, sr = r_e, skk = 0.0, skr = 0.0;
@@ -1301,9 +1360,10 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
     // Still the wall's course: as steep, the same way.
     if (!(slope * best_slope > 0.0) || !(std::abs(slope) >= kWallTraceMinRowsPerColumn)) break;
     const double r_exact = sr / n + slope * (k - sk / n);
-    double centre = 0.0, light = 0.0;
+    double centre = 0.0;
     const int c = c_e + step * k;
-    if (!held_at(c, r_exact, slope, &centre, &light)) break;
+    WallProbe pb;
+    if (!peak_at(c, r_exact, slope, &pb) || !centre_at(c, pb, &centre)) break;
     Eigen::Vector2d q;
     if (!yz_at(c, centre, &q)) break;
     pts[static_cast<std::size_t>(n_pts++)] = q;
