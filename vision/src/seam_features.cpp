@@ -1186,32 +1186,48 @@ struct WallColumn {
   std::ptrdiff_t step;  // elements from a row to the next
   int operator()(int r) const { return top[r * step]; }
 };
+// Its fields are set by wall_window, then the peak (r_peak, v_peak), then
+// wall_peak_stands (bg), in that order.
 struct WallProbe {
-  double r_exact = 0.0, rows = 0.0;  // the course's row; the rows a line of the FWHM spans
-  int lo = 0, hi = 0, core = 0;      // the window's rows; half the line's rows
-  int r_peak = -1, v_peak = 0, bg = 0;
+  double r_exact, rows;  // the course's row; the rows a line of the FWHM spans
+  int lo, hi, core;      // the window's rows; half the line's rows
+  int peak_lo, peak_hi;  // the rows the peak is looked for in
+  int r_peak, v_peak, bg;
 };
-// The window of rows fwhm_px sqrt(1 + slope^2) either side of the course's
-// row r_exact, its first brightest local maximum within half those rows of
-// the course (a row brighter than the best so far is tested against its
-// neighbours only then) and the window's darker end (bg). False: the window
-// leaves the image, no local maximum, or the peak stands less than the
-// extractor's weakest contrast (detect_peak) above bg.
-template <typename Pixel>
-bool wall_peak_at(const WallColumn<Pixel>& px, double r_exact, double slope, double fwhm_px,
-                  int image_rows, double detect_peak, WallProbe* pb) {
+// The rows a line of the plates' FWHM spans across it at `slope` rows per
+// column, fwhm_px sqrt(1 + slope^2): the window's half (rounded up), and half
+// of them (the rows about the course the peak is looked for in, and about
+// the peak the centre's light).
+struct WallSpan {
+  double rows;
+  int half, core;
+};
+WallSpan wall_span(double slope, double fwhm_px) {
+  const double rows = fwhm_px * std::sqrt(1.0 + slope * slope);
+  return {rows, static_cast<int>(std::ceil(rows)), static_cast<int>(std::ceil(0.5 * rows))};
+}
+// The window of the span's rows either side of the course's row r_exact, and
+// the rows within its core of the course where the peak is looked for.
+// False: the window leaves the image.
+bool wall_window(double r_exact, const WallSpan& span, int image_rows, WallProbe* pb) {
   pb->r_exact = r_exact;
-  pb->rows = fwhm_px * std::sqrt(1.0 + slope * slope);
-  const int half = static_cast<int>(std::ceil(pb->rows));
-  pb->core = static_cast<int>(std::ceil(0.5 * pb->rows));
+  pb->rows = span.rows;
+  pb->core = span.core;
   const int r_line = static_cast<int>(std::lround(r_exact));
-  pb->lo = r_line - half;
-  pb->hi = r_line + half;
+  pb->lo = r_line - span.half;
+  pb->hi = r_line + span.half;
   if (pb->lo < 1 || pb->hi > image_rows - 2) return false;
-  const int a = std::max(pb->lo, r_line - pb->core), b = std::min(pb->hi, r_line + pb->core);
+  pb->peak_lo = std::max(pb->lo, r_line - pb->core);
+  pb->peak_hi = std::min(pb->hi, r_line + pb->core);
+  return true;
+}
+// The window's first brightest local maximum (a row brighter than the best
+// so far is tested against its neighbours only then), row by row.
+template <typename Pixel>
+void wall_first_peak(const WallColumn<Pixel>& px, WallProbe* pb) {
   int r_peak = -1, v_peak = 0;
-  int prev = px(a - 1), v = px(a);
-  for (int r = a; r <= b; ++r) {
+  int prev = px(pb->peak_lo - 1), v = px(pb->peak_lo);
+  for (int r = pb->peak_lo; r <= pb->peak_hi; ++r) {
     const int next = px(r + 1);
     if ((r_peak < 0 || v > v_peak) && v >= prev && v >= next) {
       r_peak = r;
@@ -1222,9 +1238,59 @@ bool wall_peak_at(const WallColumn<Pixel>& px, double r_exact, double slope, dou
   }
   pb->r_peak = r_peak;
   pb->v_peak = v_peak;
-  if (r_peak < 0) return false;
+}
+// The same peak for many windows of one column (the slope search's): each of
+// the column's rows first..first + n - 1 keyed by its light and then the
+// earlier row (-1: no local maximum), and the keys' maximum per block of
+// kWallPeakBlock rows; a window's peak is its rows' greatest key.
+constexpr int kWallPeakRows = 512;  // the most rows a column's windows span together
+constexpr int kWallPeakBlock = 8;
+constexpr int kWallPeakRowBits = 10;  // a row's place in the key: 2^10 > kWallPeakRows
+struct WallPeakTable {
+  std::array<int, kWallPeakRows> key;
+  std::array<int, kWallPeakRows / kWallPeakBlock> block;
+  int first = 0, n = 0;
+  template <typename Pixel>
+  void build(const WallColumn<Pixel>& px, int first_row, int last_row) {
+    first = first_row;
+    n = last_row - first_row + 1;
+    int prev = px(first - 1), v = px(first);
+    for (int i = 0; i < n; ++i) {
+      const int next = px(first + i + 1);
+      key[static_cast<std::size_t>(i)] =
+          v >= prev && v >= next ? (v << kWallPeakRowBits) | ((1 << kWallPeakRowBits) - 1 - i) : -1;
+      prev = v;
+      v = next;
+    }
+    for (int b = 0; b * kWallPeakBlock < n; ++b) {
+      int m = -1;
+      for (int i = b * kWallPeakBlock; i < std::min(n, (b + 1) * kWallPeakBlock); ++i)
+        m = std::max(m, key[static_cast<std::size_t>(i)]);
+      block[static_cast<std::size_t>(b)] = m;
+    }
+  }
+  void peak(WallProbe* pb) const {
+    const int i0 = pb->peak_lo - first, i1 = pb->peak_hi - first;
+    int m = -1, i = i0;
+    const int b0 = (i0 + kWallPeakBlock - 1) / kWallPeakBlock, b1 = (i1 + 1) / kWallPeakBlock;
+    if (b0 < b1) {
+      for (; i < b0 * kWallPeakBlock; ++i) m = std::max(m, key[static_cast<std::size_t>(i)]);
+      for (int b = b0; b < b1; ++b) m = std::max(m, block[static_cast<std::size_t>(b)]);
+      i = b1 * kWallPeakBlock;
+    }
+    for (; i <= i1; ++i) m = std::max(m, key[static_cast<std::size_t>(i)]);
+    pb->r_peak =
+        m < 0 ? -1 : first + ((1 << kWallPeakRowBits) - 1 - (m & ((1 << kWallPeakRowBits) - 1)));
+    pb->v_peak = m < 0 ? 0 : m >> kWallPeakRowBits;
+  }
+};
+// The window's darker end (bg); false where no peak was found or it stands
+// less than the extractor's weakest contrast (detect_peak) above bg.
+template <typename Pixel>
+bool wall_peak_stands(const WallColumn<Pixel>& px, double detect_peak, WallProbe* pb) {
+  if (pb->r_peak < 0) return false;
   pb->bg = std::min(px(pb->lo - 1), px(pb->hi + 1));
-  return !(static_cast<double>(v_peak - pb->bg) < detect_peak);
+  return !(static_cast<double>(pb->v_peak - pb->bg) < detect_peak);
 }
 // The light's centre about the probe's peak (its rows within half the line's
 // rows of the peak, above bg): *centre, where it lies within half the line's
@@ -1300,9 +1366,8 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
   // column: its centre (the light about the brightest local maximum within
   // half the line's rows of the course, above the darker end of the rows it
   // spans) within half those rows of the course; light: its peak. In two
-  // parts: the peak above the darker end (wall_peak_at), then the centre
-  // (wall_centre_at), which costs the most and which the slope search needs
-  // only for a slope that could win.
+  // parts: the peak above the darker end, then the centre (wall_centre_at),
+  // which the slope search needs only for a slope that could win.
   const bool u8 = img->type() == CV_8UC1;
   const auto in_column = [&](int c, const auto& f) {
     if (u8)
@@ -1312,40 +1377,92 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
                                        static_cast<std::ptrdiff_t>(img->step1())});
   };
   const auto peak_at = [&](int c, double r_exact, double slope, WallProbe* pb) {
-    if (c < 0 || c >= img->cols) return false;
+    if (c < 0 || c >= img->cols || !wall_window(r_exact, wall_span(slope, fwhm_px), img->rows, pb))
+      return false;
     return in_column(c, [&](const auto& px) {
-      return wall_peak_at(px, r_exact, slope, fwhm_px, img->rows, pr.detect_peak, pb);
+      wall_first_peak(px, pb);
+      return wall_peak_stands(px, pr.detect_peak, pb);
     });
   };
   const auto centre_at = [&](int c, const WallProbe& pb, double* centre) {
     return in_column(c, [&](const auto& px) { return wall_centre_at(px, pb, centre); });
   };
-  // The slope search over the first columns. Only a slope whose path holds
-  // all of them can be followed, and of those the first with the most light:
-  // a slope's centres are tested only where its peaks hold all the columns
-  // with more light than the best slope's so far.
-  double best_slope = 0.0, best_light = 0.0;
+  // The slope search over the first columns, column by column: a slope
+  // stays while its path's peaks hold every column so far (one that fails a
+  // column cannot be followed); each column's peaks from one WallPeakTable
+  // over the rows its slopes' windows span. Of the slopes whose peaks hold
+  // all the columns, the first with the most light whose centres hold them
+  // too is followed: the slope with the most light among those whose path
+  // holds all the columns, the first on a tie.
+  // 35 slopes: (kImageWallMaxRowsPerColumn - kImageWallMinRowsPerColumn) / step + 1.
+  constexpr int kMaxSlopes = 40;
+  std::array<double, kMaxSlopes> slopes;
+  int n_slopes = 0;
+  for (double s = kImageWallMinRowsPerColumn;
+       s <= kImageWallMaxRowsPerColumn + 1e-9 && n_slopes < kMaxSlopes; s += kImageWallSlopeStep)
+    slopes[static_cast<std::size_t>(n_slopes++)] = s;
+  std::array<WallSpan, kMaxSlopes> spans;
+  for (int j = 0; j < n_slopes; ++j)
+    spans[static_cast<std::size_t>(j)] = wall_span(slopes[static_cast<std::size_t>(j)], fwhm_px);
+  std::array<std::array<WallProbe, kImageWallSearchColumns>, kMaxSlopes> probes;
+  std::array<double, kMaxSlopes> light;
+  std::array<bool, kMaxSlopes> alive;
+  light.fill(0.0);
+  alive.fill(true);
+  WallPeakTable peaks;
+  for (int k = 1; k <= kImageWallSearchColumns; ++k) {
+    const int c = c_e + step * k;
+    const auto kk = static_cast<std::size_t>(k - 1);
+    int first = img->rows, last = -1;
+    for (int j = 0; j < n_slopes; ++j) {
+      const auto jj = static_cast<std::size_t>(j);
+      if (!alive[jj]) continue;
+      const double s = slopes[jj];
+      WallProbe& pb = probes[jj][kk];
+      alive[jj] =
+          c >= 0 && c < img->cols && wall_window(r_e + deeper * s * k, spans[jj], img->rows, &pb);
+      if (!alive[jj]) continue;
+      first = std::min(first, pb.peak_lo);
+      last = std::max(last, pb.peak_hi);
+    }
+    if (last < first) break;
+    in_column(c, [&](const auto& px) {
+      const bool by_table = last - first + 1 <= kWallPeakRows;
+      if (by_table) peaks.build(px, first, last);
+      for (int j = 0; j < n_slopes; ++j) {
+        const auto jj = static_cast<std::size_t>(j);
+        if (!alive[jj]) continue;
+        WallProbe& pb = probes[jj][kk];
+        if (by_table)
+          peaks.peak(&pb);
+        else
+          wall_first_peak(px, &pb);
+        alive[jj] = wall_peak_stands(px, pr.detect_peak, &pb);
+        if (alive[jj]) light[jj] += static_cast<double>(pb.v_peak - pb.bg);
+      }
+      return 0;
+    });
+  }
+  // Tested in that order (the most light first, then the earlier slope):
+  // the first whose centres hold.
+  std::array<int, kMaxSlopes> order;
+  int n_order = 0;
+  for (int j = 0; j < n_slopes; ++j)
+    if (alive[static_cast<std::size_t>(j)]) order[static_cast<std::size_t>(n_order++)] = j;
+  std::sort(order.begin(), order.begin() + n_order, [&](int x, int y) {
+    const double lx = light[static_cast<std::size_t>(x)], ly = light[static_cast<std::size_t>(y)];
+    return lx > ly || (lx == ly && x < y);
+  });
+  double best_slope = 0.0;
   bool found = false;
-  std::array<WallProbe, kImageWallSearchColumns> probes;
-  for (double s = kImageWallMinRowsPerColumn; s <= kImageWallMaxRowsPerColumn + 1e-9;
-       s += kImageWallSlopeStep) {
-    double light = 0.0;
-    int k = 1;
-    for (; k <= kImageWallSearchColumns; ++k) {
-      WallProbe& pb = probes[static_cast<std::size_t>(k - 1)];
-      if (!peak_at(c_e + step * k, r_e + deeper * s * k, deeper * s, &pb)) break;
-      light += static_cast<double>(pb.v_peak - pb.bg);
-    }
-    if (k <= kImageWallSearchColumns || (found && !(light > best_light))) continue;
-    bool held = true;
-    for (k = 1; k <= kImageWallSearchColumns && held; ++k) {
-      double centre = 0.0;
-      held = centre_at(c_e + step * k, probes[static_cast<std::size_t>(k - 1)], &centre);
-    }
-    if (!held) continue;
+  for (int o = 0; o < n_order && !found; ++o) {
+    const auto jj = static_cast<std::size_t>(order[static_cast<std::size_t>(o)]);
     found = true;
-    best_light = light;
-    best_slope = deeper * s;
+    for (int k = 1; k <= kImageWallSearchColumns && found; ++k) {
+      double centre = 0.0;
+      found = centre_at(c_e + step * k, probes[jj][static_cast<std::size_t>(k - 1)], &centre);
+    }
+    if (found) best_slope = deeper * slopes[jj];
   }
   if (!found) return {};
   // Follow it: the course is the least-squares line of row against the
