@@ -1427,6 +1427,8 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
     }
     if (last < first) break;
     in_column(c, [&](const auto& px) {
+      // More rows than the table holds (a frame taller than the sensor's
+      // with a wide line): each window's rows read one by one, the same peak.
       const bool by_table = last - first + 1 <= kWallPeakRows;
       if (by_table) peaks.build(px, first, last);
       for (int j = 0; j < n_slopes; ++j) {
