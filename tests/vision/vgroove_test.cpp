@@ -760,6 +760,43 @@ TEST(VGrooveSteep, AReflectionBesideTheRootsOwnLightIsClutter) {
   }
 }
 
+// Hard frames with a land wall seen at one root edge and the other face's
+// end at the same depth (seeds 30 and 40: both edges seen, 3 um off; ghost
+// light between them, deep in the gap, refused them at clutter 1.5-2.8): the
+// light between the edges is no clutter and the seam is measured
+// (SeamFeatures::v_groove_edges_seen). Not where the other face ends higher
+// (seed 35 frame 14, flagged: a dropout over a closed groove cut the +y face
+// 0.2 mm up, a ghost in it ran down from the -y edge as a wall; 0.285 mm
+// off without that condition), nor where light lies behind the walled land
+// (seed 45 frame 34, flagged: a ghost's streak across the gap into the land
+// took 3 of the wall's points; ok 25 um off without it).
+TEST(VGrooveSteep, BothRootEdgesSeenMakeTheLightBetweenThemNoClutter) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{30, 14}, {40, 41}}) {
+    const test::RandomScene s =
+        test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, seed, k);
+    const sim::RenderResult r = sim::render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag) << seed << " frame " << k;
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    EXPECT_TRUE(d.features.v_groove_edges_seen) << seed << " frame " << k;
+    EXPECT_GE(d.features.gap_clutter_points, 1.0) << seed << " frame " << k;
+    EXPECT_EQ(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;
+    EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), test::kCensusNearMm) << seed << " frame " << k;
+  }
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{35, 14}, {45, 34}}) {
+    const test::RandomScene s =
+        test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, seed, k);
+    const sim::RenderResult r = sim::render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.expect_flag) << seed << " frame " << k;  // a dropout at the root
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    EXPECT_FALSE(d.features.v_groove_edges_seen) << seed << " frame " << k;
+    EXPECT_NE(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;
+  }
+}
+
 // What one hard frame can decide (test::VGrooveBound, [vgroove-hard-bound]):
 // rendered hard V-grooves (60 deg, 2 mm deep) whose random dropouts lie away
 // from the seam, so that the class comes from the root's own evidence. A

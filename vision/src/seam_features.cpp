@@ -2134,6 +2134,11 @@ constexpr double kWallAtEdgeRefs = 3.0;  // noise_ref: the profile's across tole
 // A wall is a run: one point at an edge is no wall (a ghost's last point
 // beside the edge, hard seed 26 frame 2: 0.22 mm off at q 0.87).
 constexpr int kEdgeWallMinPoints = 2;
+// A wall that shows where its edge is: a run of this many points at the
+// edge (4 consecutive columns, as a traced wall's in the butt path). Two
+// let a ghost's pair beside an edge pass (hard seed 39 frame 7, flagged:
+// 0.275 mm off); 3 to 5 keep the same frames.
+constexpr int kEdgeSeenWallPoints = 4;
 
 // Whether point q (across the groove si, below_root under the root along
 // its normal) is a land wall's light: below the root by more than tol_h and
@@ -3577,6 +3582,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           not_wall[k] = ((s_max[k] - s_min[k]) - (d_max[k] - d_min[k])) / (2.0 * p.noise_ref_mm);
         }
         const double h_air = v_groove_top_height_mm(a, b, x, n_yz) + tol_h;
+        // Light behind each edge's land (beyond the edge, behind its face:
+        // inside the material its wall bounds), by edge (0: s_lo, 1: s_hi).
+        std::array<double, 2> behind_land{};
+        const bool a_at_lo = s_a <= s_b;
         const ImageLine img_a = image_line(pr, a, +1), img_b = image_line(pr, b, -1);
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
@@ -3592,15 +3601,44 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             continue;
           const double below_root = h_root - n_yz.dot(q - x);
           const double in_front = std::min(da, db) / tol_h;
+          const double behind_lo = std::min(-(a_at_lo ? da : db) / tol_h, (s_lo - si) / tol_s),
+                       behind_hi = std::min(-(a_at_lo ? db : da) / tol_h, (si - s_hi) / tol_s);
           const double behind = std::max(std::min(-da / tol_h, (s_lo - si) / tol_s),
                                          std::min(-db / tol_h, (si - s_hi) / tol_s));
+          behind_land[0] += impossible_weight(behind_lo);
+          behind_land[1] += impossible_weight(behind_hi);
           const double inside =
               std::min({(si - s_lo) / tol_s, (s_hi - si) / tol_s, below_root / tol_h});
           const int w = wall_side(si, below_root);
           const double no_wall = w < 0 ? 0.0 : not_wall[static_cast<std::size_t>(w)];
           gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
         }
-        q_clutter = clutter_factor(gap_clutter, p);
+        // Both root edges seen. A land wall hangs from its root edge, lit
+        // in the columns beside its face's end: no dropout cut that face
+        // there, its end is the edge (kEdgeSeenWallPoints at it, the run
+        // reaching farther down the groove than across: a wall, not a
+        // ghost's last points). Where the other face's end lies at the same
+        // depth (within end_depth_tol_mm of the root's height, as this one:
+        // one bottom plane cuts both faces, while a face a dropout or a
+        // ghost cut ends higher up it), both edges lie where the root is,
+        // and the root, their middle on the faces' lines, does not depend
+        // on what else lies between them: light there (a ghost of a face or
+        // of the other land's wall, spatter) is no sign of a dropout over
+        // the root, and is no clutter. Not where light lies behind the
+        // walled land (inside its material, which the wall bounds): the
+        // wall's run may then be that light's (hard seed 45 frame 34,
+        // flagged: a ghost's streak from the other edge across the gap into
+        // the land took 3 of the wall's points).
+        for (int k = 0; k < 2; ++k) {
+          const bool own_a = (k == 0) == a_at_lo;
+          const double h_own = own_a ? ha : hb, h_other = own_a ? hb : ha;
+          const auto ks = static_cast<std::size_t>(k);
+          if (wall_pts[ks] >= kEdgeSeenWallPoints && not_wall[ks] < 0.0 && behind_land[ks] == 0.0 &&
+              std::abs(h_own - h_root) <= p.end_depth_tol_mm &&
+              std::abs(h_other - h_root) <= p.end_depth_tol_mm)
+            f.v_groove_edges_seen = true;
+        }
+        q_clutter = f.v_groove_edges_seen ? 1.0 : clutter_factor(gap_clutter, p);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face

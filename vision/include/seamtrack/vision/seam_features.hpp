@@ -138,6 +138,10 @@ struct SeamFeatures {
   // reflection's line (Profile::reflection) with no unmarked point as
   // bright within max_gap_mm of them: any refuses the seam (quality 0).
   int reflection_points = 0;
+  // v_groove: a land wall seen at one root edge and the other face's end
+  // at that depth: both edges seen, the light between them no clutter
+  // (vision/doc/seam-features.md, the joint checks).
+  bool v_groove_edges_seen = false;
   double alpha_sigma_deg = 0.0;       // uncertainty of alpha from the feature lines' directions
   double coverage = 0.0;              // fraction of the profile's points on a feature line
   double rms_mm = 0.0;                // worst RMS residual of the two main feature lines
