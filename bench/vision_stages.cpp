@@ -363,6 +363,9 @@ int run_digest(const char* path) {
         mix(pr.width_px.data(), n * sizeof(float));
         mix(pr.roi_cut.data(), n);
         std::fprintf(out, " %016llx", static_cast<unsigned long long>(h));
+        h = 1469598103934665603ULL;  // the reflection marks (mark_reflection_runs), apart
+        mix(pr.reflection.data(), n);
+        std::fprintf(out, " reflection %016llx", static_cast<unsigned long long>(h));
         const SegmentList& sl = d.segments;
         std::fprintf(out, " segments %d", sl.count);
         for (int s = 0; s < sl.count; ++s) {
