@@ -1419,26 +1419,66 @@ double column_sum3(const cv::Mat& img, const Roi& roi, int row, int col) {
   return s;
 }
 
+// Column col (full frame) of the ROI image as its 3-row sums at full-frame
+// rows: each the exact integer column_sum3 gives (pixels are integers, at
+// most 3 x 65535 in int), read from the column's pixels without a check a
+// pixel. A column outside the image has no sums.
+template <typename T>
+struct ColumnSums3 {
+  ColumnSums3(const cv::Mat& img, const Roi& roi, int col)
+      : stride(static_cast<std::ptrdiff_t>(img.step1())), y0(roi.y) {
+    const int c = col - roi.x;
+    if (c >= 0 && c < img.cols && img.rows >= 3) {
+      base = img.ptr<T>(0) + c;
+      rows = img.rows;
+    }
+  }
+  // The first and last full-frame rows with a sum (first > last: none).
+  int first() const { return y0 + 1; }
+  int last() const { return y0 + rows - 2; }
+  bool has(int r) const { return r >= first() && r <= last(); }
+  // The sum about row r (has(r)).
+  int operator()(int r) const {
+    const T* q = base + (r - y0) * stride;
+    return static_cast<int>(q[-stride]) + q[0] + q[stride];
+  }
+  // column_sum3's value: the sum, or -1 where there is none.
+  double at(int r) const { return has(r) ? static_cast<double>((*this)(r)) : -1.0; }
+  // The lowest sum about rows r0 .. r1 (has() for both, r0 <= r1): one
+  // sliding sum, a pixel in and one out a row.
+  int lowest(int r0, int r1) const {
+    const T* q = base + (r0 - y0) * stride;
+    int s = static_cast<int>(q[-stride]) + q[0] + q[stride];
+    int low = s;
+    for (int r = r0 + 1; r <= r1; ++r) {
+      q += stride;
+      s += static_cast<int>(q[stride]) - static_cast<int>(q[-2 * stride]);
+      low = std::min(low, s);
+    }
+    return low;
+  }
+  const T* base = nullptr;
+  std::ptrdiff_t stride;
+  int y0;
+  int rows = 0;
+};
+
 // Whether column c (full frame) holds a line apart from the row it is read
 // at: a local maximum of the 3-row sums (column_sum3) at least apart_px from
 // row_px whose contrast over the column's lowest 3-row sum, per row, reaches
 // threshold. The column's sums are made once into `sums` (rows up to
 // kMaxSumRows; taller ROIs read column_sum3 row by row, as do columns
-// outside the image), each the same exact integer sum column_sum3 gives.
+// outside the image), each the same exact integer sum column_sum3 gives,
+// one sliding sum down the column that keeps the lowest as it goes. The
+// contrast test is the same in integers: (v - lowest) / 3 >= threshold
+// rises with the integer v - lowest, so it holds from the least integer
+// that passes it (kept only when passing it).
 constexpr int kMaxSumRows = 4096;
 template <typename T>
-void fill_sums3(const cv::Mat& img, int c, double* sums) {
-  const T* px = img.ptr<T>(0) + c;
-  const std::size_t stride = img.step1();
-  for (int r = 1; r + 1 < img.rows; ++r) {
-    const auto k = static_cast<std::size_t>(r) * stride;
-    sums[r] =
-        static_cast<double>(static_cast<std::int64_t>(px[k - stride]) + px[k] + px[k + stride]);
-  }
-}
 bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, double apart_px,
-                    double threshold, std::array<double, kMaxSumRows>& sums) {
+                    double threshold, std::array<int, kMaxSumRows>& sums) {
   const int cl = c - roi.x;
+  const auto near = [&](int r) { return std::abs(r + roi.y - row_px) < apart_px; };
   if (cl < 0 || cl >= img.cols || img.rows > kMaxSumRows) {
     double lowest = -1.0;
     for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
@@ -1454,22 +1494,46 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
     }
     return false;
   }
-  if (img.type() == CV_8UC1)
-    fill_sums3<std::uint8_t>(img, cl, sums.data());
-  else
-    fill_sums3<std::uint16_t>(img, cl, sums.data());
-  double lowest = -1.0;
-  for (int r = 1; r + 1 < img.rows; ++r)
-    if (lowest < 0.0 || sums[static_cast<std::size_t>(r)] < lowest)
-      lowest = sums[static_cast<std::size_t>(r)];
-  for (int r = 2; r + 2 < img.rows; ++r) {
-    if (std::abs(r + roi.y - row_px) < apart_px) continue;
-    const double v = sums[static_cast<std::size_t>(r)];
-    if (v >= sums[static_cast<std::size_t>(r - 1)] && v >= sums[static_cast<std::size_t>(r + 1)] &&
-        (v - lowest) / 3.0 >= threshold)
-      return true;
+  const int h = img.rows;
+  if (h < 5) return false;  // no row 2 .. h - 3 to test
+  // The least integer contrast sum d with d / 3 >= threshold (beyond any
+  // sum where threshold exceeds full scale).
+  constexpr int kBeyond = 3 * 65535 + 1;
+  int d_min = kBeyond;
+  if (threshold <= 65536.0) {
+    d_min = std::max(0, static_cast<int>(std::ceil(3.0 * threshold)));
+    while (d_min > 0 && (d_min - 1) / 3.0 >= threshold) --d_min;
+    while (d_min < kBeyond && !(d_min / 3.0 >= threshold)) ++d_min;
   }
-  return false;
+  int* sm = sums.data();
+  const T* px = img.ptr<T>(0) + cl;
+  const auto st = static_cast<std::ptrdiff_t>(img.step1());
+  int v = static_cast<int>(px[0]) + px[st] + px[2 * st];  // about row 1
+  sm[1] = v;
+  int lowest = v;
+  for (int r = 2; r + 1 < h; ++r) {
+    v += static_cast<int>(px[(r + 1) * st]) - static_cast<int>(px[(r - 2) * st]);
+    sm[r] = v;
+    lowest = std::min(lowest, v);
+  }
+  // The rows near row_px: one interval (the distance rises with r), about
+  // the row nearest row_px (apart_px >= kApartMinPx: that row is in it).
+  const int rc = static_cast<int>(std::lround(row_px)) - roi.y;
+  if (!near(rc)) {
+    for (int r = 2; r + 2 < h; ++r)
+      if (!near(r) && sm[r] - lowest >= d_min && sm[r] >= sm[r - 1] && sm[r] >= sm[r + 1])
+        return true;
+    return false;
+  }
+  int ex_lo = rc, ex_hi = rc;
+  while (ex_lo >= 2 && near(ex_lo - 1)) --ex_lo;
+  while (ex_hi + 2 < h && near(ex_hi + 1)) ++ex_hi;
+  const auto lit = [&](int r0, int r1) {  // rows r0 .. r1 - 1
+    for (int r = r0; r < r1; ++r)
+      if (sm[r] - lowest >= d_min && sm[r] >= sm[r - 1] && sm[r] >= sm[r + 1]) return true;
+    return false;
+  };
+  return lit(2, std::min(ex_lo, h - 2)) || lit(std::max(ex_hi + 1, 2), h - 2);
 }
 
 // The median of v[0 .. n) (reordered).
@@ -1512,11 +1576,11 @@ float median_of(float* v, int n) {
 // Where the stripe is clipped the second line is as bright as it and no
 // run is marked. No allocation (fixed arrays; at most kMaxRuns runs are
 // marked).
-int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
+namespace {
+
+template <typename T>
+int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   const int n = pr.count;
-  if (static_cast<int>(pr.reflection.size()) < n) return 0;
-  std::fill(pr.reflection.begin(), pr.reflection.begin() + n, std::uint8_t{0});
-  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
   constexpr float kRunStepPx =
       4.0f;  // beyond the steepest face the extractor follows (3 rows a column)
   constexpr float kRunStepFwhm = 0.4f;
@@ -1537,7 +1601,7 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   int runs[kMaxRuns][2];
   int run_count = 0;
-  std::array<double, kMaxSumRows> sums3;
+  std::array<int, kMaxSumRows> sums3;
   for (int a = 0; a < n;) {
     int b = a;
     while (b + 1 < n) {
@@ -1574,11 +1638,24 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
       int found = 0, missed = 0;
       float lit_peak[kWalkColumns];
       int j = end + dir;  // the profile point in the walked column
+      const int need = std::clamp(m, kMinTwinColumns, kMaxTwinColumns);
       for (int k = 1; k <= kWalkColumns; ++k) {
+        // Each column finds the second line at most once: the walk's
+        // outcome is fixed once the columns left cannot make `need`.
+        if (found + kWalkColumns - k + 1 < need) break;
         const int c = static_cast<int>(std::lround(col(end))) + dir * k;
         while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
+        const float p_row = row(j), p_peak = peak(j), p_width = width(j);
+        // A second line's contrast is at least the extractor's weakest and
+        // at most kDimmer of the stripe's peak: beside a stripe dimmer than
+        // that allows, no line read from the image counts.
+        if (!(kDimmer * p_peak >= pr.detect_peak)) {
+          if (++missed > kMaxMissed) break;
+          continue;
+        }
+        const ColumnSums3<T> sums(img, roi, c);
         const double den = nf * scc - sc * sc;
         const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
         const double pred = last_r + slope * (c - last_c);
@@ -1586,9 +1663,8 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         double best_s = -1.0;
         for (int r = static_cast<int>(std::floor(pred - tol));
              r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
-          const double v = column_sum3(img, roi, r, c);
-          if (v > best_s && v >= column_sum3(img, roi, r - 1, c) &&
-              v >= column_sum3(img, roi, r + 1, c)) {
+          const double v = sums.at(r);
+          if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
             best_s = v;
             best = r;
           }
@@ -1597,28 +1673,35 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           if (++missed > kMaxMissed) break;
           continue;
         }
-        const float p_row = row(j), p_peak = peak(j), p_width = width(j);
         // Apart from the stripe (checked first: along the stripe's own
         // course the maximum is the stripe, and the walk ends cheaply).
         bool second = std::abs(best - p_row) >= std::max(kApartMinPx, kApartFwhm * p_width);
         if (second) {
-          // Its contrast over the lowest 3-row mean within 3 FWHM.
+          // Its contrast over the lowest 3-row mean within 3 FWHM (best has
+          // a sum: the range holds a row with one).
           const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
-          double bg = best_s;
-          for (int r = best - reach; r <= best + reach; ++r) {
-            const double v = column_sum3(img, roi, r, c);
-            if (v >= 0.0) bg = std::min(bg, v);
-          }
+          const double bg = std::min(
+              best_s, static_cast<double>(sums.lowest(std::max(best - reach, sums.first()),
+                                                      std::min(best + reach, sums.last()))));
           const double contrast = (best_s - bg) / 3.0;
-          // The dip between it and the stripe.
-          double dip = best_s;
-          const int stripe_r = static_cast<int>(std::lround(p_row));
-          for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
-            const double v = column_sum3(img, roi, r, c);
-            if (v >= 0.0) dip = std::min(dip, v);
+          second = contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
+          if (second) {
+            // The dip between it and the stripe: the rows from best towards
+            // the stripe's, up to the first whose sum is low enough (the
+            // lowest only falls) or the image's edge (no sums beyond).
+            double dip = best_s;
+            bool prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+            const int stripe_r = static_cast<int>(std::lround(p_row));
+            const int step = stripe_r > best ? 1 : -1;
+            for (int r = best; !prominent && r != stripe_r && sums.has(r); r += step) {
+              const double v = sums(r);
+              if (v < dip) {
+                dip = v;
+                prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+              }
+            }
+            second = prominent;
           }
-          second = (best_s - dip) / 3.0 >= kProminence * contrast && contrast <= kDimmer * p_peak &&
-                   contrast >= pr.detect_peak;
         }
         if (!second) {
           if (++missed > kMaxMissed) break;
@@ -1630,8 +1713,7 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         last_c = c;
         last_r = best;
       }
-      twin = found >= std::clamp(m, kMinTwinColumns, kMaxTwinColumns) &&
-             run_peak <= kDimmer * median_of(lit_peak, found);
+      twin = found >= need && run_peak <= kDimmer * median_of(lit_peak, found);
     }
     if (twin) {
       // Decided once half the run's columns are dark, or once the rest
@@ -1639,7 +1721,7 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
       const int len = b - a + 1;
       int dark = 0;
       for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
-        if (!other_line_lit(img, roi, static_cast<int>(std::lround(col(i))), row(i),
+        if (!other_line_lit<T>(img, roi, static_cast<int>(std::lround(col(i))), row(i),
                             std::max(kApartMinPx, kApartFwhm * width(i)),
                             std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
           ++dark;
@@ -1658,6 +1740,17 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
     marked += runs[k][1] - runs[k][0] + 1;
   }
   return marked;
+}
+
+}  // namespace
+
+int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
+  const int n = pr.count;
+  if (static_cast<int>(pr.reflection.size()) < n) return 0;
+  std::fill(pr.reflection.begin(), pr.reflection.begin() + n, std::uint8_t{0});
+  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
+  return img.type() == CV_8UC1 ? mark_runs<std::uint8_t>(pr, img, roi)
+                               : mark_runs<std::uint16_t>(pr, img, roi);
 }
 
 }  // namespace seamtrack::vision
