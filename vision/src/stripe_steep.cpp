@@ -133,19 +133,32 @@ struct Windows {
   Window step[kSearchSlopes];
 };
 
+// The 3-row sums of one column over ROI rows first .. last (SearchSums):
+// sum[r - first] = px(r - 1) + px(r) + px(r + 1).
+struct SumsView {
+  const int* sum = nullptr;
+  int first = 0;
+};
+
 // Inlined into its two callers (the slope search, measure_ridge): the
-// call's register saves and argument reloads were 2 % of the pass.
-template <typename T>
+// call's register saves and argument reloads were 2 % of the pass. With
+// kSums, the 3-row sums (the strips, the peak's, the half-maximum walks')
+// are read from `sums`, which holds every row the window's sums need
+// (lo + 1 .. hi - 1): the same integers, read once a search instead of
+// once a window.
+template <typename T, bool kSums = false>
 __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int yc,
                                                     const SteepFaceParams& p, const Window& win,
-                                                    float min_peak, Ridge* out) {
+                                                    float min_peak, Ridge* out,
+                                                    SumsView sums = {}) {
   const int h = px.rows;
   const int H = win.half;
   const int lo = yc - H, hi = yc + H;
   if (lo < 1 || hi > h - 2) return false;
+  const int* S = kSums ? sums.sum + (lo - sums.first) : nullptr;  // S[r - lo]: the sum about r
   // Background: the darker of the window's two end strips (3 rows each).
-  const int top = px(lo) + px(lo + 1) + px(lo + 2);
-  const int bottom = px(hi) + px(hi - 1) + px(hi - 2);
+  const int top = kSums ? S[1] : px(lo) + px(lo + 1) + px(lo + 2);
+  const int bottom = kSums ? S[hi - 1 - lo] : px(hi) + px(hi - 1) + px(hi - 2);
   const float bg = static_cast<float>(std::min(top, bottom)) / 3.0f;
   // Peak: the brightest 3-row sum within the offset tolerance (plus a row),
   // the first of equal ones: the largest of the keys (sum << 8) + 255 - the
@@ -156,7 +169,15 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   const int reach = win.reach;
   const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
   int key = -1;  // r0 <= yc <= r1: the range is never empty
-  if (r1 - r0 == 6) {
+  if (kSums && r1 - r0 == 6) {
+    const int* q = S + (r0 - lo);
+    const int k0 = q[0] * 256 + 255, k1 = q[1] * 256 + 254, k2 = q[2] * 256 + 253,
+              k3 = q[3] * 256 + 252, k4 = q[4] * 256 + 251, k5 = q[5] * 256 + 250,
+              k6 = q[6] * 256 + 249;
+    key = std::max(std::max(std::max(k0, k1), std::max(k2, k3)), std::max(std::max(k4, k5), k6));
+  } else if (kSums) {
+    for (int r = r0; r <= r1; ++r) key = std::max(key, S[r - lo] * 256 + (255 - (r - r0)));
+  } else if (r1 - r0 == 6) {
     // The defaults' range (max_offset_px 2: 3 rows each side), unrolled.
     const T* q = px.base + static_cast<std::size_t>(r0 - 1) * px.stride;
     const std::size_t st = px.stride;
@@ -193,7 +214,26 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   const int bridge = p.bridge_rows;
   int a = pr, b = pr;
   const std::size_t st = px.stride;
-  {
+  if (kSums) {
+    int below = 0;
+    for (int r = pr - 1; r > lo; --r) {
+      if (S[r - lo] >= at_half) {
+        a = r;
+        below = 0;
+      } else if (++below > bridge) {
+        break;
+      }
+    }
+    below = 0;
+    for (int r = pr + 1; r < hi; ++r) {
+      if (S[r - lo] >= at_half) {
+        b = r;
+        below = 0;
+      } else if (++below > bridge) {
+        break;
+      }
+    }
+  } else {
     int x1 = px(pr - 1), x2 = px(pr);  // rows r, r + 1 of the sum about r
     int below = 0;
     const T* q = px.base + static_cast<std::size_t>(pr - 2) * st;  // row r - 1
@@ -210,7 +250,7 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
       }
     }
   }
-  {
+  if (!kSums) {
     int x0 = px(pr), x1 = px(pr + 1);  // rows r - 1, r of the sum about r
     int below = 0;
     const T* q = px.base + static_cast<std::size_t>(pr + 2) * st;  // row r + 1
@@ -338,6 +378,17 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
   const double search_max_slope = p.max_slope_px + p.max_offset_px / k_search;
   const int steps =
       static_cast<int>(std::floor((search_max_slope - p.min_slope_px) / p.slope_step_px));
+  const int need = std::min(p.min_run_columns, k_search);
+  wins.prepare(steps);
+  std::array<const T*, kMaxSearch + 1> base{};  // column anchor + dir k's pixels
+  for (int k = 1; k <= k_search; ++k) base[k] = ColumnView<T>(img, anchor + dir * k).base;
+  // The path's rounded row at column k on the search's slope i of `sign`
+  // (the search's own expression): within a sign it moves with i one way,
+  // so slopes 0 and `steps` bound every row the sign's windows are opened
+  // about.
+  const auto path_row = [&](int sign, int i, int k) {
+    return round_row(y0 + sign * (p.min_slope_px + i * p.slope_step_px) * k);
+  };
   // A first column too dark for any ridge: a ridge's peak is at most the
   // brightest pixel of its window less the darkest, so where that span
   // over every window the search could open in the column is below
@@ -358,11 +409,77 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     }
     if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
   }
-  const int need = std::min(p.min_run_columns, k_search);
-  wins.prepare(steps);
-  std::array<const T*, kMaxSearch + 1> base{};  // column anchor + dir k's pixels
-  for (int k = 1; k <= k_search; ++k) base[k] = ColumnView<T>(img, anchor + dir * k).base;
+  // The 3-row sums of search columns need .. kSumColumns (those every
+  // slope measures, the first of them for all slopes), made once a search
+  // (before it for column need, at its first measurement for the others)
+  // over every row a window of the search reads them at: the widest window
+  // about the farthest rows either way, where that is at most kSumRows
+  // rows. Columns before need are measured for few slopes: from their
+  // pixels.
+  constexpr int kSumColumns = 4, kSumRows = 256;
+  int sum_data[kSumColumns + 1][kSumRows];
+  SumsView sums[kSumColumns + 1];
+  int sums_last[kSumColumns + 1], lowest[kSumColumns + 1];
+  bool tried[kSumColumns + 1] = {}, have[kSumColumns + 1] = {};
+  const Window widest = wins.at_step(steps);  // the window grows with the slope
+  const auto make_sums = [&](int k) {
+    tried[k] = true;
+    const int first = std::max(1, path_row(-1, steps, k) - widest.half + 1);
+    const int last = std::min(img.rows - 2, path_row(+1, steps, k) + widest.half - 1);
+    if (last - first + 1 > kSumRows) return;
+    const ColumnView<T> px(base[k], img);
+    int* d = sum_data[k];
+    int low = std::numeric_limits<int>::max();
+    if (first <= last) {
+      const auto st = static_cast<std::ptrdiff_t>(px.stride);
+      const T* q = px.base + static_cast<std::ptrdiff_t>(first + 1) * st;  // row r + 1
+      int v = px(first - 1) + px(first) + px(first + 1);
+      d[0] = low = v;
+      for (int i = 1; i <= last - first; ++i) {
+        q += st;
+        v += static_cast<int>(*q) - static_cast<int>(q[-3 * st]);
+        d[i] = v;
+        low = std::min(low, v);
+      }
+    }
+    sums[k] = {d, first};
+    sums_last[k] = last;
+    lowest[k] = low;
+    have[k] = true;
+  };
+  const int n_sums = std::min(k_search, kSumColumns);
+  const auto summed = [&](int k) {
+    if (k < need || k > n_sums) return false;
+    if (!tried[k]) make_sums(k);
+    return have[k];
+  };
+  // A sign whose windows find no ridge in column need: none of its slopes
+  // accepts `need` columns, so none changes the outcome (a slope with
+  // fewer never counts). A ridge's peak is its brightest 3-row sum within
+  // `reach` rows of the window's centre less the darker end strip's (a
+  // 3-row sum too), each over 3: at most the brightest sum within reach of
+  // the sign's rows less the column's lowest (float division and
+  // subtraction keep the order). Where neither sign can, the search finds
+  // nothing.
+  bool dead[2] = {false, false};  // sign -1, +1
+  if (summed(need)) {
+    const int k = need, first = sums[k].first, last = sums_last[k];
+    for (int si = 0; si < 2; ++si) {
+      const int sign = si ? 1 : -1;
+      const int y_lo = si ? path_row(sign, 0, k) : path_row(sign, steps, k);
+      const int y_hi = si ? path_row(sign, steps, k) : path_row(sign, 0, k);
+      const int r0 = std::max(first, y_lo - widest.reach);
+      const int r1 = std::min(last, y_hi + widest.reach);
+      int brightest = std::numeric_limits<int>::min();
+      for (int r = r0; r <= r1; ++r) brightest = std::max(brightest, sums[k].sum[r - first]);
+      dead[si] = r0 > r1 || static_cast<float>(brightest) / 3.0f -
+                                    static_cast<float>(lowest[k]) / 3.0f <
+                                min_peak;
+    }
+    if (dead[0] && dead[1]) return 0;
+  }
   for (int sign = -1; sign <= 1; sign += 2) {
+    if (dead[sign > 0]) continue;
     for (int k = 1; k <= k_search; ++k) memo[k].valid = false;
     for (int i = 0; i <= steps; ++i) {
       const double s = sign * (p.min_slope_px + i * p.slope_step_px);
@@ -389,7 +506,10 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
           m.valid = true;
           m.yc = yc;
           m.half = win.half;
-          m.found = ridge_at<T>(ColumnView<T>(base[k], img), yc, p, win, min_peak, &m.rg);
+          m.found = summed(k)
+                        ? ridge_at<T, true>(ColumnView<T>(base[k], img), yc, p, win, min_peak,
+                                            &m.rg, sums[k])
+                        : ridge_at<T>(ColumnView<T>(base[k], img), yc, p, win, min_peak, &m.rg);
         }
         if (!m.found || !on_path(m.rg, y, p)) {
           out = t == 0;
