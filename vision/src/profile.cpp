@@ -1623,6 +1623,26 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
     bool twin = false;
     for (int dir = -1; dir <= 1 && !twin; dir += 2) {
       const int end = dir > 0 ? b : a;
+      const int need = std::clamp(m, kMinTwinColumns, kMaxTwinColumns);
+      // The stripe's points the walk can meet (as it meets them, one a
+      // column, each bright enough for a second line beside it): the twin
+      // relation needs `need` of them, and the run at most kDimmer of the
+      // median of their peaks, so at most kDimmer of the brightest. Where
+      // it cannot hold, the walk need not read the image.
+      {
+        int avail = 0;
+        float brightest = 0.0f;
+        int j = end + dir;
+        for (int k = 1; k <= kWalkColumns; ++k) {
+          const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+          while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
+          if (j < 0 || j >= n) break;
+          if (std::abs(col(j) - c) > 0.5f || !(kDimmer * peak(j) >= pr.detect_peak)) continue;
+          ++avail;
+          brightest = std::max(brightest, peak(j));
+        }
+        if (avail < need || !(run_peak <= kDimmer * brightest)) continue;
+      }
       // The course: least squares of row on column.
       double sc = 0, sr = 0, scc = 0, scr = 0;
       int nf = 0;
@@ -1638,7 +1658,6 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
       int found = 0, missed = 0;
       float lit_peak[kWalkColumns];
       int j = end + dir;  // the profile point in the walked column
-      const int need = std::clamp(m, kMinTwinColumns, kMaxTwinColumns);
       for (int k = 1; k <= kWalkColumns; ++k) {
         // Each column finds the second line at most once: the walk's
         // outcome is fixed once the columns left cannot make `need`.
