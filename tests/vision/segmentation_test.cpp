@@ -469,6 +469,34 @@ TEST(ReflectionRuns, LightInADropoutThatContinuesASecondLineIsMarked) {
         << "column " << i;
 }
 
+TEST(ReflectionRuns, A16BitFrameMarksTheSameRunAsItsEightBitCopy) {
+  // The same frame as 12-bit data (every pixel, peak and the weakest
+  // contrast times 16): the 3-row sums scale exactly, and so every test the
+  // marks make; the 16-bit path marks what the 8-bit one does.
+  ReflectionFrame f = reflection_frame(true);
+  cv::Mat wide;
+  f.image.convertTo(wide, CV_16UC1, 16.0);
+  for (int i = 0; i < f.profile.count; ++i) f.profile.peak[static_cast<std::size_t>(i)] *= 16.0f;
+  f.profile.detect_peak *= 16.0;
+  const Roi roi{0, 0, wide.cols, wide.rows};
+  EXPECT_EQ(mark_reflection_runs(f.profile, wide, roi), kDropLast - kDropFirst + 1);
+  for (int i = 0; i < f.profile.count; ++i)
+    EXPECT_EQ(f.profile.reflection[static_cast<std::size_t>(i)],
+              i >= kDropFirst && i <= kDropLast ? 1 : 0)
+        << "column " << i;
+  // As a view inside a larger ROI image (its rows 3 and its columns 5 on):
+  // the same run, its columns and rows read through the ROI's offset.
+  cv::Mat big(wide.rows + 6, wide.cols + 10, CV_16UC1, cv::Scalar(0));
+  wide.copyTo(big(cv::Rect(5, 3, wide.cols, wide.rows)));
+  const cv::Mat view = big(cv::Rect(5, 3, wide.cols, wide.rows));
+  const Roi shifted{40, 30, wide.cols, wide.rows};
+  for (int i = 0; i < f.profile.count; ++i) {
+    f.profile.column[static_cast<std::size_t>(i)] += 40.0f;
+    f.profile.row_px[static_cast<std::size_t>(i)] += 30.0f;
+  }
+  EXPECT_EQ(mark_reflection_runs(f.profile, view, shifted), kDropLast - kDropFirst + 1);
+}
+
 TEST(ReflectionRuns, LightInADropoutWithoutASecondLineBesideTheStripeIsKept) {
   ReflectionFrame f = reflection_frame(false);
   const Roi roi{0, 0, f.image.cols, f.image.rows};
