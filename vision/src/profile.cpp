@@ -1511,8 +1511,10 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
   int v = static_cast<int>(px[0]) + px[st] + px[2 * st];  // about row 1
   sm[1] = v;
   int lowest = v;
-  for (int r = 2; r + 1 < h; ++r) {
-    v += static_cast<int>(px[(r + 1) * st]) - static_cast<int>(px[(r - 2) * st]);
+  const T* in = px + 3 * st;  // row r + 1, for r = 2
+  const T* out = px;          // row r - 2
+  for (int r = 2; r + 1 < h; ++r, in += st, out += st) {
+    v += static_cast<int>(*in) - static_cast<int>(*out);
     sm[r] = v;
     lowest = std::min(lowest, v);
   }
@@ -1528,9 +1530,23 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
   int ex_lo = rc, ex_hi = rc;
   while (ex_lo >= 2 && near(ex_lo - 1)) --ex_lo;
   while (ex_hi + 2 < h && near(ex_hi + 1)) ++ex_hi;
+  // A row's contrast test as sm[r] >= lowest + d_min (< 2^19: no overflow),
+  // four rows a compare where SSE2 is there; the rows passing it are then
+  // tested in full.
+  const int at_least = lowest + d_min;
   const auto lit = [&](int r0, int r1) {  // rows r0 .. r1 - 1
-    for (int r = r0; r < r1; ++r)
-      if (sm[r] - lowest >= d_min && sm[r] >= sm[r - 1] && sm[r] >= sm[r + 1]) return true;
+    int r = r0;
+#if defined(__SSE2__)
+    const __m128i below = _mm_set1_epi32(at_least - 1);
+    for (; r + 4 <= r1; r += 4) {
+      const __m128i q = _mm_loadu_si128(reinterpret_cast<const __m128i*>(sm + r));
+      if (_mm_movemask_epi8(_mm_cmpgt_epi32(q, below)) == 0) continue;
+      for (int k = r; k < r + 4; ++k)
+        if (sm[k] >= at_least && sm[k] >= sm[k - 1] && sm[k] >= sm[k + 1]) return true;
+    }
+#endif
+    for (; r < r1; ++r)
+      if (sm[r] >= at_least && sm[r] >= sm[r - 1] && sm[r] >= sm[r + 1]) return true;
     return false;
   };
   return lit(2, std::min(ex_lo, h - 2)) || lit(std::max(ex_hi + 1, 2), h - 2);
