@@ -166,6 +166,22 @@ TEST(SteepFacePass, FillsTheSpreadFaceTheExtractorLeftEmpty) {
   EXPECT_EQ(on.off_face, 0);
 }
 
+TEST(SteepFacePass, FillsTheMirroredFaceToo) {
+  // The frame upside down: the face falls where it rose, and the slope
+  // search finds it among the other sign's slopes (each sign is searched,
+  // or skipped where its rows hold no ridge, on its own).
+  std::vector<std::optional<double>> face;
+  const cv::Mat img = steep_face_image(false, &face);
+  cv::Mat flipped;
+  cv::flip(img, flipped, 0);
+  for (auto& row : face)
+    if (row) row = (kHeight - 1) - *row;
+  const PassFound on = extract_and_recover(flipped, face);
+  constexpr int kEndColumns = 2;
+  EXPECT_GE(on.found.on_face, kFaceColumns - kEndColumns);
+  EXPECT_EQ(on.off_face, 0);
+}
+
 TEST(SteepFacePass, FillsAFaceAsWideAsTheWidestStripeAtTheSteepestSlope) {
   // A line's light spreads along a column over its perpendicular width
   // times sqrt(1 + slope^2), and over the slope's rows the column spans:
