@@ -133,8 +133,8 @@ struct Windows {
   Window step[kSearchSlopes];
 };
 
-// The 3-row sums of one column over ROI rows first .. last (SearchSums):
-// sum[r - first] = px(r - 1) + px(r) + px(r + 1).
+// The 3-row sums of one column from ROI row `first` on (follow_face's
+// slope search): sum[r - first] = px(r - 1) + px(r) + px(r + 1).
 struct SumsView {
   const int* sum = nullptr;
   int first = 0;
@@ -155,10 +155,11 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   const int H = win.half;
   const int lo = yc - H, hi = yc + H;
   if (lo < 1 || hi > h - 2) return false;
-  const int* S = kSums ? sums.sum + (lo - sums.first) : nullptr;  // S[r - lo]: the sum about r
+  // S[r - lo - 1]: the sum about row r (lo + 1 .. hi - 1).
+  const int* S = kSums ? sums.sum + (lo + 1 - sums.first) : nullptr;
   // Background: the darker of the window's two end strips (3 rows each).
-  const int top = kSums ? S[1] : px(lo) + px(lo + 1) + px(lo + 2);
-  const int bottom = kSums ? S[hi - 1 - lo] : px(hi) + px(hi - 1) + px(hi - 2);
+  const int top = kSums ? S[0] : px(lo) + px(lo + 1) + px(lo + 2);
+  const int bottom = kSums ? S[hi - 2 - lo] : px(hi) + px(hi - 1) + px(hi - 2);
   const float bg = static_cast<float>(std::min(top, bottom)) / 3.0f;
   // Peak: the brightest 3-row sum within the offset tolerance (plus a row),
   // the first of equal ones: the largest of the keys (sum << 8) + 255 - the
@@ -170,13 +171,13 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   const int r0 = std::max(lo + 1, yc - reach), r1 = std::min(hi - 1, yc + reach);
   int key = -1;  // r0 <= yc <= r1: the range is never empty
   if (kSums && r1 - r0 == 6) {
-    const int* q = S + (r0 - lo);
+    const int* q = S + (r0 - lo - 1);
     const int k0 = q[0] * 256 + 255, k1 = q[1] * 256 + 254, k2 = q[2] * 256 + 253,
               k3 = q[3] * 256 + 252, k4 = q[4] * 256 + 251, k5 = q[5] * 256 + 250,
               k6 = q[6] * 256 + 249;
     key = std::max(std::max(std::max(k0, k1), std::max(k2, k3)), std::max(std::max(k4, k5), k6));
   } else if (kSums) {
-    for (int r = r0; r <= r1; ++r) key = std::max(key, S[r - lo] * 256 + (255 - (r - r0)));
+    for (int r = r0; r <= r1; ++r) key = std::max(key, S[r - lo - 1] * 256 + (255 - (r - r0)));
   } else if (r1 - r0 == 6) {
     // The defaults' range (max_offset_px 2: 3 rows each side), unrolled.
     const T* q = px.base + static_cast<std::size_t>(r0 - 1) * px.stride;
@@ -217,7 +218,7 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   if (kSums) {
     int below = 0;
     for (int r = pr - 1; r > lo; --r) {
-      if (S[r - lo] >= at_half) {
+      if (S[r - lo - 1] >= at_half) {
         a = r;
         below = 0;
       } else if (++below > bridge) {
@@ -226,7 +227,7 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
     }
     below = 0;
     for (int r = pr + 1; r < hi; ++r) {
-      if (S[r - lo] >= at_half) {
+      if (S[r - lo - 1] >= at_half) {
         b = r;
         below = 0;
       } else if (++below > bridge) {
