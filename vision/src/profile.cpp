@@ -1757,8 +1757,8 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
       int dark = 0;
       for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
         if (!other_line_lit<T>(img, roi, static_cast<int>(std::lround(col(i))), row(i),
-                            std::max(kApartMinPx, kApartFwhm * width(i)),
-                            std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
+                               std::max(kApartMinPx, kApartFwhm * width(i)),
+                               std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
           ++dark;
       twin = 2 * dark >= len;
     }

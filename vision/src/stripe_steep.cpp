@@ -473,9 +473,9 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
       const int r1 = std::min(last, y_hi + widest.reach);
       int brightest = std::numeric_limits<int>::min();
       for (int r = r0; r <= r1; ++r) brightest = std::max(brightest, sums[k].sum[r - first]);
-      dead[si] = r0 > r1 || static_cast<float>(brightest) / 3.0f -
-                                    static_cast<float>(lowest[k]) / 3.0f <
-                                min_peak;
+      dead[si] =
+          r0 > r1 ||
+          static_cast<float>(brightest) / 3.0f - static_cast<float>(lowest[k]) / 3.0f < min_peak;
     }
     if (dead[0] && dead[1]) return 0;
   }
