@@ -959,6 +959,21 @@ TEST(ButtTilt, AWallTraceStopsWhereTheLightLeavesTheWallsCourse) {
   EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
 }
 
+// Noisy tilted butt frames (out of sample) whose shiny edge face, lit and
+// seen, hangs from a plate's edge: that plate's last columns hold the wall's
+// top light just deeper than the plate's row, their centres move off its line
+// (deeper) and the plate lost them (its edge read 2-3 columns short, the gap
+// 0.04-0.07 mm too wide, the seam 32-34 um off). The plate's own light stays
+// whole on the sensor's side of its row there: those columns rejoin it
+// (grow_under_own_wall).
+TEST(ButtTilt, APlatesColumnsUnderItsOwnLitWallStayThePlates) {
+  constexpr double kSeamTolMm = kTargetMaxMm;  // the noisy set's max target
+  // The two edges' spreads added: about a column.
+  constexpr double kGapTolMm = 0.025;
+  // Seed, frame of the noisy set.
+  expect_measured({{34, 49}, {44, 26}}, 1, kSeamTolMm, kGapTolMm);
+}
+
 // A hard butt scene as tests/firmware/tracking_hard_test.cpp's
 // SEAMTRACK_VISION_POINTS listing prints it: the workpiece, the placement,
 // the stripe and the hard preset's artefact seeds.

@@ -667,6 +667,99 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
   return s;
 }
 
+// Butt: a lit wall hanging from a plate's edge (a shiny edge face as bright
+// as the plate) starts at the edge, so the plate's last columns hold its top's
+// light too, just beyond the plate's row on the deeper side (away from the
+// sensor): their centres move deeper and their stripes widen, and the plate
+// loses columns it covers (its edge read up to three columns short, the gap
+// too wide: two noisy frames out of sample 32-34 um off). The wall adds light
+// only deeper; the
+// plate's own light stays whole on the sensor's side of its row. A point
+// beyond the end, in the next column, off the line only deeper (its depth
+// offset beyond the line's tolerance), the line's row inside its light
+// (within half its FWHM of its centre), at the plate's full peak
+// (kFullPeakRatio of the end's) and with the plate's light on the sensor's
+// side of the line's row (from the row to kHalfBandFwhm FWHM out, at least
+// kHalfLightRatio of the end columns' own: a wall-only column, its light
+// starting at the row and spreading deeper, holds about half of it there),
+// is the plate's; points on the line join as grow_to_seam's. Never past
+// `limit`; `other_end` is the other plate's seam-side point. side +1 grows the
+// end, -1 the start.
+Segment grow_under_own_wall(const Profile& pr, Segment s, int side, int limit, int other_end) {
+  constexpr int kRefPoints = 4;
+  constexpr double kFullPeakRatio = 0.8, kHalfLightRatio = 0.75;
+  constexpr float kHalfBandFwhm = 1.0f;
+  if (s.points() < kRefPoints + 1) return s;
+  const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
+  const Eigen::Vector2d n = normal_to_sensor(s.dir);
+  const auto depth = [&](int i) { return -n.dot(pr.yz(i) - s.project(pr.yz(i))); };
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
+  const int end = side > 0 ? s.last : s.first;
+  const int first_ref = end - side * (kRefPoints - 1);
+  if (std::abs(col(end) - col(first_ref)) != static_cast<float>(kRefPoints - 1)) return s;
+  double ref_peak = 0.0;
+  float ref_fwhm = 0.0f;
+  for (int j = 0; j < kRefPoints; ++j) {
+    ref_peak += pr.peak[static_cast<std::size_t>(end - side * j)];
+    ref_fwhm += width(end - side * j);
+  }
+  ref_peak /= kRefPoints;
+  ref_fwhm /= static_cast<float>(kRefPoints);
+  // The line's row per column, from its end points' rows.
+  const float slope = (row(end) - row(first_ref)) / (col(end) - col(first_ref));
+  const auto line_row = [&](float c) { return row(end) + slope * (c - col(end)); };
+  // The other plate's row, from its seam-side points (other_end onwards): where
+  // it lies within kOtherApartFwhm FWHM of this line's row, a point's deeper
+  // light may be the other plate's (a small step), not a wall's.
+  constexpr float kOtherApartFwhm = 2.0f;
+  const int o_ref = other_end + side * (kRefPoints - 1);
+  if (o_ref < 0 || o_ref >= pr.count ||
+      std::abs(col(other_end) - col(o_ref)) != static_cast<float>(kRefPoints - 1))
+    return s;
+  const float o_slope = (row(o_ref) - row(other_end)) / (col(o_ref) - col(other_end));
+  const auto other_row = [&](float c) {
+    return row(other_end) + o_slope * (c - col(other_end));
+  };
+  // The light from a row to kHalfBandFwhm FWHM towards the sensor (toward:
+  // the image's row direction that goes nearer); < 0 where unknown.
+  const auto half_light = [&](float c, float r, float toward) {
+    const float a = r, b = r + toward * kHalfBandFwhm * ref_fwhm;
+    return column_light(pr, static_cast<int>(std::lround(c)),
+                        static_cast<int>(std::lround(std::min(a, b))),
+                        static_cast<int>(std::lround(std::max(a, b))));
+  };
+  int k = end + side;
+  for (; side > 0 ? k < limit : k > limit; k += side) {
+    if (std::abs(col(k) - col(k - side)) != 1.0f) break;
+    const double d = depth(k);
+    if (std::abs(d) <= tol) {
+      set_end_point(pr, s, side, k);
+      continue;
+    }
+    if (d < 0.0) break;  // nearer the sensor: not a wall's light below the plate
+    const float lr = line_row(col(k));
+    if (std::abs(row(k) - lr) > 0.5f * width(k)) break;
+    if (std::abs(other_row(col(k)) - lr) < kOtherApartFwhm * ref_fwhm) break;
+    if (pr.peak[static_cast<std::size_t>(k)] < kFullPeakRatio * ref_peak) break;
+    // Rows towards the sensor: away from where the deeper point's centre moved.
+    const float toward = row(k) > lr ? -1.0f : 1.0f;
+    double ref_half = 0.0;
+    bool known = true;
+    for (int j = 0; j < kRefPoints && known; ++j) {
+      const int i = end - side * j;
+      const double h = half_light(col(i), row(i), toward);
+      known = h > 0.0;
+      ref_half += h;
+    }
+    const double own = half_light(col(k), lr, toward);
+    if (!known || own < 0.0 || own < kHalfLightRatio * ref_half / kRefPoints) break;
+    set_end_point(pr, s, side, k);
+  }
+  return s;
+}
+
 // How many profile points lie within tol of at least one of lines[0 ..
 // N - 1] (Segment::distance's arithmetic): two points at a time, every
 // line tested (the same answer as stopping at the first line that holds).
@@ -2657,6 +2750,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         if (!b_wall_run) b = grow_to_seam(pr, b, -1, a_wall_run ? a_outer : a.last);
         if (!a_wall_run) a = reclaim_end(pr, a, +1, b_wall_run ? b_outer : b.first);
         if (!b_wall_run) b = reclaim_end(pr, b, -1, a_wall_run ? a_outer : a.last);
+        // A lit wall hanging from a plate's own edge moves its last columns'
+        // centres deeper (grow_under_own_wall): they rejoin it.
+        if (!a_wall_run)
+          a = grow_under_own_wall(pr, a, +1, b_wall_run ? b_outer : b.first, b.first);
+        if (!b_wall_run)
+          b = grow_under_own_wall(pr, b, -1, a_wall_run ? a_outer : a.last, a.last);
         a.end = a.project(pr.yz(a.last));
         b.start = b.project(pr.yz(b.first));
       }
