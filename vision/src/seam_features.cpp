@@ -673,21 +673,23 @@ Segment reclaim_end(const Profile& pr, Segment s, int side, int limit) {
 // sensor): their centres move deeper and their stripes widen, and the plate
 // loses columns it covers (its edge read up to three columns short, the gap
 // too wide: two noisy frames out of sample 32-34 um off). The wall adds light
-// only deeper; the
-// plate's own light stays whole on the sensor's side of its row. A point
-// beyond the end, in the next column, off the line only deeper (its depth
-// offset beyond the line's tolerance), the line's row inside its light
-// (within half its FWHM of its centre), at the plate's full peak
+// only deeper; the plate's own light stays whole on the sensor's side of its
+// row. A point beyond the end, in the next column, off the line only deeper
+// (its depth offset beyond the line's tolerance), the line's row inside its
+// light (within half its FWHM of its centre), at the plate's full peak
 // (kFullPeakRatio of the end's) and with the plate's light on the sensor's
-// side of the line's row (from the row to kHalfBandFwhm FWHM out, at least
-// kHalfLightRatio of the end columns' own: a wall-only column, its light
-// starting at the row and spreading deeper, holds about half of it there),
-// is the plate's; points on the line join as grow_to_seam's. Never past
-// `limit`; `other_end` is the other plate's seam-side point. side +1 grows the
-// end, -1 the start.
+// side of the line's row (from the row to kHalfBandFwhm FWHM out) at least
+// kHalfLightRatio of the end columns' own, is the plate's. A column past the
+// edge holds the wall's top only, its light starting at the edge's row and
+// spreading deeper: less there (0.60-0.76 on TrackingHard seed 25's frames,
+// where at 0.75 such a column joined its plate, the edge a column into the
+// gap; the noisy frames' plate columns under their wall's light read
+// 0.87-1.02). Points on the line join
+// as grow_to_seam's. Never past `limit`; `other_end` is the other plate's
+// seam-side point. side +1 grows the end, -1 the start.
 Segment grow_under_own_wall(const Profile& pr, Segment s, int side, int limit, int other_end) {
   constexpr int kRefPoints = 4;
-  constexpr double kFullPeakRatio = 0.8, kHalfLightRatio = 0.75;
+  constexpr double kFullPeakRatio = 0.8, kHalfLightRatio = 0.85;
   constexpr float kHalfBandFwhm = 1.0f;
   if (s.points() < kRefPoints + 1) return s;
   const double tol = std::max(kOnLineSigmas * s.rms_mm, kOnLineFloorMm);
