@@ -721,9 +721,7 @@ Segment grow_under_own_wall(const Profile& pr, Segment s, int side, int limit, i
       std::abs(col(other_end) - col(o_ref)) != static_cast<float>(kRefPoints - 1))
     return s;
   const float o_slope = (row(o_ref) - row(other_end)) / (col(o_ref) - col(other_end));
-  const auto other_row = [&](float c) {
-    return row(other_end) + o_slope * (c - col(other_end));
-  };
+  const auto other_row = [&](float c) { return row(other_end) + o_slope * (c - col(other_end)); };
   // The light from a row to kHalfBandFwhm FWHM towards the sensor (toward:
   // the image's row direction that goes nearer); < 0 where unknown.
   const auto half_light = [&](float c, float r, float toward) {
@@ -2756,8 +2754,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // centres deeper (grow_under_own_wall): they rejoin it.
         if (!a_wall_run)
           a = grow_under_own_wall(pr, a, +1, b_wall_run ? b_outer : b.first, b.first);
-        if (!b_wall_run)
-          b = grow_under_own_wall(pr, b, -1, a_wall_run ? a_outer : a.last, a.last);
+        if (!b_wall_run) b = grow_under_own_wall(pr, b, -1, a_wall_run ? a_outer : a.last, a.last);
         a.end = a.project(pr.yz(a.last));
         b.start = b.project(pr.yz(b.first));
       }
