@@ -1509,6 +1509,9 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       if (transposed) {
         const __m256i below = column_rows4(cr, add_i(first, -kWalk));
         const __m256i above = column_rows4(cr, add_i(last, 1));
+        // (Unrolled: each row's byte a shift by a constant, not by a
+        // register loaded a row.)
+#pragma GCC unroll 4
         for (int j = 0; j < kWalk; ++j) {
           const __m256i bit = _mm256_set1_epi32(1 << j);
           px_down[j] = byte_of(below, kWalk - 1 - j);
