@@ -484,6 +484,24 @@ SEAMTRACK_INLINE bool any(const M& m) {
   }
 }
 
+// Whether a & b has a bit set, for 32-byte vectors: one vptest (inline
+// assembly: a function that is inlined into AVX2 code only, compiled without
+// AVX2 itself, cannot call the intrinsic). GCC only: Clang checks the
+// operand's register size against the file's target, not the function it is
+// inlined into (with Clang the callers take any() of a mask: the same result).
+#if SEAMTRACK_STRIPE_GATHER && !defined(__clang__)
+#define SEAMTRACK_VPTEST_ASM 1
+template <typename V>
+SEAMTRACK_INLINE bool any_and(const V& a, const V& b) {
+  static_assert(sizeof(V) == 32);
+  bool zero;
+  asm("vptest %2, %1" : "=@ccz"(zero) : "x"(a), "x"(b));
+  return !zero;
+}
+#else
+#define SEAMTRACK_VPTEST_ASM 0
+#endif
+
 // Stores lanes widened to 16 bits.
 template <typename V>
 SEAMTRACK_INLINE void store16(const V& v, void* out) {
@@ -552,8 +570,22 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       // instructions each on SSE2).
       const V lower = vmax(prev, tv[K - 1]);
       const V upper = vmax(next, min_v);
-      const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
-      if (!any(enters)) {
+      bool enters_any;
+#if SEAMTRACK_VPTEST_ASM
+      if constexpr (std::is_same_v<L, BandLanes32>) {
+        // (32 columns, AVX2: cur > lower as cur - min(cur, lower) nonzero,
+        // and one vptest of it under the mask cur >= upper; no mask made
+        // of the first, no word moves.)
+        const V ge_upper = V(vmax(cur, upper) == cur);
+        const V over_lower = cur - (cur < lower ? cur : lower);
+        enters_any = any_and(ge_upper, over_lower);
+      } else
+#endif
+      {
+        const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
+        enters_any = any(enters);
+      }
+      if (!enters_any) {
         prev = cur;
         cur = next;
         continue;
