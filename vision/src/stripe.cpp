@@ -1256,13 +1256,65 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
 // lanes' rows instead of their bands (the rows are known only after the
 // band's word, the bands before it).
 constexpr int kColumnRows = 64;  // rows held per column (8 chunks)
+// Rows j and j + 8 (8 bytes each) of a pair of chunks, row j in the low
+// half: p the row j - j % 4 (rows + 0 .. 3: p, p + step, p + 2 step, p +
+// step3), q the row 8 below it.
+SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i rows_pair8(const std::uint8_t* p, const std::uint8_t* q,
+                                                   std::size_t step, std::size_t step3, int i) {
+  const std::size_t off = i == 0 ? 0 : i == 1 ? step : i == 2 ? 2 * step : step3;
+  const __m128i lo = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + off));
+  const __m128i hi = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q + off));
+  return _mm256_inserti128_si256(_mm256_castsi128_si256(lo), hi, 1);
+}
 SEAMTRACK_AVX2 SEAMTRACK_INLINE void transpose_rows8(const cv::Mat& img, int c0, int r0, int chunks,
                                                      std::uint8_t* buf) {
   const int h = img.rows;
   const std::size_t step = img.step[0];
   const std::uint8_t* col0 = img.data + c0;
   const bool inside = r0 >= 0 && r0 + 8 * chunks <= h;
-  for (int t = 0; t < chunks; ++t) {
+  int t = 0;
+  if (inside) {
+    // Two chunks a step, one in each 128-bit half: the unpacks below on
+    // 256-bit vectors, each lane's 16 rows one 16-byte store.
+    // (Four row pointers 4 rows apart and two multiples of the step: the
+    // 16 rows' addresses without a register each.)
+    const std::size_t step3 = 3 * step, step16 = 16 * step;
+    const std::uint8_t* p0 = col0 + static_cast<std::size_t>(r0) * step;
+    const std::uint8_t* p4 = p0 + 4 * step;
+    const std::uint8_t* p8 = p0 + 8 * step;
+    const std::uint8_t* p12 = p8 + 4 * step;
+    for (; t + 2 <= chunks; t += 2, p0 += step16, p4 += step16, p8 += step16, p12 += step16) {
+      const __m256i y0 = rows_pair8(p0, p8, step, step3, 0);
+      const __m256i y1 = rows_pair8(p0, p8, step, step3, 1);
+      const __m256i y2 = rows_pair8(p0, p8, step, step3, 2);
+      const __m256i y3 = rows_pair8(p0, p8, step, step3, 3);
+      const __m256i y4 = rows_pair8(p4, p12, step, step3, 0);
+      const __m256i y5 = rows_pair8(p4, p12, step, step3, 1);
+      const __m256i y6 = rows_pair8(p4, p12, step, step3, 2);
+      const __m256i y7 = rows_pair8(p4, p12, step, step3, 3);
+      const __m256i a0 = _mm256_unpacklo_epi8(y0, y1), a1 = _mm256_unpacklo_epi8(y2, y3);
+      const __m256i a2 = _mm256_unpacklo_epi8(y4, y5), a3 = _mm256_unpacklo_epi8(y6, y7);
+      const __m256i b0 = _mm256_unpacklo_epi16(a0, a1), b1 = _mm256_unpackhi_epi16(a0, a1);
+      const __m256i b2 = _mm256_unpacklo_epi16(a2, a3), b3 = _mm256_unpackhi_epi16(a2, a3);
+      // Per half: lanes 2m and 2m + 1, 8 rows each; the halves' lane 2m
+      // side by side, then lane 2m + 1's.
+      const __m256i d01 = _mm256_permute4x64_epi64(_mm256_unpacklo_epi32(b0, b2), 0xd8);
+      const __m256i d23 = _mm256_permute4x64_epi64(_mm256_unpackhi_epi32(b0, b2), 0xd8);
+      const __m256i d45 = _mm256_permute4x64_epi64(_mm256_unpacklo_epi32(b1, b3), 0xd8);
+      const __m256i d67 = _mm256_permute4x64_epi64(_mm256_unpackhi_epi32(b1, b3), 0xd8);
+      std::uint8_t* o = buf + 8 * t;
+      const auto out = [o](int l) { return reinterpret_cast<__m128i*>(o + l * kColumnRows); };
+      _mm_storeu_si128(out(0), _mm256_castsi256_si128(d01));
+      _mm_storeu_si128(out(1), _mm256_extracti128_si256(d01, 1));
+      _mm_storeu_si128(out(2), _mm256_castsi256_si128(d23));
+      _mm_storeu_si128(out(3), _mm256_extracti128_si256(d23, 1));
+      _mm_storeu_si128(out(4), _mm256_castsi256_si128(d45));
+      _mm_storeu_si128(out(5), _mm256_extracti128_si256(d45, 1));
+      _mm_storeu_si128(out(6), _mm256_castsi256_si128(d67));
+      _mm_storeu_si128(out(7), _mm256_extracti128_si256(d67, 1));
+    }
+  }
+  for (; t < chunks; ++t) {
     const int rt = r0 + 8 * t;
     // (Named loads: an array of them went through the stack.)
     // (No pointer formed outside the image: the clamped rows where r0 is.)
