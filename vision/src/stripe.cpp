@@ -741,7 +741,7 @@ inline float max0(float x) {
 // operations as the DP's, four columns a vector; columns without a
 // candidate get values that are never read).
 template <int K, typename Cand>
-void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
+SEAMTRACK_INLINE void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
                           float* unary) {
   using F32x4 = float __attribute__((vector_size(16)));
   using I32x4 = std::int32_t __attribute__((vector_size(16)));
@@ -795,10 +795,19 @@ void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, flo
 // strict comparisons in the same order of previous states (a state the
 // previous column lacks costs +inf, so it never wins), so the same costs
 // and back pointers. The one-candidate runs as in continuity_forward.
-template <int K, typename Cand>
-void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
-                              const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
-                              float* unary) {
+#if SEAMTRACK_STRIPE_GATHER
+// A one-candidate column's back pointers with 3 candidates a column, by
+// the mask {bit 0: v < pn, bit 1: p0 < pn}: state 0 (byte 0) from state 0 or
+// "no line" (3), "no line" (byte 3) from state 0 or "no line".
+constexpr std::uint32_t kRunBack3[4] = {0x03000003u, 0x03000000u, 0x00000003u, 0u};
+#endif
+
+// kVex: compiled into continuity_forward3_avx2 (AVX2: three-operand
+// instructions), where the one-candidate run takes SSE scalars.
+template <int K, typename Cand, bool kVex = false>
+SEAMTRACK_INLINE void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
+                                               const ContinuityCosts& k, std::int8_t* back,
+                                               float* last, float* jump, float* unary) {
   static_assert(K >= 2 && K <= 4);
   using F32x4 = float __attribute__((vector_size(16)));
   using I32x4 = std::int32_t __attribute__((vector_size(16)));
@@ -823,6 +832,33 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
     const int nc = count[c];
     if (nc == 1 && pnc == 1) {
       // continuity_forward's one-candidate run.
+#if SEAMTRACK_STRIPE_GATHER
+      if constexpr (K == 3 && kVex) {
+        // (The same operations in SSE scalars, minss for min_of, with no
+        // branch; a column's two back pointers from the comparisons' masks,
+        // one 4-byte store: bytes 1 and 2, states 1 and 2, which a
+        // one-candidate column lacks, are never read.)
+        __m128 p0v = _mm_set_ss(pc[0]), pnv = _mm_set_ss(pn);
+        const __m128 none_v = _mm_set_ss(k.none_cost);
+        do {
+          const __m128 from_line = _mm_cmplt_ss(p0v, pnv);  // b[K] = 0
+          const __m128 next_none = _mm_add_ss(_mm_min_ss(p0v, pnv), none_v);
+          const __m128 v = _mm_add_ss(p0v, _mm_set_ss(jump[c]));
+          const __m128 go_on = _mm_cmplt_ss(v, pnv);  // b[0] = 0
+          p0v = _mm_add_ss(_mm_min_ss(v, pnv), _mm_set_ss(unary[c]));
+          pnv = next_none;
+          const int m = _mm_movemask_ps(_mm_unpacklo_ps(go_on, from_line));
+          std::memcpy(back + static_cast<std::size_t>(c) * (K + 1), &kRunBack3[m],
+                      sizeof kRunBack3[m]);
+          ++c;
+        } while (c < w && count[c] == 1);
+        pc[0] = _mm_cvtss_f32(p0v);
+        pn = _mm_cvtss_f32(pnv);
+        pr[0] = cand[static_cast<std::size_t>(c - 1) * K].row;
+        --c;  // the for loop's ++c
+        continue;
+      }
+#endif
       float p0 = pc[0];
       do {
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
@@ -913,13 +949,14 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
   last[K] = pn;
 }
 
-template <int K, typename Cand>
-void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
-                        const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
-                        float* unary) {
+template <int K, typename Cand, bool kVex = false>
+SEAMTRACK_INLINE void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
+                                         const ContinuityCosts& k, std::int8_t* back, float* last,
+                                         float* jump, float* unary) {
   continuity_run_costs<K>(cand, w, k, jump, unary);
   if constexpr (K >= 2 && K <= 4) {
-    if (k.lanes) return continuity_forward_lanes<K>(cand, count, w, k, back, last, jump, unary);
+    if (k.lanes)
+      return continuity_forward_lanes<K, Cand, kVex>(cand, count, w, k, back, last, jump, unary);
   }
   float buf_a[K + 1], buf_b[K + 1];
   int rows_a[K], rows_b[K];
@@ -997,6 +1034,18 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
   for (int s = 0; s < K; ++s) last[s] = s < pnc ? prev[s] : std::numeric_limits<float>::infinity();
   last[K] = prev[K];
 }
+
+#if SEAMTRACK_STRIPE_GATHER
+// continuity_forward with 3 candidates a column compiled for AVX2 (the
+// lanes' DP with use_simd): the same operations, in three-operand
+// instructions, the one-candidate run without a branch.
+template <typename Cand>
+SEAMTRACK_AVX2 void continuity_forward3_avx2(const Cand* cand, const std::uint8_t* count, int w,
+                                             const ContinuityCosts& k, std::int8_t* back,
+                                             float* last, float* jump, float* unary) {
+  continuity_forward<3, Cand, true>(cand, count, w, k, back, last, jump, unary);
+}
+#endif
 
 }  // namespace
 
@@ -2492,6 +2541,13 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
                             unary);
       break;
     case 3:
+#if SEAMTRACK_STRIPE_GATHER
+      if (gather_ && costs.lanes) {
+        continuity_forward3_avx2(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last,
+                                 jump, unary);
+        break;
+      }
+#endif
       continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
                             unary);
       break;
