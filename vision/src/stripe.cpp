@@ -2955,6 +2955,11 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   do {                                                                                             \
     const __m256 a_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(0, off)), pair(4, off), 1); \
     const __m256 b_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(2, off)), pair(6, off), 1); \
+    seamtrack_row_weights(a_, b_, w_out, wl_out);                                                  \
+  } while (false)
+  // The same from a row's entries, lanes 0, 1, 4, 5 in a, 2, 3, 6, 7 in b.
+#define seamtrack_row_weights(a_, b_, w_out, wl_out)                                               \
+  do {                                                                                             \
     const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                          \
     const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */                       \
     const I32x8 sat_k_ = dd_ >= sat_sq;                                                            \
@@ -2968,12 +2973,26 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   // together (their weights summed as they are made: no row array).
   F32x8 s0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0, t1 = {}, t2 = {};
   seamtrack_row_lanes(0, s0, t0);
-  for (int k = 1; k <= hmax; ++k) {
-    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
+  // (The loop on the powers' entry and the row offset: no counter of its
+  // own, which would live in memory.)
+  const PowerLanes8* const powers_end = kPowers8.p + hmax + 1;
+  std::ptrdiff_t off = 0;
+  for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
+    off += static_cast<std::ptrdiff_t>(stride);
     F32x8 wp, lp, wm, lm;
-    seamtrack_row_lanes(off, wp, lp);
-    seamtrack_row_lanes(-off, wm, lm);
-    const PowerLanes8& p = kPowers8.p[k];
+    // Rows +k and -k a lane pair at a time (each pair's pixel and table
+    // pointers read once for both rows).
+    const __m128 p01 = pair(0, off), m01 = pair(0, -off);
+    const __m128 p23 = pair(2, off), m23 = pair(2, -off);
+    const __m128 p45 = pair(4, off), m45 = pair(4, -off);
+    const __m128 p67 = pair(6, off), m67 = pair(6, -off);
+    const __m256 ap = _mm256_insertf128_ps(_mm256_castps128_ps256(p01), p45, 1);
+    const __m256 bp = _mm256_insertf128_ps(_mm256_castps128_ps256(p23), p67, 1);
+    const __m256 am = _mm256_insertf128_ps(_mm256_castps128_ps256(m01), m45, 1);
+    const __m256 bm = _mm256_insertf128_ps(_mm256_castps128_ps256(m23), m67, 1);
+    seamtrack_row_weights(ap, bp, wp, lp);
+    seamtrack_row_weights(am, bm, wm, lm);
+    const PowerLanes8& p = *pw;
     const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
     const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
     s0 += sum_w;
@@ -2986,6 +3005,7 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     t2 += pk2 * sum_l;
   }
 #undef seamtrack_row_lanes
+#undef seamtrack_row_weights
   const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
   for (int j = 0; j < 8; ++j) {
     std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
