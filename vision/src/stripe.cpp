@@ -1639,20 +1639,28 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // rows 3 and 4 come with rows 1 and 2, where gathered they come only
       // where a lane's walk passed 2: the same steps.)
       __m256i px_down[kWalk], px_up[kWalk];
+      // Transposed: rows first - 4 .. first - 1 (px_down[3 - i] in byte i)
+      // and last + 1 .. last + 4 (px_up[i] in byte i).
+      __m256i below = zero, above = zero;
       if (transposed) {
-        const __m256i below = column_rows4(cr, add_i(first, -kWalk));
-        const __m256i above = column_rows4(cr, add_i(last, 1));
-        // (Unrolled: each row's byte a shift by a constant, not by a
-        // register loaded a row.)
-#pragma GCC unroll 4
-        for (int j = 0; j < kWalk; ++j) {
-          const __m256i bit = _mm256_set1_epi32(1 << j);
-          px_down[j] = byte_of(below, kWalk - 1 - j);
-          px_up[j] = byte_of(above, j);
-          down = _mm256_or_si256(down,
-                                 _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
-          up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
-        }
+        below = column_rows4(cr, add_i(first, -kWalk));
+        above = column_rows4(cr, add_i(last, 1));
+        // A row reaches half where its byte p >= half_ceil (0 .. 255, as
+        // the pixels: half is at most the band's maximum), all 4 bytes of a
+        // lane at once (max(p, h) == p); each byte's mask keeps its bit of
+        // down (up) and the bytes' sum (no carries) is the lane's bits.
+        const __m256i hc_bytes = _mm256_shuffle_epi8(
+            half_ceil, _mm256_setr_epi8(0, 0, 0, 0, 4, 4, 4, 4, 8, 8, 8, 8, 12, 12, 12, 12, 0, 0, 0,
+                                        0, 4, 4, 4, 4, 8, 8, 8, 8, 12, 12, 12, 12));
+        const __m256i reach_dn = _mm256_cmpeq_epi8(_mm256_max_epu8(below, hc_bytes), below);
+        const __m256i reach_up = _mm256_cmpeq_epi8(_mm256_max_epu8(above, hc_bytes), above);
+        const __m256i byte_sum = _mm256_set1_epi32(0x01010101);
+        down = _mm256_srli_epi32(
+            _mm256_mullo_epi32(_mm256_and_si256(reach_dn, _mm256_set1_epi32(0x01020408)), byte_sum),
+            24);
+        up = _mm256_srli_epi32(
+            _mm256_mullo_epi32(_mm256_and_si256(reach_up, _mm256_set1_epi32(0x08040201)), byte_sum),
+            24);
       }
       for (int j = 0; j < kWalk && !transposed; ++j) {
         if (j == 2) {
@@ -1719,18 +1727,44 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // end read the image again.
       __m256i pa1, pa0, pb0, pb1;
       {
-        pa1 = band_value;
-        pb0 = band_value;
-        pa0 = px_down[0];
-        pb1 = px_up[0];
-        for (int j = 1; j <= kWalk; ++j) {
-          const __m256i at_lo = _mm256_cmpeq_epi32(step_lo, _mm256_set1_epi32(j));
-          const __m256i at_hi = _mm256_cmpeq_epi32(step_hi, _mm256_set1_epi32(j));
-          pa1 = _mm256_blendv_epi8(pa1, px_down[j - 1], at_lo);
-          pb0 = _mm256_blendv_epi8(pb0, px_up[j - 1], at_hi);
-          if (j < kWalk) {
-            pa0 = _mm256_blendv_epi8(pa0, px_down[j], at_lo);
-            pb1 = _mm256_blendv_epi8(pb1, px_up[j], at_hi);
+        if (transposed) {
+          // The same pixels from the rows' bytes, shifted by the steps:
+          // pa1 = px_down[step_lo - 1] (byte 4 - step_lo), pa0 =
+          // px_down[step_lo % 4] (byte 3 - step_lo % 4), pb0 =
+          // px_up[step_hi - 1], pb1 = px_up[step_hi % 4]; at a step of 0
+          // pa1 and pb0 are the band's maximum (the shift of 32 or more
+          // gives 0 there).
+          const __m256i ff = _mm256_set1_epi32(0xff), three = _mm256_set1_epi32(3);
+          const __m256i lo8 = _mm256_slli_epi32(step_lo, 3), hi8 = _mm256_slli_epi32(step_hi, 3);
+          pa1 = _mm256_blendv_epi8(
+              _mm256_and_si256(_mm256_srlv_epi32(below, _mm256_sub_epi32(_mm256_set1_epi32(32), lo8)),
+                               ff),
+              band_value, _mm256_cmpeq_epi32(step_lo, zero));
+          pa0 = _mm256_and_si256(
+              _mm256_srlv_epi32(below,
+                                _mm256_sub_epi32(_mm256_set1_epi32(24),
+                                                 _mm256_slli_epi32(_mm256_and_si256(step_lo, three), 3))),
+              ff);
+          pb0 = _mm256_blendv_epi8(
+              _mm256_and_si256(_mm256_srlv_epi32(above, add_i(hi8, -8)), ff), band_value,
+              _mm256_cmpeq_epi32(step_hi, zero));
+          pb1 = _mm256_and_si256(
+              _mm256_srlv_epi32(above, _mm256_slli_epi32(_mm256_and_si256(step_hi, three), 3)), ff);
+        } else {
+          pa1 = band_value;
+          pb0 = band_value;
+          pa0 = px_down[0];
+          pb1 = px_up[0];
+#pragma GCC unroll 4
+          for (int j = 1; j <= kWalk; ++j) {
+            const __m256i at_lo = _mm256_cmpeq_epi32(step_lo, _mm256_set1_epi32(j));
+            const __m256i at_hi = _mm256_cmpeq_epi32(step_hi, _mm256_set1_epi32(j));
+            pa1 = _mm256_blendv_epi8(pa1, px_down[j - 1], at_lo);
+            pb0 = _mm256_blendv_epi8(pb0, px_up[j - 1], at_hi);
+            if (j < kWalk) {
+              pa0 = _mm256_blendv_epi8(pa0, px_down[j], at_lo);
+              pb1 = _mm256_blendv_epi8(pb1, px_up[j], at_hi);
+            }
           }
         }
         // a - 1 outside the walk's rows: the walk stopped at lo (a = lo) or
