@@ -2936,14 +2936,18 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const bool inside =
       _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(
           _mm256_cmpgt_epi32(hmax_v, row_v),
-          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0 &&
-      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
+          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0;
   const __m256i bg_int = _mm256_cvttps_epi32(bg);
   // (A background that is not a whole number, which 8-bit candidates never
   // have: the 4-lane calls, which do not assume it.)
   const bool whole =
       _mm256_movemask_ps(_mm256_cmp_ps(_mm256_cvtepi32_ps(bg_int), bg, _CMP_NEQ_UQ)) == 0;
-  if (!inside || !whole) {
+  // A window past the image's first or last row (inside false) reads its
+  // rows clamped into the image, as gather_gaussian_lanes' replicated edge
+  // rows (the loop's second form below).
+  const bool offsets32 =
+      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
+  if (!offsets32 || !whole) {
     gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
@@ -3009,35 +3013,70 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   seamtrack_row_lanes(0, s0, t0);
   // (The loop on the powers' entry and the row offset: no counter of its
   // own, which would live in memory.)
+  // Rows +k and -k's entries (lanes 0, 1, 4, 5 in ap, am; 2, 3, 6, 7 in
+  // bp, bm) into the sums, with pw the powers' entry of k.
+#define seamtrack_row_sums(ap, bp, am, bm)                       \
+  do {                                                           \
+    F32x8 wp, lp, wm, lm;                                        \
+    seamtrack_row_weights(ap, bp, wp, lp);                       \
+    seamtrack_row_weights(am, bm, wm, lm);                       \
+    const PowerLanes8& p = *pw;                                  \
+    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;    \
+    const F32x8 sum_w = wp + wm, dif_w = wp - wm;                \
+    const F32x8 sum_l = lp + lm, dif_l = lp - lm;                \
+    s0 += sum_w;                                                 \
+    s1 += pk * dif_w;                                            \
+    s2 += pk2 * sum_w;                                           \
+    s3 += pk3 * dif_w;                                           \
+    s4 += pk4 * sum_w;                                           \
+    t0 += sum_l;                                                 \
+    t1 += pk * dif_l;                                            \
+    t2 += pk2 * sum_l;                                           \
+  } while (false)
+#define seamtrack_halves(lo, hi) _mm256_insertf128_ps(_mm256_castps128_ps256(lo), hi, 1)
   const PowerLanes8* const powers_end = kPowers8.p + hmax + 1;
-  std::ptrdiff_t off = 0;
-  for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
-    off += static_cast<std::ptrdiff_t>(stride);
-    F32x8 wp, lp, wm, lm;
-    // Rows +k and -k a lane pair at a time (each pair's pixel and table
-    // pointers read once for both rows).
-    const __m128 p01 = pair(0, off), m01 = pair(0, -off);
-    const __m128 p23 = pair(2, off), m23 = pair(2, -off);
-    const __m128 p45 = pair(4, off), m45 = pair(4, -off);
-    const __m128 p67 = pair(6, off), m67 = pair(6, -off);
-    const __m256 ap = _mm256_insertf128_ps(_mm256_castps128_ps256(p01), p45, 1);
-    const __m256 bp = _mm256_insertf128_ps(_mm256_castps128_ps256(p23), p67, 1);
-    const __m256 am = _mm256_insertf128_ps(_mm256_castps128_ps256(m01), m45, 1);
-    const __m256 bm = _mm256_insertf128_ps(_mm256_castps128_ps256(m23), m67, 1);
-    seamtrack_row_weights(ap, bp, wp, lp);
-    seamtrack_row_weights(am, bm, wm, lm);
-    const PowerLanes8& p = *pw;
-    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
-    const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
-    s0 += sum_w;
-    s1 += pk * dif_w;
-    s2 += pk2 * sum_w;
-    s3 += pk3 * dif_w;
-    s4 += pk4 * sum_w;
-    t0 += sum_l;
-    t1 += pk * dif_l;
-    t2 += pk2 * sum_l;
+  if (inside) {
+    std::ptrdiff_t off = 0;
+    for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
+      off += static_cast<std::ptrdiff_t>(stride);
+      // Rows +k and -k a lane pair at a time (each pair's pixel and table
+      // pointers read once for both rows).
+      const __m128 p01 = pair(0, off), m01 = pair(0, -off);
+      const __m128 p23 = pair(2, off), m23 = pair(2, -off);
+      const __m128 p45 = pair(4, off), m45 = pair(4, -off);
+      const __m128 p67 = pair(6, off), m67 = pair(6, -off);
+      seamtrack_row_sums(seamtrack_halves(p01, p45), seamtrack_halves(p23, p67),
+                         seamtrack_halves(m01, m45), seamtrack_halves(m23, m67));
+    }
+  } else {
+    // Each lane's rows +k and -k clamped into the image, their pixels'
+    // offsets per row (the same pixels as gather_gaussian_lanes').
+    const __m256i stride_v = _mm256_set1_epi32(static_cast<int>(stride));
+    const __m256i last_row = _mm256_set1_epi32(h - 1);
+    alignas(32) std::int32_t off_p[kLanes8], off_m[kLanes8];
+    const auto pair_at = [&](int l, const std::int32_t* offs) {
+      const __m128 lo = _mm_castsi128_ps(_mm_loadl_epi64(
+          reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{base[offs[l]]})));
+      return _mm_loadh_pi(
+          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{base[offs[l + 1]]}));
+    };
+    __m256i k_v = _mm256_setzero_si256();
+    for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
+      k_v = _mm256_add_epi32(k_v, _mm256_set1_epi32(1));
+      const __m256i rp = _mm256_min_epi32(_mm256_add_epi32(row_v, k_v), last_row);
+      const __m256i rm = _mm256_max_epi32(_mm256_sub_epi32(row_v, k_v), _mm256_setzero_si256());
+      _mm256_store_si256(reinterpret_cast<__m256i*>(off_p),
+                         _mm256_add_epi32(_mm256_mullo_epi32(rp, stride_v), col_v));
+      _mm256_store_si256(reinterpret_cast<__m256i*>(off_m),
+                         _mm256_add_epi32(_mm256_mullo_epi32(rm, stride_v), col_v));
+      seamtrack_row_sums(seamtrack_halves(pair_at(0, off_p), pair_at(4, off_p)),
+                         seamtrack_halves(pair_at(2, off_p), pair_at(6, off_p)),
+                         seamtrack_halves(pair_at(0, off_m), pair_at(4, off_m)),
+                         seamtrack_halves(pair_at(2, off_m), pair_at(6, off_m)));
+    }
   }
+#undef seamtrack_halves
+#undef seamtrack_row_sums
 #undef seamtrack_row_lanes
 #undef seamtrack_row_weights
   const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
