@@ -448,8 +448,6 @@ struct BandLanes<std::uint16_t> {
 // 8-bit band maxima 32 columns a vector (top_bands_wide: AVX2).
 using U8x32 = std::uint8_t __attribute__((vector_size(32)));
 using I8x32 = std::int8_t __attribute__((vector_size(32)));
-using I16x32 = std::int16_t __attribute__((vector_size(64)));
-using U16x32 = std::uint16_t __attribute__((vector_size(64)));
 struct BandLanes32 {
   using Value = U8x32;
   using Index = I8x32;
@@ -508,13 +506,14 @@ SEAMTRACK_INLINE void store16(const V& v, void* out) {
   if constexpr (sizeof(v[0]) == 2) {
     std::memcpy(out, &v, sizeof v);
   } else if constexpr (sizeof v == 32) {
-    if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
-      const I16x32 wide = __builtin_convertvector(v, I16x32);
-      std::memcpy(out, &wide, sizeof wide);
-    } else {
-      const U16x32 wide = __builtin_convertvector(v, U16x32);
-      std::memcpy(out, &wide, sizeof wide);
-    }
+    // Each 16-lane half widened on its own (a 64-byte vector goes through
+    // the stack; a half is one widening load of 32 bytes under AVX2).
+    const auto lo =
+        __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    const auto hi = __builtin_shufflevector(v, v, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
+                                            28, 29, 30, 31);
+    store16(lo, out);
+    store16(hi, static_cast<unsigned char*>(out) + 32);
   } else if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
     const I16x16 wide = __builtin_convertvector(v, I16x16);
     std::memcpy(out, &wide, sizeof wide);
