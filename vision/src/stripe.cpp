@@ -794,15 +794,8 @@ SEAMTRACK_INLINE void continuity_run_costs(const Cand* cand, int w, const Contin
 // strict comparisons in the same order of previous states (a state the
 // previous column lacks costs +inf, so it never wins), so the same costs
 // and back pointers. The one-candidate runs as in continuity_forward.
-#if SEAMTRACK_STRIPE_GATHER
-// A one-candidate column's back pointers with 3 candidates a column, by
-// the mask {bit 0: v < pn, bit 1: p0 < pn}: state 0 (byte 0) from state 0 or
-// "no line" (3), "no line" (byte 3) from state 0 or "no line".
-constexpr std::uint32_t kRunBack3[4] = {0x03000003u, 0x03000000u, 0x00000003u, 0u};
-#endif
-
-// kVex: compiled into continuity_forward3_avx2 (AVX2: three-operand
-// instructions), where the one-candidate run takes SSE scalars.
+// kVex: the instance inlined into continuity_forward3_avx2 (an instantiation
+// of its own, compiled for AVX2 there).
 template <int K, typename Cand, bool kVex = false>
 SEAMTRACK_INLINE void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
                                                const ContinuityCosts& k, std::int8_t* back,
@@ -831,33 +824,6 @@ SEAMTRACK_INLINE void continuity_forward_lanes(const Cand* cand, const std::uint
     const int nc = count[c];
     if (nc == 1 && pnc == 1) {
       // continuity_forward's one-candidate run.
-#if SEAMTRACK_STRIPE_GATHER
-      if constexpr (K == 3 && kVex) {
-        // (The same operations in SSE scalars, minss for min_of, with no
-        // branch; a column's two back pointers from the comparisons' masks,
-        // one 4-byte store: bytes 1 and 2, states 1 and 2, which a
-        // one-candidate column lacks, are never read.)
-        __m128 p0v = _mm_set_ss(pc[0]), pnv = _mm_set_ss(pn);
-        const __m128 none_v = _mm_set_ss(k.none_cost);
-        do {
-          const __m128 from_line = _mm_cmplt_ss(p0v, pnv);  // b[K] = 0
-          const __m128 next_none = _mm_add_ss(_mm_min_ss(p0v, pnv), none_v);
-          const __m128 v = _mm_add_ss(p0v, _mm_set_ss(jump[c]));
-          const __m128 go_on = _mm_cmplt_ss(v, pnv);  // b[0] = 0
-          p0v = _mm_add_ss(_mm_min_ss(v, pnv), _mm_set_ss(unary[c]));
-          pnv = next_none;
-          const int m = _mm_movemask_ps(_mm_unpacklo_ps(go_on, from_line));
-          std::memcpy(back + static_cast<std::size_t>(c) * (K + 1), &kRunBack3[m],
-                      sizeof kRunBack3[m]);
-          ++c;
-        } while (c < w && count[c] == 1);
-        pc[0] = _mm_cvtss_f32(p0v);
-        pn = _mm_cvtss_f32(pnv);
-        pr[0] = cand[static_cast<std::size_t>(c - 1) * K].row;
-        --c;  // the for loop's ++c
-        continue;
-      }
-#endif
       float p0 = pc[0];
       do {
         std::int8_t* b = back + static_cast<std::size_t>(c) * (K + 1);
@@ -1036,8 +1002,10 @@ SEAMTRACK_INLINE void continuity_forward(const Cand* cand, const std::uint8_t* c
 
 #if SEAMTRACK_STRIPE_GATHER
 // continuity_forward with 3 candidates a column compiled for AVX2 (the
-// lanes' DP with use_simd): the same operations, in three-operand
-// instructions, the one-candidate run without a branch.
+// lanes' DP with use_simd): the same operations in three-operand
+// instructions (no register copies; the one-candidate run keeps its
+// predicted branches, off the chain of dependent float steps that a
+// branch-free minimum would lengthen).
 template <typename Cand>
 SEAMTRACK_AVX2 void continuity_forward3_avx2(const Cand* cand, const std::uint8_t* count, int w,
                                              const ContinuityCosts& k, std::int8_t* back,
