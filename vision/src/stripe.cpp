@@ -740,8 +740,8 @@ inline float max0(float x) {
 // operations as the DP's, four columns a vector; columns without a
 // candidate get values that are never read).
 template <int K, typename Cand>
-SEAMTRACK_INLINE void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
-                          float* unary) {
+SEAMTRACK_INLINE void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k,
+                                           float* jump, float* unary) {
   using F32x4 = float __attribute__((vector_size(16)));
   using I32x4 = std::int32_t __attribute__((vector_size(16)));
   const F32x4 zero = {};
@@ -1704,17 +1704,16 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
           const __m256i ff = _mm256_set1_epi32(0xff), three = _mm256_set1_epi32(3);
           const __m256i lo8 = _mm256_slli_epi32(step_lo, 3), hi8 = _mm256_slli_epi32(step_hi, 3);
           pa1 = _mm256_blendv_epi8(
-              _mm256_and_si256(_mm256_srlv_epi32(below, _mm256_sub_epi32(_mm256_set1_epi32(32), lo8)),
-                               ff),
+              _mm256_and_si256(
+                  _mm256_srlv_epi32(below, _mm256_sub_epi32(_mm256_set1_epi32(32), lo8)), ff),
               band_value, _mm256_cmpeq_epi32(step_lo, zero));
           pa0 = _mm256_and_si256(
-              _mm256_srlv_epi32(below,
-                                _mm256_sub_epi32(_mm256_set1_epi32(24),
-                                                 _mm256_slli_epi32(_mm256_and_si256(step_lo, three), 3))),
+              _mm256_srlv_epi32(
+                  below, _mm256_sub_epi32(_mm256_set1_epi32(24),
+                                          _mm256_slli_epi32(_mm256_and_si256(step_lo, three), 3))),
               ff);
-          pb0 = _mm256_blendv_epi8(
-              _mm256_and_si256(_mm256_srlv_epi32(above, add_i(hi8, -8)), ff), band_value,
-              _mm256_cmpeq_epi32(step_hi, zero));
+          pb0 = _mm256_blendv_epi8(_mm256_and_si256(_mm256_srlv_epi32(above, add_i(hi8, -8)), ff),
+                                   band_value, _mm256_cmpeq_epi32(step_hi, zero));
           pb1 = _mm256_and_si256(
               _mm256_srlv_epi32(above, _mm256_slli_epi32(_mm256_and_si256(step_hi, three), 3)), ff);
         } else {
@@ -2963,16 +2962,16 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     seamtrack_row_weights(a_, b_, w_out, wl_out);                                                  \
   } while (false)
   // The same from a row's entries, lanes 0, 1, 4, 5 in a, 2, 3, 6, 7 in b.
-#define seamtrack_row_weights(a_, b_, w_out, wl_out)                                               \
-  do {                                                                                             \
-    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                          \
-    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */                       \
-    const I32x8 sat_k_ = dd_ >= sat_sq;                                                            \
-    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                                \
-    saturated |= sat_k_;                                                                           \
-    used -= use_;                                                                                  \
-    w_out = use_ ? dd_ : F32x8{};                                                                  \
-    wl_out = use_ ? dl_ : F32x8{};                                                                 \
+#define seamtrack_row_weights(a_, b_, w_out, wl_out)                         \
+  do {                                                                       \
+    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */    \
+    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */ \
+    const I32x8 sat_k_ = dd_ >= sat_sq;                                      \
+    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                          \
+    saturated |= sat_k_;                                                     \
+    used -= use_;                                                            \
+    w_out = use_ ? dd_ : F32x8{};                                            \
+    wl_out = use_ ? dl_ : F32x8{};                                           \
   } while (false)
   // FitMoments' sums, the same order: the centre row, then rows +k and -k
   // together (their weights summed as they are made: no row array).
@@ -2982,23 +2981,23 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   // own, which would live in memory.)
   // Rows +k and -k's entries (lanes 0, 1, 4, 5 in ap, am; 2, 3, 6, 7 in
   // bp, bm) into the sums, with pw the powers' entry of k.
-#define seamtrack_row_sums(ap, bp, am, bm)                       \
-  do {                                                           \
-    F32x8 wp, lp, wm, lm;                                        \
-    seamtrack_row_weights(ap, bp, wp, lp);                       \
-    seamtrack_row_weights(am, bm, wm, lm);                       \
-    const PowerLanes8& p = *pw;                                  \
-    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;    \
-    const F32x8 sum_w = wp + wm, dif_w = wp - wm;                \
-    const F32x8 sum_l = lp + lm, dif_l = lp - lm;                \
-    s0 += sum_w;                                                 \
-    s1 += pk * dif_w;                                            \
-    s2 += pk2 * sum_w;                                           \
-    s3 += pk3 * dif_w;                                           \
-    s4 += pk4 * sum_w;                                           \
-    t0 += sum_l;                                                 \
-    t1 += pk * dif_l;                                            \
-    t2 += pk2 * sum_l;                                           \
+#define seamtrack_row_sums(ap, bp, am, bm)                    \
+  do {                                                        \
+    F32x8 wp, lp, wm, lm;                                     \
+    seamtrack_row_weights(ap, bp, wp, lp);                    \
+    seamtrack_row_weights(am, bm, wm, lm);                    \
+    const PowerLanes8& p = *pw;                               \
+    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4; \
+    const F32x8 sum_w = wp + wm, dif_w = wp - wm;             \
+    const F32x8 sum_l = lp + lm, dif_l = lp - lm;             \
+    s0 += sum_w;                                              \
+    s1 += pk * dif_w;                                         \
+    s2 += pk2 * sum_w;                                        \
+    s3 += pk3 * dif_w;                                        \
+    s4 += pk4 * sum_w;                                        \
+    t0 += sum_l;                                              \
+    t1 += pk * dif_l;                                         \
+    t2 += pk2 * sum_l;                                        \
   } while (false)
 #define seamtrack_halves(lo, hi) _mm256_insertf128_ps(_mm256_castps128_ps256(lo), hi, 1)
   const PowerLanes8* const powers_end = kPowers8.p + hmax + 1;
