@@ -448,8 +448,6 @@ struct BandLanes<std::uint16_t> {
 // 8-bit band maxima 32 columns a vector (top_bands_wide: AVX2).
 using U8x32 = std::uint8_t __attribute__((vector_size(32)));
 using I8x32 = std::int8_t __attribute__((vector_size(32)));
-using I16x32 = std::int16_t __attribute__((vector_size(64)));
-using U16x32 = std::uint16_t __attribute__((vector_size(64)));
 struct BandLanes32 {
   using Value = U8x32;
   using Index = I8x32;
@@ -484,19 +482,38 @@ SEAMTRACK_INLINE bool any(const M& m) {
   }
 }
 
+// Whether a & b has a bit set, for 32-byte vectors: one vptest (inline
+// assembly: a function that is inlined into AVX2 code only, compiled without
+// AVX2 itself, cannot call the intrinsic). GCC only: Clang checks the
+// operand's register size against the file's target, not the function it is
+// inlined into (with Clang the callers take any() of a mask: the same result).
+#if SEAMTRACK_STRIPE_GATHER && !defined(__clang__)
+#define SEAMTRACK_VPTEST_ASM 1
+template <typename V>
+SEAMTRACK_INLINE bool any_and(const V& a, const V& b) {
+  static_assert(sizeof(V) == 32);
+  bool zero;
+  asm("vptest %2, %1" : "=@ccz"(zero) : "x"(a), "x"(b));
+  return !zero;
+}
+#else
+#define SEAMTRACK_VPTEST_ASM 0
+#endif
+
 // Stores lanes widened to 16 bits.
 template <typename V>
 SEAMTRACK_INLINE void store16(const V& v, void* out) {
   if constexpr (sizeof(v[0]) == 2) {
     std::memcpy(out, &v, sizeof v);
   } else if constexpr (sizeof v == 32) {
-    if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
-      const I16x32 wide = __builtin_convertvector(v, I16x32);
-      std::memcpy(out, &wide, sizeof wide);
-    } else {
-      const U16x32 wide = __builtin_convertvector(v, U16x32);
-      std::memcpy(out, &wide, sizeof wide);
-    }
+    // Each 16-lane half widened on its own (a 64-byte vector goes through
+    // the stack; a half is one widening load of 32 bytes under AVX2).
+    const auto lo =
+        __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    const auto hi = __builtin_shufflevector(v, v, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
+                                            28, 29, 30, 31);
+    store16(lo, out);
+    store16(hi, static_cast<unsigned char*>(out) + 32);
   } else if constexpr (std::is_signed_v<std::remove_cvref_t<decltype(v[0])>>) {
     const I16x16 wide = __builtin_convertvector(v, I16x16);
     std::memcpy(out, &wide, sizeof wide);
@@ -552,8 +569,22 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       // instructions each on SSE2).
       const V lower = vmax(prev, tv[K - 1]);
       const V upper = vmax(next, min_v);
-      const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
-      if (!any(enters)) {
+      bool enters_any;
+#if SEAMTRACK_VPTEST_ASM
+      if constexpr (std::is_same_v<L, BandLanes32>) {
+        // (32 columns, AVX2: cur > lower as cur - min(cur, lower) nonzero,
+        // and one vptest of it under the mask cur >= upper; no mask made
+        // of the first, no word moves.)
+        const V ge_upper = V(vmax(cur, upper) == cur);
+        const V over_lower = cur - (cur < lower ? cur : lower);
+        enters_any = any_and(ge_upper, over_lower);
+      } else
+#endif
+      {
+        const I enters = (vmax(cur, upper) == cur) & ~(vmax(cur, lower) == lower);
+        enters_any = any(enters);
+      }
+      if (!enters_any) {
         prev = cur;
         cur = next;
         continue;
@@ -709,8 +740,8 @@ inline float max0(float x) {
 // operations as the DP's, four columns a vector; columns without a
 // candidate get values that are never read).
 template <int K, typename Cand>
-void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, float* jump,
-                          float* unary) {
+SEAMTRACK_INLINE void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k,
+                                           float* jump, float* unary) {
   using F32x4 = float __attribute__((vector_size(16)));
   using I32x4 = std::int32_t __attribute__((vector_size(16)));
   const F32x4 zero = {};
@@ -763,10 +794,12 @@ void continuity_run_costs(const Cand* cand, int w, const ContinuityCosts& k, flo
 // strict comparisons in the same order of previous states (a state the
 // previous column lacks costs +inf, so it never wins), so the same costs
 // and back pointers. The one-candidate runs as in continuity_forward.
-template <int K, typename Cand>
-void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
-                              const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
-                              float* unary) {
+// kVex: the instance inlined into continuity_forward3_avx2 (an instantiation
+// of its own, compiled for AVX2 there).
+template <int K, typename Cand, bool kVex = false>
+SEAMTRACK_INLINE void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w,
+                                               const ContinuityCosts& k, std::int8_t* back,
+                                               float* last, float* jump, float* unary) {
   static_assert(K >= 2 && K <= 4);
   using F32x4 = float __attribute__((vector_size(16)));
   using I32x4 = std::int32_t __attribute__((vector_size(16)));
@@ -881,13 +914,14 @@ void continuity_forward_lanes(const Cand* cand, const std::uint8_t* count, int w
   last[K] = pn;
 }
 
-template <int K, typename Cand>
-void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
-                        const ContinuityCosts& k, std::int8_t* back, float* last, float* jump,
-                        float* unary) {
+template <int K, typename Cand, bool kVex = false>
+SEAMTRACK_INLINE void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
+                                         const ContinuityCosts& k, std::int8_t* back, float* last,
+                                         float* jump, float* unary) {
   continuity_run_costs<K>(cand, w, k, jump, unary);
   if constexpr (K >= 2 && K <= 4) {
-    if (k.lanes) return continuity_forward_lanes<K>(cand, count, w, k, back, last, jump, unary);
+    if (k.lanes)
+      return continuity_forward_lanes<K, Cand, kVex>(cand, count, w, k, back, last, jump, unary);
   }
   float buf_a[K + 1], buf_b[K + 1];
   int rows_a[K], rows_b[K];
@@ -965,6 +999,20 @@ void continuity_forward(const Cand* cand, const std::uint8_t* count, int w,
   for (int s = 0; s < K; ++s) last[s] = s < pnc ? prev[s] : std::numeric_limits<float>::infinity();
   last[K] = prev[K];
 }
+
+#if SEAMTRACK_STRIPE_GATHER
+// continuity_forward with 3 candidates a column compiled for AVX2 (the
+// lanes' DP with use_simd): the same operations in three-operand
+// instructions (no register copies; the one-candidate run keeps its
+// predicted branches, off the chain of dependent float steps that a
+// branch-free minimum would lengthen).
+template <typename Cand>
+SEAMTRACK_AVX2 void continuity_forward3_avx2(const Cand* cand, const std::uint8_t* count, int w,
+                                             const ContinuityCosts& k, std::int8_t* back,
+                                             float* last, float* jump, float* unary) {
+  continuity_forward<3, Cand, true>(cand, count, w, k, back, last, jump, unary);
+}
+#endif
 
 }  // namespace
 
@@ -1224,13 +1272,65 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
 // lanes' rows instead of their bands (the rows are known only after the
 // band's word, the bands before it).
 constexpr int kColumnRows = 64;  // rows held per column (8 chunks)
+// Rows j and j + 8 (8 bytes each) of a pair of chunks, row j in the low
+// half: p the row j - j % 4 (rows + 0 .. 3: p, p + step, p + 2 step, p +
+// step3), q the row 8 below it.
+SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i rows_pair8(const std::uint8_t* p, const std::uint8_t* q,
+                                                   std::size_t step, std::size_t step3, int i) {
+  const std::size_t off = i == 0 ? 0 : i == 1 ? step : i == 2 ? 2 * step : step3;
+  const __m128i lo = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p + off));
+  const __m128i hi = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(q + off));
+  return _mm256_inserti128_si256(_mm256_castsi128_si256(lo), hi, 1);
+}
 SEAMTRACK_AVX2 SEAMTRACK_INLINE void transpose_rows8(const cv::Mat& img, int c0, int r0, int chunks,
                                                      std::uint8_t* buf) {
   const int h = img.rows;
   const std::size_t step = img.step[0];
   const std::uint8_t* col0 = img.data + c0;
   const bool inside = r0 >= 0 && r0 + 8 * chunks <= h;
-  for (int t = 0; t < chunks; ++t) {
+  int t = 0;
+  if (inside) {
+    // Two chunks a step, one in each 128-bit half: the unpacks below on
+    // 256-bit vectors, each lane's 16 rows one 16-byte store.
+    // (Four row pointers 4 rows apart and two multiples of the step: the
+    // 16 rows' addresses without a register each.)
+    const std::size_t step3 = 3 * step, step16 = 16 * step;
+    const std::uint8_t* p0 = col0 + static_cast<std::size_t>(r0) * step;
+    const std::uint8_t* p4 = p0 + 4 * step;
+    const std::uint8_t* p8 = p0 + 8 * step;
+    const std::uint8_t* p12 = p8 + 4 * step;
+    for (; t + 2 <= chunks; t += 2, p0 += step16, p4 += step16, p8 += step16, p12 += step16) {
+      const __m256i y0 = rows_pair8(p0, p8, step, step3, 0);
+      const __m256i y1 = rows_pair8(p0, p8, step, step3, 1);
+      const __m256i y2 = rows_pair8(p0, p8, step, step3, 2);
+      const __m256i y3 = rows_pair8(p0, p8, step, step3, 3);
+      const __m256i y4 = rows_pair8(p4, p12, step, step3, 0);
+      const __m256i y5 = rows_pair8(p4, p12, step, step3, 1);
+      const __m256i y6 = rows_pair8(p4, p12, step, step3, 2);
+      const __m256i y7 = rows_pair8(p4, p12, step, step3, 3);
+      const __m256i a0 = _mm256_unpacklo_epi8(y0, y1), a1 = _mm256_unpacklo_epi8(y2, y3);
+      const __m256i a2 = _mm256_unpacklo_epi8(y4, y5), a3 = _mm256_unpacklo_epi8(y6, y7);
+      const __m256i b0 = _mm256_unpacklo_epi16(a0, a1), b1 = _mm256_unpackhi_epi16(a0, a1);
+      const __m256i b2 = _mm256_unpacklo_epi16(a2, a3), b3 = _mm256_unpackhi_epi16(a2, a3);
+      // Per half: lanes 2m and 2m + 1, 8 rows each; the halves' lane 2m
+      // side by side, then lane 2m + 1's.
+      const __m256i d01 = _mm256_permute4x64_epi64(_mm256_unpacklo_epi32(b0, b2), 0xd8);
+      const __m256i d23 = _mm256_permute4x64_epi64(_mm256_unpackhi_epi32(b0, b2), 0xd8);
+      const __m256i d45 = _mm256_permute4x64_epi64(_mm256_unpacklo_epi32(b1, b3), 0xd8);
+      const __m256i d67 = _mm256_permute4x64_epi64(_mm256_unpackhi_epi32(b1, b3), 0xd8);
+      std::uint8_t* o = buf + 8 * t;
+      const auto out = [o](int l) { return reinterpret_cast<__m128i*>(o + l * kColumnRows); };
+      _mm_storeu_si128(out(0), _mm256_castsi256_si128(d01));
+      _mm_storeu_si128(out(1), _mm256_extracti128_si256(d01, 1));
+      _mm_storeu_si128(out(2), _mm256_castsi256_si128(d23));
+      _mm_storeu_si128(out(3), _mm256_extracti128_si256(d23, 1));
+      _mm_storeu_si128(out(4), _mm256_castsi256_si128(d45));
+      _mm_storeu_si128(out(5), _mm256_extracti128_si256(d45, 1));
+      _mm_storeu_si128(out(6), _mm256_castsi256_si128(d67));
+      _mm_storeu_si128(out(7), _mm256_extracti128_si256(d67, 1));
+    }
+  }
+  for (; t < chunks; ++t) {
     const int rt = r0 + 8 * t;
     // (Named loads: an array of them went through the stack.)
     // (No pointer formed outside the image: the clamped rows where r0 is.)
@@ -1506,17 +1606,28 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // rows 3 and 4 come with rows 1 and 2, where gathered they come only
       // where a lane's walk passed 2: the same steps.)
       __m256i px_down[kWalk], px_up[kWalk];
+      // Transposed: rows first - 4 .. first - 1 (px_down[3 - i] in byte i)
+      // and last + 1 .. last + 4 (px_up[i] in byte i).
+      __m256i below = zero, above = zero;
       if (transposed) {
-        const __m256i below = column_rows4(cr, add_i(first, -kWalk));
-        const __m256i above = column_rows4(cr, add_i(last, 1));
-        for (int j = 0; j < kWalk; ++j) {
-          const __m256i bit = _mm256_set1_epi32(1 << j);
-          px_down[j] = byte_of(below, kWalk - 1 - j);
-          px_up[j] = byte_of(above, j);
-          down = _mm256_or_si256(down,
-                                 _mm256_and_si256(_mm256_cmpgt_epi32(px_down[j], below_half), bit));
-          up = _mm256_or_si256(up, _mm256_and_si256(_mm256_cmpgt_epi32(px_up[j], below_half), bit));
-        }
+        below = column_rows4(cr, add_i(first, -kWalk));
+        above = column_rows4(cr, add_i(last, 1));
+        // A row reaches half where its byte p >= half_ceil (0 .. 255, as
+        // the pixels: half is at most the band's maximum), all 4 bytes of a
+        // lane at once (max(p, h) == p); each byte's mask keeps its bit of
+        // down (up) and the bytes' sum (no carries) is the lane's bits.
+        const __m256i hc_bytes = _mm256_shuffle_epi8(
+            half_ceil, _mm256_setr_epi8(0, 0, 0, 0, 4, 4, 4, 4, 8, 8, 8, 8, 12, 12, 12, 12, 0, 0, 0,
+                                        0, 4, 4, 4, 4, 8, 8, 8, 8, 12, 12, 12, 12));
+        const __m256i reach_dn = _mm256_cmpeq_epi8(_mm256_max_epu8(below, hc_bytes), below);
+        const __m256i reach_up = _mm256_cmpeq_epi8(_mm256_max_epu8(above, hc_bytes), above);
+        const __m256i byte_sum = _mm256_set1_epi32(0x01010101);
+        down = _mm256_srli_epi32(
+            _mm256_mullo_epi32(_mm256_and_si256(reach_dn, _mm256_set1_epi32(0x01020408)), byte_sum),
+            24);
+        up = _mm256_srli_epi32(
+            _mm256_mullo_epi32(_mm256_and_si256(reach_up, _mm256_set1_epi32(0x08040201)), byte_sum),
+            24);
       }
       for (int j = 0; j < kWalk && !transposed; ++j) {
         if (j == 2) {
@@ -1583,18 +1694,43 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // end read the image again.
       __m256i pa1, pa0, pb0, pb1;
       {
-        pa1 = band_value;
-        pb0 = band_value;
-        pa0 = px_down[0];
-        pb1 = px_up[0];
-        for (int j = 1; j <= kWalk; ++j) {
-          const __m256i at_lo = _mm256_cmpeq_epi32(step_lo, _mm256_set1_epi32(j));
-          const __m256i at_hi = _mm256_cmpeq_epi32(step_hi, _mm256_set1_epi32(j));
-          pa1 = _mm256_blendv_epi8(pa1, px_down[j - 1], at_lo);
-          pb0 = _mm256_blendv_epi8(pb0, px_up[j - 1], at_hi);
-          if (j < kWalk) {
-            pa0 = _mm256_blendv_epi8(pa0, px_down[j], at_lo);
-            pb1 = _mm256_blendv_epi8(pb1, px_up[j], at_hi);
+        if (transposed) {
+          // The same pixels from the rows' bytes, shifted by the steps:
+          // pa1 = px_down[step_lo - 1] (byte 4 - step_lo), pa0 =
+          // px_down[step_lo % 4] (byte 3 - step_lo % 4), pb0 =
+          // px_up[step_hi - 1], pb1 = px_up[step_hi % 4]; at a step of 0
+          // pa1 and pb0 are the band's maximum (the shift of 32 or more
+          // gives 0 there).
+          const __m256i ff = _mm256_set1_epi32(0xff), three = _mm256_set1_epi32(3);
+          const __m256i lo8 = _mm256_slli_epi32(step_lo, 3), hi8 = _mm256_slli_epi32(step_hi, 3);
+          pa1 = _mm256_blendv_epi8(
+              _mm256_and_si256(
+                  _mm256_srlv_epi32(below, _mm256_sub_epi32(_mm256_set1_epi32(32), lo8)), ff),
+              band_value, _mm256_cmpeq_epi32(step_lo, zero));
+          pa0 = _mm256_and_si256(
+              _mm256_srlv_epi32(
+                  below, _mm256_sub_epi32(_mm256_set1_epi32(24),
+                                          _mm256_slli_epi32(_mm256_and_si256(step_lo, three), 3))),
+              ff);
+          pb0 = _mm256_blendv_epi8(_mm256_and_si256(_mm256_srlv_epi32(above, add_i(hi8, -8)), ff),
+                                   band_value, _mm256_cmpeq_epi32(step_hi, zero));
+          pb1 = _mm256_and_si256(
+              _mm256_srlv_epi32(above, _mm256_slli_epi32(_mm256_and_si256(step_hi, three), 3)), ff);
+        } else {
+          pa1 = band_value;
+          pb0 = band_value;
+          pa0 = px_down[0];
+          pb1 = px_up[0];
+#pragma GCC unroll 4
+          for (int j = 1; j <= kWalk; ++j) {
+            const __m256i at_lo = _mm256_cmpeq_epi32(step_lo, _mm256_set1_epi32(j));
+            const __m256i at_hi = _mm256_cmpeq_epi32(step_hi, _mm256_set1_epi32(j));
+            pa1 = _mm256_blendv_epi8(pa1, px_down[j - 1], at_lo);
+            pb0 = _mm256_blendv_epi8(pb0, px_up[j - 1], at_hi);
+            if (j < kWalk) {
+              pa0 = _mm256_blendv_epi8(pa0, px_down[j], at_lo);
+              pb1 = _mm256_blendv_epi8(pb1, px_up[j], at_hi);
+            }
           }
         }
         // a - 1 outside the walk's rows: the walk stopped at lo (a = lo) or
@@ -2405,6 +2541,13 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
                             unary);
       break;
     case 3:
+#if SEAMTRACK_STRIPE_GATHER
+      if (gather_ && costs.lanes) {
+        continuity_forward3_avx2(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last,
+                                 jump, unary);
+        break;
+      }
+#endif
       continuity_forward<3>(cand_.data(), cand_count_.data(), w, costs, dp_back_.data(), last, jump,
                             unary);
       break;
@@ -2759,14 +2902,18 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const bool inside =
       _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(
           _mm256_cmpgt_epi32(hmax_v, row_v),
-          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0 &&
-      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
+          _mm256_cmpgt_epi32(_mm256_add_epi32(row_v, hmax_v), _mm256_set1_epi32(h - 1))))) == 0;
   const __m256i bg_int = _mm256_cvttps_epi32(bg);
   // (A background that is not a whole number, which 8-bit candidates never
   // have: the 4-lane calls, which do not assume it.)
   const bool whole =
       _mm256_movemask_ps(_mm256_cmp_ps(_mm256_cvtepi32_ps(bg_int), bg, _CMP_NEQ_UQ)) == 0;
-  if (!inside || !whole) {
+  // A window past the image's first or last row (inside false) reads its
+  // rows clamped into the image, as gather_gaussian_lanes' replicated edge
+  // rows (the loop's second form below).
+  const bool offsets32 =
+      static_cast<std::size_t>(h) * stride <= std::size_t{std::numeric_limits<std::int32_t>::max()};
+  if (!offsets32 || !whole) {
     gather_gaussian_lanes<std::uint8_t>(img, cols, kLanes, half_fit, scale, fit_a);
     gather_gaussian_lanes<std::uint8_t>(img, cols + kLanes, lanes - kLanes, half_fit, scale, fit_b);
     return;
@@ -2812,37 +2959,92 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   do {                                                                                             \
     const __m256 a_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(0, off)), pair(4, off), 1); \
     const __m256 b_ = _mm256_insertf128_ps(_mm256_castps128_ps256(pair(2, off)), pair(6, off), 1); \
-    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */                          \
-    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */                       \
-    const I32x8 sat_k_ = dd_ >= sat_sq;                                                            \
-    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                                                \
-    saturated |= sat_k_;                                                                           \
-    used -= use_;                                                                                  \
-    w_out = use_ ? dd_ : F32x8{};                                                                  \
-    wl_out = use_ ? dl_ : F32x8{};                                                                 \
+    seamtrack_row_weights(a_, b_, w_out, wl_out);                                                  \
+  } while (false)
+  // The same from a row's entries, lanes 0, 1, 4, 5 in a, 2, 3, 6, 7 in b.
+#define seamtrack_row_weights(a_, b_, w_out, wl_out)                         \
+  do {                                                                       \
+    const F32x8 dd_ = F32x8(_mm256_shuffle_ps(a_, b_, 0x88)); /* d |d| */    \
+    const F32x8 dl_ = F32x8(_mm256_shuffle_ps(a_, b_, 0xdd)); /* d^2 ln d */ \
+    const I32x8 sat_k_ = dd_ >= sat_sq;                                      \
+    const I32x8 use_ = ~sat_k_ & (dd_ >= floor_sq);                          \
+    saturated |= sat_k_;                                                     \
+    used -= use_;                                                            \
+    w_out = use_ ? dd_ : F32x8{};                                            \
+    wl_out = use_ ? dl_ : F32x8{};                                           \
   } while (false)
   // FitMoments' sums, the same order: the centre row, then rows +k and -k
   // together (their weights summed as they are made: no row array).
   F32x8 s0, s1 = {}, s2 = {}, s3 = {}, s4 = {}, t0, t1 = {}, t2 = {};
   seamtrack_row_lanes(0, s0, t0);
-  for (int k = 1; k <= hmax; ++k) {
-    const std::ptrdiff_t off = static_cast<std::ptrdiff_t>(k) * static_cast<std::ptrdiff_t>(stride);
-    F32x8 wp, lp, wm, lm;
-    seamtrack_row_lanes(off, wp, lp);
-    seamtrack_row_lanes(-off, wm, lm);
-    const PowerLanes8& p = kPowers8.p[k];
-    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4;
-    const F32x8 sum_w = wp + wm, dif_w = wp - wm, sum_l = lp + lm, dif_l = lp - lm;
-    s0 += sum_w;
-    s1 += pk * dif_w;
-    s2 += pk2 * sum_w;
-    s3 += pk3 * dif_w;
-    s4 += pk4 * sum_w;
-    t0 += sum_l;
-    t1 += pk * dif_l;
-    t2 += pk2 * sum_l;
+  // (The loop on the powers' entry and the row offset: no counter of its
+  // own, which would live in memory.)
+  // Rows +k and -k's entries (lanes 0, 1, 4, 5 in ap, am; 2, 3, 6, 7 in
+  // bp, bm) into the sums, with pw the powers' entry of k.
+#define seamtrack_row_sums(ap, bp, am, bm)                    \
+  do {                                                        \
+    F32x8 wp, lp, wm, lm;                                     \
+    seamtrack_row_weights(ap, bp, wp, lp);                    \
+    seamtrack_row_weights(am, bm, wm, lm);                    \
+    const PowerLanes8& p = *pw;                               \
+    const F32x8 pk = p.k, pk2 = p.k2, pk3 = p.k3, pk4 = p.k4; \
+    const F32x8 sum_w = wp + wm, dif_w = wp - wm;             \
+    const F32x8 sum_l = lp + lm, dif_l = lp - lm;             \
+    s0 += sum_w;                                              \
+    s1 += pk * dif_w;                                         \
+    s2 += pk2 * sum_w;                                        \
+    s3 += pk3 * dif_w;                                        \
+    s4 += pk4 * sum_w;                                        \
+    t0 += sum_l;                                              \
+    t1 += pk * dif_l;                                         \
+    t2 += pk2 * sum_l;                                        \
+  } while (false)
+#define seamtrack_halves(lo, hi) _mm256_insertf128_ps(_mm256_castps128_ps256(lo), hi, 1)
+  const PowerLanes8* const powers_end = kPowers8.p + hmax + 1;
+  if (inside) {
+    std::ptrdiff_t off = 0;
+    for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
+      off += static_cast<std::ptrdiff_t>(stride);
+      // Rows +k and -k a lane pair at a time (each pair's pixel and table
+      // pointers read once for both rows).
+      const __m128 p01 = pair(0, off), m01 = pair(0, -off);
+      const __m128 p23 = pair(2, off), m23 = pair(2, -off);
+      const __m128 p45 = pair(4, off), m45 = pair(4, -off);
+      const __m128 p67 = pair(6, off), m67 = pair(6, -off);
+      seamtrack_row_sums(seamtrack_halves(p01, p45), seamtrack_halves(p23, p67),
+                         seamtrack_halves(m01, m45), seamtrack_halves(m23, m67));
+    }
+  } else {
+    // Each lane's rows +k and -k clamped into the image, their pixels'
+    // offsets per row (the same pixels as gather_gaussian_lanes').
+    const __m256i stride_v = _mm256_set1_epi32(static_cast<int>(stride));
+    const __m256i last_row = _mm256_set1_epi32(h - 1);
+    alignas(32) std::int32_t off_p[kLanes8], off_m[kLanes8];
+    const auto pair_at = [&](int l, const std::int32_t* offs) {
+      const __m128 lo = _mm_castsi128_ps(_mm_loadl_epi64(
+          reinterpret_cast<const __m128i*>(fit[l] + 2 * std::size_t{base[offs[l]]})));
+      return _mm_loadh_pi(
+          lo, reinterpret_cast<const __m64*>(fit[l + 1] + 2 * std::size_t{base[offs[l + 1]]}));
+    };
+    __m256i k_v = _mm256_setzero_si256();
+    for (const PowerLanes8* pw = kPowers8.p + 1; pw != powers_end; ++pw) {
+      k_v = _mm256_add_epi32(k_v, _mm256_set1_epi32(1));
+      const __m256i rp = _mm256_min_epi32(_mm256_add_epi32(row_v, k_v), last_row);
+      const __m256i rm = _mm256_max_epi32(_mm256_sub_epi32(row_v, k_v), _mm256_setzero_si256());
+      _mm256_store_si256(reinterpret_cast<__m256i*>(off_p),
+                         _mm256_add_epi32(_mm256_mullo_epi32(rp, stride_v), col_v));
+      _mm256_store_si256(reinterpret_cast<__m256i*>(off_m),
+                         _mm256_add_epi32(_mm256_mullo_epi32(rm, stride_v), col_v));
+      seamtrack_row_sums(seamtrack_halves(pair_at(0, off_p), pair_at(4, off_p)),
+                         seamtrack_halves(pair_at(2, off_p), pair_at(6, off_p)),
+                         seamtrack_halves(pair_at(0, off_m), pair_at(4, off_m)),
+                         seamtrack_halves(pair_at(2, off_m), pair_at(6, off_m)));
+    }
   }
+#undef seamtrack_halves
+#undef seamtrack_row_sums
 #undef seamtrack_row_lanes
+#undef seamtrack_row_weights
   const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
   for (int j = 0; j < 8; ++j) {
     std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
