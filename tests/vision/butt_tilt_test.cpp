@@ -23,6 +23,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "butt_census.hpp"
@@ -1299,6 +1300,49 @@ TEST(ButtTilt, PureSteps) {
   }
   // The noisy set's floor: its frames without speckle (figures only).
   print("step without speckle", 1, seed, run_set(Kind::kStep, 1, frames, seed, true).plain);
+}
+
+// A frame of tests/firmware/tracking_hard_test.cpp's hard sequences, as its
+// SEAMTRACK_VISION_POINTS listing prints the scene (seed 41, sequence 2,
+// frame 42: out of sample): a tilted butt joint (gap 0.15 mm, 17 deg) on a
+// shiny plate (diffuse 3: the stripe clipped), a dropout over the -y
+// plate's columns before the gap and in them a ghost as bright as the
+// stripe: the +y plate's mirror image, a line beside the -y plate's stripe
+// that runs on into the dropout and over the plate's last two lit columns,
+// where the extractor took it for the stripe. Read from it the -y plate
+// ended 10 columns early, its gap 0.41 mm, and the frame was ok at q 0.56,
+// 0.136 mm off. The copy is recognised by its geometry
+// (PipelineConfig::drop_twin_runs): removed, the plate's last columns read
+// again from the stripe beside it.
+TEST(ButtTilt, ABrightGhostInADropoutIsRecognisedByItsGeometry) {
+  Scenario sc = listed_hard_butt({0.14589735392684364, 0.070789734984721159,
+                                  Eigen::Vector3d(0.0, -2.383190818627456, -0.83918647481249553),
+                                  17.370212486102989, 1.5490126131385593, 0.79821014993631478, 162,
+                                  13252373622751092580u, 6418083041899057327u, 8362437040347615704u,
+                                  11486037725200956908u, 10083720947601364619u,
+                                  3277758962631390390u, 1973775952915442489u});
+  sc.workpiece.optics.diffuse = 3.0;
+  const SensorModel sensor = test::default_sensor();
+  const RenderResult r = render(sensor, sc);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  const auto measure = [&](bool drop) {
+    PipelineConfig cfg = butt_config(sensor);
+    cfg.drop_twin_runs = drop;
+    Pipeline pipeline(cfg);
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    const double err =
+        std::hypot(m.p_S.y() - r.truth.seam.p_S_mm.y(), m.p_S.z() - r.truth.seam.p_S_mm.z());
+    return std::make_tuple(m, err, d.features.twin_points);
+  };
+  const auto [m0, err0, twin0] = measure(false);
+  EXPECT_EQ(twin0, 0);
+  EXPECT_EQ(m0.status, SeamStatus::kOk);  // the silent wrong answer without the rule
+  EXPECT_GT(err0, kWrongMm);
+  const auto [m1, err1, twin1] = measure(true);
+  EXPECT_GT(twin1, 0);
+  EXPECT_TRUE(m1.status != SeamStatus::kOk || err1 <= kWrongMm)
+      << "q " << m1.quality << " err " << err1;
 }
 
 }  // namespace

@@ -489,5 +489,88 @@ TEST(ReflectionRuns, ARunWhoseColumnsAlsoHoldTheStripeIsKept) {
   EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), 0);
 }
 
+// ---- a reflection's geometric twin (mark_twin_runs) ----
+// A synthetic 8-bit frame of a clipped (saturated) shiny plate: the stripe
+// (row 80 + 0.2 c, sigma 1.5 px, peak 600: clipped to 255) and its
+// reflection off the other plate, mirrored about column kMirrorColumn and
+// kTwinOffsetPx rows below it (rows 80 + 0.2 (2 c0 - c) + offset), as
+// bright (clipped too) and 1.6 times as wide, within 60 columns of the
+// mirror. Columns kTwinDropFirst..kTwinDropLast a dropout darkens (the
+// stripe only: a reflection is not darkened by its own column's dropout).
+// The profile as the extractor gives it: the stripe in the lit columns, the
+// copy's light in the dropout. `copy_slope` (rows per column) replaces the
+// mirrored copy by a line of that slope through the same dropout rows.
+constexpr int kTwinDropFirst = 62, kTwinDropLast = 72;
+constexpr double kMirrorColumn = 100.0, kTwinOffsetPx = 14.0;
+
+ReflectionFrame twin_frame(bool copy_beside, double copy_slope = -0.2) {
+  constexpr int kCols = 200, kRows = 200;
+  constexpr double kSigma = 1.5, kCopySigma = 2.4, kPeak = 600.0, kBg = 10.0;
+  ReflectionFrame f{cv::Mat(kRows, kCols, CV_8UC1), Profile(kCols)};
+  const auto stripe_row = [](double c) { return 80.0 + 0.2 * c; };
+  const double mid = 0.5 * (kTwinDropFirst + kTwinDropLast);
+  const double mid_row = stripe_row(2.0 * kMirrorColumn - mid) + kTwinOffsetPx;
+  const auto copy_row = [&](double c) { return mid_row + copy_slope * (c - mid); };
+  for (int c = 0; c < kCols; ++c) {
+    const bool dark = c >= kTwinDropFirst && c <= kTwinDropLast;
+    const bool copy = std::abs(c - kMirrorColumn) <= 60.0 && (copy_beside || dark);
+    const double r0 = stripe_row(c), rg = copy_row(c);
+    for (int r = 0; r < kRows; ++r) {
+      double v = kBg;
+      if (!dark) v += kPeak * std::exp(-0.5 * std::pow((r - r0) / kSigma, 2));
+      if (copy) v += kPeak * std::exp(-0.5 * std::pow((r - rg) / kCopySigma, 2));
+      f.image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(std::min(v, 255.0)));
+    }
+    const auto k = static_cast<std::size_t>(c);
+    const double row = dark ? rg : r0;
+    f.profile.column[k] = static_cast<float>(c);
+    f.profile.row_px[k] = static_cast<float>(row);
+    f.profile.peak[k] = 245.0f;  // clipped: the copy as bright as the stripe
+    f.profile.width_px[k] = static_cast<float>(2.355 * (dark ? kCopySigma : kSigma) * 1.5);
+    f.profile.x_mm[k] = 0.0;
+    f.profile.y_mm[k] = 0.025 * c;
+    f.profile.z_mm[k] = 0.04 * row;
+  }
+  f.profile.count = kCols;
+  f.profile.detect_peak = 0.1 * 255.0;
+  return f;
+}
+
+TEST(TwinRuns, ABrightMirroredCopyInADropoutIsMarked) {
+  ReflectionFrame f = twin_frame(true);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  // As bright as the stripe and clipped: the photometric tests pass it.
+  EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), 0);
+  std::vector<std::uint8_t> marks(static_cast<std::size_t>(f.profile.count), 0);
+  EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()),
+            kTwinDropLast - kTwinDropFirst + 1);
+  for (int i = 0; i < f.profile.count; ++i)
+    EXPECT_EQ(marks[static_cast<std::size_t>(i)], i >= kTwinDropFirst && i <= kTwinDropLast ? 1 : 0)
+        << "column " << i;
+  // Removed, the rest keeps its order.
+  EXPECT_EQ(drop_marked_points(f.profile, marks.data()), kTwinDropLast - kTwinDropFirst + 1);
+  EXPECT_EQ(f.profile.column[static_cast<std::size_t>(kTwinDropFirst)], kTwinDropLast + 1.0f);
+}
+
+TEST(TwinRuns, LightInADropoutWithoutACopyBesideTheStripeIsKept) {
+  ReflectionFrame f = twin_frame(false);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  std::vector<std::uint8_t> marks(static_cast<std::size_t>(f.profile.count), 0);
+  EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()), 0);
+}
+
+TEST(TwinRuns, ASecondLineThatIsNoCopyOfTheStripeIsKept) {
+  // A straight second line beside the stripe running on into the dropout,
+  // flat where the stripe climbs 0.2 rows a column: no copy of it, mirrored
+  // or translated (spatter's streak, another surface).
+  ReflectionFrame f = twin_frame(true, 0.0);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  std::vector<std::uint8_t> marks(static_cast<std::size_t>(f.profile.count), 0);
+  EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()), 0);
+  // The same line at the mirrored slope is one.
+  ReflectionFrame g = twin_frame(true, -0.2);
+  EXPECT_GT(mark_twin_runs(g.profile, g.image, roi, marks.data()), 0);
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

@@ -135,7 +135,8 @@ Pipeline::Pipeline(const PipelineConfig& config, std::shared_ptr<const Triangula
       extractor_(config_.stripe, config_.largest_roi.width, config_.largest_roi.height),
       segmenter_(config_.segments, config_.largest_roi.width),
       stripe_(config_.largest_roi.width),
-      profile_(config_.largest_roi.width) {}
+      profile_(config_.largest_roi.width),
+      twin_marks_(static_cast<std::size_t>(std::max(config_.largest_roi.width, 0)), 0) {}
 
 SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, PipelineDetail* detail,
                                   const SeamWindow* window) {
@@ -184,6 +185,15 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   }
   if (config_.mark_reflections && config_.seam.joint == JointType::kVGroove)
     mark_reflection_runs(profile, image, roi);
+  int twin_points = 0;
+  if (config_.drop_twin_runs && config_.seam.joint == JointType::kButt &&
+      static_cast<int>(twin_marks_.size()) >= profile.count) {
+    twin_points = mark_twin_runs(profile, image, roi, twin_marks_.data());
+    if (twin_points > 0) {
+      reread_twin_columns(profile, image, roi, *table_, twin_marks_.data());
+      drop_marked_points(profile, twin_marks_.data());
+    }
+  }
   segmenter_.segment(profile, segments);
   profile.image = &image;
   profile.table = table_.get();
@@ -191,6 +201,7 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
                                       &features, window);
   profile.image = nullptr;
   profile.table = nullptr;
+  features.twin_points = twin_points;
   // The seam's column is where the camera sees p_S (exact projection): the
   // profile's own columns need not run monotonically in y_S near a step.
   if (seam.status == SeamStatus::kOk || seam.status == SeamStatus::kLowQuality) {

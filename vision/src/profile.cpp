@@ -1661,3 +1661,346 @@ int mark_reflection_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
 }
 
 }  // namespace seamtrack::vision
+
+namespace seamtrack::vision {
+
+// A reflection's geometric twin. A secondary reflection off the other plate
+// or face is a displaced copy of the stripe whatever its brightness: on a
+// clipped (saturated) shiny plate it is as bright as the stripe and as wide,
+// so the photometric tests of mark_reflection_runs (dimmer, wider) do not
+// see it. Its course is the stripe's, mirrored about a column (the mirror
+// image of the other side: rows r(c) = S(2 c0 - c) + d) or translated
+// (r(c) = S(c + t) + d). Over a straight stretch of the stripe (a plate) the
+// mirror's column, the shift and the offset cannot be told apart, only what
+// they leave: the copy is a straight line whose slope is the stripe's, or
+// its negative (mirrored); both are read from the frame's lit columns, never
+// from a renderer's numbers. So a run of profile points is a twin's when:
+//  - runs: as mark_reflection_runs cuts them (light that steps like one
+//    line);
+//  - from one end of the run, along its course, the columns beside it where
+//    the profile has its own point (the stripe) hold a second line, a local
+//    maximum within tol rows of the course, at least kApartFwhm of that
+//    point's FWHM (and kApartMinPx) from its row with a dip between them
+//    (kProminence of its contrast: two lines, not one line's flank), its
+//    contrast at least the extractor's weakest; up to kMaxMissed such
+//    columns in a row may lack it; found in at least kMinTwinColumns lit
+//    columns (enough for its slope to be measured: over 8 columns a
+//    centre's 1-row noise leaves about 0.1 row per column; kWalkColumns at
+//    most);
+//  - the copy: over those columns the second line's least-squares slope
+//    equals the stripe's, or its negative, within kSlopeSigmas of the two
+//    fits' standard errors (their residuals, at least kCentreNoisePx) plus
+//    kSlopeFloorPx (a plate's stripe is not exactly straight: speckle,
+//    curvature);
+//  - a dark stretch: in at least half of the run's columns no other line
+//    (a local maximum apart from the run's row, as bright as the run) is
+//    lit, as mark_reflection_runs asks: the stripe is dark there and the
+//    light is the twin's, not the section's.
+// Light in two lines over 8+ lit columns, one a straight copy of the other,
+// is no single section of the workpiece (a butt step's column or a wall
+// holds two rows in a column or two, not a line beside a plate). No
+// allocation.
+int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
+  const int n = pr.count;
+  if (marks == nullptr || n <= 0) return 0;
+  std::fill(marks, marks + n, std::uint8_t{0});
+  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
+  constexpr float kRunStepPx = 4.0f, kRunStepFwhm = 0.4f, kRunGapColumns = 3.0f;
+  constexpr int kWalkColumns = 24, kMinTwinColumns = 8, kMaxMissed = 2;
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
+  constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
+  constexpr double kSlopeSigmas = 3.0, kCentreNoisePx = 0.3, kSlopeFloorPx = 0.03;
+  constexpr int kFitPoints = 6, kMaxRunPoints = 64, kMinRunPoints = 3;
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto peak = [&](int i) { return pr.peak[static_cast<std::size_t>(i)]; };
+  const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
+  std::array<double, kMaxSumRows> sums3;
+  int marked = 0;
+  for (int a = 0; a < n;) {
+    int b = a;
+    while (b + 1 < n) {
+      const float dc = col(b + 1) - col(b);
+      const float wmax = std::max(width(b), width(b + 1));
+      if (dc > kRunGapColumns || std::abs(row(b + 1) - row(b)) >
+                                     std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
+        break;
+      ++b;
+    }
+    float pk[kMaxRunPoints], wd[kMaxRunPoints];
+    int m = 0;
+    for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
+      pk[m] = peak(i);
+      wd[m] = width(i);
+    }
+    const float run_peak = median_of(pk, m), run_width = median_of(wd, m);
+    const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
+    bool twin = false;
+    // (A run of under kMinRunPoints has no slope of its own to compare.)
+    for (int dir = -1; dir <= 1 && !twin && m >= kMinRunPoints; dir += 2) {
+      const int end = dir > 0 ? b : a;
+      double sc = 0, sr = 0, scc = 0, scr = 0;  // the course: row on column
+      int nf = 0;
+      const auto add = [&](double c, double r) {
+        sc += c, sr += r, scc += c * c, scr += c * r, ++nf;
+      };
+      for (int k = 0; k < kFitPoints; ++k) {
+        const int i = end - dir * k;
+        if (i < a || i > b) break;
+        add(col(i), row(i));
+      }
+      double last_c = col(end), last_r = row(end);
+      int found = 0, missed = 0;
+      double wc[kWalkColumns], w2[kWalkColumns], ws[kWalkColumns];
+      int j = end + dir;
+      for (int k = 1; k <= kWalkColumns; ++k) {
+        const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+        while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
+        if (j < 0 || j >= n) break;
+        if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
+        const double den = nf * scc - sc * sc;
+        const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
+        const double pred = last_r + slope * (c - last_c);
+        int best = -1;
+        double best_s = -1.0;
+        for (int r = static_cast<int>(std::floor(pred - tol));
+             r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
+          const double v = column_sum3(img, roi, r, c);
+          if (v > best_s && v >= column_sum3(img, roi, r - 1, c) &&
+              v >= column_sum3(img, roi, r + 1, c)) {
+            best_s = v;
+            best = r;
+          }
+        }
+        bool second =
+            best >= 0 && std::abs(best - row(j)) >= std::max(kApartMinPx, kApartFwhm * width(j));
+        if (second) {
+          const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, width(j)))) + 2;
+          double bg = best_s;
+          for (int r = best - reach; r <= best + reach; ++r) {
+            const double v = column_sum3(img, roi, r, c);
+            if (v >= 0.0) bg = std::min(bg, v);
+          }
+          const double contrast = (best_s - bg) / 3.0;
+          double dip = best_s;
+          const int stripe_r = static_cast<int>(std::lround(row(j)));
+          for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
+            const double v = column_sum3(img, roi, r, c);
+            if (v >= 0.0) dip = std::min(dip, v);
+          }
+          second = (best_s - dip) / 3.0 >= kProminence * contrast && contrast >= pr.detect_peak;
+        }
+        if (!second) {
+          if (++missed > kMaxMissed) break;
+          continue;
+        }
+        missed = 0;
+        wc[found] = c;
+        w2[found] = best;
+        ws[found] = row(j);
+        ++found;
+        add(c, best);
+        last_c = c;
+        last_r = best;
+      }
+      // The evidence at least as long as the run (a long run is more likely
+      // the section whose course only crosses a copy beside the other plate).
+      if (found < std::max(kMinTwinColumns, m) || m > kWalkColumns) continue;
+      // The two lines' slopes and their standard errors.
+      double mc = 0.0;
+      for (int k = 0; k < found; ++k) mc += wc[k];
+      mc /= found;
+      double sxx = 0.0, s2 = 0.0, ss = 0.0, m2 = 0.0, ms = 0.0;
+      for (int k = 0; k < found; ++k) {
+        sxx += (wc[k] - mc) * (wc[k] - mc);
+        m2 += w2[k];
+        ms += ws[k];
+      }
+      m2 /= found;
+      ms /= found;
+      for (int k = 0; k < found; ++k) {
+        s2 += (wc[k] - mc) * (w2[k] - m2);
+        ss += (wc[k] - mc) * (ws[k] - ms);
+      }
+      if (sxx <= 0.0) continue;
+      const double b2 = s2 / sxx, bs = ss / sxx;
+      double e2 = 0.0, es = 0.0;
+      for (int k = 0; k < found; ++k) {
+        const double d2 = w2[k] - m2 - b2 * (wc[k] - mc), ds = ws[k] - ms - bs * (wc[k] - mc);
+        e2 += d2 * d2;
+        es += ds * ds;
+      }
+      const double dof = std::max(found - 2, 1);
+      const double sig2 = std::max(std::sqrt(e2 / dof), kCentreNoisePx) / std::sqrt(sxx);
+      const double sigs = std::max(std::sqrt(es / dof), kCentreNoisePx) / std::sqrt(sxx);
+      const double slope_tol = kSlopeSigmas * std::hypot(sig2, sigs) + kSlopeFloorPx;
+      twin = std::abs(b2 - bs) <= slope_tol || std::abs(b2 + bs) <= slope_tol;
+      // The run continues the copy: its own slope is the second line's
+      // (a plate's run whose course only crosses the copy beside the other
+      // plate runs on at its own slope; a mirrored copy's is the negative).
+      if (twin) {
+        double rc = 0.0, rr = 0.0;
+        for (int i = a; i <= b; ++i) rc += col(i), rr += row(i);
+        const int len = b - a + 1;
+        rc /= len;
+        rr /= len;
+        double rxx = 0.0, rxy = 0.0;
+        for (int i = a; i <= b; ++i) {
+          rxx += (col(i) - rc) * (col(i) - rc);
+          rxy += (col(i) - rc) * (row(i) - rr);
+        }
+        if (rxx <= 0.0) {
+          twin = false;
+        } else {
+          const double br = rxy / rxx;
+          double er = 0.0;
+          for (int i = a; i <= b; ++i) {
+            const double d = row(i) - rr - br * (col(i) - rc);
+            er += d * d;
+          }
+          const double sigr =
+              std::max(std::sqrt(er / std::max(len - 2, 1)), kCentreNoisePx) / std::sqrt(rxx);
+          twin = std::abs(br - b2) <= kSlopeSigmas * std::hypot(sigr, sig2) + kSlopeFloorPx;
+        }
+      }
+    }
+    if (twin) {
+      const int len = b - a + 1;
+      int dark = 0;
+      for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
+        if (!other_line_lit(img, roi, static_cast<int>(std::lround(col(i))), row(i),
+                            std::max(kApartMinPx, kApartFwhm * width(i)),
+                            std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
+          ++dark;
+      twin = 2 * dark >= len;
+    }
+    if (twin) {
+      std::fill(marks + a, marks + b + 1, std::uint8_t{1});
+      marked += b - a + 1;
+    }
+    a = b + 1;
+  }
+  return marked;
+}
+
+// In a twin's run, a column that also holds another line holds the section's
+// light (the stripe beside its copy, which the extractor passed over: on a
+// clipped plate the wider copy holds more light): the point is read again
+// from the line nearest the stripe's course there (the row between the
+// unmarked points on either side of the run, or of the nearer one), its
+// centre the middle of its half-maximum crossings, and kept (marks cleared).
+// Returns the points read again.
+int reread_twin_columns(Profile& pr, const cv::Mat& img, const Roi& roi,
+                        const TriangulationTable& table, std::uint8_t* marks) {
+  if (marks == nullptr || img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1))
+    return 0;
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
+  const int n = pr.count;
+  int reread = 0;
+  for (int a = 0; a < n;) {
+    if (!marks[a]) {
+      ++a;
+      continue;
+    }
+    int b = a;
+    while (b + 1 < n && marks[b + 1]) ++b;
+    const int lo = a - 1, hi = b + 1;  // unmarked neighbours (if any)
+    for (int i = a; i <= b; ++i) {
+      const auto ui = static_cast<std::size_t>(i);
+      const float c = pr.column[ui];
+      double course = 0.0;
+      if (lo >= 0 && hi < n) {
+        const double t = (c - pr.column[static_cast<std::size_t>(lo)]) /
+                         std::max(1e-3f, pr.column[static_cast<std::size_t>(hi)] -
+                                             pr.column[static_cast<std::size_t>(lo)]);
+        course = (1 - t) * pr.row_px[static_cast<std::size_t>(lo)] +
+                 t * pr.row_px[static_cast<std::size_t>(hi)];
+      } else if (lo >= 0) {
+        course = pr.row_px[static_cast<std::size_t>(lo)];
+      } else if (hi < n) {
+        course = pr.row_px[static_cast<std::size_t>(hi)];
+      } else {
+        continue;
+      }
+      const int cc = static_cast<int>(std::lround(c));
+      const double apart = std::max(kApartMinPx, kApartFwhm * pr.width_px[ui]);
+      double lowest = -1.0;
+      for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
+        const double v = column_sum3(img, roi, r, cc);
+        if (v >= 0.0 && (lowest < 0.0 || v < lowest)) lowest = v;
+      }
+      const double run_peak = pr.peak[ui];
+      int best = -1;
+      double best_d = 0.0, best_v = 0.0;
+      for (int r = roi.y + 2; r + 2 < roi.y + img.rows; ++r) {
+        if (std::abs(r - pr.row_px[ui]) < apart) continue;
+        const double v = column_sum3(img, roi, r, cc);
+        if (v < column_sum3(img, roi, r - 1, cc) || v < column_sum3(img, roi, r + 1, cc)) continue;
+        if ((v - lowest) / 3.0 < std::max(pr.detect_peak, run_peak)) continue;  // as bright
+        const double d = std::abs(r - course);
+        if (best < 0 || d < best_d) {
+          best = r;
+          best_d = d;
+          best_v = v;
+        }
+      }
+      if (best < 0) continue;
+      // Half-maximum crossings of the 3-row sums around it.
+      const double half = lowest + 0.5 * (best_v - lowest);
+      const auto crossing = [&](int dir) {
+        int r = best;
+        double v0 = best_v;
+        for (int k = 0; k < img.rows; ++k) {
+          const double v1 = column_sum3(img, roi, r + dir, cc);
+          if (v1 < 0.0) return static_cast<double>(r);
+          if (v1 < half) return r + dir * (v0 - half) / std::max(1e-9, v0 - v1);
+          r += dir;
+          v0 = v1;
+        }
+        return static_cast<double>(r);
+      };
+      const double r_lo = crossing(-1), r_hi = crossing(1);
+      const double centre = 0.5 * (r_lo + r_hi);
+      Eigen::Vector3d p;
+      if (!table.lookup(cc, centre, &p)) continue;
+      pr.x_mm[ui] = p.x();
+      pr.y_mm[ui] = p.y();
+      pr.z_mm[ui] = p.z();
+      pr.row_px[ui] = static_cast<float>(centre);
+      pr.peak[ui] = static_cast<float>((best_v - lowest) / 3.0);
+      pr.width_px[ui] = static_cast<float>(r_hi - r_lo);
+      marks[i] = 0;
+      ++reread;
+    }
+    a = b + 1;
+  }
+  return reread;
+}
+
+int drop_marked_points(Profile& pr, const std::uint8_t* marks) {
+  if (marks == nullptr) return 0;
+  const bool refl = static_cast<int>(pr.reflection.size()) >= pr.count;
+  const bool cut = static_cast<int>(pr.roi_cut.size()) >= pr.count;
+  int k = 0;
+  for (int i = 0; i < pr.count; ++i) {
+    if (marks[i]) continue;
+    if (k != i) {
+      const auto s = static_cast<std::size_t>(i), t = static_cast<std::size_t>(k);
+      pr.x_mm[t] = pr.x_mm[s];
+      pr.y_mm[t] = pr.y_mm[s];
+      pr.z_mm[t] = pr.z_mm[s];
+      pr.column[t] = pr.column[s];
+      pr.row_px[t] = pr.row_px[s];
+      pr.peak[t] = pr.peak[s];
+      pr.width_px[t] = pr.width_px[s];
+      if (cut) pr.roi_cut[t] = pr.roi_cut[s];
+      if (refl) pr.reflection[t] = pr.reflection[s];
+    }
+    ++k;
+  }
+  const int dropped = pr.count - k;
+  pr.count = k;
+  return dropped;
+}
+
+}  // namespace seamtrack::vision

@@ -60,6 +60,12 @@ struct PipelineConfig {
   // (mark_reflection_runs); SeamFeatures::reflection_points says when one
   // refuses the seam. false: nothing is marked.
   bool mark_reflections = true;
+  // Butt joints: runs of light in a dark stretch that continue a
+  // reflection's geometric twin beside the stripe (mark_twin_runs: a
+  // straight copy of the stripe, whatever its brightness) are not the
+  // workpiece's section and are removed from the profile before the
+  // segmenter; SeamFeatures::twin_points counts them. false: kept.
+  bool drop_twin_runs = true;
   SeamParams seam;             // seam.joint selects the joint type
   int min_valid_columns = 24;  // fewer valid stripe columns: status no_line
 };
@@ -125,6 +131,7 @@ class Pipeline {
   Profile profile_;
   SegmentList segments_;
   SeamFeatures features_;
+  std::vector<std::uint8_t> twin_marks_;  // mark_twin_runs' marks, largest ROI's width
 };
 
 }  // namespace seamtrack::vision

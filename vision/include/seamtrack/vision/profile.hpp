@@ -91,6 +91,24 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
 // secondary reflection's line (see profile.cpp). Returns the points marked.
 int mark_reflection_runs(Profile& profile, const cv::Mat& roi_image, const Roi& roi);
 
+// Sets marks[i] = 1 (marks: profile.count entries; the rest 0) on the
+// profile's runs of light in a dark stretch that continue a reflection's
+// geometric twin: a second line beside the stripe, a straight copy of it
+// (mirrored or translated), whatever its brightness (see profile.cpp).
+// Returns the points marked.
+int mark_twin_runs(const Profile& profile, const cv::Mat& roi_image, const Roi& roi,
+                   std::uint8_t* marks);
+
+// Reads again (through `table`) the marked points whose column also holds
+// another line as bright: the section's, beside its copy (see profile.cpp);
+// their marks are cleared. Returns the points read again.
+int reread_twin_columns(Profile& profile, const cv::Mat& roi_image, const Roi& roi,
+                        const TriangulationTable& table, std::uint8_t* marks);
+
+// Removes the points marks[i] != 0 flags, keeping the others' order.
+// Returns the points removed.
+int drop_marked_points(Profile& profile, const std::uint8_t* marks);
+
 // Total-least-squares line through the profile points that
 // `for_each_point` visits: it is called twice with a callback that takes a
 // profile index, and must visit the same indices in the same order both

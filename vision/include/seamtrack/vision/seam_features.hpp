@@ -138,6 +138,10 @@ struct SeamFeatures {
   // reflection's line (Profile::reflection) with no unmarked point as
   // bright within max_gap_mm of them: any refuses the seam (quality 0).
   int reflection_points = 0;
+  // butt: profile points the pipeline removed before the segmenter, runs
+  // that continue a reflection's geometric twin (mark_twin_runs;
+  // PipelineConfig::drop_twin_runs). Set by Pipeline::process only.
+  int twin_points = 0;
   double alpha_sigma_deg = 0.0;       // uncertainty of alpha from the feature lines' directions
   double coverage = 0.0;              // fraction of the profile's points on a feature line
   double rms_mm = 0.0;                // worst RMS residual of the two main feature lines
