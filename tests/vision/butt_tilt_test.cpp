@@ -1345,5 +1345,36 @@ TEST(ButtTilt, ABrightGhostInADropoutIsRecognisedByItsGeometry) {
       << "q " << m1.quality << " err " << err1;
 }
 
+// A frame of tests/firmware/tracking_hard_test.cpp's hard sequences, as its
+// SEAMTRACK_VISION_POINTS listing prints the scene (seed 22, sequence 1,
+// frame 58: in sample): a butt joint (gap 0.48 mm, -2 deg) on a shiny plate,
+// a dropout over the -y plate's last 9 columns and in it a ghost as bright
+// as the stripe. Removed as the stripe's twin, the dropout's columns and the
+// gap form one dark stretch; no other hole shows a dropout, and read as the
+// gap it was 0.72 mm, ok at q 0.92, 0.12 mm off. The twin's run is the
+// dropout's evidence (Profile::twin_dark_mm): the stretch may hold one.
+TEST(ButtTilt, ARemovedTwinsRunIsADropoutsEvidence) {
+  Scenario sc = listed_hard_butt({0.48258091412188064, -0.019154622997128848,
+                                  Eigen::Vector3d(0.0, 2.55990821927809, -1.9483237355866017),
+                                  -2.0583984774835682, 1.6199568410280503, 0.83575428579404942, 118,
+                                  2250823802868836544u, 827211833996295891u, 9804802374749771476u,
+                                  3530058405488769420u, 3569240357773405015u, 14908863634256390687u,
+                                  17708401990213325184u});
+  sc.workpiece.optics.diffuse = 3.0;
+  const SensorModel sensor = test::default_sensor();
+  const RenderResult r = render(sensor, sc);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  Pipeline pipeline(butt_config(sensor));
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+  const double err =
+      std::hypot(m.p_S.y() - r.truth.seam.p_S_mm.y(), m.p_S.z() - r.truth.seam.p_S_mm.z());
+  EXPECT_GT(d.features.twin_points, 0);
+  EXPECT_GT(d.profile.twin_dark_mm, 0.1);
+  EXPECT_GT(d.features.dropout_evidence_mm, 0.0);
+  EXPECT_TRUE(m.status != SeamStatus::kOk || err <= kWrongMm)
+      << "q " << m.quality << " err " << err;
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

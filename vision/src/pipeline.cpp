@@ -186,11 +186,22 @@ SeamMeasurement Pipeline::process(const cv::Mat& image, const Roi& roi, Pipeline
   if (config_.mark_reflections && config_.seam.joint == JointType::kVGroove)
     mark_reflection_runs(profile, image, roi);
   int twin_points = 0;
+  profile.twin_dark_mm = 0.0;
   if (config_.drop_twin_runs && config_.seam.joint == JointType::kButt &&
       static_cast<int>(twin_marks_.size()) >= profile.count) {
     twin_points = mark_twin_runs(profile, image, roi, twin_marks_.data());
     if (twin_points > 0) {
+      // Those read again lie where the stripe is lit: the dropped ones
+      // are the lost columns.
       reread_twin_columns(profile, image, roi, *table_, twin_marks_.data());
+      for (int a = 0; a < profile.count; ++a) {
+        if (!twin_marks_[static_cast<std::size_t>(a)]) continue;
+        int b = a;
+        while (b + 1 < profile.count && twin_marks_[static_cast<std::size_t>(b + 1)]) ++b;
+        profile.twin_dark_mm =
+            std::max(profile.twin_dark_mm, (profile.yz(b) - profile.yz(a)).norm());
+        a = b;
+      }
       drop_marked_points(profile, twin_marks_.data());
     }
   }

@@ -3036,6 +3036,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // off at q 0.57-0.99 on hard frames). q_geometry falls as for a
         // hidden edge, from half the stretch's bound on.
         f.dropout_evidence_mm = only_stepped && hole_mm >= kDropoutEvidenceMm ? hole_mm : 0.0;
+        // A reflection's twin removed where the stripe is dark (the
+        // pipeline's drop_twin_runs) shows lost columns as a hole does:
+        // without it the stretch it lay in reads as the gap (a 0.48 mm gap
+        // read 0.72 mm beside a dropout that held a ghost, ok 0.12 mm off:
+        // TrackingHard seed 22).
+        if (pr.twin_dark_mm >= kDropoutEvidenceMm)
+          f.dropout_evidence_mm = std::max(f.dropout_evidence_mm, pr.twin_dark_mm);
         // A tracker's gap that the stretch matches leaves no room for a
         // dropout in it; one that it exceeds was read above (gap_from_track).
         const bool prior_confirms = window && window->has_prior() &&

@@ -64,6 +64,11 @@ struct Profile {
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).
   double detect_peak = 0.0;
+  // The longest run (mm, end to end) of light the pipeline removed as a
+  // reflection's geometric twin (mark_twin_runs): the stripe is dark there
+  // while its copy is lit, so the frame loses columns (a dropout's evidence
+  // for the butt rules). 0: none; the pipeline sets it per frame.
+  double twin_dark_mm = 0.0;
   // Whether width_px is each point's own light's FWHM, its band (the
   // pipeline: true unless StripeParams::spread_lines, whose candidates' widths
   // span all the light they integrate). A V face's own light is recognised
