@@ -499,11 +499,15 @@ TEST(ReflectionRuns, ARunWhoseColumnsAlsoHoldTheStripeIsKept) {
 // stripe only: a reflection is not darkened by its own column's dropout).
 // The profile as the extractor gives it: the stripe in the lit columns, the
 // copy's light in the dropout. `copy_slope` (rows per column) replaces the
-// mirrored copy by a line of that slope through the same dropout rows.
+// mirrored copy by a line of that slope through the same dropout rows;
+// `run_slope`, when given, puts the dropout's light (and the profile's
+// points there) on a line of that slope from the copy's row at the
+// dropout's first column instead.
 constexpr int kTwinDropFirst = 62, kTwinDropLast = 72;
 constexpr double kMirrorColumn = 100.0, kTwinOffsetPx = 14.0;
 
-ReflectionFrame twin_frame(bool copy_beside, double copy_slope = -0.2) {
+ReflectionFrame twin_frame(bool copy_beside, double copy_slope = -0.2,
+                           std::optional<double> run_slope = std::nullopt) {
   constexpr int kCols = 200, kRows = 200;
   constexpr double kSigma = 1.5, kCopySigma = 2.4, kPeak = 600.0, kBg = 10.0;
   ReflectionFrame f{cv::Mat(kRows, kCols, CV_8UC1), Profile(kCols)};
@@ -514,7 +518,10 @@ ReflectionFrame twin_frame(bool copy_beside, double copy_slope = -0.2) {
   for (int c = 0; c < kCols; ++c) {
     const bool dark = c >= kTwinDropFirst && c <= kTwinDropLast;
     const bool copy = std::abs(c - kMirrorColumn) <= 60.0 && (copy_beside || dark);
-    const double r0 = stripe_row(c), rg = copy_row(c);
+    const double r0 = stripe_row(c);
+    const double rg = dark && run_slope
+                          ? copy_row(kTwinDropFirst) + *run_slope * (c - kTwinDropFirst)
+                          : copy_row(c);
     for (int r = 0; r < kRows; ++r) {
       double v = kBg;
       if (!dark) v += kPeak * std::exp(-0.5 * std::pow((r - r0) / kSigma, 2));
@@ -570,6 +577,38 @@ TEST(TwinRuns, ASecondLineThatIsNoCopyOfTheStripeIsKept) {
   // The same line at the mirrored slope is one.
   ReflectionFrame g = twin_frame(true, -0.2);
   EXPECT_GT(mark_twin_runs(g.profile, g.image, roi, marks.data()), 0);
+}
+
+TEST(TwinRuns, TheSectionsLongRunBesideColumnsTheCopyTookIsKept) {
+  // No dropout: the stripe lit in every column, the copy only up to the
+  // dropout's last column, and there (kTwinDropFirst..kTwinDropLast) the
+  // profile holds the copy's light (the extractor took it). The stripe's
+  // run after those columns, walked back into them, finds its own line
+  // beside the profile's copy: over 11 columns, fewer than its 127 points.
+  ReflectionFrame f = twin_frame(true);
+  for (int c = 0; c < f.image.cols; ++c) {
+    const double r0 = 80.0 + 0.2 * c;
+    for (int r = 0; r < f.image.rows; ++r) {
+      if (c <= kTwinDropLast && (c < kTwinDropFirst)) break;
+      double v = 10.0 + 600.0 * std::exp(-0.5 * std::pow((r - r0) / 1.5, 2));
+      if (c <= kTwinDropLast) v += f.image.at<std::uint8_t>(r, c) - 10.0;  // the copy kept
+      f.image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(std::min(v, 255.0)));
+    }
+  }
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  std::vector<std::uint8_t> marks(static_cast<std::size_t>(f.profile.count), 0);
+  EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()), 0);
+}
+
+TEST(TwinRuns, ARunThatOnlyStartsOnACopysCourseIsKept) {
+  // The dropout's light starts at the copy's row but climbs 0.6 rows a
+  // column (another surface's, or the section's): the walk from its first
+  // point finds the copy beside the stripe, but the run does not continue
+  // it at its slope.
+  ReflectionFrame f = twin_frame(true, -0.2, 0.6);
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  std::vector<std::uint8_t> marks(static_cast<std::size_t>(f.profile.count), 0);
+  EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()), 0);
 }
 
 }  // namespace
