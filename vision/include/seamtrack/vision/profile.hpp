@@ -64,6 +64,11 @@ struct Profile {
   // unknown): a column without a point held at most this much line. The
   // pipeline sets it per frame (it depends on the image's bit depth).
   double detect_peak = 0.0;
+  // The longest run (mm, end to end) of light the pipeline removed as a
+  // reflection's geometric twin (mark_twin_runs): the stripe is dark there
+  // while its copy is lit, so the frame loses columns (a dropout's evidence
+  // for the butt rules). 0: none; the pipeline sets it per frame.
+  double twin_dark_mm = 0.0;
   // Whether width_px is each point's own light's FWHM, its band (the
   // pipeline: true unless StripeParams::spread_lines, whose candidates' widths
   // span all the light they integrate). A V face's own light is recognised
@@ -90,6 +95,24 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
 // Marks (Profile::reflection) the profile's runs of light that continue a
 // secondary reflection's line (see profile.cpp). Returns the points marked.
 int mark_reflection_runs(Profile& profile, const cv::Mat& roi_image, const Roi& roi);
+
+// Sets marks[i] = 1 (marks: profile.count entries; the rest 0) on the
+// profile's runs of light in a dark stretch that continue a reflection's
+// geometric twin: a second line beside the stripe, a straight copy of it
+// (mirrored or translated), whatever its brightness (see profile.cpp).
+// Returns the points marked.
+int mark_twin_runs(const Profile& profile, const cv::Mat& roi_image, const Roi& roi,
+                   std::uint8_t* marks);
+
+// Reads again (through `table`) the marked points whose column also holds
+// another line as bright: the section's, beside its copy (see profile.cpp);
+// their marks are cleared. Returns the points read again.
+int reread_twin_columns(Profile& profile, const cv::Mat& roi_image, const Roi& roi,
+                        const TriangulationTable& table, std::uint8_t* marks);
+
+// Removes the points marks[i] != 0 flags, keeping the others' order.
+// Returns the points removed.
+int drop_marked_points(Profile& profile, const std::uint8_t* marks);
 
 // Total-least-squares line through the profile points that
 // `for_each_point` visits: it is called twice with a callback that takes a

@@ -142,6 +142,10 @@ struct SeamFeatures {
   // at that depth: both edges seen, the light between them no clutter
   // (vision/doc/seam-features.md, the joint checks).
   bool v_groove_edges_seen = false;
+  // butt: profile points the pipeline removed before the segmenter, runs
+  // that continue a reflection's geometric twin (mark_twin_runs;
+  // PipelineConfig::drop_twin_runs). Set by Pipeline::process only.
+  int twin_points = 0;
   double alpha_sigma_deg = 0.0;       // uncertainty of alpha from the feature lines' directions
   double coverage = 0.0;              // fraction of the profile's points on a feature line
   double rms_mm = 0.0;                // worst RMS residual of the two main feature lines
