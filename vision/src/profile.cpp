@@ -1594,13 +1594,43 @@ float median_of(float* v, int n) {
 // marked).
 namespace {
 
+// The reflection tests' runs (mark_runs, mark_twin_runs): from point a, the
+// last point of its run, consecutive points at most kRunGapColumns apart
+// whose rows step at most kRunStepPx per column (beyond the steepest face
+// the extractor follows, 3 rows a column) or kRunStepFwhm of the wider FWHM;
+// the run's point count and the median peak and FWHM of its first
+// kMaxRunPoints points.
+struct PointRun {
+  int last, points;
+  float peak, width;
+};
+PointRun point_run(const Profile& pr, int a) {
+  constexpr float kRunStepPx = 4.0f, kRunStepFwhm = 0.4f, kRunGapColumns = 3.0f;
+  constexpr int kMaxRunPoints = 64;
+  const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
+  const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
+  const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
+  int b = a;
+  while (b + 1 < pr.count) {
+    const float dc = col(b + 1) - col(b);
+    const float wmax = std::max(width(b), width(b + 1));
+    if (dc > kRunGapColumns || std::abs(row(b + 1) - row(b)) >
+                                   std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
+      break;
+    ++b;
+  }
+  float pk[kMaxRunPoints], wd[kMaxRunPoints];
+  int m = 0;
+  for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
+    pk[m] = pr.peak[static_cast<std::size_t>(i)];
+    wd[m] = width(i);
+  }
+  return {b, m, median_of(pk, m), median_of(wd, m)};
+}
+
 template <typename T>
 int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   const int n = pr.count;
-  constexpr float kRunStepPx =
-      4.0f;  // beyond the steepest face the extractor follows (3 rows a column)
-  constexpr float kRunStepFwhm = 0.4f;
-  constexpr float kRunGapColumns = 3.0f;
   constexpr int kWalkColumns = 12;
   constexpr int kMinTwinColumns = 3, kMaxTwinColumns = 8;
   constexpr int kMaxMissed = 2;
@@ -1610,7 +1640,6 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
                    kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
   constexpr int kFitPoints = 6;
   constexpr int kMaxRuns = 128;
-  constexpr int kMaxRunPoints = 64;  // the run's median peak and width from its first points
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto peak = [&](int i) { return pr.peak[static_cast<std::size_t>(i)]; };
@@ -1619,22 +1648,9 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   int run_count = 0;
   std::array<int, kMaxSumRows> sums3;
   for (int a = 0; a < n;) {
-    int b = a;
-    while (b + 1 < n) {
-      const float dc = col(b + 1) - col(b);
-      const float wmax = std::max(width(b), width(b + 1));
-      if (dc > kRunGapColumns || std::abs(row(b + 1) - row(b)) >
-                                     std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
-        break;
-      ++b;
-    }
-    float pk[kMaxRunPoints], wd[kMaxRunPoints];
-    int m = 0;
-    for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
-      pk[m] = peak(i);
-      wd[m] = width(i);
-    }
-    const float run_peak = median_of(pk, m), run_width = median_of(wd, m);
+    const PointRun run = point_run(pr, a);
+    const int b = run.last, m = run.points;
+    const float run_peak = run.peak, run_width = run.width;
     const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
     bool twin = false;
     for (int dir = -1; dir <= 1 && !twin; dir += 2) {
@@ -1833,15 +1849,13 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
   if (marks == nullptr || n <= 0) return 0;
   std::fill(marks, marks + n, std::uint8_t{0});
   if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
-  constexpr float kRunStepPx = 4.0f, kRunStepFwhm = 0.4f, kRunGapColumns = 3.0f;
   constexpr int kWalkColumns = 24, kMinTwinColumns = 8, kMaxMissed = 2;
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
   constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
   constexpr double kSlopeSigmas = 3.0, kCentreNoisePx = 0.3, kSlopeFloorPx = 0.03;
-  constexpr int kFitPoints = 6, kMaxRunPoints = 64, kMinRunPoints = 3;
+  constexpr int kFitPoints = 6, kMinRunPoints = 3;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
-  const auto peak = [&](int i) { return pr.peak[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   std::array<int, kMaxSumRows> sums3;
   const bool bytes = img.type() == CV_8UC1;
@@ -1851,22 +1865,9 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
   };
   int marked = 0;
   for (int a = 0; a < n;) {
-    int b = a;
-    while (b + 1 < n) {
-      const float dc = col(b + 1) - col(b);
-      const float wmax = std::max(width(b), width(b + 1));
-      if (dc > kRunGapColumns || std::abs(row(b + 1) - row(b)) >
-                                     std::max(kRunStepPx * std::max(dc, 1.0f), kRunStepFwhm * wmax))
-        break;
-      ++b;
-    }
-    float pk[kMaxRunPoints], wd[kMaxRunPoints];
-    int m = 0;
-    for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
-      pk[m] = peak(i);
-      wd[m] = width(i);
-    }
-    const float run_peak = median_of(pk, m), run_width = median_of(wd, m);
+    const PointRun run = point_run(pr, a);
+    const int b = run.last, m = run.points;
+    const float run_peak = run.peak, run_width = run.width;
     const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
     bool twin = false;
     // (A run of under kMinRunPoints has no slope of its own to compare.)
