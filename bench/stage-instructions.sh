@@ -24,7 +24,7 @@ command -v valgrind >/dev/null || { echo "stage-instructions: valgrind is not in
 cmake --build "$build" --target vision_stages -j2 >/dev/null
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
-stages="StripeExtractor::extract( recover_steep_faces( build_profile( mark_reflection_runs( Segmenter::segment( measure_seam( Pipeline::process("
+stages="StripeExtractor::extract( recover_steep_faces( build_profile( mark_reflection_runs( Segmenter::segment( measure_seam( mark_twin_runs( reread_twin_columns( Pipeline::process("
 
 if [ "$frames" = 0 ]; then
   SEAMTRACK_BENCH_STAGE_ROUNDS=1 valgrind --tool=callgrind --callgrind-out-file="$out/cg" \
@@ -76,15 +76,15 @@ for k in $(seq 1 "$n"); do
     }
     END { printf "%d", frame; for (i = 1; i <= n; ++i) printf " %d", total[i]; printf "\n" }'
 done >"$out/counts"
-printf '%5s %-9s %-5s %3s %6s %6s %6s %4s %-12s %9s %9s %9s %9s %9s %9s %9s\n' frame joint set '#' \
-  cols filled points segs status process extract steep profile marks segment seam
-awk 'NR == FNR { label[$1] = $0; next } { print label[$1], $2, $3, $4, $5, $6, $7, $8 }' \
-  "$out/labels" "$out/counts" | sort -k16,16nr | head -n "$frames" |
-  awk '{ printf "%5d %-9s %-5s %3d %6d %6d %6d %4d %-12s %9d %9d %9d %9d %9d %9d %9d\n",
-         $1, $2, $3, $4, $5, $6, $7, $8, $9, $16, $10, $11, $12, $13, $14, $15 }'
+printf '%5s %-9s %-5s %3s %6s %6s %6s %4s %-12s %9s %9s %9s %9s %9s %9s %9s %9s\n' frame joint set '#' \
+  cols filled points segs status process extract steep profile marks segment seam twins
+awk 'NR == FNR { label[$1] = $0; next } { print label[$1], $2, $3, $4, $5, $6, $7, $8 + $9, $10 }' \
+  "$out/labels" "$out/counts" | sort -k17,17nr | head -n "$frames" |
+  awk '{ printf "%5d %-9s %-5s %3d %6d %6d %6d %4d %-12s %9d %9d %9d %9d %9d %9d %9d %9d\n",
+         $1, $2, $3, $4, $5, $6, $7, $8, $9, $17, $10, $11, $12, $13, $14, $15, $16 }'
 # The median frame's instructions, the p99 frame's (nearest rank) and the
 # slowest decile's mean, for the tail's ratio (issue 20: p99 / median).
-awk '{ print $8 }' "$out/counts" | sort -n | awk '{ v[NR] = $1 } END {
+awk '{ print $10 }' "$out/counts" | sort -n | awk '{ v[NR] = $1 } END {
   m = v[int((NR + 1) / 2)]; p = v[int((99 * NR + 99) / 100)]; d = int((NR + 9) / 10)
   for (i = NR - d + 1; i <= NR; ++i) t += v[i]
   printf "median frame: Pipeline::process %d instructions (%d frames)\n", m, NR

@@ -1844,11 +1844,11 @@ namespace seamtrack::vision {
 // is no single section of the workpiece (a butt step's column or a wall
 // holds two rows in a column or two, not a line beside a plate). No
 // allocation.
-int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
+namespace {
+
+template <typename T>
+int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
   const int n = pr.count;
-  if (marks == nullptr || n <= 0) return 0;
-  std::fill(marks, marks + n, std::uint8_t{0});
-  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
   constexpr int kWalkColumns = 24, kMinTwinColumns = 8, kMaxMissed = 2;
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
   constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
@@ -1858,11 +1858,6 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   std::array<int, kMaxSumRows> sums3;
-  const bool bytes = img.type() == CV_8UC1;
-  const auto line_lit = [&](int c, float r, double apart, double threshold) {
-    return bytes ? other_line_lit<std::uint8_t>(img, roi, c, r, apart, threshold, sums3)
-                 : other_line_lit<std::uint16_t>(img, roi, c, r, apart, threshold, sums3);
-  };
   int marked = 0;
   for (int a = 0; a < n;) {
     const PointRun run = point_run(pr, a);
@@ -1870,8 +1865,10 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
     const float run_peak = run.peak, run_width = run.width;
     const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
     bool twin = false;
-    // (A run of under kMinRunPoints has no slope of its own to compare.)
-    for (int dir = -1; dir <= 1 && !twin && m >= kMinRunPoints; dir += 2) {
+    // (A run of under kMinRunPoints has no slope of its own to compare; one
+    // of over kWalkColumns points, more than the walk can find as evidence.)
+    const int need = std::max(kMinTwinColumns, m);
+    for (int dir = -1; dir <= 1 && !twin && m >= kMinRunPoints && m <= kWalkColumns; dir += 2) {
       const int end = dir > 0 ? b : a;
       double sc = 0, sr = 0, scc = 0, scr = 0;  // the course: row on column
       int nf = 0;
@@ -1888,10 +1885,14 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
       double wc[kWalkColumns], w2[kWalkColumns], ws[kWalkColumns];
       int j = end + dir;
       for (int k = 1; k <= kWalkColumns; ++k) {
+        // Each column finds the second line at most once: the walk's
+        // outcome is fixed once the columns left cannot make `need`.
+        if (found + kWalkColumns - k + 1 < need) break;
         const int c = static_cast<int>(std::lround(col(end))) + dir * k;
         while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
+        const ColumnSums3<T> sums(img, roi, c);
         const double den = nf * scc - sc * sc;
         const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
         const double pred = last_r + slope * (c - last_c);
@@ -1899,9 +1900,9 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
         double best_s = -1.0;
         for (int r = static_cast<int>(std::floor(pred - tol));
              r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
-          const double v = column_sum3(img, roi, r, c);
-          if (v > best_s && v >= column_sum3(img, roi, r - 1, c) &&
-              v >= column_sum3(img, roi, r + 1, c)) {
+          const double v = sums.at(r);
+          if (v > best_s && v >= sums.at(r - 1) &&
+              v >= sums.at(r + 1)) {
             best_s = v;
             best = r;
           }
@@ -1909,20 +1910,30 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
         bool second =
             best >= 0 && std::abs(best - row(j)) >= std::max(kApartMinPx, kApartFwhm * width(j));
         if (second) {
+          // Its contrast over the lowest sum within reach (one sliding sum),
+          // then the dip between it and the stripe: the rows from best
+          // towards the stripe's, up to the first whose sum is low enough
+          // (the lowest only falls).
           const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, width(j)))) + 2;
-          double bg = best_s;
-          for (int r = best - reach; r <= best + reach; ++r) {
-            const double v = column_sum3(img, roi, r, c);
-            if (v >= 0.0) bg = std::min(bg, v);
-          }
+          const double bg = std::min(
+              best_s, static_cast<double>(sums.lowest(std::max(best - reach, sums.first()),
+                                                      std::min(best + reach, sums.last()))));
           const double contrast = (best_s - bg) / 3.0;
-          double dip = best_s;
-          const int stripe_r = static_cast<int>(std::lround(row(j)));
-          for (int r = best; r != stripe_r; r += stripe_r > best ? 1 : -1) {
-            const double v = column_sum3(img, roi, r, c);
-            if (v >= 0.0) dip = std::min(dip, v);
+          second = contrast >= pr.detect_peak;
+          if (second) {
+            double dip = best_s;
+            bool prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+            const int stripe_r = static_cast<int>(std::lround(row(j)));
+            const int step = stripe_r > best ? 1 : -1;
+            for (int r = best; !prominent && r != stripe_r && sums.has(r); r += step) {
+              const double v = sums(r);
+              if (v < dip) {
+                dip = v;
+                prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+              }
+            }
+            second = prominent;
           }
-          second = (best_s - dip) / 3.0 >= kProminence * contrast && contrast >= pr.detect_peak;
         }
         if (!second) {
           if (++missed > kMaxMissed) break;
@@ -1939,7 +1950,7 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
       }
       // The evidence at least as long as the run (a long run is more likely
       // the section whose course only crosses a copy beside the other plate).
-      if (found < std::max(kMinTwinColumns, m) || m > kWalkColumns) continue;
+      if (found < need) continue;
       // The two lines' slopes and their standard errors.
       double mc = 0.0;
       for (int k = 0; k < found; ++k) mc += wc[k];
@@ -2002,9 +2013,9 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
       const int len = b - a + 1;
       int dark = 0;
       for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
-        if (!line_lit(static_cast<int>(std::lround(col(i))), row(i),
-                      std::max(kApartMinPx, kApartFwhm * width(i)),
-                      std::max(pr.detect_peak, static_cast<double>(run_peak))))
+        if (!other_line_lit<T>(img, roi, static_cast<int>(std::lround(col(i))), row(i),
+                               std::max(kApartMinPx, kApartFwhm * width(i)),
+                               std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
           ++dark;
       twin = 2 * dark >= len;
     }
@@ -2024,13 +2035,29 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
 // unmarked points on either side of the run, or of the nearer one), its
 // centre the middle of its half-maximum crossings, and kept (marks cleared).
 // Returns the points read again.
-int reread_twin_columns(Profile& pr, const cv::Mat& img, const Roi& roi,
-                        const TriangulationTable& table, std::uint8_t* marks) {
-  if (marks == nullptr || img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1))
-    return 0;
+
+}  // namespace
+
+int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
+  const int n = pr.count;
+  if (marks == nullptr || n <= 0) return 0;
+  std::fill(marks, marks + n, std::uint8_t{0});
+  if (img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1) || n < 2) return 0;
+  return img.type() == CV_8UC1 ? mark_twins<std::uint8_t>(pr, img, roi, marks)
+                               : mark_twins<std::uint16_t>(pr, img, roi, marks);
+}
+
+namespace {
+
+template <typename T>
+int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const TriangulationTable& table,
+                 std::uint8_t* marks) {
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   const int n = pr.count;
   int reread = 0;
+  // A column's 3-row sums, made once a point (rows first .. last of the
+  // column's ColumnSums3, at index r - first), where the ROI fits.
+  std::array<int, kMaxSumRows> tab;
   for (int a = 0; a < n;) {
     if (!marks[a]) {
       ++a;
@@ -2057,35 +2084,55 @@ int reread_twin_columns(Profile& pr, const cv::Mat& img, const Roi& roi,
         continue;
       }
       const int cc = static_cast<int>(std::lround(c));
+      const ColumnSums3<T> sums(img, roi, cc);
       const double apart = std::max(kApartMinPx, kApartFwhm * pr.width_px[ui]);
-      double lowest = -1.0;
-      for (int r = roi.y + 1; r + 1 < roi.y + img.rows; ++r) {
-        const double v = column_sum3(img, roi, r, cc);
-        if (v >= 0.0 && (lowest < 0.0 || v < lowest)) lowest = v;
+      if (!sums.has(sums.first())) continue;
+      const int first = sums.first(), last = sums.last();
+      const bool tabled = last - first + 1 <= kMaxSumRows;
+      double lowest;
+      if (tabled) {
+        int low = sums(first);
+        for (int r = first; r <= last; ++r) {
+          const int v = sums(r);
+          tab[static_cast<std::size_t>(r - first)] = v;
+          low = std::min(low, v);
+        }
+        lowest = low;
+      } else {
+        lowest = sums.lowest(first, last);
       }
+      const auto sum_at = [&](int r) {
+        return tabled ? static_cast<double>(tab[static_cast<std::size_t>(r - first)]) : sums.at(r);
+      };
       const double run_peak = pr.peak[ui];
+      // The local maximum apart from the point's row, as bright, nearest the
+      // course (of two as near, the upper), over rows r_min .. r_max (both
+      // neighbours have sums): one pass down the column, a row's local
+      // maximum test first (most rows fail it).
+      const double bright = std::max(pr.detect_peak, run_peak);
+      const int r_min = roi.y + 2, r_max = roi.y + img.rows - 3;
       int best = -1;
-      double best_d = 0.0, best_v = 0.0;
-      for (int r = roi.y + 2; r + 2 < roi.y + img.rows; ++r) {
+      double best_d = 0.0;
+      for (int r = r_min; r <= r_max; ++r) {
+        const double v = sum_at(r);
+        if (v < sum_at(r - 1) || v < sum_at(r + 1)) continue;
         if (std::abs(r - pr.row_px[ui]) < apart) continue;
-        const double v = column_sum3(img, roi, r, cc);
-        if (v < column_sum3(img, roi, r - 1, cc) || v < column_sum3(img, roi, r + 1, cc)) continue;
-        if ((v - lowest) / 3.0 < std::max(pr.detect_peak, run_peak)) continue;  // as bright
+        if ((v - lowest) / 3.0 < bright) continue;  // as bright
         const double d = std::abs(r - course);
         if (best < 0 || d < best_d) {
           best = r;
           best_d = d;
-          best_v = v;
         }
       }
       if (best < 0) continue;
+      const double best_v = sum_at(best);
       // Half-maximum crossings of the 3-row sums around it.
       const double half = lowest + 0.5 * (best_v - lowest);
       const auto crossing = [&](int dir) {
         int r = best;
         double v0 = best_v;
         for (int k = 0; k < img.rows; ++k) {
-          const double v1 = column_sum3(img, roi, r + dir, cc);
+          const double v1 = sums.at(r + dir);
           if (v1 < 0.0) return static_cast<double>(r);
           if (v1 < half) return r + dir * (v0 - half) / std::max(1e-9, v0 - v1);
           r += dir;
@@ -2109,6 +2156,16 @@ int reread_twin_columns(Profile& pr, const cv::Mat& img, const Roi& roi,
     a = b + 1;
   }
   return reread;
+}
+
+}  // namespace
+
+int reread_twin_columns(Profile& pr, const cv::Mat& img, const Roi& roi,
+                        const TriangulationTable& table, std::uint8_t* marks) {
+  if (marks == nullptr || img.empty() || (img.type() != CV_8UC1 && img.type() != CV_16UC1))
+    return 0;
+  return img.type() == CV_8UC1 ? reread_twins<std::uint8_t>(pr, img, roi, table, marks)
+                               : reread_twins<std::uint16_t>(pr, img, roi, table, marks);
 }
 
 int drop_marked_points(Profile& pr, const std::uint8_t* marks) {
