@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -2089,15 +2090,17 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
       if (!sums.has(sums.first())) continue;
       const int first = sums.first(), last = sums.last();
       const bool tabled = last - first + 1 <= kMaxSumRows;
-      double lowest;
+      double lowest, highest = std::numeric_limits<double>::infinity();
       if (tabled) {
-        int low = sums(first);
+        int low = sums(first), high = low;
         for (int r = first; r <= last; ++r) {
           const int v = sums(r);
           tab[static_cast<std::size_t>(r - first)] = v;
           low = std::min(low, v);
+          high = std::max(high, v);
         }
         lowest = low;
+        highest = high;
       } else {
         lowest = sums.lowest(first, last);
       }
@@ -2110,6 +2113,8 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
       // neighbours have sums): one pass down the column, a row's local
       // maximum test first (most rows fail it).
       const double bright = std::max(pr.detect_peak, run_peak);
+      // (No row can be as bright where the column's brightest is not.)
+      if ((highest - lowest) / 3.0 < bright) continue;
       const int r_min = roi.y + 2, r_max = roi.y + img.rows - 3;
       int best = -1;
       double best_d = 0.0;
