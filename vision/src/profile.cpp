@@ -1599,15 +1599,15 @@ namespace {
 // last point of its run, consecutive points at most kRunGapColumns apart
 // whose rows step at most kRunStepPx per column (beyond the steepest face
 // the extractor follows, 3 rows a column) or kRunStepFwhm of the wider FWHM;
-// the run's point count and the median peak and FWHM of its first
-// kMaxRunPoints points.
+// the run's point count (of its first kMaxRunPoints points); run_medians:
+// their median peak and FWHM.
+constexpr int kMaxRunPoints = 64;
 struct PointRun {
   int last, points;
-  float peak, width;
+  float peak = 0.0f, width = 0.0f;
 };
 PointRun point_run(const Profile& pr, int a) {
   constexpr float kRunStepPx = 4.0f, kRunStepFwhm = 0.4f, kRunGapColumns = 3.0f;
-  constexpr int kMaxRunPoints = 64;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
@@ -1620,13 +1620,16 @@ PointRun point_run(const Profile& pr, int a) {
       break;
     ++b;
   }
+  return {b, std::min(b - a + 1, kMaxRunPoints)};
+}
+void run_medians(const Profile& pr, int a, PointRun* run) {
   float pk[kMaxRunPoints], wd[kMaxRunPoints];
-  int m = 0;
-  for (int i = a; i <= b && m < kMaxRunPoints; ++i, ++m) {
-    pk[m] = pr.peak[static_cast<std::size_t>(i)];
-    wd[m] = width(i);
+  for (int m = 0; m < run->points; ++m) {
+    pk[m] = pr.peak[static_cast<std::size_t>(a + m)];
+    wd[m] = pr.width_px[static_cast<std::size_t>(a + m)];
   }
-  return {b, m, median_of(pk, m), median_of(wd, m)};
+  run->peak = median_of(pk, run->points);
+  run->width = median_of(wd, run->points);
 }
 
 template <typename T>
@@ -1649,7 +1652,8 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   int run_count = 0;
   std::array<int, kMaxSumRows> sums3;
   for (int a = 0; a < n;) {
-    const PointRun run = point_run(pr, a);
+    PointRun run = point_run(pr, a);
+    run_medians(pr, a, &run);
     const int b = run.last, m = run.points;
     const float run_peak = run.peak, run_width = run.width;
     const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
@@ -1861,15 +1865,17 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
   std::array<int, kMaxSumRows> sums3;
   int marked = 0;
   for (int a = 0; a < n;) {
-    const PointRun run = point_run(pr, a);
+    PointRun run = point_run(pr, a);
     const int b = run.last, m = run.points;
+    // (A run of under kMinRunPoints has no slope of its own to compare; one
+    // of over kWalkColumns points, more than the walk can find as evidence.)
+    const bool walked = m >= kMinRunPoints && m <= kWalkColumns;
+    if (walked) run_medians(pr, a, &run);
     const float run_peak = run.peak, run_width = run.width;
     const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
     bool twin = false;
-    // (A run of under kMinRunPoints has no slope of its own to compare; one
-    // of over kWalkColumns points, more than the walk can find as evidence.)
     const int need = std::max(kMinTwinColumns, m);
-    for (int dir = -1; dir <= 1 && !twin && m >= kMinRunPoints && m <= kWalkColumns; dir += 2) {
+    for (int dir = -1; dir <= 1 && !twin && walked; dir += 2) {
       const int end = dir > 0 ? b : a;
       double sc = 0, sr = 0, scc = 0, scr = 0;  // the course: row on column
       int nf = 0;
