@@ -1908,8 +1908,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         for (int r = static_cast<int>(std::floor(pred - tol));
              r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
           const double v = sums.at(r);
-          if (v > best_s && v >= sums.at(r - 1) &&
-              v >= sums.at(r + 1)) {
+          if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
             best_s = v;
             best = r;
           }
@@ -2035,14 +2034,6 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
   return marked;
 }
 
-// In a twin's run, a column that also holds another line holds the section's
-// light (the stripe beside its copy, which the extractor passed over: on a
-// clipped plate the wider copy holds more light): the point is read again
-// from the line nearest the stripe's course there (the row between the
-// unmarked points on either side of the run, or of the nearer one), its
-// centre the middle of its half-maximum crossings, and kept (marks cleared).
-// Returns the points read again.
-
 }  // namespace
 
 int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
@@ -2054,6 +2045,13 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
                                : mark_twins<std::uint16_t>(pr, img, roi, marks);
 }
 
+// In a twin's run, a column that also holds another line holds the section's
+// light (the stripe beside its copy, which the extractor passed over: on a
+// clipped plate the wider copy holds more light): the point is read again
+// from the line nearest the stripe's course there (the row between the
+// unmarked points on either side of the run, or of the nearer one), its
+// centre the middle of its half-maximum crossings, and kept (marks cleared).
+// Returns the points read again.
 namespace {
 
 template <typename T>
