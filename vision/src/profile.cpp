@@ -1632,6 +1632,52 @@ void run_medians(const Profile& pr, int a, PointRun* run) {
   run->width = median_of(wd, run->points);
 }
 
+// The second line beside the stripe in a walked column (mark_runs,
+// mark_twins): the brightest local maximum of the column's 3-row sums within
+// tol rows of the course's row pred, at least kApartFwhm of the stripe
+// point's FWHM (and kApartMinPx) from its row (checked first: along the
+// stripe's own course the maximum is the stripe, and the walk ends
+// cheaply), its contrast over the lowest sum within 3 FWHM + 2 rows (one
+// sliding sum; best has a sum, so the range holds one) at least the
+// extractor's weakest and at most max_contrast, with a dip between it and
+// the stripe of kProminence of that contrast: the rows from best towards
+// the stripe's, up to the first whose sum is low enough (the lowest only
+// falls) or the image's edge (no sums beyond). Its row, or -1.
+template <typename T>
+int second_line_row(const ColumnSums3<T>& sums, double pred, double tol, float p_row, float p_width,
+                    float run_width, double detect_peak, double max_contrast) {
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
+  int best = -1;
+  double best_s = -1.0;
+  for (int r = static_cast<int>(std::floor(pred - tol));
+       r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
+    const double v = sums.at(r);
+    if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
+      best_s = v;
+      best = r;
+    }
+  }
+  if (best < 0 || std::abs(best - p_row) < std::max(kApartMinPx, kApartFwhm * p_width)) return -1;
+  const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
+  const double bg =
+      std::min(best_s, static_cast<double>(sums.lowest(std::max(best - reach, sums.first()),
+                                                       std::min(best + reach, sums.last()))));
+  const double contrast = (best_s - bg) / 3.0;
+  if (!(contrast <= max_contrast && contrast >= detect_peak)) return -1;
+  double dip = best_s;
+  bool prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+  const int stripe_r = static_cast<int>(std::lround(p_row));
+  const int step = stripe_r > best ? 1 : -1;
+  for (int r = best; !prominent && r != stripe_r && sums.has(r); r += step) {
+    const double v = sums(r);
+    if (v < dip) {
+      dip = v;
+      prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
+    }
+  }
+  return prominent ? best : -1;
+}
+
 template <typename T>
 int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   const int n = pr.count;
@@ -1639,7 +1685,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   constexpr int kMinTwinColumns = 3, kMaxTwinColumns = 8;
   constexpr int kMaxMissed = 2;
   constexpr double kDimmer = 0.7;
-  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4,
                    kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
   constexpr int kFitPoints = 6;
@@ -1715,50 +1761,9 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         const double den = nf * scc - sc * sc;
         const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
         const double pred = last_r + slope * (c - last_c);
-        int best = -1;
-        double best_s = -1.0;
-        for (int r = static_cast<int>(std::floor(pred - tol));
-             r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
-          const double v = sums.at(r);
-          if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
-            best_s = v;
-            best = r;
-          }
-        }
-        if (best < 0) {
-          if (++missed > kMaxMissed) break;
-          continue;
-        }
-        // Apart from the stripe (checked first: along the stripe's own
-        // course the maximum is the stripe, and the walk ends cheaply).
-        bool second = std::abs(best - p_row) >= std::max(kApartMinPx, kApartFwhm * p_width);
-        if (second) {
-          // Its contrast over the lowest 3-row mean within 3 FWHM (best has
-          // a sum: the range holds a row with one).
-          const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, p_width))) + 2;
-          const double bg = std::min(
-              best_s, static_cast<double>(sums.lowest(std::max(best - reach, sums.first()),
-                                                      std::min(best + reach, sums.last()))));
-          const double contrast = (best_s - bg) / 3.0;
-          second = contrast <= kDimmer * p_peak && contrast >= pr.detect_peak;
-          if (second) {
-            // The dip between it and the stripe: the rows from best towards
-            // the stripe's, up to the first whose sum is low enough (the
-            // lowest only falls) or the image's edge (no sums beyond).
-            double dip = best_s;
-            bool prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
-            const int stripe_r = static_cast<int>(std::lround(p_row));
-            const int step = stripe_r > best ? 1 : -1;
-            for (int r = best; !prominent && r != stripe_r && sums.has(r); r += step) {
-              const double v = sums(r);
-              if (v < dip) {
-                dip = v;
-                prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
-              }
-            }
-            second = prominent;
-          }
-        }
+        const int best = second_line_row(sums, pred, tol, p_row, p_width, run_width, pr.detect_peak,
+                                         kDimmer * p_peak);
+        const bool second = best >= 0;
         if (!second) {
           if (++missed > kMaxMissed) break;
           continue;
@@ -1855,7 +1860,7 @@ template <typename T>
 int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
   const int n = pr.count;
   constexpr int kWalkColumns = 24, kMinTwinColumns = 8, kMaxMissed = 2;
-  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
   constexpr double kSlopeSigmas = 3.0, kCentreNoisePx = 0.3, kSlopeFloorPx = 0.03;
   constexpr int kFitPoints = 6, kMinRunPoints = 3;
@@ -1903,44 +1908,9 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         const double den = nf * scc - sc * sc;
         const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
         const double pred = last_r + slope * (c - last_c);
-        int best = -1;
-        double best_s = -1.0;
-        for (int r = static_cast<int>(std::floor(pred - tol));
-             r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
-          const double v = sums.at(r);
-          if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
-            best_s = v;
-            best = r;
-          }
-        }
-        bool second =
-            best >= 0 && std::abs(best - row(j)) >= std::max(kApartMinPx, kApartFwhm * width(j));
-        if (second) {
-          // Its contrast over the lowest sum within reach (one sliding sum),
-          // then the dip between it and the stripe: the rows from best
-          // towards the stripe's, up to the first whose sum is low enough
-          // (the lowest only falls).
-          const int reach = static_cast<int>(std::ceil(3.0 * std::max(run_width, width(j)))) + 2;
-          const double bg = std::min(
-              best_s, static_cast<double>(sums.lowest(std::max(best - reach, sums.first()),
-                                                      std::min(best + reach, sums.last()))));
-          const double contrast = (best_s - bg) / 3.0;
-          second = contrast >= pr.detect_peak;
-          if (second) {
-            double dip = best_s;
-            bool prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
-            const int stripe_r = static_cast<int>(std::lround(row(j)));
-            const int step = stripe_r > best ? 1 : -1;
-            for (int r = best; !prominent && r != stripe_r && sums.has(r); r += step) {
-              const double v = sums(r);
-              if (v < dip) {
-                dip = v;
-                prominent = (best_s - dip) / 3.0 >= kProminence * contrast;
-              }
-            }
-            second = prominent;
-          }
-        }
+        const int best = second_line_row(sums, pred, tol, row(j), width(j), run_width,
+                                         pr.detect_peak, std::numeric_limits<double>::infinity());
+        const bool second = best >= 0;
         if (!second) {
           if (++missed > kMaxMissed) break;
           continue;
