@@ -1632,6 +1632,40 @@ void run_medians(const Profile& pr, int a, PointRun* run) {
   run->width = median_of(wd, run->points);
 }
 
+// A reflection walk's course (mark_runs, mark_twin_runs): least squares of
+// row on column through the run's last kFitPoints points from its end, then
+// through the second line's rows as the walk finds them; its row at a
+// column, continued from the last point it went through at its slope.
+class WalkCourse {
+ public:
+  WalkCourse(const Profile& pr, int a, int b, int end, int dir)
+      : last_c_(pr.column[static_cast<std::size_t>(end)]),
+        last_r_(pr.row_px[static_cast<std::size_t>(end)]) {
+    constexpr int kFitPoints = 6;
+    for (int k = 0; k < kFitPoints; ++k) {
+      const int i = end - dir * k;
+      if (i < a || i > b) break;
+      add(pr.column[static_cast<std::size_t>(i)], pr.row_px[static_cast<std::size_t>(i)]);
+    }
+  }
+  double row_at(int c) const {
+    const double den = nf_ * scc_ - sc_ * sc_;
+    const double slope = nf_ >= 2 && den > 1e-9 ? (nf_ * scr_ - sc_ * sr_) / den : 0.0;
+    return last_r_ + slope * (c - last_c_);
+  }
+  void through(int c, int r) {
+    add(c, r);
+    last_c_ = c;
+    last_r_ = r;
+  }
+
+ private:
+  void add(double c, double r) { sc_ += c, sr_ += r, scc_ += c * c, scr_ += c * r, ++nf_; }
+  double sc_ = 0, sr_ = 0, scc_ = 0, scr_ = 0;
+  int nf_ = 0;
+  double last_c_, last_r_;
+};
+
 // The second line beside the stripe in a walked column (mark_runs,
 // mark_twins): the brightest local maximum of the column's 3-row sums within
 // tol rows of the course's row pred, at least kApartFwhm of the stripe
@@ -1688,7 +1722,6 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4,
                    kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
-  constexpr int kFitPoints = 6;
   constexpr int kMaxRuns = 128;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
@@ -1726,18 +1759,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         }
         if (avail < need || !(run_peak <= kDimmer * brightest)) continue;
       }
-      // The course: least squares of row on column.
-      double sc = 0, sr = 0, scc = 0, scr = 0;
-      int nf = 0;
-      const auto add = [&](double c, double r) {
-        sc += c, sr += r, scc += c * c, scr += c * r, ++nf;
-      };
-      for (int k = 0; k < kFitPoints; ++k) {
-        const int i = end - dir * k;
-        if (i < a || i > b) break;
-        add(col(i), row(i));
-      }
-      double last_c = col(end), last_r = row(end);
+      WalkCourse course(pr, a, b, end, dir);
       int found = 0, missed = 0;
       float lit_peak[kWalkColumns];
       int j = end + dir;  // the profile point in the walked column
@@ -1758,9 +1780,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           continue;
         }
         const ColumnSums3<T> sums(img, roi, c);
-        const double den = nf * scc - sc * sc;
-        const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
-        const double pred = last_r + slope * (c - last_c);
+        const double pred = course.row_at(c);
         const int best = second_line_row(sums, pred, tol, p_row, p_width, run_width, pr.detect_peak,
                                          kDimmer * p_peak);
         const bool second = best >= 0;
@@ -1770,9 +1790,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         }
         missed = 0;
         lit_peak[found++] = p_peak;
-        add(c, best);
-        last_c = c;
-        last_r = best;
+        course.through(c, best);
       }
       twin = found >= need && run_peak <= kDimmer * median_of(lit_peak, found);
     }
@@ -1863,7 +1881,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
   constexpr double kSlopeSigmas = 3.0, kCentreNoisePx = 0.3, kSlopeFloorPx = 0.03;
-  constexpr int kFitPoints = 6, kMinRunPoints = 3;
+  constexpr int kMinRunPoints = 3;
   const auto col = [&](int i) { return pr.column[static_cast<std::size_t>(i)]; };
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
@@ -1882,17 +1900,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
     const int need = std::max(kMinTwinColumns, m);
     for (int dir = -1; dir <= 1 && !twin && walked; dir += 2) {
       const int end = dir > 0 ? b : a;
-      double sc = 0, sr = 0, scc = 0, scr = 0;  // the course: row on column
-      int nf = 0;
-      const auto add = [&](double c, double r) {
-        sc += c, sr += r, scc += c * c, scr += c * r, ++nf;
-      };
-      for (int k = 0; k < kFitPoints; ++k) {
-        const int i = end - dir * k;
-        if (i < a || i > b) break;
-        add(col(i), row(i));
-      }
-      double last_c = col(end), last_r = row(end);
+      WalkCourse course(pr, a, b, end, dir);
       int found = 0, missed = 0;
       double wc[kWalkColumns], w2[kWalkColumns], ws[kWalkColumns];
       int j = end + dir;
@@ -1905,9 +1913,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
         const ColumnSums3<T> sums(img, roi, c);
-        const double den = nf * scc - sc * sc;
-        const double slope = nf >= 2 && den > 1e-9 ? (nf * scr - sc * sr) / den : 0.0;
-        const double pred = last_r + slope * (c - last_c);
+        const double pred = course.row_at(c);
         const int best = second_line_row(sums, pred, tol, row(j), width(j), run_width,
                                          pr.detect_peak, std::numeric_limits<double>::infinity());
         const bool second = best >= 0;
@@ -1920,9 +1926,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         w2[found] = best;
         ws[found] = row(j);
         ++found;
-        add(c, best);
-        last_c = c;
-        last_r = best;
+        course.through(c, best);
       }
       // The evidence at least as long as the run (a long run is more likely
       // the section whose course only crosses a copy beside the other plate).
