@@ -3,7 +3,8 @@
 // (PSF, speckle, wall lighting). Scenes are drawn at random from the
 // documented ranges with a committed seed (SEAMTRACK_VISION_SEED=N draws an
 // out-of-sample set, figures only; SEAMTRACK_XRENDER_FRAMES sets the frames
-// per joint and preset; SEAMTRACK_XRENDER_DUMP=DIR writes the frames that
+// per joint and preset, SEAMTRACK_XRENDER_JOINT=lap runs one joint's;
+// SEAMTRACK_XRENDER_DUMP=DIR writes the frames that
 // are not ok or more than kReportMm off as PNG; SEAMTRACK_VISION_VERBOSE
 // prints them, and with SEAMTRACK_XRENDER_SIM also the pipeline's answer on
 // the same scene rendered by sim/ with its clean preset (noisy for the noisy
@@ -212,8 +213,7 @@ struct Figures {
   double rms_z() const { return good ? std::sqrt(s2_z / good) : 0.0; }
 };
 
-Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType joint, int set,
-            int frames, std::uint64_t seed) {
+PipelineConfig joint_config(const SensorModel& model, JointType joint) {
   PipelineConfig cfg;
   cfg.sensor = model;
   cfg.seam.joint = joint;
@@ -222,24 +222,56 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
   cfg.seam.max_gap_mm = joint == JointType::kButt      ? 1.05
                         : joint == JointType::kVGroove ? 0.65
                                                        : 1.0;
+  return cfg;
+}
+
+// The scenes of a joint and preset, in the order run() measures them.
+class SceneStream {
+ public:
+  SceneStream(const SensorModel& model, JointType joint, int set, std::uint64_t seed)
+      : model_(model),
+        joint_(joint),
+        set_(set),
+        u_{std::mt19937_64(seed * 1000003u + static_cast<unsigned>(joint) * 101u +
+                           static_cast<unsigned>(set))} {}
+  // The next scene whose seam is in the view (a margin of 30 columns, 5
+  // rows; others are drawn again), with its seam point and image position.
+  Drawn next(Eigen::Vector3d& truth, Eigen::Vector2d& at) {
+    for (;;) {
+      Drawn d = draw(u_, joint_, set_);
+      truth = xrender::seam_point_S(d.scene);
+      const auto q = model_.project_S(truth);
+      if (!q || q->x() < 30 || q->x() > model_.roi.width - 31 || q->y() < 5 ||
+          q->y() > model_.roi.height - 6)
+        continue;
+      at = *q;
+      return d;
+    }
+  }
+
+ private:
+  const SensorModel& model_;
+  JointType joint_;
+  int set_;
+  Uniform u_;
+};
+
+Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType joint, int set,
+            int frames, std::uint64_t seed) {
+  const PipelineConfig cfg = joint_config(model, joint);
   Pipeline pipeline(cfg);
   PipelineDetail detail(pipeline);
   const bool verbose = std::getenv("SEAMTRACK_VISION_VERBOSE") != nullptr;
   const char* dump = std::getenv("SEAMTRACK_XRENDER_DUMP");
-  Uniform u{std::mt19937_64(seed * 1000003u + static_cast<unsigned>(joint) * 101u +
-                            static_cast<unsigned>(set))};
+  SceneStream scenes(model, joint, set, seed);
   const std::string jname(seamtrack::to_string(joint));
   Figures f;
   int worst_k = -1;
   std::string worst_line;
   for (int k = 0; k < frames;) {
-    const Drawn d = draw(u, joint, set);
-    const Eigen::Vector3d truth = xrender::seam_point_S(d.scene);
-    // The seam must be in the view (a margin of 30 columns, 5 rows): else draw again.
-    const auto q = model.project_S(truth);
-    if (!q || q->x() < 30 || q->x() > model.roi.width - 31 || q->y() < 5 ||
-        q->y() > model.roi.height - 6)
-      continue;
+    Eigen::Vector3d truth;
+    Eigen::Vector2d image_at;
+    const Drawn d = scenes.next(truth, image_at);
     const cv::Mat img = xrender::render(rays, model, d.scene);
     const SeamMeasurement m = pipeline.process(img, model.roi, &detail);
     ++f.n;
@@ -266,7 +298,7 @@ Figures run(const SensorModel& model, const xrender::RayTable& rays, JointType j
                   "%+.4f z %+.4f gap %.3f",
                   jname.c_str(), kSetNames[set], k, d.alpha_deg, w.gap_mm, w.mismatch_mm, w.step_mm,
                   w.opening_angle_rad / kDeg, w.depth_mm, d.shiny ? "shiny" : "diffuse", truth.y(),
-                  truth.z(), q->x(), d.scene.sheet_sigma_mm, d.scene.peak,
+                  truth.z(), image_at.x(), d.scene.sheet_sigma_mm, d.scene.peak,
                   std::string(to_string(m.status)).c_str(), m.quality, ey, ez, m.gap_mm);
     const bool report = m.status != SeamStatus::kOk || err > kReportMm;
     if (m.status == SeamStatus::kOk && err > kReportMm && err >= f.max_err - 1e-12) {
@@ -345,7 +377,9 @@ TEST(CrossRender, Joints) {
   const xrender::RayTable rays(model, 3);
   const std::uint64_t seed = seed_from_env();
   const int frames = frames_from_env();
+  const char* only = std::getenv("SEAMTRACK_XRENDER_JOINT");  // diagnosis: one joint's sets
   for (int j = 0; j < 4; ++j) {
+    if (only && to_string(static_cast<JointType>(j)) != only) continue;
     for (int set = 0; set < kSets; ++set) {
       const Figures f = run(model, rays, static_cast<JointType>(j), set, frames, seed);
       if (seed != kDefaultSeed) continue;  // another seed: figures only
@@ -355,6 +389,37 @@ TEST(CrossRender, Joints) {
         EXPECT_LE(std::max(f.rms_y(), f.rms_z()), kMaxCleanRmsMm) << j;
       }
     }
+  }
+}
+
+// A lap plate whose roughness bends it (the rough preset's speckle) splits
+// into two lines that meet point to point; read as a lap step, the split
+// was reported ok 5.3 mm (seed 29, rough frame 81, q 0.63) and 1.8 mm
+// (seed 32, rough frame 144, q 0.58) from the upper plate's edge, and with
+// the step taken where the lines meet, 5.5 mm (seed 22, rough frame 2, q
+// 0.65). Such lines are one surface, not a lap.
+struct XFrame {
+  std::uint64_t seed;
+  int k;  // as the verbose lines number the set's frames
+};
+constexpr XFrame kLapSplitFrames[] = {{29, 81}, {32, 144}, {22, 2}};
+
+TEST(CrossRender, ALapPlateSplitByItsRoughnessIsNoStep) {
+  const SensorModel model = test::default_sensor();
+  const xrender::RayTable rays(model, 3);
+  constexpr int kRough = 2;
+  Pipeline pipeline(joint_config(model, JointType::kLap));
+  for (const XFrame& fr : kLapSplitFrames) {
+    SceneStream scenes(model, JointType::kLap, kRough, fr.seed);
+    Eigen::Vector3d truth;
+    Eigen::Vector2d at;
+    Drawn d;
+    for (int k = 0; k <= fr.k; ++k) d = scenes.next(truth, at);
+    const SeamMeasurement m = pipeline.process(xrender::render(rays, model, d.scene), model.roi);
+    const double err = std::hypot(m.p_S.y() - truth.y(), m.p_S.z() - truth.z());
+    EXPECT_TRUE(m.status != SeamStatus::kOk || err <= kWrongMm)
+        << "seed " << fr.seed << " frame " << fr.k << ": " << to_string(m.status) << " q "
+        << m.quality << " " << err << " mm off";
   }
 }
 

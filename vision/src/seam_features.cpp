@@ -2832,6 +2832,14 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         const Eigen::Vector2d g = start_edge(pr, b) - end_edge(pr, a);
         const double along = g.dot(t);
         if (along < -0.1) return;  // overlapping pieces are not two plates
+        // Lap: the upper plate ends in an edge, where the profile jumps
+        // (farther than a chain's max_jump_mm: the edge's shadow) or runs
+        // down the lit edge face (a line of its own, for_each_plate_pair
+        // pairs across it). Two lines that meet point to point in one
+        // chain are one surface the segmenter split: a lap plate bent by
+        // its roughness was read as a step 5.3 mm from the upper plate's
+        // edge (CrossRender.ALapPlateSplitByItsRoughnessIsNoStep).
+        if (p.joint == JointType::kLap && contiguous(pr, a, b)) return;
         // Butt: a contiguous split's step is its offset where the lines
         // meet (their centroids' offset grows with the angle between two
         // long lines: a kink 1.4 mm from the seam read as a 0.11 mm step).
