@@ -813,6 +813,33 @@ TEST(VGrooveSteep, BothRootEdgesSeenMakeTheLightBetweenThemNoClutter) {
   }
 }
 
+// A hard frame (seed 27 frame 67, flagged: a dropout hides the root) whose
+// -y face's top lost 18 columns to a second dropout: between the top plate's
+// light and the face's they hold a ghost's flat run in the groove's open
+// space over the face, where no surface lies. A dropout darkens the stripe,
+// not its reflection: the frame loses columns, and the dark stretch between
+// the faces' ends (read as a 0.60 mm root gap for a 0.07 mm one, the root
+// 0.30 mm off at q 0.86 without this) may be a dropout too. No land wall
+// shows an edge: the root lies anywhere from the ends' height down to the
+// faces' intersection, and the seam is refused (v_groove_top_edge_dark_mm
+// as evidence for v_groove_hidden_root_factor). A face's top lost without
+// light over the face (too faint) is no such evidence:
+// VGrooveEnds.ALineThatMeetsItsTopPlateInsideThePlatesLightIsNoFace.
+TEST(VGrooveSteep, AReflectionOverAFacesDarkTopEdgeShowsADropout) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 27, 67);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.expect_flag);  // the dropout over the root
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+  EXPECT_GT(m.gap_mm, r.truth.seam.gap_mm + 0.3);  // the dropout read as the root gap
+  EXPECT_FALSE(d.features.v_groove_edges_seen);
+  EXPECT_EQ(d.features.v_groove_geometry.hidden_root, 0.0);
+  EXPECT_NE(m.status, SeamStatus::kOk) << "q " << m.quality;
+}
+
 // What one hard frame can decide (test::VGrooveBound, [vgroove-hard-bound]):
 // rendered hard V-grooves (60 deg, 2 mm deep) whose random dropouts lie away
 // from the seam, so that the class comes from the root's own evidence. A

@@ -2522,6 +2522,49 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
   return widest;
 }
 
+// The columns at a V-groove's top edge that lost the face's light to a
+// dropout: the widest stretch (in columns, times the plate's column pitch:
+// the face's depth between its points is no width) between two points on
+// either line (within tol), walking from the face's top point (index
+// face_top) away from the groove (step) to the first point on the plate's
+// line, that holds kTopEdgeAirPoints or more points in the groove's open
+// space over the face (in front of the face's line, behind the plate's, by
+// more than tol). No surface lies there: that light is a reflection's (or
+// spatter's), seen where the face's is not. A dropout darkens the stripe
+// but not a reflection of it (the assumption of mark_reflections); a face
+// too faint for the extractor leaves its columns empty (a ghost across
+// such a face reads as a dropout too). Such a stretch is, as a hole inside
+// a top plate is (v_groove_plate_hole_mm), evidence that the frame loses
+// columns, and so that the root's may be lost too (hard seed 27 frame 67: a
+// dropout over the -y face's top, 18 columns holding a ghost's flat run
+// over the face, and another over the root read as a 0.60 mm root gap for
+// a 0.07 mm one, the root 0.30 mm off at q 0.86). One such point is no run
+// (spatter). 0 where no stretch holds them or no point of the plate's line
+// is met.
+constexpr int kTopEdgeAirPoints = 2;
+double v_groove_top_edge_dark_mm(const Profile& pr, const Segment& plate, const Segment& face,
+                                 int face_top, int step, double tol) {
+  const auto col = [&](int i) { return static_cast<double>(pr.column[static_cast<std::size_t>(i)]); };
+  const double pitch = column_pitch_mm(pr, plate);
+  const Eigen::Vector2d n_face = normal_to_sensor(face.dir), n_plate = normal_to_sensor(plate.dir);
+  double widest = 0.0;
+  int lit = face_top;  // the last point on either line
+  int air = 0;         // points since it in the groove's open space over the face
+  for (int i = face_top + step; i >= 0 && i < pr.count; i += step) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const bool on_plate = std::abs(plate.distance(q)) <= tol;
+    if (!on_plate && std::abs(face.distance(q)) > tol) {
+      air += n_face.dot(q - face.centroid) > tol && n_plate.dot(q - plate.centroid) < -tol;
+      continue;
+    }
+    if (air >= kTopEdgeAirPoints) widest = std::max(widest, std::abs(col(i) - col(lit)) * pitch);
+    if (on_plate) return widest;
+    lit = i;
+    air = 0;
+  }
+  return 0.0;
+}
+
 // A V face runs from the root up to its top plate: the face's line meets
 // the plate's line at the groove's top edge, and the plate's light begins
 // there (or farther out, where a dropout or the edge's shadow took the
@@ -3969,12 +4012,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // Lost columns inside the top plates: a dropout this frame has, which
       // may hide the root too (v_groove_hidden_root_factor).
       const double tol_hole = 3.0 * p.noise_ref_mm;
+      // So do columns at the groove's top edges lit on neither the plate's
+      // nor the face's line (v_groove_top_edge_dark_mm).
       const double v_hole = std::max(
-          ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole, +1)
-                  : 0.0,
-          tb >= 0 ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1,
-                                           tol_hole, -1)
-                  : 0.0);
+          {ta >= 0 ? v_groove_plate_hole_mm(pr, plate_a, ranges_pa, 0, a.first - 1, tol_hole, +1)
+                   : 0.0,
+           tb >= 0 ? v_groove_plate_hole_mm(pr, plate_b, ranges_pb, b.last + 1, pr.count - 1,
+                                            tol_hole, -1)
+                   : 0.0,
+           ta >= 0 ? v_groove_top_edge_dark_mm(pr, plate_a, a0, a0.first, -1, tol_hole) : 0.0,
+           tb >= 0 ? v_groove_top_edge_dark_mm(pr, plate_b, b0, b0.last, +1, tol_hole) : 0.0});
       double q_hidden_root =
           v_groove_hidden_root_factor(wall_seen, v_hole, h_root, f.root_from_track);
       // A root read without a gap whose faces' last columns hold a lit gap
