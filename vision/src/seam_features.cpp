@@ -2544,7 +2544,9 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
 constexpr int kTopEdgeAirPoints = 2;
 double v_groove_top_edge_dark_mm(const Profile& pr, const Segment& plate, const Segment& face,
                                  int face_top, int step, double tol) {
-  const auto col = [&](int i) { return static_cast<double>(pr.column[static_cast<std::size_t>(i)]); };
+  const auto col = [&](int i) {
+    return static_cast<double>(pr.column[static_cast<std::size_t>(i)]);
+  };
   const double pitch = column_pitch_mm(pr, plate);
   const Eigen::Vector2d n_face = normal_to_sensor(face.dir), n_plate = normal_to_sensor(plate.dir);
   double widest = 0.0;
