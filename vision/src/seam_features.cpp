@@ -2311,12 +2311,20 @@ struct InnerPoints {
   // (each piece's positions clipped to [lo, hi) before its loop).
   template <class F>
   void for_each(const PieceRanges& r, F&& visit) const {
+    for_each_run(r, [&](int i, int n) {
+      for (const int end = i + n; i < end; ++i) visit(i);
+    });
+  }
+  // The same positions as runs of consecutive profile indices: run(i, n)
+  // for the n indices from i (n > 0), in order.
+  template <class F>
+  void for_each_run(const PieceRanges& r, F&& run) const {
     int pos = 0;
     for (int k = 0; k < r.count; ++k) {
       const int q = order[k];
       const int count = std::max(0, r.last[q] - r.first[q] + 1);
       const int from = std::max(pos, lo), to = std::min(pos + count, hi);
-      for (int at = from; at < to; ++at) visit(r.first[q] + (at - pos));
+      if (to > from) run(r.first[q] + (from - pos), to - from);
       pos += count;
     }
   }
@@ -2329,32 +2337,59 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   const int lo = ip.lo, hi = ip.hi;  // positions used
   if (hi - lo < 2 * W) return 0.0;
   const double clip = 4.0 * p.noise_ref_mm;
-  const auto for_each = [&](auto&& visit) {
-    ip.for_each(r, [&](int i) { visit(std::clamp(line.distance(pr.yz(i)), -clip, clip)); });
+  // Segment::distance's arithmetic on the arrays (the same bits).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = line.centroid.x(), cz = line.centroid.y(), dx = line.dir.x(), dy = line.dir.y();
+  const auto value = [&](int i) {
+    return std::clamp(dx * (z[i] - cz) - dy * (y[i] - cy), -clip, clip);
   };
   // One pass: the values' sums (for their spread) and, in a ring holding at
   // least the last 2W values (a power of two: the index a mask), left: the
-  // W before the split, right: the W after.
+  // W before the split, right: the W after. Three loops, one per stage of
+  // the ring (filling right, filling left, full), instead of tests at every
+  // point; best is the largest |right - left|, divided by W once at the end
+  // (a correctly rounded division by W > 0 keeps the order: the same bits).
   constexpr int kRing = 64;
   static_assert(kRing >= 2 * W && (kRing & (kRing - 1)) == 0);
   std::array<double, kRing> ring{};
   double s2 = 0.0, s1 = 0.0;
   double left = 0.0, right = 0.0, best = 0.0;
   int count = 0;
-  for_each([&](double v) {
-    s1 += v;
-    s2 += v * v;
-    right += v;
-    if (count >= W) {
+  ip.for_each_run(r, [&](int i, int n) {
+    const int end = i + n;
+    for (; i < end && count < W; ++i, ++count) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+    }
+    for (; i < end && count < 2 * W; ++i) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
       const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
       right -= moved;
       left += moved;
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+      if (++count == 2 * W) best = std::max(best, std::abs(right - left));
     }
-    if (count >= 2 * W) left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
-    ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
-    ++count;
-    if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
+    for (; i < end; ++i, ++count) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
+      const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
+      right -= moved;
+      left += moved;
+      left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+      best = std::max(best, std::abs(right - left));
+    }
   });
+  best /= W;
   const int m = hi - lo;
   const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
   const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
