@@ -24,6 +24,12 @@ namespace {
                                             double* y, double* z) {
   table.reader().lanes4_avx2(u0, lanes, x, y, z);
 }
+// prepare8_avx2 from a function built for AVX2, as build_profile calls it.
+[[gnu::target("avx2")]] int prepare8_avx2_of(const TriangulationTable& table, int u0,
+                                             const float* v, TriangulationTable::Lanes4& lo,
+                                             TriangulationTable::Lanes4& hi) {
+  return table.reader().prepare8_avx2(u0, v, lo, hi);
+}
 bool cpu_has_avx2() {
   return __builtin_cpu_supports("avx2") != 0;
 }
@@ -252,6 +258,44 @@ TEST(Triangulation, BuildProfileMarksTheRoiCutNeighboursByTheirDefinition) {
   EXPECT_GT(after, 300);
   EXPECT_GT(both, 20);
 }
+
+#if SEAMTRACK_TRIANGULATION_AVX2
+// The eight-column prepare (build_profile's with AVX2) gives two
+// four-column prepares' lanes bit for bit (weights, nodes, ok), and its ok
+// bits are theirs: rows inside, near and beyond the region's edges,
+// columns straddling its sides, non-finite rows.
+TEST(Triangulation, EightColumnPrepareEqualsTwoFourColumnOnes) {
+  if (!cpu_has_avx2()) GTEST_SKIP() << "no AVX2";
+  const SensorModel model = test::default_sensor();
+  const Roi region{100, 50, 64, 32};
+  const TriangulationTable table(model, region);
+  std::mt19937 rng(20);  // fixed seed
+  std::uniform_real_distribution<float> inside(region.y - 0.5f, region.y + region.height - 0.5f);
+  std::uniform_real_distribution<float> around(region.y - 3.0f, region.y + region.height + 3.0f);
+  int all_in = 0, some_out = 0;
+  for (int round = 0; round < 2000; ++round) {
+    const int u0 = region.x - 8 + static_cast<int>(rng() % (region.width + 8));
+    float v[8];
+    for (float& r : v) r = round % 3 == 0 ? around(rng) : inside(rng);
+    if (round % 50 == 0) v[round / 50 % 8] = std::numeric_limits<float>::quiet_NaN();
+    if (round % 70 == 0) v[0] = region.y - 0.5f;                  // the first row's edge
+    if (round % 90 == 0) v[7] = region.y + region.height - 0.5f;  // the last row's edge
+    TriangulationTable::Lanes4 lo, hi, lo4, hi4;
+    const int ok = prepare8_avx2_of(table, u0, v, lo, hi);
+    table.prepare4(u0, v, lo4);
+    table.prepare4(u0 + 4, v + 4, hi4);
+    ASSERT_EQ(std::memcmp(&lo, &lo4, sizeof lo), 0) << "u0 " << u0;
+    ASSERT_EQ(std::memcmp(&hi, &hi4, sizeof hi), 0) << "u0 " << u0;
+    int bits = 0;
+    for (int k = 0; k < 4; ++k)
+      bits |= (lo4.ok[k] != 0 ? 1 : 0) << k | (hi4.ok[k] != 0 ? 1 : 0) << (k + 4);
+    ASSERT_EQ(ok, bits) << "u0 " << u0;
+    ++(ok == 0xFF ? all_in : some_out);
+  }
+  EXPECT_GT(all_in, 300);
+  EXPECT_GT(some_out, 300);
+}
+#endif
 
 }  // namespace
 }  // namespace seamtrack::vision

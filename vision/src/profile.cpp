@@ -57,13 +57,37 @@ struct ProfileArrays {
 };
 // build_profile's blocks of four columns that all have a point, from
 // column c (point n) on, with AVX2 (TriangulationTable::Reader::lanes4_avx2:
-// the same bits as lanes4), the same stores; returns the first column of
+// the same bits as lanes4; two blocks a step through prepare8_avx2 while
+// both are such blocks), the same stores; returns the first column of
 // the first block that is not such a block or would not fit (its points
 // follow from point n + the columns done).
-[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& tr,
-                                             const ProfileArrays& a, int roi_x, int c, int count,
-                                             int n, int cap) {
-  TriangulationTable::Lanes4 lanes;
+[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& reader,
+                                             const ProfileArrays& arrays, int roi_x, int c,
+                                             int count, int n, int cap) {
+  // Local copies: the loop's stores may alias what the references point
+  // to, so through them every field was read again after each store.
+  const TriangulationTable::Reader tr = reader;
+  const ProfileArrays a = arrays;
+  TriangulationTable::Lanes4 lanes, lanes_hi;
+  // Eight columns a step while all eight have a point (one prepare, one
+  // test of their valid bytes and region bits), then four.
+  for (; c + 8 <= count && n + 8 <= cap; c += 8, n += 8) {
+    const int u0 = roi_x + c;
+    const int ok = tr.prepare8_avx2(u0, a.row_px + c, lanes, lanes_hi);
+    const __m128i valid8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(a.valid + c));
+    if (ok != 0xFF || (_mm_movemask_epi8(_mm_cmpeq_epi8(valid8, _mm_setzero_si128())) & 0xFF) != 0)
+      break;
+    const auto k = static_cast<std::size_t>(n);
+    tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
+    tr.lanes4_avx2(u0 + 4, lanes_hi, a.x_mm + k + 4, a.y_mm + k + 4, a.z_mm + k + 4);
+    const __m256 cols =
+        _mm256_add_ps(_mm256_set1_ps(static_cast<float>(u0)),
+                      _mm256_setr_ps(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f));
+    _mm256_storeu_ps(a.column + k, cols);
+    std::memcpy(a.out_row + k, a.row_px + c, 8 * sizeof(float));
+    std::memcpy(a.out_peak + k, a.peak + c, 8 * sizeof(float));
+    std::memcpy(a.out_width + k, a.width + c, 8 * sizeof(float));
+  }
   for (; c + 4 <= count && n + 4 <= cap; c += 4, n += 4) {
     const int u0 = roi_x + c;
     tr.prepare4(u0, a.row_px + c, lanes);

@@ -159,6 +159,39 @@ class TriangulationTable {
     }
 
 #if SEAMTRACK_TRIANGULATION_AVX2
+    // prepare4() of columns u0 .. u0 + 3 (to lo) and u0 + 4 .. u0 + 7 (to
+    // hi), rows v[0..7], with AVX2 for a function built for it: the same
+    // operations on 8 lanes (no fused multiply-add), so the same bits.
+    // Returns the lanes' ok bits (bit k: lane k inside the region).
+    [[gnu::target("avx2"), gnu::always_inline]] int prepare8_avx2(int u0, const float* v,
+                                                                  Lanes4& lo, Lanes4& hi) const {
+      using Float8 = float __attribute__((vector_size(32)));
+      using Int8 = std::int32_t __attribute__((vector_size(32)));
+      Float8 vv;
+      std::memcpy(&vv, v, sizeof vv);
+      const Int8 iu = Int8{0, 1, 2, 3, 4, 5, 6, 7} + (u0 - x0_);
+      const Int8 ok = (iu >= 0) & (iu < width_) & (vv >= lo_[0]) & (vv <= hi_[0]);
+      const auto t = reinterpret_cast<Float8>(reinterpret_cast<Int8>((vv - y0_) + 2.0f) & ok);
+      Int8 i = __builtin_convertvector(t, Int8);
+      const Int8 top = Int8{} + top_[0];
+      const Int8 over = i > top;
+      i = (i & ~over) | (top & over);
+      const Float8 f = t - __builtin_convertvector(i, Float8);
+      const Float8 f2 = f * f, f3 = f2 * f;
+      const Float8 w0 = -0.5f * f3 + f2 - 0.5f * f;
+      const Float8 w1 = 1.5f * f3 - 2.5f * f2 + 1.0f;
+      const Float8 w2 = -1.5f * f3 + 2.0f * f2 + 0.5f * f;
+      const Float8 w3 = 0.5f * f3 - 0.5f * f2;
+      lo.w0 = low(reinterpret_cast<__m256>(w0)), hi.w0 = high(reinterpret_cast<__m256>(w0));
+      lo.w1 = low(reinterpret_cast<__m256>(w1)), hi.w1 = high(reinterpret_cast<__m256>(w1));
+      lo.w2 = low(reinterpret_cast<__m256>(w2)), hi.w2 = high(reinterpret_cast<__m256>(w2));
+      lo.w3 = low(reinterpret_cast<__m256>(w3)), hi.w3 = high(reinterpret_cast<__m256>(w3));
+      lo.node = reinterpret_cast<Int4>(low(reinterpret_cast<__m256>(i)));
+      hi.node = reinterpret_cast<Int4>(high(reinterpret_cast<__m256>(i)));
+      lo.ok = reinterpret_cast<Int4>(low(reinterpret_cast<__m256>(ok)));
+      hi.ok = reinterpret_cast<Int4>(high(reinterpret_cast<__m256>(ok)));
+      return _mm256_movemask_ps(reinterpret_cast<__m256>(ok));
+    }
     // lanes4() with AVX2, for a function built for it
     // ([[gnu::target("avx2")]]): two lanes' nodes side by side in one
     // 8-float vector, each lane's weights broadcast over its half, the same
@@ -168,10 +201,14 @@ class TriangulationTable {
                                                                  double* y, double* z) const {
       const float* column = nodes(u0 - x0_, 1);  // node row i - 1 = 0 of column u0
       const std::size_t rs = row_stride_;
-      const float* p0 = column + static_cast<std::size_t>(l.node[0] - 1) * rs;
-      const float* p1 = column + static_cast<std::size_t>(l.node[1] - 1) * rs + 4;
-      const float* p2 = column + static_cast<std::size_t>(l.node[2] - 1) * rs + 8;
-      const float* p3 = column + static_cast<std::size_t>(l.node[3] - 1) * rs + 12;
+      // The four lanes' node offsets from `column` in one vector (node rows
+      // times the stride, plus each lane's column; in int32: the table's
+      // floats are far fewer than 2^31).
+      const Int4 at = (l.node - 1) * static_cast<std::int32_t>(rs) + Int4{0, 4, 8, 12};
+      const float* p0 = column + at[0];
+      const float* p1 = column + at[1];
+      const float* p2 = column + at[2];
+      const float* p3 = column + at[3];
       const __m256 w0 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w0));
       const __m256 w1 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w1));
       const __m256 w2 = _mm256_castps128_ps256(reinterpret_cast<__m128>(l.w2));
@@ -195,6 +232,13 @@ class TriangulationTable {
 
    private:
 #if SEAMTRACK_TRIANGULATION_AVX2
+    // An 8-float vector's low and high 4 floats.
+    [[gnu::target("avx2"), gnu::always_inline]] static Float4 low(__m256 x) {
+      return reinterpret_cast<Float4>(_mm256_castps256_ps128(x));
+    }
+    [[gnu::target("avx2"), gnu::always_inline]] static Float4 high(__m256 x) {
+      return reinterpret_cast<Float4>(_mm256_extractf128_ps(x, 1));
+    }
     // w's lane at `at` over each half, times node na (low half) and nb.
     [[gnu::target("avx2"), gnu::always_inline]] static __m256 term(__m256 w, __m256i at,
                                                                    const float* na,
