@@ -2539,18 +2539,27 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
     first = lo;
   else
     last = hi;
+  // Segment::distance's and the dot product's arithmetic on the arrays
+  // (the same bits).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = line.centroid.x(), cz = line.centroid.y(), dx = line.dir.x(), dy = line.dir.y();
+  const auto off_line = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > tol; };
+  const auto along = [&](int j, int from) {
+    return std::abs(dx * (y[j] - y[from]) + dy * (z[j] - z[from]));
+  };
   double widest = 0.0;
   int prev = -1;  // the last point on the line
   for (int i = first; i <= last; ++i) {
-    if (std::abs(line.distance(pr.yz(i))) > tol) continue;
+    if (off_line(i)) continue;
     if (prev >= 0) {
       int from = prev;  // the stretch's start: the last point holding the plate's light
       for (int j = prev + 1; j < i; ++j) {
         if (!v_groove_plate_light(pr, prev, i, j)) continue;
-        widest = std::max(widest, std::abs(line.dir.dot(pr.yz(j) - pr.yz(from))));
+        widest = std::max(widest, along(j, from));
         from = j;
       }
-      widest = std::max(widest, std::abs(line.dir.dot(pr.yz(i) - pr.yz(from))));
+      widest = std::max(widest, along(i, from));
     }
     prev = i;
   }
