@@ -871,6 +871,50 @@ int count_near_lines(const Profile& pr, const Segment* const* lines, int count, 
   }
 }
 
+#if SEAMTRACK_SEAM_AVX2
+// local_scatter_mm's pass with AVX2 (where the CPU has it) from point i
+// (its predecessor i - 1 in the segment) while four points are left up to
+// `last`: each point's residual and its predecessor's (Segment::distance's
+// arithmetic lane by lane, no fused multiply-add), a pair's squared step
+// where both lie within clip_mm, else +0.0 (which leaves the sum's bits),
+// added to *sum one point after the other as the scalar loop does; *n:
+// the pairs counted. Returns the first point not done.
+[[gnu::target("avx2")]] int local_scatter_quads(const double* y, const double* z, int i, int last,
+                                                const Segment& s, double clip_mm, double* sum,
+                                                int* n) {
+  using Quad = double __attribute__((vector_size(32)));
+  const Quad cy = Quad{} + s.centroid.x(), cz = Quad{} + s.centroid.y(), dx = Quad{} + s.dir.x(),
+             dy = Quad{} + s.dir.y();
+  const __m256d clip = _mm256_set1_pd(clip_mm);
+  const __m256d magnitude = _mm256_castsi256_pd(_mm256_set1_epi64x(INT64_MAX));
+  double total = *sum;
+  int pairs = 0;
+  for (; i + 3 <= last; i += 4) {
+    Quad vy, vz, py, pz;
+    std::memcpy(&vy, y + i, sizeof vy);
+    std::memcpy(&vz, z + i, sizeof vz);
+    std::memcpy(&py, y + i - 1, sizeof py);
+    std::memcpy(&pz, z + i - 1, sizeof pz);
+    const auto r = reinterpret_cast<__m256d>(dx * (vz - cz) - dy * (vy - cy));
+    const auto r_prev = reinterpret_cast<__m256d>(dx * (pz - cz) - dy * (py - cy));
+    // Within clip_mm: !(|r| > clip_mm), as the scalar loop tests it.
+    const __m256d in = _mm256_cmp_pd(_mm256_and_pd(r, magnitude), clip, _CMP_NGT_UQ);
+    const __m256d in_prev = _mm256_cmp_pd(_mm256_and_pd(r_prev, magnitude), clip, _CMP_NGT_UQ);
+    const __m256d both = _mm256_and_pd(in, in_prev);
+    const __m256d d = _mm256_sub_pd(r, r_prev);
+    const Quad v = reinterpret_cast<Quad>(_mm256_and_pd(_mm256_mul_pd(d, d), both));
+    total += v[0];
+    total += v[1];
+    total += v[2];
+    total += v[3];
+    pairs += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(both)));
+  }
+  *sum = total;
+  *n += pairs;
+  return i;
+}
+#endif
+
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
 // r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
 // both lie within `clip_mm` of the line (a stray outlier does not count as
@@ -881,7 +925,18 @@ double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
   int n = 0;
   double prev = 0.0;
   bool have_prev = false;
-  for (int i = s.first; i <= s.last; ++i) {
+  int i = s.first;
+#if SEAMTRACK_SEAM_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") != 0;
+  if (avx2 && s.last - s.first >= 4) {
+    i = local_scatter_quads(pr.y_mm.data(), pr.z_mm.data(), s.first + 1, s.last, s, clip_mm, &sum,
+                            &n);
+    // The scalar loop goes on with point i - 1 as its predecessor.
+    prev = s.distance(pr.yz(i - 1));
+    have_prev = !(std::abs(prev) > clip_mm);
+  }
+#endif
+  for (; i <= s.last; ++i) {
     const double r = s.distance(pr.yz(i));
     if (std::abs(r) > clip_mm) {
       have_prev = false;
