@@ -431,27 +431,45 @@ namespace {
   // stored.
   double s2 = kSumBias, e2 = 0.0;
   int kept = 0;
-#pragma GCC unroll 2
-  for (int i = 0; i < n; ++i) {
-    if (mask[i]) {
-      const Lanes d = {y[i] - ry, z[i] - rz};
-      const Lanes dd = d * d;
-      const Quad x = {d[0], d[1], dd[0], dd[1]};
-      const Quad t = s01 + x;
-      e01 += x - (t - s01);
-      s01 = t;
-      const double yz = d[0] * d[1];
-      const double t2 = s2 + yz;
-      e2 += yz - (t2 - s2);
-      s2 = t2;
-    }
+  const auto add = [&](int i) {
+    const Lanes d = {y[i] - ry, z[i] - rz};
+    const Lanes dd = d * d;
+    const Quad x = {d[0], d[1], dd[0], dd[1]};
+    const Quad t = s01 + x;
+    e01 += x - (t - s01);
+    s01 = t;
+    const double yz = d[0] * d[1];
+    const double t2 = s2 + yz;
+    e2 += yz - (t2 - s2);
+    s2 = t2;
+  };
+  const auto store = [&](int i) {
     double* o = out + static_cast<std::size_t>(i + 1) * kStride;
     std::memcpy(o, &s01, sizeof s01);
     std::memcpy(o + 4, &s2, sizeof s2);
     std::memcpy(o + 6, &e01, sizeof e01);
     std::memcpy(o + 10, &e2, sizeof e2);
+  };
+  constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+  int i = 0;
+  while (i < n) {
+    std::uint64_t eight = 0;
+    if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
+    if (eight == kEightInliers) {
+      // Eight inliers (most of a profile): no test a point.
+#pragma GCC unroll 8
+      for (int k = 0; k < 8; ++k, ++i) {
+        add(i);
+        store(i);
+        count[i + 1] = ++kept;
+      }
+      continue;
+    }
+    if (mask[i]) add(i);
+    store(i);
     kept += mask[i];
     count[i + 1] = kept;
+    ++i;
   }
 }
 
