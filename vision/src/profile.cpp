@@ -72,11 +72,10 @@ struct ProfileArrays {
   // Eight columns a step while all eight have a point (one prepare, one
   // test of their valid bytes and region bits), then four.
   for (; c + 8 <= count && n + 8 <= cap; c += 8, n += 8) {
-    const int u0 = roi_x + c;
-    const int ok = tr.prepare8_avx2(u0, a.row_px + c, lanes, lanes_hi);
     const __m128i valid8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(a.valid + c));
-    if (ok != 0xFF || (_mm_movemask_epi8(_mm_cmpeq_epi8(valid8, _mm_setzero_si128())) & 0xFF) != 0)
-      break;
+    if ((_mm_movemask_epi8(_mm_cmpeq_epi8(valid8, _mm_setzero_si128())) & 0xFF) != 0) break;
+    const int u0 = roi_x + c;
+    if (tr.prepare8_avx2(u0, a.row_px + c, lanes, lanes_hi) != 0xFF) break;
     const auto k = static_cast<std::size_t>(n);
     tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
     tr.lanes4_avx2(u0 + 4, lanes_hi, a.x_mm + k + 4, a.y_mm + k + 4, a.z_mm + k + 4);
@@ -89,11 +88,10 @@ struct ProfileArrays {
     std::memcpy(a.out_width + k, a.width + c, 8 * sizeof(float));
   }
   for (; c + 4 <= count && n + 4 <= cap; c += 4, n += 4) {
+    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3])) break;
     const int u0 = roi_x + c;
     tr.prepare4(u0, a.row_px + c, lanes);
-    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3] &&
-          (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0))
-      break;
+    if ((lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) == 0) break;
     const auto k = static_cast<std::size_t>(n);
     tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
     const auto cf = static_cast<float>(u0);
@@ -152,7 +150,9 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
 #if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
     // The blocks whose four columns all have a point with AVX2, up to the
     // next block that is not one (handled below).
-    if (avx2) {
+    // (Only from a block whose four columns hold a point: on a sparse
+    // stripe each call would cost more than its blocks save.)
+    if (avx2 && valid[c] && valid[c + 1] && valid[c + 2] && valid[c + 3]) {
       const int done = full_blocks_avx2(tr, arrays, stripe.roi.x, c, count, n, cap);
       n += done - c;
       c = done;
