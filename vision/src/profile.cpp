@@ -57,19 +57,41 @@ struct ProfileArrays {
 };
 // build_profile's blocks of four columns that all have a point, from
 // column c (point n) on, with AVX2 (TriangulationTable::Reader::lanes4_avx2:
-// the same bits as lanes4), the same stores; returns the first column of
+// the same bits as lanes4; two blocks a step through prepare8_avx2 while
+// both are such blocks), the same stores; returns the first column of
 // the first block that is not such a block or would not fit (its points
 // follow from point n + the columns done).
-[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& tr,
-                                             const ProfileArrays& a, int roi_x, int c, int count,
-                                             int n, int cap) {
-  TriangulationTable::Lanes4 lanes;
+[[gnu::target("avx2")]] int full_blocks_avx2(const TriangulationTable::Reader& reader,
+                                             const ProfileArrays& arrays, int roi_x, int c,
+                                             int count, int n, int cap) {
+  // Local copies: the loop's stores may alias what the references point
+  // to, so through them every field was read again after each store.
+  const TriangulationTable::Reader tr = reader;
+  const ProfileArrays a = arrays;
+  TriangulationTable::Lanes4 lanes, lanes_hi;
+  // Eight columns a step while all eight have a point (one prepare, one
+  // test of their valid bytes and region bits), then four.
+  for (; c + 8 <= count && n + 8 <= cap; c += 8, n += 8) {
+    const __m128i valid8 = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(a.valid + c));
+    if ((_mm_movemask_epi8(_mm_cmpeq_epi8(valid8, _mm_setzero_si128())) & 0xFF) != 0) break;
+    const int u0 = roi_x + c;
+    if (tr.prepare8_avx2(u0, a.row_px + c, lanes, lanes_hi) != 0xFF) break;
+    const auto k = static_cast<std::size_t>(n);
+    tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
+    tr.lanes4_avx2(u0 + 4, lanes_hi, a.x_mm + k + 4, a.y_mm + k + 4, a.z_mm + k + 4);
+    const __m256 cols =
+        _mm256_add_ps(_mm256_set1_ps(static_cast<float>(u0)),
+                      _mm256_setr_ps(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f));
+    _mm256_storeu_ps(a.column + k, cols);
+    std::memcpy(a.out_row + k, a.row_px + c, 8 * sizeof(float));
+    std::memcpy(a.out_peak + k, a.peak + c, 8 * sizeof(float));
+    std::memcpy(a.out_width + k, a.width + c, 8 * sizeof(float));
+  }
   for (; c + 4 <= count && n + 4 <= cap; c += 4, n += 4) {
+    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3])) break;
     const int u0 = roi_x + c;
     tr.prepare4(u0, a.row_px + c, lanes);
-    if (!(a.valid[c] && a.valid[c + 1] && a.valid[c + 2] && a.valid[c + 3] &&
-          (lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) != 0))
-      break;
+    if ((lanes.ok[0] & lanes.ok[1] & lanes.ok[2] & lanes.ok[3]) == 0) break;
     const auto k = static_cast<std::size_t>(n);
     tr.lanes4_avx2(u0, lanes, a.x_mm + k, a.y_mm + k, a.z_mm + k);
     const auto cf = static_cast<float>(u0);
@@ -128,7 +150,9 @@ int build_profile(const StripeColumns& stripe, const TriangulationTable& table, 
 #if SEAMTRACK_SEGMENT_AVX2 && SEAMTRACK_TRIANGULATION_AVX2
     // The blocks whose four columns all have a point with AVX2, up to the
     // next block that is not one (handled below).
-    if (avx2) {
+    // (Only from a block whose four columns hold a point: on a sparse
+    // stripe each call would cost more than its blocks save.)
+    if (avx2 && valid[c] && valid[c + 1] && valid[c + 2] && valid[c + 3]) {
       const int done = full_blocks_avx2(tr, arrays, stripe.roi.x, c, count, n, cap);
       n += done - c;
       c = done;
@@ -407,27 +431,45 @@ namespace {
   // stored.
   double s2 = kSumBias, e2 = 0.0;
   int kept = 0;
-#pragma GCC unroll 2
-  for (int i = 0; i < n; ++i) {
-    if (mask[i]) {
-      const Lanes d = {y[i] - ry, z[i] - rz};
-      const Lanes dd = d * d;
-      const Quad x = {d[0], d[1], dd[0], dd[1]};
-      const Quad t = s01 + x;
-      e01 += x - (t - s01);
-      s01 = t;
-      const double yz = d[0] * d[1];
-      const double t2 = s2 + yz;
-      e2 += yz - (t2 - s2);
-      s2 = t2;
-    }
+  const auto add = [&](int i) {
+    const Lanes d = {y[i] - ry, z[i] - rz};
+    const Lanes dd = d * d;
+    const Quad x = {d[0], d[1], dd[0], dd[1]};
+    const Quad t = s01 + x;
+    e01 += x - (t - s01);
+    s01 = t;
+    const double yz = d[0] * d[1];
+    const double t2 = s2 + yz;
+    e2 += yz - (t2 - s2);
+    s2 = t2;
+  };
+  const auto store = [&](int i) {
     double* o = out + static_cast<std::size_t>(i + 1) * kStride;
     std::memcpy(o, &s01, sizeof s01);
     std::memcpy(o + 4, &s2, sizeof s2);
     std::memcpy(o + 6, &e01, sizeof e01);
     std::memcpy(o + 10, &e2, sizeof e2);
+  };
+  constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+  int i = 0;
+  while (i < n) {
+    std::uint64_t eight = 0;
+    if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
+    if (eight == kEightInliers) {
+      // Eight inliers (most of a profile): no test a point.
+#pragma GCC unroll 8
+      for (int k = 0; k < 8; ++k, ++i) {
+        add(i);
+        store(i);
+        count[i + 1] = ++kept;
+      }
+      continue;
+    }
+    if (mask[i]) add(i);
+    store(i);
     kept += mask[i];
     count[i + 1] = kept;
+    ++i;
   }
 }
 

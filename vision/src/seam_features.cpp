@@ -871,6 +871,50 @@ int count_near_lines(const Profile& pr, const Segment* const* lines, int count, 
   }
 }
 
+#if SEAMTRACK_SEAM_AVX2
+// local_scatter_mm's pass with AVX2 (where the CPU has it) from point i
+// (its predecessor i - 1 in the segment) while four points are left up to
+// `last`: each point's residual and its predecessor's (Segment::distance's
+// arithmetic lane by lane, no fused multiply-add), a pair's squared step
+// where both lie within clip_mm, else +0.0 (which leaves the sum's bits),
+// added to *sum one point after the other as the scalar loop does; *n:
+// the pairs counted. Returns the first point not done.
+[[gnu::target("avx2")]] int local_scatter_quads(const double* y, const double* z, int i, int last,
+                                                const Segment& s, double clip_mm, double* sum,
+                                                int* n) {
+  using Quad = double __attribute__((vector_size(32)));
+  const Quad cy = Quad{} + s.centroid.x(), cz = Quad{} + s.centroid.y(), dx = Quad{} + s.dir.x(),
+             dy = Quad{} + s.dir.y();
+  const __m256d clip = _mm256_set1_pd(clip_mm);
+  const __m256d magnitude = _mm256_castsi256_pd(_mm256_set1_epi64x(INT64_MAX));
+  double total = *sum;
+  int pairs = 0;
+  for (; i + 3 <= last; i += 4) {
+    Quad vy, vz, py, pz;
+    std::memcpy(&vy, y + i, sizeof vy);
+    std::memcpy(&vz, z + i, sizeof vz);
+    std::memcpy(&py, y + i - 1, sizeof py);
+    std::memcpy(&pz, z + i - 1, sizeof pz);
+    const auto r = reinterpret_cast<__m256d>(dx * (vz - cz) - dy * (vy - cy));
+    const auto r_prev = reinterpret_cast<__m256d>(dx * (pz - cz) - dy * (py - cy));
+    // Within clip_mm: !(|r| > clip_mm), as the scalar loop tests it.
+    const __m256d in = _mm256_cmp_pd(_mm256_and_pd(r, magnitude), clip, _CMP_NGT_UQ);
+    const __m256d in_prev = _mm256_cmp_pd(_mm256_and_pd(r_prev, magnitude), clip, _CMP_NGT_UQ);
+    const __m256d both = _mm256_and_pd(in, in_prev);
+    const __m256d d = _mm256_sub_pd(r, r_prev);
+    const Quad v = reinterpret_cast<Quad>(_mm256_and_pd(_mm256_mul_pd(d, d), both));
+    total += v[0];
+    total += v[1];
+    total += v[2];
+    total += v[3];
+    pairs += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(both)));
+  }
+  *sum = total;
+  *n += pairs;
+  return i;
+}
+#endif
+
 // Scatter of a line's points from point to point: sqrt(mean((r_i -
 // r_{i-1})^2) / 2) over consecutive profile points of s whose residuals r
 // both lie within `clip_mm` of the line (a stray outlier does not count as
@@ -881,7 +925,18 @@ double local_scatter_mm(const Profile& pr, const Segment& s, double clip_mm) {
   int n = 0;
   double prev = 0.0;
   bool have_prev = false;
-  for (int i = s.first; i <= s.last; ++i) {
+  int i = s.first;
+#if SEAMTRACK_SEAM_AVX2
+  static const bool avx2 = __builtin_cpu_supports("avx2") != 0;
+  if (avx2 && s.last - s.first >= 4) {
+    i = local_scatter_quads(pr.y_mm.data(), pr.z_mm.data(), s.first + 1, s.last, s, clip_mm, &sum,
+                            &n);
+    // The scalar loop goes on with point i - 1 as its predecessor.
+    prev = s.distance(pr.yz(i - 1));
+    have_prev = !(std::abs(prev) > clip_mm);
+  }
+#endif
+  for (; i <= s.last; ++i) {
     const double r = s.distance(pr.yz(i));
     if (std::abs(r) > clip_mm) {
       have_prev = false;
@@ -2311,12 +2366,20 @@ struct InnerPoints {
   // (each piece's positions clipped to [lo, hi) before its loop).
   template <class F>
   void for_each(const PieceRanges& r, F&& visit) const {
+    for_each_run(r, [&](int i, int n) {
+      for (const int end = i + n; i < end; ++i) visit(i);
+    });
+  }
+  // The same positions as runs of consecutive profile indices: run(i, n)
+  // for the n indices from i (n > 0), in order.
+  template <class F>
+  void for_each_run(const PieceRanges& r, F&& run) const {
     int pos = 0;
     for (int k = 0; k < r.count; ++k) {
       const int q = order[k];
       const int count = std::max(0, r.last[q] - r.first[q] + 1);
       const int from = std::max(pos, lo), to = std::min(pos + count, hi);
-      for (int at = from; at < to; ++at) visit(r.first[q] + (at - pos));
+      if (to > from) run(r.first[q] + (from - pos), to - from);
       pos += count;
     }
   }
@@ -2329,32 +2392,59 @@ double inner_step_mm(const Profile& pr, const Segment& line, const PieceRanges& 
   const int lo = ip.lo, hi = ip.hi;  // positions used
   if (hi - lo < 2 * W) return 0.0;
   const double clip = 4.0 * p.noise_ref_mm;
-  const auto for_each = [&](auto&& visit) {
-    ip.for_each(r, [&](int i) { visit(std::clamp(line.distance(pr.yz(i)), -clip, clip)); });
+  // Segment::distance's arithmetic on the arrays (the same bits).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = line.centroid.x(), cz = line.centroid.y(), dx = line.dir.x(), dy = line.dir.y();
+  const auto value = [&](int i) {
+    return std::clamp(dx * (z[i] - cz) - dy * (y[i] - cy), -clip, clip);
   };
   // One pass: the values' sums (for their spread) and, in a ring holding at
   // least the last 2W values (a power of two: the index a mask), left: the
-  // W before the split, right: the W after.
+  // W before the split, right: the W after. Three loops, one per stage of
+  // the ring (filling right, filling left, full), instead of tests at every
+  // point; best is the largest |right - left|, divided by W once at the end
+  // (a correctly rounded division by W > 0 keeps the order: the same bits).
   constexpr int kRing = 64;
   static_assert(kRing >= 2 * W && (kRing & (kRing - 1)) == 0);
   std::array<double, kRing> ring{};
   double s2 = 0.0, s1 = 0.0;
   double left = 0.0, right = 0.0, best = 0.0;
   int count = 0;
-  for_each([&](double v) {
-    s1 += v;
-    s2 += v * v;
-    right += v;
-    if (count >= W) {
+  ip.for_each_run(r, [&](int i, int n) {
+    const int end = i + n;
+    for (; i < end && count < W; ++i, ++count) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+    }
+    for (; i < end && count < 2 * W; ++i) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
       const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
       right -= moved;
       left += moved;
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+      if (++count == 2 * W) best = std::max(best, std::abs(right - left));
     }
-    if (count >= 2 * W) left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
-    ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
-    ++count;
-    if (count >= 2 * W) best = std::max(best, std::abs(right - left) / W);
+    for (; i < end; ++i, ++count) {
+      const double v = value(i);
+      s1 += v;
+      s2 += v * v;
+      right += v;
+      const double moved = ring[static_cast<std::size_t>((count - W) & (kRing - 1))];
+      right -= moved;
+      left += moved;
+      left -= ring[static_cast<std::size_t>((count - 2 * W) & (kRing - 1))];
+      ring[static_cast<std::size_t>(count & (kRing - 1))] = v;
+      best = std::max(best, std::abs(right - left));
+    }
   });
+  best /= W;
   const int m = hi - lo;
   const double sd = std::sqrt(std::max(0.0, s2 / m - (s1 / m) * (s1 / m)));
   const double sigma = sd * std::sqrt(2.0 * kJunctionCorrelatedColumns / W);
@@ -2504,18 +2594,27 @@ double v_groove_plate_hole_mm(const Profile& pr, const Segment& line, const Piec
     first = lo;
   else
     last = hi;
+  // Segment::distance's and the dot product's arithmetic on the arrays
+  // (the same bits).
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = line.centroid.x(), cz = line.centroid.y(), dx = line.dir.x(), dy = line.dir.y();
+  const auto off_line = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)) > tol; };
+  const auto along = [&](int j, int from) {
+    return std::abs(dx * (y[j] - y[from]) + dy * (z[j] - z[from]));
+  };
   double widest = 0.0;
   int prev = -1;  // the last point on the line
   for (int i = first; i <= last; ++i) {
-    if (std::abs(line.distance(pr.yz(i))) > tol) continue;
+    if (off_line(i)) continue;
     if (prev >= 0) {
       int from = prev;  // the stretch's start: the last point holding the plate's light
       for (int j = prev + 1; j < i; ++j) {
         if (!v_groove_plate_light(pr, prev, i, j)) continue;
-        widest = std::max(widest, std::abs(line.dir.dot(pr.yz(j) - pr.yz(from))));
+        widest = std::max(widest, along(j, from));
         from = j;
       }
-      widest = std::max(widest, std::abs(line.dir.dot(pr.yz(i) - pr.yz(from))));
+      widest = std::max(widest, along(i, from));
     }
     prev = i;
   }
