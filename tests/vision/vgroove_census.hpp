@@ -422,7 +422,8 @@ inline std::string VGrooveCensus::add_class(const SeamMeasurement& m, const Pipe
         const SeamFeatures::VGrooveGeometry& g = f.v_groove_geometry;
         const std::pair<double, const char*> checks[] = {
             {g.hidden_root, " hidden root"}, {g.clutter, " clutter"}, {g.end_depth, " end depth"},
-            {g.symmetry, " symmetry"},       {g.top, " top"},         {g.spec, " spec"}};
+            {g.symmetry, " symmetry"},       {g.top, " top"},         {g.spec, " spec"},
+            {g.edge_wall, " edge wall"}};
         const auto* lowest = &checks[0];
         for (const auto& c : checks)
           if (c.first < lowest->first) lowest = &c;

@@ -2421,6 +2421,64 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
          std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
 }
 
+// A land's side wall hangs from its root edge along the groove's normal,
+// at the edge's position across the groove (v_groove_wall_at_edge: within
+// kWallAtEdgeRefs noise_ref). Light below the root beyond an edge, away
+// from the other, lies inside that edge's land if the edge is where the
+// face's end put it: a run of it that reaches farther down the groove than
+// across (kEdgeWallMinPoints or more points) is that land's wall, and its
+// edge lies out there. The face's end came short of it: a steep face's
+// last columns hold, lower in the same columns, the light of the wall the
+// root gap shows; their centres lie on the face's line extended (a centre
+// moved down a steep stripe stays within its line's tolerance), the face
+// grows onto them, and the deeper end sets the root: too deep, the gap too
+// narrow (noisy seed 44 frame 66: a wall of 4 points 0.090 mm beyond the
+// other edge, the root 0.18 mm off at q 0.92). An edge is known to the
+// band plus kWallBeyondEdgeColumns of its face's columns across the groove
+// (the face's end lies in its last column or the next, and a steep face's
+// column spans more of the groove's width). Measured (AccuracyRandom
+// v_groove frames 0-71, seeds 20-45): on the frames reported ok the walls'
+// mean offsets stay 0.021 mm or more inside that tolerance, the frame above
+// 0.014 mm beyond it; a 2-point run 0.056 mm beyond (seed 29 frame 63,
+// 0.12 mm off) lies as close as right frames' walls and is not told apart.
+// Returns the largest excess of such a run's mean offset over the
+// tolerance (mm; 0: none). Points from..to (between the faces' ends); s_lo,
+// s_hi the edges across (t . p), col_lo, col_hi their faces' column
+// pitches across.
+constexpr double kWallBeyondEdgeColumns = 2.0;
+double v_groove_wall_beyond_edge_mm(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
+                                    const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                    double h_root, double s_lo, double s_hi, double col_lo,
+                                    double col_hi, double tol_h, const SeamParams& p) {
+  double worst = 0.0;
+  for (const int side : {-1, +1}) {
+    const double edge = side < 0 ? s_lo : s_hi;
+    const double band = kWallAtEdgeRefs * p.noise_ref_mm;
+    const double tol = band + kWallBeyondEdgeColumns * (side < 0 ? col_lo : col_hi);
+    int n = 0;
+    double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0, s_sum = 0.0;
+    for (int i = from; i <= to; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      const double below = h_root - n_yz.dot(q - x);
+      const double out = side * (t.dot(q) - edge);  // > 0: beyond this edge, away from the other
+      if (below <= tol_h || out <= band) continue;
+      if (n++ == 0) {
+        s_min = s_max = out;
+        d_min = d_max = below;
+      } else {
+        s_min = std::min(s_min, out);
+        s_max = std::max(s_max, out);
+        d_min = std::min(d_min, below);
+        d_max = std::max(d_max, below);
+      }
+      s_sum += out;
+    }
+    if (n < kEdgeWallMinPoints || s_max - s_min >= d_max - d_min) continue;
+    worst = std::max(worst, s_sum / n - tol);
+  }
+  return worst;
+}
+
 // A V root read without a gap (the faces' ends within root_gap_min_mm)
 // whose faces' root-side columns hold a lit gap wall's light: a root gap
 // the frame does not resolve. A wall seen through a narrow gap smears the
@@ -3801,6 +3859,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
+      double wall_beyond = 0.0;  // a land wall beyond an edge (v_groove_wall_beyond_edge_mm)
       bool wall_seen = false;    // a land wall at an edge: kEdgeWallMinPoints at it
       int wall_pts[2] = {0, 0};  // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
       // What lies between the faces' ends must be possible: a root gap shows
@@ -3923,6 +3982,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             f.v_groove_edges_seen = true;
         }
         q_clutter = f.v_groove_edges_seen ? 1.0 : clutter_factor(gap_clutter, p);
+        // A land wall beyond an edge (v_groove_wall_beyond_edge_mm), each
+        // edge's tolerance kWallBeyondEdgeColumns of its face's columns
+        // across the groove.
+        const double col_a = pa * std::abs(t.dot(a.dir)), col_b = pb * std::abs(t.dot(b.dir));
+        wall_beyond = v_groove_wall_beyond_edge_mm(pr, a.last + 1, b.first - 1, t, n_yz, x, h_root,
+                                                   s_lo, s_hi, a_at_lo ? col_a : col_b,
+                                                   a_at_lo ? col_b : col_a, tol_h, p);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -4012,7 +4078,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       vg.clutter = q_clutter;
       vg.hidden_root = q_hidden_root;
       vg.top = q_top;
-      q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top;
+      vg.edge_wall = wall_beyond > 0.0 ? 0.0 : 1.0;
+      q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top *
+               vg.edge_wall;
       break;
     }
   }
