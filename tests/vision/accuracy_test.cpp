@@ -1212,8 +1212,12 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
 // face's steep last columns hold the +y land wall's light: the face grew
 // onto it, its end set the root 0.18 mm too deep (gap 0.06 mm) at q 0.92,
 // and the wall's 4 points below the root lie 0.09 mm beyond the other edge.
-// Refused by that check. Seed 20 frame 10 (a 0.20 mm gap, its wall of 6
-// points at the deeper end's edge) keeps its ok answer within 25 um.
+// Refused by that check. Seed 29 frame 63, a 0.15 mm root gap read as none
+// (both faces grown onto the walls' light, the root at their intersection
+// 0.12 mm too deep at q 0.69) with a wall of 2 points below that closed
+// root: refused (v_groove_wall_under_closed_root). Seed 20 frame 10 (a 0.20
+// mm gap, its wall of 6 points at the deeper end's edge) keeps its ok answer
+// within 25 um.
 TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
@@ -1229,7 +1233,7 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
     int k;
     bool refused;
   };
-  for (const Frame fr : {Frame{44, 66, true}, Frame{20, 10, false}}) {
+  for (const Frame fr : {Frame{44, 66, true}, Frame{29, 63, true}, Frame{20, 10, false}}) {
     const RandomScene s =
         random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
     const RenderResult r = render(sensor, s.scenario);

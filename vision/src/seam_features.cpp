@@ -2479,6 +2479,37 @@ double v_groove_wall_beyond_edge_mm(const Profile& pr, int from, int to, const E
   return worst;
 }
 
+// A root read without a gap (the faces' ends within root_gap_min_mm) is a
+// closed groove: both lands' material lies below it, and no light can. A
+// run below it by more than tol_h (kEdgeWallMinPoints or more points
+// reaching farther down the groove than across) is a land wall seen through
+// a gap the faces' ends did not show: their last columns hold that wall's
+// light, the faces grew onto it, and the root was read at the faces'
+// intersection, too deep (noisy seed 29 frame 63: a 0.15 mm gap read as
+// none, a wall of 2 points 0.18-0.32 mm below, 0.12 mm off at q 0.69).
+// Points from..to (between the faces' ends).
+bool v_groove_wall_under_closed_root(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
+                                     const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                     double h_root, double tol_h) {
+  int n = 0;
+  double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0;
+  for (int i = from; i <= to; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double below = h_root - n_yz.dot(q - x), si = t.dot(q);
+    if (below <= tol_h) continue;
+    if (n++ == 0) {
+      s_min = s_max = si;
+      d_min = d_max = below;
+    } else {
+      s_min = std::min(s_min, si);
+      s_max = std::max(s_max, si);
+      d_min = std::min(d_min, below);
+      d_max = std::max(d_max, below);
+    }
+  }
+  return n >= kEdgeWallMinPoints && s_max - s_min < d_max - d_min;
+}
+
 // A V root read without a gap (the faces' ends within root_gap_min_mm)
 // whose faces' root-side columns hold a lit gap wall's light: a root gap
 // the frame does not resolve. A wall seen through a narrow gap smears the
@@ -3859,9 +3890,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      double wall_beyond = 0.0;  // a land wall beyond an edge (v_groove_wall_beyond_edge_mm)
-      bool wall_seen = false;    // a land wall at an edge: kEdgeWallMinPoints at it
-      int wall_pts[2] = {0, 0};  // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
+      double wall_beyond = 0.0;        // a land wall beyond an edge (v_groove_wall_beyond_edge_mm)
+      bool wall_under_closed = false;  // v_groove_wall_under_closed_root
+      bool wall_seen = false;          // a land wall at an edge: kEdgeWallMinPoints at it
+      int wall_pts[2] = {0, 0};        // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -3989,6 +4021,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         wall_beyond = v_groove_wall_beyond_edge_mm(pr, a.last + 1, b.first - 1, t, n_yz, x, h_root,
                                                    s_lo, s_hi, a_at_lo ? col_a : col_b,
                                                    a_at_lo ? col_b : col_a, tol_h, p);
+        if (!exclude_gap)
+          wall_under_closed = v_groove_wall_under_closed_root(pr, a.last + 1, b.first - 1, t, n_yz,
+                                                              x, h_root, tol_h);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -4078,7 +4113,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       vg.clutter = q_clutter;
       vg.hidden_root = q_hidden_root;
       vg.top = q_top;
-      vg.edge_wall = wall_beyond > 0.0 ? 0.0 : 1.0;
+      vg.edge_wall = wall_beyond > 0.0 || wall_under_closed ? 0.0 : 1.0;
       q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top *
                vg.edge_wall;
       break;

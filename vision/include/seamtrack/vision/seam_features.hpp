@@ -220,7 +220,7 @@ struct SeamFeatures {
     double clutter = 1.0;      // gap_clutter_points
     double hidden_root = 1.0;  // a root the frame may hide (v_groove_hidden_root_factor, smear)
     double top = 1.0;          // a face line past its top plate's light
-    double edge_wall = 1.0;    // 0: a land wall beyond a root edge (the edge lies out there)
+    double edge_wall = 1.0;    // 0: a land wall beyond a root edge or under a closed root
   } v_groove_geometry;
 };
 
