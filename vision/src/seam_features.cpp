@@ -2511,6 +2511,95 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
          std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
 }
 
+// A land's side wall hangs from its root edge along the groove's normal,
+// at the edge's position across the groove (v_groove_wall_at_edge: within
+// kWallAtEdgeRefs noise_ref). Light below the root beyond an edge, away
+// from the other, lies inside that edge's land if the edge is where the
+// face's end put it: a run of it that reaches farther down the groove than
+// across (kEdgeWallMinPoints or more points) is that land's wall, and its
+// edge lies out there. The face's end came short of it: a steep face's
+// last columns hold, lower in the same columns, the light of the wall the
+// root gap shows; their centres lie on the face's line extended (a centre
+// moved down a steep stripe stays within its line's tolerance), the face
+// grows onto them, and the deeper end sets the root: too deep, the gap too
+// narrow (noisy seed 44 frame 66: a wall of 4 points 0.090 mm beyond the
+// other edge, the root 0.18 mm off at q 0.92). An edge is known to the
+// band plus kWallBeyondEdgeColumns of its face's columns across the groove
+// (the face's end lies in its last column or the next, and a steep face's
+// column spans more of the groove's width). Measured (AccuracyRandom
+// v_groove frames 0-71, seeds 20-45): on the frames reported ok the walls'
+// mean offsets stay 0.021 mm or more inside that tolerance, the frame above
+// 0.014 mm beyond it; a 2-point run 0.056 mm beyond (seed 29 frame 63,
+// 0.12 mm off) lies as close as right frames' walls and is not told apart.
+// Returns the largest excess of such a run's mean offset over the
+// tolerance (mm; 0: none). Points from..to (between the faces' ends); s_lo,
+// s_hi the edges across (t . p), col_lo, col_hi their faces' column
+// pitches across.
+constexpr double kWallBeyondEdgeColumns = 2.0;
+double v_groove_wall_beyond_edge_mm(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
+                                    const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                    double h_root, double s_lo, double s_hi, double col_lo,
+                                    double col_hi, double tol_h, const SeamParams& p) {
+  double worst = 0.0;
+  for (const int side : {-1, +1}) {
+    const double edge = side < 0 ? s_lo : s_hi;
+    const double band = kWallAtEdgeRefs * p.noise_ref_mm;
+    const double tol = band + kWallBeyondEdgeColumns * (side < 0 ? col_lo : col_hi);
+    int n = 0;
+    double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0, s_sum = 0.0;
+    for (int i = from; i <= to; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      const double below = h_root - n_yz.dot(q - x);
+      const double out = side * (t.dot(q) - edge);  // > 0: beyond this edge, away from the other
+      if (below <= tol_h || out <= band) continue;
+      if (n++ == 0) {
+        s_min = s_max = out;
+        d_min = d_max = below;
+      } else {
+        s_min = std::min(s_min, out);
+        s_max = std::max(s_max, out);
+        d_min = std::min(d_min, below);
+        d_max = std::max(d_max, below);
+      }
+      s_sum += out;
+    }
+    if (n < kEdgeWallMinPoints || s_max - s_min >= d_max - d_min) continue;
+    worst = std::max(worst, s_sum / n - tol);
+  }
+  return worst;
+}
+
+// A root read without a gap (the faces' ends within root_gap_min_mm) is a
+// closed groove: both lands' material lies below it, and no light can. A
+// run below it by more than tol_h (kEdgeWallMinPoints or more points
+// reaching farther down the groove than across) is a land wall seen through
+// a gap the faces' ends did not show: their last columns hold that wall's
+// light, the faces grew onto it, and the root was read at the faces'
+// intersection, too deep (noisy seed 29 frame 63: a 0.15 mm gap read as
+// none, a wall of 2 points 0.18-0.32 mm below, 0.12 mm off at q 0.69).
+// Points from..to (between the faces' ends).
+bool v_groove_wall_under_closed_root(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
+                                     const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                     double h_root, double tol_h) {
+  int n = 0;
+  double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0;
+  for (int i = from; i <= to; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double below = h_root - n_yz.dot(q - x), si = t.dot(q);
+    if (below <= tol_h) continue;
+    if (n++ == 0) {
+      s_min = s_max = si;
+      d_min = d_max = below;
+    } else {
+      s_min = std::min(s_min, si);
+      s_max = std::max(s_max, si);
+      d_min = std::min(d_min, below);
+      d_max = std::max(d_max, below);
+    }
+  }
+  return n >= kEdgeWallMinPoints && s_max - s_min < d_max - d_min;
+}
+
 // A V root read without a gap (the faces' ends within root_gap_min_mm)
 // whose faces' root-side columns hold a lit gap wall's light: a root gap
 // the frame does not resolve. A wall seen through a narrow gap smears the
@@ -3953,8 +4042,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         gap = 0.0;
       }
       const bool gap_beyond_spec = gap > p.max_gap_mm;  // a dropout at the root, not its gap
-      bool wall_seen = false;    // a land wall at an edge: kEdgeWallMinPoints at it
-      int wall_pts[2] = {0, 0};  // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
+      double wall_beyond = 0.0;        // a land wall beyond an edge (v_groove_wall_beyond_edge_mm)
+      bool wall_under_closed = false;  // v_groove_wall_under_closed_root
+      bool wall_seen = false;          // a land wall at an edge: kEdgeWallMinPoints at it
+      int wall_pts[2] = {0, 0};        // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -4075,6 +4166,16 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             f.v_groove_edges_seen = true;
         }
         q_clutter = f.v_groove_edges_seen ? 1.0 : clutter_factor(gap_clutter, p);
+        // A land wall beyond an edge (v_groove_wall_beyond_edge_mm), each
+        // edge's tolerance kWallBeyondEdgeColumns of its face's columns
+        // across the groove.
+        const double col_a = pa * std::abs(t.dot(a.dir)), col_b = pb * std::abs(t.dot(b.dir));
+        wall_beyond = v_groove_wall_beyond_edge_mm(pr, a.last + 1, b.first - 1, t, n_yz, x, h_root,
+                                                   s_lo, s_hi, a_at_lo ? col_a : col_b,
+                                                   a_at_lo ? col_b : col_a, tol_h, p);
+        if (!exclude_gap)
+          wall_under_closed = v_groove_wall_under_closed_root(pr, a.last + 1, b.first - 1, t, n_yz,
+                                                              x, h_root, tol_h);
       }
       // Top plates: the longest usable segment outside each face that is not
       // parallel to it. (The nearest one was a ghost's piece beside the face
@@ -4168,7 +4269,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       vg.clutter = q_clutter;
       vg.hidden_root = q_hidden_root;
       vg.top = q_top;
-      q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top;
+      vg.edge_wall = wall_beyond > 0.0 || wall_under_closed ? 0.0 : 1.0;
+      q_geom = vg.symmetry * vg.end_depth * vg.spec * vg.clutter * vg.hidden_root * vg.top *
+               vg.edge_wall;
       break;
     }
   }
