@@ -1214,5 +1214,59 @@ INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases
                            return n;
                          });
 
+// One AccuracyRandom butt-tilt frame (family, set 0/1/2: clean, noisy,
+// hard; seed, frame k) through the suite's pipeline.
+struct RandomButtResult {
+  SeamMeasurement m;
+  SeamFeatures f;
+  GroundTruth gt;
+  double err_mm = 0.0;
+};
+RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kButt;
+  cfg.seam.max_gap_mm = kSceneRanges.butt_gap_mm[1] + 0.05;
+  Pipeline pipeline(cfg);
+  const RandomScene s = random_scene(SceneFamily::kButtTilt, JointType::kButt, set, seed, k);
+  const RenderResult r = render(sensor, s.scenario);
+  PipelineDetail d(pipeline);
+  RandomButtResult out;
+  out.m = pipeline.process(r.image, r.truth.roi, &d);
+  out.f = d.features;
+  out.gt = r.truth;
+  out.err_mm = (out.m.p_S - r.truth.seam.p_S_mm).norm();
+  return out;
+}
+
+// Hard butt-tilt frames (seed 20 frame 68, in sample; seed 29 frame 56)
+// whose seam was read on a dropout: a plate lost 11-12 columns (0.28-0.33
+// mm) without a step, the plates tilted 12-18 deg, and no light in those
+// columns (the real gap, 0.03 mm, elsewhere; or at the view's end). A gap
+// there would show its lit side face through the opening; the dark stretch
+// is a dropout's, and the seam may lie anywhere in it (unlit_hole: the
+// dropout-room gate). Without the rule: ok at q 0.82 and 0.73, 3.3 and 3.0
+// mm off. Real gaps under such a tilt with a diffuse (dim) wall keep their
+// answer: clean seed 41 frame 43 (0.92 mm, 13 deg), noisy seed 37 frame 16
+// (0.33 mm, 13 deg), clean seed 44 frame 17 (0.13 mm, 13 deg).
+TEST(AccuracyRandomButt, ADarkHoleWhereATiltedGapWouldShowItsWallIsADropout) {
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{20, 68}, {29, 56}}) {
+    const RandomButtResult r = measure_random_butt(2, seed, k);
+    ASSERT_TRUE(r.gt.seam.visible);
+    EXPECT_TRUE(r.f.unlit_hole) << "seed " << seed << " frame " << k;
+    EXPECT_NE(r.m.status, SeamStatus::kOk)
+        << "seed " << seed << " frame " << k << " q " << r.m.quality << " err " << r.err_mm;
+  }
+  for (const auto& [set, seed, k] :
+       {std::tuple<int, std::uint64_t, int>{0, 41, 43}, {1, 37, 16}, {0, 44, 17}}) {
+    const RandomButtResult r = measure_random_butt(set, seed, k);
+    EXPECT_FALSE(r.f.unlit_hole) << "set " << set << " seed " << seed << " frame " << k;
+    EXPECT_EQ(r.m.status, SeamStatus::kOk) << "set " << set << " seed " << seed << " frame " << k;
+    EXPECT_LE(r.err_mm, kWrongMm) << "set " << set << " seed " << seed << " frame " << k;
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

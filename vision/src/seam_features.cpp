@@ -1688,6 +1688,76 @@ double plate_light_contrast(const Profile& pr, const Segment& plate, int side, i
   return (at(r_peak) - bg) / pr.detect_peak;
 }
 
+// Butt: a hole without a step whose side face the tilt would light and
+// show. Once the plates' normal is tilted, the laser lights one of a gap's
+// two side faces and the camera, beside the laser's origin, sees that one:
+// the fan's light on it lies in the gap's own image columns (the face seen
+// through the opening). A Lambertian face takes the light at the ray's
+// angle theta from the plates' normal, about tan(theta) of the plate's: from
+// kUnlitHoleMinDeg on, every diffuse wall of the sweep (butt-tilt clean and
+// noisy, seeds 20-45, frames 0-71) lit its stretch's columns 33-135 image
+// units over their mean (the detection contrast: 25.5), below 8 deg some
+// did not (20-24). A dropout blackens whole columns, the face's light with
+// its plate's. A stretch whose columns hold no light at the detection
+// contrast under such a tilt lost its wall to a dropout (kUnlitHoleLitColumns
+// may: a plate's partly covered end column left out of its line), and the
+// seam may lie anywhere in it: the dropout-room gate weighs it
+// (SeamFeatures::unlit_hole; a 0.28 mm dropout on a plate read as the gap,
+// the real gap of 0.03 mm elsewhere: 3.3 mm off at q 0.82, AccuracyRandom
+// butt-tilt hard seed 20 frame 68).
+constexpr double kUnlitHoleMinDeg = 10.0;
+constexpr int kUnlitHoleLitColumns = 1;
+// The angle (rad) from the plates' normal (n, towards the sensor; t along
+// them) of the rays from the laser's origin and the camera to the top of
+// the gap face both light and see (the smaller of the two; the better face
+// of the two, the one at lo facing +t, at hi facing -t); <= 0: neither face
+// is both lit and seen.
+double lit_face_angle(const SeamParams& p, const Eigen::Vector2d& t, const Eigen::Vector2d& n,
+                      const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
+  double best = -M_PI;
+  for (int face = 0; face < 2; ++face) {
+    const Eigen::Vector2d& top = face == 0 ? lo : hi;
+    double worst = M_PI;
+    for (const Eigen::Vector2d& origin : {p.laser_origin_yz_mm, p.camera_yz_mm}) {
+      const double open_side = (face == 0 ? 1.0 : -1.0) * t.dot(origin - top);
+      worst = std::min(worst, std::atan2(open_side, n.dot(origin - top)));
+    }
+    best = std::max(best, worst);
+  }
+  return best;
+}
+// The image columns strictly between profile points i and j, and how many
+// of them hold light at the detection contrast (the brightest pixel over
+// the column's mean by Profile::detect_peak: a dark column's noise stays
+// far below it). Columns -1: the image or the contrast is not known.
+struct LitColumns {
+  int columns = -1, lit = 0;
+};
+LitColumns lit_columns_between(const Profile& pr, int i, int j) {
+  LitColumns out;
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1)) return out;
+  if (!(pr.detect_peak > 0.0) || img->rows < 1) return out;
+  const int ci = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(i)]));
+  const int cj = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(j)]));
+  const int lo = std::max(0, std::min(ci, cj) + 1),
+            hi = std::min(img->cols - 1, std::max(ci, cj) - 1);
+  out.columns = 0;
+  const bool u8 = img->type() == CV_8UC1;
+  for (int c = lo; c <= hi; ++c) {
+    double sum = 0.0;
+    int top = 0;
+    for (int r = 0; r < img->rows; ++r) {
+      const int v = u8 ? img->ptr<std::uint8_t>(r)[c] : img->ptr<std::uint16_t>(r)[c];
+      sum += v;
+      top = std::max(top, v);
+    }
+    ++out.columns;
+    if (top - sum / img->rows >= pr.detect_peak) ++out.lit;
+  }
+  return out;
+}
+
 // Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
 // beside the gap. A lit wall's edge is seen (wall_meets); the other edge
 // lies between where the rays past it reach the wall's deepest seen point
@@ -3325,12 +3395,22 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // TrackingHard seed 22).
         if (pr.twin_dark_mm >= kDropoutEvidenceMm)
           f.dropout_evidence_mm = std::max(f.dropout_evidence_mm, pr.twin_dark_mm);
+        // A hole without a step or a wall, under a tilt that would light and
+        // show its wall, dark in its columns: a dropout's (kUnlitHoleMinDeg).
+        if (!only_stepped && best_is_hole && !f.gap_wall && wall_last < 0) {
+          const bool a_lo = t.dot(edge_a) <= t.dot(edge_b);
+          if (lit_face_angle(p, t, n_yz, a_lo ? edge_a : edge_b, a_lo ? edge_b : edge_a) >=
+              kUnlitHoleMinDeg * kDegToRad) {
+            const LitColumns lc = lit_columns_between(pr, a.last, b.first);
+            f.unlit_hole = lc.columns > kUnlitHoleLitColumns && lc.lit <= kUnlitHoleLitColumns;
+          }
+        }
         // A tracker's gap that the stretch matches leaves no room for a
         // dropout in it; one that it exceeds was read above (gap_from_track).
         const bool prior_confirms = window && window->has_prior() &&
                                     std::abs(gap - window->expected_gap_mm) <=
                                         SeamWindow::kPriorGapTolMm + 0.1 * window->expected_gap_mm;
-        if (f.dropout_evidence_mm > 0.0 && !f.gap_from_track && !prior_confirms) {
+        if ((f.dropout_evidence_mm > 0.0 || f.unlit_hole) && !f.gap_from_track && !prior_confirms) {
           // (q_geometry 0 already: the room changes nothing.)
           if (image_wall_wanted && q_geom > 0.0) follow_image_wall();
           // The dark stretch: from the last lit column of one plate to the

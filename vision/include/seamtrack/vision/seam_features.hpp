@@ -163,6 +163,10 @@ struct SeamFeatures {
   // the seam shows one; the seam's dark stretch may then hold a dropout
   // too (q_geometry). 0: none.
   double dropout_evidence_mm = 0.0;
+  // butt: the seam's stretch is a hole without a step or a wall under a
+  // tilt that would light and show its wall, and its columns are dark: a
+  // dropout darkened it (the dropout-room gate weighs the stretch).
+  bool unlit_hole = false;
   // butt: the dark stretch between the plates was wider than the track's
   // gap, and the track's prior told which edge is the gap's (SeamWindow).
   bool gap_from_track = false;
