@@ -773,6 +773,35 @@ INSTANTIATE_TEST_SUITE_P(
              std::string(to_string(std::get<1>(pinfo.param)));
     });
 
+// A hard butt frame (the on-the-fly frame 429: JointsAndMethods' hard
+// rendered-29 with SEAMTRACK_VISION_FIRST_FRAME=400, out of sample): a
+// spatter blob lies in a 0.38 mm gap within 35 um of the far plate's line,
+// and the segmentation took its 10 columns (its light rising from 0.12 of
+// the plate's to clipping and fading again before a lost column) as that
+// plate's first ones: the gap read 0.13 mm, the seam 0.13 mm off, ok at q
+// 0.61 (gaussian) and 0.65 (steger). The plate's edge lies at either end of
+// such a run (faded_end_run_mm): the end's doubt refuses it.
+TEST(ButtPlateEnd, ASpotOfLightOnAPlatesLineBeforeALostColumnIsNoEdge) {
+  const SensorModel sensor = test::default_sensor();
+  const RenderResult r = render_frame(sensor, JointType::kButt, 2, 429);
+  ASSERT_TRUE(r.truth.seam.visible);
+  for (const StripeMethod method : {StripeMethod::kGaussian, StripeMethod::kSteger}) {
+    PipelineConfig cfg;
+    cfg.sensor = sensor;
+    cfg.stripe.method = method;
+    cfg.stripe.full_scale_16 = 4095.0;
+    cfg.seam.joint = JointType::kButt;
+    cfg.seam.max_gap_mm = kMaxGapSpecMm[static_cast<int>(JointType::kButt)];
+    Pipeline pipeline(cfg);
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    EXPECT_EQ(d.features.butt_geometry.end_doubt, 0.0) << to_string(method);
+    EXPECT_TRUE(m.status != SeamStatus::kOk || err <= kWrongMm)
+        << to_string(method) << " q " << m.quality << " err " << err;
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::vision
 

@@ -575,6 +575,52 @@ double off_line_end_mm(const Profile& pr, const Segment& s, int side) {
   return std::abs(s.dir.dot(pr.yz(end) - pr.yz(k)));
 }
 
+// Butt: a run of light at a plate's seam-side end that comes and goes on its
+// own. Laser light on a plate is cut only where the plate ends (one column
+// partly covered: line_end) or where the stripe is lost (a dropout's columns,
+// speckle's dark grain), so its light stays at the plate's level up to the
+// cut. A run that starts under kFadedEndDim of the plate's light (the
+// median peak of its kFadedEndPoints seam-side points), rises to kFadedEndFull
+// of it and fades under kFadedEndDim again before a lost column, past which
+// the line goes on, is a spot on the plate's line by chance (spatter's blob,
+// a ghost's end) that may cover the plate's end or lie in the gap beyond it
+// (a blob in a 0.38 mm gap, 35 um off the far plate's line, read as its
+// first 10 columns: the gap 0.13 mm, 0.13 mm off at q 0.61, JointsAndMethods
+// butt hard rendered-29 of SEAMTRACK_VISION_FIRST_FRAME=400). The edge lies
+// at either end of the run: the run's length along the line (0: none), the
+// end's doubt (end_doubt). Over the butt sweeps' frames reported ok
+// (AccuracyRandom butt-tilt and pure-step, seeds 20-45, frames 0-71, and
+// JointsAndMethods butt at frames 400-471) no other plate end has such a run.
+constexpr int kFadedEndPoints = 64;
+constexpr int kFadedEndMaxRun = 24;
+constexpr float kFadedEndDim = 0.5f;
+constexpr float kFadedEndFull = 0.8f;
+double faded_end_run_mm(const Profile& pr, const Segment& s, int side) {
+  const int n = std::min(kFadedEndPoints, s.last - s.first + 1);
+  if (n < 8) return 0.0;
+  const int end = side > 0 ? s.last : s.first;
+  std::array<float, kFadedEndPoints> v{};
+  for (int j = 0; j < n; ++j)
+    v[static_cast<std::size_t>(j)] = pr.peak[static_cast<std::size_t>(end - side * j)];
+  std::array<float, kFadedEndPoints> sorted = v;
+  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.begin() + n);
+  const float level = sorted[static_cast<std::size_t>(n / 2)];
+  if (!(level > 0.0f) || !(v[0] < kFadedEndDim * level)) return 0.0;
+  float top = v[0];
+  for (int j = 1; j < std::min(n, kFadedEndMaxRun); ++j) {
+    const int i = end - side * j;
+    const float step = std::abs(pr.column[static_cast<std::size_t>(i)] -
+                                pr.column[static_cast<std::size_t>(i + side)]);
+    if (step > 1.5f) {
+      if (top >= kFadedEndFull * level && v[static_cast<std::size_t>(j - 1)] < kFadedEndDim * level)
+        return std::abs(s.dir.dot(pr.yz(i) - pr.yz(end)));
+      return 0.0;
+    }
+    top = std::max(top, v[static_cast<std::size_t>(j)]);
+  }
+  return 0.0;
+}
+
 // Butt: the segmentation's split between two plates may lie columns away
 // from the plates' junction, one plate's last points at the start of the
 // other's range (out of sample five columns of the upper plate and the
@@ -3051,8 +3097,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // may meet elsewhere than at the split (split_doubt_mm; moving the
         // split moves both edges).
         const double moved = contiguous(pr, a, b) ? split_doubt_mm(pr, a, b, p) : 0.0;
+        // A plate end that a spot of light on its line covers (faded_end_run_mm)
+        // lies at either end of the spot.
         const double u =
-            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved});
+            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved,
+                      faded_end_run_mm(pr, a, +1), faded_end_run_mm(pr, b, -1)});
         f.butt_geometry.end_doubt =
             std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
         q_geom *= f.butt_geometry.end_doubt;
