@@ -575,6 +575,52 @@ double off_line_end_mm(const Profile& pr, const Segment& s, int side) {
   return std::abs(s.dir.dot(pr.yz(end) - pr.yz(k)));
 }
 
+// Butt: a run of light at a plate's seam-side end that comes and goes on its
+// own. Laser light on a plate is cut only where the plate ends (one column
+// partly covered: line_end) or where the stripe is lost (a dropout's columns,
+// speckle's dark grain), so its light stays at the plate's level up to the
+// cut. A run that starts under kFadedEndDim of the plate's light (the
+// median peak of its kFadedEndPoints seam-side points), rises to kFadedEndFull
+// of it and fades under kFadedEndDim again before a lost column, past which
+// the line goes on, is a spot on the plate's line by chance (spatter's blob,
+// a ghost's end) that may cover the plate's end or lie in the gap beyond it
+// (a blob in a 0.38 mm gap, 35 um off the far plate's line, read as its
+// first 10 columns: the gap 0.13 mm, 0.13 mm off at q 0.61, JointsAndMethods
+// butt hard rendered-29 of SEAMTRACK_VISION_FIRST_FRAME=400). The edge lies
+// at either end of the run: the run's length along the line (0: none), the
+// end's doubt (end_doubt). Over the butt sweeps' frames reported ok
+// (AccuracyRandom butt-tilt and pure-step, seeds 20-45, frames 0-71, and
+// JointsAndMethods butt at frames 400-471) no other plate end has such a run.
+constexpr int kFadedEndPoints = 64;
+constexpr int kFadedEndMaxRun = 24;
+constexpr float kFadedEndDim = 0.5f;
+constexpr float kFadedEndFull = 0.8f;
+double faded_end_run_mm(const Profile& pr, const Segment& s, int side) {
+  const int n = std::min(kFadedEndPoints, s.last - s.first + 1);
+  if (n < 8) return 0.0;
+  const int end = side > 0 ? s.last : s.first;
+  std::array<float, kFadedEndPoints> v{};
+  for (int j = 0; j < n; ++j)
+    v[static_cast<std::size_t>(j)] = pr.peak[static_cast<std::size_t>(end - side * j)];
+  std::array<float, kFadedEndPoints> sorted = v;
+  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.begin() + n);
+  const float level = sorted[static_cast<std::size_t>(n / 2)];
+  if (!(level > 0.0f) || !(v[0] < kFadedEndDim * level)) return 0.0;
+  float top = v[0];
+  for (int j = 1; j < std::min(n, kFadedEndMaxRun); ++j) {
+    const int i = end - side * j;
+    const float step = std::abs(pr.column[static_cast<std::size_t>(i)] -
+                                pr.column[static_cast<std::size_t>(i + side)]);
+    if (step > 1.5f) {
+      if (top >= kFadedEndFull * level && v[static_cast<std::size_t>(j - 1)] < kFadedEndDim * level)
+        return std::abs(s.dir.dot(pr.yz(i) - pr.yz(end)));
+      return 0.0;
+    }
+    top = std::max(top, v[static_cast<std::size_t>(j)]);
+  }
+  return 0.0;
+}
+
 // Butt: the segmentation's split between two plates may lie columns away
 // from the plates' junction, one plate's last points at the start of the
 // other's range (out of sample five columns of the upper plate and the
@@ -1741,6 +1787,76 @@ double plate_light_contrast(const Profile& pr, const Segment& plate, int side, i
   for (int r = r_peak + dir; dir * (r_point - r) > 0; r += dir) valley = std::min(valley, at(r));
   if (valley - bg > kPlateLightValley * (at(r_peak) - bg)) return 0.0;
   return (at(r_peak) - bg) / pr.detect_peak;
+}
+
+// Butt: a hole without a step whose side face the tilt would light and
+// show. Once the plates' normal is tilted, the laser lights one of a gap's
+// two side faces and the camera, beside the laser's origin, sees that one:
+// the fan's light on it lies in the gap's own image columns (the face seen
+// through the opening). A Lambertian face takes the light at the ray's
+// angle theta from the plates' normal, about tan(theta) of the plate's: from
+// kUnlitHoleMinDeg on, every diffuse wall of the sweep (butt-tilt clean and
+// noisy, seeds 20-45, frames 0-71) lit its stretch's columns 33-135 image
+// units over their mean (the detection contrast: 25.5), below 8 deg some
+// did not (20-24). A dropout blackens whole columns, the face's light with
+// its plate's. A stretch whose columns hold no light at the detection
+// contrast under such a tilt lost its wall to a dropout (kUnlitHoleLitColumns
+// may: a plate's partly covered end column left out of its line), and the
+// seam may lie anywhere in it: the dropout-room gate weighs it
+// (SeamFeatures::unlit_hole; a 0.28 mm dropout on a plate read as the gap,
+// the real gap of 0.03 mm elsewhere: 3.3 mm off at q 0.82, AccuracyRandom
+// butt-tilt hard seed 20 frame 68).
+constexpr double kUnlitHoleMinDeg = 10.0;
+constexpr int kUnlitHoleLitColumns = 1;
+// The angle (rad) from the plates' normal (n, towards the sensor; t along
+// them) of the rays from the laser's origin and the camera to the top of
+// the gap face both light and see (the smaller of the two; the better face
+// of the two, the one at lo facing +t, at hi facing -t); <= 0: neither face
+// is both lit and seen.
+double lit_face_angle(const SeamParams& p, const Eigen::Vector2d& t, const Eigen::Vector2d& n,
+                      const Eigen::Vector2d& lo, const Eigen::Vector2d& hi) {
+  double best = -M_PI;
+  for (int face = 0; face < 2; ++face) {
+    const Eigen::Vector2d& top = face == 0 ? lo : hi;
+    double worst = M_PI;
+    for (const Eigen::Vector2d& origin : {p.laser_origin_yz_mm, p.camera_yz_mm}) {
+      const double open_side = (face == 0 ? 1.0 : -1.0) * t.dot(origin - top);
+      worst = std::min(worst, std::atan2(open_side, n.dot(origin - top)));
+    }
+    best = std::max(best, worst);
+  }
+  return best;
+}
+// The image columns strictly between profile points i and j, and how many
+// of them hold light at the detection contrast (the brightest pixel over
+// the column's mean by Profile::detect_peak: a dark column's noise stays
+// far below it). Columns -1: the image or the contrast is not known.
+struct LitColumns {
+  int columns = -1, lit = 0;
+};
+LitColumns lit_columns_between(const Profile& pr, int i, int j) {
+  LitColumns out;
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1)) return out;
+  if (!(pr.detect_peak > 0.0) || img->rows < 1) return out;
+  const int ci = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(i)]));
+  const int cj = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(j)]));
+  const int lo = std::max(0, std::min(ci, cj) + 1),
+            hi = std::min(img->cols - 1, std::max(ci, cj) - 1);
+  out.columns = 0;
+  const bool u8 = img->type() == CV_8UC1;
+  for (int c = lo; c <= hi; ++c) {
+    double sum = 0.0;
+    int top = 0;
+    for (int r = 0; r < img->rows; ++r) {
+      const int v = u8 ? img->ptr<std::uint8_t>(r)[c] : img->ptr<std::uint16_t>(r)[c];
+      sum += v;
+      top = std::max(top, v);
+    }
+    ++out.columns;
+    if (top - sum / img->rows >= pr.detect_peak) ++out.lit;
+  }
+  return out;
 }
 
 // Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
@@ -3222,8 +3338,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // may meet elsewhere than at the split (split_doubt_mm; moving the
         // split moves both edges).
         const double moved = contiguous(pr, a, b) ? split_doubt_mm(pr, a, b, p) : 0.0;
+        // A plate end that a spot of light on its line covers (faded_end_run_mm)
+        // lies at either end of the spot.
         const double u =
-            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved});
+            std::max({off_line_end_mm(pr, a, +1), off_line_end_mm(pr, b, -1), 2.0 * moved,
+                      faded_end_run_mm(pr, a, +1), faded_end_run_mm(pr, b, -1)});
         f.butt_geometry.end_doubt =
             std::clamp((kHiddenSeamMaxMm - 0.5 * u) / (0.5 * kHiddenSeamMaxMm), 0.0, 1.0);
         q_geom *= f.butt_geometry.end_doubt;
@@ -3566,12 +3685,22 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // TrackingHard seed 22).
         if (pr.twin_dark_mm >= kDropoutEvidenceMm)
           f.dropout_evidence_mm = std::max(f.dropout_evidence_mm, pr.twin_dark_mm);
+        // A hole without a step or a wall, under a tilt that would light and
+        // show its wall, dark in its columns: a dropout's (kUnlitHoleMinDeg).
+        if (!only_stepped && best_is_hole && !f.gap_wall && wall_last < 0) {
+          const bool a_lo = t.dot(edge_a) <= t.dot(edge_b);
+          if (lit_face_angle(p, t, n_yz, a_lo ? edge_a : edge_b, a_lo ? edge_b : edge_a) >=
+              kUnlitHoleMinDeg * kDegToRad) {
+            const LitColumns lc = lit_columns_between(pr, a.last, b.first);
+            f.unlit_hole = lc.columns > kUnlitHoleLitColumns && lc.lit <= kUnlitHoleLitColumns;
+          }
+        }
         // A tracker's gap that the stretch matches leaves no room for a
         // dropout in it; one that it exceeds was read above (gap_from_track).
         const bool prior_confirms = window && window->has_prior() &&
                                     std::abs(gap - window->expected_gap_mm) <=
                                         SeamWindow::kPriorGapTolMm + 0.1 * window->expected_gap_mm;
-        if (f.dropout_evidence_mm > 0.0 && !f.gap_from_track && !prior_confirms) {
+        if ((f.dropout_evidence_mm > 0.0 || f.unlit_hole) && !f.gap_from_track && !prior_confirms) {
           // (q_geometry 0 already: the room changes nothing.)
           if (image_wall_wanted && q_geom > 0.0) follow_image_wall();
           // The dark stretch: from the last lit column of one plate to the
