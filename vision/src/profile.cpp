@@ -1475,6 +1475,19 @@ struct ColumnSums3 {
 // rises with the integer v - lowest, so it holds from the least integer
 // that passes it (kept only when passing it).
 constexpr int kMaxSumRows = 4096;
+// The least integer contrast sum d (of 3-row sums over a lowest one) with
+// d / 3 >= threshold: a sum passes the test exactly when it is at least the
+// lowest + d (beyond any sum where threshold exceeds full scale).
+int least_contrast_sum(double threshold) {
+  constexpr int kBeyond = 3 * 65535 + 1;
+  int d_min = kBeyond;
+  if (threshold <= 65536.0) {
+    d_min = std::max(0, static_cast<int>(std::ceil(3.0 * threshold)));
+    while (d_min > 0 && (d_min - 1) / 3.0 >= threshold) --d_min;
+    while (d_min < kBeyond && !(d_min / 3.0 >= threshold)) ++d_min;
+  }
+  return d_min;
+}
 template <typename T>
 bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, double apart_px,
                     double threshold, std::array<int, kMaxSumRows>& sums) {
@@ -1497,15 +1510,7 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
   }
   const int h = img.rows;
   if (h < 5) return false;  // no row 2 .. h - 3 to test
-  // The least integer contrast sum d with d / 3 >= threshold (beyond any
-  // sum where threshold exceeds full scale).
-  constexpr int kBeyond = 3 * 65535 + 1;
-  int d_min = kBeyond;
-  if (threshold <= 65536.0) {
-    d_min = std::max(0, static_cast<int>(std::ceil(3.0 * threshold)));
-    while (d_min > 0 && (d_min - 1) / 3.0 >= threshold) --d_min;
-    while (d_min < kBeyond && !(d_min / 3.0 >= threshold)) ++d_min;
-  }
+  const int d_min = least_contrast_sum(threshold);
   int* sm = sums.data();
   const T* px = img.ptr<T>(0) + cl;
   const auto st = static_cast<std::ptrdiff_t>(img.step1());
@@ -1551,6 +1556,176 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
     return false;
   };
   return lit(2, std::min(ex_lo, h - 2)) || lit(std::max(ex_hi + 1, 2), h - 2);
+}
+
+// The 3-row sums of kBlockColumns neighbouring columns of the ROI image
+// over all its rows, each the exact integer column_sum3 gives, made in one
+// pass down the rows (a row's columns side by side: 8-bit columns 16 a
+// vector where SSE2 is there), with each column's lowest; and, for a least
+// sum per column, the rows (roi.y + 2 .. roi.y + rows - 3, other_line_lit's)
+// whose sum reaches it, per column in rising order: few, a line's brightest
+// rows. The tests of a run's columns (other_line_lit, the twins' reread)
+// read them from one block: a column's test costs its bright rows, not a
+// pass of its own down the column. For images kBlockColumns or more columns
+// wide with 5 .. kBlockMaxRows rows (fits()); 48 KB (on the stack of a
+// caller: no allocation).
+constexpr int kBlockColumns = 16, kBlockMaxRows = 512;
+template <typename T>
+class SumBlock {
+ public:
+  static bool fits(const cv::Mat& img) {
+    return img.cols >= kBlockColumns && img.rows >= 5 && img.rows <= kBlockMaxRows;
+  }
+  // Whether full-frame column c has been made (build) and its index k.
+  bool holds(int c) const { return rows_ > 0 && c >= c0_ && c < c0_ + kBlockColumns; }
+  int index(int c) const { return c - c0_; }
+  // The columns from full-frame column c on (fits(img), c in the image),
+  // from kBlockColumns before the image's end where c lies nearer to it.
+  void build(const cv::Mat& img, const Roi& roi, int c) {
+    const int cl = std::min(c - roi.x, img.cols - kBlockColumns);
+    c0_ = roi.x + cl;
+    y0_ = roi.y;
+    rows_ = img.rows;
+    const T* px = img.ptr<T>(0) + cl;
+    const auto st = static_cast<std::ptrdiff_t>(img.step1());
+    int* out = sum_.data();
+#if defined(__SSE2__)
+    if constexpr (sizeof(T) == 1) {
+      // Sums of 3 8-bit pixels fit 16 bits (at most 765: signed compares).
+      const __m128i z = _mm_setzero_si128();
+      const auto lo = [&](__m128i v) { return _mm_unpacklo_epi8(v, z); };
+      const auto hi = [&](__m128i v) { return _mm_unpackhi_epi8(v, z); };
+      const auto row = [&](int r) {
+        return _mm_loadu_si128(reinterpret_cast<const __m128i*>(px + r * st));
+      };
+      __m128i a = row(0), b = row(1);
+      __m128i a_lo = lo(a), a_hi = hi(a), b_lo = lo(b), b_hi = hi(b);
+      __m128i low_lo = _mm_set1_epi16(0x7fff), low_hi = low_lo;
+      for (int r = 1; r + 1 < rows_; ++r, out += kBlockColumns) {
+        const __m128i c3 = row(r + 1);
+        const __m128i c_lo = lo(c3), c_hi = hi(c3);
+        const __m128i s_lo = _mm_add_epi16(_mm_add_epi16(a_lo, b_lo), c_lo);
+        const __m128i s_hi = _mm_add_epi16(_mm_add_epi16(a_hi, b_hi), c_hi);
+        low_lo = _mm_min_epi16(low_lo, s_lo);
+        low_hi = _mm_min_epi16(low_hi, s_hi);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_unpacklo_epi16(s_lo, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4), _mm_unpackhi_epi16(s_lo, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 8), _mm_unpacklo_epi16(s_hi, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 12), _mm_unpackhi_epi16(s_hi, z));
+        a_lo = b_lo;
+        a_hi = b_hi;
+        b_lo = c_lo;
+        b_hi = c_hi;
+      }
+      alignas(16) std::int16_t low[kBlockColumns];
+      _mm_store_si128(reinterpret_cast<__m128i*>(low), low_lo);
+      _mm_store_si128(reinterpret_cast<__m128i*>(low + 8), low_hi);
+      for (int k = 0; k < kBlockColumns; ++k) lowest_[static_cast<std::size_t>(k)] = low[k];
+      return;
+    }
+#endif
+    lowest_.fill(std::numeric_limits<int>::max());
+    for (int r = 1; r + 1 < rows_; ++r, out += kBlockColumns) {
+      const T* q = px + r * st;
+      for (int k = 0; k < kBlockColumns; ++k) {
+        const int v = static_cast<int>(q[k - st]) + q[k] + q[k + st];
+        out[k] = v;
+        lowest_[static_cast<std::size_t>(k)] = std::min(lowest_[static_cast<std::size_t>(k)], v);
+      }
+    }
+  }
+  // The sum about full-frame row r (roi.y + 1 .. roi.y + rows - 2), column k.
+  int at(int r, int k) const {
+    return sum_[static_cast<std::size_t>((r - y0_ - 1) * kBlockColumns + k)];
+  }
+  int lowest(int k) const { return lowest_[static_cast<std::size_t>(k)]; }
+  // The bright rows for least sums at_least[0 .. kBlockColumns).
+  void bright(const int* at_least) {
+    count_.fill(0);
+    const int r0 = 2, r1 = rows_ - 3;  // local rows
+    const int* q = sum_.data() + (r0 - 1) * kBlockColumns;
+#if defined(__SSE2__)
+    const auto below = [&](int k) {
+      return _mm_sub_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(at_least + k)),
+                           _mm_set1_epi32(1));
+    };
+    const __m128i t0 = below(0), t1 = below(4), t2 = below(8), t3 = below(12);
+    for (int r = r0; r <= r1; ++r, q += kBlockColumns) {
+      const auto gt = [&](int k, __m128i t) {
+        return _mm_cmpgt_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q + k)), t);
+      };
+      unsigned m = static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(
+          _mm_packs_epi32(gt(0, t0), gt(4, t1)), _mm_packs_epi32(gt(8, t2), gt(12, t3)))));
+      for (; m != 0; m &= m - 1) push(__builtin_ctz(m), r);
+    }
+#else
+    for (int r = r0; r <= r1; ++r, q += kBlockColumns)
+      for (int k = 0; k < kBlockColumns; ++k)
+        if (q[k] >= at_least[k]) push(k, r);
+#endif
+  }
+  // Column k's bright rows (full frame), rising.
+  int bright_count(int k) const { return count_[static_cast<std::size_t>(k)]; }
+  int bright_row(int k, int j) const {
+    return y0_ + list_[static_cast<std::size_t>(k * kBlockMaxRows + j)];
+  }
+
+ private:
+  void push(int k, int r) {
+    list_[static_cast<std::size_t>(k * kBlockMaxRows + count_[static_cast<std::size_t>(k)]++)] =
+        static_cast<std::int16_t>(r);
+  }
+  std::array<int, kBlockColumns * kBlockMaxRows> sum_;            // [local row - 1][column]
+  std::array<std::int16_t, kBlockColumns * kBlockMaxRows> list_;  // [column][bright row], local
+  std::array<int, kBlockColumns> lowest_, count_;
+  int c0_ = 0, y0_ = 0, rows_ = 0;
+};
+
+// Whether a run of profile points a .. b lies in a dark stretch: in at least
+// half of its columns no other line (other_line_lit: a local maximum at
+// least kApartFwhm of the point's FWHM, and kApartMinPx, from its row, as
+// bright as the run: contrast `bright`) is lit. Decided once half the
+// columns are dark, or once the rest cannot make half; the columns read from
+// blocks where the image fits one (the same test, the same sums).
+template <typename T>
+bool run_in_dark_stretch(const Profile& pr, const cv::Mat& img, const Roi& roi, int a, int b,
+                         double bright, std::array<int, kMaxSumRows>& sums3,
+                         SumBlock<T>& block) {
+  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
+  const bool blocks = SumBlock<T>::fits(img);
+  const int d_min = least_contrast_sum(bright);
+  bool made = false;  // a block made for this run
+  const int len = b - a + 1;
+  int dark = 0;
+  for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    const int c = static_cast<int>(std::lround(pr.column[ui]));
+    const float row_px = pr.row_px[ui];
+    const double apart_px = std::max(kApartMinPx, kApartFwhm * pr.width_px[ui]);
+    bool lit = false;
+    if (blocks && c - roi.x >= 0 && c - roi.x < img.cols) {
+      const bool rebuilt = !block.holds(c);
+      if (rebuilt) block.build(img, roi, c);
+      if (!made || rebuilt) {
+        std::array<int, kBlockColumns> at_least;
+        for (int k = 0; k < kBlockColumns; ++k)
+          at_least[static_cast<std::size_t>(k)] = block.lowest(k) + d_min;
+        block.bright(at_least.data());
+        made = true;
+      }
+      const int k = block.index(c);
+      for (int j = 0; j < block.bright_count(k) && !lit; ++j) {
+        const int r = block.bright_row(k, j);
+        const int v = block.at(r, k);
+        lit = std::abs(r - row_px) >= apart_px && v >= block.at(r - 1, k) &&
+              v >= block.at(r + 1, k);
+      }
+    } else {
+      lit = other_line_lit<T>(img, roi, c, row_px, apart_px, bright, sums3);
+    }
+    if (!lit) ++dark;
+  }
+  return 2 * dark >= len;
 }
 
 // The median of v[0 .. n) (reordered).
@@ -1719,7 +1894,6 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   constexpr int kMinTwinColumns = 3, kMaxTwinColumns = 8;
   constexpr int kMaxMissed = 2;
   constexpr double kDimmer = 0.7;
-  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4,
                    kTolMinPx = 2.5;  // the course's tolerance: the run's centre noise
   constexpr int kMaxRuns = 128;
@@ -1730,6 +1904,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   int runs[kMaxRuns][2];
   int run_count = 0;
   std::array<int, kMaxSumRows> sums3;
+  SumBlock<T> block;
   for (int a = 0; a < n;) {
     PointRun run = point_run(pr, a);
     run_medians(pr, a, &run);
@@ -1794,18 +1969,10 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
       }
       twin = found >= need && run_peak <= kDimmer * median_of(lit_peak, found);
     }
-    if (twin) {
-      // Decided once half the run's columns are dark, or once the rest
-      // cannot make half.
-      const int len = b - a + 1;
-      int dark = 0;
-      for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
-        if (!other_line_lit<T>(img, roi, static_cast<int>(std::lround(col(i))), row(i),
-                               std::max(kApartMinPx, kApartFwhm * width(i)),
-                               std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
-          ++dark;
-      twin = 2 * dark >= len;
-    }
+    if (twin)
+      twin = run_in_dark_stretch<T>(pr, img, roi, a, b,
+                                    std::max(pr.detect_peak, static_cast<double>(run_peak)),
+                                    sums3, block);
     if (twin && run_count < kMaxRuns) {
       runs[run_count][0] = a;
       runs[run_count][1] = b;
@@ -1878,7 +2045,6 @@ template <typename T>
 int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8_t* marks) {
   const int n = pr.count;
   constexpr int kWalkColumns = 24, kMinTwinColumns = 8, kMaxMissed = 2;
-  constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   constexpr double kTolFwhm = 0.4, kTolMinPx = 2.5;
   constexpr double kSlopeSigmas = 3.0, kCentreNoisePx = 0.3, kSlopeFloorPx = 0.03;
   constexpr int kMinRunPoints = 3;
@@ -1886,6 +2052,7 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   std::array<int, kMaxSumRows> sums3;
+  SumBlock<T> block;
   int marked = 0;
   for (int a = 0; a < n;) {
     PointRun run = point_run(pr, a);
@@ -1989,16 +2156,10 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         }
       }
     }
-    if (twin) {
-      const int len = b - a + 1;
-      int dark = 0;
-      for (int i = a; i <= b && 2 * dark < len && 2 * (dark + b - i + 1) >= len; ++i)
-        if (!other_line_lit<T>(img, roi, static_cast<int>(std::lround(col(i))), row(i),
-                               std::max(kApartMinPx, kApartFwhm * width(i)),
-                               std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3))
-          ++dark;
-      twin = 2 * dark >= len;
-    }
+    if (twin)
+      twin = run_in_dark_stretch<T>(pr, img, roi, a, b,
+                                    std::max(pr.detect_peak, static_cast<double>(run_peak)),
+                                    sums3, block);
     if (twin) {
       std::fill(marks + a, marks + b + 1, std::uint8_t{1});
       marked += b - a + 1;
@@ -2028,6 +2189,40 @@ int mark_twin_runs(const Profile& pr, const cv::Mat& img, const Roi& roi, std::u
 // Returns the points read again.
 namespace {
 
+// Point i read again from the line about row best of column cc (its sum
+// best_v, the column's lowest sum lowest): its centre the middle of the 3-row
+// sums' half-maximum crossings about it. False where the table has no point
+// there (the point stays as it is).
+template <typename T>
+bool reread_at(Profile& pr, int i, const ColumnSums3<T>& sums, const TriangulationTable& table,
+               int cc, int best, double best_v, double lowest, int rows) {
+  const auto ui = static_cast<std::size_t>(i);
+  const double half = lowest + 0.5 * (best_v - lowest);
+  const auto crossing = [&](int dir) {
+    int r = best;
+    double v0 = best_v;
+    for (int k = 0; k < rows; ++k) {
+      const double v1 = sums.at(r + dir);
+      if (v1 < 0.0) return static_cast<double>(r);
+      if (v1 < half) return r + dir * (v0 - half) / std::max(1e-9, v0 - v1);
+      r += dir;
+      v0 = v1;
+    }
+    return static_cast<double>(r);
+  };
+  const double r_lo = crossing(-1), r_hi = crossing(1);
+  const double centre = 0.5 * (r_lo + r_hi);
+  Eigen::Vector3d p;
+  if (!table.lookup(cc, centre, &p)) return false;
+  pr.x_mm[ui] = p.x();
+  pr.y_mm[ui] = p.y();
+  pr.z_mm[ui] = p.z();
+  pr.row_px[ui] = static_cast<float>(centre);
+  pr.peak[ui] = static_cast<float>((best_v - lowest) / 3.0);
+  pr.width_px[ui] = static_cast<float>(r_hi - r_lo);
+  return true;
+}
+
 template <typename T>
 int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const TriangulationTable& table,
                  std::uint8_t* marks) {
@@ -2035,8 +2230,18 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
   const int n = pr.count;
   int reread = 0;
   // A column's 3-row sums, made once a point (rows first .. last of the
-  // column's ColumnSums3, at index r - first), where the ROI fits.
+  // column's ColumnSums3, at index r - first), where the ROI fits; where a
+  // block fits (SumBlock), the run's columns from blocks instead, each
+  // column's bright rows for its point's contrast (`owner`: the point
+  // whose contrast they are for; a column with two points reads the
+  // second's one by one).
   std::array<int, kMaxSumRows> tab;
+  const bool blocks = SumBlock<T>::fits(img);
+  SumBlock<T> block;
+  std::array<int, kBlockColumns> owner;
+  const auto bright_of = [&](int i) {
+    return std::max(pr.detect_peak, static_cast<double>(pr.peak[static_cast<std::size_t>(i)]));
+  };
   for (int a = 0; a < n;) {
     if (!marks[a]) {
       ++a;
@@ -2045,6 +2250,7 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
     int b = a;
     while (b + 1 < n && marks[b + 1]) ++b;
     const int lo = a - 1, hi = b + 1;  // unmarked neighbours (if any)
+    bool made = false;  // a block made for this run
     for (int i = a; i <= b; ++i) {
       const auto ui = static_cast<std::size_t>(i);
       const float c = pr.column[ui];
@@ -2067,6 +2273,56 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
       const double apart = std::max(kApartMinPx, kApartFwhm * pr.width_px[ui]);
       if (!sums.has(sums.first())) continue;
       const int first = sums.first(), last = sums.last();
+      // The local maximum apart from the point's row, as bright, nearest the
+      // course (of two as near, the upper), over rows r_min .. r_max (both
+      // neighbours have sums).
+      const double bright = bright_of(i);
+      const int r_min = roi.y + 2, r_max = roi.y + img.rows - 3;
+      int best = -1;
+      double best_d = 0.0;
+      if (blocks && cc - roi.x >= 0 && cc - roi.x < img.cols) {
+        // From the block: its bright rows are the rows as bright; of them
+        // the local maxima apart from the point's row, in rising order.
+        const bool rebuilt = !block.holds(cc);
+        if (rebuilt) block.build(img, roi, cc);
+        if (!made || rebuilt) {
+          owner.fill(-1);
+          std::array<int, kBlockColumns> at_least;
+          at_least.fill(std::numeric_limits<int>::max());
+          for (int j = i; j <= b; ++j) {
+            const int cj = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(j)]));
+            if (!block.holds(cj)) continue;
+            const auto kj = static_cast<std::size_t>(block.index(cj));
+            if (owner[kj] >= 0) continue;
+            owner[kj] = j;
+            at_least[kj] = block.lowest(block.index(cj)) + least_contrast_sum(bright_of(j));
+          }
+          block.bright(at_least.data());
+          made = true;
+        }
+        const int k = block.index(cc);
+        if (owner[static_cast<std::size_t>(k)] == i) {
+          for (int j = 0; j < block.bright_count(k); ++j) {
+            const int r = block.bright_row(k, j);
+            const int v = block.at(r, k);
+            if (v < block.at(r - 1, k) || v < block.at(r + 1, k)) continue;
+            if (std::abs(r - pr.row_px[ui]) < apart) continue;
+            const double d = std::abs(r - course);
+            if (best < 0 || d < best_d) {
+              best = r;
+              best_d = d;
+            }
+          }
+          if (best < 0) continue;
+          const double best_v = block.at(best, k);
+          const double lowest = block.lowest(k);
+          if (reread_at(pr, i, sums, table, cc, best, best_v, lowest, img.rows)) {
+            marks[i] = 0;
+            ++reread;
+          }
+          continue;
+        }
+      }
       const bool tabled = last - first + 1 <= kMaxSumRows;
       double lowest, highest = std::numeric_limits<double>::infinity();
       if (tabled) {
@@ -2085,17 +2341,10 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
       const auto sum_at = [&](int r) {
         return tabled ? static_cast<double>(tab[static_cast<std::size_t>(r - first)]) : sums.at(r);
       };
-      const double run_peak = pr.peak[ui];
-      // The local maximum apart from the point's row, as bright, nearest the
-      // course (of two as near, the upper), over rows r_min .. r_max (both
-      // neighbours have sums): one pass down the column, a row's local
-      // maximum test first (most rows fail it).
-      const double bright = std::max(pr.detect_peak, run_peak);
-      // (No row can be as bright where the column's brightest is not.)
+      // One pass down the column, a row's local maximum test first (most
+      // rows fail it). (No row can be as bright where the column's
+      // brightest is not.)
       if ((highest - lowest) / 3.0 < bright) continue;
-      const int r_min = roi.y + 2, r_max = roi.y + img.rows - 3;
-      int best = -1;
-      double best_d = 0.0;
       for (int r = r_min; r <= r_max; ++r) {
         const double v = sum_at(r);
         if (v < sum_at(r - 1) || v < sum_at(r + 1)) continue;
@@ -2108,33 +2357,10 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
         }
       }
       if (best < 0) continue;
-      const double best_v = sum_at(best);
-      // Half-maximum crossings of the 3-row sums around it.
-      const double half = lowest + 0.5 * (best_v - lowest);
-      const auto crossing = [&](int dir) {
-        int r = best;
-        double v0 = best_v;
-        for (int k = 0; k < img.rows; ++k) {
-          const double v1 = sums.at(r + dir);
-          if (v1 < 0.0) return static_cast<double>(r);
-          if (v1 < half) return r + dir * (v0 - half) / std::max(1e-9, v0 - v1);
-          r += dir;
-          v0 = v1;
-        }
-        return static_cast<double>(r);
-      };
-      const double r_lo = crossing(-1), r_hi = crossing(1);
-      const double centre = 0.5 * (r_lo + r_hi);
-      Eigen::Vector3d p;
-      if (!table.lookup(cc, centre, &p)) continue;
-      pr.x_mm[ui] = p.x();
-      pr.y_mm[ui] = p.y();
-      pr.z_mm[ui] = p.z();
-      pr.row_px[ui] = static_cast<float>(centre);
-      pr.peak[ui] = static_cast<float>((best_v - lowest) / 3.0);
-      pr.width_px[ui] = static_cast<float>(r_hi - r_lo);
-      marks[i] = 0;
-      ++reread;
+      if (reread_at(pr, i, sums, table, cc, best, sum_at(best), lowest, img.rows)) {
+        marks[i] = 0;
+        ++reread;
+      }
     }
     a = b + 1;
   }
