@@ -8,6 +8,7 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -1561,14 +1562,15 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
 // The 3-row sums of kBlockColumns neighbouring columns of the ROI image
 // over all its rows, each the exact integer column_sum3 gives, made in one
 // pass down the rows (a row's columns side by side: 8-bit columns 16 a
-// vector where SSE2 is there), with each column's lowest; and, for a least
+// vector where SSE2 is there, their sums in 16 bits: at most 765), with
+// each column's lowest; and, for a least
 // sum per column, the rows (roi.y + 2 .. roi.y + rows - 3, other_line_lit's)
 // whose sum reaches it, per column in rising order: few, a line's brightest
 // rows. The tests of a run's columns (other_line_lit, the twins' reread)
 // read them from one block: a column's test costs its bright rows, not a
 // pass of its own down the column. For images kBlockColumns or more columns
-// wide with 5 .. kBlockMaxRows rows (fits()); 48 KB (on the stack of a
-// caller: no allocation).
+// wide with 5 .. kBlockMaxRows rows (fits()); 32 KB for 8-bit images, 48 KB
+// for 16-bit ones (on the stack of a caller: no allocation).
 constexpr int kBlockColumns = 16, kBlockMaxRows = 512;
 template <typename T>
 class SumBlock {
@@ -1579,16 +1581,17 @@ class SumBlock {
   // Whether full-frame column c has been made (build) and its index k.
   bool holds(int c) const { return rows_ > 0 && c >= c0_ && c < c0_ + kBlockColumns; }
   int index(int c) const { return c - c0_; }
-  // The columns from full-frame column c on (fits(img), c in the image),
-  // from kBlockColumns before the image's end where c lies nearer to it.
+  // The columns from full-frame column c on (fits(img)), from the image's
+  // first column where c lies before it, from kBlockColumns before the
+  // image's end where c lies nearer to it.
   void build(const cv::Mat& img, const Roi& roi, int c) {
-    const int cl = std::min(c - roi.x, img.cols - kBlockColumns);
+    const int cl = std::max(0, std::min(c - roi.x, img.cols - kBlockColumns));
     c0_ = roi.x + cl;
     y0_ = roi.y;
     rows_ = img.rows;
     const T* px = img.ptr<T>(0) + cl;
     const auto st = static_cast<std::ptrdiff_t>(img.step1());
-    int* out = sum_.data();
+    Sum* out = sum_.data();
 #if defined(__SSE2__)
     if constexpr (sizeof(T) == 1) {
       // Sums of 3 8-bit pixels fit 16 bits (at most 765: signed compares).
@@ -1608,10 +1611,8 @@ class SumBlock {
         const __m128i s_hi = _mm_add_epi16(_mm_add_epi16(a_hi, b_hi), c_hi);
         low_lo = _mm_min_epi16(low_lo, s_lo);
         low_hi = _mm_min_epi16(low_hi, s_hi);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_unpacklo_epi16(s_lo, z));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4), _mm_unpackhi_epi16(s_lo, z));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 8), _mm_unpacklo_epi16(s_hi, z));
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 12), _mm_unpackhi_epi16(s_hi, z));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out), s_lo);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 8), s_hi);
         a_lo = b_lo;
         a_hi = b_hi;
         b_lo = c_lo;
@@ -1629,7 +1630,7 @@ class SumBlock {
       const T* q = px + r * st;
       for (int k = 0; k < kBlockColumns; ++k) {
         const int v = static_cast<int>(q[k - st]) + q[k] + q[k + st];
-        out[k] = v;
+        out[k] = static_cast<Sum>(v);
         lowest_[static_cast<std::size_t>(k)] = std::min(lowest_[static_cast<std::size_t>(k)], v);
       }
     }
@@ -1643,26 +1644,30 @@ class SumBlock {
   void bright(const int* at_least) {
     count_.fill(0);
     const int r0 = 2, r1 = rows_ - 3;  // local rows
-    const int* q = sum_.data() + (r0 - 1) * kBlockColumns;
+    const Sum* q = sum_.data() + (r0 - 1) * kBlockColumns;
 #if defined(__SSE2__)
-    const auto below = [&](int k) {
-      return _mm_sub_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(at_least + k)),
-                           _mm_set1_epi32(1));
-    };
-    const __m128i t0 = below(0), t1 = below(4), t2 = below(8), t3 = below(12);
-    for (int r = r0; r <= r1; ++r, q += kBlockColumns) {
-      const auto gt = [&](int k, __m128i t) {
-        return _mm_cmpgt_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q + k)), t);
-      };
-      unsigned m = static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(
-          _mm_packs_epi32(gt(0, t0), gt(4, t1)), _mm_packs_epi32(gt(8, t2), gt(12, t3)))));
-      for (; m != 0; m &= m - 1) push(__builtin_ctz(m), r);
+    if constexpr (sizeof(Sum) == 2) {
+      // A least sum above 765 (none reaches it) as one above every sum in
+      // 16 bits.
+      alignas(16) std::int16_t below[kBlockColumns];
+      for (int k = 0; k < kBlockColumns; ++k)
+        below[k] = static_cast<std::int16_t>(std::min(at_least[k], 0x7fff) - 1);
+      const __m128i t0 = _mm_load_si128(reinterpret_cast<const __m128i*>(below));
+      const __m128i t1 = _mm_load_si128(reinterpret_cast<const __m128i*>(below + 8));
+      for (int r = r0; r <= r1; ++r, q += kBlockColumns) {
+        const __m128i g0 =
+            _mm_cmpgt_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q)), t0);
+        const __m128i g1 =
+            _mm_cmpgt_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(q + 8)), t1);
+        unsigned m = static_cast<unsigned>(_mm_movemask_epi8(_mm_packs_epi16(g0, g1)));
+        for (; m != 0; m &= m - 1) push(__builtin_ctz(m), r);
+      }
+      return;
     }
-#else
+#endif
     for (int r = r0; r <= r1; ++r, q += kBlockColumns)
       for (int k = 0; k < kBlockColumns; ++k)
         if (q[k] >= at_least[k]) push(k, r);
-#endif
   }
   // Column k's bright rows (full frame), rising.
   int bright_count(int k) const { return count_[static_cast<std::size_t>(k)]; }
@@ -1675,7 +1680,9 @@ class SumBlock {
     list_[static_cast<std::size_t>(k * kBlockMaxRows + count_[static_cast<std::size_t>(k)]++)] =
         static_cast<std::int16_t>(r);
   }
-  std::array<int, kBlockColumns * kBlockMaxRows> sum_;            // [local row - 1][column]
+  // 8-bit pixels' sums in 16 bits, 16-bit pixels' in 32.
+  using Sum = std::conditional_t<sizeof(T) == 1, std::int16_t, int>;
+  std::array<Sum, kBlockColumns * kBlockMaxRows> sum_;            // [local row - 1][column]
   std::array<std::int16_t, kBlockColumns * kBlockMaxRows> list_;  // [column][bright row], local
   std::array<int, kBlockColumns> lowest_, count_;
   int c0_ = 0, y0_ = 0, rows_ = 0;
@@ -1914,6 +1921,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
     bool twin = false;
     for (int dir = -1; dir <= 1 && !twin; dir += 2) {
       const int end = dir > 0 ? b : a;
+      const int c_end = static_cast<int>(std::lround(col(end)));
       const int need = std::clamp(m, kMinTwinColumns, kMaxTwinColumns);
       // The stripe's points the walk can meet (as it meets them, one a
       // column, each bright enough for a second line beside it): the twin
@@ -1925,7 +1933,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         float brightest = 0.0f;
         int j = end + dir;
         for (int k = 1; k <= kWalkColumns; ++k) {
-          const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+          const int c = c_end + dir * k;
           while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
           if (j < 0 || j >= n) break;
           if (std::abs(col(j) - c) > 0.5f || !(kDimmer * peak(j) >= pr.detect_peak)) continue;
@@ -1942,7 +1950,7 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
         // Each column finds the second line at most once: the walk's
         // outcome is fixed once the columns left cannot make `need`.
         if (found + kWalkColumns - k + 1 < need) break;
-        const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+        const int c = c_end + dir * k;
         while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
@@ -2071,18 +2079,19 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
       int found = 0, missed = 0;
       double wc[kWalkColumns], w2[kWalkColumns], ws[kWalkColumns];
       int j = end + dir;
+      const int c_end = static_cast<int>(std::lround(col(end)));
       for (int k = 1; k <= kWalkColumns; ++k) {
         // Each column finds the second line at most once: the walk's
         // outcome is fixed once the columns left cannot make `need`.
         if (found + kWalkColumns - k + 1 < need) break;
-        const int c = static_cast<int>(std::lround(col(end))) + dir * k;
+        const int c = c_end + dir * k;
         while (j >= 0 && j < n && (dir > 0 ? col(j) < c - 0.5f : col(j) > c + 0.5f)) j += dir;
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
-        const ColumnSums3<T> sums(img, roi, c);
         const double pred = course.row_at(c);
-        const int best = second_line_row(sums, pred, tol, row(j), width(j), run_width,
-                                         pr.detect_peak, std::numeric_limits<double>::infinity());
+        const int best = second_line_row(ColumnSums3<T>(img, roi, c), pred, tol, row(j), width(j),
+                                         run_width, pr.detect_peak,
+                                         std::numeric_limits<double>::infinity());
         const bool second = best >= 0;
         if (!second) {
           if (++missed > kMaxMissed) break;
