@@ -1639,7 +1639,9 @@ class SumBlock {
   int at(int r, int k) const {
     return sum_[static_cast<std::size_t>((r - y0_ - 1) * kBlockColumns + k)];
   }
-  int lowest(int k) const { return lowest_[static_cast<std::size_t>(k)]; }
+  int lowest(int k) const {
+    return lowest_[static_cast<std::size_t>(k)];
+  }
   // The bright rows for least sums at_least[0 .. kBlockColumns).
   void bright(const int* at_least) {
     count_.fill(0);
@@ -1670,7 +1672,9 @@ class SumBlock {
         if (q[k] >= at_least[k]) push(k, r);
   }
   // Column k's bright rows (full frame), rising.
-  int bright_count(int k) const { return count_[static_cast<std::size_t>(k)]; }
+  int bright_count(int k) const {
+    return count_[static_cast<std::size_t>(k)];
+  }
   int bright_row(int k, int j) const {
     return y0_ + list_[static_cast<std::size_t>(k * kBlockMaxRows + j)];
   }
@@ -1696,8 +1700,7 @@ class SumBlock {
 // blocks where the image fits one (the same test, the same sums).
 template <typename T>
 bool run_in_dark_stretch(const Profile& pr, const cv::Mat& img, const Roi& roi, int a, int b,
-                         double bright, std::array<int, kMaxSumRows>& sums3,
-                         SumBlock<T>& block) {
+                         double bright, std::array<int, kMaxSumRows>& sums3, SumBlock<T>& block) {
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0;
   const bool blocks = SumBlock<T>::fits(img);
   const int d_min = least_contrast_sum(bright);
@@ -1724,8 +1727,8 @@ bool run_in_dark_stretch(const Profile& pr, const cv::Mat& img, const Roi& roi, 
       for (int j = 0; j < block.bright_count(k) && !lit; ++j) {
         const int r = block.bright_row(k, j);
         const int v = block.at(r, k);
-        lit = std::abs(r - row_px) >= apart_px && v >= block.at(r - 1, k) &&
-              v >= block.at(r + 1, k);
+        lit =
+            std::abs(r - row_px) >= apart_px && v >= block.at(r - 1, k) && v >= block.at(r + 1, k);
       }
     } else {
       lit = other_line_lit<T>(img, roi, c, row_px, apart_px, bright, sums3);
@@ -1979,8 +1982,8 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
     }
     if (twin)
       twin = run_in_dark_stretch<T>(pr, img, roi, a, b,
-                                    std::max(pr.detect_peak, static_cast<double>(run_peak)),
-                                    sums3, block);
+                                    std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3,
+                                    block);
     if (twin && run_count < kMaxRuns) {
       runs[run_count][0] = a;
       runs[run_count][1] = b;
@@ -2089,9 +2092,9 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
         if (j < 0 || j >= n) break;
         if (std::abs(col(j) - c) > 0.5f) continue;  // no point in this column
         const double pred = course.row_at(c);
-        const int best = second_line_row(ColumnSums3<T>(img, roi, c), pred, tol, row(j), width(j),
-                                         run_width, pr.detect_peak,
-                                         std::numeric_limits<double>::infinity());
+        const int best =
+            second_line_row(ColumnSums3<T>(img, roi, c), pred, tol, row(j), width(j), run_width,
+                            pr.detect_peak, std::numeric_limits<double>::infinity());
         const bool second = best >= 0;
         if (!second) {
           if (++missed > kMaxMissed) break;
@@ -2167,8 +2170,8 @@ int mark_twins(const Profile& pr, const cv::Mat& img, const Roi& roi, std::uint8
     }
     if (twin)
       twin = run_in_dark_stretch<T>(pr, img, roi, a, b,
-                                    std::max(pr.detect_peak, static_cast<double>(run_peak)),
-                                    sums3, block);
+                                    std::max(pr.detect_peak, static_cast<double>(run_peak)), sums3,
+                                    block);
     if (twin) {
       std::fill(marks + a, marks + b + 1, std::uint8_t{1});
       marked += b - a + 1;
@@ -2259,7 +2262,7 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
     int b = a;
     while (b + 1 < n && marks[b + 1]) ++b;
     const int lo = a - 1, hi = b + 1;  // unmarked neighbours (if any)
-    bool made = false;  // a block made for this run
+    bool made = false;                 // a block made for this run
     for (int i = a; i <= b; ++i) {
       const auto ui = static_cast<std::size_t>(i);
       const float c = pr.column[ui];

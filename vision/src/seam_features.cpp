@@ -1302,11 +1302,25 @@ WallSpan wall_span(double slope, double fwhm_px) {
 // The window of the span's rows either side of the course's row r_exact, and
 // the rows within its core of the course where the peak is looked for.
 // False: the window leaves the image.
-bool wall_window(double r_exact, const WallSpan& span, int image_rows, WallProbe* pb) {
+// std::lround(y) for |y| < 2^31 (halfway cases away from zero), without the
+// library call (the slope search rounds 140 rows a call): y less its
+// truncation is exact.
+inline int round_half_away(double y) {
+  int i = static_cast<int>(y);
+  const double f = y - static_cast<double>(i);
+  if (f >= 0.5) ++i;
+  if (f <= -0.5) --i;
+  return i;
+}
+[[gnu::always_inline]] inline bool wall_window(double r_exact, const WallSpan& span, int image_rows,
+                                               WallProbe* pb) {
   pb->r_exact = r_exact;
   pb->rows = span.rows;
   pb->core = span.core;
-  const int r_line = static_cast<int>(std::lround(r_exact));
+  // (A row beyond int's range leaves any image: lround's value there is
+  // not needed.)
+  if (!(std::abs(r_exact) < 1e9)) return false;
+  const int r_line = round_half_away(r_exact);
   pb->lo = r_line - span.half;
   pb->hi = r_line + span.half;
   if (pb->lo < 1 || pb->hi > image_rows - 2) return false;
@@ -1362,7 +1376,7 @@ struct WallPeakTable {
       block[static_cast<std::size_t>(b)] = m;
     }
   }
-  void peak(WallProbe* pb) const {
+  [[gnu::always_inline]] void peak(WallProbe* pb) const {
     const int i0 = pb->peak_lo - first, i1 = pb->peak_hi - first;
     int m = -1, i = i0;
     const int b0 = (i0 + kWallPeakBlock - 1) / kWallPeakBlock, b1 = (i1 + 1) / kWallPeakBlock;
@@ -1380,7 +1394,8 @@ struct WallPeakTable {
 // The window's darker end (bg); false where no peak was found or it stands
 // less than the extractor's weakest contrast (detect_peak) above bg.
 template <typename Pixel>
-bool wall_peak_stands(const WallColumn<Pixel>& px, double detect_peak, WallProbe* pb) {
+[[gnu::always_inline]] inline bool wall_peak_stands(const WallColumn<Pixel>& px, double detect_peak,
+                                                    WallProbe* pb) {
   if (pb->r_peak < 0) return false;
   pb->bg = std::min(px(pb->lo - 1), px(pb->hi + 1));
   return !(static_cast<double>(pb->v_peak - pb->bg) < detect_peak);
