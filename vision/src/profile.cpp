@@ -1868,12 +1868,26 @@ int second_line_row(const ColumnSums3<T>& sums, double pred, double tol, float p
   constexpr double kApartFwhm = 0.75, kApartMinPx = 3.0, kProminence = 0.05;
   int best = -1;
   double best_s = -1.0;
-  for (int r = static_cast<int>(std::floor(pred - tol));
-       r <= static_cast<int>(std::ceil(pred + tol)); ++r) {
-    const double v = sums.at(r);
-    if (v > best_s && v >= sums.at(r - 1) && v >= sums.at(r + 1)) {
-      best_s = v;
-      best = r;
+  {
+    // Rows without a sum (at() -1) are no maximum and below any
+    // neighbour: the rows with one, each sum made once (prev, v, next
+    // slide down the rows; -1 past the column's ends).
+    const int w0 = static_cast<int>(std::floor(pred - tol));
+    const int w1 = static_cast<int>(std::ceil(pred + tol));
+    const int r0 = std::max(w0, sums.first()), r1 = std::min(w1, sums.last());
+    if (r0 <= r1) {
+      int prev = sums.has(r0 - 1) ? sums(r0 - 1) : -1, v = sums(r0);
+      int best_v = -1;
+      for (int r = r0; r <= r1; ++r) {
+        const int next = sums.has(r + 1) ? sums(r + 1) : -1;
+        if (v > best_v && v >= prev && v >= next) {
+          best_v = v;
+          best = r;
+        }
+        prev = v;
+        v = next;
+      }
+      best_s = best_v;
     }
   }
   if (best < 0 || std::abs(best - p_row) < std::max(kApartMinPx, kApartFwhm * p_width)) return -1;
