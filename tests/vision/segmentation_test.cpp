@@ -639,5 +639,122 @@ TEST(TwinRuns, ARunThatOnlyStartsOnACopysCourseIsKept) {
   EXPECT_EQ(mark_twin_runs(f.profile, f.image, roi, marks.data()), 0);
 }
 
+// A twin run whose first kTwinLitColumns columns hold the stripe too (the
+// section's light beside its copy, which the extractor passed over): still a
+// dark stretch (8 of its 11 columns dark), marked, and those columns read
+// again from the stripe (reread_twin_columns).
+constexpr int kTwinLitColumns = 3;
+
+ReflectionFrame twin_frame_lit_start() {
+  ReflectionFrame f = twin_frame(true);
+  for (int c = kTwinDropFirst; c < kTwinDropFirst + kTwinLitColumns; ++c)
+    for (int r = 0; r < f.image.rows; ++r) {
+      const double v = f.image.at<std::uint8_t>(r, c) +
+                       600.0 * std::exp(-0.5 * std::pow((r - (80.0 + 0.2 * c)) / 1.5, 2));
+      f.image.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(std::lround(std::min(v, 255.0)));
+    }
+  return f;
+}
+
+// The marks and the points after reread_twin_columns.
+struct TwinOutcome {
+  int marked = 0, reread = 0;
+  std::vector<std::uint8_t> marks;
+  Profile profile{1};
+};
+TwinOutcome twin_outcome(Profile profile, const cv::Mat& image, const Roi& roi) {
+  static const SensorModel model = test::default_sensor();
+  static const TriangulationTable table(model, Roi{0, 0, model.image.width, model.image.height});
+  TwinOutcome o;
+  o.marks.assign(static_cast<std::size_t>(profile.count), 0);
+  o.marked = mark_twin_runs(profile, image, roi, o.marks.data());
+  o.reread = reread_twin_columns(profile, image, roi, table, o.marks.data());
+  o.profile = std::move(profile);
+  return o;
+}
+
+TEST(TwinRuns, ColumnsThatAlsoHoldTheStripeAreReadAgainFromIt) {
+  const ReflectionFrame f = twin_frame_lit_start();
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  const TwinOutcome o = twin_outcome(f.profile, f.image, roi);
+  EXPECT_EQ(o.marked, kTwinDropLast - kTwinDropFirst + 1);
+  EXPECT_EQ(o.reread, kTwinLitColumns);
+  for (int i = kTwinDropFirst; i <= kTwinDropLast; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const bool lit = i < kTwinDropFirst + kTwinLitColumns;
+    EXPECT_EQ(o.marks[k], lit ? 0 : 1) << "column " << i;
+    if (lit) {
+      EXPECT_NEAR(o.profile.row_px[k], 80.0 + 0.2 * i, 0.3) << "column " << i;
+    }
+  }
+}
+
+TEST(TwinRuns, SixteenBitROIOffsetEdgeAndTallFramesGiveTheEightBitOutcome) {
+  // The 3-row sums are read from blocks of 16 columns where the image fits
+  // one and column by column elsewhere: every way gives the same marks and
+  // the same points read again (rows, widths; peaks times the scale).
+  const ReflectionFrame f = twin_frame_lit_start();
+  const Roi roi{0, 0, f.image.cols, f.image.rows};
+  const TwinOutcome ref = twin_outcome(f.profile, f.image, roi);
+  ASSERT_EQ(ref.reread, kTwinLitColumns);
+  const auto same = [&](const TwinOutcome& o, float peak_scale, float row_shift, const char* what) {
+    EXPECT_EQ(o.marked, ref.marked) << what;
+    EXPECT_EQ(o.reread, ref.reread) << what;
+    EXPECT_EQ(o.marks, ref.marks) << what;
+    for (int i = 0; i < ref.profile.count; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      EXPECT_EQ(o.profile.row_px[k], ref.profile.row_px[k] + row_shift) << what << " " << i;
+      EXPECT_EQ(o.profile.width_px[k], ref.profile.width_px[k]) << what << " " << i;
+      EXPECT_EQ(o.profile.peak[k], ref.profile.peak[k] * peak_scale) << what << " " << i;
+    }
+  };
+  // 12-bit data (every pixel, peak and the weakest contrast times 16).
+  {
+    cv::Mat wide;
+    f.image.convertTo(wide, CV_16UC1, 16.0);
+    Profile p = f.profile;
+    for (int i = 0; i < p.count; ++i) p.peak[static_cast<std::size_t>(i)] *= 16.0f;
+    p.detect_peak *= 16.0;
+    same(twin_outcome(p, wide, roi), 16.0f, 0.0f, "16 bit");
+  }
+  // A view inside a larger image (its rows 3 and its columns 5 on), the ROI
+  // at (40, 30) of the frame.
+  {
+    cv::Mat big(f.image.rows + 6, f.image.cols + 10, CV_8UC1, cv::Scalar(0));
+    f.image.copyTo(big(cv::Rect(5, 3, f.image.cols, f.image.rows)));
+    const cv::Mat view = big(cv::Rect(5, 3, f.image.cols, f.image.rows));
+    Profile p = f.profile;
+    for (int i = 0; i < p.count; ++i) {
+      p.column[static_cast<std::size_t>(i)] += 40.0f;
+      p.row_px[static_cast<std::size_t>(i)] += 30.0f;
+    }
+    same(twin_outcome(p, view, Roi{40, 30, f.image.cols, f.image.rows}), 1.0f, 30.0f, "offset");
+  }
+  // The image ending 3 columns after the run (its blocks end at the image's
+  // last column: they start 2 columns before the run): the walk back into
+  // the lit columns before the run finds the copy as before.
+  {
+    const int cols = kTwinDropLast + 4;
+    const cv::Mat cut = f.image(cv::Rect(0, 0, cols, f.image.rows));
+    Profile p = f.profile;
+    p.count = cols;
+    const TwinOutcome o = twin_outcome(p, cut, Roi{0, 0, cols, f.image.rows});
+    EXPECT_EQ(o.marked, ref.marked);
+    EXPECT_EQ(o.reread, ref.reread);
+    for (int i = 0; i < cols; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      EXPECT_EQ(o.marks[k], ref.marks[k]) << "edge " << i;
+      EXPECT_EQ(o.profile.row_px[k], ref.profile.row_px[k]) << "edge " << i;
+    }
+  }
+  // Taller than a block holds (600 rows: the background's rows below): the
+  // columns read one by one.
+  {
+    cv::Mat tall(600, f.image.cols, CV_8UC1, cv::Scalar(10));
+    f.image.copyTo(tall(cv::Rect(0, 0, f.image.cols, f.image.rows)));
+    same(twin_outcome(f.profile, tall, Roi{0, 0, f.image.cols, 600}), 1.0f, 0.0f, "tall");
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::vision
