@@ -61,6 +61,10 @@ std::string SeamWindow::validate() const {
   return {};
 }
 
+namespace {
+double column_beyond_y(const Profile& pr, double y);
+}  // namespace
+
 double column_at_y(const Profile& pr, double y) {
   const int n = pr.count;
   if (n == 0) return 0.0;
@@ -92,6 +96,14 @@ double column_at_y(const Profile& pr, double y) {
                   pr.column[static_cast<std::size_t>(i)]);
     }
   }
+  return column_beyond_y(pr, y);
+}
+
+namespace {
+
+// column_at_y() for a y outside every pair (no pair brackets it, n >= 2).
+double column_beyond_y(const Profile& pr, double y) {
+  const int n = pr.count;
   // Outside the profile: extrapolate from the nearer end.
   const bool low_end =
       std::abs(y - pr.y_mm[0]) < std::abs(y - pr.y_mm[static_cast<std::size_t>(n - 1)]);
@@ -102,8 +114,6 @@ double column_at_y(const Profile& pr, double y) {
   return pr.column[static_cast<std::size_t>(i)] +
          f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
 }
-
-namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
@@ -152,6 +162,47 @@ double column_at_y_rising(const Profile& pr, double y, bool non_decreasing) {
   const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
   return pr.column[static_cast<std::size_t>(i)] +
          f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+}
+
+// column_at_y() for several y on one profile whose y_S falls somewhere (no
+// bisection): each block of kYBlockPairs pairs keeps its points' lowest and
+// highest y_S (a NaN left out: it brackets nothing), made as a query first
+// reaches it; a query scans, pair by pair, only the blocks whose range holds
+// y. The first bracketing pair is the scan's, and so is the arithmetic.
+constexpr int kYBlockPairs = 16, kMaxYBlocks = 256;
+struct YBlocks {
+  int made = 0;  // blocks 0 .. made - 1 hold their range
+  std::array<double, kMaxYBlocks> lo, hi;
+};
+double column_at_y_blocks(const Profile& pr, YBlocks& b, double y) {
+  const int pairs = pr.count - 1;
+  if (pairs < 1 || pairs > kYBlockPairs * kMaxYBlocks) return column_at_y(pr, y);
+  const double* py = pr.y_mm.data();
+  for (int k = 0, first = 0; first < pairs; ++k, first += kYBlockPairs) {
+    const int end = std::min(first + kYBlockPairs, pairs);  // its pairs' last point
+    const auto kk = static_cast<std::size_t>(k);
+    if (k == b.made) {
+      double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+      for (int i = first; i <= end; ++i) {
+        if (py[i] < lo) lo = py[i];
+        if (py[i] > hi) hi = py[i];
+      }
+      b.lo[kk] = lo;
+      b.hi[kk] = hi;
+      ++b.made;
+    }
+    if (!(b.lo[kk] <= y && y <= b.hi[kk])) continue;
+    for (int i = first; i < end; ++i) {
+      const double y0 = py[i], y1 = py[i + 1];
+      if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
+        const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+        return pr.column[static_cast<std::size_t>(i)] +
+               f * (pr.column[static_cast<std::size_t>(i + 1)] -
+                    pr.column[static_cast<std::size_t>(i)]);
+      }
+    }
+  }
+  return column_beyond_y(pr, y);
 }
 
 Eigen::Vector2d plus_y(const Eigen::Vector2d& d) {
@@ -4056,12 +4107,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
   f.misfit_mm = misfit;
   f.q_fit = 1.0 / (1.0 + (misfit / p.noise_ref_mm) * (misfit / p.noise_ref_mm));
   const bool y_rises = y_non_decreasing(pr);
-  const double col = column_at_y_rising(pr, point.x(), y_rises);
+  // Where y_S falls somewhere (a hard frame's ghosts, spatter, walls): the
+  // columns from one pass's blocks instead of a scan each.
+  YBlocks y_blocks;
+  const auto column_of = [&](double y) {
+    return y_rises ? column_at_y_rising(pr, y, true) : column_at_y_blocks(pr, y_blocks, y);
+  };
+  const double col = column_of(point.x());
   double ex_lo = col, ex_hi = col;
   if (exclude_gap) {
     const bool butt = p.joint == JointType::kButt;
-    const double ca = column_at_y_rising(pr, (butt ? support_ex_a : edge_a).x(), y_rises),
-                 cb = column_at_y_rising(pr, (butt ? support_ex_b : edge_b).x(), y_rises);
+    const double ca = column_of((butt ? support_ex_a : edge_a).x()),
+                 cb = column_of((butt ? support_ex_b : edge_b).x());
     ex_lo = std::min(ca, cb);
     ex_hi = std::max(ca, cb);
   }
