@@ -1563,14 +1563,13 @@ bool other_line_lit(const cv::Mat& img, const Roi& roi, int c, float row_px, dou
 // over all its rows, each the exact integer column_sum3 gives, made in one
 // pass down the rows (a row's columns side by side: 8-bit columns 16 a
 // vector where SSE2 is there, their sums in 16 bits: at most 765), with
-// each column's lowest; and, for a least
-// sum per column, the rows (roi.y + 2 .. roi.y + rows - 3, other_line_lit's)
-// whose sum reaches it, per column in rising order: few, a line's brightest
-// rows. The tests of a run's columns (other_line_lit, the twins' reread)
-// read them from one block: a column's test costs its bright rows, not a
-// pass of its own down the column. For images kBlockColumns or more columns
-// wide with 5 .. kBlockMaxRows rows (fits()); 32 KB for 8-bit images, 48 KB
-// for 16-bit ones (on the stack of a caller: no allocation).
+// each column's lowest; and, for a least sum per column, the rows (roi.y + 2
+// .. roi.y + rows - 3, other_line_lit's) whose sum reaches it, per column in
+// rising order: few, a line's brightest rows. The tests of a run's columns (other_line_lit, the
+// twins' reread) read them from one block: a column's test costs its bright rows, not a pass of its
+// own down the column. For images kBlockColumns or more columns wide with 5 .. kBlockMaxRows rows
+// (fits()); 32 KB for 8-bit images, 48 KB for 16-bit ones (on the stack of a caller: no
+// allocation).
 constexpr int kBlockColumns = 16, kBlockMaxRows = 512;
 template <typename T>
 class SumBlock {
@@ -2319,7 +2318,9 @@ int reread_twins(Profile& pr, const cv::Mat& img, const Roi& roi, const Triangul
             const int cj = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(j)]));
             if (!block.holds(cj)) continue;
             const auto kj = static_cast<std::size_t>(block.index(cj));
-            if (owner[kj] >= 0) continue;
+            // (A NaN contrast passes every row in the test below: such a
+            // point reads its column one by one.)
+            if (owner[kj] >= 0 || std::isnan(bright_of(j))) continue;
             owner[kj] = j;
             at_least[kj] = block.lowest(block.index(cj)) + least_contrast_sum(bright_of(j));
           }
