@@ -1600,20 +1600,23 @@ class SumBlock {
       const auto row = [&](int r) {
         return _mm_loadu_si128(reinterpret_cast<const __m128i*>(px + r * st));
       };
-      __m128i a = row(0), b = row(1);
-      __m128i a_lo = lo(a), a_hi = hi(a), b_lo = lo(b), b_hi = hi(b);
+      // Kept: the last row (b) and the last two rows' sum (ab); a row c
+      // gives the sum ab + c and the next pair b + c.
+      const __m128i a = row(0), b = row(1);
+      __m128i b_lo = lo(b), b_hi = hi(b);
+      __m128i ab_lo = _mm_add_epi16(lo(a), b_lo), ab_hi = _mm_add_epi16(hi(a), b_hi);
       __m128i low_lo = _mm_set1_epi16(0x7fff), low_hi = low_lo;
-      for (int r = 1; r + 1 < rows_; ++r, out += kBlockColumns) {
+      const int last = rows_ - 2;  // local rows 1 .. last
+      for (int r = 1; r <= last; ++r, out += kBlockColumns) {
         const __m128i c3 = row(r + 1);
         const __m128i c_lo = lo(c3), c_hi = hi(c3);
-        const __m128i s_lo = _mm_add_epi16(_mm_add_epi16(a_lo, b_lo), c_lo);
-        const __m128i s_hi = _mm_add_epi16(_mm_add_epi16(a_hi, b_hi), c_hi);
+        const __m128i s_lo = _mm_add_epi16(ab_lo, c_lo), s_hi = _mm_add_epi16(ab_hi, c_hi);
         low_lo = _mm_min_epi16(low_lo, s_lo);
         low_hi = _mm_min_epi16(low_hi, s_hi);
         _mm_storeu_si128(reinterpret_cast<__m128i*>(out), s_lo);
         _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 8), s_hi);
-        a_lo = b_lo;
-        a_hi = b_hi;
+        ab_lo = _mm_add_epi16(b_lo, c_lo);
+        ab_hi = _mm_add_epi16(b_hi, c_hi);
         b_lo = c_lo;
         b_hi = c_hi;
       }
