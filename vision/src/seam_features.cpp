@@ -63,6 +63,19 @@ std::string SeamWindow::validate() const {
 
 namespace {
 double column_beyond_y(const Profile& pr, double y);
+// Whether the profile's pair (i, i + 1) brackets y_S = y, and the column
+// where it reaches y (linear in y).
+bool pair_brackets_y(const double* py, int i, double y) {
+  const double y0 = py[i], y1 = py[i + 1];
+  return (y0 <= y && y <= y1) || (y1 <= y && y <= y0);
+}
+double column_on_pair(const Profile& pr, int i, double y) {
+  const double y0 = pr.y_mm[static_cast<std::size_t>(i)],
+               y1 = pr.y_mm[static_cast<std::size_t>(i + 1)];
+  const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
+  return pr.column[static_cast<std::size_t>(i)] +
+         f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+}
 }  // namespace
 
 double column_at_y(const Profile& pr, double y) {
@@ -87,15 +100,8 @@ double column_at_y(const Profile& pr, double y) {
     };
     while (at + 4 < n && !(brackets(at) | brackets(at + 2))) at += 4;
   }
-  for (int i = at; i + 1 < n; ++i) {
-    const double y0 = py[i], y1 = py[i + 1];
-    if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
-      const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
-      return pr.column[static_cast<std::size_t>(i)] +
-             f * (pr.column[static_cast<std::size_t>(i + 1)] -
-                  pr.column[static_cast<std::size_t>(i)]);
-    }
-  }
+  for (int i = at; i + 1 < n; ++i)
+    if (pair_brackets_y(py, i, y)) return column_on_pair(pr, i, y);
   return column_beyond_y(pr, y);
 }
 
@@ -158,10 +164,7 @@ double column_at_y_rising(const Profile& pr, double y, bool non_decreasing) {
   const auto j = static_cast<int>(std::lower_bound(py, py + n, y) - py);
   const int i = j == 0 ? (py[0] == y ? 0 : -1) : (j < n ? j - 1 : -1);
   if (i < 0) return column_at_y(pr, y);  // outside the profile: the scan's extrapolation
-  const double y0 = py[i], y1 = py[i + 1];
-  const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
-  return pr.column[static_cast<std::size_t>(i)] +
-         f * (pr.column[static_cast<std::size_t>(i + 1)] - pr.column[static_cast<std::size_t>(i)]);
+  return column_on_pair(pr, i, y);
 }
 
 // column_at_y() for several y on one profile whose y_S falls somewhere (no
@@ -192,15 +195,8 @@ double column_at_y_blocks(const Profile& pr, YBlocks& b, double y) {
       ++b.made;
     }
     if (!(b.lo[kk] <= y && y <= b.hi[kk])) continue;
-    for (int i = first; i < end; ++i) {
-      const double y0 = py[i], y1 = py[i + 1];
-      if ((y0 <= y && y <= y1) || (y1 <= y && y <= y0)) {
-        const double f = y1 != y0 ? (y - y0) / (y1 - y0) : 0.0;
-        return pr.column[static_cast<std::size_t>(i)] +
-               f * (pr.column[static_cast<std::size_t>(i + 1)] -
-                    pr.column[static_cast<std::size_t>(i)]);
-      }
-    }
+    for (int i = first; i < end; ++i)
+      if (pair_brackets_y(py, i, y)) return column_on_pair(pr, i, y);
   }
   return column_beyond_y(pr, y);
 }
