@@ -840,6 +840,39 @@ TEST(VGrooveSteep, AReflectionOverAFacesDarkTopEdgeShowsADropout) {
   EXPECT_NE(m.status, SeamStatus::kOk) << "q " << m.quality;
 }
 
+// Hard frames (AccuracyRandom's tilted V-groove hard set) whose root a
+// dropout hides, a ghost's light crossing one root edge's band at about one
+// depth (2 points, 0.005-0.011 mm apart in depth, farther apart across):
+// read as a land wall there, it let the root stand at the faces' ends,
+// 0.16 mm (seed 22 frame 83) and 0.14 mm (seed 37 frame 48) too shallow at
+// q 0.68-1.0. Light that does not reach farther down than across
+// (v_groove_wall_runs_down) shows no edge: the hidden root refuses them. A
+// wall that does (seed 41 frame 39, 0.43 mm down over 5 points, a dropout
+// elsewhere) still shows its edge, and its frame is measured.
+TEST(VGrooveSteep, LightAtARootEdgeThatDoesNotRunDownTheWallIsNoWall) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{22, 83}, {37, 48}}) {
+    const test::RandomScene s =
+        test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, seed, k);
+    const sim::RenderResult r = sim::render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.seam.visible) << seed << " frame " << k;
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    EXPECT_EQ(d.features.v_groove_geometry.hidden_root, 0.0) << seed << " frame " << k;
+    EXPECT_NE(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;
+  }
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 41, 39);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag);
+  PipelineDetail d(pipeline);
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+  EXPECT_EQ(d.features.v_groove_geometry.hidden_root, 1.0);
+  EXPECT_EQ(m.status, SeamStatus::kOk) << "q " << m.quality;
+  EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm);
+}
+
 // What one hard frame can decide (test::VGrooveBound, [vgroove-hard-bound]):
 // rendered hard V-grooves (60 deg, 2 mm deep) whose random dropouts lie away
 // from the seam, so that the class comes from the root's own evidence. A

@@ -2689,6 +2689,22 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
          std::min(std::abs(si - s_lo), std::abs(si - s_hi)) <= kWallAtEdgeRefs * p.noise_ref_mm;
 }
 
+// Light at a root edge is a land wall only where it runs down the wall: a
+// land's side wall hangs along the groove's normal, and its points at the
+// edge reach farther down the groove (d_min..d_max below the root) than
+// across it (s_min..s_max), as the other walls' runs here
+// (v_groove_wall_beyond_edge_mm, v_groove_wall_under_closed_root). A ghost
+// of a face or a plate in a dropout's columns lies across the view and
+// crosses the edge's band only where it passes it, at about one depth: hard
+// tilted grooves, 2-4 points 0.005-0.03 mm apart in depth, farther across,
+// read as a wall, let the root stand at the faces' ends 0.09-0.17 mm too
+// shallow, reported ok (AccuracyRandom tilted V-groove hard, seeds 20-55,
+// frames 0-143: 6 of 25 wrong frames refused, 2 right ones, 0.025 and
+// 0.089 mm off).
+bool v_groove_wall_runs_down(double d_min, double d_max, double s_min, double s_max) {
+  return d_max - d_min > s_max - s_min;
+}
+
 // A land's side wall hangs from its root edge along the groove's normal,
 // at the edge's position across the groove (v_groove_wall_at_edge: within
 // kWallAtEdgeRefs noise_ref). Light below the root beyond an edge, away
@@ -4237,6 +4253,8 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       bool wall_under_closed = false;  // v_groove_wall_under_closed_root
       bool wall_seen = false;          // a land wall at an edge: kEdgeWallMinPoints at it
       int wall_pts[2] = {0, 0};        // points at the s_lo, s_hi edge (v_groove_wall_at_edge)
+      double edge_d[2][2] = {{0.0, 0.0}, {0.0, 0.0}};  // their depth below the root: min, max
+      double edge_s[2][2] = {{0.0, 0.0}, {0.0, 0.0}};  // their position across: min, max
       // What lies between the faces' ends must be possible: a root gap shows
       // its lands' side walls (at the gap's edges, below the root) or nothing.
       // A point in the groove's open space (in front of both faces), behind a
@@ -4269,9 +4287,18 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         for (int i = a.last + 1; i < b.first; ++i) {
           const Eigen::Vector2d q = pr.yz(i);
           const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
-          if (v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p))
-            ++wall_pts[std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1];
-          wall_seen = wall_pts[0] >= kEdgeWallMinPoints || wall_pts[1] >= kEdgeWallMinPoints;
+          if (v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p)) {
+            const int e = std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1;
+            if (wall_pts[e]++ == 0) {
+              edge_d[e][0] = edge_d[e][1] = below;
+              edge_s[e][0] = edge_s[e][1] = si;
+            } else {
+              edge_d[e][0] = std::min(edge_d[e][0], below);
+              edge_d[e][1] = std::max(edge_d[e][1], below);
+              edge_s[e][0] = std::min(edge_s[e][0], si);
+              edge_s[e][1] = std::max(edge_s[e][1], si);
+            }
+          }
           const int w = wall_side(si, below);
           if (w < 0) continue;
           const auto k = static_cast<std::size_t>(w);
@@ -4285,6 +4312,12 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             d_max[k] = std::max(d_max[k], below);
           }
         }
+        // A land wall at an edge: kEdgeWallMinPoints at it that run down
+        // the wall (v_groove_wall_runs_down).
+        for (int e = 0; e < 2; ++e)
+          wall_seen = wall_seen || (wall_pts[e] >= kEdgeWallMinPoints &&
+                                    v_groove_wall_runs_down(edge_d[e][0], edge_d[e][1],
+                                                            edge_s[e][0], edge_s[e][1]));
         // How far a side's run is from a wall: its extent across the groove
         // beyond its extent down it, in units of that difference's noise
         // (each extent the difference of two points: sqrt(2) noise_ref; the
