@@ -1297,7 +1297,8 @@ struct RandomButtResult {
   GroundTruth gt;
   double err_mm = 0.0;
 };
-RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k) {
+RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k,
+                                     SceneFamily family = SceneFamily::kButtTilt) {
   const SensorModel sensor = test::default_sensor();
   PipelineConfig cfg;
   cfg.sensor = sensor;
@@ -1305,7 +1306,7 @@ RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k) {
   cfg.seam.joint = JointType::kButt;
   cfg.seam.max_gap_mm = kSceneRanges.butt_gap_mm[1] + 0.05;
   Pipeline pipeline(cfg);
-  const RandomScene s = random_scene(SceneFamily::kButtTilt, JointType::kButt, set, seed, k);
+  const RandomScene s = random_scene(family, JointType::kButt, set, seed, k);
   const RenderResult r = render(sensor, s.scenario);
   PipelineDetail d(pipeline);
   RandomButtResult out;
@@ -1341,6 +1342,30 @@ TEST(AccuracyRandomButt, ADarkHoleWhereATiltedGapWouldShowItsWallIsADropout) {
     EXPECT_EQ(r.m.status, SeamStatus::kOk) << "set " << set << " seed " << seed << " frame " << k;
     EXPECT_LE(r.err_mm, kWrongMm) << "set " << set << " seed " << seed << " frame " << k;
   }
+}
+
+// Hard pure steps (shiny walls, gap 0) read with a gap: the lower plate's
+// first columns beside the step hold its light with other light over it
+// (wide points pulled up to 0.11 mm beyond its line), read off its line, so
+// its edge was placed past them: seed 21 frame 101 with a 0.21 mm gap
+// (0.10 mm off at q 0.85) and seed 45 frame 127 with 0.20 mm (0.11 mm off at
+// q 0.63). Light in every column between the edges, none deeper beyond the
+// lower plate than the step: gap 0 is not excluded (lit_stretch_gap_mm, the
+// hidden-gap ramp). A real 0.76 mm gap whose columns show its wall running
+// 1.7 mm down into it (noisy butt-tilt seed 24 frame 56) keeps its answer.
+TEST(AccuracyRandomButt, LightInEveryColumnBesideAStepLeavesGapZeroOpen) {
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{21, 101}, {45, 127}}) {
+    const RandomButtResult r = measure_random_butt(2, seed, k, SceneFamily::kPureStep);
+    ASSERT_TRUE(r.gt.seam.visible);
+    // The doubt is the gap read (the two computed along differently rounded paths).
+    constexpr double kSameGapTolMm = 1e-6;
+    EXPECT_NEAR(r.f.hidden_gap_mm, r.m.gap_mm, kSameGapTolMm) << "seed " << seed << " frame " << k;
+    EXPECT_NE(r.m.status, SeamStatus::kOk)
+        << "seed " << seed << " frame " << k << " q " << r.m.quality << " err " << r.err_mm;
+  }
+  const RandomButtResult r = measure_random_butt(1, 24, 56);
+  EXPECT_EQ(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
+  EXPECT_LE(r.err_mm, kWrongMm);
 }
 
 }  // namespace

@@ -1921,6 +1921,50 @@ LitColumns lit_columns_between(const Profile& pr, int i, int j) {
   return out;
 }
 
+// Butt, a junction without a lit wall: light in every image column
+// from one plate's last point to the other's first, some of it between the
+// two edges along the plates. A gap's columns hold its lit wall (or are
+// dark); a wall of a few points, too short to be read as one, and the lower
+// plate's own light with other light over it (a reflection, the bright step
+// face beside it: its centre pulled off the plate's line, the plate's first
+// columns then read off its line and its edge placed past them) fill those
+// columns alike, that light no deeper beyond the lower plate's line than
+// the step's height (the plate's light with other light over it is pulled
+// by at most the step; a wall seen through a gap runs on down into it). The
+// lower plate may then reach the upper plate's edge: the frame cannot tell
+// gap 0 from the gap read (pure steps read with a 0.21 and a 0.20 mm gap,
+// 0.10-0.11 mm off at q 0.85 and 0.63). Returns that gap (mm) for
+// SeamFeatures::hidden_gap_mm, 0 where a column between is lost, fewer
+// than kLitStretchMinPoints lie between the edges, or one lies deeper.
+constexpr int kLitStretchMinPoints = 2;
+double lit_stretch_gap_mm(const Profile& pr, const Segment& a, const Segment& b,
+                          const Eigen::Vector2d& edge_a, const Eigen::Vector2d& edge_b,
+                          const Eigen::Vector2d& t, const Eigen::Vector2d& n) {
+  const double s_a = t.dot(edge_a), s_b = t.dot(edge_b);
+  // n points towards the sensor: the lower plate lies on its negative side.
+  const double step = std::abs(n.dot(a.centroid - b.centroid));
+  const Segment& lower = n.dot(a.centroid - b.centroid) > 0.0 ? b : a;
+  const double pitch = std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b));
+  // A gap of a column or less is a partly covered end column's.
+  if (!(pitch > 0.0) || s_b - s_a < 2.0 * pitch) return 0.0;
+  int between = 0, i0 = -1, i1 = -1;
+  for (int i = std::max(0, a.first); i <= std::min(pr.count - 1, b.last); ++i) {
+    const double si = t.dot(pr.yz(i));
+    if (si <= s_a || si >= s_b) continue;
+    if (n.dot(lower.project(pr.yz(i)) - pr.yz(i)) > step) return 0.0;  // deeper: a wall's
+    if (i0 < 0) i0 = i;
+    i1 = i;
+    ++between;
+  }
+  if (between < kLitStretchMinPoints || i0 < 1 || i1 + 1 >= pr.count) return 0.0;
+  // Every column lit from the point before the first to the one after the last.
+  for (int i = i0; i <= i1 + 1; ++i)
+    if (std::abs(pr.column[static_cast<std::size_t>(i)] -
+                 pr.column[static_cast<std::size_t>(i - 1)]) > 1.5f)
+      return 0.0;
+  return s_b - s_a;
+}
+
 // Butt: how much of the seam's dark stretch (dark, mm) a dropout may take
 // beside the gap. A lit wall's edge is seen (wall_meets); the other edge
 // lies between where the rays past it reach the wall's deepest seen point
@@ -3650,6 +3694,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         }
         point = 0.5 * (edge_a + edge_b);
         gap = std::max(0.0, (edge_b - edge_a).dot(t));
+        // Light in every column between the edges, no wall read from it:
+        // gap 0 is not excluded (lit_stretch_gap_mm).
+        if (!f.gap_wall && wall_last < 0)
+          f.hidden_gap_mm =
+              std::max(f.hidden_gap_mm, lit_stretch_gap_mm(pr, a, b, edge_a, edge_b, t, n_yz));
         // A plate's columns lost beyond an edge a wall gives are that
         // plate's, not missing support at the seam: the edge is known.
         support_ex_a = wall_edge_a && t.dot(a.end) < t.dot(edge_a) ? a.end : edge_a;
