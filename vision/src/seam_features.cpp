@@ -2748,6 +2748,26 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
 bool v_groove_wall_runs_down(double d_min, double d_max, double s_min, double s_max) {
   return d_max - d_min > s_max - s_min;
 }
+// A run of points' extent across the groove (s) and down it (d).
+struct RunExtent {
+  int n = 0;
+  double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0;
+  void add(double s, double d) {
+    if (n++ == 0) {
+      s_min = s_max = s;
+      d_min = d_max = d;
+      return;
+    }
+    s_min = std::min(s_min, s);
+    s_max = std::max(s_max, s);
+    d_min = std::min(d_min, d);
+    d_max = std::max(d_max, d);
+  }
+  // kEdgeWallMinPoints or more, reaching farther down than across.
+  bool wall() const {
+    return n >= kEdgeWallMinPoints && v_groove_wall_runs_down(d_min, d_max, s_min, s_max);
+  }
+};
 
 // A land's side wall hangs from its root edge along the groove's normal,
 // at the edge's position across the groove (v_groove_wall_at_edge: within
@@ -2783,26 +2803,18 @@ double v_groove_wall_beyond_edge_mm(const Profile& pr, int from, int to, const E
     const double edge = side < 0 ? s_lo : s_hi;
     const double band = kWallAtEdgeRefs * p.noise_ref_mm;
     const double tol = band + kWallBeyondEdgeColumns * (side < 0 ? col_lo : col_hi);
-    int n = 0;
-    double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0, s_sum = 0.0;
+    RunExtent run;
+    double s_sum = 0.0;
     for (int i = from; i <= to; ++i) {
       const Eigen::Vector2d q = pr.yz(i);
       const double below = h_root - n_yz.dot(q - x);
       const double out = side * (t.dot(q) - edge);  // > 0: beyond this edge, away from the other
       if (below <= tol_h || out <= band) continue;
-      if (n++ == 0) {
-        s_min = s_max = out;
-        d_min = d_max = below;
-      } else {
-        s_min = std::min(s_min, out);
-        s_max = std::max(s_max, out);
-        d_min = std::min(d_min, below);
-        d_max = std::max(d_max, below);
-      }
+      run.add(out, below);
       s_sum += out;
     }
-    if (n < kEdgeWallMinPoints || s_max - s_min >= d_max - d_min) continue;
-    worst = std::max(worst, s_sum / n - tol);
+    if (!run.wall()) continue;
+    worst = std::max(worst, s_sum / run.n - tol);
   }
   return worst;
 }
@@ -2819,23 +2831,13 @@ double v_groove_wall_beyond_edge_mm(const Profile& pr, int from, int to, const E
 bool v_groove_wall_under_closed_root(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
                                      const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
                                      double h_root, double tol_h) {
-  int n = 0;
-  double s_min = 0.0, s_max = 0.0, d_min = 0.0, d_max = 0.0;
+  RunExtent run;
   for (int i = from; i <= to; ++i) {
     const Eigen::Vector2d q = pr.yz(i);
-    const double below = h_root - n_yz.dot(q - x), si = t.dot(q);
-    if (below <= tol_h) continue;
-    if (n++ == 0) {
-      s_min = s_max = si;
-      d_min = d_max = below;
-    } else {
-      s_min = std::min(s_min, si);
-      s_max = std::max(s_max, si);
-      d_min = std::min(d_min, below);
-      d_max = std::max(d_max, below);
-    }
+    const double below = h_root - n_yz.dot(q - x);
+    if (below > tol_h) run.add(t.dot(q), below);
   }
-  return n >= kEdgeWallMinPoints && s_max - s_min < d_max - d_min;
+  return run.wall();
 }
 
 // A V root read without a gap (the faces' ends within root_gap_min_mm)
