@@ -13,7 +13,9 @@
 # (rerun one: SEAMTRACK_VISION_SEED=S SEAMTRACK_VISION_FRAMES=K+1
 # SEAMTRACK_VISION_VERBOSE=1 vision_tests --gtest_filter='Cases/AccuracyRandom.*').
 # AccuracyRandom also runs the committed seed (20) each time: its frames
-# count only when 20 is one of the SEEDs.
+# count only when 20 is one of the SEEDs. WRONG_ANSWERS_CASE (a case name,
+# e.g. tilted_v_groove, butt_tilt, pure_step, tilted_lap, tilted_fillet)
+# runs that joint alone.
 set -euo pipefail
 usage() { echo "usage: $0 BUILD_DIR [FRAMES [SEED...]]" >&2; exit 2; }
 [[ $# -ge 1 ]] || usage
@@ -27,12 +29,19 @@ seeds=("$@")
 for s in "${seeds[@]}"; do
   [[ "$s" =~ ^[0-9]+$ ]] || { echo "$0: a seed must be a non-negative integer, not '$s'" >&2; exit 2; }
 done
+case_filter='*'
+if [[ -n "${WRONG_ANSWERS_CASE:-}" ]]; then
+  [[ "$WRONG_ANSWERS_CASE" =~ ^[a-z_]+$ ]] || { echo "$0: WRONG_ANSWERS_CASE must be a case name such as tilted_v_groove, not '$WRONG_ANSWERS_CASE'" >&2; exit 2; }
+  "$bin" --gtest_list_tests --gtest_filter="Cases/AccuracyRandom.*/$WRONG_ANSWERS_CASE" | grep -q "/$WRONG_ANSWERS_CASE" \
+    || { echo "$0: no AccuracyRandom case named '$WRONG_ANSWERS_CASE' (see $bin --gtest_list_tests)" >&2; exit 2; }
+  case_filter="$WRONG_ANSWERS_CASE"
+fi
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 for s in "${seeds[@]}"; do
   echo "wrong-answers: seed $s ..." >&2
   SEAMTRACK_VISION_VERBOSE=1 SEAMTRACK_VISION_SEED="$s" SEAMTRACK_VISION_FRAMES="$frames" \
-    "$bin" --gtest_filter='Cases/AccuracyRandom.*' >> "$log" 2>&1 || true
+    "$bin" --gtest_filter="Cases/AccuracyRandom.*/$case_filter" >> "$log" 2>&1 || true
 done
 # [frame] case/set/seedS-K-kind status q ... [WRONG]
 awk -v seeds="${seeds[*]}" '
