@@ -161,17 +161,17 @@ section stripe_clipped "Saturated stripes: the censored Gaussian fit against the
   "gaussian (censored) held-out rms within 2 px|at most Steger's" \
   '^\[stripe-clipped\]' -- \
   "$vt" --gtest_filter='*Clipped*'
-SECTION_LINES=24 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
-  "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0;census (hard): right in one frame, and undecidable in one frame (a dropout beside the gap)|vision/doc/seam-features.md;shadow bound (clean, noisy): ok frames undecidable by the nearer plate's shadow, off by up to gap/2; max over the decidable|30 um (vision/doc/seam-features.md)" \
-  '^\[accuracy-butt\] tilted (clean|noisy|hard) seed [0-9]+: ok|^\[accuracy-butt-census\] tilted hard seed|^\[accuracy-butt-shadow\] tilted' -- \
+SECTION_LINES=12 section vision_seeds_butt "Vision accuracy, tilted butt and pure steps, seeds 20-23" \
+  "tilted butt (<= 25 deg), clean and noisy|>= 95 % ok, RMS 10 um, max 30 um;tilted butt, hard|>= 60 % ok, RMS 25 um;pure steps|gap <= 0.02 mm, RMS 10 um;ok but more than 0.1 mm off|0;census (hard: right in one frame, undecidable in one frame by a dropout beside the gap) and shadow bound (clean, noisy: ok frames undecidable by the nearer plate's shadow, off by up to gap/2), the \`[accuracy-butt-census]\` and \`[accuracy-butt-shadow]\` lines of the log|vision/doc/census.md, max over the decidable 30 um" \
+  '^\[accuracy-butt\] tilted (clean|noisy|hard) seed [0-9]+: ok' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="ButtTilt*"; done' "$vt"
-SECTION_LINES=8 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
+SECTION_LINES=4 section tracking_hard "Hard tilted butt seams as the daemon tracks them (gap_prior on), seeds 20-23" \
   "tracking: hard butt, ok|>= 60 %, RMS 25 um;ok but more than 0.1 mm off, or ok where the truth flags the frame (tracking, alone)|0" \
-  '^\[tracking-hard\] (tracking|alone) all seed' -- \
+  '^\[tracking-hard\] tracking all seed' -- \
   bash -c 'for s in 20 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="TrackingHard.*"; done' "$build/tests/firmware/firmware_tests"
-SECTION_LINES=8 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
-  "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0;census: what one frame, and its extracted profile, can decide|vision/doc/seam-features.md" \
-  '^\[vgroove-steep\] tilted .*spread_lines off|^\[accuracy-vgroove-census\] VGrooveSteep' -- \
+SECTION_LINES=4 section vision_seeds_vgroove "Vision accuracy, steep V-grooves (tilted up to 25 deg), seeds 21-23 beside seed 20" \
+  "V-groove noisy and hard|>= 95 % ok;ok but more than 0.1 mm off, or ok where the truth flags the frame|0;census: what one frame, and its extracted profile, can decide (\`[accuracy-vgroove-census]\` lines of the log, every seed's figures there too)|vision/doc/census.md" \
+  '^\[vgroove-steep\] tilted .*spread_lines off' -- \
   bash -c 'for s in 21 22 23; do SEAMTRACK_VISION_SEED=$s "$0" --gtest_filter="VGrooveSteep.*"; done' "$vt"
 SECTION_LINES=1 section vision_xrender "Vision accuracy on scenes of an independent renderer (tests/vision/xrender.cpp)" \
   "its flat plate against the analytic projection|0.02 px;ok but more than 0.1 mm off, every preset|0;clean: ok (butt, lap, fillet), seam RMS|>= 95 %, 10 um" \
@@ -198,6 +198,35 @@ xrender_table() {  # the [xrender] lines of LOG: seed 20 (in sample) beside seed
   } >>"$tmp"
 }
 xrender_table "$res/vision_xrender.log"
+# Silent wrong answers on frames that no suite draws and no development run
+# uses (seeds 100-109; development sweeps use seeds below 100).
+hunt_seeds=$(seq -s ' ' 100 109)
+SECTION_LINES=1 section wrong_answers "Silent wrong answers on frames no suite draws (seeds 100-109, 144 frames a set)" \
+  "ok but more than 0.1 mm off, every joint and preset (below: ok and within 0.1 mm / frames, and wrong, per joint and preset over both frame ranges; the wrong frames by name in the log)|0" \
+  '^wrong in all' -- \
+  bash -c 'bench/wrong-answers.sh "$0" 144 $1' "$build" "$hunt_seeds"
+hunt_table() {  # the per-set rows of bench/wrong-answers.sh's LOG: one row per joint
+  {
+    echo
+    echo "| joint | clean: ok / frames | wrong | noisy: ok / frames | wrong | hard: ok / frames | wrong |"
+    echo "|---|---|---|---|---|---|---|"
+    awk '
+      $2 ~ /^(clean|noisy|hard)$/ && $3 ~ /^(0-47|48\+)$/ {
+        if (!($1 in seen)) { seen[$1] = 1; order[++n] = $1 }
+        fr[$1, $2] += $4; ok[$1, $2] += $5; w[$1, $2] += $6
+      }
+      END {
+        for (i = 1; i <= n; i++) {
+          j = order[i]; line = "| " j
+          split("clean noisy hard", sets, " ")
+          for (k = 1; k <= 3; k++) line = line sprintf(" | %d / %d | %d", ok[j, sets[k]], fr[j, sets[k]], w[j, sets[k]])
+          print line " |"
+        }
+      }
+    ' "$1"
+  } >>"$tmp"
+}
+hunt_table "$res/wrong_answers.log"
 section vision_bench "Vision speed" \
   "pipeline, gaussian, 512 x 256, frames cycling: median|25 us;p99 / median|<= 2;naive OpenCV baseline / pipeline|>= 30x;Sobel edge-pair baseline / pipeline|>= 8x" \
   '^(==|pipeline |naive|Sobel|memory|cycle|ROI|512x|256x)' -- \
@@ -287,6 +316,10 @@ plan_fig() {  # plan_fig point|board -> "0.0234 mm / 0.1482 deg, x1.81 random's 
     on && /gain of the plan/ { sub(/.*rotation x/, ""); print f ", " $0 "x better than random in rotation"; exit }
   ' "$res/calib_plan.log" 2>/dev/null | sed -E 's/\|t\| //; s/, \|rot\| / \/ /'
 }
+hunt_fig() {  # -> "3 wrong; 17021 of 21600 frames ok and within 0.1 mm"
+  awk '$2 ~ /^(clean|noisy|hard)$/ && $3 ~ /^(0-47|48\+)$/ { f += $4; o += $5; w += $6 }
+       END { if (f > 0) printf "%d wrong; %d of %d frames ok and within 0.1 mm", w, o, f }' "$res/wrong_answers.log" 2>/dev/null
+}
 point_plan=$(plan_fig point)
 board_plan=$(plan_fig board)
 headline=$(mktemp)
@@ -300,6 +333,7 @@ headline=$(mktemp)
   echo "| pure steps, noisy | $(butt step noisy 20 "$va") | $(butt step noisy "${oseed:-21}" "$vo") | gap <= 0.02 mm, RMS <= 10 um |"
   echo "| V-groove noisy / hard (gaussian) | $(vgroove noisy "$va") / $(vgroove hard "$va") | $(vgroove noisy "$vo") / $(vgroove hard "$vo") | >= 95 % ok |"
   echo "| vision, frames cycling: median per frame; naive OpenCV / pipeline; Sobel edge-pair / pipeline | $(benchfig 'pipeline median per frame'); $(benchfig 'naive OpenCV baseline / pipeline'); $(benchfig 'Sobel edge-pair baseline / pipeline') | | <= 25 us; >= 30 x; >= 8 x |"
+  echo "| silent wrong answers (ok but over 0.1 mm off) on frames no suite draws: seeds 100-109, 144 frames per set, every joint and preset | | $(hunt_fig) | 0 |"
   echo "| daemon receive -> acquisition start p99, 1 kHz, SCHED_FIFO | ${fifo_p99:-} | | <= 50 us |"
   echo "| teach-unknown worst taught RMS; track-unknown worst laser max (seeds 1..10) | ${teach_rms:+$teach_rms um}; ${laser_max:+$laser_max um} | | <= 30 um; <= 100 um |"
   echo "| hand-eye, 20 planned poses, RMS over 100 trials: point-based; board | ${point_plan:-}; ${board_plan:-} | | 0.03 mm / 0.10 deg, 2x (below the bound: calib/README.md); 0.03 mm / 0.02 deg |"
