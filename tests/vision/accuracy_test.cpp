@@ -1368,5 +1368,28 @@ TEST(AccuracyRandomButt, LightInEveryColumnBesideAStepLeavesGapZeroOpen) {
   EXPECT_LE(r.err_mm, kWrongMm);
 }
 
+// A junction read with gap 0 and a step within the plates' scatter shows no
+// joint (no_joint_seen): hard butt-tilt seed 49 frame 2, a ghost widening
+// 10 columns of one plate's stripe, split at a lost column, read as a 3 um
+// step at 24 um RMS (the real 0.06 mm gap 0.88 mm away): ok at q 0.66
+// without the rule. Pure steps whose step is smallest against their RMS
+// among the right ok frames (3.8 times it: noisy seed 43 frame 131, 0.055
+// mm; hard seed 42 frame 81, 0.085 mm) keep their answer.
+TEST(AccuracyRandomButt, GapZeroAndAStepWithinTheLinesScatterIsNoJoint) {
+  const RandomButtResult r = measure_random_butt(2, 49, 2);
+  ASSERT_TRUE(r.gt.seam.visible);
+  EXPECT_EQ(r.f.butt_geometry.end_doubt, 0.0) << "gap " << r.m.gap_mm << " mismatch "
+                                               << r.m.mismatch_mm;
+  EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality << " err " << r.err_mm;
+  for (const auto& [set, seed, k] :
+       {std::tuple<int, std::uint64_t, int>{1, 43, 131}, {2, 42, 81}}) {
+    const RandomButtResult step = measure_random_butt(set, seed, k, SceneFamily::kPureStep);
+    EXPECT_EQ(step.m.status, SeamStatus::kOk)
+        << "set " << set << " seed " << seed << " frame " << k << " q " << step.m.quality;
+    EXPECT_EQ(step.m.gap_mm, 0.0) << "set " << set << " seed " << seed << " frame " << k;
+    EXPECT_LE(step.err_mm, kWrongMm) << "set " << set << " seed " << seed << " frame " << k;
+  }
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

@@ -3175,6 +3175,22 @@ double butt_gap_at_resolution(double gap_mm, double pitch_mm, double widest_spac
   return 0.0;
 }
 
+// Butt: a junction read with gap 0 whose step lies within the scatter of
+// the plates' own points about their lines shows no joint: a butt joint is
+// seen by its gap or by its step, and one under the lines' RMS is their
+// roughness (speckle, a ghost's light pulling a stretch of centres), not
+// an edge. Its split is where the segmentation parted one plate's light
+// (hard butt-tilt seed 49 frame 2 of SEAMTRACK_VISION_FRAMES=144: a ghost
+// widening 10 columns of one plate, split at a lost column, read as a step
+// of 3 um at RMS 24 um, 0.88 mm off at q 0.66). Over the butt-tilt and
+// pure-step frames reported ok and right with gap 0 (seeds 20-45, frames
+// 0-143) the step is at least 3.8 times the larger RMS.
+constexpr double kNoJointStepRms = 1.0;
+bool no_joint_seen(double gap_mm, double mismatch_mm, const Segment& a, const Segment& b) {
+  return gap_mm <= 0.0 && std::isfinite(mismatch_mm) &&
+         std::abs(mismatch_mm) < kNoJointStepRms * std::max(a.rms_mm, b.rms_mm);
+}
+
 // Butt: where along the plates their junction lies, as far as the profile
 // can tell. The segmentation splits a stripe where one line stops fitting,
 // not where the plates meet: a 0.06 mm pure step under speckle of 0.017 mm
@@ -3988,6 +4004,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           gap = butt_gap_at_resolution(
               gap, std::max(column_pitch_mm(pr, a), column_pitch_mm(pr, b)),
               widest_surface_spacing_mm(pr, a, b, t, n_yz, 3.0 * p.noise_ref_mm), &f.hidden_gap_mm);
+        // No gap and no step beyond the plates' own scatter
+        // (kNoJointStepRms): nothing in the frame marks where the plates
+        // meet. The split lies where the lines happen to part (a ghost
+        // widening a plate's stripe, a lost column) and moving it moves the
+        // seam freely (no_joint_seen).
+        if (!f.gap_from_track && no_joint_seen(gap, mismatch, a, b)) {
+          f.butt_geometry.end_doubt = 0.0;
+          q_geom = 0.0;
+        }
       } else {
         // The upper plate lies nearer the sensor: smaller signed distance along n (n points to the
         // sensor).

@@ -207,7 +207,8 @@ struct SeamFeatures {
   // ledger of what each gate refuses, tests/vision/butt_census.hpp).
   struct ButtGeometry {
     double parallel = 1.0;      // the plates' angle within parallel_tol_deg
-    double end_doubt = 1.0;     // a plate end off its line, a contiguous split in doubt
+    double end_doubt = 1.0;     // a plate end off its line, a split in doubt (contiguous; 0:
+                                // gap 0 and no step beyond the lines' RMS, no_joint_seen)
     double track = 1.0;         // the track's prior: kPriorQuality (gap_from_track), 0 (no side)
     double spec = 1.0;          // 0: the gap wider than max_gap_mm
     double dropout_room = 1.0;  // room for a dropout in the dark stretch (dropout_evidence_mm)
