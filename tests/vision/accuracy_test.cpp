@@ -1391,5 +1391,18 @@ TEST(AccuracyRandomButt, GapZeroAndAStepWithinTheLinesScatterIsNoJoint) {
   }
 }
 
+// The two plates' ranges, grown back to abut, are handed over again: hard
+// pure step seed 31 frame 80, a smeared point between the segmentation's
+// ranges kept hand_over_split off them, trim_outliers took three of the
+// upper plate's four points off the lower plate's start and left the
+// fourth: the step's column read as the lower plate's, the seam 0.106 mm
+// off at q 0.59. Handed over, the step lies in its column.
+TEST(AccuracyRandomButt, PlateRangesGrownBackToAbutAreHandedOverAgain) {
+  const RandomButtResult r = measure_random_butt(2, 31, 80, SceneFamily::kPureStep);
+  ASSERT_TRUE(r.gt.seam.visible);
+  constexpr double kStepPlacedMm = 0.03;  // about one column
+  EXPECT_LE(r.err_mm, kStepPlacedMm) << "status " << to_string(r.m.status) << " q " << r.m.quality;
+}
+
 }  // namespace
 }  // namespace seamtrack::vision

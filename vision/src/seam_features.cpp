@@ -3436,6 +3436,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         if (!a_wall_run)
           a = grow_under_own_wall(pr, a, +1, b_wall_run ? b_outer : b.first, b.first);
         if (!b_wall_run) b = grow_under_own_wall(pr, b, -1, a_wall_run ? a_outer : a.last, a.last);
+        // Grown back to abut, the ranges are handed over again: trim_outliers
+        // takes at most three points off a range's end, and a range whose
+        // fourth still lies on the other plate's line keeps it (a smeared
+        // point between the segmentation's two ranges kept hand_over_split
+        // off them: hard pure step seed 31 frame 80, the step's column read
+        // as the lower plate's, 0.106 mm off at q 0.59).
+        if (!a_wall_run && !b_wall_run) hand_over_split(pr, a, b);
         a.end = a.project(pr.yz(a.last));
         b.start = b.project(pr.yz(b.first));
       }
