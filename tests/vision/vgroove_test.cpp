@@ -873,6 +873,39 @@ TEST(VGrooveSteep, LightAtARootEdgeThatDoesNotRunDownTheWallIsNoWall) {
   EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm);
 }
 
+// Hard frames (AccuracyRandom's tilted V-groove hard set, seeds 20 and 29)
+// whose only light between the faces' root ends, apart from a land wall at
+// one edge, is a spatter spot: a round blob at one row over 4-6 columns, its
+// peak rising and falling within them (seed 20 frame 20: 2.5 mm below the
+// root, seed 29 frame 2: in the open groove just above it). Weighed as
+// clutter it refused them (clutter 4-6, q 0), 5-26 um off; a spot is no
+// reflection of a face a dropout hides, and with the wall placing an edge
+// they are measured. A flagged frame (seed 52 frame 116: a dropout inside a
+// wide gap, no wall lit, a spot in it) stays refused. (A spot beside other
+// light no gap shows still counts: JointsAndMethods/Accuracy v_groove hard,
+// rendered-6, flagged, keeps its untrusted quality under 0.3.)
+TEST(VGrooveSteep, ASpatterSpotBesideAWalledRootIsNoClutter) {
+  const SensorModel sensor = test::default_sensor();
+  Pipeline pipeline(steep_config(sensor));
+  for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{20, 20}, {29, 2}}) {
+    const test::RandomScene s =
+        test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, seed, k);
+    const sim::RenderResult r = sim::render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.seam.visible && !r.truth.expect_flag) << seed << " frame " << k;
+    PipelineDetail d(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &d);
+    EXPECT_LT(d.features.gap_clutter_points, 1.0) << seed << " frame " << k;
+    EXPECT_EQ(m.status, SeamStatus::kOk) << seed << " frame " << k << " q " << m.quality;
+    EXPECT_LE((m.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm) << seed << " frame " << k;
+  }
+  const test::RandomScene s =
+      test::random_scene(test::SceneFamily::kTilted, JointType::kVGroove, 2, 52, 116);
+  const sim::RenderResult r = sim::render(sensor, s.scenario);
+  ASSERT_TRUE(r.truth.expect_flag);  // the dropout over the root
+  const SeamMeasurement m = pipeline.process(r.image, r.truth.roi);
+  EXPECT_NE(m.status, SeamStatus::kOk) << "q " << m.quality;
+}
+
 // What one hard frame can decide (test::VGrooveBound, [vgroove-hard-bound]):
 // rendered hard V-grooves (60 deg, 2 mm deep) whose random dropouts lie away
 // from the seam, so that the class comes from the root's own evidence. A

@@ -2708,6 +2708,54 @@ double v_groove_hidden_root_factor(bool wall_seen, double hole_mm, double h_root
   return hidden_root_depth_factor(h_root);
 }
 
+// Spatter glows on its own. A hot particle in flight is a round spot of
+// light wherever it lies in the view: in each column it crosses, its light
+// is centred on the spot's centre row, and its peak rises and falls within
+// those columns, its extent across them (at half its peak) about its width
+// down them (a round spot; clipping widens both). Laser light lies on a
+// surface and runs on along it: its row follows the surface, its peak held
+// column after column (speckle grains only dent it). A spot says nothing of
+// the root: it is no reflection of a face a dropout hides, nor a wall.
+// Whether point i (first <= i <= last, the points between a V-groove's face
+// ends) lies in such a spot: the run of points through it in consecutive
+// columns whose rows lie within kSpotRowPx of its row (a bright spot's
+// centre: read noise moves it by under 0.1 px), kSpotMinColumns or more,
+// its first and last peaks at most kSpotEdgeFraction of its highest, and the
+// columns at half that peak or more between kSpotRound[0] and kSpotRound[1]
+// times its mean FWHM (rows).
+constexpr float kSpotRowPx = 0.3f;
+constexpr int kSpotMinColumns = 3;
+constexpr float kSpotEdgeFraction = 0.6f;
+constexpr double kSpotRound[2] = {0.4, 2.5};
+bool in_spatter_spot(const Profile& pr, int first, int last, int i) {
+  if (pr.peak.size() < static_cast<std::size_t>(pr.count) ||
+      pr.width_px.size() < static_cast<std::size_t>(pr.count))
+    return false;
+  const auto at = [](int k) { return static_cast<std::size_t>(k); };
+  const float r0 = pr.row_px[at(i)];
+  const auto joins = [&](int k, int toward) {
+    return pr.column[at(toward)] - pr.column[at(k)] == 1.0f &&
+           std::abs(pr.row_px[at(toward)] - r0) <= kSpotRowPx;
+  };
+  int lo = i, hi = i;
+  while (lo > first && joins(lo - 1, lo)) --lo;
+  while (hi < last && joins(hi, hi + 1)) ++hi;
+  if (hi - lo + 1 < kSpotMinColumns) return false;
+  float top = 0.0f;
+  double width = 0.0;
+  for (int k = lo; k <= hi; ++k) {
+    top = std::max(top, pr.peak[at(k)]);
+    width += pr.width_px[at(k)];
+  }
+  width /= hi - lo + 1;
+  if (!(top > 0.0f) || !(width > 0.0) || pr.peak[at(lo)] > kSpotEdgeFraction * top ||
+      pr.peak[at(hi)] > kSpotEdgeFraction * top)
+    return false;
+  int bright = 0;
+  for (int k = lo; k <= hi; ++k) bright += pr.peak[at(k)] >= 0.5f * top ? 1 : 0;
+  return bright >= kSpotRound[0] * width && bright <= kSpotRound[1] * width;
+}
+
 // A land's side wall hangs from its root edge along the groove's normal:
 // its light lies at the edge's position across the groove, whatever its
 // depth (the noisy and hard sets' walls: within 0.035 mm of the edge down to
@@ -4387,6 +4435,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         // Light behind each edge's land (beyond the edge, behind its face:
         // inside the material its wall bounds), by edge (0: s_lo, 1: s_hi).
         std::array<double, 2> behind_land{};
+        double spot_clutter = 0.0;  // the weight of points in spatter spots
         const bool a_at_lo = s_a <= s_b;
         const ImageLine img_a = image_line(pr, a, +1), img_b = image_line(pr, b, -1);
         for (int i = a.last + 1; i < b.first; ++i) {
@@ -4413,8 +4462,20 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               std::min({(si - s_lo) / tol_s, (s_hi - si) / tol_s, below_root / tol_h});
           const int w = wall_side(si, below_root);
           const double no_wall = w < 0 ? 0.0 : not_wall[static_cast<std::size_t>(w)];
-          gap_clutter += impossible_weight(std::max({in_front, behind, inside, no_wall}));
+          const double w_i = impossible_weight(std::max({in_front, behind, inside, no_wall}));
+          (in_spatter_spot(pr, a.last + 1, b.first - 1, i) ? spot_clutter : gap_clutter) += w_i;
         }
+        // A spatter spot (in_spatter_spot) says nothing of the root: it is
+        // no reflection of faces a dropout hides. It is set aside where it
+        // is the only light between the ends that no gap shows and a land
+        // wall is seen at an edge. Not without the wall (hard seed 52 frame
+        // 116, flagged: a dropout inside a wide gap, no wall lit, nothing
+        // else refusing it), nor beside other such light however faint: a
+        // dropout's reflection running down at an edge reads as a wall and
+        // the wall's band takes most of it in (JointsAndMethods hard
+        // rendered-6, flagged: 0.36 mm off, its spot set aside raised it
+        // from q 0 to 0.37).
+        if (!(wall_seen && gap_clutter == 0.0)) gap_clutter += spot_clutter;
         // Both root edges seen. A land wall hangs from its root edge, lit
         // in the columns beside its face's end: no dropout cut that face
         // there, its end is the edge (kEdgeSeenWallPoints at it, the run
