@@ -1281,6 +1281,55 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
   }
 }
 
+// A V-groove root read without a gap below which a land wall's run lies
+// (seam_features.cpp, v_groove_wall_edge_height_mm): AccuracyRandom
+// tilted-v_groove noisy, seed 42 frame 124, a 0.22 mm root gap whose +y
+// face grew onto the -y land's wall, lit and seen through the gap below the
+// faces' intersection: the root read there, 0.20 mm off at q 0.62; seed 51
+// frame 112 (a 0.16 mm gap, 0.13 mm off at q 0.77) and seed 42 frame 118
+// (a 0.13 mm gap, 0.12 mm off at q 0.75) alike. The walls' runs lie across
+// the groove where their edges are, 0.12-0.21 mm up the faces: refused
+// (hidden_root 0). Seed 46 frame 8, a 0.05 mm gap read as none with a wall's
+// run whose edge lies 0.025 mm up the face, keeps its ok answer, within 0.05
+// mm (where the hidden root's ramp starts).
+TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
+  Pipeline pipeline(cfg);
+  constexpr int kNoisy = 1;
+  constexpr double kHiddenRootRampStartMm = 0.05;  // hidden_root_depth_factor: 1 up to here
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr :
+       {Frame{42, 124, true}, Frame{51, 112, true}, Frame{42, 118, true}, Frame{46, 8, false}}) {
+    const RandomScene s =
+        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
+    const RenderResult r = render(sensor, s.scenario);
+    PipelineDetail detail(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
+    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    EXPECT_EQ(m.gap_mm, 0.0) << "seed " << fr.seed << " frame " << fr.k;
+    if (fr.refused) {
+      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 0.0)
+          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 1.0)
+          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kHiddenRootRampStartMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases),
                          [](const ::testing::TestParamInfo<RandomCase>& pinfo) {
                            std::string n = case_name(pinfo.param);

@@ -2840,6 +2840,48 @@ bool v_groove_wall_under_closed_root(const Profile& pr, int from, int to, const 
   return run.wall();
 }
 
+// A root read without a gap whose faces took in, as their own last points,
+// the light of a land wall seen through the gap: a steep face's end columns
+// hold the other land's wall, lit below the gap's edge in the same columns,
+// near the face's line extended, and the face grew onto it past the faces'
+// intersection x (noisy tilted grooves: a 0.13-0.22 mm gap read as none, the
+// root at x 0.12-0.20 mm too deep at q 0.6-0.8; the wall's points lie inside
+// the faces' ranges, where v_groove_wall_under_closed_root does not look). A
+// closed groove has the lands' material under x: light below it by more
+// than tol_h (from..to: the faces' points and those between them), a run on
+// one side of the groove's axis reaching farther down than across
+// (RunExtent::wall), is such a wall. It hangs along the groove's normal from
+// its edge, so its position across the groove is the edge's: on that side's
+// face line, at the run's mean position across, the edge lies this high
+// above x (along n_yz), and so may the root. Returns the larger side's
+// height (0: no such run). AccuracyRandom tilted V-groove, seeds 20-65,
+// frames 0-143: 3 noisy wrong answers refused (walls' edges 0.12-0.21 mm up),
+// and 6 noisy, 1 hard ok frames 0.046-0.091 mm off (their edges 0.07-0.10).
+double v_groove_wall_edge_height_mm(const Profile& pr, int from, int to, const Segment& a,
+                                    const Segment& b, const Eigen::Vector2d& t,
+                                    const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                    double tol_h) {
+  double h = 0.0;
+  const bool a_plus = t.dot(a.centroid - x) > 0.0;  // face a lies on the +t side
+  for (const int side : {-1, +1}) {
+    RunExtent run;
+    double d_sum = 0.0;
+    for (int i = from; i <= to; ++i) {
+      const Eigen::Vector2d q = pr.yz(i);
+      const double below = -n_yz.dot(q - x), d = t.dot(q - x);
+      if (below <= tol_h || side * d <= 0.0) continue;
+      run.add(d, below);
+      d_sum += d;
+    }
+    if (!run.wall()) continue;
+    const Eigen::Vector2d& dir = (side > 0) == a_plus ? a.dir : b.dir;
+    const double across = t.dot(dir);
+    if (std::abs(across) < 1e-9) continue;
+    h = std::max(h, std::abs(n_yz.dot(dir) * (d_sum / run.n) / across));
+  }
+  return h;
+}
+
 // A V root read without a gap (the faces' ends within root_gap_min_mm)
 // whose faces' root-side columns hold a lit gap wall's light: a root gap
 // the frame does not resolve. A wall seen through a narrow gap smears the
@@ -4517,6 +4559,13 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       if (!exclude_gap && !f.root_from_track)
         q_hidden_root = std::min(
             q_hidden_root, hidden_root_depth_factor(v_groove_smeared_root_mm(pr, a, b, x, n_yz)));
+      // A root read without a gap below which a land wall's run lies: the
+      // root up to that wall's edge (v_groove_wall_edge_height_mm).
+      if (!exclude_gap && !f.root_from_track)
+        q_hidden_root = std::min(
+            q_hidden_root, hidden_root_depth_factor(v_groove_wall_edge_height_mm(
+                               pr, a.first, b.last, a, b, Eigen::Vector2d(-n_yz.y(), n_yz.x()),
+                               n_yz, x, 3.0 * p.noise_ref_mm)));
       // Each face meets its top plate where the plate's light begins
       // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
       double q_top = 1.0;
