@@ -1330,6 +1330,50 @@ TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
   }
 }
 
+// A V-groove root set below the higher face's end where that face's light
+// stops in the image (seam_features.cpp, v_groove_course_light):
+// AccuracyRandom tilted-v_groove noisy, seed 27 frame 116, a 0.55 mm root
+// gap read 0.36 mm: the -y face grew past its edge onto its land's wall,
+// its deeper end set the root, 0.21 mm off at q 0.55, while the +y face's
+// course from its end down to that root holds 0.01 of its own light; seed 50
+// frame 134 (a 0.32 mm gap read 0.16 mm, 0.13 mm off at q 0.93) alike:
+// refused (hidden_root 0). Seed 20 frame 10, whose higher face lost its
+// last columns (its course there 0.86 of its light), keeps its ok answer
+// within 25 um.
+TEST(VGrooveCourseLight, AFaceWhoseLightStopsAboveTheRootEndsAtTheRootsEdge) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
+  Pipeline pipeline(cfg);
+  constexpr int kNoisy = 1;
+  constexpr double kRightMm = 0.025;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr : {Frame{27, 116, true}, Frame{50, 134, true}, Frame{20, 10, false}}) {
+    const RandomScene s =
+        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
+    const RenderResult r = render(sensor, s.scenario);
+    PipelineDetail detail(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
+    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, fr.refused ? 0.0 : 1.0)
+        << "seed " << fr.seed << " frame " << fr.k;
+    if (fr.refused) {
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases),
                          [](const ::testing::TestParamInfo<RandomCase>& pinfo) {
                            std::string n = case_name(pinfo.param);

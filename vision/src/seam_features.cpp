@@ -2919,6 +2919,74 @@ double v_groove_smeared_root_mm(const Profile& pr, const Segment& a, const Segme
   return h;
 }
 
+// A V root set below one face's end (the ends' heights differ beyond
+// end_depth_tol_mm, and the root is taken at the deeper one's: a face that
+// lost its last columns does not drag the root up its side). Whether the
+// higher face lost them, the image says: were its surface to run on down to
+// the root, its stripe would light the columns between its last point and
+// the root's point on it (e_root) along its course (ImageLine: its row on
+// column; within one FWHM of that row). A noisy frame has no dropout and
+// speckle dims a column's light by a quarter or so, not to a fifth: a
+// course that holds, over kCourseMinColumns or more such columns, under
+// kCourseDarkFraction of the light the face's own last columns hold there
+// (the median of its kCourseRefPoints points before its end), is where the
+// face's surface ended: its end is its root edge, and the deeper face grew
+// past its own edge onto a wall's light below (noisy tilted grooves, a
+// 0.32-0.55 mm gap read 0.15-0.18 mm narrow, the root 0.13-0.20 mm too deep
+// at q 0.55-0.93; the face's course 0.01-0.03 of its light; ok frames' 0.24
+// or more). The root then lies up to that end's height. A hard frame's
+// dropout over the root darkens the course too, and its deeper end may be
+// right: not where the frame shows a dropout elsewhere (a top plate's hole,
+// a face's dark top edge: v_groove_hidden_root_factor's evidence). Seeds
+// 20-65, frames 0-143 (AccuracyRandom tilted V-groove): refused 2 noisy
+// wrong answers and 5 hard ok frames (of 1147), none noisy or clean; without
+// that condition also 4 hard wrong answers, 7 hard ok frames. side +1: the
+// face's end is its last point (the -y face), -1 its first. Returns the
+// mean fraction over those columns (< 0: fewer columns, or no image).
+constexpr double kCourseDarkFraction = 0.2;
+constexpr int kCourseRefPoints = 8;
+constexpr int kCourseMinColumns = 2;
+double v_groove_course_light(const Profile& pr, const Segment& face, int side,
+                             const Eigen::Vector2d& e_root) {
+  const int end = side > 0 ? face.last : face.first;
+  if (face.points() < kCourseRefPoints + 2) return -1.0;
+  const ImageLine l = image_line(pr, face, side);
+  if (!l.ok) return -1.0;
+  const auto col = [&](int i) {
+    return static_cast<double>(pr.column[static_cast<std::size_t>(i)]);
+  };
+  const auto band = [&](double c) {
+    const double r = l.row(c);
+    return column_light(pr, static_cast<int>(std::lround(c)),
+                        static_cast<int>(std::floor(r - l.fwhm)),
+                        static_cast<int>(std::ceil(r + l.fwhm)));
+  };
+  std::array<double, kCourseRefPoints> ref{};
+  for (int j = 1; j <= kCourseRefPoints; ++j) {
+    const double v = band(col(end - side * j));
+    if (v < 0.0) return -1.0;
+    ref[static_cast<std::size_t>(j - 1)] = v;
+  }
+  std::nth_element(ref.begin(), ref.begin() + kCourseRefPoints / 2, ref.end());
+  const double full = ref[kCourseRefPoints / 2];
+  if (!(full > 0.0)) return -1.0;
+  // The root point's column: along the face's line, at the columns per mm
+  // of its kCourseRefPoints last points.
+  const int ref_i = end - side * kCourseRefPoints;
+  const double ds = face.dir.dot(pr.yz(end) - pr.yz(ref_i));
+  if (std::abs(ds) < 1e-9) return -1.0;
+  const double c_root = col(end) + (col(end) - col(ref_i)) / ds * face.dir.dot(e_root - pr.yz(end));
+  double sum = 0.0;
+  int n = 0;
+  for (double c = col(end) + side; side * (c_root - c) >= 0.5; c += side) {
+    const double v = band(c);
+    if (v < 0.0) return -1.0;
+    sum += v / full;
+    ++n;
+  }
+  return n >= kCourseMinColumns ? sum / n : -1.0;
+}
+
 // Whether profile point j, between points a and b of a top plate's line
 // (in column order), holds that plate's light moved off the line: its row
 // within half the stripe's width (FWHM, the larger of a's and b's) of the
@@ -4566,6 +4634,20 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             q_hidden_root, hidden_root_depth_factor(v_groove_wall_edge_height_mm(
                                pr, a.first, b.last, a, b, Eigen::Vector2d(-n_yz.y(), n_yz.x()),
                                n_yz, x, 3.0 * p.noise_ref_mm)));
+      // The root set below the higher face's end: whether that face's light
+      // runs on to the root, read from the image (v_groove_course_light).
+      // Where the frame shows a dropout elsewhere (v_hole), a dark course may
+      // be one's: no evidence then.
+      if (!f.root_from_track && v_hole < kDropoutEvidenceMm) {
+        const bool a_higher = ha > hb;
+        const double h_hi = a_higher ? ha : hb;
+        if (h_hi - h_root > 0.5 * kHiddenRootMaxMm) {
+          const double lit = a_higher ? v_groove_course_light(pr, a, +1, ea)
+                                      : v_groove_course_light(pr, b, -1, eb);
+          if (lit >= 0.0 && lit < kCourseDarkFraction)
+            q_hidden_root = std::min(q_hidden_root, hidden_root_depth_factor(h_hi - h_root));
+        }
+      }
       // Each face meets its top plate where the plate's light begins
       // (v_groove_top_overrun_mm): 1 within the tolerance, 0 at twice it.
       double q_top = 1.0;
