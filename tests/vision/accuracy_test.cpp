@@ -1281,6 +1281,58 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
   }
 }
 
+// Light at a V-groove root edge on its face's own course in the image
+// (seam_features.cpp, v_groove_edge_light_on_face_course): AccuracyRandom
+// tilted-v_groove hard, seed 30 frame 104, a shiny groove whose -y face's
+// last columns hold another surface's reflection: the stripe there is wider
+// (FWHM up to 2x the face's), its centres up to 0.08 mm deeper than the
+// face's line, and the face stopped 8 columns short of its edge (its light
+// runs on along its course 11 columns past that end). Four of those points
+// lie below the root the short end gives, in that edge's band, and read as
+// a land wall; the root stood at the ends, 0.17 mm too shallow (gap 0.35 mm
+// for 0.15) at q 1.0. Each lies within half the face's FWHM of its
+// stripe's course and is as bright as its end: the face's own light, no
+// wall, and with a dropout seen elsewhere the hidden root refuses the
+// frame. Seed 23 frame 91 likewise (2 points, the root 0.10 mm too
+// shallow). Seed 20 frame 105, whose wall at the -y edge is dim (0.2-0.35
+// of the face's peak) and leaves the course, keeps its ok answer within
+// 25 um.
+TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
+  Pipeline pipeline(cfg);
+  constexpr int kHard = 2;
+  constexpr double kRightMm = 0.025;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr : {Frame{30, 104, true}, Frame{23, 91, true}, Frame{20, 105, false}}) {
+    const RandomScene s =
+        random_scene(SceneFamily::kTilted, JointType::kVGroove, kHard, fr.seed, fr.k);
+    const RenderResult r = render(sensor, s.scenario);
+    ASSERT_TRUE(r.truth.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
+    PipelineDetail detail(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
+    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    if (fr.refused) {
+      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 0.0)
+          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases),
                          [](const ::testing::TestParamInfo<RandomCase>& pinfo) {
                            std::string n = case_name(pinfo.param);

@@ -2748,6 +2748,57 @@ bool v_groove_wall_at_edge(double si, double below_root, double s_lo, double s_h
 bool v_groove_wall_runs_down(double d_min, double d_max, double s_min, double s_max) {
   return d_max - d_min > s_max - s_min;
 }
+// Light at a root edge is a land wall only where some of it leaves its
+// face's own course. A land's side wall hangs from the edge along the
+// groove's normal: below the edge it leaves the face's stripe in the image
+// (row on column, image_line) as it leaves the face's line in the laser
+// plane. Light that lies in every one of its columns within half the face's
+// FWHM of that course (and within half its own: a centre speckle moves
+// stays inside its light) and is as bright as the face's root end (at least
+// kCourseLightPeak of its mean peak: the stripe's light changes slowly along
+// a face, a wall lit at another angle differs) is the face's own stripe going
+// on past the end the profile gave it: another surface's reflection crossing
+// the face's last columns widened the stripe and pulled its centres off the
+// face's line (deeper, by up to 5 noise_ref), and the face stopped short.
+// Those points lie below the root its end gives, at its edge, and read as a
+// wall there; they show no edge, and the face's end, the root, lies farther
+// down (AccuracyRandom tilted V-groove hard, seed 30 frame 104: 4 such
+// points 0.08-0.19 mm below the root, read 0.17 mm too shallow at q 1.0).
+// Whether every point between from and to in the band of edge `edge` (0:
+// s_lo, 1: s_hi; v_groove_wall_at_edge, the nearer edge) is such light of
+// `face` (root_side +1: its end, face.last, is at the root); false where
+// none lies there, the widths are no own light's (Profile::own_fwhm) or the
+// face's course is not known.
+constexpr int kCourseEndPoints = 15;  // the face's root-end points (as image_line's FWHM)
+constexpr double kCourseLightPeak = 0.5;
+bool v_groove_edge_light_on_face_course(const Profile& pr, const Segment& face, int root_side,
+                                        int from, int to, const Eigen::Vector2d& t,
+                                        const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                        double h_root, double s_lo, double s_hi, int edge,
+                                        double tol_h, const SeamParams& p) {
+  if (!pr.own_fwhm || pr.peak.size() < static_cast<std::size_t>(pr.count)) return false;
+  const ImageLine l = image_line(pr, face, root_side);
+  if (!l.ok) return false;
+  double peak = 0.0;
+  const int m = std::min(face.points(), kCourseEndPoints);
+  for (int j = 0; j < m; ++j)
+    peak += pr.peak[static_cast<std::size_t>(root_side > 0 ? face.last - j : face.first + j)];
+  peak /= m;
+  int n = 0;
+  for (int i = from; i <= to; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+    if (!v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p)) continue;
+    if ((std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1) != edge) continue;
+    const auto k = static_cast<std::size_t>(i);
+    const double band = 0.5 * std::min<double>(pr.width_px[k], l.fwhm);
+    if (std::abs(pr.row_px[k] - l.row(pr.column[k])) > band) return false;
+    if (pr.peak[k] < kCourseLightPeak * peak) return false;
+    ++n;
+  }
+  return n > 0;
+}
+
 // A run of points' extent across the groove (s) and down it (d).
 struct RunExtent {
   int n = 0;
@@ -4362,6 +4413,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
             d_min[k] = std::min(d_min[k], below);
             d_max[k] = std::max(d_max[k], below);
           }
+        }
+        // Light at an edge on its face's own course is no wall there
+        // (v_groove_edge_light_on_face_course).
+        for (int e = 0; e < 2; ++e) {
+          const bool own_a = (e == 0) == (s_a <= s_b);
+          if (wall_pts[e] > 0 && v_groove_edge_light_on_face_course(
+                                     pr, own_a ? a : b, own_a ? +1 : -1, a.last + 1, b.first - 1, t,
+                                     n_yz, x, h_root, s_lo, s_hi, e, tol_h, p))
+            wall_pts[e] = 0;
         }
         // A land wall at an edge: kEdgeWallMinPoints at it that run down
         // the wall (v_groove_wall_runs_down).
