@@ -1235,52 +1235,6 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
   }
 }
 
-// A V-groove land wall seen beyond the root edge the faces' ends give
-// (seam_features.cpp, v_groove_wall_beyond_edge_mm): AccuracyRandom
-// tilted-v_groove noisy, seed 44 frame 66, a 0.21 mm root gap whose -y
-// face's steep last columns hold the +y land wall's light: the face grew
-// onto it, its end set the root 0.18 mm too deep (gap 0.06 mm) at q 0.92,
-// and the wall's 4 points below the root lie 0.09 mm beyond the other edge.
-// Refused by that check. Seed 29 frame 63, a 0.15 mm root gap read as none
-// (both faces grown onto the walls' light, the root at their intersection
-// 0.12 mm too deep at q 0.69) with a wall of 2 points below that closed
-// root: refused (v_groove_wall_under_closed_root). Seed 20 frame 10 (a 0.20
-// mm gap, its wall of 6 points at the deeper end's edge) keeps its ok answer
-// within 25 um.
-TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
-  Pipeline pipeline(cfg);
-  constexpr int kNoisy = 1;
-  constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{44, 66, true}, Frame{29, 63, true}, Frame{20, 10, false}}) {
-    const RandomScene s =
-        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
-    const RenderResult r = render(sensor, s.scenario);
-    PipelineDetail detail(pipeline);
-    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
-    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
-    EXPECT_EQ(detail.features.v_groove_geometry.edge_wall, fr.refused ? 0.0 : 1.0)
-        << "seed " << fr.seed << " frame " << fr.k;
-    if (fr.refused) {
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
-}
-
 // Light at a V-groove root edge on its face's own course in the image
 // (seam_features.cpp, v_groove_edge_light_on_face_course): AccuracyRandom
 // tilted-v_groove hard, seed 30 frame 104, a shiny groove whose -y face's
@@ -1324,6 +1278,52 @@ TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
       EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
       EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 0.0)
           << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
+// A V-groove land wall seen beyond the root edge the faces' ends give
+// (seam_features.cpp, v_groove_wall_beyond_edge_mm): AccuracyRandom
+// tilted-v_groove noisy, seed 44 frame 66, a 0.21 mm root gap whose -y
+// face's steep last columns hold the +y land wall's light: the face grew
+// onto it, its end set the root 0.18 mm too deep (gap 0.06 mm) at q 0.92,
+// and the wall's 4 points below the root lie 0.09 mm beyond the other edge.
+// Refused by that check. Seed 29 frame 63, a 0.15 mm root gap read as none
+// (both faces grown onto the walls' light, the root at their intersection
+// 0.12 mm too deep at q 0.69) with a wall of 2 points below that closed
+// root: refused (v_groove_wall_under_closed_root). Seed 20 frame 10 (a 0.20
+// mm gap, its wall of 6 points at the deeper end's edge) keeps its ok answer
+// within 25 um.
+TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = JointType::kVGroove;
+  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
+  Pipeline pipeline(cfg);
+  constexpr int kNoisy = 1;
+  constexpr double kRightMm = 0.025;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr : {Frame{44, 66, true}, Frame{29, 63, true}, Frame{20, 10, false}}) {
+    const RandomScene s =
+        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
+    const RenderResult r = render(sensor, s.scenario);
+    PipelineDetail detail(pipeline);
+    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
+    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    EXPECT_EQ(detail.features.v_groove_geometry.edge_wall, fr.refused ? 0.0 : 1.0)
+        << "seed " << fr.seed << " frame " << fr.k;
+    if (fr.refused) {
       EXPECT_NE(m.status, SeamStatus::kOk)
           << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
     } else {
