@@ -1841,6 +1841,37 @@ PointRun point_run(const Profile& pr, int a) {
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   int b = a;
+  // Eight steps at a time while all of them join the run (the same float
+  // operations lane by lane: std::max(x, y) is x < y ? y : x, std::abs
+  // clears the sign bit); the step that ends it, and the rest, one by one.
+  using Floats4 = float __attribute__((vector_size(16)));
+  using Ints4 = std::int32_t __attribute__((vector_size(16)));
+  const auto ends4 = [&pr](int i) {
+    Floats4 c0, c1, r0, r1, w0, w1;
+    std::memcpy(&c0, pr.column.data() + i, sizeof c0);
+    std::memcpy(&c1, pr.column.data() + i + 1, sizeof c1);
+    std::memcpy(&r0, pr.row_px.data() + i, sizeof r0);
+    std::memcpy(&r1, pr.row_px.data() + i + 1, sizeof r1);
+    std::memcpy(&w0, pr.width_px.data() + i, sizeof w0);
+    std::memcpy(&w1, pr.width_px.data() + i + 1, sizeof w1);
+    const Floats4 one = {1.0f, 1.0f, 1.0f, 1.0f};
+    const Floats4 dc = c1 - c0;
+    const Floats4 wmax = w0 < w1 ? w1 : w0;
+    const Floats4 dc1 = dc < one ? one : dc;
+    const Floats4 by_step = kRunStepPx * dc1, by_width = kRunStepFwhm * wmax;
+    const Floats4 limit = by_step < by_width ? by_width : by_step;
+    const Ints4 magnitude = {0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff};
+    const Floats4 dr = reinterpret_cast<Floats4>(reinterpret_cast<Ints4>(r1 - r0) & magnitude);
+    return (dc > kRunGapColumns) | (dr > limit);
+  };
+  const auto none = [](Ints4 m) {
+#if defined(__SSE2__)
+    return _mm_movemask_ps(reinterpret_cast<__m128>(m)) == 0;
+#else
+    return (m[0] | m[1] | m[2] | m[3]) == 0;
+#endif
+  };
+  while (b + 8 < pr.count && none(ends4(b) | ends4(b + 4))) b += 8;
   while (b + 1 < pr.count) {
     const float dc = col(b + 1) - col(b);
     const float wmax = std::max(width(b), width(b + 1));
