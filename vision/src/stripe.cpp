@@ -2857,6 +2857,11 @@ struct PowerTable8 {
   }
 };
 const PowerTable8 kPowers8;
+// A vector's 128-bit halves to a and b (4 lanes each, float or int32).
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void store_halves(__m256 v, void* a, void* b) {
+  _mm_storeu_ps(static_cast<float*>(a), _mm256_castps256_ps128(v));
+  _mm_storeu_ps(static_cast<float*>(b), _mm256_extractf128_ps(v, 1));
+}
 }  // namespace
 
 // gather_gaussian_lanes of 8-bit images for two groups of lanes at once
@@ -2879,7 +2884,6 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  alignas(32) float row_l[kLanes8], contrast_l[kLanes8];
   alignas(32) std::int32_t offset_l[kLanes8], bg_l[kLanes8];
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
   // The lanes' columns and candidates (run() wrote them in lane_order_'s
@@ -2927,8 +2931,6 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     at[l] = base + offset_l[l];
     fit[l] = lut - 2 * bg_l[l];
   }
-  _mm256_store_ps(row_l, _mm256_cvtepi32_ps(row_v));
-  _mm256_store_ps(contrast_l, contrast);
   // std::max(0.15f * contrast, 1.0f): maxps gives its second operand unless
   // the first is greater.
   const __m256 floor_v =
@@ -3045,21 +3047,20 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
 #undef seamtrack_row_sums
 #undef seamtrack_row_lanes
 #undef seamtrack_row_weights
-  const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
-  for (int j = 0; j < 8; ++j) {
-    std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
-    std::memcpy(fit_b.moments[j], reinterpret_cast<const float*>(&moments[j]) + kLanes,
-                sizeof fit_b.moments[j]);
-  }
-  std::memcpy(fit_a.used, &used, sizeof fit_a.used);
-  std::memcpy(fit_b.used, reinterpret_cast<const std::int32_t*>(&used) + kLanes, sizeof fit_b.used);
-  std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
-  std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
-              sizeof fit_b.saturated);
-  std::memcpy(fit_a.cand_row, row_l, sizeof fit_a.cand_row);
-  std::memcpy(fit_b.cand_row, row_l + kLanes, sizeof fit_b.cand_row);
-  std::memcpy(fit_a.contrast, contrast_l, sizeof fit_a.contrast);
-  std::memcpy(fit_b.contrast, contrast_l + kLanes, sizeof fit_b.contrast);
+  // Each vector's halves stored straight into the two groups (an array of
+  // the vectors went through the stack and was copied from there).
+  store_halves(__m256(s0), fit_a.moments[0], fit_b.moments[0]);
+  store_halves(__m256(s1), fit_a.moments[1], fit_b.moments[1]);
+  store_halves(__m256(s2), fit_a.moments[2], fit_b.moments[2]);
+  store_halves(__m256(s3), fit_a.moments[3], fit_b.moments[3]);
+  store_halves(__m256(s4), fit_a.moments[4], fit_b.moments[4]);
+  store_halves(__m256(t0), fit_a.moments[5], fit_b.moments[5]);
+  store_halves(__m256(t1), fit_a.moments[6], fit_b.moments[6]);
+  store_halves(__m256(t2), fit_a.moments[7], fit_b.moments[7]);
+  store_halves(__m256(used), fit_a.used, fit_b.used);
+  store_halves(__m256(saturated), fit_a.saturated, fit_b.saturated);
+  store_halves(_mm256_cvtepi32_ps(row_v), fit_a.cand_row, fit_b.cand_row);
+  store_halves(contrast, fit_a.contrast, fit_b.contrast);
   fit_a.cols = cols;
   fit_a.lanes = kLanes;
   fit_a.half_fit = half_fit;
