@@ -245,12 +245,32 @@ std::string SegmentParams::validate() const {
 namespace {
 
 // TLS fit over the points of [first, last] whose mask is set (all if null).
+// The points visited in order, eight inliers in a row (mask bytes are 0 or
+// 1) without a test a point: the same sums in the same order.
 Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* mask) {
+  constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;
+  const auto eight_inliers = [mask](int i) {
+    std::uint64_t eight;
+    std::memcpy(&eight, mask + i, sizeof eight);
+    return eight == kEightInliers;
+  };
   Segment s;
   s.first = first;
   s.last = last;
   const TlsFit f = tls_fit(pr, [&](auto&& visit) {
-    for (int i = first; i <= last; ++i)
+    int i = first;
+    if (mask) {
+      for (; i + 8 <= last + 1; i += 8) {
+        if (eight_inliers(i)) {
+#pragma GCC unroll 8
+          for (int k = 0; k < 8; ++k) visit(i + k);
+        } else {
+          for (int k = i; k < i + 8; ++k)
+            if (mask[k]) visit(k);
+        }
+      }
+    }
+    for (; i <= last; ++i)
       if (!mask || mask[i]) visit(i);
   });
   if (f.n == 0) return s;
@@ -258,13 +278,43 @@ Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* m
   s.dir = f.dir;
   if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
   s.rms_mm = f.rms_mm;
+  // The largest |distance| (Segment::distance's arithmetic) over the
+  // inliers: a maximum, whatever the order (std::max(md, d) keeps md where d
+  // is NaN, as the lanes' d > md ? d : md), two points a vector where eight
+  // in a row are inliers.
+  using Lanes2 = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+  const auto dist = [&](int k) { return std::abs(dx * (z[k] - cz) - dy * (y[k] - cy)); };
+  const Lanes2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes2 md2 = {0.0, 0.0};
   double md = 0.0;
-  int lo = -1, hi = -1;
-  for (int i = first; i <= last; ++i) {
-    if (mask && !mask[i]) continue;
-    md = std::max(md, std::abs(s.distance(pr.yz(i))));
-    if (lo < 0) lo = i;
-    hi = i;
+  int i = first;
+  for (; i + 8 <= last + 1; i += 8) {
+    if (!mask || eight_inliers(i)) {
+      for (int k = i; k < i + 8; k += 2) {
+        Lanes2 vy, vz;
+        std::memcpy(&vy, y + k, sizeof vy);
+        std::memcpy(&vz, z + k, sizeof vz);
+        const Lanes2 d = reinterpret_cast<Lanes2>(
+            reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
+        md2 = d > md2 ? d : md2;
+      }
+    } else {
+      for (int k = i; k < i + 8; ++k)
+        if (mask[k]) md = std::max(md, dist(k));
+    }
+  }
+  for (; i <= last; ++i)
+    if (!mask || mask[i]) md = std::max(md, dist(i));
+  md = std::max(std::max(md, md2[0]), md2[1]);
+  int lo = first, hi = last;
+  if (mask) {
+    while (!mask[lo]) ++lo;
+    while (!mask[hi]) --hi;
   }
   s.max_dev_mm = md;
   s.start = s.project(pr.yz(lo));
