@@ -1353,6 +1353,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // 4. Move each boundary between neighbours of one chain to where the two
   // lines explain the points best, refit, repeat.
   const int reach = 2 * params_.min_points;
+  // The ranges the squared distances are taken for at once (at the default
+  // min_points of 6: 25 points at most).
+  constexpr int kRefineRange = 64;
   for (int it = 0; it < params_.refine_iterations; ++it) {
     for (int i = 0; i + 1 < out.count; ++i) {
       Segment& a = out.seg[static_cast<std::size_t>(i)];
@@ -1365,21 +1368,52 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       double best = 0.0;
       int best_k = a.last;
       double cost_b_all = 0.0;
-      for (int k = lo; k <= hi; ++k)
-        if (mask[k]) cost_b_all += b.distance(pr.yz(k)) * b.distance(pr.yz(k));
-      double ca = 0.0, cb = cost_b_all;
+      double ca = 0.0, cb = 0.0;
       bool first_k = true;
-      for (int k = lo; k <= hi; ++k) {
-        if (mask[k]) {
-          const double da = a.distance(pr.yz(k)), db = b.distance(pr.yz(k));
-          ca += da * da;
-          cb -= db * db;
-        }
+      const auto consider = [&](int k) {
         const double total = ca + cb;
         if (first_k || total < best) {
           best = total;
           best_k = k;
           first_k = false;
+        }
+      };
+      if (hi - lo < kRefineRange) {
+        // Both lines' squared distances of each point first (Segment::
+        // distance's arithmetic, a's in lane 0, b's in lane 1), then the
+        // same sums in the same order.
+        using Lanes2 = double __attribute__((vector_size(16)));
+        const Lanes2 vcy = {a.centroid.x(), b.centroid.x()}, vcz = {a.centroid.y(), b.centroid.y()};
+        const Lanes2 vdx = {a.dir.x(), b.dir.x()}, vdy = {a.dir.y(), b.dir.y()};
+        std::array<Lanes2, kRefineRange> sq;
+        for (int k = lo; k <= hi; ++k) {
+          const double yk = pr.y_mm[static_cast<std::size_t>(k)];
+          const double zk = pr.z_mm[static_cast<std::size_t>(k)];
+          const Lanes2 d = vdx * (Lanes2{zk, zk} - vcz) - vdy * (Lanes2{yk, yk} - vcy);
+          sq[static_cast<std::size_t>(k - lo)] = d * d;
+        }
+        for (int k = lo; k <= hi; ++k)
+          if (mask[k]) cost_b_all += sq[static_cast<std::size_t>(k - lo)][1];
+        cb = cost_b_all;
+        for (int k = lo; k <= hi; ++k) {
+          if (mask[k]) {
+            const Lanes2 q = sq[static_cast<std::size_t>(k - lo)];
+            ca += q[0];
+            cb -= q[1];
+          }
+          consider(k);
+        }
+      } else {
+        for (int k = lo; k <= hi; ++k)
+          if (mask[k]) cost_b_all += b.distance(pr.yz(k)) * b.distance(pr.yz(k));
+        cb = cost_b_all;
+        for (int k = lo; k <= hi; ++k) {
+          if (mask[k]) {
+            const double da = a.distance(pr.yz(k)), db = b.distance(pr.yz(k));
+            ca += da * da;
+            cb -= db * db;
+          }
+          consider(k);
         }
       }
       if (best_k >= b.last || best_k < a.first) continue;
