@@ -507,13 +507,40 @@ namespace {
     std::uint64_t eight = 0;
     if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
     if (eight == kEightInliers) {
-      // Eight inliers (most of a profile): no test a point.
-#pragma GCC unroll 8
-      for (int k = 0; k < 8; ++k, ++i) {
-        add(i);
-        store(i);
-        count[i + 1] = ++kept;
+      // Eight inliers (most of a profile): no test a point; the differences
+      // and products of four points at a time (the same operations lane by
+      // lane as add()'s), each point's four terms from a transpose, and the
+      // eight counts one store.
+      const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+#pragma GCC unroll 2
+      for (int h = 0; h < 2; ++h, i += 4) {
+        const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + i), vry);
+        const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + i), vrz);
+        const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
+        const Quad yz4 = Quad(_mm256_mul_pd(dy4, dz4));
+        const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
+        const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
+        const Quad x4[4] = {Quad(_mm256_permute2f128_pd(a, c, 0x20)),
+                            Quad(_mm256_permute2f128_pd(b, d, 0x20)),
+                            Quad(_mm256_permute2f128_pd(a, c, 0x31)),
+                            Quad(_mm256_permute2f128_pd(b, d, 0x31))};
+#pragma GCC unroll 4
+        for (int k = 0; k < 4; ++k) {
+          const Quad x = x4[k];
+          const Quad t = s01 + x;
+          e01 += x - (t - s01);
+          s01 = t;
+          const double yz = yz4[k];
+          const double t2 = s2 + yz;
+          e2 += yz - (t2 - s2);
+          s2 = t2;
+          store(i + k);
+        }
       }
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(count + i - 7),
+                          _mm256_add_epi32(_mm256_set1_epi32(kept),
+                                           _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
+      kept += 8;
       continue;
     }
     if (mask[i]) add(i);
