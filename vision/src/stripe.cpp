@@ -1096,19 +1096,26 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
 // written out. As inline assembly: GCC 12 at -O2 emits none of four or
 // more __builtin_prefetch in one loop (most likely its loop distribution
 // moves them into a loop of their own and deletes it).
-SEAMTRACK_INLINE void prefetch_rows8(const NextBand& next, std::size_t offset) {
-  const std::uint8_t* p = next.row0 + offset;
-  const std::size_t step = next.step;
-  const auto one = [](const std::uint8_t* a) { asm volatile("prefetcht0 %0" : : "m"(*a)); };
-  one(p);
-  one(p + step);
-  one(p + 2 * step);
-  one(p + 3 * step);
-  p += 4 * step;
-  one(p);
-  one(p + step);
-  one(p + 2 * step);
-  one(p + 3 * step);
+SEAMTRACK_INLINE void prefetch_rows8(const std::uint8_t* p, std::size_t step) {
+  // p: the step's first column in the band's first row; the next band's
+  // rows 8 .. 15 rows below it. The eight addresses from two bases and the
+  // step (scaled by 1, 2 or 4): two address computations, where the
+  // compiler made one a row.
+  const std::uint8_t* q = p + 8 * step;
+  const std::uint8_t* t;
+  asm volatile(
+      "prefetcht0 (%[q])\n\t"
+      "prefetcht0 (%[q],%[s],1)\n\t"
+      "prefetcht0 (%[q],%[s],2)\n\t"
+      "prefetcht0 (%[q],%[s],4)\n\t"
+      "lea (%[q],%[s],2), %[t]\n\t"
+      "prefetcht0 (%[t],%[s],1)\n\t"
+      "prefetcht0 (%[t],%[s],4)\n\t"
+      "lea (%[t],%[s],1), %[t]\n\t"
+      "prefetcht0 (%[t],%[s],2)\n\t"
+      "prefetcht0 (%[t],%[s],4)"
+      : [t] "=&r"(t)
+      : [q] "r"(q), [s] "r"(step));
 }
 
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
@@ -1215,7 +1222,7 @@ SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t st
   int c = 0;
   for (; c + 64 <= w32; c += 64) {
     if constexpr (kNext8)
-      prefetch_rows8(next, static_cast<std::size_t>(c));
+      prefetch_rows8(p + c, step);
     else
       next.prefetch(static_cast<std::size_t>(c));
     band_eq_step<kFull, kPrev>(p, step, rows, c, uw, dark_max, bm, prev_words, masks);
