@@ -2264,15 +2264,16 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
         i += kLanes;
       }
     }
-    for (int i = 0; i < n; ++i) {
 #if SEAMTRACK_STRIPE_GATHER
-      if (sizeof(T) == 1 && gather_) {
-        solve_finish_lanes8(img, lane_fit_[static_cast<std::size_t>(i)], out);
-        continue;
-      }
+    if (sizeof(T) == 1 && gather_) {
+      solve_finish_groups8(img, n, out);
+    } else
 #endif
-      solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
-      finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
+    {
+      for (int i = 0; i < n; ++i) {
+        solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
+        finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
+      }
     }
   }
   // Drop short isolated runs (spatter specks, hot pixels that got through;
@@ -3300,8 +3301,9 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
 // order (so the same bits); a group with a saturated pixel in a lane's
 // window takes finish_gaussian_lanes (its censored fit or plateau
 // centroid: rare).
-SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, LaneFit& fit,
-                                                         StripeColumns& out) const {
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::solve_finish_lanes8(const cv::Mat& img,
+                                                                          LaneFit& fit,
+                                                                          StripeColumns& out) const {
   using F64x4 = double __attribute__((vector_size(32)));
 #define mom(j) _mm256_cvtps_pd(_mm_loadu_ps(fit.moments[j])) /* exact */
   const F64x4 s0 = F64x4(mom(0)), s2 = F64x4(mom(2)), s4 = F64x4(mom(4));
@@ -3352,6 +3354,11 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
   }
   write_lanes8(fit, img.rows, params_.edge_margin_fwhm, _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x))),
                width, ok, out);
+}
+SEAMTRACK_AVX2 void StripeExtractor::solve_finish_groups8(const cv::Mat& img, int groups,
+                                                          StripeColumns& out) {
+  LaneFit* fits = lane_fit_.data();
+  for (int i = 0; i < groups; ++i) solve_finish_lanes8(img, fits[i], out);
 }
 #endif  // SEAMTRACK_STRIPE_GATHER
 

@@ -260,6 +260,9 @@ class StripeExtractor {
   // x86-64 with AVX2 (gather_), 8-bit: solve_gaussian_lanes and
   // finish_gaussian_lanes in one, the same results. Defined on x86-64 only.
   void solve_finish_lanes8(const cv::Mat& img, LaneFit& fit, StripeColumns& out) const;
+  // solve_finish_lanes8 of lane_fit_[0 .. groups) in one call (its body
+  // inlined in the loop: no call and return a group)
+  void solve_finish_groups8(const cv::Mat& img, int groups, StripeColumns& out);
   // x86-64 with AVX2 (gather_), 8-bit, censored_fit off: the results of a
   // solved group (centre_ok, xc, sig2 filled) with a saturated lane whose
   // fit failed: such a lane takes its plateau's centroid, the same results
