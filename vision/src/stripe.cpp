@@ -2243,22 +2243,18 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     int n = 0;
-    for (int g = 0; g < kHalfFits; ++g) {
+    bool grouped = false;
+#if SEAMTRACK_STRIPE_GATHER
+    // With AVX2 (8-bit): two groups of lanes a call where more than one is
+    // left of the half window.
+    if (sizeof(T) == 1 && gather_) {
+      n = gather_groups8(img, group_start, kHalfFits, scale);
+      grouped = true;
+    }
+#endif
+    for (int g = 0; g < kHalfFits && !grouped; ++g) {
       for (int i = group_start[g]; i < group_start[g + 1];) {
         const int left = group_start[g + 1] - i;
-#if SEAMTRACK_STRIPE_GATHER
-        // With AVX2 (8-bit): two groups of lanes a call where more than one
-        // is left of the half window.
-        if (sizeof(T) == 1 && gather_ && left > kLanes) {
-          const int pair = std::min(2 * kLanes, left);
-          gather_gaussian_lanes8(img, lane_order_.data() + i, pair, g, scale,
-                                 lane_fit_[static_cast<std::size_t>(n)],
-                                 lane_fit_[static_cast<std::size_t>(n + 1)]);
-          n += 2;
-          i += pair;
-          continue;
-        }
-#endif
         gather_gaussian_lanes<T>(img, lane_order_.data() + i, std::min(kLanes, left), g, scale,
                                  lane_fit_[static_cast<std::size_t>(n++)]);
         i += kLanes;
@@ -2912,9 +2908,9 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void store_halves(__m256 v, void* a, void* b) {
 // (d |d| grows with d; all these whole numbers are exact in float); the
 // weight d^2 is then d |d|. A window that reaches past the image's first or
 // last row (rare) takes the two 4-lane calls.
-SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
-                                                            int lanes, int half_fit, double scale,
-                                                            LaneFit& fit_a, LaneFit& fit_b) const {
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::gather_gaussian_lanes8(
+    const cv::Mat& img, const int* cols, int lanes, int half_fit, double scale, LaneFit& fit_a,
+    LaneFit& fit_b) const {
   constexpr int kLanes8 = 2 * kLanes;
   const int h = img.rows;
   const int hmax = half_fit;
@@ -3105,6 +3101,28 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   fit_b.cols = cols + kLanes;
   fit_b.lanes = lanes - kLanes;
   fit_b.half_fit = half_fit;
+}
+
+SEAMTRACK_AVX2 int StripeExtractor::gather_groups8(const cv::Mat& img, const int* group_start,
+                                                   int groups, double scale) {
+  LaneFit* fits = lane_fit_.data();
+  const int* order = lane_order_.data();
+  int n = 0;
+  for (int g = 0; g < groups; ++g) {
+    for (int i = group_start[g]; i < group_start[g + 1];) {
+      const int left = group_start[g + 1] - i;
+      if (left > kLanes) {
+        const int pair = std::min(2 * kLanes, left);
+        gather_gaussian_lanes8(img, order + i, pair, g, scale, fits[n], fits[n + 1]);
+        n += 2;
+        i += pair;
+        continue;
+      }
+      gather_gaussian_lanes<std::uint8_t>(img, order + i, left, g, scale, fits[n++]);
+      i += kLanes;
+    }
+  }
+  return n;
 }
 
 namespace {

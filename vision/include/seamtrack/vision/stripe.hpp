@@ -256,6 +256,12 @@ class StripeExtractor {
   // as two gather_gaussian_lanes calls. Defined on x86-64 only.
   void gather_gaussian_lanes8(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                               double scale, LaneFit& fit_a, LaneFit& fit_b) const;
+  // run()'s groups of lanes for 8-bit images with AVX2 (gather_): every half
+  // window's columns (lane_order_ from group_start[g] to group_start[g + 1],
+  // g < groups) two groups of lanes a call of gather_gaussian_lanes8
+  // (inlined) where more than one is left, else one of
+  // gather_gaussian_lanes; returns the groups filled in lane_fit_.
+  int gather_groups8(const cv::Mat& img, const int* group_start, int groups, double scale);
   static void solve_gaussian_lanes(LaneFit& fit);
   // x86-64 with AVX2 (gather_), 8-bit: solve_gaussian_lanes and
   // finish_gaussian_lanes in one, the same results. Defined on x86-64 only.
