@@ -1199,9 +1199,19 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void band_eq_step(const std::uint8_t* p, std::si
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
   auto* mk = reinterpret_cast<__m256i*>(masks + c);
   if (dark) {
-    if constexpr (kPrev)
-      store_eq_words(prev_words + c, _mm256_loadu_si256(mk), _mm256_setzero_si256());
-    _mm256_storeu_si256(mk, _mm256_setzero_si256());
+    const __m256i zero = _mm256_setzero_si256();
+    if constexpr (kPrev) {
+      const __m256i before = _mm256_loadu_si256(mk);
+      if (_mm256_testz_si256(before, before)) {
+        // The band before dark here too (a block with a candidate has a
+        // bit in every column): its words 0, the bits 0 already.
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(prev_words + c), zero);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(prev_words + c + 16), zero);
+        return;
+      }
+      store_eq_words(prev_words + c, before, zero);
+    }
+    _mm256_storeu_si256(mk, zero);
     return;
   }
   if constexpr (kPrev) {
