@@ -663,5 +663,61 @@ TEST(Stripe, GatheredCandidatePassMatchesTheReference) {
   }
 }
 
+
+// The gathered pass makes no row bits in a block of 32 columns where no band
+// maximum reaches the peak threshold (no candidate there). Lines whose peak
+// lies just below, at and just above the threshold (26 of 255 at the default
+// min_peak), one block each, over a background below it, straddling band
+// boundaries, beside blocks without light: the same columns as the
+// column-by-column reference.
+TEST(Stripe, GatheredPassOnLinesAtThePeakThresholdMatchesTheReference) {
+  constexpr int w = 512, h = 256;
+  std::mt19937_64 rng(20);
+  cv::Mat img(h, w, CV_8UC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) img.at<std::uint8_t>(r, c) = static_cast<std::uint8_t>(rng() % 10);
+  const int peaks[] = {24, 25, 26, 27, 28, 40};
+  for (int block = 0; block < w / 32; ++block) {
+    if (block % 4 == 3) continue;  // a block without light
+    const int peak = peaks[block % 6];
+    for (int c = 32 * block; c < 32 * block + 32; ++c) {
+      // Rows drifting across band boundaries (8 rows a band).
+      const double centre = 40.0 + 9.0 * block + 0.37 * (c % 32);
+      // (Its brightest pixel exactly the peak.)
+      const long top = std::lround(centre);
+      for (int r = 0; r < h; ++r) {
+        const double d = r - centre;
+        const int v = r == top ? peak
+                               : static_cast<int>(std::lround(peak * std::exp(-d * d / (2.0 * 1.3 * 1.3))));
+        auto& px = img.at<std::uint8_t>(r, c);
+        px = static_cast<std::uint8_t>(std::max<int>(px, v));
+      }
+    }
+  }
+  StripeParams p;
+  p.use_simd = true;
+  StripeExtractor fast(p, w, h);
+  p.use_simd = false;
+  StripeExtractor reference(p, w, h);
+  StripeColumns a(w), b(w);
+  ASSERT_EQ(fast.extract(img, Roi{0, 0, w, h}, a), FrameError::kNone);
+  ASSERT_EQ(reference.extract(img, Roi{0, 0, w, h}, b), FrameError::kNone);
+  EXPECT_EQ(a.valid, b.valid);
+  EXPECT_EQ(a.row_px, b.row_px);
+  EXPECT_EQ(a.width_px, b.width_px);
+  EXPECT_EQ(a.peak, b.peak);
+  // The lines at and above the threshold are found (their blocks hold
+  // lines to compare), those below it are not.
+  int at_threshold = 0, below = 0;
+  for (int c = 0; c < w; ++c) {
+    const int block = c / 32;
+    if (block % 4 == 3) continue;
+    if (peaks[block % 6] == 26) at_threshold += b.valid[static_cast<std::size_t>(c)];
+    if (peaks[block % 6] < 26) below += b.valid[static_cast<std::size_t>(c)];
+  }
+  EXPECT_GT(at_threshold, 16);
+  EXPECT_EQ(below, 0);
+}
+
 }  // namespace
 }  // namespace seamtrack::vision
