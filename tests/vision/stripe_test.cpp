@@ -664,10 +664,10 @@ TEST(Stripe, GatheredCandidatePassMatchesTheReference) {
 }
 
 
-// The gathered pass makes no row bits in a block of 32 columns where no band
-// maximum reaches the peak threshold (no candidate there). Lines whose peak
-// lies just below, at and just above the threshold (26 of 255 at the default
-// min_peak), one block each, over a background below it, straddling band
+// The gathered pass at the peak threshold (its band pass, band selection and
+// candidate tests each compare with it): lines whose peak lies just below,
+// at and just above the threshold (26 of 255 at the default min_peak), one
+// block of 32 columns each, over a background below it, straddling band
 // boundaries, beside blocks without light: the same columns as the
 // column-by-column reference.
 TEST(Stripe, GatheredPassOnLinesAtThePeakThresholdMatchesTheReference) {

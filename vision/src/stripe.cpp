@@ -1119,19 +1119,14 @@ SEAMTRACK_INLINE void prefetch_rows8(const std::uint8_t* p, std::size_t step) {
 }
 
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
-// rows holding it; true, and no bits, where no column's maximum exceeds
-// dark_max (a block of 32 columns where the band is no candidate).
+// rows holding it.
 // One step of the band's bits by Horner's scheme: 2 acc + (v == m), a
 // compare's all-ones byte being -1.
 SEAMTRACK_AVX2 inline __m256i next_row_bit(__m256i acc, __m256i v, __m256i m) {
   return _mm256_sub_epi8(_mm256_add_epi8(acc, acc), _mm256_cmpeq_epi8(v, m));
 }
-SEAMTRACK_AVX2 inline bool dark_block(__m256i m, __m256i dark_max) {
-  const __m256i over = _mm256_subs_epu8(m, dark_max);
-  return _mm256_testz_si256(over, over) != 0;
-}
-SEAMTRACK_AVX2 inline bool band_eq32(const std::uint8_t* p, std::size_t step, int rows,
-                                     __m256i dark_max, __m256i* max_out, __m256i* mask_out) {
+SEAMTRACK_AVX2 inline void band_eq32(const std::uint8_t* p, std::size_t step, int rows,
+                                     __m256i* max_out, __m256i* mask_out) {
   const auto row = [p, step](int i) {
     return reinterpret_cast<const __m256i*>(p + static_cast<std::size_t>(i) * step);
   };
@@ -1143,8 +1138,6 @@ SEAMTRACK_AVX2 inline bool band_eq32(const std::uint8_t* p, std::size_t step, in
     const __m256i v6 = _mm256_loadu_si256(row(6)), v7 = _mm256_loadu_si256(row(7));
     m = _mm256_max_epu8(_mm256_max_epu8(_mm256_max_epu8(v0, v1), _mm256_max_epu8(v2, v3)),
                         _mm256_max_epu8(_mm256_max_epu8(v4, v5), _mm256_max_epu8(v6, v7)));
-    *max_out = m;
-    if (dark_block(m, dark_max)) return true;
     // The bits from row 7 down (next_row_bit). No constants: one bit
     // constant a row left the rows no room in the 16 registers (they went
     // through the stack).
@@ -1156,18 +1149,17 @@ SEAMTRACK_AVX2 inline bool band_eq32(const std::uint8_t* p, std::size_t step, in
     acc = next_row_bit(acc, v2, m);
     acc = next_row_bit(acc, v1, m);
     *mask_out = next_row_bit(acc, v0, m);
-    return false;
+  } else {
+    m = _mm256_loadu_si256(row(0));
+    for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
+    __m256i mask = _mm256_setzero_si256();
+    for (int i = 0; i < rows; ++i)
+      mask =
+          _mm256_or_si256(mask, _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
+                                                 _mm256_set1_epi8(static_cast<char>(1 << i))));
+    *mask_out = mask;
   }
-  m = _mm256_loadu_si256(row(0));
-  for (int i = 1; i < rows; ++i) m = _mm256_max_epu8(m, _mm256_loadu_si256(row(i)));
   *max_out = m;
-  if (dark_block(m, dark_max)) return true;
-  __m256i mask = _mm256_setzero_si256();
-  for (int i = 0; i < rows; ++i)
-    mask = _mm256_or_si256(mask, _mm256_and_si256(_mm256_cmpeq_epi8(_mm256_loadu_si256(row(i)), m),
-                                                  _mm256_set1_epi8(static_cast<char>(1 << i))));
-  *mask_out = mask;
-  return false;
 }
 
 // Band b's words of 32 columns from its bits and ext (the next band's
@@ -1184,36 +1176,14 @@ SEAMTRACK_AVX2 inline void store_eq_words(std::uint16_t* out, __m256i mask, __m2
 // before's words (kPrev). Full bands (kFull: 8 rows, all but maybe the
 // last) and the band before as template arguments: no branch in the loop
 // (with them there, the compiler put the rows on the stack).
-// A block where no column's band maximum exceeds dark_max holds no
-// candidate (top_bands takes a band only where it reaches the peak
-// threshold, and above the band before it): its bits are not made (0), and
-// the band before's words take no bits of its rows (where the band before
-// is a candidate, its maximum lies above this band's).
 template <bool kFull, bool kPrev>
 SEAMTRACK_AVX2 SEAMTRACK_INLINE void band_eq_step(const std::uint8_t* p, std::size_t step, int rows,
-                                                  int c, std::size_t uw, __m256i dark_max,
-                                                  std::uint8_t* bm, std::uint16_t* prev_words,
-                                                  std::uint8_t* masks) {
+                                                  int c, std::size_t uw, std::uint8_t* bm,
+                                                  std::uint16_t* prev_words, std::uint8_t* masks) {
   __m256i m, mask;
-  const bool dark = band_eq32(p + c, step, kFull ? kGatherBand : rows, dark_max, &m, &mask);
+  band_eq32(p + c, step, kFull ? kGatherBand : rows, &m, &mask);
   _mm256_storeu_si256(reinterpret_cast<__m256i*>(bm + c), m);
   auto* mk = reinterpret_cast<__m256i*>(masks + c);
-  if (dark) {
-    const __m256i zero = _mm256_setzero_si256();
-    if constexpr (kPrev) {
-      const __m256i before = _mm256_loadu_si256(mk);
-      if (_mm256_testz_si256(before, before)) {
-        // The band before dark here too (a block with a candidate has a
-        // bit in every column): its words 0, the bits 0 already.
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(prev_words + c), zero);
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(prev_words + c + 16), zero);
-        return;
-      }
-      store_eq_words(prev_words + c, before, zero);
-    }
-    _mm256_storeu_si256(mk, zero);
-    return;
-  }
   if constexpr (kPrev) {
     const __m256i prev_max = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bm - uw + c));
     const __m256i ext = _mm256_and_si256(_mm256_cmpeq_epi8(m, prev_max),
@@ -1226,49 +1196,39 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void band_eq_step(const std::uint8_t* p, std::si
 // step; kNext8: the next band has 8 rows.)
 template <bool kFull, bool kPrev, bool kNext8>
 SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t step, int rows,
-                                           int w32, std::size_t uw, __m256i dark_max,
-                                           const NextBand& next, std::uint8_t* bm,
-                                           std::uint16_t* prev_words, std::uint8_t* masks) {
+                                           int w32, std::size_t uw, const NextBand& next,
+                                           std::uint8_t* bm, std::uint16_t* prev_words,
+                                           std::uint8_t* masks) {
   int c = 0;
   for (; c + 64 <= w32; c += 64) {
     if constexpr (kNext8)
       prefetch_rows8(p + c, step);
     else
       next.prefetch(static_cast<std::size_t>(c));
-    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, dark_max, bm, prev_words, masks);
-    band_eq_step<kFull, kPrev>(p, step, rows, c + 32, uw, dark_max, bm, prev_words, masks);
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
+    band_eq_step<kFull, kPrev>(p, step, rows, c + 32, uw, bm, prev_words, masks);
   }
   if (c < w32) {
     next.prefetch(static_cast<std::size_t>(c));
-    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, dark_max, bm, prev_words, masks);
+    band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
   }
 }
 // One band's columns: band_eq_columns for its kind of band.
 template <bool kPrev>
 SEAMTRACK_AVX2 inline void band_eq_band(const std::uint8_t* p, std::size_t step, int rows, int w32,
-                                        std::size_t uw, __m256i dark_max, const NextBand& next,
-                                        std::uint8_t* bm, std::uint16_t* prev_words,
-                                        std::uint8_t* masks) {
+                                        std::size_t uw, const NextBand& next, std::uint8_t* bm,
+                                        std::uint16_t* prev_words, std::uint8_t* masks) {
   if (rows != kGatherBand)  // the last band: none after it
-    band_eq_columns<false, kPrev, false>(p, step, rows, w32, uw, dark_max, next, bm, prev_words,
-                                         masks);
+    band_eq_columns<false, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
   else if (next.rows == kGatherBand)
-    band_eq_columns<true, kPrev, true>(p, step, rows, w32, uw, dark_max, next, bm, prev_words,
-                                       masks);
+    band_eq_columns<true, kPrev, true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
   else
-    band_eq_columns<true, kPrev, false>(p, step, rows, w32, uw, dark_max, next, bm, prev_words,
-                                        masks);
+    band_eq_columns<true, kPrev, false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
 }
 
-// min_band: top_bands' peak threshold (a band below it is no candidate).
-SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint16_t min_band,
-                                  std::uint8_t* band_max, std::uint16_t* eq_word,
-                                  std::uint8_t* masks) {
+SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint8_t* band_max,
+                                  std::uint16_t* eq_word, std::uint8_t* masks) {
   const int w = img.cols, h = img.rows;
-  // A block is dark where every maximum is below max(min_band, 1): a
-  // candidate also lies above the band before it, so above 0.
-  const __m256i dark_max = _mm256_set1_epi8(
-      static_cast<char>(std::clamp(std::max<int>(min_band, 1) - 1, 0, 255)));
   const int nb = (h + kGatherBand - 1) / kGatherBand;
   const std::size_t step = img.step[0];
   const auto uw = static_cast<std::size_t>(w);
@@ -1282,9 +1242,9 @@ SEAMTRACK_AVX2 void band_pass_eq8(const cv::Mat& img, std::uint16_t min_band,
     std::uint16_t* prev_words = b > 0 ? eq_word + static_cast<std::size_t>(b - 1) * uw : nullptr;
     const NextBand next(img, r0, kGatherBand);
     if (b == 0)
-      band_eq_band<false>(p, step, rows, w32, uw, dark_max, next, bm, prev_words, masks);
+      band_eq_band<false>(p, step, rows, w32, uw, next, bm, prev_words, masks);
     else
-      band_eq_band<true>(p, step, rows, w32, uw, dark_max, next, bm, prev_words, masks);
+      band_eq_band<true>(p, step, rows, w32, uw, next, bm, prev_words, masks);
     for (int c = w32; c < w; ++c) {
       unsigned m = 0, mask = 0;
       for (int i = 0; i < rows; ++i)
@@ -2069,7 +2029,7 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
 #endif
   if (gathered) {
 #if SEAMTRACK_STRIPE_GATHER
-    band_pass_eq8(img, min_band, band_max8_.data(), band_eq_.data(), band_mask_.data());
+    band_pass_eq8(img, band_max8_.data(), band_eq_.data(), band_mask_.data());
     top_bands_wide(band_max8_.data(), nb, w, kmax_, min_band, floor_.data(), top_band_.data(),
                    top_val_.data());
 #endif
