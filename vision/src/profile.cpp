@@ -245,12 +245,32 @@ std::string SegmentParams::validate() const {
 namespace {
 
 // TLS fit over the points of [first, last] whose mask is set (all if null).
+// The points visited in order, eight inliers in a row (mask bytes are 0 or
+// 1) without a test a point: the same sums in the same order.
 Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* mask) {
+  constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;
+  const auto eight_inliers = [mask](int i) {
+    std::uint64_t eight;
+    std::memcpy(&eight, mask + i, sizeof eight);
+    return eight == kEightInliers;
+  };
   Segment s;
   s.first = first;
   s.last = last;
   const TlsFit f = tls_fit(pr, [&](auto&& visit) {
-    for (int i = first; i <= last; ++i)
+    int i = first;
+    if (mask) {
+      for (; i + 8 <= last + 1; i += 8) {
+        if (eight_inliers(i)) {
+#pragma GCC unroll 8
+          for (int k = 0; k < 8; ++k) visit(i + k);
+        } else {
+          for (int k = i; k < i + 8; ++k)
+            if (mask[k]) visit(k);
+        }
+      }
+    }
+    for (; i <= last; ++i)
       if (!mask || mask[i]) visit(i);
   });
   if (f.n == 0) return s;
@@ -258,13 +278,43 @@ Segment fit_masked(const Profile& pr, int first, int last, const std::uint8_t* m
   s.dir = f.dir;
   if (s.dir.dot(pr.yz(last) - pr.yz(first)) < 0.0) s.dir = -s.dir;
   s.rms_mm = f.rms_mm;
+  // The largest |distance| (Segment::distance's arithmetic) over the
+  // inliers: a maximum, whatever the order (std::max(md, d) keeps md where d
+  // is NaN, as the lanes' d > md ? d : md), two points a vector where eight
+  // in a row are inliers.
+  using Lanes2 = double __attribute__((vector_size(16)));
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const double* y = pr.y_mm.data();
+  const double* z = pr.z_mm.data();
+  const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
+  const auto dist = [&](int k) { return std::abs(dx * (z[k] - cz) - dy * (y[k] - cy)); };
+  const Lanes2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes2 md2 = {0.0, 0.0};
   double md = 0.0;
-  int lo = -1, hi = -1;
-  for (int i = first; i <= last; ++i) {
-    if (mask && !mask[i]) continue;
-    md = std::max(md, std::abs(s.distance(pr.yz(i))));
-    if (lo < 0) lo = i;
-    hi = i;
+  int i = first;
+  for (; i + 8 <= last + 1; i += 8) {
+    if (!mask || eight_inliers(i)) {
+      for (int k = i; k < i + 8; k += 2) {
+        Lanes2 vy, vz;
+        std::memcpy(&vy, y + k, sizeof vy);
+        std::memcpy(&vz, z + k, sizeof vz);
+        const Lanes2 d = reinterpret_cast<Lanes2>(
+            reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
+        md2 = d > md2 ? d : md2;
+      }
+    } else {
+      for (int k = i; k < i + 8; ++k)
+        if (mask[k]) md = std::max(md, dist(k));
+    }
+  }
+  for (; i <= last; ++i)
+    if (!mask || mask[i]) md = std::max(md, dist(i));
+  md = std::max(std::max(md, md2[0]), md2[1]);
+  int lo = first, hi = last;
+  if (mask) {
+    while (!mask[lo]) ++lo;
+    while (!mask[hi]) --hi;
   }
   s.max_dev_mm = md;
   s.start = s.project(pr.yz(lo));
@@ -457,13 +507,40 @@ namespace {
     std::uint64_t eight = 0;
     if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
     if (eight == kEightInliers) {
-      // Eight inliers (most of a profile): no test a point.
-#pragma GCC unroll 8
-      for (int k = 0; k < 8; ++k, ++i) {
-        add(i);
-        store(i);
-        count[i + 1] = ++kept;
+      // Eight inliers (most of a profile): no test a point; the differences
+      // and products of four points at a time (the same operations lane by
+      // lane as add()'s), each point's four terms from a transpose, and the
+      // eight counts one store.
+      const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+#pragma GCC unroll 2
+      for (int h = 0; h < 2; ++h, i += 4) {
+        const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + i), vry);
+        const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + i), vrz);
+        const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
+        const Quad yz4 = Quad(_mm256_mul_pd(dy4, dz4));
+        const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
+        const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
+        const Quad x4[4] = {Quad(_mm256_permute2f128_pd(a, c, 0x20)),
+                            Quad(_mm256_permute2f128_pd(b, d, 0x20)),
+                            Quad(_mm256_permute2f128_pd(a, c, 0x31)),
+                            Quad(_mm256_permute2f128_pd(b, d, 0x31))};
+#pragma GCC unroll 4
+        for (int k = 0; k < 4; ++k) {
+          const Quad x = x4[k];
+          const Quad t = s01 + x;
+          e01 += x - (t - s01);
+          s01 = t;
+          const double yz = yz4[k];
+          const double t2 = s2 + yz;
+          e2 += yz - (t2 - s2);
+          s2 = t2;
+          store(i + k);
+        }
       }
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(count + i - 7),
+                          _mm256_add_epi32(_mm256_set1_epi32(kept),
+                                           _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
+      kept += 8;
       continue;
     }
     if (mask[i]) add(i);
@@ -1303,6 +1380,9 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // 4. Move each boundary between neighbours of one chain to where the two
   // lines explain the points best, refit, repeat.
   const int reach = 2 * params_.min_points;
+  // The ranges the squared distances are taken for at once (at the default
+  // min_points of 6: 25 points at most).
+  constexpr int kRefineRange = 64;
   for (int it = 0; it < params_.refine_iterations; ++it) {
     for (int i = 0; i + 1 < out.count; ++i) {
       Segment& a = out.seg[static_cast<std::size_t>(i)];
@@ -1315,21 +1395,52 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       double best = 0.0;
       int best_k = a.last;
       double cost_b_all = 0.0;
-      for (int k = lo; k <= hi; ++k)
-        if (mask[k]) cost_b_all += b.distance(pr.yz(k)) * b.distance(pr.yz(k));
-      double ca = 0.0, cb = cost_b_all;
+      double ca = 0.0, cb = 0.0;
       bool first_k = true;
-      for (int k = lo; k <= hi; ++k) {
-        if (mask[k]) {
-          const double da = a.distance(pr.yz(k)), db = b.distance(pr.yz(k));
-          ca += da * da;
-          cb -= db * db;
-        }
+      const auto consider = [&](int k) {
         const double total = ca + cb;
         if (first_k || total < best) {
           best = total;
           best_k = k;
           first_k = false;
+        }
+      };
+      if (hi - lo < kRefineRange) {
+        // Both lines' squared distances of each point first (Segment::
+        // distance's arithmetic, a's in lane 0, b's in lane 1), then the
+        // same sums in the same order.
+        using Lanes2 = double __attribute__((vector_size(16)));
+        const Lanes2 vcy = {a.centroid.x(), b.centroid.x()}, vcz = {a.centroid.y(), b.centroid.y()};
+        const Lanes2 vdx = {a.dir.x(), b.dir.x()}, vdy = {a.dir.y(), b.dir.y()};
+        std::array<Lanes2, kRefineRange> sq;
+        for (int k = lo; k <= hi; ++k) {
+          const double yk = pr.y_mm[static_cast<std::size_t>(k)];
+          const double zk = pr.z_mm[static_cast<std::size_t>(k)];
+          const Lanes2 d = vdx * (Lanes2{zk, zk} - vcz) - vdy * (Lanes2{yk, yk} - vcy);
+          sq[static_cast<std::size_t>(k - lo)] = d * d;
+        }
+        for (int k = lo; k <= hi; ++k)
+          if (mask[k]) cost_b_all += sq[static_cast<std::size_t>(k - lo)][1];
+        cb = cost_b_all;
+        for (int k = lo; k <= hi; ++k) {
+          if (mask[k]) {
+            const Lanes2 q = sq[static_cast<std::size_t>(k - lo)];
+            ca += q[0];
+            cb -= q[1];
+          }
+          consider(k);
+        }
+      } else {
+        for (int k = lo; k <= hi; ++k)
+          if (mask[k]) cost_b_all += b.distance(pr.yz(k)) * b.distance(pr.yz(k));
+        cb = cost_b_all;
+        for (int k = lo; k <= hi; ++k) {
+          if (mask[k]) {
+            const double da = a.distance(pr.yz(k)), db = b.distance(pr.yz(k));
+            ca += da * da;
+            cb -= db * db;
+          }
+          consider(k);
         }
       }
       if (best_k >= b.last || best_k < a.first) continue;
@@ -1841,6 +1952,37 @@ PointRun point_run(const Profile& pr, int a) {
   const auto row = [&](int i) { return pr.row_px[static_cast<std::size_t>(i)]; };
   const auto width = [&](int i) { return pr.width_px[static_cast<std::size_t>(i)]; };
   int b = a;
+  // Eight steps at a time while all of them join the run (the same float
+  // operations lane by lane: std::max(x, y) is x < y ? y : x, std::abs
+  // clears the sign bit); the step that ends it, and the rest, one by one.
+  using Floats4 = float __attribute__((vector_size(16)));
+  using Ints4 = std::int32_t __attribute__((vector_size(16)));
+  const auto ends4 = [&pr](int i) {
+    Floats4 c0, c1, r0, r1, w0, w1;
+    std::memcpy(&c0, pr.column.data() + i, sizeof c0);
+    std::memcpy(&c1, pr.column.data() + i + 1, sizeof c1);
+    std::memcpy(&r0, pr.row_px.data() + i, sizeof r0);
+    std::memcpy(&r1, pr.row_px.data() + i + 1, sizeof r1);
+    std::memcpy(&w0, pr.width_px.data() + i, sizeof w0);
+    std::memcpy(&w1, pr.width_px.data() + i + 1, sizeof w1);
+    const Floats4 one = {1.0f, 1.0f, 1.0f, 1.0f};
+    const Floats4 dc = c1 - c0;
+    const Floats4 wmax = w0 < w1 ? w1 : w0;
+    const Floats4 dc1 = dc < one ? one : dc;
+    const Floats4 by_step = kRunStepPx * dc1, by_width = kRunStepFwhm * wmax;
+    const Floats4 limit = by_step < by_width ? by_width : by_step;
+    const Ints4 magnitude = {0x7fffffff, 0x7fffffff, 0x7fffffff, 0x7fffffff};
+    const Floats4 dr = reinterpret_cast<Floats4>(reinterpret_cast<Ints4>(r1 - r0) & magnitude);
+    return (dc > kRunGapColumns) | (dr > limit);
+  };
+  const auto none = [](Ints4 m) {
+#if defined(__SSE2__)
+    return _mm_movemask_ps(reinterpret_cast<__m128>(m)) == 0;
+#else
+    return (m[0] | m[1] | m[2] | m[3]) == 0;
+#endif
+  };
+  while (b + 8 < pr.count && none(ends4(b) | ends4(b + 4))) b += 8;
   while (b + 1 < pr.count) {
     const float dc = col(b + 1) - col(b);
     const float wmax = std::max(width(b), width(b + 1));

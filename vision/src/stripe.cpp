@@ -1096,19 +1096,26 @@ SEAMTRACK_AVX2 inline __m256 splat_ps(float v) {
 // written out. As inline assembly: GCC 12 at -O2 emits none of four or
 // more __builtin_prefetch in one loop (most likely its loop distribution
 // moves them into a loop of their own and deletes it).
-SEAMTRACK_INLINE void prefetch_rows8(const NextBand& next, std::size_t offset) {
-  const std::uint8_t* p = next.row0 + offset;
-  const std::size_t step = next.step;
-  const auto one = [](const std::uint8_t* a) { asm volatile("prefetcht0 %0" : : "m"(*a)); };
-  one(p);
-  one(p + step);
-  one(p + 2 * step);
-  one(p + 3 * step);
-  p += 4 * step;
-  one(p);
-  one(p + step);
-  one(p + 2 * step);
-  one(p + 3 * step);
+SEAMTRACK_INLINE void prefetch_rows8(const std::uint8_t* p, std::size_t step) {
+  // p: the step's first column in the band's first row; the next band's
+  // rows 8 .. 15 rows below it. The eight addresses from two bases and the
+  // step (scaled by 1, 2 or 4): two address computations, where the
+  // compiler made one a row.
+  const std::uint8_t* q = p + 8 * step;
+  const std::uint8_t* t;
+  asm volatile(
+      "prefetcht0 (%[q])\n\t"
+      "prefetcht0 (%[q],%[s],1)\n\t"
+      "prefetcht0 (%[q],%[s],2)\n\t"
+      "prefetcht0 (%[q],%[s],4)\n\t"
+      "lea (%[q],%[s],2), %[t]\n\t"
+      "prefetcht0 (%[t],%[s],1)\n\t"
+      "prefetcht0 (%[t],%[s],4)\n\t"
+      "lea (%[t],%[s],1), %[t]\n\t"
+      "prefetcht0 (%[t],%[s],2)\n\t"
+      "prefetcht0 (%[t],%[s],4)"
+      : [t] "=&r"(t)
+      : [q] "r"(q), [s] "r"(step));
 }
 
 // One band of `rows` rows (1..8) from p: its maximum and the bits of its
@@ -1195,7 +1202,7 @@ SEAMTRACK_AVX2 inline void band_eq_columns(const std::uint8_t* p, std::size_t st
   int c = 0;
   for (; c + 64 <= w32; c += 64) {
     if constexpr (kNext8)
-      prefetch_rows8(next, static_cast<std::size_t>(c));
+      prefetch_rows8(p + c, step);
     else
       next.prefetch(static_cast<std::size_t>(c));
     band_eq_step<kFull, kPrev>(p, step, rows, c, uw, bm, prev_words, masks);
@@ -2206,36 +2213,33 @@ void StripeExtractor::run(const cv::Mat& img, StripeColumns& out) {
       }
     }
     int n = 0;
-    for (int g = 0; g < kHalfFits; ++g) {
+    bool grouped = false;
+#if SEAMTRACK_STRIPE_GATHER
+    // With AVX2 (8-bit): two groups of lanes a call where more than one is
+    // left of the half window.
+    if (sizeof(T) == 1 && gather_) {
+      n = gather_groups8(img, group_start, kHalfFits, scale);
+      grouped = true;
+    }
+#endif
+    for (int g = 0; g < kHalfFits && !grouped; ++g) {
       for (int i = group_start[g]; i < group_start[g + 1];) {
         const int left = group_start[g + 1] - i;
-#if SEAMTRACK_STRIPE_GATHER
-        // With AVX2 (8-bit): two groups of lanes a call where more than one
-        // is left of the half window.
-        if (sizeof(T) == 1 && gather_ && left > kLanes) {
-          const int pair = std::min(2 * kLanes, left);
-          gather_gaussian_lanes8(img, lane_order_.data() + i, pair, g, scale,
-                                 lane_fit_[static_cast<std::size_t>(n)],
-                                 lane_fit_[static_cast<std::size_t>(n + 1)]);
-          n += 2;
-          i += pair;
-          continue;
-        }
-#endif
         gather_gaussian_lanes<T>(img, lane_order_.data() + i, std::min(kLanes, left), g, scale,
                                  lane_fit_[static_cast<std::size_t>(n++)]);
         i += kLanes;
       }
     }
-    for (int i = 0; i < n; ++i) {
 #if SEAMTRACK_STRIPE_GATHER
-      if (sizeof(T) == 1 && gather_) {
-        solve_finish_lanes8(img, lane_fit_[static_cast<std::size_t>(i)], out);
-        continue;
-      }
+    if (sizeof(T) == 1 && gather_) {
+      solve_finish_groups8(img, n, out);
+    } else
 #endif
-      solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
-      finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
+    {
+      for (int i = 0; i < n; ++i) {
+        solve_gaussian_lanes(lane_fit_[static_cast<std::size_t>(i)]);
+        finish_gaussian_lanes<T>(img, lane_fit_[static_cast<std::size_t>(i)], out);
+      }
     }
   }
   // Drop short isolated runs (spatter specks, hot pixels that got through;
@@ -2857,6 +2861,11 @@ struct PowerTable8 {
   }
 };
 const PowerTable8 kPowers8;
+// A vector's 128-bit halves to a and b (4 lanes each, float or int32).
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void store_halves(__m256 v, void* a, void* b) {
+  _mm_storeu_ps(static_cast<float*>(a), _mm256_castps256_ps128(v));
+  _mm_storeu_ps(static_cast<float*>(b), _mm256_extractf128_ps(v, 1));
+}
 }  // namespace
 
 // gather_gaussian_lanes of 8-bit images for two groups of lanes at once
@@ -2869,9 +2878,9 @@ const PowerTable8 kPowers8;
 // (d |d| grows with d; all these whole numbers are exact in float); the
 // weight d^2 is then d |d|. A window that reaches past the image's first or
 // last row (rare) takes the two 4-lane calls.
-SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, const int* cols,
-                                                            int lanes, int half_fit, double scale,
-                                                            LaneFit& fit_a, LaneFit& fit_b) const {
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::gather_gaussian_lanes8(
+    const cv::Mat& img, const int* cols, int lanes, int half_fit, double scale, LaneFit& fit_a,
+    LaneFit& fit_b) const {
   constexpr int kLanes8 = 2 * kLanes;
   const int h = img.rows;
   const int hmax = half_fit;
@@ -2879,7 +2888,6 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
   const std::uint8_t* base = img.data;
   const std::uint8_t* at[kLanes8];
   const float* fit[kLanes8];
-  alignas(32) float row_l[kLanes8], contrast_l[kLanes8];
   alignas(32) std::int32_t offset_l[kLanes8], bg_l[kLanes8];
   const float* lut = fit_lut8w_.data() + 2 * kLnLutZero;
   // The lanes' columns and candidates (run() wrote them in lane_order_'s
@@ -2927,8 +2935,6 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
     at[l] = base + offset_l[l];
     fit[l] = lut - 2 * bg_l[l];
   }
-  _mm256_store_ps(row_l, _mm256_cvtepi32_ps(row_v));
-  _mm256_store_ps(contrast_l, contrast);
   // std::max(0.15f * contrast, 1.0f): maxps gives its second operand unless
   // the first is greater.
   const __m256 floor_v =
@@ -3045,27 +3051,48 @@ SEAMTRACK_AVX2 void StripeExtractor::gather_gaussian_lanes8(const cv::Mat& img, 
 #undef seamtrack_row_sums
 #undef seamtrack_row_lanes
 #undef seamtrack_row_weights
-  const F32x8 moments[8] = {s0, s1, s2, s3, s4, t0, t1, t2};
-  for (int j = 0; j < 8; ++j) {
-    std::memcpy(fit_a.moments[j], &moments[j], sizeof fit_a.moments[j]);
-    std::memcpy(fit_b.moments[j], reinterpret_cast<const float*>(&moments[j]) + kLanes,
-                sizeof fit_b.moments[j]);
-  }
-  std::memcpy(fit_a.used, &used, sizeof fit_a.used);
-  std::memcpy(fit_b.used, reinterpret_cast<const std::int32_t*>(&used) + kLanes, sizeof fit_b.used);
-  std::memcpy(fit_a.saturated, &saturated, sizeof fit_a.saturated);
-  std::memcpy(fit_b.saturated, reinterpret_cast<const std::int32_t*>(&saturated) + kLanes,
-              sizeof fit_b.saturated);
-  std::memcpy(fit_a.cand_row, row_l, sizeof fit_a.cand_row);
-  std::memcpy(fit_b.cand_row, row_l + kLanes, sizeof fit_b.cand_row);
-  std::memcpy(fit_a.contrast, contrast_l, sizeof fit_a.contrast);
-  std::memcpy(fit_b.contrast, contrast_l + kLanes, sizeof fit_b.contrast);
+  // Each vector's halves stored straight into the two groups (an array of
+  // the vectors went through the stack and was copied from there).
+  store_halves(__m256(s0), fit_a.moments[0], fit_b.moments[0]);
+  store_halves(__m256(s1), fit_a.moments[1], fit_b.moments[1]);
+  store_halves(__m256(s2), fit_a.moments[2], fit_b.moments[2]);
+  store_halves(__m256(s3), fit_a.moments[3], fit_b.moments[3]);
+  store_halves(__m256(s4), fit_a.moments[4], fit_b.moments[4]);
+  store_halves(__m256(t0), fit_a.moments[5], fit_b.moments[5]);
+  store_halves(__m256(t1), fit_a.moments[6], fit_b.moments[6]);
+  store_halves(__m256(t2), fit_a.moments[7], fit_b.moments[7]);
+  store_halves(__m256(used), fit_a.used, fit_b.used);
+  store_halves(__m256(saturated), fit_a.saturated, fit_b.saturated);
+  store_halves(_mm256_cvtepi32_ps(row_v), fit_a.cand_row, fit_b.cand_row);
+  store_halves(contrast, fit_a.contrast, fit_b.contrast);
   fit_a.cols = cols;
   fit_a.lanes = kLanes;
   fit_a.half_fit = half_fit;
   fit_b.cols = cols + kLanes;
   fit_b.lanes = lanes - kLanes;
   fit_b.half_fit = half_fit;
+}
+
+SEAMTRACK_AVX2 int StripeExtractor::gather_groups8(const cv::Mat& img, const int* group_start,
+                                                   int groups, double scale) {
+  LaneFit* fits = lane_fit_.data();
+  const int* order = lane_order_.data();
+  int n = 0;
+  for (int g = 0; g < groups; ++g) {
+    for (int i = group_start[g]; i < group_start[g + 1];) {
+      const int left = group_start[g + 1] - i;
+      if (left > kLanes) {
+        const int pair = std::min(2 * kLanes, left);
+        gather_gaussian_lanes8(img, order + i, pair, g, scale, fits[n], fits[n + 1]);
+        n += 2;
+        i += pair;
+        continue;
+      }
+      gather_gaussian_lanes<std::uint8_t>(img, order + i, left, g, scale, fits[n++]);
+      i += kLanes;
+    }
+  }
+  return n;
 }
 
 namespace {
@@ -3262,8 +3289,9 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
 // order (so the same bits); a group with a saturated pixel in a lane's
 // window takes finish_gaussian_lanes (its censored fit or plateau
 // centroid: rare).
-SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, LaneFit& fit,
-                                                         StripeColumns& out) const {
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::solve_finish_lanes8(const cv::Mat& img,
+                                                                          LaneFit& fit,
+                                                                          StripeColumns& out) const {
   using F64x4 = double __attribute__((vector_size(32)));
 #define mom(j) _mm256_cvtps_pd(_mm_loadu_ps(fit.moments[j])) /* exact */
   const F64x4 s0 = F64x4(mom(0)), s2 = F64x4(mom(2)), s4 = F64x4(mom(4));
@@ -3314,6 +3342,11 @@ SEAMTRACK_AVX2 void StripeExtractor::solve_finish_lanes8(const cv::Mat& img, Lan
   }
   write_lanes8(fit, img.rows, params_.edge_margin_fwhm, _mm_and_ps(ok, _mm256_cvtpd_ps(__m256d(x))),
                width, ok, out);
+}
+SEAMTRACK_AVX2 void StripeExtractor::solve_finish_groups8(const cv::Mat& img, int groups,
+                                                          StripeColumns& out) {
+  LaneFit* fits = lane_fit_.data();
+  for (int i = 0; i < groups; ++i) solve_finish_lanes8(img, fits[i], out);
 }
 #endif  // SEAMTRACK_STRIPE_GATHER
 

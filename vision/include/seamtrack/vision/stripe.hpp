@@ -256,10 +256,19 @@ class StripeExtractor {
   // as two gather_gaussian_lanes calls. Defined on x86-64 only.
   void gather_gaussian_lanes8(const cv::Mat& img, const int* cols, int lanes, int half_fit,
                               double scale, LaneFit& fit_a, LaneFit& fit_b) const;
+  // run()'s groups of lanes for 8-bit images with AVX2 (gather_): every half
+  // window's columns (lane_order_ from group_start[g] to group_start[g + 1],
+  // g < groups) two groups of lanes a call of gather_gaussian_lanes8
+  // (inlined) where more than one is left, else one of
+  // gather_gaussian_lanes; returns the groups filled in lane_fit_.
+  int gather_groups8(const cv::Mat& img, const int* group_start, int groups, double scale);
   static void solve_gaussian_lanes(LaneFit& fit);
   // x86-64 with AVX2 (gather_), 8-bit: solve_gaussian_lanes and
   // finish_gaussian_lanes in one, the same results. Defined on x86-64 only.
   void solve_finish_lanes8(const cv::Mat& img, LaneFit& fit, StripeColumns& out) const;
+  // solve_finish_lanes8 of lane_fit_[0 .. groups) in one call (its body
+  // inlined in the loop: no call and return a group)
+  void solve_finish_groups8(const cv::Mat& img, int groups, StripeColumns& out);
   // x86-64 with AVX2 (gather_), 8-bit, censored_fit off: the results of a
   // solved group (centre_ok, xc, sig2 filled) with a saturated lane whose
   // fit failed: such a lane takes its plateau's centroid, the same results
