@@ -1235,6 +1235,44 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
   }
 }
 
+// One AccuracyRandom frame (joint; family; set 0/1/2: clean, noisy, hard;
+// seed, frame k) through the suite's pipeline (its configuration: the
+// joint's widest gap plus two columns, as ReportsInAndOutOfSampleFigures).
+struct RandomFrameResult {
+  SeamMeasurement m;
+  SeamFeatures f;
+  GroundTruth gt;
+  double err_mm = 0.0;
+};
+RandomFrameResult measure_random(JointType joint, SceneFamily family, int set, std::uint64_t seed,
+                                 int k) {
+  const SensorModel sensor = test::default_sensor();
+  PipelineConfig cfg;
+  cfg.sensor = sensor;
+  cfg.stripe.full_scale_16 = 4095.0;
+  cfg.seam.joint = joint;
+  cfg.seam.max_gap_mm = joint == JointType::kButt      ? kSceneRanges.butt_gap_mm[1] + 0.05
+                        : joint == JointType::kVGroove ? kSceneRanges.v_root_gap_mm[1] + 0.05
+                                                       : 1.0;
+  Pipeline pipeline(cfg);
+  const RandomScene s = random_scene(family, joint, set, seed, k);
+  const RenderResult r = render(sensor, s.scenario);
+  PipelineDetail d(pipeline);
+  RandomFrameResult out;
+  out.m = pipeline.process(r.image, r.truth.roi, &d);
+  out.f = d.features;
+  out.gt = r.truth;
+  out.err_mm = (out.m.p_S - r.truth.seam.p_S_mm).norm();
+  return out;
+}
+RandomFrameResult measure_random_butt(int set, std::uint64_t seed, int k,
+                                      SceneFamily family = SceneFamily::kButtTilt) {
+  return measure_random(JointType::kButt, family, set, seed, k);
+}
+RandomFrameResult measure_random_vgroove(int set, std::uint64_t seed, int k) {
+  return measure_random(JointType::kVGroove, SceneFamily::kTilted, set, seed, k);
+}
+
 // Light at a V-groove root edge on its face's own course in the image
 // (seam_features.cpp, v_groove_edge_light_on_face_course): AccuracyRandom
 // tilted-v_groove hard, seed 30 frame 104, a shiny groove whose -y face's
@@ -1252,13 +1290,6 @@ TEST_P(AccuracyRandom, ReportsInAndOutOfSampleFigures) {
 // of the face's peak) and leaves the course, keeps its ok answer within
 // 25 um.
 TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
-  Pipeline pipeline(cfg);
   constexpr int kHard = 2;
   constexpr double kRightMm = 0.025;
   struct Frame {
@@ -1267,17 +1298,14 @@ TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
     bool refused;
   };
   for (const Frame fr : {Frame{30, 104, true}, Frame{23, 91, true}, Frame{20, 105, false}}) {
-    const RandomScene s =
-        random_scene(SceneFamily::kTilted, JointType::kVGroove, kHard, fr.seed, fr.k);
-    const RenderResult r = render(sensor, s.scenario);
-    ASSERT_TRUE(r.truth.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
-    PipelineDetail detail(pipeline);
-    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
-    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
+    const SeamMeasurement& m = r.m;
+    const SeamFeatures& f = r.f;
+    const double err = r.err_mm;
     if (fr.refused) {
       EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 0.0)
-          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_EQ(f.v_groove_geometry.hidden_root, 0.0) << "seed " << fr.seed << " frame " << fr.k;
       EXPECT_NE(m.status, SeamStatus::kOk)
           << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
     } else {
@@ -1300,13 +1328,6 @@ TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
 // mm gap, its wall of 6 points at the deeper end's edge) keeps its ok answer
 // within 25 um.
 TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
-  Pipeline pipeline(cfg);
   constexpr int kNoisy = 1;
   constexpr double kRightMm = 0.025;
   struct Frame {
@@ -1315,13 +1336,11 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
     bool refused;
   };
   for (const Frame fr : {Frame{44, 66, true}, Frame{29, 63, true}, Frame{20, 10, false}}) {
-    const RandomScene s =
-        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
-    const RenderResult r = render(sensor, s.scenario);
-    PipelineDetail detail(pipeline);
-    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
-    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
-    EXPECT_EQ(detail.features.v_groove_geometry.edge_wall, fr.refused ? 0.0 : 1.0)
+    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
+    const SeamMeasurement& m = r.m;
+    const SeamFeatures& f = r.f;
+    const double err = r.err_mm;
+    EXPECT_EQ(f.v_groove_geometry.edge_wall, fr.refused ? 0.0 : 1.0)
         << "seed " << fr.seed << " frame " << fr.k;
     if (fr.refused) {
       EXPECT_NE(m.status, SeamStatus::kOk)
@@ -1345,13 +1364,6 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
 // run whose edge lies 0.025 mm up the face, keeps its ok answer, within 0.05
 // mm (where the hidden root's ramp starts).
 TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
-  Pipeline pipeline(cfg);
   constexpr int kNoisy = 1;
   constexpr double kHiddenRootRampStartMm = 0.05;  // hidden_root_depth_factor: 1 up to here
   struct Frame {
@@ -1361,21 +1373,17 @@ TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
   };
   for (const Frame fr :
        {Frame{42, 124, true}, Frame{51, 112, true}, Frame{42, 118, true}, Frame{46, 8, false}}) {
-    const RandomScene s =
-        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
-    const RenderResult r = render(sensor, s.scenario);
-    PipelineDetail detail(pipeline);
-    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
-    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
+    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
+    const SeamMeasurement& m = r.m;
+    const SeamFeatures& f = r.f;
+    const double err = r.err_mm;
     EXPECT_EQ(m.gap_mm, 0.0) << "seed " << fr.seed << " frame " << fr.k;
     if (fr.refused) {
-      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 0.0)
-          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_EQ(f.v_groove_geometry.hidden_root, 0.0) << "seed " << fr.seed << " frame " << fr.k;
       EXPECT_NE(m.status, SeamStatus::kOk)
           << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
     } else {
-      EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, 1.0)
-          << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_EQ(f.v_groove_geometry.hidden_root, 1.0) << "seed " << fr.seed << " frame " << fr.k;
       EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
       EXPECT_LT(err, kHiddenRootRampStartMm) << "seed " << fr.seed << " frame " << fr.k;
     }
@@ -1393,13 +1401,6 @@ TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
 // last columns (its course there 0.86 of its light), keeps its ok answer
 // within 25 um.
 TEST(VGrooveCourseLight, AFaceWhoseLightStopsAboveTheRootEndsAtTheRootsEdge) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kVGroove;
-  cfg.seam.max_gap_mm = kSceneRanges.v_root_gap_mm[1] + 0.05;  // as AccuracyRandom
-  Pipeline pipeline(cfg);
   constexpr int kNoisy = 1;
   constexpr double kRightMm = 0.025;
   struct Frame {
@@ -1408,13 +1409,11 @@ TEST(VGrooveCourseLight, AFaceWhoseLightStopsAboveTheRootEndsAtTheRootsEdge) {
     bool refused;
   };
   for (const Frame fr : {Frame{27, 116, true}, Frame{50, 134, true}, Frame{20, 10, false}}) {
-    const RandomScene s =
-        random_scene(SceneFamily::kTilted, JointType::kVGroove, kNoisy, fr.seed, fr.k);
-    const RenderResult r = render(sensor, s.scenario);
-    PipelineDetail detail(pipeline);
-    const SeamMeasurement m = pipeline.process(r.image, r.truth.roi, &detail);
-    const double err = (m.p_S - r.truth.seam.p_S_mm).norm();
-    EXPECT_EQ(detail.features.v_groove_geometry.hidden_root, fr.refused ? 0.0 : 1.0)
+    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
+    const SeamMeasurement& m = r.m;
+    const SeamFeatures& f = r.f;
+    const double err = r.err_mm;
+    EXPECT_EQ(f.v_groove_geometry.hidden_root, fr.refused ? 0.0 : 1.0)
         << "seed " << fr.seed << " frame " << fr.k;
     if (fr.refused) {
       EXPECT_NE(m.status, SeamStatus::kOk)
@@ -1434,34 +1433,6 @@ INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases
                            return n;
                          });
 
-// One AccuracyRandom butt-tilt frame (family, set 0/1/2: clean, noisy,
-// hard; seed, frame k) through the suite's pipeline.
-struct RandomButtResult {
-  SeamMeasurement m;
-  SeamFeatures f;
-  GroundTruth gt;
-  double err_mm = 0.0;
-};
-RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k,
-                                     SceneFamily family = SceneFamily::kButtTilt) {
-  const SensorModel sensor = test::default_sensor();
-  PipelineConfig cfg;
-  cfg.sensor = sensor;
-  cfg.stripe.full_scale_16 = 4095.0;
-  cfg.seam.joint = JointType::kButt;
-  cfg.seam.max_gap_mm = kSceneRanges.butt_gap_mm[1] + 0.05;
-  Pipeline pipeline(cfg);
-  const RandomScene s = random_scene(family, JointType::kButt, set, seed, k);
-  const RenderResult r = render(sensor, s.scenario);
-  PipelineDetail d(pipeline);
-  RandomButtResult out;
-  out.m = pipeline.process(r.image, r.truth.roi, &d);
-  out.f = d.features;
-  out.gt = r.truth;
-  out.err_mm = (out.m.p_S - r.truth.seam.p_S_mm).norm();
-  return out;
-}
-
 // Hard butt-tilt frames (seed 20 frame 68, in sample; seed 29 frame 56)
 // whose seam was read on a dropout: a plate lost 11-12 columns (0.28-0.33
 // mm) without a step, the plates tilted 12-18 deg, and no light in those
@@ -1474,7 +1445,7 @@ RandomButtResult measure_random_butt(int set, std::uint64_t seed, int k,
 // (0.33 mm, 13 deg), clean seed 44 frame 17 (0.13 mm, 13 deg).
 TEST(AccuracyRandomButt, ADarkHoleWhereATiltedGapWouldShowItsWallIsADropout) {
   for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{20, 68}, {29, 56}}) {
-    const RandomButtResult r = measure_random_butt(2, seed, k);
+    const RandomFrameResult r = measure_random_butt(2, seed, k);
     ASSERT_TRUE(r.gt.seam.visible);
     EXPECT_TRUE(r.f.unlit_hole) << "seed " << seed << " frame " << k;
     EXPECT_NE(r.m.status, SeamStatus::kOk)
@@ -1482,7 +1453,7 @@ TEST(AccuracyRandomButt, ADarkHoleWhereATiltedGapWouldShowItsWallIsADropout) {
   }
   for (const auto& [set, seed, k] :
        {std::tuple<int, std::uint64_t, int>{0, 41, 43}, {1, 37, 16}, {0, 44, 17}}) {
-    const RandomButtResult r = measure_random_butt(set, seed, k);
+    const RandomFrameResult r = measure_random_butt(set, seed, k);
     EXPECT_FALSE(r.f.unlit_hole) << "set " << set << " seed " << seed << " frame " << k;
     EXPECT_EQ(r.m.status, SeamStatus::kOk) << "set " << set << " seed " << seed << " frame " << k;
     EXPECT_LE(r.err_mm, kWrongMm) << "set " << set << " seed " << seed << " frame " << k;
@@ -1500,7 +1471,7 @@ TEST(AccuracyRandomButt, ADarkHoleWhereATiltedGapWouldShowItsWallIsADropout) {
 // 1.7 mm down into it (noisy butt-tilt seed 24 frame 56) keeps its answer.
 TEST(AccuracyRandomButt, LightInEveryColumnBesideAStepLeavesGapZeroOpen) {
   for (const auto& [seed, k] : {std::pair<std::uint64_t, int>{21, 101}, {45, 127}}) {
-    const RandomButtResult r = measure_random_butt(2, seed, k, SceneFamily::kPureStep);
+    const RandomFrameResult r = measure_random_butt(2, seed, k, SceneFamily::kPureStep);
     ASSERT_TRUE(r.gt.seam.visible);
     // The doubt is the gap read (the two computed along differently rounded paths).
     constexpr double kSameGapTolMm = 1e-6;
@@ -1508,7 +1479,7 @@ TEST(AccuracyRandomButt, LightInEveryColumnBesideAStepLeavesGapZeroOpen) {
     EXPECT_NE(r.m.status, SeamStatus::kOk)
         << "seed " << seed << " frame " << k << " q " << r.m.quality << " err " << r.err_mm;
   }
-  const RandomButtResult r = measure_random_butt(1, 24, 56);
+  const RandomFrameResult r = measure_random_butt(1, 24, 56);
   EXPECT_EQ(r.m.status, SeamStatus::kOk) << "q " << r.m.quality;
   EXPECT_LE(r.err_mm, kWrongMm);
 }
@@ -1521,14 +1492,14 @@ TEST(AccuracyRandomButt, LightInEveryColumnBesideAStepLeavesGapZeroOpen) {
 // among the right ok frames (3.8 times it: noisy seed 43 frame 131, 0.055
 // mm; hard seed 42 frame 81, 0.085 mm) keep their answer.
 TEST(AccuracyRandomButt, GapZeroAndAStepWithinTheLinesScatterIsNoJoint) {
-  const RandomButtResult r = measure_random_butt(2, 49, 2);
+  const RandomFrameResult r = measure_random_butt(2, 49, 2);
   ASSERT_TRUE(r.gt.seam.visible);
-  EXPECT_EQ(r.f.butt_geometry.end_doubt, 0.0) << "gap " << r.m.gap_mm << " mismatch "
-                                               << r.m.mismatch_mm;
+  EXPECT_EQ(r.f.butt_geometry.end_doubt, 0.0)
+      << "gap " << r.m.gap_mm << " mismatch " << r.m.mismatch_mm;
   EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality << " err " << r.err_mm;
   for (const auto& [set, seed, k] :
        {std::tuple<int, std::uint64_t, int>{1, 43, 131}, {2, 42, 81}}) {
-    const RandomButtResult step = measure_random_butt(set, seed, k, SceneFamily::kPureStep);
+    const RandomFrameResult step = measure_random_butt(set, seed, k, SceneFamily::kPureStep);
     EXPECT_EQ(step.m.status, SeamStatus::kOk)
         << "set " << set << " seed " << seed << " frame " << k << " q " << step.m.quality;
     EXPECT_EQ(step.m.gap_mm, 0.0) << "set " << set << " seed " << seed << " frame " << k;
@@ -1543,7 +1514,7 @@ TEST(AccuracyRandomButt, GapZeroAndAStepWithinTheLinesScatterIsNoJoint) {
 // fourth: the step's column read as the lower plate's, the seam 0.106 mm
 // off at q 0.59. Handed over, the step lies in its column.
 TEST(AccuracyRandomButt, PlateRangesGrownBackToAbutAreHandedOverAgain) {
-  const RandomButtResult r = measure_random_butt(2, 31, 80, SceneFamily::kPureStep);
+  const RandomFrameResult r = measure_random_butt(2, 31, 80, SceneFamily::kPureStep);
   ASSERT_TRUE(r.gt.seam.visible);
   constexpr double kStepPlacedMm = 0.03;  // about one column
   EXPECT_LE(r.err_mm, kStepPlacedMm) << "status " << to_string(r.m.status) << " q " << r.m.quality;
