@@ -202,7 +202,7 @@ xrender_table "$res/vision_xrender.log"
 # uses (seeds 100-109; development sweeps use seeds below 100).
 hunt_seeds=$(seq -s ' ' 100 109)
 SECTION_LINES=1 section wrong_answers "Silent wrong answers on frames no suite draws (seeds 100-109, 144 frames a set)" \
-  "ok but more than 0.1 mm off, every joint and preset (below: ok and within 0.1 mm / frames, and wrong, per joint and preset over both frame ranges; the wrong frames by name in the log)|0" \
+  "ok but more than 0.1 mm off, every joint and preset (below: ok and within 0.1 mm / frames, and wrong, per joint and preset over both frame ranges, the wrong frames by name in the log)|0" \
   '^wrong in all' -- \
   bash -c 'bench/wrong-answers.sh "$0" 144 $1' "$build" "$hunt_seeds"
 hunt_table() {  # the per-set rows of bench/wrong-answers.sh's LOG: one row per joint
