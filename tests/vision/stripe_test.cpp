@@ -663,7 +663,6 @@ TEST(Stripe, GatheredCandidatePassMatchesTheReference) {
   }
 }
 
-
 // The gathered pass at the peak threshold (its band pass, band selection and
 // candidate tests each compare with it): lines whose peak lies just below,
 // at and just above the threshold (26 of 255 at the default min_peak), one
@@ -687,8 +686,9 @@ TEST(Stripe, GatheredPassOnLinesAtThePeakThresholdMatchesTheReference) {
       const long top = std::lround(centre);
       for (int r = 0; r < h; ++r) {
         const double d = r - centre;
-        const int v = r == top ? peak
-                               : static_cast<int>(std::lround(peak * std::exp(-d * d / (2.0 * 1.3 * 1.3))));
+        const int v =
+            r == top ? peak
+                     : static_cast<int>(std::lround(peak * std::exp(-d * d / (2.0 * 1.3 * 1.3))));
         auto& px = img.at<std::uint8_t>(r, c);
         px = static_cast<std::uint8_t>(std::max<int>(px, v));
       }

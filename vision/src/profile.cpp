@@ -520,10 +520,9 @@ namespace {
         const Quad yz4 = Quad(_mm256_mul_pd(dy4, dz4));
         const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
         const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
-        const Quad x4[4] = {Quad(_mm256_permute2f128_pd(a, c, 0x20)),
-                            Quad(_mm256_permute2f128_pd(b, d, 0x20)),
-                            Quad(_mm256_permute2f128_pd(a, c, 0x31)),
-                            Quad(_mm256_permute2f128_pd(b, d, 0x31))};
+        const Quad x4[4] = {
+            Quad(_mm256_permute2f128_pd(a, c, 0x20)), Quad(_mm256_permute2f128_pd(b, d, 0x20)),
+            Quad(_mm256_permute2f128_pd(a, c, 0x31)), Quad(_mm256_permute2f128_pd(b, d, 0x31))};
 #pragma GCC unroll 4
         for (int k = 0; k < 4; ++k) {
           const Quad x = x4[k];
@@ -537,9 +536,9 @@ namespace {
           store(i + k);
         }
       }
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(count + i - 7),
-                          _mm256_add_epi32(_mm256_set1_epi32(kept),
-                                           _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
+      _mm256_storeu_si256(
+          reinterpret_cast<__m256i*>(count + i - 7),
+          _mm256_add_epi32(_mm256_set1_epi32(kept), _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
       kept += 8;
       continue;
     }

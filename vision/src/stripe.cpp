@@ -3289,9 +3289,8 @@ SEAMTRACK_AVX2 __attribute__((noinline)) void StripeExtractor::plateau_finish_la
 // order (so the same bits); a group with a saturated pixel in a lane's
 // window takes finish_gaussian_lanes (its censored fit or plateau
 // centroid: rare).
-SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::solve_finish_lanes8(const cv::Mat& img,
-                                                                          LaneFit& fit,
-                                                                          StripeColumns& out) const {
+SEAMTRACK_AVX2 SEAMTRACK_INLINE void StripeExtractor::solve_finish_lanes8(
+    const cv::Mat& img, LaneFit& fit, StripeColumns& out) const {
   using F64x4 = double __attribute__((vector_size(32)));
 #define mom(j) _mm256_cvtps_pd(_mm_loadu_ps(fit.moments[j])) /* exact */
   const F64x4 s0 = F64x4(mom(0)), s2 = F64x4(mom(2)), s4 = F64x4(mom(4));
