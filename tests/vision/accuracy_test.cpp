@@ -1315,6 +1315,77 @@ TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
   }
 }
 
+// Light at a V-groove root edge narrower than the laser line
+// (seam_features.cpp, v_groove_edge_light_streak): AccuracyRandom
+// tilted-v_groove hard, seed 20 frame 83, flagged by the truth: a dropout
+// over the root cut both faces at one depth, and a spatter streak (15
+// columns of FWHM 2.1-2.5 px beside faces of 5-11 px) crossing the -y edge's
+// band 1.7 mm below the root read as that land's wall: both edges "seen",
+// the 9.5 clutter points between the ends set aside, and the root stood at
+// the faces' ends, 0.30 mm too shallow, at q 1.0. The streak is no wall:
+// no edge is seen, and the frame is refused. Seed 38 frame 77, whose +y
+// wall is the narrowest of the hard frames' walls that decide an ok answer
+// (0.63 of its face's FWHM on average), keeps its answer within 25 um.
+TEST(VGrooveWallStreak, LightNarrowerThanTheLaserLineIsNoLandWall) {
+  constexpr int kHard = 2;
+  constexpr double kRightMm = 0.025;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr : {Frame{20, 83, true}, Frame{38, 77, false}}) {
+    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
+    const SeamMeasurement& m = r.m;
+    const double err = r.err_mm;
+    if (fr.refused) {
+      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_FALSE(r.f.v_groove_edges_seen) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
+// A reflection's points at a V-groove root edge show no edge
+// (seam_features.cpp, v_groove_edge_reflection_points): AccuracyRandom
+// tilted-v_groove hard, seed 60 frame 94, flagged by the truth: a dropout
+// over the root, its reflection's run (5 points marked by
+// mark_reflection_runs) in the +y edge's band read as that land's wall:
+// both edges "seen", the 5.5 clutter points between the ends set aside, the
+// root 0.20 mm too shallow at q 0.95. Without them no edge is seen, the
+// clutter counts and the frame is refused. Seed 24 frame 23, a 0.59 mm gap
+// whose +y wall runs 13 points at its edge, 2 of them marked, keeps both
+// edges seen (3.2 clutter points set aside) and its answer within 25 um.
+TEST(VGrooveWallReflection, AReflectionsPointsAtAnEdgeShowNoEdge) {
+  constexpr int kHard = 2;
+  constexpr double kRightMm = 0.025;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+    bool refused;
+  };
+  for (const Frame fr : {Frame{60, 94, true}, Frame{24, 23, false}}) {
+    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
+    const SeamMeasurement& m = r.m;
+    const double err = r.err_mm;
+    EXPECT_EQ(r.f.v_groove_edges_seen, !fr.refused) << "seed " << fr.seed << " frame " << fr.k;
+    if (fr.refused) {
+      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_NE(m.status, SeamStatus::kOk)
+          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
+    } else {
+      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
+      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
+    }
+  }
+}
+
 // A V-groove land wall seen beyond the root edge the faces' ends give
 // (seam_features.cpp, v_groove_wall_beyond_edge_mm): AccuracyRandom
 // tilted-v_groove noisy, seed 44 frame 66, a 0.21 mm root gap whose -y

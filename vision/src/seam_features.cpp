@@ -2847,6 +2847,72 @@ bool v_groove_edge_light_on_face_course(const Profile& pr, const Segment& face, 
   return n > 0;
 }
 
+// Light at a root edge is a land wall only where it is laser light on a
+// surface. The laser line images at its own width wherever it lies on the
+// workpiece: the face's stripe has it, and a wall lit at another angle and
+// seen steeper in the image spreads its light over more rows, never fewer.
+// A spatter streak (a glowing particle's track in flight) is as narrow as
+// the particle's blur, over its whole length. Light whose every point at
+// the edge (v_groove_wall_at_edge, the nearer edge) is narrower than
+// kStreakFwhmFraction of the face's FWHM (its root-end points, image_line)
+// is such a streak: no wall, and it shows no edge (AccuracyRandom tilted
+// V-groove hard, seed 20 frame 83, flagged: a streak of FWHM 2.1-2.5 px
+// beside faces of 5-11 px crossed the -y edge's band 1.7 mm below the
+// root, read as its land wall, and a dropout over the root stood at the
+// faces' ends, 0.30 mm too shallow at q 1.0; the narrowest walls that
+// decide an ok frame, seeds 20-65, frames 0-143, average about 0.6 of their
+// face's FWHM).
+// Only where each point's width is its own light's FWHM (Profile::own_fwhm).
+// Arguments as v_groove_edge_light_on_face_course.
+constexpr double kStreakFwhmFraction = 0.5;
+bool v_groove_edge_light_streak(const Profile& pr, const Segment& face, int root_side, int from,
+                                int to, const Eigen::Vector2d& t, const Eigen::Vector2d& n_yz,
+                                const Eigen::Vector2d& x, double h_root, double s_lo, double s_hi,
+                                int edge, double tol_h, const SeamParams& p) {
+  if (!pr.own_fwhm || pr.width_px.size() < static_cast<std::size_t>(pr.count)) return false;
+  const ImageLine l = image_line(pr, face, root_side);
+  if (!l.ok) return false;
+  int n = 0;
+  for (int i = from; i <= to; ++i) {
+    const Eigen::Vector2d q = pr.yz(i);
+    const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+    if (!v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p)) continue;
+    if ((std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1) != edge) continue;
+    const double w = pr.width_px[static_cast<std::size_t>(i)];
+    if (!(w > 0.0) || w >= kStreakFwhmFraction * l.fwhm) return false;
+    ++n;
+  }
+  return n > 0;
+}
+
+// A wall that shows its edge is the wall's own light. A reflection is not
+// darkened by a dropout (mark_reflection_runs): points that continue a
+// reflection's second line (Profile::reflection) are the copy of a surface
+// seen elsewhere, read where the stripe is dark, and say nothing of the
+// land at this edge. The points of edge `edge`'s band (as
+// v_groove_edge_light_streak) so marked: they do not count towards the
+// kEdgeSeenWallPoints by which both root edges are seen (AccuracyRandom
+// tilted V-groove hard, seed 60 frame 94, flagged: a dropout over the root,
+// its reflection's 5 marked points at the +y edge read as that land's
+// wall, the 5.5 clutter points between the ends set aside, the root 0.20 mm
+// too shallow at q 0.95). They stay light at the edge otherwise (a wall's
+// run for v_groove_hidden_root_factor, clutter as before).
+int v_groove_edge_reflection_points(const Profile& pr, int from, int to, const Eigen::Vector2d& t,
+                                    const Eigen::Vector2d& n_yz, const Eigen::Vector2d& x,
+                                    double h_root, double s_lo, double s_hi, int edge, double tol_h,
+                                    const SeamParams& p) {
+  if (pr.reflection.size() < static_cast<std::size_t>(pr.count)) return 0;
+  int n = 0;
+  for (int i = from; i <= to; ++i) {
+    if (!pr.reflection[static_cast<std::size_t>(i)]) continue;
+    const Eigen::Vector2d q = pr.yz(i);
+    const double si = t.dot(q), below = h_root - n_yz.dot(q - x);
+    if (!v_groove_wall_at_edge(si, below, s_lo, s_hi, tol_h, p)) continue;
+    if ((std::abs(si - s_lo) <= std::abs(si - s_hi) ? 0 : 1) == edge) ++n;
+  }
+  return n;
+}
+
 // A run of points' extent across the groove (s) and down it (d).
 struct RunExtent {
   int n = 0;
@@ -4613,6 +4679,15 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
                                      n_yz, x, h_root, s_lo, s_hi, e, tol_h, p))
             wall_pts[e] = 0;
         }
+        // Light at an edge narrower than the laser line is no wall there
+        // (v_groove_edge_light_streak).
+        for (int e = 0; e < 2; ++e) {
+          const bool own_a = (e == 0) == (s_a <= s_b);
+          if (wall_pts[e] > 0 &&
+              v_groove_edge_light_streak(pr, own_a ? a : b, own_a ? +1 : -1, a.last + 1,
+                                         b.first - 1, t, n_yz, x, h_root, s_lo, s_hi, e, tol_h, p))
+            wall_pts[e] = 0;
+        }
         // A land wall at an edge: kEdgeWallMinPoints at it that run down
         // the wall (v_groove_wall_runs_down).
         for (int e = 0; e < 2; ++e)
@@ -4698,7 +4773,11 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           const bool own_a = (k == 0) == a_at_lo;
           const double h_own = own_a ? ha : hb, h_other = own_a ? hb : ha;
           const auto ks = static_cast<std::size_t>(k);
-          if (wall_pts[ks] >= kEdgeSeenWallPoints && not_wall[ks] < 0.0 && behind_land[ks] == 0.0 &&
+          // The wall's own light (v_groove_edge_reflection_points).
+          const int seen_pts =
+              wall_pts[ks] - v_groove_edge_reflection_points(pr, a.last + 1, b.first - 1, t, n_yz,
+                                                             x, h_root, s_lo, s_hi, k, tol_h, p);
+          if (seen_pts >= kEdgeSeenWallPoints && not_wall[ks] < 0.0 && behind_land[ks] == 0.0 &&
               std::abs(h_own - h_root) <= p.end_depth_tol_mm &&
               std::abs(h_other - h_root) <= p.end_depth_tol_mm)
             f.v_groove_edges_seen = true;
