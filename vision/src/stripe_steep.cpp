@@ -401,14 +401,23 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     const int half = wins.at(reach).half;
     const int r0 = std::max(0, round_row(y0 - reach) - half);
     const int r1 = std::min(img.rows - 1, round_row(y0 + reach) + half);
-    // Integer pixels: their span in int is the float one, exactly.
+    // Integer pixels: their span in int is the float one, exactly. The span
+    // only grows with the rows read: the scan ends after the first block of
+    // kSpanRows rows where it reaches min_peak (a lit column, the common
+    // case), with the same answer.
+    constexpr int kSpanRows = 8;
     int lo = std::numeric_limits<int>::max(), hi = std::numeric_limits<int>::min();
-    for (int r = r0; r <= r1; ++r) {
-      const int v = col(r);
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+    bool lit = false;
+    for (int r = r0; r <= r1 && !lit;) {
+      const int end = std::min(r1, r + kSpanRows - 1);
+      for (; r <= end; ++r) {
+        const int v = col(r);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      lit = !(static_cast<float>(hi - lo) < min_peak);
     }
-    if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
+    if (r0 > r1 || !lit) return 0;
   }
   // The 3-row sums of search columns need .. kSumColumns (those every
   // slope measures, the first of them for all slopes), made once a search
