@@ -2116,10 +2116,13 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   SumBlock<T> block;
   for (int a = 0; a < n;) {
     PointRun run = point_run(pr, a);
-    run_medians(pr, a, &run);
     const int b = run.last, m = run.points;
-    const float run_peak = run.peak, run_width = run.width;
-    const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
+    // The run's median peak and FWHM (run_medians: two selections), made
+    // when a walk first needs them: runs whose walks the profile alone
+    // rules out (below) never do.
+    bool medians = false;
+    float run_peak = 0.0f, run_width = 0.0f;
+    double tol = 0.0;
     bool twin = false;
     for (int dir = -1; dir <= 1 && !twin; dir += 2) {
       const int end = dir > 0 ? b : a;
@@ -2142,7 +2145,15 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           ++avail;
           brightest = std::max(brightest, peak(j));
         }
-        if (avail < need || !(run_peak <= kDimmer * brightest)) continue;
+        if (avail < need) continue;
+        if (!medians) {
+          run_medians(pr, a, &run);
+          medians = true;
+          run_peak = run.peak;
+          run_width = run.width;
+          tol = std::max(kTolMinPx, kTolFwhm * run_width);
+        }
+        if (!(run_peak <= kDimmer * brightest)) continue;
       }
       WalkCourse course(pr, a, b, end, dir);
       int found = 0, missed = 0;
