@@ -2146,6 +2146,21 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           brightest = std::max(brightest, peak(j));
         }
         if (avail < need) continue;
+        // The median peak (the element points / 2 of the run's first
+        // points' peaks in rising order) is at most x exactly when more
+        // than points / 2 of them are: the test below without the
+        // selection, where no peak is NaN (no order: run_medians decides).
+        if (!medians) {
+          const double x = kDimmer * brightest;
+          int at_most = 0;
+          bool ordered = true;
+          for (int k = 0; k < m; ++k) {
+            const float v = peak(a + k);
+            ordered = ordered && v == v;
+            at_most += static_cast<double>(v) <= x;
+          }
+          if (ordered && at_most < m / 2 + 1) continue;
+        }
         if (!medians) {
           run_medians(pr, a, &run);
           medians = true;
