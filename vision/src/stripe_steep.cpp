@@ -216,8 +216,21 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   int a = pr, b = pr;
   const std::size_t st = px.stride;
   if (kSums) {
+    // The ridge's core first, four rows a compare where SSE2 is there: while
+    // all four sums reach half, the row-by-row scan takes each of them (the
+    // extent at the farthest, none below half); the first four that do not
+    // all reach it, and the rest, row by row.
     int below = 0;
-    for (int r = pr - 1; r > lo; --r) {
+    int r = pr - 1;
+#if defined(__SSE2__)
+    const __m128i under = _mm_set1_epi32(at_half - 1);  // sums are integers
+    const auto all_four = [&](int r_low) {  // the sums about rows r_low .. r_low + 3
+      const __m128i q = _mm_loadu_si128(reinterpret_cast<const __m128i*>(S + (r_low - lo - 1)));
+      return _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(q, under))) == 0xF;
+    };
+    for (; r - 3 > lo && all_four(r - 3); r -= 4) a = r - 3;
+#endif
+    for (; r > lo; --r) {
       if (S[r - lo - 1] >= at_half) {
         a = r;
         below = 0;
@@ -226,7 +239,11 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
       }
     }
     below = 0;
-    for (int r = pr + 1; r < hi; ++r) {
+    r = pr + 1;
+#if defined(__SSE2__)
+    for (; r + 3 < hi && all_four(r); r += 4) b = r + 3;
+#endif
+    for (; r < hi; ++r) {
       if (S[r - lo - 1] >= at_half) {
         b = r;
         below = 0;
