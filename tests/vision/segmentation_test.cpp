@@ -497,6 +497,21 @@ TEST(ReflectionRuns, A16BitFrameMarksTheSameRunAsItsEightBitCopy) {
   EXPECT_EQ(mark_reflection_runs(f.profile, view, shifted), kDropLast - kDropFirst + 1);
 }
 
+TEST(ReflectionRuns, TheRunsMedianPeakDecidesWhetherItIsDimmerThanTheStripe) {
+  // The run's points in the dropout (12 of them) with some peaks above
+  // kDimmer (0.7) of the stripe's 200: the twin relation asks the run's
+  // median peak (its 7th smallest of 12) to be that dim. Five bright
+  // points leave the median dim (marked), six make it bright (kept).
+  const int run = kDropLast - kDropFirst + 1;
+  for (const int bright : {5, 6}) {
+    ReflectionFrame f = reflection_frame(true);
+    for (int k = 0; k < bright; ++k)
+      f.profile.peak[static_cast<std::size_t>(kDropFirst + 2 * k)] = 150.0f;
+    const Roi roi{0, 0, f.image.cols, f.image.rows};
+    EXPECT_EQ(mark_reflection_runs(f.profile, f.image, roi), bright < run / 2 ? run : 0)
+        << bright << " bright points";
+  }
+}
 TEST(ReflectionRuns, LightInADropoutWithoutASecondLineBesideTheStripeIsKept) {
   ReflectionFrame f = reflection_frame(false);
   const Roi roi{0, 0, f.image.cols, f.image.rows};
