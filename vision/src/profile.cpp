@@ -1598,17 +1598,23 @@ struct ColumnSums3 {
   }
   // column_sum3's value: the sum, or -1 where there is none.
   double at(int r) const { return has(r) ? static_cast<double>((*this)(r)) : -1.0; }
-  // The lowest sum about rows r0 .. r1 (has() for both, r0 <= r1): one
-  // sliding sum, a pixel in and one out a row.
+  // The lowest sum about rows r0 .. r1 (has() for both, r0 <= r1): the
+  // last two rows' pixels kept, one pixel read a row, two rows a step
+  // (their sums share a pair: a + (b + c), (b + c) + d; integers, exact).
   int lowest(int r0, int r1) const {
-    const T* q = base + (r0 - y0) * stride;
-    int s = static_cast<int>(q[-stride]) + q[0] + q[stride];
-    int low = s;
-    for (int r = r0 + 1; r <= r1; ++r) {
-      q += stride;
-      s += static_cast<int>(q[stride]) - static_cast<int>(q[-2 * stride]);
-      low = std::min(low, s);
+    const T* q = base + (r0 - y0) * stride;  // row r0
+    int low = static_cast<int>(q[-stride]) + q[0] + q[stride];
+    int a = q[0], b = q[stride];  // rows r - 1 and r of the next sum, about r
+    q += 2 * stride;              // row r + 1
+    int r = r0 + 1;
+    for (; r + 1 <= r1; r += 2, q += 2 * stride) {
+      const int c = q[0], d = q[stride];
+      const int bc = b + c;
+      low = std::min(low, std::min(a + bc, bc + d));
+      a = c;
+      b = d;
     }
+    if (r <= r1) low = std::min(low, a + b + q[0]);
     return low;
   }
   const T* base = nullptr;
