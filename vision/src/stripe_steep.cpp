@@ -458,15 +458,27 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     int* d = sum_data[k];
     int low = std::numeric_limits<int>::max();
     if (first <= last) {
+      // The last two rows' pixels kept, one pixel read a row, two sums a
+      // step (they share a pair: a + (b + c), (b + c) + e; integers, exact).
       const auto st = static_cast<std::ptrdiff_t>(px.stride);
-      const T* q = px.base + static_cast<std::ptrdiff_t>(first + 1) * st;  // row r + 1
-      int v = px(first - 1) + px(first) + px(first + 1);
-      d[0] = low = v;
-      for (int i = 1; i <= last - first; ++i) {
-        q += st;
-        v += static_cast<int>(*q) - static_cast<int>(q[-3 * st]);
-        d[i] = v;
-        low = std::min(low, v);
+      int a = px(first), b = px(first + 1);  // rows r - 1 and r of the sum about r
+      d[0] = low = px(first - 1) + a + b;
+      const T* q = px.base + static_cast<std::ptrdiff_t>(first + 2) * st;  // row r + 1
+      const int n = last - first;  // d[1 .. n]
+      int i = 1;
+      for (; i + 1 <= n; i += 2, q += 2 * st) {
+        const int c = q[0], e = q[st];
+        const int bc = b + c;
+        const int v0 = a + bc, v1 = bc + e;
+        d[i] = v0;
+        d[i + 1] = v1;
+        low = std::min(low, std::min(v0, v1));
+        a = c;
+        b = e;
+      }
+      if (i <= n) {
+        d[i] = a + b + q[0];
+        low = std::min(low, d[i]);
       }
     }
     sums[k] = {d, first};
