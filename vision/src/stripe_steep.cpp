@@ -224,7 +224,8 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
     int r = pr - 1;
 #if defined(__SSE2__)
     const __m128i under = _mm_set1_epi32(at_half - 1);  // sums are integers
-    const auto all_four = [&](int r_low) {  // the sums about rows r_low .. r_low + 3
+    // Whether the sums about rows r_low .. r_low + 3 all reach half.
+    const auto all_four = [&](int r_low) {
       const __m128i q = _mm_loadu_si128(reinterpret_cast<const __m128i*>(S + (r_low - lo - 1)));
       return _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(q, under))) == 0xF;
     };
@@ -464,7 +465,8 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
       int a = px(first), b = px(first + 1);  // rows r - 1 and r of the sum about r
       d[0] = low = px(first - 1) + a + b;
       const T* q = px.base + static_cast<std::ptrdiff_t>(first + 2) * st;  // row r + 1
-      const int n = last - first;  // d[1 .. n]
+      // d[1 .. n], the sums about rows first + 1 .. last.
+      const int n = last - first;
       int i = 1;
       for (; i + 1 <= n; i += 2, q += 2 * st) {
         const int c = q[0], e = q[st];
