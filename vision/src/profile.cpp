@@ -1598,17 +1598,23 @@ struct ColumnSums3 {
   }
   // column_sum3's value: the sum, or -1 where there is none.
   double at(int r) const { return has(r) ? static_cast<double>((*this)(r)) : -1.0; }
-  // The lowest sum about rows r0 .. r1 (has() for both, r0 <= r1): one
-  // sliding sum, a pixel in and one out a row.
+  // The lowest sum about rows r0 .. r1 (has() for both, r0 <= r1): the
+  // last two rows' pixels kept, one pixel read a row, two rows a step
+  // (their sums share a pair: a + (b + c), (b + c) + d; integers, exact).
   int lowest(int r0, int r1) const {
-    const T* q = base + (r0 - y0) * stride;
-    int s = static_cast<int>(q[-stride]) + q[0] + q[stride];
-    int low = s;
-    for (int r = r0 + 1; r <= r1; ++r) {
-      q += stride;
-      s += static_cast<int>(q[stride]) - static_cast<int>(q[-2 * stride]);
-      low = std::min(low, s);
+    const T* q = base + (r0 - y0) * stride;  // row r0
+    int low = static_cast<int>(q[-stride]) + q[0] + q[stride];
+    int a = q[0], b = q[stride];  // rows r - 1 and r of the next sum, about r
+    q += 2 * stride;              // row r + 1
+    int r = r0 + 1;
+    for (; r + 1 <= r1; r += 2, q += 2 * stride) {
+      const int c = q[0], d = q[stride];
+      const int bc = b + c;
+      low = std::min(low, std::min(a + bc, bc + d));
+      a = c;
+      b = d;
     }
+    if (r <= r1) low = std::min(low, a + b + q[0]);
     return low;
   }
   const T* base = nullptr;
@@ -2116,10 +2122,13 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
   SumBlock<T> block;
   for (int a = 0; a < n;) {
     PointRun run = point_run(pr, a);
-    run_medians(pr, a, &run);
     const int b = run.last, m = run.points;
-    const float run_peak = run.peak, run_width = run.width;
-    const double tol = std::max(kTolMinPx, kTolFwhm * run_width);
+    // The run's median peak and FWHM (run_medians: two selections), made
+    // when a walk first needs them: runs whose walks the profile alone
+    // rules out (below) never do.
+    bool medians = false;
+    float run_peak = 0.0f, run_width = 0.0f;
+    double tol = 0.0;
     bool twin = false;
     for (int dir = -1; dir <= 1 && !twin; dir += 2) {
       const int end = dir > 0 ? b : a;
@@ -2142,7 +2151,30 @@ int mark_runs(Profile& pr, const cv::Mat& img, const Roi& roi) {
           ++avail;
           brightest = std::max(brightest, peak(j));
         }
-        if (avail < need || !(run_peak <= kDimmer * brightest)) continue;
+        if (avail < need) continue;
+        // The median peak (the element points / 2 of the run's first
+        // points' peaks in rising order) is at most x exactly when more
+        // than points / 2 of them are: the test below without the
+        // selection, where no peak is NaN (no order: run_medians decides).
+        if (!medians) {
+          const double x = kDimmer * brightest;
+          int at_most = 0;
+          bool ordered = true;
+          for (int k = 0; k < m; ++k) {
+            const float v = peak(a + k);
+            ordered = ordered && v == v;
+            at_most += static_cast<double>(v) <= x;
+          }
+          if (ordered && at_most < m / 2 + 1) continue;
+        }
+        if (!medians) {
+          run_medians(pr, a, &run);
+          medians = true;
+          run_peak = run.peak;
+          run_width = run.width;
+          tol = std::max(kTolMinPx, kTolFwhm * run_width);
+        }
+        if (!(run_peak <= kDimmer * brightest)) continue;
       }
       WalkCourse course(pr, a, b, end, dir);
       int found = 0, missed = 0;

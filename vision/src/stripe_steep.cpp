@@ -216,8 +216,22 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
   int a = pr, b = pr;
   const std::size_t st = px.stride;
   if (kSums) {
+    // The ridge's core first, four rows a compare where SSE2 is there: while
+    // all four sums reach half, the row-by-row scan takes each of them (the
+    // extent at the farthest, none below half); the first four that do not
+    // all reach it, and the rest, row by row.
     int below = 0;
-    for (int r = pr - 1; r > lo; --r) {
+    int r = pr - 1;
+#if defined(__SSE2__)
+    const __m128i under = _mm_set1_epi32(at_half - 1);  // sums are integers
+    // Whether the sums about rows r_low .. r_low + 3 all reach half.
+    const auto all_four = [&](int r_low) {
+      const __m128i q = _mm_loadu_si128(reinterpret_cast<const __m128i*>(S + (r_low - lo - 1)));
+      return _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpgt_epi32(q, under))) == 0xF;
+    };
+    for (; r - 3 > lo && all_four(r - 3); r -= 4) a = r - 3;
+#endif
+    for (; r > lo; --r) {
       if (S[r - lo - 1] >= at_half) {
         a = r;
         below = 0;
@@ -226,7 +240,11 @@ __attribute__((always_inline)) inline bool ridge_at(const ColumnView<T>& px, int
       }
     }
     below = 0;
-    for (int r = pr + 1; r < hi; ++r) {
+    r = pr + 1;
+#if defined(__SSE2__)
+    for (; r + 3 < hi && all_four(r); r += 4) b = r + 3;
+#endif
+    for (; r < hi; ++r) {
       if (S[r - lo - 1] >= at_half) {
         b = r;
         below = 0;
@@ -401,14 +419,23 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     const int half = wins.at(reach).half;
     const int r0 = std::max(0, round_row(y0 - reach) - half);
     const int r1 = std::min(img.rows - 1, round_row(y0 + reach) + half);
-    // Integer pixels: their span in int is the float one, exactly.
+    // Integer pixels: their span in int is the float one, exactly. The span
+    // only grows with the rows read: the scan ends after the first block of
+    // kSpanRows rows where it reaches min_peak (a lit column, the common
+    // case), with the same answer.
+    constexpr int kSpanRows = 8;
     int lo = std::numeric_limits<int>::max(), hi = std::numeric_limits<int>::min();
-    for (int r = r0; r <= r1; ++r) {
-      const int v = col(r);
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+    bool lit = false;
+    for (int r = r0; r <= r1 && !lit;) {
+      const int end = std::min(r1, r + kSpanRows - 1);
+      for (; r <= end; ++r) {
+        const int v = col(r);
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+      lit = !(static_cast<float>(hi - lo) < min_peak);
     }
-    if (r0 > r1 || static_cast<float>(hi - lo) < min_peak) return 0;
+    if (r0 > r1 || !lit) return 0;
   }
   // The 3-row sums of search columns need .. kSumColumns (those every
   // slope measures, the first of them for all slopes), made once a search
@@ -432,15 +459,28 @@ int follow_face(const cv::Mat& img, const SteepFaceParams& p, Windows& wins, Mem
     int* d = sum_data[k];
     int low = std::numeric_limits<int>::max();
     if (first <= last) {
+      // The last two rows' pixels kept, one pixel read a row, two sums a
+      // step (they share a pair: a + (b + c), (b + c) + e; integers, exact).
       const auto st = static_cast<std::ptrdiff_t>(px.stride);
-      const T* q = px.base + static_cast<std::ptrdiff_t>(first + 1) * st;  // row r + 1
-      int v = px(first - 1) + px(first) + px(first + 1);
-      d[0] = low = v;
-      for (int i = 1; i <= last - first; ++i) {
-        q += st;
-        v += static_cast<int>(*q) - static_cast<int>(q[-3 * st]);
-        d[i] = v;
-        low = std::min(low, v);
+      int a = px(first), b = px(first + 1);  // rows r - 1 and r of the sum about r
+      d[0] = low = px(first - 1) + a + b;
+      const T* q = px.base + static_cast<std::ptrdiff_t>(first + 2) * st;  // row r + 1
+      // d[1 .. n], the sums about rows first + 1 .. last.
+      const int n = last - first;
+      int i = 1;
+      for (; i + 1 <= n; i += 2, q += 2 * st) {
+        const int c = q[0], e = q[st];
+        const int bc = b + c;
+        const int v0 = a + bc, v1 = bc + e;
+        d[i] = v0;
+        d[i + 1] = v1;
+        low = std::min(low, std::min(v0, v1));
+        a = c;
+        b = e;
+      }
+      if (i <= n) {
+        d[i] = a + b + q[0];
+        low = std::min(low, d[i]);
       }
     }
     sums[k] = {d, first};
