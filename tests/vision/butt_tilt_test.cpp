@@ -488,7 +488,7 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
           gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
           m.gap_mm, m.quality, text.c_str(),
-          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
+          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1) : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm, ey,
           edge_out_a, edge_out_b, upper_a ? "a" : "b");
     }
@@ -524,7 +524,7 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
           d.features.dropout_evidence_mm,
-          d.features.gap_wall ? 1 : (d.features.gap_wall_image ? 2 : 0),
+          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1) : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.q_fit, d.features.q_support,
           d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
           d.features.gap_clutter_points, shadow.hidden_mm,
@@ -941,6 +941,26 @@ TEST(ButtTilt, AWallTracedPastLightBesideItsCourseLeavesNoRoomForADropout) {
   constexpr double kSeamTolMm = 0.02;
   constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
   expect_measured({{20, 36}, {22, 10}, {23, 59}, {27, 40}, {27, 55}, {31, 14}, {34, 44}, {40, 19}},
+                  2, kSeamTolMm, kGapTolMm);
+}
+
+// Hard frames (seeds 20-45, in and out of sample) whose lit wall piece
+// steepens in the image as it runs deeper: its columns' light spreads over
+// more rows than the plates' FWHM (a line of FWHM w at s rows per column
+// spans w sqrt(1 + s^2) of them), and the trace's window of the plates' FWHM
+// loses its course there while the light runs on. The rays through the
+// trace's end left 0.07-0.4 mm of the other plate's first columns as room for
+// a dropout: each refused by the dropout room, its answer 1.5-9 um off. Read
+// again along its course with the line's span at its slope
+// (wall_reread_deepest), the wall reaches where the rays past the other
+// plate's corner cut it: the seam is measured.
+TEST(ButtTilt, AWallReadAgainAtItsSlopesSpanLeavesNoRoomForADropout) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle, as the wall rules' frames above.
+  constexpr double kSeamTolMm = 0.015;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  // Seed, frame of the hard set.
+  expect_measured({{20, 27}, {24, 15}, {25, 25}, {28, 26}, {31, 55}, {36, 31}, {39, 1}, {40, 43}},
                   2, kSeamTolMm, kGapTolMm);
 }
 

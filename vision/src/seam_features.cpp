@@ -1786,6 +1786,94 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
   return Eigen::Vector2d(m + dir * dir.dot(pts[static_cast<std::size_t>(deepest)] - m));
 }
 
+// Butt: a lit wall piece's course read again in the image where its trace
+// (wall_traced_deepest) leaves room for a dropout. A line of FWHM w crossing
+// a column at s rows per column spreads its light over w sqrt(1 + s^2) rows
+// (wall_span: 2.2 w at 2 rows per column), a shiny wall's clipped at full
+// scale over many of them. The trace's window and its centre's tolerance,
+// the plates' FWHM, lose the course where the light runs on: the trace
+// stops short and the rays through its end leave the other plate's first
+// columns as room for a dropout (ButtTilt hard: right answers refused with
+// 0.07-0.4 mm of room). From the piece's deepest point towards the other
+// plate's end column (stop_column, exclusive; away from the wall's plate,
+// whose end column is plate_column) the course (row against column, least
+// squares through the piece's points and the columns held) is followed as
+// image_wall_deepest follows a wall: each column's peak within half the
+// line's rows of the course standing the extractor's weakest contrast above
+// the window's darker end, its light's centre within half those rows of the
+// course, the course as steep the same way; the first column that fails
+// ends it (a dropout's columns hold no light). Each held column's centre,
+// triangulated (Profile::table), must lie on the piece's line in the laser
+// plane within kWallRereadOffLineColumns column pitches: a face is straight
+// there, and a ghost or spatter crossing the window lies off it. Returns the
+// last held column's point on the piece's line; nullopt: no column held
+// beyond the piece, or the image, the table or the contrast is not known.
+constexpr double kWallRereadOffLineColumns = 2.0;
+std::optional<Eigen::Vector2d> wall_reread_deepest(const Profile& pr, const Segment& wall,
+                                                   int deepest, int plate_column, int stop_column,
+                                                   double fwhm_px, double pitch_mm) {
+  const cv::Mat* img = pr.image;
+  const TriangulationTable* table = pr.table;
+  if (!img || !table || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1))
+    return {};
+  if (!(pr.detect_peak > 0.0) || !(fwhm_px > 0.0) || !(pitch_mm > 0.0) ||
+      wall.last - wall.first < 2)
+    return {};
+  double n = 0.0, sc = 0.0, sr = 0.0, scc = 0.0, scr = 0.0;
+  const auto add = [&](double c, double r) {
+    n += 1.0;
+    sc += c;
+    sr += r;
+    scc += c * c;
+    scr += c * r;
+  };
+  for (int i = wall.first; i <= wall.last; ++i)
+    add(pr.column[static_cast<std::size_t>(i)], pr.row_px[static_cast<std::size_t>(i)]);
+  const auto rows_per_col = [&] {
+    const double var = scc - sc * sc / n;
+    return var > 0.0 ? (scr - sc * sr / n) / var : 0.0;
+  };
+  const double slope0 = rows_per_col();
+  if (!(std::abs(slope0) >= kWallTraceMinRowsPerColumn)) return {};
+  const bool u8 = img->type() == CV_8UC1;
+  const auto in_column = [&](int c, const auto& f) {
+    if (u8)
+      return f(WallColumn<std::uint8_t>{img->ptr<std::uint8_t>(0) + c,
+                                        static_cast<std::ptrdiff_t>(img->step1())});
+    return f(WallColumn<std::uint16_t>{img->ptr<std::uint16_t>(0) + c,
+                                       static_cast<std::ptrdiff_t>(img->step1())});
+  };
+  const int c0 = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(deepest)]));
+  const int step = stop_column > c0 ? 1 : -1;
+  // Away from the wall's plate (its end column plate_column) only.
+  if ((stop_column > plate_column ? 1 : -1) != step) return {};
+  std::optional<Eigen::Vector2d> held;
+  for (int c = c0 + step; step * (stop_column - c) >= 1; c += step) {
+    if (c < 0 || c >= img->cols) break;
+    const double slope = rows_per_col();
+    if (!(slope * slope0 > 0.0) || !(std::abs(slope) >= kWallTraceMinRowsPerColumn)) break;
+    const double r_exact = sr / n + slope * (c - sc / n);
+    WallProbe pb;
+    if (!wall_window(r_exact, wall_span(slope, fwhm_px), img->rows, &pb)) break;
+    double centre = 0.0;
+    const bool lit = in_column(c, [&](const auto& px) {
+      wall_first_peak(px, &pb);
+      return wall_peak_stands(px, pr.detect_peak, &pb) && wall_centre_at(px, pb, &centre);
+    });
+    if (!lit) break;
+    Eigen::Vector3d x;
+    if (!table->lookup(c, centre, &x)) break;
+    const Eigen::Vector2d q(x.y(), x.z());
+    const Eigen::Vector2d off = q - wall.centroid;
+    if (std::abs(off.dot(Eigen::Vector2d(-wall.dir.y(), wall.dir.x()))) >
+        kWallRereadOffLineColumns * pitch_mm)
+      break;
+    add(c, centre);
+    held = Eigen::Vector2d(wall.centroid + wall.dir * wall.dir.dot(off));
+  }
+  return held;
+}
+
 // Butt: how strongly a plate's own stripe runs on into image column c: the
 // plate's course in the image (least-squares row against column through its
 // kPlateCoursePoints seam-side profile points; side +1: its end, -1: its
@@ -3761,6 +3849,27 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
                                                 wall_edge_a ? edge_a : edge_b,
                                                 wall_edge_a ? edge_b : edge_a, *wall_deepest);
+        // Where the trace leaves room for a dropout, the wall piece's course
+        // is read again with the line's span at its slope
+        // (wall_reread_deepest): only where the dropout-room gate acts (it
+        // bounds nothing else), from the edges as they are here.
+        const Eigen::Vector2d reread_edge_a = edge_a, reread_edge_b = edge_b;
+        const auto reread_wall = [&, wall_deepest]() {
+          if (wall_edge_a == wall_edge_b || !wall_deepest || deepest_piece < 0) return;
+          const auto col = [&](int i) {
+            return static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(i)]));
+          };
+          const double fwhm = std::max(median_width_px(pr, a, +1), median_width_px(pr, b, -1));
+          const std::optional<Eigen::Vector2d> again = wall_reread_deepest(
+              pr, S(deepest_piece), deepest_i, col(wall_edge_a ? a.last : b.first),
+              col(wall_edge_a ? b.first : a.last), fwhm, column_pitch_mm(pr, wall_edge_a ? a : b));
+          if (!again || !(n_yz.dot(*again) < n_yz.dot(*wall_deepest))) return;
+          f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
+                                                wall_edge_a ? reread_edge_a : reread_edge_b,
+                                                wall_edge_a ? reread_edge_b : reread_edge_a,
+                                                *again);
+          f.gap_wall_reread = true;
+        };
         // No wall piece between the plates: a lit wall the extractor
         // dropped is followed in the image from its plate's end
         // (image_wall_deepest); one plate's only (both: light that is no
@@ -4064,6 +4173,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
         if ((f.dropout_evidence_mm > 0.0 || f.unlit_hole) && !f.gap_from_track && !prior_confirms) {
           // (q_geometry 0 already: the room changes nothing.)
           if (image_wall_wanted && q_geom > 0.0) follow_image_wall();
+          if (f.gap_wall && q_geom > 0.0 && wall_bounds_room(f, column_pitch_mm(pr, a)) &&
+              f.wall_ray_edge_mm > 0.0)
+            reread_wall();
           // The dark stretch: from the last lit column of one plate to the
           // first of the other (a step's shadow included).
           const double dark = std::abs(t.dot(pr.yz(b.first) - pr.yz(a.last)));

@@ -179,6 +179,9 @@ struct SeamFeatures {
   // butt: no wall piece, but a lit wall followed in the image from one
   // plate's end gave wall_ray_edge_mm (vision/doc/seam-features.md, butt).
   bool gap_wall_image = false;
+  // butt: the wall piece's course read again in the image (its trace left
+  // room for a dropout) gave wall_ray_edge_mm (vision/doc/seam-features.md).
+  bool gap_wall_reread = false;
   // butt, a lit gap wall on one plate: how far (mm, along the plates) the
   // other plate's edge lies from where the rays past it reach the wall's
   // deepest seen point (the wall is lit and seen down to there). Small:
