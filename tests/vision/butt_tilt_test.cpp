@@ -964,6 +964,24 @@ TEST(ButtTilt, AWallReadAgainAtItsSlopesSpanLeavesNoRoomForADropout) {
                   2, kSeamTolMm, kGapTolMm);
 }
 
+// Hard frames (seeds 20-45, in and out of sample) whose lit wall places both
+// edges (its own plate's where its line meets the plate, the other's where
+// the rays past that plate's corner cut it, no room for a dropout left) and
+// whose gap columns also hold light in front of both plates: counted as gap
+// clutter, each was refused (q 0, its answer 2-13 um off). That light lies
+// in the air between the sensor and the work, in front of the wall and the
+// corner, and neither makes nor hides an edge (wall_fixes_edges): the seam
+// is measured.
+TEST(ButtTilt, LightInFrontOfBothPlatesIsNoClutterWhereAWallPlacesBothEdges) {
+  // The seam from the two edges, each to about half a column (13 um) under
+  // speckle: added in quadrature, 18 um.
+  constexpr double kSeamTolMm = 0.02;
+  constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
+  // Seed, frame of the hard set.
+  expect_measured({{21, 35}, {22, 30}, {22, 35}, {30, 19}, {38, 5}, {42, 17}, {44, 36}}, 2,
+                  kSeamTolMm, kGapTolMm);
+}
+
 // A hard frame (seed 45, out of sample) whose wall's deep end meets a flat
 // ghost line in the columns where the lower plate's first columns were read
 // from the ghost (their stripe lost): the ghost's light lies in the window

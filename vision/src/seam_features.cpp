@@ -2535,6 +2535,18 @@ bool fillet_faces_cross(const Profile& pr, const Segment& a, const Segment& b, d
 // off): half the bound, at most 0.0375 mm off from this cause.
 constexpr double kDropoutSeamMaxMm = kHiddenSeamMaxMm;
 constexpr double kWallRoomSeamMaxMm = 0.5 * kHiddenSeamMaxMm;
+// Butt: whether a lit wall places both edges: its own plate's where its line
+// meets the plate, the other's where the rays past that plate's corner cut
+// the wall (wall_ray_edge_mm), the seen edge within the room the dropout-room
+// gate passes whole (kWallRoomSeamMaxMm). Light in front of both plates'
+// surface (spatter in the air between the sensor and the work) then neither
+// makes nor hides either edge: the wall and the other plate's corner lie
+// behind that surface, and a column it darkens would show as room beyond the
+// rays' corner. It is no clutter.
+bool wall_fixes_edges(const SeamFeatures& f, double pitch) {
+  return (f.gap_wall || f.gap_wall_image) && wall_bounds_room(f, pitch) &&
+         f.wall_ray_edge_mm <= kWallRoomSeamMaxMm;
+}
 constexpr double kStepSigmas = 4.0;
 // An inner step (inner_step_mm) counts from this many sigmas of its noise
 // (the residuals' spread, the step itself included).
@@ -4219,6 +4231,7 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
           // extent of the light each edge's wall band holds below the
           // plates (WallRun), pass 1 scores.
           WallRun run_a, run_b;
+          const bool front_is_no_clutter = wall_fixes_edges(f, column_pitch_mm(pr, a));
           // The plates' stripe FWHM by their seam-side ends, the narrower
           // (a speckle-dark stretch widens a plate's).
           const double fwhm_plates =
@@ -4257,7 +4270,9 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               // segmentation split off, 12 deg off its line: a pure step read
               // as a 0.9 mm gap across them on a hard frame).
               const double h_other = -n_yz.dot(q - (a_half ? b.centroid : a.centroid));
-              const double in_front = -h / tol_h;
+              // (In front of both plates with the edges a wall's:
+              // wall_fixes_edges.)
+              const double in_front = front_is_no_clutter && h_other < 0.0 ? 0.0 : -h / tol_h;
               const double level_inside = std::min({(si - s_a) / tol_s, (s_b - si) / tol_s,
                                                     2.0 - std::min(h, std::abs(h_other)) / tol_h});
               const double behind_material =
