@@ -488,7 +488,8 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           static_cast<unsigned long long>(seed), set, k, s.bright ? "bright" : "diffuse",
           gt.seam.alpha_rad / kDeg, gt.seam.gap_mm, gt.seam.mismatch_mm, kClassNames[cls], err,
           m.gap_mm, m.quality, text.c_str(),
-          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1) : (d.features.gap_wall_image ? 2 : 0),
+          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1)
+                              : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.dropout_evidence_mm, d.features.hidden_gap_mm, ey,
           edge_out_a, edge_out_b, upper_a ? "a" : "b");
     }
@@ -524,7 +525,8 @@ SetFigures run_set(Kind kind, int set, int frames, std::uint64_t seed,
           gt.seam.p_S_mm.y(), gt.seam.p_S_mm.z(), std::string(to_string(m.status)).c_str(),
           m.quality, ey, ez, m.gap_mm, m.mismatch_mm, d.segments.count, d.features.hidden_gap_mm,
           d.features.dropout_evidence_mm,
-          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1) : (d.features.gap_wall_image ? 2 : 0),
+          d.features.gap_wall ? (d.features.gap_wall_reread ? 3 : 1)
+                              : (d.features.gap_wall_image ? 2 : 0),
           d.features.wall_ray_edge_mm, d.features.q_fit, d.features.q_support,
           d.features.q_geometry, d.features.q_unique, d.features.q_coverage, d.features.q_direction,
           d.features.gap_clutter_points, shadow.hidden_mm,
@@ -978,8 +980,8 @@ TEST(ButtTilt, LightInFrontOfBothPlatesIsNoClutterWhereAWallPlacesBothEdges) {
   constexpr double kSeamTolMm = 0.02;
   constexpr double kGapTolMm = 0.05;  // the two edges' spreads added (about a column each)
   // Seed, frame of the hard set.
-  expect_measured({{21, 35}, {22, 30}, {22, 35}, {30, 19}, {38, 5}, {42, 17}, {44, 36}}, 2,
-                  kSeamTolMm, kGapTolMm);
+  expect_measured({{21, 35}, {22, 30}, {30, 19}, {38, 5}, {42, 17}, {44, 36}}, 2, kSeamTolMm,
+                  kGapTolMm);
 }
 
 // A hard frame (seed 45, out of sample) whose wall's deep end meets a flat

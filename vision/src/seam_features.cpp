@@ -2535,17 +2535,20 @@ bool fillet_faces_cross(const Profile& pr, const Segment& a, const Segment& b, d
 // off): half the bound, at most 0.0375 mm off from this cause.
 constexpr double kDropoutSeamMaxMm = kHiddenSeamMaxMm;
 constexpr double kWallRoomSeamMaxMm = 0.5 * kHiddenSeamMaxMm;
-// Butt: whether a lit wall places both edges: its own plate's where its line
-// meets the plate, the other's where the rays past that plate's corner cut
-// the wall (wall_ray_edge_mm), the seen edge within the room the dropout-room
-// gate passes whole (kWallRoomSeamMaxMm). Light in front of both plates'
-// surface (spatter in the air between the sensor and the work) then neither
-// makes nor hides either edge: the wall and the other plate's corner lie
-// behind that surface, and a column it darkens would show as room beyond the
-// rays' corner. It is no clutter.
+// Butt: whether a lit wall places both edges: its own plate's where its
+// piece's line meets the plate (gap_wall: the intersection, not the plate's
+// end column), the other's where the rays past that plate's corner cut the
+// wall (wall_ray_edge_mm), the seen edge within the room the dropout-room
+// gate passes whole (kWallRoomSeamMaxMm). Not a wall followed in the image
+// from a plate's end (gap_wall_image): it starts at that end column, which a
+// ghost's line run on from the plate moves (ButtTilt hard seed 28 frame 25:
+// the plate's end 0.56 mm short at the ghost's end, its wall's rays leaving
+// no room). Light in front of both plates' surface (spatter in the air
+// between the sensor and the work) then neither makes nor hides either edge:
+// the wall and the other plate's corner lie behind that surface, and a column
+// it darkens would show as room beyond the rays' corner. It is no clutter.
 bool wall_fixes_edges(const SeamFeatures& f, double pitch) {
-  return (f.gap_wall || f.gap_wall_image) && wall_bounds_room(f, pitch) &&
-         f.wall_ray_edge_mm <= kWallRoomSeamMaxMm;
+  return f.gap_wall && wall_bounds_room(f, pitch) && f.wall_ray_edge_mm <= kWallRoomSeamMaxMm;
 }
 constexpr double kStepSigmas = 4.0;
 // An inner step (inner_step_mm) counts from this many sigmas of its noise
@@ -3876,10 +3879,10 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
               pr, S(deepest_piece), deepest_i, col(wall_edge_a ? a.last : b.first),
               col(wall_edge_a ? b.first : a.last), fwhm, column_pitch_mm(pr, wall_edge_a ? a : b));
           if (!again || !(n_yz.dot(*again) < n_yz.dot(*wall_deepest))) return;
-          f.wall_ray_edge_mm = wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
-                                                wall_edge_a ? reread_edge_a : reread_edge_b,
-                                                wall_edge_a ? reread_edge_b : reread_edge_a,
-                                                *again);
+          f.wall_ray_edge_mm =
+              wall_ray_edge_mm(p, t, wall_edge_a ? a : b, wall_edge_a ? b : a,
+                               wall_edge_a ? reread_edge_a : reread_edge_b,
+                               wall_edge_a ? reread_edge_b : reread_edge_a, *again);
           f.gap_wall_reread = true;
         };
         // No wall piece between the plates: a lit wall the extractor
