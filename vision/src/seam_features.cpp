@@ -2546,7 +2546,8 @@ constexpr double kWallRoomSeamMaxMm = 0.5 * kHiddenSeamMaxMm;
 // no room). Light in front of both plates' surface (spatter in the air
 // between the sensor and the work) then neither makes nor hides either edge:
 // the wall and the other plate's corner lie behind that surface, and a column
-// it darkens would show as room beyond the rays' corner. It is no clutter.
+// it darkens would show as room beyond the rays' corner. Lying in front is
+// then no clutter (the other scores of such a point stand).
 bool wall_fixes_edges(const SeamFeatures& f, double pitch) {
   return f.gap_wall && wall_bounds_room(f, pitch) && f.wall_ray_edge_mm <= kWallRoomSeamMaxMm;
 }
