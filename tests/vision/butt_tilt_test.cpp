@@ -676,13 +676,13 @@ constexpr double kTargetMaxMm = 0.030;  // clean and noisy
 // so that a regression fails; where an entry is looser than the target,
 // vision/doc/seam-features.md ("Butt joints under tilt") says so and why.
 // Measured (seed 20): tilted clean ok 98.3 %, RMS 2.2 um, max 5.5 um; noisy
-// 96.7 %, 6.5 um, 28.0 um; hard 12.3 % (7 of 57), 3.8 um; pure steps clean
+// 96.7 %, 6.5 um, 28.0 um; hard 15.8 % (9 of 57), 4.7 um; pure steps clean
 // ok 83.3 %, seam RMS 5.4 um, reported gap 0; noisy 70.0 %, 7.3 um, gap 0
 // (the same frames without speckle: 4.8 um; a frame that cannot tell a step
 // from a gap of up to SeamFeatures::hidden_gap_mm is refused).
-// The hard floor one frame below the measured count (6 of 57): the target
+// The hard floor one frame below the measured count (8 of 57): the target
 // (60 %) is missed, see vision/doc/seam-features.md.
-constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.105};
+constexpr double kMinOkTilted[3] = {kTargetOk[0], kTargetOk[1], 0.14};
 // Hard, with the track's prior (track_prior): measured (seed 20) ok 26 of 57
 // (45.6 %), seam RMS 8.8 um; the floor one frame below (25 of 57).
 constexpr double kMinOkTrackHard = 0.43;
