@@ -1496,6 +1496,33 @@ TEST(VGrooveCourseLight, AFaceWhoseLightStopsAboveTheRootEndsAtTheRootsEdge) {
   }
 }
 
+// A dark course where the frame's dropout lies elsewhere is evidence the
+// root is hidden (seam_features.cpp, v_groove_course_dropout): AccuracyRandom
+// tilted-v_groove hard, seed 53 frame 84 (out of sample), a dropout seen at
+// a top plate or top edge (0.88 mm), a 0.23 mm gap read closed, the root
+// 0.14 mm too deep at q 0.54: the higher face's course to that root holds
+// 0.19 of its light while both its columns hold the gap wall's light (255)
+// below it, no dropout there; seed 29 frame 94 (in sample) alike, a 0.25 mm
+// gap read 0.16 mm, 0.13 mm off at q 0.95, one of its two course columns
+// dark (a dropout darkens 0.1 mm, four columns or more): both refused
+// (hidden_root 0).
+TEST(VGrooveCourseLight, ADropoutElsewhereLeavesADarkCourseEvidence) {
+  constexpr int kHard = 2;
+  struct Frame {
+    std::uint64_t seed;
+    int k;
+  };
+  for (const Frame fr : {Frame{53, 84}, Frame{29, 94}}) {
+    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
+    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
+    ASSERT_FALSE(r.gt.expect_flag) << "seed " << fr.seed << " frame " << fr.k;
+    EXPECT_GT(r.err_mm, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
+    EXPECT_EQ(r.f.v_groove_geometry.hidden_root, 0.0) << "seed " << fr.seed << " frame " << fr.k;
+    EXPECT_NE(r.m.status, SeamStatus::kOk)
+        << "seed " << fr.seed << " frame " << fr.k << " q " << r.m.quality << " off " << r.err_mm;
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Cases, AccuracyRandom, ::testing::ValuesIn(kRandomCases),
                          [](const ::testing::TestParamInfo<RandomCase>& pinfo) {
                            std::string n = case_name(pinfo.param);

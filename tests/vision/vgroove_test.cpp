@@ -731,6 +731,9 @@ TEST(VGrooveSteep, SpreadLinesOffAndOnInAndOutOfSample) {
 // continues the second line it makes below the +y face in the lit columns
 // beside the dropout (dimmer than the face there): it is marked a
 // reflection and the seam is refused (PipelineConfig::mark_reflections).
+// Without the mark the higher face's dark course refuses it as well
+// (seam_features.cpp, v_groove_course_dropout: the ghost's light in the
+// dropout's columns shows no dropout there; hidden_root 0).
 TEST(VGrooveSteep, AGhostInADropoutOverTheRootIsNoRootWall) {
   const SensorModel sensor = test::default_sensor();
   const test::RandomScene s =
@@ -745,10 +748,12 @@ TEST(VGrooveSteep, AGhostInADropoutOverTheRootIsNoRootWall) {
   EXPECT_GT(d.features.reflection_points, 0);
   cfg.mark_reflections = false;
   Pipeline without(cfg);
-  const SeamMeasurement w = without.process(r.image, r.truth.roi);
-  // Without the mark: reported ok, farther than kWrongMm off.
-  EXPECT_EQ(w.status, SeamStatus::kOk);
+  PipelineDetail dw(without);
+  const SeamMeasurement w = without.process(r.image, r.truth.roi, &dw);
+  // Without the mark: farther than kWrongMm off, refused by the dark course.
   EXPECT_GT((w.p_S - r.truth.seam.p_S_mm).norm(), kWrongMm);
+  EXPECT_EQ(dw.features.v_groove_geometry.hidden_root, 0.0);
+  EXPECT_NE(w.status, SeamStatus::kOk) << "q " << w.quality;
 }
 
 // Hard frames (seeds 25, 26) with a ghost's marked run between the faces'

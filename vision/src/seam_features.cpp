@@ -3102,7 +3102,8 @@ double v_groove_smeared_root_mm(const Profile& pr, const Segment& a, const Segme
 // or more). The root then lies up to that end's height. A hard frame's
 // dropout over the root darkens the course too, and its deeper end may be
 // right: not where the frame shows a dropout elsewhere (a top plate's hole,
-// a face's dark top edge: v_groove_hidden_root_factor's evidence). Seeds
+// a face's dark top edge: v_groove_hidden_root_factor's evidence) and the
+// course's own columns may hold one (v_groove_course_dropout). Seeds
 // 20-65, frames 0-143 (AccuracyRandom tilted V-groove): refused 2 noisy
 // wrong answers and 5 hard ok frames (of 1147), none noisy or clean; without
 // that condition also 4 hard wrong answers, 7 hard ok frames. side +1: the
@@ -3150,6 +3151,65 @@ double v_groove_course_light(const Profile& pr, const Segment& face, int side,
     ++n;
   }
   return n >= kCourseMinColumns ? sum / n : -1.0;
+}
+
+// Whether a dropout may lie on the course v_groove_course_light reads (the
+// columns from the face's end to the root's column): kDropoutEvidenceMm or
+// more of them dark in a row (the width of lost columns that counts as a
+// dropout in a top plate, v_hole), or all of them where the course is
+// shorter. A dropout darkens its whole columns, every row: a column in it
+// holds no profile point and no stripe's light (its brightest pixel within
+// detect_peak of the column's median: what the extractor sees as no line).
+// A face whose surface ended at its root edge leaves its course's band dark
+// while the same columns hold the gap wall's or the deeper face's light
+// below it (hard shiny frames: 255), or a column dark where the gap opens:
+// no dropout's stretch. The dropout the frame shows elsewhere does not
+// darken this course then, and a dark course is evidence the root is hidden
+// (hard seeds 20-65, frames 0-143: 4 wrong answers refused and 2 ok frames
+// of 1144; standing down on no dropout at all measures the same there).
+// Where the image is not known, a dropout may lie there.
+bool v_groove_course_dropout(const Profile& pr, const Segment& face, int side,
+                             const Eigen::Vector2d& e_root) {
+  const cv::Mat* img = pr.image;
+  if (!img || img->empty() || (img->type() != CV_8UC1 && img->type() != CV_16UC1)) return true;
+  const int end = side > 0 ? face.last : face.first;
+  if (face.points() < kCourseRefPoints + 2 || !(pr.detect_peak > 0.0)) return true;
+  const auto col = [&](int i) {
+    return static_cast<double>(pr.column[static_cast<std::size_t>(i)]);
+  };
+  const int ref_i = end - side * kCourseRefPoints;
+  const double ds = face.dir.dot(pr.yz(end) - pr.yz(ref_i));
+  const double dc = col(end) - col(ref_i);
+  if (std::abs(ds) < 1e-9 || std::abs(dc) < 1e-9) return true;
+  // Lateral mm per column along the face's last points.
+  const double mm_per_col =
+      std::abs(pr.y_mm[static_cast<std::size_t>(end)] - pr.y_mm[static_cast<std::size_t>(ref_i)]) /
+      std::abs(dc);
+  if (!(mm_per_col > 0.0)) return true;
+  const double c_root = col(end) + dc / ds * face.dir.dot(e_root - pr.yz(end));
+  std::vector<double> v(static_cast<std::size_t>(img->rows));
+  const auto first = pr.column.begin(), last = pr.column.begin() + pr.count;
+  const auto dark = [&](int c) {
+    if (c < 0 || c >= img->cols) return false;
+    const auto it = std::lower_bound(first, last, static_cast<float>(c) - 0.5f);
+    if (it != last && *it < static_cast<float>(c) + 0.5f) return false;  // a point: a line
+    for (int r = 0; r < img->rows; ++r)
+      v[static_cast<std::size_t>(r)] = img->type() == CV_8UC1
+                                           ? static_cast<double>(img->at<std::uint8_t>(r, c))
+                                           : static_cast<double>(img->at<std::uint16_t>(r, c));
+    const double top = *std::max_element(v.begin(), v.end());
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return top - v[v.size() / 2] < pr.detect_peak;
+  };
+  // The columns v_groove_course_light reads.
+  const int need = static_cast<int>(std::ceil(kDropoutEvidenceMm / mm_per_col));
+  int columns = 0, run = 0, longest = 0;
+  for (double c = col(end) + side; side * (c_root - c) >= 0.5; c += side) {
+    ++columns;
+    run = dark(static_cast<int>(std::lround(c))) ? run + 1 : 0;
+    longest = std::max(longest, run);
+  }
+  return longest >= std::min(need, columns);
 }
 
 // Whether profile point j, between points a and b of a top plate's line
@@ -4869,14 +4929,17 @@ SeamMeasurement measure_seam(const Profile& pr, const SegmentList& sl, const Las
       // The root set below the higher face's end: whether that face's light
       // runs on to the root, read from the image (v_groove_course_light).
       // Where the frame shows a dropout elsewhere (v_hole), a dark course may
-      // be one's: no evidence then.
-      if (!f.root_from_track && v_hole < kDropoutEvidenceMm) {
+      // be one's: no evidence then, unless the course's own columns show no
+      // dropout (v_groove_course_dropout).
+      if (!f.root_from_track) {
         const bool a_higher = ha > hb;
         const double h_hi = a_higher ? ha : hb;
         if (h_hi - h_root > 0.5 * kHiddenRootMaxMm) {
           const double lit = a_higher ? v_groove_course_light(pr, a, +1, ea)
                                       : v_groove_course_light(pr, b, -1, eb);
-          if (lit >= 0.0 && lit < kCourseDarkFraction)
+          if (lit >= 0.0 && lit < kCourseDarkFraction &&
+              (v_hole < kDropoutEvidenceMm || !(a_higher ? v_groove_course_dropout(pr, a, +1, ea)
+                                                         : v_groove_course_dropout(pr, b, -1, eb))))
             q_hidden_root = std::min(q_hidden_root, hidden_root_depth_factor(h_hi - h_root));
         }
       }
