@@ -482,7 +482,7 @@ SEAMTRACK_INLINE bool any(const M& m) {
   }
 }
 
-// Whether a & b has a bit set, for 32-byte vectors: one vptest (inline
+// Whether ~a & b has a bit set, for 32-byte vectors: one vptest, its carry flag (inline
 // assembly: a function that is inlined into AVX2 code only, compiled without
 // AVX2 itself, cannot call the intrinsic). GCC only: Clang checks the
 // operand's register size against the file's target, not the function it is
@@ -490,11 +490,11 @@ SEAMTRACK_INLINE bool any(const M& m) {
 #if SEAMTRACK_STRIPE_GATHER && !defined(__clang__)
 #define SEAMTRACK_VPTEST_ASM 1
 template <typename V>
-SEAMTRACK_INLINE bool any_and(const V& a, const V& b) {
+SEAMTRACK_INLINE bool any_andnot(const V& a, const V& b) {
   static_assert(sizeof(V) == 32);
-  bool zero;
-  asm("vptest %2, %1" : "=@ccz"(zero) : "x"(a), "x"(b));
-  return !zero;
+  bool none;
+  asm("vptest %2, %1" : "=@ccc"(none) : "x"(a), "x"(b));
+  return !none;
 }
 #else
 #define SEAMTRACK_VPTEST_ASM 0
@@ -523,6 +523,28 @@ SEAMTRACK_INLINE void store16(const V& v, void* out) {
   }
 }
 
+// top_bands_k's working form of the band maxima: the lanes' own values,
+// but with 32 columns a vector (AVX2, which has signed byte maxima and
+// minima) each byte's top bit flipped, as a signed byte: v ^ 0x80 orders
+// as v does, so every maximum, minimum and comparison gives the same
+// lanes, flipped back before they are stored.
+template <typename L>
+struct BandWork {
+  using Type = typename L::Value;
+  static SEAMTRACK_INLINE Type in(const typename L::Value& v) { return v; }
+  static SEAMTRACK_INLINE typename L::Value out(const Type& v) { return v; }
+};
+template <>
+struct BandWork<BandLanes32> {
+  using Type = I8x32;
+  static SEAMTRACK_INLINE Type in(const U8x32& v) {
+    return I8x32(v) ^ splat<I8x32>(std::numeric_limits<std::int8_t>::min());
+  }
+  static SEAMTRACK_INLINE U8x32 out(const Type& v) {
+    return U8x32(v ^ splat<I8x32>(std::numeric_limits<std::int8_t>::min()));
+  }
+};
+
 // Per column: the darkest band's maximum (the column's floor) and the K
 // strongest bands that are local maxima of the band profile (greater than the
 // band before, at least equal to the band after: a line straddling two bands,
@@ -539,45 +561,47 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
   using V = typename L::Value;
   using I = typename L::Index;
   using Elem = std::remove_cvref_t<decltype(I{}[0])>;
+  // The values the loop compares (WV): with 32 columns a vector (AVX2) the
+  // bytes as signed bytes with the top bit flipped (BandWork), whose
+  // order is the unsigned bytes' (every test the same); an unsigned byte
+  // order test costs two or three instructions there, a signed one one.
+  using WV = typename BandWork<L>::Type;
   const int wv = simd && nb <= L::kMaxBands ? w - w % L::kCount : 0;
   const auto row = [&](int b) { return bm + static_cast<std::size_t>(b) * w; };
   // min_value above the type's range: no band is a candidate.
   const bool none = min_value > std::numeric_limits<U>::max();
   for (int c = 0; c < wv; c += L::kCount) {
-    V fl = load<V>(bm + c);
-    V tv[K];
+    WV fl = BandWork<L>::in(load<V>(bm + c));
+    WV tv[K];
     I tb[K];
     for (int k = 0; k < K; ++k) {
-      tv[k] = V{};
+      tv[k] = BandWork<L>::in(V{});
       tb[k] = I{} - 1;
     }
-    V prev = {};
-    V cur = fl;
-    const V min_v = splat<V>(static_cast<U>(none ? 0 : min_value));
+    WV prev = BandWork<L>::in(V{});
+    WV cur = fl;
+    const WV min_v = BandWork<L>::in(splat<V>(static_cast<U>(none ? 0 : min_value)));
     // No band a candidate: the floor only.
     const int nb_peaks = none ? 0 : nb;
     for (int b = nb_peaks; b < nb; ++b) {
-      const V v = load<V>(row(b) + c);
+      const WV v = BandWork<L>::in(load<V>(row(b) + c));
       fl = v < fl ? v : fl;
     }
     for (int b = 0; b < nb_peaks; ++b) {
-      const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
+      const WV next = BandWork<L>::in(b + 1 < nb ? load<V>(row(b + 1) + c) : V{});
       fl = cur < fl ? cur : fl;
       // Most bands change nothing: the test "a peak above the weakest kept
       // band" as cur > max(prev, weakest) and cur >= max(next, min_v), in
       // maxima and equalities (unsigned order tests cost several
       // instructions each on SSE2).
-      const V lower = vmax(prev, tv[K - 1]);
-      const V upper = vmax(next, min_v);
+      const WV lower = vmax(prev, tv[K - 1]);
+      const WV upper = vmax(next, min_v);
       bool enters_any;
 #if SEAMTRACK_VPTEST_ASM
       if constexpr (std::is_same_v<L, BandLanes32>) {
-        // (32 columns, AVX2: cur > lower as cur - min(cur, lower) nonzero,
-        // and one vptest of it under the mask cur >= upper; no mask made
-        // of the first, no word moves.)
-        const V ge_upper = V(vmax(cur, upper) == cur);
-        const V over_lower = cur - (cur < lower ? cur : lower);
-        enters_any = any_and(ge_upper, over_lower);
+        // (32 columns, AVX2: not upper > cur, and cur > lower, in one
+        // vptest of the two signed compares; no mask made of the first.)
+        enters_any = any_andnot(I(upper > cur), I(cur > lower));
       } else
 #endif
       {
@@ -604,10 +628,10 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       prev = cur;
       cur = next;
     }
-    store16(fl, floor_out + c);
+    store16(BandWork<L>::out(fl), floor_out + c);
     for (int k = 0; k < K; ++k) {
       store16(tb[k], band_out + static_cast<std::size_t>(k) * w + c);
-      store16(tv[k], val_out + static_cast<std::size_t>(k) * w + c);
+      store16(BandWork<L>::out(tv[k]), val_out + static_cast<std::size_t>(k) * w + c);
     }
   }
   for (int c = wv; c < w; ++c) {
