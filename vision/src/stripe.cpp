@@ -1589,13 +1589,22 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // The pixels the tests below read: of a kept lane with band b, rows
       // lo .. hi + 2 (hi - 1's 4 bytes) and first - 4 .. last + 4, all within
       // 8 b - reach .. 8 b + reach + 11 (8 b <= first <= row <= first + 5,
-      // last <= 8 b + 11). From the kept lanes' bands' rows transposed
-      // (transpose_rows8) where these span at most kColumnRows rows, else
-      // gathered from the image.
-      const int band_lo = min_lane(_mm256_blendv_epi8(_mm256_set1_epi32(kNoBand), band_c, ok));
-      const int band_hi = max_lane(_mm256_blendv_epi8(_mm256_set1_epi32(-1), band_c, ok));
-      const int span_rows = kGatherBand * (band_hi - band_lo) + 2 * reach + 12;
-      const bool transposed = span_rows <= kColumnRows;
+      // last <= 8 b + 11). In the first slot from the kept lanes' bands' rows
+      // transposed (transpose_rows8) where these span at most kColumnRows
+      // rows, else gathered from the image. The other slots always gather:
+      // their lanes hold what is left of a column beside its strongest line
+      // (spatter, a ghost line, a dim second surface), rows apart from lane
+      // to lane and few of them kept (most fail the contrast test, next),
+      // where the chunks cost more than the gathers (hard frames, half of
+      // whose columns have a second candidate: 0.5 us a frame less).
+      bool transposed = false;
+      int span_rows = 0, band_lo = 0;
+      if (k == 0) {
+        band_lo = min_lane(_mm256_blendv_epi8(_mm256_set1_epi32(kNoBand), band_c, ok));
+        const int band_hi = max_lane(_mm256_blendv_epi8(_mm256_set1_epi32(-1), band_c, ok));
+        span_rows = kGatherBand * (band_hi - band_lo) + 2 * reach + 12;
+        transposed = span_rows <= kColumnRows;
+      }
       ColumnRows cr{};
       if (transposed) {
         const int chunks = (span_rows + 7) / 8;
