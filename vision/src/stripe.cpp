@@ -1730,26 +1730,27 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
           _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
                                                _mm256_cmpeq_epi32(b, add_i(last, kWalk))));
       if (_mm256_movemask_ps(as_ps(wide)) != 0) {
-        alignas(32) int av[8], bv[8], fv[8], lv[8], lov[8], hiv[8], hc[8], wv[8];
-        _mm256_store_si256(reinterpret_cast<__m256i*>(av), a);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(bv), b);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(fv), first);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lv), last);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lov), lo);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hiv), hi);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hc), half_ceil);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(wv), wide);
-        for (int l = 0; l < kLanes8; ++l) {
-          if (!wv[l]) continue;
-          const std::uint8_t* colp = img.data + c0 + l;
-          const auto at = [&](int r) { return static_cast<int>(colp[r * step]); };
-          if (av[l] == fv[l] - kWalk)
-            while (av[l] > lov[l] && at(av[l] - 1) >= hc[l]) --av[l];
-          if (bv[l] == lv[l] + kWalk)
-            while (bv[l] < hiv[l] && at(bv[l] + 1) >= hc[l]) ++bv[l];
+        // Every lane still walking one row a step, both sides at once, one
+        // gather a side: the same rows as a walk lane by lane, whose loop
+        // ends (a branch each, per lane and side) were mispredicted on the
+        // spatter and wide lines of hard frames (1.3 us a frame).
+        __m256i walk_dn =
+            _mm256_and_si256(_mm256_and_si256(wide, _mm256_cmpeq_epi32(a, add_i(first, -kWalk))),
+                             _mm256_cmpgt_epi32(a, lo));
+        __m256i walk_up =
+            _mm256_and_si256(_mm256_and_si256(wide, _mm256_cmpeq_epi32(b, add_i(last, kWalk))),
+                             _mm256_cmpgt_epi32(hi, b));
+        while (_mm256_movemask_ps(as_ps(_mm256_or_si256(walk_dn, walk_up))) != 0) {
+          // (p >= half_ceil as p > below_half; a step's mask is -1)
+          walk_dn = _mm256_and_si256(
+              walk_dn, _mm256_cmpgt_epi32(gather_px<kEnding>(g, add_i(a, -1)), below_half));
+          walk_up = _mm256_and_si256(
+              walk_up, _mm256_cmpgt_epi32(gather_px<kEnding>(g, add_i(b, 1)), below_half));
+          a = _mm256_add_epi32(a, walk_dn);
+          b = _mm256_sub_epi32(b, walk_up);
+          walk_dn = _mm256_and_si256(walk_dn, _mm256_cmpgt_epi32(a, lo));
+          walk_up = _mm256_and_si256(walk_up, _mm256_cmpgt_epi32(hi, b));
         }
-        a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
-        b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
       }
       // Half-maximum crossings, linearly interpolated. The pixels at the
       // crossings are the walk's: row first - n (n = step_lo) is px_down[n - 1]
