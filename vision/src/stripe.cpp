@@ -1975,7 +1975,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   dp_run_.assign(2 * w, 0.0f);
-  choice_.assign(w, -1);
+  choice_.assign(w + 64, -1);  // (+ 64: select_by_continuity reads 64 a step)
   half_fit_.assign(w, 0);
   chosen_row_.assign(w, 0);
   chosen_bg_.assign(w, 0.0f);
@@ -2681,18 +2681,30 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // between two chosen columns that differ by more than the free jump gets
   // back its candidate that continues one of them (within jump_free_px,
   // the nearer one when both do).
-  // Holes are rare: 16 columns a step while none is one.
-  constexpr int kHoleStep = 16;
-  const bool fill = params_.fill_step_holes;
-  for (int c = 1; fill && c + 1 < w; ++c) {
-    while (c + kHoleStep <= w && !any(load<I8x16>(choice_.data() + c) < 0)) c += kHoleStep;
-    if (c + 1 >= w) break;
-    if (choice_[static_cast<std::size_t>(c)] >= 0) continue;
+  // The one-column holes (a column without a line between two with one)
+  // as bits, 64 columns a word from the choices' sign bits, each hole then
+  // in column order: on frames with spatter and dropouts many columns have
+  // no line, and a branch per column on that was mispredicted (a fill
+  // changes only a hole, never a neighbour of another, so the holes are
+  // those of the choices before any fill). (choice_ is padded by 64.)
+  const auto empty_bits = [this](int base) {
+    const std::int8_t* ch = choice_.data() + static_cast<std::size_t>(base);
+    std::uint64_t m = 0;
+#if SEAMTRACK_STRIPE_GATHER
+    for (int i = 0; i < 64; i += 16) {
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ch + i));
+      m |= static_cast<std::uint64_t>(static_cast<unsigned>(_mm_movemask_epi8(v))) << i;
+    }
+#else
+    for (int i = 0; i < 64; ++i) m |= static_cast<std::uint64_t>(ch[i] < 0 ? 1 : 0) << i;
+#endif
+    return m;
+  };
+  const auto fill_hole = [&](int c) {
     const int kl = choice_[static_cast<std::size_t>(c - 1)];
     const int kr = choice_[static_cast<std::size_t>(c + 1)];
-    if (kl < 0 || kr < 0) continue;
     const int row_l = row_of(c - 1, kl), row_r = row_of(c + 1, kr);
-    if (static_cast<float>(std::abs(row_l - row_r)) <= jump_free) continue;
+    if (static_cast<float>(std::abs(row_l - row_r)) <= jump_free) return;
     // Both sides must be lines: kFillRun continuous chosen columns each.
     const auto run_ok = [&](int from, int step) {
       for (int i = 0; i + 1 < kFillRun; ++i) {
@@ -2706,7 +2718,7 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       }
       return true;
     };
-    if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) continue;
+    if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) return;
     // The line each side as its run's mean contrast and width (one
     // column's width varies by a third under speckle).
     const auto run_mean = [&](int from, int step, float Candidate::*field) {
@@ -2736,6 +2748,21 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       }
     }
     if (best >= 0) choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(best);
+  };
+  for (int base = 0; params_.fill_step_holes && base < w; base += 64) {
+    // Columns 1 .. w - 2 only (a hole has both neighbours); past w none.
+    const std::uint64_t in =
+        (base + 64 <= w - 1 ? ~std::uint64_t{0} : (std::uint64_t{1} << (w - 1 - base)) - 1) &
+        (base == 0 ? ~std::uint64_t{1} : ~std::uint64_t{0});
+    const std::uint64_t empty = empty_bits(base);
+    const std::uint64_t left =
+        (empty << 1) | (base > 0 && choice_[static_cast<std::size_t>(base - 1)] < 0 ? 1u : 0u);
+    const std::uint64_t right =
+        (empty >> 1) |
+        (base + 64 < w && choice_[static_cast<std::size_t>(base + 64)] < 0 ? std::uint64_t{1} << 63
+                                                                           : 0);
+    for (std::uint64_t holes = empty & ~left & ~right & in; holes != 0; holes &= holes - 1)
+      fill_hole(base + std::countr_zero(holes));
   }
 }
 
