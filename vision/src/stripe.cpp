@@ -1621,8 +1621,8 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // their lanes hold what is left of a column beside its strongest line
       // (spatter, a ghost line, a dim second surface), rows apart from lane
       // to lane and few of them kept (most fail the contrast test, next),
-      // where the chunks cost more than the gathers (hard frames, half of
-      // whose columns have a second candidate: 0.5 us a frame less).
+      // where the chunks cost more than the gathers (hard frames, whose
+      // columns test a second band in over half: 0.5 us a frame less).
       bool transposed = false;
       int span_rows = 0, band_lo = 0;
       if (k == 0) {
