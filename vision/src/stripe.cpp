@@ -482,7 +482,7 @@ SEAMTRACK_INLINE bool any(const M& m) {
   }
 }
 
-// Whether a & b has a bit set, for 32-byte vectors: one vptest (inline
+// Whether ~a & b has a bit set, for 32-byte vectors: one vptest, its carry flag (inline
 // assembly: a function that is inlined into AVX2 code only, compiled without
 // AVX2 itself, cannot call the intrinsic). GCC only: Clang checks the
 // operand's register size against the file's target, not the function it is
@@ -490,11 +490,11 @@ SEAMTRACK_INLINE bool any(const M& m) {
 #if SEAMTRACK_STRIPE_GATHER && !defined(__clang__)
 #define SEAMTRACK_VPTEST_ASM 1
 template <typename V>
-SEAMTRACK_INLINE bool any_and(const V& a, const V& b) {
+SEAMTRACK_INLINE bool any_andnot(const V& a, const V& b) {
   static_assert(sizeof(V) == 32);
-  bool zero;
-  asm("vptest %2, %1" : "=@ccz"(zero) : "x"(a), "x"(b));
-  return !zero;
+  bool none;
+  asm("vptest %2, %1" : "=@ccc"(none) : "x"(a), "x"(b));
+  return !none;
 }
 #else
 #define SEAMTRACK_VPTEST_ASM 0
@@ -523,6 +523,28 @@ SEAMTRACK_INLINE void store16(const V& v, void* out) {
   }
 }
 
+// top_bands_k's working form of the band maxima: the lanes' own values,
+// but with 32 columns a vector (AVX2, which has signed byte maxima and
+// minima) each byte's top bit flipped, as a signed byte: v ^ 0x80 orders
+// as v does, so every maximum, minimum and comparison gives the same
+// lanes, flipped back before they are stored.
+template <typename L>
+struct BandWork {
+  using Type = typename L::Value;
+  static SEAMTRACK_INLINE Type in(const typename L::Value& v) { return v; }
+  static SEAMTRACK_INLINE typename L::Value out(const Type& v) { return v; }
+};
+template <>
+struct BandWork<BandLanes32> {
+  using Type = I8x32;
+  static SEAMTRACK_INLINE Type in(const U8x32& v) {
+    return I8x32(v) ^ splat<I8x32>(std::numeric_limits<std::int8_t>::min());
+  }
+  static SEAMTRACK_INLINE U8x32 out(const Type& v) {
+    return U8x32(v ^ splat<I8x32>(std::numeric_limits<std::int8_t>::min()));
+  }
+};
+
 // Per column: the darkest band's maximum (the column's floor) and the K
 // strongest bands that are local maxima of the band profile (greater than the
 // band before, at least equal to the band after: a line straddling two bands,
@@ -539,45 +561,47 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
   using V = typename L::Value;
   using I = typename L::Index;
   using Elem = std::remove_cvref_t<decltype(I{}[0])>;
+  // The values the loop compares (WV): with 32 columns a vector (AVX2) the
+  // bytes as signed bytes with the top bit flipped (BandWork), whose
+  // order is the unsigned bytes' (every test the same); an unsigned byte
+  // order test costs two or three instructions there, a signed one one.
+  using WV = typename BandWork<L>::Type;
   const int wv = simd && nb <= L::kMaxBands ? w - w % L::kCount : 0;
   const auto row = [&](int b) { return bm + static_cast<std::size_t>(b) * w; };
   // min_value above the type's range: no band is a candidate.
   const bool none = min_value > std::numeric_limits<U>::max();
   for (int c = 0; c < wv; c += L::kCount) {
-    V fl = load<V>(bm + c);
-    V tv[K];
+    WV fl = BandWork<L>::in(load<V>(bm + c));
+    WV tv[K];
     I tb[K];
     for (int k = 0; k < K; ++k) {
-      tv[k] = V{};
+      tv[k] = BandWork<L>::in(V{});
       tb[k] = I{} - 1;
     }
-    V prev = {};
-    V cur = fl;
-    const V min_v = splat<V>(static_cast<U>(none ? 0 : min_value));
+    WV prev = BandWork<L>::in(V{});
+    WV cur = fl;
+    const WV min_v = BandWork<L>::in(splat<V>(static_cast<U>(none ? 0 : min_value)));
     // No band a candidate: the floor only.
     const int nb_peaks = none ? 0 : nb;
     for (int b = nb_peaks; b < nb; ++b) {
-      const V v = load<V>(row(b) + c);
+      const WV v = BandWork<L>::in(load<V>(row(b) + c));
       fl = v < fl ? v : fl;
     }
     for (int b = 0; b < nb_peaks; ++b) {
-      const V next = b + 1 < nb ? load<V>(row(b + 1) + c) : V{};
+      const WV next = BandWork<L>::in(b + 1 < nb ? load<V>(row(b + 1) + c) : V{});
       fl = cur < fl ? cur : fl;
       // Most bands change nothing: the test "a peak above the weakest kept
       // band" as cur > max(prev, weakest) and cur >= max(next, min_v), in
       // maxima and equalities (unsigned order tests cost several
       // instructions each on SSE2).
-      const V lower = vmax(prev, tv[K - 1]);
-      const V upper = vmax(next, min_v);
+      const WV lower = vmax(prev, tv[K - 1]);
+      const WV upper = vmax(next, min_v);
       bool enters_any;
 #if SEAMTRACK_VPTEST_ASM
       if constexpr (std::is_same_v<L, BandLanes32>) {
-        // (32 columns, AVX2: cur > lower as cur - min(cur, lower) nonzero,
-        // and one vptest of it under the mask cur >= upper; no mask made
-        // of the first, no word moves.)
-        const V ge_upper = V(vmax(cur, upper) == cur);
-        const V over_lower = cur - (cur < lower ? cur : lower);
-        enters_any = any_and(ge_upper, over_lower);
+        // (32 columns, AVX2: not upper > cur, and cur > lower, in one
+        // vptest of the two signed compares; no mask made of the first.)
+        enters_any = any_andnot(I(upper > cur), I(cur > lower));
       } else
 #endif
       {
@@ -604,10 +628,10 @@ SEAMTRACK_INLINE void top_bands_k(const U* bm, int nb, int w, std::uint16_t min_
       prev = cur;
       cur = next;
     }
-    store16(fl, floor_out + c);
+    store16(BandWork<L>::out(fl), floor_out + c);
     for (int k = 0; k < K; ++k) {
       store16(tb[k], band_out + static_cast<std::size_t>(k) * w + c);
-      store16(tv[k], val_out + static_cast<std::size_t>(k) * w + c);
+      store16(BandWork<L>::out(tv[k]), val_out + static_cast<std::size_t>(k) * w + c);
     }
   }
   for (int c = wv; c < w; ++c) {
@@ -1370,6 +1394,14 @@ SEAMTRACK_AVX2 SEAMTRACK_INLINE void transpose_rows8(const cv::Mat& img, int c0,
     _mm_storeh_pd(o + 7 * kStep, _mm_castsi128_pd(d67));
   }
 }
+// Per lane the word of band_pass_eq8 (eq_base) of its band (band, clamped
+// to 0 and up) and column (cols); w_v the image's width.
+SEAMTRACK_AVX2 SEAMTRACK_INLINE __m256i band_words(const int* eq_base, __m256i band, __m256i w_v,
+                                                   __m256i cols) {
+  const __m256i word_off =
+      _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(band, w_v), cols), 1);
+  return _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1), _mm256_set1_epi32(0xffff));
+}
 // Per lane l the 4 bytes of rows r_l .. r_l + 3 from transpose_rows8's
 // buffer (row r0 its first; a lane's offset clamped into the rows written,
 // which matters only for lanes that keep nothing), row r_l in the low byte.
@@ -1515,6 +1547,8 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
     __m256i count_bytes = zero;
     __m256 strongest = _mm256_setzero_ps();
     __m256i accepted_row[8];
+    __m256i next_eq = zero;  // the next slot's band words, where next_gathered
+    bool next_gathered = false;
     for (int k = 0; k < kmax; ++k) {
       const std::size_t idx = static_cast<std::size_t>(k) * uw + static_cast<std::size_t>(c0);
       const __m256i band_value =
@@ -1536,10 +1570,26 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // the band's maximum, a bit each (band_pass_eq8's word).
       const __m256i band_c = _mm256_max_epi32(band_index, zero);
       const __m256i r0 = _mm256_slli_epi32(band_c, 3);
-      const __m256i word_off =
-          _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(band_c, w_v), g.cols), 1);
-      const __m256i eq =
-          _mm256_and_si256(_mm256_i32gather_epi32(eq_base, word_off, 1), _mm256_set1_epi32(0xffff));
+      const __m256i eq = next_gathered ? next_eq : band_words(eq_base, band_c, w_v, g.cols);
+      // The next slot's words asked for now where it has a live lane: its
+      // gather no longer waits for this slot's tests, whose branches on the
+      // weaker slots' irregular lanes are often mispredicted (hard frames
+      // 0.7 us faster; a slot no lane reaches costs its two loads).
+      next_gathered = false;
+      if (k + 1 < kmax) {
+        const std::size_t next_idx = idx + uw;
+        const __m256i next_value = _mm256_cvtepu16_epi32(
+            _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_val + next_idx)));
+        const __m256i next_index = _mm256_cvtepi16_epi32(
+            _mm_loadu_si128(reinterpret_cast<const __m128i*>(top_band + next_idx)));
+        const __m256i next_live =
+            _mm256_andnot_si256(lt_ps(_mm256_cvtepi32_ps(next_value), splat_ps(lim.thr_peak_low)),
+                                _mm256_cmpgt_epi32(next_index, _mm256_set1_epi32(-1)));
+        if (_mm256_movemask_ps(as_ps(next_live)) != 0) {
+          next_eq = band_words(eq_base, _mm256_max_epi32(next_index, zero), w_v, g.cols);
+          next_gathered = true;
+        }
+      }
       // The band holds its maximum; bit kGatherBand keeps a stopped lane's
       // first row inside the window.
       const __m256i in_band = _mm256_or_si256(_mm256_and_si256(eq, _mm256_set1_epi32(0xff)),
@@ -1565,13 +1615,22 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
       // The pixels the tests below read: of a kept lane with band b, rows
       // lo .. hi + 2 (hi - 1's 4 bytes) and first - 4 .. last + 4, all within
       // 8 b - reach .. 8 b + reach + 11 (8 b <= first <= row <= first + 5,
-      // last <= 8 b + 11). From the kept lanes' bands' rows transposed
-      // (transpose_rows8) where these span at most kColumnRows rows, else
-      // gathered from the image.
-      const int band_lo = min_lane(_mm256_blendv_epi8(_mm256_set1_epi32(kNoBand), band_c, ok));
-      const int band_hi = max_lane(_mm256_blendv_epi8(_mm256_set1_epi32(-1), band_c, ok));
-      const int span_rows = kGatherBand * (band_hi - band_lo) + 2 * reach + 12;
-      const bool transposed = span_rows <= kColumnRows;
+      // last <= 8 b + 11). In the first slot from the kept lanes' bands' rows
+      // transposed (transpose_rows8) where these span at most kColumnRows
+      // rows, else gathered from the image. The other slots always gather:
+      // their lanes hold what is left of a column beside its strongest line
+      // (spatter, a ghost line, a dim second surface), rows apart from lane
+      // to lane and few of them kept (most fail the contrast test, next),
+      // where the chunks cost more than the gathers (hard frames, whose
+      // columns test a second band in over half: 0.5 us a frame less).
+      bool transposed = false;
+      int span_rows = 0, band_lo = 0;
+      if (k == 0) {
+        band_lo = min_lane(_mm256_blendv_epi8(_mm256_set1_epi32(kNoBand), band_c, ok));
+        const int band_hi = max_lane(_mm256_blendv_epi8(_mm256_set1_epi32(-1), band_c, ok));
+        span_rows = kGatherBand * (band_hi - band_lo) + 2 * reach + 12;
+        transposed = span_rows <= kColumnRows;
+      }
       ColumnRows cr{};
       if (transposed) {
         const int chunks = (span_rows + 7) / 8;
@@ -1671,26 +1730,27 @@ SEAMTRACK_AVX2 int StripeExtractor::gather_columns(const cv::Mat& img, const Can
           _mm256_and_si256(ok, _mm256_or_si256(_mm256_cmpeq_epi32(a, add_i(first, -kWalk)),
                                                _mm256_cmpeq_epi32(b, add_i(last, kWalk))));
       if (_mm256_movemask_ps(as_ps(wide)) != 0) {
-        alignas(32) int av[8], bv[8], fv[8], lv[8], lov[8], hiv[8], hc[8], wv[8];
-        _mm256_store_si256(reinterpret_cast<__m256i*>(av), a);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(bv), b);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(fv), first);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lv), last);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(lov), lo);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hiv), hi);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(hc), half_ceil);
-        _mm256_store_si256(reinterpret_cast<__m256i*>(wv), wide);
-        for (int l = 0; l < kLanes8; ++l) {
-          if (!wv[l]) continue;
-          const std::uint8_t* colp = img.data + c0 + l;
-          const auto at = [&](int r) { return static_cast<int>(colp[r * step]); };
-          if (av[l] == fv[l] - kWalk)
-            while (av[l] > lov[l] && at(av[l] - 1) >= hc[l]) --av[l];
-          if (bv[l] == lv[l] + kWalk)
-            while (bv[l] < hiv[l] && at(bv[l] + 1) >= hc[l]) ++bv[l];
+        // Every lane still walking one row a step, both sides at once, one
+        // gather a side: the same rows as a walk lane by lane, whose loop
+        // ends (a branch each, per lane and side) were mispredicted on the
+        // spatter and wide lines of hard frames (1.3 us a frame).
+        __m256i walk_dn =
+            _mm256_and_si256(_mm256_and_si256(wide, _mm256_cmpeq_epi32(a, add_i(first, -kWalk))),
+                             _mm256_cmpgt_epi32(a, lo));
+        __m256i walk_up =
+            _mm256_and_si256(_mm256_and_si256(wide, _mm256_cmpeq_epi32(b, add_i(last, kWalk))),
+                             _mm256_cmpgt_epi32(hi, b));
+        while (_mm256_movemask_ps(as_ps(_mm256_or_si256(walk_dn, walk_up))) != 0) {
+          // (p >= half_ceil as p > below_half; a step's mask is -1)
+          walk_dn = _mm256_and_si256(
+              walk_dn, _mm256_cmpgt_epi32(gather_px<kEnding>(g, add_i(a, -1)), below_half));
+          walk_up = _mm256_and_si256(
+              walk_up, _mm256_cmpgt_epi32(gather_px<kEnding>(g, add_i(b, 1)), below_half));
+          a = _mm256_add_epi32(a, walk_dn);
+          b = _mm256_sub_epi32(b, walk_up);
+          walk_dn = _mm256_and_si256(walk_dn, _mm256_cmpgt_epi32(a, lo));
+          walk_up = _mm256_and_si256(walk_up, _mm256_cmpgt_epi32(hi, b));
         }
-        a = _mm256_load_si256(reinterpret_cast<const __m256i*>(av));
-        b = _mm256_load_si256(reinterpret_cast<const __m256i*>(bv));
       }
       // Half-maximum crossings, linearly interpolated. The pixels at the
       // crossings are the walk's: row first - n (n = step_lo) is px_down[n - 1]
@@ -1915,7 +1975,7 @@ StripeExtractor::StripeExtractor(const StripeParams& params, int max_width, int 
   strongest_.assign(w, 0.0f);
   dp_back_.assign(w * static_cast<std::size_t>(kmax_ + 1), 0);
   dp_run_.assign(2 * w, 0.0f);
-  choice_.assign(w, -1);
+  choice_.assign(w + 64, -1);  // (+ 64: select_by_continuity reads 64 a step)
   half_fit_.assign(w, 0);
   chosen_row_.assign(w, 0);
   chosen_bg_.assign(w, 0.0f);
@@ -2621,18 +2681,30 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
   // between two chosen columns that differ by more than the free jump gets
   // back its candidate that continues one of them (within jump_free_px,
   // the nearer one when both do).
-  // Holes are rare: 16 columns a step while none is one.
-  constexpr int kHoleStep = 16;
-  const bool fill = params_.fill_step_holes;
-  for (int c = 1; fill && c + 1 < w; ++c) {
-    while (c + kHoleStep <= w && !any(load<I8x16>(choice_.data() + c) < 0)) c += kHoleStep;
-    if (c + 1 >= w) break;
-    if (choice_[static_cast<std::size_t>(c)] >= 0) continue;
+  // The one-column holes (a column without a line between two with one)
+  // as bits, 64 columns a word from the choices' sign bits, each hole then
+  // in column order: on frames with spatter and dropouts many columns have
+  // no line, and a branch per column on that was mispredicted (a fill
+  // changes only a hole, never a neighbour of another, so the holes are
+  // those of the choices before any fill). (choice_ is padded by 64.)
+  const auto empty_bits = [this](int base) {
+    const std::int8_t* ch = choice_.data() + static_cast<std::size_t>(base);
+    std::uint64_t m = 0;
+#if SEAMTRACK_STRIPE_GATHER
+    for (int i = 0; i < 64; i += 16) {
+      const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ch + i));
+      m |= static_cast<std::uint64_t>(static_cast<unsigned>(_mm_movemask_epi8(v))) << i;
+    }
+#else
+    for (int i = 0; i < 64; ++i) m |= static_cast<std::uint64_t>(ch[i] < 0 ? 1 : 0) << i;
+#endif
+    return m;
+  };
+  const auto fill_hole = [&](int c) {
     const int kl = choice_[static_cast<std::size_t>(c - 1)];
     const int kr = choice_[static_cast<std::size_t>(c + 1)];
-    if (kl < 0 || kr < 0) continue;
     const int row_l = row_of(c - 1, kl), row_r = row_of(c + 1, kr);
-    if (static_cast<float>(std::abs(row_l - row_r)) <= jump_free) continue;
+    if (static_cast<float>(std::abs(row_l - row_r)) <= jump_free) return;
     // Both sides must be lines: kFillRun continuous chosen columns each.
     const auto run_ok = [&](int from, int step) {
       for (int i = 0; i + 1 < kFillRun; ++i) {
@@ -2646,7 +2718,7 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       }
       return true;
     };
-    if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) continue;
+    if (!run_ok(c - 1, -1) || !run_ok(c + 1, 1)) return;
     // The line each side as its run's mean contrast and width (one
     // column's width varies by a third under speckle).
     const auto run_mean = [&](int from, int step, float Candidate::*field) {
@@ -2676,6 +2748,21 @@ void StripeExtractor::select_by_continuity(int w, bool integer_contrast) {
       }
     }
     if (best >= 0) choice_[static_cast<std::size_t>(c)] = static_cast<std::int8_t>(best);
+  };
+  for (int base = 0; params_.fill_step_holes && base < w; base += 64) {
+    // Columns 1 .. w - 2 only (a hole has both neighbours); past w none.
+    const std::uint64_t in =
+        (base + 64 <= w - 1 ? ~std::uint64_t{0} : (std::uint64_t{1} << (w - 1 - base)) - 1) &
+        (base == 0 ? ~std::uint64_t{1} : ~std::uint64_t{0});
+    const std::uint64_t empty = empty_bits(base);
+    const std::uint64_t left =
+        (empty << 1) | (base > 0 && choice_[static_cast<std::size_t>(base - 1)] < 0 ? 1u : 0u);
+    const std::uint64_t right =
+        (empty >> 1) |
+        (base + 64 < w && choice_[static_cast<std::size_t>(base + 64)] < 0 ? std::uint64_t{1} << 63
+                                                                           : 0);
+    for (std::uint64_t holes = empty & ~left & ~right & in; holes != 0; holes &= holes - 1)
+      fill_hole(base + std::countr_zero(holes));
   }
 }
 
