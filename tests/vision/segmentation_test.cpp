@@ -282,6 +282,40 @@ TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
   EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
 }
 
+// A line's largest deviation is the largest distance (Segment::distance)
+// of its inliers to the last bit, on lines whose range holds outliers
+// (spatter dropped and merged across; the pass goes run of inliers by run)
+// as on lines that hold none, with and without AVX2.
+TEST(Segmentation, MaxDeviationIsExactlyTheInliersLargestDistance) {
+  SegmentParams sse;
+  sse.use_avx2 = false;
+  for (const SegmentParams& params : {SegmentParams{}, sse}) {
+    RandomScenes scenes(13);  // fixed seed
+    Segmenter seg(params, 512);
+    int with_outliers = 0;
+    for (int scene = 0; scene < 40; ++scene) {
+      const Profile pr = scenes.next(scene);
+      SegmentList sl;
+      ASSERT_GT(seg.segment(pr, sl), 0);
+      const std::uint8_t* mask = seg.inlier_mask();
+      for (int k = 0; k < sl.count; ++k) {
+        const Segment& s = sl.seg[static_cast<std::size_t>(k)];
+        double max_dev = 0.0;
+        int out = 0;
+        for (int i = s.first; i <= s.last; ++i) {
+          if (mask[i])
+            max_dev = std::max(max_dev, std::abs(s.distance(pr.yz(i))));
+          else
+            ++out;
+        }
+        EXPECT_EQ(s.max_dev_mm, max_dev) << "scene " << scene << " segment " << k;
+        with_outliers += out > 0 ? 1 : 0;
+      }
+    }
+    EXPECT_GT(with_outliers, 20);  // many lines held outliers in their range
+  }
+}
+
 // The V-groove jump limits (SegmentParams::steep_jump_mm, steep_course_px;
 // the pipeline's values for the default sensor: 0.30 mm, 0.51 mm, 1.5 rows
 // per column). A shallow face (under 1 row per column in the image) ends

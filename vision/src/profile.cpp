@@ -860,85 +860,78 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
 
 Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s, double* max_dev,
                                              bool all_in) const {
-  // Two points a time into two sets of sums (the sums are exact, so in any
-  // order; the largest distance is one number whatever the order): two
-  // dependency chains where one point after the other makes one. A point
-  // off the mask adds 0 (the sums and the maximum start at 0).
+  // The sums are exact and the largest distance is one number whatever the
+  // order, so the inliers are taken run by run: each run of inliers two
+  // points a vector (four with AVX2) without the mask, lane 0 the even
+  // offsets from the run's start, lane 1 the odd; points off the mask are
+  // passed over eight at a time where all eight are.
   const std::uint8_t* mask = mask_.data();
   const float* peak = pr.peak.data();
   const float* width = pr.width_px.data();
   const double* y = pr.y_mm.data();
   const double* z = pr.z_mm.data();
-  double p[2] = {0.0, 0.0}, w[2] = {0.0, 0.0}, md[2] = {0.0, 0.0};
-  int n = 0;
   const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
-  // Segment::distance's arithmetic.
-  const auto dist = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)); };
-  const auto add = [&](int i, int lane) {
-    const bool in = mask[i] != 0;
-    n += in;
-    p[lane] += in ? static_cast<double>(peak[i]) : 0.0;
-    w[lane] += in ? static_cast<double>(width[i]) : 0.0;
-  };
-  int i = s.first;
-  if (all_in) {
-    // Every point an inlier: the same sums lane by lane (lane 0 the even
-    // offsets, lane 1 the odd), two points a vector, no mask.
-    using LaneMask = std::int64_t __attribute__((vector_size(16)));
-    const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
-    const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
-    Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+  int n = 0;
+  // Points i .. last, every one an inlier.
+  const auto run = [&](int i, int last) {
+    n += last - i + 1;
 #if SEAMTRACK_SEGMENT_AVX2
-    if (avx2_)
-      i = stripe_sums_quads(peak, width, y, z, i, s.last, s.centroid, s.dir, max_dev != nullptr,
-                            &vp, &vw, &vmd);
+    if (avx2_) {
+      Lanes qmd;
+      i = stripe_sums_quads(peak, width, y, z, i, last, s.centroid, s.dir, max_dev != nullptr, &vp,
+                            &vw, &qmd);
+      vmd = vmd < qmd ? qmd : vmd;
+    }
 #endif
-    for (; i + 1 <= s.last; i += 2) {
+    for (; i + 1 <= last; i += 2) {
       vp += widen2(peak + i);
       vw += widen2(width + i);
       if (max_dev) {
         Lanes vy, vz;
         std::memcpy(&vy, y + i, sizeof vy);
         std::memcpy(&vz, z + i, sizeof vz);
+        // Segment::distance's arithmetic.
         const Lanes c = reinterpret_cast<Lanes>(
             reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
         vmd = vmd < c ? c : vmd;  // std::max's comparison, lane by lane
       }
     }
-    p[0] = vp[0];
-    p[1] = vp[1];
-    w[0] = vw[0];
-    w[1] = vw[1];
-    md[0] = vmd[0];
-    md[1] = vmd[1];
-    n = i - s.first;
-    if (i <= s.last) {
-      add(i, 0);
-      md[0] = std::max(md[0], dist(i));
+    if (i == last) {
+      vp[0] += static_cast<double>(peak[i]);
+      vw[0] += static_cast<double>(width[i]);
+      if (max_dev) vmd[0] = std::max(vmd[0], std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)));
     }
-    if (max_dev) *max_dev = std::max(md[0], md[1]);
-  } else if (max_dev) {
-    for (; i + 1 <= s.last; i += 2) {
-      add(i, 0);
-      add(i + 1, 1);
-      if (mask[i]) md[0] = std::max(md[0], dist(i));
-      if (mask[i + 1]) md[1] = std::max(md[1], dist(i + 1));
-    }
-    if (i <= s.last) {
-      add(i, 0);
-      if (mask[i]) md[0] = std::max(md[0], dist(i));
-    }
-    *max_dev = std::max(md[0], md[1]);
+  };
+  if (all_in) {
+    run(s.first, s.last);
   } else {
-    for (; i + 1 <= s.last; i += 2) {
-      add(i, 0);
-      add(i + 1, 1);
+    constexpr std::uint64_t kEightOff = 0;                     // eight mask bytes of 0
+    constexpr std::uint64_t kEightIn = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+    const auto eight = [mask](int i) {
+      std::uint64_t e;
+      std::memcpy(&e, mask + i, sizeof e);
+      return e;
+    };
+    int i = s.first;
+    while (i <= s.last) {
+      while (i + 8 <= s.last + 1 && eight(i) == kEightOff) i += 8;
+      while (i <= s.last && !mask[i]) ++i;
+      if (i > s.last) break;
+      int j = i;
+      while (j + 8 <= s.last + 1 && eight(j) == kEightIn) j += 8;
+      while (j <= s.last && mask[j]) ++j;
+      run(i, j - 1);
+      i = j;
     }
-    if (i <= s.last) add(i, 0);
   }
+  if (max_dev) *max_dev = std::max(vmd[0], vmd[1]);
   StripeSums t;
-  t.peak = p[0] + p[1];
-  t.width = w[0] + w[1];
+  t.peak = vp[0] + vp[1];
+  t.width = vw[0] + vw[1];
   t.n = n;
   return t;
 }
