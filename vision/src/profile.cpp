@@ -1375,11 +1375,21 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // The ranges the squared distances are taken for at once (at the default
   // min_points of 6: 25 points at most).
   constexpr int kRefineRange = 64;
+  // Every line here is fit_from_sums of its range under a mask that holds
+  // still, so a pair's outcome is a function of its two ranges alone: a
+  // pair whose ranges are those it was last weighed with keeps its
+  // boundary, and is not weighed again (passed[i]: pair (i, i + 1)'s
+  // ranges then; the count of segments holds still in this step).
+  std::array<std::array<int, 4>, kMaxSegments> passed;
+  for (int i = 0; i < out.count; ++i) passed[static_cast<std::size_t>(i)] = {-1, -1, -1, -1};
   for (int it = 0; it < params_.refine_iterations; ++it) {
     for (int i = 0; i + 1 < out.count; ++i) {
       Segment& a = out.seg[static_cast<std::size_t>(i)];
       Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
       if (a.chain != b.chain) continue;
+      const std::array<int, 4> ranges = {a.first, a.last, b.first, b.last};
+      if (passed[static_cast<std::size_t>(i)] == ranges) continue;
+      passed[static_cast<std::size_t>(i)] = ranges;
       const int lo = std::max(a.first + params_.min_points - 1, a.last - reach);
       const int hi = std::min(b.last - params_.min_points + 1, b.first + reach);
       if (lo > hi) continue;
@@ -1438,6 +1448,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       if (best_k >= b.last || best_k < a.first) continue;
       const int chain_id = a.chain;
       if (inliers(a.first, best_k) < 2 || inliers(best_k + 1, b.last) < 2) continue;
+      // The same two ranges: the same two lines.
+      if (best_k == a.last && b.first == best_k + 1) continue;
       const int b_last = b.last;
       a = fit_from_sums(pr, a.first, best_k);
       b = fit_from_sums(pr, best_k + 1, b_last);
