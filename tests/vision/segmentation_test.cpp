@@ -210,17 +210,22 @@ TEST(Segmentation, Avx2PathsGiveTheSameBits) {
 
 // The step split's AVX2 search over a line that holds outliers (a spatter
 // point on each plate, dropped as a one-point chain and merged across):
-// the same split as the SSE2 path's, to the last bit, on noisy small steps.
-TEST(Segmentation, Avx2StepSplitAcrossOutliersGivesTheSameBits) {
+// the same split as the SSE2 path's, to the last bit, on noisy small steps;
+// also without the boundary refinement (which would move a split point
+// found one point off back to the best one).
+class Avx2StepSplit : public ::testing::TestWithParam<int> {};
+TEST_P(Avx2StepSplit, AcrossOutliersGivesTheSameBits) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
   if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
 #else
   GTEST_SKIP() << "the AVX2 loop is built for x86-64 only";
 #endif
   constexpr double kSpatterMm = 0.5;  // beyond max_jump_mm: a chain of its own
-  SegmentParams sse;
+  SegmentParams avx;
+  avx.refine_iterations = GetParam();
+  SegmentParams sse = avx;
   sse.use_avx2 = false;
-  Segmenter wide(SegmentParams{}, 512), narrow(sse, 512);
+  Segmenter wide(avx, 512), narrow(sse, 512);
   std::mt19937 rng(5);  // fixed seed
   std::normal_distribution<double> n(0.0, 1.0);
   int splits = 0;
@@ -251,6 +256,7 @@ TEST(Segmentation, Avx2StepSplitAcrossOutliersGivesTheSameBits) {
   }
   EXPECT_GT(splits, 30);  // the step split found the step in most scenes
 }
+INSTANTIATE_TEST_SUITE_P(RefineIterations, Avx2StepSplit, ::testing::Values(2, 0));
 
 TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
   RandomScenes scenes(7);  // fixed seed

@@ -1294,27 +1294,59 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       // before it and never wins (a strict "<"), so the best split is after
       // the kb-th inlier, kb the packed search's best: the same sums in the
       // same order, the same split.
+      // The residuals (Segment::distance's arithmetic) two at a time where
+      // eight points in a row are inliers (mask bytes are 0 or 1), point by
+      // point elsewhere; the sums in the points' order either way.
+      constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;
+      const std::uint8_t* seg_mask = mask + s.first;
+      const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
       int all_n = 0;
       double all_s = 0.0, all_ss = 0.0;
-      for (int k = 0; k < len; ++k) {
-        if (!mask[s.first + k]) continue;
-        const double d = s.distance(pr.yz(s.first + k));
+      const auto one = [&](int k) {
+        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
         res[all_n++] = d;
         all_s += d;
         all_ss += d * d;
+      };
+      int k = 0;
+      for (; k + 8 <= len; k += 8) {
+        std::uint64_t eight;
+        std::memcpy(&eight, seg_mask + k, sizeof eight);
+        if (eight != kEightInliers) {
+          for (int h = k; h < k + 8; ++h)
+            if (seg_mask[h]) one(h);
+          continue;
+        }
+        for (int h = k; h < k + 8; h += 2) {
+          Pair2 vy, vz;
+          std::memcpy(&vy, seg_y + h, sizeof vy);
+          std::memcpy(&vz, seg_z + h, sizeof vz);
+          const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
+          std::memcpy(res + all_n, &d, sizeof d);
+          all_n += 2;
+          all_s += d[0];
+          all_ss += d[0] * d[0];
+          all_s += d[1];
+          all_ss += d[1] * d[1];
+        }
       }
+      for (; k < len; ++k)
+        if (seg_mask[k]) one(k);
       const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
       Pair2 left = {0.0, 0.0};
-      for (int k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
+      for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
       const int kb = all_n >= 2 * min_pts
                          ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left,
                                                 Pair2{all_s, all_ss})
                          : -1;
       if (kb >= 0) {
-        int k = 0;
-        for (int j = 0;; ++k)
-          if (mask[s.first + k] && ++j == kb) break;
-        best_k = s.first + k;
+        // The kb-th inlier: the point where the running inlier count
+        // (count_, the mask of this step) reaches kb past the line's first.
+        const int* count = count_.data();
+        best_k = static_cast<int>(std::lower_bound(count + s.first + 1, count + s.last + 2,
+                                                   count[s.first] + kb) -
+                                  count) -
+                 1;
       }
 #endif
     } else {
