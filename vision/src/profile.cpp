@@ -1441,28 +1441,52 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       };
       if (hi - lo < kRefineRange) {
         // Both lines' squared distances of each point first (Segment::
-        // distance's arithmetic, a's in lane 0, b's in lane 1), then the
-        // same sums in the same order.
+        // distance's arithmetic; two points a vector, a's in sq_a, b's in
+        // sq_b), then the same sums in the same order; without the mask
+        // where every point of lo .. hi is an inlier.
         using Lanes2 = double __attribute__((vector_size(16)));
-        const Lanes2 vcy = {a.centroid.x(), b.centroid.x()}, vcz = {a.centroid.y(), b.centroid.y()};
-        const Lanes2 vdx = {a.dir.x(), b.dir.x()}, vdy = {a.dir.y(), b.dir.y()};
-        std::array<Lanes2, kRefineRange> sq;
-        for (int k = lo; k <= hi; ++k) {
-          const double yk = pr.y_mm[static_cast<std::size_t>(k)];
-          const double zk = pr.z_mm[static_cast<std::size_t>(k)];
-          const Lanes2 d = vdx * (Lanes2{zk, zk} - vcz) - vdy * (Lanes2{yk, yk} - vcy);
-          sq[static_cast<std::size_t>(k - lo)] = d * d;
-        }
-        for (int k = lo; k <= hi; ++k)
-          if (mask[k]) cost_b_all += sq[static_cast<std::size_t>(k - lo)][1];
-        cb = cost_b_all;
-        for (int k = lo; k <= hi; ++k) {
-          if (mask[k]) {
-            const Lanes2 q = sq[static_cast<std::size_t>(k - lo)];
-            ca += q[0];
-            cb -= q[1];
+        const Lanes2 acy = Lanes2{} + a.centroid.x(), acz = Lanes2{} + a.centroid.y(),
+                     adx = Lanes2{} + a.dir.x(), ady = Lanes2{} + a.dir.y();
+        const Lanes2 bcy = Lanes2{} + b.centroid.x(), bcz = Lanes2{} + b.centroid.y(),
+                     bdx = Lanes2{} + b.dir.x(), bdy = Lanes2{} + b.dir.y();
+        std::array<double, kRefineRange + 1> sq_a, sq_b;  // one beyond: a pair's second lane
+        for (int k = lo; k <= hi; k += 2) {
+          Lanes2 vy, vz;
+          if (k < hi) {
+            std::memcpy(&vy, py + k, sizeof vy);
+            std::memcpy(&vz, pz + k, sizeof vz);
+          } else {
+            vy = Lanes2{py[k], py[k]};
+            vz = Lanes2{pz[k], pz[k]};
           }
-          consider(k);
+          const Lanes2 da = adx * (vz - acz) - ady * (vy - acy);
+          const Lanes2 db = bdx * (vz - bcz) - bdy * (vy - bcy);
+          const Lanes2 qa = da * da, qb = db * db;
+          std::memcpy(sq_a.data() + (k - lo), &qa, sizeof qa);
+          std::memcpy(sq_b.data() + (k - lo), &qb, sizeof qb);
+        }
+        const int span = hi - lo + 1;
+        const double* qa = sq_a.data();
+        const double* qb = sq_b.data();
+        if (inliers(lo, hi) == span) {
+          for (int j = 0; j < span; ++j) cost_b_all += qb[j];
+          cb = cost_b_all;
+          for (int j = 0; j < span; ++j) {
+            ca += qa[j];
+            cb -= qb[j];
+            consider(lo + j);
+          }
+        } else {
+          for (int j = 0; j < span; ++j)
+            if (mask[lo + j]) cost_b_all += qb[j];
+          cb = cost_b_all;
+          for (int j = 0; j < span; ++j) {
+            if (mask[lo + j]) {
+              ca += qa[j];
+              cb -= qb[j];
+            }
+            consider(lo + j);
+          }
         }
       } else {
         for (int k = lo; k <= hi; ++k)
