@@ -614,55 +614,62 @@ struct CrossQuads {
   QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
 };
 
+// max_cross_avx2 also stores each point's cross product at cross_out[k]
+// (every point of [k0, k1), some twice: the same value), for
+// first_cross_at_avx2 to compare instead of computing them again.
 [[gnu::target("avx2")]] double max_cross_avx2(const double* y, const double* z, int k0, int k1,
-                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
+                                              double* cross_out) {
   const CrossQuads cross(y, z, pa, d);
   Quad m0 = {-1.0, -1.0, -1.0, -1.0}, m1 = m0;
+  const auto put = [cross_out](int k, Quad c) { std::memcpy(cross_out + k, &c, sizeof c); };
   int k = k0;
   for (; k + 8 <= k1; k += 8) {
+    const Quad c0 = cross(k), c1 = cross(k + 4);
+    put(k, c0);
+    put(k + 4, c1);
     m0 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c0), reinterpret_cast<__m256d>(m0)));
     m1 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k + 4)), reinterpret_cast<__m256d>(m1)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c1), reinterpret_cast<__m256d>(m1)));
   }
   if (k + 4 <= k1) {
+    const Quad c0 = cross(k);
+    put(k, c0);
     m0 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c0), reinterpret_cast<__m256d>(m0)));
     k += 4;
   }
   // The last 1-3 points as the range's last four (a maximum taken again
   // over points it has is the same maximum): no loop of unknown length.
   if (k < k1 && k1 - k0 >= 4) {
+    const Quad c1 = cross(k1 - 4);
+    put(k1 - 4, c1);
     m1 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k1 - 4)), reinterpret_cast<__m256d>(m1)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c1), reinterpret_cast<__m256d>(m1)));
     k = k1;
   }
   double worst = std::max({m0[0], m0[1], m0[2], m0[3], m1[0], m1[1], m1[2], m1[3]});
   for (; k < k1; ++k) {
     const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    cross_out[k] = c;
     if (c > worst) worst = c;
   }
   return worst;
 }
 
-[[gnu::target("avx2")]] int first_cross_at_avx2(const double* y, const double* z, int k0, int k1,
-                                                const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
-                                                double worst) {
-  const CrossQuads cross(y, z, pa, d);
+// The first k in [k0, k1 - 1) whose cross product (stored by
+// max_cross_avx2) equals worst, else k1 - 1: four points a compare.
+[[gnu::target("avx2")]] int first_cross_at_avx2(const double* cross, int k0, int k1, double worst) {
   const Quad w = {worst, worst, worst, worst};
   int k = k0;
   for (; k + 4 < k1; k += 4) {
-    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w));
+    Quad c;
+    std::memcpy(&c, cross + k, sizeof c);
+    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(c == w));
     if (hit != 0) return k + __builtin_ctz(static_cast<unsigned>(hit));  // the block's first
   }
-  // The points left before k1 - 1 (at most 3) as points k1 - 5 .. k1 - 2:
-  // those before k hold no match (the blocks above), so the first lane
-  // that matches is the first point at or after k that does.
-  if (k + 1 < k1 && k1 - 5 >= k0) {
-    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k1 - 5) == w));
-    return hit != 0 ? k1 - 5 + __builtin_ctz(static_cast<unsigned>(hit)) : k1 - 1;
-  }
-  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  while (k + 1 < k1 && !(cross[k] == worst)) ++k;
   return k;
 }
 
@@ -763,20 +770,24 @@ struct CrossQuads {
 namespace {
 // The chord split's largest cross product over [k0, k1) and the first point
 // that has it: with AVX2 where the segmenter uses it.
+// (With AVX2 the cross products go through `scratch`, one double a point.)
 double chord_max_cross(bool avx2, const double* y, const double* z, int k0, int k1,
-                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double* scratch) {
 #if SEAMTRACK_SEGMENT_AVX2
-  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d);
+  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d, scratch);
 #endif
   (void)avx2;
+  (void)scratch;
   return max_cross(y, z, k0, k1, pa, d);
 }
 int chord_first_cross_at(bool avx2, const double* y, const double* z, int k0, int k1,
-                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst) {
+                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst,
+                         const double* scratch) {
 #if SEAMTRACK_SEGMENT_AVX2
-  if (avx2) return first_cross_at_avx2(y, z, k0, k1, pa, d, worst);
+  if (avx2) return first_cross_at_avx2(scratch, k0, k1, worst);
 #endif
   (void)avx2;
+  (void)scratch;
   return first_cross_at(y, z, k0, k1, pa, d, worst);
 }
 }  // namespace
@@ -1109,8 +1120,10 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d);
-          if (worst / len > tol) split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst);
+          double* cross = resid_.data();  // free until step 3b
+          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d, cross);
+          if (worst / len > tol)
+            split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst, cross);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
