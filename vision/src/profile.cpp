@@ -724,7 +724,18 @@ struct CrossQuads {
   double best = 0.0;
   int k = k0;
   __m256d cnt = _mm256_setr_pd(k, len - k, k + 1, len - k - 1);
-  for (; k + 1 <= k1; k += 2, cnt = _mm256_add_pd(cnt, step)) {
+  // The least cost and its split per lane pair, without a branch: lanes 0
+  // and 1 the splits k0, k0 + 2, ..., lanes 2 and 3 k0 + 1, k0 + 3, ...
+  // A cost is never NaN (each side's term is masked to v > 0, so 0 .. inf):
+  // "not >=" against a NaN start takes each lane pair's first split, then
+  // is "<" (a lane pair's first least cost); the two pairs' bests then
+  // compare by cost, then split: the first split of the least cost.
+  __m256d lane_best = _mm256_set1_pd(std::numeric_limits<double>::quiet_NaN());
+  __m256d lane_k = _mm256_set1_pd(-1.0);
+  __m256d split_k = _mm256_setr_pd(k, k, k + 1, k + 1);
+  const __m256d two = _mm256_set1_pd(2.0);
+  for (; k + 1 <= k1;
+       k += 2, cnt = _mm256_add_pd(cnt, step), split_k = _mm256_add_pd(split_k, two)) {
     const double d0 = res[k - 1], d1 = res[k];
     const Lanes l0 = left + Lanes{d0, d0} * Lanes{1.0, d0};  // segment()'s moments()
     const Lanes l1 = l0 + Lanes{d1, d1} * Lanes{1.0, d1};
@@ -736,16 +747,18 @@ struct CrossQuads {
         _mm256_sub_pd(sum_sq, _mm256_div_pd(_mm256_mul_pd(sum, sum), cnt));  // sse_both
     const __m256d both = _mm256_and_pd(v, _mm256_cmp_pd(v, zero, _CMP_GT_OQ));
     const __m256d cost = _mm256_hadd_pd(both, both);  // lanes 0 and 2: the two splits'
-    const double c0 = _mm256_cvtsd_f64(cost);
-    const double c1 = _mm_cvtsd_f64(_mm256_extractf128_pd(cost, 1));
-    if (best_k < 0 || c0 < best) {
-      best = c0;
-      best_k = k;
-    }
-    if (c1 < best) {
-      best = c1;
-      best_k = k + 1;
-    }
+    const __m256d take = _mm256_cmp_pd(cost, lane_best, _CMP_NGE_UQ);
+    lane_best = _mm256_blendv_pd(lane_best, cost, take);
+    lane_k = _mm256_blendv_pd(lane_k, split_k, take);
+  }
+  if (k > k0) {
+    const double b0 = _mm256_cvtsd_f64(lane_best);
+    const double b1 = _mm_cvtsd_f64(_mm256_extractf128_pd(lane_best, 1));
+    const int s0 = static_cast<int>(_mm256_cvtsd_f64(lane_k));
+    const int s1 = static_cast<int>(_mm_cvtsd_f64(_mm256_extractf128_pd(lane_k, 1)));
+    const bool second = b1 < b0 || (b1 == b0 && s1 < s0);
+    best = second ? b1 : b0;
+    best_k = second ? s1 : s0;
   }
   for (; k <= k1; ++k) {
     const double d = res[k - 1];
