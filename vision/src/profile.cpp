@@ -466,6 +466,25 @@ int first_cross_at(const double* y, const double* z, int k0, int k1, const Eigen
 
 #if SEAMTRACK_SEGMENT_AVX2
 namespace {
+// Points at .. at + 3's terms for fit_sums_avx2 (add()'s (y, z, y^2, z^2)
+// in x4[k], y z in lane k of *yz4; the same operations lane by lane): the
+// differences and products of four points at a time, each point's four
+// terms from a transpose.
+[[gnu::target("avx2"), gnu::always_inline]] inline void fit_terms4(const double* y, const double* z,
+                                                                   int at, __m256d vry, __m256d vrz,
+                                                                   __m256d* x4, __m256d* yz4) {
+  const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + at), vry);
+  const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + at), vrz);
+  const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
+  *yz4 = _mm256_mul_pd(dy4, dz4);
+  const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
+  const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
+  x4[0] = _mm256_permute2f128_pd(a, c, 0x20);
+  x4[1] = _mm256_permute2f128_pd(b, d, 0x20);
+  x4[2] = _mm256_permute2f128_pd(a, c, 0x31);
+  x4[3] = _mm256_permute2f128_pd(b, d, 0x31);
+}
+
 // build_fit_sums' loop with AVX2: the pairs (y, z) and (y^2, z^2) side by
 // side in one 4-lane vector, their sums and errors stored as the two Pairs
 // they are (FitSums: sum[0], sum[1] adjacent, err[0], err[1] too). The same
@@ -502,51 +521,60 @@ namespace {
     std::memcpy(o + 10, &e2, sizeof e2);
   };
   constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+  const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+  __m256d x4[4], yz4;  // fit_terms4's
+  const auto add_term = [&](int k) {
+    const Quad x = Quad(x4[k]);
+    const Quad t = s01 + x;
+    e01 += x - (t - s01);
+    s01 = t;
+    const double yz = Quad(yz4)[k];
+    const double t2 = s2 + yz;
+    e2 += yz - (t2 - s2);
+    s2 = t2;
+  };
   int i = 0;
-  while (i < n) {
-    std::uint64_t eight = 0;
-    if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
+  for (; i + 8 <= n; i += 8) {
+    std::uint64_t eight;
+    std::memcpy(&eight, mask + i, sizeof eight);
     if (eight == kEightInliers) {
-      // Eight inliers (most of a profile): no test a point; the differences
-      // and products of four points at a time (the same operations lane by
-      // lane as add()'s), each point's four terms from a transpose, and the
-      // eight counts one store.
-      const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+      // Eight inliers (most of a profile): no test a point, and the eight
+      // counts one store.
 #pragma GCC unroll 2
-      for (int h = 0; h < 2; ++h, i += 4) {
-        const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + i), vry);
-        const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + i), vrz);
-        const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
-        const Quad yz4 = Quad(_mm256_mul_pd(dy4, dz4));
-        const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
-        const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
-        const Quad x4[4] = {
-            Quad(_mm256_permute2f128_pd(a, c, 0x20)), Quad(_mm256_permute2f128_pd(b, d, 0x20)),
-            Quad(_mm256_permute2f128_pd(a, c, 0x31)), Quad(_mm256_permute2f128_pd(b, d, 0x31))};
+      for (int h = 0; h < 8; h += 4) {
+        fit_terms4(y, z, i + h, vry, vrz, x4, &yz4);
 #pragma GCC unroll 4
         for (int k = 0; k < 4; ++k) {
-          const Quad x = x4[k];
-          const Quad t = s01 + x;
-          e01 += x - (t - s01);
-          s01 = t;
-          const double yz = yz4[k];
-          const double t2 = s2 + yz;
-          e2 += yz - (t2 - s2);
-          s2 = t2;
-          store(i + k);
+          add_term(k);
+          store(i + h + k);
         }
       }
       _mm256_storeu_si256(
-          reinterpret_cast<__m256i*>(count + i - 7),
+          reinterpret_cast<__m256i*>(count + i + 1),
           _mm256_add_epi32(_mm256_set1_epi32(kept), _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
       kept += 8;
-      continue;
+    } else {
+      // Eight points with an outlier among them: the same terms, each
+      // inlier's added in order (an outlier's are made and left out).
+#pragma GCC unroll 2
+      for (int h = 0; h < 8; h += 4) {
+        fit_terms4(y, z, i + h, vry, vrz, x4, &yz4);
+#pragma GCC unroll 4
+        for (int k = 0; k < 4; ++k) {
+          const std::uint8_t in = mask[i + h + k];
+          if (in) add_term(k);
+          store(i + h + k);
+          kept += in;
+          count[i + h + k + 1] = kept;
+        }
+      }
     }
+  }
+  for (; i < n; ++i) {
     if (mask[i]) add(i);
     store(i);
     kept += mask[i];
     count[i + 1] = kept;
-    ++i;
   }
 }
 
