@@ -554,17 +554,29 @@ namespace {
           _mm256_add_epi32(_mm256_set1_epi32(kept), _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
       kept += 8;
     } else {
-      // Eight points with an outlier among them: the same terms, each
-      // inlier's added in order (an outlier's are made and left out).
+      // Eight points with an outlier among them: the same terms, an
+      // outlier's made 0 (no branch). Adding 0 leaves every sum's bits as
+      // they are: a sum (near kSumBias) plus 0 is itself, so its error term
+      // adds 0 - 0, and an error sum is never -0 (it starts at +0, and a
+      // sum is -0 only where both addends are).
 #pragma GCC unroll 2
       for (int h = 0; h < 8; h += 4) {
         fit_terms4(y, z, i + h, vry, vrz, x4, &yz4);
+        std::uint32_t four;
+        std::memcpy(&four, mask + i + h, sizeof four);
+        const __m256i in4 =
+            _mm256_cmpgt_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(static_cast<int>(four))),
+                               _mm256_setzero_si256());
+        yz4 = _mm256_and_pd(yz4, _mm256_castsi256_pd(in4));
+        x4[0] = _mm256_and_pd(x4[0], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0x00)));
+        x4[1] = _mm256_and_pd(x4[1], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0x55)));
+        x4[2] = _mm256_and_pd(x4[2], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0xAA)));
+        x4[3] = _mm256_and_pd(x4[3], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0xFF)));
 #pragma GCC unroll 4
         for (int k = 0; k < 4; ++k) {
-          const std::uint8_t in = mask[i + h + k];
-          if (in) add_term(k);
+          add_term(k);
           store(i + h + k);
-          kept += in;
+          kept += mask[i + h + k];
           count[i + h + k + 1] = kept;
         }
       }
