@@ -210,17 +210,22 @@ TEST(Segmentation, Avx2PathsGiveTheSameBits) {
 
 // The step split's AVX2 search over a line that holds outliers (a spatter
 // point on each plate, dropped as a one-point chain and merged across):
-// the same split as the SSE2 path's, to the last bit, on noisy small steps.
-TEST(Segmentation, Avx2StepSplitAcrossOutliersGivesTheSameBits) {
+// the same split as the SSE2 path's, to the last bit, on noisy small steps;
+// also without the boundary refinement (which would move a split point
+// found one point off back to the best one).
+class Avx2StepSplit : public ::testing::TestWithParam<int> {};
+TEST_P(Avx2StepSplit, AcrossOutliersGivesTheSameBits) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
   if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "no AVX2 on this CPU";
 #else
   GTEST_SKIP() << "the AVX2 loop is built for x86-64 only";
 #endif
   constexpr double kSpatterMm = 0.5;  // beyond max_jump_mm: a chain of its own
-  SegmentParams sse;
+  SegmentParams avx;
+  avx.refine_iterations = GetParam();
+  SegmentParams sse = avx;
   sse.use_avx2 = false;
-  Segmenter wide(SegmentParams{}, 512), narrow(sse, 512);
+  Segmenter wide(avx, 512), narrow(sse, 512);
   std::mt19937 rng(5);  // fixed seed
   std::normal_distribution<double> n(0.0, 1.0);
   int splits = 0;
@@ -251,6 +256,7 @@ TEST(Segmentation, Avx2StepSplitAcrossOutliersGivesTheSameBits) {
   }
   EXPECT_GT(splits, 30);  // the step split found the step in most scenes
 }
+INSTANTIATE_TEST_SUITE_P(RefineIterations, Avx2StepSplit, ::testing::Values(2, 0));
 
 TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
   RandomScenes scenes(7);  // fixed seed
@@ -280,6 +286,40 @@ TEST(Segmentation, LinesAreTheDirectFitsOfTheirInliers) {
     }
   }
   EXPECT_GT(lines, 100);  // the scenes gave many lines to compare
+}
+
+// A line's largest deviation is the largest distance (Segment::distance)
+// of its inliers to the last bit, on lines whose range holds outliers
+// (spatter dropped and merged across; the pass goes run of inliers by run)
+// as on lines that hold none, with and without AVX2.
+TEST(Segmentation, MaxDeviationIsExactlyTheInliersLargestDistance) {
+  SegmentParams sse;
+  sse.use_avx2 = false;
+  for (const SegmentParams& params : {SegmentParams{}, sse}) {
+    RandomScenes scenes(13);  // fixed seed
+    Segmenter seg(params, 512);
+    int with_outliers = 0;
+    for (int scene = 0; scene < 40; ++scene) {
+      const Profile pr = scenes.next(scene);
+      SegmentList sl;
+      ASSERT_GT(seg.segment(pr, sl), 0);
+      const std::uint8_t* mask = seg.inlier_mask();
+      for (int k = 0; k < sl.count; ++k) {
+        const Segment& s = sl.seg[static_cast<std::size_t>(k)];
+        double max_dev = 0.0;
+        int out = 0;
+        for (int i = s.first; i <= s.last; ++i) {
+          if (mask[i])
+            max_dev = std::max(max_dev, std::abs(s.distance(pr.yz(i))));
+          else
+            ++out;
+        }
+        EXPECT_EQ(s.max_dev_mm, max_dev) << "scene " << scene << " segment " << k;
+        with_outliers += out > 0 ? 1 : 0;
+      }
+    }
+    EXPECT_GT(with_outliers, 20);  // many lines held outliers in their range
+  }
 }
 
 // The V-groove jump limits (SegmentParams::steep_jump_mm, steep_course_px;

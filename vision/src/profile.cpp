@@ -466,6 +466,25 @@ int first_cross_at(const double* y, const double* z, int k0, int k1, const Eigen
 
 #if SEAMTRACK_SEGMENT_AVX2
 namespace {
+// Points at .. at + 3's terms for fit_sums_avx2 (add()'s (y, z, y^2, z^2)
+// in x4[k], y z in lane k of *yz4; the same operations lane by lane): the
+// differences and products of four points at a time, each point's four
+// terms from a transpose.
+[[gnu::target("avx2"), gnu::always_inline]] inline void fit_terms4(const double* y, const double* z,
+                                                                   int at, __m256d vry, __m256d vrz,
+                                                                   __m256d* x4, __m256d* yz4) {
+  const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + at), vry);
+  const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + at), vrz);
+  const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
+  *yz4 = _mm256_mul_pd(dy4, dz4);
+  const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
+  const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
+  x4[0] = _mm256_permute2f128_pd(a, c, 0x20);
+  x4[1] = _mm256_permute2f128_pd(b, d, 0x20);
+  x4[2] = _mm256_permute2f128_pd(a, c, 0x31);
+  x4[3] = _mm256_permute2f128_pd(b, d, 0x31);
+}
+
 // build_fit_sums' loop with AVX2: the pairs (y, z) and (y^2, z^2) side by
 // side in one 4-lane vector, their sums and errors stored as the two Pairs
 // they are (FitSums: sum[0], sum[1] adjacent, err[0], err[1] too). The same
@@ -502,51 +521,72 @@ namespace {
     std::memcpy(o + 10, &e2, sizeof e2);
   };
   constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+  const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+  __m256d x4[4], yz4;  // fit_terms4's
+  const auto add_term = [&](int k) {
+    const Quad x = Quad(x4[k]);
+    const Quad t = s01 + x;
+    e01 += x - (t - s01);
+    s01 = t;
+    const double yz = Quad(yz4)[k];
+    const double t2 = s2 + yz;
+    e2 += yz - (t2 - s2);
+    s2 = t2;
+  };
   int i = 0;
-  while (i < n) {
-    std::uint64_t eight = 0;
-    if (i + 8 <= n) std::memcpy(&eight, mask + i, sizeof eight);
+  for (; i + 8 <= n; i += 8) {
+    std::uint64_t eight;
+    std::memcpy(&eight, mask + i, sizeof eight);
     if (eight == kEightInliers) {
-      // Eight inliers (most of a profile): no test a point; the differences
-      // and products of four points at a time (the same operations lane by
-      // lane as add()'s), each point's four terms from a transpose, and the
-      // eight counts one store.
-      const __m256d vry = _mm256_set1_pd(ry), vrz = _mm256_set1_pd(rz);
+      // Eight inliers (most of a profile): no test a point, and the eight
+      // counts one store.
 #pragma GCC unroll 2
-      for (int h = 0; h < 2; ++h, i += 4) {
-        const __m256d dy4 = _mm256_sub_pd(_mm256_loadu_pd(y + i), vry);
-        const __m256d dz4 = _mm256_sub_pd(_mm256_loadu_pd(z + i), vrz);
-        const __m256d yy4 = _mm256_mul_pd(dy4, dy4), zz4 = _mm256_mul_pd(dz4, dz4);
-        const Quad yz4 = Quad(_mm256_mul_pd(dy4, dz4));
-        const __m256d a = _mm256_unpacklo_pd(dy4, dz4), b = _mm256_unpackhi_pd(dy4, dz4);
-        const __m256d c = _mm256_unpacklo_pd(yy4, zz4), d = _mm256_unpackhi_pd(yy4, zz4);
-        const Quad x4[4] = {
-            Quad(_mm256_permute2f128_pd(a, c, 0x20)), Quad(_mm256_permute2f128_pd(b, d, 0x20)),
-            Quad(_mm256_permute2f128_pd(a, c, 0x31)), Quad(_mm256_permute2f128_pd(b, d, 0x31))};
+      for (int h = 0; h < 8; h += 4) {
+        fit_terms4(y, z, i + h, vry, vrz, x4, &yz4);
 #pragma GCC unroll 4
         for (int k = 0; k < 4; ++k) {
-          const Quad x = x4[k];
-          const Quad t = s01 + x;
-          e01 += x - (t - s01);
-          s01 = t;
-          const double yz = yz4[k];
-          const double t2 = s2 + yz;
-          e2 += yz - (t2 - s2);
-          s2 = t2;
-          store(i + k);
+          add_term(k);
+          store(i + h + k);
         }
       }
       _mm256_storeu_si256(
-          reinterpret_cast<__m256i*>(count + i - 7),
+          reinterpret_cast<__m256i*>(count + i + 1),
           _mm256_add_epi32(_mm256_set1_epi32(kept), _mm256_setr_epi32(1, 2, 3, 4, 5, 6, 7, 8)));
       kept += 8;
-      continue;
+    } else {
+      // Eight points with an outlier among them: the same terms, an
+      // outlier's made 0 (no branch). Adding 0 leaves every sum's bits as
+      // they are: a sum (near kSumBias) plus 0 is itself, so its error term
+      // adds 0 - 0, and an error sum is never -0 (it starts at +0, and a
+      // sum is -0 only where both addends are).
+#pragma GCC unroll 2
+      for (int h = 0; h < 8; h += 4) {
+        fit_terms4(y, z, i + h, vry, vrz, x4, &yz4);
+        std::uint32_t four;
+        std::memcpy(&four, mask + i + h, sizeof four);
+        const __m256i in4 =
+            _mm256_cmpgt_epi64(_mm256_cvtepu8_epi64(_mm_cvtsi32_si128(static_cast<int>(four))),
+                               _mm256_setzero_si256());
+        yz4 = _mm256_and_pd(yz4, _mm256_castsi256_pd(in4));
+        x4[0] = _mm256_and_pd(x4[0], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0x00)));
+        x4[1] = _mm256_and_pd(x4[1], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0x55)));
+        x4[2] = _mm256_and_pd(x4[2], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0xAA)));
+        x4[3] = _mm256_and_pd(x4[3], _mm256_castsi256_pd(_mm256_permute4x64_epi64(in4, 0xFF)));
+#pragma GCC unroll 4
+        for (int k = 0; k < 4; ++k) {
+          add_term(k);
+          store(i + h + k);
+          kept += mask[i + h + k];
+          count[i + h + k + 1] = kept;
+        }
+      }
     }
+  }
+  for (; i < n; ++i) {
     if (mask[i]) add(i);
     store(i);
     kept += mask[i];
     count[i + 1] = kept;
-    ++i;
   }
 }
 
@@ -614,55 +654,62 @@ struct CrossQuads {
   QuadMask magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
 };
 
+// max_cross_avx2 also stores each point's cross product at cross_out[k]
+// (every point of [k0, k1), some twice: the same value), for
+// first_cross_at_avx2 to compare instead of computing them again.
 [[gnu::target("avx2")]] double max_cross_avx2(const double* y, const double* z, int k0, int k1,
-                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+                                              const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
+                                              double* cross_out) {
   const CrossQuads cross(y, z, pa, d);
   Quad m0 = {-1.0, -1.0, -1.0, -1.0}, m1 = m0;
+  const auto put = [cross_out](int k, Quad c) { std::memcpy(cross_out + k, &c, sizeof c); };
   int k = k0;
   for (; k + 8 <= k1; k += 8) {
+    const Quad c0 = cross(k), c1 = cross(k + 4);
+    put(k, c0);
+    put(k + 4, c1);
     m0 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c0), reinterpret_cast<__m256d>(m0)));
     m1 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k + 4)), reinterpret_cast<__m256d>(m1)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c1), reinterpret_cast<__m256d>(m1)));
   }
   if (k + 4 <= k1) {
+    const Quad c0 = cross(k);
+    put(k, c0);
     m0 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k)), reinterpret_cast<__m256d>(m0)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c0), reinterpret_cast<__m256d>(m0)));
     k += 4;
   }
   // The last 1-3 points as the range's last four (a maximum taken again
   // over points it has is the same maximum): no loop of unknown length.
   if (k < k1 && k1 - k0 >= 4) {
+    const Quad c1 = cross(k1 - 4);
+    put(k1 - 4, c1);
     m1 = reinterpret_cast<Quad>(
-        _mm256_max_pd(reinterpret_cast<__m256d>(cross(k1 - 4)), reinterpret_cast<__m256d>(m1)));
+        _mm256_max_pd(reinterpret_cast<__m256d>(c1), reinterpret_cast<__m256d>(m1)));
     k = k1;
   }
   double worst = std::max({m0[0], m0[1], m0[2], m0[3], m1[0], m1[1], m1[2], m1[3]});
   for (; k < k1; ++k) {
     const double c = std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x()));
+    cross_out[k] = c;
     if (c > worst) worst = c;
   }
   return worst;
 }
 
-[[gnu::target("avx2")]] int first_cross_at_avx2(const double* y, const double* z, int k0, int k1,
-                                                const Eigen::Vector2d& pa, const Eigen::Vector2d& d,
-                                                double worst) {
-  const CrossQuads cross(y, z, pa, d);
+// The first k in [k0, k1 - 1) whose cross product (stored by
+// max_cross_avx2) equals worst, else k1 - 1: four points a compare.
+[[gnu::target("avx2")]] int first_cross_at_avx2(const double* cross, int k0, int k1, double worst) {
   const Quad w = {worst, worst, worst, worst};
   int k = k0;
   for (; k + 4 < k1; k += 4) {
-    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k) == w));
+    Quad c;
+    std::memcpy(&c, cross + k, sizeof c);
+    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(c == w));
     if (hit != 0) return k + __builtin_ctz(static_cast<unsigned>(hit));  // the block's first
   }
-  // The points left before k1 - 1 (at most 3) as points k1 - 5 .. k1 - 2:
-  // those before k hold no match (the blocks above), so the first lane
-  // that matches is the first point at or after k that does.
-  if (k + 1 < k1 && k1 - 5 >= k0) {
-    const int hit = _mm256_movemask_pd(reinterpret_cast<__m256d>(cross(k1 - 5) == w));
-    return hit != 0 ? k1 - 5 + __builtin_ctz(static_cast<unsigned>(hit)) : k1 - 1;
-  }
-  while (k + 1 < k1 && !(std::abs(d.x() * (z[k] - pa.y()) - d.y() * (y[k] - pa.x())) == worst)) ++k;
+  while (k + 1 < k1 && !(cross[k] == worst)) ++k;
   return k;
 }
 
@@ -717,7 +764,18 @@ struct CrossQuads {
   double best = 0.0;
   int k = k0;
   __m256d cnt = _mm256_setr_pd(k, len - k, k + 1, len - k - 1);
-  for (; k + 1 <= k1; k += 2, cnt = _mm256_add_pd(cnt, step)) {
+  // The least cost and its split per lane pair, without a branch: lanes 0
+  // and 1 the splits k0, k0 + 2, ..., lanes 2 and 3 k0 + 1, k0 + 3, ...
+  // A cost is never NaN (each side's term is masked to v > 0, so 0 .. inf):
+  // "not >=" against a NaN start takes each lane pair's first split, then
+  // is "<" (a lane pair's first least cost); the two pairs' bests then
+  // compare by cost, then split: the first split of the least cost.
+  __m256d lane_best = _mm256_set1_pd(std::numeric_limits<double>::quiet_NaN());
+  __m256d lane_k = _mm256_set1_pd(-1.0);
+  __m256d split_k = _mm256_setr_pd(k, k, k + 1, k + 1);
+  const __m256d two = _mm256_set1_pd(2.0);
+  for (; k + 1 <= k1;
+       k += 2, cnt = _mm256_add_pd(cnt, step), split_k = _mm256_add_pd(split_k, two)) {
     const double d0 = res[k - 1], d1 = res[k];
     const Lanes l0 = left + Lanes{d0, d0} * Lanes{1.0, d0};  // segment()'s moments()
     const Lanes l1 = l0 + Lanes{d1, d1} * Lanes{1.0, d1};
@@ -729,16 +787,18 @@ struct CrossQuads {
         _mm256_sub_pd(sum_sq, _mm256_div_pd(_mm256_mul_pd(sum, sum), cnt));  // sse_both
     const __m256d both = _mm256_and_pd(v, _mm256_cmp_pd(v, zero, _CMP_GT_OQ));
     const __m256d cost = _mm256_hadd_pd(both, both);  // lanes 0 and 2: the two splits'
-    const double c0 = _mm256_cvtsd_f64(cost);
-    const double c1 = _mm_cvtsd_f64(_mm256_extractf128_pd(cost, 1));
-    if (best_k < 0 || c0 < best) {
-      best = c0;
-      best_k = k;
-    }
-    if (c1 < best) {
-      best = c1;
-      best_k = k + 1;
-    }
+    const __m256d take = _mm256_cmp_pd(cost, lane_best, _CMP_NGE_UQ);
+    lane_best = _mm256_blendv_pd(lane_best, cost, take);
+    lane_k = _mm256_blendv_pd(lane_k, split_k, take);
+  }
+  if (k > k0) {
+    const double b0 = _mm256_cvtsd_f64(lane_best);
+    const double b1 = _mm_cvtsd_f64(_mm256_extractf128_pd(lane_best, 1));
+    const int s0 = static_cast<int>(_mm256_cvtsd_f64(lane_k));
+    const int s1 = static_cast<int>(_mm_cvtsd_f64(_mm256_extractf128_pd(lane_k, 1)));
+    const bool second = b1 < b0 || (b1 == b0 && s1 < s0);
+    best = second ? b1 : b0;
+    best_k = second ? s1 : s0;
   }
   for (; k <= k1; ++k) {
     const double d = res[k - 1];
@@ -763,20 +823,24 @@ struct CrossQuads {
 namespace {
 // The chord split's largest cross product over [k0, k1) and the first point
 // that has it: with AVX2 where the segmenter uses it.
+// (With AVX2 the cross products go through `scratch`, one double a point.)
 double chord_max_cross(bool avx2, const double* y, const double* z, int k0, int k1,
-                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d) {
+                       const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double* scratch) {
 #if SEAMTRACK_SEGMENT_AVX2
-  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d);
+  if (avx2) return max_cross_avx2(y, z, k0, k1, pa, d, scratch);
 #endif
   (void)avx2;
+  (void)scratch;
   return max_cross(y, z, k0, k1, pa, d);
 }
 int chord_first_cross_at(bool avx2, const double* y, const double* z, int k0, int k1,
-                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst) {
+                         const Eigen::Vector2d& pa, const Eigen::Vector2d& d, double worst,
+                         const double* scratch) {
 #if SEAMTRACK_SEGMENT_AVX2
-  if (avx2) return first_cross_at_avx2(y, z, k0, k1, pa, d, worst);
+  if (avx2) return first_cross_at_avx2(scratch, k0, k1, worst);
 #endif
   (void)avx2;
+  (void)scratch;
   return first_cross_at(y, z, k0, k1, pa, d, worst);
 }
 }  // namespace
@@ -860,85 +924,78 @@ Segment Segmenter::fit_from_sums(const Profile& pr, int first, int last) const {
 
 Segmenter::StripeSums Segmenter::stripe_sums(const Profile& pr, const Segment& s, double* max_dev,
                                              bool all_in) const {
-  // Two points a time into two sets of sums (the sums are exact, so in any
-  // order; the largest distance is one number whatever the order): two
-  // dependency chains where one point after the other makes one. A point
-  // off the mask adds 0 (the sums and the maximum start at 0).
+  // The sums are exact and the largest distance is one number whatever the
+  // order, so the inliers are taken run by run: each run of inliers two
+  // points a vector (four with AVX2) without the mask, lane 0 the even
+  // offsets from the run's start, lane 1 the odd; points off the mask are
+  // passed over eight at a time where all eight are.
   const std::uint8_t* mask = mask_.data();
   const float* peak = pr.peak.data();
   const float* width = pr.width_px.data();
   const double* y = pr.y_mm.data();
   const double* z = pr.z_mm.data();
-  double p[2] = {0.0, 0.0}, w[2] = {0.0, 0.0}, md[2] = {0.0, 0.0};
-  int n = 0;
   const double cy = s.centroid.x(), cz = s.centroid.y(), dx = s.dir.x(), dy = s.dir.y();
-  // Segment::distance's arithmetic.
-  const auto dist = [&](int i) { return std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)); };
-  const auto add = [&](int i, int lane) {
-    const bool in = mask[i] != 0;
-    n += in;
-    p[lane] += in ? static_cast<double>(peak[i]) : 0.0;
-    w[lane] += in ? static_cast<double>(width[i]) : 0.0;
-  };
-  int i = s.first;
-  if (all_in) {
-    // Every point an inlier: the same sums lane by lane (lane 0 the even
-    // offsets, lane 1 the odd), two points a vector, no mask.
-    using LaneMask = std::int64_t __attribute__((vector_size(16)));
-    const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
-    const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
-    Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+  using LaneMask = std::int64_t __attribute__((vector_size(16)));
+  const Lanes vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
+  const LaneMask magnitude = {INT64_MAX, INT64_MAX};  // all but the sign bit
+  Lanes vp = {0.0, 0.0}, vw = vp, vmd = vp;
+  int n = 0;
+  // Points i .. last, every one an inlier.
+  const auto run = [&](int i, int last) {
+    n += last - i + 1;
 #if SEAMTRACK_SEGMENT_AVX2
-    if (avx2_)
-      i = stripe_sums_quads(peak, width, y, z, i, s.last, s.centroid, s.dir, max_dev != nullptr,
-                            &vp, &vw, &vmd);
+    if (avx2_) {
+      Lanes qmd;
+      i = stripe_sums_quads(peak, width, y, z, i, last, s.centroid, s.dir, max_dev != nullptr, &vp,
+                            &vw, &qmd);
+      vmd = vmd < qmd ? qmd : vmd;
+    }
 #endif
-    for (; i + 1 <= s.last; i += 2) {
+    for (; i + 1 <= last; i += 2) {
       vp += widen2(peak + i);
       vw += widen2(width + i);
       if (max_dev) {
         Lanes vy, vz;
         std::memcpy(&vy, y + i, sizeof vy);
         std::memcpy(&vz, z + i, sizeof vz);
+        // Segment::distance's arithmetic.
         const Lanes c = reinterpret_cast<Lanes>(
             reinterpret_cast<LaneMask>(vdx * (vz - vcz) - vdy * (vy - vcy)) & magnitude);
         vmd = vmd < c ? c : vmd;  // std::max's comparison, lane by lane
       }
     }
-    p[0] = vp[0];
-    p[1] = vp[1];
-    w[0] = vw[0];
-    w[1] = vw[1];
-    md[0] = vmd[0];
-    md[1] = vmd[1];
-    n = i - s.first;
-    if (i <= s.last) {
-      add(i, 0);
-      md[0] = std::max(md[0], dist(i));
+    if (i == last) {
+      vp[0] += static_cast<double>(peak[i]);
+      vw[0] += static_cast<double>(width[i]);
+      if (max_dev) vmd[0] = std::max(vmd[0], std::abs(dx * (z[i] - cz) - dy * (y[i] - cy)));
     }
-    if (max_dev) *max_dev = std::max(md[0], md[1]);
-  } else if (max_dev) {
-    for (; i + 1 <= s.last; i += 2) {
-      add(i, 0);
-      add(i + 1, 1);
-      if (mask[i]) md[0] = std::max(md[0], dist(i));
-      if (mask[i + 1]) md[1] = std::max(md[1], dist(i + 1));
-    }
-    if (i <= s.last) {
-      add(i, 0);
-      if (mask[i]) md[0] = std::max(md[0], dist(i));
-    }
-    *max_dev = std::max(md[0], md[1]);
+  };
+  if (all_in) {
+    run(s.first, s.last);
   } else {
-    for (; i + 1 <= s.last; i += 2) {
-      add(i, 0);
-      add(i + 1, 1);
+    constexpr std::uint64_t kEightOff = 0;                     // eight mask bytes of 0
+    constexpr std::uint64_t kEightIn = 0x0101010101010101ULL;  // mask bytes are 0 or 1
+    const auto eight = [mask](int i) {
+      std::uint64_t e;
+      std::memcpy(&e, mask + i, sizeof e);
+      return e;
+    };
+    int i = s.first;
+    while (i <= s.last) {
+      while (i + 8 <= s.last + 1 && eight(i) == kEightOff) i += 8;
+      while (i <= s.last && !mask[i]) ++i;
+      if (i > s.last) break;
+      int j = i;
+      while (j + 8 <= s.last + 1 && eight(j) == kEightIn) j += 8;
+      while (j <= s.last && mask[j]) ++j;
+      run(i, j - 1);
+      i = j;
     }
-    if (i <= s.last) add(i, 0);
   }
+  if (max_dev) *max_dev = std::max(vmd[0], vmd[1]);
   StripeSums t;
-  t.peak = p[0] + p[1];
-  t.width = w[0] + w[1];
+  t.peak = vp[0] + vp[1];
+  t.width = vw[0] + vw[1];
   t.n = n;
   return t;
 }
@@ -1116,8 +1173,10 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
           // point), four points at a time; the first point that has it.
           const double* y = pr.y_mm.data();
           const double* z = pr.z_mm.data();
-          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d);
-          if (worst / len > tol) split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst);
+          double* cross = resid_.data();  // free until step 3b
+          const double worst = chord_max_cross(avx2_, y, z, a + 1, b, pa, d, cross);
+          if (worst / len > tol)
+            split = chord_first_cross_at(avx2_, y, z, a + 1, b, pa, d, worst, cross);
         } else {
           double worst = tol;
           for (int k = a + 1; k < b; ++k) {
@@ -1301,27 +1360,59 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       // before it and never wins (a strict "<"), so the best split is after
       // the kb-th inlier, kb the packed search's best: the same sums in the
       // same order, the same split.
+      // The residuals (Segment::distance's arithmetic) two at a time where
+      // eight points in a row are inliers (mask bytes are 0 or 1), point by
+      // point elsewhere; the sums in the points' order either way.
+      constexpr std::uint64_t kEightInliers = 0x0101010101010101ULL;
+      const std::uint8_t* seg_mask = mask + s.first;
+      const Pair2 vcy = {cy, cy}, vcz = {cz, cz}, vdx = {dx, dx}, vdy = {dy, dy};
       int all_n = 0;
       double all_s = 0.0, all_ss = 0.0;
-      for (int k = 0; k < len; ++k) {
-        if (!mask[s.first + k]) continue;
-        const double d = s.distance(pr.yz(s.first + k));
+      const auto one = [&](int k) {
+        const double d = dx * (seg_z[k] - cz) - dy * (seg_y[k] - cy);
         res[all_n++] = d;
         all_s += d;
         all_ss += d * d;
+      };
+      int k = 0;
+      for (; k + 8 <= len; k += 8) {
+        std::uint64_t eight;
+        std::memcpy(&eight, seg_mask + k, sizeof eight);
+        if (eight != kEightInliers) {
+          for (int h = k; h < k + 8; ++h)
+            if (seg_mask[h]) one(h);
+          continue;
+        }
+        for (int h = k; h < k + 8; h += 2) {
+          Pair2 vy, vz;
+          std::memcpy(&vy, seg_y + h, sizeof vy);
+          std::memcpy(&vz, seg_z + h, sizeof vz);
+          const Pair2 d = vdx * (vz - vcz) - vdy * (vy - vcy);
+          std::memcpy(res + all_n, &d, sizeof d);
+          all_n += 2;
+          all_s += d[0];
+          all_ss += d[0] * d[0];
+          all_s += d[1];
+          all_ss += d[1] * d[1];
+        }
       }
+      for (; k < len; ++k)
+        if (seg_mask[k]) one(k);
       const auto moments = [](double d) { return Pair2{d, d} * Pair2{1.0, d}; };
       Pair2 left = {0.0, 0.0};
-      for (int k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
+      for (k = 1; k < min_pts; ++k) left += moments(res[k - 1]);
       const int kb = all_n >= 2 * min_pts
                          ? best_step_split_avx2(res, all_n, min_pts, all_n - min_pts, left,
                                                 Pair2{all_s, all_ss})
                          : -1;
       if (kb >= 0) {
-        int k = 0;
-        for (int j = 0;; ++k)
-          if (mask[s.first + k] && ++j == kb) break;
-        best_k = s.first + k;
+        // The kb-th inlier: the point where the running inlier count
+        // (count_, the mask of this step) reaches kb past the line's first.
+        const int* count = count_.data();
+        best_k = static_cast<int>(std::lower_bound(count + s.first + 1, count + s.last + 2,
+                                                   count[s.first] + kb) -
+                                  count) -
+                 1;
       }
 #endif
     } else {
@@ -1382,11 +1473,21 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
   // The ranges the squared distances are taken for at once (at the default
   // min_points of 6: 25 points at most).
   constexpr int kRefineRange = 64;
+  // Every line here is fit_from_sums of its range under a mask that holds
+  // still, so a pair's outcome is a function of its two ranges alone: a
+  // pair whose ranges are those it was last weighed with keeps its
+  // boundary, and is not weighed again (passed[i]: pair (i, i + 1)'s
+  // ranges then; the count of segments holds still in this step).
+  std::array<std::array<int, 4>, kMaxSegments> passed;
+  for (int i = 0; i < out.count; ++i) passed[static_cast<std::size_t>(i)] = {-1, -1, -1, -1};
   for (int it = 0; it < params_.refine_iterations; ++it) {
     for (int i = 0; i + 1 < out.count; ++i) {
       Segment& a = out.seg[static_cast<std::size_t>(i)];
       Segment& b = out.seg[static_cast<std::size_t>(i + 1)];
       if (a.chain != b.chain) continue;
+      const std::array<int, 4> ranges = {a.first, a.last, b.first, b.last};
+      if (passed[static_cast<std::size_t>(i)] == ranges) continue;
+      passed[static_cast<std::size_t>(i)] = ranges;
       const int lo = std::max(a.first + params_.min_points - 1, a.last - reach);
       const int hi = std::min(b.last - params_.min_points + 1, b.first + reach);
       if (lo > hi) continue;
@@ -1406,28 +1507,52 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       };
       if (hi - lo < kRefineRange) {
         // Both lines' squared distances of each point first (Segment::
-        // distance's arithmetic, a's in lane 0, b's in lane 1), then the
-        // same sums in the same order.
+        // distance's arithmetic; two points a vector, a's in sq_a, b's in
+        // sq_b), then the same sums in the same order; without the mask
+        // where every point of lo .. hi is an inlier.
         using Lanes2 = double __attribute__((vector_size(16)));
-        const Lanes2 vcy = {a.centroid.x(), b.centroid.x()}, vcz = {a.centroid.y(), b.centroid.y()};
-        const Lanes2 vdx = {a.dir.x(), b.dir.x()}, vdy = {a.dir.y(), b.dir.y()};
-        std::array<Lanes2, kRefineRange> sq;
-        for (int k = lo; k <= hi; ++k) {
-          const double yk = pr.y_mm[static_cast<std::size_t>(k)];
-          const double zk = pr.z_mm[static_cast<std::size_t>(k)];
-          const Lanes2 d = vdx * (Lanes2{zk, zk} - vcz) - vdy * (Lanes2{yk, yk} - vcy);
-          sq[static_cast<std::size_t>(k - lo)] = d * d;
-        }
-        for (int k = lo; k <= hi; ++k)
-          if (mask[k]) cost_b_all += sq[static_cast<std::size_t>(k - lo)][1];
-        cb = cost_b_all;
-        for (int k = lo; k <= hi; ++k) {
-          if (mask[k]) {
-            const Lanes2 q = sq[static_cast<std::size_t>(k - lo)];
-            ca += q[0];
-            cb -= q[1];
+        const Lanes2 acy = Lanes2{} + a.centroid.x(), acz = Lanes2{} + a.centroid.y(),
+                     adx = Lanes2{} + a.dir.x(), ady = Lanes2{} + a.dir.y();
+        const Lanes2 bcy = Lanes2{} + b.centroid.x(), bcz = Lanes2{} + b.centroid.y(),
+                     bdx = Lanes2{} + b.dir.x(), bdy = Lanes2{} + b.dir.y();
+        std::array<double, kRefineRange + 1> sq_a, sq_b;  // one beyond: a pair's second lane
+        for (int k = lo; k <= hi; k += 2) {
+          Lanes2 vy, vz;
+          if (k < hi) {
+            std::memcpy(&vy, py + k, sizeof vy);
+            std::memcpy(&vz, pz + k, sizeof vz);
+          } else {
+            vy = Lanes2{py[k], py[k]};
+            vz = Lanes2{pz[k], pz[k]};
           }
-          consider(k);
+          const Lanes2 da = adx * (vz - acz) - ady * (vy - acy);
+          const Lanes2 db = bdx * (vz - bcz) - bdy * (vy - bcy);
+          const Lanes2 qa = da * da, qb = db * db;
+          std::memcpy(sq_a.data() + (k - lo), &qa, sizeof qa);
+          std::memcpy(sq_b.data() + (k - lo), &qb, sizeof qb);
+        }
+        const int span = hi - lo + 1;
+        const double* qa = sq_a.data();
+        const double* qb = sq_b.data();
+        if (inliers(lo, hi) == span) {
+          for (int j = 0; j < span; ++j) cost_b_all += qb[j];
+          cb = cost_b_all;
+          for (int j = 0; j < span; ++j) {
+            ca += qa[j];
+            cb -= qb[j];
+            consider(lo + j);
+          }
+        } else {
+          for (int j = 0; j < span; ++j)
+            if (mask[lo + j]) cost_b_all += qb[j];
+          cb = cost_b_all;
+          for (int j = 0; j < span; ++j) {
+            if (mask[lo + j]) {
+              ca += qa[j];
+              cb -= qb[j];
+            }
+            consider(lo + j);
+          }
         }
       } else {
         for (int k = lo; k <= hi; ++k)
@@ -1445,6 +1570,8 @@ int Segmenter::segment(const Profile& pr, SegmentList& out) {
       if (best_k >= b.last || best_k < a.first) continue;
       const int chain_id = a.chain;
       if (inliers(a.first, best_k) < 2 || inliers(best_k + 1, b.last) < 2) continue;
+      // The same two ranges: the same two lines.
+      if (best_k == a.last && b.first == best_k + 1) continue;
       const int b_last = b.last;
       a = fit_from_sums(pr, a.first, best_k);
       b = fit_from_sums(pr, best_k + 1, b_last);
