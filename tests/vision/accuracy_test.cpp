@@ -1273,6 +1273,31 @@ RandomFrameResult measure_random_vgroove(int set, std::uint64_t seed, int k) {
   return measure_random(JointType::kVGroove, SceneFamily::kTilted, set, seed, k);
 }
 
+// A rule's frames (AccuracyRandom tilted-v_groove, one set): each refused
+// (status not ok) or kept (ok, within right_mm of the truth). check(r,
+// refused) asserts what the rule itself reads on the frame first; failures
+// name the frame's seed and index.
+struct RuleFrame {
+  std::uint64_t seed;
+  int k;
+  bool refused;
+};
+template <class Check>
+void expect_refused_or_kept(int set, std::initializer_list<RuleFrame> frames, double right_mm,
+                            Check check) {
+  for (const RuleFrame& fr : frames) {
+    SCOPED_TRACE("seed " + std::to_string(fr.seed) + " frame " + std::to_string(fr.k));
+    const RandomFrameResult r = measure_random_vgroove(set, fr.seed, fr.k);
+    check(r, fr.refused);
+    if (fr.refused) {
+      EXPECT_NE(r.m.status, SeamStatus::kOk) << "q " << r.m.quality << " off " << r.err_mm;
+    } else {
+      EXPECT_EQ(r.m.status, SeamStatus::kOk);
+      EXPECT_LT(r.err_mm, right_mm);
+    }
+  }
+}
+
 // Light at a V-groove root edge on its face's own course in the image
 // (seam_features.cpp, v_groove_edge_light_on_face_course): AccuracyRandom
 // tilted-v_groove hard, seed 30 frame 104, a shiny groove whose -y face's
@@ -1292,27 +1317,13 @@ RandomFrameResult measure_random_vgroove(int set, std::uint64_t seed, int k) {
 TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
   constexpr int kHard = 2;
   constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{30, 104, true}, Frame{23, 91, true}, Frame{20, 105, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
-    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
-    const SeamMeasurement& m = r.m;
-    const SeamFeatures& f = r.f;
-    const double err = r.err_mm;
-    if (fr.refused) {
-      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_EQ(f.v_groove_geometry.hidden_root, 0.0) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kHard, {{30, 104, true}, {23, 91, true}, {20, 105, false}}, kRightMm,
+                         [](const RandomFrameResult& r, bool refused) {
+                           ASSERT_TRUE(r.gt.seam.visible);
+                           if (!refused) return;
+                           EXPECT_GT(r.err_mm, kWrongMm);
+                           EXPECT_EQ(r.f.v_groove_geometry.hidden_root, 0.0);
+                         });
 }
 
 // Light at a V-groove root edge narrower than the laser line
@@ -1329,26 +1340,13 @@ TEST(VGrooveWallOnFaceCourse, AFacesOwnLightPastItsEndIsNoLandWall) {
 TEST(VGrooveWallStreak, LightNarrowerThanTheLaserLineIsNoLandWall) {
   constexpr int kHard = 2;
   constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{20, 83, true}, Frame{38, 77, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
-    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
-    const SeamMeasurement& m = r.m;
-    const double err = r.err_mm;
-    if (fr.refused) {
-      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_FALSE(r.f.v_groove_edges_seen) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kHard, {{20, 83, true}, {38, 77, false}}, kRightMm,
+                         [](const RandomFrameResult& r, bool refused) {
+                           ASSERT_TRUE(r.gt.seam.visible);
+                           if (!refused) return;
+                           EXPECT_GT(r.err_mm, kWrongMm);
+                           EXPECT_FALSE(r.f.v_groove_edges_seen);
+                         });
 }
 
 // A reflection's points at a V-groove root edge show no edge
@@ -1364,26 +1362,14 @@ TEST(VGrooveWallStreak, LightNarrowerThanTheLaserLineIsNoLandWall) {
 TEST(VGrooveWallReflection, AReflectionsPointsAtAnEdgeShowNoEdge) {
   constexpr int kHard = 2;
   constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{60, 94, true}, Frame{24, 23, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kHard, fr.seed, fr.k);
-    ASSERT_TRUE(r.gt.seam.visible) << "seed " << fr.seed << " frame " << fr.k;
-    const SeamMeasurement& m = r.m;
-    const double err = r.err_mm;
-    EXPECT_EQ(r.f.v_groove_edges_seen, !fr.refused) << "seed " << fr.seed << " frame " << fr.k;
-    if (fr.refused) {
-      EXPECT_GT(err, kWrongMm) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kHard, {{60, 94, true}, {24, 23, false}}, kRightMm,
+                         [](const RandomFrameResult& r, bool refused) {
+                           ASSERT_TRUE(r.gt.seam.visible);
+                           EXPECT_EQ(r.f.v_groove_edges_seen, !refused);
+                           if (refused) {
+                             EXPECT_GT(r.err_mm, kWrongMm);
+                           }
+                         });
 }
 
 // A V-groove land wall seen beyond the root edge the faces' ends give
@@ -1401,26 +1387,10 @@ TEST(VGrooveWallReflection, AReflectionsPointsAtAnEdgeShowNoEdge) {
 TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
   constexpr int kNoisy = 1;
   constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{44, 66, true}, Frame{29, 63, true}, Frame{20, 10, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
-    const SeamMeasurement& m = r.m;
-    const SeamFeatures& f = r.f;
-    const double err = r.err_mm;
-    EXPECT_EQ(f.v_groove_geometry.edge_wall, fr.refused ? 0.0 : 1.0)
-        << "seed " << fr.seed << " frame " << fr.k;
-    if (fr.refused) {
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kNoisy, {{44, 66, true}, {29, 63, true}, {20, 10, false}}, kRightMm,
+                         [](const RandomFrameResult& r, bool refused) {
+                           EXPECT_EQ(r.f.v_groove_geometry.edge_wall, refused ? 0.0 : 1.0);
+                         });
 }
 
 // A V-groove root read without a gap below which a land wall's run lies
@@ -1437,28 +1407,12 @@ TEST(VGrooveWallBeyondEdge, AFaceGrownOntoTheGapsWallLightIsRefused) {
 TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
   constexpr int kNoisy = 1;
   constexpr double kHiddenRootRampStartMm = 0.05;  // hidden_root_depth_factor: 1 up to here
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr :
-       {Frame{42, 124, true}, Frame{51, 112, true}, Frame{42, 118, true}, Frame{46, 8, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
-    const SeamMeasurement& m = r.m;
-    const SeamFeatures& f = r.f;
-    const double err = r.err_mm;
-    EXPECT_EQ(m.gap_mm, 0.0) << "seed " << fr.seed << " frame " << fr.k;
-    if (fr.refused) {
-      EXPECT_EQ(f.v_groove_geometry.hidden_root, 0.0) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(f.v_groove_geometry.hidden_root, 1.0) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kHiddenRootRampStartMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kNoisy,
+                         {{42, 124, true}, {51, 112, true}, {42, 118, true}, {46, 8, false}},
+                         kHiddenRootRampStartMm, [](const RandomFrameResult& r, bool refused) {
+                           EXPECT_EQ(r.m.gap_mm, 0.0);
+                           EXPECT_EQ(r.f.v_groove_geometry.hidden_root, refused ? 0.0 : 1.0);
+                         });
 }
 
 // A V-groove root set below the higher face's end where that face's light
@@ -1474,26 +1428,10 @@ TEST(VGrooveWallEdgeHeight, AWallUnderARootReadWithoutAGapPlacesTheRoot) {
 TEST(VGrooveCourseLight, AFaceWhoseLightStopsAboveTheRootEndsAtTheRootsEdge) {
   constexpr int kNoisy = 1;
   constexpr double kRightMm = 0.025;
-  struct Frame {
-    std::uint64_t seed;
-    int k;
-    bool refused;
-  };
-  for (const Frame fr : {Frame{27, 116, true}, Frame{50, 134, true}, Frame{20, 10, false}}) {
-    const RandomFrameResult r = measure_random_vgroove(kNoisy, fr.seed, fr.k);
-    const SeamMeasurement& m = r.m;
-    const SeamFeatures& f = r.f;
-    const double err = r.err_mm;
-    EXPECT_EQ(f.v_groove_geometry.hidden_root, fr.refused ? 0.0 : 1.0)
-        << "seed " << fr.seed << " frame " << fr.k;
-    if (fr.refused) {
-      EXPECT_NE(m.status, SeamStatus::kOk)
-          << "seed " << fr.seed << " frame " << fr.k << " q " << m.quality << " off " << err;
-    } else {
-      EXPECT_EQ(m.status, SeamStatus::kOk) << "seed " << fr.seed << " frame " << fr.k;
-      EXPECT_LT(err, kRightMm) << "seed " << fr.seed << " frame " << fr.k;
-    }
-  }
+  expect_refused_or_kept(kNoisy, {{27, 116, true}, {50, 134, true}, {20, 10, false}}, kRightMm,
+                         [](const RandomFrameResult& r, bool refused) {
+                           EXPECT_EQ(r.f.v_groove_geometry.hidden_root, refused ? 0.0 : 1.0);
+                         });
 }
 
 // A dark course where the frame's dropout lies elsewhere is evidence the

@@ -1427,6 +1427,14 @@ struct WallColumn {
   std::ptrdiff_t step;  // elements from a row to the next
   int operator()(int r) const { return top[r * step]; }
 };
+// Image column c (8- or 16-bit, one channel) as a WallColumn, handed to f
+// (a generic callable: both pixel types give it the same result type).
+template <class F>
+auto in_wall_column(const cv::Mat& img, int c, const F& f) {
+  const auto step = static_cast<std::ptrdiff_t>(img.step1());
+  if (img.type() == CV_8UC1) return f(WallColumn<std::uint8_t>{img.ptr<std::uint8_t>(0) + c, step});
+  return f(WallColumn<std::uint16_t>{img.ptr<std::uint16_t>(0) + c, step});
+}
 // Its fields are set by wall_window, then the peak (r_peak, v_peak), then
 // wall_peak_stands (bg), in that order.
 struct WallProbe {
@@ -1624,14 +1632,7 @@ std::optional<Eigen::Vector2d> image_wall_deepest(const Profile& pr, const Segme
   // spans) within half those rows of the course; light: its peak. In two
   // parts: the peak above the darker end, then the centre (wall_centre_at),
   // which the slope search needs only for a slope that could win.
-  const bool u8 = img->type() == CV_8UC1;
-  const auto in_column = [&](int c, const auto& f) {
-    if (u8)
-      return f(WallColumn<std::uint8_t>{img->ptr<std::uint8_t>(0) + c,
-                                        static_cast<std::ptrdiff_t>(img->step1())});
-    return f(WallColumn<std::uint16_t>{img->ptr<std::uint16_t>(0) + c,
-                                       static_cast<std::ptrdiff_t>(img->step1())});
-  };
+  const auto in_column = [&](int c, const auto& f) { return in_wall_column(*img, c, f); };
   const auto peak_at = [&](int c, double r_exact, double slope, WallProbe* pb) {
     if (c < 0 || c >= img->cols || !wall_window(r_exact, wall_span(slope, fwhm_px), img->rows, pb))
       return false;
@@ -1835,14 +1836,7 @@ std::optional<Eigen::Vector2d> wall_reread_deepest(const Profile& pr, const Segm
   };
   const double slope0 = rows_per_col();
   if (!(std::abs(slope0) >= kWallTraceMinRowsPerColumn)) return {};
-  const bool u8 = img->type() == CV_8UC1;
-  const auto in_column = [&](int c, const auto& f) {
-    if (u8)
-      return f(WallColumn<std::uint8_t>{img->ptr<std::uint8_t>(0) + c,
-                                        static_cast<std::ptrdiff_t>(img->step1())});
-    return f(WallColumn<std::uint16_t>{img->ptr<std::uint16_t>(0) + c,
-                                       static_cast<std::ptrdiff_t>(img->step1())});
-  };
+  const auto in_column = [&](int c, const auto& f) { return in_wall_column(*img, c, f); };
   const int c0 = static_cast<int>(std::lround(pr.column[static_cast<std::size_t>(deepest)]));
   const int step = stop_column > c0 ? 1 : -1;
   // Away from the wall's plate (its end column plate_column) only.
