@@ -662,7 +662,9 @@ struct CrossQuads {
                                               double* cross_out) {
   const CrossQuads cross(y, z, pa, d);
   Quad m0 = {-1.0, -1.0, -1.0, -1.0}, m1 = m0;
-  const auto put = [cross_out](int k, Quad c) { std::memcpy(cross_out + k, &c, sizeof c); };
+  // By reference: a lambda is not compiled for AVX2, and clang refuses a
+  // 256-bit vector passed to it by value (it changes the ABI).
+  const auto put = [cross_out](int k, const Quad& c) { std::memcpy(cross_out + k, &c, sizeof c); };
   int k = k0;
   for (; k + 8 <= k1; k += 8) {
     const Quad c0 = cross(k), c1 = cross(k + 4);
