@@ -137,8 +137,9 @@ StartupCheck check_startup(const DaemonConfig& c) {
          {std::pair<const char*, int>{"realtime.trigger_priority", rt.trigger_priority},
           {"realtime.worker_priority", rt.worker_priority}}) {
       std::string why;
-      std::thread([&] {
-        if (!set_thread_fifo(prio, &why)) return;
+      const int priority = prio;  // clang 14 lets a lambda capture no structured binding
+      std::thread([&why, priority] {
+        if (!set_thread_fifo(priority, &why)) return;
       }).join();
       if (!why.empty()) report(key, why);
     }
